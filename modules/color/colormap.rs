@@ -1,0 +1,192 @@
+//! `color.colormap`: a transfer function from a named preset or explicit control points,
+//! over a value range taken from the data or fixed.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use voxflow::data::{preset_stops, ControlPoint, TransferFunction, PRESETS};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
+    PortSpec, PortType, RunContext, Value,
+};
+
+/// Where the value range comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub enum RangeMode {
+    /// The connected field's min – max (finite voxels).
+    #[default]
+    FromData,
+    /// A fixed `(min, max)` in data units.
+    Fixed(f64, f64),
+}
+
+/// Opacity (per unit length) over the range, for volume rendering.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Opacity {
+    Constant(f32),
+    /// Linear from the first value at range min to the second at range max.
+    Ramp(f32, f32),
+}
+
+impl Default for Opacity {
+    fn default() -> Self {
+        Opacity::Ramp(0.0, 1.0)
+    }
+}
+
+/// Params of `color.colormap`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ColormapParams {
+    /// One of `gray`, `viridis`, `magma`, `cool_warm`, `hot`; ignored when `points` is set.
+    pub preset: String,
+    pub range: RangeMode,
+    /// Explicit control points (normalised x, RGB, opacity); empty = use the preset.
+    pub points: Vec<ControlPoint>,
+    /// Opacity applied to preset colours (ignored with explicit points).
+    pub opacity: Opacity,
+    /// Flip the preset end to end.
+    pub reverse: bool,
+    /// World length the opacities refer to.
+    pub unit_length: f64,
+}
+
+impl Default for ColormapParams {
+    fn default() -> Self {
+        ColormapParams {
+            preset: "viridis".into(),
+            range: RangeMode::FromData,
+            points: vec![],
+            opacity: Opacity::default(),
+            reverse: false,
+            unit_length: 1.0,
+        }
+    }
+}
+
+impl ParamRules for ColormapParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if self.points.is_empty() && preset_stops(&self.preset).is_none() {
+            return Err(ParamError::new(
+                "preset",
+                format!("unknown preset \"{}\"; known: {}", self.preset, PRESETS.join(", ")),
+            ));
+        }
+        if let RangeMode::Fixed(lo, hi) = self.range {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(ParamError::new("range", format!("need finite min ≤ max, got ({lo}, {hi})")));
+            }
+        }
+        for p in &self.points {
+            if !(0.0..=1.0).contains(&p.x) || p.rgb.iter().chain([&p.opacity]).any(|c| !(0.0..=1.0).contains(c)) {
+                return Err(ParamError::new("points", format!("control point {p:?}: x, rgb and opacity must lie in 0 – 1")));
+            }
+        }
+        let op_ok = |a: f32| (0.0..=1.0).contains(&a);
+        let ok = match self.opacity {
+            Opacity::Constant(a) => op_ok(a),
+            Opacity::Ramp(a, b) => op_ok(a) && op_ok(b),
+        };
+        if !ok {
+            return Err(ParamError::new("opacity", "opacities must lie in 0 – 1"));
+        }
+        if !(self.unit_length.is_finite() && self.unit_length > 0.0) {
+            return Err(ParamError::new("unit_length", "must be > 0"));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "preset", doc: "gray | viridis | magma | cool_warm | hot" },
+            ParamDoc { name: "range", doc: "FromData | Fixed(min, max) with min ≤ max" },
+            ParamDoc { name: "points", doc: "[(x: 0–1, rgb: (r, g, b) 0–1, opacity: 0–1), ..]; empty = preset" },
+            ParamDoc { name: "opacity", doc: "Constant(a) | Ramp(a0, a1), each 0–1 (per unit_length)" },
+            ParamDoc { name: "reverse", doc: "true | false" },
+            ParamDoc { name: "unit_length", doc: "world length the opacities refer to, > 0" },
+        ]
+    }
+}
+
+/// Builds the transfer function for a value range (the kernel).
+pub fn build(p: &ColormapParams, range: (f64, f64)) -> Result<TransferFunction, String> {
+    let points = if !p.points.is_empty() {
+        p.points.clone()
+    } else {
+        let stops = preset_stops(&p.preset).ok_or_else(|| format!("unknown preset {}", p.preset))?;
+        stops
+            .into_iter()
+            .map(|(x, rgb)| {
+                let x = if p.reverse { 1.0 - x } else { x };
+                let opacity = match p.opacity {
+                    Opacity::Constant(a) => a,
+                    Opacity::Ramp(a, b) => a + (b - a) * x as f32,
+                };
+                ControlPoint { x, rgb, opacity }
+            })
+            .collect()
+    };
+    TransferFunction::new(range, points, p.unit_length)
+}
+
+/// The `color.colormap` module.
+pub struct Colormap;
+
+impl NodeModule for Colormap {
+    type Params = ColormapParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "color.colormap",
+            name: "Colormap",
+            type_version: 1,
+            doc: "A transfer function (colour + opacity per unit length) from a preset or control points.",
+            inputs: vec![PortSpec::input("field", PortType::Field, "field whose range is used with FromData").optional()],
+            outputs: vec![PortSpec::output("colormap", PortType::Colormap, "the transfer function")],
+            sink: false,
+        }
+    }
+    fn run(p: &ColormapParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        let range = match p.range {
+            RangeMode::Fixed(lo, hi) => (lo, hi),
+            RangeMode::FromData => inputs
+                .opt_field("field")
+                .ok_or("range is FromData but no field is connected to `field` (connect one or use Fixed(min, max))")?
+                .value_range(),
+        };
+        let tf = build(p, range)?;
+        Ok(Outputs::new().with("colormap", Value::Colormap(Arc::new(tf))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_build_and_reverse() {
+        for name in PRESETS {
+            let p = ColormapParams { preset: name.to_string(), ..Default::default() };
+            let tf = build(&p, (0.0, 10.0)).unwrap();
+            let r = build(&ColormapParams { reverse: true, ..p }, (0.0, 10.0)).unwrap();
+            let (a, b) = (tf.sample(0.0), r.sample(10.0));
+            for c in 0..3 {
+                assert!((a[c] - b[c]).abs() < 1e-6, "{name}");
+            }
+        }
+    }
+
+    #[test]
+    fn opacity_ramp() {
+        let tf = build(&ColormapParams::default(), (0.0, 1.0)).unwrap();
+        assert!(tf.sample(0.0)[3].abs() < 1e-6);
+        assert!((tf.sample(0.5)[3] - 0.5).abs() < 1e-3);
+        assert!((tf.sample(1.0)[3] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn validation() {
+        let p = ColormapParams { preset: "nope".into(), ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().field, "preset");
+        let p = ColormapParams { range: RangeMode::Fixed(2.0, 1.0), ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().field, "range");
+    }
+}

@@ -1,0 +1,2 @@
+//! Colour: modules that make transfer functions.
+pub mod colormap;

@@ -1,0 +1,194 @@
+//! `filter.gradient_magnitude`: `|∇f|` by finite differences in world units.
+//!
+//! # Algorithm
+//! Per axis, the central difference `(f[i+1] − f[i−1]) / (2·s)` in the interior (second order)
+//! and the one-sided difference `(f[1] − f[0]) / s`, `(f[n−1] − f[n−2]) / s` on the faces (first
+//! order), with `s` that axis's spacing, so anisotropic grids give world-space gradients. An
+//! axis with a single voxel contributes 0. The magnitude is `sqrt(gx² + gy² + gz²)`. This is
+//! the scheme of ITK's `GradientMagnitudeImageFilter` with `UseImageSpacing` on (ITK uses
+//! zero-flux borders, hence 0 derivative on faces; we use one-sided differences so a linear
+//! field has its exact gradient everywhere, faces included).
+//!
+//! Reads the stored type, computes in f32, parallel over rows; the output is f32 unless asked
+//! (an integer output type rounds and saturates). NaN/Inf voxels make their neighbours' gradients
+//! NaN/Inf.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use voxflow::data::{ScalarField, Voxel};
+use voxflow::with_voxels;
+
+use super::{f32_into_voxels, make_field, try_alloc, FilterError, OutputType};
+
+/// Params of `filter.gradient_magnitude`.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GradientParams {
+    /// Output voxel type (default f32).
+    pub output_type: OutputType,
+}
+
+/// Derivative along one axis at position `i` of `n` (voxel `idx`, neighbours `stride` apart).
+#[inline(always)]
+fn diff<T: Voxel>(v: &[T], idx: usize, i: usize, n: usize, stride: usize, inv: f32, half_inv: f32) -> f32 {
+    if n == 1 {
+        0.0
+    } else if i == 0 {
+        (v[idx + stride].to_f32() - v[idx].to_f32()) * inv
+    } else if i == n - 1 {
+        (v[idx].to_f32() - v[idx - stride].to_f32()) * inv
+    } else {
+        (v[idx + stride].to_f32() - v[idx - stride].to_f32()) * half_inv
+    }
+}
+
+fn kernel<T: Voxel>(v: &[T], dims: [usize; 3], spacing: [f64; 3]) -> Result<Vec<f32>, FilterError> {
+    let [nx, ny, nz] = dims;
+    let inv = spacing.map(|s| (1.0 / s) as f32);
+    let half_inv = spacing.map(|s| (0.5 / s) as f32);
+    let mut out = try_alloc(v.len(), 0f32)?;
+    out.par_chunks_mut(nx)
+        .with_min_len((4096 / nx).max(1))
+        .enumerate()
+        .for_each(|(row, dst)| {
+            let (j, k) = (row % ny, row / ny);
+            let base = row * nx;
+            for (i, o) in dst.iter_mut().enumerate() {
+                let idx = base + i;
+                let gx = diff(v, idx, i, nx, 1, inv[0], half_inv[0]);
+                let gy = diff(v, idx, j, ny, nx, inv[1], half_inv[1]);
+                let gz = diff(v, idx, k, nz, nx * ny, inv[2], half_inv[2]);
+                *o = (gx * gx + gy * gy + gz * gz).sqrt();
+            }
+        });
+    Ok(out)
+}
+
+/// The gradient magnitude of `field`, in value units per world unit, on the same grid.
+pub fn gradient_magnitude(field: &ScalarField, params: &GradientParams) -> Result<ScalarField, FilterError> {
+    let (dims, spacing) = (field.dims(), field.spacing());
+    let data = with_voxels!(field.voxels(), v => kernel(v, dims, spacing))?;
+    let voxels = f32_into_voxels(data, params.output_type.resolve(field.voxel_type()))?;
+    make_field(field, dims, spacing, field.origin(), voxels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+    use super::*;
+    use voxflow::data::{VoxelType, Voxels};
+
+    /// f64 reference, straight from the definition.
+    fn reference(f: &ScalarField) -> Vec<f64> {
+        let d = f.dims();
+        let s = f.spacing();
+        let mut out = Vec::new();
+        for k in 0..d[2] {
+            for j in 0..d[1] {
+                for i in 0..d[0] {
+                    let ijk = [i, j, k];
+                    let mut g2 = 0.0;
+                    for a in 0..3 {
+                        if d[a] == 1 {
+                            continue;
+                        }
+                        let at = |o: isize| {
+                            let mut q = ijk;
+                            q[a] = (q[a] as isize + o) as usize;
+                            f.value(q[0], q[1], q[2])
+                        };
+                        let g = if ijk[a] == 0 {
+                            (at(1) - at(0)) / s[a]
+                        } else if ijk[a] == d[a] - 1 {
+                            (at(0) - at(-1)) / s[a]
+                        } else {
+                            (at(1) - at(-1)) / (2.0 * s[a])
+                        };
+                        g2 += g * g;
+                    }
+                    out.push(g2.sqrt());
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn matches_reference_on_random_data() {
+        // Tolerance: f32 differences of values in ±100 over spacings ≥ 0.5 → 1e-3 absolute.
+        let f = random_f32([9, 8, 7], [0.5, 1.0, 2.0], [1.0, 2.0, 3.0], 31);
+        let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+        let e = values(&out).iter().zip(reference(&f)).fold(0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(e < 1e-3, "{e}");
+        let g = random_u16([5, 1, 4], 32);
+        let out = gradient_magnitude(&g, &GradientParams::default()).unwrap();
+        let e = values(&out).iter().zip(reference(&g)).fold(0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(e < 1e-3, "{e}");
+    }
+
+    #[test]
+    fn linear_field_has_constant_magnitude_with_anisotropic_spacing() {
+        // |∇(2x − 3y + 0.5z)| = √13.25 everywhere, faces included. Ignoring the spacing would
+        // give |(1, −3, 1)| instead. Tolerance: f32 relative 1e-5.
+        let lin = |p: [f64; 3]| 2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2] + 10.0;
+        let f = ScalarField::from_fn::<f32>([8, 7, 6], [0.5, 1.0, 2.0], [-1.0, 0.0, 2.0], lin).unwrap();
+        let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+        let want = 13.25f64.sqrt();
+        for v in values(&out) {
+            assert!((v / want - 1.0).abs() < 1e-5, "{v} vs {want}");
+        }
+    }
+
+    #[test]
+    fn sphere_sdf_has_unit_gradient_away_from_the_centre() {
+        // f = |x| − 5 on an anisotropic grid; away from the kink at the centre (≥ 6 voxels) and
+        // off the faces (one-sided, first order), central differences give |∇f| = 1 to 1 %.
+        let s = [0.25, 0.375, 0.5];
+        let f = ScalarField::from_fn::<f32>([48, 32, 24], s, [-6.0, -6.0, -6.0], |p| {
+            (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 5.0
+        })
+        .unwrap();
+        let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+        let d = out.dims();
+        let (mut worst, mut checked) = (0f64, 0);
+        for k in 1..d[2] - 1 {
+            for j in 1..d[1] - 1 {
+                for i in 1..d[0] - 1 {
+                    let p = out.world_of_index([i as f64, j as f64, k as f64]);
+                    if (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() < 6.0 * 0.5 {
+                        continue;
+                    }
+                    worst = worst.max((out.value(i, j, k) - 1.0).abs());
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 10_000);
+        assert!(worst < 0.01, "{worst}");
+    }
+
+    #[test]
+    fn single_voxel_axes_and_output_types() {
+        let f = ScalarField::new([3, 1, 1], [0.5, 1.0, 1.0], [0.0; 3], Voxels::U8(vec![0, 100, 250])).unwrap();
+        let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+        assert_eq!(values(&out), vec![200.0, 250.0, 300.0]);
+        let out = gradient_magnitude(&f, &GradientParams { output_type: OutputType::SameAsInput }).unwrap();
+        assert_eq!(out.voxel_type(), VoxelType::U8);
+        assert_eq!(values(&out), vec![200.0, 250.0, 255.0]);
+        let one = ScalarField::new([1, 1, 1], [1.0; 3], [0.0; 3], Voxels::I16(vec![-7])).unwrap();
+        assert_eq!(values(&gradient_magnitude(&one, &GradientParams::default()).unwrap()), vec![0.0]);
+    }
+
+    #[test]
+    fn thread_count_does_not_change_output() {
+        let f = random_u16([37, 21, 13], 33);
+        assert_thread_invariant(|| gradient_magnitude(&f, &GradientParams::default()).unwrap());
+    }
+
+    #[test]
+    fn params_round_trip_through_ron() {
+        let q = GradientParams { output_type: OutputType::U16 };
+        assert_eq!(ron::from_str::<GradientParams>(&ron::to_string(&q).unwrap()).unwrap(), q);
+        assert!(ron::from_str::<GradientParams>("(type: U8)").is_err());
+    }
+}

@@ -1,0 +1,407 @@
+//! `filter.smooth`: separable Gaussian smoothing with σ in world units per axis.
+//!
+//! # Algorithm
+//! Direct (FIR) convolution with the sampled Gaussian `g(t) = exp(−t²/2σ²)`, `σ` in voxels
+//! (`σ_world / spacing` per axis, so anisotropic grids are smoothed isotropically in world
+//! space), truncated at `r = ⌈radius·σ⌉` voxels (default `radius = 3`) and normalised to sum 1.
+//! The 3-D kernel is the product of the three 1-D kernels, applied as three 1-D passes by the
+//! separable engine of `filter.resample` (f32 accumulation, parallel, thread-count independent).
+//! Cost is `O(Σ_axes (2r+1))` per voxel; for very large σ a recursive filter (Young & van Vliet
+//! 1995, "Recursive implementation of the Gaussian filter", Signal Processing 44; the IIR that
+//! ITK's `SmoothingRecursiveGaussianImageFilter` uses) would be O(1), at the price of an
+//! approximate kernel. We keep the exact sampled kernel: this filter is also a reference.
+//!
+//! `σ = 0` on an axis, or a σ so small against the spacing that every off-centre weight
+//! underflows to 0, is the identity (the pass is skipped; output is bit-exact input converted).
+//!
+//! # Borders ([`Border`], default `Clamp`)
+//! - `Clamp`: samples outside are the nearest border voxel (replicate / zero-flux Neumann, as
+//!   ITK's `DiscreteGaussianImageFilter`). Constants stay constant.
+//! - `Mirror`: half-sample symmetric reflection `… b a | a b …` (scipy's `reflect`). Constants
+//!   stay constant and the operator is symmetric, so the sum (integral) of the field is
+//!   preserved exactly, whatever the data.
+//! - `Renormalize`: taps outside the field are dropped and the remaining weights renormalised to
+//!   1 (normalised convolution: nothing is assumed outside the field). Constants stay constant.
+//!
+//! All three are identical in the interior (≥ r voxels from every face), where a linear ramp is
+//! reproduced exactly (the kernel is symmetric), and all preserve the sum of a field that is
+//! zero within r of the faces. NaN/Inf voxels spread over their kernel support, as in any
+//! linear filter.
+
+use serde::{Deserialize, Serialize};
+use voxflow::data::ScalarField;
+use voxflow::with_voxels;
+
+use super::resample::{apply_separable, AxisOp};
+use super::{f32_into_voxels, invalid, make_field, FilterError, OutputType, Units};
+
+/// The largest kernel half-width, in voxels, a smoothing will use (beyond it σ is rejected).
+pub const MAX_KERNEL_RADIUS: usize = 4096;
+
+/// How the kernel treats samples beyond the faces of the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Border {
+    /// Replicate the border voxel.
+    #[default]
+    Clamp,
+    /// Half-sample symmetric reflection (sum-preserving).
+    Mirror,
+    /// Drop the taps outside and renormalise the rest.
+    Renormalize,
+}
+
+/// Params of `filter.smooth`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SmoothParams {
+    /// Standard deviation per axis (x, y, z), in `units`; 0 leaves an axis unsmoothed.
+    pub sigma: [f64; 3],
+    /// Units of `sigma` (default world).
+    pub units: Units,
+    /// Kernel half-width in multiples of σ (default 3).
+    pub radius: f64,
+    pub border: Border,
+    /// Output voxel type (default f32).
+    pub output_type: OutputType,
+}
+
+impl Default for SmoothParams {
+    fn default() -> Self {
+        SmoothParams {
+            sigma: [1.0; 3],
+            units: Units::World,
+            radius: 3.0,
+            border: Border::Clamp,
+            output_type: OutputType::F32,
+        }
+    }
+}
+
+/// The normalised sampled Gaussian of standard deviation `sigma` voxels, half-width
+/// `⌈radius·sigma⌉`: `2r + 1` weights, centre at index `r`. `sigma = 0` gives `[1]`; weights
+/// below 1e-10 of the centre are set to 0.
+pub fn gaussian_kernel(sigma: f64, radius: f64) -> Vec<f64> {
+    let r = (radius * sigma).ceil().max(0.0) as usize;
+    if sigma <= 0.0 || r == 0 {
+        return vec![1.0];
+    }
+    let mut k: Vec<f64> = (0..=2 * r)
+        .map(|q| {
+            let t = q as f64 - r as f64;
+            let w = (-t * t / (2.0 * sigma * sigma)).exp();
+            // Weights below 1e-10 of the centre cannot move an f32 result; dropping them makes a
+            // tiny σ exactly the identity.
+            if w < 1e-10 { 0.0 } else { w }
+        })
+        .collect();
+    let sum: f64 = k.iter().sum();
+    k.iter_mut().for_each(|w| *w /= sum);
+    k
+}
+
+/// Index of `s` under half-sample symmetric reflection into `[0, n)`.
+fn mirror(s: isize, n: usize) -> usize {
+    let p = 2 * n as isize;
+    let m = s.rem_euclid(p);
+    if m >= n as isize {
+        (p - 1 - m) as usize
+    } else {
+        m as usize
+    }
+}
+
+/// The 1-D smoothing operator on `n` samples for a kernel of odd length.
+fn gaussian_op(n: usize, kernel: &[f64], border: Border) -> AxisOp {
+    let r = kernel.len() / 2;
+    let mut op = AxisOp::new(n);
+    let mut dense = vec![0f64; n];
+    for i in 0..n {
+        if i >= r && i + r < n {
+            op.push_dense(i - r, kernel);
+            continue;
+        }
+        dense.iter_mut().for_each(|w| *w = 0.0);
+        let mut kept = 0.0;
+        for (q, &w) in kernel.iter().enumerate() {
+            let s = i as isize + q as isize - r as isize;
+            let inside = s >= 0 && (s as usize) < n;
+            match border {
+                Border::Clamp => dense[s.clamp(0, n as isize - 1) as usize] += w,
+                Border::Mirror => dense[mirror(s, n)] += w,
+                Border::Renormalize => {
+                    if inside {
+                        dense[s as usize] += w;
+                        kept += w;
+                    }
+                }
+            }
+        }
+        if border == Border::Renormalize {
+            dense.iter_mut().for_each(|w| *w /= kept);
+        }
+        op.push_dense(0, &dense);
+    }
+    op
+}
+
+/// Smooths `field` with a Gaussian of standard deviation `params.sigma`.
+pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField, FilterError> {
+    if params.sigma.iter().any(|s| !s.is_finite() || *s < 0.0) {
+        return Err(invalid("sigma", format!("must be finite and ≥ 0 on every axis, got {:?}", params.sigma)));
+    }
+    if !(params.radius.is_finite() && params.radius >= 0.5 && params.radius <= 20.0) {
+        return Err(invalid("radius", format!("must be in [0.5, 20] (multiples of σ), got {}", params.radius)));
+    }
+    let (dims, spacing) = (field.dims(), field.spacing());
+    let mut ops: [Option<AxisOp>; 3] = [None, None, None];
+    for a in 0..3 {
+        let sigma_vox = match params.units {
+            Units::World => params.sigma[a] / spacing[a],
+            Units::Index => params.sigma[a],
+        };
+        let r = (params.radius * sigma_vox).ceil();
+        if !(r <= MAX_KERNEL_RADIUS as f64) {
+            return Err(invalid(
+                "sigma",
+                format!(
+                    "σ = {} along {} is {sigma_vox:.1} voxels: a kernel of {r} voxels half-width \
+                     exceeds the limit of {MAX_KERNEL_RADIUS}",
+                    params.sigma[a],
+                    ["x", "y", "z"][a]
+                ),
+            ));
+        }
+        let op = gaussian_op(dims[a], &gaussian_kernel(sigma_vox, params.radius), params.border);
+        if !op.is_identity() {
+            ops[a] = Some(op);
+        }
+    }
+    let data = with_voxels!(field.voxels(), v => apply_separable(v, dims, &ops))?;
+    let voxels = f32_into_voxels(data, params.output_type.resolve(field.voxel_type()))?;
+    make_field(field, dims, spacing, field.origin(), voxels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+    use super::*;
+    use voxflow::data::{VoxelType, Voxels};
+
+    fn p(sigma: [f64; 3], border: Border) -> SmoothParams {
+        SmoothParams {
+            sigma,
+            border,
+            ..Default::default()
+        }
+    }
+
+    const BORDERS: [Border; 3] = [Border::Clamp, Border::Mirror, Border::Renormalize];
+
+    /// f64 reference: direct 3-D convolution with the product kernel, border rule applied per
+    /// tap, no separability, no tables.
+    fn reference(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
+        let [nx, ny, nz] = f.dims();
+        let s = f.spacing();
+        let k: Vec<Vec<f64>> = (0..3).map(|a| gaussian_kernel(params.sigma[a] / s[a], params.radius)).collect();
+        let r: Vec<isize> = k.iter().map(|k| (k.len() / 2) as isize).collect();
+        let map = |x: isize, n: usize| -> Option<usize> {
+            let n_i = n as isize;
+            match params.border {
+                Border::Clamp => Some(x.clamp(0, n_i - 1) as usize),
+                Border::Mirror => {
+                    let mut m = x;
+                    while m < 0 || m >= n_i {
+                        m = if m < 0 { -1 - m } else { 2 * n_i - 1 - m };
+                    }
+                    Some(m as usize)
+                }
+                Border::Renormalize => (x >= 0 && x < n_i).then_some(x as usize),
+            }
+        };
+        let mut out = Vec::with_capacity(f.len());
+        for kk in 0..nz as isize {
+            for j in 0..ny as isize {
+                for i in 0..nx as isize {
+                    let (mut acc, mut wsum) = (0.0, 0.0);
+                    for c in -r[2]..=r[2] {
+                        for b in -r[1]..=r[1] {
+                            for a in -r[0]..=r[0] {
+                                let (Some(x), Some(y), Some(z)) =
+                                    (map(i + a, nx), map(j + b, ny), map(kk + c, nz))
+                                else {
+                                    continue;
+                                };
+                                let w = k[0][(a + r[0]) as usize] * k[1][(b + r[1]) as usize] * k[2][(c + r[2]) as usize];
+                                acc += w * f.value(x, y, z);
+                                wsum += w;
+                            }
+                        }
+                    }
+                    out.push(if params.border == Border::Renormalize { acc / wsum } else { acc });
+                }
+            }
+        }
+        out
+    }
+
+    fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+    }
+
+    #[test]
+    fn kernel_is_normalised_symmetric_with_the_right_variance() {
+        let k = gaussian_kernel(2.5, 5.0);
+        assert_eq!(k.len(), 2 * 13 + 1);
+        assert!((k.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        for q in 0..k.len() {
+            assert_eq!(k[q], k[k.len() - 1 - q]);
+        }
+        let var: f64 = k.iter().enumerate().map(|(q, w)| w * (q as f64 - 13.0).powi(2)).sum();
+        assert!((var / 6.25 - 1.0).abs() < 1e-4, "{var}");
+        assert_eq!(gaussian_kernel(0.0, 3.0), vec![1.0]);
+    }
+
+    #[test]
+    fn matches_direct_3d_reference_for_every_border() {
+        // Tolerance: f32 accumulation of values in ±100 → 1e-3 absolute.
+        let f = random_f32([9, 7, 6], [1.0, 0.5, 2.0], [0.0, 1.0, -3.0], 21);
+        for border in BORDERS {
+            let params = p([1.3, 0.9, 2.5], border);
+            let out = smooth(&f, &params).unwrap();
+            let e = max_abs_diff(&values(&out), &reference(&f, &params));
+            assert!(e < 1e-3, "{border:?}: {e}");
+        }
+        // A kernel wider than the field (r = 9 voxels on 4 voxels): folding several times.
+        let g = random_f32([4, 3, 5], [1.0; 3], [0.0; 3], 22);
+        for border in BORDERS {
+            let params = p([3.0, 0.0, 1.0], border);
+            let e = max_abs_diff(&values(&smooth(&g, &params).unwrap()), &reference(&g, &params));
+            assert!(e < 1e-3, "{border:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn constant_stays_constant_up_to_the_faces() {
+        let f = ScalarField::new([10, 6, 5], [0.5, 1.0, 2.0], [0.0; 3], Voxels::U16(vec![1000; 300])).unwrap();
+        for border in BORDERS {
+            let out = smooth(&f, &p([1.5, 2.0, 3.0], border)).unwrap();
+            let e = values(&out).iter().fold(0f64, |m, v| m.max((v - 1000.0).abs()));
+            assert!(e < 1e-3, "{border:?}: {e}");
+            let mut q = p([1.5, 2.0, 3.0], border);
+            q.output_type = OutputType::SameAsInput;
+            assert_eq!(values(&smooth(&f, &q).unwrap()), vec![1000.0; 300]);
+        }
+    }
+
+    #[test]
+    fn linear_ramp_is_reproduced_in_the_interior() {
+        let ramp = |x: [f64; 3]| 3.0 * x[0] - 2.0 * x[1] + 0.5 * x[2] + 7.0;
+        let f = ScalarField::from_fn::<f32>([20, 16, 14], [0.5, 1.0, 0.8], [1.0, 2.0, 3.0], ramp).unwrap();
+        let sigma = [0.8, 1.2, 0.7]; // r = 5, 4, 3 voxels
+        let r = [5, 4, 3];
+        for border in BORDERS {
+            let out = smooth(&f, &p(sigma, border)).unwrap();
+            let d = out.dims();
+            let mut worst = 0f64;
+            for k in r[2]..d[2] - r[2] {
+                for j in r[1]..d[1] - r[1] {
+                    for i in r[0]..d[0] - r[0] {
+                        let x = out.world_of_index([i as f64, j as f64, k as f64]);
+                        worst = worst.max((out.value(i, j, k) - ramp(x)).abs());
+                    }
+                }
+            }
+            assert!(worst < 1e-4, "{border:?}: {worst}");
+        }
+    }
+
+    #[test]
+    fn sum_is_preserved() {
+        // Mirror: for any data. Tolerance: f32, relative 1e-5.
+        let f = random_u16([11, 9, 8], 23);
+        let sum_in: f64 = values(&f).iter().sum();
+        let out = smooth(&f, &p([2.0, 1.5, 3.0], Border::Mirror)).unwrap();
+        let sum_out: f64 = values(&out).iter().sum();
+        assert!((sum_out / sum_in - 1.0).abs() < 1e-5, "{sum_in} {sum_out}");
+        // Every border: for a blob that vanishes within r of the faces.
+        let blob = ScalarField::from_fn::<f32>([24, 24, 24], [1.0; 3], [-11.5; 3], |x| {
+            let r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+            if r2 < 16.0 { 16.0 - r2 } else { 0.0 }
+        })
+        .unwrap();
+        let sum_in: f64 = values(&blob).iter().sum();
+        for border in BORDERS {
+            let out = smooth(&blob, &p([1.0; 3], border)).unwrap();
+            let sum_out: f64 = values(&out).iter().sum();
+            assert!((sum_out / sum_in - 1.0).abs() < 1e-5, "{border:?}");
+        }
+    }
+
+    #[test]
+    fn tiny_sigma_is_the_identity() {
+        let f = random_u16([7, 5, 4], 24);
+        for sigma in [[0.0; 3], [1e-3, 0.0, 0.05], [0.1, 0.08, 0.15]] {
+            let mut q = p(sigma, Border::Clamp);
+            q.output_type = OutputType::SameAsInput;
+            let out = smooth(&f, &q).unwrap();
+            assert_eq!(out.voxel_type(), VoxelType::U16);
+            assert_eq!(values(&out), values(&f), "{sigma:?}");
+        }
+        let g = random_f32([7, 5, 4], [1.0; 3], [0.0; 3], 28);
+        let out = smooth(&g, &p([0.12, 0.0, 0.1], Border::Mirror)).unwrap();
+        assert_eq!(out.voxels(), g.voxels());
+    }
+
+    #[test]
+    fn index_units_equal_world_units_times_spacing() {
+        let f = random_f32([8, 7, 6], [0.5, 2.0, 1.25], [0.0; 3], 25);
+        let world = smooth(&f, &p([0.75, 3.0, 2.5], Border::Mirror)).unwrap();
+        let index = smooth(
+            &f,
+            &SmoothParams {
+                sigma: [1.5, 1.5, 2.0],
+                units: Units::Index,
+                border: Border::Mirror,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(values(&world), values(&index));
+    }
+
+    #[test]
+    fn bad_params_are_errors() {
+        let f = random_u16([4, 4, 4], 26);
+        for sigma in [[-1.0, 1.0, 1.0], [f64::NAN, 1.0, 1.0], [f64::INFINITY, 0.0, 0.0], [1e9, 1.0, 1.0]] {
+            let e = smooth(&f, &p(sigma, Border::Clamp)).unwrap_err();
+            assert!(e.to_string().contains("sigma"), "{e}");
+        }
+        for radius in [0.0, -1.0, f64::NAN, 100.0] {
+            let q = SmoothParams { radius, ..Default::default() };
+            assert!(smooth(&f, &q).is_err());
+        }
+    }
+
+    #[test]
+    fn thread_count_does_not_change_output() {
+        let f = random_u16([40, 23, 17], 27);
+        for border in BORDERS {
+            assert_thread_invariant(|| smooth(&f, &p([2.0, 1.0, 3.0], border)).unwrap());
+        }
+    }
+
+    #[test]
+    fn params_round_trip_through_ron() {
+        let q = SmoothParams {
+            sigma: [0.5, 0.5, 2.0],
+            units: Units::Index,
+            radius: 4.0,
+            border: Border::Renormalize,
+            output_type: OutputType::SameAsInput,
+        };
+        let s = ron::to_string(&q).unwrap();
+        assert_eq!(ron::from_str::<SmoothParams>(&s).unwrap(), q);
+        assert_eq!(ron::from_str::<SmoothParams>("()").unwrap(), SmoothParams::default());
+        assert!(ron::from_str::<SmoothParams>("(sigmas: (1, 1, 1))").is_err());
+    }
+}

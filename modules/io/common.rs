@@ -1,0 +1,781 @@
+//! Shared machinery of the readers: on-disk sample types and byte order, the file bytes
+//! (memory-mapped), the payload (where the samples are and how they are encoded) and the one
+//! decoder every format goes through.
+//!
+//! The decoder is where the robustness rules live, so each reader only has to parse its
+//! header: sizes are computed with checked arithmetic, the claimed data size is compared with
+//! what the file can hold *before* anything is allocated (for compressed data: with the
+//! 1032:1 bound of deflate), compressed streams are inflated in 1 MiB chunks straight into the
+//! output vector (never more than the claimed size), and the decoded frame is checked against
+//! a memory cap. Samples are converted once, from the mapped file or the inflater's chunk into
+//! the field's storage type; there is no intermediate full copy.
+
+use super::error::IoError;
+use super::formats::{Format, LoadOptions};
+use crate::data::{VoxelType, Voxels};
+use std::io::Read;
+use std::ops::Deref;
+use std::path::{Path, PathBuf};
+
+/// A sample type as stored in a file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DiskType {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    I64,
+    U64,
+    F32,
+    F64,
+}
+
+impl DiskType {
+    /// Bytes per sample.
+    pub fn size(self) -> usize {
+        match self {
+            DiskType::I8 | DiskType::U8 => 1,
+            DiskType::I16 | DiskType::U16 => 2,
+            DiskType::I32 | DiskType::U32 | DiskType::F32 => 4,
+            DiskType::I64 | DiskType::U64 | DiskType::F64 => 8,
+        }
+    }
+    /// numpy-style name (`uint8`, `int16`, `float32` …), as nibabel and `voxflow info` print.
+    pub fn name(self) -> &'static str {
+        match self {
+            DiskType::I8 => "int8",
+            DiskType::U8 => "uint8",
+            DiskType::I16 => "int16",
+            DiskType::U16 => "uint16",
+            DiskType::I32 => "int32",
+            DiskType::U32 => "uint32",
+            DiskType::I64 => "int64",
+            DiskType::U64 => "uint64",
+            DiskType::F32 => "float32",
+            DiskType::F64 => "float64",
+        }
+    }
+    pub fn is_float(self) -> bool {
+        matches!(self, DiskType::F32 | DiskType::F64)
+    }
+    /// The in-memory type a sample of this type is kept in (see [`target_type`]).
+    pub fn voxel_type(self) -> VoxelType {
+        match self {
+            DiskType::U8 => VoxelType::U8,
+            DiskType::I8 | DiskType::I16 => VoxelType::I16,
+            DiskType::U16 => VoxelType::U16,
+            _ => VoxelType::F32,
+        }
+    }
+    /// The disk type that stores a voxel type without conversion.
+    pub fn of_voxel(t: VoxelType) -> DiskType {
+        match t {
+            VoxelType::U8 => DiskType::U8,
+            VoxelType::U16 => DiskType::U16,
+            VoxelType::I16 => DiskType::I16,
+            VoxelType::F32 => DiskType::F32,
+        }
+    }
+}
+
+/// Byte order of multi-byte samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ByteOrder {
+    Little,
+    Big,
+}
+
+impl ByteOrder {
+    pub fn name(self) -> &'static str {
+        match self {
+            ByteOrder::Little => "little-endian",
+            ByteOrder::Big => "big-endian",
+        }
+    }
+}
+
+/// The in-memory type for samples of `disk`, with a rescale `(slope, intercept)` forcing f32.
+/// i8 widens to i16 (exact); 32/64-bit integers and f64 go to f32 (noted when inexact).
+pub fn target_type(disk: DiskType, rescale: Option<(f64, f64)>) -> VoxelType {
+    if rescale.is_some() {
+        VoxelType::F32
+    } else {
+        disk.voxel_type()
+    }
+}
+
+/// The bytes of a file: memory-mapped (large data without a copy) or owned (small, decoded).
+pub(crate) enum Bytes {
+    Mapped(memmap2::Mmap),
+    Owned(Vec<u8>),
+}
+
+impl Deref for Bytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            Bytes::Mapped(m) => m,
+            Bytes::Owned(v) => v,
+        }
+    }
+}
+
+/// Maps a file read-only. An empty file gives an empty buffer (mapping zero bytes fails).
+pub(crate) fn map_file(path: &Path) -> Result<Bytes, IoError> {
+    let file = std::fs::File::open(path).map_err(|e| IoError::os(path, e))?;
+    let len = file.metadata().map_err(|e| IoError::os(path, e))?.len();
+    if len == 0 {
+        return Ok(Bytes::Owned(Vec::new()));
+    }
+    if !file.metadata().map(|m| m.is_file()).unwrap_or(false) {
+        return Err(IoError::invalid(path, "not a regular file"));
+    }
+    // SAFETY: the map is read-only and private to this load; a file truncated by another
+    // process while we read it is the one hazard of mmap, as in every mmap-based reader.
+    match unsafe { memmap2::Mmap::map(&file) } {
+        Ok(m) => Ok(Bytes::Mapped(m)),
+        Err(_) => {
+            // Some file systems cannot map; fall back to reading.
+            let v = std::fs::read(path).map_err(|e| IoError::os(path, e))?;
+            Ok(Bytes::Owned(v))
+        }
+    }
+}
+
+/// How the samples of a payload are encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Encoding {
+    Raw,
+    /// gzip (or a zlib stream: recognised by its first bytes, as MetaIO and teem accept both).
+    Gzip,
+    Zlib,
+}
+
+/// Where the samples are: `bytes[offset..]`, encoded, then `skip` decoded bytes to skip.
+pub(crate) struct Payload {
+    pub bytes: Bytes,
+    pub offset: usize,
+    pub encoding: Encoding,
+    pub skip: u64,
+    /// Order of the samples in the payload (may differ from the file's, e.g. text decoded to
+    /// little-endian bytes).
+    pub order: ByteOrder,
+    /// The file the payload comes from (a detached data file for .nhdr / .mhd).
+    pub file: PathBuf,
+}
+
+/// What a reader found in a header: geometry, sample type and the payload.
+pub(crate) struct Parsed {
+    pub format: Format,
+    pub dims: [usize; 3],
+    pub frames: usize,
+    pub disk: DiskType,
+    /// Byte order as the file states it (`None` for 1-byte samples and text).
+    pub byte_order: Option<ByteOrder>,
+    pub spacing: [f64; 3],
+    pub origin: [f64; 3],
+    pub direction: [[f64; 3]; 3],
+    /// What the orientation came from (e.g. `NIfTI sform (scanner)`, `NRRD space: RAS`).
+    pub orientation: String,
+    /// `value = slope · stored + intercept`, when not the identity.
+    pub rescale: Option<(f64, f64)>,
+    pub payload: Payload,
+    pub notes: Vec<String>,
+}
+
+impl Parsed {
+    pub fn dims4(&self) -> Vec<usize> {
+        let mut d = self.dims.to_vec();
+        if self.frames > 1 {
+            d.push(self.frames);
+        }
+        d
+    }
+}
+
+/// Default memory cap: the machine's physical memory (Linux), else 16 GiB.
+pub(crate) fn memory_cap(opts: &LoadOptions) -> u64 {
+    if let Some(c) = opts.max_bytes {
+        return c;
+    }
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("MemTotal:"))?.to_owned();
+            let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+            kb.checked_mul(1024)
+        })
+        .unwrap_or(16 << 30)
+}
+
+/// Deflate never expands more than 1032:1; a claim beyond that is a lie.
+const MAX_INFLATE_RATIO: u64 = 1032;
+const CHUNK: usize = 1 << 20;
+
+/// Counters of samples that a conversion to f32 could not keep exactly.
+#[derive(Default)]
+struct Loss {
+    inexact: u64,
+}
+
+/// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.
+pub(crate) fn decode_frames(
+    path: &Path,
+    p: &Parsed,
+    first: usize,
+    n: usize,
+    opts: &LoadOptions,
+    notes: &mut Vec<String>,
+    mut each: impl FnMut(usize, Voxels) -> Result<(), IoError>,
+) -> Result<(), IoError> {
+    let pl = &p.payload;
+    let file = pl.file.as_path();
+    let lie = |msg: String| IoError::invalid(path, msg);
+    if p.dims.contains(&0) || p.frames == 0 {
+        return Err(lie(format!("dims {:?} × {} frames: every size must be ≥ 1", p.dims, p.frames)));
+    }
+    if first + n > p.frames {
+        return Err(lie(format!(
+            "frame {} requested but the file has {} frame(s)",
+            first + n - 1,
+            p.frames
+        )));
+    }
+    let count = crate::data::checked_voxel_count(p.dims)
+        .ok_or_else(|| lie(format!("dims {:?} overflow the address space", p.dims)))?;
+    let es = p.disk.size();
+    let frame_bytes = count
+        .checked_mul(es)
+        .ok_or_else(|| lie(format!("dims {:?} overflow the address space", p.dims)))?;
+    let total = (frame_bytes as u64)
+        .checked_mul(p.frames as u64)
+        .and_then(|t| t.checked_add(pl.skip))
+        .ok_or_else(|| lie(format!("dims {:?} × {} frames overflow", p.dims, p.frames)))?;
+    let target = target_type(p.disk, p.rescale);
+    let out_bytes = (count as u64) * target.size() as u64;
+    let cap = memory_cap(opts);
+    if out_bytes > cap {
+        return Err(IoError::TooLarge {
+            path: path.to_path_buf(),
+            needed: out_bytes,
+            cap,
+        });
+    }
+    if pl.offset > pl.bytes.len() {
+        return Err(IoError::data(
+            file,
+            pl.offset as u64,
+            format!("data should start at byte {} but the file has only {} bytes", pl.offset, pl.bytes.len()),
+        ));
+    }
+    let src = &pl.bytes[pl.offset..];
+    let avail = src.len() as u64;
+    let expect_what = || {
+        format!(
+            "{} × {} frame(s) of {} ({} bytes)",
+            dims_str(&p.dims),
+            p.frames,
+            p.disk.name(),
+            total - pl.skip
+        )
+    };
+    let mut reader: Box<dyn Read + '_> = match pl.encoding {
+        Encoding::Raw => {
+            if avail < total {
+                return Err(IoError::data(
+                    file,
+                    pl.offset as u64,
+                    format!(
+                        "truncated: expected {} starting here, the file has only {} bytes left",
+                        expect_what(),
+                        avail
+                    ),
+                ));
+            }
+            Box::new(src)
+        }
+        Encoding::Gzip | Encoding::Zlib => {
+            if total > avail.saturating_mul(MAX_INFLATE_RATIO).saturating_add(1 << 16) {
+                return Err(IoError::data(
+                    file,
+                    pl.offset as u64,
+                    format!(
+                        "the header claims {} but {} compressed bytes cannot inflate to that much",
+                        expect_what(),
+                        avail
+                    ),
+                ));
+            }
+            let gz = src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b;
+            if gz {
+                Box::new(flate2::read::MultiGzDecoder::new(src))
+            } else if src.len() >= 2 && (src[0] & 0x0f) == 8 && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0 {
+                Box::new(flate2::read::ZlibDecoder::new(src))
+            } else {
+                return Err(IoError::data(
+                    file,
+                    pl.offset as u64,
+                    format!(
+                        "expected {} compressed data (gzip 1f 8b or a zlib header), found {}",
+                        if pl.encoding == Encoding::Gzip { "gzip" } else { "zlib" },
+                        hex_preview(src)
+                    ),
+                ));
+            }
+        }
+    };
+    let compressed = pl.encoding != Encoding::Raw;
+    let mut pos: u64 = 0; // decoded bytes consumed so far
+    let mut buf = vec![0u8; CHUNK.min(frame_bytes.max(es))];
+    let skip_to = pl.skip + (first as u64) * frame_bytes as u64;
+    while pos < skip_to {
+        let want = ((skip_to - pos) as usize).min(buf.len());
+        let got = read_full(&mut reader, &mut buf[..want], file, pl.offset, compressed, pos)?;
+        if got < want {
+            return Err(truncated(file, pl, compressed, pos + got as u64, total));
+        }
+        pos += want as u64;
+        check_cancel(path, opts)?;
+    }
+    let mut loss = Loss::default();
+    for f in first..first + n {
+        let mut out = alloc_voxels(target, if compressed { count.min(CHUNK) } else { count });
+        let mut done = 0usize;
+        while done < frame_bytes {
+            let want = (frame_bytes - done).min(buf.len());
+            let got = read_full(&mut reader, &mut buf[..want], file, pl.offset, compressed, pos)?;
+            if got < want {
+                return Err(truncated(file, pl, compressed, pos + got as u64, total));
+            }
+            convert(&buf[..want], p.disk, pl.order, p.rescale, &mut out, &mut loss);
+            done += want;
+            pos += want as u64;
+            check_cancel(path, opts)?;
+            if let Some(pr) = opts.progress {
+                let all = (n * frame_bytes) as f64;
+                pr((((f - first) * frame_bytes + done) as f64 / all) as f32);
+            }
+        }
+        each(f, out)?;
+    }
+    if loss.inexact > 0 {
+        notes.push(format!(
+            "{} sample(s) of {} are not exactly representable in f32 and were rounded",
+            loss.inexact,
+            p.disk.name()
+        ));
+    }
+    Ok(())
+}
+
+fn truncated(file: &Path, pl: &Payload, compressed: bool, at: u64, total: u64) -> IoError {
+    if compressed {
+        IoError::data(
+            file,
+            pl.offset as u64,
+            format!(
+                "compressed data starting here inflates to only {at} bytes, expected {total} (truncated file?)"
+            ),
+        )
+    } else {
+        IoError::data(file, pl.offset as u64 + at, format!("truncated: expected {total} bytes of data"))
+    }
+}
+
+fn check_cancel(path: &Path, opts: &LoadOptions) -> Result<(), IoError> {
+    match opts.cancel {
+        Some(c) if c() => Err(IoError::Cancelled {
+            path: path.to_path_buf(),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Reads until `buf` is full or the stream ends; returns the bytes read.
+fn read_full(
+    r: &mut dyn Read,
+    buf: &mut [u8],
+    file: &Path,
+    offset: usize,
+    compressed: bool,
+    pos: u64,
+) -> Result<usize, IoError> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(e) => {
+                return Err(IoError::data(
+                    file,
+                    offset as u64,
+                    if compressed {
+                        format!("compressed data starting here does not inflate (after {} bytes): {e}", pos + got as u64)
+                    } else {
+                        format!("read error: {e}")
+                    },
+                ))
+            }
+        }
+    }
+    Ok(got)
+}
+
+pub(crate) fn alloc_voxels(t: VoxelType, cap: usize) -> Voxels {
+    match t {
+        VoxelType::U8 => Voxels::U8(Vec::with_capacity(cap)),
+        VoxelType::U16 => Voxels::U16(Vec::with_capacity(cap)),
+        VoxelType::I16 => Voxels::I16(Vec::with_capacity(cap)),
+        VoxelType::F32 => Voxels::F32(Vec::with_capacity(cap)),
+    }
+}
+
+macro_rules! samples {
+    ($buf:expr, $t:ty, $order:expr) => {{
+        const N: usize = std::mem::size_of::<$t>();
+        let big = $order == ByteOrder::Big;
+        $buf.chunks_exact(N).map(move |c| {
+            let a: [u8; N] = c.try_into().unwrap_or([0; N]);
+            if big {
+                <$t>::from_be_bytes(a)
+            } else {
+                <$t>::from_le_bytes(a)
+            }
+        })
+    }};
+}
+
+/// Converts a chunk of samples (a whole number of them) and appends it to `out`.
+fn convert(
+    buf: &[u8],
+    disk: DiskType,
+    order: ByteOrder,
+    rescale: Option<(f64, f64)>,
+    out: &mut Voxels,
+    loss: &mut Loss,
+) {
+    const EXACT: f64 = (1u64 << 24) as f64;
+    match (disk, out) {
+        (DiskType::U8, Voxels::U8(v)) => v.extend_from_slice(buf),
+        (DiskType::I8, Voxels::I16(v)) => v.extend(buf.iter().map(|&b| i16::from(b as i8))),
+        (DiskType::U16, Voxels::U16(v)) => v.extend(samples!(buf, u16, order)),
+        (DiskType::I16, Voxels::I16(v)) => v.extend(samples!(buf, i16, order)),
+        (DiskType::F32, Voxels::F32(v)) if rescale.is_none() => v.extend(samples!(buf, f32, order)),
+        (_, Voxels::F32(v)) => {
+            let (s, i) = rescale.unwrap_or((1.0, 0.0));
+            let mut push = |x: f64, exact_in: bool| {
+                let y = x * s + i;
+                let z = y as f32;
+                if exact_in && rescale.is_none() && y.is_finite() && f64::from(z) != y {
+                    loss.inexact += 1;
+                }
+                v.push(z);
+            };
+            match disk {
+                DiskType::I8 => buf.iter().for_each(|&b| push(f64::from(b as i8), false)),
+                DiskType::U8 => buf.iter().for_each(|&b| push(f64::from(b), false)),
+                DiskType::I16 => samples!(buf, i16, order).for_each(|x| push(f64::from(x), false)),
+                DiskType::U16 => samples!(buf, u16, order).for_each(|x| push(f64::from(x), false)),
+                DiskType::I32 => samples!(buf, i32, order).for_each(|x| push(f64::from(x), f64::from(x).abs() > EXACT)),
+                DiskType::U32 => samples!(buf, u32, order).for_each(|x| push(f64::from(x), f64::from(x) > EXACT)),
+                DiskType::I64 => samples!(buf, i64, order).for_each(|x| push(x as f64, true)),
+                DiskType::U64 => samples!(buf, u64, order).for_each(|x| push(x as f64, true)),
+                DiskType::F32 => samples!(buf, f32, order).for_each(|x| push(f64::from(x), false)),
+                DiskType::F64 => samples!(buf, f64, order).for_each(|x| push(x, true)),
+            }
+        }
+        // target_type() pairs every disk type with one of the arms above.
+        _ => {}
+    }
+}
+
+pub(crate) fn dims_str(d: &[usize]) -> String {
+    d.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("×")
+}
+
+pub(crate) fn hex_preview(b: &[u8]) -> String {
+    if b.is_empty() {
+        return "end of file".into();
+    }
+    b.iter().take(4).map(|x| format!("{x:02x}")).collect::<Vec<_>>().join(" ")
+}
+
+/// 1-based line and column of byte `pos` in `text`.
+pub(crate) fn line_col(text: &[u8], pos: usize) -> (usize, usize) {
+    let pos = pos.min(text.len());
+    let before = &text[..pos];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let col = pos - before.iter().rposition(|&b| b == b'\n').map(|p| p + 1).unwrap_or(0) + 1;
+    (line, col)
+}
+
+/// Parses `count` whitespace- or comma-separated numbers of `text[start..]` into little-endian
+/// samples of `disk`. Integer types accept only integral values within range. Errors give the
+/// `line:col` in the file (`text` is the whole file). Returns the bytes and where parsing stopped.
+pub(crate) fn parse_ascii(
+    path: &Path,
+    text: &[u8],
+    start: usize,
+    disk: DiskType,
+    count: usize,
+) -> Result<(Vec<u8>, usize), IoError> {
+    let region = text.len().saturating_sub(start);
+    // Each number takes at least one character and one separator.
+    if count > region / 2 + 1 {
+        let (l, c) = line_col(text, start);
+        return Err(IoError::syntax(
+            path,
+            l,
+            c,
+            format!("expected {count} numbers of text data, but only {region} bytes remain"),
+        ));
+    }
+    let bytes_len = count
+        .checked_mul(disk.size())
+        .ok_or_else(|| IoError::invalid(path, "data size overflows"))?;
+    let mut out = Vec::with_capacity(bytes_len);
+    let mut i = start;
+    let mut n = 0;
+    while n < count {
+        while i < text.len() && (text[i].is_ascii_whitespace() || text[i] == b',') {
+            i += 1;
+        }
+        if i >= text.len() {
+            let (l, c) = line_col(text, i);
+            return Err(IoError::syntax(
+                path,
+                l,
+                c,
+                format!("text data ends after {n} of {count} numbers"),
+            ));
+        }
+        let s0 = i;
+        while i < text.len() && !(text[i].is_ascii_whitespace() || text[i] == b',') {
+            i += 1;
+        }
+        let tok = std::str::from_utf8(&text[s0..i]).unwrap_or("");
+        let bad = |what: &str| {
+            let (l, c) = line_col(text, s0);
+            IoError::syntax(path, l, c, format!("expected {what}, found `{}`", tok.chars().take(40).collect::<String>()))
+        };
+        let v: f64 = tok.parse().map_err(|_| bad(&format!("a number ({})", disk.name())))?;
+        macro_rules! int {
+            ($t:ty) => {{
+                if v.fract() != 0.0 || v < <$t>::MIN as f64 || v > <$t>::MAX as f64 {
+                    return Err(bad(&format!("an integer in the range of {}", disk.name())));
+                }
+                // Parse integers exactly (f64 loses precision beyond 2^53).
+                let x: $t = tok.parse().unwrap_or(v as $t);
+                out.extend_from_slice(&x.to_le_bytes());
+            }};
+        }
+        match disk {
+            DiskType::I8 => int!(i8),
+            DiskType::U8 => int!(u8),
+            DiskType::I16 => int!(i16),
+            DiskType::U16 => int!(u16),
+            DiskType::I32 => int!(i32),
+            DiskType::U32 => int!(u32),
+            DiskType::I64 => int!(i64),
+            DiskType::U64 => int!(u64),
+            DiskType::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
+            DiskType::F64 => out.extend_from_slice(&v.to_le_bytes()),
+        }
+        n += 1;
+    }
+    Ok((out, i))
+}
+
+/// Inflates a zlib (or gzip) buffer, refusing more than `cap` bytes of output.
+pub(crate) fn inflate_capped(file: &Path, offset: usize, src: &[u8], cap: usize) -> Result<Vec<u8>, IoError> {
+    let mut out = Vec::with_capacity(cap.min(CHUNK));
+    let r: Box<dyn Read> = if src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b {
+        Box::new(flate2::read::MultiGzDecoder::new(src))
+    } else {
+        Box::new(flate2::read::ZlibDecoder::new(src))
+    };
+    let mut lim = r.take(cap as u64 + 1);
+    lim.read_to_end(&mut out).map_err(|e| {
+        IoError::data(file, offset as u64, format!("compressed block does not inflate: {e}"))
+    })?;
+    if out.len() > cap {
+        return Err(IoError::data(
+            file,
+            offset as u64,
+            format!("compressed block inflates to more than the {cap} bytes it should hold"),
+        ));
+    }
+    Ok(out)
+}
+
+/// Header text helpers shared by the key/value formats (NRRD, MetaImage, VTK, Amira).
+pub(crate) fn parse_f64s(s: &str) -> Option<Vec<f64>> {
+    s.split(|c: char| c.is_whitespace() || c == ',' || c == '(' || c == ')')
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse::<f64>().ok())
+        .collect()
+}
+
+pub(crate) fn parse_usizes(s: &str) -> Option<Vec<usize>> {
+    s.split_whitespace().map(|t| t.parse::<usize>().ok()).collect()
+}
+
+/// Splits a column vector from `direction · spacing` vectors: spacing = lengths, direction =
+/// unit columns. An axis-aligned vector gives its |component| exactly (no sqrt round-off).
+pub(crate) fn split_axes(vecs: [[f64; 3]; 3]) -> Option<([f64; 3], [[f64; 3]; 3])> {
+    let mut spacing = [0.0; 3];
+    let mut dir = [[0.0; 3]; 3];
+    for (a, v) in vecs.iter().enumerate() {
+        let nz: Vec<usize> = (0..3).filter(|&r| v[r] != 0.0).collect();
+        let len = if nz.len() == 1 {
+            v[nz[0]].abs()
+        } else {
+            (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+        };
+        if !(len.is_finite() && len > 0.0) {
+            return None;
+        }
+        spacing[a] = len;
+        for r in 0..3 {
+            dir[r][a] = v[r] / len;
+        }
+    }
+    Some((spacing, dir))
+}
+
+pub(crate) fn is_identity(d: &[[f64; 3]; 3]) -> bool {
+    *d == crate::data::IDENTITY3
+}
+
+/// Finds the next line of `b` from `pos`: returns (line without CR/LF, position after it).
+pub(crate) fn next_line(b: &[u8], pos: usize) -> Option<(&[u8], usize)> {
+    if pos >= b.len() {
+        return None;
+    }
+    let end = b[pos..].iter().position(|&c| c == b'\n').map(|k| pos + k);
+    let (line, next) = match end {
+        Some(e) => (&b[pos..e], e + 1),
+        None => (&b[pos..], b.len()),
+    };
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    Some((line, next))
+}
+
+/// A small deterministic PRNG (xorshift64*) for the fuzz-style tests of every parser.
+#[cfg(test)]
+pub(crate) struct Rng(pub u64);
+#[cfg(test)]
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+    /// A random mutation of `v`: truncation, byte flips, digit changes, inserted or removed
+    /// bytes.
+    pub fn mutate(&mut self, v: &[u8]) -> Vec<u8> {
+        let mut m = v.to_vec();
+        let k = 1 + self.below(4);
+        for _ in 0..k {
+            if m.is_empty() {
+                break;
+            }
+            let at = self.below(m.len());
+            match self.below(7) {
+                0 => m.truncate(at),
+                1 => m[at] = self.next() as u8,
+                2 => m[at] ^= 1 << self.below(8),
+                3 => m[at] = b"0123456789-9"[self.below(12)],
+                4 => {
+                    let b = self.next() as u8;
+                    m.insert(at, b)
+                }
+                5 => {
+                    m.remove(at);
+                }
+                _ => {
+                    // Duplicate a run of digits to inflate a number.
+                    let end = (at + 1 + self.below(6)).min(m.len());
+                    let run: Vec<u8> = m[at..end].to_vec();
+                    for (o, b) in run.into_iter().enumerate() {
+                        m.insert(at + o, b);
+                    }
+                }
+            }
+        }
+        m
+    }
+}
+
+/// Writes `bytes` into a fresh temp dir file for tests; returns the path.
+#[cfg(test)]
+pub(crate) fn test_file(name: &str, bytes: &[u8]) -> PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "voxflow-io-test-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Test data folder: `VOXFLOW_DATA`, else `../shared/data` beside the crate; `None` (with a
+/// message) when neither exists. A set `VOXFLOW_DATA` that lacks a file makes tests fail.
+#[cfg(test)]
+pub(crate) fn data_file(name: &str) -> Option<PathBuf> {
+    match std::env::var_os("VOXFLOW_DATA") {
+        Some(d) => {
+            let p = PathBuf::from(d).join(name);
+            assert!(p.is_file(), "VOXFLOW_DATA is set but {} is missing", p.display());
+            Some(p)
+        }
+        None => {
+            let d = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data"));
+            let p = d.join(name);
+            if p.is_file() {
+                Some(p)
+            } else {
+                eprintln!("skipped: VOXFLOW_DATA not set and ../shared/data missing ({name})");
+                None
+            }
+        }
+    }
+}
+
+/// Runs a loader over mutations of a valid file: each must give Ok or Err, never panic.
+#[cfg(test)]
+pub(crate) fn fuzz(name: &str, valid: &[u8], cases: usize, seed: u64, extra: &[(&str, &[u8])]) {
+    let mut rng = Rng(seed);
+    let dir = test_file(name, valid).parent().unwrap().to_path_buf();
+    for (n, b) in extra {
+        std::fs::write(dir.join(n), b).unwrap();
+    }
+    let p = dir.join(name);
+    let opts = LoadOptions {
+        max_bytes: Some(64 << 20),
+        ..Default::default()
+    };
+    for case in 0..cases {
+        let m = rng.mutate(valid);
+        std::fs::write(&p, &m).unwrap();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let _ = super::formats::load(&p, &opts);
+            let _ = super::info::info(&p, &opts);
+        }));
+        assert!(r.is_ok(), "{name}: case {case} panicked; input saved at {}", p.display());
+    }
+}

@@ -1,0 +1,227 @@
+//! Format choice and the `load` entry point.
+//!
+//! The format comes from `LoadOptions::format`, else from the file name (`.nrrd`, `.nhdr`,
+//! `.nii`, `.nii.gz`, `.hdr`, `.vtk`, `.vti`, `.mhd`, `.mha`, `.am`, `.raw`), else from the
+//! first bytes (magic lines such as `NRRD0004`, `# vtk DataFile`, `# AmiraMesh`, the NIfTI
+//! `sizeof_hdr` = 348, gzip). Each reader parses its header into a `Parsed` description; the
+//! shared decoder in `common` then turns the payload into voxels of the field's storage type.
+
+use super::common::{self, ByteOrder, DiskType, Parsed};
+use super::error::IoError;
+use super::raw::RawParams;
+use crate::data::ScalarField;
+use std::path::Path;
+
+/// A file format the readers know.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Format {
+    /// NRRD (`.nrrd` attached, `.nhdr` + detached data).
+    Nrrd,
+    /// NIfTI-1 (`.nii`, `.nii.gz`, `.hdr` + `.img`).
+    Nifti,
+    /// VTK legacy `STRUCTURED_POINTS` (`.vtk`).
+    VtkLegacy,
+    /// VTK XML `ImageData` (`.vti`).
+    Vti,
+    /// MetaImage (`.mhd` + data, `.mha`).
+    MetaImage,
+    /// AmiraMesh uniform lattice (`.am`).
+    Amira,
+    /// Headerless samples described by [`RawParams`].
+    Raw,
+}
+
+impl Format {
+    /// Display name, as `voxflow info` prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Nrrd => "NRRD",
+            Format::Nifti => "NIfTI-1",
+            Format::VtkLegacy => "VTK legacy",
+            Format::Vti => "VTK XML ImageData",
+            Format::MetaImage => "MetaImage",
+            Format::Amira => "AmiraMesh",
+            Format::Raw => "raw",
+        }
+    }
+
+    /// The format a file name implies, if any.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
+        let name = name.strip_suffix(".gz").map(|s| s.to_owned()).unwrap_or(name);
+        let ext = name.rsplit_once('.')?.1;
+        Some(match ext {
+            "nrrd" | "nhdr" => Format::Nrrd,
+            "nii" | "hdr" | "img" => Format::Nifti,
+            "vtk" => Format::VtkLegacy,
+            "vti" => Format::Vti,
+            "mhd" | "mha" => Format::MetaImage,
+            "am" | "amiramesh" => Format::Amira,
+            "raw" => Format::Raw,
+            _ => return None,
+        })
+    }
+
+    /// The format the first bytes of a file show, if any.
+    pub fn sniff(b: &[u8]) -> Option<Format> {
+        let starts = |s: &[u8]| b.len() >= s.len() && b[..s.len()].eq_ignore_ascii_case(s);
+        if starts(b"NRRD") {
+            Some(Format::Nrrd)
+        } else if starts(b"# vtk DataFile") {
+            Some(Format::VtkLegacy)
+        } else if starts(b"# AmiraMesh") || starts(b"# Avizo") {
+            Some(Format::Amira)
+        } else if (starts(b"<?xml") || starts(b"<VTKFile"))
+            && b[..b.len().min(4096)].windows(9).any(|w| w == b"ImageData")
+        {
+            Some(Format::Vti)
+        } else if b.len() >= 348
+            && (b[..4] == 348i32.to_le_bytes() || b[..4] == 348i32.to_be_bytes())
+        {
+            Some(Format::Nifti)
+        } else if starts(&[0x1f, 0x8b]) {
+            // A gzip file without a telling name: NIfTI is the usual suspect.
+            Some(Format::Nifti)
+        } else if starts(b"ObjectType") || starts(b"NDims") {
+            Some(Format::MetaImage)
+        } else {
+            None
+        }
+    }
+}
+
+/// How to load a file.
+#[derive(Clone, Copy, Default)]
+pub struct LoadOptions<'a> {
+    /// Force a format (else by file name, then by content).
+    pub format: Option<Format>,
+    /// Layout of a headerless file (required for [`Format::Raw`]).
+    pub raw: Option<RawParams>,
+    /// Frame (4th index) of a 4D file to load; 0 for 3D files.
+    pub frame: usize,
+    /// Memory cap for the decoded frame in bytes (default: physical memory).
+    pub max_bytes: Option<u64>,
+    /// Polled between 1 MiB chunks; returning true aborts with [`IoError::Cancelled`].
+    pub cancel: Option<&'a (dyn Fn() -> bool + Sync)>,
+    /// Called with the fraction done (0..=1) while decoding.
+    pub progress: Option<&'a (dyn Fn(f32) + Sync)>,
+}
+
+/// What was read besides the voxels.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FieldMeta {
+    pub format: Format,
+    /// Sample type in the file (the field keeps u8/u16/i16/f32; see `notes` for conversions).
+    pub stored_type_on_disk: DiskType,
+    /// Byte order of the file's samples (`None` for 1-byte samples and text encodings).
+    pub byte_order: Option<ByteOrder>,
+    /// All dims of the file, x fastest: 3 entries, or 4 for a time series.
+    pub dims4: Vec<usize>,
+    /// The frame loaded (0 for 3D files).
+    pub frame: usize,
+    /// `value = slope · stored + intercept` applied while loading, if not the identity.
+    pub rescale: Option<(f64, f64)>,
+    /// Where the orientation came from (e.g. `NIfTI sform (code 2)`), or `none`.
+    pub orientation: String,
+    /// NaN/±Inf voxels in the loaded frame. They are kept as they are (f32 data only) and
+    /// skipped by `ScalarField::stats`; downstream modules decide how to treat them.
+    pub non_finite: usize,
+    /// Conversions and oddities worth telling the user (type widening, ignored fields …).
+    pub notes: Vec<String>,
+}
+
+/// A loaded field and its metadata.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub field: ScalarField,
+    pub meta: FieldMeta,
+}
+
+/// Picks the format and runs the reader's header parser.
+pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
+    let format = match opts.format {
+        Some(f) => f,
+        None => match Format::from_path(path) {
+            Some(Format::Raw) if opts.raw.is_none() => {
+                return Err(IoError::invalid(
+                    path,
+                    "a .raw file has no header: give its dims, type, byte order and spacing as raw parameters",
+                ))
+            }
+            Some(f) => f,
+            None => {
+                if opts.raw.is_some() {
+                    Format::Raw
+                } else {
+                    let bytes = common::map_file(path)?;
+                    Format::sniff(&bytes).ok_or_else(|| {
+                        IoError::unsupported(
+                            path,
+                            "unknown file type (by name and by content); known: .nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am, or raw with parameters",
+                        )
+                    })?
+                }
+            }
+        },
+    };
+    match format {
+        Format::Nrrd => super::nrrd::parse(path),
+        Format::Nifti => super::nifti::parse(path),
+        Format::VtkLegacy => super::vtk::parse_legacy(path),
+        Format::Vti => super::vtk::parse_vti(path),
+        Format::MetaImage => super::metaimage::parse(path),
+        Format::Amira => super::amira::parse(path),
+        Format::Raw => match &opts.raw {
+            Some(r) => super::raw::parse(path, r),
+            None => Err(IoError::invalid(path, "raw format needs raw parameters (dims, type, …)")),
+        },
+    }
+}
+
+pub(crate) fn build_field(path: &Path, p: &Parsed, voxels: crate::data::Voxels) -> Result<ScalarField, IoError> {
+    let f = ScalarField::new(p.dims, p.spacing, p.origin, voxels)
+        .map_err(|e| IoError::invalid(path, e.to_string()))?;
+    if p.direction.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(IoError::invalid(path, format!("orientation is not finite: {:?}", p.direction)));
+    }
+    Ok(f.with_direction(p.direction))
+}
+
+/// Loads one frame of a file as a field (format by `opts.format`, name or content).
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
+    let p = parse(path, opts)?;
+    let mut notes = p.notes.clone();
+    let mut field = None;
+    common::decode_frames(path, &p, opts.frame, 1, opts, &mut notes, |_, v| {
+        field = Some(build_field(path, &p, v)?);
+        Ok(())
+    })?;
+    let field = field.ok_or_else(|| IoError::invalid(path, "no frame decoded"))?;
+    let non_finite = if field.voxel_type() == crate::data::VoxelType::F32 {
+        field.stats().non_finite
+    } else {
+        0
+    };
+    if non_finite > 0 {
+        notes.push(format!(
+            "{non_finite} NaN/Inf voxel(s) kept as they are; value range and mean skip them"
+        ));
+    }
+    if p.frames > 1 {
+        notes.push(format!("frame {} of {} loaded", opts.frame, p.frames));
+    }
+    Ok(Loaded {
+        meta: FieldMeta {
+            format: p.format,
+            stored_type_on_disk: p.disk,
+            byte_order: p.byte_order,
+            dims4: p.dims4(),
+            frame: opts.frame,
+            rescale: p.rescale,
+            orientation: p.orientation.clone(),
+            non_finite,
+            notes,
+        },
+        field,
+    })
+}

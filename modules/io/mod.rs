@@ -1,0 +1,30 @@
+//! Data in and out: readers for the volume formats users have, the NRRD writer and `info`.
+//!
+//! Entry points: [`load`] (one frame of a file as a [`ScalarField`](crate::data::ScalarField)
+//! plus [`FieldMeta`]), [`info`] (what `voxflow info` prints) and [`save_nrrd`]. Each format
+//! file parses its header into a description; `common` holds the one decoder they share, where
+//! sizes are checked against the file and the memory cap before anything is allocated.
+//!
+//! Crates: `nifti` (NIfTI-1 header), `flate2` (gzip/zlib), `memmap2` (large files without a
+//! copy), `base64` (VTK XML). NRRD, MetaImage, VTK legacy/XML (the small ImageData subset;
+//! `vtkio` would pull a full XML stack and mesh model for it), AmiraMesh and raw are by hand:
+//! no maintained crate reads them.
+
+pub mod amira;
+mod common;
+pub mod error;
+pub mod formats;
+pub mod info;
+pub mod metaimage;
+pub mod nifti;
+pub mod nrrd;
+pub mod raw;
+pub mod save;
+pub mod vtk;
+
+pub use common::{target_type, ByteOrder, DiskType};
+pub use error::IoError;
+pub use formats::{load, FieldMeta, Format, LoadOptions, Loaded};
+pub use info::{info, Info};
+pub use raw::RawParams;
+pub use save::{nrrd_header, save_nrrd};

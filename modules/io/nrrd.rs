@@ -1,0 +1,635 @@
+//! NRRD reader (`.nrrd` with attached data, `.nhdr` with a detached data file).
+//!
+//! Reference: "Definition of NRRD File Format", teem, <https://teem.sourceforge.net/nrrd/format.html>
+//! (NRRD0001–NRRD0005). Implemented by hand: no maintained Rust crate reads NRRD.
+//!
+//! Supported: all scalar types (every spelling of the spec), `endian`, encodings `raw`,
+//! `gzip`/`gz`, `text`/`txt`/`ascii` and `hex`; `sizes`, `spacings`, `space directions`,
+//! `space origin`, `space` / `space dimension`, `kinds`, `data file` (single file, relative to
+//! the header), `line skip`, `byte skip` (including -1 for raw data at the end of the file).
+//! Axes: up to three spatial axes (those with a space direction, or the first three) plus one
+//! trailing non-spatial axis read as frames (a 4D series). A leading non-spatial axis of size
+//! > 1 (vector/RGB data) is refused rather than silently mis-read. `bzip2` and multi-file
+//! `data file: LIST` / format strings are reported as unsupported.
+//!
+//! Geometry: world = origin + Σ index_a · direction_a (space directions carry the spacing).
+//! Coordinates are kept in the file's `space` (RAS, LPS …), which is named in `orientation`.
+
+use super::common::{self, ByteOrder, DiskType, Encoding, Parsed, Payload};
+use super::error::IoError;
+use super::formats::Format;
+use crate::data::IDENTITY3;
+use std::path::Path;
+
+pub(crate) fn disk_type(s: &str) -> Option<DiskType> {
+    Some(match s.trim() {
+        "signed char" | "int8" | "int8_t" => DiskType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => DiskType::U8,
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            DiskType::I16
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DiskType::U16,
+        "int" | "signed int" | "int32" | "int32_t" => DiskType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => DiskType::U32,
+        "longlong" | "long long" | "long long int" | "signed long long" | "signed long long int"
+        | "int64" | "int64_t" => DiskType::I64,
+        "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => {
+            DiskType::U64
+        }
+        "float" => DiskType::F32,
+        "double" => DiskType::F64,
+        _ => return None,
+    })
+}
+
+/// The NRRD spelling of a voxel type, as `save_nrrd` writes it.
+pub(crate) fn type_name(t: DiskType) -> &'static str {
+    match t {
+        DiskType::I8 => "int8",
+        DiskType::U8 => "uint8",
+        DiskType::I16 => "int16",
+        DiskType::U16 => "uint16",
+        DiskType::I32 => "int32",
+        DiskType::U32 => "uint32",
+        DiskType::I64 => "int64",
+        DiskType::U64 => "uint64",
+        DiskType::F32 => "float",
+        DiskType::F64 => "double",
+    }
+}
+
+#[derive(PartialEq)]
+enum Enc {
+    Raw,
+    Gzip,
+    Text,
+    Hex,
+}
+
+/// Parses a `(x,y,z)` vector or `none`.
+fn vector(s: &str) -> Option<Option<Vec<f64>>> {
+    let s = s.trim();
+    if s == "none" {
+        return Some(None);
+    }
+    let inner = s.strip_prefix('(')?.strip_suffix(')')?;
+    let v: Option<Vec<f64>> = inner.split(',').map(|t| t.trim().parse::<f64>().ok()).collect();
+    Some(Some(v?))
+}
+
+/// Splits `(a,b,c) none (d,e,f)` into its items.
+fn vector_items(s: &str) -> Vec<String> {
+    let mut items = Vec::new();
+    let mut cur = String::new();
+    let mut depth = 0;
+    for c in s.chars() {
+        match c {
+            '(' => {
+                depth += 1;
+                cur.push(c)
+            }
+            ')' => {
+                depth -= 1;
+                cur.push(c);
+                if depth == 0 {
+                    items.push(std::mem::take(&mut cur));
+                }
+            }
+            c if c.is_whitespace() && depth == 0 => {
+                if !cur.is_empty() {
+                    items.push(std::mem::take(&mut cur));
+                }
+            }
+            c => cur.push(c),
+        }
+    }
+    if !cur.is_empty() {
+        items.push(cur);
+    }
+    items
+}
+
+pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
+    let bytes = common::map_file(path)?;
+    let b: &[u8] = &bytes;
+    let syn = |line: usize, msg: String| IoError::syntax(path, line, 1, msg);
+    let (magic, mut pos) = common::next_line(b, 0).ok_or_else(|| syn(1, "empty file, expected NRRD000x".into()))?;
+    if !(magic.len() == 8 && magic.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&magic[7])) {
+        return Err(syn(1, format!("expected the magic line NRRD0001..NRRD0005, found `{}`", String::from_utf8_lossy(&magic[..magic.len().min(20)]))));
+    }
+    let mut fields: Vec<(usize, String, String)> = Vec::new();
+    let mut data_start = None;
+    let mut lineno = 1;
+    while let Some((line, next)) = common::next_line(b, pos) {
+        lineno += 1;
+        pos = next;
+        if line.is_empty() {
+            data_start = Some(pos);
+            break;
+        }
+        if line[0] == b'#' {
+            continue;
+        }
+        let line = String::from_utf8_lossy(line);
+        if line.contains(":=") {
+            continue; // key/value pair: free-form metadata
+        }
+        let Some((k, v)) = line.split_once(": ") else {
+            return Err(syn(lineno, format!("expected `field: value`, found `{}`", line.chars().take(60).collect::<String>())));
+        };
+        fields.push((lineno, k.trim().to_ascii_lowercase(), v.trim().to_string()));
+        if lineno > 100_000 {
+            return Err(syn(lineno, "header too long (no blank line ending it?)".into()));
+        }
+    }
+    let get = |k: &str| fields.iter().find(|(_, key, _)| key == k).map(|(l, _, v)| (*l, v.as_str()));
+    let get2 = |a: &str, b: &str| get(a).or_else(|| get(b));
+    let need = |k: &str| get(k).ok_or_else(|| IoError::invalid(path, format!("NRRD header lacks the required field `{k}`")));
+
+    let (tl, tv) = need("type")?;
+    let disk = disk_type(tv).ok_or_else(|| {
+        if tv == "block" {
+            IoError::unsupported(path, "type `block`")
+        } else {
+            syn(tl, format!("unknown type `{tv}`"))
+        }
+    })?;
+    let (dl, dv) = need("dimension")?;
+    let ndim: usize = dv.parse().map_err(|_| syn(dl, format!("expected a dimension ≥ 1, found `{dv}`")))?;
+    if ndim == 0 || ndim > 16 {
+        return Err(syn(dl, format!("dimension must be 1..16, found {ndim}")));
+    }
+    let (sl, sv) = need("sizes")?;
+    let sizes = common::parse_usizes(sv).ok_or_else(|| syn(sl, format!("expected {ndim} positive integer sizes, found `{sv}`")))?;
+    if sizes.len() != ndim || sizes.contains(&0) {
+        return Err(syn(sl, format!("expected {ndim} sizes ≥ 1, found `{sv}`")));
+    }
+    let enc = match need("encoding")?.1 {
+        "raw" => Enc::Raw,
+        "gzip" | "gz" => Enc::Gzip,
+        "text" | "txt" | "ascii" => Enc::Text,
+        "hex" => Enc::Hex,
+        e @ ("bzip2" | "bz2" | "zstd" | "zstandard") => return Err(IoError::unsupported(path, format!("encoding `{e}`"))),
+        e => return Err(syn(get("encoding").map(|x| x.0).unwrap_or(0), format!("unknown encoding `{e}` (expected raw, gzip, text or hex)"))),
+    };
+    let order = match get("endian") {
+        Some((_, "little")) => ByteOrder::Little,
+        Some((_, "big")) => ByteOrder::Big,
+        Some((l, v)) => return Err(syn(l, format!("endian must be `little` or `big`, found `{v}`"))),
+        None if disk.size() > 1 && (enc == Enc::Raw || enc == Enc::Gzip) => {
+            return Err(IoError::invalid(path, "NRRD header lacks `endian`, required for multi-byte raw/gzip data"))
+        }
+        None => ByteOrder::Little,
+    };
+    let mut notes = Vec::new();
+
+    // Which axes are spatial: those with a space direction, else by `kinds`, else the first three.
+    let dirs: Option<Vec<Option<Vec<f64>>>> = match get("space directions") {
+        Some((l, v)) => {
+            let items = vector_items(v);
+            if items.len() != ndim {
+                return Err(syn(l, format!("expected {ndim} space directions (vectors or `none`), found {}", items.len())));
+            }
+            let mut out = Vec::new();
+            for it in items {
+                out.push(vector(&it).ok_or_else(|| syn(l, format!("expected `(x,y,z)` or `none`, found `{it}`")))?);
+            }
+            Some(out)
+        }
+        None => None,
+    };
+    let kinds: Option<Vec<String>> = get("kinds").map(|(_, v)| v.split_whitespace().map(|s| s.to_ascii_lowercase()).collect());
+    let spatial: Vec<usize> = if let Some(d) = &dirs {
+        (0..ndim).filter(|&a| d[a].is_some()).collect()
+    } else if let Some(k) = kinds.as_ref().filter(|k| k.len() == ndim) {
+        let s: Vec<usize> = (0..ndim).filter(|&a| matches!(k[a].as_str(), "domain" | "space")).collect();
+        if s.is_empty() { (0..ndim.min(3)).collect() } else { s }
+    } else {
+        (0..ndim.min(3)).collect()
+    };
+    if spatial.len() > 3 {
+        return Err(IoError::unsupported(path, format!("{} spatial axes (at most 3)", spatial.len())));
+    }
+    let others: Vec<usize> = (0..ndim).filter(|a| !spatial.contains(a)).collect();
+    // Non-spatial axes of size 1 are harmless; one trailing axis is a frame axis.
+    let big_others: Vec<usize> = others.iter().copied().filter(|&a| sizes[a] > 1).collect();
+    let frames = match big_others.as_slice() {
+        [] => 1,
+        [a] if spatial.iter().all(|s| s < a) => sizes[*a],
+        [a] => {
+            return Err(IoError::unsupported(
+                path,
+                format!("axis {a} (size {}) is a non-spatial axis before the spatial ones (vector or colour data); only scalar fields are read", sizes[*a]),
+            ))
+        }
+        _ => return Err(IoError::unsupported(path, "more than one non-spatial axis")),
+    };
+    if frames > 1 {
+        notes.push(format!("axis {} read as {} frames", big_others[0], frames));
+    }
+    let mut dims = [1usize; 3];
+    for (i, &a) in spatial.iter().enumerate() {
+        dims[i] = sizes[a];
+    }
+
+    // Geometry.
+    let sdim = get("space dimension").and_then(|(_, v)| v.parse::<usize>().ok());
+    let space = get("space").map(|(_, v)| v.to_string());
+    let mut spacing = [1.0; 3];
+    let mut direction = IDENTITY3;
+    let mut origin = [0.0; 3];
+    let mut orientation = "none".to_string();
+    if let Some(d) = &dirs {
+        let mut vecs = IDENTITY3;
+        for (i, &a) in spatial.iter().enumerate() {
+            let v = d[a].as_ref().map(|v| v.as_slice()).unwrap_or(&[]);
+            if v.len() > 3 || v.is_empty() || sdim.is_some_and(|s| s != v.len()) {
+                return Err(IoError::unsupported(path, format!("space directions of dimension {} (3 at most, matching `space dimension`)", v.len())));
+            }
+            let mut c = [0.0; 3];
+            c[..v.len()].copy_from_slice(v);
+            vecs[i] = c;
+        }
+        // Missing spatial axes (2D images) get a unit vector orthogonal to the others.
+        for i in spatial.len()..3 {
+            vecs[i] = IDENTITY3[i];
+        }
+        let (s, dir) = common::split_axes(vecs).ok_or_else(|| {
+            IoError::invalid(path, format!("space directions must be finite and non-zero, found {:?}", &vecs[..spatial.len()]))
+        })?;
+        spacing = s;
+        direction = dir;
+        orientation = format!("NRRD space directions{}", space.as_ref().map(|s| format!(", space {s}")).unwrap_or_default());
+    } else if let Some((l, v)) = get("spacings") {
+        let vals: Vec<&str> = v.split_whitespace().collect();
+        if vals.len() != ndim {
+            return Err(syn(l, format!("expected {ndim} spacings, found `{v}`")));
+        }
+        for (i, &a) in spatial.iter().enumerate() {
+            let s: f64 = vals[a].parse().map_err(|_| syn(l, format!("expected a number, found `{}`", vals[a])))?;
+            if s.is_nan() {
+                continue; // NaN = unknown: keep 1
+            }
+            if !(s.is_finite() && s != 0.0) {
+                return Err(syn(l, format!("spacing of axis {a} must be finite and non-zero, found {s}")));
+            }
+            if s < 0.0 {
+                direction[i][i] = -1.0;
+                notes.push(format!("negative spacing on axis {a}: read as a flipped direction"));
+            }
+            spacing[i] = s.abs();
+        }
+    }
+    if let Some((l, v)) = get("space origin") {
+        let o = vector(v).flatten().ok_or_else(|| syn(l, format!("expected `(x,y,z)`, found `{v}`")))?;
+        if o.len() > 3 || o.iter().any(|x| !x.is_finite()) {
+            return Err(syn(l, format!("space origin must have ≤ 3 finite components, found `{v}`")));
+        }
+        origin[..o.len()].copy_from_slice(&o);
+    } else if let Some((_, v)) = get("axis mins") {
+        let vals: Vec<&str> = v.split_whitespace().collect();
+        for (i, &a) in spatial.iter().enumerate() {
+            if let Some(x) = vals.get(a).and_then(|t| t.parse::<f64>().ok()).filter(|x| x.is_finite()) {
+                origin[i] = x;
+            }
+        }
+    }
+    if let Some(c) = get("centerings").or_else(|| get("centers")) {
+        if c.1.contains("cell") {
+            notes.push("cell centering: positions are voxel centres as given".into());
+        }
+    }
+    for k in ["measurement frame", "old min", "old max"] {
+        if get(k).is_some() {
+            notes.push(format!("field `{k}` ignored"));
+        }
+    }
+
+    // Data location.
+    let line_skip: usize = match get2("line skip", "lineskip") {
+        Some((l, v)) => v.parse().map_err(|_| syn(l, format!("line skip must be ≥ 0, found `{v}`")))?,
+        None => 0,
+    };
+    let byte_skip: i64 = match get2("byte skip", "byteskip") {
+        Some((l, v)) => {
+            let s: i64 = v.parse().map_err(|_| syn(l, format!("byte skip must be an integer ≥ -1, found `{v}`")))?;
+            if s < -1 {
+                return Err(syn(l, format!("byte skip must be ≥ -1, found {s}")));
+            }
+            s
+        }
+        None => 0,
+    };
+    let (data_bytes, file, mut offset) = match get2("data file", "datafile") {
+        Some((l, v)) => {
+            if v.starts_with("LIST") || v.split_whitespace().count() > 1 {
+                return Err(IoError::unsupported(path, format!("line {l}: multi-file data (`data file: {v}`)")));
+            }
+            let f = if Path::new(v).is_absolute() {
+                std::path::PathBuf::from(v)
+            } else {
+                path.parent().unwrap_or(Path::new(".")).join(v)
+            };
+            let db = common::map_file(&f)?;
+            drop(bytes);
+            (db, f, 0usize)
+        }
+        None => {
+            let s = data_start.ok_or_else(|| {
+                IoError::invalid(path, "NRRD header has no blank line ending it and no `data file`")
+            })?;
+            (bytes, path.to_path_buf(), s)
+        }
+    };
+    for _ in 0..line_skip {
+        match data_bytes[offset.min(data_bytes.len())..].iter().position(|&c| c == b'\n') {
+            Some(k) => offset += k + 1,
+            None => return Err(IoError::data(&file, offset as u64, format!("line skip {line_skip} passes the end of the file"))),
+        }
+    }
+    let count: u64 = dims.iter().map(|&d| d as u64).try_fold(frames as u64, |a, d| a.checked_mul(d))
+        .ok_or_else(|| IoError::invalid(path, format!("sizes {sizes:?} overflow")))?;
+    let total = count.checked_mul(disk.size() as u64).ok_or_else(|| IoError::invalid(path, format!("sizes {sizes:?} overflow")))?;
+    let mut skip = 0u64;
+    let (encoding, payload_bytes, payload_order) = match enc {
+        Enc::Raw => {
+            if byte_skip == -1 {
+                let len = data_bytes.len() as u64;
+                if total > len.saturating_sub(offset as u64) {
+                    return Err(IoError::data(&file, offset as u64, format!("byte skip -1: the file's {len} bytes cannot hold the {total} bytes of data")));
+                }
+                offset = (len - total) as usize;
+            } else {
+                offset = offset.saturating_add(byte_skip as usize);
+            }
+            (Encoding::Raw, data_bytes, order)
+        }
+        Enc::Gzip => {
+            if byte_skip == -1 {
+                return Err(IoError::invalid(path, "byte skip -1 is only allowed with raw encoding"));
+            }
+            skip = byte_skip as u64;
+            (Encoding::Gzip, data_bytes, order)
+        }
+        Enc::Text | Enc::Hex => {
+            let start = offset.saturating_add(byte_skip.max(0) as usize).min(data_bytes.len());
+            let n = usize::try_from(count).map_err(|_| IoError::invalid(path, "too many samples"))?;
+            let v = if enc == Enc::Text {
+                common::parse_ascii(&file, &data_bytes, start, disk, n)?.0
+            } else {
+                let mut v = decode_hex(&file, &data_bytes, start, total)?;
+                if order == ByteOrder::Big && disk.size() > 1 {
+                    v.chunks_exact_mut(disk.size()).for_each(|c| c.reverse());
+                }
+                v
+            };
+            offset = 0;
+            (Encoding::Raw, common::Bytes::Owned(v), ByteOrder::Little)
+        }
+    };
+    let byte_order = (disk.size() > 1 && matches!(enc, Enc::Raw | Enc::Gzip)).then_some(order);
+    Ok(Parsed {
+        format: Format::Nrrd,
+        dims,
+        frames,
+        disk,
+        byte_order,
+        spacing,
+        origin,
+        direction,
+        orientation,
+        rescale: None,
+        payload: Payload {
+            bytes: payload_bytes,
+            offset,
+            encoding,
+            skip,
+            order: payload_order,
+            file,
+        },
+        notes,
+    })
+}
+
+fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>, IoError> {
+    let region = (b.len() - start.min(b.len())) as u64;
+    if total > region / 2 {
+        return Err(IoError::data(file, start as u64, format!("hex data: expected {total} bytes ({} hex digits), only {region} characters remain", total * 2)));
+    }
+    let mut out = Vec::with_capacity(total as usize);
+    let mut hi: Option<u8> = None;
+    for (i, &c) in b[start..].iter().enumerate() {
+        if out.len() as u64 == total {
+            break;
+        }
+        if c.is_ascii_whitespace() {
+            continue;
+        }
+        let d = (c as char).to_digit(16).ok_or_else(|| {
+            let (l, col) = common::line_col(b, start + i);
+            IoError::syntax(file, l, col, format!("expected a hex digit, found `{}`", c as char))
+        })? as u8;
+        match hi.take() {
+            None => hi = Some(d),
+            Some(h) => out.push(h << 4 | d),
+        }
+    }
+    if (out.len() as u64) < total {
+        return Err(IoError::data(file, b.len() as u64, format!("hex data ends after {} of {total} bytes", out.len())));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::common::{fuzz, test_file};
+    use super::super::formats::{load, LoadOptions};
+    use super::*;
+    use crate::data::Voxels;
+
+    fn hdr(ty: &str, enc: &str, endian: &str, extra: &str) -> String {
+        format!("NRRD0004\n# test\ntype: {ty}\ndimension: 3\nsizes: 3 2 2\nendian: {endian}\nencoding: {enc}\n{}\n", if extra.is_empty() { String::new() } else { format!("{extra}\n") })
+    }
+
+    fn samples(t: DiskType, order: ByteOrder) -> Vec<u8> {
+        let mut out = Vec::new();
+        for i in 0..12i64 {
+            let v = i * 7 - 20;
+            macro_rules! put {
+                ($x:expr) => {
+                    if order == ByteOrder::Big { out.extend_from_slice(&$x.to_be_bytes()) } else { out.extend_from_slice(&$x.to_le_bytes()) }
+                };
+            }
+            match t {
+                DiskType::I8 => put!(v as i8),
+                DiskType::U8 => put!((v + 20) as u8),
+                DiskType::I16 => put!((v * 100) as i16),
+                DiskType::U16 => put!(((v + 20) * 500) as u16),
+                DiskType::I32 => put!((v * 100_000) as i32),
+                DiskType::U32 => put!(((v + 20) * 100_000) as u32),
+                DiskType::I64 => put!(v),
+                DiskType::U64 => put!((v + 20) as u64),
+                DiskType::F32 => put!(v as f32 * 0.5),
+                DiskType::F64 => put!(v as f64 * 0.25),
+            }
+        }
+        out
+    }
+
+    fn expected(t: DiskType, i: usize) -> f64 {
+        let v = i as i64 * 7 - 20;
+        match t {
+            DiskType::I8 | DiskType::I64 => v as f64,
+            DiskType::U8 | DiskType::U64 => (v + 20) as f64,
+            DiskType::I16 => (v * 100) as f64,
+            DiskType::U16 => ((v + 20) * 500) as f64,
+            DiskType::I32 => (v * 100_000) as f64,
+            DiskType::U32 => ((v + 20) * 100_000) as f64,
+            DiskType::F32 => v as f64 * 0.5,
+            DiskType::F64 => v as f64 * 0.25,
+        }
+    }
+
+    const ALL: [DiskType; 10] = [DiskType::I8, DiskType::U8, DiskType::I16, DiskType::U16, DiskType::I32, DiskType::U32, DiskType::I64, DiskType::U64, DiskType::F32, DiskType::F64];
+
+    fn gz(b: &[u8]) -> Vec<u8> {
+        use std::io::Write;
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        e.write_all(b).unwrap();
+        e.finish().unwrap()
+    }
+
+    #[test]
+    fn every_type_order_and_encoding() {
+        for t in ALL {
+            for order in [ByteOrder::Little, ByteOrder::Big] {
+                let e = if order == ByteOrder::Big { "big" } else { "little" };
+                let data = samples(t, order);
+                for enc in ["raw", "gzip", "text", "hex"] {
+                    let mut f = hdr(type_name(t), enc, e, "spacings: 0.5 1 2").into_bytes();
+                    match enc {
+                        "raw" => f.extend_from_slice(&data),
+                        "gzip" => f.extend_from_slice(&gz(&data)),
+                        "hex" => f.extend(data.iter().flat_map(|b| format!("{b:02x}\n").into_bytes())),
+                        _ => (0..12).for_each(|i| f.extend(format!("{} ", expected(t, i)).into_bytes())),
+                    }
+                    let p = test_file("a.nrrd", &f);
+                    let l = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{t:?} {enc} {e}"));
+                    assert_eq!(l.field.dims(), [3, 2, 2]);
+                    assert_eq!(l.field.spacing(), [0.5, 1.0, 2.0]);
+                    assert_eq!(l.meta.stored_type_on_disk, t);
+                    assert_eq!(l.field.voxel_type(), t.voxel_type());
+                    for i in 0..12 {
+                        assert_eq!(l.field.voxels().get_f64(i), expected(t, i), "{t:?} {enc} {e} voxel {i}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn detached_header_space_directions_and_skips() {
+        let data = samples(DiskType::I16, ByteOrder::Big);
+        let mut raw = b"junk line\n".to_vec();
+        raw.extend_from_slice(&[9, 9, 9]);
+        raw.extend_from_slice(&data);
+        let dir = test_file("d.raw", &raw).parent().unwrap().to_path_buf();
+        let h = "NRRD0005\ntype: short\ndimension: 3\nspace: left-posterior-superior\nsizes: 3 2 2\n\
+                 space directions: (0,2,0) (-1.5,0,0) (0,0,3)\nspace origin: (10,20,-30)\nendian: big\n\
+                 encoding: raw\nline skip: 1\nbyte skip: 3\ndata file: d.raw\n";
+        std::fs::write(dir.join("d.nhdr"), h).unwrap();
+        let l = load(&dir.join("d.nhdr"), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.spacing(), [2.0, 1.5, 3.0]);
+        assert_eq!(l.field.origin(), [10.0, 20.0, -30.0]);
+        assert_eq!(l.field.direction(), [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
+        assert!(l.meta.orientation.contains("left-posterior-superior"));
+        assert_eq!(l.field.voxels(), &Voxels::I16((0..12).map(|i| expected(DiskType::I16, i) as i16).collect()));
+        // byte skip -1: data at the end.
+        let h2 = h.replace("line skip: 1\nbyte skip: 3", "byte skip: -1");
+        std::fs::write(dir.join("e.nhdr"), h2).unwrap();
+        let l2 = load(&dir.join("e.nhdr"), &LoadOptions::default()).unwrap();
+        assert_eq!(l2.field.voxels(), l.field.voxels());
+    }
+
+    #[test]
+    fn four_d_frames_and_2d() {
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 1 3\nkinds: space space space time\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..12);
+        let p = test_file("t.nrrd", &f);
+        let l = load(&p, &LoadOptions { frame: 2, ..Default::default() }).unwrap();
+        assert_eq!(l.meta.dims4, vec![2, 2, 1, 3]);
+        assert_eq!(l.field.voxels(), &Voxels::U8(vec![8, 9, 10, 11]));
+        assert!(load(&p, &LoadOptions { frame: 3, ..Default::default() }).is_err());
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 2\nsizes: 2 3\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..6);
+        let l = load(&test_file("i.nrrd", &f), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [2, 3, 1]);
+        // A leading vector axis is refused.
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 4\nsizes: 3 2 2 1\nkinds: vector space space space\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..12);
+        let e = load(&test_file("v.nrrd", &f), &LoadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("non-spatial"), "{e}");
+    }
+
+    #[test]
+    fn bad_files_give_clear_errors() {
+        let data = samples(DiskType::I16, ByteOrder::Little);
+        let case = |h: String, d: &[u8]| {
+            let mut f = h.into_bytes();
+            f.extend_from_slice(d);
+            load(&test_file("bad.nrrd", &f), &LoadOptions::default()).unwrap_err().to_string()
+        };
+        let e = case(hdr("short", "raw", "little", ""), &data[..20]);
+        assert!(e.contains("truncated") && e.contains("bad.nrrd"), "{e}");
+        let e = case(hdr("short", "gzip", "little", ""), &gz(&data)[..20]);
+        assert!(e.contains("inflate"), "{e}");
+        let e = case(hdr("short", "gzip", "little", ""), b"not gzip at all........");
+        assert!(e.contains("gzip"), "{e}");
+        let e = case(hdr("short", "bzip2", "little", ""), &data);
+        assert!(e.contains("unsupported"), "{e}");
+        let e = case(hdr("short", "rle", "little", ""), &data);
+        assert!(e.contains("unknown encoding") && e.contains(":7:"), "{e}");
+        let e = case(hdr("quaternion", "raw", "little", ""), &data);
+        assert!(e.contains("unknown type"), "{e}");
+        let e = case(hdr("short", "raw", "little", "").replace("3 2 2", "3 0 2"), &data);
+        assert!(e.contains("sizes"), "{e}");
+        let e = case(hdr("short", "raw", "little", "").replace("3 2 2", "4294967296 4294967296 4294967296"), &data);
+        assert!(e.contains("overflow"), "{e}");
+        let e = case(hdr("short", "gzip", "little", "").replace("3 2 2", "100000 100000 10"), &gz(&data));
+        assert!(e.contains("cannot inflate") || e.contains("cap"), "{e}");
+        let e = case(hdr("short", "raw", "little", "spacings: 1 0 1"), &data);
+        assert!(e.contains("spacing"), "{e}");
+        let e = case(hdr("short", "text", "little", ""), b"1 2 3 x 5 6 7 8 9 10 11 12");
+        assert!(e.contains("expected a number") && e.contains(":9:7:"), "{e}");
+        let e = case(hdr("uchar", "text", "little", ""), b"1 2 3 300 5 6 7 8 9 10 11 12");
+        assert!(e.contains("range"), "{e}");
+    }
+
+    #[test]
+    fn nan_voxels_are_kept_and_reported() {
+        let mut f = b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n\n".to_vec();
+        f.extend_from_slice(&f32::NAN.to_le_bytes());
+        f.extend_from_slice(&2.5f32.to_le_bytes());
+        let l = load(&test_file("n.nrrd", &f), &LoadOptions::default()).unwrap();
+        assert_eq!(l.meta.non_finite, 1);
+        assert!(l.meta.notes.iter().any(|n| n.contains("NaN")));
+        assert_eq!(l.field.stats().max, 2.5);
+    }
+
+    #[test]
+    fn fuzz_nrrd() {
+        let data = samples(DiskType::I16, ByteOrder::Little);
+        let mut raw = hdr("short", "raw", "little", "space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (1,2,3)").into_bytes();
+        raw.extend_from_slice(&data);
+        fuzz("f.nrrd", &raw, 300, 1, &[]);
+        let mut g = hdr("short", "gzip", "little", "spacings: 1 1 1").into_bytes();
+        g.extend_from_slice(&gz(&data));
+        fuzz("g.nrrd", &g, 300, 2, &[]);
+        let mut t = hdr("float", "text", "little", "").into_bytes();
+        t.extend_from_slice(b"1 2 3 4 5 6 7 8 9 10 11 12\n");
+        fuzz("t.nrrd", &t, 200, 3, &[]);
+        let h = "NRRD0004\ntype: short\ndimension: 3\nsizes: 3 2 2\nendian: little\nencoding: raw\ndata file: f.raw\n";
+        fuzz("h.nhdr", h.as_bytes(), 200, 4, &[("f.raw", &data)]);
+    }
+}

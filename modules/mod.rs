@@ -1,0 +1,18 @@
+//! Every built-in module family. `register_builtin` is the one explicit list of modules.
+
+pub mod color;
+pub mod slice;
+pub mod source;
+pub mod view;
+
+use voxflow::graph::Registry;
+
+/// Registers every built-in module type.
+pub fn register_builtin(r: &mut Registry) {
+    r.register::<source::analytic::Analytic>();
+    r.register::<color::colormap::Colormap>();
+    r.register::<slice::ortho::OrthoSlice>();
+    r.register::<slice::oblique::ObliqueSlice>();
+    r.register::<slice::height_field::HeightField>();
+    r.register::<view::viewer::Viewer>();
+}

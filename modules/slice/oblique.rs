@@ -1,0 +1,60 @@
+//! `slice.oblique`: an arbitrary plane `a + λ·v1 + μ·v2` (or origin + normal), sampled
+//! trilinearly and colour-mapped after interpolation on the GPU.
+
+use serde::{Deserialize, Serialize};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
+    RunContext,
+};
+
+use super::ortho::{make_slice, slice_ports};
+use super::plane::PlaneSpec;
+
+/// Params of `slice.oblique`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObliqueParams {
+    pub plane: PlaneSpec,
+}
+
+impl Default for ObliqueParams {
+    fn default() -> Self {
+        ObliqueParams {
+            plane: PlaneSpec::OriginNormal { origin: [0.0; 3], normal: [1.0, 1.0, 1.0] },
+        }
+    }
+}
+
+impl ParamRules for ObliqueParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        self.plane.validate().map_err(|e| ParamError::new("plane", e))
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![ParamDoc {
+            name: "plane",
+            doc: "Vectors(a, v1, v2) with v1 × v2 ≠ 0 | OriginNormal(origin, normal ≠ 0) | Ortho(axis, position)",
+        }]
+    }
+}
+
+/// The `slice.oblique` module.
+pub struct ObliqueSlice;
+
+impl NodeModule for ObliqueSlice {
+    type Params = ObliqueParams;
+    fn info() -> ModuleInfo {
+        let (inputs, outputs) = slice_ports();
+        ModuleInfo {
+            type_id: "slice.oblique",
+            name: "Oblique slice",
+            type_version: 1,
+            doc: "An arbitrary plane through the field, trilinear, colour-mapped after interpolation.",
+            inputs,
+            outputs,
+            sink: false,
+        }
+    }
+    fn run(p: &ObliqueParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        make_slice(&p.plane, inputs)
+    }
+}

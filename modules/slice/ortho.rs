@@ -1,0 +1,77 @@
+//! `slice.ortho`: an axis-aligned slice, sampled trilinearly and colour-mapped after
+//! interpolation on the GPU (see `shaders/slice.wgsl`).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use voxflow::data::{Renderable, SliceRenderable};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
+    PortSpec, PortType, RunContext, Value,
+};
+
+use super::plane::{Axis, PlaneSpec};
+
+/// Params of `slice.ortho`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrthoParams {
+    pub axis: Axis,
+    /// World coordinate along the axis (inside the field's bounds).
+    pub position: f64,
+}
+
+impl ParamRules for OrthoParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if !self.position.is_finite() {
+            return Err(ParamError::new("position", "must be finite"));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "axis", doc: "X | Y | Z" },
+            ParamDoc { name: "position", doc: "world coordinate along the axis, within the field's bounds" },
+        ]
+    }
+}
+
+pub(crate) fn slice_ports() -> (Vec<PortSpec>, Vec<PortSpec>) {
+    (
+        vec![
+            PortSpec::input("field", PortType::Field, "the field to slice"),
+            PortSpec::input("colormap", PortType::Colormap, "colours applied after interpolation"),
+        ],
+        vec![PortSpec::output("slice", PortType::Scene, "the slice, for a viewer")],
+    )
+}
+
+pub(crate) fn make_slice(spec: &PlaneSpec, inputs: &Inputs) -> Result<Outputs, NodeError> {
+    let field = inputs.field("field")?.clone();
+    let colormap = inputs.colormap("colormap")?.clone();
+    let plane = spec.resolve(&field)?;
+    let r = Renderable::Slice(SliceRenderable { field, colormap, a: plane.a, v1: plane.v1, v2: plane.v2 });
+    Ok(Outputs::new().with("slice", Value::Scene(Arc::new(r))))
+}
+
+/// The `slice.ortho` module.
+pub struct OrthoSlice;
+
+impl NodeModule for OrthoSlice {
+    type Params = OrthoParams;
+    fn info() -> ModuleInfo {
+        let (inputs, outputs) = slice_ports();
+        ModuleInfo {
+            type_id: "slice.ortho",
+            name: "Ortho slice",
+            type_version: 1,
+            doc: "An axis-aligned slice, trilinear, colour-mapped after interpolation.",
+            inputs,
+            outputs,
+            sink: false,
+        }
+    }
+    fn run(p: &OrthoParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        make_slice(&PlaneSpec::Ortho { axis: p.axis, position: p.position }, inputs)
+    }
+}

@@ -1,0 +1,2 @@
+//! Sources: modules that make fields.
+pub mod analytic;

@@ -1,0 +1,17 @@
+//! Isosurface kernels (issue 3): consistent marching cubes, marching tetrahedra, a min–max
+//! block index for fast isovalue changes, mesh topology checks, accuracy against analytic
+//! surfaces and the run-time-vs-error benchmark. Everything here is pure: plain data in,
+//! [`voxflow::data::Mesh`] out; no GPU or GUI code.
+//!
+//! Entry point: [`mc::extract`] (both methods go through it; see [`mc::Method`]).
+
+pub mod accuracy;
+pub mod bench;
+pub mod mc;
+pub mod mc_table;
+pub mod mt;
+pub mod span;
+pub mod topology;
+
+pub use mc::{extract, IsoError, IsoOptions, IsoOutput, IsoStats, Method, Normals};
+pub use span::SpanIndex;

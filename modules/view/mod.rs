@@ -1,0 +1,2 @@
+//! Viewers: sinks that render a scene to an image.
+pub mod viewer;

@@ -1,0 +1,73 @@
+//! `view.viewer`: composes its scene inputs with depth and renders them on the shared GPU
+//! device to an image (offscreen headless; the GUI shows the same image).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
+    PortSpec, PortType, RunContext, Value,
+};
+use voxflow::render::{render_scene, CameraParams};
+
+/// Params of `view.viewer`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViewerParams {
+    /// Image width and height in pixels.
+    pub size: (u32, u32),
+    pub camera: CameraParams,
+    /// Background colour, RGB 0 – 1.
+    pub background: [f32; 3],
+}
+
+impl Default for ViewerParams {
+    fn default() -> Self {
+        ViewerParams { size: (512, 512), camera: CameraParams::default(), background: [0.08, 0.08, 0.1] }
+    }
+}
+
+impl ParamRules for ViewerParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        let (w, h) = self.size;
+        if w == 0 || h == 0 || w > 8192 || h > 8192 {
+            return Err(ParamError::new("size", format!("each side must be 1 – 8192, got ({w}, {h})")));
+        }
+        self.camera.validate().map_err(|e| ParamError::new("camera", e))?;
+        if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return Err(ParamError::new("background", "components must lie in 0 – 1"));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "size", doc: "(width, height), 1 – 8192 each" },
+            ParamDoc { name: "camera", doc: "(azimuth°, elevation° −90–90, zoom > 0, projection: Perspective | Orthographic, fov_deg 1–170, target: None | Some((x, y, z)))" },
+            ParamDoc { name: "background", doc: "(r, g, b), 0 – 1" },
+        ]
+    }
+}
+
+/// The `view.viewer` module.
+pub struct Viewer;
+
+impl NodeModule for Viewer {
+    type Params = ViewerParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "view.viewer",
+            name: "Viewer",
+            type_version: 1,
+            doc: "Renders every connected scene item with depth into an image.",
+            inputs: vec![PortSpec::input("scene", PortType::Scene, "slices, surfaces, volumes").multi()],
+            outputs: vec![PortSpec::output("image", PortType::Image, "the rendered image")],
+            sink: true,
+        }
+    }
+    fn run(p: &ViewerParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        let gpu = ctx.gpu.get()?;
+        let scene = inputs.scenes("scene");
+        let img = render_scene(&gpu, &scene, &p.camera, p.size.0, p.size.1, p.background)?;
+        Ok(Outputs::new().with("image", Value::Image(Arc::new(img))))
+    }
+}

@@ -1,0 +1,95 @@
+// Planar slice through a volume: the parallelogram a + λ·v1 + μ·v2 (λ, μ ∈ [0, 1]) is
+// rasterised; each fragment reconstructs the field trilinearly from the voxels (textureLoad,
+// exact on every adapter, any stored type) and only then applies the colour map
+// (post-classification). Fragments outside the field's domain are discarded.
+//
+// VOXEL_TEXTURE is replaced by texture_3d<f32>, texture_3d<u32> or texture_3d<i32> to match
+// the field's stored type (see src/render/pipelines.rs).
+
+struct Uniforms {
+    view_proj: mat4x4<f32>,
+    a: vec4<f32>,
+    v1: vec4<f32>,
+    v2: vec4<f32>,
+    // World → continuous voxel index: u = (p − origin) · inv_spacing.
+    origin: vec4<f32>,
+    inv_spacing: vec4<f32>,
+    // xyz: dims − 1; w: unused.
+    max_index: vec4<f32>,
+    // x: range min, y: 1 / (max − min) (0 for a degenerate range), z: range max.
+    range: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+@group(0) @binding(1) var volume: VOXEL_TEXTURE;
+@group(0) @binding(2) var lut: texture_2d<f32>;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+};
+
+@vertex
+fn vs_main(@builtin(vertex_index) vi: u32) -> VsOut {
+    // Triangle strip over the unit square.
+    let lm = vec2<f32>(f32(vi & 1u), f32((vi >> 1u) & 1u));
+    let p = u.a.xyz + lm.x * u.v1.xyz + lm.y * u.v2.xyz;
+    var out: VsOut;
+    out.clip = u.view_proj * vec4<f32>(p, 1.0);
+    out.world = p;
+    return out;
+}
+
+fn voxel(i: vec3<i32>) -> f32 {
+    return f32(textureLoad(volume, i, 0).r);
+}
+
+fn trilinear(uvw: vec3<f32>) -> f32 {
+    let maxi = vec3<i32>(u.max_index.xyz);
+    let x = clamp(uvw, vec3<f32>(0.0), u.max_index.xyz);
+    let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
+    let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
+    let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
+    let c000 = voxel(b);
+    let c100 = voxel(b + vec3<i32>(s.x, 0, 0));
+    let c010 = voxel(b + vec3<i32>(0, s.y, 0));
+    let c110 = voxel(b + vec3<i32>(s.x, s.y, 0));
+    let c001 = voxel(b + vec3<i32>(0, 0, s.z));
+    let c101 = voxel(b + vec3<i32>(s.x, 0, s.z));
+    let c011 = voxel(b + vec3<i32>(0, s.y, s.z));
+    let c111 = voxel(b + s);
+    let c00 = mix(c000, c100, f.x);
+    let c10 = mix(c010, c110, f.x);
+    let c01 = mix(c001, c101, f.x);
+    let c11 = mix(c011, c111, f.x);
+    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+}
+
+fn normalize_value(v: f32) -> f32 {
+    if (u.range.y > 0.0) {
+        return clamp((v - u.range.x) * u.range.y, 0.0, 1.0);
+    }
+    return select(0.0, 1.0, v > u.range.z);
+}
+
+fn lut_lookup(t: f32) -> vec4<f32> {
+    let n = i32(textureDimensions(lut).x);
+    let pos = clamp(t, 0.0, 1.0) * f32(n - 1);
+    let i = min(i32(floor(pos)), n - 2);
+    let f = pos - f32(i);
+    let a = textureLoad(lut, vec2<i32>(i, 0), 0);
+    let b = textureLoad(lut, vec2<i32>(i + 1, 0), 0);
+    return mix(a, b, f);
+}
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    let uvw = (in.world - u.origin.xyz) * u.inv_spacing.xyz;
+    let eps = 1e-3;
+    if (any(uvw < vec3<f32>(-eps)) || any(uvw > u.max_index.xyz + vec3<f32>(eps))) {
+        discard;
+    }
+    let v = trilinear(uvw);
+    let c = lut_lookup(normalize_value(v));
+    return vec4<f32>(c.rgb, 1.0);
+}

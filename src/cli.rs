@@ -1,0 +1,292 @@
+//! The command line: `voxflow run | check | modules`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use clap::{Parser, Subcommand};
+use serde::Serialize;
+
+use crate::graph::{Evaluator, Network, NodeStatus, Registry, Value};
+use crate::render::CameraParams;
+
+#[derive(Parser, Debug)]
+#[command(name = "voxflow", version, about = "Modular dataflow for 3D scalar fields: slices, height fields, isosurfaces, volume rendering")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Execute a project headless: one PNG per viewer plus report.json.
+    Run {
+        project: PathBuf,
+        /// Output folder (default: out/<project name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Render N frames orbiting the scene (viewer-NNN.png); upstream nodes run once.
+        #[arg(long)]
+        orbit: Option<u32>,
+    },
+    /// Validate a project without rendering.
+    Check { project: PathBuf },
+    /// List every module type with its ports and params.
+    Modules {
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Per-node line of `report.json`.
+#[derive(Serialize)]
+pub struct NodeReport {
+    pub id: u64,
+    pub name: String,
+    pub type_id: String,
+    pub status: String,
+    pub runs: u64,
+    pub cache_hits: u64,
+    pub ms: f64,
+}
+
+/// `report.json`.
+#[derive(Serialize)]
+pub struct RunReport {
+    pub project: String,
+    pub adapter: Option<String>,
+    pub frames: u32,
+    pub images: Vec<String>,
+    pub nodes: Vec<NodeReport>,
+    pub gpu: Option<crate::render::GpuCounts>,
+    pub total_ms: f64,
+}
+
+fn status_text(s: &NodeStatus) -> String {
+    match s {
+        NodeStatus::Ready => "ok".into(),
+        NodeStatus::Failed(e) => format!("failed: {e}"),
+        NodeStatus::Blocked(e) => format!("blocked: {e}"),
+        NodeStatus::NotNeeded => "not needed".into(),
+    }
+}
+
+/// Runs the CLI; returns the process exit code.
+pub fn main_with(cli: Cli) -> i32 {
+    match cli.command {
+        Command::Run { project, out, orbit } => run_cmd(&project, out, orbit),
+        Command::Check { project } => check_cmd(&project),
+        Command::Modules { json } => modules_cmd(json),
+    }
+}
+
+fn load(project: &Path) -> Result<Network, i32> {
+    let registry = Arc::new(Registry::builtin());
+    crate::project::load(project, registry).map_err(|e| {
+        eprintln!("error: {e}");
+        2
+    })
+}
+
+fn check_cmd(project: &Path) -> i32 {
+    match load(project) {
+        Ok(net) => {
+            let sinks = net.sinks();
+            println!(
+                "{}: ok ({} nodes, {} links, {} sinks)",
+                project.display(),
+                net.nodes().count(),
+                net.links().count(),
+                sinks.len()
+            );
+            0
+        }
+        Err(code) => code,
+    }
+}
+
+/// Evaluates a loaded project into `out`, returning the report (used by tests too).
+pub fn run_project(
+    net: &mut Network,
+    project: &Path,
+    out: &Path,
+    orbit: Option<u32>,
+    eval: &mut Evaluator,
+) -> Result<RunReport, String> {
+    let t0 = std::time::Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    eval.base_dir = project
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    let sinks = net.sinks();
+    if sinks.is_empty() {
+        return Err("the project has no viewer or export node: nothing to run".into());
+    }
+    let frames = orbit.unwrap_or(1).max(1);
+    let viewers: Vec<(u64, String, CameraParams)> = sinks
+        .iter()
+        .filter_map(|&id| {
+            let n = net.node(id)?;
+            let p = n.params_as::<crate::modules::view::viewer::ViewerParams>()?;
+            Some((id, n.name.clone(), p.camera.clone()))
+        })
+        .collect();
+    let mut images = Vec::new();
+    let mut failures = Vec::new();
+    for f in 0..frames {
+        if orbit.is_some() {
+            for (id, _, cam) in &viewers {
+                let cam = cam.orbited(360.0 * f as f64 / frames as f64);
+                net.edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| p.camera = cam)
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        for (sink, status) in eval.evaluate(net, &sinks) {
+            let name = net.node(sink).map_or(String::new(), |n| n.name.clone());
+            match status {
+                NodeStatus::Ready => {
+                    if let Some(Value::Image(img)) = eval.output(sink, "image") {
+                        let file = if orbit.is_some() {
+                            format!("{name}-{f:03}.png")
+                        } else {
+                            format!("{name}.png")
+                        };
+                        let path = out.join(&file);
+                        img.save_png(&path)
+                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                        images.push(file);
+                    }
+                }
+                other => failures.push(format!("node {sink} \"{name}\": {}", status_text(&other))),
+            }
+        }
+        if !failures.is_empty() {
+            break;
+        }
+    }
+    // Restore the saved cameras.
+    if orbit.is_some() {
+        for (id, _, cam) in &viewers {
+            let cam = cam.clone();
+            let _ = net.edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| p.camera = cam);
+        }
+    }
+    let nodes = net
+        .nodes()
+        .map(|n| {
+            let s = eval.node_stats(n.id);
+            NodeReport {
+                id: n.id,
+                name: n.name.clone(),
+                type_id: n.type_id.clone(),
+                status: status_text(&eval.status(n.id)),
+                runs: s.runs,
+                cache_hits: s.cache_hits,
+                ms: (s.ms * 1000.0).round() / 1000.0,
+            }
+        })
+        .collect();
+    let gpu = eval.gpu.created();
+    let report = RunReport {
+        project: project.display().to_string(),
+        adapter: gpu.as_ref().map(|g| g.describe()),
+        frames,
+        images,
+        nodes,
+        gpu: gpu.map(|g| g.counts()),
+        total_ms: t0.elapsed().as_secs_f64() * 1e3,
+    };
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    crate::util::write_atomic(&out.join("report.json"), json.as_bytes())
+        .map_err(|e| format!("cannot write report.json: {e}"))?;
+    if failures.is_empty() {
+        Ok(report)
+    } else {
+        Err(failures.join("\n"))
+    }
+}
+
+fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>) -> i32 {
+    let mut net = match load(project) {
+        Ok(n) => n,
+        Err(code) => return code,
+    };
+    if orbit == Some(0) {
+        eprintln!("error: --orbit needs at least 1 frame");
+        return 2;
+    }
+    let out = out.unwrap_or_else(|| {
+        let stem = project.file_stem().map_or("project".into(), |s| s.to_string_lossy().to_string());
+        PathBuf::from("out").join(stem)
+    });
+    let mut eval = Evaluator::default();
+    match run_project(&mut net, project, &out, orbit, &mut eval) {
+        Ok(r) => {
+            for n in &r.nodes {
+                println!(
+                    "  {:>3} {:<18} {:<20} runs {:>2}  hits {:>2}  {:>9.2} ms  {}",
+                    n.id, n.name, n.type_id, n.runs, n.cache_hits, n.ms, n.status
+                );
+            }
+            println!(
+                "wrote {} image(s) and report.json to {} ({:.0} ms{})",
+                r.images.len(),
+                out.display(),
+                r.total_ms,
+                r.adapter.map_or(String::new(), |a| format!(", GPU: {a}"))
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn modules_cmd(json: bool) -> i32 {
+    let registry = Registry::builtin();
+    if json {
+        let list: Vec<serde_json::Value> = registry
+            .iter()
+            .map(|m| {
+                let i = m.info();
+                let port = |p: &crate::graph::PortSpec| {
+                    serde_json::json!({"name": p.name, "type": p.ty.name(), "optional": p.optional, "multi": p.multi, "doc": p.doc})
+                };
+                serde_json::json!({
+                    "type_id": i.type_id, "name": i.name, "type_version": i.type_version, "doc": i.doc,
+                    "sink": i.sink,
+                    "inputs": i.inputs.iter().map(port).collect::<Vec<_>>(),
+                    "outputs": i.outputs.iter().map(port).collect::<Vec<_>>(),
+                    "default_params": m.default_params().to_ron(),
+                    "params": m.param_docs().iter().map(|d| serde_json::json!({"name": d.name, "range": d.doc})).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+        return 0;
+    }
+    for m in registry.iter() {
+        let i = m.info();
+        println!("{} — {} (type_version {}){}", i.type_id, i.name, i.type_version, if i.sink { " [sink]" } else { "" });
+        println!("    {}", i.doc);
+        for p in &i.inputs {
+            let tag = if p.multi { ", many" } else if p.optional { ", optional" } else { "" };
+            println!("    in  {:<10} {:<9} {}{}", p.name, p.ty.name(), p.doc, if tag.is_empty() { String::new() } else { format!(" ({})", &tag[2..]) });
+        }
+        for p in &i.outputs {
+            println!("    out {:<10} {:<9} {}", p.name, p.ty.name(), p.doc);
+        }
+        println!("    params (defaults):");
+        for line in m.default_params().to_ron().lines() {
+            println!("      {line}");
+        }
+        for d in m.param_docs() {
+            println!("      · {}: {}", d.name, d.doc);
+        }
+        println!();
+    }
+    0
+}

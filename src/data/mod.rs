@@ -1,0 +1,13 @@
+//! Plain data that flows on links. Immutable once built and shared by `Arc`.
+
+mod field;
+mod image;
+mod mesh;
+mod renderable;
+mod transfer;
+
+pub use field::*;
+pub use image::*;
+pub use mesh::*;
+pub use renderable::*;
+pub use transfer::*;

@@ -1,0 +1,252 @@
+//! `TransferFunction`: maps a scalar value to colour and opacity.
+//!
+//! A transfer function is a value range plus control points at normalised positions
+//! `x ∈ [0, 1]` (0 = range.min, 1 = range.max); colour and opacity are interpolated linearly
+//! between points and clamped outside. It is baked into a LUT of [`LUT_SIZE`] entries that the
+//! GPU and the CPU reference read identically (linear interpolation between entries), so the
+//! two agree to rounding.
+//!
+//! Opacity is defined **per unit length** (`unit_length`, world units): a ray segment of
+//! length `Δ` has opacity `1 − (1 − α)^(Δ / unit_length)`, so images do not change when the
+//! step size changes (opacity correction; Engel et al., *Real-Time Volume Graphics*, 2006).
+
+use serde::{Deserialize, Serialize};
+
+/// Entries in the baked lookup table.
+pub const LUT_SIZE: usize = 256;
+
+/// One control point of a transfer function.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlPoint {
+    /// Normalised position in the value range, 0 – 1.
+    pub x: f64,
+    /// Linear RGB, 0 – 1.
+    pub rgb: [f32; 3],
+    /// Opacity per `unit_length`, 0 – 1.
+    pub opacity: f32,
+}
+
+/// A value range with colour/opacity control points. Immutable; share with `Arc`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferFunction {
+    range: (f64, f64),
+    points: Vec<ControlPoint>,
+    unit_length: f64,
+    lut: Vec<[f32; 4]>,
+}
+
+impl TransferFunction {
+    /// Builds a transfer function; points are sorted by `x`. Errors on an empty point list,
+    /// non-finite values or a non-positive unit length. A degenerate range (`min == max`) is
+    /// allowed: every value then maps to the point at x = 0 below/at min and x = 1 above.
+    pub fn new(
+        range: (f64, f64),
+        mut points: Vec<ControlPoint>,
+        unit_length: f64,
+    ) -> Result<Self, String> {
+        if points.is_empty() {
+            return Err("a transfer function needs at least one control point".into());
+        }
+        if !range.0.is_finite() || !range.1.is_finite() {
+            return Err(format!("range must be finite, got {range:?}"));
+        }
+        if range.1 < range.0 {
+            return Err(format!("range min {} is above max {}", range.0, range.1));
+        }
+        if !(unit_length.is_finite() && unit_length > 0.0) {
+            return Err(format!("unit_length must be > 0, got {unit_length}"));
+        }
+        for p in &points {
+            let finite = p.x.is_finite()
+                && p.rgb.iter().all(|c| c.is_finite())
+                && p.opacity.is_finite();
+            if !finite {
+                return Err(format!("control point {p:?} is not finite"));
+            }
+        }
+        points.sort_by(|a, b| a.x.total_cmp(&b.x));
+        let mut tf = TransferFunction {
+            range,
+            points,
+            unit_length,
+            lut: Vec::new(),
+        };
+        tf.lut = (0..LUT_SIZE)
+            .map(|i| tf.eval_points(i as f64 / (LUT_SIZE - 1) as f64))
+            .collect();
+        Ok(tf)
+    }
+
+    pub fn range(&self) -> (f64, f64) {
+        self.range
+    }
+    pub fn points(&self) -> &[ControlPoint] {
+        &self.points
+    }
+    pub fn unit_length(&self) -> f64 {
+        self.unit_length
+    }
+    /// The baked LUT, `LUT_SIZE` RGBA entries (opacity per unit length in `a`).
+    pub fn lut(&self) -> &[[f32; 4]] {
+        &self.lut
+    }
+
+    /// Exact evaluation of the control points at normalised position `x`.
+    fn eval_points(&self, x: f64) -> [f32; 4] {
+        let pts = &self.points;
+        let rgba = |p: &ControlPoint| [p.rgb[0], p.rgb[1], p.rgb[2], p.opacity];
+        if x <= pts[0].x {
+            return rgba(&pts[0]);
+        }
+        let last = &pts[pts.len() - 1];
+        if x >= last.x {
+            return rgba(last);
+        }
+        let i = pts.partition_point(|p| p.x <= x);
+        let (a, b) = (&pts[i - 1], &pts[i]);
+        let t = if b.x > a.x { ((x - a.x) / (b.x - a.x)) as f32 } else { 1.0 };
+        let (ca, cb) = (rgba(a), rgba(b));
+        [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
+    }
+
+    /// Normalised position of a value in the range (clamped to 0 – 1). NaN maps to 0.
+    #[inline]
+    pub fn normalize(&self, v: f64) -> f64 {
+        let (lo, hi) = self.range;
+        if hi > lo {
+            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+        } else if v > hi {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    /// Colour and opacity of a value through the LUT, exactly as the shaders read it.
+    #[inline]
+    pub fn sample(&self, v: f64) -> [f32; 4] {
+        lut_lookup(&self.lut, self.normalize(v))
+    }
+}
+
+/// Linear interpolation in a LUT at normalised position `t ∈ [0, 1]` (the GPU does the same).
+#[inline]
+pub fn lut_lookup(lut: &[[f32; 4]], t: f64) -> [f32; 4] {
+    let n = lut.len();
+    let pos = t.clamp(0.0, 1.0) * (n - 1) as f64;
+    let i = (pos.floor() as usize).min(n - 2);
+    let f = (pos - i as f64) as f32;
+    let (a, b) = (lut[i], lut[i + 1]);
+    [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * f)
+}
+
+/// Named colour maps (perceptually uniform ones from matplotlib, Moreland's cool–warm).
+pub const PRESETS: &[&str] = &["gray", "viridis", "magma", "cool_warm", "hot"];
+
+/// Colour stops of a preset, `(x, rgb)`, or `None` for an unknown name.
+///
+/// viridis and magma are sampled from matplotlib's tables at ninths; cool_warm follows
+/// K. Moreland, "Diverging Color Maps for Scientific Visualization" (2009).
+pub fn preset_stops(name: &str) -> Option<Vec<(f64, [f32; 3])>> {
+    let even = |c: &[[f32; 3]]| -> Vec<(f64, [f32; 3])> {
+        let n = (c.len() - 1) as f64;
+        c.iter().enumerate().map(|(i, &rgb)| (i as f64 / n, rgb)).collect()
+    };
+    Some(match name {
+        "gray" | "grey" => even(&[[0.0; 3], [1.0; 3]]),
+        "viridis" => even(&[
+            [0.267004, 0.004874, 0.329415],
+            [0.282623, 0.140926, 0.457517],
+            [0.253935, 0.265254, 0.529983],
+            [0.206756, 0.371758, 0.553117],
+            [0.163625, 0.471133, 0.558148],
+            [0.127568, 0.566949, 0.550556],
+            [0.134692, 0.658636, 0.517649],
+            [0.266941, 0.748751, 0.440573],
+            [0.477504, 0.821444, 0.318195],
+            [0.741388, 0.873449, 0.149561],
+            [0.993248, 0.906157, 0.143936],
+        ]),
+        "magma" => even(&[
+            [0.001462, 0.000466, 0.013866],
+            [0.078815, 0.054184, 0.211667],
+            [0.232077, 0.059889, 0.437695],
+            [0.390384, 0.100379, 0.501864],
+            [0.550287, 0.161158, 0.505719],
+            [0.716387, 0.214982, 0.475290],
+            [0.868793, 0.287728, 0.409303],
+            [0.967671, 0.439703, 0.359810],
+            [0.994738, 0.624350, 0.427397],
+            [0.987053, 0.991438, 0.749504],
+        ]),
+        "cool_warm" | "coolwarm" => even(&[
+            [0.230, 0.299, 0.754],
+            [0.384, 0.510, 0.917],
+            [0.553, 0.690, 0.996],
+            [0.722, 0.816, 0.976],
+            [0.865, 0.865, 0.865],
+            [0.961, 0.769, 0.678],
+            [0.958, 0.604, 0.482],
+            [0.871, 0.376, 0.302],
+            [0.706, 0.016, 0.150],
+        ]),
+        "hot" => vec![
+            (0.0, [0.0416, 0.0, 0.0]),
+            (0.365, [1.0, 0.0, 0.0]),
+            (0.746, [1.0, 1.0, 0.0]),
+            (1.0, [1.0, 1.0, 1.0]),
+        ],
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gray() -> TransferFunction {
+        let pts = vec![
+            ControlPoint { x: 0.0, rgb: [0.0; 3], opacity: 0.0 },
+            ControlPoint { x: 1.0, rgb: [1.0; 3], opacity: 1.0 },
+        ];
+        TransferFunction::new((10.0, 20.0), pts, 1.0).unwrap()
+    }
+
+    #[test]
+    fn linear_ramp_is_reproduced_by_the_lut() {
+        let tf = gray();
+        for v in [10.0, 12.5, 15.0, 19.9, 20.0] {
+            let c = tf.sample(v);
+            let want = ((v - 10.0) / 10.0) as f32;
+            assert!((c[0] - want).abs() < 1e-6 && (c[3] - want).abs() < 1e-6, "{v}: {c:?}");
+        }
+        assert_eq!(tf.sample(-1e9), [0.0; 4]);
+        assert_eq!(tf.sample(1e9), [1.0; 4]);
+        assert_eq!(tf.sample(f64::NAN), [0.0; 4]);
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(TransferFunction::new((0.0, 1.0), vec![], 1.0).is_err());
+        assert!(TransferFunction::new((1.0, 0.0), gray().points.clone(), 1.0).is_err());
+        assert!(TransferFunction::new((0.0, f64::NAN), gray().points.clone(), 1.0).is_err());
+        assert!(TransferFunction::new((0.0, 1.0), gray().points.clone(), 0.0).is_err());
+    }
+
+    #[test]
+    fn degenerate_range_does_not_divide_by_zero() {
+        let tf = TransferFunction::new((5.0, 5.0), gray().points.clone(), 1.0).unwrap();
+        assert_eq!(tf.sample(5.0)[0], 0.0);
+        assert_eq!(tf.sample(6.0)[0], 1.0);
+    }
+
+    #[test]
+    fn presets_exist_and_are_sorted() {
+        for p in PRESETS {
+            let s = preset_stops(p).unwrap();
+            assert!(s.windows(2).all(|w| w[0].0 < w[1].0));
+            assert_eq!(s[0].0, 0.0);
+            assert_eq!(s[s.len() - 1].0, 1.0);
+        }
+    }
+}

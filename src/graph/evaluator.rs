@@ -1,0 +1,254 @@
+//! Demand-driven evaluation with revision-keyed caching (VTK's MTime idea).
+//!
+//! Only nodes upstream of the requested sinks run. Each output carries the revision it was
+//! computed from; a node re-runs only when its params revision or an input revision changed.
+//! A failed node keeps its error and is not retried until its key changes; nodes downstream
+//! of it are *blocked* and say why; the rest of the network still runs. Counters per node
+//! (runs, cache hits, milliseconds) prove what ran.
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::module::{GpuProvider, NodeError, RunContext};
+use super::network::{Network, NodeId};
+use super::value::{Inputs, Value};
+
+/// Per-node counters over the evaluator's lifetime.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct NodeStats {
+    pub runs: u64,
+    pub cache_hits: u64,
+    /// Total milliseconds spent running.
+    pub ms: f64,
+    /// Milliseconds of the last run.
+    pub last_ms: f64,
+}
+
+/// A node's state after the last evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum NodeStatus {
+    /// Outputs are up to date.
+    Ready,
+    /// The node's own run failed (not retried until its params or inputs change).
+    Failed(String),
+    /// An input is missing or failed upstream.
+    Blocked(String),
+    /// No requested sink needs this node; it did not run.
+    NotNeeded,
+}
+
+#[derive(Clone, PartialEq, Eq, Debug)]
+struct CacheKey {
+    params_rev: u64,
+    inputs: Vec<(String, Vec<u64>)>,
+}
+
+struct CacheEntry {
+    key: CacheKey,
+    /// Output values with the revision assigned when they were computed.
+    result: Result<Vec<(&'static str, Value, u64)>, String>,
+}
+
+/// Evaluates networks, caching outputs between calls.
+pub struct Evaluator {
+    cache: HashMap<NodeId, CacheEntry>,
+    stats: BTreeMap<NodeId, NodeStats>,
+    status: BTreeMap<NodeId, NodeStatus>,
+    next_rev: u64,
+    pub gpu: GpuProvider,
+    pub cancel: AtomicBool,
+    pub base_dir: std::path::PathBuf,
+}
+
+impl Default for Evaluator {
+    fn default() -> Self {
+        Evaluator::new(GpuProvider::default())
+    }
+}
+
+impl Evaluator {
+    pub fn new(gpu: GpuProvider) -> Self {
+        Evaluator {
+            cache: HashMap::new(),
+            stats: BTreeMap::new(),
+            status: BTreeMap::new(),
+            next_rev: 1,
+            gpu,
+            cancel: AtomicBool::new(false),
+            base_dir: std::path::PathBuf::from("."),
+        }
+    }
+
+    pub fn stats(&self) -> &BTreeMap<NodeId, NodeStats> {
+        &self.stats
+    }
+    pub fn node_stats(&self, id: NodeId) -> NodeStats {
+        self.stats.get(&id).cloned().unwrap_or_default()
+    }
+    pub fn status(&self, id: NodeId) -> NodeStatus {
+        self.status.get(&id).cloned().unwrap_or(NodeStatus::NotNeeded)
+    }
+    pub fn statuses(&self) -> &BTreeMap<NodeId, NodeStatus> {
+        &self.status
+    }
+    /// Resets the counters (not the cache).
+    pub fn reset_stats(&mut self) {
+        self.stats.clear();
+    }
+
+    /// An output value of a node from the last evaluation.
+    pub fn output(&self, id: NodeId, port: &str) -> Option<&Value> {
+        let entry = self.cache.get(&id)?;
+        let outs = entry.result.as_ref().ok()?;
+        outs.iter().find(|(p, _, _)| *p == port).map(|(_, v, _)| v)
+    }
+
+    /// Evaluates what `sinks` need. Returns the sinks' statuses; per-node statuses and
+    /// counters are available afterwards.
+    pub fn evaluate(&mut self, net: &Network, sinks: &[NodeId]) -> Vec<(NodeId, NodeStatus)> {
+        let order = net.schedule(sinks);
+        // Forget nodes that left the network.
+        self.cache.retain(|id, _| net.node(*id).is_some());
+        self.status.retain(|id, _| net.node(*id).is_some());
+        for n in net.nodes() {
+            self.status.entry(n.id).or_insert(NodeStatus::NotNeeded);
+        }
+        let scheduled: std::collections::BTreeSet<NodeId> = order.iter().copied().collect();
+        for n in net.nodes() {
+            if !scheduled.contains(&n.id) {
+                self.status.insert(n.id, NodeStatus::NotNeeded);
+            }
+        }
+        for id in order {
+            let status = self.evaluate_node(net, id);
+            self.status.insert(id, status);
+        }
+        sinks.iter().map(|&s| (s, self.status(s))).collect()
+    }
+
+    fn evaluate_node(&mut self, net: &Network, id: NodeId) -> NodeStatus {
+        let Some(node) = net.node(id) else {
+            return NodeStatus::Blocked(format!("no node {id}"));
+        };
+        let Some(module) = net.registry().get(&node.type_id).cloned() else {
+            return NodeStatus::Failed(format!("unknown module type `{}`", node.type_id));
+        };
+        let info = module.info();
+        // Gather inputs and their revisions; stop at the first missing or failed input.
+        let mut inputs = Inputs::default();
+        let mut key_inputs = Vec::new();
+        for spec in &info.inputs {
+            let mut vals = Vec::new();
+            let mut revs = Vec::new();
+            for link in net.links_into(id, spec.name) {
+                let (src, port) = (&link.from.0, &link.from.1);
+                let src_name = net.node(*src).map_or("?", |n| n.name.as_str());
+                let entry = match self.cache.get(src) {
+                    Some(e) if self.status.get(src) == Some(&NodeStatus::Ready) => e,
+                    _ => {
+                        return NodeStatus::Blocked(format!(
+                            "input `{}` waits for node {src} \"{src_name}\", which is not ready",
+                            spec.name
+                        ))
+                    }
+                };
+                let outs = match &entry.result {
+                    Ok(o) => o,
+                    Err(_) => {
+                        return NodeStatus::Blocked(format!(
+                            "input `{}`: node {src} \"{src_name}\" failed",
+                            spec.name
+                        ))
+                    }
+                };
+                match outs.iter().find(|(p, _, _)| p == port) {
+                    Some((_, v, rev)) => {
+                        vals.push(v.clone());
+                        revs.push(*rev);
+                    }
+                    None => {
+                        return NodeStatus::Blocked(format!(
+                            "input `{}`: node {src} \"{src_name}\" produced no `{port}`",
+                            spec.name
+                        ))
+                    }
+                }
+            }
+            if vals.is_empty() && !spec.optional {
+                return NodeStatus::Blocked(format!("input `{}` is not connected", spec.name));
+            }
+            key_inputs.push((spec.name.to_string(), revs));
+            inputs.ports.push((spec.name, vals));
+        }
+        let key = CacheKey {
+            params_rev: node.params_rev(),
+            inputs: key_inputs,
+        };
+        let stats = self.stats.entry(id).or_default();
+        if let Some(entry) = self.cache.get(&id) {
+            if entry.key == key {
+                stats.cache_hits += 1;
+                return match &entry.result {
+                    Ok(_) => NodeStatus::Ready,
+                    Err(e) => NodeStatus::Failed(e.clone()),
+                };
+            }
+        }
+        let ctx = RunContext {
+            gpu: &self.gpu,
+            base_dir: self.base_dir.clone(),
+            cancel: &self.cancel,
+            progress: &|_| {},
+        };
+        let t0 = Instant::now();
+        let result = module.run(node.params.as_ref(), &inputs, &ctx);
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        stats.runs += 1;
+        stats.ms += ms;
+        stats.last_ms = ms;
+        let result = match result {
+            Ok(outs) => {
+                let mut v = Vec::new();
+                for (port, value) in outs.ports {
+                    let declared = info.outputs.iter().find(|p| p.name == port);
+                    if declared.map(|p| p.ty) != Some(value.port_type()) {
+                        return self.fail(
+                            id,
+                            key,
+                            format!("internal: node produced undeclared output `{port}`"),
+                        );
+                    }
+                    v.push((port, value, self.next_rev));
+                    self.next_rev += 1;
+                }
+                Ok(v)
+            }
+            Err(NodeError::Cancelled) => {
+                // Not cached: a cancelled run is retried next time.
+                self.cache.remove(&id);
+                return NodeStatus::Failed("cancelled".into());
+            }
+            Err(NodeError::Failed(e)) => Err(e),
+        };
+        let status = match &result {
+            Ok(_) => NodeStatus::Ready,
+            Err(e) => NodeStatus::Failed(e.clone()),
+        };
+        self.cache.insert(id, CacheEntry { key, result });
+        status
+    }
+
+    fn fail(&mut self, id: NodeId, key: CacheKey, msg: String) -> NodeStatus {
+        self.cache.insert(
+            id,
+            CacheEntry {
+                key,
+                result: Err(msg.clone()),
+            },
+        );
+        NodeStatus::Failed(msg)
+    }
+}

@@ -1,0 +1,13 @@
+//! The dataflow core: modules, registry, network, evaluator.
+
+mod evaluator;
+mod module;
+mod network;
+mod registry;
+mod value;
+
+pub use evaluator::*;
+pub use module::*;
+pub use network::*;
+pub use registry::*;
+pub use value::*;

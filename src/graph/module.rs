@@ -1,0 +1,282 @@
+//! What a module is: its description (type id, ports, params) and how it runs.
+//!
+//! Module authors implement the typed [`NodeModule`] trait (a serde params struct, `run`);
+//! the registry stores them behind the object-safe [`Module`] trait through [`Typed`].
+
+use std::any::Any;
+use std::fmt::Debug;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
+
+use serde::{de::DeserializeOwned, Serialize};
+
+use super::value::{Inputs, Outputs, PortSpec};
+use crate::render::RenderContext;
+
+/// A module's static description.
+#[derive(Clone, Debug)]
+pub struct ModuleInfo {
+    /// Stable id `category.name`, stored in project files; never renamed.
+    pub type_id: &'static str,
+    /// Human-readable name shown in the GUI.
+    pub name: &'static str,
+    /// Current version of the params schema (bumped with a migration).
+    pub type_version: u32,
+    pub doc: &'static str,
+    pub inputs: Vec<PortSpec>,
+    pub outputs: Vec<PortSpec>,
+    /// True for sinks (viewers, exports): evaluation is pulled from them.
+    pub sink: bool,
+}
+
+/// A parameter's valid range or set, for `voxflow modules` and validation messages.
+#[derive(Clone, Debug)]
+pub struct ParamDoc {
+    pub name: &'static str,
+    pub doc: &'static str,
+}
+
+/// An out-of-range or inconsistent parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamError {
+    /// The offending field (first path element), used to locate it in a project file.
+    pub field: String,
+    pub message: String,
+}
+
+impl ParamError {
+    pub fn new(field: &str, message: impl Into<String>) -> Self {
+        ParamError {
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for ParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "param `{}`: {}", self.field, self.message)
+    }
+}
+
+/// Validation hook of a params struct.
+pub trait ParamRules {
+    /// Checks ranges and consistency. The default accepts everything.
+    fn validate(&self) -> Result<(), ParamError> {
+        Ok(())
+    }
+    /// Human-readable ranges per field.
+    fn docs() -> Vec<ParamDoc> {
+        Vec::new()
+    }
+}
+
+/// Type-erased params of a node.
+pub trait Params: Any + Send + Sync + Debug {
+    /// RON text of the params, written in full (defaults included), struct names omitted.
+    fn to_ron(&self) -> String;
+    fn clone_box(&self) -> Box<dyn Params>;
+    fn eq_dyn(&self, other: &dyn Params) -> bool;
+    fn as_any(&self) -> &dyn Any;
+    fn validate(&self) -> Result<(), ParamError>;
+}
+
+impl<T> Params for T
+where
+    T: Serialize + Clone + PartialEq + Debug + Send + Sync + ParamRules + 'static,
+{
+    fn to_ron(&self) -> String {
+        let cfg = ron::ser::PrettyConfig::new()
+            .struct_names(false)
+            .indentor("    ".to_string())
+            .depth_limit(1);
+        // Serialising a plain params struct cannot fail (no maps with non-string keys).
+        ron::ser::to_string_pretty(self, cfg).unwrap_or_else(|e| format!("/* {e} */ ()"))
+    }
+    fn clone_box(&self) -> Box<dyn Params> {
+        Box::new(self.clone())
+    }
+    fn eq_dyn(&self, other: &dyn Params) -> bool {
+        other.as_any().downcast_ref::<T>() == Some(self)
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn validate(&self) -> Result<(), ParamError> {
+        ParamRules::validate(self)
+    }
+}
+
+impl Clone for Box<dyn Params> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
+
+/// Why a node did not produce outputs.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NodeError {
+    #[error("{0}")]
+    Failed(String),
+    #[error("cancelled")]
+    Cancelled,
+}
+
+impl From<String> for NodeError {
+    fn from(s: String) -> Self {
+        NodeError::Failed(s)
+    }
+}
+impl From<&str> for NodeError {
+    fn from(s: &str) -> Self {
+        NodeError::Failed(s.to_string())
+    }
+}
+
+/// Lazily created shared GPU context: modules that never need the GPU never create it.
+#[derive(Default)]
+pub struct GpuProvider {
+    cell: OnceLock<Result<Arc<RenderContext>, String>>,
+}
+
+impl GpuProvider {
+    /// A provider that hands out an existing context (the GUI passes eframe's device).
+    pub fn with_context(ctx: Arc<RenderContext>) -> Self {
+        let cell = OnceLock::new();
+        let _ = cell.set(Ok(ctx));
+        GpuProvider { cell }
+    }
+    /// The shared context, creating a headless one on first use.
+    pub fn get(&self) -> Result<Arc<RenderContext>, String> {
+        self.cell
+            .get_or_init(|| RenderContext::headless().map(Arc::new))
+            .clone()
+    }
+    /// The context if one was created already.
+    pub fn created(&self) -> Option<Arc<RenderContext>> {
+        self.cell.get().and_then(|r| r.as_ref().ok().cloned())
+    }
+}
+
+/// What a running node may use besides its inputs.
+pub struct RunContext<'a> {
+    pub gpu: &'a GpuProvider,
+    /// Folder that relative paths in params are resolved against (the project's folder).
+    pub base_dir: PathBuf,
+    pub cancel: &'a AtomicBool,
+    /// Progress 0 – 1 reported by long kernels.
+    pub progress: &'a (dyn Fn(f32) + Sync),
+}
+
+impl RunContext<'_> {
+    pub fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+    /// Resolves a path from params against the project folder.
+    pub fn resolve(&self, p: &str) -> PathBuf {
+        let path = std::path::Path::new(p);
+        if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            self.base_dir.join(path)
+        }
+    }
+}
+
+/// The object-safe module interface the registry and evaluator use.
+pub trait Module: Send + Sync {
+    fn info(&self) -> &ModuleInfo;
+    fn default_params(&self) -> Box<dyn Params>;
+    /// Parses params from RON text (struct names optional, missing fields take defaults,
+    /// unknown fields are errors).
+    fn parse_params(&self, text: &str) -> Result<Box<dyn Params>, ron::error::SpannedError>;
+    fn param_docs(&self) -> Vec<ParamDoc>;
+    /// Rewrites params saved by an older `type_version` into the current schema.
+    fn migrate(&self, from_version: u32, text: &str) -> Result<String, String>;
+    fn run(
+        &self,
+        params: &dyn Params,
+        inputs: &Inputs,
+        ctx: &RunContext,
+    ) -> Result<Outputs, NodeError>;
+}
+
+/// The typed interface module authors implement.
+pub trait NodeModule: Send + Sync + 'static {
+    type Params: Serialize
+        + DeserializeOwned
+        + Default
+        + Clone
+        + PartialEq
+        + Debug
+        + Send
+        + Sync
+        + ParamRules
+        + 'static;
+    fn info() -> ModuleInfo;
+    fn run(p: &Self::Params, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError>;
+    /// Per-module version converter (Inviwo style). The default knows only the current
+    /// version.
+    fn migrate(from_version: u32, text: &str) -> Result<String, String> {
+        let current = Self::info().type_version;
+        if from_version == current {
+            Ok(text.to_string())
+        } else if from_version > current {
+            Err(format!(
+                "params are type_version {from_version}, newer than this voxflow's {current}"
+            ))
+        } else {
+            Err(format!(
+                "no migration from type_version {from_version} to {current}"
+            ))
+        }
+    }
+}
+
+/// Adapter from a [`NodeModule`] to the object-safe [`Module`].
+pub struct Typed<M: NodeModule> {
+    info: ModuleInfo,
+    _m: std::marker::PhantomData<fn() -> M>,
+}
+
+impl<M: NodeModule> Default for Typed<M> {
+    fn default() -> Self {
+        Typed {
+            info: M::info(),
+            _m: std::marker::PhantomData,
+        }
+    }
+}
+
+impl<M: NodeModule> Module for Typed<M> {
+    fn info(&self) -> &ModuleInfo {
+        &self.info
+    }
+    fn default_params(&self) -> Box<dyn Params> {
+        Box::new(M::Params::default())
+    }
+    fn parse_params(&self, text: &str) -> Result<Box<dyn Params>, ron::error::SpannedError> {
+        let p: M::Params = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+            .from_str(text)?;
+        Ok(Box::new(p))
+    }
+    fn param_docs(&self) -> Vec<ParamDoc> {
+        <M::Params as ParamRules>::docs()
+    }
+    fn migrate(&self, from_version: u32, text: &str) -> Result<String, String> {
+        M::migrate(from_version, text)
+    }
+    fn run(
+        &self,
+        params: &dyn Params,
+        inputs: &Inputs,
+        ctx: &RunContext,
+    ) -> Result<Outputs, NodeError> {
+        let p = params.as_any().downcast_ref::<M::Params>().ok_or_else(|| {
+            NodeError::Failed(format!("internal: params of the wrong type for {}", self.info.type_id))
+        })?;
+        M::run(p, inputs, ctx)
+    }
+}

@@ -1,0 +1,361 @@
+//! The network: nodes (module instances with params) and links between typed ports.
+//! Links are checked for port existence, type compatibility, fan-in and cycles when made.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+
+use super::module::{Module, Params};
+use super::registry::Registry;
+use super::value::PortSpec;
+
+/// A node's stable id; ids are never reused within a network.
+pub type NodeId = u64;
+
+/// One instance of a module.
+#[derive(Clone, Debug)]
+pub struct Node {
+    pub id: NodeId,
+    pub name: String,
+    pub type_id: String,
+    pub params: Box<dyn Params>,
+    /// Position in the node editor.
+    pub pos: [f32; 2],
+    /// Bumped whenever params change (drives re-evaluation).
+    pub(crate) params_rev: u64,
+}
+
+impl Node {
+    pub fn params_rev(&self) -> u64 {
+        self.params_rev
+    }
+    /// Typed view of the params (`None` when `P` is not this node's params type).
+    pub fn params_as<P: 'static>(&self) -> Option<&P> {
+        self.params.as_any().downcast_ref::<P>()
+    }
+}
+
+/// A link from an output port to an input port.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Link {
+    pub from: (NodeId, String),
+    pub to: (NodeId, String),
+}
+
+/// Errors editing a network.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GraphError {
+    #[error("unknown module type `{0}`; known types: {1}")]
+    UnknownType(String, String),
+    #[error("no node with id {0}")]
+    NoNode(NodeId),
+    #[error("node {node} ({type_id}) has no {dir} port `{port}`; it has: {known}")]
+    NoPort {
+        node: NodeId,
+        type_id: String,
+        dir: &'static str,
+        port: String,
+        known: String,
+    },
+    #[error("cannot link {from_ty} output `{from}` to {to_ty} input `{to}`: port types differ")]
+    TypeMismatch {
+        from: String,
+        from_ty: &'static str,
+        to: String,
+        to_ty: &'static str,
+    },
+    #[error("input `{port}` of node {node} is already connected (it takes one link)")]
+    InputTaken { node: NodeId, port: String },
+    #[error("linking node {from} to node {to} would make a cycle")]
+    Cycle { from: NodeId, to: NodeId },
+    #[error("duplicate node id {0}")]
+    DuplicateId(NodeId),
+    #[error("this link exists already")]
+    DuplicateLink,
+    #[error("{0}")]
+    BadParams(String),
+}
+
+/// A network of nodes and links over a registry.
+#[derive(Clone)]
+pub struct Network {
+    registry: Arc<Registry>,
+    nodes: BTreeMap<NodeId, Node>,
+    links: BTreeSet<Link>,
+    next_id: NodeId,
+    rev_counter: u64,
+}
+
+impl Network {
+    pub fn new(registry: Arc<Registry>) -> Self {
+        Network {
+            registry,
+            nodes: BTreeMap::new(),
+            links: BTreeSet::new(),
+            next_id: 1,
+            rev_counter: 0,
+        }
+    }
+    pub fn registry(&self) -> &Arc<Registry> {
+        &self.registry
+    }
+    fn module(&self, type_id: &str) -> Result<&Arc<dyn Module>, GraphError> {
+        self.registry.get(type_id).ok_or_else(|| {
+            GraphError::UnknownType(
+                type_id.to_string(),
+                self.registry.type_ids().collect::<Vec<_>>().join(", "),
+            )
+        })
+    }
+    fn bump(&mut self) -> u64 {
+        self.rev_counter += 1;
+        self.rev_counter
+    }
+
+    /// Adds a node with default params; returns its new id.
+    pub fn add_node(&mut self, type_id: &str, name: &str) -> Result<NodeId, GraphError> {
+        let params = self.module(type_id)?.default_params();
+        let id = self.next_id;
+        self.insert_node(id, type_id, name, params, [0.0, 0.0])?;
+        Ok(id)
+    }
+
+    /// Inserts a node with a given id (project loading). Params are validated.
+    pub fn insert_node(
+        &mut self,
+        id: NodeId,
+        type_id: &str,
+        name: &str,
+        params: Box<dyn Params>,
+        pos: [f32; 2],
+    ) -> Result<(), GraphError> {
+        self.module(type_id)?;
+        if self.nodes.contains_key(&id) {
+            return Err(GraphError::DuplicateId(id));
+        }
+        params
+            .validate()
+            .map_err(|e| GraphError::BadParams(e.to_string()))?;
+        let rev = self.bump();
+        self.nodes.insert(
+            id,
+            Node {
+                id,
+                name: name.to_string(),
+                type_id: type_id.to_string(),
+                params,
+                pos,
+                params_rev: rev,
+            },
+        );
+        self.next_id = self.next_id.max(id + 1);
+        Ok(())
+    }
+
+    /// Removes a node and its links.
+    pub fn remove_node(&mut self, id: NodeId) -> Result<(), GraphError> {
+        self.nodes.remove(&id).ok_or(GraphError::NoNode(id))?;
+        self.links.retain(|l| l.from.0 != id && l.to.0 != id);
+        Ok(())
+    }
+
+    pub fn node(&self, id: NodeId) -> Option<&Node> {
+        self.nodes.get(&id)
+    }
+    pub fn nodes(&self) -> impl Iterator<Item = &Node> {
+        self.nodes.values()
+    }
+    pub fn links(&self) -> impl Iterator<Item = &Link> {
+        self.links.iter()
+    }
+    /// The first node with this name.
+    pub fn node_by_name(&self, name: &str) -> Option<&Node> {
+        self.nodes.values().find(|n| n.name == name)
+    }
+    pub fn set_pos(&mut self, id: NodeId, pos: [f32; 2]) -> Result<(), GraphError> {
+        self.nodes.get_mut(&id).ok_or(GraphError::NoNode(id))?.pos = pos;
+        Ok(())
+    }
+    pub fn rename(&mut self, id: NodeId, name: &str) -> Result<(), GraphError> {
+        self.nodes.get_mut(&id).ok_or(GraphError::NoNode(id))?.name = name.to_string();
+        Ok(())
+    }
+
+    /// Replaces a node's params (validated); the node and its downstream re-run on the next
+    /// evaluation. Setting equal params is a no-op and invalidates nothing.
+    pub fn set_params(&mut self, id: NodeId, params: Box<dyn Params>) -> Result<(), GraphError> {
+        let node = self.nodes.get(&id).ok_or(GraphError::NoNode(id))?;
+        let module = self.module(&node.type_id)?;
+        if params.as_any().type_id() != module.default_params().as_any().type_id() {
+            return Err(GraphError::BadParams(format!(
+                "params of the wrong type for {}",
+                node.type_id
+            )));
+        }
+        if node.params.eq_dyn(params.as_ref()) {
+            return Ok(());
+        }
+        params
+            .validate()
+            .map_err(|e| GraphError::BadParams(e.to_string()))?;
+        let rev = self.bump();
+        let node = self.nodes.get_mut(&id).ok_or(GraphError::NoNode(id))?;
+        node.params = params;
+        node.params_rev = rev;
+        Ok(())
+    }
+
+    /// Edits typed params in place through a closure (convenience over `set_params`).
+    pub fn edit_params<P: Params + Clone>(
+        &mut self,
+        id: NodeId,
+        f: impl FnOnce(&mut P),
+    ) -> Result<(), GraphError> {
+        let node = self.nodes.get(&id).ok_or(GraphError::NoNode(id))?;
+        let mut p = node
+            .params_as::<P>()
+            .ok_or_else(|| GraphError::BadParams(format!("node {id} has other params")))?
+            .clone();
+        f(&mut p);
+        self.set_params(id, Box::new(p))
+    }
+
+    /// The port spec of a node's input or output.
+    pub fn port(&self, id: NodeId, port: &str, output: bool) -> Result<PortSpec, GraphError> {
+        let node = self.nodes.get(&id).ok_or(GraphError::NoNode(id))?;
+        let info = self.module(&node.type_id)?.info();
+        let ports = if output { &info.outputs } else { &info.inputs };
+        ports
+            .iter()
+            .find(|p| p.name == port)
+            .cloned()
+            .ok_or_else(|| GraphError::NoPort {
+                node: id,
+                type_id: node.type_id.clone(),
+                dir: if output { "output" } else { "input" },
+                port: port.to_string(),
+                known: ports.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+            })
+    }
+
+    /// Links `from`'s output port to `to`'s input port after checking ports, types, fan-in
+    /// and cycles.
+    pub fn connect(
+        &mut self,
+        from: NodeId,
+        from_port: &str,
+        to: NodeId,
+        to_port: &str,
+    ) -> Result<(), GraphError> {
+        let out = self.port(from, from_port, true)?;
+        let inp = self.port(to, to_port, false)?;
+        if out.ty != inp.ty {
+            return Err(GraphError::TypeMismatch {
+                from: from_port.to_string(),
+                from_ty: out.ty.name(),
+                to: to_port.to_string(),
+                to_ty: inp.ty.name(),
+            });
+        }
+        let link = Link {
+            from: (from, from_port.to_string()),
+            to: (to, to_port.to_string()),
+        };
+        if self.links.contains(&link) {
+            return Err(GraphError::DuplicateLink);
+        }
+        if !inp.multi && self.links.iter().any(|l| l.to == link.to) {
+            return Err(GraphError::InputTaken {
+                node: to,
+                port: to_port.to_string(),
+            });
+        }
+        if from == to || self.upstream(from).contains(&to) {
+            return Err(GraphError::Cycle { from, to });
+        }
+        self.links.insert(link);
+        self.bump();
+        Ok(())
+    }
+
+    /// Removes a link; returns whether it existed.
+    pub fn disconnect(&mut self, link: &Link) -> bool {
+        self.links.remove(link)
+    }
+
+    /// Links into a node's input port, in deterministic (sorted) order.
+    pub fn links_into<'a>(&'a self, id: NodeId, port: &'a str) -> impl Iterator<Item = &'a Link> {
+        self.links
+            .iter()
+            .filter(move |l| l.to.0 == id && l.to.1 == port)
+    }
+
+    /// Every node upstream of `id` (excluding `id`).
+    pub fn upstream(&self, id: NodeId) -> BTreeSet<NodeId> {
+        let mut seen = BTreeSet::new();
+        let mut stack = vec![id];
+        while let Some(n) = stack.pop() {
+            for l in self.links.iter().filter(|l| l.to.0 == n) {
+                if seen.insert(l.from.0) {
+                    stack.push(l.from.0);
+                }
+            }
+        }
+        seen
+    }
+
+    /// Every node downstream of `id` (excluding `id`).
+    pub fn downstream(&self, id: NodeId) -> BTreeSet<NodeId> {
+        let mut seen = BTreeSet::new();
+        let mut stack = vec![id];
+        while let Some(n) = stack.pop() {
+            for l in self.links.iter().filter(|l| l.from.0 == n) {
+                if seen.insert(l.to.0) {
+                    stack.push(l.to.0);
+                }
+            }
+        }
+        seen
+    }
+
+    /// Ids of the sink nodes (viewers, exports).
+    pub fn sinks(&self) -> Vec<NodeId> {
+        self.nodes
+            .values()
+            .filter(|n| self.registry.get(&n.type_id).is_some_and(|m| m.info().sink))
+            .map(|n| n.id)
+            .collect()
+    }
+
+    /// The nodes needed by `sinks`, in a topological order (inputs first, ties by id).
+    pub fn schedule(&self, sinks: &[NodeId]) -> Vec<NodeId> {
+        let mut needed = BTreeSet::new();
+        for &s in sinks {
+            if self.nodes.contains_key(&s) {
+                needed.insert(s);
+                needed.extend(self.upstream(s));
+            }
+        }
+        // Kahn's algorithm restricted to the needed set; the graph is acyclic by construction.
+        let mut indeg: BTreeMap<NodeId, usize> = needed.iter().map(|&n| (n, 0)).collect();
+        for l in &self.links {
+            if needed.contains(&l.from.0) && needed.contains(&l.to.0) {
+                *indeg.entry(l.to.0).or_default() += 1;
+            }
+        }
+        let mut ready: BTreeSet<NodeId> =
+            indeg.iter().filter(|(_, &d)| d == 0).map(|(&n, _)| n).collect();
+        let mut order = Vec::with_capacity(needed.len());
+        while let Some(n) = ready.pop_first() {
+            order.push(n);
+            for l in self.links.iter().filter(|l| l.from.0 == n) {
+                if let Some(d) = indeg.get_mut(&l.to.0) {
+                    *d -= 1;
+                    if *d == 0 {
+                        ready.insert(l.to.0);
+                    }
+                }
+            }
+        }
+        order
+    }
+}

@@ -1,0 +1,340 @@
+//! Projects: networks saved as readable RON.
+//!
+//! Schema (format_version 1):
+//! ```ron
+//! Project(
+//!     format_version: 1,
+//!     nodes: [
+//!         Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1,
+//!              pos: (40.0, 80.0), params: (dims: (64, 64, 64), ...)),
+//!     ],
+//!     links: [
+//!         Link(from: (1, "field"), to: (3, "field")),
+//!     ],
+//! )
+//! ```
+//! Params are written in full (defaults included). Saves are deterministic (nodes by id,
+//! links sorted) and atomic (temporary file + rename); load → save → load is the identity.
+//! Each node's params go through its module's migration hook when `type_version` is older.
+//! Every load error names the file, line:column, the node, and what was expected.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::Deserialize;
+
+use crate::graph::{GraphError, Network, Registry};
+use crate::util::line_col;
+
+/// The project format version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A located load error: `FILE:LINE:COL: [node …: ]message`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProjectError {
+    pub file: String,
+    pub line: usize,
+    pub col: usize,
+    /// `node 3 "axial" (slice.ortho)` or `link 2`, when the error belongs to one.
+    pub context: Option<String>,
+    pub message: String,
+}
+
+impl std::fmt::Display for ProjectError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}:{}: ", self.file, self.line, self.col)?;
+        if let Some(c) = &self.context {
+            write!(f, "{c}: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+impl std::error::Error for ProjectError {}
+
+#[derive(Deserialize)]
+#[serde(rename = "Project", deny_unknown_fields)]
+struct ProjectFile<'a> {
+    format_version: u32,
+    #[serde(borrow)]
+    nodes: Vec<&'a ron::value::RawValue>,
+    #[serde(borrow, default)]
+    links: Vec<&'a ron::value::RawValue>,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Node", deny_unknown_fields)]
+struct NodeFile<'a> {
+    id: u64,
+    name: String,
+    type_id: String,
+    type_version: u32,
+    #[serde(default)]
+    pos: (f32, f32),
+    #[serde(borrow)]
+    params: &'a ron::value::RawValue,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Link", deny_unknown_fields)]
+struct LinkFile {
+    from: (u64, String),
+    to: (u64, String),
+}
+
+/// Turns ron's messages into plain sentences ("Unexpected field named `x` in `Foo`…").
+fn ron_message(e: &ron::error::SpannedError) -> String {
+    let m = e.code.to_string();
+    m.trim_end_matches('.').to_string()
+}
+
+struct Locator<'t> {
+    text: &'t str,
+    file: String,
+}
+
+impl<'t> Locator<'t> {
+    /// Byte offset of a sub-slice of the text (falls back to 0 if it is not one).
+    fn offset_of(&self, sub: &str) -> usize {
+        let base = self.text.as_ptr() as usize;
+        let p = sub.as_ptr() as usize;
+        if p >= base && p + sub.len() <= base + self.text.len() {
+            p - base
+        } else {
+            0
+        }
+    }
+    fn at(&self, offset: usize, context: Option<String>, message: String) -> ProjectError {
+        let (line, col) = line_col(self.text, offset);
+        ProjectError {
+            file: self.file.clone(),
+            line,
+            col,
+            context,
+            message,
+        }
+    }
+    /// Maps a ron error inside `sub` (a slice of the text) to a file position.
+    fn ron_err(
+        &self,
+        sub: &str,
+        e: &ron::error::SpannedError,
+        context: Option<String>,
+        expected: &str,
+    ) -> ProjectError {
+        let (bl, bc) = line_col(self.text, self.offset_of(sub));
+        let (l, c) = (e.span.start.line.max(1), e.span.start.col.max(1));
+        let (line, col) = if l == 1 { (bl, bc + c - 1) } else { (bl + l - 1, c) };
+        let mut message = ron_message(e);
+        if !expected.is_empty() {
+            message = format!("{message} (expected {expected})");
+        }
+        ProjectError {
+            file: self.file.clone(),
+            line,
+            col,
+            context,
+            message,
+        }
+    }
+}
+
+/// Finds `name:` as a field key inside `text` (for locating a bad param).
+fn find_key(text: &str, name: &str) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let mut start = 0;
+    while let Some(i) = text[start..].find(name) {
+        let at = start + i;
+        let before_ok = at == 0 || !(bytes[at - 1].is_ascii_alphanumeric() || bytes[at - 1] == b'_');
+        let rest = text[at + name.len()..].trim_start();
+        if before_ok && rest.starts_with(':') {
+            return Some(at);
+        }
+        start = at + name.len();
+    }
+    None
+}
+
+/// Parses a project from text. `file` names it in errors; relative paths in params are the
+/// caller's business (set `Evaluator::base_dir` to the project's folder).
+pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Network, ProjectError> {
+    let loc = Locator {
+        text,
+        file: file.to_string(),
+    };
+    let pf: ProjectFile = ron::from_str(text).map_err(|e| {
+        loc.ron_err(
+            text,
+            &e,
+            None,
+            "Project(format_version: N, nodes: [Node(..), ..], links: [Link(..), ..])",
+        )
+    })?;
+    if pf.format_version != FORMAT_VERSION {
+        let off = find_key(text, "format_version").unwrap_or(0);
+        let msg = if pf.format_version > FORMAT_VERSION {
+            format!(
+                "format_version {} was written by a newer voxflow; this one reads {FORMAT_VERSION}",
+                pf.format_version
+            )
+        } else {
+            format!("unknown format_version {} (expected {FORMAT_VERSION})", pf.format_version)
+        };
+        return Err(loc.at(off, None, msg));
+    }
+    let mut net = Network::new(registry.clone());
+    for (i, raw) in pf.nodes.iter().enumerate() {
+        let src = raw.get_ron();
+        let node_ctx = format!("node #{}", i + 1);
+        let nf: NodeFile = ron::from_str(src).map_err(|e| {
+            loc.ron_err(
+                src,
+                &e,
+                Some(node_ctx.clone()),
+                "Node(id, name, type_id, type_version, pos, params)",
+            )
+        })?;
+        let ctx = format!("node {} \"{}\" ({})", nf.id, nf.name, nf.type_id);
+        let node_off = loc.offset_of(src) + src.len() - src.trim_start().len();
+        let Some(module) = registry.get(&nf.type_id) else {
+            let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
+            let known: Vec<_> = registry.type_ids().collect();
+            return Err(loc.at(
+                off,
+                Some(ctx),
+                format!("unknown module type \"{}\"; known types: {}", nf.type_id, known.join(", ")),
+            ));
+        };
+        let psrc = nf.params.get_ron();
+        let current = module.info().type_version;
+        let migrated;
+        let ptext = if nf.type_version != current {
+            migrated = module.migrate(nf.type_version, psrc).map_err(|m| {
+                let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
+                loc.at(off, Some(ctx.clone()), m)
+            })?;
+            migrated.as_str()
+        } else {
+            psrc
+        };
+        let params = module.parse_params(ptext).map_err(|e| {
+            let fields: Vec<_> = module.param_docs().iter().map(|d| d.name).collect();
+            let expected = if fields.is_empty() {
+                String::new()
+            } else {
+                format!("params with fields {}", fields.join(", "))
+            };
+            // Positions inside migrated text do not map back to the file: point at params.
+            let sub = if std::ptr::eq(ptext, psrc) { psrc } else { psrc.trim() };
+            loc.ron_err(sub, &e, Some(ctx.clone()), &expected)
+        })?;
+        if let Err(pe) = params.validate() {
+            let off = find_key(psrc, &pe.field)
+                .map_or(loc.offset_of(psrc), |o| loc.offset_of(psrc) + o);
+            let docs = module.param_docs();
+            let hint = docs
+                .iter()
+                .find(|d| d.name == pe.field)
+                .map_or(String::new(), |d| format!(" (expected {})", d.doc));
+            return Err(loc.at(off, Some(ctx), format!("{pe}{hint}")));
+        }
+        net.insert_node(nf.id, &nf.type_id, &nf.name, params, [nf.pos.0, nf.pos.1])
+            .map_err(|e| {
+                let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
+                loc.at(off, Some(ctx), e.to_string())
+            })?;
+    }
+    for (i, raw) in pf.links.iter().enumerate() {
+        let src = raw.get_ron();
+        let link_off = loc.offset_of(src) + src.len() - src.trim_start().len();
+        let ctx = format!("link #{}", i + 1);
+        let lf: LinkFile = ron::from_str(src).map_err(|e| {
+            loc.ron_err(src, &e, Some(ctx.clone()), "Link(from: (node_id, \"port\"), to: (node_id, \"port\"))")
+        })?;
+        net.connect(lf.from.0, &lf.from.1, lf.to.0, &lf.to.1).map_err(|e| {
+            let which = match &e {
+                GraphError::NoNode(id) if *id == lf.to.0 => "to",
+                GraphError::NoPort { dir: "input", .. } | GraphError::InputTaken { .. } => "to",
+                _ => "from",
+            };
+            let off = find_key(src, which).map_or(link_off, |o| loc.offset_of(src) + o);
+            let name = |id: u64| {
+                net.node(id)
+                    .map_or(format!("{id}"), |n| format!("{id} \"{}\"", n.name))
+            };
+            let ctx = format!("{ctx} ({}.{} → {}.{})", name(lf.from.0), lf.from.1, name(lf.to.0), lf.to.1);
+            loc.at(off, Some(ctx), e.to_string())
+        })?;
+    }
+    Ok(net)
+}
+
+/// Loads a project file.
+pub fn load(path: &Path, registry: Arc<Registry>) -> Result<Network, ProjectError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ProjectError {
+        file: file.clone(),
+        line: 0,
+        col: 0,
+        context: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    load_str(&text, &file, registry)
+}
+
+fn quote(s: &str) -> String {
+    ron::to_string(s).unwrap_or_else(|_| format!("{s:?}"))
+}
+
+fn indent(text: &str, by: &str) -> String {
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        if i > 0 {
+            out.push('\n');
+            if !line.is_empty() {
+                out.push_str(by);
+            }
+        }
+        out.push_str(line);
+    }
+    out
+}
+
+/// The project text of a network: deterministic (nodes by id, links sorted), params in full.
+pub fn to_string(net: &Network) -> String {
+    let mut s = String::from("Project(\n");
+    s.push_str(&format!("    format_version: {FORMAT_VERSION},\n    nodes: [\n"));
+    for n in net.nodes() {
+        let version = net.registry().get(&n.type_id).map_or(1, |m| m.info().type_version);
+        s.push_str(&format!(
+            "        Node(\n            id: {},\n            name: {},\n            type_id: {},\n            type_version: {},\n            pos: ({:?}, {:?}),\n            params: {},\n        ),\n",
+            n.id,
+            quote(&n.name),
+            quote(&n.type_id),
+            version,
+            n.pos[0],
+            n.pos[1],
+            indent(&n.params.to_ron(), "            "),
+        ));
+    }
+    s.push_str("    ],\n    links: [\n");
+    for l in net.links() {
+        s.push_str(&format!(
+            "        Link(from: ({}, {}), to: ({}, {})),\n",
+            l.from.0,
+            quote(&l.from.1),
+            l.to.0,
+            quote(&l.to.1)
+        ));
+    }
+    s.push_str("    ],\n)\n");
+    s
+}
+
+/// Saves atomically (temporary file + rename).
+pub fn save(net: &Network, path: &Path) -> std::io::Result<()> {
+    crate::util::write_atomic(path, to_string(net).as_bytes())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,332 @@
+//! `RenderContext`: the one shared wgpu device/queue, plus GPU resources cached by the
+//! identity of the immutable data they were made from (a volume is uploaded once, however
+//! often its colour map changes).
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, Weak};
+
+use crate::data::{Mesh, ScalarField, TransferFunction, VoxelType};
+
+/// Counters of GPU uploads, for tests and reports ("does a colour change re-upload?").
+#[derive(Debug, Default)]
+pub struct GpuStats {
+    pub volume_uploads: AtomicU64,
+    pub lut_uploads: AtomicU64,
+    pub mesh_uploads: AtomicU64,
+    pub frames: AtomicU64,
+}
+
+/// Snapshot of [`GpuStats`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GpuCounts {
+    pub volume_uploads: u64,
+    pub lut_uploads: u64,
+    pub mesh_uploads: u64,
+    pub frames: u64,
+}
+
+/// A field uploaded as a 3D texture in its stored type.
+pub struct VolumeTexture {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub voxel_type: VoxelType,
+}
+
+/// A transfer function's LUT as a 256×1 RGBA32F texture.
+pub struct LutTexture {
+    pub view: wgpu::TextureView,
+}
+
+/// A mesh's vertex and index buffers.
+pub struct MeshBuffers {
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
+}
+
+/// A cache keyed by the address of an `Arc`'d value, holding a `Weak` to detect reuse of the
+/// address after the value died.
+struct IdentityCache<T, R> {
+    map: HashMap<usize, (Weak<T>, Arc<R>)>,
+}
+
+impl<T, R> Default for IdentityCache<T, R> {
+    fn default() -> Self {
+        IdentityCache {
+            map: HashMap::new(),
+        }
+    }
+}
+
+impl<T, R> IdentityCache<T, R> {
+    fn get_or_try(
+        &mut self,
+        value: &Arc<T>,
+        make: impl FnOnce() -> Result<R, String>,
+    ) -> Result<Arc<R>, String> {
+        self.map.retain(|_, (w, _)| w.strong_count() > 0);
+        let key = Arc::as_ptr(value) as *const u8 as usize;
+        if let Some((w, r)) = self.map.get(&key) {
+            if w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, value)) {
+                return Ok(r.clone());
+            }
+        }
+        let r = Arc::new(make()?);
+        self.map.insert(key, (Arc::downgrade(value), r.clone()));
+        Ok(r)
+    }
+}
+
+/// The shared GPU device and its caches. Renderers take `&RenderContext`; they know
+/// nothing of the GUI.
+pub struct RenderContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter_info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    pub stats: GpuStats,
+    volumes: Mutex<IdentityCache<ScalarField, VolumeTexture>>,
+    luts: Mutex<IdentityCache<TransferFunction, LutTexture>>,
+    meshes: Mutex<IdentityCache<Mesh, MeshBuffers>>,
+    pub(crate) pipelines: super::pipelines::Pipelines,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // A panic while holding a cache lock leaves only a cache behind: keep using it.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl RenderContext {
+    /// Creates a headless context on any adapter (hardware first, then software such as
+    /// lavapipe/llvmpipe). Honours `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` through wgpu's
+    /// environment options.
+    pub fn headless() -> Result<Self, String> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| {
+            format!(
+                "no GPU adapter found ({e}). Install a Vulkan driver (e.g. `apt-get install \
+                 mesa-vulkan-drivers` for the lavapipe software GPU) or an OpenGL/EGL one"
+            )
+        })?;
+        Self::from_adapter(&adapter)
+    }
+
+    /// Creates the device on a given adapter, asking for the adapter's own limits.
+    pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Self, String> {
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("voxflow"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| format!("could not open the GPU device: {e}"))?;
+        Ok(Self::from_device(device, queue, adapter.get_info(), limits))
+    }
+
+    /// Wraps an existing device (eframe's, in the GUI).
+    pub fn from_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter_info: wgpu::AdapterInfo,
+        limits: wgpu::Limits,
+    ) -> Self {
+        RenderContext {
+            pipelines: super::pipelines::Pipelines::default(),
+            device,
+            queue,
+            adapter_info,
+            limits,
+            stats: GpuStats::default(),
+            volumes: Mutex::default(),
+            luts: Mutex::default(),
+            meshes: Mutex::default(),
+        }
+    }
+
+    /// One line naming the adapter and backend.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.adapter_info.name, self.adapter_info.backend, self.adapter_info.device_type
+        )
+    }
+
+    pub fn counts(&self) -> GpuCounts {
+        let s = &self.stats;
+        GpuCounts {
+            volume_uploads: s.volume_uploads.load(Ordering::Relaxed),
+            lut_uploads: s.lut_uploads.load(Ordering::Relaxed),
+            mesh_uploads: s.mesh_uploads.load(Ordering::Relaxed),
+            frames: s.frames.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Checks that a field fits this device's 3D-texture limit.
+    pub fn check_volume_fits(&self, dims: [usize; 3]) -> Result<(), String> {
+        let max = self.limits.max_texture_dimension_3d as usize;
+        if dims.iter().any(|&d| d > max) {
+            return Err(format!(
+                "field of {}×{}×{} voxels exceeds this GPU's 3D-texture limit of {max} per \
+                 side ({}); resample or crop it first (bricking is not implemented yet)",
+                dims[0],
+                dims[1],
+                dims[2],
+                self.describe()
+            ));
+        }
+        Ok(())
+    }
+
+    /// The field as a 3D texture in its stored type, uploaded once per field.
+    pub fn volume_texture(&self, field: &Arc<ScalarField>) -> Result<Arc<VolumeTexture>, String> {
+        lock(&self.volumes).get_or_try(field, || {
+            let dims = field.dims();
+            self.check_volume_fits(dims)?;
+            let vt = field.voxel_type();
+            let format = match vt {
+                VoxelType::U8 => wgpu::TextureFormat::R8Uint,
+                VoxelType::U16 => wgpu::TextureFormat::R16Uint,
+                VoxelType::I16 => wgpu::TextureFormat::R16Sint,
+                VoxelType::F32 => wgpu::TextureFormat::R32Float,
+            };
+            let size = wgpu::Extent3d {
+                width: dims[0] as u32,
+                height: dims[1] as u32,
+                depth_or_array_layers: dims[2] as u32,
+            };
+            let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("volume"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            let row = (dims[0] * vt.size()) as u32;
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                field.voxels().as_bytes(),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(dims[1] as u32),
+                },
+                size,
+            );
+            self.stats.volume_uploads.fetch_add(1, Ordering::Relaxed);
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            Ok(VolumeTexture {
+                texture,
+                view,
+                voxel_type: vt,
+            })
+        })
+    }
+
+    /// A transfer function's LUT texture, uploaded once per transfer function.
+    pub fn lut_texture(&self, tf: &Arc<TransferFunction>) -> Result<Arc<LutTexture>, String> {
+        lock(&self.luts).get_or_try(tf, || {
+            let lut = tf.lut();
+            let size = wgpu::Extent3d {
+                width: lut.len() as u32,
+                height: 1,
+                depth_or_array_layers: 1,
+            };
+            let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("lut"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                bytemuck::cast_slice(lut),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(lut.len() as u32 * 16),
+                    rows_per_image: Some(1),
+                },
+                size,
+            );
+            self.stats.lut_uploads.fetch_add(1, Ordering::Relaxed);
+            Ok(LutTexture {
+                view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
+            })
+        })
+    }
+
+    /// A mesh's GPU buffers (position, normal, scalar interleaved), uploaded once per mesh.
+    pub fn mesh_buffers(&self, mesh: &Arc<Mesh>) -> Result<Arc<MeshBuffers>, String> {
+        use wgpu::util::DeviceExt;
+        lock(&self.meshes).get_or_try(mesh, || {
+            mesh.validate()?;
+            let n = mesh.positions.len();
+            let mut verts: Vec<f32> = Vec::with_capacity(n * 8);
+            for i in 0..n {
+                let p = mesh.positions[i];
+                let nrm = mesh.normals.get(i).copied().unwrap_or([0.0, 0.0, 0.0]);
+                let s = mesh.scalars.as_ref().map_or(0.0, |s| s[i]);
+                verts.extend_from_slice(&[p[0], p[1], p[2], nrm[0], nrm[1], nrm[2], s, 0.0]);
+            }
+            let max = self.limits.max_buffer_size as usize;
+            if verts.len() * 4 > max || mesh.indices.len() * 4 > max {
+                return Err(format!(
+                    "mesh of {} vertices / {} triangles exceeds this GPU's buffer limit",
+                    n,
+                    mesh.triangle_count()
+                ));
+            }
+            // wgpu rejects zero-sized buffers in some backends; pad empty meshes.
+            if verts.is_empty() {
+                verts.resize(8, 0.0);
+            }
+            let mut idx = mesh.indices.clone();
+            if idx.is_empty() {
+                idx.resize(3, 0);
+            }
+            let vertices = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("mesh vertices"),
+                contents: bytemuck::cast_slice(&verts),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+            let indices = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("mesh indices"),
+                contents: bytemuck::cast_slice(&idx),
+                usage: wgpu::BufferUsages::INDEX,
+            });
+            self.stats.mesh_uploads.fetch_add(1, Ordering::Relaxed);
+            Ok(MeshBuffers {
+                vertices,
+                indices,
+                index_count: mesh.indices.len() as u32,
+            })
+        })
+    }
+}

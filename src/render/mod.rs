@@ -1,0 +1,14 @@
+//! Rendering: the shared `RenderContext`, the orbit camera, pipelines (one `.wgsl` each),
+//! the offscreen viewer compositor with readback, and the CPU reference renderer.
+
+mod camera;
+mod context;
+mod pipelines;
+mod reference;
+mod viewer;
+
+pub use camera::*;
+pub use context::*;
+pub use pipelines::{all_sources, COLOR_FORMAT, DEPTH_FORMAT};
+pub use reference::*;
+pub use viewer::*;

@@ -1,0 +1,356 @@
+//! Composes a scene offscreen and reads it back: opaque pass (slices, surfaces) into colour +
+//! depth. The same code serves the GUI and headless runs.
+
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, OnceLock};
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use super::camera::{mat4_f32, Camera, CameraParams, Projection};
+use super::context::RenderContext;
+use super::pipelines::{COLOR_FORMAT, DEPTH_FORMAT};
+use crate::data::{
+    ControlPoint, Image, Renderable, SliceRenderable, SurfaceColoring, SurfaceRenderable,
+    TransferFunction,
+};
+
+/// World bounds of a scene (a unit box around the origin for an empty scene).
+pub fn scene_bounds(items: &[Arc<Renderable>]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for b in items.iter().filter_map(|r| r.bounds()) {
+        for c in 0..3 {
+            lo[c] = lo[c].min(b.0[c]);
+            hi[c] = hi[c].max(b.1[c]);
+        }
+    }
+    if lo.iter().chain(hi.iter()).any(|v| !v.is_finite()) {
+        return ([-1.0; 3], [1.0; 3]);
+    }
+    (lo, hi)
+}
+
+/// `(min, 1/(max − min) or 0, max)` as the shaders expect.
+pub(crate) fn range_uniform(tf: &TransferFunction) -> [f32; 3] {
+    let (lo, hi) = tf.range();
+    let inv = if hi > lo { 1.0 / (hi - lo) } else { 0.0 };
+    [lo as f32, inv as f32, hi as f32]
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct SliceUniforms {
+    view_proj: [[f32; 4]; 4],
+    a: [f32; 4],
+    v1: [f32; 4],
+    v2: [f32; 4],
+    origin: [f32; 4],
+    inv_spacing: [f32; 4],
+    max_index: [f32; 4],
+    range: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct MeshUniforms {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    view_dir: [f32; 4],
+    color: [f32; 4],
+    range: [f32; 4],
+}
+
+fn v4(v: [f64; 3], w: f32) -> [f32; 4] {
+    [v[0] as f32, v[1] as f32, v[2] as f32, w]
+}
+
+/// The LUT bound for solid-coloured surfaces (never read by the shader then).
+fn dummy_tf() -> &'static Arc<TransferFunction> {
+    static TF: OnceLock<Arc<TransferFunction>> = OnceLock::new();
+    TF.get_or_init(|| {
+        let p = ControlPoint {
+            x: 0.0,
+            rgb: [1.0; 3],
+            opacity: 1.0,
+        };
+        // A single finite point with a valid range cannot fail.
+        Arc::new(TransferFunction::new((0.0, 1.0), vec![p], 1.0).unwrap_or_else(|e| panic!("{e}")))
+    })
+}
+
+enum Draw {
+    Slice {
+        bind: wgpu::BindGroup,
+        vt: crate::data::VoxelType,
+    },
+    Mesh {
+        bind: wgpu::BindGroup,
+        buffers: Arc<super::context::MeshBuffers>,
+    },
+}
+
+/// Renders `items` with the camera into a `width × height` RGBA8 image.
+pub fn render_scene(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Result<Image, String> {
+    let max = ctx.limits.max_texture_dimension_2d;
+    if width == 0 || height == 0 || width > max || height > max {
+        return Err(format!(
+            "image size {width}×{height} is outside 1 – {max} (this GPU's 2D-texture limit)"
+        ));
+    }
+    let cam = camera.resolve(scene_bounds(items), width as f64 / height as f64);
+    let device = &ctx.device;
+    let mut draws = Vec::with_capacity(items.len());
+    for item in items {
+        draws.push(match item.as_ref() {
+            Renderable::Slice(s) => prepare_slice(ctx, s, &cam)?,
+            Renderable::Surface(s) => prepare_surface(ctx, s, &cam)?,
+        });
+    }
+
+    let size = wgpu::Extent3d {
+        width,
+        height,
+        depth_or_array_layers: 1,
+    };
+    let target = |format, usage| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("viewer target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let color = target(
+        COLOR_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+    );
+    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+    let color_view = color.create_view(&Default::default());
+    let depth_view = depth.create_view(&Default::default());
+    let mut enc = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("opaque"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &color_view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: background[0] as f64,
+                        g: background[1] as f64,
+                        b: background[2] as f64,
+                        a: 1.0,
+                    }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        for d in &draws {
+            match d {
+                Draw::Slice { bind, vt } => {
+                    pass.set_pipeline(&ctx.pipelines.slice(device, *vt).pipeline);
+                    pass.set_bind_group(0, bind, &[]);
+                    pass.draw(0..4, 0..1);
+                }
+                Draw::Mesh { bind, buffers } => {
+                    if buffers.index_count == 0 {
+                        continue;
+                    }
+                    pass.set_pipeline(&ctx.pipelines.mesh(device).pipeline);
+                    pass.set_bind_group(0, bind, &[]);
+                    pass.set_vertex_buffer(0, buffers.vertices.slice(..));
+                    pass.set_index_buffer(buffers.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..buffers.index_count, 0, 0..1);
+                }
+            }
+        }
+    }
+    let image = read_back(ctx, enc, &color, width, height)?;
+    ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
+    Ok(image)
+}
+
+fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Result<Draw, String> {
+    let vol = ctx.volume_texture(&s.field)?;
+    let lut = ctx.lut_texture(&s.colormap)?;
+    let f = &s.field;
+    let sp = f.spacing();
+    let dims = f.dims();
+    let r = range_uniform(&s.colormap);
+    let u = SliceUniforms {
+        view_proj: mat4_f32(cam.view_proj()),
+        a: v4(s.a, 1.0),
+        v1: v4(s.v1, 0.0),
+        v2: v4(s.v2, 0.0),
+        origin: v4(f.origin(), 0.0),
+        inv_spacing: v4([1.0 / sp[0], 1.0 / sp[1], 1.0 / sp[2]], 0.0),
+        max_index: v4(dims.map(|d| (d - 1) as f64), 0.0),
+        range: [r[0], r[1], r[2], 0.0],
+    };
+    let pipe = ctx.pipelines.slice(&ctx.device, vol.voxel_type);
+    let buf = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("slice uniforms"),
+        contents: bytemuck::bytes_of(&u),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("slice"),
+        layout: &pipe.layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&vol.view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&lut.view),
+            },
+        ],
+    });
+    Ok(Draw::Slice {
+        bind,
+        vt: vol.voxel_type,
+    })
+}
+
+fn prepare_surface(
+    ctx: &RenderContext,
+    s: &SurfaceRenderable,
+    cam: &Camera,
+) -> Result<Draw, String> {
+    let buffers = ctx.mesh_buffers(&s.mesh)?;
+    let (tf, color, mapped) = match &s.coloring {
+        SurfaceColoring::Solid(c) => (dummy_tf(), *c, 0.0),
+        SurfaceColoring::Mapped(tf) => (tf, [1.0; 3], 1.0),
+    };
+    let lut = ctx.lut_texture(tf)?;
+    let r = range_uniform(tf);
+    let view_dir = (cam.view.inverse().transform_vector3(glam::DVec3::NEG_Z)).normalize();
+    let u = MeshUniforms {
+        view_proj: mat4_f32(cam.view_proj()),
+        eye: v4(
+            cam.eye.to_array(),
+            if cam.projection == Projection::Perspective { 1.0 } else { 0.0 },
+        ),
+        view_dir: v4(view_dir.to_array(), 0.0),
+        color: [color[0], color[1], color[2], mapped],
+        range: [r[0], r[1], r[2], if s.two_sided { 1.0 } else { 0.0 }],
+    };
+    let pipe = ctx.pipelines.mesh(&ctx.device);
+    let buf = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("mesh uniforms"),
+        contents: bytemuck::bytes_of(&u),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("mesh"),
+        layout: &pipe.layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&lut.view),
+            },
+        ],
+    });
+    Ok(Draw::Mesh { bind, buffers })
+}
+
+/// Copies the colour target into an `Image` (rows padded to 256 bytes on the GPU side).
+fn read_back(
+    ctx: &RenderContext,
+    mut enc: wgpu::CommandEncoder,
+    color: &wgpu::Texture,
+    width: u32,
+    height: u32,
+) -> Result<Image, String> {
+    let row = width * 4;
+    let padded = row.div_ceil(256) * 256;
+    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: padded as u64 * height as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    enc.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture: color,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: Some(height),
+            },
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+    ctx.queue.submit([enc.finish()]);
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| format!("GPU wait failed: {e}"))?;
+    rx.recv()
+        .map_err(|_| "GPU readback was dropped".to_string())?
+        .map_err(|e| format!("GPU readback failed: {e}"))?;
+    let data = slice
+        .get_mapped_range()
+        .map_err(|e| format!("GPU readback failed: {e}"))?;
+    let mut pixels = Vec::with_capacity((width * height) as usize);
+    for y in 0..height as usize {
+        let start = y * padded as usize;
+        for px in data[start..start + row as usize].chunks_exact(4) {
+            pixels.push([px[0], px[1], px[2], px[3]]);
+        }
+    }
+    drop(data);
+    buffer.unmap();
+    Ok(Image {
+        width,
+        height,
+        pixels,
+    })
+}
