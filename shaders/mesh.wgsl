@@ -41,6 +41,10 @@ fn vs_main(in: VsIn) -> VsOut {
 }
 
 fn normalize_value(v: f32) -> f32 {
+    // NaN maps to the bottom of the range, as on the CPU.
+    if (v != v) {
+        return 0.0;
+    }
     if (u.range.y > 0.0) {
         return clamp((v - u.range.x) * u.range.y, 0.0, 1.0);
     }

@@ -66,6 +66,10 @@ fn trilinear(uvw: vec3<f32>) -> f32 {
 }
 
 fn normalize_value(v: f32) -> f32 {
+    // NaN maps to the bottom of the range, as on the CPU.
+    if (v != v) {
+        return 0.0;
+    }
     if (u.range.y > 0.0) {
         return clamp((v - u.range.x) * u.range.y, 0.0, 1.0);
     }

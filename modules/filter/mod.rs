@@ -128,13 +128,14 @@ pub(crate) fn check_output_dims(dims: [usize; 3]) -> Result<usize, FilterError> 
     }
 }
 
-/// `vec![value; n]` that reports allocation failure instead of aborting.
-pub(crate) fn try_alloc<T: Copy>(n: usize, value: T) -> Result<Vec<T>, FilterError> {
+/// `vec![value; n]` that reports allocation failure instead of aborting. Filled in parallel:
+/// first-touch page faults of a large buffer otherwise cost as much as a light kernel.
+pub(crate) fn try_alloc<T: Copy + Send + Sync>(n: usize, value: T) -> Result<Vec<T>, FilterError> {
     let mut v = Vec::new();
     v.try_reserve_exact(n).map_err(|_| FilterError::OutOfMemory {
         bytes: n.saturating_mul(std::mem::size_of::<T>()),
     })?;
-    v.resize(n, value);
+    v.par_extend(rayon::iter::repeat_n(value, n));
     Ok(v)
 }
 

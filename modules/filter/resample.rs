@@ -216,6 +216,26 @@ impl AxisOp {
         (self.start[m], &self.w[self.ptr[m]..self.ptr[m + 1]])
     }
 
+    /// The longest range `m0..m1` of output samples whose taps are those of `m0` shifted by
+    /// `m − m0` (the interior of a convolution); `(0, 0)` when shorter than 8.
+    fn uniform_run(&self) -> (usize, usize) {
+        let (mut best, mut cur0) = ((0, 0), 0);
+        for m in 0..=self.n_out {
+            let continues = m > cur0 && m < self.n_out && {
+                let (s0, w0) = self.taps(cur0);
+                let (s, w) = self.taps(m);
+                s == s0 + (m - cur0) && w == w0
+            };
+            if !continues && m > 0 {
+                if m - cur0 > best.1 - best.0 {
+                    best = (cur0, m);
+                }
+                cur0 = m;
+            }
+        }
+        if best.1 - best.0 >= 8 { best } else { (0, 0) }
+    }
+
     /// Maps each input sample to itself with weight 1.
     pub(crate) fn is_identity(&self) -> bool {
         self.n_in == self.n_out
@@ -303,15 +323,25 @@ pub(crate) fn apply_separable<T: Voxel>(
     ops: &[Option<AxisOp>; 3],
 ) -> Result<Vec<f32>, FilterError> {
     let mut cur: Option<Vec<f32>> = None;
+    // The buffer before `cur`, reused when the next pass has the same size (smoothing).
+    let mut spare: Option<Vec<f32>> = None;
     let mut d = dims;
     for (axis, op) in ops.iter().enumerate() {
         let Some(op) = op else { continue };
-        let next = match &cur {
-            None => pass(src, d, axis, op)?,
-            Some(buf) => pass(buf.as_slice(), d, axis, op)?,
+        let mut od = d;
+        od[axis] = op.n_out;
+        let total = check_output_dims(od)?;
+        // Every pass overwrites all of its output, so a reused buffer needs no clearing.
+        let mut out = match spare.take() {
+            Some(buf) if buf.len() == total => buf,
+            _ => try_alloc(total, 0f32)?,
         };
-        d[axis] = op.n_out;
-        cur = Some(next);
+        match &cur {
+            None => pass(src, d, axis, op, &mut out),
+            Some(buf) => pass(buf.as_slice(), d, axis, op, &mut out),
+        }
+        d = od;
+        spare = cur.replace(out);
     }
     match cur {
         Some(buf) => Ok(buf),
@@ -327,31 +357,49 @@ pub(crate) fn apply_separable<T: Voxel>(
 
 /// One 1-D pass along `axis`. The grid is viewed as `(outer, n, inner)` with `inner` the
 /// stride of the axis; the output is `(outer, n_out, inner)`.
-fn pass<S: Voxel>(src: &[S], dims: [usize; 3], axis: usize, op: &AxisOp) -> Result<Vec<f32>, FilterError> {
-    let (_outer, n, inner) = match axis {
-        0 => (dims[1] * dims[2], dims[0], 1),
-        1 => (dims[2], dims[1], dims[0]),
-        _ => (1, dims[2], dims[0] * dims[1]),
+fn pass<S: Voxel>(src: &[S], dims: [usize; 3], axis: usize, op: &AxisOp, out: &mut [f32]) {
+    let (n, inner) = match axis {
+        0 => (dims[0], 1),
+        1 => (dims[1], dims[0]),
+        _ => (dims[2], dims[0] * dims[1]),
     };
     debug_assert_eq!(n, op.n_in);
-    let mut od = dims;
-    od[axis] = op.n_out;
-    let total = check_output_dims(od)?;
-    let mut out = try_alloc(total, 0f32)?;
     if inner == 1 {
-        // Along x: one task per row; each output sample is a short dot product.
+        // Along x: one task per row. Outside the uniform run (borders, resampling) each output
+        // sample is a dot product; inside it (the interior of a convolution) the row is
+        // accumulated tap by tap over contiguous samples, which vectorises. Both evaluate
+        // `((w0·x0) + w1·x1) + …` in the same order, so results do not depend on the path.
+        let (r0, r1) = op.uniform_run();
         out.par_chunks_mut(op.n_out)
             .with_min_len((4096 / op.n_out).max(1))
             .enumerate()
-            .for_each(|(o, row)| {
+            .for_each_init(Vec::new, |row_f32: &mut Vec<f32>, (o, row)| {
                 let s = &src[o * n..(o + 1) * n];
+                row_f32.clear();
+                row_f32.extend(s.iter().map(|x| x.to_f32()));
+                let s = row_f32.as_slice();
                 for (m, dst) in row.iter_mut().enumerate() {
+                    if (r0..r1).contains(&m) {
+                        continue;
+                    }
                     let (st, w) = op.taps(m);
                     let mut acc = 0f32;
                     for (q, wq) in w.iter().enumerate() {
-                        acc += wq * s[st + q].to_f32();
+                        acc += wq * s[st + q];
                     }
                     *dst = acc;
+                }
+                if r1 > r0 {
+                    let (st, w) = op.taps(r0);
+                    let dst = &mut row[r0..r1];
+                    for (q, &wq) in w.iter().enumerate() {
+                        let line = &s[st + q..st + q + (r1 - r0)];
+                        if q == 0 {
+                            dst.iter_mut().zip(line).for_each(|(d, x)| *d = 0.0 + wq * x);
+                        } else {
+                            dst.iter_mut().zip(line).for_each(|(d, x)| *d += wq * x);
+                        }
+                    }
                 }
             });
     } else {
@@ -374,7 +422,6 @@ fn pass<S: Voxel>(src: &[S], dims: [usize; 3], axis: usize, op: &AxisOp) -> Resu
                 }
             });
     }
-    Ok(out)
 }
 
 #[cfg(test)]

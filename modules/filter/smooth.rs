@@ -271,6 +271,13 @@ mod tests {
             let e = max_abs_diff(&values(&out), &reference(&f, &params));
             assert!(e < 1e-3, "{border:?}: {e}");
         }
+        // Rows long enough for the vectorised interior run of the x pass.
+        let h = random_f32([40, 12, 3], [0.7, 1.0, 1.0], [0.0; 3], 29);
+        for border in BORDERS {
+            let params = p([1.5, 1.2, 0.0], border);
+            let e = max_abs_diff(&values(&smooth(&h, &params).unwrap()), &reference(&h, &params));
+            assert!(e < 1e-3, "{border:?}: {e}");
+        }
         // A kernel wider than the field (r = 9 voxels on 4 voxels): folding several times.
         let g = random_f32([4, 3, 5], [1.0; 3], [0.0; 3], 22);
         for border in BORDERS {

@@ -1,5 +1,305 @@
-//! stub
-use super::common::Parsed;
+//! AmiraMesh reader (`.am`, also `# Avizo` headers): uniform lattices of scalars.
+//!
+//! Reference: "AmiraMesh File Format" in the Amira/Avizo reference guide (Thermo Fisher),
+//! and the HxByteRLE scheme it documents (control byte c: c & 0x80 → c & 0x7f literal bytes
+//! follow; else the next byte repeats c times). Implemented by hand: no crate reads it.
+//!
+//! Supported: `ASCII`, `BINARY` (big-endian), `BINARY-LITTLE-ENDIAN`; `define Lattice nx ny nz`;
+//! `Lattice { <type> <name> } @N` with type byte/sbyte/short/ushort/int/float/double, raw, or
+//! `@N(HxByteRLE,n)` / `@N(HxZip,n)`; geometry from `BoundingBox xmin xmax ymin ymax zmin
+//! zmax` (voxel centres: spacing = extent / (n − 1)). `CoordType` other than `uniform`,
+//! vector fields (`float[3]`) and non-lattice data are reported as unsupported. The first
+//! scalar Lattice field is read; others are noted.
+
+use super::common::{self, ByteOrder, Bytes, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
+use super::formats::Format;
+use crate::data::IDENTITY3;
 use std::path::Path;
-pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> { Err(IoError::unsupported(path, "todo")) }
+
+fn am_type(s: &str) -> Option<DiskType> {
+    Some(match s {
+        "byte" | "uchar" => DiskType::U8,
+        "sbyte" | "char" => DiskType::I8,
+        "short" => DiskType::I16,
+        "ushort" => DiskType::U16,
+        "int" => DiskType::I32,
+        "float" => DiskType::F32,
+        "double" => DiskType::F64,
+        _ => return None,
+    })
+}
+
+/// Decodes HxByteRLE into exactly `expected` bytes.
+fn unrle(file: &Path, at: usize, src: &[u8], expected: usize) -> Result<Vec<u8>, IoError> {
+    let mut out = Vec::with_capacity(expected.min(src.len().saturating_mul(127)));
+    let mut i = 0;
+    while out.len() < expected {
+        let Some(&c) = src.get(i) else {
+            return Err(IoError::data(file, (at + i) as u64, format!("HxByteRLE data ends after {} of {expected} bytes", out.len())));
+        };
+        i += 1;
+        let n = usize::from(c & 0x7f);
+        if n == 0 {
+            return Err(IoError::data(file, (at + i - 1) as u64, "HxByteRLE control byte of length 0"));
+        }
+        if out.len() + n > expected {
+            return Err(IoError::data(file, (at + i - 1) as u64, format!("HxByteRLE run overflows the {expected} bytes the lattice holds")));
+        }
+        if c & 0x80 != 0 {
+            let lit = src.get(i..i + n).ok_or_else(|| IoError::data(file, (at + i) as u64, "HxByteRLE literal run past the end of the data"))?;
+            out.extend_from_slice(lit);
+            i += n;
+        } else {
+            let &v = src.get(i).ok_or_else(|| IoError::data(file, (at + i) as u64, "HxByteRLE run past the end of the data"))?;
+            out.resize(out.len() + n, v);
+            i += 1;
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
+    let bytes = common::map_file(path)?;
+    let b: &[u8] = &bytes;
+    let syn = |l: usize, m: String| IoError::syntax(path, l, 1, m);
+    let (first, mut pos) = common::next_line(b, 0).ok_or_else(|| syn(1, "empty file".into()))?;
+    let first = String::from_utf8_lossy(first).to_string();
+    let words: Vec<&str> = first.split_whitespace().collect();
+    if !(words.first() == Some(&"#") && matches!(words.get(1), Some(&"AmiraMesh") | Some(&"Avizo"))) {
+        return Err(syn(1, format!("expected `# AmiraMesh BINARY-LITTLE-ENDIAN 2.1` or similar, found `{}`", first.chars().take(60).collect::<String>())));
+    }
+    let (binary, order) = if words.iter().any(|w| *w == "BINARY-LITTLE-ENDIAN") {
+        (true, ByteOrder::Little)
+    } else if words.iter().any(|w| *w == "BINARY") {
+        (true, ByteOrder::Big)
+    } else if words.iter().any(|w| *w == "ASCII") {
+        (false, ByteOrder::Little)
+    } else {
+        return Err(syn(1, "the first line must say ASCII, BINARY or BINARY-LITTLE-ENDIAN".into()));
+    };
+    let mut lineno = 1;
+    let mut dims: Option<[usize; 3]> = None;
+    let mut bbox: Option<Vec<f64>> = None;
+    let mut field: Option<(DiskType, String, String, Option<(String, usize)>)> = None; // type, name, label, (codec, size)
+    let mut notes = Vec::new();
+    let mut data_start = None;
+    while let Some((line, next)) = common::next_line(b, pos) {
+        lineno += 1;
+        pos = next;
+        let text = String::from_utf8_lossy(line).to_string();
+        let t = text.trim();
+        if t.starts_with('@') && field.as_ref().is_some_and(|f| t == f.2) {
+            data_start = Some(pos);
+            break;
+        }
+        if t.starts_with('#') || t.is_empty() {
+            continue;
+        }
+        let w: Vec<&str> = t.split_whitespace().collect();
+        if w[0] == "define" {
+            if w.get(1) == Some(&"Lattice") {
+                let v: Option<Vec<usize>> = w[2..].iter().map(|x| x.parse().ok()).collect();
+                match v {
+                    Some(v) if (1..=3).contains(&v.len()) && !v.contains(&0) => {
+                        let mut d = [1; 3];
+                        d[..v.len()].copy_from_slice(&v);
+                        dims = Some(d);
+                    }
+                    _ => return Err(syn(lineno, format!("expected `define Lattice nx ny nz` with sizes ≥ 1, found `{t}`"))),
+                }
+            }
+            continue;
+        }
+        if let Some(k) = t.find("BoundingBox") {
+            let v: Vec<f64> = t[k + 11..].split(|c: char| c.is_whitespace() || c == ',').filter_map(|x| x.parse().ok()).collect();
+            if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+                return Err(syn(lineno, format!("expected BoundingBox with 6 finite numbers, found `{t}`")));
+            }
+            bbox = Some(v);
+        }
+        if let Some(k) = t.find("CoordType") {
+            let v = t[k + 9..].trim().trim_end_matches(',').trim_matches('"');
+            if v != "uniform" {
+                return Err(IoError::unsupported(path, format!("line {lineno}: CoordType \"{v}\" (only uniform lattices)")));
+            }
+        }
+        if w[0] == "Lattice" && t.contains('{') {
+            // Lattice { short Data } @1(HxByteRLE,123)
+            let inner = t.split_once('{').and_then(|(_, r)| r.split_once('}'));
+            let Some((decl, rest)) = inner else {
+                return Err(syn(lineno, format!("expected `Lattice {{ type name }} @N`, found `{t}`")));
+            };
+            let dw: Vec<&str> = decl.split_whitespace().collect();
+            let rest = rest.trim();
+            let label_end = rest.find('(').unwrap_or(rest.len());
+            let label = rest[..label_end].trim().to_string();
+            if dw.len() != 2 || !label.starts_with('@') {
+                return Err(syn(lineno, format!("expected `Lattice {{ type name }} @N`, found `{t}`")));
+            }
+            let codec = if label_end < rest.len() {
+                let c = rest[label_end + 1..].trim_end_matches(')');
+                let (name, n) = c.split_once(',').ok_or_else(|| syn(lineno, format!("expected `(codec,size)`, found `{c}`")))?;
+                let n: usize = n.trim().parse().map_err(|_| syn(lineno, format!("expected a compressed size, found `{n}`")))?;
+                Some((name.trim().to_string(), n))
+            } else {
+                None
+            };
+            match (am_type(dw[0]), field.is_some()) {
+                (Some(ty), false) => field = Some((ty, dw[1].to_string(), label, codec)),
+                (_, true) => notes.push(format!("lattice field `{}` ({}) not read", dw[1], dw[0])),
+                (None, false) => {
+                    if dw[0].contains('[') {
+                        notes.push(format!("lattice field `{}` ({}) is not scalar", dw[1], dw[0]));
+                    } else {
+                        return Err(syn(lineno, format!("unknown lattice type `{}`", dw[0])));
+                    }
+                }
+            }
+        }
+        if lineno > 100_000 {
+            return Err(syn(lineno, "header too long".into()));
+        }
+    }
+    let dims = dims.ok_or_else(|| IoError::invalid(path, "no `define Lattice nx ny nz`"))?;
+    let (disk, name, label, codec) = field.ok_or_else(|| {
+        if notes.iter().any(|n| n.contains("not scalar")) {
+            IoError::unsupported(path, "no scalar Lattice field (vector data)")
+        } else {
+            IoError::invalid(path, "no `Lattice { type name } @N` declaration")
+        }
+    })?;
+    let start = data_start.ok_or_else(|| IoError::invalid(path, format!("data section {label} not found")))?;
+    notes.insert(0, format!("lattice field `{name}`"));
+    let mut spacing = [1.0; 3];
+    let mut origin = [0.0; 3];
+    match bbox {
+        Some(v) => {
+            for a in 0..3 {
+                origin[a] = v[2 * a];
+                if dims[a] > 1 {
+                    let s = (v[2 * a + 1] - v[2 * a]) / (dims[a] - 1) as f64;
+                    if !(s.is_finite() && s > 0.0) {
+                        return Err(IoError::invalid(path, format!("BoundingBox {v:?} gives spacing {s} on axis {a}")));
+                    }
+                    spacing[a] = s;
+                }
+            }
+        }
+        None => notes.push("no BoundingBox: unit spacing at the origin".into()),
+    }
+    let n = crate::data::checked_voxel_count(dims).ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
+    let expected = n.checked_mul(disk.size()).ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
+    let (payload, offset, encoding, porder) = match (&codec, binary) {
+        (_, false) => {
+            let (v, _) = common::parse_ascii(path, b, start, disk, n)?;
+            (Bytes::Owned(v), 0, Encoding::Raw, ByteOrder::Little)
+        }
+        (None, true) => (bytes, start, Encoding::Raw, order),
+        (Some((c, size)), true) => {
+            let end = start.checked_add(*size).filter(|&e| e <= b.len()).ok_or_else(|| {
+                IoError::data(path, start as u64, format!("{c} data of {size} bytes runs past the end of the file"))
+            })?;
+            match c.as_str() {
+                "HxByteRLE" => (Bytes::Owned(unrle(path, start, &b[start..end], expected)?), 0, Encoding::Raw, order),
+                "HxZip" => (Bytes::Owned(common::inflate_capped(path, start, &b[start..end], expected)?), 0, Encoding::Raw, order),
+                other => return Err(IoError::unsupported(path, format!("data codec {other}"))),
+            }
+        }
+    };
+    Ok(Parsed {
+        format: Format::Amira,
+        dims,
+        frames: 1,
+        disk,
+        byte_order: (binary && disk.size() > 1).then_some(order),
+        spacing,
+        origin,
+        direction: IDENTITY3,
+        orientation: "none".into(),
+        rescale: None,
+        payload: Payload { bytes: payload, offset, encoding, skip: 0, order: porder, file: path.to_path_buf() },
+        notes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::common::{fuzz, test_file};
+    use super::super::formats::{load, LoadOptions};
+    use super::*;
+    use crate::data::Voxels;
+
+    fn head(mode: &str, ty: &str, codec: &str) -> String {
+        format!(
+            "# AmiraMesh {mode} 2.1\n\n\ndefine Lattice 3 2 2\n\nParameters {{\n    Content \"3x2x2 {ty}, uniform coordinates\",\n    \
+             BoundingBox 1 2 0 3 -1 1,\n    CoordType \"uniform\"\n}}\n\nLattice {{ {ty} Data }} @1{codec}\n\n# Data section follows\n@1\n"
+        )
+    }
+
+    /// HxByteRLE encoder for tests: runs of equal bytes, literals otherwise.
+    fn rle(d: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < d.len() {
+            let mut r = 1;
+            while i + r < d.len() && d[i + r] == d[i] && r < 127 {
+                r += 1;
+            }
+            if r >= 2 {
+                out.extend_from_slice(&[r as u8, d[i]]);
+                i += r;
+            } else {
+                let mut l = 1;
+                while i + l < d.len() && l < 127 && !(i + l + 1 < d.len() && d[i + l] == d[i + l + 1]) {
+                    l += 1;
+                }
+                out.push(0x80 | l as u8);
+                out.extend_from_slice(&d[i..i + l]);
+                i += l;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn amira_binary_ascii_rle_zip() {
+        let vals: Vec<i16> = vec![1, 1, 1, -2, 300, 300, 0, 0, 0, 0, 7, -32768];
+        let want = Voxels::I16(vals.clone());
+        let le: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let be: Vec<u8> = vals.iter().flat_map(|v| v.to_be_bytes()).collect();
+        let zl = {
+            use std::io::Write;
+            let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+            e.write_all(&le).unwrap();
+            e.finish().unwrap()
+        };
+        let cases: Vec<(String, Vec<u8>)> = vec![
+            (head("BINARY-LITTLE-ENDIAN", "short", ""), le.clone()),
+            (head("3D BINARY", "short", ""), be.clone()),
+            (head("BINARY-LITTLE-ENDIAN", "short", &format!("(HxByteRLE,{})", rle(&le).len())), rle(&le)),
+            (head("BINARY-LITTLE-ENDIAN", "short", &format!("(HxZip,{})", zl.len())), zl.clone()),
+            (head("3D ASCII", "short", ""), b"1 1 1 -2\n300 300 0 0\n0 0 7 -32768\n".to_vec()),
+        ];
+        for (h, d) in &cases {
+            let mut f = h.clone().into_bytes();
+            f.extend_from_slice(d);
+            f.extend_from_slice(b"\n");
+            let l = load(&test_file("a.am", &f), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(l.field.voxels(), &want, "{h}");
+            assert_eq!(l.field.spacing(), [0.5, 3.0, 2.0]);
+            assert_eq!(l.field.origin(), [1.0, 0.0, -1.0]);
+            fuzz("f.am", &f, 150, 50 + f.len() as u64, &[]);
+        }
+        let e = load(&test_file("b.am", head("BINARY", "float[3]", "").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("unsupported"), "{e}");
+        let mut f = head("BINARY", "short", "").into_bytes();
+        f.extend_from_slice(&be[..5]);
+        let e = load(&test_file("c.am", &f), &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("truncated"), "{e}");
+        let bytes: Vec<u8> = vec![5; 12];
+        let mut f = head("BINARY-LITTLE-ENDIAN", "byte", "(HxByteRLE,2)").into_bytes();
+        f.extend_from_slice(&[12, 5]);
+        assert_eq!(load(&test_file("d.am", &f), &LoadOptions::default()).unwrap().field.voxels(), &Voxels::U8(bytes));
+    }
+}

@@ -206,7 +206,7 @@ impl NodeModule for HeightField {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::slice::plane::Axis;
+    use crate::modules::slice::plane::Axis;
 
     fn ramp() -> ScalarField {
         // f = x + 2y on a 5×5×3 grid with spacing 0.5.

@@ -465,12 +465,15 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
             if mrow[w] == 0 {
                 continue;
             }
-            let lo = w * 64;
-            let chunk = &row[lo..(lo + 64).min(nx)];
+            // Only the span of bits the masks need (the rest of the word is never used).
+            let m = mrow[w];
+            let (blo, bhi) = (m.trailing_zeros() as usize, 64 - m.leading_zeros() as usize);
+            let lo = w * 64 + blo;
+            let chunk = &row[lo..(w * 64 + bhi).min(nx)];
             read += chunk.len() as u64;
-            brow[w] = classify_word(chunk, iso);
+            brow[w] = classify_word(chunk, iso) << blo;
             if check_bad {
-                let b = nonfinite_word(chunk);
+                let b = nonfinite_word(chunk) << blo;
                 bad[w] = b;
                 any_bad |= b != 0;
             }
@@ -956,4 +959,470 @@ fn compact(mesh: &mut Mesh) {
     }
     mesh.positions = positions;
     mesh.normals = normals;
+}
+
+/// Helpers shared by the kernel tests of this family.
+#[cfg(test)]
+pub(crate) mod test_util {
+    use super::*;
+    use crate::surface::topology;
+    use voxflow::data::Voxels;
+
+    pub fn never() -> bool {
+        false
+    }
+
+    pub fn opts(method: Method, threads: Option<usize>) -> IsoOptions {
+        IsoOptions { method, normals: Normals::Gradient, threads }
+    }
+
+    pub fn run(field: &ScalarField, iso: f64, method: Method) -> IsoOutput {
+        match extract(field, iso, &opts(method, Some(1)), None, &never) {
+            Ok(o) => o,
+            Err(e) => panic!("extract failed: {e}"),
+        }
+    }
+
+    /// Deterministic pseudo-random numbers in [0, 1).
+    pub struct Lcg(pub u64);
+    impl Lcg {
+        pub fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Sphere SDF on `n³` voxels over [−1, 1]³, centre slightly off-grid.
+    pub fn sphere(n: usize, r: f64) -> (ScalarField, [f64; 3]) {
+        let c = [0.0123, -0.0311, 0.0217];
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            crate::surface::accuracy::sphere_sdf(p, c, r)
+        });
+        (f.unwrap_or_else(|e| panic!("{e}")), c)
+    }
+
+    pub fn torus(n: usize, big: f64, small: f64) -> (ScalarField, [f64; 3]) {
+        let c = [0.0123, -0.0311, 0.0217];
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            crate::surface::accuracy::torus_sdf(p, c, big, small)
+        });
+        (f.unwrap_or_else(|e| panic!("{e}")), c)
+    }
+
+    pub fn field_f32(dims: [usize; 3], v: Vec<f32>) -> ScalarField {
+        ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Triangles canonicalised up to rotation, sorted (order-insensitive comparison).
+    pub fn canon_tris(m: &Mesh, flip: bool) -> Vec<[u32; 3]> {
+        let mut v: Vec<[u32; 3]> = m
+            .triangles()
+            .map(|t| {
+                let t = if flip { [t[0], t[2], t[1]] } else { t };
+                let r = (0..3).min_by_key(|&i| t[i]).unwrap_or(0);
+                [t[r], t[(r + 1) % 3], t[(r + 2) % 3]]
+            })
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// Every edge inside the box `[0, n−1]³` (index space) is shared by exactly two triangles
+    /// with opposite directions; edges with one triangle lie on the box's boundary.
+    pub fn assert_crack_free(m: &Mesh, dims: [usize; 3], what: &str) {
+        let r = topology::check(m);
+        assert!(r.is_manifold_with_boundary() && r.is_clean(), "{what}: {r:?}");
+        let mut count = std::collections::HashMap::new();
+        for t in m.triangles() {
+            for q in 0..3 {
+                let (a, b) = (t[q], t[(q + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+        let on_face = |p: [f32; 3], a: usize, side: f32| (p[a] - side).abs() < 1e-6;
+        for (&(a, b), &c) in &count {
+            if c == 1 {
+                let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+                let ok = (0..3).any(|ax| {
+                    let hi = (dims[ax] - 1) as f32;
+                    (on_face(pa, ax, 0.0) && on_face(pb, ax, 0.0)) || (on_face(pa, ax, hi) && on_face(pb, ax, hi))
+                });
+                assert!(ok, "{what}: interior edge {pa:?}–{pb:?} has one triangle (crack)");
+            }
+        }
+    }
+
+    /// Per connected component, the area-weighted triangle normals agree with the gradient
+    /// normals of their vertices (winding is consistent inside a component, which
+    /// `topology::check` verifies, so one aggregate test per component decides its side).
+    /// Returns (components against the gradient, components).
+    pub fn orientation_agrees(m: &Mesh) -> (usize, usize) {
+        let nv = m.positions.len();
+        let mut uf: Vec<usize> = (0..nv).collect();
+        fn find(uf: &mut [usize], mut x: usize) -> usize {
+            while uf[x] != x {
+                uf[x] = uf[uf[x]];
+                x = uf[x];
+            }
+            x
+        }
+        for t in m.triangles() {
+            let a = find(&mut uf, t[0] as usize);
+            for &v in &t[1..] {
+                let b = find(&mut uf, v as usize);
+                uf[b] = a;
+            }
+        }
+        let mut score = std::collections::HashMap::new();
+        for t in m.triangles() {
+            let p = |i: u32| m.positions[i as usize].map(|x| x as f64);
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+            let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+            let g: f64 = t.iter().map(|&i| {
+                let q = m.normals[i as usize];
+                q[0] as f64 * n[0] + q[1] as f64 * n[1] + q[2] as f64 * n[2]
+            }).sum();
+            *score.entry(find(&mut uf, t[0] as usize)).or_insert(0.0) += g;
+        }
+        (score.values().filter(|&&g| g <= 0.0).count(), score.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_util::*;
+    use super::*;
+    use crate::surface::topology;
+    use voxflow::data::Voxels;
+
+    /// Corner values for configuration `cfg`, magnitudes perturbed by `rng`.
+    fn cube_values(cfg: usize, rng: &mut Lcg) -> Vec<f32> {
+        let mut v = vec![0f32; 8];
+        for c in 0..8 {
+            let mag = 0.05 + rng.next() as f32;
+            v[c] = if cfg >> c & 1 == 1 { mag } else { -mag };
+        }
+        v
+    }
+
+    #[test]
+    fn all_256_single_cube_configurations() {
+        let mut rng = Lcg(7);
+        let mut seen = std::collections::HashSet::new();
+        for cfg in 0..256usize {
+            for rep in 0..24 {
+                let v = cube_values(cfg, &mut rng);
+                let f = field_f32([2, 2, 2], v.clone());
+                let o = run(&f, 0.0, Method::MarchingCubes);
+                let m = &o.mesh;
+                assert!(m.validate().is_ok());
+                let r = topology::check(m);
+                assert!(r.is_manifold_with_boundary() && r.is_clean(), "cfg {cfg} rep {rep}: {r:?}");
+                assert_eq!(r.unreferenced, 0, "cfg {cfg}");
+                assert_eq!(m.triangle_count() == 0, cfg == 0 || cfg == 255);
+                // The boundary of the patch lies on the cube's faces.
+                assert_crack_free(m, [2, 2, 2], &format!("cfg {cfg}"));
+                // Winding agrees with the gradient (normals toward larger values).
+                let (bad, n) = orientation_agrees(m);
+                assert_eq!(bad, 0, "cfg {cfg} rep {rep}: {bad}/{n} triangles against the gradient");
+                // Record which (config, decisions) entries were exercised.
+                let amb = mc_tables().ambiguous[cfg];
+                let mut dec = 0;
+                for fc in 0..6 {
+                    if amb >> fc & 1 == 1 {
+                        let q = face_corners(fc);
+                        let d = v[q[0] as usize] as f64 * v[q[3] as usize] as f64
+                            - v[q[1] as usize] as f64 * v[q[2] as usize] as f64;
+                        if d >= 0.0 {
+                            dec |= 1 << fc;
+                        }
+                    }
+                }
+                seen.insert((cfg, dec));
+            }
+        }
+        // Configurations with one ambiguous face must have met both decisions.
+        for cfg in 0..256 {
+            if mc_tables().ambiguous[cfg].count_ones() == 1 {
+                assert!(seen.contains(&(cfg, 0)), "cfg {cfg}");
+            }
+        }
+    }
+
+    /// Every configuration (and so every ambiguous class 3, 6, 7, 10, 12, 13) in the centre of a
+    /// random 2×2×2-cell block: no cracks across the faces shared with its neighbours.
+    #[test]
+    fn ambiguous_cases_are_crack_free_in_a_block() {
+        let mut rng = Lcg(11);
+        for cfg in 0..256usize {
+            for rep in 0..12 {
+                let mut v: Vec<f32> = (0..27).map(|_| (rng.next() as f32 - 0.5) * 2.0).collect();
+                // Force the configuration onto cell (0,0,0)…(1,1,1) and keep all values ≠ 0.
+                for c in 0..8 {
+                    let idx = (c & 1) + 3 * ((c >> 1) & 1) + 9 * ((c >> 2) & 1);
+                    let mag = 0.05 + rng.next() as f32;
+                    v[idx] = if cfg >> c & 1 == 1 { mag } else { -mag };
+                }
+                for x in &mut v {
+                    if *x == 0.0 {
+                        *x = 0.25;
+                    }
+                }
+                let f = field_f32([3, 3, 3], v);
+                let o = run(&f, 0.0, Method::MarchingCubes);
+                assert_crack_free(&o.mesh, [3, 3, 3], &format!("cfg {cfg} rep {rep}"));
+                let (bad, _) = orientation_agrees(&o.mesh);
+                assert_eq!(bad, 0, "cfg {cfg} rep {rep}");
+            }
+        }
+    }
+
+    #[test]
+    fn sphere_is_closed_oriented_and_genus_0() {
+        let (f, c) = sphere(40, 0.7);
+        let o = run(&f, 0.0, Method::MarchingCubes);
+        let r = topology::check(&o.mesh);
+        assert!(r.is_closed_manifold(), "{r:?}");
+        assert_eq!((r.euler, r.components, r.unreferenced), (2, 1, 0));
+        // Outward normals, counter-clockwise from outside (positive enclosed volume).
+        for (p, n) in o.mesh.positions.iter().zip(&o.mesh.normals) {
+            let d: f64 = (0..3).map(|a| (p[a] as f64 - c[a]) * n[a] as f64).sum();
+            assert!(d > 0.0);
+        }
+        let vol = topology::signed_volume(&o.mesh);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.7f64.powi(3);
+        assert!((vol - exact).abs() / exact < 0.01, "{vol} vs {exact}");
+    }
+
+    #[test]
+    fn torus_is_closed_with_euler_0() {
+        let (f, _) = torus(48, 0.55, 0.25);
+        let o = run(&f, 0.0, Method::MarchingCubes);
+        let r = topology::check(&o.mesh);
+        assert!(r.is_closed_manifold(), "{r:?}");
+        assert_eq!((r.euler, r.components), (0, 1));
+        assert!(topology::signed_volume(&o.mesh) > 0.0);
+    }
+
+    #[test]
+    fn sign_inversion_gives_same_vertices_and_reversed_winding() {
+        for (f, iso) in [(sphere(33, 0.6).0, 0.0), (torus(30, 0.5, 0.3).0, 0.05)] {
+            let neg = match f.voxels() {
+                Voxels::F32(v) => field_like(&f, v.iter().map(|x| -x).collect()),
+                _ => unreachable!(),
+            };
+            for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+                let a = run(&f, iso, method);
+                let b = run(&neg, -iso, method);
+                assert_eq!(a.mesh.positions, b.mesh.positions);
+                assert_eq!(canon_tris(&a.mesh, false), canon_tris(&b.mesh, true));
+                for (x, y) in a.mesh.normals.iter().zip(&b.mesh.normals) {
+                    assert_eq!(*x, y.map(|q| -q));
+                }
+            }
+        }
+    }
+
+    fn field_like(f: &ScalarField, v: Vec<f32>) -> ScalarField {
+        ScalarField::new(f.dims(), f.spacing(), f.origin(), Voxels::F32(v)).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn checkerboard_sign_inversion_with_saddle_ties() {
+        // Ambiguous faces whose saddle equals the isovalue exactly (D = 0): the decision is by
+        // position, so f → −f still gives the same surface reversed.
+        let mut rng = Lcg(5);
+        let dims = [6, 5, 4];
+        let n = dims[0] * dims[1] * dims[2];
+        let v: Vec<f32> = (0..n)
+            .map(|q| {
+                let (i, j, k) = (q % 6, q / 6 % 5, q / 30);
+                let s = if (i + j + k) % 2 == 0 { 1.0 } else { -1.0 };
+                s * if rng.next() < 0.5 { 1.0 } else { 2.0 }
+            })
+            .collect();
+        let f = field_f32(dims, v.clone());
+        let g = field_f32(dims, v.iter().map(|x| -x).collect());
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            let a = run(&f, 0.0, method);
+            let b = run(&g, 0.0, method);
+            assert_eq!(a.mesh.positions, b.mesh.positions);
+            assert_eq!(canon_tris(&a.mesh, false), canon_tris(&b.mesh, true));
+            assert_crack_free(&a.mesh, dims, "checkerboard");
+        }
+    }
+
+    #[test]
+    fn plateaus_equal_to_iso_give_no_nan_zero_area_or_duplicates() {
+        let dims = [9, 8, 7];
+        let cases: Vec<(&str, Box<dyn Fn(usize, usize, usize) -> u8>)> = vec![
+            ("plane below", Box::new(|_i, _j, k| if k < 3 { 2 } else if k == 3 { 1 } else { 0 })),
+            ("single plane", Box::new(|_i, _j, k| if k == 3 { 1 } else { 0 })),
+            ("slab", Box::new(|i, _j, _k| if (3..=5).contains(&i) { 1 } else { 0 })),
+            ("box of iso", Box::new(|i, j, k| if (2..6).contains(&i) && (2..6).contains(&j) && (2..5).contains(&k) { 1 } else { 0 })),
+            ("step", Box::new(|i, j, k| ((i + j + k) / 4).min(2) as u8)),
+            ("point", Box::new(|i, j, k| if (i, j, k) == (4, 4, 3) { 1 } else { 0 })),
+        ];
+        let mut rng = Lcg(3);
+        let mut all = cases;
+        for s in 0..20 {
+            let vals: Vec<u8> = (0..dims[0] * dims[1] * dims[2]).map(|_| (rng.next() * 3.0) as u8).collect();
+            let _ = s;
+            all.push(("random 0/1/2", Box::new(move |i, j, k| vals[i + 9 * (j + 8 * k)])));
+        }
+        for (name, fun) in &all {
+            let mut v = Vec::new();
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        v.push(fun(i, j, k));
+                    }
+                }
+            }
+            let f = ScalarField::new(dims, [1.0, 0.5, 2.0], [1.0, -2.0, 0.5], Voxels::U8(v)).unwrap_or_else(|e| panic!("{e}"));
+            for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+                for normals in [Normals::Gradient, Normals::Faces] {
+                    let o = extract(&f, 1.0, &IsoOptions { method, normals, threads: Some(2) }, None, &never)
+                        .unwrap_or_else(|e| panic!("{e}"));
+                    let r = topology::check(&o.mesh);
+                    assert!(o.mesh.validate().is_ok());
+                    assert!(r.is_clean(), "{name} {method:?}: {r:?}");
+                    assert_eq!(r.unreferenced, 0, "{name}");
+                    let single = run(&f, 1.0, method);
+                    if normals == Normals::Gradient {
+                        assert_eq!(single.mesh, o.mesh, "{name}: thread count changed the mesh");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn thread_count_does_not_change_the_mesh() {
+        let (f, _) = torus(45, 0.5, 0.3);
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            let a = extract(&f, 0.01, &opts(method, Some(1)), None, &never).unwrap_or_default();
+            for t in [2, 3, 5] {
+                let b = extract(&f, 0.01, &opts(method, Some(t)), None, &never).unwrap_or_default();
+                assert!(b.stats.slabs > 1);
+                assert_eq!(a.mesh, b.mesh, "{method:?} threads {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn span_index_gives_the_full_scan_result_and_reads_less() {
+        let (f, _) = sphere(80, 0.4);
+        let ix = SpanIndex::build(&f);
+        for iso in [-0.3, -0.1, 0.0, 0.1, 0.35] {
+            for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+                for t in [1, 2] {
+                    let full = extract(&f, iso, &opts(method, Some(t)), None, &never).unwrap_or_default();
+                    let fast = extract(&f, iso, &opts(method, Some(t)), Some(&ix), &never).unwrap_or_default();
+                    assert_eq!(full.mesh, fast.mesh, "iso {iso}");
+                    assert!(fast.stats.blocks_visited < fast.stats.blocks_total / 2);
+                    assert!(fast.stats.voxels_read * 2 < full.stats.voxels_read, "{:?}", fast.stats);
+                }
+            }
+        }
+        // An isovalue outside the range visits nothing.
+        let o = extract(&f, 10.0, &IsoOptions::default(), Some(&ix), &never).unwrap_or_default();
+        assert_eq!((o.stats.blocks_visited, o.stats.voxels_read, o.mesh.triangle_count()), (0, 0, 0));
+        // Wrong index.
+        let (g, _) = sphere(20, 0.4);
+        assert!(matches!(extract(&g, 0.0, &IsoOptions::default(), Some(&ix), &never), Err(IsoError::IndexMismatch { .. })));
+    }
+
+    #[test]
+    fn span_index_handles_ties_with_block_minimum() {
+        // Blocks whose minimum equals the isovalue are entirely "above": no crossing.
+        let dims = [20, 19, 18];
+        let mut rng = Lcg(9);
+        let v: Vec<u16> = (0..dims[0] * dims[1] * dims[2]).map(|q| if q % 7 == 0 { (rng.next() * 4.0) as u16 } else { 2 }).collect();
+        let f = ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U16(v)).unwrap_or_else(|e| panic!("{e}"));
+        let ix = SpanIndex::build(&f);
+        for iso in [0.5, 1.0, 2.0, 2.5, 3.0] {
+            let a = extract(&f, iso, &IsoOptions::default(), None, &never).unwrap_or_default();
+            let b = extract(&f, iso, &IsoOptions::default(), Some(&ix), &never).unwrap_or_default();
+            assert_eq!(a.mesh, b.mesh, "iso {iso}");
+        }
+    }
+
+    #[test]
+    fn cancellation_stops_the_extraction() {
+        let (f, _) = sphere(30, 0.5);
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let cancel = || calls.fetch_add(1, Ordering::Relaxed) >= 3;
+        let r = extract(&f, 0.0, &IsoOptions::default(), None, &cancel);
+        assert_eq!(r, Err(IsoError::Cancelled));
+        assert!(matches!(extract(&f, f64::NAN, &IsoOptions::default(), None, &never), Err(IsoError::NonFiniteIso(_))));
+    }
+
+    #[test]
+    fn non_finite_voxels_skip_their_cells() {
+        let (f, _) = sphere(24, 0.6);
+        let Voxels::F32(mut v) = f.voxels().clone() else { unreachable!() };
+        let d = f.dims();
+        // A NaN in the middle of the sphere surface region and an Inf far away.
+        let mut nan_at = 0;
+        for (q, x) in v.iter().enumerate() {
+            let (i, j, k) = (q % d[0], q / d[0] % d[1], q / (d[0] * d[1]));
+            if x.abs() < 0.05 && i > 2 && j > 2 && k > 2 && i < 20 && j < 20 && k < 20 {
+                nan_at = q;
+                break;
+            }
+        }
+        v[nan_at] = f32::NAN;
+        v[d[0] * d[1] * 2 + d[0] * 2 + 2] = f32::INFINITY;
+        let g = field_like(&f, v);
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            let o = run(&g, 0.0, method);
+            assert_eq!(o.stats.cells_nonfinite, 16, "8 cells around each non-finite voxel");
+            let r = topology::check(&o.mesh);
+            assert!(r.is_clean() && r.unreferenced == 0, "{r:?}");
+            assert!(r.boundary_edges > 0); // the hole around the NaN
+            let two = extract(&g, 0.0, &opts(method, Some(2)), None, &never).unwrap_or_default();
+            assert_eq!(two.mesh, o.mesh);
+            let ix = SpanIndex::build(&g);
+            let three = extract(&g, 0.0, &opts(method, Some(1)), Some(&ix), &never).unwrap_or_default();
+            assert_eq!(three.mesh, o.mesh);
+        }
+    }
+
+    #[test]
+    fn integer_types_and_anisotropic_geometry() {
+        let c = [3.0, -1.0, 10.0];
+        let r = 5.0;
+        let dims = [30, 22, 14];
+        let (sp, org) = ([0.5, 0.7, 1.1], [-4.0, -8.5, 3.0]);
+        let fun = |p: [f64; 3]| 1000.0 + 100.0 * crate::surface::accuracy::sphere_sdf(p, c, r);
+        let f16 = ScalarField::from_fn::<u16>(dims, sp, org, fun).unwrap_or_else(|e| panic!("{e}"));
+        let fi = ScalarField::from_fn::<i16>(dims, sp, org, |p| fun(p) - 1000.0).unwrap_or_else(|e| panic!("{e}"));
+        let ff = ScalarField::from_fn::<f32>(dims, sp, org, fun).unwrap_or_else(|e| panic!("{e}"));
+        let a = run(&f16, 1000.5, Method::MarchingCubes);
+        let b = run(&fi, 0.5, Method::MarchingCubes);
+        let cc = run(&ff, 1000.5, Method::MarchingCubes);
+        assert_eq!(a.mesh.positions, b.mesh.positions);
+        assert!(topology::check(&a.mesh).is_closed_manifold());
+        assert_eq!(topology::check(&cc.mesh).euler, 2);
+        // Vertices within 0.1 world units of the sphere (u16 rounding of 100·sdf: ±0.005).
+        for p in &a.mesh.positions {
+            let d = crate::surface::accuracy::sphere_sdf(p.map(|x| x as f64), c, r - 0.005);
+            assert!(d.abs() < 0.1, "{d}");
+        }
+    }
+
+    #[test]
+    fn degenerate_dims_give_empty_meshes() {
+        let f = field_f32([5, 1, 3], vec![0.5; 15]);
+        let o = run(&f, 0.0, Method::MarchingCubes);
+        assert_eq!(o.mesh.triangle_count(), 0);
+        let f = field_f32([2, 2, 2], vec![0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
+        let o = run(&f, 0.5, Method::MarchingCubes);
+        assert_eq!((o.mesh.vertex_count(), o.mesh.triangle_count()), (4, 2));
+    }
 }

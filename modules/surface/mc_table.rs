@@ -163,6 +163,19 @@ fn edge_id(a: u8, b: u8) -> usize {
         .unwrap_or(usize::MAX)
 }
 
+/// Bit mask of the two faces containing MC edge `e`.
+fn edge_faces(e: usize) -> u8 {
+    let le = mc_edges()[e];
+    let axis = le.dir.trailing_zeros() as usize;
+    let mut m = 0u8;
+    for b in 0..3 {
+        if b != axis {
+            m |= 1 << (2 * b + (le.a as usize >> b & 1));
+        }
+    }
+    m
+}
+
 /// Builds the loops for one (configuration, decisions) pair; returns fanned triangles.
 /// Errors only on an internal inconsistency (tested for all entries).
 fn mc_entry(config: u8, decisions: u8) -> Result<Vec<u8>, String> {
@@ -231,8 +244,31 @@ fn mc_entry(config: u8, decisions: u8) -> Result<Vec<u8>, String> {
             lp.push(e);
             e = next[e];
         }
-        for i in 1..lp.len() - 1 {
-            tris.extend_from_slice(&[lp[0] as u8, lp[i] as u8, lp[i + 1] as u8]);
+        // Fan from the first apex whose triangles never have all three vertices on one face
+        // (such a triangle would lie in the face, where the neighbour cell may produce the
+        // same one with opposite winding).
+        let n = lp.len();
+        // Candidates by increasing edge id, so that the reversed loop (f → −f) picks the
+        // same apex and hence the same triangles.
+        let mut cand: Vec<usize> = (0..n).collect();
+        cand.sort_by_key(|&r| lp[r]);
+        let apex = cand
+            .into_iter()
+            .find(|&r| {
+                (1..n - 1).all(|i| {
+                    let t = [lp[r], lp[(r + i) % n], lp[(r + i + 1) % n]];
+                    edge_faces(t[0]) & edge_faces(t[1]) & edge_faces(t[2]) == 0
+                })
+            })
+            .unwrap_or(0);
+        if std::env::var_os("MC_DEBUG").is_some() && (1..n - 1).any(|i| {
+            let t = [lp[apex], lp[(apex + i) % n], lp[(apex + i + 1) % n]];
+            edge_faces(t[0]) & edge_faces(t[1]) & edge_faces(t[2]) != 0
+        }) {
+            eprintln!("in-face fan: config {config} dec {decisions} loop {lp:?}");
+        }
+        for i in 1..n - 1 {
+            tris.extend_from_slice(&[lp[apex] as u8, lp[(apex + i) % n] as u8, lp[(apex + i + 1) % n] as u8]);
         }
     }
     Ok(tris)

@@ -113,7 +113,9 @@ impl TransferFunction {
     #[inline]
     pub fn normalize(&self, v: f64) -> f64 {
         let (lo, hi) = self.range;
-        if hi > lo {
+        if v.is_nan() {
+            0.0
+        } else if hi > lo {
             ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
         } else if v > hi {
             1.0

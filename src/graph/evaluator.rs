@@ -146,20 +146,17 @@ impl Evaluator {
             for link in net.links_into(id, spec.name) {
                 let (src, port) = (&link.from.0, &link.from.1);
                 let src_name = net.node(*src).map_or("?", |n| n.name.as_str());
-                let entry = match self.cache.get(src) {
-                    Some(e) if self.status.get(src) == Some(&NodeStatus::Ready) => e,
-                    _ => {
+                let outs = match (self.status.get(src), self.cache.get(src)) {
+                    (Some(NodeStatus::Ready), Some(CacheEntry { result: Ok(o), .. })) => o,
+                    (Some(NodeStatus::Failed(_)), _) => {
                         return NodeStatus::Blocked(format!(
-                            "input `{}` waits for node {src} \"{src_name}\", which is not ready",
+                            "input `{}`: node {src} \"{src_name}\" failed",
                             spec.name
                         ))
                     }
-                };
-                let outs = match &entry.result {
-                    Ok(o) => o,
-                    Err(_) => {
+                    _ => {
                         return NodeStatus::Blocked(format!(
-                            "input `{}`: node {src} \"{src_name}\" failed",
+                            "input `{}` waits for node {src} \"{src_name}\", which is not ready",
                             spec.name
                         ))
                     }

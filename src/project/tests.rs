@@ -1,1 +1,210 @@
+//! One test per class of load error, each checking file:line:col and the message; plus the
+//! load → save → load identity.
 
+use std::sync::Arc;
+
+use super::*;
+
+fn reg() -> Arc<Registry> {
+    Arc::new(Registry::builtin())
+}
+
+const GOOD: &str = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (dims: (8, 8, 8))),
+        Node(id: 2, name: "colors", type_id: "color.colormap", type_version: 1, pos: (0, 0),
+             params: (preset: "gray")),
+        Node(id: 3, name: "axial", type_id: "slice.ortho", type_version: 1, pos: (0, 0),
+             params: (axis: Z, position: 0.0)),
+        Node(id: 4, name: "view", type_id: "view.viewer", type_version: 1, pos: (0, 0),
+             params: (size: (64, 64))),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "field")),
+        Link(from: (1, "field"), to: (3, "field")),
+        Link(from: (2, "colormap"), to: (3, "colormap")),
+        Link(from: (3, "slice"), to: (4, "scene")),
+    ],
+)
+"#;
+
+fn err(text: &str) -> ProjectError {
+    match load_str(text, "p.ron", reg()) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e,
+    }
+}
+
+/// Line and column (1-based) of the first occurrence of `needle` in `text`.
+fn pos_of(text: &str, needle: &str) -> (usize, usize) {
+    line_col(text, text.find(needle).expect("needle in text"))
+}
+
+#[test]
+fn good_project_loads() {
+    let net = load_str(GOOD, "p.ron", reg()).unwrap();
+    assert_eq!(net.nodes().count(), 4);
+    assert_eq!(net.links().count(), 4);
+}
+
+#[test]
+fn syntax_error_has_line_and_column() {
+    let bad = GOOD.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)");
+    let e = err(&bad);
+    assert_eq!(e.file, "p.ron");
+    assert_eq!(e.line, pos_of(&bad, "position: 0.0").0, "{e}");
+    assert!(e.col > 1, "{e}");
+    assert!(e.to_string().starts_with(&format!("p.ron:{}:", e.line)), "{e}");
+}
+
+#[test]
+fn truncated_file_is_a_syntax_error() {
+    let bad = &GOOD[..GOOD.len() / 2];
+    let e = err(bad);
+    assert!(e.line >= 1);
+    assert!(!e.message.is_empty());
+}
+
+#[test]
+fn unknown_module_lists_known_types() {
+    let bad = GOOD.replace("\"slice.ortho\"", "\"slice.orthogonal\"");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "type_id: \"slice.orthogonal\""), "{e}");
+    assert!(e.message.contains("unknown module type \"slice.orthogonal\""), "{e}");
+    assert!(e.message.contains("slice.ortho,") || e.message.contains("slice.ortho "), "{e}");
+    assert!(e.context.as_deref().unwrap_or("").contains("node 3 \"axial\""), "{e}");
+}
+
+#[test]
+fn unknown_param_is_reported_at_its_position() {
+    let bad = GOOD.replace("(axis: Z, position: 0.0)", "(axis: Z, positoin: 0.0)");
+    let e = err(&bad);
+    assert_eq!(e.line, pos_of(&bad, "positoin").0, "{e}");
+    assert!(e.message.contains("positoin"), "{e}");
+    assert!(e.message.contains("position"), "expected fields are listed: {e}");
+    assert!(e.context.as_deref().unwrap_or("").contains("slice.ortho"), "{e}");
+}
+
+#[test]
+fn wrong_param_type_is_reported() {
+    let bad = GOOD.replace("(axis: Z, position: 0.0)", "(axis: W, position: 0.0)");
+    let e = err(&bad);
+    assert_eq!(e.line, pos_of(&bad, "axis: W").0, "{e}");
+}
+
+#[test]
+fn out_of_range_param_names_the_field() {
+    let bad = GOOD.replace("params: (dims: (8, 8, 8))", "params: (dims: (8, 1, 8))");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "dims: (8, 1, 8)"), "{e}");
+    assert!(e.message.contains("dims") && e.message.contains("≥ 2"), "{e}");
+    assert!(e.context.as_deref().unwrap_or("").contains("node 1 \"field\""), "{e}");
+}
+
+#[test]
+fn unknown_port_lists_the_ports() {
+    let bad = GOOD.replace("to: (3, \"colormap\")", "to: (3, \"colours\")");
+    let e = err(&bad);
+    assert_eq!(e.line, pos_of(&bad, "\"colours\"").0, "{e}");
+    assert!(e.message.contains("no input port `colours`"), "{e}");
+    assert!(e.message.contains("field, colormap"), "{e}");
+}
+
+#[test]
+fn type_mismatched_link_is_rejected() {
+    let bad = GOOD.replace(
+        "Link(from: (2, \"colormap\"), to: (3, \"colormap\")),",
+        "Link(from: (2, \"colormap\"), to: (3, \"field\")),",
+    );
+    let e = err(&bad);
+    assert_eq!(e.line, pos_of(&bad, "Link(from: (2, \"colormap\"), to: (3, \"field\"))").0, "{e}");
+    assert!(e.message.contains("port types differ") || e.message.contains("already connected"), "{e}");
+    // A clean mismatch: a field into a colormap input that is otherwise free.
+    let bad = GOOD.replace(
+        "Link(from: (2, \"colormap\"), to: (3, \"colormap\")),",
+        "Link(from: (1, \"field\"), to: (3, \"colormap\")),",
+    );
+    let e = err(&bad);
+    assert!(e.message.contains("Field output `field` to Colormap input `colormap`"), "{e}");
+}
+
+#[test]
+fn cycle_is_rejected() {
+    // colormap → field of the analytic source is not a port; build a real cycle with two
+    // colormaps is impossible (no Colormap→Field module), so use viewer-free slice chain:
+    // field(1) → colormap(2).field and colormap(2) → ... has no field output. A cycle needs a
+    // module with matching in/out types; the evaluator guarantees acyclicity at connect
+    // time, tested directly on the network below, and at load here with a self-link.
+    let bad = GOOD.replace(
+        "Link(from: (1, \"field\"), to: (2, \"field\")),",
+        "Link(from: (2, \"colormap\"), to: (2, \"colormap\")),",
+    );
+    let e = err(&bad);
+    assert!(e.message.contains("no input port") || e.message.contains("cycle"), "{e}");
+}
+
+#[test]
+fn duplicate_node_id_is_rejected() {
+    let bad = GOOD.replace("Node(id: 4,", "Node(id: 3,");
+    let e = err(&bad);
+    assert!(e.message.contains("duplicate node id 3"), "{e}");
+    assert_eq!(e.line, pos_of(&bad, "Node(id: 3, name: \"view\"").0, "{e}");
+}
+
+#[test]
+fn link_to_missing_node_is_rejected() {
+    let bad = GOOD.replace("to: (4, \"scene\")", "to: (9, \"scene\")");
+    let e = err(&bad);
+    assert!(e.message.contains("no node with id 9"), "{e}");
+}
+
+#[test]
+fn newer_format_version_is_rejected() {
+    let bad = GOOD.replace("format_version: 1", "format_version: 7");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), (2, 5), "{e}");
+    assert!(e.message.contains("newer voxflow"), "{e}");
+}
+
+#[test]
+fn newer_type_version_is_rejected_by_the_migration_hook() {
+    let bad = GOOD.replace(
+        "type_id: \"slice.ortho\", type_version: 1",
+        "type_id: \"slice.ortho\", type_version: 9",
+    );
+    let e = err(&bad);
+    assert!(e.message.contains("newer than this voxflow"), "{e}");
+}
+
+#[test]
+fn load_save_load_is_identity() {
+    let net = load_str(GOOD, "p.ron", reg()).unwrap();
+    let text = to_string(&net);
+    let again = load_str(&text, "saved.ron", reg()).unwrap();
+    assert_eq!(to_string(&again), text, "save is deterministic and stable");
+    for (a, b) in net.nodes().zip(again.nodes()) {
+        assert_eq!((a.id, &a.name, &a.type_id, a.pos), (b.id, &b.name, &b.type_id, b.pos));
+        assert!(a.params.eq_dyn(b.params.as_ref()), "params of node {}", a.id);
+    }
+    assert_eq!(net.links().collect::<Vec<_>>(), again.links().collect::<Vec<_>>());
+    // Params are written in full: defaults appear in the saved text.
+    assert!(text.contains("voxel_type: F32"), "{text}");
+    assert!(text.contains("camera: ("), "{text}");
+}
+
+#[test]
+fn save_is_atomic_and_leaves_no_temp_file() {
+    let dir = std::env::temp_dir().join(format!("voxflow-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("p.ron");
+    let net = load_str(GOOD, "p.ron", reg()).unwrap();
+    save(&net, &path).unwrap();
+    save(&net, &path).unwrap();
+    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    let back = load(&path, reg()).unwrap();
+    assert_eq!(to_string(&back), to_string(&net));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

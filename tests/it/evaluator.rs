@@ -1,0 +1,180 @@
+//! The evaluator skips what a scene does not need, and the counters prove it.
+
+use voxflow::graph::{Evaluator, Network, NodeStatus};
+use voxflow::modules::color::colormap::ColormapParams;
+use voxflow::modules::slice::ortho::OrthoParams;
+use voxflow::modules::source::analytic::AnalyticParams;
+use voxflow::modules::view::viewer::ViewerParams;
+
+use crate::common::*;
+
+struct Net {
+    net: Network,
+    field: u64,
+    colors: u64,
+    slice: u64,
+    view: u64,
+    orphan_field: u64,
+    orphan_slice: u64,
+}
+
+fn build() -> Net {
+    let mut net = Network::new(registry());
+    let field = net.add_node("source.analytic", "field").unwrap();
+    net.edit_params::<AnalyticParams>(field, |p| p.dims = [24, 24, 24]).unwrap();
+    let colors = net.add_node("color.colormap", "colors").unwrap();
+    let slice = net.add_node("slice.ortho", "slice").unwrap();
+    let view = net.add_node("view.viewer", "view").unwrap();
+    net.edit_params::<ViewerParams>(view, |p| p.size = (64, 64)).unwrap();
+    net.connect(field, "field", colors, "field").unwrap();
+    net.connect(field, "field", slice, "field").unwrap();
+    net.connect(colors, "colormap", slice, "colormap").unwrap();
+    net.connect(slice, "slice", view, "scene").unwrap();
+    // A branch that feeds nothing.
+    let orphan_field = net.add_node("source.analytic", "orphan").unwrap();
+    let orphan_slice = net.add_node("slice.ortho", "orphan slice").unwrap();
+    net.connect(orphan_field, "field", orphan_slice, "field").unwrap();
+    net.connect(colors, "colormap", orphan_slice, "colormap").unwrap();
+    Net { net, field, colors, slice, view, orphan_field, orphan_slice }
+}
+
+fn runs(e: &Evaluator, id: u64) -> u64 {
+    e.node_stats(id).runs
+}
+
+#[test]
+fn demand_driven_caching_and_invalidation() {
+    let Some(gpu) = fresh_provider() else { return };
+    let mut n = build();
+    let mut e = Evaluator::new(gpu);
+    let sinks = n.net.sinks();
+    assert_eq!(sinks, vec![n.view]);
+
+    let st = e.evaluate(&n.net, &sinks);
+    assert_eq!(st, vec![(n.view, NodeStatus::Ready)]);
+    for id in [n.field, n.colors, n.slice, n.view] {
+        assert_eq!(runs(&e, id), 1, "node {id}");
+    }
+    // The unconnected branch never runs.
+    assert_eq!(runs(&e, n.orphan_field), 0);
+    assert_eq!(runs(&e, n.orphan_slice), 0);
+    assert_eq!(e.status(n.orphan_slice), NodeStatus::NotNeeded);
+    let gpu_ctx = e.gpu.created().expect("viewer created the device");
+    let c0 = gpu_ctx.counts();
+    assert_eq!(c0.volume_uploads, 1);
+
+    // Nothing changed: everything is a cache hit.
+    e.evaluate(&n.net, &sinks);
+    for id in [n.field, n.colors, n.slice, n.view] {
+        assert_eq!((runs(&e, id), e.node_stats(id).cache_hits), (1, 1), "node {id}");
+    }
+
+    // A camera change re-renders and runs nothing upstream.
+    n.net.edit_params::<ViewerParams>(n.view, |p| p.camera.azimuth += 40.0).unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(runs(&e, n.view), 2);
+    for id in [n.field, n.colors, n.slice] {
+        assert_eq!(runs(&e, id), 1, "node {id} re-ran on a camera change");
+    }
+
+    // Setting equal params invalidates nothing.
+    n.net.edit_params::<ViewerParams>(n.view, |_| {}).unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(runs(&e, n.view), 2);
+
+    // A colour-map change re-runs exactly its downstream cone, without re-uploading the volume.
+    n.net.edit_params::<ColormapParams>(n.colors, |p| p.preset = "magma".into()).unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(
+        [n.field, n.colors, n.slice, n.view].map(|id| runs(&e, id)),
+        [1, 2, 2, 3]
+    );
+    let c1 = gpu_ctx.counts();
+    assert_eq!(c1.volume_uploads, c0.volume_uploads, "a colour change re-uploaded the volume");
+    assert_eq!(c1.lut_uploads, c0.lut_uploads + 1);
+
+    // A source change re-runs everything downstream of it and uploads the new field once.
+    n.net.edit_params::<AnalyticParams>(n.field, |p| p.dims = [20, 20, 20]).unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(
+        [n.field, n.colors, n.slice, n.view].map(|id| runs(&e, id)),
+        [2, 3, 3, 4]
+    );
+    assert_eq!(gpu_ctx.counts().volume_uploads, c0.volume_uploads + 1);
+    assert_eq!(runs(&e, n.orphan_field), 0);
+}
+
+#[test]
+fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
+    let Some(gpu) = provider() else { return };
+    let mut n = build();
+    // A second viewer fed by the healthy slice.
+    let view2 = n.net.add_node("view.viewer", "view2").unwrap();
+    n.net.edit_params::<ViewerParams>(view2, |p| p.size = (32, 32)).unwrap();
+    n.net.connect(n.slice, "slice", view2, "scene").unwrap();
+    // A failing slice (outside the field) feeding the first viewer.
+    let bad = n.net.add_node("slice.ortho", "bad").unwrap();
+    n.net.edit_params::<OrthoParams>(bad, |p| p.position = 5.0).unwrap();
+    n.net.connect(n.field, "field", bad, "field").unwrap();
+    n.net.connect(n.colors, "colormap", bad, "colormap").unwrap();
+    n.net.connect(bad, "slice", n.view, "scene").unwrap();
+
+    let mut e = Evaluator::new(gpu);
+    let sinks = n.net.sinks();
+    e.evaluate(&n.net, &sinks);
+    match e.status(bad) {
+        NodeStatus::Failed(m) => assert!(m.contains("outside the field"), "{m}"),
+        s => panic!("bad slice: {s:?}"),
+    }
+    match e.status(n.view) {
+        NodeStatus::Blocked(m) => assert!(m.contains("\"bad\" failed"), "{m}"),
+        s => panic!("view: {s:?}"),
+    }
+    assert_eq!(e.status(view2), NodeStatus::Ready, "the rest of the network still runs");
+    assert_eq!(runs(&e, n.view), 0);
+
+    // Not retried while nothing changed.
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(runs(&e, bad), 1);
+    // Fixing the param re-runs it and unblocks the viewer.
+    n.net.edit_params::<OrthoParams>(bad, |p| p.position = 0.5).unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(runs(&e, bad), 2);
+    assert_eq!(e.status(n.view), NodeStatus::Ready);
+}
+
+#[test]
+fn missing_required_input_blocks_with_a_reason() {
+    let mut net = Network::new(registry());
+    let slice = net.add_node("slice.ortho", "s").unwrap();
+    let view = net.add_node("view.viewer", "v").unwrap();
+    net.connect(slice, "slice", view, "scene").unwrap();
+    // No GPU needed: the viewer never runs because its input is blocked.
+    let mut e = Evaluator::default();
+    e.evaluate(&net, &[view]);
+    match e.status(slice) {
+        NodeStatus::Blocked(m) => assert!(m.contains("input `field` is not connected"), "{m}"),
+        s => panic!("{s:?}"),
+    }
+    assert!(matches!(e.status(view), NodeStatus::Blocked(_)));
+}
+
+#[test]
+fn links_are_checked_when_made() {
+    let mut net = Network::new(registry());
+    let f = net.add_node("source.analytic", "f").unwrap();
+    let c = net.add_node("color.colormap", "c").unwrap();
+    let s = net.add_node("slice.ortho", "s").unwrap();
+    assert!(net.connect(f, "field", s, "colormap").unwrap_err().to_string().contains("port types differ"));
+    assert!(net.connect(f, "nope", s, "field").unwrap_err().to_string().contains("no output port `nope`"));
+    net.connect(f, "field", s, "field").unwrap();
+    assert!(net.connect(f, "field", s, "field").is_err());
+    let f2 = net.add_node("source.analytic", "f2").unwrap();
+    assert!(net.connect(f2, "field", s, "field").unwrap_err().to_string().contains("already connected"));
+    net.connect(f, "field", c, "field").unwrap();
+    assert!(net.add_node("slice.nope", "x").unwrap_err().to_string().contains("known types"));
+    // Ids are never reused.
+    net.remove_node(f2).unwrap();
+    let f3 = net.add_node("source.analytic", "f3").unwrap();
+    assert!(f3 > f2);
+}

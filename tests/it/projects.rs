@@ -1,0 +1,90 @@
+//! Every `projects/*.ron` runs headless; each viewer's image is compared with the CPU
+//! reference renderer on the same scene (tolerances in `common`).
+
+use std::sync::Arc;
+
+use voxflow::graph::{Evaluator, Value};
+use voxflow::modules::view::viewer::ViewerParams;
+use voxflow::render::render_reference;
+
+use crate::common::*;
+
+fn project_files() -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(repo().join("projects"))
+        .expect("projects/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_project_matches_the_cpu_reference() {
+    let Some(gpu) = provider() else { return };
+    let files = project_files();
+    assert!(files.len() >= 2, "expected the quickstart and height-field projects");
+    for path in files {
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let mut net = voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}"));
+        let out = temp_dir(&format!("proj-{stem}"));
+        let mut eval = Evaluator::new(gpu.clone_provider());
+        let report = voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(!report.images.is_empty(), "{stem}: no image written");
+        for sink in net.sinks() {
+            let node = net.node(sink).unwrap();
+            let Some(vp) = node.params_as::<ViewerParams>() else { continue };
+            let Some(Value::Image(img)) = eval.output(sink, "image") else {
+                panic!("{stem}: viewer {} has no image", node.name)
+            };
+            let scene: Vec<_> = net
+                .links_into(sink, "scene")
+                .filter_map(|l| match eval.output(l.from.0, &l.from.1) {
+                    Some(Value::Scene(s)) => Some(Arc::clone(s)),
+                    _ => None,
+                })
+                .collect();
+            assert!(!scene.is_empty());
+            let reference = render_reference(&scene, &vp.camera, vp.size.0, vp.size.1, vp.background);
+            let d = assert_close(img, &reference, &format!("{stem}-{}", node.name), &out);
+            let any = voxflow::data::diff_images(img, &reference, 0).unwrap();
+            eprintln!(
+                "{stem}/{}: {:.3} % pixels over {TOL_CHANNEL}/255, {:.3} % differ at all, max {}, mean {:.4}/255",
+                node.name,
+                d.frac_over * 100.0,
+                any.frac_over * 100.0,
+                d.max,
+                d.mean
+            );
+            let _ = reference.save_png(&out.join(format!("{}-ref.png", node.name)));
+            // The picture is not empty: most of it is not background.
+            let bg = reference.pixels[0];
+            let covered = img.pixels.iter().filter(|p| **p != bg).count();
+            assert!(covered * 10 > img.pixels.len(), "{stem}: image is almost all background");
+        }
+    }
+}
+
+#[test]
+fn every_project_survives_load_save_load() {
+    for path in project_files() {
+        let net = voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}"));
+        let text = voxflow::project::to_string(&net);
+        let again = voxflow::project::load_str(&text, "saved.ron", registry()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(voxflow::project::to_string(&again), text, "{}", path.display());
+    }
+}
+
+/// Gives each test its own provider over the one shared device.
+trait CloneProvider {
+    fn clone_provider(&self) -> voxflow::graph::GpuProvider;
+}
+impl CloneProvider for voxflow::graph::GpuProvider {
+    fn clone_provider(&self) -> voxflow::graph::GpuProvider {
+        match self.created() {
+            Some(c) => voxflow::graph::GpuProvider::with_context(c),
+            None => voxflow::graph::GpuProvider::default(),
+        }
+    }
+}
