@@ -1426,3 +1426,35 @@ mod tests {
         assert_eq!((o.mesh.vertex_count(), o.mesh.triangle_count()), (4, 2));
     }
 }
+#[cfg(test)]
+mod dbg_tests {
+    use super::test_util::*;
+    use super::*;
+    #[test]
+    fn dbg_dup() {
+        let mut rng = Lcg(11);
+        for cfg in 0..256usize {
+            for rep in 0..12 {
+                let mut v: Vec<f32> = (0..27).map(|_| (rng.next() as f32 - 0.5) * 2.0).collect();
+                for c in 0..8 {
+                    let idx = (c & 1) + 3 * ((c >> 1) & 1) + 9 * ((c >> 2) & 1);
+                    let mag = 0.05 + rng.next() as f32;
+                    v[idx] = if cfg >> c & 1 == 1 { mag } else { -mag };
+                }
+                for x in &mut v { if *x == 0.0 { *x = 0.25; } }
+                if cfg == 71 && rep == 10 {
+                    let f = field_f32([3, 3, 3], v.clone());
+                    let o = run(&f, 0.0, Method::MarchingCubes);
+                    let mut seen = std::collections::HashMap::new();
+                    for (ti, t) in o.mesh.triangles().enumerate() {
+                        let mut s = t; s.sort();
+                        if let Some(p) = seen.insert(s, ti) {
+                            eprintln!("dup tri {p} and {ti}: {:?}", t.map(|i| o.mesh.positions[i as usize]));
+                        }
+                    }
+                    eprintln!("values {v:?}");
+                }
+            }
+        }
+    }
+}
