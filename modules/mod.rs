@@ -1,6 +1,7 @@
 //! Every built-in module family. `register_builtin` is the one explicit list of modules.
 
 pub mod color;
+pub mod export;
 pub mod slice;
 pub mod source;
 pub mod view;
@@ -15,4 +16,5 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<slice::oblique::ObliqueSlice>();
     r.register::<slice::height_field::HeightField>();
     r.register::<view::viewer::Viewer>();
+    r.register::<export::mesh::ExportMesh>();
 }

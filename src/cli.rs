@@ -119,6 +119,7 @@ pub fn run_project(
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."));
+    eval.out_dir = Some(out.to_path_buf());
     let sinks = net.sinks();
     if sinks.is_empty() {
         return Err("the project has no viewer or export node: nothing to run".into());

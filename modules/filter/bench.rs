@@ -82,7 +82,11 @@ fn time<R>(min_s: f64, mut op: impl FnMut() -> R) -> (usize, f64) {
     }
     samples.sort_by(|a, b| a.total_cmp(b));
     let m = samples.len();
-    let median = if m % 2 == 1 { samples[m / 2] } else { 0.5 * (samples[m / 2 - 1] + samples[m / 2]) };
+    let median = if m % 2 == 1 {
+        samples[m / 2]
+    } else {
+        0.5 * (samples[m / 2 - 1] + samples[m / 2])
+    };
     (m, median)
 }
 
@@ -121,22 +125,56 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
             (
                 "filter.resample",
                 "Linear, to isotropic spacing 1".into(),
-                Box::new(|| resample(&f, &ResampleParams { target: iso, interpolation: Interpolation::Linear, output_type: OutputType::F32 })),
+                Box::new(|| {
+                    resample(
+                        &f,
+                        &ResampleParams {
+                            target: iso,
+                            interpolation: Interpolation::Linear,
+                            output_type: OutputType::F32,
+                        },
+                    )
+                }),
             ),
             (
                 "filter.resample",
                 "Cubic, to isotropic spacing 1".into(),
-                Box::new(|| resample(&f, &ResampleParams { target: iso, interpolation: Interpolation::Cubic, output_type: OutputType::F32 })),
+                Box::new(|| {
+                    resample(
+                        &f,
+                        &ResampleParams {
+                            target: iso,
+                            interpolation: Interpolation::Cubic,
+                            output_type: OutputType::F32,
+                        },
+                    )
+                }),
             ),
             (
                 "filter.smooth",
                 "sigma 1.5 (world), Clamp".into(),
-                Box::new(|| smooth(&f, &SmoothParams { sigma: [1.5; 3], ..Default::default() })),
+                Box::new(|| {
+                    smooth(
+                        &f,
+                        &SmoothParams {
+                            sigma: [1.5; 3],
+                            ..Default::default()
+                        },
+                    )
+                }),
             ),
             (
                 "filter.smooth",
                 "sigma 4 (world), Clamp".into(),
-                Box::new(|| smooth(&f, &SmoothParams { sigma: [4.0; 3], ..Default::default() })),
+                Box::new(|| {
+                    smooth(
+                        &f,
+                        &SmoothParams {
+                            sigma: [4.0; 3],
+                            ..Default::default()
+                        },
+                    )
+                }),
             ),
             (
                 "filter.gradient_magnitude",
@@ -147,7 +185,14 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
                 "filter.crop",
                 "central half box (index)".into(),
                 Box::new(move || {
-                    crop(fref, &CropParams { units: Units::Index, min: [q / 4.0; 3], max: [3.0 * q / 4.0 - 1.0; 3] })
+                    crop(
+                        fref,
+                        &CropParams {
+                            units: Units::Index,
+                            min: [q / 4.0; 3],
+                            max: [3.0 * q / 4.0 - 1.0; 3],
+                        },
+                    )
                 }),
             ),
             (
@@ -157,7 +202,11 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
                     window(
                         &f,
                         &WindowParams {
-                            mode: WindowMode::WindowLevel { window: 2000.0, level: 1500.0, to: OutputRange::TypeRange },
+                            mode: WindowMode::WindowLevel {
+                                window: 2000.0,
+                                level: 1500.0,
+                                to: OutputRange::TypeRange,
+                            },
                             output_type: OutputType::U8,
                         },
                     )
@@ -166,7 +215,17 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
             (
                 "filter.combine",
                 "0.5 u16 + 0.5 f32, f32 out".into(),
-                Box::new(|| combine(&f, &g, &CombineParams { a: 0.5, b: 0.5, ..Default::default() })),
+                Box::new(|| {
+                    combine(
+                        &f,
+                        &g,
+                        &CombineParams {
+                            a: 0.5,
+                            b: 0.5,
+                            ..Default::default()
+                        },
+                    )
+                }),
             ),
         ];
         for (filter, case, op) in cases {
@@ -190,7 +249,9 @@ pub fn run_bench(quick: bool) -> Vec<FilterBenchRow> {
 
 /// Writes the rows as CSV (one header line, `.` decimal separator).
 pub fn write_csv(rows: &[FilterBenchRow], path: &Path) -> std::io::Result<()> {
-    let mut s = String::from("filter,case,input_type,input_dims,output_dims,threads,runs,median_ms,mvoxels_per_s\n");
+    let mut s = String::from(
+        "filter,case,input_type,input_dims,output_dims,threads,runs,median_ms,mvoxels_per_s\n",
+    );
     for r in rows {
         s.push_str(&format!(
             "{},\"{}\",{},{},{},{},{},{:.4},{:.3}\n",
@@ -217,8 +278,11 @@ mod tests {
     fn bench_runs_every_filter_and_writes_csv() {
         let rows = run_bench_sizes(&[12], 0.0);
         assert_eq!(rows.len(), 8);
-        assert!(rows.iter().all(|r| r.median_ms >= 0.0 && r.runs >= 3 && r.mvoxels_per_s > 0.0));
-        let path = std::env::temp_dir().join(format!("voxflow-filter-bench-{}.csv", std::process::id()));
+        assert!(rows
+            .iter()
+            .all(|r| r.median_ms >= 0.0 && r.runs >= 3 && r.mvoxels_per_s > 0.0));
+        let path =
+            std::env::temp_dir().join(format!("voxflow-filter-bench-{}.csv", std::process::id()));
         write_csv(&rows, &path).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         let _ = std::fs::remove_file(&path);

@@ -43,7 +43,11 @@ impl Default for CombineParams {
 /// Checks that `f` and `g` are on the same grid within `tol` (see the module docs).
 pub fn check_same_grid(f: &ScalarField, g: &ScalarField, tol: f64) -> Result<(), FilterError> {
     if f.dims() != g.dims() {
-        return Err(FilterError::GridMismatch(format!("dims differ: {:?} vs {:?}", f.dims(), g.dims())));
+        return Err(FilterError::GridMismatch(format!(
+            "dims differ: {:?} vs {:?}",
+            f.dims(),
+            g.dims()
+        )));
     }
     let (sf, sg) = (f.spacing(), g.spacing());
     if (0..3).any(|a| (sf[a] - sg[a]).abs() > tol * sf[a].max(sg[a])) {
@@ -61,26 +65,48 @@ pub fn check_same_grid(f: &ScalarField, g: &ScalarField, tol: f64) -> Result<(),
     }
     let (df, dg) = (f.direction(), g.direction());
     if (0..3).any(|r| (0..3).any(|c| (df[r][c] - dg[r][c]).abs() > tol)) {
-        return Err(FilterError::GridMismatch(format!("direction differs: {df:?} vs {dg:?}")));
+        return Err(FilterError::GridMismatch(format!(
+            "direction differs: {df:?} vs {dg:?}"
+        )));
     }
     Ok(())
 }
 
 /// `a·f + b·g` voxel by voxel, on `f`'s grid.
-pub fn combine(f: &ScalarField, g: &ScalarField, params: &CombineParams) -> Result<ScalarField, FilterError> {
+pub fn combine(
+    f: &ScalarField,
+    g: &ScalarField,
+    params: &CombineParams,
+) -> Result<ScalarField, FilterError> {
     if !(params.a.is_finite() && params.b.is_finite()) {
-        return Err(invalid("a/b", format!("weights must be finite, got a = {}, b = {}", params.a, params.b)));
+        return Err(invalid(
+            "a/b",
+            format!(
+                "weights must be finite, got a = {}, b = {}",
+                params.a, params.b
+            ),
+        ));
     }
     if !(params.tolerance.is_finite() && params.tolerance >= 0.0 && params.tolerance < 1.0) {
-        return Err(invalid("tolerance", format!("must be in [0, 1), got {}", params.tolerance)));
+        return Err(invalid(
+            "tolerance",
+            format!("must be in [0, 1), got {}", params.tolerance),
+        ));
     }
     check_same_grid(f, g, params.tolerance)?;
     let out = params.output_type.resolve(f.voxel_type());
     let (a, b) = (params.a, params.b);
-    fn run<T: Voxel, U: Voxel>(x: &[T], y: &[U], a: f64, b: f64, out: VoxelType) -> Result<Voxels, FilterError> {
+    fn run<T: Voxel, U: Voxel>(
+        x: &[T],
+        y: &[U],
+        a: f64,
+        b: f64,
+        out: VoxelType,
+    ) -> Result<Voxels, FilterError> {
         build_voxels(x.len(), out, |i| a * x[i].to_f64() + b * y[i].to_f64())
     }
-    let voxels = with_voxels!(f.voxels(), x => with_voxels!(g.voxels(), y => run(x, y, a, b, out)))?;
+    let voxels =
+        with_voxels!(f.voxels(), x => with_voxels!(g.voxels(), y => run(x, y, a, b, out)))?;
     make_field(f, f.dims(), f.spacing(), f.origin(), voxels)
 }
 
@@ -92,8 +118,20 @@ mod tests {
     #[test]
     fn matches_reference_across_types() {
         let f = random_u16([7, 6, 5], 61);
-        let g = ScalarField::new(f.dims(), f.spacing(), f.origin(), random_f32([7, 6, 5], [1.0; 3], [0.0; 3], 62).voxels().clone()).unwrap();
-        let p = CombineParams { a: 0.5, b: -2.0, ..Default::default() };
+        let g = ScalarField::new(
+            f.dims(),
+            f.spacing(),
+            f.origin(),
+            random_f32([7, 6, 5], [1.0; 3], [0.0; 3], 62)
+                .voxels()
+                .clone(),
+        )
+        .unwrap();
+        let p = CombineParams {
+            a: 0.5,
+            b: -2.0,
+            ..Default::default()
+        };
         let out = combine(&f, &g, &p).unwrap();
         assert_eq!(out.dims(), f.dims());
         for ((v, x), y) in values(&out).iter().zip(values(&f)).zip(values(&g)) {
@@ -101,9 +139,23 @@ mod tests {
             assert!((v - r).abs() <= 1e-6 * r.abs().max(1.0), "{v} vs {r}");
         }
         // Integer output saturates: f − g clipped to u16.
-        let p = CombineParams { a: 1.0, b: -1.0, output_type: OutputType::SameAsInput, ..Default::default() };
+        let p = CombineParams {
+            a: 1.0,
+            b: -1.0,
+            output_type: OutputType::SameAsInput,
+            ..Default::default()
+        };
         let h = ScalarField::new(f.dims(), f.spacing(), f.origin(), f.voxels().clone()).unwrap();
-        let twice = combine(&f, &h, &CombineParams { b: 1.0, output_type: OutputType::SameAsInput, ..Default::default() }).unwrap();
+        let twice = combine(
+            &f,
+            &h,
+            &CombineParams {
+                b: 1.0,
+                output_type: OutputType::SameAsInput,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let diff = combine(&f, &twice, &p).unwrap();
         assert!(values(&diff).iter().all(|v| *v == 0.0)); // f − 2f < 0 saturates to 0
     }
@@ -125,24 +177,63 @@ mod tests {
         let e = combine(&f, &other([4, 3, 2], s, o).with_direction(rot), &p).unwrap_err();
         assert!(e.to_string().contains("direction differs"), "{e}");
         // Within tolerance (round-off from a file header) is accepted.
-        let near = other([4, 3, 2], [s[0] * (1.0 + 1e-9), s[1], s[2]], [o[0] + 1e-9, o[1], o[2]]);
+        let near = other(
+            [4, 3, 2],
+            [s[0] * (1.0 + 1e-9), s[1], s[2]],
+            [o[0] + 1e-9, o[1], o[2]],
+        );
         assert!(combine(&f, &near, &p).is_ok());
         // Bad params.
-        assert!(combine(&f, &f, &CombineParams { a: f64::NAN, ..Default::default() }).is_err());
-        assert!(combine(&f, &f, &CombineParams { tolerance: -1.0, ..Default::default() }).is_err());
+        assert!(combine(
+            &f,
+            &f,
+            &CombineParams {
+                a: f64::NAN,
+                ..Default::default()
+            }
+        )
+        .is_err());
+        assert!(combine(
+            &f,
+            &f,
+            &CombineParams {
+                tolerance: -1.0,
+                ..Default::default()
+            }
+        )
+        .is_err());
     }
 
     #[test]
     fn thread_count_does_not_change_output() {
         let f = random_u16([40, 30, 20], 64);
         let g = random_u16([40, 30, 20], 65);
-        assert_thread_invariant(|| combine(&f, &g, &CombineParams { a: 0.3, b: 0.7, ..Default::default() }).unwrap());
+        assert_thread_invariant(|| {
+            combine(
+                &f,
+                &g,
+                &CombineParams {
+                    a: 0.3,
+                    b: 0.7,
+                    ..Default::default()
+                },
+            )
+            .unwrap()
+        });
     }
 
     #[test]
     fn params_round_trip_through_ron() {
-        let p = CombineParams { a: 2.0, b: -1.0, tolerance: 1e-4, output_type: OutputType::I16 };
-        assert_eq!(ron::from_str::<CombineParams>(&ron::to_string(&p).unwrap()).unwrap(), p);
+        let p = CombineParams {
+            a: 2.0,
+            b: -1.0,
+            tolerance: 1e-4,
+            output_type: OutputType::I16,
+        };
+        assert_eq!(
+            ron::from_str::<CombineParams>(&ron::to_string(&p).unwrap()).unwrap(),
+            p
+        );
         assert!(ron::from_str::<CombineParams>("(alpha: 1.0)").is_err());
     }
 }

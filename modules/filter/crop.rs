@@ -43,13 +43,28 @@ impl Default for CropParams {
 }
 
 /// The index range `[lo, hi]` per axis that `params` keeps in `field`.
-pub fn crop_range(field: &ScalarField, params: &CropParams) -> Result<([usize; 3], [usize; 3]), FilterError> {
+pub fn crop_range(
+    field: &ScalarField,
+    params: &CropParams,
+) -> Result<([usize; 3], [usize; 3]), FilterError> {
     // Infinite bounds are fine (±∞ = unbounded); NaN is not.
     if params.min.iter().chain(&params.max).any(|v| v.is_nan()) {
-        return Err(invalid("min/max", format!("box corners must be numbers, got {:?}..{:?}", params.min, params.max)));
+        return Err(invalid(
+            "min/max",
+            format!(
+                "box corners must be numbers, got {:?}..{:?}",
+                params.min, params.max
+            ),
+        ));
     }
     if (0..3).any(|a| params.min[a] > params.max[a]) {
-        return Err(invalid("min/max", format!("min must be ≤ max on every axis, got {:?}..{:?}", params.min, params.max)));
+        return Err(invalid(
+            "min/max",
+            format!(
+                "min must be ≤ max on every axis, got {:?}..{:?}",
+                params.min, params.max
+            ),
+        ));
     }
     let (d, o, s) = (field.dims(), field.origin(), field.spacing());
     let (mut lo, mut hi) = ([0usize; 3], [0usize; 3]);
@@ -57,11 +72,14 @@ pub fn crop_range(field: &ScalarField, params: &CropParams) -> Result<([usize; 3
     for a in 0..3 {
         let (umin, umax) = match params.units {
             Units::Index => (params.min[a], params.max[a]),
-            Units::World => ((params.min[a] - o[a]) / s[a] - 1e-6, (params.max[a] - o[a]) / s[a] + 1e-6),
+            Units::World => (
+                (params.min[a] - o[a]) / s[a] - 1e-6,
+                (params.max[a] - o[a]) / s[a] + 1e-6,
+            ),
         };
         let first = umin.ceil().max(0.0);
         let last = umax.floor().min((d[a] - 1) as f64);
-        if !(first <= last) {
+        if first.is_nan() || last.is_nan() || first > last {
             empty = true;
             continue;
         }
@@ -87,16 +105,23 @@ pub fn crop_range(field: &ScalarField, params: &CropParams) -> Result<([usize; 3
     Ok((lo, hi))
 }
 
-fn copy_box<T: Voxel>(v: &[T], dims: [usize; 3], lo: [usize; 3], od: [usize; 3]) -> Result<Vec<T>, FilterError> {
+fn copy_box<T: Voxel>(
+    v: &[T],
+    dims: [usize; 3],
+    lo: [usize; 3],
+    od: [usize; 3],
+) -> Result<Vec<T>, FilterError> {
     let n = check_output_dims(od)?;
     let mut out = try_alloc(n, v[0])?;
     let (nx, ny) = (dims[0], dims[1]);
-    out.par_chunks_mut(od[0] * od[1]).enumerate().for_each(|(k, slab)| {
-        for (j, row) in slab.chunks_mut(od[0]).enumerate() {
-            let src = lo[0] + nx * (lo[1] + j + ny * (lo[2] + k));
-            row.copy_from_slice(&v[src..src + od[0]]);
-        }
-    });
+    out.par_chunks_mut(od[0] * od[1])
+        .enumerate()
+        .for_each(|(k, slab)| {
+            for (j, row) in slab.chunks_mut(od[0]).enumerate() {
+                let src = lo[0] + nx * (lo[1] + j + ny * (lo[2] + k));
+                row.copy_from_slice(&v[src..src + od[0]]);
+            }
+        });
     Ok(out)
 }
 
@@ -112,7 +137,11 @@ pub fn crop(field: &ScalarField, params: &CropParams) -> Result<ScalarField, Fil
         Voxels::F32(v) => Voxels::F32(copy_box(v, d, lo, od)?),
     };
     let s = field.spacing();
-    let shift = [lo[0] as f64 * s[0], lo[1] as f64 * s[1], lo[2] as f64 * s[2]];
+    let shift = [
+        lo[0] as f64 * s[0],
+        lo[1] as f64 * s[1],
+        lo[2] as f64 * s[2],
+    ];
     make_field(field, od, s, shift_origin(field, shift), voxels)
 }
 
@@ -122,10 +151,18 @@ mod tests {
     use super::*;
 
     fn idx(min: [f64; 3], max: [f64; 3]) -> CropParams {
-        CropParams { units: Units::Index, min, max }
+        CropParams {
+            units: Units::Index,
+            min,
+            max,
+        }
     }
     fn world(min: [f64; 3], max: [f64; 3]) -> CropParams {
-        CropParams { units: Units::World, min, max }
+        CropParams {
+            units: Units::World,
+            min,
+            max,
+        }
     }
 
     /// Reference: test every voxel centre against the box, collect in order.
@@ -173,7 +210,11 @@ mod tests {
     #[test]
     fn world_and_index_boxes_agree() {
         let f = random_f32([10, 8, 6], [0.3, 0.7, 1.1], [-1.0, 2.0, 0.1], 42);
-        for (lo, hi) in [([1.0, 2.0, 0.0], [7.0, 7.0, 4.0]), ([0.0, 0.0, 5.0], [9.0, 7.0, 5.0]), ([4.0; 3], [4.0; 3])] {
+        for (lo, hi) in [
+            ([1.0, 2.0, 0.0], [7.0, 7.0, 4.0]),
+            ([0.0, 0.0, 5.0], [9.0, 7.0, 5.0]),
+            ([4.0; 3], [4.0; 3]),
+        ] {
             let a = crop(&f, &idx(lo, hi)).unwrap();
             let b = crop(&f, &world(f.world_of_index(lo), f.world_of_index(hi))).unwrap();
             assert_eq!(a, b);
@@ -193,7 +234,10 @@ mod tests {
         let f = random_u16([4, 4, 4], 43);
         let e = crop(&f, &idx([5.0, 0.0, 0.0], [9.0, 3.0, 3.0])).unwrap_err();
         assert!(matches!(e, FilterError::EmptyCrop { .. }));
-        assert!(e.to_string().contains("does not contain any voxel centre"), "{e}");
+        assert!(
+            e.to_string().contains("does not contain any voxel centre"),
+            "{e}"
+        );
         let e = crop(&f, &idx([1.2, 0.0, 0.0], [1.8, 3.0, 3.0])).unwrap_err();
         assert!(matches!(e, FilterError::EmptyCrop { .. }));
         let e = crop(&f, &world([-100.0; 3], [-50.0; 3])).unwrap_err();
@@ -223,8 +267,12 @@ mod tests {
     #[test]
     fn params_round_trip_through_ron() {
         let p = idx([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]);
-        assert_eq!(ron::from_str::<CropParams>(&ron::to_string(&p).unwrap()).unwrap(), p);
-        let q: CropParams = ron::from_str("(units: Index, min: (0, 0, 0), max: (9, 9, 9))").unwrap();
+        assert_eq!(
+            ron::from_str::<CropParams>(&ron::to_string(&p).unwrap()).unwrap(),
+            p
+        );
+        let q: CropParams =
+            ron::from_str("(units: Index, min: (0, 0, 0), max: (9, 9, 9))").unwrap();
         assert_eq!(q.max, [9.0; 3]);
         assert!(ron::from_str::<CropParams>("(lo: (0, 0, 0))").is_err());
     }

@@ -30,7 +30,15 @@ pub struct GradientParams {
 
 /// Derivative along one axis at position `i` of `n` (voxel `idx`, neighbours `stride` apart).
 #[inline(always)]
-fn diff<T: Voxel>(v: &[T], idx: usize, i: usize, n: usize, stride: usize, inv: f32, half_inv: f32) -> f32 {
+fn diff<T: Voxel>(
+    v: &[T],
+    idx: usize,
+    i: usize,
+    n: usize,
+    stride: usize,
+    inv: f32,
+    half_inv: f32,
+) -> f32 {
     if n == 1 {
         0.0
     } else if i == 0 {
@@ -65,7 +73,10 @@ fn kernel<T: Voxel>(v: &[T], dims: [usize; 3], spacing: [f64; 3]) -> Result<Vec<
 }
 
 /// The gradient magnitude of `field`, in value units per world unit, on the same grid.
-pub fn gradient_magnitude(field: &ScalarField, params: &GradientParams) -> Result<ScalarField, FilterError> {
+pub fn gradient_magnitude(
+    field: &ScalarField,
+    params: &GradientParams,
+) -> Result<ScalarField, FilterError> {
     let (dims, spacing) = (field.dims(), field.spacing());
     let data = with_voxels!(field.voxels(), v => kernel(v, dims, spacing))?;
     let voxels = f32_into_voxels(data, params.output_type.resolve(field.voxel_type()))?;
@@ -118,11 +129,17 @@ mod tests {
         // Tolerance: f32 differences of values in ±100 over spacings ≥ 0.5 → 1e-3 absolute.
         let f = random_f32([9, 8, 7], [0.5, 1.0, 2.0], [1.0, 2.0, 3.0], 31);
         let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
-        let e = values(&out).iter().zip(reference(&f)).fold(0f64, |m, (a, b)| m.max((a - b).abs()));
+        let e = values(&out)
+            .iter()
+            .zip(reference(&f))
+            .fold(0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(e < 1e-3, "{e}");
         let g = random_u16([5, 1, 4], 32);
         let out = gradient_magnitude(&g, &GradientParams::default()).unwrap();
-        let e = values(&out).iter().zip(reference(&g)).fold(0f64, |m, (a, b)| m.max((a - b).abs()));
+        let e = values(&out)
+            .iter()
+            .zip(reference(&g))
+            .fold(0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(e < 1e-3, "{e}");
     }
 
@@ -131,7 +148,8 @@ mod tests {
         // |∇(2x − 3y + 0.5z)| = √13.25 everywhere, faces included. Ignoring the spacing would
         // give |(1, −3, 1)| instead. Tolerance: f32 relative 1e-5.
         let lin = |p: [f64; 3]| 2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2] + 10.0;
-        let f = ScalarField::from_fn::<f32>([8, 7, 6], [0.5, 1.0, 2.0], [-1.0, 0.0, 2.0], lin).unwrap();
+        let f =
+            ScalarField::from_fn::<f32>([8, 7, 6], [0.5, 1.0, 2.0], [-1.0, 0.0, 2.0], lin).unwrap();
         let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
         let want = 13.25f64.sqrt();
         for v in values(&out) {
@@ -169,14 +187,29 @@ mod tests {
 
     #[test]
     fn single_voxel_axes_and_output_types() {
-        let f = ScalarField::new([3, 1, 1], [0.5, 1.0, 1.0], [0.0; 3], Voxels::U8(vec![0, 100, 250])).unwrap();
+        let f = ScalarField::new(
+            [3, 1, 1],
+            [0.5, 1.0, 1.0],
+            [0.0; 3],
+            Voxels::U8(vec![0, 100, 250]),
+        )
+        .unwrap();
         let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
         assert_eq!(values(&out), vec![200.0, 250.0, 300.0]);
-        let out = gradient_magnitude(&f, &GradientParams { output_type: OutputType::SameAsInput }).unwrap();
+        let out = gradient_magnitude(
+            &f,
+            &GradientParams {
+                output_type: OutputType::SameAsInput,
+            },
+        )
+        .unwrap();
         assert_eq!(out.voxel_type(), VoxelType::U8);
         assert_eq!(values(&out), vec![200.0, 250.0, 255.0]);
         let one = ScalarField::new([1, 1, 1], [1.0; 3], [0.0; 3], Voxels::I16(vec![-7])).unwrap();
-        assert_eq!(values(&gradient_magnitude(&one, &GradientParams::default()).unwrap()), vec![0.0]);
+        assert_eq!(
+            values(&gradient_magnitude(&one, &GradientParams::default()).unwrap()),
+            vec![0.0]
+        );
     }
 
     #[test]
@@ -187,8 +220,13 @@ mod tests {
 
     #[test]
     fn params_round_trip_through_ron() {
-        let q = GradientParams { output_type: OutputType::U16 };
-        assert_eq!(ron::from_str::<GradientParams>(&ron::to_string(&q).unwrap()).unwrap(), q);
+        let q = GradientParams {
+            output_type: OutputType::U16,
+        };
+        assert_eq!(
+            ron::from_str::<GradientParams>(&ron::to_string(&q).unwrap()).unwrap(),
+            q
+        );
         assert!(ron::from_str::<GradientParams>("(type: U8)").is_err());
     }
 }

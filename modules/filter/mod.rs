@@ -78,7 +78,9 @@ pub(crate) fn invalid(param: &'static str, reason: impl Into<String>) -> FilterE
 }
 
 /// Units of a length or box param.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum Units {
     /// World units (the field's spacing/origin units, e.g. mm).
     #[default]
@@ -88,7 +90,9 @@ pub enum Units {
 }
 
 /// Voxel type of a filter's output.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum OutputType {
     /// 32-bit float (the default of smooth, resample, gradient and combine: no rounding).
     #[default]
@@ -132,9 +136,10 @@ pub(crate) fn check_output_dims(dims: [usize; 3]) -> Result<usize, FilterError> 
 /// first-touch page faults of a large buffer otherwise cost as much as a light kernel.
 pub(crate) fn try_alloc<T: Copy + Send + Sync>(n: usize, value: T) -> Result<Vec<T>, FilterError> {
     let mut v = Vec::new();
-    v.try_reserve_exact(n).map_err(|_| FilterError::OutOfMemory {
-        bytes: n.saturating_mul(std::mem::size_of::<T>()),
-    })?;
+    v.try_reserve_exact(n)
+        .map_err(|_| FilterError::OutOfMemory {
+            bytes: n.saturating_mul(std::mem::size_of::<T>()),
+        })?;
     v.par_extend(rayon::iter::repeat_n(value, n));
     Ok(v)
 }
@@ -219,7 +224,12 @@ pub(crate) mod testutil {
         }
     }
 
-    pub fn random_f32(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3], seed: u64) -> ScalarField {
+    pub fn random_f32(
+        dims: [usize; 3],
+        spacing: [f64; 3],
+        origin: [f64; 3],
+        seed: u64,
+    ) -> ScalarField {
         let mut r = Rng(seed);
         let n = dims[0] * dims[1] * dims[2];
         let v = (0..n).map(|_| (r.f64() * 200.0 - 100.0) as f32).collect();
@@ -239,9 +249,17 @@ pub(crate) mod testutil {
     }
 
     /// Runs `op` on a 1-thread and on a 3-thread pool; the outputs must be bit-identical.
-    pub fn assert_thread_invariant<R: PartialEq + std::fmt::Debug + Send>(op: impl Fn() -> R + Sync) {
-        let p1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let p3 = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    pub fn assert_thread_invariant<R: PartialEq + std::fmt::Debug + Send>(
+        op: impl Fn() -> R + Sync,
+    ) {
+        let p1 = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let p3 = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         let a = p1.install(&op);
         let b = p3.install(&op);
         assert!(a == b, "output differs between 1 and 3 threads");

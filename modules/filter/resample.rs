@@ -77,11 +77,14 @@ pub struct ResampleParams {
     pub output_type: OutputType,
 }
 
-/// The output grid `(dims, spacing, origin shift along the grid axes)` for a field and target.
+/// An output grid: `(dims, spacing, shift of the origin along the grid axes in world units)`.
+pub type OutputGrid = ([usize; 3], [f64; 3], [f64; 3]);
+
+/// The output grid for a field and target (see the module docs for the convention).
 pub fn output_grid(
     field: &ScalarField,
     target: &ResampleTarget,
-) -> Result<([usize; 3], [f64; 3], [f64; 3]), FilterError> {
+) -> Result<OutputGrid, FilterError> {
     let (n, s) = (field.dims(), field.spacing());
     let mut dims = [1usize; 3];
     let mut spacing = [0f64; 3];
@@ -89,7 +92,10 @@ pub fn output_grid(
     match *target {
         ResampleTarget::Dims(d) => {
             if d.contains(&0) {
-                return Err(invalid("target", format!("dims must be ≥ 1 on every axis, got {d:?}")));
+                return Err(invalid(
+                    "target",
+                    format!("dims must be ≥ 1 on every axis, got {d:?}"),
+                ));
             }
             check_output_dims(d)?;
             for a in 0..3 {
@@ -115,7 +121,10 @@ pub fn output_grid(
         }
         ResampleTarget::Spacing(sp) => {
             if sp.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-                return Err(invalid("target", format!("spacing must be finite and > 0, got {sp:?}")));
+                return Err(invalid(
+                    "target",
+                    format!("spacing must be finite and > 0, got {sp:?}"),
+                ));
             }
             let mut want = [0f64; 3];
             for a in 0..3 {
@@ -123,7 +132,7 @@ pub fn output_grid(
                 want[a] = (extent / sp[a] * (1.0 + 1e-6)).floor() + 1.0;
             }
             let total = want[0] * want[1] * want[2];
-            if !(total <= MAX_OUTPUT_VOXELS as f64) {
+            if total.is_nan() || total > MAX_OUTPUT_VOXELS as f64 {
                 return Err(FilterError::TooLarge {
                     dims: want,
                     limit: MAX_OUTPUT_VOXELS,
@@ -233,7 +242,11 @@ impl AxisOp {
                 cur0 = m;
             }
         }
-        if best.1 - best.0 >= 8 { best } else { (0, 0) }
+        if best.1 - best.0 >= 8 {
+            best
+        } else {
+            (0, 0)
+        }
     }
 
     /// Maps each input sample to itself with weight 1.
@@ -307,7 +320,11 @@ fn keys_extend(n: usize, i: isize, w: f64, taps: &mut Vec<(usize, f64)>) {
         return;
     }
     // Indices of the three nearest samples, from the border inwards.
-    let (i0, i1, i2) = if i < 0 { (0, 1, 2) } else { (n - 1, n - 2, n.wrapping_sub(3)) };
+    let (i0, i1, i2) = if i < 0 {
+        (0, 1, 2)
+    } else {
+        (n - 1, n - 2, n.wrapping_sub(3))
+    };
     if n >= 3 {
         taps.extend([(i0, 3.0 * w), (i1, -3.0 * w), (i2, w)]);
     } else {
@@ -395,7 +412,9 @@ fn pass<S: Voxel>(src: &[S], dims: [usize; 3], axis: usize, op: &AxisOp, out: &m
                     for (q, &wq) in w.iter().enumerate() {
                         let line = &s[st + q..st + q + (r1 - r0)];
                         if q == 0 {
-                            dst.iter_mut().zip(line).for_each(|(d, x)| *d = 0.0 + wq * x);
+                            dst.iter_mut()
+                                .zip(line)
+                                .for_each(|(d, x)| *d = 0.0 + wq * x);
                         } else {
                             dst.iter_mut().zip(line).for_each(|(d, x)| *d += wq * x);
                         }
@@ -415,9 +434,13 @@ fn pass<S: Voxel>(src: &[S], dims: [usize; 3], axis: usize, op: &AxisOp, out: &m
                 for (q, wq) in w.iter().enumerate() {
                     let line = &src[base + (st + q) * inner..][..inner];
                     if q == 0 {
-                        dst.iter_mut().zip(line).for_each(|(d, x)| *d = wq * x.to_f32());
+                        dst.iter_mut()
+                            .zip(line)
+                            .for_each(|(d, x)| *d = wq * x.to_f32());
                     } else {
-                        dst.iter_mut().zip(line).for_each(|(d, x)| *d += wq * x.to_f32());
+                        dst.iter_mut()
+                            .zip(line)
+                            .for_each(|(d, x)| *d += wq * x.to_f32());
                     }
                 }
             });
@@ -446,7 +469,11 @@ mod tests {
         }
         let ext = |i: isize| -> f64 {
             if i < 0 {
-                if n >= 3 { 3.0 * get(0) - 3.0 * get(1) + get(2) } else { 2.0 * get(0) - get(1) }
+                if n >= 3 {
+                    3.0 * get(0) - 3.0 * get(1) + get(2)
+                } else {
+                    2.0 * get(0) - get(1)
+                }
             } else if i as usize >= n {
                 if n >= 3 {
                     3.0 * get(n - 1) - 3.0 * get(n - 2) + get(n - 3)
@@ -462,15 +489,15 @@ mod tests {
         let t = u - b as f64;
         let (p0, p1, p2, p3) = (ext(b - 1), ext(b), ext(b + 1), ext(b + 2));
         // Catmull-Rom in its textbook Hermite form.
-        0.5 * (2.0 * p1 + (-p0 + p2) * t + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t
+        0.5 * (2.0 * p1
+            + (-p0 + p2) * t
+            + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t
             + (-p0 + 3.0 * p1 - 3.0 * p2 + p3) * t * t * t)
     }
 
     fn cubic_ref(f: &ScalarField, u: [f64; 3]) -> f64 {
         let [nx, ny, nz] = f.dims();
-        let along_y = |k: usize| {
-            move |j: usize| cubic_1d(nx, &|i| f.value(i, j, k), u[0])
-        };
+        let along_y = |k: usize| move |j: usize| cubic_1d(nx, &|i| f.value(i, j, k), u[0]);
         let along_z = |k: usize| cubic_1d(ny, &along_y(k), u[1]);
         cubic_1d(nz, &along_z, u[2])
     }
@@ -492,13 +519,22 @@ mod tests {
                 }
             }
         }
-        assert!(worst <= tol, "max error {worst} > {tol} ({:?} -> {:?})", f.dims(), out.dims());
+        assert!(
+            worst <= tol,
+            "max error {worst} > {tol} ({:?} -> {:?})",
+            f.dims(),
+            out.dims()
+        );
     }
 
     #[test]
     fn dims_keep_the_voxel_centre_box() {
         let f = random_f32([5, 6, 7], [0.5, 1.0, 2.0], [-1.0, 0.0, 3.0], 1);
-        let out = resample(&f, &params(ResampleTarget::Dims([9, 3, 13]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &f,
+            &params(ResampleTarget::Dims([9, 3, 13]), Interpolation::Linear),
+        )
+        .unwrap();
         assert_eq!(out.dims(), [9, 3, 13]);
         let (a, b) = f.bounds();
         let (c, d) = out.bounds();
@@ -513,14 +549,28 @@ mod tests {
     #[test]
     fn spacing_keeps_origin_and_stays_inside() {
         let f = random_f32([11, 5, 4], [1.0, 0.7, 3.0], [1.0, 2.0, 3.0], 2);
-        let out = resample(&f, &params(ResampleTarget::Spacing([0.25, 0.5, 1.0]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &f,
+            &params(
+                ResampleTarget::Spacing([0.25, 0.5, 1.0]),
+                Interpolation::Linear,
+            ),
+        )
+        .unwrap();
         // x: extent 10 / 0.25 = 40 → 41; y: 2.8 / 0.5 = 5.6 → 6; z: 9 / 1 → 10.
         assert_eq!(out.dims(), [41, 6, 10]);
         assert_eq!(out.origin(), f.origin());
         assert_eq!(out.spacing(), [0.25, 0.5, 1.0]);
         // Round-off in a spacing that divides the extent does not lose the last sample.
         let g = random_f32([100, 2, 2], [0.3, 1.0, 1.0], [0.0; 3], 3);
-        let out = resample(&g, &params(ResampleTarget::Spacing([0.1, 1.0, 1.0]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &g,
+            &params(
+                ResampleTarget::Spacing([0.1, 1.0, 1.0]),
+                Interpolation::Linear,
+            ),
+        )
+        .unwrap();
         assert_eq!(out.dims()[0], 298);
     }
 
@@ -528,7 +578,8 @@ mod tests {
     fn linear_is_exact_on_trilinear_functions() {
         // Tolerance: f32 storage and accumulation, relative 1e-5 of the values (≤ ~60).
         let g = |p: [f64; 3]| 1.0 + 2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2] + 0.7 * p[0] * p[1] * p[2];
-        let f = ScalarField::from_fn::<f32>([6, 5, 7], [0.5, 1.0, 0.75], [-1.0, 0.0, 0.5], g).unwrap();
+        let f =
+            ScalarField::from_fn::<f32>([6, 5, 7], [0.5, 1.0, 0.75], [-1.0, 0.0, 0.5], g).unwrap();
         for target in [
             ResampleTarget::Dims([17, 4, 9]),
             ResampleTarget::Dims([3, 11, 2]),
@@ -542,20 +593,31 @@ mod tests {
     #[test]
     fn linear_matches_sample_trilinear_on_random_data() {
         let f = random_f32([7, 6, 5], [1.0, 0.5, 2.0], [0.0, 1.0, -2.0], 4);
-        let out = resample(&f, &params(ResampleTarget::Dims([13, 4, 9]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &f,
+            &params(ResampleTarget::Dims([13, 4, 9]), Interpolation::Linear),
+        )
+        .unwrap();
         check_against(&f, &out, |p| f.sample_trilinear(p).unwrap(), 1e-4);
     }
 
     #[test]
     fn cubic_matches_reference_on_random_data() {
         let f = random_f32([7, 6, 5], [1.0, 0.5, 2.0], [0.0, 1.0, -2.0], 5);
-        for target in [ResampleTarget::Dims([13, 4, 9]), ResampleTarget::Dims([20, 11, 2])] {
+        for target in [
+            ResampleTarget::Dims([13, 4, 9]),
+            ResampleTarget::Dims([20, 11, 2]),
+        ] {
             let out = resample(&f, &params(target, Interpolation::Cubic)).unwrap();
             check_against(&f, &out, |p| cubic_ref(&f, f.index_of_world(p)), 1e-3);
         }
         // Axes of 2 voxels (linear extrapolation at the borders) and of 1 voxel.
         let g = random_f32([2, 3, 1], [1.0; 3], [0.0; 3], 6);
-        let out = resample(&g, &params(ResampleTarget::Dims([5, 7, 1]), Interpolation::Cubic)).unwrap();
+        let out = resample(
+            &g,
+            &params(ResampleTarget::Dims([5, 7, 1]), Interpolation::Cubic),
+        )
+        .unwrap();
         check_against(&g, &out, |p| cubic_ref(&g, g.index_of_world(p)), 1e-3);
     }
 
@@ -563,15 +625,26 @@ mod tests {
     fn cubic_reproduces_quadratics_everywhere() {
         // Keys's border rule keeps quadratics exact up to the faces. Tolerance: f32 (values ≤ 40).
         let q = |p: [f64; 3]| 2.0 + p[0] * p[0] - 0.5 * p[1] * p[2] + 0.3 * p[2] * p[2] - p[0];
-        let f = ScalarField::from_fn::<f32>([7, 8, 6], [0.5, 0.6, 0.8], [-1.0, -2.0, 0.0], q).unwrap();
-        let out = resample(&f, &params(ResampleTarget::Dims([19, 5, 13]), Interpolation::Cubic)).unwrap();
+        let f =
+            ScalarField::from_fn::<f32>([7, 8, 6], [0.5, 0.6, 0.8], [-1.0, -2.0, 0.0], q).unwrap();
+        let out = resample(
+            &f,
+            &params(ResampleTarget::Dims([19, 5, 13]), Interpolation::Cubic),
+        )
+        .unwrap();
         check_against(&f, &out, q, 2e-4);
         // Linear does not (control: the test can fail).
-        let lin = resample(&f, &params(ResampleTarget::Dims([19, 5, 13]), Interpolation::Linear)).unwrap();
+        let lin = resample(
+            &f,
+            &params(ResampleTarget::Dims([19, 5, 13]), Interpolation::Linear),
+        )
+        .unwrap();
         let err = (0..lin.len()).fold(0f64, |e, idx| {
             let [nx, ny, _] = lin.dims();
             let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
-            e.max((lin.value(i, j, k) - q(lin.world_of_index([i as f64, j as f64, k as f64]))).abs())
+            e.max(
+                (lin.value(i, j, k) - q(lin.world_of_index([i as f64, j as f64, k as f64]))).abs(),
+            )
         });
         assert!(err > 1e-2);
     }
@@ -601,19 +674,41 @@ mod tests {
     #[test]
     fn identity_and_single_voxel_axes() {
         let f = random_u16([4, 3, 2], 8);
-        let out = resample(&f, &params(ResampleTarget::Dims([4, 3, 2]), Interpolation::Cubic)).unwrap();
+        let out = resample(
+            &f,
+            &params(ResampleTarget::Dims([4, 3, 2]), Interpolation::Cubic),
+        )
+        .unwrap();
         assert_eq!(values(&out), values(&f));
         assert_eq!(out.spacing(), f.spacing());
         // n' = 1: one voxel at the box centre.
-        let out = resample(&f, &params(ResampleTarget::Dims([4, 3, 1]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &f,
+            &params(ResampleTarget::Dims([4, 3, 1]), Interpolation::Linear),
+        )
+        .unwrap();
         assert_eq!(out.origin()[2], f.origin()[2] + 0.5 * f.spacing()[2]);
-        assert_eq!(out.value(1, 1, 0), 0.5 * (f.value(1, 1, 0) + f.value(1, 1, 1)));
+        assert_eq!(
+            out.value(1, 1, 0),
+            0.5 * (f.value(1, 1, 0) + f.value(1, 1, 1))
+        );
         // A single-voxel axis cannot grow.
         let flat = random_u16([4, 3, 1], 9);
-        let e = resample(&flat, &params(ResampleTarget::Dims([4, 3, 5]), Interpolation::Linear)).unwrap_err();
+        let e = resample(
+            &flat,
+            &params(ResampleTarget::Dims([4, 3, 5]), Interpolation::Linear),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("axis z has a single voxel"), "{e}");
         // ...but a spacing target works on it (one voxel).
-        let out = resample(&flat, &params(ResampleTarget::Spacing([0.5, 0.5, 0.5]), Interpolation::Linear)).unwrap();
+        let out = resample(
+            &flat,
+            &params(
+                ResampleTarget::Spacing([0.5, 0.5, 0.5]),
+                Interpolation::Linear,
+            ),
+        )
+        .unwrap();
         assert_eq!(out.dims()[2], 1);
     }
 
@@ -636,7 +731,13 @@ mod tests {
 
     #[test]
     fn output_type_saturates() {
-        let f = ScalarField::new([4, 1, 1], [1.0; 3], [0.0; 3], Voxels::U8(vec![0, 255, 255, 0])).unwrap();
+        let f = ScalarField::new(
+            [4, 1, 1],
+            [1.0; 3],
+            [0.0; 3],
+            Voxels::U8(vec![0, 255, 255, 0]),
+        )
+        .unwrap();
         let p = ResampleParams {
             target: ResampleTarget::Dims([7, 1, 1]),
             interpolation: Interpolation::Cubic,
@@ -652,7 +753,9 @@ mod tests {
     fn thread_count_does_not_change_output() {
         let f = random_u16([33, 17, 9], 11);
         for interp in [Interpolation::Linear, Interpolation::Cubic] {
-            assert_thread_invariant(|| resample(&f, &params(ResampleTarget::Dims([50, 9, 20]), interp)).unwrap());
+            assert_thread_invariant(|| {
+                resample(&f, &params(ResampleTarget::Dims([50, 9, 20]), interp)).unwrap()
+            });
         }
     }
 

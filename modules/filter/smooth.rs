@@ -91,7 +91,11 @@ pub fn gaussian_kernel(sigma: f64, radius: f64) -> Vec<f64> {
             let w = (-t * t / (2.0 * sigma * sigma)).exp();
             // Weights below 1e-10 of the centre cannot move an f32 result; dropping them makes a
             // tiny σ exactly the identity.
-            if w < 1e-10 { 0.0 } else { w }
+            if w < 1e-10 {
+                0.0
+            } else {
+                w
+            }
         })
         .collect();
     let sum: f64 = k.iter().sum();
@@ -147,10 +151,22 @@ fn gaussian_op(n: usize, kernel: &[f64], border: Border) -> AxisOp {
 /// Smooths `field` with a Gaussian of standard deviation `params.sigma`.
 pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField, FilterError> {
     if params.sigma.iter().any(|s| !s.is_finite() || *s < 0.0) {
-        return Err(invalid("sigma", format!("must be finite and ≥ 0 on every axis, got {:?}", params.sigma)));
+        return Err(invalid(
+            "sigma",
+            format!(
+                "must be finite and ≥ 0 on every axis, got {:?}",
+                params.sigma
+            ),
+        ));
     }
     if !(params.radius.is_finite() && params.radius >= 0.5 && params.radius <= 20.0) {
-        return Err(invalid("radius", format!("must be in [0.5, 20] (multiples of σ), got {}", params.radius)));
+        return Err(invalid(
+            "radius",
+            format!(
+                "must be in [0.5, 20] (multiples of σ), got {}",
+                params.radius
+            ),
+        ));
     }
     let (dims, spacing) = (field.dims(), field.spacing());
     let mut ops: [Option<AxisOp>; 3] = [None, None, None];
@@ -160,7 +176,7 @@ pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField,
             Units::Index => params.sigma[a],
         };
         let r = (params.radius * sigma_vox).ceil();
-        if !(r <= MAX_KERNEL_RADIUS as f64) {
+        if r.is_nan() || r > MAX_KERNEL_RADIUS as f64 {
             return Err(invalid(
                 "sigma",
                 format!(
@@ -171,7 +187,11 @@ pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField,
                 ),
             ));
         }
-        let op = gaussian_op(dims[a], &gaussian_kernel(sigma_vox, params.radius), params.border);
+        let op = gaussian_op(
+            dims[a],
+            &gaussian_kernel(sigma_vox, params.radius),
+            params.border,
+        );
         if !op.is_identity() {
             ops[a] = Some(op);
         }
@@ -202,7 +222,9 @@ mod tests {
     fn reference(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
         let [nx, ny, nz] = f.dims();
         let s = f.spacing();
-        let k: Vec<Vec<f64>> = (0..3).map(|a| gaussian_kernel(params.sigma[a] / s[a], params.radius)).collect();
+        let k: Vec<Vec<f64>> = (0..3)
+            .map(|a| gaussian_kernel(params.sigma[a] / s[a], params.radius))
+            .collect();
         let r: Vec<isize> = k.iter().map(|k| (k.len() / 2) as isize).collect();
         let map = |x: isize, n: usize| -> Option<usize> {
             let n_i = n as isize;
@@ -231,13 +253,19 @@ mod tests {
                                 else {
                                     continue;
                                 };
-                                let w = k[0][(a + r[0]) as usize] * k[1][(b + r[1]) as usize] * k[2][(c + r[2]) as usize];
+                                let w = k[0][(a + r[0]) as usize]
+                                    * k[1][(b + r[1]) as usize]
+                                    * k[2][(c + r[2]) as usize];
                                 acc += w * f.value(x, y, z);
                                 wsum += w;
                             }
                         }
                     }
-                    out.push(if params.border == Border::Renormalize { acc / wsum } else { acc });
+                    out.push(if params.border == Border::Renormalize {
+                        acc / wsum
+                    } else {
+                        acc
+                    });
                 }
             }
         }
@@ -256,7 +284,11 @@ mod tests {
         for q in 0..k.len() {
             assert_eq!(k[q], k[k.len() - 1 - q]);
         }
-        let var: f64 = k.iter().enumerate().map(|(q, w)| w * (q as f64 - 13.0).powi(2)).sum();
+        let var: f64 = k
+            .iter()
+            .enumerate()
+            .map(|(q, w)| w * (q as f64 - 13.0).powi(2))
+            .sum();
         assert!((var / 6.25 - 1.0).abs() < 1e-4, "{var}");
         assert_eq!(gaussian_kernel(0.0, 3.0), vec![1.0]);
     }
@@ -275,24 +307,38 @@ mod tests {
         let h = random_f32([40, 12, 3], [0.7, 1.0, 1.0], [0.0; 3], 29);
         for border in BORDERS {
             let params = p([1.5, 1.2, 0.0], border);
-            let e = max_abs_diff(&values(&smooth(&h, &params).unwrap()), &reference(&h, &params));
+            let e = max_abs_diff(
+                &values(&smooth(&h, &params).unwrap()),
+                &reference(&h, &params),
+            );
             assert!(e < 1e-3, "{border:?}: {e}");
         }
         // A kernel wider than the field (r = 9 voxels on 4 voxels): folding several times.
         let g = random_f32([4, 3, 5], [1.0; 3], [0.0; 3], 22);
         for border in BORDERS {
             let params = p([3.0, 0.0, 1.0], border);
-            let e = max_abs_diff(&values(&smooth(&g, &params).unwrap()), &reference(&g, &params));
+            let e = max_abs_diff(
+                &values(&smooth(&g, &params).unwrap()),
+                &reference(&g, &params),
+            );
             assert!(e < 1e-3, "{border:?}: {e}");
         }
     }
 
     #[test]
     fn constant_stays_constant_up_to_the_faces() {
-        let f = ScalarField::new([10, 6, 5], [0.5, 1.0, 2.0], [0.0; 3], Voxels::U16(vec![1000; 300])).unwrap();
+        let f = ScalarField::new(
+            [10, 6, 5],
+            [0.5, 1.0, 2.0],
+            [0.0; 3],
+            Voxels::U16(vec![1000; 300]),
+        )
+        .unwrap();
         for border in BORDERS {
             let out = smooth(&f, &p([1.5, 2.0, 3.0], border)).unwrap();
-            let e = values(&out).iter().fold(0f64, |m, v| m.max((v - 1000.0).abs()));
+            let e = values(&out)
+                .iter()
+                .fold(0f64, |m, v| m.max((v - 1000.0).abs()));
             assert!(e < 1e-3, "{border:?}: {e}");
             let mut q = p([1.5, 2.0, 3.0], border);
             q.output_type = OutputType::SameAsInput;
@@ -303,7 +349,8 @@ mod tests {
     #[test]
     fn linear_ramp_is_reproduced_in_the_interior() {
         let ramp = |x: [f64; 3]| 3.0 * x[0] - 2.0 * x[1] + 0.5 * x[2] + 7.0;
-        let f = ScalarField::from_fn::<f32>([20, 16, 14], [0.5, 1.0, 0.8], [1.0, 2.0, 3.0], ramp).unwrap();
+        let f = ScalarField::from_fn::<f32>([20, 16, 14], [0.5, 1.0, 0.8], [1.0, 2.0, 3.0], ramp)
+            .unwrap();
         let sigma = [0.8, 1.2, 0.7]; // r = 5, 4, 3 voxels
         let r = [5, 4, 3];
         for border in BORDERS {
@@ -333,7 +380,11 @@ mod tests {
         // Every border: for a blob that vanishes within r of the faces.
         let blob = ScalarField::from_fn::<f32>([24, 24, 24], [1.0; 3], [-11.5; 3], |x| {
             let r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
-            if r2 < 16.0 { 16.0 - r2 } else { 0.0 }
+            if r2 < 16.0 {
+                16.0 - r2
+            } else {
+                0.0
+            }
         })
         .unwrap();
         let sum_in: f64 = values(&blob).iter().sum();
@@ -379,12 +430,20 @@ mod tests {
     #[test]
     fn bad_params_are_errors() {
         let f = random_u16([4, 4, 4], 26);
-        for sigma in [[-1.0, 1.0, 1.0], [f64::NAN, 1.0, 1.0], [f64::INFINITY, 0.0, 0.0], [1e9, 1.0, 1.0]] {
+        for sigma in [
+            [-1.0, 1.0, 1.0],
+            [f64::NAN, 1.0, 1.0],
+            [f64::INFINITY, 0.0, 0.0],
+            [1e9, 1.0, 1.0],
+        ] {
             let e = smooth(&f, &p(sigma, Border::Clamp)).unwrap_err();
             assert!(e.to_string().contains("sigma"), "{e}");
         }
         for radius in [0.0, -1.0, f64::NAN, 100.0] {
-            let q = SmoothParams { radius, ..Default::default() };
+            let q = SmoothParams {
+                radius,
+                ..Default::default()
+            };
             assert!(smooth(&f, &q).is_err());
         }
     }
@@ -408,7 +467,10 @@ mod tests {
         };
         let s = ron::to_string(&q).unwrap();
         assert_eq!(ron::from_str::<SmoothParams>(&s).unwrap(), q);
-        assert_eq!(ron::from_str::<SmoothParams>("()").unwrap(), SmoothParams::default());
+        assert_eq!(
+            ron::from_str::<SmoothParams>("()").unwrap(),
+            SmoothParams::default()
+        );
         assert!(ron::from_str::<SmoothParams>("(sigmas: (1, 1, 1))").is_err());
     }
 }

@@ -51,7 +51,11 @@ pub enum WindowMode {
     /// Clamp to `[min, max]`.
     Clamp { min: f64, max: f64 },
     /// Map `[level − window/2, level + window/2]` onto `to`, saturating outside.
-    WindowLevel { window: f64, level: f64, to: OutputRange },
+    WindowLevel {
+        window: f64,
+        level: f64,
+        to: OutputRange,
+    },
     /// Map `from` onto `to`.
     Rescale { from: InputRange, to: OutputRange },
 }
@@ -91,7 +95,13 @@ impl Affine {
     #[inline(always)]
     fn apply(&self, x: f64) -> f64 {
         // `max`/`min` would turn NaN into a bound; keep NaN as NaN.
-        let x = if x < self.lo { self.lo } else if x > self.hi { self.hi } else { x };
+        let x = if x < self.lo {
+            self.lo
+        } else if x > self.hi {
+            self.hi
+        } else {
+            x
+        };
         self.c + (x - self.a) * self.num / self.den
     }
 }
@@ -109,16 +119,33 @@ fn out_range(to: OutputRange, t: VoxelType) -> Result<(f64, f64), FilterError> {
     match to {
         OutputRange::TypeRange => Ok(type_range(t)),
         OutputRange::Range(c, d) if c.is_finite() && d.is_finite() => Ok((c, d)),
-        OutputRange::Range(c, d) => Err(invalid("to", format!("output range must be finite, got ({c}, {d})"))),
+        OutputRange::Range(c, d) => Err(invalid(
+            "to",
+            format!("output range must be finite, got ({c}, {d})"),
+        )),
     }
 }
 
 /// Maps `[a, b]` onto `[c, d]`, clamping to `[a, b]` first.
 fn linear(a: f64, b: f64, c: f64, d: f64) -> Affine {
     if b > a {
-        Affine { lo: a, hi: b, a, c, num: d - c, den: b - a }
+        Affine {
+            lo: a,
+            hi: b,
+            a,
+            c,
+            num: d - c,
+            den: b - a,
+        }
     } else {
-        Affine { lo: a, hi: b, a, c, num: 0.0, den: 1.0 }
+        Affine {
+            lo: a,
+            hi: b,
+            a,
+            c,
+            num: 0.0,
+            den: 1.0,
+        }
     }
 }
 
@@ -135,9 +162,16 @@ fn plan(field: &ScalarField, mode: &WindowMode, out: VoxelType) -> Result<Affine
         WindowMode::Cast => identity,
         WindowMode::Clamp { min, max } => {
             if min.is_nan() || max.is_nan() || min > max {
-                return Err(invalid("mode", format!("Clamp needs min ≤ max (numbers), got min {min}, max {max}")));
+                return Err(invalid(
+                    "mode",
+                    format!("Clamp needs min ≤ max (numbers), got min {min}, max {max}"),
+                ));
             }
-            Affine { lo: min, hi: max, ..identity }
+            Affine {
+                lo: min,
+                hi: max,
+                ..identity
+            }
         }
         WindowMode::WindowLevel { window, level, to } => {
             if !(window.is_finite() && window > 0.0 && level.is_finite()) {
@@ -154,7 +188,12 @@ fn plan(field: &ScalarField, mode: &WindowMode, out: VoxelType) -> Result<Affine
                 InputRange::Data => field.value_range(),
                 InputRange::Range(a, b) => {
                     if !(a.is_finite() && b.is_finite() && a < b) {
-                        return Err(invalid("mode", format!("Rescale needs a finite input range low < high, got ({a}, {b})")));
+                        return Err(invalid(
+                            "mode",
+                            format!(
+                                "Rescale needs a finite input range low < high, got ({a}, {b})"
+                            ),
+                        ));
                     }
                     (a, b)
                 }
@@ -169,7 +208,11 @@ fn plan(field: &ScalarField, mode: &WindowMode, out: VoxelType) -> Result<Affine
 pub fn window(field: &ScalarField, params: &WindowParams) -> Result<ScalarField, FilterError> {
     let out = params.output_type.resolve(field.voxel_type());
     let map = plan(field, &params.mode, out)?;
-    fn run<T: Voxel>(v: &[T], out: VoxelType, map: Affine) -> Result<voxflow::data::Voxels, FilterError> {
+    fn run<T: Voxel>(
+        v: &[T],
+        out: VoxelType,
+        map: Affine,
+    ) -> Result<voxflow::data::Voxels, FilterError> {
         build_voxels(v.len(), out, |i| map.apply(v[i].to_f64()))
     }
     let voxels = with_voxels!(field.voxels(), v => run(v, out, map))?;
@@ -195,9 +238,20 @@ mod tests {
         let f = line(Voxels::I16(vec![-1000, -1, 0, 100, 255, 256, 30000]));
         let out = window(&f, &wp(WindowMode::Cast, OutputType::U8)).unwrap();
         assert_eq!(out.voxels(), &Voxels::U8(vec![0, 0, 0, 100, 255, 255, 255]));
-        let g = line(Voxels::F32(vec![1e6, -1e6, 12.5, -12.5, 0.49, f32::NAN, f32::INFINITY]));
+        let g = line(Voxels::F32(vec![
+            1e6,
+            -1e6,
+            12.5,
+            -12.5,
+            0.49,
+            f32::NAN,
+            f32::INFINITY,
+        ]));
         let out = window(&g, &wp(WindowMode::Cast, OutputType::I16)).unwrap();
-        assert_eq!(out.voxels(), &Voxels::I16(vec![32767, -32768, 13, -13, 0, 0, 32767]));
+        assert_eq!(
+            out.voxels(),
+            &Voxels::I16(vec![32767, -32768, 13, -13, 0, 0, 32767])
+        );
         let u = line(Voxels::U16(vec![0, 40000, 65535]));
         let out = window(&u, &wp(WindowMode::Cast, OutputType::I16)).unwrap();
         assert_eq!(out.voxels(), &Voxels::I16(vec![0, 32767, 32767]));
@@ -207,7 +261,11 @@ mod tests {
     fn window_level_maps_a_ct_window_to_u8() {
         // W 400 / L 40: [−160, 240] → [0, 255].
         let f = line(Voxels::I16(vec![-1000, -160, 40, 240, 3000, 0]));
-        let mode = WindowMode::WindowLevel { window: 400.0, level: 40.0, to: OutputRange::TypeRange };
+        let mode = WindowMode::WindowLevel {
+            window: 400.0,
+            level: 40.0,
+            to: OutputRange::TypeRange,
+        };
         let out = window(&f, &wp(mode, OutputType::U8)).unwrap();
         // 0 HU → (160/400)·255 = 102.
         assert_eq!(out.voxels(), &Voxels::U8(vec![0, 0, 128, 255, 255, 102]));
@@ -219,30 +277,68 @@ mod tests {
     #[test]
     fn rescale_from_data_and_explicit_ranges() {
         let f = line(Voxels::U16(vec![100, 300, 500]));
-        let to_u8 = WindowMode::Rescale { from: InputRange::Data, to: OutputRange::TypeRange };
-        assert_eq!(window(&f, &wp(to_u8, OutputType::U8)).unwrap().voxels(), &Voxels::U8(vec![0, 128, 255]));
-        let inv = WindowMode::Rescale { from: InputRange::Range(100.0, 300.0), to: OutputRange::Range(10.0, -10.0) };
-        assert_eq!(values(&window(&f, &wp(inv, OutputType::F32)).unwrap()), vec![10.0, -10.0, -10.0]);
+        let to_u8 = WindowMode::Rescale {
+            from: InputRange::Data,
+            to: OutputRange::TypeRange,
+        };
+        assert_eq!(
+            window(&f, &wp(to_u8, OutputType::U8)).unwrap().voxels(),
+            &Voxels::U8(vec![0, 128, 255])
+        );
+        let inv = WindowMode::Rescale {
+            from: InputRange::Range(100.0, 300.0),
+            to: OutputRange::Range(10.0, -10.0),
+        };
+        assert_eq!(
+            values(&window(&f, &wp(inv, OutputType::F32)).unwrap()),
+            vec![10.0, -10.0, -10.0]
+        );
         // A constant field maps to the low end, without dividing by zero.
         let c = line(Voxels::U8(vec![7, 7]));
-        assert_eq!(values(&window(&c, &wp(to_u8, OutputType::F32)).unwrap()), vec![0.0, 0.0]);
+        assert_eq!(
+            values(&window(&c, &wp(to_u8, OutputType::F32)).unwrap()),
+            vec![0.0, 0.0]
+        );
         // Clamp keeps the type by default.
-        let cl = WindowParams { mode: WindowMode::Clamp { min: 200.0, max: f64::INFINITY }, ..Default::default() };
-        assert_eq!(window(&f, &cl).unwrap().voxels(), &Voxels::U16(vec![200, 300, 500]));
+        let cl = WindowParams {
+            mode: WindowMode::Clamp {
+                min: 200.0,
+                max: f64::INFINITY,
+            },
+            ..Default::default()
+        };
+        assert_eq!(
+            window(&f, &cl).unwrap().voxels(),
+            &Voxels::U16(vec![200, 300, 500])
+        );
     }
 
     #[test]
     fn matches_reference_on_random_data() {
         let f = random_f32([9, 6, 5], [1.0; 3], [0.0; 3], 51);
         let (lo, hi) = f.value_range();
-        let cases: Vec<(WindowMode, Box<dyn Fn(f64) -> f64>)> = vec![
-            (WindowMode::Clamp { min: -20.0, max: 35.0 }, Box::new(|x: f64| x.clamp(-20.0, 35.0))),
+        type Reference = Box<dyn Fn(f64) -> f64>;
+        let cases: Vec<(WindowMode, Reference)> = vec![
             (
-                WindowMode::WindowLevel { window: 50.0, level: 10.0, to: OutputRange::Range(-1.0, 1.0) },
+                WindowMode::Clamp {
+                    min: -20.0,
+                    max: 35.0,
+                },
+                Box::new(|x: f64| x.clamp(-20.0, 35.0)),
+            ),
+            (
+                WindowMode::WindowLevel {
+                    window: 50.0,
+                    level: 10.0,
+                    to: OutputRange::Range(-1.0, 1.0),
+                },
                 Box::new(|x: f64| -1.0 + 2.0 * ((x.clamp(-15.0, 35.0) + 15.0) / 50.0)),
             ),
             (
-                WindowMode::Rescale { from: InputRange::Data, to: OutputRange::Range(0.0, 1000.0) },
+                WindowMode::Rescale {
+                    from: InputRange::Data,
+                    to: OutputRange::Range(0.0, 1000.0),
+                },
                 Box::new(move |x: f64| 1000.0 * (x - lo) / (hi - lo)),
             ),
         ];
@@ -252,7 +348,11 @@ mod tests {
                 for (v, x) in values(&out).iter().zip(values(&f)) {
                     // Tolerance: f32 rounding, or half a grey level for i16 (plus round-off).
                     let r = reference(x);
-                    let tol = if ot == OutputType::I16 { 0.5 + 1e-9 } else { 1e-6 * r.abs().max(1.0) };
+                    let tol = if ot == OutputType::I16 {
+                        0.5 + 1e-9
+                    } else {
+                        1e-6 * r.abs().max(1.0)
+                    };
                     assert!((*v - r).abs() <= tol, "{mode:?} {ot:?} x={x}: {v} vs {r}");
                 }
             }
@@ -264,12 +364,33 @@ mod tests {
         let f = random_u16([4, 3, 2], 52);
         for mode in [
             WindowMode::Clamp { min: 5.0, max: 1.0 },
-            WindowMode::Clamp { min: f64::NAN, max: 1.0 },
-            WindowMode::WindowLevel { window: 0.0, level: 1.0, to: OutputRange::TypeRange },
-            WindowMode::WindowLevel { window: -3.0, level: 1.0, to: OutputRange::TypeRange },
-            WindowMode::WindowLevel { window: 3.0, level: f64::NAN, to: OutputRange::TypeRange },
-            WindowMode::Rescale { from: InputRange::Range(3.0, 3.0), to: OutputRange::TypeRange },
-            WindowMode::Rescale { from: InputRange::Data, to: OutputRange::Range(0.0, f64::INFINITY) },
+            WindowMode::Clamp {
+                min: f64::NAN,
+                max: 1.0,
+            },
+            WindowMode::WindowLevel {
+                window: 0.0,
+                level: 1.0,
+                to: OutputRange::TypeRange,
+            },
+            WindowMode::WindowLevel {
+                window: -3.0,
+                level: 1.0,
+                to: OutputRange::TypeRange,
+            },
+            WindowMode::WindowLevel {
+                window: 3.0,
+                level: f64::NAN,
+                to: OutputRange::TypeRange,
+            },
+            WindowMode::Rescale {
+                from: InputRange::Range(3.0, 3.0),
+                to: OutputRange::TypeRange,
+            },
+            WindowMode::Rescale {
+                from: InputRange::Data,
+                to: OutputRange::Range(0.0, f64::INFINITY),
+            },
         ] {
             let e = window(&f, &wp(mode, OutputType::U8)).unwrap_err();
             assert!(matches!(e, FilterError::InvalidParam { .. }), "{mode:?}");
@@ -279,19 +400,36 @@ mod tests {
     #[test]
     fn thread_count_does_not_change_output() {
         let f = random_u16([50, 40, 30], 53);
-        let mode = WindowMode::Rescale { from: InputRange::Data, to: OutputRange::TypeRange };
+        let mode = WindowMode::Rescale {
+            from: InputRange::Data,
+            to: OutputRange::TypeRange,
+        };
         assert_thread_invariant(|| window(&f, &wp(mode, OutputType::U8)).unwrap());
     }
 
     #[test]
     fn params_round_trip_through_ron() {
         let p = wp(
-            WindowMode::WindowLevel { window: 400.0, level: 40.0, to: OutputRange::Range(0.0, 255.0) },
+            WindowMode::WindowLevel {
+                window: 400.0,
+                level: 40.0,
+                to: OutputRange::Range(0.0, 255.0),
+            },
             OutputType::U8,
         );
-        assert_eq!(ron::from_str::<WindowParams>(&ron::to_string(&p).unwrap()).unwrap(), p);
-        let q: WindowParams = ron::from_str("(mode: Rescale(from: Data, to: TypeRange), output_type: U8)").unwrap();
-        assert_eq!(q.mode, WindowMode::Rescale { from: InputRange::Data, to: OutputRange::TypeRange });
+        assert_eq!(
+            ron::from_str::<WindowParams>(&ron::to_string(&p).unwrap()).unwrap(),
+            p
+        );
+        let q: WindowParams =
+            ron::from_str("(mode: Rescale(from: Data, to: TypeRange), output_type: U8)").unwrap();
+        assert_eq!(
+            q.mode,
+            WindowMode::Rescale {
+                from: InputRange::Data,
+                to: OutputRange::TypeRange
+            }
+        );
         assert!(ron::from_str::<WindowParams>("(mod: Cast)").is_err());
     }
 }

@@ -69,11 +69,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     if !(words.first() == Some(&"#") && matches!(words.get(1), Some(&"AmiraMesh") | Some(&"Avizo"))) {
         return Err(syn(1, format!("expected `# AmiraMesh BINARY-LITTLE-ENDIAN 2.1` or similar, found `{}`", first.chars().take(60).collect::<String>())));
     }
-    let (binary, order) = if words.iter().any(|w| *w == "BINARY-LITTLE-ENDIAN") {
+    let (binary, order) = if words.contains(&"BINARY-LITTLE-ENDIAN") {
         (true, ByteOrder::Little)
-    } else if words.iter().any(|w| *w == "BINARY") {
+    } else if words.contains(&"BINARY") {
         (true, ByteOrder::Big)
-    } else if words.iter().any(|w| *w == "ASCII") {
+    } else if words.contains(&"ASCII") {
         (false, ByteOrder::Little)
     } else {
         return Err(syn(1, "the first line must say ASCII, BINARY or BINARY-LITTLE-ENDIAN".into()));
@@ -81,7 +81,9 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let mut lineno = 1;
     let mut dims: Option<[usize; 3]> = None;
     let mut bbox: Option<Vec<f64>> = None;
-    let mut field: Option<(DiskType, String, String, Option<(String, usize)>)> = None; // type, name, label, (codec, size)
+    // type, name, label, (codec, compressed size)
+    type Field = (DiskType, String, String, Option<(String, usize)>);
+    let mut field: Option<Field> = None;
     let mut notes = Vec::new();
     let mut data_start = None;
     while let Some((line, next)) = common::next_line(b, pos) {
@@ -227,7 +229,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
 mod tests {
     use super::super::common::{fuzz, test_file};
     use super::super::formats::{load, LoadOptions};
-    use super::*;
     use crate::data::Voxels;
 
     fn head(mode: &str, ty: &str, codec: &str) -> String {

@@ -144,8 +144,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     if frames > 1 {
         notes.push(format!("4th axis read as {frames} frames"));
     }
-    let blen = b.len();
-    let _ = blen;
     let (fl, fv) = get("ElementDataFile").ok_or_else(|| IoError::invalid(path, "MetaImage header lacks `ElementDataFile` (its last line)"))?;
     let (data, file, mut offset) = if fv.eq_ignore_ascii_case("LOCAL") {
         {
@@ -219,7 +217,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
 mod tests {
     use super::super::common::{fuzz, test_file};
     use super::super::formats::{load, LoadOptions};
-    use super::*;
     use crate::data::Voxels;
 
     fn zlib(b: &[u8]) -> Vec<u8> {
@@ -275,7 +272,7 @@ mod tests {
         let e = load(&test_file("t.mha", head("ElementDataFile = missing.raw\n").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
         assert!(e.contains("missing.raw"), "{e}");
         let e = load(&test_file("t.mha", b"NDims = 3\nDimSize = 2 x 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n"), &LoadOptions::default()).unwrap_err().to_string();
-        assert!(e.contains(":2:") && e.contains("DimSize") == false || e.contains("sizes"), "{e}");
+        assert!(e.contains(":2:1:") && e.contains("sizes"), "{e}");
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! the header), `line skip`, `byte skip` (including -1 for raw data at the end of the file).
 //! Axes: up to three spatial axes (those with a space direction, or the first three) plus one
 //! trailing non-spatial axis read as frames (a 4D series). A leading non-spatial axis of size
-//! > 1 (vector/RGB data) is refused rather than silently mis-read. `bzip2` and multi-file
+//! above 1 (vector/RGB data) is refused rather than silently mis-read. `bzip2` and multi-file
 //! `data file: LIST` / format strings are reported as unsupported.
 //!
 //! Geometry: world = origin + Σ index_a · direction_a (space directions carry the spacing).
@@ -242,7 +242,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     if let Some(d) = &dirs {
         let mut vecs = IDENTITY3;
         for (i, &a) in spatial.iter().enumerate() {
-            let v = d[a].as_ref().map(|v| v.as_slice()).unwrap_or(&[]);
+            let v = d[a].as_deref().unwrap_or(&[]);
             if v.len() > 3 || v.is_empty() || sdim.is_some_and(|s| s != v.len()) {
                 return Err(IoError::unsupported(path, format!("space directions of dimension {} (3 at most, matching `space dimension`)", v.len())));
             }
@@ -251,9 +251,8 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             vecs[i] = c;
         }
         // Missing spatial axes (2D images) get a unit vector orthogonal to the others.
-        for i in spatial.len()..3 {
-            vecs[i] = IDENTITY3[i];
-        }
+        let n = spatial.len();
+        vecs[n..].copy_from_slice(&IDENTITY3[n..]);
         let (s, dir) = common::split_axes(vecs).ok_or_else(|| {
             IoError::invalid(path, format!("space directions must be finite and non-zero, found {:?}", &vecs[..spatial.len()]))
         })?;
@@ -604,6 +603,22 @@ mod tests {
         assert!(e.contains("expected a number") && e.contains(":9:7:"), "{e}");
         let e = case(hdr("uchar", "text", "little", ""), b"1 2 3 300 5 6 7 8 9 10 11 12");
         assert!(e.contains("range"), "{e}");
+    }
+
+    #[test]
+    fn memory_cap_cancel_and_progress() {
+        let mut f = hdr("short", "raw", "little", "").into_bytes();
+        f.extend_from_slice(&samples(DiskType::I16, ByteOrder::Little));
+        let p = test_file("c.nrrd", &f);
+        let e = load(&p, &LoadOptions { max_bytes: Some(10), ..Default::default() }).unwrap_err();
+        assert!(matches!(e, IoError::TooLarge { needed: 24, cap: 10, .. }), "{e}");
+        let yes = || true;
+        let e = load(&p, &LoadOptions { cancel: Some(&yes), ..Default::default() }).unwrap_err();
+        assert!(matches!(e, IoError::Cancelled { .. }), "{e}");
+        let last = std::sync::Mutex::new(0.0f32);
+        let pr = |x: f32| *last.lock().unwrap() = x;
+        load(&p, &LoadOptions { progress: Some(&pr), ..Default::default() }).unwrap();
+        assert_eq!(*last.lock().unwrap(), 1.0);
     }
 
     #[test]

@@ -75,10 +75,8 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
             }
         };
         match kw.to_ascii_uppercase().as_str() {
-            "DATASET" => {
-                if t.get(1).map(|s| s.to_ascii_uppercase()) != Some("STRUCTURED_POINTS".into()) {
-                    return Err(IoError::unsupported(path, format!("line {lineno}: `{}` (only DATASET STRUCTURED_POINTS)", text.trim())));
-                }
+            "DATASET" if t.get(1).map(|s| s.to_ascii_uppercase()) != Some("STRUCTURED_POINTS".into()) => {
+                return Err(IoError::unsupported(path, format!("line {lineno}: `{}` (only DATASET STRUCTURED_POINTS)", text.trim())));
             }
             "DIMENSIONS" => {
                 let v = nums(3)?;
@@ -114,7 +112,6 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 }
                 let mut start = pos;
                 if b[pos.min(b.len())..].starts_with(b"LOOKUP_TABLE") {
-                    lineno += 1;
                     start = common::next_line(b, pos).map(|x| x.1).unwrap_or(b.len());
                 }
                 found = Some((ty, start));

@@ -163,6 +163,69 @@ fn edge_id(a: u8, b: u8) -> usize {
         .unwrap_or(usize::MAX)
 }
 
+/// Triangulates a closed loop of crossings (edge ids, oriented) without triangles whose three
+/// vertices lie on one cube face and without chords joining two crossings of one face (both
+/// would lie in the face, where the neighbour cell can produce the same triangle or chord,
+/// giving duplicate triangles or edges with more than two triangles): interval dynamic
+/// programming over the polygon, minimising (in-face triangles, then summed squared diagonal
+/// length on edge midpoints). The loop is first put in a canonical rotation and direction so
+/// that the reversed loop (`f → −f`) gets the same triangles with reversed winding.
+fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) {
+    let n = lp.len();
+    let r0 = (0..n).min_by_key(|&r| lp[r]).unwrap_or(0);
+    let fwd: Vec<usize> = (0..n).map(|i| lp[(r0 + i) % n]).collect();
+    let reversed = fwd[1] > fwd[n - 1];
+    let q: Vec<usize> = if reversed { (0..n).map(|i| fwd[(n - i) % n]).collect() } else { fwd };
+    let bad = |a: usize, b: usize, c: usize| edge_faces(q[a]) & edge_faces(q[b]) & edge_faces(q[c]) != 0;
+    let d2 = |a: usize, b: usize| {
+        let (p, r) = (mid(mc_edges()[q[a]]), mid(mc_edges()[q[b]]));
+        let d = sub(p, r);
+        dot(d, d)
+    };
+    // cost[i][j]: best triangulation of the sub-polygon q[i..=j]; choice[i][j] = apex k.
+    let mut cost = vec![vec![(0u32, 0.0f64); n]; n];
+    let mut choice = vec![vec![0usize; n]; n];
+    for len in 2..n {
+        for i in 0..n - len {
+            let j = i + len;
+            let mut best = (u32::MAX, f64::INFINITY);
+            for k in i + 1..j {
+                let (c1, c2) = (cost[i][k], cost[k][j]);
+                let mut c = (c1.0 + c2.0 + bad(i, k, j) as u32, c1.1 + c2.1);
+                if j - i < n - 1 {
+                    // Chord (i, j): avoid chords lying in a face (a neighbour may use it too).
+                    c.0 += (edge_faces(q[i]) & edge_faces(q[j]) != 0) as u32;
+                    c.1 += d2(i, j);
+                }
+                if c.0 < best.0 || (c.0 == best.0 && c.1 < best.1 - 1e-12) {
+                    best = c;
+                    choice[i][j] = k;
+                }
+            }
+            cost[i][j] = best;
+        }
+    }
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((i, j)) = stack.pop() {
+        if j < i + 2 {
+            continue;
+        }
+        let k = choice[i][j];
+        let t = if reversed { [q[i], q[k], q[j]] } else { [q[i], q[k], q[j]] };
+        // q is the loop in canonical direction; flip back to the loop's own orientation.
+        if reversed {
+            tris.extend_from_slice(&[t[0] as u8, t[2] as u8, t[1] as u8]);
+        } else {
+            tris.extend_from_slice(&[t[0] as u8, t[1] as u8, t[2] as u8]);
+        }
+        if std::env::var_os("MC_DEBUG").is_some() && (bad(i, k, j) || cost[0][n - 1].0 > 0) {
+            eprintln!("in-face triangle or chord in loop {lp:?}");
+        }
+        stack.push((k, j));
+        stack.push((i, k));
+    }
+}
+
 /// Bit mask of the two faces containing MC edge `e`.
 fn edge_faces(e: usize) -> u8 {
     let le = mc_edges()[e];
@@ -244,32 +307,7 @@ fn mc_entry(config: u8, decisions: u8) -> Result<Vec<u8>, String> {
             lp.push(e);
             e = next[e];
         }
-        // Fan from the first apex whose triangles never have all three vertices on one face
-        // (such a triangle would lie in the face, where the neighbour cell may produce the
-        // same one with opposite winding).
-        let n = lp.len();
-        // Candidates by increasing edge id, so that the reversed loop (f → −f) picks the
-        // same apex and hence the same triangles.
-        let mut cand: Vec<usize> = (0..n).collect();
-        cand.sort_by_key(|&r| lp[r]);
-        let apex = cand
-            .into_iter()
-            .find(|&r| {
-                (1..n - 1).all(|i| {
-                    let t = [lp[r], lp[(r + i) % n], lp[(r + i + 1) % n]];
-                    edge_faces(t[0]) & edge_faces(t[1]) & edge_faces(t[2]) == 0
-                })
-            })
-            .unwrap_or(0);
-        if std::env::var_os("MC_DEBUG").is_some() && (1..n - 1).any(|i| {
-            let t = [lp[apex], lp[(apex + i) % n], lp[(apex + i + 1) % n]];
-            edge_faces(t[0]) & edge_faces(t[1]) & edge_faces(t[2]) != 0
-        }) {
-            eprintln!("in-face fan: config {config} dec {decisions} loop {lp:?}");
-        }
-        for i in 1..n - 1 {
-            tris.extend_from_slice(&[lp[apex] as u8, lp[(apex + i) % n] as u8, lp[(apex + i + 1) % n] as u8]);
-        }
+        triangulate_loop(&lp, &mut tris);
     }
     Ok(tris)
 }

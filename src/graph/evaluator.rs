@@ -61,6 +61,8 @@ pub struct Evaluator {
     pub gpu: GpuProvider,
     pub cancel: AtomicBool,
     pub base_dir: std::path::PathBuf,
+    /// Where exports with relative paths go (`None`: the project folder).
+    pub out_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for Evaluator {
@@ -79,6 +81,7 @@ impl Evaluator {
             gpu,
             cancel: AtomicBool::new(false),
             base_dir: std::path::PathBuf::from("."),
+            out_dir: None,
         }
     }
 
@@ -197,6 +200,7 @@ impl Evaluator {
         let ctx = RunContext {
             gpu: &self.gpu,
             base_dir: self.base_dir.clone(),
+            out_dir: self.out_dir.clone().unwrap_or_else(|| self.base_dir.clone()),
             cancel: &self.cancel,
             progress: &|_| {},
         };

@@ -162,8 +162,11 @@ impl GpuProvider {
 /// What a running node may use besides its inputs.
 pub struct RunContext<'a> {
     pub gpu: &'a GpuProvider,
-    /// Folder that relative paths in params are resolved against (the project's folder).
+    /// Folder that relative input paths in params are resolved against (the project's folder).
     pub base_dir: PathBuf,
+    /// Folder that relative output paths (exports) are resolved against: the run's output
+    /// folder, or the project's folder when there is none.
+    pub out_dir: PathBuf,
     pub cancel: &'a AtomicBool,
     /// Progress 0 – 1 reported by long kernels.
     pub progress: &'a (dyn Fn(f32) + Sync),
@@ -172,6 +175,15 @@ pub struct RunContext<'a> {
 impl RunContext<'_> {
     pub fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
+    }
+    /// Resolves an output path from params against the output folder.
+    pub fn resolve_output(&self, p: &str) -> PathBuf {
+        let path = std::path::Path::new(p);
+        if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            self.out_dir.join(path)
+        }
     }
     /// Resolves a path from params against the project folder.
     pub fn resolve(&self, p: &str) -> PathBuf {

@@ -208,3 +208,63 @@ fn save_is_atomic_and_leaves_no_temp_file() {
     assert_eq!(to_string(&back), to_string(&net));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+mod migration {
+    //! A module at type_version 2 that renamed `size` to `edge` converts version-1 files.
+    use super::*;
+    use crate::graph::{
+        Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamRules, RunContext,
+    };
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+    #[serde(default, deny_unknown_fields)]
+    struct P {
+        edge: f64,
+    }
+    impl ParamRules for P {}
+    struct M;
+    impl NodeModule for M {
+        type Params = P;
+        fn info() -> ModuleInfo {
+            ModuleInfo {
+                type_id: "test.renamed",
+                name: "t",
+                type_version: 2,
+                doc: "",
+                inputs: vec![],
+                outputs: vec![],
+                sink: false,
+            }
+        }
+        fn run(_: &P, _: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+            Ok(Outputs::new())
+        }
+        fn migrate(from: u32, text: &str) -> Result<String, String> {
+            match from {
+                1 => Ok(text.replace("size:", "edge:")),
+                2 => Ok(text.to_string()),
+                v => Err(format!("no migration from type_version {v}")),
+            }
+        }
+    }
+
+    #[test]
+    fn old_type_version_is_migrated_and_saved_as_current() {
+        let mut r = Registry::new();
+        r.register::<M>();
+        let r = Arc::new(r);
+        let old = r#"Project(format_version: 1, nodes: [
+            Node(id: 1, name: "a", type_id: "test.renamed", type_version: 1, pos: (0, 0), params: (size: 2.5)),
+        ], links: [])"#;
+        let net = load_str(old, "old.ron", r.clone()).unwrap();
+        assert_eq!(net.node(1).unwrap().params_as::<P>(), Some(&P { edge: 2.5 }));
+        let saved = to_string(&net);
+        assert!(saved.contains("type_version: 2") && saved.contains("edge: 2.5"), "{saved}");
+        let Err(e) = load_str(&old.replace("type_version: 1", "type_version: 0"), "old.ron", r) else {
+            panic!("expected an error")
+        };
+        assert!(e.message.contains("no migration from type_version 0"), "{e}");
+        assert_eq!(e.line, 2, "{e}");
+    }
+}
