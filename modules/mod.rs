@@ -2,6 +2,8 @@
 
 pub mod color;
 pub mod export;
+pub mod filter;
+pub mod io;
 pub mod slice;
 pub mod source;
 pub mod view;
@@ -17,4 +19,12 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<slice::height_field::HeightField>();
     r.register::<view::viewer::Viewer>();
     r.register::<export::mesh::ExportMesh>();
+    r.register::<filter::nodes::Resample>();
+    r.register::<filter::nodes::Smooth>();
+    r.register::<filter::nodes::GradientMagnitude>();
+    r.register::<filter::nodes::Crop>();
+    r.register::<filter::nodes::Window>();
+    r.register::<filter::nodes::Combine>();
+    r.register::<io::node::Load>();
+    r.register::<io::node::SaveField>();
 }

@@ -10,7 +10,11 @@ use crate::graph::{Evaluator, Network, NodeStatus, Registry, Value};
 use crate::render::CameraParams;
 
 #[derive(Parser, Debug)]
-#[command(name = "voxflow", version, about = "Modular dataflow for 3D scalar fields: slices, height fields, isosurfaces, volume rendering")]
+#[command(
+    name = "voxflow",
+    version,
+    about = "Modular dataflow for 3D scalar fields: slices, height fields, isosurfaces, volume rendering"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -30,12 +34,37 @@ pub enum Command {
     },
     /// Validate a project without rendering.
     Check { project: PathBuf },
+    /// Print what a reader sees in a volume file (format, dims, type, spacing, origin, range).
+    Info {
+        file: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure run time against error: writes CSV (and a PNG plot where there is one).
+    Bench {
+        #[arg(value_enum)]
+        family: BenchFamily,
+        /// A shorter run (under a minute here).
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default: out/bench-<family>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List every module type with its ports and params.
     Modules {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
+}
+
+/// Benchmark families of `voxflow bench`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BenchFamily {
+    /// The `filter.*` kernels (median ms, Mvoxels/s).
+    Filters,
 }
 
 /// Per-node line of `report.json`.
@@ -74,9 +103,15 @@ fn status_text(s: &NodeStatus) -> String {
 /// Runs the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> i32 {
     match cli.command {
-        Command::Run { project, out, orbit } => run_cmd(&project, out, orbit),
+        Command::Run {
+            project,
+            out,
+            orbit,
+        } => run_cmd(&project, out, orbit),
         Command::Check { project } => check_cmd(&project),
         Command::Modules { json } => modules_cmd(json),
+        Command::Info { file, json } => info_cmd(&file, json),
+        Command::Bench { family, quick, out } => bench_cmd(family, quick, out),
     }
 }
 
@@ -139,8 +174,10 @@ pub fn run_project(
         if orbit.is_some() {
             for (id, _, cam) in &viewers {
                 let cam = cam.orbited(360.0 * f as f64 / frames as f64);
-                net.edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| p.camera = cam)
-                    .map_err(|e| e.to_string())?;
+                net.edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| {
+                    p.camera = cam
+                })
+                .map_err(|e| e.to_string())?;
             }
         }
         for (sink, status) in eval.evaluate(net, &sinks) {
@@ -170,7 +207,8 @@ pub fn run_project(
     if orbit.is_some() {
         for (id, _, cam) in &viewers {
             let cam = cam.clone();
-            let _ = net.edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| p.camera = cam);
+            let _ = net
+                .edit_params::<crate::modules::view::viewer::ViewerParams>(*id, |p| p.camera = cam);
         }
     }
     let nodes = net
@@ -218,7 +256,9 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>) -> i32 {
         return 2;
     }
     let out = out.unwrap_or_else(|| {
-        let stem = project.file_stem().map_or("project".into(), |s| s.to_string_lossy().to_string());
+        let stem = project
+            .file_stem()
+            .map_or("project".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("out").join(stem)
     });
     let mut eval = Evaluator::default();
@@ -237,6 +277,61 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>) -> i32 {
                 r.total_ms,
                 r.adapter.map_or(String::new(), |a| format!(", GPU: {a}"))
             );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn info_cmd(file: &Path, json: bool) -> i32 {
+    match crate::modules::io::info(file, &crate::modules::io::LoadOptions::default()) {
+        Ok(info) => {
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&info.to_json()).unwrap_or_default()
+                );
+            } else {
+                println!("{info}");
+            }
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
+    let name = match family {
+        BenchFamily::Filters => "filters",
+    };
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        eprintln!("error: cannot create {}: {e}", out.display());
+        return 1;
+    }
+    let result = match family {
+        BenchFamily::Filters => {
+            let rows = crate::modules::filter::bench::run_bench(quick);
+            for r in &rows {
+                println!("{r}");
+            }
+            let csv = out.join("filters.csv");
+            crate::modules::filter::bench::write_csv(&rows, &csv)
+                .map(|_| vec![csv])
+                .map_err(|e| e.to_string())
+        }
+    };
+    match result {
+        Ok(files) => {
+            for f in files {
+                println!("wrote {}", f.display());
+            }
             0
         }
         Err(e) => {
@@ -266,16 +361,41 @@ fn modules_cmd(json: bool) -> i32 {
                 })
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&list).unwrap_or_default()
+        );
         return 0;
     }
     for m in registry.iter() {
         let i = m.info();
-        println!("{} — {} (type_version {}){}", i.type_id, i.name, i.type_version, if i.sink { " [sink]" } else { "" });
+        println!(
+            "{} — {} (type_version {}){}",
+            i.type_id,
+            i.name,
+            i.type_version,
+            if i.sink { " [sink]" } else { "" }
+        );
         println!("    {}", i.doc);
         for p in &i.inputs {
-            let tag = if p.multi { ", many" } else if p.optional { ", optional" } else { "" };
-            println!("    in  {:<10} {:<9} {}{}", p.name, p.ty.name(), p.doc, if tag.is_empty() { String::new() } else { format!(" ({})", &tag[2..]) });
+            let tag = if p.multi {
+                ", many"
+            } else if p.optional {
+                ", optional"
+            } else {
+                ""
+            };
+            println!(
+                "    in  {:<10} {:<9} {}{}",
+                p.name,
+                p.ty.name(),
+                p.doc,
+                if tag.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", &tag[2..])
+                }
+            );
         }
         for p in &i.outputs {
             println!("    out {:<10} {:<9} {}", p.name, p.ty.name(), p.doc);

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{preset_stops, ControlPoint, TransferFunction, PRESETS};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
 };
 
 /// Where the value range comes from.
@@ -69,17 +69,32 @@ impl ParamRules for ColormapParams {
         if self.points.is_empty() && preset_stops(&self.preset).is_none() {
             return Err(ParamError::new(
                 "preset",
-                format!("unknown preset \"{}\"; known: {}", self.preset, PRESETS.join(", ")),
+                format!(
+                    "unknown preset \"{}\"; known: {}",
+                    self.preset,
+                    PRESETS.join(", ")
+                ),
             ));
         }
         if let RangeMode::Fixed(lo, hi) = self.range {
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(ParamError::new("range", format!("need finite min ≤ max, got ({lo}, {hi})")));
+                return Err(ParamError::new(
+                    "range",
+                    format!("need finite min ≤ max, got ({lo}, {hi})"),
+                ));
             }
         }
         for p in &self.points {
-            if !(0.0..=1.0).contains(&p.x) || p.rgb.iter().chain([&p.opacity]).any(|c| !(0.0..=1.0).contains(c)) {
-                return Err(ParamError::new("points", format!("control point {p:?}: x, rgb and opacity must lie in 0 – 1")));
+            if !(0.0..=1.0).contains(&p.x)
+                || p.rgb
+                    .iter()
+                    .chain([&p.opacity])
+                    .any(|c| !(0.0..=1.0).contains(c))
+            {
+                return Err(ParamError::new(
+                    "points",
+                    format!("control point {p:?}: x, rgb and opacity must lie in 0 – 1"),
+                ));
             }
         }
         let op_ok = |a: f32| (0.0..=1.0).contains(&a);
@@ -97,12 +112,30 @@ impl ParamRules for ColormapParams {
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "preset", doc: "gray | viridis | magma | cool_warm | hot" },
-            ParamDoc { name: "range", doc: "FromData | Fixed(min, max) with min ≤ max" },
-            ParamDoc { name: "points", doc: "[(x: 0–1, rgb: (r, g, b) 0–1, opacity: 0–1), ..]; empty = preset" },
-            ParamDoc { name: "opacity", doc: "Constant(a) | Ramp(a0, a1), each 0–1 (per unit_length)" },
-            ParamDoc { name: "reverse", doc: "true | false" },
-            ParamDoc { name: "unit_length", doc: "world length the opacities refer to, > 0" },
+            ParamDoc {
+                name: "preset",
+                doc: "gray | viridis | magma | cool_warm | hot",
+            },
+            ParamDoc {
+                name: "range",
+                doc: "FromData | Fixed(min, max) with min ≤ max",
+            },
+            ParamDoc {
+                name: "points",
+                doc: "[(x: 0–1, rgb: (r, g, b) 0–1, opacity: 0–1), ..]; empty = preset",
+            },
+            ParamDoc {
+                name: "opacity",
+                doc: "Constant(a) | Ramp(a0, a1), each 0–1 (per unit_length)",
+            },
+            ParamDoc {
+                name: "reverse",
+                doc: "true | false",
+            },
+            ParamDoc {
+                name: "unit_length",
+                doc: "world length the opacities refer to, > 0",
+            },
         ]
     }
 }
@@ -112,7 +145,8 @@ pub fn build(p: &ColormapParams, range: (f64, f64)) -> Result<TransferFunction, 
     let points = if !p.points.is_empty() {
         p.points.clone()
     } else {
-        let stops = preset_stops(&p.preset).ok_or_else(|| format!("unknown preset {}", p.preset))?;
+        let stops =
+            preset_stops(&p.preset).ok_or_else(|| format!("unknown preset {}", p.preset))?;
         stops
             .into_iter()
             .map(|(x, rgb)| {
@@ -164,7 +198,10 @@ mod tests {
     #[test]
     fn presets_build_and_reverse() {
         for name in PRESETS {
-            let p = ColormapParams { preset: name.to_string(), ..Default::default() };
+            let p = ColormapParams {
+                preset: name.to_string(),
+                ..Default::default()
+            };
             let tf = build(&p, (0.0, 10.0)).unwrap();
             let r = build(&ColormapParams { reverse: true, ..p }, (0.0, 10.0)).unwrap();
             let (a, b) = (tf.sample(0.0), r.sample(10.0));
@@ -184,9 +221,15 @@ mod tests {
 
     #[test]
     fn validation() {
-        let p = ColormapParams { preset: "nope".into(), ..Default::default() };
+        let p = ColormapParams {
+            preset: "nope".into(),
+            ..Default::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "preset");
-        let p = ColormapParams { range: RangeMode::Fixed(2.0, 1.0), ..Default::default() };
+        let p = ColormapParams {
+            range: RangeMode::Fixed(2.0, 1.0),
+            ..Default::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "range");
     }
 }

@@ -11,8 +11,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use voxflow::data::Mesh;
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext,
 };
 
 /// Mesh file format.
@@ -80,7 +80,12 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
             }
         }
         MeshFormat::Obj => {
-            let _ = writeln!(out, "# written by voxflow: {} vertices, {} triangles", mesh.vertex_count(), mesh.triangle_count());
+            let _ = writeln!(
+                out,
+                "# written by voxflow: {} vertices, {} triangles",
+                mesh.vertex_count(),
+                mesh.triangle_count()
+            );
             for p in &mesh.positions {
                 let _ = writeln!(out, "v {} {} {}", p[0], p[1], p[2]);
             }
@@ -102,13 +107,18 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
             let tag = b"voxflow binary STL";
             header[..tag.len()].copy_from_slice(tag);
             out.extend_from_slice(&header);
-            let n = u32::try_from(mesh.triangle_count()).map_err(|_| "too many triangles for STL")?;
+            let n =
+                u32::try_from(mesh.triangle_count()).map_err(|_| "too many triangles for STL")?;
             out.extend_from_slice(&n.to_le_bytes());
             for t in mesh.triangles() {
                 let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
                 let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
                 let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-                let mut nrm = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+                let mut nrm = [
+                    e1[1] * e2[2] - e1[2] * e2[1],
+                    e1[2] * e2[0] - e1[0] * e2[2],
+                    e1[0] * e2[1] - e1[1] * e2[0],
+                ];
                 let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
                 if l > 0.0 {
                     nrm = nrm.map(|v| v / l);
@@ -135,7 +145,10 @@ pub struct ExportMeshParams {
 
 impl Default for ExportMeshParams {
     fn default() -> Self {
-        ExportMeshParams { path: "mesh.ply".into(), format: MeshFormat::Auto }
+        ExportMeshParams {
+            path: "mesh.ply".into(),
+            format: MeshFormat::Auto,
+        }
     }
 }
 
@@ -144,13 +157,20 @@ impl ParamRules for ExportMeshParams {
         if self.path.trim().is_empty() {
             return Err(ParamError::new("path", "must not be empty"));
         }
-        MeshFormat::resolve(self.format, Path::new(&self.path)).map_err(|e| ParamError::new("path", e))?;
+        MeshFormat::resolve(self.format, Path::new(&self.path))
+            .map_err(|e| ParamError::new("path", e))?;
         Ok(())
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "path", doc: "output file (.ply, .obj, .stl), relative to the output folder" },
-            ParamDoc { name: "format", doc: "Auto | Ply | Obj | Stl" },
+            ParamDoc {
+                name: "path",
+                doc: "output file (.ply, .obj, .stl), relative to the output folder",
+            },
+            ParamDoc {
+                name: "format",
+                doc: "Auto | Ply | Obj | Stl",
+            },
         ]
     }
 }
@@ -177,9 +197,11 @@ impl NodeModule for ExportMesh {
         let format = p.format.resolve(&path)?;
         let bytes = encode(mesh, format)?;
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         }
-        voxflow::util::write_atomic(&path, &bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        voxflow::util::write_atomic(&path, &bytes)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         Ok(Outputs::new())
     }
 }
@@ -190,7 +212,12 @@ mod tests {
 
     fn quad() -> Mesh {
         Mesh {
-            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
             normals: vec![[0.0, 0.0, 1.0]; 4],
             indices: vec![0, 1, 2, 0, 2, 3],
             scalars: Some(vec![0.0, 1.0, 2.0, 3.0]),
@@ -203,7 +230,9 @@ mod tests {
         let text = String::from_utf8_lossy(&b);
         let end = text.find("end_header\n").unwrap() + "end_header\n".len();
         assert!(text.starts_with("ply\nformat binary_little_endian 1.0\n"));
-        assert!(text[..end].contains("element vertex 4\n") && text[..end].contains("element face 2\n"));
+        assert!(
+            text[..end].contains("element vertex 4\n") && text[..end].contains("element face 2\n")
+        );
         // 4 vertices × 7 floats + 2 faces × (1 + 3 × 4) bytes.
         assert_eq!(b.len() - end, 4 * 7 * 4 + 2 * 13);
         assert_eq!(b[end + 4 * 28], 3);
@@ -228,11 +257,17 @@ mod tests {
 
     #[test]
     fn deterministic_and_checked() {
-        assert_eq!(encode(&quad(), MeshFormat::Ply).unwrap(), encode(&quad(), MeshFormat::Ply).unwrap());
+        assert_eq!(
+            encode(&quad(), MeshFormat::Ply).unwrap(),
+            encode(&quad(), MeshFormat::Ply).unwrap()
+        );
         let mut bad = quad();
         bad.indices.push(9);
         assert!(encode(&bad, MeshFormat::Obj).is_err());
         assert!(MeshFormat::Auto.resolve(Path::new("a.xyz")).is_err());
-        assert_eq!(MeshFormat::Auto.resolve(Path::new("a.STL")).unwrap(), MeshFormat::Stl);
+        assert_eq!(
+            MeshFormat::Auto.resolve(Path::new("a.STL")).unwrap(),
+            MeshFormat::Stl
+        );
     }
 }

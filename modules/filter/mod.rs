@@ -19,6 +19,7 @@ pub mod bench;
 pub mod combine;
 pub mod crop;
 pub mod gradient;
+pub mod nodes;
 pub mod resample;
 pub mod smooth;
 pub mod window;

@@ -36,22 +36,49 @@ fn unrle(file: &Path, at: usize, src: &[u8], expected: usize) -> Result<Vec<u8>,
     let mut i = 0;
     while out.len() < expected {
         let Some(&c) = src.get(i) else {
-            return Err(IoError::data(file, (at + i) as u64, format!("HxByteRLE data ends after {} of {expected} bytes", out.len())));
+            return Err(IoError::data(
+                file,
+                (at + i) as u64,
+                format!(
+                    "HxByteRLE data ends after {} of {expected} bytes",
+                    out.len()
+                ),
+            ));
         };
         i += 1;
         let n = usize::from(c & 0x7f);
         if n == 0 {
-            return Err(IoError::data(file, (at + i - 1) as u64, "HxByteRLE control byte of length 0"));
+            return Err(IoError::data(
+                file,
+                (at + i - 1) as u64,
+                "HxByteRLE control byte of length 0",
+            ));
         }
         if out.len() + n > expected {
-            return Err(IoError::data(file, (at + i - 1) as u64, format!("HxByteRLE run overflows the {expected} bytes the lattice holds")));
+            return Err(IoError::data(
+                file,
+                (at + i - 1) as u64,
+                format!("HxByteRLE run overflows the {expected} bytes the lattice holds"),
+            ));
         }
         if c & 0x80 != 0 {
-            let lit = src.get(i..i + n).ok_or_else(|| IoError::data(file, (at + i) as u64, "HxByteRLE literal run past the end of the data"))?;
+            let lit = src.get(i..i + n).ok_or_else(|| {
+                IoError::data(
+                    file,
+                    (at + i) as u64,
+                    "HxByteRLE literal run past the end of the data",
+                )
+            })?;
             out.extend_from_slice(lit);
             i += n;
         } else {
-            let &v = src.get(i).ok_or_else(|| IoError::data(file, (at + i) as u64, "HxByteRLE run past the end of the data"))?;
+            let &v = src.get(i).ok_or_else(|| {
+                IoError::data(
+                    file,
+                    (at + i) as u64,
+                    "HxByteRLE run past the end of the data",
+                )
+            })?;
             out.resize(out.len() + n, v);
             i += 1;
         }
@@ -66,8 +93,15 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let (first, mut pos) = common::next_line(b, 0).ok_or_else(|| syn(1, "empty file".into()))?;
     let first = String::from_utf8_lossy(first).to_string();
     let words: Vec<&str> = first.split_whitespace().collect();
-    if !(words.first() == Some(&"#") && matches!(words.get(1), Some(&"AmiraMesh") | Some(&"Avizo"))) {
-        return Err(syn(1, format!("expected `# AmiraMesh BINARY-LITTLE-ENDIAN 2.1` or similar, found `{}`", first.chars().take(60).collect::<String>())));
+    if !(words.first() == Some(&"#") && matches!(words.get(1), Some(&"AmiraMesh") | Some(&"Avizo")))
+    {
+        return Err(syn(
+            1,
+            format!(
+                "expected `# AmiraMesh BINARY-LITTLE-ENDIAN 2.1` or similar, found `{}`",
+                first.chars().take(60).collect::<String>()
+            ),
+        ));
     }
     let (binary, order) = if words.contains(&"BINARY-LITTLE-ENDIAN") {
         (true, ByteOrder::Little)
@@ -76,7 +110,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     } else if words.contains(&"ASCII") {
         (false, ByteOrder::Little)
     } else {
-        return Err(syn(1, "the first line must say ASCII, BINARY or BINARY-LITTLE-ENDIAN".into()));
+        return Err(syn(
+            1,
+            "the first line must say ASCII, BINARY or BINARY-LITTLE-ENDIAN".into(),
+        ));
     };
     let mut lineno = 1;
     let mut dims: Option<[usize; 3]> = None;
@@ -108,41 +145,68 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                         d[..v.len()].copy_from_slice(&v);
                         dims = Some(d);
                     }
-                    _ => return Err(syn(lineno, format!("expected `define Lattice nx ny nz` with sizes ≥ 1, found `{t}`"))),
+                    _ => {
+                        return Err(syn(
+                            lineno,
+                            format!(
+                                "expected `define Lattice nx ny nz` with sizes ≥ 1, found `{t}`"
+                            ),
+                        ))
+                    }
                 }
             }
             continue;
         }
         if let Some(k) = t.find("BoundingBox") {
-            let v: Vec<f64> = t[k + 11..].split(|c: char| c.is_whitespace() || c == ',').filter_map(|x| x.parse().ok()).collect();
+            let v: Vec<f64> = t[k + 11..]
+                .split(|c: char| c.is_whitespace() || c == ',')
+                .filter_map(|x| x.parse().ok())
+                .collect();
             if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-                return Err(syn(lineno, format!("expected BoundingBox with 6 finite numbers, found `{t}`")));
+                return Err(syn(
+                    lineno,
+                    format!("expected BoundingBox with 6 finite numbers, found `{t}`"),
+                ));
             }
             bbox = Some(v);
         }
         if let Some(k) = t.find("CoordType") {
             let v = t[k + 9..].trim().trim_end_matches(',').trim_matches('"');
             if v != "uniform" {
-                return Err(IoError::unsupported(path, format!("line {lineno}: CoordType \"{v}\" (only uniform lattices)")));
+                return Err(IoError::unsupported(
+                    path,
+                    format!("line {lineno}: CoordType \"{v}\" (only uniform lattices)"),
+                ));
             }
         }
         if w[0] == "Lattice" && t.contains('{') {
             // Lattice { short Data } @1(HxByteRLE,123)
             let inner = t.split_once('{').and_then(|(_, r)| r.split_once('}'));
             let Some((decl, rest)) = inner else {
-                return Err(syn(lineno, format!("expected `Lattice {{ type name }} @N`, found `{t}`")));
+                return Err(syn(
+                    lineno,
+                    format!("expected `Lattice {{ type name }} @N`, found `{t}`"),
+                ));
             };
             let dw: Vec<&str> = decl.split_whitespace().collect();
             let rest = rest.trim();
             let label_end = rest.find('(').unwrap_or(rest.len());
             let label = rest[..label_end].trim().to_string();
             if dw.len() != 2 || !label.starts_with('@') {
-                return Err(syn(lineno, format!("expected `Lattice {{ type name }} @N`, found `{t}`")));
+                return Err(syn(
+                    lineno,
+                    format!("expected `Lattice {{ type name }} @N`, found `{t}`"),
+                ));
             }
             let codec = if label_end < rest.len() {
                 let c = rest[label_end + 1..].trim_end_matches(')');
-                let (name, n) = c.split_once(',').ok_or_else(|| syn(lineno, format!("expected `(codec,size)`, found `{c}`")))?;
-                let n: usize = n.trim().parse().map_err(|_| syn(lineno, format!("expected a compressed size, found `{n}`")))?;
+                let (name, n) = c
+                    .split_once(',')
+                    .ok_or_else(|| syn(lineno, format!("expected `(codec,size)`, found `{c}`")))?;
+                let n: usize = n
+                    .trim()
+                    .parse()
+                    .map_err(|_| syn(lineno, format!("expected a compressed size, found `{n}`")))?;
                 Some((name.trim().to_string(), n))
             } else {
                 None
@@ -152,7 +216,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 (_, true) => notes.push(format!("lattice field `{}` ({}) not read", dw[1], dw[0])),
                 (None, false) => {
                     if dw[0].contains('[') {
-                        notes.push(format!("lattice field `{}` ({}) is not scalar", dw[1], dw[0]));
+                        notes.push(format!(
+                            "lattice field `{}` ({}) is not scalar",
+                            dw[1], dw[0]
+                        ));
                     } else {
                         return Err(syn(lineno, format!("unknown lattice type `{}`", dw[0])));
                     }
@@ -171,7 +238,8 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             IoError::invalid(path, "no `Lattice { type name } @N` declaration")
         }
     })?;
-    let start = data_start.ok_or_else(|| IoError::invalid(path, format!("data section {label} not found")))?;
+    let start = data_start
+        .ok_or_else(|| IoError::invalid(path, format!("data section {label} not found")))?;
     notes.insert(0, format!("lattice field `{name}`"));
     let mut spacing = [1.0; 3];
     let mut origin = [0.0; 3];
@@ -182,7 +250,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 if dims[a] > 1 {
                     let s = (v[2 * a + 1] - v[2 * a]) / (dims[a] - 1) as f64;
                     if !(s.is_finite() && s > 0.0) {
-                        return Err(IoError::invalid(path, format!("BoundingBox {v:?} gives spacing {s} on axis {a}")));
+                        return Err(IoError::invalid(
+                            path,
+                            format!("BoundingBox {v:?} gives spacing {s} on axis {a}"),
+                        ));
                     }
                     spacing[a] = s;
                 }
@@ -190,8 +261,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         None => notes.push("no BoundingBox: unit spacing at the origin".into()),
     }
-    let n = crate::data::checked_voxel_count(dims).ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
-    let expected = n.checked_mul(disk.size()).ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
+    let n = crate::data::checked_voxel_count(dims)
+        .ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
+    let expected = n
+        .checked_mul(disk.size())
+        .ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
     let (payload, offset, encoding, porder) = match (&codec, binary) {
         (_, false) => {
             let (v, _) = common::parse_ascii(path, b, start, disk, n)?;
@@ -199,12 +273,34 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         (None, true) => (bytes, start, Encoding::Raw, order),
         (Some((c, size)), true) => {
-            let end = start.checked_add(*size).filter(|&e| e <= b.len()).ok_or_else(|| {
-                IoError::data(path, start as u64, format!("{c} data of {size} bytes runs past the end of the file"))
-            })?;
+            let end = start
+                .checked_add(*size)
+                .filter(|&e| e <= b.len())
+                .ok_or_else(|| {
+                    IoError::data(
+                        path,
+                        start as u64,
+                        format!("{c} data of {size} bytes runs past the end of the file"),
+                    )
+                })?;
             match c.as_str() {
-                "HxByteRLE" => (Bytes::Owned(unrle(path, start, &b[start..end], expected)?), 0, Encoding::Raw, order),
-                "HxZip" => (Bytes::Owned(common::inflate_capped(path, start, &b[start..end], expected)?), 0, Encoding::Raw, order),
+                "HxByteRLE" => (
+                    Bytes::Owned(unrle(path, start, &b[start..end], expected)?),
+                    0,
+                    Encoding::Raw,
+                    order,
+                ),
+                "HxZip" => (
+                    Bytes::Owned(common::inflate_capped(
+                        path,
+                        start,
+                        &b[start..end],
+                        expected,
+                    )?),
+                    0,
+                    Encoding::Raw,
+                    order,
+                ),
                 other => return Err(IoError::unsupported(path, format!("data codec {other}"))),
             }
         }
@@ -220,7 +316,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         direction: IDENTITY3,
         orientation: "none".into(),
         rescale: None,
-        payload: Payload { bytes: payload, offset, encoding, skip: 0, order: porder, file: path.to_path_buf() },
+        payload: Payload {
+            bytes: payload,
+            offset,
+            encoding,
+            skip: 0,
+            order: porder,
+            file: path.to_path_buf(),
+        },
         notes,
     })
 }
@@ -252,7 +355,10 @@ mod tests {
                 i += r;
             } else {
                 let mut l = 1;
-                while i + l < d.len() && l < 127 && !(i + l + 1 < d.len() && d[i + l] == d[i + l + 1]) {
+                while i + l < d.len()
+                    && l < 127
+                    && !(i + l + 1 < d.len() && d[i + l] == d[i + l + 1])
+                {
                     l += 1;
                 }
                 out.push(0x80 | l as u8);
@@ -278,29 +384,60 @@ mod tests {
         let cases: Vec<(String, Vec<u8>)> = vec![
             (head("BINARY-LITTLE-ENDIAN", "short", ""), le.clone()),
             (head("3D BINARY", "short", ""), be.clone()),
-            (head("BINARY-LITTLE-ENDIAN", "short", &format!("(HxByteRLE,{})", rle(&le).len())), rle(&le)),
-            (head("BINARY-LITTLE-ENDIAN", "short", &format!("(HxZip,{})", zl.len())), zl.clone()),
-            (head("3D ASCII", "short", ""), b"1 1 1 -2\n300 300 0 0\n0 0 7 -32768\n".to_vec()),
+            (
+                head(
+                    "BINARY-LITTLE-ENDIAN",
+                    "short",
+                    &format!("(HxByteRLE,{})", rle(&le).len()),
+                ),
+                rle(&le),
+            ),
+            (
+                head(
+                    "BINARY-LITTLE-ENDIAN",
+                    "short",
+                    &format!("(HxZip,{})", zl.len()),
+                ),
+                zl.clone(),
+            ),
+            (
+                head("3D ASCII", "short", ""),
+                b"1 1 1 -2\n300 300 0 0\n0 0 7 -32768\n".to_vec(),
+            ),
         ];
         for (h, d) in &cases {
             let mut f = h.clone().into_bytes();
             f.extend_from_slice(d);
             f.extend_from_slice(b"\n");
-            let l = load(&test_file("a.am", &f), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+            let l = load(&test_file("a.am", &f), &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(l.field.voxels(), &want, "{h}");
             assert_eq!(l.field.spacing(), [0.5, 3.0, 2.0]);
             assert_eq!(l.field.origin(), [1.0, 0.0, -1.0]);
             fuzz("f.am", &f, 150, 50 + f.len() as u64, &[]);
         }
-        let e = load(&test_file("b.am", head("BINARY", "float[3]", "").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file("b.am", head("BINARY", "float[3]", "").as_bytes()),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("unsupported"), "{e}");
         let mut f = head("BINARY", "short", "").into_bytes();
         f.extend_from_slice(&be[..5]);
-        let e = load(&test_file("c.am", &f), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(&test_file("c.am", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("truncated"), "{e}");
         let bytes: Vec<u8> = vec![5; 12];
         let mut f = head("BINARY-LITTLE-ENDIAN", "byte", "(HxByteRLE,2)").into_bytes();
         f.extend_from_slice(&[12, 5]);
-        assert_eq!(load(&test_file("d.am", &f), &LoadOptions::default()).unwrap().field.voxels(), &Voxels::U8(bytes));
+        assert_eq!(
+            load(&test_file("d.am", &f), &LoadOptions::default())
+                .unwrap()
+                .field
+                .voxels(),
+            &Voxels::U8(bytes)
+        );
     }
 }

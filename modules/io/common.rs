@@ -236,7 +236,10 @@ pub(crate) fn decode_frames(
     let file = pl.file.as_path();
     let lie = |msg: String| IoError::invalid(path, msg);
     if p.dims.contains(&0) || p.frames == 0 {
-        return Err(lie(format!("dims {:?} × {} frames: every size must be ≥ 1", p.dims, p.frames)));
+        return Err(lie(format!(
+            "dims {:?} × {} frames: every size must be ≥ 1",
+            p.dims, p.frames
+        )));
     }
     if first + n > p.frames {
         return Err(lie(format!(
@@ -269,7 +272,11 @@ pub(crate) fn decode_frames(
         return Err(IoError::data(
             file,
             pl.offset as u64,
-            format!("data should start at byte {} but the file has only {} bytes", pl.offset, pl.bytes.len()),
+            format!(
+                "data should start at byte {} but the file has only {} bytes",
+                pl.offset,
+                pl.bytes.len()
+            ),
         ));
     }
     let src = &pl.bytes[pl.offset..];
@@ -299,7 +306,11 @@ pub(crate) fn decode_frames(
             Box::new(src)
         }
         Encoding::Gzip | Encoding::Zlib => {
-            if total > avail.saturating_mul(MAX_INFLATE_RATIO).saturating_add(1 << 16) {
+            if total
+                > avail
+                    .saturating_mul(MAX_INFLATE_RATIO)
+                    .saturating_add(1 << 16)
+            {
                 return Err(IoError::data(
                     file,
                     pl.offset as u64,
@@ -313,7 +324,10 @@ pub(crate) fn decode_frames(
             let gz = src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b;
             if gz {
                 Box::new(flate2::read::MultiGzDecoder::new(src))
-            } else if src.len() >= 2 && (src[0] & 0x0f) == 8 && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0 {
+            } else if src.len() >= 2
+                && (src[0] & 0x0f) == 8
+                && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0
+            {
                 Box::new(flate2::read::ZlibDecoder::new(src))
             } else {
                 return Err(IoError::data(
@@ -321,7 +335,11 @@ pub(crate) fn decode_frames(
                     pl.offset as u64,
                     format!(
                         "expected {} compressed data (gzip 1f 8b or a zlib header), found {}",
-                        if pl.encoding == Encoding::Gzip { "gzip" } else { "zlib" },
+                        if pl.encoding == Encoding::Gzip {
+                            "gzip"
+                        } else {
+                            "zlib"
+                        },
                         hex_preview(src)
                     ),
                 ));
@@ -334,7 +352,14 @@ pub(crate) fn decode_frames(
     let skip_to = pl.skip + (first as u64) * frame_bytes as u64;
     while pos < skip_to {
         let want = ((skip_to - pos) as usize).min(buf.len());
-        let got = read_full(&mut reader, &mut buf[..want], file, pl.offset, compressed, pos)?;
+        let got = read_full(
+            &mut reader,
+            &mut buf[..want],
+            file,
+            pl.offset,
+            compressed,
+            pos,
+        )?;
         if got < want {
             return Err(truncated(file, pl, compressed, pos + got as u64, total));
         }
@@ -347,11 +372,25 @@ pub(crate) fn decode_frames(
         let mut done = 0usize;
         while done < frame_bytes {
             let want = (frame_bytes - done).min(buf.len());
-            let got = read_full(&mut reader, &mut buf[..want], file, pl.offset, compressed, pos)?;
+            let got = read_full(
+                &mut reader,
+                &mut buf[..want],
+                file,
+                pl.offset,
+                compressed,
+                pos,
+            )?;
             if got < want {
                 return Err(truncated(file, pl, compressed, pos + got as u64, total));
             }
-            convert(&buf[..want], p.disk, pl.order, p.rescale, &mut out, &mut loss);
+            convert(
+                &buf[..want],
+                p.disk,
+                pl.order,
+                p.rescale,
+                &mut out,
+                &mut loss,
+            );
             done += want;
             pos += want as u64;
             check_cancel(path, opts)?;
@@ -382,7 +421,11 @@ fn truncated(file: &Path, pl: &Payload, compressed: bool, at: u64, total: u64) -
             ),
         )
     } else {
-        IoError::data(file, pl.offset as u64 + at, format!("truncated: expected {total} bytes of data"))
+        IoError::data(
+            file,
+            pl.offset as u64 + at,
+            format!("truncated: expected {total} bytes of data"),
+        )
     }
 }
 
@@ -416,7 +459,10 @@ fn read_full(
                     file,
                     offset as u64,
                     if compressed {
-                        format!("compressed data starting here does not inflate (after {} bytes): {e}", pos + got as u64)
+                        format!(
+                            "compressed data starting here does not inflate (after {} bytes): {e}",
+                            pos + got as u64
+                        )
                     } else {
                         format!("read error: {e}")
                     },
@@ -482,8 +528,11 @@ fn convert(
                 DiskType::U8 => buf.iter().for_each(|&b| push(f64::from(b), false)),
                 DiskType::I16 => samples!(buf, i16, order).for_each(|x| push(f64::from(x), false)),
                 DiskType::U16 => samples!(buf, u16, order).for_each(|x| push(f64::from(x), false)),
-                DiskType::I32 => samples!(buf, i32, order).for_each(|x| push(f64::from(x), f64::from(x).abs() > EXACT)),
-                DiskType::U32 => samples!(buf, u32, order).for_each(|x| push(f64::from(x), f64::from(x) > EXACT)),
+                DiskType::I32 => samples!(buf, i32, order)
+                    .for_each(|x| push(f64::from(x), f64::from(x).abs() > EXACT)),
+                DiskType::U32 => {
+                    samples!(buf, u32, order).for_each(|x| push(f64::from(x), f64::from(x) > EXACT))
+                }
                 DiskType::I64 => samples!(buf, i64, order).for_each(|x| push(x as f64, true)),
                 DiskType::U64 => samples!(buf, u64, order).for_each(|x| push(x as f64, true)),
                 DiskType::F32 => samples!(buf, f32, order).for_each(|x| push(f64::from(x), false)),
@@ -496,14 +545,21 @@ fn convert(
 }
 
 pub(crate) fn dims_str(d: &[usize]) -> String {
-    d.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("×")
+    d.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join("×")
 }
 
 pub(crate) fn hex_preview(b: &[u8]) -> String {
     if b.is_empty() {
         return "end of file".into();
     }
-    b.iter().take(4).map(|x| format!("{x:02x}")).collect::<Vec<_>>().join(" ")
+    b.iter()
+        .take(4)
+        .map(|x| format!("{x:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// 1-based line and column of byte `pos` in `text`.
@@ -511,7 +567,13 @@ pub(crate) fn line_col(text: &[u8], pos: usize) -> (usize, usize) {
     let pos = pos.min(text.len());
     let before = &text[..pos];
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let col = pos - before.iter().rposition(|&b| b == b'\n').map(|p| p + 1).unwrap_or(0) + 1;
+    let col = pos
+        - before
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map(|p| p + 1)
+            .unwrap_or(0)
+        + 1;
     (line, col)
 }
 
@@ -562,9 +624,19 @@ pub(crate) fn parse_ascii(
         let tok = std::str::from_utf8(&text[s0..i]).unwrap_or("");
         let bad = |what: &str| {
             let (l, c) = line_col(text, s0);
-            IoError::syntax(path, l, c, format!("expected {what}, found `{}`", tok.chars().take(40).collect::<String>()))
+            IoError::syntax(
+                path,
+                l,
+                c,
+                format!(
+                    "expected {what}, found `{}`",
+                    tok.chars().take(40).collect::<String>()
+                ),
+            )
         };
-        let v: f64 = tok.parse().map_err(|_| bad(&format!("a number ({})", disk.name())))?;
+        let v: f64 = tok
+            .parse()
+            .map_err(|_| bad(&format!("a number ({})", disk.name())))?;
         macro_rules! int {
             ($t:ty) => {{
                 if v.fract() != 0.0 || v < <$t>::MIN as f64 || v > <$t>::MAX as f64 {
@@ -593,7 +665,12 @@ pub(crate) fn parse_ascii(
 }
 
 /// Inflates a zlib (or gzip) buffer, refusing more than `cap` bytes of output.
-pub(crate) fn inflate_capped(file: &Path, offset: usize, src: &[u8], cap: usize) -> Result<Vec<u8>, IoError> {
+pub(crate) fn inflate_capped(
+    file: &Path,
+    offset: usize,
+    src: &[u8],
+    cap: usize,
+) -> Result<Vec<u8>, IoError> {
     let mut out = Vec::with_capacity(cap.min(CHUNK));
     let r: Box<dyn Read> = if src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b {
         Box::new(flate2::read::MultiGzDecoder::new(src))
@@ -602,7 +679,11 @@ pub(crate) fn inflate_capped(file: &Path, offset: usize, src: &[u8], cap: usize)
     };
     let mut lim = r.take(cap as u64 + 1);
     lim.read_to_end(&mut out).map_err(|e| {
-        IoError::data(file, offset as u64, format!("compressed block does not inflate: {e}"))
+        IoError::data(
+            file,
+            offset as u64,
+            format!("compressed block does not inflate: {e}"),
+        )
     })?;
     if out.len() > cap {
         return Err(IoError::data(
@@ -623,7 +704,9 @@ pub(crate) fn parse_f64s(s: &str) -> Option<Vec<f64>> {
 }
 
 pub(crate) fn parse_usizes(s: &str) -> Option<Vec<usize>> {
-    s.split_whitespace().map(|t| t.parse::<usize>().ok()).collect()
+    s.split_whitespace()
+        .map(|t| t.parse::<usize>().ok())
+        .collect()
 }
 
 /// Splits a column vector from `direction · spacing` vectors: spacing = lengths, direction =
@@ -740,7 +823,11 @@ pub(crate) fn data_file(name: &str) -> Option<PathBuf> {
     match std::env::var_os("VOXFLOW_DATA") {
         Some(d) => {
             let p = PathBuf::from(d).join(name);
-            assert!(p.is_file(), "VOXFLOW_DATA is set but {} is missing", p.display());
+            assert!(
+                p.is_file(),
+                "VOXFLOW_DATA is set but {} is missing",
+                p.display()
+            );
             Some(p)
         }
         None => {
@@ -776,6 +863,10 @@ pub(crate) fn fuzz(name: &str, valid: &[u8], cases: usize, seed: u64, extra: &[(
             let _ = super::formats::load(&p, &opts);
             let _ = super::info::info(&p, &opts);
         }));
-        assert!(r.is_ok(), "{name}: case {case} panicked; input saved at {}", p.display());
+        assert!(
+            r.is_ok(),
+            "{name}: case {case} panicked; input saved at {}",
+            p.display()
+        );
     }
 }

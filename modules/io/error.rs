@@ -39,7 +39,11 @@ pub enum IoError {
     Unsupported { path: PathBuf, msg: String },
     /// The decoded voxels would exceed the memory cap.
     #[error("{}: the data needs {needed} bytes of memory, more than the cap of {cap} bytes", path.display())]
-    TooLarge { path: PathBuf, needed: u64, cap: u64 },
+    TooLarge {
+        path: PathBuf,
+        needed: u64,
+        cap: u64,
+    },
     /// The caller's cancel flag was raised.
     #[error("{}: cancelled", path.display())]
     Cancelled { path: PathBuf },

@@ -48,7 +48,10 @@ impl Format {
     /// The format a file name implies, if any.
     pub fn from_path(path: &Path) -> Option<Format> {
         let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
-        let name = name.strip_suffix(".gz").map(|s| s.to_owned()).unwrap_or(name);
+        let name = name
+            .strip_suffix(".gz")
+            .map(|s| s.to_owned())
+            .unwrap_or(name);
         let ext = name.rsplit_once('.')?.1;
         Some(match ext {
             "nrrd" | "nhdr" => Format::Nrrd,
@@ -173,16 +176,26 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         Format::Amira => super::amira::parse(path),
         Format::Raw => match &opts.raw {
             Some(r) => super::raw::parse(path, r),
-            None => Err(IoError::invalid(path, "raw format needs raw parameters (dims, type, …)")),
+            None => Err(IoError::invalid(
+                path,
+                "raw format needs raw parameters (dims, type, …)",
+            )),
         },
     }
 }
 
-pub(crate) fn build_field(path: &Path, p: &Parsed, voxels: crate::data::Voxels) -> Result<ScalarField, IoError> {
+pub(crate) fn build_field(
+    path: &Path,
+    p: &Parsed,
+    voxels: crate::data::Voxels,
+) -> Result<ScalarField, IoError> {
     let f = ScalarField::new(p.dims, p.spacing, p.origin, voxels)
         .map_err(|e| IoError::invalid(path, e.to_string()))?;
     if p.direction.iter().flatten().any(|x| !x.is_finite()) {
-        return Err(IoError::invalid(path, format!("orientation is not finite: {:?}", p.direction)));
+        return Err(IoError::invalid(
+            path,
+            format!("orientation is not finite: {:?}", p.direction),
+        ));
     }
     Ok(f.with_direction(p.direction))
 }

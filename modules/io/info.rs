@@ -46,7 +46,8 @@ pub struct Info {
 pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
     let p = parse(path, opts)?;
     let mut notes = p.notes.clone();
-    let (mut min, mut max, mut sum, mut n, mut bad) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize, 0usize);
+    let (mut min, mut max, mut sum, mut n, mut bad) =
+        (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize, 0usize);
     let mut voxel_type = String::new();
     common::decode_frames(path, &p, 0, p.frames, opts, &mut notes, |_, v| {
         let f = build_field(path, &p, v)?;
@@ -62,7 +63,11 @@ pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
         bad += s.non_finite;
         Ok(())
     })?;
-    let (min, max, mean) = if n == 0 { (0.0, 0.0, 0.0) } else { (min, max, sum / n as f64) };
+    let (min, max, mean) = if n == 0 {
+        (0.0, 0.0, 0.0)
+    } else {
+        (min, max, sum / n as f64)
+    };
     Ok(Info {
         format: p.format.name().to_string(),
         dims: p.dims4(),
@@ -95,15 +100,27 @@ impl fmt::Display for Info {
         writeln!(f, "format:      {}", self.format)?;
         writeln!(f, "dims:        {}", common::dims_str(&self.dims))?;
         match &self.byte_order {
-            Some(o) => writeln!(f, "type:        {} ({o}), loaded as {}", self.stored_type, self.voxel_type)?,
-            None => writeln!(f, "type:        {}, loaded as {}", self.stored_type, self.voxel_type)?,
+            Some(o) => writeln!(
+                f,
+                "type:        {} ({o}), loaded as {}",
+                self.stored_type, self.voxel_type
+            )?,
+            None => writeln!(
+                f,
+                "type:        {}, loaded as {}",
+                self.stored_type, self.voxel_type
+            )?,
         }
         writeln!(f, "spacing:     {}", v3(&self.spacing))?;
         writeln!(f, "origin:      {}", v3(&self.origin))?;
         writeln!(f, "orientation: {}", self.orientation)?;
         if !common::is_identity(&self.direction) {
             for r in &self.direction {
-                writeln!(f, "             [{:>10.6} {:>10.6} {:>10.6}]", r[0], r[1], r[2])?;
+                writeln!(
+                    f,
+                    "             [{:>10.6} {:>10.6} {:>10.6}]",
+                    r[0], r[1], r[2]
+                )?;
             }
         }
         if let Some((s, i)) = self.rescale {
@@ -112,7 +129,11 @@ impl fmt::Display for Info {
         writeln!(f, "range:       {} .. {}", self.min, self.max)?;
         writeln!(f, "mean:        {}", self.mean)?;
         if self.non_finite > 0 {
-            writeln!(f, "non-finite:  {} NaN/Inf voxel(s), skipped by range and mean", self.non_finite)?;
+            writeln!(
+                f,
+                "non-finite:  {} NaN/Inf voxel(s), skipped by range and mean",
+                self.non_finite
+            )?;
         }
         for n in &self.notes {
             writeln!(f, "note:        {n}")?;
@@ -128,11 +149,15 @@ mod tests {
 
     #[test]
     fn json_has_the_required_keys() {
-        let mut f = b"NRRD0004\ntype: int16\ndimension: 3\nsizes: 2 1 1\nendian: big\nencoding: raw\n\n".to_vec();
+        let mut f =
+            b"NRRD0004\ntype: int16\ndimension: 3\nsizes: 2 1 1\nendian: big\nencoding: raw\n\n"
+                .to_vec();
         f.extend_from_slice(&[0xff, 0xfe, 0, 4]);
         let i = info(&test_file("j.nrrd", &f), &LoadOptions::default()).unwrap();
         let j = i.to_json();
-        for k in ["format", "dims", "type", "spacing", "origin", "min", "max", "mean"] {
+        for k in [
+            "format", "dims", "type", "spacing", "origin", "min", "max", "mean",
+        ] {
             assert!(j.get(k).is_some(), "{k} missing in {j}");
         }
         assert_eq!(j["type"], "int16");

@@ -12,7 +12,7 @@
 //! `ElementDataFile` = `LOCAL` or one file name (relative to the header). Multi-channel data,
 //! `LIST` and file patterns are reported as unsupported. World coordinates are ITK's LPS.
 
-use super::common::{self, Bytes, ByteOrder, DiskType, Encoding, Parsed, Payload};
+use super::common::{self, ByteOrder, Bytes, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
 use super::formats::Format;
 use crate::data::IDENTITY3;
@@ -54,7 +54,15 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             continue;
         }
         let Some((k, v)) = t.split_once('=') else {
-            return Err(IoError::syntax(path, lineno, 1, format!("expected `Key = value`, found `{}`", t.chars().take(60).collect::<String>())));
+            return Err(IoError::syntax(
+                path,
+                lineno,
+                1,
+                format!(
+                    "expected `Key = value`, found `{}`",
+                    t.chars().take(60).collect::<String>()
+                ),
+            ));
         };
         let k = k.trim().to_string();
         let last = k.eq_ignore_ascii_case("ElementDataFile");
@@ -64,26 +72,45 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             break;
         }
         if lineno > 10_000 {
-            return Err(IoError::syntax(path, lineno, 1, "header too long (no ElementDataFile line?)"));
+            return Err(IoError::syntax(
+                path,
+                lineno,
+                1,
+                "header too long (no ElementDataFile line?)",
+            ));
         }
     }
-    let get = |k: &str| fields.iter().find(|(_, key, _)| key.eq_ignore_ascii_case(k)).map(|(l, _, v)| (*l, v.as_str()));
+    let get = |k: &str| {
+        fields
+            .iter()
+            .find(|(_, key, _)| key.eq_ignore_ascii_case(k))
+            .map(|(l, _, v)| (*l, v.as_str()))
+    };
     let any = |ks: &[&str]| ks.iter().find_map(|k| get(k));
-    let need = |k: &str| get(k).ok_or_else(|| IoError::invalid(path, format!("MetaImage header lacks `{k}`")));
+    let need = |k: &str| {
+        get(k).ok_or_else(|| IoError::invalid(path, format!("MetaImage header lacks `{k}`")))
+    };
     let syn = |l: usize, m: String| IoError::syntax(path, l, 1, m);
 
     if let Some((l, v)) = get("ObjectType") {
         if !v.eq_ignore_ascii_case("Image") {
-            return Err(IoError::unsupported(path, format!("line {l}: ObjectType `{v}` (only Image)")));
+            return Err(IoError::unsupported(
+                path,
+                format!("line {l}: ObjectType `{v}` (only Image)"),
+            ));
         }
     }
     let (nl, nv) = need("NDims")?;
-    let nd: usize = nv.parse().map_err(|_| syn(nl, format!("expected NDims 1..4, found `{nv}`")))?;
+    let nd: usize = nv
+        .parse()
+        .map_err(|_| syn(nl, format!("expected NDims 1..4, found `{nv}`")))?;
     if !(1..=4).contains(&nd) {
         return Err(syn(nl, format!("NDims must be 1..4, found {nd}")));
     }
     let (dl, dv) = need("DimSize")?;
-    let sizes = common::parse_usizes(dv).filter(|s| s.len() == nd && !s.contains(&0)).ok_or_else(|| syn(dl, format!("expected {nd} sizes ≥ 1, found `{dv}`")))?;
+    let sizes = common::parse_usizes(dv)
+        .filter(|s| s.len() == nd && !s.contains(&0))
+        .ok_or_else(|| syn(dl, format!("expected {nd} sizes ≥ 1, found `{dv}`")))?;
     let (tl, tv) = need("ElementType")?;
     let disk = disk_type(tv).ok_or_else(|| {
         if tv.ends_with("_ARRAY") || tv.contains("COMPLEX") {
@@ -94,13 +121,19 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     })?;
     if let Some((l, v)) = get("ElementNumberOfChannels") {
         if v != "1" {
-            return Err(IoError::unsupported(path, format!("line {l}: ElementNumberOfChannels = {v} (only scalar data)")));
+            return Err(IoError::unsupported(
+                path,
+                format!("line {l}: ElementNumberOfChannels = {v} (only scalar data)"),
+            ));
         }
     }
     let nums = |l: usize, v: &str, n: usize, what: &str| -> Result<Vec<f64>, IoError> {
         match common::parse_f64s(v) {
             Some(x) if x.len() >= n && x.iter().all(|y| y.is_finite()) => Ok(x),
-            _ => Err(syn(l, format!("expected {n} finite numbers for {what}, found `{v}`"))),
+            _ => Err(syn(
+                l,
+                format!("expected {n} finite numbers for {what}, found `{v}`"),
+            )),
         }
     };
     let ns = nd.min(3);
@@ -134,38 +167,70 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         orientation = format!("{orientation} (AnatomicalOrientation {v})");
     }
     let mut notes = Vec::new();
-    let msb = any(&["BinaryDataByteOrderMSB", "ElementByteOrderMSB"]).map(|(_, v)| truthy(v)).unwrap_or(false);
-    let order = if msb { ByteOrder::Big } else { ByteOrder::Little };
+    let msb = any(&["BinaryDataByteOrderMSB", "ElementByteOrderMSB"])
+        .map(|(_, v)| truthy(v))
+        .unwrap_or(false);
+    let order = if msb {
+        ByteOrder::Big
+    } else {
+        ByteOrder::Little
+    };
     let binary = get("BinaryData").map(|(_, v)| truthy(v)).unwrap_or(true);
-    let compressed = get("CompressedData").map(|(_, v)| truthy(v)).unwrap_or(false);
+    let compressed = get("CompressedData")
+        .map(|(_, v)| truthy(v))
+        .unwrap_or(false);
     let mut dims = [1usize; 3];
     dims[..ns].copy_from_slice(&sizes[..ns]);
     let frames = if nd == 4 { sizes[3] } else { 1 };
     if frames > 1 {
         notes.push(format!("4th axis read as {frames} frames"));
     }
-    let (fl, fv) = get("ElementDataFile").ok_or_else(|| IoError::invalid(path, "MetaImage header lacks `ElementDataFile` (its last line)"))?;
+    let (fl, fv) = get("ElementDataFile").ok_or_else(|| {
+        IoError::invalid(
+            path,
+            "MetaImage header lacks `ElementDataFile` (its last line)",
+        )
+    })?;
     let (data, file, mut offset) = if fv.eq_ignore_ascii_case("LOCAL") {
         {
-        let start = data_start.unwrap_or(bytes.len());
-        (bytes, path.to_path_buf(), start)
-    }
+            let start = data_start.unwrap_or(bytes.len());
+            (bytes, path.to_path_buf(), start)
+        }
     } else if fv.starts_with("LIST") || fv.contains('%') || fv.split_whitespace().count() > 1 {
-        return Err(IoError::unsupported(path, format!("line {fl}: multi-file data `ElementDataFile = {fv}`")));
+        return Err(IoError::unsupported(
+            path,
+            format!("line {fl}: multi-file data `ElementDataFile = {fv}`"),
+        ));
     } else {
         let f = path.parent().unwrap_or(Path::new(".")).join(fv);
         let d = common::map_file(&f)?;
         (d, f, 0)
     };
     let count = sizes.iter().try_fold(1u64, |a, &s| a.checked_mul(s as u64));
-    let total = count.and_then(|c| c.checked_mul(disk.size() as u64)).ok_or_else(|| IoError::invalid(path, format!("DimSize {sizes:?} overflows")))?;
+    let total = count
+        .and_then(|c| c.checked_mul(disk.size() as u64))
+        .ok_or_else(|| IoError::invalid(path, format!("DimSize {sizes:?} overflows")))?;
     if let Some((l, v)) = get("HeaderSize") {
-        let hs: i64 = v.parse().map_err(|_| syn(l, format!("HeaderSize must be an integer ≥ -1, found `{v}`")))?;
+        let hs: i64 = v.parse().map_err(|_| {
+            syn(
+                l,
+                format!("HeaderSize must be an integer ≥ -1, found `{v}`"),
+            )
+        })?;
         if hs == -1 {
             if compressed {
                 return Err(syn(l, "HeaderSize = -1 with compressed data".into()));
             }
-            offset = (data.len() as u64).checked_sub(total).ok_or_else(|| IoError::data(&file, 0, format!("HeaderSize -1: the file's {} bytes cannot hold the {total} bytes of data", data.len())))? as usize;
+            offset = (data.len() as u64).checked_sub(total).ok_or_else(|| {
+                IoError::data(
+                    &file,
+                    0,
+                    format!(
+                        "HeaderSize -1: the file's {} bytes cannot hold the {total} bytes of data",
+                        data.len()
+                    ),
+                )
+            })? as usize;
         } else if hs >= 0 {
             offset = offset.saturating_add(hs as usize);
         } else {
@@ -173,7 +238,8 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
     }
     let (payload_bytes, encoding, porder) = if !binary {
-        let n = usize::try_from(count.unwrap_or(u64::MAX)).map_err(|_| IoError::invalid(path, "too many samples"))?;
+        let n = usize::try_from(count.unwrap_or(u64::MAX))
+            .map_err(|_| IoError::invalid(path, "too many samples"))?;
         let (v, _) = common::parse_ascii(&file, &data, offset, disk, n)?;
         offset = 0;
         (Bytes::Owned(v), Encoding::Raw, ByteOrder::Little)
@@ -182,7 +248,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             if let Ok(n) = v.parse::<usize>() {
                 let end = offset.saturating_add(n);
                 if end > data.len() {
-                    return Err(IoError::data(&file, offset as u64, format!("CompressedDataSize {n} runs past the end of the file ({} bytes)", data.len())));
+                    return Err(IoError::data(
+                        &file,
+                        offset as u64,
+                        format!(
+                            "CompressedDataSize {n} runs past the end of the file ({} bytes)",
+                            data.len()
+                        ),
+                    ));
                 }
             }
         }
@@ -251,27 +324,74 @@ mod tests {
             assert_eq!(l.field.spacing(), [0.5, 0.25, 2.0]);
             assert_eq!(l.field.origin(), [1.0, 2.0, 3.0]);
             // First triple (0 1 0) is the direction of axis i.
-            assert_eq!(l.field.direction(), [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+            assert_eq!(
+                l.field.direction(),
+                [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+            );
         }
-        let p = test_file("d.raw", &[0, 0, 0, 0, 0, 0, 0, 0].iter().chain(be.iter()).copied().collect::<Vec<u8>>());
-        std::fs::write(p.with_file_name("d.mhd"), head("HeaderSize = 8\nElementByteOrderMSB = True\nElementDataFile = d.raw\n")).unwrap();
+        let p = test_file(
+            "d.raw",
+            &[0, 0, 0, 0, 0, 0, 0, 0]
+                .iter()
+                .chain(be.iter())
+                .copied()
+                .collect::<Vec<u8>>(),
+        );
+        std::fs::write(
+            p.with_file_name("d.mhd"),
+            head("HeaderSize = 8\nElementByteOrderMSB = True\nElementDataFile = d.raw\n"),
+        )
+        .unwrap();
         let l = load(&p.with_file_name("d.mhd"), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.voxels(), &want);
-        std::fs::write(p.with_file_name("e.mhd"), head("HeaderSize = -1\nElementByteOrderMSB = True\nElementDataFile = d.raw\n")).unwrap();
-        assert_eq!(load(&p.with_file_name("e.mhd"), &LoadOptions::default()).unwrap().field.voxels(), &want);
+        std::fs::write(
+            p.with_file_name("e.mhd"),
+            head("HeaderSize = -1\nElementByteOrderMSB = True\nElementDataFile = d.raw\n"),
+        )
+        .unwrap();
+        assert_eq!(
+            load(&p.with_file_name("e.mhd"), &LoadOptions::default())
+                .unwrap()
+                .field
+                .voxels(),
+            &want
+        );
     }
 
     #[test]
     fn bad_metaimage() {
         let mut f = head("ElementDataFile = LOCAL\n").into_bytes();
         f.extend_from_slice(&[1, 2, 3]);
-        let e = load(&test_file("t.mha", &f), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(&test_file("t.mha", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("truncated"), "{e}");
-        let e = load(&test_file("t.mha", head("ElementNumberOfChannels = 3\nElementDataFile = LOCAL\n").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file(
+                "t.mha",
+                head("ElementNumberOfChannels = 3\nElementDataFile = LOCAL\n").as_bytes(),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("unsupported"), "{e}");
-        let e = load(&test_file("t.mha", head("ElementDataFile = missing.raw\n").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file("t.mha", head("ElementDataFile = missing.raw\n").as_bytes()),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("missing.raw"), "{e}");
-        let e = load(&test_file("t.mha", b"NDims = 3\nDimSize = 2 x 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n"), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file(
+                "t.mha",
+                b"NDims = 3\nDimSize = 2 x 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains(":2:1:") && e.contains("sizes"), "{e}");
     }
 

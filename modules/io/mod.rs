@@ -17,6 +17,7 @@ pub mod formats;
 pub mod info;
 pub mod metaimage;
 pub mod nifti;
+pub mod node;
 pub mod nrrd;
 pub mod raw;
 pub mod save;

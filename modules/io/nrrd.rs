@@ -31,8 +31,13 @@ pub(crate) fn disk_type(s: &str) -> Option<DiskType> {
         "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DiskType::U16,
         "int" | "signed int" | "int32" | "int32_t" => DiskType::I32,
         "uint" | "unsigned int" | "uint32" | "uint32_t" => DiskType::U32,
-        "longlong" | "long long" | "long long int" | "signed long long" | "signed long long int"
-        | "int64" | "int64_t" => DiskType::I64,
+        "longlong"
+        | "long long"
+        | "long long int"
+        | "signed long long"
+        | "signed long long int"
+        | "int64"
+        | "int64_t" => DiskType::I64,
         "ulonglong" | "unsigned long long" | "unsigned long long int" | "uint64" | "uint64_t" => {
             DiskType::U64
         }
@@ -73,7 +78,10 @@ fn vector(s: &str) -> Option<Option<Vec<f64>>> {
         return Some(None);
     }
     let inner = s.strip_prefix('(')?.strip_suffix(')')?;
-    let v: Option<Vec<f64>> = inner.split(',').map(|t| t.trim().parse::<f64>().ok()).collect();
+    let v: Option<Vec<f64>> = inner
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().ok())
+        .collect();
     Some(Some(v?))
 }
 
@@ -113,9 +121,16 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let bytes = common::map_file(path)?;
     let b: &[u8] = &bytes;
     let syn = |line: usize, msg: String| IoError::syntax(path, line, 1, msg);
-    let (magic, mut pos) = common::next_line(b, 0).ok_or_else(|| syn(1, "empty file, expected NRRD000x".into()))?;
+    let (magic, mut pos) =
+        common::next_line(b, 0).ok_or_else(|| syn(1, "empty file, expected NRRD000x".into()))?;
     if !(magic.len() == 8 && magic.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&magic[7])) {
-        return Err(syn(1, format!("expected the magic line NRRD0001..NRRD0005, found `{}`", String::from_utf8_lossy(&magic[..magic.len().min(20)]))));
+        return Err(syn(
+            1,
+            format!(
+                "expected the magic line NRRD0001..NRRD0005, found `{}`",
+                String::from_utf8_lossy(&magic[..magic.len().min(20)])
+            ),
+        ));
     }
     let mut fields: Vec<(usize, String, String)> = Vec::new();
     let mut data_start = None;
@@ -135,16 +150,34 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             continue; // key/value pair: free-form metadata
         }
         let Some((k, v)) = line.split_once(": ") else {
-            return Err(syn(lineno, format!("expected `field: value`, found `{}`", line.chars().take(60).collect::<String>())));
+            return Err(syn(
+                lineno,
+                format!(
+                    "expected `field: value`, found `{}`",
+                    line.chars().take(60).collect::<String>()
+                ),
+            ));
         };
         fields.push((lineno, k.trim().to_ascii_lowercase(), v.trim().to_string()));
         if lineno > 100_000 {
-            return Err(syn(lineno, "header too long (no blank line ending it?)".into()));
+            return Err(syn(
+                lineno,
+                "header too long (no blank line ending it?)".into(),
+            ));
         }
     }
-    let get = |k: &str| fields.iter().find(|(_, key, _)| key == k).map(|(l, _, v)| (*l, v.as_str()));
+    let get = |k: &str| {
+        fields
+            .iter()
+            .find(|(_, key, _)| key == k)
+            .map(|(l, _, v)| (*l, v.as_str()))
+    };
     let get2 = |a: &str, b: &str| get(a).or_else(|| get(b));
-    let need = |k: &str| get(k).ok_or_else(|| IoError::invalid(path, format!("NRRD header lacks the required field `{k}`")));
+    let need = |k: &str| {
+        get(k).ok_or_else(|| {
+            IoError::invalid(path, format!("NRRD header lacks the required field `{k}`"))
+        })
+    };
 
     let (tl, tv) = need("type")?;
     let disk = disk_type(tv).ok_or_else(|| {
@@ -155,12 +188,19 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
     })?;
     let (dl, dv) = need("dimension")?;
-    let ndim: usize = dv.parse().map_err(|_| syn(dl, format!("expected a dimension ≥ 1, found `{dv}`")))?;
+    let ndim: usize = dv
+        .parse()
+        .map_err(|_| syn(dl, format!("expected a dimension ≥ 1, found `{dv}`")))?;
     if ndim == 0 || ndim > 16 {
         return Err(syn(dl, format!("dimension must be 1..16, found {ndim}")));
     }
     let (sl, sv) = need("sizes")?;
-    let sizes = common::parse_usizes(sv).ok_or_else(|| syn(sl, format!("expected {ndim} positive integer sizes, found `{sv}`")))?;
+    let sizes = common::parse_usizes(sv).ok_or_else(|| {
+        syn(
+            sl,
+            format!("expected {ndim} positive integer sizes, found `{sv}`"),
+        )
+    })?;
     if sizes.len() != ndim || sizes.contains(&0) {
         return Err(syn(sl, format!("expected {ndim} sizes ≥ 1, found `{sv}`")));
     }
@@ -169,15 +209,30 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         "gzip" | "gz" => Enc::Gzip,
         "text" | "txt" | "ascii" => Enc::Text,
         "hex" => Enc::Hex,
-        e @ ("bzip2" | "bz2" | "zstd" | "zstandard") => return Err(IoError::unsupported(path, format!("encoding `{e}`"))),
-        e => return Err(syn(get("encoding").map(|x| x.0).unwrap_or(0), format!("unknown encoding `{e}` (expected raw, gzip, text or hex)"))),
+        e @ ("bzip2" | "bz2" | "zstd" | "zstandard") => {
+            return Err(IoError::unsupported(path, format!("encoding `{e}`")))
+        }
+        e => {
+            return Err(syn(
+                get("encoding").map(|x| x.0).unwrap_or(0),
+                format!("unknown encoding `{e}` (expected raw, gzip, text or hex)"),
+            ))
+        }
     };
     let order = match get("endian") {
         Some((_, "little")) => ByteOrder::Little,
         Some((_, "big")) => ByteOrder::Big,
-        Some((l, v)) => return Err(syn(l, format!("endian must be `little` or `big`, found `{v}`"))),
+        Some((l, v)) => {
+            return Err(syn(
+                l,
+                format!("endian must be `little` or `big`, found `{v}`"),
+            ))
+        }
         None if disk.size() > 1 && (enc == Enc::Raw || enc == Enc::Gzip) => {
-            return Err(IoError::invalid(path, "NRRD header lacks `endian`, required for multi-byte raw/gzip data"))
+            return Err(IoError::invalid(
+                path,
+                "NRRD header lacks `endian`, required for multi-byte raw/gzip data",
+            ))
         }
         None => ByteOrder::Little,
     };
@@ -188,27 +243,48 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         Some((l, v)) => {
             let items = vector_items(v);
             if items.len() != ndim {
-                return Err(syn(l, format!("expected {ndim} space directions (vectors or `none`), found {}", items.len())));
+                return Err(syn(
+                    l,
+                    format!(
+                        "expected {ndim} space directions (vectors or `none`), found {}",
+                        items.len()
+                    ),
+                ));
             }
             let mut out = Vec::new();
             for it in items {
-                out.push(vector(&it).ok_or_else(|| syn(l, format!("expected `(x,y,z)` or `none`, found `{it}`")))?);
+                out.push(vector(&it).ok_or_else(|| {
+                    syn(l, format!("expected `(x,y,z)` or `none`, found `{it}`"))
+                })?);
             }
             Some(out)
         }
         None => None,
     };
-    let kinds: Option<Vec<String>> = get("kinds").map(|(_, v)| v.split_whitespace().map(|s| s.to_ascii_lowercase()).collect());
+    let kinds: Option<Vec<String>> = get("kinds").map(|(_, v)| {
+        v.split_whitespace()
+            .map(|s| s.to_ascii_lowercase())
+            .collect()
+    });
     let spatial: Vec<usize> = if let Some(d) = &dirs {
         (0..ndim).filter(|&a| d[a].is_some()).collect()
     } else if let Some(k) = kinds.as_ref().filter(|k| k.len() == ndim) {
-        let s: Vec<usize> = (0..ndim).filter(|&a| matches!(k[a].as_str(), "domain" | "space")).collect();
-        if s.is_empty() { (0..ndim.min(3)).collect() } else { s }
+        let s: Vec<usize> = (0..ndim)
+            .filter(|&a| matches!(k[a].as_str(), "domain" | "space"))
+            .collect();
+        if s.is_empty() {
+            (0..ndim.min(3)).collect()
+        } else {
+            s
+        }
     } else {
         (0..ndim.min(3)).collect()
     };
     if spatial.len() > 3 {
-        return Err(IoError::unsupported(path, format!("{} spatial axes (at most 3)", spatial.len())));
+        return Err(IoError::unsupported(
+            path,
+            format!("{} spatial axes (at most 3)", spatial.len()),
+        ));
     }
     let others: Vec<usize> = (0..ndim).filter(|a| !spatial.contains(a)).collect();
     // Non-spatial axes of size 1 are harmless; one trailing axis is a frame axis.
@@ -244,7 +320,13 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         for (i, &a) in spatial.iter().enumerate() {
             let v = d[a].as_deref().unwrap_or(&[]);
             if v.len() > 3 || v.is_empty() || sdim.is_some_and(|s| s != v.len()) {
-                return Err(IoError::unsupported(path, format!("space directions of dimension {} (3 at most, matching `space dimension`)", v.len())));
+                return Err(IoError::unsupported(
+                    path,
+                    format!(
+                        "space directions of dimension {} (3 at most, matching `space dimension`)",
+                        v.len()
+                    ),
+                ));
             }
             let mut c = [0.0; 3];
             c[..v.len()].copy_from_slice(v);
@@ -254,41 +336,69 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         let n = spatial.len();
         vecs[n..].copy_from_slice(&IDENTITY3[n..]);
         let (s, dir) = common::split_axes(vecs).ok_or_else(|| {
-            IoError::invalid(path, format!("space directions must be finite and non-zero, found {:?}", &vecs[..spatial.len()]))
+            IoError::invalid(
+                path,
+                format!(
+                    "space directions must be finite and non-zero, found {:?}",
+                    &vecs[..spatial.len()]
+                ),
+            )
         })?;
         spacing = s;
         direction = dir;
-        orientation = format!("NRRD space directions{}", space.as_ref().map(|s| format!(", space {s}")).unwrap_or_default());
+        orientation = format!(
+            "NRRD space directions{}",
+            space
+                .as_ref()
+                .map(|s| format!(", space {s}"))
+                .unwrap_or_default()
+        );
     } else if let Some((l, v)) = get("spacings") {
         let vals: Vec<&str> = v.split_whitespace().collect();
         if vals.len() != ndim {
             return Err(syn(l, format!("expected {ndim} spacings, found `{v}`")));
         }
         for (i, &a) in spatial.iter().enumerate() {
-            let s: f64 = vals[a].parse().map_err(|_| syn(l, format!("expected a number, found `{}`", vals[a])))?;
+            let s: f64 = vals[a]
+                .parse()
+                .map_err(|_| syn(l, format!("expected a number, found `{}`", vals[a])))?;
             if s.is_nan() {
                 continue; // NaN = unknown: keep 1
             }
             if !(s.is_finite() && s != 0.0) {
-                return Err(syn(l, format!("spacing of axis {a} must be finite and non-zero, found {s}")));
+                return Err(syn(
+                    l,
+                    format!("spacing of axis {a} must be finite and non-zero, found {s}"),
+                ));
             }
             if s < 0.0 {
                 direction[i][i] = -1.0;
-                notes.push(format!("negative spacing on axis {a}: read as a flipped direction"));
+                notes.push(format!(
+                    "negative spacing on axis {a}: read as a flipped direction"
+                ));
             }
             spacing[i] = s.abs();
         }
     }
     if let Some((l, v)) = get("space origin") {
-        let o = vector(v).flatten().ok_or_else(|| syn(l, format!("expected `(x,y,z)`, found `{v}`")))?;
+        let o = vector(v)
+            .flatten()
+            .ok_or_else(|| syn(l, format!("expected `(x,y,z)`, found `{v}`")))?;
         if o.len() > 3 || o.iter().any(|x| !x.is_finite()) {
-            return Err(syn(l, format!("space origin must have ≤ 3 finite components, found `{v}`")));
+            return Err(syn(
+                l,
+                format!("space origin must have ≤ 3 finite components, found `{v}`"),
+            ));
         }
         origin[..o.len()].copy_from_slice(&o);
     } else if let Some((_, v)) = get("axis mins") {
         let vals: Vec<&str> = v.split_whitespace().collect();
         for (i, &a) in spatial.iter().enumerate() {
-            if let Some(x) = vals.get(a).and_then(|t| t.parse::<f64>().ok()).filter(|x| x.is_finite()) {
+            if let Some(x) = vals
+                .get(a)
+                .and_then(|t| t.parse::<f64>().ok())
+                .filter(|x| x.is_finite())
+            {
                 origin[i] = x;
             }
         }
@@ -306,12 +416,16 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
 
     // Data location.
     let line_skip: usize = match get2("line skip", "lineskip") {
-        Some((l, v)) => v.parse().map_err(|_| syn(l, format!("line skip must be ≥ 0, found `{v}`")))?,
+        Some((l, v)) => v
+            .parse()
+            .map_err(|_| syn(l, format!("line skip must be ≥ 0, found `{v}`")))?,
         None => 0,
     };
     let byte_skip: i64 = match get2("byte skip", "byteskip") {
         Some((l, v)) => {
-            let s: i64 = v.parse().map_err(|_| syn(l, format!("byte skip must be an integer ≥ -1, found `{v}`")))?;
+            let s: i64 = v
+                .parse()
+                .map_err(|_| syn(l, format!("byte skip must be an integer ≥ -1, found `{v}`")))?;
             if s < -1 {
                 return Err(syn(l, format!("byte skip must be ≥ -1, found {s}")));
             }
@@ -322,7 +436,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let (data_bytes, file, mut offset) = match get2("data file", "datafile") {
         Some((l, v)) => {
             if v.starts_with("LIST") || v.split_whitespace().count() > 1 {
-                return Err(IoError::unsupported(path, format!("line {l}: multi-file data (`data file: {v}`)")));
+                return Err(IoError::unsupported(
+                    path,
+                    format!("line {l}: multi-file data (`data file: {v}`)"),
+                ));
             }
             let f = if Path::new(v).is_absolute() {
                 std::path::PathBuf::from(v)
@@ -335,20 +452,37 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         None => {
             let s = data_start.ok_or_else(|| {
-                IoError::invalid(path, "NRRD header has no blank line ending it and no `data file`")
+                IoError::invalid(
+                    path,
+                    "NRRD header has no blank line ending it and no `data file`",
+                )
             })?;
             (bytes, path.to_path_buf(), s)
         }
     };
     for _ in 0..line_skip {
-        match data_bytes[offset.min(data_bytes.len())..].iter().position(|&c| c == b'\n') {
+        match data_bytes[offset.min(data_bytes.len())..]
+            .iter()
+            .position(|&c| c == b'\n')
+        {
             Some(k) => offset += k + 1,
-            None => return Err(IoError::data(&file, offset as u64, format!("line skip {line_skip} passes the end of the file"))),
+            None => {
+                return Err(IoError::data(
+                    &file,
+                    offset as u64,
+                    format!("line skip {line_skip} passes the end of the file"),
+                ))
+            }
         }
     }
-    let count: u64 = dims.iter().map(|&d| d as u64).try_fold(frames as u64, |a, d| a.checked_mul(d))
+    let count: u64 = dims
+        .iter()
+        .map(|&d| d as u64)
+        .try_fold(frames as u64, |a, d| a.checked_mul(d))
         .ok_or_else(|| IoError::invalid(path, format!("sizes {sizes:?} overflow")))?;
-    let total = count.checked_mul(disk.size() as u64).ok_or_else(|| IoError::invalid(path, format!("sizes {sizes:?} overflow")))?;
+    let total = count
+        .checked_mul(disk.size() as u64)
+        .ok_or_else(|| IoError::invalid(path, format!("sizes {sizes:?} overflow")))?;
     let mut skip = 0u64;
     let (encoding, payload_bytes, payload_order) = match enc {
         Enc::Raw => {
@@ -365,14 +499,20 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         Enc::Gzip => {
             if byte_skip == -1 {
-                return Err(IoError::invalid(path, "byte skip -1 is only allowed with raw encoding"));
+                return Err(IoError::invalid(
+                    path,
+                    "byte skip -1 is only allowed with raw encoding",
+                ));
             }
             skip = byte_skip as u64;
             (Encoding::Gzip, data_bytes, order)
         }
         Enc::Text | Enc::Hex => {
-            let start = offset.saturating_add(byte_skip.max(0) as usize).min(data_bytes.len());
-            let n = usize::try_from(count).map_err(|_| IoError::invalid(path, "too many samples"))?;
+            let start = offset
+                .saturating_add(byte_skip.max(0) as usize)
+                .min(data_bytes.len());
+            let n =
+                usize::try_from(count).map_err(|_| IoError::invalid(path, "too many samples"))?;
             let v = if enc == Enc::Text {
                 common::parse_ascii(&file, &data_bytes, start, disk, n)?.0
             } else {
@@ -413,7 +553,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
 fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>, IoError> {
     let region = (b.len() - start.min(b.len())) as u64;
     if total > region / 2 {
-        return Err(IoError::data(file, start as u64, format!("hex data: expected {total} bytes ({} hex digits), only {region} characters remain", total * 2)));
+        return Err(IoError::data(
+            file,
+            start as u64,
+            format!(
+                "hex data: expected {total} bytes ({} hex digits), only {region} characters remain",
+                total * 2
+            ),
+        ));
     }
     let mut out = Vec::with_capacity(total as usize);
     let mut hi: Option<u8> = None;
@@ -426,7 +573,12 @@ fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>
         }
         let d = (c as char).to_digit(16).ok_or_else(|| {
             let (l, col) = common::line_col(b, start + i);
-            IoError::syntax(file, l, col, format!("expected a hex digit, found `{}`", c as char))
+            IoError::syntax(
+                file,
+                l,
+                col,
+                format!("expected a hex digit, found `{}`", c as char),
+            )
         })? as u8;
         match hi.take() {
             None => hi = Some(d),
@@ -434,7 +586,11 @@ fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>
         }
     }
     if (out.len() as u64) < total {
-        return Err(IoError::data(file, b.len() as u64, format!("hex data ends after {} of {total} bytes", out.len())));
+        return Err(IoError::data(
+            file,
+            b.len() as u64,
+            format!("hex data ends after {} of {total} bytes", out.len()),
+        ));
     }
     Ok(out)
 }
@@ -456,7 +612,11 @@ mod tests {
             let v = i * 7 - 20;
             macro_rules! put {
                 ($x:expr) => {
-                    if order == ByteOrder::Big { out.extend_from_slice(&$x.to_be_bytes()) } else { out.extend_from_slice(&$x.to_le_bytes()) }
+                    if order == ByteOrder::Big {
+                        out.extend_from_slice(&$x.to_be_bytes())
+                    } else {
+                        out.extend_from_slice(&$x.to_le_bytes())
+                    }
                 };
             }
             match t {
@@ -489,7 +649,18 @@ mod tests {
         }
     }
 
-    const ALL: [DiskType; 10] = [DiskType::I8, DiskType::U8, DiskType::I16, DiskType::U16, DiskType::I32, DiskType::U32, DiskType::I64, DiskType::U64, DiskType::F32, DiskType::F64];
+    const ALL: [DiskType; 10] = [
+        DiskType::I8,
+        DiskType::U8,
+        DiskType::I16,
+        DiskType::U16,
+        DiskType::I32,
+        DiskType::U32,
+        DiskType::I64,
+        DiskType::U64,
+        DiskType::F32,
+        DiskType::F64,
+    ];
 
     fn gz(b: &[u8]) -> Vec<u8> {
         use std::io::Write;
@@ -502,24 +673,36 @@ mod tests {
     fn every_type_order_and_encoding() {
         for t in ALL {
             for order in [ByteOrder::Little, ByteOrder::Big] {
-                let e = if order == ByteOrder::Big { "big" } else { "little" };
+                let e = if order == ByteOrder::Big {
+                    "big"
+                } else {
+                    "little"
+                };
                 let data = samples(t, order);
                 for enc in ["raw", "gzip", "text", "hex"] {
                     let mut f = hdr(type_name(t), enc, e, "spacings: 0.5 1 2").into_bytes();
                     match enc {
                         "raw" => f.extend_from_slice(&data),
                         "gzip" => f.extend_from_slice(&gz(&data)),
-                        "hex" => f.extend(data.iter().flat_map(|b| format!("{b:02x}\n").into_bytes())),
-                        _ => (0..12).for_each(|i| f.extend(format!("{} ", expected(t, i)).into_bytes())),
+                        "hex" => {
+                            f.extend(data.iter().flat_map(|b| format!("{b:02x}\n").into_bytes()))
+                        }
+                        _ => (0..12)
+                            .for_each(|i| f.extend(format!("{} ", expected(t, i)).into_bytes())),
                     }
                     let p = test_file("a.nrrd", &f);
-                    let l = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{t:?} {enc} {e}"));
+                    let l = load(&p, &LoadOptions::default())
+                        .unwrap_or_else(|e| panic!("{t:?} {enc} {e}"));
                     assert_eq!(l.field.dims(), [3, 2, 2]);
                     assert_eq!(l.field.spacing(), [0.5, 1.0, 2.0]);
                     assert_eq!(l.meta.stored_type_on_disk, t);
                     assert_eq!(l.field.voxel_type(), t.voxel_type());
                     for i in 0..12 {
-                        assert_eq!(l.field.voxels().get_f64(i), expected(t, i), "{t:?} {enc} {e} voxel {i}");
+                        assert_eq!(
+                            l.field.voxels().get_f64(i),
+                            expected(t, i),
+                            "{t:?} {enc} {e} voxel {i}"
+                        );
                     }
                 }
             }
@@ -540,10 +723,16 @@ mod tests {
         let l = load(&dir.join("d.nhdr"), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.spacing(), [2.0, 1.5, 3.0]);
         assert_eq!(l.field.origin(), [10.0, 20.0, -30.0]);
-        assert_eq!(l.field.direction(), [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert_eq!(
+            l.field.direction(),
+            [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+        );
         assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
         assert!(l.meta.orientation.contains("left-posterior-superior"));
-        assert_eq!(l.field.voxels(), &Voxels::I16((0..12).map(|i| expected(DiskType::I16, i) as i16).collect()));
+        assert_eq!(
+            l.field.voxels(),
+            &Voxels::I16((0..12).map(|i| expected(DiskType::I16, i) as i16).collect())
+        );
         // byte skip -1: data at the end.
         let h2 = h.replace("line skip: 1\nbyte skip: 3", "byte skip: -1");
         std::fs::write(dir.join("e.nhdr"), h2).unwrap();
@@ -556,10 +745,24 @@ mod tests {
         let mut f = b"NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 1 3\nkinds: space space space time\nencoding: raw\n\n".to_vec();
         f.extend(0u8..12);
         let p = test_file("t.nrrd", &f);
-        let l = load(&p, &LoadOptions { frame: 2, ..Default::default() }).unwrap();
+        let l = load(
+            &p,
+            &LoadOptions {
+                frame: 2,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(l.meta.dims4, vec![2, 2, 1, 3]);
         assert_eq!(l.field.voxels(), &Voxels::U8(vec![8, 9, 10, 11]));
-        assert!(load(&p, &LoadOptions { frame: 3, ..Default::default() }).is_err());
+        assert!(load(
+            &p,
+            &LoadOptions {
+                frame: 3,
+                ..Default::default()
+            }
+        )
+        .is_err());
         let mut f = b"NRRD0004\ntype: uint8\ndimension: 2\nsizes: 2 3\nencoding: raw\n\n".to_vec();
         f.extend(0u8..6);
         let l = load(&test_file("i.nrrd", &f), &LoadOptions::default()).unwrap();
@@ -577,13 +780,18 @@ mod tests {
         let case = |h: String, d: &[u8]| {
             let mut f = h.into_bytes();
             f.extend_from_slice(d);
-            load(&test_file("bad.nrrd", &f), &LoadOptions::default()).unwrap_err().to_string()
+            load(&test_file("bad.nrrd", &f), &LoadOptions::default())
+                .unwrap_err()
+                .to_string()
         };
         let e = case(hdr("short", "raw", "little", ""), &data[..20]);
         assert!(e.contains("truncated") && e.contains("bad.nrrd"), "{e}");
         let e = case(hdr("short", "gzip", "little", ""), &gz(&data)[..20]);
         assert!(e.contains("inflate"), "{e}");
-        let e = case(hdr("short", "gzip", "little", ""), b"not gzip at all........");
+        let e = case(
+            hdr("short", "gzip", "little", ""),
+            b"not gzip at all........",
+        );
         assert!(e.contains("gzip"), "{e}");
         let e = case(hdr("short", "bzip2", "little", ""), &data);
         assert!(e.contains("unsupported"), "{e}");
@@ -591,17 +799,35 @@ mod tests {
         assert!(e.contains("unknown encoding") && e.contains(":7:"), "{e}");
         let e = case(hdr("quaternion", "raw", "little", ""), &data);
         assert!(e.contains("unknown type"), "{e}");
-        let e = case(hdr("short", "raw", "little", "").replace("3 2 2", "3 0 2"), &data);
+        let e = case(
+            hdr("short", "raw", "little", "").replace("3 2 2", "3 0 2"),
+            &data,
+        );
         assert!(e.contains("sizes"), "{e}");
-        let e = case(hdr("short", "raw", "little", "").replace("3 2 2", "4294967296 4294967296 4294967296"), &data);
+        let e = case(
+            hdr("short", "raw", "little", "").replace("3 2 2", "4294967296 4294967296 4294967296"),
+            &data,
+        );
         assert!(e.contains("overflow"), "{e}");
-        let e = case(hdr("short", "gzip", "little", "").replace("3 2 2", "100000 100000 10"), &gz(&data));
+        let e = case(
+            hdr("short", "gzip", "little", "").replace("3 2 2", "100000 100000 10"),
+            &gz(&data),
+        );
         assert!(e.contains("cannot inflate") || e.contains("cap"), "{e}");
         let e = case(hdr("short", "raw", "little", "spacings: 1 0 1"), &data);
         assert!(e.contains("spacing"), "{e}");
-        let e = case(hdr("short", "text", "little", ""), b"1 2 3 x 5 6 7 8 9 10 11 12");
-        assert!(e.contains("expected a number") && e.contains(":9:7:"), "{e}");
-        let e = case(hdr("uchar", "text", "little", ""), b"1 2 3 300 5 6 7 8 9 10 11 12");
+        let e = case(
+            hdr("short", "text", "little", ""),
+            b"1 2 3 x 5 6 7 8 9 10 11 12",
+        );
+        assert!(
+            e.contains("expected a number") && e.contains(":9:7:"),
+            "{e}"
+        );
+        let e = case(
+            hdr("uchar", "text", "little", ""),
+            b"1 2 3 300 5 6 7 8 9 10 11 12",
+        );
         assert!(e.contains("range"), "{e}");
     }
 
@@ -610,20 +836,53 @@ mod tests {
         let mut f = hdr("short", "raw", "little", "").into_bytes();
         f.extend_from_slice(&samples(DiskType::I16, ByteOrder::Little));
         let p = test_file("c.nrrd", &f);
-        let e = load(&p, &LoadOptions { max_bytes: Some(10), ..Default::default() }).unwrap_err();
-        assert!(matches!(e, IoError::TooLarge { needed: 24, cap: 10, .. }), "{e}");
+        let e = load(
+            &p,
+            &LoadOptions {
+                max_bytes: Some(10),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                IoError::TooLarge {
+                    needed: 24,
+                    cap: 10,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let yes = || true;
-        let e = load(&p, &LoadOptions { cancel: Some(&yes), ..Default::default() }).unwrap_err();
+        let e = load(
+            &p,
+            &LoadOptions {
+                cancel: Some(&yes),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
         assert!(matches!(e, IoError::Cancelled { .. }), "{e}");
         let last = std::sync::Mutex::new(0.0f32);
         let pr = |x: f32| *last.lock().unwrap() = x;
-        load(&p, &LoadOptions { progress: Some(&pr), ..Default::default() }).unwrap();
+        load(
+            &p,
+            &LoadOptions {
+                progress: Some(&pr),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(*last.lock().unwrap(), 1.0);
     }
 
     #[test]
     fn nan_voxels_are_kept_and_reported() {
-        let mut f = b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n\n".to_vec();
+        let mut f =
+            b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n\n"
+                .to_vec();
         f.extend_from_slice(&f32::NAN.to_le_bytes());
         f.extend_from_slice(&2.5f32.to_le_bytes());
         let l = load(&test_file("n.nrrd", &f), &LoadOptions::default()).unwrap();
@@ -635,7 +894,13 @@ mod tests {
     #[test]
     fn fuzz_nrrd() {
         let data = samples(DiskType::I16, ByteOrder::Little);
-        let mut raw = hdr("short", "raw", "little", "space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (1,2,3)").into_bytes();
+        let mut raw = hdr(
+            "short",
+            "raw",
+            "little",
+            "space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (1,2,3)",
+        )
+        .into_bytes();
         raw.extend_from_slice(&data);
         fuzz("f.nrrd", &raw, 300, 1, &[]);
         let mut g = hdr("short", "gzip", "little", "spacings: 1 1 1").into_bytes();

@@ -45,10 +45,19 @@ impl Default for RawParams {
 
 pub(crate) fn parse(path: &Path, r: &RawParams) -> Result<Parsed, IoError> {
     if r.dims.contains(&0) || r.frames == 0 {
-        return Err(IoError::invalid(path, format!("raw dims {:?} × {} frames: every size must be ≥ 1", r.dims, r.frames)));
+        return Err(IoError::invalid(
+            path,
+            format!(
+                "raw dims {:?} × {} frames: every size must be ≥ 1",
+                r.dims, r.frames
+            ),
+        ));
     }
     if r.spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-        return Err(IoError::invalid(path, format!("raw spacing must be finite and > 0, got {:?}", r.spacing)));
+        return Err(IoError::invalid(
+            path,
+            format!("raw spacing must be finite and > 0, got {:?}", r.spacing),
+        ));
     }
     let bytes = common::map_file(path)?;
     let offset = usize::try_from(r.header_offset).unwrap_or(usize::MAX);
@@ -59,7 +68,10 @@ pub(crate) fn parse(path: &Path, r: &RawParams) -> Result<Parsed, IoError> {
         .and_then(|n| n.checked_add(offset));
     if let Some(need) = need {
         if bytes.len() > need {
-            notes.push(format!("{} byte(s) after the data ignored", bytes.len() - need));
+            notes.push(format!(
+                "{} byte(s) after the data ignored",
+                bytes.len() - need
+            ));
         }
     }
     Ok(Parsed {
@@ -99,17 +111,38 @@ mod tests {
             b.extend_from_slice(&v.to_be_bytes());
         }
         let p = test_file("x.raw", &b);
-        let rp = RawParams { dims: [2, 2, 1], frames: 2, voxel_type: DiskType::I16, byte_order: ByteOrder::Big, spacing: [1.0, 2.0, 3.0], origin: [1.0, 1.0, 1.0], header_offset: 5 };
-        let o = LoadOptions { raw: Some(rp), frame: 1, ..Default::default() };
+        let rp = RawParams {
+            dims: [2, 2, 1],
+            frames: 2,
+            voxel_type: DiskType::I16,
+            byte_order: ByteOrder::Big,
+            spacing: [1.0, 2.0, 3.0],
+            origin: [1.0, 1.0, 1.0],
+            header_offset: 5,
+        };
+        let o = LoadOptions {
+            raw: Some(rp),
+            frame: 1,
+            ..Default::default()
+        };
         let l = load(&p, &o).unwrap();
         assert_eq!(l.field.voxels(), &Voxels::I16(vec![5, 6, 7, 8]));
         assert_eq!(l.field.spacing(), [1.0, 2.0, 3.0]);
         assert_eq!(l.meta.format, Format::Raw);
         // Too short for the stated dims.
-        let o = LoadOptions { raw: Some(RawParams { dims: [3, 2, 2], ..rp }), ..Default::default() };
+        let o = LoadOptions {
+            raw: Some(RawParams {
+                dims: [3, 2, 2],
+                ..rp
+            }),
+            ..Default::default()
+        };
         assert!(load(&p, &o).unwrap_err().to_string().contains("truncated"));
         // Without params a .raw file is a clear error.
-        assert!(load(&p, &LoadOptions::default()).unwrap_err().to_string().contains("raw parameters"));
+        assert!(load(&p, &LoadOptions::default())
+            .unwrap_err()
+            .to_string()
+            .contains("raw parameters"));
         let s = ron_like(&rp);
         let back: RawParams = serde_json::from_str(&s).unwrap();
         assert_eq!(back, rp);
@@ -125,15 +158,35 @@ mod tests {
         let mut rng = Rng(99);
         for _ in 0..300 {
             let rp = RawParams {
-                dims: [rng.below(9), rng.below(9), if rng.below(4) == 0 { usize::MAX / 2 } else { rng.below(5) }],
+                dims: [
+                    rng.below(9),
+                    rng.below(9),
+                    if rng.below(4) == 0 {
+                        usize::MAX / 2
+                    } else {
+                        rng.below(5)
+                    },
+                ],
                 frames: rng.below(3),
-                voxel_type: [DiskType::U8, DiskType::I16, DiskType::F64, DiskType::U32][rng.below(4)],
-                byte_order: if rng.below(2) == 0 { ByteOrder::Big } else { ByteOrder::Little },
+                voxel_type: [DiskType::U8, DiskType::I16, DiskType::F64, DiskType::U32]
+                    [rng.below(4)],
+                byte_order: if rng.below(2) == 0 {
+                    ByteOrder::Big
+                } else {
+                    ByteOrder::Little
+                },
                 spacing: [1.0, [0.0, -1.0, f64::NAN, 2.0][rng.below(4)], 1.0],
                 origin: [0.0; 3],
                 header_offset: [0, 3, 70, u64::MAX][rng.below(4)],
             };
-            let _ = load(&p, &LoadOptions { raw: Some(rp), frame: rng.below(3), ..Default::default() });
+            let _ = load(
+                &p,
+                &LoadOptions {
+                    raw: Some(rp),
+                    frame: rng.below(3),
+                    ..Default::default()
+                },
+            );
         }
     }
 }

@@ -24,7 +24,8 @@ pub fn save_nrrd(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), IoE
         .to_string_lossy()
         .into_owned();
     let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    let res = write_to(field, &tmp, gzip).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
+    let res = write_to(field, &tmp, gzip)
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
     if res.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -38,7 +39,14 @@ pub fn nrrd_header(field: &ScalarField, gzip: bool) -> String {
     let o = field.origin();
     let r = field.direction();
     let dirs: Vec<String> = (0..3)
-        .map(|c| format!("({:?},{:?},{:?})", r[0][c] * s[c], r[1][c] * s[c], r[2][c] * s[c]))
+        .map(|c| {
+            format!(
+                "({:?},{:?},{:?})",
+                r[0][c] * s[c],
+                r[1][c] * s[c],
+                r[2][c] * s[c]
+            )
+        })
         .collect();
     format!(
         "NRRD0004\n# Written by voxflow\ntype: {}\ndimension: 3\nspace dimension: 3\nsizes: {} {} {}\n\
@@ -60,7 +68,8 @@ fn write_to(field: &ScalarField, tmp: &Path, gzip: bool) -> Result<(), IoError> 
     let err = |e| IoError::os(tmp, e);
     let file = std::fs::File::create(tmp).map_err(err)?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-    w.write_all(nrrd_header(field, gzip).as_bytes()).map_err(err)?;
+    w.write_all(nrrd_header(field, gzip).as_bytes())
+        .map_err(err)?;
     // `as_bytes` is the native-endian storage; the header names the host's order.
     let data = field.voxels().as_bytes();
     let mut w = if gzip {
@@ -72,7 +81,9 @@ fn write_to(field: &ScalarField, tmp: &Path, gzip: bool) -> Result<(), IoError> 
         w
     };
     w.flush().map_err(err)?;
-    let file = w.into_inner().map_err(|e| IoError::os(tmp, e.into_error()))?;
+    let file = w
+        .into_inner()
+        .map_err(|e| IoError::os(tmp, e.into_error()))?;
     file.sync_all().map_err(err)?;
     Ok(())
 }
@@ -85,14 +96,33 @@ mod tests {
     use crate::data::{ScalarField, Voxels};
 
     fn fields() -> Vec<ScalarField> {
-        let g = |v: Voxels| ScalarField::new([3, 2, 2], [0.1, 0.7, 3.3], [-1.5, 1e-7, 123.456], v).unwrap();
+        let g = |v: Voxels| {
+            ScalarField::new([3, 2, 2], [0.1, 0.7, 3.3], [-1.5, 1e-7, 123.456], v).unwrap()
+        };
         vec![
             g(Voxels::U8((0..12).map(|i| (i * 21) as u8).collect())),
             g(Voxels::U16((0..12).map(|i| (i * 5000) as u16).collect())),
-            g(Voxels::I16((0..12).map(|i| (i * 3000 - 16000) as i16).collect())),
-            g(Voxels::F32((0..12).map(|i| (i as f32 - 5.5) * 1e-3).chain([]).collect())),
-            g(Voxels::F32(vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, f32::MIN_POSITIVE, f32::MAX, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]))
-                .with_direction([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
+            g(Voxels::I16(
+                (0..12).map(|i| (i * 3000 - 16000) as i16).collect(),
+            )),
+            g(Voxels::F32(
+                (0..12).map(|i| (i as f32 - 5.5) * 1e-3).chain([]).collect(),
+            )),
+            g(Voxels::F32(vec![
+                f32::NAN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                -0.0,
+                f32::MIN_POSITIVE,
+                f32::MAX,
+                1.0,
+                2.0,
+                3.0,
+                4.0,
+                5.0,
+                6.0,
+            ]))
+            .with_direction([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
         ]
     }
 
@@ -107,7 +137,11 @@ mod tests {
                 assert_eq!(l.field.spacing(), f.spacing());
                 assert_eq!(l.field.origin(), f.origin());
                 assert_eq!(l.field.direction(), f.direction());
-                assert_eq!(l.field.voxels().as_bytes(), f.voxels().as_bytes(), "gzip {gzip}");
+                assert_eq!(
+                    l.field.voxels().as_bytes(),
+                    f.voxels().as_bytes(),
+                    "gzip {gzip}"
+                );
                 // No temp file left behind.
                 let n = std::fs::read_dir(p.parent().unwrap()).unwrap().count();
                 assert_eq!(n, 1);
@@ -118,9 +152,14 @@ mod tests {
     #[test]
     fn oblique_geometry_round_trips_closely() {
         let (c, s) = (0.3f64.cos(), 0.3f64.sin());
-        let f = ScalarField::new([2, 2, 2], [2.0, 2.0, 2.2], [1.0, 2.0, 3.0], Voxels::U8(vec![1; 8]))
-            .unwrap()
-            .with_direction([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]);
+        let f = ScalarField::new(
+            [2, 2, 2],
+            [2.0, 2.0, 2.2],
+            [1.0, 2.0, 3.0],
+            Voxels::U8(vec![1; 8]),
+        )
+        .unwrap()
+        .with_direction([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]);
         let p = test_file("o.nrrd", b"");
         save_nrrd(&f, &p, false).unwrap();
         let l = load(&p, &LoadOptions::default()).unwrap();
@@ -135,7 +174,9 @@ mod tests {
     #[test]
     fn unwritable_target_is_an_error() {
         let f = &fields()[0];
-        let e = save_nrrd(f, Path::new("/nonexistent-dir/x.nrrd"), false).unwrap_err().to_string();
+        let e = save_nrrd(f, Path::new("/nonexistent-dir/x.nrrd"), false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("nonexistent-dir"), "{e}");
     }
 }

@@ -49,9 +49,14 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         return Err(syn(1, "expected `# vtk DataFile Version x.y`".into()));
     }
     let (_, p2) = common::next_line(b, pos).ok_or_else(|| syn(2, "missing title line".into()))?;
-    let (l3, p3) = common::next_line(b, p2).ok_or_else(|| syn(3, "missing ASCII/BINARY line".into()))?;
+    let (l3, p3) =
+        common::next_line(b, p2).ok_or_else(|| syn(3, "missing ASCII/BINARY line".into()))?;
     pos = p3;
-    let binary = match String::from_utf8_lossy(l3).trim().to_ascii_uppercase().as_str() {
+    let binary = match String::from_utf8_lossy(l3)
+        .trim()
+        .to_ascii_uppercase()
+        .as_str()
+    {
         "ASCII" => false,
         "BINARY" => true,
         o => return Err(syn(3, format!("expected ASCII or BINARY, found `{o}`"))),
@@ -71,24 +76,41 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
             let v: Option<Vec<f64>> = t[1..].iter().map(|x| x.parse().ok()).collect();
             match v {
                 Some(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
-                _ => Err(syn(lineno, format!("expected `{kw}` and {n} numbers, found `{}`", text.trim()))),
+                _ => Err(syn(
+                    lineno,
+                    format!("expected `{kw}` and {n} numbers, found `{}`", text.trim()),
+                )),
             }
         };
         match kw.to_ascii_uppercase().as_str() {
-            "DATASET" if t.get(1).map(|s| s.to_ascii_uppercase()) != Some("STRUCTURED_POINTS".into()) => {
-                return Err(IoError::unsupported(path, format!("line {lineno}: `{}` (only DATASET STRUCTURED_POINTS)", text.trim())));
+            "DATASET"
+                if t.get(1).map(|s| s.to_ascii_uppercase()) != Some("STRUCTURED_POINTS".into()) =>
+            {
+                return Err(IoError::unsupported(
+                    path,
+                    format!(
+                        "line {lineno}: `{}` (only DATASET STRUCTURED_POINTS)",
+                        text.trim()
+                    ),
+                ));
             }
             "DIMENSIONS" => {
                 let v = nums(3)?;
                 if v.iter().any(|&x| x < 1.0 || x.fract() != 0.0 || x > 1e12) {
-                    return Err(syn(lineno, format!("dimensions must be integers ≥ 1, found `{}`", text.trim())));
+                    return Err(syn(
+                        lineno,
+                        format!("dimensions must be integers ≥ 1, found `{}`", text.trim()),
+                    ));
                 }
                 dims = Some([v[0] as usize, v[1] as usize, v[2] as usize]);
             }
             "SPACING" | "ASPECT_RATIO" => {
                 let v = nums(3)?;
                 if v.iter().any(|&x| x <= 0.0) {
-                    return Err(syn(lineno, format!("spacing must be > 0, found `{}`", text.trim())));
+                    return Err(syn(
+                        lineno,
+                        format!("spacing must be > 0, found `{}`", text.trim()),
+                    ));
                 }
                 spacing = [v[0], v[1], v[2]];
             }
@@ -101,13 +123,27 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 npoints = Some(v[0] as usize);
             }
             "CELL_DATA" if npoints.is_none() => {
-                return Err(IoError::unsupported(path, format!("line {lineno}: CELL_DATA before POINT_DATA (cell-centred data)")));
+                return Err(IoError::unsupported(
+                    path,
+                    format!("line {lineno}: CELL_DATA before POINT_DATA (cell-centred data)"),
+                ));
             }
             "SCALARS" => {
-                let ty = t.get(2).and_then(|s| legacy_type(s)).ok_or_else(|| syn(lineno, format!("expected `SCALARS name type [ncomp]` with a numeric type, found `{}`", text.trim())))?;
+                let ty = t.get(2).and_then(|s| legacy_type(s)).ok_or_else(|| {
+                    syn(
+                        lineno,
+                        format!(
+                            "expected `SCALARS name type [ncomp]` with a numeric type, found `{}`",
+                            text.trim()
+                        ),
+                    )
+                })?;
                 if let Some(nc) = t.get(3) {
                     if *nc != "1" {
-                        return Err(IoError::unsupported(path, format!("line {lineno}: SCALARS with {nc} components")));
+                        return Err(IoError::unsupported(
+                            path,
+                            format!("line {lineno}: SCALARS with {nc} components"),
+                        ));
                     }
                 }
                 let mut start = pos;
@@ -118,30 +154,49 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 break;
             }
             "FIELD" => {
-                let (al, an) = common::next_line(b, pos).ok_or_else(|| syn(lineno + 1, "FIELD without arrays".into()))?;
+                let (al, an) = common::next_line(b, pos)
+                    .ok_or_else(|| syn(lineno + 1, "FIELD without arrays".into()))?;
                 lineno += 1;
                 let at = String::from_utf8_lossy(al);
                 let a: Vec<&str> = at.split_whitespace().collect();
                 if a.len() != 4 || a[1] != "1" {
-                    return Err(IoError::unsupported(path, format!("line {lineno}: FIELD array `{}` (only a first array of 1 component)", at.trim())));
+                    return Err(IoError::unsupported(
+                        path,
+                        format!(
+                            "line {lineno}: FIELD array `{}` (only a first array of 1 component)",
+                            at.trim()
+                        ),
+                    ));
                 }
-                let ty = legacy_type(a[3]).ok_or_else(|| syn(lineno, format!("unknown type `{}`", a[3])))?;
+                let ty = legacy_type(a[3])
+                    .ok_or_else(|| syn(lineno, format!("unknown type `{}`", a[3])))?;
                 notes.push(format!("FIELD array `{}` read as the scalars", a[0]));
                 found = Some((ty, an));
                 break;
             }
             "VECTORS" | "NORMALS" | "TENSORS" | "COLOR_SCALARS" | "TEXTURE_COORDINATES" => {
-                return Err(IoError::unsupported(path, format!("line {lineno}: {kw} before the SCALARS (only scalar data is read)")));
+                return Err(IoError::unsupported(
+                    path,
+                    format!("line {lineno}: {kw} before the SCALARS (only scalar data is read)"),
+                ));
             }
             _ => {}
         }
     }
     let dims = dims.ok_or_else(|| IoError::invalid(path, "no DIMENSIONS line"))?;
-    let (disk, start) = found.ok_or_else(|| IoError::invalid(path, "no POINT_DATA SCALARS array"))?;
-    let n = crate::data::checked_voxel_count(dims).ok_or_else(|| IoError::invalid(path, format!("DIMENSIONS {dims:?} overflow")))?;
+    let (disk, start) =
+        found.ok_or_else(|| IoError::invalid(path, "no POINT_DATA SCALARS array"))?;
+    let n = crate::data::checked_voxel_count(dims)
+        .ok_or_else(|| IoError::invalid(path, format!("DIMENSIONS {dims:?} overflow")))?;
     if let Some(np) = npoints {
         if np != n {
-            return Err(IoError::invalid(path, format!("POINT_DATA {np} does not match DIMENSIONS {} = {n}", common::dims_str(&dims))));
+            return Err(IoError::invalid(
+                path,
+                format!(
+                    "POINT_DATA {np} does not match DIMENSIONS {} = {n}",
+                    common::dims_str(&dims)
+                ),
+            ));
         }
     }
     if disk == DiskType::I64 || disk == DiskType::U64 {
@@ -164,7 +219,14 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         direction: IDENTITY3,
         orientation: "none".into(),
         rescale: None,
-        payload: Payload { bytes: payload, offset, encoding: Encoding::Raw, skip: 0, order, file: path.to_path_buf() },
+        payload: Payload {
+            bytes: payload,
+            offset,
+            encoding: Encoding::Raw,
+            skip: 0,
+            order,
+            file: path.to_path_buf(),
+        },
         notes,
     })
 }
@@ -179,7 +241,10 @@ struct Tag {
 
 impl Tag {
     fn get(&self, k: &str) -> Option<&str> {
-        self.attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str())
+        self.attrs
+            .iter()
+            .find(|(a, _)| a == k)
+            .map(|(_, v)| v.as_str())
     }
 }
 
@@ -188,13 +253,21 @@ fn find_tag(b: &[u8], from: usize, to: usize, name: &str) -> Option<Tag> {
     let pat = format!("<{name}");
     let mut i = from;
     while i < to {
-        let k = b[i..to].windows(pat.len()).position(|w| w == pat.as_bytes())? + i;
+        let k = b[i..to]
+            .windows(pat.len())
+            .position(|w| w == pat.as_bytes())?
+            + i;
         let after = b.get(k + pat.len()).copied().unwrap_or(b'>');
         if after.is_ascii_whitespace() || after == b'>' || after == b'/' {
             let close = b[k..to].iter().position(|&c| c == b'>')? + k;
             let inner = String::from_utf8_lossy(&b[k + pat.len()..close]).into_owned();
             let empty = inner.trim_end().ends_with('/');
-            return Some(Tag { attrs: attrs(&inner), start: k, end: close + 1, empty });
+            return Some(Tag {
+                attrs: attrs(&inner),
+                start: k,
+                end: close + 1,
+                empty,
+            });
         }
         i = k + 1;
     }
@@ -207,7 +280,9 @@ fn attrs(s: &str) -> Vec<(String, String)> {
     while let Some(eq) = rest.find('=') {
         let key = rest[..eq].trim().to_string();
         let after = rest[eq + 1..].trim_start();
-        let Some(q) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else { break };
+        let Some(q) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else {
+            break;
+        };
         let Some(end) = after[1..].find(q) else { break };
         out.push((key, after[1..1 + end].to_string()));
         rest = &after[end + 2..];
@@ -234,12 +309,20 @@ fn xml_type(s: &str) -> Option<DiskType> {
 /// Decodes base64 that may be several padded pieces back to back (VTK encodes the block
 /// header and the data separately when compressing).
 fn base64_pieces(file: &Path, at: usize, text: &[u8]) -> Result<Vec<u8>, IoError> {
-    use base64::engine::{general_purpose::GeneralPurpose, DecodePaddingMode, GeneralPurposeConfig};
+    use base64::engine::{
+        general_purpose::GeneralPurpose, DecodePaddingMode, GeneralPurposeConfig,
+    };
     let eng = GeneralPurpose::new(
         &base64::alphabet::STANDARD,
-        GeneralPurposeConfig::new().with_decode_padding_mode(DecodePaddingMode::Indifferent).with_decode_allow_trailing_bits(true),
+        GeneralPurposeConfig::new()
+            .with_decode_padding_mode(DecodePaddingMode::Indifferent)
+            .with_decode_allow_trailing_bits(true),
     );
-    let clean: Vec<u8> = text.iter().copied().filter(|c| !c.is_ascii_whitespace()).collect();
+    let clean: Vec<u8> = text
+        .iter()
+        .copied()
+        .filter(|c| !c.is_ascii_whitespace())
+        .collect();
     let mut out = Vec::with_capacity(clean.len() / 4 * 3 + 3);
     let mut s = 0;
     while s < clean.len() {
@@ -250,7 +333,13 @@ fn base64_pieces(file: &Path, at: usize, text: &[u8]) -> Result<Vec<u8>, IoError
         while e < clean.len() && clean[e] == b'=' {
             e += 1;
         }
-        eng.decode_vec(&clean[s..e], &mut out).map_err(|err| IoError::data(file, at as u64, format!("base64 data does not decode: {err}")))?;
+        eng.decode_vec(&clean[s..e], &mut out).map_err(|err| {
+            IoError::data(
+                file,
+                at as u64,
+                format!("base64 data does not decode: {err}"),
+            )
+        })?;
         s = e;
     }
     Ok(out)
@@ -263,9 +352,19 @@ enum Block {
     Owned(Vec<u8>),
 }
 
-fn read_block(file: &Path, at: usize, raw: &[u8], hs: usize, order: ByteOrder, zlib: bool, expected: usize) -> Result<Block, IoError> {
+fn read_block(
+    file: &Path,
+    at: usize,
+    raw: &[u8],
+    hs: usize,
+    order: ByteOrder,
+    zlib: bool,
+    expected: usize,
+) -> Result<Block, IoError> {
     let word = |i: usize| -> Result<u64, IoError> {
-        let s = raw.get(i * hs..(i + 1) * hs).ok_or_else(|| IoError::data(file, (at + i * hs) as u64, "truncated block header"))?;
+        let s = raw
+            .get(i * hs..(i + 1) * hs)
+            .ok_or_else(|| IoError::data(file, (at + i * hs) as u64, "truncated block header"))?;
         let mut a = [0u8; 8];
         if order == ByteOrder::Big {
             a[8 - hs..].copy_from_slice(s);
@@ -278,10 +377,21 @@ fn read_block(file: &Path, at: usize, raw: &[u8], hs: usize, order: ByteOrder, z
     if !zlib {
         let n = word(0)?;
         if n != expected as u64 {
-            return Err(IoError::data(file, at as u64, format!("data block holds {n} bytes, the extent and type need {expected}")));
+            return Err(IoError::data(
+                file,
+                at as u64,
+                format!("data block holds {n} bytes, the extent and type need {expected}"),
+            ));
         }
         if raw.len() < hs + expected {
-            return Err(IoError::data(file, (at + hs) as u64, format!("truncated: expected {expected} bytes of data, {} remain", raw.len().saturating_sub(hs))));
+            return Err(IoError::data(
+                file,
+                (at + hs) as u64,
+                format!(
+                    "truncated: expected {expected} bytes of data, {} remain",
+                    raw.len().saturating_sub(hs)
+                ),
+            ));
         }
         return Ok(Block::Range(hs, hs + expected));
     }
@@ -289,22 +399,48 @@ fn read_block(file: &Path, at: usize, raw: &[u8], hs: usize, order: ByteOrder, z
     let bs = word(1)? as usize;
     let last = word(2)? as usize;
     if nb == 0 || bs == 0 || nb > raw.len() / hs {
-        return Err(IoError::data(file, at as u64, format!("compressed header: {nb} blocks of {bs} bytes is impossible here")));
+        return Err(IoError::data(
+            file,
+            at as u64,
+            format!("compressed header: {nb} blocks of {bs} bytes is impossible here"),
+        ));
     }
     let last_size = if last == 0 { bs } else { last };
-    let total = (nb - 1).checked_mul(bs).and_then(|t| t.checked_add(last_size));
+    let total = (nb - 1)
+        .checked_mul(bs)
+        .and_then(|t| t.checked_add(last_size));
     if total != Some(expected) {
-        return Err(IoError::data(file, at as u64, format!("compressed blocks hold {total:?} bytes, the extent and type need {expected}")));
+        return Err(IoError::data(
+            file,
+            at as u64,
+            format!("compressed blocks hold {total:?} bytes, the extent and type need {expected}"),
+        ));
     }
     let mut pos = hs * (3 + nb);
     let mut out = Vec::with_capacity(expected.min(raw.len().saturating_mul(1032)));
     for k in 0..nb {
         let c = word(3 + k)? as usize;
-        let end = pos.checked_add(c).filter(|&e| e <= raw.len()).ok_or_else(|| IoError::data(file, (at + pos) as u64, format!("compressed block {k} ({c} bytes) runs past the end of the data")))?;
+        let end = pos
+            .checked_add(c)
+            .filter(|&e| e <= raw.len())
+            .ok_or_else(|| {
+                IoError::data(
+                    file,
+                    (at + pos) as u64,
+                    format!("compressed block {k} ({c} bytes) runs past the end of the data"),
+                )
+            })?;
         let want = if k + 1 == nb { last_size } else { bs };
         let v = common::inflate_capped(file, at + pos, &raw[pos..end], want)?;
         if v.len() != want {
-            return Err(IoError::data(file, (at + pos) as u64, format!("compressed block {k} inflates to {} bytes, expected {want}", v.len())));
+            return Err(IoError::data(
+                file,
+                (at + pos) as u64,
+                format!(
+                    "compressed block {k} inflates to {} bytes, expected {want}",
+                    v.len()
+                ),
+            ));
         }
         out.extend_from_slice(&v);
         pos = end;
@@ -322,61 +458,112 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         let (l, c) = lc(pos);
         IoError::syntax(path, l, c, m)
     };
-    let vf = find_tag(b, 0, hend, "VTKFile").ok_or_else(|| IoError::invalid(path, "no <VTKFile> element"))?;
+    let vf = find_tag(b, 0, hend, "VTKFile")
+        .ok_or_else(|| IoError::invalid(path, "no <VTKFile> element"))?;
     match vf.get("type") {
         Some("ImageData") => {}
-        t => return Err(IoError::unsupported(path, format!("VTKFile type {t:?} (only ImageData)"))),
+        t => {
+            return Err(IoError::unsupported(
+                path,
+                format!("VTKFile type {t:?} (only ImageData)"),
+            ))
+        }
     }
     let order = match vf.get("byte_order").unwrap_or("LittleEndian") {
         "LittleEndian" => ByteOrder::Little,
         "BigEndian" => ByteOrder::Big,
-        o => return Err(bad(vf.start, format!("byte_order must be LittleEndian or BigEndian, found `{o}`"))),
+        o => {
+            return Err(bad(
+                vf.start,
+                format!("byte_order must be LittleEndian or BigEndian, found `{o}`"),
+            ))
+        }
     };
     let hs = match vf.get("header_type").unwrap_or("UInt32") {
         "UInt32" => 4,
         "UInt64" => 8,
-        o => return Err(bad(vf.start, format!("header_type must be UInt32 or UInt64, found `{o}`"))),
+        o => {
+            return Err(bad(
+                vf.start,
+                format!("header_type must be UInt32 or UInt64, found `{o}`"),
+            ))
+        }
     };
     let zlib = match vf.get("compressor") {
         None | Some("") => false,
         Some("vtkZLibDataCompressor") => true,
-        Some(c) => return Err(IoError::unsupported(path, format!("compressor {c} (only vtkZLibDataCompressor)"))),
+        Some(c) => {
+            return Err(IoError::unsupported(
+                path,
+                format!("compressor {c} (only vtkZLibDataCompressor)"),
+            ))
+        }
     };
-    let im = find_tag(b, vf.end, hend, "ImageData").ok_or_else(|| IoError::invalid(path, "no <ImageData> element"))?;
+    let im = find_tag(b, vf.end, hend, "ImageData")
+        .ok_or_else(|| IoError::invalid(path, "no <ImageData> element"))?;
     let nums = |t: &Tag, k: &str, n: usize| -> Result<Option<Vec<f64>>, IoError> {
         match t.get(k) {
             None => Ok(None),
             Some(v) => match common::parse_f64s(v) {
                 Some(x) if x.len() == n && x.iter().all(|y| y.is_finite()) => Ok(Some(x)),
-                _ => Err(bad(t.start, format!("{k} must be {n} finite numbers, found `{v}`"))),
+                _ => Err(bad(
+                    t.start,
+                    format!("{k} must be {n} finite numbers, found `{v}`"),
+                )),
             },
         }
     };
-    let ext = nums(&im, "WholeExtent", 6)?.ok_or_else(|| bad(im.start, "ImageData lacks WholeExtent".into()))?;
+    let ext = nums(&im, "WholeExtent", 6)?
+        .ok_or_else(|| bad(im.start, "ImageData lacks WholeExtent".into()))?;
     let mut dims = [0usize; 3];
     for a in 0..3 {
         let (lo, hi) = (ext[2 * a], ext[2 * a + 1]);
         if lo.fract() != 0.0 || hi.fract() != 0.0 || hi < lo || hi - lo > 1e12 {
-            return Err(bad(im.start, format!("WholeExtent must be integer pairs lo ≤ hi, found {ext:?}")));
+            return Err(bad(
+                im.start,
+                format!("WholeExtent must be integer pairs lo ≤ hi, found {ext:?}"),
+            ));
         }
         dims[a] = (hi - lo) as usize + 1;
     }
-    let spacing = nums(&im, "Spacing", 3)?.map(|v| [v[0], v[1], v[2]]).unwrap_or([1.0; 3]);
-    let o = nums(&im, "Origin", 3)?.map(|v| [v[0], v[1], v[2]]).unwrap_or([0.0; 3]);
-    let direction = nums(&im, "Direction", 9)?.map(|v| [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]]).unwrap_or(IDENTITY3);
-    let shift = [ext[0] * spacing[0], ext[2] * spacing[1], ext[4] * spacing[2]];
+    let spacing = nums(&im, "Spacing", 3)?
+        .map(|v| [v[0], v[1], v[2]])
+        .unwrap_or([1.0; 3]);
+    let o = nums(&im, "Origin", 3)?
+        .map(|v| [v[0], v[1], v[2]])
+        .unwrap_or([0.0; 3]);
+    let direction = nums(&im, "Direction", 9)?
+        .map(|v| [[v[0], v[1], v[2]], [v[3], v[4], v[5]], [v[6], v[7], v[8]]])
+        .unwrap_or(IDENTITY3);
+    let shift = [
+        ext[0] * spacing[0],
+        ext[2] * spacing[1],
+        ext[4] * spacing[2],
+    ];
     let origin = [0, 1, 2].map(|r| o[r] + (0..3).map(|c| direction[r][c] * shift[c]).sum::<f64>());
-    let piece = find_tag(b, im.end, hend, "Piece").ok_or_else(|| IoError::invalid(path, "no <Piece> element"))?;
+    let piece = find_tag(b, im.end, hend, "Piece")
+        .ok_or_else(|| IoError::invalid(path, "no <Piece> element"))?;
     if find_tag(b, piece.end, hend, "Piece").is_some() {
         return Err(IoError::unsupported(path, "more than one Piece"));
     }
     if let Some(pe) = nums(&piece, "Extent", 6)? {
         if pe != ext {
-            return Err(IoError::unsupported(path, format!("Piece Extent {pe:?} differs from WholeExtent {ext:?}")));
+            return Err(IoError::unsupported(
+                path,
+                format!("Piece Extent {pe:?} differs from WholeExtent {ext:?}"),
+            ));
         }
     }
     let pd = find_tag(b, piece.end, hend, "PointData");
-    let pd_end = pd.as_ref().and_then(|t| b[t.end..hend].windows(12).position(|w| w == b"</PointData>").map(|k| k + t.end)).unwrap_or(hend);
+    let pd_end = pd
+        .as_ref()
+        .and_then(|t| {
+            b[t.end..hend]
+                .windows(12)
+                .position(|w| w == b"</PointData>")
+                .map(|k| k + t.end)
+        })
+        .unwrap_or(hend);
     let mut arrays = Vec::new();
     if let Some(pd) = &pd {
         if !pd.empty {
@@ -387,7 +574,9 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
             }
         }
     }
-    let want_name = pd.as_ref().and_then(|t| t.get("Scalars").map(|s| s.to_string()));
+    let want_name = pd
+        .as_ref()
+        .and_then(|t| t.get("Scalars").map(|s| s.to_string()));
     let one = |t: &&Tag| t.get("NumberOfComponents").unwrap_or("1") == "1";
     let arr = match &want_name {
         Some(n) => arrays.iter().find(|t| t.get("Name") == Some(n.as_str())),
@@ -395,20 +584,41 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
     }
     .or_else(|| arrays.iter().find(one))
     .ok_or_else(|| {
-        if find_tag(b, piece.end, hend, "CellData").map(|t| !t.empty).unwrap_or(false) && arrays.is_empty() {
+        if find_tag(b, piece.end, hend, "CellData")
+            .map(|t| !t.empty)
+            .unwrap_or(false)
+            && arrays.is_empty()
+        {
             IoError::unsupported(path, "only CellData arrays (cell-centred data)")
         } else {
             IoError::invalid(path, "no 1-component PointData DataArray")
         }
     })?;
     if !one(&arr) {
-        return Err(IoError::unsupported(path, format!("array {:?} has {} components", arr.get("Name"), arr.get("NumberOfComponents").unwrap_or("?"))));
+        return Err(IoError::unsupported(
+            path,
+            format!(
+                "array {:?} has {} components",
+                arr.get("Name"),
+                arr.get("NumberOfComponents").unwrap_or("?")
+            ),
+        ));
     }
     let tname = arr.get("type").unwrap_or("");
-    let disk = xml_type(tname).ok_or_else(|| bad(arr.start, format!("unknown DataArray type `{tname}`")))?;
-    let n = crate::data::checked_voxel_count(dims).ok_or_else(|| IoError::invalid(path, "extent overflows"))?;
-    let expected = n.checked_mul(disk.size()).ok_or_else(|| IoError::invalid(path, "extent overflows"))?;
-    let content_end = |from: usize| b[from..hend].windows(12).position(|w| w == b"</DataArray>").map(|k| k + from).unwrap_or(hend);
+    let disk = xml_type(tname)
+        .ok_or_else(|| bad(arr.start, format!("unknown DataArray type `{tname}`")))?;
+    let n = crate::data::checked_voxel_count(dims)
+        .ok_or_else(|| IoError::invalid(path, "extent overflows"))?;
+    let expected = n
+        .checked_mul(disk.size())
+        .ok_or_else(|| IoError::invalid(path, "extent overflows"))?;
+    let content_end = |from: usize| {
+        b[from..hend]
+            .windows(12)
+            .position(|w| w == b"</DataArray>")
+            .map(|k| k + from)
+            .unwrap_or(hend)
+    };
     let mut notes = Vec::new();
     if let Some(name) = arr.get("Name") {
         notes.push(format!("array `{name}`"));
@@ -426,30 +636,74 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
             }
         }
         "appended" => {
-            let ap = appended.ok_or_else(|| bad(arr.start, "format=\"appended\" but no <AppendedData>".into()))?;
-            let at = find_tag(b, ap, b.len(), "AppendedData").ok_or_else(|| bad(ap, "malformed <AppendedData>".into()))?;
-            let us = b[at.end..].iter().position(|&c| c == b'_').map(|k| k + at.end + 1).ok_or_else(|| bad(at.end, "AppendedData lacks its `_` marker".into()))?;
-            let off: usize = arr.get("offset").unwrap_or("0").trim().parse().map_err(|_| bad(arr.start, format!("bad offset {:?}", arr.get("offset"))))?;
-            let start = us.checked_add(off).filter(|&s| s <= b.len()).ok_or_else(|| IoError::data(path, us as u64, format!("appended offset {off} is past the end of the file")))?;
+            let ap = appended.ok_or_else(|| {
+                bad(
+                    arr.start,
+                    "format=\"appended\" but no <AppendedData>".into(),
+                )
+            })?;
+            let at = find_tag(b, ap, b.len(), "AppendedData")
+                .ok_or_else(|| bad(ap, "malformed <AppendedData>".into()))?;
+            let us = b[at.end..]
+                .iter()
+                .position(|&c| c == b'_')
+                .map(|k| k + at.end + 1)
+                .ok_or_else(|| bad(at.end, "AppendedData lacks its `_` marker".into()))?;
+            let off: usize = arr
+                .get("offset")
+                .unwrap_or("0")
+                .trim()
+                .parse()
+                .map_err(|_| bad(arr.start, format!("bad offset {:?}", arr.get("offset"))))?;
+            let start = us
+                .checked_add(off)
+                .filter(|&s| s <= b.len())
+                .ok_or_else(|| {
+                    IoError::data(
+                        path,
+                        us as u64,
+                        format!("appended offset {off} is past the end of the file"),
+                    )
+                })?;
             match at.get("encoding").unwrap_or("raw") {
                 "raw" => match read_block(path, start, &b[start..], hs, order, zlib, expected)? {
                     Block::Range(s, _) => (bytes, start + s, order, Some(order)),
                     Block::Owned(v) => (Bytes::Owned(v), 0, order, Some(order)),
                 },
                 "base64" => {
-                    let end = b[start..].iter().position(|&c| c == b'<').map(|k| k + start).unwrap_or(b.len());
+                    let end = b[start..]
+                        .iter()
+                        .position(|&c| c == b'<')
+                        .map(|k| k + start)
+                        .unwrap_or(b.len());
                     let dec = base64_pieces(path, start, &b[start..end])?;
                     match read_block(path, start, &dec, hs, order, zlib, expected)? {
-                        Block::Range(s, e) => (Bytes::Owned(dec[s..e].to_vec()), 0, order, Some(order)),
+                        Block::Range(s, e) => {
+                            (Bytes::Owned(dec[s..e].to_vec()), 0, order, Some(order))
+                        }
                         Block::Owned(v) => (Bytes::Owned(v), 0, order, Some(order)),
                     }
                 }
-                e => return Err(bad(at.start, format!("AppendedData encoding must be raw or base64, found `{e}`"))),
+                e => {
+                    return Err(bad(
+                        at.start,
+                        format!("AppendedData encoding must be raw or base64, found `{e}`"),
+                    ))
+                }
             }
         }
-        f => return Err(bad(arr.start, format!("DataArray format must be ascii, binary or appended, found `{f}`"))),
+        f => {
+            return Err(bad(
+                arr.start,
+                format!("DataArray format must be ascii, binary or appended, found `{f}`"),
+            ))
+        }
     };
-    let orientation = if direction == IDENTITY3 { "none".to_string() } else { "VTK ImageData Direction".to_string() };
+    let orientation = if direction == IDENTITY3 {
+        "none".to_string()
+    } else {
+        "VTK ImageData Direction".to_string()
+    };
     Ok(Parsed {
         format: Format::Vti,
         dims,
@@ -461,7 +715,14 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         direction,
         orientation,
         rescale: None,
-        payload: Payload { bytes: payload, offset, encoding: Encoding::Raw, skip: 0, order: porder, file: path.to_path_buf() },
+        payload: Payload {
+            bytes: payload,
+            offset,
+            encoding: Encoding::Raw,
+            skip: 0,
+            order: porder,
+            file: path.to_path_buf(),
+        },
         notes,
     })
 }
@@ -489,14 +750,32 @@ mod tests {
             assert_eq!(l.field.spacing(), [0.5, 2.0, 1.0]);
             assert_eq!(l.field.origin(), [1.0, 2.0, 3.0]);
         }
-        let mut s = h.replace("{MODE}", "BINARY").replace("float", "short").into_bytes();
+        let mut s = h
+            .replace("{MODE}", "BINARY")
+            .replace("float", "short")
+            .into_bytes();
         s.extend([1i16, 2, 3, 4, 5, -6].iter().flat_map(|v| v.to_be_bytes()));
         let l = load(&test_file("s.vtk", &s), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.voxels(), &Voxels::I16(vec![1, 2, 3, 4, 5, -6]));
         assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
-        let e = load(&test_file("t.vtk", &s[..s.len() - 3]), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file("t.vtk", &s[..s.len() - 3]),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("truncated"), "{e}");
-        let e = load(&test_file("t.vtk", h.replace("{MODE}", "ASCII").replace("POINT_DATA 6", "POINT_DATA 7").as_bytes()), &LoadOptions::default()).unwrap_err().to_string();
+        let e = load(
+            &test_file(
+                "t.vtk",
+                h.replace("{MODE}", "ASCII")
+                    .replace("POINT_DATA 6", "POINT_DATA 7")
+                    .as_bytes(),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("POINT_DATA"), "{e}");
         fuzz("f.vtk", &bin, 300, 31, &[]);
         fuzz("g.vtk", &a, 300, 32, &[]);
@@ -511,7 +790,13 @@ mod tests {
 
     /// A block as VTK writes it: uncompressed `[n][data]` or zlib with 2 blocks.
     fn block(data: &[u8], z: bool, big: bool) -> (Vec<u8>, Vec<u8>) {
-        let w = |x: u32| if big { x.to_be_bytes() } else { x.to_le_bytes() };
+        let w = |x: u32| {
+            if big {
+                x.to_be_bytes()
+            } else {
+                x.to_le_bytes()
+            }
+        };
         if !z {
             return (w(data.len() as u32).to_vec(), data.to_vec());
         }
@@ -528,10 +813,23 @@ mod tests {
     }
 
     fn vti(format: &str, z: bool, big: bool, enc: &str) -> Vec<u8> {
-        let data: Vec<u8> = VALS.iter().flat_map(|v| if big { v.to_be_bytes() } else { v.to_le_bytes() }).collect();
+        let data: Vec<u8> = VALS
+            .iter()
+            .flat_map(|v| {
+                if big {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                }
+            })
+            .collect();
         let (h, d) = block(&data, z, big);
         let b64 = |x: &[u8]| base64::engine::general_purpose::STANDARD.encode(x);
-        let comp = if z { " compressor=\"vtkZLibDataCompressor\"" } else { "" };
+        let comp = if z {
+            " compressor=\"vtkZLibDataCompressor\""
+        } else {
+            ""
+        };
         let bo = if big { "BigEndian" } else { "LittleEndian" };
         let mut out = format!(
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"{bo}\" header_type=\"UInt32\"{comp}>\n\
@@ -572,12 +870,16 @@ mod tests {
         }
         all.push(vti("ascii", false, false, ""));
         for f in &all {
-            let l = load(&test_file("a.vti", f), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}\n{}", String::from_utf8_lossy(f)));
+            let l = load(&test_file("a.vti", f), &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{e}\n{}", String::from_utf8_lossy(f)));
             assert_eq!(l.field.voxels(), &Voxels::F32(VALS.to_vec()));
             assert_eq!(l.field.dims(), [3, 2, 1]);
             // Origin + D·(extent start · spacing): D maps i → (0,1,0)·0.5, k → z·2
             assert_eq!(l.field.origin(), [10.0, 20.5, 32.0]);
-            assert_eq!(l.field.direction(), [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+            assert_eq!(
+                l.field.direction(),
+                [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+            );
         }
         // Joint base64 of header + data (meshio's uncompressed layout).
         let data: Vec<u8> = VALS.iter().flat_map(|v| v.to_le_bytes()).collect();
@@ -587,7 +889,13 @@ mod tests {
         let start = f.find("format=\"binary\" offset=\"0\">").unwrap() + 27;
         let end = start + f[start..].find("</DataArray>").unwrap();
         let g = format!("{}{}{}", &f[..start], joint, &f[end..]);
-        assert_eq!(load(&test_file("j.vti", g.as_bytes()), &LoadOptions::default()).unwrap().field.voxels(), &Voxels::F32(VALS.to_vec()));
+        assert_eq!(
+            load(&test_file("j.vti", g.as_bytes()), &LoadOptions::default())
+                .unwrap()
+                .field
+                .voxels(),
+            &Voxels::F32(VALS.to_vec())
+        );
         for (i, f) in all.iter().enumerate() {
             fuzz("f.vti", f, 120, 40 + i as u64, &[]);
         }

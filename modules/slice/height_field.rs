@@ -12,8 +12,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{Mesh, Renderable, ScalarField, SurfaceColoring, SurfaceRenderable};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
 };
 
 use super::plane::{Plane, PlaneSpec};
@@ -48,7 +48,9 @@ impl Default for HeightFieldParams {
 
 impl ParamRules for HeightFieldParams {
     fn validate(&self) -> Result<(), ParamError> {
-        self.plane.validate().map_err(|e| ParamError::new("plane", e))?;
+        self.plane
+            .validate()
+            .map_err(|e| ParamError::new("plane", e))?;
         if let Some(k) = self.scale {
             if !k.is_finite() {
                 return Err(ParamError::new("scale", "must be finite"));
@@ -57,24 +59,43 @@ impl ParamRules for HeightFieldParams {
         if self.resolution.iter().any(|&r| r == 1 || r > MAX_RES) {
             return Err(ParamError::new(
                 "resolution",
-                format!("each side must be 0 (auto) or 2 – {MAX_RES}, got {:?}", self.resolution),
+                format!(
+                    "each side must be 0 (auto) or 2 – {MAX_RES}, got {:?}",
+                    self.resolution
+                ),
             ));
         }
         Ok(())
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "plane", doc: "Ortho(axis, position) | Vectors(a, v1, v2) | OriginNormal(origin, normal)" },
-            ParamDoc { name: "scale", doc: "k in x + k·f·n (finite), or None for auto" },
-            ParamDoc { name: "resolution", doc: "(nu, nv): 0 = auto, else 2 – 4096" },
-            ParamDoc { name: "two_sided", doc: "true | false" },
+            ParamDoc {
+                name: "plane",
+                doc: "Ortho(axis, position) | Vectors(a, v1, v2) | OriginNormal(origin, normal)",
+            },
+            ParamDoc {
+                name: "scale",
+                doc: "k in x + k·f·n (finite), or None for auto",
+            },
+            ParamDoc {
+                name: "resolution",
+                doc: "(nu, nv): 0 = auto, else 2 – 4096",
+            },
+            ParamDoc {
+                name: "two_sided",
+                doc: "true | false",
+            },
         ]
     }
 }
 
 /// Grid resolution that gives about one sample per voxel along each plane direction.
 pub fn auto_resolution(field: &ScalarField, plane: &Plane) -> [usize; 2] {
-    let h = field.spacing().iter().copied().fold(f64::INFINITY, f64::min);
+    let h = field
+        .spacing()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
     let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     [plane.v1, plane.v2].map(|v| ((len(v) / h).ceil() as usize + 1).clamp(2, 1024))
 }
@@ -125,13 +146,19 @@ pub fn height_field(field: &ScalarField, plane: &Plane, res: [usize; 2], k: f64)
     for j in 0..nv {
         for i in 0..nu {
             let Some(c) = pos(i, j) else { continue };
-            let du = match (i.checked_sub(1).and_then(|a| pos(a, j)), (i + 1 < nu).then(|| pos(i + 1, j)).flatten()) {
+            let du = match (
+                i.checked_sub(1).and_then(|a| pos(a, j)),
+                (i + 1 < nu).then(|| pos(i + 1, j)).flatten(),
+            ) {
                 (Some(a), Some(b)) => sub(b, a),
                 (None, Some(b)) => sub(b, c),
                 (Some(a), None) => sub(c, a),
                 (None, None) => plane.v1,
             };
-            let dv = match (j.checked_sub(1).and_then(|a| pos(i, a)), (j + 1 < nv).then(|| pos(i, j + 1)).flatten()) {
+            let dv = match (
+                j.checked_sub(1).and_then(|a| pos(i, a)),
+                (j + 1 < nv).then(|| pos(i, j + 1)).flatten(),
+            ) {
                 (Some(a), Some(b)) => sub(b, a),
                 (None, Some(b)) => sub(b, c),
                 (Some(a), None) => sub(c, a),
@@ -139,28 +166,46 @@ pub fn height_field(field: &ScalarField, plane: &Plane, res: [usize; 2], k: f64)
             };
             let m = cross(du, dv);
             let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
-            normals.push(if l > 0.0 { m.map(|v| (v / l) as f32) } else { n.map(|v| v as f32) });
+            normals.push(if l > 0.0 {
+                m.map(|v| (v / l) as f32)
+            } else {
+                n.map(|v| v as f32)
+            });
         }
     }
     // PASS 4: two CCW triangles per complete cell.
     let mut indices = Vec::new();
     for j in 0..nv - 1 {
         for i in 0..nu - 1 {
-            let q = [vid[j * nu + i], vid[j * nu + i + 1], vid[(j + 1) * nu + i + 1], vid[(j + 1) * nu + i]];
+            let q = [
+                vid[j * nu + i],
+                vid[j * nu + i + 1],
+                vid[(j + 1) * nu + i + 1],
+                vid[(j + 1) * nu + i],
+            ];
             if q.contains(&u32::MAX) {
                 continue;
             }
             indices.extend_from_slice(&[q[0], q[1], q[2], q[0], q[2], q[3]]);
         }
     }
-    Mesh { positions, normals, indices, scalars: Some(scalars) }
+    Mesh {
+        positions,
+        normals,
+        indices,
+        scalars: Some(scalars),
+    }
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// The `slice.height_field` module.
@@ -176,7 +221,12 @@ impl NodeModule for HeightField {
             doc: "A slice displaced along its normal by k·f, colour-coded and lit (carpet plot).",
             inputs: vec![
                 PortSpec::input("field", PortType::Field, "the field to sample"),
-                PortSpec::input("colormap", PortType::Colormap, "colours of f (optional: grey when absent)").optional(),
+                PortSpec::input(
+                    "colormap",
+                    PortType::Colormap,
+                    "colours of f (optional: grey when absent)",
+                )
+                .optional(),
             ],
             outputs: vec![
                 PortSpec::output("surface", PortType::Scene, "the lit surface, for a viewer"),
@@ -189,14 +239,24 @@ impl NodeModule for HeightField {
         let field = inputs.field("field")?;
         let plane = p.plane.resolve(field)?;
         let auto = auto_resolution(field, &plane);
-        let res = [0, 1].map(|a| if p.resolution[a] == 0 { auto[a] } else { p.resolution[a] });
+        let res = [0, 1].map(|a| {
+            if p.resolution[a] == 0 {
+                auto[a]
+            } else {
+                p.resolution[a]
+            }
+        });
         let k = p.scale.unwrap_or_else(|| auto_scale(field, &plane));
         let mesh = Arc::new(height_field(field, &plane, res, k));
         let coloring = match inputs.opt_colormap("colormap") {
             Some(tf) => SurfaceColoring::Mapped(tf.clone()),
             None => SurfaceColoring::Solid([0.8, 0.8, 0.8]),
         };
-        let r = Renderable::Surface(SurfaceRenderable { mesh: mesh.clone(), coloring, two_sided: p.two_sided });
+        let r = Renderable::Surface(SurfaceRenderable {
+            mesh: mesh.clone(),
+            coloring,
+            two_sided: p.two_sided,
+        });
         Ok(Outputs::new()
             .with("surface", Value::Scene(Arc::new(r)))
             .with("mesh", Value::Mesh(mesh)))
@@ -216,7 +276,12 @@ mod tests {
     #[test]
     fn vertices_are_displaced_by_k_f_along_the_normal() {
         let f = ramp();
-        let plane = PlaneSpec::Ortho { axis: Axis::Z, position: 0.5 }.resolve(&f).unwrap();
+        let plane = PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 0.5,
+        }
+        .resolve(&f)
+        .unwrap();
         let m = height_field(&f, &plane, [5, 5], 0.1);
         assert_eq!(m.vertex_count(), 25);
         assert_eq!(m.triangle_count(), 32);
@@ -236,7 +301,12 @@ mod tests {
     #[test]
     fn triangles_face_the_plane_normal() {
         let f = ramp();
-        let plane = PlaneSpec::Ortho { axis: Axis::Z, position: 0.0 }.resolve(&f).unwrap();
+        let plane = PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 0.0,
+        }
+        .resolve(&f)
+        .unwrap();
         let m = height_field(&f, &plane, [4, 3], 0.0);
         for t in m.triangles() {
             let [a, b, c] = t.map(|i| m.positions[i as usize].map(|v| v as f64));
@@ -248,7 +318,11 @@ mod tests {
     #[test]
     fn samples_outside_the_domain_are_dropped() {
         let f = ramp();
-        let plane = Plane { a: [-1.0, 0.0, 0.0], v1: [3.0, 0.0, 0.0], v2: [0.0, 2.0, 0.0] };
+        let plane = Plane {
+            a: [-1.0, 0.0, 0.0],
+            v1: [3.0, 0.0, 0.0],
+            v2: [0.0, 2.0, 0.0],
+        };
         let m = height_field(&f, &plane, [4, 3], 1.0);
         // λ = 0 lies at x = −1 (outside); the other three columns are inside.
         assert_eq!(m.vertex_count(), 9);

@@ -20,14 +20,19 @@ pub struct ObliqueParams {
 impl Default for ObliqueParams {
     fn default() -> Self {
         ObliqueParams {
-            plane: PlaneSpec::OriginNormal { origin: [0.0; 3], normal: [1.0, 1.0, 1.0] },
+            plane: PlaneSpec::OriginNormal {
+                origin: [0.0; 3],
+                normal: [1.0, 1.0, 1.0],
+            },
         }
     }
 }
 
 impl ParamRules for ObliqueParams {
     fn validate(&self) -> Result<(), ParamError> {
-        self.plane.validate().map_err(|e| ParamError::new("plane", e))
+        self.plane
+            .validate()
+            .map_err(|e| ParamError::new("plane", e))
     }
     fn docs() -> Vec<ParamDoc> {
         vec![ParamDoc {

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{Renderable, SliceRenderable};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
 };
 
 use super::plane::{Axis, PlaneSpec};
@@ -30,8 +30,14 @@ impl ParamRules for OrthoParams {
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "axis", doc: "X | Y | Z" },
-            ParamDoc { name: "position", doc: "world coordinate along the axis, within the field's bounds" },
+            ParamDoc {
+                name: "axis",
+                doc: "X | Y | Z",
+            },
+            ParamDoc {
+                name: "position",
+                doc: "world coordinate along the axis, within the field's bounds",
+            },
         ]
     }
 }
@@ -40,9 +46,17 @@ pub(crate) fn slice_ports() -> (Vec<PortSpec>, Vec<PortSpec>) {
     (
         vec![
             PortSpec::input("field", PortType::Field, "the field to slice"),
-            PortSpec::input("colormap", PortType::Colormap, "colours applied after interpolation"),
+            PortSpec::input(
+                "colormap",
+                PortType::Colormap,
+                "colours applied after interpolation",
+            ),
         ],
-        vec![PortSpec::output("slice", PortType::Scene, "the slice, for a viewer")],
+        vec![PortSpec::output(
+            "slice",
+            PortType::Scene,
+            "the slice, for a viewer",
+        )],
     )
 }
 
@@ -50,7 +64,13 @@ pub(crate) fn make_slice(spec: &PlaneSpec, inputs: &Inputs) -> Result<Outputs, N
     let field = inputs.field("field")?.clone();
     let colormap = inputs.colormap("colormap")?.clone();
     let plane = spec.resolve(&field)?;
-    let r = Renderable::Slice(SliceRenderable { field, colormap, a: plane.a, v1: plane.v1, v2: plane.v2 });
+    let r = Renderable::Slice(SliceRenderable {
+        field,
+        colormap,
+        a: plane.a,
+        v1: plane.v1,
+        v2: plane.v2,
+    });
     Ok(Outputs::new().with("slice", Value::Scene(Arc::new(r))))
 }
 
@@ -72,6 +92,12 @@ impl NodeModule for OrthoSlice {
         }
     }
     fn run(p: &OrthoParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
-        make_slice(&PlaneSpec::Ortho { axis: p.axis, position: p.position }, inputs)
+        make_slice(
+            &PlaneSpec::Ortho {
+                axis: p.axis,
+                position: p.position,
+            },
+            inputs,
+        )
     }
 }

@@ -29,14 +29,21 @@ pub enum PlaneSpec {
     /// Perpendicular to a grid axis at a world coordinate along it.
     Ortho { axis: Axis, position: f64 },
     /// `a + λ·v1 + μ·v2` directly (world units; λ, μ ∈ [0, 1]).
-    Vectors { a: [f64; 3], v1: [f64; 3], v2: [f64; 3] },
+    Vectors {
+        a: [f64; 3],
+        v1: [f64; 3],
+        v2: [f64; 3],
+    },
     /// Through `origin` with `normal`; the drawn square covers the field's cross-section.
     OriginNormal { origin: [f64; 3], normal: [f64; 3] },
 }
 
 impl Default for PlaneSpec {
     fn default() -> Self {
-        PlaneSpec::Ortho { axis: Axis::Z, position: 0.0 }
+        PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 0.0,
+        }
     }
 }
 
@@ -55,7 +62,11 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     a.map(|v| v * s)
@@ -89,7 +100,7 @@ impl PlaneSpec {
                     return Err("a, v1, v2 must be finite".into());
                 }
                 let n = norm(cross(*v1, *v2));
-                if !(n > 1e-12 * norm(*v1).max(norm(*v2)).powi(2)) || n == 0.0 {
+                if n <= 1e-12 * norm(*v1).max(norm(*v2)).powi(2) || n.is_nan() {
                     return Err("v1 and v2 must span a plane (non-zero, not parallel)".into());
                 }
             }
@@ -157,7 +168,11 @@ impl PlaneSpec {
                 let c = sub(centre, scale(n, dist));
                 let size = 2.0 * half_diag;
                 let a = sub(c, scale([u[0] + w[0], u[1] + w[1], u[2] + w[2]], half_diag));
-                Ok(Plane { a, v1: scale(u, size), v2: scale(w, size) })
+                Ok(Plane {
+                    a,
+                    v1: scale(u, size),
+                    v2: scale(w, size),
+                })
             }
         }
     }
@@ -169,32 +184,58 @@ mod tests {
     use voxflow::data::Voxels;
 
     fn field() -> ScalarField {
-        ScalarField::new([3, 4, 5], [1.0, 2.0, 0.5], [0.0, -1.0, 2.0], Voxels::U8(vec![0; 60])).unwrap()
+        ScalarField::new(
+            [3, 4, 5],
+            [1.0, 2.0, 0.5],
+            [0.0, -1.0, 2.0],
+            Voxels::U8(vec![0; 60]),
+        )
+        .unwrap()
     }
 
     #[test]
     fn ortho_covers_the_cross_section() {
-        let p = PlaneSpec::Ortho { axis: Axis::Y, position: 3.0 }.resolve(&field()).unwrap();
+        let p = PlaneSpec::Ortho {
+            axis: Axis::Y,
+            position: 3.0,
+        }
+        .resolve(&field())
+        .unwrap();
         assert_eq!(p.a, [0.0, 3.0, 2.0]);
         assert_eq!(p.v1, [2.0, 0.0, 0.0]);
         assert_eq!(p.v2, [0.0, 0.0, 2.0]);
-        assert!(PlaneSpec::Ortho { axis: Axis::Z, position: 9.0 }.resolve(&field()).is_err());
+        assert!(PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 9.0
+        }
+        .resolve(&field())
+        .is_err());
     }
 
     #[test]
     fn origin_normal_contains_origin_and_is_perpendicular() {
-        let spec = PlaneSpec::OriginNormal { origin: [1.0, 2.0, 3.0], normal: [1.0, 1.0, 0.5] };
+        let spec = PlaneSpec::OriginNormal {
+            origin: [1.0, 2.0, 3.0],
+            normal: [1.0, 1.0, 0.5],
+        };
         let p = spec.resolve(&field()).unwrap();
         let n = [1.0, 1.0, 0.5];
         assert!(dot(p.v1, n).abs() < 1e-9 && dot(p.v2, n).abs() < 1e-9);
         assert!(dot(sub(p.a, [1.0, 2.0, 3.0]), n).abs() < 1e-9);
-        let far = PlaneSpec::OriginNormal { origin: [100.0, 0.0, 0.0], normal: [1.0, 0.0, 0.0] };
+        let far = PlaneSpec::OriginNormal {
+            origin: [100.0, 0.0, 0.0],
+            normal: [1.0, 0.0, 0.0],
+        };
         assert!(far.resolve(&field()).is_err());
     }
 
     #[test]
     fn degenerate_vectors_rejected() {
-        let s = PlaneSpec::Vectors { a: [0.0; 3], v1: [1.0, 0.0, 0.0], v2: [2.0, 0.0, 0.0] };
+        let s = PlaneSpec::Vectors {
+            a: [0.0; 3],
+            v1: [1.0, 0.0, 0.0],
+            v2: [2.0, 0.0, 0.0],
+        };
         assert!(s.validate().is_err());
     }
 }

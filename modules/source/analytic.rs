@@ -8,8 +8,8 @@
 use serde::{Deserialize, Serialize};
 use voxflow::data::{ScalarField, VoxelType};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
 };
 
 /// A Gaussian blob `amplitude · exp(−|p − centre|² / (2σ²))`.
@@ -33,12 +33,19 @@ pub enum Shape {
     Gaussians(Vec<Gaussian>),
     /// Smooth value noise in [−1, 1]: `octaves` octaves from `frequency` lattice cells per
     /// unit length, deterministic for a seed.
-    Noise { seed: u64, frequency: f64, octaves: u32 },
+    Noise {
+        seed: u64,
+        frequency: f64,
+        octaves: u32,
+    },
 }
 
 impl Default for Shape {
     fn default() -> Self {
-        Shape::MarschnerLobb { fm: 6.0, alpha: 0.25 }
+        Shape::MarschnerLobb {
+            fm: 6.0,
+            alpha: 0.25,
+        }
     }
 }
 
@@ -77,7 +84,10 @@ pub const MAX_VOXELS: usize = 1 << 31;
 impl ParamRules for AnalyticParams {
     fn validate(&self) -> Result<(), ParamError> {
         if self.dims.iter().any(|&d| d < 2) {
-            return Err(ParamError::new("dims", format!("each axis needs ≥ 2 samples, got {:?}", self.dims)));
+            return Err(ParamError::new(
+                "dims",
+                format!("each axis needs ≥ 2 samples, got {:?}", self.dims),
+            ));
         }
         match voxflow::data::checked_voxel_count(self.dims) {
             Some(n) if n <= MAX_VOXELS => {}
@@ -90,7 +100,10 @@ impl ParamRules for AnalyticParams {
         }
         let (lo, hi) = self.bounds;
         if (0..3).any(|a| !(lo[a].is_finite() && hi[a].is_finite() && lo[a] < hi[a])) {
-            return Err(ParamError::new("bounds", format!("need finite min < max per axis, got {:?}", self.bounds)));
+            return Err(ParamError::new(
+                "bounds",
+                format!("need finite min < max per axis, got {:?}", self.bounds),
+            ));
         }
         if !self.scale.is_finite() || !self.offset.is_finite() {
             return Err(ParamError::new("scale", "scale and offset must be finite"));
@@ -98,12 +111,18 @@ impl ParamRules for AnalyticParams {
         match &self.shape {
             Shape::Sphere { radius, centre } => {
                 if !(radius.is_finite() && *radius > 0.0) || centre.iter().any(|c| !c.is_finite()) {
-                    return Err(ParamError::new("shape", "sphere radius must be > 0 and centre finite"));
+                    return Err(ParamError::new(
+                        "shape",
+                        "sphere radius must be > 0 and centre finite",
+                    ));
                 }
             }
             Shape::MarschnerLobb { fm, alpha } => {
-                if !fm.is_finite() || !(alpha.is_finite() && *alpha >= 0.0) {
-                    return Err(ParamError::new("shape", "Marschner–Lobb needs finite fm and alpha ≥ 0"));
+                if !(fm.is_finite() && alpha.is_finite() && *alpha >= 0.0) {
+                    return Err(ParamError::new(
+                        "shape",
+                        "Marschner–Lobb needs finite fm and alpha ≥ 0",
+                    ));
                 }
             }
             Shape::Torus { major, minor } => {
@@ -112,13 +131,23 @@ impl ParamRules for AnalyticParams {
                 }
             }
             Shape::Gaussians(g) => {
-                if g.iter().any(|g| !(g.sigma.is_finite() && g.sigma > 0.0) || !g.amplitude.is_finite()) {
-                    return Err(ParamError::new("shape", "every Gaussian needs sigma > 0 and a finite amplitude"));
+                if g.iter()
+                    .any(|g| !(g.sigma.is_finite() && g.sigma > 0.0 && g.amplitude.is_finite()))
+                {
+                    return Err(ParamError::new(
+                        "shape",
+                        "every Gaussian needs sigma > 0 and a finite amplitude",
+                    ));
                 }
             }
-            Shape::Noise { frequency, octaves, .. } => {
+            Shape::Noise {
+                frequency, octaves, ..
+            } => {
                 if !(frequency.is_finite() && *frequency > 0.0) || *octaves == 0 || *octaves > 12 {
-                    return Err(ParamError::new("shape", "noise needs frequency > 0 and 1 – 12 octaves"));
+                    return Err(ParamError::new(
+                        "shape",
+                        "noise needs frequency > 0 and 1 – 12 octaves",
+                    ));
                 }
             }
         }
@@ -196,7 +225,11 @@ pub fn eval(shape: &Shape, p: [f64; 3]) -> f64 {
                 g.amplitude * (-d2 / (2.0 * g.sigma * g.sigma)).exp()
             })
             .sum(),
-        Shape::Noise { seed, frequency, octaves } => {
+        Shape::Noise {
+            seed,
+            frequency,
+            octaves,
+        } => {
             let (mut sum, mut amp, mut norm, mut freq) = (0.0, 1.0, 0.0, *frequency);
             for o in 0..*octaves {
                 sum += amp * value_noise(seed.wrapping_add(o as u64), p.map(|v| v * freq));
@@ -260,7 +293,10 @@ mod tests {
     #[test]
     fn generate_places_samples_on_the_bounds() {
         let p = AnalyticParams {
-            shape: Shape::Sphere { centre: [0.0; 3], radius: 0.5 },
+            shape: Shape::Sphere {
+                centre: [0.0; 3],
+                radius: 0.5,
+            },
             dims: [5, 5, 5],
             ..Default::default()
         };
@@ -285,7 +321,11 @@ mod tests {
 
     #[test]
     fn noise_is_deterministic_and_bounded() {
-        let s = Shape::Noise { seed: 7, frequency: 3.0, octaves: 4 };
+        let s = Shape::Noise {
+            seed: 7,
+            frequency: 3.0,
+            octaves: 4,
+        };
         let a = eval(&s, [0.3, 0.2, 0.1]);
         assert_eq!(a, eval(&s, [0.3, 0.2, 0.1]));
         for i in 0..200 {
@@ -297,11 +337,35 @@ mod tests {
     #[test]
     fn validation_rejects_bad_params() {
         let bad = |p: AnalyticParams| p.validate().unwrap_err().field;
-        assert_eq!(bad(AnalyticParams { dims: [1, 4, 4], ..Default::default() }), "dims");
-        assert_eq!(bad(AnalyticParams { dims: [100_000; 3], ..Default::default() }), "dims");
-        assert_eq!(bad(AnalyticParams { bounds: ([0.0; 3], [0.0; 3]), ..Default::default() }), "bounds");
         assert_eq!(
-            bad(AnalyticParams { shape: Shape::Torus { major: 0.1, minor: 0.5 }, ..Default::default() }),
+            bad(AnalyticParams {
+                dims: [1, 4, 4],
+                ..Default::default()
+            }),
+            "dims"
+        );
+        assert_eq!(
+            bad(AnalyticParams {
+                dims: [100_000; 3],
+                ..Default::default()
+            }),
+            "dims"
+        );
+        assert_eq!(
+            bad(AnalyticParams {
+                bounds: ([0.0; 3], [0.0; 3]),
+                ..Default::default()
+            }),
+            "bounds"
+        );
+        assert_eq!(
+            bad(AnalyticParams {
+                shape: Shape::Torus {
+                    major: 0.1,
+                    minor: 0.5
+                },
+                ..Default::default()
+            }),
             "shape"
         );
     }

@@ -145,3 +145,72 @@ pub fn measure(mesh: &Mesh, surface: &Surface, voxel: f64, stride: usize) -> Acc
         area_rel_error: surface.area().map(|a| (area - a) / a),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::mc::test_util::*;
+    use crate::surface::mc::Method;
+
+    /// Bounds, in voxels (h = spacing), for SDFs of curvature radius `R` voxels:
+    /// a vertex interpolated linearly on an edge of length h between samples of a smooth
+    /// field errs by ≈ |f''|·t(1−t)·h²/(2|∇f|) ≤ h²/(8R) (O(h²)); a triangle centroid adds the
+    /// chord sagitta, ≈ ℓ²/(8R) for triangle edges ℓ ≤ √3·h. With R ≥ 7 voxels below, vertex
+    /// errors stay under 0.05 voxel max (0.01 mean) and centroids under 0.1 voxel; the f32
+    /// rounding of positions (1e-7) is negligible.
+    #[test]
+    fn distance_to_analytic_sphere_and_torus_is_second_order() {
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            let mut prev_mean = f64::INFINITY;
+            for n in [24, 48, 96] {
+                let (f, c) = sphere(n, 0.7);
+                let h = f.spacing()[0];
+                let m = run(&f, 0.0, method).mesh;
+                let a = measure(&m, &Surface::Sphere { center: c, radius: 0.7 }, h, 1);
+                let r_vox = 0.7 / h;
+                eprintln!("{method:?} sphere n={n} R={r_vox:.1}vox {a:?}");
+                // MT vertices also lie on face and body diagonals (ℓ² up to 3h²).
+                let l2 = if method == Method::MarchingCubes { 1.0 } else { 3.0 };
+                assert!(a.max_dist < l2 / (8.0 * r_vox) * 1.5 + 1e-4, "{method:?} n={n}: {a:?}");
+                assert!(a.mean_dist < 0.01 * l2 && a.max_centroid_dist < 0.1, "{method:?} n={n}: {a:?}");
+                assert!(a.area_rel_error.unwrap_or(1.0).abs() < 0.02);
+                // Second order: doubling n divides the mean error (in world units) by ~4,
+                // i.e. by ~2 in voxel units.
+                assert!(a.mean_dist < prev_mean * 0.75, "{method:?} n={n}");
+                prev_mean = a.mean_dist;
+            }
+            let (f, c) = torus(64, 0.55, 0.25);
+            let h = f.spacing()[0];
+            let m = run(&f, 0.0, method).mesh;
+            let a = measure(&m, &Surface::Torus { center: c, big: 0.55, small: 0.25 }, h, 1);
+            eprintln!("{method:?} torus n=64 {a:?}");
+            assert!(a.max_dist < 0.05 && a.mean_dist < 0.01 && a.max_centroid_dist < 0.1, "{a:?}");
+            assert!(a.area_rel_error.unwrap_or(1.0).abs() < 0.02);
+        }
+    }
+
+    #[test]
+    fn marschner_lobb_newton_distance() {
+        // A point pushed off the surface along the normal by d is found at distance ≈ d.
+        let g = |p: [f64; 3]| marschner_lobb(p, 6.0, 0.25) - 0.5;
+        let p0 = [0.3, 0.1, 0.0];
+        let d0 = newton_distance(g, p0);
+        let q = {
+            // project p0 first
+            let s = Surface::MarschnerLobb { fm: 6.0, alpha: 0.25, iso: 0.5 };
+            assert!(s.distance(p0) == d0);
+            d0
+        };
+        assert!(q.is_finite() && q < 0.2);
+        let n = 64;
+        let h = 2.0 / (n - 1) as f64;
+        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| marschner_lobb(p, 6.0, 0.25))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let m = run(&f, 0.5, Method::MarchingCubes).mesh;
+        let a = measure(&m, &Surface::MarschnerLobb { fm: 6.0, alpha: 0.25, iso: 0.5 }, h, 3);
+        eprintln!("ML n=64 {a:?}");
+        // ML at 64³ is under-sampled (f_M = 6 ripples over 32 voxels): errors of a voxel are
+        // expected; the bound just guards against regressions.
+        assert!(a.mean_dist < 0.5 && a.max_dist < 2.5, "{a:?}");
+    }
+}

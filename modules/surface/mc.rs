@@ -39,7 +39,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
 
-use super::mc_table::{face_corners, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge};
+use super::mc_table::{face_corners, CENTROID, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge};
 use super::span::SpanIndex;
 
 /// Which extraction algorithm to run.
@@ -143,14 +143,16 @@ pub fn extract(
         }
     }
     match opts.threads {
+        // One thread: run on the caller's thread, no pool (one slab, nothing parallel).
+        Some(n) if n <= 1 => extract_in_pool(field, iso, opts, index, cancel, 1),
         Some(n) if n != rayon::current_num_threads() => {
             let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n.max(1))
+                .num_threads(n)
                 .build()
                 .map_err(|e| IsoError::ThreadPool(e.to_string()))?;
-            pool.install(|| extract_in_pool(field, iso, opts, index, cancel))
+            pool.install(|| extract_in_pool(field, iso, opts, index, cancel, n))
         }
-        _ => extract_in_pool(field, iso, opts, index, cancel),
+        _ => extract_in_pool(field, iso, opts, index, cancel, rayon::current_num_threads()),
     }
 }
 
@@ -160,9 +162,9 @@ fn extract_in_pool(
     opts: &IsoOptions,
     index: Option<&SpanIndex>,
     cancel: &(dyn Fn() -> bool + Sync),
+    threads: usize,
 ) -> Result<IsoOutput, IsoError> {
     let d = field.dims();
-    let threads = rayon::current_num_threads();
     let mut stats = IsoStats { threads, ..Default::default() };
     if d.iter().any(|&n| n < 2) {
         return Ok(IsoOutput { mesh: Mesh::default(), stats });
@@ -233,6 +235,8 @@ struct Geo {
     plane: usize,
     origin: [f64; 3],
     spacing: [f64; 3],
+    /// `1 / (2·spacing)` for central differences.
+    inv2h: [f32; 3],
 }
 
 impl Geo {
@@ -246,6 +250,7 @@ impl Geo {
             plane: d[0] * d[1],
             origin: f.origin(),
             spacing: f.spacing(),
+            inv2h: f.spacing().map(|h| (0.5 / h) as f32),
         }
     }
 }
@@ -298,8 +303,10 @@ struct SlabOut {
     indices: Vec<u32>,
     /// Vertices `0..first_plane` lie on the slab's first plane (shared with the slab before).
     first_plane: u32,
-    /// Vertices `last_start..` lie on the slab's last plane (shared with the slab after).
+    /// Vertices `last_start..last_start + last_count` lie on the slab's last plane (shared
+    /// with the slab after).
     last_start: u32,
+    last_count: u32,
     /// (voxel index, local vertex) of vertices exactly on a voxel.
     ties: Vec<(u64, u32)>,
     cells_active: u64,
@@ -366,6 +373,7 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
             indices: Vec::new(),
             first_plane: 0,
             last_start: 0,
+            last_count: 0,
             ties: Vec::new(),
             cells_active: 0,
             cells_nonfinite: 0,
@@ -401,11 +409,34 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
             s.out.last_start = s.out.positions.len() as u32;
         }
         plane_vertices(ctx, &mut s, k + 1, nxt);
+        if k + 1 == k1 {
+            s.out.last_count = s.out.positions.len() as u32 - s.out.last_start;
+        }
         // PASS 3: cells of layer k emit triangles.
         layer_cells(ctx, &mut s, k, cur);
+        reserve_ahead(&mut s.out, k + 1 - k0, k1 - k - 1);
         cur = nxt;
     }
     Ok(s.out)
+}
+
+/// Grows the output buffers to the size extrapolated from the layers done so far (+25%), so
+/// that they are reallocated a few times rather than doubled again and again.
+fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize) {
+    if left == 0 || done == 0 {
+        return;
+    }
+    let want = |len: usize| len + (len * left / done) * 5 / 4 + 1024;
+    let (vp, vi) = (out.positions.len(), out.indices.len());
+    if out.positions.capacity() - vp < vp * left / done {
+        out.positions.reserve(want(vp) - vp);
+        if !out.normals.is_empty() || out.normals.capacity() > 0 {
+            out.normals.reserve(want(vp) - out.normals.len());
+        }
+    }
+    if out.indices.capacity() - vi < vi * left / done {
+        out.indices.reserve(want(vi) - vi);
+    }
 }
 
 fn build_masks<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, kb: usize) {
@@ -456,8 +487,14 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
     let check_bad = T::TYPE == VoxelType::F32;
     let mut any_bad = false;
     let mut read = 0u64;
+    // The gradient of plane k's vertices reads plane k+1 (classified next); pull it toward
+    // the cache while this plane streams through.
+    let prefetch = PREFETCH && ctx.gradient && k + 1 < g.nz;
     for j in 0..g.ny {
         let row = &ctx.vox[k * g.plane + j * nx..][..nx];
+        if prefetch {
+            prefetch_row(&ctx.vox[(k + 1) * g.plane + j * nx..][..nx]);
+        }
         let mrow = &s.mv[j * nw..(j + 1) * nw];
         let brow = &mut s.bits[slot][j * nw..(j + 1) * nw];
         let bad = &mut s.bad[slot][j * nw..(j + 1) * nw];
@@ -471,9 +508,10 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
             let lo = w * 64 + blo;
             let chunk = &row[lo..(w * 64 + bhi).min(nx)];
             read += chunk.len() as u64;
-            brow[w] = classify_word(chunk, iso) << blo;
+            let (bits, maybe_bad) = classify_word(chunk, iso);
+            brow[w] = bits << blo;
             if check_bad {
-                let b = nonfinite_word(chunk) << blo;
+                let b = if maybe_bad { nonfinite_word(chunk) << blo } else { 0 };
                 bad[w] = b;
                 any_bad |= b != 0;
             }
@@ -483,8 +521,37 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
     s.out.voxels_read += read;
 }
 
+/// Measured no gain on the 2-core test VM (noise ±20%); kept off, here for other machines.
+const PREFETCH: bool = false;
+
+/// Software prefetch of a row into L2 (a hint; no effect on results).
 #[inline(always)]
-fn classify_word<T: Voxel>(chunk: &[T], iso: f32) -> u64 {
+fn prefetch_row<T>(row: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        let bytes = std::mem::size_of_val(row);
+        let p = row.as_ptr() as *const i8;
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: prefetch is a hint and never faults; the address is inside `row`.
+            unsafe { _mm_prefetch::<_MM_HINT_T1>(p.add(off)) };
+            off += 64;
+        }
+    }
+}
+
+/// Above-bits of up to 64 voxels, and whether any of them may be non-finite (always `true`
+/// on the generic path for f32, which then checks exactly).
+#[inline(always)]
+fn classify_word<T: Voxel>(chunk: &[T], iso: f32) -> (u64, bool) {
+    #[cfg(target_arch = "x86_64")]
+    if T::TYPE == VoxelType::F32 && chunk.len() == 64 {
+        // SAFETY: `T::TYPE == F32` and exactly one type (f32) has that tag, so the slice is a
+        // `[f32]` of the same length.
+        let f: &[f32] = unsafe { std::slice::from_raw_parts(chunk.as_ptr() as *const f32, 64) };
+        return classify64_sse2(f, iso);
+    }
     let mut bits = 0u64;
     if chunk.len() == 64 {
         // Fixed trip count: the compiler unrolls and vectorises the compares.
@@ -496,7 +563,32 @@ fn classify_word<T: Voxel>(chunk: &[T], iso: f32) -> u64 {
             bits |= ((x.to_f32() >= iso) as u64) << b;
         }
     }
-    bits
+    (bits, T::TYPE == VoxelType::F32)
+}
+
+/// 64 compares `v >= iso` packed into a word, 4 lanes at a time (SSE2 is baseline on x86_64).
+/// NaN compares false (below), as in the scalar path.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn classify64_sse2(f: &[f32], iso: f32) -> (u64, bool) {
+    use std::arch::x86_64::*;
+    let f = &f[..64];
+    let mut bits = 0u64;
+    // SAFETY: SSE2 is part of the x86_64 baseline; loads are unaligned and within `f[..64]`.
+    unsafe {
+        let t = _mm_set1_ps(iso);
+        let abs = _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff));
+        let inf = _mm_set1_ps(f32::INFINITY);
+        let mut bad = _mm_setzero_ps();
+        for q in 0..16 {
+            let v = _mm_loadu_ps(f.as_ptr().add(4 * q));
+            let m = _mm_movemask_ps(_mm_cmpge_ps(v, t)) as u64;
+            bits |= m << (4 * q);
+            // !(|v| < inf): NaN or ±Inf.
+            bad = _mm_or_ps(bad, _mm_cmpnlt_ps(_mm_and_ps(v, abs), inf));
+        }
+        (bits, _mm_movemask_ps(bad) != 0)
+    }
 }
 
 #[inline(always)]
@@ -577,6 +669,16 @@ fn make_vertex<T: Voxel>(ctx: &Ctx<'_, T>, out: &mut SlabOut, i: usize, j: usize
 #[inline]
 fn grad<T: Voxel>(ctx: &Ctx<'_, T>, i: usize, j: usize, k: usize) -> [f32; 3] {
     let g = ctx.geo;
+    if i > 0 && j > 0 && k > 0 && i + 1 < g.nx && j + 1 < g.ny && k + 1 < g.nz {
+        let q = i + g.nx * (j + g.ny * k);
+        let v = ctx.vox;
+        let (sy, sz) = (g.nx, g.plane);
+        return [
+            (v[q + 1].to_f32() - v[q - 1].to_f32()) * g.inv2h[0],
+            (v[q + sy].to_f32() - v[q - sy].to_f32()) * g.inv2h[1],
+            (v[q + sz].to_f32() - v[q - sz].to_f32()) * g.inv2h[2],
+        ];
+    }
     let v = |i: usize, j: usize, k: usize| ctx.vox[i + g.nx * (j + g.ny * k)].to_f32();
     let d = |lo: f32, hi: f32, steps: usize, h: f64| (hi - lo) / (steps as f64 * h) as f32;
     let (i0, i1) = (i.saturating_sub(1), (i + 1).min(g.nx - 1));
@@ -734,11 +836,22 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
             }
             out.cells_active += active.count_ones() as u64;
             for_bits(active, w, |i| {
-                let config = (bits2(&b0[r..], i)
-                    | bits2(&b0[r1..], i) << 2
-                    | bits2(&b1[r..], i) << 4
-                    | bits2(&b1[r1..], i) << 6) as usize;
+                // Corner c = x + 2y + 4z: bit i of the rows and of their shifted copies.
+                let sh = i & 63;
+                let config = ((a >> sh & 1)
+                    | (a1 >> sh & 1) << 1
+                    | (b >> sh & 1) << 2
+                    | (bb1 >> sh & 1) << 3
+                    | (c >> sh & 1) << 4
+                    | (c1 >> sh & 1) << 5
+                    | (d >> sh & 1) << 6
+                    | (dd1 >> sh & 1) << 7) as usize;
+                debug_assert_eq!(
+                    config as u64,
+                    bits2(&b0[r..], i) | bits2(&b0[r1..], i) << 2 | bits2(&b1[r..], i) << 4 | bits2(&b1[r1..], i) << 6
+                );
                 let ci = j * nx + i;
+                let mut cid = 0u32;
                 let tris = if sc.mt {
                     mtt.tris(config)
                 } else {
@@ -759,14 +872,44 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                             }
                         }
                     }
-                    mct.table.tris(config * 64 + dec)
+                    let entry = config * 64 + dec;
+                    let cm = mct.centroid[entry];
+                    if cm != 0 {
+                        cid = centroid_vertex(out, ids, &ebase, ci, cm, ctx.gradient);
+                    }
+                    mct.table.tris(entry)
                 };
-                for &e in tris {
-                    out.indices.push(ids[ebase[e as usize] + ci]);
-                }
+                out.indices.extend(
+                    tris.iter().map(|&e| if e == CENTROID { cid } else { ids[ebase[e as usize] + ci] }),
+                );
             });
         }
     }
+}
+
+/// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
+/// cube); returns its local id.
+fn centroid_vertex(out: &mut SlabOut, ids: &[u32], ebase: &[usize; 19], ci: usize, mask: u16, gradient: bool) -> u32 {
+    let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
+    for e in 0..12 {
+        if mask >> e & 1 == 1 {
+            let v = ids[ebase[e] + ci] as usize;
+            for a in 0..3 {
+                p[a] += out.positions[v][a] as f64;
+                if gradient {
+                    nrm[a] += out.normals[v][a];
+                }
+            }
+            n += 1.0;
+        }
+    }
+    let id = out.positions.len() as u32;
+    out.positions.push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
+    if gradient {
+        let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
+        out.normals.push(if l > 0.0 { [nrm[0] / l, nrm[1] / l, nrm[2] / l] } else { [0.0, 0.0, 1.0] });
+    }
+    id
 }
 
 /// Concatenates slab outputs in slab order, mapping each slab's first-plane vertices onto the
@@ -781,7 +924,7 @@ fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Me
         let skip = if s == 0 { 0 } else { o.first_plane as u64 };
         if s > 0 {
             let prev = &outs[s - 1];
-            let prev_last = prev.positions.len() as u64 - prev.last_start as u64;
+            let prev_last = prev.last_count as u64;
             if prev_last != o.first_plane as u64 {
                 return Err(IsoError::Internal(format!(
                     "slab {s}: {} shared-plane vertices vs {prev_last}",
@@ -838,7 +981,7 @@ fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Me
         }
     }
     let prev_last: Vec<u32> = (0..n)
-        .map(|s| if s == 0 { 0 } else { (voff[s] - (outs[s - 1].positions.len() as u64 - outs[s - 1].last_start as u64)) as u32 })
+        .map(|s| if s == 0 { 0 } else { (voff[s - 1] + outs[s - 1].last_start as u64 - if s == 1 { 0 } else { outs[s - 1].first_plane as u64 }) as u32 })
         .collect();
     outs.par_iter()
         .zip(pchunks.into_par_iter())
@@ -1424,37 +1567,5 @@ mod tests {
         let f = field_f32([2, 2, 2], vec![0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
         let o = run(&f, 0.5, Method::MarchingCubes);
         assert_eq!((o.mesh.vertex_count(), o.mesh.triangle_count()), (4, 2));
-    }
-}
-#[cfg(test)]
-mod dbg_tests {
-    use super::test_util::*;
-    use super::*;
-    #[test]
-    fn dbg_dup() {
-        let mut rng = Lcg(11);
-        for cfg in 0..256usize {
-            for rep in 0..12 {
-                let mut v: Vec<f32> = (0..27).map(|_| (rng.next() as f32 - 0.5) * 2.0).collect();
-                for c in 0..8 {
-                    let idx = (c & 1) + 3 * ((c >> 1) & 1) + 9 * ((c >> 2) & 1);
-                    let mag = 0.05 + rng.next() as f32;
-                    v[idx] = if cfg >> c & 1 == 1 { mag } else { -mag };
-                }
-                for x in &mut v { if *x == 0.0 { *x = 0.25; } }
-                if cfg == 71 && rep == 10 {
-                    let f = field_f32([3, 3, 3], v.clone());
-                    let o = run(&f, 0.0, Method::MarchingCubes);
-                    let mut seen = std::collections::HashMap::new();
-                    for (ti, t) in o.mesh.triangles().enumerate() {
-                        let mut s = t; s.sort();
-                        if let Some(p) = seen.insert(s, ti) {
-                            eprintln!("dup tri {p} and {ti}: {:?}", t.map(|i| o.mesh.positions[i as usize]));
-                        }
-                    }
-                    eprintln!("values {v:?}");
-                }
-            }
-        }
     }
 }

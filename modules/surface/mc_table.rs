@@ -135,6 +135,8 @@ pub struct McTables {
     pub table: Table,
     /// Per configuration: bit `f` set when face `f` has 4 crossings (needs the decider).
     pub ambiguous: [u8; 256],
+    /// Per entry: mask of the 12 edges whose crossings average to the [`CENTROID`] vertex.
+    pub centroid: Vec<u16>,
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -170,7 +172,7 @@ fn edge_id(a: u8, b: u8) -> usize {
 /// programming over the polygon, minimising (in-face triangles, then summed squared diagonal
 /// length on edge midpoints). The loop is first put in a canonical rotation and direction so
 /// that the reversed loop (`f → −f`) gets the same triangles with reversed winding.
-fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) {
+fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) -> bool {
     let n = lp.len();
     let r0 = (0..n).min_by_key(|&r| lp[r]).unwrap_or(0);
     let fwd: Vec<usize> = (0..n).map(|i| lp[(r0 + i) % n]).collect();
@@ -205,6 +207,9 @@ fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) {
             cost[i][j] = best;
         }
     }
+    if cost[0][n - 1].0 > 0 {
+        return false;
+    }
     let mut stack = vec![(0usize, n - 1)];
     while let Some((i, j)) = stack.pop() {
         if j < i + 2 {
@@ -218,12 +223,10 @@ fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) {
         } else {
             tris.extend_from_slice(&[t[0] as u8, t[1] as u8, t[2] as u8]);
         }
-        if std::env::var_os("MC_DEBUG").is_some() && (bad(i, k, j) || cost[0][n - 1].0 > 0) {
-            eprintln!("in-face triangle or chord in loop {lp:?}");
-        }
         stack.push((k, j));
         stack.push((i, k));
     }
+    true
 }
 
 /// Bit mask of the two faces containing MC edge `e`.
@@ -241,7 +244,9 @@ fn edge_faces(e: usize) -> u8 {
 
 /// Builds the loops for one (configuration, decisions) pair; returns fanned triangles.
 /// Errors only on an internal inconsistency (tested for all entries).
-fn mc_entry(config: u8, decisions: u8) -> Result<Vec<u8>, String> {
+/// Also returns the mask of the crossings whose mean is the centroid vertex (0 if none).
+fn mc_entry(config: u8, decisions: u8) -> Result<(Vec<u8>, u16), String> {
+    let mut centroid = 0u16;
     let edges = mc_edges();
     // next[e] = the crossing that follows crossing e along the oriented boundary.
     let mut next = [usize::MAX; 12];
@@ -307,10 +312,24 @@ fn mc_entry(config: u8, decisions: u8) -> Result<Vec<u8>, String> {
             lp.push(e);
             e = next[e];
         }
-        triangulate_loop(&lp, &mut tris);
+        if !triangulate_loop(&lp, &mut tris) {
+            // No triangulation avoids the faces (octagons winding around the cube, MC33
+            // classes 10/12/13): fan around an extra vertex at the loop's centroid, id
+            // [`CENTROID`]. At most one such loop fits in a cube (it needs ≥ 8 of 12 edges).
+            if centroid != 0 {
+                return Err(format!("config {config}/{decisions}: two centroid loops"));
+            }
+            for i in 0..lp.len() {
+                centroid |= 1 << lp[i];
+                tris.extend_from_slice(&[CENTROID, lp[i] as u8, lp[(i + 1) % lp.len()] as u8]);
+            }
+        }
     }
-    Ok(tris)
+    Ok((tris, centroid))
 }
+
+/// Local vertex id of a cell's centroid vertex in MC table entries.
+pub const CENTROID: u8 = 31;
 
 /// The marching-cubes tables (built once).
 pub fn mc_tables() -> &'static McTables {
@@ -319,6 +338,7 @@ pub fn mc_tables() -> &'static McTables {
         let mut offsets = vec![0u32];
         let mut edges = Vec::new();
         let mut ambiguous = [0u8; 256];
+        let mut centroid = Vec::with_capacity(256 * 64);
         for config in 0..256usize {
             for f in 0..6 {
                 let fc = face_corners(f);
@@ -330,12 +350,13 @@ pub fn mc_tables() -> &'static McTables {
             for dec in 0..64u8 {
                 // An internal inconsistency would be a bug in this file; the test suite checks
                 // that no entry fails, so an empty entry here is unreachable in practice.
-                let tris = mc_entry(config as u8, dec).unwrap_or_default();
+                let (tris, cm) = mc_entry(config as u8, dec).unwrap_or_default();
                 edges.extend_from_slice(&tris);
+                centroid.push(cm);
                 offsets.push(edges.len() as u32);
             }
         }
-        McTables { table: Table { offsets, edges }, ambiguous }
+        McTables { table: Table { offsets, edges }, ambiguous, centroid }
     })
 }
 

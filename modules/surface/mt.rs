@@ -28,3 +28,61 @@ pub fn extract_mt(
     let o = IsoOptions { method: Method::MarchingTetrahedra, ..*opts };
     extract(field, iso, &o, index, cancel)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::mc::test_util::*;
+    use crate::surface::topology;
+
+    #[test]
+    fn all_256_single_cube_configurations() {
+        let mut rng = Lcg(17);
+        for cfg in 0..256usize {
+            for _ in 0..4 {
+                let v: Vec<f32> = (0..8)
+                    .map(|c| {
+                        let m = 0.05 + rng.next() as f32;
+                        if cfg >> c & 1 == 1 { m } else { -m }
+                    })
+                    .collect();
+                let f = field_f32([2, 2, 2], v);
+                let o = run(&f, 0.0, Method::MarchingTetrahedra);
+                let r = topology::check(&o.mesh);
+                assert!(r.is_manifold_with_boundary() && r.is_clean(), "cfg {cfg}: {r:?}");
+                assert_crack_free(&o.mesh, [2, 2, 2], &format!("mt cfg {cfg}"));
+                assert_eq!(orientation_agrees(&o.mesh).0, 0, "cfg {cfg}");
+            }
+        }
+    }
+
+    #[test]
+    fn random_blocks_are_crack_free() {
+        let mut rng = Lcg(23);
+        for rep in 0..200 {
+            let v: Vec<f32> = (0..64).map(|_| (rng.next() as f32 - 0.5) * 2.0 + 1e-3).collect();
+            let f = field_f32([4, 4, 4], v);
+            let o = run(&f, 0.0, Method::MarchingTetrahedra);
+            assert_crack_free(&o.mesh, [4, 4, 4], &format!("rep {rep}"));
+        }
+    }
+
+    #[test]
+    fn sphere_and_torus_are_closed_manifolds() {
+        let (s, c) = sphere(36, 0.7);
+        let o = extract_mt(&s, 0.0, &IsoOptions::default(), None, &never).unwrap_or_default();
+        let r = topology::check(&o.mesh);
+        assert!(r.is_closed_manifold(), "{r:?}");
+        assert_eq!((r.euler, r.components), (2, 1));
+        for (p, n) in o.mesh.positions.iter().zip(&o.mesh.normals) {
+            let d: f64 = (0..3).map(|a| (p[a] as f64 - c[a]) * n[a] as f64).sum();
+            assert!(d > 0.0);
+        }
+        assert!(topology::signed_volume(&o.mesh) > 0.0);
+        let (t, _) = torus(40, 0.55, 0.25);
+        let o = extract_mt(&t, 0.0, &IsoOptions::default(), None, &never).unwrap_or_default();
+        let r = topology::check(&o.mesh);
+        assert!(r.is_closed_manifold(), "{r:?}");
+        assert_eq!((r.euler, r.components), (0, 1));
+    }
+}

@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    PortSpec, PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
 };
 use voxflow::render::{render_scene, CameraParams};
 
@@ -23,7 +23,11 @@ pub struct ViewerParams {
 
 impl Default for ViewerParams {
     fn default() -> Self {
-        ViewerParams { size: (512, 512), camera: CameraParams::default(), background: [0.08, 0.08, 0.1] }
+        ViewerParams {
+            size: (512, 512),
+            camera: CameraParams::default(),
+            background: [0.08, 0.08, 0.1],
+        }
     }
 }
 
@@ -31,11 +35,19 @@ impl ParamRules for ViewerParams {
     fn validate(&self) -> Result<(), ParamError> {
         let (w, h) = self.size;
         if w == 0 || h == 0 || w > 8192 || h > 8192 {
-            return Err(ParamError::new("size", format!("each side must be 1 – 8192, got ({w}, {h})")));
+            return Err(ParamError::new(
+                "size",
+                format!("each side must be 1 – 8192, got ({w}, {h})"),
+            ));
         }
-        self.camera.validate().map_err(|e| ParamError::new("camera", e))?;
+        self.camera
+            .validate()
+            .map_err(|e| ParamError::new("camera", e))?;
         if self.background.iter().any(|c| !(0.0..=1.0).contains(c)) {
-            return Err(ParamError::new("background", "components must lie in 0 – 1"));
+            return Err(ParamError::new(
+                "background",
+                "components must lie in 0 – 1",
+            ));
         }
         Ok(())
     }
@@ -59,8 +71,14 @@ impl NodeModule for Viewer {
             name: "Viewer",
             type_version: 1,
             doc: "Renders every connected scene item with depth into an image.",
-            inputs: vec![PortSpec::input("scene", PortType::Scene, "slices, surfaces, volumes").multi()],
-            outputs: vec![PortSpec::output("image", PortType::Image, "the rendered image")],
+            inputs: vec![
+                PortSpec::input("scene", PortType::Scene, "slices, surfaces, volumes").multi(),
+            ],
+            outputs: vec![PortSpec::output(
+                "image",
+                PortType::Image,
+                "the rendered image",
+            )],
             sink: true,
         }
     }

@@ -485,9 +485,14 @@ mod tests {
     fn trilinear_reproduces_linear_functions_exactly() {
         // A trilinear interpolant reproduces any function linear in each coordinate.
         let f = |p: [f64; 3]| 1.0 + 2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2] + p[0] * p[1] * p[2];
-        let field = ScalarField::from_fn::<f32>([5, 6, 7], [0.5, 1.0, 2.0], [-1.0, 0.0, 3.0], f)
-            .unwrap();
-        for &p in &[[-1.0, 0.0, 3.0], [0.3, 2.7, 8.9], [1.0, 5.0, 15.0], [0.0, 4.99, 3.01]] {
+        let field =
+            ScalarField::from_fn::<f32>([5, 6, 7], [0.5, 1.0, 2.0], [-1.0, 0.0, 3.0], f).unwrap();
+        for &p in &[
+            [-1.0, 0.0, 3.0],
+            [0.3, 2.7, 8.9],
+            [1.0, 5.0, 15.0],
+            [0.0, 4.99, 3.01],
+        ] {
             let s = field.sample_trilinear(p).unwrap();
             assert!((s - f(p)).abs() < 1e-4, "{p:?}: {s} vs {}", f(p));
         }
@@ -510,8 +515,8 @@ mod tests {
 
     #[test]
     fn single_voxel_axis_samples() {
-        let f = ScalarField::new([3, 3, 1], [1.0; 3], [0.0; 3], Voxels::U8((0..9).collect()))
-            .unwrap();
+        let f =
+            ScalarField::new([3, 3, 1], [1.0; 3], [0.0; 3], Voxels::U8((0..9).collect())).unwrap();
         assert_eq!(f.sample_trilinear([1.5, 1.0, 0.0]), Some(4.5));
     }
 }

@@ -32,7 +32,12 @@ impl Image {
         let bytes: Vec<u8> = self.pixels.iter().flatten().copied().collect();
         let mut encoded = Vec::new();
         image::codecs::png::PngEncoder::new(&mut encoded)
-            .write_image(&bytes, self.width, self.height, image::ExtendedColorType::Rgba8)
+            .write_image(
+                &bytes,
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgba8,
+            )
             .map_err(std::io::Error::other)?;
         crate::util::write_atomic(path, &encoded)
     }
@@ -43,7 +48,11 @@ impl Image {
             .to_rgba8();
         let (width, height) = img.dimensions();
         let pixels = img.pixels().map(|p| p.0).collect();
-        Ok(Image { width, height, pixels })
+        Ok(Image {
+            width,
+            height,
+            pixels,
+        })
     }
 }
 

@@ -39,7 +39,10 @@ impl Mesh {
     /// Checks internal consistency: indices in range, attribute lengths match.
     pub fn validate(&self) -> Result<(), String> {
         if self.indices.len() % 3 != 0 {
-            return Err(format!("index count {} is not a multiple of 3", self.indices.len()));
+            return Err(format!(
+                "index count {} is not a multiple of 3",
+                self.indices.len()
+            ));
         }
         let n = self.positions.len();
         if let Some(bad) = self.indices.iter().find(|&&i| i as usize >= n) {

@@ -65,9 +65,10 @@ impl Renderable {
                 }
                 Some((lo, hi))
             }
-            Renderable::Surface(s) => s.mesh.bounds().map(|(lo, hi)| {
-                (lo.map(|v| v as f64), hi.map(|v| v as f64))
-            }),
+            Renderable::Surface(s) => s
+                .mesh
+                .bounds()
+                .map(|(lo, hi)| (lo.map(|v| v as f64), hi.map(|v| v as f64))),
         }
     }
 }

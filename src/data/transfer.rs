@@ -57,9 +57,8 @@ impl TransferFunction {
             return Err(format!("unit_length must be > 0, got {unit_length}"));
         }
         for p in &points {
-            let finite = p.x.is_finite()
-                && p.rgb.iter().all(|c| c.is_finite())
-                && p.opacity.is_finite();
+            let finite =
+                p.x.is_finite() && p.rgb.iter().all(|c| c.is_finite()) && p.opacity.is_finite();
             if !finite {
                 return Err(format!("control point {p:?} is not finite"));
             }
@@ -104,7 +103,11 @@ impl TransferFunction {
         }
         let i = pts.partition_point(|p| p.x <= x);
         let (a, b) = (&pts[i - 1], &pts[i]);
-        let t = if b.x > a.x { ((x - a.x) / (b.x - a.x)) as f32 } else { 1.0 };
+        let t = if b.x > a.x {
+            ((x - a.x) / (b.x - a.x)) as f32
+        } else {
+            1.0
+        };
         let (ca, cb) = (rgba(a), rgba(b));
         [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
     }
@@ -152,7 +155,10 @@ pub const PRESETS: &[&str] = &["gray", "viridis", "magma", "cool_warm", "hot"];
 pub fn preset_stops(name: &str) -> Option<Vec<(f64, [f32; 3])>> {
     let even = |c: &[[f32; 3]]| -> Vec<(f64, [f32; 3])> {
         let n = (c.len() - 1) as f64;
-        c.iter().enumerate().map(|(i, &rgb)| (i as f64 / n, rgb)).collect()
+        c.iter()
+            .enumerate()
+            .map(|(i, &rgb)| (i as f64 / n, rgb))
+            .collect()
     };
     Some(match name {
         "gray" | "grey" => even(&[[0.0; 3], [1.0; 3]]),
@@ -208,8 +214,16 @@ mod tests {
 
     fn gray() -> TransferFunction {
         let pts = vec![
-            ControlPoint { x: 0.0, rgb: [0.0; 3], opacity: 0.0 },
-            ControlPoint { x: 1.0, rgb: [1.0; 3], opacity: 1.0 },
+            ControlPoint {
+                x: 0.0,
+                rgb: [0.0; 3],
+                opacity: 0.0,
+            },
+            ControlPoint {
+                x: 1.0,
+                rgb: [1.0; 3],
+                opacity: 1.0,
+            },
         ];
         TransferFunction::new((10.0, 20.0), pts, 1.0).unwrap()
     }
@@ -220,7 +234,10 @@ mod tests {
         for v in [10.0, 12.5, 15.0, 19.9, 20.0] {
             let c = tf.sample(v);
             let want = ((v - 10.0) / 10.0) as f32;
-            assert!((c[0] - want).abs() < 1e-6 && (c[3] - want).abs() < 1e-6, "{v}: {c:?}");
+            assert!(
+                (c[0] - want).abs() < 1e-6 && (c[3] - want).abs() < 1e-6,
+                "{v}: {c:?}"
+            );
         }
         assert_eq!(tf.sample(-1e9), [0.0; 4]);
         assert_eq!(tf.sample(1e9), [1.0; 4]);

@@ -92,7 +92,10 @@ impl Evaluator {
         self.stats.get(&id).cloned().unwrap_or_default()
     }
     pub fn status(&self, id: NodeId) -> NodeStatus {
-        self.status.get(&id).cloned().unwrap_or(NodeStatus::NotNeeded)
+        self.status
+            .get(&id)
+            .cloned()
+            .unwrap_or(NodeStatus::NotNeeded)
     }
     pub fn statuses(&self) -> &BTreeMap<NodeId, NodeStatus> {
         &self.status
@@ -151,9 +154,15 @@ impl Evaluator {
                 let src_name = net.node(*src).map_or("?", |n| n.name.as_str());
                 let outs = match (self.status.get(src), self.cache.get(src)) {
                     (Some(NodeStatus::Ready), Some(CacheEntry { result: Ok(o), .. })) => o,
-                    (Some(NodeStatus::Failed(_)), _) => {
+                    (Some(NodeStatus::Failed(e)), _) => {
                         return NodeStatus::Blocked(format!(
-                            "input `{}`: node {src} \"{src_name}\" failed",
+                            "input `{}`: node {src} \"{src_name}\" failed: {e}",
+                            spec.name
+                        ))
+                    }
+                    (Some(NodeStatus::Blocked(e)), _) => {
+                        return NodeStatus::Blocked(format!(
+                            "input `{}`: node {src} \"{src_name}\" is blocked ({e})",
                             spec.name
                         ))
                     }
@@ -200,7 +209,10 @@ impl Evaluator {
         let ctx = RunContext {
             gpu: &self.gpu,
             base_dir: self.base_dir.clone(),
-            out_dir: self.out_dir.clone().unwrap_or_else(|| self.base_dir.clone()),
+            out_dir: self
+                .out_dir
+                .clone()
+                .unwrap_or_else(|| self.base_dir.clone()),
             cancel: &self.cancel,
             progress: &|_| {},
         };

@@ -287,7 +287,10 @@ impl<M: NodeModule> Module for Typed<M> {
         ctx: &RunContext,
     ) -> Result<Outputs, NodeError> {
         let p = params.as_any().downcast_ref::<M::Params>().ok_or_else(|| {
-            NodeError::Failed(format!("internal: params of the wrong type for {}", self.info.type_id))
+            NodeError::Failed(format!(
+                "internal: params of the wrong type for {}",
+                self.info.type_id
+            ))
         })?;
         M::run(p, inputs, ctx)
     }

@@ -342,8 +342,11 @@ impl Network {
                 *indeg.entry(l.to.0).or_default() += 1;
             }
         }
-        let mut ready: BTreeSet<NodeId> =
-            indeg.iter().filter(|(_, &d)| d == 0).map(|(&n, _)| n).collect();
+        let mut ready: BTreeSet<NodeId> = indeg
+            .iter()
+            .filter(|(_, &d)| d == 0)
+            .map(|(&n, _)| n)
+            .collect();
         let mut order = Vec::with_capacity(needed.len());
         while let Some(n) = ready.pop_first() {
             order.push(n);

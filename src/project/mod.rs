@@ -124,7 +124,11 @@ impl<'t> Locator<'t> {
     ) -> ProjectError {
         let (bl, bc) = line_col(self.text, self.offset_of(sub));
         let (l, c) = (e.span.start.line.max(1), e.span.start.col.max(1));
-        let (line, col) = if l == 1 { (bl, bc + c - 1) } else { (bl + l - 1, c) };
+        let (line, col) = if l == 1 {
+            (bl, bc + c - 1)
+        } else {
+            (bl + l - 1, c)
+        };
         let mut message = ron_message(e);
         if !expected.is_empty() {
             message = format!("{message} (expected {expected})");
@@ -145,7 +149,8 @@ fn find_key(text: &str, name: &str) -> Option<usize> {
     let mut start = 0;
     while let Some(i) = text[start..].find(name) {
         let at = start + i;
-        let before_ok = at == 0 || !(bytes[at - 1].is_ascii_alphanumeric() || bytes[at - 1] == b'_');
+        let before_ok =
+            at == 0 || !(bytes[at - 1].is_ascii_alphanumeric() || bytes[at - 1] == b'_');
         let rest = text[at + name.len()..].trim_start();
         if before_ok && rest.starts_with(':') {
             return Some(at);
@@ -178,7 +183,10 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
                 pf.format_version
             )
         } else {
-            format!("unknown format_version {} (expected {FORMAT_VERSION})", pf.format_version)
+            format!(
+                "unknown format_version {} (expected {FORMAT_VERSION})",
+                pf.format_version
+            )
         };
         return Err(loc.at(off, None, msg));
     }
@@ -202,7 +210,11 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
             return Err(loc.at(
                 off,
                 Some(ctx),
-                format!("unknown module type \"{}\"; known types: {}", nf.type_id, known.join(", ")),
+                format!(
+                    "unknown module type \"{}\"; known types: {}",
+                    nf.type_id,
+                    known.join(", ")
+                ),
             ));
         };
         let psrc = nf.params.get_ron();
@@ -210,7 +222,8 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
         let migrated;
         let ptext = if nf.type_version != current {
             migrated = module.migrate(nf.type_version, psrc).map_err(|m| {
-                let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
+                let off =
+                    find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
                 loc.at(off, Some(ctx.clone()), m)
             })?;
             migrated.as_str()
@@ -225,12 +238,16 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
                 format!("params with fields {}", fields.join(", "))
             };
             // Positions inside migrated text do not map back to the file: point at params.
-            let sub = if std::ptr::eq(ptext, psrc) { psrc } else { psrc.trim() };
+            let sub = if std::ptr::eq(ptext, psrc) {
+                psrc
+            } else {
+                psrc.trim()
+            };
             loc.ron_err(sub, &e, Some(ctx.clone()), &expected)
         })?;
         if let Err(pe) = params.validate() {
-            let off = find_key(psrc, &pe.field)
-                .map_or(loc.offset_of(psrc), |o| loc.offset_of(psrc) + o);
+            let off =
+                find_key(psrc, &pe.field).map_or(loc.offset_of(psrc), |o| loc.offset_of(psrc) + o);
             let docs = module.param_docs();
             let hint = docs
                 .iter()
@@ -249,22 +266,34 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
         let link_off = loc.offset_of(src) + src.len() - src.trim_start().len();
         let ctx = format!("link #{}", i + 1);
         let lf: LinkFile = ron::from_str(src).map_err(|e| {
-            loc.ron_err(src, &e, Some(ctx.clone()), "Link(from: (node_id, \"port\"), to: (node_id, \"port\"))")
+            loc.ron_err(
+                src,
+                &e,
+                Some(ctx.clone()),
+                "Link(from: (node_id, \"port\"), to: (node_id, \"port\"))",
+            )
         })?;
-        net.connect(lf.from.0, &lf.from.1, lf.to.0, &lf.to.1).map_err(|e| {
-            let which = match &e {
-                GraphError::NoNode(id) if *id == lf.to.0 => "to",
-                GraphError::NoPort { dir: "input", .. } | GraphError::InputTaken { .. } => "to",
-                _ => "from",
-            };
-            let off = find_key(src, which).map_or(link_off, |o| loc.offset_of(src) + o);
-            let name = |id: u64| {
-                net.node(id)
-                    .map_or(format!("{id}"), |n| format!("{id} \"{}\"", n.name))
-            };
-            let ctx = format!("{ctx} ({}.{} → {}.{})", name(lf.from.0), lf.from.1, name(lf.to.0), lf.to.1);
-            loc.at(off, Some(ctx), e.to_string())
-        })?;
+        net.connect(lf.from.0, &lf.from.1, lf.to.0, &lf.to.1)
+            .map_err(|e| {
+                let which = match &e {
+                    GraphError::NoNode(id) if *id == lf.to.0 => "to",
+                    GraphError::NoPort { dir: "input", .. } | GraphError::InputTaken { .. } => "to",
+                    _ => "from",
+                };
+                let off = find_key(src, which).map_or(link_off, |o| loc.offset_of(src) + o);
+                let name = |id: u64| {
+                    net.node(id)
+                        .map_or(format!("{id}"), |n| format!("{id} \"{}\"", n.name))
+                };
+                let ctx = format!(
+                    "{ctx} ({}.{} → {}.{})",
+                    name(lf.from.0),
+                    lf.from.1,
+                    name(lf.to.0),
+                    lf.to.1
+                );
+                loc.at(off, Some(ctx), e.to_string())
+            })?;
     }
     Ok(net)
 }
@@ -303,9 +332,14 @@ fn indent(text: &str, by: &str) -> String {
 /// The project text of a network: deterministic (nodes by id, links sorted), params in full.
 pub fn to_string(net: &Network) -> String {
     let mut s = String::from("Project(\n");
-    s.push_str(&format!("    format_version: {FORMAT_VERSION},\n    nodes: [\n"));
+    s.push_str(&format!(
+        "    format_version: {FORMAT_VERSION},\n    nodes: [\n"
+    ));
     for n in net.nodes() {
-        let version = net.registry().get(&n.type_id).map_or(1, |m| m.info().type_version);
+        let version = net
+            .registry()
+            .get(&n.type_id)
+            .map_or(1, |m| m.info().type_version);
         s.push_str(&format!(
             "        Node(\n            id: {},\n            name: {},\n            type_id: {},\n            type_version: {},\n            pos: ({:?}, {:?}),\n            params: {},\n        ),\n",
             n.id,

@@ -56,7 +56,10 @@ fn syntax_error_has_line_and_column() {
     assert_eq!(e.file, "p.ron");
     assert_eq!(e.line, pos_of(&bad, "position: 0.0").0, "{e}");
     assert!(e.col > 1, "{e}");
-    assert!(e.to_string().starts_with(&format!("p.ron:{}:", e.line)), "{e}");
+    assert!(
+        e.to_string().starts_with(&format!("p.ron:{}:", e.line)),
+        "{e}"
+    );
 }
 
 #[test]
@@ -71,10 +74,27 @@ fn truncated_file_is_a_syntax_error() {
 fn unknown_module_lists_known_types() {
     let bad = GOOD.replace("\"slice.ortho\"", "\"slice.orthogonal\"");
     let e = err(&bad);
-    assert_eq!((e.line, e.col), pos_of(&bad, "type_id: \"slice.orthogonal\""), "{e}");
-    assert!(e.message.contains("unknown module type \"slice.orthogonal\""), "{e}");
-    assert!(e.message.contains("slice.ortho,") || e.message.contains("slice.ortho "), "{e}");
-    assert!(e.context.as_deref().unwrap_or("").contains("node 3 \"axial\""), "{e}");
+    assert_eq!(
+        (e.line, e.col),
+        pos_of(&bad, "type_id: \"slice.orthogonal\""),
+        "{e}"
+    );
+    assert!(
+        e.message
+            .contains("unknown module type \"slice.orthogonal\""),
+        "{e}"
+    );
+    assert!(
+        e.message.contains("slice.ortho,") || e.message.contains("slice.ortho "),
+        "{e}"
+    );
+    assert!(
+        e.context
+            .as_deref()
+            .unwrap_or("")
+            .contains("node 3 \"axial\""),
+        "{e}"
+    );
 }
 
 #[test]
@@ -83,8 +103,14 @@ fn unknown_param_is_reported_at_its_position() {
     let e = err(&bad);
     assert_eq!(e.line, pos_of(&bad, "positoin").0, "{e}");
     assert!(e.message.contains("positoin"), "{e}");
-    assert!(e.message.contains("position"), "expected fields are listed: {e}");
-    assert!(e.context.as_deref().unwrap_or("").contains("slice.ortho"), "{e}");
+    assert!(
+        e.message.contains("position"),
+        "expected fields are listed: {e}"
+    );
+    assert!(
+        e.context.as_deref().unwrap_or("").contains("slice.ortho"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -99,8 +125,17 @@ fn out_of_range_param_names_the_field() {
     let bad = GOOD.replace("params: (dims: (8, 8, 8))", "params: (dims: (8, 1, 8))");
     let e = err(&bad);
     assert_eq!((e.line, e.col), pos_of(&bad, "dims: (8, 1, 8)"), "{e}");
-    assert!(e.message.contains("dims") && e.message.contains("≥ 2"), "{e}");
-    assert!(e.context.as_deref().unwrap_or("").contains("node 1 \"field\""), "{e}");
+    assert!(
+        e.message.contains("dims") && e.message.contains("≥ 2"),
+        "{e}"
+    );
+    assert!(
+        e.context
+            .as_deref()
+            .unwrap_or("")
+            .contains("node 1 \"field\""),
+        "{e}"
+    );
 }
 
 #[test]
@@ -119,15 +154,26 @@ fn type_mismatched_link_is_rejected() {
         "Link(from: (2, \"colormap\"), to: (3, \"field\")),",
     );
     let e = err(&bad);
-    assert_eq!(e.line, pos_of(&bad, "Link(from: (2, \"colormap\"), to: (3, \"field\"))").0, "{e}");
-    assert!(e.message.contains("port types differ") || e.message.contains("already connected"), "{e}");
+    assert_eq!(
+        e.line,
+        pos_of(&bad, "Link(from: (2, \"colormap\"), to: (3, \"field\"))").0,
+        "{e}"
+    );
+    assert!(
+        e.message.contains("port types differ") || e.message.contains("already connected"),
+        "{e}"
+    );
     // A clean mismatch: a field into a colormap input that is otherwise free.
     let bad = GOOD.replace(
         "Link(from: (2, \"colormap\"), to: (3, \"colormap\")),",
         "Link(from: (1, \"field\"), to: (3, \"colormap\")),",
     );
     let e = err(&bad);
-    assert!(e.message.contains("Field output `field` to Colormap input `colormap`"), "{e}");
+    assert!(
+        e.message
+            .contains("Field output `field` to Colormap input `colormap`"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -142,7 +188,10 @@ fn cycle_is_rejected() {
         "Link(from: (2, \"colormap\"), to: (2, \"colormap\")),",
     );
     let e = err(&bad);
-    assert!(e.message.contains("no input port") || e.message.contains("cycle"), "{e}");
+    assert!(
+        e.message.contains("no input port") || e.message.contains("cycle"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -185,10 +234,20 @@ fn load_save_load_is_identity() {
     let again = load_str(&text, "saved.ron", reg()).unwrap();
     assert_eq!(to_string(&again), text, "save is deterministic and stable");
     for (a, b) in net.nodes().zip(again.nodes()) {
-        assert_eq!((a.id, &a.name, &a.type_id, a.pos), (b.id, &b.name, &b.type_id, b.pos));
-        assert!(a.params.eq_dyn(b.params.as_ref()), "params of node {}", a.id);
+        assert_eq!(
+            (a.id, &a.name, &a.type_id, a.pos),
+            (b.id, &b.name, &b.type_id, b.pos)
+        );
+        assert!(
+            a.params.eq_dyn(b.params.as_ref()),
+            "params of node {}",
+            a.id
+        );
     }
-    assert_eq!(net.links().collect::<Vec<_>>(), again.links().collect::<Vec<_>>());
+    assert_eq!(
+        net.links().collect::<Vec<_>>(),
+        again.links().collect::<Vec<_>>()
+    );
     // Params are written in full: defaults appear in the saved text.
     assert!(text.contains("voxel_type: F32"), "{text}");
     assert!(text.contains("camera: ("), "{text}");
@@ -202,7 +261,10 @@ fn save_is_atomic_and_leaves_no_temp_file() {
     let net = load_str(GOOD, "p.ron", reg()).unwrap();
     save(&net, &path).unwrap();
     save(&net, &path).unwrap();
-    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 1, "{names:?}");
     let back = load(&path, reg()).unwrap();
     assert_eq!(to_string(&back), to_string(&net));
@@ -258,13 +320,26 @@ mod migration {
             Node(id: 1, name: "a", type_id: "test.renamed", type_version: 1, pos: (0, 0), params: (size: 2.5)),
         ], links: [])"#;
         let net = load_str(old, "old.ron", r.clone()).unwrap();
-        assert_eq!(net.node(1).unwrap().params_as::<P>(), Some(&P { edge: 2.5 }));
+        assert_eq!(
+            net.node(1).unwrap().params_as::<P>(),
+            Some(&P { edge: 2.5 })
+        );
         let saved = to_string(&net);
-        assert!(saved.contains("type_version: 2") && saved.contains("edge: 2.5"), "{saved}");
-        let Err(e) = load_str(&old.replace("type_version: 1", "type_version: 0"), "old.ron", r) else {
+        assert!(
+            saved.contains("type_version: 2") && saved.contains("edge: 2.5"),
+            "{saved}"
+        );
+        let Err(e) = load_str(
+            &old.replace("type_version: 1", "type_version: 0"),
+            "old.ron",
+            r,
+        ) else {
             panic!("expected an error")
         };
-        assert!(e.message.contains("no migration from type_version 0"), "{e}");
+        assert!(
+            e.message.contains("no migration from type_version 0"),
+            "{e}"
+        );
         assert_eq!(e.line, 2, "{e}");
     }
 }

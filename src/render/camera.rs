@@ -49,7 +49,10 @@ impl CameraParams {
             return Err("azimuth must be finite".into());
         }
         if !(-90.0..=90.0).contains(&self.elevation) {
-            return Err(format!("elevation must be in −90 – 90, got {}", self.elevation));
+            return Err(format!(
+                "elevation must be in −90 – 90, got {}",
+                self.elevation
+            ));
         }
         if !(self.zoom.is_finite() && self.zoom > 0.0) {
             return Err(format!("zoom must be > 0, got {}", self.zoom));
@@ -86,7 +89,11 @@ impl CameraParams {
         let half_fov = (self.fov_deg.to_radians() * 0.5).max(1e-3);
         let dist = radius / half_fov.sin() / self.zoom;
         let eye = centre + dir * dist;
-        let up = if dir.z.abs() > 0.999 { DVec3::Y } else { DVec3::Z };
+        let up = if dir.z.abs() > 0.999 {
+            DVec3::Y
+        } else {
+            DVec3::Z
+        };
         let view = look_at_rh(eye, centre, up);
         let near = (dist - radius * 1.01).max(dist * 1e-3);
         let far = dist + radius * 1.01;

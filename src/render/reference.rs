@@ -61,12 +61,7 @@ pub fn render_reference(
     img
 }
 
-fn slice_hit(
-    s: &SliceRenderable,
-    o: DVec3,
-    d: DVec3,
-    vp: &glam::DMat4,
-) -> Option<(f64, [f64; 3])> {
+fn slice_hit(s: &SliceRenderable, o: DVec3, d: DVec3, vp: &glam::DMat4) -> Option<(f64, [f64; 3])> {
     let a = DVec3::from(s.a);
     let (v1, v2) = (DVec3::from(s.v1), DVec3::from(s.v2));
     let n = v1.cross(v2);
@@ -129,7 +124,11 @@ fn raster_surface(
     let (w, h) = (img.width as f64, img.height as f64);
     let vp = cam.view_proj();
     let mesh = &s.mesh;
-    let view_dir = cam.view.inverse().transform_vector3(DVec3::NEG_Z).normalize();
+    let view_dir = cam
+        .view
+        .inverse()
+        .transform_vector3(DVec3::NEG_Z)
+        .normalize();
     // Project every vertex once: screen x, y (pixels), NDC z, 1/w.
     let proj: Vec<(f64, f64, f64, f64)> = mesh
         .positions
@@ -158,7 +157,9 @@ fn raster_surface(
         if area.abs() < 1e-12 {
             continue;
         }
-        let face = (pos(t[1]) - pos(t[0])).cross(pos(t[2]) - pos(t[0])).normalize_or_zero();
+        let face = (pos(t[1]) - pos(t[0]))
+            .cross(pos(t[2]) - pos(t[0]))
+            .normalize_or_zero();
         let x0 = a.0.min(b.0).min(c.0).floor().max(0.0) as u32;
         let x1 = (a.0.max(b.0).max(c.0).ceil().min(w) as u32).min(img.width);
         let y0 = a.1.min(b.1).min(c.1).floor().max(0.0) as u32;
@@ -184,12 +185,16 @@ fn raster_surface(
                 let (p0, p1, p2) = (p0 / sum, p1 / sum, p2 / sum);
                 let world = pos(t[0]) * p0 + pos(t[1]) * p1 + pos(t[2]) * p2;
                 let attr_n = |k: u32| {
-                    mesh.normals
-                        .get(k as usize)
-                        .map_or(DVec3::ZERO, |n| DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64))
+                    mesh.normals.get(k as usize).map_or(DVec3::ZERO, |n| {
+                        DVec3::new(n[0] as f64, n[1] as f64, n[2] as f64)
+                    })
                 };
                 let n = attr_n(t[0]) * p0 + attr_n(t[1]) * p1 + attr_n(t[2]) * p2;
-                let n = if n.length() > 0.0 { n.normalize() } else { face };
+                let n = if n.length() > 0.0 {
+                    n.normalize()
+                } else {
+                    face
+                };
                 let l = match cam.projection {
                     Projection::Perspective => (cam.eye - world).normalize(),
                     Projection::Orthographic => -view_dir,

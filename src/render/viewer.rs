@@ -212,11 +212,13 @@ fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Resu
         range: [r[0], r[1], r[2], 0.0],
     };
     let pipe = ctx.pipelines.slice(&ctx.device, vol.voxel_type);
-    let buf = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("slice uniforms"),
-        contents: bytemuck::bytes_of(&u),
-        usage: wgpu::BufferUsages::UNIFORM,
-    });
+    let buf = ctx
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("slice uniforms"),
+            contents: bytemuck::bytes_of(&u),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
     let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("slice"),
         layout: &pipe.layout,
@@ -258,18 +260,24 @@ fn prepare_surface(
         view_proj: mat4_f32(cam.view_proj()),
         eye: v4(
             cam.eye.to_array(),
-            if cam.projection == Projection::Perspective { 1.0 } else { 0.0 },
+            if cam.projection == Projection::Perspective {
+                1.0
+            } else {
+                0.0
+            },
         ),
         view_dir: v4(view_dir.to_array(), 0.0),
         color: [color[0], color[1], color[2], mapped],
         range: [r[0], r[1], r[2], if s.two_sided { 1.0 } else { 0.0 }],
     };
     let pipe = ctx.pipelines.mesh(&ctx.device);
-    let buf = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("mesh uniforms"),
-        contents: bytemuck::bytes_of(&u),
-        usage: wgpu::BufferUsages::UNIFORM,
-    });
+    let buf = ctx
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("mesh uniforms"),
+            contents: bytemuck::bytes_of(&u),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
     let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("mesh"),
         layout: &pipe.layout,

@@ -31,12 +31,33 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
     let dir = temp_dir("cli-broken");
     let good = std::fs::read_to_string(repo().join("projects/quickstart.ron")).unwrap();
     let cases = [
-        ("syntax", good.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)")),
-        ("unknown-type", good.replace("\"slice.oblique\"", "\"slice.obliq\"")),
-        ("unknown-param", good.replace("(axis: Z, position: 0.0)", "(axis: Z, pos: 0.0)")),
-        ("out-of-range", good.replace("size: (512, 512)", "size: (0, 512)")),
-        ("unknown-port", good.replace("to: (7, \"scene\")", "to: (7, \"scenery\")")),
-        ("type-mismatch", good.replace("Link(from: (2, \"colormap\"), to: (3, \"colormap\"))", "Link(from: (3, \"slice\"), to: (2, \"field\"))")),
+        (
+            "syntax",
+            good.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)"),
+        ),
+        (
+            "unknown-type",
+            good.replace("\"slice.oblique\"", "\"slice.obliq\""),
+        ),
+        (
+            "unknown-param",
+            good.replace("(axis: Z, position: 0.0)", "(axis: Z, pos: 0.0)"),
+        ),
+        (
+            "out-of-range",
+            good.replace("size: (512, 512)", "size: (0, 512)"),
+        ),
+        (
+            "unknown-port",
+            good.replace("to: (7, \"scene\")", "to: (7, \"scenery\")"),
+        ),
+        (
+            "type-mismatch",
+            good.replace(
+                "Link(from: (2, \"colormap\"), to: (3, \"colormap\"))",
+                "Link(from: (3, \"slice\"), to: (2, \"field\"))",
+            ),
+        ),
         ("truncated", good[..good.len() / 3].to_string()),
         ("empty", String::new()),
         ("binary", "\u{0}\u{1}\u{2}garbage".to_string()),
@@ -49,11 +70,22 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
         assert_eq!(code, 2, "{name}: exit code, stderr: {stderr}");
         assert!(!stderr.contains("panicked"), "{name}: {stderr}");
         let prefix = format!("error: {p}:");
-        assert!(stderr.contains(&prefix), "{name}: no file:line:col in {stderr}");
+        assert!(
+            stderr.contains(&prefix),
+            "{name}: no file:line:col in {stderr}"
+        );
         let rest = &stderr[stderr.find(&prefix).unwrap() + prefix.len()..];
         let mut parts = rest.splitn(3, ':');
-        let line: usize = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("{name}: {stderr}"));
-        let col: usize = parts.next().unwrap().parse().unwrap_or_else(|_| panic!("{name}: {stderr}"));
+        let line: usize = parts
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: {stderr}"));
+        let col: usize = parts
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: {stderr}"));
         assert!(line >= 1 && col >= 1, "{name}: {stderr}");
     }
     let (code, _, stderr) = voxflow(&["check", "no/such/file.ron"]);
@@ -68,7 +100,14 @@ fn run_with_orbit_renders_frames_and_runs_upstream_once() {
     }
     let out = temp_dir("cli-orbit");
     let o = out.to_string_lossy().to_string();
-    let (code, stdout, stderr) = voxflow(&["run", "projects/quickstart.ron", "--out", &o, "--orbit", "4"]);
+    let (code, stdout, stderr) = voxflow(&[
+        "run",
+        "projects/quickstart.ron",
+        "--out",
+        &o,
+        "--orbit",
+        "4",
+    ]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     for i in 0..4 {
         assert!(out.join(format!("view-{i:03}.png")).is_file(), "frame {i}");
@@ -113,5 +152,9 @@ fn modules_lists_every_type_with_ports_and_params() {
     let (code, json, _) = voxflow(&["modules", "--json"]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert!(v.as_array().unwrap().iter().any(|m| m["type_id"] == "view.viewer" && m["sink"] == true));
+    assert!(v
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|m| m["type_id"] == "view.viewer" && m["sink"] == true));
 }

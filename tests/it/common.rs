@@ -60,13 +60,19 @@ pub fn temp_dir(name: &str) -> PathBuf {
 /// GPU vs CPU reference tolerance. Inside a surface the two differ by f32 vs f64 rounding,
 /// which moves a channel by at most 1/255 except where a colour-map stop is crossed exactly;
 /// along silhouettes and slice intersections the rasteriser's coverage rule decides a pixel
-X
-/// by more than 8/255, and the mean absolute difference stays under 1/255.
+/// differently from the reference's exact ray test. So: no more than 0.5 % of pixels may
+/// differ by more than 8/255, and the mean absolute difference stays under 0.5/255.
+/// (Measured on lavapipe: ≤ 0.004 % of pixels differ at all, mean ≤ 0.0003/255.)
 pub const TOL_CHANNEL: u8 = 8;
 pub const TOL_FRAC: f64 = 0.005;
 pub const TOL_MEAN: f64 = 0.5;
 
-pub fn assert_close(gpu: &Image, reference: &Image, what: &str, out: &std::path::Path) -> ImageDiff {
+pub fn assert_close(
+    gpu: &Image,
+    reference: &Image,
+    what: &str,
+    out: &std::path::Path,
+) -> ImageDiff {
     let d = diff_images(gpu, reference, TOL_CHANNEL).expect("same size");
     if d.frac_over > TOL_FRAC || d.mean > TOL_MEAN {
         let _ = gpu.save_png(&out.join(format!("{what}-gpu.png")));

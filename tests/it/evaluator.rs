@@ -21,11 +21,13 @@ struct Net {
 fn build() -> Net {
     let mut net = Network::new(registry());
     let field = net.add_node("source.analytic", "field").unwrap();
-    net.edit_params::<AnalyticParams>(field, |p| p.dims = [24, 24, 24]).unwrap();
+    net.edit_params::<AnalyticParams>(field, |p| p.dims = [24, 24, 24])
+        .unwrap();
     let colors = net.add_node("color.colormap", "colors").unwrap();
     let slice = net.add_node("slice.ortho", "slice").unwrap();
     let view = net.add_node("view.viewer", "view").unwrap();
-    net.edit_params::<ViewerParams>(view, |p| p.size = (64, 64)).unwrap();
+    net.edit_params::<ViewerParams>(view, |p| p.size = (64, 64))
+        .unwrap();
     net.connect(field, "field", colors, "field").unwrap();
     net.connect(field, "field", slice, "field").unwrap();
     net.connect(colors, "colormap", slice, "colormap").unwrap();
@@ -33,9 +35,19 @@ fn build() -> Net {
     // A branch that feeds nothing.
     let orphan_field = net.add_node("source.analytic", "orphan").unwrap();
     let orphan_slice = net.add_node("slice.ortho", "orphan slice").unwrap();
-    net.connect(orphan_field, "field", orphan_slice, "field").unwrap();
-    net.connect(colors, "colormap", orphan_slice, "colormap").unwrap();
-    Net { net, field, colors, slice, view, orphan_field, orphan_slice }
+    net.connect(orphan_field, "field", orphan_slice, "field")
+        .unwrap();
+    net.connect(colors, "colormap", orphan_slice, "colormap")
+        .unwrap();
+    Net {
+        net,
+        field,
+        colors,
+        slice,
+        view,
+        orphan_field,
+        orphan_slice,
+    }
 }
 
 fn runs(e: &Evaluator, id: u64) -> u64 {
@@ -66,11 +78,17 @@ fn demand_driven_caching_and_invalidation() {
     // Nothing changed: everything is a cache hit.
     e.evaluate(&n.net, &sinks);
     for id in [n.field, n.colors, n.slice, n.view] {
-        assert_eq!((runs(&e, id), e.node_stats(id).cache_hits), (1, 1), "node {id}");
+        assert_eq!(
+            (runs(&e, id), e.node_stats(id).cache_hits),
+            (1, 1),
+            "node {id}"
+        );
     }
 
     // A camera change re-renders and runs nothing upstream.
-    n.net.edit_params::<ViewerParams>(n.view, |p| p.camera.azimuth += 40.0).unwrap();
+    n.net
+        .edit_params::<ViewerParams>(n.view, |p| p.camera.azimuth += 40.0)
+        .unwrap();
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, n.view), 2);
     for id in [n.field, n.colors, n.slice] {
@@ -83,18 +101,25 @@ fn demand_driven_caching_and_invalidation() {
     assert_eq!(runs(&e, n.view), 2);
 
     // A colour-map change re-runs exactly its downstream cone, without re-uploading the volume.
-    n.net.edit_params::<ColormapParams>(n.colors, |p| p.preset = "magma".into()).unwrap();
+    n.net
+        .edit_params::<ColormapParams>(n.colors, |p| p.preset = "magma".into())
+        .unwrap();
     e.evaluate(&n.net, &sinks);
     assert_eq!(
         [n.field, n.colors, n.slice, n.view].map(|id| runs(&e, id)),
         [1, 2, 2, 3]
     );
     let c1 = gpu_ctx.counts();
-    assert_eq!(c1.volume_uploads, c0.volume_uploads, "a colour change re-uploaded the volume");
+    assert_eq!(
+        c1.volume_uploads, c0.volume_uploads,
+        "a colour change re-uploaded the volume"
+    );
     assert_eq!(c1.lut_uploads, c0.lut_uploads + 1);
 
     // A source change re-runs everything downstream of it and uploads the new field once.
-    n.net.edit_params::<AnalyticParams>(n.field, |p| p.dims = [20, 20, 20]).unwrap();
+    n.net
+        .edit_params::<AnalyticParams>(n.field, |p| p.dims = [20, 20, 20])
+        .unwrap();
     e.evaluate(&n.net, &sinks);
     assert_eq!(
         [n.field, n.colors, n.slice, n.view].map(|id| runs(&e, id)),
@@ -110,13 +135,19 @@ fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
     let mut n = build();
     // A second viewer fed by the healthy slice.
     let view2 = n.net.add_node("view.viewer", "view2").unwrap();
-    n.net.edit_params::<ViewerParams>(view2, |p| p.size = (32, 32)).unwrap();
+    n.net
+        .edit_params::<ViewerParams>(view2, |p| p.size = (32, 32))
+        .unwrap();
     n.net.connect(n.slice, "slice", view2, "scene").unwrap();
     // A failing slice (outside the field) feeding the first viewer.
     let bad = n.net.add_node("slice.ortho", "bad").unwrap();
-    n.net.edit_params::<OrthoParams>(bad, |p| p.position = 5.0).unwrap();
+    n.net
+        .edit_params::<OrthoParams>(bad, |p| p.position = 5.0)
+        .unwrap();
     n.net.connect(n.field, "field", bad, "field").unwrap();
-    n.net.connect(n.colors, "colormap", bad, "colormap").unwrap();
+    n.net
+        .connect(n.colors, "colormap", bad, "colormap")
+        .unwrap();
     n.net.connect(bad, "slice", n.view, "scene").unwrap();
 
     let mut e = Evaluator::new(gpu);
@@ -130,14 +161,20 @@ fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
         NodeStatus::Blocked(m) => assert!(m.contains("\"bad\" failed"), "{m}"),
         s => panic!("view: {s:?}"),
     }
-    assert_eq!(e.status(view2), NodeStatus::Ready, "the rest of the network still runs");
+    assert_eq!(
+        e.status(view2),
+        NodeStatus::Ready,
+        "the rest of the network still runs"
+    );
     assert_eq!(runs(&e, n.view), 0);
 
     // Not retried while nothing changed.
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, bad), 1);
     // Fixing the param re-runs it and unblocks the viewer.
-    n.net.edit_params::<OrthoParams>(bad, |p| p.position = 0.5).unwrap();
+    n.net
+        .edit_params::<OrthoParams>(bad, |p| p.position = 0.5)
+        .unwrap();
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, bad), 2);
     assert_eq!(e.status(n.view), NodeStatus::Ready);
@@ -165,14 +202,30 @@ fn links_are_checked_when_made() {
     let f = net.add_node("source.analytic", "f").unwrap();
     let c = net.add_node("color.colormap", "c").unwrap();
     let s = net.add_node("slice.ortho", "s").unwrap();
-    assert!(net.connect(f, "field", s, "colormap").unwrap_err().to_string().contains("port types differ"));
-    assert!(net.connect(f, "nope", s, "field").unwrap_err().to_string().contains("no output port `nope`"));
+    assert!(net
+        .connect(f, "field", s, "colormap")
+        .unwrap_err()
+        .to_string()
+        .contains("port types differ"));
+    assert!(net
+        .connect(f, "nope", s, "field")
+        .unwrap_err()
+        .to_string()
+        .contains("no output port `nope`"));
     net.connect(f, "field", s, "field").unwrap();
     assert!(net.connect(f, "field", s, "field").is_err());
     let f2 = net.add_node("source.analytic", "f2").unwrap();
-    assert!(net.connect(f2, "field", s, "field").unwrap_err().to_string().contains("already connected"));
+    assert!(net
+        .connect(f2, "field", s, "field")
+        .unwrap_err()
+        .to_string()
+        .contains("already connected"));
     net.connect(f, "field", c, "field").unwrap();
-    assert!(net.add_node("slice.nope", "x").unwrap_err().to_string().contains("known types"));
+    assert!(net
+        .add_node("slice.nope", "x")
+        .unwrap_err()
+        .to_string()
+        .contains("known types"));
     // Ids are never reused.
     net.remove_node(f2).unwrap();
     let f3 = net.add_node("source.analytic", "f3").unwrap();

@@ -1,8 +1,8 @@
 //! The one integration-test binary: every project headless against the CPU reference,
 //! evaluator counters, CLI behaviour, shader validation.
 
-mod common;
 mod cli;
+mod common;
 mod evaluator;
 mod projects;
 mod shaders;

@@ -23,18 +23,28 @@ fn project_files() -> Vec<std::path::PathBuf> {
 fn every_project_matches_the_cpu_reference() {
     let Some(gpu) = provider() else { return };
     let files = project_files();
-    assert!(files.len() >= 2, "expected the quickstart and height-field projects");
+    assert!(
+        files.len() >= 2,
+        "expected the quickstart and height-field projects"
+    );
+    let mut ran = 0;
     for path in files {
         let stem = path.file_stem().unwrap().to_string_lossy().to_string();
         let mut net = voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}"));
+        if !data_present(&net, &path) {
+            continue;
+        }
         let out = temp_dir(&format!("proj-{stem}"));
         let mut eval = Evaluator::new(gpu.clone_provider());
         let report = voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(!report.images.is_empty(), "{stem}: no image written");
+        ran += 1;
         for sink in net.sinks() {
             let node = net.node(sink).unwrap();
-            let Some(vp) = node.params_as::<ViewerParams>() else { continue };
+            let Some(vp) = node.params_as::<ViewerParams>() else {
+                continue;
+            };
             let Some(Value::Image(img)) = eval.output(sink, "image") else {
                 panic!("{stem}: viewer {} has no image", node.name)
             };
@@ -46,7 +56,8 @@ fn every_project_matches_the_cpu_reference() {
                 })
                 .collect();
             assert!(!scene.is_empty());
-            let reference = render_reference(&scene, &vp.camera, vp.size.0, vp.size.1, vp.background);
+            let reference =
+                render_reference(&scene, &vp.camera, vp.size.0, vp.size.1, vp.background);
             let d = assert_close(img, &reference, &format!("{stem}-{}", node.name), &out);
             let any = voxflow::data::diff_images(img, &reference, 0).unwrap();
             eprintln!(
@@ -61,9 +72,13 @@ fn every_project_matches_the_cpu_reference() {
             // The picture is not empty: most of it is not background.
             let bg = reference.pixels[0];
             let covered = img.pixels.iter().filter(|p| **p != bg).count();
-            assert!(covered * 10 > img.pixels.len(), "{stem}: image is almost all background");
+            assert!(
+                covered * 10 > img.pixels.len(),
+                "{stem}: image is almost all background"
+            );
         }
     }
+    assert!(ran >= 2);
 }
 
 #[test]
@@ -71,9 +86,43 @@ fn every_project_survives_load_save_load() {
     for path in project_files() {
         let net = voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}"));
         let text = voxflow::project::to_string(&net);
-        let again = voxflow::project::load_str(&text, "saved.ron", registry()).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(voxflow::project::to_string(&again), text, "{}", path.display());
+        let again = voxflow::project::load_str(&text, "saved.ron", registry())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            voxflow::project::to_string(&again),
+            text,
+            "{}",
+            path.display()
+        );
     }
+}
+
+/// Whether every file an `io.load` node reads exists. Projects on the real volumes of
+/// ../shared/data (not in the repository) are skipped with a message when the data is absent
+/// and `VOXFLOW_DATA` is unset; when `VOXFLOW_DATA` is set (as in CI) they must run.
+fn data_present(net: &voxflow::graph::Network, project: &std::path::Path) -> bool {
+    let dir = project.parent().unwrap();
+    for n in net.nodes() {
+        if let Some(p) = n.params_as::<voxflow::modules::io::node::LoadParams>() {
+            let file = dir.join(&p.path);
+            if !file.exists() {
+                if std::env::var_os("VOXFLOW_DATA").is_some() {
+                    panic!(
+                        "{}: {} is missing although VOXFLOW_DATA is set",
+                        project.display(),
+                        file.display()
+                    );
+                }
+                eprintln!(
+                    "skipped {}: {} not found (set VOXFLOW_DATA and provide ../shared/data to run it)",
+                    project.display(),
+                    file.display()
+                );
+                return false;
+            }
+        }
+    }
+    true
 }
 
 /// Gives each test its own provider over the one shared device.

@@ -1,0 +1,314 @@
+//! Node wrappers of the filters: validate params at load time, run the kernel, wrap the
+//! result. One input `field` (two, `f` and `g`, for combine), one output `field`.
+
+use std::sync::Arc;
+
+use voxflow::data::ScalarField;
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
+};
+
+use super::*;
+
+fn finite3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl ParamRules for ResampleParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        match self.target {
+            ResampleTarget::Dims(d) => {
+                if d.contains(&0) {
+                    return Err(ParamError::new(
+                        "target",
+                        format!("dims must be ≥ 1, got {d:?}"),
+                    ));
+                }
+                match voxflow::data::checked_voxel_count(d) {
+                    Some(n) if n <= MAX_OUTPUT_VOXELS => {}
+                    _ => {
+                        return Err(ParamError::new(
+                            "target",
+                            format!("{d:?} exceeds {MAX_OUTPUT_VOXELS} voxels"),
+                        ))
+                    }
+                }
+            }
+            ResampleTarget::Spacing(s) => {
+                if !(finite3(&s) && s.iter().all(|v| *v > 0.0)) {
+                    return Err(ParamError::new(
+                        "target",
+                        format!("spacing must be finite and > 0, got {s:?}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "target", doc: "Dims((nx, ny, nz)) each ≥ 1 | Spacing((sx, sy, sz)) each > 0; the box of voxel centres is kept" },
+            ParamDoc { name: "interpolation", doc: "Nearest | Linear | Cubic (Catmull–Rom)" },
+            ParamDoc { name: "output_type", doc: "F32 | SameAsInput | U8 | U16 | I16" },
+        ]
+    }
+}
+
+impl ParamRules for SmoothParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if !(finite3(&self.sigma) && self.sigma.iter().all(|s| *s >= 0.0)) {
+            return Err(ParamError::new(
+                "sigma",
+                format!("each σ must be finite and ≥ 0, got {:?}", self.sigma),
+            ));
+        }
+        if !(self.radius.is_finite() && (0.5..=20.0).contains(&self.radius)) {
+            return Err(ParamError::new(
+                "radius",
+                format!("must be 0.5 – 20 (multiples of σ), got {}", self.radius),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "sigma",
+                doc: "(σx, σy, σz) ≥ 0 in `units`; 0 leaves an axis alone",
+            },
+            ParamDoc {
+                name: "units",
+                doc: "World | Index",
+            },
+            ParamDoc {
+                name: "radius",
+                doc: "kernel half-width in σ, 0.5 – 20",
+            },
+            ParamDoc {
+                name: "border",
+                doc: "Clamp | Mirror | Renormalize",
+            },
+            ParamDoc {
+                name: "output_type",
+                doc: "F32 | SameAsInput | U8 | U16 | I16",
+            },
+        ]
+    }
+}
+
+impl ParamRules for GradientParams {
+    fn docs() -> Vec<ParamDoc> {
+        vec![ParamDoc {
+            name: "output_type",
+            doc: "F32 | SameAsInput | U8 | U16 | I16",
+        }]
+    }
+}
+
+impl ParamRules for CropParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if self.min.iter().chain(&self.max).any(|v| v.is_nan()) {
+            return Err(ParamError::new("min", "min and max must not be NaN"));
+        }
+        if (0..3).any(|a| self.min[a] > self.max[a]) {
+            return Err(ParamError::new(
+                "min",
+                format!(
+                    "min {:?} must be ≤ max {:?} on every axis",
+                    self.min, self.max
+                ),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "units",
+                doc: "World | Index",
+            },
+            ParamDoc {
+                name: "min",
+                doc: "(x, y, z) lower corner, ≤ max",
+            },
+            ParamDoc {
+                name: "max",
+                doc: "(x, y, z) upper corner",
+            },
+        ]
+    }
+}
+
+impl ParamRules for WindowParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        let ok = match self.mode {
+            WindowMode::Cast => true,
+            WindowMode::Clamp { min, max } => min.is_finite() && max.is_finite() && min <= max,
+            WindowMode::WindowLevel { window, level, .. } => {
+                window.is_finite() && window > 0.0 && level.is_finite()
+            }
+            WindowMode::Rescale { from, .. } => match from {
+                InputRange::Data => true,
+                InputRange::Range(a, b) => a.is_finite() && b.is_finite() && a != b,
+            },
+        };
+        let to_ok = match self.mode {
+            WindowMode::WindowLevel { to, .. } | WindowMode::Rescale { to, .. } => match to {
+                OutputRange::TypeRange => true,
+                OutputRange::Range(a, b) => a.is_finite() && b.is_finite(),
+            },
+            _ => true,
+        };
+        if !(ok && to_ok) {
+            return Err(ParamError::new(
+                "mode",
+                format!(
+                    "{:?}: bounds must be finite, min ≤ max, window > 0",
+                    self.mode
+                ),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "mode", doc: "Cast | Clamp(min, max) | WindowLevel(window > 0, level, to: TypeRange | Range(a, b)) | Rescale(from: Data | Range(a, b), to)" },
+            ParamDoc { name: "output_type", doc: "SameAsInput | F32 | U8 | U16 | I16" },
+        ]
+    }
+}
+
+impl ParamRules for CombineParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if !(self.a.is_finite() && self.b.is_finite()) {
+            return Err(ParamError::new("a", "a and b must be finite"));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(ParamError::new("tolerance", "must be finite and ≥ 0"));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "a",
+                doc: "weight of f (finite)",
+            },
+            ParamDoc {
+                name: "b",
+                doc: "weight of g (finite)",
+            },
+            ParamDoc {
+                name: "tolerance",
+                doc: "relative tolerance of the same-grid check, ≥ 0",
+            },
+            ParamDoc {
+                name: "output_type",
+                doc: "F32 | SameAsInput | U8 | U16 | I16",
+            },
+        ]
+    }
+}
+
+fn field_out(f: ScalarField) -> Outputs {
+    Outputs::new().with("field", Value::Field(Arc::new(f)))
+}
+
+fn one_in_one_out(type_id: &'static str, name: &'static str, doc: &'static str) -> ModuleInfo {
+    ModuleInfo {
+        type_id,
+        name,
+        type_version: 1,
+        doc,
+        inputs: vec![PortSpec::input("field", PortType::Field, "input field")],
+        outputs: vec![PortSpec::output("field", PortType::Field, "filtered field")],
+        sink: false,
+    }
+}
+
+macro_rules! unary_filter {
+    ($module:ident, $params:ty, $kernel:path, $type_id:literal, $name:literal, $doc:literal) => {
+        #[doc = concat!("The `", $type_id, "` module: ", $doc)]
+        pub struct $module;
+        impl NodeModule for $module {
+            type Params = $params;
+            fn info() -> ModuleInfo {
+                one_in_one_out($type_id, $name, $doc)
+            }
+            fn run(p: &$params, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+                let f = inputs.field("field")?;
+                if ctx.cancelled() {
+                    return Err(NodeError::Cancelled);
+                }
+                Ok(field_out($kernel(f, p).map_err(|e| e.to_string())?))
+            }
+        }
+    };
+}
+
+unary_filter!(
+    Resample,
+    ResampleParams,
+    resample,
+    "filter.resample",
+    "Resample",
+    "to new dims or spacing, world-aligned (nearest, trilinear or Catmull–Rom cubic)"
+);
+unary_filter!(
+    Smooth,
+    SmoothParams,
+    smooth,
+    "filter.smooth",
+    "Gaussian smooth",
+    "separable Gaussian, σ in world or index units, exact at borders"
+);
+unary_filter!(
+    GradientMagnitude,
+    GradientParams,
+    gradient_magnitude,
+    "filter.gradient_magnitude",
+    "Gradient magnitude",
+    "|∇f| by central differences in world units"
+);
+unary_filter!(
+    Crop,
+    CropParams,
+    crop,
+    "filter.crop",
+    "Crop",
+    "keeps the voxels inside a box in world or index units"
+);
+unary_filter!(
+    Window,
+    WindowParams,
+    window,
+    "filter.window",
+    "Window",
+    "clamp, window/level or rescale to a range and/or voxel type"
+);
+
+/// The `filter.combine` module: `a·f + b·g` of two fields on the same grid.
+pub struct Combine;
+
+impl NodeModule for Combine {
+    type Params = CombineParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "filter.combine",
+            name: "Combine",
+            type_version: 1,
+            doc: "a·f + b·g of two fields on the same grid (a clear error otherwise)",
+            inputs: vec![
+                PortSpec::input("f", PortType::Field, "first field"),
+                PortSpec::input("g", PortType::Field, "second field, same grid as f"),
+            ],
+            outputs: vec![PortSpec::output("field", PortType::Field, "a·f + b·g")],
+            sink: false,
+        }
+    }
+    fn run(p: &CombineParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        let (f, g) = (inputs.field("f")?, inputs.field("g")?);
+        Ok(field_out(combine(f, g, p).map_err(|e| e.to_string())?))
+    }
+}

@@ -1,0 +1,198 @@
+//! Node wrappers: `io.load` (one reader node; format by extension, content or param) and
+//! `io.save_field` (NRRD, raw or gzip, atomic).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
+};
+
+use super::{load, save_nrrd, Format, LoadOptions, RawParams};
+
+/// What to do with NaN / ±Inf voxels (f32 data only).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum NonFinite {
+    /// Keep them: statistics skip them, slices show them at the bottom of the colour map,
+    /// isosurfaces skip the cells that touch them.
+    #[default]
+    Keep,
+    /// Refuse the file with an error naming how many there are.
+    Fail,
+}
+
+/// Params of `io.load`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LoadParams {
+    /// File to read; relative paths are relative to the project file.
+    pub path: String,
+    /// Force a format; `None` = by extension, then by content.
+    pub format: Option<Format>,
+    /// Layout of a headerless raw file (needed with `format: Some(Raw)` or a `.raw` file).
+    pub raw: Option<RawParams>,
+    /// Volume of a 4D file (0-based).
+    pub frame: usize,
+    pub non_finite: NonFinite,
+}
+
+impl Default for LoadParams {
+    fn default() -> Self {
+        LoadParams {
+            path: String::new(),
+            format: None,
+            raw: None,
+            frame: 0,
+            non_finite: NonFinite::Keep,
+        }
+    }
+}
+
+impl ParamRules for LoadParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if self.path.trim().is_empty() {
+            return Err(ParamError::new("path", "a file path is required"));
+        }
+        if let Some(r) = &self.raw {
+            if r.dims.contains(&0) || r.frames == 0 {
+                return Err(ParamError::new("raw", "raw dims and frames must be ≥ 1"));
+            }
+            if r.spacing.iter().any(|s| !(s.is_finite() && *s > 0.0))
+                || r.origin.iter().any(|o| !o.is_finite())
+            {
+                return Err(ParamError::new(
+                    "raw",
+                    "raw spacing must be finite and > 0, origin finite",
+                ));
+            }
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw — relative to the project file" },
+            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw)" },
+            ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset))" },
+            ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
+            ParamDoc { name: "non_finite", doc: "Keep | Fail" },
+        ]
+    }
+}
+
+/// The `io.load` module.
+pub struct Load;
+
+impl NodeModule for Load {
+    type Params = LoadParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "io.load",
+            name: "Load field",
+            type_version: 1,
+            doc: "Reads a volume: NRRD, NIfTI-1, VTK legacy / XML ImageData, MetaImage, AmiraMesh or raw.",
+            inputs: vec![],
+            outputs: vec![PortSpec::output("field", PortType::Field, "the volume, in its stored voxel type")],
+            sink: false,
+        }
+    }
+    fn run(p: &LoadParams, _: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        let path = ctx.resolve(&p.path);
+        let cancel = || ctx.cancelled();
+        let progress = |f: f32| (ctx.progress)(f);
+        let opts = LoadOptions {
+            format: p.format,
+            raw: p.raw,
+            frame: p.frame,
+            max_bytes: None,
+            cancel: Some(&cancel),
+            progress: Some(&progress),
+        };
+        let loaded = load(&path, &opts).map_err(|e| match e {
+            super::IoError::Cancelled { .. } => NodeError::Cancelled,
+            e => NodeError::Failed(e.to_string()),
+        })?;
+        if p.non_finite == NonFinite::Fail && loaded.meta.non_finite > 0 {
+            return Err(NodeError::Failed(format!(
+                "{}: {} NaN/Inf voxels (set non_finite: Keep to accept them)",
+                path.display(),
+                loaded.meta.non_finite
+            )));
+        }
+        Ok(Outputs::new().with("field", Value::Field(Arc::new(loaded.field))))
+    }
+}
+
+/// Params of `io.save_field`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SaveFieldParams {
+    /// Output `.nrrd` file, relative to the run's output folder (or the project's folder).
+    pub path: String,
+    pub gzip: bool,
+}
+
+impl Default for SaveFieldParams {
+    fn default() -> Self {
+        SaveFieldParams {
+            path: "field.nrrd".into(),
+            gzip: true,
+        }
+    }
+}
+
+impl ParamRules for SaveFieldParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if !self.path.ends_with(".nrrd") {
+            return Err(ParamError::new(
+                "path",
+                format!("must end in .nrrd, got \"{}\"", self.path),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "path",
+                doc: "output .nrrd file",
+            },
+            ParamDoc {
+                name: "gzip",
+                doc: "true = gzip encoding, false = raw",
+            },
+        ]
+    }
+}
+
+/// The `io.save_field` module (a sink).
+pub struct SaveField;
+
+impl NodeModule for SaveField {
+    type Params = SaveFieldParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "io.save_field",
+            name: "Save field",
+            type_version: 1,
+            doc: "Writes a field as NRRD (raw or gzip), read back bit-exactly.",
+            inputs: vec![PortSpec::input(
+                "field",
+                PortType::Field,
+                "the field to write",
+            )],
+            outputs: vec![],
+            sink: true,
+        }
+    }
+    fn run(p: &SaveFieldParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        let f = inputs.field("field")?;
+        let path = ctx.resolve_output(&p.path);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        save_nrrd(f, &path, p.gzip).map_err(|e| e.to_string())?;
+        Ok(Outputs::new())
+    }
+}
