@@ -11,8 +11,11 @@ struct Uniforms {
     a: vec4<f32>,
     v1: vec4<f32>,
     v2: vec4<f32>,
-    // World → continuous voxel index: u = (p − origin) · inv_spacing.
+    // World → continuous voxel index: u = D⁻¹·(p − origin) · inv_spacing, D⁻¹ given by rows.
     origin: vec4<f32>,
+    inv_dir0: vec4<f32>,
+    inv_dir1: vec4<f32>,
+    inv_dir2: vec4<f32>,
     inv_spacing: vec4<f32>,
     // xyz: dims − 1; w: unused.
     max_index: vec4<f32>,
@@ -88,7 +91,9 @@ fn lut_lookup(t: f32) -> vec4<f32> {
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let uvw = (in.world - u.origin.xyz) * u.inv_spacing.xyz;
+    let d = in.world - u.origin.xyz;
+    let local = vec3<f32>(dot(u.inv_dir0.xyz, d), dot(u.inv_dir1.xyz, d), dot(u.inv_dir2.xyz, d));
+    let uvw = local * u.inv_spacing.xyz;
     let eps = 1e-3;
     if (any(uvw < vec3<f32>(-eps)) || any(uvw > u.max_index.xyz + vec3<f32>(eps))) {
         discard;

@@ -197,7 +197,8 @@ pub(crate) fn build_field(
             format!("orientation is not finite: {:?}", p.direction),
         ));
     }
-    Ok(f.with_direction(p.direction))
+    f.try_with_direction(p.direction)
+        .map_err(|e| IoError::invalid(path, e.to_string()))
 }
 
 /// Loads one frame of a file as a field (format by `opts.format`, name or content).

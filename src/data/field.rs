@@ -7,9 +7,10 @@
 //! Geometry: voxel `(i, j, k)` (x fastest in memory) sits at world position
 //! `origin + (i·sx, j·sy, k·sz)`. The field's domain is the box spanned by the voxel centres,
 //! `[origin, origin + (dims − 1)·spacing]`; trilinear reconstruction is defined inside it.
-//! `direction` holds the grid's orientation (columns = world directions of the i, j, k axes)
-//! as read from a file; renderers work in the grid-aligned frame and report a non-identity
-//! direction rather than silently applying it.
+//! `direction` holds the grid's orientation (`direction[row][col]`, column c = world direction
+//! of grid axis c) as read from a file, and it is honoured everywhere: voxel `(i, j, k)` sits at
+//! `origin + D·(i·sx, j·sy, k·sz)`, so flipped or oblique scans are placed in world space as
+//! their files say (slices, height fields and isosurfaces all go through these mappings).
 
 use std::sync::OnceLock;
 
@@ -156,6 +157,8 @@ pub enum FieldError {
     BadSpacing([f64; 3]),
     #[error("origin must be finite, got {0:?}")]
     BadOrigin([f64; 3]),
+    #[error("orientation matrix {0:?} is not finite and invertible")]
+    BadDirection([[f64; 3]; 3]),
 }
 
 /// Summary statistics over the finite voxels of a field.
@@ -175,8 +178,31 @@ pub struct ScalarField {
     spacing: [f64; 3],
     origin: [f64; 3],
     direction: [[f64; 3]; 3],
+    /// Inverse of `direction` (world → grid axes).
+    inv_direction: [[f64; 3]; 3],
     voxels: Voxels,
     stats: OnceLock<FieldStats>,
+}
+
+/// Inverse of a 3×3 matrix, `None` when singular or not finite.
+pub fn invert3(m: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if !det.is_finite() || det.abs() < 1e-12 {
+        return None;
+    }
+    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let inv = [
+        [c(1, 1, 2, 2) / det, -c(0, 1, 2, 2) / det, c(0, 1, 1, 2) / det],
+        [-c(1, 0, 2, 2) / det, c(0, 0, 2, 2) / det, -c(0, 0, 1, 2) / det],
+        [c(1, 0, 2, 1) / det, -c(0, 0, 2, 1) / det, c(0, 0, 1, 1) / det],
+    ];
+    inv.iter().flatten().all(|v| v.is_finite()).then_some(inv)
+}
+
+fn mat_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|r| m[r][0] * v[0] + m[r][1] * v[1] + m[r][2] * v[2])
 }
 
 impl Clone for ScalarField {
@@ -186,6 +212,7 @@ impl Clone for ScalarField {
             spacing: self.spacing,
             origin: self.origin,
             direction: self.direction,
+            inv_direction: self.inv_direction,
             voxels: self.voxels.clone(),
             stats: self.stats.clone(),
         }
@@ -240,6 +267,7 @@ impl ScalarField {
             spacing,
             origin,
             direction: IDENTITY3,
+            inv_direction: IDENTITY3,
             voxels,
             stats: OnceLock::new(),
         })
@@ -279,10 +307,35 @@ impl ScalarField {
         Self::new(dims, spacing, origin, voxels)
     }
 
-    /// Sets the orientation matrix (columns: world directions of the i, j, k axes).
-    pub fn with_direction(mut self, direction: [[f64; 3]; 3]) -> Self {
+    /// Sets the orientation matrix (column c: world direction of grid axis c), checking that
+    /// it is finite and invertible.
+    pub fn try_with_direction(mut self, direction: [[f64; 3]; 3]) -> Result<Self, FieldError> {
+        let inv = invert3(direction).ok_or(FieldError::BadDirection(direction))?;
         self.direction = direction;
-        self
+        self.inv_direction = inv;
+        Ok(self)
+    }
+
+    /// Sets an orientation already known to be valid (copied from another field). A singular
+    /// matrix leaves the identity in place; use [`Self::try_with_direction`] for file input.
+    pub fn with_direction(self, direction: [[f64; 3]; 3]) -> Self {
+        match invert3(direction) {
+            Some(inv) => ScalarField {
+                direction,
+                inv_direction: inv,
+                ..self
+            },
+            None => self,
+        }
+    }
+
+    /// True when the grid axes are the world axes (identity orientation).
+    pub fn is_axis_aligned(&self) -> bool {
+        self.direction == IDENTITY3
+    }
+    /// Inverse of the orientation matrix.
+    pub fn inv_direction(&self) -> [[f64; 3]; 3] {
+        self.inv_direction
     }
 
     pub fn dims(&self) -> [usize; 3] {
@@ -319,30 +372,32 @@ impl ScalarField {
     pub fn value(&self, i: usize, j: usize, k: usize) -> f64 {
         self.voxels.get_f64(self.index(i, j, k))
     }
-    /// World position of voxel `(i, j, k)`.
+    /// World position of continuous index `(i, j, k)`: `origin + D·(ijk ⊙ spacing)`.
     pub fn world_of_index(&self, ijk: [f64; 3]) -> [f64; 3] {
-        [
-            self.origin[0] + ijk[0] * self.spacing[0],
-            self.origin[1] + ijk[1] * self.spacing[1],
-            self.origin[2] + ijk[2] * self.spacing[2],
-        ]
+        let local = [0, 1, 2].map(|a| ijk[a] * self.spacing[a]);
+        let d = mat_vec(&self.direction, local);
+        [0, 1, 2].map(|a| self.origin[a] + d[a])
     }
-    /// Continuous index coordinates of a world position.
+    /// Continuous index coordinates of a world position (inverse of `world_of_index`).
     pub fn index_of_world(&self, p: [f64; 3]) -> [f64; 3] {
-        [
-            (p[0] - self.origin[0]) / self.spacing[0],
-            (p[1] - self.origin[1]) / self.spacing[1],
-            (p[2] - self.origin[2]) / self.spacing[2],
-        ]
+        let local = mat_vec(&self.inv_direction, [0, 1, 2].map(|a| p[a] - self.origin[a]));
+        [0, 1, 2].map(|a| local[a] / self.spacing[a])
     }
-    /// World-space box `(min, max)` spanned by the voxel centres.
+    /// World-space axis-aligned box `(min, max)` around the voxel centres (for an oriented
+    /// grid, the box around its eight corner voxels).
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        let max = self.world_of_index([
-            (self.dims[0] - 1) as f64,
-            (self.dims[1] - 1) as f64,
-            (self.dims[2] - 1) as f64,
-        ]);
-        (self.origin, max)
+        let hi = self.dims.map(|d| (d - 1) as f64);
+        let mut lo_w = [f64::INFINITY; 3];
+        let mut hi_w = [f64::NEG_INFINITY; 3];
+        for c in 0..8 {
+            let ijk = [0, 1, 2].map(|a| if c & (1 << a) != 0 { hi[a] } else { 0.0 });
+            let w = self.world_of_index(ijk);
+            for a in 0..3 {
+                lo_w[a] = lo_w[a].min(w[a]);
+                hi_w[a] = hi_w[a].max(w[a]);
+            }
+        }
+        (lo_w, hi_w)
     }
 
     /// Trilinear reconstruction at a world position, or `None` outside the domain.
@@ -511,6 +566,31 @@ mod tests {
         .unwrap();
         let s = f.stats();
         assert_eq!((s.min, s.max, s.mean, s.non_finite), (1.0, 3.0, 2.0, 2));
+    }
+
+    #[test]
+    fn direction_is_honoured_both_ways() {
+        let c = 0.6f64;
+        let s = 0.8f64;
+        let rot = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, -1.0]];
+        let f = ScalarField::from_fn::<f32>([4, 5, 6], [0.5, 1.0, 2.0], [1.0, 2.0, 3.0], |p| p[0])
+            .unwrap()
+            .try_with_direction(rot)
+            .unwrap();
+        let ijk = [1.5, 2.0, 3.25];
+        let w = f.world_of_index(ijk);
+        assert!((w[0] - (1.0 + c * 0.75 - s * 2.0)).abs() < 1e-12);
+        assert!((w[2] - (3.0 - 6.5)).abs() < 1e-12);
+        let back = f.index_of_world(w);
+        for a in 0..3 {
+            assert!((back[a] - ijk[a]).abs() < 1e-12);
+        }
+        let (lo, hi) = f.bounds();
+        assert!(lo[2] < hi[2] && hi[2] == 3.0);
+        assert!(ScalarField::new([2, 2, 2], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 8]))
+            .unwrap()
+            .try_with_direction([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+            .is_err());
     }
 
     #[test]
