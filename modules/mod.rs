@@ -6,6 +6,7 @@ pub mod filter;
 pub mod io;
 pub mod slice;
 pub mod source;
+pub mod surface;
 pub mod view;
 
 use voxflow::graph::Registry;
@@ -27,4 +28,5 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<filter::nodes::Combine>();
     r.register::<io::node::Load>();
     r.register::<io::node::SaveField>();
+    r.register::<surface::isosurface::Isosurface>();
 }

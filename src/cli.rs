@@ -65,6 +65,8 @@ pub enum Command {
 pub enum BenchFamily {
     /// The `filter.*` kernels (median ms, Mvoxels/s).
     Filters,
+    /// Marching cubes and tetrahedra: time against distance to the true surface.
+    Isosurface,
 }
 
 /// Per-node line of `report.json`.
@@ -309,6 +311,7 @@ fn info_cmd(file: &Path, json: bool) -> i32 {
 fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
     let name = match family {
         BenchFamily::Filters => "filters",
+        BenchFamily::Isosurface => "isosurface",
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     if let Err(e) = std::fs::create_dir_all(&out) {
@@ -325,6 +328,15 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
             crate::modules::filter::bench::write_csv(&rows, &csv)
                 .map(|_| vec![csv])
                 .map_err(|e| e.to_string())
+        }
+        BenchFamily::Isosurface => {
+            crate::modules::surface::bench::run_bench(quick, &out).map(|rows| {
+                println!("{}", crate::modules::surface::bench::HEADER);
+                for r in &rows {
+                    println!("{}", r.csv());
+                }
+                vec![out.join("isosurface.csv")]
+            })
         }
     };
     match result {

@@ -19,7 +19,11 @@ pub enum Surface {
     /// `|p − c| = r`.
     Sphere { center: [f64; 3], radius: f64 },
     /// Ring torus around the z axis through `center`: major radius `big`, tube radius `small`.
-    Torus { center: [f64; 3], big: f64, small: f64 },
+    Torus {
+        center: [f64; 3],
+        big: f64,
+        small: f64,
+    },
     /// `{ρ_ML = iso}` of the Marschner–Lobb function.
     MarschnerLobb { fm: f64, alpha: f64, iso: f64 },
 }
@@ -128,8 +132,16 @@ pub fn measure(mesh: &Mesh, surface: &Surface, voxel: f64, stride: usize) -> Acc
         .par_chunks_exact(3)
         .step_by(stride)
         .map(|t| {
-            let (a, b, c) = (f64p(mesh.positions[t[0] as usize]), f64p(mesh.positions[t[1] as usize]), f64p(mesh.positions[t[2] as usize]));
-            let m = [(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0, (a[2] + b[2] + c[2]) / 3.0];
+            let (a, b, c) = (
+                f64p(mesh.positions[t[0] as usize]),
+                f64p(mesh.positions[t[1] as usize]),
+                f64p(mesh.positions[t[2] as usize]),
+            );
+            let m = [
+                (a[0] + b[0] + c[0]) / 3.0,
+                (a[1] + b[1] + c[1]) / 3.0,
+                (a[2] + b[2] + c[2]) / 3.0,
+            ];
             surface.distance(m) / voxel
         })
         .collect();
@@ -149,8 +161,8 @@ pub fn measure(mesh: &Mesh, surface: &Surface, voxel: f64, stride: usize) -> Acc
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::surface::mc::test_util::*;
-    use crate::surface::mc::Method;
+    use crate::modules::surface::mc::test_util::*;
+    use crate::modules::surface::mc::Method;
 
     /// Bounds, in voxels (h = spacing), for SDFs of curvature radius `R` voxels:
     /// a vertex interpolated linearly on an edge of length h between samples of a smooth
@@ -166,13 +178,31 @@ mod tests {
                 let (f, c) = sphere(n, 0.7);
                 let h = f.spacing()[0];
                 let m = run(&f, 0.0, method).mesh;
-                let a = measure(&m, &Surface::Sphere { center: c, radius: 0.7 }, h, 1);
+                let a = measure(
+                    &m,
+                    &Surface::Sphere {
+                        center: c,
+                        radius: 0.7,
+                    },
+                    h,
+                    1,
+                );
                 let r_vox = 0.7 / h;
                 eprintln!("{method:?} sphere n={n} R={r_vox:.1}vox {a:?}");
                 // MT vertices also lie on face and body diagonals (ℓ² up to 3h²).
-                let l2 = if method == Method::MarchingCubes { 1.0 } else { 3.0 };
-                assert!(a.max_dist < l2 / (8.0 * r_vox) * 1.5 + 1e-4, "{method:?} n={n}: {a:?}");
-                assert!(a.mean_dist < 0.01 * l2 && a.max_centroid_dist < 0.1, "{method:?} n={n}: {a:?}");
+                let l2 = if method == Method::MarchingCubes {
+                    1.0
+                } else {
+                    3.0
+                };
+                assert!(
+                    a.max_dist < l2 / (8.0 * r_vox) * 1.5 + 1e-4,
+                    "{method:?} n={n}: {a:?}"
+                );
+                assert!(
+                    a.mean_dist < 0.01 * l2 && a.max_centroid_dist < 0.1,
+                    "{method:?} n={n}: {a:?}"
+                );
                 assert!(a.area_rel_error.unwrap_or(1.0).abs() < 0.02);
                 // Second order: doubling n divides the mean error (in world units) by ~4,
                 // i.e. by ~2 in voxel units.
@@ -182,9 +212,21 @@ mod tests {
             let (f, c) = torus(64, 0.55, 0.25);
             let h = f.spacing()[0];
             let m = run(&f, 0.0, method).mesh;
-            let a = measure(&m, &Surface::Torus { center: c, big: 0.55, small: 0.25 }, h, 1);
+            let a = measure(
+                &m,
+                &Surface::Torus {
+                    center: c,
+                    big: 0.55,
+                    small: 0.25,
+                },
+                h,
+                1,
+            );
             eprintln!("{method:?} torus n=64 {a:?}");
-            assert!(a.max_dist < 0.05 && a.mean_dist < 0.01 && a.max_centroid_dist < 0.1, "{a:?}");
+            assert!(
+                a.max_dist < 0.05 && a.mean_dist < 0.01 && a.max_centroid_dist < 0.1,
+                "{a:?}"
+            );
             assert!(a.area_rel_error.unwrap_or(1.0).abs() < 0.02);
         }
     }
@@ -197,17 +239,32 @@ mod tests {
         let d0 = newton_distance(g, p0);
         let q = {
             // project p0 first
-            let s = Surface::MarschnerLobb { fm: 6.0, alpha: 0.25, iso: 0.5 };
+            let s = Surface::MarschnerLobb {
+                fm: 6.0,
+                alpha: 0.25,
+                iso: 0.5,
+            };
             assert!(s.distance(p0) == d0);
             d0
         };
         assert!(q.is_finite() && q < 0.2);
         let n = 64;
         let h = 2.0 / (n - 1) as f64;
-        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| marschner_lobb(p, 6.0, 0.25))
-            .unwrap_or_else(|e| panic!("{e}"));
+        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            marschner_lobb(p, 6.0, 0.25)
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
         let m = run(&f, 0.5, Method::MarchingCubes).mesh;
-        let a = measure(&m, &Surface::MarschnerLobb { fm: 6.0, alpha: 0.25, iso: 0.5 }, h, 3);
+        let a = measure(
+            &m,
+            &Surface::MarschnerLobb {
+                fm: 6.0,
+                alpha: 0.25,
+                iso: 0.5,
+            },
+            h,
+            3,
+        );
         eprintln!("ML n=64 {a:?}");
         // ML at 64³ is under-sampled (f_M = 6 ripples over 32 voxels): errors of a voxel are
         // expected; the bound just guards against regressions.

@@ -73,21 +73,33 @@ fn make_field(name: &str, n: usize) -> Result<(ScalarField, Surface, f64), Strin
     let (f, s, iso): (Box<dyn Fn([f64; 3]) -> f64 + Sync>, Surface, f64) = match name {
         "sphere" => (
             Box::new(|p| accuracy::sphere_sdf(p, C, 0.7)),
-            Surface::Sphere { center: C, radius: 0.7 },
+            Surface::Sphere {
+                center: C,
+                radius: 0.7,
+            },
             0.0,
         ),
         "torus" => (
             Box::new(|p| accuracy::torus_sdf(p, C, 0.55, 0.25)),
-            Surface::Torus { center: C, big: 0.55, small: 0.25 },
+            Surface::Torus {
+                center: C,
+                big: 0.55,
+                small: 0.25,
+            },
             0.0,
         ),
         _ => (
             Box::new(|p| accuracy::marschner_lobb(p, 6.0, 0.25)),
-            Surface::MarschnerLobb { fm: 6.0, alpha: 0.25, iso: 0.5 },
+            Surface::MarschnerLobb {
+                fm: 6.0,
+                alpha: 0.25,
+                iso: 0.5,
+            },
             0.5,
         ),
     };
-    let field = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], f).map_err(|e| e.to_string())?;
+    let field =
+        ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], f).map_err(|e| e.to_string())?;
     Ok((field, s, iso))
 }
 
@@ -102,7 +114,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Time to read the whole volume once (one thread): the memory-bandwidth floor.
 pub fn read_floor_ms(field: &ScalarField, repeats: usize) -> f64 {
-    let Voxels::F32(v) = field.voxels() else { return f64::NAN };
+    let Voxels::F32(v) = field.voxels() else {
+        return f64::NAN;
+    };
     let mut t = Vec::new();
     for _ in 0..repeats {
         let t0 = Instant::now();
@@ -123,8 +137,14 @@ pub fn read_floor_ms(field: &ScalarField, repeats: usize) -> f64 {
 /// a minute on 2 cores; the full run adds 256³ and 512³.
 pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
     std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-    let sizes: &[usize] = if quick { &[64, 128] } else { &[64, 128, 256, 512] };
-    let max_threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let sizes: &[usize] = if quick {
+        &[64, 128]
+    } else {
+        &[64, 128, 256, 512]
+    };
+    let max_threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     let mut thread_counts = vec![1];
     if max_threads > 1 {
         thread_counts.push(max_threads);
@@ -135,7 +155,13 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
         for field_name in ["sphere", "torus", "marschner_lobb"] {
             let (field, surface, iso) = make_field(field_name, n)?;
             let h = field.spacing()[0];
-            let repeats = if n >= 512 { 3 } else if n >= 256 { 5 } else { 7 };
+            let repeats = if n >= 512 {
+                3
+            } else if n >= 256 {
+                5
+            } else {
+                7
+            };
             let floor = read_floor_ms(&field, repeats);
             rows.push(BenchRow {
                 method: "read_floor".into(),
@@ -159,12 +185,17 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                 };
                 let mut acc: Option<accuracy::Accuracy> = None;
                 for &threads in &thread_counts {
-                    let opts = IsoOptions { method, normals: Normals::Gradient, threads: Some(threads) };
+                    let opts = IsoOptions {
+                        method,
+                        normals: Normals::Gradient,
+                        threads: Some(threads),
+                    };
                     let mut times = Vec::new();
                     let mut last = None;
                     for _ in 0..repeats {
                         let t0 = Instant::now();
-                        let out = extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
+                        let out =
+                            extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
                         times.push(t0.elapsed().as_secs_f64() * 1e3);
                         last = Some(out);
                     }

@@ -39,11 +39,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
 
-use super::mc_table::{face_corners, CENTROID, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge};
+use super::mc_table::{face_corners, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge, CENTROID};
 use super::span::SpanIndex;
 
 /// Which extraction algorithm to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum Method {
     /// Marching cubes with asymptotic-decider face consistency.
     #[default]
@@ -53,7 +55,9 @@ pub enum Method {
 }
 
 /// How vertex normals are made.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum Normals {
     /// Central-difference gradient at both edge ends, interpolated along the edge.
     #[default]
@@ -113,7 +117,10 @@ pub enum IsoError {
     #[error("isovalue must be finite, got {0}")]
     NonFiniteIso(f64),
     #[error("span index was built for dims {index:?} but the field has dims {field:?}")]
-    IndexMismatch { index: [usize; 3], field: [usize; 3] },
+    IndexMismatch {
+        index: [usize; 3],
+        field: [usize; 3],
+    },
     #[error("mesh too large: {0} vertices do not fit 32-bit indices")]
     TooLarge(u64),
     #[error("could not start a thread pool: {0}")]
@@ -139,7 +146,10 @@ pub fn extract(
     }
     if let Some(ix) = index {
         if ix.dims() != field.dims() {
-            return Err(IsoError::IndexMismatch { index: ix.dims(), field: field.dims() });
+            return Err(IsoError::IndexMismatch {
+                index: ix.dims(),
+                field: field.dims(),
+            });
         }
     }
     match opts.threads {
@@ -152,7 +162,14 @@ pub fn extract(
                 .map_err(|e| IsoError::ThreadPool(e.to_string()))?;
             pool.install(|| extract_in_pool(field, iso, opts, index, cancel, n))
         }
-        _ => extract_in_pool(field, iso, opts, index, cancel, rayon::current_num_threads()),
+        _ => extract_in_pool(
+            field,
+            iso,
+            opts,
+            index,
+            cancel,
+            rayon::current_num_threads(),
+        ),
     }
 }
 
@@ -165,9 +182,15 @@ fn extract_in_pool(
     threads: usize,
 ) -> Result<IsoOutput, IsoError> {
     let d = field.dims();
-    let mut stats = IsoStats { threads, ..Default::default() };
+    let mut stats = IsoStats {
+        threads,
+        ..Default::default()
+    };
     if d.iter().any(|&n| n < 2) {
-        return Ok(IsoOutput { mesh: Mesh::default(), stats });
+        return Ok(IsoOutput {
+            mesh: Mesh::default(),
+            stats,
+        });
     }
     stats.cells_total = ((d[0] - 1) * (d[1] - 1) * (d[2] - 1)) as u64;
     let iso32 = iso as f32;
@@ -177,9 +200,14 @@ fn extract_in_pool(
     let ncz = d[2] - 1;
     // Slabs: one per thread when single-threaded (no merge copy), else a few per thread for
     // load balance. The output does not depend on this choice.
-    let nslabs = if threads <= 1 { 1 } else { (threads * 4).min(ncz) };
-    let ranges: Vec<(usize, usize)> =
-        (0..nslabs).map(|s| (s * ncz / nslabs, (s + 1) * ncz / nslabs)).collect();
+    let nslabs = if threads <= 1 {
+        1
+    } else {
+        (threads * 4).min(ncz)
+    };
+    let ranges: Vec<(usize, usize)> = (0..nslabs)
+        .map(|s| (s * ncz / nslabs, (s + 1) * ncz / nslabs))
+        .collect();
     stats.slabs = nslabs;
     if let Some(ix) = index {
         stats.blocks_total = ix.block_count() as u64;
@@ -217,12 +245,18 @@ fn extract_in_pool(
     Ok(IsoOutput { mesh, stats })
 }
 
-fn run_slabs<T: Voxel>(ctx: &Ctx<'_, T>, ranges: &[(usize, usize)]) -> Vec<Result<SlabOut, IsoError>> {
+fn run_slabs<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    ranges: &[(usize, usize)],
+) -> Vec<Result<SlabOut, IsoError>> {
     use rayon::prelude::*;
     if ranges.len() == 1 {
         return vec![run_slab(ctx, ranges[0].0, ranges[0].1)];
     }
-    ranges.par_iter().map(|&(k0, k1)| run_slab(ctx, k0, k1)).collect()
+    ranges
+        .par_iter()
+        .map(|&(k0, k1)| run_slab(ctx, k0, k1))
+        .collect()
 }
 
 /// Grid geometry.
@@ -511,7 +545,11 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
             let (bits, maybe_bad) = classify_word(chunk, iso);
             brow[w] = bits << blo;
             if check_bad {
-                let b = if maybe_bad { nonfinite_word(chunk) << blo } else { 0 };
+                let b = if maybe_bad {
+                    nonfinite_word(chunk) << blo
+                } else {
+                    0
+                };
                 bad[w] = b;
                 any_bad |= b != 0;
             }
@@ -612,15 +650,33 @@ fn dir_slot(scheme: &Scheme, dir: u8) -> (bool, usize) {
     if let Some(p) = scheme.plane_dirs.iter().position(|&d| d == dir) {
         (true, p)
     } else {
-        (false, scheme.layer_dirs.iter().position(|&d| d == dir).unwrap_or(0))
+        (
+            false,
+            scheme
+                .layer_dirs
+                .iter()
+                .position(|&d| d == dir)
+                .unwrap_or(0),
+        )
     }
 }
 
 /// Creates the vertex on the edge from voxel `(i, j, k)` along `dir`, returns its local id.
 #[inline]
-fn make_vertex<T: Voxel>(ctx: &Ctx<'_, T>, out: &mut SlabOut, i: usize, j: usize, k: usize, dir: u8) -> u32 {
+fn make_vertex<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    out: &mut SlabOut,
+    i: usize,
+    j: usize,
+    k: usize,
+    dir: u8,
+) -> u32 {
     let g = ctx.geo;
-    let (dx, dy, dz) = ((dir & 1) as usize, (dir >> 1 & 1) as usize, (dir >> 2 & 1) as usize);
+    let (dx, dy, dz) = (
+        (dir & 1) as usize,
+        (dir >> 1 & 1) as usize,
+        (dir >> 2 & 1) as usize,
+    );
     let ia = i + g.nx * (j + g.ny * k);
     let ib = ia + dx + dy * g.nx + dz * g.plane;
     let fa = ctx.vox[ia].to_f64();
@@ -634,7 +690,11 @@ fn make_vertex<T: Voxel>(ctx: &Ctx<'_, T>, out: &mut SlabOut, i: usize, j: usize
         out.ties.push((ib as u64, id));
         [(i + dx) as f64, (j + dy) as f64, (k + dz) as f64]
     } else {
-        [i as f64 + t * dx as f64, j as f64 + t * dy as f64, k as f64 + t * dz as f64]
+        [
+            i as f64 + t * dx as f64,
+            j as f64 + t * dy as f64,
+            k as f64 + t * dz as f64,
+        ]
     };
     out.positions.push([
         (g.origin[0] + idx[0] * g.spacing[0]) as f32,
@@ -656,9 +716,17 @@ fn make_vertex<T: Voxel>(ctx: &Ctx<'_, T>, out: &mut SlabOut, i: usize, j: usize
         } else {
             // Flat or non-finite gradient: fall back to the edge direction toward "above".
             let sgn = if fb >= fa { 1.0 } else { -1.0 };
-            let e = [dx as f64 / g.spacing[0], dy as f64 / g.spacing[1], dz as f64 / g.spacing[2]];
+            let e = [
+                dx as f64 / g.spacing[0],
+                dy as f64 / g.spacing[1],
+                dz as f64 / g.spacing[2],
+            ];
             let le = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-            n = [(sgn * e[0] / le) as f32, (sgn * e[1] / le) as f32, (sgn * e[2] / le) as f32];
+            n = [
+                (sgn * e[0] / le) as f32,
+                (sgn * e[1] / le) as f32,
+                (sgn * e[2] / le) as f32,
+            ];
         }
         out.normals.push(n);
     }
@@ -720,9 +788,15 @@ fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
             let off = base + p * plane + j * nx;
             for w in 0..nw - 1 {
                 let (cross, m) = match dir {
-                    1 => (bits[r + w] ^ shr1(bits, r + w), s.mv[r + w] & shr1(&s.mv, r + w)),
+                    1 => (
+                        bits[r + w] ^ shr1(bits, r + w),
+                        s.mv[r + w] & shr1(&s.mv, r + w),
+                    ),
                     2 => (bits[r + w] ^ bits[r1 + w], s.mu[r + w]),
-                    _ => (bits[r + w] ^ shr1(bits, r1 + w), s.mu[r + w] & shr1(&s.mu, r + w)),
+                    _ => (
+                        bits[r + w] ^ shr1(bits, r1 + w),
+                        s.mu[r + w] & shr1(&s.mu, r + w),
+                    ),
                 };
                 let mut word = cross & m;
                 if hb && word != 0 {
@@ -763,9 +837,15 @@ fn layer_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usiz
             for w in 0..nw - 1 {
                 let (cross, m) = match dir {
                     4 => (b0[r + w] ^ b1[r + w], s.mv[r + w]),
-                    5 => (b0[r + w] ^ shr1(b1, r + w), s.mv[r + w] & shr1(&s.mv, r + w)),
+                    5 => (
+                        b0[r + w] ^ shr1(b1, r + w),
+                        s.mv[r + w] & shr1(&s.mv, r + w),
+                    ),
                     6 => (b0[r + w] ^ b1[r1 + w], s.mu[r + w]),
-                    _ => (b0[r + w] ^ shr1(b1, r1 + w), s.mu[r + w] & shr1(&s.mu, r + w)),
+                    _ => (
+                        b0[r + w] ^ shr1(b1, r1 + w),
+                        s.mu[r + w] & shr1(&s.mu, r + w),
+                    ),
                 };
                 let mut word = cross & m;
                 if hb && word != 0 {
@@ -812,7 +892,8 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
     let (d0, d1) = (&s.bad[cur], &s.bad[1 - cur]);
     let hb = s.has_bad[0] || s.has_bad[1];
     // Corner offsets in the volume.
-    let coff: [usize; 8] = std::array::from_fn(|c| (c & 1) + ((c >> 1) & 1) * nx + ((c >> 2) & 1) * plane);
+    let coff: [usize; 8] =
+        std::array::from_fn(|c| (c & 1) + ((c >> 1) & 1) * nx + ((c >> 2) & 1) * plane);
     let out = &mut s.out;
     let ids = &s.ids;
     for j in 0..ny - 1 {
@@ -823,13 +904,24 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                 continue;
             }
             let (a, b, c, d) = (b0[r + w], b0[r1 + w], b1[r + w], b1[r1 + w]);
-            let (a1, bb1, c1, dd1) = (shr1(b0, r + w), shr1(b0, r1 + w), shr1(b1, r + w), shr1(b1, r1 + w));
+            let (a1, bb1, c1, dd1) = (
+                shr1(b0, r + w),
+                shr1(b0, r1 + w),
+                shr1(b1, r + w),
+                shr1(b1, r1 + w),
+            );
             let or = a | b | c | d | a1 | bb1 | c1 | dd1;
             let and = a & b & c & d & a1 & bb1 & c1 & dd1;
             let mut active = or & !and & m;
             if hb {
-                let bad = (d0[r + w] | d0[r1 + w] | d1[r + w] | d1[r1 + w]
-                    | shr1(d0, r + w) | shr1(d0, r1 + w) | shr1(d1, r + w) | shr1(d1, r1 + w))
+                let bad = (d0[r + w]
+                    | d0[r1 + w]
+                    | d1[r + w]
+                    | d1[r1 + w]
+                    | shr1(d0, r + w)
+                    | shr1(d0, r1 + w)
+                    | shr1(d1, r + w)
+                    | shr1(d1, r1 + w))
                     & m;
                 out.cells_nonfinite += bad.count_ones() as u64;
                 active &= !bad;
@@ -848,7 +940,10 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     | (dd1 >> sh & 1) << 7) as usize;
                 debug_assert_eq!(
                     config as u64,
-                    bits2(&b0[r..], i) | bits2(&b0[r1..], i) << 2 | bits2(&b1[r..], i) << 4 | bits2(&b1[r1..], i) << 6
+                    bits2(&b0[r..], i)
+                        | bits2(&b0[r1..], i) << 2
+                        | bits2(&b1[r..], i) << 4
+                        | bits2(&b1[r1..], i) << 6
                 );
                 let ci = j * nx + i;
                 let mut cid = 0u32;
@@ -859,7 +954,8 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     let mut dec = 0usize;
                     if amb != 0 {
                         let v0 = k * plane + ci;
-                        let gv: [f64; 8] = std::array::from_fn(|q| ctx.vox[v0 + coff[q]].to_f64() - ctx.iso64);
+                        let gv: [f64; 8] =
+                            std::array::from_fn(|q| ctx.vox[v0 + coff[q]].to_f64() - ctx.iso64);
                         for f in 0..6 {
                             if amb >> f & 1 == 1 {
                                 let fc = face_corners(f);
@@ -879,9 +975,13 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     }
                     mct.table.tris(entry)
                 };
-                out.indices.extend(
-                    tris.iter().map(|&e| if e == CENTROID { cid } else { ids[ebase[e as usize] + ci] }),
-                );
+                out.indices.extend(tris.iter().map(|&e| {
+                    if e == CENTROID {
+                        cid
+                    } else {
+                        ids[ebase[e as usize] + ci]
+                    }
+                }));
             });
         }
     }
@@ -889,7 +989,14 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
 
 /// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
 /// cube); returns its local id.
-fn centroid_vertex(out: &mut SlabOut, ids: &[u32], ebase: &[usize; 19], ci: usize, mask: u16, gradient: bool) -> u32 {
+fn centroid_vertex(
+    out: &mut SlabOut,
+    ids: &[u32],
+    ebase: &[usize; 19],
+    ci: usize,
+    mask: u16,
+    gradient: bool,
+) -> u32 {
     let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
     for e in 0..12 {
         if mask >> e & 1 == 1 {
@@ -904,17 +1011,26 @@ fn centroid_vertex(out: &mut SlabOut, ids: &[u32], ebase: &[usize; 19], ci: usiz
         }
     }
     let id = out.positions.len() as u32;
-    out.positions.push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
+    out.positions
+        .push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
     if gradient {
         let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
-        out.normals.push(if l > 0.0 { [nrm[0] / l, nrm[1] / l, nrm[2] / l] } else { [0.0, 0.0, 1.0] });
+        out.normals.push(if l > 0.0 {
+            [nrm[0] / l, nrm[1] / l, nrm[2] / l]
+        } else {
+            [0.0, 0.0, 1.0]
+        });
     }
     id
 }
 
 /// Concatenates slab outputs in slab order, mapping each slab's first-plane vertices onto the
 /// previous slab's last-plane vertices.
-fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Mesh, Vec<(u64, u32)>), IsoError> {
+fn merge(
+    outs: Vec<SlabOut>,
+    stats: &mut IsoStats,
+    gradient: bool,
+) -> Result<(Mesh, Vec<(u64, u32)>), IsoError> {
     use rayon::prelude::*;
     let n = outs.len();
     // Global offset of each slab's first *own* vertex, and of its last-plane vertices.
@@ -946,16 +1062,33 @@ fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Me
     let mut ties = Vec::new();
     for (s, o) in outs.iter().enumerate() {
         let skip = if s == 0 { 0 } else { o.first_plane };
-        ties.extend(o.ties.iter().filter(|t| t.1 >= skip).map(|&(key, v)| (key, (v - skip) as u32 + voff[s] as u32)));
+        ties.extend(
+            o.ties
+                .iter()
+                .filter(|t| t.1 >= skip)
+                .map(|&(key, v)| (key, (v - skip) as u32 + voff[s] as u32)),
+        );
     }
     stats.tie_vertices = ties.len() as u64;
     if n == 1 {
-        let o = outs.into_iter().next().ok_or_else(|| IsoError::Internal("no slab".into()))?;
-        let mesh = Mesh { positions: o.positions, normals: o.normals, indices: o.indices, scalars: None };
+        let o = outs
+            .into_iter()
+            .next()
+            .ok_or_else(|| IsoError::Internal("no slab".into()))?;
+        let mesh = Mesh {
+            positions: o.positions,
+            normals: o.normals,
+            indices: o.indices,
+            scalars: None,
+        };
         return Ok((mesh, ties));
     }
     let mut positions = vec![[0f32; 3]; nv as usize];
-    let mut normals = if gradient { vec![[0f32; 3]; nv as usize] } else { Vec::new() };
+    let mut normals = if gradient {
+        vec![[0f32; 3]; nv as usize]
+    } else {
+        Vec::new()
+    };
     let mut indices = vec![0u32; toff[n]];
     // Split the outputs into per-slab disjoint chunks.
     let mut pchunks = Vec::with_capacity(n);
@@ -981,7 +1114,18 @@ fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Me
         }
     }
     let prev_last: Vec<u32> = (0..n)
-        .map(|s| if s == 0 { 0 } else { (voff[s - 1] + outs[s - 1].last_start as u64 - if s == 1 { 0 } else { outs[s - 1].first_plane as u64 }) as u32 })
+        .map(|s| {
+            if s == 0 {
+                0
+            } else {
+                (voff[s - 1] + outs[s - 1].last_start as u64
+                    - if s == 1 {
+                        0
+                    } else {
+                        outs[s - 1].first_plane as u64
+                    }) as u32
+            }
+        })
         .collect();
     outs.par_iter()
         .zip(pchunks.into_par_iter())
@@ -998,10 +1142,22 @@ fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<(Me
             let shared = prev_last[s];
             let skip32 = skip as u32;
             for (d, &v) in ic.iter_mut().zip(&o.indices) {
-                *d = if v < skip32 { shared + v } else { own + (v - skip32) };
+                *d = if v < skip32 {
+                    shared + v
+                } else {
+                    own + (v - skip32)
+                };
             }
         });
-    Ok((Mesh { positions, normals, indices, scalars: None }, ties))
+    Ok((
+        Mesh {
+            positions,
+            normals,
+            indices,
+            scalars: None,
+        },
+        ties,
+    ))
 }
 
 /// Welds vertices lying exactly on the same voxel, drops triangles that became degenerate and
@@ -1028,7 +1184,11 @@ fn weld_ties(mesh: &mut Mesh, mut ties: Vec<(u64, u32)>) -> u64 {
     // (sorted triple, orientation sign, position in `kept`) of triangles touching a tie vertex.
     let mut touched: Vec<([u32; 3], i8, usize)> = Vec::new();
     for t in mesh.indices.chunks_exact(3) {
-        let m = [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]];
+        let m = [
+            remap[t[0] as usize],
+            remap[t[1] as usize],
+            remap[t[2] as usize],
+        ];
         if m[0] == m[1] || m[1] == m[2] || m[0] == m[2] {
             continue;
         }
@@ -1108,7 +1268,7 @@ fn compact(mesh: &mut Mesh) {
 #[cfg(test)]
 pub(crate) mod test_util {
     use super::*;
-    use crate::surface::topology;
+    use crate::modules::surface::topology;
     use voxflow::data::Voxels;
 
     pub fn never() -> bool {
@@ -1116,7 +1276,11 @@ pub(crate) mod test_util {
     }
 
     pub fn opts(method: Method, threads: Option<usize>) -> IsoOptions {
-        IsoOptions { method, normals: Normals::Gradient, threads }
+        IsoOptions {
+            method,
+            normals: Normals::Gradient,
+            threads,
+        }
     }
 
     pub fn run(field: &ScalarField, iso: f64, method: Method) -> IsoOutput {
@@ -1130,7 +1294,10 @@ pub(crate) mod test_util {
     pub struct Lcg(pub u64);
     impl Lcg {
         pub fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (self.0 >> 11) as f64 / (1u64 << 53) as f64
         }
     }
@@ -1140,7 +1307,7 @@ pub(crate) mod test_util {
         let c = [0.0123, -0.0311, 0.0217];
         let h = 2.0 / (n - 1) as f64;
         let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
-            crate::surface::accuracy::sphere_sdf(p, c, r)
+            crate::modules::surface::accuracy::sphere_sdf(p, c, r)
         });
         (f.unwrap_or_else(|e| panic!("{e}")), c)
     }
@@ -1149,7 +1316,7 @@ pub(crate) mod test_util {
         let c = [0.0123, -0.0311, 0.0217];
         let h = 2.0 / (n - 1) as f64;
         let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
-            crate::surface::accuracy::torus_sdf(p, c, big, small)
+            crate::modules::surface::accuracy::torus_sdf(p, c, big, small)
         });
         (f.unwrap_or_else(|e| panic!("{e}")), c)
     }
@@ -1176,7 +1343,10 @@ pub(crate) mod test_util {
     /// with opposite directions; edges with one triangle lie on the box's boundary.
     pub fn assert_crack_free(m: &Mesh, dims: [usize; 3], what: &str) {
         let r = topology::check(m);
-        assert!(r.is_manifold_with_boundary() && r.is_clean(), "{what}: {r:?}");
+        assert!(
+            r.is_manifold_with_boundary() && r.is_clean(),
+            "{what}: {r:?}"
+        );
         let mut count = std::collections::HashMap::new();
         for t in m.triangles() {
             for q in 0..3 {
@@ -1190,9 +1360,13 @@ pub(crate) mod test_util {
                 let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
                 let ok = (0..3).any(|ax| {
                     let hi = (dims[ax] - 1) as f32;
-                    (on_face(pa, ax, 0.0) && on_face(pb, ax, 0.0)) || (on_face(pa, ax, hi) && on_face(pb, ax, hi))
+                    (on_face(pa, ax, 0.0) && on_face(pb, ax, 0.0))
+                        || (on_face(pa, ax, hi) && on_face(pb, ax, hi))
                 });
-                assert!(ok, "{what}: interior edge {pa:?}–{pb:?} has one triangle (crack)");
+                assert!(
+                    ok,
+                    "{what}: interior edge {pa:?}–{pb:?} has one triangle (crack)"
+                );
             }
         }
     }
@@ -1224,11 +1398,18 @@ pub(crate) mod test_util {
             let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
             let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
             let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-            let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
-            let g: f64 = t.iter().map(|&i| {
-                let q = m.normals[i as usize];
-                q[0] as f64 * n[0] + q[1] as f64 * n[1] + q[2] as f64 * n[2]
-            }).sum();
+            let n = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            let g: f64 = t
+                .iter()
+                .map(|&i| {
+                    let q = m.normals[i as usize];
+                    q[0] as f64 * n[0] + q[1] as f64 * n[1] + q[2] as f64 * n[2]
+                })
+                .sum();
             *score.entry(find(&mut uf, t[0] as usize)).or_insert(0.0) += g;
         }
         (score.values().filter(|&&g| g <= 0.0).count(), score.len())
@@ -1239,7 +1420,7 @@ pub(crate) mod test_util {
 mod tests {
     use super::test_util::*;
     use super::*;
-    use crate::surface::topology;
+    use crate::modules::surface::topology;
     use voxflow::data::Voxels;
 
     /// Corner values for configuration `cfg`, magnitudes perturbed by `rng`.
@@ -1264,14 +1445,20 @@ mod tests {
                 let m = &o.mesh;
                 assert!(m.validate().is_ok());
                 let r = topology::check(m);
-                assert!(r.is_manifold_with_boundary() && r.is_clean(), "cfg {cfg} rep {rep}: {r:?}");
+                assert!(
+                    r.is_manifold_with_boundary() && r.is_clean(),
+                    "cfg {cfg} rep {rep}: {r:?}"
+                );
                 assert_eq!(r.unreferenced, 0, "cfg {cfg}");
                 assert_eq!(m.triangle_count() == 0, cfg == 0 || cfg == 255);
                 // The boundary of the patch lies on the cube's faces.
                 assert_crack_free(m, [2, 2, 2], &format!("cfg {cfg}"));
                 // Winding agrees with the gradient (normals toward larger values).
                 let (bad, n) = orientation_agrees(m);
-                assert_eq!(bad, 0, "cfg {cfg} rep {rep}: {bad}/{n} triangles against the gradient");
+                assert_eq!(
+                    bad, 0,
+                    "cfg {cfg} rep {rep}: {bad}/{n} triangles against the gradient"
+                );
                 // Record which (config, decisions) entries were exercised.
                 let amb = mc_tables().ambiguous[cfg];
                 let mut dec = 0;
@@ -1371,7 +1558,8 @@ mod tests {
     }
 
     fn field_like(f: &ScalarField, v: Vec<f32>) -> ScalarField {
-        ScalarField::new(f.dims(), f.spacing(), f.origin(), Voxels::F32(v)).unwrap_or_else(|e| panic!("{e}"))
+        ScalarField::new(f.dims(), f.spacing(), f.origin(), Voxels::F32(v))
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
     #[test]
@@ -1403,19 +1591,53 @@ mod tests {
     fn plateaus_equal_to_iso_give_no_nan_zero_area_or_duplicates() {
         let dims = [9, 8, 7];
         let cases: Vec<(&str, Box<dyn Fn(usize, usize, usize) -> u8>)> = vec![
-            ("plane below", Box::new(|_i, _j, k| if k < 3 { 2 } else if k == 3 { 1 } else { 0 })),
-            ("single plane", Box::new(|_i, _j, k| if k == 3 { 1 } else { 0 })),
-            ("slab", Box::new(|i, _j, _k| if (3..=5).contains(&i) { 1 } else { 0 })),
-            ("box of iso", Box::new(|i, j, k| if (2..6).contains(&i) && (2..6).contains(&j) && (2..5).contains(&k) { 1 } else { 0 })),
+            (
+                "plane below",
+                Box::new(|_i, _j, k| {
+                    if k < 3 {
+                        2
+                    } else if k == 3 {
+                        1
+                    } else {
+                        0
+                    }
+                }),
+            ),
+            (
+                "single plane",
+                Box::new(|_i, _j, k| if k == 3 { 1 } else { 0 }),
+            ),
+            (
+                "slab",
+                Box::new(|i, _j, _k| if (3..=5).contains(&i) { 1 } else { 0 }),
+            ),
+            (
+                "box of iso",
+                Box::new(|i, j, k| {
+                    if (2..6).contains(&i) && (2..6).contains(&j) && (2..5).contains(&k) {
+                        1
+                    } else {
+                        0
+                    }
+                }),
+            ),
             ("step", Box::new(|i, j, k| ((i + j + k) / 4).min(2) as u8)),
-            ("point", Box::new(|i, j, k| if (i, j, k) == (4, 4, 3) { 1 } else { 0 })),
+            (
+                "point",
+                Box::new(|i, j, k| if (i, j, k) == (4, 4, 3) { 1 } else { 0 }),
+            ),
         ];
         let mut rng = Lcg(3);
         let mut all = cases;
         for s in 0..20 {
-            let vals: Vec<u8> = (0..dims[0] * dims[1] * dims[2]).map(|_| (rng.next() * 3.0) as u8).collect();
+            let vals: Vec<u8> = (0..dims[0] * dims[1] * dims[2])
+                .map(|_| (rng.next() * 3.0) as u8)
+                .collect();
             let _ = s;
-            all.push(("random 0/1/2", Box::new(move |i, j, k| vals[i + 9 * (j + 8 * k)])));
+            all.push((
+                "random 0/1/2",
+                Box::new(move |i, j, k| vals[i + 9 * (j + 8 * k)]),
+            ));
         }
         for (name, fun) in &all {
             let mut v = Vec::new();
@@ -1426,11 +1648,22 @@ mod tests {
                     }
                 }
             }
-            let f = ScalarField::new(dims, [1.0, 0.5, 2.0], [1.0, -2.0, 0.5], Voxels::U8(v)).unwrap_or_else(|e| panic!("{e}"));
+            let f = ScalarField::new(dims, [1.0, 0.5, 2.0], [1.0, -2.0, 0.5], Voxels::U8(v))
+                .unwrap_or_else(|e| panic!("{e}"));
             for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
                 for normals in [Normals::Gradient, Normals::Faces] {
-                    let o = extract(&f, 1.0, &IsoOptions { method, normals, threads: Some(2) }, None, &never)
-                        .unwrap_or_else(|e| panic!("{e}"));
+                    let o = extract(
+                        &f,
+                        1.0,
+                        &IsoOptions {
+                            method,
+                            normals,
+                            threads: Some(2),
+                        },
+                        None,
+                        &never,
+                    )
+                    .unwrap_or_else(|e| panic!("{e}"));
                     let r = topology::check(&o.mesh);
                     assert!(o.mesh.validate().is_ok());
                     assert!(r.is_clean(), "{name} {method:?}: {r:?}");
@@ -1464,20 +1697,36 @@ mod tests {
         for iso in [-0.3, -0.1, 0.0, 0.1, 0.35] {
             for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
                 for t in [1, 2] {
-                    let full = extract(&f, iso, &opts(method, Some(t)), None, &never).unwrap_or_default();
-                    let fast = extract(&f, iso, &opts(method, Some(t)), Some(&ix), &never).unwrap_or_default();
+                    let full =
+                        extract(&f, iso, &opts(method, Some(t)), None, &never).unwrap_or_default();
+                    let fast = extract(&f, iso, &opts(method, Some(t)), Some(&ix), &never)
+                        .unwrap_or_default();
                     assert_eq!(full.mesh, fast.mesh, "iso {iso}");
                     assert!(fast.stats.blocks_visited < fast.stats.blocks_total / 2);
-                    assert!(fast.stats.voxels_read * 2 < full.stats.voxels_read, "{:?}", fast.stats);
+                    assert!(
+                        fast.stats.voxels_read * 2 < full.stats.voxels_read,
+                        "{:?}",
+                        fast.stats
+                    );
                 }
             }
         }
         // An isovalue outside the range visits nothing.
         let o = extract(&f, 10.0, &IsoOptions::default(), Some(&ix), &never).unwrap_or_default();
-        assert_eq!((o.stats.blocks_visited, o.stats.voxels_read, o.mesh.triangle_count()), (0, 0, 0));
+        assert_eq!(
+            (
+                o.stats.blocks_visited,
+                o.stats.voxels_read,
+                o.mesh.triangle_count()
+            ),
+            (0, 0, 0)
+        );
         // Wrong index.
         let (g, _) = sphere(20, 0.4);
-        assert!(matches!(extract(&g, 0.0, &IsoOptions::default(), Some(&ix), &never), Err(IsoError::IndexMismatch { .. })));
+        assert!(matches!(
+            extract(&g, 0.0, &IsoOptions::default(), Some(&ix), &never),
+            Err(IsoError::IndexMismatch { .. })
+        ));
     }
 
     #[test]
@@ -1485,8 +1734,17 @@ mod tests {
         // Blocks whose minimum equals the isovalue are entirely "above": no crossing.
         let dims = [20, 19, 18];
         let mut rng = Lcg(9);
-        let v: Vec<u16> = (0..dims[0] * dims[1] * dims[2]).map(|q| if q % 7 == 0 { (rng.next() * 4.0) as u16 } else { 2 }).collect();
-        let f = ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U16(v)).unwrap_or_else(|e| panic!("{e}"));
+        let v: Vec<u16> = (0..dims[0] * dims[1] * dims[2])
+            .map(|q| {
+                if q % 7 == 0 {
+                    (rng.next() * 4.0) as u16
+                } else {
+                    2
+                }
+            })
+            .collect();
+        let f = ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U16(v))
+            .unwrap_or_else(|e| panic!("{e}"));
         let ix = SpanIndex::build(&f);
         for iso in [0.5, 1.0, 2.0, 2.5, 3.0] {
             let a = extract(&f, iso, &IsoOptions::default(), None, &never).unwrap_or_default();
@@ -1502,13 +1760,18 @@ mod tests {
         let cancel = || calls.fetch_add(1, Ordering::Relaxed) >= 3;
         let r = extract(&f, 0.0, &IsoOptions::default(), None, &cancel);
         assert_eq!(r, Err(IsoError::Cancelled));
-        assert!(matches!(extract(&f, f64::NAN, &IsoOptions::default(), None, &never), Err(IsoError::NonFiniteIso(_))));
+        assert!(matches!(
+            extract(&f, f64::NAN, &IsoOptions::default(), None, &never),
+            Err(IsoError::NonFiniteIso(_))
+        ));
     }
 
     #[test]
     fn non_finite_voxels_skip_their_cells() {
         let (f, _) = sphere(24, 0.6);
-        let Voxels::F32(mut v) = f.voxels().clone() else { unreachable!() };
+        let Voxels::F32(mut v) = f.voxels().clone() else {
+            unreachable!()
+        };
         let d = f.dims();
         // A NaN in the middle of the sphere surface region and an Inf far away.
         let mut nan_at = 0;
@@ -1524,14 +1787,18 @@ mod tests {
         let g = field_like(&f, v);
         for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
             let o = run(&g, 0.0, method);
-            assert_eq!(o.stats.cells_nonfinite, 16, "8 cells around each non-finite voxel");
+            assert_eq!(
+                o.stats.cells_nonfinite, 16,
+                "8 cells around each non-finite voxel"
+            );
             let r = topology::check(&o.mesh);
             assert!(r.is_clean() && r.unreferenced == 0, "{r:?}");
             assert!(r.boundary_edges > 0); // the hole around the NaN
             let two = extract(&g, 0.0, &opts(method, Some(2)), None, &never).unwrap_or_default();
             assert_eq!(two.mesh, o.mesh);
             let ix = SpanIndex::build(&g);
-            let three = extract(&g, 0.0, &opts(method, Some(1)), Some(&ix), &never).unwrap_or_default();
+            let three =
+                extract(&g, 0.0, &opts(method, Some(1)), Some(&ix), &never).unwrap_or_default();
             assert_eq!(three.mesh, o.mesh);
         }
     }
@@ -1542,9 +1809,11 @@ mod tests {
         let r = 5.0;
         let dims = [30, 22, 14];
         let (sp, org) = ([0.5, 0.7, 1.1], [-4.0, -8.5, 3.0]);
-        let fun = |p: [f64; 3]| 1000.0 + 100.0 * crate::surface::accuracy::sphere_sdf(p, c, r);
+        let fun =
+            |p: [f64; 3]| 1000.0 + 100.0 * crate::modules::surface::accuracy::sphere_sdf(p, c, r);
         let f16 = ScalarField::from_fn::<u16>(dims, sp, org, fun).unwrap_or_else(|e| panic!("{e}"));
-        let fi = ScalarField::from_fn::<i16>(dims, sp, org, |p| fun(p) - 1000.0).unwrap_or_else(|e| panic!("{e}"));
+        let fi = ScalarField::from_fn::<i16>(dims, sp, org, |p| fun(p) - 1000.0)
+            .unwrap_or_else(|e| panic!("{e}"));
         let ff = ScalarField::from_fn::<f32>(dims, sp, org, fun).unwrap_or_else(|e| panic!("{e}"));
         let a = run(&f16, 1000.5, Method::MarchingCubes);
         let b = run(&fi, 0.5, Method::MarchingCubes);
@@ -1554,7 +1823,8 @@ mod tests {
         assert_eq!(topology::check(&cc.mesh).euler, 2);
         // Vertices within 0.1 world units of the sphere (u16 rounding of 100·sdf: ±0.005).
         for p in &a.mesh.positions {
-            let d = crate::surface::accuracy::sphere_sdf(p.map(|x| x as f64), c, r - 0.005);
+            let d =
+                crate::modules::surface::accuracy::sphere_sdf(p.map(|x| x as f64), c, r - 0.005);
             assert!(d.abs() < 0.1, "{d}");
         }
     }

@@ -111,7 +111,12 @@ pub fn face_corners(f: usize) -> [u8; 4] {
         _ => (0, 1),
     };
     let base = side << axis;
-    [base, base | (1 << u), base | (1 << v), base | (1 << u) | (1 << v)]
+    [
+        base,
+        base | (1 << u),
+        base | (1 << v),
+        base | (1 << u) | (1 << v),
+    ]
 }
 
 /// A generated table: triangles as triples of local edge ids, stored flat with offsets.
@@ -143,14 +148,22 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 fn mid(e: LocalEdge) -> [f64; 3] {
     let (p, q) = (corner_pos(e.a), corner_pos(e.b()));
-    [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0, (p[2] + q[2]) / 2.0]
+    [
+        (p[0] + q[0]) / 2.0,
+        (p[1] + q[1]) / 2.0,
+        (p[2] + q[2]) / 2.0,
+    ]
 }
 
 fn is_above(config: u8, c: u8) -> bool {
@@ -177,8 +190,13 @@ fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) -> bool {
     let r0 = (0..n).min_by_key(|&r| lp[r]).unwrap_or(0);
     let fwd: Vec<usize> = (0..n).map(|i| lp[(r0 + i) % n]).collect();
     let reversed = fwd[1] > fwd[n - 1];
-    let q: Vec<usize> = if reversed { (0..n).map(|i| fwd[(n - i) % n]).collect() } else { fwd };
-    let bad = |a: usize, b: usize, c: usize| edge_faces(q[a]) & edge_faces(q[b]) & edge_faces(q[c]) != 0;
+    let q: Vec<usize> = if reversed {
+        (0..n).map(|i| fwd[(n - i) % n]).collect()
+    } else {
+        fwd
+    };
+    let bad =
+        |a: usize, b: usize, c: usize| edge_faces(q[a]) & edge_faces(q[b]) & edge_faces(q[c]) != 0;
     let d2 = |a: usize, b: usize| {
         let (p, r) = (mid(mc_edges()[q[a]]), mid(mc_edges()[q[b]]));
         let d = sub(p, r);
@@ -216,7 +234,11 @@ fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) -> bool {
             continue;
         }
         let k = choice[i][j];
-        let t = if reversed { [q[i], q[k], q[j]] } else { [q[i], q[k], q[j]] };
+        let t = if reversed {
+            [q[i], q[k], q[j]]
+        } else {
+            [q[i], q[k], q[j]]
+        };
         // q is the loop in canonical direction; flip back to the loop's own orientation.
         if reversed {
             tris.extend_from_slice(&[t[0] as u8, t[2] as u8, t[1] as u8]);
@@ -256,7 +278,12 @@ fn mc_entry(config: u8, decisions: u8) -> Result<(Vec<u8>, u16), String> {
         let mut normal = [0.0; 3];
         normal[axis] = if f % 2 == 1 { 1.0 } else { -1.0 };
         // Face edges around the face: 00-10, 10-11, 11-01, 01-00.
-        let ring = [(fc[0], fc[1]), (fc[1], fc[3]), (fc[3], fc[2]), (fc[2], fc[0])];
+        let ring = [
+            (fc[0], fc[1]),
+            (fc[1], fc[3]),
+            (fc[3], fc[2]),
+            (fc[2], fc[0]),
+        ];
         let crossed: Vec<usize> = ring
             .iter()
             .filter(|(a, b)| is_above(config, *a) != is_above(config, *b))
@@ -269,7 +296,11 @@ fn mc_entry(config: u8, decisions: u8) -> Result<(Vec<u8>, u16), String> {
                 // Corners cut off by the two segments: 01 and 10 when the 00–11 diagonal is
                 // joined, else 00 and 11. Each segment joins the two crossings next to its corner.
                 let joined_main = decisions >> f & 1 == 1;
-                let cut = if joined_main { [fc[2], fc[1]] } else { [fc[0], fc[3]] };
+                let cut = if joined_main {
+                    [fc[2], fc[1]]
+                } else {
+                    [fc[0], fc[3]]
+                };
                 cut.iter()
                     .map(|&c| {
                         let nb: Vec<usize> = ring
@@ -285,10 +316,18 @@ fn mc_entry(config: u8, decisions: u8) -> Result<(Vec<u8>, u16), String> {
         };
         for (e1, e2) in pairs {
             let (p, q) = (mid(edges[e1]), mid(edges[e2]));
-            let above_end = if is_above(config, edges[e1].a) { edges[e1].a } else { edges[e1].b() };
+            let above_end = if is_above(config, edges[e1].a) {
+                edges[e1].a
+            } else {
+                edges[e1].b()
+            };
             let m = sub(corner_pos(above_end), p);
             let d = sub(q, p);
-            let (s, t) = if dot(cross(d, m), normal) > 0.0 { (e1, e2) } else { (e2, e1) };
+            let (s, t) = if dot(cross(d, m), normal) > 0.0 {
+                (e1, e2)
+            } else {
+                (e2, e1)
+            };
             if next[s] != usize::MAX {
                 return Err(format!("config {config}: crossing {s} has two successors"));
             }
@@ -356,7 +395,11 @@ pub fn mc_tables() -> &'static McTables {
                 offsets.push(edges.len() as u32);
             }
         }
-        McTables { table: Table { offsets, edges }, ambiguous, centroid }
+        McTables {
+            table: Table { offsets, edges },
+            ambiguous,
+            centroid,
+        }
     })
 }
 
@@ -369,7 +412,14 @@ pub fn mt_table() -> &'static Table {
             let (a, b) = if a < b { (a, b) } else { (b, a) };
             me.iter().position(|e| e.a == a && e.b() == b).unwrap_or(0) as u8
         };
-        let perms = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
+        let perms = [
+            [0, 1, 2],
+            [0, 2, 1],
+            [1, 0, 2],
+            [1, 2, 0],
+            [2, 0, 1],
+            [2, 1, 0],
+        ];
         let mut offsets = vec![0u32];
         let mut edges = Vec::new();
         for config in 0..256usize {
@@ -404,8 +454,16 @@ pub fn mt_table() -> &'static Table {
                     }
                 };
                 if up.len() == 1 || dn.len() == 1 {
-                    let (lone, others) = if up.len() == 1 { (up[0], &dn) } else { (dn[0], &up) };
-                    emit([eid(lone, others[0]), eid(lone, others[1]), eid(lone, others[2])]);
+                    let (lone, others) = if up.len() == 1 {
+                        (up[0], &dn)
+                    } else {
+                        (dn[0], &up)
+                    };
+                    emit([
+                        eid(lone, others[0]),
+                        eid(lone, others[1]),
+                        eid(lone, others[2]),
+                    ]);
                 } else {
                     let (a, b, c, d) = (up[0], up[1], dn[0], dn[1]);
                     let q = [eid(a, c), eid(a, d), eid(b, d), eid(b, c)];
@@ -435,7 +493,7 @@ mod tests {
         assert_eq!(t.table.tris(0).len(), 0);
         assert_eq!(t.table.tris(255 * 64).len(), 0);
         assert_eq!(t.table.tris(64).len(), 3); // one corner above: one triangle
-        // The checkerboard configurations have all six faces ambiguous.
+                                               // The checkerboard configurations have all six faces ambiguous.
         assert_eq!(t.ambiguous[0b0110_1001], 0b11_1111);
         assert_eq!(t.ambiguous[0b1001_0110], 0b11_1111);
         let n_amb = t.ambiguous.iter().filter(|&&m| m != 0).count();

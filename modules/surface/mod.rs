@@ -7,6 +7,7 @@
 
 pub mod accuracy;
 pub mod bench;
+pub mod isosurface;
 pub mod mc;
 pub mod mc_table;
 pub mod mt;

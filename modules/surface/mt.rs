@@ -25,15 +25,18 @@ pub fn extract_mt(
     index: Option<&SpanIndex>,
     cancel: &(dyn Fn() -> bool + Sync),
 ) -> Result<IsoOutput, IsoError> {
-    let o = IsoOptions { method: Method::MarchingTetrahedra, ..*opts };
+    let o = IsoOptions {
+        method: Method::MarchingTetrahedra,
+        ..*opts
+    };
     extract(field, iso, &o, index, cancel)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::surface::mc::test_util::*;
-    use crate::surface::topology;
+    use crate::modules::surface::mc::test_util::*;
+    use crate::modules::surface::topology;
 
     #[test]
     fn all_256_single_cube_configurations() {
@@ -43,13 +46,20 @@ mod tests {
                 let v: Vec<f32> = (0..8)
                     .map(|c| {
                         let m = 0.05 + rng.next() as f32;
-                        if cfg >> c & 1 == 1 { m } else { -m }
+                        if cfg >> c & 1 == 1 {
+                            m
+                        } else {
+                            -m
+                        }
                     })
                     .collect();
                 let f = field_f32([2, 2, 2], v);
                 let o = run(&f, 0.0, Method::MarchingTetrahedra);
                 let r = topology::check(&o.mesh);
-                assert!(r.is_manifold_with_boundary() && r.is_clean(), "cfg {cfg}: {r:?}");
+                assert!(
+                    r.is_manifold_with_boundary() && r.is_clean(),
+                    "cfg {cfg}: {r:?}"
+                );
                 assert_crack_free(&o.mesh, [2, 2, 2], &format!("mt cfg {cfg}"));
                 assert_eq!(orientation_agrees(&o.mesh).0, 0, "cfg {cfg}");
             }
@@ -60,7 +70,9 @@ mod tests {
     fn random_blocks_are_crack_free() {
         let mut rng = Lcg(23);
         for rep in 0..200 {
-            let v: Vec<f32> = (0..64).map(|_| (rng.next() as f32 - 0.5) * 2.0 + 1e-3).collect();
+            let v: Vec<f32> = (0..64)
+                .map(|_| (rng.next() as f32 - 0.5) * 2.0 + 1e-3)
+                .collect();
             let f = field_f32([4, 4, 4], v);
             let o = run(&f, 0.0, Method::MarchingTetrahedra);
             assert_crack_free(&o.mesh, [4, 4, 4], &format!("rep {rep}"));

@@ -36,8 +36,16 @@ impl SpanIndex {
         use rayon::prelude::*;
         let dims = field.dims();
         let b = Self::BLOCK;
-        let cells = [dims[0].saturating_sub(1), dims[1].saturating_sub(1), dims[2].saturating_sub(1)];
-        let nb = [cells[0].div_ceil(b), cells[1].div_ceil(b), cells[2].div_ceil(b)];
+        let cells = [
+            dims[0].saturating_sub(1),
+            dims[1].saturating_sub(1),
+            dims[2].saturating_sub(1),
+        ];
+        let nb = [
+            cells[0].div_ceil(b),
+            cells[1].div_ceil(b),
+            cells[2].div_ceil(b),
+        ];
         let per_layer = nb[0] * nb[1];
         let rows: Vec<(Vec<f32>, Vec<f32>, Vec<bool>)> = (0..nb[2])
             .into_par_iter()
@@ -51,7 +59,13 @@ impl SpanIndex {
             max.extend(c);
             nonfinite.extend(d);
         }
-        SpanIndex { dims, nb, min, max, nonfinite }
+        SpanIndex {
+            dims,
+            nb,
+            min,
+            max,
+            nonfinite,
+        }
     }
 
     /// Dims of the field the index was built for.
@@ -100,7 +114,14 @@ fn block_layer<T: Voxel>(
     for k in k_lo..=k_hi {
         for j in 0..dims[1] {
             // A voxel row j belongs to block rows j/B and (j−1)/B when on a boundary.
-            let jbs = [j / b, if j % b == 0 && j > 0 { j / b - 1 } else { usize::MAX }];
+            let jbs = [
+                j / b,
+                if j % b == 0 && j > 0 {
+                    j / b - 1
+                } else {
+                    usize::MAX
+                },
+            ];
             let row = &v[(k * dims[1] + j) * dims[0]..][..dims[0]];
             for ib in 0..nb[0] {
                 let lo = ib * b;

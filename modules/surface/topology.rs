@@ -50,7 +50,9 @@ impl TopologyReport {
     /// A (possibly open) manifold: each edge used by ≤ 2 triangles, consistently oriented,
     /// vertex-manifold.
     pub fn is_manifold_with_boundary(&self) -> bool {
-        self.non_manifold_edges == 0 && self.misoriented_edges == 0 && self.non_manifold_vertices == 0
+        self.non_manifold_edges == 0
+            && self.misoriented_edges == 0
+            && self.non_manifold_vertices == 0
     }
     /// No degenerate, zero-area or duplicate triangles, no non-finite values.
     pub fn is_clean(&self) -> bool {
@@ -61,8 +63,17 @@ impl TopologyReport {
 /// Checks `mesh` (indices must be in range; see `Mesh::validate`).
 pub fn check(mesh: &Mesh) -> TopologyReport {
     let nv = mesh.positions.len();
-    let mut r = TopologyReport { vertices: nv, triangles: mesh.triangle_count(), ..Default::default() };
-    r.non_finite = mesh.positions.iter().chain(&mesh.normals).filter(|p| p.iter().any(|x| !x.is_finite())).count();
+    let mut r = TopologyReport {
+        vertices: nv,
+        triangles: mesh.triangle_count(),
+        ..Default::default()
+    };
+    r.non_finite = mesh
+        .positions
+        .iter()
+        .chain(&mesh.normals)
+        .filter(|p| p.iter().any(|x| !x.is_finite()))
+        .count();
     // Directed edge → count; undirected edge → (count, directed count a<b minus b<a).
     let mut und: HashMap<(u32, u32), (u32, i32)> = HashMap::new();
     let mut seen: HashMap<[u32; 3], ()> = HashMap::new();
@@ -89,7 +100,11 @@ pub fn check(mesh: &Mesh) -> TopologyReport {
         let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
         let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+        let n = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
         if n == [0.0; 3] {
             r.zero_area += 1;
         }
@@ -107,7 +122,11 @@ pub fn check(mesh: &Mesh) -> TopologyReport {
             used[x as usize] = true;
             link.push((t[q], t[(q + 1) % 3], t[(q + 2) % 3]));
         }
-        let (ra, rb, rc) = (find(&mut uf, t[0]), find(&mut uf, t[1]), find(&mut uf, t[2]));
+        let (ra, rb, rc) = (
+            find(&mut uf, t[0]),
+            find(&mut uf, t[1]),
+            find(&mut uf, t[2]),
+        );
         uf[rb as usize] = ra;
         let rc = find(&mut uf, rc);
         let ra = find(&mut uf, ra);
@@ -154,7 +173,11 @@ pub fn check(mesh: &Mesh) -> TopologyReport {
         }
         if !bad {
             // Start at a vertex with no predecessor (boundary) or anywhere (closed fan).
-            let start = fan.iter().map(|x| x.1).find(|a| !has_prev.contains_key(a)).unwrap_or(fan[0].1);
+            let start = fan
+                .iter()
+                .map(|x| x.1)
+                .find(|a| !has_prev.contains_key(a))
+                .unwrap_or(fan[0].1);
             let mut cur = start;
             let mut steps = 0;
             while let Some(&nx) = next.get(&cur) {
@@ -189,7 +212,11 @@ pub fn area(mesh: &Mesh) -> f64 {
             let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
             let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
             let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-            let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+            let n = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
             0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
         })
         .sum()
@@ -205,7 +232,9 @@ pub fn signed_volume(mesh: &Mesh) -> f64 {
                 [v[0] as f64, v[1] as f64, v[2] as f64]
             };
             let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
-            (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0
+            (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                + a[2] * (b[0] * c[1] - b[1] * c[0]))
+                / 6.0
         })
         .sum()
 }
@@ -216,7 +245,12 @@ mod tests {
 
     fn tetra() -> Mesh {
         Mesh {
-            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
             normals: vec![],
             indices: vec![0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3],
             scalars: None,

@@ -192,11 +192,24 @@ pub fn invert3(m: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     if !det.is_finite() || det.abs() < 1e-12 {
         return None;
     }
-    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let c =
+        |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     let inv = [
-        [c(1, 1, 2, 2) / det, -c(0, 1, 2, 2) / det, c(0, 1, 1, 2) / det],
-        [-c(1, 0, 2, 2) / det, c(0, 0, 2, 2) / det, -c(0, 0, 1, 2) / det],
-        [c(1, 0, 2, 1) / det, -c(0, 0, 2, 1) / det, c(0, 0, 1, 1) / det],
+        [
+            c(1, 1, 2, 2) / det,
+            -c(0, 1, 2, 2) / det,
+            c(0, 1, 1, 2) / det,
+        ],
+        [
+            -c(1, 0, 2, 2) / det,
+            c(0, 0, 2, 2) / det,
+            -c(0, 0, 1, 2) / det,
+        ],
+        [
+            c(1, 0, 2, 1) / det,
+            -c(0, 0, 2, 1) / det,
+            c(0, 0, 1, 1) / det,
+        ],
     ];
     inv.iter().flatten().all(|v| v.is_finite()).then_some(inv)
 }
@@ -380,7 +393,10 @@ impl ScalarField {
     }
     /// Continuous index coordinates of a world position (inverse of `world_of_index`).
     pub fn index_of_world(&self, p: [f64; 3]) -> [f64; 3] {
-        let local = mat_vec(&self.inv_direction, [0, 1, 2].map(|a| p[a] - self.origin[a]));
+        let local = mat_vec(
+            &self.inv_direction,
+            [0, 1, 2].map(|a| p[a] - self.origin[a]),
+        );
         [0, 1, 2].map(|a| local[a] / self.spacing[a])
     }
     /// World-space axis-aligned box `(min, max)` around the voxel centres (for an oriented
@@ -587,10 +603,12 @@ mod tests {
         }
         let (lo, hi) = f.bounds();
         assert!(lo[2] < hi[2] && hi[2] == 3.0);
-        assert!(ScalarField::new([2, 2, 2], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 8]))
-            .unwrap()
-            .try_with_direction([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-            .is_err());
+        assert!(
+            ScalarField::new([2, 2, 2], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 8]))
+                .unwrap()
+                .try_with_direction([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+                .is_err()
+        );
     }
 
     #[test]

@@ -231,3 +231,46 @@ fn links_are_checked_when_made() {
     let f3 = net.add_node("source.analytic", "f3").unwrap();
     assert!(f3 > f2);
 }
+
+#[test]
+fn isovalue_changes_reuse_the_span_index_and_skip_the_source() {
+    use voxflow::modules::surface::isosurface::{IsosurfaceParams, SPAN_INDEXES};
+    let mut net = Network::new(registry());
+    let field = net.add_node("source.analytic", "field").unwrap();
+    net.edit_params::<AnalyticParams>(field, |p| p.dims = [40, 40, 40])
+        .unwrap();
+    let iso = net.add_node("surface.isosurface", "iso").unwrap();
+    let export = net.add_node("io.export_mesh", "export").unwrap();
+    net.connect(field, "field", iso, "field").unwrap();
+    net.connect(iso, "mesh", export, "mesh").unwrap();
+    let out = temp_dir("iso-index");
+    let mut e = Evaluator::default();
+    e.out_dir = Some(out.clone());
+    e.evaluate(&net, &[export]);
+    assert_eq!(e.status(export), NodeStatus::Ready);
+    let tris = |e: &Evaluator| match e.output(iso, "mesh") {
+        Some(voxflow::graph::Value::Mesh(m)) => m.triangle_count(),
+        _ => panic!("no mesh"),
+    };
+    let t0 = tris(&e);
+    for v in [0.3, 0.4, 0.6] {
+        net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = v)
+            .unwrap();
+        e.evaluate(&net, &[export]);
+        assert_ne!(tris(&e), t0);
+    }
+    assert_eq!(
+        runs(&e, field),
+        1,
+        "the source re-ran on an isovalue change"
+    );
+    assert_eq!(runs(&e, iso), 4);
+    assert_eq!(runs(&e, export), 4);
+    // The index built on the first run is still the cached one for this field: asking for it
+    // again must not build (the closure would fail the test).
+    let Some(voxflow::graph::Value::Field(f)) = e.output(field, "field") else {
+        panic!()
+    };
+    let _ = SPAN_INDEXES.get_or_build(f, || panic!("span index was rebuilt or never cached"));
+    assert!(out.join("mesh.ply").is_file());
+}

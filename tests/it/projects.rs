@@ -137,3 +137,70 @@ impl CloneProvider for voxflow::graph::GpuProvider {
         }
     }
 }
+
+#[test]
+fn exported_meshes_are_watertight_and_oriented() {
+    use voxflow::modules::surface::topology;
+    if gpu().is_none() {
+        return;
+    }
+    let path = repo().join("projects/mesh_export.ron");
+    let mut net = voxflow::project::load(&path, registry()).unwrap();
+    let out = temp_dir("mesh-export");
+    let mut eval = Evaluator::new(provider().unwrap());
+    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval).unwrap();
+    // Parse the binary PLY back independently of the writer.
+    let bytes = std::fs::read(out.join("torus.ply")).unwrap();
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
+    let header = std::str::from_utf8(&bytes[..end]).unwrap();
+    let count = |key: &str| -> usize {
+        header
+            .lines()
+            .find(|l| l.starts_with(key))
+            .unwrap()
+            .rsplit(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (nv, nf) = (count("element vertex"), count("element face"));
+    let floats = header.matches("property float").count();
+    let mut m = voxflow::data::Mesh::default();
+    let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+    for i in 0..nv {
+        let o = end + i * floats * 4;
+        m.positions.push([f32_at(o), f32_at(o + 4), f32_at(o + 8)]);
+    }
+    let faces = end + nv * floats * 4;
+    for t in 0..nf {
+        let o = faces + t * 13;
+        assert_eq!(bytes[o], 3);
+        for k in 0..3 {
+            m.indices.push(i32::from_le_bytes(
+                bytes[o + 1 + 4 * k..o + 5 + 4 * k].try_into().unwrap(),
+            ) as u32);
+        }
+    }
+    assert_eq!(faces + nf * 13, bytes.len());
+    let rep = topology::check(&m);
+    assert!(rep.is_closed_manifold(), "{rep:?}");
+    assert_eq!(rep.euler, 0, "a torus has Euler characteristic 0");
+    assert!(topology::signed_volume(&m) > 0.0, "outward orientation");
+    // Torus volume 2π²Rr² = 2π²·0.6·0.25² ≈ 0.7402; the mesh is inscribed, within 2 %.
+    let v = topology::signed_volume(&m);
+    assert!((v - 0.740_220).abs() < 0.02 * 0.740_220, "volume {v}");
+    // OBJ and STL describe the same triangles.
+    let obj = std::fs::read_to_string(out.join("torus.obj")).unwrap();
+    assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), nf);
+    let stl = std::fs::read(out.join("torus.stl")).unwrap();
+    assert_eq!(
+        u32::from_le_bytes(stl[80..84].try_into().unwrap()) as usize,
+        nf
+    );
+    assert_eq!(stl.len(), 84 + 50 * nf);
+}
