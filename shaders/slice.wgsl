@@ -21,6 +21,8 @@ struct Uniforms {
     max_index: vec4<f32>,
     // x: range min, y: 1 / (max − min) (0 for a degenerate range), z: range max.
     range: vec4<f32>,
+    // x: threshold below which nothing is drawn; y: 1 when the threshold is in use.
+    clip: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -99,6 +101,9 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         discard;
     }
     let v = trilinear(uvw);
+    if (u.clip.y > 0.5 && v < u.clip.x) {
+        discard;
+    }
     let c = lut_lookup(normalize_value(v));
     return vec4<f32>(c.rgb, 1.0);
 }

@@ -330,12 +330,16 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                 .map_err(|e| e.to_string())
         }
         BenchFamily::Isosurface => {
-            crate::modules::surface::bench::run_bench(quick, &out).map(|rows| {
+            crate::modules::surface::bench::run_bench(quick, &out).and_then(|rows| {
                 println!("{}", crate::modules::surface::bench::HEADER);
                 for r in &rows {
                     println!("{}", r.csv());
                 }
-                vec![out.join("isosurface.csv")]
+                let png = out.join("isosurface.png");
+                isosurface_plot(&rows)
+                    .save_png(&png)
+                    .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
+                Ok(vec![out.join("isosurface.csv"), png])
             })
         }
     };
@@ -351,6 +355,42 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
             1
         }
     }
+}
+
+/// Run time against error: one series per method × field (threads = 1), points in order of
+/// resolution, labelled with n.
+fn isosurface_plot(rows: &[crate::modules::surface::bench::BenchRow]) -> crate::data::Image {
+    use crate::plot::{render, PlotSpec, Series};
+    let mut series: Vec<Series> = Vec::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.threads == 1 && r.method != "read_floor" && r.mean_dist.is_finite())
+    {
+        let name = format!("{} {}", r.method, r.field);
+        let idx = match series.iter().position(|s| s.name == name) {
+            Some(i) => i,
+            None => {
+                series.push(Series {
+                    name,
+                    points: vec![],
+                    labels: vec![],
+                });
+                series.len() - 1
+            }
+        };
+        series[idx].points.push((r.ms, r.mean_dist));
+        series[idx].labels.push(r.n.to_string());
+    }
+    render(&PlotSpec {
+        title: "isosurface: run time against error (1 thread, labels = samples per axis)".into(),
+        x_label: "median extraction time [ms]".into(),
+        y_label: "mean distance to the true surface [voxels]".into(),
+        x_log: true,
+        y_log: true,
+        series,
+        width: 900,
+        height: 640,
+    })
 }
 
 fn modules_cmd(json: bool) -> i32 {

@@ -9,6 +9,7 @@ extern crate self as voxflow;
 pub mod cli;
 pub mod data;
 pub mod graph;
+pub mod plot;
 pub mod project;
 pub mod render;
 pub mod util;

@@ -7,7 +7,10 @@
 //!
 //! Layout: title on top, plot area with a frame, light grid lines, tick marks and numeric tick
 //! labels, axis labels below and (rotated) to the left, and a legend (swatch + name per series)
-//! to the right of the plot area, outside the data.
+//! in a corner of the plot area that no data touches, or else to the right of the plot area.
+//! Optional per-point labels (e.g. the resolution `n`) sit beside their markers, on the side
+//! that collides least with other labels, markers and lines. Text is 8×8 pixels (×2 on images of
+//! at least 1400 × 1000), the title twice that.
 //!
 //! Data rules:
 //! * a point whose coordinates are not finite, or not positive on a log axis, is skipped; the
@@ -15,13 +18,18 @@
 //! * the axis range is the range of the drawable points plus a 5 % margin on each side (in log
 //!   space on log axes); a degenerate range (one point, or equal values) is widened;
 //! * with no drawable point at all the axes are drawn over a default range with a "no data" note;
-//!   rendering never panics, whatever the data or image size.
+//!   rendering never panics, whatever the data or image size (the image itself is allocated at
+//!   `width × height`, so that is the caller's to keep sane).
+//!
+//! Usage: `plot::render(&spec).save_png(path)`.
 //!
 //! Tick labels: see [`fmt_tick`] (log axes, `0.01 … 100`, then `1e3`, `1e-3`) and linear axes
 //! with 5–8 "nice" steps of 1, 2 or 5 × 10^k.
 
 use crate::data::Image;
-use font8x8::{UnicodeFonts, BASIC_FONTS, BLOCK_FONTS, BOX_FONTS, GREEK_FONTS, LATIN_FONTS, MISC_FONTS};
+use font8x8::{
+    UnicodeFonts, BASIC_FONTS, BLOCK_FONTS, BOX_FONTS, GREEK_FONTS, LATIN_FONTS, MISC_FONTS,
+};
 
 /// One named data series: points joined by a line in the given order, each with a marker.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -138,9 +146,9 @@ pub fn fmt_tick(v: f64) -> String {
     }
 }
 
-/// Formats a linear-axis tick `v` that is a multiple of `step` (= m·10^e, m ∈ {1, 2, 5}): fixed
-/// decimals matching the step (`0.25` → not produced; `0.2, 0.4`; `200, 400`), falling back to
-/// [`fmt_tick`] for very large or very small magnitudes.
+/// Formats a linear-axis tick `v` that is a multiple of `step` (= m·10^e, m ∈ {1, 2, 5}) with
+/// the decimals the step needs (`0.0, 0.2, 0.4`; `200, 400`), falling back to [`fmt_tick`] for
+/// very large or very small magnitudes.
 fn fmt_linear(v: f64, step: f64) -> String {
     let e = step.abs().log10().floor();
     let v = if v.abs() < step.abs() * 1e-6 { 0.0 } else { v };
@@ -191,15 +199,13 @@ impl Axis {
         });
         let (mut lo, mut hi) = if lo.is_finite() && hi.is_finite() {
             (lo, hi)
-        } else if log {
-            (0.0, 1.0) // 1 … 10
         } else {
-            (0.0, 1.0)
+            (0.0, 1.0) // linear 0 … 1; log 1 … 10
         };
         let span = hi - lo;
-        if !(span > 1e-12 * lo.abs().max(hi.abs()).max(1e-300)) {
+        if span.is_nan() || span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
             // Degenerate: widen around the value.
-            let c = 0.5 * (lo + hi);
+            let c = 0.5 * lo + 0.5 * hi;
             let half = if log {
                 0.5
             } else if c != 0.0 {
@@ -210,9 +216,13 @@ impl Axis {
             lo = c - half;
             hi = c + half;
         }
-        let m = 0.05 * (hi - lo);
+        // Halves keep the arithmetic finite even for ranges near ±f64::MAX.
+        let m = 0.1 * (0.5 * hi - 0.5 * lo);
         let (mut t0, mut t1) = (lo - m, hi + m);
-        if !(t1 - t0).is_finite() || t1 <= t0 {
+        if !t0.is_finite() || !t1.is_finite() || t1 <= t0 {
+            (t0, t1) = (lo, hi);
+        }
+        if !t0.is_finite() || !t1.is_finite() || t1 <= t0 {
             (t0, t1) = (0.0, 1.0);
         }
         Axis { log, t0, t1 }
@@ -220,7 +230,7 @@ impl Axis {
 
     /// Fraction 0 … 1 of `t` along the axis.
     fn frac(&self, t: f64) -> f64 {
-        (t - self.t0) / (self.t1 - self.t0)
+        (0.5 * t - 0.5 * self.t0) / (0.5 * self.t1 - 0.5 * self.t0)
     }
 
     /// Ticks for an axis `len_px` pixels long.
@@ -236,7 +246,7 @@ impl Axis {
 /// 5–8 "nice" ticks (steps 1, 2, 5 × 10^k) over `[v0, v1]`, all labelled.
 fn linear_ticks(v0: f64, v1: f64) -> Vec<Tick> {
     let span = v1 - v0;
-    if !(span > 0.0) || !span.is_finite() {
+    if !span.is_finite() || span <= 0.0 {
         return Vec::new();
     }
     let e0 = span.log10().floor() as i32;
@@ -308,7 +318,11 @@ fn log_ticks(t0: f64, t1: f64, len_px: f64) -> Vec<Tick> {
                 for m in 2..=9 {
                     let t = k as f64 + (m as f64).log10();
                     if t >= t0 && t <= t1 {
-                        ticks.push(Tick { t, label: None, major: false });
+                        ticks.push(Tick {
+                            t,
+                            label: None,
+                            major: false,
+                        });
                     }
                 }
             }
@@ -323,7 +337,11 @@ fn log_ticks(t0: f64, t1: f64, len_px: f64) -> Vec<Tick> {
                 let t = k as f64 + (m as f64).log10();
                 if t >= t0 && t <= t1 {
                     let v = m as f64 * 10f64.powi(k as i32);
-                    ticks.push(Tick { t, label: Some(fmt_tick(v)), major: true });
+                    ticks.push(Tick {
+                        t,
+                        label: Some(fmt_tick(v)),
+                        major: true,
+                    });
                 }
             }
         }
@@ -335,7 +353,10 @@ fn log_ticks(t0: f64, t1: f64, len_px: f64) -> Vec<Tick> {
     linear_ticks(10f64.powf(t0), 10f64.powf(t1))
         .into_iter()
         .filter(|t| t.t > 0.0)
-        .map(|t| Tick { t: t.t.log10(), ..t })
+        .map(|t| Tick {
+            t: t.t.log10(),
+            ..t
+        })
         .collect()
 }
 
@@ -366,17 +387,27 @@ impl Canvas {
     fn new(width: u32, height: u32) -> Canvas {
         Canvas {
             img: Image::new(width, height, WHITE),
-            clip: Rect { x0: 0, y0: 0, x1: width as i64, y1: height as i64 },
+            clip: Rect {
+                x0: 0,
+                y0: 0,
+                x1: width as i64,
+                y1: height as i64,
+            },
         }
     }
 
     fn full(&self) -> Rect {
-        Rect { x0: 0, y0: 0, x1: self.img.width as i64, y1: self.img.height as i64 }
+        Rect {
+            x0: 0,
+            y0: 0,
+            x1: self.img.width as i64,
+            y1: self.img.height as i64,
+        }
     }
 
     /// Blends `c` over the pixel with coverage `a` (0 … 1); outside the clip: nothing.
     fn blend(&mut self, x: i64, y: i64, c: [u8; 4], a: f64) {
-        if !self.clip.contains(x, y) || !self.full().contains(x, y) || !(a > 0.0) {
+        if !self.clip.contains(x, y) || !self.full().contains(x, y) || a.is_nan() || a <= 0.0 {
             return;
         }
         let (x, y) = (x as u32, y as u32);
@@ -385,8 +416,16 @@ impl Canvas {
             return;
         }
         let d = self.img.get(x, y);
-        let mix = |s: u8, d: u8| (d as f64 + (s as f64 - d as f64) * a).round().clamp(0.0, 255.0) as u8;
-        self.img.set(x, y, [mix(c[0], d[0]), mix(c[1], d[1]), mix(c[2], d[2]), 255]);
+        let mix = |s: u8, d: u8| {
+            (d as f64 + (s as f64 - d as f64) * a)
+                .round()
+                .clamp(0.0, 255.0) as u8
+        };
+        self.img.set(
+            x,
+            y,
+            [mix(c[0], d[0]), mix(c[1], d[1]), mix(c[2], d[2]), 255],
+        );
     }
 
     fn put(&mut self, x: i64, y: i64, c: [u8; 4]) {
@@ -444,10 +483,17 @@ impl Canvas {
         };
         let band = (hw + 2.0).ceil() as i64;
         if dx.abs() >= dy.abs() {
-            let (x0, x1) = ((ax.min(bx) - hw).floor() as i64 - 1, (ax.max(bx) + hw).ceil() as i64 + 1);
+            let (x0, x1) = (
+                (ax.min(bx) - hw).floor() as i64 - 1,
+                (ax.max(bx) + hw).ceil() as i64 + 1,
+            );
             for x in x0..=x1 {
                 let px = x as f64 + 0.5;
-                let t = if dx != 0.0 { ((px - ax) / dx).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if dx != 0.0 {
+                    ((px - ax) / dx).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let yc = (ay + t * dy).floor() as i64;
                 for y in (yc - band)..=(yc + band) {
                     let a = cover(px, y as f64 + 0.5);
@@ -455,7 +501,10 @@ impl Canvas {
                 }
             }
         } else {
-            let (y0, y1) = ((ay.min(by) - hw).floor() as i64 - 1, (ay.max(by) + hw).ceil() as i64 + 1);
+            let (y0, y1) = (
+                (ay.min(by) - hw).floor() as i64 - 1,
+                (ay.max(by) + hw).ceil() as i64 + 1,
+            );
             for y in y0..=y1 {
                 let py = y as f64 + 0.5;
                 let t = ((py - ay) / dy).clamp(0.0, 1.0);
@@ -512,7 +561,16 @@ impl Canvas {
 
     /// Like [`Canvas::text`] but with a 1-px white halo first, for text over data.
     fn text_halo(&mut self, x: i64, y: i64, text: &str, scale: i64, c: [u8; 4]) {
-        for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)] {
+        for (dx, dy) in [
+            (-1, 0),
+            (1, 0),
+            (0, -1),
+            (0, 1),
+            (-1, -1),
+            (1, -1),
+            (-1, 1),
+            (1, 1),
+        ] {
             self.text(x + dx, y + dy, text, scale, WHITE);
         }
         self.text(x, y, text, scale, c);
@@ -576,8 +634,161 @@ fn fit_text(text: &str, max_px: i64, scale: i64) -> String {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Layout.
+
+/// Sizes that depend only on the image size (text scale `s`).
+#[derive(Clone, Copy, Debug)]
+struct Metrics {
+    /// Small-text scale (tick labels, legend, axis labels, point labels).
+    s: i64,
+    /// Title scale.
+    ts: i64,
+    /// Small-text height.
+    ch: i64,
+    pad: i64,
+    tick_len: i64,
+}
+
+/// The plot area and the ticks that fit it.
+struct Layout {
+    area: Rect,
+    xa: Axis,
+    ya: Axis,
+    xticks: Vec<Tick>,
+    yticks: Vec<Tick>,
+}
+
+impl Layout {
+    /// Computes the plot area for an image `w × h` with `right` pixels kept free on the right.
+    fn new(spec: &PlotSpec, m: &Metrics, xa: Axis, ya: Axis, right: i64) -> Layout {
+        let (w, h) = (spec.width as i64, spec.height as i64);
+        let s = m.s;
+        // Vertical first: the y ticks decide the left margin, which decides the x ticks.
+        let title_h = if spec.title.is_empty() {
+            0
+        } else {
+            CELL * m.ts + m.pad
+        };
+        let top = m.pad + title_h;
+        let xlabel_h = if spec.x_label.is_empty() {
+            0
+        } else {
+            m.ch + 6 * s
+        };
+        let bottom = m.tick_len + 4 * s + m.ch + xlabel_h + m.pad;
+        let plot_h = (h - top - bottom).max(1);
+        let yticks = ya.ticks(plot_h as f64);
+        let ylabel_w = if spec.y_label.is_empty() {
+            0
+        } else {
+            m.ch + 8 * s
+        };
+        let ytick_w = yticks
+            .iter()
+            .filter_map(|t| t.label.as_deref())
+            .map(|l| text_width(l, s))
+            .max()
+            .unwrap_or(0);
+        let left = m.pad + ylabel_w + ytick_w + 4 * s + m.tick_len;
+        let plot_w = (w - left - right).max(1);
+        let xticks = xa.ticks(plot_w as f64);
+        Layout {
+            area: Rect {
+                x0: left,
+                y0: top,
+                x1: left + plot_w,
+                y1: top + plot_h,
+            },
+            xa,
+            ya,
+            xticks,
+            yticks,
+        }
+    }
+
+    fn plot_w(&self) -> i64 {
+        self.area.x1 - self.area.x0
+    }
+
+    fn plot_h(&self) -> i64 {
+        self.area.y1 - self.area.y0
+    }
+
+    /// Pixel-space x (pixel centres) of transformed coordinate `t`.
+    fn px(&self, t: f64) -> f64 {
+        self.area.x0 as f64 + 0.5 + self.xa.frac(t) * (self.plot_w() - 1) as f64
+    }
+
+    /// Pixel-space y (pixel centres, growing downwards) of transformed coordinate `t`.
+    fn py(&self, t: f64) -> f64 {
+        self.area.y1 as f64 - 0.5 - self.ya.frac(t) * (self.plot_h() - 1) as f64
+    }
+
+    /// Pixel positions of the drawable points (None where skipped).
+    fn pixels(&self, pts: &[Vec<Option<(f64, f64)>>]) -> Vec<Vec<Option<(f64, f64)>>> {
+        pts.iter()
+            .map(|sp| {
+                sp.iter()
+                    .map(|p| {
+                        // Clamped so that integer conversions downstream cannot overflow.
+                        p.map(|(x, y)| (self.px(x).clamp(-1e6, 1e6), self.py(y).clamp(-1e6, 1e6)))
+                            .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// Points in pixel space.
+type Samples = Vec<(f64, f64)>;
+
+/// Samples every ~2 px along the drawn lines, and the marker centres, in pixel space.
+fn data_samples(pix: &[Vec<Option<(f64, f64)>>]) -> (Samples, Samples) {
+    let mut line = Vec::new();
+    for sp in pix {
+        for pair in sp.windows(2) {
+            if let [Some(a), Some(b)] = pair {
+                let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+                let n = (len / 2.0).ceil().clamp(1.0, 5000.0) as usize;
+                for i in 0..=n {
+                    let t = i as f64 / n as f64;
+                    line.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
+                }
+            }
+        }
+    }
+    let markers = pix.iter().flatten().flatten().copied().collect();
+    (line, markers)
+}
+
+/// Overlap area of two rectangles.
+fn overlap(a: Rect, b: Rect) -> i64 {
+    let w = (a.x1.min(b.x1) - a.x0.max(b.x0)).max(0);
+    let h = (a.y1.min(b.y1) - a.y0.max(b.y0)).max(0);
+    w * h
+}
+
+/// Number of samples inside `r` grown by `grow` pixels.
+fn samples_in(r: Rect, grow: f64, samples: &[(f64, f64)]) -> usize {
+    samples
+        .iter()
+        .filter(|(x, y)| {
+            *x >= r.x0 as f64 - grow
+                && *x < r.x1 as f64 + grow
+                && *y >= r.y0 as f64 - grow
+                && *y < r.y1 as f64 + grow
+        })
+        .count()
+}
+
+// ---------------------------------------------------------------------------------------------
 
 /// Renders `spec` to an RGBA8 image of `spec.width × spec.height` pixels on a white background.
+///
+/// The legend goes into a corner of the plot area that no data touches, or else to the right of
+/// the plot area. Point labels are placed beside their markers on the side that collides least
+/// with other labels, markers, lines and the legend.
 ///
 /// Never panics: invalid points are skipped, an all-invalid or empty plot shows axes and a
 /// "no data" note, and sizes too small for the layout just crop it (a 0 × 0 spec gives an empty
@@ -589,12 +800,21 @@ pub fn render(spec: &PlotSpec) -> Image {
         return cv.img;
     }
 
-    // Text scales: ×2 everywhere on large images, title always one step larger.
+    // Text scales: ×2 everywhere on large images, the title one step larger where it fits.
     let s: i64 = if w >= 1400 && h >= 1000 { 2 } else { 1 };
-    let ts: i64 = s + 1;
-    let ch = CELL * s; // small text height
-    let pad = 10 * s;
-    let tick_len = 5 * s;
+    let ts = if text_width(&spec.title, s + 1) <= w - 20 * s {
+        s + 1
+    } else {
+        s
+    };
+    let m = Metrics {
+        s,
+        ts,
+        ch: CELL * s,
+        pad: 10 * s,
+        tick_len: 5 * s,
+    };
+    let (ch, pad, tick_len) = (m.ch, m.pad, m.tick_len);
 
     // Drawable points per series, in transformed coordinates (None = skipped, breaks the line).
     let pts: Vec<Vec<Option<(f64, f64)>>> = spec
@@ -604,7 +824,10 @@ pub fn render(spec: &PlotSpec) -> Image {
             se.points
                 .iter()
                 .map(|&(x, y)| {
-                    Some((Axis::transform(spec.x_log, x)?, Axis::transform(spec.y_log, y)?))
+                    Some((
+                        Axis::transform(spec.x_log, x)?,
+                        Axis::transform(spec.y_log, y)?,
+                    ))
                 })
                 .collect()
         })
@@ -613,15 +836,7 @@ pub fn render(spec: &PlotSpec) -> Image {
     let xa = Axis::fit(spec.x_log, pts.iter().flatten().flatten().map(|p| p.0));
     let ya = Axis::fit(spec.y_log, pts.iter().flatten().flatten().map(|p| p.1));
 
-    // Vertical layout.
-    let title_h = if spec.title.is_empty() { 0 } else { CELL * ts + pad };
-    let top = pad + title_h;
-    let xlabel_h = if spec.x_label.is_empty() { 0 } else { ch + 6 * s };
-    let bottom = tick_len + 4 * s + ch + xlabel_h + pad;
-    let plot_h = (h - top - bottom).max(1);
-    let yticks = ya.ticks(plot_h as f64);
-
-    // Legend size (right of the plot).
+    // Legend contents and size.
     let legend_cap = (w / 3).max(60 * s);
     let swatch = 22 * s;
     let row_h = ch + 6 * s;
@@ -630,40 +845,78 @@ pub fn render(spec: &PlotSpec) -> Image {
         .iter()
         .map(|se| fit_text(&se.name, legend_cap - swatch - 14 * s, s))
         .collect();
-    let legend_w = if spec.series.is_empty() {
+    let n_series = spec.series.len();
+    let max_rows = (((h - 2 * pad) / row_h) - 2).max(1) as usize;
+    let (shown, more) = if n_series > max_rows {
+        (max_rows - 1, n_series - (max_rows - 1))
+    } else {
+        (n_series, 0)
+    };
+    let more_text = format!("+{more} more");
+    let legend_w = if n_series == 0 {
         0
     } else {
-        let name_w = legend_names.iter().map(|n| text_width(n, s)).max().unwrap_or(0);
+        let name_w = legend_names
+            .iter()
+            .take(shown)
+            .map(|n| text_width(n, s))
+            .chain((more > 0).then(|| text_width(&more_text, s)))
+            .max()
+            .unwrap_or(0);
         swatch + 6 * s + name_w + 8 * s
     };
+    let legend_h = (shown + usize::from(more > 0)) as i64 * row_h + 6 * s;
 
-    // Horizontal layout.
-    let ylabel_w = if spec.y_label.is_empty() { 0 } else { ch + 8 * s };
-    let ytick_w = yticks
-        .iter()
-        .filter_map(|t| t.label.as_deref())
-        .map(|l| text_width(l, s))
-        .max()
-        .unwrap_or(0);
-    let left = pad + ylabel_w + ytick_w + 4 * s + tick_len;
-    let right = if legend_w > 0 { legend_w + 2 * pad } else { pad + 10 * s };
-    let plot_w = (w - left - right).max(1);
-    let xticks = xa.ticks(plot_w as f64);
-
-    let area = Rect { x0: left, y0: top, x1: left + plot_w, y1: top + plot_h };
-    // Pixel-space mapping (pixel centres; y grows downwards).
-    let px = |t: f64| area.x0 as f64 + 0.5 + xa.frac(t) * (plot_w - 1) as f64;
-    let py = |t: f64| area.y1 as f64 - 0.5 - ya.frac(t) * (plot_h - 1) as f64;
+    // Try the legend inside the plot area (in a free corner), else outside on the right.
+    let inner = Layout::new(spec, &m, xa, ya, pad + 10 * s);
+    let mut legend: Option<Rect> = None;
+    let mut lay = inner;
+    if legend_w > 0 {
+        let a = lay.area;
+        let fits = legend_w <= a.x1 - a.x0 - 2 * pad && legend_h <= (a.y1 - a.y0) / 2;
+        if fits {
+            let (line, markers) = data_samples(&lay.pixels(&pts));
+            let inset = 6 * s;
+            let (lx, rx) = (a.x0 + inset, a.x1 - inset - legend_w);
+            let (ty, by) = (a.y0 + inset, a.y1 - inset - legend_h);
+            let corners = [(rx, ty), (lx, ty), (rx, by), (lx, by)];
+            legend = corners
+                .iter()
+                .map(|&(x, y)| Rect {
+                    x0: x,
+                    y0: y,
+                    x1: x + legend_w,
+                    y1: y + legend_h,
+                })
+                .find(|r| {
+                    samples_in(*r, 3.0 * s as f64, &line) == 0
+                        && samples_in(*r, 5.0 * s as f64, &markers) == 0
+                });
+        }
+        if legend.is_none() {
+            lay = Layout::new(spec, &m, xa, ya, legend_w + 2 * pad);
+            let (x0, y0) = (lay.area.x1 + pad, lay.area.y0);
+            legend = Some(Rect {
+                x0,
+                y0,
+                x1: x0 + legend_w,
+                y1: y0 + legend_h,
+            });
+        }
+    }
+    let area = lay.area;
+    let (plot_w, plot_h) = (lay.plot_w(), lay.plot_h());
+    let pix = lay.pixels(&pts);
 
     // Grid (minor first, majors over them).
     for major in [false, true] {
         let c = if major { GRID_MAJOR } else { GRID_MINOR };
-        for t in xticks.iter().filter(|t| t.major == major) {
-            let x = px(t.t).floor() as i64;
+        for t in lay.xticks.iter().filter(|t| t.major == major) {
+            let x = lay.px(t.t).floor() as i64;
             cv.vline(x, area.y0, area.y1 - 1, c);
         }
-        for t in yticks.iter().filter(|t| t.major == major) {
-            let y = py(t.t).floor() as i64;
+        for t in lay.yticks.iter().filter(|t| t.major == major) {
+            let y = lay.py(t.t).floor() as i64;
             cv.hline(area.x0, area.x1 - 1, y, c);
         }
     }
@@ -672,75 +925,131 @@ pub fn render(spec: &PlotSpec) -> Image {
     cv.clip = area;
     let lw = 2.0 * s as f64;
     let mr = 3.0 * s as f64;
-    for (i, series_pts) in pts.iter().enumerate() {
+    for (i, sp) in pix.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
-        for pair in series_pts.windows(2) {
+        for pair in sp.windows(2) {
             if let [Some(a), Some(b)] = pair {
-                cv.line((px(a.0), py(a.1)), (px(b.0), py(b.1)), lw, c);
+                cv.line(*a, *b, lw, c);
             }
         }
     }
-    for (i, series_pts) in pts.iter().enumerate() {
+    for (i, sp) in pix.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         let hollow = i >= PALETTE.len();
-        for p in series_pts.iter().flatten() {
-            cv.disc(px(p.0), py(p.1), mr, c, hollow);
+        for p in sp.iter().flatten() {
+            cv.disc(p.0, p.1, mr, c, hollow);
         }
     }
-    for (se, series_pts) in spec.series.iter().zip(&pts) {
-        for (j, p) in series_pts.iter().enumerate() {
+    let (line, markers) = data_samples(&pix);
+    let marker_rects: Vec<Rect> = markers
+        .iter()
+        .map(|&(x, y)| {
+            let (x, y, r) = (x.floor() as i64, y.floor() as i64, mr as i64 + 1);
+            Rect {
+                x0: x - r,
+                y0: y - r,
+                x1: x + r + 1,
+                y1: y + r + 1,
+            }
+        })
+        .collect();
+    let mut placed: Vec<Rect> = legend.into_iter().collect();
+    for (se, sp) in spec.series.iter().zip(&pix) {
+        for (j, p) in sp.iter().enumerate() {
             let (Some(p), Some(label)) = (p, se.labels.get(j)) else {
                 continue;
             };
             if label.is_empty() {
                 continue;
             }
-            let (x, y) = (px(p.0).floor() as i64, py(p.1).floor() as i64);
-            let lw = text_width(label, s);
-            // Upper right of the marker; flip left / below near the plot edges.
-            let mut lx = x + 5 * s;
-            if lx + lw > area.x1 - 2 {
-                lx = x - 5 * s - lw;
+            let (x, y) = (p.0.floor() as i64, p.1.floor() as i64);
+            let tw = text_width(label, s);
+            let (d, dd) = (4 * s, 6 * s);
+            let candidates = [
+                (x + d, y - d - ch),       // upper right
+                (x + d, y + d),            // lower right
+                (x - d - tw, y - d - ch),  // upper left
+                (x - d - tw, y + d),       // lower left
+                (x + dd, y - ch / 2),      // right
+                (x - dd - tw, y - ch / 2), // left
+                (x - tw / 2, y - dd - ch), // above
+                (x - tw / 2, y + dd),      // below
+            ];
+            let cost = |&(lx, ly): &(i64, i64)| {
+                let r = Rect {
+                    x0: lx - 1,
+                    y0: ly - 1,
+                    x1: lx + tw + 1,
+                    y1: ly + ch + 1,
+                };
+                let outside = (r.x1 - r.x0) * (r.y1 - r.y0) - overlap(r, area);
+                let labels: i64 = placed.iter().map(|q| overlap(r, *q)).sum();
+                let marks: i64 = marker_rects.iter().map(|q| overlap(r, *q)).sum();
+                let lines = samples_in(r, 1.0, &line) as i64;
+                outside * 8 + labels * 8 + marks * 3 + lines * 4
+            };
+            // First candidate with the least cost (ties keep the preferred order).
+            let mut best = candidates[0];
+            let mut best_cost = cost(&best);
+            for c in &candidates[1..] {
+                if best_cost == 0 {
+                    break;
+                }
+                let k = cost(c);
+                if k < best_cost {
+                    best = *c;
+                    best_cost = k;
+                }
             }
-            let mut ly = y - 5 * s - ch;
-            if ly < area.y0 + 2 {
-                ly = y + 5 * s;
-            }
-            cv.text_halo(lx, ly, label, s, POINT_TEXT);
+            cv.text_halo(best.0, best.1, label, s, POINT_TEXT);
+            placed.push(Rect {
+                x0: best.0 - 1,
+                y0: best.1 - 1,
+                x1: best.0 + tw + 1,
+                y1: best.1 + ch + 1,
+            });
         }
     }
     cv.clip = cv.full();
 
     // Frame, ticks and tick labels.
-    cv.rect_outline(Rect { x0: area.x0 - 1, y0: area.y0 - 1, x1: area.x1 + 1, y1: area.y1 + 1 }, BLACK);
+    cv.rect_outline(
+        Rect {
+            x0: area.x0 - 1,
+            y0: area.y0 - 1,
+            x1: area.x1 + 1,
+            y1: area.y1 + 1,
+        },
+        BLACK,
+    );
     let mut last_right = i64::MIN;
-    let mut x_sorted: Vec<&Tick> = xticks.iter().collect();
+    let mut x_sorted: Vec<&Tick> = lay.xticks.iter().collect();
     x_sorted.sort_by(|a, b| a.t.total_cmp(&b.t));
     for t in x_sorted {
-        let x = px(t.t).floor() as i64;
+        let x = lay.px(t.t).floor() as i64;
         let len = if t.major { tick_len } else { tick_len / 2 + 1 };
         cv.vline(x, area.y1, area.y1 + len - 1, BLACK);
         if let Some(l) = &t.label {
-            let lw = text_width(l, s);
-            let lx = (x - lw / 2).clamp(0, (w - lw).max(0));
+            let tw = text_width(l, s);
+            let lx = (x - tw / 2).clamp(0, (w - tw).max(0));
             if lx > last_right + 4 * s {
                 cv.text(lx, area.y1 + tick_len + 4 * s, l, s, TEXT);
-                last_right = lx + lw;
+                last_right = lx + tw;
             }
         }
     }
     let mut last_top = i64::MAX;
-    let mut y_sorted: Vec<&Tick> = yticks.iter().collect();
+    let mut y_sorted: Vec<&Tick> = lay.yticks.iter().collect();
     y_sorted.sort_by(|a, b| a.t.total_cmp(&b.t));
     for t in y_sorted {
-        let y = py(t.t).floor() as i64;
+        let y = lay.py(t.t).floor() as i64;
         let len = if t.major { tick_len } else { tick_len / 2 + 1 };
         cv.hline(area.x0 - len, area.x0 - 1, y, BLACK);
         if let Some(l) = &t.label {
-            let lw = text_width(l, s);
+            let tw = text_width(l, s);
             let ly = y - ch / 2;
             if ly + ch + 2 * s < last_top {
-                cv.text(area.x0 - tick_len - 4 * s - lw, ly, l, s, TEXT);
+                cv.text(area.x0 - tick_len - 4 * s - tw, ly, l, s, TEXT);
                 last_top = ly;
             }
         }
@@ -748,55 +1057,52 @@ pub fn render(spec: &PlotSpec) -> Image {
 
     // Axis labels and title.
     if !spec.x_label.is_empty() {
-        let lw = text_width(&spec.x_label, s);
-        let lx = (area.x0 + (plot_w - lw) / 2).max(0);
-        cv.text(lx, area.y1 + tick_len + 4 * s + ch + 6 * s, &spec.x_label, s, TEXT);
+        let label = fit_text(&spec.x_label, w - 2 * pad, s);
+        let tw = text_width(&label, s);
+        let lx = (area.x0 + (plot_w - tw) / 2).min(w - tw - pad).max(0);
+        let ly = area.y1 + tick_len + 4 * s + ch + 6 * s;
+        cv.text(lx, ly, &label, s, TEXT);
     }
     if !spec.y_label.is_empty() {
-        let lw = text_width(&spec.y_label, s);
-        let ly = (area.y1 - (plot_h - lw) / 2).min(h);
-        cv.text_up(pad, ly, &spec.y_label, s, TEXT);
+        let label = fit_text(&spec.y_label, plot_h.max(h - 2 * pad), s);
+        let tw = text_width(&label, s);
+        let ly = (area.y1 - (plot_h - tw) / 2).min(h - pad).max(tw + pad);
+        cv.text_up(pad, ly, &label, s, TEXT);
     }
     if !spec.title.is_empty() {
-        let tw = text_width(&spec.title, ts);
-        let tx = if tw <= w - 2 * pad { area.x0 + (plot_w - tw) / 2 } else { pad };
-        let tx = tx.clamp(pad.min(w), (w - tw - pad).max(pad.min(w)));
-        cv.text(tx, pad, &spec.title, ts, TEXT);
+        let title = fit_text(&spec.title, w - 2 * pad, m.ts);
+        let tw = text_width(&title, m.ts);
+        let tx = area.x0 + (plot_w - tw) / 2;
+        let tx = tx.min(w - tw - pad).max(pad.min(w));
+        cv.text(tx, pad, &title, m.ts, TEXT);
     }
 
     // Legend.
-    if legend_w > 0 {
-        let lx0 = area.x1 + pad;
-        let ly0 = area.y0;
-        let max_rows = ((h - ly0 - pad) / row_h - 1).max(1) as usize;
-        let n = spec.series.len();
-        let (shown, more) = if n > max_rows { (max_rows - 1, n - (max_rows - 1)) } else { (n, 0) };
-        let rows = shown + usize::from(more > 0);
-        let box_h = rows as i64 * row_h + 6 * s;
-        let bx = Rect { x0: lx0, y0: ly0, x1: lx0 + legend_w, y1: ly0 + box_h };
+    if let Some(bx) = legend {
         cv.fill_rect(bx, WHITE);
         cv.rect_outline(bx, LEGEND_BORDER);
+        let text_x = bx.x0 + swatch + 6 * s;
         for (i, name) in legend_names.iter().take(shown).enumerate() {
             let c = PALETTE[i % PALETTE.len()];
-            let y = ly0 + 3 * s + i as i64 * row_h;
+            let y = bx.y0 + 3 * s + i as i64 * row_h;
             let cy = y as f64 + row_h as f64 / 2.0;
-            let (sx0, sx1) = ((lx0 + 5 * s) as f64, (lx0 + swatch) as f64);
+            let (sx0, sx1) = ((bx.x0 + 5 * s) as f64, (bx.x0 + swatch) as f64);
             cv.line((sx0, cy), (sx1, cy), lw, c);
             cv.disc(0.5 * (sx0 + sx1), cy, mr, c, i >= PALETTE.len());
-            cv.text(lx0 + swatch + 6 * s, y + (row_h - ch) / 2, name, s, TEXT);
+            cv.text(text_x, y + (row_h - ch) / 2, name, s, TEXT);
         }
         if more > 0 {
-            let y = ly0 + 3 * s + shown as i64 * row_h;
-            cv.text(lx0 + swatch + 6 * s, y + (row_h - ch) / 2, &format!("+{more} more"), s, NOTE);
+            let y = bx.y0 + 3 * s + shown as i64 * row_h;
+            cv.text(text_x, y + (row_h - ch) / 2, &more_text, s, NOTE);
         }
     }
 
     if !any {
         let note = "no data";
-        let nw = text_width(note, ts);
+        let nw = text_width(note, m.ts);
         let nx = area.x0 + (plot_w - nw) / 2;
-        let ny = area.y0 + (plot_h - CELL * ts) / 2;
-        cv.text(nx, ny, note, ts, NOTE);
+        let ny = area.y0 + (plot_h - CELL * m.ts) / 2;
+        cv.text(nx, ny, note, m.ts, NOTE);
     }
     cv.img
 }
@@ -866,12 +1172,26 @@ mod tests {
 
     #[test]
     fn linear_ticks_are_nice() {
-        for (a, b) in [(0.0, 1.0), (-3.0, 17.0), (0.013, 0.021), (1e6, 3.7e6), (-1.0, 1.0), (5.0, 5.2)] {
+        for (a, b) in [
+            (0.0, 1.0),
+            (-3.0, 17.0),
+            (0.013, 0.021),
+            (1e6, 3.7e6),
+            (-1.0, 1.0),
+            (5.0, 5.2),
+        ] {
             let ticks = linear_ticks(a, b);
-            assert!((4..=8).contains(&ticks.len()), "{a}..{b}: {} ticks", ticks.len());
+            assert!(
+                (4..=8).contains(&ticks.len()),
+                "{a}..{b}: {} ticks",
+                ticks.len()
+            );
             assert!(ticks.iter().all(|t| t.t >= a - 1e-12 && t.t <= b + 1e-12));
         }
-        let labels: Vec<_> = linear_ticks(0.0, 1.0).into_iter().filter_map(|t| t.label).collect();
+        let labels: Vec<_> = linear_ticks(0.0, 1.0)
+            .into_iter()
+            .filter_map(|t| t.label)
+            .collect();
         assert_eq!(labels, ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"]);
     }
 
@@ -906,12 +1226,22 @@ mod tests {
     #[test]
     fn log_axis_skips_non_positive_points() {
         let mut spec = two_series();
-        spec.series[0].points = vec![(1.0, 0.1), (0.0, 0.02), (-3.0, 1.0), (40.0, 0.0), (f64::NAN, 1.0), (9.0, 0.01)];
+        spec.series[0].points = vec![
+            (1.0, 0.1),
+            (0.0, 0.02),
+            (-3.0, 1.0),
+            (40.0, 0.0),
+            (f64::NAN, 1.0),
+            (9.0, 0.01),
+        ];
         spec.series[1].points = vec![(f64::INFINITY, 0.5)];
         let img = render(&spec);
         assert!(count_color(&img, PALETTE[0]) > 20);
         // Series 1 has no drawable point: only its legend swatch shows its colour.
-        let only_legend = render(&PlotSpec { series: vec![spec.series[1].clone()], ..spec.clone() });
+        let only_legend = render(&PlotSpec {
+            series: vec![spec.series[1].clone()],
+            ..spec.clone()
+        });
         assert!(count_color(&only_legend, PALETTE[0]) > 0);
     }
 
@@ -919,31 +1249,67 @@ mod tests {
     fn empty_and_degenerate_plots_render() {
         for spec in [
             PlotSpec::default(),
-            PlotSpec { series: vec![Series::default()], x_log: true, y_log: true, ..PlotSpec::default() },
             PlotSpec {
-                series: vec![Series { name: "one".into(), points: vec![(3.0, 3.0)], labels: vec!["n".into()] }],
+                series: vec![Series::default()],
+                x_log: true,
+                y_log: true,
+                ..PlotSpec::default()
+            },
+            PlotSpec {
+                series: vec![Series {
+                    name: "one".into(),
+                    points: vec![(3.0, 3.0)],
+                    labels: vec!["n".into()],
+                }],
                 x_log: true,
                 ..PlotSpec::default()
             },
             PlotSpec {
-                series: vec![Series { name: "flat".into(), points: vec![(0.0, 0.0), (0.0, 0.0)], labels: vec![] }],
+                series: vec![Series {
+                    name: "flat".into(),
+                    points: vec![(0.0, 0.0), (0.0, 0.0)],
+                    labels: vec![],
+                }],
                 ..PlotSpec::default()
             },
             PlotSpec {
-                series: vec![Series { name: "huge".into(), points: vec![(-1e308, 1e-308), (1e308, 1e308)], labels: vec![] }],
+                series: vec![Series {
+                    name: "huge".into(),
+                    points: vec![(-1e308, 1e-308), (1e308, 1e308)],
+                    labels: vec![],
+                }],
                 y_log: true,
                 ..PlotSpec::default()
             },
-            PlotSpec { width: 0, height: 0, ..two_series() },
-            PlotSpec { width: 1, height: 1, ..two_series() },
-            PlotSpec { width: 37, height: 20, ..two_series() },
-            PlotSpec { width: 1600, height: 1200, ..two_series() },
+            PlotSpec {
+                width: 0,
+                height: 0,
+                ..two_series()
+            },
+            PlotSpec {
+                width: 1,
+                height: 1,
+                ..two_series()
+            },
+            PlotSpec {
+                width: 37,
+                height: 20,
+                ..two_series()
+            },
+            PlotSpec {
+                width: 1600,
+                height: 1200,
+                ..two_series()
+            },
         ] {
             let img = render(&spec);
             assert_eq!(img.pixels.len(), spec.width as usize * spec.height as usize);
         }
         // "no data" note: grey text pixels present.
-        let img = render(&PlotSpec { series: vec![Series::default()], ..PlotSpec::default() });
+        let img = render(&PlotSpec {
+            series: vec![Series::default()],
+            ..PlotSpec::default()
+        });
         assert!(count_color(&img, NOTE) > 0);
     }
 
@@ -956,8 +1322,106 @@ mod tests {
                 labels: vec![],
             })
             .collect();
-        let img = render(&PlotSpec { series, height: 300, ..PlotSpec::default() });
+        let img = render(&PlotSpec {
+            series,
+            height: 300,
+            ..PlotSpec::default()
+        });
         assert!(PALETTE.iter().all(|c| count_color(&img, *c) > 0));
+    }
+
+    #[test]
+    fn point_labels_and_legend_are_drawn() {
+        let img = render(&two_series());
+        assert!(count_color(&img, POINT_TEXT) > 0, "point labels");
+        assert!(count_color(&img, LEGEND_BORDER) > 0, "legend box");
+        assert!(count_color(&img, TEXT) > 0, "title, tick and axis labels");
+        // Without labels there is no point-label text.
+        let mut spec = two_series();
+        spec.series[0].labels.clear();
+        assert_eq!(count_color(&render(&spec), POINT_TEXT), 0);
+    }
+
+    #[test]
+    fn legend_leaves_the_data_alone() {
+        // Data along the top-left to bottom-right diagonal leaves two corners free: the legend
+        // goes inside, so the plot area is as wide as without any series names.
+        let diag = Series {
+            name: "d".into(),
+            points: vec![(1.0, 1.0), (10.0, 0.1)],
+            labels: vec![],
+        };
+        let inside = render(&PlotSpec {
+            series: vec![diag.clone()],
+            ..PlotSpec::default()
+        });
+        // A box through all four corners: the legend must go outside, right of the frame.
+        let frame = Series {
+            name: "a rather long legend entry".into(),
+            points: vec![(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)],
+            labels: vec![],
+        };
+        let outside = render(&PlotSpec {
+            series: vec![frame],
+            ..PlotSpec::default()
+        });
+        let frame_right = |img: &Image| {
+            let y = img.height / 2;
+            (0..img.width).rev().find(|&x| img.get(x, y) == BLACK)
+        };
+        let (a, b) = (frame_right(&inside), frame_right(&outside));
+        assert!(a.is_some() && b.is_some());
+        assert!(a > b, "{a:?} vs {b:?}");
+    }
+
+    #[test]
+    fn odd_values_never_panic() {
+        // A deterministic battery of awkward values on every axis kind.
+        let vals = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-300,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            3.5,
+            1e-7,
+            123456.0,
+        ];
+        let mut state = 0x2545F491u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            vals[(state % vals.len() as u64) as usize]
+        };
+        for case in 0..24 {
+            let points: Vec<(f64, f64)> = (0..(case % 6)).map(|_| (next(), next())).collect();
+            let labels = points.iter().map(|p| format!("{}", p.0)).collect();
+            let spec = PlotSpec {
+                title: "ünïcödé ✓ title that is quite a lot longer than the image is wide".into(),
+                x_log: case % 2 == 0,
+                y_log: case % 3 == 0,
+                series: vec![Series {
+                    name: format!("s{case}"),
+                    points,
+                    labels,
+                }],
+                width: 160 + case * 7,
+                height: 90 + case * 5,
+                ..PlotSpec::default()
+            };
+            let img = render(&spec);
+            assert_eq!(img.pixels.len(), (spec.width * spec.height) as usize);
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@ use voxflow::graph::{
     RunContext,
 };
 
-use super::ortho::{make_slice, slice_ports};
+use super::ortho::{check_threshold, make_slice, slice_ports, THRESHOLD_DOC};
 use super::plane::PlaneSpec;
 
 /// Params of `slice.oblique`.
@@ -15,6 +15,8 @@ use super::plane::PlaneSpec;
 #[serde(default, deny_unknown_fields)]
 pub struct ObliqueParams {
     pub plane: PlaneSpec,
+    /// Values below this are not drawn (binary transparency); `None` draws everything.
+    pub transparent_below: Option<f64>,
 }
 
 impl Default for ObliqueParams {
@@ -24,6 +26,7 @@ impl Default for ObliqueParams {
                 origin: [0.0; 3],
                 normal: [1.0, 1.0, 1.0],
             },
+            transparent_below: None,
         }
     }
 }
@@ -32,13 +35,17 @@ impl ParamRules for ObliqueParams {
     fn validate(&self) -> Result<(), ParamError> {
         self.plane
             .validate()
-            .map_err(|e| ParamError::new("plane", e))
+            .map_err(|e| ParamError::new("plane", e))?;
+        check_threshold(self.transparent_below)
     }
     fn docs() -> Vec<ParamDoc> {
-        vec![ParamDoc {
-            name: "plane",
-            doc: "Vectors(a, v1, v2) with v1 × v2 ≠ 0 | OriginNormal(origin, normal ≠ 0) | Ortho(axis, position)",
-        }]
+        vec![
+            ParamDoc {
+                name: "plane",
+                doc: "Vectors(a, v1, v2) with v1 × v2 ≠ 0 | OriginNormal(origin, normal ≠ 0) | Ortho(axis, position)",
+            },
+            THRESHOLD_DOC,
+        ]
     }
 }
 
@@ -60,6 +67,6 @@ impl NodeModule for ObliqueSlice {
         }
     }
     fn run(p: &ObliqueParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
-        make_slice(&p.plane, inputs)
+        make_slice(&p.plane, p.transparent_below, inputs)
     }
 }

@@ -19,6 +19,8 @@ pub struct OrthoParams {
     pub axis: Axis,
     /// World coordinate along the axis (inside the field's bounds).
     pub position: f64,
+    /// Values below this are not drawn (binary transparency); `None` draws everything.
+    pub transparent_below: Option<f64>,
 }
 
 impl ParamRules for OrthoParams {
@@ -26,7 +28,7 @@ impl ParamRules for OrthoParams {
         if !self.position.is_finite() {
             return Err(ParamError::new("position", "must be finite"));
         }
-        Ok(())
+        check_threshold(self.transparent_below)
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
@@ -38,6 +40,7 @@ impl ParamRules for OrthoParams {
                 name: "position",
                 doc: "world coordinate along the axis, within the field's bounds",
             },
+            THRESHOLD_DOC,
         ]
     }
 }
@@ -60,7 +63,23 @@ pub(crate) fn slice_ports() -> (Vec<PortSpec>, Vec<PortSpec>) {
     )
 }
 
-pub(crate) fn make_slice(spec: &PlaneSpec, inputs: &Inputs) -> Result<Outputs, NodeError> {
+pub(crate) const THRESHOLD_DOC: ParamDoc = ParamDoc {
+    name: "transparent_below",
+    doc: "None | Some(value): values below it are not drawn",
+};
+
+pub(crate) fn check_threshold(t: Option<f64>) -> Result<(), ParamError> {
+    if t.is_some_and(|t| !t.is_finite()) {
+        return Err(ParamError::new("transparent_below", "must be finite"));
+    }
+    Ok(())
+}
+
+pub(crate) fn make_slice(
+    spec: &PlaneSpec,
+    transparent_below: Option<f64>,
+    inputs: &Inputs,
+) -> Result<Outputs, NodeError> {
     let field = inputs.field("field")?.clone();
     let colormap = inputs.colormap("colormap")?.clone();
     let plane = spec.resolve(&field)?;
@@ -70,6 +89,7 @@ pub(crate) fn make_slice(spec: &PlaneSpec, inputs: &Inputs) -> Result<Outputs, N
         a: plane.a,
         v1: plane.v1,
         v2: plane.v2,
+        transparent_below,
     });
     Ok(Outputs::new().with("slice", Value::Scene(Arc::new(r))))
 }
@@ -97,6 +117,7 @@ impl NodeModule for OrthoSlice {
                 axis: p.axis,
                 position: p.position,
             },
+            p.transparent_below,
             inputs,
         )
     }

@@ -16,6 +16,9 @@ pub struct SliceRenderable {
     pub a: [f64; 3],
     pub v1: [f64; 3],
     pub v2: [f64; 3],
+    /// Values below this are not drawn (Amira's "binary transparency"), so a slice can show
+    /// tissue only and let what lies behind the background show through.
+    pub transparent_below: Option<f64>,
 }
 
 /// How a surface is coloured.

@@ -82,6 +82,10 @@ fn slice_hit(s: &SliceRenderable, o: DVec3, d: DVec3, vp: &glam::DMat4) -> Optio
         return None;
     }
     let v = sample_domain(&s.field, p)?;
+    // The shader compares in f32.
+    if s.transparent_below.is_some_and(|t| (v as f32) < t as f32) {
+        return None;
+    }
     let c = s.colormap.sample(v);
     let clip = *vp * DVec4::new(p.x, p.y, p.z, 1.0);
     let z = clip.z / clip.w;

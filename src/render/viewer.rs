@@ -50,6 +50,7 @@ struct SliceUniforms {
     inv_spacing: [f32; 4],
     max_index: [f32; 4],
     range: [f32; 4],
+    clip: [f32; 4],
 }
 
 #[repr(C)]
@@ -212,6 +213,10 @@ fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Resu
         inv_spacing: v4([1.0 / sp[0], 1.0 / sp[1], 1.0 / sp[2]], 0.0),
         max_index: v4(dims.map(|d| (d - 1) as f64), 0.0),
         range: [r[0], r[1], r[2], 0.0],
+        clip: match s.transparent_below {
+            Some(t) => [t as f32, 1.0, 0.0, 0.0],
+            None => [0.0; 4],
+        },
     };
     let pipe = ctx.pipelines.slice(&ctx.device, vol.voxel_type);
     let buf = ctx
