@@ -158,3 +158,114 @@ fn modules_lists_every_type_with_ports_and_params() {
         .iter()
         .any(|m| m["type_id"] == "view.viewer" && m["sink"] == true));
 }
+
+/// The real volumes' folder, or `None` (with a message) when it is absent and not required.
+fn data_dir() -> Option<std::path::PathBuf> {
+    match std::env::var_os("VOXFLOW_DATA") {
+        Some(d) => Some(std::path::PathBuf::from(d)),
+        None => {
+            let d = repo().join("../shared/data");
+            if d.is_dir() {
+                Some(d)
+            } else {
+                eprintln!("skipped: VOXFLOW_DATA not set and ../shared/data missing");
+                None
+            }
+        }
+    }
+}
+
+#[test]
+fn info_reads_the_real_volumes_as_the_reference_reader_does() {
+    let Some(dir) = data_dir() else { return };
+    // Values read with nibabel 5.5 (../shared/data/README.md).
+    let cases = [
+        (
+            "mni152_t1_1mm.nii.gz",
+            vec![197, 233, 189],
+            "uint8",
+            [1.0, 1.0, 1.0],
+            0.0,
+            255.0,
+            38.4389,
+        ),
+        (
+            "nibabel_example4d.nii.gz",
+            vec![128, 96, 24, 2],
+            "int16",
+            [2.0, 2.0, 2.2],
+            0.0,
+            1162.0,
+            172.9081,
+        ),
+        (
+            "nibabel_anatomical.nii",
+            vec![33, 41, 25],
+            "int16",
+            [2.0, 2.0, 2.0],
+            -610.0,
+            30393.0,
+            8401.0667,
+        ),
+    ];
+    for (file, dims, ty, spacing, min, max, mean) in cases {
+        let p = dir.join(file).to_string_lossy().to_string();
+        let (code, stdout, stderr) = voxflow(&["info", "--json", &p]);
+        assert_eq!(code, 0, "{file}: {stderr}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        let got_dims: Vec<usize> = v["dims"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d.as_u64().unwrap() as usize)
+            .collect();
+        assert_eq!(got_dims, dims, "{file}");
+        assert_eq!(v["type"], ty, "{file}");
+        for a in 0..3 {
+            assert!(
+                (v["spacing"][a].as_f64().unwrap() - spacing[a]).abs() < 1e-5,
+                "{file}"
+            );
+        }
+        assert_eq!(v["min"].as_f64().unwrap(), min, "{file}");
+        assert_eq!(v["max"].as_f64().unwrap(), max, "{file}");
+        assert!(
+            (v["mean"].as_f64().unwrap() - mean).abs() < 1e-4,
+            "{file}: mean {}",
+            v["mean"]
+        );
+        for key in ["format", "origin"] {
+            assert!(!v[key].is_null(), "{file}: {key}");
+        }
+    }
+    let (_, text, _) = voxflow(&["info", &dir.join("mni152_t1_1mm.nii.gz").to_string_lossy()]);
+    assert!(
+        text.contains("197×233×189") && text.contains("-98 -134 -72"),
+        "{text}"
+    );
+}
+
+#[test]
+fn info_on_a_bad_file_fails_cleanly() {
+    let dir = temp_dir("info-bad");
+    let nii = dir.join("bad.nii");
+    std::fs::write(&nii, [0u8; 100]).unwrap();
+    let (code, _, stderr) = voxflow(&["info", &nii.to_string_lossy()]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("bad.nii") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    let nrrd = dir.join("lying.nrrd");
+    std::fs::write(
+        &nrrd,
+        "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n\nabc",
+    )
+    .unwrap();
+    let (code, _, stderr) = voxflow(&["info", &nrrd.to_string_lossy()]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("lying.nrrd") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}

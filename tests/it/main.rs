@@ -6,3 +6,4 @@ mod common;
 mod evaluator;
 mod projects;
 mod shaders;
+mod stress;

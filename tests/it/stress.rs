@@ -1,0 +1,144 @@
+//! Stress and bad-input cases: NaN/Inf voxels, constant fields, isovalues equal to voxel
+//! values, a camera inside the volume, fields beyond the GPU's limits.
+
+use std::sync::Arc;
+
+use voxflow::data::{Renderable, ScalarField, SliceRenderable, Voxels};
+use voxflow::graph::{Evaluator, Network, NodeStatus};
+use voxflow::modules::color::colormap::{build, ColormapParams};
+use voxflow::modules::surface::{extract, topology, IsoOptions};
+use voxflow::render::{render_reference, render_scene, CameraParams};
+
+use crate::common::*;
+
+fn slice_of(field: ScalarField, range: (f64, f64)) -> Arc<Renderable> {
+    let field = Arc::new(field);
+    let (lo, hi) = field.bounds();
+    let tf = Arc::new(build(&ColormapParams::default(), range).unwrap());
+    Arc::new(Renderable::Slice(SliceRenderable {
+        field,
+        colormap: tf,
+        a: [lo[0], lo[1], (lo[2] + hi[2]) / 2.0],
+        v1: [hi[0] - lo[0], 0.0, 0.0],
+        v2: [0.0, hi[1] - lo[1], 0.0],
+        transparent_below: None,
+    }))
+}
+
+#[test]
+fn nan_and_inf_voxels_render_like_the_reference() {
+    let Some(gpu) = gpu() else { return };
+    let mut v: Vec<f32> = (0..16 * 16 * 4).map(|i| (i % 16) as f32 / 15.0).collect();
+    v[5] = f32::NAN;
+    v[16 * 16 + 40] = f32::NAN;
+    v[16 * 16 * 2 + 77] = f32::INFINITY;
+    v[16 * 16 * 2 + 78] = f32::NEG_INFINITY;
+    let f = ScalarField::new([16, 16, 4], [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap();
+    assert_eq!(f.stats().non_finite, 4);
+    let scene = vec![slice_of(f.clone(), f.value_range())];
+    let cam = CameraParams {
+        elevation: 90.0,
+        ..Default::default()
+    };
+    let img = render_scene(&gpu, &scene, &cam, 96, 96, [0.0; 3]).unwrap();
+    let reference = render_reference(&scene, &cam, 96, 96, [0.0; 3]);
+    assert_close(&img, &reference, "nan-slice", &temp_dir("nan"));
+    // Isosurfaces skip cells touching a non-finite voxel and stay clean.
+    let out = extract(&f, 0.5, &IsoOptions::default(), None, &|| false).unwrap();
+    assert!(out.stats.cells_nonfinite > 0);
+    assert!(out.mesh.positions.iter().flatten().all(|c| c.is_finite()));
+    assert!(topology::check(&out.mesh).is_clean());
+}
+
+#[test]
+fn constant_field_renders_and_gives_an_empty_or_clean_surface() {
+    let Some(gpu) = gpu() else { return };
+    let f = ScalarField::new([8, 8, 8], [1.0; 3], [0.0; 3], Voxels::U8(vec![7; 512])).unwrap();
+    assert_eq!(f.value_range(), (7.0, 7.0));
+    let scene = vec![slice_of(f.clone(), f.value_range())];
+    let cam = CameraParams::default();
+    let img = render_scene(&gpu, &scene, &cam, 64, 64, [0.0; 3]).unwrap();
+    let reference = render_reference(&scene, &cam, 64, 64, [0.0; 3]);
+    assert_close(&img, &reference, "constant", &temp_dir("const"));
+    for iso in [6.0, 7.0, 8.0] {
+        let m = extract(&f, iso, &IsoOptions::default(), None, &|| false)
+            .unwrap()
+            .mesh;
+        let rep = topology::check(&m);
+        assert!(rep.is_clean(), "iso {iso}: {rep:?}");
+        assert!(m.positions.iter().flatten().all(|c| c.is_finite()));
+    }
+}
+
+#[test]
+fn isovalue_equal_to_voxel_values_on_real_integer_data() {
+    // An int16 scan: integer isovalues equal to sample values occur all over it.
+    let Some(dir) = std::env::var_os("VOXFLOW_DATA")
+        .map(std::path::PathBuf::from)
+        .or_else(|| Some(repo().join("../shared/data")).filter(|d| d.is_dir()))
+    else {
+        eprintln!("skipped: VOXFLOW_DATA not set and ../shared/data missing");
+        return;
+    };
+    let path = dir.join("nibabel_anatomical.nii");
+    let l =
+        voxflow::modules::io::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
+    for iso in [0.0, 3000.0, 8000.0] {
+        let m = extract(&l.field, iso, &IsoOptions::default(), None, &|| false)
+            .unwrap()
+            .mesh;
+        let rep = topology::check(&m);
+        assert!(rep.is_clean(), "iso {iso}: {rep:?}");
+        assert!(rep.triangles > 0);
+    }
+}
+
+#[test]
+fn camera_inside_the_volume_does_not_break_rendering() {
+    let Some(gpu) = gpu() else { return };
+    let f =
+        ScalarField::from_fn::<f32>([16, 16, 16], [0.1; 3], [-0.75; 3], |p| p[0] + p[1]).unwrap();
+    let scene = vec![slice_of(f.clone(), f.value_range())];
+    for zoom in [3.0, 30.0, 1e4] {
+        let cam = CameraParams {
+            zoom,
+            ..Default::default()
+        };
+        let img = render_scene(&gpu, &scene, &cam, 48, 48, [0.0; 3]).unwrap();
+        assert_eq!(img.pixels.len(), 48 * 48);
+    }
+}
+
+#[test]
+fn a_field_beyond_the_gpu_limit_is_refused_with_a_message() {
+    let Some(gpu) = gpu() else { return };
+    let max = gpu.limits.max_texture_dimension_3d as usize;
+    let f = ScalarField::new(
+        [max + 1, 2, 2],
+        [1.0; 3],
+        [0.0; 3],
+        Voxels::U8(vec![0; (max + 1) * 4]),
+    )
+    .unwrap();
+    let scene = vec![slice_of(f, (0.0, 1.0))];
+    let e = render_scene(&gpu, &scene, &CameraParams::default(), 32, 32, [0.0; 3]).unwrap_err();
+    assert!(e.contains("3D-texture limit"), "{e}");
+    let e = render_scene(&gpu, &[], &CameraParams::default(), 0, 32, [0.0; 3]).unwrap_err();
+    assert!(e.contains("image size"), "{e}");
+}
+
+#[test]
+fn huge_dims_in_a_project_are_a_load_error_not_an_allocation() {
+    let mut net = Network::new(registry());
+    let id = net.add_node("source.analytic", "f").unwrap();
+    let e = net
+        .edit_params::<voxflow::modules::source::analytic::AnalyticParams>(id, |p| {
+            p.dims = [1 << 20, 1 << 20, 1 << 20]
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("exceeds"), "{e}");
+    // And a failing node does not take the network down.
+    let mut e = Evaluator::default();
+    e.evaluate(&net, &[id]);
+    assert_eq!(e.status(id), NodeStatus::Ready);
+}
