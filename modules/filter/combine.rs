@@ -135,7 +135,7 @@ mod tests {
         let out = combine(&f, &g, &p).unwrap();
         assert_eq!(out.dims(), f.dims());
         for ((v, x), y) in values(&out).iter().zip(values(&f)).zip(values(&g)) {
-            let r = 0.5 * x - 2.0 * y;
+            let r = super::super::reference::combine_value(0.5, -2.0, x, y);
             assert!((v - r).abs() <= 1e-6 * r.abs().max(1.0), "{v} vs {r}");
         }
         // Integer output saturates: f − g clipped to u16.

@@ -165,29 +165,10 @@ mod tests {
         }
     }
 
-    /// Reference: test every voxel centre against the box, collect in order.
+    /// Reference: test every voxel centre against the box, collect in order (shared with the
+    /// benchmark).
     fn reference(f: &ScalarField, p: &CropParams) -> Vec<f64> {
-        let d = f.dims();
-        let mut out = Vec::new();
-        for k in 0..d[2] {
-            for j in 0..d[1] {
-                for i in 0..d[0] {
-                    let ijk = [i as f64, j as f64, k as f64];
-                    let c = match p.units {
-                        Units::Index => ijk,
-                        Units::World => f.world_of_index(ijk),
-                    };
-                    let tol = |a: usize| match p.units {
-                        Units::Index => 0.0,
-                        Units::World => 1e-6 * f.spacing()[a],
-                    };
-                    if (0..3).all(|a| c[a] >= p.min[a] - tol(a) && c[a] <= p.max[a] + tol(a)) {
-                        out.push(f.value(i, j, k));
-                    }
-                }
-            }
-        }
-        out
+        super::super::reference::crop_values(f, p)
     }
 
     #[test]

@@ -89,39 +89,11 @@ mod tests {
     use super::*;
     use voxflow::data::{VoxelType, Voxels};
 
-    /// f64 reference, straight from the definition.
+    /// f64 reference, straight from the definition (shared with the benchmark).
     fn reference(f: &ScalarField) -> Vec<f64> {
-        let d = f.dims();
-        let s = f.spacing();
-        let mut out = Vec::new();
-        for k in 0..d[2] {
-            for j in 0..d[1] {
-                for i in 0..d[0] {
-                    let ijk = [i, j, k];
-                    let mut g2 = 0.0;
-                    for a in 0..3 {
-                        if d[a] == 1 {
-                            continue;
-                        }
-                        let at = |o: isize| {
-                            let mut q = ijk;
-                            q[a] = (q[a] as isize + o) as usize;
-                            f.value(q[0], q[1], q[2])
-                        };
-                        let g = if ijk[a] == 0 {
-                            (at(1) - at(0)) / s[a]
-                        } else if ijk[a] == d[a] - 1 {
-                            (at(0) - at(-1)) / s[a]
-                        } else {
-                            (at(1) - at(-1)) / (2.0 * s[a])
-                        };
-                        g2 += g * g;
-                    }
-                    out.push(g2.sqrt());
-                }
-            }
-        }
-        out
+        super::super::reference::per_voxel(f.dims(), 1, |ijk| {
+            super::super::reference::gradient_at(f, ijk)
+        })
     }
 
     #[test]

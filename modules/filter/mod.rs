@@ -20,6 +20,7 @@ pub mod combine;
 pub mod crop;
 pub mod gradient;
 pub mod nodes;
+pub mod reference;
 pub mod resample;
 pub mod smooth;
 pub mod window;

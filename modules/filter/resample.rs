@@ -461,45 +461,8 @@ mod tests {
         }
     }
 
-    /// f64 reference: 1-D Catmull-Rom with Keys's border extrapolation, straight from the
-    /// formulas (no tables).
-    fn cubic_1d(n: usize, get: &dyn Fn(usize) -> f64, u: f64) -> f64 {
-        if n == 1 {
-            return get(0);
-        }
-        let ext = |i: isize| -> f64 {
-            if i < 0 {
-                if n >= 3 {
-                    3.0 * get(0) - 3.0 * get(1) + get(2)
-                } else {
-                    2.0 * get(0) - get(1)
-                }
-            } else if i as usize >= n {
-                if n >= 3 {
-                    3.0 * get(n - 1) - 3.0 * get(n - 2) + get(n - 3)
-                } else {
-                    2.0 * get(n - 1) - get(n - 2)
-                }
-            } else {
-                get(i as usize)
-            }
-        };
-        let u = u.clamp(0.0, (n - 1) as f64);
-        let b = (u.floor() as isize).min(n as isize - 2);
-        let t = u - b as f64;
-        let (p0, p1, p2, p3) = (ext(b - 1), ext(b), ext(b + 1), ext(b + 2));
-        // Catmull-Rom in its textbook Hermite form.
-        0.5 * (2.0 * p1
-            + (-p0 + p2) * t
-            + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t
-            + (-p0 + 3.0 * p1 - 3.0 * p2 + p3) * t * t * t)
-    }
-
     fn cubic_ref(f: &ScalarField, u: [f64; 3]) -> f64 {
-        let [nx, ny, nz] = f.dims();
-        let along_y = |k: usize| move |j: usize| cubic_1d(nx, &|i| f.value(i, j, k), u[0]);
-        let along_z = |k: usize| cubic_1d(ny, &along_y(k), u[1]);
-        cubic_1d(nz, &along_z, u[2])
+        super::super::reference::cubic_at(f, u)
     }
 
     fn check_against(

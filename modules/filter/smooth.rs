@@ -218,58 +218,9 @@ mod tests {
     const BORDERS: [Border; 3] = [Border::Clamp, Border::Mirror, Border::Renormalize];
 
     /// f64 reference: direct 3-D convolution with the product kernel, border rule applied per
-    /// tap, no separability, no tables.
+    /// tap, no separability, no tables (shared with the benchmark).
     fn reference(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
-        let [nx, ny, nz] = f.dims();
-        let s = f.spacing();
-        let k: Vec<Vec<f64>> = (0..3)
-            .map(|a| gaussian_kernel(params.sigma[a] / s[a], params.radius))
-            .collect();
-        let r: Vec<isize> = k.iter().map(|k| (k.len() / 2) as isize).collect();
-        let map = |x: isize, n: usize| -> Option<usize> {
-            let n_i = n as isize;
-            match params.border {
-                Border::Clamp => Some(x.clamp(0, n_i - 1) as usize),
-                Border::Mirror => {
-                    let mut m = x;
-                    while m < 0 || m >= n_i {
-                        m = if m < 0 { -1 - m } else { 2 * n_i - 1 - m };
-                    }
-                    Some(m as usize)
-                }
-                Border::Renormalize => (x >= 0 && x < n_i).then_some(x as usize),
-            }
-        };
-        let mut out = Vec::with_capacity(f.len());
-        for kk in 0..nz as isize {
-            for j in 0..ny as isize {
-                for i in 0..nx as isize {
-                    let (mut acc, mut wsum) = (0.0, 0.0);
-                    for c in -r[2]..=r[2] {
-                        for b in -r[1]..=r[1] {
-                            for a in -r[0]..=r[0] {
-                                let (Some(x), Some(y), Some(z)) =
-                                    (map(i + a, nx), map(j + b, ny), map(kk + c, nz))
-                                else {
-                                    continue;
-                                };
-                                let w = k[0][(a + r[0]) as usize]
-                                    * k[1][(b + r[1]) as usize]
-                                    * k[2][(c + r[2]) as usize];
-                                acc += w * f.value(x, y, z);
-                                wsum += w;
-                            }
-                        }
-                    }
-                    out.push(if params.border == Border::Renormalize {
-                        acc / wsum
-                    } else {
-                        acc
-                    });
-                }
-            }
-        }
-        out
+        super::super::reference::smooth_direct(f, params)
     }
 
     fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {

@@ -348,6 +348,14 @@ mod tests {
                 for (v, x) in values(&out).iter().zip(values(&f)) {
                     // Tolerance: f32 rounding, or half a grey level for i16 (plus round-off).
                     let r = reference(x);
+                    // The shared reference (bench) agrees with the hand-written formulas.
+                    let shared = super::super::reference::window_value(
+                        &mode,
+                        (lo, hi),
+                        ot.resolve(f.voxel_type()),
+                        x,
+                    );
+                    assert!((shared - r).abs() <= 1e-9 * r.abs().max(1.0), "{mode:?}");
                     let tol = if ot == OutputType::I16 {
                         0.5 + 1e-9
                     } else {

@@ -324,6 +324,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             order: porder,
             file: path.to_path_buf(),
         },
+        decoded: None,
         notes,
     })
 }

@@ -184,6 +184,9 @@ pub(crate) struct Parsed {
     /// `value = slope · stored + intercept`, when not the identity.
     pub rescale: Option<(f64, f64)>,
     pub payload: Payload,
+    /// Voxels the reader already decoded (DICOM: one volume assembled from many files); the
+    /// payload is then empty and [`frames`] hands these over instead of decoding.
+    pub decoded: Option<Voxels>,
     pub notes: Vec<String>,
 }
 
@@ -220,6 +223,38 @@ const CHUNK: usize = 1 << 20;
 #[derive(Default)]
 struct Loss {
     inexact: u64,
+}
+
+/// Frames `first..first + n` of a parsed file: the reader's decoded voxels (taken from `p`),
+/// else [`decode_frames`].
+pub(crate) fn frames(
+    path: &Path,
+    p: &mut Parsed,
+    first: usize,
+    n: usize,
+    opts: &LoadOptions,
+    notes: &mut Vec<String>,
+    mut each: impl FnMut(&Parsed, usize, Voxels) -> Result<(), IoError>,
+) -> Result<(), IoError> {
+    match p.decoded.take() {
+        Some(v) => {
+            if first + n > p.frames {
+                return Err(IoError::invalid(
+                    path,
+                    format!(
+                        "frame {} requested but the file has {} frame(s)",
+                        first + n - 1,
+                        p.frames
+                    ),
+                ));
+            }
+            each(p, first, v)
+        }
+        None => {
+            let p: &Parsed = p;
+            decode_frames(path, p, first, n, opts, notes, |f, v| each(p, f, v))
+        }
+    }
 }
 
 /// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.

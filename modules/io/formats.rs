@@ -1,9 +1,10 @@
 //! Format choice and the `load` entry point.
 //!
-//! The format comes from `LoadOptions::format`, else from the file name (`.nrrd`, `.nhdr`,
-//! `.nii`, `.nii.gz`, `.hdr`, `.vtk`, `.vti`, `.mhd`, `.mha`, `.am`, `.raw`), else from the
-//! first bytes (magic lines such as `NRRD0004`, `# vtk DataFile`, `# AmiraMesh`, the NIfTI
-//! `sizeof_hdr` = 348, gzip). Each reader parses its header into a `Parsed` description; the
+//! The format comes from `LoadOptions::format`, else a folder is a DICOM series, else from
+//! the file name (`.nrrd`, `.nhdr`, `.nii`, `.nii.gz`, `.hdr`, `.vtk`, `.vti`, `.mhd`, `.mha`,
+//! `.am`, `.raw`, `.dcm`), else from the first bytes (magic lines such as `NRRD0004`,
+//! `# vtk DataFile`, `# AmiraMesh`, DICOM's `DICM` at byte 128, the NIfTI `sizeof_hdr` = 348,
+//! gzip). Each reader parses its header into a `Parsed` description; the
 //! shared decoder in `common` then turns the payload into voxels of the field's storage type.
 
 use super::common::{self, ByteOrder, DiskType, Parsed};
@@ -29,6 +30,9 @@ pub enum Format {
     Amira,
     /// Headerless samples described by [`RawParams`].
     Raw,
+    /// DICOM series: a folder of single-frame slices, or one slice (`.dcm`, or `DICM` at
+    /// byte 128) standing for its series in its folder.
+    Dicom,
 }
 
 impl Format {
@@ -42,6 +46,7 @@ impl Format {
             Format::MetaImage => "MetaImage",
             Format::Amira => "AmiraMesh",
             Format::Raw => "raw",
+            Format::Dicom => "DICOM",
         }
     }
 
@@ -61,6 +66,7 @@ impl Format {
             "mhd" | "mha" => Format::MetaImage,
             "am" | "amiramesh" => Format::Amira,
             "raw" => Format::Raw,
+            "dcm" | "dicom" => Format::Dicom,
             _ => return None,
         })
     }
@@ -78,6 +84,8 @@ impl Format {
             && b[..b.len().min(4096)].windows(9).any(|w| w == b"ImageData")
         {
             Some(Format::Vti)
+        } else if super::dicom::has_magic(b) {
+            Some(Format::Dicom)
         } else if b.len() >= 348
             && (b[..4] == 348i32.to_le_bytes() || b[..4] == 348i32.to_be_bytes())
         {
@@ -144,6 +152,7 @@ pub struct Loaded {
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
     let format = match opts.format {
         Some(f) => f,
+        None if path.is_dir() => Format::Dicom,
         None => match Format::from_path(path) {
             Some(Format::Raw) if opts.raw.is_none() => {
                 return Err(IoError::invalid(
@@ -160,7 +169,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                     Format::sniff(&bytes).ok_or_else(|| {
                         IoError::unsupported(
                             path,
-                            "unknown file type (by name and by content); known: .nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am, or raw with parameters",
+                            "unknown file type (by name and by content); known: .nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .dcm, a folder of DICOM slices, or raw with parameters",
                         )
                     })?
                 }
@@ -174,6 +183,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         Format::Vti => super::vtk::parse_vti(path),
         Format::MetaImage => super::metaimage::parse(path),
         Format::Amira => super::amira::parse(path),
+        Format::Dicom => super::dicom::parse(path, opts),
         Format::Raw => match &opts.raw {
             Some(r) => super::raw::parse(path, r),
             None => Err(IoError::invalid(
@@ -203,11 +213,11 @@ pub(crate) fn build_field(
 
 /// Loads one frame of a file as a field (format by `opts.format`, name or content).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
-    let p = parse(path, opts)?;
+    let mut p = parse(path, opts)?;
     let mut notes = p.notes.clone();
     let mut field = None;
-    common::decode_frames(path, &p, opts.frame, 1, opts, &mut notes, |_, v| {
-        field = Some(build_field(path, &p, v)?);
+    common::frames(path, &mut p, opts.frame, 1, opts, &mut notes, |p, _, v| {
+        field = Some(build_field(path, p, v)?);
         Ok(())
     })?;
     let field = field.ok_or_else(|| IoError::invalid(path, "no frame decoded"))?;

@@ -44,13 +44,14 @@ pub struct Info {
 
 /// Reads a whole file (every frame) and summarises it.
 pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
-    let p = parse(path, opts)?;
+    let mut p = parse(path, opts)?;
     let mut notes = p.notes.clone();
     let (mut min, mut max, mut sum, mut n, mut bad) =
         (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize, 0usize);
     let mut voxel_type = String::new();
-    common::decode_frames(path, &p, 0, p.frames, opts, &mut notes, |_, v| {
-        let f = build_field(path, &p, v)?;
+    let frames = p.frames;
+    common::frames(path, &mut p, 0, frames, opts, &mut notes, |p, _, v| {
+        let f = build_field(path, p, v)?;
         voxel_type = f.voxel_type().name().to_string();
         let s = f.stats();
         let finite = f.len() - s.non_finite;

@@ -282,6 +282,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             order: porder,
             file,
         },
+        decoded: None,
         notes,
     })
 }

@@ -8,10 +8,11 @@
 //! Crates: `nifti` (NIfTI-1 header), `flate2` (gzip/zlib), `memmap2` (large files without a
 //! copy), `base64` (VTK XML). NRRD, MetaImage, VTK legacy/XML (the small ImageData subset;
 //! `vtkio` would pull a full XML stack and mesh model for it), AmiraMesh and raw are by hand:
-//! no maintained crate reads them.
+//! no maintained crate reads them. DICOM series: `dicom-object` (see `dicom`).
 
 pub mod amira;
 mod common;
+pub mod dicom;
 pub mod error;
 pub mod formats;
 pub mod info;

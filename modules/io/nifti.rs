@@ -347,6 +347,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             order,
             file,
         },
+        decoded: None,
         notes,
     })
 }

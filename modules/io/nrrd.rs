@@ -546,6 +546,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             order: payload_order,
             file,
         },
+        decoded: None,
         notes,
     })
 }

@@ -93,6 +93,7 @@ pub(crate) fn parse(path: &Path, r: &RawParams) -> Result<Parsed, IoError> {
             order: r.byte_order,
             file: path.to_path_buf(),
         },
+        decoded: None,
         notes,
     })
 }

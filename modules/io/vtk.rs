@@ -227,6 +227,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
             order,
             file: path.to_path_buf(),
         },
+        decoded: None,
         notes,
     })
 }
@@ -723,6 +724,7 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
             order: porder,
             file: path.to_path_buf(),
         },
+        decoded: None,
         notes,
     })
 }

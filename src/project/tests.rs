@@ -178,20 +178,28 @@ fn type_mismatched_link_is_rejected() {
 
 #[test]
 fn cycle_is_rejected() {
-    // colormap → field of the analytic source is not a port; build a real cycle with two
-    // colormaps is impossible (no Colormap→Field module), so use viewer-free slice chain:
-    // field(1) → colormap(2).field and colormap(2) → ... has no field output. A cycle needs a
-    // module with matching in/out types; the evaluator guarantees acyclicity at connect
-    // time, tested directly on the network below, and at load here with a self-link.
-    let bad = GOOD.replace(
+    // Two smoothing filters feeding each other.
+    let text = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "a", type_id: "filter.smooth", type_version: 1, pos: (0, 0), params: ()),
+        Node(id: 2, name: "b", type_id: "filter.smooth", type_version: 1, pos: (0, 0), params: ()),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "field")),
+        Link(from: (2, "field"), to: (1, "field")),
+    ],
+)"#;
+    let e = err(text);
+    assert!(e.message.contains("would make a cycle"), "{e}");
+    assert_eq!(e.line, pos_of(text, "Link(from: (2").0, "{e}");
+    assert!(e.context.as_deref().unwrap_or("").contains("link #2"), "{e}");
+    // A self-link is a cycle too.
+    let e = err(&text.replace("to: (1, \"field\")", "to: (2, \"field\")").replace(
         "Link(from: (1, \"field\"), to: (2, \"field\")),",
-        "Link(from: (2, \"colormap\"), to: (2, \"colormap\")),",
-    );
-    let e = err(&bad);
-    assert!(
-        e.message.contains("no input port") || e.message.contains("cycle"),
-        "{e}"
-    );
+        "",
+    ));
+    assert!(e.message.contains("cycle"), "{e}");
 }
 
 #[test]
