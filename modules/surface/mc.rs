@@ -156,10 +156,7 @@ pub fn extract(
         // One thread: run on the caller's thread, no pool (one slab, nothing parallel).
         Some(n) if n <= 1 => extract_in_pool(field, iso, opts, index, cancel, 1),
         Some(n) if n != rayon::current_num_threads() => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| IsoError::ThreadPool(e.to_string()))?;
+            let pool = cached_pool(n)?;
             pool.install(|| extract_in_pool(field, iso, opts, index, cancel, n))
         }
         _ => extract_in_pool(
@@ -171,6 +168,31 @@ pub fn extract(
             rayon::current_num_threads(),
         ),
     }
+}
+
+/// A rayon pool of `n` threads, built on first use and kept for later calls (starting threads
+/// on every call costs more than a small extraction).
+fn cached_pool(n: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, IsoError> {
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Pools = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
+    static POOLS: OnceLock<Pools> = OnceLock::new();
+    let mut pools = POOLS
+        .get_or_init(|| Mutex::new(Vec::new()))
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(m, _)| *m == n) {
+        return Ok(p.clone());
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| IsoError::ThreadPool(e.to_string()))?;
+    let pool = Arc::new(pool);
+    if pools.len() >= 8 {
+        pools.remove(0);
+    }
+    pools.push((n, pool.clone()));
+    Ok(pool)
 }
 
 fn extract_in_pool(
@@ -200,6 +222,8 @@ fn extract_in_pool(
     let ncz = d[2] - 1;
     // Slabs: one per thread when single-threaded (no merge copy), else a few per thread for
     // load balance. The output does not depend on this choice.
+    // (8 per thread balances surfaces concentrated in a few layers better, but measured more
+    // total CPU on the loaded 2-core test VM: per-slab buffers and shared planes.)
     let nslabs = if threads <= 1 {
         1
     } else {
@@ -251,11 +275,12 @@ fn run_slabs<T: Voxel>(
 ) -> Vec<Result<SlabOut, IsoError>> {
     use rayon::prelude::*;
     if ranges.len() == 1 {
-        return vec![run_slab(ctx, ranges[0].0, ranges[0].1)];
+        return vec![run_slab(ctx, ranges[0].0, ranges[0].1, &mut Vec::new())];
     }
+    // The id planes (a few MiB) are reused by the slabs a worker runs one after another.
     ranges
         .par_iter()
-        .map(|&(k0, k1)| run_slab(ctx, k0, k1))
+        .map_init(Vec::new, |ids, &(k0, k1)| run_slab(ctx, k0, k1, ids))
         .collect()
 }
 
@@ -366,8 +391,18 @@ fn shr1(row: &[u64], w: usize) -> u64 {
 }
 
 fn set_range(row: &mut [u64], lo: usize, hi: usize) {
-    for i in lo..hi {
-        row[i >> 6] |= 1 << (i & 63);
+    let mut i = lo;
+    while i < hi {
+        // Bits i..min(hi, end of i's word) in one word operation.
+        let b = i & 63;
+        let n = (64 - b).min(hi - i);
+        let m = if n == 64 {
+            !0u64
+        } else {
+            ((1u64 << n) - 1) << b
+        };
+        row[i >> 6] |= m;
+        i += n;
     }
 }
 
@@ -377,6 +412,10 @@ struct Sweep {
     bits: [Vec<u64>; 2],
     bad: [Vec<u64>; 2],
     has_bad: [bool; 2],
+    /// Per plane slot and bit row: [`BELOW`] (no bit set), [`ABOVE`] (all `nx` bits set) or
+    /// [`MIXED`]. Rows of uniform, equal kind have no crossing between them: the sweeps skip
+    /// them without looking at their words (empty space costs a byte test per row).
+    kind: [Vec<u8>; 2],
     /// Vertex ids: per plane `plane_dirs.len()` maps, then `layer_dirs.len()` layer maps.
     ids: Vec<u32>,
     /// Masks per row: voxels to classify (`v`), y-edge voxels (`u`), cells (`c`).
@@ -387,7 +426,12 @@ struct Sweep {
     out: SlabOut,
 }
 
-fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut, IsoError> {
+fn run_slab<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    k0: usize,
+    k1: usize,
+    ids: &mut Vec<u32>,
+) -> Result<SlabOut, IsoError> {
     let g = ctx.geo;
     let rows = g.ny * g.nw;
     let np = ctx.scheme.plane_dirs.len();
@@ -396,7 +440,16 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
         bits: [vec![0; rows], vec![0; rows]],
         bad: [vec![0; rows], vec![0; rows]],
         has_bad: [false; 2],
-        ids: vec![0; (2 * np + nl) * g.plane],
+        kind: [vec![MIXED; g.ny], vec![MIXED; g.ny]],
+        // Every id read was written in this slab first: a reused buffer needs no clearing.
+        ids: {
+            let n = (2 * np + nl) * g.plane;
+            if ids.len() != n {
+                ids.clear();
+                ids.resize(n, 0);
+            }
+            std::mem::take(ids)
+        },
         mv: vec![0; rows],
         mu: vec![0; rows],
         mc: vec![0; rows],
@@ -417,6 +470,9 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
+    if ctx.index.is_none() {
+        reserve_estimate(ctx, &mut s, k0, k1);
+    }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
     plane_vertices(ctx, &mut s, k0, cur);
@@ -424,6 +480,7 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
     for k in k0..k1 {
         if ctx.stop.load(Ordering::Relaxed) || (ctx.cancel)() {
             ctx.stop.store(true, Ordering::Relaxed);
+            *ids = s.ids;
             return Err(IsoError::Cancelled);
         }
         let kb = k / SpanIndex::BLOCK;
@@ -451,7 +508,52 @@ fn run_slab<T: Voxel>(ctx: &Ctx<'_, T>, k0: usize, k1: usize) -> Result<SlabOut,
         reserve_ahead(&mut s.out, k + 1 - k0, k1 - k - 1);
         cur = nxt;
     }
+    *ids = s.ids;
     Ok(s.out)
+}
+
+/// Reserves the output buffers from a sample of the slab (a few plane pairs, their crossings
+/// counted with popcounts), so that a big mesh is not grown by repeated reallocation (each a
+/// copy into fresh, page-faulting memory). Only a capacity hint: the mesh does not depend on
+/// it. Leaves the sweep state as it found it apart from the bit planes it overwrites.
+fn reserve_estimate<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k0: usize, k1: usize) {
+    const SAMPLES: usize = 8;
+    let g = ctx.geo;
+    let layers = k1 - k0;
+    if layers < 4 * SAMPLES || g.plane < 1 << 14 {
+        return;
+    }
+    let read = s.out.voxels_read;
+    let nw = g.nw;
+    let mut crossings = 0u64;
+    for q in 0..SAMPLES {
+        let p = k0 + (2 * q + 1) * layers / (2 * SAMPLES);
+        classify_plane(ctx, s, p, 0);
+        classify_plane(ctx, s, p + 1, 1);
+        let (b0, b1) = (&s.bits[0], &s.bits[1]);
+        for j in 0..g.ny {
+            let r = j * nw;
+            let r1 = (j + 1).min(g.ny - 1) * nw;
+            for w in 0..nw - 1 {
+                let x = (b0[r + w] ^ shr1(b0, r + w)) & s.mv[r + w] & shr1(&s.mv, r + w);
+                let y = (b0[r + w] ^ b0[r1 + w]) & s.mu[r + w];
+                let z = (b0[r + w] ^ b1[r + w]) & s.mv[r + w];
+                crossings += (x.count_ones() + y.count_ones() + z.count_ones()) as u64;
+            }
+        }
+    }
+    s.out.voxels_read = read;
+    // Per layer ~ crossings/SAMPLES vertices; triangles ~ 2 per vertex (Euler); +25% margin.
+    let verts = (crossings as usize * layers / SAMPLES) * 5 / 4 + 4096;
+    if verts > u32::MAX as usize {
+        return; // too large for 32-bit ids anyway: the merge reports it
+    }
+    // A hint: where memory is short, fall back to growing on demand.
+    let _ = s.out.positions.try_reserve(verts);
+    if ctx.gradient {
+        let _ = s.out.normals.try_reserve(verts);
+    }
+    let _ = s.out.indices.try_reserve(6 * verts);
 }
 
 /// Grows the output buffers to the size extrapolated from the layers done so far (+25%), so
@@ -532,6 +634,18 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
         let mrow = &s.mv[j * nw..(j + 1) * nw];
         let brow = &mut s.bits[slot][j * nw..(j + 1) * nw];
         let bad = &mut s.bad[slot][j * nw..(j + 1) * nw];
+        #[cfg(target_arch = "x86_64")]
+        if T::TYPE == VoxelType::F32 && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `T::TYPE == F32` and exactly one type (f32) has that tag, so the slice is
+            // a `[f32]` of the same length; AVX2 was detected at run time.
+            let (r, b) = unsafe {
+                let f: &[f32] = std::slice::from_raw_parts(row.as_ptr() as *const f32, row.len());
+                classify_row_f32_avx2(f, mrow, brow, bad, iso)
+            };
+            read += r;
+            any_bad |= b;
+            continue;
+        }
         for w in 0..nw - 1 {
             if mrow[w] == 0 {
                 continue;
@@ -556,11 +670,106 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
         }
     }
     s.has_bad[slot] = any_bad;
+    // Row kinds (over the whole row, stale words included: a uniform verdict then also holds
+    // for the words the masks use, and a wrong "mixed" only costs the skip).
+    for j in 0..g.ny {
+        let brow = &s.bits[slot][j * nw..(j + 1) * nw - 1];
+        let (mut any, mut all) = (0u64, true);
+        for (w, &x) in brow.iter().enumerate() {
+            let valid = (nx - 64 * w).min(64);
+            let full = if valid == 64 {
+                !0u64
+            } else {
+                (1u64 << valid) - 1
+            };
+            any |= x;
+            all &= x == full;
+        }
+        s.kind[slot][j] = if any == 0 {
+            BELOW
+        } else if all {
+            ABOVE
+        } else {
+            MIXED
+        };
+    }
     s.out.voxels_read += read;
 }
 
-/// Measured no gain on the 2-core test VM (noise ±20%); kept off, here for other machines.
-const PREFETCH: bool = false;
+/// [`classify_plane`]'s row loop for f32 voxels with AVX2 (same bits as the SSE2/scalar
+/// path: `v >= iso` ordered, NaN below; non-finite voxels flagged in `bad`).
+/// Returns (voxels read, any non-finite).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn classify_row_f32_avx2(
+    row: &[f32],
+    mrow: &[u64],
+    brow: &mut [u64],
+    bad: &mut [u64],
+    iso: f32,
+) -> (u64, bool) {
+    use std::arch::x86_64::*;
+    let nx = row.len();
+    let nw = mrow.len();
+    let mut read = 0u64;
+    let mut any_bad = false;
+    let t = _mm256_set1_ps(iso);
+    let abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    for w in 0..nw - 1 {
+        let m = mrow[w];
+        if m == 0 {
+            continue;
+        }
+        let (blo, bhi) = (m.trailing_zeros() as usize, 64 - m.leading_zeros() as usize);
+        let lo = w * 64 + blo;
+        let chunk = &row[lo..(w * 64 + bhi).min(nx)];
+        read += chunk.len() as u64;
+        let (bits, maybe_bad) = if chunk.len() == 64 {
+            let p = chunk.as_ptr();
+            let mut bits = 0u64;
+            let mut nf = _mm256_setzero_ps();
+            for q in 0..8 {
+                let v = _mm256_loadu_ps(p.add(8 * q));
+                bits |= (_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(v, t)) as u32 as u64)
+                    << (8 * q);
+                // !(|v| < inf): NaN or ±Inf.
+                nf = _mm256_or_ps(nf, _mm256_cmp_ps::<_CMP_NLT_UQ>(_mm256_and_ps(v, abs), inf));
+            }
+            (bits, _mm256_movemask_ps(nf) != 0)
+        } else {
+            let mut bits = 0u64;
+            for (b, x) in chunk.iter().enumerate() {
+                bits |= ((*x >= iso) as u64) << b;
+            }
+            (bits, true)
+        };
+        brow[w] = bits << blo;
+        let b = if maybe_bad {
+            nonfinite_word(chunk) << blo
+        } else {
+            0
+        };
+        bad[w] = b;
+        any_bad |= b != 0;
+    }
+    (read, any_bad)
+}
+
+/// Row kinds of [`Sweep::kind`].
+const BELOW: u8 = 0;
+const ABOVE: u8 = 1;
+const MIXED: u8 = 2;
+
+/// Whether two bit rows of the given kinds cannot have a crossing between them.
+#[inline(always)]
+fn same_uniform(a: u8, b: u8) -> bool {
+    a == b && a != MIXED
+}
+
+/// Prefetching the next plane while classifying this one: the gradients of this layer's
+/// vertices read it before it is classified. Measured ~5–7% faster on the 2-core test VM.
+const PREFETCH: bool = true;
 
 /// Software prefetch of a row into L2 (a hint; no effect on results).
 #[inline(always)]
@@ -662,7 +871,7 @@ fn dir_slot(scheme: &Scheme, dir: u8) -> (bool, usize) {
 }
 
 /// Creates the vertex on the edge from voxel `(i, j, k)` along `dir`, returns its local id.
-#[inline]
+#[inline(always)]
 fn make_vertex<T: Voxel>(
     ctx: &Ctx<'_, T>,
     out: &mut SlabOut,
@@ -734,19 +943,27 @@ fn make_vertex<T: Voxel>(
 }
 
 /// Central-difference gradient per world unit (one-sided at the border).
-#[inline]
+#[inline(always)]
 fn grad<T: Voxel>(ctx: &Ctx<'_, T>, i: usize, j: usize, k: usize) -> [f32; 3] {
     let g = ctx.geo;
     if i > 0 && j > 0 && k > 0 && i + 1 < g.nx && j + 1 < g.ny && k + 1 < g.nz {
         let q = i + g.nx * (j + g.ny * k);
-        let v = ctx.vox;
         let (sy, sz) = (g.nx, g.plane);
+        // One bounds check for the 6 reads (all lie in `q − sz ..= q + sz`).
+        let v = &ctx.vox[q - sz..=q + sz];
+        let c = sz;
         return [
-            (v[q + 1].to_f32() - v[q - 1].to_f32()) * g.inv2h[0],
-            (v[q + sy].to_f32() - v[q - sy].to_f32()) * g.inv2h[1],
-            (v[q + sz].to_f32() - v[q - sz].to_f32()) * g.inv2h[2],
+            (v[c + 1].to_f32() - v[c - 1].to_f32()) * g.inv2h[0],
+            (v[c + sy].to_f32() - v[c - sy].to_f32()) * g.inv2h[1],
+            (v[c + sz].to_f32() - v[c - sz].to_f32()) * g.inv2h[2],
         ];
     }
+    grad_border(ctx, i, j, k)
+}
+
+#[inline(never)]
+fn grad_border<T: Voxel>(ctx: &Ctx<'_, T>, i: usize, j: usize, k: usize) -> [f32; 3] {
+    let g = ctx.geo;
     let v = |i: usize, j: usize, k: usize| ctx.vox[i + g.nx * (j + g.ny * k)].to_f32();
     let d = |lo: f32, hi: f32, steps: usize, h: f64| (hi - lo) / (steps as f64 * h) as f32;
     let (i0, i1) = (i.saturating_sub(1), (i + 1).min(g.nx - 1));
@@ -778,11 +995,16 @@ fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
     let bits = &s.bits[slot];
     let bad = &s.bad[slot];
     let hb = s.has_bad[slot];
+    let kind = &s.kind[slot];
     for j in 0..ny {
         let r = j * nw;
         let r1 = (j + 1).min(ny - 1) * nw;
         for (p, &dir) in ctx.scheme.plane_dirs.iter().enumerate() {
             if dir != 1 && j + 1 >= ny {
+                continue;
+            }
+            // Uniform rows: no crossing along x, nor toward an equal uniform next row.
+            if same_uniform(kind[j], kind[if dir == 1 { j } else { j + 1 }]) {
                 continue;
             }
             let off = base + p * plane + j * nx;
@@ -831,6 +1053,12 @@ fn layer_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usiz
         let r1 = (j + 1).min(ny - 1) * nw;
         for (p, &dir) in ctx.scheme.layer_dirs.iter().enumerate() {
             if dir & 2 != 0 && j + 1 >= ny {
+                continue;
+            }
+            if same_uniform(
+                s.kind[cur][j],
+                s.kind[1 - cur][if dir & 2 != 0 { j + 1 } else { j }],
+            ) {
                 continue;
             }
             let off = base + p * plane + j * nx;
@@ -896,8 +1124,18 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
         std::array::from_fn(|c| (c & 1) + ((c >> 1) & 1) * nx + ((c >> 2) & 1) * plane);
     let out = &mut s.out;
     let ids = &s.ids;
+    let (k0, k1) = (&s.kind[cur], &s.kind[1 - cur]);
     for j in 0..ny - 1 {
         let (r, r1) = (j * nw, (j + 1) * nw);
+        // Four equal uniform rows: no active cell (with non-finite voxels, still visit them so
+        // that their cells are counted).
+        if !hb
+            && same_uniform(k0[j], k0[j + 1])
+            && same_uniform(k0[j], k1[j])
+            && same_uniform(k0[j], k1[j + 1])
+        {
+            continue;
+        }
         for w in 0..nw - 1 {
             let m = s.mc[r + w];
             if m == 0 {
