@@ -130,12 +130,14 @@ fn rd32(b: &[u8], at: usize, big: bool) -> Option<u32> {
 }
 
 /// One element header: tag, VR (explicit only), length (`None` = undefined), header size.
+type Header = (Tag, Option<[u8; 2]>, Option<usize>, usize);
+
 fn header(
     b: &[u8],
     pos: usize,
     explicit: bool,
     big: bool,
-) -> Result<(Tag, Option<[u8; 2]>, Option<usize>, usize), (usize, String)> {
+) -> Result<Header, (usize, String)> {
     let trunc = || (pos, format!("truncated element header at byte {pos}"));
     let g = rd16(b, pos, big).ok_or_else(trunc)?;
     let e = rd16(b, pos + 2, big).ok_or_else(trunc)?;
@@ -191,7 +193,10 @@ fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
         fits(b, tag, pos + hdr, len)?;
         if tag == tags::TRANSFER_SYNTAX_UID {
             let s = String::from_utf8_lossy(&b[pos + hdr..pos + hdr + len]);
-            ts = Some(s.trim_matches(|c: char| c == '\0' || c.is_whitespace()).to_string());
+            ts = Some(
+                s.trim_matches(|c: char| c == '\0' || c.is_whitespace())
+                    .to_string(),
+            );
         }
         pos += hdr + len;
     }
@@ -252,12 +257,7 @@ fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
                     }
                     pos = body;
                 }
-                _ => {
-                    return Err((
-                        pos,
-                        format!("unexpected delimiter (FFFE,{:04X})", tag.1),
-                    ))
-                }
+                _ => return Err((pos, format!("unexpected delimiter (FFFE,{:04X})", tag.1))),
             }
             continue;
         }
@@ -339,7 +339,7 @@ struct Slice {
     pixel_len: usize,
 }
 
-enum Read {
+enum Found {
     NotDicom,
     NoPixels(String),
     Slice(Box<Slice>),
@@ -368,10 +368,10 @@ fn get_int(o: &Obj, t: Tag) -> Option<i64> {
     e.to_int::<i64>().ok()
 }
 
-fn read_slice(file: &Path) -> Result<Read, IoError> {
+fn read_slice(file: &Path) -> Result<Found, IoError> {
     let b = common::map_file(file)?;
     if !has_magic(&b) {
-        return Ok(Read::NotDicom);
+        return Ok(Found::NotDicom);
     }
     let sc = scan(&b).map_err(|(at, m)| IoError::data(file, at as u64, m))?;
     match sc.ts.as_str() {
@@ -379,7 +379,7 @@ fn read_slice(file: &Path) -> Result<Read, IoError> {
         other => {
             // Not a native transfer syntax: say so only when there is an image to read.
             if sc.pixel.is_none() && other != TS_DEFLATED {
-                return Ok(Read::NoPixels("no pixel data".into()));
+                return Ok(Found::NoPixels("no pixel data".into()));
             }
             return Err(unsupported_ts(file, other));
         }
@@ -404,7 +404,7 @@ fn read_slice(file: &Path) -> Result<Read, IoError> {
                 Some(c) => format!("no pixel data (SOP class {c})"),
                 None => "no pixel data".to_string(),
             };
-            return Ok(Read::NoPixels(what));
+            return Ok(Found::NoPixels(what));
         }
     };
     let need_int = |t: Tag, what: &str| -> Result<i64, IoError> {
@@ -486,14 +486,16 @@ fn read_slice(file: &Path) -> Result<Read, IoError> {
     if !(slope.is_finite() && intercept.is_finite() && slope != 0.0) {
         return Err(IoError::invalid(
             file,
-            format!("RescaleSlope {slope} / RescaleIntercept {intercept}: must be finite, slope ≠ 0"),
+            format!(
+                "RescaleSlope {slope} / RescaleIntercept {intercept}: must be finite, slope ≠ 0"
+            ),
         ));
     }
     let name = file
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    Ok(Read::Slice(Box::new(Slice {
+    Ok(Found::Slice(Box::new(Slice {
         file: file.to_path_buf(),
         name,
         series: get_str(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
@@ -511,8 +513,7 @@ fn read_slice(file: &Path) -> Result<Read, IoError> {
         slope,
         intercept,
         thickness: get_f64(&obj, tags::SLICE_THICKNESS).filter(|t| t.is_finite() && *t > 0.0),
-        between: get_f64(&obj, tags::SPACING_BETWEEN_SLICES)
-            .filter(|t| t.is_finite() && *t > 0.0),
+        between: get_f64(&obj, tags::SPACING_BETWEEN_SLICES).filter(|t| t.is_finite() && *t > 0.0),
         photometric: get_str(&obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default(),
         big: sc.ts == TS_EXPLICIT_BE,
         pixel_offset,
@@ -668,9 +669,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         match read_slice(f) {
-            Ok(Read::Slice(s)) => slices.push(*s),
-            Ok(Read::NotDicom) => not_dicom.push(name),
-            Ok(Read::NoPixels(why)) => no_pixels.push(format!("{name} ({why})")),
+            Ok(Found::Slice(s)) => slices.push(*s),
+            Ok(Found::NotDicom) => not_dicom.push(name),
+            Ok(Found::NoPixels(why)) => no_pixels.push(format!("{name} ({why})")),
             Err(e) => return Err(e),
         }
     }
@@ -728,7 +729,11 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         let desc = v.first().map(|s| s.series_desc.as_str()).unwrap_or("");
         format!(
             "{}{} ({} file(s))",
-            if u.is_empty() { "(no SeriesInstanceUID)" } else { u },
+            if u.is_empty() {
+                "(no SeriesInstanceUID)"
+            } else {
+                u
+            },
             if desc.is_empty() {
                 String::new()
             } else {
@@ -795,7 +800,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             ));
         }
         let close = |a: &[f64], b: &[f64], tol: f64| {
-            a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * (1.0 + x.abs()))
+            a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= tol * (1.0 + x.abs()))
         };
         match (s.spacing, first.spacing) {
             (Some(a), Some(b)) if close(&a, &b, 1e-4) => {}
@@ -826,6 +833,20 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         }
     }
     let n = series.len();
+    let long: Vec<String> = series
+        .iter()
+        .filter(|s| s.pixel_len > s.frame_bytes() + 1)
+        .map(|s| s.name.clone())
+        .collect();
+    if !long.is_empty() {
+        notes.push(format!(
+            "{} file(s) hold more pixel data than one {}×{} frame; the rest is ignored: {}",
+            long.len(),
+            first.cols,
+            first.rows,
+            list(&long, 5)
+        ));
+    }
 
     // Orientation.
     let (row, col, normal, orientation) = match first.iop {
@@ -880,37 +901,43 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         if n > 1 {
             let pos: Vec<f64> = series.iter().map(d).collect();
             let mean = (pos[n - 1] - pos[0]) / (n - 1) as f64;
-            let tol = (1e-2 * mean).max(1e-4);
-            for k in 0..n - 1 {
-                let gap = pos[k + 1] - pos[k];
-                if gap <= 1e-4 {
-                    return Err(IoError::invalid(
-                        &series[k + 1].file,
-                        format!(
-                            "at the same slice position ({:.4} mm along the normal) as {}: \
-                             duplicate slices, or several volumes (time points, echoes) in one \
-                             series; load the files of one volume from a folder of their own",
-                            pos[k],
-                            series[k].name
-                        ),
-                    ));
-                }
-                if (gap - mean).abs() > tol {
-                    return Err(IoError::invalid(
-                        &folder,
-                        format!(
-                            "non-uniform slice spacing: {} ({:.4} mm) → {} ({:.4} mm) is a gap of \
-                             {:.4} mm, but the series averages {:.4} mm over {n} slices \
-                             (a missing slice?)",
-                            series[k].name,
-                            pos[k],
-                            series[k + 1].name,
-                            pos[k + 1],
-                            gap,
-                            mean
-                        ),
-                    ));
-                }
+            let gaps: Vec<f64> = pos.windows(2).map(|w| w[1] - w[0]).collect();
+            if let Some(k) = gaps.iter().position(|&g| g <= 1e-4) {
+                return Err(IoError::invalid(
+                    &series[k + 1].file,
+                    format!(
+                        "at the same slice position ({:.4} mm along the normal) as {}: \
+                         duplicate slices, or several volumes (time points, echoes) in one \
+                         series; load the files of one volume from a folder of their own",
+                        pos[k], series[k].name
+                    ),
+                ));
+            }
+            // The typical gap is the median; the gap farthest from it is the one to name.
+            let mut sorted = gaps.clone();
+            sorted.sort_by(f64::total_cmp);
+            let median = sorted[sorted.len() / 2];
+            let tol = (1e-2 * median).max(1e-4);
+            let (k, worst) = gaps
+                .iter()
+                .enumerate()
+                .map(|(k, g)| (k, (g - median).abs()))
+                .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            if worst > tol || (mean - median).abs() > tol {
+                return Err(IoError::invalid(
+                    &folder,
+                    format!(
+                        "non-uniform slice spacing: {} ({:.4} mm) → {} ({:.4} mm) is a gap of \
+                         {:.4} mm, but the other slices of the series are {:.4} mm apart \
+                         (a missing slice?)",
+                        series[k].name,
+                        pos[k],
+                        series[k + 1].name,
+                        pos[k + 1],
+                        gaps[k],
+                        median
+                    ),
+                ));
             }
             dz = Some(mean);
             // In-plane drift of the positions (gantry tilt): not representable by the grid.
@@ -1062,7 +1089,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         ));
     }
     if first.photometric == "MONOCHROME1" {
-        notes.push("MONOCHROME1: low values are meant to display bright; values kept as stored".into());
+        notes.push(
+            "MONOCHROME1: low values are meant to display bright; values kept as stored".into(),
+        );
     } else if first.photometric == "PALETTE COLOR" {
         notes.push("PALETTE COLOR: values are palette indices, kept as stored".into());
     }
@@ -1079,7 +1108,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     // Decode, slice by slice, straight from the mapped files into the voxels.
     let mut out = common::alloc_voxels(target, count);
     let (smin, smax) = if first.signed {
-        (-(1i64 << (first.bits_stored - 1)), (1i64 << (first.bits_stored - 1)) - 1)
+        (
+            -(1i64 << (first.bits_stored - 1)),
+            (1i64 << (first.bits_stored - 1)) - 1,
+        )
     } else {
         (0, (1i64 << first.bits_stored) - 1)
     };
@@ -1178,4 +1210,591 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         decoded: Some(out),
         notes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::common::{fuzz, test_file, Rng};
+    use super::super::formats::load;
+    use super::super::info::info;
+    use super::*;
+    use dicom_core::{DataElement, PrimitiveValue};
+    use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+
+    #[derive(Clone)]
+    enum Px {
+        U8(Vec<u8>),
+        U16(Vec<u16>),
+        I16(Vec<i16>),
+        U32(Vec<u32>),
+    }
+
+    /// One synthetic slice, written with dicom-object.
+    #[derive(Clone)]
+    struct Sl {
+        rows: u16,
+        cols: u16,
+        ipp: Option<[f64; 3]>,
+        iop: [f64; 6],
+        ps: [f64; 2],
+        instance: i32,
+        series: String,
+        sop: String,
+        px: Px,
+        slope: Option<f64>,
+        intercept: Option<f64>,
+        thickness: Option<f64>,
+        ts: &'static str,
+    }
+
+    fn ds(v: &[f64]) -> PrimitiveValue {
+        PrimitiveValue::Strs(
+            v.iter()
+                .map(|x| format!("{}", (x * 1e6).round() / 1e6))
+                .collect(),
+        )
+    }
+
+    fn write(path: &Path, s: &Sl) {
+        let mut o = InMemDicomObject::new_empty();
+        let mut put = |t: Tag, vr: VR, v: PrimitiveValue| {
+            o.put(DataElement::new(t, vr, v));
+        };
+        put(
+            tags::SOP_CLASS_UID,
+            VR::UI,
+            "1.2.840.10008.5.1.4.1.1.2".into(),
+        );
+        put(tags::SOP_INSTANCE_UID, VR::UI, s.sop.as_str().into());
+        put(tags::MODALITY, VR::CS, "CT".into());
+        put(tags::SERIES_INSTANCE_UID, VR::UI, s.series.as_str().into());
+        put(
+            tags::INSTANCE_NUMBER,
+            VR::IS,
+            format!("{}", s.instance).into(),
+        );
+        if let Some(p) = s.ipp {
+            put(tags::IMAGE_POSITION_PATIENT, VR::DS, ds(&p));
+        }
+        put(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, ds(&s.iop));
+        if let Some(t) = s.thickness {
+            put(tags::SLICE_THICKNESS, VR::DS, ds(&[t]));
+        }
+        put(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16));
+        put(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            "MONOCHROME2".into(),
+        );
+        put(tags::ROWS, VR::US, PrimitiveValue::from(s.rows));
+        put(tags::COLUMNS, VR::US, PrimitiveValue::from(s.cols));
+        put(tags::PIXEL_SPACING, VR::DS, ds(&s.ps));
+        let (bits, signed) = match &s.px {
+            Px::U8(_) => (8u16, 0u16),
+            Px::U16(_) => (16, 0),
+            Px::I16(_) => (16, 1),
+            Px::U32(_) => (32, 0),
+        };
+        put(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(bits));
+        put(tags::BITS_STORED, VR::US, PrimitiveValue::from(bits));
+        put(tags::HIGH_BIT, VR::US, PrimitiveValue::from(bits - 1));
+        put(
+            tags::PIXEL_REPRESENTATION,
+            VR::US,
+            PrimitiveValue::from(signed),
+        );
+        if let Some(v) = s.slope {
+            put(tags::RESCALE_SLOPE, VR::DS, ds(&[v]));
+        }
+        if let Some(v) = s.intercept {
+            put(tags::RESCALE_INTERCEPT, VR::DS, ds(&[v]));
+        }
+        let (vr, v) = match &s.px {
+            Px::U8(v) => (VR::OB, PrimitiveValue::U8(v.iter().copied().collect())),
+            Px::U16(v) => (VR::OW, PrimitiveValue::U16(v.iter().copied().collect())),
+            Px::I16(v) => (VR::OW, PrimitiveValue::I16(v.iter().copied().collect())),
+            Px::U32(v) => (VR::OW, PrimitiveValue::U32(v.iter().copied().collect())),
+        };
+        put(tags::PIXEL_DATA, vr, v);
+        let f = o
+            .with_meta(FileMetaTableBuilder::new().transfer_syntax(s.ts))
+            .unwrap();
+        f.write_to_file(path).unwrap();
+    }
+
+    fn fresh_dir(tag: &str) -> PathBuf {
+        let d = test_file("placeholder", b"").parent().unwrap().join(tag);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    const AXIAL: [f64; 6] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+    const W: usize = 4;
+    const H: usize = 3;
+    const N: usize = 5;
+
+    fn value(x: usize, y: usize, z: usize) -> i64 {
+        1000 + 100 * z as i64 + 10 * y as i64 + x as i64
+    }
+
+    /// Slice z of a 4×3 test series: positions p0 + z·dz·normal.
+    fn slice(z: usize, iop: [f64; 6], p0: [f64; 3], dz: f64, px: impl Fn(i64) -> Px) -> Sl {
+        let r = [iop[0], iop[1], iop[2]];
+        let c = [iop[3], iop[4], iop[5]];
+        let nrm = cross(r, c);
+        Sl {
+            rows: H as u16,
+            cols: W as u16,
+            ipp: Some([0, 1, 2].map(|k| p0[k] + z as f64 * dz * nrm[k])),
+            iop,
+            ps: [0.5, 0.75],
+            instance: (N - z) as i32, // reverse of the position order
+            series: "1.2.3.4.5".into(),
+            sop: format!("1.2.3.4.5.{z}"),
+            px: px(z as i64),
+            slope: None,
+            intercept: None,
+            thickness: Some(dz),
+            ts: TS_EXPLICIT_LE,
+        }
+    }
+
+    fn vals(z: i64) -> Vec<i64> {
+        (0..H)
+            .flat_map(|y| (0..W).map(move |x| value(x, y, z as usize)))
+            .collect()
+    }
+    fn u16s(z: i64) -> Px {
+        Px::U16(vals(z).iter().map(|&v| v as u16).collect())
+    }
+
+    /// Writes slices under shuffled file names; returns the folder.
+    fn write_series(tag: &str, slices: &[Sl]) -> PathBuf {
+        let d = fresh_dir(tag);
+        let order = [3usize, 0, 4, 1, 2, 6, 5, 7, 9, 8];
+        for (k, s) in slices.iter().enumerate() {
+            let name = format!(
+                "IM{:02}",
+                order.get(k).copied().unwrap_or(k) * 7 % 10 + 10 * (k / 10)
+            );
+            write(&d.join(name), s);
+        }
+        d
+    }
+
+    fn as_i64(v: &Voxels) -> Vec<i64> {
+        match v {
+            Voxels::U8(v) => v.iter().map(|&x| i64::from(x)).collect(),
+            Voxels::U16(v) => v.iter().map(|&x| i64::from(x)).collect(),
+            Voxels::I16(v) => v.iter().map(|&x| i64::from(x)).collect(),
+            Voxels::F32(v) => v.iter().map(|&x| x as i64).collect(),
+        }
+    }
+
+    fn expected(f: impl Fn(i64) -> i64) -> Vec<i64> {
+        (0..N)
+            .flat_map(|z| (0..H).flat_map(move |y| (0..W).map(move |x| (x, y, z))))
+            .map(|(x, y, z)| f(value(x, y, z)))
+            .collect()
+    }
+
+    fn close3(a: [f64; 3], b: [f64; 3]) -> bool {
+        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-5)
+    }
+
+    #[test]
+    fn shuffled_u16_series_is_sorted_by_position() {
+        let p0 = [-12.5, 30.0, 7.0];
+        let s: Vec<Sl> = (0..N).map(|z| slice(z, AXIAL, p0, 2.5, u16s)).collect();
+        let d = write_series("u16", &s);
+        let l = load(&d, &LoadOptions::default()).unwrap();
+        assert_eq!(l.meta.format, Format::Dicom);
+        assert_eq!(l.field.dims(), [W, H, N]);
+        assert_eq!(l.field.voxel_type(), VoxelType::U16);
+        assert_eq!(l.meta.stored_type_on_disk, DiskType::U16);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        assert!(
+            close3(l.field.spacing(), [0.75, 0.5, 2.5]),
+            "{:?}",
+            l.field.spacing()
+        );
+        assert!(close3(l.field.origin(), p0));
+        assert_eq!(l.field.direction(), IDENTITY3_);
+        assert!(l.meta.orientation.contains("LPS"), "{}", l.meta.orientation);
+        assert_eq!(l.meta.rescale, None);
+        // One file of the folder stands for its series.
+        let one = std::fs::read_dir(&d)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path();
+        let l2 = load(&one, &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l2.field.voxels()), expected(|v| v));
+        // `info` on the folder.
+        let i = info(&d, &LoadOptions::default()).unwrap();
+        assert_eq!(i.format, "DICOM");
+        assert_eq!(i.dims, vec![W, H, N]);
+        assert_eq!(i.stored_type, "uint16");
+        assert_eq!((i.min, i.max), (1000.0, 1000.0 + 100.0 * 4.0 + 20.0 + 3.0));
+    }
+
+    const IDENTITY3_: [[f64; 3]; 3] = crate::data::IDENTITY3;
+
+    #[test]
+    fn ct_intercept_keeps_int16_and_signed_data() {
+        // uint16 stored, slope 1, intercept −1024 → int16 values stored − 1024.
+        let s: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [0.0; 3], 1.0, u16s);
+                s.slope = Some(1.0);
+                s.intercept = Some(-1024.0);
+                s
+            })
+            .collect();
+        let l = load(&write_series("ct", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::I16);
+        assert_eq!(l.meta.stored_type_on_disk, DiskType::U16);
+        assert_eq!(l.meta.rescale, Some((1.0, -1024.0)));
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v - 1024));
+
+        // int16 stored (PixelRepresentation 1) with negative values, no rescale.
+        let neg = |z: i64| Px::I16(vals(z).iter().map(|&v| (v - 2000) as i16).collect());
+        let s: Vec<Sl> = (0..N)
+            .map(|z| slice(z, AXIAL, [0.0; 3], 1.0, neg))
+            .collect();
+        let l = load(&write_series("i16", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::I16);
+        assert_eq!(l.meta.stored_type_on_disk, DiskType::I16);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v - 2000));
+
+        // Intercept that does not fit 16 bits → f32.
+        let s: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [0.0; 3], 1.0, u16s);
+                s.intercept = Some(70000.0);
+                s
+            })
+            .collect();
+        let l = load(&write_series("big", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::F32);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v + 70000));
+    }
+
+    #[test]
+    fn slope_gives_f32_and_8_32_bit_samples() {
+        let s: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [0.0; 3], 1.0, u16s);
+                s.slope = Some(0.5);
+                s.intercept = Some(-3.0);
+                s
+            })
+            .collect();
+        let l = load(&write_series("slope", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.meta.rescale, Some((0.5, -3.0)));
+        let Voxels::F32(v) = l.field.voxels() else {
+            panic!("expected f32")
+        };
+        let want = expected(|v| v);
+        assert!(v
+            .iter()
+            .zip(&want)
+            .all(|(&a, &b)| a == (b as f64 * 0.5 - 3.0) as f32));
+
+        let u8s = |z: i64| Px::U8(vals(z).iter().map(|&v| ((v - 1000) / 2) as u8).collect());
+        let s: Vec<Sl> = (0..N)
+            .map(|z| slice(z, AXIAL, [0.0; 3], 1.0, u8s))
+            .collect();
+        let l = load(&write_series("u8", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::U8);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| (v - 1000) / 2));
+
+        let u32s = |z: i64| Px::U32(vals(z).iter().map(|&v| v as u32 * 100_000).collect());
+        let s: Vec<Sl> = (0..N)
+            .map(|z| slice(z, AXIAL, [0.0; 3], 1.0, u32s))
+            .collect();
+        let l = load(&write_series("u32", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::F32);
+        assert_eq!(l.meta.stored_type_on_disk, DiskType::U32);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v * 100_000));
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("32-bit")),
+            "{:?}",
+            l.meta.notes
+        );
+    }
+
+    #[test]
+    fn oblique_orientation_and_descending_normal() {
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let iop = [1.0, 0.0, 0.0, 0.0, c, s];
+        let p0 = [5.0, -20.0, 40.0];
+        let sl: Vec<Sl> = (0..N).map(|z| slice(z, iop, p0, 3.0, u16s)).collect();
+        let l = load(&write_series("oblique", &sl), &LoadOptions::default()).unwrap();
+        let d = l.field.direction();
+        let nrm = [0.0, -s, c];
+        for k in 0..3 {
+            assert!((d[k][0] - [1.0, 0.0, 0.0][k]).abs() < 1e-5, "{d:?}");
+            assert!((d[k][1] - [0.0, c, s][k]).abs() < 1e-5, "{d:?}");
+            assert!((d[k][2] - nrm[k]).abs() < 1e-5, "{d:?}");
+        }
+        assert!(close3(l.field.origin(), p0), "{:?}", l.field.origin());
+        assert!((l.field.spacing()[2] - 3.0).abs() < 1e-5);
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+
+        // Slices whose positions run against the normal: the last written is the first.
+        let back: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [0.0, 0.0, 100.0], -2.0, u16s);
+                s.instance = z as i32;
+                s
+            })
+            .collect();
+        let l = load(&write_series("back", &back), &LoadOptions::default()).unwrap();
+        assert!(
+            close3(l.field.origin(), [0.0, 0.0, 92.0]),
+            "{:?}",
+            l.field.origin()
+        );
+        assert!((l.field.spacing()[2] - 2.0).abs() < 1e-9);
+        let want: Vec<i64> = (0..N)
+            .rev()
+            .flat_map(|z| (0..H).flat_map(move |y| (0..W).map(move |x| value(x, y, z))))
+            .collect();
+        assert_eq!(as_i64(l.field.voxels()), want);
+    }
+
+    #[test]
+    fn big_endian_and_implicit_transfer_syntaxes() {
+        for (tag, ts) in [("be", TS_EXPLICIT_BE), ("impl", TS_IMPLICIT_LE)] {
+            let s: Vec<Sl> = (0..N)
+                .map(|z| {
+                    let mut s = slice(z, AXIAL, [0.0; 3], 1.0, u16s);
+                    s.ts = ts;
+                    s
+                })
+                .collect();
+            let l = load(&write_series(tag, &s), &LoadOptions::default()).unwrap();
+            assert_eq!(as_i64(l.field.voxels()), expected(|v| v), "{ts}");
+            assert_eq!(
+                l.meta.byte_order,
+                Some(if ts == TS_EXPLICIT_BE {
+                    ByteOrder::Big
+                } else {
+                    ByteOrder::Little
+                })
+            );
+        }
+    }
+
+    #[test]
+    fn several_series_missing_positions_and_skipped_files() {
+        let d = write_series(
+            "multi",
+            &(0..N)
+                .map(|z| slice(z, AXIAL, [0.0; 3], 1.0, u16s))
+                .collect::<Vec<_>>(),
+        );
+        for z in 0..3 {
+            let mut s = slice(z, AXIAL, [0.0; 3], 4.0, u16s);
+            s.series = "9.9.9".into();
+            s.sop = format!("9.9.9.{z}");
+            write(&d.join(format!("other{z}.dcm")), &s);
+        }
+        std::fs::write(d.join("README.txt"), b"not an image").unwrap();
+        let l = load(&d, &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [W, H, N]);
+        let notes = l.meta.notes.join("\n");
+        assert!(
+            notes.contains("9.9.9") && notes.contains("README.txt"),
+            "{notes}"
+        );
+        let l = load(&d.join("other1.dcm"), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [W, H, 3]);
+        assert!((l.field.spacing()[2] - 4.0).abs() < 1e-9);
+
+        // No positions: InstanceNumber order, SliceThickness spacing, with notes.
+        let s: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [0.0; 3], 1.5, u16s);
+                s.ipp = None;
+                s.instance = z as i32 + 1;
+                s
+            })
+            .collect();
+        let l = load(&write_series("nopos", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        assert!((l.field.spacing()[2] - 1.5).abs() < 1e-9);
+        let notes = l.meta.notes.join("\n");
+        assert!(
+            notes.contains("InstanceNumber") && notes.contains("SliceThickness"),
+            "{notes}"
+        );
+
+        // Only non-DICOM files: an error.
+        let e = fresh_dir("none");
+        std::fs::write(e.join("a.txt"), b"hello").unwrap();
+        let err = load(&e, &LoadOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("no DICOM image"), "{err}");
+    }
+
+    fn err_of(d: &Path) -> String {
+        load(d, &LoadOptions::default()).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_series_give_clear_errors() {
+        let good = |z| slice(z, AXIAL, [0.0; 3], 1.0, u16s);
+        let series = |f: &dyn Fn(usize) -> Sl| (0..N).map(f).collect::<Vec<_>>();
+
+        // Truncated file.
+        let d = write_series("trunc", &series(&good));
+        let victim = std::fs::read_dir(&d)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path();
+        let b = std::fs::read(&victim).unwrap();
+        std::fs::write(&victim, &b[..b.len() - 7]).unwrap();
+        let e = err_of(&d);
+        assert!(e.contains("PixelData") || e.contains("remain"), "{e}");
+
+        // Mismatched sizes.
+        let d = write_series(
+            "sizes",
+            &series(&|z| {
+                let mut s = good(z);
+                if z == 2 {
+                    s.rows = 2;
+                    s.px = Px::U16(vec![7; 2 * W]);
+                }
+                s
+            }),
+        );
+        assert!(err_of(&d).contains("rows"), "{}", err_of(&d));
+
+        // Duplicate positions.
+        let d = write_series(
+            "dup",
+            &series(&|z| {
+                let mut s = good(z);
+                if z == 3 {
+                    s.ipp = good(2).ipp;
+                }
+                s
+            }),
+        );
+        assert!(err_of(&d).contains("same slice position"), "{}", err_of(&d));
+
+        // A missing slice: non-uniform spacing.
+        let mut s = series(&good);
+        s.remove(2);
+        let d = write_series("gap", &s);
+        assert!(
+            err_of(&d).contains("non-uniform slice spacing"),
+            "{}",
+            err_of(&d)
+        );
+
+        // Compressed transfer syntax.
+        let d = write_series(
+            "jpeg",
+            &series(&|z| {
+                let mut s = good(z);
+                s.ts = "1.2.840.10008.1.2.4.50";
+                s
+            }),
+        );
+        assert!(
+            err_of(&d)
+                .contains("unsupported transfer syntax 1.2.840.10008.1.2.4.50 (JPEG Baseline)"),
+            "{}",
+            err_of(&d)
+        );
+
+        // Garbage after the preamble.
+        let mut g = vec![0u8; 128];
+        g.extend_from_slice(b"DICM");
+        let mut rng = Rng(7);
+        g.extend((0..400).map(|_| rng.next() as u8));
+        let p = test_file("garbage.dcm", &g);
+        assert!(load(&p, &LoadOptions::default()).is_err());
+        // Not DICOM at all, named explicitly.
+        let p = test_file("fake.dcm", &[0u8; 300]);
+        assert!(err_of(&p).contains("DICM"), "{}", err_of(&p));
+    }
+
+    /// A length field that lies (4 GB of pixel data in a small file) is caught by the scanner.
+    #[test]
+    fn lying_length_is_refused_before_allocation() {
+        let d = fresh_dir("lie");
+        let f = d.join("a.dcm");
+        write(&f, &slice(0, AXIAL, [0.0; 3], 1.0, u16s));
+        let mut b = std::fs::read(&f).unwrap();
+        // Explicit VR LE: (7FE0,0010) OW 00 00 len32.
+        let at = b
+            .windows(6)
+            .rposition(|w| w == [0xE0, 0x7F, 0x10, 0x00, b'O', b'W'])
+            .unwrap();
+        b[at + 8..at + 12].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+        std::fs::write(&f, &b).unwrap();
+        let e = err_of(&d);
+        assert!(e.contains("claims 4294967280 bytes"), "{e}");
+    }
+
+    fn one_file() -> Vec<u8> {
+        let d = fresh_dir("fuzzsrc");
+        let f = d.join("a.dcm");
+        let mut s = slice(
+            1,
+            [1.0, 0.0, 0.0, 0.0, 0.8, 0.6],
+            [1.0, 2.0, 3.0],
+            1.0,
+            u16s,
+        );
+        s.slope = Some(2.0);
+        s.intercept = Some(-5.0);
+        write(&f, &s);
+        std::fs::read(&f).unwrap()
+    }
+
+    #[test]
+    fn fuzz_whole_file() {
+        let v = one_file();
+        assert!(load(&test_file("ok.dcm", &v), &LoadOptions::default()).is_ok());
+        fuzz("s.dcm", &v, 200, 0xD1C0, &[]);
+    }
+
+    #[test]
+    fn fuzz_header_bytes() {
+        // Mutations confined to the meta group and data set header (before the pixels).
+        let v = one_file();
+        let hdr = v.len() - W * H * 2;
+        let mut rng = Rng(0xBEEF);
+        let p = test_file("h.dcm", &v);
+        let opts = LoadOptions {
+            max_bytes: Some(64 << 20),
+            ..Default::default()
+        };
+        for case in 0..200 {
+            let mut m = v.clone();
+            for _ in 0..1 + rng.below(3) {
+                let at = 128 + rng.below(hdr - 128);
+                match rng.below(4) {
+                    0 => m[at] = rng.next() as u8,
+                    1 => m[at] ^= 1 << rng.below(8),
+                    2 => m[at] = 0xFF,
+                    _ => m[at] = b"0123456789.-\\ "[rng.below(14)],
+                }
+            }
+            std::fs::write(&p, &m).unwrap();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                let _ = load(&p, &opts);
+                let _ = info(&p, &opts);
+            }));
+            assert!(r.is_ok(), "case {case} panicked; input at {}", p.display());
+        }
+    }
 }

@@ -72,7 +72,7 @@ impl ParamRules for LoadParams {
     fn docs() -> Vec<ParamDoc> {
         vec![
             ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw — relative to the project file" },
-            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw)" },
+            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom)" },
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset))" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
@@ -90,7 +90,7 @@ impl NodeModule for Load {
             type_id: "io.load",
             name: "Load field",
             type_version: 1,
-            doc: "Reads a volume: NRRD, NIfTI-1, VTK legacy / XML ImageData, MetaImage, AmiraMesh or raw.",
+            doc: "Reads a volume: NRRD, NIfTI-1, VTK legacy / XML ImageData, MetaImage, AmiraMesh, raw, or a DICOM series (a folder of slices).",
             inputs: vec![],
             outputs: vec![PortSpec::output("field", PortType::Field, "the volume, in its stored voxel type")],
             sink: false,
