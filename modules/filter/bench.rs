@@ -424,7 +424,7 @@ pub const PLOT_ERROR_FLOOR: f64 = 1e-9;
 pub fn plot(rows: &[FilterBenchRow]) -> Image {
     let mut series: Vec<Series> = Vec::new();
     for r in rows {
-        let name = format!("{} {}", r.filter.trim_start_matches("filter."), r.case);
+        let name = format!("{} | {}", r.filter, r.case);
         let idx = match series.iter().position(|s| s.name == name) {
             Some(i) => i,
             None => {
@@ -441,6 +441,19 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
         let y = if y.is_nan() { y } else { y.max(PLOT_ERROR_FLOOR) };
         series[idx].points.push((r.median_ms, y));
         series[idx].labels.push(r.input_dims[0].to_string());
+    }
+    // Legend: `smooth sigma 1.5 (world)` (short filter id, the case up to its first comma),
+    // unless that makes two series alike.
+    let short = |full: &str| {
+        let (filter, case) = full.split_once(" | ").unwrap_or((full, ""));
+        let filter = filter.trim_start_matches("filter.");
+        let filter = filter.strip_suffix("_magnitude").unwrap_or(filter);
+        format!("{filter} {}", case.split(',').next().unwrap_or(case))
+    };
+    let names: Vec<String> = series.iter().map(|s| short(&s.name)).collect();
+    let unique = (0..names.len()).all(|i| !names[..i].contains(&names[i]));
+    for (s, n) in series.iter_mut().zip(names) {
+        s.name = if unique { n } else { s.name.replacen(" | ", " ", 1) };
     }
     let threads = rows.first().map_or(0, |r| r.threads);
     render(&PlotSpec {
@@ -479,9 +492,14 @@ mod tests {
         assert_eq!(text.lines().count(), 9);
         assert!(text.starts_with("filter,case,"));
         let cols = CSV_HEADER.split(',').count();
-        assert!(text.lines().all(|l| l.split(',').count() == cols + 1)); // one comma in `case`
+        // Every row has the header's columns (commas inside the quoted `case` do not count).
+        let fields = |l: &str| l.split('"').step_by(2).map(|s| s.matches(',').count()).sum::<usize>() + 1;
+        assert!(text.lines().all(|l| fields(l) == cols), "{text}");
         let img = plot(&rows);
         assert_eq!(img.pixels.len(), (img.width * img.height) as usize);
+        if let Some(p) = std::env::var_os("VOXFLOW_FILTER_PLOT") {
+            img.save_png(Path::new(&p)).unwrap();
+        }
     }
 
     #[test]
@@ -515,5 +533,59 @@ mod tests {
         assert!(errors(&f, &rv(1, vec![1.0, 2.0, 3.0])).0.is_nan());
         assert_eq!(errors(&f, &rv(1, vec![1.0])).0, f64::INFINITY);
         assert_eq!(errors(&f, &rv(2, vec![1.0, 4.0])), (1.0, 0.5f64.sqrt()));
+    }
+}
+
+#[cfg(test)]
+mod tmp_fuzz {
+    use super::super::testutil::*;
+    use super::super::reference as r;
+    use super::super::*;
+    use voxflow::data::ScalarField;
+
+    fn maxdiff(out: &ScalarField, want: &[f64]) -> f64 {
+        assert_eq!(out.len(), want.len());
+        (0..out.len()).fold(0f64, |m, i| {
+            let e = (out.voxels().get_f64(i) - want[i]).abs();
+            if e.is_nan() { f64::INFINITY } else { m.max(e) }
+        })
+    }
+
+    #[test]
+    #[ignore]
+    fn tmp_fuzz_sweep() {
+        let mut rng = Rng(12345);
+        for it in 0..60 {
+            let dims = [2 + (rng.f64() * 60.0) as usize, 1 + (rng.f64() * 20.0) as usize, 1 + (rng.f64() * 15.0) as usize];
+            let sp = [0.3 + rng.f64() * 2.0, 0.3 + rng.f64() * 2.0, 0.3 + rng.f64() * 2.0];
+            let f = random_f32(dims, sp, [rng.f64() * 5.0, -3.0, 1.0], it);
+            let (lo, hi) = f.value_range();
+            let range = hi - lo;
+            // smooth
+            for border in [Border::Clamp, Border::Mirror, Border::Renormalize] {
+                let p = SmoothParams { sigma: [rng.f64() * 3.0, rng.f64() * 3.0, rng.f64() * 3.0], border, ..Default::default() };
+                let out = smooth(&f, &p).unwrap();
+                let e = maxdiff(&out, &r::smooth_separable(&f, &p));
+                if e > 1e-5 * range { println!("SMOOTH {it} {dims:?} {sp:?} {p:?}: {e}"); }
+            }
+            // gradient
+            let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+            let want = r::per_voxel(out.dims(), 1, |ijk| r::gradient_at(&f, ijk));
+            let e = maxdiff(&out, &want);
+            if e > 1e-5 * range { println!("GRAD {it} {dims:?}: {e}"); }
+            // resample
+            for interp in [Interpolation::Nearest, Interpolation::Linear, Interpolation::Cubic] {
+                for target in [
+                    ResampleTarget::Dims([1 + (rng.f64() * 70.0) as usize, 1 + (rng.f64() * 20.0) as usize, 1 + (rng.f64() * 20.0) as usize]),
+                    ResampleTarget::Spacing([0.2 + rng.f64(), 0.2 + rng.f64(), 0.2 + rng.f64()]),
+                ] {
+                    let Ok(out) = resample(&f, &ResampleParams { target, interpolation: interp, output_type: OutputType::F32 }) else { continue };
+                    let want = r::per_voxel(out.dims(), 1, |ijk| r::resample_at(&f, &out, interp, ijk));
+                    let e = maxdiff(&out, &want);
+                    let tol = if interp == Interpolation::Nearest { 0.0 } else { 1e-5 * range };
+                    if e > tol { println!("RESAMPLE {it} {dims:?} {sp:?} {interp:?} {target:?} -> {:?}: {e}", out.dims()); }
+                }
+            }
+        }
     }
 }

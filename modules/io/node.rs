@@ -71,7 +71,7 @@ impl ParamRules for LoadParams {
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw — relative to the project file" },
+            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw, or a folder of DICOM slices — relative to the project file" },
             ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom)" },
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset))" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
