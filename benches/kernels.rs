@@ -14,7 +14,10 @@ fn main() {
 
 fn ml(n: usize) -> ScalarField {
     generate(&AnalyticParams {
-        shape: Shape::MarschnerLobb { fm: 6.0, alpha: 0.25 },
+        shape: Shape::MarschnerLobb {
+            fm: 6.0,
+            alpha: 0.25,
+        },
         dims: [n; 3],
         ..Default::default()
     })
@@ -24,14 +27,21 @@ fn ml(n: usize) -> ScalarField {
 #[divan::bench(args = [64, 128, 256])]
 fn marching_cubes(bencher: divan::Bencher, n: usize) {
     let f = ml(n);
-    let opts = IsoOptions { threads: Some(1), ..Default::default() };
+    let opts = IsoOptions {
+        threads: Some(1),
+        ..Default::default()
+    };
     bencher.bench(|| extract(&f, 0.5, &opts, None, &|| false).map(|o| o.mesh.triangle_count()));
 }
 
 #[divan::bench(args = [64, 128])]
 fn marching_tetrahedra(bencher: divan::Bencher, n: usize) {
     let f = ml(n);
-    let opts = IsoOptions { method: Method::MarchingTetrahedra, threads: Some(1), ..Default::default() };
+    let opts = IsoOptions {
+        method: Method::MarchingTetrahedra,
+        threads: Some(1),
+        ..Default::default()
+    };
     bencher.bench(|| extract(&f, 0.5, &opts, None, &|| false).map(|o| o.mesh.triangle_count()));
 }
 
@@ -39,15 +49,23 @@ fn marching_tetrahedra(bencher: divan::Bencher, n: usize) {
 fn isovalue_scrub_with_span_index(bencher: divan::Bencher, n: usize) {
     let f = ml(n);
     let index = SpanIndex::build(&f);
-    let opts = IsoOptions { threads: Some(1), ..Default::default() };
+    let opts = IsoOptions {
+        threads: Some(1),
+        ..Default::default()
+    };
     // An isovalue near the top of the range touches few blocks.
-    bencher.bench(|| extract(&f, 0.95, &opts, Some(&index), &|| false).map(|o| o.mesh.triangle_count()));
+    bencher.bench(|| {
+        extract(&f, 0.95, &opts, Some(&index), &|| false).map(|o| o.mesh.triangle_count())
+    });
 }
 
 #[divan::bench(args = [128])]
 fn gaussian_smooth(bencher: divan::Bencher, n: usize) {
     let f = ml(n);
-    let p = SmoothParams { sigma: [0.03; 3], ..Default::default() };
+    let p = SmoothParams {
+        sigma: [0.03; 3],
+        ..Default::default()
+    };
     bencher.bench(|| smooth(&f, &p).map(|g| g.len()));
 }
 
@@ -60,6 +78,11 @@ fn gradient(bencher: divan::Bencher, n: usize) {
 #[divan::bench]
 fn height_field_256(bencher: divan::Bencher) {
     let f = ml(128);
-    let plane = PlaneSpec::Ortho { axis: Axis::Z, position: 0.0 }.resolve(&f).expect("inside");
+    let plane = PlaneSpec::Ortho {
+        axis: Axis::Z,
+        position: 0.0,
+    }
+    .resolve(&f)
+    .expect("inside");
     bencher.bench(|| height_field(&f, &plane, [256, 256], 0.2).triangle_count());
 }

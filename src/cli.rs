@@ -325,9 +325,15 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                 println!("{r}");
             }
             let csv = out.join("filters.csv");
+            let png = out.join("filters.png");
             crate::modules::filter::bench::write_csv(&rows, &csv)
-                .map(|_| vec![csv])
                 .map_err(|e| e.to_string())
+                .and_then(|_| {
+                    crate::modules::filter::bench::plot(&rows)
+                        .save_png(&png)
+                        .map_err(|e| format!("cannot write {}: {e}", png.display()))
+                })
+                .map(|_| vec![csv, png])
         }
         BenchFamily::Isosurface => {
             crate::modules::surface::bench::run_bench(quick, &out).and_then(|rows| {

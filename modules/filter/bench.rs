@@ -17,9 +17,11 @@
 //! value saturated to the type's range, so their error includes the rounding (≤ 0.5).
 //! `output_min`/`output_max` are the output's finite value range, to read the error relatively.
 //!
-//! `reference_ms` is the median time of the reference on the same thread pool (at least one run;
-//! up to 3 within about three times the sampling time; 15 at most), for the voxels it evaluates:
-//! a `subset/K` reference of the whole field would take about K times as long. The references:
+//! `reference_ms` is the median time of the reference on the same thread pool, sampled like the
+//! kernel but stopped after three times the sampling time (so a slow reference may have a single
+//! run, `reference_runs`), for the voxels it evaluates: a `subset/K` reference of the whole
+//! field would take about K times as long. Only the cubic resampling reference (≈ 0.4 µs per
+//! voxel on two cores) uses a subset, above 2²² output voxels (N = 256). The references:
 //! resample = per-voxel trilinear ([`ScalarField::sample_index`]) or Catmull-Rom (Hermite form)
 //! at the output voxel centres mapped through world space; smooth = three direct 1-D
 //! convolutions in f64 (equal to the direct 3-D convolution, see the reference tests);
@@ -127,7 +129,12 @@ pub fn bench_field(n: usize) -> ScalarField {
 
 /// Samples `op` (already warmed up by the caller) until it has `min_runs` runs and `min_s`
 /// seconds, or `max_s` seconds and one run, or 15 runs; returns `(runs, median ms, last result)`.
-fn sample<R>(min_runs: usize, min_s: f64, max_s: f64, mut op: impl FnMut() -> R) -> (usize, f64, R) {
+fn sample<R>(
+    min_runs: usize,
+    min_s: f64,
+    max_s: f64,
+    mut op: impl FnMut() -> R,
+) -> (usize, f64, R) {
     let mut samples = Vec::new();
     let start = Instant::now();
     let mut last;
@@ -281,8 +288,18 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
                 cub_op,
                 cub_ref,
             ),
-            ("filter.smooth", "sigma 1.5 (world), Clamp".into(), s15_op, s15_ref),
-            ("filter.smooth", "sigma 4 (world), Clamp".into(), s4_op, s4_ref),
+            (
+                "filter.smooth",
+                "sigma 1.5 (world), Clamp".into(),
+                s15_op,
+                s15_ref,
+            ),
+            (
+                "filter.smooth",
+                "sigma 4 (world), Clamp".into(),
+                s4_op,
+                s4_ref,
+            ),
             (
                 "filter.gradient_magnitude",
                 "central differences, f32 out".into(),
@@ -438,7 +455,11 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
         };
         // NaN (a broken kernel) stays NaN: the plot skips the point rather than hiding it.
         let y = r.relative_max_error();
-        let y = if y.is_nan() { y } else { y.max(PLOT_ERROR_FLOOR) };
+        let y = if y.is_nan() {
+            y
+        } else {
+            y.max(PLOT_ERROR_FLOOR)
+        };
         series[idx].points.push((r.median_ms, y));
         series[idx].labels.push(r.input_dims[0].to_string());
     }
@@ -453,7 +474,11 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
     let names: Vec<String> = series.iter().map(|s| short(&s.name)).collect();
     let unique = (0..names.len()).all(|i| !names[..i].contains(&names[i]));
     for (s, n) in series.iter_mut().zip(names) {
-        s.name = if unique { n } else { s.name.replacen(" | ", " ", 1) };
+        s.name = if unique {
+            n
+        } else {
+            s.name.replacen(" | ", " ", 1)
+        };
     }
     let threads = rows.first().map_or(0, |r| r.threads);
     render(&PlotSpec {
@@ -461,9 +486,7 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
             "filters: run time against error vs f64 reference ({threads} threads, labels = N)"
         ),
         x_label: "median kernel time [ms]".into(),
-        y_label: format!(
-            "max |error| / output value range (0 drawn at {PLOT_ERROR_FLOOR:e})"
-        ),
+        y_label: format!("max |error| / output value range (0 drawn at {PLOT_ERROR_FLOOR:e})"),
         x_log: true,
         y_log: true,
         series,
@@ -483,7 +506,9 @@ mod tests {
         assert!(rows
             .iter()
             .all(|r| r.median_ms >= 0.0 && r.runs >= 3 && r.mvoxels_per_s > 0.0));
-        assert!(rows.iter().all(|r| r.reference == "full" && r.reference_runs >= 1));
+        assert!(rows
+            .iter()
+            .all(|r| r.reference == "full" && r.reference_runs >= 1));
         let path =
             std::env::temp_dir().join(format!("voxflow-filter-bench-{}.csv", std::process::id()));
         write_csv(&rows, &path).unwrap();
@@ -493,7 +518,13 @@ mod tests {
         assert!(text.starts_with("filter,case,"));
         let cols = CSV_HEADER.split(',').count();
         // Every row has the header's columns (commas inside the quoted `case` do not count).
-        let fields = |l: &str| l.split('"').step_by(2).map(|s| s.matches(',').count()).sum::<usize>() + 1;
+        let fields = |l: &str| {
+            l.split('"')
+                .step_by(2)
+                .map(|s| s.matches(',').count())
+                .sum::<usize>()
+                + 1
+        };
         assert!(text.lines().all(|l| fields(l) == cols), "{text}");
         let img = plot(&rows);
         assert_eq!(img.pixels.len(), (img.width * img.height) as usize);
@@ -529,63 +560,12 @@ mod tests {
         )
         .unwrap();
         let rv = |step, values| RefValues { step, values };
-        assert_eq!(errors(&f, &rv(1, vec![1.5, f64::NAN, 3.0])), (0.5, (0.25f64 / 3.0).sqrt()));
+        assert_eq!(
+            errors(&f, &rv(1, vec![1.5, f64::NAN, 3.0])),
+            (0.5, (0.25f64 / 3.0).sqrt())
+        );
         assert!(errors(&f, &rv(1, vec![1.0, 2.0, 3.0])).0.is_nan());
         assert_eq!(errors(&f, &rv(1, vec![1.0])).0, f64::INFINITY);
         assert_eq!(errors(&f, &rv(2, vec![1.0, 4.0])), (1.0, 0.5f64.sqrt()));
-    }
-}
-
-#[cfg(test)]
-mod tmp_fuzz {
-    use super::super::testutil::*;
-    use super::super::reference as r;
-    use super::super::*;
-    use voxflow::data::ScalarField;
-
-    fn maxdiff(out: &ScalarField, want: &[f64]) -> f64 {
-        assert_eq!(out.len(), want.len());
-        (0..out.len()).fold(0f64, |m, i| {
-            let e = (out.voxels().get_f64(i) - want[i]).abs();
-            if e.is_nan() { f64::INFINITY } else { m.max(e) }
-        })
-    }
-
-    #[test]
-    #[ignore]
-    fn tmp_fuzz_sweep() {
-        let mut rng = Rng(12345);
-        for it in 0..60 {
-            let dims = [2 + (rng.f64() * 60.0) as usize, 1 + (rng.f64() * 20.0) as usize, 1 + (rng.f64() * 15.0) as usize];
-            let sp = [0.3 + rng.f64() * 2.0, 0.3 + rng.f64() * 2.0, 0.3 + rng.f64() * 2.0];
-            let f = random_f32(dims, sp, [rng.f64() * 5.0, -3.0, 1.0], it);
-            let (lo, hi) = f.value_range();
-            let range = hi - lo;
-            // smooth
-            for border in [Border::Clamp, Border::Mirror, Border::Renormalize] {
-                let p = SmoothParams { sigma: [rng.f64() * 3.0, rng.f64() * 3.0, rng.f64() * 3.0], border, ..Default::default() };
-                let out = smooth(&f, &p).unwrap();
-                let e = maxdiff(&out, &r::smooth_separable(&f, &p));
-                if e > 1e-5 * range { println!("SMOOTH {it} {dims:?} {sp:?} {p:?}: {e}"); }
-            }
-            // gradient
-            let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
-            let want = r::per_voxel(out.dims(), 1, |ijk| r::gradient_at(&f, ijk));
-            let e = maxdiff(&out, &want);
-            if e > 1e-5 * range { println!("GRAD {it} {dims:?}: {e}"); }
-            // resample
-            for interp in [Interpolation::Nearest, Interpolation::Linear, Interpolation::Cubic] {
-                for target in [
-                    ResampleTarget::Dims([1 + (rng.f64() * 70.0) as usize, 1 + (rng.f64() * 20.0) as usize, 1 + (rng.f64() * 20.0) as usize]),
-                    ResampleTarget::Spacing([0.2 + rng.f64(), 0.2 + rng.f64(), 0.2 + rng.f64()]),
-                ] {
-                    let Ok(out) = resample(&f, &ResampleParams { target, interpolation: interp, output_type: OutputType::F32 }) else { continue };
-                    let want = r::per_voxel(out.dims(), 1, |ijk| r::resample_at(&f, &out, interp, ijk));
-                    let e = maxdiff(&out, &want);
-                    let tol = if interp == Interpolation::Nearest { 0.0 } else { 1e-5 * range };
-                    if e > tol { println!("RESAMPLE {it} {dims:?} {sp:?} {interp:?} {target:?} -> {:?}: {e}", out.dims()); }
-                }
-            }
-        }
     }
 }

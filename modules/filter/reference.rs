@@ -25,11 +25,7 @@ use voxflow::data::VoxelType;
 
 /// `f(ijk)` at the output voxels of linear index `0, step, 2·step, …` of a `dims` grid
 /// (x fastest), evaluated in parallel; `step = 1` is every voxel.
-pub fn per_voxel(
-    dims: [usize; 3],
-    step: usize,
-    f: impl Fn([usize; 3]) -> f64 + Sync,
-) -> Vec<f64> {
+pub fn per_voxel(dims: [usize; 3], step: usize, f: impl Fn([usize; 3]) -> f64 + Sync) -> Vec<f64> {
     let step = step.max(1);
     let n = dims[0] * dims[1] * dims[2];
     let m = n.div_ceil(step);
@@ -38,7 +34,11 @@ pub fn per_voxel(
         .with_min_len(1024)
         .map(|q| {
             let idx = q * step;
-            let (i, j, k) = (idx % dims[0], (idx / dims[0]) % dims[1], idx / (dims[0] * dims[1]));
+            let (i, j, k) = (
+                idx % dims[0],
+                (idx / dims[0]) % dims[1],
+                idx / (dims[0] * dims[1]),
+            );
             f([i, j, k])
         })
         .collect()
@@ -109,7 +109,12 @@ pub fn interpolate_at(f: &ScalarField, u: [f64; 3], interp: Interpolation) -> f6
 /// only the geometry is used) is `f` reconstructed at the world position of its centre. A
 /// centre more than 1e-6 voxel outside `f`'s voxel-centre box gives NaN (resampling never
 /// extrapolates), so a misplaced output grid shows as an error, not as clamped values.
-pub fn resample_at(f: &ScalarField, out: &ScalarField, interp: Interpolation, ijk: [usize; 3]) -> f64 {
+pub fn resample_at(
+    f: &ScalarField,
+    out: &ScalarField,
+    interp: Interpolation,
+    ijk: [usize; 3],
+) -> f64 {
     let p = out.world_of_index(ijk.map(|x| x as f64));
     let u = f.index_of_world(p);
     let d = f.dims();
@@ -178,7 +183,9 @@ pub fn border_index(x: isize, n: usize, border: Border) -> Option<usize> {
 pub fn smooth_direct(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
     let d = f.dims();
     let sv = sigma_voxels(f, params);
-    let k: Vec<Vec<f64>> = (0..3).map(|a| gaussian_weights(sv[a], params.radius)).collect();
+    let k: Vec<Vec<f64>> = (0..3)
+        .map(|a| gaussian_weights(sv[a], params.radius))
+        .collect();
     let r: Vec<isize> = k.iter().map(|k| (k.len() / 2) as isize).collect();
     per_voxel(d, 1, |[i, j, kk]| {
         let (i, j, kk) = (i as isize, j as isize, kk as isize);
@@ -216,7 +223,10 @@ pub fn smooth_direct(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
 pub fn smooth_separable(f: &ScalarField, params: &SmoothParams) -> Vec<f64> {
     let d = f.dims();
     let sv = sigma_voxels(f, params);
-    let mut cur: Vec<f64> = (0..f.len()).into_par_iter().map(|i| f.voxels().get_f64(i)).collect();
+    let mut cur: Vec<f64> = (0..f.len())
+        .into_par_iter()
+        .map(|i| f.voxels().get_f64(i))
+        .collect();
     for axis in 0..3 {
         let k = gaussian_weights(sv[axis], params.radius);
         if k.len() == 1 {
@@ -345,11 +355,11 @@ pub fn window_value(mode: &WindowMode, data_range: (f64, f64), out: VoxelType, x
                 x.max(*min).min(*max)
             }
         }
-        WindowMode::WindowLevel { window, level, to: r } => map(
-            x,
-            (level - 0.5 * window, level + 0.5 * window),
-            to(r),
-        ),
+        WindowMode::WindowLevel {
+            window,
+            level,
+            to: r,
+        } => map(x, (level - 0.5 * window, level + 0.5 * window), to(r)),
         WindowMode::Rescale { from, to: r } => {
             let src = match *from {
                 InputRange::Data => data_range,
@@ -381,7 +391,10 @@ mod tests {
                     ..Default::default()
                 };
                 let (a, b) = (smooth_direct(&f, &p), smooth_separable(&f, &p));
-                let e = a.iter().zip(&b).fold(0f64, |m, (x, y)| m.max((x - y).abs()));
+                let e = a
+                    .iter()
+                    .zip(&b)
+                    .fold(0f64, |m, (x, y)| m.max((x - y).abs()));
                 assert!(e < 1e-10, "{border:?} {sigma:?}: {e}");
             }
         }

@@ -132,12 +132,7 @@ fn rd32(b: &[u8], at: usize, big: bool) -> Option<u32> {
 /// One element header: tag, VR (explicit only), length (`None` = undefined), header size.
 type Header = (Tag, Option<[u8; 2]>, Option<usize>, usize);
 
-fn header(
-    b: &[u8],
-    pos: usize,
-    explicit: bool,
-    big: bool,
-) -> Result<Header, (usize, String)> {
+fn header(b: &[u8], pos: usize, explicit: bool, big: bool) -> Result<Header, (usize, String)> {
     let trunc = || (pos, format!("truncated element header at byte {pos}"));
     let g = rd16(b, pos, big).ok_or_else(trunc)?;
     let e = rd16(b, pos + 2, big).ok_or_else(trunc)?;

@@ -10,6 +10,7 @@
 //! The extraction follows Schroeder et al. 2015 (Flying Edges) in organisation; the table is
 //! consistent marching cubes (Lorensen & Cline 1987; Nielson & Hamann 1991; interior cases as
 //! documented in [`super::mc_table`], after Chernyaev 1995 / Lewiner et al. 2003).
+#![allow(clippy::type_complexity)]
 
 use std::io::Write;
 use std::path::Path;

@@ -1304,7 +1304,7 @@ fn merge(
             o.ties
                 .iter()
                 .filter(|t| t.1 >= skip)
-                .map(|&(key, v)| (key, (v - skip) as u32 + voff[s] as u32)),
+                .map(|&(key, v)| (key, (v - skip) + voff[s] as u32)),
         );
     }
     stats.tie_vertices = ties.len() as u64;
@@ -1655,6 +1655,7 @@ pub(crate) mod test_util {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop, clippy::type_complexity)]
 mod tests {
     use super::test_util::*;
     use super::*;

@@ -35,6 +35,7 @@
 //! Kuhn/Freudenthal decomposition into 6 tetrahedra around the main diagonal 0–7. Each face
 //! diagonal it implies joins the face's lowest and highest corner, so neighbouring cubes split
 //! their shared face the same way and the decomposition is consistent across the grid.
+#![allow(clippy::needless_range_loop)]
 
 use std::sync::OnceLock;
 
@@ -234,11 +235,7 @@ fn triangulate_loop(lp: &[usize], tris: &mut Vec<u8>) -> bool {
             continue;
         }
         let k = choice[i][j];
-        let t = if reversed {
-            [q[i], q[k], q[j]]
-        } else {
-            [q[i], q[k], q[j]]
-        };
+        let t = [q[i], q[k], q[j]];
         // q is the loop in canonical direction; flip back to the loop's own orientation.
         if reversed {
             tris.extend_from_slice(&[t[0] as u8, t[2] as u8, t[1] as u8]);

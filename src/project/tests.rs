@@ -193,12 +193,14 @@ fn cycle_is_rejected() {
     let e = err(text);
     assert!(e.message.contains("would make a cycle"), "{e}");
     assert_eq!(e.line, pos_of(text, "Link(from: (2").0, "{e}");
-    assert!(e.context.as_deref().unwrap_or("").contains("link #2"), "{e}");
+    assert!(
+        e.context.as_deref().unwrap_or("").contains("link #2"),
+        "{e}"
+    );
     // A self-link is a cycle too.
-    let e = err(&text.replace("to: (1, \"field\")", "to: (2, \"field\")").replace(
-        "Link(from: (1, \"field\"), to: (2, \"field\")),",
-        "",
-    ));
+    let e = err(&text
+        .replace("to: (1, \"field\")", "to: (2, \"field\")")
+        .replace("Link(from: (1, \"field\"), to: (2, \"field\")),", ""));
     assert!(e.message.contains("cycle"), "{e}");
 }
 
