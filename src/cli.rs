@@ -13,7 +13,7 @@ use crate::render::CameraParams;
 #[command(
     name = "voxflow",
     version,
-    about = "Modular dataflow for 3D scalar fields: slices, height fields, isosurfaces, volume rendering"
+    about = "Modular dataflow for 3D scalar fields: readers, filters, slices, height fields, isosurfaces"
 )]
 pub struct Cli {
     #[command(subcommand)]
