@@ -152,7 +152,14 @@ impl NodeModule for Isosurface {
             normals: p.normals,
             threads: None,
         };
-        let cancel = || ctx.cancelled();
+        // The kernel polls `cancel` once per cell layer; counting the polls gives progress.
+        let layers = field.dims()[2].saturating_sub(1).max(1) as f32;
+        let polls = std::sync::atomic::AtomicUsize::new(0);
+        let cancel = || {
+            let n = polls.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            (ctx.progress)((n as f32 / layers).min(1.0));
+            ctx.cancelled()
+        };
         let out =
             extract(field, p.isovalue, &opts, index.as_deref(), &cancel).map_err(|e| match e {
                 IsoError::Cancelled => NodeError::Cancelled,

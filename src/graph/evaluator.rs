@@ -63,6 +63,8 @@ pub struct Evaluator {
     pub base_dir: std::path::PathBuf,
     /// Where exports with relative paths go (`None`: the project folder).
     pub out_dir: Option<std::path::PathBuf>,
+    /// Called with (node, fraction done) while long kernels run (a GUI shows it on the node).
+    pub on_progress: Option<Box<dyn Fn(NodeId, f32) + Send + Sync>>,
 }
 
 impl Default for Evaluator {
@@ -82,6 +84,7 @@ impl Evaluator {
             cancel: AtomicBool::new(false),
             base_dir: std::path::PathBuf::from("."),
             out_dir: None,
+            on_progress: None,
         }
     }
 
@@ -206,6 +209,12 @@ impl Evaluator {
                 };
             }
         }
+        let on_progress = &self.on_progress;
+        let progress = move |f: f32| {
+            if let Some(cb) = on_progress {
+                cb(id, f);
+            }
+        };
         let ctx = RunContext {
             gpu: &self.gpu,
             base_dir: self.base_dir.clone(),
@@ -214,7 +223,7 @@ impl Evaluator {
                 .clone()
                 .unwrap_or_else(|| self.base_dir.clone()),
             cancel: &self.cancel,
-            progress: &|_| {},
+            progress: &progress,
         };
         let t0 = Instant::now();
         let result = module.run(node.params.as_ref(), &inputs, &ctx);

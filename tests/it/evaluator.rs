@@ -274,3 +274,39 @@ fn isovalue_changes_reuse_the_span_index_and_skip_the_source() {
     let _ = SPAN_INDEXES.get_or_build(f, || panic!("span index was rebuilt or never cached"));
     assert!(out.join("mesh.ply").is_file());
 }
+
+#[test]
+fn long_kernels_report_progress_and_can_be_cancelled() {
+    use std::sync::atomic::Ordering;
+    use std::sync::{Arc, Mutex};
+    let mut net = Network::new(registry());
+    let field = net.add_node("source.analytic", "field").unwrap();
+    net.edit_params::<AnalyticParams>(field, |p| p.dims = [48, 48, 48])
+        .unwrap();
+    let iso = net.add_node("surface.isosurface", "iso").unwrap();
+    net.connect(field, "field", iso, "field").unwrap();
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let mut e = Evaluator::default();
+    let s2 = seen.clone();
+    e.on_progress = Some(Box::new(move |id, f| s2.lock().unwrap().push((id, f))));
+    // Cancelled before it starts: the node fails with "cancelled" and nothing is cached.
+    e.cancel.store(true, Ordering::Relaxed);
+    e.evaluate(&net, &[iso]);
+    assert_eq!(e.status(iso), NodeStatus::Failed("cancelled".into()));
+    e.cancel.store(false, Ordering::Relaxed);
+    seen.lock().unwrap().clear();
+    e.evaluate(&net, &[iso]);
+    assert_eq!(
+        e.status(iso),
+        NodeStatus::Ready,
+        "a cancelled run is retried"
+    );
+    let seen = seen.lock().unwrap();
+    assert!(seen.iter().all(|(id, _)| *id == iso));
+    let last = seen.iter().map(|(_, f)| *f).fold(0.0, f32::max);
+    assert!(
+        seen.len() > 10 && (last - 1.0).abs() < 1e-6,
+        "{} reports, max {last}",
+        seen.len()
+    );
+}
