@@ -373,19 +373,7 @@ fn isosurface_plot(rows: &[crate::modules::surface::bench::BenchRow]) -> crate::
         .filter(|r| r.threads == 1 && r.method != "read_floor" && r.mean_dist.is_finite())
     {
         let name = format!("{} {}", r.method, r.field);
-        let idx = match series.iter().position(|s| s.name == name) {
-            Some(i) => i,
-            None => {
-                series.push(Series {
-                    name,
-                    points: vec![],
-                    labels: vec![],
-                });
-                series.len() - 1
-            }
-        };
-        series[idx].points.push((r.ms, r.mean_dist));
-        series[idx].labels.push(r.n.to_string());
+        crate::plot::add_point(&mut series, &name, (r.ms, r.mean_dist), r.n.to_string());
     }
     render(&PlotSpec {
         title: "isosurface: run time against error (1 thread, labels = samples per axis)".into(),

@@ -43,6 +43,23 @@ pub struct Series {
     pub labels: Vec<String>,
 }
 
+/// Appends a labelled point to the series called `name`, creating the series (in order of
+/// first appearance) when it does not exist yet.
+pub fn add_point(series: &mut Vec<Series>, name: &str, point: (f64, f64), label: String) {
+    let idx = match series.iter().position(|s| s.name == name) {
+        Some(i) => i,
+        None => {
+            series.push(Series {
+                name: name.to_string(),
+                ..Series::default()
+            });
+            series.len() - 1
+        }
+    };
+    series[idx].points.push(point);
+    series[idx].labels.push(label);
+}
+
 /// Everything [`render`] needs: texts, axis kinds, data and image size in pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlotSpec {

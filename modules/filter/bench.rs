@@ -442,17 +442,6 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
     let mut series: Vec<Series> = Vec::new();
     for r in rows {
         let name = format!("{} | {}", r.filter, r.case);
-        let idx = match series.iter().position(|s| s.name == name) {
-            Some(i) => i,
-            None => {
-                series.push(Series {
-                    name,
-                    points: vec![],
-                    labels: vec![],
-                });
-                series.len() - 1
-            }
-        };
         // NaN (a broken kernel) stays NaN: the plot skips the point rather than hiding it.
         let y = r.relative_max_error();
         let y = if y.is_nan() {
@@ -460,8 +449,12 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
         } else {
             y.max(PLOT_ERROR_FLOOR)
         };
-        series[idx].points.push((r.median_ms, y));
-        series[idx].labels.push(r.input_dims[0].to_string());
+        voxflow::plot::add_point(
+            &mut series,
+            &name,
+            (r.median_ms, y),
+            r.input_dims[0].to_string(),
+        );
     }
     // Legend: `smooth sigma 1.5 (world)` (short filter id, the case up to its first comma),
     // unless that makes two series alike.
