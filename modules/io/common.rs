@@ -238,16 +238,7 @@ pub(crate) fn frames(
 ) -> Result<(), IoError> {
     match p.decoded.take() {
         Some(v) => {
-            if first + n > p.frames {
-                return Err(IoError::invalid(
-                    path,
-                    format!(
-                        "frame {} requested but the file has {} frame(s)",
-                        first + n - 1,
-                        p.frames
-                    ),
-                ));
-            }
+            check_frames(path, first, n, p.frames)?;
             each(p, first, v)
         }
         None => {
@@ -255,6 +246,21 @@ pub(crate) fn frames(
             decode_frames(path, p, first, n, opts, notes, |f, v| each(p, f, v))
         }
     }
+}
+
+/// Checks that frames `first..first + n` exist (without overflowing on a huge `first`, which
+/// comes straight from the `frame` param of a project).
+fn check_frames(path: &Path, first: usize, n: usize, frames: usize) -> Result<(), IoError> {
+    if first.checked_add(n).map_or(true, |end| end > frames) {
+        return Err(IoError::invalid(
+            path,
+            format!(
+                "frame {} requested but the file has {frames} frame(s)",
+                first.saturating_add(n.max(1) - 1)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.
@@ -276,13 +282,7 @@ pub(crate) fn decode_frames(
             p.dims, p.frames
         )));
     }
-    if first + n > p.frames {
-        return Err(lie(format!(
-            "frame {} requested but the file has {} frame(s)",
-            first + n - 1,
-            p.frames
-        )));
-    }
+    check_frames(path, first, n, p.frames)?;
     let count = crate::data::checked_voxel_count(p.dims)
         .ok_or_else(|| lie(format!("dims {:?} overflow the address space", p.dims)))?;
     let es = p.disk.size();

@@ -559,7 +559,7 @@ fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>
             start as u64,
             format!(
                 "hex data: expected {total} bytes ({} hex digits), only {region} characters remain",
-                total * 2
+                u128::from(total) * 2
             ),
         ));
     }
@@ -602,6 +602,16 @@ mod tests {
     use super::super::formats::{load, LoadOptions};
     use super::*;
     use crate::data::Voxels;
+
+    /// Hex data claiming more than 2^63 bytes: the error message must not overflow.
+    #[test]
+    fn hex_size_near_u64_max_is_an_error() {
+        // (2^60 + 1) doubles = 2^63 + 8 bytes.
+        let h = "NRRD0004\ntype: double\ndimension: 1\nsizes: 1152921504606846977\nendian: little\nencoding: hex\n\n00ff\n";
+        let p = test_file("big.nrrd", h.as_bytes());
+        let e = load(&p, &LoadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("hex"), "{e}");
+    }
 
     fn hdr(ty: &str, enc: &str, endian: &str, extra: &str) -> String {
         format!("NRRD0004\n# test\ntype: {ty}\ndimension: 3\nsizes: 3 2 2\nendian: {endian}\nencoding: {enc}\n{}\n", if extra.is_empty() { String::new() } else { format!("{extra}\n") })

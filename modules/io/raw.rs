@@ -149,6 +149,28 @@ mod tests {
         assert_eq!(back, rp);
     }
 
+    /// A `frame` param near usize::MAX (from a project file) is an error, not an overflow.
+    #[test]
+    fn huge_frame_index_is_an_error() {
+        let p = test_file("h.raw", &[1u8; 8]);
+        let rp = RawParams {
+            dims: [2, 2, 2],
+            ..Default::default()
+        };
+        for frame in [1, usize::MAX, usize::MAX - 1] {
+            let e = load(
+                &p,
+                &LoadOptions {
+                    raw: Some(rp),
+                    frame,
+                    ..Default::default()
+                },
+            )
+            .unwrap_err();
+            assert!(e.to_string().contains("frame"), "{e}");
+        }
+    }
+
     fn ron_like(r: &RawParams) -> String {
         serde_json::to_string(r).unwrap()
     }

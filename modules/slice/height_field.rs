@@ -97,7 +97,11 @@ pub fn auto_resolution(field: &ScalarField, plane: &Plane) -> [usize; 2] {
         .copied()
         .fold(f64::INFINITY, f64::min);
     let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [plane.v1, plane.v2].map(|v| ((len(v) / h).ceil() as usize + 1).clamp(2, 1024))
+    [plane.v1, plane.v2].map(|v| {
+        ((len(v) / h).ceil() as usize)
+            .saturating_add(1)
+            .clamp(2, 1024)
+    })
 }
 
 /// Automatic displacement scale: max |f| maps to a quarter of the plane's larger side.
@@ -271,6 +275,19 @@ mod tests {
     fn ramp() -> ScalarField {
         // f = x + 2y on a 5×5×3 grid with spacing 0.5.
         ScalarField::from_fn::<f32>([5, 5, 3], [0.5; 3], [0.0; 3], |p| p[0] + 2.0 * p[1]).unwrap()
+    }
+
+    /// A huge (finite, valid) plane from a project file: the resolution saturates at 1024
+    /// instead of overflowing.
+    #[test]
+    fn auto_resolution_of_a_huge_plane_saturates() {
+        let f = ramp();
+        let plane = Plane {
+            a: [0.0; 3],
+            v1: [1e300, 0.0, 0.0],
+            v2: [0.0, 1e25, 0.0],
+        };
+        assert_eq!(auto_resolution(&f, &plane), [1024, 1024]);
     }
 
     #[test]

@@ -199,7 +199,14 @@ fn value_noise(seed: u64, p: [f64; 3]) -> f64 {
                 let w = (if dx == 1 { f[0] } else { 1.0 - f[0] })
                     * (if dy == 1 { f[1] } else { 1.0 - f[1] })
                     * (if dz == 1 { f[2] } else { 1.0 - f[2] });
-                acc += w * hash3(seed, x + dx, y + dy, z + dz);
+                // Wrapping: `p` far from the origin (a huge frequency) saturates the lattice
+                // coordinate at i64::MAX; the hash only needs distinct neighbours.
+                acc += w * hash3(
+                    seed,
+                    x.wrapping_add(dx),
+                    y.wrapping_add(dy),
+                    z.wrapping_add(dz),
+                );
             }
         }
     }
@@ -281,6 +288,23 @@ impl NodeModule for Analytic {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A huge (but finite) noise frequency saturates the lattice coordinates; no overflow.
+    #[test]
+    fn noise_with_huge_frequency_does_not_overflow() {
+        let shape = Shape::Noise {
+            seed: 1,
+            frequency: 1e300,
+            octaves: 12,
+        };
+        for p in [
+            [1.0, 1.0, 1.0],
+            [-1.0, 0.5, 1.0],
+            [f64::MAX, 0.0, -f64::MAX],
+        ] {
+            let _ = eval(&shape, p);
+        }
+    }
 
     #[test]
     fn marschner_lobb_known_values() {

@@ -145,6 +145,9 @@ impl<'t> Locator<'t> {
 
 /// Finds `name:` as a field key inside `text` (for locating a bad param).
 fn find_key(text: &str, name: &str) -> Option<usize> {
+    if name.is_empty() {
+        return None; // `find("")` matches everywhere and would never advance
+    }
     let bytes = text.as_bytes();
     let mut start = 0;
     while let Some(i) = text[start..].find(name) {
