@@ -141,6 +141,11 @@ impl RenderContext {
         adapter_info: wgpu::AdapterInfo,
         limits: wgpu::Limits,
     ) -> Self {
+        // wgpu's default handler panics on an error outside an error scope; every operation
+        // of ours runs inside `guarded`, so anything left is reported, not fatal.
+        device.on_uncaptured_error(std::sync::Arc::new(|e: wgpu::Error| {
+            eprintln!("voxflow: GPU error outside an error scope: {e}");
+        }));
         RenderContext {
             pipelines: super::pipelines::Pipelines::default(),
             device,
@@ -151,6 +156,27 @@ impl RenderContext {
             volumes: Mutex::default(),
             luts: Mutex::default(),
             meshes: Mutex::default(),
+        }
+    }
+
+    /// Runs `f` with the device's validation and out-of-memory errors captured, so a failed
+    /// allocation or an invalid resource becomes an `Err` naming `what` instead of a panic.
+    pub fn guarded<T>(
+        &self,
+        what: &str,
+        f: impl FnOnce() -> Result<T, String>,
+    ) -> Result<T, String> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(validation.pop());
+        let o = pollster::block_on(oom.pop());
+        match v.or(o) {
+            Some(e) => Err(format!(
+                "{what} failed on the GPU ({}): {e}",
+                self.describe()
+            )),
+            None => out,
         }
     }
 
@@ -191,52 +217,54 @@ impl RenderContext {
     /// The field as a 3D texture in its stored type, uploaded once per field.
     pub fn volume_texture(&self, field: &Arc<ScalarField>) -> Result<Arc<VolumeTexture>, String> {
         lock(&self.volumes).get_or_try(field, || {
-            let dims = field.dims();
-            self.check_volume_fits(dims)?;
-            let vt = field.voxel_type();
-            let format = match vt {
-                VoxelType::U8 => wgpu::TextureFormat::R8Uint,
-                VoxelType::U16 => wgpu::TextureFormat::R16Uint,
-                VoxelType::I16 => wgpu::TextureFormat::R16Sint,
-                VoxelType::F32 => wgpu::TextureFormat::R32Float,
-            };
-            let size = wgpu::Extent3d {
-                width: dims[0] as u32,
-                height: dims[1] as u32,
-                depth_or_array_layers: dims[2] as u32,
-            };
-            let texture = self.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("volume"),
-                size,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            });
-            let row = (dims[0] * vt.size()) as u32;
-            self.queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                field.voxels().as_bytes(),
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(row),
-                    rows_per_image: Some(dims[1] as u32),
-                },
-                size,
-            );
-            self.stats.volume_uploads.fetch_add(1, Ordering::Relaxed);
-            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-            Ok(VolumeTexture {
-                texture,
-                view,
-                voxel_type: vt,
+            self.guarded("uploading the volume", || {
+                let dims = field.dims();
+                self.check_volume_fits(dims)?;
+                let vt = field.voxel_type();
+                let format = match vt {
+                    VoxelType::U8 => wgpu::TextureFormat::R8Uint,
+                    VoxelType::U16 => wgpu::TextureFormat::R16Uint,
+                    VoxelType::I16 => wgpu::TextureFormat::R16Sint,
+                    VoxelType::F32 => wgpu::TextureFormat::R32Float,
+                };
+                let size = wgpu::Extent3d {
+                    width: dims[0] as u32,
+                    height: dims[1] as u32,
+                    depth_or_array_layers: dims[2] as u32,
+                };
+                let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("volume"),
+                    size,
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D3,
+                    format,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                    view_formats: &[],
+                });
+                let row = (dims[0] * vt.size()) as u32;
+                self.queue.write_texture(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &texture,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d::ZERO,
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    field.voxels().as_bytes(),
+                    wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row),
+                        rows_per_image: Some(dims[1] as u32),
+                    },
+                    size,
+                );
+                self.stats.volume_uploads.fetch_add(1, Ordering::Relaxed);
+                let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+                Ok(VolumeTexture {
+                    texture,
+                    view,
+                    voxel_type: vt,
+                })
             })
         })
     }
@@ -286,50 +314,52 @@ impl RenderContext {
     pub fn mesh_buffers(&self, mesh: &Arc<Mesh>) -> Result<Arc<MeshBuffers>, String> {
         use wgpu::util::DeviceExt;
         lock(&self.meshes).get_or_try(mesh, || {
-            mesh.validate()?;
-            let n = mesh.positions.len();
-            let mut verts: Vec<f32> = Vec::with_capacity(n * 8);
-            for i in 0..n {
-                let p = mesh.positions[i];
-                let nrm = mesh.normals.get(i).copied().unwrap_or([0.0, 0.0, 0.0]);
-                let s = mesh.scalars.as_ref().map_or(0.0, |s| s[i]);
-                verts.extend_from_slice(&[p[0], p[1], p[2], nrm[0], nrm[1], nrm[2], s, 0.0]);
-            }
-            let max = self.limits.max_buffer_size as usize;
-            if verts.len() * 4 > max || mesh.indices.len() * 4 > max {
-                return Err(format!(
-                    "mesh of {} vertices / {} triangles exceeds this GPU's buffer limit",
-                    n,
-                    mesh.triangle_count()
-                ));
-            }
-            // wgpu rejects zero-sized buffers in some backends; pad empty meshes.
-            if verts.is_empty() {
-                verts.resize(8, 0.0);
-            }
-            let mut idx = mesh.indices.clone();
-            if idx.is_empty() {
-                idx.resize(3, 0);
-            }
-            let vertices = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("mesh vertices"),
-                    contents: bytemuck::cast_slice(&verts),
-                    usage: wgpu::BufferUsages::VERTEX,
-                });
-            let indices = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("mesh indices"),
-                    contents: bytemuck::cast_slice(&idx),
-                    usage: wgpu::BufferUsages::INDEX,
-                });
-            self.stats.mesh_uploads.fetch_add(1, Ordering::Relaxed);
-            Ok(MeshBuffers {
-                vertices,
-                indices,
-                index_count: mesh.indices.len() as u32,
+            self.guarded("uploading the mesh", || {
+                mesh.validate()?;
+                let n = mesh.positions.len();
+                let mut verts: Vec<f32> = Vec::with_capacity(n * 8);
+                for i in 0..n {
+                    let p = mesh.positions[i];
+                    let nrm = mesh.normals.get(i).copied().unwrap_or([0.0, 0.0, 0.0]);
+                    let s = mesh.scalars.as_ref().map_or(0.0, |s| s[i]);
+                    verts.extend_from_slice(&[p[0], p[1], p[2], nrm[0], nrm[1], nrm[2], s, 0.0]);
+                }
+                let max = self.limits.max_buffer_size as usize;
+                if verts.len() * 4 > max || mesh.indices.len() * 4 > max {
+                    return Err(format!(
+                        "mesh of {} vertices / {} triangles exceeds this GPU's buffer limit",
+                        n,
+                        mesh.triangle_count()
+                    ));
+                }
+                // wgpu rejects zero-sized buffers in some backends; pad empty meshes.
+                if verts.is_empty() {
+                    verts.resize(8, 0.0);
+                }
+                let mut idx = mesh.indices.clone();
+                if idx.is_empty() {
+                    idx.resize(3, 0);
+                }
+                let vertices = self
+                    .device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("mesh vertices"),
+                        contents: bytemuck::cast_slice(&verts),
+                        usage: wgpu::BufferUsages::VERTEX,
+                    });
+                let indices = self
+                    .device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("mesh indices"),
+                        contents: bytemuck::cast_slice(&idx),
+                        usage: wgpu::BufferUsages::INDEX,
+                    });
+                self.stats.mesh_uploads.fetch_add(1, Ordering::Relaxed);
+                Ok(MeshBuffers {
+                    vertices,
+                    indices,
+                    index_count: mesh.indices.len() as u32,
+                })
             })
         })
     }

@@ -92,8 +92,22 @@ enum Draw {
     },
 }
 
-/// Renders `items` with the camera into a `width × height` RGBA8 image.
+/// Renders `items` with the camera into a `width × height` RGBA8 image; GPU errors
+/// (out of memory, validation) come back as `Err`.
 pub fn render_scene(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Result<Image, String> {
+    ctx.guarded("rendering", || {
+        render_scene_unguarded(ctx, items, camera, width, height, background)
+    })
+}
+
+fn render_scene_unguarded(
     ctx: &RenderContext,
     items: &[Arc<Renderable>],
     camera: &CameraParams,
