@@ -251,7 +251,7 @@ pub(crate) fn frames(
 /// Checks that frames `first..first + n` exist (without overflowing on a huge `first`, which
 /// comes straight from the `frame` param of a project).
 fn check_frames(path: &Path, first: usize, n: usize, frames: usize) -> Result<(), IoError> {
-    if first.checked_add(n).map_or(true, |end| end > frames) {
+    if first.checked_add(n).is_none_or(|end| end > frames) {
         return Err(IoError::invalid(
             path,
             format!(
