@@ -269,3 +269,94 @@ fn info_on_a_bad_file_fails_cleanly() {
         "{stderr}"
     );
 }
+
+#[test]
+fn bench_isosurface_quick_writes_csv_and_plot() {
+    let out = temp_dir("bench-iso");
+    let o = out.to_string_lossy().to_string();
+    let (code, _, stderr) = voxflow(&["bench", "isosurface", "--quick", "--out", &o]);
+    assert_eq!(code, 0, "{stderr}");
+    let csv = std::fs::read_to_string(out.join("isosurface.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let required = [
+        "method",
+        "field",
+        "n",
+        "isovalue",
+        "threads",
+        "ms",
+        "triangles",
+        "vertices",
+        "mean_dist",
+        "max_dist",
+    ];
+    assert_eq!(&header[..10], &required[..]);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for method in ["mc", "mt"] {
+        for field in ["sphere", "torus", "marschner_lobb"] {
+            for n in ["64", "128"] {
+                let r = rows
+                    .iter()
+                    .find(|r| r[0] == method && r[1] == field && r[2] == n && r[4] == "1")
+                    .unwrap_or_else(|| panic!("no row {method} {field} {n}"));
+                let ms: f64 = r[5].parse().unwrap();
+                let tris: usize = r[6].parse().unwrap();
+                let mean: f64 = r[8].parse().unwrap();
+                assert!(ms > 0.0 && tris > 1000 && mean.is_finite(), "{r:?}");
+                if field == "sphere" {
+                    // O(h²) edge interpolation: well under a hundredth of a voxel here.
+                    assert!(mean < 0.01, "{r:?}");
+                }
+            }
+        }
+    }
+    let png = voxflow::data::Image::load_png(&out.join("isosurface.png")).unwrap();
+    assert!(png.width >= 400 && png.height >= 300);
+}
+
+#[test]
+fn bench_filters_quick_reports_time_and_error() {
+    let out = temp_dir("bench-filters");
+    let o = out.to_string_lossy().to_string();
+    let (code, _, stderr) = voxflow(&["bench", "filters", "--quick", "--out", &o]);
+    assert_eq!(code, 0, "{stderr}");
+    let csv = std::fs::read_to_string(out.join("filters.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for col in [
+        "filter",
+        "median_ms",
+        "mvoxels_per_s",
+        "max_abs_error",
+        "rms_error",
+        "reference_ms",
+    ] {
+        assert!(header.contains(&col), "{col} missing from {header:?}");
+    }
+    let err_col = header.iter().position(|c| *c == "max_abs_error").unwrap();
+    let filters: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    for f in [
+        "filter.resample",
+        "filter.smooth",
+        "filter.gradient_magnitude",
+        "filter.crop",
+        "filter.window",
+        "filter.combine",
+    ] {
+        assert!(filters.contains(f), "{f} missing");
+    }
+    // The quoted case text may contain commas: read the error column from the end instead.
+    let from_end = header.len() - err_col;
+    for l in csv.lines().skip(1) {
+        let cells: Vec<&str> = l.split(',').collect();
+        let e: f64 = cells[cells.len() - from_end]
+            .parse()
+            .unwrap_or_else(|_| panic!("{l}"));
+        assert!(e.is_finite() && e <= 0.5, "error too large in {l}");
+    }
+    assert!(out.join("filters.png").is_file());
+}
