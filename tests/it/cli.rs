@@ -60,6 +60,10 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
         ),
         ("truncated", good[..good.len() / 3].to_string()),
         ("empty", String::new()),
+        (
+            "cycle",
+            "Project(format_version: 1, nodes: [\n  Node(id: 1, name: \"a\", type_id: \"filter.smooth\", type_version: 1, pos: (0, 0), params: ()),\n  Node(id: 2, name: \"b\", type_id: \"filter.smooth\", type_version: 1, pos: (0, 0), params: ()),\n], links: [\n  Link(from: (1, \"field\"), to: (2, \"field\")),\n  Link(from: (2, \"field\"), to: (1, \"field\")),\n])".to_string(),
+        ),
         ("binary", "\u{0}\u{1}\u{2}garbage".to_string()),
     ];
     for (name, text) in cases {
