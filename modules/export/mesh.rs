@@ -193,13 +193,9 @@ impl NodeModule for ExportMesh {
     }
     fn run(p: &ExportMeshParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let mesh = inputs.mesh("mesh")?;
-        let path = ctx.resolve_output(&p.path);
+        let path = ctx.resolve_output(&p.path)?;
         let format = p.format.resolve(&path)?;
         let bytes = encode(mesh, format)?;
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        }
         voxflow::util::write_atomic(&path, &bytes)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         Ok(Outputs::new())

@@ -187,11 +187,7 @@ impl NodeModule for SaveField {
     }
     fn run(p: &SaveFieldParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let f = inputs.field("field")?;
-        let path = ctx.resolve_output(&p.path);
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        }
+        let path = ctx.resolve_output(&p.path)?;
         save_nrrd(f, &path, p.gzip).map_err(|e| e.to_string())?;
         Ok(Outputs::new())
     }

@@ -176,14 +176,20 @@ impl RunContext<'_> {
     pub fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
     }
-    /// Resolves an output path from params against the output folder.
-    pub fn resolve_output(&self, p: &str) -> PathBuf {
+    /// Resolves an output path from params against the output folder and creates the folder
+    /// it will be written to.
+    pub fn resolve_output(&self, p: &str) -> Result<PathBuf, String> {
         let path = std::path::Path::new(p);
-        if path.is_absolute() {
+        let path = if path.is_absolute() {
             path.to_path_buf()
         } else {
             self.out_dir.join(path)
+        };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         }
+        Ok(path)
     }
     /// Resolves a path from params against the project folder.
     pub fn resolve(&self, p: &str) -> PathBuf {
