@@ -404,6 +404,8 @@ fn modules_cmd(json: bool) -> i32 {
                     "outputs": i.outputs.iter().map(port).collect::<Vec<_>>(),
                     "default_params": m.default_params().to_ron(),
                     "params": m.param_docs().iter().map(|d| serde_json::json!({"name": d.name, "range": d.doc})).collect::<Vec<_>>(),
+                    "default_params_json": m.default_params().to_json(),
+                    "meta": serde_json::to_value(m.param_meta()).unwrap_or_default(),
                 })
             })
             .collect();

@@ -2,6 +2,7 @@
 
 mod derived;
 mod evaluator;
+pub mod meta;
 mod module;
 mod network;
 mod registry;
@@ -9,6 +10,7 @@ mod value;
 
 pub use derived::*;
 pub use evaluator::*;
+pub use meta::{ParamKind, ParamMeta};
 pub use module::*;
 pub use network::*;
 pub use registry::*;

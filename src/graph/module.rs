@@ -11,6 +11,7 @@ use std::sync::{Arc, OnceLock};
 
 use serde::{de::DeserializeOwned, Serialize};
 
+use super::meta::ParamMeta;
 use super::value::{Inputs, Outputs, PortSpec};
 use crate::render::RenderContext;
 
@@ -70,12 +71,19 @@ pub trait ParamRules {
     fn docs() -> Vec<ParamDoc> {
         Vec::new()
     }
+    /// Typed metadata of the fields (kind, range, step, unit, variants) for the editor's
+    /// inspector and `voxflow modules --json`; see [`super::meta`].
+    fn meta() -> Vec<ParamMeta> {
+        Vec::new()
+    }
 }
 
 /// Type-erased params of a node.
 pub trait Params: Any + Send + Sync + Debug {
     /// RON text of the params, written in full (defaults included), struct names omitted.
     fn to_ron(&self) -> String;
+    /// The params as serde JSON (the form [`ParamMeta`] paths address).
+    fn to_json(&self) -> serde_json::Value;
     fn clone_box(&self) -> Box<dyn Params>;
     fn eq_dyn(&self, other: &dyn Params) -> bool;
     fn as_any(&self) -> &dyn Any;
@@ -93,6 +101,10 @@ where
             .depth_limit(1);
         // Serialising a plain params struct cannot fail (no maps with non-string keys).
         ron::ser::to_string_pretty(self, cfg).unwrap_or_else(|e| format!("/* {e} */ ()"))
+    }
+    fn to_json(&self) -> serde_json::Value {
+        // Params hold finite numbers, strings, arrays and enums: always representable.
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
     }
     fn clone_box(&self) -> Box<dyn Params> {
         Box::new(self.clone())
@@ -210,6 +222,10 @@ pub trait Module: Send + Sync {
     /// unknown fields are errors).
     fn parse_params(&self, text: &str) -> Result<Box<dyn Params>, ron::error::SpannedError>;
     fn param_docs(&self) -> Vec<ParamDoc>;
+    fn param_meta(&self) -> Vec<ParamMeta>;
+    /// Parses params from their JSON form (see [`Params::to_json`]); missing fields take
+    /// defaults. Does not validate.
+    fn params_from_json(&self, value: serde_json::Value) -> Result<Box<dyn Params>, String>;
     /// Rewrites params saved by an older `type_version` into the current schema.
     fn migrate(&self, from_version: u32, text: &str) -> Result<String, String>;
     fn run(
@@ -282,6 +298,13 @@ impl<M: NodeModule> Module for Typed<M> {
     }
     fn param_docs(&self) -> Vec<ParamDoc> {
         <M::Params as ParamRules>::docs()
+    }
+    fn param_meta(&self) -> Vec<ParamMeta> {
+        <M::Params as ParamRules>::meta()
+    }
+    fn params_from_json(&self, value: serde_json::Value) -> Result<Box<dyn Params>, String> {
+        let p: M::Params = serde_json::from_value(value).map_err(|e| e.to_string())?;
+        Ok(Box::new(p))
     }
     fn migrate(&self, from_version: u32, text: &str) -> Result<String, String> {
         M::migrate(from_version, text)

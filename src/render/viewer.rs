@@ -107,6 +107,25 @@ pub fn render_scene(
     })
 }
 
+/// Renders `items` into a new `width × height` [`COLOR_FORMAT`] texture that stays on the GPU
+/// (usable as `TEXTURE_BINDING` and `COPY_SRC`): the GUI shows it directly, headless runs read
+/// it back with [`render_scene`]. GPU errors come back as `Err`.
+pub fn render_scene_texture(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Result<wgpu::Texture, String> {
+    ctx.guarded("rendering", || {
+        let (enc, color) = encode_scene(ctx, items, camera, width, height, background)?;
+        ctx.queue.submit([enc.finish()]);
+        ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
+        Ok(color)
+    })
+}
+
 fn render_scene_unguarded(
     ctx: &RenderContext,
     items: &[Arc<Renderable>],
@@ -115,6 +134,21 @@ fn render_scene_unguarded(
     height: u32,
     background: [f32; 3],
 ) -> Result<Image, String> {
+    let (enc, color) = encode_scene(ctx, items, camera, width, height, background)?;
+    let image = read_back(ctx, enc, &color, width, height)?;
+    ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
+    Ok(image)
+}
+
+/// Records the scene's passes into a new colour target; the caller submits.
+fn encode_scene(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Result<(wgpu::CommandEncoder, wgpu::Texture), String> {
     let max = ctx.limits.max_texture_dimension_2d;
     if width == 0 || height == 0 || width > max || height > max {
         return Err(format!(
@@ -150,7 +184,9 @@ fn render_scene_unguarded(
     };
     let color = target(
         COLOR_FORMAT,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::TEXTURE_BINDING,
     );
     let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
     let color_view = color.create_view(&Default::default());
@@ -205,9 +241,7 @@ fn render_scene_unguarded(
             }
         }
     }
-    let image = read_back(ctx, enc, &color, width, height)?;
-    ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
-    Ok(image)
+    Ok((enc, color))
 }
 
 fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Result<Draw, String> {
