@@ -44,6 +44,7 @@ pub struct SurfaceRenderable {
 pub enum Renderable {
     Slice(SliceRenderable),
     Surface(SurfaceRenderable),
+    Volume(VolumeRenderable),
 }
 
 impl Renderable {
@@ -72,6 +73,107 @@ impl Renderable {
                 .mesh
                 .bounds()
                 .map(|(lo, hi)| (lo.map(|v| v as f64), hi.map(|v| v as f64))),
+            Renderable::Volume(v) => Some(v.field.bounds()),
         }
     }
+}
+
+/// What a volume ray computes (the `mode` of `volume.render`).
+///
+/// Every mode looks at the same ray segment: from the near plane or the box entry, whichever
+/// is later, to the box exit or the opaque depth, whichever is earlier. The box is the domain
+/// of trilinear reconstruction (voxel centres `0 … dims − 1` mapped to world by the field's
+/// origin, spacing and orientation; an axis of one voxel spans `−½ … ½` so a single layer is
+/// visible). NaN samples classify as the bottom of the transfer function's range (as slices
+/// do) and are ignored by `Mip`, `MinIp` and `Average`; no NaN or Inf reaches the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum VolumeMode {
+    /// Emission–absorption (thesis eq. 3.7): `I = ∫ T(s) κ(s) c(s) ds + T(L)·behind`, with
+    /// `T(s) = exp(−∫₀ˢ κ)`, colour `c` and extinction `κ = −ln(1 − α) / unit_length` from the
+    /// transfer function at the reconstructed value (α = opacity per unit length).
+    #[default]
+    Emission,
+    /// Maximum intensity projection: `v = max f` over the segment; the pixel is
+    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight.
+    Mip,
+    /// Minimum intensity projection: as `Mip` with `v = min f`.
+    MinIp,
+    /// Average intensity (X-ray-like): `v = (1/L) ∫ f ds`, composited like `Mip`.
+    Average,
+    /// First hit of the isosurface `f = iso_value`: the first point where `f − iso` changes
+    /// sign from its value at the segment start, shaded opaque with the transfer function's
+    /// colour at `iso_value` (Blinn–Phong on the gradient, the mesh shader's formula).
+    Isosurface,
+}
+
+/// Where the transfer function is applied (the `classification` of `volume.render`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Classification {
+    /// Reconstruct the value trilinearly, then classify (the correct order).
+    #[default]
+    Post,
+    /// Classify the 8 voxels, then interpolate colour and opacity (shown for its aliasing).
+    Pre,
+    /// Pre-integrated (Engel et al. 2001): a table of the exact segment colour and opacity for
+    /// a value varying linearly from front to back sample, for the current step.
+    PreIntegrated,
+}
+
+/// How a ray chooses its sample positions.
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Sampling {
+    /// A fixed step of `step` voxels (of the finest spacing).
+    #[default]
+    Fixed,
+    /// Intervals chosen by a local error criterion: refine where the classified integrand
+    /// changes fast, stride where it does not; `tolerance` is the allowed error per ray.
+    Adaptive { tolerance: f64 },
+}
+
+/// Render settings of a volume (the params of `volume.render` that reach the renderer).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VolumeStyle {
+    pub mode: VolumeMode,
+    /// Sample distance in voxels of the finest spacing (world step = `step · min(spacing)`).
+    pub step: f64,
+    /// Early ray termination once the accumulated opacity reaches this (1 = never).
+    pub early_termination: f64,
+    pub classification: Classification,
+    pub sampling: Sampling,
+    /// Jump over blocks that the transfer function makes fully transparent.
+    pub skipping: bool,
+    /// Blinn–Phong on the normalised gradient (emission–absorption and isosurface modes).
+    pub shading: bool,
+    /// Deterministic per-pixel offset of the ray start in `[0, step)`.
+    pub jitter: bool,
+    /// Precision of the compositing accumulator: 32 (f32), 16 (half) or 8 (unorm8) bits.
+    pub blend_bits: u32,
+    /// The isovalue of `VolumeMode::Isosurface`, in field units.
+    pub iso_value: f64,
+}
+
+impl Default for VolumeStyle {
+    fn default() -> Self {
+        VolumeStyle {
+            mode: VolumeMode::Emission,
+            step: 1.0,
+            early_termination: 0.99,
+            classification: Classification::Post,
+            sampling: Sampling::Fixed,
+            skipping: true,
+            shading: false,
+            jitter: false,
+            blend_bits: 32,
+            iso_value: 0.5,
+        }
+    }
+}
+
+/// A field rendered by ray casting through its transfer function.
+#[derive(Clone, Debug)]
+pub struct VolumeRenderable {
+    pub field: Arc<ScalarField>,
+    pub transfer: Arc<TransferFunction>,
+    pub style: VolumeStyle,
 }

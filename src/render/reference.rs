@@ -56,6 +56,7 @@ pub fn render_reference(
                 }
             }
             Renderable::Surface(s) => raster_surface(s, &cam, &mut img, &mut depth),
+            Renderable::Volume(_) => {}
         }
     }
     img

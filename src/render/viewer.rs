@@ -162,6 +162,8 @@ fn encode_scene(
         draws.push(match item.as_ref() {
             Renderable::Slice(s) => prepare_slice(ctx, s, &cam)?,
             Renderable::Surface(s) => prepare_surface(ctx, s, &cam)?,
+            // The raycast pass is being built (issue 7); until then a volume is refused.
+            Renderable::Volume(_) => return Err("volume rendering is not available yet".into()),
         });
     }
 
