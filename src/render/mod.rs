@@ -5,6 +5,7 @@ mod camera;
 mod context;
 mod pipelines;
 mod reference;
+pub mod slicing;
 mod viewer;
 
 pub use camera::*;
