@@ -16,12 +16,15 @@ use crate::render::CameraParams;
     about = "Modular dataflow for 3D scalar fields: readers, filters, slices, height fields, isosurfaces"
 )]
 pub struct Cli {
+    /// Without a command, the node editor opens (the last project, or the quickstart).
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Open a project in the node editor (a window; needs a display).
+    Open { project: PathBuf },
     /// Execute a project headless: one PNG per viewer plus report.json.
     Run {
         project: PathBuf,
@@ -104,7 +107,11 @@ fn status_text(s: &NodeStatus) -> String {
 
 /// Runs the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> i32 {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return editor(None);
+    };
+    match command {
+        Command::Open { project } => editor(Some(project)),
         Command::Run {
             project,
             out,
@@ -115,6 +122,20 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Info { file, json } => info_cmd(&file, json),
         Command::Bench { family, quick, out } => bench_cmd(family, quick, out),
     }
+}
+
+#[cfg(feature = "gui")]
+fn editor(project: Option<PathBuf>) -> i32 {
+    crate::gui::run(project)
+}
+
+#[cfg(not(feature = "gui"))]
+fn editor(_project: Option<PathBuf>) -> i32 {
+    eprintln!(
+        "voxflow: this build has no editor (built without the `gui` feature).\n\
+         Run a project headless: voxflow run PROJECT.ron (see voxflow --help)"
+    );
+    2
 }
 
 fn load(project: &Path) -> Result<Network, i32> {

@@ -9,6 +9,8 @@ extern crate self as voxflow;
 pub mod cli;
 pub mod data;
 pub mod graph;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod plot;
 pub mod project;
 pub mod render;

@@ -8,6 +8,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -59,7 +60,9 @@ pub struct Evaluator {
     status: BTreeMap<NodeId, NodeStatus>,
     next_rev: u64,
     pub gpu: GpuProvider,
-    pub cancel: AtomicBool,
+    /// Set to stop long kernels early; shared so another thread (the editor's UI) can set it
+    /// while this evaluator runs on a worker.
+    pub cancel: Arc<AtomicBool>,
     pub base_dir: std::path::PathBuf,
     /// Where exports with relative paths go (`None`: the project folder).
     pub out_dir: Option<std::path::PathBuf>,
@@ -81,7 +84,7 @@ impl Evaluator {
             status: BTreeMap::new(),
             next_rev: 1,
             gpu,
-            cancel: AtomicBool::new(false),
+            cancel: Arc::new(AtomicBool::new(false)),
             base_dir: std::path::PathBuf::from("."),
             out_dir: None,
             on_progress: None,

@@ -98,6 +98,10 @@ impl Network {
     pub fn registry(&self) -> &Arc<Registry> {
         &self.registry
     }
+    /// The id the next added node will get (the editor records it in its undo step).
+    pub fn next_id(&self) -> NodeId {
+        self.next_id
+    }
     fn module(&self, type_id: &str) -> Result<&Arc<dyn Module>, GraphError> {
         self.registry.get(type_id).ok_or_else(|| {
             GraphError::UnknownType(

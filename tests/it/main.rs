@@ -4,6 +4,8 @@
 mod cli;
 mod common;
 mod evaluator;
+#[cfg(feature = "gui")]
+mod gui;
 mod projects;
 mod shaders;
 mod stress;

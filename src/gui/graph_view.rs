@@ -1,0 +1,534 @@
+//! The node-graph view: the one file that knows egui-snarl. The [`Network`] is the model;
+//! the snarl widget is rebuilt from it each frame (nodes added/removed, positions and wires
+//! copied), and what the user does in the widget comes back as [`ViewAction`]s that the app
+//! turns into undoable edits. Replacing the widget means replacing this file.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use egui::emath::TSTransform;
+use egui::{Color32, Pos2, Rect, Ui};
+use egui_snarl::ui::{PinInfo, SnarlStyle, SnarlViewer, SnarlWidget};
+use egui_snarl::{InPin, InPinId, OutPin, OutPinId, Snarl};
+
+use super::commands::{Edit, Gesture};
+use crate::graph::{Link, Network, NodeId, NodeStats, NodeStatus, PortType};
+
+/// What the user did in the graph view.
+#[derive(Debug)]
+pub enum ViewAction {
+    /// An edit to apply (and record) — a move carries the move gesture.
+    Edit(Edit, Option<Gesture>),
+    /// A wire was dropped on an input: connect (replacing a single input's old link).
+    Connect(Link),
+    /// Add a node of this type at a graph position.
+    Add(String, [f32; 2]),
+    /// Delete these nodes.
+    Delete(Vec<NodeId>),
+    /// Copy these nodes.
+    Copy(Vec<NodeId>),
+}
+
+/// Run state of a node, as the view shows it.
+#[derive(Clone, Debug, Default)]
+pub struct NodeBadge {
+    pub status: Option<NodeStatus>,
+    /// Queued or running in the in-flight evaluation, with its progress when reported.
+    pub running: Option<Option<f32>>,
+    pub stats: NodeStats,
+}
+
+/// Colour of a port type (pins and wires).
+pub fn port_color(t: PortType) -> Color32 {
+    match t {
+        PortType::Field => Color32::from_rgb(90, 170, 255),
+        PortType::Colormap => Color32::from_rgb(240, 180, 60),
+        PortType::Mesh => Color32::from_rgb(120, 220, 120),
+        PortType::Scene => Color32::from_rgb(220, 110, 220),
+        PortType::Image => Color32::from_rgb(230, 230, 230),
+    }
+}
+
+/// A node's ports: the module's when it is known, else the port names its links use (a
+/// placeholder of an unknown module type keeps its links).
+fn ports(net: &Network, id: NodeId, output: bool) -> Vec<(String, Option<PortType>)> {
+    let Some(node) = net.node(id) else {
+        return vec![];
+    };
+    if let Some(m) = net.registry().get(&node.type_id) {
+        let info = m.info();
+        let list = if output { &info.outputs } else { &info.inputs };
+        return list
+            .iter()
+            .map(|p| (p.name.to_string(), Some(p.ty)))
+            .collect();
+    }
+    let names: BTreeSet<String> = net
+        .links()
+        .filter_map(|l| {
+            if output && l.from.0 == id {
+                Some(l.from.1.clone())
+            } else if !output && l.to.0 == id {
+                Some(l.to.1.clone())
+            } else {
+                None
+            }
+        })
+        .collect();
+    names.into_iter().map(|n| (n, None)).collect()
+}
+
+/// The graph view's state across frames.
+pub struct GraphView {
+    snarl: Snarl<NodeId>,
+    ids: BTreeMap<NodeId, egui_snarl::NodeId>,
+    rects: BTreeMap<NodeId, Rect>,
+    frame_all: bool,
+    /// The snarl positions written last frame (to tell a drag from a model change).
+    last_pos: BTreeMap<NodeId, [f32; 2]>,
+    dragging: bool,
+    widget: SnarlWidget,
+}
+
+impl Default for GraphView {
+    fn default() -> Self {
+        GraphView::new()
+    }
+}
+
+impl GraphView {
+    pub fn new() -> Self {
+        let style = SnarlStyle {
+            collapsible: Some(false),
+            ..SnarlStyle::new()
+        };
+        GraphView {
+            snarl: Snarl::new(),
+            ids: BTreeMap::new(),
+            rects: BTreeMap::new(),
+            frame_all: true,
+            last_pos: BTreeMap::new(),
+            dragging: false,
+            widget: SnarlWidget::new().id_salt("voxflow-graph").style(style),
+        }
+    }
+
+    /// Frames every node on the next frame (F, or after opening a project).
+    pub fn request_frame_all(&mut self) {
+        self.frame_all = true;
+    }
+
+    /// Forgets everything (a different network was opened).
+    pub fn reset(&mut self) {
+        *self = GraphView::new();
+    }
+
+    fn sync(&mut self, net: &Network) {
+        // Nodes.
+        let gone: Vec<NodeId> = self
+            .ids
+            .keys()
+            .copied()
+            .filter(|id| net.node(*id).is_none())
+            .collect();
+        for id in gone {
+            if let Some(s) = self.ids.remove(&id) {
+                self.snarl.remove_node(s);
+            }
+            self.rects.remove(&id);
+            self.last_pos.remove(&id);
+        }
+        for n in net.nodes() {
+            let pos = Pos2::new(n.pos[0], n.pos[1]);
+            match self.ids.get(&n.id) {
+                Some(&s) => {
+                    if let Some(info) = self.snarl.get_node_info_mut(s) {
+                        info.pos = pos;
+                    }
+                }
+                None => {
+                    let s = self.snarl.insert_node(pos, n.id);
+                    self.ids.insert(n.id, s);
+                }
+            }
+            self.last_pos.insert(n.id, n.pos);
+        }
+        // Wires: exactly the network's links.
+        let mut want = BTreeSet::new();
+        for l in net.links() {
+            let (Some(&a), Some(&b)) = (self.ids.get(&l.from.0), self.ids.get(&l.to.0)) else {
+                continue;
+            };
+            let out = ports(net, l.from.0, true)
+                .iter()
+                .position(|(p, _)| *p == l.from.1);
+            let inp = ports(net, l.to.0, false)
+                .iter()
+                .position(|(p, _)| *p == l.to.1);
+            if let (Some(o), Some(i)) = (out, inp) {
+                want.insert((OutPinId { node: a, output: o }, InPinId { node: b, input: i }));
+            }
+        }
+        let have: BTreeSet<(OutPinId, InPinId)> = self.snarl.wires().collect();
+        for (o, i) in have.difference(&want) {
+            self.snarl.disconnect(*o, *i);
+        }
+        for (o, i) in want.difference(&have) {
+            self.snarl.connect(*o, *i);
+        }
+    }
+
+    /// Nodes selected in the view.
+    pub fn selected(&self, ui: &Ui) -> Vec<NodeId> {
+        self.widget
+            .get_selected_nodes(ui)
+            .into_iter()
+            .filter_map(|s| self.snarl.get_node(s).copied())
+            .collect()
+    }
+
+    /// Shows the graph; returns what the user did.
+    pub fn show(
+        &mut self,
+        ui: &mut Ui,
+        net: &Network,
+        badges: &BTreeMap<NodeId, NodeBadge>,
+    ) -> Vec<ViewAction> {
+        self.sync(net);
+        let rect = ui.available_rect_before_wrap();
+        let mut viewer = Viewer {
+            net,
+            badges,
+            actions: Vec::new(),
+            rects: &mut self.rects,
+            frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
+            positions: BTreeMap::new(),
+        };
+        self.widget.show(&mut self.snarl, &mut viewer, ui);
+        let mut actions = viewer.actions;
+        // Positions the widget changed are a drag: one move edit per frame, one undo step
+        // per drag (the app ends the gesture on release).
+        let mut moves = Vec::new();
+        for (&id, &s) in &self.ids {
+            let Some(info) = self.snarl.get_node_info(s) else {
+                continue;
+            };
+            let now = [info.pos.x, info.pos.y];
+            if let Some(&before) = self.last_pos.get(&id) {
+                if before != now {
+                    moves.push(Edit::Move {
+                        id,
+                        before,
+                        after: now,
+                    });
+                }
+            }
+        }
+        if !moves.is_empty() {
+            self.dragging = true;
+            let edit = if moves.len() == 1 {
+                moves.pop().unwrap_or(Edit::Batch(vec![]))
+            } else {
+                Edit::Batch(moves)
+            };
+            actions.push(ViewAction::Edit(edit, Some(Gesture::Move)));
+        }
+        if self.rects.is_empty() && net.nodes().next().is_some() {
+            // First frame: node sizes unknown until drawn; frame again next frame.
+            self.frame_all = true;
+        }
+        actions
+    }
+
+    /// Whether a node drag was seen since the last call (the app ends the gesture).
+    pub fn take_dragging(&mut self) -> bool {
+        std::mem::take(&mut self.dragging)
+    }
+}
+
+struct Viewer<'a> {
+    net: &'a Network,
+    badges: &'a BTreeMap<NodeId, NodeBadge>,
+    actions: Vec<ViewAction>,
+    rects: &'a mut BTreeMap<NodeId, Rect>,
+    frame_all: Option<Rect>,
+    positions: BTreeMap<NodeId, Pos2>,
+}
+
+impl Viewer<'_> {
+    fn port(&self, snarl: &Snarl<NodeId>, node: egui_snarl::NodeId, i: usize, output: bool) -> Option<(NodeId, String, Option<PortType>)> {
+        let id = *snarl.get_node(node)?;
+        let (name, ty) = ports(self.net, id, output).get(i).cloned()?;
+        Some((id, name, ty))
+    }
+}
+
+fn status_line(b: Option<&NodeBadge>) -> (String, Color32) {
+    let Some(b) = b else {
+        return ("not run".into(), Color32::GRAY);
+    };
+    if let Some(p) = b.running {
+        return match p {
+            Some(f) => (format!("running {:.0} %", f * 100.0), Color32::LIGHT_BLUE),
+            None => ("queued".into(), Color32::LIGHT_BLUE),
+        };
+    }
+    match &b.status {
+        Some(NodeStatus::Ready) => (
+            format!("ready · {:.1} ms", b.stats.last_ms),
+            Color32::from_rgb(120, 210, 120),
+        ),
+        Some(NodeStatus::Failed(e)) => (format!("failed: {e}"), Color32::from_rgb(255, 110, 100)),
+        Some(NodeStatus::Blocked(e)) => (format!("blocked: {e}"), Color32::from_rgb(230, 180, 80)),
+        Some(NodeStatus::NotNeeded) | None => ("idle (feeds no viewer)".into(), Color32::GRAY),
+    }
+}
+
+impl SnarlViewer<NodeId> for Viewer<'_> {
+    fn title(&mut self, node: &NodeId) -> String {
+        self.net
+            .node(*node)
+            .map_or_else(|| format!("#{node}"), |n| n.name.clone())
+    }
+
+    fn show_header(
+        &mut self,
+        node: egui_snarl::NodeId,
+        _inputs: &[InPin],
+        _outputs: &[OutPin],
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) {
+        let id = snarl[node];
+        let Some(n) = self.net.node(id) else {
+            return;
+        };
+        ui.vertical(|ui| {
+            ui.strong(&n.name);
+            let known = self.net.registry().get(&n.type_id).is_some();
+            let t = if known {
+                n.type_id.clone()
+            } else {
+                format!("{} (unknown type: kept as is)", n.type_id)
+            };
+            ui.small(t);
+        });
+    }
+
+    fn inputs(&mut self, node: &NodeId) -> usize {
+        ports(self.net, *node, false).len()
+    }
+
+    fn outputs(&mut self, node: &NodeId) -> usize {
+        ports(self.net, *node, true).len()
+    }
+
+    fn show_input(&mut self, pin: &InPin, ui: &mut Ui, snarl: &mut Snarl<NodeId>) -> impl egui_snarl::ui::SnarlPin + 'static {
+        match self.port(snarl, pin.id.node, pin.id.input, false) {
+            Some((_, name, ty)) => {
+                ui.label(&name);
+                let c = ty.map_or(Color32::GRAY, port_color);
+                PinInfo::circle().with_fill(c).with_wire_color(c)
+            }
+            None => PinInfo::circle(),
+        }
+    }
+
+    fn show_output(&mut self, pin: &OutPin, ui: &mut Ui, snarl: &mut Snarl<NodeId>) -> impl egui_snarl::ui::SnarlPin + 'static {
+        match self.port(snarl, pin.id.node, pin.id.output, true) {
+            Some((_, name, ty)) => {
+                ui.label(&name);
+                let c = ty.map_or(Color32::GRAY, port_color);
+                PinInfo::circle().with_fill(c).with_wire_color(c)
+            }
+            None => PinInfo::circle(),
+        }
+    }
+
+    fn has_footer(&mut self, _node: &NodeId) -> bool {
+        true
+    }
+
+    fn show_footer(
+        &mut self,
+        node: egui_snarl::NodeId,
+        _inputs: &[InPin],
+        _outputs: &[OutPin],
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) {
+        let id = snarl[node];
+        let badge = self.badges.get(&id);
+        let (text, color) = status_line(badge);
+        ui.set_max_width(220.0);
+        if let Some(Some(f)) = badge.and_then(|b| b.running) {
+            ui.add(egui::ProgressBar::new(f).desired_width(160.0));
+        }
+        ui.add(egui::Label::new(egui::RichText::new(text).color(color).small()).wrap());
+    }
+
+    fn final_node_rect(
+        &mut self,
+        node: egui_snarl::NodeId,
+        rect: Rect,
+        _ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) {
+        if let Some(&id) = snarl.get_node(node) {
+            self.rects.insert(id, rect);
+            if let Some(info) = snarl.get_node_info(node) {
+                self.positions.insert(id, info.pos);
+            }
+        }
+    }
+
+    fn has_on_hover_popup(&mut self, _node: &NodeId) -> bool {
+        true
+    }
+
+    fn show_on_hover_popup(
+        &mut self,
+        node: egui_snarl::NodeId,
+        _inputs: &[InPin],
+        _outputs: &[OutPin],
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) {
+        let id = snarl[node];
+        let s = self.badges.get(&id).map(|b| b.stats.clone()).unwrap_or_default();
+        ui.label(format!(
+            "node {id}\nruns: {}\ncache hits: {}\nlast run: {:.1} ms\ntotal: {:.1} ms",
+            s.runs, s.cache_hits, s.last_ms, s.ms
+        ));
+        if let Some(doc) = self
+            .net
+            .node(id)
+            .and_then(|n| self.net.registry().get(&n.type_id))
+            .map(|m| m.info().doc)
+        {
+            ui.small(doc);
+        }
+    }
+
+    fn connect(&mut self, from: &OutPin, to: &InPin, snarl: &mut Snarl<NodeId>) {
+        let (Some((a, ap, _)), Some((b, bp, _))) = (
+            self.port(snarl, from.id.node, from.id.output, true),
+            self.port(snarl, to.id.node, to.id.input, false),
+        ) else {
+            return;
+        };
+        self.actions.push(ViewAction::Connect(Link {
+            from: (a, ap),
+            to: (b, bp),
+        }));
+    }
+
+    fn disconnect(&mut self, from: &OutPin, to: &InPin, snarl: &mut Snarl<NodeId>) {
+        let (Some((a, ap, _)), Some((b, bp, _))) = (
+            self.port(snarl, from.id.node, from.id.output, true),
+            self.port(snarl, to.id.node, to.id.input, false),
+        ) else {
+            return;
+        };
+        self.actions.push(ViewAction::Edit(
+            Edit::Disconnect(Link {
+                from: (a, ap),
+                to: (b, bp),
+            }),
+            None,
+        ));
+    }
+
+    fn drop_inputs(&mut self, pin: &InPin, snarl: &mut Snarl<NodeId>) {
+        let Some((b, bp, _)) = self.port(snarl, pin.id.node, pin.id.input, false) else {
+            return;
+        };
+        let edits: Vec<Edit> = self
+            .net
+            .links_into(b, &bp)
+            .cloned()
+            .map(Edit::Disconnect)
+            .collect();
+        if !edits.is_empty() {
+            self.actions.push(ViewAction::Edit(Edit::Batch(edits), None));
+        }
+    }
+
+    fn drop_outputs(&mut self, pin: &OutPin, snarl: &mut Snarl<NodeId>) {
+        let Some((a, ap, _)) = self.port(snarl, pin.id.node, pin.id.output, true) else {
+            return;
+        };
+        let edits: Vec<Edit> = self
+            .net
+            .links()
+            .filter(|l| l.from.0 == a && l.from.1 == ap)
+            .cloned()
+            .map(Edit::Disconnect)
+            .collect();
+        if !edits.is_empty() {
+            self.actions.push(ViewAction::Edit(Edit::Batch(edits), None));
+        }
+    }
+
+    fn has_graph_menu(&mut self, _pos: Pos2, _snarl: &mut Snarl<NodeId>) -> bool {
+        true
+    }
+
+    fn show_graph_menu(&mut self, pos: Pos2, ui: &mut Ui, _snarl: &mut Snarl<NodeId>) {
+        ui.label("Add node");
+        if let Some(t) = super::palette::menu(ui, self.net.registry()) {
+            self.actions.push(ViewAction::Add(t, [pos.x, pos.y]));
+            ui.close();
+        }
+    }
+
+    fn has_node_menu(&mut self, _node: &NodeId) -> bool {
+        true
+    }
+
+    fn show_node_menu(
+        &mut self,
+        node: egui_snarl::NodeId,
+        _inputs: &[InPin],
+        _outputs: &[OutPin],
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) {
+        let id = snarl[node];
+        if ui.button("Copy").clicked() {
+            self.actions.push(ViewAction::Copy(vec![id]));
+            ui.close();
+        }
+        if ui.button("Delete node").clicked() {
+            self.actions.push(ViewAction::Delete(vec![id]));
+            ui.close();
+        }
+    }
+
+    fn current_transform(&mut self, to_global: &mut TSTransform, _snarl: &mut Snarl<NodeId>) {
+        let Some(view) = self.frame_all.take() else {
+            return;
+        };
+        let mut bb = Rect::NOTHING;
+        for n in self.net.nodes() {
+            let r = self
+                .rects
+                .get(&n.id)
+                .map(|r| {
+                    // Rects are in graph space; anchor them at the model position.
+                    Rect::from_min_size(Pos2::new(n.pos[0], n.pos[1]), r.size())
+                })
+                .unwrap_or_else(|| {
+                    Rect::from_min_size(Pos2::new(n.pos[0], n.pos[1]), egui::vec2(180.0, 110.0))
+                });
+            bb = bb.union(r);
+        }
+        if !bb.is_finite() || bb.width() <= 0.0 {
+            return;
+        }
+        let bb = bb.expand(30.0);
+        let s = (view.width() / bb.width())
+            .min(view.height() / bb.height())
+            .clamp(0.2, 1.5);
+        *to_global = TSTransform::new(view.center().to_vec2() - bb.center().to_vec2() * s, s);
+    }
+}

@@ -1,0 +1,416 @@
+//! The inspector: widgets for a node's params, generated from the module's typed metadata
+//! ([`ParamMeta`]) and, for fields without metadata, from the JSON type of the value.
+//!
+//! Editing works on the params' JSON form: change the value at a path, parse it back with
+//! [`Module::params_from_json`], validate; invalid values are shown with the validation error
+//! and not applied.
+
+use std::collections::BTreeSet;
+
+use egui::Ui;
+use serde_json::Value as J;
+
+use crate::graph::meta::{json_get, json_get_mut};
+use crate::graph::{Module, ParamKind, ParamMeta, Params};
+
+/// A request from the inspector to open a file dialog for the param at `path`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathRequest {
+    pub path: String,
+    pub extensions: Vec<&'static str>,
+    pub save: bool,
+    pub folder: bool,
+}
+
+/// What the inspector produced this frame.
+#[derive(Default)]
+pub struct ParamsOutcome {
+    /// New, valid params and the path of the param that changed.
+    pub changed: Option<(Box<dyn Params>, String)>,
+    /// The user changed a value that does not parse or validate: the message.
+    pub invalid: Option<String>,
+    /// A file dialog was asked for.
+    pub browse: Option<PathRequest>,
+    /// A custom editor was asked for (e.g. `"transfer_function"`).
+    pub custom: Option<&'static str>,
+}
+
+fn num(v: &J) -> f64 {
+    v.as_f64().unwrap_or(0.0)
+}
+
+fn set_num(v: &mut J, x: f64, integer: bool) {
+    *v = if integer {
+        J::from(x.round() as i64)
+    } else {
+        serde_json::Number::from_f64(x).map_or(J::Null, J::Number)
+    };
+}
+
+/// Shows one number editor; returns whether it changed.
+fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
+    let (min, max, step, unit, integer, log) = match kind {
+        ParamKind::Number {
+            min,
+            max,
+            step,
+            unit,
+            integer,
+            log,
+        } => (*min, *max, *step, *unit, *integer, *log),
+        _ => (f64::NEG_INFINITY, f64::INFINITY, 0.0, "", v.is_i64() || v.is_u64(), false),
+    };
+    let mut x = num(v);
+    let finite = min.is_finite() && max.is_finite();
+    let resp = if finite {
+        let mut s = egui::Slider::new(&mut x, min..=max).logarithmic(log).text(unit);
+        if integer {
+            s = s.integer();
+        } else if step > 0.0 {
+            s = s.step_by(step);
+        }
+        ui.add(s)
+    } else {
+        let speed = if step > 0.0 {
+            step
+        } else {
+            (x.abs() * 0.01).max(0.01)
+        };
+        let mut d = egui::DragValue::new(&mut x).speed(speed).range(min..=max);
+        if !unit.is_empty() {
+            d = d.suffix(format!(" {unit}"));
+        }
+        if integer {
+            d = d.fixed_decimals(0);
+        }
+        ui.add(d)
+    };
+    let resp = resp.on_hover_text(label);
+    if resp.changed() {
+        set_num(v, x, integer);
+        true
+    } else {
+        false
+    }
+}
+
+/// Widget for a value of a known kind. Returns whether the value changed.
+fn kind_ui(
+    ui: &mut Ui,
+    meta: &ParamMeta,
+    kind: &ParamKind,
+    v: &mut J,
+    out: &mut ParamsOutcome,
+) -> bool {
+    let id = ui.id().with(meta.path);
+    match kind {
+        ParamKind::Number { .. } => number_ui(ui, v, kind, meta.label),
+        ParamKind::Vector {
+            len,
+            min,
+            max,
+            step,
+            unit,
+            integer,
+        } => {
+            let mut changed = false;
+            let Some(arr) = v.as_array_mut() else {
+                ui.label(format!("{v}"));
+                return false;
+            };
+            ui.horizontal(|ui| {
+                for (i, e) in arr.iter_mut().enumerate().take(*len) {
+                    let k = ParamKind::Number {
+                        min: *min,
+                        max: *max,
+                        step: *step,
+                        unit: if i + 1 == *len { unit } else { "" },
+                        integer: *integer,
+                        log: false,
+                    };
+                    // Vectors use drag values (sliders are too wide side by side).
+                    let mut x = num(e);
+                    let speed = if *step > 0.0 { *step } else { (x.abs() * 0.01).max(0.01) };
+                    let r = ui.add(
+                        egui::DragValue::new(&mut x)
+                            .speed(speed)
+                            .range(*min..=*max)
+                            .fixed_decimals(if *integer { 0 } else { 3 }),
+                    );
+                    let _ = k;
+                    if r.changed() {
+                        set_num(e, x, *integer);
+                        changed = true;
+                    }
+                }
+            });
+            changed
+        }
+        ParamKind::Bool => {
+            let mut b = v.as_bool().unwrap_or(false);
+            if ui.checkbox(&mut b, meta.label).changed() {
+                *v = J::Bool(b);
+                true
+            } else {
+                false
+            }
+        }
+        ParamKind::Choice { variants } => {
+            let cur = v.as_str().unwrap_or("").to_string();
+            let mut changed = false;
+            egui::ComboBox::from_id_salt(id)
+                .selected_text(&cur)
+                .show_ui(ui, |ui| {
+                    for var in variants {
+                        if ui.selectable_label(cur == *var, *var).clicked() && cur != *var {
+                            *v = J::String(var.to_string());
+                            changed = true;
+                        }
+                    }
+                });
+            changed
+        }
+        ParamKind::Variant { variants, defaults } => {
+            let cur = match v {
+                J::String(s) => s.clone(),
+                J::Object(m) => m.keys().next().cloned().unwrap_or_default(),
+                _ => String::new(),
+            };
+            let mut changed = false;
+            egui::ComboBox::from_id_salt(id)
+                .selected_text(&cur)
+                .show_ui(ui, |ui| {
+                    for (i, var) in variants.iter().enumerate() {
+                        if ui.selectable_label(cur == *var, *var).clicked() && cur != *var {
+                            let d = defaults
+                                .get(i)
+                                .and_then(|t| serde_json::from_str(t).ok())
+                                .unwrap_or_else(|| J::String(var.to_string()));
+                            *v = d;
+                            changed = true;
+                        }
+                    }
+                });
+            changed
+        }
+        ParamKind::Color => {
+            let mut rgb = [0.0f32; 3];
+            if let Some(a) = v.as_array() {
+                for (c, x) in rgb.iter_mut().zip(a) {
+                    *c = num(x) as f32;
+                }
+            }
+            // The renderers write these values straight into the 8-bit image, which the
+            // screen shows as sRGB: edit them as such, so the picked colour is what appears.
+            let mut c3 = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+            if ui.color_edit_button_srgb(&mut c3).changed() {
+                let f = c3.map(|c| f64::from(c) / 255.0);
+                *v = serde_json::json!(f);
+                true
+            } else {
+                false
+            }
+        }
+        ParamKind::Text => text_ui(ui, v),
+        ParamKind::Path {
+            extensions,
+            save,
+            folder,
+        } => {
+            let mut changed = false;
+            ui.horizontal(|ui| {
+                changed = text_ui(ui, v);
+                if ui.button("Browse…").clicked() {
+                    out.browse = Some(PathRequest {
+                        path: meta.path.to_string(),
+                        extensions: extensions.clone(),
+                        save: *save,
+                        folder: *folder,
+                    });
+                }
+            });
+            changed
+        }
+        ParamKind::Optional { inner } => {
+            let mut on = !v.is_null();
+            let mut changed = false;
+            ui.horizontal(|ui| {
+                if ui.checkbox(&mut on, "set").changed() {
+                    *v = if on { default_of(inner) } else { J::Null };
+                    changed = true;
+                }
+                if !v.is_null() {
+                    changed |= kind_ui(ui, meta, inner, v, out);
+                }
+            });
+            changed
+        }
+        ParamKind::Custom { editor } => {
+            if ui.button(format!("Edit {}…", meta.label)).clicked() {
+                out.custom = Some(editor);
+            }
+            false
+        }
+    }
+}
+
+fn default_of(kind: &ParamKind) -> J {
+    match kind {
+        ParamKind::Number { min, .. } => serde_json::json!(if min.is_finite() { *min } else { 0.0 }),
+        ParamKind::Vector { len, min, .. } => {
+            let x = if min.is_finite() { min.max(0.0) } else { 0.0 };
+            J::Array(vec![serde_json::json!(x); *len])
+        }
+        ParamKind::Bool => J::Bool(false),
+        ParamKind::Choice { variants } | ParamKind::Variant { variants, .. } => {
+            J::String(variants.first().map_or(String::new(), |s| s.to_string()))
+        }
+        ParamKind::Color => serde_json::json!([1.0, 1.0, 1.0]),
+        ParamKind::Text | ParamKind::Path { .. } => J::String(String::new()),
+        ParamKind::Optional { .. } | ParamKind::Custom { .. } => J::Null,
+    }
+}
+
+fn text_ui(ui: &mut Ui, v: &mut J) -> bool {
+    let mut s = v.as_str().unwrap_or("").to_string();
+    if ui.text_edit_singleline(&mut s).changed() {
+        *v = J::String(s);
+        true
+    } else {
+        false
+    }
+}
+
+/// A widget for a value without metadata, by its JSON type. Returns whether it changed.
+fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
+    match v {
+        J::Bool(b) => ui.checkbox(b, "").changed(),
+        J::Number(_) => number_ui(ui, v, &ParamKind::Bool, path),
+        J::String(_) => text_ui(ui, v),
+        J::Null => {
+            ui.weak("none");
+            false
+        }
+        J::Array(a) if a.iter().all(J::is_number) && a.len() <= 4 => {
+            let mut changed = false;
+            ui.horizontal(|ui| {
+                for e in a.iter_mut() {
+                    let integer = e.is_i64() || e.is_u64();
+                    let mut x = num(e);
+                    let r = ui.add(
+                        egui::DragValue::new(&mut x)
+                            .speed((x.abs() * 0.01).max(0.01))
+                            .fixed_decimals(if integer { 0 } else { 3 }),
+                    );
+                    if r.changed() {
+                        set_num(e, x, integer);
+                        changed = true;
+                    }
+                }
+            });
+            changed
+        }
+        J::Array(a) => {
+            ui.weak(format!("{} items", a.len()));
+            false
+        }
+        J::Object(m) => {
+            let mut changed = false;
+            ui.vertical(|ui| {
+                for (k, e) in m.iter_mut() {
+                    ui.horizontal(|ui| {
+                        ui.label(k.as_str());
+                        changed |= generic_ui(ui, &format!("{path}.{k}"), e);
+                    });
+                }
+            });
+            changed
+        }
+    }
+}
+
+/// Shows the params of one node; `error` is the last invalid-edit message (shown in red).
+pub fn params_ui(
+    ui: &mut Ui,
+    module: &dyn Module,
+    params: &dyn Params,
+    error: Option<&str>,
+) -> ParamsOutcome {
+    let mut out = ParamsOutcome::default();
+    let original = params.to_json();
+    let mut j = original.clone();
+    let metas = module.param_meta();
+    let mut changed_path: Option<String> = None;
+    let covered: BTreeSet<&str> = metas
+        .iter()
+        .map(|m| m.path.split('.').next().unwrap_or(""))
+        .collect();
+    egui::Grid::new(ui.id().with("params"))
+        .num_columns(2)
+        .striped(true)
+        .show(ui, |ui| {
+            for m in &metas {
+                let Some(v) = json_get_mut(&mut j, m.path) else {
+                    // A field of another enum variant than the current one.
+                    continue;
+                };
+                let depth = m.path.matches('.').count();
+                let label = format!("{}{}", "  ".repeat(depth.saturating_sub(1)), m.label);
+                let l = ui.label(label);
+                if !m.doc.is_empty() {
+                    l.on_hover_text(m.doc);
+                }
+                if kind_ui(ui, m, &m.kind, v, &mut out) {
+                    changed_path = Some(m.path.to_string());
+                }
+                ui.end_row();
+            }
+            if let J::Object(map) = &mut j {
+                for (k, v) in map.iter_mut() {
+                    if covered.contains(k.as_str()) {
+                        continue;
+                    }
+                    ui.label(k.as_str());
+                    if generic_ui(ui, k, v) {
+                        changed_path = Some(k.clone());
+                    }
+                    ui.end_row();
+                }
+            }
+        });
+    if let Some(e) = error {
+        ui.colored_label(egui::Color32::from_rgb(255, 110, 100), e);
+    }
+    if let Some(path) = changed_path {
+        if j != original {
+            match module.params_from_json(j) {
+                Ok(p) => match p.validate() {
+                    Ok(()) => out.changed = Some((p, path)),
+                    Err(e) => out.invalid = Some(e.to_string()),
+                },
+                Err(e) => out.invalid = Some(format!("param `{path}`: {e}")),
+            }
+        }
+    }
+    out
+}
+
+/// Params with the value at `path` replaced (a file dialog's answer), validated.
+pub fn with_value(
+    module: &dyn Module,
+    params: &dyn Params,
+    path: &str,
+    value: J,
+) -> Result<Box<dyn Params>, String> {
+    let mut j = params.to_json();
+    let slot = json_get_mut(&mut j, path).ok_or_else(|| format!("no param `{path}`"))?;
+    *slot = value;
+    let p = module.params_from_json(j)?;
+    p.validate().map_err(|e| e.to_string())?;
+    Ok(p)
+}
+
+/// The value at `path` of a node's params.
+pub fn value_at(params: &dyn Params, path: &str) -> Option<J> {
+    json_get(&params.to_json(), path).cloned()
+}

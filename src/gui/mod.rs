@@ -1,0 +1,1345 @@
+//! The node editor: an eframe application over voxflow's own [`Network`].
+//!
+//! - The network is the model ([`Document`]); the node-graph widget is a view behind
+//!   [`graph_view`]; every change is an undoable [`commands::Edit`].
+//! - Evaluation runs on a [`worker`] thread over a clone of the network tagged with the edit
+//!   generation; the UI never waits for it and sends at most one request per frame.
+//! - Viewers render their scene on eframe's wgpu device into textures egui shows
+//!   ([`viewers`]); camera drags change only the viewer's params.
+//! - The inspector builds its widgets from each module's typed param metadata
+//!   ([`inspector`]); colour maps get a transfer-function editor ([`tf_editor`]).
+
+pub mod commands;
+pub mod config;
+pub mod file_dialog;
+pub mod graph_view;
+pub mod inspector;
+pub mod palette;
+pub mod tf_editor;
+pub mod viewers;
+pub mod worker;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use commands::{Edit, Gesture, History, NodeSnapshot};
+use file_dialog::{Answer, FileDialog, Purpose};
+use graph_view::{GraphView, NodeBadge, ViewAction};
+use viewers::{ViewerGpu, Viewers};
+use worker::{Outcome, Request, Worker};
+
+use crate::graph::{GpuProvider, Link, Network, NodeId, NodeStatus, Registry};
+use crate::modules::color::colormap::ColormapParams;
+use crate::modules::view::viewer::ViewerParams;
+use crate::render::RenderContext;
+
+/// The project shown when none is given: built into the binary so it works from any folder.
+pub const QUICKSTART: &str = include_str!("../../projects/quickstart.ron");
+/// The name the built-in quickstart goes by.
+pub const QUICKSTART_NAME: &str = "quickstart.ron (built in)";
+
+/// How the editor starts.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Project to open; `None`: the last one opened, else the built-in quickstart.
+    pub project: Option<PathBuf>,
+    /// Settings folder (recent files); `None`: no settings are read or written.
+    pub config_dir: Option<PathBuf>,
+    /// Ignore the recent list when no project is given (tests).
+    pub ignore_recent: bool,
+}
+
+/// The open project: the network, its undo history and where it is saved.
+pub struct Document {
+    pub net: Network,
+    pub history: History,
+    /// Where it is saved (`None`: not yet, e.g. the built-in quickstart or a new project).
+    pub path: Option<PathBuf>,
+    /// Folder that relative paths in params resolve against.
+    pub base_dir: PathBuf,
+    /// Name shown in the title.
+    pub name: String,
+}
+
+impl Document {
+    pub fn new(net: Network, path: Option<PathBuf>, name: &str) -> Self {
+        let base_dir = path
+            .as_deref()
+            .and_then(Path::parent)
+            .map(|p| {
+                if p.as_os_str().is_empty() {
+                    PathBuf::from(".")
+                } else {
+                    p.to_path_buf()
+                }
+            })
+            .or_else(|| std::env::current_dir().ok())
+            .unwrap_or_else(|| PathBuf::from("."));
+        Document {
+            net,
+            history: History::new(),
+            path,
+            base_dir,
+            name: name.to_string(),
+        }
+    }
+    pub fn is_dirty(&self) -> bool {
+        self.history.is_dirty()
+    }
+    /// Title of the window: project name, `•` when unsaved.
+    pub fn title(&self) -> String {
+        format!(
+            "{}{} — voxflow",
+            self.name,
+            if self.is_dirty() { " •" } else { "" }
+        )
+    }
+}
+
+/// What to do once unsaved changes are dealt with.
+#[derive(Clone, Debug, PartialEq)]
+enum Pending {
+    New,
+    OpenDialog,
+    Open(PathBuf),
+    Quit,
+}
+
+/// A message in the status bar.
+#[derive(Clone, Debug)]
+pub struct Message {
+    pub text: String,
+    pub error: bool,
+}
+
+/// The eframe application.
+pub struct EditorApp {
+    pub doc: Document,
+    registry: Arc<Registry>,
+    graph: GraphView,
+    pub worker: Worker,
+    gpu: Option<ViewerGpu>,
+    pub viewers: Viewers,
+    /// Last accepted evaluation outcome.
+    pub outcome: Option<Outcome>,
+    /// Generation of the newest request sent.
+    requested: Option<u64>,
+    last_key: Option<EvalKey>,
+    inflight: BTreeSet<NodeId>,
+    pub selected: Option<NodeId>,
+    param_error: Option<(NodeId, String)>,
+    pub message: Option<Message>,
+    /// Error of the last failed open (shown in a window until dismissed).
+    pub load_error: Option<String>,
+    dialog: Option<FileDialog>,
+    confirm: Option<Pending>,
+    clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
+    palette_search: String,
+    recent: Vec<PathBuf>,
+    config_dir: Option<PathBuf>,
+    tf: tf_editor::TfState,
+    run_exports: bool,
+    title_sent: String,
+    /// Where each viewer's image was drawn last frame (points).
+    pub viewer_rects: BTreeMap<NodeId, egui::Rect>,
+    /// Duration of each UI frame in ms (the benchmark reads it).
+    pub frame_ms: Vec<f64>,
+    allow_close: bool,
+}
+
+/// What an evaluation depends on: every node that is not a viewer (params revision), the
+/// links and the folder. Viewer params (camera) are not part of it: they re-render only.
+#[derive(Clone, PartialEq)]
+struct EvalKey {
+    nodes: Vec<(NodeId, u64)>,
+    links: Vec<Link>,
+    targets: Vec<NodeId>,
+    base: PathBuf,
+}
+
+fn is_viewer(net: &Network, id: NodeId) -> bool {
+    net.node(id).is_some_and(|n| n.type_id == "view.viewer")
+}
+
+/// The wgpu setup the editor asks eframe for: the adapter's own limits (large volumes need
+/// more than wgpu's defaults), like headless runs.
+pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
+    with_adapter_limits(egui_wgpu::WgpuSetup::CreateNew(
+        egui_wgpu::WgpuSetupCreateNew::without_display_handle(),
+    ))
+}
+
+/// The same setup asking for the adapter's own limits instead of wgpu's defaults.
+pub fn with_adapter_limits(setup: egui_wgpu::WgpuSetup) -> egui_wgpu::WgpuSetup {
+    match setup {
+        egui_wgpu::WgpuSetup::CreateNew(mut create) => {
+            create.device_descriptor = Arc::new(|adapter: &wgpu::Adapter| wgpu::DeviceDescriptor {
+                label: Some("voxflow editor"),
+                required_limits: adapter.limits(),
+                ..Default::default()
+            });
+            egui_wgpu::WgpuSetup::CreateNew(create)
+        }
+        other => other,
+    }
+}
+
+impl EditorApp {
+    /// Creates the app on eframe's wgpu device (when there is one).
+    pub fn new(cc: &eframe::CreationContext<'_>, opts: Options) -> Self {
+        let registry = Arc::new(Registry::builtin());
+        let gpu = cc.wgpu_render_state.as_ref().map(|rs| ViewerGpu {
+            ctx: Arc::new(RenderContext::from_device(
+                rs.device.clone(),
+                rs.queue.clone(),
+                rs.adapter.get_info(),
+                rs.device.limits(),
+            )),
+            render_state: rs.clone(),
+        });
+        let provider = match &gpu {
+            Some(g) => GpuProvider::with_context(g.ctx.clone()),
+            None => GpuProvider::default(),
+        };
+        let ctx = cc.egui_ctx.clone();
+        let worker = Worker::start(provider, Arc::new(move || ctx.request_repaint()));
+        let recent = config::read_recent(opts.config_dir.as_deref());
+        let quick = crate::project::load_str(QUICKSTART, QUICKSTART_NAME, registry.clone())
+            .unwrap_or_else(|_| Network::new(registry.clone()));
+        let mut app = EditorApp {
+            doc: Document::new(quick, None, QUICKSTART_NAME),
+            registry,
+            graph: GraphView::new(),
+            worker,
+            gpu,
+            viewers: Viewers::default(),
+            outcome: None,
+            requested: None,
+            last_key: None,
+            inflight: BTreeSet::new(),
+            selected: None,
+            param_error: None,
+            message: None,
+            load_error: None,
+            dialog: None,
+            confirm: None,
+            clipboard: vec![],
+            palette_search: String::new(),
+            recent,
+            config_dir: opts.config_dir.clone(),
+            tf: tf_editor::TfState::default(),
+            run_exports: false,
+            title_sent: String::new(),
+            viewer_rects: BTreeMap::new(),
+            frame_ms: vec![],
+            allow_close: false,
+        };
+        let start = opts.project.clone().or_else(|| {
+            if opts.ignore_recent {
+                None
+            } else {
+                app.recent.first().filter(|p| p.exists()).cloned()
+            }
+        });
+        if let Some(p) = start {
+            app.open(&p);
+        }
+        if app.gpu.is_none() {
+            app.message = Some(Message {
+                text: "no wgpu device from eframe: viewers are off".into(),
+                error: true,
+            });
+        }
+        app
+    }
+
+    /// The registry the editor uses.
+    pub fn registry(&self) -> &Arc<Registry> {
+        &self.registry
+    }
+
+    fn say(&mut self, text: impl Into<String>, error: bool) {
+        self.message = Some(Message {
+            text: text.into(),
+            error,
+        });
+    }
+
+    /// Opens a project file; on error the current project stays and the error is shown.
+    pub fn open(&mut self, path: &Path) -> bool {
+        match crate::project::load(path, self.registry.clone()) {
+            Ok(net) => {
+                let name = path
+                    .file_name()
+                    .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+                self.replace_doc(Document::new(net, Some(path.to_path_buf()), &name));
+                config::add_recent(self.config_dir.as_deref(), &mut self.recent, path);
+                self.say(format!("opened {}", path.display()), false);
+                true
+            }
+            Err(e) => {
+                let text = e.to_string();
+                self.load_error = Some(text.clone());
+                self.say(text, true);
+                false
+            }
+        }
+    }
+
+    fn replace_doc(&mut self, doc: Document) {
+        self.doc = doc;
+        self.graph.reset();
+        self.selected = None;
+        self.param_error = None;
+        self.outcome = None;
+        self.last_key = None;
+        self.inflight.clear();
+        self.load_error = None;
+    }
+
+    /// A new, empty project.
+    pub fn new_project(&mut self) {
+        self.replace_doc(Document::new(Network::new(self.registry.clone()), None, "untitled"));
+        self.say("new project", false);
+    }
+
+    /// Saves to `path` (atomic); marks the document saved.
+    pub fn save_as(&mut self, path: &Path) -> bool {
+        let path = if path.extension().is_none() {
+            path.with_extension("ron")
+        } else {
+            path.to_path_buf()
+        };
+        match crate::project::save(&self.doc.net, &path) {
+            Ok(()) => {
+                self.doc.history.mark_saved();
+                self.doc.name = path
+                    .file_name()
+                    .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+                // Relative params keep resolving against the folder the project now lives in.
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    self.doc.base_dir = dir.to_path_buf();
+                }
+                self.doc.path = Some(path.clone());
+                config::add_recent(self.config_dir.as_deref(), &mut self.recent, &path);
+                self.say(format!("saved {}", path.display()), false);
+                true
+            }
+            Err(e) => {
+                self.say(format!("could not save {}: {e}", path.display()), true);
+                false
+            }
+        }
+    }
+
+    /// Save (or Save As when the project has no file yet).
+    pub fn save(&mut self) {
+        match self.doc.path.clone() {
+            Some(p) => {
+                self.save_as(&p);
+            }
+            None => self.open_dialog(Purpose::SaveProject),
+        }
+    }
+
+    fn open_dialog(&mut self, purpose: Purpose) {
+        let start = self
+            .doc
+            .path
+            .clone()
+            .unwrap_or_else(|| self.doc.base_dir.clone());
+        self.dialog = Some(match &purpose {
+            Purpose::OpenProject => {
+                FileDialog::new(purpose, "Open project", &start, &["ron"], false, false)
+            }
+            Purpose::SaveProject => {
+                FileDialog::new(purpose, "Save project as", &start, &["ron"], true, false)
+            }
+            Purpose::Param(..) => return,
+        });
+    }
+
+    /// Applies an edit through the undo history; errors go to the status bar.
+    pub fn apply(&mut self, edit: Edit, gesture: Option<Gesture>) -> bool {
+        match self.doc.history.apply(&mut self.doc.net, edit, gesture) {
+            Ok(()) => true,
+            Err(e) => {
+                self.say(e.to_string(), true);
+                false
+            }
+        }
+    }
+
+    pub fn undo(&mut self) {
+        match self.doc.history.undo(&mut self.doc.net) {
+            Ok(true) => self.say("undone", false),
+            Ok(false) => self.say("nothing to undo", false),
+            Err(e) => self.say(format!("cannot undo: {e}"), true),
+        }
+    }
+
+    pub fn redo(&mut self) {
+        match self.doc.history.redo(&mut self.doc.net) {
+            Ok(true) => self.say("redone", false),
+            Ok(false) => self.say("nothing to redo", false),
+            Err(e) => self.say(format!("cannot redo: {e}"), true),
+        }
+    }
+
+    /// A fresh node name for a module type: `isosurface`, `isosurface 2`, …
+    fn unique_name(&self, type_id: &str) -> String {
+        let base = type_id.rsplit('.').next().unwrap_or(type_id).to_string();
+        if self.doc.net.node_by_name(&base).is_none() {
+            return base;
+        }
+        (2..)
+            .map(|i| format!("{base} {i}"))
+            .find(|n| self.doc.net.node_by_name(n).is_none())
+            .unwrap_or(base)
+    }
+
+    /// Adds a node of `type_id`. Without a position it goes right of the selected node and is
+    /// wired to it (first output that fits one of its inputs), as one undo step.
+    pub fn add_node(&mut self, type_id: &str, pos: Option<[f32; 2]>) -> Option<NodeId> {
+        let module = self.registry.get(type_id)?.clone();
+        let id = self.doc.net.next_id();
+        let sel = self.selected.and_then(|s| self.doc.net.node(s)).map(|n| (n.id, n.pos));
+        let auto = pos.is_none();
+        let pos = pos.unwrap_or_else(|| match sel {
+            Some((_, p)) => [p[0] + 240.0, p[1]],
+            None => {
+                let n = self.doc.net.nodes().count() as f32;
+                [40.0, 40.0 + 100.0 * n]
+            }
+        });
+        let mut edits = vec![Edit::AddNode(NodeSnapshot {
+            id,
+            type_id: type_id.to_string(),
+            name: self.unique_name(type_id),
+            params: module.default_params(),
+            pos,
+        })];
+        if let (Some((src, _)), true) = (sel, auto) {
+            if let Some(link) = self.auto_link(src, id, type_id) {
+                edits.push(Edit::Connect(link));
+            }
+        }
+        let edit = if edits.len() == 1 {
+            edits.remove(0)
+        } else {
+            Edit::Batch(edits)
+        };
+        if self.apply(edit, None) {
+            self.selected = Some(id);
+            Some(id)
+        } else {
+            None
+        }
+    }
+
+    /// The first link from an output of `src` into an input of the new node that types allow.
+    fn auto_link(&self, src: NodeId, new: NodeId, type_id: &str) -> Option<Link> {
+        let src_node = self.doc.net.node(src)?;
+        let outs = &self.registry.get(&src_node.type_id)?.info().outputs;
+        let ins = &self.registry.get(type_id)?.info().inputs;
+        for i in ins {
+            if let Some(o) = outs.iter().find(|o| o.ty == i.ty) {
+                return Some(Link {
+                    from: (src, o.name.to_string()),
+                    to: (new, i.name.to_string()),
+                });
+            }
+        }
+        None
+    }
+
+    /// Connects a link; an input that takes one link has its old link replaced (one step).
+    /// A refused link says why (the network's error) in the status bar and returns it.
+    pub fn connect(&mut self, link: Link) -> Result<(), String> {
+        let single = self
+            .doc
+            .net
+            .port(link.to.0, &link.to.1, false)
+            .map(|p| !p.multi)
+            .unwrap_or(false);
+        let old: Vec<Link> = if single {
+            self.doc
+                .net
+                .links_into(link.to.0, &link.to.1)
+                .filter(|l| **l != link)
+                .cloned()
+                .collect()
+        } else {
+            vec![]
+        };
+        let mut edits: Vec<Edit> = old.into_iter().map(Edit::Disconnect).collect();
+        edits.push(Edit::Connect(link));
+        let edit = if edits.len() == 1 {
+            edits.remove(0)
+        } else {
+            Edit::Batch(edits)
+        };
+        match self.doc.history.apply(&mut self.doc.net, edit, None) {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let text = format!("cannot connect: {e}");
+                self.say(text.clone(), true);
+                Err(text)
+            }
+        }
+    }
+
+    /// Deletes nodes (one undo step).
+    pub fn delete(&mut self, ids: &[NodeId]) {
+        let mut edits = vec![];
+        let mut net = self.doc.net.clone();
+        for &id in ids {
+            if let Some(e) = Edit::remove_node(&net, id) {
+                let _ = e.apply(&mut net);
+                edits.push(e);
+            }
+        }
+        if !edits.is_empty() && self.apply(Edit::Batch(edits), None) {
+            if self.selected.is_some_and(|s| ids.contains(&s)) {
+                self.selected = None;
+            }
+            self.say(format!("deleted {} node(s)", ids.len()), false);
+        }
+    }
+
+    /// Copies nodes and the links among them.
+    pub fn copy(&mut self, ids: &[NodeId]) {
+        let set: BTreeSet<NodeId> = ids.iter().copied().collect();
+        self.clipboard = ids
+            .iter()
+            .filter_map(|&id| {
+                let snap = NodeSnapshot::of(&self.doc.net, id)?;
+                let links = self
+                    .doc
+                    .net
+                    .links()
+                    .filter(|l| l.from.0 == id && set.contains(&l.to.0))
+                    .cloned()
+                    .collect();
+                Some((snap, links))
+            })
+            .collect();
+        self.say(format!("copied {} node(s)", self.clipboard.len()), false);
+    }
+
+    /// Pastes the clipboard with new ids, offset, as one step.
+    pub fn paste(&mut self) {
+        if self.clipboard.is_empty() {
+            return;
+        }
+        let mut next = self.doc.net.next_id();
+        let mut map = BTreeMap::new();
+        let mut edits = vec![];
+        let mut taken: BTreeSet<String> = self.doc.net.nodes().map(|n| n.name.clone()).collect();
+        for (snap, _) in &self.clipboard {
+            map.insert(snap.id, next);
+            let mut name = format!("{} copy", snap.name);
+            let mut k = 2;
+            while taken.contains(&name) {
+                name = format!("{} copy {k}", snap.name);
+                k += 1;
+            }
+            taken.insert(name.clone());
+            edits.push(Edit::AddNode(NodeSnapshot {
+                id: next,
+                name,
+                pos: [snap.pos[0] + 40.0, snap.pos[1] + 40.0],
+                ..snap.clone()
+            }));
+            next += 1;
+        }
+        for (_, links) in &self.clipboard {
+            for l in links {
+                if let (Some(&a), Some(&b)) = (map.get(&l.from.0), map.get(&l.to.0)) {
+                    edits.push(Edit::Connect(Link {
+                        from: (a, l.from.1.clone()),
+                        to: (b, l.to.1.clone()),
+                    }));
+                }
+            }
+        }
+        let n = map.len();
+        if self.apply(Edit::Batch(edits), None) {
+            self.say(format!("pasted {n} node(s)"), false);
+        }
+    }
+
+    /// Sets a node's params (validated) as part of a gesture.
+    pub fn set_params(
+        &mut self,
+        id: NodeId,
+        params: Box<dyn crate::graph::Params>,
+        gesture: Option<Gesture>,
+    ) -> bool {
+        let Some(before) = self.doc.net.node(id).map(|n| n.params.clone()) else {
+            return false;
+        };
+        self.apply(
+            Edit::SetParams {
+                id,
+                before,
+                after: params,
+            },
+            gesture,
+        )
+    }
+
+    fn eval_key(&self, targets: &[NodeId]) -> EvalKey {
+        let net = &self.doc.net;
+        EvalKey {
+            nodes: net
+                .nodes()
+                .filter(|n| n.type_id != "view.viewer")
+                .map(|n| (n.id, n.params_rev()))
+                .collect(),
+            links: net.links().cloned().collect(),
+            targets: targets.to_vec(),
+            base: self.doc.base_dir.clone(),
+        }
+    }
+
+    /// Sends an evaluation request when what evaluation depends on changed (once a frame).
+    fn maybe_request(&mut self) {
+        let net = &self.doc.net;
+        let viewers: Vec<NodeId> = net.nodes().filter(|n| is_viewer(net, n.id)).map(|n| n.id).collect();
+        let mut targets: BTreeSet<NodeId> = BTreeSet::new();
+        for &v in &viewers {
+            targets.extend(net.links_into(v, "scene").map(|l| l.from.0));
+        }
+        let needed: BTreeSet<NodeId> = net.schedule(&targets.iter().copied().collect::<Vec<_>>()).into_iter().collect();
+        let mut colormaps: Vec<NodeId> = net
+            .nodes()
+            .filter(|n| n.type_id == "color.colormap")
+            .filter(|n| needed.contains(&n.id) || self.selected == Some(n.id))
+            .map(|n| n.id)
+            .collect();
+        colormaps.sort_unstable();
+        targets.extend(colormaps.iter().copied());
+        if std::mem::take(&mut self.run_exports) {
+            targets.extend(net.sinks().into_iter().filter(|&s| !is_viewer(net, s)));
+            // An export run is always sent, even when nothing changed.
+            self.last_key = None;
+        }
+        let targets: Vec<NodeId> = targets.into_iter().collect();
+        let key = self.eval_key(&targets);
+        if self.last_key.as_ref() == Some(&key) {
+            return;
+        }
+        let generation = self.doc.history.generation();
+        self.inflight = self.doc.net.schedule(&targets).into_iter().collect();
+        self.worker.request(Request {
+            generation,
+            net: self.doc.net.clone(),
+            targets,
+            viewers,
+            colormaps,
+            base_dir: self.doc.base_dir.clone(),
+        });
+        self.requested = Some(generation);
+        self.last_key = Some(key);
+    }
+
+    fn poll_worker(&mut self) {
+        if let Some(o) = self.worker.poll() {
+            // An outcome of an older snapshot than the newest request is stale: dropped.
+            if Some(o.generation) == self.requested {
+                self.inflight.clear();
+                self.outcome = Some(o);
+            }
+        }
+    }
+
+    fn badges(&self) -> BTreeMap<NodeId, NodeBadge> {
+        let mut m = BTreeMap::new();
+        let progress = self
+            .worker
+            .progress
+            .lock()
+            .map(|p| p.nodes.clone())
+            .unwrap_or_default();
+        let busy = self.worker.busy() || !self.inflight.is_empty();
+        for n in self.doc.net.nodes() {
+            let mut b = NodeBadge::default();
+            if let Some(o) = &self.outcome {
+                b.status = o.statuses.get(&n.id).cloned();
+                b.stats = o.stats.get(&n.id).cloned().unwrap_or_default();
+            }
+            if busy && self.inflight.contains(&n.id) {
+                b.running = Some(progress.get(&n.id).copied());
+            }
+            if is_viewer(&self.doc.net, n.id) {
+                b.status = Some(match self.viewers.error(n.id) {
+                    Some(e) => NodeStatus::Failed(e.to_string()),
+                    None => NodeStatus::Ready,
+                });
+                b.running = None;
+            }
+            m.insert(n.id, b);
+        }
+        m
+    }
+
+    /// Status of a node in the last accepted evaluation.
+    pub fn status(&self, id: NodeId) -> Option<NodeStatus> {
+        self.outcome.as_ref()?.statuses.get(&id).cloned()
+    }
+
+    /// Whether the worker has caught up with the last edit.
+    pub fn settled(&self) -> bool {
+        !self.worker.busy() && self.inflight.is_empty() && self.requested.is_some()
+    }
+
+    /// Total runs of all nodes in the worker's evaluator (tests, benchmark).
+    pub fn total_runs(&self) -> u64 {
+        self.outcome
+            .as_ref()
+            .map_or(0, |o| o.stats.values().map(|s| s.runs).sum())
+    }
+
+    /// The GPU context viewers render with (eframe's device).
+    pub fn render_context(&self) -> Option<&Arc<RenderContext>> {
+        self.gpu.as_ref().map(|g| &g.ctx)
+    }
+
+    fn request_pending(&mut self, p: Pending) {
+        if self.doc.is_dirty() {
+            self.confirm = Some(p);
+        } else {
+            self.do_pending(p);
+        }
+    }
+
+    fn do_pending(&mut self, p: Pending) {
+        match p {
+            Pending::New => self.new_project(),
+            Pending::OpenDialog => self.open_dialog(Purpose::OpenProject),
+            Pending::Open(path) => {
+                self.open(&path);
+            }
+            Pending::Quit => {
+                self.allow_close = true;
+            }
+        }
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        use egui::{Key, KeyboardShortcut, Modifiers};
+        let sc = |m, k| KeyboardShortcut::new(m, k);
+        let shift = Modifiers::COMMAND | Modifiers::SHIFT;
+        let mut fire = |s: KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(&s));
+        if fire(sc(shift, Key::S)) {
+            self.open_dialog(Purpose::SaveProject);
+        }
+        if fire(sc(Modifiers::COMMAND, Key::S)) {
+            self.save();
+        }
+        if fire(sc(Modifiers::COMMAND, Key::N)) {
+            self.request_pending(Pending::New);
+        }
+        if fire(sc(Modifiers::COMMAND, Key::O)) {
+            self.request_pending(Pending::OpenDialog);
+        }
+        if fire(sc(shift, Key::Z)) || fire(sc(Modifiers::COMMAND, Key::Y)) {
+            self.redo();
+        }
+        if fire(sc(Modifiers::COMMAND, Key::Z)) {
+            self.undo();
+        }
+        // Plain keys and copy/paste only when no text field has the keyboard.
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let copy = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Copy)));
+        let paste = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Paste(_))));
+        if copy || fire(sc(Modifiers::COMMAND, Key::C)) {
+            let ids = self.selection();
+            self.copy(&ids);
+        }
+        if paste || fire(sc(Modifiers::COMMAND, Key::V)) {
+            self.paste();
+        }
+        if fire(sc(Modifiers::NONE, Key::Delete)) {
+            let ids = self.selection();
+            self.delete(&ids);
+        }
+        if fire(sc(Modifiers::NONE, Key::F)) {
+            self.graph.request_frame_all();
+        }
+    }
+
+    fn selection(&self) -> Vec<NodeId> {
+        self.selected.into_iter().collect()
+    }
+
+    fn menu_bar(&mut self, ui: &mut egui::Ui) {
+        egui::MenuBar::new().ui(ui, |ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("New").clicked() {
+                    self.request_pending(Pending::New);
+                    ui.close();
+                }
+                if ui.button("Open…").clicked() {
+                    self.request_pending(Pending::OpenDialog);
+                    ui.close();
+                }
+                ui.menu_button("Open recent", |ui| {
+                    if self.recent.is_empty() {
+                        ui.weak("none yet");
+                    }
+                    for p in self.recent.clone() {
+                        if ui.button(p.display().to_string()).clicked() {
+                            self.request_pending(Pending::Open(p));
+                            ui.close();
+                        }
+                    }
+                });
+                if ui.button("Quickstart (built in)").clicked() {
+                    ui.close();
+                    if let Ok(net) =
+                        crate::project::load_str(QUICKSTART, QUICKSTART_NAME, self.registry.clone())
+                    {
+                        if !self.doc.is_dirty() {
+                            self.replace_doc(Document::new(net, None, QUICKSTART_NAME));
+                        } else {
+                            self.say("save or undo your changes first", true);
+                        }
+                    }
+                }
+                if ui.button("Save").clicked() {
+                    self.save();
+                    ui.close();
+                }
+                if ui.button("Save As…").clicked() {
+                    self.open_dialog(Purpose::SaveProject);
+                    ui.close();
+                }
+                ui.separator();
+                if ui.button("Run exports").clicked() {
+                    self.run_exports = true;
+                    ui.close();
+                }
+                ui.separator();
+                if ui.button("Quit").clicked() {
+                    self.request_pending(Pending::Quit);
+                    ui.close();
+                }
+            });
+            ui.menu_button("Edit", |ui| {
+                if ui
+                    .add_enabled(self.doc.history.can_undo(), egui::Button::new("Undo"))
+                    .clicked()
+                {
+                    self.undo();
+                    ui.close();
+                }
+                if ui
+                    .add_enabled(self.doc.history.can_redo(), egui::Button::new("Redo"))
+                    .clicked()
+                {
+                    self.redo();
+                    ui.close();
+                }
+                if ui.button("Copy").clicked() {
+                    let ids = self.selection();
+                    self.copy(&ids);
+                    ui.close();
+                }
+                if ui.button("Paste").clicked() {
+                    self.paste();
+                    ui.close();
+                }
+                if ui.button("Delete").clicked() {
+                    let ids = self.selection();
+                    self.delete(&ids);
+                    ui.close();
+                }
+                if ui.button("Frame all").clicked() {
+                    self.graph.request_frame_all();
+                    ui.close();
+                }
+            });
+            ui.separator();
+            ui.label(self.doc.title());
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            if self.worker.busy() {
+                ui.spinner();
+                ui.label("evaluating…");
+                if ui.button("Cancel").clicked() {
+                    self.worker.cancel();
+                }
+            } else if let Some(o) = &self.outcome {
+                ui.weak(format!("evaluated in {:.1} ms", o.ms));
+            }
+            ui.separator();
+            if let Some(m) = &self.message {
+                let c = if m.error {
+                    egui::Color32::from_rgb(255, 110, 100)
+                } else {
+                    ui.visuals().text_color()
+                };
+                ui.colored_label(c, &m.text);
+            }
+        });
+    }
+
+    fn inspector(&mut self, ui: &mut egui::Ui) {
+        let Some(id) = self.selected.filter(|id| self.doc.net.node(*id).is_some()) else {
+            ui.weak("Select a node to edit its params.");
+            return;
+        };
+        let Some(node) = self.doc.net.node(id).cloned() else {
+            return;
+        };
+        ui.heading(&node.name);
+        ui.horizontal(|ui| {
+            ui.label("Name");
+            let mut name = node.name.clone();
+            if ui.text_edit_singleline(&mut name).changed() && !name.is_empty() {
+                self.apply(
+                    Edit::Rename {
+                        id,
+                        before: node.name.clone(),
+                        after: name,
+                    },
+                    Some(Gesture::Rename(id)),
+                );
+            }
+        });
+        ui.small(format!("node {id} · {}", node.type_id));
+        if let Some(s) = self.status(id) {
+            let (t, c) = match s {
+                NodeStatus::Ready => ("ready".to_string(), egui::Color32::from_rgb(120, 210, 120)),
+                NodeStatus::Failed(e) => (format!("failed: {e}"), egui::Color32::from_rgb(255, 110, 100)),
+                NodeStatus::Blocked(e) => (format!("blocked: {e}"), egui::Color32::from_rgb(230, 180, 80)),
+                NodeStatus::NotNeeded => ("not needed by any viewer".into(), egui::Color32::GRAY),
+            };
+            ui.add(egui::Label::new(egui::RichText::new(t).color(c)).wrap());
+        }
+        let Some(module) = self.registry.get(&node.type_id).cloned() else {
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 180, 80),
+                "Unknown module type: this node is kept as it is and saved back unchanged.",
+            );
+            return;
+        };
+        ui.separator();
+        ui.strong("Inputs");
+        self.inputs_ui(ui, id);
+        ui.separator();
+        ui.strong("Params");
+        let err = self
+            .param_error
+            .as_ref()
+            .filter(|(n, _)| *n == id)
+            .map(|(_, e)| e.clone());
+        let out = inspector::params_ui(ui, module.as_ref(), node.params.as_ref(), err.as_deref());
+        if let Some((p, path)) = out.changed {
+            if self.set_params(id, p, Some(Gesture::Param(id, path))) {
+                self.param_error = None;
+            }
+        }
+        if let Some(e) = out.invalid {
+            self.say(format!("not applied: {e}"), true);
+            self.param_error = Some((id, e));
+        }
+        if let Some(req) = out.browse {
+            let cur = inspector::value_at(node.params.as_ref(), &req.path)
+                .and_then(|v| v.as_str().map(PathBuf::from))
+                .map(|p| if p.is_absolute() { p } else { self.doc.base_dir.join(p) })
+                .unwrap_or_else(|| self.doc.base_dir.clone());
+            self.dialog = Some(FileDialog::new(
+                Purpose::Param(id, req.path.clone()),
+                "Choose a file",
+                &cur,
+                &req.extensions,
+                req.save,
+                req.folder,
+            ));
+        }
+        if node.type_id == "color.colormap" {
+            if let Some(p) = node.params_as::<ColormapParams>() {
+                ui.separator();
+                ui.strong("Transfer function");
+                let hist = self
+                    .outcome
+                    .as_ref()
+                    .and_then(|o| o.colormaps.get(&id))
+                    .and_then(|(_, h)| h.clone());
+                if let Some(newp) = tf_editor::tf_ui(ui, p, hist.as_deref(), &mut self.tf) {
+                    self.set_params(id, Box::new(newp), Some(Gesture::Param(id, "points".into())));
+                }
+            }
+        }
+        ui.separator();
+        if ui.button("Delete node").clicked() {
+            self.delete(&[id]);
+        }
+    }
+
+    /// Connections of each input, with a picker of outputs to connect from.
+    fn inputs_ui(&mut self, ui: &mut egui::Ui, id: NodeId) {
+        let Some(info) = self
+            .doc
+            .net
+            .node(id)
+            .and_then(|n| self.registry.get(&n.type_id))
+            .map(|m| m.info().clone())
+        else {
+            return;
+        };
+        if info.inputs.is_empty() {
+            ui.weak("none");
+        }
+        let mut action: Option<Result<Link, Link>> = None;
+        for port in &info.inputs {
+            ui.horizontal_wrapped(|ui| {
+                ui.label(format!("{} ({})", port.name, port.ty.name()));
+                for l in self.doc.net.links_into(id, port.name) {
+                    let src = self.doc.net.node(l.from.0).map_or("?", |n| n.name.as_str());
+                    if ui
+                        .small_button(format!("{src}.{} ✖", l.from.1))
+                        .on_hover_text("disconnect")
+                        .clicked()
+                    {
+                        action = Some(Err(l.clone()));
+                    }
+                }
+                egui::ComboBox::from_id_salt(("connect", id, port.name))
+                    .selected_text(format!("connect {}", port.name))
+                    .show_ui(ui, |ui| {
+                        for n in self.doc.net.nodes().filter(|n| n.id != id) {
+                            let Some(m) = self.registry.get(&n.type_id) else {
+                                continue;
+                            };
+                            for o in &m.info().outputs {
+                                let label = if o.ty == port.ty {
+                                    format!("{}.{}", n.name, o.name)
+                                } else {
+                                    format!("{}.{} ({})", n.name, o.name, o.ty.name())
+                                };
+                                let text = if o.ty == port.ty {
+                                    egui::RichText::new(label)
+                                } else {
+                                    egui::RichText::new(label).weak()
+                                };
+                                if ui.selectable_label(false, text).clicked() {
+                                    action = Some(Ok(Link {
+                                        from: (n.id, o.name.to_string()),
+                                        to: (id, port.name.to_string()),
+                                    }));
+                                }
+                            }
+                        }
+                    });
+            });
+        }
+        match action {
+            Some(Ok(link)) => {
+                let _ = self.connect(link);
+            }
+            Some(Err(link)) => {
+                self.apply(Edit::Disconnect(link), None);
+            }
+            None => {}
+        }
+    }
+
+    fn viewer_panel(&mut self, ui: &mut egui::Ui) {
+        let viewers: Vec<(NodeId, String, ViewerParams)> = self
+            .doc
+            .net
+            .nodes()
+            .filter(|n| n.type_id == "view.viewer")
+            .filter_map(|n| Some((n.id, n.name.clone(), n.params_as::<ViewerParams>()?.clone())))
+            .collect();
+        let ids: BTreeSet<NodeId> = viewers.iter().map(|v| v.0).collect();
+        self.viewers.retain(self.gpu.as_ref(), |id| ids.contains(&id));
+        self.viewer_rects.retain(|id, _| ids.contains(id));
+        if viewers.is_empty() {
+            ui.weak("No viewer in this network: add one from the palette (view → Viewer).");
+            return;
+        }
+        let n = viewers.len() as f32;
+        let each = (ui.available_height() / n - 8.0).max(120.0);
+        let mut edit = None;
+        for (id, name, params) in viewers {
+            let items = self
+                .outcome
+                .as_ref()
+                .and_then(|o| o.scenes.get(&id).cloned())
+                .unwrap_or_default();
+            let tex = match &self.gpu {
+                Some(g) => self.viewers.update(g, id, &params, &items),
+                None => None,
+            };
+            let err = self.viewers.error(id).map(str::to_string);
+            ui.allocate_ui(egui::vec2(ui.available_width(), each), |ui| {
+                let (e, rect) =
+                    viewers::viewer_ui(ui, id, &name, &params, &items, tex, err.as_deref());
+                if e.is_some() {
+                    edit = e;
+                }
+                self.viewer_rects.insert(id, rect);
+            });
+        }
+        if let Some(e) = edit {
+            if let Some(p) = self
+                .doc
+                .net
+                .node(e.viewer)
+                .and_then(|n| n.params_as::<ViewerParams>())
+            {
+                let newp = ViewerParams {
+                    camera: e.camera,
+                    ..p.clone()
+                };
+                let g = e.dragging.then_some(Gesture::Camera(e.viewer));
+                self.set_params(e.viewer, Box::new(newp), g);
+            }
+        }
+    }
+
+    fn dialogs(&mut self, ctx: &egui::Context) {
+        if let Some(d) = &mut self.dialog {
+            match d.show(ctx) {
+                Answer::Pending => {}
+                Answer::Cancelled => self.dialog = None,
+                Answer::Chosen(p) => {
+                    let purpose = d.purpose.clone();
+                    self.dialog = None;
+                    match purpose {
+                        Purpose::OpenProject => {
+                            self.open(&p);
+                        }
+                        Purpose::SaveProject => {
+                            self.save_as(&p);
+                        }
+                        Purpose::Param(id, path) => self.set_path_param(id, &path, &p),
+                    }
+                }
+            }
+        }
+        if let Some(p) = self.confirm.clone() {
+            let mut choice = None;
+            egui::Modal::new(egui::Id::new("voxflow-unsaved")).show(ctx, |ui| {
+                ui.heading("Unsaved changes");
+                ui.label(format!("{} has unsaved changes.", self.doc.name));
+                ui.horizontal(|ui| {
+                    if ui.button("Save").clicked() {
+                        choice = Some(0);
+                    }
+                    if ui.button("Discard").clicked() {
+                        choice = Some(1);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        choice = Some(2);
+                    }
+                });
+            });
+            match choice {
+                Some(0) => {
+                    self.confirm = None;
+                    match self.doc.path.clone() {
+                        Some(path) => {
+                            if self.save_as(&path) {
+                                self.do_pending(p);
+                            }
+                        }
+                        None => self.open_dialog(Purpose::SaveProject),
+                    }
+                }
+                Some(1) => {
+                    self.confirm = None;
+                    self.do_pending(p);
+                }
+                Some(_) => self.confirm = None,
+                None => {}
+            }
+        }
+        if let Some(e) = self.load_error.clone() {
+            let mut close = false;
+            egui::Window::new("Could not open the project")
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    ui.add(egui::Label::new(egui::RichText::new(&e).monospace()).wrap());
+                    if ui.button("OK").clicked() {
+                        close = true;
+                    }
+                });
+            if close {
+                self.load_error = None;
+            }
+        }
+    }
+
+    /// Stores a chosen file in a path param, relative to the project folder when inside it.
+    fn set_path_param(&mut self, id: NodeId, path: &str, file: &Path) {
+        let base = std::fs::canonicalize(&self.doc.base_dir).unwrap_or_else(|_| self.doc.base_dir.clone());
+        let shown = file
+            .strip_prefix(&base)
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|_| file.to_path_buf());
+        let Some(node) = self.doc.net.node(id) else {
+            return;
+        };
+        let Some(module) = self.registry.get(&node.type_id).cloned() else {
+            return;
+        };
+        let value = serde_json::Value::String(shown.display().to_string());
+        match inspector::with_value(module.as_ref(), node.params.as_ref(), path, value) {
+            Ok(p) => {
+                self.set_params(id, p, None);
+            }
+            Err(e) => {
+                self.say(format!("not applied: {e}"), true);
+                self.param_error = Some((id, e));
+            }
+        }
+    }
+
+    /// One frame of the whole UI (eframe calls it through [`eframe::App::ui`]).
+    pub fn frame(&mut self, ui: &mut egui::Ui) {
+        let t0 = std::time::Instant::now();
+        let ctx = ui.ctx().clone();
+        self.poll_worker();
+        self.shortcuts(&ctx);
+        // Close: ask first when there are unsaved changes.
+        if ctx.input(|i| i.viewport().close_requested()) && !self.allow_close && self.doc.is_dirty() {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.confirm = Some(Pending::Quit);
+        }
+        if self.allow_close {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        egui::Panel::left("palette")
+            .default_size(170.0)
+            .resizable(true)
+            .show(ui, |ui| {
+                ui.strong("Modules");
+                if let Some(t) = palette::panel(ui, &self.registry, &mut self.palette_search) {
+                    self.add_node(&t, None);
+                }
+            });
+        egui::Panel::right("inspector")
+            .default_size(300.0)
+            .resizable(true)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .id_salt("inspector-scroll")
+                    .show(ui, |ui| self.inspector(ui));
+            });
+        egui::Panel::right("viewers")
+            .default_size(440.0)
+            .resizable(true)
+            .show(ui, |ui| self.viewer_panel(ui));
+        egui::CentralPanel::default().show(ui, |ui| {
+            let badges = self.badges();
+            let actions = self.graph.show(ui, &self.doc.net, &badges);
+            let sel = self.graph.selected(ui);
+            if let Some(&last) = sel.last() {
+                if self.selected != Some(last) {
+                    self.selected = Some(last);
+                    self.param_error = None;
+                }
+            }
+            for a in actions {
+                match a {
+                    ViewAction::Edit(e, g) => {
+                        self.apply(e, g);
+                    }
+                    ViewAction::Connect(l) => {
+                        let _ = self.connect(l);
+                    }
+                    ViewAction::Add(t, pos) => {
+                        self.selected = None;
+                        self.add_node(&t, Some(pos));
+                    }
+                    ViewAction::Delete(ids) => self.delete(&ids),
+                    ViewAction::Copy(ids) => self.copy(&ids),
+                }
+            }
+        });
+        self.dialogs(&ctx);
+        // One undo step per drag: the gesture ends when no button is held and no text field
+        // has the keyboard.
+        if !ctx.input(|i| i.pointer.any_down()) && !ctx.egui_wants_keyboard_input() {
+            self.doc.history.end_gesture();
+        }
+        self.maybe_request();
+        let title = self.doc.title();
+        if title != self.title_sent {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title_sent = title;
+        }
+        if self.worker.busy() || !self.inflight.is_empty() {
+            ctx.request_repaint_after(std::time::Duration::from_millis(50));
+        }
+        self.frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+}
+
+impl eframe::App for EditorApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.frame(ui);
+    }
+}
+
+/// Whether a display to open a window on is configured.
+pub fn has_display() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|x| !x.is_empty()))
+}
+
+/// Runs the editor in a window; returns the process exit code.
+pub fn run(project: Option<PathBuf>) -> i32 {
+    if !has_display() {
+        eprintln!(
+            "voxflow: no display to open the editor on (neither DISPLAY nor WAYLAND_DISPLAY is set).\n\
+             Run a project headless instead: voxflow run PROJECT.ron"
+        );
+        return 1;
+    }
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1280.0, 800.0])
+            .with_title("voxflow"),
+        renderer: eframe::Renderer::Wgpu,
+        wgpu_options: egui_wgpu::WgpuConfiguration {
+            wgpu_setup: wgpu_setup(),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let opts = Options {
+        project,
+        config_dir: config::config_dir(),
+        ignore_recent: false,
+    };
+    match eframe::run_native(
+        "voxflow",
+        options,
+        Box::new(move |cc| Ok(Box::new(EditorApp::new(cc, opts)))),
+    ) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!(
+                "voxflow: could not open the editor window: {e}\n\
+                 Run a project headless instead: voxflow run PROJECT.ron"
+            );
+            1
+        }
+    }
+}

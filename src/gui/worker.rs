@@ -1,0 +1,244 @@
+//! The evaluation worker: one thread owning an [`Evaluator`] (so its cache lives across
+//! edits), fed clones of the network tagged with the edit generation they were taken at.
+//!
+//! The UI never waits: it sends a [`Request`] (at most one per frame; requests that pile up
+//! while the worker is busy are dropped but the newest), sets the evaluator's cancel flag so
+//! a long kernel of an older snapshot stops early, and polls for a [`Outcome`]. Outcomes of
+//! an older generation than the newest request are discarded by the UI.
+//!
+//! Viewers are not evaluated here: the worker evaluates what feeds them (their scene
+//! inputs) and hands the renderables back; the UI renders them itself on eframe's device.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
+use std::sync::{Arc, Mutex};
+
+use crate::data::{Renderable, ScalarField, TransferFunction};
+use crate::graph::{Evaluator, GpuProvider, Network, NodeId, NodeStats, NodeStatus, Value};
+
+/// What the UI asks for.
+pub struct Request {
+    pub generation: u64,
+    pub net: Network,
+    /// Nodes whose outputs the UI needs (the viewers' scene sources, colour maps).
+    pub targets: Vec<NodeId>,
+    /// Viewer nodes: their scene inputs are collected into [`Outcome::scenes`].
+    pub viewers: Vec<NodeId>,
+    /// Colour-map nodes: their field input's histogram and their output go into the outcome.
+    pub colormaps: Vec<NodeId>,
+    pub base_dir: std::path::PathBuf,
+}
+
+/// A histogram of a field's finite values (for the transfer-function editor).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Histogram {
+    pub min: f64,
+    pub max: f64,
+    pub counts: Vec<u64>,
+}
+
+/// Bins used for the editor's histograms.
+pub const HISTOGRAM_BINS: usize = 128;
+
+impl Histogram {
+    /// Histogram of `field` over its value range, sampling at most ~2 M voxels.
+    pub fn of(field: &ScalarField) -> Histogram {
+        let (min, max) = field.value_range();
+        let mut counts = vec![0u64; HISTOGRAM_BINS];
+        let n = field.len();
+        let stride = (n / 2_000_000).max(1);
+        let scale = if max > min {
+            HISTOGRAM_BINS as f64 / (max - min)
+        } else {
+            0.0
+        };
+        let mut i = 0;
+        while i < n {
+            let v = field.voxels().get_f64(i);
+            if v.is_finite() {
+                let b = (((v - min) * scale) as usize).min(HISTOGRAM_BINS - 1);
+                counts[b] += 1;
+            }
+            i += stride;
+        }
+        Histogram { min, max, counts }
+    }
+}
+
+/// What the worker sends back after an evaluation.
+pub struct Outcome {
+    pub generation: u64,
+    pub statuses: BTreeMap<NodeId, NodeStatus>,
+    pub stats: BTreeMap<NodeId, NodeStats>,
+    /// Per viewer: the renderables on its scene input, in link order.
+    pub scenes: BTreeMap<NodeId, Vec<Arc<Renderable>>>,
+    /// Per colour map: its output and the histogram of its input field.
+    pub colormaps: BTreeMap<NodeId, (Option<Arc<TransferFunction>>, Option<Arc<Histogram>>)>,
+    pub ms: f64,
+}
+
+/// Progress shared with the UI while an evaluation runs.
+#[derive(Default)]
+pub struct Progress {
+    /// Fraction done per node that reported progress in the current run.
+    pub nodes: BTreeMap<NodeId, f32>,
+    /// Generation being evaluated (`None` when idle).
+    pub running: Option<u64>,
+}
+
+/// The UI's handle on the worker thread.
+pub struct Worker {
+    tx: Option<Sender<Request>>,
+    rx: Receiver<Outcome>,
+    cancel: Arc<AtomicBool>,
+    pub progress: Arc<Mutex<Progress>>,
+    /// Number of requests sent (tests assert on it).
+    pub requests: u64,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Worker {
+    /// Starts the worker with the given GPU provider (eframe's device in the app).
+    /// `wake` is called when progress or an outcome is available (the UI requests a repaint).
+    pub fn start(gpu: GpuProvider, wake: Arc<dyn Fn() + Send + Sync>) -> Worker {
+        let (tx, req_rx) = mpsc::channel::<Request>();
+        let (out_tx, rx) = mpsc::channel::<Outcome>();
+        let mut ev = Evaluator::new(gpu);
+        let cancel = ev.cancel.clone();
+        let progress = Arc::new(Mutex::new(Progress::default()));
+        let p2 = progress.clone();
+        let w2 = wake.clone();
+        ev.on_progress = Some(Box::new(move |id, f| {
+            lock(&p2).nodes.insert(id, f);
+            w2();
+        }));
+        let p3 = progress.clone();
+        let thread = std::thread::Builder::new()
+            .name("voxflow-eval".into())
+            .spawn(move || worker_loop(ev, req_rx, out_tx, p3, wake))
+            .ok();
+        Worker {
+            tx: Some(tx),
+            rx,
+            cancel,
+            progress,
+            requests: 0,
+            thread,
+        }
+    }
+
+    /// Sends a request; an evaluation of an older snapshot still running is cancelled.
+    pub fn request(&mut self, req: Request) {
+        // Cancel first, then send: the worker clears the flag when it picks the new request.
+        if lock(&self.progress).running.is_some() {
+            self.cancel.store(true, Ordering::Relaxed);
+        }
+        self.requests += 1;
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(req);
+        }
+    }
+
+    /// Cancels the running evaluation (the user's Cancel button).
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+
+    /// The newest outcome available, if any (older ones are skipped).
+    pub fn poll(&self) -> Option<Outcome> {
+        let mut last = None;
+        loop {
+            match self.rx.try_recv() {
+                Ok(o) => last = Some(o),
+                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => return last,
+            }
+        }
+    }
+
+    /// Whether an evaluation is running.
+    pub fn busy(&self) -> bool {
+        lock(&self.progress).running.is_some()
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn worker_loop(
+    mut ev: Evaluator,
+    rx: Receiver<Request>,
+    tx: Sender<Outcome>,
+    progress: Arc<Mutex<Progress>>,
+    wake: Arc<dyn Fn() + Send + Sync>,
+) {
+    while let Ok(mut req) = rx.recv() {
+        // Only the newest snapshot matters.
+        while let Ok(newer) = rx.try_recv() {
+            req = newer;
+        }
+        {
+            let mut p = lock(&progress);
+            p.running = Some(req.generation);
+            p.nodes.clear();
+        }
+        ev.cancel.store(false, Ordering::Relaxed);
+        ev.base_dir = req.base_dir.clone();
+        let t0 = std::time::Instant::now();
+        ev.evaluate(&req.net, &req.targets);
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut scenes = BTreeMap::new();
+        for &v in &req.viewers {
+            let items = req
+                .net
+                .links_into(v, "scene")
+                .filter_map(|l| match ev.output(l.from.0, &l.from.1) {
+                    Some(Value::Scene(s)) => Some(s.clone()),
+                    _ => None,
+                })
+                .collect();
+            scenes.insert(v, items);
+        }
+        let mut colormaps = BTreeMap::new();
+        for &c in &req.colormaps {
+            let tf = match ev.output(c, "colormap") {
+                Some(Value::Colormap(t)) => Some(t.clone()),
+                _ => None,
+            };
+            let hist = req
+                .net
+                .links_into(c, "field")
+                .next()
+                .and_then(|l| match ev.output(l.from.0, &l.from.1) {
+                    Some(Value::Field(f)) => Some(f.clone()),
+                    _ => None,
+                })
+                .map(|f| Arc::new(Histogram::of(&f)));
+            colormaps.insert(c, (tf, hist));
+        }
+        let out = Outcome {
+            generation: req.generation,
+            statuses: ev.statuses().clone(),
+            stats: ev.stats().clone(),
+            scenes,
+            colormaps,
+            ms,
+        };
+        lock(&progress).running = None;
+        if tx.send(out).is_err() {
+            return;
+        }
+        wake();
+    }
+}

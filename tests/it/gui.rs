@@ -1,0 +1,376 @@
+//! The editor driven headless with egui_kittest, by AccessKit label: building a pipeline
+//! from the palette, connecting, tuning, undo/redo, save and reopen, refused links, broken
+//! projects, and the counters that prove what an edit re-runs. GPU tests: without an
+//! adapter they fail unless `VOXFLOW_EXPECT_NO_GPU=1`.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use egui_kittest::kittest::{Queryable, Role};
+use egui_kittest::Harness;
+use voxflow::data::{diff_images, Image};
+use voxflow::graph::{Evaluator, NodeId, Value};
+use voxflow::gui::{EditorApp, Options};
+use voxflow::modules::view::viewer::ViewerParams;
+
+use crate::common::*;
+
+fn harness(name: &str, project: Option<&Path>) -> Option<Harness<'static, EditorApp>> {
+    gpu()?;
+    let opts = Options {
+        project: project.map(Path::to_path_buf),
+        config_dir: Some(temp_dir(&format!("gui-config-{name}"))),
+        ignore_recent: true,
+    };
+    let setup = voxflow::gui::with_adapter_limits(egui_kittest::wgpu::default_wgpu_setup());
+    Some(
+        Harness::builder()
+            .with_size([1600.0, 1000.0])
+            .wgpu_setup(setup)
+            .build_eframe(move |cc| EditorApp::new(cc, opts)),
+    )
+}
+
+/// Steps frames until the worker has evaluated the newest edit and the UI has shown it.
+fn settle(h: &mut Harness<'_, EditorApp>) {
+    let t0 = Instant::now();
+    let mut calm = 0;
+    while calm < 3 {
+        h.step();
+        if h.state().settled() {
+            calm += 1;
+        } else {
+            calm = 0;
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "the worker did not settle"
+        );
+    }
+}
+
+fn click(h: &mut Harness<'_, EditorApp>, label: &str) {
+    h.get_by_label(label).click();
+    h.step();
+    h.step();
+}
+
+fn viewer_id(app: &EditorApp) -> NodeId {
+    app.doc
+        .net
+        .nodes()
+        .find(|n| n.type_id == "view.viewer")
+        .map(|n| n.id)
+        .expect("a viewer")
+}
+
+fn viewer_image(app: &EditorApp, v: NodeId) -> Image {
+    let ctx = app.render_context().expect("eframe's device");
+    let tex = app.viewers.texture(v).expect("the viewer rendered");
+    voxflow::gui::viewers::read_texture(ctx, tex).expect("readback")
+}
+
+/// Headless render of a saved project's viewer through the evaluator (what `voxflow run` does).
+fn headless(path: &Path, viewer: NodeId) -> Image {
+    let net = voxflow::project::load(path, registry()).unwrap_or_else(|e| panic!("{e}"));
+    let mut ev = Evaluator::new(provider().expect("gpu"));
+    ev.base_dir = path.parent().unwrap().to_path_buf();
+    ev.evaluate(&net, &[viewer]);
+    match ev.output(viewer, "image") {
+        Some(Value::Image(i)) => (**i).clone(),
+        other => panic!("no image: {other:?} / {:?}", ev.status(viewer)),
+    }
+}
+
+fn assert_same(a: &Image, b: &Image, what: &str) {
+    let d = diff_images(a, b, TOL_CHANNEL).expect("same size");
+    assert!(
+        d.frac_over <= TOL_FRAC && d.mean <= TOL_MEAN,
+        "{what}: {:.3} % of pixels over {TOL_CHANNEL}/255, mean {:.3}",
+        d.frac_over * 100.0,
+        d.mean
+    );
+}
+
+fn not_flat(img: &Image) -> bool {
+    let first = img.pixels[0];
+    img.pixels.iter().filter(|p| **p != first).count() > img.pixels.len() / 20
+}
+
+/// Sets the viewer to a size that shows 1:1 in the test window.
+fn small_viewer(h: &mut Harness<'_, EditorApp>, v: NodeId) {
+    let app = h.state_mut();
+    let p = app.doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().clone();
+    let p = ViewerParams {
+        size: (256, 256),
+        ..p
+    };
+    assert!(app.set_params(v, Box::new(p), None));
+}
+
+/// The number input on the inspector row labelled `label`.
+fn number_input_near(h: &Harness<'_, EditorApp>, label: &str) -> egui::Rect {
+    let l = h.get_by_label(label).rect();
+    h.query_all(egui_kittest::kittest::by().role(Role::SpinButton))
+        .map(|n| n.rect())
+        .min_by(|a, b| {
+            (a.center().y - l.center().y)
+                .abs()
+                .total_cmp(&(b.center().y - l.center().y).abs())
+        })
+        .expect("a number input")
+}
+
+#[test]
+fn build_tune_undo_save_and_reopen_by_labels() {
+    let Some(mut h) = harness("build", None) else {
+        return;
+    };
+    settle(&mut h);
+    // File → New: an empty network.
+    click(&mut h, "File");
+    click(&mut h, "New");
+    assert_eq!(h.state().doc.net.nodes().count(), 0);
+    // From the palette; each new node is wired to the selected one.
+    click(&mut h, "Analytic field");
+    click(&mut h, "Ortho slice");
+    h.state_mut().selected = Some(1);
+    click(&mut h, "Colormap");
+    h.state_mut().selected = Some(2);
+    click(&mut h, "Viewer");
+    {
+        let net = &h.state().doc.net;
+        assert_eq!(net.nodes().count(), 4);
+        let links: Vec<_> = net
+            .links()
+            .map(|l| format!("{}.{}>{}.{}", l.from.0, l.from.1, l.to.0, l.to.1))
+            .collect();
+        assert_eq!(
+            links,
+            ["1.field>2.field", "1.field>3.field", "2.slice>4.scene"]
+        );
+    }
+    // Connect the colour map through the inspector's input picker.
+    h.state_mut().selected = Some(2);
+    h.step();
+    click(&mut h, "connect colormap");
+    click(&mut h, "colormap.colormap");
+    assert!(h
+        .state()
+        .doc
+        .net
+        .links()
+        .any(|l| l.from == (3, "colormap".into()) && l.to == (2, "colormap".into())));
+    small_viewer(&mut h, 4);
+    settle(&mut h);
+    let first = viewer_image(h.state(), 4);
+    assert!(not_flat(&first), "the viewer shows the slice");
+
+    // Tune: drag the slice position over 20 frames: one undo step.
+    let undo0 = h.state().doc.history.undo_len();
+    let r = number_input_near(&h, "position");
+    h.drag_at(r.center());
+    h.step();
+    for i in 1..=20 {
+        h.hover_at(r.center() + egui::vec2(i as f32 * 2.0, 0.0));
+        h.step();
+    }
+    h.drop_at(r.center() + egui::vec2(40.0, 0.0));
+    h.step();
+    settle(&mut h);
+    assert_eq!(h.state().doc.history.undo_len(), undo0 + 1, "a drag is one step");
+    let moved = h.state().doc.net.node(2).unwrap().params.to_json()["position"]
+        .as_f64()
+        .unwrap();
+    assert!(moved != 0.0, "the drag moved the slice");
+    let tuned = viewer_image(h.state(), 4);
+    assert!(diff_images(&tuned, &first, 0).unwrap().max > 0, "the viewer follows");
+
+    // Undo and redo with the keyboard.
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut h);
+    let p = h.state().doc.net.node(2).unwrap().params.to_json()["position"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(p, 0.0);
+    assert_same(&viewer_image(h.state(), 4), &first, "after undo");
+    h.key_press_modifiers(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z);
+    settle(&mut h);
+    let p = h.state().doc.net.node(2).unwrap().params.to_json()["position"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(p, moved);
+    let shown = viewer_image(h.state(), 4);
+    assert_same(&shown, &tuned, "after redo");
+
+    // Save, and the title loses its unsaved marker.
+    assert!(h.state().doc.is_dirty());
+    let dir = temp_dir("gui-build");
+    let path = dir.join("built.ron");
+    assert!(h.state_mut().save_as(&path));
+    h.step();
+    assert!(!h.state().doc.is_dirty());
+    h.get_by_label("built.ron — voxflow");
+    let saved_text = std::fs::read_to_string(&path).unwrap();
+
+    // The saved project renders headless to what the editor shows.
+    assert_same(&headless(&path, 4), &shown, "headless vs editor texture");
+    // And what reaches the screen is that image (no sRGB double conversion on the way).
+    let rect = h.state().viewer_rects[&4];
+    let screen = h.render().expect("render");
+    let mut crop = Image::new(256, 256, [0; 4]);
+    for y in 0..256u32 {
+        for x in 0..256u32 {
+            let p = screen.get_pixel(rect.min.x as u32 + x, rect.min.y as u32 + y).0;
+            crop.pixels[(y * 256 + x) as usize] = [p[0], p[1], p[2], 255];
+        }
+    }
+    assert_same(&crop, &shown, "screen vs viewer texture");
+
+    // Reopen in a fresh editor: same network, same image.
+    drop(h);
+    let mut h = harness("reopen", Some(&path)).unwrap();
+    settle(&mut h);
+    assert_eq!(voxflow::project::to_string(&h.state().doc.net), saved_text);
+    assert_same(&viewer_image(h.state(), 4), &shown, "after reopening");
+}
+
+#[test]
+fn an_incompatible_connection_is_refused_with_its_reason() {
+    let Some(mut h) = harness("refuse", None) else {
+        return;
+    };
+    h.step();
+    click(&mut h, "File");
+    click(&mut h, "New");
+    click(&mut h, "Analytic field");
+    h.state_mut().selected = None;
+    click(&mut h, "Viewer");
+    assert_eq!(h.state().doc.net.links().count(), 0);
+    click(&mut h, "connect scene");
+    click(&mut h, "analytic.field (Field)");
+    assert_eq!(h.state().doc.net.links().count(), 0, "refused");
+    let msg = h.state().message.clone().expect("a message");
+    assert!(msg.error && msg.text.contains("port types differ"), "{}", msg.text);
+    h.get_by_label_contains("port types differ");
+    // The refusal is not an undo step.
+    assert_eq!(h.state().doc.history.undo_len(), 2);
+}
+
+#[test]
+fn a_broken_project_opens_with_its_error() {
+    let dir = temp_dir("gui-broken");
+    let path = dir.join("broken.ron");
+    std::fs::write(
+        &path,
+        "Project(\n    format_version: 1,\n    nodes: [\n        Node(id: 1, name: \"a\", type_id: \"source.analytic\", type_version: 1,\n             params: (dims: (0, 4, 4))),\n    ],\n)\n",
+    )
+    .unwrap();
+    let Some(mut h) = harness("broken", Some(&path)) else {
+        return;
+    };
+    h.step();
+    let err = h.state().load_error.clone().expect("the error is kept");
+    assert!(
+        err.starts_with(&format!("{}:5:", path.display())),
+        "FILE:LINE:COL first: {err}"
+    );
+    h.get_by_label(&err);
+    h.get_by_label("Could not open the project");
+    // The editor still works on the quickstart.
+    assert!(h.state().doc.net.nodes().count() > 0);
+    click(&mut h, "OK");
+    assert!(h.state().load_error.is_none());
+}
+
+#[test]
+fn editing_the_transfer_function_reruns_nothing_upstream() {
+    let Some(mut h) = harness("tf", None) else {
+        return;
+    };
+    settle(&mut h);
+    let ctx = h.state().render_context().unwrap().clone();
+    let before = h.state().outcome.as_ref().unwrap().stats.clone();
+    let uploads = ctx.counts().volume_uploads;
+    let renders = h.state().viewers.renders;
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    click(&mut h, "viridis");
+    click(&mut h, "magma");
+    settle(&mut h);
+    let app = h.state();
+    let p = app.doc.net.node(2).unwrap().params.to_json();
+    assert_eq!(p["preset"], "magma");
+    let after = &app.outcome.as_ref().unwrap().stats;
+    assert_eq!(after[&1].runs, before[&1].runs, "the field does not re-run");
+    assert_eq!(after[&2].runs, before[&2].runs + 1, "the colour map re-runs");
+    for s in 3..=6 {
+        assert_eq!(after[&s].runs, before[&s].runs + 1, "slice {s} restyles");
+    }
+    assert_eq!(ctx.counts().volume_uploads, uploads, "no volume upload");
+    assert!(app.viewers.renders > renders, "the viewer re-rendered");
+}
+
+#[test]
+fn a_camera_drag_reruns_nothing_and_is_one_step() {
+    let Some(mut h) = harness("camera", None) else {
+        return;
+    };
+    settle(&mut h);
+    let v = viewer_id(h.state());
+    let requests = h.state().worker.requests;
+    let runs = h.state().total_runs();
+    let undo = h.state().doc.history.undo_len();
+    let renders = h.state().viewers.renders;
+    let az0 = h.state().doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().camera.azimuth;
+    let c = h.state().viewer_rects[&v].center();
+    h.drag_at(c);
+    h.step();
+    for i in 1..=30 {
+        h.hover_at(c + egui::vec2(i as f32 * 3.0, i as f32));
+        h.step();
+    }
+    h.drop_at(c + egui::vec2(90.0, 30.0));
+    for _ in 0..5 {
+        h.step();
+    }
+    let app = h.state();
+    let cam = &app.doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().camera;
+    assert!((cam.azimuth - az0).abs() > 1.0, "the camera turned");
+    assert_eq!(app.worker.requests, requests, "no evaluation requested");
+    assert_eq!(app.total_runs(), runs, "nothing re-ran");
+    assert_eq!(app.doc.history.undo_len(), undo + 1, "one undo step");
+    assert!(app.viewers.renders >= renders + 10, "re-rendered while dragging");
+}
+
+#[test]
+fn a_slider_drag_over_60_frames_evaluates_at_most_60_times() {
+    let Some(mut h) = harness("slider", None) else {
+        return;
+    };
+    settle(&mut h);
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.step();
+    let requests = h.state().worker.requests;
+    let runs = h.state().outcome.as_ref().unwrap().stats[&3].runs;
+    let undo = h.state().doc.history.undo_len();
+    let r = number_input_near(&h, "position");
+    h.drag_at(r.center());
+    h.step();
+    for i in 1..=60 {
+        h.hover_at(r.center() + egui::vec2(i as f32, 0.0));
+        h.step();
+    }
+    h.drop_at(r.center() + egui::vec2(60.0, 0.0));
+    settle(&mut h);
+    let app = h.state();
+    let sent = app.worker.requests - requests;
+    let ran = app.outcome.as_ref().unwrap().stats[&3].runs - runs;
+    // 62 frames stepped (press, 60 moves, release): at most one request each.
+    assert!((1..=62).contains(&sent), "requests: {sent}");
+    assert!((1..=60).contains(&ran), "runs of the slice: {ran}");
+    assert_eq!(app.doc.history.undo_len(), undo + 1, "one undo step");
+}
