@@ -28,6 +28,19 @@ pub enum ViewAction {
     Copy(Vec<NodeId>),
 }
 
+/// Model positions are in layout units; the view spreads them so nodes of this widget (taller
+/// than a name box) do not overlap in hand-written projects.
+const SPREAD: [f32; 2] = [1.25, 1.6];
+
+fn to_view(p: [f32; 2]) -> Pos2 {
+    Pos2::new(p[0] * SPREAD[0], p[1] * SPREAD[1])
+}
+
+fn to_model(p: Pos2) -> [f32; 2] {
+    // Whole units keep saved files tidy.
+    [(p.x / SPREAD[0]).round(), (p.y / SPREAD[1]).round()]
+}
+
 /// Run state of a node, as the view shows it.
 #[derive(Clone, Debug, Default)]
 pub struct NodeBadge {
@@ -138,7 +151,7 @@ impl GraphView {
             self.last_pos.remove(&id);
         }
         for n in net.nodes() {
-            let pos = Pos2::new(n.pos[0], n.pos[1]);
+            let pos = to_view(n.pos);
             match self.ids.get(&n.id) {
                 Some(&s) => {
                     if let Some(info) = self.snarl.get_node_info_mut(s) {
@@ -201,7 +214,6 @@ impl GraphView {
             actions: Vec::new(),
             rects: &mut self.rects,
             frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
-            positions: BTreeMap::new(),
         };
         self.widget.show(&mut self.snarl, &mut viewer, ui);
         let mut actions = viewer.actions;
@@ -212,7 +224,7 @@ impl GraphView {
             let Some(info) = self.snarl.get_node_info(s) else {
                 continue;
             };
-            let now = [info.pos.x, info.pos.y];
+            let now = to_model(info.pos);
             if let Some(&before) = self.last_pos.get(&id) {
                 if before != now {
                     moves.push(Edit::Move {
@@ -251,7 +263,6 @@ struct Viewer<'a> {
     actions: Vec<ViewAction>,
     rects: &'a mut BTreeMap<NodeId, Rect>,
     frame_all: Option<Rect>,
-    positions: BTreeMap<NodeId, Pos2>,
 }
 
 impl Viewer<'_> {
@@ -302,16 +313,13 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         let Some(n) = self.net.node(id) else {
             return;
         };
-        ui.vertical(|ui| {
-            ui.strong(&n.name);
-            let known = self.net.registry().get(&n.type_id).is_some();
-            let t = if known {
-                n.type_id.clone()
-            } else {
-                format!("{} (unknown type: kept as is)", n.type_id)
-            };
-            ui.small(t);
-        });
+        let known = self.net.registry().get(&n.type_id).is_some();
+        if known {
+            ui.strong(&n.name).on_hover_text(&n.type_id);
+        } else {
+            ui.strong(format!("{} ⚠", n.name))
+                .on_hover_text(format!("{}: unknown module type, kept as is", n.type_id));
+        }
     }
 
     fn inputs(&mut self, node: &NodeId) -> usize {
@@ -375,9 +383,6 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
     ) {
         if let Some(&id) = snarl.get_node(node) {
             self.rects.insert(id, rect);
-            if let Some(info) = snarl.get_node_info(node) {
-                self.positions.insert(id, info.pos);
-            }
         }
     }
 
@@ -395,6 +400,8 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
     ) {
         let id = snarl[node];
         let s = self.badges.get(&id).map(|b| b.stats.clone()).unwrap_or_default();
+        let ty = self.net.node(id).map_or("", |n| n.type_id.as_str());
+        ui.strong(ty);
         ui.label(format!(
             "node {id}\nruns: {}\ncache hits: {}\nlast run: {:.1} ms\ntotal: {:.1} ms",
             s.runs, s.cache_hits, s.last_ms, s.ms
@@ -476,7 +483,7 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
     fn show_graph_menu(&mut self, pos: Pos2, ui: &mut Ui, _snarl: &mut Snarl<NodeId>) {
         ui.label("Add node");
         if let Some(t) = super::palette::menu(ui, self.net.registry()) {
-            self.actions.push(ViewAction::Add(t, [pos.x, pos.y]));
+            self.actions.push(ViewAction::Add(t, to_model(pos)));
             ui.close();
         }
     }
@@ -515,11 +522,9 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
                 .get(&n.id)
                 .map(|r| {
                     // Rects are in graph space; anchor them at the model position.
-                    Rect::from_min_size(Pos2::new(n.pos[0], n.pos[1]), r.size())
+                    Rect::from_min_size(to_view(n.pos), r.size())
                 })
-                .unwrap_or_else(|| {
-                    Rect::from_min_size(Pos2::new(n.pos[0], n.pos[1]), egui::vec2(180.0, 110.0))
-                });
+                .unwrap_or_else(|| Rect::from_min_size(to_view(n.pos), egui::vec2(160.0, 90.0)));
             bb = bb.union(r);
         }
         if !bb.is_finite() || bb.width() <= 0.0 {

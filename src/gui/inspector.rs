@@ -297,9 +297,10 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
                 for e in a.iter_mut() {
                     let integer = e.is_i64() || e.is_u64();
                     let mut x = num(e);
+                    let speed = (x.abs() * 0.01).max(0.01);
                     let r = ui.add(
                         egui::DragValue::new(&mut x)
-                            .speed((x.abs() * 0.01).max(0.01))
+                            .speed(speed)
                             .fixed_decimals(if integer { 0 } else { 3 }),
                     );
                     if r.changed() {

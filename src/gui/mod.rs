@@ -732,7 +732,7 @@ impl EditorApp {
         use egui::{Key, KeyboardShortcut, Modifiers};
         let sc = |m, k| KeyboardShortcut::new(m, k);
         let shift = Modifiers::COMMAND | Modifiers::SHIFT;
-        let mut fire = |s: KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(&s));
+        let fire = |s: KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(&s));
         if fire(sc(shift, Key::S)) {
             self.open_dialog(Purpose::SaveProject);
         }
@@ -1223,25 +1223,27 @@ impl EditorApp {
         }
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
-        egui::Panel::left("palette")
-            .default_size(170.0)
+        egui::Panel::left("side")
+            .default_size(290.0)
             .resizable(true)
             .show(ui, |ui| {
-                ui.strong("Modules");
-                if let Some(t) = palette::panel(ui, &self.registry, &mut self.palette_search) {
-                    self.add_node(&t, None);
-                }
-            });
-        egui::Panel::right("inspector")
-            .default_size(300.0)
-            .resizable(true)
-            .show(ui, |ui| {
+                egui::CollapsingHeader::new("Modules")
+                    .default_open(true)
+                    .show(ui, |ui| {
+                        ui.set_max_height(300.0);
+                        if let Some(t) =
+                            palette::panel(ui, &self.registry, &mut self.palette_search)
+                        {
+                            self.add_node(&t, None);
+                        }
+                    });
+                ui.separator();
                 egui::ScrollArea::vertical()
                     .id_salt("inspector-scroll")
                     .show(ui, |ui| self.inspector(ui));
             });
         egui::Panel::right("viewers")
-            .default_size(440.0)
+            .default_size(470.0)
             .resizable(true)
             .show(ui, |ui| self.viewer_panel(ui));
         egui::CentralPanel::default().show(ui, |ui| {

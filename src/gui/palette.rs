@@ -37,26 +37,28 @@ pub fn panel(ui: &mut Ui, reg: &Registry, search: &mut String) -> Option<String>
         ui.label("Search");
         ui.add(egui::TextEdit::singleline(search).hint_text("module…").desired_width(120.0));
     });
-    egui::ScrollArea::vertical().id_salt("palette").show(ui, |ui| {
-        for (cat, mods) in by_category(reg) {
-            let shown: Vec<_> = mods
-                .iter()
-                .filter(|(t, n, d)| matches(search, t, n, d))
-                .collect();
-            if shown.is_empty() {
-                continue;
-            }
-            egui::CollapsingHeader::new(cat)
-                .default_open(true)
-                .show(ui, |ui| {
+    egui::ScrollArea::vertical()
+        .id_salt("palette")
+        .max_height(260.0)
+        .show(ui, |ui| {
+            for (cat, mods) in by_category(reg) {
+                let shown: Vec<_> = mods
+                    .iter()
+                    .filter(|(t, n, d)| matches(search, t, n, d))
+                    .collect();
+                if shown.is_empty() {
+                    continue;
+                }
+                ui.horizontal_wrapped(|ui| {
+                    ui.weak(cat);
                     for (t, n, d) in shown {
                         if ui.button(*n).on_hover_text(format!("{t}\n{d}")).clicked() {
                             picked = Some(t.to_string());
                         }
                     }
                 });
-        }
-    });
+            }
+        });
     picked
 }
 

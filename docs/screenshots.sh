@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Screenshots of the editor with each example project, under Xvfb on the software adapter
+# (lavapipe). Usage: docs/screenshots.sh [target/debug/voxflow] — writes docs/editor-*.png,
+# 1280×800 quantised to 64 colours (well under 150 KB each).
+set -euo pipefail
+BIN=${1:-target/debug/voxflow}
+DISP=:97
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-voxflow}
+mkdir -p "$XDG_RUNTIME_DIR"
+Xvfb $DISP -screen 0 1280x800x24 >/dev/null 2>&1 &
+XVFB=$!
+trap 'kill $XVFB 2>/dev/null || true' EXIT
+sleep 2
+shot() { # name, wait seconds, args...
+  local name=$1 wait=$2; shift 2
+  XDG_CONFIG_HOME=$(mktemp -d) DISPLAY=$DISP "$BIN" "$@" >/dev/null 2>&1 &
+  local app=$!
+  sleep "$wait"
+  DISPLAY=$DISP import -window root "/tmp/voxflow-shot-$name.png"
+  kill $app 2>/dev/null || true
+  wait $app 2>/dev/null || true
+  convert "/tmp/voxflow-shot-$name.png" -colors 64 -strip "docs/editor-$name.png"
+  ls -l "docs/editor-$name.png"
+}
+shot quickstart 25
+for p in height_field isosurface mesh_export mri_slices mri_isosurface mri_filters fmri_oblique; do
+  [ -f "projects/$p.ron" ] && shot "$p" 40 open "projects/$p.ron"
+done
