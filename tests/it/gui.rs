@@ -6,7 +6,8 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use egui_kittest::kittest::{Queryable, Role};
+use egui::accesskit::Role;
+use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use voxflow::data::{diff_images, Image};
 use voxflow::graph::{Evaluator, NodeId, Value};
@@ -52,6 +53,14 @@ fn settle(h: &mut Harness<'_, EditorApp>) {
 
 fn click(h: &mut Harness<'_, EditorApp>, label: &str) {
     h.get_by_label(label).click();
+    h.step();
+    h.step();
+}
+
+/// Opens the combo box showing `value` (combo boxes carry their text as a value).
+fn click_combo(h: &mut Harness<'_, EditorApp>, value: &str) {
+    h.get(egui_kittest::kittest::by().role(Role::ComboBox).value(value))
+        .click();
     h.step();
     h.step();
 }
@@ -154,7 +163,7 @@ fn build_tune_undo_save_and_reopen_by_labels() {
     // Connect the colour map through the inspector's input picker.
     h.state_mut().selected = Some(2);
     h.step();
-    click(&mut h, "connect colormap");
+    click_combo(&mut h, "connect colormap");
     click(&mut h, "colormap.colormap");
     assert!(h
         .state()
@@ -248,7 +257,7 @@ fn an_incompatible_connection_is_refused_with_its_reason() {
     h.state_mut().selected = None;
     click(&mut h, "Viewer");
     assert_eq!(h.state().doc.net.links().count(), 0);
-    click(&mut h, "connect scene");
+    click_combo(&mut h, "connect scene");
     click(&mut h, "analytic.field (Field)");
     assert_eq!(h.state().doc.net.links().count(), 0, "refused");
     let msg = h.state().message.clone().expect("a message");
@@ -276,7 +285,7 @@ fn a_broken_project_opens_with_its_error() {
         err.starts_with(&format!("{}:5:", path.display())),
         "FILE:LINE:COL first: {err}"
     );
-    h.get_by_label(&err);
+    assert!(h.get_all_by_label(&err).count() >= 1, "the error is shown");
     h.get_by_label("Could not open the project");
     // The editor still works on the quickstart.
     assert!(h.state().doc.net.nodes().count() > 0);
@@ -297,7 +306,7 @@ fn editing_the_transfer_function_reruns_nothing_upstream() {
     h.state_mut().selected = Some(2);
     h.step();
     h.step();
-    click(&mut h, "viridis");
+    click_combo(&mut h, "viridis");
     click(&mut h, "magma");
     settle(&mut h);
     let app = h.state();
