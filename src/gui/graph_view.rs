@@ -26,6 +26,8 @@ pub enum ViewAction {
     Delete(Vec<NodeId>),
     /// Copy these nodes.
     Copy(Vec<NodeId>),
+    /// The user pressed on this node: it becomes the selected one (the inspector's).
+    Select(NodeId),
 }
 
 /// Model positions are in layout units; the view spreads them so nodes of this widget (taller
@@ -205,18 +207,25 @@ impl GraphView {
         ui: &mut Ui,
         net: &Network,
         badges: &BTreeMap<NodeId, NodeBadge>,
+        selected: Option<NodeId>,
     ) -> Vec<ViewAction> {
         self.sync(net);
         let rect = ui.available_rect_before_wrap();
         let mut viewer = Viewer {
             net,
             badges,
+            selected,
+            to_global: TSTransform::IDENTITY,
+            pressed: None,
             actions: Vec::new(),
             rects: &mut self.rects,
             frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
         };
         self.widget.show(&mut self.snarl, &mut viewer, ui);
         let mut actions = viewer.actions;
+        if let Some(id) = viewer.pressed {
+            actions.push(ViewAction::Select(id));
+        }
         // Positions the widget changed are a drag: one move edit per frame, one undo step
         // per drag (the app ends the gesture on release).
         let mut moves = Vec::new();
@@ -260,6 +269,11 @@ impl GraphView {
 struct Viewer<'a> {
     net: &'a Network,
     badges: &'a BTreeMap<NodeId, NodeBadge>,
+    selected: Option<NodeId>,
+    /// The view transform of this frame (graph → screen).
+    to_global: TSTransform,
+    /// The node the primary button went down on this frame.
+    pressed: Option<NodeId>,
     actions: Vec<ViewAction>,
     rects: &'a mut BTreeMap<NodeId, Rect>,
     frame_all: Option<Rect>,
@@ -378,11 +392,20 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         &mut self,
         node: egui_snarl::NodeId,
         rect: Rect,
-        _ui: &mut Ui,
+        ui: &mut Ui,
         snarl: &mut Snarl<NodeId>,
     ) {
         if let Some(&id) = snarl.get_node(node) {
             self.rects.insert(id, rect);
+            let global = self.to_global * rect;
+            let hit = ui.input(|i| {
+                i.pointer.primary_pressed()
+                    && i.pointer.interact_pos().is_some_and(|p| global.contains(p))
+            });
+            if hit {
+                // Later nodes are drawn on top: the last hit wins.
+                self.pressed = Some(id);
+            }
         }
     }
 
@@ -511,7 +534,23 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         }
     }
 
+    fn node_frame(
+        &mut self,
+        default: egui::Frame,
+        node: egui_snarl::NodeId,
+        _inputs: &[InPin],
+        _outputs: &[OutPin],
+        snarl: &Snarl<NodeId>,
+    ) -> egui::Frame {
+        if snarl.get_node(node).copied() == self.selected && self.selected.is_some() {
+            default.stroke(egui::Stroke::new(2.0, Color32::from_rgb(255, 200, 80)))
+        } else {
+            default
+        }
+    }
+
     fn current_transform(&mut self, to_global: &mut TSTransform, _snarl: &mut Snarl<NodeId>) {
+        self.to_global = *to_global;
         let Some(view) = self.frame_all.take() else {
             return;
         };
@@ -535,5 +574,6 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             .min(view.height() / bb.height())
             .clamp(0.2, 1.5);
         *to_global = TSTransform::new(view.center().to_vec2() - bb.center().to_vec2() * s, s);
+        self.to_global = *to_global;
     }
 }

@@ -128,6 +128,7 @@ pub struct EditorApp {
     last_key: Option<EvalKey>,
     inflight: BTreeSet<NodeId>,
     pub selected: Option<NodeId>,
+    box_selection: Vec<NodeId>,
     param_error: Option<(NodeId, String)>,
     pub message: Option<Message>,
     /// Error of the last failed open (shown in a window until dismissed).
@@ -219,6 +220,7 @@ impl EditorApp {
             last_key: None,
             inflight: BTreeSet::new(),
             selected: None,
+            box_selection: vec![],
             param_error: None,
             message: None,
             load_error: None,
@@ -773,8 +775,14 @@ impl EditorApp {
         }
     }
 
+    /// The nodes Delete and Copy act on: a box selection (shift-drag) if there is one, else
+    /// the selected node.
     fn selection(&self) -> Vec<NodeId> {
-        self.selected.into_iter().collect()
+        if self.box_selection.is_empty() {
+            self.selected.into_iter().collect()
+        } else {
+            self.box_selection.clone()
+        }
     }
 
     fn menu_bar(&mut self, ui: &mut egui::Ui) {
@@ -1248,14 +1256,8 @@ impl EditorApp {
             .show(ui, |ui| self.viewer_panel(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             let badges = self.badges();
-            let actions = self.graph.show(ui, &self.doc.net, &badges);
-            let sel = self.graph.selected(ui);
-            if let Some(&last) = sel.last() {
-                if self.selected != Some(last) {
-                    self.selected = Some(last);
-                    self.param_error = None;
-                }
-            }
+            let actions = self.graph.show(ui, &self.doc.net, &badges, self.selected);
+            self.box_selection = self.graph.selected(ui);
             for a in actions {
                 match a {
                     ViewAction::Edit(e, g) => {
@@ -1270,6 +1272,12 @@ impl EditorApp {
                     }
                     ViewAction::Delete(ids) => self.delete(&ids),
                     ViewAction::Copy(ids) => self.copy(&ids),
+                    ViewAction::Select(id) => {
+                        if self.selected != Some(id) {
+                            self.selected = Some(id);
+                            self.param_error = None;
+                        }
+                    }
                 }
             }
         });
