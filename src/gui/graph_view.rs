@@ -210,6 +210,8 @@ impl GraphView {
         selected: Option<NodeId>,
     ) -> Vec<ViewAction> {
         self.sync(net);
+        // Node labels must not take drags (text selection) from node moves.
+        ui.style_mut().interaction.selectable_labels = false;
         let rect = ui.available_rect_before_wrap();
         let mut viewer = Viewer {
             net,
