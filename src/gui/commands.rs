@@ -38,7 +38,10 @@ pub enum Edit {
     /// Adds a node (with the id it will have; see [`Network::next_id`]).
     AddNode(NodeSnapshot),
     /// Removes a node; `links` are the links it had (restored on undo).
-    RemoveNode { node: NodeSnapshot, links: Vec<Link> },
+    RemoveNode {
+        node: NodeSnapshot,
+        links: Vec<Link>,
+    },
     Connect(Link),
     Disconnect(Link),
     SetParams {
@@ -75,9 +78,7 @@ impl Edit {
     /// Applies the edit. On error the network is unchanged (a failing batch is rolled back).
     pub fn apply(&self, net: &mut Network) -> Result<(), GraphError> {
         match self {
-            Edit::AddNode(n) => {
-                net.insert_node(n.id, &n.type_id, &n.name, n.params.clone(), n.pos)
-            }
+            Edit::AddNode(n) => net.insert_node(n.id, &n.type_id, &n.name, n.params.clone(), n.pos),
             Edit::RemoveNode { node, .. } => net.remove_node(node.id),
             Edit::Connect(l) => net.connect(l.from.0, &l.from.1, l.to.0, &l.to.1),
             Edit::Disconnect(l) => {
@@ -144,19 +145,30 @@ impl Edit {
     /// Merges a later edit of the same gesture into this one (same node, same kind).
     fn merge(&mut self, later: Edit) -> Result<(), Edit> {
         match (self, later) {
-            (Edit::SetParams { id, after, .. }, Edit::SetParams { id: i2, after: a2, .. })
-                if *id == i2 =>
-            {
+            (
+                Edit::SetParams { id, after, .. },
+                Edit::SetParams {
+                    id: i2, after: a2, ..
+                },
+            ) if *id == i2 => {
                 *after = a2;
                 Ok(())
             }
-            (Edit::Move { id, after, .. }, Edit::Move { id: i2, after: a2, .. }) if *id == i2 => {
+            (
+                Edit::Move { id, after, .. },
+                Edit::Move {
+                    id: i2, after: a2, ..
+                },
+            ) if *id == i2 => {
                 *after = a2;
                 Ok(())
             }
-            (Edit::Rename { id, after, .. }, Edit::Rename { id: i2, after: a2, .. })
-                if *id == i2 =>
-            {
+            (
+                Edit::Rename { id, after, .. },
+                Edit::Rename {
+                    id: i2, after: a2, ..
+                },
+            ) if *id == i2 => {
                 *after = a2;
                 Ok(())
             }
@@ -386,8 +398,16 @@ mod tests {
             .unwrap()
             .params_from_json(j)
             .unwrap();
-        h.apply(&mut n, Edit::SetParams { id: 2, before, after }, None)
-            .unwrap();
+        h.apply(
+            &mut n,
+            Edit::SetParams {
+                id: 2,
+                before,
+                after,
+            },
+            None,
+        )
+        .unwrap();
         h.apply(
             &mut n,
             Edit::Move {

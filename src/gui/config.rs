@@ -63,7 +63,10 @@ mod tests {
         add_recent(Some(&dir), &mut r, Path::new("/a.ron"));
         add_recent(Some(&dir), &mut r, Path::new("/b.ron"));
         add_recent(Some(&dir), &mut r, Path::new("/a.ron"));
-        assert_eq!(read_recent(Some(&dir)), vec![PathBuf::from("/a.ron"), PathBuf::from("/b.ron")]);
+        assert_eq!(
+            read_recent(Some(&dir)),
+            vec![PathBuf::from("/a.ron"), PathBuf::from("/b.ron")]
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

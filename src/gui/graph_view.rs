@@ -180,7 +180,10 @@ impl GraphView {
                 .iter()
                 .position(|(p, _)| *p == l.to.1);
             if let (Some(o), Some(i)) = (out, inp) {
-                want.insert((OutPinId { node: a, output: o }, InPinId { node: b, input: i }));
+                want.insert((
+                    OutPinId { node: a, output: o },
+                    InPinId { node: b, input: i },
+                ));
             }
         }
         let have: BTreeSet<(OutPinId, InPinId)> = self.snarl.wires().collect();
@@ -282,7 +285,13 @@ struct Viewer<'a> {
 }
 
 impl Viewer<'_> {
-    fn port(&self, snarl: &Snarl<NodeId>, node: egui_snarl::NodeId, i: usize, output: bool) -> Option<(NodeId, String, Option<PortType>)> {
+    fn port(
+        &self,
+        snarl: &Snarl<NodeId>,
+        node: egui_snarl::NodeId,
+        i: usize,
+        output: bool,
+    ) -> Option<(NodeId, String, Option<PortType>)> {
         let id = *snarl.get_node(node)?;
         let (name, ty) = ports(self.net, id, output).get(i).cloned()?;
         Some((id, name, ty))
@@ -346,7 +355,12 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         ports(self.net, *node, true).len()
     }
 
-    fn show_input(&mut self, pin: &InPin, ui: &mut Ui, snarl: &mut Snarl<NodeId>) -> impl egui_snarl::ui::SnarlPin + 'static {
+    fn show_input(
+        &mut self,
+        pin: &InPin,
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) -> impl egui_snarl::ui::SnarlPin + 'static {
         match self.port(snarl, pin.id.node, pin.id.input, false) {
             Some((_, name, ty)) => {
                 ui.label(&name);
@@ -357,7 +371,12 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         }
     }
 
-    fn show_output(&mut self, pin: &OutPin, ui: &mut Ui, snarl: &mut Snarl<NodeId>) -> impl egui_snarl::ui::SnarlPin + 'static {
+    fn show_output(
+        &mut self,
+        pin: &OutPin,
+        ui: &mut Ui,
+        snarl: &mut Snarl<NodeId>,
+    ) -> impl egui_snarl::ui::SnarlPin + 'static {
         match self.port(snarl, pin.id.node, pin.id.output, true) {
             Some((_, name, ty)) => {
                 ui.label(&name);
@@ -424,7 +443,11 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         snarl: &mut Snarl<NodeId>,
     ) {
         let id = snarl[node];
-        let s = self.badges.get(&id).map(|b| b.stats.clone()).unwrap_or_default();
+        let s = self
+            .badges
+            .get(&id)
+            .map(|b| b.stats.clone())
+            .unwrap_or_default();
         let ty = self.net.node(id).map_or("", |n| n.type_id.as_str());
         ui.strong(ty);
         ui.label(format!(
@@ -481,7 +504,8 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             .map(Edit::Disconnect)
             .collect();
         if !edits.is_empty() {
-            self.actions.push(ViewAction::Edit(Edit::Batch(edits), None));
+            self.actions
+                .push(ViewAction::Edit(Edit::Batch(edits), None));
         }
     }
 
@@ -497,7 +521,8 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             .map(Edit::Disconnect)
             .collect();
         if !edits.is_empty() {
-            self.actions.push(ViewAction::Edit(Edit::Batch(edits), None));
+            self.actions
+                .push(ViewAction::Edit(Edit::Batch(edits), None));
         }
     }
 

@@ -58,12 +58,21 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
             integer,
             log,
         } => (*min, *max, *step, *unit, *integer, *log),
-        _ => (f64::NEG_INFINITY, f64::INFINITY, 0.0, "", v.is_i64() || v.is_u64(), false),
+        _ => (
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            0.0,
+            "",
+            v.is_i64() || v.is_u64(),
+            false,
+        ),
     };
     let mut x = num(v);
     let finite = min.is_finite() && max.is_finite();
     let resp = if finite {
-        let mut s = egui::Slider::new(&mut x, min..=max).logarithmic(log).text(unit);
+        let mut s = egui::Slider::new(&mut x, min..=max)
+            .logarithmic(log)
+            .text(unit);
         if integer {
             s = s.integer();
         } else if step > 0.0 {
@@ -130,7 +139,11 @@ fn kind_ui(
                     };
                     // Vectors use drag values (sliders are too wide side by side).
                     let mut x = num(e);
-                    let speed = if *step > 0.0 { *step } else { (x.abs() * 0.01).max(0.01) };
+                    let speed = if *step > 0.0 {
+                        *step
+                    } else {
+                        (x.abs() * 0.01).max(0.01)
+                    };
                     let r = ui.add(
                         egui::DragValue::new(&mut x)
                             .speed(speed)
@@ -256,7 +269,9 @@ fn kind_ui(
 
 fn default_of(kind: &ParamKind) -> J {
     match kind {
-        ParamKind::Number { min, .. } => serde_json::json!(if min.is_finite() { *min } else { 0.0 }),
+        ParamKind::Number { min, .. } => {
+            serde_json::json!(if min.is_finite() { *min } else { 0.0 })
+        }
         ParamKind::Vector { len, min, .. } => {
             let x = if min.is_finite() { min.max(0.0) } else { 0.0 };
             J::Array(vec![serde_json::json!(x); *len])

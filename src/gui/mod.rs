@@ -272,9 +272,10 @@ impl EditorApp {
     pub fn open(&mut self, path: &Path) -> bool {
         match crate::project::load(path, self.registry.clone()) {
             Ok(net) => {
-                let name = path
-                    .file_name()
-                    .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
                 self.replace_doc(Document::new(net, Some(path.to_path_buf()), &name));
                 config::add_recent(self.config_dir.as_deref(), &mut self.recent, path);
                 self.say(format!("opened {}", path.display()), false);
@@ -302,7 +303,11 @@ impl EditorApp {
 
     /// A new, empty project.
     pub fn new_project(&mut self) {
-        self.replace_doc(Document::new(Network::new(self.registry.clone()), None, "untitled"));
+        self.replace_doc(Document::new(
+            Network::new(self.registry.clone()),
+            None,
+            "untitled",
+        ));
         self.say("new project", false);
     }
 
@@ -316,9 +321,10 @@ impl EditorApp {
         match crate::project::save(&self.doc.net, &path) {
             Ok(()) => {
                 self.doc.history.mark_saved();
-                self.doc.name = path
-                    .file_name()
-                    .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+                self.doc.name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
                 // Relative params keep resolving against the folder the project now lives in.
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                     self.doc.base_dir = dir.to_path_buf();
@@ -406,7 +412,10 @@ impl EditorApp {
     pub fn add_node(&mut self, type_id: &str, pos: Option<[f32; 2]>) -> Option<NodeId> {
         let module = self.registry.get(type_id)?.clone();
         let id = self.doc.net.next_id();
-        let sel = self.selected.and_then(|s| self.doc.net.node(s)).map(|n| (n.id, n.pos));
+        let sel = self
+            .selected
+            .and_then(|s| self.doc.net.node(s))
+            .map(|n| (n.id, n.pos));
         let auto = pos.is_none();
         let pos = pos.unwrap_or_else(|| match sel {
             Some((_, p)) => [p[0] + 240.0, p[1]],
@@ -609,12 +618,19 @@ impl EditorApp {
     /// Sends an evaluation request when what evaluation depends on changed (once a frame).
     fn maybe_request(&mut self) {
         let net = &self.doc.net;
-        let viewers: Vec<NodeId> = net.nodes().filter(|n| is_viewer(net, n.id)).map(|n| n.id).collect();
+        let viewers: Vec<NodeId> = net
+            .nodes()
+            .filter(|n| is_viewer(net, n.id))
+            .map(|n| n.id)
+            .collect();
         let mut targets: BTreeSet<NodeId> = BTreeSet::new();
         for &v in &viewers {
             targets.extend(net.links_into(v, "scene").map(|l| l.from.0));
         }
-        let needed: BTreeSet<NodeId> = net.schedule(&targets.iter().copied().collect::<Vec<_>>()).into_iter().collect();
+        let needed: BTreeSet<NodeId> = net
+            .schedule(&targets.iter().copied().collect::<Vec<_>>())
+            .into_iter()
+            .collect();
         let mut colormaps: Vec<NodeId> = net
             .nodes()
             .filter(|n| n.type_id == "color.colormap")
@@ -927,8 +943,14 @@ impl EditorApp {
         if let Some(s) = self.status(id) {
             let (t, c) = match s {
                 NodeStatus::Ready => ("ready".to_string(), egui::Color32::from_rgb(120, 210, 120)),
-                NodeStatus::Failed(e) => (format!("failed: {e}"), egui::Color32::from_rgb(255, 110, 100)),
-                NodeStatus::Blocked(e) => (format!("blocked: {e}"), egui::Color32::from_rgb(230, 180, 80)),
+                NodeStatus::Failed(e) => (
+                    format!("failed: {e}"),
+                    egui::Color32::from_rgb(255, 110, 100),
+                ),
+                NodeStatus::Blocked(e) => (
+                    format!("blocked: {e}"),
+                    egui::Color32::from_rgb(230, 180, 80),
+                ),
                 NodeStatus::NotNeeded => ("not needed by any viewer".into(), egui::Color32::GRAY),
             };
             ui.add(egui::Label::new(egui::RichText::new(t).color(c)).wrap());
@@ -963,7 +985,13 @@ impl EditorApp {
         if let Some(req) = out.browse {
             let cur = inspector::value_at(node.params.as_ref(), &req.path)
                 .and_then(|v| v.as_str().map(PathBuf::from))
-                .map(|p| if p.is_absolute() { p } else { self.doc.base_dir.join(p) })
+                .map(|p| {
+                    if p.is_absolute() {
+                        p
+                    } else {
+                        self.doc.base_dir.join(p)
+                    }
+                })
                 .unwrap_or_else(|| self.doc.base_dir.clone());
             self.dialog = Some(FileDialog::new(
                 Purpose::Param(id, req.path.clone()),
@@ -984,7 +1012,11 @@ impl EditorApp {
                     .and_then(|o| o.colormaps.get(&id))
                     .and_then(|(_, h)| h.clone());
                 if let Some(newp) = tf_editor::tf_ui(ui, p, hist.as_deref(), &mut self.tf) {
-                    self.set_params(id, Box::new(newp), Some(Gesture::Param(id, "points".into())));
+                    self.set_params(
+                        id,
+                        Box::new(newp),
+                        Some(Gesture::Param(id, "points".into())),
+                    );
                 }
             }
         }
@@ -1071,7 +1103,8 @@ impl EditorApp {
             .filter_map(|n| Some((n.id, n.name.clone(), n.params_as::<ViewerParams>()?.clone())))
             .collect();
         let ids: BTreeSet<NodeId> = viewers.iter().map(|v| v.0).collect();
-        self.viewers.retain(self.gpu.as_ref(), |id| ids.contains(&id));
+        self.viewers
+            .retain(self.gpu.as_ref(), |id| ids.contains(&id));
         self.viewer_rects.retain(|id, _| ids.contains(id));
         if viewers.is_empty() {
             ui.weak("No viewer in this network: add one from the palette (view → Viewer).");
@@ -1192,7 +1225,8 @@ impl EditorApp {
 
     /// Stores a chosen file in a path param, relative to the project folder when inside it.
     fn set_path_param(&mut self, id: NodeId, path: &str, file: &Path) {
-        let base = std::fs::canonicalize(&self.doc.base_dir).unwrap_or_else(|_| self.doc.base_dir.clone());
+        let base =
+            std::fs::canonicalize(&self.doc.base_dir).unwrap_or_else(|_| self.doc.base_dir.clone());
         let shown = file
             .strip_prefix(&base)
             .map(Path::to_path_buf)
@@ -1222,7 +1256,8 @@ impl EditorApp {
         self.poll_worker();
         self.shortcuts(&ctx);
         // Close: ask first when there are unsaved changes.
-        if ctx.input(|i| i.viewport().close_requested()) && !self.allow_close && self.doc.is_dirty() {
+        if ctx.input(|i| i.viewport().close_requested()) && !self.allow_close && self.doc.is_dirty()
+        {
             ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
             self.confirm = Some(Pending::Quit);
         }

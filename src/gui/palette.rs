@@ -8,12 +8,16 @@ use egui::Ui;
 use crate::graph::Registry;
 
 /// Modules by category, each as (type id, display name, doc), sorted.
-pub fn by_category(reg: &Registry) -> BTreeMap<&'static str, Vec<(&'static str, &'static str, &'static str)>> {
+pub fn by_category(
+    reg: &Registry,
+) -> BTreeMap<&'static str, Vec<(&'static str, &'static str, &'static str)>> {
     let mut m: BTreeMap<_, Vec<_>> = BTreeMap::new();
     for module in reg.iter() {
         let info = module.info();
         let cat = info.type_id.split('.').next().unwrap_or("other");
-        m.entry(cat).or_default().push((info.type_id, info.name, info.doc));
+        m.entry(cat)
+            .or_default()
+            .push((info.type_id, info.name, info.doc));
     }
     for v in m.values_mut() {
         v.sort();
@@ -35,7 +39,11 @@ pub fn panel(ui: &mut Ui, reg: &Registry, search: &mut String) -> Option<String>
     let mut picked = None;
     ui.horizontal(|ui| {
         ui.label("Search");
-        ui.add(egui::TextEdit::singleline(search).hint_text("module…").desired_width(120.0));
+        ui.add(
+            egui::TextEdit::singleline(search)
+                .hint_text("module…")
+                .desired_width(120.0),
+        );
     });
     egui::ScrollArea::vertical()
         .id_salt("palette")

@@ -37,7 +37,11 @@ fn lerp_point(points: &[ControlPoint], x: f64) -> ControlPoint {
             opacity = points[0].opacity;
         } else {
             let (a, b) = (&points[i - 1], &points[i]);
-            let t = if b.x > a.x { ((x - a.x) / (b.x - a.x)) as f32 } else { 0.0 };
+            let t = if b.x > a.x {
+                ((x - a.x) / (b.x - a.x)) as f32
+            } else {
+                0.0
+            };
             for c in 0..3 {
                 rgb[c] = a.rgb[c] + (b.rgb[c] - a.rgb[c]) * t;
             }
@@ -92,7 +96,13 @@ pub fn tf_ui(
     painter.rect_filled(rect, 2.0, Color32::from_gray(24));
     // Histogram.
     if let Some(h) = hist {
-        let f = |c: u64| if state.log_scale { (c as f64 + 1.0).ln() } else { c as f64 };
+        let f = |c: u64| {
+            if state.log_scale {
+                (c as f64 + 1.0).ln()
+            } else {
+                c as f64
+            }
+        };
         let maxc = h.counts.iter().map(|&c| f(c)).fold(0.0, f64::max).max(1e-9);
         let n = h.counts.len().max(1) as f32;
         for (i, &c) in h.counts.iter().enumerate() {
@@ -113,7 +123,10 @@ pub fn tf_ui(
         )
     };
     let line: Vec<Pos2> = points.iter().map(to_screen).collect();
-    painter.add(egui::Shape::line(line.clone(), Stroke::new(1.5, Color32::WHITE)));
+    painter.add(egui::Shape::line(
+        line.clone(),
+        Stroke::new(1.5, Color32::WHITE),
+    ));
     let pointer = resp.interact_pointer_pos().or(resp.hover_pos());
     let nearest = pointer.and_then(|pp| {
         line.iter()
@@ -131,7 +144,11 @@ pub fn tf_ui(
         if let (Some(i), Some(pp)) = (state.selected, pointer) {
             if i < points.len() {
                 let lo = if i == 0 { 0.0 } else { points[i - 1].x };
-                let hi = if i + 1 == points.len() { 1.0 } else { points[i + 1].x };
+                let hi = if i + 1 == points.len() {
+                    1.0
+                } else {
+                    points[i + 1].x
+                };
                 let x = f64::from((pp.x - rect.left()) / rect.width()).clamp(lo, hi);
                 let y = ((rect.bottom() - pp.y) / rect.height()).clamp(0.0, 1.0);
                 points[i].x = x;
@@ -201,7 +218,9 @@ pub fn tf_ui(
     if let Some(i) = state.selected.filter(|&i| i < points.len()) {
         ui.horizontal(|ui| {
             ui.label(format!("point {i}"));
-            let mut c = points[i].rgb.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
+            let mut c = points[i]
+                .rgb
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
             if ui.color_edit_button_srgb(&mut c).changed() {
                 points[i].rgb = c.map(|v| f32::from(v) / 255.0);
                 changed = true;

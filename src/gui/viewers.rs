@@ -66,7 +66,10 @@ impl Viewers {
         items: &[Arc<Renderable>],
     ) -> Option<(egui::TextureId, [u32; 2])> {
         let key = Key {
-            items: items.iter().map(|i| Arc::as_ptr(i) as *const u8 as usize).collect(),
+            items: items
+                .iter()
+                .map(|i| Arc::as_ptr(i) as *const u8 as usize)
+                .collect(),
             params: params.clone(),
         };
         let size = [params.size.0, params.size.1];
@@ -220,7 +223,11 @@ pub fn viewer_ui(
     let cam = &params.camera;
     ui.horizontal_wrapped(|ui| {
         ui.strong(name);
-        if ui.button("Reset").on_hover_text("Reset the camera").clicked() {
+        if ui
+            .button("Reset")
+            .on_hover_text("Reset the camera")
+            .clicked()
+        {
             edit = Some(CameraParams::default());
         }
         for (axis, label) in ["X", "Y", "Z"].iter().enumerate() {
@@ -304,10 +311,14 @@ pub fn viewer_ui(
 
 /// Reads a viewer texture back to the CPU (tests and the benchmark compare it with headless
 /// renders; the editor itself never reads back).
-pub fn read_texture(ctx: &RenderContext, texture: &wgpu::Texture) -> Result<crate::data::Image, String> {
+pub fn read_texture(
+    ctx: &RenderContext,
+    texture: &wgpu::Texture,
+) -> Result<crate::data::Image, String> {
     let (w, h) = (texture.width(), texture.height());
     let row = w * 4;
-    let padded = row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded =
+        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
     let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("viewer readback"),
         size: u64::from(padded) * u64::from(h),
@@ -345,7 +356,10 @@ pub fn read_texture(ctx: &RenderContext, texture: &wgpu::Texture) -> Result<crat
     let mut img = crate::data::Image::new(w, h, [0; 4]);
     for y in 0..h as usize {
         let start = y * padded as usize;
-        for (x, px) in data[start..start + row as usize].chunks_exact(4).enumerate() {
+        for (x, px) in data[start..start + row as usize]
+            .chunks_exact(4)
+            .enumerate()
+        {
             img.pixels[y * w as usize + x] = [px[0], px[1], px[2], px[3]];
         }
     }

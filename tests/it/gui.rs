@@ -59,8 +59,12 @@ fn click(h: &mut Harness<'_, EditorApp>, label: &str) {
 
 /// Opens the combo box showing `value` (combo boxes carry their text as a value).
 fn click_combo(h: &mut Harness<'_, EditorApp>, value: &str) {
-    h.get(egui_kittest::kittest::by().role(Role::ComboBox).value(value))
-        .click();
+    h.get(
+        egui_kittest::kittest::by()
+            .role(Role::ComboBox)
+            .value(value),
+    )
+    .click();
     h.step();
     h.step();
 }
@@ -110,7 +114,14 @@ fn not_flat(img: &Image) -> bool {
 /// Sets the viewer to a size that shows 1:1 in the test window.
 fn small_viewer(h: &mut Harness<'_, EditorApp>, v: NodeId) {
     let app = h.state_mut();
-    let p = app.doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().clone();
+    let p = app
+        .doc
+        .net
+        .node(v)
+        .unwrap()
+        .params_as::<ViewerParams>()
+        .unwrap()
+        .clone();
     let p = ViewerParams {
         size: (256, 256),
         ..p
@@ -188,13 +199,20 @@ fn build_tune_undo_save_and_reopen_by_labels() {
     h.drop_at(r.center() + egui::vec2(40.0, 0.0));
     h.step();
     settle(&mut h);
-    assert_eq!(h.state().doc.history.undo_len(), undo0 + 1, "a drag is one step");
+    assert_eq!(
+        h.state().doc.history.undo_len(),
+        undo0 + 1,
+        "a drag is one step"
+    );
     let moved = h.state().doc.net.node(2).unwrap().params.to_json()["position"]
         .as_f64()
         .unwrap();
     assert!(moved != 0.0, "the drag moved the slice");
     let tuned = viewer_image(h.state(), 4);
-    assert!(diff_images(&tuned, &first, 0).unwrap().max > 0, "the viewer follows");
+    assert!(
+        diff_images(&tuned, &first, 0).unwrap().max > 0,
+        "the viewer follows"
+    );
 
     // Undo and redo with the keyboard.
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
@@ -204,7 +222,10 @@ fn build_tune_undo_save_and_reopen_by_labels() {
         .unwrap();
     assert_eq!(p, 0.0);
     assert_same(&viewer_image(h.state(), 4), &first, "after undo");
-    h.key_press_modifiers(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z);
+    h.key_press_modifiers(
+        egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+        egui::Key::Z,
+    );
     settle(&mut h);
     let p = h.state().doc.net.node(2).unwrap().params.to_json()["position"]
         .as_f64()
@@ -231,7 +252,9 @@ fn build_tune_undo_save_and_reopen_by_labels() {
     let mut crop = Image::new(256, 256, [0; 4]);
     for y in 0..256u32 {
         for x in 0..256u32 {
-            let p = screen.get_pixel(rect.min.x as u32 + x, rect.min.y as u32 + y).0;
+            let p = screen
+                .get_pixel(rect.min.x as u32 + x, rect.min.y as u32 + y)
+                .0;
             crop.pixels[(y * 256 + x) as usize] = [p[0], p[1], p[2], 255];
         }
     }
@@ -261,7 +284,11 @@ fn an_incompatible_connection_is_refused_with_its_reason() {
     click(&mut h, "analytic.field (Field)");
     assert_eq!(h.state().doc.net.links().count(), 0, "refused");
     let msg = h.state().message.clone().expect("a message");
-    assert!(msg.error && msg.text.contains("port types differ"), "{}", msg.text);
+    assert!(
+        msg.error && msg.text.contains("port types differ"),
+        "{}",
+        msg.text
+    );
     h.get_by_label_contains("port types differ");
     // The refusal is not an undo step.
     assert_eq!(h.state().doc.history.undo_len(), 2);
@@ -314,7 +341,11 @@ fn editing_the_transfer_function_reruns_nothing_upstream() {
     assert_eq!(p["preset"], "magma");
     let after = &app.outcome.as_ref().unwrap().stats;
     assert_eq!(after[&1].runs, before[&1].runs, "the field does not re-run");
-    assert_eq!(after[&2].runs, before[&2].runs + 1, "the colour map re-runs");
+    assert_eq!(
+        after[&2].runs,
+        before[&2].runs + 1,
+        "the colour map re-runs"
+    );
     for s in 3..=6 {
         assert_eq!(after[&s].runs, before[&s].runs + 1, "slice {s} restyles");
     }
@@ -333,7 +364,16 @@ fn a_camera_drag_reruns_nothing_and_is_one_step() {
     let runs = h.state().total_runs();
     let undo = h.state().doc.history.undo_len();
     let renders = h.state().viewers.renders;
-    let az0 = h.state().doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().camera.azimuth;
+    let az0 = h
+        .state()
+        .doc
+        .net
+        .node(v)
+        .unwrap()
+        .params_as::<ViewerParams>()
+        .unwrap()
+        .camera
+        .azimuth;
     let c = h.state().viewer_rects[&v].center();
     h.drag_at(c);
     h.step();
@@ -346,12 +386,22 @@ fn a_camera_drag_reruns_nothing_and_is_one_step() {
         h.step();
     }
     let app = h.state();
-    let cam = &app.doc.net.node(v).unwrap().params_as::<ViewerParams>().unwrap().camera;
+    let cam = &app
+        .doc
+        .net
+        .node(v)
+        .unwrap()
+        .params_as::<ViewerParams>()
+        .unwrap()
+        .camera;
     assert!((cam.azimuth - az0).abs() > 1.0, "the camera turned");
     assert_eq!(app.worker.requests, requests, "no evaluation requested");
     assert_eq!(app.total_runs(), runs, "nothing re-ran");
     assert_eq!(app.doc.history.undo_len(), undo + 1, "one undo step");
-    assert!(app.viewers.renders >= renders + 10, "re-rendered while dragging");
+    assert!(
+        app.viewers.renders >= renders + 10,
+        "re-rendered while dragging"
+    );
 }
 
 #[test]
