@@ -183,6 +183,8 @@ fn worker_loop(
     progress: Arc<Mutex<Progress>>,
     wake: Arc<dyn Fn() + Send + Sync>,
 ) {
+    // Histograms by field identity: a restyle does not rebin an unchanged field.
+    let mut hist_cache: Vec<(Arc<ScalarField>, Arc<Histogram>)> = Vec::new();
     while let Ok(mut req) = rx.recv() {
         // Only the newest snapshot matters.
         while let Ok(newer) = rx.try_recv() {
@@ -211,6 +213,7 @@ fn worker_loop(
             scenes.insert(v, items);
         }
         let mut colormaps = BTreeMap::new();
+        let mut used = Vec::new();
         for &c in &req.colormaps {
             let tf = match ev.output(c, "colormap") {
                 Some(Value::Colormap(t)) => Some(t.clone()),
@@ -224,9 +227,18 @@ fn worker_loop(
                     Some(Value::Field(f)) => Some(f.clone()),
                     _ => None,
                 })
-                .map(|f| Arc::new(Histogram::of(&f)));
+                .map(|f| {
+                    let h = hist_cache
+                        .iter()
+                        .find(|(g, _)| Arc::ptr_eq(g, &f))
+                        .map(|(_, h)| h.clone())
+                        .unwrap_or_else(|| Arc::new(Histogram::of(&f)));
+                    used.push((f, h.clone()));
+                    h
+                });
             colormaps.insert(c, (tf, hist));
         }
+        hist_cache = used;
         let out = Outcome {
             generation: req.generation,
             statuses: ev.statuses().clone(),

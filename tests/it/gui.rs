@@ -520,3 +520,22 @@ fn bench_editor() {
     );
     let _ = std::fs::write(out.join("editor.csv"), csv);
 }
+
+#[test]
+fn without_a_display_the_editor_says_so_and_points_to_run() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_voxflow"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run voxflow");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no display") && err.contains("voxflow run"), "{err}");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_voxflow"))
+        .args(["open", "projects/quickstart.ron"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run voxflow open");
+    assert_eq!(out.status.code(), Some(1));
+}
