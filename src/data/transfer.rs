@@ -127,6 +127,37 @@ impl TransferFunction {
         }
     }
 
+    /// Colour and opacity of a value from the control points themselves, in f64 (no LUT):
+    /// what the CPU volume reference integrates. NaN maps to the bottom of the range.
+    pub fn eval_exact(&self, v: f64) -> [f64; 4] {
+        let x = self.normalize(v);
+        let pts = &self.points;
+        let rgba = |p: &ControlPoint| {
+            [
+                p.rgb[0] as f64,
+                p.rgb[1] as f64,
+                p.rgb[2] as f64,
+                p.opacity as f64,
+            ]
+        };
+        if x <= pts[0].x {
+            return rgba(&pts[0]);
+        }
+        let last = &pts[pts.len() - 1];
+        if x >= last.x {
+            return rgba(last);
+        }
+        let i = pts.partition_point(|p| p.x <= x);
+        let (a, b) = (&pts[i - 1], &pts[i]);
+        let t = if b.x > a.x {
+            (x - a.x) / (b.x - a.x)
+        } else {
+            1.0
+        };
+        let (ca, cb) = (rgba(a), rgba(b));
+        [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
+    }
+
     /// Colour and opacity of a value through the LUT, exactly as the shaders read it.
     #[inline]
     pub fn sample(&self, v: f64) -> [f32; 4] {

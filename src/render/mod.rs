@@ -7,9 +7,11 @@ mod pipelines;
 mod reference;
 pub mod slicing;
 mod viewer;
+mod volume_reference;
 
 pub use camera::*;
 pub use context::*;
 pub use pipelines::{all_sources, COLOR_FORMAT, DEPTH_FORMAT};
 pub use reference::*;
 pub use viewer::*;
+pub use volume_reference::{reference_gradient, reference_ray_segment};

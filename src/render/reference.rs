@@ -21,7 +21,7 @@ fn to_u8(c: f64) -> u8 {
     (c.clamp(0.0, 1.0) * 255.0).round() as u8
 }
 
-/// Renders the scene on the CPU.
+/// Renders the scene on the CPU, quantised to 8 bits per channel as the GPU's target is.
 pub fn render_reference(
     items: &[Arc<Renderable>],
     camera: &CameraParams,
@@ -29,16 +29,37 @@ pub fn render_reference(
     height: u32,
     background: [f32; 3],
 ) -> Image {
+    let rgb = render_reference_rgb(items, camera, width, height, background);
+    Image {
+        width,
+        height,
+        pixels: rgb
+            .iter()
+            .map(|c| [to_u8(c[0]), to_u8(c[1]), to_u8(c[2]), 255])
+            .collect(),
+    }
+}
+
+/// Renders the scene on the CPU in f64: linear RGB 0 – 1 per pixel, rows top to bottom (the
+/// image is opaque). Opaque items first with a depth buffer, then every volume composited
+/// over them ([`super::volume_reference`]).
+pub fn render_reference_rgb(
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Vec<[f64; 3]> {
     let cam = camera.resolve(scene_bounds(items), width as f64 / height as f64);
-    let bg = [
-        to_u8(background[0] as f64),
-        to_u8(background[1] as f64),
-        to_u8(background[2] as f64),
-        255,
-    ];
-    let mut img = Image::new(width, height, bg);
-    let mut depth = vec![f64::INFINITY; (width * height) as usize];
+    let bg = background.map(|c| c as f64);
+    let mut canvas = Canvas {
+        width,
+        height,
+        color: vec![bg; (width * height) as usize],
+        depth: vec![f64::INFINITY; (width * height) as usize],
+    };
     let vp = cam.view_proj();
+    let mut volumes = Vec::new();
     for item in items {
         match item.as_ref() {
             Renderable::Slice(s) => {
@@ -47,19 +68,30 @@ pub fn render_reference(
                         let (o, d) = cam.pixel_ray(x as f64, y as f64, width, height);
                         if let Some((z, rgb)) = slice_hit(s, o, d, &vp) {
                             let i = (y * width + x) as usize;
-                            if z < depth[i] {
-                                depth[i] = z;
-                                img.pixels[i] = [to_u8(rgb[0]), to_u8(rgb[1]), to_u8(rgb[2]), 255];
+                            if z < canvas.depth[i] {
+                                canvas.depth[i] = z;
+                                canvas.color[i] = rgb;
                             }
                         }
                     }
                 }
             }
-            Renderable::Surface(s) => raster_surface(s, &cam, &mut img, &mut depth),
-            Renderable::Volume(_) => {}
+            Renderable::Surface(s) => raster_surface(s, &cam, &mut canvas),
+            Renderable::Volume(v) => volumes.push(v),
         }
     }
-    img
+    if !volumes.is_empty() {
+        super::volume_reference::composite_volumes(&volumes, &cam, &mut canvas);
+    }
+    canvas.color
+}
+
+/// The reference's frame: f64 colour and NDC depth (∞ where nothing opaque was drawn).
+pub(crate) struct Canvas {
+    pub width: u32,
+    pub height: u32,
+    pub color: Vec<[f64; 3]>,
+    pub depth: Vec<f64>,
 }
 
 fn slice_hit(s: &SliceRenderable, o: DVec3, d: DVec3, vp: &glam::DMat4) -> Option<(f64, [f64; 3])> {
@@ -120,12 +152,7 @@ pub fn shade(base: [f64; 3], n: DVec3, l: DVec3, two_sided: bool) -> [f64; 3] {
     base.map(|b| (b * (0.25 + 0.65 * diffuse) + 0.25 * spec).clamp(0.0, 1.0))
 }
 
-fn raster_surface(
-    s: &SurfaceRenderable,
-    cam: &super::camera::Camera,
-    img: &mut Image,
-    depth: &mut [f64],
-) {
+fn raster_surface(s: &SurfaceRenderable, cam: &super::camera::Camera, img: &mut Canvas) {
     let (w, h) = (img.width as f64, img.height as f64);
     let vp = cam.view_proj();
     let mesh = &s.mesh;
@@ -181,7 +208,7 @@ fn raster_surface(
                 }
                 let z = w0 * a.2 + w1 * b.2 + w2 * c.2;
                 let i = (y * img.width + x) as usize;
-                if !(0.0..=1.0).contains(&z) || z >= depth[i] {
+                if !(0.0..=1.0).contains(&z) || z >= img.depth[i] {
                     continue;
                 }
                 // Perspective-correct attribute weights.
@@ -217,8 +244,8 @@ fn raster_surface(
                     }
                 };
                 let rgb = shade(base, n, l, s.two_sided);
-                depth[i] = z;
-                img.pixels[i] = [to_u8(rgb[0]), to_u8(rgb[1]), to_u8(rgb[2]), 255];
+                img.depth[i] = z;
+                img.color[i] = rgb;
             }
         }
     }

@@ -39,6 +39,7 @@ pub struct SlicingOptions {
 /// Renders `volume` (and any opaque `geometry`, drawn first with depth) by texture slicing
 /// with the same camera conventions as [`super::render_scene`]; the result is read back as
 /// an 8-bit image.
+#[allow(clippy::too_many_arguments)]
 pub fn render_volume_slicing(
     ctx: &RenderContext,
     volume: &VolumeRenderable,
@@ -49,6 +50,8 @@ pub fn render_volume_slicing(
     background: [f32; 3],
     options: &SlicingOptions,
 ) -> Result<Image, String> {
-    let _ = (ctx, volume, geometry, camera, width, height, background, options);
+    let _ = (
+        ctx, volume, geometry, camera, width, height, background, options,
+    );
     Err("texture slicing is being built (issue 7)".into())
 }
