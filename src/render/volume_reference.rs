@@ -78,12 +78,99 @@ pub fn reference_ray_segment(f: &ScalarField, o: DVec3, d: DVec3) -> Option<(f64
     (t_in <= t_out).then_some((t_in, t_out))
 }
 
-/// Trilinear value at a world point known to be inside the box (clamped onto it).
-fn sample(f: &ScalarField, p: DVec3) -> f64 {
-    let u = f.index_of_world(p.to_array());
-    let dims = f.dims();
-    let c = [0, 1, 2].map(|a| u[a].clamp(0.0, (dims[a] - 1) as f64));
-    f.sample_index(c).unwrap_or(f64::NAN)
+/// A field prepared for fast f64 trilinear sampling: its voxels as f32 (exact for every
+/// stored type: u8, u16 and i16 are integers below 2²⁴) and the world → index map as one
+/// affine transform. Same reconstruction as [`ScalarField::sample_index`].
+struct Grid<'a> {
+    data: std::borrow::Cow<'a, [f32]>,
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    inv_dir: [[f64; 3]; 3],
+    /// Index coordinates of `p`: `m · p + c`.
+    m: glam::DMat3,
+    c: DVec3,
+}
+
+impl<'a> Grid<'a> {
+    fn new(f: &'a ScalarField) -> Self {
+        use crate::data::Voxels;
+        let data = match f.voxels() {
+            Voxels::F32(v) => std::borrow::Cow::Borrowed(v.as_slice()),
+            Voxels::U8(v) => v.iter().map(|&x| x as f32).collect(),
+            Voxels::U16(v) => v.iter().map(|&x| x as f32).collect(),
+            Voxels::I16(v) => v.iter().map(|&x| x as f32).collect(),
+        };
+        let o = DVec3::from(f.origin());
+        let cols = [0, 1, 2].map(|j| {
+            let mut e = [0.0; 3];
+            e[j] = 1.0;
+            DVec3::from(f.index_of_world((o + DVec3::from(e)).to_array()))
+        });
+        let m = glam::DMat3::from_cols(cols[0], cols[1], cols[2]);
+        let c = DVec3::from(f.index_of_world([0.0; 3]));
+        Grid {
+            data,
+            dims: f.dims(),
+            spacing: f.spacing(),
+            inv_dir: f.inv_direction(),
+            m,
+            c,
+        }
+    }
+
+    #[inline]
+    fn index(&self, p: DVec3) -> [f64; 3] {
+        (self.m * p + self.c).to_array()
+    }
+
+    /// Trilinear value at continuous index `u`, clamped onto the domain.
+    #[inline]
+    fn at_index(&self, u: [f64; 3]) -> f64 {
+        let d = self.dims;
+        let mut b = [0usize; 3];
+        let mut fr = [0.0; 3];
+        let mut st = [0usize; 3];
+        for a in 0..3 {
+            let hi = (d[a] - 1) as f64;
+            let x = if u[a].is_nan() {
+                0.0
+            } else {
+                u[a].clamp(0.0, hi)
+            };
+            let bi = (x.floor() as usize).min(d[a].saturating_sub(2));
+            b[a] = bi;
+            fr[a] = if d[a] == 1 { 0.0 } else { x - bi as f64 };
+            st[a] = usize::from(d[a] > 1);
+        }
+        let (sx, sy, sz) = (st[0], st[1] * d[0], st[2] * d[0] * d[1]);
+        let i0 = b[0] + d[0] * (b[1] + d[1] * b[2]);
+        let v = |o: usize| self.data[i0 + o] as f64;
+        let (fx, fy, fz) = (fr[0], fr[1], fr[2]);
+        let c00 = v(0) * (1.0 - fx) + v(sx) * fx;
+        let c10 = v(sy) * (1.0 - fx) + v(sx + sy) * fx;
+        let c01 = v(sz) * (1.0 - fx) + v(sx + sz) * fx;
+        let c11 = v(sy + sz) * (1.0 - fx) + v(sx + sy + sz) * fx;
+        let c0 = c00 * (1.0 - fy) + c10 * fy;
+        let c1 = c01 * (1.0 - fy) + c11 * fy;
+        c0 * (1.0 - fz) + c1 * fz
+    }
+
+    /// Trilinear value at a world point known to be inside the box (clamped onto it).
+    #[inline]
+    fn sample(&self, p: DVec3) -> f64 {
+        self.at_index(self.index(p))
+    }
+
+    fn gradient(&self, p: DVec3, span: f64) -> Option<DVec3> {
+        gradient_at(
+            self.dims,
+            self.spacing,
+            self.inv_dir,
+            self.index(p),
+            |u| self.at_index(u),
+            span,
+        )
+    }
 }
 
 /// The world-space gradient used for shading: central differences of the trilinear
@@ -92,9 +179,24 @@ fn sample(f: &ScalarField, p: DVec3) -> f64 {
 /// `|∇f|·min(spacing) < 1e-6 · span` (`span` = the transfer function's range width, or 1 for
 /// a degenerate range), and where a difference is not finite; those points are unshaded.
 pub fn reference_gradient(f: &ScalarField, p: DVec3, span: f64) -> Option<DVec3> {
-    let u = f.index_of_world(p.to_array());
-    let dims = f.dims();
-    let sp = f.spacing();
+    gradient_at(
+        f.dims(),
+        f.spacing(),
+        f.inv_direction(),
+        f.index_of_world(p.to_array()),
+        |u| f.sample_index(u).unwrap_or(f64::NAN),
+        span,
+    )
+}
+
+fn gradient_at(
+    dims: [usize; 3],
+    sp: [f64; 3],
+    inv: [[f64; 3]; 3],
+    u: [f64; 3],
+    sample_index: impl Fn([f64; 3]) -> f64,
+    span: f64,
+) -> Option<DVec3> {
     let mut g = [0.0; 3];
     for a in 0..3 {
         let hi = (dims[a] - 1) as f64;
@@ -106,11 +208,10 @@ pub fn reference_gradient(f: &ScalarField, p: DVec3, span: f64) -> Option<DVec3>
         let at = |x: f64| {
             let mut q = [0, 1, 2].map(|b| u[b].clamp(0.0, (dims[b] - 1) as f64));
             q[a] = x;
-            f.sample_index(q).unwrap_or(f64::NAN)
+            sample_index(q)
         };
         g[a] = (at(hi_u) - at(lo_u)) / ((hi_u - lo_u) * sp[a]);
     }
-    let inv = f.inv_direction();
     let world = DVec3::new(
         (0..3).map(|a| g[a] * inv[a][0]).sum(),
         (0..3).map(|a| g[a] * inv[a][1]).sum(),
@@ -151,6 +252,7 @@ impl RayCtx {
 /// One volume's clipped segment on the current ray.
 struct Seg<'a> {
     v: &'a VolumeRenderable,
+    g: &'a Grid<'a>,
     t0: f64,
     t1: f64,
 }
@@ -166,7 +268,7 @@ fn classify(segs: &[Seg], ray: &RayCtx, t: f64) -> (f64, [f64; 3]) {
             continue;
         }
         let tf = &s.v.transfer;
-        let v = sample(&s.v.field, p);
+        let v = s.g.sample(p);
         let rgba = tf.eval_exact(v);
         let alpha = rgba[3].clamp(0.0, 1.0);
         if alpha <= 0.0 {
@@ -174,7 +276,7 @@ fn classify(segs: &[Seg], ray: &RayCtx, t: f64) -> (f64, [f64; 3]) {
         }
         let mut c = [rgba[0], rgba[1], rgba[2]];
         if s.v.style.shading {
-            if let Some(g) = reference_gradient(&s.v.field, p, tf_span(tf)) {
+            if let Some(g) = s.g.gradient(p, tf_span(tf)) {
                 let sh = shade(c, g.normalize(), ray.light(p), true);
                 c = sh;
             }
@@ -343,7 +445,7 @@ fn scan(s: &Seg, ray: &RayCtx) -> Vec<(f64, f64)> {
     (0..=n)
         .map(|i| {
             let t = s.t0 + (s.t1 - s.t0) * i as f64 / n as f64;
-            (t, sample(&s.v.field, ray.o + ray.d * t))
+            (t, s.g.sample(ray.o + ray.d * t))
         })
         .collect()
 }
@@ -360,7 +462,7 @@ fn extreme(s: &Seg, ray: &RayCtx, sign: f64) -> Option<f64> {
     let hi = samples[(k + 1).min(samples.len() - 1)].0;
     // Golden-section search for the extreme between the neighbouring samples.
     let g = |t: f64| {
-        let v = sample(&s.v.field, ray.o + ray.d * t);
+        let v = s.g.sample(ray.o + ray.d * t);
         if v.is_nan() {
             f64::NEG_INFINITY
         } else {
@@ -397,7 +499,7 @@ fn average(s: &Seg, ray: &RayCtx) -> Option<f64> {
     for w in samples.windows(2) {
         let (a, fa) = w[0];
         let (b, fb) = w[1];
-        let fm = sample(&s.v.field, ray.o + ray.d * (0.5 * (a + b)));
+        let fm = s.g.sample(ray.o + ray.d * (0.5 * (a + b)));
         if fa.is_nan() || fb.is_nan() || fm.is_nan() {
             continue;
         }
@@ -433,7 +535,7 @@ fn iso_hit(s: &Seg, ray: &RayCtx) -> Option<f64> {
                     let (mut a, mut b) = (prev_t, t);
                     for _ in 0..60 {
                         let m = 0.5 * (a + b);
-                        let gm = sample(&s.v.field, ray.o + ray.d * m) - iso;
+                        let gm = s.g.sample(ray.o + ray.d * m) - iso;
                         if gm.is_nan() || gm.signum() == sg {
                             a = m;
                         } else {
@@ -473,17 +575,17 @@ fn weighted(tf: &TransferFunction, v: f64) -> Layer {
 
 fn shade_pixel(
     q: &Quality,
-    vols: &[&VolumeRenderable],
+    vols: &[(&VolumeRenderable, Grid)],
     ray: &RayCtx,
     t_opaque: f64,
     behind: [f64; 3],
 ) -> [f64; 3] {
     let mut segs = Vec::new();
-    for v in vols {
+    for (v, g) in vols {
         if let Some((a, b)) = reference_ray_segment(&v.field, ray.o, ray.d) {
             let (t0, t1) = (a.max(0.0), b.min(t_opaque));
             if t1 > t0 {
-                segs.push(Seg { v, t0, t1 });
+                segs.push(Seg { v, g, t0, t1 });
             }
         }
     }
@@ -505,7 +607,7 @@ fn shade_pixel(
                 let p = ray.o + ray.d * t;
                 let c = tf.eval_exact(s.v.style.iso_value);
                 let base = [c[0], c[1], c[2]];
-                let rgb = match reference_gradient(&s.v.field, p, tf_span(tf)) {
+                let rgb = match s.g.gradient(p, tf_span(tf)) {
                     Some(g) if s.v.style.shading => shade(base, g.normalize(), ray.light(p), true),
                     _ => base,
                 };
@@ -530,6 +632,8 @@ pub(crate) fn composite_volumes(vols: &[&VolumeRenderable], cam: &Camera, canvas
 fn composite_with(q: &Quality, vols: &[&VolumeRenderable], cam: &Camera, canvas: &mut Canvas) {
     let (w, h) = (canvas.width, canvas.height);
     let inv_vp: DMat4 = cam.view_proj().inverse();
+    let vols: Vec<(&VolumeRenderable, Grid)> =
+        vols.iter().map(|&v| (v, Grid::new(&v.field))).collect();
     let view_dir = cam
         .view
         .inverse()
@@ -559,7 +663,7 @@ fn composite_with(q: &Quality, vols: &[&VolumeRenderable], cam: &Camera, canvas:
                     projection: cam.projection,
                     view_dir,
                 };
-                let c = shade_pixel(q, vols, &ray, t_opaque, *px);
+                let c = shade_pixel(q, &vols, &ray, t_opaque, *px);
                 *px = c.map(|v| {
                     if v.is_finite() {
                         v.clamp(0.0, 1.0)
@@ -749,8 +853,10 @@ mod tests {
             projection: Projection::Orthographic,
             view_dir: DVec3::Y,
         };
+        let grid = Grid::new(&f);
         let seg = Seg {
             v: &v,
+            g: &grid,
             t0: 5.0,
             t1: 15.0,
         };
