@@ -73,7 +73,32 @@ impl Renderable {
                 .mesh
                 .bounds()
                 .map(|(lo, hi)| (lo.map(|v| v as f64), hi.map(|v| v as f64))),
-            Renderable::Volume(v) => Some(v.field.bounds()),
+            Renderable::Volume(v) => {
+                // The ray-casting box: voxel centres, an axis of one voxel ±½ voxel thick.
+                let f = &v.field;
+                let dims = f.dims();
+                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+                for c in 0..8 {
+                    let ijk = [0, 1, 2].map(|a| {
+                        let (l, h) = if dims[a] == 1 {
+                            (-0.5, 0.5)
+                        } else {
+                            (0.0, (dims[a] - 1) as f64)
+                        };
+                        if c & (1 << a) != 0 {
+                            h
+                        } else {
+                            l
+                        }
+                    });
+                    let w = f.world_of_index(ijk);
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(w[a]);
+                        hi[a] = hi[a].max(w[a]);
+                    }
+                }
+                Some((lo, hi))
+            }
         }
     }
 }
