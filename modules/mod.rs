@@ -30,3 +30,6 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<io::node::SaveField>();
     r.register::<surface::isosurface::Isosurface>();
 }
+
+#[cfg(test)]
+mod meta_tests;

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{preset_stops, ControlPoint, TransferFunction, PRESETS};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 /// Where the value range comes from.
@@ -136,6 +136,46 @@ impl ParamRules for ColormapParams {
                 name: "unit_length",
                 doc: "world length the opacities refer to, > 0",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("preset", "Preset", choice(PRESETS))
+                .doc("named colour map; ignored when control points are set"),
+            ParamMeta::new(
+                "range",
+                "Value range",
+                variant(
+                    &["FromData", "Fixed"],
+                    &[r#""FromData""#, r#"{"Fixed": [0.0, 1.0]}"#],
+                ),
+            )
+            .doc("the field's min – max, or a fixed (min, max) in data units"),
+            ParamMeta::new("range.Fixed", "Range", vector(2, -inf, inf, 0.01, ""))
+                .doc("(min, max) in data units, min ≤ max"),
+            ParamMeta::new("points", "Control points", custom("transfer_function"))
+                .doc("(x 0–1, rgb 0–1, opacity 0–1) points; empty = use the preset"),
+            ParamMeta::new(
+                "opacity",
+                "Opacity",
+                variant(
+                    &["Constant", "Ramp"],
+                    &[r#"{"Constant": 0.5}"#, r#"{"Ramp": [0.0, 1.0]}"#],
+                ),
+            )
+            .doc("opacity per unit length over the range (preset colours only)"),
+            ParamMeta::new("opacity.Constant", "Opacity", number(0.0, 1.0, 0.01, "")),
+            ParamMeta::new(
+                "opacity.Ramp",
+                "Opacity at min, max",
+                vector(2, 0.0, 1.0, 0.01, ""),
+            ),
+            ParamMeta::new("reverse", "Reverse", ParamKind::Bool).doc("flip the preset end to end"),
+            ParamMeta::new("unit_length", "Unit length", log_number(1e-4, 1e4, WORLD))
+                .doc("world length the opacities refer to (opacity correction)"),
         ]
     }
 }

@@ -11,8 +11,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use voxflow::data::Mesh;
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext,
 };
 
 /// Mesh file format.
@@ -171,6 +171,16 @@ impl ParamRules for ExportMeshParams {
                 name: "format",
                 doc: "Auto | Ply | Obj | Stl",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new("path", "File", save_path(&["ply", "obj", "stl"]))
+                .doc("relative paths go to the run's output folder"),
+            ParamMeta::new("format", "Format", choice(&["Auto", "Ply", "Obj", "Stl"]))
+                .doc("Auto = from the file extension"),
         ]
     }
 }

@@ -5,11 +5,31 @@ use std::sync::Arc;
 
 use voxflow::data::ScalarField;
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::*;
+
+const OUTPUT_TYPES: &[&str] = &["F32", "SameAsInput", "U8", "U16", "I16"];
+
+fn output_type_meta() -> ParamMeta {
+    ParamMeta::new(
+        "output_type",
+        "Output type",
+        voxflow::graph::meta::choice(OUTPUT_TYPES),
+    )
+    .doc("voxel type of the result; integer types round and saturate")
+}
+
+fn units_meta(doc: &'static str) -> ParamMeta {
+    ParamMeta::new(
+        "units",
+        "Units",
+        voxflow::graph::meta::choice(&["World", "Index"]),
+    )
+    .doc(doc)
+}
 
 fn finite3(v: &[f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -51,6 +71,44 @@ impl ParamRules for ResampleParams {
             ParamDoc { name: "target", doc: "Dims((nx, ny, nz)) each ≥ 1 | Spacing((sx, sy, sz)) each > 0; the box of voxel centres is kept" },
             ParamDoc { name: "interpolation", doc: "Nearest | Linear | Cubic (Catmull–Rom)" },
             ParamDoc { name: "output_type", doc: "F32 | SameAsInput | U8 | U16 | I16" },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new(
+                "target",
+                "Target grid",
+                variant(
+                    &["Dims", "Spacing"],
+                    &[
+                        r#"{"Dims": [64, 64, 64]}"#,
+                        r#"{"Spacing": [1.0, 1.0, 1.0]}"#,
+                    ],
+                ),
+            )
+            .doc("output dims or output spacing; the box of voxel centres is kept"),
+            ParamMeta::new(
+                "target.Dims",
+                "Dims",
+                int_vector_unit(3, 1.0, 1024.0, VOXELS),
+            )
+            .doc("output samples per axis, each ≥ 1"),
+            ParamMeta::new(
+                "target.Spacing",
+                "Spacing",
+                vector(3, 1e-6, inf, 0.01, WORLD),
+            )
+            .doc("output voxel size per axis, each > 0"),
+            ParamMeta::new(
+                "interpolation",
+                "Interpolation",
+                choice(&["Nearest", "Linear", "Cubic"]),
+            )
+            .doc("Nearest for label maps; Cubic is Catmull–Rom"),
+            output_type_meta(),
         ]
     }
 }
@@ -95,6 +153,28 @@ impl ParamRules for SmoothParams {
             },
         ]
     }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new(
+                "sigma",
+                "σ",
+                vector(3, 0.0, 100.0, 0.1, "world units | voxels"),
+            )
+            .doc("standard deviation per axis in `units`; 0 leaves an axis alone"),
+            units_meta("units of σ: world (the field's spacing units) or voxels"),
+            ParamMeta::new("radius", "Radius", number(0.5, 20.0, 0.5, units::SIGMA))
+                .doc("kernel half-width in multiples of σ"),
+            ParamMeta::new(
+                "border",
+                "Border",
+                choice(&["Clamp", "Mirror", "Renormalize"]),
+            )
+            .doc("replicate, reflect, or drop and renormalise the taps outside"),
+            output_type_meta(),
+        ]
+    }
 }
 
 impl ParamRules for GradientParams {
@@ -103,6 +183,10 @@ impl ParamRules for GradientParams {
             name: "output_type",
             doc: "F32 | SameAsInput | U8 | U16 | I16",
         }]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        vec![output_type_meta()]
     }
 }
 
@@ -136,6 +220,26 @@ impl ParamRules for CropParams {
                 name: "max",
                 doc: "(x, y, z) upper corner",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        vec![
+            units_meta("units of min and max: world coordinates or voxel indices"),
+            ParamMeta::new(
+                "min",
+                "Min corner",
+                vector(3, -inf, inf, 1.0, "world units | voxels"),
+            )
+            .doc("lower corner (inclusive), ≤ max"),
+            ParamMeta::new(
+                "max",
+                "Max corner",
+                vector(3, -inf, inf, 1.0, "world units | voxels"),
+            )
+            .doc("upper corner (inclusive)"),
         ]
     }
 }
@@ -177,6 +281,80 @@ impl ParamRules for WindowParams {
             ParamDoc { name: "output_type", doc: "SameAsInput | F32 | U8 | U16 | I16" },
         ]
     }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        let to = || {
+            variant(
+                &["TypeRange", "Range"],
+                &[r#""TypeRange""#, r#"{"Range": [0.0, 1.0]}"#],
+            )
+        };
+        vec![
+            ParamMeta::new(
+                "mode",
+                "Mode",
+                variant(
+                    &["Cast", "Clamp", "WindowLevel", "Rescale"],
+                    &[
+                        r#""Cast""#,
+                        r#"{"Clamp": {"min": 0.0, "max": 1.0}}"#,
+                        r#"{"WindowLevel": {"window": 400.0, "level": 40.0, "to": "TypeRange"}}"#,
+                        r#"{"Rescale": {"from": "Data", "to": "TypeRange"}}"#,
+                    ],
+                ),
+            )
+            .doc("cast only, clamp, window/level, or rescale one interval onto another"),
+            ParamMeta::new("mode.Clamp.min", "Min", number(-inf, inf, 0.01, "")),
+            ParamMeta::new("mode.Clamp.max", "Max", number(-inf, inf, 0.01, "")).doc("≥ min"),
+            ParamMeta::new(
+                "mode.WindowLevel.window",
+                "Window",
+                number(1e-9, inf, 1.0, ""),
+            )
+            .doc("width of the mapped interval, > 0 (data units)"),
+            ParamMeta::new(
+                "mode.WindowLevel.level",
+                "Level",
+                number(-inf, inf, 1.0, ""),
+            )
+            .doc("centre of the mapped interval (data units)"),
+            ParamMeta::new("mode.WindowLevel.to", "Output range", to())
+                .doc("the output type's range, or (at low, at high); reversed inverts"),
+            ParamMeta::new(
+                "mode.WindowLevel.to.Range",
+                "Output",
+                vector(2, -inf, inf, 0.01, ""),
+            ),
+            ParamMeta::new(
+                "mode.Rescale.from",
+                "Input range",
+                variant(
+                    &["Data", "Range"],
+                    &[r#""Data""#, r#"{"Range": [0.0, 1.0]}"#],
+                ),
+            )
+            .doc("the field's finite min – max, or (low, high) with low ≠ high"),
+            ParamMeta::new(
+                "mode.Rescale.from.Range",
+                "Input",
+                vector(2, -inf, inf, 0.01, ""),
+            ),
+            ParamMeta::new("mode.Rescale.to", "Output range", to()),
+            ParamMeta::new(
+                "mode.Rescale.to.Range",
+                "Output",
+                vector(2, -inf, inf, 0.01, ""),
+            ),
+            ParamMeta::new(
+                "output_type",
+                "Output type",
+                choice(&["SameAsInput", "F32", "U8", "U16", "I16"]),
+            )
+            .doc("voxel type of the result; integer types round and saturate"),
+        ]
+    }
 }
 
 impl ParamRules for CombineParams {
@@ -207,6 +385,18 @@ impl ParamRules for CombineParams {
                 name: "output_type",
                 doc: "F32 | SameAsInput | U8 | U16 | I16",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("a", "Weight of f", number(-inf, inf, 0.1, "")).doc("a in a·f + b·g"),
+            ParamMeta::new("b", "Weight of g", number(-inf, inf, 0.1, "")),
+            ParamMeta::new("tolerance", "Grid tolerance", number(0.0, 1.0, 1e-6, ""))
+                .doc("relative tolerance of the same-grid check, ≥ 0"),
+            output_type_meta(),
         ]
     }
 }

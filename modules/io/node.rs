@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::{load, save_nrrd, Format, LoadOptions, RawParams};
@@ -21,6 +21,11 @@ pub enum NonFinite {
     /// Refuse the file with an error naming how many there are.
     Fail,
 }
+
+/// File extensions `io.load` reads (the file dialog's filter).
+pub const LOAD_EXTENSIONS: &[&str] = &[
+    "nrrd", "nhdr", "nii", "nii.gz", "hdr", "vtk", "vti", "mhd", "mha", "am", "raw", "dcm",
+];
 
 /// Params of `io.load`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -76,6 +81,58 @@ impl ParamRules for LoadParams {
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset))" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("path", "File", open_path(LOAD_EXTENSIONS, true))
+                .doc("a volume file or a folder of DICOM slices, relative to the project file"),
+            ParamMeta::new(
+                "format",
+                "Format",
+                optional(choice(&[
+                    "Nrrd",
+                    "Nifti",
+                    "VtkLegacy",
+                    "Vti",
+                    "MetaImage",
+                    "Amira",
+                    "Raw",
+                    "Dicom",
+                ])),
+            )
+            .doc("unset = by extension, then by content"),
+            ParamMeta::new("raw", "Raw layout", optional_fields())
+                .doc("layout of a headerless file (format Raw or a .raw file)"),
+            ParamMeta::new("raw.dims", "Dims", int_vector_unit(3, 1.0, 65536.0, VOXELS))
+                .doc("samples along x (fastest), y, z"),
+            ParamMeta::new("raw.frames", "Frames", integer(1.0, 65536.0))
+                .doc("consecutive volumes (4th axis)"),
+            ParamMeta::new(
+                "raw.voxel_type",
+                "Sample type",
+                choice(&[
+                    "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64", "f32", "f64",
+                ]),
+            ),
+            ParamMeta::new("raw.byte_order", "Byte order", choice(&["little", "big"])),
+            ParamMeta::new("raw.spacing", "Spacing", vector(3, 1e-9, inf, 0.01, WORLD))
+                .doc("voxel size, each > 0"),
+            ParamMeta::new("raw.origin", "Origin", vector(3, -inf, inf, 0.01, WORLD))
+                .doc("world position of voxel (0, 0, 0)"),
+            ParamMeta::new(
+                "raw.header_offset",
+                "Header bytes",
+                integer_unit(0.0, 9_007_199_254_740_991.0, BYTES),
+            )
+            .doc("bytes to skip before the first sample"),
+            ParamMeta::new("frame", "Frame", integer(0.0, 65535.0))
+                .doc("volume of a 4D file, from 0"),
+            ParamMeta::new("non_finite", "NaN / Inf", choice(&["Keep", "Fail"]))
+                .doc("keep NaN/Inf voxels (skipped by statistics) or refuse the file"),
         ]
     }
 }
@@ -161,6 +218,15 @@ impl ParamRules for SaveFieldParams {
                 name: "gzip",
                 doc: "true = gzip encoding, false = raw",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new("path", "File", save_path(&["nrrd"]))
+                .doc("output .nrrd file, relative to the run's output folder"),
+            ParamMeta::new("gzip", "Gzip", ParamKind::Bool).doc("gzip encoding (else raw)"),
         ]
     }
 }

@@ -12,8 +12,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{Mesh, Renderable, ScalarField, SurfaceColoring, SurfaceRenderable};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::plane::{Plane, PlaneSpec};
@@ -86,6 +86,28 @@ impl ParamRules for HeightFieldParams {
                 doc: "true | false",
             },
         ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        let mut m = super::plane::plane_meta();
+        m.extend([
+            ParamMeta::new(
+                "scale",
+                "Height scale",
+                optional(number(-inf, inf, 0.01, "world units per data unit")),
+            )
+            .doc("k in x + k·f·n; unset = auto (largest |f| lifted by a quarter of the plane)"),
+            ParamMeta::new(
+                "resolution",
+                "Resolution",
+                int_vector_unit(2, 0.0, MAX_RES as f64, "samples"),
+            )
+            .doc("grid samples along v1, v2: 0 = one per voxel, else 2 – 4096"),
+            ParamMeta::new("two_sided", "Two-sided", ParamKind::Bool).doc("light back faces too"),
+        ]);
+        m
     }
 }
 

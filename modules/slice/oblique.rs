@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules,
-    RunContext,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, RunContext,
 };
 
 use super::ortho::{check_threshold, make_slice, slice_ports, THRESHOLD_DOC};
@@ -46,6 +46,12 @@ impl ParamRules for ObliqueParams {
             },
             THRESHOLD_DOC,
         ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        let mut m = super::plane::plane_meta();
+        m.push(super::ortho::threshold_meta());
+        m
     }
 }
 

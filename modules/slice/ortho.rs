@@ -6,8 +6,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use voxflow::data::{Renderable, SliceRenderable};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::plane::{Axis, PlaneSpec};
@@ -43,6 +43,17 @@ impl ParamRules for OrthoParams {
             THRESHOLD_DOC,
         ]
     }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("axis", "Axis", choice(&["X", "Y", "Z"])),
+            ParamMeta::new("position", "Position", number(-inf, inf, 0.01, WORLD))
+                .doc("world coordinate along the axis, within the field's bounds"),
+            threshold_meta(),
+        ]
+    }
 }
 
 pub(crate) fn slice_ports() -> (Vec<PortSpec>, Vec<PortSpec>) {
@@ -67,6 +78,17 @@ pub(crate) const THRESHOLD_DOC: ParamDoc = ParamDoc {
     name: "transparent_below",
     doc: "None | Some(value): values below it are not drawn",
 };
+
+pub(crate) fn threshold_meta() -> ParamMeta {
+    use voxflow::graph::meta::*;
+    let inf = f64::INFINITY;
+    ParamMeta::new(
+        "transparent_below",
+        "Transparent below",
+        optional(number(-inf, inf, 0.01, "")),
+    )
+    .doc("values below this (data units) are not drawn; unset draws everything")
+}
 
 pub(crate) fn check_threshold(t: Option<f64>) -> Result<(), ParamError> {
     if t.is_some_and(|t| !t.is_finite()) {

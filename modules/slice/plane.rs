@@ -47,6 +47,37 @@ impl Default for PlaneSpec {
     }
 }
 
+/// Metadata of a `plane: PlaneSpec` param (the slice modules share it).
+pub fn plane_meta() -> Vec<voxflow::graph::ParamMeta> {
+    use voxflow::graph::meta::{units::*, *};
+    let inf = f64::INFINITY;
+    vec![
+        ParamMeta::new(
+            "plane",
+            "Plane",
+            variant(
+                &["Ortho", "Vectors", "OriginNormal"],
+                &[
+                    r#"{"Ortho": {"axis": "Z", "position": 0.0}}"#,
+                    r#"{"Vectors": {"a": [-1.0, -1.0, 0.0], "v1": [2.0, 0.0, 0.0], "v2": [0.0, 2.0, 0.0]}}"#,
+                    r#"{"OriginNormal": {"origin": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}"#,
+                ],
+            ),
+        )
+        .doc("axis-aligned, a + λ·v1 + μ·v2 (λ, μ ∈ [0, 1]), or origin + normal"),
+        ParamMeta::new("plane.Ortho.axis", "Axis", choice(&["X", "Y", "Z"])),
+        ParamMeta::new("plane.Ortho.position", "Position", number(-inf, inf, 0.01, WORLD))
+            .doc("world coordinate along the axis"),
+        ParamMeta::new("plane.Vectors.a", "Corner a", vector(3, -inf, inf, 0.01, WORLD)),
+        ParamMeta::new("plane.Vectors.v1", "Edge v1", vector(3, -inf, inf, 0.01, WORLD))
+            .doc("v1 and v2 must span a plane (non-zero, not parallel)"),
+        ParamMeta::new("plane.Vectors.v2", "Edge v2", vector(3, -inf, inf, 0.01, WORLD)),
+        ParamMeta::new("plane.OriginNormal.origin", "Origin", vector(3, -inf, inf, 0.01, WORLD)),
+        ParamMeta::new("plane.OriginNormal.normal", "Normal", vector(3, -1.0, 1.0, 0.01, ""))
+            .doc("any non-zero direction (normalised when used)"),
+    ]
+}
+
 /// A resolved plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plane {

@@ -8,8 +8,8 @@
 use serde::{Deserialize, Serialize};
 use voxflow::data::{ScalarField, VoxelType};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 /// A Gaussian blob `amplitude · exp(−|p − centre|² / (2σ²))`.
@@ -161,6 +161,58 @@ impl ParamRules for AnalyticParams {
             ParamDoc { name: "voxel_type", doc: "U8 | U16 | I16 | F32" },
             ParamDoc { name: "scale", doc: "stored value = offset + scale · f (finite)" },
             ParamDoc { name: "offset", doc: "see scale" },
+        ]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new(
+                "shape",
+                "Shape",
+                variant(
+                    &["Sphere", "MarschnerLobb", "Torus", "Gaussians", "Noise"],
+                    &[
+                        r#"{"Sphere": {"centre": [0.0, 0.0, 0.0], "radius": 0.5}}"#,
+                        r#"{"MarschnerLobb": {"fm": 6.0, "alpha": 0.25}}"#,
+                        r#"{"Torus": {"major": 0.6, "minor": 0.25}}"#,
+                        r#"{"Gaussians": [{"centre": [0.0, 0.0, 0.0], "sigma": 0.3, "amplitude": 1.0}]}"#,
+                        r#"{"Noise": {"seed": 1, "frequency": 4.0, "octaves": 3}}"#,
+                    ],
+                ),
+            )
+            .doc("the analytic function sampled on the grid"),
+            ParamMeta::new("shape.Sphere.centre", "Centre", vector(3, -inf, inf, 0.01, WORLD)),
+            ParamMeta::new("shape.Sphere.radius", "Radius", number(1e-3, 1e3, 0.01, WORLD))
+                .doc("f = |p − centre| − radius, negative inside"),
+            ParamMeta::new("shape.MarschnerLobb.fm", "f_M", number(0.0, 20.0, 0.1, ""))
+                .doc("frequency of the radial ripples (6 in the paper)"),
+            ParamMeta::new("shape.MarschnerLobb.alpha", "α", number(0.0, 10.0, 0.01, ""))
+                .doc("ripple amplitude (0.25 in the paper), ≥ 0"),
+            ParamMeta::new("shape.Torus.major", "Major radius", number(1e-3, 1e3, 0.01, WORLD))
+                .doc("ring radius, > minor"),
+            ParamMeta::new("shape.Torus.minor", "Minor radius", number(1e-3, 1e3, 0.01, WORLD))
+                .doc("tube radius, 0 < minor < major"),
+            ParamMeta::new("shape.Gaussians", "Blobs", custom("gaussian_list"))
+                .doc("[(centre, sigma > 0, amplitude), ..]"),
+            ParamMeta::new("shape.Noise.seed", "Seed", integer(0.0, 9_007_199_254_740_991.0)),
+            ParamMeta::new(
+                "shape.Noise.frequency",
+                "Frequency",
+                log_number(1e-2, 1e3, "cells / world unit"),
+            ),
+            ParamMeta::new("shape.Noise.octaves", "Octaves", integer(1.0, 12.0)),
+            ParamMeta::new("dims", "Samples", int_vector_unit(3, 2.0, 1024.0, VOXELS))
+                .doc("samples per axis, each ≥ 2, product ≤ 2^31"),
+            ParamMeta::new("bounds.0", "Box min", vector(3, -inf, inf, 0.01, WORLD))
+                .doc("world position of the first voxel centre, < box max"),
+            ParamMeta::new("bounds.1", "Box max", vector(3, -inf, inf, 0.01, WORLD))
+                .doc("world position of the last voxel centre, > box min"),
+            ParamMeta::new("voxel_type", "Voxel type", choice(&["U8", "U16", "I16", "F32"]))
+                .doc("stored type; integer types round and saturate offset + scale · f"),
+            ParamMeta::new("scale", "Scale", number(-inf, inf, 0.01, ""))
+                .doc("stored value = offset + scale · f"),
+            ParamMeta::new("offset", "Offset", number(-inf, inf, 0.01, "")),
         ]
     }
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use voxflow::data::{Mesh, Renderable, ScalarField, SurfaceColoring, SurfaceRenderable};
 use voxflow::graph::{
     DerivedCache, Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError,
-    ParamRules, PortSpec, PortType, RunContext, Value,
+    ParamMeta, ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::{extract, IsoError, IsoOptions, Method, Normals, SpanIndex};
@@ -83,6 +83,27 @@ impl ParamRules for IsosurfaceParams {
                 name: "use_index",
                 doc: "true | false (min–max block index)",
             },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("isovalue", "Isovalue", number(-inf, inf, 0.01, ""))
+                .doc("in data units (not a 0–1 fraction)"),
+            ParamMeta::new(
+                "method",
+                "Method",
+                choice(&["MarchingCubes", "MarchingTetrahedra"]),
+            )
+            .doc("consistent marching cubes (asymptotic decider) or marching tetrahedra"),
+            ParamMeta::new("normals", "Normals", choice(&["Gradient", "Faces", "None"])),
+            ParamMeta::new("color", "Colour", ParamKind::Color)
+                .doc("used when no colour map is connected"),
+            ParamMeta::new("two_sided", "Two-sided", ParamKind::Bool).doc("light back faces too"),
+            ParamMeta::new("use_index", "Min–max index", ParamKind::Bool)
+                .doc("isovalue changes read only the blocks that straddle it"),
         ]
     }
 }

@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 use voxflow::render::{render_scene, CameraParams};
 
@@ -56,6 +56,51 @@ impl ParamRules for ViewerParams {
             ParamDoc { name: "size", doc: "(width, height), 1 – 8192 each" },
             ParamDoc { name: "camera", doc: "(azimuth°, elevation° −90–90, zoom > 0, projection: Perspective | Orthographic, fov_deg 1–170, target: None | Some((x, y, z)))" },
             ParamDoc { name: "background", doc: "(r, g, b), 0 – 1" },
+        ]
+    }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new(
+                "size",
+                "Image size",
+                int_vector_unit(2, 1.0, 8192.0, PIXELS),
+            )
+            .doc("(width, height), 1 – 8192 each"),
+            ParamMeta::new(
+                "camera.azimuth",
+                "Azimuth",
+                number(-360.0, 360.0, 1.0, DEGREES),
+            )
+            .doc("turn around the vertical (Z) axis; 0° looks along +Y"),
+            ParamMeta::new(
+                "camera.elevation",
+                "Elevation",
+                number(-90.0, 90.0, 1.0, DEGREES),
+            )
+            .doc("lift of the eye above the horizontal plane"),
+            ParamMeta::new("camera.zoom", "Zoom", log_number(0.01, 100.0, ""))
+                .doc("1 frames the scene's bounding sphere; larger is closer"),
+            ParamMeta::new(
+                "camera.projection",
+                "Projection",
+                choice(&["Perspective", "Orthographic"]),
+            ),
+            ParamMeta::new(
+                "camera.fov_deg",
+                "Field of view",
+                number(1.0, 170.0, 1.0, DEGREES),
+            )
+            .doc("vertical field of view (perspective)"),
+            ParamMeta::new(
+                "camera.target",
+                "Target",
+                optional(vector(3, -inf, inf, 0.01, WORLD)),
+            )
+            .doc("point looked at; unset = centre of the scene's bounds"),
+            ParamMeta::new("background", "Background", ParamKind::Color),
         ]
     }
 }

@@ -10,6 +10,16 @@
 //! param is: read the JSON value, change the value at the path, parse it back with
 //! [`super::Module::params_from_json`], validate. Fields without metadata are still editable
 //! through a generic widget chosen by their JSON type.
+//!
+//! Conventions the modules follow:
+//! - Fields of an enum variant live under `path.Variant.field` (struct variants) or
+//!   `path.Variant` (a newtype or tuple variant: its one value or its array). They exist in
+//!   the JSON only while that variant is selected.
+//! - An [`ParamKind::Optional`] whose inner kind is `Custom { editor: FIELDS }` holds a
+//!   struct whose every field has a default: enabling it sets the value to `{}` (parsing
+//!   fills the defaults); its fields have metadata under `path.field`.
+//! - Numbers with infinite bounds have no natural range (a world coordinate, an isovalue):
+//!   the widget is a drag value without clamping.
 
 use serde::Serialize;
 
@@ -94,6 +104,23 @@ impl ParamMeta {
         self
     }
 }
+
+/// Unit names used by the built-in modules, so the inspector shows them consistently.
+pub mod units {
+    /// Lengths and coordinates in the field's world frame (mm for most medical data).
+    pub const WORLD: &str = "world units";
+    /// Grid indices / voxel counts.
+    pub const VOXELS: &str = "voxels";
+    pub const DEGREES: &str = "°";
+    pub const PIXELS: &str = "px";
+    /// Standard deviations (a smoothing kernel's half-width).
+    pub const SIGMA: &str = "σ";
+    pub const BYTES: &str = "bytes";
+}
+
+/// The `editor` of a [`ParamKind::Custom`] inner kind of an optional struct (see the
+/// module docs).
+pub const FIELDS: &str = "fields";
 
 /// A real number in `[min, max]` with a drag step and unit.
 pub fn number(min: f64, max: f64, step: f64, unit: &'static str) -> ParamKind {
@@ -180,6 +207,73 @@ pub fn save_path(extensions: &[&'static str]) -> ParamKind {
     }
 }
 
+/// An enum with data: its variant names and the JSON text of each variant's default value
+/// (same order). Panics on a length mismatch — a programming error caught by the
+/// registry-wide metadata test, never by user input.
+pub fn variant(variants: &[&'static str], defaults: &[&'static str]) -> ParamKind {
+    assert_eq!(variants.len(), defaults.len(), "one default per variant");
+    ParamKind::Variant {
+        variants: variants.to_vec(),
+        defaults: defaults.to_vec(),
+    }
+}
+
+/// An integer in `[min, max]` with a unit.
+pub fn integer_unit(min: f64, max: f64, unit: &'static str) -> ParamKind {
+    ParamKind::Number {
+        min,
+        max,
+        step: 1.0,
+        unit,
+        integer: true,
+        log: false,
+    }
+}
+
+/// A fixed-length vector of integers with a unit.
+pub fn int_vector_unit(len: usize, min: f64, max: f64, unit: &'static str) -> ParamKind {
+    ParamKind::Vector {
+        len,
+        min,
+        max,
+        step: 1.0,
+        unit,
+        integer: true,
+    }
+}
+
+/// Edited by a dedicated editor (`"transfer_function"`, …).
+pub fn custom(editor: &'static str) -> ParamKind {
+    ParamKind::Custom { editor }
+}
+
+/// An optional struct whose fields all have defaults (see [`FIELDS`]).
+pub fn optional_fields() -> ParamKind {
+    optional(custom(FIELDS))
+}
+
+/// The default JSON value of `name` in a [`ParamKind::Variant`] (`None` for another kind,
+/// an unknown variant or a default that is not valid JSON).
+pub fn variant_default(kind: &ParamKind, name: &str) -> Option<serde_json::Value> {
+    match kind {
+        ParamKind::Variant { variants, defaults } => {
+            let i = variants.iter().position(|v| *v == name)?;
+            serde_json::from_str(defaults.get(i)?).ok()
+        }
+        _ => None,
+    }
+}
+
+/// The variant a JSON value of an externally tagged enum holds: `"Unit"` or
+/// `{"Variant": …}`.
+pub fn variant_of(value: &serde_json::Value) -> Option<&str> {
+    match value {
+        serde_json::Value::String(s) => Some(s),
+        serde_json::Value::Object(m) if m.len() == 1 => m.keys().next().map(String::as_str),
+        _ => None,
+    }
+}
+
 /// An optional value of the given kind.
 pub fn optional(inner: ParamKind) -> ParamKind {
     ParamKind::Optional {
@@ -229,5 +323,19 @@ mod tests {
         assert_eq!(json_get(&v, "camera.nope"), None);
         *json_get_mut(&mut v, "dims.0").unwrap() = serde_json::json!(9);
         assert_eq!(json_get(&v, "dims.0"), Some(&serde_json::json!(9)));
+    }
+
+    #[test]
+    fn variant_helpers() {
+        let k = variant(&["A", "B"], &["\"A\"", "{\"B\": [1, 2]}"]);
+        assert_eq!(variant_default(&k, "A"), Some(serde_json::json!("A")));
+        assert_eq!(
+            variant_default(&k, "B"),
+            Some(serde_json::json!({"B": [1, 2]}))
+        );
+        assert_eq!(variant_default(&k, "C"), None);
+        assert_eq!(variant_of(&serde_json::json!("A")), Some("A"));
+        assert_eq!(variant_of(&serde_json::json!({"B": [1]})), Some("B"));
+        assert_eq!(variant_of(&serde_json::json!(3)), None);
     }
 }

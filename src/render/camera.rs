@@ -57,7 +57,7 @@ impl CameraParams {
         if !(self.zoom.is_finite() && self.zoom > 0.0) {
             return Err(format!("zoom must be > 0, got {}", self.zoom));
         }
-        if !(self.fov_deg > 1.0 && self.fov_deg < 170.0) {
+        if !(1.0..=170.0).contains(&self.fov_deg) {
             return Err(format!("fov_deg must be in 1 – 170, got {}", self.fov_deg));
         }
         if let Some(t) = self.target {

@@ -163,6 +163,44 @@ fn modules_lists_every_type_with_ports_and_params() {
         .any(|m| m["type_id"] == "view.viewer" && m["sink"] == true));
 }
 
+#[test]
+fn modules_json_has_param_metadata_for_every_module() {
+    let (code, json, stderr) = voxflow(&["modules", "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("valid JSON");
+    let list = v.as_array().expect("a list of modules");
+    let ids: Vec<&str> = voxflow::graph::Registry::builtin().type_ids().collect();
+    assert_eq!(list.len(), ids.len());
+    for m in list {
+        let id = m["type_id"].as_str().expect("type_id");
+        assert!(ids.contains(&id), "{id}");
+        let meta = m["meta"].as_array().expect("meta is a list");
+        assert!(!meta.is_empty(), "{id}: empty meta");
+        for p in meta {
+            let path = p["path"].as_str().expect("path");
+            assert!(p["kind"]["kind"].is_string(), "{id} {path}: {p}");
+            // The first path element names a field of the default params.
+            let field = path.split('.').next().unwrap_or_default();
+            assert!(
+                m["default_params_json"].get(field).is_some(),
+                "{id}: `{path}` is not a field of {}",
+                m["default_params_json"]
+            );
+        }
+    }
+    // A typed kind as the editor reads it.
+    let viewer = list
+        .iter()
+        .find(|m| m["type_id"] == "view.viewer")
+        .expect("viewer");
+    let fov = viewer["meta"]
+        .as_array()
+        .and_then(|a| a.iter().find(|p| p["path"] == "camera.fov_deg"))
+        .expect("camera.fov_deg");
+    assert_eq!(fov["kind"]["kind"], "number");
+    assert_eq!(fov["kind"]["unit"], "°");
+}
+
 /// The real volumes' folder, or `None` (with a message) when it is absent and not required.
 fn data_dir() -> Option<std::path::PathBuf> {
     match std::env::var_os("VOXFLOW_DATA") {
