@@ -58,7 +58,8 @@ impl Ctx<'_> {
                         format!("{}: `{parent}` has no variant {}", self.id(), segs[i - 1])
                     })?
                 }
-                Some(ParamKind::Optional { inner }) if matches!(**inner, ParamKind::Custom { editor } if editor == voxflow::graph::meta::FIELDS) => {
+                Some(ParamKind::Optional { inner }) if matches!(**inner, ParamKind::Custom { editor } if editor == voxflow::graph::meta::FIELDS) =>
+                {
                     json!({})
                 }
                 _ => return Err(format!("{}: path `{path}` not in {v}", self.id())),

@@ -117,20 +117,31 @@ pub fn main_with(cli: Cli) -> i32 {
     }
 }
 
+/// Loads a project, printing its warnings (unknown module types kept as placeholders).
 fn load(project: &Path) -> Result<Network, i32> {
     let registry = Arc::new(Registry::builtin());
-    crate::project::load(project, registry).map_err(|e| {
+    let loaded = crate::project::load_report(project, registry).map_err(|e| {
         eprintln!("error: {e}");
         2
-    })
+    })?;
+    for w in &loaded.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(loaded.network)
 }
 
 fn check_cmd(project: &Path) -> i32 {
     match load(project) {
         Ok(net) => {
             let sinks = net.sinks();
+            let placeholders = net.nodes().filter(|n| n.placeholder().is_some()).count();
+            let note = if placeholders > 0 {
+                format!(", {placeholders} placeholders of unknown type")
+            } else {
+                String::new()
+            };
             println!(
-                "{}: ok ({} nodes, {} links, {} sinks)",
+                "{}: ok ({} nodes, {} links, {} sinks{note})",
                 project.display(),
                 net.nodes().count(),
                 net.links().count(),

@@ -143,7 +143,8 @@ impl Evaluator {
             return NodeStatus::Blocked(format!("no node {id}"));
         };
         let Some(module) = net.registry().get(&node.type_id).cloned() else {
-            return NodeStatus::Failed(format!("unknown module type `{}`", node.type_id));
+            // A placeholder (or a node whose type left the registry) never runs.
+            return NodeStatus::Failed(super::placeholder::unknown_type_message(&node.type_id));
         };
         let info = module.info();
         // Gather inputs and their revisions; stop at the first missing or failed input.

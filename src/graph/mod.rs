@@ -5,6 +5,7 @@ mod evaluator;
 pub mod meta;
 mod module;
 mod network;
+mod placeholder;
 mod registry;
 mod value;
 
@@ -13,5 +14,6 @@ pub use evaluator::*;
 pub use meta::{ParamKind, ParamMeta};
 pub use module::*;
 pub use network::*;
+pub use placeholder::*;
 pub use registry::*;
 pub use value::*;

@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 use super::module::{Module, Params};
+use super::placeholder::PlaceholderParams;
 use super::registry::Registry;
 use super::value::PortSpec;
 
@@ -31,6 +32,11 @@ impl Node {
     /// Typed view of the params (`None` when `P` is not this node's params type).
     pub fn params_as<P: 'static>(&self) -> Option<&P> {
         self.params.as_any().downcast_ref::<P>()
+    }
+    /// The saved type version and params text when this node is a placeholder for a module
+    /// type this build does not know (see [`PlaceholderParams`]).
+    pub fn placeholder(&self) -> Option<&PlaceholderParams> {
+        self.params_as::<PlaceholderParams>()
     }
 }
 
@@ -151,6 +157,56 @@ impl Network {
         Ok(())
     }
 
+    /// Inserts a placeholder for a node whose module type is unknown (project loading): it
+    /// keeps `type_version` and the params text verbatim, never runs, and accepts links by
+    /// port name (see [`Network::connect`]).
+    pub fn insert_placeholder(
+        &mut self,
+        id: NodeId,
+        type_id: &str,
+        type_version: u32,
+        name: &str,
+        params_text: &str,
+        pos: [f32; 2],
+    ) -> Result<(), GraphError> {
+        if self.registry.get(type_id).is_some() {
+            return Err(GraphError::BadParams(format!(
+                "module type {type_id} is known; a placeholder stands for an unknown type"
+            )));
+        }
+        if self.nodes.contains_key(&id) {
+            return Err(GraphError::DuplicateId(id));
+        }
+        let rev = self.bump();
+        let params = PlaceholderParams {
+            type_version,
+            text: params_text.to_string(),
+        };
+        self.nodes.insert(
+            id,
+            Node {
+                id,
+                name: name.to_string(),
+                type_id: type_id.to_string(),
+                params: Box::new(params),
+                pos,
+                params_rev: rev,
+            },
+        );
+        self.next_id = self.next_id.max(id + 1);
+        Ok(())
+    }
+
+    /// Whether node `id` is a placeholder (errors when there is no such node).
+    pub fn is_placeholder(&self, id: NodeId) -> Result<bool, GraphError> {
+        Ok(self
+            .nodes
+            .get(&id)
+            .ok_or(GraphError::NoNode(id))?
+            .placeholder()
+            .is_some())
+    }
+
     /// Removes a node and its links.
     pub fn remove_node(&mut self, id: NodeId) -> Result<(), GraphError> {
         self.nodes.remove(&id).ok_or(GraphError::NoNode(id))?;
@@ -239,6 +295,10 @@ impl Network {
 
     /// Links `from`'s output port to `to`'s input port after checking ports, types, fan-in
     /// and cycles.
+    ///
+    /// A placeholder's ports are unknown: a link to or from one is accepted by port name; the
+    /// known end's port must exist (and its fan-in holds), types are not checked, and a
+    /// placeholder's input takes any number of links. Cycles are refused as always.
     pub fn connect(
         &mut self,
         from: NodeId,
@@ -246,15 +306,25 @@ impl Network {
         to: NodeId,
         to_port: &str,
     ) -> Result<(), GraphError> {
-        let out = self.port(from, from_port, true)?;
-        let inp = self.port(to, to_port, false)?;
-        if out.ty != inp.ty {
-            return Err(GraphError::TypeMismatch {
-                from: from_port.to_string(),
-                from_ty: out.ty.name(),
-                to: to_port.to_string(),
-                to_ty: inp.ty.name(),
-            });
+        let out = if self.is_placeholder(from)? {
+            None
+        } else {
+            Some(self.port(from, from_port, true)?)
+        };
+        let inp = if self.is_placeholder(to)? {
+            None
+        } else {
+            Some(self.port(to, to_port, false)?)
+        };
+        if let (Some(out), Some(inp)) = (&out, &inp) {
+            if out.ty != inp.ty {
+                return Err(GraphError::TypeMismatch {
+                    from: from_port.to_string(),
+                    from_ty: out.ty.name(),
+                    to: to_port.to_string(),
+                    to_ty: inp.ty.name(),
+                });
+            }
         }
         let link = Link {
             from: (from, from_port.to_string()),
@@ -263,7 +333,8 @@ impl Network {
         if self.links.contains(&link) {
             return Err(GraphError::DuplicateLink);
         }
-        if !inp.multi && self.links.iter().any(|l| l.to == link.to) {
+        let single = inp.as_ref().is_some_and(|i| !i.multi);
+        if single && self.links.iter().any(|l| l.to == link.to) {
             return Err(GraphError::InputTaken {
                 node: to,
                 port: to_port.to_string(),

@@ -17,6 +17,10 @@
 //! links sorted) and atomic (temporary file + rename); load → save → load is the identity.
 //! Each node's params go through its module's migration hook when `type_version` is older.
 //! Every load error names the file, line:column, the node, and what was expected.
+//!
+//! A node whose `type_id` this build does not know loads as a placeholder
+//! ([`crate::graph::PlaceholderParams`]) with a located warning: it keeps its type version
+//! and params text, which save writes back byte for byte; links to it are kept by port name.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -163,9 +167,27 @@ fn find_key(text: &str, name: &str) -> Option<usize> {
     None
 }
 
+/// A loaded project and what the user should be told although it did not stop the load
+/// (unknown module types kept as placeholders), each located like an error.
+pub struct Loaded {
+    pub network: Network,
+    pub warnings: Vec<ProjectError>,
+}
+
 /// Parses a project from text. `file` names it in errors; relative paths in params are the
-/// caller's business (set `Evaluator::base_dir` to the project's folder).
+/// caller's business (set `Evaluator::base_dir` to the project's folder). Warnings are
+/// dropped; see [`load_str_report`].
 pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Network, ProjectError> {
+    load_str_report(text, file, registry).map(|l| l.network)
+}
+
+/// Parses a project from text, returning the network and the load's warnings.
+pub fn load_str_report(
+    text: &str,
+    file: &str,
+    registry: Arc<Registry>,
+) -> Result<Loaded, ProjectError> {
+    let mut warnings = Vec::new();
     let loc = Locator {
         text,
         file: file.to_string(),
@@ -210,15 +232,29 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
         let Some(module) = registry.get(&nf.type_id) else {
             let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
             let known: Vec<_> = registry.type_ids().collect();
-            return Err(loc.at(
+            net.insert_placeholder(
+                nf.id,
+                &nf.type_id,
+                nf.type_version,
+                &nf.name,
+                nf.params.get_ron().trim(),
+                [nf.pos.0, nf.pos.1],
+            )
+            .map_err(|e| {
+                let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
+                loc.at(off, Some(ctx.clone()), e.to_string())
+            })?;
+            warnings.push(loc.at(
                 off,
                 Some(ctx),
                 format!(
-                    "unknown module type \"{}\"; known types: {}",
+                    "unknown module type \"{}\" (saved by a newer voxflow?): kept as a placeholder \
+                     that never runs and saves back unchanged; known types: {}",
                     nf.type_id,
                     known.join(", ")
                 ),
             ));
+            continue;
         };
         let psrc = nf.params.get_ron();
         let current = module.info().type_version;
@@ -298,11 +334,19 @@ pub fn load_str(text: &str, file: &str, registry: Arc<Registry>) -> Result<Netwo
                 loc.at(off, Some(ctx), e.to_string())
             })?;
     }
-    Ok(net)
+    Ok(Loaded {
+        network: net,
+        warnings,
+    })
 }
 
-/// Loads a project file.
+/// Loads a project file (warnings dropped; see [`load_report`]).
 pub fn load(path: &Path, registry: Arc<Registry>) -> Result<Network, ProjectError> {
+    load_report(path, registry).map(|l| l.network)
+}
+
+/// Loads a project file, returning the network and the load's warnings.
+pub fn load_report(path: &Path, registry: Arc<Registry>) -> Result<Loaded, ProjectError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ProjectError {
         file: file.clone(),
@@ -311,7 +355,7 @@ pub fn load(path: &Path, registry: Arc<Registry>) -> Result<Network, ProjectErro
         context: None,
         message: format!("cannot read: {e}"),
     })?;
-    load_str(&text, &file, registry)
+    load_str_report(&text, &file, registry)
 }
 
 fn quote(s: &str) -> String {
@@ -339,10 +383,16 @@ pub fn to_string(net: &Network) -> String {
         "    format_version: {FORMAT_VERSION},\n    nodes: [\n"
     ));
     for n in net.nodes() {
-        let version = net
-            .registry()
-            .get(&n.type_id)
-            .map_or(1, |m| m.info().type_version);
+        let (version, params) = match n.placeholder() {
+            // Written back exactly as it was read.
+            Some(p) => (p.type_version, p.text.clone()),
+            None => (
+                net.registry()
+                    .get(&n.type_id)
+                    .map_or(1, |m| m.info().type_version),
+                indent(&n.params.to_ron(), "            "),
+            ),
+        };
         s.push_str(&format!(
             "        Node(\n            id: {},\n            name: {},\n            type_id: {},\n            type_version: {},\n            pos: ({:?}, {:?}),\n            params: {},\n        ),\n",
             n.id,
@@ -351,7 +401,7 @@ pub fn to_string(net: &Network) -> String {
             version,
             n.pos[0],
             n.pos[1],
-            indent(&n.params.to_ron(), "            "),
+            params,
         ));
     }
     s.push_str("    ],\n    links: [\n");

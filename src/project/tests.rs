@@ -71,30 +71,144 @@ fn truncated_file_is_a_syntax_error() {
 }
 
 #[test]
-fn unknown_module_lists_known_types() {
-    let bad = GOOD.replace("\"slice.ortho\"", "\"slice.orthogonal\"");
-    let e = err(&bad);
+fn unknown_module_loads_as_a_placeholder_with_a_located_warning() {
+    let text = GOOD.replace("\"slice.ortho\"", "\"slice.orthogonal\"");
+    let loaded = load_str_report(&text, "p.ron", reg()).unwrap();
+    assert_eq!(loaded.warnings.len(), 1);
+    let w = &loaded.warnings[0];
     assert_eq!(
-        (e.line, e.col),
-        pos_of(&bad, "type_id: \"slice.orthogonal\""),
-        "{e}"
+        (w.line, w.col),
+        pos_of(&text, "type_id: \"slice.orthogonal\""),
+        "{w}"
     );
     assert!(
-        e.message
+        w.message
             .contains("unknown module type \"slice.orthogonal\""),
-        "{e}"
+        "{w}"
+    );
+    assert!(w.message.contains("saved by a newer voxflow?"), "{w}");
+    // The known types are listed, for the typo case.
+    assert!(
+        w.message.contains("slice.ortho,") || w.message.contains("slice.ortho "),
+        "{w}"
     );
     assert!(
-        e.message.contains("slice.ortho,") || e.message.contains("slice.ortho "),
-        "{e}"
-    );
-    assert!(
-        e.context
+        w.context
             .as_deref()
             .unwrap_or("")
             .contains("node 3 \"axial\""),
-        "{e}"
+        "{w}"
     );
+    let net = loaded.network;
+    let n = net.node(3).unwrap();
+    assert_eq!(n.type_id, "slice.orthogonal");
+    assert_eq!(n.name, "axial");
+    let ph = n.placeholder().expect("a placeholder");
+    assert_eq!(ph.type_version, 1);
+    assert_eq!(ph.text, "(axis: Z, position: 0.0)");
+    // Its links are kept by port name: 1.field → 3.field, 2.colormap → 3.colormap,
+    // 3.slice → 4.scene.
+    assert_eq!(net.links().count(), 4);
+    assert_eq!(
+        net.links().filter(|l| l.from.0 == 3 || l.to.0 == 3).count(),
+        3
+    );
+    // Loading without a report gives the same network.
+    assert_eq!(
+        to_string(&load_str(&text, "p.ron", reg()).unwrap()),
+        to_string(&net)
+    );
+}
+
+/// A project from "a newer voxflow": a module type this build lacks, at type_version 3,
+/// with params in a shape no module here would write (comments, odd spacing, several lines).
+const NEWER: &str = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (dims: (8, 8, 8))),
+        Node(id: 2, name: "denoise", type_id: "filter.fancy_denoise", type_version: 3, pos: (10.5, -4),
+             params: (
+                 strength:   0.7, // tuned on CT
+                 mode: Bilateral(radius: 2, sigma_range: 30.0),
+                 tags: ["a", "b"],
+             )),
+        Node(id: 3, name: "save", type_id: "io.save_field", type_version: 1, pos: (0, 0),
+             params: (path: "denoised.nrrd")),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "volume")),
+        Link(from: (2, "denoised"), to: (3, "field")),
+    ],
+)
+"#;
+
+const NEWER_PARAMS: &str = r#"(
+                 strength:   0.7, // tuned on CT
+                 mode: Bilateral(radius: 2, sigma_range: 30.0),
+                 tags: ["a", "b"],
+             )"#;
+
+#[test]
+fn placeholder_saves_back_its_params_byte_for_byte() {
+    let net = load_str(NEWER, "newer.ron", reg()).unwrap();
+    let n = net.node(2).unwrap();
+    assert_eq!(n.placeholder().map(|p| p.text.as_str()), Some(NEWER_PARAMS));
+    assert_eq!(n.pos, [10.5, -4.0]);
+    let saved = to_string(&net);
+    assert!(
+        saved.contains(&format!("params: {NEWER_PARAMS},")),
+        "{saved}"
+    );
+    assert!(
+        saved.contains("type_id: \"filter.fancy_denoise\",\n            type_version: 3,"),
+        "{saved}"
+    );
+    assert!(
+        saved.contains("Link(from: (1, \"field\"), to: (2, \"volume\"))"),
+        "{saved}"
+    );
+    assert!(
+        saved.contains("Link(from: (2, \"denoised\"), to: (3, \"field\"))"),
+        "{saved}"
+    );
+    // load → save → load → save is the identity.
+    let again = to_string(&load_str(&saved, "saved.ron", reg()).unwrap());
+    assert_eq!(again, saved);
+}
+
+#[test]
+fn links_to_a_placeholder_still_check_the_known_end() {
+    // The known end's port must exist...
+    let bad = NEWER.replace("to: (3, \"field\")", "to: (3, \"fieldz\")");
+    let e = err(&bad);
+    assert!(e.message.contains("no input port `fieldz`"), "{e}");
+    assert_eq!(e.line, pos_of(&bad, "to: (3, \"fieldz\")").0, "{e}");
+    // ...and its fan-in holds.
+    let bad = NEWER.replace(
+        "Link(from: (2, \"denoised\"), to: (3, \"field\")),",
+        "Link(from: (2, \"denoised\"), to: (3, \"field\")),\n        Link(from: (2, \"other\"), to: (3, \"field\")),",
+    );
+    let e = err(&bad);
+    assert!(e.message.contains("already connected"), "{e}");
+    // A cycle through a placeholder is refused.
+    let bad = NEWER.replace(
+        "Link(from: (1, \"field\"), to: (2, \"volume\")),",
+        "Link(from: (1, \"field\"), to: (2, \"volume\")),\n        Link(from: (2, \"x\"), to: (2, \"y\")),",
+    );
+    assert!(err(&bad).message.contains("cycle"));
+}
+
+#[test]
+fn placeholder_params_cannot_be_edited() {
+    let mut net = load_str(NEWER, "newer.ron", reg()).unwrap();
+    let p = reg().get("io.save_field").unwrap().default_params();
+    assert!(net.set_params(2, p).is_err());
+    assert!(net.node(2).unwrap().placeholder().is_some());
+    // A placeholder stands for unknown types only.
+    assert!(net
+        .insert_placeholder(9, "slice.ortho", 1, "x", "()", [0.0, 0.0])
+        .is_err());
 }
 
 #[test]

@@ -36,10 +36,6 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
             good.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)"),
         ),
         (
-            "unknown-type",
-            good.replace("\"slice.oblique\"", "\"slice.obliq\""),
-        ),
-        (
             "unknown-param",
             good.replace("(axis: Z, position: 0.0)", "(axis: Z, pos: 0.0)"),
         ),
@@ -143,6 +139,57 @@ fn run_writes_one_png_per_viewer_and_a_report() {
     let img = voxflow::data::Image::load_png(&out.join("view.png")).unwrap();
     assert_eq!((img.width, img.height), (512, 400));
     assert!(out.join("report.json").is_file());
+}
+
+#[test]
+fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
+    let dir = temp_dir("cli-placeholder");
+    let good = std::fs::read_to_string(repo().join("projects/quickstart.ron")).unwrap();
+    let text = good.replace("\"slice.oblique\"", "\"slice.obliq\"");
+    let path = dir.join("newer.ron");
+    std::fs::write(&path, &text).unwrap();
+    let p = path.to_string_lossy().to_string();
+    let (code, stdout, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("ok") && stdout.contains("1 placeholders"),
+        "{stdout}"
+    );
+    let (line, col) =
+        voxflow::util::line_col(&text, text.find("type_id: \"slice.obliq\"").unwrap());
+    assert!(
+        stderr.contains(&format!(
+            "warning: {p}:{line}:{col}: node 6 \"oblique\" (slice.obliq): unknown module type"
+        )),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("error"), "{stderr}");
+    // `run` evaluates the rest; the viewer fed by the placeholder reports why it is blocked.
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("(saved by a newer voxflow?)"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let node = |id: u64| {
+        report["nodes"]
+            .as_array()
+            .and_then(|a| a.iter().find(|n| n["id"] == id))
+            .cloned()
+            .unwrap_or_default()
+    };
+    // The field and the three ortho slices ran; the placeholder did not.
+    for id in [1, 3, 4, 5] {
+        assert_eq!(node(id)["runs"], 1, "node {id}: {report}");
+    }
+    assert_eq!(node(6)["runs"], 0, "{report}");
+    assert!(
+        node(6)["status"]
+            .as_str()
+            .unwrap_or("")
+            .contains("unknown module type"),
+        "{report}"
+    );
 }
 
 #[test]

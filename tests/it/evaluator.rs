@@ -310,3 +310,53 @@ fn long_kernels_report_progress_and_can_be_cancelled() {
         seen.len()
     );
 }
+
+#[test]
+fn a_placeholder_never_runs_blocks_its_downstream_and_the_rest_evaluates() {
+    let text = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (dims: (6, 6, 6))),
+        Node(id: 2, name: "future", type_id: "filter.from_the_future", type_version: 7, pos: (0, 0),
+             params: (knob: 11)),
+        Node(id: 3, name: "save future", type_id: "io.save_field", type_version: 1, pos: (0, 0),
+             params: (path: "future.nrrd", gzip: false)),
+        Node(id: 4, name: "save field", type_id: "io.save_field", type_version: 1, pos: (0, 0),
+             params: (path: "field.nrrd", gzip: false)),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "input")),
+        Link(from: (2, "output"), to: (3, "field")),
+        Link(from: (1, "field"), to: (4, "field")),
+    ],
+)"#;
+    let loaded = voxflow::project::load_str_report(text, "future.ron", registry()).unwrap();
+    assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+    let net = loaded.network;
+    let out = temp_dir("placeholder-eval");
+    let mut e = Evaluator::default();
+    e.out_dir = Some(out.clone());
+    let sinks = net.sinks();
+    assert_eq!(sinks, vec![3, 4], "a placeholder is not a sink");
+    let st = e.evaluate(&net, &sinks);
+    let reason = "unknown module type `filter.from_the_future` (saved by a newer voxflow?)";
+    assert_eq!(e.status(2), NodeStatus::Failed(reason.into()));
+    match &st[0] {
+        (3, NodeStatus::Blocked(m)) => {
+            assert!(m.contains(reason) && m.contains("\"future\""), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(st[1], (4, NodeStatus::Ready));
+    assert!(out.join("field.nrrd").is_file());
+    assert!(!out.join("future.nrrd").exists());
+    assert_eq!(runs(&e, 1), 1);
+    assert_eq!(runs(&e, 2), 0, "a placeholder never runs");
+    assert_eq!(runs(&e, 3), 0);
+    // Evaluating again runs nothing new.
+    e.evaluate(&net, &sinks);
+    assert_eq!(runs(&e, 1), 1);
+    assert_eq!(runs(&e, 4), 1);
+    let _ = std::fs::remove_dir_all(&out);
+}
