@@ -299,6 +299,10 @@ fn every_module_has_consistent_param_metadata() {
                 errors.push(format!("{id}: `{}` has no label", m.path));
             }
         }
+        // `Network::add_node` inserts the defaults: they must validate.
+        if let Err(e) = module.default_params().validate() {
+            errors.push(format!("{id}: default params do not validate: {e}"));
+        }
         let base = base_params(&c);
         if let Err(e) = c.validates(&base) {
             errors.push(format!("{id}: base params {base} do not validate: {e}"));

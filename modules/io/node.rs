@@ -56,9 +56,8 @@ impl Default for LoadParams {
 
 impl ParamRules for LoadParams {
     fn validate(&self) -> Result<(), ParamError> {
-        if self.path.trim().is_empty() {
-            return Err(ParamError::new("path", "a file path is required"));
-        }
+        // An empty path is valid (a node just added in the editor, saved before a file was
+        // chosen); running it fails with a message instead.
         if let Some(r) = &self.raw {
             if r.dims.contains(&0) || r.frames == 0 {
                 return Err(ParamError::new("raw", "raw dims and frames must be ≥ 1"));
@@ -154,6 +153,9 @@ impl NodeModule for Load {
         }
     }
     fn run(p: &LoadParams, _: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        if p.path.trim().is_empty() {
+            return Err("no file chosen: set `path` to a volume file or a DICOM folder".into());
+        }
         let path = ctx.resolve(&p.path);
         let cancel = || ctx.cancelled();
         let progress = |f: f32| (ctx.progress)(f);
@@ -177,6 +179,59 @@ impl NodeModule for Load {
             )));
         }
         Ok(Outputs::new().with("field", Value::Field(Arc::new(loaded.field))))
+    }
+    /// The file's identity (size, mtime, inode); with a folder (a DICOM series) that of each
+    /// entry; with a detached header (`.nhdr`, `.mhd`, `.hdr`) also that of the files beside
+    /// it that share its stem (the usual data file names: `x.raw`, `x.img`, `x.raw.gz`).
+    fn external_key(p: &LoadParams, base_dir: &std::path::Path) -> Option<u64> {
+        if p.path.trim().is_empty() {
+            return None;
+        }
+        let path = std::path::Path::new(&p.path);
+        let path = if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            base_dir.join(path)
+        };
+        Some(voxflow::graph::file_identity_key(
+            std::iter::once(path.clone())
+                .chain(companions(&path))
+                .collect::<Vec<_>>()
+                .iter()
+                .map(|p| p.as_path()),
+        ))
+    }
+}
+
+/// Files whose change changes what `io.load` reads from `path` besides `path` itself,
+/// sorted: a folder's entries, or a detached header's same-stem siblings.
+fn companions(path: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let list = |dir: &std::path::Path, keep: &dyn Fn(&str) -> bool| {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(keep))
+            .collect();
+        v.sort();
+        v
+    };
+    if path.is_dir() {
+        return list(path, &|_| true);
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let lower = name.to_ascii_lowercase();
+    let Some(stem) = [".nhdr", ".mhd", ".hdr"]
+        .iter()
+        .find_map(|ext| lower.strip_suffix(ext).map(|s| &name[..s.len()]))
+    else {
+        return Vec::new();
+    };
+    let prefix = format!("{stem}.");
+    match path.parent() {
+        Some(dir) => list(dir, &|n: &str| n.starts_with(&prefix) && n != name),
+        None => Vec::new(),
     }
 }
 
@@ -256,5 +311,47 @@ impl NodeModule for SaveField {
         let path = ctx.resolve_output(&p.path)?;
         save_nrrd(f, &path, p.gzip).map_err(|e| e.to_string())?;
         Ok(Outputs::new())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detached_headers_and_folders_bring_their_companions() {
+        let dir = std::env::temp_dir().join(format!("voxflow-companions-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["a.nhdr", "a.raw.gz", "a.img", "ab.raw", "b.nrrd"] {
+            std::fs::write(dir.join(f), f).unwrap();
+        }
+        let names = |v: Vec<std::path::PathBuf>| -> Vec<String> {
+            v.iter()
+                .filter_map(|p| p.file_name()?.to_str().map(String::from))
+                .collect()
+        };
+        assert_eq!(
+            names(companions(&dir.join("a.nhdr"))),
+            ["a.img", "a.raw.gz"]
+        );
+        assert!(companions(&dir.join("b.nrrd")).is_empty());
+        assert_eq!(names(companions(&dir)).len(), 5);
+        // A data file beside a detached header changes the key.
+        let p = LoadParams {
+            path: "a.nhdr".into(),
+            ..LoadParams::default()
+        };
+        let k0 = Load::external_key(&p, &dir);
+        assert_eq!(
+            k0,
+            Load::external_key(&p, &dir),
+            "stable while nothing changes"
+        );
+        std::fs::write(dir.join("a.raw.gz"), "longer content").unwrap();
+        assert_ne!(k0, Load::external_key(&p, &dir));
+        // An empty path reads nothing.
+        assert_eq!(Load::external_key(&LoadParams::default(), &dir), None);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -44,6 +44,8 @@ pub enum NodeStatus {
 struct CacheKey {
     params_rev: u64,
     inputs: Vec<(String, Vec<u64>)>,
+    /// [`super::Module::external_key`]: the identity of the files the node reads.
+    external: Option<u64>,
 }
 
 struct CacheEntry {
@@ -106,6 +108,27 @@ impl Evaluator {
     /// Resets the counters (not the cache).
     pub fn reset_stats(&mut self) {
         self.stats.clear();
+    }
+
+    /// Nodes whose external inputs (files on disk, see [`super::Module::external_key`])
+    /// changed since they last ran: the next evaluation re-runs them and their downstream.
+    /// Cheap (file metadata only), so an editor can poll it (e.g. when its window regains
+    /// focus, or once a second) and schedule an evaluation when it is not empty. Nodes that
+    /// never ran are not listed. Paths resolve against [`Evaluator::base_dir`].
+    pub fn stale_external(&self, net: &Network) -> Vec<NodeId> {
+        net.nodes()
+            .filter(|n| {
+                let Some(entry) = self.cache.get(&n.id) else {
+                    return false;
+                };
+                let Some(module) = net.registry().get(&n.type_id) else {
+                    return false;
+                };
+                entry.key.params_rev == n.params_rev()
+                    && entry.key.external != module.external_key(n.params.as_ref(), &self.base_dir)
+            })
+            .map(|n| n.id)
+            .collect()
     }
 
     /// An output value of a node from the last evaluation.
@@ -199,6 +222,7 @@ impl Evaluator {
         let key = CacheKey {
             params_rev: node.params_rev(),
             inputs: key_inputs,
+            external: module.external_key(node.params.as_ref(), &self.base_dir),
         };
         let stats = self.stats.entry(id).or_default();
         if let Some(entry) = self.cache.get(&id) {

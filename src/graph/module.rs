@@ -184,6 +184,34 @@ pub struct RunContext<'a> {
     pub progress: &'a (dyn Fn(f32) + Sync),
 }
 
+/// A key of the identity of files on disk: for each path its size, modification time (ns),
+/// device and inode, or the kind of error reading its metadata (so a missing file that
+/// appears changes the key). Content is not read: a rewrite that keeps size, mtime and inode
+/// (or a file system with coarse timestamps rewritten within one tick) is not seen.
+pub fn file_identity_key<'a>(paths: impl IntoIterator<Item = &'a std::path::Path>) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for path in paths {
+        path.hash(&mut h);
+        match std::fs::metadata(path) {
+            Ok(m) => {
+                m.len().hash(&mut h);
+                m.is_dir().hash(&mut h);
+                if let Ok(t) = m.modified() {
+                    t.hash(&mut h);
+                }
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::MetadataExt;
+                    (m.dev(), m.ino(), m.ctime(), m.ctime_nsec()).hash(&mut h);
+                }
+            }
+            Err(e) => format!("{:?}", e.kind()).hash(&mut h),
+        }
+    }
+    h.finish()
+}
+
 impl RunContext<'_> {
     pub fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
@@ -228,6 +256,12 @@ pub trait Module: Send + Sync {
     fn params_from_json(&self, value: serde_json::Value) -> Result<Box<dyn Params>, String>;
     /// Rewrites params saved by an older `type_version` into the current schema.
     fn migrate(&self, from_version: u32, text: &str) -> Result<String, String>;
+    /// Identity of what the node reads from outside the network (a file's size, modification
+    /// time and inode), or `None` when it reads nothing. The evaluator folds it into the
+    /// node's cache key, so a changed file re-runs the node (and its downstream) while an
+    /// unchanged one stays a cache hit. Must be cheap (metadata, not content): it is asked
+    /// on every evaluation. `base_dir` resolves relative paths as [`RunContext::resolve`].
+    fn external_key(&self, params: &dyn Params, base_dir: &std::path::Path) -> Option<u64>;
     fn run(
         &self,
         params: &dyn Params,
@@ -250,6 +284,10 @@ pub trait NodeModule: Send + Sync + 'static {
         + 'static;
     fn info() -> ModuleInfo;
     fn run(p: &Self::Params, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError>;
+    /// See [`Module::external_key`]; the default reads nothing from outside.
+    fn external_key(_params: &Self::Params, _base_dir: &std::path::Path) -> Option<u64> {
+        None
+    }
     /// Per-module version converter (Inviwo style). The default knows only the current
     /// version.
     fn migrate(from_version: u32, text: &str) -> Result<String, String> {
@@ -308,6 +346,10 @@ impl<M: NodeModule> Module for Typed<M> {
     }
     fn migrate(&self, from_version: u32, text: &str) -> Result<String, String> {
         M::migrate(from_version, text)
+    }
+    fn external_key(&self, params: &dyn Params, base_dir: &std::path::Path) -> Option<u64> {
+        let p = params.as_any().downcast_ref::<M::Params>()?;
+        M::external_key(p, base_dir)
     }
     fn run(
         &self,

@@ -360,3 +360,88 @@ fn a_placeholder_never_runs_blocks_its_downstream_and_the_rest_evaluates() {
     assert_eq!(runs(&e, 4), 1);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A 2×2×2 float NRRD whose voxels are all `v` (attached, raw, little-endian).
+fn write_nrrd(path: &std::path::Path, v: f32, extra_voxels: usize) {
+    let n = 8 + extra_voxels;
+    let mut b = format!(
+        "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 {}\nencoding: raw\nendian: little\n\n",
+        n / 4
+    )
+    .into_bytes();
+    for _ in 0..n {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, b).expect("write test volume");
+}
+
+#[test]
+fn a_changed_file_is_read_again_and_an_unchanged_one_is_a_cache_hit() {
+    let dir = temp_dir("external-key");
+    let file = dir.join("vol.nrrd");
+    write_nrrd(&file, 1.0, 0);
+    let mut net = Network::new(registry());
+    let load = net.add_node("io.load", "load").unwrap();
+    net.edit_params::<voxflow::modules::io::node::LoadParams>(load, |p| p.path = "vol.nrrd".into())
+        .unwrap();
+    let save = net.add_node("io.save_field", "save").unwrap();
+    net.connect(load, "field", save, "field").unwrap();
+    let mut e = Evaluator::default();
+    e.base_dir = dir.clone();
+    e.out_dir = Some(dir.join("out"));
+    let range = |e: &Evaluator| match e.output(load, "field") {
+        Some(voxflow::graph::Value::Field(f)) => (f.value_range(), f.dims()),
+        other => panic!("no field: {other:?}"),
+    };
+
+    assert_eq!(e.evaluate(&net, &[save]), vec![(save, NodeStatus::Ready)]);
+    assert_eq!(range(&e), ((1.0, 1.0), [2, 2, 2]));
+    assert_eq!((runs(&e, load), runs(&e, save)), (1, 1));
+    assert!(e.stale_external(&net).is_empty());
+
+    // Unchanged file: a cache hit all the way down.
+    e.evaluate(&net, &[save]);
+    assert_eq!((runs(&e, load), runs(&e, save)), (1, 1));
+    assert_eq!(e.node_stats(load).cache_hits, 1);
+    assert!(e.stale_external(&net).is_empty());
+
+    // Rewritten with other values and size: stale, then re-read with the new values, and
+    // the downstream re-runs.
+    write_nrrd(&file, 5.0, 4);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(range(&e), ((5.0, 5.0), [2, 2, 3]));
+    assert_eq!((runs(&e, load), runs(&e, save)), (2, 2));
+    assert!(e.stale_external(&net).is_empty());
+
+    // Same size, other values (mtime/ctime and content change; size does not).
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    write_nrrd(&file, 7.0, 4);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(range(&e).0, (7.0, 7.0));
+    assert_eq!(runs(&e, load), 3);
+
+    // A removed file fails the node; once it is back, the node runs again (not retried
+    // while nothing changed).
+    std::fs::remove_file(&file).unwrap();
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert!(
+        matches!(e.status(load), NodeStatus::Failed(_)),
+        "{:?}",
+        e.status(load)
+    );
+    e.evaluate(&net, &[save]);
+    assert_eq!(
+        runs(&e, load),
+        4,
+        "a failure is not retried while the file stays absent"
+    );
+    write_nrrd(&file, 2.0, 0);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(e.status(save), NodeStatus::Ready);
+    assert_eq!(range(&e).0, (2.0, 2.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
