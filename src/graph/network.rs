@@ -432,4 +432,151 @@ impl Network {
         }
         order
     }
+
+    // ----- Editing helpers for the editor (copy/paste, duplicate, undo of removal) -----
+
+    /// A copy to hand to an evaluation worker or keep on an undo stack. `Network` is `Clone`
+    /// and this is that clone: params are small structs, the registry is shared by `Arc`,
+    /// and no data (fields, meshes) lives in a network — outputs live in the evaluator.
+    pub fn snapshot(&self) -> Network {
+        self.clone()
+    }
+
+    /// The nodes `ids` (same ids, names, params, positions) and the links between them, as a
+    /// network of their own over the same registry: what a copy puts on the clipboard
+    /// (`project::to_string` of it is the clipboard text). Links to nodes outside the
+    /// selection are left out.
+    pub fn subnetwork(&self, ids: &[NodeId]) -> Result<Network, GraphError> {
+        let mut sub = Network::new(self.registry.clone());
+        for &id in ids {
+            let node = self.nodes.get(&id).ok_or(GraphError::NoNode(id))?;
+            sub.nodes.insert(id, node.clone());
+        }
+        sub.links = self
+            .links
+            .iter()
+            .filter(|l| sub.nodes.contains_key(&l.from.0) && sub.nodes.contains_key(&l.to.0))
+            .cloned()
+            .collect();
+        sub.next_id = sub.nodes.keys().next_back().map_or(1, |&id| id + 1);
+        sub.rev_counter = self.rev_counter;
+        Ok(sub)
+    }
+
+    /// Inserts every node of `other` under a fresh id (positions moved by `offset`) and its
+    /// links between them: paste. Returns the map from `other`'s ids to the new ids. All or
+    /// nothing: on an error (a type unknown here, a port that does not exist) this network is
+    /// unchanged.
+    pub fn merge(
+        &mut self,
+        other: &Network,
+        offset: [f32; 2],
+    ) -> Result<BTreeMap<NodeId, NodeId>, GraphError> {
+        let mut next = self.clone();
+        let mut map = BTreeMap::new();
+        for node in other.nodes.values() {
+            let id = next.next_id;
+            let pos = [node.pos[0] + offset[0], node.pos[1] + offset[1]];
+            match node.placeholder() {
+                Some(p) => next.insert_placeholder(
+                    id,
+                    &node.type_id,
+                    p.type_version,
+                    &node.name,
+                    &p.text,
+                    pos,
+                )?,
+                None => {
+                    let module = next.module(&node.type_id)?;
+                    let same_type = module.default_params().as_any().type_id()
+                        == node.params.as_any().type_id();
+                    if !same_type {
+                        return Err(GraphError::BadParams(format!(
+                            "params of node {} are not those of {} in this registry",
+                            node.id, node.type_id
+                        )));
+                    }
+                    next.insert_node(id, &node.type_id, &node.name, node.params.clone(), pos)?
+                }
+            }
+            map.insert(node.id, id);
+        }
+        for l in &other.links {
+            let (Some(&from), Some(&to)) = (map.get(&l.from.0), map.get(&l.to.0)) else {
+                continue;
+            };
+            next.connect(from, &l.from.1, to, &l.to.1)?;
+        }
+        *self = next;
+        Ok(map)
+    }
+
+    /// Copies the nodes `ids` with fresh ids, moved by `offset`, with the links between them
+    /// (not those to the rest of the network): duplicate, or copy + paste in one network.
+    /// Returns the map from the original ids to the copies' ids.
+    pub fn duplicate(
+        &mut self,
+        ids: &[NodeId],
+        offset: [f32; 2],
+    ) -> Result<BTreeMap<NodeId, NodeId>, GraphError> {
+        let sub = self.subnetwork(ids)?;
+        self.merge(&sub, offset)
+    }
+
+    /// Removes the nodes `ids` and every link touching them, returning what is needed to
+    /// put them back ([`Network::restore`], an undo). All or nothing: an unknown id removes
+    /// nothing.
+    pub fn remove_nodes(&mut self, ids: &[NodeId]) -> Result<Removed, GraphError> {
+        if let Some(&id) = ids.iter().find(|id| !self.nodes.contains_key(id)) {
+            return Err(GraphError::NoNode(id));
+        }
+        let gone: BTreeSet<NodeId> = ids.iter().copied().collect();
+        let nodes = gone.iter().filter_map(|id| self.nodes.remove(id)).collect();
+        let (links, kept): (BTreeSet<Link>, BTreeSet<Link>) = std::mem::take(&mut self.links)
+            .into_iter()
+            .partition(|l| gone.contains(&l.from.0) || gone.contains(&l.to.0));
+        self.links = kept;
+        self.bump();
+        Ok(Removed {
+            nodes,
+            links: links.into_iter().collect(),
+        })
+    }
+
+    /// Puts back what [`Network::remove_nodes`] removed, under the same ids (ids are never
+    /// reused, so they are still free) and with the same links. The restored nodes get a
+    /// new params revision, so they re-run on the next evaluation. All or nothing.
+    pub fn restore(&mut self, removed: Removed) -> Result<(), GraphError> {
+        let mut next = self.clone();
+        for node in removed.nodes {
+            if next.nodes.contains_key(&node.id) {
+                return Err(GraphError::DuplicateId(node.id));
+            }
+            if node.placeholder().is_none() {
+                next.module(&node.type_id)?;
+            }
+            let rev = next.bump();
+            next.next_id = next.next_id.max(node.id + 1);
+            next.nodes.insert(
+                node.id,
+                Node {
+                    params_rev: rev,
+                    ..node
+                },
+            );
+        }
+        for l in removed.links {
+            next.connect(l.from.0, &l.from.1, l.to.0, &l.to.1)?;
+        }
+        *self = next;
+        Ok(())
+    }
+}
+
+/// Nodes and links taken out by [`Network::remove_nodes`], for [`Network::restore`].
+#[derive(Clone, Debug)]
+pub struct Removed {
+    pub nodes: Vec<Node>,
+    /// Every link that touched a removed node (also those from or to nodes that stayed).
+    pub links: Vec<Link>,
 }

@@ -3,6 +3,7 @@
 
 mod cli;
 mod common;
+mod editing;
 mod evaluator;
 mod projects;
 mod shaders;
