@@ -207,6 +207,29 @@ impl Network {
             .is_some())
     }
 
+    /// The port names a placeholder's links use, `(inputs, outputs)`, sorted: the pins an
+    /// editor can draw for it (its real ports are unknown). `None` for a node that is not a
+    /// placeholder or does not exist.
+    pub fn placeholder_ports(&self, id: NodeId) -> Option<(Vec<String>, Vec<String>)> {
+        self.nodes.get(&id)?.placeholder()?;
+        let names = |into: bool| -> Vec<String> {
+            let set: BTreeSet<&str> = self
+                .links
+                .iter()
+                .filter_map(|l| {
+                    let (end, _) = if into {
+                        (&l.to, &l.from)
+                    } else {
+                        (&l.from, &l.to)
+                    };
+                    (end.0 == id).then_some(end.1.as_str())
+                })
+                .collect();
+            set.into_iter().map(String::from).collect()
+        };
+        Some((names(true), names(false)))
+    }
+
     /// Removes a node and its links.
     pub fn remove_node(&mut self, id: NodeId) -> Result<(), GraphError> {
         self.nodes.remove(&id).ok_or(GraphError::NoNode(id))?;

@@ -172,6 +172,12 @@ fn placeholder_saves_back_its_params_byte_for_byte() {
         saved.contains("Link(from: (2, \"denoised\"), to: (3, \"field\"))"),
         "{saved}"
     );
+    // The port names its links use are the pins an editor can draw.
+    assert_eq!(
+        net.placeholder_ports(2),
+        Some((vec!["volume".to_string()], vec!["denoised".to_string()]))
+    );
+    assert_eq!(net.placeholder_ports(1), None);
     // load → save → load → save is the identity.
     let again = to_string(&load_str(&saved, "saved.ron", reg()).unwrap());
     assert_eq!(again, saved);
