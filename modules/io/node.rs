@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::graph::{
-    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
-    PortType, RunContext, Value,
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
 use super::{load, save_nrrd, Format, LoadOptions, RawParams};
@@ -21,6 +21,11 @@ pub enum NonFinite {
     /// Refuse the file with an error naming how many there are.
     Fail,
 }
+
+/// File extensions `io.load` reads (the file dialog's filter).
+pub const LOAD_EXTENSIONS: &[&str] = &[
+    "nrrd", "nhdr", "nii", "nii.gz", "hdr", "vtk", "vti", "mhd", "mha", "am", "raw", "dcm",
+];
 
 /// Params of `io.load`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -51,9 +56,8 @@ impl Default for LoadParams {
 
 impl ParamRules for LoadParams {
     fn validate(&self) -> Result<(), ParamError> {
-        if self.path.trim().is_empty() {
-            return Err(ParamError::new("path", "a file path is required"));
-        }
+        // An empty path is valid (a node just added in the editor, saved before a file was
+        // chosen); running it fails with a message instead.
         if let Some(r) = &self.raw {
             if r.dims.contains(&0) || r.frames == 0 {
                 return Err(ParamError::new("raw", "raw dims and frames must be ≥ 1"));
@@ -78,6 +82,58 @@ impl ParamRules for LoadParams {
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
         ]
     }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::{units::*, *};
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("path", "File", open_path(LOAD_EXTENSIONS, true))
+                .doc("a volume file or a folder of DICOM slices, relative to the project file"),
+            ParamMeta::new(
+                "format",
+                "Format",
+                optional(choice(&[
+                    "Nrrd",
+                    "Nifti",
+                    "VtkLegacy",
+                    "Vti",
+                    "MetaImage",
+                    "Amira",
+                    "Raw",
+                    "Dicom",
+                ])),
+            )
+            .doc("unset = by extension, then by content"),
+            ParamMeta::new("raw", "Raw layout", optional_fields())
+                .doc("layout of a headerless file (format Raw or a .raw file)"),
+            ParamMeta::new("raw.dims", "Dims", int_vector_unit(3, 1.0, 65536.0, VOXELS))
+                .doc("samples along x (fastest), y, z"),
+            ParamMeta::new("raw.frames", "Frames", integer(1.0, 65536.0))
+                .doc("consecutive volumes (4th axis)"),
+            ParamMeta::new(
+                "raw.voxel_type",
+                "Sample type",
+                choice(&[
+                    "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64", "f32", "f64",
+                ]),
+            ),
+            ParamMeta::new("raw.byte_order", "Byte order", choice(&["little", "big"])),
+            ParamMeta::new("raw.spacing", "Spacing", vector(3, 1e-9, inf, 0.01, WORLD))
+                .doc("voxel size, each > 0"),
+            ParamMeta::new("raw.origin", "Origin", vector(3, -inf, inf, 0.01, WORLD))
+                .doc("world position of voxel (0, 0, 0)"),
+            ParamMeta::new(
+                "raw.header_offset",
+                "Header bytes",
+                integer_unit(0.0, 9_007_199_254_740_991.0, BYTES),
+            )
+            .doc("bytes to skip before the first sample"),
+            ParamMeta::new("frame", "Frame", integer(0.0, 65535.0))
+                .doc("volume of a 4D file, from 0"),
+            ParamMeta::new("non_finite", "NaN / Inf", choice(&["Keep", "Fail"]))
+                .doc("keep NaN/Inf voxels (skipped by statistics) or refuse the file"),
+        ]
+    }
 }
 
 /// The `io.load` module.
@@ -97,6 +153,9 @@ impl NodeModule for Load {
         }
     }
     fn run(p: &LoadParams, _: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        if p.path.trim().is_empty() {
+            return Err("no file chosen: set `path` to a volume file or a DICOM folder".into());
+        }
         let path = ctx.resolve(&p.path);
         let cancel = || ctx.cancelled();
         let progress = |f: f32| (ctx.progress)(f);
@@ -120,6 +179,59 @@ impl NodeModule for Load {
             )));
         }
         Ok(Outputs::new().with("field", Value::Field(Arc::new(loaded.field))))
+    }
+    /// The file's identity (size, mtime, inode); with a folder (a DICOM series) that of each
+    /// entry; with a detached header (`.nhdr`, `.mhd`, `.hdr`) also that of the files beside
+    /// it that share its stem (the usual data file names: `x.raw`, `x.img`, `x.raw.gz`).
+    fn external_key(p: &LoadParams, base_dir: &std::path::Path) -> Option<u64> {
+        if p.path.trim().is_empty() {
+            return None;
+        }
+        let path = std::path::Path::new(&p.path);
+        let path = if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            base_dir.join(path)
+        };
+        Some(voxflow::graph::file_identity_key(
+            std::iter::once(path.clone())
+                .chain(companions(&path))
+                .collect::<Vec<_>>()
+                .iter()
+                .map(|p| p.as_path()),
+        ))
+    }
+}
+
+/// Files whose change changes what `io.load` reads from `path` besides `path` itself,
+/// sorted: a folder's entries, or a detached header's same-stem siblings.
+fn companions(path: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let list = |dir: &std::path::Path, keep: &dyn Fn(&str) -> bool| {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(keep))
+            .collect();
+        v.sort();
+        v
+    };
+    if path.is_dir() {
+        return list(path, &|_| true);
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let lower = name.to_ascii_lowercase();
+    let Some(stem) = [".nhdr", ".mhd", ".hdr"]
+        .iter()
+        .find_map(|ext| lower.strip_suffix(ext).map(|s| &name[..s.len()]))
+    else {
+        return Vec::new();
+    };
+    let prefix = format!("{stem}.");
+    match path.parent() {
+        Some(dir) => list(dir, &|n: &str| n.starts_with(&prefix) && n != name),
+        None => Vec::new(),
     }
 }
 
@@ -163,6 +275,15 @@ impl ParamRules for SaveFieldParams {
             },
         ]
     }
+
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new("path", "File", save_path(&["nrrd"]))
+                .doc("output .nrrd file, relative to the run's output folder"),
+            ParamMeta::new("gzip", "Gzip", ParamKind::Bool).doc("gzip encoding (else raw)"),
+        ]
+    }
 }
 
 /// The `io.save_field` module (a sink).
@@ -190,5 +311,47 @@ impl NodeModule for SaveField {
         let path = ctx.resolve_output(&p.path)?;
         save_nrrd(f, &path, p.gzip).map_err(|e| e.to_string())?;
         Ok(Outputs::new())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detached_headers_and_folders_bring_their_companions() {
+        let dir = std::env::temp_dir().join(format!("voxflow-companions-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["a.nhdr", "a.raw.gz", "a.img", "ab.raw", "b.nrrd"] {
+            std::fs::write(dir.join(f), f).unwrap();
+        }
+        let names = |v: Vec<std::path::PathBuf>| -> Vec<String> {
+            v.iter()
+                .filter_map(|p| p.file_name()?.to_str().map(String::from))
+                .collect()
+        };
+        assert_eq!(
+            names(companions(&dir.join("a.nhdr"))),
+            ["a.img", "a.raw.gz"]
+        );
+        assert!(companions(&dir.join("b.nrrd")).is_empty());
+        assert_eq!(names(companions(&dir)).len(), 5);
+        // A data file beside a detached header changes the key.
+        let p = LoadParams {
+            path: "a.nhdr".into(),
+            ..LoadParams::default()
+        };
+        let k0 = Load::external_key(&p, &dir);
+        assert_eq!(
+            k0,
+            Load::external_key(&p, &dir),
+            "stable while nothing changes"
+        );
+        std::fs::write(dir.join("a.raw.gz"), "longer content").unwrap();
+        assert_ne!(k0, Load::external_key(&p, &dir));
+        // An empty path reads nothing.
+        assert_eq!(Load::external_key(&LoadParams::default(), &dir), None);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

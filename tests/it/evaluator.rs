@@ -310,3 +310,138 @@ fn long_kernels_report_progress_and_can_be_cancelled() {
         seen.len()
     );
 }
+
+#[test]
+fn a_placeholder_never_runs_blocks_its_downstream_and_the_rest_evaluates() {
+    let text = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (dims: (6, 6, 6))),
+        Node(id: 2, name: "future", type_id: "filter.from_the_future", type_version: 7, pos: (0, 0),
+             params: (knob: 11)),
+        Node(id: 3, name: "save future", type_id: "io.save_field", type_version: 1, pos: (0, 0),
+             params: (path: "future.nrrd", gzip: false)),
+        Node(id: 4, name: "save field", type_id: "io.save_field", type_version: 1, pos: (0, 0),
+             params: (path: "field.nrrd", gzip: false)),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "input")),
+        Link(from: (2, "output"), to: (3, "field")),
+        Link(from: (1, "field"), to: (4, "field")),
+    ],
+)"#;
+    let loaded = voxflow::project::load_str_report(text, "future.ron", registry()).unwrap();
+    assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+    let net = loaded.network;
+    let out = temp_dir("placeholder-eval");
+    let mut e = Evaluator::default();
+    e.out_dir = Some(out.clone());
+    let sinks = net.sinks();
+    assert_eq!(sinks, vec![3, 4], "a placeholder is not a sink");
+    let st = e.evaluate(&net, &sinks);
+    let reason = "unknown module type `filter.from_the_future` (saved by a newer voxflow?)";
+    assert_eq!(e.status(2), NodeStatus::Failed(reason.into()));
+    match &st[0] {
+        (3, NodeStatus::Blocked(m)) => {
+            assert!(m.contains(reason) && m.contains("\"future\""), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(st[1], (4, NodeStatus::Ready));
+    assert!(out.join("field.nrrd").is_file());
+    assert!(!out.join("future.nrrd").exists());
+    assert_eq!(runs(&e, 1), 1);
+    assert_eq!(runs(&e, 2), 0, "a placeholder never runs");
+    assert_eq!(runs(&e, 3), 0);
+    // Evaluating again runs nothing new.
+    e.evaluate(&net, &sinks);
+    assert_eq!(runs(&e, 1), 1);
+    assert_eq!(runs(&e, 4), 1);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A 2×2×2 float NRRD whose voxels are all `v` (attached, raw, little-endian).
+fn write_nrrd(path: &std::path::Path, v: f32, extra_voxels: usize) {
+    let n = 8 + extra_voxels;
+    let mut b = format!(
+        "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 {}\nencoding: raw\nendian: little\n\n",
+        n / 4
+    )
+    .into_bytes();
+    for _ in 0..n {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, b).expect("write test volume");
+}
+
+#[test]
+fn a_changed_file_is_read_again_and_an_unchanged_one_is_a_cache_hit() {
+    let dir = temp_dir("external-key");
+    let file = dir.join("vol.nrrd");
+    write_nrrd(&file, 1.0, 0);
+    let mut net = Network::new(registry());
+    let load = net.add_node("io.load", "load").unwrap();
+    net.edit_params::<voxflow::modules::io::node::LoadParams>(load, |p| p.path = "vol.nrrd".into())
+        .unwrap();
+    let save = net.add_node("io.save_field", "save").unwrap();
+    net.connect(load, "field", save, "field").unwrap();
+    let mut e = Evaluator::default();
+    e.base_dir = dir.clone();
+    e.out_dir = Some(dir.join("out"));
+    let range = |e: &Evaluator| match e.output(load, "field") {
+        Some(voxflow::graph::Value::Field(f)) => (f.value_range(), f.dims()),
+        other => panic!("no field: {other:?}"),
+    };
+
+    assert_eq!(e.evaluate(&net, &[save]), vec![(save, NodeStatus::Ready)]);
+    assert_eq!(range(&e), ((1.0, 1.0), [2, 2, 2]));
+    assert_eq!((runs(&e, load), runs(&e, save)), (1, 1));
+    assert!(e.stale_external(&net).is_empty());
+
+    // Unchanged file: a cache hit all the way down.
+    e.evaluate(&net, &[save]);
+    assert_eq!((runs(&e, load), runs(&e, save)), (1, 1));
+    assert_eq!(e.node_stats(load).cache_hits, 1);
+    assert!(e.stale_external(&net).is_empty());
+
+    // Rewritten with other values and size: stale, then re-read with the new values, and
+    // the downstream re-runs.
+    write_nrrd(&file, 5.0, 4);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(range(&e), ((5.0, 5.0), [2, 2, 3]));
+    assert_eq!((runs(&e, load), runs(&e, save)), (2, 2));
+    assert!(e.stale_external(&net).is_empty());
+
+    // Same size, other values (mtime/ctime and content change; size does not).
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    write_nrrd(&file, 7.0, 4);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(range(&e).0, (7.0, 7.0));
+    assert_eq!(runs(&e, load), 3);
+
+    // A removed file fails the node; once it is back, the node runs again (not retried
+    // while nothing changed).
+    std::fs::remove_file(&file).unwrap();
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert!(
+        matches!(e.status(load), NodeStatus::Failed(_)),
+        "{:?}",
+        e.status(load)
+    );
+    e.evaluate(&net, &[save]);
+    assert_eq!(
+        runs(&e, load),
+        4,
+        "a failure is not retried while the file stays absent"
+    );
+    write_nrrd(&file, 2.0, 0);
+    assert_eq!(e.stale_external(&net), vec![load]);
+    e.evaluate(&net, &[save]);
+    assert_eq!(e.status(save), NodeStatus::Ready);
+    assert_eq!(range(&e).0, (2.0, 2.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
