@@ -14,6 +14,8 @@ pub struct GpuStats {
     pub volume_uploads: AtomicU64,
     pub lut_uploads: AtomicU64,
     pub mesh_uploads: AtomicU64,
+    /// Fields uploaded as three 2D-slice stacks (2D-texture slicing).
+    pub stack_uploads: AtomicU64,
     pub frames: AtomicU64,
 }
 
@@ -23,6 +25,7 @@ pub struct GpuCounts {
     pub volume_uploads: u64,
     pub lut_uploads: u64,
     pub mesh_uploads: u64,
+    pub stack_uploads: u64,
     pub frames: u64,
 }
 
@@ -89,6 +92,7 @@ pub struct RenderContext {
     volumes: Mutex<IdentityCache<ScalarField, VolumeTexture>>,
     luts: Mutex<IdentityCache<TransferFunction, LutTexture>>,
     meshes: Mutex<IdentityCache<Mesh, MeshBuffers>>,
+    stacks: Mutex<IdentityCache<ScalarField, super::slicing::StackTextures>>,
     pub(crate) pipelines: super::pipelines::Pipelines,
 }
 
@@ -124,7 +128,8 @@ impl RenderContext {
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("voxflow"),
-            required_features: wgpu::Features::empty(),
+            // Blending into Rgba32Float targets (texture slicing), where the adapter has it.
+            required_features: adapter.features() & wgpu::Features::FLOAT32_BLENDABLE,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -156,6 +161,7 @@ impl RenderContext {
             volumes: Mutex::default(),
             luts: Mutex::default(),
             meshes: Mutex::default(),
+            stacks: Mutex::default(),
         }
     }
 
@@ -194,6 +200,7 @@ impl RenderContext {
             volume_uploads: s.volume_uploads.load(Ordering::Relaxed),
             lut_uploads: s.lut_uploads.load(Ordering::Relaxed),
             mesh_uploads: s.mesh_uploads.load(Ordering::Relaxed),
+            stack_uploads: s.stack_uploads.load(Ordering::Relaxed),
             frames: s.frames.load(Ordering::Relaxed),
         }
     }
@@ -265,6 +272,21 @@ impl RenderContext {
                     view,
                     voxel_type: vt,
                 })
+            })
+        })
+    }
+
+    /// The field as three object-aligned stacks of 2D slices (2D-texture slicing), uploaded
+    /// once per field.
+    pub fn stack_textures(
+        &self,
+        field: &Arc<ScalarField>,
+    ) -> Result<Arc<super::slicing::StackTextures>, String> {
+        lock(&self.stacks).get_or_try(field, || {
+            self.guarded("uploading the slice stacks", || {
+                let stacks = super::slicing::upload_stacks(self, field)?;
+                self.stats.stack_uploads.fetch_add(1, Ordering::Relaxed);
+                Ok(stacks)
             })
         })
     }

@@ -10,6 +10,11 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 pub const SLICE_WGSL: &str = include_str!("../../shaders/slice.wgsl");
 pub const MESH_WGSL: &str = include_str!("../../shaders/mesh.wgsl");
+/// Value normalisation, LUT lookup, opacity correction: joined in front of the sources that
+/// use them.
+pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
+/// Voxel fetch and trilinear reconstruction from a 3D texture named `volume`.
+pub const TRILINEAR_WGSL: &str = include_str!("../../shaders/trilinear.wgsl");
 
 /// The slice shader's source for a stored voxel type.
 pub fn slice_source(vt: VoxelType) -> String {
@@ -27,6 +32,7 @@ pub fn all_sources() -> Vec<(String, String)> {
     for vt in [VoxelType::U8, VoxelType::I16, VoxelType::F32] {
         v.push((format!("slice.wgsl[{}]", vt.name()), slice_source(vt)));
     }
+    v.extend(super::slicing::sources());
     v
 }
 
@@ -39,6 +45,7 @@ pub struct Pipeline {
 pub struct Pipelines {
     slice: [OnceLock<Pipeline>; 3],
     mesh: OnceLock<Pipeline>,
+    pub(crate) slicing: super::slicing::SlicingPipelines,
 }
 
 fn depth_state(write: bool) -> wgpu::DepthStencilState {

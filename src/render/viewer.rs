@@ -353,7 +353,7 @@ fn prepare_surface(
 }
 
 /// Copies the colour target into an `Image` (rows padded to 256 bytes on the GPU side).
-fn read_back(
+pub(crate) fn read_back(
     ctx: &RenderContext,
     mut enc: wgpu::CommandEncoder,
     color: &wgpu::Texture,
@@ -417,5 +417,46 @@ fn read_back(
         width,
         height,
         pixels,
+    })
+}
+
+/// Records the opaque draws of `items` (slices and surfaces; volumes are left to the caller)
+/// into `pass`, whose targets are a [`COLOR_FORMAT`] colour and a [`DEPTH_FORMAT`] depth, for
+/// renderers that compose their own passes around the opaque one (texture slicing).
+pub(crate) fn draw_opaque(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    cam: &Camera,
+    pass: &mut wgpu::RenderPass<'_>,
+) -> Result<(), String> {
+    for item in items {
+        match prepare_opaque(ctx, item, cam)? {
+            Some(Draw::Slice { bind, vt }) => {
+                pass.set_pipeline(&ctx.pipelines.slice(&ctx.device, vt).pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.draw(0..4, 0..1);
+            }
+            Some(Draw::Mesh { bind, buffers }) if buffers.index_count > 0 => {
+                pass.set_pipeline(&ctx.pipelines.mesh(&ctx.device).pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.set_vertex_buffer(0, buffers.vertices.slice(..));
+                pass.set_index_buffer(buffers.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..buffers.index_count, 0, 0..1);
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+fn prepare_opaque(
+    ctx: &RenderContext,
+    item: &Renderable,
+    cam: &Camera,
+) -> Result<Option<Draw>, String> {
+    Ok(match item {
+        Renderable::Slice(s) => Some(prepare_slice(ctx, s, cam)?),
+        Renderable::Surface(s) => Some(prepare_surface(ctx, s, cam)?),
+        Renderable::Volume(_) => None,
     })
 }

@@ -6,4 +6,5 @@ mod common;
 mod evaluator;
 mod projects;
 mod shaders;
+mod slicing;
 mod stress;

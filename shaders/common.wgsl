@@ -1,0 +1,37 @@
+// Shader functions shared by the texture-slicing pipelines (slicing3d.wgsl, slicing2d.wgsl):
+// joined in front of each pipeline's source at creation (src/render/pipelines.rs) and in the
+// naga test, not copied. They read the same LUT the CPU reference reads and agree with
+// `TransferFunction::normalize` / `lut_lookup` to f32 rounding.
+
+// Normalised position of `v` in the transfer function's range; `range` is
+// (min, 1 / (max − min) or 0 for a degenerate range, max, unused). NaN maps to 0, as on the CPU.
+fn normalize_value(v: f32, range: vec4<f32>) -> f32 {
+    if (v != v) {
+        return 0.0;
+    }
+    if (range.y > 0.0) {
+        return clamp((v - range.x) * range.y, 0.0, 1.0);
+    }
+    return select(0.0, 1.0, v > range.z);
+}
+
+// Linear interpolation between the LUT's entries at normalised position `t`.
+fn lut_lookup(table: texture_2d<f32>, t: f32) -> vec4<f32> {
+    let n = i32(textureDimensions(table).x);
+    let pos = clamp(t, 0.0, 1.0) * f32(n - 1);
+    let i = min(i32(floor(pos)), n - 2);
+    let f = pos - f32(i);
+    let a = textureLoad(table, vec2<i32>(i, 0), 0);
+    let b = textureLoad(table, vec2<i32>(i + 1, 0), 0);
+    return mix(a, b, f);
+}
+
+// Opacity correction (Engel et al., Real-Time Volume Graphics, eq. 1.12): the opacity of a
+// segment of `exponent` unit lengths, from the opacity `alpha_u` per unit length.
+fn corrected_opacity(alpha_u: f32, exponent: f32) -> f32 {
+    let a = clamp(alpha_u, 0.0, 1.0);
+    if (a >= 1.0) {
+        return 1.0;
+    }
+    return 1.0 - pow(1.0 - a, max(exponent, 0.0));
+}

@@ -1,0 +1,403 @@
+//! Texture slicing (src/render/slicing.rs) against the closed form of emission–absorption
+//! on constant fields, the 8-bit banding as a number, step convergence, the 2D-stack
+//! variant, opaque geometry, and bad input.
+//!
+//! Closed form: a constant field of colour `c` and opacity `α_u` per unit length `ℓ` has
+//! extinction `κ = −ln(1 − α_u)/ℓ`; a ray of length `L` through it gives
+//! `c·(1 − e^{−κL}) + e^{−κL}·behind`.
+//!
+//! Tolerances (per channel, in 1/255):
+//! - f32 target: blending in f32 (relative 6e-8 a slice) and `pow` (absolute error of
+//!   `log2` ~2⁻²¹, relative 1e-4 of α at α_u = 0.3) stay far below 1/255 over ≤ 256 slices;
+//!   the 8-bit conversion at the end rounds by ≤ ½, and an implementation may pick either
+//!   neighbour: **1**.
+//! - 8-bit target: the composite is rounded to 8 bits after every slice (≤ 1 each, ½ with
+//!   round-to-nearest), and an error made before slice j is damped by the `(1 − α)` of every
+//!   later slice: `|e| ≤ Σ_{j<N} (1 − α)^j = (1 − (1 − α)^N)/α`.
+
+use std::sync::Arc;
+
+use glam::DVec3;
+use voxflow::data::{
+    Classification, ControlPoint, Image, Renderable, ScalarField, SliceRenderable,
+    TransferFunction, VolumeMode, VolumeRenderable, VolumeStyle,
+};
+use voxflow::render::slicing::{
+    render_volume_slicing, BlendTarget, SlicingMethod, SlicingOptions,
+};
+use voxflow::render::{CameraParams, Projection, RenderContext};
+
+use crate::common::{gpu, temp_dir};
+
+const W: u32 = 96;
+const H: u32 = 96;
+
+fn tf(rgb: [f32; 3], opacity: f32, unit_length: f64) -> Arc<TransferFunction> {
+    let p = ControlPoint {
+        x: 0.0,
+        rgb,
+        opacity,
+    };
+    Arc::new(TransferFunction::new((0.0, 1.0), vec![p], unit_length).unwrap())
+}
+
+fn constant(dims: [usize; 3], spacing: [f64; 3]) -> Arc<ScalarField> {
+    Arc::new(ScalarField::from_fn::<f32>(dims, spacing, [0.0; 3], |_| 0.5).unwrap())
+}
+
+fn volume(field: &Arc<ScalarField>, transfer: &Arc<TransferFunction>) -> VolumeRenderable {
+    VolumeRenderable {
+        field: field.clone(),
+        transfer: transfer.clone(),
+        style: VolumeStyle::default(),
+    }
+}
+
+fn ortho(azimuth: f64, elevation: f64) -> CameraParams {
+    CameraParams {
+        azimuth,
+        elevation,
+        zoom: 1.0,
+        projection: Projection::Orthographic,
+        ..CameraParams::default()
+    }
+}
+
+fn opts(method: SlicingMethod, target: BlendTarget, step: f64) -> SlicingOptions {
+    SlicingOptions {
+        method,
+        target,
+        step,
+    }
+}
+
+/// Ray–box intersection: the segment length inside the field's voxel-centre box and the
+/// axes of the faces it enters and leaves through (`None` on a miss).
+fn segment(field: &ScalarField, o: DVec3, d: DVec3) -> Option<(f64, usize, usize)> {
+    let (lo, hi) = field.bounds();
+    let (mut t0, mut t1, mut a0, mut a1) = (f64::NEG_INFINITY, f64::INFINITY, 0, 0);
+    for a in 0..3 {
+        if d[a].abs() < 1e-12 {
+            if o[a] < lo[a] || o[a] > hi[a] {
+                return None;
+            }
+            continue;
+        }
+        let (p, q) = ((lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]);
+        let (n, f) = (p.min(q), p.max(q));
+        if n > t0 {
+            (t0, a0) = (n, a);
+        }
+        if f < t1 {
+            (t1, a1) = (f, a);
+        }
+    }
+    (t1 > t0).then_some((t1 - t0, a0, a1))
+}
+
+/// Closed form for a ray of length `l`.
+fn closed_form(rgb: [f32; 3], opacity: f32, unit: f64, l: f64, behind: [f32; 3]) -> [f64; 3] {
+    let kappa = -(1.0 - opacity as f64).ln() / unit;
+    let t = (-kappa * l).exp();
+    [0, 1, 2].map(|c| rgb[c] as f64 * (1.0 - t) + t * behind[c] as f64)
+}
+
+struct Error {
+    max: f64,
+    mean: f64,
+    tested: usize,
+}
+
+/// Compares `img` with `expected(L, entry axis, exit axis)` (in 0 – 1) at every pixel whose
+/// ray and the rays one pixel to each side all hit (or all miss) the box, so that
+/// rasterisation at the silhouette is not what is measured; `want(…)` = None skips a pixel.
+fn compare(
+    img: &Image,
+    field: &ScalarField,
+    camera: &CameraParams,
+    expected: impl Fn(Option<(f64, usize, usize)>) -> Option<[f64; 3]>,
+) -> Error {
+    let cam = camera.resolve(field.bounds(), W as f64 / H as f64);
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for y in 0..H {
+        for x in 0..W {
+            let hit = |dx: f64, dy: f64| {
+                let (o, d) = cam.pixel_ray(x as f64 + dx, y as f64 + dy, W, H);
+                segment(field, o, d)
+            };
+            let centre = hit(0.0, 0.0);
+            let same = [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)]
+                .iter()
+                .all(|&(dx, dy)| hit(dx, dy).is_some() == centre.is_some());
+            if !same {
+                continue;
+            }
+            let Some(want) = expected(centre) else {
+                continue;
+            };
+            let got = img.get(x, y);
+            for c in 0..3 {
+                let e = (got[c] as f64 - want[c] * 255.0).abs();
+                max = max.max(e);
+                sum += e;
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 300, "too few pixels tested ({n})");
+    Error {
+        max,
+        mean: sum / n as f64,
+        tested: n / 3,
+    }
+}
+
+/// Bound on the 8-bit target's accumulated rounding (see the module header).
+fn bound_8bit(alpha_slice: f64, n: usize) -> f64 {
+    (1.0 - (1.0 - alpha_slice).powi(n as i32)) / alpha_slice
+}
+
+const RGB: [f32; 3] = [0.9, 0.6, 0.3];
+const BG: [f32; 3] = [0.1, 0.2, 0.4];
+
+#[test]
+fn slicing3d_constant_field_matches_the_closed_form_on_every_target() {
+    let Some(ctx) = gpu() else { return };
+    let out = temp_dir("slicing-constant");
+    // Anisotropic spacing: along y the box is 16·0.5 = 8 long, Δ = min spacing = 0.5,
+    // 16 slabs; looking along +y (azimuth 0, elevation 0).
+    let field = constant([9, 17, 5], [1.0, 0.5, 2.0]);
+    let (opacity, unit) = (0.3f32, 1.0);
+    let v = volume(&field, &tf(RGB, opacity, unit));
+    let cam = ortho(0.0, 0.0);
+    let alpha_slice = 1.0 - (1.0 - opacity as f64).powf(0.5 / unit);
+    for target in BlendTarget::ALL {
+        let o = opts(SlicingMethod::Slicing3d, target, 1.0);
+        let img = render_volume_slicing(&ctx, &v, &[], &cam, W, H, BG, &o).unwrap();
+        img.save_png(&out.join(format!("{target:?}.png"))).unwrap();
+        let e = compare(&img, &field, &cam, |hit| {
+            Some(match hit {
+                Some((l, _, _)) => closed_form(RGB, opacity, unit, l, BG),
+                None => BG.map(|c| c as f64),
+            })
+        });
+        let tol = match target {
+            BlendTarget::Rgba8Unorm => bound_8bit(alpha_slice, 16),
+            // 11-bit mantissa: ≤ 2⁻¹¹ relative a slice, damped as for 8 bits, plus the final
+            // rounding.
+            BlendTarget::Rgba16Float => 1.0 + 255.0 * bound_8bit(alpha_slice, 16) / 2048.0,
+            BlendTarget::Rgba32Float => 1.0,
+        };
+        eprintln!(
+            "slicing3d constant {target:?}: max {:.2}/255, mean {:.3}/255 over {} px (tol {tol:.2})",
+            e.max, e.mean, e.tested
+        );
+        assert!(e.max <= tol + 1e-9, "{target:?}: max error {} > {tol}", e.max);
+    }
+}
+
+#[test]
+fn rgba32f_beats_rgba8_on_a_long_low_opacity_ray() {
+    let Some(ctx) = gpu() else { return };
+    // 256 slabs of α = 0.001 each, white over black: every 8-bit blend adds 0.255/255 and
+    // rounds it away (thesis Fig. 3.13), while the closed form is 1 − 0.999²⁵⁶ ≈ 57.7/255.
+    let field = constant([17, 257, 17], [4.0, 1.0, 4.0]);
+    let (opacity, unit) = (0.001f32, 1.0);
+    let v = volume(&field, &tf([1.0; 3], opacity, unit));
+    let cam = ortho(0.0, 0.0);
+    let mut err = Vec::new();
+    for target in BlendTarget::ALL {
+        let o = opts(SlicingMethod::Slicing3d, target, 1.0);
+        let img = render_volume_slicing(&ctx, &v, &[], &cam, W, H, [0.0; 3], &o).unwrap();
+        let e = compare(&img, &field, &cam, |hit| {
+            hit.map(|(l, _, _)| closed_form([1.0; 3], opacity, unit, l, [0.0; 3]))
+        });
+        eprintln!(
+            "long ray {target:?}: max {:.2}/255, mean {:.3}/255",
+            e.max, e.mean
+        );
+        err.push(e.max);
+    }
+    let (e8, e32) = (err[0], err[2]);
+    assert!(e32 <= 1.0, "f32 target error {e32}/255");
+    assert!(e8 >= 20.0 * e32.max(1.0), "8-bit {e8}/255 vs f32 {e32}/255");
+}
+
+fn marschner_lobb(n: usize) -> Arc<ScalarField> {
+    let h = 2.0 / (n - 1) as f64;
+    Arc::new(
+        ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            voxflow::modules::source::analytic::marschner_lobb(p, 6.0, 0.25)
+        })
+        .unwrap(),
+    )
+}
+
+fn ml_transfer() -> Arc<TransferFunction> {
+    let pts = [
+        (0.0, [0.1, 0.2, 0.8], 0.0),
+        (0.45, [0.2, 0.6, 0.9], 0.05),
+        (0.55, [1.0, 0.8, 0.3], 0.6),
+        (1.0, [1.0, 0.2, 0.1], 0.9),
+    ]
+    .map(|(x, rgb, opacity)| ControlPoint { x, rgb, opacity });
+    Arc::new(TransferFunction::new((0.0, 1.0), pts.to_vec(), 0.05).unwrap())
+}
+
+fn mean_abs_diff(a: &Image, b: &Image) -> (f64, u8) {
+    let (mut sum, mut max) = (0u64, 0u8);
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        for c in 0..3 {
+            let d = p[c].abs_diff(q[c]);
+            sum += d as u64;
+            max = max.max(d);
+        }
+    }
+    (sum as f64 / (a.pixels.len() * 3) as f64, max)
+}
+
+#[test]
+fn halving_the_step_changes_a_32bit_image_little() {
+    let Some(ctx) = gpu() else { return };
+    let out = temp_dir("slicing-step");
+    let field = marschner_lobb(48);
+    let v = volume(&field, &ml_transfer());
+    let cam = CameraParams::default();
+    let render = |method, step| {
+        let o = opts(method, BlendTarget::Rgba32Float, step);
+        render_volume_slicing(&ctx, &v, &[], &cam, W, H, BG, &o).unwrap()
+    };
+    let full = render(SlicingMethod::Slicing3d, 1.0);
+    let half = render(SlicingMethod::Slicing3d, 0.5);
+    let quarter = render(SlicingMethod::Slicing3d, 0.25);
+    full.save_png(&out.join("ml-step1.png")).unwrap();
+    half.save_png(&out.join("ml-step0.5.png")).unwrap();
+    render(SlicingMethod::Slicing2d, 1.0)
+        .save_png(&out.join("ml-2d.png"))
+        .unwrap();
+    let (m1, x1) = mean_abs_diff(&full, &half);
+    let (m2, x2) = mean_abs_diff(&half, &quarter);
+    eprintln!(
+        "step 1 vs 0.5: mean {m1:.3}/255 max {x1}; 0.5 vs 0.25: mean {m2:.3}/255 max {x2} (in {})",
+        out.display()
+    );
+    // Opacity correction makes the image independent of the step up to the quadrature
+    // error, which shrinks with the step.
+    assert!(m1 < 1.0 && x1 <= 24, "step 1 vs 0.5: mean {m1}, max {x1}");
+    assert!(m2 <= m1 + 0.05, "no convergence: {m1} then {m2}");
+}
+
+#[test]
+fn slicing2d_constant_field_matches_the_closed_form() {
+    let Some(_) = gpu() else { return };
+    // A context of its own, so the upload counters are this test's.
+    let ctx = RenderContext::headless().unwrap();
+    let field = constant([9, 17, 5], [1.0, 0.5, 2.0]);
+    let (opacity, unit) = (0.3f32, 1.0);
+    let v = volume(&field, &tf(RGB, opacity, unit));
+    let out = temp_dir("slicing-2d");
+    // Along the y axis, then oblique (the y stack still faces the viewer): rays that enter
+    // and leave through the faces across y cross every slice, each weighted by the true
+    // distance between slices along the ray, so they integrate their exact length.
+    for (az, el) in [(0.0, 0.0), (25.0, 15.0)] {
+        let cam = ortho(az, el);
+        let o = opts(SlicingMethod::Slicing2d, BlendTarget::Rgba32Float, 1.0);
+        let img = render_volume_slicing(&ctx, &v, &[], &cam, W, H, BG, &o).unwrap();
+        img.save_png(&out.join(format!("2d-{az}-{el}.png")))
+            .unwrap();
+        let e = compare(&img, &field, &cam, |hit| match hit {
+            Some((l, 1, 1)) => Some(closed_form(RGB, opacity, unit, l, BG)),
+            Some(_) => None,
+            None => Some(BG.map(|c| c as f64)),
+        });
+        eprintln!(
+            "slicing2d constant az {az} el {el}: max {:.2}/255, mean {:.3}/255 over {} px",
+            e.max, e.mean, e.tested
+        );
+        assert!(e.max <= 1.0, "az {az}: max error {}", e.max);
+    }
+    // The stacks were uploaded once for both frames.
+    assert_eq!(ctx.counts().stack_uploads, 1);
+    assert_eq!(ctx.counts().frames, 2);
+}
+
+#[test]
+fn opaque_geometry_stops_the_slices() {
+    let Some(ctx) = gpu() else { return };
+    // An opaque slice across the middle of the box (y = 4 of 0 – 8): half the volume lies in
+    // front of it, and that half is composited over the slice's colour.
+    let field = constant([9, 17, 5], [1.0, 0.5, 2.0]);
+    let (opacity, unit) = (0.3f32, 1.0);
+    let v = volume(&field, &tf(RGB, opacity, unit));
+    let colour = [0.2f32, 0.9, 0.1];
+    let slice = Arc::new(Renderable::Slice(SliceRenderable {
+        field: field.clone(),
+        colormap: tf(colour, 1.0, 1.0),
+        a: [0.0, 4.0, 0.0],
+        v1: [8.0, 0.0, 0.0],
+        v2: [0.0, 0.0, 8.0],
+        transparent_below: None,
+    }));
+    let cam = ortho(0.0, 0.0);
+    for target in [BlendTarget::Rgba8Unorm, BlendTarget::Rgba32Float] {
+        let o = opts(SlicingMethod::Slicing3d, target, 1.0);
+        let img =
+            render_volume_slicing(&ctx, &v, &[slice.clone()], &cam, W, H, BG, &o).unwrap();
+        // The slice is stored as 8 bits before the volume is blended over it.
+        let behind = colour.map(|c| (c * 255.0).round() / 255.0);
+        let alpha_slice = 1.0 - (1.0 - opacity as f64).powf(0.5);
+        let tol = match target {
+            BlendTarget::Rgba8Unorm => bound_8bit(alpha_slice, 8),
+            _ => 1.0,
+        };
+        let e = compare(&img, &field, &cam, |hit| {
+            Some(match hit {
+                Some((l, _, _)) => closed_form(RGB, opacity, unit, l / 2.0, behind),
+                None => BG.map(|c| c as f64),
+            })
+        });
+        eprintln!("geometry {target:?}: max {:.2}/255 (tol {tol:.2})", e.max);
+        assert!(e.max <= tol + 1e-9, "{target:?}: max error {}", e.max);
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let Some(ctx) = gpu() else { return };
+    let field = constant([4, 4, 4], [1.0; 3]);
+    let transfer = tf(RGB, 0.5, 1.0);
+    let cam = CameraParams::default();
+    let o = SlicingOptions::default();
+    for mode in [
+        VolumeMode::Mip,
+        VolumeMode::MinIp,
+        VolumeMode::Average,
+        VolumeMode::Isosurface,
+    ] {
+        let mut v = volume(&field, &transfer);
+        v.style.mode = mode;
+        let e = render_volume_slicing(&ctx, &v, &[], &cam, 16, 16, BG, &o).unwrap_err();
+        assert!(e.contains("emission"), "{mode:?}: {e}");
+    }
+    let mut v = volume(&field, &transfer);
+    v.style.classification = Classification::PreIntegrated;
+    assert!(render_volume_slicing(&ctx, &v, &[], &cam, 16, 16, BG, &o).is_err());
+    let v = volume(&field, &transfer);
+    for step in [0.0, -1.0, f64::NAN, 1e-9] {
+        let o = SlicingOptions {
+            step,
+            ..SlicingOptions::default()
+        };
+        let e = render_volume_slicing(&ctx, &v, &[], &cam, 16, 16, BG, &o).unwrap_err();
+        assert!(e.contains("step"), "step {step}: {e}");
+    }
+    let e = render_volume_slicing(&ctx, &v, &[], &cam, 0, 16, BG, &o).unwrap_err();
+    assert!(e.contains("image size"), "{e}");
+    // A single-voxel layer is a valid (thin) volume in both methods.
+    let thin = constant([6, 1, 6], [1.0; 3]);
+    for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
+        let o = opts(method, BlendTarget::Rgba16Float, 1.0);
+        render_volume_slicing(&ctx, &volume(&thin, &transfer), &[], &cam, 16, 16, BG, &o)
+            .unwrap();
+    }
+}
