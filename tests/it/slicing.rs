@@ -234,26 +234,31 @@ fn marschner_lobb(n: usize) -> Arc<ScalarField> {
 }
 
 fn ml_transfer() -> Arc<TransferFunction> {
+    // A soft shell around the classic isovalue 0.5 (the ripples of Marschner & Lobb 1994).
     let pts = [
         (0.0, [0.1, 0.2, 0.8], 0.0),
-        (0.45, [0.2, 0.6, 0.9], 0.05),
-        (0.55, [1.0, 0.8, 0.3], 0.6),
-        (1.0, [1.0, 0.2, 0.1], 0.9),
+        (0.4, [0.2, 0.6, 0.9], 0.02),
+        (0.5, [1.0, 0.8, 0.3], 0.5),
+        (0.6, [1.0, 0.3, 0.1], 0.05),
+        (1.0, [1.0, 0.2, 0.1], 0.1),
     ]
     .map(|(x, rgb, opacity)| ControlPoint { x, rgb, opacity });
-    Arc::new(TransferFunction::new((0.0, 1.0), pts.to_vec(), 0.05).unwrap())
+    Arc::new(TransferFunction::new((0.0, 1.0), pts.to_vec(), 0.1).unwrap())
 }
 
-fn mean_abs_diff(a: &Image, b: &Image) -> (f64, u8) {
-    let (mut sum, mut max) = (0u64, 0u8);
+/// Mean absolute channel difference (1/255) and the fraction of pixels with a channel off
+/// by more than 8/255.
+fn mean_abs_diff(a: &Image, b: &Image) -> (f64, f64) {
+    let (mut sum, mut over) = (0u64, 0usize);
     for (p, q) in a.pixels.iter().zip(&b.pixels) {
-        for c in 0..3 {
-            let d = p[c].abs_diff(q[c]);
-            sum += d as u64;
-            max = max.max(d);
-        }
+        let d = [0, 1, 2].map(|c| p[c].abs_diff(q[c]));
+        sum += d.iter().map(|&v| v as u64).sum::<u64>();
+        over += usize::from(d.iter().any(|&v| v > 8));
     }
-    (sum as f64 / (a.pixels.len() * 3) as f64, max)
+    (
+        sum as f64 / (a.pixels.len() * 3) as f64,
+        over as f64 / a.pixels.len() as f64,
+    )
 }
 
 #[test]
@@ -265,7 +270,7 @@ fn halving_the_step_changes_a_32bit_image_little() {
     let cam = CameraParams::default();
     let render = |method, step| {
         let o = opts(method, BlendTarget::Rgba32Float, step);
-        render_volume_slicing(&ctx, &v, &[], &cam, W, H, BG, &o).unwrap()
+        render_volume_slicing(&ctx, &v, &[], &cam, 200, 200, BG, &o).unwrap()
     };
     let full = render(SlicingMethod::Slicing3d, 1.0);
     let half = render(SlicingMethod::Slicing3d, 0.5);
@@ -278,13 +283,21 @@ fn halving_the_step_changes_a_32bit_image_little() {
     let (m1, x1) = mean_abs_diff(&full, &half);
     let (m2, x2) = mean_abs_diff(&half, &quarter);
     eprintln!(
-        "step 1 vs 0.5: mean {m1:.3}/255 max {x1}; 0.5 vs 0.25: mean {m2:.3}/255 max {x2} (in {})",
+        "step 1 vs 0.5: mean {m1:.3}/255, {:.3} % px over 8/255; 0.5 vs 0.25: mean {m2:.3}/255, {:.3} % (in {})",
+        x1 * 100.0,
+        x2 * 100.0,
         out.display()
     );
-    // Opacity correction makes the image independent of the step up to the quadrature
-    // error, which shrinks with the step.
-    assert!(m1 < 1.0 && x1 <= 24, "step 1 vs 0.5: mean {m1}, max {x1}");
-    assert!(m2 <= m1 + 0.05, "no convergence: {m1} then {m2}");
+    // Opacity correction makes the image independent of the step up to the quadrature error
+    // of post-classification, which shrinks with the step. Measured on lavapipe: step 1 vs
+    // 0.5 mean 0.79/255 with 3.3 % of pixels over 8/255 (the thin shell of this transfer
+    // function, undersampled at one voxel, and the box silhouette), 0.5 vs 0.25 mean
+    // 0.28/255, 0.25 %.
+    assert!(m1 < 1.5 && x1 < 0.06, "step 1 vs 0.5: mean {m1}, over {x1}");
+    assert!(
+        m2 < 0.6 * m1 && x2 < 0.5 * x1,
+        "no convergence: mean {m1} then {m2}, over {x1} then {x2}"
+    );
 }
 
 #[test]
