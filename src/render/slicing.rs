@@ -164,8 +164,14 @@ pub fn slicing2d_source(vt: VoxelType) -> String {
 pub(crate) fn sources() -> Vec<(String, String)> {
     let mut v = Vec::new();
     for vt in [VoxelType::U8, VoxelType::I16, VoxelType::F32] {
-        v.push((format!("slicing3d.wgsl[{}]", vt.name()), slicing3d_source(vt)));
-        v.push((format!("slicing2d.wgsl[{}]", vt.name()), slicing2d_source(vt)));
+        v.push((
+            format!("slicing3d.wgsl[{}]", vt.name()),
+            slicing3d_source(vt),
+        ));
+        v.push((
+            format!("slicing2d.wgsl[{}]", vt.name()),
+            slicing2d_source(vt),
+        ));
     }
     v.push(("slicing_blit.wgsl".into(), SLICING_BLIT_WGSL.into()));
     v
@@ -548,7 +554,13 @@ fn index_extent(n: usize) -> (f64, f64) {
 pub fn box_corners(field: &ScalarField) -> [DVec3; 8] {
     let ext = field.dims().map(index_extent);
     std::array::from_fn(|c| {
-        let ijk = [0, 1, 2].map(|a| if c & (1 << a) != 0 { ext[a].1 } else { ext[a].0 });
+        let ijk = [0, 1, 2].map(|a| {
+            if c & (1 << a) != 0 {
+                ext[a].1
+            } else {
+                ext[a].0
+            }
+        });
         DVec3::from(field.world_of_index(ijk))
     })
 }
@@ -625,7 +637,11 @@ pub fn view_aligned_slices(
 pub fn stack_order(n: usize, eye_k: f64) -> Vec<[f32; 2]> {
     let (lo, hi) = index_extent(n);
     let mut ks: Vec<usize> = (0..n).collect();
-    ks.sort_by(|&p, &q| (q as f64 - eye_k).abs().total_cmp(&(p as f64 - eye_k).abs()));
+    ks.sort_by(|&p, &q| {
+        (q as f64 - eye_k)
+            .abs()
+            .total_cmp(&(p as f64 - eye_k).abs())
+    });
     ks.into_iter()
         .map(|k| {
             let w = (k as f64 + 0.5).min(hi) - (k as f64 - 0.5).max(lo);
@@ -978,7 +994,12 @@ fn prepare_3d(
         inv_spacing: v4(DVec3::new(1.0 / sp[0], 1.0 / sp[1], 1.0 / sp[2]), 0.0),
         max_index: v4(DVec3::from(dims.map(|d| (d - 1) as f64)), 0.0),
         range,
-        slab: [(delta / volume.transfer.unit_length()) as f32, 0.0, 0.0, 0.0],
+        slab: [
+            (delta / volume.transfer.unit_length()) as f32,
+            0.0,
+            0.0,
+            0.0,
+        ],
     };
     let pipe = ctx.pipelines.slicing.slices(
         &ctx.device,

@@ -22,9 +22,7 @@ use voxflow::data::{
     Classification, ControlPoint, Image, Renderable, ScalarField, SliceRenderable,
     TransferFunction, VolumeMode, VolumeRenderable, VolumeStyle,
 };
-use voxflow::render::slicing::{
-    render_volume_slicing, BlendTarget, SlicingMethod, SlicingOptions,
-};
+use voxflow::render::slicing::{render_volume_slicing, BlendTarget, SlicingMethod, SlicingOptions};
 use voxflow::render::{CameraParams, Projection, RenderContext};
 
 use crate::common::{gpu, temp_dir};
@@ -115,7 +113,7 @@ fn compare(
     img: &Image,
     field: &ScalarField,
     camera: &CameraParams,
-    expected: impl Fn(Option<(f64, usize, usize)>) -> Option<[f64; 3]>,
+    mut expected: impl FnMut(Option<(f64, usize, usize)>) -> Option<[f64; 3]>,
 ) -> Error {
     let cam = camera.resolve(field.bounds(), W as f64 / H as f64);
     let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
@@ -192,7 +190,11 @@ fn slicing3d_constant_field_matches_the_closed_form_on_every_target() {
             "slicing3d constant {target:?}: max {:.2}/255, mean {:.3}/255 over {} px (tol {tol:.2})",
             e.max, e.mean, e.tested
         );
-        assert!(e.max <= tol + 1e-9, "{target:?}: max error {} > {tol}", e.max);
+        assert!(
+            e.max <= tol + 1e-9,
+            "{target:?}: max error {} > {tol}",
+            e.max
+        );
     }
 }
 
@@ -334,6 +336,58 @@ fn slicing2d_constant_field_matches_the_closed_form() {
     assert_eq!(ctx.counts().frames, 2);
 }
 
+/// In perspective the view-aligned planes are Δ apart along the view axis but Δ / cos θ
+/// apart along a ray at angle θ to it, while every fragment is corrected for Δ: the 3D
+/// method integrates the optical depth of `L·cos θ` (the documented error, kept), the 2D
+/// method corrects each fragment for its own ray and integrates `L`.
+#[test]
+fn perspective_off_axis_error_of_3d_slicing_is_the_documented_one() {
+    let Some(ctx) = gpu() else { return };
+    let field = constant([9, 17, 5], [1.0, 0.5, 2.0]);
+    // κ·L = 1 on the axis, where an error in the optical depth shows most.
+    let (opacity, unit) = ((1.0 - (-0.125f64).exp()) as f32, 1.0);
+    let v = volume(&field, &tf(RGB, opacity, unit));
+    let camera = CameraParams {
+        azimuth: 0.0,
+        elevation: 0.0,
+        fov_deg: 60.0,
+        ..CameraParams::default()
+    };
+    for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
+        let o = opts(method, BlendTarget::Rgba32Float, 1.0);
+        let img = render_volume_slicing(&ctx, &v, &[], &camera, W, H, BG, &o).unwrap();
+        let mut worst_vs_exact = 0.0f64;
+        let e = compare(&img, &field, &camera, |hit| match hit {
+            // Through the faces across the view axis only: the ray crosses every plane.
+            Some((l, 1, 1)) => {
+                // Entering and leaving through the faces across y: the box depth 8 is l·cos θ.
+                let cos = 8.0 / l;
+                let exact = closed_form(RGB, opacity, unit, l, BG);
+                let model = match method {
+                    SlicingMethod::Slicing3d => closed_form(RGB, opacity, unit, l * cos, BG),
+                    SlicingMethod::Slicing2d => exact,
+                };
+                for c in 0..3 {
+                    worst_vs_exact = worst_vs_exact.max((model[c] - exact[c]).abs() * 255.0);
+                }
+                Some(model)
+            }
+            Some(_) => None,
+            None => Some(BG.map(|c| c as f64)),
+        });
+        eprintln!(
+            "perspective {method:?}: max {:.2}/255 from its model; the model is up to {:.2}/255 \
+             from the exact integral",
+            e.max, worst_vs_exact
+        );
+        assert!(e.max <= 1.0, "{method:?}: max error {}", e.max);
+        if method == SlicingMethod::Slicing3d {
+            // Measured: 3.5/255 at the widest tested angle (about 20°), against ≤ 0.5 from the model.
+            assert!(worst_vs_exact > 2.0, "the off-axis error should show");
+        }
+    }
+}
+
 #[test]
 fn opaque_geometry_stops_the_slices() {
     let Some(ctx) = gpu() else { return };
@@ -354,8 +408,7 @@ fn opaque_geometry_stops_the_slices() {
     let cam = ortho(0.0, 0.0);
     for target in [BlendTarget::Rgba8Unorm, BlendTarget::Rgba32Float] {
         let o = opts(SlicingMethod::Slicing3d, target, 1.0);
-        let img =
-            render_volume_slicing(&ctx, &v, &[slice.clone()], &cam, W, H, BG, &o).unwrap();
+        let img = render_volume_slicing(&ctx, &v, &[slice.clone()], &cam, W, H, BG, &o).unwrap();
         // The slice is stored as 8 bits before the volume is blended over it.
         let behind = colour.map(|c| (c * 255.0).round() / 255.0);
         let alpha_slice = 1.0 - (1.0 - opacity as f64).powf(0.5);
@@ -410,7 +463,6 @@ fn bad_input_is_an_error_not_a_panic() {
     let thin = constant([6, 1, 6], [1.0; 3]);
     for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
         let o = opts(method, BlendTarget::Rgba16Float, 1.0);
-        render_volume_slicing(&ctx, &volume(&thin, &transfer), &[], &cam, 16, 16, BG, &o)
-            .unwrap();
+        render_volume_slicing(&ctx, &volume(&thin, &transfer), &[], &cam, 16, 16, BG, &o).unwrap();
     }
 }
