@@ -706,6 +706,7 @@ fn validate(
 /// volume and the geometry together); the result is read back as an 8-bit image. Modes
 /// other than emission–absorption, pre-classification and shading are refused with `Err`,
 /// as are GPU errors.
+#[allow(clippy::too_many_arguments)] // the interface the benchmarks call
 pub fn render_volume_slicing(
     ctx: &RenderContext,
     volume: &VolumeRenderable,
@@ -1114,7 +1115,9 @@ mod tests {
         let area: f64 = v
             .chunks_exact(3)
             .map(|t| {
-                let p = t.map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+                let p: [DVec3; 3] = std::array::from_fn(|i| {
+                    DVec3::new(t[i][0] as f64, t[i][1] as f64, t[i][2] as f64)
+                });
                 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
             })
             .sum();

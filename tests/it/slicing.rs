@@ -408,7 +408,8 @@ fn opaque_geometry_stops_the_slices() {
     let cam = ortho(0.0, 0.0);
     for target in [BlendTarget::Rgba8Unorm, BlendTarget::Rgba32Float] {
         let o = opts(SlicingMethod::Slicing3d, target, 1.0);
-        let img = render_volume_slicing(&ctx, &v, &[slice.clone()], &cam, W, H, BG, &o).unwrap();
+        let img = render_volume_slicing(&ctx, &v, std::slice::from_ref(&slice), &cam, W, H, BG, &o)
+            .unwrap();
         // The slice is stored as 8 bits before the volume is blended over it.
         let behind = colour.map(|c| (c * 255.0).round() / 255.0);
         let alpha_slice = 1.0 - (1.0 - opacity as f64).powf(0.5);
