@@ -467,3 +467,38 @@ fn bad_input_is_an_error_not_a_panic() {
         render_volume_slicing(&ctx, &volume(&thin, &transfer), &[], &cam, 16, 16, BG, &o).unwrap();
     }
 }
+
+/// The 2D variant switches stacks where two grid axes face the viewer equally (azimuth 45°
+/// here): the image jumps there, while the 3D variant's planes turn with the camera.
+#[test]
+fn slicing2d_jumps_at_a_stack_switch() {
+    let Some(ctx) = gpu() else { return };
+    let out = temp_dir("slicing-switch");
+    let field = marschner_lobb(48);
+    let v = volume(&field, &ml_transfer());
+    let render = |method, azimuth: f64| {
+        let cam = CameraParams {
+            azimuth,
+            ..CameraParams::default()
+        };
+        let o = opts(method, BlendTarget::Rgba32Float, 1.0);
+        render_volume_slicing(&ctx, &v, &[], &cam, 160, 160, BG, &o).unwrap()
+    };
+    let mut jump = Vec::new();
+    for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
+        let (a, b) = (render(method, 44.5), render(method, 45.5));
+        a.save_png(&out.join(format!("{method:?}-44.5.png")))
+            .unwrap();
+        b.save_png(&out.join(format!("{method:?}-45.5.png")))
+            .unwrap();
+        let (mean, over) = mean_abs_diff(&a, &b);
+        eprintln!(
+            "azimuth 44.5° → 45.5° {method:?}: mean {mean:.3}/255, {:.2} % px over 8/255",
+            over * 100.0
+        );
+        jump.push(mean);
+    }
+    // Measured on lavapipe: 3D mean 0.87/255 (3.9 % of pixels over 8/255, the plain change
+    // of view), 2D 2.39/255 (15.3 %).
+    assert!(jump[1] > 1.5 * jump[0], "2D {} vs 3D {}", jump[1], jump[0]);
+}
