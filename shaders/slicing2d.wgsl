@@ -41,6 +41,8 @@ struct Uniforms {
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var stack: VOXEL_TEXTURE;
 @group(0) @binding(2) var lut: texture_2d<f32>;
+// The composite behind this slice (fs_manual only).
+@group(0) @binding(3) var behind: texture_2d<f32>;
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
@@ -85,8 +87,8 @@ fn bilinear(st: vec2<f32>, layer: i32) -> f32 {
     return mix(mix(c00, c10, f.x), mix(c01, c11, f.x), f.y);
 }
 
-@fragment
-fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+// The premultiplied colour and opacity of this fragment's slab.
+fn slab(in: VsOut) -> vec4<f32> {
     let v = bilinear(in.st, in.layer);
     let c = lut_lookup(lut, normalize_value(v, u.range));
     var ray = u.view_dir.xyz;
@@ -98,4 +100,19 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let spacing_along_ray = 1.0 / max(abs(dot(u.grad_k.xyz, ray)), 1e-6 * length(u.grad_k.xyz));
     let a = corrected_opacity(c.a, in.weight * spacing_along_ray * u.grad_k.w);
     return vec4<f32>(clamp(c.rgb, vec3<f32>(0.0), vec3<f32>(1.0)) * a, a);
+}
+
+// With fixed-function blending ("over" in the blend state).
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    return slab(in);
+}
+
+// Without it (an Rgba32Float target on a device lacking FLOAT32_BLENDABLE): one pass per
+// slice reads the composite so far from `behind` and writes `over` into the other target.
+@fragment
+fn fs_manual(in: VsOut) -> @location(0) vec4<f32> {
+    let src = slab(in);
+    let dst = textureLoad(behind, vec2<i32>(floor(in.clip.xy)), 0);
+    return src + (1.0 - src.a) * dst;
 }

@@ -31,6 +31,8 @@ struct Uniforms {
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var volume: VOXEL_TEXTURE;
 @group(0) @binding(2) var lut: texture_2d<f32>;
+// The composite behind this slice (fs_manual only).
+@group(0) @binding(3) var behind: texture_2d<f32>;
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
@@ -45,12 +47,27 @@ fn vs_main(@location(0) pos: vec3<f32>) -> VsOut {
     return out;
 }
 
-@fragment
-fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+// The premultiplied colour and opacity of this fragment's slab.
+fn slab(in: VsOut) -> vec4<f32> {
     let d = in.world - u.origin.xyz;
     let local = vec3<f32>(dot(u.inv_dir0.xyz, d), dot(u.inv_dir1.xyz, d), dot(u.inv_dir2.xyz, d));
     let v = trilinear(local * u.inv_spacing.xyz, u.max_index.xyz);
     let c = lut_lookup(lut, normalize_value(v, u.range));
     let a = corrected_opacity(c.a, u.slab.x);
     return vec4<f32>(clamp(c.rgb, vec3<f32>(0.0), vec3<f32>(1.0)) * a, a);
+}
+
+// With fixed-function blending ("over" in the blend state).
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    return slab(in);
+}
+
+// Without it (an Rgba32Float target on a device lacking FLOAT32_BLENDABLE): one pass per
+// slice reads the composite so far from `behind` and writes `over` into the other target.
+@fragment
+fn fs_manual(in: VsOut) -> @location(0) vec4<f32> {
+    let src = slab(in);
+    let dst = textureLoad(behind, vec2<i32>(floor(in.clip.xy)), 0);
+    return src + (1.0 - src.a) * dst;
 }

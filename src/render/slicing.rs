@@ -44,9 +44,15 @@
 //! expected: jumps where the chosen stack switches, visible slice structure at oblique views.
 //!
 //! Accumulation runs in the chosen [`BlendTarget`]; opaque geometry is drawn into an 8-bit
-//! target first (the viewer's format) and copied into the blend target.
+//! target first (the viewer's format) and copied into the blend target. On a device without
+//! `FLOAT32_BLENDABLE` (requested by [`RenderContext::from_adapter`] where the adapter has
+//! it) an Rgba32Float target is composited in the shader instead, one pass per slice reading
+//! the composite so far from a second target (same image, one pass per slice slower). The GL
+//! backend cannot render to Rgba32Float at all: that target is an `Err` there (use
+//! Rgba16Float).
 
 use std::collections::HashMap;
+use std::ops::Range;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 
@@ -183,6 +189,8 @@ enum PipelineKey {
         method: SlicingMethod,
         voxel_slot: usize,
         target_slot: usize,
+        /// Composite in the shader, one pass per slice (no blending of the target format).
+        manual: bool,
     },
     Blit(wgpu::TextureFormat),
 }
@@ -207,11 +215,13 @@ impl SlicingPipelines {
         method: SlicingMethod,
         vt: VoxelType,
         target: BlendTarget,
+        manual: bool,
     ) -> Arc<Pipeline> {
         let key = PipelineKey::Slices {
             method,
             voxel_slot: voxel_slot(vt).0,
             target_slot: target.slot(),
+            manual,
         };
         self.get(device, key)
     }
@@ -253,19 +263,24 @@ fn build_pipeline(device: &wgpu::Device, key: PipelineKey) -> Pipeline {
         dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
         operation: wgpu::BlendOperation::Add,
     };
-    let (label, source, entries, buffers, topology, format, blend, depth) = match key {
+    let mut fragment_entry = "fs_main";
+    let (label, source, mut entries, buffers, topology, format, blend, depth) = match key {
         PipelineKey::Slices {
             method,
             voxel_slot,
             target_slot,
+            manual,
         } => {
             let vt = [VoxelType::U8, VoxelType::I16, VoxelType::F32][voxel_slot];
             let sample = self::voxel_slot(vt).1;
             let format = BlendTarget::ALL[target_slot].format();
-            let blend = Some(wgpu::BlendState {
+            let blend = (!manual).then_some(wgpu::BlendState {
                 color: over,
                 alpha: over,
             });
+            if manual {
+                fragment_entry = "fs_manual";
+            }
             match method {
                 SlicingMethod::Slicing3d => (
                     "slicing3d",
@@ -316,6 +331,9 @@ fn build_pipeline(device: &wgpu::Device, key: PipelineKey) -> Pipeline {
             false,
         ),
     };
+    if fragment_entry == "fs_manual" {
+        entries.push(texture_entry(3, LUT, wgpu::TextureViewDimension::D2));
+    }
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -354,7 +372,7 @@ fn build_pipeline(device: &wgpu::Device, key: PipelineKey) -> Pipeline {
         multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
-            entry_point: Some("fs_main"),
+            entry_point: Some(fragment_entry),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
                 format,
@@ -568,7 +586,8 @@ pub fn box_corners(field: &ScalarField) -> [DVec3; 8] {
 /// View-aligned proxy polygons of 3D-texture slicing as a triangle list, back to front:
 /// planes `dot(p − eye, forward) = d_far − (k + ½)·delta` cut with the box (`corners` as
 /// [`box_corners`] orders them), each polygon fanned from its first vertex, vertices sorted
-/// by angle in the plane (`right`, `up` span it). Returns the vertices and the plane count.
+/// by angle in the plane (`right`, `up` span it). Returns the vertices and each plane's
+/// range of them (planes that miss the box are left out).
 pub fn view_aligned_slices(
     corners: &[DVec3; 8],
     eye: DVec3,
@@ -576,7 +595,7 @@ pub fn view_aligned_slices(
     right: DVec3,
     up: DVec3,
     delta: f64,
-) -> Result<(Vec<[f32; 3]>, usize), String> {
+) -> Result<(Vec<[f32; 3]>, Vec<Range<u32>>), String> {
     if !(delta.is_finite() && delta > 0.0) {
         return Err(format!("slice distance must be > 0, got {delta}"));
     }
@@ -602,6 +621,7 @@ pub fn view_aligned_slices(
             .collect()
     };
     let mut verts = Vec::with_capacity(depths.len() * 12);
+    let mut ranges = Vec::with_capacity(depths.len());
     let mut poly: Vec<DVec3> = Vec::with_capacity(6);
     for &d in &depths {
         poly.clear();
@@ -624,11 +644,13 @@ pub fn view_aligned_slices(
         let angle = |p: &DVec3| (*p - centre).dot(up).atan2((*p - centre).dot(right));
         poly.sort_by(|p, q| angle(p).total_cmp(&angle(q)));
         let f = |p: DVec3| [p.x as f32, p.y as f32, p.z as f32];
+        let start = verts.len() as u32;
         for i in 1..poly.len() - 1 {
             verts.extend_from_slice(&[f(poly[0]), f(poly[i]), f(poly[i + 1])]);
         }
+        ranges.push(start..verts.len() as u32);
     }
-    Ok((verts, depths.len()))
+    Ok((verts, ranges))
 }
 
 /// The slices of 2D-texture slicing across axis `a` in back-to-front order, as
@@ -686,18 +708,6 @@ fn validate(
             "image size {width}×{height} is outside 1 – {max} (this GPU's 2D-texture limit)"
         ));
     }
-    if options.target == BlendTarget::Rgba32Float
-        && !ctx
-            .device
-            .features()
-            .contains(wgpu::Features::FLOAT32_BLENDABLE)
-    {
-        return Err(format!(
-            "blending into an Rgba32Float target needs the FLOAT32_BLENDABLE feature, which \
-             this device lacks ({}); use Rgba16Float",
-            ctx.describe()
-        ));
-    }
     Ok(())
 }
 
@@ -728,11 +738,53 @@ pub fn render_volume_slicing(
     })
 }
 
-/// What the slice pass draws.
+/// What the slice pass draws: triangle ranges (3D, one per plane) or instanced quads (2D).
 enum SliceDraw {
-    Triangles { vertices: wgpu::Buffer, count: u32 },
-    Quads { instances: wgpu::Buffer, count: u32 },
-    Nothing,
+    Triangles {
+        vertices: wgpu::Buffer,
+        planes: Vec<Range<u32>>,
+    },
+    Quads {
+        instances: wgpu::Buffer,
+        count: u32,
+    },
+}
+
+impl SliceDraw {
+    fn slices(&self) -> usize {
+        match self {
+            SliceDraw::Triangles { planes, .. } => planes.len(),
+            SliceDraw::Quads { count, .. } => *count as usize,
+        }
+    }
+
+    /// Records slices `range` (in back-to-front order).
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, range: Range<usize>) {
+        match self {
+            SliceDraw::Triangles { vertices, planes } => {
+                pass.set_vertex_buffer(0, vertices.slice(..));
+                if let (Some(first), Some(last)) = (
+                    planes.get(range.start),
+                    planes.get(range.end.wrapping_sub(1)),
+                ) {
+                    pass.draw(first.start..last.end, 0..1);
+                }
+            }
+            SliceDraw::Quads { instances, .. } => {
+                pass.set_vertex_buffer(0, instances.slice(..));
+                pass.draw(0..4, range.start as u32..range.end as u32);
+            }
+        }
+    }
+}
+
+/// A frame's slices, ready to draw: the uniforms, the field's texture (3D volume or the
+/// chosen 2D stack) and the geometry.
+struct Prepared {
+    uniforms: wgpu::Buffer,
+    data: wgpu::TextureView,
+    voxel_type: VoxelType,
+    draw: Option<SliceDraw>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -760,13 +812,27 @@ fn render_unguarded(
     let lut = ctx.lut_texture(&volume.transfer)?;
     let r = range_uniform(&volume.transfer);
     let range = [r[0], r[1], r[2], 0.0];
-    let (bind, draw, pipeline) = match options.method {
-        SlicingMethod::Slicing3d => prepare_3d(ctx, volume, &cam, &lut.view, range, options)?,
-        SlicingMethod::Slicing2d => prepare_2d(ctx, volume, &cam, &lut.view, range, options)?,
+    let prepared = match options.method {
+        SlicingMethod::Slicing3d => prepare_3d(ctx, volume, &cam, range, options)?,
+        SlicingMethod::Slicing2d => prepare_2d(ctx, volume, &cam, range)?,
     };
+    // Devices without FLOAT32_BLENDABLE (GL, some mobile GPUs) composite an Rgba32Float
+    // target in the shader instead: one pass per slice, ping-ponging two targets.
+    let manual = options.target == BlendTarget::Rgba32Float
+        && !device
+            .features()
+            .contains(wgpu::Features::FLOAT32_BLENDABLE);
+    let pipe = ctx.pipelines.slicing.slices(
+        device,
+        options.method,
+        prepared.voxel_type,
+        options.target,
+        manual,
+    );
 
-    // Targets: the blend target, the shared depth, and (for float targets) one 8-bit image
-    // that first holds the opaque pass and at the end the converted result.
+    // Targets: the blend target (two for the manual composite), the shared depth, and (for
+    // float targets) one 8-bit image that first holds the opaque pass and at the end the
+    // converted result.
     let size = wgpu::Extent3d {
         width,
         height,
@@ -786,8 +852,11 @@ fn render_unguarded(
     };
     let usage = wgpu::TextureUsages::RENDER_ATTACHMENT
         | wgpu::TextureUsages::TEXTURE_BINDING
-        | wgpu::TextureUsages::COPY_SRC;
-    let blend = texture("slicing blend target", options.target.format(), usage);
+        | wgpu::TextureUsages::COPY_SRC
+        | wgpu::TextureUsages::COPY_DST;
+    let format = options.target.format();
+    let mut blend = texture("slicing blend target", format, usage);
+    let mut spare = manual.then(|| texture("slicing blend target 2", format, usage));
     let depth = texture(
         "slicing depth",
         DEPTH_FORMAT,
@@ -795,7 +864,6 @@ fn render_unguarded(
     );
     let float_target = options.target != BlendTarget::Rgba8Unorm;
     let image8 = float_target.then(|| texture("slicing image", COLOR_FORMAT, usage));
-    let blend_view = blend.create_view(&Default::default());
     let depth_view = depth.create_view(&Default::default());
     let image8_view = image8.as_ref().map(|t| t.create_view(&Default::default()));
     let clear = wgpu::Color {
@@ -806,55 +874,80 @@ fn render_unguarded(
     };
     let mut enc = device.create_command_encoder(&Default::default());
 
-    // PASS 1: opaque geometry into 8-bit colour + depth (the viewer's pipelines).
+    // PASS 1: opaque geometry into 8-bit colour + depth (the viewer's pipelines), copied
+    // into a float blend target.
     let has_geometry = !geometry.is_empty();
-    if has_geometry {
-        let view = image8_view.as_ref().unwrap_or(&blend_view);
-        let mut pass = begin_pass(
-            &mut enc,
-            "slicing opaque",
-            view,
-            wgpu::LoadOp::Clear(clear),
-            Some((&depth_view, wgpu::LoadOp::Clear(1.0))),
-        );
-        draw_opaque(ctx, geometry, &cam, &mut pass)?;
-    }
-    if let (true, Some(src)) = (has_geometry, image8_view.as_ref()) {
-        blit(ctx, &mut enc, src, &blend_view, options.target.format());
+    {
+        let blend_view = blend.create_view(&Default::default());
+        if has_geometry {
+            let view = image8_view.as_ref().unwrap_or(&blend_view);
+            let mut pass = begin_pass(
+                &mut enc,
+                "slicing opaque",
+                view,
+                wgpu::LoadOp::Clear(clear),
+                Some((&depth_view, wgpu::LoadOp::Clear(1.0))),
+            );
+            draw_opaque(ctx, geometry, &cam, &mut pass)?;
+        } else {
+            begin_pass(
+                &mut enc,
+                "slicing clear",
+                &blend_view,
+                wgpu::LoadOp::Clear(clear),
+                Some((&depth_view, wgpu::LoadOp::Clear(1.0))),
+            );
+        }
+        if let (true, Some(src)) = (has_geometry, image8_view.as_ref()) {
+            blit(ctx, &mut enc, src, &blend_view, format);
+        }
     }
 
-    // PASS 2: proxy slices, back to front, depth-tested, blended "over".
-    {
-        let (color_load, depth_load) = if has_geometry {
-            (wgpu::LoadOp::Load, wgpu::LoadOp::Load)
+    // PASS 2: proxy slices, back to front, depth-tested, composited "over": all in one pass
+    // by the blending units, or one pass per slice in the shader.
+    if let Some(draw) = &prepared.draw {
+        let n = draw.slices();
+        let steps: Vec<Range<usize>> = if manual {
+            (0..n).map(|i| i..i + 1).collect()
         } else {
-            (wgpu::LoadOp::Clear(clear), wgpu::LoadOp::Clear(1.0))
+            vec![0..n]
         };
-        let mut pass = begin_pass(
-            &mut enc,
-            "slicing slices",
-            &blend_view,
-            color_load,
-            Some((&depth_view, depth_load)),
-        );
-        pass.set_pipeline(&pipeline.pipeline);
-        pass.set_bind_group(0, &bind, &[]);
-        match &draw {
-            SliceDraw::Triangles { vertices, count } => {
-                pass.set_vertex_buffer(0, vertices.slice(..));
-                pass.draw(0..*count, 0..1);
+        for slices in steps {
+            let target = match &spare {
+                Some(dst) => {
+                    // The composite so far is read from `blend`; pixels this slice does not
+                    // cover keep it through the copy.
+                    enc.copy_texture_to_texture(blend.as_image_copy(), dst.as_image_copy(), size);
+                    dst
+                }
+                None => &blend,
+            };
+            let behind = spare
+                .as_ref()
+                .map(|_| blend.create_view(&Default::default()));
+            let bind = bind_group(ctx, &pipe, &prepared, &lut.view, behind.as_ref());
+            let view = target.create_view(&Default::default());
+            let mut pass = begin_pass(
+                &mut enc,
+                "slicing slices",
+                &view,
+                wgpu::LoadOp::Load,
+                Some((&depth_view, wgpu::LoadOp::Load)),
+            );
+            pass.set_pipeline(&pipe.pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            draw.draw(&mut pass, slices);
+            drop(pass);
+            if let Some(dst) = spare.as_mut() {
+                std::mem::swap(&mut blend, dst);
             }
-            SliceDraw::Quads { instances, count } => {
-                pass.set_vertex_buffer(0, instances.slice(..));
-                pass.draw(0..4, 0..*count);
-            }
-            SliceDraw::Nothing => {}
         }
     }
 
     // PASS 3: the blend target into the 8-bit image, read back.
     match (&image8, &image8_view) {
         (Some(out), Some(out_view)) => {
+            let blend_view = blend.create_view(&Default::default());
             blit(ctx, &mut enc, &blend_view, out_view, COLOR_FORMAT);
             read_back(ctx, enc, out, width, height)
         }
@@ -939,44 +1032,50 @@ fn camera_axes(cam: &Camera) -> (DVec3, DVec3, DVec3) {
 fn bind_group(
     ctx: &RenderContext,
     pipe: &Pipeline,
-    uniforms: &[u8],
-    data: &wgpu::TextureView,
+    prepared: &Prepared,
     lut: &wgpu::TextureView,
+    behind: Option<&wgpu::TextureView>,
 ) -> wgpu::BindGroup {
-    let buf = ctx
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("slicing uniforms"),
-            contents: uniforms,
-            usage: wgpu::BufferUsages::UNIFORM,
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: prepared.uniforms.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: wgpu::BindingResource::TextureView(&prepared.data),
+        },
+        wgpu::BindGroupEntry {
+            binding: 2,
+            resource: wgpu::BindingResource::TextureView(lut),
+        },
+    ];
+    if let Some(b) = behind {
+        entries.push(wgpu::BindGroupEntry {
+            binding: 3,
+            resource: wgpu::BindingResource::TextureView(b),
         });
+    }
     ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("slicing"),
         layout: &pipe.layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: buf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(data),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: wgpu::BindingResource::TextureView(lut),
-            },
-        ],
+        entries: &entries,
     })
 }
 
-type Prepared = (wgpu::BindGroup, SliceDraw, Arc<Pipeline>);
+fn uniform_buffer(ctx: &RenderContext, bytes: &[u8]) -> wgpu::Buffer {
+    ctx.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("slicing uniforms"),
+            contents: bytes,
+            usage: wgpu::BufferUsages::UNIFORM,
+        })
+}
 
 fn prepare_3d(
     ctx: &RenderContext,
     volume: &VolumeRenderable,
     cam: &Camera,
-    lut: &wgpu::TextureView,
     range: [f32; 4],
     options: &SlicingOptions,
 ) -> Result<Prepared, String> {
@@ -985,7 +1084,7 @@ fn prepare_3d(
     let sp = field.spacing();
     let delta = options.step * sp[0].min(sp[1]).min(sp[2]);
     let (forward, right, up) = camera_axes(cam);
-    let (verts, _planes) =
+    let (verts, planes) =
         view_aligned_slices(&box_corners(field), cam.eye, forward, right, up, delta)?;
     let dims = field.dims();
     let u = Slicing3dUniforms {
@@ -1002,37 +1101,29 @@ fn prepare_3d(
             0.0,
         ],
     };
-    let pipe = ctx.pipelines.slicing.slices(
-        &ctx.device,
-        SlicingMethod::Slicing3d,
-        tex.voxel_type,
-        options.target,
-    );
-    let bind = bind_group(ctx, &pipe, bytemuck::bytes_of(&u), &tex.view, lut);
-    let draw = if verts.is_empty() {
-        SliceDraw::Nothing
-    } else {
-        SliceDraw::Triangles {
-            vertices: ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("proxy slices"),
-                    contents: bytemuck::cast_slice(&verts),
-                    usage: wgpu::BufferUsages::VERTEX,
-                }),
-            count: verts.len() as u32,
-        }
-    };
-    Ok((bind, draw, pipe))
+    let draw = (!verts.is_empty()).then(|| SliceDraw::Triangles {
+        vertices: ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("proxy slices"),
+                contents: bytemuck::cast_slice(&verts),
+                usage: wgpu::BufferUsages::VERTEX,
+            }),
+        planes,
+    });
+    Ok(Prepared {
+        uniforms: uniform_buffer(ctx, bytemuck::bytes_of(&u)),
+        data: tex.view.clone(),
+        voxel_type: tex.voxel_type,
+        draw,
+    })
 }
 
 fn prepare_2d(
     ctx: &RenderContext,
     volume: &VolumeRenderable,
     cam: &Camera,
-    lut: &wgpu::TextureView,
     range: [f32; 4],
-    options: &SlicingOptions,
 ) -> Result<Prepared, String> {
     let field = &volume.field;
     let stacks = ctx.stack_textures(field)?;
@@ -1069,13 +1160,6 @@ fn prepare_2d(
         view_dir: v4(forward, 0.0),
         range,
     };
-    let pipe = ctx.pipelines.slicing.slices(
-        &ctx.device,
-        SlicingMethod::Slicing2d,
-        stacks.voxel_type,
-        options.target,
-    );
-    let bind = bind_group(ctx, &pipe, bytemuck::bytes_of(&u), &stacks.views[a], lut);
     let instances = ctx
         .device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -1083,14 +1167,15 @@ fn prepare_2d(
             contents: bytemuck::cast_slice(&order),
             usage: wgpu::BufferUsages::VERTEX,
         });
-    Ok((
-        bind,
-        SliceDraw::Quads {
+    Ok(Prepared {
+        uniforms: uniform_buffer(ctx, bytemuck::bytes_of(&u)),
+        data: stacks.views[a].clone(),
+        voxel_type: stacks.voxel_type,
+        draw: Some(SliceDraw::Quads {
             instances,
             count: order.len() as u32,
-        },
-        pipe,
-    ))
+        }),
+    })
 }
 
 #[cfg(test)]
@@ -1110,7 +1195,8 @@ mod tests {
         let eye = DVec3::new(1.0, -10.0, 2.0);
         let (v, planes) =
             view_aligned_slices(&corners, eye, DVec3::Y, DVec3::X, DVec3::Z, 0.5).unwrap();
-        assert_eq!(planes, 6);
+        assert_eq!(planes.len(), 6);
+        assert_eq!(planes[5], 30..36);
         assert_eq!(v.len(), 6 * 6);
         let area: f64 = v
             .chunks_exact(3)

@@ -502,3 +502,66 @@ fn slicing2d_jumps_at_a_stack_switch() {
     // of view), 2D 2.39/255 (15.3 %).
     assert!(jump[1] > 1.5 * jump[0], "2D {} vs 3D {}", jump[1], jump[0]);
 }
+
+/// A device without FLOAT32_BLENDABLE (as WebGPU-core devices are) composites the
+/// Rgba32Float target in the shader, one pass per slice: the same image as the blending
+/// units give, and the same closed form.
+#[test]
+fn rgba32f_without_float_blending_composites_in_the_shader() {
+    let Some(shared) = gpu() else { return };
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    }))
+    .expect("the adapter the shared context found");
+    let limits = adapter.limits();
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("no float blending"),
+        required_features: wgpu::Features::empty(),
+        required_limits: limits.clone(),
+        experimental_features: wgpu::ExperimentalFeatures::disabled(),
+        memory_hints: wgpu::MemoryHints::Performance,
+        trace: wgpu::Trace::Off,
+    }))
+    .expect("a device without optional features");
+    let plain = RenderContext::from_device(device, queue, adapter.get_info(), limits);
+    assert!(!plain
+        .device
+        .features()
+        .contains(wgpu::Features::FLOAT32_BLENDABLE));
+    let field = constant([9, 17, 5], [1.0, 0.5, 2.0]);
+    let (opacity, unit) = (0.3f32, 1.0);
+    let v = volume(&field, &tf(RGB, opacity, unit));
+    let slice = Arc::new(Renderable::Slice(SliceRenderable {
+        field: field.clone(),
+        colormap: tf([0.2, 0.9, 0.1], 1.0, 1.0),
+        a: [0.0, 4.0, 0.0],
+        v1: [8.0, 0.0, 0.0],
+        v2: [0.0, 0.0, 3.0],
+        transparent_below: None,
+    }));
+    for (method, cam) in [
+        (SlicingMethod::Slicing3d, ortho(0.0, 0.0)),
+        (SlicingMethod::Slicing3d, CameraParams::default()),
+        (SlicingMethod::Slicing2d, CameraParams::default()),
+    ] {
+        let o = opts(method, BlendTarget::Rgba32Float, 1.0);
+        let geometry = std::slice::from_ref(&slice);
+        let manual = render_volume_slicing(&plain, &v, geometry, &cam, W, H, BG, &o).unwrap();
+        let blended = render_volume_slicing(&shared, &v, geometry, &cam, W, H, BG, &o).unwrap();
+        let (mean, over) = mean_abs_diff(&manual, &blended);
+        let max = manual
+            .pixels
+            .iter()
+            .zip(&blended.pixels)
+            .flat_map(|(p, q)| (0..3).map(move |c| p[c].abs_diff(q[c])))
+            .max()
+            .unwrap_or(0);
+        eprintln!("shader vs blending units, {method:?}: mean {mean:.4}/255, max {max}");
+        assert!(max <= 1 && over == 0.0, "{method:?}: max {max}");
+    }
+}
