@@ -583,11 +583,17 @@ pub fn box_corners(field: &ScalarField) -> [DVec3; 8] {
     })
 }
 
+/// The proxy polygons of one frame as a triangle list.
+pub struct ProxySlices {
+    pub vertices: Vec<[f32; 3]>,
+    /// Each plane's range of `vertices`, back to front.
+    pub planes: Vec<Range<u32>>,
+}
+
 /// View-aligned proxy polygons of 3D-texture slicing as a triangle list, back to front:
 /// planes `dot(p − eye, forward) = d_far − (k + ½)·delta` cut with the box (`corners` as
 /// [`box_corners`] orders them), each polygon fanned from its first vertex, vertices sorted
-/// by angle in the plane (`right`, `up` span it). Returns the vertices and each plane's
-/// range of them (planes that miss the box are left out).
+/// by angle in the plane (`right`, `up` span it); planes that miss the box are left out.
 pub fn view_aligned_slices(
     corners: &[DVec3; 8],
     eye: DVec3,
@@ -595,7 +601,7 @@ pub fn view_aligned_slices(
     right: DVec3,
     up: DVec3,
     delta: f64,
-) -> Result<(Vec<[f32; 3]>, Vec<Range<u32>>), String> {
+) -> Result<ProxySlices, String> {
     if !(delta.is_finite() && delta > 0.0) {
         return Err(format!("slice distance must be > 0, got {delta}"));
     }
@@ -650,7 +656,10 @@ pub fn view_aligned_slices(
         }
         ranges.push(start..verts.len() as u32);
     }
-    Ok((verts, ranges))
+    Ok(ProxySlices {
+        vertices: verts,
+        planes: ranges,
+    })
 }
 
 /// The slices of 2D-texture slicing across axis `a` in back-to-front order, as
@@ -910,7 +919,7 @@ fn render_unguarded(
         let steps: Vec<Range<usize>> = if manual {
             (0..n).map(|i| i..i + 1).collect()
         } else {
-            vec![0..n]
+            std::iter::once(0..n).collect()
         };
         for slices in steps {
             let target = match &spare {
@@ -1084,8 +1093,10 @@ fn prepare_3d(
     let sp = field.spacing();
     let delta = options.step * sp[0].min(sp[1]).min(sp[2]);
     let (forward, right, up) = camera_axes(cam);
-    let (verts, planes) =
-        view_aligned_slices(&box_corners(field), cam.eye, forward, right, up, delta)?;
+    let ProxySlices {
+        vertices: verts,
+        planes,
+    } = view_aligned_slices(&box_corners(field), cam.eye, forward, right, up, delta)?;
     let dims = field.dims();
     let u = Slicing3dUniforms {
         view_proj: mat4_f32(cam.view_proj()),
@@ -1193,8 +1204,10 @@ mod tests {
             )
         });
         let eye = DVec3::new(1.0, -10.0, 2.0);
-        let (v, planes) =
-            view_aligned_slices(&corners, eye, DVec3::Y, DVec3::X, DVec3::Z, 0.5).unwrap();
+        let ProxySlices {
+            vertices: v,
+            planes,
+        } = view_aligned_slices(&corners, eye, DVec3::Y, DVec3::X, DVec3::Z, 0.5).unwrap();
         assert_eq!(planes.len(), 6);
         assert_eq!(planes[5], 30..36);
         assert_eq!(v.len(), 6 * 6);
