@@ -769,6 +769,9 @@ impl SliceDraw {
 
     /// Records slices `range` (in back-to-front order).
     fn draw(&self, pass: &mut wgpu::RenderPass<'_>, range: Range<usize>) {
+        if range.is_empty() {
+            return;
+        }
         match self {
             SliceDraw::Triangles { vertices, planes } => {
                 pass.set_vertex_buffer(0, vertices.slice(..));

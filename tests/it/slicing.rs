@@ -460,6 +460,21 @@ fn bad_input_is_an_error_not_a_panic() {
     }
     let e = render_volume_slicing(&ctx, &v, &[], &cam, 0, 16, BG, &o).unwrap_err();
     assert!(e.contains("image size"), "{e}");
+    // A camera inside the volume: planes behind the eye are clipped, the 2D stack is drawn
+    // from both sides towards the eye.
+    let inside = CameraParams {
+        zoom: 6.0,
+        ..CameraParams::default()
+    };
+    for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
+        let o = opts(method, BlendTarget::Rgba32Float, 1.0);
+        let img = render_volume_slicing(&ctx, &v, &[], &inside, 16, 16, BG, &o).unwrap();
+        let bg = BG.map(|c| (c * 255.0).round() as u8);
+        assert!(
+            img.pixels.iter().all(|p| p[..3] != bg[..]),
+            "{method:?}: every ray starts inside the volume"
+        );
+    }
     // A single-voxel layer is a valid (thin) volume in both methods.
     let thin = constant([6, 1, 6], [1.0; 3]);
     for method in [SlicingMethod::Slicing3d, SlicingMethod::Slicing2d] {
