@@ -7,4 +7,5 @@ mod editing;
 mod evaluator;
 mod projects;
 mod shaders;
+mod slicing;
 mod stress;
