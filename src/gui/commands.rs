@@ -6,7 +6,7 @@
 //! with the same [`Gesture`] key while the gesture is open merge into one (the first edit's
 //! "before", the last edit's "after"); [`History::end_gesture`] closes it (on pointer release).
 
-use crate::graph::{GraphError, Link, Network, NodeId, Params};
+use crate::graph::{GraphError, Link, Network, NodeId, Params, PlaceholderParams};
 
 /// A node as it was when removed (enough to put it back with the same id).
 #[derive(Clone, Debug)]
@@ -78,7 +78,19 @@ impl Edit {
     /// Applies the edit. On error the network is unchanged (a failing batch is rolled back).
     pub fn apply(&self, net: &mut Network) -> Result<(), GraphError> {
         match self {
-            Edit::AddNode(n) => net.insert_node(n.id, &n.type_id, &n.name, n.params.clone(), n.pos),
+            Edit::AddNode(n) => match n.params.as_any().downcast_ref::<PlaceholderParams>() {
+                // A node of an unknown type (undoing its removal, pasting it) comes back as
+                // the placeholder it was, text and version unchanged.
+                Some(p) => net.insert_placeholder(
+                    n.id,
+                    &n.type_id,
+                    p.type_version,
+                    &n.name,
+                    &p.text,
+                    n.pos,
+                ),
+                None => net.insert_node(n.id, &n.type_id, &n.name, n.params.clone(), n.pos),
+            },
             Edit::RemoveNode { node, .. } => net.remove_node(node.id),
             Edit::Connect(l) => net.connect(l.from.0, &l.from.1, l.to.0, &l.to.1),
             Edit::Disconnect(l) => {

@@ -77,18 +77,8 @@ fn ports(net: &Network, id: NodeId, output: bool) -> Vec<(String, Option<PortTyp
             .map(|p| (p.name.to_string(), Some(p.ty)))
             .collect();
     }
-    let names: BTreeSet<String> = net
-        .links()
-        .filter_map(|l| {
-            if output && l.from.0 == id {
-                Some(l.from.1.clone())
-            } else if !output && l.to.0 == id {
-                Some(l.to.1.clone())
-            } else {
-                None
-            }
-        })
-        .collect();
+    let (ins, outs) = net.placeholder_ports(id).unwrap_or_default();
+    let names = if output { outs } else { ins };
     names.into_iter().map(|n| (n, None)).collect()
 }
 

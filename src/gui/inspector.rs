@@ -259,7 +259,9 @@ fn kind_ui(
             changed
         }
         ParamKind::Custom { editor } => {
-            if ui.button(format!("Edit {}…", meta.label)).clicked() {
+            if *editor == "transfer_function" {
+                ui.weak("edited below");
+            } else if ui.button(format!("Edit {}…", meta.label)).clicked() {
                 out.custom = Some(editor);
             }
             false

@@ -129,6 +129,7 @@ pub struct EditorApp {
     inflight: BTreeSet<NodeId>,
     pub selected: Option<NodeId>,
     box_selection: Vec<NodeId>,
+    ignored_stale: BTreeSet<NodeId>,
     param_error: Option<(NodeId, String)>,
     pub message: Option<Message>,
     /// Error of the last failed open (shown in a window until dismissed).
@@ -221,6 +222,7 @@ impl EditorApp {
             inflight: BTreeSet::new(),
             selected: None,
             box_selection: vec![],
+            ignored_stale: BTreeSet::new(),
             param_error: None,
             message: None,
             load_error: None,
@@ -270,15 +272,22 @@ impl EditorApp {
 
     /// Opens a project file; on error the current project stays and the error is shown.
     pub fn open(&mut self, path: &Path) -> bool {
-        match crate::project::load(path, self.registry.clone()) {
-            Ok(net) => {
+        match crate::project::load_report(path, self.registry.clone()) {
+            Ok(loaded) => {
+                let net = loaded.network;
                 let name = path.file_name().map_or_else(
                     || path.display().to_string(),
                     |n| n.to_string_lossy().into_owned(),
                 );
                 self.replace_doc(Document::new(net, Some(path.to_path_buf()), &name));
                 config::add_recent(self.config_dir.as_deref(), &mut self.recent, path);
-                self.say(format!("opened {}", path.display()), false);
+                match loaded.warnings.first() {
+                    Some(w) => self.say(
+                        format!("opened with {} warning(s): {w}", loaded.warnings.len()),
+                        true,
+                    ),
+                    None => self.say(format!("opened {}", path.display()), false),
+                }
                 true
             }
             Err(e) => {
@@ -893,6 +902,36 @@ impl EditorApp {
         });
     }
 
+    /// Offers to reload nodes whose input files changed on disk.
+    fn changed_files_bar(&mut self, ui: &mut egui::Ui, stale: &[NodeId]) {
+        ui.horizontal_wrapped(|ui| {
+            let names: Vec<String> = stale
+                .iter()
+                .filter_map(|id| self.doc.net.node(*id))
+                .map(|n| format!("\"{}\"", n.name))
+                .collect();
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 180, 80),
+                format!("Files changed on disk: {}", names.join(", ")),
+            );
+            if ui.button("Reload").clicked() {
+                self.reload_files();
+            }
+            if ui.button("Ignore").clicked() {
+                self.ignored_stale.extend(stale.iter().copied());
+            }
+        });
+    }
+
+    /// Re-evaluates so nodes whose files changed read them again (their cache key includes
+    /// the file's identity, so the evaluator re-runs exactly those and their downstream).
+    pub fn reload_files(&mut self) {
+        self.last_key = None;
+        self.ignored_stale.clear();
+        self.worker.stale.clear();
+        self.say("reloading changed files", false);
+    }
+
     fn status_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             if self.worker.busy() {
@@ -1266,6 +1305,16 @@ impl EditorApp {
         }
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        let stale: Vec<NodeId> = self
+            .worker
+            .stale
+            .iter()
+            .copied()
+            .filter(|id| !self.ignored_stale.contains(id))
+            .collect();
+        if !stale.is_empty() {
+            egui::Panel::top("changed-files").show(ui, |ui| self.changed_files_bar(ui, &stale));
+        }
         egui::Panel::left("side")
             .default_size(290.0)
             .resizable(true)

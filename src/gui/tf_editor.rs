@@ -68,25 +68,24 @@ pub fn tf_ui(
 ) -> Option<ColormapParams> {
     let mut out: Option<ColormapParams> = None;
     ui.horizontal(|ui| {
-        ui.label("Preset");
-        egui::ComboBox::from_id_salt("tf-preset")
-            .selected_text(if p.points.is_empty() {
-                p.preset.as_str()
-            } else {
-                "custom"
-            })
-            .show_ui(ui, |ui| {
-                for name in PRESETS {
-                    if ui.selectable_label(false, *name).clicked() {
-                        out = Some(ColormapParams {
-                            preset: name.to_string(),
-                            points: vec![],
-                            ..p.clone()
-                        });
-                        state.selected = None;
-                    }
+        ui.menu_button("Presets", |ui| {
+            for name in PRESETS {
+                if ui.button(*name).clicked() {
+                    out = Some(ColormapParams {
+                        preset: name.to_string(),
+                        points: vec![],
+                        ..p.clone()
+                    });
+                    state.selected = None;
+                    ui.close();
                 }
-            });
+            }
+        });
+        ui.weak(if p.points.is_empty() {
+            p.preset.clone()
+        } else {
+            format!("{} points", p.points.len())
+        });
         ui.checkbox(&mut state.log_scale, "log");
     });
     let mut points = effective_points(p);

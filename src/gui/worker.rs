@@ -78,6 +78,13 @@ pub struct Outcome {
     pub ms: f64,
 }
 
+/// What the worker sends the UI.
+enum Reply {
+    Outcome(Outcome),
+    /// Nodes whose files changed on disk since they ran (polled about once a second).
+    Stale(Vec<NodeId>),
+}
+
 /// Progress shared with the UI while an evaluation runs.
 #[derive(Default)]
 pub struct Progress {
@@ -90,8 +97,10 @@ pub struct Progress {
 /// The UI's handle on the worker thread.
 pub struct Worker {
     tx: Option<Sender<Request>>,
-    rx: Receiver<Outcome>,
+    rx: Receiver<Reply>,
     cancel: Arc<AtomicBool>,
+    /// The latest list of nodes whose input files changed on disk (empty: none).
+    pub stale: Vec<NodeId>,
     pub progress: Arc<Mutex<Progress>>,
     /// Number of requests sent (tests assert on it).
     pub requests: u64,
@@ -107,7 +116,7 @@ impl Worker {
     /// `wake` is called when progress or an outcome is available (the UI requests a repaint).
     pub fn start(gpu: GpuProvider, wake: Arc<dyn Fn() + Send + Sync>) -> Worker {
         let (tx, req_rx) = mpsc::channel::<Request>();
-        let (out_tx, rx) = mpsc::channel::<Outcome>();
+        let (out_tx, rx) = mpsc::channel::<Reply>();
         let mut ev = Evaluator::new(gpu);
         let cancel = ev.cancel.clone();
         let progress = Arc::new(Mutex::new(Progress::default()));
@@ -126,6 +135,7 @@ impl Worker {
             tx: Some(tx),
             rx,
             cancel,
+            stale: vec![],
             progress,
             requests: 0,
             thread,
@@ -149,12 +159,17 @@ impl Worker {
         self.cancel.store(true, Ordering::Relaxed);
     }
 
-    /// The newest outcome available, if any (older ones are skipped).
-    pub fn poll(&self) -> Option<Outcome> {
+    /// The newest outcome available, if any (older ones are skipped); updates [`Self::stale`].
+    pub fn poll(&mut self) -> Option<Outcome> {
         let mut last = None;
         loop {
             match self.rx.try_recv() {
-                Ok(o) => last = Some(o),
+                Ok(Reply::Outcome(o)) => {
+                    // An evaluation re-ran what was stale.
+                    self.stale.clear();
+                    last = Some(o);
+                }
+                Ok(Reply::Stale(s)) => self.stale = s,
                 Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => return last,
             }
         }
@@ -179,13 +194,33 @@ impl Drop for Worker {
 fn worker_loop(
     mut ev: Evaluator,
     rx: Receiver<Request>,
-    tx: Sender<Outcome>,
+    tx: Sender<Reply>,
     progress: Arc<Mutex<Progress>>,
     wake: Arc<dyn Fn() + Send + Sync>,
 ) {
     // Histograms by field identity: a restyle does not rebin an unchanged field.
     let mut hist_cache: Vec<(Arc<ScalarField>, Arc<Histogram>)> = Vec::new();
-    while let Ok(mut req) = rx.recv() {
+    let mut last_net: Option<Network> = None;
+    let mut reported: Vec<NodeId> = vec![];
+    loop {
+        let mut req = match rx.recv_timeout(std::time::Duration::from_secs(1)) {
+            Ok(r) => r,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                // Idle: look for input files that changed on disk (metadata only).
+                if let Some(net) = &last_net {
+                    let stale = ev.stale_external(net);
+                    if stale != reported {
+                        reported = stale.clone();
+                        if tx.send(Reply::Stale(stale)).is_err() {
+                            return;
+                        }
+                        wake();
+                    }
+                }
+                continue;
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => return,
+        };
         // Only the newest snapshot matters.
         while let Ok(newer) = rx.try_recv() {
             req = newer;
@@ -248,7 +283,9 @@ fn worker_loop(
             ms,
         };
         lock(&progress).running = None;
-        if tx.send(out).is_err() {
+        last_net = Some(req.net);
+        reported.clear();
+        if tx.send(Reply::Outcome(out)).is_err() {
             return;
         }
         wake();

@@ -52,9 +52,15 @@ fn settle(h: &mut Harness<'_, EditorApp>) {
 }
 
 fn click(h: &mut Harness<'_, EditorApp>, label: &str) {
+    h.get_by_label(label).scroll_to_me();
+    h.step();
     h.get_by_label(label).click();
     h.step();
     h.step();
+    eprintln!(
+        "clicked {label}: {} nodes",
+        h.state().doc.net.nodes().count()
+    );
 }
 
 /// Opens the combo box showing `value` (combo boxes carry their text as a value).
@@ -161,7 +167,7 @@ fn build_tune_undo_save_and_reopen_by_labels() {
     click(&mut h, "Viewer");
     {
         let net = &h.state().doc.net;
-        assert_eq!(net.nodes().count(), 4);
+        assert_eq!(net.nodes().count(), 4, "{:?}", h.state().message);
         let links: Vec<_> = net
             .links()
             .map(|l| format!("{}.{}>{}.{}", l.from.0, l.from.1, l.to.0, l.to.1))
@@ -189,7 +195,7 @@ fn build_tune_undo_save_and_reopen_by_labels() {
 
     // Tune: drag the slice position over 20 frames: one undo step.
     let undo0 = h.state().doc.history.undo_len();
-    let r = number_input_near(&h, "position");
+    let r = number_input_near(&h, "Position");
     h.drag_at(r.center());
     h.step();
     for i in 1..=20 {
@@ -333,7 +339,7 @@ fn editing_the_transfer_function_reruns_nothing_upstream() {
     h.state_mut().selected = Some(2);
     h.step();
     h.step();
-    click_combo(&mut h, "viridis");
+    click(&mut h, "Presets");
     click(&mut h, "magma");
     settle(&mut h);
     let app = h.state();
@@ -416,7 +422,7 @@ fn a_slider_drag_over_60_frames_evaluates_at_most_60_times() {
     let requests = h.state().worker.requests;
     let runs = h.state().outcome.as_ref().unwrap().stats[&3].runs;
     let undo = h.state().doc.history.undo_len();
-    let r = number_input_near(&h, "position");
+    let r = number_input_near(&h, "Position");
     h.drag_at(r.center());
     h.step();
     for i in 1..=60 {
@@ -530,7 +536,10 @@ fn without_a_display_the_editor_says_so_and_points_to_run() {
         .expect("run voxflow");
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no display") && err.contains("voxflow run"), "{err}");
+    assert!(
+        err.contains("no display") && err.contains("voxflow run"),
+        "{err}"
+    );
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_voxflow"))
         .args(["open", "projects/quickstart.ron"])
         .env_remove("DISPLAY")
@@ -538,4 +547,91 @@ fn without_a_display_the_editor_says_so_and_points_to_run() {
         .output()
         .expect("run voxflow open");
     assert_eq!(out.status.code(), Some(1));
+}
+
+#[test]
+fn a_placeholder_node_survives_open_edit_undo_and_save_byte_for_byte() {
+    let dir = temp_dir("gui-placeholder");
+    let path = dir.join("future.ron");
+    let text = "Project(\n    format_version: 1,\n    nodes: [\n        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, pos: (0, 0),\n             params: (dims: (6, 6, 6))),\n        Node(id: 2, name: \"future\", type_id: \"filter.from_the_future\", type_version: 7, pos: (200, 0),\n             params: (knob: 11, list: [1, 2,   3], nested: Some((a: \"x\")))),\n    ],\n    links: [\n        Link(from: (1, \"field\"), to: (2, \"input\")),\n    ],\n)\n";
+    std::fs::write(&path, text).unwrap();
+    // The file as this voxflow writes it (canonical layout), to compare the editor's save with.
+    let canonical = voxflow::project::to_string(
+        &voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}")),
+    );
+    assert!(canonical.contains("(knob: 11, list: [1, 2,   3], nested: Some((a: \"x\")))"));
+    let Some(mut h) = harness("placeholder", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    let msg = h.state().message.clone().unwrap();
+    assert!(msg.text.contains("warning"), "{}", msg.text);
+    // Its pins come from its links; selecting it says what it is.
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    h.get_by_label_contains("Unknown module type");
+    // Delete it and undo: it comes back as it was.
+    h.key_press(egui::Key::Delete);
+    h.step();
+    assert!(h.state().doc.net.node(2).is_none());
+    assert_eq!(h.state().doc.net.links().count(), 0);
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.step();
+    let out = dir.join("saved.ron");
+    assert!(h.state_mut().save_as(&out));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), canonical);
+}
+
+#[test]
+fn a_changed_input_file_is_offered_for_reload() {
+    let dir = temp_dir("gui-changed");
+    let vol = dir.join("vol.nrrd");
+    let nrrd = |v: f32| {
+        let mut b =
+            b"NRRD0004\ntype: float\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nendian: little\n\n"
+                .to_vec();
+        for i in 0..64 {
+            b.extend_from_slice(&(v + i as f32).to_le_bytes());
+        }
+        std::fs::write(&vol, b).unwrap();
+    };
+    nrrd(0.0);
+    let path = dir.join("load.ron");
+    std::fs::write(
+        &path,
+        "Project(format_version: 1, nodes: [\n Node(id: 1, name: \"load\", type_id: \"io.load\", type_version: 1, pos: (0, 0), params: (path: \"vol.nrrd\")),\n Node(id: 2, name: \"colors\", type_id: \"color.colormap\", type_version: 1, pos: (0, 100), params: ()),\n Node(id: 3, name: \"axial\", type_id: \"slice.ortho\", type_version: 1, pos: (200, 0), params: ()),\n Node(id: 4, name: \"view\", type_id: \"view.viewer\", type_version: 1, pos: (400, 0), params: (size: (128, 128))),\n], links: [\n Link(from: (1, \"field\"), to: (2, \"field\")),\n Link(from: (1, \"field\"), to: (3, \"field\")),\n Link(from: (2, \"colormap\"), to: (3, \"colormap\")),\n Link(from: (3, \"slice\"), to: (4, \"scene\")),\n])\n",
+    )
+    .unwrap();
+    let Some(mut h) = harness("changed", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(h.state().status(3), Some(voxflow::graph::NodeStatus::Ready));
+    let runs = h.state().outcome.as_ref().unwrap().stats[&1].runs;
+    std::thread::sleep(Duration::from_millis(20));
+    nrrd(100.0);
+    // The worker notices within a few seconds (it polls file metadata when idle).
+    let t0 = Instant::now();
+    while h.state().worker.stale.is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "change not noticed");
+        std::thread::sleep(Duration::from_millis(50));
+        h.step();
+    }
+    h.step();
+    h.get_by_label_contains("Files changed on disk");
+    click(&mut h, "Reload");
+    settle(&mut h);
+    let app = h.state();
+    assert_eq!(
+        app.outcome.as_ref().unwrap().stats[&1].runs,
+        runs + 1,
+        "re-read"
+    );
+    assert!(app.worker.stale.is_empty());
+    let hist = app.outcome.as_ref().unwrap().colormaps[&2]
+        .1
+        .clone()
+        .unwrap();
+    assert_eq!(hist.min, 100.0, "the new values are in use");
 }

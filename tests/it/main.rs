@@ -3,9 +3,11 @@
 
 mod cli;
 mod common;
+mod editing;
 mod evaluator;
 #[cfg(feature = "gui")]
 mod gui;
 mod projects;
 mod shaders;
+mod slicing;
 mod stress;
