@@ -16,6 +16,8 @@ shot() { # name, wait seconds, args...
   XDG_CONFIG_HOME=$(mktemp -d) DISPLAY=$DISP "$BIN" "$@" >/dev/null 2>&1 &
   local app=$!
   sleep "$wait"
+  # Park the pointer in a corner so no hover tooltip covers the view.
+  command -v xdotool >/dev/null && DISPLAY=$DISP xdotool mousemove 1 1 && sleep 1
   DISPLAY=$DISP import -window root "/tmp/voxflow-shot-$name.png"
   kill $app 2>/dev/null || true
   wait $app 2>/dev/null || true
