@@ -553,11 +553,11 @@ impl EditorApp {
         if self.clipboard.is_empty() {
             return;
         }
-        let mut next = self.doc.net.next_id();
+        let first = self.doc.net.next_id();
         let mut map = BTreeMap::new();
         let mut edits = vec![];
         let mut taken: BTreeSet<String> = self.doc.net.nodes().map(|n| n.name.clone()).collect();
-        for (snap, _) in &self.clipboard {
+        for (next, (snap, _)) in (first..).zip(&self.clipboard) {
             map.insert(snap.id, next);
             let mut name = format!("{} copy", snap.name);
             let mut k = 2;
@@ -572,7 +572,6 @@ impl EditorApp {
                 pos: [snap.pos[0] + 40.0, snap.pos[1] + 40.0],
                 ..snap.clone()
             }));
-            next += 1;
         }
         for (_, links) in &self.clipboard {
             for l in links {

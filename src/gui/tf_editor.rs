@@ -42,8 +42,8 @@ fn lerp_point(points: &[ControlPoint], x: f64) -> ControlPoint {
             } else {
                 0.0
             };
-            for c in 0..3 {
-                rgb[c] = a.rgb[c] + (b.rgb[c] - a.rgb[c]) * t;
+            for ((c, ca), cb) in rgb.iter_mut().zip(a.rgb).zip(b.rgb) {
+                *c = ca + (cb - ca) * t;
             }
             opacity = a.opacity + (b.opacity - a.opacity) * t;
         }

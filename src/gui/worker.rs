@@ -66,6 +66,9 @@ impl Histogram {
     }
 }
 
+/// A colour map's output and the histogram of its input field.
+pub type ColormapView = (Option<Arc<TransferFunction>>, Option<Arc<Histogram>>);
+
 /// What the worker sends back after an evaluation.
 pub struct Outcome {
     pub generation: u64,
@@ -74,7 +77,7 @@ pub struct Outcome {
     /// Per viewer: the renderables on its scene input, in link order.
     pub scenes: BTreeMap<NodeId, Vec<Arc<Renderable>>>,
     /// Per colour map: its output and the histogram of its input field.
-    pub colormaps: BTreeMap<NodeId, (Option<Arc<TransferFunction>>, Option<Arc<Histogram>>)>,
+    pub colormaps: BTreeMap<NodeId, ColormapView>,
     pub ms: f64,
 }
 

@@ -635,3 +635,56 @@ fn a_changed_input_file_is_offered_for_reload() {
         .unwrap();
     assert_eq!(hist.min, 100.0, "the new values are in use");
 }
+
+#[test]
+fn an_invalid_value_shows_its_error_and_is_not_applied() {
+    let Some(mut h) = harness("invalid", None) else {
+        return;
+    };
+    settle(&mut h);
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    click_combo(&mut h, "FromData");
+    click(&mut h, "Fixed");
+    let range = |h: &Harness<'_, EditorApp>| {
+        let j = h.state().doc.net.node(2).unwrap().params.to_json();
+        let a = j["range"]["Fixed"]
+            .as_array()
+            .cloned()
+            .expect("Fixed range");
+        (a[0].as_f64().unwrap(), a[1].as_f64().unwrap())
+    };
+    assert_eq!(range(&h), (0.0, 1.0));
+    // Drag the minimum far past the maximum.
+    let label = h.get_by_label("Range").rect();
+    let min = h
+        .get_all_by_role(Role::SpinButton)
+        .map(|n| n.rect())
+        .filter(|r| (r.center().y - label.center().y).abs() < 8.0)
+        .min_by(|a, b| a.left().total_cmp(&b.left()))
+        .expect("the min input");
+    h.drag_at(min.center());
+    h.step();
+    for i in 1..=30 {
+        h.hover_at(min.center() + egui::vec2(i as f32 * 8.0, 0.0));
+        h.step();
+    }
+    h.drop_at(min.center() + egui::vec2(240.0, 0.0));
+    h.step();
+    let (lo, hi) = range(&h);
+    assert!(
+        lo <= hi && hi == 1.0,
+        "only valid values were applied: ({lo}, {hi})"
+    );
+    let msg = h.state().message.clone().unwrap();
+    assert!(
+        msg.error && msg.text.contains("not applied"),
+        "{}",
+        msg.text
+    );
+    assert!(
+        h.get_all_by_label_contains("min ≤ max").count() >= 1,
+        "the error is shown"
+    );
+}
