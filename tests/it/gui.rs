@@ -688,3 +688,36 @@ fn an_invalid_value_shows_its_error_and_is_not_applied() {
         "the error is shown"
     );
 }
+
+#[test]
+fn copy_paste_and_the_unsaved_changes_prompt() {
+    let Some(mut h) = harness("prompt", None) else {
+        return;
+    };
+    settle(&mut h);
+    let n0 = h.state().doc.net.nodes().count();
+    // Copy the axial slice and paste it: a new node with a new id, one undo step.
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::C);
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::V);
+    h.step();
+    let app = h.state();
+    assert_eq!(app.doc.net.nodes().count(), n0 + 1);
+    let copy = app.doc.net.node_by_name("axial copy").expect("the pasted node");
+    assert_eq!(copy.type_id, "slice.ortho");
+    assert!(app.doc.is_dirty());
+    h.get_by_label_contains("•");
+    // New asks first; Cancel keeps the work, Discard drops it.
+    click(&mut h, "File");
+    click(&mut h, "New");
+    h.get_by_label("Unsaved changes");
+    click(&mut h, "Cancel");
+    assert_eq!(h.state().doc.net.nodes().count(), n0 + 1);
+    click(&mut h, "File");
+    click(&mut h, "New");
+    click(&mut h, "Discard");
+    assert_eq!(h.state().doc.net.nodes().count(), 0);
+    assert!(!h.state().doc.is_dirty());
+}
