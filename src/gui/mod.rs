@@ -941,6 +941,13 @@ impl EditorApp {
                 }
             } else if let Some(o) = &self.outcome {
                 ui.weak(format!("evaluated in {:.1} ms", o.ms));
+                let cancelled = o
+                    .statuses
+                    .values()
+                    .any(|s| *s == NodeStatus::Failed("cancelled".into()));
+                if cancelled && ui.button("Run again").clicked() {
+                    self.last_key = None;
+                }
             }
             ui.separator();
             if let Some(m) = &self.message {

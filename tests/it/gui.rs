@@ -705,7 +705,11 @@ fn copy_paste_and_the_unsaved_changes_prompt() {
     h.step();
     let app = h.state();
     assert_eq!(app.doc.net.nodes().count(), n0 + 1);
-    let copy = app.doc.net.node_by_name("axial copy").expect("the pasted node");
+    let copy = app
+        .doc
+        .net
+        .node_by_name("axial copy")
+        .expect("the pasted node");
     assert_eq!(copy.type_id, "slice.ortho");
     assert!(app.doc.is_dirty());
     h.get_by_label_contains("•");
@@ -720,4 +724,63 @@ fn copy_paste_and_the_unsaved_changes_prompt() {
     click(&mut h, "Discard");
     assert_eq!(h.state().doc.net.nodes().count(), 0);
     assert!(!h.state().doc.is_dirty());
+}
+
+#[test]
+fn a_long_isosurface_shows_progress_and_can_be_cancelled() {
+    let Some(mut h) = harness("cancel", None) else {
+        return;
+    };
+    settle(&mut h);
+    click(&mut h, "File");
+    click(&mut h, "New");
+    click(&mut h, "Analytic field");
+    {
+        let app = h.state_mut();
+        let m = app.registry().get("source.analytic").unwrap().clone();
+        let p = voxflow::gui::inspector::with_value(
+            m.as_ref(),
+            app.doc.net.node(1).unwrap().params.as_ref(),
+            "dims",
+            serde_json::json!([320, 320, 320]),
+        )
+        .unwrap();
+        assert!(app.set_params(1, p, None));
+    }
+    click(&mut h, "Isosurface");
+    click(&mut h, "Viewer");
+    // Wait until the isosurface reports progress, then cancel from the status bar.
+    let t0 = Instant::now();
+    loop {
+        h.step();
+        let p = h
+            .state()
+            .worker
+            .progress
+            .lock()
+            .unwrap()
+            .nodes
+            .get(&2)
+            .copied();
+        if p.is_some() {
+            break;
+        }
+        assert!(
+            h.state().worker.busy() || h.state().outcome.is_none(),
+            "finished before it could be cancelled"
+        );
+        assert!(t0.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    h.get_by_label("evaluating…");
+    click(&mut h, "Cancel");
+    settle(&mut h);
+    assert_eq!(
+        h.state().status(2),
+        Some(voxflow::graph::NodeStatus::Failed("cancelled".into()))
+    );
+    // It can be run again from the status bar.
+    click(&mut h, "Run again");
+    settle(&mut h);
+    assert_eq!(h.state().status(2), Some(voxflow::graph::NodeStatus::Ready));
 }
