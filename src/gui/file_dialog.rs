@@ -181,8 +181,9 @@ impl FileDialog {
             self.refresh();
         }
         ui.horizontal(|ui| {
-            ui.label("Name");
-            ui.add(egui::TextEdit::singleline(&mut self.name).desired_width(300.0));
+            let l = ui.label("Name");
+            ui.add(egui::TextEdit::singleline(&mut self.name).desired_width(300.0))
+                .labelled_by(l.id);
         });
         ui.horizontal(|ui| {
             let ok = if self.save { "Save" } else { "Open" };

@@ -784,3 +784,33 @@ fn a_long_isosurface_shows_progress_and_can_be_cancelled() {
     settle(&mut h);
     assert_eq!(h.state().status(2), Some(voxflow::graph::NodeStatus::Ready));
 }
+
+#[test]
+fn save_as_and_open_through_the_in_app_file_dialog() {
+    let dir = temp_dir("gui-dialog");
+    let start = dir.join("start.ron");
+    std::fs::copy(repo().join("projects/quickstart.ron"), &start).unwrap();
+    let Some(mut h) = harness("dialog", Some(&start)) else {
+        return;
+    };
+    settle(&mut h);
+    click(&mut h, "File");
+    click(&mut h, "Save As…");
+    h.get_by_label("Save project as");
+    h.get_by_label("Name").focus();
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.get_by_label("Name").type_text("copy.ron");
+    h.step();
+    click(&mut h, "Save");
+    let saved = dir.join("copy.ron");
+    assert!(saved.is_file(), "saved through the dialog");
+    assert_eq!(h.state().doc.name, "copy.ron");
+    // Open: the folder lists project files; pick one and open it.
+    click(&mut h, "File");
+    click(&mut h, "Open…");
+    click(&mut h, "start.ron");
+    click(&mut h, "Open");
+    assert_eq!(h.state().doc.name, "start.ron");
+    assert!(h.state().load_error.is_none());
+}
