@@ -1,6 +1,6 @@
 // Lit triangle meshes (height fields, isosurfaces): Blinn–Phong with a headlight, optional
 // two-sided lighting, colour either solid or the per-vertex scalar through the colour map
-// looked up per fragment (post-classification).
+// looked up per fragment (post-classification). Lighting (`shade`) is in common.wgsl.
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
@@ -40,32 +40,11 @@ fn vs_main(in: VsIn) -> VsOut {
     return out;
 }
 
-fn normalize_value(v: f32) -> f32 {
-    // NaN maps to the bottom of the range, as on the CPU.
-    if (v != v) {
-        return 0.0;
-    }
-    if (u.range.y > 0.0) {
-        return clamp((v - u.range.x) * u.range.y, 0.0, 1.0);
-    }
-    return select(0.0, 1.0, v > u.range.z);
-}
-
-fn lut_lookup(t: f32) -> vec4<f32> {
-    let n = i32(textureDimensions(lut).x);
-    let pos = clamp(t, 0.0, 1.0) * f32(n - 1);
-    let i = min(i32(floor(pos)), n - 2);
-    let f = pos - f32(i);
-    let a = textureLoad(lut, vec2<i32>(i, 0), 0);
-    let b = textureLoad(lut, vec2<i32>(i + 1, 0), 0);
-    return mix(a, b, f);
-}
-
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     var base = u.color.rgb;
     if (u.color.w > 0.5) {
-        base = lut_lookup(normalize_value(in.scalar)).rgb;
+        base = lut_lookup(lut, normalize_value(in.scalar, u.range.xyz)).rgb;
     }
     // Face normal from screen-space derivatives (computed in uniform control flow), used
     // when the mesh has no vertex normals.
@@ -80,12 +59,6 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     if (u.eye.w < 0.5) {
         l = -u.view_dir.xyz;
     }
-    if (dot(n, l) < 0.0 && u.range.w > 0.5) {
-        n = -n;
-    }
-    let diffuse = max(dot(n, l), 0.0);
-    let h = l; // view and light directions coincide for a headlight
-    let spec = pow(max(dot(n, h), 0.0), 32.0);
-    let rgb = base * (0.25 + 0.65 * diffuse) + vec3<f32>(0.25 * spec);
-    return vec4<f32>(clamp(rgb, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    let rgb = shade(base, n, l, u.range.w > 0.5);
+    return vec4<f32>(rgb, 1.0);
 }

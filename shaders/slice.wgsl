@@ -4,7 +4,7 @@
 // (post-classification). Fragments outside the field's domain are discarded.
 //
 // VOXEL_TEXTURE is replaced by texture_3d<f32>, texture_3d<u32> or texture_3d<i32> to match
-// the field's stored type (see src/render/pipelines.rs).
+// the field's stored type; voxel fetch, trilinear and the LUT lookup are in common.wgsl.
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
@@ -45,52 +45,6 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> VsOut {
     return out;
 }
 
-fn voxel(i: vec3<i32>) -> f32 {
-    return f32(textureLoad(volume, i, 0).r);
-}
-
-fn trilinear(uvw: vec3<f32>) -> f32 {
-    let maxi = vec3<i32>(u.max_index.xyz);
-    let x = clamp(uvw, vec3<f32>(0.0), u.max_index.xyz);
-    let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
-    let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
-    let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
-    let c000 = voxel(b);
-    let c100 = voxel(b + vec3<i32>(s.x, 0, 0));
-    let c010 = voxel(b + vec3<i32>(0, s.y, 0));
-    let c110 = voxel(b + vec3<i32>(s.x, s.y, 0));
-    let c001 = voxel(b + vec3<i32>(0, 0, s.z));
-    let c101 = voxel(b + vec3<i32>(s.x, 0, s.z));
-    let c011 = voxel(b + vec3<i32>(0, s.y, s.z));
-    let c111 = voxel(b + s);
-    let c00 = mix(c000, c100, f.x);
-    let c10 = mix(c010, c110, f.x);
-    let c01 = mix(c001, c101, f.x);
-    let c11 = mix(c011, c111, f.x);
-    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
-}
-
-fn normalize_value(v: f32) -> f32 {
-    // NaN maps to the bottom of the range, as on the CPU.
-    if (v != v) {
-        return 0.0;
-    }
-    if (u.range.y > 0.0) {
-        return clamp((v - u.range.x) * u.range.y, 0.0, 1.0);
-    }
-    return select(0.0, 1.0, v > u.range.z);
-}
-
-fn lut_lookup(t: f32) -> vec4<f32> {
-    let n = i32(textureDimensions(lut).x);
-    let pos = clamp(t, 0.0, 1.0) * f32(n - 1);
-    let i = min(i32(floor(pos)), n - 2);
-    let f = pos - f32(i);
-    let a = textureLoad(lut, vec2<i32>(i, 0), 0);
-    let b = textureLoad(lut, vec2<i32>(i + 1, 0), 0);
-    return mix(a, b, f);
-}
-
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let d = in.world - u.origin.xyz;
@@ -100,10 +54,10 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     if (any(uvw < vec3<f32>(-eps)) || any(uvw > u.max_index.xyz + vec3<f32>(eps))) {
         discard;
     }
-    let v = trilinear(uvw);
+    let v = trilinear(volume, uvw, u.max_index.xyz);
     if (u.clip.y > 0.5 && v < u.clip.x) {
         discard;
     }
-    let c = lut_lookup(normalize_value(v));
+    let c = lut_lookup(lut, normalize_value(v, u.range.xyz));
     return vec4<f32>(c.rgb, 1.0);
 }

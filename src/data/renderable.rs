@@ -170,6 +170,39 @@ impl Default for VolumeStyle {
     }
 }
 
+impl VolumeStyle {
+    /// Checks every setting; the error names the offending field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 1e3) {
+            return Err(("step", format!("must be in (0, 1000] voxels, got {}", self.step)));
+        }
+        if !(self.early_termination > 0.0 && self.early_termination <= 1.0) {
+            return Err((
+                "early_termination",
+                format!("must be in (0, 1] (1 = off), got {}", self.early_termination),
+            ));
+        }
+        if let Sampling::Adaptive { tolerance } = self.sampling {
+            if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
+                return Err((
+                    "sampling",
+                    format!("Adaptive tolerance must be in (0, 1], got {tolerance}"),
+                ));
+            }
+        }
+        if ![8, 16, 32].contains(&self.blend_bits) {
+            return Err((
+                "blend_bits",
+                format!("must be 8, 16 or 32, got {}", self.blend_bits),
+            ));
+        }
+        if !self.iso_value.is_finite() {
+            return Err(("iso_value", "must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
 /// A field rendered by ray casting through its transfer function.
 #[derive(Clone, Debug)]
 pub struct VolumeRenderable {

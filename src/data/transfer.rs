@@ -90,6 +90,32 @@ impl TransferFunction {
         &self.lut
     }
 
+    /// A table of `n ≥ 2` entries evaluated exactly from the control points at
+    /// `i / (n − 1)`, read with the same linear interpolation as [`Self::lut`]. Volume
+    /// rendering uses 4096 entries so a sharp transfer function's error is not the table's.
+    pub fn bake(&self, n: usize) -> Vec<[f32; 4]> {
+        let n = n.max(2);
+        (0..n)
+            .map(|i| self.eval_points(i as f64 / (n - 1) as f64))
+            .collect()
+    }
+
+    /// Exact colour and opacity from the control points at normalised position `x ∈ [0, 1]`.
+    pub fn eval_normalized(&self, x: f64) -> [f32; 4] {
+        self.eval_points(x.clamp(0.0, 1.0))
+    }
+
+    /// The largest opacity over the normalised interval `[a, b]` (exact: opacity is
+    /// piecewise linear between control points, so its maximum is at an end or a point).
+    pub fn max_opacity_in(&self, a: f64, b: f64) -> f32 {
+        let (a, b) = (a.clamp(0.0, 1.0).min(b), b.clamp(0.0, 1.0).max(a));
+        let ends = self.eval_points(a)[3].max(self.eval_points(b)[3]);
+        self.points
+            .iter()
+            .filter(|p| p.x > a && p.x < b)
+            .fold(ends, |m, p| m.max(p.opacity))
+    }
+
     /// Exact evaluation of the control points at normalised position `x`.
     fn eval_points(&self, x: f64) -> [f32; 4] {
         let pts = &self.points;
@@ -242,6 +268,24 @@ mod tests {
         assert_eq!(tf.sample(-1e9), [0.0; 4]);
         assert_eq!(tf.sample(1e9), [1.0; 4]);
         assert_eq!(tf.sample(f64::NAN), [0.0; 4]);
+    }
+
+    #[test]
+    fn bake_and_max_opacity_follow_the_points() {
+        let pts = vec![
+            ControlPoint { x: 0.0, rgb: [0.0; 3], opacity: 0.0 },
+            ControlPoint { x: 0.5, rgb: [1.0; 3], opacity: 0.8 },
+            ControlPoint { x: 0.5, rgb: [1.0; 3], opacity: 0.0 },
+            ControlPoint { x: 1.0, rgb: [1.0; 3], opacity: 0.0 },
+        ];
+        let tf = TransferFunction::new((0.0, 1.0), pts, 1.0).unwrap();
+        let t = tf.bake(4097);
+        assert_eq!(t.len(), 4097);
+        assert!((t[1024][3] - 0.4).abs() < 1e-6);
+        assert!((tf.max_opacity_in(0.1, 0.9) - 0.8).abs() < 1e-6);
+        assert!((tf.max_opacity_in(0.0, 0.25) - 0.4).abs() < 1e-6);
+        assert_eq!(tf.max_opacity_in(0.6, 1.0), 0.0);
+        assert_eq!(tf.max_opacity_in(0.7, 0.7), 0.0);
     }
 
     #[test]

@@ -15,6 +15,14 @@ pub struct GpuStats {
     pub lut_uploads: AtomicU64,
     pub mesh_uploads: AtomicU64,
     pub frames: AtomicU64,
+    /// High-resolution (4096-entry) transfer-function tables of the raycaster.
+    pub volume_tf_uploads: AtomicU64,
+    /// Pre-integration tables, one per (transfer function, step).
+    pub preint_uploads: AtomicU64,
+    /// Min–max block grids, one per field.
+    pub minmax_builds: AtomicU64,
+    /// Classified skip grids, one per (field, transfer function).
+    pub skip_uploads: AtomicU64,
 }
 
 /// Snapshot of [`GpuStats`].
@@ -24,6 +32,10 @@ pub struct GpuCounts {
     pub lut_uploads: u64,
     pub mesh_uploads: u64,
     pub frames: u64,
+    pub volume_tf_uploads: u64,
+    pub preint_uploads: u64,
+    pub minmax_builds: u64,
+    pub skip_uploads: u64,
 }
 
 /// A field uploaded as a 3D texture in its stored type.
@@ -35,6 +47,12 @@ pub struct VolumeTexture {
 
 /// A transfer function's LUT as a 256×1 RGBA32F texture.
 pub struct LutTexture {
+    pub view: wgpu::TextureView,
+}
+
+/// A small table or grid texture derived from data (transfer-function tables, skip grids).
+pub struct TableTexture {
+    pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
 }
 
@@ -89,6 +107,15 @@ pub struct RenderContext {
     volumes: Mutex<IdentityCache<ScalarField, VolumeTexture>>,
     luts: Mutex<IdentityCache<TransferFunction, LutTexture>>,
     meshes: Mutex<IdentityCache<Mesh, MeshBuffers>>,
+    volume_tfs: Mutex<IdentityCache<TransferFunction, TableTexture>>,
+    minmax: Mutex<IdentityCache<ScalarField, super::skipping::MinMaxGrid>>,
+    #[allow(clippy::type_complexity)]
+    preints: Mutex<HashMap<(usize, u64), (Weak<TransferFunction>, Arc<TableTexture>)>>,
+    #[allow(clippy::type_complexity)]
+    skips: Mutex<
+        HashMap<(usize, usize), (Weak<ScalarField>, Weak<TransferFunction>, Arc<TableTexture>)>,
+    >,
+    dummies: Mutex<Option<Arc<(TableTexture, TableTexture)>>>,
     pub(crate) pipelines: super::pipelines::Pipelines,
 }
 
@@ -156,6 +183,11 @@ impl RenderContext {
             volumes: Mutex::default(),
             luts: Mutex::default(),
             meshes: Mutex::default(),
+            volume_tfs: Mutex::default(),
+            minmax: Mutex::default(),
+            preints: Mutex::default(),
+            skips: Mutex::default(),
+            dummies: Mutex::default(),
         }
     }
 
@@ -195,6 +227,10 @@ impl RenderContext {
             lut_uploads: s.lut_uploads.load(Ordering::Relaxed),
             mesh_uploads: s.mesh_uploads.load(Ordering::Relaxed),
             frames: s.frames.load(Ordering::Relaxed),
+            volume_tf_uploads: s.volume_tf_uploads.load(Ordering::Relaxed),
+            preint_uploads: s.preint_uploads.load(Ordering::Relaxed),
+            minmax_builds: s.minmax_builds.load(Ordering::Relaxed),
+            skip_uploads: s.skip_uploads.load(Ordering::Relaxed),
         }
     }
 
@@ -363,4 +399,176 @@ impl RenderContext {
             })
         })
     }
+
+    /// Uploads a small table: `width × height` RGBA32F, or `dims` R8Uint in 3D.
+    fn table_texture(
+        &self,
+        label: &str,
+        size: wgpu::Extent3d,
+        dimension: wgpu::TextureDimension,
+        format: wgpu::TextureFormat,
+        bytes: &[u8],
+        texel: u32,
+    ) -> TableTexture {
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        self.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytes,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(size.width * texel),
+                rows_per_image: Some(size.height),
+            },
+            size,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        TableTexture { texture, view }
+    }
+
+    fn rgba_table(&self, label: &str, data: &[[f32; 4]], width: u32, height: u32) -> TableTexture {
+        self.table_texture(
+            label,
+            wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            wgpu::TextureDimension::D2,
+            wgpu::TextureFormat::Rgba32Float,
+            bytemuck::cast_slice(data),
+            16,
+        )
+    }
+
+    /// The raycaster's transfer-function table ([`VOLUME_TF_SIZE`] entries baked from the
+    /// exact control points), uploaded once per transfer function.
+    pub fn volume_tf_texture(
+        &self,
+        tf: &Arc<TransferFunction>,
+    ) -> Result<Arc<TableTexture>, String> {
+        lock(&self.volume_tfs).get_or_try(tf, || {
+            let t = tf.bake(VOLUME_TF_SIZE);
+            self.stats.volume_tf_uploads.fetch_add(1, Ordering::Relaxed);
+            Ok(self.rgba_table("volume tf", &t, t.len() as u32, 1))
+        })
+    }
+
+    /// The pre-integration table for segments of world length `delta`, built once per
+    /// (transfer function, step).
+    pub fn preint_texture(
+        &self,
+        tf: &Arc<TransferFunction>,
+        delta: f64,
+    ) -> Result<Arc<TableTexture>, String> {
+        let mut map = lock(&self.preints);
+        map.retain(|_, (w, _)| w.strong_count() > 0);
+        let key = (Arc::as_ptr(tf) as *const u8 as usize, delta.to_bits());
+        if let Some((w, t)) = map.get(&key) {
+            if w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, tf)) {
+                return Ok(t.clone());
+            }
+        }
+        let n = super::preintegrate::PREINT_SIZE;
+        let table = super::preintegrate::preintegrate(tf, n, delta);
+        let t = Arc::new(self.rgba_table("preint", &table, n as u32, n as u32));
+        self.stats.preint_uploads.fetch_add(1, Ordering::Relaxed);
+        map.insert(key, (Arc::downgrade(tf), t.clone()));
+        Ok(t)
+    }
+
+    /// The field's min–max block grid, built once per field.
+    pub fn min_max_grid(
+        &self,
+        field: &Arc<ScalarField>,
+    ) -> Result<Arc<super::skipping::MinMaxGrid>, String> {
+        lock(&self.minmax).get_or_try(field, || {
+            self.stats.minmax_builds.fetch_add(1, Ordering::Relaxed);
+            Ok(super::skipping::min_max_grid(field))
+        })
+    }
+
+    /// The skip grid (1 = block fully transparent) of a field under a transfer function,
+    /// uploaded once per (field, transfer function); never rebuilt on a camera move.
+    pub fn skip_texture(
+        &self,
+        field: &Arc<ScalarField>,
+        tf: &Arc<TransferFunction>,
+    ) -> Result<Arc<TableTexture>, String> {
+        let grid = self.min_max_grid(field)?;
+        let mut map = lock(&self.skips);
+        map.retain(|_, (f, t, _)| f.strong_count() > 0 && t.strong_count() > 0);
+        let key = (
+            Arc::as_ptr(field) as *const u8 as usize,
+            Arc::as_ptr(tf) as *const u8 as usize,
+        );
+        if let Some((f, t, tex)) = map.get(&key) {
+            let same_f = f.upgrade().is_some_and(|v| Arc::ptr_eq(&v, field));
+            let same_t = t.upgrade().is_some_and(|v| Arc::ptr_eq(&v, tf));
+            if same_f && same_t {
+                return Ok(tex.clone());
+            }
+        }
+        let cls = super::skipping::classify(&grid, tf);
+        let b = grid.blocks;
+        let tex = Arc::new(self.table_texture(
+            "skip grid",
+            wgpu::Extent3d {
+                width: b[0] as u32,
+                height: b[1] as u32,
+                depth_or_array_layers: b[2] as u32,
+            },
+            wgpu::TextureDimension::D3,
+            wgpu::TextureFormat::R8Uint,
+            &cls,
+            1,
+        ));
+        self.stats.skip_uploads.fetch_add(1, Ordering::Relaxed);
+        map.insert(
+            key,
+            (Arc::downgrade(field), Arc::downgrade(tf), tex.clone()),
+        );
+        Ok(tex)
+    }
+
+    /// 2×2 RGBA32F and 1³ R8Uint stand-ins bound when a volume uses no pre-integration
+    /// table or skip grid.
+    pub(crate) fn dummy_tables(&self) -> Arc<(TableTexture, TableTexture)> {
+        let mut d = lock(&self.dummies);
+        if let Some(t) = d.as_ref() {
+            return t.clone();
+        }
+        let rgba = self.rgba_table("dummy table", &[[0.0; 4]; 4], 2, 2);
+        let grid = self.table_texture(
+            "dummy grid",
+            wgpu::Extent3d {
+                width: 1,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+            wgpu::TextureDimension::D3,
+            wgpu::TextureFormat::R8Uint,
+            &[0],
+            1,
+        );
+        let t = Arc::new((rgba, grid));
+        *d = Some(t.clone());
+        t
+    }
 }
+
+/// Entries of the raycaster's transfer-function table.
+pub const VOLUME_TF_SIZE: usize = 4096;

@@ -8,27 +8,64 @@ use crate::data::VoxelType;
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
+pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
 pub const SLICE_WGSL: &str = include_str!("../../shaders/slice.wgsl");
 pub const MESH_WGSL: &str = include_str!("../../shaders/mesh.wgsl");
+pub const VOLUME_WGSL: &str = include_str!("../../shaders/volume.wgsl");
 
-/// The slice shader's source for a stored voxel type.
-pub fn slice_source(vt: VoxelType) -> String {
-    let tex = match vt {
+fn voxel_texture(vt: VoxelType) -> &'static str {
+    match vt {
         VoxelType::U8 | VoxelType::U16 => "texture_3d<u32>",
         VoxelType::I16 => "texture_3d<i32>",
         VoxelType::F32 => "texture_3d<f32>",
+    }
+}
+
+/// `common.wgsl` joined in front of a pipeline's own source, for a stored voxel type.
+fn with_common(source: &str, vt: VoxelType) -> String {
+    format!("{COMMON_WGSL}\n{source}").replace("VOXEL_TEXTURE", voxel_texture(vt))
+}
+
+/// The slice shader's source for a stored voxel type.
+pub fn slice_source(vt: VoxelType) -> String {
+    with_common(SLICE_WGSL, vt)
+}
+
+/// The mesh shader's source (the shared voxel functions are compiled but unused).
+pub fn mesh_source() -> String {
+    with_common(MESH_WGSL, VoxelType::F32)
+}
+
+/// The raycaster's source for a stored voxel type; `counting` adds a second target holding
+/// the samples each ray took.
+pub fn volume_source(vt: VoxelType, counting: bool) -> String {
+    let (field, write) = if counting {
+        ("@location(1) count: u32,", "out.count = res.samples;")
+    } else {
+        ("", "")
     };
-    SLICE_WGSL.replace("VOXEL_TEXTURE", tex)
+    with_common(VOLUME_WGSL, vt)
+        .replace("COUNT_FIELD", field)
+        .replace("COUNT_WRITE", write)
 }
 
 /// Every WGSL source the renderers compile (for the naga validation test).
 pub fn all_sources() -> Vec<(String, String)> {
-    let mut v = vec![("mesh.wgsl".to_string(), MESH_WGSL.to_string())];
+    let mut v = vec![("mesh.wgsl".to_string(), mesh_source())];
     for vt in [VoxelType::U8, VoxelType::I16, VoxelType::F32] {
         v.push((format!("slice.wgsl[{}]", vt.name()), slice_source(vt)));
+        for counting in [false, true] {
+            v.push((
+                format!("volume.wgsl[{}, counting {counting}]", vt.name()),
+                volume_source(vt, counting),
+            ));
+        }
     }
     v
 }
+
+/// Format of the per-pixel sample-count target of a counting raycast pass.
+pub const COUNT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
 
 pub struct Pipeline {
     pub layout: wgpu::BindGroupLayout,
@@ -39,6 +76,15 @@ pub struct Pipeline {
 pub struct Pipelines {
     slice: [OnceLock<Pipeline>; 3],
     mesh: OnceLock<Pipeline>,
+    volume: [OnceLock<Pipeline>; 6],
+}
+
+fn voxel_slot(vt: VoxelType) -> (usize, wgpu::TextureSampleType) {
+    match vt {
+        VoxelType::U8 | VoxelType::U16 => (0, wgpu::TextureSampleType::Uint),
+        VoxelType::I16 => (1, wgpu::TextureSampleType::Sint),
+        VoxelType::F32 => (2, wgpu::TextureSampleType::Float { filterable: false }),
+    }
 }
 
 fn depth_state(write: bool) -> wgpu::DepthStencilState {
@@ -138,11 +184,7 @@ fn build(
 
 impl Pipelines {
     pub fn slice(&self, device: &wgpu::Device, vt: VoxelType) -> &Pipeline {
-        let (slot, sample) = match vt {
-            VoxelType::U8 | VoxelType::U16 => (0, wgpu::TextureSampleType::Uint),
-            VoxelType::I16 => (1, wgpu::TextureSampleType::Sint),
-            VoxelType::F32 => (2, wgpu::TextureSampleType::Float { filterable: false }),
-        };
+        let (slot, sample) = voxel_slot(vt);
         self.slice[slot].get_or_init(|| {
             build(
                 device,
@@ -168,7 +210,7 @@ impl Pipelines {
             build(
                 device,
                 "mesh",
-                MESH_WGSL,
+                &mesh_source(),
                 &[
                     uniform_entry(0),
                     texture_entry(1, LUT_SAMPLE, wgpu::TextureViewDimension::D2),
@@ -180,6 +222,89 @@ impl Pipelines {
                 })],
                 wgpu::PrimitiveTopology::TriangleList,
             )
+        })
+    }
+
+    /// Raycast pipeline: a fullscreen triangle, no depth attachment (the opaque depth is a
+    /// texture), premultiplied "under" blending onto the opaque colour.
+    pub fn volume(&self, device: &wgpu::Device, vt: VoxelType, counting: bool) -> &Pipeline {
+        let (slot, sample) = voxel_slot(vt);
+        self.volume[slot * 2 + usize::from(counting)].get_or_init(|| {
+            let source = volume_source(vt, counting);
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("volume"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            let float = wgpu::TextureSampleType::Float { filterable: false };
+            let mut uniform = uniform_entry(0);
+            uniform.visibility = wgpu::ShaderStages::FRAGMENT;
+            let entries = [
+                uniform,
+                texture_entry(1, sample, wgpu::TextureViewDimension::D3),
+                texture_entry(2, float, wgpu::TextureViewDimension::D2),
+                texture_entry(
+                    3,
+                    wgpu::TextureSampleType::Depth,
+                    wgpu::TextureViewDimension::D2,
+                ),
+                texture_entry(4, float, wgpu::TextureViewDimension::D2),
+                texture_entry(
+                    5,
+                    wgpu::TextureSampleType::Uint,
+                    wgpu::TextureViewDimension::D3,
+                ),
+            ];
+            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("volume"),
+                entries: &entries,
+            });
+            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("volume"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let under = wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            };
+            let mut targets = vec![Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: Some(wgpu::BlendState {
+                    color: under,
+                    alpha: under,
+                }),
+                write_mask: wgpu::ColorWrites::ALL,
+            })];
+            if counting {
+                targets.push(Some(wgpu::ColorTargetState {
+                    format: COUNT_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                }));
+            }
+            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("volume"),
+                layout: Some(&pl),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+            Pipeline { layout, pipeline }
         })
     }
 }

@@ -1,5 +1,7 @@
 //! Composes a scene offscreen and reads it back: opaque pass (slices, surfaces) into colour +
-//! depth. The same code serves the GUI and headless runs.
+//! depth, then one raycast pass per volume (far to near) that reads that depth as a texture
+//! and blends front to back over the colour (see `volume.rs`). The same code serves the GUI
+//! and headless runs.
 
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, OnceLock};
@@ -9,7 +11,7 @@ use wgpu::util::DeviceExt;
 
 use super::camera::{mat4_f32, Camera, CameraParams, Projection};
 use super::context::RenderContext;
-use super::pipelines::{COLOR_FORMAT, DEPTH_FORMAT};
+use super::pipelines::{COLOR_FORMAT, COUNT_FORMAT, DEPTH_FORMAT};
 use crate::data::{
     ControlPoint, Image, Renderable, SliceRenderable, SurfaceColoring, SurfaceRenderable,
     TransferFunction,
@@ -119,7 +121,7 @@ pub fn render_scene_texture(
     background: [f32; 3],
 ) -> Result<wgpu::Texture, String> {
     ctx.guarded("rendering", || {
-        let (enc, color) = encode_scene(ctx, items, camera, width, height, background)?;
+        let (enc, color, _) = encode_scene(ctx, items, camera, width, height, background, false)?;
         ctx.queue.submit([enc.finish()]);
         ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
         Ok(color)
@@ -134,13 +136,44 @@ fn render_scene_unguarded(
     height: u32,
     background: [f32; 3],
 ) -> Result<Image, String> {
-    let (enc, color) = encode_scene(ctx, items, camera, width, height, background)?;
+    let (enc, color, _) = encode_scene(ctx, items, camera, width, height, background, false)?;
     let image = read_back(ctx, enc, &color, width, height)?;
     ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
     Ok(image)
 }
 
-/// Records the scene's passes into a new colour target; the caller submits.
+/// As [`render_scene`], and also the number of field samples (trilinear reconstructions or
+/// classified voxel stencils) the raycaster took over all pixels, read from a second
+/// render target each ray writes its count into (no atomics, works on every backend).
+pub fn render_scene_counted(
+    ctx: &RenderContext,
+    items: &[Arc<Renderable>],
+    camera: &CameraParams,
+    width: u32,
+    height: u32,
+    background: [f32; 3],
+) -> Result<(Image, u64), String> {
+    ctx.guarded("rendering", || {
+        let (enc, color, counts) =
+            encode_scene(ctx, items, camera, width, height, background, true)?;
+        let image = read_back(ctx, enc, &color, width, height)?;
+        let mut total = 0u64;
+        for c in &counts {
+            let enc = ctx.device.create_command_encoder(&Default::default());
+            let img = read_back(ctx, enc, c, width, height)?;
+            total += img
+                .pixels
+                .iter()
+                .map(|p| u32::from_le_bytes(*p) as u64)
+                .sum::<u64>();
+        }
+        ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
+        Ok((image, total))
+    })
+}
+
+/// Records the scene's passes into a new colour target; the caller submits. With `counting`,
+/// each raycast pass also writes its per-pixel sample counts into a texture of its own.
 fn encode_scene(
     ctx: &RenderContext,
     items: &[Arc<Renderable>],
@@ -148,7 +181,8 @@ fn encode_scene(
     width: u32,
     height: u32,
     background: [f32; 3],
-) -> Result<(wgpu::CommandEncoder, wgpu::Texture), String> {
+    counting: bool,
+) -> Result<(wgpu::CommandEncoder, wgpu::Texture, Vec<wgpu::Texture>), String> {
     let max = ctx.limits.max_texture_dimension_2d;
     if width == 0 || height == 0 || width > max || height > max {
         return Err(format!(
@@ -157,16 +191,6 @@ fn encode_scene(
     }
     let cam = camera.resolve(scene_bounds(items), width as f64 / height as f64);
     let device = &ctx.device;
-    let mut draws = Vec::with_capacity(items.len());
-    for item in items {
-        draws.push(match item.as_ref() {
-            Renderable::Slice(s) => prepare_slice(ctx, s, &cam)?,
-            Renderable::Surface(s) => prepare_surface(ctx, s, &cam)?,
-            // The raycast pass is being built (issue 7); until then a volume is refused.
-            Renderable::Volume(_) => return Err("volume rendering is not available yet".into()),
-        });
-    }
-
     let size = wgpu::Extent3d {
         width,
         height,
@@ -190,9 +214,31 @@ fn encode_scene(
             | wgpu::TextureUsages::COPY_SRC
             | wgpu::TextureUsages::TEXTURE_BINDING,
     );
-    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+    let depth = target(
+        DEPTH_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+    );
     let color_view = color.create_view(&Default::default());
     let depth_view = depth.create_view(&Default::default());
+    let mut draws = Vec::with_capacity(items.len());
+    let mut volumes = Vec::new();
+    for item in items {
+        match item.as_ref() {
+            Renderable::Slice(s) => draws.push(prepare_slice(ctx, s, &cam)?),
+            Renderable::Surface(s) => draws.push(prepare_surface(ctx, s, &cam)?),
+            Renderable::Volume(v) => volumes.push(super::volume::prepare_volume(
+                ctx,
+                v,
+                &cam,
+                (width, height),
+                &depth_view,
+                counting,
+            )?),
+        }
+    }
+    // Non-overlapping volumes composite correctly far to near; overlapping ones are drawn in
+    // the same order, one pass each (an approximation: see `Renderable::Volume`).
+    volumes.sort_by(|a, b| b.distance.total_cmp(&a.distance));
     let mut enc = device.create_command_encoder(&Default::default());
     {
         let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -243,7 +289,45 @@ fn encode_scene(
             }
         }
     }
-    Ok((enc, color))
+    let mut counts = Vec::new();
+    for v in &volumes {
+        let count = counting.then(|| target(COUNT_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC));
+        let count_view = count.as_ref().map(|c| c.create_view(&Default::default()));
+        let mut attachments = vec![Some(wgpu::RenderPassColorAttachment {
+            view: &color_view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Load,
+                store: wgpu::StoreOp::Store,
+            },
+        })];
+        if let Some(cv) = &count_view {
+            attachments.push(Some(wgpu::RenderPassColorAttachment {
+                view: cv,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            }));
+        }
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("raycast"),
+            color_attachments: &attachments,
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&ctx.pipelines.volume(device, v.vt, counting).pipeline);
+        pass.set_bind_group(0, &v.bind, &[]);
+        pass.draw(0..3, 0..1);
+        drop(pass);
+        counts.extend(count);
+    }
+    Ok((enc, color, counts))
 }
 
 fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Result<Draw, String> {

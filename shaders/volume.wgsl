@@ -1,0 +1,609 @@
+// GPU raycaster (one fullscreen pass per volume, after the opaque pass): each pixel's ray
+// runs from max(near plane, box entry) to min(box exit, opaque depth) through the field's
+// box in continuous voxel index space (voxel centres 0 … dims − 1; a one-voxel axis spans
+// ±½), and composites front to back in f32 over the opaque colour through the blend state
+// (src = (I, 1 − T), dst·(1 − src.a)), which is I + T·behind. The model of each mode is the
+// one documented on VolumeMode in src/data/renderable.rs:
+//   0 emission–absorption (thesis eq. 3.7; Max 1995), opacity per unit length corrected for
+//     the segment length; post-, pre-classified or pre-integrated (Engel et al. 2001);
+//     optional Blinn–Phong on the gradient; early ray termination; empty-space skipping on a
+//     transfer-function-classified min–max block grid (Krüger & Westermann 2003);
+//     adaptive step doubling on the classified integrand (thesis §3.4.3);
+//   1 MIP, 2 MinIP, 3 average: v over the segment, composited α(v)·c(v) + (1 − α(v))·behind;
+//   4 first-hit isosurface: bracketed between samples, refined by bisection, shaded opaque.
+// Voxel fetch, trilinear, LUT lookup and lighting come from common.wgsl.
+
+struct Uniforms {
+    inv_view_proj: mat4x4<f32>,
+    // xyz: eye; w: 1 for perspective.
+    eye: vec4<f32>,
+    // xyz: view direction (orthographic headlight).
+    view_dir: vec4<f32>,
+    // xyz: field origin; w: min spacing.
+    origin: vec4<f32>,
+    // World → continuous index: u = W·(p − origin), W = diag(1/spacing)·D⁻¹ given by rows.
+    w2i0: vec4<f32>,
+    w2i1: vec4<f32>,
+    w2i2: vec4<f32>,
+    // Rows of D⁻ᵀ: world gradient from the gradient along the grid axes.
+    g0: vec4<f32>,
+    g1: vec4<f32>,
+    g2: vec4<f32>,
+    // xyz: spacing; w: 1 / unit_length.
+    spacing: vec4<f32>,
+    // Box in index space; lo.w: block edge in voxels, hi.w: early termination threshold.
+    box_lo: vec4<f32>,
+    box_hi: vec4<f32>,
+    // xyz: dims − 1; w: iso value.
+    max_index: vec4<f32>,
+    // x: range min, y: 1 / (max − min) (0 if degenerate), z: range max, w: max − min.
+    range: vec4<f32>,
+    // x: world step, y: adaptive tolerance, z: viewport width, w: viewport height.
+    steps: vec4<f32>,
+    // x: mode, y: classification (0 post, 1 pre, 2 preint), z: flags (1 shading, 2 jitter,
+    // 4 skipping, 8 adaptive), w: blend bits.
+    mode: vec4<u32>,
+    // xyz: blocks per axis of the skip grid.
+    blocks: vec4<u32>,
+};
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+@group(0) @binding(1) var volume: VOXEL_TEXTURE;
+@group(0) @binding(2) var tf: texture_2d<f32>;
+@group(0) @binding(3) var depth: texture_depth_2d;
+@group(0) @binding(4) var preint: texture_2d<f32>;
+@group(0) @binding(5) var skip: texture_3d<u32>;
+
+const BIG: f32 = 3.0e38;
+const MAX_STEPS: u32 = 1048576u;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+};
+
+@vertex
+fn vs_main(@builtin(vertex_index) vi: u32) -> VsOut {
+    // One triangle covering the viewport.
+    let xy = vec2<f32>(f32((vi << 1u) & 2u), f32(vi & 2u)) * 2.0 - vec2<f32>(1.0);
+    var out: VsOut;
+    out.clip = vec4<f32>(xy, 0.0, 1.0);
+    return out;
+}
+
+struct FsOut {
+    @location(0) color: vec4<f32>,
+    COUNT_FIELD
+};
+
+struct Ray {
+    // World origin (on the near plane) and unit direction.
+    p0: vec3<f32>,
+    dir: vec3<f32>,
+    // The same ray in index space per world unit of t.
+    u0: vec3<f32>,
+    du: vec3<f32>,
+};
+
+fn unproject(ndc: vec2<f32>, z: f32) -> vec3<f32> {
+    let h = u.inv_view_proj * vec4<f32>(ndc, z, 1.0);
+    return h.xyz / h.w;
+}
+
+fn to_index(p: vec3<f32>) -> vec3<f32> {
+    let d = p - u.origin.xyz;
+    return vec3<f32>(dot(u.w2i0.xyz, d), dot(u.w2i1.xyz, d), dot(u.w2i2.xyz, d));
+}
+
+fn to_index_dir(d: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(dot(u.w2i0.xyz, d), dot(u.w2i1.xyz, d), dot(u.w2i2.xyz, d));
+}
+
+// Entry and exit t of the ray through the index-space box [lo, hi] (exit < entry: miss).
+fn slab(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
+    var t_in = -BIG;
+    var t_out = BIG;
+    for (var a = 0; a < 3; a++) {
+        let o = r.u0[a];
+        let d = r.du[a];
+        if (abs(d) < 1e-20) {
+            if (o < lo[a] || o > hi[a]) {
+                return vec2<f32>(BIG, -BIG);
+            }
+        } else {
+            let ta = (lo[a] - o) / d;
+            let tb = (hi[a] - o) / d;
+            t_in = max(t_in, min(ta, tb));
+            t_out = min(t_out, max(ta, tb));
+        }
+    }
+    return vec2<f32>(t_in, t_out);
+}
+
+fn sample_at(r: Ray, t: f32) -> f32 {
+    return trilinear(volume, r.u0 + t * r.du, u.max_index.xyz);
+}
+
+fn classify(v: f32) -> vec4<f32> {
+    return lut_lookup(tf, normalize_value(v, u.range.xyz));
+}
+
+// Pre-classification: classify the 8 voxels, then interpolate colour and opacity.
+fn classify_pre(uvw: vec3<f32>) -> vec4<f32> {
+    let max_index = u.max_index.xyz;
+    let maxi = vec3<i32>(max_index);
+    let x = clamp(uvw, vec3<f32>(0.0), max_index);
+    let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
+    let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
+    let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
+    let c000 = classify(voxel(volume, b));
+    let c100 = classify(voxel(volume, b + vec3<i32>(s.x, 0, 0)));
+    let c010 = classify(voxel(volume, b + vec3<i32>(0, s.y, 0)));
+    let c110 = classify(voxel(volume, b + vec3<i32>(s.x, s.y, 0)));
+    let c001 = classify(voxel(volume, b + vec3<i32>(0, 0, s.z)));
+    let c101 = classify(voxel(volume, b + vec3<i32>(s.x, 0, s.z)));
+    let c011 = classify(voxel(volume, b + vec3<i32>(0, s.y, s.z)));
+    let c111 = classify(voxel(volume, b + s));
+    let c00 = mix(c000, c100, f.x);
+    let c10 = mix(c010, c110, f.x);
+    let c01 = mix(c001, c101, f.x);
+    let c11 = mix(c011, c111, f.x);
+    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+}
+
+// Opacity of a segment of world length len for opacity a per unit length:
+// 1 − exp(−κ·len), κ = −ln(1 − a)/unit_length; a ≥ 1 is opaque at any length.
+fn seg_alpha(a: f32, len: f32) -> f32 {
+    if (a >= 1.0) {
+        return select(0.0, 1.0, len > 0.0);
+    }
+    if (a <= 0.0) {
+        return 0.0;
+    }
+    return 1.0 - exp2(log2(1.0 - a) * len * u.spacing.w);
+}
+
+// World gradient: central differences of the trilinear reconstruction at ±1 voxel along
+// each index axis (positions clamped to the domain, divided by their world distance),
+// mapped to world by D⁻ᵀ.
+fn gradient(uvw: vec3<f32>) -> vec3<f32> {
+    let mi = u.max_index.xyz;
+    var g = vec3<f32>(0.0);
+    for (var a = 0; a < 3; a++) {
+        var e = vec3<f32>(0.0);
+        e[a] = 1.0;
+        let lo = clamp(uvw - e, vec3<f32>(0.0), mi);
+        let hi = clamp(uvw + e, vec3<f32>(0.0), mi);
+        let dist = (hi[a] - lo[a]) * u.spacing[a];
+        if (dist > 0.0) {
+            g[a] = (trilinear(volume, hi, mi) - trilinear(volume, lo, mi)) / dist;
+        }
+    }
+    return vec3<f32>(dot(u.g0.xyz, g), dot(u.g1.xyz, g), dot(u.g2.xyz, g));
+}
+
+// Headlight shading of base at a world point; where |∇f|·min(spacing) < 1e-6 · (range span)
+// the gradient carries no direction and the colour stays unshaded.
+fn shade_at(base: vec3<f32>, uvw: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
+    let g = gradient(uvw);
+    let len = length(g);
+    if (!(len * u.origin.w >= 1e-6 * u.range.w) || len == 0.0) {
+        return base;
+    }
+    var l = normalize(u.eye.xyz - p);
+    if (u.eye.w < 0.5) {
+        l = -u.view_dir.xyz;
+    }
+    return shade(base, g / len, l, true);
+}
+
+// Emulated low-precision accumulator (thesis Fig. 3.13).
+fn quantise(x: vec4<f32>) -> vec4<f32> {
+    if (u.mode.w == 16u) {
+        return vec4<f32>(unpack2x16float(pack2x16float(x.xy)), unpack2x16float(pack2x16float(x.zw)));
+    }
+    if (u.mode.w == 8u) {
+        return round(clamp(x, vec4<f32>(0.0), vec4<f32>(1.0)) * 255.0) / 255.0;
+    }
+    return x;
+}
+
+// Front-to-back "under" of a premultiplied segment (rgb·α, α).
+fn under(acc: vec4<f32>, seg: vec4<f32>) -> vec4<f32> {
+    let tr = 1.0 - acc.a;
+    return quantise(vec4<f32>(acc.rgb + tr * seg.rgb, acc.a + tr * seg.a));
+}
+
+// Deterministic per-pixel offset in [0, 1).
+fn hash(p: vec2<u32>) -> f32 {
+    var s = p.x * 1973u + p.y * 9277u + 26699u;
+    s = s ^ (s >> 16u);
+    s = s * 0x7feb352du;
+    s = s ^ (s >> 15u);
+    s = s * 0x846ca68bu;
+    s = s ^ (s >> 16u);
+    return f32(s >> 8u) / 16777216.0;
+}
+
+fn has(flag: u32) -> bool {
+    return (u.mode.z & flag) != 0u;
+}
+
+// Skip grid: whether the block at index position uvw is fully transparent, and where the
+// ray leaves it.
+fn block_of(uvw: vec3<f32>) -> vec3<i32> {
+    let nb = vec3<i32>(u.blocks.xyz) - vec3<i32>(1);
+    return clamp(vec3<i32>(floor(uvw / u.box_lo.w)), vec3<i32>(0), nb);
+}
+
+fn block_empty(b: vec3<i32>) -> bool {
+    return textureLoad(skip, b, 0).r != 0u;
+}
+
+fn block_exit(r: Ray, b: vec3<i32>) -> f32 {
+    let nb = vec3<i32>(u.blocks.xyz) - vec3<i32>(1);
+    let bs = u.box_lo.w;
+    // The outermost blocks extend to the box (they are clamped there).
+    let lo = select(vec3<f32>(b) * bs, vec3<f32>(-BIG), b == vec3<i32>(0));
+    let hi = select((vec3<f32>(b) + vec3<f32>(1.0)) * bs, vec3<f32>(BIG), b == nb);
+    return slab(r, lo, hi).y;
+}
+
+struct Result {
+    color: vec4<f32>,
+    samples: u32,
+    hit: bool,
+};
+
+// Emission–absorption, fixed step: segments [t0 + k·h, t0 + (k+1)·h] (the last one cut at
+// t1), each sampled once at fraction xi of its length (½, or the pixel's jitter).
+fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
+    let h = u.steps.x;
+    let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
+    let pre = u.mode.y == 1u;
+    let skipping = has(4u);
+    let shading = has(1u);
+    let et = u.box_hi.w;
+    var acc = vec4<f32>(0.0);
+    var samples = 0u;
+    var k = 0u;
+    loop {
+        if (k >= n) {
+            break;
+        }
+        let ts = t0 + f32(k) * h;
+        let len = min(ts + h, t1) - ts;
+        let t = ts + xi * len;
+        let p = r.u0 + t * r.du;
+        if (skipping) {
+            let b = block_of(p);
+            if (block_empty(b)) {
+                // Jump to the first sample past the block (samples in it contribute nothing).
+                let te = block_exit(r, b);
+                let next = floor((te - t0) / h - xi) + 1.0;
+                k = max(k + 1u, u32(clamp(next, 0.0, f32(MAX_STEPS))));
+                continue;
+            }
+        }
+        var c: vec4<f32>;
+        if (pre) {
+            c = classify_pre(p);
+        } else {
+            c = classify(trilinear(volume, p, u.max_index.xyz));
+        }
+        samples += 1u;
+        let a = seg_alpha(c.a, len);
+        if (a > 0.0) {
+            var rgb = c.rgb;
+            if (shading) {
+                rgb = shade_at(rgb, p, r.p0 + t * r.dir);
+            }
+            acc = under(acc, vec4<f32>(rgb * a, a));
+            if (acc.a >= et) {
+                break;
+            }
+        }
+        k += 1u;
+    }
+    return Result(acc, samples, true);
+}
+
+// The pre-integration table at normalised (front, back), bilinear.
+fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
+    let n = i32(textureDimensions(preint).x);
+    let pf = clamp(sf, 0.0, 1.0) * f32(n - 1);
+    let pb = clamp(sb, 0.0, 1.0) * f32(n - 1);
+    let i = min(i32(floor(pf)), n - 2);
+    let j = min(i32(floor(pb)), n - 2);
+    let fx = pf - f32(i);
+    let fy = pb - f32(j);
+    let a = textureLoad(preint, vec2<i32>(i, j), 0);
+    let b = textureLoad(preint, vec2<i32>(i + 1, j), 0);
+    let c = textureLoad(preint, vec2<i32>(i, j + 1), 0);
+    let d = textureLoad(preint, vec2<i32>(i + 1, j + 1), 0);
+    return mix(mix(a, b, fx), mix(c, d, fx), fy);
+}
+
+// Emission–absorption, pre-integrated: segments between consecutive samples (boundaries
+// t0, t0 + off, t0 + off + h, …, t1 with off = h, or (1 − xi)·h with jitter); a segment
+// shorter than h (the first with jitter, the last) rescales the table's opacity to its length.
+fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
+    let h = u.steps.x;
+    let off = select(h, (1.0 - xi) * h, has(2u));
+    let skipping = has(4u);
+    let shading = has(1u);
+    let et = u.box_hi.w;
+    var acc = vec4<f32>(0.0);
+    var ts = t0;
+    var sf = normalize_value(sample_at(r, t0), u.range.xyz);
+    var samples = 1u;
+    // Boundary j ≥ 1 lies at t0 + off + (j − 1)·h.
+    var j = 0u;
+    for (var guard = 0u; guard < MAX_STEPS; guard++) {
+        if (ts >= t1) {
+            break;
+        }
+        if (skipping) {
+            let b = block_of(r.u0 + ts * r.du);
+            if (block_empty(b)) {
+                let te = block_exit(r, b);
+                // Last boundary not past the block exit, then resample it as the front value.
+                let last = floor((te - t0 - off) / h) + 1.0;
+                let jl = u32(clamp(last, 0.0, f32(MAX_STEPS)));
+                if (jl > j) {
+                    j = jl;
+                    ts = min(t0 + off + f32(j - 1u) * h, t1);
+                    if (ts >= t1) {
+                        break;
+                    }
+                    sf = normalize_value(sample_at(r, ts), u.range.xyz);
+                    samples += 1u;
+                }
+            }
+        }
+        let te = min(t0 + off + f32(j) * h, t1);
+        let len = te - ts;
+        let sb = normalize_value(sample_at(r, te), u.range.xyz);
+        samples += 1u;
+        var seg = preint_lookup(sf, sb);
+        if (len < h * 0.999999) {
+            let a = clamp(seg.a, 0.0, 1.0);
+            var ar = 0.0;
+            if (a >= 1.0) {
+                ar = select(0.0, 1.0, len > 0.0);
+            } else {
+                ar = 1.0 - exp2(log2(1.0 - a) * len / h);
+            }
+            let scale = select(len / h, ar / max(a, 1e-30), a > 1e-7);
+            seg = vec4<f32>(seg.rgb * scale, ar);
+        }
+        if (seg.a > 0.0) {
+            var rgb = seg.rgb;
+            if (shading) {
+                let tm = 0.5 * (ts + te);
+                let base = rgb / seg.a;
+                rgb = shade_at(base, r.u0 + tm * r.du, r.p0 + tm * r.dir) * seg.a;
+            }
+            acc = under(acc, vec4<f32>(rgb, seg.a));
+            if (acc.a >= et) {
+                break;
+            }
+        }
+        sf = sb;
+        ts = te;
+        j += 1u;
+    }
+    return Result(acc, samples, true);
+}
+
+// A segment of length len between two classified samples (trapezoid on κ and κ·c).
+fn trap(ca: vec4<f32>, cb: vec4<f32>, len: f32) -> vec4<f32> {
+    let ka = -log2(max(1.0 - min(ca.a, 1.0), 1e-30));
+    let kb = -log2(max(1.0 - min(cb.a, 1.0), 1e-30));
+    let k = 0.5 * (ka + kb);
+    let a = 1.0 - exp2(-k * len * u.spacing.w);
+    var c = 0.5 * (ca.rgb + cb.rgb);
+    if (k > 0.0) {
+        c = (ka * ca.rgb + kb * cb.rgb) / (ka + kb);
+    }
+    return vec4<f32>(c * a, a);
+}
+
+fn compose(front: vec4<f32>, back: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(front.rgb + (1.0 - front.a) * back.rgb, front.a + (1.0 - front.a) * back.a);
+}
+
+// Emission–absorption, adaptive step doubling: each interval is integrated whole and as two
+// halves; the difference (weighted by the transmittance so far) is the local error estimate.
+// Intervals over tolerance·len/L are halved (down to h/16); intervals well under it are
+// accepted and the next one doubled (up to 16·h). Post-classified.
+fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
+    let h0 = u.steps.x;
+    let total = max(t1 - t0, 1e-30);
+    let tol = u.steps.y;
+    let et = u.box_hi.w;
+    var h = h0;
+    var acc = vec4<f32>(0.0);
+    var t = t0;
+    var ca = classify(sample_at(r, t0));
+    var samples = 1u;
+    var have_b = false;
+    var cb = vec4<f32>(0.0);
+    for (var guard = 0u; guard < MAX_STEPS; guard++) {
+        if (t >= t1) {
+            break;
+        }
+        let len = min(h, t1 - t);
+        if (!have_b) {
+            cb = classify(sample_at(r, t + len));
+            samples += 1u;
+        }
+        let cm = classify(sample_at(r, t + 0.5 * len));
+        samples += 1u;
+        let whole = trap(ca, cb, len);
+        let halves = compose(trap(ca, cm, 0.5 * len), trap(cm, cb, 0.5 * len));
+        let d = abs(whole - halves);
+        let err = (1.0 - acc.a) * max(max(d.r, d.g), max(d.b, d.a));
+        let budget = tol * len / total;
+        if (err > budget && len > h0 / 16.0) {
+            h = 0.5 * len;
+            cb = cm;
+            have_b = true;
+            continue;
+        }
+        acc = under(acc, halves);
+        if (acc.a >= et) {
+            break;
+        }
+        t += len;
+        ca = cb;
+        have_b = false;
+        if (err < 0.25 * budget) {
+            h = min(2.0 * len, 16.0 * h0);
+        }
+    }
+    return Result(acc, samples, true);
+}
+
+// MIP (1), MinIP (2), average (3): v over the segment from fixed-step samples (midpoints, or
+// jittered), NaN samples ignored, composited α(v)·c(v) + (1 − α(v))·behind.
+fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
+    let h = u.steps.x;
+    let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
+    let mode = u.mode.x;
+    var best = select(BIG, -BIG, mode == 1u);
+    var sum = 0.0;
+    var weight = 0.0;
+    var samples = 0u;
+    for (var k = 0u; k < n; k++) {
+        let ts = t0 + f32(k) * h;
+        let len = min(ts + h, t1) - ts;
+        let v = sample_at(r, ts + xi * len);
+        samples += 1u;
+        if (v != v) {
+            continue;
+        }
+        if (mode == 1u) {
+            best = max(best, v);
+        } else if (mode == 2u) {
+            best = min(best, v);
+        } else {
+            sum += v * len;
+            weight += len;
+        }
+    }
+    var v = best;
+    var found = abs(best) < BIG;
+    if (mode == 3u) {
+        found = weight > 0.0;
+        v = sum / max(weight, 1e-30);
+    }
+    if (!found) {
+        return Result(vec4<f32>(0.0), samples, false);
+    }
+    let c = classify(v);
+    let a = clamp(c.a, 0.0, 1.0);
+    return Result(vec4<f32>(c.rgb * a, a), samples, true);
+}
+
+fn sign_of(x: f32) -> f32 {
+    return select(select(0.0, -1.0, x < 0.0), 1.0, x > 0.0);
+}
+
+// First hit of f = iso: samples at t0 + k·h (and t1); the first sample whose sign of f − iso
+// differs from the one at t0 brackets the hit, refined by 12 bisections.
+fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
+    let h = u.steps.x;
+    let iso = u.max_index.w;
+    let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
+    let v0 = sample_at(r, t0);
+    var samples = 1u;
+    var s0 = sign_of(v0 - iso);
+    var ta = t0;
+    var tb = t0;
+    var found = v0 == iso;
+    for (var k = 1u; k <= n && !found; k++) {
+        let t = min(t0 + f32(k) * h, t1);
+        let v = sample_at(r, t);
+        samples += 1u;
+        if (v != v) {
+            continue;
+        }
+        let s = sign_of(v - iso);
+        if (s0 == 0.0 && v0 != v0) {
+            s0 = s;
+        }
+        if (s != s0) {
+            tb = t;
+            found = true;
+        } else {
+            ta = t;
+        }
+    }
+    if (!found) {
+        return Result(vec4<f32>(0.0), samples, false);
+    }
+    for (var i = 0; i < 12 && tb > ta; i++) {
+        let tm = 0.5 * (ta + tb);
+        let v = sample_at(r, tm);
+        samples += 1u;
+        if (sign_of(v - iso) == s0) {
+            ta = tm;
+        } else {
+            tb = tm;
+        }
+    }
+    let t = 0.5 * (ta + tb);
+    let base = lut_lookup(tf, normalize_value(iso, u.range.xyz)).rgb;
+    let rgb = shade_at(base, r.u0 + t * r.du, r.p0 + t * r.dir);
+    return Result(vec4<f32>(rgb, 1.0), samples, true);
+}
+
+fn finite4(x: vec4<f32>) -> vec4<f32> {
+    // No NaN or Inf reaches the image.
+    let ok = (x == x) & (abs(x) < vec4<f32>(BIG));
+    return clamp(select(vec4<f32>(0.0), x, ok), vec4<f32>(0.0), vec4<f32>(1.0));
+}
+
+@fragment
+fn fs_main(in: VsOut) -> FsOut {
+    let px = vec2<u32>(in.clip.xy);
+    let ndc = vec2<f32>(2.0 * in.clip.x / u.steps.z - 1.0, 1.0 - 2.0 * in.clip.y / u.steps.w);
+    var r: Ray;
+    r.p0 = unproject(ndc, 0.0);
+    r.dir = normalize(unproject(ndc, 1.0) - r.p0);
+    r.u0 = to_index(r.p0);
+    r.du = to_index_dir(r.dir);
+    var t_far = BIG;
+    let d = textureLoad(depth, vec2<i32>(px), 0);
+    if (d < 1.0) {
+        t_far = dot(unproject(ndc, d) - r.p0, r.dir);
+    }
+    let box = slab(r, u.box_lo.xyz, u.box_hi.xyz);
+    let t0 = max(box.x, 0.0);
+    let t1 = min(box.y, t_far);
+    var out: FsOut;
+    var res = Result(vec4<f32>(0.0), 0u, false);
+    if (t1 > t0) {
+        var xi = 0.5;
+        if (has(2u)) {
+            xi = hash(px);
+        }
+        let mode = u.mode.x;
+        if (mode == 0u) {
+            if (has(8u)) {
+                res = ea_adaptive(r, t0, t1);
+            } else if (u.mode.y == 2u) {
+                res = ea_preint(r, t0, t1, xi);
+            } else {
+                res = ea_fixed(r, t0, t1, xi);
+            }
+        } else if (mode == 4u) {
+            res = isosurface(r, t0, t1);
+        } else {
+            res = projection(r, t0, t1, xi);
+        }
+    }
+    out.color = finite4(res.color);
+    COUNT_WRITE
+    return out;
+}

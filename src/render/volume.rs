@@ -1,0 +1,198 @@
+//! The raycast pass of `render_scene` (`shaders/volume.wgsl`): per volume, the uniforms (with
+//! explicit padding), the tables it reads (4096-entry transfer function, pre-integration table
+//! per step, classified skip grid) and the bind group over the opaque pass's depth.
+//!
+//! Algorithms: emission–absorption ray casting with front-to-back compositing and early ray
+//! termination (Levoy 1990; Max 1995; thesis eq. 3.7), opacity correction, pre-integrated
+//! classification (Engel et al. 2001, [`super::preintegrate`]), empty-space skipping on a
+//! classified min–max grid (Krüger & Westermann 2003, [`super::skipping`]).
+
+use bytemuck::{Pod, Zeroable};
+use glam::DVec3;
+use wgpu::util::DeviceExt;
+
+use super::camera::{mat4_f32, Camera, Projection};
+use super::context::RenderContext;
+use crate::data::{Classification, Sampling, VolumeMode, VolumeRenderable, VoxelType};
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct VolumeUniforms {
+    inv_view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    view_dir: [f32; 4],
+    origin: [f32; 4],
+    w2i: [[f32; 4]; 3],
+    g: [[f32; 4]; 3],
+    spacing: [f32; 4],
+    box_lo: [f32; 4],
+    box_hi: [f32; 4],
+    max_index: [f32; 4],
+    range: [f32; 4],
+    steps: [f32; 4],
+    mode: [u32; 4],
+    blocks: [u32; 4],
+}
+
+/// A prepared raycast draw.
+pub(crate) struct VolumeDraw {
+    pub bind: wgpu::BindGroup,
+    pub vt: VoxelType,
+    /// Eye distance to the box centre (volumes are drawn far to near).
+    pub distance: f64,
+}
+
+/// The world step of a volume: `step` voxels of the finest spacing.
+pub fn world_step(v: &VolumeRenderable) -> f64 {
+    let sp = v.field.spacing();
+    v.style.step * sp[0].min(sp[1]).min(sp[2])
+}
+
+/// Index-space box of a field: `[0, d − 1]` per axis, `[−½, ½]` for an axis of one voxel.
+pub fn index_box(dims: [usize; 3]) -> ([f64; 3], [f64; 3]) {
+    let lo = dims.map(|d| if d == 1 { -0.5 } else { 0.0 });
+    let hi = dims.map(|d| if d == 1 { 0.5 } else { (d - 1) as f64 });
+    (lo, hi)
+}
+
+pub(crate) fn prepare_volume(
+    ctx: &RenderContext,
+    v: &VolumeRenderable,
+    cam: &Camera,
+    size: (u32, u32),
+    depth: &wgpu::TextureView,
+    counting: bool,
+) -> Result<VolumeDraw, String> {
+    let st = &v.style;
+    st.validate()
+        .map_err(|(f, m)| format!("volume `{f}`: {m}"))?;
+    let f = &v.field;
+    let vol = ctx.volume_texture(f)?;
+    let tf_tex = ctx.volume_tf_texture(&v.transfer)?;
+    let h = world_step(v);
+    let dummies = ctx.dummy_tables();
+    let preint = if st.mode == VolumeMode::Emission
+        && st.classification == Classification::PreIntegrated
+        && st.sampling == Sampling::Fixed
+    {
+        Some(ctx.preint_texture(&v.transfer, h)?)
+    } else {
+        None
+    };
+    let skipping = st.skipping && st.mode == VolumeMode::Emission && st.sampling == Sampling::Fixed;
+    let skip = if skipping {
+        Some(ctx.skip_texture(f, &v.transfer)?)
+    } else {
+        None
+    };
+    let grid = if skipping {
+        ctx.min_max_grid(f)?.blocks
+    } else {
+        [1, 1, 1]
+    };
+
+    let sp = f.spacing();
+    let dims = f.dims();
+    let inv = f.inv_direction();
+    let (lo, hi) = index_box(dims);
+    let (tlo, thi) = v.transfer.range();
+    let inv_span = if thi > tlo { 1.0 / (thi - tlo) } else { 0.0 };
+    let view_dir = cam
+        .view
+        .inverse()
+        .transform_vector3(DVec3::NEG_Z)
+        .normalize();
+    let min_sp = sp[0].min(sp[1]).min(sp[2]);
+    let mode = match st.mode {
+        VolumeMode::Emission => 0,
+        VolumeMode::Mip => 1,
+        VolumeMode::MinIp => 2,
+        VolumeMode::Average => 3,
+        VolumeMode::Isosurface => 4,
+    };
+    let classification = match st.classification {
+        Classification::Post => 0,
+        Classification::Pre => 1,
+        Classification::PreIntegrated => 2,
+    };
+    let (adaptive, tolerance) = match st.sampling {
+        Sampling::Fixed => (false, 0.0),
+        Sampling::Adaptive { tolerance } => (true, tolerance),
+    };
+    let flags = u32::from(st.shading)
+        | (u32::from(st.jitter) << 1)
+        | (u32::from(skipping) << 2)
+        | (u32::from(adaptive && st.mode == VolumeMode::Emission) << 3);
+    let et = if st.early_termination >= 1.0 {
+        2.0
+    } else {
+        st.early_termination as f32
+    };
+    let v4 = |a: [f64; 3], w: f32| [a[0] as f32, a[1] as f32, a[2] as f32, w];
+    let u = VolumeUniforms {
+        inv_view_proj: mat4_f32(cam.view_proj().inverse()),
+        eye: v4(
+            cam.eye.to_array(),
+            if cam.projection == Projection::Perspective {
+                1.0
+            } else {
+                0.0
+            },
+        ),
+        view_dir: v4(view_dir.to_array(), 0.0),
+        origin: v4(f.origin(), min_sp as f32),
+        w2i: [0, 1, 2].map(|a| v4(inv[a].map(|x| x / sp[a]), 0.0)),
+        g: [0, 1, 2].map(|i| v4([inv[0][i], inv[1][i], inv[2][i]], 0.0)),
+        spacing: v4(sp, (1.0 / v.transfer.unit_length()) as f32),
+        box_lo: v4(lo, super::skipping::BLOCK as f32),
+        box_hi: v4(hi, et),
+        max_index: v4(dims.map(|d| (d - 1) as f64), st.iso_value as f32),
+        range: [
+            tlo as f32,
+            inv_span as f32,
+            thi as f32,
+            (thi - tlo) as f32,
+        ],
+        steps: [h as f32, tolerance as f32, size.0 as f32, size.1 as f32],
+        mode: [mode, classification, flags, st.blend_bits],
+        blocks: [grid[0] as u32, grid[1] as u32, grid[2] as u32, 0],
+    };
+    let pipe = ctx.pipelines.volume(&ctx.device, vol.voxel_type, counting);
+    let buf = ctx
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("volume uniforms"),
+            contents: bytemuck::bytes_of(&u),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+    fn view(b: u32, v: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding: b,
+            resource: wgpu::BindingResource::TextureView(v),
+        }
+    }
+    let preint_view = preint.as_ref().map_or(&dummies.0.view, |t| &t.view);
+    let skip_view = skip.as_ref().map_or(&dummies.1.view, |t| &t.view);
+    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("volume"),
+        layout: &pipe.layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buf.as_entire_binding(),
+            },
+            view(1, &vol.view),
+            view(2, &tf_tex.view),
+            view(3, depth),
+            view(4, preint_view),
+            view(5, skip_view),
+        ],
+    });
+    let (wlo, whi) = f.bounds();
+    let centre = (DVec3::from(wlo) + DVec3::from(whi)) * 0.5;
+    Ok(VolumeDraw {
+        bind,
+        vt: vol.voxel_type,
+        distance: (centre - cam.eye).length(),
+    })
+}
