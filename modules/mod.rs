@@ -8,6 +8,7 @@ pub mod slice;
 pub mod source;
 pub mod surface;
 pub mod view;
+pub mod volume;
 
 use voxflow::graph::Registry;
 
@@ -29,4 +30,5 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<io::node::Load>();
     r.register::<io::node::SaveField>();
     r.register::<surface::isosurface::Isosurface>();
+    r.register::<volume::render::VolumeRender>();
 }

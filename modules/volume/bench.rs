@@ -1,0 +1,1 @@
+//! Run time against error for volume rendering (`voxflow bench volume`).

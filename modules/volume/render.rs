@@ -1,0 +1,233 @@
+//! `volume.render`: a field and a transfer function as a [`Renderable::Volume`] that a viewer
+//! ray casts after its opaque pass (see `src/render/volume.rs` and `shaders/volume.wgsl`):
+//! emission–absorption (thesis eq. 3.7) with post-, pre- or pre-integrated classification
+//! (Engel et al. 2001), MIP, MinIP, average intensity, first-hit isosurface.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use voxflow::data::{
+    Classification, Renderable, Sampling, VolumeMode, VolumeRenderable, VolumeStyle,
+};
+use voxflow::graph::meta::{self, ParamKind, ParamMeta};
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamRules, PortSpec,
+    PortType, RunContext, Value,
+};
+
+/// Params of `volume.render` (the fields of [`VolumeStyle`], saved in full).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VolumeParams {
+    pub mode: VolumeMode,
+    /// Sample distance in voxels of the finest spacing.
+    pub step: f64,
+    /// Stop a ray once its opacity reaches this (1 = off).
+    pub early_termination: f64,
+    pub classification: Classification,
+    pub sampling: Sampling,
+    pub skipping: bool,
+    pub shading: bool,
+    pub jitter: bool,
+    pub blend_bits: u32,
+    pub iso_value: f64,
+}
+
+impl Default for VolumeParams {
+    fn default() -> Self {
+        VolumeParams::from_style(&VolumeStyle::default())
+    }
+}
+
+impl VolumeParams {
+    pub fn from_style(s: &VolumeStyle) -> Self {
+        VolumeParams {
+            mode: s.mode,
+            step: s.step,
+            early_termination: s.early_termination,
+            classification: s.classification,
+            sampling: s.sampling,
+            skipping: s.skipping,
+            shading: s.shading,
+            jitter: s.jitter,
+            blend_bits: s.blend_bits,
+            iso_value: s.iso_value,
+        }
+    }
+    pub fn style(&self) -> VolumeStyle {
+        VolumeStyle {
+            mode: self.mode,
+            step: self.step,
+            early_termination: self.early_termination,
+            classification: self.classification,
+            sampling: self.sampling,
+            skipping: self.skipping,
+            shading: self.shading,
+            jitter: self.jitter,
+            blend_bits: self.blend_bits,
+            iso_value: self.iso_value,
+        }
+    }
+}
+
+impl ParamRules for VolumeParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        self.style()
+            .validate()
+            .map_err(|(field, msg)| ParamError::new(field, msg))
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc { name: "mode", doc: "Emission | Mip | MinIp | Average | Isosurface" },
+            ParamDoc { name: "step", doc: "sample distance in voxels of the finest spacing, (0, 1000]" },
+            ParamDoc { name: "early_termination", doc: "opacity at which a ray stops, (0, 1]; 1 = off" },
+            ParamDoc { name: "classification", doc: "Post | Pre | PreIntegrated (Emission mode)" },
+            ParamDoc { name: "sampling", doc: "Fixed | Adaptive(tolerance: (0, 1]) (Emission mode, post-classified)" },
+            ParamDoc { name: "skipping", doc: "true | false: jump over blocks the transfer function makes transparent (Emission, fixed step)" },
+            ParamDoc { name: "shading", doc: "true | false: Blinn–Phong on the gradient (Emission)" },
+            ParamDoc { name: "jitter", doc: "true | false: deterministic per-pixel offset of the samples in [0, step)" },
+            ParamDoc { name: "blend_bits", doc: "32 | 16 | 8: emulated precision of the accumulator" },
+            ParamDoc { name: "iso_value", doc: "isovalue of the Isosurface mode, field units, finite" },
+        ]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        vec![
+            ParamMeta::new(
+                "mode",
+                "Mode",
+                meta::choice(&["Emission", "Mip", "MinIp", "Average", "Isosurface"]),
+            )
+            .doc("what each ray computes"),
+            ParamMeta::new("step", "Step", meta::log_number(1e-3, 1e3, "voxels"))
+                .doc("sample distance in voxels of the finest spacing"),
+            ParamMeta::new(
+                "early_termination",
+                "Early termination",
+                meta::number(0.01, 1.0, 0.01, ""),
+            )
+            .doc("stop a ray at this opacity; 1 = off"),
+            ParamMeta::new(
+                "classification",
+                "Classification",
+                meta::choice(&["Post", "Pre", "PreIntegrated"]),
+            )
+            .doc("where the transfer function is applied"),
+            ParamMeta::new(
+                "sampling",
+                "Sampling",
+                ParamKind::Variant {
+                    variants: vec!["Fixed", "Adaptive"],
+                    defaults: vec!["\"Fixed\"", "{\"Adaptive\":{\"tolerance\":0.004}}"],
+                },
+            )
+            .doc("fixed step, or intervals chosen by an error tolerance"),
+            ParamMeta::new(
+                "sampling.Adaptive.tolerance",
+                "Tolerance",
+                meta::log_number(1e-5, 1.0, ""),
+            )
+            .doc("allowed error per ray (RGBA 0–1)"),
+            ParamMeta::new("skipping", "Empty-space skipping", ParamKind::Bool),
+            ParamMeta::new("shading", "Shading", ParamKind::Bool),
+            ParamMeta::new("jitter", "Jitter", ParamKind::Bool),
+            ParamMeta::new("blend_bits", "Blend bits", ParamKind::Number {
+                    min: 8.0,
+                    max: 32.0,
+                    step: 8.0,
+                    unit: "bits",
+                    integer: true,
+                    log: false,
+                })
+                .doc("emulated precision of the compositing accumulator"),
+            ParamMeta::new(
+                "iso_value",
+                "Isovalue",
+                meta::number(f64::NEG_INFINITY, f64::INFINITY, 0.01, ""),
+            )
+            .doc("value of the Isosurface mode"),
+        ]
+    }
+}
+
+/// The `volume.render` module.
+pub struct VolumeRender;
+
+impl NodeModule for VolumeRender {
+    type Params = VolumeParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "volume.render",
+            name: "Volume render",
+            type_version: 1,
+            doc: "Ray casts a field through a transfer function (emission–absorption, MIP, MinIP, average, isosurface); the viewer mixes it with its opaque geometry.",
+            inputs: vec![
+                PortSpec::input("field", PortType::Field, "the field to render"),
+                PortSpec::input(
+                    "colormap",
+                    PortType::Colormap,
+                    "colour and opacity per unit length",
+                ),
+            ],
+            outputs: vec![PortSpec::output(
+                "scene",
+                PortType::Scene,
+                "the volume, for a viewer",
+            )],
+            sink: false,
+        }
+    }
+    fn run(p: &VolumeParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        let field = inputs.field("field")?.clone();
+        let transfer = inputs.colormap("colormap")?.clone();
+        let r = Renderable::Volume(VolumeRenderable {
+            field,
+            transfer,
+            style: p.style(),
+        });
+        Ok(Outputs::new().with("scene", Value::Scene(Arc::new(r))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn params_round_trip_and_validate() {
+        let p = VolumeParams::default();
+        assert_eq!(p.style(), VolumeStyle::default());
+        assert!(p.validate().is_ok());
+        let text = ron::to_string(&p).unwrap();
+        let back: VolumeParams = ron::from_str(&text).unwrap();
+        assert_eq!(back, p);
+        let bad = VolumeParams {
+            step: 0.0,
+            ..p.clone()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "step");
+        let bad = VolumeParams {
+            blend_bits: 12,
+            ..p.clone()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "blend_bits");
+        let bad = VolumeParams {
+            sampling: Sampling::Adaptive { tolerance: -1.0 },
+            ..p.clone()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "sampling");
+        let bad = VolumeParams {
+            early_termination: 1.5,
+            ..p
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "early_termination");
+        // Every metadata path exists in the params' JSON (the tolerance under its variant).
+        let json = serde_json::to_value(VolumeParams {
+            sampling: Sampling::Adaptive { tolerance: 0.01 },
+            ..VolumeParams::default()
+        })
+        .unwrap();
+        for m in VolumeParams::meta() {
+            assert!(meta::json_get(&json, m.path).is_some(), "{}", m.path);
+        }
+    }
+}
