@@ -67,6 +67,9 @@ pub enum BenchFamily {
     Filters,
     /// Marching cubes and tetrahedra: time against distance to the true surface.
     Isosurface,
+    /// Volume rendering (raycaster methods, texture slicing): frame time against RMSE vs the
+    /// f64 reference.
+    Volume,
 }
 
 /// Per-node line of `report.json`.
@@ -312,6 +315,7 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
     let name = match family {
         BenchFamily::Filters => "filters",
         BenchFamily::Isosurface => "isosurface",
+        BenchFamily::Volume => "volume",
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     if let Err(e) = std::fs::create_dir_all(&out) {
@@ -346,6 +350,20 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                     .save_png(&png)
                     .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
                 Ok(vec![out.join("isosurface.csv"), png])
+            })
+        }
+        BenchFamily::Volume => {
+            use crate::modules::volume::bench;
+            bench::run_bench(quick, &out).and_then(|rows| {
+                println!("{}", bench::HEADER);
+                for r in &rows {
+                    println!("{}", r.csv());
+                }
+                let png = out.join("volume.png");
+                bench::plot(&rows)
+                    .save_png(&png)
+                    .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
+                Ok(vec![out.join("volume.csv"), png])
             })
         }
     };

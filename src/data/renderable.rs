@@ -85,12 +85,32 @@ impl Renderable {
 /// of trilinear reconstruction (voxel centres `0 … dims − 1` mapped to world by the field's
 /// origin, spacing and orientation; an axis of one voxel spans `−½ … ½` so a single layer is
 /// visible). NaN samples classify as the bottom of the transfer function's range (as slices
-/// do) and are ignored by `Mip`, `MinIp` and `Average`; no NaN or Inf reaches the image.
+/// do) and are ignored by `Mip`, `MinIp` and `Average` (a ray with no finite sample leaves the
+/// pixel unchanged); no NaN or Inf reaches the image.
+///
+/// Shading (emission–absorption with `shading`, and `Isosurface` always) is the mesh shader's
+/// Blinn–Phong `shade()` with a headlight (perspective: light from the eye; orthographic: along
+/// the view direction), **two-sided** (the normal is flipped to face the light, since the
+/// gradient's sign says nothing about which side is seen). The normal is the normalised world
+/// gradient: central differences of the trilinear reconstruction at ±1 voxel along each index
+/// axis (positions clamped to `[0, dims − 1]`, divided by their actual world distance; 0 for an
+/// axis of one voxel), mapped to world by `D⁻ᵀ` (D = the field's direction matrix). Where
+/// `|∇f| · min(spacing) < 1e-6 · (transfer-function range max − min)`, or `|∇f| = 0`, the sample
+/// keeps its unshaded colour. In emission–absorption the shaded colour replaces `c` in the
+/// integral (opacity is not shaded).
+///
+/// Several volumes in one viewer are drawn one pass each, far to near by the distance of the
+/// eye to each box centre: exact for volumes that do not overlap in depth; overlapping volumes
+/// are composited one after the other, not sampled together (the correct model sums their
+/// extinction and emission along the ray; not implemented yet).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum VolumeMode {
     /// Emission–absorption (thesis eq. 3.7): `I = ∫ T(s) κ(s) c(s) ds + T(L)·behind`, with
     /// `T(s) = exp(−∫₀ˢ κ)`, colour `c` and extinction `κ = −ln(1 − α) / unit_length` from the
     /// transfer function at the reconstructed value (α = opacity per unit length).
+    /// The GPU integrates it with segments `[t₀ + k·step, t₀ + (k+1)·step]` (the last one cut
+    /// at the segment end), each sampled once at its midpoint (or at the jittered fraction),
+    /// and stops once `1 − T ≥ early_termination`.
     #[default]
     Emission,
     /// Maximum intensity projection: `v = max f` over the segment; the pixel is
@@ -115,7 +135,10 @@ pub enum Classification {
     /// Classify the 8 voxels, then interpolate colour and opacity (shown for its aliasing).
     Pre,
     /// Pre-integrated (Engel et al. 2001): a table of the exact segment colour and opacity for
-    /// a value varying linearly from front to back sample, for the current step.
+    /// a value varying linearly from front to back sample, for the current step (256 × 256
+    /// normalised values, read bilinearly; values outside the range are clamped to it before
+    /// the lookup). A segment shorter than the step (the last one, and the first with
+    /// `jitter`) rescales the table's opacity to its length: `1 − (1 − α)^(len/step)`.
     PreIntegrated,
 }
 
@@ -127,6 +150,12 @@ pub enum Sampling {
     Fixed,
     /// Intervals chosen by a local error criterion: refine where the classified integrand
     /// changes fast, stride where it does not; `tolerance` is the allowed error per ray.
+    /// Implemented for `Emission` (post-classified) by step doubling: an interval is
+    /// integrated whole and as two halves (trapezoid on κ and κ·c between its samples); if
+    /// the difference, weighted by the transmittance so far, exceeds
+    /// `tolerance · len / L` (L = the ray segment) it is halved (down to step/16), else
+    /// accepted, and the next interval doubles (up to 16·step) when the estimate is under a
+    /// quarter of its budget. `step` is the initial interval. Other modes use the fixed step.
     Adaptive { tolerance: f64 },
 }
 
@@ -141,7 +170,9 @@ pub struct VolumeStyle {
     pub early_termination: f64,
     pub classification: Classification,
     pub sampling: Sampling,
-    /// Jump over blocks that the transfer function makes fully transparent.
+    /// Jump over blocks that the transfer function makes fully transparent (emission–
+    /// absorption with a fixed step; other modes ignore it: a MIP's maximum may lie in a block
+    /// the transfer function makes transparent).
     pub skipping: bool,
     /// Blinn–Phong on the normalised gradient (emission–absorption and isosurface modes).
     pub shading: bool,

@@ -7,3 +7,4 @@ mod evaluator;
 mod projects;
 mod shaders;
 mod stress;
+mod volume;

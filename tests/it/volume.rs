@@ -1,0 +1,506 @@
+//! The GPU raycaster against closed forms (constant fields through the box: `1 − e^{−κL}`;
+//! MIP / MinIP / average of a Gaussian; the first hit of a sphere), invariances (skipping,
+//! opacity correction, early termination), depth mixing with a slice and a mesh, upload
+//! counters, and stress cases (opaque, tiny opacity over a 2048-voxel ray, camera inside,
+//! NaN and constant fields, a one-voxel-thick volume, a step-edge transfer function).
+
+use std::sync::Arc;
+
+use voxflow::data::{
+    diff_images, Classification, ControlPoint, Image, Mesh, Renderable, Sampling, ScalarField,
+    SliceRenderable, SurfaceColoring, SurfaceRenderable, TransferFunction, VolumeMode,
+    VolumeRenderable, VolumeStyle, Voxels,
+};
+use voxflow::render::{
+    render_scene, render_scene_counted, CameraParams, Projection, RenderContext,
+};
+
+use crate::common::*;
+
+const N: u32 = 65;
+const C: u32 = N / 2;
+
+fn tf(range: (f64, f64), pts: &[(f64, [f32; 3], f32)], unit: f64) -> Arc<TransferFunction> {
+    let points = pts
+        .iter()
+        .map(|&(x, rgb, opacity)| ControlPoint { x, rgb, opacity })
+        .collect();
+    Arc::new(TransferFunction::new(range, points, unit).unwrap())
+}
+
+fn constant_tf(rgb: [f32; 3], opacity: f32) -> Arc<TransferFunction> {
+    tf((0.0, 1.0), &[(0.0, rgb, opacity)], 1.0)
+}
+
+/// `f` sampled on `dims` voxels over [−1, 1]³ (f32).
+fn field(dims: [usize; 3], f: impl Fn([f64; 3]) -> f64 + Sync) -> Arc<ScalarField> {
+    let spacing = [0, 1, 2].map(|a| 2.0 / (dims[a] as f64 - 1.0).max(1.0));
+    Arc::new(ScalarField::from_fn::<f32>(dims, spacing, [-1.0; 3], f).unwrap())
+}
+
+fn volume(f: &Arc<ScalarField>, t: &Arc<TransferFunction>, style: VolumeStyle) -> Arc<Renderable> {
+    Arc::new(Renderable::Volume(VolumeRenderable {
+        field: f.clone(),
+        transfer: t.clone(),
+        style,
+    }))
+}
+
+fn style() -> VolumeStyle {
+    VolumeStyle {
+        early_termination: 1.0,
+        ..VolumeStyle::default()
+    }
+}
+
+/// Orthographic, looking down −Z.
+fn top() -> CameraParams {
+    CameraParams {
+        azimuth: 0.0,
+        elevation: 90.0,
+        projection: Projection::Orthographic,
+        ..CameraParams::default()
+    }
+}
+
+fn render(ctx: &RenderContext, items: &[Arc<Renderable>], cam: &CameraParams) -> Image {
+    render_scene(ctx, items, cam, N, N, [0.0; 3]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn centre(img: &Image) -> [u8; 4] {
+    img.get(C, C)
+}
+
+fn to_u8(v: f64) -> i32 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as i32
+}
+
+fn assert_px(img: &Image, want: f64, tol: i32, what: &str) {
+    let p = centre(img);
+    for c in 0..3 {
+        assert!(
+            (p[c] as i32 - to_u8(want)).abs() <= tol,
+            "{what}: centre {p:?}, want {} (±{tol})",
+            to_u8(want)
+        );
+    }
+}
+
+fn ea_box(alpha: f64, length: f64) -> f64 {
+    1.0 - (1.0 - alpha).powf(length)
+}
+
+#[test]
+fn volume_constant_field_matches_the_closed_form() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |_| 0.5);
+    let t = constant_tf([1.0; 3], 0.3);
+    let want = ea_box(0.3, 2.0);
+    let variants: Vec<(&str, VolumeStyle, i32)> = vec![
+        ("post step 1", style(), 1),
+        ("post step 0.5", VolumeStyle { step: 0.5, ..style() }, 1),
+        ("post step 3.7", VolumeStyle { step: 3.7, ..style() }, 1),
+        (
+            "pre-class",
+            VolumeStyle {
+                classification: Classification::Pre,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "preint",
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "preint jitter",
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                jitter: true,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "adaptive",
+            VolumeStyle {
+                sampling: Sampling::Adaptive { tolerance: 1e-3 },
+                ..style()
+            },
+            1,
+        ),
+        ("jitter", VolumeStyle { jitter: true, ..style() }, 1),
+        ("shading", VolumeStyle { shading: true, ..style() }, 1),
+        ("blend 16", VolumeStyle { blend_bits: 16, ..style() }, 1),
+        ("blend 8", VolumeStyle { blend_bits: 8, ..style() }, 20),
+    ];
+    for (what, st, tol) in variants {
+        let img = render(&ctx, &[volume(&f, &t, st)], &top());
+        assert_px(&img, want, tol, what);
+        // Outside the box nothing changes.
+        assert_eq!(img.get(0, 0), [0, 0, 0, 255], "{what}");
+    }
+    // Opacity 1: κΔs = ∞, the box is opaque white and nothing is NaN.
+    let img = render(&ctx, &[volume(&f, &constant_tf([1.0; 3], 1.0), style())], &top());
+    assert_px(&img, 1.0, 0, "opaque");
+    let img = render(
+        &ctx,
+        &[volume(
+            &f,
+            &constant_tf([1.0; 3], 1.0),
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                ..style()
+            },
+        )],
+        &top(),
+    );
+    assert_px(&img, 1.0, 0, "opaque preint");
+}
+
+#[test]
+fn volume_tiny_opacity_along_a_2048_voxel_axis_does_not_drift() {
+    let Some(ctx) = gpu() else { return };
+    let f = Arc::new(
+        ScalarField::new(
+            [2048, 3, 3],
+            [1.0; 3],
+            [0.0, -1.0, -1.0],
+            Voxels::F32(vec![0.5; 2048 * 9]),
+        )
+        .unwrap(),
+    );
+    let t = constant_tf([1.0; 3], 1e-4);
+    // Looking along −X (azimuth 90°).
+    let cam = CameraParams {
+        azimuth: 90.0,
+        elevation: 0.0,
+        projection: Projection::Orthographic,
+        ..CameraParams::default()
+    };
+    for step in [0.25, 1.0, 4.0] {
+        let img = render(&ctx, &[volume(&f, &t, VolumeStyle { step, ..style() })], &cam);
+        assert_px(&img, ea_box(1e-4, 2047.0), 1, &format!("step {step}"));
+    }
+}
+
+#[test]
+fn volume_camera_inside_starts_at_the_near_plane() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |_| 0.5);
+    let t = constant_tf([1.0; 3], 0.2);
+    let cam = CameraParams {
+        azimuth: 0.0,
+        elevation: 0.0,
+        zoom: 10.0,
+        ..CameraParams::default()
+    };
+    let resolved = cam.resolve(f.bounds(), 1.0);
+    let (o, d) = resolved.pixel_ray(C as f64, C as f64, N, N);
+    assert!(o.y > -1.0, "the near plane must lie inside the box for this test");
+    // Exit through y = 1.
+    let len = (1.0 - o.y) / d.y;
+    let img = render(&ctx, &[volume(&f, &t, style())], &cam);
+    assert_px(&img, ea_box(0.2, len), 1, "inside");
+}
+
+fn gaussian(p: [f64; 3]) -> f64 {
+    0.8 * (-(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) / (2.0 * 0.09)).exp()
+}
+
+#[test]
+fn volume_projections_of_a_gaussian() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([65, 65, 65], gaussian);
+    // Colour = value, opacity 1: the pixel is the projected value itself.
+    let t = tf((0.0, 1.0), &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)], 1.0);
+    let st = |mode| VolumeStyle {
+        mode,
+        step: 0.25,
+        ..style()
+    };
+    let img = render(&ctx, &[volume(&f, &t, st(VolumeMode::Mip))], &top());
+    assert_px(&img, 0.8, 1, "mip");
+    let img = render(&ctx, &[volume(&f, &t, st(VolumeMode::MinIp))], &top());
+    assert_px(&img, gaussian([0.0, 0.0, 1.0]), 1, "minip");
+    // (1/2)∫₋₁¹ 0.8·exp(−z²/0.18) dz = 0.4·σ√(2π)·erf(1/(σ√2)), σ = 0.3.
+    let avg = 0.4 * 0.3 * (2.0 * std::f64::consts::PI).sqrt() * 0.999_143;
+    let img = render(&ctx, &[volume(&f, &t, st(VolumeMode::Average))], &top());
+    assert_px(&img, avg, 1, "average");
+    // Opacity as a weight: colour 1, opacity = value over a grey background.
+    let t2 = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 1.0)], 1.0);
+    let img = render_scene(&ctx, &[volume(&f, &t2, st(VolumeMode::Mip))], &top(), N, N, [0.5; 3])
+        .unwrap();
+    assert_px(&img, 0.8 + 0.2 * 0.5, 1, "mip over background");
+}
+
+#[test]
+fn volume_isosurface_first_hit_of_a_sphere() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([65, 65, 65], |p| {
+        (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 0.6
+    });
+    let t = tf((-1.0, 1.0), &[(0.0, [0.5; 3], 1.0)], 1.0);
+    let st = VolumeStyle {
+        mode: VolumeMode::Isosurface,
+        iso_value: 0.0,
+        step: 2.0,
+        ..style()
+    };
+    let img = render(&ctx, &[volume(&f, &t, st)], &top());
+    // Normal (0, 0, 1) facing the headlight: base·0.9 + 0.25.
+    assert_px(&img, 0.5 * 0.9 + 0.25, 2, "sphere top");
+    assert_eq!(img.get(2, C), [0, 0, 0, 255], "outside the sphere");
+}
+
+#[test]
+fn volume_mixes_with_a_slice_and_a_mesh_by_depth() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |_| 0.5);
+    let t = constant_tf([1.0; 3], 0.3);
+    let gray = tf((0.0, 1.0), &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)], 1.0);
+    let slice = Arc::new(Renderable::Slice(SliceRenderable {
+        field: f.clone(),
+        colormap: gray,
+        a: [-1.0, -1.0, 0.0],
+        v1: [2.0, 0.0, 0.0],
+        v2: [0.0, 2.0, 0.0],
+        transparent_below: None,
+    }));
+    // A square at z = 0.5 over x > 0.
+    let mesh = Mesh {
+        positions: vec![
+            [0.0, -1.0, 0.5],
+            [1.0, -1.0, 0.5],
+            [1.0, 1.0, 0.5],
+            [0.0, 1.0, 0.5],
+        ],
+        normals: vec![[0.0, 0.0, 1.0]; 4],
+        indices: vec![0, 1, 2, 0, 2, 3],
+        scalars: None,
+    };
+    let surface = Arc::new(Renderable::Surface(SurfaceRenderable {
+        mesh: Arc::new(mesh),
+        coloring: SurfaceColoring::Solid([0.4; 3]),
+        two_sided: false,
+    }));
+    let items = [volume(&f, &t, style()), slice, surface];
+    let img = render(&ctx, &items, &top());
+    // Left of centre: volume over z ∈ [0, 1] in front of the slice (grey 0.5).
+    let left = img.get(C - 6, C);
+    let want = to_u8(ea_box(0.3, 1.0) + (1.0 - 0.3) * 0.5);
+    assert!((left[0] as i32 - want).abs() <= 1, "{left:?} vs {want}");
+    // Right: volume over z ∈ [0.5, 1] in front of the lit square (0.4·0.9 + 0.25).
+    let right = img.get(C + 6, C);
+    let want = to_u8(ea_box(0.3, 0.5) + 0.7f64.sqrt() * (0.4 * 0.9 + 0.25));
+    assert!((right[0] as i32 - want).abs() <= 1, "{right:?} vs {want}");
+}
+
+fn ml(p: [f64; 3]) -> f64 {
+    let (fm, a) = (6.0, 0.25);
+    let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let rho = (2.0 * std::f64::consts::PI * fm * (std::f64::consts::PI * r / 2.0).cos()).cos();
+    (1.0 - (std::f64::consts::PI * p[2] / 2.0).sin() + a * (1.0 + rho)) / (2.0 * (1.0 + a))
+}
+
+fn band_tf() -> Arc<TransferFunction> {
+    tf(
+        (0.0, 1.0),
+        &[
+            (0.0, [0.2, 0.3, 0.9], 0.0),
+            (0.55, [0.2, 0.5, 0.9], 0.0),
+            (0.65, [0.9, 0.6, 0.2], 0.6),
+            (0.8, [1.0, 0.9, 0.5], 0.0),
+        ],
+        0.1,
+    )
+}
+
+fn perspective() -> CameraParams {
+    CameraParams {
+        azimuth: 30.0,
+        elevation: 25.0,
+        ..CameraParams::default()
+    }
+}
+
+#[test]
+fn volume_skipping_changes_nothing_but_the_work() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([64, 64, 64], ml);
+    let t = band_tf();
+    for (what, st) in [
+        ("post", style()),
+        (
+            "preint",
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                ..style()
+            },
+        ),
+        (
+            "pre jitter shading",
+            VolumeStyle {
+                classification: Classification::Pre,
+                jitter: true,
+                shading: true,
+                ..style()
+            },
+        ),
+    ] {
+        let on = VolumeStyle {
+            skipping: true,
+            ..st.clone()
+        };
+        let off = VolumeStyle { skipping: false, ..st };
+        let (a, na) = render_scene_counted(&ctx, &[volume(&f, &t, on)], &perspective(), 128, 128, [0.0; 3])
+            .unwrap();
+        let (b, nb) =
+            render_scene_counted(&ctx, &[volume(&f, &t, off)], &perspective(), 128, 128, [0.0; 3])
+                .unwrap();
+        let d = diff_images(&a, &b, 1).unwrap();
+        assert!(d.max <= 1, "{what}: skipping changed the image by {}", d.max);
+        assert!(na < nb, "{what}: skipping took {na} samples, without {nb}");
+        assert!(a.pixels.iter().any(|p| p[0] > 20), "{what}: empty image");
+    }
+}
+
+#[test]
+fn volume_opacity_correction_and_early_termination() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([64, 64, 64], ml);
+    let t = band_tf();
+    let at = |st: VolumeStyle| {
+        render_scene(&ctx, &[volume(&f, &t, st)], &perspective(), 128, 128, [0.0; 3]).unwrap()
+    };
+    for cls in [Classification::Post, Classification::PreIntegrated] {
+        let fine = at(VolumeStyle {
+            step: 0.25,
+            classification: cls,
+            ..style()
+        });
+        let half = at(VolumeStyle {
+            step: 0.5,
+            classification: cls,
+            ..style()
+        });
+        let d = diff_images(&fine, &half, 4).unwrap();
+        assert!(
+            d.mean < 0.5 && d.frac_over < 0.002,
+            "{cls:?}: halving the step changed the image: {d:?}"
+        );
+    }
+    let off = at(style());
+    let on = at(VolumeStyle {
+        early_termination: 0.99,
+        ..style()
+    });
+    let d = diff_images(&off, &on, 3).unwrap();
+    assert_eq!(d.frac_over, 0.0, "early termination at 0.99: {d:?}");
+}
+
+#[test]
+fn volume_counters_camera_and_transfer_function_changes() {
+    let Some(p) = fresh_provider() else { return };
+    let ctx = p.get().unwrap();
+    let f = field([40, 40, 40], ml);
+    let t = band_tf();
+    let st = VolumeStyle {
+        classification: Classification::PreIntegrated,
+        ..VolumeStyle::default()
+    };
+    let draw = |t: &Arc<TransferFunction>, st: &VolumeStyle, cam: &CameraParams| {
+        render_scene(&ctx, &[volume(&f, t, st.clone())], cam, 32, 32, [0.0; 3]).unwrap()
+    };
+    draw(&t, &st, &perspective());
+    let c0 = ctx.counts();
+    assert_eq!(
+        (c0.volume_uploads, c0.volume_tf_uploads, c0.preint_uploads, c0.skip_uploads, c0.minmax_builds),
+        (1, 1, 1, 1, 1)
+    );
+    draw(&t, &st, &perspective().orbited(40.0));
+    draw(&t, &st, &top());
+    let c1 = ctx.counts();
+    assert_eq!(c1.frames, c0.frames + 2);
+    assert_eq!((c1.volume_uploads, c1.volume_tf_uploads, c1.preint_uploads, c1.skip_uploads), (1, 1, 1, 1));
+    // A new transfer function: new tables, no volume upload, no new min–max grid.
+    let t2 = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 0.2)], 0.1);
+    draw(&t2, &st, &perspective());
+    let c2 = ctx.counts();
+    assert_eq!(
+        (c2.volume_uploads, c2.volume_tf_uploads, c2.preint_uploads, c2.skip_uploads, c2.minmax_builds),
+        (1, 2, 2, 2, 1)
+    );
+    // A new step: only a new pre-integration table.
+    draw(&t2, &VolumeStyle { step: 0.5, ..st.clone() }, &perspective());
+    let c3 = ctx.counts();
+    assert_eq!((c3.volume_uploads, c3.volume_tf_uploads, c3.preint_uploads, c3.skip_uploads), (1, 2, 3, 2));
+}
+
+#[test]
+fn volume_stress_nan_constant_thin_and_step_edge() {
+    let Some(ctx) = gpu() else { return };
+    // NaN voxels: classified as the bottom of the range (transparent here), ignored by MIP.
+    let f = field([33, 33, 33], |p| if p[0] > 0.5 { f64::NAN } else { 0.5 });
+    let t = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (0.4, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.3)], 1.0);
+    for mode in [
+        VolumeMode::Emission,
+        VolumeMode::Mip,
+        VolumeMode::MinIp,
+        VolumeMode::Average,
+        VolumeMode::Isosurface,
+    ] {
+        for cls in [Classification::Post, Classification::Pre, Classification::PreIntegrated] {
+            let st = VolumeStyle {
+                mode,
+                classification: cls,
+                shading: true,
+                iso_value: 0.25,
+                ..style()
+            };
+            let img = render(&ctx, &[volume(&f, &t, st)], &top());
+            if mode == VolumeMode::Emission {
+                assert_px(&img, ea_box(0.3, 2.0), 1, &format!("NaN field {cls:?}"));
+                // Over the NaN part: transparent.
+                assert_eq!(img.get(N - 12, C), [0, 0, 0, 255]);
+            }
+        }
+    }
+    // Constant field with shading: the gradient vanishes, the colour stays unshaded.
+    let f = field([17, 17, 17], |_| 0.5);
+    let t = constant_tf([0.6; 3], 0.3);
+    let img = render(&ctx, &[volume(&f, &t, VolumeStyle { shading: true, ..style() })], &top());
+    assert_px(&img, 0.6 * ea_box(0.3, 2.0), 1, "constant shaded");
+    // A one-voxel-thick volume spans ±½ voxel: visible from above and from the side.
+    let f = Arc::new(
+        ScalarField::new([16, 16, 1], [0.1; 3], [-0.75, -0.75, 0.0], Voxels::F32(vec![0.5; 256]))
+            .unwrap(),
+    );
+    let t = constant_tf([1.0; 3], 0.5);
+    let img = render(&ctx, &[volume(&f, &t, style())], &top());
+    assert_px(&img, ea_box(0.5, 0.1), 1, "thin from above");
+    // Step-edge transfer function on a ramp in z: opaque 0.5 per unit above f = 0.5 (z > 0).
+    let f = field([33, 33, 33], |p| (p[2] + 1.0) / 2.0);
+    let t = tf(
+        (0.0, 1.0),
+        &[(0.0, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.5), (1.0, [1.0; 3], 0.5)],
+        1.0,
+    );
+    for (what, cls, step) in [
+        ("post 1", Classification::Post, 1.0),
+        ("post 0.3", Classification::Post, 0.3),
+        ("preint 1", Classification::PreIntegrated, 1.0),
+        ("pre 1", Classification::Pre, 1.0),
+    ] {
+        let img = render(
+            &ctx,
+            &[volume(&f, &t, VolumeStyle { classification: cls, step, ..style() })],
+            &top(),
+        );
+        assert_px(&img, ea_box(0.5, 1.0), 3, &format!("step edge {what}"));
+    }
+}
