@@ -93,7 +93,11 @@ fn marschner_lobb(n: usize) -> Result<Arc<ScalarField>, String> {
     crate::modules::source::analytic::generate(&p).map(Arc::new)
 }
 
-fn tf(range: (f64, f64), pts: &[(f64, [f32; 3], f32)], unit: f64) -> Result<Arc<TransferFunction>, String> {
+fn tf(
+    range: (f64, f64),
+    pts: &[(f64, [f32; 3], f32)],
+    unit: f64,
+) -> Result<Arc<TransferFunction>, String> {
     let points = pts
         .iter()
         .map(|&(x, rgb, opacity)| ControlPoint { x, rgb, opacity })
@@ -393,7 +397,16 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
             let items = [Arc::new(Renderable::Volume(item.clone()))];
             let (img, ms, samples) = if let Some(opt) = &c.slicing {
                 let draw = || {
-                    render_volume_slicing(&ctx, &item, &[], &sc.camera, sc.size, sc.size, [0.0; 3], opt)
+                    render_volume_slicing(
+                        &ctx,
+                        &item,
+                        &[],
+                        &sc.camera,
+                        sc.size,
+                        sc.size,
+                        [0.0; 3],
+                        opt,
+                    )
                 };
                 match draw() {
                     Ok(_) => {}
@@ -467,7 +480,13 @@ pub fn plot(rows: &[BenchRow]) -> Image {
     use voxflow::plot::{add_point, render, PlotSpec, Series};
     let mut series: Vec<Series> = Vec::new();
     for r in rows.iter().filter(|r| r.mode == "emission" && r.rmse > 0.0) {
-        let name = format!("{} {} {}b{}", r.scene, r.method, r.blend_bits, if r.skipping { "" } else { " noskip" });
+        let name = format!(
+            "{} {} {}b{}",
+            r.scene,
+            r.method,
+            r.blend_bits,
+            if r.skipping { "" } else { " noskip" }
+        );
         let label = if r.tolerance > 0.0 {
             format!("tol {}", r.tolerance)
         } else {

@@ -130,15 +130,19 @@ impl ParamRules for VolumeParams {
             ParamMeta::new("skipping", "Empty-space skipping", ParamKind::Bool),
             ParamMeta::new("shading", "Shading", ParamKind::Bool),
             ParamMeta::new("jitter", "Jitter", ParamKind::Bool),
-            ParamMeta::new("blend_bits", "Blend bits", ParamKind::Number {
+            ParamMeta::new(
+                "blend_bits",
+                "Blend bits",
+                ParamKind::Number {
                     min: 8.0,
                     max: 32.0,
                     step: 8.0,
                     unit: "bits",
                     integer: true,
                     log: false,
-                })
-                .doc("emulated precision of the compositing accumulator"),
+                },
+            )
+            .doc("emulated precision of the compositing accumulator"),
             ParamMeta::new(
                 "iso_value",
                 "Isovalue",

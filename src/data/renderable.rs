@@ -205,12 +205,18 @@ impl VolumeStyle {
     /// Checks every setting; the error names the offending field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 1e3) {
-            return Err(("step", format!("must be in (0, 1000] voxels, got {}", self.step)));
+            return Err((
+                "step",
+                format!("must be in (0, 1000] voxels, got {}", self.step),
+            ));
         }
         if !(self.early_termination > 0.0 && self.early_termination <= 1.0) {
             return Err((
                 "early_termination",
-                format!("must be in (0, 1] (1 = off), got {}", self.early_termination),
+                format!(
+                    "must be in (0, 1] (1 = off), got {}",
+                    self.early_termination
+                ),
             ));
         }
         if let Sampling::Adaptive { tolerance } = self.sampling {

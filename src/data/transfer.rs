@@ -273,10 +273,26 @@ mod tests {
     #[test]
     fn bake_and_max_opacity_follow_the_points() {
         let pts = vec![
-            ControlPoint { x: 0.0, rgb: [0.0; 3], opacity: 0.0 },
-            ControlPoint { x: 0.5, rgb: [1.0; 3], opacity: 0.8 },
-            ControlPoint { x: 0.5, rgb: [1.0; 3], opacity: 0.0 },
-            ControlPoint { x: 1.0, rgb: [1.0; 3], opacity: 0.0 },
+            ControlPoint {
+                x: 0.0,
+                rgb: [0.0; 3],
+                opacity: 0.0,
+            },
+            ControlPoint {
+                x: 0.5,
+                rgb: [1.0; 3],
+                opacity: 0.8,
+            },
+            ControlPoint {
+                x: 0.5,
+                rgb: [1.0; 3],
+                opacity: 0.0,
+            },
+            ControlPoint {
+                x: 1.0,
+                rgb: [1.0; 3],
+                opacity: 0.0,
+            },
         ];
         let tf = TransferFunction::new((0.0, 1.0), pts, 1.0).unwrap();
         let t = tf.bake(4097);

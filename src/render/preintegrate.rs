@@ -58,7 +58,12 @@ pub fn preintegrate(tf: &TransferFunction, n: usize, delta: f64) -> Vec<[f32; 4]
                 }
                 t *= 1.0 - a;
             }
-            *cell = [rgb[0] as f32, rgb[1] as f32, rgb[2] as f32, (1.0 - t) as f32];
+            *cell = [
+                rgb[0] as f32,
+                rgb[1] as f32,
+                rgb[2] as f32,
+                (1.0 - t) as f32,
+            ];
         }
     });
     out

@@ -120,8 +120,8 @@ mod tests {
         .unwrap();
         assert_eq!(classify(&g, &tf), vec![1, 1]);
         // Opaque at the bottom: the NaN block is not empty even though its range is.
-        let tf = TransferFunction::new((-10.0, -5.0), vec![p(0.0, 1.0), p(0.01, 0.0)], 1.0)
-            .unwrap();
+        let tf =
+            TransferFunction::new((-10.0, -5.0), vec![p(0.0, 1.0), p(0.01, 0.0)], 1.0).unwrap();
         assert_eq!(classify(&g, &tf), vec![1, 0]);
     }
 

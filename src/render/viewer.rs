@@ -291,7 +291,12 @@ fn encode_scene(
     }
     let mut counts = Vec::new();
     for v in &volumes {
-        let count = counting.then(|| target(COUNT_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC));
+        let count = counting.then(|| {
+            target(
+                COUNT_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            )
+        });
         let count_view = count.as_ref().map(|c| c.create_view(&Default::default()));
         let mut attachments = vec![Some(wgpu::RenderPassColorAttachment {
             view: &color_view,

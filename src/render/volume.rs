@@ -147,12 +147,7 @@ pub(crate) fn prepare_volume(
         box_lo: v4(lo, super::skipping::BLOCK as f32),
         box_hi: v4(hi, et),
         max_index: v4(dims.map(|d| (d - 1) as f64), st.iso_value as f32),
-        range: [
-            tlo as f32,
-            inv_span as f32,
-            thi as f32,
-            (thi - tlo) as f32,
-        ],
+        range: [tlo as f32, inv_span as f32, thi as f32, (thi - tlo) as f32],
         steps: [h as f32, tolerance as f32, size.0 as f32, size.1 as f32],
         mode: [mode, classification, flags, st.blend_bits],
         blocks: [grid[0] as u32, grid[1] as u32, grid[2] as u32, 0],

@@ -98,8 +98,22 @@ fn volume_constant_field_matches_the_closed_form() {
     let want = ea_box(0.3, 2.0);
     let variants: Vec<(&str, VolumeStyle, i32)> = vec![
         ("post step 1", style(), 1),
-        ("post step 0.5", VolumeStyle { step: 0.5, ..style() }, 1),
-        ("post step 3.7", VolumeStyle { step: 3.7, ..style() }, 1),
+        (
+            "post step 0.5",
+            VolumeStyle {
+                step: 0.5,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "post step 3.7",
+            VolumeStyle {
+                step: 3.7,
+                ..style()
+            },
+            1,
+        ),
         (
             "pre-class",
             VolumeStyle {
@@ -133,10 +147,38 @@ fn volume_constant_field_matches_the_closed_form() {
             },
             1,
         ),
-        ("jitter", VolumeStyle { jitter: true, ..style() }, 1),
-        ("shading", VolumeStyle { shading: true, ..style() }, 1),
-        ("blend 16", VolumeStyle { blend_bits: 16, ..style() }, 1),
-        ("blend 8", VolumeStyle { blend_bits: 8, ..style() }, 20),
+        (
+            "jitter",
+            VolumeStyle {
+                jitter: true,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "shading",
+            VolumeStyle {
+                shading: true,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "blend 16",
+            VolumeStyle {
+                blend_bits: 16,
+                ..style()
+            },
+            1,
+        ),
+        (
+            "blend 8",
+            VolumeStyle {
+                blend_bits: 8,
+                ..style()
+            },
+            20,
+        ),
     ];
     for (what, st, tol) in variants {
         let img = render(&ctx, &[volume(&f, &t, st)], &top());
@@ -145,7 +187,11 @@ fn volume_constant_field_matches_the_closed_form() {
         assert_eq!(img.get(0, 0), [0, 0, 0, 255], "{what}");
     }
     // Opacity 1: κΔs = ∞, the box is opaque white and nothing is NaN.
-    let img = render(&ctx, &[volume(&f, &constant_tf([1.0; 3], 1.0), style())], &top());
+    let img = render(
+        &ctx,
+        &[volume(&f, &constant_tf([1.0; 3], 1.0), style())],
+        &top(),
+    );
     assert_px(&img, 1.0, 0, "opaque");
     let img = render(
         &ctx,
@@ -183,7 +229,11 @@ fn volume_tiny_opacity_along_a_2048_voxel_axis_does_not_drift() {
         ..CameraParams::default()
     };
     for step in [0.25, 1.0, 4.0] {
-        let img = render(&ctx, &[volume(&f, &t, VolumeStyle { step, ..style() })], &cam);
+        let img = render(
+            &ctx,
+            &[volume(&f, &t, VolumeStyle { step, ..style() })],
+            &cam,
+        );
         assert_px(&img, ea_box(1e-4, 2047.0), 1, &format!("step {step}"));
     }
 }
@@ -201,7 +251,10 @@ fn volume_camera_inside_starts_at_the_near_plane() {
     };
     let resolved = cam.resolve(f.bounds(), 1.0);
     let (o, d) = resolved.pixel_ray(C as f64, C as f64, N, N);
-    assert!(o.y > -1.0, "the near plane must lie inside the box for this test");
+    assert!(
+        o.y > -1.0,
+        "the near plane must lie inside the box for this test"
+    );
     // Exit through y = 1.
     let len = (1.0 - o.y) / d.y;
     let img = render(&ctx, &[volume(&f, &t, style())], &cam);
@@ -217,7 +270,11 @@ fn volume_projections_of_a_gaussian() {
     let Some(ctx) = gpu() else { return };
     let f = field([65, 65, 65], gaussian);
     // Colour = value, opacity 1: the pixel is the projected value itself.
-    let t = tf((0.0, 1.0), &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)], 1.0);
+    let t = tf(
+        (0.0, 1.0),
+        &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)],
+        1.0,
+    );
     let st = |mode| VolumeStyle {
         mode,
         step: 0.25,
@@ -232,9 +289,20 @@ fn volume_projections_of_a_gaussian() {
     let img = render(&ctx, &[volume(&f, &t, st(VolumeMode::Average))], &top());
     assert_px(&img, avg, 1, "average");
     // Opacity as a weight: colour 1, opacity = value over a grey background.
-    let t2 = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 1.0)], 1.0);
-    let img = render_scene(&ctx, &[volume(&f, &t2, st(VolumeMode::Mip))], &top(), N, N, [0.5; 3])
-        .unwrap();
+    let t2 = tf(
+        (0.0, 1.0),
+        &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 1.0)],
+        1.0,
+    );
+    let img = render_scene(
+        &ctx,
+        &[volume(&f, &t2, st(VolumeMode::Mip))],
+        &top(),
+        N,
+        N,
+        [0.5; 3],
+    )
+    .unwrap();
     assert_px(&img, 0.8 + 0.2 * 0.5, 1, "mip over background");
 }
 
@@ -262,7 +330,11 @@ fn volume_mixes_with_a_slice_and_a_mesh_by_depth() {
     let Some(ctx) = gpu() else { return };
     let f = field([33, 33, 33], |_| 0.5);
     let t = constant_tf([1.0; 3], 0.3);
-    let gray = tf((0.0, 1.0), &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)], 1.0);
+    let gray = tf(
+        (0.0, 1.0),
+        &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)],
+        1.0,
+    );
     let slice = Arc::new(Renderable::Slice(SliceRenderable {
         field: f.clone(),
         colormap: gray,
@@ -356,14 +428,34 @@ fn volume_skipping_changes_nothing_but_the_work() {
             skipping: true,
             ..st.clone()
         };
-        let off = VolumeStyle { skipping: false, ..st };
-        let (a, na) = render_scene_counted(&ctx, &[volume(&f, &t, on)], &perspective(), 128, 128, [0.0; 3])
-            .unwrap();
-        let (b, nb) =
-            render_scene_counted(&ctx, &[volume(&f, &t, off)], &perspective(), 128, 128, [0.0; 3])
-                .unwrap();
+        let off = VolumeStyle {
+            skipping: false,
+            ..st
+        };
+        let (a, na) = render_scene_counted(
+            &ctx,
+            &[volume(&f, &t, on)],
+            &perspective(),
+            128,
+            128,
+            [0.0; 3],
+        )
+        .unwrap();
+        let (b, nb) = render_scene_counted(
+            &ctx,
+            &[volume(&f, &t, off)],
+            &perspective(),
+            128,
+            128,
+            [0.0; 3],
+        )
+        .unwrap();
         let d = diff_images(&a, &b, 1).unwrap();
-        assert!(d.max <= 1, "{what}: skipping changed the image by {}", d.max);
+        assert!(
+            d.max <= 1,
+            "{what}: skipping changed the image by {}",
+            d.max
+        );
         assert!(na < nb, "{what}: skipping took {na} samples, without {nb}");
         assert!(a.pixels.iter().any(|p| p[0] > 20), "{what}: empty image");
     }
@@ -375,7 +467,15 @@ fn volume_opacity_correction_and_early_termination() {
     let f = field([64, 64, 64], ml);
     let t = band_tf();
     let at = |st: VolumeStyle| {
-        render_scene(&ctx, &[volume(&f, &t, st)], &perspective(), 128, 128, [0.0; 3]).unwrap()
+        render_scene(
+            &ctx,
+            &[volume(&f, &t, st)],
+            &perspective(),
+            128,
+            128,
+            [0.0; 3],
+        )
+        .unwrap()
     };
     for cls in [Classification::Post, Classification::PreIntegrated] {
         let fine = at(VolumeStyle {
@@ -419,26 +519,65 @@ fn volume_counters_camera_and_transfer_function_changes() {
     draw(&t, &st, &perspective());
     let c0 = ctx.counts();
     assert_eq!(
-        (c0.volume_uploads, c0.volume_tf_uploads, c0.preint_uploads, c0.skip_uploads, c0.minmax_builds),
+        (
+            c0.volume_uploads,
+            c0.volume_tf_uploads,
+            c0.preint_uploads,
+            c0.skip_uploads,
+            c0.minmax_builds
+        ),
         (1, 1, 1, 1, 1)
     );
     draw(&t, &st, &perspective().orbited(40.0));
     draw(&t, &st, &top());
     let c1 = ctx.counts();
     assert_eq!(c1.frames, c0.frames + 2);
-    assert_eq!((c1.volume_uploads, c1.volume_tf_uploads, c1.preint_uploads, c1.skip_uploads), (1, 1, 1, 1));
+    assert_eq!(
+        (
+            c1.volume_uploads,
+            c1.volume_tf_uploads,
+            c1.preint_uploads,
+            c1.skip_uploads
+        ),
+        (1, 1, 1, 1)
+    );
     // A new transfer function: new tables, no volume upload, no new min–max grid.
-    let t2 = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 0.2)], 0.1);
+    let t2 = tf(
+        (0.0, 1.0),
+        &[(0.0, [1.0; 3], 0.0), (1.0, [1.0; 3], 0.2)],
+        0.1,
+    );
     draw(&t2, &st, &perspective());
     let c2 = ctx.counts();
     assert_eq!(
-        (c2.volume_uploads, c2.volume_tf_uploads, c2.preint_uploads, c2.skip_uploads, c2.minmax_builds),
+        (
+            c2.volume_uploads,
+            c2.volume_tf_uploads,
+            c2.preint_uploads,
+            c2.skip_uploads,
+            c2.minmax_builds
+        ),
         (1, 2, 2, 2, 1)
     );
     // A new step: only a new pre-integration table.
-    draw(&t2, &VolumeStyle { step: 0.5, ..st.clone() }, &perspective());
+    draw(
+        &t2,
+        &VolumeStyle {
+            step: 0.5,
+            ..st.clone()
+        },
+        &perspective(),
+    );
     let c3 = ctx.counts();
-    assert_eq!((c3.volume_uploads, c3.volume_tf_uploads, c3.preint_uploads, c3.skip_uploads), (1, 2, 3, 2));
+    assert_eq!(
+        (
+            c3.volume_uploads,
+            c3.volume_tf_uploads,
+            c3.preint_uploads,
+            c3.skip_uploads
+        ),
+        (1, 2, 3, 2)
+    );
 }
 
 #[test]
@@ -446,7 +585,15 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
     let Some(ctx) = gpu() else { return };
     // NaN voxels: classified as the bottom of the range (transparent here), ignored by MIP.
     let f = field([33, 33, 33], |p| if p[0] > 0.5 { f64::NAN } else { 0.5 });
-    let t = tf((0.0, 1.0), &[(0.0, [1.0; 3], 0.0), (0.4, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.3)], 1.0);
+    let t = tf(
+        (0.0, 1.0),
+        &[
+            (0.0, [1.0; 3], 0.0),
+            (0.4, [1.0; 3], 0.0),
+            (0.5, [1.0; 3], 0.3),
+        ],
+        1.0,
+    );
     for mode in [
         VolumeMode::Emission,
         VolumeMode::Mip,
@@ -454,7 +601,11 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
         VolumeMode::Average,
         VolumeMode::Isosurface,
     ] {
-        for cls in [Classification::Post, Classification::Pre, Classification::PreIntegrated] {
+        for cls in [
+            Classification::Post,
+            Classification::Pre,
+            Classification::PreIntegrated,
+        ] {
             let st = VolumeStyle {
                 mode,
                 classification: cls,
@@ -473,12 +624,28 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
     // Constant field with shading: the gradient vanishes, the colour stays unshaded.
     let f = field([17, 17, 17], |_| 0.5);
     let t = constant_tf([0.6; 3], 0.3);
-    let img = render(&ctx, &[volume(&f, &t, VolumeStyle { shading: true, ..style() })], &top());
+    let img = render(
+        &ctx,
+        &[volume(
+            &f,
+            &t,
+            VolumeStyle {
+                shading: true,
+                ..style()
+            },
+        )],
+        &top(),
+    );
     assert_px(&img, 0.6 * ea_box(0.3, 2.0), 1, "constant shaded");
     // A one-voxel-thick volume spans ±½ voxel: visible from above and from the side.
     let f = Arc::new(
-        ScalarField::new([16, 16, 1], [0.1; 3], [-0.75, -0.75, 0.0], Voxels::F32(vec![0.5; 256]))
-            .unwrap(),
+        ScalarField::new(
+            [16, 16, 1],
+            [0.1; 3],
+            [-0.75, -0.75, 0.0],
+            Voxels::F32(vec![0.5; 256]),
+        )
+        .unwrap(),
     );
     let t = constant_tf([1.0; 3], 0.5);
     let img = render(&ctx, &[volume(&f, &t, style())], &top());
@@ -487,7 +654,12 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
     let f = field([33, 33, 33], |p| (p[2] + 1.0) / 2.0);
     let t = tf(
         (0.0, 1.0),
-        &[(0.0, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.0), (0.5, [1.0; 3], 0.5), (1.0, [1.0; 3], 0.5)],
+        &[
+            (0.0, [1.0; 3], 0.0),
+            (0.5, [1.0; 3], 0.0),
+            (0.5, [1.0; 3], 0.5),
+            (1.0, [1.0; 3], 0.5),
+        ],
         1.0,
     );
     for (what, cls, step) in [
@@ -498,7 +670,15 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
     ] {
         let img = render(
             &ctx,
-            &[volume(&f, &t, VolumeStyle { classification: cls, step, ..style() })],
+            &[volume(
+                &f,
+                &t,
+                VolumeStyle {
+                    classification: cls,
+                    step,
+                    ..style()
+                },
+            )],
             &top(),
         );
         assert_px(&img, ea_box(0.5, 1.0), 3, &format!("step edge {what}"));
