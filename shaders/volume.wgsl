@@ -40,12 +40,23 @@ struct Uniforms {
     range: vec4<f32>,
     // x: world step, y: adaptive tolerance, z: viewport width, w: viewport height.
     steps: vec4<f32>,
-    // x: mode, y: classification (0 post, 1 pre, 2 preint), z: flags (1 shading, 2 jitter,
-    // 4 skipping, 8 adaptive), w: blend bits.
+    // The variant again (x: mode, y: classification, z: flags, w: blend bits), for debugging;
+    // the shader reads the override constants above.
     mode: vec4<u32>,
     // xyz: blocks per axis of the skip grid.
     blocks: vec4<u32>,
 };
+
+// Pipeline-overridable constants select the variant at pipeline creation, so a software
+// rasteriser that runs both sides of every branch under a mask (llvmpipe) never pays for the
+// options that are off (src/render/pipelines.rs: one pipeline per combination in use).
+override MODE: u32 = 0u;
+override CLASSIFICATION: u32 = 0u;
+override SHADING: bool = false;
+override JITTER: bool = false;
+override SKIPPING: bool = false;
+override ADAPTIVE: bool = false;
+override BLEND_BITS: u32 = 32u;
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var volume: VOXEL_TEXTURE;
@@ -198,10 +209,10 @@ fn shade_at(base: vec3<f32>, uvw: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
 
 // Emulated low-precision accumulator (thesis Fig. 3.13).
 fn quantise(x: vec4<f32>) -> vec4<f32> {
-    if (u.mode.w == 16u) {
+    if (BLEND_BITS == 16u) {
         return vec4<f32>(unpack2x16float(pack2x16float(x.xy)), unpack2x16float(pack2x16float(x.zw)));
     }
-    if (u.mode.w == 8u) {
+    if (BLEND_BITS == 8u) {
         return round(clamp(x, vec4<f32>(0.0), vec4<f32>(1.0)) * 255.0) / 255.0;
     }
     return x;
@@ -222,10 +233,6 @@ fn hash(p: vec2<u32>) -> f32 {
     s = s * 0x846ca68bu;
     s = s ^ (s >> 16u);
     return f32(s >> 8u) / 16777216.0;
-}
-
-fn has(flag: u32) -> bool {
-    return (u.mode.z & flag) != 0u;
 }
 
 // Skip grid: whether the block at index position uvw is fully transparent, and where the
@@ -259,13 +266,15 @@ struct Result {
 fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
-    let pre = u.mode.y == 1u;
-    let skipping = has(4u);
-    let shading = has(1u);
+    let pre = CLASSIFICATION == 1u;
+    let skipping = SKIPPING;
+    let shading = SHADING;
     let et = u.box_hi.w;
     var acc = vec4<f32>(0.0);
     var samples = 0u;
     var k = 0u;
+    var last_block = vec3<i32>(-1);
+    var last_empty = false;
     loop {
         if (k >= n) {
             break;
@@ -275,8 +284,13 @@ fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         let t = ts + xi * len;
         let p = r.u0 + t * r.du;
         if (skipping) {
+            // The grid is read only when the ray enters another block.
             let b = block_of(p);
-            if (block_empty(b)) {
+            if (any(b != last_block)) {
+                last_block = b;
+                last_empty = block_empty(b);
+            }
+            if (last_empty) {
                 // Jump to the first sample past the block (samples in it contribute nothing).
                 let te = block_exit(r, b);
                 let next = floor((te - t0) / h - xi) + 1.0;
@@ -328,9 +342,9 @@ fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
 // shorter than h (the first with jitter, the last) rescales the table's opacity to its length.
 fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
-    let off = select(h, (1.0 - xi) * h, has(2u));
-    let skipping = has(4u);
-    let shading = has(1u);
+    let off = select(h, (1.0 - xi) * h, JITTER);
+    let skipping = SKIPPING;
+    let shading = SHADING;
     let et = u.box_hi.w;
     var acc = vec4<f32>(0.0);
     var ts = t0;
@@ -469,7 +483,7 @@ fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
 fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
-    let mode = u.mode.x;
+    let mode = MODE;
     var best = select(BIG, -BIG, mode == 1u);
     var sum = 0.0;
     var weight = 0.0;
@@ -585,14 +599,14 @@ fn fs_main(in: VsOut) -> FsOut {
     var res = Result(vec4<f32>(0.0), 0u, false);
     if (t1 > t0) {
         var xi = 0.5;
-        if (has(2u)) {
+        if (JITTER) {
             xi = hash(px);
         }
-        let mode = u.mode.x;
+        let mode = MODE;
         if (mode == 0u) {
-            if (has(8u)) {
+            if (ADAPTIVE) {
                 res = ea_adaptive(r, t0, t1);
-            } else if (u.mode.y == 2u) {
+            } else if (CLASSIFICATION == 2u) {
                 res = ea_preint(r, t0, t1, xi);
             } else {
                 res = ea_fixed(r, t0, t1, xi);

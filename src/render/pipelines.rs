@@ -76,7 +76,24 @@ pub struct Pipeline {
 pub struct Pipelines {
     slice: [OnceLock<Pipeline>; 3],
     mesh: OnceLock<Pipeline>,
-    volume: [OnceLock<Pipeline>; 6],
+    volume: std::sync::Mutex<std::collections::HashMap<VolumeVariant, std::sync::Arc<Pipeline>>>,
+}
+
+/// Which raycast pipeline: the stored type, the sample-count target, and the options that
+/// are compiled in as override constants (see `shaders/volume.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct VolumeVariant {
+    pub voxel_type: VoxelType,
+    pub counting: bool,
+    /// 0 emission, 1 MIP, 2 MinIP, 3 average, 4 isosurface.
+    pub mode: u32,
+    /// 0 post, 1 pre, 2 pre-integrated.
+    pub classification: u32,
+    pub shading: bool,
+    pub jitter: bool,
+    pub skipping: bool,
+    pub adaptive: bool,
+    pub blend_bits: u32,
 }
 
 fn voxel_slot(vt: VoxelType) -> (usize, wgpu::TextureSampleType) {
@@ -226,85 +243,115 @@ impl Pipelines {
     }
 
     /// Raycast pipeline: a fullscreen triangle, no depth attachment (the opaque depth is a
-    /// texture), premultiplied "under" blending onto the opaque colour.
-    pub fn volume(&self, device: &wgpu::Device, vt: VoxelType, counting: bool) -> &Pipeline {
-        let (slot, sample) = voxel_slot(vt);
-        self.volume[slot * 2 + usize::from(counting)].get_or_init(|| {
-            let source = volume_source(vt, counting);
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("volume"),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
-            let float = wgpu::TextureSampleType::Float { filterable: false };
-            let mut uniform = uniform_entry(0);
-            uniform.visibility = wgpu::ShaderStages::FRAGMENT;
-            let entries = [
-                uniform,
-                texture_entry(1, sample, wgpu::TextureViewDimension::D3),
-                texture_entry(2, float, wgpu::TextureViewDimension::D2),
-                texture_entry(
-                    3,
-                    wgpu::TextureSampleType::Depth,
-                    wgpu::TextureViewDimension::D2,
-                ),
-                texture_entry(4, float, wgpu::TextureViewDimension::D2),
-                texture_entry(
-                    5,
-                    wgpu::TextureSampleType::Uint,
-                    wgpu::TextureViewDimension::D3,
-                ),
-            ];
-            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("volume"),
-                entries: &entries,
-            });
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("volume"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
-            let under = wgpu::BlendComponent {
-                src_factor: wgpu::BlendFactor::One,
-                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                operation: wgpu::BlendOperation::Add,
-            };
-            let mut targets = vec![Some(wgpu::ColorTargetState {
-                format: COLOR_FORMAT,
-                blend: Some(wgpu::BlendState {
-                    color: under,
-                    alpha: under,
-                }),
-                write_mask: wgpu::ColorWrites::ALL,
-            })];
-            if counting {
-                targets.push(Some(wgpu::ColorTargetState {
-                    format: COUNT_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                }));
-            }
-            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("volume"),
-                layout: Some(&pl),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState::default(),
-                depth_stencil: None,
-                multisample: wgpu::MultisampleState::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &targets,
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
-            Pipeline { layout, pipeline }
-        })
+    /// texture), premultiplied "under" blending onto the opaque colour. Created once per
+    /// variant in use.
+    pub fn volume(&self, device: &wgpu::Device, key: VolumeVariant) -> std::sync::Arc<Pipeline> {
+        let mut map = self.volume.lock().unwrap_or_else(|e| e.into_inner());
+        map.entry(key)
+            .or_insert_with(|| std::sync::Arc::new(build_volume(device, key)))
+            .clone()
     }
+}
+
+fn build_volume(device: &wgpu::Device, key: VolumeVariant) -> Pipeline {
+    let (_, sample) = voxel_slot(key.voxel_type);
+    let counting = key.counting;
+    let source = volume_source(key.voxel_type, counting);
+    let desc = wgpu::ShaderModuleDescriptor {
+        label: Some("volume"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    };
+    // SAFETY: the raycaster is our own shader, not user code. Every textureLoad
+    // coordinate is clamped in the shader (voxels to [0, dims − 1], table entries to
+    // [0, n − 1], skip blocks to the grid, depth at the fragment's own pixel), and
+    // every loop has an explicit bound (MAX_STEPS or a fixed count), so wgpu's
+    // injected bounds checks and loop counters only cost time (≈ a third of it on
+    // llvmpipe, where each check runs per lane).
+    let module = unsafe {
+        device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked())
+    };
+    let b = |v: bool| if v { 1.0 } else { 0.0 };
+    let constants = [
+        ("MODE", key.mode as f64),
+        ("CLASSIFICATION", key.classification as f64),
+        ("SHADING", b(key.shading)),
+        ("JITTER", b(key.jitter)),
+        ("SKIPPING", b(key.skipping)),
+        ("ADAPTIVE", b(key.adaptive)),
+        ("BLEND_BITS", key.blend_bits as f64),
+    ];
+    let options = wgpu::PipelineCompilationOptions {
+        constants: &constants,
+        zero_initialize_workgroup_memory: false,
+    };
+    let float = wgpu::TextureSampleType::Float { filterable: false };
+    let mut uniform = uniform_entry(0);
+    uniform.visibility = wgpu::ShaderStages::FRAGMENT;
+    let entries = [
+        uniform,
+        texture_entry(1, sample, wgpu::TextureViewDimension::D3),
+        texture_entry(2, float, wgpu::TextureViewDimension::D2),
+        texture_entry(
+            3,
+            wgpu::TextureSampleType::Depth,
+            wgpu::TextureViewDimension::D2,
+        ),
+        texture_entry(4, float, wgpu::TextureViewDimension::D2),
+        texture_entry(
+            5,
+            wgpu::TextureSampleType::Uint,
+            wgpu::TextureViewDimension::D3,
+        ),
+    ];
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("volume"),
+        entries: &entries,
+    });
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("volume"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let under = wgpu::BlendComponent {
+        src_factor: wgpu::BlendFactor::One,
+        dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+        operation: wgpu::BlendOperation::Add,
+    };
+    let mut targets = vec![Some(wgpu::ColorTargetState {
+        format: COLOR_FORMAT,
+        blend: Some(wgpu::BlendState {
+            color: under,
+            alpha: under,
+        }),
+        write_mask: wgpu::ColorWrites::ALL,
+    })];
+    if counting {
+        targets.push(Some(wgpu::ColorTargetState {
+            format: COUNT_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        }));
+    }
+    let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("volume"),
+        layout: Some(&pl),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: options.clone(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_main"),
+            compilation_options: options,
+            targets: &targets,
+        }),
+        multiview_mask: None,
+        cache: None,
+    });
+    Pipeline { layout, pipeline }
 }

@@ -326,7 +326,7 @@ fn encode_scene(
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&ctx.pipelines.volume(device, v.vt, counting).pipeline);
+        pass.set_pipeline(&v.pipeline.pipeline);
         pass.set_bind_group(0, &v.bind, &[]);
         pass.draw(0..3, 0..1);
         drop(pass);

@@ -13,7 +13,7 @@ use wgpu::util::DeviceExt;
 
 use super::camera::{mat4_f32, Camera, Projection};
 use super::context::RenderContext;
-use crate::data::{Classification, Sampling, VolumeMode, VolumeRenderable, VoxelType};
+use crate::data::{Classification, Sampling, VolumeMode, VolumeRenderable};
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -37,7 +37,7 @@ struct VolumeUniforms {
 /// A prepared raycast draw.
 pub(crate) struct VolumeDraw {
     pub bind: wgpu::BindGroup,
-    pub vt: VoxelType,
+    pub pipeline: std::sync::Arc<super::pipelines::Pipeline>,
     /// Eye distance to the box centre (volumes are drawn far to near).
     pub distance: f64,
 }
@@ -152,7 +152,22 @@ pub(crate) fn prepare_volume(
         mode: [mode, classification, flags, st.blend_bits],
         blocks: [grid[0] as u32, grid[1] as u32, grid[2] as u32, 0],
     };
-    let pipe = ctx.pipelines.volume(&ctx.device, vol.voxel_type, counting);
+    let variant = super::pipelines::VolumeVariant {
+        voxel_type: vol.voxel_type,
+        counting,
+        mode,
+        classification: if st.mode == VolumeMode::Emission && !adaptive {
+            classification
+        } else {
+            0
+        },
+        shading: st.shading && st.mode == VolumeMode::Emission,
+        jitter: st.jitter && st.mode != VolumeMode::Isosurface && !adaptive,
+        skipping,
+        adaptive: adaptive && st.mode == VolumeMode::Emission,
+        blend_bits: st.blend_bits,
+    };
+    let pipe = ctx.pipelines.volume(&ctx.device, variant);
     let buf = ctx
         .device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -187,7 +202,7 @@ pub(crate) fn prepare_volume(
     let centre = (DVec3::from(wlo) + DVec3::from(whi)) * 0.5;
     Ok(VolumeDraw {
         bind,
-        vt: vol.voxel_type,
+        pipeline: pipe.clone(),
         distance: (centre - cam.eye).length(),
     })
 }
