@@ -151,6 +151,23 @@ fn brain_tf() -> Result<Arc<TransferFunction>, String> {
     )
 }
 
+/// The piecewise-linear function through the 256-entry LUT of `t` (what a 256-entry table
+/// read with linear interpolation evaluates).
+fn lut256(t: &TransferFunction) -> Result<Arc<TransferFunction>, String> {
+    let lut = t.lut();
+    let n = lut.len();
+    let points = lut
+        .iter()
+        .enumerate()
+        .map(|(i, c)| ControlPoint {
+            x: i as f64 / (n - 1) as f64,
+            rgb: [c[0], c[1], c[2]],
+            opacity: c[3],
+        })
+        .collect();
+    TransferFunction::new(t.range(), points, t.unit_length()).map(Arc::new)
+}
+
 struct Scene {
     name: String,
     field: Arc<ScalarField>,
@@ -208,6 +225,8 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
             ..fixed(1.0, Classification::Post)
         },
     ));
+    v.push(case("post-lut256", fixed(1.0, Classification::Post)));
+    v.push(case("post-lut256", fixed(0.25, Classification::Post)));
     v.push(case(
         "post-jitter",
         VolumeStyle {
@@ -393,6 +412,16 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                     refs.push((c.style.mode, img.clone()));
                     img
                 }
+            };
+            // `post-lut256`: the same transfer function as the 256-entry LUT slices use (its
+            // baked entries as control points), to measure what a 256-entry table costs.
+            let item = if c.method == "post-lut256" {
+                VolumeRenderable {
+                    transfer: lut256(&sc.tf)?,
+                    ..item
+                }
+            } else {
+                item
             };
             let items = [Arc::new(Renderable::Volume(item.clone()))];
             let (img, ms, samples) = if let Some(opt) = &c.slicing {
