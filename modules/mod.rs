@@ -32,3 +32,6 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<surface::isosurface::Isosurface>();
     r.register::<volume::render::VolumeRender>();
 }
+
+#[cfg(test)]
+mod meta_tests;

@@ -1,12 +1,12 @@
-// Shared WGSL, joined in front of every pipeline's own source (src/render/pipelines.rs):
-// value normalisation, transfer-function table lookup, voxel fetch and trilinear
-// reconstruction per stored type (textureLoad, exact on every adapter), and the Blinn–Phong
-// headlight of the mesh shader. VOXEL_TEXTURE is replaced by texture_3d<f32>,
-// texture_3d<u32> or texture_3d<i32> to match the field's stored type.
+// Shader functions shared by every pipeline (slice, mesh, volume raycaster, texture slicing):
+// joined in front of each pipeline's source at creation (src/render/pipelines.rs,
+// src/render/slicing.rs) and in the naga test, not copied. Voxel fetch and trilinear
+// reconstruction live beside it in trilinear.wgsl (they need the pipeline's 3D texture). They read the same LUT the CPU reference reads and agree with
+// `TransferFunction::normalize` / `lut_lookup` to f32 rounding.
 
-// range: x = min, y = 1 / (max − min) (0 for a degenerate range), z = max.
-fn normalize_value(v: f32, range: vec3<f32>) -> f32 {
-    // NaN maps to the bottom of the range, as on the CPU.
+// Normalised position of `v` in the transfer function's range; `range` is
+// (min, 1 / (max − min) or 0 for a degenerate range, max, unused). NaN maps to 0, as on the CPU.
+fn normalize_value(v: f32, range: vec4<f32>) -> f32 {
     if (v != v) {
         return 0.0;
     }
@@ -16,46 +16,30 @@ fn normalize_value(v: f32, range: vec3<f32>) -> f32 {
     return select(0.0, 1.0, v > range.z);
 }
 
-// Linear interpolation between the entries of an n × 1 table at t ∈ [0, 1].
-fn lut_lookup(lut: texture_2d<f32>, t: f32) -> vec4<f32> {
-    let n = i32(textureDimensions(lut).x);
+// Linear interpolation between the LUT's entries at normalised position `t`.
+fn lut_lookup(table: texture_2d<f32>, t: f32) -> vec4<f32> {
+    let n = i32(textureDimensions(table).x);
     let pos = clamp(t, 0.0, 1.0) * f32(n - 1);
     let i = min(i32(floor(pos)), n - 2);
     let f = pos - f32(i);
-    let a = textureLoad(lut, vec2<i32>(i, 0), 0);
-    let b = textureLoad(lut, vec2<i32>(i + 1, 0), 0);
+    let a = textureLoad(table, vec2<i32>(i, 0), 0);
+    let b = textureLoad(table, vec2<i32>(i + 1, 0), 0);
     return mix(a, b, f);
 }
 
-fn voxel(vol: VOXEL_TEXTURE, i: vec3<i32>) -> f32 {
-    return f32(textureLoad(vol, i, 0).r);
+// Opacity correction (Engel et al., Real-Time Volume Graphics, eq. 1.12): the opacity of a
+// segment of `exponent` unit lengths, from the opacity `alpha_u` per unit length.
+fn corrected_opacity(alpha_u: f32, exponent: f32) -> f32 {
+    let a = clamp(alpha_u, 0.0, 1.0);
+    if (a >= 1.0) {
+        return 1.0;
+    }
+    return 1.0 - pow(1.0 - a, max(exponent, 0.0));
 }
 
-// Trilinear reconstruction at continuous index uvw (clamped to [0, max_index]); an axis of one
-// voxel is constant.
-fn trilinear(vol: VOXEL_TEXTURE, uvw: vec3<f32>, max_index: vec3<f32>) -> f32 {
-    let maxi = vec3<i32>(max_index);
-    let x = clamp(uvw, vec3<f32>(0.0), max_index);
-    let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
-    let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
-    let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
-    let c000 = voxel(vol, b);
-    let c100 = voxel(vol, b + vec3<i32>(s.x, 0, 0));
-    let c010 = voxel(vol, b + vec3<i32>(0, s.y, 0));
-    let c110 = voxel(vol, b + vec3<i32>(s.x, s.y, 0));
-    let c001 = voxel(vol, b + vec3<i32>(0, 0, s.z));
-    let c101 = voxel(vol, b + vec3<i32>(s.x, 0, s.z));
-    let c011 = voxel(vol, b + vec3<i32>(0, s.y, s.z));
-    let c111 = voxel(vol, b + s);
-    let c00 = mix(c000, c100, f.x);
-    let c10 = mix(c010, c110, f.x);
-    let c01 = mix(c001, c101, f.x);
-    let c11 = mix(c011, c111, f.x);
-    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
-}
-
-// Blinn–Phong with a headlight (view and light directions coincide, so h = l); a two-sided
-// surface is lit with the normal facing the light.
+// Blinn–Phong with a headlight (view and light directions coincide, so h = l), the mesh
+// shader's lighting; a two-sided surface is lit with the normal facing the light. The CPU
+// reference's `shade` is the same formula in f64.
 fn shade(base: vec3<f32>, normal: vec3<f32>, l: vec3<f32>, two_sided: bool) -> vec3<f32> {
     var n = normal;
     if (two_sided && dot(n, l) < 0.0) {

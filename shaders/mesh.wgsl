@@ -44,7 +44,7 @@ fn vs_main(in: VsIn) -> VsOut {
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     var base = u.color.rgb;
     if (u.color.w > 0.5) {
-        base = lut_lookup(lut, normalize_value(in.scalar, u.range.xyz)).rgb;
+        base = lut_lookup(lut, normalize_value(in.scalar, u.range)).rgb;
     }
     // Face normal from screen-space derivatives (computed in uniform control flow), used
     // when the mesh has no vertex normals.

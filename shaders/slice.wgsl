@@ -4,7 +4,7 @@
 // (post-classification). Fragments outside the field's domain are discarded.
 //
 // VOXEL_TEXTURE is replaced by texture_3d<f32>, texture_3d<u32> or texture_3d<i32> to match
-// the field's stored type; voxel fetch, trilinear and the LUT lookup are in common.wgsl.
+// the field's stored type; voxel fetch, trilinear and the LUT lookup are in common.wgsl and trilinear.wgsl.
 
 struct Uniforms {
     view_proj: mat4x4<f32>,
@@ -54,10 +54,10 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     if (any(uvw < vec3<f32>(-eps)) || any(uvw > u.max_index.xyz + vec3<f32>(eps))) {
         discard;
     }
-    let v = trilinear(volume, uvw, u.max_index.xyz);
+    let v = trilinear(uvw, u.max_index.xyz);
     if (u.clip.y > 0.5 && v < u.clip.x) {
         discard;
     }
-    let c = lut_lookup(lut, normalize_value(v, u.range.xyz));
+    let c = lut_lookup(lut, normalize_value(v, u.range));
     return vec4<f32>(c.rgb, 1.0);
 }

@@ -11,7 +11,7 @@
 //     adaptive step doubling on the classified integrand (thesis §3.4.3);
 //   1 MIP, 2 MinIP, 3 average: v over the segment, composited α(v)·c(v) + (1 − α(v))·behind;
 //   4 first-hit isosurface: bracketed between samples, refined by bisection, shaded opaque.
-// Voxel fetch, trilinear, LUT lookup and lighting come from common.wgsl.
+// Voxel fetch, trilinear, LUT lookup and lighting come from common.wgsl and trilinear.wgsl.
 
 struct Uniforms {
     inv_view_proj: mat4x4<f32>,
@@ -131,11 +131,11 @@ fn slab(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
 }
 
 fn sample_at(r: Ray, t: f32) -> f32 {
-    return trilinear(volume, r.u0 + t * r.du, u.max_index.xyz);
+    return trilinear(r.u0 + t * r.du, u.max_index.xyz);
 }
 
 fn classify(v: f32) -> vec4<f32> {
-    return lut_lookup(tf, normalize_value(v, u.range.xyz));
+    return lut_lookup(tf, normalize_value(v, u.range));
 }
 
 // Pre-classification: classify the 8 voxels, then interpolate colour and opacity.
@@ -146,14 +146,14 @@ fn classify_pre(uvw: vec3<f32>) -> vec4<f32> {
     let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
     let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
     let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
-    let c000 = classify(voxel(volume, b));
-    let c100 = classify(voxel(volume, b + vec3<i32>(s.x, 0, 0)));
-    let c010 = classify(voxel(volume, b + vec3<i32>(0, s.y, 0)));
-    let c110 = classify(voxel(volume, b + vec3<i32>(s.x, s.y, 0)));
-    let c001 = classify(voxel(volume, b + vec3<i32>(0, 0, s.z)));
-    let c101 = classify(voxel(volume, b + vec3<i32>(s.x, 0, s.z)));
-    let c011 = classify(voxel(volume, b + vec3<i32>(0, s.y, s.z)));
-    let c111 = classify(voxel(volume, b + s));
+    let c000 = classify(voxel(b));
+    let c100 = classify(voxel(b + vec3<i32>(s.x, 0, 0)));
+    let c010 = classify(voxel(b + vec3<i32>(0, s.y, 0)));
+    let c110 = classify(voxel(b + vec3<i32>(s.x, s.y, 0)));
+    let c001 = classify(voxel(b + vec3<i32>(0, 0, s.z)));
+    let c101 = classify(voxel(b + vec3<i32>(s.x, 0, s.z)));
+    let c011 = classify(voxel(b + vec3<i32>(0, s.y, s.z)));
+    let c111 = classify(voxel(b + s));
     let c00 = mix(c000, c100, f.x);
     let c10 = mix(c010, c110, f.x);
     let c01 = mix(c001, c101, f.x);
@@ -186,7 +186,7 @@ fn gradient(uvw: vec3<f32>) -> vec3<f32> {
         let hi = clamp(uvw + e, vec3<f32>(0.0), mi);
         let dist = (hi[a] - lo[a]) * u.spacing[a];
         if (dist > 0.0) {
-            g[a] = (trilinear(volume, hi, mi) - trilinear(volume, lo, mi)) / dist;
+            g[a] = (trilinear(hi, mi) - trilinear(lo, mi)) / dist;
         }
     }
     return vec3<f32>(dot(u.g0.xyz, g), dot(u.g1.xyz, g), dot(u.g2.xyz, g));
@@ -302,7 +302,7 @@ fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         if (pre) {
             c = classify_pre(p);
         } else {
-            c = classify(trilinear(volume, p, u.max_index.xyz));
+            c = classify(trilinear(p, u.max_index.xyz));
         }
         samples += 1u;
         let a = seg_alpha(c.a, len);
@@ -348,7 +348,7 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let et = u.box_hi.w;
     var acc = vec4<f32>(0.0);
     var ts = t0;
-    var sf = normalize_value(sample_at(r, t0), u.range.xyz);
+    var sf = normalize_value(sample_at(r, t0), u.range);
     var samples = 1u;
     // Boundary j ≥ 1 lies at t0 + off + (j − 1)·h.
     var j = 0u;
@@ -369,14 +369,14 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
                     if (ts >= t1) {
                         break;
                     }
-                    sf = normalize_value(sample_at(r, ts), u.range.xyz);
+                    sf = normalize_value(sample_at(r, ts), u.range);
                     samples += 1u;
                 }
             }
         }
         let te = min(t0 + off + f32(j) * h, t1);
         let len = te - ts;
-        let sb = normalize_value(sample_at(r, te), u.range.xyz);
+        let sb = normalize_value(sample_at(r, te), u.range);
         samples += 1u;
         var seg = preint_lookup(sf, sb);
         if (len < h * 0.999999) {
@@ -567,7 +567,7 @@ fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
         }
     }
     let t = 0.5 * (ta + tb);
-    let base = lut_lookup(tf, normalize_value(iso, u.range.xyz)).rgb;
+    let base = lut_lookup(tf, normalize_value(iso, u.range)).rgb;
     let rgb = shade_at(base, r.u0 + t * r.du, r.p0 + t * r.dir);
     return Result(vec4<f32>(rgb, 1.0), samples, true);
 }

@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 use super::module::{Module, Params};
+use super::placeholder::PlaceholderParams;
 use super::registry::Registry;
 use super::value::PortSpec;
 
@@ -31,6 +32,11 @@ impl Node {
     /// Typed view of the params (`None` when `P` is not this node's params type).
     pub fn params_as<P: 'static>(&self) -> Option<&P> {
         self.params.as_any().downcast_ref::<P>()
+    }
+    /// The saved type version and params text when this node is a placeholder for a module
+    /// type this build does not know (see [`PlaceholderParams`]).
+    pub fn placeholder(&self) -> Option<&PlaceholderParams> {
+        self.params_as::<PlaceholderParams>()
     }
 }
 
@@ -151,6 +157,79 @@ impl Network {
         Ok(())
     }
 
+    /// Inserts a placeholder for a node whose module type is unknown (project loading): it
+    /// keeps `type_version` and the params text verbatim, never runs, and accepts links by
+    /// port name (see [`Network::connect`]).
+    pub fn insert_placeholder(
+        &mut self,
+        id: NodeId,
+        type_id: &str,
+        type_version: u32,
+        name: &str,
+        params_text: &str,
+        pos: [f32; 2],
+    ) -> Result<(), GraphError> {
+        if self.registry.get(type_id).is_some() {
+            return Err(GraphError::BadParams(format!(
+                "module type {type_id} is known; a placeholder stands for an unknown type"
+            )));
+        }
+        if self.nodes.contains_key(&id) {
+            return Err(GraphError::DuplicateId(id));
+        }
+        let rev = self.bump();
+        let params = PlaceholderParams {
+            type_version,
+            text: params_text.to_string(),
+        };
+        self.nodes.insert(
+            id,
+            Node {
+                id,
+                name: name.to_string(),
+                type_id: type_id.to_string(),
+                params: Box::new(params),
+                pos,
+                params_rev: rev,
+            },
+        );
+        self.next_id = self.next_id.max(id + 1);
+        Ok(())
+    }
+
+    /// Whether node `id` is a placeholder (errors when there is no such node).
+    pub fn is_placeholder(&self, id: NodeId) -> Result<bool, GraphError> {
+        Ok(self
+            .nodes
+            .get(&id)
+            .ok_or(GraphError::NoNode(id))?
+            .placeholder()
+            .is_some())
+    }
+
+    /// The port names a placeholder's links use, `(inputs, outputs)`, sorted: the pins an
+    /// editor can draw for it (its real ports are unknown). `None` for a node that is not a
+    /// placeholder or does not exist.
+    pub fn placeholder_ports(&self, id: NodeId) -> Option<(Vec<String>, Vec<String>)> {
+        self.nodes.get(&id)?.placeholder()?;
+        let names = |into: bool| -> Vec<String> {
+            let set: BTreeSet<&str> = self
+                .links
+                .iter()
+                .filter_map(|l| {
+                    let (end, _) = if into {
+                        (&l.to, &l.from)
+                    } else {
+                        (&l.from, &l.to)
+                    };
+                    (end.0 == id).then_some(end.1.as_str())
+                })
+                .collect();
+            set.into_iter().map(String::from).collect()
+        };
+        Some((names(true), names(false)))
+    }
+
     /// Removes a node and its links.
     pub fn remove_node(&mut self, id: NodeId) -> Result<(), GraphError> {
         self.nodes.remove(&id).ok_or(GraphError::NoNode(id))?;
@@ -239,6 +318,10 @@ impl Network {
 
     /// Links `from`'s output port to `to`'s input port after checking ports, types, fan-in
     /// and cycles.
+    ///
+    /// A placeholder's ports are unknown: a link to or from one is accepted by port name; the
+    /// known end's port must exist (and its fan-in holds), types are not checked, and a
+    /// placeholder's input takes any number of links. Cycles are refused as always.
     pub fn connect(
         &mut self,
         from: NodeId,
@@ -246,15 +329,25 @@ impl Network {
         to: NodeId,
         to_port: &str,
     ) -> Result<(), GraphError> {
-        let out = self.port(from, from_port, true)?;
-        let inp = self.port(to, to_port, false)?;
-        if out.ty != inp.ty {
-            return Err(GraphError::TypeMismatch {
-                from: from_port.to_string(),
-                from_ty: out.ty.name(),
-                to: to_port.to_string(),
-                to_ty: inp.ty.name(),
-            });
+        let out = if self.is_placeholder(from)? {
+            None
+        } else {
+            Some(self.port(from, from_port, true)?)
+        };
+        let inp = if self.is_placeholder(to)? {
+            None
+        } else {
+            Some(self.port(to, to_port, false)?)
+        };
+        if let (Some(out), Some(inp)) = (&out, &inp) {
+            if out.ty != inp.ty {
+                return Err(GraphError::TypeMismatch {
+                    from: from_port.to_string(),
+                    from_ty: out.ty.name(),
+                    to: to_port.to_string(),
+                    to_ty: inp.ty.name(),
+                });
+            }
         }
         let link = Link {
             from: (from, from_port.to_string()),
@@ -263,7 +356,8 @@ impl Network {
         if self.links.contains(&link) {
             return Err(GraphError::DuplicateLink);
         }
-        if !inp.multi && self.links.iter().any(|l| l.to == link.to) {
+        let single = inp.as_ref().is_some_and(|i| !i.multi);
+        if single && self.links.iter().any(|l| l.to == link.to) {
             return Err(GraphError::InputTaken {
                 node: to,
                 port: to_port.to_string(),
@@ -361,4 +455,151 @@ impl Network {
         }
         order
     }
+
+    // ----- Editing helpers for the editor (copy/paste, duplicate, undo of removal) -----
+
+    /// A copy to hand to an evaluation worker or keep on an undo stack. `Network` is `Clone`
+    /// and this is that clone: params are small structs, the registry is shared by `Arc`,
+    /// and no data (fields, meshes) lives in a network — outputs live in the evaluator.
+    pub fn snapshot(&self) -> Network {
+        self.clone()
+    }
+
+    /// The nodes `ids` (same ids, names, params, positions) and the links between them, as a
+    /// network of their own over the same registry: what a copy puts on the clipboard
+    /// (`project::to_string` of it is the clipboard text). Links to nodes outside the
+    /// selection are left out.
+    pub fn subnetwork(&self, ids: &[NodeId]) -> Result<Network, GraphError> {
+        let mut sub = Network::new(self.registry.clone());
+        for &id in ids {
+            let node = self.nodes.get(&id).ok_or(GraphError::NoNode(id))?;
+            sub.nodes.insert(id, node.clone());
+        }
+        sub.links = self
+            .links
+            .iter()
+            .filter(|l| sub.nodes.contains_key(&l.from.0) && sub.nodes.contains_key(&l.to.0))
+            .cloned()
+            .collect();
+        sub.next_id = sub.nodes.keys().next_back().map_or(1, |&id| id + 1);
+        sub.rev_counter = self.rev_counter;
+        Ok(sub)
+    }
+
+    /// Inserts every node of `other` under a fresh id (positions moved by `offset`) and its
+    /// links between them: paste. Returns the map from `other`'s ids to the new ids. All or
+    /// nothing: on an error (a type unknown here, a port that does not exist) this network is
+    /// unchanged.
+    pub fn merge(
+        &mut self,
+        other: &Network,
+        offset: [f32; 2],
+    ) -> Result<BTreeMap<NodeId, NodeId>, GraphError> {
+        let mut next = self.clone();
+        let mut map = BTreeMap::new();
+        for node in other.nodes.values() {
+            let id = next.next_id;
+            let pos = [node.pos[0] + offset[0], node.pos[1] + offset[1]];
+            match node.placeholder() {
+                Some(p) => next.insert_placeholder(
+                    id,
+                    &node.type_id,
+                    p.type_version,
+                    &node.name,
+                    &p.text,
+                    pos,
+                )?,
+                None => {
+                    let module = next.module(&node.type_id)?;
+                    let same_type = module.default_params().as_any().type_id()
+                        == node.params.as_any().type_id();
+                    if !same_type {
+                        return Err(GraphError::BadParams(format!(
+                            "params of node {} are not those of {} in this registry",
+                            node.id, node.type_id
+                        )));
+                    }
+                    next.insert_node(id, &node.type_id, &node.name, node.params.clone(), pos)?
+                }
+            }
+            map.insert(node.id, id);
+        }
+        for l in &other.links {
+            let (Some(&from), Some(&to)) = (map.get(&l.from.0), map.get(&l.to.0)) else {
+                continue;
+            };
+            next.connect(from, &l.from.1, to, &l.to.1)?;
+        }
+        *self = next;
+        Ok(map)
+    }
+
+    /// Copies the nodes `ids` with fresh ids, moved by `offset`, with the links between them
+    /// (not those to the rest of the network): duplicate, or copy + paste in one network.
+    /// Returns the map from the original ids to the copies' ids.
+    pub fn duplicate(
+        &mut self,
+        ids: &[NodeId],
+        offset: [f32; 2],
+    ) -> Result<BTreeMap<NodeId, NodeId>, GraphError> {
+        let sub = self.subnetwork(ids)?;
+        self.merge(&sub, offset)
+    }
+
+    /// Removes the nodes `ids` and every link touching them, returning what is needed to
+    /// put them back ([`Network::restore`], an undo). All or nothing: an unknown id removes
+    /// nothing.
+    pub fn remove_nodes(&mut self, ids: &[NodeId]) -> Result<Removed, GraphError> {
+        if let Some(&id) = ids.iter().find(|id| !self.nodes.contains_key(id)) {
+            return Err(GraphError::NoNode(id));
+        }
+        let gone: BTreeSet<NodeId> = ids.iter().copied().collect();
+        let nodes = gone.iter().filter_map(|id| self.nodes.remove(id)).collect();
+        let (links, kept): (BTreeSet<Link>, BTreeSet<Link>) = std::mem::take(&mut self.links)
+            .into_iter()
+            .partition(|l| gone.contains(&l.from.0) || gone.contains(&l.to.0));
+        self.links = kept;
+        self.bump();
+        Ok(Removed {
+            nodes,
+            links: links.into_iter().collect(),
+        })
+    }
+
+    /// Puts back what [`Network::remove_nodes`] removed, under the same ids (ids are never
+    /// reused, so they are still free) and with the same links. The restored nodes get a
+    /// new params revision, so they re-run on the next evaluation. All or nothing.
+    pub fn restore(&mut self, removed: Removed) -> Result<(), GraphError> {
+        let mut next = self.clone();
+        for node in removed.nodes {
+            if next.nodes.contains_key(&node.id) {
+                return Err(GraphError::DuplicateId(node.id));
+            }
+            if node.placeholder().is_none() {
+                next.module(&node.type_id)?;
+            }
+            let rev = next.bump();
+            next.next_id = next.next_id.max(node.id + 1);
+            next.nodes.insert(
+                node.id,
+                Node {
+                    params_rev: rev,
+                    ..node
+                },
+            );
+        }
+        for l in removed.links {
+            next.connect(l.from.0, &l.from.1, l.to.0, &l.to.1)?;
+        }
+        *self = next;
+        Ok(())
+    }
+}
+
+/// Nodes and links taken out by [`Network::remove_nodes`], for [`Network::restore`].
+#[derive(Clone, Debug)]
+pub struct Removed {
+    pub nodes: Vec<Node>,
+    /// Every link that touched a removed node (also those from or to nodes that stayed).
+    pub links: Vec<Link>,
 }

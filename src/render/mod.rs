@@ -10,6 +10,7 @@ pub mod skipping;
 pub mod slicing;
 mod viewer;
 mod volume;
+mod volume_reference;
 
 pub use camera::*;
 pub use context::*;
@@ -17,3 +18,4 @@ pub use pipelines::{all_sources, COLOR_FORMAT, DEPTH_FORMAT};
 pub use reference::*;
 pub use viewer::*;
 pub use volume::{index_box, world_step};
+pub use volume_reference::{reference_gradient, reference_ray_segment};

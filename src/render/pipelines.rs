@@ -8,10 +8,14 @@ use crate::data::VoxelType;
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
-pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
 pub const SLICE_WGSL: &str = include_str!("../../shaders/slice.wgsl");
 pub const MESH_WGSL: &str = include_str!("../../shaders/mesh.wgsl");
 pub const VOLUME_WGSL: &str = include_str!("../../shaders/volume.wgsl");
+/// Value normalisation, LUT lookup, opacity correction, lighting: joined in front of every
+/// pipeline's source.
+pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
+/// Voxel fetch and trilinear reconstruction from a 3D texture named `volume`.
+pub const TRILINEAR_WGSL: &str = include_str!("../../shaders/trilinear.wgsl");
 
 fn voxel_texture(vt: VoxelType) -> &'static str {
     match vt {
@@ -21,9 +25,10 @@ fn voxel_texture(vt: VoxelType) -> &'static str {
     }
 }
 
-/// `common.wgsl` joined in front of a pipeline's own source, for a stored voxel type.
+/// `common.wgsl` and `trilinear.wgsl` joined in front of a pipeline's own source, for a
+/// stored voxel type.
 fn with_common(source: &str, vt: VoxelType) -> String {
-    format!("{COMMON_WGSL}\n{source}").replace("VOXEL_TEXTURE", voxel_texture(vt))
+    format!("{COMMON_WGSL}\n{TRILINEAR_WGSL}\n{source}").replace("VOXEL_TEXTURE", voxel_texture(vt))
 }
 
 /// The slice shader's source for a stored voxel type.
@@ -31,9 +36,9 @@ pub fn slice_source(vt: VoxelType) -> String {
     with_common(SLICE_WGSL, vt)
 }
 
-/// The mesh shader's source (the shared voxel functions are compiled but unused).
+/// The mesh shader's source (`common.wgsl` joined; it samples no volume).
 pub fn mesh_source() -> String {
-    with_common(MESH_WGSL, VoxelType::F32)
+    format!("{COMMON_WGSL}\n{MESH_WGSL}")
 }
 
 /// The raycaster's source for a stored voxel type; `counting` adds a second target holding
@@ -61,6 +66,7 @@ pub fn all_sources() -> Vec<(String, String)> {
             ));
         }
     }
+    v.extend(super::slicing::sources());
     v
 }
 
@@ -76,6 +82,7 @@ pub struct Pipeline {
 pub struct Pipelines {
     slice: [OnceLock<Pipeline>; 3],
     mesh: OnceLock<Pipeline>,
+    pub(crate) slicing: super::slicing::SlicingPipelines,
     volume: std::sync::Mutex<std::collections::HashMap<VolumeVariant, std::sync::Arc<Pipeline>>>,
 }
 

@@ -36,10 +36,6 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
             good.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)"),
         ),
         (
-            "unknown-type",
-            good.replace("\"slice.oblique\"", "\"slice.obliq\""),
-        ),
-        (
             "unknown-param",
             good.replace("(axis: Z, position: 0.0)", "(axis: Z, pos: 0.0)"),
         ),
@@ -146,6 +142,57 @@ fn run_writes_one_png_per_viewer_and_a_report() {
 }
 
 #[test]
+fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
+    let dir = temp_dir("cli-placeholder");
+    let good = std::fs::read_to_string(repo().join("projects/quickstart.ron")).unwrap();
+    let text = good.replace("\"slice.oblique\"", "\"slice.obliq\"");
+    let path = dir.join("newer.ron");
+    std::fs::write(&path, &text).unwrap();
+    let p = path.to_string_lossy().to_string();
+    let (code, stdout, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("ok") && stdout.contains("1 placeholders"),
+        "{stdout}"
+    );
+    let (line, col) =
+        voxflow::util::line_col(&text, text.find("type_id: \"slice.obliq\"").unwrap());
+    assert!(
+        stderr.contains(&format!(
+            "warning: {p}:{line}:{col}: node 6 \"oblique\" (slice.obliq): unknown module type"
+        )),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("error"), "{stderr}");
+    // `run` evaluates the rest; the viewer fed by the placeholder reports why it is blocked.
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("(saved by a newer voxflow?)"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let node = |id: u64| {
+        report["nodes"]
+            .as_array()
+            .and_then(|a| a.iter().find(|n| n["id"] == id))
+            .cloned()
+            .unwrap_or_default()
+    };
+    // The field and the three ortho slices ran; the placeholder did not.
+    for id in [1, 3, 4, 5] {
+        assert_eq!(node(id)["runs"], 1, "node {id}: {report}");
+    }
+    assert_eq!(node(6)["runs"], 0, "{report}");
+    assert!(
+        node(6)["status"]
+            .as_str()
+            .unwrap_or("")
+            .contains("unknown module type"),
+        "{report}"
+    );
+}
+
+#[test]
 fn modules_lists_every_type_with_ports_and_params() {
     let (code, stdout, _) = voxflow(&["modules"]);
     assert_eq!(code, 0);
@@ -161,6 +208,44 @@ fn modules_lists_every_type_with_ports_and_params() {
         .unwrap()
         .iter()
         .any(|m| m["type_id"] == "view.viewer" && m["sink"] == true));
+}
+
+#[test]
+fn modules_json_has_param_metadata_for_every_module() {
+    let (code, json, stderr) = voxflow(&["modules", "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("valid JSON");
+    let list = v.as_array().expect("a list of modules");
+    let ids: Vec<&str> = voxflow::graph::Registry::builtin().type_ids().collect();
+    assert_eq!(list.len(), ids.len());
+    for m in list {
+        let id = m["type_id"].as_str().expect("type_id");
+        assert!(ids.contains(&id), "{id}");
+        let meta = m["meta"].as_array().expect("meta is a list");
+        assert!(!meta.is_empty(), "{id}: empty meta");
+        for p in meta {
+            let path = p["path"].as_str().expect("path");
+            assert!(p["kind"]["kind"].is_string(), "{id} {path}: {p}");
+            // The first path element names a field of the default params.
+            let field = path.split('.').next().unwrap_or_default();
+            assert!(
+                m["default_params_json"].get(field).is_some(),
+                "{id}: `{path}` is not a field of {}",
+                m["default_params_json"]
+            );
+        }
+    }
+    // A typed kind as the editor reads it.
+    let viewer = list
+        .iter()
+        .find(|m| m["type_id"] == "view.viewer")
+        .expect("viewer");
+    let fov = viewer["meta"]
+        .as_array()
+        .and_then(|a| a.iter().find(|p| p["path"] == "camera.fov_deg"))
+        .expect("camera.fov_deg");
+    assert_eq!(fov["kind"]["kind"], "number");
+    assert_eq!(fov["kind"]["unit"], "°");
 }
 
 /// The real volumes' folder, or `None` (with a message) when it is absent and not required.

@@ -3,8 +3,10 @@
 
 mod cli;
 mod common;
+mod editing;
 mod evaluator;
 mod projects;
 mod shaders;
+mod slicing;
 mod stress;
 mod volume;
