@@ -10,7 +10,8 @@
 //     transfer-function-classified min–max block grid (Krüger & Westermann 2003);
 //     adaptive step doubling on the classified integrand (thesis §3.4.3);
 //   1 MIP, 2 MinIP, 3 average: v over the segment, composited α(v)·c(v) + (1 − α(v))·behind;
-//   4 first-hit isosurface: bracketed between samples, refined by bisection, shaded opaque.
+//   4 first-hit isosurface: bracketed between samples, refined by bisection, opaque (shaded
+//     with `shading`).
 // Voxel fetch, trilinear, LUT lookup and lighting come from common.wgsl and trilinear.wgsl.
 
 struct Uniforms {
@@ -36,7 +37,8 @@ struct Uniforms {
     box_hi: vec4<f32>,
     // xyz: dims − 1; w: iso value.
     max_index: vec4<f32>,
-    // x: range min, y: 1 / (max − min) (0 if degenerate), z: range max, w: max − min.
+    // x: range min, y: 1 / (max − min) (0 if degenerate), z: range max, w: max − min (1 if
+    // degenerate).
     range: vec4<f32>,
     // x: world step, y: adaptive tolerance, z: viewport width, w: viewport height.
     steps: vec4<f32>,
@@ -197,7 +199,7 @@ fn gradient(uvw: vec3<f32>) -> vec3<f32> {
 fn shade_at(base: vec3<f32>, uvw: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
     let g = gradient(uvw);
     let len = length(g);
-    if (!(len * u.origin.w >= 1e-6 * u.range.w) || len == 0.0) {
+    if (!(len * u.origin.w >= 1e-6 * u.range.w) || !(len < BIG)) {
         return base;
     }
     var l = normalize(u.eye.xyz - p);
@@ -429,7 +431,9 @@ fn compose(front: vec4<f32>, back: vec4<f32>) -> vec4<f32> {
 // Emission–absorption, adaptive step doubling: each interval is integrated whole and as two
 // halves; the difference (weighted by the transmittance so far) is the local error estimate.
 // Intervals over tolerance·len/L are halved (down to h/16); intervals well under it are
-// accepted and the next one doubled (up to 16·h). Post-classified.
+// accepted and the next one doubled (up to 2·h: a feature thinner than the interval that
+// neither its ends nor its midpoint see is missed, so the stride stays bounded).
+// Post-classified.
 fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
     let h0 = u.steps.x;
     let total = max(t1 - t0, 1e-30);
@@ -472,7 +476,7 @@ fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
         ca = cb;
         have_b = false;
         if (err < 0.25 * budget) {
-            h = min(2.0 * len, 16.0 * h0);
+            h = min(2.0 * len, 2.0 * h0);
         }
     }
     return Result(acc, samples, true);
@@ -485,6 +489,7 @@ fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
     let mode = MODE;
     var best = select(BIG, -BIG, mode == 1u);
+    var t_best = t0;
     var sum = 0.0;
     var weight = 0.0;
     var samples = 0u;
@@ -497,16 +502,40 @@ fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
             continue;
         }
         if (mode == 1u) {
-            best = max(best, v);
+            if (v > best) {
+                best = v;
+                t_best = ts + xi * len;
+            }
         } else if (mode == 2u) {
-            best = min(best, v);
+            if (v < best) {
+                best = v;
+                t_best = ts + xi * len;
+            }
         } else {
             sum += v * len;
             weight += len;
         }
     }
-    var v = best;
     var found = abs(best) < BIG;
+    if (found && mode != 3u) {
+        // Refine the extreme between the neighbouring samples: a pattern search halving its
+        // step from h/2 (the samples alone miss a peak by up to the trilinear curvature × h²).
+        let sgn = select(-1.0, 1.0, mode == 1u);
+        var d = 0.5 * h;
+        for (var i = 0; i < 5; i++) {
+            for (var side = -1.0; side <= 1.0; side += 2.0) {
+                let t = clamp(t_best + side * d, t0, t1);
+                let w = sample_at(r, t);
+                samples += 1u;
+                if (w == w && sgn * (w - best) > 0.0) {
+                    best = w;
+                    t_best = t;
+                }
+            }
+            d *= 0.5;
+        }
+    }
+    var v = best;
     if (mode == 3u) {
         found = weight > 0.0;
         v = sum / max(weight, 1e-30);
@@ -567,8 +596,10 @@ fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
         }
     }
     let t = 0.5 * (ta + tb);
-    let base = lut_lookup(tf, normalize_value(iso, u.range)).rgb;
-    let rgb = shade_at(base, r.u0 + t * r.du, r.p0 + t * r.dir);
+    var rgb = lut_lookup(tf, normalize_value(iso, u.range)).rgb;
+    if (SHADING) {
+        rgb = shade_at(rgb, r.u0 + t * r.du, r.p0 + t * r.dir);
+    }
     return Result(vec4<f32>(rgb, 1.0), samples, true);
 }
 

@@ -261,7 +261,7 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
                 "adaptive",
                 VolumeStyle {
                     sampling: Sampling::Adaptive { tolerance },
-                    ..fixed(2.0, Classification::Post)
+                    ..fixed(1.0, Classification::Post)
                 },
             ));
         }
@@ -385,14 +385,16 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
         let first = si == 0;
         let list = cases(quick, first, sc.name.ends_with("-edge") || !quick);
         // One reference per mode (the reference integrates from the control points in f64).
-        let mut refs: Vec<(VolumeMode, Image)> = Vec::new();
+        let mut refs: Vec<((VolumeMode, bool), Image)> = Vec::new();
         for c in list {
             let item = VolumeRenderable {
                 field: sc.field.clone(),
                 transfer: sc.tf.clone(),
                 style: c.style.clone(),
             };
-            let reference = match refs.iter().find(|(m, _)| *m == c.style.mode) {
+            // The reference depends on the mode and shading (and the scene) only.
+            let key = (c.style.mode, c.style.shading);
+            let reference = match refs.iter().find(|(k, _)| *k == key) {
                 Some((_, img)) => img.clone(),
                 None => {
                     let t = Instant::now();
@@ -404,12 +406,13 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                         [0.0; 3],
                     );
                     eprintln!(
-                        "reference {} {}: {:.1} s",
+                        "reference {} {}{}: {:.1} s",
                         sc.name,
                         mode_name(c.style.mode),
+                        if c.style.shading { " shaded" } else { "" },
                         t.elapsed().as_secs_f64()
                     );
-                    refs.push((c.style.mode, img.clone()));
+                    refs.push((key, img.clone()));
                     img
                 }
             };

@@ -113,7 +113,7 @@ impl Renderable {
 /// do) and are ignored by `Mip`, `MinIp` and `Average` (a ray with no finite sample leaves the
 /// pixel unchanged); no NaN or Inf reaches the image.
 ///
-/// Shading (emission–absorption with `shading`, and `Isosurface` always) is the mesh shader's
+/// Shading (`shading` on, in the `Emission` and `Isosurface` modes) is the mesh shader's
 /// Blinn–Phong `shade()` with a headlight (perspective: light from the eye; orthographic: along
 /// the view direction), **two-sided** (the normal is flipped to face the light, since the
 /// gradient's sign says nothing about which side is seen). The normal is the normalised world
@@ -139,15 +139,18 @@ pub enum VolumeMode {
     #[default]
     Emission,
     /// Maximum intensity projection: `v = max f` over the segment; the pixel is
-    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight.
+    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight. The GPU takes the
+    /// best of the fixed-step samples and refines it between its neighbours by a pattern
+    /// search (5 halvings from step/2).
     Mip,
     /// Minimum intensity projection: as `Mip` with `v = min f`.
     MinIp,
     /// Average intensity (X-ray-like): `v = (1/L) ∫ f ds`, composited like `Mip`.
     Average,
     /// First hit of the isosurface `f = iso_value`: the first point where `f − iso` changes
-    /// sign from its value at the segment start, shaded opaque with the transfer function's
-    /// colour at `iso_value` (Blinn–Phong on the gradient, the mesh shader's formula).
+    /// sign from its value at the segment start, opaque, with the transfer function's colour
+    /// at `iso_value`, shaded with `shading` (Blinn–Phong on the gradient, the mesh shader's
+    /// formula; the CPU reference follows the same flag).
     Isosurface,
 }
 
@@ -179,7 +182,7 @@ pub enum Sampling {
     /// integrated whole and as two halves (trapezoid on κ and κ·c between its samples); if
     /// the difference, weighted by the transmittance so far, exceeds
     /// `tolerance · len / L` (L = the ray segment) it is halved (down to step/16), else
-    /// accepted, and the next interval doubles (up to 16·step) when the estimate is under a
+    /// accepted, and the next interval doubles (up to 2·step) when the estimate is under a
     /// quarter of its budget. `step` is the initial interval. Other modes use the fixed step.
     Adaptive { tolerance: f64 },
 }

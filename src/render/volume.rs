@@ -147,7 +147,13 @@ pub(crate) fn prepare_volume(
         box_lo: v4(lo, super::skipping::BLOCK as f32),
         box_hi: v4(hi, et),
         max_index: v4(dims.map(|d| (d - 1) as f64), st.iso_value as f32),
-        range: [tlo as f32, inv_span as f32, thi as f32, (thi - tlo) as f32],
+        // w: the gradient-vanishing rule's scale (1 for a degenerate range, as the reference).
+        range: [
+            tlo as f32,
+            inv_span as f32,
+            thi as f32,
+            if thi > tlo { (thi - tlo) as f32 } else { 1.0 },
+        ],
         steps: [h as f32, tolerance as f32, size.0 as f32, size.1 as f32],
         mode: [mode, classification, flags, st.blend_bits],
         blocks: [grid[0] as u32, grid[1] as u32, grid[2] as u32, 0],
@@ -161,7 +167,7 @@ pub(crate) fn prepare_volume(
         } else {
             0
         },
-        shading: st.shading && st.mode == VolumeMode::Emission,
+        shading: st.shading && matches!(st.mode, VolumeMode::Emission | VolumeMode::Isosurface),
         jitter: st.jitter && st.mode != VolumeMode::Isosurface && !adaptive,
         skipping,
         adaptive: adaptive && st.mode == VolumeMode::Emission,

@@ -317,6 +317,7 @@ fn volume_isosurface_first_hit_of_a_sphere() {
         mode: VolumeMode::Isosurface,
         iso_value: 0.0,
         step: 2.0,
+        shading: true,
         ..style()
     };
     let img = render(&ctx, &[volume(&f, &t, st)], &top());
@@ -683,4 +684,224 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
         );
         assert_px(&img, ea_box(0.5, 1.0), 3, &format!("step edge {what}"));
     }
+}
+
+/// RMSE and largest channel error (RGB, 0–1) of a GPU image against the reference.
+fn error(a: &Image, b: &Image) -> (f64, f64) {
+    let (mut sum, mut max) = (0.0f64, 0.0f64);
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        for c in 0..3 {
+            let d = (p[c] as f64 - q[c] as f64) / 255.0;
+            sum += d * d;
+            max = max.max(d.abs());
+        }
+    }
+    ((sum / (a.pixels.len() * 3) as f64).sqrt(), max)
+}
+
+#[test]
+fn volume_every_mode_matches_the_cpu_reference() {
+    use voxflow::render::render_reference;
+    let Some(ctx) = gpu() else { return };
+    let f = field([48, 48, 48], ml);
+    let band = band_tf();
+    let gray = tf(
+        (0.0, 1.0),
+        &[(0.0, [0.0; 3], 0.0), (1.0, [1.0; 3], 1.0)],
+        1.0,
+    );
+    let iso = tf((0.0, 1.0), &[(0.0, [0.9, 0.6, 0.3], 1.0)], 1.0);
+    let cam = perspective();
+    let size = 96;
+    let out = temp_dir("volume-reference");
+    let base = VolumeStyle::default();
+    // (what, transfer function, style, RMSE bound in RGB 0–1). Bounds are 1.5–2× what
+    // lavapipe measured (post: 0.00086 / 0.0021 / 0.0076 / 0.019 at steps ¼, ½, 1, 2, the
+    // midpoint rule's h²); the reference integrates to ~1e-4, so this is the GPU's own
+    // discretisation. Isosurface errors are silhouette pixels where a step misses a thin
+    // crossing the reference's ⅛-voxel scan finds.
+    let cases: Vec<(&str, &Arc<TransferFunction>, VolumeStyle, f64)> = vec![
+        (
+            "post 0.25",
+            &band,
+            VolumeStyle {
+                step: 0.25,
+                ..base.clone()
+            },
+            0.002,
+        ),
+        (
+            "post 0.5",
+            &band,
+            VolumeStyle {
+                step: 0.5,
+                ..base.clone()
+            },
+            0.004,
+        ),
+        ("post 1", &band, base.clone(), 0.012),
+        (
+            "post 2",
+            &band,
+            VolumeStyle {
+                step: 2.0,
+                ..base.clone()
+            },
+            0.03,
+        ),
+        (
+            "post 1 noskip",
+            &band,
+            VolumeStyle {
+                skipping: false,
+                ..base.clone()
+            },
+            0.012,
+        ),
+        (
+            "post 1 jitter",
+            &band,
+            VolumeStyle {
+                jitter: true,
+                ..base.clone()
+            },
+            0.015,
+        ),
+        (
+            "post 1 shading",
+            &band,
+            VolumeStyle {
+                shading: true,
+                ..base.clone()
+            },
+            0.02,
+        ),
+        (
+            "post 0.5 shading",
+            &band,
+            VolumeStyle {
+                step: 0.5,
+                shading: true,
+                ..base.clone()
+            },
+            0.007,
+        ),
+        (
+            "preint 1",
+            &band,
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                ..base.clone()
+            },
+            0.016,
+        ),
+        (
+            "preint 2",
+            &band,
+            VolumeStyle {
+                step: 2.0,
+                classification: Classification::PreIntegrated,
+                ..base.clone()
+            },
+            0.03,
+        ),
+        (
+            "preint 1 jitter shading",
+            &band,
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                jitter: true,
+                shading: true,
+                ..base.clone()
+            },
+            0.02,
+        ),
+        (
+            "adaptive 1e-3",
+            &band,
+            VolumeStyle {
+                sampling: Sampling::Adaptive { tolerance: 1e-3 },
+                ..base.clone()
+            },
+            0.015,
+        ),
+        (
+            "mip",
+            &gray,
+            VolumeStyle {
+                mode: VolumeMode::Mip,
+                ..base.clone()
+            },
+            0.01,
+        ),
+        (
+            "minip",
+            &gray,
+            VolumeStyle {
+                mode: VolumeMode::MinIp,
+                ..base.clone()
+            },
+            0.01,
+        ),
+        (
+            "average",
+            &gray,
+            VolumeStyle {
+                mode: VolumeMode::Average,
+                ..base.clone()
+            },
+            0.004,
+        ),
+        (
+            "isosurface",
+            &iso,
+            VolumeStyle {
+                mode: VolumeMode::Isosurface,
+                iso_value: 0.5,
+                step: 0.5,
+                ..base.clone()
+            },
+            0.04,
+        ),
+        (
+            "isosurface shaded",
+            &iso,
+            VolumeStyle {
+                mode: VolumeMode::Isosurface,
+                iso_value: 0.5,
+                step: 0.5,
+                shading: true,
+                ..base.clone()
+            },
+            0.045,
+        ),
+    ];
+    let mut failures = Vec::new();
+    let mut refs: Vec<(String, Image)> = Vec::new();
+    for (what, t, st, bound) in cases {
+        // The reference depends on the mode, the transfer function and shading only.
+        let key = format!("{:?} {:p} {}", st.mode, Arc::as_ptr(t), st.shading);
+        let items = [volume(&f, t, st.clone())];
+        let reference = match refs.iter().find(|(k, _)| *k == key) {
+            Some((_, r)) => r.clone(),
+            None => {
+                let r = render_reference(&items, &cam, size, size, [0.0; 3]);
+                refs.push((key, r.clone()));
+                r
+            }
+        };
+        let img = render_scene(&ctx, &items, &cam, size, size, [0.0; 3]).unwrap();
+        let (rmse, max) = error(&img, &reference);
+        eprintln!("{what}: RMSE {rmse:.5}, max {max:.4} (bound {bound})");
+        if rmse > bound {
+            let _ = img.save_png(&out.join(format!("{what}-gpu.png")));
+            let _ = reference.save_png(&out.join(format!("{what}-ref.png")));
+            failures.push(format!("{what}: RMSE {rmse:.5} > {bound}"));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{failures:?} (images in {})",
+        out.display()
+    );
 }
