@@ -269,56 +269,58 @@ fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
     let pre = CLASSIFICATION == 1u;
-    let skipping = SKIPPING;
-    let shading = SHADING;
     let et = u.box_hi.w;
     var acc = vec4<f32>(0.0);
     var samples = 0u;
     var k = 0u;
-    var last_block = vec3<i32>(-1);
-    var last_empty = false;
-    loop {
-        if (k >= n) {
-            break;
-        }
-        let ts = t0 + f32(k) * h;
-        let len = min(ts + h, t1) - ts;
-        let t = ts + xi * len;
-        let p = r.u0 + t * r.du;
-        if (skipping) {
-            // The grid is read only when the ray enters another block.
-            let b = block_of(p);
-            if (any(b != last_block)) {
-                last_block = b;
-                last_empty = block_empty(b);
-            }
-            if (last_empty) {
-                // Jump to the first sample past the block (samples in it contribute nothing).
-                let te = block_exit(r, b);
-                let next = floor((te - t0) / h - xi) + 1.0;
-                k = max(k + 1u, u32(clamp(next, 0.0, f32(MAX_STEPS))));
+    var done = false;
+    // Outer loop over skip blocks (one pass without skipping): a software rasteriser runs
+    // every branch under a mask, so the grid lookup and the block exit are paid once per
+    // block, not once per sample.
+    for (var guard = 0u; guard < MAX_STEPS && k < n && !done; guard++) {
+        var k_end = n;
+        if (SKIPPING) {
+            let ts = t0 + f32(k) * h;
+            let b = block_of(r.u0 + (ts + xi * (min(ts + h, t1) - ts)) * r.du);
+            // Samples k … k_end − 1 lie in this block (the first one past its exit is k_end).
+            let te = block_exit(r, b);
+            let next = u32(clamp(floor((te - t0) / h - xi) + 1.0, 0.0, f32(MAX_STEPS)));
+            k_end = clamp(next, k + 1u, n);
+            if (block_empty(b)) {
+                // Every sample in a fully transparent block contributes nothing.
+                k = k_end;
                 continue;
             }
         }
-        var c: vec4<f32>;
-        if (pre) {
-            c = classify_pre(p);
-        } else {
-            c = classify(trilinear(p, u.max_index.xyz));
-        }
-        samples += 1u;
-        let a = seg_alpha(c.a, len);
-        if (a > 0.0) {
-            var rgb = c.rgb;
-            if (shading) {
-                rgb = shade_at(rgb, p, r.p0 + t * r.dir);
-            }
-            acc = under(acc, vec4<f32>(rgb * a, a));
-            if (acc.a >= et) {
+        loop {
+            if (k >= k_end) {
                 break;
             }
+            let ts = t0 + f32(k) * h;
+            let len = min(ts + h, t1) - ts;
+            let t = ts + xi * len;
+            let p = r.u0 + t * r.du;
+            var c: vec4<f32>;
+            if (pre) {
+                c = classify_pre(p);
+            } else {
+                c = classify(trilinear(p, u.max_index.xyz));
+            }
+            samples += 1u;
+            let a = seg_alpha(c.a, len);
+            if (a > 0.0) {
+                var rgb = c.rgb;
+                if (SHADING) {
+                    rgb = shade_at(rgb, p, r.p0 + t * r.dir);
+                }
+                acc = under(acc, vec4<f32>(rgb * a, a));
+                if (acc.a >= et) {
+                    done = true;
+                    break;
+                }
+            }
+            k += 1u;
         }
-        k += 1u;
     }
     return Result(acc, samples, true);
 }
@@ -352,27 +354,33 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     var ts = t0;
     var sf = normalize_value(sample_at(r, t0), u.range);
     var samples = 1u;
+    var last_block = vec3<i32>(-1);
+    var last_empty = false;
     // Boundary j ≥ 1 lies at t0 + off + (j − 1)·h.
     var j = 0u;
     for (var guard = 0u; guard < MAX_STEPS; guard++) {
         if (ts >= t1) {
             break;
         }
+        var zero = false;
         if (skipping) {
             let b = block_of(r.u0 + ts * r.du);
-            if (block_empty(b)) {
+            if (any(b != last_block)) {
+                last_block = b;
+                last_empty = block_empty(b);
+            }
+            if (last_empty) {
                 let te = block_exit(r, b);
-                // Last boundary not past the block exit, then resample it as the front value.
+                // Last boundary not past the block exit: every segment up to it lies in the
+                // block and contributes nothing. Jump to the one before it and take that
+                // segment (also inside the block) as zero, so its back value is sampled as
+                // usual and no extra front sample is needed.
                 let last = floor((te - t0 - off) / h) + 1.0;
                 let jl = u32(clamp(last, 0.0, f32(MAX_STEPS)));
-                if (jl > j) {
-                    j = jl;
+                if (jl >= j + 2u) {
+                    j = jl - 1u;
                     ts = min(t0 + off + f32(j - 1u) * h, t1);
-                    if (ts >= t1) {
-                        break;
-                    }
-                    sf = normalize_value(sample_at(r, ts), u.range);
-                    samples += 1u;
+                    zero = true;
                 }
             }
         }
@@ -380,7 +388,7 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         let len = te - ts;
         let sb = normalize_value(sample_at(r, te), u.range);
         samples += 1u;
-        var seg = preint_lookup(sf, sb);
+        var seg = select(preint_lookup(sf, sb), vec4<f32>(0.0), zero);
         if (len < h * 0.999999) {
             let a = clamp(seg.a, 0.0, 1.0);
             var ar = 0.0;

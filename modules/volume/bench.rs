@@ -332,7 +332,7 @@ fn mode_name(m: VolumeMode) -> &'static str {
 pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
     let ctx = RenderContext::headless()?;
     eprintln!("volume bench on {}", ctx.describe());
-    let frames = if quick { 3 } else { 5 };
+    let frames = 3;
     let mut scenes = Vec::new();
     let camera = CameraParams {
         azimuth: 30.0,

@@ -823,7 +823,7 @@ fn volume_every_mode_matches_the_cpu_reference() {
                 sampling: Sampling::Adaptive { tolerance: 1e-3 },
                 ..base.clone()
             },
-            0.015,
+            0.004,
         ),
         (
             "mip",
