@@ -483,7 +483,9 @@ impl RenderContext {
         tf: &Arc<TransferFunction>,
     ) -> Result<Arc<TableTexture>, String> {
         lock(&self.volume_tfs).get_or_try(tf, || {
-            let t = tf.bake(VOLUME_TF_SIZE);
+            // A downlevel device may cap 2D textures below 4096 texels.
+            let n = VOLUME_TF_SIZE.min(self.limits.max_texture_dimension_2d as usize);
+            let t = tf.bake(n);
             self.stats.volume_tf_uploads.fetch_add(1, Ordering::Relaxed);
             Ok(self.rgba_table("volume tf", &t, t.len() as u32, 1))
         })
