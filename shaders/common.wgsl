@@ -1,6 +1,7 @@
-// Shader functions shared by the texture-slicing pipelines (slicing3d.wgsl, slicing2d.wgsl):
-// joined in front of each pipeline's source at creation (src/render/pipelines.rs) and in the
-// naga test, not copied. They read the same LUT the CPU reference reads and agree with
+// Shader functions shared by every pipeline (slice, mesh, volume raycaster, texture slicing):
+// joined in front of each pipeline's source at creation (src/render/pipelines.rs,
+// src/render/slicing.rs) and in the naga test, not copied. Voxel fetch and trilinear
+// reconstruction live beside it in trilinear.wgsl (they need the pipeline's 3D texture). They read the same LUT the CPU reference reads and agree with
 // `TransferFunction::normalize` / `lut_lookup` to f32 rounding.
 
 // Normalised position of `v` in the transfer function's range; `range` is
@@ -34,4 +35,18 @@ fn corrected_opacity(alpha_u: f32, exponent: f32) -> f32 {
         return 1.0;
     }
     return 1.0 - pow(1.0 - a, max(exponent, 0.0));
+}
+
+// Blinn–Phong with a headlight (view and light directions coincide, so h = l), the mesh
+// shader's lighting; a two-sided surface is lit with the normal facing the light. The CPU
+// reference's `shade` is the same formula in f64.
+fn shade(base: vec3<f32>, normal: vec3<f32>, l: vec3<f32>, two_sided: bool) -> vec3<f32> {
+    var n = normal;
+    if (two_sided && dot(n, l) < 0.0) {
+        n = -n;
+    }
+    let diffuse = max(dot(n, l), 0.0);
+    let spec = pow(max(dot(n, l), 0.0), 32.0);
+    let rgb = base * (0.25 + 0.65 * diffuse) + vec3<f32>(0.25 * spec);
+    return clamp(rgb, vec3<f32>(0.0), vec3<f32>(1.0));
 }

@@ -110,24 +110,47 @@ impl Renderable {
 /// of trilinear reconstruction (voxel centres `0 … dims − 1` mapped to world by the field's
 /// origin, spacing and orientation; an axis of one voxel spans `−½ … ½` so a single layer is
 /// visible). NaN samples classify as the bottom of the transfer function's range (as slices
-/// do) and are ignored by `Mip`, `MinIp` and `Average`; no NaN or Inf reaches the image.
+/// do) and are ignored by `Mip`, `MinIp` and `Average` (a ray with no finite sample leaves the
+/// pixel unchanged); no NaN or Inf reaches the image.
+///
+/// Shading (`shading` on, in the `Emission` and `Isosurface` modes) is the mesh shader's
+/// Blinn–Phong `shade()` with a headlight (perspective: light from the eye; orthographic: along
+/// the view direction), **two-sided** (the normal is flipped to face the light, since the
+/// gradient's sign says nothing about which side is seen). The normal is the normalised world
+/// gradient: central differences of the trilinear reconstruction at ±1 voxel along each index
+/// axis (positions clamped to `[0, dims − 1]`, divided by their actual world distance; 0 for an
+/// axis of one voxel), mapped to world by `D⁻ᵀ` (D = the field's direction matrix). Where
+/// `|∇f| · min(spacing) < 1e-6 · (transfer-function range max − min)`, or `|∇f| = 0`, the sample
+/// keeps its unshaded colour. In emission–absorption the shaded colour replaces `c` in the
+/// integral (opacity is not shaded).
+///
+/// Several volumes in one viewer are drawn one pass each, far to near by the distance of the
+/// eye to each box centre: exact for volumes that do not overlap in depth; overlapping volumes
+/// are composited one after the other, not sampled together (the correct model sums their
+/// extinction and emission along the ray; not implemented yet).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum VolumeMode {
     /// Emission–absorption (thesis eq. 3.7): `I = ∫ T(s) κ(s) c(s) ds + T(L)·behind`, with
     /// `T(s) = exp(−∫₀ˢ κ)`, colour `c` and extinction `κ = −ln(1 − α) / unit_length` from the
     /// transfer function at the reconstructed value (α = opacity per unit length).
+    /// The GPU integrates it with segments `[t₀ + k·step, t₀ + (k+1)·step]` (the last one cut
+    /// at the segment end), each sampled once at its midpoint (or at the jittered fraction),
+    /// and stops once `1 − T ≥ early_termination`.
     #[default]
     Emission,
     /// Maximum intensity projection: `v = max f` over the segment; the pixel is
-    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight.
+    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight. The GPU takes the
+    /// best of the fixed-step samples and refines it between its neighbours by a pattern
+    /// search (5 halvings from step/2).
     Mip,
     /// Minimum intensity projection: as `Mip` with `v = min f`.
     MinIp,
     /// Average intensity (X-ray-like): `v = (1/L) ∫ f ds`, composited like `Mip`.
     Average,
     /// First hit of the isosurface `f = iso_value`: the first point where `f − iso` changes
-    /// sign from its value at the segment start, shaded opaque with the transfer function's
-    /// colour at `iso_value` (Blinn–Phong on the gradient, the mesh shader's formula).
+    /// sign from its value at the segment start, opaque, with the transfer function's colour
+    /// at `iso_value`, shaded with `shading` (Blinn–Phong on the gradient, the mesh shader's
+    /// formula; the CPU reference follows the same flag).
     Isosurface,
 }
 
@@ -140,7 +163,10 @@ pub enum Classification {
     /// Classify the 8 voxels, then interpolate colour and opacity (shown for its aliasing).
     Pre,
     /// Pre-integrated (Engel et al. 2001): a table of the exact segment colour and opacity for
-    /// a value varying linearly from front to back sample, for the current step.
+    /// a value varying linearly from front to back sample, for the current step (256 × 256
+    /// normalised values, read bilinearly; values outside the range are clamped to it before
+    /// the lookup). A segment shorter than the step (the last one, and the first with
+    /// `jitter`) rescales the table's opacity to its length: `1 − (1 − α)^(len/step)`.
     PreIntegrated,
 }
 
@@ -152,6 +178,12 @@ pub enum Sampling {
     Fixed,
     /// Intervals chosen by a local error criterion: refine where the classified integrand
     /// changes fast, stride where it does not; `tolerance` is the allowed error per ray.
+    /// Implemented for `Emission` (post-classified) by step doubling: an interval is
+    /// integrated whole and as two halves (trapezoid on κ and κ·c between its samples); if
+    /// the difference, weighted by the transmittance so far, exceeds
+    /// `tolerance · len / L` (L = the ray segment) it is halved (down to step/16), else
+    /// accepted, and the next interval doubles (up to 2·step) when the estimate is under a
+    /// quarter of its budget. `step` is the initial interval. Other modes use the fixed step.
     Adaptive { tolerance: f64 },
 }
 
@@ -166,7 +198,9 @@ pub struct VolumeStyle {
     pub early_termination: f64,
     pub classification: Classification,
     pub sampling: Sampling,
-    /// Jump over blocks that the transfer function makes fully transparent.
+    /// Jump over blocks that the transfer function makes fully transparent (emission–
+    /// absorption with a fixed step; other modes ignore it: a MIP's maximum may lie in a block
+    /// the transfer function makes transparent).
     pub skipping: bool,
     /// Blinn–Phong on the normalised gradient (emission–absorption and isosurface modes).
     pub shading: bool,
@@ -192,6 +226,45 @@ impl Default for VolumeStyle {
             blend_bits: 32,
             iso_value: 0.5,
         }
+    }
+}
+
+impl VolumeStyle {
+    /// Checks every setting; the error names the offending field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 1e3) {
+            return Err((
+                "step",
+                format!("must be in (0, 1000] voxels, got {}", self.step),
+            ));
+        }
+        if !(self.early_termination > 0.0 && self.early_termination <= 1.0) {
+            return Err((
+                "early_termination",
+                format!(
+                    "must be in (0, 1] (1 = off), got {}",
+                    self.early_termination
+                ),
+            ));
+        }
+        if let Sampling::Adaptive { tolerance } = self.sampling {
+            if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
+                return Err((
+                    "sampling",
+                    format!("Adaptive tolerance must be in (0, 1], got {tolerance}"),
+                ));
+            }
+        }
+        if ![8, 16, 32].contains(&self.blend_bits) {
+            return Err((
+                "blend_bits",
+                format!("must be 8, 16 or 32, got {}", self.blend_bits),
+            ));
+        }
+        if !self.iso_value.is_finite() {
+            return Err(("iso_value", "must be finite".into()));
+        }
+        Ok(())
     }
 }
 

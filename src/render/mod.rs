@@ -4,9 +4,12 @@
 mod camera;
 mod context;
 mod pipelines;
+pub mod preintegrate;
 mod reference;
+pub mod skipping;
 pub mod slicing;
 mod viewer;
+mod volume;
 mod volume_reference;
 
 pub use camera::*;
@@ -14,4 +17,5 @@ pub use context::*;
 pub use pipelines::{all_sources, COLOR_FORMAT, DEPTH_FORMAT};
 pub use reference::*;
 pub use viewer::*;
+pub use volume::{index_box, world_step};
 pub use volume_reference::{reference_gradient, reference_ray_segment};

@@ -11,3 +11,4 @@ mod projects;
 mod shaders;
 mod slicing;
 mod stress;
+mod volume;
