@@ -814,3 +814,48 @@ fn save_as_and_open_through_the_in_app_file_dialog() {
     assert_eq!(h.state().doc.name, "start.ron");
     assert!(h.state().load_error.is_none());
 }
+
+#[test]
+fn a_volume_restyle_uploads_no_volume_and_matches_the_headless_render() {
+    let path = repo().join("projects/volume.ron");
+    let Some(mut h) = harness("volume", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    let v = viewer_id(h.state());
+    for id in [4, 5, 6] {
+        assert_eq!(
+            h.state().status(id),
+            Some(voxflow::graph::NodeStatus::Ready),
+            "node {id}"
+        );
+    }
+    assert!(
+        h.state().viewers.error(v).is_none(),
+        "{:?}",
+        h.state().viewers.error(v)
+    );
+    // The editor's viewer shows what `voxflow run` renders.
+    assert_same(
+        &headless(&path, v),
+        &viewer_image(h.state(), v),
+        "volume project",
+    );
+    let ctx = h.state().render_context().unwrap().clone();
+    let uploads = ctx.counts().volume_uploads;
+    let before = h.state().outcome.as_ref().unwrap().stats.clone();
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.step();
+    click(&mut h, "Presets");
+    click(&mut h, "hot");
+    settle(&mut h);
+    let after = h.state().outcome.as_ref().unwrap().stats.clone();
+    assert_eq!(after[&1].runs, before[&1].runs, "the field does not re-run");
+    assert_eq!(
+        after[&5].runs, before[&5].runs,
+        "the isosurface does not re-run"
+    );
+    assert_eq!(after[&4].runs, before[&4].runs + 1, "the volume restyles");
+    assert_eq!(ctx.counts().volume_uploads, uploads, "no volume upload");
+}
