@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Screenshots of the editor with each example project, under Xvfb on the software adapter
-# (lavapipe). Usage: docs/screenshots.sh [target/debug/voxflow] — writes docs/editor-*.png,
+# (lavapipe). Usage: docs/screenshots.sh [BINARY [PROJECT…]] (default target/debug/voxflow,
+# every project) — writes docs/editor-*.png,
 # 1280×800 quantised to 64 colours (well under 150 KB each).
 set -euo pipefail
 BIN=${1:-target/debug/voxflow}
+shift || true
+ONLY=("$@")
 DISP=:97
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-voxflow}
 mkdir -p "$XDG_RUNTIME_DIR"
@@ -21,10 +24,17 @@ shot() { # name, wait seconds, args...
   DISPLAY=$DISP import -window root "/tmp/voxflow-shot-$name.png"
   kill $app 2>/dev/null || true
   wait $app 2>/dev/null || true
-  convert "/tmp/voxflow-shot-$name.png" -colors 64 -strip "docs/editor-$name.png"
+  # 64 colours, fewer where that is still over 150 KB (volumes have smooth gradients).
+  for colors in 64 48 32; do
+    convert "/tmp/voxflow-shot-$name.png" -colors $colors -strip "docs/editor-$name.png"
+    [ "$(stat -c %s "docs/editor-$name.png")" -le 153600 ] && break
+  done
   ls -l "docs/editor-$name.png"
 }
-shot quickstart 25
-for p in height_field isosurface mesh_export mri_slices mri_isosurface mri_filters fmri_oblique; do
-  [ -f "projects/$p.ron" ] && shot "$p" 40 open "projects/$p.ron"
+if [ ${#ONLY[@]} -eq 0 ]; then
+  shot quickstart 25
+  ONLY=(height_field isosurface mesh_export mri_slices mri_isosurface mri_filters fmri_oblique volume mri_volume)
+fi
+for p in "${ONLY[@]}"; do
+  if [ -f "projects/$p.ron" ]; then shot "$p" 40 open "projects/$p.ron"; fi
 done
