@@ -92,6 +92,9 @@ pub struct GraphView {
     last_pos: BTreeMap<NodeId, [f32; 2]>,
     dragging: bool,
     widget: SnarlWidget,
+    /// Where the view's rect started last frame: the widget's transform is in screen space,
+    /// so when a panel beside it resizes, the graph is shifted along.
+    last_origin: Option<Pos2>,
 }
 
 impl Default for GraphView {
@@ -114,6 +117,7 @@ impl GraphView {
             last_pos: BTreeMap::new(),
             dragging: false,
             widget: SnarlWidget::new().id_salt("voxflow-graph").style(style),
+            last_origin: None,
         }
     }
 
@@ -206,7 +210,10 @@ impl GraphView {
         // Node labels must not take drags (text selection) from node moves.
         ui.style_mut().interaction.selectable_labels = false;
         let rect = ui.available_rect_before_wrap();
+        let shift = self.last_origin.map_or(egui::Vec2::ZERO, |o| rect.min - o);
+        self.last_origin = Some(rect.min);
         let mut viewer = Viewer {
+            shift,
             net,
             badges,
             selected,
@@ -265,6 +272,8 @@ struct Viewer<'a> {
     net: &'a Network,
     badges: &'a BTreeMap<NodeId, NodeBadge>,
     selected: Option<NodeId>,
+    /// How far the view's rect moved on screen since last frame.
+    shift: egui::Vec2,
     /// The view transform of this frame (graph → screen).
     to_global: TSTransform,
     /// The node the primary button went down on this frame.
@@ -567,6 +576,7 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
     }
 
     fn current_transform(&mut self, to_global: &mut TSTransform, _snarl: &mut Snarl<NodeId>) {
+        to_global.translation += self.shift;
         self.to_global = *to_global;
         let Some(view) = self.frame_all.take() else {
             return;
