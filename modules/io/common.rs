@@ -219,6 +219,297 @@ pub(crate) fn memory_cap(opts: &LoadOptions) -> u64 {
 const MAX_INFLATE_RATIO: u64 = 1032;
 const CHUNK: usize = 1 << 20;
 
+/// Why a compressed stream was refused: where (byte offset in the compressed bytes) and what.
+#[derive(Debug)]
+pub(crate) struct InflateError {
+    pub offset: u64,
+    pub msg: String,
+}
+
+impl std::fmt::Display for InflateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.msg)
+    }
+}
+
+impl std::error::Error for InflateError {}
+
+/// A gzip (RFC 1952, any number of members) or zlib (RFC 1950) stream that is verified to
+/// its end: `read` returns 0 only after the last member's trailer has been checked (gzip:
+/// CRC-32 and ISIZE; zlib: Adler-32, both computed here over the inflated bytes). A
+/// stream that ends before its trailer, corrupt deflate data or a checksum mismatch is an
+/// error ([`InflateError`] inside the `io::Error`), never an early end.
+///
+/// flate2's own readers verify the trailer only when the caller reads to the end, and a
+/// truncated zlib stream reads as a clean end; a reader that stops once it has the bytes the
+/// header claims never sees either. So the decoder parses the wrappers itself and drives a
+/// raw-deflate `flate2::Decompress`, which also lets errors name the check that failed.
+pub(crate) struct Inflater<'a> {
+    src: &'a [u8],
+    pos: usize,
+    gzip: bool,
+    dec: flate2::Decompress,
+    crc: flate2::Crc,
+    adler: adler2::Adler32,
+    member_start: usize,
+    members: usize,
+    done: bool,
+    /// Bytes after the end of the last stream (ignored; the caller may note them).
+    pub trailing: usize,
+}
+
+fn ierr(offset: usize, msg: impl Into<String>) -> InflateError {
+    InflateError {
+        offset: offset as u64,
+        msg: msg.into(),
+    }
+}
+
+/// Parses a gzip member header at `at`; returns where its deflate data starts.
+fn gzip_header(src: &[u8], at: usize) -> Result<usize, InflateError> {
+    let short = |p: usize| ierr(p, "gzip header is truncated");
+    let h = src.get(at..at + 10).ok_or_else(|| short(at))?;
+    if h[0] != 0x1f || h[1] != 0x8b {
+        return Err(ierr(at, "not a gzip member (expected 1f 8b)"));
+    }
+    if h[2] != 8 {
+        return Err(ierr(
+            at + 2,
+            format!("gzip compression method {} is not deflate (8)", h[2]),
+        ));
+    }
+    let flg = h[3];
+    if flg & 0xe0 != 0 {
+        return Err(ierr(
+            at + 3,
+            format!("gzip flags {flg:#04x} set reserved bits"),
+        ));
+    }
+    let mut p = at + 10;
+    if flg & 4 != 0 {
+        let x = src.get(p..p + 2).ok_or_else(|| short(p))?;
+        let xlen = usize::from(u16::from_le_bytes([x[0], x[1]]));
+        p = p
+            .checked_add(2 + xlen)
+            .filter(|&e| e <= src.len())
+            .ok_or_else(|| short(p))?;
+    }
+    for bit in [8u8, 16] {
+        if flg & bit != 0 {
+            let z = src
+                .get(p..)
+                .and_then(|s| s.iter().position(|&c| c == 0))
+                .ok_or_else(|| short(p))?;
+            p += z + 1;
+        }
+    }
+    if flg & 2 != 0 {
+        let x = src.get(p..p + 2).ok_or_else(|| short(p))?;
+        let want = u16::from_le_bytes([x[0], x[1]]);
+        let mut c = flate2::Crc::new();
+        c.update(&src[at..p]);
+        if (c.sum() & 0xffff) as u16 != want {
+            return Err(ierr(p, "gzip header CRC-16 mismatch"));
+        }
+        p += 2;
+    }
+    Ok(p)
+}
+
+/// Whether `src` starts with a zlib header (CM 8, FCHECK).
+fn is_zlib(src: &[u8]) -> bool {
+    src.len() >= 2 && (src[0] & 0x0f) == 8 && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0
+}
+
+impl<'a> Inflater<'a> {
+    /// A verified decoder for `src`, which must start with a gzip or zlib header.
+    pub fn new(src: &'a [u8]) -> Result<Self, InflateError> {
+        let gzip = src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b;
+        let pos = if gzip {
+            gzip_header(src, 0)?
+        } else if is_zlib(src) {
+            if src[1] & 0x20 != 0 {
+                return Err(ierr(1, "zlib stream with a preset dictionary (FDICT)"));
+            }
+            2
+        } else {
+            return Err(ierr(
+                0,
+                format!(
+                    "expected compressed data (gzip 1f 8b or a zlib header), found {}",
+                    hex_preview(src)
+                ),
+            ));
+        };
+        Ok(Inflater {
+            src,
+            pos,
+            gzip,
+            dec: flate2::Decompress::new(false),
+            crc: flate2::Crc::new(),
+            adler: adler2::Adler32::new(),
+            member_start: 0,
+            members: 1,
+            done: false,
+            trailing: 0,
+        })
+    }
+
+    fn what(&self) -> &'static str {
+        if self.gzip {
+            "gzip"
+        } else {
+            "zlib"
+        }
+    }
+
+    /// The end of a deflate stream: check the trailer, go on to a following gzip member.
+    fn finish_member(&mut self) -> Result<(), InflateError> {
+        if self.gzip {
+            let t = self.src.get(self.pos..self.pos + 8).ok_or_else(|| {
+                ierr(
+                    self.pos,
+                    format!(
+                        "gzip member {} ends here, before its 8-byte trailer (CRC-32, length): truncated",
+                        self.members
+                    ),
+                )
+            })?;
+            let crc = u32::from_le_bytes([t[0], t[1], t[2], t[3]]);
+            let isize = u32::from_le_bytes([t[4], t[5], t[6], t[7]]);
+            if crc != self.crc.sum() {
+                return Err(ierr(
+                    self.pos,
+                    format!(
+                        "gzip CRC-32 mismatch in member {} (starting at byte {}): the trailer says {crc:08x}, the inflated data gives {:08x}: the compressed data is corrupt",
+                        self.members,
+                        self.member_start,
+                        self.crc.sum()
+                    ),
+                ));
+            }
+            if isize != self.crc.amount() {
+                return Err(ierr(
+                    self.pos + 4,
+                    format!(
+                        "gzip length (ISIZE) mismatch in member {}: the trailer says {isize} bytes, the data inflates to {} (mod 2^32): the compressed data is corrupt",
+                        self.members,
+                        self.crc.amount()
+                    ),
+                ));
+            }
+            self.pos += 8;
+            let rest = &self.src[self.pos..];
+            if rest.len() >= 2 && rest[0] == 0x1f && rest[1] == 0x8b {
+                self.member_start = self.pos;
+                self.members += 1;
+                self.pos = gzip_header(self.src, self.pos)?;
+                self.dec.reset(false);
+                self.crc.reset();
+                return Ok(());
+            }
+        } else {
+            let t = self.src.get(self.pos..self.pos + 4).ok_or_else(|| {
+                ierr(
+                    self.pos,
+                    format!("zlib stream ends here, before its 4-byte Adler-32 trailer: truncated"),
+                )
+            })?;
+            let want = u32::from_be_bytes([t[0], t[1], t[2], t[3]]);
+            let got = self.adler.checksum();
+            if want != got {
+                return Err(ierr(
+                    self.pos,
+                    format!(
+                        "zlib Adler-32 mismatch: the trailer says {want:08x}, the inflated data gives {got:08x}: the compressed data is corrupt"
+                    ),
+                ));
+            }
+            self.pos += 4;
+        }
+        self.done = true;
+        self.trailing = self.src.len() - self.pos;
+        Ok(())
+    }
+
+    fn read_verified(&mut self, buf: &mut [u8]) -> Result<usize, InflateError> {
+        loop {
+            if self.done || buf.is_empty() {
+                return Ok(0);
+            }
+            let (i0, o0) = (self.dec.total_in(), self.dec.total_out());
+            let st = self
+                .dec
+                .decompress(&self.src[self.pos..], buf, flate2::FlushDecompress::None)
+                .map_err(|e| {
+                    ierr(
+                        self.pos,
+                        format!(
+                            "{} data does not inflate (corrupt at or after this byte): {e}",
+                            self.what()
+                        ),
+                    )
+                })?;
+            let used = (self.dec.total_in() - i0) as usize;
+            let wrote = (self.dec.total_out() - o0) as usize;
+            if self.gzip {
+                self.crc.update(&buf[..wrote]);
+            } else {
+                self.adler.write_slice(&buf[..wrote]);
+            }
+            self.pos += used;
+            if st == flate2::Status::StreamEnd {
+                self.finish_member()?;
+            } else if used == 0 && wrote == 0 {
+                return Err(if self.pos >= self.src.len() {
+                    ierr(
+                        self.pos,
+                        format!(
+                            "the file ends inside the {} stream (before its {} trailer): truncated, the data does not inflate to its end",
+                            self.what(),
+                            if self.gzip { "CRC-32" } else { "Adler-32" }
+                        ),
+                    )
+                } else {
+                    ierr(self.pos, format!("{} data makes no progress", self.what()))
+                });
+            }
+            if wrote > 0 {
+                return Ok(wrote);
+            }
+        }
+    }
+}
+
+impl Read for Inflater<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.read_verified(buf)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+    }
+}
+
+/// The offset and message of an [`InflateError`] inside an `io::Error`.
+fn inflate_detail(e: &std::io::Error) -> Option<(u64, String)> {
+    e.get_ref()
+        .and_then(|x| x.downcast_ref::<InflateError>())
+        .map(|x| (x.offset, x.msg.clone()))
+}
+
+/// Raw bytes or a verified compressed stream.
+enum Stream<'a> {
+    Raw(&'a [u8]),
+    Z(Inflater<'a>),
+}
+
+impl Read for Stream<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        match self {
+            Stream::Raw(r) => r.read(buf),
+            Stream::Z(z) => z.read(buf),
+        }
+    }
+}
+
 /// Counters of samples that a conversion to f32 could not keep exactly.
 #[derive(Default)]
 struct Loss {
@@ -325,7 +616,7 @@ pub(crate) fn decode_frames(
             total - pl.skip
         )
     };
-    let mut reader: Box<dyn Read + '_> = match pl.encoding {
+    let mut reader: Stream<'_> = match pl.encoding {
         Encoding::Raw => {
             if avail < total {
                 return Err(IoError::data(
@@ -338,7 +629,7 @@ pub(crate) fn decode_frames(
                     ),
                 ));
             }
-            Box::new(src)
+            Stream::Raw(src)
         }
         Encoding::Gzip | Encoding::Zlib => {
             if total
@@ -356,29 +647,10 @@ pub(crate) fn decode_frames(
                     ),
                 ));
             }
-            let gz = src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b;
-            if gz {
-                Box::new(flate2::read::MultiGzDecoder::new(src))
-            } else if src.len() >= 2
-                && (src[0] & 0x0f) == 8
-                && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0
-            {
-                Box::new(flate2::read::ZlibDecoder::new(src))
-            } else {
-                return Err(IoError::data(
-                    file,
-                    pl.offset as u64,
-                    format!(
-                        "expected {} compressed data (gzip 1f 8b or a zlib header), found {}",
-                        if pl.encoding == Encoding::Gzip {
-                            "gzip"
-                        } else {
-                            "zlib"
-                        },
-                        hex_preview(src)
-                    ),
-                ));
-            }
+            Stream::Z(
+                Inflater::new(src)
+                    .map_err(|e| IoError::data(file, pl.offset as u64 + e.offset, e.msg))?,
+            )
         }
     };
     let compressed = pl.encoding != Encoding::Raw;
@@ -436,6 +708,33 @@ pub(crate) fn decode_frames(
         }
         each(f, out)?;
     }
+    // Read a compressed stream to its end, so that its checksum (gzip CRC-32 + ISIZE, zlib
+    // Adler-32) is verified even when only some frames were wanted: a damaged stream must be
+    // an error, never wrong voxels.
+    if let Stream::Z(z) = &mut reader {
+        let mut rest: u64 = 0;
+        loop {
+            let got = read_full(z, &mut buf, file, pl.offset, true, pos + rest)?;
+            if got == 0 {
+                break;
+            }
+            rest += got as u64;
+            check_cancel(path, opts)?;
+        }
+        let expected_rest = total - pos;
+        if rest > expected_rest {
+            notes.push(format!(
+                "the compressed data inflates to {} bytes more than the header describes (ignored)",
+                rest - expected_rest
+            ));
+        }
+        if z.trailing > 0 {
+            notes.push(format!(
+                "{} byte(s) after the end of the compressed data (ignored)",
+                z.trailing
+            ));
+        }
+    }
     if loss.inexact > 0 {
         notes.push(format!(
             "{} sample(s) of {} are not exactly representable in f32 and were rounded",
@@ -490,6 +789,9 @@ fn read_full(
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
             Err(e) => {
+                if let Some((at, msg)) = inflate_detail(&e) {
+                    return Err(IoError::data(file, offset as u64 + at, msg));
+                }
                 return Err(IoError::data(
                     file,
                     offset as u64,
@@ -501,7 +803,7 @@ fn read_full(
                     } else {
                         format!("read error: {e}")
                     },
-                ))
+                ));
             }
         }
     }
@@ -699,7 +1001,8 @@ pub(crate) fn parse_ascii(
     Ok((out, i))
 }
 
-/// Inflates a zlib (or gzip) buffer, refusing more than `cap` bytes of output.
+/// Inflates a zlib (or gzip) buffer verified to its end (see [`Inflater`]), refusing more
+/// than `cap` bytes of output. `offset` is where `src` starts in `file`.
 pub(crate) fn inflate_capped(
     file: &Path,
     offset: usize,
@@ -707,19 +1010,17 @@ pub(crate) fn inflate_capped(
     cap: usize,
 ) -> Result<Vec<u8>, IoError> {
     let mut out = Vec::with_capacity(cap.min(CHUNK));
-    let r: Box<dyn Read> = if src.len() >= 2 && src[0] == 0x1f && src[1] == 0x8b {
-        Box::new(flate2::read::MultiGzDecoder::new(src))
-    } else {
-        Box::new(flate2::read::ZlibDecoder::new(src))
-    };
-    let mut lim = r.take(cap as u64 + 1);
-    lim.read_to_end(&mut out).map_err(|e| {
-        IoError::data(
-            file,
-            offset as u64,
-            format!("compressed block does not inflate: {e}"),
-        )
-    })?;
+    let z = Inflater::new(src).map_err(|e| IoError::data(file, offset as u64 + e.offset, e.msg))?;
+    let mut lim = z.take(cap as u64 + 1);
+    lim.read_to_end(&mut out)
+        .map_err(|e| match inflate_detail(&e) {
+            Some((at, msg)) => IoError::data(file, offset as u64 + at, msg),
+            None => IoError::data(
+                file,
+                offset as u64,
+                format!("compressed block does not inflate: {e}"),
+            ),
+        })?;
     if out.len() > cap {
         return Err(IoError::data(
             file,

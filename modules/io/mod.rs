@@ -16,6 +16,8 @@ pub mod dicom;
 pub mod error;
 pub mod formats;
 pub mod info;
+#[cfg(test)]
+mod integrity;
 pub mod metaimage;
 pub mod nifti;
 pub mod node;
