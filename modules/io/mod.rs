@@ -24,6 +24,7 @@ pub mod node;
 pub mod nrrd;
 pub mod raw;
 pub mod save;
+pub mod save_nifti;
 pub mod vtk;
 
 pub use common::{target_type, ByteOrder, DiskType};
@@ -32,3 +33,4 @@ pub use formats::{load, FieldMeta, Format, LoadOptions, Loaded};
 pub use info::{info, Info};
 pub use raw::RawParams;
 pub use save::{nrrd_header, save_nrrd};
+pub use save_nifti::save_nifti;

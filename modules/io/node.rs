@@ -9,7 +9,7 @@ use voxflow::graph::{
     ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
-use super::{load, save_nrrd, Format, LoadOptions, RawParams};
+use super::{load, save_nifti, save_nrrd, Format, LoadOptions, RawParams};
 
 /// What to do with NaN / ±Inf voxels (f32 data only).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -235,12 +235,17 @@ fn companions(path: &std::path::Path) -> Vec<std::path::PathBuf> {
     }
 }
 
+/// File endings `io.save_field` writes.
+const SAVE_EXTENSIONS: [&str; 3] = [".nrrd", ".nii", ".nii.gz"];
+
 /// Params of `io.save_field`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SaveFieldParams {
-    /// Output `.nrrd` file, relative to the run's output folder (or the project's folder).
+    /// Output `.nrrd`, `.nii` or `.nii.gz` file, relative to the run's output folder (or the
+    /// project's folder).
     pub path: String,
+    /// NRRD only: gzip encoding. For NIfTI the extension decides (`.nii.gz` is gzip).
     pub gzip: bool,
 }
 
@@ -255,10 +260,10 @@ impl Default for SaveFieldParams {
 
 impl ParamRules for SaveFieldParams {
     fn validate(&self) -> Result<(), ParamError> {
-        if !self.path.ends_with(".nrrd") {
+        if !SAVE_EXTENSIONS.iter().any(|e| self.path.ends_with(e)) {
             return Err(ParamError::new(
                 "path",
-                format!("must end in .nrrd, got \"{}\"", self.path),
+                format!("must end in .nrrd, .nii or .nii.gz, got \"{}\"", self.path),
             ));
         }
         Ok(())
@@ -267,11 +272,11 @@ impl ParamRules for SaveFieldParams {
         vec![
             ParamDoc {
                 name: "path",
-                doc: "output .nrrd file",
+                doc: "output .nrrd, .nii or .nii.gz file",
             },
             ParamDoc {
                 name: "gzip",
-                doc: "true = gzip encoding, false = raw",
+                doc: "NRRD: true = gzip encoding, false = raw (NIfTI: the extension decides)",
             },
         ]
     }
@@ -279,9 +284,10 @@ impl ParamRules for SaveFieldParams {
     fn meta() -> Vec<ParamMeta> {
         use voxflow::graph::meta::*;
         vec![
-            ParamMeta::new("path", "File", save_path(&["nrrd"]))
-                .doc("output .nrrd file, relative to the run's output folder"),
-            ParamMeta::new("gzip", "Gzip", ParamKind::Bool).doc("gzip encoding (else raw)"),
+            ParamMeta::new("path", "File", save_path(&["nrrd", "nii", "nii.gz"]))
+                .doc("output .nrrd, .nii or .nii.gz file, relative to the run's output folder"),
+            ParamMeta::new("gzip", "Gzip", ParamKind::Bool)
+                .doc("NRRD: gzip encoding (else raw); NIfTI: .nii.gz is gzip, .nii is not"),
         ]
     }
 }
@@ -296,7 +302,7 @@ impl NodeModule for SaveField {
             type_id: "io.save_field",
             name: "Save field",
             type_version: 1,
-            doc: "Writes a field as NRRD (raw or gzip), read back bit-exactly.",
+            doc: "Writes a field as NRRD (raw or gzip) or NIfTI-1 (.nii, .nii.gz), read back bit-exactly.",
             inputs: vec![PortSpec::input(
                 "field",
                 PortType::Field,
@@ -309,7 +315,14 @@ impl NodeModule for SaveField {
     fn run(p: &SaveFieldParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let f = inputs.field("field")?;
         let path = ctx.resolve_output(&p.path)?;
-        save_nrrd(f, &path, p.gzip).map_err(|e| e.to_string())?;
+        if p.path.ends_with(".nii.gz") {
+            save_nifti(f, &path, true)
+        } else if p.path.ends_with(".nii") {
+            save_nifti(f, &path, false)
+        } else {
+            save_nrrd(f, &path, p.gzip)
+        }
+        .map_err(|e| e.to_string())?;
         Ok(Outputs::new())
     }
 }
