@@ -31,9 +31,18 @@ pub enum Command {
         /// Render N frames orbiting the scene (viewer-NNN.png); upstream nodes run once.
         #[arg(long)]
         orbit: Option<u32>,
+        /// Override a param: NODE.PARAM=VALUE (NODE: name or id; VALUE: RON; nested fields
+        /// with dots, e.g. --set view.camera.azimuth=45). Repeatable.
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        set: Vec<String>,
     },
     /// Validate a project without rendering.
-    Check { project: PathBuf },
+    Check {
+        project: PathBuf,
+        /// Override a param as `run --set` does, and validate the result.
+        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+        set: Vec<String>,
+    },
     /// Print what a reader sees in a volume file (format, dims, type, spacing, origin, range).
     Info {
         file: PathBuf,
@@ -109,8 +118,9 @@ pub fn main_with(cli: Cli) -> i32 {
             project,
             out,
             orbit,
-        } => run_cmd(&project, out, orbit),
-        Command::Check { project } => check_cmd(&project),
+            set,
+        } => run_cmd(&project, out, orbit, &set),
+        Command::Check { project, set } => check_cmd(&project, &set),
         Command::Modules { json } => modules_cmd(json),
         Command::Info { file, json } => info_cmd(&file, json),
         Command::Bench { family, quick, out } => bench_cmd(family, quick, out),
@@ -118,7 +128,7 @@ pub fn main_with(cli: Cli) -> i32 {
 }
 
 /// Loads a project, printing its warnings (unknown module types kept as placeholders).
-fn load(project: &Path) -> Result<Network, i32> {
+fn load(project: &Path, set: &[String]) -> Result<Network, i32> {
     let registry = Arc::new(Registry::builtin());
     let loaded = crate::project::load_report(project, registry).map_err(|e| {
         eprintln!("error: {e}");
@@ -127,11 +137,18 @@ fn load(project: &Path) -> Result<Network, i32> {
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }
-    Ok(loaded.network)
+    let mut net = loaded.network;
+    for line in crate::project::set::apply_sets(&mut net, set).map_err(|e| {
+        eprintln!("error: {}: {e}", project.display());
+        2
+    })? {
+        eprintln!("set: {line}");
+    }
+    Ok(net)
 }
 
-fn check_cmd(project: &Path) -> i32 {
-    match load(project) {
+fn check_cmd(project: &Path, set: &[String]) -> i32 {
+    match load(project, set) {
         Ok(net) => {
             let sinks = net.sinks();
             let placeholders = net.nodes().filter(|n| n.placeholder().is_some()).count();
@@ -259,8 +276,8 @@ pub fn run_project(
     }
 }
 
-fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>) -> i32 {
-    let mut net = match load(project) {
+fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[String]) -> i32 {
+    let mut net = match load(project, set) {
         Ok(n) => n,
         Err(code) => return code,
     };

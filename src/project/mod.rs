@@ -27,6 +27,8 @@ use std::sync::Arc;
 
 use serde::Deserialize;
 
+pub mod set;
+
 use crate::graph::{GraphError, Network, Registry};
 use crate::util::line_col;
 

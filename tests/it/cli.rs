@@ -449,3 +449,84 @@ fn bench_filters_quick_reports_time_and_error() {
     }
     assert!(out.join("filters.png").is_file());
 }
+
+/// One project over many files, as a batch script runs it: `--set` picks the input and the
+/// output of each run; both outputs hold their own input's voxels.
+#[test]
+fn run_with_set_runs_one_project_over_two_inputs() {
+    use voxflow::data::{ScalarField, Voxels};
+    let dir = temp_dir("cli-set");
+    let project = dir.join("batch.ron");
+    std::fs::write(
+        &project,
+        "Project(format_version: 1, nodes: [\n\
+         Node(id: 1, name: \"input\", type_id: \"io.load\", type_version: 1, params: (path: \"none.nrrd\")),\n\
+         Node(id: 2, name: \"save\", type_id: \"io.save_field\", type_version: 1, params: (path: \"out.nrrd\", gzip: true)),\n\
+         ], links: [Link(from: (1, \"field\"), to: (2, \"field\"))])\n",
+    )
+    .unwrap();
+    let inputs = [
+        ScalarField::new(
+            [3, 2, 2],
+            [1.0, 2.0, 3.0],
+            [0.0; 3],
+            Voxels::U8((0..12).collect()),
+        )
+        .unwrap(),
+        ScalarField::new(
+            [2, 2, 5],
+            [0.5, 0.5, 0.5],
+            [1.0, 2.0, 3.0],
+            Voxels::I16((0..20).map(|i| i * 100 - 1000).collect()),
+        )
+        .unwrap(),
+    ];
+    for (k, f) in inputs.iter().enumerate() {
+        voxflow::modules::io::save_nrrd(f, &dir.join(format!("sub-{k}.nrrd")), false).unwrap();
+    }
+    let p = project.to_string_lossy().to_string();
+    // check validates the overrides as project params are validated.
+    let (code, _, stderr) = voxflow(&["check", &p, "--set", "input.path=\"sub-0.nrrd\""]);
+    assert_eq!(code, 0, "{stderr}");
+    for k in 0..2 {
+        let out = dir.join(format!("out-{k}"));
+        let (code, stdout, stderr) = voxflow(&[
+            "run",
+            &p,
+            "--out",
+            &out.to_string_lossy(),
+            "--set",
+            &format!("input.path=\"sub-{k}.nrrd\""),
+            "--set",
+            &format!("2.path=\"sub-{k}.nii.gz\""),
+        ]);
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        let l = voxflow::modules::io::load(
+            &out.join(format!("sub-{k}.nii.gz")),
+            &voxflow::modules::io::LoadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(l.field.dims(), inputs[k].dims());
+        assert_eq!(l.field.spacing(), inputs[k].spacing());
+        assert_eq!(l.field.origin(), inputs[k].origin());
+        assert_eq!(l.field.voxels(), inputs[k].voxels());
+    }
+    // Errors name the node, the param and what was expected.
+    let bad = [
+        (
+            "input.pth=\"a\"",
+            &["node 1 \"input\" (io.load)", "no param `pth`", "path"][..],
+        ),
+        ("save.gzip=7", &["node 2 \"save\"", "`gzip`"][..]),
+        ("save.path=\"x.png\"", &["param `path`", ".nii.gz"][..]),
+        ("nobody.path=\"a\"", &["no node", "1 \"input\""][..]),
+        ("input.path", &["NODE.PARAM=VALUE"][..]),
+    ];
+    for (arg, words) in bad {
+        let (code, _, stderr) = voxflow(&["check", &p, "--set", arg]);
+        assert_eq!(code, 2, "{arg}: {stderr}");
+        for w in words {
+            assert!(stderr.contains(w), "{arg}: `{w}` missing in {stderr}");
+        }
+    }
+}

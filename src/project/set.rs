@@ -1,0 +1,312 @@
+//! `--set NODE.PARAM=VALUE`: command-line overrides of a loaded project's params, for running
+//! one project over many inputs (a Slurm array, GNU parallel) without editing the file.
+//!
+//! NODE is a node's name or numeric id; PARAM is a param name, with dots for nested fields
+//! (`view.camera.azimuth`, `field.shape.fm`); VALUE is RON, as it would be written in the
+//! project file (`'"sub-01.nii.gz"'`, `120`, `Z`, `(64, 64, 64)`).
+//!
+//! The override is spliced into the node's params as RON text (the full params, as a project
+//! save writes them) at the addressed field, and the result goes through the very path a
+//! project file's params take: the module's RON parser, then its `validate`. So an override
+//! is accepted exactly when the same text in the file would be, and errors name the node,
+//! the param and what was expected.
+
+use crate::graph::Network;
+
+/// One parsed `NODE.PATH=VALUE`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SetArg {
+    pub node: String,
+    pub path: Vec<String>,
+    pub value: String,
+}
+
+/// Parses `NODE.PARAM[.FIELD…]=VALUE`.
+pub fn parse_set(arg: &str) -> Result<SetArg, String> {
+    let (lhs, value) = arg.split_once('=').ok_or_else(|| {
+        format!("--set {arg}: expected NODE.PARAM=VALUE (e.g. --set iso.isovalue=120)")
+    })?;
+    let (node, path) = lhs.split_once('.').ok_or_else(|| {
+        format!("--set {arg}: expected NODE.PARAM=VALUE, found no `.` between node and param")
+    })?;
+    let path: Vec<String> = path.split('.').map(|s| s.trim().to_string()).collect();
+    if node.trim().is_empty() || path.iter().any(|s| s.is_empty()) {
+        return Err(format!("--set {arg}: empty node or param name in `{lhs}`"));
+    }
+    if value.trim().is_empty() {
+        return Err(format!(
+            "--set {arg}: empty value (VALUE is RON, e.g. 120 or '\"a.nii\"')"
+        ));
+    }
+    Ok(SetArg {
+        node: node.trim().to_string(),
+        path,
+        value: value.trim().to_string(),
+    })
+}
+
+/// Applies `--set` arguments in order; returns one line per override applied.
+pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, String> {
+    let mut done = Vec::new();
+    for a in args {
+        let s = parse_set(a)?;
+        done.push(apply_one(net, &s, a)?);
+    }
+    Ok(done)
+}
+
+fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String> {
+    let by_name: Vec<u64> = net
+        .nodes()
+        .filter(|n| n.name == s.node)
+        .map(|n| n.id)
+        .collect();
+    let id = match by_name.as_slice() {
+        [id] => *id,
+        [] => match s
+            .node
+            .parse::<u64>()
+            .ok()
+            .filter(|id| net.node(*id).is_some())
+        {
+            Some(id) => id,
+            None => {
+                let mut known: Vec<String> = net
+                    .nodes()
+                    .map(|n| format!("{} \"{}\"", n.id, n.name))
+                    .collect();
+                known.sort();
+                return Err(format!(
+                    "--set {arg}: no node named or numbered `{}`; nodes: {}",
+                    s.node,
+                    known.join(", ")
+                ));
+            }
+        },
+        many => {
+            return Err(format!(
+                "--set {arg}: {} nodes are named `{}` (ids {:?}): use the id",
+                many.len(),
+                s.node,
+                many
+            ))
+        }
+    };
+    let node = net
+        .node(id)
+        .ok_or_else(|| format!("--set {arg}: node {id} vanished"))?;
+    let ctx = format!("node {} \"{}\" ({})", node.id, node.name, node.type_id);
+    if node.placeholder().is_some() {
+        return Err(format!(
+            "--set {arg}: {ctx} is a placeholder of an unknown module type; its params cannot be set"
+        ));
+    }
+    let module = net
+        .registry()
+        .get(&node.type_id)
+        .cloned()
+        .ok_or_else(|| format!("--set {arg}: {ctx}: unknown module type"))?;
+    let text = node.params.to_ron();
+    let dotted = s.path.join(".");
+    let span = value_span(&text, &s.path).map_err(|m| format!("--set {arg}: {ctx}: {m}"))?;
+    let new_text = format!("{}{}{}", &text[..span.start], s.value, &text[span.end..]);
+    let doc = module
+        .param_docs()
+        .into_iter()
+        .find(|d| d.name == s.path[0])
+        .map_or(String::new(), |d| format!(" (expected {})", d.doc));
+    let params = module.parse_params(&new_text).map_err(|e| {
+        format!(
+            "--set {arg}: {ctx}: param `{dotted}`: value `{}` does not fit: {}{doc}",
+            s.value,
+            e.code.to_string().trim_end_matches('.')
+        )
+    })?;
+    if let Err(pe) = params.validate() {
+        let hint = module
+            .param_docs()
+            .into_iter()
+            .find(|d| d.name == pe.field)
+            .map_or(String::new(), |d| format!(" (expected {})", d.doc));
+        return Err(format!("--set {arg}: {ctx}: {pe}{hint}"));
+    }
+    net.set_params(id, params)
+        .map_err(|e| format!("--set {arg}: {ctx}: {e}"))?;
+    Ok(format!("{ctx}: {dotted} = {}", s.value))
+}
+
+/// A minimal scanner over RON text as `Params::to_ron` writes it: finds the byte range of
+/// the value at a field path (`(a: (b: 1))` with path `[a, b]` → the `1`).
+pub(crate) fn value_span(text: &str, path: &[String]) -> Result<std::ops::Range<usize>, String> {
+    let b = text.as_bytes();
+    let mut start = 0usize;
+    let mut end = b.len();
+    let mut walked = String::new();
+    for seg in path {
+        // The value must be a struct: optional identifier (an enum's struct variant, or
+        // `Some`), then `( key: value, … )`.
+        let mut i = skip_ws(b, start);
+        while i < end && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+            i += 1;
+        }
+        i = skip_ws(b, i);
+        let what = if walked.is_empty() {
+            "the params".to_string()
+        } else {
+            format!("`{walked}`")
+        };
+        if i >= end || b[i] != b'(' {
+            return Err(format!(
+                "{what} has no field `{seg}`: it is `{}`, not a struct",
+                text[start..end].trim()
+            ));
+        }
+        i += 1;
+        let mut keys = Vec::new();
+        let mut found = None;
+        loop {
+            i = skip_ws(b, i);
+            if i >= end || b[i] == b')' {
+                break;
+            }
+            let k0 = i;
+            while i < end && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            let key = &text[k0..i];
+            i = skip_ws(b, i);
+            if key.is_empty() || i >= end || b[i] != b':' {
+                // A tuple struct or tuple: no named fields here.
+                return Err(format!(
+                    "{what} has no field `{seg}`: it is `{}`, without named fields",
+                    text[start..end].trim()
+                ));
+            }
+            i += 1;
+            let v0 = skip_ws(b, i);
+            let v1 = skip_value(b, v0, end);
+            keys.push(key.to_string());
+            if key == seg {
+                found = Some((v0, trim_end(b, v0, v1)));
+            }
+            i = skip_ws(b, v1);
+            if i < end && b[i] == b',' {
+                i += 1;
+            }
+        }
+        let Some((v0, v1)) = found else {
+            return Err(if walked.is_empty() {
+                format!("no param `{seg}`; its params are: {}", keys.join(", "))
+            } else {
+                format!("{what} has no field `{seg}`; fields: {}", keys.join(", "))
+            });
+        };
+        start = v0;
+        end = v1;
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(seg);
+    }
+    Ok(start..end)
+}
+
+fn skip_ws(b: &[u8], mut i: usize) -> usize {
+    while i < b.len() && b[i].is_ascii_whitespace() {
+        i += 1;
+    }
+    i
+}
+
+fn trim_end(b: &[u8], s: usize, mut e: usize) -> usize {
+    while e > s && b[e - 1].is_ascii_whitespace() {
+        e -= 1;
+    }
+    e
+}
+
+/// End of the value starting at `i`: up to a `,` or closing bracket at depth 0.
+fn skip_value(b: &[u8], mut i: usize, end: usize) -> usize {
+    let mut depth = 0i32;
+    while i < end {
+        match b[i] {
+            b'"' => {
+                i += 1;
+                while i < end && b[i] != b'"' {
+                    if b[i] == b'\\' {
+                        i += 1;
+                    }
+                    i += 1;
+                }
+            }
+            b'\'' => {
+                i += 1;
+                while i < end && b[i] != b'\'' {
+                    if b[i] == b'\\' {
+                        i += 1;
+                    }
+                    i += 1;
+                }
+            }
+            b'(' | b'[' | b'{' => depth += 1,
+            b')' | b']' | b'}' => {
+                if depth == 0 {
+                    return i;
+                }
+                depth -= 1;
+            }
+            b',' if depth == 0 => return i,
+            _ => {}
+        }
+        i += 1;
+    }
+    end.min(i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn spans_of_nested_fields() {
+        let t = "(\n    shape: MarschnerLobb(fm: 6.0, alpha: 0.25),\n    dims: (128, 128, 128),\n    name: \"a, (b)\",\n    cam: (azimuth: 30.0, z: [1, 2]),\n)";
+        assert_eq!(&t[value_span(t, &p(&["dims"])).unwrap()], "(128, 128, 128)");
+        assert_eq!(&t[value_span(t, &p(&["shape", "fm"])).unwrap()], "6.0");
+        assert_eq!(&t[value_span(t, &p(&["name"])).unwrap()], "\"a, (b)\"");
+        assert_eq!(&t[value_span(t, &p(&["cam", "z"])).unwrap()], "[1, 2]");
+        assert_eq!(&t[value_span(t, &p(&["cam", "azimuth"])).unwrap()], "30.0");
+        let e = value_span(t, &p(&["cam", "zoom"])).unwrap_err();
+        assert!(
+            e.contains("`cam` has no field `zoom`") && e.contains("azimuth, z"),
+            "{e}"
+        );
+        let e = value_span(t, &p(&["dims", "x"])).unwrap_err();
+        assert!(e.contains("without named fields"), "{e}");
+        let e = value_span(t, &p(&["nope"])).unwrap_err();
+        assert!(e.contains("shape, dims, name, cam"), "{e}");
+    }
+
+    #[test]
+    fn parse_forms() {
+        assert_eq!(
+            parse_set("view.camera.azimuth=45").unwrap(),
+            SetArg {
+                node: "view".into(),
+                path: p(&["camera", "azimuth"]),
+                value: "45".into()
+            }
+        );
+        assert_eq!(
+            parse_set("a.path=\"x=y.nii\"").unwrap().value,
+            "\"x=y.nii\""
+        );
+        assert!(parse_set("noeq").is_err());
+        assert!(parse_set("nodot=1").is_err());
+        assert!(parse_set("a.=1").is_err());
+        assert!(parse_set("a.b=").is_err());
+    }
+}
