@@ -585,7 +585,7 @@ pub(crate) fn decode_frames(
         .and_then(|t| t.checked_add(pl.skip))
         .ok_or_else(|| lie(format!("dims {:?} × {} frames overflow", p.dims, p.frames)))?;
     let target = target_type(p.disk, p.rescale);
-    let out_bytes = (count as u64) * target.size() as u64;
+    let out_bytes = (count as u64).saturating_mul(target.size() as u64);
     let cap = memory_cap(opts);
     if out_bytes > cap {
         return Err(IoError::TooLarge {

@@ -18,7 +18,7 @@ use std::path::Path;
 pub enum Format {
     /// NRRD (`.nrrd` attached, `.nhdr` + detached data).
     Nrrd,
-    /// NIfTI-1 (`.nii`, `.nii.gz`, `.hdr` + `.img`).
+    /// NIfTI-1 (`.nii`, `.nii.gz`, `.hdr` + `.img`); also reads NIfTI-2 files.
     Nifti,
     /// VTK legacy `STRUCTURED_POINTS` (`.vtk`).
     VtkLegacy,
@@ -33,6 +33,8 @@ pub enum Format {
     /// DICOM series: a folder of single-frame slices, or one slice (`.dcm`, or `DICM` at
     /// byte 128) standing for its series in its folder.
     Dicom,
+    /// NIfTI-2 (540-byte header; same files as NIfTI-1): what a NIfTI-2 file reports.
+    Nifti2,
 }
 
 impl Format {
@@ -41,6 +43,7 @@ impl Format {
         match self {
             Format::Nrrd => "NRRD",
             Format::Nifti => "NIfTI-1",
+            Format::Nifti2 => "NIfTI-2",
             Format::VtkLegacy => "VTK legacy",
             Format::Vti => "VTK XML ImageData",
             Format::MetaImage => "MetaImage",
@@ -87,7 +90,10 @@ impl Format {
         } else if super::dicom::has_magic(b) {
             Some(Format::Dicom)
         } else if b.len() >= 348
-            && (b[..4] == 348i32.to_le_bytes() || b[..4] == 348i32.to_be_bytes())
+            && (b[..4] == 348i32.to_le_bytes()
+                || b[..4] == 348i32.to_be_bytes()
+                || b[..4] == 540i32.to_le_bytes()
+                || b[..4] == 540i32.to_be_bytes())
         {
             Some(Format::Nifti)
         } else if starts(&[0x1f, 0x8b]) {
@@ -178,7 +184,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     };
     match format {
         Format::Nrrd => super::nrrd::parse(path),
-        Format::Nifti => super::nifti::parse(path),
+        Format::Nifti | Format::Nifti2 => super::nifti::parse(path),
         Format::VtkLegacy => super::vtk::parse_legacy(path),
         Format::Vti => super::vtk::parse_vti(path),
         Format::MetaImage => super::metaimage::parse(path),

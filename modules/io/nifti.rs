@@ -1,4 +1,4 @@
-//! NIfTI-1 reader (`.nii`, `.nii.gz`, and the `.hdr` + `.img` pair).
+//! NIfTI-1 and NIfTI-2 reader (`.nii`, `.nii.gz`, and the `.hdr` + `.img` pair).
 //!
 //! Reference: the NIfTI-1 header `nifti1.h` (<https://nifti.nimh.nih.gov/pub/dist/src/niftilib/nifti1.h>)
 //! and nibabel's reading of it (sform preferred over qform, as nibabel's `get_best_affine`).
@@ -15,7 +15,11 @@
 //!   coordinates are RAS+ (NIfTI's convention). Spacing = pixdim[1..3] when it agrees with the
 //!   affine's column lengths, the column lengths otherwise.
 //! - dim[4] > 1 is a series of frames; dim[5..7] > 1 (vector intents) is refused.
-//! - NIfTI-2 (sizeof_hdr 540) and complex/RGB types are reported as unsupported.
+//! - NIfTI-2 (`nifti2.h`, sizeof_hdr 540, magic `n+2` / `ni2`): the same rules on its own
+//!   header, parsed here by hand (the crate reads NIfTI-1 only): 64-bit dims (checked against
+//!   the address space here, the file's bytes and the memory cap in the shared decoder before
+//!   anything is allocated), f64 pixdim, sform, qform, slope and intercept, 64-bit vox_offset.
+//! - Complex/RGB types are reported as unsupported.
 
 use super::common::{self, ByteOrder, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
@@ -39,7 +43,7 @@ fn disk_type(code: i16) -> Option<DiskType> {
     })
 }
 
-fn xform_name(code: i16) -> &'static str {
+fn xform_name(code: i32) -> &'static str {
     match code {
         1 => "scanner",
         2 => "aligned",
@@ -54,33 +58,46 @@ fn is_gz(b: &[u8]) -> bool {
     b.len() >= 2 && b[0] == 0x1f && b[1] == 0x8b
 }
 
-pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
-    let bytes = common::map_file(path)?;
-    let gz = is_gz(&bytes);
-    let mut head = Vec::with_capacity(348);
-    if gz {
-        let d = flate2::read::MultiGzDecoder::new(&bytes[..]);
-        d.take(348)
-            .read_to_end(&mut head)
-            .map_err(|e| IoError::data(path, 0, format!("gzip data does not inflate: {e}")))?;
-    } else {
-        head.extend_from_slice(&bytes[..bytes.len().min(348)]);
+/// The header fields the reader uses, from either version (NIfTI-1's f32/i16 widened).
+struct Hdr {
+    /// 1 or 2.
+    version: u8,
+    big: bool,
+    datatype: i16,
+    bitpix: i16,
+    dim: [i64; 8],
+    intent_code: i32,
+    pixdim: [f64; 8],
+    vox_offset: f64,
+    scl_slope: f64,
+    scl_inter: f64,
+    qform_code: i32,
+    sform_code: i32,
+    /// quatern_b, c, d, qoffset_x, y, z.
+    quatern: [f64; 6],
+    srow: [[f64; 4]; 3],
+    xyzt_units: i32,
+    /// `ni1` / `ni2`: the data is in a separate `.img` file.
+    pair: bool,
+    /// Byte offsets of fields, for messages.
+    at_dim: u64,
+    at_bitpix: u64,
+    at_vox_offset: u64,
+    at_sform: u64,
+}
+
+impl Hdr {
+    fn size(&self) -> usize {
+        if self.version == 2 {
+            540
+        } else {
+            348
+        }
     }
-    if head.len() >= 4 && (head[..4] == 540i32.to_le_bytes() || head[..4] == 540i32.to_be_bytes()) {
-        return Err(IoError::unsupported(path, "NIfTI-2 (sizeof_hdr = 540)"));
-    }
-    if head.len() < 348 {
-        return Err(IoError::data(
-            path,
-            head.len() as u64,
-            format!(
-                "truncated: a NIfTI-1 header is 348 bytes, the {}file has {}",
-                if gz { "inflated " } else { "" },
-                head.len()
-            ),
-        ));
-    }
-    let h = ::nifti::NiftiHeader::from_reader(&head[..])
+}
+
+fn hdr1(path: &Path, head: &[u8]) -> Result<Hdr, IoError> {
+    let h = ::nifti::NiftiHeader::from_reader(head)
         .map_err(|e| IoError::data(path, 0, format!("not a NIfTI-1 header: {e}")))?;
     if h.sizeof_hdr != 348 {
         return Err(IoError::data(
@@ -89,7 +106,145 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             format!("sizeof_hdr must be 348, found {}", h.sizeof_hdr),
         ));
     }
-    let order = if h.endianness == ::nifti::Endianness::Big {
+    let f = |x: [f32; 4]| x.map(f64::from);
+    let mut dim = [0i64; 8];
+    for (d, &v) in dim.iter_mut().zip(h.dim.iter()) {
+        // dim[] is i16 in nifti1.h; the crate reads u16, so values ≥ 2^15 are negative.
+        *d = i64::from(v as i16);
+    }
+    Ok(Hdr {
+        version: 1,
+        big: h.endianness == ::nifti::Endianness::Big,
+        datatype: h.datatype,
+        bitpix: h.bitpix,
+        dim,
+        intent_code: i32::from(h.intent_code),
+        pixdim: h.pixdim.map(f64::from),
+        vox_offset: f64::from(h.vox_offset),
+        scl_slope: f64::from(h.scl_slope),
+        scl_inter: f64::from(h.scl_inter),
+        qform_code: i32::from(h.qform_code),
+        sform_code: i32::from(h.sform_code),
+        quatern: [
+            h.quatern_b,
+            h.quatern_c,
+            h.quatern_d,
+            h.quatern_x,
+            h.quatern_y,
+            h.quatern_z,
+        ]
+        .map(f64::from),
+        srow: [f(h.srow_x), f(h.srow_y), f(h.srow_z)],
+        xyzt_units: i32::from(h.xyzt_units),
+        pair: &h.magic == b"ni1\0",
+        at_dim: 40,
+        at_bitpix: 72,
+        at_vox_offset: 108,
+        at_sform: 252,
+    })
+}
+
+/// The NIfTI-2 header (`nifti2.h`): 540 bytes, 64-bit dims and offset, f64 geometry.
+fn hdr2(path: &Path, h: &[u8], big: bool) -> Result<Hdr, IoError> {
+    let magic = &h[4..8];
+    if !(magic == b"n+2\0" || magic == b"ni2\0") {
+        return Err(IoError::data(
+            path,
+            4,
+            format!(
+                "NIfTI-2 magic must be \"n+2\" or \"ni2\", found {}",
+                hex_preview(magic)
+            ),
+        ));
+    }
+    let b = |at: usize, n: usize| -> Vec<u8> {
+        let mut v = h[at..at + n].to_vec();
+        if big {
+            v.reverse();
+        }
+        v
+    };
+    let i16_at = |at: usize| {
+        let v = b(at, 2);
+        i16::from_le_bytes([v[0], v[1]])
+    };
+    let i32_at = |at: usize| {
+        let v = b(at, 4);
+        i32::from_le_bytes([v[0], v[1], v[2], v[3]])
+    };
+    let i64_at = |at: usize| {
+        let v = b(at, 8);
+        i64::from_le_bytes([v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]])
+    };
+    let f64_at = |at: usize| f64::from_bits(i64_at(at) as u64);
+    let dim = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| i64_at(16 + 8 * i));
+    let pixdim = [0, 1, 2, 3, 4, 5, 6, 7].map(|i| f64_at(104 + 8 * i));
+    let vo = i64_at(168);
+    let srow = [0, 1, 2].map(|r| [0, 1, 2, 3].map(|c| f64_at(400 + 32 * r + 8 * c)));
+    Ok(Hdr {
+        version: 2,
+        big,
+        datatype: i16_at(12),
+        bitpix: i16_at(14),
+        dim,
+        intent_code: i32_at(504),
+        pixdim,
+        vox_offset: vo as f64,
+        scl_slope: f64_at(176),
+        scl_inter: f64_at(184),
+        qform_code: i32_at(344),
+        sform_code: i32_at(348),
+        quatern: [0, 1, 2, 3, 4, 5].map(|i| f64_at(352 + 8 * i)),
+        srow,
+        xyzt_units: i32_at(500),
+        pair: magic == b"ni2\0",
+        at_dim: 16,
+        at_bitpix: 14,
+        at_vox_offset: 168,
+        at_sform: 344,
+    })
+}
+
+fn hex_preview(b: &[u8]) -> String {
+    b.iter()
+        .map(|x| format!("{x:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
+    let bytes = common::map_file(path)?;
+    let gz = is_gz(&bytes);
+    let mut head = Vec::with_capacity(540);
+    if gz {
+        let d = flate2::read::MultiGzDecoder::new(&bytes[..]);
+        d.take(540)
+            .read_to_end(&mut head)
+            .map_err(|e| IoError::data(path, 0, format!("gzip data does not inflate: {e}")))?;
+    } else {
+        head.extend_from_slice(&bytes[..bytes.len().min(540)]);
+    }
+    let v2 =
+        head.len() >= 4 && (head[..4] == 540i32.to_le_bytes() || head[..4] == 540i32.to_be_bytes());
+    let need = if v2 { 540 } else { 348 };
+    if head.len() < need {
+        return Err(IoError::data(
+            path,
+            head.len() as u64,
+            format!(
+                "truncated: a NIfTI-{} header is {need} bytes, the {}file has {}",
+                if v2 { 2 } else { 1 },
+                if gz { "inflated " } else { "" },
+                head.len()
+            ),
+        ));
+    }
+    let h = if v2 {
+        hdr2(path, &head[..540], head[..4] == 540i32.to_be_bytes())?
+    } else {
+        hdr1(path, &head[..348])?
+    };
+    let order = if h.big {
         ByteOrder::Big
     } else {
         ByteOrder::Little
@@ -106,7 +261,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     if i32::from(h.bitpix) != disk.size() as i32 * 8 {
         return Err(IoError::data(
             path,
-            72,
+            h.at_bitpix,
             format!(
                 "bitpix {} does not match datatype {} ({} bits)",
                 h.bitpix,
@@ -115,13 +270,12 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             ),
         ));
     }
-    // dim[] is i16 in nifti1.h; the crate reads u16, so values ≥ 2^15 are negative.
-    let dim: Vec<i32> = h.dim.iter().map(|&d| i32::from(d as i16)).collect();
+    let dim = h.dim;
     let nd = dim[0];
     if !(1..=7).contains(&nd) {
         return Err(IoError::data(
             path,
-            40,
+            h.at_dim,
             format!("dim[0] must be 1..7, found {nd}"),
         ));
     }
@@ -130,12 +284,24 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         if d <= 0 {
             return Err(IoError::data(
                 path,
-                40 + 2 * a as u64,
+                h.at_dim + (a as u64) * if h.version == 2 { 8 } else { 2 },
                 format!("dim[{a}] must be ≥ 1, found {d}"),
             ));
         }
     }
-    let size = |a: usize| if a <= nd { dim[a] as usize } else { 1 };
+    // Sizes beyond the address space are refused here; sizes beyond the file's bytes or the
+    // memory cap by the shared decoder, before it allocates anything.
+    let mut sizes = [1usize; 8];
+    for a in 1..=nd {
+        sizes[a] = usize::try_from(dim[a]).map_err(|_| {
+            IoError::data(
+                path,
+                h.at_dim,
+                format!("dim[{a}] = {} overflows the address space", dim[a]),
+            )
+        })?;
+    }
+    let size = |a: usize| sizes[a];
     let dims = [size(1), size(2), size(3)];
     let frames = size(4);
     if (5..=7).any(|a| size(a) > 1) {
@@ -149,10 +315,13 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         ));
     }
     let mut notes = Vec::new();
-    let magic_pair = &h.magic == b"ni1\0";
+    if h.version == 2 {
+        notes.push("NIfTI-2 header (540 bytes, 64-bit dims, f64 geometry)".into());
+    }
+    let magic_pair = h.pair;
 
     // Rescale.
-    let (s, i) = (f64::from(h.scl_slope), f64::from(h.scl_inter));
+    let (s, i) = (h.scl_slope, h.scl_inter);
     let rescale = if s == 0.0 || !s.is_finite() || (s == 1.0 && (i == 0.0 || !i.is_finite())) {
         None
     } else {
@@ -165,22 +334,18 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     }
 
     // Geometry.
-    let pix = |a: usize| f64::from(h.pixdim[a]);
+    let pix = |a: usize| h.pixdim[a];
     let (cols, origin, orientation) = if h.sform_code > 0 {
-        let r = [h.srow_x, h.srow_y, h.srow_z];
-        let cols = [0, 1, 2].map(|c| [0, 1, 2].map(|row| f64::from(r[row][c])));
-        let o = [0, 1, 2].map(|row| f64::from(r[row][3]));
+        let r = h.srow;
+        let cols = [0, 1, 2].map(|c| [0, 1, 2].map(|row| r[row][c]));
+        let o = [0, 1, 2].map(|row| r[row][3]);
         (
             cols,
             o,
             format!("NIfTI sform ({}), RAS", xform_name(h.sform_code)),
         )
     } else if h.qform_code > 0 {
-        let (b, c, d) = (
-            f64::from(h.quatern_b),
-            f64::from(h.quatern_c),
-            f64::from(h.quatern_d),
-        );
+        let (b, c, d) = (h.quatern[0], h.quatern[1], h.quatern[2]);
         let aa = 1.0 - (b * b + c * c + d * d);
         let (a, b, c, d) = if aa < 1e-7 {
             let n = (b * b + c * c + d * d).sqrt();
@@ -208,7 +373,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         let qfac = if pix(0) < 0.0 { -1.0 } else { 1.0 };
         let sc = [pix(1).abs(), pix(2).abs(), pix(3).abs() * qfac];
         let cols = [0, 1, 2].map(|col| [0, 1, 2].map(|row| r[row][col] * sc[col]));
-        let o = [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from);
+        let o = [h.quatern[3], h.quatern[4], h.quatern[5]];
         (
             cols,
             o,
@@ -233,7 +398,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     {
         return Err(IoError::data(
             path,
-            252,
+            h.at_sform,
             format!("the orientation (sform/qform) is not finite: {cols:?} + {origin:?}"),
         ));
     }
@@ -274,7 +439,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     }
 
     // Data location.
-    let vo = f64::from(h.vox_offset);
+    let vo = h.vox_offset;
     let (payload_bytes, file, skip_or_offset, enc) = if magic_pair {
         let img = [".img", ".img.gz", ".IMG"]
             .iter()
@@ -302,11 +467,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         };
         (b, img, vo, enc)
     } else {
-        if vo < 348.0 {
+        if vo < h.size() as f64 {
             return Err(IoError::data(
                 path,
-                108,
-                format!("vox_offset must be ≥ 348 in a .nii file, found {vo}"),
+                h.at_vox_offset,
+                format!(
+                    "vox_offset must be ≥ {} in a .nii file, found {vo}",
+                    h.size()
+                ),
             ));
         }
         (
@@ -319,7 +487,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     if !(vo.is_finite() && vo >= 0.0 && vo.fract() == 0.0 && vo < 1e15) {
         return Err(IoError::data(
             path,
-            108,
+            h.at_vox_offset,
             format!("vox_offset must be a whole number of bytes, found {vo}"),
         ));
     }
@@ -329,7 +497,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         _ => (0, skip_or_offset),
     };
     Ok(Parsed {
-        format: Format::Nifti,
+        format: if h.version == 2 {
+            Format::Nifti2
+        } else {
+            Format::Nifti
+        },
         dims,
         frames,
         disk,
@@ -623,6 +795,215 @@ mod tests {
         let mut b = header(&[3, 2, 2], 4, 16, true, 2.0, 1.0, false);
         b.extend((0..12u8).flat_map(|v| [0, v]));
         fuzz("b.nii", &b, 300, 13, &[]);
+    }
+
+    /// A NIfTI-2 header written by hand from nifti2.h (independent of the reader's offsets).
+    fn header2(dims: &[i64], datatype: i16, bitpix: i16, big: bool, pair: bool) -> Vec<u8> {
+        let mut h = vec![0u8; 544];
+        let put = |h: &mut Vec<u8>, at: usize, le: &[u8]| {
+            let mut v = le.to_vec();
+            if big {
+                v.reverse();
+            }
+            h[at..at + v.len()].copy_from_slice(&v);
+        };
+        put(&mut h, 0, &540i32.to_le_bytes());
+        h[4..12].copy_from_slice(if pair {
+            b"ni2\0\r\n\x1a\n"
+        } else {
+            b"n+2\0\r\n\x1a\n"
+        });
+        put(&mut h, 12, &datatype.to_le_bytes());
+        put(&mut h, 14, &bitpix.to_le_bytes());
+        put(&mut h, 16, &(dims.len() as i64).to_le_bytes());
+        for (i, &d) in dims.iter().enumerate() {
+            put(&mut h, 24 + 8 * i, &d.to_le_bytes());
+        }
+        for (i, p) in [1.0f64, 0.1, 0.2, 0.3, 2.0].iter().enumerate() {
+            put(&mut h, 104 + 8 * i, &p.to_le_bytes());
+        }
+        put(&mut h, 168, &(if pair { 0i64 } else { 544 }).to_le_bytes());
+        put(&mut h, 176, &2.0f64.to_le_bytes()); // slope
+        put(&mut h, 184, &0.5f64.to_le_bytes()); // inter
+        put(&mut h, 344, &1i32.to_le_bytes()); // qform_code
+                                               // 90° about z: b = c = 0, d = sin(45°); offsets in f64 beyond f32 precision.
+        put(&mut h, 368, &std::f64::consts::FRAC_1_SQRT_2.to_le_bytes());
+        for (i, o) in [1.000000001f64, -2.5, 1e-9].iter().enumerate() {
+            put(&mut h, 376 + 8 * i, &o.to_le_bytes());
+        }
+        put(&mut h, 500, &10i32.to_le_bytes()); // mm, s
+        if pair {
+            h.truncate(540);
+        }
+        h
+    }
+
+    fn repo_data(name: &str) -> std::path::PathBuf {
+        std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data")).join(name)
+    }
+
+    #[test]
+    fn nifti2_written_by_nibabel() {
+        // tests/data/nifti2_oblique_4d.nii.gz: nibabel 5.5 Nifti2Image of int16
+        // (x + 4y + 12z + 24t)·7 − 50 over 4×3×2×2, slope 0.5, inter −3, the f64 affine below.
+        let p = repo_data("nifti2_oblique_4d.nii.gz");
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        for frame in 0..2 {
+            let l = load(
+                &p,
+                &LoadOptions {
+                    frame,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(l.field.dims(), [4, 3, 2]);
+            assert_eq!(l.meta.dims4, vec![4, 3, 2, 2]);
+            assert_eq!(l.meta.stored_type_on_disk, DiskType::I16);
+            assert_eq!(l.meta.rescale, Some((0.5, -3.0)));
+            for i in 0..24 {
+                let want = ((i + 24 * frame) as f64 * 7.0 - 50.0) * 0.5 - 3.0;
+                assert_eq!(l.field.voxels().get_f64(i), want);
+            }
+            assert_eq!(l.field.spacing(), [0.1, 0.2, 0.3]);
+            // f64 kept: neither offset survives a trip through f32.
+            assert_eq!(l.field.origin(), [-10.123456789, 20.5, 1e-9]);
+            let d = l.field.direction();
+            let want = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]];
+            for r in 0..3 {
+                for k in 0..3 {
+                    assert!((d[r][k] - want[r][k]).abs() < 1e-12, "{d:?}");
+                }
+            }
+            assert!(
+                l.meta.orientation.contains("sform"),
+                "{}",
+                l.meta.orientation
+            );
+        }
+        let i = info(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(i.format, "NIfTI-2");
+        assert_eq!(i.dims, vec![4, 3, 2, 2]);
+        assert_eq!((i.min, i.max), (-28.0, 52.5 + 24.0 * 3.5));
+        // tests/data/nifti2_f32.nii: frame 0 as float32 · 0.25, no scaling.
+        let l = load(&repo_data("nifti2_f32.nii"), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxel_type(), VoxelType::F32);
+        let want: Vec<f32> = (0..24).map(|i| (i as f32 * 7.0 - 50.0) * 0.25).collect();
+        assert_eq!(l.field.voxels(), &Voxels::F32(want));
+    }
+
+    #[test]
+    fn nifti2_orders_pairs_qform_and_frames() {
+        for big in [false, true] {
+            for pair in [false, true] {
+                let mut h = header2(&[2, 3, 1, 2], 512, 16, big, pair);
+                let vals: Vec<u16> = (0..12).map(|v| v * 1000).collect();
+                let data: Vec<u8> = vals
+                    .iter()
+                    .flat_map(|v| {
+                        if big {
+                            v.to_be_bytes()
+                        } else {
+                            v.to_le_bytes()
+                        }
+                    })
+                    .collect();
+                let p = if pair {
+                    let p = test_file("p2.hdr", &h);
+                    std::fs::write(p.with_extension("img"), &data).unwrap();
+                    p
+                } else {
+                    h.extend(&data);
+                    test_file("p2.nii", &h)
+                };
+                let l = load(
+                    &p,
+                    &LoadOptions {
+                        frame: 1,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                assert_eq!(l.meta.dims4, vec![2, 3, 1, 2]);
+                let got: Vec<f64> = (0..6).map(|i| l.field.voxels().get_f64(i)).collect();
+                let want: Vec<f64> = (6..12).map(|v| f64::from(v * 1000) * 2.0 + 0.5).collect();
+                assert_eq!(got, want, "big {big} pair {pair}");
+                assert_eq!(l.field.spacing(), [0.1, 0.2, 0.3]);
+                assert_eq!(l.field.origin(), [1.000000001, -2.5, 1e-9]);
+                let d = l.field.direction();
+                assert!(
+                    (d[1][0] - 1.0).abs() < 1e-12 && (d[0][1] + 1.0).abs() < 1e-12,
+                    "{d:?}"
+                );
+                assert!(l.meta.orientation.contains("qform"));
+                if !pair {
+                    let z = gz(&std::fs::read(&p).unwrap());
+                    let l2 = load(
+                        &test_file("p2.nii.gz", &z),
+                        &LoadOptions {
+                            frame: 1,
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap();
+                    assert_eq!(l2.field.voxels(), l.field.voxels());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn nifti2_lying_headers_are_refused_before_allocation() {
+        let body = |h: Vec<u8>| {
+            let mut h = h;
+            h.extend([0u8; 24]);
+            h
+        };
+        let err = |b: &[u8], name: &str| {
+            load(&test_file(name, b), &LoadOptions::default())
+                .unwrap_err()
+                .to_string()
+        };
+        // 2^40 × 2^40 voxels: overflows; 2^20 × 2^20 × 16: far more than the file holds.
+        let e = err(
+            &body(header2(&[1 << 40, 1 << 40, 1 << 20], 512, 16, false, false)),
+            "a.nii",
+        );
+        assert!(e.contains("overflow") || e.contains("cap"), "{e}");
+        let e = err(
+            &body(header2(&[1 << 20, 1 << 20, 16], 2, 8, false, false)),
+            "a.nii",
+        );
+        assert!(e.contains("truncated") || e.contains("cap"), "{e}");
+        let e = err(
+            &gz(&body(header2(&[1 << 14, 1 << 14, 64], 2, 8, false, false))),
+            "a.nii.gz",
+        );
+        assert!(e.contains("cannot inflate") || e.contains("cap"), "{e}");
+        let e = err(
+            &body(header2(&[i64::MAX, 1, 1], 2, 8, false, false)),
+            "a.nii",
+        );
+        assert!(e.contains("a.nii"), "{e}");
+        let e = err(&body(header2(&[4, -3, 1], 2, 8, false, false)), "a.nii");
+        assert!(e.contains("dim[2]") && e.contains("at byte 32"), "{e}");
+        let mut h = body(header2(&[2, 2, 2], 2, 8, false, false));
+        h[168..176].copy_from_slice(&(1i64 << 50).to_le_bytes());
+        let e = err(&h, "a.nii");
+        assert!(e.contains("a.nii"), "{e}");
+        let mut h = body(header2(&[2, 2, 2], 2, 8, false, false));
+        h[168..176].copy_from_slice(&100i64.to_le_bytes());
+        let e = err(&h, "a.nii");
+        assert!(e.contains("vox_offset must be ≥ 540"), "{e}");
+        let e = err(&header2(&[2, 2, 2], 2, 8, false, false)[..300], "a.nii");
+        assert!(e.contains("NIfTI-2 header is 540 bytes"), "{e}");
+        let mut h = body(header2(&[2, 2, 2], 2, 8, false, false));
+        h[4] = b'x';
+        assert!(err(&h, "a.nii").contains("magic"));
+        let mut f = header2(&[3, 2, 2], 4, 16, true, false);
+        f.extend((0..12u8).flat_map(|v| [0, v]));
+        fuzz("n2.nii", &f, 300, 21, &[]);
+        fuzz("n2.nii.gz", &gz(&f), 150, 22, &[]);
     }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
