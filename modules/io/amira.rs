@@ -326,6 +326,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 

@@ -187,6 +187,8 @@ pub(crate) struct Parsed {
     /// Voxels the reader already decoded (DICOM: one volume assembled from many files); the
     /// payload is then empty and [`frames`] hands these over instead of decoding.
     pub decoded: Option<Voxels>,
+    /// Unit of spacing and origin as the file names it (`mm`, `µm` …), `None` when unstated.
+    pub unit: Option<String>,
     pub notes: Vec<String>,
 }
 

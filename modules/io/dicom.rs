@@ -1204,6 +1204,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         },
         decoded: Some(out),
         notes,
+        unit: Some("mm".into()),
     })
 }
 

@@ -35,6 +35,8 @@ pub enum Format {
     Dicom,
     /// NIfTI-2 (540-byte header; same files as NIfTI-1): what a NIfTI-2 file reports.
     Nifti2,
+    /// Multi-page TIFF stack (`.tif`, `.tiff`; ImageJ and OME-TIFF metadata).
+    Tiff,
 }
 
 impl Format {
@@ -44,6 +46,7 @@ impl Format {
             Format::Nrrd => "NRRD",
             Format::Nifti => "NIfTI-1",
             Format::Nifti2 => "NIfTI-2",
+            Format::Tiff => "TIFF",
             Format::VtkLegacy => "VTK legacy",
             Format::Vti => "VTK XML ImageData",
             Format::MetaImage => "MetaImage",
@@ -70,6 +73,7 @@ impl Format {
             "am" | "amiramesh" => Format::Amira,
             "raw" => Format::Raw,
             "dcm" | "dicom" => Format::Dicom,
+            "tif" | "tiff" | "btf" | "tf8" => Format::Tiff,
             _ => return None,
         })
     }
@@ -79,6 +83,8 @@ impl Format {
         let starts = |s: &[u8]| b.len() >= s.len() && b[..s.len()].eq_ignore_ascii_case(s);
         if starts(b"NRRD") {
             Some(Format::Nrrd)
+        } else if starts(b"II*\0") || starts(b"MM\0*") || starts(b"II+\0") || starts(b"MM\0+") {
+            Some(Format::Tiff)
         } else if starts(b"# vtk DataFile") {
             Some(Format::VtkLegacy)
         } else if starts(b"# AmiraMesh") || starts(b"# Avizo") {
@@ -145,6 +151,8 @@ pub struct FieldMeta {
     pub non_finite: usize,
     /// Conversions and oddities worth telling the user (type widening, ignored fields …).
     pub notes: Vec<String>,
+    /// Unit of spacing and origin as the file names it (`mm`, `µm` …), `None` if unstated.
+    pub unit: Option<String>,
 }
 
 /// A loaded field and its metadata.
@@ -185,6 +193,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     match format {
         Format::Nrrd => super::nrrd::parse(path),
         Format::Nifti | Format::Nifti2 => super::nifti::parse(path),
+        Format::Tiff => super::tiff_stack::parse(path, opts),
         Format::VtkLegacy => super::vtk::parse_legacy(path),
         Format::Vti => super::vtk::parse_vti(path),
         Format::MetaImage => super::metaimage::parse(path),
@@ -251,6 +260,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
             orientation: p.orientation.clone(),
             non_finite,
             notes,
+            unit: p.unit.clone(),
         },
         field,
     })

@@ -39,6 +39,8 @@ pub struct Info {
     pub rescale: Option<(f64, f64)>,
     /// NaN/±Inf voxels (skipped by min/max/mean).
     pub non_finite: usize,
+    /// Unit of spacing and origin as the file names it (`mm`, `µm` …); `null` if unstated.
+    pub unit: Option<String>,
     pub notes: Vec<String>,
 }
 
@@ -84,6 +86,7 @@ pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
         orientation: p.orientation.clone(),
         rescale: p.rescale,
         non_finite: bad,
+        unit: p.unit.clone(),
         notes,
     })
 }
@@ -112,7 +115,10 @@ impl fmt::Display for Info {
                 self.stored_type, self.voxel_type
             )?,
         }
-        writeln!(f, "spacing:     {}", v3(&self.spacing))?;
+        match &self.unit {
+            Some(u) => writeln!(f, "spacing:     {} ({u})", v3(&self.spacing))?,
+            None => writeln!(f, "spacing:     {}", v3(&self.spacing))?,
+        }
         writeln!(f, "origin:      {}", v3(&self.origin))?;
         writeln!(f, "orientation: {}", self.orientation)?;
         if !common::is_identity(&self.direction) {

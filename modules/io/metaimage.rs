@@ -284,6 +284,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 

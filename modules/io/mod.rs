@@ -25,6 +25,7 @@ pub mod nrrd;
 pub mod raw;
 pub mod save;
 pub mod save_nifti;
+pub mod tiff_stack;
 pub mod vtk;
 
 pub use common::{target_type, ByteOrder, DiskType};

@@ -422,6 +422,12 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
     }
     let su = h.xyzt_units & 0x07;
+    let unit = match su {
+        1 => Some("m".to_string()),
+        2 => Some("mm".to_string()),
+        3 => Some("µm".to_string()),
+        _ => None,
+    };
     if su == 1 || su == 3 {
         notes.push(format!(
             "spatial unit is {} (not mm)",
@@ -521,6 +527,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit,
     })
 }
 

@@ -548,6 +548,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 

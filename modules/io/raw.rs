@@ -95,6 +95,7 @@ pub(crate) fn parse(path: &Path, r: &RawParams) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 

@@ -229,6 +229,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 
@@ -726,6 +727,7 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
+        unit: None,
     })
 }
 
