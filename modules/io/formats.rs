@@ -37,6 +37,8 @@ pub enum Format {
     Nifti2,
     /// Multi-page TIFF stack (`.tif`, `.tiff`; ImageJ and OME-TIFF metadata).
     Tiff,
+    /// A folder of 2D slice images (TIFF or PNG), in natural order.
+    Slices,
 }
 
 impl Format {
@@ -47,6 +49,7 @@ impl Format {
             Format::Nifti => "NIfTI-1",
             Format::Nifti2 => "NIfTI-2",
             Format::Tiff => "TIFF",
+            Format::Slices => "slice images",
             Format::VtkLegacy => "VTK legacy",
             Format::Vti => "VTK XML ImageData",
             Format::MetaImage => "MetaImage",
@@ -166,6 +169,7 @@ pub struct Loaded {
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
     let format = match opts.format {
         Some(f) => f,
+        None if path.is_dir() && super::slices::is_slice_folder(path) => Format::Slices,
         None if path.is_dir() => Format::Dicom,
         None => match Format::from_path(path) {
             Some(Format::Raw) if opts.raw.is_none() => {
@@ -194,6 +198,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         Format::Nrrd => super::nrrd::parse(path),
         Format::Nifti | Format::Nifti2 => super::nifti::parse(path),
         Format::Tiff => super::tiff_stack::parse(path, opts),
+        Format::Slices => super::slices::parse(path, opts),
         Format::VtkLegacy => super::vtk::parse_legacy(path),
         Format::Vti => super::vtk::parse_vti(path),
         Format::MetaImage => super::metaimage::parse(path),

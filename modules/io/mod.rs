@@ -25,6 +25,7 @@ pub mod nrrd;
 pub mod raw;
 pub mod save;
 pub mod save_nifti;
+pub mod slices;
 pub mod tiff_stack;
 pub mod vtk;
 

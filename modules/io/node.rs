@@ -24,7 +24,8 @@ pub enum NonFinite {
 
 /// File extensions `io.load` reads (the file dialog's filter).
 pub const LOAD_EXTENSIONS: &[&str] = &[
-    "nrrd", "nhdr", "nii", "nii.gz", "hdr", "vtk", "vti", "mhd", "mha", "am", "raw", "dcm",
+    "nrrd", "nhdr", "nii", "nii.gz", "hdr", "vtk", "vti", "mhd", "mha", "am", "raw", "dcm", "tif",
+    "tiff",
 ];
 
 /// Params of `io.load`.
@@ -75,9 +76,9 @@ impl ParamRules for LoadParams {
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw, or a folder of DICOM slices — relative to the project file" },
+            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw .tif, a folder of DICOM slices, or a folder of TIFF/PNG slices — relative to the project file" },
             ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom)" },
-            ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset))" },
+            ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
         ]
