@@ -414,7 +414,7 @@ impl<'a> Inflater<'a> {
             let t = self.src.get(self.pos..self.pos + 4).ok_or_else(|| {
                 ierr(
                     self.pos,
-                    format!("zlib stream ends here, before its 4-byte Adler-32 trailer: truncated"),
+                    "zlib stream ends here, before its 4-byte Adler-32 trailer: truncated",
                 )
             })?;
             let want = u32::from_be_bytes([t[0], t[1], t[2], t[3]]);

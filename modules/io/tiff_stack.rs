@@ -292,11 +292,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             ((0..pages).collect(), &NONE, None, "TIFF tags")
         }
     };
-    let _ = source;
     let from_res = |r: Option<f64>| r.filter(|x| x.is_finite() && *x > 0.0).map(|x| 1.0 / x);
     let mut sp = [1.0f64; 3];
     let mut unit = unit;
-    for a in 0..3 {
+    for (a, out) in sp.iter_mut().enumerate() {
         let tagged = match a {
             0 => from_res(xres),
             1 => from_res(yres),
@@ -316,7 +315,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             None
         };
         if let Some(v) = v.filter(|v| v.is_finite() && *v > 0.0) {
-            sp[a] = v;
+            *out = v;
         }
     }
     if meta.is_none() {

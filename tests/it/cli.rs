@@ -488,7 +488,7 @@ fn run_with_set_runs_one_project_over_two_inputs() {
     // check validates the overrides as project params are validated.
     let (code, _, stderr) = voxflow(&["check", &p, "--set", "input.path=\"sub-0.nrrd\""]);
     assert_eq!(code, 0, "{stderr}");
-    for k in 0..2 {
+    for (k, input) in inputs.iter().enumerate() {
         let out = dir.join(format!("out-{k}"));
         let (code, stdout, stderr) = voxflow(&[
             "run",
@@ -506,10 +506,10 @@ fn run_with_set_runs_one_project_over_two_inputs() {
             &voxflow::modules::io::LoadOptions::default(),
         )
         .unwrap();
-        assert_eq!(l.field.dims(), inputs[k].dims());
-        assert_eq!(l.field.spacing(), inputs[k].spacing());
-        assert_eq!(l.field.origin(), inputs[k].origin());
-        assert_eq!(l.field.voxels(), inputs[k].voxels());
+        assert_eq!(l.field.dims(), input.dims());
+        assert_eq!(l.field.spacing(), input.spacing());
+        assert_eq!(l.field.origin(), input.origin());
+        assert_eq!(l.field.voxels(), input.voxels());
     }
     // Errors name the node, the param and what was expected.
     let bad = [
