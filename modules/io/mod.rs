@@ -5,7 +5,12 @@
 //! file parses its header into a description; `common` holds the one decoder they share, where
 //! sizes are checked against the file and the memory cap before anything is allocated.
 //!
-//! Crates: `nifti` (NIfTI-1 header), `flate2` (gzip/zlib), `memmap2` (large files without a
+//! Every compressed payload is verified to its end (gzip CRC-32 + ISIZE per member, zlib
+//! Adler-32 per stream or block; see `common::Inflater`): a damaged file is an error, never
+//! wrong voxels. Writers: NRRD (`save_nrrd`) and NIfTI-1 (`save_nifti`).
+//!
+//! Crates: `nifti` (NIfTI-1 header; NIfTI-2's is parsed by hand), `tiff` (TIFF stacks),
+//! `image` (PNG slices), `flate2` (gzip/zlib), `memmap2` (large files without a
 //! copy), `base64` (VTK XML). NRRD, MetaImage, VTK legacy/XML (the small ImageData subset;
 //! `vtkio` would pull a full XML stack and mesh model for it), AmiraMesh and raw are by hand:
 //! no maintained crate reads them. DICOM series: `dicom-object` (see `dicom`).

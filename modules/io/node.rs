@@ -77,7 +77,7 @@ impl ParamRules for LoadParams {
     fn docs() -> Vec<ParamDoc> {
         vec![
             ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw .tif, a folder of DICOM slices, or a folder of TIFF/PNG slices — relative to the project file" },
-            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom)" },
+            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom | Tiff | Slices)" },
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
@@ -102,6 +102,8 @@ impl ParamRules for LoadParams {
                     "Amira",
                     "Raw",
                     "Dicom",
+                    "Tiff",
+                    "Slices",
                 ])),
             )
             .doc("unset = by extension, then by content"),
