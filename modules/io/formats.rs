@@ -18,7 +18,7 @@ use std::path::Path;
 pub enum Format {
     /// NRRD (`.nrrd` attached, `.nhdr` + detached data).
     Nrrd,
-    /// NIfTI-1 (`.nii`, `.nii.gz`, `.hdr` + `.img`).
+    /// NIfTI-1 (`.nii`, `.nii.gz`, `.hdr` + `.img`); also reads NIfTI-2 files.
     Nifti,
     /// VTK legacy `STRUCTURED_POINTS` (`.vtk`).
     VtkLegacy,
@@ -33,6 +33,12 @@ pub enum Format {
     /// DICOM series: a folder of single-frame slices, or one slice (`.dcm`, or `DICM` at
     /// byte 128) standing for its series in its folder.
     Dicom,
+    /// NIfTI-2 (540-byte header; same files as NIfTI-1): what a NIfTI-2 file reports.
+    Nifti2,
+    /// Multi-page TIFF stack (`.tif`, `.tiff`; ImageJ and OME-TIFF metadata).
+    Tiff,
+    /// A folder of 2D slice images (TIFF or PNG), in natural order.
+    Slices,
 }
 
 impl Format {
@@ -41,6 +47,9 @@ impl Format {
         match self {
             Format::Nrrd => "NRRD",
             Format::Nifti => "NIfTI-1",
+            Format::Nifti2 => "NIfTI-2",
+            Format::Tiff => "TIFF",
+            Format::Slices => "slice images",
             Format::VtkLegacy => "VTK legacy",
             Format::Vti => "VTK XML ImageData",
             Format::MetaImage => "MetaImage",
@@ -67,6 +76,7 @@ impl Format {
             "am" | "amiramesh" => Format::Amira,
             "raw" => Format::Raw,
             "dcm" | "dicom" => Format::Dicom,
+            "tif" | "tiff" | "btf" | "tf8" => Format::Tiff,
             _ => return None,
         })
     }
@@ -76,6 +86,8 @@ impl Format {
         let starts = |s: &[u8]| b.len() >= s.len() && b[..s.len()].eq_ignore_ascii_case(s);
         if starts(b"NRRD") {
             Some(Format::Nrrd)
+        } else if starts(b"II*\0") || starts(b"MM\0*") || starts(b"II+\0") || starts(b"MM\0+") {
+            Some(Format::Tiff)
         } else if starts(b"# vtk DataFile") {
             Some(Format::VtkLegacy)
         } else if starts(b"# AmiraMesh") || starts(b"# Avizo") {
@@ -87,7 +99,10 @@ impl Format {
         } else if super::dicom::has_magic(b) {
             Some(Format::Dicom)
         } else if b.len() >= 348
-            && (b[..4] == 348i32.to_le_bytes() || b[..4] == 348i32.to_be_bytes())
+            && (b[..4] == 348i32.to_le_bytes()
+                || b[..4] == 348i32.to_be_bytes()
+                || b[..4] == 540i32.to_le_bytes()
+                || b[..4] == 540i32.to_be_bytes())
         {
             Some(Format::Nifti)
         } else if starts(&[0x1f, 0x8b]) {
@@ -139,6 +154,8 @@ pub struct FieldMeta {
     pub non_finite: usize,
     /// Conversions and oddities worth telling the user (type widening, ignored fields …).
     pub notes: Vec<String>,
+    /// Unit of spacing and origin as the file names it (`mm`, `µm` …), `None` if unstated.
+    pub unit: Option<String>,
 }
 
 /// A loaded field and its metadata.
@@ -152,6 +169,7 @@ pub struct Loaded {
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
     let format = match opts.format {
         Some(f) => f,
+        None if path.is_dir() && super::slices::is_slice_folder(path) => Format::Slices,
         None if path.is_dir() => Format::Dicom,
         None => match Format::from_path(path) {
             Some(Format::Raw) if opts.raw.is_none() => {
@@ -178,7 +196,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     };
     match format {
         Format::Nrrd => super::nrrd::parse(path),
-        Format::Nifti => super::nifti::parse(path),
+        Format::Nifti | Format::Nifti2 => super::nifti::parse(path),
+        Format::Tiff => super::tiff_stack::parse(path, opts),
+        Format::Slices => super::slices::parse(path, opts),
         Format::VtkLegacy => super::vtk::parse_legacy(path),
         Format::Vti => super::vtk::parse_vti(path),
         Format::MetaImage => super::metaimage::parse(path),
@@ -245,6 +265,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
             orientation: p.orientation.clone(),
             non_finite,
             notes,
+            unit: p.unit.clone(),
         },
         field,
     })
