@@ -765,8 +765,9 @@ fn a_long_isosurface_shows_progress_and_can_be_cancelled() {
         if p.is_some() {
             break;
         }
-        assert!(
-            h.state().worker.busy() || h.state().outcome.is_none(),
+        assert_ne!(
+            h.state().status(2),
+            Some(voxflow::graph::NodeStatus::Ready),
             "finished before it could be cancelled"
         );
         assert!(t0.elapsed() < Duration::from_secs(120));
