@@ -15,6 +15,7 @@ pub mod file_dialog;
 pub mod graph_view;
 pub mod inspector;
 pub mod palette;
+pub mod testing;
 pub mod tf_editor;
 pub mod viewers;
 pub mod worker;

@@ -11,6 +11,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use voxflow::data::{diff_images, Image};
 use voxflow::graph::{Evaluator, NodeId, Value};
+use voxflow::gui::testing::viewer_id;
 use voxflow::gui::{EditorApp, Options};
 use voxflow::modules::view::viewer::ViewerParams;
 
@@ -73,15 +74,6 @@ fn click_combo(h: &mut Harness<'_, EditorApp>, value: &str) {
     .click();
     h.step();
     h.step();
-}
-
-fn viewer_id(app: &EditorApp) -> NodeId {
-    app.doc
-        .net
-        .nodes()
-        .find(|n| n.type_id == "view.viewer")
-        .map(|n| n.id)
-        .expect("a viewer")
 }
 
 fn viewer_image(app: &EditorApp, v: NodeId) -> Image {
@@ -438,93 +430,6 @@ fn a_slider_drag_over_60_frames_evaluates_at_most_60_times() {
     assert!((1..=62).contains(&sent), "requests: {sent}");
     assert!((1..=60).contains(&ran), "runs of the slice: {ran}");
     assert_eq!(app.doc.history.undo_len(), undo + 1, "one undo step");
-}
-
-fn median_worst(v: &mut [f64]) -> (f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[v.len() - 1])
-}
-
-/// Benchmark, not a timed test: `cargo test --release --test it gui::bench_editor -- --ignored
-/// --nocapture`. (1) UI frame times (egui pass + wgpu render of the whole window) while a
-/// 512³ isosurface runs on the worker; (2) frames/s of a camera drag in the quickstart with its
-/// 512² viewer. Writes `out/bench-editor/editor.csv`.
-#[test]
-#[ignore]
-fn bench_editor() {
-    let Some(mut h) = harness("bench", None) else {
-        return;
-    };
-    h.set_render_every_step(true);
-    settle(&mut h);
-    // (2) camera drag in the quickstart at 512².
-    let v = viewer_id(h.state());
-    let c = h.state().viewer_rects[&v].center();
-    let renders0 = h.state().viewers.renders;
-    let mut drag = vec![];
-    h.drag_at(c);
-    h.step();
-    let t_all = Instant::now();
-    for i in 1..=120 {
-        h.hover_at(c + egui::vec2((i % 60) as f32 * 2.0, 0.0));
-        let t = Instant::now();
-        h.step();
-        drag.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    let fps = 120.0 / t_all.elapsed().as_secs_f64();
-    h.drop_at(c);
-    h.step();
-    let renders = h.state().viewers.renders - renders0;
-    let (dm, dw) = median_worst(&mut drag);
-
-    // (1) a 512³ isosurface on the worker.
-    click(&mut h, "File");
-    click(&mut h, "New");
-    click(&mut h, "Analytic field");
-    {
-        let app = h.state_mut();
-        let m = app.registry().get("source.analytic").unwrap().clone();
-        let p = voxflow::gui::inspector::with_value(
-            m.as_ref(),
-            app.doc.net.node(1).unwrap().params.as_ref(),
-            "dims",
-            serde_json::json!([512, 512, 512]),
-        )
-        .unwrap();
-        assert!(app.set_params(1, p, None));
-    }
-    click(&mut h, "Isosurface");
-    click(&mut h, "Viewer");
-    let mut frames = vec![];
-    let t0 = Instant::now();
-    // Frames while the worker is busy (the UI never waits for it).
-    loop {
-        let t = Instant::now();
-        h.step();
-        frames.push(t.elapsed().as_secs_f64() * 1e3);
-        if h.state().settled() || t0.elapsed() > Duration::from_secs(600) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let eval_s = t0.elapsed().as_secs_f64();
-    let n = frames.len();
-    let (fm, fw) = median_worst(&mut frames);
-    let status = format!("{:?}", h.state().status(2));
-    let adapter = h.state().render_context().unwrap().describe();
-    println!("adapter: {adapter}");
-    println!(
-        "isosurface 512³ on the worker: {eval_s:.1} s, {n} UI frames meanwhile: median {fm:.1} ms, worst {fw:.1} ms (status {status})"
-    );
-    println!(
-        "camera drag, quickstart 512² viewer: {fps:.1} frames/s over 120 frames ({renders} renders), frame median {dm:.1} ms, worst {dw:.1} ms"
-    );
-    let out = repo().join("out/bench-editor");
-    let _ = std::fs::create_dir_all(&out);
-    let csv = format!(
-        "case,frames,median_ms,worst_ms,fps,adapter\nui_during_iso512,{n},{fm:.3},{fw:.3},,{adapter}\ncamera_drag_512,120,{dm:.3},{dw:.3},{fps:.2},{adapter}\n"
-    );
-    let _ = std::fs::write(out.join("editor.csv"), csv);
 }
 
 #[test]
