@@ -905,3 +905,50 @@ fn volume_every_mode_matches_the_cpu_reference() {
         out.display()
     );
 }
+
+#[test]
+fn volume_grazing_rays_along_a_face_are_all_or_nothing() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |_| 0.5);
+    let t = constant_tf([1.0; 3], 0.3);
+    // Orthographic along −X; the zoom puts pixel row 16's centre exactly on the face z = 1
+    // (ndc 1 − 33/65 = 1/h with h = √3 / zoom), so its rays run inside the face plane.
+    let cam = CameraParams {
+        azimuth: 90.0,
+        elevation: 0.0,
+        projection: Projection::Orthographic,
+        zoom: 3f64.sqrt() / (65.0 / 32.0),
+        ..CameraParams::default()
+    };
+    let want = to_u8(ea_box(0.3, 2.0));
+    for st in [
+        style(),
+        VolumeStyle {
+            classification: Classification::PreIntegrated,
+            ..style()
+        },
+        VolumeStyle {
+            mode: VolumeMode::Mip,
+            ..style()
+        },
+    ] {
+        let img = render(&ctx, &[volume(&f, &t, st.clone())], &cam);
+        let want = if st.mode == VolumeMode::Mip {
+            to_u8(0.3)
+        } else {
+            want
+        };
+        for y in [15, 16, 17] {
+            for x in 20..45 {
+                let p = img.get(x, y)[0] as i32;
+                assert!(
+                    p == 0 || (p - want).abs() <= 1,
+                    "{:?} row {y}, column {x}: {p} is neither background nor {want}",
+                    st.mode
+                );
+            }
+        }
+        // Inside the face the full box depth is integrated.
+        assert!((img.get(32, 20)[0] as i32 - want).abs() <= 1);
+    }
+}
