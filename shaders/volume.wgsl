@@ -5,7 +5,7 @@
 // (src = (I, 1 − T), dst·(1 − src.a)), which is I + T·behind. The model of each mode is the
 // one documented on VolumeMode in src/data/renderable.rs:
 //   0 emission–absorption (thesis eq. 3.7; Max 1995), opacity per unit length corrected for
-//     the segment length; post-, pre-classified or pre-integrated (Engel et al. 2001);
+//     the segment length (post-classified at a fixed step: baked per step into the table); post-, pre-classified or pre-integrated (Engel et al. 2001);
 //     optional Blinn–Phong on the gradient; early ray termination; empty-space skipping on a
 //     transfer-function-classified min–max block grid (Krüger & Westermann 2003);
 //     adaptive step doubling on the classified integrand (thesis §3.4.3);
@@ -175,6 +175,17 @@ fn seg_alpha(a: f32, len: f32) -> f32 {
     return 1.0 - exp2(log2(1.0 - a) * len * u.spacing.w);
 }
 
+// Opacity of a fraction `frac` of a step from the step-corrected opacity a_h.
+fn step_alpha(a_h: f32, frac: f32) -> f32 {
+    if (a_h >= 1.0) {
+        return select(0.0, 1.0, frac > 0.0);
+    }
+    if (a_h <= 0.0) {
+        return 0.0;
+    }
+    return 1.0 - exp2(log2(1.0 - a_h) * frac);
+}
+
 // World gradient: central differences of the trilinear reconstruction at ±1 voxel along
 // each index axis (positions clamped to the domain, divided by their world distance),
 // mapped to world by D⁻ᵀ.
@@ -301,13 +312,21 @@ fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
             let t = ts + xi * len;
             let p = r.u0 + t * r.du;
             var c: vec4<f32>;
+            var a: f32;
             if (pre) {
                 c = classify_pre(p);
+                a = seg_alpha(c.a, len);
             } else {
+                // Post-classified: the table's opacities are already corrected for a full
+                // step h (RenderContext::corrected_tf_texture); only a shorter last segment
+                // rescales, 1 − (1 − α_h)^(len/h).
                 c = classify(trilinear(p, u.max_index.xyz));
+                a = c.a;
+                if (len < h * 0.999999) {
+                    a = step_alpha(c.a, len / h);
+                }
             }
             samples += 1u;
-            let a = seg_alpha(c.a, len);
             if (a > 0.0) {
                 var rgb = c.rgb;
                 if (SHADING) {

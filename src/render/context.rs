@@ -21,6 +21,8 @@ pub struct GpuStats {
     pub volume_tf_uploads: AtomicU64,
     /// Pre-integration tables, one per (transfer function, step).
     pub preint_uploads: AtomicU64,
+    /// Opacity-corrected transfer-function tables, one per (transfer function, step).
+    pub corrected_tf_uploads: AtomicU64,
     /// Min–max block grids, one per field.
     pub minmax_builds: AtomicU64,
     /// Classified skip grids, one per (field, transfer function).
@@ -37,6 +39,7 @@ pub struct GpuCounts {
     pub frames: u64,
     pub volume_tf_uploads: u64,
     pub preint_uploads: u64,
+    pub corrected_tf_uploads: u64,
     pub minmax_builds: u64,
     pub skip_uploads: u64,
 }
@@ -115,6 +118,8 @@ pub struct RenderContext {
     #[allow(clippy::type_complexity)]
     preints: Mutex<HashMap<(usize, u64), (Weak<TransferFunction>, Arc<TableTexture>)>>,
     #[allow(clippy::type_complexity)]
+    corrected_tfs: Mutex<HashMap<(usize, u64), (Weak<TransferFunction>, Arc<TableTexture>)>>,
+    #[allow(clippy::type_complexity)]
     skips: Mutex<
         HashMap<(usize, usize), (Weak<ScalarField>, Weak<TransferFunction>, Arc<TableTexture>)>,
     >,
@@ -191,6 +196,7 @@ impl RenderContext {
             volume_tfs: Mutex::default(),
             minmax: Mutex::default(),
             preints: Mutex::default(),
+            corrected_tfs: Mutex::default(),
             skips: Mutex::default(),
             dummies: Mutex::default(),
             stacks: Mutex::default(),
@@ -236,6 +242,7 @@ impl RenderContext {
             frames: s.frames.load(Ordering::Relaxed),
             volume_tf_uploads: s.volume_tf_uploads.load(Ordering::Relaxed),
             preint_uploads: s.preint_uploads.load(Ordering::Relaxed),
+            corrected_tf_uploads: s.corrected_tf_uploads.load(Ordering::Relaxed),
             minmax_builds: s.minmax_builds.load(Ordering::Relaxed),
             skip_uploads: s.skip_uploads.load(Ordering::Relaxed),
         }
@@ -514,6 +521,33 @@ impl RenderContext {
         Ok(t)
     }
 
+    /// The raycaster's transfer-function table with each entry's opacity corrected (in f64)
+    /// for segments of world length `delta`: 1 − (1 − α)^(δ/unit length) (Engel et al.,
+    /// Real-Time Volume Graphics, eq. 1.12), built once per (transfer function, step), so a
+    /// fixed-step post-classified ray pays one table lookup per sample and no log/exp.
+    pub fn corrected_tf_texture(
+        &self,
+        tf: &Arc<TransferFunction>,
+        delta: f64,
+    ) -> Result<Arc<TableTexture>, String> {
+        let mut map = lock(&self.corrected_tfs);
+        map.retain(|_, (w, _)| w.strong_count() > 0);
+        let key = (Arc::as_ptr(tf) as *const u8 as usize, delta.to_bits());
+        if let Some((w, t)) = map.get(&key) {
+            if w.upgrade().is_some_and(|v| Arc::ptr_eq(&v, tf)) {
+                return Ok(t.clone());
+            }
+        }
+        let n = VOLUME_TF_SIZE.min(self.limits.max_texture_dimension_2d as usize);
+        let table = corrected_table(&tf.bake(n), delta / tf.unit_length());
+        let t = Arc::new(self.rgba_table("corrected tf", &table, table.len() as u32, 1));
+        self.stats
+            .corrected_tf_uploads
+            .fetch_add(1, Ordering::Relaxed);
+        map.insert(key, (Arc::downgrade(tf), t.clone()));
+        Ok(t)
+    }
+
     /// The field's min–max block grid, built once per field.
     pub fn min_max_grid(
         &self,
@@ -596,3 +630,26 @@ impl RenderContext {
 
 /// Entries of the raycaster's transfer-function table.
 pub const VOLUME_TF_SIZE: usize = 4096;
+
+/// A baked table with each opacity α (per unit length) replaced by the opacity of a segment of
+/// `units` unit lengths, 1 − (1 − α)^units, in f64 (α ≥ 1 stays opaque, α ≤ 0 transparent).
+pub fn corrected_table(table: &[[f32; 4]], units: f64) -> Vec<[f32; 4]> {
+    table
+        .iter()
+        .map(|&[r, g, b, a]| {
+            let a = f64::from(a);
+            let c = if a >= 1.0 {
+                if units > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            } else if a <= 0.0 {
+                0.0
+            } else {
+                1.0 - (1.0 - a).powf(units.max(0.0))
+            };
+            [r, g, b, c as f32]
+        })
+        .collect()
+}

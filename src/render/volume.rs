@@ -68,8 +68,17 @@ pub(crate) fn prepare_volume(
         .map_err(|(f, m)| format!("volume `{f}`: {m}"))?;
     let f = &v.field;
     let vol = ctx.volume_texture(f)?;
-    let tf_tex = ctx.volume_tf_texture(&v.transfer)?;
     let h = world_step(v);
+    // Fixed-step post-classified emission–absorption reads its opacities already corrected
+    // for the step (the shader's CORRECTED variant); everything else the plain table.
+    let corrected = st.mode == VolumeMode::Emission
+        && st.classification == Classification::Post
+        && st.sampling == Sampling::Fixed;
+    let tf_tex = if corrected {
+        ctx.corrected_tf_texture(&v.transfer, h)?
+    } else {
+        ctx.volume_tf_texture(&v.transfer)?
+    };
     let dummies = ctx.dummy_tables();
     let preint = if st.mode == VolumeMode::Emission
         && st.classification == Classification::PreIntegrated

@@ -582,6 +582,32 @@ fn volume_counters_camera_and_transfer_function_changes() {
 }
 
 #[test]
+fn volume_corrected_table_once_per_transfer_function_and_step() {
+    let Some(p) = fresh_provider() else { return };
+    let ctx = p.get().unwrap();
+    let f = field([40, 40, 40], ml);
+    let t = band_tf();
+    let st = VolumeStyle::default();
+    assert_eq!(st.classification, Classification::Post);
+    let draw = |st: &VolumeStyle, cam: &CameraParams| {
+        render_scene(&ctx, &[volume(&f, &t, st.clone())], cam, 32, 32, [0.0; 3]).unwrap()
+    };
+    draw(&st, &perspective());
+    draw(&st, &perspective().orbited(40.0));
+    let c0 = ctx.counts();
+    // Fixed-step post-classification reads the step-corrected table, not the plain one.
+    assert_eq!((c0.corrected_tf_uploads, c0.volume_tf_uploads), (1, 0));
+    let half = VolumeStyle {
+        step: 0.5,
+        ..st.clone()
+    };
+    draw(&half, &perspective());
+    draw(&half, &top());
+    let c1 = ctx.counts();
+    assert_eq!((c1.corrected_tf_uploads, c1.volume_tf_uploads), (2, 0));
+}
+
+#[test]
 fn volume_stress_nan_constant_thin_and_step_edge() {
     let Some(ctx) = gpu() else { return };
     // NaN voxels: classified as the bottom of the range (transparent here), ignored by MIP.
