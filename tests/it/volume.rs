@@ -582,6 +582,32 @@ fn volume_counters_camera_and_transfer_function_changes() {
 }
 
 #[test]
+fn volume_corrected_table_once_per_transfer_function_and_step() {
+    let Some(p) = fresh_provider() else { return };
+    let ctx = p.get().unwrap();
+    let f = field([40, 40, 40], ml);
+    let t = band_tf();
+    let st = VolumeStyle::default();
+    assert_eq!(st.classification, Classification::Post);
+    let draw = |st: &VolumeStyle, cam: &CameraParams| {
+        render_scene(&ctx, &[volume(&f, &t, st.clone())], cam, 32, 32, [0.0; 3]).unwrap()
+    };
+    draw(&st, &perspective());
+    draw(&st, &perspective().orbited(40.0));
+    let c0 = ctx.counts();
+    // Fixed-step post-classification reads the step-corrected table, not the plain one.
+    assert_eq!((c0.corrected_tf_uploads, c0.volume_tf_uploads), (1, 0));
+    let half = VolumeStyle {
+        step: 0.5,
+        ..st.clone()
+    };
+    draw(&half, &perspective());
+    draw(&half, &top());
+    let c1 = ctx.counts();
+    assert_eq!((c1.corrected_tf_uploads, c1.volume_tf_uploads), (2, 0));
+}
+
+#[test]
 fn volume_stress_nan_constant_thin_and_step_edge() {
     let Some(ctx) = gpu() else { return };
     // NaN voxels: classified as the bottom of the range (transparent here), ignored by MIP.
@@ -904,4 +930,51 @@ fn volume_every_mode_matches_the_cpu_reference() {
         "{failures:?} (images in {})",
         out.display()
     );
+}
+
+#[test]
+fn volume_grazing_rays_along_a_face_are_all_or_nothing() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |_| 0.5);
+    let t = constant_tf([1.0; 3], 0.3);
+    // Orthographic along −X; the zoom puts pixel row 16's centre exactly on the face z = 1
+    // (ndc 1 − 33/65 = 1/h with h = √3 / zoom), so its rays run inside the face plane.
+    let cam = CameraParams {
+        azimuth: 90.0,
+        elevation: 0.0,
+        projection: Projection::Orthographic,
+        zoom: 3f64.sqrt() / (65.0 / 32.0),
+        ..CameraParams::default()
+    };
+    let want = to_u8(ea_box(0.3, 2.0));
+    for st in [
+        style(),
+        VolumeStyle {
+            classification: Classification::PreIntegrated,
+            ..style()
+        },
+        VolumeStyle {
+            mode: VolumeMode::Mip,
+            ..style()
+        },
+    ] {
+        let img = render(&ctx, &[volume(&f, &t, st.clone())], &cam);
+        let want = if st.mode == VolumeMode::Mip {
+            to_u8(0.3)
+        } else {
+            want
+        };
+        for y in [15, 16, 17] {
+            for x in 20..45 {
+                let p = img.get(x, y)[0] as i32;
+                assert!(
+                    p == 0 || (p - want).abs() <= 1,
+                    "{:?} row {y}, column {x}: {p} is neither background nor {want}",
+                    st.mode
+                );
+            }
+        }
+        // Inside the face the full box depth is integrated.
+        assert!((img.get(32, 20)[0] as i32 - want).abs() <= 1);
+    }
 }
