@@ -26,6 +26,12 @@ pub struct ControlPoint {
     pub opacity: f32,
 }
 
+impl ControlPoint {
+    fn rgba(&self) -> [f32; 4] {
+        [self.rgb[0], self.rgb[1], self.rgb[2], self.opacity]
+    }
+}
+
 /// A value range with colour/opacity control points. Immutable; share with `Arc`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TransferFunction {
@@ -118,24 +124,31 @@ impl TransferFunction {
 
     /// Exact evaluation of the control points at normalised position `x`.
     fn eval_points(&self, x: f64) -> [f32; 4] {
+        let (a, b, t) = self.segment(x);
+        let (ca, cb) = (a.rgba(), b.rgba());
+        let t = t as f32;
+        [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
+    }
+
+    /// The control points around normalised position `x` and the weight of the second:
+    /// below the first and above the last point both ends are that point.
+    fn segment(&self, x: f64) -> (&ControlPoint, &ControlPoint, f64) {
         let pts = &self.points;
-        let rgba = |p: &ControlPoint| [p.rgb[0], p.rgb[1], p.rgb[2], p.opacity];
         if x <= pts[0].x {
-            return rgba(&pts[0]);
+            return (&pts[0], &pts[0], 0.0);
         }
         let last = &pts[pts.len() - 1];
         if x >= last.x {
-            return rgba(last);
+            return (last, last, 0.0);
         }
         let i = pts.partition_point(|p| p.x <= x);
         let (a, b) = (&pts[i - 1], &pts[i]);
         let t = if b.x > a.x {
-            ((x - a.x) / (b.x - a.x)) as f32
+            (x - a.x) / (b.x - a.x)
         } else {
             1.0
         };
-        let (ca, cb) = (rgba(a), rgba(b));
-        [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
+        (a, b, t)
     }
 
     /// Normalised position of a value in the range (clamped to 0 – 1). NaN maps to 0.
@@ -156,31 +169,8 @@ impl TransferFunction {
     /// Colour and opacity of a value from the control points themselves, in f64 (no LUT):
     /// what the CPU volume reference integrates. NaN maps to the bottom of the range.
     pub fn eval_exact(&self, v: f64) -> [f64; 4] {
-        let x = self.normalize(v);
-        let pts = &self.points;
-        let rgba = |p: &ControlPoint| {
-            [
-                p.rgb[0] as f64,
-                p.rgb[1] as f64,
-                p.rgb[2] as f64,
-                p.opacity as f64,
-            ]
-        };
-        if x <= pts[0].x {
-            return rgba(&pts[0]);
-        }
-        let last = &pts[pts.len() - 1];
-        if x >= last.x {
-            return rgba(last);
-        }
-        let i = pts.partition_point(|p| p.x <= x);
-        let (a, b) = (&pts[i - 1], &pts[i]);
-        let t = if b.x > a.x {
-            (x - a.x) / (b.x - a.x)
-        } else {
-            1.0
-        };
-        let (ca, cb) = (rgba(a), rgba(b));
+        let (a, b, t) = self.segment(self.normalize(v));
+        let (ca, cb) = (a.rgba().map(f64::from), b.rgba().map(f64::from));
         [0, 1, 2, 3].map(|c| ca[c] + (cb[c] - ca[c]) * t)
     }
 
