@@ -316,7 +316,21 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
         PathBuf::from("out").join(stem)
     });
     let mut eval = Evaluator::default();
-    match run_project(&mut net, project, &out, orbit, &mut eval) {
+    // A progress bar on a terminal (loads, isosurfaces …), none when output is piped.
+    let bar = Arc::new(crate::progress::TermProgress::stderr());
+    if !bar.is_hidden() {
+        let labels: std::collections::BTreeMap<u64, String> = net
+            .nodes()
+            .map(|n| (n.id, format!("node {} \"{}\" ({})", n.id, n.name, n.type_id)))
+            .collect();
+        let b = bar.clone();
+        eval.on_progress = Some(Box::new(move |id, f| {
+            b.update(labels.get(&id).map_or("", String::as_str), f)
+        }));
+    }
+    let result = run_project(&mut net, project, &out, orbit, &mut eval);
+    bar.finish();
+    match result {
         Ok(r) => {
             for n in &r.nodes {
                 println!(
@@ -341,7 +355,16 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
 }
 
 fn info_cmd(file: &Path, json: bool) -> i32 {
-    match crate::modules::io::info(file, &crate::modules::io::LoadOptions::default()) {
+    let bar = crate::progress::TermProgress::stderr();
+    let label = format!("reading {}", file.display());
+    let progress = |f: f32| bar.update(&label, f);
+    let opts = crate::modules::io::LoadOptions {
+        progress: (!bar.is_hidden()).then_some(&progress as &(dyn Fn(f32) + Sync)),
+        ..Default::default()
+    };
+    let result = crate::modules::io::info(file, &opts);
+    bar.finish();
+    match result {
         Ok(info) => {
             if json {
                 println!(

@@ -12,6 +12,7 @@ pub mod graph;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod plot;
+pub mod progress;
 pub mod project;
 pub mod render;
 pub mod util;

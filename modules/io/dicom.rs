@@ -663,6 +663,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
+        // Progress: the first half for reading every file's header, the second for samples.
+        if let Some(pr) = opts.progress {
+            pr(0.5 * k as f32 / files.len() as f32);
+        }
         match read_slice(f) {
             Ok(Found::Slice(s)) => slices.push(*s),
             Ok(Found::NotDicom) => not_dicom.push(name),
@@ -1152,7 +1156,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             }
         }
         if let Some(pr) = opts.progress {
-            pr((k + 1) as f32 / n as f32);
+            pr(0.5 + 0.5 * (k + 1) as f32 / n as f32);
         }
     }
     if outside > 0 {

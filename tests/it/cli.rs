@@ -530,3 +530,45 @@ fn run_with_set_runs_one_project_over_two_inputs() {
         }
     }
 }
+
+#[test]
+fn piped_info_and_run_print_no_progress_escapes() {
+    use voxflow::data::{ScalarField, Voxels};
+    let dir = temp_dir("info-piped");
+    let dims = [128usize, 128, 96];
+    let v: Vec<u16> = (0..dims.iter().product::<usize>())
+        .map(|i| ((i * 31) % 3001) as u16)
+        .collect();
+    let f = ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U16(v)).unwrap();
+    let file = dir.join("big.nrrd");
+    voxflow::modules::io::save_nrrd(&f, &file, true).unwrap();
+    let (code, stdout, stderr) = voxflow(&["info", &file.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("range:       0 .. 3000"), "{stdout}");
+    let project = dir.join("p.ron");
+    std::fs::write(
+        &project,
+        "Project(format_version: 1, nodes: [\n Node(id: 1, name: \"in\", type_id: \"io.load\", type_version: 1, pos: (0, 0), params: (path: \"big.nrrd\")),\n Node(id: 2, name: \"out\", type_id: \"io.save_field\", type_version: 1, pos: (0, 0), params: (path: \"copy.nrrd\", gzip: false)),\n], links: [\n Link(from: (1, \"field\"), to: (2, \"field\")),\n])\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (code, rout, rerr) = voxflow(&[
+        "run",
+        &project.to_string_lossy(),
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    assert_eq!(code, 0, "{rerr}");
+    assert!(out.join("copy.nrrd").is_file());
+    for (what, text) in [
+        ("info stdout", &stdout),
+        ("info stderr", &stderr),
+        ("run stdout", &rout),
+        ("run stderr", &rerr),
+    ] {
+        assert!(
+            !text.contains('\x1b') && !text.contains('\r'),
+            "{what} has terminal control characters: {text:?}"
+        );
+    }
+}

@@ -445,3 +445,76 @@ fn a_changed_file_is_read_again_and_an_unchanged_one_is_a_cache_hit() {
     assert_eq!(range(&e).0, (2.0, 2.0));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every `(node, fraction)` report of one evaluation, per node.
+fn progress_of(net: &Network, dir: &std::path::Path, sink: u64) -> Vec<(u64, f32)> {
+    use std::sync::{Arc, Mutex};
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let mut e = Evaluator::default();
+    e.base_dir = dir.to_path_buf();
+    e.out_dir = Some(dir.join("out"));
+    let s2 = seen.clone();
+    e.on_progress = Some(Box::new(move |id, f| s2.lock().unwrap().push((id, f))));
+    assert_eq!(e.evaluate(net, &[sink]), vec![(sink, NodeStatus::Ready)]);
+    let v = seen.lock().unwrap().clone();
+    v
+}
+
+#[test]
+fn loads_report_progress_monotonically_to_completion() {
+    use voxflow::data::{ScalarField, Voxels};
+    use voxflow::modules::io::node::LoadParams;
+    let dir = temp_dir("load-progress");
+    // 96 × 80 × 200 u16 = 3 MiB decoded: several 1 MiB chunks for the stream readers.
+    let dims = [96usize, 80, 200];
+    let n = dims[0] * dims[1] * dims[2];
+    let v: Vec<u16> = (0..n).map(|i| ((i * 7919) % 4001) as u16).collect();
+    let f = ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U16(v.clone())).unwrap();
+    voxflow::modules::io::save_nrrd(&f, &dir.join("g.nrrd"), true).unwrap();
+    voxflow::modules::io::save_nrrd(&f, &dir.join("r.nrrd"), false).unwrap();
+    voxflow::modules::io::save_nifti(&f, &dir.join("n.nii.gz"), true).unwrap();
+    // A 200-page TIFF and a folder of 200 PNG slices.
+    {
+        let file = std::fs::File::create(dir.join("t.tif")).unwrap();
+        let mut enc = tiff::encoder::TiffEncoder::new(std::io::BufWriter::new(file)).unwrap();
+        let page = dims[0] * dims[1];
+        for z in 0..dims[2] {
+            enc.write_image::<tiff::encoder::colortype::Gray16>(
+                dims[0] as u32,
+                dims[1] as u32,
+                &v[z * page..(z + 1) * page],
+            )
+            .unwrap();
+        }
+        std::fs::create_dir_all(dir.join("png")).unwrap();
+        for z in 0..dims[2] {
+            let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
+                dims[0] as u32,
+                dims[1] as u32,
+                v[z * page..(z + 1) * page].to_vec(),
+            )
+            .unwrap();
+            img.save(dir.join("png").join(format!("s{z}.png"))).unwrap();
+        }
+    }
+    for file in ["g.nrrd", "r.nrrd", "n.nii.gz", "t.tif", "png"] {
+        let mut net = Network::new(registry());
+        let load = net.add_node("io.load", "load").unwrap();
+        net.edit_params::<LoadParams>(load, |p| p.path = file.into())
+            .unwrap();
+        let save = net.add_node("io.save_field", "save").unwrap();
+        net.connect(load, "field", save, "field").unwrap();
+        let seen = progress_of(&net, &dir, save);
+        let fr: Vec<f32> = seen
+            .iter()
+            .filter(|(id, _)| *id == load)
+            .map(|(_, f)| *f)
+            .collect();
+        assert!(fr.len() >= 3, "{file}: {} reports: {fr:?}", fr.len());
+        assert!(
+            fr.windows(2).all(|w| w[0] <= w[1]) && fr.iter().all(|f| (0.0..=1.0).contains(f)),
+            "{file}: not monotonic in 0..=1: {fr:?}"
+        );
+        assert_eq!(fr.last().copied(), Some(1.0), "{file}: does not reach 1");
+    }
+}
