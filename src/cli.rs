@@ -82,6 +82,8 @@ pub enum BenchFamily {
     /// Volume rendering (raycaster methods, texture slicing): frame time against RMSE vs the
     /// f64 reference.
     Volume,
+    /// Readers: load throughput (MB/s of the file, Mvoxels/s) beside a page-cache read.
+    Io,
 }
 
 /// Per-node line of `report.json`.
@@ -388,6 +390,7 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
         BenchFamily::Filters => "filters",
         BenchFamily::Isosurface => "isosurface",
         BenchFamily::Volume => "volume",
+        BenchFamily::Io => "io",
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     if let Err(e) = std::fs::create_dir_all(&out) {
@@ -436,6 +439,18 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                     .save_png(&png)
                     .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
                 Ok(vec![out.join("volume.csv"), png])
+            })
+        }
+        BenchFamily::Io => {
+            use crate::modules::io::bench;
+            bench::run_bench(quick).and_then(|rows| {
+                println!("{}", bench::TABLE_HEADER);
+                for r in &rows {
+                    println!("{r}");
+                }
+                let csv = out.join("io.csv");
+                bench::write_csv(&rows, &csv).map_err(|e| e.to_string())?;
+                Ok(vec![csv])
             })
         }
     };

@@ -250,6 +250,9 @@ pub(crate) struct Inflater<'a> {
     src: &'a [u8],
     pos: usize,
     gzip: bool,
+    /// A bare RFC 1951 stream (DICOM's deflated data sets): no wrapper, no checksum; it must
+    /// still decode without error to its final block.
+    raw: bool,
     dec: flate2::Decompress,
     crc: flate2::Crc,
     adler: adler2::Adler32,
@@ -319,7 +322,7 @@ fn gzip_header(src: &[u8], at: usize) -> Result<usize, InflateError> {
 }
 
 /// Whether `src` starts with a zlib header (CM 8, FCHECK).
-fn is_zlib(src: &[u8]) -> bool {
+pub(crate) fn is_zlib(src: &[u8]) -> bool {
     src.len() >= 2 && (src[0] & 0x0f) == 8 && (u16::from(src[0]) << 8 | u16::from(src[1])) % 31 == 0
 }
 
@@ -347,6 +350,7 @@ impl<'a> Inflater<'a> {
             src,
             pos,
             gzip,
+            raw: false,
             dec: flate2::Decompress::new(false),
             crc: flate2::Crc::new(),
             adler: adler2::Adler32::new(),
@@ -357,17 +361,49 @@ impl<'a> Inflater<'a> {
         })
     }
 
+    /// A decoder of a bare deflate stream (RFC 1951, no gzip/zlib wrapper). The format has
+    /// no checksum: what is verified is that it decodes without error up to its final block.
+    pub fn raw(src: &'a [u8]) -> Self {
+        Inflater {
+            src,
+            pos: 0,
+            gzip: false,
+            raw: true,
+            dec: flate2::Decompress::new(false),
+            crc: flate2::Crc::new(),
+            adler: adler2::Adler32::new(),
+            member_start: 0,
+            members: 1,
+            done: false,
+            trailing: 0,
+        }
+    }
+
     fn what(&self) -> &'static str {
         if self.gzip {
             "gzip"
+        } else if self.raw {
+            "deflate"
         } else {
             "zlib"
         }
     }
 
+    fn trailer_name(&self) -> &'static str {
+        if self.gzip {
+            "CRC-32 trailer"
+        } else if self.raw {
+            "final block"
+        } else {
+            "Adler-32 trailer"
+        }
+    }
+
     /// The end of a deflate stream: check the trailer, go on to a following gzip member.
     fn finish_member(&mut self) -> Result<(), InflateError> {
-        if self.gzip {
+        if self.raw {
+            // Nothing to check after the final block.
+        } else if self.gzip {
             let t = self.src.get(self.pos..self.pos + 8).ok_or_else(|| {
                 ierr(
                     self.pos,
@@ -456,7 +492,7 @@ impl<'a> Inflater<'a> {
             let wrote = (self.dec.total_out() - o0) as usize;
             if self.gzip {
                 self.crc.update(&buf[..wrote]);
-            } else {
+            } else if !self.raw {
                 self.adler.write_slice(&buf[..wrote]);
             }
             self.pos += used;
@@ -467,9 +503,9 @@ impl<'a> Inflater<'a> {
                     ierr(
                         self.pos,
                         format!(
-                            "the file ends inside the {} stream (before its {} trailer): truncated, the data does not inflate to its end",
+                            "the file ends inside the {} stream (before its {}): truncated, the data does not inflate to its end",
                             self.what(),
-                            if self.gzip { "CRC-32" } else { "Adler-32" }
+                            self.trailer_name()
                         ),
                     )
                 } else {
@@ -1011,10 +1047,39 @@ pub(crate) fn inflate_capped(
     src: &[u8],
     cap: usize,
 ) -> Result<Vec<u8>, IoError> {
-    let mut out = Vec::with_capacity(cap.min(CHUNK));
     let z = Inflater::new(src).map_err(|e| IoError::data(file, offset as u64 + e.offset, e.msg))?;
+    inflate_all(file, offset, z, cap)
+}
+
+/// [`inflate_capped`] for a bare deflate stream ([`Inflater::raw`]); also returns the bytes
+/// after its final block.
+pub(crate) fn inflate_raw_capped(
+    file: &Path,
+    offset: usize,
+    src: &[u8],
+    cap: usize,
+) -> Result<(Vec<u8>, usize), IoError> {
+    let mut z = Inflater::raw(src);
+    let mut out = Vec::with_capacity(cap.min(CHUNK));
+    read_capped(file, offset, &mut z, cap, &mut out)?;
+    Ok((out, z.trailing))
+}
+
+fn inflate_all(file: &Path, offset: usize, mut z: Inflater, cap: usize) -> Result<Vec<u8>, IoError> {
+    let mut out = Vec::with_capacity(cap.min(CHUNK));
+    read_capped(file, offset, &mut z, cap, &mut out)?;
+    Ok(out)
+}
+
+fn read_capped(
+    file: &Path,
+    offset: usize,
+    z: &mut Inflater,
+    cap: usize,
+    out: &mut Vec<u8>,
+) -> Result<(), IoError> {
     let mut lim = z.take(cap as u64 + 1);
-    lim.read_to_end(&mut out)
+    lim.read_to_end(out)
         .map_err(|e| match inflate_detail(&e) {
             Some((at, msg)) => IoError::data(file, offset as u64 + at, msg),
             None => IoError::data(
@@ -1030,7 +1095,7 @@ pub(crate) fn inflate_capped(
             format!("compressed block inflates to more than the {cap} bytes it should hold"),
         ));
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Header text helpers shared by the key/value formats (NRRD, MetaImage, VTK, Amira).

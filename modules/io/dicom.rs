@@ -31,7 +31,11 @@
 //! - Values: RescaleSlope/Intercept applied. Slope 1 with an integer intercept keeps 16-bit
 //!   integers when the rescaled range fits (CT: uint16 + −1024 → int16); otherwise f32.
 //!   8/16-bit signed or unsigned samples; 32-bit ones become f32. SamplesPerPixel must be 1.
-//! - Unsupported, with a clear error: compressed transfer syntaxes, deflated data sets,
+//! - Deflated Explicit VR Little Endian (1.2.840.10008.1.2.1.99): the data set after the meta
+//!   group is inflated here (`common::Inflater::raw`), checked as far as a format without a
+//!   checksum allows (see [`inflate_dataset`]), then scanned and parsed as Explicit VR Little
+//!   Endian; a damaged stream is an error naming the file and the byte.
+//! - Unsupported, with a clear error: compressed (encapsulated) transfer syntaxes,
 //!   multi-frame (enhanced) files, float pixel data, colour, files without the 128-byte
 //!   preamble and `DICM`.
 
@@ -84,7 +88,8 @@ fn unsupported_ts(file: &Path, uid: &str) -> IoError {
         file,
         format!(
             "unsupported transfer syntax {uid} ({}): only uncompressed pixel data (Implicit / \
-             Explicit VR Little Endian, Explicit VR Big Endian) is read; decompress the series \
+             Explicit VR Little Endian, Explicit VR Big Endian, Deflated Explicit VR Little \
+             Endian) is read; decompress the series \
              first (e.g. `gdcmconv --raw` or `dcmdjpeg`)",
             ts_name(uid)
         ),
@@ -97,6 +102,8 @@ fn unsupported_ts(file: &Path, uid: &str) -> IoError {
 /// What the scanner found in one file.
 struct Scan {
     ts: String,
+    /// Where the data set starts (after the file meta group).
+    meta_end: usize,
     /// Offset of the top-level PixelData value and its length (`None`: encapsulated).
     pixel: Option<(usize, Option<usize>)>,
     /// Top-level Float / Double Float Pixel Data present.
@@ -178,7 +185,8 @@ fn fits(b: &[u8], tag: Tag, body: usize, len: usize) -> Result<(), (usize, Strin
     }
 }
 
-/// Walks the meta group and the data set of a file with the DICM magic.
+/// Walks the meta group and the data set of a file with the DICM magic (for a deflated
+/// data set only the meta group: see [`scan_dataset`]).
 fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
     let mut pos = 132;
     let mut ts = None;
@@ -201,6 +209,7 @@ fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
     ))?;
     let mut out = Scan {
         ts,
+        meta_end: pos,
         pixel: None,
         float_pixels: false,
     };
@@ -210,6 +219,18 @@ fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
         TS_DEFLATED => return Ok(out),
         _ => (true, false),
     };
+    scan_dataset(b, pos, explicit, big, &mut out)?;
+    Ok(out)
+}
+
+/// Walks the data set of `b` from `pos` to its end, bounding every length by the bytes left.
+fn scan_dataset(
+    b: &[u8],
+    mut pos: usize,
+    explicit: bool,
+    big: bool,
+    out: &mut Scan,
+) -> Result<(), (usize, String)> {
     let dict = StandardDataDictionary;
     // Ends of the open sequences and items (None: undefined length).
     let mut stack: Vec<Option<usize>> = Vec::new();
@@ -302,7 +323,7 @@ fn scan(b: &[u8]) -> Result<Scan, (usize, String)> {
             Some(l) => pos = body + l,
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -330,6 +351,8 @@ struct Slice {
     between: Option<f64>,
     photometric: String,
     big: bool,
+    /// Deflated data set: `pixel_offset` is in the inflated file ([`inflate_dataset`]).
+    deflated: bool,
     pixel_offset: usize,
     pixel_len: usize,
 }
@@ -340,7 +363,8 @@ enum Found {
     Slice(Box<Slice>),
 }
 
-type Obj = dicom_object::DefaultDicomObject;
+type Obj = dicom_object::InMemDicomObject;
+use dicom_object::InMemDicomObject as InMem;
 
 fn get_str(o: &Obj, t: Tag) -> Option<String> {
     let e = o.element_opt(t).ok().flatten()?;
@@ -363,27 +387,110 @@ fn get_int(o: &Obj, t: Tag) -> Option<i64> {
     e.to_int::<i64>().ok()
 }
 
+/// The file with its deflated data set inflated: the meta group as it is, then the data set
+/// in Explicit VR Little Endian (PS3.5 A.5: a bare RFC 1951 stream after the meta group).
+///
+/// The transfer syntax has no checksum, so what can be checked is: the stream decodes without
+/// error up to its final block, no more than one padding byte follows it, and the inflated
+/// data set then walks element by element exactly to its end ([`scan_dataset`]). A stream
+/// damaged in the middle fails one of these (an invalid code or distance, a broken element
+/// structure) as a rule, though an undetectable change of literal bytes is possible in
+/// principle. A zlib-wrapped stream (written by some non-conforming tools) is accepted too, and
+/// its Adler-32 is verified.
+fn inflate_dataset(file: &Path, b: &[u8], meta_end: usize) -> Result<Vec<u8>, IoError> {
+    let src = &b[meta_end.min(b.len())..];
+    // Deflate cannot expand more than 1032:1.
+    let cap = src
+        .len()
+        .saturating_mul(1032)
+        .saturating_add(1 << 16)
+        .min(1 << 32);
+    let (data, trailing) = match common::inflate_raw_capped(file, meta_end, src, cap) {
+        Ok(x) => x,
+        Err(e) if common::is_zlib(src) => match common::inflate_capped(file, meta_end, src, cap) {
+            Ok(d) => (d, 0),
+            Err(_) => return Err(e),
+        },
+        Err(e) => return Err(e),
+    };
+    if trailing > 1 {
+        return Err(IoError::data(
+            file,
+            (b.len() - trailing) as u64,
+            format!(
+                "{trailing} bytes after the end of the deflated data set: the file is damaged or \
+                 not one deflate stream"
+            ),
+        ));
+    }
+    let mut v = Vec::with_capacity(meta_end + data.len());
+    v.extend_from_slice(&b[..meta_end]);
+    v.extend_from_slice(&data);
+    Ok(v)
+}
+
 fn read_slice(file: &Path) -> Result<Found, IoError> {
     let b = common::map_file(file)?;
     if !has_magic(&b) {
         return Ok(Found::NotDicom);
     }
-    let sc = scan(&b).map_err(|(at, m)| IoError::data(file, at as u64, m))?;
+    let mut sc = scan(&b).map_err(|(at, m)| IoError::data(file, at as u64, m))?;
+    let inflated = if sc.ts == TS_DEFLATED {
+        let d = inflate_dataset(file, &b, sc.meta_end)?;
+        scan_dataset(&d, sc.meta_end, true, false, &mut sc).map_err(|(at, m)| {
+            IoError::invalid(
+                file,
+                format!(
+                    "deflated data set, at byte {} of the inflated data set: {m} (damaged compressed data?)",
+                    at - sc.meta_end
+                ),
+            )
+        })?;
+        Some(d)
+    } else {
+        None
+    };
     match sc.ts.as_str() {
-        TS_IMPLICIT_LE | TS_EXPLICIT_LE | TS_EXPLICIT_BE => {}
+        TS_IMPLICIT_LE | TS_EXPLICIT_LE | TS_EXPLICIT_BE | TS_DEFLATED => {}
         other => {
             // Not a native transfer syntax: say so only when there is an image to read.
-            if sc.pixel.is_none() && other != TS_DEFLATED {
+            if sc.pixel.is_none() {
                 return Ok(Found::NoPixels("no pixel data".into()));
             }
             return Err(unsupported_ts(file, other));
         }
     }
-    let obj = dicom_object::OpenFileOptions::new()
-        .read_preamble(dicom_object::file::ReadPreamble::Never)
-        .read_until(tags::PIXEL_DATA)
-        .from_reader(&b[128..])
-        .map_err(|e| IoError::data(file, 128, format!("not a readable DICOM file: {e}")))?;
+    let (file_obj, mem_obj);
+    let obj: &InMem = match &inflated {
+        Some(d) => {
+            // Parse up to the PixelData element (its explicit-VR header is 12 bytes).
+            let end = match sc.pixel {
+                Some((body, _)) => body.saturating_sub(12).max(sc.meta_end),
+                None => d.len(),
+            };
+            mem_obj = InMem::read_dataset_with_ts(
+                &d[sc.meta_end..end],
+                &dicom_transfer_syntax_registry::entries::EXPLICIT_VR_LITTLE_ENDIAN.erased(),
+            )
+            .map_err(|e| {
+                IoError::invalid(
+                    file,
+                    format!("deflated data set does not parse after inflating: {e}"),
+                )
+            })?;
+            &mem_obj
+        }
+        None => {
+            file_obj = dicom_object::OpenFileOptions::new()
+                .read_preamble(dicom_object::file::ReadPreamble::Never)
+                .read_until(tags::PIXEL_DATA)
+                .from_reader(&b[128..])
+                .map_err(|e| {
+                    IoError::data(file, 128, format!("not a readable DICOM file: {e}"))
+                })?;
+            &file_obj
+        }
+    };
     let (pixel_offset, pixel_len) = match sc.pixel {
         Some((o, Some(l))) => (o, l),
         Some((_, None)) => return Err(unsupported_ts(file, &sc.ts)),
@@ -511,6 +618,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
         between: get_f64(&obj, tags::SPACING_BETWEEN_SLICES).filter(|t| t.is_finite() && *t > 0.0),
         photometric: get_str(&obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default(),
         big: sc.ts == TS_EXPLICIT_BE,
+        deflated: inflated.is_some(),
         pixel_offset,
         pixel_len,
     })))
@@ -592,7 +700,14 @@ fn for_each_sample(buf: &[u8], disk: DiskType, big: bool, mut f: impl FnMut(i64)
 
 /// The file's pixel bytes of one slice (mapped again; the file must not have shrunk).
 fn pixels(s: &Slice) -> Result<Bytes, IoError> {
-    let b = common::map_file(&s.file)?;
+    let mut b = common::map_file(&s.file)?;
+    if s.deflated {
+        // Inflated again (memory stays one slice), verified as the first time.
+        let meta_end = scan(&b)
+            .map_err(|(at, m)| IoError::data(&s.file, at as u64, m))?
+            .meta_end;
+        b = Bytes::Owned(inflate_dataset(&s.file, &b, meta_end)?);
+    }
     if b.len() < s.pixel_offset + s.frame_bytes() {
         return Err(IoError::data(
             &s.file,
@@ -1795,6 +1910,136 @@ mod tests {
                 let _ = info(&p, &opts);
             }));
             assert!(r.is_ok(), "case {case} panicked; input at {}", p.display());
+        }
+    }
+
+    /// The same file with its data set deflated (Deflated Explicit VR Little Endian): the
+    /// meta group's TransferSyntaxUID and group length rewritten, the rest one raw deflate
+    /// stream, as PS3.5 A.5 says.
+    fn to_deflated(b: &[u8]) -> Vec<u8> {
+        use std::io::Write;
+        let meta_end = scan(b).unwrap().meta_end;
+        let mut meta = b[..meta_end].to_vec();
+        let old = b"1.2.840.10008.1.2.1\0";
+        let at = meta.windows(old.len()).position(|w| w == old).unwrap();
+        assert_eq!(u16::from_le_bytes([meta[at - 2], meta[at - 1]]), 20);
+        meta[at - 2..at].copy_from_slice(&22u16.to_le_bytes());
+        meta.splice(at..at + 20, TS_DEFLATED.bytes());
+        // (0002,0000) UL group length: its value at byte 140.
+        assert_eq!(&meta[132..138], &[2, 0, 0, 0, b'U', b'L']);
+        let gl = u32::from_le_bytes(meta[140..144].try_into().unwrap()) + 2;
+        meta[140..144].copy_from_slice(&gl.to_le_bytes());
+        let mut e = flate2::write::DeflateEncoder::new(meta, flate2::Compression::new(6));
+        e.write_all(&b[meta_end..]).unwrap();
+        e.finish().unwrap()
+    }
+
+    #[test]
+    fn deflated_series_reads_as_its_explicit_twin() {
+        let slices: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, [-5.0, 3.0, 10.0], 2.5, u16s);
+                s.intercept = Some(-1024.0);
+                s
+            })
+            .collect();
+        let plain = write_series("deflate-plain", &slices);
+        let defl = fresh_dir("deflate-z");
+        for e in std::fs::read_dir(&plain).unwrap() {
+            let p = e.unwrap().path();
+            let b = to_deflated(&std::fs::read(&p).unwrap());
+            std::fs::write(defl.join(p.file_name().unwrap()), b).unwrap();
+        }
+        let a = load(&plain, &LoadOptions::default()).unwrap();
+        let b = load(&defl, &LoadOptions::default()).unwrap();
+        assert_eq!(b.field.dims(), [W, H, N]);
+        assert_eq!(a.field.voxels(), b.field.voxels());
+        assert_eq!(as_i64(b.field.voxels()), expected(|v| v - 1024));
+        assert_eq!(a.field.spacing(), b.field.spacing());
+        assert_eq!(a.field.origin(), b.field.origin());
+        assert_eq!(b.meta.rescale, a.meta.rescale);
+        // Progress over a series: monotonic, to 1.
+        let seen = std::sync::Mutex::new(Vec::new());
+        let pr = |f: f32| seen.lock().unwrap().push(f);
+        load(
+            &defl,
+            &LoadOptions {
+                progress: Some(&pr),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let seen = seen.into_inner().unwrap();
+        assert!(seen.len() >= 2 * N && seen.windows(2).all(|w| w[0] <= w[1]));
+        assert_eq!(seen.last().copied(), Some(1.0));
+    }
+
+    #[test]
+    fn damaged_deflated_data_sets_are_errors_naming_the_file() {
+        let v = to_deflated(&one_file());
+        let meta_end = scan(&v).unwrap().meta_end;
+        assert!(load(&test_file("ok.dcm", &v), &LoadOptions::default()).is_ok());
+        // Truncated anywhere in the stream (before its final block).
+        for cut in [meta_end + 3, (meta_end + v.len()) / 2, v.len() - 2] {
+            let p = test_file("cut.dcm", &v[..cut]);
+            let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+            assert!(e.contains("cut.dcm") && e.contains("byte"), "cut {cut}: {e}");
+        }
+        // Bytes appended after the final block.
+        let mut m = v.clone();
+        m.extend_from_slice(b"garbage!");
+        let e = load(&test_file("tail.dcm", &m), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tail.dcm") && e.contains("after the end of the deflated"), "{e}");
+        // Damage in the middle: every byte of the stream in turn set to 0xFF. Raw deflate has
+        // no checksum, so a flip that keeps the stream and the element structure valid could
+        // go unseen; count those that load with changed voxels and show they are rare here.
+        let good = load(&test_file("ok2.dcm", &v), &LoadOptions::default()).unwrap();
+        let (mut errors, mut silent) = (0, 0);
+        for at in meta_end..v.len() {
+            let mut m = v.clone();
+            if m[at] == 0xFF {
+                continue;
+            }
+            m[at] = 0xFF;
+            let p = test_file("mid.dcm", &m);
+            match load(&p, &LoadOptions::default()) {
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(e.contains("mid.dcm"), "{e}");
+                    errors += 1;
+                }
+                Ok(l) if l.field.voxels() != good.field.voxels() => silent += 1,
+                Ok(_) => {}
+            }
+        }
+        let n = v.len() - meta_end;
+        eprintln!("deflated DICOM: {errors} of {n} damaged bytes refused, {silent} changed voxels silently");
+        assert!(errors * 10 >= n * 7, "{errors} of {n} refused");
+    }
+
+    #[test]
+    fn deflated_slice_written_by_pydicom() {
+        // tests/data/dicom_deflated_u16.dcm (tests/data/make_fixtures.py): pydicom 3, one CT
+        // slice 8 × 6 u16, value 37·(8y + x) + 1000, intercept −1024, PixelSpacing 0.75 \ 0.5.
+        let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data"))
+            .join("dicom_deflated_u16.dcm");
+        let l = load(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [8, 6, 1]);
+        assert_eq!(l.field.spacing()[..2], [0.5, 0.75]);
+        assert_eq!(l.field.origin(), [-12.5, 30.0, 7.25]);
+        let want: Vec<i64> = (0..48).map(|i| 37 * i + 1000 - 1024).collect();
+        assert_eq!(as_i64(l.field.voxels()), want);
+        let b = std::fs::read(&p).unwrap();
+        let meta_end = scan(&b).unwrap().meta_end;
+        let mut m = b.clone();
+        m[(meta_end + b.len()) / 2] ^= 0x55;
+        let e = load(&test_file("pyd.dcm", &m), &LoadOptions::default());
+        if let Err(e) = e {
+            assert!(e.to_string().contains("pyd.dcm"), "{e}");
+        } else {
+            panic!("a damaged deflate stream loaded");
         }
     }
 }

@@ -16,9 +16,12 @@
 //! no maintained crate reads them. DICOM series: `dicom-object` (see `dicom`).
 
 pub mod amira;
+pub mod bench;
 mod common;
 pub mod dicom;
 pub mod error;
+#[cfg(test)]
+mod fixtures;
 pub mod formats;
 pub mod info;
 #[cfg(test)]

@@ -116,7 +116,12 @@ fn read_slice(file: &Path, opts: &LoadOptions) -> Result<Slice, IoError> {
             )),
         };
     }
-    let mut p = super::tiff_stack::parse(file, opts)?;
+    // The folder reports progress per slice, not each slice's reader per page.
+    let one = LoadOptions {
+        progress: None,
+        ..*opts
+    };
+    let mut p = super::tiff_stack::parse(file, &one)?;
     if p.dims[2] != 1 {
         return Err(IoError::invalid(
             file,
@@ -359,5 +364,94 @@ mod tests {
         )
         .unwrap();
         assert!(load(&d, &LoadOptions::default()).is_err());
+    }
+
+    fn tiff_slice(path: &Path, w: u32, h: u32, z: u16) {
+        let file = std::fs::File::create(path).unwrap();
+        let mut enc = ::tiff::encoder::TiffEncoder::new(std::io::BufWriter::new(file))
+            .unwrap()
+            .with_compression(::tiff::encoder::Compression::Deflate(
+                ::tiff::encoder::compression::DeflateLevel::Balanced,
+            ));
+        let v: Vec<u16> = (0..w * h).map(|i| z * 100 + i as u16).collect();
+        enc.write_image::<::tiff::encoder::colortype::Gray16>(w, h, &v)
+            .unwrap();
+    }
+
+    #[test]
+    fn damaged_slices_are_errors_naming_the_slice() {
+        let d = dir("damaged");
+        for z in 1..=3u16 {
+            tiff_slice(&d.join(format!("img{z}.tif")), 16, 12, z);
+        }
+        let l = load(&d, &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [16, 12, 3]);
+        let good = std::fs::read(d.join("img2.tif")).unwrap();
+        // A byte in the middle of the deflate strip (tiff writes the strip after the 8-byte
+        // header): the strip's Adler-32 no longer matches.
+        let mut m = good.clone();
+        m[8 + 40] ^= 0x10;
+        std::fs::write(d.join("img2.tif"), &m).unwrap();
+        let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("img2.tif") && e.contains("at byte"), "{e}");
+        // Truncated in the strip, then in the IFD.
+        for cut in [30, good.len() - 10] {
+            std::fs::write(d.join("img2.tif"), &good[..cut]).unwrap();
+            let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
+            assert!(e.contains("img2.tif"), "cut {cut}: {e}");
+        }
+        // A PNG slice with a damaged IDAT byte (its chunk CRC fails).
+        let p = dir("damaged-png");
+        for z in 1..=2u16 {
+            image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(9, 7, |x, y| {
+                image::Luma([z * 1000 + (y * 9 + x) as u16])
+            })
+            .save(p.join(format!("s{z}.png")))
+            .unwrap();
+        }
+        let mut b = std::fs::read(p.join("s2.png")).unwrap();
+        let idat = b.windows(4).position(|w| w == b"IDAT").unwrap();
+        b[idat + 10] ^= 0x01;
+        std::fs::write(p.join("s2.png"), &b).unwrap();
+        let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("s2.png"), "{e}");
+    }
+
+    #[test]
+    fn fuzz_one_slice_of_a_folder() {
+        // Deterministic mutations of one TIFF and one PNG slice among good ones: Ok or Err,
+        // never a panic.
+        let mut rng = super::super::common::Rng(0x511CE);
+        for (kind, name) in [("tif", "b.tif"), ("png", "b.png")] {
+            let d = dir(&format!("fuzz-{kind}"));
+            let write = |path: &Path, z: u16| {
+                if kind == "tif" {
+                    tiff_slice(path, 8, 6, z)
+                } else {
+                    image::ImageBuffer::<image::Luma<u8>, Vec<u8>>::from_fn(8, 6, |x, y| {
+                        image::Luma([(z as u32 * 50 + y * 8 + x) as u8])
+                    })
+                    .save(path)
+                    .unwrap()
+                }
+            };
+            write(&d.join(format!("a.{kind}")), 1);
+            write(&d.join(name), 2);
+            write(&d.join(format!("c.{kind}")), 3);
+            let valid = std::fs::read(d.join(name)).unwrap();
+            let opts = LoadOptions {
+                max_bytes: Some(64 << 20),
+                ..Default::default()
+            };
+            for case in 0..150 {
+                std::fs::write(d.join(name), rng.mutate(&valid)).unwrap();
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    if let Err(e) = load(&d, &opts) {
+                        assert!(e.to_string().contains(name), "{e}");
+                    }
+                }));
+                assert!(r.is_ok(), "{kind} case {case} panicked or named no file");
+            }
+        }
     }
 }

@@ -166,8 +166,85 @@ fn ome(desc: &str) -> Option<Meta> {
     Some(m)
 }
 
-fn terr(path: &Path, page: usize, e: ::tiff::TiffError) -> IoError {
-    IoError::invalid(path, format!("TIFF page {page}: {e}"))
+/// An error of the `tiff` crate on a page, at the page's IFD.
+fn terr(path: &Path, page: usize, ifd: u64, e: ::tiff::TiffError) -> IoError {
+    IoError::data(path, ifd, format!("TIFF page {page} (its IFD starts here): {e}"))
+}
+
+/// The byte offsets of the IFDs (one per page) in chain order, walked by hand (classic TIFF
+/// and BigTIFF) before the decoder sees the file: every offset must lie inside the file,
+/// every IFD's entries must fit in it, and no IFD may come twice (a loop). Errors name the
+/// byte that holds the bad pointer or count.
+fn ifd_chain(path: &Path, b: &[u8]) -> Result<Vec<u64>, IoError> {
+    let big_endian = match b.get(0..2) {
+        Some(b"II") => false,
+        Some(b"MM") => true,
+        _ => return Err(IoError::data(path, 0, "not a TIFF: expected II or MM")),
+    };
+    let rd = |at: u64, n: usize| -> Option<u64> {
+        let at = usize::try_from(at).ok()?;
+        let s = b.get(at..at.checked_add(n)?)?;
+        let mut v = 0u64;
+        if big_endian {
+            s.iter().for_each(|&x| v = v << 8 | u64::from(x));
+        } else {
+            s.iter().rev().for_each(|&x| v = v << 8 | u64::from(x));
+        }
+        Some(v)
+    };
+    let short = |at: u64| IoError::data(path, at, "TIFF header is truncated");
+    let (bigtiff, mut from) = match rd(2, 2) {
+        Some(42) => (false, 4u64),
+        Some(43) => (true, 8u64),
+        other => {
+            return Err(IoError::data(
+                path,
+                2,
+                format!("TIFF version {other:?}: expected 42 (TIFF) or 43 (BigTIFF)"),
+            ))
+        }
+    };
+    let (cnt, entry, ptr) = if bigtiff { (8, 20, 8) } else { (2, 12, 4) };
+    let len = b.len() as u64;
+    let mut next = rd(from, ptr).ok_or_else(|| short(from))?;
+    let mut seen = std::collections::HashSet::new();
+    let mut out = Vec::new();
+    while next != 0 {
+        let k = out.len();
+        if next >= len {
+            return Err(IoError::data(
+                path,
+                from,
+                format!("the pointer to IFD {k} says byte {next}, past the end of the {len}-byte file"),
+            ));
+        }
+        if !seen.insert(next) {
+            return Err(IoError::data(
+                path,
+                from,
+                format!("the IFD chain loops: the pointer to IFD {k} points back to the IFD at byte {next}"),
+            ));
+        }
+        let n = rd(next, cnt).ok_or_else(|| short(next))?;
+        let end = n
+            .checked_mul(entry)
+            .and_then(|x| x.checked_add(next + cnt as u64))
+            .filter(|&e| e.saturating_add(ptr as u64) <= len)
+            .ok_or_else(|| {
+                IoError::data(
+                    path,
+                    next,
+                    format!("IFD {k} claims {n} entries, which run past the end of the {len}-byte file"),
+                )
+            })?;
+        out.push(next);
+        from = end;
+        next = rd(end, ptr).ok_or_else(|| short(end))?;
+    }
+    if out.is_empty() {
+        return Err(IoError::data(path, from, "the TIFF has no IFD (no image)"));
+    }
+    Ok(out)
 }
 
 fn rational(v: Option<::tiff::decoder::ifd::Value>) -> Option<f64> {
@@ -185,22 +262,25 @@ fn page_kind(
     path: &Path,
     dec: &mut Decoder<std::io::Cursor<&[u8]>>,
     page: usize,
+    ifd: u64,
 ) -> Result<(u32, u32, ColorType), IoError> {
-    let (w, h) = dec.dimensions().map_err(|e| terr(path, page, e))?;
-    let c = dec.colortype().map_err(|e| terr(path, page, e))?;
+    let (w, h) = dec.dimensions().map_err(|e| terr(path, page, ifd, e))?;
+    let c = dec.colortype().map_err(|e| terr(path, page, ifd, e))?;
     Ok((w, h, c))
 }
 
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
     let bytes = common::map_file(path)?;
     let file_len = bytes.len();
+    let ifds = ifd_chain(path, &bytes)?;
+    let at = |page: usize| ifds.get(page).copied().unwrap_or(0);
     let mut dec = Decoder::new(std::io::Cursor::new(&bytes[..]))
         .map_err(|e| IoError::data(path, 0, format!("not a readable TIFF: {e}")))?;
     let cap = common::memory_cap(opts);
     let mut limits = Limits::default();
     limits.decoding_buffer_size = limits.decoding_buffer_size.min(cap as usize);
     dec = dec.with_limits(limits);
-    let (w, h, color) = page_kind(path, &mut dec, 0)?;
+    let (w, h, color) = page_kind(path, &mut dec, 0, at(0))?;
     let bits = match color {
         ColorType::Gray(b) => b,
         other => {
@@ -231,11 +311,12 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 format!("more than {pages} pages in a {file_len}-byte file: the IFD chain lies"),
             ));
         }
-        dec.next_image().map_err(|e| terr(path, pages, e))?;
-        let k = page_kind(path, &mut dec, pages)?;
+        dec.next_image().map_err(|e| terr(path, pages, at(pages), e))?;
+        let k = page_kind(path, &mut dec, pages, at(pages))?;
         if k != (w, h, color) {
-            return Err(IoError::invalid(
+            return Err(IoError::data(
                 path,
+                at(pages),
                 format!(
                     "TIFF page {pages} is {}×{} {:?}, page 0 is {w}×{h} {color:?}: pages of a stack must agree",
                     k.0, k.1, k.2
@@ -357,9 +438,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let mut disk_type = DiskType::U8;
     let mut loss = 0u64;
     for (zi, &page) in indices.iter().enumerate() {
-        dec.seek_to_image(page).map_err(|e| terr(path, page, e))?;
+        dec.seek_to_image(page).map_err(|e| terr(path, page, at(page), e))?;
         check_page_bytes(path, &mut dec, page, page_bytes)?;
-        let r = dec.read_image().map_err(|e| terr(path, page, e))?;
+        let r = dec.read_image().map_err(|e| terr(path, page, at(page), e))?;
         let (t, v) = convert(r, &mut loss)
             .ok_or_else(|| IoError::unsupported(path, format!("TIFF page {page}: sample type")))?;
         if zi == 0 {
@@ -463,15 +544,32 @@ fn check_page_bytes(
             format!("TIFF page {page} has no strip or tile byte counts"),
         ));
     };
-    let file_len = dec.inner().get_ref().len() as u64;
+    let data: &[u8] = dec.inner().get_ref();
+    let file_len = data.len() as u64;
     if let Some(off) = offsets.and_then(|o| o.into_u64_vec().ok()) {
-        for (o, c) in off.iter().zip(&counts) {
+        for (k, (o, c)) in off.iter().zip(&counts).enumerate() {
             if o.saturating_add(*c) > file_len {
                 return Err(IoError::data(
                     path,
                     *o,
                     format!("TIFF page {page}: a strip/tile of {c} bytes starts here, past the end of the {file_len}-byte file"),
                 ));
+            }
+            // Deflate strips/tiles are zlib streams: the crate stops once it has a strip's
+            // samples, so the Adler-32 would go unchecked; each is inflated to its end here
+            // first (a damaged one is an error, never wrong voxels).
+            if matches!(comp, 8 | 32946) {
+                let chunk = &data[*o as usize..(*o + *c) as usize];
+                common::inflate_capped(path, *o as usize, chunk, page_bytes as usize).map_err(
+                    |e| match e {
+                        IoError::Data { path, offset, msg } => IoError::Data {
+                            path,
+                            offset,
+                            msg: format!("TIFF page {page}, strip/tile {k}: {msg}"),
+                        },
+                        e => e,
+                    },
+                )?;
             }
         }
     }
@@ -696,5 +794,131 @@ mod tests {
             e.contains("lie.tif") && (e.contains("hold") || e.contains("cap")),
             "{e}"
         );
+    }
+
+    #[test]
+    fn lying_ifd_chains_are_refused_with_the_byte() {
+        let name = "plain_i16_packbits_be.tif"; // big-endian classic TIFF, 3 pages
+        let b = std::fs::read(repo_data(name)).unwrap();
+        let p = repo_data(name);
+        let ifds = ifd_chain(&p, &b).unwrap();
+        assert_eq!(ifds.len(), 3);
+        let err = |m: &[u8], f: &str| {
+            load(&super::super::common::test_file(f, m), &LoadOptions::default())
+                .unwrap_err()
+                .to_string()
+        };
+        let be16 = |at: u64| u64::from(u16::from_be_bytes([b[at as usize], b[at as usize + 1]]));
+        let next_ptr = |ifd: u64| (ifd + 2 + 12 * be16(ifd)) as usize;
+        // The last IFD points back to the first: a loop.
+        let mut m = b.clone();
+        let at = next_ptr(ifds[2]);
+        m[at..at + 4].copy_from_slice(&(ifds[0] as u32).to_be_bytes());
+        let e = err(&m, "loop.tif");
+        assert!(
+            e.contains("loop.tif") && e.contains(&format!("at byte {at}")) && e.contains("loops"),
+            "{e}"
+        );
+        // An IFD pointer past the end.
+        let mut m = b.clone();
+        let at = next_ptr(ifds[0]);
+        m[at..at + 4].copy_from_slice(&0x7fff_fff0u32.to_be_bytes());
+        let e = err(&m, "past.tif");
+        assert!(e.contains("past.tif") && e.contains("past the end"), "{e}");
+        // An entry count that runs past the end.
+        let mut m = b.clone();
+        let at = ifds[1] as usize;
+        m[at..at + 2].copy_from_slice(&0xfff0u16.to_be_bytes());
+        let e = err(&m, "count.tif");
+        assert!(
+            e.contains("count.tif") && e.contains(&format!("at byte {at}")) && e.contains("65520 entries"),
+            "{e}"
+        );
+        // The first pointer itself past the end, and a bad version.
+        let mut m = b.clone();
+        m[4..8].copy_from_slice(&u32::MAX.to_be_bytes());
+        assert!(err(&m, "first.tif").contains("at byte 4"));
+        let mut m = b.clone();
+        m[3] = 41;
+        assert!(err(&m, "ver.tif").contains("TIFF version"));
+    }
+
+    #[test]
+    fn damaged_or_truncated_deflate_strips_are_errors() {
+        // tifffile_ome_u16.ome.tif (tests/data/make_fixtures.py): zlib-compressed pages.
+        let name = "tifffile_ome_u16.ome.tif";
+        let b = std::fs::read(repo_data(name)).unwrap();
+        let good = load(&repo_data(name), &LoadOptions::default()).unwrap();
+        let mut dec = Decoder::new(std::io::Cursor::new(&b[..])).unwrap();
+        dec.seek_to_image(2).unwrap();
+        let off = dec
+            .find_tag(Tag::StripOffsets)
+            .unwrap()
+            .unwrap()
+            .into_u64_vec()
+            .unwrap();
+        let cnt = dec
+            .find_tag(Tag::StripByteCounts)
+            .unwrap()
+            .unwrap()
+            .into_u64_vec()
+            .unwrap();
+        let (o, c) = (off[0] as usize, cnt[0] as usize);
+        // Every byte of the strip in turn: a changed byte is refused (zlib Adler-32, or a
+        // deflate error) or, if the voxels still come out equal, harmless — never wrong voxels.
+        let mut refused = 0;
+        for at in o..o + c {
+            let mut m = b.clone();
+            m[at] ^= 0x24;
+            let p = super::super::common::test_file("strip.tif", &m);
+            match load(&p, &LoadOptions::default()) {
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(e.contains("strip.tif") && e.contains("page 2"), "{e}");
+                    refused += 1;
+                }
+                Ok(l) => assert!(
+                    l.field.voxels() == good.field.voxels(),
+                    "byte {at} of the strip changed: wrong voxels loaded"
+                ),
+            }
+        }
+        assert!(refused >= c - 2, "{refused} of {c}");
+        // The strip's byte count cut short: the zlib stream ends before its trailer.
+        let mut dec = Decoder::new(std::io::Cursor::new(&b[..])).unwrap();
+        dec.seek_to_image(2).unwrap();
+        let e = {
+            let mut m = b.clone();
+            // Find the StripByteCounts value for page 2 in the IFD and shorten it by 3.
+            let needle = (c as u32).to_le_bytes();
+            let pos: Vec<usize> = m
+                .windows(4)
+                .enumerate()
+                .filter(|(_, w)| *w == needle)
+                .map(|(i, _)| i)
+                .collect();
+            assert!(!pos.is_empty());
+            for i in pos {
+                m[i..i + 4].copy_from_slice(&(c as u32 - 3).to_le_bytes());
+            }
+            load(
+                &super::super::common::test_file("short.tif", &m),
+                &LoadOptions::default(),
+            )
+            .unwrap_err()
+            .to_string()
+        };
+        assert!(e.contains("short.tif"), "{e}");
+    }
+
+    #[test]
+    fn fuzz_new_fixtures() {
+        for (k, name) in ["tifffile_imagej_u8.tif", "tifffile_ome_u16.ome.tif"]
+            .iter()
+            .enumerate()
+        {
+            let b = std::fs::read(repo_data(name)).unwrap();
+            fuzz("n.tif", &b, 250, 60 + k as u64, &[]);
+        }
     }
 }
