@@ -323,7 +323,12 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
     if !bar.is_hidden() {
         let labels: std::collections::BTreeMap<u64, String> = net
             .nodes()
-            .map(|n| (n.id, format!("node {} \"{}\" ({})", n.id, n.name, n.type_id)))
+            .map(|n| {
+                (
+                    n.id,
+                    format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
+                )
+            })
             .collect();
         let b = bar.clone();
         eval.on_progress = Some(Box::new(move |id, f| {

@@ -159,7 +159,10 @@ mod tests {
         let out = rec.0.lock().unwrap().clone();
         assert!(out.contains("load a.nii"), "{out:?}");
         assert!(out.contains("isosurface"), "{out:?}");
-        assert!(out.ends_with("<clear>"), "the bar is cleared at the end: {out:?}");
+        assert!(
+            out.ends_with("<clear>"),
+            "the bar is cleared at the end: {out:?}"
+        );
     }
 
     #[test]

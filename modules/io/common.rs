@@ -1065,7 +1065,12 @@ pub(crate) fn inflate_raw_capped(
     Ok((out, z.trailing))
 }
 
-fn inflate_all(file: &Path, offset: usize, mut z: Inflater, cap: usize) -> Result<Vec<u8>, IoError> {
+fn inflate_all(
+    file: &Path,
+    offset: usize,
+    mut z: Inflater,
+    cap: usize,
+) -> Result<Vec<u8>, IoError> {
     let mut out = Vec::with_capacity(cap.min(CHUNK));
     read_capped(file, offset, &mut z, cap, &mut out)?;
     Ok(out)
@@ -1079,15 +1084,14 @@ fn read_capped(
     out: &mut Vec<u8>,
 ) -> Result<(), IoError> {
     let mut lim = z.take(cap as u64 + 1);
-    lim.read_to_end(out)
-        .map_err(|e| match inflate_detail(&e) {
-            Some((at, msg)) => IoError::data(file, offset as u64 + at, msg),
-            None => IoError::data(
-                file,
-                offset as u64,
-                format!("compressed block does not inflate: {e}"),
-            ),
-        })?;
+    lim.read_to_end(out).map_err(|e| match inflate_detail(&e) {
+        Some((at, msg)) => IoError::data(file, offset as u64 + at, msg),
+        None => IoError::data(
+            file,
+            offset as u64,
+            format!("compressed block does not inflate: {e}"),
+        ),
+    })?;
     if out.len() > cap {
         return Err(IoError::data(
             file,

@@ -485,9 +485,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
                 .read_preamble(dicom_object::file::ReadPreamble::Never)
                 .read_until(tags::PIXEL_DATA)
                 .from_reader(&b[128..])
-                .map_err(|e| {
-                    IoError::data(file, 128, format!("not a readable DICOM file: {e}"))
-                })?;
+                .map_err(|e| IoError::data(file, 128, format!("not a readable DICOM file: {e}")))?;
             &file_obj
         }
     };
@@ -1983,7 +1981,10 @@ mod tests {
         for cut in [meta_end + 3, (meta_end + v.len()) / 2, v.len() - 2] {
             let p = test_file("cut.dcm", &v[..cut]);
             let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
-            assert!(e.contains("cut.dcm") && e.contains("byte"), "cut {cut}: {e}");
+            assert!(
+                e.contains("cut.dcm") && e.contains("byte"),
+                "cut {cut}: {e}"
+            );
         }
         // Bytes appended after the final block.
         let mut m = v.clone();
@@ -1991,7 +1992,10 @@ mod tests {
         let e = load(&test_file("tail.dcm", &m), &LoadOptions::default())
             .unwrap_err()
             .to_string();
-        assert!(e.contains("tail.dcm") && e.contains("after the end of the deflated"), "{e}");
+        assert!(
+            e.contains("tail.dcm") && e.contains("after the end of the deflated"),
+            "{e}"
+        );
         // Damage in the middle: every byte of the stream in turn set to 0xFF. Raw deflate has
         // no checksum, so a flip that keeps the stream and the element structure valid could
         // go unseen; count those that load with changed voxels and show they are rare here.

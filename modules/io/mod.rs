@@ -6,8 +6,10 @@
 //! sizes are checked against the file and the memory cap before anything is allocated.
 //!
 //! Every compressed payload is verified to its end (gzip CRC-32 + ISIZE per member, zlib
-//! Adler-32 per stream or block; see `common::Inflater`): a damaged file is an error, never
-//! wrong voxels. Writers: NRRD (`save_nrrd`) and NIfTI-1 (`save_nifti`).
+//! Adler-32 per stream or block, TIFF deflate strips and tiles each; see `common::Inflater`):
+//! a damaged file is an error, never wrong voxels. DICOM's Deflated Explicit VR Little Endian
+//! is bare deflate without a checksum: it must decode to its final block and its data set walk
+//! to its end (see `dicom`). Writers: NRRD (`save_nrrd`) and NIfTI-1 (`save_nifti`).
 //!
 //! Crates: `nifti` (NIfTI-1 header; NIfTI-2's is parsed by hand), `tiff` (TIFF stacks),
 //! `image` (PNG slices), `flate2` (gzip/zlib), `memmap2` (large files without a

@@ -14,7 +14,13 @@
 //!   (cm or inch) for x/y and 1 for z, or 1 pixel with no unit.
 //! - Hyperstacks (several channels or time points): channel 0 of time point `frame` is read;
 //!   a note says so.
-//! - Lying headers: pages are counted first (the crate refuses IFD cycles), and the volume's
+//! - Integrity: deflate strips and tiles are zlib streams, each inflated to its end and its
+//!   Adler-32 checked before the crate decodes the page (the crate stops at the samples it
+//!   needs, so the checksum would go unread); a damaged one is an error naming page and byte.
+//!   LZW and PackBits carry no checksum.
+//! - Lying headers: the IFD chain is walked by hand first (every pointer inside the file, every
+//!   IFD's entries fitting, no IFD twice: a loop is an error naming the byte of the pointer),
+//!   then pages are counted with the crate (which refuses IFD cycles too), and the volume's
 //!   size is checked against the memory cap and each uncompressed page's strip/tile byte
 //!   counts against the page size before any sample is decoded; samples are appended page
 //!   by page, so memory grows only with data that exists.
@@ -168,7 +174,11 @@ fn ome(desc: &str) -> Option<Meta> {
 
 /// An error of the `tiff` crate on a page, at the page's IFD.
 fn terr(path: &Path, page: usize, ifd: u64, e: ::tiff::TiffError) -> IoError {
-    IoError::data(path, ifd, format!("TIFF page {page} (its IFD starts here): {e}"))
+    IoError::data(
+        path,
+        ifd,
+        format!("TIFF page {page} (its IFD starts here): {e}"),
+    )
 }
 
 /// The byte offsets of the IFDs (one per page) in chain order, walked by hand (classic TIFF
@@ -215,7 +225,9 @@ fn ifd_chain(path: &Path, b: &[u8]) -> Result<Vec<u64>, IoError> {
             return Err(IoError::data(
                 path,
                 from,
-                format!("the pointer to IFD {k} says byte {next}, past the end of the {len}-byte file"),
+                format!(
+                    "the pointer to IFD {k} says byte {next}, past the end of the {len}-byte file"
+                ),
             ));
         }
         if !seen.insert(next) {
@@ -234,7 +246,9 @@ fn ifd_chain(path: &Path, b: &[u8]) -> Result<Vec<u64>, IoError> {
                 IoError::data(
                     path,
                     next,
-                    format!("IFD {k} claims {n} entries, which run past the end of the {len}-byte file"),
+                    format!(
+                        "IFD {k} claims {n} entries, which run past the end of the {len}-byte file"
+                    ),
                 )
             })?;
         out.push(next);
@@ -311,7 +325,8 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 format!("more than {pages} pages in a {file_len}-byte file: the IFD chain lies"),
             ));
         }
-        dec.next_image().map_err(|e| terr(path, pages, at(pages), e))?;
+        dec.next_image()
+            .map_err(|e| terr(path, pages, at(pages), e))?;
         let k = page_kind(path, &mut dec, pages, at(pages))?;
         if k != (w, h, color) {
             return Err(IoError::data(
@@ -438,9 +453,12 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let mut disk_type = DiskType::U8;
     let mut loss = 0u64;
     for (zi, &page) in indices.iter().enumerate() {
-        dec.seek_to_image(page).map_err(|e| terr(path, page, at(page), e))?;
+        dec.seek_to_image(page)
+            .map_err(|e| terr(path, page, at(page), e))?;
         check_page_bytes(path, &mut dec, page, page_bytes)?;
-        let r = dec.read_image().map_err(|e| terr(path, page, at(page), e))?;
+        let r = dec
+            .read_image()
+            .map_err(|e| terr(path, page, at(page), e))?;
         let (t, v) = convert(r, &mut loss)
             .ok_or_else(|| IoError::unsupported(path, format!("TIFF page {page}: sample type")))?;
         if zi == 0 {
@@ -804,9 +822,12 @@ mod tests {
         let ifds = ifd_chain(&p, &b).unwrap();
         assert_eq!(ifds.len(), 3);
         let err = |m: &[u8], f: &str| {
-            load(&super::super::common::test_file(f, m), &LoadOptions::default())
-                .unwrap_err()
-                .to_string()
+            load(
+                &super::super::common::test_file(f, m),
+                &LoadOptions::default(),
+            )
+            .unwrap_err()
+            .to_string()
         };
         let be16 = |at: u64| u64::from(u16::from_be_bytes([b[at as usize], b[at as usize + 1]]));
         let next_ptr = |ifd: u64| (ifd + 2 + 12 * be16(ifd)) as usize;
@@ -831,7 +852,9 @@ mod tests {
         m[at..at + 2].copy_from_slice(&0xfff0u16.to_be_bytes());
         let e = err(&m, "count.tif");
         assert!(
-            e.contains("count.tif") && e.contains(&format!("at byte {at}")) && e.contains("65520 entries"),
+            e.contains("count.tif")
+                && e.contains(&format!("at byte {at}"))
+                && e.contains("65520 entries"),
             "{e}"
         );
         // The first pointer itself past the end, and a bad version.
