@@ -363,7 +363,14 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
 
 fn info_cmd(file: &Path, json: bool) -> i32 {
     let bar = crate::progress::TermProgress::stderr();
-    let label = format!("reading {}", file.display());
+    let label = match std::fs::metadata(file) {
+        Ok(m) if m.is_file() => format!(
+            "reading {} ({:.1} MB)",
+            file.display(),
+            m.len() as f64 / 1e6
+        ),
+        _ => format!("reading {}", file.display()),
+    };
     let progress = |f: f32| bar.update(&label, f);
     let opts = crate::modules::io::LoadOptions {
         progress: (!bar.is_hidden()).then_some(&progress as &(dyn Fn(f32) + Sync)),

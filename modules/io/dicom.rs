@@ -499,7 +499,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
             ))
         }
         None => {
-            let what = match get_str(&obj, tags::SOP_CLASS_UID).as_deref() {
+            let what = match get_str(obj, tags::SOP_CLASS_UID).as_deref() {
                 Some("1.2.840.10008.1.3.10") => "a DICOMDIR".to_string(),
                 Some(c) => format!("no pixel data (SOP class {c})"),
                 None => "no pixel data".to_string(),
@@ -508,7 +508,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
         }
     };
     let need_int = |t: Tag, what: &str| -> Result<i64, IoError> {
-        get_int(&obj, t).ok_or_else(|| {
+        get_int(obj, t).ok_or_else(|| {
             IoError::invalid(
                 file,
                 format!("missing or unreadable {what} ({:04X},{:04X})", t.0, t.1),
@@ -518,8 +518,8 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
     let rows = need_int(tags::ROWS, "Rows")?;
     let cols = need_int(tags::COLUMNS, "Columns")?;
     let bits = need_int(tags::BITS_ALLOCATED, "BitsAllocated")?;
-    let spp = get_int(&obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1);
-    let pixrep = get_int(&obj, tags::PIXEL_REPRESENTATION).unwrap_or(0);
+    let spp = get_int(obj, tags::SAMPLES_PER_PIXEL).unwrap_or(1);
+    let pixrep = get_int(obj, tags::PIXEL_REPRESENTATION).unwrap_or(0);
     if !(1..=65535).contains(&rows) || !(1..=65535).contains(&cols) {
         return Err(IoError::invalid(
             file,
@@ -531,7 +531,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
             file,
             format!(
                 "SamplesPerPixel = {spp} ({}): only single-sample (grayscale) images are read",
-                get_str(&obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default()
+                get_str(obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default()
             ),
         ));
     }
@@ -541,7 +541,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
             format!("BitsAllocated = {bits} (8, 16 and 32 are read)"),
         ));
     }
-    if let Some(n) = get_int(&obj, tags::NUMBER_OF_FRAMES) {
+    if let Some(n) = get_int(obj, tags::NUMBER_OF_FRAMES) {
         if n > 1 {
             return Err(IoError::unsupported(
                 file,
@@ -564,25 +564,25 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
             ),
         ));
     }
-    let bits_stored = get_int(&obj, tags::BITS_STORED)
+    let bits_stored = get_int(obj, tags::BITS_STORED)
         .filter(|&s| (1..=bits).contains(&s))
         .unwrap_or(bits) as u16;
     let finite = |v: Vec<f64>| v.iter().all(|x| x.is_finite()).then_some(v);
-    let spacing = get_f64s(&obj, tags::PIXEL_SPACING)
-        .or_else(|| get_f64s(&obj, tags::IMAGER_PIXEL_SPACING))
+    let spacing = get_f64s(obj, tags::PIXEL_SPACING)
+        .or_else(|| get_f64s(obj, tags::IMAGER_PIXEL_SPACING))
         .and_then(finite)
         .filter(|v| v.len() >= 2)
         .map(|v| [v[0], v[1]]);
-    let iop = get_f64s(&obj, tags::IMAGE_ORIENTATION_PATIENT)
+    let iop = get_f64s(obj, tags::IMAGE_ORIENTATION_PATIENT)
         .and_then(finite)
         .filter(|v| v.len() >= 6)
         .map(|v| [v[0], v[1], v[2], v[3], v[4], v[5]]);
-    let ipp = get_f64s(&obj, tags::IMAGE_POSITION_PATIENT)
+    let ipp = get_f64s(obj, tags::IMAGE_POSITION_PATIENT)
         .and_then(finite)
         .filter(|v| v.len() >= 3)
         .map(|v| [v[0], v[1], v[2]]);
-    let slope = get_f64(&obj, tags::RESCALE_SLOPE).unwrap_or(1.0);
-    let intercept = get_f64(&obj, tags::RESCALE_INTERCEPT).unwrap_or(0.0);
+    let slope = get_f64(obj, tags::RESCALE_SLOPE).unwrap_or(1.0);
+    let intercept = get_f64(obj, tags::RESCALE_INTERCEPT).unwrap_or(0.0);
     if !(slope.is_finite() && intercept.is_finite() && slope != 0.0) {
         return Err(IoError::invalid(
             file,
@@ -598,23 +598,23 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
     Ok(Found::Slice(Box::new(Slice {
         file: file.to_path_buf(),
         name,
-        series: get_str(&obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
-        series_desc: get_str(&obj, tags::SERIES_DESCRIPTION).unwrap_or_default(),
-        sop: get_str(&obj, tags::SOP_INSTANCE_UID).unwrap_or_default(),
+        series: get_str(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
+        series_desc: get_str(obj, tags::SERIES_DESCRIPTION).unwrap_or_default(),
+        sop: get_str(obj, tags::SOP_INSTANCE_UID).unwrap_or_default(),
         rows,
         cols,
         spacing,
         iop,
         ipp,
-        instance: get_int(&obj, tags::INSTANCE_NUMBER),
+        instance: get_int(obj, tags::INSTANCE_NUMBER),
         bits: bits as u16,
         bits_stored,
         signed: pixrep == 1,
         slope,
         intercept,
-        thickness: get_f64(&obj, tags::SLICE_THICKNESS).filter(|t| t.is_finite() && *t > 0.0),
-        between: get_f64(&obj, tags::SPACING_BETWEEN_SLICES).filter(|t| t.is_finite() && *t > 0.0),
-        photometric: get_str(&obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default(),
+        thickness: get_f64(obj, tags::SLICE_THICKNESS).filter(|t| t.is_finite() && *t > 0.0),
+        between: get_f64(obj, tags::SPACING_BETWEEN_SLICES).filter(|t| t.is_finite() && *t > 0.0),
+        photometric: get_str(obj, tags::PHOTOMETRIC_INTERPRETATION).unwrap_or_default(),
         big: sc.ts == TS_EXPLICIT_BE,
         deflated: inflated.is_some(),
         pixel_offset,
