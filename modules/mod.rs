@@ -30,6 +30,11 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<io::node::Load>();
     r.register::<io::node::SaveField>();
     r.register::<surface::isosurface::Isosurface>();
+    r.register::<surface::connectivity::Connectivity>();
+    r.register::<surface::smooth::Smooth>();
+    r.register::<surface::simplify::Simplify>();
+    r.register::<surface::measure::Measure>();
+    r.register::<surface::mesh_view::SurfaceView>();
     r.register::<volume::render::VolumeRender>();
 }
 

@@ -82,6 +82,9 @@ pub enum BenchFamily {
     /// Volume rendering (raycaster methods, texture slicing): frame time against RMSE vs the
     /// f64 reference.
     Volume,
+    /// Mesh tools after extraction (smooth, simplify): time against distance to the true
+    /// surface and to the input mesh.
+    Mesh,
 }
 
 /// Per-node line of `report.json`.
@@ -94,6 +97,9 @@ pub struct NodeReport {
     pub runs: u64,
     pub cache_hits: u64,
     pub ms: f64,
+    /// What the node measured (counts, errors), when it reported anything.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub info: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
 /// `report.json`.
@@ -277,6 +283,7 @@ pub fn run_project(
                 runs: s.runs,
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
+                info: eval.info(n.id).cloned(),
             }
         })
         .collect();
@@ -365,6 +372,7 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
         BenchFamily::Filters => "filters",
         BenchFamily::Isosurface => "isosurface",
         BenchFamily::Volume => "volume",
+        BenchFamily::Mesh => "mesh",
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     if let Err(e) = std::fs::create_dir_all(&out) {
@@ -413,6 +421,18 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                     .save_png(&png)
                     .map_err(|e| format!("cannot write {}: {e}", png.display()))?;
                 Ok(vec![out.join("volume.csv"), png])
+            })
+        }
+        BenchFamily::Mesh => {
+            use crate::modules::surface::bench_mesh as bench;
+            bench::run_bench(quick, &out).map(|rows| {
+                if let Some((ok, d)) = bench::requirement(&rows) {
+                    println!(
+                        "requirement (simplify to 10 % of the 256³ sphere within 0.5 voxel): {} (max {d:.4} voxel)",
+                        if ok { "met" } else { "NOT met" }
+                    );
+                }
+                vec![out.join("mesh.csv")]
             })
         }
     };

@@ -53,6 +53,8 @@ struct CacheEntry {
     key: CacheKey,
     /// Output values with the revision assigned when they were computed.
     result: Result<Vec<(&'static str, Value, u64)>, String>,
+    /// What the run reported besides its outputs ([`super::Outputs::with_info`]).
+    info: serde_json::Map<String, serde_json::Value>,
 }
 
 /// Evaluates networks, caching outputs between calls.
@@ -139,6 +141,12 @@ impl Evaluator {
         let entry = self.cache.get(&id)?;
         let outs = entry.result.as_ref().ok()?;
         outs.iter().find(|(p, _, _)| *p == port).map(|(_, v, _)| v)
+    }
+
+    /// What a node reported in its last successful run (empty when nothing).
+    pub fn info(&self, id: NodeId) -> Option<&serde_json::Map<String, serde_json::Value>> {
+        let entry = self.cache.get(&id)?;
+        (entry.result.is_ok() && !entry.info.is_empty()).then_some(&entry.info)
     }
 
     /// Evaluates what `sinks` need. Returns the sinks' statuses; per-node statuses and
@@ -259,8 +267,10 @@ impl Evaluator {
         stats.runs += 1;
         stats.ms += ms;
         stats.last_ms = ms;
+        let mut node_info = serde_json::Map::new();
         let result = match result {
             Ok(outs) => {
+                node_info = outs.info;
                 let mut v = Vec::new();
                 for (port, value) in outs.ports {
                     let declared = info.outputs.iter().find(|p| p.name == port);
@@ -287,7 +297,14 @@ impl Evaluator {
             Ok(_) => NodeStatus::Ready,
             Err(e) => NodeStatus::Failed(e.clone()),
         };
-        self.cache.insert(id, CacheEntry { key, result });
+        self.cache.insert(
+            id,
+            CacheEntry {
+                key,
+                result,
+                info: node_info,
+            },
+        );
         status
     }
 
@@ -297,6 +314,7 @@ impl Evaluator {
             CacheEntry {
                 key,
                 result: Err(msg.clone()),
+                info: serde_json::Map::new(),
             },
         );
         NodeStatus::Failed(msg)

@@ -145,10 +145,12 @@ impl Inputs {
     }
 }
 
-/// What a node produced, per output port.
+/// What a node produced, per output port, and what it measured (its `info`, e.g. a count or
+/// an error bound: written to `report.json` under the node).
 #[derive(Clone, Debug, Default)]
 pub struct Outputs {
     pub(crate) ports: Vec<(&'static str, Value)>,
+    pub(crate) info: serde_json::Map<String, serde_json::Value>,
 }
 
 impl Outputs {
@@ -158,6 +160,15 @@ impl Outputs {
     pub fn with(mut self, port: &'static str, v: Value) -> Self {
         self.ports.push((port, v));
         self
+    }
+    /// Adds a measured quantity to the node's info (shown in `report.json`).
+    pub fn with_info(mut self, key: &str, v: impl Into<serde_json::Value>) -> Self {
+        self.info.insert(key.to_string(), v.into());
+        self
+    }
+    /// The node's info (empty when it reported nothing).
+    pub fn info(&self) -> &serde_json::Map<String, serde_json::Value> {
+        &self.info
     }
     pub fn get(&self, port: &str) -> Option<&Value> {
         self.ports.iter().find(|(p, _)| *p == port).map(|(_, v)| v)

@@ -7,6 +7,7 @@ mod editing;
 mod evaluator;
 #[cfg(feature = "gui")]
 mod gui;
+mod mesh_tools;
 mod projects;
 mod shaders;
 mod slicing;

@@ -1,0 +1,359 @@
+//! `surface.measure`: area, enclosed volume, components, boundary and non-manifold edges and
+//! the Euler characteristic of a mesh, per connected component and in total; into the node's
+//! info (`report.json`) and a CSV file.
+//!
+//! Kernel: components as in [`super::connectivity`]; undirected edges as sorted 64-bit keys
+//! (`min << 32 | max`), counted by runs after one sort: an edge used once is a boundary edge,
+//! more than twice a non-manifold edge. Area is the f64 sum of `|e₁ × e₂|/2`; the enclosed
+//! volume of a component is the divergence-theorem sum `Σ a·(b × c)/6` about the mesh's
+//! bounding-box centre (any origin gives the same value on a closed surface; a near one keeps
+//! the f64 sum well conditioned), reported for closed components only (no boundary and no
+//! non-manifold edge: otherwise "enclosed" means nothing). Euler characteristic `V − E + F`
+//! counts referenced vertices; triangles with a repeated index are counted apart as degenerate
+//! and take no part in E or F.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use voxflow::data::Mesh;
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext,
+};
+
+use super::connectivity;
+
+/// Measures of one connected component (or of the whole mesh).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Measures {
+    pub triangles: usize,
+    /// Referenced vertices.
+    pub vertices: usize,
+    /// Undirected edges.
+    pub edges: usize,
+    pub area: f64,
+    /// Enclosed volume of the closed components (signed: positive when triangles are
+    /// counter-clockwise seen from outside); `None` for an open component.
+    pub volume: Option<f64>,
+    pub boundary_edges: usize,
+    pub non_manifold_edges: usize,
+    /// Triangles with a repeated vertex index (not in E, F).
+    pub degenerate: usize,
+    /// `V − E + F`.
+    pub euler: i64,
+    pub components: usize,
+    /// Components without boundary or non-manifold edges.
+    pub closed_components: usize,
+}
+
+/// Per-component measures (largest area first) and the totals.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MeshMeasures {
+    pub components: Vec<Measures>,
+    /// Sums over components; `volume` sums the closed ones (`None` when none is closed).
+    pub total: Measures,
+}
+
+/// Measures `mesh` (indices must be in range: `Mesh::validate`).
+pub fn measure(mesh: &Mesh) -> MeshMeasures {
+    let c = connectivity::components(mesh);
+    let nc = c.count;
+    let mut per = vec![
+        Measures {
+            components: 1,
+            ..Default::default()
+        };
+        nc
+    ];
+    let centre = mesh
+        .bounds()
+        .map(|(l, h)| {
+            (DVec3::from_array(l.map(|v| v as f64)) + DVec3::from_array(h.map(|v| v as f64)))
+                * 0.5
+        })
+        .unwrap_or(DVec3::ZERO);
+    let p = |i: u32| {
+        let v = mesh.positions[i as usize];
+        DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) - centre
+    };
+    let mut vlabel = vec![u32::MAX; mesh.positions.len()];
+    let mut vol = vec![0f64; nc];
+    let mut edges: Vec<u64> = Vec::with_capacity(mesh.indices.len());
+    for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
+        let m = &mut per[l as usize];
+        for v in t {
+            vlabel[v as usize] = l;
+        }
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            m.degenerate += 1;
+            continue;
+        }
+        m.triangles += 1;
+        let (a, b, cc) = (p(t[0]), p(t[1]), p(t[2]));
+        m.area += 0.5 * (b - a).cross(cc - a).length();
+        vol[l as usize] += a.dot(b.cross(cc)) / 6.0;
+        for k in 0..3 {
+            let (x, y) = (t[k], t[(k + 1) % 3]);
+            edges.push(((x.min(y) as u64) << 32) | x.max(y) as u64);
+        }
+    }
+    for &l in vlabel.iter().filter(|&&l| l != u32::MAX) {
+        per[l as usize].vertices += 1;
+    }
+    edges.sort_unstable();
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i + 1;
+        while j < edges.len() && edges[j] == edges[i] {
+            j += 1;
+        }
+        let m = &mut per[vlabel[(edges[i] >> 32) as usize] as usize];
+        m.edges += 1;
+        match j - i {
+            1 => m.boundary_edges += 1,
+            2 => {}
+            _ => m.non_manifold_edges += 1,
+        }
+        i = j;
+    }
+    let mut total = Measures::default();
+    for (m, v) in per.iter_mut().zip(&vol) {
+        m.euler = m.vertices as i64 - m.edges as i64 + m.triangles as i64;
+        if m.boundary_edges == 0 && m.non_manifold_edges == 0 && m.triangles > 0 {
+            m.volume = Some(*v);
+            m.closed_components = 1;
+        }
+        total.triangles += m.triangles;
+        total.vertices += m.vertices;
+        total.edges += m.edges;
+        total.area += m.area;
+        total.boundary_edges += m.boundary_edges;
+        total.non_manifold_edges += m.non_manifold_edges;
+        total.degenerate += m.degenerate;
+        total.euler += m.euler;
+        total.components += 1;
+        total.closed_components += m.closed_components;
+        if let Some(v) = m.volume {
+            total.volume = Some(total.volume.unwrap_or(0.0) + v);
+        }
+    }
+    per.sort_by(|a, b| {
+        b.area
+            .total_cmp(&a.area)
+            .then(b.triangles.cmp(&a.triangles))
+    });
+    MeshMeasures {
+        components: per,
+        total,
+    }
+}
+
+/// CSV header of [`to_csv`].
+pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,closed,boundary_edges,non_manifold_edges,degenerate,euler";
+
+fn csv_row(name: &str, m: &Measures) -> String {
+    format!(
+        "{name},{},{},{},{:.6},{},{},{},{},{},{}",
+        m.triangles,
+        m.vertices,
+        m.edges,
+        m.area,
+        m.volume.map_or(String::new(), |v| format!("{v:.6}")),
+        m.closed_components == m.components,
+        m.boundary_edges,
+        m.non_manifold_edges,
+        m.degenerate,
+        m.euler
+    )
+}
+
+/// One row per component (largest area first, numbered from 1) and a `total` row.
+pub fn to_csv(m: &MeshMeasures) -> String {
+    let mut s = format!("{CSV_HEADER}\n");
+    for (i, c) in m.components.iter().enumerate() {
+        s.push_str(&csv_row(&(i + 1).to_string(), c));
+        s.push('\n');
+    }
+    s.push_str(&csv_row("total", &m.total));
+    s.push('\n');
+    s
+}
+
+/// Params of `surface.measure`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MeasureParams {
+    /// CSV file; a relative path goes to the run's output folder (`voxflow run --out`).
+    pub path: String,
+}
+
+impl Default for MeasureParams {
+    fn default() -> Self {
+        MeasureParams {
+            path: "measure.csv".into(),
+        }
+    }
+}
+
+impl ParamRules for MeasureParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if self.path.trim().is_empty() {
+            return Err(ParamError::new("path", "must not be empty"));
+        }
+        if !self.path.to_ascii_lowercase().ends_with(".csv") {
+            return Err(ParamError::new(
+                "path",
+                format!("`{}` must end in .csv", self.path),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![ParamDoc {
+            name: "path",
+            doc: "CSV file (.csv), relative to the output folder",
+        }]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![ParamMeta::new("path", "CSV file", save_path(&["csv"]))
+            .doc("one row per component and a total; relative paths go to the run's output folder")]
+    }
+}
+
+/// The `surface.measure` module (a sink: it writes the CSV).
+pub struct Measure;
+
+impl NodeModule for Measure {
+    type Params = MeasureParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "surface.measure",
+            name: "Measure surface",
+            type_version: 1,
+            doc: "Area, enclosed volume (closed components), components, boundary and non-manifold edges, Euler characteristic: into report.json and a CSV.",
+            inputs: vec![PortSpec::input("mesh", PortType::Mesh, "the mesh to measure")],
+            outputs: vec![],
+            sink: true,
+        }
+    }
+    fn run(p: &MeasureParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        p.validate().map_err(|e| e.to_string())?;
+        let mesh = inputs.mesh("mesh")?;
+        mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
+        let m = measure(mesh);
+        let path = ctx.resolve_output(&p.path)?;
+        voxflow::util::write_atomic(&path, to_csv(&m).as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let t = &m.total;
+        Ok(Outputs::new()
+            .with_info("area", t.area)
+            .with_info("volume", t.volume)
+            .with_info("components", t.components)
+            .with_info("closed_components", t.closed_components)
+            .with_info("boundary_edges", t.boundary_edges)
+            .with_info("non_manifold_edges", t.non_manifold_edges)
+            .with_info("degenerate", t.degenerate)
+            .with_info("euler", t.euler)
+            .with_info("triangles", t.triangles)
+            .with_info("vertices", t.vertices)
+            .with_info("csv", path.display().to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::modules::surface::connectivity::tests::{concat, uv_sphere};
+    use crate::modules::surface::mc::{extract, IsoOptions, Method, Normals};
+    use crate::modules::surface::topology;
+    use voxflow::data::ScalarField;
+
+    fn mc(n: usize, sdf: impl Fn([f64; 3]) -> f64 + Sync) -> (Mesh, f64) {
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], sdf).unwrap();
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        (extract(&f, 0.0, &o, None, &|| false).unwrap().mesh, h)
+    }
+
+    /// Sphere of radius R = 0.7 by marching cubes, h = 2/95 (R ≈ 33 voxels). Vertices lie on
+    /// the sphere to O(h²/(8R)) (the isosurface tests bound it by ≈ 0.004 voxel); the chordal
+    /// mesh is inscribed, so its area and volume fall short of 4πR², 4πR³/3 by the sagitta of
+    /// triangles of edge ℓ ≲ h: relative ≈ ℓ²/(4R²)·c, c ≲ 1 → ≲ 2.3e-4·(ℓ/h)². Tolerances
+    /// 0.5 % (area) and 0.5 % (volume) leave room for MC's uneven triangles while catching a
+    /// wrong formula (a factor, a missing 1/2 or 1/6, a sign).
+    #[test]
+    fn sphere_area_volume_and_euler_characteristic() {
+        let c = [0.0123, -0.0311, 0.0217];
+        let r = 0.7;
+        let (m, _) = mc(96, |p| super::super::accuracy::sphere_sdf(p, c, r));
+        let x = measure(&m);
+        let t = &x.total;
+        use std::f64::consts::PI;
+        let (a, v) = (4.0 * PI * r * r, 4.0 / 3.0 * PI * r * r * r);
+        eprintln!("sphere: {t:?}, exact area {a}, volume {v}");
+        assert!((t.area - a).abs() < 0.005 * a, "area {} vs {a}", t.area);
+        let vol = t.volume.expect("closed");
+        assert!((vol - v).abs() < 0.005 * v, "volume {vol} vs {v}");
+        assert!(vol < v, "an inscribed mesh encloses less");
+        assert_eq!((t.components, t.closed_components), (1, 1));
+        assert_eq!((t.boundary_edges, t.non_manifold_edges), (0, 0));
+        assert_eq!(t.euler, 2);
+        // Independent check of V, E and F.
+        let topo = topology::check(&m);
+        assert_eq!((topo.edges, topo.euler), (t.edges, t.euler));
+        assert!((topology::signed_volume(&m) - vol).abs() < 1e-9 * v);
+    }
+
+    #[test]
+    fn torus_has_euler_characteristic_zero() {
+        let c = [0.0123, -0.0311, 0.0217];
+        let (m, _) = mc(64, |p| super::super::accuracy::torus_sdf(p, c, 0.55, 0.25));
+        let t = measure(&m).total;
+        assert_eq!(t.euler, 0);
+        assert_eq!((t.components, t.closed_components, t.boundary_edges), (1, 1, 0));
+        use std::f64::consts::PI;
+        let v = 2.0 * PI * PI * 0.55 * 0.25 * 0.25;
+        let vol = t.volume.unwrap();
+        assert!((vol - v).abs() < 0.01 * v, "{vol} vs {v}");
+    }
+
+    #[test]
+    fn open_and_non_manifold_components() {
+        // Two spheres; from the second, remove one triangle (3 boundary edges, no volume).
+        let a = uv_sphere([0.0; 3], 1.0, 8, 12);
+        let mut b = uv_sphere([3.0, 0.0, 0.0], 1.0, 8, 12);
+        b.indices.truncate(b.indices.len() - 3);
+        let mut m = concat(&[a.clone(), b]);
+        let x = measure(&m);
+        assert_eq!(x.total.components, 2);
+        assert_eq!(x.total.closed_components, 1);
+        assert_eq!(x.total.boundary_edges, 3);
+        // The open sphere is a disc: χ = 1; the closed one χ = 2.
+        assert_eq!(x.total.euler, 3);
+        let vs = x.components.iter().filter_map(|c| c.volume).count();
+        assert_eq!(vs, 1);
+        // A third triangle on an existing edge makes that edge non-manifold.
+        let far = m.positions.len() as u32;
+        m.positions.push([0.0, 0.0, 5.0]);
+        m.indices.extend_from_slice(&[a.indices[0], a.indices[1], far]);
+        let y = measure(&m);
+        assert_eq!(y.total.non_manifold_edges, 1);
+        assert_eq!(y.total.closed_components, 0);
+        assert!(y.total.volume.is_none());
+        let csv = to_csv(&y);
+        assert!(csv.starts_with(CSV_HEADER));
+        assert_eq!(csv.lines().count(), 1 + 2 + 1);
+        assert!(csv.lines().last().unwrap().starts_with("total,"));
+    }
+
+    #[test]
+    fn bad_path_is_rejected() {
+        let e = MeasureParams { path: "m.txt".into() }.validate().unwrap_err();
+        assert!(e.to_string().contains(".csv"), "{e}");
+        assert!(MeasureParams { path: " ".into() }.validate().is_err());
+    }
+}

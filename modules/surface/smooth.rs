@@ -1,0 +1,443 @@
+//! `surface.smooth`: Taubin λ|μ smoothing (G. Taubin, "A signal processing approach to fair
+//! surface design", SIGGRAPH 1995), a low-pass filter on the mesh that does not shrink it.
+//!
+//! Each iteration applies two umbrella-Laplacian steps, `p ← p + λ·Δp` then `p ← p + μ·Δp`
+//! with `Δp = mean(neighbours) − p` (uniform weights), `λ > 0 > μ`, `μ < −λ`. The frequency
+//! response per iteration is `f(k) = (1 − λk)(1 − μk)` for a Laplacian eigenvalue `k ∈ [0, 2]`:
+//! ≈ 1 below the pass-band frequency `k_PB = 1/λ + 1/μ` and < 1 above, so the noise of
+//! extraction (stair steps, k near 1–2) is damped while the shape (k ≈ 0) keeps its size.
+//! Given `λ` and `k_PB`, `μ = 1/(k_PB − 1/λ)`. Laplacian smoothing alone (μ = 0) shrinks a
+//! sphere at every step; λ|μ does not (the volume test below checks < 0.5 %).
+//!
+//! Boundaries (edges used by one triangle): `Fixed` keeps their vertices in place; `Smooth`
+//! moves each along its boundary curve, using only its two boundary neighbours (as Taubin
+//! proposes for curves, and VTK's BoundarySmoothing), so an open surface's rim is faired
+//! without being pulled inward across the surface. Vertices on non-manifold edges, and
+//! boundary vertices with other than two boundary neighbours, never move. Normals are
+//! recomputed from the smoothed faces (area-weighted); scalars are kept.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use voxflow::data::Mesh;
+use voxflow::graph::{
+    Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
+    ParamRules, PortSpec, PortType, RunContext, Value,
+};
+
+/// What happens to boundary vertices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Boundary {
+    /// Boundary vertices stay where they are.
+    #[default]
+    Fixed,
+    /// Boundary vertices are smoothed along the boundary curve.
+    Smooth,
+}
+
+/// Params of `surface.smooth` (also the kernel's options).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SmoothParams {
+    /// λ|μ iterations (each is two Laplacian steps).
+    pub iterations: u32,
+    /// Pass-band frequency `k_PB` (Laplacian eigenvalue, 0 – 2): lower smooths more.
+    pub pass_band: f64,
+    /// The shrinking step λ (0 – 1); μ follows from `1/λ + 1/μ = k_PB`.
+    pub lambda: f64,
+    pub boundary: Boundary,
+}
+
+impl Default for SmoothParams {
+    fn default() -> Self {
+        SmoothParams {
+            iterations: 20,
+            pass_band: 0.1,
+            lambda: 0.5,
+            boundary: Boundary::Fixed,
+        }
+    }
+}
+
+impl SmoothParams {
+    /// `μ = 1/(k_PB − 1/λ)`.
+    pub fn mu(&self) -> f64 {
+        1.0 / (self.pass_band - 1.0 / self.lambda)
+    }
+}
+
+impl ParamRules for SmoothParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        if self.iterations > 10_000 {
+            return Err(ParamError::new(
+                "iterations",
+                format!("must be at most 10000, got {}", self.iterations),
+            ));
+        }
+        if !(self.lambda > 0.0 && self.lambda < 1.0) {
+            return Err(ParamError::new(
+                "lambda",
+                format!("must lie in (0, 1), got {}", self.lambda),
+            ));
+        }
+        // 0 < k_PB ≤ 1 < 1/λ gives μ < −λ < 0 (Taubin's condition) and keeps the filter a
+        // low-pass one (the stop band starts at k_PB).
+        if !(self.pass_band > 0.0 && self.pass_band <= 1.0) {
+            return Err(ParamError::new(
+                "pass_band",
+                format!("must lie in (0, 1], got {}", self.pass_band),
+            ));
+        }
+        Ok(())
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "iterations",
+                doc: "0 – 10000 λ|μ iterations",
+            },
+            ParamDoc {
+                name: "pass_band",
+                doc: "(0, 1], pass-band frequency k_PB (lower smooths more)",
+            },
+            ParamDoc {
+                name: "lambda",
+                doc: "(0, 1), step λ; μ = 1/(k_PB − 1/λ)",
+            },
+            ParamDoc {
+                name: "boundary",
+                doc: "Fixed | Smooth (along the boundary curve)",
+            },
+        ]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new("iterations", "Iterations", integer(0.0, 10_000.0))
+                .doc("each is a shrinking λ step and an inflating μ step"),
+            ParamMeta::new("pass_band", "Pass band", log_number(1e-3, 1.0, ""))
+                .doc("Laplacian frequency below which shape is kept (lower = smoother)"),
+            ParamMeta::new("lambda", "λ", number(0.01, 0.99, 0.01, "")).doc("step size; μ follows"),
+            ParamMeta::new("boundary", "Boundary", choice(&["Fixed", "Smooth"]))
+                .doc("keep boundary vertices, or smooth them along the boundary"),
+        ]
+    }
+}
+
+/// Neighbour lists (CSR) and which vertices move.
+struct Neighbours {
+    start: Vec<u32>,
+    list: Vec<u32>,
+    /// Vertices that never move.
+    fixed: Vec<bool>,
+}
+
+fn neighbours(mesh: &Mesh, boundary: Boundary) -> Neighbours {
+    let nv = mesh.positions.len();
+    let mut edges: Vec<u64> = Vec::with_capacity(mesh.indices.len());
+    for t in mesh.triangles() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a != b {
+                edges.push(((a.min(b) as u64) << 32) | a.max(b) as u64);
+            }
+        }
+    }
+    edges.sort_unstable();
+    // (a, b, uses)
+    let mut und: Vec<(u32, u32, u32)> = Vec::new();
+    for &e in &edges {
+        let (a, b) = ((e >> 32) as u32, e as u32);
+        match und.last_mut() {
+            Some(last) if last.0 == a && last.1 == b => last.2 += 1,
+            _ => und.push((a, b, 1)),
+        }
+    }
+    let mut on_boundary = vec![0u32; nv];
+    let mut fixed = vec![false; nv];
+    for &(a, b, n) in &und {
+        match n {
+            1 => {
+                on_boundary[a as usize] += 1;
+                on_boundary[b as usize] += 1;
+            }
+            2 => {}
+            _ => {
+                fixed[a as usize] = true;
+                fixed[b as usize] = true;
+            }
+        }
+    }
+    for v in 0..nv {
+        if on_boundary[v] > 0 && (boundary == Boundary::Fixed || on_boundary[v] != 2) {
+            fixed[v] = true;
+        }
+    }
+    // A boundary vertex that moves sees only its boundary neighbours.
+    let uses = |a: u32, n: u32| on_boundary[a as usize] == 0 || n == 1;
+    let mut count = vec![0u32; nv + 1];
+    for &(a, b, n) in &und {
+        if uses(a, n) {
+            count[a as usize + 1] += 1;
+        }
+        if uses(b, n) {
+            count[b as usize + 1] += 1;
+        }
+    }
+    for i in 0..nv {
+        count[i + 1] += count[i];
+    }
+    let mut fill = count.clone();
+    let mut list = vec![0u32; count[nv] as usize];
+    for &(a, b, n) in &und {
+        if uses(a, n) {
+            list[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+        }
+        if uses(b, n) {
+            list[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
+        }
+    }
+    Neighbours {
+        start: count,
+        list,
+        fixed,
+    }
+}
+
+fn step(nb: &Neighbours, src: &[[f64; 3]], dst: &mut [[f64; 3]], f: f64) {
+    dst.par_iter_mut().enumerate().for_each(|(v, out)| {
+        let p = src[v];
+        let s = nb.start[v] as usize..nb.start[v + 1] as usize;
+        if nb.fixed[v] || s.is_empty() {
+            *out = p;
+            return;
+        }
+        let n = s.len() as f64;
+        let mut m = [0f64; 3];
+        for &u in &nb.list[s] {
+            let q = src[u as usize];
+            for a in 0..3 {
+                m[a] += q[a];
+            }
+        }
+        *out = [0, 1, 2].map(|a| p[a] + f * (m[a] / n - p[a]));
+    });
+}
+
+/// Smooths `mesh` (indices must be in range); connectivity is unchanged. Positions are
+/// filtered in f64; the result is deterministic for any thread count.
+pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
+    let nb = neighbours(mesh, p.boundary);
+    let mut a: Vec<[f64; 3]> = mesh
+        .positions
+        .iter()
+        .map(|v| v.map(|x| x as f64))
+        .collect();
+    let mut b = a.clone();
+    let mu = p.mu();
+    for _ in 0..p.iterations {
+        step(&nb, &a, &mut b, p.lambda);
+        step(&nb, &b, &mut a, mu);
+    }
+    let mut out = Mesh {
+        positions: a.iter().map(|v| v.map(|x| x as f32)).collect(),
+        normals: Vec::new(),
+        indices: mesh.indices.clone(),
+        scalars: mesh.scalars.clone(),
+    };
+    out.compute_face_normals();
+    out
+}
+
+/// The `surface.smooth` module.
+pub struct Smooth;
+
+impl NodeModule for Smooth {
+    type Params = SmoothParams;
+    fn info() -> ModuleInfo {
+        ModuleInfo {
+            type_id: "surface.smooth",
+            name: "Smooth surface",
+            type_version: 1,
+            doc: "Taubin λ|μ smoothing: removes extraction noise without shrinking (volume kept); normals recomputed.",
+            inputs: vec![PortSpec::input("mesh", PortType::Mesh, "the mesh")],
+            outputs: vec![PortSpec::output(
+                "mesh",
+                PortType::Mesh,
+                "the smoothed mesh (same triangles)",
+            )],
+            sink: false,
+        }
+    }
+    fn run(p: &SmoothParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        p.validate().map_err(|e| e.to_string())?;
+        let mesh = inputs.mesh("mesh")?;
+        mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
+        if ctx.cancelled() {
+            return Err(NodeError::Cancelled);
+        }
+        let out = taubin(mesh, p);
+        let v0 = super::topology::signed_volume(mesh);
+        let v1 = super::topology::signed_volume(&out);
+        let mut o = Outputs::new()
+            .with_info("mu", p.mu())
+            .with_info("triangles", out.triangle_count());
+        if v0 != 0.0 {
+            o = o.with_info("volume_change", (v1 - v0) / v0);
+        }
+        Ok(o.with("mesh", Value::Mesh(Arc::new(out))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::modules::surface::accuracy::{self, Surface};
+    use crate::modules::surface::mc::{extract, IsoOptions, Method, Normals};
+    use crate::modules::surface::topology;
+    use voxflow::data::ScalarField;
+
+    const C: [f64; 3] = [0.0123, -0.0311, 0.0217];
+
+    /// Marching cubes of a *binary* ball (u8 0 / 255, iso 127.5) on n³ over [−1, 1]³: the
+    /// staircase of a segmentation mask, where vertices sit at edge midpoints and err from
+    /// the true sphere by up to ≈ half a voxel.
+    fn binary_ball(n: usize, r: f64) -> (Mesh, f64) {
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<u8>([n; 3], [h; 3], [-1.0; 3], |p| {
+            if accuracy::sphere_sdf(p, C, r) < 0.0 {
+                255.0
+            } else {
+                0.0
+            }
+        })
+        .unwrap();
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        (extract(&f, 127.5, &o, None, &|| false).unwrap().mesh, h)
+    }
+
+    #[test]
+    fn taubin_keeps_volume_and_removes_staircase_noise() {
+        let r = 0.7;
+        let (m, h) = binary_ball(64, r);
+        let s = Surface::Sphere { center: C, radius: r };
+        let before = accuracy::measure(&m, &s, h, 1);
+        let p = SmoothParams::default();
+        let out = taubin(&m, &p);
+        let after = accuracy::measure(&out, &s, h, 1);
+        let (v0, v1) = (topology::signed_volume(&m), topology::signed_volume(&out));
+        let dv = (v1 - v0) / v0;
+        eprintln!("binary ball 64³: before {before:?}\n after {after:?}\n volume change {dv:e}");
+        assert!(dv.abs() < 0.005, "volume changed by {dv}");
+        // The staircase is smoothed: the mean distance to the true sphere drops by more than
+        // half (measured 0.165 → 0.070 voxel) and the excess area of the steps (8 %) goes
+        // (measured 0.5 %). The max does not drop: it sits on the flat facets around the six
+        // axis poles of the mask, a low-frequency part of its shape that a low-pass filter
+        // keeps by design.
+        assert!(after.mean_dist < 0.5 * before.mean_dist, "{before:?} → {after:?}");
+        assert!(after.mean_centroid_dist < 0.7 * before.mean_centroid_dist);
+        let (e0, e1) = (before.area_rel_error.unwrap(), after.area_rel_error.unwrap());
+        assert!(e0 > 0.05 && e1.abs() < 0.02, "area error {e0} → {e1}");
+        // Same triangles; normals recomputed (unit, pointing outward).
+        assert_eq!(out.indices, m.indices);
+        let outward = out
+            .positions
+            .iter()
+            .zip(&out.normals)
+            .filter(|(p, n)| {
+                let d = [0, 1, 2].map(|a| p[a] as f64 - C[a]);
+                d[0] * n[0] as f64 + d[1] * n[1] as f64 + d[2] * n[2] as f64 > 0.0
+            })
+            .count();
+        assert_eq!(outward, out.positions.len());
+        // Plain Laplacian smoothing (μ = 0) with as many shrinking steps loses far more.
+        let mut lap = m.clone();
+        let nb = neighbours(&m, Boundary::Fixed);
+        let mut a: Vec<[f64; 3]> = m.positions.iter().map(|v| v.map(|x| x as f64)).collect();
+        let mut b = a.clone();
+        for _ in 0..p.iterations {
+            step(&nb, &a, &mut b, p.lambda);
+            std::mem::swap(&mut a, &mut b);
+        }
+        lap.positions = a.iter().map(|v| v.map(|x| x as f32)).collect();
+        let dl = (topology::signed_volume(&lap) - v0) / v0;
+        assert!(dl < -3.0 * dv.abs(), "Laplacian {dl} vs Taubin {dv}");
+    }
+
+    #[test]
+    fn smooth_sdf_sphere_stays_within_its_accuracy() {
+        // On an already accurate mesh smoothing keeps volume within 0.5 % and the surface
+        // within a tenth of a voxel.
+        let n = 48;
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            accuracy::sphere_sdf(p, C, 0.7)
+        })
+        .unwrap();
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        let m = extract(&f, 0.0, &o, None, &|| false).unwrap().mesh;
+        let out = taubin(&m, &SmoothParams::default());
+        let dv = topology::signed_volume(&out) / topology::signed_volume(&m) - 1.0;
+        let a = accuracy::measure(&out, &Surface::Sphere { center: C, radius: 0.7 }, h, 1);
+        eprintln!("sdf sphere 48³: dv {dv:e} {a:?}");
+        assert!(dv.abs() < 0.005 && a.max_dist < 0.1, "{dv} {a:?}");
+    }
+
+    #[test]
+    fn boundary_fixed_or_smoothed() {
+        // An open hemisphere-like cap: the lower half of the binary ball cut away.
+        let (m, _) = binary_ball(40, 0.7);
+        let keep: Vec<bool> = m
+            .triangles()
+            .map(|t| t.iter().all(|&i| m.positions[i as usize][2] as f64 > C[2]))
+            .collect();
+        let cap = crate::modules::surface::connectivity::compact(&m, |i| keep[i]);
+        let topo = topology::check(&cap);
+        assert!(topo.boundary_edges > 0);
+        let nb = neighbours(&cap, Boundary::Fixed);
+        let rim: Vec<usize> = (0..cap.positions.len()).filter(|&v| nb.fixed[v]).collect();
+        assert!(!rim.is_empty());
+        let fixed = taubin(&cap, &SmoothParams::default());
+        for &v in &rim {
+            assert_eq!(fixed.positions[v], cap.positions[v]);
+        }
+        let free = taubin(
+            &cap,
+            &SmoothParams {
+                boundary: Boundary::Smooth,
+                ..Default::default()
+            },
+        );
+        let moved = rim
+            .iter()
+            .filter(|&&v| free.positions[v] != cap.positions[v])
+            .count();
+        assert!(moved > rim.len() / 2, "{moved} of {} rim vertices moved", rim.len());
+        // Smoothed along the rim, the rim stays (nearly) in its plane-ish band: it does not
+        // collapse toward the cap's centre.
+        let radius = |p: [f32; 3]| ((p[0] as f64 - C[0]).powi(2) + (p[1] as f64 - C[1]).powi(2)).sqrt();
+        let mean = |m: &Mesh| rim.iter().map(|&v| radius(m.positions[v])).sum::<f64>() / rim.len() as f64;
+        assert!((mean(&free) - mean(&cap)).abs() < 0.02 * mean(&cap));
+    }
+
+    #[test]
+    fn bad_params_are_rejected_clearly() {
+        let bad = |p: SmoothParams| p.validate().unwrap_err().to_string();
+        assert!(bad(SmoothParams { lambda: 1.5, ..Default::default() }).contains("lambda"));
+        assert!(bad(SmoothParams { pass_band: 0.0, ..Default::default() }).contains("pass_band"));
+        assert!(bad(SmoothParams { iterations: 20_000, ..Default::default() }).contains("iterations"));
+        let p = SmoothParams::default();
+        assert!(p.validate().is_ok() && p.mu() < -p.lambda);
+    }
+}

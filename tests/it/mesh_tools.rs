@@ -1,0 +1,157 @@
+//! The mesh tools after extraction (issue 9 §3) in a network run headless: two Gaussian blobs →
+//! isosurface → connectivity (largest) → smooth → simplify → PLY export, with measures before
+//! and after; checks the nodes' info in report.json, the measure CSV, and the exported mesh
+//! re-read independently of the writer (closed manifold, one component, χ = 2).
+
+use voxflow::graph::Evaluator;
+use voxflow::modules::surface::topology;
+
+use crate::common::*;
+
+const PROJECT: &str = r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "blobs", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (shape: Gaussians([
+                 (centre: (-0.4, 0.0, 0.0), sigma: 0.2, amplitude: 1.0),
+                 (centre: (0.5, 0.1, 0.0), sigma: 0.12, amplitude: 1.0),
+             ]), dims: (64, 64, 64), bounds: ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)))),
+        Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, pos: (0, 0),
+             params: (isovalue: 0.5)),
+        Node(id: 3, name: "largest", type_id: "surface.connectivity", type_version: 1, pos: (0, 0),
+             params: (keep: Largest)),
+        Node(id: 4, name: "smooth", type_id: "surface.smooth", type_version: 1, pos: (0, 0),
+             params: ()),
+        Node(id: 5, name: "simplify", type_id: "surface.simplify", type_version: 1, pos: (0, 0),
+             params: (target: Ratio(0.25))),
+        Node(id: 6, name: "ply", type_id: "io.export_mesh", type_version: 1, pos: (0, 0),
+             params: (path: "blob.ply")),
+        Node(id: 7, name: "measure_raw", type_id: "surface.measure", type_version: 1, pos: (0, 0),
+             params: (path: "raw.csv")),
+        Node(id: 8, name: "measure", type_id: "surface.measure", type_version: 1, pos: (0, 0),
+             params: (path: "final.csv")),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "field")),
+        Link(from: (2, "mesh"), to: (3, "mesh")),
+        Link(from: (3, "mesh"), to: (4, "mesh")),
+        Link(from: (4, "mesh"), to: (5, "mesh")),
+        Link(from: (5, "mesh"), to: (6, "mesh")),
+        Link(from: (2, "mesh"), to: (7, "mesh")),
+        Link(from: (5, "mesh"), to: (8, "mesh")),
+    ],
+)"#;
+
+/// Positions and triangles of a binary little-endian PLY with float properties.
+fn read_ply(bytes: &[u8]) -> voxflow::data::Mesh {
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .expect("header")
+        + 11;
+    let header = std::str::from_utf8(&bytes[..end]).unwrap();
+    let count = |key: &str| -> usize {
+        let l = header.lines().find(|l| l.starts_with(key)).unwrap();
+        l.rsplit(' ').next().unwrap().parse().unwrap()
+    };
+    let (nv, nf) = (count("element vertex"), count("element face"));
+    let floats = header.matches("property float").count();
+    let f = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+    let mut m = voxflow::data::Mesh::default();
+    for i in 0..nv {
+        let o = end + i * floats * 4;
+        m.positions.push([f(o), f(o + 4), f(o + 8)]);
+    }
+    let faces = end + nv * floats * 4;
+    for t in 0..nf {
+        let o = faces + t * 13;
+        assert_eq!(bytes[o], 3);
+        for k in 0..3 {
+            let s = o + 1 + 4 * k;
+            m.indices
+                .push(i32::from_le_bytes(bytes[s..s + 4].try_into().unwrap()) as u32);
+        }
+    }
+    assert_eq!(faces + nf * 13, bytes.len());
+    m
+}
+
+#[test]
+fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
+    let path = repo().join("mesh_tools.ron");
+    let mut net = voxflow::project::load_str(PROJECT, "mesh_tools.ron", registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let out = temp_dir("mesh-tools");
+    let mut eval = Evaluator::default();
+    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let info = |name: &str, key: &str| -> serde_json::Value {
+        let node = report["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["name"] == name)
+            .unwrap_or_else(|| panic!("no node {name}"));
+        node["info"][key].clone()
+    };
+    let num = |name: &str, key: &str| {
+        info(name, key)
+            .as_f64()
+            .unwrap_or_else(|| panic!("{name}.{key} missing: {report}"))
+    };
+    // Two blobs before connectivity, one after.
+    assert_eq!(num("measure_raw", "components"), 2.0);
+    assert_eq!(num("largest", "components"), 2.0);
+    assert_eq!(num("largest", "kept"), 1.0);
+    // Smoothing keeps the volume; simplification reaches its target and stays close.
+    assert!(num("smooth", "volume_change").abs() < 0.005);
+    let (tin, tout) = (num("simplify", "input_triangles"), num("simplify", "triangles"));
+    assert!(tout <= 0.25 * tin + 1.0 && tout >= 0.24 * tin, "{tin} → {tout}");
+    let h = 2.0 / 63.0;
+    let haus = num("simplify", "hausdorff");
+    assert!(haus > 0.0 && haus < 0.5 * h, "Hausdorff {haus}");
+    assert!(num("simplify", "mean_distance") < haus);
+    // The final measure: one closed component, sphere-like.
+    assert_eq!(num("measure", "components"), 1.0);
+    assert_eq!(num("measure", "closed_components"), 1.0);
+    assert_eq!(num("measure", "boundary_edges"), 0.0);
+    assert_eq!(num("measure", "non_manifold_edges"), 0.0);
+    assert_eq!(num("measure", "euler"), 2.0);
+    // The big blob's level set is nearly a sphere of radius σ·√(2 ln 2) ≈ 0.2355 (the small
+    // blob's tail adds < 1e-3 to the field there); volume within 3 %.
+    let r = 0.2 * (2.0 * std::f64::consts::LN_2).sqrt();
+    let v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let vol = num("measure", "volume");
+    assert!((vol - v).abs() < 0.03 * v, "volume {vol} vs {v}");
+    // The CSV's total row agrees with the info.
+    let csv = std::fs::read_to_string(out.join("final.csv")).unwrap();
+    let total = csv.lines().last().unwrap();
+    assert!(total.starts_with("total,"), "{csv}");
+    let tris: f64 = total.split(',').nth(1).unwrap().parse().unwrap();
+    assert_eq!(tris, tout);
+    assert_eq!(std::fs::read_to_string(out.join("raw.csv")).unwrap().lines().count(), 4);
+    // The exported mesh, re-read: closed, manifold, oriented outward, χ = 2.
+    let m = read_ply(&std::fs::read(out.join("blob.ply")).unwrap());
+    let t = topology::check(&m);
+    assert!(t.is_closed_manifold(), "{t:?}");
+    assert_eq!((t.components, t.euler, t.triangles), (1, 2, tout as usize));
+    assert!(topology::signed_volume(&m) > 0.0);
+}
+
+#[test]
+fn mesh_tool_params_fail_with_the_field_named() {
+    let bad = PROJECT.replace("target: Ratio(0.25)", "target: Ratio(1.5)");
+    let e = voxflow::project::load_str(&bad, "bad.ron", registry())
+        .err()
+        .expect("a ratio above 1 must not load")
+        .to_string();
+    assert!(e.contains("target") && e.contains("Ratio"), "{e}");
+    let bad = PROJECT.replace("keep: Largest", "keep: LargestN(0)");
+    let e = voxflow::project::load_str(&bad, "bad.ron", registry())
+        .err()
+        .expect("LargestN(0) must not load")
+        .to_string();
+    assert!(e.contains("keep") && e.contains("at least 1"), "{e}");
+}
