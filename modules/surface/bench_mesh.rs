@@ -154,6 +154,9 @@ fn row(
     let a = accuracy::measure(mesh, surface, h, 1);
     let d = input.map(|i| distance::mesh_distance(i, mesh));
     let topo = topology::check(mesh);
+    if !topo.is_closed_manifold() {
+        eprintln!("{method} {field} {n} ratio {ratio}: not a closed manifold: {topo:?}");
+    }
     MeshBenchRow {
         method: method.into(),
         field: field.into(),

@@ -95,8 +95,8 @@ pub struct TriangleGrid<'a> {
 const MAX_CELLS: f64 = 16.0e6;
 
 impl<'a> TriangleGrid<'a> {
-    /// Builds the grid; cells are about twice the mean triangle edge, so a cell the surface
-    /// crosses holds a handful of triangles.
+    /// Builds the grid; cells are about the mean triangle edge, so a cell the surface crosses
+    /// holds a few triangles.
     pub fn new(mesh: &'a Mesh) -> Self {
         let nt = mesh.triangle_count();
         let (lo, hi) = mesh
@@ -109,7 +109,7 @@ impl<'a> TriangleGrid<'a> {
             edge_sum += p64(mesh.positions[t[0] as usize]).distance(p64(mesh.positions[t[1] as usize]));
         }
         let mean_edge = if nt > 0 { edge_sum / nt as f64 } else { 1.0 };
-        let mut cell = (2.0 * mean_edge).max(extent.max_element() * 1e-4);
+        let mut cell = (1.5 * mean_edge).max(extent.max_element() * 1e-4);
         let cells = |c: f64| (extent / c).ceil().max(DVec3::ONE);
         while cells(cell).element_product() > MAX_CELLS {
             cell *= 1.25;
@@ -179,6 +179,18 @@ impl<'a> TriangleGrid<'a> {
             return f64::INFINITY;
         }
         let c = self.cell_of(p);
+        let q = (p - self.origin) / self.cell;
+        let face = (0..3)
+            .map(|a| {
+                let f = q[a] - c[a] as f64;
+                if (0.0..=1.0).contains(&f) {
+                    f.min(1.0 - f)
+                } else {
+                    0.0
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+            * self.cell;
         let pos = |i: u32| p64(self.mesh.positions[i as usize]);
         let mut best2 = f64::INFINITY;
         let max_r = self.dims.iter().copied().max().unwrap_or(1);
@@ -204,9 +216,10 @@ impl<'a> TriangleGrid<'a> {
                     }
                 }
             }
-            // Every cell of shell r + 1 lies at least r cells away from p (also when p is
-            // outside the grid: each clamped axis only adds to the distance).
-            let reach = r as f64 * self.cell;
+            // Every cell of shell r + 1 lies outside the searched block, whose faces are at
+            // least r cells plus p's distance to its own cell's nearest face away (when p is
+            // outside the grid, a clamped axis only adds to the distance: count it as 0).
+            let reach = r as f64 * self.cell + face;
             if best2 <= reach * reach {
                 break;
             }

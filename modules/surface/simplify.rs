@@ -153,6 +153,7 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     } else {
         meshopt::simplify(&mesh.indices, &adapter, 3 * target, error, options, Some(&mut err))
     };
+    let indices = repair(&mesh.positions, indices);
     let mut out = connectivity::reindex(mesh, &indices);
     if out.normals.is_empty() {
         out.compute_face_normals();
@@ -162,6 +163,94 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
         target_triangles: target,
         quadric_error: err as f64,
     })
+}
+
+/// Cleans up what edge collapses leave on exactly flat parts of a mesh (the stair steps of a
+/// binary mask), where meshoptimizer's flip test cannot see a fold: (1) "fins", a triangle and
+/// its reverse on the same three vertices, glued to the surface along one edge (that edge then
+/// has four triangles): every set of triangles on the same three vertices loses an even number
+/// of them (pairs of opposite triangles cancel; an odd one is kept); (2) triangles of exactly
+/// zero area (one vertex on the opposite edge): the edge opposite the middle vertex is flipped
+/// with the neighbour across it, which splits that neighbour at the middle vertex and changes
+/// no geometry. A flip that would duplicate an existing edge is skipped.
+pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> Vec<u32> {
+    use std::collections::HashMap;
+    // PASS 1: cancel coincident triangles in pairs.
+    let mut by_set: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
+    for (i, t) in indices.chunks_exact(3).enumerate() {
+        let mut k = [t[0], t[1], t[2]];
+        k.sort_unstable();
+        by_set.entry(k).or_default().push(i);
+    }
+    let mut drop = vec![false; indices.len() / 3];
+    for v in by_set.values().filter(|v| v.len() > 1) {
+        let n = v.len() - v.len() % 2;
+        for &i in &v[v.len() - n..] {
+            drop[i] = true;
+        }
+    }
+    if drop.iter().any(|&d| d) {
+        indices = indices
+            .chunks_exact(3)
+            .zip(&drop)
+            .filter(|(_, &d)| !d)
+            .flat_map(|(t, _)| t.iter().copied())
+            .collect();
+    }
+    // PASS 2: flip the long edge of zero-area triangles.
+    let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
+    let zero = |t: &[u32]| (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
+    for _round in 0..4 {
+        let bad: Vec<usize> = (0..indices.len() / 3)
+            .filter(|&i| zero(&indices[3 * i..3 * i + 3]))
+            .collect();
+        if bad.is_empty() {
+            break;
+        }
+        // Directed edge → triangle.
+        let mut edge: HashMap<(u32, u32), usize> = HashMap::new();
+        for (i, t) in indices.chunks_exact(3).enumerate() {
+            for k in 0..3 {
+                edge.insert((t[k], t[(k + 1) % 3]), i);
+            }
+        }
+        let mut undirected: std::collections::HashSet<(u32, u32)> =
+            edge.keys().map(|&(a, b)| (a.min(b), a.max(b))).collect();
+        let mut touched = vec![false; indices.len() / 3];
+        for i in bad {
+            if touched[i] {
+                continue;
+            }
+            let t = [indices[3 * i], indices[3 * i + 1], indices[3 * i + 2]];
+            // The longest edge (a → b, in the triangle's order) is opposite the middle vertex c.
+            let k = (0..3)
+                .max_by(|&x, &y| {
+                    let l = |k: usize| p(t[k]).distance_squared(p(t[(k + 1) % 3]));
+                    l(x).total_cmp(&l(y))
+                })
+                .unwrap_or(0);
+            let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            let Some(&j) = edge.get(&(b, a)) else { continue };
+            if touched[j] || j == i {
+                continue;
+            }
+            let u = [indices[3 * j], indices[3 * j + 1], indices[3 * j + 2]];
+            let m = (0..3).find(|&m| u[m] == b && u[(m + 1) % 3] == a);
+            let Some(m) = m else { continue };
+            let d = u[(m + 2) % 3];
+            if d == c || undirected.contains(&(c.min(d), c.max(d))) {
+                continue;
+            }
+            // (a, b, c) + (b, a, d) → (c, a, d) + (c, d, b).
+            indices[3 * i..3 * i + 3].copy_from_slice(&[c, a, d]);
+            indices[3 * j..3 * j + 3].copy_from_slice(&[c, d, b]);
+            undirected.remove(&(a.min(b), a.max(b)));
+            undirected.insert((c.min(d), c.max(d)));
+            touched[i] = true;
+            touched[j] = true;
+        }
+    }
+    indices
 }
 
 /// The `surface.simplify` module.
@@ -298,6 +387,61 @@ mod tests {
                 assert_eq!(topo.unreferenced, 0);
             }
         }
+    }
+
+    /// Marching cubes of a binary ball (u8 0/255, iso 127.5): large exactly flat stair steps,
+    /// where raw edge collapses leave fins (a triangle and its reverse) and zero-area triangles.
+    #[test]
+    fn binary_mask_stays_a_clean_closed_manifold() {
+        let n = 96;
+        let h = 2.0 / (n - 1) as f64;
+        let f = ScalarField::from_fn::<u8>([n; 3], [h; 3], [-1.0; 3], |p| {
+            if accuracy::sphere_sdf(p, C, 0.7) < 0.0 { 255.0 } else { 0.0 }
+        })
+        .unwrap();
+        let o = IsoOptions { method: Method::MarchingCubes, normals: Normals::Gradient, threads: Some(1) };
+        let m = extract(&f, 127.5, &o, None, &|| false).unwrap().mesh;
+        for ratio in [0.5, 0.25, 0.1, 0.05] {
+            let p = SimplifyParams { target: Target::Ratio(ratio), ..Default::default() };
+            let r = simplify(&m, &p).unwrap();
+            let topo = crate::modules::surface::topology::check(&r.mesh);
+            eprintln!("mask ratio {ratio}: {topo:?}");
+            assert!(topo.is_closed_manifold(), "ratio {ratio}: {topo:?}");
+            assert_eq!(topo.euler, 2);
+            assert!(r.mesh.triangle_count() <= r.target_triangles);
+        }
+    }
+
+    #[test]
+    fn repair_cancels_fins_and_flips_zero_area_triangles() {
+        // The square (0,0)–(2,2) as three triangles above its bottom edge, which is split at
+        // vertex 4 = (1, 0) by a zero-area sliver (0, 1, 4); below it the triangle (1, 0, 5).
+        // A fin (0, 4, 6) + (0, 6, 4) hangs on edge 0–4.
+        let pos = [
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.0, 2.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, -1.0, 0.0],
+            [0.5, 1.0, 1.0],
+        ];
+        let idx = vec![0, 1, 4, 1, 0, 5, 0, 4, 3, 4, 1, 2, 4, 2, 3, 0, 4, 6, 0, 6, 4];
+        let before = Mesh { positions: pos.to_vec(), indices: idx.clone(), ..Default::default() };
+        let t0 = crate::modules::surface::topology::check(&before);
+        assert_eq!((t0.zero_area, t0.non_manifold_edges), (1, 1), "{t0:?}");
+        let out = repair(&pos, idx);
+        assert_eq!(out.len(), 5 * 3, "the fin pair is gone, the flip keeps the count");
+        let m = Mesh { positions: pos.to_vec(), indices: out, ..Default::default() };
+        let t = crate::modules::surface::topology::check(&m);
+        assert_eq!(
+            (t.zero_area, t.duplicates, t.non_manifold_edges, t.misoriented_edges),
+            (0, 0, 0, 0),
+            "{t:?}"
+        );
+        // The flip splits the lower triangle at vertex 4: the area (4 + 1) is unchanged.
+        let area: f64 = m.triangles().map(|t| connectivity::triangle_area(&m, t)).sum();
+        assert!((area - 5.0).abs() < 1e-12, "{area}");
     }
 
     #[test]
