@@ -207,10 +207,22 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<MeshBenchRow>, Strin
                 println!("{}", r.csv());
                 rows.push(r);
             };
-            emit(row("mc", field, n, 1.0, 0, ms, &m, None, v0, &surface, h, repeats));
+            emit(row(
+                "mc", field, n, 1.0, 0, ms, &m, None, v0, &surface, h, repeats,
+            ));
             let (ms, sm) = timed(repeats, || Ok(taubin(&m, &smooth)))?;
             emit(row(
-                "smooth", field, n, 1.0, smooth.iterations, ms, &sm, Some(&m), v0, &surface, h,
+                "smooth",
+                field,
+                n,
+                1.0,
+                smooth.iterations,
+                ms,
+                &sm,
+                Some(&m),
+                v0,
+                &surface,
+                h,
                 repeats,
             ));
             for ratio in RATIOS {
@@ -220,7 +232,17 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<MeshBenchRow>, Strin
                 };
                 let (ms, s) = timed(repeats, || simplify(&m, &p))?;
                 emit(row(
-                    "simplify", field, n, ratio, 0, ms, &s.mesh, Some(&m), v0, &surface, h,
+                    "simplify",
+                    field,
+                    n,
+                    ratio,
+                    0,
+                    ms,
+                    &s.mesh,
+                    Some(&m),
+                    v0,
+                    &surface,
+                    h,
                     repeats,
                 ));
             }

@@ -280,7 +280,11 @@ impl NodeModule for Connectivity {
             sink: false,
         }
     }
-    fn run(p: &ConnectivityParams, inputs: &Inputs, _ctx: &RunContext) -> Result<Outputs, NodeError> {
+    fn run(
+        p: &ConnectivityParams,
+        inputs: &Inputs,
+        _ctx: &RunContext,
+    ) -> Result<Outputs, NodeError> {
         p.validate().map_err(|e| e.to_string())?;
         let mesh = inputs.mesh("mesh")?;
         mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
@@ -305,7 +309,8 @@ pub(crate) mod tests {
     pub fn uv_sphere(c: [f64; 3], r: f64, rings: u32, segs: u32) -> Mesh {
         use std::f64::consts::PI;
         let mut m = Mesh::default();
-        m.positions.push([c[0] as f32, c[1] as f32, (c[2] + r) as f32]);
+        m.positions
+            .push([c[0] as f32, c[1] as f32, (c[2] + r) as f32]);
         for i in 1..rings {
             let th = PI * i as f64 / rings as f64;
             for j in 0..segs {
@@ -317,17 +322,24 @@ pub(crate) mod tests {
                 ]);
             }
         }
-        m.positions.push([c[0] as f32, c[1] as f32, (c[2] - r) as f32]);
+        m.positions
+            .push([c[0] as f32, c[1] as f32, (c[2] - r) as f32]);
         let south = m.positions.len() as u32 - 1;
         let ring = |i: u32, j: u32| 1 + (i - 1) * segs + j % segs;
         for j in 0..segs {
-            m.indices.extend_from_slice(&[0, ring(1, j), ring(1, j + 1)]);
+            m.indices
+                .extend_from_slice(&[0, ring(1, j), ring(1, j + 1)]);
             m.indices
                 .extend_from_slice(&[south, ring(rings - 1, j + 1), ring(rings - 1, j)]);
         }
         for i in 1..rings - 1 {
             for j in 0..segs {
-                let (a, b, cc, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1));
+                let (a, b, cc, d) = (
+                    ring(i, j),
+                    ring(i, j + 1),
+                    ring(i + 1, j),
+                    ring(i + 1, j + 1),
+                );
                 m.indices.extend_from_slice(&[a, cc, d, a, d, b]);
             }
         }
@@ -383,7 +395,16 @@ pub(crate) mod tests {
     fn vertex_sharing_joins_components() {
         // Two triangles touching in one vertex are one component; a separate one is another.
         let m = Mesh {
-            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [5.0, 5.0, 5.0], [6.0, 5.0, 5.0], [5.0, 6.0, 5.0]],
+            positions: vec![
+                [0.0; 3],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [-1.0, 0.0, 0.0],
+                [0.0, -1.0, 0.0],
+                [5.0, 5.0, 5.0],
+                [6.0, 5.0, 5.0],
+                [5.0, 6.0, 5.0],
+            ],
             indices: vec![5, 6, 7, 0, 1, 2, 0, 3, 4],
             ..Default::default()
         };

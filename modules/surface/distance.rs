@@ -106,7 +106,8 @@ impl<'a> TriangleGrid<'a> {
         let extent = (hi - lo).max(DVec3::splat(1e-9));
         let mut edge_sum = 0.0;
         for t in mesh.triangles() {
-            edge_sum += p64(mesh.positions[t[0] as usize]).distance(p64(mesh.positions[t[1] as usize]));
+            edge_sum +=
+                p64(mesh.positions[t[0] as usize]).distance(p64(mesh.positions[t[1] as usize]));
         }
         let mean_edge = if nt > 0 { edge_sum / nt as f64 } else { 1.0 };
         let mut cell = (1.5 * mean_edge).max(extent.max_element() * 1e-4);
@@ -328,7 +329,8 @@ mod tests {
         for j in 0..n as u32 {
             for i in 0..n as u32 {
                 let v = j * w + i;
-                m.indices.extend_from_slice(&[v, v + 1, v + w + 1, v, v + w + 1, v + w]);
+                m.indices
+                    .extend_from_slice(&[v, v + 1, v + w + 1, v, v + w + 1, v + w]);
             }
         }
         m
@@ -357,7 +359,9 @@ mod tests {
         let g = TriangleGrid::new(&m);
         let mut s = 1u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..500 {

@@ -8,7 +8,8 @@
 //! volume of a component is the divergence-theorem sum `Σ a·(b × c)/6` about the mesh's
 //! bounding-box centre (any origin gives the same value on a closed surface; a near one keeps
 //! the f64 sum well conditioned), reported for closed components only (no boundary and no
-//! non-manifold edge: otherwise "enclosed" means nothing). Euler characteristic `V − E + F`
+//! non-manifold edge: otherwise "enclosed" means nothing), as a magnitude and signed (the
+//! sign tells the orientation). Euler characteristic `V − E + F`
 //! counts referenced vertices; triangles with a repeated index are counted apart as degenerate
 //! and take no part in E or F.
 
@@ -31,9 +32,12 @@ pub struct Measures {
     /// Undirected edges.
     pub edges: usize,
     pub area: f64,
-    /// Enclosed volume of the closed components (signed: positive when triangles are
-    /// counter-clockwise seen from outside); `None` for an open component.
+    /// Enclosed volume of the closed components (≥ 0); `None` for an open component.
     pub volume: Option<f64>,
+    /// The same, signed: positive when the triangles are counter-clockwise seen from outside
+    /// (normals outward), negative when they face inward (marching cubes orients toward
+    /// higher values, so a bright object in a dark volume comes out inward).
+    pub signed_volume: Option<f64>,
     pub boundary_edges: usize,
     pub non_manifold_edges: usize,
     /// Triangles with a repeated vertex index (not in E, F).
@@ -67,8 +71,7 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
     let centre = mesh
         .bounds()
         .map(|(l, h)| {
-            (DVec3::from_array(l.map(|v| v as f64)) + DVec3::from_array(h.map(|v| v as f64)))
-                * 0.5
+            (DVec3::from_array(l.map(|v| v as f64)) + DVec3::from_array(h.map(|v| v as f64))) * 0.5
         })
         .unwrap_or(DVec3::ZERO);
     let p = |i: u32| {
@@ -119,7 +122,8 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
     for (m, v) in per.iter_mut().zip(&vol) {
         m.euler = m.vertices as i64 - m.edges as i64 + m.triangles as i64;
         if m.boundary_edges == 0 && m.non_manifold_edges == 0 && m.triangles > 0 {
-            m.volume = Some(*v);
+            m.volume = Some(v.abs());
+            m.signed_volume = Some(*v);
             m.closed_components = 1;
         }
         total.triangles += m.triangles;
@@ -132,8 +136,9 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
         total.euler += m.euler;
         total.components += 1;
         total.closed_components += m.closed_components;
-        if let Some(v) = m.volume {
+        if let (Some(v), Some(s)) = (m.volume, m.signed_volume) {
             total.volume = Some(total.volume.unwrap_or(0.0) + v);
+            total.signed_volume = Some(total.signed_volume.unwrap_or(0.0) + s);
         }
     }
     per.sort_by(|a, b| {
@@ -148,16 +153,17 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
 }
 
 /// CSV header of [`to_csv`].
-pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,closed,boundary_edges,non_manifold_edges,degenerate,euler";
+pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,signed_volume,closed,boundary_edges,non_manifold_edges,degenerate,euler";
 
 fn csv_row(name: &str, m: &Measures) -> String {
     format!(
-        "{name},{},{},{},{:.6},{},{},{},{},{},{}",
+        "{name},{},{},{},{:.6},{},{},{},{},{},{},{}",
         m.triangles,
         m.vertices,
         m.edges,
         m.area,
         m.volume.map_or(String::new(), |v| format!("{v:.6}")),
+        m.signed_volume.map_or(String::new(), |v| format!("{v:.6}")),
         m.closed_components == m.components,
         m.boundary_edges,
         m.non_manifold_edges,
@@ -248,6 +254,7 @@ impl NodeModule for Measure {
         Ok(Outputs::new()
             .with_info("area", t.area)
             .with_info("volume", t.volume)
+            .with_info("signed_volume", t.signed_volume)
             .with_info("components", t.components)
             .with_info("closed_components", t.closed_components)
             .with_info("boundary_edges", t.boundary_edges)
@@ -305,7 +312,11 @@ mod tests {
         // Independent check of V, E and F.
         let topo = topology::check(&m);
         assert_eq!((topo.edges, topo.euler), (t.edges, t.euler));
-        assert!((topology::signed_volume(&m) - vol).abs() < 1e-9 * v);
+        assert!((topology::signed_volume(&m) - t.signed_volume.unwrap()).abs() < 1e-9 * v);
+        assert!(
+            t.signed_volume.unwrap() > 0.0,
+            "an SDF sphere (negative inside) faces out"
+        );
     }
 
     #[test]
@@ -314,7 +325,10 @@ mod tests {
         let (m, _) = mc(64, |p| super::super::accuracy::torus_sdf(p, c, 0.55, 0.25));
         let t = measure(&m).total;
         assert_eq!(t.euler, 0);
-        assert_eq!((t.components, t.closed_components, t.boundary_edges), (1, 1, 0));
+        assert_eq!(
+            (t.components, t.closed_components, t.boundary_edges),
+            (1, 1, 0)
+        );
         use std::f64::consts::PI;
         let v = 2.0 * PI * PI * 0.55 * 0.25 * 0.25;
         let vol = t.volume.unwrap();
@@ -339,7 +353,8 @@ mod tests {
         // A third triangle on an existing edge makes that edge non-manifold.
         let far = m.positions.len() as u32;
         m.positions.push([0.0, 0.0, 5.0]);
-        m.indices.extend_from_slice(&[a.indices[0], a.indices[1], far]);
+        m.indices
+            .extend_from_slice(&[a.indices[0], a.indices[1], far]);
         let y = measure(&m);
         assert_eq!(y.total.non_manifold_edges, 1);
         assert_eq!(y.total.closed_components, 0);
@@ -352,7 +367,11 @@ mod tests {
 
     #[test]
     fn bad_path_is_rejected() {
-        let e = MeasureParams { path: "m.txt".into() }.validate().unwrap_err();
+        let e = MeasureParams {
+            path: "m.txt".into(),
+        }
+        .validate()
+        .unwrap_err();
         assert!(e.to_string().contains(".csv"), "{e}");
         assert!(MeasureParams { path: " ".into() }.validate().is_err());
     }

@@ -83,7 +83,11 @@ impl NodeModule for SurfaceView {
             sink: false,
         }
     }
-    fn run(p: &SurfaceViewParams, inputs: &Inputs, _ctx: &RunContext) -> Result<Outputs, NodeError> {
+    fn run(
+        p: &SurfaceViewParams,
+        inputs: &Inputs,
+        _ctx: &RunContext,
+    ) -> Result<Outputs, NodeError> {
         p.validate().map_err(|e| e.to_string())?;
         let mesh = inputs.mesh("mesh")?;
         mesh.validate().map_err(|e| format!("input mesh: {e}"))?;

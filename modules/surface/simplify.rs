@@ -66,10 +66,7 @@ impl ParamRules for SimplifyParams {
                 "target",
                 format!("Ratio must lie in (0, 1], got {r}"),
             )),
-            Target::Triangles(0) => Err(ParamError::new(
-                "target",
-                "Triangles must be at least 1",
-            )),
+            Target::Triangles(0) => Err(ParamError::new("target", "Triangles must be at least 1")),
             Target::Error(e) if !(e.is_finite() && e > 0.0) => Err(ParamError::new(
                 "target",
                 format!("Error must be a finite distance > 0 (world units), got {e}"),
@@ -101,15 +98,23 @@ impl ParamRules for SimplifyParams {
                 "Target",
                 variant(
                     &["Ratio", "Triangles", "Error"],
-                    &[r#"{"Ratio": 0.25}"#, r#"{"Triangles": 10000}"#, r#"{"Error": 0.1}"#],
+                    &[
+                        r#"{"Ratio": 0.25}"#,
+                        r#"{"Triangles": 10000}"#,
+                        r#"{"Error": 0.1}"#,
+                    ],
                 ),
             )
             .doc("fraction of the triangles, a triangle count, or an error bound"),
             ParamMeta::new("target.Ratio", "Ratio", log_number(1e-4, 1.0, ""))
                 .doc("fraction of the input's triangles to keep"),
             ParamMeta::new("target.Triangles", "Triangles", integer(1.0, 1e9)),
-            ParamMeta::new("target.Error", "Max error", log_number(1e-6, 1e6, units::WORLD))
-                .doc("quadric error bound (distance), world units"),
+            ParamMeta::new(
+                "target.Error",
+                "Max error",
+                log_number(1e-6, 1e6, units::WORLD),
+            )
+            .doc("quadric error bound (distance), world units"),
             ParamMeta::new("lock_border", "Lock border", ParamKind::Bool)
                 .doc("boundary vertices stay (open surfaces keep their rim)"),
             ParamMeta::new("report_distance", "Report distance", ParamKind::Bool)
@@ -151,7 +156,14 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     let indices = if n == 0 {
         Vec::new()
     } else {
-        meshopt::simplify(&mesh.indices, &adapter, 3 * target, error, options, Some(&mut err))
+        meshopt::simplify(
+            &mesh.indices,
+            &adapter,
+            3 * target,
+            error,
+            options,
+            Some(&mut err),
+        )
     };
     let indices = repair(&mesh.positions, indices);
     let mut out = connectivity::reindex(mesh, &indices);
@@ -230,7 +242,9 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> Vec<u32> {
                 })
                 .unwrap_or(0);
             let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            let Some(&j) = edge.get(&(b, a)) else { continue };
+            let Some(&j) = edge.get(&(b, a)) else {
+                continue;
+            };
             if touched[j] || j == i {
                 continue;
             }
@@ -354,8 +368,25 @@ mod tests {
         let sphere = mc(64, |p| accuracy::sphere_sdf(p, C, 0.7));
         let torus = mc(64, |p| accuracy::torus_sdf(p, C, 0.55, 0.25));
         for (name, (m, h), chi, surf) in [
-            ("sphere", sphere, 2, Surface::Sphere { center: C, radius: 0.7 }),
-            ("torus", torus, 0, Surface::Torus { center: C, big: 0.55, small: 0.25 }),
+            (
+                "sphere",
+                sphere,
+                2,
+                Surface::Sphere {
+                    center: C,
+                    radius: 0.7,
+                },
+            ),
+            (
+                "torus",
+                torus,
+                0,
+                Surface::Torus {
+                    center: C,
+                    big: 0.55,
+                    small: 0.25,
+                },
+            ),
         ] {
             let n = m.triangle_count();
             for ratio in [0.5, 0.25, 0.1, 0.05, 0.02] {
@@ -382,7 +413,10 @@ mod tests {
                 assert_eq!(euler, chi, "{name} {ratio}");
                 // The target count is reached (meshopt stops at or just below it).
                 let t = out.triangle_count();
-                assert!(t <= r.target_triangles && t * 100 >= r.target_triangles * 95, "{name} {ratio}: {t}");
+                assert!(
+                    t <= r.target_triangles && t * 100 >= r.target_triangles * 95,
+                    "{name} {ratio}: {t}"
+                );
                 // No unreferenced vertices.
                 assert_eq!(topo.unreferenced, 0);
             }
@@ -396,13 +430,24 @@ mod tests {
         let n = 96;
         let h = 2.0 / (n - 1) as f64;
         let f = ScalarField::from_fn::<u8>([n; 3], [h; 3], [-1.0; 3], |p| {
-            if accuracy::sphere_sdf(p, C, 0.7) < 0.0 { 255.0 } else { 0.0 }
+            if accuracy::sphere_sdf(p, C, 0.7) < 0.0 {
+                255.0
+            } else {
+                0.0
+            }
         })
         .unwrap();
-        let o = IsoOptions { method: Method::MarchingCubes, normals: Normals::Gradient, threads: Some(1) };
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
         let m = extract(&f, 127.5, &o, None, &|| false).unwrap().mesh;
         for ratio in [0.5, 0.25, 0.1, 0.05] {
-            let p = SimplifyParams { target: Target::Ratio(ratio), ..Default::default() };
+            let p = SimplifyParams {
+                target: Target::Ratio(ratio),
+                ..Default::default()
+            };
             let r = simplify(&m, &p).unwrap();
             let topo = crate::modules::surface::topology::check(&r.mesh);
             eprintln!("mask ratio {ratio}: {topo:?}");
@@ -426,21 +471,43 @@ mod tests {
             [1.0, -1.0, 0.0],
             [0.5, 1.0, 1.0],
         ];
-        let idx = vec![0, 1, 4, 1, 0, 5, 0, 4, 3, 4, 1, 2, 4, 2, 3, 0, 4, 6, 0, 6, 4];
-        let before = Mesh { positions: pos.to_vec(), indices: idx.clone(), ..Default::default() };
+        let idx = vec![
+            0, 1, 4, 1, 0, 5, 0, 4, 3, 4, 1, 2, 4, 2, 3, 0, 4, 6, 0, 6, 4,
+        ];
+        let before = Mesh {
+            positions: pos.to_vec(),
+            indices: idx.clone(),
+            ..Default::default()
+        };
         let t0 = crate::modules::surface::topology::check(&before);
         assert_eq!((t0.zero_area, t0.non_manifold_edges), (1, 1), "{t0:?}");
         let out = repair(&pos, idx);
-        assert_eq!(out.len(), 5 * 3, "the fin pair is gone, the flip keeps the count");
-        let m = Mesh { positions: pos.to_vec(), indices: out, ..Default::default() };
+        assert_eq!(
+            out.len(),
+            5 * 3,
+            "the fin pair is gone, the flip keeps the count"
+        );
+        let m = Mesh {
+            positions: pos.to_vec(),
+            indices: out,
+            ..Default::default()
+        };
         let t = crate::modules::surface::topology::check(&m);
         assert_eq!(
-            (t.zero_area, t.duplicates, t.non_manifold_edges, t.misoriented_edges),
+            (
+                t.zero_area,
+                t.duplicates,
+                t.non_manifold_edges,
+                t.misoriented_edges
+            ),
             (0, 0, 0, 0),
             "{t:?}"
         );
         // The flip splits the lower triangle at vertex 4: the area (4 + 1) is unchanged.
-        let area: f64 = m.triangles().map(|t| connectivity::triangle_area(&m, t)).sum();
+        let area: f64 = m
+            .triangles()
+            .map(|t| connectivity::triangle_area(&m, t))
+            .sum();
         assert!((area - 5.0).abs() < 1e-12, "{area}");
     }
 
@@ -453,10 +520,17 @@ mod tests {
             ..Default::default()
         };
         let r = simplify(&m, &p).unwrap();
-        assert!(r.mesh.triangle_count() < m.triangle_count() / 4, "{}", r.mesh.triangle_count());
+        assert!(
+            r.mesh.triangle_count() < m.triangle_count() / 4,
+            "{}",
+            r.mesh.triangle_count()
+        );
         assert!(r.quadric_error <= 0.25 * h * 1.0001, "{}", r.quadric_error);
         let d = distance::mesh_distance(&m, &r.mesh);
-        eprintln!("error 0.25 voxel: {} triangles, {d:?}", r.mesh.triangle_count());
+        eprintln!(
+            "error 0.25 voxel: {} triangles, {d:?}",
+            r.mesh.triangle_count()
+        );
         // The true deviation is of the order of the quadric bound, and not zero.
         assert!(d.hausdorff > 0.0 && d.hausdorff < 1.0 * h, "{d:?}");
         assert!(d.mean < d.hausdorff);
@@ -481,10 +555,13 @@ mod tests {
     #[test]
     fn bad_params_are_rejected_clearly() {
         let bad = |t: Target| {
-            SimplifyParams { target: t, ..Default::default() }
-                .validate()
-                .unwrap_err()
-                .to_string()
+            SimplifyParams {
+                target: t,
+                ..Default::default()
+            }
+            .validate()
+            .unwrap_err()
+            .to_string()
         };
         assert!(bad(Target::Ratio(0.0)).contains("Ratio must lie in (0, 1]"));
         assert!(bad(Target::Ratio(1.5)).contains("Ratio"));

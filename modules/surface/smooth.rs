@@ -13,7 +13,10 @@
 //! moves each along its boundary curve, using only its two boundary neighbours (as Taubin
 //! proposes for curves, and VTK's BoundarySmoothing), so an open surface's rim is faired
 //! without being pulled inward across the surface. Vertices on non-manifold edges, and
-//! boundary vertices with other than two boundary neighbours, never move. Normals are
+//! boundary vertices with other than two boundary neighbours, never move. With
+//! `preserve_volume` (default), each closed component is then rescaled about its centroid to
+//! its former volume (Desbrun et al. 1999): λ|μ's pass band has a gain slightly above 1, which
+//! grows objects a few voxels across by up to ≈ 1 %. Normals are
 //! recomputed from the smoothed faces (area-weighted); scalars are kept.
 
 use std::sync::Arc;
@@ -47,6 +50,10 @@ pub struct SmoothParams {
     /// The shrinking step λ (0 – 1); μ follows from `1/λ + 1/μ = k_PB`.
     pub lambda: f64,
     pub boundary: Boundary,
+    /// Rescale each closed component about its centroid to the volume it enclosed before
+    /// smoothing (Desbrun et al. 1999): removes the slight growth of λ|μ's pass band, which
+    /// reaches ≈ 1 % on objects only a few voxels across.
+    pub preserve_volume: bool,
 }
 
 impl Default for SmoothParams {
@@ -56,6 +63,7 @@ impl Default for SmoothParams {
             pass_band: 0.1,
             lambda: 0.5,
             boundary: Boundary::Fixed,
+            preserve_volume: true,
         }
     }
 }
@@ -109,6 +117,10 @@ impl ParamRules for SmoothParams {
                 name: "boundary",
                 doc: "Fixed | Smooth (along the boundary curve)",
             },
+            ParamDoc {
+                name: "preserve_volume",
+                doc: "true | false: rescale closed components to their volume",
+            },
         ]
     }
     fn meta() -> Vec<ParamMeta> {
@@ -121,6 +133,8 @@ impl ParamRules for SmoothParams {
             ParamMeta::new("lambda", "λ", number(0.01, 0.99, 0.01, "")).doc("step size; μ follows"),
             ParamMeta::new("boundary", "Boundary", choice(&["Fixed", "Smooth"]))
                 .doc("keep boundary vertices, or smooth them along the boundary"),
+            ParamMeta::new("preserve_volume", "Keep volume", ParamKind::Bool)
+                .doc("rescale each closed component about its centroid to its former volume"),
         ]
     }
 }
@@ -231,16 +245,15 @@ fn step(nb: &Neighbours, src: &[[f64; 3]], dst: &mut [[f64; 3]], f: f64) {
 /// filtered in f64; the result is deterministic for any thread count.
 pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
     let nb = neighbours(mesh, p.boundary);
-    let mut a: Vec<[f64; 3]> = mesh
-        .positions
-        .iter()
-        .map(|v| v.map(|x| x as f64))
-        .collect();
+    let mut a: Vec<[f64; 3]> = mesh.positions.iter().map(|v| v.map(|x| x as f64)).collect();
     let mut b = a.clone();
     let mu = p.mu();
     for _ in 0..p.iterations {
         step(&nb, &a, &mut b, p.lambda);
         step(&nb, &b, &mut a, mu);
+    }
+    if p.preserve_volume {
+        rescale_closed_components(mesh, &mut a);
     }
     let mut out = Mesh {
         positions: a.iter().map(|v| v.map(|x| x as f32)).collect(),
@@ -250,6 +263,67 @@ pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
     };
     out.compute_face_normals();
     out
+}
+
+/// Scales every closed component of the smoothed positions `pos` about its vertex centroid
+/// so that its enclosed volume equals that of `mesh` (Desbrun, Meyer, Schröder & Barr,
+/// "Implicit fairing of irregular meshes", SIGGRAPH 1999, §5.3). Open components and those
+/// with non-manifold edges are left as they are (their volume is not defined).
+fn rescale_closed_components(mesh: &Mesh, pos: &mut [[f64; 3]]) {
+    let c = super::connectivity::components(mesh);
+    let n = c.count;
+    let mut open = vec![false; n];
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(mesh.indices.len());
+    for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
+        for k in 0..3 {
+            let (x, y) = (t[k], t[(k + 1) % 3]);
+            edges.push((((x.min(y) as u64) << 32) | x.max(y) as u64, l));
+        }
+    }
+    edges.sort_unstable();
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i + 1;
+        while j < edges.len() && edges[j].0 == edges[i].0 {
+            j += 1;
+        }
+        if j - i != 2 {
+            open[edges[i].1 as usize] = true;
+        }
+        i = j;
+    }
+    let vol = |p: &dyn Fn(u32) -> glam::DVec3| {
+        let mut v = vec![0f64; n];
+        for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
+            let (a, b, cc) = (p(t[0]), p(t[1]), p(t[2]));
+            v[l as usize] += a.dot(b.cross(cc)) / 6.0;
+        }
+        v
+    };
+    let v0 = vol(&|i| glam::DVec3::from_array(mesh.positions[i as usize].map(|x| x as f64)));
+    let v1 = vol(&|i| glam::DVec3::from_array(pos[i as usize]));
+    let mut label = vec![u32::MAX; pos.len()];
+    for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
+        for v in t {
+            label[v as usize] = l;
+        }
+    }
+    let mut centre = vec![(glam::DVec3::ZERO, 0usize); n];
+    for (v, &l) in label.iter().enumerate().filter(|(_, &l)| l != u32::MAX) {
+        centre[l as usize].0 += glam::DVec3::from_array(pos[v]);
+        centre[l as usize].1 += 1;
+    }
+    for (v, &l) in label.iter().enumerate().filter(|(_, &l)| l != u32::MAX) {
+        let l = l as usize;
+        let ratio = v0[l] / v1[l];
+        if open[l] || !(ratio.is_finite() && ratio > 0.0) {
+            continue;
+        }
+        let s = ratio.cbrt();
+        let m = centre[l].0 / centre[l].1 as f64;
+        let q = m + (glam::DVec3::from_array(pos[v]) - m) * s;
+        pos[v] = q.to_array();
+    }
 }
 
 /// The `surface.smooth` module.
@@ -327,9 +401,16 @@ mod tests {
     fn taubin_keeps_volume_and_removes_staircase_noise() {
         let r = 0.7;
         let (m, h) = binary_ball(64, r);
-        let s = Surface::Sphere { center: C, radius: r };
+        let s = Surface::Sphere {
+            center: C,
+            radius: r,
+        };
         let before = accuracy::measure(&m, &s, h, 1);
-        let p = SmoothParams::default();
+        // λ|μ alone (no volume rescaling): its own volume change is what is tested.
+        let p = SmoothParams {
+            preserve_volume: false,
+            ..Default::default()
+        };
         let out = taubin(&m, &p);
         let after = accuracy::measure(&out, &s, h, 1);
         let (v0, v1) = (topology::signed_volume(&m), topology::signed_volume(&out));
@@ -341,22 +422,31 @@ mod tests {
         // (measured 0.5 %). The max does not drop: it sits on the flat facets around the six
         // axis poles of the mask, a low-frequency part of its shape that a low-pass filter
         // keeps by design.
-        assert!(after.mean_dist < 0.5 * before.mean_dist, "{before:?} → {after:?}");
+        assert!(
+            after.mean_dist < 0.5 * before.mean_dist,
+            "{before:?} → {after:?}"
+        );
         assert!(after.mean_centroid_dist < 0.7 * before.mean_centroid_dist);
-        let (e0, e1) = (before.area_rel_error.unwrap(), after.area_rel_error.unwrap());
+        let (e0, e1) = (
+            before.area_rel_error.unwrap(),
+            after.area_rel_error.unwrap(),
+        );
         assert!(e0 > 0.05 && e1.abs() < 0.02, "area error {e0} → {e1}");
-        // Same triangles; normals recomputed (unit, pointing outward).
+        // Same triangles; normals recomputed, on the side the winding says. Marching cubes
+        // orients toward higher values: for a mask (255 inside) that is inward, and the
+        // signed volume is negative.
         assert_eq!(out.indices, m.indices);
-        let outward = out
+        assert!(v0 < 0.0);
+        let inward = out
             .positions
             .iter()
             .zip(&out.normals)
             .filter(|(p, n)| {
                 let d = [0, 1, 2].map(|a| p[a] as f64 - C[a]);
-                d[0] * n[0] as f64 + d[1] * n[1] as f64 + d[2] * n[2] as f64 > 0.0
+                d[0] * n[0] as f64 + d[1] * n[1] as f64 + d[2] * (n[2] as f64) < 0.0
             })
             .count();
-        assert_eq!(outward, out.positions.len());
+        assert_eq!(inward, out.positions.len());
         // Plain Laplacian smoothing (μ = 0) with as many shrinking steps loses far more.
         let mut lap = m.clone();
         let nb = neighbours(&m, Boundary::Fixed);
@@ -389,7 +479,15 @@ mod tests {
         let m = extract(&f, 0.0, &o, None, &|| false).unwrap().mesh;
         let out = taubin(&m, &SmoothParams::default());
         let dv = topology::signed_volume(&out) / topology::signed_volume(&m) - 1.0;
-        let a = accuracy::measure(&out, &Surface::Sphere { center: C, radius: 0.7 }, h, 1);
+        let a = accuracy::measure(
+            &out,
+            &Surface::Sphere {
+                center: C,
+                radius: 0.7,
+            },
+            h,
+            1,
+        );
         eprintln!("sdf sphere 48³: dv {dv:e} {a:?}");
         assert!(dv.abs() < 0.005 && a.max_dist < 0.1, "{dv} {a:?}");
     }
@@ -423,20 +521,74 @@ mod tests {
             .iter()
             .filter(|&&v| free.positions[v] != cap.positions[v])
             .count();
-        assert!(moved > rim.len() / 2, "{moved} of {} rim vertices moved", rim.len());
+        assert!(
+            moved > rim.len() / 2,
+            "{moved} of {} rim vertices moved",
+            rim.len()
+        );
         // Smoothed along the rim, the rim stays (nearly) in its plane-ish band: it does not
         // collapse toward the cap's centre.
-        let radius = |p: [f32; 3]| ((p[0] as f64 - C[0]).powi(2) + (p[1] as f64 - C[1]).powi(2)).sqrt();
-        let mean = |m: &Mesh| rim.iter().map(|&v| radius(m.positions[v])).sum::<f64>() / rim.len() as f64;
+        let radius =
+            |p: [f32; 3]| ((p[0] as f64 - C[0]).powi(2) + (p[1] as f64 - C[1]).powi(2)).sqrt();
+        let mean =
+            |m: &Mesh| rim.iter().map(|&v| radius(m.positions[v])).sum::<f64>() / rim.len() as f64;
         assert!((mean(&free) - mean(&cap)).abs() < 0.02 * mean(&cap));
+    }
+
+    #[test]
+    fn small_closed_objects_keep_their_volume_with_rescaling() {
+        // A ball of radius ≈ 7 voxels: λ|μ alone grows it by ≈ 1 % (its pass band lets the
+        // sphere's low frequency through with a gain slightly above 1); the rescaling keeps
+        // the volume to rounding. An open cap is not rescaled.
+        let (m, _) = binary_ball(24, 0.7);
+        let v0 = topology::signed_volume(&m);
+        let alone = taubin(
+            &m,
+            &SmoothParams {
+                preserve_volume: false,
+                ..Default::default()
+            },
+        );
+        let kept = taubin(&m, &SmoothParams::default());
+        let da = topology::signed_volume(&alone) / v0 - 1.0;
+        let dk = topology::signed_volume(&kept) / v0 - 1.0;
+        eprintln!("R ≈ 8 voxels: Taubin alone {da:e}, with rescaling {dk:e}");
+        assert!(dk.abs() < 1e-5, "{dk}");
+        assert!(da.abs() > 10.0 * dk.abs());
+        let keep: Vec<bool> = m
+            .triangles()
+            .map(|t| t.iter().all(|&i| m.positions[i as usize][2] as f64 > C[2]))
+            .collect();
+        let cap = crate::modules::surface::connectivity::compact(&m, |i| keep[i]);
+        let a = taubin(
+            &cap,
+            &SmoothParams {
+                preserve_volume: false,
+                ..Default::default()
+            },
+        );
+        let b = taubin(&cap, &SmoothParams::default());
+        assert_eq!(a.positions, b.positions);
     }
 
     #[test]
     fn bad_params_are_rejected_clearly() {
         let bad = |p: SmoothParams| p.validate().unwrap_err().to_string();
-        assert!(bad(SmoothParams { lambda: 1.5, ..Default::default() }).contains("lambda"));
-        assert!(bad(SmoothParams { pass_band: 0.0, ..Default::default() }).contains("pass_band"));
-        assert!(bad(SmoothParams { iterations: 20_000, ..Default::default() }).contains("iterations"));
+        assert!(bad(SmoothParams {
+            lambda: 1.5,
+            ..Default::default()
+        })
+        .contains("lambda"));
+        assert!(bad(SmoothParams {
+            pass_band: 0.0,
+            ..Default::default()
+        })
+        .contains("pass_band"));
+        assert!(bad(SmoothParams {
+            iterations: 20_000,
+            ..Default::default()
+        })
+        .contains("iterations"));
         let p = SmoothParams::default();
         assert!(p.validate().is_ok() && p.mu() < -p.lambda);
     }

@@ -107,8 +107,14 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
     assert_eq!(num("largest", "kept"), 1.0);
     // Smoothing keeps the volume; simplification reaches its target and stays close.
     assert!(num("smooth", "volume_change").abs() < 0.005);
-    let (tin, tout) = (num("simplify", "input_triangles"), num("simplify", "triangles"));
-    assert!(tout <= 0.25 * tin + 1.0 && tout >= 0.24 * tin, "{tin} → {tout}");
+    let (tin, tout) = (
+        num("simplify", "input_triangles"),
+        num("simplify", "triangles"),
+    );
+    assert!(
+        tout <= 0.25 * tin + 1.0 && tout >= 0.24 * tin,
+        "{tin} → {tout}"
+    );
     let h = 2.0 / 63.0;
     let haus = num("simplify", "hausdorff");
     assert!(haus > 0.0 && haus < 0.5 * h, "Hausdorff {haus}");
@@ -131,13 +137,22 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
     assert!(total.starts_with("total,"), "{csv}");
     let tris: f64 = total.split(',').nth(1).unwrap().parse().unwrap();
     assert_eq!(tris, tout);
-    assert_eq!(std::fs::read_to_string(out.join("raw.csv")).unwrap().lines().count(), 4);
-    // The exported mesh, re-read: closed, manifold, oriented outward, χ = 2.
+    assert_eq!(
+        std::fs::read_to_string(out.join("raw.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        4
+    );
+    // The exported mesh, re-read: closed, manifold, consistently oriented, χ = 2; marching
+    // cubes faces toward higher values, inward for a bright blob: negative signed volume.
     let m = read_ply(&std::fs::read(out.join("blob.ply")).unwrap());
     let t = topology::check(&m);
     assert!(t.is_closed_manifold(), "{t:?}");
     assert_eq!((t.components, t.euler, t.triangles), (1, 2, tout as usize));
-    assert!(topology::signed_volume(&m) > 0.0);
+    let sv = topology::signed_volume(&m);
+    assert!(sv < 0.0 && (sv + vol).abs() < 1e-3 * vol, "{sv} vs {vol}");
+    assert!((num("measure", "signed_volume") + vol).abs() < 1e-9 * vol);
 }
 
 #[test]
