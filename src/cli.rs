@@ -84,6 +84,9 @@ pub enum BenchFamily {
     Volume,
     /// Readers: load throughput (MB/s of the file, Mvoxels/s) beside a page-cache read.
     Io,
+    /// Mesh tools after extraction (smooth, simplify): time against distance to the true
+    /// surface and to the input mesh.
+    Mesh,
 }
 
 /// Per-node line of `report.json`.
@@ -96,6 +99,9 @@ pub struct NodeReport {
     pub runs: u64,
     pub cache_hits: u64,
     pub ms: f64,
+    /// What the node measured (counts, errors), when it reported anything.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub info: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
 /// `report.json`.
@@ -279,6 +285,7 @@ pub fn run_project(
                 runs: s.runs,
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
+                info: eval.info(n.id).cloned(),
             }
         })
         .collect();
@@ -403,6 +410,7 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
         BenchFamily::Isosurface => "isosurface",
         BenchFamily::Volume => "volume",
         BenchFamily::Io => "io",
+        BenchFamily::Mesh => "mesh",
     };
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     if let Err(e) = std::fs::create_dir_all(&out) {
@@ -463,6 +471,18 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                 let csv = out.join("io.csv");
                 bench::write_csv(&rows, &csv).map_err(|e| e.to_string())?;
                 Ok(vec![csv])
+            })
+        }
+        BenchFamily::Mesh => {
+            use crate::modules::surface::bench_mesh as bench;
+            bench::run_bench(quick, &out).map(|rows| {
+                if let Some((ok, d)) = bench::requirement(&rows) {
+                    println!(
+                        "requirement (simplify to 10 % of the 256³ sphere within 0.5 voxel): {} (max {d:.4} voxel)",
+                        if ok { "met" } else { "NOT met" }
+                    );
+                }
+                vec![out.join("mesh.csv")]
             })
         }
     };
