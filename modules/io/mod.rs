@@ -34,6 +34,8 @@ pub mod slices;
 pub mod tiff_stack;
 pub mod vtk;
 
+#[cfg(test)]
+pub(crate) use common::data_file;
 pub use common::{target_type, ByteOrder, DiskType};
 pub use error::IoError;
 pub use formats::{load, FieldMeta, Format, LoadOptions, Loaded};

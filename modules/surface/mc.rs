@@ -9,19 +9,25 @@
 //! edge-based, cache-friendly organisation and the deterministic parallel output).
 //!
 //! ## Conventions
-//! - A voxel is *above* when `v ≥ iso` (iso rounded to f32, the precision of the comparison).
-//!   An edge is crossed when exactly one end is above; its vertex sits at
-//!   `t = (iso − fa)/(fb − fa)` and is shared by every cell using that edge (welded).
+//! - The isovalue is rounded to f32 (the precision of the comparison) and then moved by an
+//!   infinitesimal toward zero (simulation of simplicity, Edelsbrunner & Mücke 1990): a voxel
+//!   is *above* when `v ≥ iso` for an isovalue with a clear sign bit (`+0.0` and positive ones,
+//!   i.e. `iso − ε`) and when `v > iso` for one with the sign bit set (`−0.0` and negative
+//!   ones, `iso + ε`). Voxels equal to the isovalue thus lie consistently on one side, every
+//!   cell sees the same perturbed field, and the case tables give a manifold surface at any
+//!   isovalue. The rule is odd in `iso`, so `f → −f` with `iso → −iso` complements the
+//!   classification exactly, ties included. An edge is crossed when exactly one end is
+//!   above; its vertex sits at `t = (iso − fa)/(fb − fa)` and is shared by every cell using
+//!   that edge (welded).
+//! - Vertex parameters are clamped to `[δ, 1 − δ]` with [`EDGE_MARGIN`] `δ = 2⁻¹⁰ ≈ 9.8·10⁻⁴`:
+//!   a vertex whose end voxel equals the isovalue (`t = 0` or `1`, the limit of the perturbed
+//!   field's crossing) or lies within `δ` of it is kept `δ` of its edge away from the voxel,
+//!   so no two vertices coincide and no triangle has zero area. The displacement along the
+//!   edge is at most `δ` edge lengths (`< 10⁻³` voxel), and is the same for `f` and `−f`.
 //! - Normals point along `+∇f` (toward larger values), triangles are counter-clockwise seen
 //!   from that side. For a signed distance field (negative inside) they point outward.
 //! - Positions and normals are in world coordinates (origin + index·spacing, anisotropic
 //!   spacing honoured; the gradient is taken per world unit).
-//! - Voxels equal to the isovalue: the vertex lands exactly on the voxel; all such vertices of
-//!   one voxel are welded into one, triangles that become degenerate are dropped and pairs of
-//!   coincident opposite triangles (a zero-thickness sheet) cancel. No NaN, no zero-area and
-//!   no duplicate triangles come out, but the mesh can be non-manifold at such voxels.
-//!   `f → −f` is exact for fields with no voxel equal to the isovalue (same vertices, reversed
-//!   winding); with such voxels "above" becomes "below" there and the result may differ.
 //! - Non-finite voxels (f32 NaN/±Inf): cells touching them are skipped (no triangles) and
 //!   counted in [`IsoStats::cells_nonfinite`]; edges with a non-finite end carry no vertex.
 //!
@@ -88,10 +94,9 @@ pub struct IsoStats {
     pub cells_nonfinite: u64,
     /// Ambiguous faces evaluated with the asymptotic decider (counted per cell).
     pub ambiguous_faces: u64,
-    /// Vertices that landed exactly on a voxel (value equal to the isovalue).
+    /// Vertices whose edge ends at a voxel equal to the isovalue (kept [`EDGE_MARGIN`] of
+    /// their edge away from it).
     pub tie_vertices: u64,
-    /// Triangles dropped by the tie clean-up (degenerate or cancelling pairs).
-    pub dropped_triangles: u64,
     /// Voxels classified (read) — word granularity, slab-boundary planes counted twice.
     pub voxels_read: u64,
     /// Span-index blocks, total and visited (both 0 without an index).
@@ -216,6 +221,14 @@ fn extract_in_pool(
     }
     stats.cells_total = ((d[0] - 1) * (d[1] - 1) * (d[2] - 1)) as u64;
     let iso32 = iso as f32;
+    // Tie rule (see the module docs): `v > iso` is `v ≥ next_up(iso)` for every voxel type
+    // (u8/u16/i16 are exact in f32), so the classification keeps its `≥` compare and is
+    // given this threshold; interpolation and the face decider use the isovalue itself.
+    let threshold = if iso32.is_sign_negative() {
+        iso32.next_up()
+    } else {
+        iso32
+    };
     let geo = Geo::new(field);
     let scheme = Scheme::new(opts.method);
     let gradient = opts.normals == Normals::Gradient;
@@ -235,14 +248,14 @@ fn extract_in_pool(
     stats.slabs = nslabs;
     if let Some(ix) = index {
         stats.blocks_total = ix.block_count() as u64;
-        stats.blocks_visited = ix.active_count(iso) as u64;
+        stats.blocks_visited = ix.active_count(threshold as f64) as u64;
     }
     let stop = AtomicBool::new(false);
     let slabs: Vec<Result<SlabOut, IsoError>> = with_voxels!(field.voxels(), v => {
         let ctx = Ctx {
             vox: v.as_slice(),
             geo: &geo,
-            iso32,
+            iso32: threshold,
             iso64: iso32 as f64,
             scheme: &scheme,
             gradient,
@@ -257,10 +270,9 @@ fn extract_in_pool(
         outs.push(s?);
     }
     // PASS 4: concatenate slabs (prefix sums of their counts, parallel copy).
-    let (mut mesh, ties) = merge(outs, &mut stats, gradient)?;
-    // PASS 5 (rare): welding at voxels equal to the isovalue, removing unused vertices.
-    if !ties.is_empty() || stats.cells_nonfinite > 0 {
-        stats.dropped_triangles = weld_ties(&mut mesh, ties);
+    let mut mesh = merge(outs, &mut stats, gradient)?;
+    // PASS 5 (rare): vertices of cells skipped for non-finite corners are unused.
+    if stats.cells_nonfinite > 0 {
         compact(&mut mesh);
     }
     if opts.normals == Normals::Faces {
@@ -346,7 +358,9 @@ impl Scheme {
 struct Ctx<'a, T> {
     vox: &'a [T],
     geo: &'a Geo,
+    /// Classification threshold (`v ≥ iso32` is above): the isovalue with the tie rule applied.
     iso32: f32,
+    /// The isovalue (rounded to f32) for interpolation and the face decider.
     iso64: f64,
     scheme: &'a Scheme,
     gradient: bool,
@@ -366,8 +380,10 @@ struct SlabOut {
     /// with the slab after).
     last_start: u32,
     last_count: u32,
-    /// (voxel index, local vertex) of vertices exactly on a voxel.
-    ties: Vec<(u64, u32)>,
+    /// Vertices whose edge ends at a voxel equal to the isovalue, and how many of them lie
+    /// on the slab's first plane.
+    ties: u64,
+    ties_first: u64,
     cells_active: u64,
     cells_nonfinite: u64,
     ambiguous_faces: u64,
@@ -461,7 +477,8 @@ fn run_slab<T: Voxel>(
             first_plane: 0,
             last_start: 0,
             last_count: 0,
-            ties: Vec::new(),
+            ties: 0,
+            ties_first: 0,
             cells_active: 0,
             cells_nonfinite: 0,
             ambiguous_faces: 0,
@@ -477,6 +494,7 @@ fn run_slab<T: Voxel>(
     classify_plane(ctx, &mut s, k0, cur);
     plane_vertices(ctx, &mut s, k0, cur);
     s.out.first_plane = s.out.positions.len() as u32;
+    s.out.ties_first = s.out.ties;
     for k in k0..k1 {
         if ctx.stop.load(Ordering::Relaxed) || (ctx.cancel)() {
             ctx.stop.store(true, Ordering::Relaxed);
@@ -870,6 +888,12 @@ fn dir_slot(scheme: &Scheme, dir: u8) -> (bool, usize) {
     }
 }
 
+/// How far (in edge lengths) a vertex is kept from the ends of its edge: `2⁻¹⁰`, exact in
+/// binary, `< 10⁻³`. Vertices of an end voxel equal to the isovalue would all land on that
+/// voxel (and those of one within `δ` of it would round onto it in f32); kept this far along
+/// their own edges they stay distinct and their triangles keep an area of order `δ²`.
+pub const EDGE_MARGIN: f64 = 1.0 / 1024.0;
+
 /// Creates the vertex on the edge from voxel `(i, j, k)` along `dir`, returns its local id.
 #[inline(always)]
 fn make_vertex<T: Voxel>(
@@ -890,21 +914,16 @@ fn make_vertex<T: Voxel>(
     let ib = ia + dx + dy * g.nx + dz * g.plane;
     let fa = ctx.vox[ia].to_f64();
     let fb = ctx.vox[ib].to_f64();
-    let t = ((ctx.iso64 - fa) / (fb - fa)).clamp(0.0, 1.0);
+    // Same value for `f` and `−f` (numerator and denominator both change sign).
+    let t = (ctx.iso64 - fa) / (fb - fa);
+    out.ties += (fa == ctx.iso64 || fb == ctx.iso64) as u64;
+    let t = t.clamp(EDGE_MARGIN, 1.0 - EDGE_MARGIN);
     let id = out.positions.len() as u32;
-    let idx = if t <= 0.0 {
-        out.ties.push((ia as u64, id));
-        [i as f64, j as f64, k as f64]
-    } else if t >= 1.0 {
-        out.ties.push((ib as u64, id));
-        [(i + dx) as f64, (j + dy) as f64, (k + dz) as f64]
-    } else {
-        [
-            i as f64 + t * dx as f64,
-            j as f64 + t * dy as f64,
-            k as f64 + t * dz as f64,
-        ]
-    };
+    let idx = [
+        i as f64 + t * dx as f64,
+        j as f64 + t * dy as f64,
+        k as f64 + t * dz as f64,
+    ];
     out.positions.push([
         (g.origin[0] + idx[0] * g.spacing[0]) as f32,
         (g.origin[1] + idx[1] * g.spacing[1]) as f32,
@@ -1264,11 +1283,7 @@ fn centroid_vertex(
 
 /// Concatenates slab outputs in slab order, mapping each slab's first-plane vertices onto the
 /// previous slab's last-plane vertices.
-fn merge(
-    outs: Vec<SlabOut>,
-    stats: &mut IsoStats,
-    gradient: bool,
-) -> Result<(Mesh, Vec<(u64, u32)>), IsoError> {
+fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
     let n = outs.len();
     // Global offset of each slab's first *own* vertex, and of its last-plane vertices.
@@ -1292,34 +1307,23 @@ fn merge(
         stats.cells_nonfinite += o.cells_nonfinite;
         stats.ambiguous_faces += o.ambiguous_faces;
         stats.voxels_read += o.voxels_read;
+        stats.tie_vertices += o.ties - if s == 0 { 0 } else { o.ties_first };
     }
     let nv = voff[n];
     if nv > u32::MAX as u64 {
         return Err(IsoError::TooLarge(nv));
     }
-    let mut ties = Vec::new();
-    for (s, o) in outs.iter().enumerate() {
-        let skip = if s == 0 { 0 } else { o.first_plane };
-        ties.extend(
-            o.ties
-                .iter()
-                .filter(|t| t.1 >= skip)
-                .map(|&(key, v)| (key, (v - skip) + voff[s] as u32)),
-        );
-    }
-    stats.tie_vertices = ties.len() as u64;
     if n == 1 {
         let o = outs
             .into_iter()
             .next()
             .ok_or_else(|| IsoError::Internal("no slab".into()))?;
-        let mesh = Mesh {
+        return Ok(Mesh {
             positions: o.positions,
             normals: o.normals,
             indices: o.indices,
             scalars: None,
-        };
-        return Ok((mesh, ties));
+        });
     }
     let mut positions = vec![[0f32; 3]; nv as usize];
     let mut normals = if gradient {
@@ -1387,90 +1391,12 @@ fn merge(
                 };
             }
         });
-    Ok((
-        Mesh {
-            positions,
-            normals,
-            indices,
-            scalars: None,
-        },
-        ties,
-    ))
-}
-
-/// Welds vertices lying exactly on the same voxel, drops triangles that became degenerate and
-/// cancels coincident opposite pairs. Returns the number of triangles dropped.
-fn weld_ties(mesh: &mut Mesh, mut ties: Vec<(u64, u32)>) -> u64 {
-    if ties.is_empty() {
-        return 0;
-    }
-    ties.sort_unstable();
-    let mut remap: Vec<u32> = (0..mesh.positions.len() as u32).collect();
-    let mut is_tie = vec![false; mesh.positions.len()];
-    let mut g = 0;
-    while g < ties.len() {
-        let mut h = g;
-        while h < ties.len() && ties[h].0 == ties[g].0 {
-            remap[ties[h].1 as usize] = ties[g].1;
-            h += 1;
-        }
-        is_tie[ties[g].1 as usize] = true;
-        g = h;
-    }
-    let before = mesh.indices.len() / 3;
-    let mut kept: Vec<[u32; 3]> = Vec::with_capacity(before);
-    // (sorted triple, orientation sign, position in `kept`) of triangles touching a tie vertex.
-    let mut touched: Vec<([u32; 3], i8, usize)> = Vec::new();
-    for t in mesh.indices.chunks_exact(3) {
-        let m = [
-            remap[t[0] as usize],
-            remap[t[1] as usize],
-            remap[t[2] as usize],
-        ];
-        if m[0] == m[1] || m[1] == m[2] || m[0] == m[2] {
-            continue;
-        }
-        if m.iter().any(|&v| is_tie[v as usize]) {
-            let mut srt = m;
-            srt.sort_unstable();
-            let even = (m[0] == srt[0] && m[1] == srt[1])
-                || (m[0] == srt[1] && m[1] == srt[2])
-                || (m[0] == srt[2] && m[1] == srt[0]);
-            touched.push((srt, if even { 1 } else { -1 }, kept.len()));
-        }
-        kept.push(m);
-    }
-    touched.sort_unstable();
-    let mut drop = vec![false; kept.len()];
-    let mut g = 0;
-    while g < touched.len() {
-        let mut h = g;
-        let mut net = 0i32;
-        while h < touched.len() && touched[h].0 == touched[g].0 {
-            net += touched[h].1 as i32;
-            h += 1;
-        }
-        // Keep at most one triangle of the group: the first with the net orientation.
-        let want = net.signum() as i8;
-        let mut kept_one = false;
-        let mut grp: Vec<&([u32; 3], i8, usize)> = touched[g..h].iter().collect();
-        grp.sort_by_key(|x| x.2);
-        for x in grp {
-            if !kept_one && want != 0 && x.1 == want {
-                kept_one = true;
-            } else {
-                drop[x.2] = true;
-            }
-        }
-        g = h;
-    }
-    mesh.indices = kept
-        .iter()
-        .zip(&drop)
-        .filter(|(_, &d)| !d)
-        .flat_map(|(t, _)| t.iter().copied())
-        .collect();
-    (before - mesh.indices.len() / 3) as u64
+    Ok(Mesh {
+        positions,
+        normals,
+        indices,
+        scalars: None,
+    })
 }
 
 /// Removes unreferenced vertices, keeping the order of the rest.
@@ -1906,6 +1832,7 @@ mod tests {
                     let r = topology::check(&o.mesh);
                     assert!(o.mesh.validate().is_ok());
                     assert!(r.is_clean(), "{name} {method:?}: {r:?}");
+                    assert!(r.is_manifold_with_boundary(), "{name} {method:?}: {r:?}");
                     assert_eq!(r.unreferenced, 0, "{name}");
                     let single = run(&f, 1.0, method);
                     if normals == Normals::Gradient {

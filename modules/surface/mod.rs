@@ -12,6 +12,8 @@ pub mod mc;
 pub mod mc_table;
 pub mod mt;
 pub mod span;
+#[cfg(test)]
+mod ties;
 pub mod topology;
 
 pub use mc::{extract, IsoError, IsoOptions, IsoOutput, IsoStats, Method, Normals};
