@@ -224,10 +224,14 @@ fn extract_in_pool(
     // Tie rule (see the module docs): `v > iso` is `v ≥ next_up(iso)` for every voxel type
     // (u8/u16/i16 are exact in f32), so the classification keeps its `≥` compare and is
     // given this threshold; interpolation and the face decider use the isovalue itself.
-    let threshold = if iso32.is_sign_negative() {
-        iso32.next_up()
-    } else {
+    // (`f32::next_up` is newer than the crate's MSRV: for a sign-negative float it is the
+    // bit pattern minus one, and the smallest positive subnormal for −0.0.)
+    let threshold = if !iso32.is_sign_negative() {
         iso32
+    } else if iso32 == 0.0 {
+        f32::from_bits(1)
+    } else {
+        f32::from_bits(iso32.to_bits() - 1)
     };
     let geo = Geo::new(field);
     let scheme = Scheme::new(opts.method);

@@ -9,8 +9,9 @@
 //!
 //! ## Marching cubes table: (configuration, face decisions) → triangles
 //! Corner `c` (0..8) sits at `(c & 1, c >> 1 & 1, c >> 2 & 1)`; bit `c` of a configuration is
-//! set when that corner is *above* (`v >= iso`). For each of the 256 configurations and each
-//! assignment of the 6 face-decision bits, the surface boundary is built by walking the cube:
+//! set when that corner is *above* (`v >= iso`; ties by the rule in [`super::mc`]). For each of
+//! the 256 configurations and each assignment of the 6 face-decision bits, the surface
+//! boundary is built by walking the cube:
 //! on every face the edge crossings are joined in pairs (2 crossings → 1 segment; 4 crossings
 //! → 2 segments, paired by the face's decision bit), each segment is oriented so that the
 //! surface normal points to the *above* side, segments are chained into closed loops, and each

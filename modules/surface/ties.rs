@@ -287,11 +287,12 @@ fn sign_inversion_is_exact_with_ties() {
     }
 }
 
+const _: () = assert!(EDGE_MARGIN < 1e-3);
+
 /// Every marching-cubes vertex lies on a grid edge, within [`EDGE_MARGIN`] (in edge lengths)
 /// of the linear interpolation of its ends, and at least that far from both ends.
 #[test]
 fn tie_vertices_are_displaced_at_most_the_edge_margin() {
-    assert!(EDGE_MARGIN < 1e-3);
     let mut rng = Lcg(5);
     let dims = [9, 8, 7];
     let v = few_valued(&mut rng, dims, 3, false, false);
@@ -338,7 +339,7 @@ fn tie_vertices_are_displaced_at_most_the_edge_margin() {
                     "vertex {p:?}: t {t} vs {exact}"
                 );
                 assert!(
-                    t >= EDGE_MARGIN - 1e-5 && t <= 1.0 - EDGE_MARGIN + 1e-5,
+                    (EDGE_MARGIN - 1e-5..=1.0 - EDGE_MARGIN + 1e-5).contains(&t),
                     "vertex {p:?}: t {t}"
                 );
                 if (t - exact).abs() > 1e-4 {
@@ -385,6 +386,9 @@ fn mni_crop_is_manifold_at_every_isovalue_1_to_254() {
         let o = run(&f, iso, &iso_opts(Method::MarchingCubes, 2), Some(&ix));
         let c = census(&o.mesh, &f);
         assert_eq!(c.defects(), 0, "iso {iso}: {c:?}");
+        // Vertex-manifold too (one fan per vertex), by the shared checker.
+        let r = super::topology::check(&o.mesh);
+        assert!(r.is_manifold_with_boundary(), "iso {iso}: {r:?}");
         nonempty += (c.triangles > 0) as usize;
         with_ties += (o.stats.tie_vertices > 0) as usize;
         if iso as usize % 9 == 0 {
