@@ -21,6 +21,8 @@ pub mod mt;
 pub mod simplify;
 pub mod smooth;
 pub mod span;
+#[cfg(test)]
+mod ties;
 pub mod topology;
 
 pub use mc::{extract, IsoError, IsoOptions, IsoOutput, IsoStats, Method, Normals};
