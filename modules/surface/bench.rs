@@ -7,6 +7,20 @@
 //! One `read_floor` row per field size gives the memory-bandwidth floor: the time to read the
 //! whole volume once (a sum over all voxels, one thread). Writes `isosurface.csv`.
 //!
+//! The MNI152 T1 template (uint8, 197×233×189, from `VOXFLOW_DATA`, skipped with a message
+//! when absent or with `--quick`) is timed at isovalues 120 and 170 as `mc` (extraction alone,
+//! gradient normals, no index: what `benches/compare_vtk.py` times vtkFlyingEdges3D on) and
+//! `mc+index` (span-index build plus extraction with it: the node's first run); its distance
+//! columns are NaN (no analytic surface). `VOXFLOW_BENCH_FIELDS` (comma-separated field names,
+//! e.g. `mni152,marschner_lobb`), `VOXFLOW_BENCH_SIZES` (e.g. `512`) and
+//! `VOXFLOW_BENCH_METHODS` (`mc`, `mt`) restrict the run.
+//!
+//! Memory: for the largest Marschner–Lobb volume (n ≥ 256), one more extraction per thread
+//! count is measured by the process's resident set (Linux: peak reset through
+//! `/proc/self/clear_refs`, then `VmHWM` against `VmRSS` before the call): the field, the
+//! output mesh (its buffers' lengths) and what the kernel adds at its peak beyond the mesh.
+//! Written to `isosurface_memory.csv`.
+//!
 //! The extraction follows Schroeder et al. 2015 (Flying Edges) in organisation; the table is
 //! consistent marching cubes (Lorensen & Cline 1987; Nielson & Hamann 1991; interior cases as
 //! documented in [`super::mc_table`], after Chernyaev 1995 / Lewiner et al. 2003).
@@ -20,6 +34,7 @@ use voxflow::data::{ScalarField, Voxels};
 
 use super::accuracy::{self, Surface};
 use super::mc::{extract, IsoOptions, Method, Normals};
+use super::span::SpanIndex;
 
 /// One row of `isosurface.csv`.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,16 +55,20 @@ pub struct BenchRow {
     /// Relative area error `(A_mesh − A)/A` (NaN where the exact area is unknown).
     pub area_rel_error: f64,
     pub repeats: usize,
+    /// Median CPU time of the process per run (all threads), milliseconds; NaN where the
+    /// system does not report it. On a loaded machine it stays close to the work done while
+    /// the wall time grows.
+    pub cpu_ms: f64,
 }
 
 /// CSV header (the first 10 columns are the contract of the issue).
 pub const HEADER: &str =
-    "method,field,n,isovalue,threads,ms,triangles,vertices,mean_dist,max_dist,mvoxels_per_s,area_rel_error,repeats";
+    "method,field,n,isovalue,threads,ms,triangles,vertices,mean_dist,max_dist,mvoxels_per_s,area_rel_error,repeats,cpu_ms";
 
 impl BenchRow {
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{:.3},{},{},{:.6},{:.6},{:.1},{:.6},{}",
+            "{},{},{},{},{},{:.3},{},{},{:.6},{:.6},{:.1},{:.6},{},{:.3}",
             self.method,
             self.field,
             self.n,
@@ -62,7 +81,8 @@ impl BenchRow {
             self.max_dist,
             self.mvoxels_per_s,
             self.area_rel_error,
-            self.repeats
+            self.repeats,
+            self.cpu_ms
         )
     }
 }
@@ -152,8 +172,20 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
     }
     let mut rows = Vec::new();
     let never = || false;
+    let mut mem_lines = Vec::new();
+    let fields = env_list("VOXFLOW_BENCH_FIELDS");
+    let methods = env_list("VOXFLOW_BENCH_METHODS");
+    let wanted = |name: &str| fields.as_ref().is_none_or(|l| l.iter().any(|f| f == name));
+    let only_sizes: Option<Vec<usize>> =
+        env_list("VOXFLOW_BENCH_SIZES").map(|l| l.iter().filter_map(|s| s.parse().ok()).collect());
     for &n in sizes {
+        if only_sizes.as_ref().is_some_and(|l| !l.contains(&n)) {
+            continue;
+        }
         for field_name in ["sphere", "torus", "marschner_lobb"] {
+            if !wanted(field_name) {
+                continue;
+            }
             let (field, surface, iso) = make_field(field_name, n)?;
             let h = field.spacing()[0];
             let repeats = if n >= 512 {
@@ -178,12 +210,19 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                 mvoxels_per_s: (n * n * n) as f64 / floor / 1e3,
                 area_rel_error: f64::NAN,
                 repeats,
+                cpu_ms: f64::NAN,
             });
             for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
                 let mname = match method {
                     Method::MarchingCubes => "mc",
                     Method::MarchingTetrahedra => "mt",
                 };
+                if methods
+                    .as_ref()
+                    .is_some_and(|l| !l.iter().any(|m| m == mname))
+                {
+                    continue;
+                }
                 let mut acc: Option<accuracy::Accuracy> = None;
                 for &threads in &thread_counts {
                     let opts = IsoOptions {
@@ -192,12 +231,15 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                         threads: Some(threads),
                     };
                     let mut times = Vec::new();
+                    let mut cpu = Vec::new();
                     let mut last = None;
                     for _ in 0..repeats {
+                        let c0 = process_cpu_ns();
                         let t0 = Instant::now();
                         let out =
                             extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
                         times.push(t0.elapsed().as_secs_f64() * 1e3);
+                        cpu.push(cpu_ms_since(c0));
                         last = Some(out);
                     }
                     let out = last.ok_or("no run")?;
@@ -225,11 +267,35 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                         mvoxels_per_s: (n * n * n) as f64 / ms / 1e3,
                         area_rel_error: a.area_rel_error.unwrap_or(f64::NAN),
                         repeats,
+                        cpu_ms: median(cpu),
                     };
                     println!("{}", row.csv());
                     rows.push(row);
                 }
+                // Peak memory of one extraction of the largest Marschner–Lobb volume.
+                if method == Method::MarchingCubes
+                    && field_name == "marschner_lobb"
+                    && Some(&n) == sizes.last()
+                    && n >= 256
+                {
+                    for &threads in &thread_counts {
+                        if let Some(m) = memory_of_extraction(&field, iso, threads)? {
+                            println!("{}", m.line(field_name, n));
+                            mem_lines.push(m.line(field_name, n));
+                        }
+                    }
+                }
             }
+        }
+    }
+    if wanted("mni152") {
+        match std::env::var_os("VOXFLOW_DATA") {
+            Some(dir) if !quick => {
+                let path = Path::new(&dir).join("mni152_t1_1mm.nii.gz");
+                mni_rows(&path, &thread_counts, &mut rows)?;
+            }
+            Some(_) => eprintln!("--quick: the MNI scene is left out"),
+            None => eprintln!("VOXFLOW_DATA is not set: the MNI scene is left out"),
         }
     }
     let path = out_dir.join("isosurface.csv");
@@ -238,5 +304,190 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
     for r in &rows {
         writeln!(f, "{}", r.csv()).map_err(|e| e.to_string())?;
     }
+    if !mem_lines.is_empty() {
+        let path = out_dir.join("isosurface_memory.csv");
+        let mut f = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        writeln!(f, "{MEMORY_HEADER}").map_err(|e| e.to_string())?;
+        for l in &mem_lines {
+            writeln!(f, "{l}").map_err(|e| e.to_string())?;
+        }
+    }
     Ok(rows)
+}
+
+/// A comma-separated list from the environment (`None` when unset or empty).
+fn env_list(var: &str) -> Option<Vec<String>> {
+    let v = std::env::var(var).ok()?;
+    let l: Vec<String> = v
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect();
+    (!l.is_empty()).then_some(l)
+}
+
+/// The MNI152 T1 template (uint8) at isovalues 120 and 170: extraction alone (`mc`) and
+/// span-index build + extraction (`mc+index`, the node's first run), gradient normals.
+fn mni_rows(path: &Path, thread_counts: &[usize], rows: &mut Vec<BenchRow>) -> Result<(), String> {
+    let opts = crate::modules::io::formats::LoadOptions::default();
+    let field = crate::modules::io::formats::load(path, &opts)
+        .map_err(|e| e.to_string())?
+        .field;
+    let d = field.dims();
+    let voxels = (d[0] * d[1] * d[2]) as f64;
+    let never = || false;
+    let repeats = 15;
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
+    // `VOXFLOW_BENCH_MNI_ISO` (comma-separated) replaces the isovalues 120 and 170.
+    let isos: Vec<f64> = env_list("VOXFLOW_BENCH_MNI_ISO")
+        .map(|l| l.iter().filter_map(|s| s.parse().ok()).collect())
+        .unwrap_or_else(|| vec![120.0, 170.0]);
+    for iso in isos {
+        for with_index in [false, true] {
+            for &threads in thread_counts {
+                let opts = IsoOptions {
+                    method: Method::MarchingCubes,
+                    normals: Normals::Gradient,
+                    threads: Some(threads),
+                };
+                let mut times = Vec::new();
+                let mut cpu = Vec::new();
+                let mut last = None;
+                for _ in 0..repeats {
+                    let c0 = process_cpu_ns();
+                    let t0 = Instant::now();
+                    // The index build runs in the current pool: one thread on the 1-thread row.
+                    let index = with_index.then(|| match (&pool1, threads) {
+                        (Some(p), 1) => p.install(|| SpanIndex::build(&field)),
+                        _ => SpanIndex::build(&field),
+                    });
+                    let out = extract(&field, iso, &opts, index.as_ref(), &never)
+                        .map_err(|e| e.to_string())?;
+                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                    cpu.push(cpu_ms_since(c0));
+                    last = Some(out);
+                }
+                let out = last.ok_or("no run")?;
+                let ms = median(times);
+                let row = BenchRow {
+                    method: if with_index { "mc+index" } else { "mc" }.into(),
+                    field: "mni152".into(),
+                    n: d[0],
+                    isovalue: iso,
+                    threads,
+                    ms,
+                    triangles: out.mesh.triangle_count(),
+                    vertices: out.mesh.vertex_count(),
+                    mean_dist: f64::NAN,
+                    max_dist: f64::NAN,
+                    mvoxels_per_s: voxels / ms / 1e3,
+                    area_rel_error: f64::NAN,
+                    repeats,
+                    cpu_ms: median(cpu),
+                };
+                println!("{}", row.csv());
+                rows.push(row);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// CPU time of this process so far (all its threads), nanoseconds: the sum of the run times in
+/// `/proc/self/task/*/schedstat` (Linux). `None` elsewhere.
+fn process_cpu_ns() -> Option<u64> {
+    let mut total = 0u64;
+    for e in std::fs::read_dir("/proc/self/task").ok()? {
+        let p = e.ok()?.path().join("schedstat");
+        let s = std::fs::read_to_string(p).ok()?;
+        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
+}
+
+fn cpu_ms_since(c0: Option<u64>) -> f64 {
+    match (c0, process_cpu_ns()) {
+        (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
+        _ => f64::NAN,
+    }
+}
+
+/// Header of `isosurface_memory.csv` (MiB = 2²⁰ bytes).
+pub const MEMORY_HEADER: &str =
+    "memory,field,n,threads,field_mib,mesh_mib,peak_above_start_mib,kernel_adds_mib,triangles";
+
+/// Memory of one extraction (see the module doc).
+#[derive(Clone, Copy, Debug)]
+pub struct MemoryRow {
+    pub threads: usize,
+    pub field_mib: f64,
+    pub mesh_mib: f64,
+    /// Peak resident memory during the call above the resident memory before it.
+    pub peak_above_start_mib: f64,
+    /// `peak_above_start − mesh`: what the kernel holds at its peak besides the output.
+    pub kernel_adds_mib: f64,
+    pub triangles: usize,
+}
+
+impl MemoryRow {
+    pub fn line(&self, field: &str, n: usize) -> String {
+        format!(
+            "memory,{field},{n},{},{:.1},{:.1},{:.1},{:.1},{}",
+            self.threads,
+            self.field_mib,
+            self.mesh_mib,
+            self.peak_above_start_mib,
+            self.kernel_adds_mib,
+            self.triangles
+        )
+    }
+}
+
+/// A `kB` line of `/proc/self/status`, bytes.
+fn status_bytes(key: &str) -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let l = s.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = l[key.len()..]
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
+/// Measures one extraction's peak resident memory; `None` where the system does not tell.
+fn memory_of_extraction(
+    field: &ScalarField,
+    iso: f64,
+    threads: usize,
+) -> Result<Option<MemoryRow>, String> {
+    const MIB: f64 = (1u64 << 20) as f64;
+    // "5" resets the peak resident set size to the current one (Linux ≥ 4.0).
+    if std::fs::write("/proc/self/clear_refs", "5").is_err() {
+        return Ok(None);
+    }
+    let (Some(start), Some(_)) = (status_bytes("VmRSS:"), status_bytes("VmHWM:")) else {
+        return Ok(None);
+    };
+    let opts = IsoOptions {
+        method: Method::MarchingCubes,
+        normals: Normals::Gradient,
+        threads: Some(threads),
+    };
+    let out = extract(field, iso, &opts, None, &|| false).map_err(|e| e.to_string())?;
+    let Some(peak) = status_bytes("VmHWM:") else {
+        return Ok(None);
+    };
+    let m = &out.mesh;
+    let mesh = (m.positions.len() * 12 + m.normals.len() * 12 + m.indices.len() * 4) as f64;
+    let above = peak.saturating_sub(start) as f64;
+    Ok(Some(MemoryRow {
+        threads,
+        field_mib: (field.len() * field.voxel_type().size()) as f64 / MIB,
+        mesh_mib: mesh / MIB,
+        peak_above_start_mib: above / MIB,
+        kernel_adds_mib: (above - mesh) / MIB,
+        triangles: m.triangle_count(),
+    }))
 }

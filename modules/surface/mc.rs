@@ -229,10 +229,6 @@ fn extract_in_pool(
     } else {
         (threads * 4).min(ncz)
     };
-    let ranges: Vec<(usize, usize)> = (0..nslabs)
-        .map(|s| (s * ncz / nslabs, (s + 1) * ncz / nslabs))
-        .collect();
-    stats.slabs = nslabs;
     if let Some(ix) = index {
         stats.blocks_total = ix.block_count() as u64;
         stats.blocks_visited = ix.active_count(iso) as u64;
@@ -250,7 +246,15 @@ fn extract_in_pool(
             cancel,
             stop: &stop,
         };
-        run_slabs(&ctx, &ranges)
+        // Slabs of about equal estimated work (a surface in a few layers still spreads over
+        // all threads); the output does not depend on the split.
+        let (ranges, hints) = if nslabs == 1 {
+            (vec![(0, ncz)], Vec::new())
+        } else {
+            balanced_ranges(&ctx, nslabs)
+        };
+        stats.slabs = ranges.len();
+        run_slabs(&ctx, &ranges, &hints)
     });
     let mut outs = Vec::with_capacity(slabs.len());
     for s in slabs {
@@ -261,7 +265,7 @@ fn extract_in_pool(
     // PASS 5 (rare): welding at voxels equal to the isovalue, removing unused vertices.
     if !ties.is_empty() || stats.cells_nonfinite > 0 {
         stats.dropped_triangles = weld_ties(&mut mesh, ties);
-        compact(&mut mesh);
+        compact(&mut mesh, threads > 1);
     }
     if opts.normals == Normals::Faces {
         mesh.compute_face_normals();
@@ -269,20 +273,125 @@ fn extract_in_pool(
     Ok(IsoOutput { mesh, stats })
 }
 
+/// Runs the slabs `ranges` (in parallel when more than one), with optional per-slab vertex
+/// count estimates `hints` (capacity only; without one a slab samples itself).
 fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
     ranges: &[(usize, usize)],
+    hints: &[usize],
 ) -> Vec<Result<SlabOut, IsoError>> {
     use rayon::prelude::*;
     if ranges.len() == 1 {
-        return vec![run_slab(ctx, ranges[0].0, ranges[0].1, &mut Vec::new())];
+        return vec![run_slab(
+            ctx,
+            ranges[0].0,
+            ranges[0].1,
+            hints.first().copied(),
+            &mut Vec::new(),
+        )];
     }
     // The id planes (a few MiB) are reused by the slabs a worker runs one after another.
     ranges
         .par_iter()
-        .map_init(Vec::new, |ids, &(k0, k1)| run_slab(ctx, k0, k1, ids))
+        .enumerate()
+        .map_init(Vec::new, |ids, (s, &(k0, k1))| {
+            run_slab(ctx, k0, k1, hints.get(s).copied(), ids)
+        })
         .collect()
 }
+
+/// Splits the cell layers `0..nz−1` into `nslabs` z ranges of about equal estimated work.
+///
+/// The work of layer `k` is estimated from a sample of its voxel rows (every 16th row of the
+/// plane, every plane, classified with the sweep's own row classifier: a few percent of the
+/// volume, read in parallel): the crossings along x in those rows and between the rows of
+/// planes `k` and `k+1`, scaled to the whole plane, plus a base cost per layer (its
+/// classification). Slab boundaries are placed at equal shares of the cumulative estimate;
+/// every slab keeps at least one layer.
+///
+/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
+/// y-edges assumed as many as half the others), a capacity hint for its output buffers.
+fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, usize)>, Vec<usize>) {
+    use rayon::prelude::*;
+    let g = ctx.geo;
+    let ncz = g.nz - 1;
+    let nslabs = nslabs.clamp(1, ncz);
+    let row_step = if g.ny >= 32 { 16 } else { 1 };
+    let rows: Vec<usize> = (0..g.ny).step_by(row_step).collect();
+    let nw = g.nw;
+    let mut mask = vec![0u64; nw];
+    set_range(&mut mask, 0, g.nx);
+    let valid_x = {
+        let mut m = vec![0u64; nw];
+        set_range(&mut m, 0, g.nx - 1);
+        m
+    };
+    let path = RowPath::detect::<T>();
+    // Bits of the sampled rows of every plane (planes in parallel).
+    let bits: Vec<Vec<u64>> = (0..g.nz)
+        .into_par_iter()
+        .map(|k| {
+            let mut out = vec![0u64; rows.len() * nw];
+            let mut bad = vec![0u64; nw];
+            for (q, &j) in rows.iter().enumerate() {
+                let row = &ctx.vox[k * g.plane + j * g.nx..][..g.nx];
+                classify_row(
+                    path,
+                    row,
+                    &mask,
+                    &mut out[q * nw..(q + 1) * nw],
+                    &mut bad,
+                    ctx.iso32,
+                );
+            }
+            out
+        })
+        .collect();
+    let scale = (g.ny as f64 / rows.len() as f64).max(1.0);
+    let base = (g.plane as f64 / 256.0).max(1.0);
+    let crossings: Vec<f64> = (0..ncz)
+        .map(|k| {
+            let (a, b) = (&bits[k], &bits[k + 1]);
+            let mut c = 0u64;
+            for q in 0..rows.len() {
+                for w in 0..nw - 1 {
+                    let i = q * nw + w;
+                    let x = (a[i] ^ shr1(a, i)) & valid_x[w];
+                    let z = (a[i] ^ b[i]) & mask[w];
+                    c += (x.count_ones() + z.count_ones()) as u64;
+                }
+            }
+            c as f64 * scale
+        })
+        .collect();
+    let weight: Vec<f64> = crossings.iter().map(|c| base + c).collect();
+    let total: f64 = weight.iter().sum();
+    let mut ranges = Vec::with_capacity(nslabs);
+    let (mut lo, mut acc) = (0usize, 0.0f64);
+    for (k, w) in weight.iter().enumerate() {
+        acc += w;
+        let s = ranges.len();
+        let left_slabs = nslabs - s - 1;
+        // Close slab s at its share of the total, leaving a layer for each slab after it.
+        if s + 1 < nslabs
+            && ncz - (k + 1) >= left_slabs
+            && (acc >= total * (s + 1) as f64 / nslabs as f64 || ncz - (k + 1) == left_slabs)
+        {
+            ranges.push((lo, k + 1));
+            lo = k + 1;
+        }
+    }
+    ranges.push((lo, ncz));
+    let hints = ranges
+        .iter()
+        .map(|&(a, b)| (crossings[a..b].iter().sum::<f64>() * 1.5) as usize)
+        .collect();
+    (ranges, hints)
+}
+
+#[cfg(test)]
+#[path = "mc_speed_tests.rs"]
+mod speed_tests;
 
 /// Grid geometry.
 struct Geo {
@@ -430,6 +539,7 @@ fn run_slab<T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
     k1: usize,
+    hint: Option<usize>,
     ids: &mut Vec<u32>,
 ) -> Result<SlabOut, IsoError> {
     let g = ctx.geo;
@@ -470,8 +580,10 @@ fn run_slab<T: Voxel>(
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-    if ctx.index.is_none() {
-        reserve_estimate(ctx, &mut s, k0, k1);
+    match hint {
+        Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
+        None if ctx.index.is_none() => reserve_estimate(ctx, &mut s, k0, k1),
+        None => {}
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
@@ -545,15 +657,20 @@ fn reserve_estimate<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k0: usize, k1: us
     s.out.voxels_read = read;
     // Per layer ~ crossings/SAMPLES vertices; triangles ~ 2 per vertex (Euler); +25% margin.
     let verts = (crossings as usize * layers / SAMPLES) * 5 / 4 + 4096;
+    reserve_verts(&mut s.out, verts, ctx.gradient);
+}
+
+/// Reserves room for `verts` vertices and `2·verts` triangles (Euler), as a hint: where memory
+/// is short, the buffers grow on demand instead. Reserved but unwritten pages cost no memory.
+fn reserve_verts(out: &mut SlabOut, verts: usize, gradient: bool) {
     if verts > u32::MAX as usize {
         return; // too large for 32-bit ids anyway: the merge reports it
     }
-    // A hint: where memory is short, fall back to growing on demand.
-    let _ = s.out.positions.try_reserve(verts);
-    if ctx.gradient {
-        let _ = s.out.normals.try_reserve(verts);
+    let _ = out.positions.try_reserve(verts);
+    if gradient {
+        let _ = out.normals.try_reserve(verts);
     }
-    let _ = s.out.indices.try_reserve(6 * verts);
+    let _ = out.indices.try_reserve(6 * verts);
 }
 
 /// Grows the output buffers to the size extrapolated from the layers done so far (+25%), so
@@ -620,12 +737,12 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
     let g = ctx.geo;
     let (nx, nw) = (g.nx, g.nw);
     let iso = ctx.iso32;
-    let check_bad = T::TYPE == VoxelType::F32;
     let mut any_bad = false;
     let mut read = 0u64;
     // The gradient of plane k's vertices reads plane k+1 (classified next); pull it toward
     // the cache while this plane streams through.
     let prefetch = PREFETCH && ctx.gradient && k + 1 < g.nz;
+    let path = RowPath::detect::<T>();
     for j in 0..g.ny {
         let row = &ctx.vox[k * g.plane + j * nx..][..nx];
         if prefetch {
@@ -634,40 +751,9 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
         let mrow = &s.mv[j * nw..(j + 1) * nw];
         let brow = &mut s.bits[slot][j * nw..(j + 1) * nw];
         let bad = &mut s.bad[slot][j * nw..(j + 1) * nw];
-        #[cfg(target_arch = "x86_64")]
-        if T::TYPE == VoxelType::F32 && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `T::TYPE == F32` and exactly one type (f32) has that tag, so the slice is
-            // a `[f32]` of the same length; AVX2 was detected at run time.
-            let (r, b) = unsafe {
-                let f: &[f32] = std::slice::from_raw_parts(row.as_ptr() as *const f32, row.len());
-                classify_row_f32_avx2(f, mrow, brow, bad, iso)
-            };
-            read += r;
-            any_bad |= b;
-            continue;
-        }
-        for w in 0..nw - 1 {
-            if mrow[w] == 0 {
-                continue;
-            }
-            // Only the span of bits the masks need (the rest of the word is never used).
-            let m = mrow[w];
-            let (blo, bhi) = (m.trailing_zeros() as usize, 64 - m.leading_zeros() as usize);
-            let lo = w * 64 + blo;
-            let chunk = &row[lo..(w * 64 + bhi).min(nx)];
-            read += chunk.len() as u64;
-            let (bits, maybe_bad) = classify_word(chunk, iso);
-            brow[w] = bits << blo;
-            if check_bad {
-                let b = if maybe_bad {
-                    nonfinite_word(chunk) << blo
-                } else {
-                    0
-                };
-                bad[w] = b;
-                any_bad |= b != 0;
-            }
-        }
+        let (r, b) = classify_row(path, row, mrow, brow, bad, iso);
+        read += r;
+        any_bad |= b;
     }
     s.has_bad[slot] = any_bad;
     // Row kinds (over the whole row, stale words included: a uniform verdict then also holds
@@ -694,6 +780,206 @@ fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
         };
     }
     s.out.voxels_read += read;
+}
+
+/// Which row classifier runs (chosen once per plane: feature detection is not free).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+enum RowPath {
+    /// Word by word, [`classify_word`] (SSE2 for f32 on x86_64, else scalar).
+    Generic,
+    /// f32 with AVX2.
+    F32Avx2,
+    /// u8, u16, i16 with AVX2: integer compares against `ceil(iso)`.
+    IntAvx2,
+}
+
+impl RowPath {
+    #[inline]
+    fn detect<T: Voxel>() -> RowPath {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return if T::TYPE == VoxelType::F32 {
+                RowPath::F32Avx2
+            } else {
+                RowPath::IntAvx2
+            };
+        }
+        RowPath::Generic
+    }
+}
+
+/// Classifies one voxel row (`v ≥ iso`) into the bit row `brow`, only the words `mrow` needs
+/// (others are left as they are); for f32, non-finite voxels are flagged in `bad`.
+/// Returns (voxels read, any non-finite). Every path gives the same bits on the words it
+/// writes (a word may get more valid bits than the mask asks for: they are the true ones).
+fn classify_row<T: Voxel>(
+    path: RowPath,
+    row: &[T],
+    mrow: &[u64],
+    brow: &mut [u64],
+    bad: &mut [u64],
+    iso: f32,
+) -> (u64, bool) {
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        RowPath::F32Avx2 if T::TYPE == VoxelType::F32 => {
+            // SAFETY: `T::TYPE == F32` and exactly one type (f32) has that tag, so the slice is
+            // a `[f32]` of the same length; AVX2 was detected at run time (`RowPath::detect`).
+            unsafe {
+                let f: &[f32] = std::slice::from_raw_parts(row.as_ptr() as *const f32, row.len());
+                classify_row_f32_avx2(f, mrow, brow, bad, iso)
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        RowPath::IntAvx2 if T::TYPE != VoxelType::F32 => {
+            // SAFETY: AVX2 was detected at run time (`RowPath::detect`); the kernel casts the
+            // slice to the integer type named by `T::TYPE` (one type per tag).
+            (
+                unsafe { classify_row_int_avx2(row, mrow, brow, int_threshold::<T>(iso)) },
+                false,
+            )
+        }
+        _ => classify_row_generic(row, mrow, brow, bad, iso),
+    }
+}
+
+/// The portable row classifier (the reference the SIMD paths are tested against).
+fn classify_row_generic<T: Voxel>(
+    row: &[T],
+    mrow: &[u64],
+    brow: &mut [u64],
+    bad: &mut [u64],
+    iso: f32,
+) -> (u64, bool) {
+    let nx = row.len();
+    let nw = mrow.len();
+    let check_bad = T::TYPE == VoxelType::F32;
+    let (mut read, mut any_bad) = (0u64, false);
+    for w in 0..nw - 1 {
+        if mrow[w] == 0 {
+            continue;
+        }
+        // Only the span of bits the masks need (the rest of the word is never used).
+        let m = mrow[w];
+        let (blo, bhi) = (m.trailing_zeros() as usize, 64 - m.leading_zeros() as usize);
+        let lo = w * 64 + blo;
+        let chunk = &row[lo..(w * 64 + bhi).min(nx)];
+        read += chunk.len() as u64;
+        let (bits, maybe_bad) = classify_word(chunk, iso);
+        brow[w] = bits << blo;
+        if check_bad {
+            let b = if maybe_bad {
+                nonfinite_word(chunk) << blo
+            } else {
+                0
+            };
+            bad[w] = b;
+            any_bad |= b != 0;
+        }
+    }
+    (read, any_bad)
+}
+
+/// For an integer voxel type: `v ≥ iso` (compared in f32, exact for u8/u16/i16) is
+/// `v ≥ ceil(iso)`; `None` when no value of the type reaches `iso`, else the threshold clamped
+/// to the type's range (a threshold at the minimum makes every voxel above).
+fn int_threshold<T: Voxel>(iso: f32) -> Option<i32> {
+    let (lo, hi) = match T::TYPE {
+        VoxelType::U8 => (0.0, 255.0),
+        VoxelType::U16 => (0.0, 65535.0),
+        VoxelType::I16 => (-32768.0, 32767.0),
+        VoxelType::F32 => return None,
+    };
+    let c = (iso as f64).ceil();
+    // NaN never reaches here (the isovalue is checked finite); ±Inf clamps.
+    if c > hi {
+        None
+    } else {
+        Some(c.max(lo) as i32)
+    }
+}
+
+/// [`classify_row`] for u8/u16/i16 with AVX2: 64 voxels per word by integer compares against
+/// the threshold of [`int_threshold`] (`None`: nothing above). Whole words are classified (a
+/// cache line or two per word); the last, partial word voxel by voxel. Returns voxels read.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn classify_row_int_avx2<T: Voxel>(
+    row: &[T],
+    mrow: &[u64],
+    brow: &mut [u64],
+    thr: Option<i32>,
+) -> u64 {
+    use std::arch::x86_64::*;
+    let nx = row.len();
+    let nw = mrow.len();
+    let mut read = 0u64;
+    let Some(t) = thr else {
+        for w in 0..nw - 1 {
+            if mrow[w] != 0 {
+                brow[w] = 0;
+            }
+        }
+        return 0;
+    };
+    let p0 = row.as_ptr() as *const u8;
+    let full = nx / 64;
+    let t8 = _mm256_set1_epi8(t as u8 as i8);
+    let t16 = _mm256_set1_epi16(t as u16 as i16);
+    for w in 0..nw - 1 {
+        if mrow[w] == 0 {
+            continue;
+        }
+        if w < full {
+            read += 64;
+            brow[w] = match T::TYPE {
+                VoxelType::U8 => {
+                    let p = p0.add(w * 64) as *const __m256i;
+                    let (a, b) = (_mm256_loadu_si256(p), _mm256_loadu_si256(p.add(1)));
+                    // a ≥ t ⇔ max(a, t) = a (unsigned bytes).
+                    let ga = _mm256_cmpeq_epi8(_mm256_max_epu8(a, t8), a);
+                    let gb = _mm256_cmpeq_epi8(_mm256_max_epu8(b, t8), b);
+                    (_mm256_movemask_epi8(ga) as u32 as u64)
+                        | (_mm256_movemask_epi8(gb) as u32 as u64) << 32
+                }
+                _ => {
+                    let p = p0.add(w * 128) as *const __m256i;
+                    let signed = T::TYPE == VoxelType::I16;
+                    let mut bits = 0u64;
+                    for h in 0..2 {
+                        let a = _mm256_loadu_si256(p.add(2 * h));
+                        let b = _mm256_loadu_si256(p.add(2 * h + 1));
+                        let (ga, gb) = if signed {
+                            (
+                                _mm256_cmpeq_epi16(_mm256_max_epi16(a, t16), a),
+                                _mm256_cmpeq_epi16(_mm256_max_epi16(b, t16), b),
+                            )
+                        } else {
+                            (
+                                _mm256_cmpeq_epi16(_mm256_max_epu16(a, t16), a),
+                                _mm256_cmpeq_epi16(_mm256_max_epu16(b, t16), b),
+                            )
+                        };
+                        // 0 / −1 words to bytes; packs interleaves 128-bit lanes: undo it.
+                        let pk =
+                            _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packs_epi16(ga, gb));
+                        bits |= (_mm256_movemask_epi8(pk) as u32 as u64) << (32 * h);
+                    }
+                    bits
+                }
+            };
+        } else {
+            let chunk = &row[w * 64..nx];
+            read += chunk.len() as u64;
+            let mut bits = 0u64;
+            for (b, x) in chunk.iter().enumerate() {
+                bits |= ((x.to_f64() >= t as f64) as u64) << b;
+            }
+            brow[w] = bits;
+        }
+    }
+    read
 }
 
 /// [`classify_plane`]'s row loop for f32 voxels with AVX2 (same bits as the SSE2/scalar
@@ -1365,7 +1651,9 @@ fn merge(
             }
         })
         .collect();
-    outs.par_iter()
+    // Each slab's buffers are freed as soon as they are copied (peak: the mesh plus the slabs
+    // still in flight, not twice the mesh).
+    outs.into_par_iter()
         .zip(pchunks.into_par_iter())
         .zip(nchunks.into_par_iter())
         .zip(ichunks.into_par_iter())
@@ -1473,33 +1761,61 @@ fn weld_ties(mesh: &mut Mesh, mut ties: Vec<(u64, u32)>) -> u64 {
     (before - mesh.indices.len() / 3) as u64
 }
 
-/// Removes unreferenced vertices, keeping the order of the rest.
-fn compact(mesh: &mut Mesh) {
-    let mut map = vec![u32::MAX; mesh.positions.len()];
-    for &i in &mesh.indices {
-        map[i as usize] = 0;
+/// Removes unreferenced vertices, keeping the order of the rest. The marking and the index
+/// remap run in parallel (chunks of the index list) when `parallel`, the gather into buffers of
+/// the final size.
+fn compact(mesh: &mut Mesh, parallel: bool) {
+    use rayon::prelude::*;
+    use std::sync::atomic::AtomicU8;
+    const CHUNK: usize = 1 << 16;
+    let nv = mesh.positions.len();
+    let used: Vec<AtomicU8> = (0..nv).map(|_| AtomicU8::new(0)).collect();
+    let mark = |c: &[u32]| {
+        for &i in c {
+            used[i as usize].store(1, Ordering::Relaxed);
+        }
+    };
+    if parallel {
+        mesh.indices.par_chunks(CHUNK).for_each(mark);
+    } else {
+        mesh.indices.chunks(CHUNK).for_each(mark);
     }
+    let mut map = vec![u32::MAX; nv];
     let mut n = 0u32;
-    let mut positions = Vec::new();
-    let mut normals = Vec::new();
-    for (v, m) in map.iter_mut().enumerate() {
-        if *m == 0 {
+    for (m, u) in map.iter_mut().zip(&used) {
+        if u.load(Ordering::Relaxed) != 0 {
             *m = n;
             n += 1;
-            positions.push(mesh.positions[v]);
-            if !mesh.normals.is_empty() {
-                normals.push(mesh.normals[v]);
-            }
         }
     }
-    if positions.len() == mesh.positions.len() {
+    drop(used);
+    if n as usize == nv {
         return;
     }
-    for i in &mut mesh.indices {
-        *i = map[*i as usize];
+    let keep = |v: &Vec<[f32; 3]>| -> Vec<[f32; 3]> {
+        let mut out = Vec::with_capacity(n as usize);
+        out.extend(
+            v.iter()
+                .zip(&map)
+                .filter(|(_, &m)| m != u32::MAX)
+                .map(|(p, _)| *p),
+        );
+        out
+    };
+    mesh.positions = keep(&mesh.positions);
+    if !mesh.normals.is_empty() {
+        mesh.normals = keep(&mesh.normals);
     }
-    mesh.positions = positions;
-    mesh.normals = normals;
+    let remap = |c: &mut [u32]| {
+        for i in c {
+            *i = map[*i as usize];
+        }
+    };
+    if parallel {
+        mesh.indices.par_chunks_mut(CHUNK).for_each(remap);
+    } else {
+        mesh.indices.chunks_mut(CHUNK).for_each(remap);
+    }
 }
 
 /// Helpers shared by the kernel tests of this family.

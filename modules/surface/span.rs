@@ -13,7 +13,7 @@
 //! over the block list (262 144 blocks for 512³, well under a millisecond), which is all the
 //! extraction needs because it visits blocks in memory order anyway.
 
-use voxflow::data::{ScalarField, Voxel};
+use voxflow::data::{ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
 
 /// Per-block min/max of a field, built once per field revision.
@@ -98,6 +98,9 @@ impl SpanIndex {
     }
 }
 
+/// One layer of blocks. Min and max are first taken voxel by voxel over the `(B+1)²` rows of
+/// a block row (contiguous, vectorised loops over whole rows), then over the `B+1` columns of
+/// each block: the same values as a per-block scan, in one streaming pass.
 fn block_layer<T: Voxel>(
     v: &[T],
     dims: [usize; 3],
@@ -105,47 +108,136 @@ fn block_layer<T: Voxel>(
     kb: usize,
 ) -> (Vec<f32>, Vec<f32>, Vec<bool>) {
     let b = SpanIndex::BLOCK;
+    let nx = dims[0];
     let n = nb[0] * nb[1];
     let mut mn = vec![f32::INFINITY; n];
     let mut mx = vec![f32::NEG_INFINITY; n];
     let mut bad = vec![false; n];
     let k_lo = kb * b;
     let k_hi = (kb * b + b).min(dims[2] - 1);
-    for k in k_lo..=k_hi {
-        for j in 0..dims[1] {
-            // A voxel row j belongs to block rows j/B and (j−1)/B when on a boundary.
-            let jbs = [
-                j / b,
-                if j % b == 0 && j > 0 {
-                    j / b - 1
-                } else {
-                    usize::MAX
-                },
-            ];
-            let row = &v[(k * dims[1] + j) * dims[0]..][..dims[0]];
-            for ib in 0..nb[0] {
-                let lo = ib * b;
-                let hi = (ib * b + b).min(dims[0] - 1);
-                let (mut a, mut c, mut d) = (f32::INFINITY, f32::NEG_INFINITY, false);
-                for &x in &row[lo..=hi] {
-                    let x = x.to_f32();
-                    if x.is_finite() {
-                        a = a.min(x);
-                        c = c.max(x);
-                    } else {
-                        d = true;
+    let mut rmin = vec![f32::INFINITY; nx];
+    let mut rmax = vec![f32::NEG_INFINITY; nx];
+    let mut rbad = vec![false; nx];
+    let is_f32 = T::TYPE == VoxelType::F32;
+    for jb in 0..nb[1] {
+        rmin.fill(f32::INFINITY);
+        rmax.fill(f32::NEG_INFINITY);
+        if is_f32 {
+            rbad.fill(false);
+        }
+        let (j_lo, j_hi) = (jb * b, (jb * b + b).min(dims[1] - 1));
+        for k in k_lo..=k_hi {
+            for j in j_lo..=j_hi {
+                let row = &v[(k * dims[1] + j) * nx..][..nx];
+                if is_f32 {
+                    for (((x, a), c), d) in row.iter().zip(&mut rmin).zip(&mut rmax).zip(&mut rbad)
+                    {
+                        let x = x.to_f32();
+                        let ok = x.is_finite();
+                        *d |= !ok;
+                        // Non-finite voxels are left out of min and max (flagged instead).
+                        let (lo, hi) = if ok {
+                            (x, x)
+                        } else {
+                            (f32::INFINITY, f32::NEG_INFINITY)
+                        };
+                        *a = if lo < *a { lo } else { *a };
+                        *c = if hi > *c { hi } else { *c };
                     }
-                }
-                for &jb in &jbs {
-                    if jb < nb[1] {
-                        let q = ib + nb[0] * jb;
-                        mn[q] = mn[q].min(a);
-                        mx[q] = mx[q].max(c);
-                        bad[q] |= d;
+                } else {
+                    for ((x, a), c) in row.iter().zip(&mut rmin).zip(&mut rmax) {
+                        let x = x.to_f32();
+                        *a = if x < *a { x } else { *a };
+                        *c = if x > *c { x } else { *c };
                     }
                 }
             }
         }
+        for ib in 0..nb[0] {
+            let (lo, hi) = (ib * b, (ib * b + b).min(nx - 1));
+            let q = ib + nb[0] * jb;
+            mn[q] = rmin[lo..=hi].iter().fold(f32::INFINITY, |a, &x| a.min(x));
+            mx[q] = rmax[lo..=hi]
+                .iter()
+                .fold(f32::NEG_INFINITY, |a, &x| a.max(x));
+            bad[q] = is_f32 && rbad[lo..=hi].iter().any(|&d| d);
+        }
     }
     (mn, mx, bad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxflow::data::Voxels;
+
+    /// The block scan of the definition: min/max of the finite voxels of each block's
+    /// `(B+1)³` corner voxels, and whether any is non-finite.
+    fn reference(f: &ScalarField) -> (Vec<f32>, Vec<f32>, Vec<bool>) {
+        let d = f.dims();
+        let b = SpanIndex::BLOCK;
+        let nb = [0, 1, 2].map(|a| (d[a] - 1).div_ceil(b));
+        let vals: Vec<f32> = with_voxels!(f.voxels(), v => v.iter().map(|x| x.to_f32()).collect());
+        let (mut mn, mut mx, mut bad) = (Vec::new(), Vec::new(), Vec::new());
+        for kb in 0..nb[2] {
+            for jb in 0..nb[1] {
+                for ib in 0..nb[0] {
+                    let (mut a, mut c, mut e) = (f32::INFINITY, f32::NEG_INFINITY, false);
+                    for k in kb * b..=(kb * b + b).min(d[2] - 1) {
+                        for j in jb * b..=(jb * b + b).min(d[1] - 1) {
+                            for i in ib * b..=(ib * b + b).min(d[0] - 1) {
+                                let x = vals[i + d[0] * (j + d[1] * k)];
+                                if x.is_finite() {
+                                    a = a.min(x);
+                                    c = c.max(x);
+                                } else {
+                                    e = true;
+                                }
+                            }
+                        }
+                    }
+                    mn.push(a);
+                    mx.push(c);
+                    bad.push(e);
+                }
+            }
+        }
+        (mn, mx, bad)
+    }
+
+    #[test]
+    fn block_min_max_equal_the_per_block_scan() {
+        let dims = [37, 18, 26];
+        let n = dims[0] * dims[1] * dims[2];
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as u32
+        };
+        let raw: Vec<u32> = (0..n).map(|_| next()).collect();
+        let mut f32s: Vec<f32> = raw
+            .iter()
+            .map(|&r| (r % 1000) as f32 * 0.01 - 3.0)
+            .collect();
+        f32s[5 + dims[0] * (9 + dims[1] * 17)] = f32::NAN;
+        f32s[36 + dims[0] * (17 + dims[1] * 25)] = f32::NEG_INFINITY;
+        f32s[8 + dims[0] * (8 + dims[1] * 8)] = f32::INFINITY;
+        let fields = [
+            Voxels::U8(raw.iter().map(|&r| r as u8).collect()),
+            Voxels::U16(raw.iter().map(|&r| r as u16).collect()),
+            Voxels::I16(raw.iter().map(|&r| r as i16).collect()),
+            Voxels::F32(f32s),
+        ];
+        for vox in fields {
+            let f =
+                ScalarField::new(dims, [1.0; 3], [0.0; 3], vox).unwrap_or_else(|e| panic!("{e}"));
+            let ix = SpanIndex::build(&f);
+            let (mn, mx, bad) = reference(&f);
+            assert_eq!(ix.min, mn, "{:?}", f.voxel_type());
+            assert_eq!(ix.max, mx, "{:?}", f.voxel_type());
+            assert_eq!(ix.nonfinite, bad, "{:?}", f.voxel_type());
+        }
+    }
 }

@@ -1,0 +1,319 @@
+//! Tests of the speed paths of [`super`]: the SIMD row classifiers against the scalar
+//! reference, the work-balanced slab split, and thread-count independence on integer volumes.
+
+use super::test_util::*;
+use super::*;
+use voxflow::data::Voxels;
+
+/// `v ≥ iso` (in f32) bit by bit: the definition every classifier must match.
+fn reference_bits<T: Voxel>(row: &[T], nw: usize, iso: f32) -> Vec<u64> {
+    let mut b = vec![0u64; nw];
+    for (i, x) in row.iter().enumerate() {
+        if x.to_f32() >= iso {
+            b[i / 64] |= 1 << (i % 64);
+        }
+    }
+    b
+}
+
+fn check_rows<T: Voxel>(rows: &[Vec<T>], isos: &[f32], what: &str) {
+    let paths = [RowPath::detect::<T>(), RowPath::Generic];
+    for row in rows {
+        let nx = row.len();
+        let nw = nx.div_ceil(64) + 1;
+        // Masks: every voxel; every other word; a span inside each word (as the span index
+        // asks for); the last voxel only.
+        let mut full = vec![0u64; nw];
+        set_range(&mut full, 0, nx);
+        let mut alternate = full.clone();
+        for w in (1..nw).step_by(2) {
+            alternate[w] = 0;
+        }
+        let mut spans = vec![0u64; nw];
+        for w in 0..nw - 1 {
+            set_range(&mut spans, (w * 64 + 5).min(nx), (w * 64 + 40).min(nx));
+        }
+        let mut last = vec![0u64; nw];
+        set_range(&mut last, nx - 1, nx);
+        for &iso in isos {
+            let want = reference_bits(row, nw, iso);
+            for mask in [&full, &alternate, &spans, &last] {
+                for path in paths {
+                    // Stale bits in words the mask skips must stay as they were.
+                    let mut got = vec![0xdead_beef_u64; nw];
+                    let mut bad = vec![0u64; nw];
+                    let (read, any_bad) = classify_row(path, row, mask, &mut got, &mut bad, iso);
+                    assert!(!any_bad && bad.iter().all(|&b| b == 0));
+                    assert!(read as usize <= nx);
+                    for w in 0..nw - 1 {
+                        if mask[w] == 0 {
+                            assert_eq!(got[w], 0xdead_beef, "{what} {path:?}: word {w} written");
+                        } else {
+                            assert_eq!(
+                                got[w] & mask[w],
+                                want[w] & mask[w],
+                                "{what} {path:?} nx {nx} iso {iso} word {w}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn integer_row_classification_equals_the_scalar_reference() {
+    let mut rng = Lcg(17);
+    let lens = [1usize, 63, 64, 65, 128, 150, 197, 256];
+    // u8: random values and runs of the value 120 (ties), isovalues on, between and outside
+    // the values.
+    let rows: Vec<Vec<u8>> = lens
+        .iter()
+        .map(|&n| {
+            (0..n)
+                .map(|i| {
+                    if i % 7 < 2 {
+                        120
+                    } else {
+                        (rng.next() * 256.0) as u8
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let isos = [
+        -1e30,
+        -3.0,
+        0.0,
+        0.5,
+        1.0,
+        119.5,
+        120.0,
+        120.25,
+        170.0,
+        254.5,
+        255.0,
+        255.5,
+        256.0,
+        1e30,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ];
+    check_rows(&rows, &isos, "u8");
+    let rows: Vec<Vec<u16>> = lens
+        .iter()
+        .map(|&n| {
+            (0..n)
+                .map(|i| match i % 9 {
+                    0 => 0,
+                    1 => 65535,
+                    2 => 1000,
+                    _ => (rng.next() * 65536.0) as u16,
+                })
+                .collect()
+        })
+        .collect();
+    let isos = [
+        -5.0, 0.0, 0.5, 999.5, 1000.0, 32767.5, 32768.0, 40000.0, 65534.5, 65535.0, 65536.0,
+    ];
+    check_rows(&rows, &isos, "u16");
+    let rows: Vec<Vec<i16>> = lens
+        .iter()
+        .map(|&n| {
+            (0..n)
+                .map(|i| match i % 9 {
+                    0 => i16::MIN,
+                    1 => i16::MAX,
+                    2 => -1,
+                    3 => 0,
+                    _ => (rng.next() * 65536.0 - 32768.0) as i16,
+                })
+                .collect()
+        })
+        .collect();
+    let isos = [
+        -40000.0, -32768.0, -32767.5, -1.0, -0.5, 0.0, 0.5, 1.0, 32766.5, 32767.0, 32768.0,
+    ];
+    check_rows(&rows, &isos, "i16");
+    // f32 (AVX2 and SSE2/scalar paths), non-finite values flagged.
+    let rows: Vec<Vec<f32>> = lens
+        .iter()
+        .map(|&n| (0..n).map(|_| (rng.next() * 4.0 - 2.0) as f32).collect())
+        .collect();
+    check_rows(&rows, &[-1.0, 0.0, 0.25, 1.5], "f32");
+}
+
+#[test]
+fn integer_thresholds_at_the_type_limits() {
+    assert_eq!(int_threshold::<u8>(120.0), Some(120));
+    assert_eq!(int_threshold::<u8>(119.01), Some(120));
+    assert_eq!(int_threshold::<u8>(-7.0), Some(0));
+    assert_eq!(int_threshold::<u8>(255.0), Some(255));
+    assert_eq!(int_threshold::<u8>(255.5), None);
+    assert_eq!(int_threshold::<u16>(65535.0), Some(65535));
+    assert_eq!(int_threshold::<u16>(f32::INFINITY), None);
+    assert_eq!(int_threshold::<i16>(f32::NEG_INFINITY), Some(-32768));
+    assert_eq!(int_threshold::<i16>(-0.5), Some(0));
+    assert_eq!(int_threshold::<f32>(0.0), None);
+}
+
+/// A u8 volume with a noisy blob (many voxels equal to the isovalues used) in a few z layers.
+fn blob_u8(dims: [usize; 3], z: (usize, usize)) -> ScalarField {
+    let mut rng = Lcg(5);
+    let c = [
+        dims[0] as f64 / 2.0,
+        dims[1] as f64 / 2.0,
+        (z.0 + z.1) as f64 / 2.0,
+    ];
+    let r = ((z.1 - z.0) as f64 / 2.0).min(dims[0] as f64 / 2.5);
+    let mut v = vec![0u8; dims[0] * dims[1] * dims[2]];
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let d = ((i as f64 - c[0]).powi(2)
+                    + (j as f64 - c[1]).powi(2)
+                    + (k as f64 - c[2]).powi(2))
+                .sqrt();
+                let x = 200.0 * (1.0 - d / r) + 60.0 * rng.next();
+                v[i + dims[0] * (j + dims[1] * k)] = x.clamp(0.0, 255.0).round() as u8;
+            }
+        }
+    }
+    ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::U8(v)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn integer_volumes_give_the_same_mesh_for_any_thread_count() {
+    let f8 = blob_u8([40, 37, 50], (8, 40));
+    let Voxels::U8(v) = f8.voxels().clone() else {
+        unreachable!()
+    };
+    let f16 = ScalarField::new(
+        f8.dims(),
+        [1.0; 3],
+        [0.0; 3],
+        Voxels::U16(v.iter().map(|&x| x as u16 * 100).collect()),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let fi = ScalarField::new(
+        f8.dims(),
+        [1.0; 3],
+        [0.0; 3],
+        Voxels::I16(v.iter().map(|&x| x as i16 - 128).collect()),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let cases = [
+        (&f8, [40.0, 120.0, 120.5, 170.0]),
+        (&f16, [4000.0, 12000.0, 12050.0, 17000.0]),
+        (&fi, [-88.0, -8.0, -7.5, 42.0]),
+    ];
+    for (f, isos) in cases {
+        let ix = SpanIndex::build(f);
+        for iso in isos {
+            for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+                let one = extract(f, iso, &opts(method, Some(1)), None, &never)
+                    .unwrap_or_else(|e| panic!("{e}"));
+                assert!(one.mesh.triangle_count() > 100, "iso {iso}");
+                for t in [2, 3] {
+                    for index in [None, Some(&ix)] {
+                        let o = extract(f, iso, &opts(method, Some(t)), index, &never)
+                            .unwrap_or_else(|e| panic!("{e}"));
+                        assert!(o.stats.slabs > 1);
+                        assert_eq!(
+                            o.mesh,
+                            one.mesh,
+                            "{:?} iso {iso} {method:?} threads {t} index {}",
+                            f.voxel_type(),
+                            index.is_some()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn ctx_for<'a, T: Voxel>(
+    vox: &'a [T],
+    geo: &'a Geo,
+    scheme: &'a Scheme,
+    stop: &'a AtomicBool,
+    iso: f32,
+) -> Ctx<'a, T> {
+    Ctx {
+        vox,
+        geo,
+        iso32: iso,
+        iso64: iso as f64,
+        scheme,
+        gradient: true,
+        index: None,
+        cancel: &never,
+        stop,
+    }
+}
+
+#[test]
+fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
+    // 120 cell layers, the surface only in layers 50..70.
+    let f = blob_u8([48, 48, 121], (50, 70));
+    let Voxels::U8(v) = f.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&f);
+    let scheme = Scheme::new(Method::MarchingCubes);
+    let stop = AtomicBool::new(false);
+    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+    for nslabs in [2, 3, 8, 120, 500] {
+        let (r, hints) = balanced_ranges(&ctx, nslabs);
+        assert_eq!(hints.len(), r.len());
+        assert_eq!(r.len(), nslabs.min(120), "{r:?}");
+        assert_eq!(r[0].0, 0);
+        assert_eq!(r[r.len() - 1].1, 120);
+        for w in r.windows(2) {
+            assert_eq!(w[0].1, w[1].0, "{r:?}");
+        }
+        assert!(r.iter().all(|&(a, b)| a < b), "{r:?}");
+        if nslabs == 8 {
+            // Equal layer counts would put at most 2 slab boundaries in 50..70.
+            let inside = r.iter().filter(|&&(a, _)| (51..70).contains(&a)).count();
+            assert!(inside >= 4, "{r:?}");
+        }
+    }
+    // An empty volume splits evenly (base cost only).
+    let e = ScalarField::new([20, 20, 41], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 16400]))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let Voxels::U8(ev) = e.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&e);
+    let ctx = ctx_for(ev, &geo, &scheme, &stop, 1.0);
+    let (r, hints) = balanced_ranges(&ctx, 4);
+    assert_eq!(r, vec![(0, 10), (10, 20), (20, 30), (30, 40)]);
+    assert_eq!(hints, vec![0; 4]);
+}
+
+#[test]
+fn compact_drops_unused_vertices_in_order() {
+    for parallel in [false, true] {
+        let mut m = Mesh {
+            positions: (0..6).map(|i| [i as f32, 0.0, 0.0]).collect(),
+            normals: (0..6).map(|i| [0.0, i as f32, 0.0]).collect(),
+            indices: vec![5, 1, 3, 3, 1, 0],
+            scalars: None,
+        };
+        compact(&mut m, parallel);
+        assert_eq!(
+            m.positions,
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [3.0, 0.0, 0.0],
+                [5.0, 0.0, 0.0]
+            ]
+        );
+        assert_eq!(m.normals[3], [0.0, 5.0, 0.0]);
+        assert_eq!(m.indices, vec![3, 1, 2, 2, 1, 0]);
+    }
+}
