@@ -302,8 +302,8 @@ fn run_slabs<T: Voxel>(
 
 /// Splits the cell layers `0..nz−1` into `nslabs` z ranges of about equal estimated work.
 ///
-/// The work of layer `k` is estimated from a sample of its voxel rows (every 16th row of the
-/// plane, every plane, classified with the sweep's own row classifier: a few percent of the
+/// The work of layer `k` is estimated from a sample of its voxel rows (every `ny/16`-th row,
+/// at most every 16th, of every plane, classified with the sweep's own row classifier: a few percent of the
 /// volume, read in parallel): the crossings along x in those rows and between the rows of
 /// planes `k` and `k+1`, scaled to the whole plane, plus a base cost per layer (its
 /// classification). Slab boundaries are placed at equal shares of the cumulative estimate;
@@ -316,7 +316,8 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, us
     let g = ctx.geo;
     let ncz = g.nz - 1;
     let nslabs = nslabs.clamp(1, ncz);
-    let row_step = if g.ny >= 32 { 16 } else { 1 };
+    // At least ~16 sampled rows per plane (small surfaces are not missed), at most every 16th.
+    let row_step = (g.ny / 16).clamp(1, 16);
     let rows: Vec<usize> = (0..g.ny).step_by(row_step).collect();
     let nw = g.nw;
     let mut mask = vec![0u64; nw];
