@@ -47,6 +47,11 @@ struct Uniforms {
     mode: vec4<u32>,
     // xyz: blocks per axis of the skip grid.
     blocks: vec4<u32>,
+    // Hardware filtering: xyz 1 / dims (continuous index → texture coordinate), w unused.
+    inv_dims: vec4<f32>,
+    // Hardware filtering: table coordinate of a normalised value t is t·x + y (transfer
+    // function table), t·z + w (pre-integration table), sampling texel centres 0 … n − 1.
+    tab: vec4<f32>,
 };
 
 // Pipeline-overridable constants select the variant at pipeline creation, so a software
@@ -66,6 +71,8 @@ override BLEND_BITS: u32 = 32u;
 @group(0) @binding(3) var depth: texture_depth_2d;
 @group(0) @binding(4) var preint: texture_2d<f32>;
 @group(0) @binding(5) var skip: texture_3d<u32>;
+
+FILTERING
 
 const BIG: f32 = 3.0e38;
 const MAX_STEPS: u32 = 1048576u;
@@ -133,11 +140,11 @@ fn slab(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
 }
 
 fn sample_at(r: Ray, t: f32) -> f32 {
-    return trilinear(r.u0 + t * r.du, u.max_index.xyz);
+    return sample3(r.u0 + t * r.du);
 }
 
 fn classify(v: f32) -> vec4<f32> {
-    return lut_lookup(tf, normalize_value(v, u.range));
+    return tf_at(normalize_value(v, u.range));
 }
 
 // Pre-classification: classify the 8 voxels, then interpolate colour and opacity.
@@ -199,7 +206,7 @@ fn gradient(uvw: vec3<f32>) -> vec3<f32> {
         let hi = clamp(uvw + e, vec3<f32>(0.0), mi);
         let dist = (hi[a] - lo[a]) * u.spacing[a];
         if (dist > 0.0) {
-            g[a] = (trilinear(hi, mi) - trilinear(lo, mi)) / dist;
+            g[a] = (sample3(hi) - sample3(lo)) / dist;
         }
     }
     return vec3<f32>(dot(u.g0.xyz, g), dot(u.g1.xyz, g), dot(u.g2.xyz, g));
@@ -274,77 +281,137 @@ struct Result {
     hit: bool,
 };
 
+fn block_entry(r: Ray, b: vec3<i32>) -> f32 {
+    let nb = vec3<i32>(u.blocks.xyz) - vec3<i32>(1);
+    let bs = u.box_lo.w;
+    let lo = select(vec3<f32>(b) * bs, vec3<f32>(-BIG), b == vec3<i32>(0));
+    let hi = select((vec3<f32>(b) + vec3<f32>(1.0)) * bs, vec3<f32>(BIG), b == nb);
+    return slab(r, lo, hi).x;
+}
+
+// Position (ray t) of the fixed-step sample k: segment [t0 + k·h, min(t0 + (k+1)·h, t1)]
+// sampled at fraction xi of its length.
+fn sample_t(t0: f32, t1: f32, h: f32, xi: f32, k: u32) -> f32 {
+    let ts = t0 + f32(k) * h;
+    return ts + xi * (min(ts + h, t1) - ts);
+}
+
+// Empty-space skipping as a clip of the sample range: the samples k0 … k1 − 1 that remain
+// once the leading and trailing runs of samples in fully transparent blocks are dropped
+// (each block's samples found from its exit / entry, as the sample positions are a fixed
+// lattice). Samples in transparent blocks contribute nothing, so the image is unchanged.
+// The interior of the range is then one uniform loop: a software rasteriser runs SIMD lanes
+// in lockstep, and per-block inner loops left lanes idle while their neighbours finished
+// a block (measured: skipping inside the loop was slower than no skipping on llvmpipe).
+fn skip_clip(r: Ray, t0: f32, t1: f32, h: f32, xi: f32, n: u32) -> vec2<u32> {
+    var k0 = 0u;
+    for (var guard = 0u; guard < MAX_STEPS && k0 < n; guard++) {
+        let b = block_of(r.u0 + sample_t(t0, t1, h, xi, k0) * r.du);
+        if (!block_empty(b)) {
+            break;
+        }
+        // Samples k0 … next − 1 lie in this block (the first one past its exit is next).
+        let te = block_exit(r, b);
+        let next = u32(clamp(floor((te - t0) / h - xi) + 1.0, 0.0, f32(MAX_STEPS)));
+        k0 = clamp(next, k0 + 1u, n);
+    }
+    var k1 = n;
+    for (var guard = 0u; guard < MAX_STEPS && k1 > k0; guard++) {
+        let k = k1 - 1u;
+        let b = block_of(r.u0 + sample_t(t0, t1, h, xi, k) * r.du);
+        if (!block_empty(b)) {
+            break;
+        }
+        // Samples j … k lie in this block (j: the first one past its entry).
+        let tb = block_entry(r, b);
+        let j = u32(clamp(floor((tb - t0) / h - xi) + 1.0, 0.0, f32(MAX_STEPS)));
+        k1 = clamp(j, k0, k);
+    }
+    return vec2<u32>(k0, k1);
+}
+
 // Emission–absorption, fixed step: segments [t0 + k·h, t0 + (k+1)·h] (the last one cut at
-// t1), each sampled once at fraction xi of its length (½, or the pixel's jitter).
+// t1), each sampled once at fraction xi of its length (½, or the pixel's jitter). The full
+// segments run in one loop without per-sample branches on the segment length; the last
+// (possibly shorter) one after it.
 fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
     let pre = CLASSIFICATION == 1u;
     let et = u.box_hi.w;
+    var k0 = 0u;
+    var k1 = n;
+    if (SKIPPING) {
+        let c = skip_clip(r, t0, t1, h, xi, n);
+        k0 = c.x;
+        k1 = c.y;
+    }
+    // Full segments k < n − 1: sample at t0 + (k + xi)·h, i.e. index position q0 + k·dq.
+    let q0 = r.u0 + (t0 + xi * h) * r.du;
+    let dq = h * r.du;
+    let k_full = min(k1, n - 1u);
     var acc = vec4<f32>(0.0);
     var samples = 0u;
-    var k = 0u;
+    var k = k0;
     var done = false;
-    // Outer loop over skip blocks (one pass without skipping): a software rasteriser runs
-    // every branch under a mask, so the grid lookup and the block exit are paid once per
-    // block, not once per sample.
-    for (var guard = 0u; guard < MAX_STEPS && k < n && !done; guard++) {
-        var k_end = n;
-        if (SKIPPING) {
-            let ts = t0 + f32(k) * h;
-            let b = block_of(r.u0 + (ts + xi * (min(ts + h, t1) - ts)) * r.du);
-            // Samples k … k_end − 1 lie in this block (the first one past its exit is k_end).
-            let te = block_exit(r, b);
-            let next = u32(clamp(floor((te - t0) / h - xi) + 1.0, 0.0, f32(MAX_STEPS)));
-            k_end = clamp(next, k + 1u, n);
-            if (block_empty(b)) {
-                // Every sample in a fully transparent block contributes nothing.
-                k = k_end;
-                continue;
+    loop {
+        if (k >= k_full) {
+            break;
+        }
+        let p = q0 + f32(k) * dq;
+        var c: vec4<f32>;
+        var a: f32;
+        if (pre) {
+            c = classify_pre(p);
+            a = seg_alpha(c.a, h);
+        } else {
+            // Post-classified: the table's opacities are already corrected for a full step
+            // h (RenderContext::corrected_tf_texture).
+            c = classify(sample3(p));
+            a = c.a;
+        }
+        var rgb = c.rgb;
+        if (SHADING && a > 0.0) {
+            let t = t0 + (f32(k) + xi) * h;
+            rgb = shade_at(rgb, p, r.p0 + t * r.dir);
+        }
+        acc = under(acc, vec4<f32>(rgb * a, a));
+        k += 1u;
+        if (acc.a >= et) {
+            done = true;
+            break;
+        }
+    }
+    samples = k - k0;
+    if (!done && k1 == n && k0 < n) {
+        // The last segment, cut at t1: only its opacity rescales, 1 − (1 − α_h)^(len/h).
+        let ts = t0 + f32(n - 1u) * h;
+        let len = t1 - ts;
+        let t = ts + xi * len;
+        let p = r.u0 + t * r.du;
+        var c: vec4<f32>;
+        var a: f32;
+        if (pre) {
+            c = classify_pre(p);
+            a = seg_alpha(c.a, len);
+        } else {
+            c = classify(sample3(p));
+            a = c.a;
+            if (len < h * 0.999999) {
+                a = step_alpha(c.a, len / h);
             }
         }
-        loop {
-            if (k >= k_end) {
-                break;
-            }
-            let ts = t0 + f32(k) * h;
-            let len = min(ts + h, t1) - ts;
-            let t = ts + xi * len;
-            let p = r.u0 + t * r.du;
-            var c: vec4<f32>;
-            var a: f32;
-            if (pre) {
-                c = classify_pre(p);
-                a = seg_alpha(c.a, len);
-            } else {
-                // Post-classified: the table's opacities are already corrected for a full
-                // step h (RenderContext::corrected_tf_texture); only a shorter last segment
-                // rescales, 1 − (1 − α_h)^(len/h).
-                c = classify(trilinear(p, u.max_index.xyz));
-                a = c.a;
-                if (len < h * 0.999999) {
-                    a = step_alpha(c.a, len / h);
-                }
-            }
-            samples += 1u;
-            if (a > 0.0) {
-                var rgb = c.rgb;
-                if (SHADING) {
-                    rgb = shade_at(rgb, p, r.p0 + t * r.dir);
-                }
-                acc = under(acc, vec4<f32>(rgb * a, a));
-                if (acc.a >= et) {
-                    done = true;
-                    break;
-                }
-            }
-            k += 1u;
+        var rgb = c.rgb;
+        if (SHADING && a > 0.0) {
+            rgb = shade_at(rgb, p, r.p0 + t * r.dir);
         }
+        acc = under(acc, vec4<f32>(rgb * a, a));
+        samples += 1u;
     }
     return Result(acc, samples, true);
 }
 
-// The pre-integration table at normalised (front, back), bilinear.
+// The pre-integration table at normalised (front, back), bilinear, in the shader.
 fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
     let n = i32(textureDimensions(preint).x);
     let pf = clamp(sf, 0.0, 1.0) * f32(n - 1);
@@ -407,7 +474,7 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         let len = te - ts;
         let sb = normalize_value(sample_at(r, te), u.range);
         samples += 1u;
-        var seg = select(preint_lookup(sf, sb), vec4<f32>(0.0), zero);
+        var seg = select(preint_at(sf, sb), vec4<f32>(0.0), zero);
         if (len < h * 0.999999) {
             let a = clamp(seg.a, 0.0, 1.0);
             var ar = 0.0;

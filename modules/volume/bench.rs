@@ -15,8 +15,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use voxflow::data::{
-    Classification, ControlPoint, Image, Renderable, Sampling, ScalarField, TransferFunction,
-    VolumeMode, VolumeRenderable, VolumeStyle,
+    Classification, ControlPoint, Filtering, Image, Renderable, Sampling, ScalarField,
+    TransferFunction, VolumeMode, VolumeRenderable, VolumeStyle,
 };
 use voxflow::render::slicing::{render_volume_slicing, BlendTarget, SlicingMethod, SlicingOptions};
 use voxflow::render::{
@@ -43,16 +43,18 @@ pub struct BenchRow {
     /// Adaptive tolerance (0 for fixed steps).
     pub tolerance: f64,
     pub frames: usize,
+    /// Mean process CPU time per frame (all threads), milliseconds; 0 where not measured.
+    pub cpu_ms: f64,
 }
 
 /// CSV header; the first 11 columns are the contract of issue 7.
 pub const HEADER: &str =
-    "scene,method,step,blend_bits,skipping,width,height,ms,rmse,max_err,samples,mode,tolerance,frames";
+    "scene,method,step,blend_bits,skipping,width,height,ms,rmse,max_err,samples,mode,tolerance,frames,cpu_ms";
 
 impl BenchRow {
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{:.3},{:.6},{:.6},{},{},{},{}",
+            "{},{},{},{},{},{},{},{:.3},{:.6},{:.6},{},{},{},{},{:.0}",
             self.scene,
             self.method,
             self.step,
@@ -66,7 +68,8 @@ impl BenchRow {
             self.samples,
             self.mode,
             self.tolerance,
-            self.frames
+            self.frames,
+            self.cpu_ms
         )
     }
 }
@@ -210,6 +213,20 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
         v.push(case("preint", fixed(s, Classification::PreIntegrated)));
         v.push(case("pre-class", fixed(s, Classification::Pre)));
     }
+    // The trilinear reconstruction and table reads in the shader instead of the texture
+    // unit (the default `Filtering::Hardware`).
+    for (m, cls) in [
+        ("post-shaderfilter", Classification::Post),
+        ("preint-shaderfilter", Classification::PreIntegrated),
+    ] {
+        v.push(case(
+            m,
+            VolumeStyle {
+                filtering: Filtering::Shader,
+                ..fixed(1.0, cls)
+            },
+        ));
+    }
     v.push(case(
         "post",
         VolumeStyle {
@@ -313,6 +330,18 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
     v
 }
 
+/// CPU time of this process (all threads, lavapipe's included) in milliseconds, from
+/// `/proc/self/stat` (Linux; `None` elsewhere). On a shared machine it tracks the work a frame
+/// takes better than wall time does.
+fn process_cpu_ms() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks * 10.0) // USER_HZ is 100 on Linux
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -332,7 +361,11 @@ fn mode_name(m: VolumeMode) -> &'static str {
 pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
     let ctx = RenderContext::headless()?;
     eprintln!("volume bench on {}", ctx.describe());
-    let frames = 3;
+    let frames = std::env::var("VOXFLOW_BENCH_FRAMES")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(3);
     let mut scenes = Vec::new();
     let camera = CameraParams {
         azimuth: 30.0,
@@ -379,11 +412,25 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
         Some(_) => eprintln!("--quick: the MNI scene is left out"),
         None => eprintln!("VOXFLOW_DATA is not set: the MNI scene is left out"),
     }
+    // `VOXFLOW_BENCH_SCENES` / `VOXFLOW_BENCH_METHODS` / `VOXFLOW_BENCH_STEPS`:
+    // comma-separated names (steps as written, `1`, `0.5`) to keep (all when unset), for
+    // timing a few rows back to back.
+    let keep = |var: &str, name: &str| {
+        std::env::var(var).map_or(true, |v| v.split(',').any(|s| s.trim() == name))
+    };
     let mut rows = Vec::new();
     let mut slicing_note = false;
     for (si, sc) in scenes.iter().enumerate() {
+        if !keep("VOXFLOW_BENCH_SCENES", &sc.name) {
+            continue;
+        }
         let first = si == 0;
         let list = cases(quick, first, sc.name.ends_with("-edge") || !quick);
+        let list: Vec<Case> = list
+            .into_iter()
+            .filter(|c| keep("VOXFLOW_BENCH_METHODS", c.method))
+            .filter(|c| keep("VOXFLOW_BENCH_STEPS", &c.style.step.to_string()))
+            .collect();
         // One reference per mode (the reference integrates from the control points in f64).
         let mut refs: Vec<((VolumeMode, bool), Image)> = Vec::new();
         for c in list {
@@ -412,6 +459,12 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                         if c.style.shading { " shaded" } else { "" },
                         t.elapsed().as_secs_f64()
                     );
+                    if key == (VolumeMode::Emission, false) {
+                        // For side-by-side comparisons (benches/compare_vtk_volume.py).
+                        let path = out.join(format!("reference-{}.png", sc.name));
+                        img.save_png(&path)
+                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                    }
                     refs.push((key, img.clone()));
                     img
                 }
@@ -427,7 +480,7 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                 item
             };
             let items = [Arc::new(Renderable::Volume(item.clone()))];
-            let (img, ms, samples) = if let Some(opt) = &c.slicing {
+            let (img, ms, samples, cpu_ms) = if let Some(opt) = &c.slicing {
                 let draw = || {
                     render_volume_slicing(
                         &ctx,
@@ -452,22 +505,26 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                 }
                 let mut times = Vec::new();
                 let mut last = None;
+                let c0 = process_cpu_ms();
                 for _ in 0..frames {
                     let t = Instant::now();
                     last = Some(draw()?);
                     times.push(t.elapsed().as_secs_f64() * 1e3);
                 }
-                (last.ok_or("no frame")?, median(times), 0)
+                let cpu = c0.zip(process_cpu_ms()).map_or(0.0, |(a, b)| (b - a) / frames as f64);
+                (last.ok_or("no frame")?, median(times), 0, cpu)
             } else {
                 let (img, samples) =
                     render_scene_counted(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
                 let mut times = Vec::new();
+                let c0 = process_cpu_ms();
                 for _ in 0..frames {
                     let t = Instant::now();
                     render_scene(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
                     times.push(t.elapsed().as_secs_f64() * 1e3);
                 }
-                (img, median(times), samples)
+                let cpu = c0.zip(process_cpu_ms()).map_or(0.0, |(a, b)| (b - a) / frames as f64);
+                (img, median(times), samples, cpu)
             };
             let (rmse, max_err) = image_error(&img, &reference);
             let row = BenchRow {
@@ -488,6 +545,7 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                     Sampling::Fixed => 0.0,
                 },
                 frames,
+                cpu_ms,
             };
             eprintln!("{}", row.csv());
             rows.push(row);

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::data::{
-    Classification, Renderable, Sampling, VolumeMode, VolumeRenderable, VolumeStyle,
+    Classification, Filtering, Renderable, Sampling, VolumeMode, VolumeRenderable, VolumeStyle,
 };
 use voxflow::graph::meta::{self, ParamKind, ParamMeta};
 use voxflow::graph::{
@@ -31,6 +31,7 @@ pub struct VolumeParams {
     pub jitter: bool,
     pub blend_bits: u32,
     pub iso_value: f64,
+    pub filtering: Filtering,
 }
 
 impl Default for VolumeParams {
@@ -52,6 +53,7 @@ impl VolumeParams {
             jitter: s.jitter,
             blend_bits: s.blend_bits,
             iso_value: s.iso_value,
+            filtering: s.filtering,
         }
     }
     pub fn style(&self) -> VolumeStyle {
@@ -66,6 +68,7 @@ impl VolumeParams {
             jitter: self.jitter,
             blend_bits: self.blend_bits,
             iso_value: self.iso_value,
+            filtering: self.filtering,
         }
     }
 }
@@ -88,6 +91,7 @@ impl ParamRules for VolumeParams {
             ParamDoc { name: "jitter", doc: "true | false: deterministic per-pixel offset of the samples in [0, step)" },
             ParamDoc { name: "blend_bits", doc: "32 | 16 | 8: emulated precision of the accumulator" },
             ParamDoc { name: "iso_value", doc: "isovalue of the Isosurface mode, field units, finite" },
+            ParamDoc { name: "filtering", doc: "Hardware | Shader: trilinear reconstruction and table reads by the texture unit (R32Float, linear sampler; Shader where the adapter cannot filter f32) or by eight loads in the shader" },
         ]
     }
     fn meta() -> Vec<ParamMeta> {
@@ -149,6 +153,8 @@ impl ParamRules for VolumeParams {
                 meta::number(f64::NEG_INFINITY, f64::INFINITY, 0.01, ""),
             )
             .doc("value of the Isosurface mode"),
+            ParamMeta::new("filtering", "Filtering", meta::choice(&["Hardware", "Shader"]))
+                .doc("trilinear reconstruction by the texture unit or in the shader"),
         ]
     }
 }
@@ -224,6 +230,19 @@ mod tests {
             ..p
         };
         assert_eq!(bad.validate().unwrap_err().field, "early_termination");
+        // `filtering` is saved by name and an unknown one is refused at load.
+        let shader = VolumeParams {
+            filtering: Filtering::Shader,
+            ..VolumeParams::default()
+        };
+        let text = ron::to_string(&shader).unwrap();
+        assert!(text.contains("filtering:Shader"), "{text}");
+        assert_eq!(ron::from_str::<VolumeParams>(&text).unwrap(), shader);
+        let err = ron::from_str::<VolumeParams>("(filtering: Bilinear)").unwrap_err();
+        assert!(err.to_string().contains("Bilinear"), "{err}");
+        // A project saved before `filtering` existed loads with the default.
+        let old: VolumeParams = ron::from_str("(step: 2.0)").unwrap();
+        assert_eq!(old.filtering, Filtering::default());
         // Every metadata path exists in the params' JSON (the tolerance under its variant).
         let json = serde_json::to_value(VolumeParams {
             sampling: Sampling::Adaptive { tolerance: 0.01 },

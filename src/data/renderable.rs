@@ -187,6 +187,27 @@ pub enum Sampling {
     Adaptive { tolerance: f64 },
 }
 
+/// How the raycaster reconstructs the field between voxels and reads its tables (the
+/// `filtering` of `volume.render`). Both evaluate the same trilinear reconstruction and the
+/// same linear interpolation of the 4096-entry transfer-function table; they differ in who
+/// does the arithmetic, and so in rounding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Filtering {
+    /// The texture unit's linear filtering: the field as an R32Float texture (an f32 copy for
+    /// integer stored types, exact for their values) read through a linear, clamp-to-edge
+    /// sampler, and the transfer-function and pre-integration tables likewise — one filtered
+    /// fetch per sample instead of eight voxel loads and two table loads. Needs the adapter's
+    /// `FLOAT32_FILTERABLE` (lavapipe has it); where it is missing the raycaster uses
+    /// `Shader`, with the same result up to rounding. The weights' precision is the adapter's:
+    /// f32 on llvmpipe; 8 fractional bits on many hardware GPUs (`voxflow bench volume`
+    /// measures the error against the f64 reference either way).
+    #[default]
+    Hardware,
+    /// Eight voxel fetches in the stored type and the interpolation in f32 in the shader:
+    /// the same on every adapter.
+    Shader,
+}
+
 /// Render settings of a volume (the params of `volume.render` that reach the renderer).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -210,6 +231,8 @@ pub struct VolumeStyle {
     pub blend_bits: u32,
     /// The isovalue of `VolumeMode::Isosurface`, in field units.
     pub iso_value: f64,
+    /// Who reconstructs the field and reads the tables (texture unit or shader).
+    pub filtering: Filtering,
 }
 
 impl Default for VolumeStyle {
@@ -225,6 +248,7 @@ impl Default for VolumeStyle {
             jitter: false,
             blend_bits: 32,
             iso_value: 0.5,
+            filtering: Filtering::default(),
         }
     }
 }

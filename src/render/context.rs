@@ -44,6 +44,12 @@ pub struct GpuCounts {
     pub skip_uploads: u64,
 }
 
+/// Optional device features voxflow asks for where the adapter has them: blending into
+/// Rgba32Float targets (texture slicing) and linear filtering of f32 textures (the
+/// raycaster's `Filtering::Hardware`).
+pub const OPTIONAL_FEATURES: wgpu::Features =
+    wgpu::Features::FLOAT32_BLENDABLE.union(wgpu::Features::FLOAT32_FILTERABLE);
+
 /// A field uploaded as a 3D texture in its stored type.
 pub struct VolumeTexture {
     pub texture: wgpu::Texture,
@@ -111,6 +117,9 @@ pub struct RenderContext {
     pub limits: wgpu::Limits,
     pub stats: GpuStats,
     volumes: Mutex<IdentityCache<ScalarField, VolumeTexture>>,
+    /// f32 copies of integer fields for hardware filtering.
+    volumes_f32: Mutex<IdentityCache<ScalarField, VolumeTexture>>,
+    linear_sampler: std::sync::OnceLock<wgpu::Sampler>,
     luts: Mutex<IdentityCache<TransferFunction, LutTexture>>,
     meshes: Mutex<IdentityCache<Mesh, MeshBuffers>>,
     volume_tfs: Mutex<IdentityCache<TransferFunction, TableTexture>>,
@@ -160,8 +169,7 @@ impl RenderContext {
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("voxflow"),
-            // Blending into Rgba32Float targets (texture slicing), where the adapter has it.
-            required_features: adapter.features() & wgpu::Features::FLOAT32_BLENDABLE,
+            required_features: adapter.features() & OPTIONAL_FEATURES,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -191,6 +199,8 @@ impl RenderContext {
             limits,
             stats: GpuStats::default(),
             volumes: Mutex::default(),
+            volumes_f32: Mutex::default(),
+            linear_sampler: std::sync::OnceLock::new(),
             luts: Mutex::default(),
             meshes: Mutex::default(),
             volume_tfs: Mutex::default(),
@@ -264,13 +274,65 @@ impl RenderContext {
         Ok(())
     }
 
+    /// Whether this device filters f32 textures (`Filtering::Hardware` is available).
+    pub fn filters_f32(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::FLOAT32_FILTERABLE)
+    }
+
+    /// The linear, clamp-to-edge sampler of hardware filtering.
+    pub fn linear_sampler(&self) -> &wgpu::Sampler {
+        self.linear_sampler.get_or_init(|| {
+            self.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("linear clamp"),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Nearest,
+                ..Default::default()
+            })
+        })
+    }
+
     /// The field as a 3D texture in its stored type, uploaded once per field.
     pub fn volume_texture(&self, field: &Arc<ScalarField>) -> Result<Arc<VolumeTexture>, String> {
-        lock(&self.volumes).get_or_try(field, || {
+        lock(&self.volumes).get_or_try(field, || self.upload_volume(field, false))
+    }
+
+    /// The field as an R32Float 3D texture (for the texture unit's filtering): the stored
+    /// texture itself for f32 fields, an f32 copy (exact for 8- and 16-bit integers) of any
+    /// other, uploaded once per field.
+    pub fn volume_texture_f32(
+        &self,
+        field: &Arc<ScalarField>,
+    ) -> Result<Arc<VolumeTexture>, String> {
+        if field.voxel_type() == VoxelType::F32 {
+            return self.volume_texture(field);
+        }
+        lock(&self.volumes_f32).get_or_try(field, || self.upload_volume(field, true))
+    }
+
+    fn upload_volume(&self, field: &ScalarField, as_f32: bool) -> Result<VolumeTexture, String> {
+        {
             self.guarded("uploading the volume", || {
                 let dims = field.dims();
                 self.check_volume_fits(dims)?;
-                let vt = field.voxel_type();
+                let vt = if as_f32 {
+                    VoxelType::F32
+                } else {
+                    field.voxel_type()
+                };
+                let converted: Vec<f32>;
+                let bytes: &[u8] = if as_f32 && field.voxel_type() != VoxelType::F32 {
+                    let n = dims[0] * dims[1] * dims[2];
+                    converted = (0..n).map(|i| field.voxels().get_f64(i) as f32).collect();
+                    bytemuck::cast_slice(&converted)
+                } else {
+                    field.voxels().as_bytes()
+                };
                 let format = match vt {
                     VoxelType::U8 => wgpu::TextureFormat::R8Uint,
                     VoxelType::U16 => wgpu::TextureFormat::R16Uint,
@@ -300,7 +362,7 @@ impl RenderContext {
                         origin: wgpu::Origin3d::ZERO,
                         aspect: wgpu::TextureAspect::All,
                     },
-                    field.voxels().as_bytes(),
+                    bytes,
                     wgpu::TexelCopyBufferLayout {
                         offset: 0,
                         bytes_per_row: Some(row),
@@ -316,7 +378,7 @@ impl RenderContext {
                     voxel_type: vt,
                 })
             })
-        })
+        }
     }
 
     /// The field as three object-aligned stacks of 2D slices (2D-texture slicing), uploaded

@@ -16,6 +16,9 @@ pub const VOLUME_WGSL: &str = include_str!("../../shaders/volume.wgsl");
 pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
 /// Voxel fetch and trilinear reconstruction from a 3D texture named `volume`.
 pub const TRILINEAR_WGSL: &str = include_str!("../../shaders/trilinear.wgsl");
+/// The raycaster's reconstruction and table reads: in the shader, or by the texture unit.
+pub const FILTER_SHADER_WGSL: &str = include_str!("../../shaders/filter_shader.wgsl");
+pub const FILTER_HARDWARE_WGSL: &str = include_str!("../../shaders/filter_hardware.wgsl");
 
 fn voxel_texture(vt: VoxelType) -> &'static str {
     match vt {
@@ -42,14 +45,21 @@ pub fn mesh_source() -> String {
 }
 
 /// The raycaster's source for a stored voxel type; `counting` adds a second target holding
-/// the samples each ray took.
-pub fn volume_source(vt: VoxelType, counting: bool) -> String {
+/// the samples each ray took; `hardware` reads the field (then R32Float) and the tables
+/// through a linear sampler.
+pub fn volume_source(vt: VoxelType, counting: bool, hardware: bool) -> String {
     let (field, write) = if counting {
         ("@location(1) count: u32,", "out.count = res.samples;")
     } else {
         ("", "")
     };
+    let filtering = if hardware {
+        FILTER_HARDWARE_WGSL
+    } else {
+        FILTER_SHADER_WGSL
+    };
     with_common(VOLUME_WGSL, vt)
+        .replace("FILTERING", filtering)
         .replace("COUNT_FIELD", field)
         .replace("COUNT_WRITE", write)
 }
@@ -62,10 +72,14 @@ pub fn all_sources() -> Vec<(String, String)> {
         for counting in [false, true] {
             v.push((
                 format!("volume.wgsl[{}, counting {counting}]", vt.name()),
-                volume_source(vt, counting),
+                volume_source(vt, counting, false),
             ));
         }
     }
+    v.push((
+        "volume.wgsl[hardware filtering]".to_string(),
+        volume_source(VoxelType::F32, true, true),
+    ));
     v.extend(super::slicing::sources());
     v
 }
@@ -101,6 +115,8 @@ pub struct VolumeVariant {
     pub skipping: bool,
     pub adaptive: bool,
     pub blend_bits: u32,
+    /// `Filtering::Hardware`: the field (R32Float) and tables through a linear sampler.
+    pub hardware_filter: bool,
 }
 
 fn voxel_slot(vt: VoxelType) -> (usize, wgpu::TextureSampleType) {
@@ -261,9 +277,13 @@ impl Pipelines {
 }
 
 fn build_volume(device: &wgpu::Device, key: VolumeVariant) -> Pipeline {
-    let (_, sample) = voxel_slot(key.voxel_type);
+    let hw = key.hardware_filter;
+    let (_, mut sample) = voxel_slot(key.voxel_type);
+    if hw {
+        sample = wgpu::TextureSampleType::Float { filterable: true };
+    }
     let counting = key.counting;
-    let source = volume_source(key.voxel_type, counting);
+    let source = volume_source(key.voxel_type, counting, hw);
     let desc = wgpu::ShaderModuleDescriptor {
         label: Some("volume"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -291,10 +311,10 @@ fn build_volume(device: &wgpu::Device, key: VolumeVariant) -> Pipeline {
         constants: &constants,
         zero_initialize_workgroup_memory: false,
     };
-    let float = wgpu::TextureSampleType::Float { filterable: false };
+    let float = wgpu::TextureSampleType::Float { filterable: hw };
     let mut uniform = uniform_entry(0);
     uniform.visibility = wgpu::ShaderStages::FRAGMENT;
-    let entries = [
+    let mut entries = vec![
         uniform,
         texture_entry(1, sample, wgpu::TextureViewDimension::D3),
         texture_entry(2, float, wgpu::TextureViewDimension::D2),
@@ -310,6 +330,14 @@ fn build_volume(device: &wgpu::Device, key: VolumeVariant) -> Pipeline {
             wgpu::TextureViewDimension::D3,
         ),
     ];
+    if hw {
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding: 6,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        });
+    }
     let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("volume"),
         entries: &entries,

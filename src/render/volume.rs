@@ -13,7 +13,7 @@ use wgpu::util::DeviceExt;
 
 use super::camera::{mat4_f32, Camera, Projection};
 use super::context::RenderContext;
-use crate::data::{Classification, Sampling, VolumeMode, VolumeRenderable};
+use crate::data::{Classification, Filtering, Sampling, VolumeMode, VolumeRenderable};
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -32,6 +32,8 @@ struct VolumeUniforms {
     steps: [f32; 4],
     mode: [u32; 4],
     blocks: [u32; 4],
+    inv_dims: [f32; 4],
+    tab: [f32; 4],
 }
 
 /// A prepared raycast draw.
@@ -67,7 +69,14 @@ pub(crate) fn prepare_volume(
     st.validate()
         .map_err(|(f, m)| format!("volume `{f}`: {m}"))?;
     let f = &v.field;
-    let vol = ctx.volume_texture(f)?;
+    // Hardware filtering where the device filters f32 textures (else the shader's trilinear,
+    // the same reconstruction).
+    let hw = st.filtering == Filtering::Hardware && ctx.filters_f32();
+    let vol = if hw {
+        ctx.volume_texture_f32(f)?
+    } else {
+        ctx.volume_texture(f)?
+    };
     let h = world_step(v);
     // Fixed-step post-classified emission–absorption reads its opacities already corrected
     // for the step (the shader's CORRECTED variant); everything else the plain table.
@@ -166,6 +175,17 @@ pub(crate) fn prepare_volume(
         steps: [h as f32, tolerance as f32, size.0 as f32, size.1 as f32],
         mode: [mode, classification, flags, st.blend_bits],
         blocks: [grid[0] as u32, grid[1] as u32, grid[2] as u32, 0],
+        inv_dims: v4(dims.map(|d| 1.0 / d as f64), 0.0),
+        tab: {
+            let n = tf_tex.texture.width() as f64;
+            let m = preint.as_ref().map_or(2, |t| t.texture.width()) as f64;
+            [
+                ((n - 1.0) / n) as f32,
+                (0.5 / n) as f32,
+                ((m - 1.0) / m) as f32,
+                (0.5 / m) as f32,
+            ]
+        },
     };
     let variant = super::pipelines::VolumeVariant {
         voxel_type: vol.voxel_type,
@@ -181,6 +201,7 @@ pub(crate) fn prepare_volume(
         skipping,
         adaptive: adaptive && st.mode == VolumeMode::Emission,
         blend_bits: st.blend_bits,
+        hardware_filter: hw,
     };
     let pipe = ctx.pipelines.volume(&ctx.device, variant);
     let buf = ctx
@@ -198,20 +219,27 @@ pub(crate) fn prepare_volume(
     }
     let preint_view = preint.as_ref().map_or(&dummies.0.view, |t| &t.view);
     let skip_view = skip.as_ref().map_or(&dummies.1.view, |t| &t.view);
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: buf.as_entire_binding(),
+        },
+        view(1, &vol.view),
+        view(2, &tf_tex.view),
+        view(3, depth),
+        view(4, preint_view),
+        view(5, skip_view),
+    ];
+    if hw {
+        entries.push(wgpu::BindGroupEntry {
+            binding: 6,
+            resource: wgpu::BindingResource::Sampler(ctx.linear_sampler()),
+        });
+    }
     let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("volume"),
         layout: &pipe.layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: buf.as_entire_binding(),
-            },
-            view(1, &vol.view),
-            view(2, &tf_tex.view),
-            view(3, depth),
-            view(4, preint_view),
-            view(5, skip_view),
-        ],
+        entries: &entries,
     });
     let (wlo, whi) = f.bounds();
     let centre = (DVec3::from(wlo) + DVec3::from(whi)) * 0.5;
