@@ -433,48 +433,61 @@ fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
 fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let off = select(h, (1.0 - xi) * h, JITTER);
-    let skipping = SKIPPING;
     let shading = SHADING;
     let et = u.box_hi.w;
     var acc = vec4<f32>(0.0);
-    var ts = t0;
-    var sf = normalize_value(sample_at(r, t0), u.range);
-    var samples = 1u;
-    var last_block = vec3<i32>(-1);
-    var last_empty = false;
-    // Boundary j ≥ 1 lies at t0 + off + (j − 1)·h.
+    // Boundary j ≥ 1 lies at t0 + off + (j − 1)·h; ts is boundary j.
     var j = 0u;
-    for (var guard = 0u; guard < MAX_STEPS; guard++) {
-        if (ts >= t1) {
-            break;
-        }
-        var zero = false;
-        if (skipping) {
+    var ts = t0;
+    var t_end = t1;
+    if (SKIPPING) {
+        // Empty-space skipping as a clip (see skip_clip): drop the leading segments that lie
+        // in fully transparent blocks (up to the last boundary before each block's exit) ...
+        for (var guard = 0u; guard < MAX_STEPS && ts < t1; guard++) {
             let b = block_of(r.u0 + ts * r.du);
-            if (any(b != last_block)) {
-                last_block = b;
-                last_empty = block_empty(b);
+            if (!block_empty(b)) {
+                break;
             }
-            if (last_empty) {
-                let te = block_exit(r, b);
-                // Last boundary not past the block exit: every segment up to it lies in the
-                // block and contributes nothing. Jump to the one before it and take that
-                // segment (also inside the block) as zero, so its back value is sampled as
-                // usual and no extra front sample is needed.
-                let last = floor((te - t0 - off) / h) + 1.0;
-                let jl = u32(clamp(last, 0.0, f32(MAX_STEPS)));
-                if (jl >= j + 2u) {
-                    j = jl - 1u;
-                    ts = min(t0 + off + f32(j - 1u) * h, t1);
-                    zero = true;
-                }
+            let te = block_exit(r, b);
+            let jl = u32(clamp(floor((te - t0 - off) / h) + 1.0, 0.0, f32(MAX_STEPS)));
+            if (jl <= j) {
+                break;
             }
+            j = jl;
+            ts = min(t0 + off + f32(j - 1u) * h, t1);
+        }
+        // ... and the trailing ones (from the first boundary after each block's entry).
+        for (var guard = 0u; guard < MAX_STEPS && t_end > ts; guard++) {
+            let b = block_of(r.u0 + t_end * r.du);
+            if (!block_empty(b)) {
+                break;
+            }
+            let tb = block_entry(r, b);
+            let jb = u32(clamp(ceil((tb - t0 - off) / h) + 1.0, 0.0, f32(MAX_STEPS)));
+            var e = ts;
+            if (jb > j) {
+                e = max(min(t0 + off + f32(jb - 1u) * h, t1), ts);
+            }
+            if (e >= t_end) {
+                break;
+            }
+            t_end = e;
+        }
+        if (ts >= t_end) {
+            return Result(acc, 0u, true);
+        }
+    }
+    var sf = normalize_value(sample_at(r, ts), u.range);
+    var samples = 1u;
+    for (var guard = 0u; guard < MAX_STEPS; guard++) {
+        if (ts >= t_end) {
+            break;
         }
         let te = min(t0 + off + f32(j) * h, t1);
         let len = te - ts;
         let sb = normalize_value(sample_at(r, te), u.range);
         samples += 1u;
-        var seg = select(preint_at(sf, sb), vec4<f32>(0.0), zero);
+        var seg = preint_at(sf, sb);
         if (len < h * 0.999999) {
             let a = clamp(seg.a, 0.0, 1.0);
             var ar = 0.0;
