@@ -26,6 +26,8 @@ ap.add_argument("--threads", type=int, default=2)
 ap.add_argument("--frames", type=int, default=7)
 ap.add_argument("--ref", default=None, help="reference PNG to compare with")
 ap.add_argument("--png", default=None, help="write VTK's image here")
+ap.add_argument("--ours", default=None,
+                help="voxflow's image (DIR/ml256-post-1.png) to score the same way")
 args = ap.parse_args()
 
 n = args.n
@@ -141,15 +143,19 @@ if args.ref or args.png:
         writer.SetFileName(args.png)
         writer.SetInputConnection(grab.GetOutputPort())
         writer.Write()
-    if args.ref:
+    def load(path):
         rd = vtk.vtkPNGReader()
-        rd.SetFileName(args.ref)
+        rd.SetFileName(path)
         rd.Update()
         ri = rd.GetOutput()
         rw, rh, _ = ri.GetDimensions()
-        ref = numpy_support.vtk_to_numpy(ri.GetPointData().GetScalars()).reshape(rh, rw, -1)
-        ref = ref[::-1].astype(np.float64) / 255.0
+        a = numpy_support.vtk_to_numpy(ri.GetPointData().GetScalars()).reshape(rh, rw, -1)
+        return a[::-1].astype(np.float64) / 255.0
+
+    if args.ref:
+        ref = load(args.ref)
         # RGB only: VTK's framebuffer alpha is not the volume's opacity on every backend.
-        dlt = rgba[..., :3] - ref[..., :3]
-        print(f"vs reference {args.ref}: RGB rmse {math.sqrt(np.mean(dlt * dlt)):.6f} "
-              f"max_err {np.abs(dlt).max():.6f}")
+        for name, im in [("VTK", rgba)] + ([("voxflow", load(args.ours))] if args.ours else []):
+            dlt = im[..., :3] - ref[..., :3]
+            print(f"{name} vs reference {args.ref}: RGB rmse {math.sqrt(np.mean(dlt * dlt)):.6f} "
+                  f"max_err {np.abs(dlt).max():.6f}")

@@ -442,7 +442,11 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     var t_end = t1;
     if (SKIPPING) {
         // Empty-space skipping as a clip (see skip_clip): drop the leading segments that lie
-        // in fully transparent blocks (up to the last boundary before each block's exit) ...
+        // in the first block when it is fully transparent (up to the last boundary before
+        // its exit) ... A segment that crosses into the next block is integrated as usual
+        // (its values run between the two blocks' ranges, where the transfer function may
+        // be opaque), so the clip stops there: it removes less than post-classification's
+        // (which drops whole runs of blocks), and interior empty blocks are integrated.
         for (var guard = 0u; guard < MAX_STEPS && ts < t1; guard++) {
             let b = block_of(r.u0 + ts * r.du);
             if (!block_empty(b)) {
@@ -456,7 +460,8 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
             j = jl;
             ts = min(t0 + off + f32(j - 1u) * h, t1);
         }
-        // ... and the trailing ones (from the first boundary after each block's entry).
+        // ... and the trailing ones in the last block (from the first boundary after its
+        // entry).
         for (var guard = 0u; guard < MAX_STEPS && t_end > ts; guard++) {
             let b = block_of(r.u0 + t_end * r.du);
             if (!block_empty(b)) {

@@ -511,7 +511,9 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                     last = Some(draw()?);
                     times.push(t.elapsed().as_secs_f64() * 1e3);
                 }
-                let cpu = c0.zip(process_cpu_ms()).map_or(0.0, |(a, b)| (b - a) / frames as f64);
+                let cpu = c0
+                    .zip(process_cpu_ms())
+                    .map_or(0.0, |(a, b)| (b - a) / frames as f64);
                 (last.ok_or("no frame")?, median(times), 0, cpu)
             } else {
                 let (img, samples) =
@@ -523,10 +525,22 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                     render_scene(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
                     times.push(t.elapsed().as_secs_f64() * 1e3);
                 }
-                let cpu = c0.zip(process_cpu_ms()).map_or(0.0, |(a, b)| (b - a) / frames as f64);
+                let cpu = c0
+                    .zip(process_cpu_ms())
+                    .map_or(0.0, |(a, b)| (b - a) / frames as f64);
                 (img, median(times), samples, cpu)
             };
             let (rmse, max_err) = image_error(&img, &reference);
+            if c.method == "post"
+                && c.style.step == 1.0
+                && c.style.skipping
+                && c.style.blend_bits == 32
+            {
+                // Beside reference-*.png, for benches/compare_vtk_volume.py --ours.
+                let path = out.join(format!("{}-post-1.png", sc.name));
+                img.save_png(&path)
+                    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+            }
             let row = BenchRow {
                 scene: sc.name.clone(),
                 method: c.method.to_string(),

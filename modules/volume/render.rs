@@ -153,8 +153,12 @@ impl ParamRules for VolumeParams {
                 meta::number(f64::NEG_INFINITY, f64::INFINITY, 0.01, ""),
             )
             .doc("value of the Isosurface mode"),
-            ParamMeta::new("filtering", "Filtering", meta::choice(&["Hardware", "Shader"]))
-                .doc("trilinear reconstruction by the texture unit or in the shader"),
+            ParamMeta::new(
+                "filtering",
+                "Filtering",
+                meta::choice(&["Hardware", "Shader"]),
+            )
+            .doc("trilinear reconstruction by the texture unit or in the shader"),
         ]
     }
 }

@@ -7,8 +7,8 @@
 use std::sync::Arc;
 
 use voxflow::data::{
-    diff_images, Classification, ControlPoint, Image, Mesh, Renderable, Sampling, ScalarField,
-    SliceRenderable, SurfaceColoring, SurfaceRenderable, TransferFunction, VolumeMode,
+    diff_images, Classification, ControlPoint, Filtering, Image, Mesh, Renderable, Sampling,
+    ScalarField, SliceRenderable, SurfaceColoring, SurfaceRenderable, TransferFunction, VolumeMode,
     VolumeRenderable, VolumeStyle, Voxels,
 };
 use voxflow::render::{
@@ -977,4 +977,151 @@ fn volume_grazing_rays_along_a_face_are_all_or_nothing() {
         // Inside the face the full box depth is integrated.
         assert!((img.get(32, 20)[0] as i32 - want).abs() <= 1);
     }
+}
+
+/// `Filtering::Hardware` (the texture unit's linear filtering on R32Float, the default) and
+/// `Filtering::Shader` (eight loads in the stored type) evaluate the same reconstruction: on
+/// every mode and classification, on an f32 and a u8 field, they agree to rounding, and both
+/// stay within the post-classified bound of the reference test; the u8 field's f32 copy is
+/// uploaded once and only for the hardware path.
+#[test]
+fn volume_hardware_and_shader_filtering_agree() {
+    use voxflow::render::render_reference;
+    // Its own device, so the upload counters are this test's alone.
+    let Some(p) = fresh_provider() else { return };
+    let ctx = p.get().unwrap();
+    if ctx.adapter_info.name.contains("llvmpipe") {
+        // lavapipe filters f32 textures: the hardware path really runs here.
+        assert!(ctx.filters_f32(), "llvmpipe without FLOAT32_FILTERABLE");
+    }
+    let f32_field = field([40, 40, 40], ml);
+    let u8_field = Arc::new(
+        ScalarField::from_fn::<u8>([40, 40, 40], [2.0 / 39.0; 3], [-1.0; 3], |p| {
+            (ml(p) * 255.0).round()
+        })
+        .unwrap(),
+    );
+    let band = band_tf();
+    let band255 = tf(
+        (0.0, 255.0),
+        &[
+            (0.0, [0.1, 0.2, 0.6], 0.0),
+            (0.35, [0.1, 0.4, 0.9], 0.0),
+            (0.5, [0.3, 0.7, 0.9], 0.12),
+            (0.65, [0.95, 0.6, 0.2], 0.02),
+            (1.0, [1.0, 0.9, 0.6], 0.02),
+        ],
+        0.05,
+    );
+    let cam = perspective();
+    let size = 80;
+    let base = VolumeStyle::default();
+    let styles: Vec<(&str, VolumeStyle)> = vec![
+        ("post", base.clone()),
+        (
+            "post 0.5 shaded jitter",
+            VolumeStyle {
+                step: 0.5,
+                shading: true,
+                jitter: true,
+                ..base.clone()
+            },
+        ),
+        (
+            "preint",
+            VolumeStyle {
+                classification: Classification::PreIntegrated,
+                ..base.clone()
+            },
+        ),
+        (
+            "pre",
+            VolumeStyle {
+                classification: Classification::Pre,
+                ..base.clone()
+            },
+        ),
+        (
+            "adaptive",
+            VolumeStyle {
+                sampling: Sampling::Adaptive { tolerance: 0.01 },
+                ..base.clone()
+            },
+        ),
+        (
+            "mip",
+            VolumeStyle {
+                mode: VolumeMode::Mip,
+                ..base.clone()
+            },
+        ),
+        (
+            "average",
+            VolumeStyle {
+                mode: VolumeMode::Average,
+                ..base.clone()
+            },
+        ),
+        (
+            "isosurface shaded",
+            VolumeStyle {
+                mode: VolumeMode::Isosurface,
+                iso_value: 0.5,
+                shading: true,
+                ..base.clone()
+            },
+        ),
+    ];
+    let before = ctx.counts().volume_uploads;
+    for (fname, f, t) in [("f32", &f32_field, &band), ("u8", &u8_field, &band255)] {
+        let post_ref = render_reference(&[volume(f, t, base.clone())], &cam, size, size, [0.0; 3]);
+        for (what, st) in &styles {
+            let mut st = st.clone();
+            if fname == "u8" && st.mode == VolumeMode::Isosurface {
+                st.iso_value = 127.5;
+            }
+            let hw = VolumeStyle {
+                filtering: Filtering::Hardware,
+                ..st.clone()
+            };
+            let sh = VolumeStyle {
+                filtering: Filtering::Shader,
+                ..st.clone()
+            };
+            let a = render_scene(&ctx, &[volume(f, t, hw)], &cam, size, size, [0.0; 3]).unwrap();
+            let b = render_scene(&ctx, &[volume(f, t, sh)], &cam, size, size, [0.0; 3]).unwrap();
+            assert!(
+                a.pixels.iter().any(|p| p[3] > 20),
+                "{fname} {what}: empty image"
+            );
+            let d = diff_images(&a, &b, 1).unwrap();
+            // Rounding only: the isosurface's first hit may move by a bisection step on a
+            // silhouette pixel, nothing else by more than 1/255.
+            let (max, frac) = if st.mode == VolumeMode::Isosurface {
+                (255, 0.01)
+            } else {
+                (2, 0.002)
+            };
+            assert!(
+                d.max <= max && d.frac_over <= frac,
+                "{fname} {what}: hardware vs shader filtering differ by up to {} ({:.4} of \
+                 pixels over 1)",
+                d.max,
+                d.frac_over
+            );
+            if *what == "post" {
+                for (name, img) in [("hardware", &a), ("shader", &b)] {
+                    let (rmse, _) = error(img, &post_ref);
+                    assert!(
+                        rmse < 0.012,
+                        "{fname} post {name}: RMSE {rmse} vs the reference"
+                    );
+                }
+            }
+        }
+    }
+    // The f32 field's texture serves both paths; the u8 field has its own and an f32 copy.
+    let uploads = ctx.counts().volume_uploads - before;
+    let want = if ctx.filters_f32() { 3 } else { 2 };
+    assert_eq!(uploads, want, "volume uploads");
 }
