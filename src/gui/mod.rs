@@ -179,6 +179,7 @@ pub fn with_adapter_limits(setup: egui_wgpu::WgpuSetup) -> egui_wgpu::WgpuSetup 
         egui_wgpu::WgpuSetup::CreateNew(mut create) => {
             create.device_descriptor = Arc::new(|adapter: &wgpu::Adapter| wgpu::DeviceDescriptor {
                 label: Some("voxflow editor"),
+                required_features: adapter.features() & crate::render::OPTIONAL_FEATURES,
                 required_limits: adapter.limits(),
                 ..Default::default()
             });

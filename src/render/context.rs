@@ -316,69 +316,67 @@ impl RenderContext {
     }
 
     fn upload_volume(&self, field: &ScalarField, as_f32: bool) -> Result<VolumeTexture, String> {
-        {
-            self.guarded("uploading the volume", || {
-                let dims = field.dims();
-                self.check_volume_fits(dims)?;
-                let vt = if as_f32 {
-                    VoxelType::F32
-                } else {
-                    field.voxel_type()
-                };
-                let converted: Vec<f32>;
-                let bytes: &[u8] = if as_f32 && field.voxel_type() != VoxelType::F32 {
-                    let n = dims[0] * dims[1] * dims[2];
-                    converted = (0..n).map(|i| field.voxels().get_f64(i) as f32).collect();
-                    bytemuck::cast_slice(&converted)
-                } else {
-                    field.voxels().as_bytes()
-                };
-                let format = match vt {
-                    VoxelType::U8 => wgpu::TextureFormat::R8Uint,
-                    VoxelType::U16 => wgpu::TextureFormat::R16Uint,
-                    VoxelType::I16 => wgpu::TextureFormat::R16Sint,
-                    VoxelType::F32 => wgpu::TextureFormat::R32Float,
-                };
-                let size = wgpu::Extent3d {
-                    width: dims[0] as u32,
-                    height: dims[1] as u32,
-                    depth_or_array_layers: dims[2] as u32,
-                };
-                let texture = self.device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("volume"),
-                    size,
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D3,
-                    format,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                    view_formats: &[],
-                });
-                let row = (dims[0] * vt.size()) as u32;
-                self.queue.write_texture(
-                    wgpu::TexelCopyTextureInfo {
-                        texture: &texture,
-                        mip_level: 0,
-                        origin: wgpu::Origin3d::ZERO,
-                        aspect: wgpu::TextureAspect::All,
-                    },
-                    bytes,
-                    wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row),
-                        rows_per_image: Some(dims[1] as u32),
-                    },
-                    size,
-                );
-                self.stats.volume_uploads.fetch_add(1, Ordering::Relaxed);
-                let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-                Ok(VolumeTexture {
-                    texture,
-                    view,
-                    voxel_type: vt,
-                })
+        self.guarded("uploading the volume", || {
+            let dims = field.dims();
+            self.check_volume_fits(dims)?;
+            let vt = if as_f32 {
+                VoxelType::F32
+            } else {
+                field.voxel_type()
+            };
+            let converted: Vec<f32>;
+            let bytes: &[u8] = if as_f32 && field.voxel_type() != VoxelType::F32 {
+                let n = dims[0] * dims[1] * dims[2];
+                converted = (0..n).map(|i| field.voxels().get_f64(i) as f32).collect();
+                bytemuck::cast_slice(&converted)
+            } else {
+                field.voxels().as_bytes()
+            };
+            let format = match vt {
+                VoxelType::U8 => wgpu::TextureFormat::R8Uint,
+                VoxelType::U16 => wgpu::TextureFormat::R16Uint,
+                VoxelType::I16 => wgpu::TextureFormat::R16Sint,
+                VoxelType::F32 => wgpu::TextureFormat::R32Float,
+            };
+            let size = wgpu::Extent3d {
+                width: dims[0] as u32,
+                height: dims[1] as u32,
+                depth_or_array_layers: dims[2] as u32,
+            };
+            let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("volume"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            let row = (dims[0] * vt.size()) as u32;
+            self.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                bytes,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(dims[1] as u32),
+                },
+                size,
+            );
+            self.stats.volume_uploads.fetch_add(1, Ordering::Relaxed);
+            let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+            Ok(VolumeTexture {
+                texture,
+                view,
+                voxel_type: vt,
             })
-        }
+        })
     }
 
     /// The field as three object-aligned stacks of 2D slices (2D-texture slicing), uploaded
