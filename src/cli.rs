@@ -94,6 +94,9 @@ pub struct NodeReport {
     pub runs: u64,
     pub cache_hits: u64,
     pub ms: f64,
+    /// What the node's last run told the user (e.g. absent OME-Zarr chunks).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// `report.json`.
@@ -277,6 +280,7 @@ pub fn run_project(
                 runs: s.runs,
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
+                notes: eval.notes(n.id).to_vec(),
             }
         })
         .collect();
@@ -323,6 +327,9 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
                     "  {:>3} {:<18} {:<20} runs {:>2}  hits {:>2}  {:>9.2} ms  {}",
                     n.id, n.name, n.type_id, n.runs, n.cache_hits, n.ms, n.status
                 );
+                for note in &n.notes {
+                    println!("        note: {note}");
+                }
             }
             println!(
                 "wrote {} image(s) and report.json to {} ({:.0} ms{})",

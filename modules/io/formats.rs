@@ -1,8 +1,9 @@
 //! Format choice and the `load` entry point.
 //!
-//! The format comes from `LoadOptions::format`, else a folder is a DICOM series, else from
-//! the file name (`.nrrd`, `.nhdr`, `.nii`, `.nii.gz`, `.hdr`, `.vtk`, `.vti`, `.mhd`, `.mha`,
-//! `.am`, `.raw`, `.dcm`), else from the first bytes (magic lines such as `NRRD0004`,
+//! The format comes from `LoadOptions::format`, else a folder is an OME-Zarr store (it holds
+//! `zarr.json` / `.zattrs` / `.zgroup` / `.zarray`), a slice stack (TIFF / PNG files) or a
+//! DICOM series, else from the file name (`.nrrd`, `.nhdr`, `.nii`, `.nii.gz`, `.hdr`, `.vtk`,
+//! `.vti`, `.mhd`, `.mha`, `.am`, `.raw`, `.dcm`, `.tif`, `.zarr`), else from the first bytes (magic lines such as `NRRD0004`,
 //! `# vtk DataFile`, `# AmiraMesh`, DICOM's `DICM` at byte 128, the NIfTI `sizeof_hdr` = 348,
 //! gzip). Each reader parses its header into a `Parsed` description; the
 //! shared decoder in `common` then turns the payload into voxels of the field's storage type.
@@ -39,6 +40,8 @@ pub enum Format {
     Tiff,
     /// A folder of 2D slice images (TIFF or PNG), in natural order.
     Slices,
+    /// OME-Zarr image (NGFF 0.4 on Zarr v2, 0.5 on v3): a folder (`.zarr`, `.ome.zarr`).
+    OmeZarr,
 }
 
 impl Format {
@@ -56,12 +59,16 @@ impl Format {
             Format::Amira => "AmiraMesh",
             Format::Raw => "raw",
             Format::Dicom => "DICOM",
+            Format::OmeZarr => "OME-Zarr",
         }
     }
 
     /// The format a file name implies, if any.
     pub fn from_path(path: &Path) -> Option<Format> {
         let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
+        if super::zarr::is_metadata_name(&name) {
+            return Some(Format::OmeZarr);
+        }
         let name = name
             .strip_suffix(".gz")
             .map(|s| s.to_owned())
@@ -77,6 +84,7 @@ impl Format {
             "raw" => Format::Raw,
             "dcm" | "dicom" => Format::Dicom,
             "tif" | "tiff" | "btf" | "tf8" => Format::Tiff,
+            "zarr" => Format::OmeZarr,
             _ => return None,
         })
     }
@@ -131,6 +139,8 @@ pub struct LoadOptions<'a> {
     pub cancel: Option<&'a (dyn Fn() -> bool + Sync)>,
     /// Called with the fraction done (0..=1) while decoding.
     pub progress: Option<&'a (dyn Fn(f32) + Sync)>,
+    /// OME-Zarr: level, channel and what absent chunks mean (`frame` is the time point).
+    pub zarr: super::zarr::ZarrParams,
 }
 
 /// What was read besides the voxels.
@@ -167,8 +177,20 @@ pub struct Loaded {
 
 /// Picks the format and runs the reader's header parser.
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
-    let format = match opts.format {
+    let format = pick(path, opts)?;
+    parse_as(path, opts, format)
+}
+
+/// The format to read `path` as: the option, else by folder content, name, first bytes.
+pub(crate) fn pick(path: &Path, opts: &LoadOptions) -> Result<Format, IoError> {
+    Ok(match opts.format {
         Some(f) => f,
+        None if path.is_dir()
+            && (super::zarr::is_zarr_dir(path)
+                || Format::from_path(path) == Some(Format::OmeZarr)) =>
+        {
+            Format::OmeZarr
+        }
         None if path.is_dir() && super::slices::is_slice_folder(path) => Format::Slices,
         None if path.is_dir() => Format::Dicom,
         None => match Format::from_path(path) {
@@ -187,13 +209,17 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                     Format::sniff(&bytes).ok_or_else(|| {
                         IoError::unsupported(
                             path,
-                            "unknown file type (by name and by content); known: .nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .dcm, a folder of DICOM slices, or raw with parameters",
+                            "unknown file type (by name and by content); known: .nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .dcm .tif, a folder (.zarr OME-Zarr store, DICOM series or TIFF/PNG slices), or raw with parameters",
                         )
                     })?
                 }
             }
         },
-    };
+    })
+}
+
+/// Runs the header parser of `format`.
+fn parse_as(path: &Path, opts: &LoadOptions, format: Format) -> Result<Parsed, IoError> {
     match format {
         Format::Nrrd => super::nrrd::parse(path),
         Format::Nifti | Format::Nifti2 => super::nifti::parse(path),
@@ -204,6 +230,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         Format::MetaImage => super::metaimage::parse(path),
         Format::Amira => super::amira::parse(path),
         Format::Dicom => super::dicom::parse(path, opts),
+        Format::OmeZarr => super::zarr::parse(path, opts),
         Format::Raw => match &opts.raw {
             Some(r) => super::raw::parse(path, r),
             None => Err(IoError::invalid(

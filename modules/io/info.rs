@@ -5,11 +5,12 @@
 //!
 //! [`Info::to_json`] gives the `--json` object (keys `format, dims, type, spacing, origin,
 //! min, max, mean`, then `byte_order, voxel_type, direction, orientation, rescale,
-//! non_finite, notes`).
+//! non_finite, notes`; for OME-Zarr also `levels` and `chunks`).
 
 use super::common;
 use super::error::IoError;
-use super::formats::{build_field, parse, LoadOptions};
+use super::formats::{build_field, parse, pick, Format, LoadOptions};
+use super::zarr::{ChunkReport, Level};
 use std::fmt;
 use std::path::Path;
 
@@ -42,11 +43,23 @@ pub struct Info {
     /// Unit of spacing and origin as the file names it (`mm`, `µm` …); `null` if unstated.
     pub unit: Option<String>,
     pub notes: Vec<String>,
+    /// OME-Zarr: every multiscale level (finest first) with dims, spacing, origin and chunk
+    /// grid; the usual keys above describe the level read (the finest by default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub levels: Option<Vec<Level>>,
+    /// OME-Zarr: the chunks of the level read (how many, how many absent, the fill value).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chunks: Option<ChunkReport>,
 }
 
 /// Reads a whole file (every frame) and summarises it.
 pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
-    let mut p = parse(path, opts)?;
+    let (mut p, levels, chunks) = if pick(path, opts)? == Format::OmeZarr {
+        let (p, store, chunks) = super::zarr::parse_with_report(path, opts)?;
+        (p, Some(store.levels), Some(chunks))
+    } else {
+        (parse(path, opts)?, None, None)
+    };
     let mut notes = p.notes.clone();
     let (mut min, mut max, mut sum, mut n, mut bad) =
         (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize, 0usize);
@@ -88,6 +101,8 @@ pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
         non_finite: bad,
         unit: p.unit.clone(),
         notes,
+        levels,
+        chunks,
     })
 }
 
@@ -141,6 +156,29 @@ impl fmt::Display for Info {
                 "non-finite:  {} NaN/Inf voxel(s), skipped by range and mean",
                 self.non_finite
             )?;
+        }
+        if let Some(levels) = &self.levels {
+            writeln!(f, "levels:      {} (finest first)", levels.len())?;
+            for (i, l) in levels.iter().enumerate() {
+                let grid: Vec<String> = l.chunk_grid.iter().map(|c| c.to_string()).collect();
+                let cs: Vec<String> = l.chunk_shape.iter().map(|c| c.to_string()).collect();
+                let read = self.chunks.as_ref().is_some_and(|c| c.level == i);
+                writeln!(
+                    f,
+                    "  {}{i} `{}`: {}  spacing {}  origin {}  chunks {} in a {} grid{}",
+                    if read { "*" } else { " " },
+                    l.path,
+                    common::dims_str(&l.dims),
+                    v3(&l.spacing),
+                    v3(&l.origin),
+                    cs.join("×"),
+                    grid.join("×"),
+                    if read { "  (read)" } else { "" }
+                )?;
+            }
+        }
+        if let Some(c) = &self.chunks {
+            writeln!(f, "chunks:      {}", super::zarr::absent_note(c))?;
         }
         for n in &self.notes {
             writeln!(f, "note:        {n}")?;

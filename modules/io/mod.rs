@@ -13,7 +13,8 @@
 //! `image` (PNG slices), `flate2` (gzip/zlib), `memmap2` (large files without a
 //! copy), `base64` (VTK XML). NRRD, MetaImage, VTK legacy/XML (the small ImageData subset;
 //! `vtkio` would pull a full XML stack and mesh model for it), AmiraMesh and raw are by hand:
-//! no maintained crate reads them. DICOM series: `dicom-object` (see `dicom`).
+//! no maintained crate reads them. DICOM series: `dicom-object` (see `dicom`). OME-Zarr:
+//! `zarrs` (see `zarr`).
 
 pub mod amira;
 mod common;
@@ -33,6 +34,7 @@ pub mod save_nifti;
 pub mod slices;
 pub mod tiff_stack;
 pub mod vtk;
+pub mod zarr;
 
 pub use common::{target_type, ByteOrder, DiskType};
 pub use error::IoError;
@@ -41,3 +43,4 @@ pub use info::{info, Info};
 pub use raw::RawParams;
 pub use save::{nrrd_header, save_nrrd};
 pub use save_nifti::save_nifti;
+pub use zarr::{read_ome_zarr, AbsentChunks, ZarrParams};

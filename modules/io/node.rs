@@ -9,7 +9,7 @@ use voxflow::graph::{
     ParamRules, PortSpec, PortType, RunContext, Value,
 };
 
-use super::{load, save_nifti, save_nrrd, Format, LoadOptions, RawParams};
+use super::{load, save_nifti, save_nrrd, Format, LoadOptions, RawParams, ZarrParams};
 
 /// What to do with NaN / ±Inf voxels (f32 data only).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -25,7 +25,7 @@ pub enum NonFinite {
 /// File extensions `io.load` reads (the file dialog's filter).
 pub const LOAD_EXTENSIONS: &[&str] = &[
     "nrrd", "nhdr", "nii", "nii.gz", "hdr", "vtk", "vti", "mhd", "mha", "am", "raw", "dcm", "tif",
-    "tiff",
+    "tiff", "zarr",
 ];
 
 /// Params of `io.load`.
@@ -41,6 +41,8 @@ pub struct LoadParams {
     /// Volume of a 4D file (0-based).
     pub frame: usize,
     pub non_finite: NonFinite,
+    /// OME-Zarr: level (or memory budget), channel, absent chunks.
+    pub zarr: ZarrParams,
 }
 
 impl Default for LoadParams {
@@ -51,6 +53,7 @@ impl Default for LoadParams {
             raw: None,
             frame: 0,
             non_finite: NonFinite::Keep,
+            zarr: ZarrParams::default(),
         }
     }
 }
@@ -72,15 +75,22 @@ impl ParamRules for LoadParams {
                 ));
             }
         }
+        if self.zarr.max_level_bytes == Some(0) {
+            return Err(ParamError::new(
+                "zarr",
+                "max_level_bytes must be ≥ 1 (or None for no budget)",
+            ));
+        }
         Ok(())
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw .tif, a folder of DICOM slices, or a folder of TIFF/PNG slices — relative to the project file" },
-            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom | Tiff | Slices)" },
+            ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw .tif, an OME-Zarr folder (.zarr), a folder of DICOM slices, or a folder of TIFF/PNG slices — relative to the project file" },
+            ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom | Tiff | Slices | OmeZarr)" },
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
+            ParamDoc { name: "zarr", doc: "OME-Zarr: (level: None | Some(index, 0 = finest), max_level_bytes: None | Some(bytes: the finest level that fits), channel: index on the c axis, absent_chunks: FillValue | Fail); the time point is `frame`" },
         ]
     }
 
@@ -104,6 +114,7 @@ impl ParamRules for LoadParams {
                     "Dicom",
                     "Tiff",
                     "Slices",
+                    "OmeZarr",
                 ])),
             )
             .doc("unset = by extension, then by content"),
@@ -135,6 +146,22 @@ impl ParamRules for LoadParams {
                 .doc("volume of a 4D file, from 0"),
             ParamMeta::new("non_finite", "NaN / Inf", choice(&["Keep", "Fail"]))
                 .doc("keep NaN/Inf voxels (skipped by statistics) or refuse the file"),
+            ParamMeta::new("zarr.level", "Zarr level", optional(integer(0.0, 64.0)))
+                .doc("OME-Zarr multiscale level, 0 = finest; unset = finest (within the budget)"),
+            ParamMeta::new(
+                "zarr.max_level_bytes",
+                "Zarr budget",
+                optional(integer_unit(1.0, 9_007_199_254_740_991.0, BYTES)),
+            )
+            .doc("read the finest OME-Zarr level whose voxels fit in this many bytes"),
+            ParamMeta::new("zarr.channel", "Zarr channel", integer(0.0, 65535.0))
+                .doc("index on an OME-Zarr channel axis (the time point is Frame)"),
+            ParamMeta::new(
+                "zarr.absent_chunks",
+                "Absent chunks",
+                choice(&["FillValue", "Fail"]),
+            )
+            .doc("absent Zarr chunks read as the fill value (counted in the notes), or refuse the store"),
         ]
     }
 }
@@ -149,7 +176,7 @@ impl NodeModule for Load {
             type_id: "io.load",
             name: "Load field",
             type_version: 1,
-            doc: "Reads a volume: NRRD, NIfTI-1, VTK legacy / XML ImageData, MetaImage, AmiraMesh, raw, or a DICOM series (a folder of slices).",
+            doc: "Reads a volume: NRRD, NIfTI-1/2, VTK legacy / XML ImageData, MetaImage, AmiraMesh, TIFF stacks, raw, OME-Zarr (a .zarr folder), a DICOM series or a folder of TIFF/PNG slices.",
             inputs: vec![],
             outputs: vec![PortSpec::output("field", PortType::Field, "the volume, in its stored voxel type")],
             sink: false,
@@ -169,6 +196,7 @@ impl NodeModule for Load {
             max_bytes: None,
             cancel: Some(&cancel),
             progress: Some(&progress),
+            zarr: p.zarr,
         };
         let loaded = load(&path, &opts).map_err(|e| match e {
             super::IoError::Cancelled { .. } => NodeError::Cancelled,
@@ -181,7 +209,11 @@ impl NodeModule for Load {
                 loaded.meta.non_finite
             )));
         }
-        Ok(Outputs::new().with("field", Value::Field(Arc::new(loaded.field))))
+        let mut out = Outputs::new().with("field", Value::Field(Arc::new(loaded.field)));
+        for n in loaded.meta.notes {
+            out = out.with_note(n);
+        }
+        Ok(out)
     }
     /// The file's identity (size, mtime, inode); with a folder (a DICOM series) that of each
     /// entry; with a detached header (`.nhdr`, `.mhd`, `.hdr`) also that of the files beside

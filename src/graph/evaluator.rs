@@ -60,6 +60,7 @@ pub struct Evaluator {
     cache: HashMap<NodeId, CacheEntry>,
     stats: BTreeMap<NodeId, NodeStats>,
     status: BTreeMap<NodeId, NodeStatus>,
+    notes: BTreeMap<NodeId, Vec<String>>,
     next_rev: u64,
     pub gpu: GpuProvider,
     /// Set to stop long kernels early; shared so another thread (the editor's UI) can set it
@@ -84,6 +85,7 @@ impl Evaluator {
             cache: HashMap::new(),
             stats: BTreeMap::new(),
             status: BTreeMap::new(),
+            notes: BTreeMap::new(),
             next_rev: 1,
             gpu,
             cancel: Arc::new(AtomicBool::new(false)),
@@ -104,6 +106,10 @@ impl Evaluator {
             .get(&id)
             .cloned()
             .unwrap_or(NodeStatus::NotNeeded)
+    }
+    /// The notes of a node's last run ([`super::Outputs::with_note`]); empty if none.
+    pub fn notes(&self, id: NodeId) -> &[String] {
+        self.notes.get(&id).map_or(&[], |v| v.as_slice())
     }
     pub fn statuses(&self) -> &BTreeMap<NodeId, NodeStatus> {
         &self.status
@@ -259,8 +265,12 @@ impl Evaluator {
         stats.runs += 1;
         stats.ms += ms;
         stats.last_ms = ms;
+        self.notes.remove(&id);
         let result = match result {
             Ok(outs) => {
+                if !outs.notes.is_empty() {
+                    self.notes.insert(id, outs.notes);
+                }
                 let mut v = Vec::new();
                 for (port, value) in outs.ports {
                     let declared = info.outputs.iter().find(|p| p.name == port);

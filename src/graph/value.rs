@@ -149,6 +149,9 @@ impl Inputs {
 #[derive(Clone, Debug, Default)]
 pub struct Outputs {
     pub(crate) ports: Vec<(&'static str, Value)>,
+    /// Things the user should know about this run (e.g. a reader's "12 of 36 chunks absent");
+    /// the evaluator keeps them per node ([`super::Evaluator::notes`]).
+    pub(crate) notes: Vec<String>,
 }
 
 impl Outputs {
@@ -157,6 +160,11 @@ impl Outputs {
     }
     pub fn with(mut self, port: &'static str, v: Value) -> Self {
         self.ports.push((port, v));
+        self
+    }
+    /// Adds a note for the user (shown by `voxflow run` and in `report.json`).
+    pub fn with_note(mut self, note: impl Into<String>) -> Self {
+        self.notes.push(note.into());
         self
     }
     pub fn get(&self, port: &str) -> Option<&Value> {

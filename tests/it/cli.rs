@@ -530,3 +530,116 @@ fn run_with_set_runs_one_project_over_two_inputs() {
         }
     }
 }
+
+/// OME-Zarr stores written by ome-zarr-py / zarr-python (tests/data/make_zarr_fixtures.py):
+/// `info --json` gives the writer's dims, spacing, origin, unit and numpy's statistics, the
+/// levels and the chunk count.
+#[test]
+fn info_reads_ome_zarr_fixtures_as_numpy_says() {
+    let data = repo().join("tests/data");
+    let exp: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(data.join("zarr_expected.json")).unwrap()).unwrap();
+    for (name, e) in exp.as_object().unwrap() {
+        let p = data.join(name).to_string_lossy().to_string();
+        let (code, stdout, stderr) = voxflow(&["info", "--json", &p]);
+        assert_eq!(code, 0, "{name}: {stderr}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(v["format"], "OME-Zarr", "{name}");
+        assert_eq!(v["dims"], e["dims"], "{name}");
+        assert_eq!(v["type"], e["type"], "{name}");
+        assert_eq!(v["unit"], e["unit"], "{name}");
+        for k in ["spacing", "origin"] {
+            for a in 0..3 {
+                let (g, w) = (v[k][a].as_f64().unwrap(), e[k][a].as_f64().unwrap());
+                assert!((g - w).abs() < 1e-12, "{name} {k}[{a}]: {g} vs {w}");
+            }
+        }
+        assert_eq!(v["min"], e["min"], "{name}");
+        assert_eq!(v["max"], e["max"], "{name}");
+        let (g, w) = (v["mean"].as_f64().unwrap(), e["mean"].as_f64().unwrap());
+        assert!((g - w).abs() <= 1e-9 * w.abs().max(1.0), "{name}: mean {g} vs {w}");
+        let levels = v["levels"].as_array().unwrap();
+        assert_eq!(levels.len(), e["levels"].as_array().unwrap().len(), "{name}");
+        for (l, le) in levels.iter().zip(e["levels"].as_array().unwrap()) {
+            assert_eq!(l["dims"], le["dims"], "{name}");
+            assert_eq!(l["path"], le["path"], "{name}");
+            assert!(l["chunk_grid"].as_array().is_some_and(|g| !g.is_empty()));
+        }
+        assert_eq!(v["chunks"]["total"], e["chunks"], "{name}");
+        assert_eq!(v["chunks"]["absent"], e["absent"], "{name}");
+    }
+    let p = data.join("ngff04_zyx_u16.ome.zarr");
+    let (code, text, _) = voxflow(&["info", &p.to_string_lossy()]);
+    assert_eq!(code, 0);
+    assert!(
+        text.contains("9 of 27 chunks absent, read as fill value 0")
+            && text.contains("*0 `s0`: 24×20×12")
+            && text.contains("1 `s1`: 12×10×12"),
+        "{text}"
+    );
+}
+
+/// `io.load` on an OME-Zarr store: the node's notes (stdout and report.json) say how many
+/// chunks are absent; `zarr.absent_chunks: Fail` refuses the store; a memory budget picks the
+/// finest level that fits.
+#[test]
+fn run_reports_absent_zarr_chunks_and_picks_the_level_by_budget() {
+    use voxflow::modules::io::{load, LoadOptions};
+    let dir = temp_dir("cli-zarr");
+    let project = dir.join("zarr.ron");
+    let store = repo().join("tests/data/ngff04_zyx_u16.ome.zarr");
+    std::fs::write(
+        &project,
+        format!(
+            "Project(format_version: 1, nodes: [\n\
+             Node(id: 1, name: \"input\", type_id: \"io.load\", type_version: 1, params: (path: {:?})),\n\
+             Node(id: 2, name: \"save\", type_id: \"io.save_field\", type_version: 1, params: (path: \"out.nrrd\", gzip: false)),\n\
+             ], links: [Link(from: (1, \"field\"), to: (2, \"field\"))])\n",
+            store.to_string_lossy()
+        ),
+    )
+    .unwrap();
+    let p = project.to_string_lossy().to_string();
+    let out = dir.join("out");
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("note: 9 of 27 chunks absent, read as fill value 0"),
+        "{stdout}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let notes = report["nodes"][0]["notes"].as_array().unwrap();
+    assert!(notes.iter().any(|n| n == "9 of 27 chunks absent, read as fill value 0"));
+    let saved = load(&out.join("out.nrrd"), &LoadOptions::default()).unwrap();
+    assert_eq!(saved.field.dims(), [24, 20, 12]);
+    // Absent chunks as an error.
+    let (code, _, stderr) = voxflow(&[
+        "run",
+        &p,
+        "--out",
+        &dir.join("out-fail").to_string_lossy(),
+        "--set",
+        "input.zarr.absent_chunks=Fail",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("9 of 27 chunks absent") && stderr.contains("Fail"),
+        "{stderr}"
+    );
+    // Level 0 is 24×20×12 u16 = 11520 bytes, level 1 12×10×12 = 2880 bytes.
+    for (budget, dims) in [(11520u64, [24, 20, 12]), (11519, [12, 10, 12])] {
+        let o = dir.join(format!("out-{budget}"));
+        let (code, _, stderr) = voxflow(&[
+            "run",
+            &p,
+            "--out",
+            &o.to_string_lossy(),
+            "--set",
+            &format!("input.zarr.max_level_bytes=Some({budget})"),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let f = load(&o.join("out.nrrd"), &LoadOptions::default()).unwrap().field;
+        assert_eq!(f.dims(), dims, "budget {budget}");
+    }
+}
