@@ -177,9 +177,10 @@ pub fn inspect(path: &Path) -> Result<Store, IoError> {
             "bioformats2raw layout: image `{prefix}` of the store read"
         ));
     }
-    let list = ms.as_array().filter(|a| !a.is_empty()).ok_or_else(|| {
-        IoError::invalid(&ms_file, "`multiscales` must be a non-empty list")
-    })?;
+    let list = ms
+        .as_array()
+        .filter(|a| !a.is_empty())
+        .ok_or_else(|| IoError::invalid(&ms_file, "`multiscales` must be a non-empty list"))?;
     if list.len() > 1 {
         notes.push(format!(
             "{} multiscale images in the store: the first (`{}`) read",
@@ -218,7 +219,10 @@ pub fn inspect(path: &Path) -> Result<Store, IoError> {
         let rel = d.get("path").and_then(Json::as_str).ok_or_else(|| {
             IoError::invalid(
                 &ms_file,
-                format!("{}: `path` (a string) is required", at(&format!("datasets[{k}]"))),
+                format!(
+                    "{}: `path` (a string) is required",
+                    at(&format!("datasets[{k}]"))
+                ),
             )
         })?;
         let full = if prefix.is_empty() {
@@ -256,10 +260,7 @@ pub fn inspect(path: &Path) -> Result<Store, IoError> {
             None => (vec![1.0; ndim], vec![0.0; ndim]),
         };
         let (lvl, disk) = level(&root, &full, &array, &ax, |a| {
-            (
-                ms_scale[a] * scale[a],
-                ms_scale[a] * trans[a] + ms_trans[a],
-            )
+            (ms_scale[a] * scale[a], ms_scale[a] * trans[a] + ms_trans[a])
         })?;
         levels.push(lvl);
         disks.push(disk);
@@ -355,10 +356,7 @@ fn find_multiscales(
     attrs: &Json,
 ) -> Result<Option<Multiscales>, IoError> {
     let (ome, ver) = match attrs.get("ome") {
-        Some(o) => (
-            o,
-            o.get("version").and_then(Json::as_str).map(String::from),
-        ),
+        Some(o) => (o, o.get("version").and_then(Json::as_str).map(String::from)),
         None => (attrs, None),
     };
     if let Some(ms) = ome.get("multiscales") {
@@ -398,7 +396,9 @@ fn parse_axes(file: &Path, axes: Option<&Json>, ndim: usize) -> Result<Vec<Axis>
         // NGFF 0.1 / 0.2: always t, c, z, y, x (the last `ndim` of them).
         let all = ["t", "c", "z", "y", "x"];
         if ndim > 5 {
-            return Err(bad(format!("absent, and the arrays have {ndim} dimensions")));
+            return Err(bad(format!(
+                "absent, and the arrays have {ndim} dimensions"
+            )));
         }
         return Ok(all[5 - ndim..]
             .iter()
@@ -554,8 +554,7 @@ fn open_array(
     let node = if node == "/" { "/".to_string() } else { node };
     let array = Array::open(store.clone(), &node).map_err(|e| {
         let msg = e.to_string();
-        if msg.contains("unsupported") || msg.contains("not supported") || msg.contains("unknown")
-        {
+        if msg.contains("unsupported") || msg.contains("not supported") || msg.contains("unknown") {
             IoError::unsupported(&file, format!("{msg} (this build reads codecs: {CODECS})"))
         } else {
             IoError::invalid(&file, msg)
@@ -563,7 +562,10 @@ fn open_array(
     })?;
     let ndim = array.dimensionality();
     if ndim == 0 {
-        return Err(IoError::invalid(&file, "a 0-dimensional array is not an image"));
+        return Err(IoError::invalid(
+            &file,
+            "a 0-dimensional array is not an image",
+        ));
     }
     Ok((array, ndim))
 }
@@ -575,7 +577,9 @@ fn spatial_axes(file: &Path, axes: &[Axis]) -> Result<(usize, usize, Option<usiz
         return Ok((x, y, find("z")));
     }
     // Other names: the axes of type `space`, the last fastest.
-    let sp: Vec<usize> = (0..axes.len()).filter(|&i| axes[i].kind == "space").collect();
+    let sp: Vec<usize> = (0..axes.len())
+        .filter(|&i| axes[i].kind == "space")
+        .collect();
     match sp.len() {
         2 => Ok((sp[1], sp[0], None)),
         3 => Ok((sp[2], sp[1], Some(sp[0]))),
@@ -690,13 +694,12 @@ fn level(
     let (x, y, z) = spatial_axes(&file, axes)?;
     let shape = array.shape().to_vec();
     let to_usize = |a: usize| usize::try_from(shape[a]).ok();
-    let dims = [
-        to_usize(x),
-        to_usize(y),
-        z.map_or(Some(1), to_usize),
-    ];
+    let dims = [to_usize(x), to_usize(y), z.map_or(Some(1), to_usize)];
     let [Some(nx), Some(ny), Some(nz)] = dims else {
-        return Err(IoError::invalid(&file, format!("shape {shape:?} overflows")));
+        return Err(IoError::invalid(
+            &file,
+            format!("shape {shape:?} overflows"),
+        ));
     };
     if nx == 0 || ny == 0 || nz == 0 {
         return Err(IoError::invalid(
@@ -827,7 +830,13 @@ fn choose_level(s: &Store, z: &ZarrParams, cap: u64) -> Result<usize, IoError> {
         s.levels
             .iter()
             .enumerate()
-            .map(|(i, l)| format!("{i}: {} = {}", common::dims_str(&l.dims), fmt_bytes(l.bytes)))
+            .map(|(i, l)| {
+                format!(
+                    "{i}: {} = {}",
+                    common::dims_str(&l.dims),
+                    fmt_bytes(l.bytes)
+                )
+            })
             .collect::<Vec<_>>()
             .join("; ")
     };
@@ -843,19 +852,15 @@ fn choose_level(s: &Store, z: &ZarrParams, cap: u64) -> Result<usize, IoError> {
             ))
         }
         (Some(k), _) => k,
-        (None, Some(b)) => s
-            .levels
-            .iter()
-            .position(|l| l.bytes <= b)
-            .ok_or_else(|| {
-                IoError::invalid(
-                    &s.root,
-                    format!(
-                        "no level fits the budget of {b} bytes (max_level_bytes); levels: {}",
-                        sizes()
-                    ),
-                )
-            })?,
+        (None, Some(b)) => s.levels.iter().position(|l| l.bytes <= b).ok_or_else(|| {
+            IoError::invalid(
+                &s.root,
+                format!(
+                    "no level fits the budget of {b} bytes (max_level_bytes); levels: {}",
+                    sizes()
+                ),
+            )
+        })?,
         (None, None) => 0,
     };
     let need = s.levels[k].bytes;
@@ -1033,8 +1038,21 @@ fn read_level<T: Sample>(
     let mut inexact = 0u64;
     let fill: T::Out = fill_t.conv(&mut inexact);
     inexact = 0;
-    let ranges: Vec<_> = region.lo.iter().zip(&region.hi).map(|(&a, &b)| a..b).collect();
-    let file = array_meta_file(root, &level.path, if matches!(array.metadata(), zarrs::array::ArrayMetadata::V3(_)) { 3 } else { 2 });
+    let ranges: Vec<_> = region
+        .lo
+        .iter()
+        .zip(&region.hi)
+        .map(|(&a, &b)| a..b)
+        .collect();
+    let file = array_meta_file(
+        root,
+        &level.path,
+        if matches!(array.metadata(), zarrs::array::ArrayMetadata::V3(_)) {
+            3
+        } else {
+            2
+        },
+    );
     let chunks = array
         .chunks_in_array_subset(&ArraySubset::new_with_ranges(&ranges))
         .map_err(|e| IoError::invalid(&file, e.to_string()))?
@@ -1111,7 +1129,10 @@ fn read_level<T: Sample>(
             Err(e) => {
                 return Err(IoError::invalid(
                     chunk_file(root, &key),
-                    format!("chunk `{key}` of level `{}` does not decode: {e}", level.path),
+                    format!(
+                        "chunk `{key}` of level `{}` does not decode: {e}",
+                        level.path
+                    ),
                 ))
             }
         };
@@ -1126,7 +1147,14 @@ fn read_level<T: Sample>(
                 ),
             ));
         }
-        place(&data, sub.start(), sub.shape(), region, &mut out, &mut inexact);
+        place(
+            &data,
+            sub.start(),
+            sub.shape(),
+            region,
+            &mut out,
+            &mut inexact,
+        );
         if let Some(p) = opts.progress {
             p((done + 1) as f32 / total_present as f32);
         }
@@ -1144,6 +1172,55 @@ fn read_level<T: Sample>(
             inexact,
         },
     ))
+}
+
+/// Chunk files of a level whose indices fall outside its chunk grid: a shape smaller than
+/// what was written (or stray files). Keys are read as `[c/|c.]i<sep>j<sep>k` with `.` or
+/// `/` separators; other file names are not chunks. Stops after `limit` entries.
+fn chunks_outside_grid(dir: &Path, grid: &[u64], limit: usize) -> u64 {
+    let mut outside = 0u64;
+    let mut seen = 0usize;
+    let mut stack = vec![(dir.to_path_buf(), String::new(), 0usize)];
+    while let Some((d, rel, depth)) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            seen += 1;
+            if seen > limit {
+                return outside;
+            }
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.starts_with('.') || name == "zarr.json" {
+                continue;
+            }
+            let key = if rel.is_empty() {
+                name.clone()
+            } else {
+                format!("{rel}/{name}")
+            };
+            let Ok(ft) = e.file_type() else { continue };
+            if ft.is_dir() {
+                // A nested array (another level) has its own metadata: not chunks of this one.
+                let p = e.path();
+                if depth < grid.len() + 1 && !is_zarr_dir(&p) {
+                    stack.push((p, key, depth + 1));
+                }
+                continue;
+            }
+            let k = key
+                .strip_prefix("c/")
+                .or_else(|| key.strip_prefix("c."))
+                .unwrap_or(&key);
+            let idx: Option<Vec<u64>> = k.split(['.', '/']).map(|t| t.parse().ok()).collect();
+            if let Some(idx) = idx {
+                if idx.len() == grid.len() && idx.iter().zip(grid).any(|(i, g)| i >= g) {
+                    outside += 1;
+                }
+            }
+        }
+    }
+    outside
 }
 
 fn chunk_file(root: &Path, key: &StoreKey) -> PathBuf {
@@ -1241,7 +1318,10 @@ pub(crate) fn parse_with_report(
     if !frame_used && opts.frame > 0 {
         return Err(IoError::invalid(
             &file,
-            format!("frame {} requested but the image has no time axis", opts.frame),
+            format!(
+                "frame {} requested but the image has no time axis",
+                opts.frame
+            ),
         ));
     }
     if !chosen.is_empty() {
@@ -1294,6 +1374,18 @@ pub(crate) fn parse_with_report(
     if rep.chunks.absent > 0 {
         notes.push(absent_note(&rep.chunks));
     }
+    let level_dir = file
+        .parent()
+        .map_or_else(|| s.root.clone(), Path::to_path_buf);
+    let outside = chunks_outside_grid(&level_dir, &lvl.chunk_grid, 1_000_000);
+    if outside > 0 {
+        notes.push(format!(
+            "{outside} chunk file(s) in `{}` lie outside the chunk grid {:?} of shape {:?}: ignored (the shape may be smaller than what was written)",
+            level_dir.display(),
+            lvl.chunk_grid,
+            lvl.shape
+        ));
+    }
     if rep.inexact > 0 {
         notes.push(format!(
             "{} {} value(s) are not exactly representable in f32 and were rounded",
@@ -1301,7 +1393,10 @@ pub(crate) fn parse_with_report(
             disk.name()
         ));
     } else if disk.voxel_type() == VoxelType::F32 && disk != DiskType::F32 {
-        notes.push(format!("{} samples stored as f32 (all values exact)", disk.name()));
+        notes.push(format!(
+            "{} samples stored as f32 (all values exact)",
+            disk.name()
+        ));
     }
     let parsed = Parsed {
         format: Format::OmeZarr,
@@ -1370,10 +1465,21 @@ mod tests {
 
     /// A v2 array at `dir/rel`, u16 z, y, x = `shape`, chunks `ch`, `.` separated keys;
     /// chunks listed in `skip` are not written. `gzip` picks the compressor.
-    fn write_v2_u16(dir: &Path, rel: &str, shape: [u64; 3], ch: [u64; 3], gzip: bool, skip: &[[u64; 3]]) {
+    fn write_v2_u16(
+        dir: &Path,
+        rel: &str,
+        shape: [u64; 3],
+        ch: [u64; 3],
+        gzip: bool,
+        skip: &[[u64; 3]],
+    ) {
         let a = dir.join(rel);
         std::fs::create_dir_all(&a).unwrap();
-        let comp = if gzip { r#"{"id": "gzip", "level": 1}"# } else { "null" };
+        let comp = if gzip {
+            r#"{"id": "gzip", "level": 1}"#
+        } else {
+            "null"
+        };
         std::fs::write(
             a.join(".zarray"),
             format!(
@@ -1453,13 +1559,20 @@ mod tests {
                     for x in 0..5u64 {
                         let i = (x + 5 * (y + 4 * z)) as usize;
                         // Chunk (1, 0, 1) = z 2, y 0..2, x 3..5 is absent: fill value 7.
-                        let want = if z >= 2 && y < 2 && x >= 3 { 7 } else { val(x, y, z) };
+                        let want = if z >= 2 && y < 2 && x >= 3 {
+                            7
+                        } else {
+                            val(x, y, z)
+                        };
                         assert_eq!(v[i], want, "gzip {gzip} at {x} {y} {z}");
                     }
                 }
             }
             assert!(
-                l.meta.notes.iter().any(|n| n == "1 of 8 chunks absent, read as fill value 7"),
+                l.meta
+                    .notes
+                    .iter()
+                    .any(|n| n == "1 of 8 chunks absent, read as fill value 7"),
                 "{:?}",
                 l.meta.notes
             );
@@ -1467,11 +1580,31 @@ mod tests {
             let mut o = LoadOptions::default();
             o.zarr.absent_chunks = AbsentChunks::Fail;
             let e = load(&d, &o).unwrap_err().to_string();
-            assert!(e.contains("1 of 8 chunks absent") && e.contains("1.0.1"), "{e}");
+            assert!(
+                e.contains("1 of 8 chunks absent") && e.contains("1.0.1"),
+                "{e}"
+            );
+            // A chunk file beyond the grid (a shape that lies) is reported.
+            std::fs::write(d.join("0/5.0.0"), b"x").unwrap();
+            let l = load(&d, &LoadOptions::default()).unwrap();
+            assert!(
+                l.meta
+                    .notes
+                    .iter()
+                    .any(|n| n.starts_with("1 chunk file(s)")
+                        && n.contains("outside the chunk grid")),
+                "{:?}",
+                l.meta.notes
+            );
+            std::fs::remove_file(d.join("0/5.0.0")).unwrap();
             // A dense store passes with Fail.
             write_v2_u16(&d, "0", [3, 4, 5], [2, 2, 3], gzip, &[]);
             let l = load(&d, &o).unwrap();
-            assert!(!l.meta.notes.iter().any(|n| n.contains("absent")), "{:?}", l.meta.notes);
+            assert!(
+                !l.meta.notes.iter().any(|n| n.contains("absent")),
+                "{:?}",
+                l.meta.notes
+            );
         }
     }
 
@@ -1496,7 +1629,9 @@ mod tests {
                 if (t, c) == (1, 2) {
                     continue; // absent
                 }
-                let b: Vec<u8> = (0..12i16).flat_map(|i| value(t, c, i).to_be_bytes()).collect();
+                let b: Vec<u8> = (0..12i16)
+                    .flat_map(|i| value(t, c, i).to_be_bytes())
+                    .collect();
                 let p = a.join(format!("c/{t}/{c}/0/0/0"));
                 std::fs::create_dir_all(p.parent().unwrap()).unwrap();
                 std::fs::write(p, b).unwrap();
@@ -1525,9 +1660,15 @@ mod tests {
         assert_eq!(l.field.origin(), [30.5, 20.5, 10.5]);
         assert_eq!(l.meta.unit.as_deref(), Some("nanometer"));
         assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
-        assert_eq!(i16s(&l), (0..12).map(|i| value(0, 0, i)).collect::<Vec<_>>());
+        assert_eq!(
+            i16s(&l),
+            (0..12).map(|i| value(0, 0, i)).collect::<Vec<_>>()
+        );
         assert!(
-            l.meta.notes.iter().any(|n| n.contains("t = 0 of 2, c = 0 of 3")),
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("t = 0 of 2, c = 0 of 3")),
             "{:?}",
             l.meta.notes
         );
@@ -1536,14 +1677,24 @@ mod tests {
             ..Default::default()
         };
         o.zarr.channel = 1;
-        assert_eq!(i16s(&load(&d, &o).unwrap()), (0..12).map(|i| value(1, 1, i)).collect::<Vec<_>>());
+        assert_eq!(
+            i16s(&load(&d, &o).unwrap()),
+            (0..12).map(|i| value(1, 1, i)).collect::<Vec<_>>()
+        );
         o.zarr.channel = 2;
         let l = load(&d, &o).unwrap();
         assert_eq!(i16s(&l), vec![-5; 12]);
-        assert!(l.meta.notes.iter().any(|n| n == "1 of 1 chunks absent, read as fill value -5"));
+        assert!(l
+            .meta
+            .notes
+            .iter()
+            .any(|n| n == "1 of 1 chunks absent, read as fill value -5"));
         o.zarr.channel = 3;
         let e = load(&d, &o).unwrap_err().to_string();
-        assert!(e.contains("zarr.channel 3") && e.contains("3 entries"), "{e}");
+        assert!(
+            e.contains("zarr.channel 3") && e.contains("3 entries"),
+            "{e}"
+        );
         o.zarr.channel = 0;
         o.frame = 2;
         assert!(load(&d, &o).unwrap_err().to_string().contains("frame 2"));
@@ -1555,7 +1706,10 @@ mod tests {
         write_v2_u16(&d, "1", [4, 4, 4], [2, 4, 4], true, &[]);
         write_v2_group(
             &d,
-            &[("0", [1.0, 1.0, 1.0], [0.0; 3]), ("1", [1.0, 2.0, 2.0], [0.0, 0.5, 0.5])],
+            &[
+                ("0", [1.0, 1.0, 1.0], [0.0; 3]),
+                ("1", [1.0, 2.0, 2.0], [0.0, 0.5, 0.5]),
+            ],
             "",
         );
         d
@@ -1569,23 +1723,61 @@ mod tests {
         assert_eq!(s.levels[0].bytes, 8 * 8 * 4 * 2);
         assert_eq!(s.levels[1].dims, [4, 4, 4]);
         assert_eq!(s.levels[1].chunk_grid, vec![2, 1, 1]);
-        let dims = |z: ZarrParams| load(&d, &LoadOptions { zarr: z, ..Default::default() }).map(|l| l.field.dims());
+        let dims = |z: ZarrParams| {
+            load(
+                &d,
+                &LoadOptions {
+                    zarr: z,
+                    ..Default::default()
+                },
+            )
+            .map(|l| l.field.dims())
+        };
         assert_eq!(dims(ZarrParams::default()).unwrap(), [8, 8, 4]);
-        let lvl1 = ZarrParams { level: Some(1), ..Default::default() };
+        let lvl1 = ZarrParams {
+            level: Some(1),
+            ..Default::default()
+        };
         assert_eq!(dims(lvl1).unwrap(), [4, 4, 4]);
-        let l = load(&d, &LoadOptions { zarr: lvl1, ..Default::default() }).unwrap();
+        let l = load(
+            &d,
+            &LoadOptions {
+                zarr: lvl1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(l.field.spacing(), [2.0, 2.0, 1.0]);
         assert_eq!(l.field.origin(), [0.5, 0.5, 0.0]);
         // The budget: 512 B fits level 0 exactly, 511 B only level 1, 100 B none.
-        let budget = |b| ZarrParams { max_level_bytes: Some(b), ..Default::default() };
+        let budget = |b| ZarrParams {
+            max_level_bytes: Some(b),
+            ..Default::default()
+        };
         assert_eq!(dims(budget(512)).unwrap(), [8, 8, 4]);
         assert_eq!(dims(budget(511)).unwrap(), [4, 4, 4]);
         let e = dims(budget(100)).unwrap_err().to_string();
         assert!(e.contains("no level fits") && e.contains("8×8×4"), "{e}");
-        let e = dims(ZarrParams { level: Some(2), ..Default::default() }).unwrap_err().to_string();
-        assert!(e.contains("level 2 requested") && e.contains("2 level(s)"), "{e}");
+        let e = dims(ZarrParams {
+            level: Some(2),
+            ..Default::default()
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("level 2 requested") && e.contains("2 level(s)"),
+            "{e}"
+        );
         // The memory cap refuses level 0 from its metadata and points at the coarser one.
-        let e = load(&d, &LoadOptions { max_bytes: Some(300), ..Default::default() }).unwrap_err().to_string();
+        let e = load(
+            &d,
+            &LoadOptions {
+                max_bytes: Some(300),
+                ..Default::default()
+            },
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("coarser level"), "{e}");
         // info lists the levels and the chunks.
         let i = info(&d, &LoadOptions::default()).unwrap();
@@ -1595,7 +1787,10 @@ mod tests {
         assert_eq!(j["chunks"]["total"], 8);
         assert_eq!(j["dims"], serde_json::json!([8, 8, 4]));
         let text = i.to_string();
-        assert!(text.contains("*0 `0`: 8×8×4") && text.contains("0 of 8 chunks absent"), "{text}");
+        assert!(
+            text.contains("*0 `0`: 8×8×4") && text.contains("0 of 8 chunks absent"),
+            "{text}"
+        );
     }
 
     #[test]
@@ -1604,7 +1799,11 @@ mod tests {
         let zarray = d.join("0/.zarray");
         let good = std::fs::read_to_string(&zarray).unwrap();
         // Syntax error: a missing comma on line 3.
-        std::fs::write(&zarray, good.replace("\"shape\": [4, 8, 8],", "\"shape\": [4, 8, 8]")).unwrap();
+        std::fs::write(
+            &zarray,
+            good.replace("\"shape\": [4, 8, 8],", "\"shape\": [4, 8, 8]"),
+        )
+        .unwrap();
         match load(&d, &LoadOptions::default()).unwrap_err() {
             IoError::Syntax { path, line, .. } => {
                 assert!(path.ends_with("0/.zarray"));
@@ -1615,16 +1814,25 @@ mod tests {
         // Schema error: no shape.
         std::fs::write(&zarray, good.replace("\"shape\": [4, 8, 8],", "")).unwrap();
         let e = load(&d, &LoadOptions::default()).unwrap_err();
-        assert!(matches!(e, IoError::Syntax { .. }) && e.to_string().contains("shape"), "{e}");
+        assert!(
+            matches!(e, IoError::Syntax { .. }) && e.to_string().contains("shape"),
+            "{e}"
+        );
         // Missing.
         std::fs::remove_file(&zarray).unwrap();
         let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
         assert!(e.contains("0/.zarray") && e.contains("missing"), "{e}");
         // .zattrs that does not parse.
         std::fs::write(&zarray, &good).unwrap();
-        std::fs::write(d.join(".zattrs"), "{\"multiscales\": [\n  {\"datasets\": }]}").unwrap();
+        std::fs::write(
+            d.join(".zattrs"),
+            "{\"multiscales\": [\n  {\"datasets\": }]}",
+        )
+        .unwrap();
         match load(&d, &LoadOptions::default()).unwrap_err() {
-            IoError::Syntax { path, line, col, .. } => {
+            IoError::Syntax {
+                path, line, col, ..
+            } => {
                 assert!(path.ends_with(".zattrs"));
                 assert_eq!((line, col), (2, 17));
             }
@@ -1633,15 +1841,29 @@ mod tests {
         // Transforms that do not match the axes.
         write_v2_group(&d, &[("0", [1.0, 1.0, 1.0], [0.0; 3])], "");
         let t = std::fs::read_to_string(d.join(".zattrs")).unwrap();
-        std::fs::write(d.join(".zattrs"), t.replace("[1.0, 1.0, 1.0]", "[1.0, 1.0]")).unwrap();
+        std::fs::write(
+            d.join(".zattrs"),
+            t.replace("[1.0, 1.0, 1.0]", "[1.0, 1.0]"),
+        )
+        .unwrap();
         let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
-        assert!(e.contains("datasets[0].coordinateTransformations") && e.contains("2 values for 3 axes"), "{e}");
+        assert!(
+            e.contains("datasets[0].coordinateTransformations")
+                && e.contains("2 values for 3 axes"),
+            "{e}"
+        );
         // A level path that leaves the store.
         write_v2_group(&d, &[("../0", [1.0; 3], [0.0; 3])], "");
-        assert!(load(&d, &LoadOptions::default()).unwrap_err().to_string().contains("leaves the store"));
+        assert!(load(&d, &LoadOptions::default())
+            .unwrap_err()
+            .to_string()
+            .contains("leaves the store"));
         // Not a store at all.
         let empty = fresh_dir("empty.zarr");
-        assert!(load(&empty, &LoadOptions::default()).unwrap_err().to_string().contains("not a Zarr store"));
+        assert!(load(&empty, &LoadOptions::default())
+            .unwrap_err()
+            .to_string()
+            .contains("not a Zarr store"));
     }
 
     #[test]
@@ -1676,20 +1898,60 @@ mod tests {
         let z = d.join("0/.zarray");
         let good = std::fs::read_to_string(&z).unwrap();
         // A shape of 10^15 voxels with 8 chunks on disk.
-        std::fs::write(&z, good.replace("\"shape\": [2, 2, 2]", "\"shape\": [100000, 100000, 100000]")).unwrap();
+        std::fs::write(
+            &z,
+            good.replace(
+                "\"shape\": [2, 2, 2]",
+                "\"shape\": [100000, 100000, 100000]",
+            ),
+        )
+        .unwrap();
         let t0 = std::time::Instant::now();
-        let e = load(&d, &LoadOptions { max_bytes: Some(1 << 30), ..Default::default() }).unwrap_err();
+        let e = load(
+            &d,
+            &LoadOptions {
+                max_bytes: Some(1 << 30),
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
         assert!(matches!(e, IoError::TooLarge { .. }), "{e}");
         assert!(t0.elapsed().as_secs() < 5);
         // A chunk shape beyond the cap: refused before the codec allocates it.
-        std::fs::write(&z, good.replace("\"chunks\": [2, 2, 2]", "\"chunks\": [2, 100000, 100000]")).unwrap();
-        let e = load(&d, &LoadOptions { max_bytes: Some(1 << 30), ..Default::default() }).unwrap_err().to_string();
+        std::fs::write(
+            &z,
+            good.replace("\"chunks\": [2, 2, 2]", "\"chunks\": [2, 100000, 100000]"),
+        )
+        .unwrap();
+        let e = load(
+            &d,
+            &LoadOptions {
+                max_bytes: Some(1 << 30),
+                ..Default::default()
+            },
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("chunk shape"), "{e}");
         // Shape overflow.
-        std::fs::write(&z, good.replace("\"shape\": [2, 2, 2]", "\"shape\": [18446744073709551615, 18446744073709551615, 2]")).unwrap();
+        std::fs::write(
+            &z,
+            good.replace(
+                "\"shape\": [2, 2, 2]",
+                "\"shape\": [18446744073709551615, 18446744073709551615, 2]",
+            ),
+        )
+        .unwrap();
         assert!(load(&d, &LoadOptions::default()).is_err());
         // An unknown codec is named.
-        std::fs::write(&z, good.replace("\"compressor\": null", "\"compressor\": {\"id\": \"lzma\", \"preset\": 1}")).unwrap();
+        std::fs::write(
+            &z,
+            good.replace(
+                "\"compressor\": null",
+                "\"compressor\": {\"id\": \"lzma\", \"preset\": 1}",
+            ),
+        )
+        .unwrap();
         let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
         assert!(e.contains("lzma"), "{e}");
         // An unsupported data type is named.
@@ -1703,20 +1965,45 @@ mod tests {
         write_v2_u16(&d, "", [2, 3, 4], [2, 3, 4], true, &[]);
         let l = load(&d, &LoadOptions::default()).unwrap();
         assert_eq!(l.field.dims(), [4, 3, 2]);
-        assert!(l.meta.notes.iter().any(|n| n.contains("plain Zarr v2 array")), "{:?}", l.meta.notes);
-        assert_eq!(Format::from_path(Path::new("a/b.ome.zarr")), Some(Format::OmeZarr));
-        assert_eq!(Format::from_path(Path::new("a/zarr.json")), Some(Format::OmeZarr));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("plain Zarr v2 array")),
+            "{:?}",
+            l.meta.notes
+        );
+        assert_eq!(
+            Format::from_path(Path::new("a/b.ome.zarr")),
+            Some(Format::OmeZarr)
+        );
+        assert_eq!(
+            Format::from_path(Path::new("a/zarr.json")),
+            Some(Format::OmeZarr)
+        );
         // A path naming the metadata file reads its folder.
-        assert_eq!(load(&d.join(".zarray"), &LoadOptions::default()).unwrap().field.dims(), [4, 3, 2]);
+        assert_eq!(
+            load(&d.join(".zarray"), &LoadOptions::default())
+                .unwrap()
+                .field
+                .dims(),
+            [4, 3, 2]
+        );
     }
 
     #[test]
     fn mutated_metadata_and_chunks_never_panic() {
         let d = two_levels("fuzz");
         let files = ["0/.zarray", ".zattrs", "0/0.0.0", "1/.zarray"];
-        let originals: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(d.join(f)).unwrap()).collect();
+        let originals: Vec<Vec<u8>> = files
+            .iter()
+            .map(|f| std::fs::read(d.join(f)).unwrap())
+            .collect();
         let mut rng = Rng(0x5eed_2a22);
-        let opts = LoadOptions { max_bytes: Some(64 << 20), ..Default::default() };
+        let opts = LoadOptions {
+            max_bytes: Some(64 << 20),
+            ..Default::default()
+        };
         for case in 0..400 {
             let k = case % files.len();
             let m = rng.mutate(&originals[k]);
@@ -1725,7 +2012,12 @@ mod tests {
                 let _ = load(&d, &opts);
                 let _ = info(&d, &opts);
             }));
-            assert!(r.is_ok(), "case {case}: mutating {} panicked; input in {}", files[k], d.display());
+            assert!(
+                r.is_ok(),
+                "case {case}: mutating {} panicked; input in {}",
+                files[k],
+                d.display()
+            );
             std::fs::write(d.join(files[k]), &originals[k]).unwrap();
         }
         // The restored store still reads.
@@ -1736,40 +2028,81 @@ mod tests {
     #[test]
     fn fixtures_from_ome_zarr_py_read_as_numpy_says() {
         let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data"));
-        let exp: Json = serde_json::from_slice(&std::fs::read(dir.join("zarr_expected.json")).unwrap()).unwrap();
+        let exp: Json =
+            serde_json::from_slice(&std::fs::read(dir.join("zarr_expected.json")).unwrap())
+                .unwrap();
         let f3 = |v: &Json| -> [f64; 3] { [0, 1, 2].map(|i| v[i].as_f64().unwrap()) };
         for (name, e) in exp.as_object().unwrap() {
-            let l = load(&dir.join(name), &LoadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let l = load(&dir.join(name), &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
             let dims = [0, 1, 2].map(|i| e["dims"][i].as_u64().unwrap() as usize);
             assert_eq!(l.field.dims(), dims, "{name}");
             let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
-            assert!(close(l.field.spacing(), f3(&e["spacing"])), "{name}: {:?}", l.field.spacing());
-            assert!(close(l.field.origin(), f3(&e["origin"])), "{name}: {:?}", l.field.origin());
+            assert!(
+                close(l.field.spacing(), f3(&e["spacing"])),
+                "{name}: {:?}",
+                l.field.spacing()
+            );
+            assert!(
+                close(l.field.origin(), f3(&e["origin"])),
+                "{name}: {:?}",
+                l.field.origin()
+            );
             assert_eq!(l.meta.unit.as_deref(), e["unit"].as_str(), "{name}");
-            assert_eq!(l.meta.stored_type_on_disk.name(), e["type"].as_str().unwrap(), "{name}");
+            assert_eq!(
+                l.meta.stored_type_on_disk.name(),
+                e["type"].as_str().unwrap(),
+                "{name}"
+            );
             let s = l.field.stats();
             assert_eq!(s.min, e["min"].as_f64().unwrap(), "{name}");
             assert_eq!(s.max, e["max"].as_f64().unwrap(), "{name}");
-            assert!((s.mean - e["mean"].as_f64().unwrap()).abs() < 1e-6 * s.mean.abs().max(1.0), "{name}: mean {}", s.mean);
+            assert!(
+                (s.mean - e["mean"].as_f64().unwrap()).abs() < 1e-6 * s.mean.abs().max(1.0),
+                "{name}: mean {}",
+                s.mean
+            );
             let absent = e["absent"].as_u64().unwrap();
-            let note = format!("{absent} of {} chunks absent, read as fill value 0", e["chunks"]);
-            assert_eq!(l.meta.notes.iter().any(|n| *n == note), absent > 0, "{name}: {:?}", l.meta.notes);
+            let note = format!(
+                "{absent} of {} chunks absent, read as fill value 0",
+                e["chunks"]
+            );
+            assert_eq!(
+                l.meta.notes.iter().any(|n| *n == note),
+                absent > 0,
+                "{name}: {:?}",
+                l.meta.notes
+            );
             let st = inspect(&dir.join(name)).unwrap();
             let levels = e["levels"].as_array().unwrap();
             assert_eq!(st.levels.len(), levels.len(), "{name}");
             for (lv, le) in st.levels.iter().zip(levels) {
                 assert_eq!(lv.path, le["path"].as_str().unwrap());
-                assert_eq!(lv.dims.map(|d| d as u64), [0, 1, 2].map(|i| le["dims"][i].as_u64().unwrap()));
-                assert!(close(lv.spacing, f3(&le["spacing"])) && close(lv.origin, f3(&le["origin"])), "{name} {}", lv.path);
+                assert_eq!(
+                    lv.dims.map(|d| d as u64),
+                    [0, 1, 2].map(|i| le["dims"][i].as_u64().unwrap())
+                );
+                assert!(
+                    close(lv.spacing, f3(&le["spacing"])) && close(lv.origin, f3(&le["origin"])),
+                    "{name} {}",
+                    lv.path
+                );
             }
             if let Some(sel) = e.get("select") {
                 for (k, v) in sel.as_object().unwrap() {
                     let t: usize = k[1..2].parse().unwrap();
                     let c: usize = k[3..4].parse().unwrap();
-                    let mut o = LoadOptions { frame: t, ..Default::default() };
+                    let mut o = LoadOptions {
+                        frame: t,
+                        ..Default::default()
+                    };
                     o.zarr.channel = c;
                     let s = load(&dir.join(name), &o).unwrap().field.stats();
-                    assert_eq!((s.min, s.max), (v["min"].as_f64().unwrap(), v["max"].as_f64().unwrap()), "{name} {k}");
+                    assert_eq!(
+                        (s.min, s.max),
+                        (v["min"].as_f64().unwrap(), v["max"].as_f64().unwrap()),
+                        "{name} {k}"
+                    );
                 }
             }
         }

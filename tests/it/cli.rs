@@ -557,9 +557,16 @@ fn info_reads_ome_zarr_fixtures_as_numpy_says() {
         assert_eq!(v["min"], e["min"], "{name}");
         assert_eq!(v["max"], e["max"], "{name}");
         let (g, w) = (v["mean"].as_f64().unwrap(), e["mean"].as_f64().unwrap());
-        assert!((g - w).abs() <= 1e-9 * w.abs().max(1.0), "{name}: mean {g} vs {w}");
+        assert!(
+            (g - w).abs() <= 1e-9 * w.abs().max(1.0),
+            "{name}: mean {g} vs {w}"
+        );
         let levels = v["levels"].as_array().unwrap();
-        assert_eq!(levels.len(), e["levels"].as_array().unwrap().len(), "{name}");
+        assert_eq!(
+            levels.len(),
+            e["levels"].as_array().unwrap().len(),
+            "{name}"
+        );
         for (l, le) in levels.iter().zip(e["levels"].as_array().unwrap()) {
             assert_eq!(l["dims"], le["dims"], "{name}");
             assert_eq!(l["path"], le["path"], "{name}");
@@ -610,7 +617,9 @@ fn run_reports_absent_zarr_chunks_and_picks_the_level_by_budget() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let notes = report["nodes"][0]["notes"].as_array().unwrap();
-    assert!(notes.iter().any(|n| n == "9 of 27 chunks absent, read as fill value 0"));
+    assert!(notes
+        .iter()
+        .any(|n| n == "9 of 27 chunks absent, read as fill value 0"));
     let saved = load(&out.join("out.nrrd"), &LoadOptions::default()).unwrap();
     assert_eq!(saved.field.dims(), [24, 20, 12]);
     // Absent chunks as an error.
@@ -639,7 +648,9 @@ fn run_reports_absent_zarr_chunks_and_picks_the_level_by_budget() {
             &format!("input.zarr.max_level_bytes=Some({budget})"),
         ]);
         assert_eq!(code, 0, "{stderr}");
-        let f = load(&o.join("out.nrrd"), &LoadOptions::default()).unwrap().field;
+        let f = load(&o.join("out.nrrd"), &LoadOptions::default())
+            .unwrap()
+            .field;
         assert_eq!(f.dims(), dims, "budget {budget}");
     }
 }
