@@ -263,7 +263,13 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
     let mut p = parse(path, opts)?;
     let mut notes = p.notes.clone();
     let mut field = None;
-    common::frames(path, &mut p, opts.frame, 1, opts, &mut notes, |p, _, v| {
+    // The OME-Zarr reader already picked the time point (`frame`) among its axes.
+    let first = if p.format == Format::OmeZarr {
+        0
+    } else {
+        opts.frame
+    };
+    common::frames(path, &mut p, first, 1, opts, &mut notes, |p, _, v| {
         field = Some(build_field(path, p, v)?);
         Ok(())
     })?;

@@ -1834,7 +1834,7 @@ mod tests {
                 path, line, col, ..
             } => {
                 assert!(path.ends_with(".zattrs"));
-                assert_eq!((line, col), (2, 17));
+                assert_eq!((line, col), (2, 16)); // the `}` where a value should be
             }
             e => panic!("{e}"),
         }
@@ -1859,7 +1859,8 @@ mod tests {
             .to_string()
             .contains("leaves the store"));
         // Not a store at all.
-        let empty = fresh_dir("empty.zarr");
+        let empty = fresh_dir("e").join("empty.zarr");
+        std::fs::create_dir_all(&empty).unwrap();
         assert!(load(&empty, &LoadOptions::default())
             .unwrap_err()
             .to_string()
