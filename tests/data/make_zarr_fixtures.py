@@ -113,7 +113,9 @@ for t_, c_ in [(0, 0), (1, 1), (0, 1)]:
 expected["ngff05_tczyx_f32.ome.zarr"] = {
     "dims": list(a0.shape[2:][::-1]), "type": "float32", "unit": "micrometer",
     "spacing": levels[0]["spacing"], "origin": levels[0]["origin"],
-    **stats(a0[0, 0]), "select": sel, "absent": 0, "chunks": 2 * 2 * 5,
+    **stats(a0[0, 0]), "select": sel, "absent": 0,
+    # Chunks of the one (t, c) volume read: z, y, x grids of 2 each.
+    "chunks": int(np.prod([-(-n // c) for n, c in zip((6, 10, 8), (3, 5, 4))])),
     "levels": levels,
 }
 
