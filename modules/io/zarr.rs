@@ -781,7 +781,7 @@ fn plain_array(root: &Path, fmt: u8, mut notes: Vec<String>) -> Result<Store, Io
                 unit: None,
             })
             .collect(),
-        _ if ndim <= 5 && ndim >= 2 => all[5 - ndim..]
+        _ if (2..=5).contains(&ndim) => all[5 - ndim..]
             .iter()
             .map(|n| Axis {
                 name: n.to_string(),
@@ -2069,7 +2069,7 @@ mod tests {
                 e["chunks"]
             );
             assert_eq!(
-                l.meta.notes.iter().any(|n| *n == note),
+                l.meta.notes.contains(&note),
                 absent > 0,
                 "{name}: {:?}",
                 l.meta.notes
