@@ -102,6 +102,9 @@ pub struct NodeReport {
     /// What the node measured (counts, errors), when it reported anything.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub info: Option<serde_json::Map<String, serde_json::Value>>,
+    /// What the node's last run told the user (e.g. absent OME-Zarr chunks).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// `report.json`.
@@ -286,6 +289,7 @@ pub fn run_project(
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
                 info: eval.info(n.id).cloned(),
+                notes: eval.notes(n.id).to_vec(),
             }
         })
         .collect();
@@ -351,6 +355,9 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
                     "  {:>3} {:<18} {:<20} runs {:>2}  hits {:>2}  {:>9.2} ms  {}",
                     n.id, n.name, n.type_id, n.runs, n.cache_hits, n.ms, n.status
                 );
+                for note in &n.notes {
+                    println!("        note: {note}");
+                }
             }
             println!(
                 "wrote {} image(s) and report.json to {} ({:.0} ms{})",

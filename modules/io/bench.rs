@@ -154,6 +154,82 @@ fn write_tiff(f: &ScalarField, path: &Path, deflate: bool) -> Result<(), String>
     Ok(())
 }
 
+/// Writes the field as an OME-Zarr NGFF 0.4 store (Zarr v2, one level, 64³ chunks, `/`
+/// separated keys, uncompressed or gzip level 1), as ome-zarr-py lays it out. Written here
+/// by hand, independently of the reader, so the bench's check of the loaded voxels is a real
+/// round trip.
+fn write_ome_zarr(f: &ScalarField, path: &Path, gzip: bool) -> Result<(), String> {
+    use std::io::Write;
+    const C: usize = 64;
+    let v = u16_samples(f)?;
+    let [w, h, d] = f.dims();
+    let [sx, sy, sz] = f.spacing();
+    let [ox, oy, oz] = f.origin();
+    let err = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+    let level = path.join("0");
+    std::fs::create_dir_all(&level).map_err(|e| err(&level, e))?;
+    let write = |p: PathBuf, bytes: &[u8]| std::fs::write(&p, bytes).map_err(|e| err(&p, e));
+    write(path.join(".zgroup"), br#"{"zarr_format": 2}"#)?;
+    let attrs = serde_json::json!({"multiscales": [{
+        "version": "0.4",
+        "axes": [
+            {"name": "z", "type": "space", "unit": "micrometer"},
+            {"name": "y", "type": "space", "unit": "micrometer"},
+            {"name": "x", "type": "space", "unit": "micrometer"}
+        ],
+        "datasets": [{"path": "0", "coordinateTransformations": [
+            {"type": "scale", "scale": [sz, sy, sx]},
+            {"type": "translation", "translation": [oz, oy, ox]}
+        ]}]
+    }]});
+    write(path.join(".zattrs"), attrs.to_string().as_bytes())?;
+    let compressor = if gzip {
+        serde_json::json!({"id": "gzip", "level": 1})
+    } else {
+        serde_json::Value::Null
+    };
+    let zarray = serde_json::json!({
+        "zarr_format": 2, "shape": [d, h, w], "chunks": [C, C, C], "dtype": "<u2",
+        "compressor": compressor, "fill_value": 0, "order": "C", "filters": null,
+        "dimension_separator": "/"
+    });
+    write(level.join(".zarray"), zarray.to_string().as_bytes())?;
+    // Every chunk is stored whole (edge chunks padded with the fill value), z, y, x order.
+    let mut chunk = vec![0u8; C * C * C * 2];
+    for cz in 0..d.div_ceil(C) {
+        for cy in 0..h.div_ceil(C) {
+            let dir = level.join(cz.to_string()).join(cy.to_string());
+            std::fs::create_dir_all(&dir).map_err(|e| err(&dir, e))?;
+            for cx in 0..w.div_ceil(C) {
+                chunk.fill(0);
+                for z in 0..C.min(d - cz * C) {
+                    for y in 0..C.min(h - cy * C) {
+                        let src = ((cz * C + z) * h + cy * C + y) * w + cx * C;
+                        let n = C.min(w - cx * C);
+                        let dst = (z * C + y) * C * 2;
+                        for (i, x) in v[src..src + n].iter().enumerate() {
+                            chunk[dst + 2 * i..dst + 2 * i + 2].copy_from_slice(&x.to_le_bytes());
+                        }
+                    }
+                }
+                let file = dir.join(cx.to_string());
+                if gzip {
+                    let mut enc = flate2::write::GzEncoder::new(
+                        Vec::new(),
+                        flate2::Compression::new(1),
+                    );
+                    enc.write_all(&chunk).map_err(|e| err(&file, e))?;
+                    let bytes = enc.finish().map_err(|e| err(&file, e))?;
+                    write(file, &bytes)?;
+                } else {
+                    write(file, &chunk)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Writes the field in every benchmarked format into `dir`.
 fn write_cases(f: &ScalarField, dir: &Path) -> Result<Vec<Case>, String> {
     let e = |e: super::IoError| e.to_string();
@@ -214,14 +290,17 @@ fn write_cases(f: &ScalarField, dir: &Path) -> Result<Vec<Case>, String> {
         path: p("deflate.tif"),
         raw: None,
     });
-    // ── OME-Zarr row: placeholder ───────────────────────────────────────────────────────
-    // The OME-Zarr reader (modules/io/zarr.rs) is written on the `zarr` branch; after the
-    // merge, write the field here as an OME-Zarr directory store (e.g. 64³ chunks, the
-    // reader's default codec) and push
-    //     Case { format: "OME-Zarr", path: p("field.ome.zarr"), raw: None }
-    // `load` picks the store by content and `read_once` reads every chunk file of a folder,
-    // so the row needs nothing else.
-    // ────────────────────────────────────────────────────────────────────────────────────
+    for (gzip, name, format) in [
+        (false, "raw.ome.zarr", "OME-Zarr raw"),
+        (true, "gzip.ome.zarr", "OME-Zarr gzip"),
+    ] {
+        write_ome_zarr(f, &p(name), gzip)?;
+        cases.push(Case {
+            format,
+            path: p(name),
+            raw: None,
+        });
+    }
     Ok(cases)
 }
 
@@ -338,7 +417,9 @@ mod tests {
                 "NIfTI-1",
                 "NIfTI-1 .gz",
                 "TIFF",
-                "TIFF deflate"
+                "TIFF deflate",
+                "OME-Zarr raw",
+                "OME-Zarr gzip"
             ]
         );
         for r in &rows {

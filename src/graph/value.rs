@@ -151,6 +151,9 @@ impl Inputs {
 pub struct Outputs {
     pub(crate) ports: Vec<(&'static str, Value)>,
     pub(crate) info: serde_json::Map<String, serde_json::Value>,
+    /// Things the user should know about this run (e.g. a reader's "12 of 36 chunks absent");
+    /// the evaluator keeps them per node ([`super::Evaluator::notes`]).
+    pub(crate) notes: Vec<String>,
 }
 
 impl Outputs {
@@ -169,6 +172,11 @@ impl Outputs {
     /// The node's info (empty when it reported nothing).
     pub fn info(&self) -> &serde_json::Map<String, serde_json::Value> {
         &self.info
+    }
+    /// Adds a note for the user (shown by `voxflow run` and in `report.json`).
+    pub fn with_note(mut self, note: impl Into<String>) -> Self {
+        self.notes.push(note.into());
+        self
     }
     pub fn get(&self, port: &str) -> Option<&Value> {
         self.ports.iter().find(|(p, _)| *p == port).map(|(_, v)| v)
