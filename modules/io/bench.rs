@@ -214,10 +214,8 @@ fn write_ome_zarr(f: &ScalarField, path: &Path, gzip: bool) -> Result<(), String
                 }
                 let file = dir.join(cx.to_string());
                 if gzip {
-                    let mut enc = flate2::write::GzEncoder::new(
-                        Vec::new(),
-                        flate2::Compression::new(1),
-                    );
+                    let mut enc =
+                        flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::new(1));
                     enc.write_all(&chunk).map_err(|e| err(&file, e))?;
                     let bytes = enc.finish().map_err(|e| err(&file, e))?;
                     write(file, &bytes)?;

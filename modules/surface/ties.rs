@@ -391,7 +391,7 @@ fn mni_crop_is_manifold_at_every_isovalue_1_to_254() {
         assert!(r.is_manifold_with_boundary(), "iso {iso}: {r:?}");
         nonempty += (c.triangles > 0) as usize;
         with_ties += (o.stats.tie_vertices > 0) as usize;
-        if iso as usize % 9 == 0 {
+        if (iso as usize).is_multiple_of(9) {
             let t = run(&f, iso, &iso_opts(Method::MarchingTetrahedra, 1), None);
             let c = census(&t.mesh, &f);
             assert_eq!(c.defects(), 0, "MT iso {iso}: {c:?}");

@@ -38,7 +38,7 @@ impl Mesh {
     }
     /// Checks internal consistency: indices in range, attribute lengths match.
     pub fn validate(&self) -> Result<(), String> {
-        if self.indices.len() % 3 != 0 {
+        if !self.indices.len().is_multiple_of(3) {
             return Err(format!(
                 "index count {} is not a multiple of 3",
                 self.indices.len()
