@@ -13,7 +13,7 @@
 //! `mc+index` (span-index build plus extraction with it: the node's first run); its distance
 //! columns are NaN (no analytic surface). `VOXFLOW_BENCH_FIELDS` (comma-separated field names,
 //! e.g. `mni152,marschner_lobb`), `VOXFLOW_BENCH_SIZES` (e.g. `512`) and
-//! `VOXFLOW_BENCH_METHODS` (`mc`, `mt`) restrict the run.
+//! `VOXFLOW_BENCH_METHODS` (`mc`, `mt`) and `VOXFLOW_BENCH_THREADS` (e.g. `1,2`) restrict the run.
 //!
 //! Memory: for the largest Marschner–Lobb volume (n ≥ 256), one more extraction per thread
 //! count is measured by the process's resident set (Linux: peak reset through
@@ -169,6 +169,14 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
     let mut thread_counts = vec![1];
     if max_threads > 1 {
         thread_counts.push(max_threads);
+    }
+    // `VOXFLOW_BENCH_THREADS` (comma-separated, e.g. `1` or `1,2`) replaces the thread counts.
+    if let Some(l) = env_list("VOXFLOW_BENCH_THREADS") {
+        thread_counts = l
+            .iter()
+            .filter_map(|s| s.parse().ok())
+            .filter(|&t| t > 0)
+            .collect();
     }
     let mut rows = Vec::new();
     let never = || false;

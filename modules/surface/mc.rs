@@ -45,7 +45,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
 
-use super::mc_table::{face_corners, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge, CENTROID};
+use super::mc_table::{
+    face_corners, mc_edges, mc_tables, mt_edges, mt_table, LocalEdge, CENTROID, SIMPLE_NONE,
+};
 use super::span::SpanIndex;
 
 /// Which extraction algorithm to run.
@@ -251,7 +253,7 @@ fn extract_in_pool(
         stats.blocks_visited = ix.active_count(threshold as f64) as u64;
     }
     let stop = AtomicBool::new(false);
-    let slabs: Vec<Result<SlabOut, IsoError>> = with_voxels!(field.voxels(), v => {
+    let mesh: Result<Mesh, IsoError> = with_voxels!(field.voxels(), v => {
         let ctx = Ctx {
             vox: v.as_slice(),
             geo: &geo,
@@ -263,22 +265,25 @@ fn extract_in_pool(
             cancel,
             stop: &stop,
         };
-        // Slabs of about equal estimated work (a surface in a few layers still spreads over
-        // all threads); the output does not depend on the split.
-        let (ranges, hints) = if nslabs == 1 {
-            (vec![(0, ncz)], Vec::new())
+        if nslabs == 1 {
+            stats.slabs = 1;
+            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, SlabMode::Own { hint: None }, ids))?;
+            add_slab_stats(&mut stats, &o, true);
+            Ok(Mesh {
+                positions: o.positions.into_vec(),
+                normals: o.normals.into_vec(),
+                indices: o.indices.into_vec(),
+                scalars: None,
+            })
         } else {
-            balanced_ranges(&ctx, nslabs)
-        };
-        stats.slabs = ranges.len();
-        run_slabs(&ctx, &ranges, &hints)
+            // Slabs of about equal estimated work (a surface in a few layers still spreads
+            // over all threads); the output does not depend on the split.
+            let (ranges, _) = balanced_ranges(&ctx, nslabs);
+            stats.slabs = ranges.len();
+            run_slabs(&ctx, &ranges, &mut stats)
+        }
     });
-    let mut outs = Vec::with_capacity(slabs.len());
-    for s in slabs {
-        outs.push(s?);
-    }
-    // PASS 4: concatenate slabs (prefix sums of their counts, parallel copy).
-    let mut mesh = merge(outs, &mut stats, gradient)?;
+    let mut mesh = mesh?;
     // PASS 5 (rare): vertices of cells skipped for non-finite corners are unused.
     if stats.cells_nonfinite > 0 {
         compact(&mut mesh, threads > 1);
@@ -289,31 +294,143 @@ fn extract_in_pool(
     Ok(IsoOutput { mesh, stats })
 }
 
-/// Runs the slabs `ranges` (in parallel when more than one), with optional per-slab vertex
-/// count estimates `hints` (capacity only; without one a slab samples itself).
+/// Runs several slabs in parallel, writing straight into the final buffers (no merge copy):
+/// PASS A counts each slab's vertices and indices (the same sweep, no values computed), the
+/// buffers are allocated at their exact sizes, PASS B fills each slab's window. A slab's first
+/// plane is shared with the slab before, which owns its vertices; the slab keeps them aside
+/// (its first layer's centroids read them) and emits their ids.
 fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
     ranges: &[(usize, usize)],
-    hints: &[usize],
-) -> Vec<Result<SlabOut, IsoError>> {
+    stats: &mut IsoStats,
+) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
-    if ranges.len() == 1 {
-        return vec![run_slab(
-            ctx,
-            ranges[0].0,
-            ranges[0].1,
-            hints.first().copied(),
-            &mut Vec::new(),
-        )];
-    }
-    // The id planes (a few MiB) are reused by the slabs a worker runs one after another.
-    ranges
+    let n = ranges.len();
+    // PASS A: counts.
+    let counts: Vec<SlabOut> = ranges
         .par_iter()
-        .enumerate()
-        .map_init(Vec::new, |ids, (s, &(k0, k1))| {
-            run_slab(ctx, k0, k1, hints.get(s).copied(), ids)
-        })
-        .collect()
+        .map(|&(k0, k1)| with_id_planes(|ids| run_slab(ctx, k0, k1, SlabMode::Count, ids)))
+        .collect::<Result<_, _>>()?;
+    // Global offsets of each slab's own vertices and indices, and of the vertices of the
+    // previous slab's last plane.
+    let mut voff = vec![0u64; n + 1];
+    let mut toff = vec![0usize; n + 1];
+    let mut shared = vec![0u64; n];
+    for (s, c) in counts.iter().enumerate() {
+        let skip = if s == 0 { 0 } else { c.first_plane as u64 };
+        if s > 0 {
+            let p = &counts[s - 1];
+            if p.last_count != c.first_plane {
+                return Err(IsoError::Internal(format!(
+                    "slab {s}: {} shared-plane vertices vs {}",
+                    c.first_plane, p.last_count
+                )));
+            }
+            let pskip = if s == 1 { 0 } else { p.first_plane as u64 };
+            shared[s] = voff[s - 1] + p.last_start as u64 - pskip;
+        }
+        voff[s + 1] = voff[s] + c.positions.len() as u64 - skip;
+        toff[s + 1] = toff[s] + c.indices.len();
+    }
+    let nv = voff[n];
+    if nv > u32::MAX as u64 {
+        return Err(IsoError::TooLarge(nv));
+    }
+    let gradient = ctx.gradient;
+    // Zeroed allocations come from fresh pages: their faults are taken by the threads that
+    // fill them, in parallel.
+    let mut positions = vec![[0f32; 3]; nv as usize];
+    let mut normals = if gradient {
+        vec![[0f32; 3]; nv as usize]
+    } else {
+        Vec::new()
+    };
+    let mut indices = vec![0u32; toff[n]];
+    {
+        let mut jobs = Vec::with_capacity(n);
+        let (mut pr, mut nr, mut ir) = (&mut positions[..], &mut normals[..], &mut indices[..]);
+        for s in 0..n {
+            let len = (voff[s + 1] - voff[s]) as usize;
+            let (pc, rest) = pr.split_at_mut(len);
+            pr = rest;
+            let nc = if gradient {
+                let (a, rest) = nr.split_at_mut(len);
+                nr = rest;
+                a
+            } else {
+                &mut []
+            };
+            let (ic, rest) = ir.split_at_mut(toff[s + 1] - toff[s]);
+            ir = rest;
+            jobs.push((s, pc, nc, ic));
+        }
+        // PASS B: fill.
+        let outs: Vec<Result<SlabOut, IsoError>> = jobs
+            .into_par_iter()
+            .map(|(s, pc, nc, ic)| {
+                let (k0, k1) = ranges[s];
+                let mode = SlabMode::Fill {
+                    positions: pc,
+                    normals: nc,
+                    indices: ic,
+                    first: s == 0,
+                    shared: shared[s] as u32,
+                    own: voff[s] as u32,
+                };
+                with_id_planes(|ids| run_slab(ctx, k0, k1, mode, ids))
+            })
+            .collect();
+        for (s, o) in outs.into_iter().enumerate() {
+            let o = o?;
+            let full = o.positions.window_full()
+                && o.normals.window_full()
+                && o.indices.window_full()
+                && o.positions.len() == counts[s].positions.len()
+                && o.indices.len() == counts[s].indices.len();
+            if !full {
+                return Err(IsoError::Internal(format!(
+                    "slab {s}: filled {} vertices and {} indices, counted {} and {}",
+                    o.positions.len(),
+                    o.indices.len(),
+                    counts[s].positions.len(),
+                    counts[s].indices.len()
+                )));
+            }
+            add_slab_stats(stats, &o, s == 0);
+        }
+    }
+    Ok(Mesh {
+        positions,
+        normals,
+        indices,
+        scalars: None,
+    })
+}
+
+/// Adds a slab's counters to `stats` (tie vertices of a later slab's first plane are the
+/// previous slab's).
+fn add_slab_stats(stats: &mut IsoStats, o: &SlabOut, first: bool) {
+    stats.cells_active += o.cells_active;
+    stats.cells_nonfinite += o.cells_nonfinite;
+    stats.ambiguous_faces += o.ambiguous_faces;
+    stats.voxels_read += o.voxels_read;
+    stats.tie_vertices += o.ties - if first { 0 } else { o.ties_first };
+}
+
+/// Runs `f` with this thread's id-plane buffer (a few MiB, reused by the slabs and calls a
+/// thread runs one after another: allocating and zeroing it per slab cost more than small
+/// slabs' work). Buffers above 16 MiB are not kept after the call.
+fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
+    use std::cell::RefCell;
+    thread_local! {
+        static IDS: RefCell<Vec<u32>> = const { RefCell::new(Vec::new()) };
+    }
+    let mut ids = IDS.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let r = f(&mut ids);
+    if ids.len() <= 4 << 20 {
+        IDS.with(|c| *c.borrow_mut() = ids);
+    }
+    r
 }
 
 /// Splits the cell layers `0..nz−1` into `nslabs` z ranges of about equal estimated work.
@@ -484,10 +601,137 @@ struct Ctx<'a, T> {
 }
 
 /// What a slab produced, with local vertex ids.
-struct SlabOut {
-    positions: Vec<[f32; 3]>,
-    normals: Vec<[f32; 3]>,
-    indices: Vec<u32>,
+/// An output buffer of a slab: its own growing `Vec` (one slab), a window of the final
+/// buffer sized by a count pass (several slabs: no merge copy), or a counter (the count pass).
+enum Buf<'a, T> {
+    Own(Vec<T>),
+    /// `head` takes the pushes while `to_head` (a later slab's first plane, whose vertices
+    /// the slab before owns), then `body[n]`. A push past the window only counts (checked).
+    Window {
+        head: Vec<T>,
+        to_head: bool,
+        body: &'a mut [T],
+        n: usize,
+    },
+    Count(usize),
+}
+
+impl<T: Copy> Buf<'_, T> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        match self {
+            Buf::Own(v) => v.len(),
+            Buf::Window { head, n, .. } => head.len() + n,
+            Buf::Count(n) => *n,
+        }
+    }
+    #[inline(always)]
+    fn push(&mut self, x: T) {
+        match self {
+            Buf::Own(v) => v.push(x),
+            Buf::Window {
+                head,
+                to_head,
+                body,
+                n,
+            } => {
+                if *to_head {
+                    head.push(x);
+                } else {
+                    if let Some(d) = body.get_mut(*n) {
+                        *d = x;
+                    }
+                    *n += 1;
+                }
+            }
+            Buf::Count(n) => *n += 1,
+        }
+    }
+    #[inline(always)]
+    fn extend<I: ExactSizeIterator<Item = T>>(&mut self, it: I) {
+        match self {
+            Buf::Own(v) => v.extend(it),
+            // Counting needs the length only (the ids are not read).
+            Buf::Count(n) => *n += it.len(),
+            Buf::Window { .. } => {
+                for x in it {
+                    self.push(x);
+                }
+            }
+        }
+    }
+    /// Element `i` (`None` when counting).
+    #[inline]
+    fn get(&self, i: usize) -> Option<T> {
+        match self {
+            Buf::Own(v) => v.get(i).copied(),
+            Buf::Window { head, body, .. } => {
+                if i < head.len() {
+                    head.get(i).copied()
+                } else {
+                    body.get(i - head.len()).copied()
+                }
+            }
+            Buf::Count(_) => None,
+        }
+    }
+    /// Room left before a reallocation (unbounded for windows and counters).
+    fn room(&self) -> usize {
+        match self {
+            Buf::Own(v) => v.capacity() - v.len(),
+            _ => usize::MAX,
+        }
+    }
+    fn reserve(&mut self, n: usize) {
+        if let Buf::Own(v) = self {
+            let _ = v.try_reserve(n);
+        }
+    }
+    /// Whether a window was filled exactly (always true for the other kinds).
+    fn window_full(&self) -> bool {
+        match self {
+            Buf::Window { body, n, .. } => *n == body.len(),
+            _ => true,
+        }
+    }
+    fn into_vec(self) -> Vec<T> {
+        match self {
+            Buf::Own(v) => v,
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// How a slab writes its output.
+enum SlabMode<'a> {
+    /// Into its own buffers (one slab), reserved from an estimate (or the given vertex count).
+    Own { hint: Option<usize> },
+    /// Count only: vertices and indices, no values (the first pass of several slabs).
+    Count,
+    /// Into windows of the final buffers, their lengths known from the count pass. `shared` is
+    /// the global id of the previous slab's first last-plane vertex, `own` of this slab's first
+    /// own vertex.
+    Fill {
+        positions: &'a mut [[f32; 3]],
+        normals: &'a mut [[f32; 3]],
+        indices: &'a mut [u32],
+        first: bool,
+        shared: u32,
+        own: u32,
+    },
+}
+
+struct SlabOut<'a> {
+    positions: Buf<'a, [f32; 3]>,
+    normals: Buf<'a, [f32; 3]>,
+    indices: Buf<'a, u32>,
+    /// Only counting (no vertex values, no ids read).
+    counting: bool,
+    /// Emitted index of local vertex `v`: `v < gskip ? gshared + v : gown + (v − gskip)`
+    /// (the identity for a slab with its own buffers).
+    gskip: u32,
+    gshared: u32,
+    gown: u32,
     /// Vertices `0..first_plane` lie on the slab's first plane (shared with the slab before).
     first_plane: u32,
     /// Vertices `last_start..last_start + last_count` lie on the slab's last plane (shared
@@ -537,7 +781,7 @@ fn set_range(row: &mut [u64], lo: usize, hi: usize) {
 }
 
 /// Per-slab sweep state.
-struct Sweep {
+struct Sweep<'a> {
     /// Bit rows of the two current planes (`ny · nw` words each) and their non-finite bits.
     bits: [Vec<u64>; 2],
     bad: [Vec<u64>; 2],
@@ -553,16 +797,16 @@ struct Sweep {
     mu: Vec<u64>,
     mc: Vec<u64>,
     mask_kb: usize,
-    out: SlabOut,
+    out: SlabOut<'a>,
 }
 
-fn run_slab<T: Voxel>(
+fn run_slab<'a, T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
     k1: usize,
-    hint: Option<usize>,
+    mode: SlabMode<'a>,
     ids: &mut Vec<u32>,
-) -> Result<SlabOut, IsoError> {
+) -> Result<SlabOut<'a>, IsoError> {
     let g = ctx.geo;
     let rows = g.ny * g.nw;
     let np = ctx.scheme.plane_dirs.len();
@@ -586,9 +830,13 @@ fn run_slab<T: Voxel>(
         mc: vec![0; rows],
         mask_kb: usize::MAX,
         out: SlabOut {
-            positions: Vec::new(),
-            normals: Vec::new(),
-            indices: Vec::new(),
+            positions: Buf::Count(0),
+            normals: Buf::Count(0),
+            indices: Buf::Count(0),
+            counting: false,
+            gskip: 0,
+            gshared: 0,
+            gown: 0,
             first_plane: 0,
             last_start: 0,
             last_count: 0,
@@ -602,16 +850,61 @@ fn run_slab<T: Voxel>(
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-    match hint {
-        Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
-        None if ctx.index.is_none() => reserve_estimate(ctx, &mut s, k0, k1),
-        None => {}
+    let mut head = false;
+    match mode {
+        SlabMode::Own { hint } => {
+            s.out.positions = Buf::Own(Vec::new());
+            s.out.normals = Buf::Own(Vec::new());
+            s.out.indices = Buf::Own(Vec::new());
+            match hint {
+                Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
+                None if ctx.index.is_none() => reserve_estimate(ctx, &mut s, k0, k1),
+                None => {}
+            }
+        }
+        SlabMode::Count => s.out.counting = true,
+        SlabMode::Fill {
+            positions,
+            normals,
+            indices,
+            first,
+            shared,
+            own,
+        } => {
+            head = !first;
+            let window = |body| Buf::Window {
+                head: Vec::new(),
+                to_head: head,
+                body,
+                n: 0,
+            };
+            s.out.positions = window(positions);
+            s.out.normals = window(normals);
+            s.out.indices = Buf::Window {
+                head: Vec::new(),
+                to_head: false,
+                body: indices,
+                n: 0,
+            };
+            s.out.gshared = shared;
+            s.out.gown = own;
+        }
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
     plane_vertices(ctx, &mut s, k0, cur);
     s.out.first_plane = s.out.positions.len() as u32;
     s.out.ties_first = s.out.ties;
+    if head {
+        // The first plane's vertices belong to the slab before (kept here for the centroids
+        // of the first layer, emitted as its ids); the rest goes to this slab's window.
+        s.out.gskip = s.out.first_plane;
+        for b in [&mut s.out.positions, &mut s.out.normals] {
+            if let Buf::Window { to_head, .. } = b {
+                *to_head = false;
+            }
+        }
+    }
     for k in k0..k1 {
         if ctx.stop.load(Ordering::Relaxed) || (ctx.cancel)() {
             ctx.stop.store(true, Ordering::Relaxed);
@@ -627,6 +920,7 @@ fn run_slab<T: Voxel>(
             }
         }
         let nxt = 1 - cur;
+        let (v_before, i_before) = (s.out.positions.len(), s.out.indices.len());
         // PASS 1: classify plane k+1 into bit rows.
         classify_plane(ctx, &mut s, k + 1, nxt);
         // PASS 2: vertices on the edges between planes k and k+1, then on plane k+1.
@@ -640,7 +934,11 @@ fn run_slab<T: Voxel>(
         }
         // PASS 3: cells of layer k emit triangles.
         layer_cells(ctx, &mut s, k, cur);
-        reserve_ahead(&mut s.out, k + 1 - k0, k1 - k - 1);
+        let last = (
+            s.out.positions.len() - v_before,
+            s.out.indices.len() - i_before,
+        );
+        reserve_ahead(&mut s.out, k + 1 - k0, k1 - k - 1, last.0, last.1);
         cur = nxt;
     }
     *ids = s.ids;
@@ -689,28 +987,32 @@ fn reserve_verts(out: &mut SlabOut, verts: usize, gradient: bool) {
     if verts > u32::MAX as usize {
         return; // too large for 32-bit ids anyway: the merge reports it
     }
-    let _ = out.positions.try_reserve(verts);
+    out.positions.reserve(verts);
     if gradient {
-        let _ = out.normals.try_reserve(verts);
+        out.normals.reserve(verts);
     }
-    let _ = out.indices.try_reserve(6 * verts);
+    out.indices.reserve(6 * verts);
 }
 
-/// Grows the output buffers to the size extrapolated from the layers done so far (+25%), so
-/// that they are reallocated a few times rather than doubled again and again.
-fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize) {
+/// Grows the output buffers when the room left would not hold two more layers like the last
+/// one (`last_v` vertices, `last_i` indices), to the size extrapolated from the layers done
+/// so far (+25%), so that they are reallocated a few times rather than doubled again and
+/// again. A buffer reserved from an estimate is left alone until it is nearly full: growing
+/// it early (a surface concentrated in the middle layers extrapolates high there) would copy
+/// it for nothing.
+fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize, last_v: usize, last_i: usize) {
     if left == 0 || done == 0 {
         return;
     }
     let want = |len: usize| len + (len * left / done) * 5 / 4 + 1024;
     let (vp, vi) = (out.positions.len(), out.indices.len());
-    if out.positions.capacity() - vp < vp * left / done {
+    if out.positions.room() < 2 * last_v {
         out.positions.reserve(want(vp) - vp);
-        if !out.normals.is_empty() || out.normals.capacity() > 0 {
-            out.normals.reserve(want(vp) - out.normals.len());
+        if out.normals.len() == vp {
+            out.normals.reserve(want(vp) - vp);
         }
     }
-    if out.indices.capacity() - vi < vi * left / done {
+    if out.indices.room() < 2 * last_i {
         out.indices.reserve(want(vi) - vi);
     }
 }
@@ -1195,20 +1497,90 @@ fn make_vertex<T: Voxel>(
     k: usize,
     dir: u8,
 ) -> u32 {
+    if out.counting {
+        let id = out.positions.len() as u32;
+        out.positions.push([0.0; 3]);
+        return id;
+    }
     let g = ctx.geo;
     let (dx, dy, dz) = (
         (dir & 1) as usize,
         (dir >> 1 & 1) as usize,
         (dir >> 2 & 1) as usize,
     );
+    let step = dx + dy * g.nx + dz * g.plane;
     let ia = i + g.nx * (j + g.ny * k);
-    let ib = ia + dx + dy * g.nx + dz * g.plane;
-    let fa = ctx.vox[ia].to_f64();
-    let fb = ctx.vox[ib].to_f64();
+    // Interior edge (both ends have all six neighbours): one slice, one bounds check, for the
+    // two values and the twelve gradient reads; no call, so nothing is spilled.
+    if ctx.gradient
+        && i > 0
+        && j > 0
+        && k > 0
+        && i + dx + 1 < g.nx
+        && j + dy + 1 < g.ny
+        && k + dz + 1 < g.nz
+    {
+        let (sy, sz) = (g.nx, g.plane);
+        let v = &ctx.vox[ia - sz..=ia + step + sz];
+        let (a, b) = (sz, sz + step);
+        let fa = v[a].to_f64();
+        let fb = v[b].to_f64();
+        let t = vertex_t(ctx, out, fa, fb);
+        let id = push_position(ctx, out, i, j, k, dx, dy, dz, t);
+        let tt = t as f32;
+        let d = |p: usize, o: usize| v[p + o].to_f32() - v[p - o].to_f32();
+        // Central differences at both ends, interpolated, then scaled per axis.
+        let lerp = |o: usize| {
+            let ga = d(a, o);
+            ga + tt * (d(b, o) - ga)
+        };
+        let n = [
+            lerp(1) * g.inv2h[0],
+            lerp(sy) * g.inv2h[1],
+            lerp(sz) * g.inv2h[2],
+        ];
+        let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+        if l2 > 0.0 && l2.is_finite() {
+            let r = 1.0 / l2.sqrt();
+            out.normals.push([n[0] * r, n[1] * r, n[2] * r]);
+        } else {
+            out.normals.push(edge_normal(g, fa, fb, dx, dy, dz));
+        }
+        return id;
+    }
+    if !ctx.gradient {
+        let fa = ctx.vox[ia].to_f64();
+        let fb = ctx.vox[ia + step].to_f64();
+        let t = vertex_t(ctx, out, fa, fb);
+        return push_position(ctx, out, i, j, k, dx, dy, dz, t);
+    }
+    make_vertex_border(ctx, out, i, j, k, dx, dy, dz, ia, ia + step)
+}
+
+/// The edge parameter of the crossing, kept [`EDGE_MARGIN`] from the ends; counts ties.
+#[inline(always)]
+fn vertex_t<T: Voxel>(ctx: &Ctx<'_, T>, out: &mut SlabOut, fa: f64, fb: f64) -> f64 {
     // Same value for `f` and `−f` (numerator and denominator both change sign).
     let t = (ctx.iso64 - fa) / (fb - fa);
     out.ties += (fa == ctx.iso64 || fb == ctx.iso64) as u64;
-    let t = t.clamp(EDGE_MARGIN, 1.0 - EDGE_MARGIN);
+    t.clamp(EDGE_MARGIN, 1.0 - EDGE_MARGIN)
+}
+
+/// Pushes the position at parameter `t` along the edge; returns its local id.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn push_position<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    out: &mut SlabOut,
+    i: usize,
+    j: usize,
+    k: usize,
+    dx: usize,
+    dy: usize,
+    dz: usize,
+    t: f64,
+) -> u32 {
+    let g = ctx.geo;
     let id = out.positions.len() as u32;
     let idx = [
         i as f64 + t * dx as f64,
@@ -1220,34 +1592,61 @@ fn make_vertex<T: Voxel>(
         (g.origin[1] + idx[1] * g.spacing[1]) as f32,
         (g.origin[2] + idx[2] * g.spacing[2]) as f32,
     ]);
+    id
+}
+
+/// Normal where the gradient is flat or non-finite: the edge direction toward "above".
+#[cold]
+fn edge_normal(g: &Geo, fa: f64, fb: f64, dx: usize, dy: usize, dz: usize) -> [f32; 3] {
+    let sgn = if fb >= fa { 1.0 } else { -1.0 };
+    let e = [
+        dx as f64 / g.spacing[0],
+        dy as f64 / g.spacing[1],
+        dz as f64 / g.spacing[2],
+    ];
+    let le = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    [
+        (sgn * e[0] / le) as f32,
+        (sgn * e[1] / le) as f32,
+        (sgn * e[2] / le) as f32,
+    ]
+}
+
+/// [`make_vertex`] with gradient normals for edges at the volume's border.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn make_vertex_border<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    out: &mut SlabOut,
+    i: usize,
+    j: usize,
+    k: usize,
+    dx: usize,
+    dy: usize,
+    dz: usize,
+    ia: usize,
+    ib: usize,
+) -> u32 {
+    let g = ctx.geo;
+    let fa = ctx.vox[ia].to_f64();
+    let fb = ctx.vox[ib].to_f64();
+    let t = vertex_t(ctx, out, fa, fb);
+    let id = push_position(ctx, out, i, j, k, dx, dy, dz, t);
     if ctx.gradient {
         let ga = grad(ctx, i, j, k);
         let gb = grad(ctx, i + dx, j + dy, k + dz);
         let tt = t as f32;
-        let mut n = [
+        let n = [
             ga[0] + tt * (gb[0] - ga[0]),
             ga[1] + tt * (gb[1] - ga[1]),
             ga[2] + tt * (gb[2] - ga[2]),
         ];
         let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
         if l > 0.0 && l.is_finite() {
-            n = [n[0] / l, n[1] / l, n[2] / l];
+            out.normals.push([n[0] / l, n[1] / l, n[2] / l]);
         } else {
-            // Flat or non-finite gradient: fall back to the edge direction toward "above".
-            let sgn = if fb >= fa { 1.0 } else { -1.0 };
-            let e = [
-                dx as f64 / g.spacing[0],
-                dy as f64 / g.spacing[1],
-                dz as f64 / g.spacing[2],
-            ];
-            let le = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-            n = [
-                (sgn * e[0] / le) as f32,
-                (sgn * e[1] / le) as f32,
-                (sgn * e[2] / le) as f32,
-            ];
+            out.normals.push(edge_normal(g, fa, fb, dx, dy, dz));
         }
-        out.normals.push(n);
     }
     id
 }
@@ -1435,6 +1834,15 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
     let out = &mut s.out;
     let ids = &s.ids;
     let (k0, k1) = (&s.kind[cur], &s.kind[1 - cur]);
+    // Local vertex id → emitted id (the identity unless the slab writes a window).
+    let (gskip, gshared, gown) = (out.gskip, out.gshared, out.gown);
+    let tr = move |v: u32| {
+        if v < gskip {
+            gshared + v
+        } else {
+            gown + (v - gskip)
+        }
+    };
     for j in 0..ny - 1 {
         let (r, r1) = (j * nw, (j + 1) * nw);
         // Four equal uniform rows: no active cell (with non-finite voxels, still visit them so
@@ -1494,6 +1902,16 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                         | bits2(&b1[r1..], i) << 6
                 );
                 let ci = j * nx + i;
+                if !sc.mt {
+                    let e = &mct.simple[config];
+                    let n = e[0] as usize;
+                    if n != SIMPLE_NONE as usize {
+                        // Unambiguous, no centroid: the common case, from one cache line.
+                        out.indices
+                            .extend(e[1..=n].iter().map(|&e| tr(ids[ebase[e as usize] + ci])));
+                        return;
+                    }
+                }
                 let mut cid = 0u32;
                 let tris = if sc.mt {
                     mtt.tris(config)
@@ -1524,11 +1942,11 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     mct.table.tris(entry)
                 };
                 out.indices.extend(tris.iter().map(|&e| {
-                    if e == CENTROID {
+                    tr(if e == CENTROID {
                         cid
                     } else {
                         ids[ebase[e as usize] + ci]
-                    }
+                    })
                 }));
             });
         }
@@ -1545,20 +1963,25 @@ fn centroid_vertex(
     mask: u16,
     gradient: bool,
 ) -> u32 {
+    let id = out.positions.len() as u32;
+    if out.counting {
+        out.positions.push([0.0; 3]);
+        return id;
+    }
     let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
     for e in 0..12 {
         if mask >> e & 1 == 1 {
             let v = ids[ebase[e] + ci] as usize;
+            let (pv, nv) = (out.positions.get(v), out.normals.get(v));
             for a in 0..3 {
-                p[a] += out.positions[v][a] as f64;
+                p[a] += pv.map_or(0.0, |q| q[a] as f64);
                 if gradient {
-                    nrm[a] += out.normals[v][a];
+                    nrm[a] += nv.map_or(0.0, |q| q[a]);
                 }
             }
             n += 1.0;
         }
     }
-    let id = out.positions.len() as u32;
     out.positions
         .push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
     if gradient {
@@ -1570,126 +1993,6 @@ fn centroid_vertex(
         });
     }
     id
-}
-
-/// Concatenates slab outputs in slab order, mapping each slab's first-plane vertices onto the
-/// previous slab's last-plane vertices.
-fn merge(outs: Vec<SlabOut>, stats: &mut IsoStats, gradient: bool) -> Result<Mesh, IsoError> {
-    use rayon::prelude::*;
-    let n = outs.len();
-    // Global offset of each slab's first *own* vertex, and of its last-plane vertices.
-    let mut voff = vec![0u64; n + 1];
-    let mut toff = vec![0usize; n + 1];
-    for (s, o) in outs.iter().enumerate() {
-        let skip = if s == 0 { 0 } else { o.first_plane as u64 };
-        if s > 0 {
-            let prev = &outs[s - 1];
-            let prev_last = prev.last_count as u64;
-            if prev_last != o.first_plane as u64 {
-                return Err(IsoError::Internal(format!(
-                    "slab {s}: {} shared-plane vertices vs {prev_last}",
-                    o.first_plane
-                )));
-            }
-        }
-        voff[s + 1] = voff[s] + o.positions.len() as u64 - skip;
-        toff[s + 1] = toff[s] + o.indices.len();
-        stats.cells_active += o.cells_active;
-        stats.cells_nonfinite += o.cells_nonfinite;
-        stats.ambiguous_faces += o.ambiguous_faces;
-        stats.voxels_read += o.voxels_read;
-        stats.tie_vertices += o.ties - if s == 0 { 0 } else { o.ties_first };
-    }
-    let nv = voff[n];
-    if nv > u32::MAX as u64 {
-        return Err(IsoError::TooLarge(nv));
-    }
-    if n == 1 {
-        let o = outs
-            .into_iter()
-            .next()
-            .ok_or_else(|| IsoError::Internal("no slab".into()))?;
-        return Ok(Mesh {
-            positions: o.positions,
-            normals: o.normals,
-            indices: o.indices,
-            scalars: None,
-        });
-    }
-    let mut positions = vec![[0f32; 3]; nv as usize];
-    let mut normals = if gradient {
-        vec![[0f32; 3]; nv as usize]
-    } else {
-        Vec::new()
-    };
-    let mut indices = vec![0u32; toff[n]];
-    // Split the outputs into per-slab disjoint chunks.
-    let mut pchunks = Vec::with_capacity(n);
-    let mut nchunks = Vec::with_capacity(n);
-    let mut ichunks = Vec::with_capacity(n);
-    {
-        let (mut pr, mut nr, mut ir) = (&mut positions[..], &mut normals[..], &mut indices[..]);
-        for s in 0..n {
-            let len = (voff[s + 1] - voff[s]) as usize;
-            let (a, b) = pr.split_at_mut(len);
-            pchunks.push(a);
-            pr = b;
-            if gradient {
-                let (a, b) = nr.split_at_mut(len);
-                nchunks.push(a);
-                nr = b;
-            } else {
-                nchunks.push(&mut []);
-            }
-            let (a, b) = ir.split_at_mut(toff[s + 1] - toff[s]);
-            ichunks.push(a);
-            ir = b;
-        }
-    }
-    let prev_last: Vec<u32> = (0..n)
-        .map(|s| {
-            if s == 0 {
-                0
-            } else {
-                (voff[s - 1] + outs[s - 1].last_start as u64
-                    - if s == 1 {
-                        0
-                    } else {
-                        outs[s - 1].first_plane as u64
-                    }) as u32
-            }
-        })
-        .collect();
-    // Each slab's buffers are freed as soon as they are copied (peak: the mesh plus the slabs
-    // still in flight, not twice the mesh).
-    outs.into_par_iter()
-        .zip(pchunks.into_par_iter())
-        .zip(nchunks.into_par_iter())
-        .zip(ichunks.into_par_iter())
-        .enumerate()
-        .for_each(|(s, (((o, pc), nc), ic))| {
-            let skip = if s == 0 { 0 } else { o.first_plane as usize };
-            pc.copy_from_slice(&o.positions[skip..]);
-            if !nc.is_empty() {
-                nc.copy_from_slice(&o.normals[skip..]);
-            }
-            let own = voff[s] as u32;
-            let shared = prev_last[s];
-            let skip32 = skip as u32;
-            for (d, &v) in ic.iter_mut().zip(&o.indices) {
-                *d = if v < skip32 {
-                    shared + v
-                } else {
-                    own + (v - skip32)
-                };
-            }
-        });
-    Ok(Mesh {
-        positions,
-        normals,
-        indices,
-        scalars: None,
-    })
 }
 
 /// Removes unreferenced vertices, keeping the order of the rest. The marking and the index
@@ -2173,6 +2476,57 @@ mod tests {
                 let b = extract(&f, 0.01, &opts(method, Some(t)), None, &never).unwrap_or_default();
                 assert!(b.stats.slabs > 1);
                 assert_eq!(a.mesh, b.mesh, "{method:?} threads {t}");
+            }
+        }
+    }
+
+    /// Several slabs write straight into windows of the final buffers (a count pass first);
+    /// noise puts ambiguous faces, centroid vertices and non-finite voxels on the planes two
+    /// slabs share. Every mode must give the one-slab mesh and counters exactly.
+    #[test]
+    fn slab_windows_give_the_one_slab_mesh_with_noise_nonfinite_and_index() {
+        let d = [23, 19, 31];
+        let mut rng = Lcg(7);
+        let mut v: Vec<f32> = (0..d[0] * d[1] * d[2]).map(|_| rng.next() as f32).collect();
+        for q in (5..v.len()).step_by(97) {
+            v[q] = f32::NAN;
+        }
+        let f = field_f32(d, v);
+        let ix = SpanIndex::build(&f);
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            for normals in [Normals::Gradient, Normals::Faces] {
+                for index in [None, Some(&ix)] {
+                    let o = |t| IsoOptions {
+                        method,
+                        normals,
+                        threads: Some(t),
+                    };
+                    let a = extract(&f, 0.5, &o(1), index, &never).unwrap_or_default();
+                    assert!(a.mesh.triangle_count() > 1000);
+                    assert!(a.stats.cells_nonfinite > 0);
+                    for t in [2, 3, 7] {
+                        let b = extract(&f, 0.5, &o(t), index, &never).unwrap_or_default();
+                        let what = format!(
+                            "{method:?} {normals:?} index {} threads {t}",
+                            index.is_some()
+                        );
+                        assert!(b.stats.slabs > 1, "{what}");
+                        assert_eq!(a.mesh, b.mesh, "{what}");
+                        assert_eq!(
+                            (
+                                a.stats.cells_active,
+                                a.stats.ambiguous_faces,
+                                a.stats.tie_vertices
+                            ),
+                            (
+                                b.stats.cells_active,
+                                b.stats.ambiguous_faces,
+                                b.stats.tie_vertices
+                            ),
+                            "{what}"
+                        );
+                    }
+                }
             }
         }
     }

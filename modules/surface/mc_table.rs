@@ -144,7 +144,15 @@ pub struct McTables {
     pub ambiguous: [u8; 256],
     /// Per entry: mask of the 12 edges whose crossings average to the [`CENTROID`] vertex.
     pub centroid: Vec<u16>,
+    /// Per configuration without ambiguous faces and without a centroid vertex, its entry in
+    /// one 16-byte line: byte 0 the number of edge ids (3 per triangle, at most 15), then the
+    /// ids. Byte 0 is [`SIMPLE_NONE`] for the other configurations (use `table`). The sweep's
+    /// hot path reads 4 KiB instead of three arrays spread over 200 KiB.
+    pub simple: Vec<[u8; 16]>,
 }
+
+/// Marks a configuration that has no [`McTables::simple`] entry.
+pub const SIMPLE_NONE: u8 = u8::MAX;
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -393,10 +401,25 @@ pub fn mc_tables() -> &'static McTables {
                 offsets.push(edges.len() as u32);
             }
         }
+        let table = Table { offsets, edges };
+        let simple = (0..256usize)
+            .map(|config| {
+                let mut e = [0u8; 16];
+                let tris = table.tris(config * 64);
+                if ambiguous[config] == 0 && centroid[config * 64] == 0 && tris.len() < 16 {
+                    e[0] = tris.len() as u8;
+                    e[1..=tris.len()].copy_from_slice(tris);
+                } else {
+                    e[0] = SIMPLE_NONE;
+                }
+                e
+            })
+            .collect();
         McTables {
-            table: Table { offsets, edges },
+            table,
             ambiguous,
             centroid,
+            simple,
         }
     })
 }
@@ -478,6 +501,30 @@ pub fn mt_table() -> &'static Table {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn simple_entries_equal_the_full_table() {
+        let t = mc_tables();
+        let mut simple = 0;
+        for config in 0..256usize {
+            let e = &t.simple[config];
+            if e[0] == SIMPLE_NONE {
+                assert!(
+                    t.ambiguous[config] != 0 || t.centroid[config * 64] != 0,
+                    "config {config} has no simple entry without need"
+                );
+                continue;
+            }
+            simple += 1;
+            assert_eq!(t.ambiguous[config], 0);
+            for dec in 0..64 {
+                assert_eq!(&e[1..=e[0] as usize], t.table.tris(config * 64 + dec));
+                assert_eq!(t.centroid[config * 64 + dec], 0);
+            }
+        }
+        // Most configurations have no ambiguous face (the fast path must cover them).
+        assert!(simple > 128, "{simple} simple configurations");
+    }
 
     #[test]
     fn every_mc_entry_builds_closed_loops() {
