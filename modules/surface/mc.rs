@@ -650,7 +650,14 @@ impl<T: Copy> Buf<'_, T> {
     #[inline(always)]
     fn extend<I: ExactSizeIterator<Item = T>>(&mut self, it: I) {
         match self {
-            Buf::Own(v) => v.extend(it),
+            // (A plain loop: `Vec::extend` of a mapped iterator was left out of line, a call
+            // per cell.)
+            Buf::Own(v) => {
+                v.reserve(it.len());
+                for x in it {
+                    v.push(x);
+                }
+            }
             // Counting needs the length only (the ids are not read).
             Buf::Count(n) => *n += it.len(),
             Buf::Window { .. } => {
@@ -1739,6 +1746,11 @@ fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
                     word &= !bb;
                 }
                 let out = &mut s.out;
+                if let Buf::Count(n) = &mut out.positions {
+                    // Counting: no ids are read, the vertices are a popcount.
+                    *n += word.count_ones() as usize;
+                    continue;
+                }
                 let ids = &mut s.ids;
                 for_bits(word, w, |i| {
                     ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
@@ -1795,6 +1807,11 @@ fn layer_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usiz
                     word &= !bb;
                 }
                 let out = &mut s.out;
+                if let Buf::Count(n) = &mut out.positions {
+                    // Counting: no ids are read, the vertices are a popcount.
+                    *n += word.count_ones() as usize;
+                    continue;
+                }
                 let ids = &mut s.ids;
                 for_bits(word, w, |i| {
                     ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
