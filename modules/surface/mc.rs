@@ -307,7 +307,7 @@ fn run_slabs<T: Voxel>(
     use rayon::prelude::*;
     let n = ranges.len();
     // PASS A: counts.
-    let counts: Vec<SlabOut> = ranges
+    let mut counts: Vec<SlabOut> = ranges
         .par_iter()
         .map(|&(k0, k1)| with_id_planes(|ids| run_slab(ctx, k0, k1, SlabMode::Count, ids)))
         .collect::<Result<_, _>>()?;
@@ -362,12 +362,12 @@ fn run_slabs<T: Voxel>(
             };
             let (ic, rest) = ir.split_at_mut(toff[s + 1] - toff[s]);
             ir = rest;
-            jobs.push((s, pc, nc, ic));
+            jobs.push((s, pc, nc, ic, std::mem::take(&mut counts[s].planes)));
         }
         // PASS B: fill.
         let outs: Vec<Result<SlabOut, IsoError>> = jobs
             .into_par_iter()
-            .map(|(s, pc, nc, ic)| {
+            .map(|(s, pc, nc, ic, planes)| {
                 let (k0, k1) = ranges[s];
                 let mode = SlabMode::Fill {
                     positions: pc,
@@ -376,6 +376,7 @@ fn run_slabs<T: Voxel>(
                     first: s == 0,
                     shared: shared[s] as u32,
                     own: voff[s] as u32,
+                    planes,
                 };
                 with_id_planes(|ids| run_slab(ctx, k0, k1, mode, ids))
             })
@@ -725,10 +726,25 @@ enum SlabMode<'a> {
         first: bool,
         shared: u32,
         own: u32,
+        /// The count pass's classified planes of this slab.
+        planes: Vec<PlaneRec>,
     },
 }
 
+/// A classified plane as the count pass left it, replayed by the fill pass (which then reads
+/// voxels only near the surface: a 512³ f32 volume is streamed once, not twice).
+struct PlaneRec {
+    bits: Vec<u64>,
+    /// `None`: all zero.
+    bad: Option<Vec<u64>>,
+    has_bad: bool,
+    kind: Vec<u8>,
+    read: u64,
+}
+
 struct SlabOut<'a> {
+    /// The count pass's classified planes, in the order they were classified.
+    planes: Vec<PlaneRec>,
     positions: Buf<'a, [f32; 3]>,
     normals: Buf<'a, [f32; 3]>,
     indices: Buf<'a, u32>,
@@ -804,6 +820,10 @@ struct Sweep<'a> {
     mu: Vec<u64>,
     mc: Vec<u64>,
     mask_kb: usize,
+    /// Count pass: record each classified plane; fill pass: replay them in order.
+    record: bool,
+    replay: std::vec::IntoIter<PlaneRec>,
+    read_before: u64,
     out: SlabOut<'a>,
 }
 
@@ -836,7 +856,11 @@ fn run_slab<'a, T: Voxel>(
         mu: vec![0; rows],
         mc: vec![0; rows],
         mask_kb: usize::MAX,
+        record: false,
+        replay: Vec::new().into_iter(),
+        read_before: 0,
         out: SlabOut {
+            planes: Vec::new(),
             positions: Buf::Count(0),
             normals: Buf::Count(0),
             indices: Buf::Count(0),
@@ -869,7 +893,10 @@ fn run_slab<'a, T: Voxel>(
                 None => {}
             }
         }
-        SlabMode::Count => s.out.counting = true,
+        SlabMode::Count => {
+            s.out.counting = true;
+            s.record = true;
+        }
         SlabMode::Fill {
             positions,
             normals,
@@ -877,7 +904,9 @@ fn run_slab<'a, T: Voxel>(
             first,
             shared,
             own,
+            planes,
         } => {
+            s.replay = planes.into_iter();
             head = !first;
             let window = |body| Buf::Window {
                 head: Vec::new(),
@@ -1067,13 +1096,53 @@ fn build_masks<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, kb: usize) {
 /// Classifies voxel plane `k` into slot `slot` (only words some mask needs).
 fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usize) {
     let g = ctx.geo;
+    let nx = g.nx;
+    // The gradient of plane k's vertices reads plane k+1 (classified next); pull it toward
+    // the cache while this plane streams through.
+    let prefetch = PREFETCH && ctx.gradient && k + 1 < g.nz;
+    if let Some(r) = s.replay.next() {
+        // Fill pass: the count pass classified this plane (same slab, same call order).
+        if prefetch {
+            for j in 0..g.ny {
+                prefetch_row(&ctx.vox[(k + 1) * g.plane + j * nx..][..nx]);
+            }
+        }
+        s.bits[slot] = r.bits;
+        match r.bad {
+            Some(b) => s.bad[slot] = b,
+            None => s.bad[slot].fill(0),
+        }
+        s.has_bad[slot] = r.has_bad;
+        s.kind[slot] = r.kind;
+        s.out.voxels_read += r.read;
+        return;
+    }
+    classify_plane_voxels(ctx, s, k, slot, prefetch);
+    if s.record {
+        let bad = &s.bad[slot];
+        s.out.planes.push(PlaneRec {
+            bits: s.bits[slot].clone(),
+            bad: bad.iter().any(|&w| w != 0).then(|| bad.clone()),
+            has_bad: s.has_bad[slot],
+            kind: s.kind[slot].clone(),
+            read: s.out.voxels_read - s.read_before,
+        });
+    }
+}
+
+fn classify_plane_voxels<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    s: &mut Sweep,
+    k: usize,
+    slot: usize,
+    prefetch: bool,
+) {
+    let g = ctx.geo;
     let (nx, nw) = (g.nx, g.nw);
     let iso = ctx.iso32;
     let mut any_bad = false;
     let mut read = 0u64;
-    // The gradient of plane k's vertices reads plane k+1 (classified next); pull it toward
-    // the cache while this plane streams through.
-    let prefetch = PREFETCH && ctx.gradient && k + 1 < g.nz;
+    s.read_before = s.out.voxels_read;
     let path = RowPath::detect::<T>();
     for j in 0..g.ny {
         let row = &ctx.vox[k * g.plane + j * nx..][..nx];
