@@ -1617,7 +1617,7 @@ fn make_vertex<T: Voxel>(
         ];
         let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
         if l2 > 0.0 && l2.is_finite() {
-            let r = 1.0 / l2.sqrt();
+            let r = inv_sqrt(l2);
             out.normals.push([n[0] * r, n[1] * r, n[2] * r]);
         } else {
             out.normals.push(edge_normal(g, fa, fb, dx, dy, dz));
@@ -1631,6 +1631,22 @@ fn make_vertex<T: Voxel>(
         return push_position(ctx, out, i, j, k, dx, dy, dz, t);
     }
     make_vertex_border(ctx, out, i, j, k, dx, dy, dz, ia, ia + step)
+}
+
+/// `1/√x` for `x > 0`: on x86_64 the SSE estimate (relative error ≤ 1.5·2⁻¹²) and one Newton
+/// step (≤ 2·10⁻⁷, about two f32 ulps), 4 + 12 cycles of latency instead of a square root and a
+/// division in series (about 25), on the critical path of every vertex; exact elsewhere and
+/// outside `[10⁻³⁰, 10³⁰]`.
+#[inline(always)]
+fn inv_sqrt(x: f32) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if x > 1e-30 && x < 1e30 {
+        use std::arch::x86_64::{_mm_cvtss_f32, _mm_rsqrt_ss, _mm_set_ss};
+        // SAFETY: SSE is part of the x86_64 baseline; the intrinsics only touch registers.
+        let y = unsafe { _mm_cvtss_f32(_mm_rsqrt_ss(_mm_set_ss(x))) };
+        return y * (1.5 - 0.5 * x * y * y);
+    }
+    1.0 / x.sqrt()
 }
 
 /// The edge parameter of the crossing, kept [`EDGE_MARGIN`] from the ends; counts ties.
@@ -2614,6 +2630,22 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn inv_sqrt_is_within_a_few_ulps() {
+        let mut rng = Lcg(3);
+        for _ in 0..100_000 {
+            // Magnitudes over the whole f32 range (gradients of any data scale).
+            let x = (rng.next() * 2.0 - 1.0) * 80.0;
+            let v = 10f64.powf(x) as f32;
+            if v == 0.0 || !v.is_finite() {
+                continue;
+            }
+            let exact = 1.0 / (v as f64).sqrt();
+            let rel = ((inv_sqrt(v) as f64 - exact) / exact).abs();
+            assert!(rel < 4e-7, "1/sqrt({v}): relative error {rel}");
         }
     }
 
