@@ -36,9 +36,16 @@
 //! each voxel plane is classified once into bit rows (64 voxels per word); edge crossings and
 //! active cells are found with word operations (xor/and of bit rows) so empty space costs a
 //! few instructions per 64 voxels; vertices are created once per crossed edge, in scanline
-//! order, into dense per-plane id maps; cells emit triangles through the case table. Slabs
-//! work into their own buffers and are concatenated in slab order, the duplicated vertices of
-//! their shared planes removed: the result is the same mesh for any thread or slab count.
+//! order, into dense per-plane id maps; cells emit triangles through the case table.
+//! - One thread: one slab writes into its own buffers (reserved from a sample of planes).
+//! - Several threads (as Flying Edges does): slabs of about equal estimated work; a count pass
+//!   (the same sweep, vertices by popcount, triangles by table length, no values) gives each
+//!   slab's vertex and index counts; the final buffers are allocated at their exact sizes and
+//!   each slab fills its window, replaying the count pass's classified planes. No merge copy,
+//!   and the kernel adds little beyond the output mesh. A slab's first plane is the previous
+//!   slab's last: its vertices are the previous slab's, emitted by their global ids.
+//!
+//! The result is the same mesh, vertex for vertex, for any thread or slab count.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -889,8 +896,17 @@ fn run_slab<'a, T: Voxel>(
             s.out.indices = Buf::Own(Vec::new());
             match hint {
                 Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
-                None if ctx.index.is_none() => reserve_estimate(ctx, &mut s, k0, k1),
-                None => {}
+                None => {
+                    if ctx.index.is_some() {
+                        // Sample with every voxel kept, then back to the index's masks.
+                        full_masks(ctx.geo, &mut s);
+                        reserve_estimate(ctx, &mut s, k0, k1);
+                        s.mask_kb = usize::MAX;
+                        build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
+                    } else {
+                        reserve_estimate(ctx, &mut s, k0, k1);
+                    }
+                }
             }
         }
         SlabMode::Count => {
@@ -1053,6 +1069,18 @@ fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize, last_v: usize, las
     }
 }
 
+/// Masks that keep every voxel, y edge and cell (no span index).
+fn full_masks(g: &Geo, s: &mut Sweep) {
+    let (nx, ny, nw) = (g.nx, g.ny, g.nw);
+    for j in 0..ny {
+        set_range(&mut s.mv[j * nw..(j + 1) * nw], 0, nx);
+        if j + 1 < ny {
+            set_range(&mut s.mu[j * nw..(j + 1) * nw], 0, nx);
+            set_range(&mut s.mc[j * nw..(j + 1) * nw], 0, nx - 1);
+        }
+    }
+}
+
 fn build_masks<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, kb: usize) {
     let g = ctx.geo;
     let (nx, ny, nw) = (g.nx, g.ny, g.nw);
@@ -1060,13 +1088,7 @@ fn build_masks<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, kb: usize) {
     s.mask_kb = kb;
     let Some(ix) = ctx.index else {
         if first {
-            for j in 0..ny {
-                set_range(&mut s.mv[j * nw..(j + 1) * nw], 0, nx);
-                if j + 1 < ny {
-                    set_range(&mut s.mu[j * nw..(j + 1) * nw], 0, nx);
-                    set_range(&mut s.mc[j * nw..(j + 1) * nw], 0, nx - 1);
-                }
-            }
+            full_masks(g, s);
         }
         return;
     };
