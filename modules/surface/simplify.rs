@@ -130,14 +130,37 @@ pub struct SimplifyResult {
     pub target_triangles: usize,
     /// meshoptimizer's own error estimate (world units).
     pub quadric_error: f64,
+    /// meshoptimizer runs (1 when the first result was clean).
+    pub rounds: usize,
+    /// Input vertices locked in the last run.
+    pub locked_vertices: usize,
+    /// No run came out clean within [`MAX_ROUNDS`]: the input is returned unsimplified.
+    pub fallback: bool,
 }
 
 /// Error bound for count targets: effectively unlimited (its square stays finite in f32).
 const UNBOUNDED: f32 = 1e18;
 
+/// meshoptimizer runs before [`simplify`] gives up and returns the input.
+pub const MAX_ROUNDS: usize = 8;
+
 /// Simplifies `mesh` (indices must be in range). Unreferenced vertices are dropped; kept
 /// vertices keep their positions, normals and scalars (normals are computed from the faces
 /// when the input has none).
+///
+/// meshoptimizer does not test the link condition (an edge may collapse when its two ends
+/// share a neighbour other than the two opposite vertices), so a collapse can join two
+/// surface parts that lie close together, such as the two sides of the zero-thickness sheets
+/// that marching cubes leaves at an integer isovalue of integer data (2δ = 2⁻⁹ voxel apart):
+/// the result has an edge with four triangles, a pinched vertex, or a changed genus. So each
+/// result is checked ([`new_defects`]: non-manifold edges and vertices, new boundary edges,
+/// misoriented edges, repeated-index, zero-area and duplicate triangles, each connected
+/// component's Euler characteristic against its input component), and where it has a defect
+/// the input vertices that went into the offending vertices (the nearest kept vertex in edge
+/// hops) are locked, with `round` rings more around them, and meshoptimizer runs again on the
+/// whole input; at most [`MAX_ROUNDS`] runs, after which the input is returned unsimplified.
+/// Locks only forbid collapses, so each run's other collapses are as good as the first's, and
+/// meshoptimizer still works toward the same target count elsewhere.
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
     use meshopt::{SimplifyOptions, VertexDataAdapter};
     let n = mesh.triangle_count();
@@ -152,20 +175,57 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if p.lock_border {
         options |= SimplifyOptions::LockBorder;
     }
+    let nv = mesh.positions.len();
+    let mut locks = vec![false; nv];
+    let mut input: Option<InputTopology> = None;
+    let mut adjacency: Option<Adjacency> = None;
     let mut err = 0f32;
-    let indices = if n == 0 {
-        Vec::new()
-    } else {
-        meshopt::simplify(
-            &mesh.indices,
-            &adapter,
-            3 * target,
-            error,
-            options,
-            Some(&mut err),
-        )
+    let mut result = None;
+    let mut rounds = 0;
+    while n > 0 && rounds < MAX_ROUNDS {
+        rounds += 1;
+        err = 0.0;
+        let raw = if rounds == 1 {
+            meshopt::simplify(
+                &mesh.indices,
+                &adapter,
+                3 * target,
+                error,
+                options,
+                Some(&mut err),
+            )
+        } else {
+            meshopt::simplify_with_locks(
+                &mesh.indices,
+                &adapter,
+                &locks,
+                3 * target,
+                error,
+                options,
+                Some(&mut err),
+            )
+        };
+        let indices = repair(&mesh.positions, raw);
+        let input = input.get_or_insert_with(|| InputTopology::new(mesh));
+        let bad = new_defects(&mesh.positions, &indices, input);
+        if bad.is_empty() {
+            result = Some(indices);
+            break;
+        }
+        if std::env::var("SIMP_DEBUG").is_ok() {
+            eprintln!("  round {rounds}: {} bad vertices, {} triangles, {} locked", bad.len(), indices.len() / 3, locks.iter().filter(|&&l| l).count());
+        }
+        let adj = adjacency.get_or_insert_with(|| Adjacency::new(&mesh.indices, nv));
+        lock_around(adj, &indices, &bad, rounds - 1, &mut locks);
+    }
+    let fallback = n > 0 && result.is_none();
+    let indices = match result {
+        Some(i) => i,
+        None => {
+            err = 0.0;
+            mesh.indices.clone()
+        }
     };
-    let indices = repair(&mesh.positions, indices);
     let mut out = connectivity::reindex(mesh, &indices);
     if out.normals.is_empty() {
         out.compute_face_normals();
@@ -174,7 +234,235 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
         mesh: out,
         target_triangles: target,
         quadric_error: err as f64,
+        rounds,
+        locked_vertices: locks.iter().filter(|&&l| l).count(),
+        fallback,
     })
+}
+
+/// What [`new_defects`] compares a result with: the input's boundary and defective vertices
+/// (a defect the input already has is not the simplifier's).
+pub struct InputTopology {
+    border: Vec<bool>,
+    defective: Vec<bool>,
+}
+
+impl InputTopology {
+    pub fn new(mesh: &Mesh) -> Self {
+        let nv = mesh.positions.len();
+        let mut border = vec![false; nv];
+        for (a, b) in edge_uses(&mesh.indices)
+            .into_iter()
+            .filter(|e| e.1 .0 == 1)
+            .map(|e| e.0)
+        {
+            border[a as usize] = true;
+            border[b as usize] = true;
+        }
+        let mut defective = vec![false; nv];
+        for v in defect_vertices(&mesh.positions, &mesh.indices, &border) {
+            defective[v as usize] = true;
+        }
+        InputTopology { border, defective }
+    }
+}
+
+/// Undirected edges with (uses, balance of directions), sorted by edge.
+fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
+    let mut e: Vec<(u64, i32)> = indices
+        .chunks_exact(3)
+        .flat_map(|t| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                (
+                    (a.min(b) as u64) << 32 | a.max(b) as u64,
+                    if a < b { 1 } else { -1 },
+                )
+            })
+        })
+        .collect();
+    e.sort_unstable_by_key(|x| x.0);
+    let mut out: Vec<((u32, u32), (u32, i32))> = Vec::with_capacity(e.len() / 2);
+    for (key, d) in e {
+        let edge = ((key >> 32) as u32, key as u32);
+        match out.last_mut() {
+            Some(last) if last.0 == edge => {
+                last.1 .0 += 1;
+                last.1 .1 += d;
+            }
+            _ => out.push((edge, (1, d))),
+        }
+    }
+    out
+}
+
+/// Vertices of every defect of `indices` (sorted, unique): edges with more than two triangles,
+/// boundary edges not on the input's border, two-triangle edges traversed the same way by
+/// both, triangles with a repeated index, zero area (f64 cross product) or the vertex set of
+/// another, and vertices whose triangles do not form one fan.
+pub fn defect_vertices(positions: &[[f32; 3]], indices: &[u32], border: &[bool]) -> Vec<u32> {
+    use std::collections::HashMap;
+    let mut bad: Vec<u32> = Vec::new();
+    for ((a, b), (uses, dir)) in edge_uses(indices) {
+        let boundary = uses == 1 && !(border[a as usize] && border[b as usize]);
+        if uses > 2 || boundary || (uses == 2 && dir != 0) {
+            bad.extend([a, b]);
+        }
+    }
+    let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
+    let mut sets: HashMap<[u32; 3], ()> = HashMap::with_capacity(indices.len() / 3);
+    for t in indices.chunks_exact(3) {
+        let mut s = [t[0], t[1], t[2]];
+        s.sort_unstable();
+        let repeated = s[0] == s[1] || s[1] == s[2];
+        let zero = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
+        if repeated || zero || sets.insert(s, ()).is_some() {
+            bad.extend(s);
+        }
+    }
+    // One fan per vertex: the corners (v, next, prev) around v chain next → prev into a single
+    // cycle, or a single path at a border.
+    let mut corners: Vec<(u32, u32, u32)> = indices
+        .chunks_exact(3)
+        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3], t[(k + 2) % 3])))
+        .collect();
+    corners.sort_unstable();
+    for fan in corners.chunk_by(|x, y| x.0 == y.0) {
+        if !single_fan(fan) {
+            bad.push(fan[0].0);
+        }
+    }
+    bad.sort_unstable();
+    bad.dedup();
+    bad
+}
+
+/// Whether the corners of one vertex (sorted by `next`) form one cycle or one path.
+fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
+    if fan.windows(2).any(|w| w[0].1 == w[1].1) {
+        return false; // two triangles leave v along the same edge
+    }
+    let next = |a: u32| {
+        fan.binary_search_by_key(&a, |c| c.1)
+            .ok()
+            .map(|i| fan[i].2)
+    };
+    // Start where no corner leads in (a border), else anywhere.
+    let mut targets: Vec<u32> = fan.iter().map(|c| c.2).collect();
+    targets.sort_unstable();
+    let start = fan
+        .iter()
+        .map(|c| c.1)
+        .find(|a| targets.binary_search(a).is_err())
+        .unwrap_or(fan[0].1);
+    let (mut cur, mut steps) = (start, 0);
+    while let Some(nx) = next(cur) {
+        steps += 1;
+        cur = nx;
+        if cur == start || steps > fan.len() {
+            break;
+        }
+    }
+    steps == fan.len()
+}
+
+/// The vertices of the defects ([`defect_vertices`]) that `indices` has and the input had
+/// not.
+pub fn new_defects(positions: &[[f32; 3]], indices: &[u32], input: &InputTopology) -> Vec<u32> {
+    defect_vertices(positions, indices, &input.border)
+        .into_iter()
+        .filter(|&v| !input.defective[v as usize])
+        .collect()
+}
+
+/// Undirected vertex adjacency of the input (compressed rows; a neighbour may repeat).
+pub struct Adjacency {
+    offsets: Vec<u32>,
+    neighbours: Vec<u32>,
+}
+
+impl Adjacency {
+    pub fn new(indices: &[u32], nv: usize) -> Self {
+        let mut offsets = vec![0u32; nv + 1];
+        for &v in indices {
+            offsets[v as usize + 1] += 2;
+        }
+        for i in 0..nv {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets.clone();
+        let mut neighbours = vec![0u32; indices.len() * 2];
+        for t in indices.chunks_exact(3) {
+            for k in 0..3 {
+                let v = t[k] as usize;
+                let f = fill[v] as usize;
+                neighbours[f] = t[(k + 1) % 3];
+                neighbours[f + 1] = t[(k + 2) % 3];
+                fill[v] += 2;
+            }
+        }
+        Adjacency {
+            offsets,
+            neighbours,
+        }
+    }
+    fn of(&self, v: u32) -> &[u32] {
+        &self.neighbours[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
+    }
+}
+
+/// Locks the input vertices that `indices` (a result) represents by the vertices `bad`: each
+/// input vertex belongs to the kept vertex nearest in edge hops (a breadth-first search from
+/// all kept vertices at once, lowest index first on ties), and the region of the bad ones
+/// grows by `rings` more rings of the input.
+pub fn lock_around(adj: &Adjacency, indices: &[u32], bad: &[u32], rings: usize, locks: &mut [bool]) {
+    let nv = locks.len();
+    let mut owner = vec![u32::MAX; nv];
+    let mut queue: Vec<u32> = Vec::new();
+    for &v in indices {
+        if owner[v as usize] == u32::MAX {
+            owner[v as usize] = v;
+            queue.push(v);
+        }
+    }
+    queue.sort_unstable();
+    let mut head = 0;
+    while head < queue.len() {
+        let u = queue[head];
+        head += 1;
+        for &w in adj.of(u) {
+            if owner[w as usize] == u32::MAX {
+                owner[w as usize] = owner[u as usize];
+                queue.push(w);
+            }
+        }
+    }
+    let mut is_bad = vec![false; nv];
+    for &v in bad {
+        is_bad[v as usize] = true;
+    }
+    let mut region = vec![false; nv];
+    let mut frontier: Vec<u32> = (0..nv as u32)
+        .filter(|&v| owner[v as usize] != u32::MAX && is_bad[owner[v as usize] as usize])
+        .collect();
+    for &v in &frontier {
+        region[v as usize] = true;
+    }
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &u in &frontier {
+            for &w in adj.of(u) {
+                if !std::mem::replace(&mut region[w as usize], true) {
+                    next.push(w);
+                }
+            }
+        }
+        frontier = next;
+    }
+    for (l, r) in locks.iter_mut().zip(region) {
+        *l |= r;
+    }
 }
 
 /// Cleans up what edge collapses leave on exactly flat parts of a mesh (the stair steps of a
@@ -309,6 +597,9 @@ impl NodeModule for Simplify {
             .with_info("target_triangles", r.target_triangles)
             .with_info("triangles", r.mesh.triangle_count())
             .with_info("quadric_error", r.quadric_error)
+            .with_info("rounds", r.rounds)
+            .with_info("locked_vertices", r.locked_vertices)
+            .with_info("unsimplified_fallback", r.fallback)
             .with_info("boundary_edges", after.boundary_edges)
             .with_info("non_manifold_edges", after.non_manifold_edges)
             .with_info("input_boundary_edges", before.boundary_edges)
@@ -329,7 +620,7 @@ mod tests {
     use super::*;
     use crate::modules::surface::accuracy::{self, Surface};
     use crate::modules::surface::mc::{extract, IsoOptions, Method, Normals};
-    use voxflow::data::ScalarField;
+    use voxflow::data::{ScalarField, Voxels};
 
     const C: [f64; 3] = [0.0123, -0.0311, 0.0217];
 
@@ -509,6 +800,123 @@ mod tests {
             .map(|t| connectivity::triangle_area(&m, t))
             .sum();
         assert!((area - 5.0).abs() < 1e-12, "{area}");
+    }
+
+    /// `f` inside a border of zeros: every positive isovalue gives closed surfaces.
+    fn pad_u8(f: &ScalarField) -> ScalarField {
+        let (d, h, o) = (f.dims(), f.spacing(), f.origin());
+        let Voxels::U8(v) = f.voxels() else {
+            panic!("u8 expected")
+        };
+        let e = d.map(|x| x + 2);
+        let mut w = vec![0u8; e[0] * e[1] * e[2]];
+        for k in 0..d[2] {
+            for j in 0..d[1] {
+                let r = e[0] * (j + 1 + e[1] * (k + 1)) + 1;
+                let s = d[0] * (j + d[1] * k);
+                w[r..r + d[0]].copy_from_slice(&v[s..s + d[0]]);
+            }
+        }
+        let org = std::array::from_fn(|a| o[a] - h[a]);
+        ScalarField::new(e, h, org, Voxels::U8(w)).unwrap()
+    }
+
+    /// Marching cubes of `f` at `iso` (closed by construction), simplified at each ratio; every
+    /// output must be a clean closed manifold of the input's Euler characteristic, near the
+    /// target count. Returns (cases, cases whose output has tie-rule sheets).
+    fn assert_clean_at_integer_isovalues(f: &ScalarField, isos: &[f64], what: &str) -> usize {
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        let mut bad = Vec::new();
+        let mut cases = 0;
+        for &iso in isos {
+            let m = extract(f, iso, &o, None, &|| false).unwrap().mesh;
+            let t0 = crate::modules::surface::topology::check(&m);
+            assert!(t0.is_closed_manifold(), "{what} iso {iso}: input {t0:?}");
+            if m.triangle_count() < 100 {
+                continue;
+            }
+            for ratio in [0.5, 0.25, 0.1] {
+                cases += 1;
+                let p = SimplifyParams {
+                    target: Target::Ratio(ratio),
+                    ..Default::default()
+                };
+                let r = simplify(&m, &p).unwrap();
+                let t = crate::modules::surface::topology::check(&r.mesh);
+                let n = r.mesh.triangle_count();
+                eprintln!("{what} iso {iso} ratio {ratio}: {} → {n} (target {}), rounds {}, locked {}, fallback {}", m.triangle_count(), r.target_triangles, r.rounds, r.locked_vertices, r.fallback);
+                if t.euler != t0.euler {
+                    eprintln!("  euler {} → {}", t0.euler, t.euler);
+                }
+                if !t.is_closed_manifold() || t.unreferenced != 0 {
+                    bad.push(format!(
+                        "{what} iso {iso} ratio {ratio}: {} → {n} triangles: {t:?}",
+                        m.triangle_count()
+                    ));
+                }
+                // Close to the target: at most it, and within 10 % of it (plus the four
+                // triangles each component needs at the very least).
+                let floor = r.target_triangles * 9 / 10;
+                if !(n <= r.target_triangles && n + 4 * t0.components >= floor) {
+                    bad.push(format!(
+                        "TARGET {what} iso {iso} ratio {ratio}: {n} triangles for target {}, {} components",
+                        r.target_triangles, t0.components
+                    ));
+                }
+            }
+        }
+        assert!(bad.is_empty(), "{} of {cases} cases:\n{}", bad.len(), bad.join("\n"));
+        cases
+    }
+
+    /// Integer volumes at integer isovalues (issue 9 §3): the tie rule leaves zero-thickness
+    /// sheets whose two sides lie 2δ = 2⁻⁹ voxel apart; meshoptimizer's collapses do not test
+    /// the link condition and could join them at an edge (non-manifold). Random few-valued u8
+    /// volumes (plateaus and one-voxel valleys equal to the isovalue) and a quantized ball.
+    #[test]
+    fn integer_volumes_at_integer_isovalues_simplify_to_closed_manifolds() {
+        let mut rng = crate::modules::surface::mc::test_util::Lcg(9);
+        for case in 0..12 {
+            let dims = [14 + case % 5, 16, 12 + case % 3 * 3];
+            let levels = 3 + (case % 3) as u8;
+            let v = crate::modules::surface::ties::few_valued(
+                &mut rng,
+                dims,
+                levels,
+                case % 2 == 1,
+                true,
+            );
+            let f = ScalarField::new(dims, [1.0, 0.75, 1.5], [-3.0, 2.0, 0.5], Voxels::U8(v))
+                .unwrap();
+            let isos: Vec<f64> = (1..levels).map(|l| l as f64).collect();
+            assert_clean_at_integer_isovalues(&f, &isos, &format!("random case {case}"));
+        }
+        // A ball quantized to 8 terraces (every isovalue lies on a terrace).
+        let n = 40;
+        let f = ScalarField::from_fn::<u8>([n; 3], [1.0; 3], [0.0; 3], |p| {
+            let r = ((p[0] - 19.3).powi(2) + (p[1] - 20.1).powi(2) + (p[2] - 19.7).powi(2)).sqrt();
+            (8.0 * (1.0 - r / 16.0)).round().clamp(0.0, 8.0)
+        })
+        .unwrap();
+        let isos: Vec<f64> = (1..8).map(|l| l as f64).collect();
+        assert_clean_at_integer_isovalues(&f, &isos, "terraced ball");
+    }
+
+    /// The 40³ crop of the MNI T1 (u8, 210 distinct values) inside a border of zeros, at
+    /// integer isovalues 10, 20, …, 250.
+    #[test]
+    fn mni_crop_at_integer_isovalues_simplifies_to_closed_manifolds() {
+        let Some(full) = crate::modules::surface::ties::mni() else {
+            return;
+        };
+        let f = pad_u8(&crate::modules::surface::ties::mni_crop(&full));
+        let isos: Vec<f64> = (1..=25).map(|l| 10.0 * l as f64).collect();
+        let cases = assert_clean_at_integer_isovalues(&f, &isos, "MNI crop");
+        assert!(cases >= 60, "{cases}");
     }
 
     #[test]

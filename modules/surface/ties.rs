@@ -164,7 +164,7 @@ fn assert_sign_inversion(f: &ScalarField, g: &ScalarField, iso: f64, method: Met
 /// A random u8 volume with values in `0..levels`: iid voxels (every configuration, ambiguous
 /// faces with ties) or constant 2×2×2 blocks (plateaus equal to the isovalue), and, when
 /// `pad`, a border of zeros (so the surfaces at positive isovalues are closed).
-fn few_valued(rng: &mut Lcg, dims: [usize; 3], levels: u8, blocky: bool, pad: bool) -> Vec<u8> {
+pub(super) fn few_valued(rng: &mut Lcg, dims: [usize; 3], levels: u8, blocky: bool, pad: bool) -> Vec<u8> {
     let n = dims[0] * dims[1] * dims[2];
     let raw: Vec<u8> = (0..n).map(|_| (rng.next() * levels as f64) as u8).collect();
     let mut v = vec![0u8; n];
@@ -351,14 +351,14 @@ fn tie_vertices_are_displaced_at_most_the_edge_margin() {
     assert!(moved > 50 && on_edge > moved, "{moved} moved of {on_edge}");
 }
 
-fn mni() -> Option<ScalarField> {
+pub(super) fn mni() -> Option<ScalarField> {
     let p = crate::modules::io::data_file("mni152_t1_1mm.nii.gz")?;
     let l = crate::modules::io::load(&p, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
     Some(l.field)
 }
 
 /// The 40³ crop at voxel (80, 150, 40) of the MNI T1: values 0 – 255, 210 distinct ones.
-fn mni_crop(f: &ScalarField) -> ScalarField {
+pub(super) fn mni_crop(f: &ScalarField) -> ScalarField {
     let (d, lo, n) = (f.dims(), [80usize, 150, 40], 40usize);
     let Voxels::U8(v) = f.voxels() else {
         panic!("the MNI template is u8")
