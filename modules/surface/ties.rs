@@ -164,7 +164,13 @@ fn assert_sign_inversion(f: &ScalarField, g: &ScalarField, iso: f64, method: Met
 /// A random u8 volume with values in `0..levels`: iid voxels (every configuration, ambiguous
 /// faces with ties) or constant 2×2×2 blocks (plateaus equal to the isovalue), and, when
 /// `pad`, a border of zeros (so the surfaces at positive isovalues are closed).
-pub(super) fn few_valued(rng: &mut Lcg, dims: [usize; 3], levels: u8, blocky: bool, pad: bool) -> Vec<u8> {
+pub(super) fn few_valued(
+    rng: &mut Lcg,
+    dims: [usize; 3],
+    levels: u8,
+    blocky: bool,
+    pad: bool,
+) -> Vec<u8> {
     let n = dims[0] * dims[1] * dims[2];
     let raw: Vec<u8> = (0..n).map(|_| (rng.next() * levels as f64) as u8).collect();
     let mut v = vec![0u8; n];
