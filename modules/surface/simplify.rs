@@ -154,14 +154,20 @@ pub const MAX_ROUNDS: usize = 8;
 /// share a neighbour other than the two opposite vertices), so a collapse can join two
 /// surface parts that lie close together, such as the two sides of the zero-thickness sheets
 /// that marching cubes leaves at an integer isovalue of integer data (2δ = 2⁻⁹ voxel apart):
-/// the result has an edge with four triangles or a pinched vertex. So each
-/// result is checked ([`new_defects`]: non-manifold edges and vertices, new boundary edges,
-/// misoriented edges, repeated-index, zero-area and duplicate triangles), and where it has one
-/// the input vertices that went into the offending vertices (the nearest kept vertex in edge
-/// hops) are locked, with one ring more around them each time a defect comes back at a
-/// locked vertex ([`lock_around`]), and meshoptimizer runs again on the whole input; at most [`MAX_ROUNDS`] runs, after which the input is returned unsimplified.
-/// Locks only forbid collapses, so each run's other collapses are as good as the first's, and
-/// meshoptimizer still works toward the same target count elsewhere.
+/// the result then has an edge with four triangles or a pinched vertex. So each result is
+/// checked ([`defect_vertices`], less those the input has itself: non-manifold edges and
+/// vertices, new boundary edges, misoriented edges, repeated-index, zero-area and duplicate
+/// triangles), and where it has one, the input vertices that went into the offending vertices
+/// (the nearest kept vertex in edge hops) are locked, one ring wider each time a defect comes
+/// back at a locked vertex ([`lock_around`]), and meshoptimizer runs again on the whole input
+/// ([`clean_pass`]); after [`MAX_ROUNDS`] runs without a clean result the input is returned
+/// unsimplified. Locks only forbid collapses, and meshoptimizer still works toward the same
+/// target elsewhere; where locks keep a count target out of reach (more than 5 % above it),
+/// the clean result is simplified again the same way, up to [`MAX_PASSES`] passes in all.
+/// The output of a clean (closed or open) manifold input is therefore always a manifold with
+/// no new boundary, no repeated-index, zero-area or duplicate triangle. Topology may still
+/// change where meshoptimizer closes a tunnel or [`repair`] cancels a collapsed part (small
+/// components can vanish, handles close, a component can split), as a decimation does.
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
     use meshopt::{SimplifyOptions, VertexDataAdapter};
     let n = mesh.triangle_count();
@@ -256,14 +262,26 @@ fn clean_pass(
     let nv = positions.len();
     let mut locks = vec![false; nv];
     let mut strikes = vec![0u8; nv];
-    let mut input: Option<InputTopology> = None;
+    let mut border: Option<Vec<bool>> = None;
+    let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
     for round in 1..=MAX_ROUNDS {
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
         let out = repair(positions, raw);
-        let input = input.get_or_insert_with(|| InputTopology::new(positions, indices));
-        let bad = new_defects(positions, &out, input);
+        let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+        let mut bad = defect_vertices(positions, &out, border);
+        if !bad.is_empty() {
+            // A defect the input already has is not the simplifier's.
+            let inherited = inherited.get_or_insert_with(|| {
+                let mut m = vec![false; nv];
+                for v in defect_vertices(positions, indices, border) {
+                    m[v as usize] = true;
+                }
+                m
+            });
+            bad.retain(|&v| !inherited[v as usize]);
+        }
         if bad.is_empty() {
             return Some(Pass {
                 indices: out,
@@ -278,31 +296,14 @@ fn clean_pass(
     None
 }
 
-/// What [`new_defects`] compares a result with: the input's boundary and defective vertices
-/// (a defect the input already has is not the simplifier's).
-pub struct InputTopology {
-    border: Vec<bool>,
-    defective: Vec<bool>,
-}
-
-impl InputTopology {
-    pub fn new(positions: &[[f32; 3]], indices: &[u32]) -> Self {
-        let nv = positions.len();
-        let mut border = vec![false; nv];
-        for (a, b) in edge_uses(indices)
-            .into_iter()
-            .filter(|e| e.1 .0 == 1)
-            .map(|e| e.0)
-        {
-            border[a as usize] = true;
-            border[b as usize] = true;
-        }
-        let mut defective = vec![false; nv];
-        for v in defect_vertices(positions, indices, &border) {
-            defective[v as usize] = true;
-        }
-        InputTopology { border, defective }
+/// Vertices on a boundary edge (an edge of one triangle).
+fn border_vertices(indices: &[u32], nv: usize) -> Vec<bool> {
+    let mut border = vec![false; nv];
+    for ((a, b), _) in edge_uses(indices).into_iter().filter(|e| e.1 .0 == 1) {
+        border[a as usize] = true;
+        border[b as usize] = true;
     }
+    border
 }
 
 /// Undirected edges with (uses, balance of directions), sorted by edge.
@@ -399,15 +400,6 @@ fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
         }
     }
     steps == fan.len()
-}
-
-/// The vertices of the defects ([`defect_vertices`]) that `indices` has and the input had
-/// not.
-pub fn new_defects(positions: &[[f32; 3]], indices: &[u32], input: &InputTopology) -> Vec<u32> {
-    defect_vertices(positions, indices, &input.border)
-        .into_iter()
-        .filter(|&v| !input.defective[v as usize])
-        .collect()
 }
 
 /// Undirected vertex adjacency of the input (compressed rows; a neighbour may repeat).
