@@ -182,7 +182,7 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if p.lock_border {
         options |= SimplifyOptions::LockBorder;
     }
-    let mut pass = |indices: &[u32]| {
+    let pass = |indices: &[u32]| {
         clean_pass(&mesh.positions, indices, |idx, locks, err| match locks {
             None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
             Some(l) => meshopt::simplify_with_locks(
@@ -269,9 +269,14 @@ fn clean_pass(
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
         let out = repair(positions, raw);
-        let border = border.get_or_insert_with(|| border_vertices(indices, nv));
-        let mut bad = defect_vertices(positions, &out, border);
+        // A closed input needs no border; boundary edges are looked at again with it.
+        let mut bad = defect_vertices(positions, &out, None);
         if !bad.is_empty() {
+            let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+            bad = defect_vertices(positions, &out, Some(border));
+        }
+        if !bad.is_empty() {
+            let border = border.as_deref();
             // A defect the input already has is not the simplifier's.
             let inherited = inherited.get_or_insert_with(|| {
                 let mut m = vec![false; nv];
@@ -336,14 +341,18 @@ fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
 }
 
 /// Vertices of every defect of `indices` (sorted, unique): edges with more than two triangles,
-/// boundary edges not on the input's border, two-triangle edges traversed the same way by
+/// boundary edges not between two `border` vertices (any boundary edge without `border`), two-triangle edges traversed the same way by
 /// both, triangles with a repeated index, zero area (f64 cross product) or the vertex set of
 /// another, and vertices whose triangles do not form one fan.
-pub fn defect_vertices(positions: &[[f32; 3]], indices: &[u32], border: &[bool]) -> Vec<u32> {
+pub fn defect_vertices(
+    positions: &[[f32; 3]],
+    indices: &[u32],
+    border: Option<&[bool]>,
+) -> Vec<u32> {
     use std::collections::HashMap;
     let mut bad: Vec<u32> = Vec::new();
     for ((a, b), (uses, dir)) in edge_uses(indices) {
-        let boundary = uses == 1 && !(border[a as usize] && border[b as usize]);
+        let boundary = uses == 1 && !border.is_some_and(|m| m[a as usize] && m[b as usize]);
         if uses > 2 || boundary || (uses == 2 && dir != 0) {
             bad.extend([a, b]);
         }
