@@ -349,7 +349,6 @@ pub fn defect_vertices(
     indices: &[u32],
     border: Option<&[bool]>,
 ) -> Vec<u32> {
-    use std::collections::HashMap;
     let mut bad: Vec<u32> = Vec::new();
     for ((a, b), (uses, dir)) in edge_uses(indices) {
         let boundary = uses == 1 && !border.is_some_and(|m| m[a as usize] && m[b as usize]);
@@ -358,15 +357,20 @@ pub fn defect_vertices(
         }
     }
     let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
-    let mut sets: HashMap<[u32; 3], ()> = HashMap::with_capacity(indices.len() / 3);
+    let mut sets: Vec<[u32; 3]> = Vec::with_capacity(indices.len() / 3);
     for t in indices.chunks_exact(3) {
         let mut s = [t[0], t[1], t[2]];
         s.sort_unstable();
         let repeated = s[0] == s[1] || s[1] == s[2];
         let zero = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
-        if repeated || zero || sets.insert(s, ()).is_some() {
+        if repeated || zero {
             bad.extend(s);
         }
+        sets.push(s);
+    }
+    sets.sort_unstable();
+    for w in sets.windows(2).filter(|w| w[0] == w[1]) {
+        bad.extend(w[0]);
     }
     // One fan per vertex: the corners (v, next, prev) around v chain next → prev into a single
     // cycle, or a single path at a border.
@@ -1013,6 +1017,61 @@ mod tests {
         let (cases, plain_bad) = assert_clean_at_integer_isovalues(&f, &isos, true, "MNI crop");
         // meshoptimizer alone joins the tie sheets in most of these cases.
         assert!(cases >= 60 && plain_bad >= 20, "{cases} {plain_bad}");
+    }
+
+    #[test]
+    fn defect_vertices_finds_each_defect_and_lock_around_grows_with_strikes() {
+        // Two tetrahedra (0–3 and 3–6) sharing vertex 3: closed, but 3 is pinched.
+        let pos: Vec<[f32; 3]> = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 1.0, 1.0],
+            [0.0, 1.0, 2.0],
+            [0.0, 0.0, 2.0],
+        ];
+        let tet = |a: u32, b: u32, c: u32, d: u32| vec![a, c, b, a, b, d, a, d, c, b, c, d];
+        let one = tet(0, 1, 2, 3);
+        assert!(defect_vertices(&pos, &one, None).is_empty());
+        let mut two = one.clone();
+        two.extend(tet(3, 4, 5, 6));
+        assert_eq!(defect_vertices(&pos, &two, None), vec![3]);
+        // A third triangle on edge 1–2 (non-manifold), then a repeated index.
+        let mut fin = one.clone();
+        fin.extend([1, 2, 4]);
+        assert_eq!(defect_vertices(&pos, &fin, None), vec![1, 2, 4]);
+        let mut rep = one.clone();
+        rep.extend([4, 4, 5]);
+        assert!(defect_vertices(&pos, &rep, None).contains(&4));
+        // A duplicate (same vertex set), and a zero-area triangle (0, 3, 6 on the z axis).
+        let mut dup = one.clone();
+        dup.extend([0, 1, 2]);
+        assert!(defect_vertices(&pos, &dup, None).contains(&0));
+        let mut flat = one.clone();
+        flat.extend([0, 3, 6]);
+        assert!(defect_vertices(&pos, &flat, None).contains(&6));
+        // An open triangle: boundary edges are defects unless both ends are on the border.
+        let open = vec![0, 1, 2];
+        assert_eq!(defect_vertices(&pos, &open, None), vec![0, 1, 2]);
+        let border = vec![true, true, true, false, false, false, false];
+        assert!(defect_vertices(&pos, &open, Some(&border)).is_empty());
+
+        // A strip of 8 vertices 0–1–…–7 (triangles (i, i+1, i+2)); kept vertices 0 and 7.
+        let strip: Vec<u32> = (0..6).flat_map(|i| [i, i + 1, i + 2]).collect();
+        let adj = Adjacency::new(&strip, 8);
+        let kept = [0, 7, 7];
+        let mut locks = vec![false; 8];
+        let mut strikes = vec![0u8; 8];
+        lock_around(&adj, &kept, &[0], &mut locks, &mut strikes);
+        // Breadth-first from 0 and 7 (each vertex touches i ± 1, i ± 2): 0 owns 0–4, 7 owns 5–7.
+        let first: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
+        assert_eq!(first, vec![0, 1, 2, 3, 4]);
+        // The same defect again: one ring wider.
+        lock_around(&adj, &kept, &[0], &mut locks, &mut strikes);
+        let second: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
+        assert_eq!(second, vec![0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(strikes[0], 2);
     }
 
     #[test]
