@@ -130,14 +130,44 @@ pub struct SimplifyResult {
     pub target_triangles: usize,
     /// meshoptimizer's own error estimate (world units).
     pub quadric_error: f64,
+    /// meshoptimizer runs (1 when the first result was clean).
+    pub rounds: usize,
+    /// Simplifications of a clean result (1 unless locks kept the count target out of reach).
+    pub passes: usize,
+    /// Input vertices locked in the last run.
+    pub locked_vertices: usize,
+    /// No run came out clean within [`MAX_ROUNDS`]: the input is returned unsimplified.
+    pub fallback: bool,
 }
 
 /// Error bound for count targets: effectively unlimited (its square stays finite in f32).
 const UNBOUNDED: f32 = 1e18;
 
+/// meshoptimizer runs before [`simplify`] gives up and returns the input.
+pub const MAX_ROUNDS: usize = 8;
+
 /// Simplifies `mesh` (indices must be in range). Unreferenced vertices are dropped; kept
 /// vertices keep their positions, normals and scalars (normals are computed from the faces
 /// when the input has none).
+///
+/// meshoptimizer does not test the link condition (an edge may collapse when its two ends
+/// share a neighbour other than the two opposite vertices), so a collapse can join two
+/// surface parts that lie close together, such as the two sides of the zero-thickness sheets
+/// that marching cubes leaves at an integer isovalue of integer data (2δ = 2⁻⁹ voxel apart):
+/// the result then has an edge with four triangles or a pinched vertex. So each result is
+/// checked ([`defect_vertices`], less those the input has itself: non-manifold edges and
+/// vertices, new boundary edges, misoriented edges, repeated-index, zero-area and duplicate
+/// triangles), and where it has one, the input vertices that went into the offending vertices
+/// (the nearest kept vertex in edge hops) are locked, one ring wider each time a defect comes
+/// back at a locked vertex ([`lock_around`]), and meshoptimizer runs again on the whole input
+/// ([`clean_pass`]); after [`MAX_ROUNDS`] runs without a clean result the input is returned
+/// unsimplified. Locks only forbid collapses, and meshoptimizer still works toward the same
+/// target elsewhere; where locks keep a count target out of reach (more than 5 % above it),
+/// the clean result is simplified again the same way, up to [`MAX_PASSES`] passes in all.
+/// The output of a clean (closed or open) manifold input is therefore always a manifold with
+/// no new boundary, no repeated-index, zero-area or duplicate triangle. Topology may still
+/// change where meshoptimizer closes a tunnel or [`repair`] cancels a collapsed part (small
+/// components can vanish, handles close, a component can split), as a decimation does.
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
     use meshopt::{SimplifyOptions, VertexDataAdapter};
     let n = mesh.triangle_count();
@@ -152,29 +182,348 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if p.lock_border {
         options |= SimplifyOptions::LockBorder;
     }
-    let mut err = 0f32;
-    let indices = if n == 0 {
-        Vec::new()
-    } else {
-        meshopt::simplify(
-            &mesh.indices,
-            &adapter,
-            3 * target,
-            error,
-            options,
-            Some(&mut err),
-        )
+    let pass = |indices: &[u32]| {
+        clean_pass(&mesh.positions, indices, |idx, locks, err| match locks {
+            None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
+            Some(l) => meshopt::simplify_with_locks(
+                idx,
+                &adapter,
+                l,
+                3 * target,
+                error,
+                options,
+                Some(err),
+            ),
+        })
     };
-    let indices = repair(&mesh.positions, indices);
-    let mut out = connectivity::reindex(mesh, &indices);
+    let first = if n > 0 { pass(&mesh.indices) } else { None };
+    let fallback = n > 0 && first.is_none();
+    let mut p0 = first.unwrap_or(Pass {
+        indices: mesh.indices.clone(),
+        error: 0.0,
+        rounds: MAX_ROUNDS,
+        locked: 0,
+    });
+    let mut passes = 1;
+    // Where locks kept a count target out of reach, simplify the clean result again (its
+    // quadrics start afresh; the error reported is the sum over the passes).
+    while !fallback
+        && !matches!(p.target, Target::Error(_))
+        && passes < MAX_PASSES
+        && p0.indices.len() / 3 > target + target / 20
+    {
+        let Some(next) = pass(&p0.indices) else { break };
+        passes += 1;
+        if next.indices.len() >= p0.indices.len() {
+            break;
+        }
+        p0 = Pass {
+            indices: next.indices,
+            error: p0.error + next.error,
+            rounds: p0.rounds + next.rounds,
+            locked: p0.locked.max(next.locked),
+        };
+    }
+    let mut out = connectivity::reindex(mesh, &p0.indices);
     if out.normals.is_empty() {
         out.compute_face_normals();
     }
     Ok(SimplifyResult {
         mesh: out,
         target_triangles: target,
-        quadric_error: err as f64,
+        quadric_error: p0.error,
+        rounds: p0.rounds,
+        passes,
+        locked_vertices: p0.locked,
+        fallback,
     })
+}
+
+/// Simplifications of one clean input ([`clean_pass`]) when locks keep a count target out of
+/// reach.
+pub const MAX_PASSES: usize = 3;
+
+/// A clean result of [`clean_pass`].
+struct Pass {
+    indices: Vec<u32>,
+    error: f64,
+    rounds: usize,
+    locked: usize,
+}
+
+/// Runs `simplify(indices, locks, &mut error)` (meshoptimizer; no locks the first time) until
+/// a result has no new defect, locking more input vertices after each one that has
+/// ([`lock_around`]); `None` after [`MAX_ROUNDS`] runs.
+fn clean_pass(
+    positions: &[[f32; 3]],
+    indices: &[u32],
+    mut simplify: impl FnMut(&[u32], Option<&[bool]>, &mut f32) -> Vec<u32>,
+) -> Option<Pass> {
+    let nv = positions.len();
+    let mut locks = vec![false; nv];
+    let mut strikes = vec![0u8; nv];
+    let mut border: Option<Vec<bool>> = None;
+    let mut inherited: Option<Vec<bool>> = None;
+    let mut adjacency: Option<Adjacency> = None;
+    for round in 1..=MAX_ROUNDS {
+        let mut err = 0f32;
+        let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
+        let out = repair(positions, raw);
+        // A closed input needs no border; boundary edges are looked at again with it.
+        let mut bad = defect_vertices(positions, &out, None);
+        if !bad.is_empty() {
+            let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+            bad = defect_vertices(positions, &out, Some(border));
+        }
+        if !bad.is_empty() {
+            let border = border.as_deref();
+            // A defect the input already has is not the simplifier's.
+            let inherited = inherited.get_or_insert_with(|| {
+                let mut m = vec![false; nv];
+                for v in defect_vertices(positions, indices, border) {
+                    m[v as usize] = true;
+                }
+                m
+            });
+            bad.retain(|&v| !inherited[v as usize]);
+        }
+        if bad.is_empty() {
+            return Some(Pass {
+                indices: out,
+                error: err as f64,
+                rounds: round,
+                locked: locks.iter().filter(|&&l| l).count(),
+            });
+        }
+        let adj = adjacency.get_or_insert_with(|| Adjacency::new(indices, nv));
+        lock_around(adj, &out, &bad, &mut locks, &mut strikes);
+    }
+    None
+}
+
+/// Vertices on a boundary edge (an edge of one triangle).
+fn border_vertices(indices: &[u32], nv: usize) -> Vec<bool> {
+    let mut border = vec![false; nv];
+    for ((a, b), _) in edge_uses(indices).into_iter().filter(|e| e.1 .0 == 1) {
+        border[a as usize] = true;
+        border[b as usize] = true;
+    }
+    border
+}
+
+/// Undirected edges with (uses, balance of directions), sorted by edge.
+fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
+    let mut e: Vec<(u64, i32)> = indices
+        .chunks_exact(3)
+        .flat_map(|t| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                (
+                    (a.min(b) as u64) << 32 | a.max(b) as u64,
+                    if a < b { 1 } else { -1 },
+                )
+            })
+        })
+        .collect();
+    e.sort_unstable_by_key(|x| x.0);
+    let mut out: Vec<((u32, u32), (u32, i32))> = Vec::with_capacity(e.len() / 2);
+    for (key, d) in e {
+        let edge = ((key >> 32) as u32, key as u32);
+        match out.last_mut() {
+            Some(last) if last.0 == edge => {
+                last.1 .0 += 1;
+                last.1 .1 += d;
+            }
+            _ => out.push((edge, (1, d))),
+        }
+    }
+    out
+}
+
+/// Vertices of every defect of `indices` (sorted, unique): edges with more than two triangles,
+/// boundary edges not between two `border` vertices (any boundary edge without `border`), two-triangle edges traversed the same way by
+/// both, triangles with a repeated index, zero area (f64 cross product) or the vertex set of
+/// another, and vertices whose triangles do not form one fan.
+pub fn defect_vertices(
+    positions: &[[f32; 3]],
+    indices: &[u32],
+    border: Option<&[bool]>,
+) -> Vec<u32> {
+    let mut bad: Vec<u32> = Vec::new();
+    for ((a, b), (uses, dir)) in edge_uses(indices) {
+        let boundary = uses == 1 && !border.is_some_and(|m| m[a as usize] && m[b as usize]);
+        if uses > 2 || boundary || (uses == 2 && dir != 0) {
+            bad.extend([a, b]);
+        }
+    }
+    let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
+    let mut sets: Vec<[u32; 3]> = Vec::with_capacity(indices.len() / 3);
+    for t in indices.chunks_exact(3) {
+        let mut s = [t[0], t[1], t[2]];
+        s.sort_unstable();
+        let repeated = s[0] == s[1] || s[1] == s[2];
+        let zero = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
+        if repeated || zero {
+            bad.extend(s);
+        }
+        sets.push(s);
+    }
+    sets.sort_unstable();
+    for w in sets.windows(2).filter(|w| w[0] == w[1]) {
+        bad.extend(w[0]);
+    }
+    // One fan per vertex: the corners (v, next, prev) around v chain next → prev into a single
+    // cycle, or a single path at a border.
+    let mut corners: Vec<(u32, u32, u32)> = indices
+        .chunks_exact(3)
+        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3], t[(k + 2) % 3])))
+        .collect();
+    corners.sort_unstable();
+    for fan in corners.chunk_by(|x, y| x.0 == y.0) {
+        if !single_fan(fan) {
+            bad.push(fan[0].0);
+        }
+    }
+    bad.sort_unstable();
+    bad.dedup();
+    bad
+}
+
+/// Whether the corners of one vertex (sorted by `next`) form one cycle or one path.
+fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
+    if fan.windows(2).any(|w| w[0].1 == w[1].1) {
+        return false; // two triangles leave v along the same edge
+    }
+    let next = |a: u32| fan.binary_search_by_key(&a, |c| c.1).ok().map(|i| fan[i].2);
+    // Start where no corner leads in (a border), else anywhere.
+    let mut targets: Vec<u32> = fan.iter().map(|c| c.2).collect();
+    targets.sort_unstable();
+    let start = fan
+        .iter()
+        .map(|c| c.1)
+        .find(|a| targets.binary_search(a).is_err())
+        .unwrap_or(fan[0].1);
+    let (mut cur, mut steps) = (start, 0);
+    while let Some(nx) = next(cur) {
+        steps += 1;
+        cur = nx;
+        if cur == start || steps > fan.len() {
+            break;
+        }
+    }
+    steps == fan.len()
+}
+
+/// Undirected vertex adjacency of the input (compressed rows; a neighbour may repeat).
+pub struct Adjacency {
+    offsets: Vec<u32>,
+    neighbours: Vec<u32>,
+}
+
+impl Adjacency {
+    pub fn new(indices: &[u32], nv: usize) -> Self {
+        let mut offsets = vec![0u32; nv + 1];
+        for &v in indices {
+            offsets[v as usize + 1] += 2;
+        }
+        for i in 0..nv {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets.clone();
+        let mut neighbours = vec![0u32; indices.len() * 2];
+        for t in indices.chunks_exact(3) {
+            for k in 0..3 {
+                let v = t[k] as usize;
+                let f = fill[v] as usize;
+                neighbours[f] = t[(k + 1) % 3];
+                neighbours[f + 1] = t[(k + 2) % 3];
+                fill[v] += 2;
+            }
+        }
+        Adjacency {
+            offsets,
+            neighbours,
+        }
+    }
+    fn of(&self, v: u32) -> &[u32] {
+        &self.neighbours[self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize]
+    }
+}
+
+/// Locks the input vertices that `indices` (a result) represents by the vertices `bad`: each
+/// input vertex belongs to the kept vertex nearest in edge hops (a breadth-first search from
+/// all kept vertices at once, in increasing index), and the region of a bad vertex grows by as
+/// many rings of the input as the times that vertex was locked before (`strikes`, counted
+/// per input vertex), so a defect that comes back gets a wider lock each round while a new
+/// one locks only its own cell.
+pub fn lock_around(
+    adj: &Adjacency,
+    indices: &[u32],
+    bad: &[u32],
+    locks: &mut [bool],
+    strikes: &mut [u8],
+) {
+    let nv = locks.len();
+    let mut owner = vec![u32::MAX; nv];
+    let mut queue: Vec<u32> = Vec::new();
+    for &v in indices {
+        if owner[v as usize] == u32::MAX {
+            owner[v as usize] = v;
+            queue.push(v);
+        }
+    }
+    queue.sort_unstable();
+    let mut head = 0;
+    while head < queue.len() {
+        let u = queue[head];
+        head += 1;
+        for &w in adj.of(u) {
+            if owner[w as usize] == u32::MAX {
+                owner[w as usize] = owner[u as usize];
+                queue.push(w);
+            }
+        }
+    }
+    // Rings still to grow from each vertex of the region (−1: outside).
+    let mut rings = vec![-1i32; nv];
+    let mut bad_rings = vec![-1i32; nv];
+    for &v in bad {
+        bad_rings[v as usize] = strikes[v as usize] as i32;
+    }
+    let top = bad
+        .iter()
+        .map(|&v| strikes[v as usize] as usize)
+        .max()
+        .unwrap_or(0);
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top + 1];
+    for v in 0..nv {
+        let o = owner[v];
+        if o != u32::MAX && bad_rings[o as usize] >= 0 {
+            rings[v] = bad_rings[o as usize];
+            buckets[rings[v] as usize].push(v as u32);
+        }
+    }
+    for k in (1..=top).rev() {
+        let level = std::mem::take(&mut buckets[k]);
+        for u in level {
+            if rings[u as usize] != k as i32 {
+                continue;
+            }
+            for &w in adj.of(u) {
+                if rings[w as usize] < k as i32 - 1 {
+                    rings[w as usize] = k as i32 - 1;
+                    buckets[k - 1].push(w);
+                }
+            }
+        }
+    }
+    for v in 0..nv {
+        if rings[v] >= 0 {
+            locks[v] = true;
+            strikes[v] = strikes[v].saturating_add(1);
+        }
+    }
 }
 
 /// Cleans up what edge collapses leave on exactly flat parts of a mesh (the stair steps of a
@@ -309,6 +658,10 @@ impl NodeModule for Simplify {
             .with_info("target_triangles", r.target_triangles)
             .with_info("triangles", r.mesh.triangle_count())
             .with_info("quadric_error", r.quadric_error)
+            .with_info("rounds", r.rounds)
+            .with_info("passes", r.passes)
+            .with_info("locked_vertices", r.locked_vertices)
+            .with_info("unsimplified_fallback", r.fallback)
             .with_info("boundary_edges", after.boundary_edges)
             .with_info("non_manifold_edges", after.non_manifold_edges)
             .with_info("input_boundary_edges", before.boundary_edges)
@@ -329,7 +682,7 @@ mod tests {
     use super::*;
     use crate::modules::surface::accuracy::{self, Surface};
     use crate::modules::surface::mc::{extract, IsoOptions, Method, Normals};
-    use voxflow::data::ScalarField;
+    use voxflow::data::{ScalarField, Voxels};
 
     const C: [f64; 3] = [0.0123, -0.0311, 0.0217];
 
@@ -509,6 +862,216 @@ mod tests {
             .map(|t| connectivity::triangle_area(&m, t))
             .sum();
         assert!((area - 5.0).abs() < 1e-12, "{area}");
+    }
+
+    /// `f` inside a border of zeros: every positive isovalue gives closed surfaces.
+    fn pad_u8(f: &ScalarField) -> ScalarField {
+        let (d, h, o) = (f.dims(), f.spacing(), f.origin());
+        let Voxels::U8(v) = f.voxels() else {
+            panic!("u8 expected")
+        };
+        let e = d.map(|x| x + 2);
+        let mut w = vec![0u8; e[0] * e[1] * e[2]];
+        for k in 0..d[2] {
+            for j in 0..d[1] {
+                let r = e[0] * (j + 1 + e[1] * (k + 1)) + 1;
+                let s = d[0] * (j + d[1] * k);
+                w[r..r + d[0]].copy_from_slice(&v[s..s + d[0]]);
+            }
+        }
+        let org = std::array::from_fn(|a| o[a] - h[a]);
+        ScalarField::new(e, h, org, Voxels::U8(w)).unwrap()
+    }
+
+    /// meshoptimizer alone (and [`repair`]), as `simplify` was before it checked its results.
+    fn plain_meshopt(m: &Mesh, target: usize) -> Mesh {
+        let bytes: &[u8] = bytemuck::cast_slice(&m.positions);
+        let adapter = meshopt::VertexDataAdapter::new(bytes, 12, 0).unwrap();
+        let options =
+            meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::LockBorder;
+        let raw = meshopt::simplify(&m.indices, &adapter, 3 * target, UNBOUNDED, options, None);
+        connectivity::reindex(m, &repair(&m.positions, raw))
+    }
+
+    /// Marching cubes of `f` at each `iso` (closed by construction), simplified at ratios 0.5,
+    /// 0.25 and 0.1: every output must be a clean closed manifold (by `topology::check`: no
+    /// boundary, non-manifold or misoriented edge, no pinched vertex, no repeated-index,
+    /// zero-area or duplicate triangle, no unreferenced vertex) and, when `near_target`, within
+    /// 10 % below the target count. Returns (cases, cases where meshoptimizer alone gives a
+    /// mesh that is not a clean closed manifold).
+    fn assert_clean_at_integer_isovalues(
+        f: &ScalarField,
+        isos: &[f64],
+        near_target: bool,
+        what: &str,
+    ) -> (usize, usize) {
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        let mut bad = Vec::new();
+        let (mut cases, mut plain_bad) = (0, 0);
+        for &iso in isos {
+            let m = extract(f, iso, &o, None, &|| false).unwrap().mesh;
+            let t0 = crate::modules::surface::topology::check(&m);
+            assert!(t0.is_closed_manifold(), "{what} iso {iso}: input {t0:?}");
+            if m.triangle_count() < 100 {
+                continue;
+            }
+            for ratio in [0.5, 0.25, 0.1] {
+                cases += 1;
+                let p = SimplifyParams {
+                    target: Target::Ratio(ratio),
+                    ..Default::default()
+                };
+                let r = simplify(&m, &p).unwrap();
+                let plain = plain_meshopt(&m, r.target_triangles);
+                plain_bad +=
+                    !crate::modules::surface::topology::check(&plain).is_closed_manifold() as usize;
+                let t = crate::modules::surface::topology::check(&r.mesh);
+                let n = r.mesh.triangle_count();
+                eprintln!("{what} iso {iso} ratio {ratio}: {} → {n} (target {}), rounds {}, passes {}, locked {}, fallback {}", m.triangle_count(), r.target_triangles, r.rounds, r.passes, r.locked_vertices, r.fallback);
+                if t.euler != t0.euler {
+                    eprintln!(
+                        "  euler {} → {}, components {} → {}",
+                        t0.euler, t.euler, t0.components, t.components
+                    );
+                }
+                if !t.is_closed_manifold() || t.unreferenced != 0 {
+                    bad.push(format!(
+                        "{what} iso {iso} ratio {ratio}: {} → {n} triangles: {t:?}",
+                        m.triangle_count()
+                    ));
+                }
+                // Close to the target: at most it, and within 10 % of it (plus the four
+                // triangles each component needs at the very least).
+                let floor = r.target_triangles * 9 / 10;
+                let reached = n <= r.target_triangles && n + 4 * t0.components >= floor;
+                if near_target && !reached {
+                    bad.push(format!(
+                        "TARGET {what} iso {iso} ratio {ratio}: {n} triangles for target {}, {} components",
+                        r.target_triangles, t0.components
+                    ));
+                }
+            }
+        }
+        assert!(
+            bad.is_empty(),
+            "{} of {cases} cases:\n{}",
+            bad.len(),
+            bad.join("\n")
+        );
+        eprintln!("{what}: {cases} cases, {plain_bad} not clean from meshoptimizer alone");
+        (cases, plain_bad)
+    }
+
+    /// Integer volumes at integer isovalues (issue 9 §3): the tie rule leaves zero-thickness
+    /// sheets whose two sides lie 2δ = 2⁻⁹ voxel apart; meshoptimizer's collapses do not test
+    /// the link condition and could join them at an edge (non-manifold). Random few-valued u8
+    /// volumes (plateaus and one-voxel valleys equal to the isovalue) and a quantized ball.
+    #[test]
+    fn integer_volumes_at_integer_isovalues_simplify_to_closed_manifolds() {
+        let mut rng = crate::modules::surface::mc::test_util::Lcg(9);
+        let mut plain_bad = 0;
+        for case in 0..12 {
+            let dims = [14 + case % 5, 16, 12 + case % 3 * 3];
+            let levels = 3 + (case % 3) as u8;
+            let v = crate::modules::surface::ties::few_valued(
+                &mut rng,
+                dims,
+                levels,
+                case % 2 == 1,
+                true,
+            );
+            let f =
+                ScalarField::new(dims, [1.0, 0.75, 1.5], [-3.0, 2.0, 0.5], Voxels::U8(v)).unwrap();
+            let isos: Vec<f64> = (1..levels).map(|l| l as f64).collect();
+            // Surfaces of genus up to ~100 in a few thousand triangles, all of it tubes one or
+            // two voxels wide: there locks can keep the target out of reach (not asserted).
+            let what = format!("random case {case}");
+            plain_bad += assert_clean_at_integer_isovalues(&f, &isos, false, &what).1;
+        }
+        // A ball quantized to 8 terraces (every isovalue lies on a terrace).
+        let n = 40;
+        let f = ScalarField::from_fn::<u8>([n; 3], [1.0; 3], [0.0; 3], |p| {
+            let r = ((p[0] - 19.3).powi(2) + (p[1] - 20.1).powi(2) + (p[2] - 19.7).powi(2)).sqrt();
+            (8.0 * (1.0 - r / 16.0)).round().clamp(0.0, 8.0)
+        })
+        .unwrap();
+        let isos: Vec<f64> = (1..8).map(|l| l as f64).collect();
+        assert_clean_at_integer_isovalues(&f, &isos, true, "terraced ball");
+        // The random volumes do exercise the defect.
+        assert!(plain_bad > 10, "{plain_bad}");
+    }
+
+    /// The 40³ crop of the MNI T1 (u8, 210 distinct values) inside a border of zeros, at
+    /// integer isovalues 10, 20, …, 250.
+    #[test]
+    fn mni_crop_at_integer_isovalues_simplifies_to_closed_manifolds() {
+        let Some(full) = crate::modules::surface::ties::mni() else {
+            return;
+        };
+        let f = pad_u8(&crate::modules::surface::ties::mni_crop(&full));
+        let isos: Vec<f64> = (1..=25).map(|l| 10.0 * l as f64).collect();
+        let (cases, plain_bad) = assert_clean_at_integer_isovalues(&f, &isos, true, "MNI crop");
+        // meshoptimizer alone joins the tie sheets in most of these cases.
+        assert!(cases >= 60 && plain_bad >= 20, "{cases} {plain_bad}");
+    }
+
+    #[test]
+    fn defect_vertices_finds_each_defect_and_lock_around_grows_with_strikes() {
+        // Two tetrahedra (0–3 and 3–6) sharing vertex 3: closed, but 3 is pinched.
+        let pos: Vec<[f32; 3]> = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 1.0, 1.0],
+            [0.0, 1.0, 2.0],
+            [0.0, 0.0, 2.0],
+        ];
+        let tet = |a: u32, b: u32, c: u32, d: u32| vec![a, c, b, a, b, d, a, d, c, b, c, d];
+        let one = tet(0, 1, 2, 3);
+        assert!(defect_vertices(&pos, &one, None).is_empty());
+        let mut two = one.clone();
+        two.extend(tet(3, 4, 5, 6));
+        assert_eq!(defect_vertices(&pos, &two, None), vec![3]);
+        // A third triangle on edge 1–2 (non-manifold), then a repeated index.
+        let mut fin = one.clone();
+        fin.extend([1, 2, 4]);
+        assert_eq!(defect_vertices(&pos, &fin, None), vec![1, 2, 4]);
+        let mut rep = one.clone();
+        rep.extend([4, 4, 5]);
+        assert!(defect_vertices(&pos, &rep, None).contains(&4));
+        // A duplicate (same vertex set), and a zero-area triangle (0, 3, 6 on the z axis).
+        let mut dup = one.clone();
+        dup.extend([0, 1, 2]);
+        assert!(defect_vertices(&pos, &dup, None).contains(&0));
+        let mut flat = one.clone();
+        flat.extend([0, 3, 6]);
+        assert!(defect_vertices(&pos, &flat, None).contains(&6));
+        // An open triangle: boundary edges are defects unless both ends are on the border.
+        let open = vec![0, 1, 2];
+        assert_eq!(defect_vertices(&pos, &open, None), vec![0, 1, 2]);
+        let border = vec![true, true, true, false, false, false, false];
+        assert!(defect_vertices(&pos, &open, Some(&border)).is_empty());
+
+        // A strip of 8 vertices 0–1–…–7 (triangles (i, i+1, i+2)); kept vertices 0 and 7.
+        let strip: Vec<u32> = (0..6).flat_map(|i| [i, i + 1, i + 2]).collect();
+        let adj = Adjacency::new(&strip, 8);
+        let kept = [0, 7, 7];
+        let mut locks = vec![false; 8];
+        let mut strikes = vec![0u8; 8];
+        lock_around(&adj, &kept, &[0], &mut locks, &mut strikes);
+        // Breadth-first from 0 and 7 (each vertex touches i ± 1, i ± 2): 0 owns 0–4, 7 owns 5–7.
+        let first: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
+        assert_eq!(first, vec![0, 1, 2, 3, 4]);
+        // The same defect again: one ring wider.
+        lock_around(&adj, &kept, &[0], &mut locks, &mut strikes);
+        let second: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
+        assert_eq!(second, vec![0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(strikes[0], 2);
     }
 
     #[test]
