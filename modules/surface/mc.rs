@@ -246,14 +246,14 @@ fn extract_in_pool(
     let scheme = Scheme::new(opts.method);
     let gradient = opts.normals == Normals::Gradient;
     let ncz = d[2] - 1;
-    // Slabs: one per thread when single-threaded (no merge copy), else a few per thread for
-    // load balance. The output does not depend on this choice.
-    // (8 per thread balances surfaces concentrated in a few layers better, but measured more
-    // total CPU on the loaded 2-core test VM: per-slab buffers and shared planes.)
+    // Slabs: one when single-threaded (no count pass), else two per thread (the split follows
+    // the estimated work; rayon evens out the rest). The output does not depend on this.
+    // (Each slab sweeps twice and repeats its first plane: on MNI iso 170 with 2 threads, 4
+    // slabs measured 32–34 ms of CPU against 34–36 for 8, wall 18.1–18.5 against 18.7–19.4.)
     let nslabs = if threads <= 1 {
         1
     } else {
-        (threads * 4).min(ncz)
+        (threads * 2).min(ncz)
     };
     if let Some(ix) = index {
         stats.blocks_total = ix.block_count() as u64;
