@@ -152,11 +152,17 @@ if args.voxflow:
                                 float(row.get("cpu_ms", "nan")), int(row["triangles"]),
                                 int(row["vertices"])))
 
+    # Two ratios: to FE without normals (its fastest) and to FE computing normals (the same
+    # work as voxflow's gradient normals).
     print("\n| scene | iso | who | threads | median ms | cpu ms | triangles | vertices "
-          "| ms / FE same threads |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| ms / FE same threads | ms / FE+normals same threads |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     fe = {(s, i, t): ms for (s, i, w, t, ms, _, _, _) in results if w == "vtkFlyingEdges3D"}
+    fen = {(s, i, t): ms for (s, i, w, t, ms, _, _, _) in results
+           if w == "vtkFlyingEdges3D +normals"}
     for (s, i, w, t, ms, cpu, tr, ve) in sorted(results, key=lambda r: (r[0], r[1], r[2], r[3])):
         ratio = ms / fe[(s, i, t)] if (s, i, t) in fe else float("nan")
-        print(f"| {s} | {i:g} | {w} | {t} | {ms:.1f} | {cpu:.1f} | {tr} | {ve} | {ratio:.2f} |")
+        ratio_n = ms / fen[(s, i, t)] if (s, i, t) in fen else float("nan")
+        print(f"| {s} | {i:g} | {w} | {t} | {ms:.1f} | {cpu:.1f} | {tr} | {ve} | {ratio:.2f} "
+              f"| {ratio_n:.2f} |")
 sys.stdout.flush()

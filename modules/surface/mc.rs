@@ -47,6 +47,7 @@
 //!
 //! The result is the same mesh, vertex for vertex, for any thread or slab count.
 
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
@@ -344,18 +345,20 @@ fn run_slabs<T: Voxel>(
         return Err(IsoError::TooLarge(nv));
     }
     let gradient = ctx.gradient;
-    // Zeroed allocations come from fresh pages: their faults are taken by the threads that
-    // fill them, in parallel.
-    let mut positions = vec![[0f32; 3]; nv as usize];
-    let mut normals = if gradient {
-        vec![[0f32; 3]; nv as usize]
-    } else {
-        Vec::new()
-    };
-    let mut indices = vec![0u32; toff[n]];
+    // Not zeroed (a calloc of reused memory is a serial memset of the whole mesh): every
+    // element is written by exactly one slab, checked below before the lengths are set. The
+    // page faults are taken by the threads that fill the windows, in parallel.
+    let nvu = nv as usize;
+    let mut positions: Vec<[f32; 3]> = Vec::with_capacity(nvu);
+    let mut normals: Vec<[f32; 3]> = Vec::with_capacity(if gradient { nvu } else { 0 });
+    let mut indices: Vec<u32> = Vec::with_capacity(toff[n]);
     {
         let mut jobs = Vec::with_capacity(n);
-        let (mut pr, mut nr, mut ir) = (&mut positions[..], &mut normals[..], &mut indices[..]);
+        let (mut pr, mut nr, mut ir) = (
+            &mut positions.spare_capacity_mut()[..nvu],
+            &mut normals.spare_capacity_mut()[..if gradient { nvu } else { 0 }],
+            &mut indices.spare_capacity_mut()[..toff[n]],
+        );
         for s in 0..n {
             let len = (voff[s + 1] - voff[s]) as usize;
             let (pc, rest) = pr.split_at_mut(len);
@@ -406,6 +409,17 @@ fn run_slabs<T: Voxel>(
             }
             add_slab_stats(stats, &o, s == 0);
         }
+    }
+    // SAFETY: the windows tile `0..nv` (positions, normals with gradient normals) and
+    // `0..toff[n]` (indices), and every slab wrote each element of its windows: each window
+    // took exactly as many pushes as it is long (`window_full`, checked above for every
+    // slab; an error returned before this point leaves the lengths at 0).
+    unsafe {
+        positions.set_len(nvu);
+        if gradient {
+            normals.set_len(nvu);
+        }
+        indices.set_len(toff[n]);
     }
     Ok(Mesh {
         positions,
@@ -618,7 +632,7 @@ enum Buf<'a, T> {
     Window {
         head: Vec<T>,
         to_head: bool,
-        body: &'a mut [T],
+        body: &'a mut [MaybeUninit<T>],
         n: usize,
     },
     Count(usize),
@@ -647,7 +661,7 @@ impl<T: Copy> Buf<'_, T> {
                     head.push(x);
                 } else {
                     if let Some(d) = body.get_mut(*n) {
-                        *d = x;
+                        d.write(x);
                     }
                     *n += 1;
                 }
@@ -680,11 +694,15 @@ impl<T: Copy> Buf<'_, T> {
     fn get(&self, i: usize) -> Option<T> {
         match self {
             Buf::Own(v) => v.get(i).copied(),
-            Buf::Window { head, body, .. } => {
+            Buf::Window { head, body, n, .. } => {
                 if i < head.len() {
                     head.get(i).copied()
+                } else if i - head.len() < *n {
+                    // SAFETY: elements `0..min(n, len)` of the window were written (`push`
+                    // writes before it counts; `get` returns `None` past the window's end).
+                    body.get(i - head.len()).map(|d| unsafe { d.assume_init() })
                 } else {
-                    body.get(i - head.len()).copied()
+                    None
                 }
             }
             Buf::Count(_) => None,
@@ -727,9 +745,9 @@ enum SlabMode<'a> {
     /// the global id of the previous slab's first last-plane vertex, `own` of this slab's first
     /// own vertex.
     Fill {
-        positions: &'a mut [[f32; 3]],
-        normals: &'a mut [[f32; 3]],
-        indices: &'a mut [u32],
+        positions: &'a mut [MaybeUninit<[f32; 3]>],
+        normals: &'a mut [MaybeUninit<[f32; 3]>],
+        indices: &'a mut [MaybeUninit<u32>],
         first: bool,
         shared: u32,
         own: u32,
