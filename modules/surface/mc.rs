@@ -352,6 +352,9 @@ fn run_slabs<T: Voxel>(
     let mut positions: Vec<[f32; 3]> = Vec::with_capacity(nvu);
     let mut normals: Vec<[f32; 3]> = Vec::with_capacity(if gradient { nvu } else { 0 });
     let mut indices: Vec<u32> = Vec::with_capacity(toff[n]);
+    advise_huge(&mut positions);
+    advise_huge(&mut normals);
+    advise_huge(&mut indices);
     {
         let mut jobs = Vec::with_capacity(n);
         let (mut pr, mut nr, mut ir) = (
@@ -427,6 +430,30 @@ fn run_slabs<T: Voxel>(
         indices,
         scalars: None,
     })
+}
+
+/// Asks Linux to back the unused capacity of `v` (when it spans whole 2 MiB pages) with
+/// transparent huge pages: the output is written once, front to back, and one fault per 2 MiB
+/// instead of 512 (THP in `madvise` mode, this machine's and a common default; on MNI
+/// iso 170, 22.4–22.9 ms against 24.2–26.0 without, one thread, same binary, alternated).
+/// Only advice: contents and results do not change, and where it is refused nothing happens.
+fn advise_huge<T>(v: &mut Vec<T>) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let start = v.as_mut_ptr() as usize + v.len() * std::mem::size_of::<T>();
+        let end = v.as_mut_ptr() as usize + v.capacity() * std::mem::size_of::<T>();
+        let (lo, hi) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+        if hi > lo {
+            // SAFETY: `lo..hi` lies inside this Vec's allocation, past its initialised part;
+            // MADV_HUGEPAGE changes how those pages are backed, never what they hold.
+            unsafe {
+                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
 }
 
 /// Adds a slab's counters to `stats` (tie vertices of a later slab's first plane are the
@@ -1062,6 +1089,14 @@ fn reserve_verts(out: &mut SlabOut, verts: usize, gradient: bool) {
         out.normals.reserve(verts);
     }
     out.indices.reserve(6 * verts);
+    for b in [&mut out.positions, &mut out.normals] {
+        if let Buf::Own(v) = b {
+            advise_huge(v);
+        }
+    }
+    if let Buf::Own(v) = &mut out.indices {
+        advise_huge(v);
+    }
 }
 
 /// Grows the output buffers when the room left would not hold two more layers like the last
