@@ -275,7 +275,7 @@ fn extract_in_pool(
         };
         if nslabs == 1 {
             stats.slabs = 1;
-            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, SlabMode::Own { hint: None }, ids))?;
+            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, SlabMode::Own, ids))?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
                 positions: o.positions.into_vec(),
@@ -286,7 +286,7 @@ fn extract_in_pool(
         } else {
             // Slabs of about equal estimated work (a surface in a few layers still spreads
             // over all threads); the output does not depend on the split.
-            let (ranges, _) = balanced_ranges(&ctx, nslabs);
+            let ranges = balanced_ranges(&ctx, nslabs);
             stats.slabs = ranges.len();
             run_slabs(&ctx, &ranges, &mut stats)
         }
@@ -490,10 +490,7 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// planes `k` and `k+1`, scaled to the whole plane, plus a base cost per layer (its
 /// classification). Slab boundaries are placed at equal shares of the cumulative estimate;
 /// every slab keeps at least one layer.
-///
-/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
-/// y-edges assumed as many as half the others), a capacity hint for its output buffers.
-fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, usize)>, Vec<usize>) {
+fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> Vec<(usize, usize)> {
     use rayon::prelude::*;
     let g = ctx.geo;
     let ncz = g.nz - 1;
@@ -565,11 +562,7 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, us
         }
     }
     ranges.push((lo, ncz));
-    let hints = ranges
-        .iter()
-        .map(|&(a, b)| (crossings[a..b].iter().sum::<f64>() * 1.5) as usize)
-        .collect();
-    (ranges, hints)
+    ranges
 }
 
 #[cfg(test)]
@@ -764,8 +757,8 @@ impl<T: Copy> Buf<'_, T> {
 
 /// How a slab writes its output.
 enum SlabMode<'a> {
-    /// Into its own buffers (one slab), reserved from an estimate (or the given vertex count).
-    Own { hint: Option<usize> },
+    /// Into its own buffers (one slab), reserved from a sample of its planes.
+    Own,
     /// Count only: vertices and indices, no values (the first pass of several slabs).
     Count,
     /// Into windows of the final buffers, their lengths known from the count pass. `shared` is
@@ -935,23 +928,18 @@ fn run_slab<'a, T: Voxel>(
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
     let mut head = false;
     match mode {
-        SlabMode::Own { hint } => {
+        SlabMode::Own => {
             s.out.positions = Buf::Own(Vec::new());
             s.out.normals = Buf::Own(Vec::new());
             s.out.indices = Buf::Own(Vec::new());
-            match hint {
-                Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
-                None => {
-                    if ctx.index.is_some() {
-                        // Sample with every voxel kept, then back to the index's masks.
-                        full_masks(ctx.geo, &mut s);
-                        reserve_estimate(ctx, &mut s, k0, k1);
-                        s.mask_kb = usize::MAX;
-                        build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-                    } else {
-                        reserve_estimate(ctx, &mut s, k0, k1);
-                    }
-                }
+            if ctx.index.is_some() {
+                // Sample with every voxel kept, then back to the index's masks.
+                full_masks(ctx.geo, &mut s);
+                reserve_estimate(ctx, &mut s, k0, k1);
+                s.mask_kb = usize::MAX;
+                build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
+            } else {
+                reserve_estimate(ctx, &mut s, k0, k1);
             }
         }
         SlabMode::Count => {
