@@ -38,12 +38,12 @@
 //! few instructions per 64 voxels; vertices are created once per crossed edge, in scanline
 //! order, into dense per-plane id maps; cells emit triangles through the case table.
 //! - One thread: one slab writes into its own buffers (reserved from a sample of planes).
-//! - Several threads (as Flying Edges does): slabs of about equal estimated work; a count pass
-//!   (the same sweep, vertices by popcount, triangles by table length, no values) gives each
-//!   slab's vertex and index counts; the final buffers are allocated at their exact sizes and
-//!   each slab fills its window, replaying the count pass's classified planes. No merge copy,
-//!   and the kernel adds little beyond the output mesh. A slab's first plane is the previous
-//!   slab's last: its vertices are the previous slab's, emitted by their global ids.
+//! - Several threads: slabs of about equal estimated work (from a sample of rows, which also
+//!   sizes each slab's buffers), each sweeping into its own buffers with local ids. A slab's
+//!   first plane is the previous slab's last: it creates those vertices too, in the same
+//!   order, and the join maps them onto the previous slab's. The join grows slab 0's buffers
+//!   to the final size and copies the other slabs behind them in parallel, remapping their
+//!   indices: the kernel adds less than the output mesh.
 //!
 //! The result is the same mesh, vertex for vertex, for any thread or slab count.
 
@@ -247,10 +247,8 @@ fn extract_in_pool(
     let scheme = Scheme::new(opts.method);
     let gradient = opts.normals == Normals::Gradient;
     let ncz = d[2] - 1;
-    // Slabs: one when single-threaded (no count pass), else two per thread (the split follows
-    // the estimated work; rayon evens out the rest). The output does not depend on this.
-    // (Each slab sweeps twice and repeats its first plane: on MNI iso 170 with 2 threads, 4
-    // slabs measured 32–34 ms of CPU against 34–36 for 8, wall 18.1–18.5 against 18.7–19.4.)
+    // Slabs: one when single-threaded (no join), else two per thread (the split follows the
+    // estimated work; rayon evens out the rest). The output does not depend on this.
     let nslabs = if threads <= 1 {
         1
     } else {
@@ -275,20 +273,20 @@ fn extract_in_pool(
         };
         if nslabs == 1 {
             stats.slabs = 1;
-            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, SlabMode::Own, ids))?;
+            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, None, ids))?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
-                positions: o.positions.into_vec(),
-                normals: o.normals.into_vec(),
-                indices: o.indices.into_vec(),
+                positions: o.positions,
+                normals: o.normals,
+                indices: o.indices,
                 scalars: None,
             })
         } else {
             // Slabs of about equal estimated work (a surface in a few layers still spreads
             // over all threads); the output does not depend on the split.
-            let ranges = balanced_ranges(&ctx, nslabs);
+            let (ranges, hints) = balanced_ranges(&ctx, nslabs);
             stats.slabs = ranges.len();
-            run_slabs(&ctx, &ranges, &mut stats)
+            run_slabs(&ctx, &ranges, &hints, &mut stats)
         }
     });
     let mut mesh = mesh?;
@@ -302,32 +300,41 @@ fn extract_in_pool(
     Ok(IsoOutput { mesh, stats })
 }
 
-/// Runs several slabs in parallel, writing straight into the final buffers (no merge copy):
-/// PASS A counts each slab's vertices and indices (the same sweep, no values computed), the
-/// buffers are allocated at their exact sizes, PASS B fills each slab's window. A slab's first
-/// plane is shared with the slab before, which owns its vertices; the slab keeps them aside
-/// (its first layer's centroids read them) and emits their ids.
+/// Runs several slabs in parallel, each into its own buffers with local ids, then joins them
+/// in slab order. A slab's first plane is shared with the slab before, which owns its
+/// vertices: the slab creates them too (its first layer's cells and centroids read them), in
+/// the same order, and the join maps them onto the previous slab's last-plane vertices.
+///
+/// The join grows slab 0's buffers to the final size (a `realloc`: for buffers this large
+/// glibc moves pages with `mremap`, no copy) and copies the other slabs behind them in
+/// parallel, remapping their indices. So the kernel adds the other slabs' buffers, less than
+/// the mesh, and pays one parallel copy of them. (A count pass sizing windows of the final
+/// buffers avoided the copy but swept every slab twice: on MNI iso 170 with 2 threads it cost
+/// more CPU than this copy; see the README.)
 fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
     ranges: &[(usize, usize)],
+    hints: &[usize],
     stats: &mut IsoStats,
 ) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
     let n = ranges.len();
-    // PASS A: counts.
-    let mut counts: Vec<SlabOut> = ranges
+    let outs: Vec<SlabOut> = ranges
         .par_iter()
-        .map(|&(k0, k1)| with_id_planes(|ids| run_slab(ctx, k0, k1, SlabMode::Count, ids)))
+        .enumerate()
+        .map(|(s, &(k0, k1))| {
+            with_id_planes(|ids| run_slab(ctx, k0, k1, hints.get(s).copied(), ids))
+        })
         .collect::<Result<_, _>>()?;
     // Global offsets of each slab's own vertices and indices, and of the vertices of the
     // previous slab's last plane.
     let mut voff = vec![0u64; n + 1];
     let mut toff = vec![0usize; n + 1];
     let mut shared = vec![0u64; n];
-    for (s, c) in counts.iter().enumerate() {
+    for (s, c) in outs.iter().enumerate() {
         let skip = if s == 0 { 0 } else { c.first_plane as u64 };
         if s > 0 {
-            let p = &counts[s - 1];
+            let p = &outs[s - 1];
             if p.last_count != c.first_plane {
                 return Err(IsoError::Internal(format!(
                     "slab {s}: {} shared-plane vertices vs {}",
@@ -337,86 +344,101 @@ fn run_slabs<T: Voxel>(
             let pskip = if s == 1 { 0 } else { p.first_plane as u64 };
             shared[s] = voff[s - 1] + p.last_start as u64 - pskip;
         }
+        if ctx.gradient && c.normals.len() != c.positions.len() {
+            return Err(IsoError::Internal(format!(
+                "slab {s}: {} normals for {} vertices",
+                c.normals.len(),
+                c.positions.len()
+            )));
+        }
         voff[s + 1] = voff[s] + c.positions.len() as u64 - skip;
         toff[s + 1] = toff[s] + c.indices.len();
+        add_slab_stats(stats, c, s == 0);
     }
     let nv = voff[n];
     if nv > u32::MAX as u64 {
         return Err(IsoError::TooLarge(nv));
     }
-    let gradient = ctx.gradient;
-    // Not zeroed (a calloc of reused memory is a serial memset of the whole mesh): every
-    // element is written by exactly one slab, checked below before the lengths are set. The
-    // page faults are taken by the threads that fill the windows, in parallel.
     let nvu = nv as usize;
-    let mut positions: Vec<[f32; 3]> = Vec::with_capacity(nvu);
-    let mut normals: Vec<[f32; 3]> = Vec::with_capacity(if gradient { nvu } else { 0 });
-    let mut indices: Vec<u32> = Vec::with_capacity(toff[n]);
+    let gradient = ctx.gradient;
+    let mut outs = outs.into_iter();
+    let Some(first) = outs.next() else {
+        return Err(IsoError::Internal("no slab".into()));
+    };
+    let rest: Vec<SlabOut> = outs.collect();
+    let (mut positions, mut normals, mut indices) = (first.positions, first.normals, first.indices);
+    let grow = |len: usize, want: usize| want.saturating_sub(len);
+    let (p0, i0) = (positions.len(), indices.len());
+    positions.reserve_exact(grow(p0, nvu));
+    if gradient {
+        normals.reserve_exact(grow(p0, nvu));
+    }
+    indices.reserve_exact(grow(i0, toff[n]));
     advise_huge(&mut positions);
     advise_huge(&mut normals);
     advise_huge(&mut indices);
     {
-        let mut jobs = Vec::with_capacity(n);
+        // Windows of the spare capacity, one per later slab.
         let (mut pr, mut nr, mut ir) = (
-            &mut positions.spare_capacity_mut()[..nvu],
-            &mut normals.spare_capacity_mut()[..if gradient { nvu } else { 0 }],
-            &mut indices.spare_capacity_mut()[..toff[n]],
+            &mut positions.spare_capacity_mut()[..nvu - p0],
+            &mut normals.spare_capacity_mut()[..if gradient { nvu - p0 } else { 0 }],
+            &mut indices.spare_capacity_mut()[..toff[n] - i0],
         );
-        for s in 0..n {
+        // Copied in pieces of about equal size, so that the threads share the copy evenly.
+        const PIECE: usize = 1 << 16;
+        let mut vjobs = Vec::new();
+        let mut ijobs = Vec::new();
+        for (q, o) in rest.iter().enumerate() {
+            let s = q + 1;
+            let fp = o.first_plane as usize;
             let len = (voff[s + 1] - voff[s]) as usize;
-            let (pc, rest) = pr.split_at_mut(len);
-            pr = rest;
-            let nc = if gradient {
-                let (a, rest) = nr.split_at_mut(len);
-                nr = rest;
+            let (pc, r) = std::mem::take(&mut pr).split_at_mut(len);
+            pr = r;
+            let nc: &mut [MaybeUninit<[f32; 3]>] = if gradient {
+                let (a, r) = std::mem::take(&mut nr).split_at_mut(len);
+                nr = r;
                 a
             } else {
                 &mut []
             };
-            let (ic, rest) = ir.split_at_mut(toff[s + 1] - toff[s]);
-            ir = rest;
-            jobs.push((s, pc, nc, ic, std::mem::take(&mut counts[s].planes)));
-        }
-        // PASS B: fill.
-        let outs: Vec<Result<SlabOut, IsoError>> = jobs
-            .into_par_iter()
-            .map(|(s, pc, nc, ic, planes)| {
-                let (k0, k1) = ranges[s];
-                let mode = SlabMode::Fill {
-                    positions: pc,
-                    normals: nc,
-                    indices: ic,
-                    first: s == 0,
-                    shared: shared[s] as u32,
-                    own: voff[s] as u32,
-                    planes,
-                };
-                with_id_planes(|ids| run_slab(ctx, k0, k1, mode, ids))
-            })
-            .collect();
-        for (s, o) in outs.into_iter().enumerate() {
-            let o = o?;
-            let full = o.positions.window_full()
-                && o.normals.window_full()
-                && o.indices.window_full()
-                && o.positions.len() == counts[s].positions.len()
-                && o.indices.len() == counts[s].indices.len();
-            if !full {
-                return Err(IsoError::Internal(format!(
-                    "slab {s}: filled {} vertices and {} indices, counted {} and {}",
-                    o.positions.len(),
-                    o.indices.len(),
-                    counts[s].positions.len(),
-                    counts[s].indices.len()
-                )));
+            let (ic, r) = std::mem::take(&mut ir).split_at_mut(toff[s + 1] - toff[s]);
+            ir = r;
+            for (d, src) in pc.chunks_mut(PIECE).zip(o.positions[fp..].chunks(PIECE)) {
+                vjobs.push((d, src));
             }
-            add_slab_stats(stats, &o, s == 0);
+            if gradient {
+                for (d, src) in nc.chunks_mut(PIECE).zip(o.normals[fp..].chunks(PIECE)) {
+                    vjobs.push((d, src));
+                }
+            }
+            // Local id v → v < fp: the previous slab's last plane; else this slab's own.
+            let (sh, own) = (shared[s] as u32, (voff[s] as u32).wrapping_sub(fp as u32));
+            for (d, src) in ic.chunks_mut(PIECE).zip(o.indices.chunks(PIECE)) {
+                ijobs.push((d, src, fp as u32, sh, own));
+            }
         }
+        rayon::join(
+            || {
+                vjobs.into_par_iter().for_each(|(d, src)| {
+                    for (d, &x) in d.iter_mut().zip(src) {
+                        d.write(x);
+                    }
+                })
+            },
+            || {
+                ijobs.into_par_iter().for_each(|(d, src, fp, sh, own)| {
+                    for (d, &v) in d.iter_mut().zip(src) {
+                        d.write(if v < fp { sh + v } else { v.wrapping_add(own) });
+                    }
+                })
+            },
+        );
     }
-    // SAFETY: the windows tile `0..nv` (positions, normals with gradient normals) and
-    // `0..toff[n]` (indices), and every slab wrote each element of its windows: each window
-    // took exactly as many pushes as it is long (`window_full`, checked above for every
-    // slab; an error returned before this point leaves the lengths at 0).
+    // SAFETY: the windows tile the spare capacity `p0..nv` (positions, and normals with
+    // gradient normals) and `i0..toff[n]` (indices): each window is exactly as long as the
+    // part of its slab copied into it (its own vertices `first_plane..`, all its indices:
+    // the lengths `voff`/`toff` were taken from those same buffers), so every element was
+    // written by the copies above.
     unsafe {
         positions.set_len(nvu);
         if gradient {
@@ -424,6 +446,7 @@ fn run_slabs<T: Voxel>(
         }
         indices.set_len(toff[n]);
     }
+    drop(rest);
     Ok(Mesh {
         positions,
         normals,
@@ -490,7 +513,10 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// planes `k` and `k+1`, scaled to the whole plane, plus a base cost per layer (its
 /// classification). Slab boundaries are placed at equal shares of the cumulative estimate;
 /// every slab keeps at least one layer.
-fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> Vec<(usize, usize)> {
+///
+/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
+/// y-edges assumed as many as half the others), a capacity hint for its output buffers.
+fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, usize)>, Vec<usize>) {
     use rayon::prelude::*;
     let g = ctx.geo;
     let ncz = g.nz - 1;
@@ -562,7 +588,11 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> Vec<(usize, usi
         }
     }
     ranges.push((lo, ncz));
-    ranges
+    let hints = ranges
+        .iter()
+        .map(|&(a, b)| (crossings[a..b].iter().sum::<f64>() * 1.5) as usize)
+        .collect();
+    (ranges, hints)
 }
 
 #[cfg(test)]
@@ -643,163 +673,10 @@ struct Ctx<'a, T> {
 }
 
 /// What a slab produced, with local vertex ids.
-/// An output buffer of a slab: its own growing `Vec` (one slab), a window of the final
-/// buffer sized by a count pass (several slabs: no merge copy), or a counter (the count pass).
-enum Buf<'a, T> {
-    Own(Vec<T>),
-    /// `head` takes the pushes while `to_head` (a later slab's first plane, whose vertices
-    /// the slab before owns), then `body[n]`. A push past the window only counts (checked).
-    Window {
-        head: Vec<T>,
-        to_head: bool,
-        body: &'a mut [MaybeUninit<T>],
-        n: usize,
-    },
-    Count(usize),
-}
-
-impl<T: Copy> Buf<'_, T> {
-    #[inline(always)]
-    fn len(&self) -> usize {
-        match self {
-            Buf::Own(v) => v.len(),
-            Buf::Window { head, n, .. } => head.len() + n,
-            Buf::Count(n) => *n,
-        }
-    }
-    #[inline(always)]
-    fn push(&mut self, x: T) {
-        match self {
-            Buf::Own(v) => v.push(x),
-            Buf::Window {
-                head,
-                to_head,
-                body,
-                n,
-            } => {
-                if *to_head {
-                    head.push(x);
-                } else {
-                    if let Some(d) = body.get_mut(*n) {
-                        d.write(x);
-                    }
-                    *n += 1;
-                }
-            }
-            Buf::Count(n) => *n += 1,
-        }
-    }
-    #[inline(always)]
-    fn extend<I: ExactSizeIterator<Item = T>>(&mut self, it: I) {
-        match self {
-            // (A plain loop: `Vec::extend` of a mapped iterator was left out of line, a call
-            // per cell.)
-            Buf::Own(v) => {
-                v.reserve(it.len());
-                for x in it {
-                    v.push(x);
-                }
-            }
-            // Counting needs the length only (the ids are not read).
-            Buf::Count(n) => *n += it.len(),
-            Buf::Window { .. } => {
-                for x in it {
-                    self.push(x);
-                }
-            }
-        }
-    }
-    /// Element `i` (`None` when counting).
-    #[inline]
-    fn get(&self, i: usize) -> Option<T> {
-        match self {
-            Buf::Own(v) => v.get(i).copied(),
-            Buf::Window { head, body, n, .. } => {
-                if i < head.len() {
-                    head.get(i).copied()
-                } else if i - head.len() < *n {
-                    // SAFETY: elements `0..min(n, len)` of the window were written (`push`
-                    // writes before it counts; `get` returns `None` past the window's end).
-                    body.get(i - head.len()).map(|d| unsafe { d.assume_init() })
-                } else {
-                    None
-                }
-            }
-            Buf::Count(_) => None,
-        }
-    }
-    /// Room left before a reallocation (unbounded for windows and counters).
-    fn room(&self) -> usize {
-        match self {
-            Buf::Own(v) => v.capacity() - v.len(),
-            _ => usize::MAX,
-        }
-    }
-    fn reserve(&mut self, n: usize) {
-        if let Buf::Own(v) = self {
-            let _ = v.try_reserve(n);
-        }
-    }
-    /// Whether a window was filled exactly (always true for the other kinds).
-    fn window_full(&self) -> bool {
-        match self {
-            Buf::Window { body, n, .. } => *n == body.len(),
-            _ => true,
-        }
-    }
-    fn into_vec(self) -> Vec<T> {
-        match self {
-            Buf::Own(v) => v,
-            _ => Vec::new(),
-        }
-    }
-}
-
-/// How a slab writes its output.
-enum SlabMode<'a> {
-    /// Into its own buffers (one slab), reserved from a sample of its planes.
-    Own,
-    /// Count only: vertices and indices, no values (the first pass of several slabs).
-    Count,
-    /// Into windows of the final buffers, their lengths known from the count pass. `shared` is
-    /// the global id of the previous slab's first last-plane vertex, `own` of this slab's first
-    /// own vertex.
-    Fill {
-        positions: &'a mut [MaybeUninit<[f32; 3]>],
-        normals: &'a mut [MaybeUninit<[f32; 3]>],
-        indices: &'a mut [MaybeUninit<u32>],
-        first: bool,
-        shared: u32,
-        own: u32,
-        /// The count pass's classified planes of this slab.
-        planes: Vec<PlaneRec>,
-    },
-}
-
-/// A classified plane as the count pass left it, replayed by the fill pass (which then reads
-/// voxels only near the surface: a 512³ f32 volume is streamed once, not twice).
-struct PlaneRec {
-    bits: Vec<u64>,
-    /// `None`: all zero.
-    bad: Option<Vec<u64>>,
-    has_bad: bool,
-    kind: Vec<u8>,
-    read: u64,
-}
-
-struct SlabOut<'a> {
-    /// The count pass's classified planes, in the order they were classified.
-    planes: Vec<PlaneRec>,
-    positions: Buf<'a, [f32; 3]>,
-    normals: Buf<'a, [f32; 3]>,
-    indices: Buf<'a, u32>,
-    /// Only counting (no vertex values, no ids read).
-    counting: bool,
-    /// Emitted index of local vertex `v`: `v < gskip ? gshared + v : gown + (v − gskip)`
-    /// (the identity for a slab with its own buffers).
-    gskip: u32,
-    gshared: u32,
-    gown: u32,
+struct SlabOut {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    indices: Vec<u32>,
     /// Vertices `0..first_plane` lie on the slab's first plane (shared with the slab before).
     first_plane: u32,
     /// Vertices `last_start..last_start + last_count` lie on the slab's last plane (shared
@@ -849,7 +726,7 @@ fn set_range(row: &mut [u64], lo: usize, hi: usize) {
 }
 
 /// Per-slab sweep state.
-struct Sweep<'a> {
+struct Sweep {
     /// Bit rows of the two current planes (`ny · nw` words each) and their non-finite bits.
     bits: [Vec<u64>; 2],
     bad: [Vec<u64>; 2],
@@ -865,20 +742,18 @@ struct Sweep<'a> {
     mu: Vec<u64>,
     mc: Vec<u64>,
     mask_kb: usize,
-    /// Count pass: record each classified plane; fill pass: replay them in order.
-    record: bool,
-    replay: std::vec::IntoIter<PlaneRec>,
-    read_before: u64,
-    out: SlabOut<'a>,
+    out: SlabOut,
 }
 
-fn run_slab<'a, T: Voxel>(
+/// Sweeps the cell layers `k0..k1` into the slab's own buffers, reserved for `hint` vertices
+/// (or from a sample of its planes when `None`).
+fn run_slab<T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
     k1: usize,
-    mode: SlabMode<'a>,
+    hint: Option<usize>,
     ids: &mut Vec<u32>,
-) -> Result<SlabOut<'a>, IsoError> {
+) -> Result<SlabOut, IsoError> {
     let g = ctx.geo;
     let rows = g.ny * g.nw;
     let np = ctx.scheme.plane_dirs.len();
@@ -901,18 +776,10 @@ fn run_slab<'a, T: Voxel>(
         mu: vec![0; rows],
         mc: vec![0; rows],
         mask_kb: usize::MAX,
-        record: false,
-        replay: Vec::new().into_iter(),
-        read_before: 0,
         out: SlabOut {
-            planes: Vec::new(),
-            positions: Buf::Count(0),
-            normals: Buf::Count(0),
-            indices: Buf::Count(0),
-            counting: false,
-            gskip: 0,
-            gshared: 0,
-            gown: 0,
+            positions: Vec::new(),
+            normals: Vec::new(),
+            indices: Vec::new(),
             first_plane: 0,
             last_start: 0,
             last_count: 0,
@@ -926,70 +793,22 @@ fn run_slab<'a, T: Voxel>(
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-    let mut head = false;
-    match mode {
-        SlabMode::Own => {
-            s.out.positions = Buf::Own(Vec::new());
-            s.out.normals = Buf::Own(Vec::new());
-            s.out.indices = Buf::Own(Vec::new());
-            if ctx.index.is_some() {
-                // Sample with every voxel kept, then back to the index's masks.
-                full_masks(ctx.geo, &mut s);
-                reserve_estimate(ctx, &mut s, k0, k1);
-                s.mask_kb = usize::MAX;
-                build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-            } else {
-                reserve_estimate(ctx, &mut s, k0, k1);
-            }
+    match hint {
+        Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
+        None if ctx.index.is_some() => {
+            // Sample with every voxel kept, then back to the index's masks.
+            full_masks(ctx.geo, &mut s);
+            reserve_estimate(ctx, &mut s, k0, k1);
+            s.mask_kb = usize::MAX;
+            build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
         }
-        SlabMode::Count => {
-            s.out.counting = true;
-            s.record = true;
-        }
-        SlabMode::Fill {
-            positions,
-            normals,
-            indices,
-            first,
-            shared,
-            own,
-            planes,
-        } => {
-            s.replay = planes.into_iter();
-            head = !first;
-            let window = |body| Buf::Window {
-                head: Vec::new(),
-                to_head: head,
-                body,
-                n: 0,
-            };
-            s.out.positions = window(positions);
-            s.out.normals = window(normals);
-            s.out.indices = Buf::Window {
-                head: Vec::new(),
-                to_head: false,
-                body: indices,
-                n: 0,
-            };
-            s.out.gshared = shared;
-            s.out.gown = own;
-        }
+        None => reserve_estimate(ctx, &mut s, k0, k1),
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
     plane_vertices(ctx, &mut s, k0, cur);
     s.out.first_plane = s.out.positions.len() as u32;
     s.out.ties_first = s.out.ties;
-    if head {
-        // The first plane's vertices belong to the slab before (kept here for the centroids
-        // of the first layer, emitted as its ids); the rest goes to this slab's window.
-        s.out.gskip = s.out.first_plane;
-        for b in [&mut s.out.positions, &mut s.out.normals] {
-            if let Buf::Window { to_head, .. } = b {
-                *to_head = false;
-            }
-        }
-    }
     for k in k0..k1 {
         if ctx.stop.load(Ordering::Relaxed) || (ctx.cancel)() {
             ctx.stop.store(true, Ordering::Relaxed);
@@ -1072,19 +891,14 @@ fn reserve_verts(out: &mut SlabOut, verts: usize, gradient: bool) {
     if verts > u32::MAX as usize {
         return; // too large for 32-bit ids anyway: the merge reports it
     }
-    out.positions.reserve(verts);
+    let _ = out.positions.try_reserve(verts);
     if gradient {
-        out.normals.reserve(verts);
+        let _ = out.normals.try_reserve(verts);
     }
-    out.indices.reserve(6 * verts);
-    for b in [&mut out.positions, &mut out.normals] {
-        if let Buf::Own(v) = b {
-            advise_huge(v);
-        }
-    }
-    if let Buf::Own(v) = &mut out.indices {
-        advise_huge(v);
-    }
+    let _ = out.indices.try_reserve(6 * verts);
+    advise_huge(&mut out.positions);
+    advise_huge(&mut out.normals);
+    advise_huge(&mut out.indices);
 }
 
 /// Grows the output buffers when the room left would not hold two more layers like the last
@@ -1099,14 +913,15 @@ fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize, last_v: usize, las
     }
     let want = |len: usize| len + (len * left / done) * 5 / 4 + 1024;
     let (vp, vi) = (out.positions.len(), out.indices.len());
-    if out.positions.room() < 2 * last_v {
-        out.positions.reserve(want(vp) - vp);
+    // (`try_reserve`: only a hint; where memory is short the buffers grow on demand.)
+    if out.positions.capacity() - vp < 2 * last_v {
+        let _ = out.positions.try_reserve(want(vp) - vp);
         if out.normals.len() == vp {
-            out.normals.reserve(want(vp) - vp);
+            let _ = out.normals.try_reserve(want(vp) - vp);
         }
     }
-    if out.indices.room() < 2 * last_i {
-        out.indices.reserve(want(vi) - vi);
+    if out.indices.capacity() - vi < 2 * last_i {
+        let _ = out.indices.try_reserve(want(vi) - vi);
     }
 }
 
@@ -1159,38 +974,10 @@ fn build_masks<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, kb: usize) {
 /// Classifies voxel plane `k` into slot `slot` (only words some mask needs).
 fn classify_plane<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usize) {
     let g = ctx.geo;
-    let nx = g.nx;
     // The gradient of plane k's vertices reads plane k+1 (classified next); pull it toward
     // the cache while this plane streams through.
     let prefetch = PREFETCH && ctx.gradient && k + 1 < g.nz;
-    if let Some(r) = s.replay.next() {
-        // Fill pass: the count pass classified this plane (same slab, same call order).
-        if prefetch {
-            for j in 0..g.ny {
-                prefetch_row(&ctx.vox[(k + 1) * g.plane + j * nx..][..nx]);
-            }
-        }
-        s.bits[slot] = r.bits;
-        match r.bad {
-            Some(b) => s.bad[slot] = b,
-            None => s.bad[slot].fill(0),
-        }
-        s.has_bad[slot] = r.has_bad;
-        s.kind[slot] = r.kind;
-        s.out.voxels_read += r.read;
-        return;
-    }
     classify_plane_voxels(ctx, s, k, slot, prefetch);
-    if s.record {
-        let bad = &s.bad[slot];
-        s.out.planes.push(PlaneRec {
-            bits: s.bits[slot].clone(),
-            bad: bad.iter().any(|&w| w != 0).then(|| bad.clone()),
-            has_bad: s.has_bad[slot],
-            kind: s.kind[slot].clone(),
-            read: s.out.voxels_read - s.read_before,
-        });
-    }
 }
 
 fn classify_plane_voxels<T: Voxel>(
@@ -1205,7 +992,6 @@ fn classify_plane_voxels<T: Voxel>(
     let iso = ctx.iso32;
     let mut any_bad = false;
     let mut read = 0u64;
-    s.read_before = s.out.voxels_read;
     let path = RowPath::detect::<T>();
     for j in 0..g.ny {
         let row = &ctx.vox[k * g.plane + j * nx..][..nx];
@@ -1636,11 +1422,6 @@ fn make_vertex<T: Voxel>(
     k: usize,
     dir: u8,
 ) -> u32 {
-    if out.counting {
-        let id = out.positions.len() as u32;
-        out.positions.push([0.0; 3]);
-        return id;
-    }
     let g = ctx.geo;
     let (dx, dy, dz) = (
         (dir & 1) as usize,
@@ -1894,11 +1675,6 @@ fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
                     word &= !bb;
                 }
                 let out = &mut s.out;
-                if let Buf::Count(n) = &mut out.positions {
-                    // Counting: no ids are read, the vertices are a popcount.
-                    *n += word.count_ones() as usize;
-                    continue;
-                }
                 let ids = &mut s.ids;
                 for_bits(word, w, |i| {
                     ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
@@ -1955,11 +1731,6 @@ fn layer_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usiz
                     word &= !bb;
                 }
                 let out = &mut s.out;
-                if let Buf::Count(n) = &mut out.positions {
-                    // Counting: no ids are read, the vertices are a popcount.
-                    *n += word.count_ones() as usize;
-                    continue;
-                }
                 let ids = &mut s.ids;
                 for_bits(word, w, |i| {
                     ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
@@ -1999,15 +1770,6 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
     let out = &mut s.out;
     let ids = &s.ids;
     let (k0, k1) = (&s.kind[cur], &s.kind[1 - cur]);
-    // Local vertex id → emitted id (the identity unless the slab writes a window).
-    let (gskip, gshared, gown) = (out.gskip, out.gshared, out.gown);
-    let tr = move |v: u32| {
-        if v < gskip {
-            gshared + v
-        } else {
-            gown + (v - gskip)
-        }
-    };
     for j in 0..ny - 1 {
         let (r, r1) = (j * nw, (j + 1) * nw);
         // Four equal uniform rows: no active cell (with non-finite voxels, still visit them so
@@ -2072,8 +1834,10 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     let n = e[0] as usize;
                     if n != SIMPLE_NONE as usize {
                         // Unambiguous, no centroid: the common case, from one cache line.
-                        out.indices
-                            .extend(e[1..=n].iter().map(|&e| tr(ids[ebase[e as usize] + ci])));
+                        push_all(
+                            &mut out.indices,
+                            e[1..=n].iter().map(|&e| ids[ebase[e as usize] + ci]),
+                        );
                         return;
                     }
                 }
@@ -2106,15 +1870,28 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     }
                     mct.table.tris(entry)
                 };
-                out.indices.extend(tris.iter().map(|&e| {
-                    tr(if e == CENTROID {
-                        cid
-                    } else {
-                        ids[ebase[e as usize] + ci]
-                    })
-                }));
+                push_all(
+                    &mut out.indices,
+                    tris.iter().map(|&e| {
+                        if e == CENTROID {
+                            cid
+                        } else {
+                            ids[ebase[e as usize] + ci]
+                        }
+                    }),
+                );
             });
         }
+    }
+}
+
+/// Appends `it` to `v` (a plain loop: `Vec::extend` of a mapped iterator was left out of
+/// line, a call per cell).
+#[inline(always)]
+fn push_all<I: ExactSizeIterator<Item = u32>>(v: &mut Vec<u32>, it: I) {
+    v.reserve(it.len());
+    for x in it {
+        v.push(x);
     }
 }
 
@@ -2129,10 +1906,6 @@ fn centroid_vertex(
     gradient: bool,
 ) -> u32 {
     let id = out.positions.len() as u32;
-    if out.counting {
-        out.positions.push([0.0; 3]);
-        return id;
-    }
     let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
     for e in 0..12 {
         if mask >> e & 1 == 1 {
@@ -2645,11 +2418,10 @@ mod tests {
         }
     }
 
-    /// Several slabs write straight into windows of the final buffers (a count pass first);
-    /// noise puts ambiguous faces, centroid vertices and non-finite voxels on the planes two
+    /// Several slabs sweep into their own buffers and are joined; noise puts ambiguous faces, centroid vertices and non-finite voxels on the planes two
     /// slabs share. Every mode must give the one-slab mesh and counters exactly.
     #[test]
-    fn slab_windows_give_the_one_slab_mesh_with_noise_nonfinite_and_index() {
+    fn joined_slabs_give_the_one_slab_mesh_with_noise_nonfinite_and_index() {
         let d = [23, 19, 31];
         let mut rng = Lcg(7);
         let mut v: Vec<f32> = (0..d[0] * d[1] * d[2]).map(|_| rng.next() as f32).collect();

@@ -266,7 +266,8 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     let stop = AtomicBool::new(false);
     let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
     for nslabs in [2, 3, 8, 120, 500] {
-        let r = balanced_ranges(&ctx, nslabs);
+        let (r, hints) = balanced_ranges(&ctx, nslabs);
+        assert_eq!(hints.len(), r.len());
         assert_eq!(r.len(), nslabs.min(120), "{r:?}");
         assert_eq!(r[0].0, 0);
         assert_eq!(r[r.len() - 1].1, 120);
@@ -288,8 +289,9 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     };
     let geo = Geo::new(&e);
     let ctx = ctx_for(ev, &geo, &scheme, &stop, 1.0);
-    let r = balanced_ranges(&ctx, 4);
+    let (r, hints) = balanced_ranges(&ctx, 4);
     assert_eq!(r, vec![(0, 10), (10, 20), (20, 30), (30, 40)]);
+    assert_eq!(hints, vec![0; 4]);
 }
 
 #[test]
