@@ -47,6 +47,10 @@ pub struct SimplifyParams {
     pub lock_border: bool,
     /// Measure the Hausdorff and mean distance to the input (a second pass over both meshes).
     pub report_distance: bool,
+    /// Keep each component's topology: no component splits, vanishes or changes its Euler
+    /// characteristic (handles are not closed). Where a result changes it, the vertices
+    /// there are locked and meshoptimizer runs again, as for the other defects.
+    pub preserve_topology: bool,
 }
 
 impl Default for SimplifyParams {
@@ -55,6 +59,7 @@ impl Default for SimplifyParams {
             target: Target::Ratio(0.25),
             lock_border: true,
             report_distance: true,
+            preserve_topology: true,
         }
     }
 }
@@ -88,6 +93,10 @@ impl ParamRules for SimplifyParams {
                 name: "report_distance",
                 doc: "true | false: Hausdorff and mean distance to the input in the info",
             },
+            ParamDoc {
+                name: "preserve_topology",
+                doc: "true | false: no component splits, vanishes or loses a handle",
+            },
         ]
     }
     fn meta() -> Vec<ParamMeta> {
@@ -119,6 +128,8 @@ impl ParamRules for SimplifyParams {
                 .doc("boundary vertices stay (open surfaces keep their rim)"),
             ParamMeta::new("report_distance", "Report distance", ParamKind::Bool)
                 .doc("Hausdorff and mean distance to the input, in the node's info"),
+            ParamMeta::new("preserve_topology", "Preserve topology", ParamKind::Bool)
+                .doc("no component splits, vanishes or loses a handle (Euler characteristic kept per component)"),
         ]
     }
 }
@@ -165,7 +176,10 @@ pub const MAX_ROUNDS: usize = 8;
 /// target elsewhere; where locks keep a count target out of reach (more than 5 % above it),
 /// the clean result is simplified again the same way, up to [`MAX_PASSES`] passes in all.
 /// The output of a clean (closed or open) manifold input is therefore always a manifold with
-/// no new boundary, no repeated-index, zero-area or duplicate triangle. Topology may still
+/// no new boundary, no repeated-index, zero-area or duplicate triangle. With
+/// `preserve_topology` (the default) each component also keeps its topology
+/// ([`Topology::changes`]: the same vertices are locked where a component split, vanished or
+/// changed its Euler characteristic). Without it, topology may
 /// change where meshoptimizer closes a tunnel or [`repair`] cancels a collapsed part (small
 /// components can vanish, handles close, a component can split), as a decimation does.
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
@@ -182,19 +196,25 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if p.lock_border {
         options |= SimplifyOptions::LockBorder;
     }
+    let keep = p.preserve_topology;
     let pass = |indices: &[u32]| {
-        clean_pass(&mesh.positions, indices, |idx, locks, err| match locks {
-            None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
-            Some(l) => meshopt::simplify_with_locks(
-                idx,
-                &adapter,
-                l,
-                3 * target,
-                error,
-                options,
-                Some(err),
-            ),
-        })
+        clean_pass(
+            &mesh.positions,
+            indices,
+            keep,
+            |idx, locks, err| match locks {
+                None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
+                Some(l) => meshopt::simplify_with_locks(
+                    idx,
+                    &adapter,
+                    l,
+                    3 * target,
+                    error,
+                    options,
+                    Some(err),
+                ),
+            },
+        )
     };
     let first = if n > 0 { pass(&mesh.indices) } else { None };
     let fallback = n > 0 && first.is_none();
@@ -257,6 +277,7 @@ struct Pass {
 fn clean_pass(
     positions: &[[f32; 3]],
     indices: &[u32],
+    keep_topology: bool,
     mut simplify: impl FnMut(&[u32], Option<&[bool]>, &mut f32) -> Vec<u32>,
 ) -> Option<Pass> {
     let nv = positions.len();
@@ -265,10 +286,11 @@ fn clean_pass(
     let mut border: Option<Vec<bool>> = None;
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
+    let input_topology = keep_topology.then(|| Topology::of(indices, nv));
     for round in 1..=MAX_ROUNDS {
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
-        let out = repair(positions, raw);
+        let (out, cancelled) = repair(positions, raw);
         // A closed input needs no border; boundary edges are looked at again with it.
         let mut bad = defect_vertices(positions, &out, None);
         if !bad.is_empty() {
@@ -286,6 +308,11 @@ fn clean_pass(
                 m
             });
             bad.retain(|&v| !inherited[v as usize]);
+        }
+        if let Some(t) = &input_topology {
+            bad.extend(t.changes(&out, &cancelled));
+            bad.sort_unstable();
+            bad.dedup();
         }
         if bad.is_empty() {
             return Some(Pass {
@@ -415,6 +442,124 @@ fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
     steps == fan.len()
 }
 
+/// The vertex-connected components of a triangle list over `nv` vertices: a label per vertex
+/// (`u32::MAX`: in no triangle), and per component its triangle count and Euler
+/// characteristic `V − E + F`.
+pub struct Topology {
+    label: Vec<u32>,
+    triangles: Vec<usize>,
+    euler: Vec<i64>,
+}
+
+impl Topology {
+    pub fn of(indices: &[u32], nv: usize) -> Topology {
+        fn find(uf: &mut [u32], mut x: u32) -> u32 {
+            while uf[x as usize] != x {
+                uf[x as usize] = uf[uf[x as usize] as usize];
+                x = uf[x as usize];
+            }
+            x
+        }
+        let mut uf: Vec<u32> = (0..nv as u32).collect();
+        for t in indices.chunks_exact(3) {
+            for k in 1..3 {
+                let (a, b) = (find(&mut uf, t[0]), find(&mut uf, t[k]));
+                if a != b {
+                    uf[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+        let mut label = vec![u32::MAX; nv];
+        let mut root_label = vec![u32::MAX; nv];
+        let (mut triangles, mut euler): (Vec<usize>, Vec<i64>) = (Vec::new(), Vec::new());
+        for t in indices.chunks_exact(3) {
+            let r = find(&mut uf, t[0]) as usize;
+            if root_label[r] == u32::MAX {
+                root_label[r] = triangles.len() as u32;
+                triangles.push(0);
+                euler.push(0);
+            }
+            let c = root_label[r];
+            triangles[c as usize] += 1;
+            euler[c as usize] += 1; // F
+            for &v in t {
+                if label[v as usize] == u32::MAX {
+                    label[v as usize] = c;
+                    euler[c as usize] += 1; // V
+                }
+            }
+        }
+        for ((a, _), _) in edge_uses(indices) {
+            euler[label[a as usize] as usize] -= 1; // E
+        }
+        Topology {
+            label,
+            triangles,
+            euler,
+        }
+    }
+
+    /// Vertices to lock where `out` (a result over the same vertices) changes the topology of
+    /// a component of `self` (the input): it split (the vertices of every piece but the
+    /// largest, and the `cancelled` vertices in it, where [`repair`] cut a collapsed tube),
+    /// vanished (all its vertices), or kept one piece with another Euler characteristic (the
+    /// `cancelled` vertices in it). Empty when every component kept its topology.
+    pub fn changes(&self, out: &[u32], cancelled: &[u32]) -> Vec<u32> {
+        let t = Topology::of(out, self.label.len());
+        let n = self.triangles.len();
+        // The result's components of each input component (a result component lies in one:
+        // collapses and flips stay within a component).
+        let mut pieces: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut seen = vec![false; t.triangles.len()];
+        for &v in out {
+            let r = t.label[v as usize] as usize;
+            if !seen[r] {
+                seen[r] = true;
+                pieces[self.label[v as usize] as usize].push(r as u32);
+            }
+        }
+        let changed: Vec<bool> = (0..n)
+            .map(|c| !(pieces[c].len() == 1 && t.euler[pieces[c][0] as usize] == self.euler[c]))
+            .collect();
+        if !changed.iter().any(|&c| c) {
+            return Vec::new();
+        }
+        // Result pieces that are not the largest of their input component.
+        let mut minor = vec![false; t.triangles.len()];
+        for p in pieces.iter().filter(|p| p.len() > 1) {
+            let big = p
+                .iter()
+                .copied()
+                .max_by_key(|&r| (t.triangles[r as usize], std::cmp::Reverse(r)))
+                .unwrap_or(0);
+            for &r in p.iter().filter(|&&r| r != big) {
+                minor[r as usize] = true;
+            }
+        }
+        let mut bad: Vec<u32> = cancelled
+            .iter()
+            .copied()
+            .filter(|&v| {
+                let c = self.label[v as usize];
+                c != u32::MAX && changed[c as usize]
+            })
+            .collect();
+        for v in 0..self.label.len() {
+            let c = self.label[v];
+            if c == u32::MAX || !changed[c as usize] {
+                continue;
+            }
+            let r = t.label[v];
+            if (r != u32::MAX && minor[r as usize]) || pieces[c as usize].is_empty() {
+                bad.push(v as u32);
+            }
+        }
+        bad.sort_unstable();
+        bad.dedup();
+        bad
+    }
+}
+
 /// Undirected vertex adjacency of the input (compressed rows; a neighbour may repeat).
 pub struct Adjacency {
     offsets: Vec<u32>,
@@ -456,7 +601,8 @@ impl Adjacency {
 /// all kept vertices at once, in increasing index), and the region of a bad vertex grows by as
 /// many rings of the input as the times that vertex was locked before (`strikes`, counted
 /// per input vertex), so a defect that comes back gets a wider lock each round while a new
-/// one locks only its own cell.
+/// one locks only its own cell. A bad vertex that the result does not keep is locked itself
+/// (with its rings).
 pub fn lock_around(
     adj: &Adjacency,
     indices: &[u32],
@@ -499,9 +645,17 @@ pub fn lock_around(
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top + 1];
     for v in 0..nv {
         let o = owner[v];
-        if o != u32::MAX && bad_rings[o as usize] >= 0 {
-            rings[v] = bad_rings[o as usize];
-            buckets[rings[v] as usize].push(v as u32);
+        // A bad vertex the result does not keep (a vanished component, a cancelled triangle's
+        // corner) is locked itself.
+        let r = if o != u32::MAX && bad_rings[o as usize] >= 0 {
+            bad_rings[o as usize]
+        } else {
+            -1
+        }
+        .max(if o != v as u32 { bad_rings[v] } else { -1 });
+        if r >= 0 {
+            rings[v] = r;
+            buckets[r as usize].push(v as u32);
         }
     }
     for k in (1..=top).rev() {
@@ -533,8 +687,9 @@ pub fn lock_around(
 /// of them (pairs of opposite triangles cancel; an odd one is kept); (2) triangles of exactly
 /// zero area (one vertex on the opposite edge): the edge opposite the middle vertex is flipped
 /// with the neighbour across it, which splits that neighbour at the middle vertex and changes
-/// no geometry. A flip that would duplicate an existing edge is skipped.
-pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> Vec<u32> {
+/// no geometry. A flip that would duplicate an existing edge is skipped. Also returns the
+/// vertices of the cancelled triangles (where a collapse may have cut a tube or a handle).
+pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> (Vec<u32>, Vec<u32>) {
     use std::collections::HashMap;
     // PASS 1: cancel coincident triangles in pairs.
     let mut by_set: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
@@ -544,12 +699,18 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> Vec<u32> {
         by_set.entry(k).or_default().push(i);
     }
     let mut drop = vec![false; indices.len() / 3];
-    for v in by_set.values().filter(|v| v.len() > 1) {
+    let mut cancelled = Vec::new();
+    for (k, v) in by_set.iter().filter(|(_, v)| v.len() > 1) {
         let n = v.len() - v.len() % 2;
         for &i in &v[v.len() - n..] {
             drop[i] = true;
         }
+        if n > 0 {
+            cancelled.extend(k);
+        }
     }
+    cancelled.sort_unstable();
+    cancelled.dedup();
     if drop.iter().any(|&d| d) {
         indices = indices
             .chunks_exact(3)
@@ -613,7 +774,7 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> Vec<u32> {
             touched[j] = true;
         }
     }
-    indices
+    (indices, cancelled)
 }
 
 /// The `surface.simplify` module.
@@ -665,7 +826,11 @@ impl NodeModule for Simplify {
             .with_info("boundary_edges", after.boundary_edges)
             .with_info("non_manifold_edges", after.non_manifold_edges)
             .with_info("input_boundary_edges", before.boundary_edges)
-            .with_info("input_non_manifold_edges", before.non_manifold_edges);
+            .with_info("input_non_manifold_edges", before.non_manifold_edges)
+            .with_info("components", after.components)
+            .with_info("input_components", before.components)
+            .with_info("euler", after.euler)
+            .with_info("input_euler", before.euler);
         if p.report_distance {
             let d = distance::mesh_distance(mesh, &r.mesh);
             o = o
@@ -834,7 +999,7 @@ mod tests {
         };
         let t0 = crate::modules::surface::topology::check(&before);
         assert_eq!((t0.zero_area, t0.non_manifold_edges), (1, 1), "{t0:?}");
-        let out = repair(&pos, idx);
+        let (out, _) = repair(&pos, idx);
         assert_eq!(
             out.len(),
             5 * 3,
@@ -890,7 +1055,7 @@ mod tests {
         let options =
             meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::LockBorder;
         let raw = meshopt::simplify(&m.indices, &adapter, 3 * target, UNBOUNDED, options, None);
-        connectivity::reindex(m, &repair(&m.positions, raw))
+        connectivity::reindex(m, &repair(&m.positions, raw).0)
     }
 
     /// Marching cubes of `f` at each `iso` (closed by construction), simplified at ratios 0.5,
