@@ -47,10 +47,10 @@ pub struct SimplifyParams {
     pub lock_border: bool,
     /// Measure the Hausdorff and mean distance to the input (a second pass over both meshes).
     pub report_distance: bool,
-    /// Keep each component's topology: no component splits, vanishes or changes its Euler
-    /// characteristic (handles are not closed). Where a result changes it, the vertices
-    /// there are locked and meshoptimizer runs again, as for the other defects.
-    pub preserve_topology: bool,
+    /// Keep the components: none splits or vanishes (handles can still close). Where a result
+    /// splits one, the vertices there are locked and meshoptimizer runs again, as for the
+    /// other defects.
+    pub keep_components: bool,
 }
 
 impl Default for SimplifyParams {
@@ -59,7 +59,7 @@ impl Default for SimplifyParams {
             target: Target::Ratio(0.25),
             lock_border: true,
             report_distance: true,
-            preserve_topology: true,
+            keep_components: true,
         }
     }
 }
@@ -94,8 +94,8 @@ impl ParamRules for SimplifyParams {
                 doc: "true | false: Hausdorff and mean distance to the input in the info",
             },
             ParamDoc {
-                name: "preserve_topology",
-                doc: "true | false: no component splits, vanishes or loses a handle",
+                name: "keep_components",
+                doc: "true | false: no component splits or vanishes",
             },
         ]
     }
@@ -128,8 +128,8 @@ impl ParamRules for SimplifyParams {
                 .doc("boundary vertices stay (open surfaces keep their rim)"),
             ParamMeta::new("report_distance", "Report distance", ParamKind::Bool)
                 .doc("Hausdorff and mean distance to the input, in the node's info"),
-            ParamMeta::new("preserve_topology", "Preserve topology", ParamKind::Bool)
-                .doc("no component splits, vanishes or loses a handle (Euler characteristic kept per component)"),
+            ParamMeta::new("keep_components", "Keep components", ParamKind::Bool)
+                .doc("no component splits or vanishes (handles can still close)"),
         ]
     }
 }
@@ -177,11 +177,11 @@ pub const MAX_ROUNDS: usize = 8;
 /// the clean result is simplified again the same way, up to [`MAX_PASSES`] passes in all.
 /// The output of a clean (closed or open) manifold input is therefore always a manifold with
 /// no new boundary, no repeated-index, zero-area or duplicate triangle. With
-/// `preserve_topology` (the default) each component also keeps its topology
-/// ([`Topology::changes`]: the same vertices are locked where a component split, vanished or
-/// changed its Euler characteristic). Without it, topology may
-/// change where meshoptimizer closes a tunnel or [`repair`] cancels a collapsed part (small
-/// components can vanish, handles close, a component can split), as a decimation does.
+/// `keep_components` (the default) the components are kept too ([`Components::changes`]: the
+/// same vertices are locked where a component split or vanished). Topology may still change
+/// where meshoptimizer closes a tunnel (handles close: on the MNI brain at iso 120, ratio
+/// 0.1, χ went from −290 to −266), and without `keep_components` where [`repair`] cancels a
+/// collapsed part (small components vanish, a component splits), as a decimation does.
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
     use meshopt::{SimplifyOptions, VertexDataAdapter};
     let n = mesh.triangle_count();
@@ -196,7 +196,7 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if p.lock_border {
         options |= SimplifyOptions::LockBorder;
     }
-    let keep = p.preserve_topology;
+    let keep = p.keep_components;
     let pass = |indices: &[u32]| {
         clean_pass(
             &mesh.positions,
@@ -286,7 +286,7 @@ fn clean_pass(
     let mut border: Option<Vec<bool>> = None;
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
-    let input_topology = keep_topology.then(|| Topology::of(indices, nv));
+    let input_components = keep_topology.then(|| Components::of(indices, nv));
     for round in 1..=MAX_ROUNDS {
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
@@ -309,7 +309,7 @@ fn clean_pass(
             });
             bad.retain(|&v| !inherited[v as usize]);
         }
-        if let Some(t) = &input_topology {
+        if let Some(t) = &input_components {
             bad.extend(t.changes(&out, &cancelled));
             bad.sort_unstable();
             bad.dedup();
@@ -443,16 +443,14 @@ fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
 }
 
 /// The vertex-connected components of a triangle list over `nv` vertices: a label per vertex
-/// (`u32::MAX`: in no triangle), and per component its triangle count and Euler
-/// characteristic `V − E + F`.
-pub struct Topology {
+/// (`u32::MAX`: in no triangle) and each component's triangle count.
+pub struct Components {
     label: Vec<u32>,
     triangles: Vec<usize>,
-    euler: Vec<i64>,
 }
 
-impl Topology {
-    pub fn of(indices: &[u32], nv: usize) -> Topology {
+impl Components {
+    pub fn of(indices: &[u32], nv: usize) -> Components {
         fn find(uf: &mut [u32], mut x: u32) -> u32 {
             while uf[x as usize] != x {
                 uf[x as usize] = uf[uf[x as usize] as usize];
@@ -471,43 +469,30 @@ impl Topology {
         }
         let mut label = vec![u32::MAX; nv];
         let mut root_label = vec![u32::MAX; nv];
-        let (mut triangles, mut euler): (Vec<usize>, Vec<i64>) = (Vec::new(), Vec::new());
+        let mut triangles: Vec<usize> = Vec::new();
         for t in indices.chunks_exact(3) {
             let r = find(&mut uf, t[0]) as usize;
             if root_label[r] == u32::MAX {
                 root_label[r] = triangles.len() as u32;
                 triangles.push(0);
-                euler.push(0);
             }
             let c = root_label[r];
             triangles[c as usize] += 1;
-            euler[c as usize] += 1; // F
             for &v in t {
-                if label[v as usize] == u32::MAX {
-                    label[v as usize] = c;
-                    euler[c as usize] += 1; // V
-                }
+                label[v as usize] = c;
             }
         }
-        for ((a, _), _) in edge_uses(indices) {
-            euler[label[a as usize] as usize] -= 1; // E
-        }
-        Topology {
-            label,
-            triangles,
-            euler,
-        }
+        Components { label, triangles }
     }
 
-    /// Vertices to lock where `out` (a result over the same vertices) changes the topology of
-    /// a component of `self` (the input): it split (the vertices of every piece but the
-    /// largest, and the `cancelled` vertices in it, where [`repair`] cut a collapsed tube),
-    /// vanished (all its vertices), or kept one piece with another Euler characteristic (the
-    /// `cancelled` vertices in it). Empty when every component kept its topology.
+    /// Vertices to lock where `out` (a result over the same vertices) splits a component of
+    /// `self` (the input) — the vertices of every piece but the largest, and the `cancelled`
+    /// vertices in it, where [`repair`] cut a collapsed tube — or loses one (all its
+    /// vertices). Empty when every component came out as one piece.
     pub fn changes(&self, out: &[u32], cancelled: &[u32]) -> Vec<u32> {
-        let t = Topology::of(out, self.label.len());
+        let t = Components::of(out, self.label.len());
         let n = self.triangles.len();
-        // The result's components of each input component (a result component lies in one:
+        // The result's pieces of each input component (a piece lies in one component:
         // collapses and flips stay within a component).
         let mut pieces: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut seen = vec![false; t.triangles.len()];
@@ -518,13 +503,11 @@ impl Topology {
                 pieces[self.label[v as usize] as usize].push(r as u32);
             }
         }
-        let changed: Vec<bool> = (0..n)
-            .map(|c| !(pieces[c].len() == 1 && t.euler[pieces[c][0] as usize] == self.euler[c]))
-            .collect();
+        let changed: Vec<bool> = pieces.iter().map(|p| p.len() != 1).collect();
         if !changed.iter().any(|&c| c) {
             return Vec::new();
         }
-        // Result pieces that are not the largest of their input component.
+        // Pieces that are not the largest of their input component.
         let mut minor = vec![false; t.triangles.len()];
         for p in pieces.iter().filter(|p| p.len() > 1) {
             let big = p
@@ -1109,6 +1092,13 @@ mod tests {
                         m.triangle_count()
                     ));
                 }
+                // `keep_components` (the default): no component splits or vanishes.
+                if t.components != t0.components {
+                    bad.push(format!(
+                        "{what} iso {iso} ratio {ratio}: {} → {} components",
+                        t0.components, t.components
+                    ));
+                }
                 // Close to the target: at most it, and within 10 % of it (plus the four
                 // triangles each component needs at the very least).
                 let floor = r.target_triangles * 9 / 10;
@@ -1182,6 +1172,74 @@ mod tests {
         let (cases, plain_bad) = assert_clean_at_integer_isovalues(&f, &isos, true, "MNI crop");
         // meshoptimizer alone joins the tie sheets in most of these cases.
         assert!(cases >= 60 && plain_bad >= 20, "{cases} {plain_bad}");
+    }
+
+    /// Two balls joined by thin tubes (one voxel across): quadric collapses cut such tubes
+    /// (their cross-section collapses to a fin, which [`repair`] cancels). With
+    /// `keep_components` (the default) the mesh stays one closed component; without, it splits
+    /// here, and each piece is still a clean closed manifold.
+    #[test]
+    fn keep_components_keeps_thin_tubes_from_cutting_a_mesh_apart() {
+        let (n, r) = (48, 9.0);
+        let f = ScalarField::from_fn::<f32>([n, 28, 28], [1.0; 3], [0.0; 3], |p| {
+            let ball = |cx: f64| {
+                r - ((p[0] - cx).powi(2) + (p[1] - 13.7).powi(2) + (p[2] - 14.2).powi(2)).sqrt()
+            };
+            // Tubes of radius 0.55 along x between the balls, at a few heights.
+            let tube = |y: f64, z: f64| 0.55 - ((p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt();
+            let x_in = if (10.0..38.0).contains(&p[0]) {
+                0.0
+            } else {
+                -10.0
+            };
+            let tubes = [(13.7, 14.2), (10.3, 12.1), (16.9, 16.4)]
+                .iter()
+                .map(|&(y, z)| tube(y, z) + x_in)
+                .fold(f64::MIN, f64::max);
+            ball(11.3).max(ball(36.6)).max(tubes)
+        })
+        .unwrap();
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        let m = extract(&f, 0.0, &o, None, &|| false).unwrap().mesh;
+        let t0 = crate::modules::surface::topology::check(&m);
+        assert!(t0.is_closed_manifold() && t0.components == 1, "{t0:?}");
+        let mut split = 0;
+        for ratio in [0.1, 0.05, 0.02] {
+            for keep in [true, false] {
+                let p = SimplifyParams {
+                    target: Target::Ratio(ratio),
+                    keep_components: keep,
+                    ..Default::default()
+                };
+                let r = simplify(&m, &p).unwrap();
+                let t = crate::modules::surface::topology::check(&r.mesh);
+                eprintln!(
+                    "ratio {ratio} keep {keep}: {} → {} triangles, {} components, rounds {}, fallback {}",
+                    m.triangle_count(),
+                    r.mesh.triangle_count(),
+                    t.components,
+                    r.rounds,
+                    r.fallback
+                );
+                assert!(t.is_closed_manifold(), "ratio {ratio} keep {keep}: {t:?}");
+                if keep {
+                    assert_eq!(t.components, 1, "ratio {ratio}");
+                    assert!(!r.fallback, "ratio {ratio}");
+                    assert!(
+                        r.mesh.triangle_count() < m.triangle_count() / 4,
+                        "ratio {ratio}"
+                    );
+                } else {
+                    split += (t.components > 1) as usize;
+                }
+            }
+        }
+        // The tubes do get cut without the guard.
+        assert!(split > 0);
     }
 
     #[test]
