@@ -305,10 +305,10 @@ fn extract_in_pool(
 /// vertices: the slab creates them too (its first layer's cells and centroids read them), in
 /// the same order, and the join maps them onto the previous slab's last-plane vertices.
 ///
-/// The join grows slab 0's buffers to the final size (a `realloc`: for buffers this large
-/// glibc moves pages with `mremap`, no copy) and copies the other slabs behind them in
-/// parallel, remapping their indices. So the kernel adds the other slabs' buffers, less than
-/// the mesh, and pays one parallel copy of them. (A count pass sizing windows of the final
+/// The join grows slab 0's buffers to the final size (reserved for the estimated whole mesh
+/// from the start, so usually no reallocation) and copies the other slabs behind them in
+/// parallel, remapping their indices, freeing each once copied. So the kernel adds at most the
+/// other slabs' buffers, less than the mesh, and pays one parallel copy of them. (A count pass sizing windows of the final
 /// buffers avoided the copy but swept every slab twice: on MNI iso 170 with 2 threads it cost
 /// more CPU than this copy; see the README.)
 fn run_slabs<T: Voxel>(
@@ -323,7 +323,14 @@ fn run_slabs<T: Voxel>(
         .par_iter()
         .enumerate()
         .map(|(s, &(k0, k1))| {
-            with_id_planes(|ids| run_slab(ctx, k0, k1, hints.get(s).copied(), ids))
+            // Slab 0's buffers become the output: reserved (address space only, until
+            // written) for the whole mesh, so that the join rarely reallocates them.
+            let hint = if s == 0 {
+                hints.iter().sum()
+            } else {
+                hints.get(s).copied().unwrap_or(0)
+            };
+            with_id_planes(|ids| run_slab(ctx, k0, k1, Some(hint), ids))
         })
         .collect::<Result<_, _>>()?;
     // Global offsets of each slab's own vertices and indices, and of the vertices of the
@@ -384,11 +391,11 @@ fn run_slabs<T: Voxel>(
             &mut normals.spare_capacity_mut()[..if gradient { nvu - p0 } else { 0 }],
             &mut indices.spare_capacity_mut()[..toff[n] - i0],
         );
-        // Copied in pieces of about equal size, so that the threads share the copy evenly.
+        // One slab after another, each in pieces of about equal size shared by the threads,
+        // and freed once copied: at its peak the join holds the mesh and the slabs not yet
+        // copied, less than the mesh beyond it.
         const PIECE: usize = 1 << 16;
-        let mut vjobs = Vec::new();
-        let mut ijobs = Vec::new();
-        for (q, o) in rest.iter().enumerate() {
+        for (q, o) in rest.into_iter().enumerate() {
             let s = q + 1;
             let fp = o.first_plane as usize;
             let len = (voff[s + 1] - voff[s]) as usize;
@@ -403,36 +410,41 @@ fn run_slabs<T: Voxel>(
             };
             let (ic, r) = std::mem::take(&mut ir).split_at_mut(toff[s + 1] - toff[s]);
             ir = r;
-            for (d, src) in pc.chunks_mut(PIECE).zip(o.positions[fp..].chunks(PIECE)) {
-                vjobs.push((d, src));
-            }
+            let mut vjobs: Vec<(&mut [MaybeUninit<[f32; 3]>], &[[f32; 3]])> = Vec::new();
+            vjobs.extend(pc.chunks_mut(PIECE).zip(o.positions[fp..].chunks(PIECE)));
             if gradient {
-                for (d, src) in nc.chunks_mut(PIECE).zip(o.normals[fp..].chunks(PIECE)) {
-                    vjobs.push((d, src));
-                }
+                vjobs.extend(nc.chunks_mut(PIECE).zip(o.normals[fp..].chunks(PIECE)));
             }
             // Local id v → v < fp: the previous slab's last plane; else this slab's own.
-            let (sh, own) = (shared[s] as u32, (voff[s] as u32).wrapping_sub(fp as u32));
-            for (d, src) in ic.chunks_mut(PIECE).zip(o.indices.chunks(PIECE)) {
-                ijobs.push((d, src, fp as u32, sh, own));
-            }
+            let (fp32, sh, own) = (
+                fp as u32,
+                shared[s] as u32,
+                (voff[s] as u32).wrapping_sub(fp as u32),
+            );
+            rayon::join(
+                || {
+                    vjobs.into_par_iter().for_each(|(d, src)| {
+                        for (d, &x) in d.iter_mut().zip(src) {
+                            d.write(x);
+                        }
+                    })
+                },
+                || {
+                    ic.par_chunks_mut(PIECE)
+                        .zip(o.indices.par_chunks(PIECE))
+                        .for_each(|(d, src)| {
+                            for (d, &v) in d.iter_mut().zip(src) {
+                                d.write(if v < fp32 {
+                                    sh + v
+                                } else {
+                                    v.wrapping_add(own)
+                                });
+                            }
+                        })
+                },
+            );
+            drop(o);
         }
-        rayon::join(
-            || {
-                vjobs.into_par_iter().for_each(|(d, src)| {
-                    for (d, &x) in d.iter_mut().zip(src) {
-                        d.write(x);
-                    }
-                })
-            },
-            || {
-                ijobs.into_par_iter().for_each(|(d, src, fp, sh, own)| {
-                    for (d, &v) in d.iter_mut().zip(src) {
-                        d.write(if v < fp { sh + v } else { v.wrapping_add(own) });
-                    }
-                })
-            },
-        );
     }
     // SAFETY: the windows tile the spare capacity `p0..nv` (positions, and normals with
     // gradient normals) and `i0..toff[n]` (indices): each window is exactly as long as the
@@ -446,7 +458,6 @@ fn run_slabs<T: Voxel>(
         }
         indices.set_len(toff[n]);
     }
-    drop(rest);
     Ok(Mesh {
         positions,
         normals,
