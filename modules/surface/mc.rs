@@ -300,6 +300,9 @@ fn extract_in_pool(
     Ok(IsoOutput { mesh, stats })
 }
 
+/// An unwritten element of a position or normal buffer.
+type Uninit3 = MaybeUninit<[f32; 3]>;
+
 /// Runs several slabs in parallel, each into its own buffers with local ids, then joins them
 /// in slab order. A slab's first plane is shared with the slab before, which owns its
 /// vertices: the slab creates them too (its first layer's cells and centroids read them), in
@@ -401,7 +404,7 @@ fn run_slabs<T: Voxel>(
             let len = (voff[s + 1] - voff[s]) as usize;
             let (pc, r) = std::mem::take(&mut pr).split_at_mut(len);
             pr = r;
-            let nc: &mut [MaybeUninit<[f32; 3]>] = if gradient {
+            let nc: &mut [Uninit3] = if gradient {
                 let (a, r) = std::mem::take(&mut nr).split_at_mut(len);
                 nr = r;
                 a
@@ -410,7 +413,7 @@ fn run_slabs<T: Voxel>(
             };
             let (ic, r) = std::mem::take(&mut ir).split_at_mut(toff[s + 1] - toff[s]);
             ir = r;
-            let mut vjobs: Vec<(&mut [MaybeUninit<[f32; 3]>], &[[f32; 3]])> = Vec::new();
+            let mut vjobs: Vec<(&mut [Uninit3], &[[f32; 3]])> = Vec::new();
             vjobs.extend(pc.chunks_mut(PIECE).zip(o.positions[fp..].chunks(PIECE)));
             if gradient {
                 vjobs.extend(nc.chunks_mut(PIECE).zip(o.normals[fp..].chunks(PIECE)));
