@@ -35,8 +35,13 @@ fn find(uf: &mut [u32], mut x: u32) -> u32 {
 
 /// Labels the vertex-connected components of `mesh` (indices must be in range).
 pub fn components(mesh: &Mesh) -> Components {
-    let mut uf: Vec<u32> = (0..mesh.positions.len() as u32).collect();
-    for t in mesh.triangles() {
+    components_of(&mesh.indices, mesh.positions.len())
+}
+
+/// [`components`] of a triangle list over `nv` vertices (indices must be below `nv`).
+pub fn components_of(indices: &[u32], nv: usize) -> Components {
+    let mut uf: Vec<u32> = (0..nv as u32).collect();
+    for t in indices.chunks_exact(3) {
         for k in 1..3 {
             let (a, b) = (find(&mut uf, t[0]), find(&mut uf, t[k]));
             if a != b {
@@ -45,14 +50,14 @@ pub fn components(mesh: &Mesh) -> Components {
             }
         }
     }
-    label(mesh, &mut uf)
+    label(indices, &mut uf)
 }
 
-fn label(mesh: &Mesh, uf: &mut [u32]) -> Components {
+fn label(indices: &[u32], uf: &mut [u32]) -> Components {
     let mut root_label = vec![u32::MAX; uf.len()];
     let mut count = 0u32;
-    let triangle_label = mesh
-        .triangles()
+    let triangle_label = indices
+        .chunks_exact(3)
         .map(|t| {
             let r = find(uf, t[0]) as usize;
             if root_label[r] == u32::MAX {

@@ -451,35 +451,13 @@ pub struct Components {
 
 impl Components {
     pub fn of(indices: &[u32], nv: usize) -> Components {
-        fn find(uf: &mut [u32], mut x: u32) -> u32 {
-            while uf[x as usize] != x {
-                uf[x as usize] = uf[uf[x as usize] as usize];
-                x = uf[x as usize];
-            }
-            x
-        }
-        let mut uf: Vec<u32> = (0..nv as u32).collect();
-        for t in indices.chunks_exact(3) {
-            for k in 1..3 {
-                let (a, b) = (find(&mut uf, t[0]), find(&mut uf, t[k]));
-                if a != b {
-                    uf[a.max(b) as usize] = a.min(b);
-                }
-            }
-        }
+        let c = connectivity::components_of(indices, nv);
         let mut label = vec![u32::MAX; nv];
-        let mut root_label = vec![u32::MAX; nv];
-        let mut triangles: Vec<usize> = Vec::new();
-        for t in indices.chunks_exact(3) {
-            let r = find(&mut uf, t[0]) as usize;
-            if root_label[r] == u32::MAX {
-                root_label[r] = triangles.len() as u32;
-                triangles.push(0);
-            }
-            let c = root_label[r];
-            triangles[c as usize] += 1;
+        let mut triangles = vec![0usize; c.count];
+        for (t, &l) in indices.chunks_exact(3).zip(&c.triangle_label) {
+            triangles[l as usize] += 1;
             for &v in t {
-                label[v as usize] = c;
+                label[v as usize] = l;
             }
         }
         Components { label, triangles }
