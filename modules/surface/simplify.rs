@@ -277,7 +277,7 @@ struct Pass {
 fn clean_pass(
     positions: &[[f32; 3]],
     indices: &[u32],
-    keep_topology: bool,
+    keep_components: bool,
     mut simplify: impl FnMut(&[u32], Option<&[bool]>, &mut f32) -> Vec<u32>,
 ) -> Option<Pass> {
     let nv = positions.len();
@@ -286,7 +286,7 @@ fn clean_pass(
     let mut border: Option<Vec<bool>> = None;
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
-    let input_components = keep_topology.then(|| Components::of(indices, nv));
+    let input_components = keep_components.then(|| Components::of(indices, nv));
     for round in 1..=MAX_ROUNDS {
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
