@@ -1,5 +1,6 @@
 //! `surface.isosurface`: the node wrapper of the isosurface kernels — validates params, uses
-//! the field's span-space index (built once per field and cached), dispatches to consistent
+//! the field's span-space index (built on the second extraction from a field, then cached: a
+//! one-off extraction does not pay for it), dispatches to consistent
 //! marching cubes or marching tetrahedra, maps the mesh through the field's orientation, and
 //! hands out the mesh and a lit surface for viewers.
 
@@ -30,7 +31,8 @@ pub struct IsosurfaceParams {
     pub color: [f32; 3],
     /// Light back faces too.
     pub two_sided: bool,
-    /// Use the min–max block index so isovalue changes read only straddling blocks.
+    /// Use the min–max block index so isovalue changes read only straddling blocks (built when
+    /// a field is extracted a second time, e.g. on the first isovalue change).
     pub use_index: bool,
 }
 
@@ -81,7 +83,7 @@ impl ParamRules for IsosurfaceParams {
             },
             ParamDoc {
                 name: "use_index",
-                doc: "true | false (min–max block index)",
+                doc: "true | false (min–max block index, built on a field's second extraction)",
             },
         ]
     }
@@ -165,9 +167,12 @@ impl NodeModule for Isosurface {
     }
     fn run(p: &IsosurfaceParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let field = inputs.field("field")?;
+        // The index pays off from the second extraction on: the first (and a headless run's
+        // only) extraction scans the field without building it.
         let index = p
             .use_index
-            .then(|| SPAN_INDEXES.get_or_build(field, || SpanIndex::build(field)));
+            .then(|| SPAN_INDEXES.get_on_reuse(field, || SpanIndex::build(field)))
+            .flatten();
         let opts = IsoOptions {
             method: p.method,
             normals: p.normals,

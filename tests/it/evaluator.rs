@@ -253,6 +253,12 @@ fn isovalue_changes_reuse_the_span_index_and_skip_the_source() {
         _ => panic!("no mesh"),
     };
     let t0 = tris(&e);
+    let field_value = |e: &Evaluator| match e.output(field, "field") {
+        Some(voxflow::graph::Value::Field(f)) => f.clone(),
+        _ => panic!("no field"),
+    };
+    // A one-off extraction does not build the index: it pays from the second one on.
+    assert!(SPAN_INDEXES.get(&field_value(&e)).is_none());
     for v in [0.3, 0.4, 0.6] {
         net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = v)
             .unwrap();
@@ -266,12 +272,10 @@ fn isovalue_changes_reuse_the_span_index_and_skip_the_source() {
     );
     assert_eq!(runs(&e, iso), 4);
     assert_eq!(runs(&e, export), 4);
-    // The index built on the first run is still the cached one for this field: asking for it
+    // The index built on the second run is still the cached one for this field: asking for it
     // again must not build (the closure would fail the test).
-    let Some(voxflow::graph::Value::Field(f)) = e.output(field, "field") else {
-        panic!()
-    };
-    let _ = SPAN_INDEXES.get_or_build(f, || panic!("span index was rebuilt or never cached"));
+    let f = field_value(&e);
+    let _ = SPAN_INDEXES.get_or_build(&f, || panic!("span index was rebuilt or never cached"));
     assert!(out.join("mesh.ply").is_file());
 }
 
