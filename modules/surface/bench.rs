@@ -10,7 +10,8 @@
 //! The MNI152 T1 template (uint8, 197×233×189, from `VOXFLOW_DATA`, skipped with a message
 //! when absent or with `--quick`) is timed at isovalues 120 and 170 as `mc` (extraction alone,
 //! gradient normals, no index: what `benches/compare_vtk.py` times vtkFlyingEdges3D on) and
-//! `mc+index` (span-index build plus extraction with it: the node's first run); its distance
+//! `mc+index` (span-index build plus extraction with it: the node's second run on a field; its
+//! first runs as `mc`, without building the index); its distance
 //! columns are NaN (no analytic surface). `VOXFLOW_BENCH_FIELDS` (comma-separated field names,
 //! e.g. `mni152,marschner_lobb`), `VOXFLOW_BENCH_SIZES` (e.g. `512`) and
 //! `VOXFLOW_BENCH_METHODS` (`mc`, `mt`) and `VOXFLOW_BENCH_THREADS` (e.g. `1,2`) restrict the run.
@@ -335,7 +336,8 @@ fn env_list(var: &str) -> Option<Vec<String>> {
 }
 
 /// The MNI152 T1 template (uint8) at isovalues 120 and 170: extraction alone (`mc`) and
-/// span-index build + extraction (`mc+index`, the node's first run), gradient normals.
+/// span-index build + extraction (`mc+index`, the node's second run on a field: its first
+/// skips the index), gradient normals.
 fn mni_rows(path: &Path, thread_counts: &[usize], rows: &mut Vec<BenchRow>) -> Result<(), String> {
     let opts = crate::modules::io::formats::LoadOptions::default();
     let field = crate::modules::io::formats::load(path, &opts)
@@ -422,7 +424,7 @@ fn cpu_ms_since(c0: Option<u64>) -> f64 {
 
 /// Header of `isosurface_memory.csv` (MiB = 2²⁰ bytes).
 pub const MEMORY_HEADER: &str =
-    "memory,field,n,threads,field_mib,mesh_mib,peak_above_start_mib,kernel_adds_mib,triangles";
+    "memory,field,n,threads,field_mib,mesh_mib,peak_above_start_mib,kernel_adds_mib,triangles,scratch_kept_mib";
 
 /// Memory of one extraction (see the module doc).
 #[derive(Clone, Copy, Debug)]
@@ -435,18 +437,21 @@ pub struct MemoryRow {
     /// `peak_above_start − mesh`: what the kernel holds at its peak besides the output.
     pub kernel_adds_mib: f64,
     pub triangles: usize,
+    /// Slab buffers kept after the call for the next one (measured from none kept before).
+    pub scratch_kept_mib: f64,
 }
 
 impl MemoryRow {
     pub fn line(&self, field: &str, n: usize) -> String {
         format!(
-            "memory,{field},{n},{},{:.1},{:.1},{:.1},{:.1},{}",
+            "memory,{field},{n},{},{:.1},{:.1},{:.1},{:.1},{},{:.1}",
             self.threads,
             self.field_mib,
             self.mesh_mib,
             self.peak_above_start_mib,
             self.kernel_adds_mib,
-            self.triangles
+            self.triangles,
+            self.scratch_kept_mib
         )
     }
 }
@@ -471,6 +476,8 @@ fn memory_of_extraction(
     threads: usize,
 ) -> Result<Option<MemoryRow>, String> {
     const MIB: f64 = (1u64 << 20) as f64;
+    // Measured cold: slab buffers kept from earlier calls would be counted before the call.
+    super::mc::release_scratch();
     // "5" resets the peak resident set size to the current one (Linux ≥ 4.0).
     if std::fs::write("/proc/self/clear_refs", "5").is_err() {
         return Ok(None);
@@ -497,5 +504,6 @@ fn memory_of_extraction(
         peak_above_start_mib: above / MIB,
         kernel_adds_mib: (above - mesh) / MIB,
         triangles: m.triangle_count(),
+        scratch_kept_mib: super::mc::scratch_bytes() as f64 / MIB,
     }))
 }

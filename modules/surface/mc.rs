@@ -273,7 +273,7 @@ fn extract_in_pool(
         };
         if nslabs == 1 {
             stats.slabs = 1;
-            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, None, ids))?;
+            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, None, ids, Bufs::default()))?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
                 positions: o.positions,
@@ -333,7 +333,14 @@ fn run_slabs<T: Voxel>(
             } else {
                 hints.get(s).copied().unwrap_or(0)
             };
-            with_id_planes(|ids| run_slab(ctx, k0, k1, Some(hint), ids))
+            // Later slabs sweep into buffers kept from an earlier call's join (resident
+            // pages), slab 0 into fresh ones: they become the output mesh.
+            let bufs = if s == 0 {
+                Bufs::default()
+            } else {
+                scratch_take()
+            };
+            with_id_planes(|ids| run_slab(ctx, k0, k1, Some(hint), ids, bufs))
         })
         .collect::<Result<_, _>>()?;
     // Global offsets of each slab's own vertices and indices, and of the vertices of the
@@ -446,7 +453,11 @@ fn run_slabs<T: Voxel>(
                         })
                 },
             );
-            drop(o);
+            scratch_give(Bufs {
+                positions: o.positions,
+                normals: o.normals,
+                indices: o.indices,
+            });
         }
     }
     // SAFETY: the windows tile the spare capacity `p0..nv` (positions, and normals with
@@ -467,6 +478,61 @@ fn run_slabs<T: Voxel>(
         indices,
         scalars: None,
     })
+}
+
+/// A slab's output buffers (empty; their capacity is what counts).
+#[derive(Default)]
+struct Bufs {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    indices: Vec<u32>,
+}
+
+impl Bufs {
+    fn bytes(&self) -> usize {
+        self.positions.capacity() * 12 + self.normals.capacity() * 12 + self.indices.capacity() * 4
+    }
+}
+
+/// Most bytes of slab buffers kept between calls.
+const SCRATCH_MAX: usize = 96 << 20;
+
+/// Buffers of slabs already copied into an output mesh, kept for the later slabs of the next
+/// extraction. A fresh buffer's pages are zeroed by the kernel as they are first written: on
+/// MNI iso 170 with two threads, where three of four slabs sweep into their own buffers and
+/// are then copied, that zeroing was 11 % of the profile, twice the one-thread share (the
+/// output's own pages). Kept buffers stay resident (at most [`SCRATCH_MAX`] bytes, given back
+/// by [`release_scratch`]); one-thread extractions never use them.
+static SCRATCH: std::sync::Mutex<Vec<Bufs>> = std::sync::Mutex::new(Vec::new());
+
+fn scratch_take() -> Bufs {
+    let mut pool = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    pool.pop().unwrap_or_default()
+}
+
+fn scratch_give(mut b: Bufs) {
+    b.positions.clear();
+    b.normals.clear();
+    b.indices.clear();
+    let mut pool = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    let kept: usize = pool.iter().map(Bufs::bytes).sum();
+    if kept + b.bytes() <= SCRATCH_MAX {
+        pool.push(b);
+    }
+}
+
+/// Frees the slab buffers kept between extractions; returns how many bytes they held.
+pub fn release_scratch() -> usize {
+    let mut pool = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    let kept = pool.iter().map(Bufs::bytes).sum();
+    pool.clear();
+    kept
+}
+
+/// Bytes of slab buffers kept between extractions now.
+pub fn scratch_bytes() -> usize {
+    let pool = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    pool.iter().map(Bufs::bytes).sum()
 }
 
 /// Asks Linux to back the unused capacity of `v` (when it spans whole 2 MiB pages) with
@@ -767,6 +833,7 @@ fn run_slab<T: Voxel>(
     k1: usize,
     hint: Option<usize>,
     ids: &mut Vec<u32>,
+    bufs: Bufs,
 ) -> Result<SlabOut, IsoError> {
     let g = ctx.geo;
     let rows = g.ny * g.nw;
@@ -791,9 +858,9 @@ fn run_slab<T: Voxel>(
         mc: vec![0; rows],
         mask_kb: usize::MAX,
         out: SlabOut {
-            positions: Vec::new(),
-            normals: Vec::new(),
-            indices: Vec::new(),
+            positions: bufs.positions,
+            normals: bufs.normals,
+            indices: bufs.indices,
             first_plane: 0,
             last_start: 0,
             last_count: 0,
@@ -1426,21 +1493,65 @@ fn dir_slot(scheme: &Scheme, dir: u8) -> (bool, usize) {
 /// their own edges they stay distinct and their triangles keep an area of order `δ²`.
 pub const EDGE_MARGIN: f64 = 1.0 / 1024.0;
 
-/// Creates the vertex on the edge from voxel `(i, j, k)` along `dir`, returns its local id.
+/// Creates the vertices on the edges along `dir` from the voxels `(w·64 + b, j, k)` for the
+/// set bits `b` of `word`, storing their local ids at `ids[off + i]`. Dispatches once per word
+/// to a copy of the loop compiled for that direction (its offsets and the one coordinate that
+/// moves along the edge known at compile time).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn make_vertex<T: Voxel>(
+fn word_vertices<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    out: &mut SlabOut,
+    ids: &mut [u32],
+    off: usize,
+    word: u64,
+    w: usize,
+    j: usize,
+    k: usize,
+    dir: u8,
+) {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn each<T: Voxel, const DIR: u8>(
+        ctx: &Ctx<'_, T>,
+        out: &mut SlabOut,
+        ids: &mut [u32],
+        off: usize,
+        word: u64,
+        w: usize,
+        j: usize,
+        k: usize,
+    ) {
+        for_bits(word, w, |i| {
+            ids[off + i] = make_vertex::<T, DIR>(ctx, out, i, j, k)
+        });
+    }
+    match dir {
+        1 => each::<T, 1>(ctx, out, ids, off, word, w, j, k),
+        2 => each::<T, 2>(ctx, out, ids, off, word, w, j, k),
+        3 => each::<T, 3>(ctx, out, ids, off, word, w, j, k),
+        4 => each::<T, 4>(ctx, out, ids, off, word, w, j, k),
+        5 => each::<T, 5>(ctx, out, ids, off, word, w, j, k),
+        6 => each::<T, 6>(ctx, out, ids, off, word, w, j, k),
+        _ => each::<T, 7>(ctx, out, ids, off, word, w, j, k),
+    }
+}
+
+/// Creates the vertex on the edge from voxel `(i, j, k)` along `DIR` (bit 0: +x, bit 1: +y,
+/// bit 2: +z), returns its local id.
+#[inline(always)]
+fn make_vertex<T: Voxel, const DIR: u8>(
     ctx: &Ctx<'_, T>,
     out: &mut SlabOut,
     i: usize,
     j: usize,
     k: usize,
-    dir: u8,
 ) -> u32 {
     let g = ctx.geo;
     let (dx, dy, dz) = (
-        (dir & 1) as usize,
-        (dir >> 1 & 1) as usize,
-        (dir >> 2 & 1) as usize,
+        (DIR & 1) as usize,
+        (DIR >> 1 & 1) as usize,
+        (DIR >> 2 & 1) as usize,
     );
     let step = dx + dy * g.nx + dz * g.plane;
     let ia = i + g.nx * (j + g.ny * k);
@@ -1462,7 +1573,7 @@ fn make_vertex<T: Voxel>(
         let t = vertex_t(ctx, out, fa, fb);
         let id = push_position(ctx, out, i, j, k, dx, dy, dz, t);
         let tt = t as f32;
-        let d = |p: usize, o: usize| v[p + o].to_f32() - v[p - o].to_f32();
+        let d = |p: usize, o: usize| v[p + o].diff_f32(v[p - o]);
         // Central differences at both ends, interpolated, then scaled per axis.
         let lerp = |o: usize| {
             let ga = d(a, o);
@@ -1532,11 +1643,9 @@ fn push_position<T: Voxel>(
 ) -> u32 {
     let g = ctx.geo;
     let id = out.positions.len() as u32;
-    let idx = [
-        i as f64 + t * dx as f64,
-        j as f64 + t * dy as f64,
-        k as f64 + t * dz as f64,
-    ];
+    // `t` is finite, so `c + t·0` would be `c`: the branches, constant per direction, say so.
+    let at = |c: usize, d: usize| if d == 1 { c as f64 + t } else { c as f64 };
+    let idx = [at(i, dx), at(j, dy), at(k, dz)];
     out.positions.push([
         (g.origin[0] + idx[0] * g.spacing[0]) as f32,
         (g.origin[1] + idx[1] * g.spacing[1]) as f32,
@@ -1688,11 +1797,7 @@ fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usi
                     };
                     word &= !bb;
                 }
-                let out = &mut s.out;
-                let ids = &mut s.ids;
-                for_bits(word, w, |i| {
-                    ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
-                });
+                word_vertices(ctx, &mut s.out, &mut s.ids, off, word, w, j, k, dir);
             }
         }
     }
@@ -1744,11 +1849,7 @@ fn layer_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usiz
                     };
                     word &= !bb;
                 }
-                let out = &mut s.out;
-                let ids = &mut s.ids;
-                for_bits(word, w, |i| {
-                    ids[off + i] = make_vertex(ctx, out, i, j, k, dir);
-                });
+                word_vertices(ctx, &mut s.out, &mut s.ids, off, word, w, j, k, dir);
             }
         }
     }
@@ -1824,6 +1925,25 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                 active &= !bad;
             }
             out.cells_active += active.count_ones() as u64;
+            if active == 0 {
+                continue;
+            }
+            // The word's triangles are written into reserved room, then the length set once:
+            // no capacity check per index.
+            let (positions, normals, indices, ambiguous) = (
+                &mut out.positions,
+                &mut out.normals,
+                &mut out.indices,
+                &mut out.ambiguous_faces,
+            );
+            let len0 = indices.len();
+            indices.reserve(active.count_ones() as usize * MAX_CELL_INDICES);
+            let dst = &mut indices.spare_capacity_mut()[..];
+            let mut n = 0usize;
+            let mut put = |v: u32| {
+                dst[n].write(v);
+                n += 1;
+            };
             for_bits(active, w, |i| {
                 // Corner c = x + 2y + 4z: bit i of the rows and of their shifted copies.
                 let sh = i & 63;
@@ -1848,10 +1968,9 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     let n = e[0] as usize;
                     if n != SIMPLE_NONE as usize {
                         // Unambiguous, no centroid: the common case, from one cache line.
-                        push_all(
-                            &mut out.indices,
-                            e[1..=n].iter().map(|&e| ids[ebase[e as usize] + ci]),
-                        );
+                        for &e in &e[1..=n] {
+                            put(ids[ebase[e as usize] + ci]);
+                        }
                         return;
                     }
                 }
@@ -1873,58 +1992,53 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                                 if dd >= 0.0 {
                                     dec |= 1 << f;
                                 }
-                                out.ambiguous_faces += 1;
+                                *ambiguous += 1;
                             }
                         }
                     }
                     let entry = config * 64 + dec;
                     let cm = mct.centroid[entry];
                     if cm != 0 {
-                        cid = centroid_vertex(out, ids, &ebase, ci, cm, ctx.gradient);
+                        cid =
+                            centroid_vertex(positions, normals, ids, &ebase, ci, cm, ctx.gradient);
                     }
                     mct.table.tris(entry)
                 };
-                push_all(
-                    &mut out.indices,
-                    tris.iter().map(|&e| {
-                        if e == CENTROID {
-                            cid
-                        } else {
-                            ids[ebase[e as usize] + ci]
-                        }
-                    }),
-                );
+                for &e in tris {
+                    put(if e == CENTROID {
+                        cid
+                    } else {
+                        ids[ebase[e as usize] + ci]
+                    });
+                }
             });
+            // SAFETY: `put` wrote `dst[0..n]`, the first `n` elements of the spare capacity
+            // (a write past its end would have panicked on the bounds check).
+            unsafe { indices.set_len(len0 + n) };
         }
     }
 }
 
-/// Appends `it` to `v` (a plain loop: `Vec::extend` of a mapped iterator was left out of
-/// line, a call per cell).
-#[inline(always)]
-fn push_all<I: ExactSizeIterator<Item = u32>>(v: &mut Vec<u32>, it: I) {
-    v.reserve(it.len());
-    for x in it {
-        v.push(x);
-    }
-}
+/// Most indices one cell emits (MC with a centroid: 12 triangles; MT: 6 tetrahedra of 2).
+const MAX_CELL_INDICES: usize = 36;
 
 /// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
 /// cube); returns its local id.
 fn centroid_vertex(
-    out: &mut SlabOut,
+    positions: &mut Vec<[f32; 3]>,
+    normals: &mut Vec<[f32; 3]>,
     ids: &[u32],
     ebase: &[usize; 19],
     ci: usize,
     mask: u16,
     gradient: bool,
 ) -> u32 {
-    let id = out.positions.len() as u32;
+    let id = positions.len() as u32;
     let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
     for e in 0..12 {
         if mask >> e & 1 == 1 {
             let v = ids[ebase[e] + ci] as usize;
-            let (pv, nv) = (out.positions.get(v), out.normals.get(v));
+            let (pv, nv) = (positions.get(v), normals.get(v));
             for a in 0..3 {
                 p[a] += pv.map_or(0.0, |q| q[a] as f64);
                 if gradient {
@@ -1934,11 +2048,10 @@ fn centroid_vertex(
             n += 1.0;
         }
     }
-    out.positions
-        .push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
+    positions.push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
     if gradient {
         let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
-        out.normals.push(if l > 0.0 {
+        normals.push(if l > 0.0 {
             [nrm[0] / l, nrm[1] / l, nrm[2] / l]
         } else {
             [0.0, 0.0, 1.0]
@@ -2172,6 +2285,25 @@ mod tests {
             v[c] = if cfg >> c & 1 == 1 { mag } else { -mag };
         }
         v
+    }
+
+    #[test]
+    fn no_table_entry_emits_more_than_the_room_reserved_per_cell() {
+        let longest = |t: &crate::modules::surface::mc_table::Table| {
+            (0..t.offsets.len() - 1)
+                .map(|k| t.tris(k).len())
+                .max()
+                .unwrap_or(0)
+        };
+        let (mc, mt) = (longest(&mc_tables().table), longest(mt_table()));
+        assert!(
+            mc <= MAX_CELL_INDICES && mt <= MAX_CELL_INDICES,
+            "{mc} {mt}"
+        );
+        assert!(mc_tables()
+            .simple
+            .iter()
+            .all(|e| e[0] == SIMPLE_NONE || e[0] as usize <= 15));
     }
 
     #[test]

@@ -50,6 +50,12 @@ pub trait Voxel: Copy + Send + Sync + PartialOrd + 'static {
     fn to_f64(self) -> f64;
     /// Converts with rounding and saturation (NaN becomes 0 for integer types).
     fn from_f64(v: f64) -> Self;
+    /// `self.to_f32() − other.to_f32()`, the same value (integer types subtract exactly in
+    /// `i32` and convert once).
+    #[inline(always)]
+    fn diff_f32(self, other: Self) -> f32 {
+        self.to_f32() - other.to_f32()
+    }
 }
 
 macro_rules! impl_voxel_int {
@@ -68,6 +74,11 @@ macro_rules! impl_voxel_int {
             fn from_f64(v: f64) -> Self {
                 // `as` saturates and maps NaN to 0.
                 v.round() as $t
+            }
+            #[inline(always)]
+            fn diff_f32(self, other: Self) -> f32 {
+                // |difference| < 2¹⁷: exact in i32 and in f32, like both conversions.
+                (self as i32 - other as i32) as f32
             }
         }
     };
