@@ -32,7 +32,7 @@
 //!   counted in [`IsoStats::cells_nonfinite`]; edges with a non-finite end carry no vertex.
 //!
 //! ## Organisation (for speed)
-//! The z range is split into slabs (one per thread chunk). A slab sweeps its cell layers:
+//! The z range is split into slabs (one per thread). A slab sweeps its cell layers:
 //! each voxel plane is classified once into bit rows (64 voxels per word); edge crossings and
 //! active cells are found with word operations (xor/and of bit rows) so empty space costs a
 //! few instructions per 64 voxels; vertices are created once per crossed edge, in scanline
@@ -43,7 +43,8 @@
 //!   first plane is the previous slab's last: it creates those vertices too, in the same
 //!   order, and the join maps them onto the previous slab's. The join grows slab 0's buffers
 //!   to the final size and copies the other slabs behind them in parallel, remapping their
-//!   indices: the kernel adds less than the output mesh.
+//!   indices: the kernel adds less than the output mesh. The other slabs' buffers are kept
+//!   for the next extraction's (their pages already resident; at most 96 MiB).
 //!
 //! The result is the same mesh, vertex for vertex, for any thread or slab count.
 
@@ -247,13 +248,12 @@ fn extract_in_pool(
     let scheme = Scheme::new(opts.method);
     let gradient = opts.normals == Normals::Gradient;
     let ncz = d[2] - 1;
-    // Slabs: one when single-threaded (no join), else two per thread (the split follows the
-    // estimated work; rayon evens out the rest). The output does not depend on this.
-    let nslabs = if threads <= 1 {
-        1
-    } else {
-        (threads * 2).min(ncz)
-    };
+    // Slabs: one per thread, split by the estimated work. Two per thread (rayon evening out
+    // the rest) copied three quarters of the mesh in the join instead of half: on MNI at
+    // two threads, eight alternated rounds, medians 12.5 against 14.2 ms at iso 120 and
+    // 20.6 against 24.4 at iso 170, Marschner–Lobb 512³ 253–311 against 320–392 ms. The
+    // output does not depend on this.
+    let nslabs = threads.min(ncz);
     if let Some(ix) = index {
         stats.blocks_total = ix.block_count() as u64;
         stats.blocks_visited = ix.active_count(threshold as f64) as u64;
@@ -310,10 +310,11 @@ type Uninit3 = MaybeUninit<[f32; 3]>;
 ///
 /// The join grows slab 0's buffers to the final size (reserved for the estimated whole mesh
 /// from the start, so usually no reallocation) and copies the other slabs behind them in
-/// parallel, remapping their indices, freeing each once copied. So the kernel adds at most the
-/// other slabs' buffers, less than the mesh, and pays one parallel copy of them. (A count pass sizing windows of the final
-/// buffers avoided the copy but swept every slab twice: on MNI iso 170 with 2 threads it cost
-/// more CPU than this copy; see the README.)
+/// parallel, remapping their indices, each then kept for the next call's slabs ([`SCRATCH`]).
+/// So the kernel adds at most the other slabs' buffers, less than the mesh, and pays one
+/// parallel copy of them. (A count pass sizing windows of the final buffers avoided the copy
+/// but swept every slab twice: on MNI iso 170 with 2 threads it cost more CPU than this copy;
+/// see the README.)
 fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
     ranges: &[(usize, usize)],
