@@ -1523,9 +1523,14 @@ fn word_vertices<T: Voxel>(
         j: usize,
         k: usize,
     ) {
-        for_bits(word, w, |i| {
-            ids[off + i] = make_vertex::<T, DIR>(ctx, out, i, j, k)
-        });
+        // A plain loop: through `for_bits` the body was at times left out of line, a call per
+        // vertex.
+        let mut bits = word;
+        while bits != 0 {
+            let i = w * 64 + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            ids[off + i] = make_vertex::<T, DIR>(ctx, out, i, j, k);
+        }
     }
     match dir {
         1 => each::<T, 1>(ctx, out, ids, off, word, w, j, k),
