@@ -1750,16 +1750,6 @@ fn grad_border<T: Voxel>(ctx: &Ctx<'_, T>, i: usize, j: usize, k: usize) -> [f32
     ]
 }
 
-/// Iterates the set bits of `word` (bit offset `w·64`), calling `f(i)`.
-#[inline(always)]
-fn for_bits(mut word: u64, w: usize, mut f: impl FnMut(usize)) {
-    while word != 0 {
-        let b = word.trailing_zeros() as usize;
-        f(w * 64 + b);
-        word &= word - 1;
-    }
-}
-
 /// Vertices on the in-plane edges of plane `k` (slot `slot`), in scanline order.
 fn plane_vertices<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, slot: usize) {
     let g = ctx.geo;
@@ -1950,7 +1940,11 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                 dst[n].write(v);
                 n += 1;
             };
-            for_bits(active, w, |i| {
+            // A plain loop (not `for_bits`' closure): the body stays inline.
+            let mut bits = active;
+            while bits != 0 {
+                let i = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
                 // Corner c = x + 2y + 4z: bit i of the rows and of their shifted copies.
                 let sh = i & 63;
                 let config = ((a >> sh & 1)
@@ -1977,7 +1971,7 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                         for &e in &e[1..=n] {
                             put(ids[ebase[e as usize] + ci]);
                         }
-                        return;
+                        continue;
                     }
                 }
                 let mut cid = 0u32;
@@ -2017,7 +2011,7 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                         ids[ebase[e as usize] + ci]
                     });
                 }
-            });
+            }
             // SAFETY: `put` wrote `dst[0..n]`, the first `n` elements of the spare capacity
             // (a write past its end would have panicked on the bounds check).
             unsafe { indices.set_len(len0 + n) };
