@@ -500,10 +500,11 @@ const SCRATCH_MAX: usize = 96 << 20;
 
 /// Buffers of slabs already copied into an output mesh, kept for the later slabs of the next
 /// extraction. A fresh buffer's pages are zeroed by the kernel as they are first written: on
-/// MNI iso 170 with two threads, where three of four slabs sweep into their own buffers and
-/// are then copied, that zeroing was 11 % of the profile, twice the one-thread share (the
-/// output's own pages). Kept buffers stay resident (at most [`SCRATCH_MAX`] bytes, given back
-/// by [`release_scratch`]); one-thread extractions never use them.
+/// MNI iso 170 with two threads (then two slabs per thread: three of four swept into their own
+/// buffers, then copied), that zeroing was 11 % of the profile, twice the one-thread share (the
+/// output's own pages); with the buffers kept it fell by half. Kept buffers stay resident (at
+/// most [`SCRATCH_MAX`] bytes, given back by [`release_scratch`]); one-thread extractions never
+/// use them.
 static SCRATCH: std::sync::Mutex<Vec<Bufs>> = std::sync::Mutex::new(Vec::new());
 
 fn scratch_take() -> Bufs {
