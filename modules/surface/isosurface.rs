@@ -191,6 +191,7 @@ impl NodeModule for Isosurface {
                 IsoError::Cancelled => NodeError::Cancelled,
                 e => NodeError::Failed(e.to_string()),
             })?;
+        let st = out.stats;
         let mut mesh = out.mesh;
         orient_mesh(&mut mesh, field);
         let mesh = Arc::new(mesh);
@@ -206,8 +207,16 @@ impl NodeModule for Isosurface {
             coloring,
             two_sided: p.two_sided,
         });
+        let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
         Ok(Outputs::new()
             .with("mesh", Value::Mesh(mesh))
-            .with("surface", Value::Scene(Arc::new(r))))
+            .with("surface", Value::Scene(Arc::new(r)))
+            .with_info("triangles", tris)
+            .with_info("vertices", verts)
+            .with_info("cells_active", st.cells_active)
+            .with_info("tie_vertices", st.tie_vertices)
+            .with_info("nonfinite_cells", st.cells_nonfinite)
+            .with_info("index_blocks_visited", st.blocks_visited)
+            .with_info("index_blocks_total", st.blocks_total))
     }
 }

@@ -1002,6 +1002,7 @@ impl EditorApp {
             };
             ui.add(egui::Label::new(egui::RichText::new(t).color(c)).wrap());
         }
+        self.report_ui(ui, id);
         let Some(module) = self.registry.get(&node.type_id).cloned() else {
             ui.colored_label(
                 egui::Color32::from_rgb(230, 180, 80),
@@ -1070,6 +1071,35 @@ impl EditorApp {
         ui.separator();
         if ui.button("Delete node").clicked() {
             self.delete(&[id]);
+        }
+    }
+
+    /// The node's last run: time and runs, its notes, and what it measured (its info), as in
+    /// `report.json`.
+    fn report_ui(&self, ui: &mut egui::Ui, id: NodeId) {
+        let Some(o) = &self.outcome else {
+            return;
+        };
+        if let Some(st) = o.stats.get(&id).filter(|st| st.runs > 0) {
+            ui.small(format!(
+                "last run {:.1} ms · {} run{}",
+                st.last_ms,
+                st.runs,
+                if st.runs == 1 { "" } else { "s" }
+            ));
+        }
+        for n in o.notes.get(&id).into_iter().flatten() {
+            ui.add(egui::Label::new(egui::RichText::new(format!("note: {n}")).weak()).wrap());
+        }
+        if let Some(info) = o.infos.get(&id) {
+            egui::CollapsingHeader::new("Info")
+                .id_salt(("info", id))
+                .default_open(true)
+                .show(ui, |ui| {
+                    for (k, v) in info {
+                        ui.label(format!("{k}: {}", info_value(v)));
+                    }
+                });
         }
     }
 
@@ -1443,5 +1473,23 @@ pub fn run(project: Option<PathBuf>) -> i32 {
             );
             1
         }
+    }
+}
+
+/// A node-info value as the inspector shows it: integers as they are, other numbers to about
+/// five significant digits, strings without quotes, the rest as compact JSON.
+fn info_value(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Number(n) if n.is_u64() || n.is_i64() => n.to_string(),
+        serde_json::Value::Number(n) => match n.as_f64() {
+            Some(x) if x == 0.0 || (1e-3..1e6).contains(&x.abs()) => {
+                let s = format!("{x:.5}");
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            }
+            Some(x) => format!("{x:.4e}"),
+            None => n.to_string(),
+        },
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
     }
 }

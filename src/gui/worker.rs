@@ -78,6 +78,10 @@ pub struct Outcome {
     pub scenes: BTreeMap<NodeId, Vec<Arc<Renderable>>>,
     /// Per colour map: its output and the histogram of its input field.
     pub colormaps: BTreeMap<NodeId, ColormapView>,
+    /// What each node reported in its last successful run (measured quantities), and its notes
+    /// for the user: the same as in `voxflow run`'s `report.json`.
+    pub infos: BTreeMap<NodeId, serde_json::Map<String, serde_json::Value>>,
+    pub notes: BTreeMap<NodeId, Vec<String>>,
     pub ms: f64,
 }
 
@@ -277,12 +281,25 @@ fn worker_loop(
             colormaps.insert(c, (tf, hist));
         }
         hist_cache = used;
+        let mut infos = BTreeMap::new();
+        let mut notes = BTreeMap::new();
+        for n in req.net.nodes() {
+            if let Some(i) = ev.info(n.id) {
+                infos.insert(n.id, i.clone());
+            }
+            let ns = ev.notes(n.id);
+            if !ns.is_empty() {
+                notes.insert(n.id, ns.to_vec());
+            }
+        }
         let out = Outcome {
             generation: req.generation,
             statuses: ev.statuses().clone(),
             stats: ev.stats().clone(),
             scenes,
             colormaps,
+            infos,
+            notes,
             ms,
         };
         lock(&progress).running = None;

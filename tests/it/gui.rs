@@ -765,3 +765,63 @@ fn a_volume_restyle_uploads_no_volume_and_matches_the_headless_render() {
     assert_eq!(after[&4].runs, before[&4].runs + 1, "the volume restyles");
     assert_eq!(ctx.counts().volume_uploads, uploads, "no volume upload");
 }
+
+#[test]
+fn the_inspector_shows_what_a_node_measured() {
+    let dir = temp_dir("gui-info");
+    let path = dir.join("blobs.ron");
+    std::fs::write(
+        &path,
+        r#"Project(
+    format_version: 1,
+    nodes: [
+        Node(id: 1, name: "blobs", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (shape: Gaussians([
+                 (centre: (-0.4, 0.0, 0.0), sigma: 0.2, amplitude: 1.0),
+                 (centre: (0.5, 0.1, 0.0), sigma: 0.12, amplitude: 1.0),
+             ]), dims: (32, 32, 32), bounds: ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)))),
+        Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, pos: (0, 100),
+             params: (isovalue: 0.5)),
+        Node(id: 3, name: "largest", type_id: "surface.connectivity", type_version: 1, pos: (200, 100),
+             params: (keep: Largest)),
+        Node(id: 4, name: "surface", type_id: "surface.view", type_version: 1, pos: (400, 100),
+             params: ()),
+        Node(id: 5, name: "view", type_id: "view.viewer", type_version: 1, pos: (600, 100),
+             params: (size: (128, 128))),
+    ],
+    links: [
+        Link(from: (1, "field"), to: (2, "field")),
+        Link(from: (2, "mesh"), to: (3, "mesh")),
+        Link(from: (3, "mesh"), to: (4, "mesh")),
+        Link(from: (4, "surface"), to: (5, "scene")),
+    ],
+)"#,
+    )
+    .unwrap();
+    let Some(mut h) = harness("info", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    let info = h
+        .state()
+        .outcome
+        .as_ref()
+        .and_then(|o| o.infos.get(&3).cloned())
+        .expect("the connectivity node's info reached the editor");
+    assert_eq!(info["components"], 2, "two blobs: {info:?}");
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.step();
+    h.get_by_label("components: 2");
+    h.get_by_label("kept: 1");
+    assert!(
+        h.query_by_label_contains("last run ").is_some(),
+        "the last run's time is shown"
+    );
+    // The isosurface's own measurements (triangles, …) show when it is selected instead.
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    assert!(h.query_by_label("components: 2").is_none());
+    assert!(h.query_by_label_contains("triangles: ").is_some());
+}
