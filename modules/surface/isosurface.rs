@@ -34,6 +34,34 @@ pub struct IsosurfaceParams {
     /// Use the min–max block index so isovalue changes read only straddling blocks (built when
     /// a field is extracted a second time, e.g. on the first isovalue change).
     pub use_index: bool,
+    /// Which side the normals and front faces (counter-clockwise winding) point to.
+    pub facing: Facing,
+}
+
+/// The side of an isosurface its normals and front faces point to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Facing {
+    /// Toward larger values (along `+∇f`): a signed distance field's surface faces outward.
+    /// The default, and what projects saved before this param was added get.
+    #[default]
+    Higher,
+    /// Toward smaller values, as VTK's contour filters do: a bright object in a dark volume
+    /// (bone in CT, tissue in MRI) faces outward, with a positive enclosed volume, as an STL
+    /// for a printer or CAD tool expects.
+    Lower,
+}
+
+/// Turns a mesh to face the other way: normals negated, every triangle's winding reversed.
+/// For the kernels' output this is the extraction of `−f` at `−iso`: the same vertices and
+/// normals, the same triangles (the tie rule and the vertex parameters are symmetric under
+/// `f → −f`).
+pub fn flip_facing(mesh: &mut Mesh) {
+    for n in &mut mesh.normals {
+        *n = [-n[0], -n[1], -n[2]];
+    }
+    for t in mesh.indices.chunks_exact_mut(3) {
+        t.swap(1, 2);
+    }
 }
 
 impl Default for IsosurfaceParams {
@@ -45,6 +73,7 @@ impl Default for IsosurfaceParams {
             color: [0.85, 0.75, 0.55],
             two_sided: true,
             use_index: true,
+            facing: Facing::Higher,
         }
     }
 }
@@ -85,6 +114,10 @@ impl ParamRules for IsosurfaceParams {
                 name: "use_index",
                 doc: "true | false (min–max block index, built on a field's second extraction)",
             },
+            ParamDoc {
+                name: "facing",
+                doc: "Higher (normals toward larger values, default) | Lower (toward smaller: a bright object faces outward, as in VTK)",
+            },
         ]
     }
 
@@ -106,6 +139,9 @@ impl ParamRules for IsosurfaceParams {
             ParamMeta::new("two_sided", "Two-sided", ParamKind::Bool).doc("light back faces too"),
             ParamMeta::new("use_index", "Min–max index", ParamKind::Bool)
                 .doc("isovalue changes read only the blocks that straddle it"),
+            ParamMeta::new("facing", "Normals face", choice(&["Higher", "Lower"])).doc(
+                "toward larger or smaller values; Lower: a bright object (CT bone, MRI tissue) faces outward",
+            ),
         ]
     }
 }
@@ -193,6 +229,9 @@ impl NodeModule for Isosurface {
             })?;
         let st = out.stats;
         let mut mesh = out.mesh;
+        if p.facing == Facing::Lower {
+            flip_facing(&mut mesh);
+        }
         orient_mesh(&mut mesh, field);
         let mesh = Arc::new(mesh);
         let coloring = match inputs.opt_colormap("colormap") {
@@ -218,5 +257,69 @@ impl NodeModule for Isosurface {
             .with_info("nonfinite_cells", st.cells_nonfinite)
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::modules::surface::topology;
+
+    /// A bright ball (1 at the centre, falling off with the distance) in a dark volume.
+    fn bright_ball(negate: bool) -> ScalarField {
+        let n = 24;
+        let h = 2.0 / (n - 1) as f64;
+        let s = if negate { -1.0 } else { 1.0 };
+        ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            s * (1.0 - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        })
+        .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn sorted_tris(m: &Mesh) -> Vec<[u32; 3]> {
+        // Each triangle rotated to start at its smallest index (winding kept), then sorted.
+        let mut t: Vec<[u32; 3]> = m
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let r = (0..3).min_by_key(|&q| t[q]).unwrap_or(0);
+                [t[r], t[(r + 1) % 3], t[(r + 2) % 3]]
+            })
+            .collect();
+        t.sort_unstable();
+        t
+    }
+
+    #[test]
+    fn facing_lower_turns_a_bright_ball_outward_as_the_extraction_of_minus_f() {
+        let opts = IsoOptions::default();
+        let never = || false;
+        let f = bright_ball(false);
+        let mut lower = extract(&f, 0.3, &opts, None, &never).unwrap().mesh;
+        // Facing higher values (the default): the ball's surface faces inward.
+        assert!(topology::signed_volume(&lower) < 0.0);
+        flip_facing(&mut lower);
+        let v = topology::signed_volume(&lower);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.7f64.powi(3);
+        assert!((v - exact).abs() < 0.02 * exact, "{v} vs {exact}");
+        // Every normal points away from the centre (the gradient of 1 − r points inward).
+        for (p, n) in lower.positions.iter().zip(&lower.normals) {
+            assert!(p[0] * n[0] + p[1] * n[1] + p[2] * n[2] > 0.0, "{p:?} {n:?}");
+        }
+        // The same mesh as the extraction of −f at −iso.
+        let neg = extract(&bright_ball(true), -0.3, &opts, None, &never)
+            .unwrap()
+            .mesh;
+        assert_eq!(lower.positions, neg.positions);
+        assert_eq!(lower.normals, neg.normals);
+        assert_eq!(sorted_tris(&lower), sorted_tris(&neg));
+    }
+
+    #[test]
+    fn projects_without_facing_keep_the_old_orientation() {
+        let p: IsosurfaceParams = ron::from_str("(isovalue: 2.0)").unwrap();
+        assert_eq!(p.facing, Facing::Higher);
+        let p: IsosurfaceParams = ron::from_str("(isovalue: 2.0, facing: Lower)").unwrap();
+        assert_eq!(p.facing, Facing::Lower);
     }
 }

@@ -156,6 +156,40 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
 }
 
 #[test]
+fn facing_lower_exports_a_bright_blob_facing_outward() {
+    // The same network with the isosurface facing smaller values (VTK's convention): the
+    // exported blob is the same closed manifold, wound the other way, positive volume.
+    let project = PROJECT.replace(
+        "params: (isovalue: 0.5)",
+        "params: (isovalue: 0.5, facing: Lower)",
+    );
+    assert_ne!(project, PROJECT);
+    let path = repo().join("mesh_tools_lower.ron");
+    let mut net = voxflow::project::load_str(&project, "mesh_tools_lower.ron", registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let out = temp_dir("mesh-tools-lower");
+    let mut eval = Evaluator::default();
+    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let m = read_ply(&std::fs::read(out.join("blob.ply")).unwrap());
+    let t = topology::check(&m);
+    assert!(t.is_closed_manifold(), "{t:?}");
+    assert_eq!((t.components, t.euler), (1, 2));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let measure = report["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["name"] == "measure")
+        .expect("measure node");
+    let vol = measure["info"]["volume"].as_f64().unwrap();
+    let sv = topology::signed_volume(&m);
+    assert!(sv > 0.0 && (sv - vol).abs() < 1e-3 * vol, "{sv} vs {vol}");
+    assert!((measure["info"]["signed_volume"].as_f64().unwrap() - vol).abs() < 1e-9 * vol);
+}
+
+#[test]
 fn mesh_tool_params_fail_with_the_field_named() {
     let bad = PROJECT.replace("target: Ratio(0.25)", "target: Ratio(1.5)");
     let e = voxflow::project::load_str(&bad, "bad.ron", registry())
