@@ -51,6 +51,25 @@ pub enum Facing {
     Lower,
 }
 
+/// Why an extraction came out empty, when the isovalue lies outside what the field's voxels
+/// straddle (under the tie rule: voxels equal to an isovalue ≥ 0 count as above it, to a
+/// negative one as below it); `None` when the field does straddle it.
+pub fn empty_note(iso: f64, st: voxflow::data::FieldStats) -> Option<String> {
+    let above = |v: f64| if iso >= 0.0 { v >= iso } else { v > iso };
+    let side = if above(st.min) {
+        "at or above"
+    } else if !above(st.max) {
+        "below"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "no surface: every voxel is {side} the isovalue {iso} (finite values {} … {}; voxels \
+         equal to the isovalue count as above it when it is ≥ 0, below it when negative)",
+        st.min, st.max
+    ))
+}
+
 /// Turns a mesh to face the other way: normals negated, every triangle's winding reversed.
 /// For the kernels' output this is the extraction of `−f` at `−iso`: the same vertices and
 /// normals, the same triangles (the tie rule and the vertex parameters are symmetric under
@@ -247,7 +266,12 @@ impl NodeModule for Isosurface {
             two_sided: p.two_sided,
         });
         let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
-        Ok(Outputs::new()
+        let note = if tris == 0 {
+            empty_note(p.isovalue, field.stats())
+        } else {
+            None
+        };
+        let out = Outputs::new()
             .with("mesh", Value::Mesh(mesh))
             .with("surface", Value::Scene(Arc::new(r)))
             .with_info("triangles", tris)
@@ -256,7 +280,11 @@ impl NodeModule for Isosurface {
             .with_info("tie_vertices", st.tie_vertices)
             .with_info("nonfinite_cells", st.cells_nonfinite)
             .with_info("index_blocks_visited", st.blocks_visited)
-            .with_info("index_blocks_total", st.blocks_total))
+            .with_info("index_blocks_total", st.blocks_total);
+        Ok(match note {
+            Some(n) => out.with_note(n),
+            None => out,
+        })
     }
 }
 
@@ -313,6 +341,28 @@ mod tests {
         assert_eq!(lower.positions, neg.positions);
         assert_eq!(lower.normals, neg.normals);
         assert_eq!(sorted_tris(&lower), sorted_tris(&neg));
+    }
+
+    #[test]
+    fn an_empty_surface_says_which_side_every_voxel_is_on() {
+        let st = |min, max| voxflow::data::FieldStats {
+            min,
+            max,
+            mean: 0.0,
+            non_finite: 0,
+        };
+        // A mask of 0 and 1 at isovalue 0: every voxel ≥ 0 counts as above.
+        let n = empty_note(0.0, st(0.0, 1.0)).expect("a note");
+        assert!(n.contains("at or above the isovalue 0"), "{n}");
+        assert!(empty_note(2.0, st(0.0, 1.0)).unwrap().contains("below"));
+        // Negative isovalues: voxels equal to it count as below.
+        assert!(empty_note(-3.0, st(-3.0, -3.0)).unwrap().contains("below"));
+        assert!(empty_note(-3.0, st(-2.0, 5.0)).unwrap().contains("above"));
+        // Straddled: no note (an empty mesh there has other causes, e.g. non-finite voxels).
+        assert_eq!(empty_note(0.5, st(0.0, 1.0)), None);
+        assert_eq!(empty_note(1.0, st(0.0, 1.0)), None);
+        assert_eq!(empty_note(-3.0, st(-4.0, -2.0)), None);
+        assert!(empty_note(-3.0, st(-4.0, -3.0)).unwrap().contains("below"));
     }
 
     #[test]

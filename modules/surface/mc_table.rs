@@ -392,7 +392,21 @@ pub fn mc_tables() -> &'static McTables {
                     ambiguous[config] |= 1 << f;
                 }
             }
+            let amb = ambiguous[config];
             for dec in 0..64u8 {
+                // Decisions on faces that are not ambiguous are ignored: such an entry is a
+                // copy of the one with those bits cleared (filled earlier, as it is smaller).
+                // So only 2^(ambiguous faces) entries per configuration are built, and the
+                // tables take ~1 ms at first use instead of ~20.
+                let same = dec & amb;
+                if same != dec {
+                    let q = config * 64 + same as usize;
+                    let (a, b) = (offsets[q] as usize, offsets[q + 1] as usize);
+                    edges.extend_from_within(a..b);
+                    centroid.push(centroid[q]);
+                    offsets.push(edges.len() as u32);
+                    continue;
+                }
                 // An internal inconsistency would be a bug in this file; the test suite checks
                 // that no entry fails, so an empty entry here is unreachable in practice.
                 let (tris, cm) = mc_entry(config as u8, dec).unwrap_or_default();
@@ -524,6 +538,21 @@ mod tests {
         }
         // Most configurations have no ambiguous face (the fast path must cover them).
         assert!(simple > 128, "{simple} simple configurations");
+    }
+
+    #[test]
+    fn the_table_holds_every_entry_as_built_directly() {
+        // The table builds only entries whose decisions lie on ambiguous faces and copies the
+        // rest: each of the 256 · 64 entries must equal `mc_entry` itself.
+        let t = mc_tables();
+        for config in 0..=255u8 {
+            for dec in 0..64u8 {
+                let q = config as usize * 64 + dec as usize;
+                let (tris, cm) = mc_entry(config, dec).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(t.table.tris(q), &tris[..], "{config}/{dec}");
+                assert_eq!(t.centroid[q], cm, "{config}/{dec}");
+            }
+        }
     }
 
     #[test]
