@@ -291,6 +291,7 @@ impl NodeModule for Isosurface {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::modules::surface::mc::test_util::{canon_tris, never};
     use crate::modules::surface::topology;
 
     /// A bright ball (1 at the centre, falling off with the distance) in a dark volume.
@@ -304,24 +305,9 @@ mod tests {
         .unwrap_or_else(|e| panic!("{e}"))
     }
 
-    fn sorted_tris(m: &Mesh) -> Vec<[u32; 3]> {
-        // Each triangle rotated to start at its smallest index (winding kept), then sorted.
-        let mut t: Vec<[u32; 3]> = m
-            .indices
-            .chunks_exact(3)
-            .map(|t| {
-                let r = (0..3).min_by_key(|&q| t[q]).unwrap_or(0);
-                [t[r], t[(r + 1) % 3], t[(r + 2) % 3]]
-            })
-            .collect();
-        t.sort_unstable();
-        t
-    }
-
     #[test]
     fn facing_lower_turns_a_bright_ball_outward_as_the_extraction_of_minus_f() {
         let opts = IsoOptions::default();
-        let never = || false;
         let f = bright_ball(false);
         let mut lower = extract(&f, 0.3, &opts, None, &never).unwrap().mesh;
         // Facing higher values (the default): the ball's surface faces inward.
@@ -340,7 +326,7 @@ mod tests {
             .mesh;
         assert_eq!(lower.positions, neg.positions);
         assert_eq!(lower.normals, neg.normals);
-        assert_eq!(sorted_tris(&lower), sorted_tris(&neg));
+        assert_eq!(canon_tris(&lower, false), canon_tris(&neg, false));
     }
 
     #[test]
