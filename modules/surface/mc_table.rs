@@ -396,8 +396,9 @@ pub fn mc_tables() -> &'static McTables {
             for dec in 0..64u8 {
                 // Decisions on faces that are not ambiguous are ignored: such an entry is a
                 // copy of the one with those bits cleared (filled earlier, as it is smaller).
-                // So only 2^(ambiguous faces) entries per configuration are built, and the
-                // tables take ~1 ms at first use instead of ~20.
+                // So only 2^(ambiguous faces) entries per configuration are built: a process's
+                // first extraction (a 23×17×19 u8 volume) took 20–33 ms with all 64 built per
+                // configuration, 3–4 ms with this.
                 let same = dec & amb;
                 if same != dec {
                     let q = config * 64 + same as usize;
