@@ -63,6 +63,18 @@ pub fn temp_dir(name: &str) -> PathBuf {
 /// differently from the reference's exact ray test. So: no more than 0.5 % of pixels may
 /// differ by more than 8/255, and the mean absolute difference stays under 0.5/255.
 /// (Measured on lavapipe: ≤ 0.004 % of pixels differ at all, mean ≤ 0.0003/255.)
+/// Node 1 of a project: two Gaussian blobs (σ 0.2 and 0.12, apart along x) sampled `n³` on
+/// [−1, 1]³ by `source.analytic`; at level 0.5 they give two closed surfaces.
+pub fn two_blobs_node(n: usize) -> String {
+    format!(
+        r#"Node(id: 1, name: "blobs", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+             params: (shape: Gaussians([
+                 (centre: (-0.4, 0.0, 0.0), sigma: 0.2, amplitude: 1.0),
+                 (centre: (0.5, 0.1, 0.0), sigma: 0.12, amplitude: 1.0),
+             ]), dims: ({n}, {n}, {n}), bounds: ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)))),"#
+    )
+}
+
 pub const TOL_CHANNEL: u8 = 8;
 pub const TOL_FRAC: f64 = 0.005;
 pub const TOL_MEAN: f64 = 0.5;

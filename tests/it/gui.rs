@@ -770,16 +770,14 @@ fn a_volume_restyle_uploads_no_volume_and_matches_the_headless_render() {
 fn the_inspector_shows_what_a_node_measured() {
     let dir = temp_dir("gui-info");
     let path = dir.join("blobs.ron");
+    let blobs = two_blobs_node(32);
     std::fs::write(
         &path,
-        r#"Project(
+        format!(
+            r#"Project(
     format_version: 1,
     nodes: [
-        Node(id: 1, name: "blobs", type_id: "source.analytic", type_version: 1, pos: (0, 0),
-             params: (shape: Gaussians([
-                 (centre: (-0.4, 0.0, 0.0), sigma: 0.2, amplitude: 1.0),
-                 (centre: (0.5, 0.1, 0.0), sigma: 0.12, amplitude: 1.0),
-             ]), dims: (32, 32, 32), bounds: ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)))),
+        {blobs}
         Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, pos: (0, 100),
              params: (isovalue: 0.5)),
         Node(id: 3, name: "largest", type_id: "surface.connectivity", type_version: 1, pos: (200, 100),
@@ -795,7 +793,8 @@ fn the_inspector_shows_what_a_node_measured() {
         Link(from: (3, "mesh"), to: (4, "mesh")),
         Link(from: (4, "surface"), to: (5, "scene")),
     ],
-)"#,
+)"#
+        ),
     )
     .unwrap();
     let Some(mut h) = harness("info", Some(&path)) else {

@@ -8,16 +8,17 @@ use voxflow::modules::surface::topology;
 
 use crate::common::*;
 
-const PROJECT: &str = r#"Project(
+/// The network: the blobs → isosurface (`iso_params`) → connectivity → smooth → simplify →
+/// PLY, with measures before and after.
+fn project(iso_params: &str) -> String {
+    let blobs = two_blobs_node(64);
+    format!(
+        r#"Project(
     format_version: 1,
     nodes: [
-        Node(id: 1, name: "blobs", type_id: "source.analytic", type_version: 1, pos: (0, 0),
-             params: (shape: Gaussians([
-                 (centre: (-0.4, 0.0, 0.0), sigma: 0.2, amplitude: 1.0),
-                 (centre: (0.5, 0.1, 0.0), sigma: 0.12, amplitude: 1.0),
-             ]), dims: (64, 64, 64), bounds: ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)))),
+        {blobs}
         Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, pos: (0, 0),
-             params: (isovalue: 0.5)),
+             params: ({iso_params})),
         Node(id: 3, name: "largest", type_id: "surface.connectivity", type_version: 1, pos: (0, 0),
              params: (keep: Largest)),
         Node(id: 4, name: "smooth", type_id: "surface.smooth", type_version: 1, pos: (0, 0),
@@ -40,7 +41,33 @@ const PROJECT: &str = r#"Project(
         Link(from: (2, "mesh"), to: (7, "mesh")),
         Link(from: (5, "mesh"), to: (8, "mesh")),
     ],
-)"#;
+)"#
+    )
+}
+
+/// Runs `text` headless into a fresh temp dir; returns the dir and its report.json.
+fn run(text: &str, name: &str) -> (std::path::PathBuf, serde_json::Value) {
+    let path = repo().join(format!("{name}.ron"));
+    let mut net = voxflow::project::load_str(text, &format!("{name}.ron"), registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let out = temp_dir(name);
+    let mut eval = Evaluator::default();
+    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let report = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    (out, report)
+}
+
+/// The `info` of node `name` in a report.
+fn info<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    let node = report["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["name"] == name)
+        .unwrap_or_else(|| panic!("no node {name}"));
+    &node["info"]
+}
 
 /// Positions and triangles of a binary little-endian PLY with float properties.
 fn read_ply(bytes: &[u8]) -> voxflow::data::Mesh {
@@ -78,26 +105,9 @@ fn read_ply(bytes: &[u8]) -> voxflow::data::Mesh {
 
 #[test]
 fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
-    let path = repo().join("mesh_tools.ron");
-    let mut net = voxflow::project::load_str(PROJECT, "mesh_tools.ron", registry())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let out = temp_dir("mesh-tools");
-    let mut eval = Evaluator::default();
-    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
-        .unwrap_or_else(|e| panic!("{e}"));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let info = |name: &str, key: &str| -> serde_json::Value {
-        let node = report["nodes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|n| n["name"] == name)
-            .unwrap_or_else(|| panic!("no node {name}"));
-        node["info"][key].clone()
-    };
+    let (out, report) = run(&project("isovalue: 0.5"), "mesh-tools");
     let num = |name: &str, key: &str| {
-        info(name, key)
+        info(&report, name)[key]
             .as_f64()
             .unwrap_or_else(|| panic!("{name}.{key} missing: {report}"))
     };
@@ -159,45 +169,28 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
 fn facing_lower_exports_a_bright_blob_facing_outward() {
     // The same network with the isosurface facing smaller values (VTK's convention): the
     // exported blob is the same closed manifold, wound the other way, positive volume.
-    let project = PROJECT.replace(
-        "params: (isovalue: 0.5)",
-        "params: (isovalue: 0.5, facing: Lower)",
-    );
-    assert_ne!(project, PROJECT);
-    let path = repo().join("mesh_tools_lower.ron");
-    let mut net = voxflow::project::load_str(&project, "mesh_tools_lower.ron", registry())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let out = temp_dir("mesh-tools-lower");
-    let mut eval = Evaluator::default();
-    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let (out, report) = run(&project("isovalue: 0.5, facing: Lower"), "mesh-tools-lower");
     let m = read_ply(&std::fs::read(out.join("blob.ply")).unwrap());
     let t = topology::check(&m);
     assert!(t.is_closed_manifold(), "{t:?}");
     assert_eq!((t.components, t.euler), (1, 2));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let measure = report["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["name"] == "measure")
-        .expect("measure node");
-    let vol = measure["info"]["volume"].as_f64().unwrap();
+    let measure = info(&report, "measure");
+    let vol = measure["volume"].as_f64().unwrap();
     let sv = topology::signed_volume(&m);
     assert!(sv > 0.0 && (sv - vol).abs() < 1e-3 * vol, "{sv} vs {vol}");
-    assert!((measure["info"]["signed_volume"].as_f64().unwrap() - vol).abs() < 1e-9 * vol);
+    assert!((measure["signed_volume"].as_f64().unwrap() - vol).abs() < 1e-9 * vol);
 }
 
 #[test]
 fn mesh_tool_params_fail_with_the_field_named() {
-    let bad = PROJECT.replace("target: Ratio(0.25)", "target: Ratio(1.5)");
+    let text = project("isovalue: 0.5");
+    let bad = text.replace("target: Ratio(0.25)", "target: Ratio(1.5)");
     let e = voxflow::project::load_str(&bad, "bad.ron", registry())
         .err()
         .expect("a ratio above 1 must not load")
         .to_string();
     assert!(e.contains("target") && e.contains("Ratio"), "{e}");
-    let bad = PROJECT.replace("keep: Largest", "keep: LargestN(0)");
+    let bad = text.replace("keep: Largest", "keep: LargestN(0)");
     let e = voxflow::project::load_str(&bad, "bad.ron", registry())
         .err()
         .expect("LargestN(0) must not load")
