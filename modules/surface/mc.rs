@@ -589,12 +589,16 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 
 /// Splits the cell layers `0..nz−1` into `nslabs` z ranges of about equal estimated work.
 ///
-/// The work of layer `k` is estimated from a sample of its voxel rows (every `ny/16`-th row,
-/// at most every 16th, of every plane, classified with the sweep's own row classifier: a few percent of the
-/// volume, read in parallel): the crossings along x in those rows and between the rows of
-/// planes `k` and `k+1`, scaled to the whole plane, plus a base cost per layer (its
-/// classification). Slab boundaries are placed at equal shares of the cumulative estimate;
-/// every slab keeps at least one layer.
+/// The work of layer `k` is estimated from a sample of voxel rows (every `ny/16`-th row, at
+/// most every 16th, classified with the sweep's own row classifier, in parallel): the crossings
+/// along x in those rows and between the rows of planes `k` and `k+1`, scaled to the whole
+/// plane, plus a base cost per layer (its classification). In a volume of at least
+/// `16 ·` [`SAMPLE_LAYER_STEP`] layers only the middle layer of every group of that many is
+/// sampled and stands for its group: the sample then reads half the planes, and its cost is
+/// mostly first touches of cold memory, one per sampled row (on MNI, 0.25–0.43 ms with every
+/// layer sampled, 0.15–0.22 ms so, two threads). A surface thinner than a group may be missed;
+/// it then only costs balance, never output. Slab boundaries are placed at equal shares of the
+/// cumulative estimate; every slab keeps at least one layer.
 ///
 /// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
 /// y-edges assumed as many as half the others), a capacity hint for its output buffers.
@@ -615,42 +619,42 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, us
         m
     };
     let path = RowPath::detect::<T>();
-    // Bits of the sampled rows of every plane (planes in parallel).
-    let bits: Vec<Vec<u64>> = (0..g.nz)
+    // The layers in groups of `lstep`, each group's middle layer sampled (its two planes).
+    let lstep = if ncz >= 16 * SAMPLE_LAYER_STEP {
+        SAMPLE_LAYER_STEP
+    } else {
+        1
+    };
+    let sampled: Vec<u64> = (0..ncz.div_ceil(lstep))
         .into_par_iter()
-        .map(|k| {
-            let mut out = vec![0u64; rows.len() * nw];
+        .map(|q| {
+            let k = (q * lstep + lstep / 2).min(ncz - 1);
+            let mut a = vec![0u64; rows.len() * nw];
+            let mut b = vec![0u64; rows.len() * nw];
             let mut bad = vec![0u64; nw];
             for (q, &j) in rows.iter().enumerate() {
-                let row = &ctx.vox[k * g.plane + j * g.nx..][..g.nx];
-                classify_row(
-                    path,
-                    row,
-                    &mask,
-                    &mut out[q * nw..(q + 1) * nw],
-                    &mut bad,
-                    ctx.iso32,
-                );
+                for (p, out) in [(k, &mut a), (k + 1, &mut b)] {
+                    let row = &ctx.vox[p * g.plane + j * g.nx..][..g.nx];
+                    let o = &mut out[q * nw..(q + 1) * nw];
+                    classify_row(path, row, &mask, o, &mut bad, ctx.iso32);
+                }
             }
-            out
+            let mut c = 0u64;
+            for q in 0..rows.len() {
+                for w in 0..nw - 1 {
+                    let i = q * nw + w;
+                    let x = (a[i] ^ shr1(&a, i)) & valid_x[w];
+                    let z = (a[i] ^ b[i]) & mask[w];
+                    c += (x.count_ones() + z.count_ones()) as u64;
+                }
+            }
+            c
         })
         .collect();
     let scale = (g.ny as f64 / rows.len() as f64).max(1.0);
     let base = (g.plane as f64 / 256.0).max(1.0);
     let crossings: Vec<f64> = (0..ncz)
-        .map(|k| {
-            let (a, b) = (&bits[k], &bits[k + 1]);
-            let mut c = 0u64;
-            for q in 0..rows.len() {
-                for w in 0..nw - 1 {
-                    let i = q * nw + w;
-                    let x = (a[i] ^ shr1(a, i)) & valid_x[w];
-                    let z = (a[i] ^ b[i]) & mask[w];
-                    c += (x.count_ones() + z.count_ones()) as u64;
-                }
-            }
-            c as f64 * scale
-        })
+        .map(|k| sampled[k / lstep] as f64 * scale)
         .collect();
     let weight: Vec<f64> = crossings.iter().map(|c| base + c).collect();
     let total: f64 = weight.iter().sum();
@@ -676,6 +680,9 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, us
         .collect();
     (ranges, hints)
 }
+
+/// Layers per sampled layer in [`balanced_ranges`] (volumes of at least 16 groups).
+const SAMPLE_LAYER_STEP: usize = 4;
 
 #[cfg(test)]
 #[path = "mc_speed_tests.rs"]
