@@ -39,7 +39,10 @@
 //! order, into dense per-plane id maps; cells emit triangles through the case table.
 //! - One thread: one slab writes into its own buffers (reserved from a sample of planes).
 //! - Several threads: slabs of about equal estimated work (from a sample of rows, which also
-//!   sizes each slab's buffers), each sweeping into its own buffers with local ids. A slab's
+//!   sizes each slab's buffers), each sweeping into its own buffers with local ids. A thread
+//!   done with its slab while another still has layers enough left takes the upper half of
+//!   them as a slab of its own (work stealing: an estimate that was off, a core the machine
+//!   took away for a while, fresh memory paid by one slab only). A slab's
 //!   first plane is the previous slab's last: it creates those vertices too, in the same
 //!   order, and the join maps them onto the previous slab's. The join grows slab 0's buffers
 //!   to the final size and copies the other slabs behind them in parallel, remapping their
@@ -49,7 +52,8 @@
 //! The result is the same mesh, vertex for vertex, for any thread or slab count.
 
 use std::mem::MaybeUninit;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
@@ -188,8 +192,8 @@ pub fn extract(
 
 /// A rayon pool of `n` threads, built on first use and kept for later calls (starting threads
 /// on every call costs more than a small extraction).
-fn cached_pool(n: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, IsoError> {
-    use std::sync::{Arc, Mutex, OnceLock};
+fn cached_pool(n: usize) -> Result<Arc<rayon::ThreadPool>, IsoError> {
+    use std::sync::OnceLock;
     type Pools = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
     static POOLS: OnceLock<Pools> = OnceLock::new();
     let mut pools = POOLS
@@ -273,7 +277,8 @@ fn extract_in_pool(
         };
         if nslabs == 1 {
             stats.slabs = 1;
-            let o = with_id_planes(|ids| run_slab(&ctx, 0, ncz, None, ids, Bufs::default()))?;
+            let all = Claim::new(0, ncz, 0.0);
+            let o = with_id_planes(|ids| run_slab(&ctx, 0, &all, None, ids, Bufs::default()))?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
                 positions: o.positions,
@@ -285,7 +290,6 @@ fn extract_in_pool(
             // Slabs of about equal estimated work (a surface in a few layers still spreads
             // over all threads); the output does not depend on the split.
             let (ranges, hints) = balanced_ranges(&ctx, nslabs);
-            stats.slabs = ranges.len();
             run_slabs(&ctx, &ranges, &hints, &mut stats)
         }
     });
@@ -304,7 +308,9 @@ fn extract_in_pool(
 type Uninit3 = MaybeUninit<[f32; 3]>;
 
 /// Runs several slabs in parallel, each into its own buffers with local ids, then joins them
-/// in slab order. A slab's first plane is shared with the slab before, which owns its
+/// in z order. A thread done with its slab splits the slab with the most layers left (at
+/// least [`MIN_STEAL`]) and sweeps its upper half ([`Claim`]), again until none is left: the
+/// slabs may end up more than the threads. A slab's first plane is shared with the slab before, which owns its
 /// vertices: the slab creates them too (its first layer's cells and centroids read them), in
 /// the same order, and the join maps them onto the previous slab's last-plane vertices.
 ///
@@ -322,28 +328,62 @@ fn run_slabs<T: Voxel>(
     stats: &mut IsoStats,
 ) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
-    let n = ranges.len();
-    let outs: Vec<SlabOut> = ranges
+    // One claim per slab: the layers it has still to sweep, which a thread done with its own
+    // slab may split (work stealing).
+    let claims: Vec<Arc<Claim>> = ranges
+        .iter()
+        .zip(hints)
+        .map(|(&(k0, k1), &h)| Arc::new(Claim::new(k0, k1, h as f64 / (k1 - k0) as f64)))
+        .collect();
+    let registry = Mutex::new(claims.clone());
+    let total: usize = hints.iter().sum();
+    let parts: Vec<Vec<(usize, SlabOut)>> = ranges
         .par_iter()
+        .zip(claims)
         .enumerate()
-        .map(|(s, &(k0, k1))| {
+        .map(|(s, (&(k0, _), claim))| {
             // Slab 0's buffers become the output: reserved (address space only, until
             // written) for the whole mesh, so that the join rarely reallocates them.
-            let hint = if s == 0 {
-                hints.iter().sum()
-            } else {
-                hints.get(s).copied().unwrap_or(0)
-            };
             // Later slabs sweep into buffers kept from an earlier call's join (resident
             // pages), slab 0 into fresh ones: they become the output mesh.
-            let bufs = if s == 0 {
-                Bufs::default()
+            let (hint, bufs) = if s == 0 {
+                (total, Bufs::default())
             } else {
-                scratch_take()
+                (claim.hint(k0, claim.end()), scratch_take())
             };
-            with_id_planes(|ids| run_slab(ctx, k0, k1, Some(hint), ids, bufs))
+            let mut done = vec![(
+                k0,
+                with_id_planes(|ids| run_slab(ctx, k0, &claim, Some(hint), ids, bufs))?,
+            )];
+            // Then, while some slab has layers enough left, take the upper half of the
+            // largest rest as a slab of its own.
+            while !ctx.stop.load(Ordering::Relaxed) {
+                let stolen = {
+                    let mut reg = registry.lock().unwrap_or_else(|e| e.into_inner());
+                    let victim = reg.iter().max_by_key(|c| c.left()).cloned();
+                    let part = victim.as_ref().and_then(|c| {
+                        let (mid, end) = c.split(MIN_STEAL)?;
+                        Some((mid, Arc::new(Claim::new(mid, end, c.per_layer))))
+                    });
+                    if let Some((_, c)) = &part {
+                        reg.push(c.clone());
+                    }
+                    part
+                };
+                let Some((mid, c)) = stolen else { break };
+                let hint = c.hint(mid, c.end());
+                let o =
+                    with_id_planes(|ids| run_slab(ctx, mid, &c, Some(hint), ids, scratch_take()))?;
+                done.push((mid, o));
+            }
+            Ok(done)
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, IsoError>>()?;
+    let mut outs: Vec<(usize, SlabOut)> = parts.into_iter().flatten().collect();
+    outs.sort_by_key(|&(k0, _)| k0);
+    let outs: Vec<SlabOut> = outs.into_iter().map(|(_, o)| o).collect();
+    let n = outs.len();
+    stats.slabs = n;
     // Global offsets of each slab's own vertices and indices, and of the vertices of the
     // previous slab's last plane.
     let mut voff = vec![0u64; n + 1];
@@ -492,6 +532,93 @@ struct Bufs {
 impl Bufs {
     fn bytes(&self) -> usize {
         self.positions.capacity() * 12 + self.normals.capacity() * 12 + self.indices.capacity() * 4
+    }
+}
+
+/// A slab splits off its upper half to an idle thread only with at least this many layers left
+/// (a new slab costs its first plane's vertices again and a copy in the join).
+const MIN_STEAL: usize = 8;
+
+/// The layers `next..end` a slab has still to sweep. The slab claims them one by one; a thread
+/// done with its own slab may take the upper half of what is left ([`Claim::split`]). Both
+/// bounds live in one atomic word, so every layer goes to exactly one slab.
+struct Claim {
+    word: AtomicU64,
+    /// Estimated vertices per layer (the capacity hint of a part split off).
+    per_layer: f64,
+}
+
+impl Claim {
+    /// A slab of the layers `k0..end`; it owns `k0` from the start.
+    fn new(k0: usize, end: usize, per_layer: f64) -> Claim {
+        Claim {
+            word: AtomicU64::new(Self::pack(k0 + 1, end.max(k0 + 1))),
+            per_layer,
+        }
+    }
+
+    fn pack(next: usize, end: usize) -> u64 {
+        (next as u64) << 32 | end as u64
+    }
+
+    fn unpack(w: u64) -> (usize, usize) {
+        ((w >> 32) as usize, (w & 0xffff_ffff) as usize)
+    }
+
+    /// The next layer, or `None` once the range (perhaps shortened by a split) is done.
+    fn take(&self) -> Option<usize> {
+        let mut w = self.word.load(Ordering::Acquire);
+        loop {
+            let (next, end) = Self::unpack(w);
+            if next >= end {
+                return None;
+            }
+            let new = Self::pack(next + 1, end);
+            match self
+                .word
+                .compare_exchange_weak(w, new, Ordering::AcqRel, Ordering::Acquire)
+            {
+                Ok(_) => return Some(next),
+                Err(cur) => w = cur,
+            }
+        }
+    }
+
+    /// Takes `mid..end`, the upper half of the layers not yet claimed, when at least `min`
+    /// are left; the slab then ends at `mid`.
+    fn split(&self, min: usize) -> Option<(usize, usize)> {
+        let mut w = self.word.load(Ordering::Acquire);
+        loop {
+            let (next, end) = Self::unpack(w);
+            if end - next < min.max(2) {
+                return None;
+            }
+            let mid = next + (end - next) / 2;
+            let new = Self::pack(next, mid);
+            match self
+                .word
+                .compare_exchange_weak(w, new, Ordering::AcqRel, Ordering::Acquire)
+            {
+                Ok(_) => return Some((mid, end)),
+                Err(cur) => w = cur,
+            }
+        }
+    }
+
+    /// The end of the range as it stands.
+    fn end(&self) -> usize {
+        Self::unpack(self.word.load(Ordering::Acquire)).1
+    }
+
+    /// Layers not yet claimed.
+    fn left(&self) -> usize {
+        let (next, end) = Self::unpack(self.word.load(Ordering::Acquire));
+        end - next
+    }
+
+    /// Capacity hint for the layers `k0..end`.
+    fn hint(&self, k0: usize, end: usize) -> usize {
+        (self.per_layer * end.saturating_sub(k0) as f64) as usize
     }
 }
 
@@ -839,7 +966,7 @@ struct Sweep {
 fn run_slab<T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
-    k1: usize,
+    claim: &Claim,
     hint: Option<usize>,
     ids: &mut Vec<u32>,
     bufs: Bufs,
@@ -888,18 +1015,19 @@ fn run_slab<T: Voxel>(
         None if ctx.index.is_some() => {
             // Sample with every voxel kept, then back to the index's masks.
             full_masks(ctx.geo, &mut s);
-            reserve_estimate(ctx, &mut s, k0, k1);
+            reserve_estimate(ctx, &mut s, k0, claim.end());
             s.mask_kb = usize::MAX;
             build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
         }
-        None => reserve_estimate(ctx, &mut s, k0, k1),
+        None => reserve_estimate(ctx, &mut s, k0, claim.end()),
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
     plane_vertices(ctx, &mut s, k0, cur);
     s.out.first_plane = s.out.positions.len() as u32;
     s.out.ties_first = s.out.ties;
-    for k in k0..k1 {
+    let mut k = k0;
+    loop {
         if ctx.stop.load(Ordering::Relaxed) || (ctx.cancel)() {
             ctx.stop.store(true, Ordering::Relaxed);
             *ids = s.ids;
@@ -917,23 +1045,25 @@ fn run_slab<T: Voxel>(
         let (v_before, i_before) = (s.out.positions.len(), s.out.indices.len());
         // PASS 1: classify plane k+1 into bit rows.
         classify_plane(ctx, &mut s, k + 1, nxt);
-        // PASS 2: vertices on the edges between planes k and k+1, then on plane k+1.
+        // PASS 2: vertices on the edges between planes k and k+1, then on plane k+1 (the
+        // slab's last plane if no layer follows: the range may end early, by a split).
         layer_vertices(ctx, &mut s, k, cur);
-        if k + 1 == k1 {
-            s.out.last_start = s.out.positions.len() as u32;
-        }
+        s.out.last_start = s.out.positions.len() as u32;
         plane_vertices(ctx, &mut s, k + 1, nxt);
-        if k + 1 == k1 {
-            s.out.last_count = s.out.positions.len() as u32 - s.out.last_start;
-        }
+        s.out.last_count = s.out.positions.len() as u32 - s.out.last_start;
         // PASS 3: cells of layer k emit triangles.
         layer_cells(ctx, &mut s, k, cur);
         let last = (
             s.out.positions.len() - v_before,
             s.out.indices.len() - i_before,
         );
-        reserve_ahead(&mut s.out, k + 1 - k0, k1 - k - 1, last.0, last.1);
+        let left = claim.end().saturating_sub(k + 1);
+        reserve_ahead(&mut s.out, k + 1 - k0, left, last.0, last.1);
         cur = nxt;
+        match claim.take() {
+            Some(n) => k = n,
+            None => break,
+        }
     }
     *ids = s.ids;
     Ok(s.out)

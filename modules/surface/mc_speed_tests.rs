@@ -317,3 +317,94 @@ fn compact_drops_unused_vertices_in_order() {
         assert_eq!(m.indices, vec![3, 1, 2, 2, 1, 0]);
     }
 }
+
+#[test]
+fn a_claim_gives_every_layer_to_one_slab_under_concurrent_splits() {
+    let c = Claim::new(10, 30, 2.0);
+    assert_eq!((c.left(), c.end()), (19, 30));
+    assert_eq!(c.take(), Some(11));
+    // 12..30 left: the upper half goes, the slab now ends at 21.
+    assert_eq!(c.split(8), Some((21, 30)));
+    assert_eq!(c.end(), 21);
+    assert_eq!(c.split(10), None);
+    assert_eq!(c.hint(21, 30), 18);
+    let taken: Vec<usize> = std::iter::from_fn(|| c.take()).collect();
+    assert_eq!(taken, (12..21).collect::<Vec<_>>());
+    // A one-layer slab owns its layer and has nothing to give.
+    let one = Claim::new(5, 6, 0.0);
+    assert_eq!((one.take(), one.split(1)), (None, None));
+    // One thread takes layers while others split off parts and take theirs: every layer of
+    // 1..5000 is claimed exactly once.
+    for _ in 0..20 {
+        let root = Arc::new(Claim::new(0, 5000, 0.0));
+        let parts = Mutex::new(vec![(0usize, root.clone())]);
+        let seen: Vec<AtomicU64> = (0..5000).map(|_| AtomicU64::new(0)).collect();
+        let run = |c: &Claim| {
+            while let Some(k) = c.take() {
+                seen[k].fetch_add(1, Ordering::Relaxed);
+            }
+        };
+        std::thread::scope(|s| {
+            s.spawn(|| run(&root));
+            for _ in 0..2 {
+                s.spawn(|| loop {
+                    let victim = {
+                        let p = parts.lock().unwrap_or_else(|e| e.into_inner());
+                        p.iter().map(|(_, c)| c.clone()).max_by_key(|c| c.left())
+                    };
+                    let Some((mid, end)) = victim.and_then(|v| v.split(2)) else {
+                        break;
+                    };
+                    let c = Arc::new(Claim::new(mid, end, 0.0));
+                    parts
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .push((mid, c.clone()));
+                    seen[mid].fetch_add(1, Ordering::Relaxed);
+                    run(&c);
+                });
+            }
+        });
+        seen[0].fetch_add(1, Ordering::Relaxed); // the root's own first layer
+        assert!(seen.iter().all(|n| n.load(Ordering::Relaxed) == 1));
+    }
+}
+
+#[test]
+fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
+    // The estimate puts one layer in slab 0 and the rest in slab 1: the thread done with
+    // slab 0 splits slab 1, perhaps again and again.
+    let f = blob_u8([48, 48, 121], (10, 110));
+    let Voxels::U8(v) = f.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&f);
+    let stop = AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap_or_else(|e| panic!("{e}"));
+    for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+        let one = extract(&f, 120.0, &opts(method, Some(1)), None, &never)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let scheme = Scheme::new(method);
+        let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+        let mut split = false;
+        for _ in 0..20 {
+            let mut stats = IsoStats::default();
+            let mesh = pool
+                .install(|| run_slabs(&ctx, &[(0, 1), (1, 120)], &[10, 1000], &mut stats))
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(mesh.positions, one.mesh.positions, "{method:?}");
+            assert_eq!(mesh.normals, one.mesh.normals, "{method:?}");
+            assert_eq!(mesh.indices, one.mesh.indices, "{method:?}");
+            assert_eq!(stats.cells_active, one.stats.cells_active);
+            assert_eq!(stats.tie_vertices, one.stats.tie_vertices);
+            split |= stats.slabs > 2;
+            if split {
+                break;
+            }
+        }
+        assert!(split, "{method:?}: no slab was ever split");
+    }
+}
