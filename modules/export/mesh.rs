@@ -63,6 +63,11 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
                 "element face {}\nproperty list uchar int vertex_indices\nend_header\n",
                 mesh.triangle_count()
             ));
+            // The exact size: a large mesh's buffer is not regrown (and copied) on the way.
+            let per_vertex = 24 + if mesh.scalars.is_some() { 4 } else { 0 };
+            out.reserve_exact(
+                h.len() + mesh.vertex_count() * per_vertex + mesh.triangle_count() * 13,
+            );
             out.extend_from_slice(h.as_bytes());
             for (i, p) in mesh.positions.iter().enumerate() {
                 for v in p.iter().chain(normals(i).iter()) {
@@ -106,6 +111,7 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
             let mut header = [0u8; 80];
             let tag = b"voxflow binary STL";
             header[..tag.len()].copy_from_slice(tag);
+            out.reserve_exact(84 + mesh.triangle_count() * 50);
             out.extend_from_slice(&header);
             let n =
                 u32::try_from(mesh.triangle_count()).map_err(|_| "too many triangles for STL")?;
