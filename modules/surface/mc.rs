@@ -961,8 +961,9 @@ struct Sweep {
     out: SlabOut,
 }
 
-/// Sweeps the cell layers `k0..k1` into the slab's own buffers, reserved for `hint` vertices
-/// (or from a sample of its planes when `None`).
+/// Sweeps the cell layers from `k0` on, one by one as `claim` gives them (up to its end, which
+/// a split may move down while the slab runs), into the slab's own buffers, reserved for
+/// `hint` vertices (or from a sample of its planes when `None`).
 fn run_slab<T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
