@@ -310,9 +310,10 @@ type Uninit3 = MaybeUninit<[f32; 3]>;
 /// Runs several slabs in parallel, each into its own buffers with local ids, then joins them
 /// in z order. A thread done with its slab splits the slab with the most layers left (at
 /// least [`MIN_STEAL`]) and sweeps its upper half ([`Claim`]), again until none is left: the
-/// slabs may end up more than the threads. A slab's first plane is shared with the slab before, which owns its
-/// vertices: the slab creates them too (its first layer's cells and centroids read them), in
-/// the same order, and the join maps them onto the previous slab's last-plane vertices.
+/// slabs may end up more than the threads. A slab's first plane is shared with the slab
+/// before, which owns its vertices: the slab creates them too (its first layer's cells and
+/// centroids read them), in the same order, and the join maps them onto the previous slab's
+/// last-plane vertices.
 ///
 /// The join grows slab 0's buffers to the final size (reserved for the estimated whole mesh
 /// from the start, so usually no reallocation) and copies the other slabs behind them in
@@ -722,8 +723,9 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// plane, plus a base cost per layer (its classification). In a volume of at least
 /// `16 ·` [`SAMPLE_LAYER_STEP`] layers only the middle layer of every group of that many is
 /// sampled and stands for its group: the sample then reads half the planes, and its cost is
-/// mostly first touches of cold memory, one per sampled row (on MNI, 0.25–0.43 ms with every
-/// layer sampled, 0.15–0.22 ms so, two threads). A surface thinner than a group may be missed;
+/// mostly first touches of cold memory, one per sampled row (on MNI, two threads, medians of
+/// 60 calls: 0.28–0.32 ms with every layer sampled, 0.11–0.14 ms so). A surface thinner than
+/// a group may be missed;
 /// it then only costs balance, never output. Slab boundaries are placed at equal shares of the
 /// cumulative estimate; every slab keeps at least one layer.
 ///
