@@ -725,9 +725,8 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// sampled and stands for its group: the sample then reads half the planes, and its cost is
 /// mostly first touches of cold memory, one per sampled row (on MNI, two threads, medians of
 /// 60 calls: 0.28–0.32 ms with every layer sampled, 0.11–0.14 ms so). A surface thinner than
-/// a group may be missed;
-/// it then only costs balance, never output. Slab boundaries are placed at equal shares of the
-/// cumulative estimate; every slab keeps at least one layer.
+/// a group may be missed; it then only costs balance, never output. Slab boundaries are placed
+/// at equal shares of the cumulative estimate; every slab keeps at least one layer.
 ///
 /// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
 /// y-edges assumed as many as half the others), a capacity hint for its output buffers.
