@@ -350,7 +350,7 @@ fn run_slabs<T: Voxel>(
             let (hint, bufs) = if s == 0 {
                 (total, Bufs::default())
             } else {
-                (claim.hint(k0, claim.end()), scratch_take())
+                (hints[s], scratch_take())
             };
             let mut done = vec![(
                 k0,
