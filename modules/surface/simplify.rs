@@ -138,7 +138,11 @@ impl ParamRules for SimplifyParams {
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimplifyResult {
     pub mesh: Mesh,
+    /// The count aimed at: the one asked for, raised to the components' floor (0 for an
+    /// error target on a mesh whose components may vanish).
     pub target_triangles: usize,
+    /// The count asked for (the ratio or the count; 0 for an error target).
+    pub requested_triangles: usize,
     /// meshoptimizer's own error estimate (world units).
     pub quadric_error: f64,
     /// meshoptimizer runs (1 when the first result was clean).
@@ -182,14 +186,50 @@ pub const MAX_ROUNDS: usize = 8;
 /// where meshoptimizer closes a tunnel (handles close: on the MNI brain at iso 120, ratio
 /// 0.1, χ went from −290 to −266), and without `keep_components` where [`repair`] cancels a
 /// collapsed part (small components vanish, a component splits), as a decimation does.
+///
+/// With `keep_components`, no component can go below a tetrahedron: the count target is raised
+/// to at least [`MIN_COMPONENT_TRIANGLES`] per component (an error target stops there too), so
+/// that `Triangles(1)` on one closed object gives four triangles, not the input back (where a
+/// component would vanish, all its vertices are locked).
 pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, String> {
+    simplify_with(mesh, p, &|| false)?.ok_or_else(|| "cancelled".to_string())
+}
+
+/// Fewest triangles a component keeps with `keep_components` (a tetrahedron).
+pub const MIN_COMPONENT_TRIANGLES: usize = 4;
+
+/// [`simplify`], looking at `cancel` before every meshoptimizer run: `Ok(None)` once it says so.
+pub fn simplify_with(
+    mesh: &Mesh,
+    p: &SimplifyParams,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Option<SimplifyResult>, String> {
     use meshopt::{SimplifyOptions, VertexDataAdapter};
+    // meshoptimizer's quadrics are meaningless on NaN or infinite positions (and it may then
+    // run for minutes).
+    if let Some(i) = mesh
+        .positions
+        .iter()
+        .position(|v| !v.iter().all(|x| x.is_finite()))
+    {
+        return Err(format!(
+            "input mesh: vertex {i} has a non-finite position {:?}",
+            mesh.positions[i]
+        ));
+    }
     let n = mesh.triangle_count();
+    let floor = if p.keep_components && n > 0 {
+        (MIN_COMPONENT_TRIANGLES * connectivity::components(mesh).count).min(n)
+    } else {
+        0
+    };
     let (target, error) = match p.target {
         Target::Ratio(r) => (((n as f64 * r).round() as usize).max(1), UNBOUNDED),
         Target::Triangles(t) => ((t as usize).min(n), UNBOUNDED),
         Target::Error(e) => (0, e as f32),
     };
+    let requested = target;
+    let target = target.max(floor);
     let bytes: &[u8] = bytemuck::cast_slice(&mesh.positions);
     let adapter = VertexDataAdapter::new(bytes, 12, 0).map_err(|e| e.to_string())?;
     let mut options = SimplifyOptions::ErrorAbsolute;
@@ -202,6 +242,7 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
             &mesh.positions,
             indices,
             keep,
+            cancel,
             |idx, locks, err| match locks {
                 None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
                 Some(l) => meshopt::simplify_with_locks(
@@ -217,6 +258,9 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
         )
     };
     let first = if n > 0 { pass(&mesh.indices) } else { None };
+    if cancel() {
+        return Ok(None);
+    }
     let fallback = n > 0 && first.is_none();
     let mut p0 = first.unwrap_or(Pass {
         indices: mesh.indices.clone(),
@@ -233,6 +277,9 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
         && p0.indices.len() / 3 > target + target / 20
     {
         let Some(next) = pass(&p0.indices) else { break };
+        if cancel() {
+            return Ok(None);
+        }
         passes += 1;
         if next.indices.len() >= p0.indices.len() {
             break;
@@ -248,15 +295,16 @@ pub fn simplify(mesh: &Mesh, p: &SimplifyParams) -> Result<SimplifyResult, Strin
     if out.normals.is_empty() {
         out.compute_face_normals();
     }
-    Ok(SimplifyResult {
+    Ok(Some(SimplifyResult {
         mesh: out,
         target_triangles: target,
+        requested_triangles: requested,
         quadric_error: p0.error,
         rounds: p0.rounds,
         passes,
         locked_vertices: p0.locked,
         fallback,
-    })
+    }))
 }
 
 /// Simplifications of one clean input ([`clean_pass`]) when locks keep a count target out of
@@ -278,6 +326,7 @@ fn clean_pass(
     positions: &[[f32; 3]],
     indices: &[u32],
     keep_components: bool,
+    cancel: &dyn Fn() -> bool,
     mut simplify: impl FnMut(&[u32], Option<&[bool]>, &mut f32) -> Vec<u32>,
 ) -> Option<Pass> {
     let nv = positions.len();
@@ -288,6 +337,9 @@ fn clean_pass(
     let mut adjacency: Option<Adjacency> = None;
     let input_components = keep_components.then(|| Components::of(indices, nv));
     for round in 1..=MAX_ROUNDS {
+        if cancel() {
+            return None;
+        }
         let mut err = 0f32;
         let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
         let (out, cancelled) = repair(positions, raw);
@@ -762,10 +814,9 @@ impl NodeModule for Simplify {
         p.validate().map_err(|e| e.to_string())?;
         let mesh = inputs.mesh("mesh")?;
         mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
-        let r = simplify(mesh, p)?;
-        if ctx.cancelled() {
+        let Some(r) = simplify_with(mesh, p, &|| ctx.cancelled())? else {
             return Err(NodeError::Cancelled);
-        }
+        };
         let before = measure::measure(mesh).total;
         let after = measure::measure(&r.mesh).total;
         let closed = |m: &measure::Measures| m.boundary_edges == 0 && m.non_manifold_edges == 0;
@@ -775,8 +826,33 @@ impl NodeModule for Simplify {
                 after.boundary_edges, after.non_manifold_edges
             )));
         }
-        let mut o = Outputs::new()
+        let mut o = Outputs::new();
+        let got = r.mesh.triangle_count();
+        if r.target_triangles > r.requested_triangles && r.requested_triangles > 0 {
+            o = o.with_note(format!(
+                "target raised from {} to {} triangles: keep_components keeps each of the {} \
+                 components, at least {MIN_COMPONENT_TRIANGLES} triangles each",
+                r.requested_triangles, r.target_triangles, before.components
+            ));
+        }
+        if r.fallback {
+            o = o.with_note(format!(
+                "no meshoptimizer result without new folds in {MAX_ROUNDS} runs: the input is \
+                 passed on unsimplified"
+            ));
+        } else if !matches!(p.target, Target::Error(_))
+            && got > r.target_triangles + r.target_triangles / 20
+        {
+            o = o.with_note(format!(
+                "reached {got} triangles, not the target {}: {} vertices stayed locked around \
+                 folds that collapses made where surface parts lie close together (thin sheets, \
+                 noise), so the rest could not collapse",
+                r.target_triangles, r.locked_vertices
+            ));
+        }
+        let mut o = o
             .with_info("input_triangles", mesh.triangle_count())
+            .with_info("requested_triangles", r.requested_triangles)
             .with_info("target_triangles", r.target_triangles)
             .with_info("triangles", r.mesh.triangle_count())
             .with_info("quadric_error", r.quadric_error)
@@ -900,6 +976,59 @@ mod tests {
                 assert_eq!(topo.unreferenced, 0);
             }
         }
+    }
+
+    #[test]
+    fn targets_below_a_tetrahedron_per_component_give_tetrahedra_not_the_input() {
+        // Two spheres: `Triangles(1)` and an error bound larger than the objects ask for less
+        // than a closed component can be; with keep_components each comes out a closed
+        // manifold of four triangles (an outside check found the input passed back unchanged).
+        let (a, _) = mc(32, |p| accuracy::sphere_sdf(p, [-0.45, 0.0, 0.0], 0.35));
+        let (b, _) = mc(32, |p| accuracy::sphere_sdf(p, [0.45, 0.0, 0.0], 0.35));
+        let mut m = a.clone();
+        let off = m.positions.len() as u32;
+        m.positions.extend(&b.positions);
+        m.normals.extend(&b.normals);
+        m.indices.extend(b.indices.iter().map(|&i| i + off));
+        for target in [Target::Triangles(1), Target::Error(100.0)] {
+            let p = SimplifyParams {
+                target: target.clone(),
+                ..Default::default()
+            };
+            let r = simplify(&m, &p).unwrap();
+            let (_, boundary, nm, mis) = edge_census(&r.mesh);
+            eprintln!(
+                "{target:?}: {} → {} triangles, target {} (asked {}), rounds {}, fallback {}",
+                m.triangle_count(),
+                r.mesh.triangle_count(),
+                r.target_triangles,
+                r.requested_triangles,
+                r.rounds,
+                r.fallback
+            );
+            assert_eq!(
+                r.target_triangles,
+                2 * MIN_COMPONENT_TRIANGLES,
+                "{target:?}"
+            );
+            assert!(!r.fallback, "{target:?}");
+            assert_eq!((boundary, nm, mis), (0, 0, 0), "{target:?}");
+            assert_eq!(connectivity::components(&r.mesh).count, 2, "{target:?}");
+            // A tetrahedron each.
+            assert_eq!(
+                r.mesh.triangle_count(),
+                2 * MIN_COMPONENT_TRIANGLES,
+                "{target:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_positions_are_refused() {
+        let (mut m, _) = mc(16, |p| accuracy::sphere_sdf(p, C, 0.7));
+        m.positions[3][1] = f32::NAN;
+        let e = simplify(&m, &SimplifyParams::default()).unwrap_err();
+        assert!(e.contains("vertex 3") && e.contains("non-finite"), "{e}");
     }
 
     /// Marching cubes of a binary ball (u8 0/255, iso 127.5): large exactly flat stair steps,

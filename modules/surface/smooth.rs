@@ -9,6 +9,20 @@
 //! Given `λ` and `k_PB`, `μ = 1/(k_PB − 1/λ)`. Laplacian smoothing alone (μ = 0) shrinks a
 //! sphere at every step; λ|μ does not (the volume test below checks < 0.5 %).
 //!
+//! Stability (checked when the node runs, [`SmoothParams::check_stable`]): `f` is a
+//! downward parabola with `f(0) = f(k_PB) = 1`, so on the stop band `[k_PB, 2]` it falls from
+//! 1 to `f(2) = (1 − 2λ)(1 − 2μ)`: the highest frequencies stay bounded if `f(2) ≥ −1`, which
+//! holds for `λ ≤ λ_max(k_PB) = (√(k_PB² + 4(2 − k_PB)) − k_PB) / (2(2 − k_PB))` (0.70 at
+//! `k_PB` = 0.1, 0.62 at 1). The umbrella operator's eigenvalues lie in `[0, 2]` on any mesh,
+//! so the bound holds for every mesh; a triangle mesh's largest stays below 2, so a λ a little
+//! beyond may still converge on one mesh, but not one well beyond (λ 0.99 at `k_PB` 0.1 took an
+//! MC mesh to an area of 10⁴⁰ in 200 iterations). In the pass band the gain peaks at
+//! `G = f(k_PB/2) > 1` (1.00066 for the defaults), so over `N` iterations a shape frequency
+//! there grows by up to `Gᴺ`: the params are refused where `Gᴺ > 1.1` (more growth is
+//! distortion, not smoothing; at `k_PB = 1` and λ 0.5, `G = 1.125` and the mesh grows without
+//! bound). The error names the most iterations allowed and a pass band that allows the ones
+//! asked for.
+//!
 //! Boundaries (edges used by one triangle): `Fixed` keeps their vertices in place; `Smooth`
 //! moves each along its boundary curve, using only its two boundary neighbours (as Taubin
 //! proposes for curves, and VTK's BoundarySmoothing), so an open surface's rim is faired
@@ -47,7 +61,8 @@ pub struct SmoothParams {
     pub iterations: u32,
     /// Pass-band frequency `k_PB` (Laplacian eigenvalue, 0 – 2): lower smooths more.
     pub pass_band: f64,
-    /// The shrinking step λ (0 – 1); μ follows from `1/λ + 1/μ = k_PB`.
+    /// The shrinking step λ (0 < λ ≤ λ_max(k_PB) ≈ 0.62 – 0.71, see the module docs); μ
+    /// follows from `1/λ + 1/μ = k_PB`.
     pub lambda: f64,
     pub boundary: Boundary,
     /// Rescale each closed component about its centroid to the volume it enclosed before
@@ -68,10 +83,95 @@ impl Default for SmoothParams {
     }
 }
 
+/// Largest growth `Gᴺ` of a pass-band frequency over all iterations that the params may ask for.
+pub const MAX_PASS_BAND_GROWTH: f64 = 1.1;
+
+/// The frequency response of λ|μ smoothing ([`SmoothParams::stability`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stability {
+    /// `f(2) = (1 − 2λ)(1 − 2μ)`, the gain of the highest frequency per iteration (stable if ≥ −1).
+    pub stop_band_end: f64,
+    /// `G = f(k_PB/2)`, the largest gain per iteration (≥ 1, in the pass band).
+    pub pass_band_peak: f64,
+    /// `Gᴺ` over the iterations.
+    pub growth: f64,
+}
+
 impl SmoothParams {
     /// `μ = 1/(k_PB − 1/λ)`.
     pub fn mu(&self) -> f64 {
         1.0 / (self.pass_band - 1.0 / self.lambda)
+    }
+
+    /// The response `f(k) = (1 − λk)(1 − μk)` where it matters: see the module docs.
+    pub fn stability(&self) -> Stability {
+        let (l, m) = (self.lambda, self.mu());
+        let f = |k: f64| (1.0 - l * k) * (1.0 - m * k);
+        let peak = f(self.pass_band / 2.0);
+        Stability {
+            stop_band_end: f(2.0),
+            pass_band_peak: peak,
+            growth: peak.powf(self.iterations as f64),
+        }
+    }
+
+    /// Refuses params whose filter is unstable (see the module docs): the run fails with what
+    /// would work. Checked when the node runs, not when a project loads, so that a saved
+    /// project with such params still opens and `--set` or the inspector can mend it.
+    pub fn check_stable(&self) -> Result<(), String> {
+        let st = self.stability();
+        // (A relative margin of 1e-12: λ_max itself is computed, not exact.)
+        if st.stop_band_end < -1.0 - 1e-12 {
+            return Err(format!(
+                "param `lambda`: {} with pass_band {} gives μ = {:.4} and amplifies the highest \
+                 frequencies by {:.3} per iteration (|f(2)| > 1: the mesh would blow up); at this \
+                 pass band λ must be at most {:.4}",
+                self.lambda,
+                self.pass_band,
+                self.mu(),
+                -st.stop_band_end,
+                Self::max_lambda(self.pass_band)
+            ));
+        }
+        if st.growth > MAX_PASS_BAND_GROWTH {
+            let most = (MAX_PASS_BAND_GROWTH.ln() / st.pass_band_peak.ln()).floor();
+            // The pass-band peak grows with k_PB: bisect for one that allows these iterations.
+            let (mut lo, mut hi) = (0.0f64, self.pass_band);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                let q = SmoothParams {
+                    pass_band: mid,
+                    ..self.clone()
+                };
+                if q.stability().growth > MAX_PASS_BAND_GROWTH {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return Err(format!(
+                "param `iterations`: {} iterations with pass_band {} and λ {} grow the pass \
+                 band's frequencies by up to {:.3e} (per iteration {:.6}; at most {} allowed): \
+                 that distorts the shape instead of smoothing it; use at most {} iterations, or a \
+                 pass_band of at most {:.4} for {}",
+                self.iterations,
+                self.pass_band,
+                self.lambda,
+                st.growth,
+                st.pass_band_peak,
+                MAX_PASS_BAND_GROWTH,
+                most,
+                lo,
+                self.iterations
+            ));
+        }
+        Ok(())
+    }
+
+    /// The largest λ for which the stop band stays bounded (`f(2) ≥ −1`) at this pass band.
+    pub fn max_lambda(pass_band: f64) -> f64 {
+        let c = 2.0 - pass_band;
+        ((pass_band * pass_band + 4.0 * c).sqrt() - pass_band) / (2.0 * c)
     }
 }
 
@@ -107,11 +207,11 @@ impl ParamRules for SmoothParams {
             },
             ParamDoc {
                 name: "pass_band",
-                doc: "(0, 1], pass-band frequency k_PB (lower smooths more)",
+                doc: "(0, 1], pass-band frequency k_PB (lower smooths more); runs only where λ and the iterations keep the filter stable (pass-band growth ≤ 1.1)",
             },
             ParamDoc {
                 name: "lambda",
-                doc: "(0, 1), step λ; μ = 1/(k_PB − 1/λ)",
+                doc: "(0, 1), step λ; μ = 1/(k_PB − 1/λ); runs only up to λ_max = 0.70 at k_PB 0.1, 0.62 at 1 (stable filter)",
             },
             ParamDoc {
                 name: "boundary",
@@ -130,7 +230,7 @@ impl ParamRules for SmoothParams {
                 .doc("each is a shrinking λ step and an inflating μ step"),
             ParamMeta::new("pass_band", "Pass band", log_number(1e-3, 1.0, ""))
                 .doc("Laplacian frequency below which shape is kept (lower = smoother)"),
-            ParamMeta::new("lambda", "λ", number(0.01, 0.99, 0.01, "")).doc("step size; μ follows"),
+            ParamMeta::new("lambda", "λ", number(0.01, 0.69, 0.01, "")).doc("step size; μ follows"),
             ParamMeta::new("boundary", "Boundary", choice(&["Fixed", "Smooth"]))
                 .doc("keep boundary vertices, or smooth them along the boundary"),
             ParamMeta::new("preserve_volume", "Keep volume", ParamKind::Bool)
@@ -244,11 +344,24 @@ fn step(nb: &Neighbours, src: &[[f64; 3]], dst: &mut [[f64; 3]], f: f64) {
 /// Smooths `mesh` (indices must be in range); connectivity is unchanged. Positions are
 /// filtered in f64; the result is deterministic for any thread count.
 pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
+    // (Without a cancel flag there is no early return.)
+    taubin_cancellable(mesh, p, &|| false).unwrap_or_default()
+}
+
+/// [`taubin`], looking at `cancel` before every iteration: `None` once it says so.
+pub fn taubin_cancellable(
+    mesh: &Mesh,
+    p: &SmoothParams,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Option<Mesh> {
     let nb = neighbours(mesh, p.boundary);
     let mut a: Vec<[f64; 3]> = mesh.positions.iter().map(|v| v.map(|x| x as f64)).collect();
     let mut b = a.clone();
     let mu = p.mu();
     for _ in 0..p.iterations {
+        if cancel() {
+            return None;
+        }
         step(&nb, &a, &mut b, p.lambda);
         step(&nb, &b, &mut a, mu);
     }
@@ -262,7 +375,7 @@ pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
         scalars: mesh.scalars.clone(),
     };
     out.compute_face_normals();
-    out
+    Some(out)
 }
 
 /// Scales every closed component of the smoothed positions `pos` about its vertex centroid
@@ -348,12 +461,33 @@ impl NodeModule for Smooth {
     }
     fn run(p: &SmoothParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         p.validate().map_err(|e| e.to_string())?;
+        p.check_stable()?;
         let mesh = inputs.mesh("mesh")?;
         mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
-        if ctx.cancelled() {
-            return Err(NodeError::Cancelled);
+        if let Some(i) = mesh
+            .positions
+            .iter()
+            .position(|v| !v.iter().all(|x| x.is_finite()))
+        {
+            return Err(NodeError::Failed(format!(
+                "input mesh: vertex {i} has a non-finite position {:?}",
+                mesh.positions[i]
+            )));
         }
-        let out = taubin(mesh, p);
+        let Some(out) = taubin_cancellable(mesh, p, &|| ctx.cancelled()) else {
+            return Err(NodeError::Cancelled);
+        };
+        // The params keep the filter stable; an input with coordinates near f32's range can
+        // still leave it once rounded back to f32.
+        if let Some(i) = out
+            .positions
+            .iter()
+            .position(|v| !v.iter().all(|x| x.is_finite()))
+        {
+            return Err(NodeError::Failed(format!(
+                "smoothing left vertex {i} at a non-finite position (input coordinates too large for f32?)"
+            )));
+        }
         let v0 = super::topology::signed_volume(mesh);
         let v1 = super::topology::signed_volume(&out);
         let mut o = Outputs::new()
@@ -591,5 +725,104 @@ mod tests {
         .contains("iterations"));
         let p = SmoothParams::default();
         assert!(p.validate().is_ok() && p.mu() < -p.lambda);
+    }
+
+    #[test]
+    fn unstable_params_are_refused_with_what_would_work() {
+        let p = |iterations: u32, pass_band: f64, lambda: f64| SmoothParams {
+            iterations,
+            pass_band,
+            lambda,
+            ..Default::default()
+        };
+        // λ_max is where the stop band's end reaches −1.
+        for kpb in [0.001, 0.1, 0.5, 1.0] {
+            let l = SmoothParams::max_lambda(kpb);
+            let f2 = |l: f64| p(1, kpb, l).stability().stop_band_end;
+            assert!(
+                (f2(l) + 1.0).abs() < 1e-12,
+                "k_PB {kpb}: f(2) = {} at λ_max {l}",
+                f2(l)
+            );
+            assert!(f2(l * 0.999) > -1.0 && f2(l * 1.001) < -1.0);
+        }
+        // The pass band's peak alone refuses k_PB near 1 (G = 1.125 at λ 0.5): one iteration
+        // there already grows a frequency by 12 %.
+        assert!(p(1, 1.0, 0.5).check_stable().is_err());
+        assert!((SmoothParams::max_lambda(0.1) - 0.6996).abs() < 1e-4);
+        // What an outside check found diverging (all inside the old documented ranges).
+        for (it, kpb, l, field, hint) in [
+            (200, 1.0, 0.5, "iterations", "at most 0."),
+            (500, 0.5, 0.5, "iterations", "at most 0."),
+            (200, 0.1, 0.99, "lambda", "at most 0.6996"),
+            (500, 1.0, 0.3, "iterations", "at most 0."),
+            (20, 1.0, 0.99, "lambda", "at most 0.618"),
+        ] {
+            let q = p(it, kpb, l);
+            // The ranges alone allow them (a saved project with them still loads).
+            assert!(q.validate().is_ok());
+            let e = q.check_stable().unwrap_err();
+            assert!(e.contains(field) && e.contains(hint), "{it} {kpb} {l}: {e}");
+        }
+        // The suggestion itself passes: the pass band named for 200 iterations, and the
+        // iterations named for the pass band asked for.
+        let e = p(200, 1.0, 0.5).check_stable().unwrap_err();
+        let most: u32 = e
+            .split("use at most ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap();
+        assert!(p(most, 1.0, 0.5).check_stable().is_ok());
+        assert!(p(most + 1, 1.0, 0.5).check_stable().is_err());
+        let band: f64 = e
+            .split("pass_band of at most ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap();
+        assert!(p(200, band, 0.5).check_stable().is_ok(), "{band}");
+        // The defaults allow well over a hundred iterations.
+        assert!(p(140, 0.1, 0.5).check_stable().is_ok());
+        assert!(SmoothParams::default().check_stable().is_ok());
+    }
+
+    #[test]
+    fn the_refused_params_do_blow_up_and_the_allowed_ones_do_not() {
+        // The criterion is the real one: run the kernel (which does not validate) on both
+        // sides of each bound.
+        let (m, _) = binary_ball(20, 0.7);
+        let extent = |m: &Mesh| {
+            m.positions
+                .iter()
+                .flat_map(|v| v.iter())
+                .fold(0f64, |a, &x| {
+                    if x.is_finite() {
+                        a.max(x.abs() as f64)
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+        };
+        let run = |iterations, pass_band, lambda| {
+            let p = SmoothParams {
+                iterations,
+                pass_band,
+                lambda,
+                preserve_volume: false,
+                ..Default::default()
+            };
+            (p.check_stable().is_ok(), extent(&taubin(&m, &p)))
+        };
+        let e0 = extent(&m);
+        // Stop band: just below λ_max at k_PB 0.1, and well beyond (see the module docs).
+        let lmax = SmoothParams::max_lambda(0.1);
+        let (ok, e) = run(60, 0.1, lmax - 0.01);
+        assert!(ok && e < 1.5 * e0, "{e} vs {e0}");
+        let (ok, e) = run(200, 0.1, 0.99);
+        assert!(!ok && e > 100.0 * e0, "{e} vs {e0}");
+        // Pass band: k_PB 1, λ 0.5 (G = 1.125) over 200 iterations.
+        let (ok, e) = run(200, 1.0, 0.5);
+        assert!(!ok && e > 100.0 * e0, "{e} vs {e0}");
     }
 }
