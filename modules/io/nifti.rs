@@ -100,6 +100,30 @@ fn hdr1(path: &Path, head: &[u8]) -> Result<Hdr, IoError> {
     let h = ::nifti::NiftiHeader::from_reader(head)
         .map_err(|e| IoError::data(path, 0, format!("not a NIfTI-1 header: {e}")))?;
     if h.sizeof_hdr != 348 {
+        // The crate takes the byte order from dim[0] (1–7 in the file's order): a header whose
+        // sizeof_hdr reads 348 in one order but whose dim[0] is out of range in it is a bad
+        // dim[0], not a bad size.
+        let raw = |at: usize| -> Option<[u8; 2]> { head.get(at..at + 2)?.try_into().ok() };
+        let size_le = head
+            .get(0..4)
+            .and_then(|b| b.try_into().ok())
+            .map(i32::from_le_bytes);
+        let size_be = head
+            .get(0..4)
+            .and_then(|b| b.try_into().ok())
+            .map(i32::from_be_bytes);
+        let dim0 = match (size_le, size_be) {
+            (Some(348), _) => raw(40).map(i16::from_le_bytes),
+            (_, Some(348)) => raw(40).map(i16::from_be_bytes),
+            _ => None,
+        };
+        if let Some(d0) = dim0.filter(|d| !(1..=7).contains(d)) {
+            return Err(IoError::data(
+                path,
+                40,
+                format!("dim[0] (the number of dimensions) must be 1 to 7, found {d0}"),
+            ));
+        }
         return Err(IoError::data(
             path,
             0,
@@ -771,6 +795,18 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("unsupported"));
+        // dim[0] out of 1..=7 (the crate then reads the header in the other byte order)
+        for d0 in [0i16, 8, 9, -1] {
+            let mut g = f.clone();
+            g[40..42].copy_from_slice(&d0.to_le_bytes());
+            let e = load(&test_file("x.nii", &g), &LoadOptions::default())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("dim[0]") && e.contains(&format!("found {d0}")),
+                "{d0}: {e}"
+            );
+        }
         // truncated gzip
         let z = gz(&f);
         let e = load(
