@@ -204,7 +204,9 @@ impl NodeModule for Load {
         })?;
         if p.non_finite == NonFinite::Fail && loaded.meta.non_finite > 0 {
             return Err(NodeError::Failed(format!(
-                "{}: {} NaN/Inf voxels (set non_finite: Keep to accept them)",
+                "{}: {} NaN/Inf voxels as read into f32 (NaN or Inf in the file, or a 64-bit \
+                 value beyond ±3.4e38, f32's range, after any scl_slope; set non_finite: Keep to \
+                 accept them)",
                 path.display(),
                 loaded.meta.non_finite
             )));
