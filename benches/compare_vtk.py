@@ -8,12 +8,14 @@
 
 Flying Edges runs with normals, scalars and gradients off (and once more with normals on, for
 reference), on 1 and 2 threads (vtkSMPTools, STDThread backend), median of several runs.
-With --voxflow BIN, the same process then runs `BIN bench isosurface` on the same volumes
-(MNI and Marschner-Lobb n^3 only) and prints one table of both, back to back.
+With --voxflow BIN, `BIN bench isosurface` runs on the same volume, isovalue and thread count
+right after Flying Edges, block by block (scene, isovalue, threads), so that both see the
+same minutes of a noisy machine; with --rounds R every block is repeated R times and the
+table gives the median over the rounds of each round's ratio, with their range.
 
     pip install vtk numpy nibabel            # scikit-image optional (SKIP_SKIMAGE=1 skips it)
     python3 benches/compare_vtk.py 512
-    python3 benches/compare_vtk.py 512 --voxflow target/release/voxflow
+    python3 benches/compare_vtk.py 512 --voxflow target/release/voxflow --rounds 3
 """
 import argparse
 import csv
@@ -33,6 +35,8 @@ ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated
 ap.add_argument("--repeats", type=int, default=9)
 ap.add_argument("--voxflow", help="voxflow binary: also run its isosurface bench, same volumes")
 ap.add_argument("--no-ml", action="store_true", help="MNI only")
+ap.add_argument("--rounds", type=int, default=1,
+                help="repeat every block (FE, then voxflow) this many times")
 args = ap.parse_args()
 threads = [int(t) for t in args.threads.split(",")]
 n = args.n
@@ -74,17 +78,44 @@ def time_fe(img, iso, nthreads, normals, repeats):
     return median(ts), median(cs), out.GetNumberOfCells(), out.GetNumberOfPoints()
 
 
-results = []  # (scene, iso, who, threads, ms, cpu ms, triangles, vertices)
+results = []  # (round, scene, iso, who, threads, ms, cpu ms, triangles, vertices)
 
 
-def run_fe(scene, img, iso):
-    for normals in (False, True):
+def time_voxflow(field, iso, t):
+    """`voxflow bench isosurface` on one field, isovalue and thread count: rows (who, ms, cpu ms,
+    triangles, vertices) for `mc` and (MNI) `mc+index`."""
+    with tempfile.TemporaryDirectory() as out:
+        env = dict(os.environ, VOXFLOW_DATA=data_dir, VOXFLOW_BENCH_FIELDS=field,
+                   VOXFLOW_BENCH_SIZES=str(n), VOXFLOW_BENCH_METHODS="mc",
+                   VOXFLOW_BENCH_THREADS=str(t), VOXFLOW_BENCH_MNI_ISO=f"{iso:g}")
+        subprocess.run([args.voxflow, "bench", "isosurface", "--out", out], env=env, check=True,
+                       stdout=subprocess.DEVNULL)
+        rows = []
+        with open(os.path.join(out, "isosurface.csv")) as fh:
+            for row in csv.DictReader(fh):
+                if row["method"] in ("mc", "mc+index") and int(row["threads"]) == t \
+                        and float(row["isovalue"]) == iso:
+                    rows.append(("voxflow " + row["method"], float(row["ms"]),
+                                 float(row.get("cpu_ms", "nan")), int(row["triangles"]),
+                                 int(row["vertices"])))
+        return rows
+
+
+def run_block(scene, field, img, iso):
+    """Per round and thread count: Flying Edges without and with normals, then voxflow."""
+    for r in range(args.rounds):
         for t in threads:
-            ms, cpu, tris, verts = time_fe(img, iso, t, normals, args.repeats)
-            who = "vtkFlyingEdges3D" + (" +normals" if normals else "")
-            print(f"{who} {scene} iso={iso} threads={t} median {ms:.1f} ms (cpu {cpu:.1f} ms) "
-                  f"triangles {tris} vertices {verts}", flush=True)
-            results.append((scene, iso, who, t, ms, cpu, tris, verts))
+            for normals in (False, True):
+                ms, cpu, tris, verts = time_fe(img, iso, t, normals, args.repeats)
+                who = "vtkFlyingEdges3D" + (" +normals" if normals else "")
+                print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median {ms:.1f} ms "
+                      f"(cpu {cpu:.1f} ms) triangles {tris} vertices {verts}", flush=True)
+                results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
+            if args.voxflow:
+                for (who, ms, cpu, tris, verts) in time_voxflow(field, iso, t):
+                    print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median "
+                          f"{ms:.1f} ms (cpu {cpu:.1f} ms)", flush=True)
+                    results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
 
 
 # --- MNI152 T1, uint8 ---
@@ -99,7 +130,7 @@ if os.path.isfile(mni_path):
     assert vol.dtype == np.uint8, vol.dtype
     img = image(vol, [float(z) for z in nii.header.get_zooms()[:3]], nii.affine[:3, 3].tolist())
     for iso in (120.0, 170.0):
-        run_fe("mni152", img, iso)
+        run_block("mni152", "mni152", img, iso)
     del img
 else:
     print(f"skipped: {mni_path} not found (set VOXFLOW_DATA): the MNI scene is left out")
@@ -117,7 +148,7 @@ if not args.no_ml:
     del X, Y, rho
     h = 2.0 / (n - 1)
     img = image(f, [h, h, h], [-1.0, -1.0, -1.0])
-    run_fe(f"marschner_lobb{n}", img, 0.5)
+    run_block(f"marschner_lobb{n}", "marschner_lobb", img, 0.5)
     del img
     if os.environ.get("SKIP_SKIMAGE") != "1":
         try:
@@ -134,35 +165,44 @@ if not args.no_ml:
             print("scikit-image not installed: its row is left out")
     del f
 
-# --- voxflow, same volumes, right after ---
+# --- the table: per (scene, iso, who, threads) the median over the rounds; ratios are taken
+# within each round (against FE of the same round), then their median and range ---
 if args.voxflow:
-    with tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, VOXFLOW_DATA=data_dir,
-                   VOXFLOW_BENCH_FIELDS="mni152" + ("" if args.no_ml else ",marschner_lobb"),
-                   VOXFLOW_BENCH_SIZES=str(n), VOXFLOW_BENCH_METHODS="mc")
-        subprocess.run([args.voxflow, "bench", "isosurface", "--out", out], env=env, check=True,
-                       stdout=subprocess.DEVNULL)
-        with open(os.path.join(out, "isosurface.csv")) as fh:
-            for row in csv.DictReader(fh):
-                if row["method"] not in ("mc", "mc+index"):
-                    continue
-                scene = row["field"] + ("" if row["field"] == "mni152" else row["n"])
-                results.append((scene, float(row["isovalue"]), "voxflow " + row["method"],
-                                int(row["threads"]), float(row["ms"]),
-                                float(row.get("cpu_ms", "nan")), int(row["triangles"]),
-                                int(row["vertices"])))
+    from collections import defaultdict
+    from statistics import median as mid  # the middle two averaged for an even count
 
-    # Two ratios: to FE without normals (its fastest) and to FE computing normals (the same
-    # work as voxflow's gradient normals).
+    by = defaultdict(dict)  # (scene, iso, who, threads) -> round -> row
+    for (r, s, i, w, t, ms, cpu, tr, ve) in results:
+        by[(s, i, w, t)][r] = (ms, cpu, tr, ve)
+
+    def ratio(key, base):
+        rs = [by[key][r][0] / by[base][r][0] for r in by[key] if r in by.get(base, {})]
+        if not rs:
+            return "nan"
+        m = f"{mid(rs):.2f}"
+        return m if len(rs) == 1 else f"{m} ({min(rs):.2f}–{max(rs):.2f})"
+
+    print(f"\n{args.rounds} round(s); ratios are each round's voxflow over that round's FE: "
+          "median (range)")
     print("\n| scene | iso | who | threads | median ms | cpu ms | triangles | vertices "
           "| ms / FE same threads | ms / FE+normals same threads |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    fe = {(s, i, t): ms for (s, i, w, t, ms, _, _, _) in results if w == "vtkFlyingEdges3D"}
-    fen = {(s, i, t): ms for (s, i, w, t, ms, _, _, _) in results
-           if w == "vtkFlyingEdges3D +normals"}
-    for (s, i, w, t, ms, cpu, tr, ve) in sorted(results, key=lambda r: (r[0], r[1], r[2], r[3])):
-        ratio = ms / fe[(s, i, t)] if (s, i, t) in fe else float("nan")
-        ratio_n = ms / fen[(s, i, t)] if (s, i, t) in fen else float("nan")
-        print(f"| {s} | {i:g} | {w} | {t} | {ms:.1f} | {cpu:.1f} | {tr} | {ve} | {ratio:.2f} "
-              f"| {ratio_n:.2f} |")
+    for key in sorted(by, key=lambda k: (k[0], k[1], k[2], k[3])):
+        (s, i, w, t) = key
+        rows = list(by[key].values())
+        ms = mid([x[0] for x in rows])
+        cpu = mid([x[1] for x in rows])
+        tr, ve = rows[0][2], rows[0][3]
+        print(f"| {s} | {i:g} | {w} | {t} | {ms:.1f} | {cpu:.1f} | {tr} | {ve} "
+              f"| {ratio(key, (s, i, 'vtkFlyingEdges3D', t))} "
+              f"| {ratio(key, (s, i, 'vtkFlyingEdges3D +normals', t))} |")
+    # Two threads over one, per round, for voxflow mc and FE.
+    if 1 in threads and 2 in threads:
+        print("\n| scene | iso | who | 2 threads over 1, median (range) |")
+        print("|---|---|---|---|")
+        for (s, i, w, t) in sorted(k for k in by if k[3] == 1):
+            a, b = by[(s, i, w, 1)], by.get((s, i, w, 2), {})
+            rs = [a[r][0] / b[r][0] for r in a if r in b]
+            if rs:
+                print(f"| {s} | {i:g} | {w} | {mid(rs):.2f} ({min(rs):.2f}–{max(rs):.2f}) |")
 sys.stdout.flush()
