@@ -159,7 +159,10 @@ pub struct SimplifyResult {
 const UNBOUNDED: f32 = 1e18;
 
 /// meshoptimizer runs before [`simplify`] gives up and returns the input.
-pub const MAX_ROUNDS: usize = 8;
+pub const MAX_ROUNDS: usize = 12;
+
+/// Runs after this one collapse no further than its error ([`clean_pass`]).
+const CAP_AFTER_ROUND: usize = 4;
 
 /// Simplifies `mesh` (indices must be in range). Unreferenced vertices are dropped; kept
 /// vertices keep their positions, normals and scalars (normals are computed from the faces
@@ -177,8 +180,10 @@ pub const MAX_ROUNDS: usize = 8;
 /// back at a locked vertex ([`lock_around`]), and meshoptimizer runs again on the whole input
 /// ([`clean_pass`]); after [`MAX_ROUNDS`] runs without a clean result the input is returned
 /// unsimplified. Locks only forbid collapses, and meshoptimizer still works toward the same
-/// target elsewhere; where locks keep a count target out of reach (more than 5 % above it),
-/// the clean result is simplified again the same way, up to [`MAX_PASSES`] passes in all.
+/// target elsewhere; after [`CAP_AFTER_ROUND`] runs it may collapse no further than the error
+/// that run reached, so that the locks are not made up for by new folds elsewhere. Where locks
+/// keep a count target out of reach (more than 5 % above it), the clean result is simplified
+/// again the same way, each time halfway to the target, up to [`MAX_PASSES`] passes in all.
 /// The output of a clean (closed or open) manifold input is therefore always a manifold with
 /// no new boundary, no repeated-index, zero-area or duplicate triangle. With
 /// `keep_components` (the default) the components are kept too ([`Components::changes`]: the
@@ -237,27 +242,38 @@ pub fn simplify_with(
         options |= SimplifyOptions::LockBorder;
     }
     let keep = p.keep_components;
-    let pass = |indices: &[u32]| {
+    let pass = |indices: &[u32], target: usize| {
         clean_pass(
             &mesh.positions,
             indices,
             keep,
             cancel,
-            |idx, locks, err| match locks {
-                None => meshopt::simplify(idx, &adapter, 3 * target, error, options, Some(err)),
+            |idx, locks, cap, err| match locks {
+                None => meshopt::simplify(
+                    idx,
+                    &adapter,
+                    3 * target,
+                    error.min(cap),
+                    options,
+                    Some(err),
+                ),
                 Some(l) => meshopt::simplify_with_locks(
                     idx,
                     &adapter,
                     l,
                     3 * target,
-                    error,
+                    error.min(cap),
                     options,
                     Some(err),
                 ),
             },
         )
     };
-    let first = if n > 0 { pass(&mesh.indices) } else { None };
+    let first = if n > 0 {
+        pass(&mesh.indices, target)
+    } else {
+        None
+    };
     if cancel() {
         return Ok(None);
     }
@@ -265,7 +281,8 @@ pub fn simplify_with(
     let mut p0 = first.unwrap_or(Pass {
         indices: mesh.indices.clone(),
         error: 0.0,
-        rounds: MAX_ROUNDS,
+        // (An empty mesh runs nothing.)
+        rounds: if n > 0 { MAX_ROUNDS } else { 0 },
         locked: 0,
     });
     let mut passes = 1;
@@ -276,7 +293,13 @@ pub fn simplify_with(
         && passes < MAX_PASSES
         && p0.indices.len() / 3 > target + target / 20
     {
-        let Some(next) = pass(&p0.indices) else { break };
+        // Halfway each time: where locks held the first pass back, a milder step folds less,
+        // so fewer vertices are locked and more collapse (the foam-like CT surface at ratio 0.1
+        // ended at 412 560 triangles in one more step to the target).
+        let cur = p0.indices.len() / 3;
+        let Some(next) = pass(&p0.indices, target.max(cur / 2)) else {
+            break;
+        };
         if cancel() {
             return Ok(None);
         }
@@ -308,8 +331,8 @@ pub fn simplify_with(
 }
 
 /// Simplifications of one clean input ([`clean_pass`]) when locks keep a count target out of
-/// reach.
-pub const MAX_PASSES: usize = 3;
+/// reach (each later one halfway from its input to the target).
+pub const MAX_PASSES: usize = 6;
 
 /// A clean result of [`clean_pass`].
 struct Pass {
@@ -327,7 +350,7 @@ fn clean_pass(
     indices: &[u32],
     keep_components: bool,
     cancel: &dyn Fn() -> bool,
-    mut simplify: impl FnMut(&[u32], Option<&[bool]>, &mut f32) -> Vec<u32>,
+    mut simplify: impl FnMut(&[u32], Option<&[bool]>, f32, &mut f32) -> Vec<u32>,
 ) -> Option<Pass> {
     let nv = positions.len();
     let mut locks = vec![false; nv];
@@ -336,12 +359,22 @@ fn clean_pass(
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
     let input_components = keep_components.then(|| Components::of(indices, nv));
+    let mut cap = f32::INFINITY;
     for round in 1..=MAX_ROUNDS {
         if cancel() {
             return None;
         }
         let mut err = 0f32;
-        let raw = simplify(indices, (round > 1).then_some(&locks[..]), &mut err);
+        let raw = simplify(indices, (round > 1).then_some(&locks[..]), cap, &mut err);
+        if round == CAP_AFTER_ROUND {
+            // Later runs collapse no further than this one did: with a count target and more
+            // and more vertices locked, meshoptimizer pushes collapses into the rest of the
+            // mesh to make up the count, and folds it there (on a foam-like CT surface the
+            // defects never ran out that way). What the locks hold back is left to the next
+            // pass. (Earlier runs are not capped: they reach the count target exactly where
+            // a few locks suffice, as on the MNI crops of the tests.)
+            cap = err;
+        }
         let (out, cancelled) = repair(positions, raw);
         // A closed input needs no border; boundary edges are looked at again with it.
         let mut bad = defect_vertices(positions, &out, None);
