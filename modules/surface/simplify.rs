@@ -248,24 +248,20 @@ pub fn simplify_with(
             indices,
             keep,
             cancel,
-            |idx, locks, cap, err| match locks {
-                None => meshopt::simplify(
-                    idx,
-                    &adapter,
-                    3 * target,
-                    error.min(cap),
-                    options,
-                    Some(err),
-                ),
-                Some(l) => meshopt::simplify_with_locks(
-                    idx,
-                    &adapter,
-                    l,
-                    3 * target,
-                    error.min(cap),
-                    options,
-                    Some(err),
-                ),
+            |idx, locks, cap, err| {
+                let (count, limit) = (3 * target, error.min(cap));
+                match locks {
+                    None => meshopt::simplify(idx, &adapter, count, limit, options, Some(err)),
+                    Some(l) => meshopt::simplify_with_locks(
+                        idx,
+                        &adapter,
+                        l,
+                        count,
+                        limit,
+                        options,
+                        Some(err),
+                    ),
+                }
             },
         )
     };
