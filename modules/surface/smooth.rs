@@ -120,7 +120,7 @@ impl SmoothParams {
     /// project with such params still opens and `--set` or the inspector can mend it.
     pub fn check_stable(&self) -> Result<(), String> {
         let st = self.stability();
-        // (A relative margin of 1e-12: λ_max itself is computed, not exact.)
+        // (A margin of 1e-12: λ_max itself is computed, not exact.)
         if st.stop_band_end < -1.0 - 1e-12 {
             return Err(format!(
                 "param `lambda`: {} with pass_band {} gives μ = {:.4} and amplifies the highest \
@@ -135,6 +135,11 @@ impl SmoothParams {
         }
         if st.growth > MAX_PASS_BAND_GROWTH {
             let most = (MAX_PASS_BAND_GROWTH.ln() / st.pass_band_peak.ln()).floor();
+            let iters = if most >= 1.0 {
+                format!("use at most {most} iterations")
+            } else {
+                "even one iteration is too many at this pass band".to_string()
+            };
             // The pass-band peak grows with k_PB: bisect for one that allows these iterations.
             let (mut lo, mut hi) = (0.0f64, self.pass_band);
             for _ in 0..60 {
@@ -149,19 +154,21 @@ impl SmoothParams {
                     lo = mid;
                 }
             }
+            // Four significant digits, rounded down (so that the value named passes).
+            let f = 10f64.powf(3.0 - lo.log10().floor());
+            let band = (lo * f).floor() / f;
             return Err(format!(
                 "param `iterations`: {} iterations with pass_band {} and λ {} grow the pass \
                  band's frequencies by up to {:.3e} (per iteration {:.6}; at most {} allowed): \
-                 that distorts the shape instead of smoothing it; use at most {} iterations, or a \
-                 pass_band of at most {:.4} for {}",
+                 that distorts the shape instead of smoothing it; {iters}, or a pass_band of at \
+                 most {} for {}",
                 self.iterations,
                 self.pass_band,
                 self.lambda,
                 st.growth,
                 st.pass_band_peak,
                 MAX_PASS_BAND_GROWTH,
-                most,
-                lo,
+                band,
                 self.iterations
             ));
         }
@@ -752,7 +759,13 @@ mod tests {
         assert!((SmoothParams::max_lambda(0.1) - 0.6996).abs() < 1e-4);
         // What an outside check found diverging (all inside the old documented ranges).
         for (it, kpb, l, field, hint) in [
-            (200, 1.0, 0.5, "iterations", "at most 0."),
+            (
+                200,
+                1.0,
+                0.5,
+                "iterations",
+                "even one iteration is too many",
+            ),
             (500, 0.5, 0.5, "iterations", "at most 0."),
             (200, 0.1, 0.99, "lambda", "at most 0.6996"),
             (500, 1.0, 0.3, "iterations", "at most 0."),
@@ -766,22 +779,23 @@ mod tests {
         }
         // The suggestion itself passes: the pass band named for 200 iterations, and the
         // iterations named for the pass band asked for.
-        let e = p(200, 1.0, 0.5).check_stable().unwrap_err();
+        let e = p(500, 0.5, 0.5).check_stable().unwrap_err();
         let most: u32 = e
             .split("use at most ")
             .nth(1)
             .and_then(|r| r.split(' ').next())
             .and_then(|n| n.parse().ok())
             .unwrap();
-        assert!(p(most, 1.0, 0.5).check_stable().is_ok());
-        assert!(p(most + 1, 1.0, 0.5).check_stable().is_err());
+        assert!(p(most, 0.5, 0.5).check_stable().is_ok());
+        assert!(p(most + 1, 0.5, 0.5).check_stable().is_err());
         let band: f64 = e
             .split("pass_band of at most ")
             .nth(1)
             .and_then(|r| r.split(' ').next())
             .and_then(|n| n.parse().ok())
             .unwrap();
-        assert!(p(200, band, 0.5).check_stable().is_ok(), "{band}");
+        assert!(p(500, band, 0.5).check_stable().is_ok(), "{band}");
+        assert!(p(500, band * 1.01, 0.5).check_stable().is_err(), "{band}");
         // The defaults allow well over a hundred iterations.
         assert!(p(140, 0.1, 0.5).check_stable().is_ok());
         assert!(SmoothParams::default().check_stable().is_ok());
