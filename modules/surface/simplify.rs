@@ -212,16 +212,8 @@ pub fn simplify_with(
     use meshopt::{SimplifyOptions, VertexDataAdapter};
     // meshoptimizer's quadrics are meaningless on NaN or infinite positions (and it may then
     // run for minutes).
-    if let Some(i) = mesh
-        .positions
-        .iter()
-        .position(|v| !v.iter().all(|x| x.is_finite()))
-    {
-        return Err(format!(
-            "input mesh: vertex {i} has a non-finite position {:?}",
-            mesh.positions[i]
-        ));
-    }
+    mesh.check_finite()
+        .map_err(|e| format!("input mesh: {e}"))?;
     let n = mesh.triangle_count();
     let floor = if p.keep_components && n > 0 {
         (MIN_COMPONENT_TRIANGLES * connectivity::components(mesh).count).min(n)

@@ -470,27 +470,15 @@ impl NodeModule for Smooth {
         p.validate().map_err(|e| e.to_string())?;
         p.check_stable()?;
         let mesh = inputs.mesh("mesh")?;
-        mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
-        if let Some(i) = mesh
-            .positions
-            .iter()
-            .position(|v| !v.iter().all(|x| x.is_finite()))
-        {
-            return Err(NodeError::Failed(format!(
-                "input mesh: vertex {i} has a non-finite position {:?}",
-                mesh.positions[i]
-            )));
-        }
+        mesh.validate()
+            .and_then(|()| mesh.check_finite())
+            .map_err(|e| format!("input mesh: {e}"))?;
         let Some(out) = taubin_cancellable(mesh, p, &|| ctx.cancelled()) else {
             return Err(NodeError::Cancelled);
         };
         // The params keep the filter stable; an input with coordinates near f32's range can
         // still leave it once rounded back to f32.
-        if let Some(i) = out
-            .positions
-            .iter()
-            .position(|v| !v.iter().all(|x| x.is_finite()))
-        {
+        if let Some(i) = out.first_non_finite() {
             return Err(NodeError::Failed(format!(
                 "smoothing left vertex {i} at a non-finite position (input coordinates too large for f32?)"
             )));
@@ -780,20 +768,18 @@ mod tests {
         // The suggestion itself passes: the pass band named for 200 iterations, and the
         // iterations named for the pass band asked for.
         let e = p(500, 0.5, 0.5).check_stable().unwrap_err();
-        let most: u32 = e
-            .split("use at most ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .unwrap();
+        // The word after `prefix` in the message, as a number.
+        fn after<T: std::str::FromStr>(e: &str, prefix: &str) -> T {
+            e.split(prefix)
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .and_then(|n| n.parse().ok())
+                .unwrap_or_else(|| panic!("no number after {prefix:?} in {e}"))
+        }
+        let most: u32 = after(&e, "use at most ");
         assert!(p(most, 0.5, 0.5).check_stable().is_ok());
         assert!(p(most + 1, 0.5, 0.5).check_stable().is_err());
-        let band: f64 = e
-            .split("pass_band of at most ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .unwrap();
+        let band: f64 = after(&e, "pass_band of at most ");
         assert!(p(500, band, 0.5).check_stable().is_ok(), "{band}");
         assert!(p(500, band * 1.01, 0.5).check_stable().is_err(), "{band}");
         // The defaults allow well over a hundred iterations.

@@ -58,6 +58,22 @@ impl Mesh {
         }
         Ok(())
     }
+    /// The first vertex whose position is NaN or infinite.
+    pub fn first_non_finite(&self) -> Option<usize> {
+        self.positions
+            .iter()
+            .position(|v| !v.iter().all(|x| x.is_finite()))
+    }
+    /// Refuses NaN or infinite positions (what kernels that do geometry on them cannot use).
+    pub fn check_finite(&self) -> Result<(), String> {
+        match self.first_non_finite() {
+            Some(i) => Err(format!(
+                "vertex {i} has a non-finite position {:?}",
+                self.positions[i]
+            )),
+            None => Ok(()),
+        }
+    }
     /// Area-weighted vertex normals from the faces (used when no gradient is available).
     pub fn compute_face_normals(&mut self) {
         let mut acc = vec![[0f64; 3]; self.positions.len()];
