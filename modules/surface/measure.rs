@@ -49,6 +49,45 @@ pub struct Measures {
     pub closed_components: usize,
 }
 
+impl Measures {
+    /// Handles of a closed component, `(2 − χ) / 2` (it is orientable: a closed surface in
+    /// space is); `None` for an open or non-manifold one, or several components.
+    pub fn genus(&self) -> Option<u64> {
+        let closed = self.components == 1
+            && self.triangles > 0
+            && self.boundary_edges == 0
+            && self.non_manifold_edges == 0;
+        let twice = 2 - self.euler;
+        (closed && twice >= 0 && twice % 2 == 0).then_some(twice as u64 / 2)
+    }
+}
+
+/// Fewest triangles a closed orientable triangle mesh of genus `g` can have. A closed triangle
+/// mesh has `F = 2V − 2χ = 2V + 4g − 4` triangles, so the fewest vertices give the fewest
+/// triangles: 4 for a sphere (a tetrahedron), else Heawood's bound ⌈(7 + √(1 + 48g)) / 2⌉,
+/// which Ringel and Jungerman showed to be reached for every genus but 2 (10 vertices). So
+/// every handle costs at least 4 triangles: a simplification that keeps the handles of a
+/// noisy surface cannot go below about 4 per handle, whatever it does.
+pub fn min_triangles_for_genus(g: u64) -> u64 {
+    let v = match g {
+        0 => 4,
+        2 => 10,
+        _ => {
+            // The least v ≥ 4 with (2v − 7)² ≥ 1 + 48g, from the float estimate.
+            let need = 1 + 48 * g;
+            let mut v = (((7.0 + (need as f64).sqrt()) / 2.0).ceil() as u64).max(4);
+            while v > 4 && (2 * v - 9).pow(2) >= need {
+                v -= 1;
+            }
+            while (2 * v - 7).pow(2) < need {
+                v += 1;
+            }
+            v
+        }
+    };
+    2 * v + 4 * g - 4
+}
+
 /// Per-component measures (largest area first) and the totals.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MeshMeasures {
@@ -292,6 +331,41 @@ mod tests {
     /// triangles of edge ℓ ≲ h: relative ≈ ℓ²/(4R²)·c, c ≲ 1 → ≲ 2.3e-4·(ℓ/h)². Tolerances
     /// 0.5 % (area) and 0.5 % (volume) leave room for MC's uneven triangles while catching a
     /// wrong formula (a factor, a missing 1/2 or 1/6, a sign).
+    /// The minimal triangulations known in closed form: tetrahedron (g 0), Császár's torus (7
+    /// vertices, 14 triangles), genus 2 (10 vertices: Heawood's 9 is not reached), genus 3 (10
+    /// vertices, Dyck's map), genus 6 (12 vertices: K₁₂ embeds); and marching-cubes meshes of a
+    /// sphere and a torus give genus 0 and 1.
+    #[test]
+    fn genus_and_fewest_triangles_of_a_genus() {
+        let f = min_triangles_for_genus;
+        assert_eq!(
+            [f(0), f(1), f(2), f(3), f(6)],
+            [4, 14, 2 * 10 + 4, 2 * 10 + 8, 2 * 12 + 20]
+        );
+        for g in 1..5000u64 {
+            // F = 2V + 4g − 4 with V the least integer ≥ (7 + √(1 + 48g)) / 2 (but for g = 2).
+            let v = (f(g) + 4 - 4 * g) / 2;
+            let h = (7.0 + (1.0 + 48.0 * g as f64).sqrt()) / 2.0;
+            if g != 2 {
+                assert!(
+                    v as f64 >= h - 1e-9 && (v as f64) < h + 1.0 - 1e-9,
+                    "g {g}: v {v}, {h}"
+                );
+            }
+            assert!(f(g) > f(g - 1) && f(g) >= 4 * g, "g {g}");
+        }
+        let (sphere, _) = mc(32, |p| super::super::accuracy::sphere_sdf(p, [0.0; 3], 0.7));
+        let (torus, _) = mc(48, |p| {
+            super::super::accuracy::torus_sdf(p, [0.0; 3], 0.55, 0.2)
+        });
+        assert_eq!(measure(&sphere).components[0].genus(), Some(0));
+        assert_eq!(measure(&torus).components[0].genus(), Some(1));
+        // Open: no genus.
+        let mut open = sphere.clone();
+        open.indices.truncate(open.indices.len() - 3);
+        assert_eq!(measure(&open).components[0].genus(), None);
+    }
+
     #[test]
     fn sphere_area_volume_and_euler_characteristic() {
         let c = [0.0123, -0.0311, 0.0217];

@@ -330,6 +330,70 @@ struct Pass {
     locked: usize,
 }
 
+/// Handles of the closed components of a mesh measured `m` ([`measure::Measures::genus`]), and
+/// the fewest triangles a closed mesh with as many can have
+/// ([`measure::min_triangles_for_genus`], summed over the components).
+pub fn handles(m: &measure::MeshMeasures) -> (u64, u64) {
+    let genera = m.components.iter().filter_map(|c| c.genus());
+    genera.fold((0, 0), |(h, f), g| {
+        (h + g, f + measure::min_triangles_for_genus(g))
+    })
+}
+
+/// What the node tells the user about simplification `r` of a mesh measured `input`: a target
+/// raised for `keep_components`, the input passed on, or a count target missed by more than
+/// 5 %. A missed target of a surface with handles also says how many triangles they need at
+/// least (a noisy CT surface at its tissue level: 15 484 handles, so at least 62 802 triangles,
+/// where the 10 % target was 62 374), and how to be rid of them.
+pub fn result_notes(
+    r: &SimplifyResult,
+    input: &measure::MeshMeasures,
+    target: &Target,
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    let got = r.mesh.triangle_count();
+    if r.target_triangles > r.requested_triangles && r.requested_triangles > 0 {
+        notes.push(format!(
+            "target raised from {} to {} triangles: keep_components keeps each of the {} \
+             components, at least {MIN_COMPONENT_TRIANGLES} triangles each",
+            r.requested_triangles, r.target_triangles, input.total.components
+        ));
+    }
+    if r.fallback {
+        notes.push(format!(
+            "no meshoptimizer result without new folds in {MAX_ROUNDS} runs: the input is \
+             passed on unsimplified"
+        ));
+    } else if !matches!(target, Target::Error(_))
+        && got > r.target_triangles + r.target_triangles / 20
+    {
+        let mut note = format!(
+            "reached {got} triangles, not the target {}: {} vertices stayed locked around \
+             folds that collapses made where surface parts lie close together (thin sheets, \
+             noise), so the rest could not collapse",
+            r.target_triangles, r.locked_vertices
+        );
+        let (handles, floor) = handles(input);
+        if handles > 0 {
+            let below = if floor > r.target_triangles as u64 {
+                ", more than the target"
+            } else {
+                ""
+            };
+            note.push_str(&format!(
+                ". The input has {handles} handles (genus, from χ = {}): a closed surface with \
+                 as many needs at least {floor} triangles{below}, and fewer come only from \
+                 collapses that happen to close handles. To get further, remove the handles \
+                 before extraction: smooth the volume (filter.smooth) or choose an isovalue \
+                 away from the noise",
+                input.total.euler
+            ));
+        }
+        notes.push(note);
+    }
+    notes
+}
+
 /// Runs `simplify(indices, locks, &mut error)` (meshoptimizer; no locks the first time) until
 /// a result has no new defect, locking more input vertices after each one that has
 /// ([`lock_around`]); `None` after [`MAX_ROUNDS`] runs.
@@ -838,38 +902,20 @@ impl NodeModule for Simplify {
         let Some(r) = simplify_with(mesh, p, &|| ctx.cancelled())? else {
             return Err(NodeError::Cancelled);
         };
-        let before = measure::measure(mesh).total;
+        let input = measure::measure(mesh);
+        let before = &input.total;
         let after = measure::measure(&r.mesh).total;
         let closed = |m: &measure::Measures| m.boundary_edges == 0 && m.non_manifold_edges == 0;
-        if closed(&before) && !closed(&after) {
+        if closed(before) && !closed(&after) {
             return Err(NodeError::Failed(format!(
                 "internal: simplification opened a closed manifold ({} boundary, {} non-manifold edges)",
                 after.boundary_edges, after.non_manifold_edges
             )));
         }
+        let (handles, handle_floor) = handles(&input);
         let mut o = Outputs::new();
-        let got = r.mesh.triangle_count();
-        if r.target_triangles > r.requested_triangles && r.requested_triangles > 0 {
-            o = o.with_note(format!(
-                "target raised from {} to {} triangles: keep_components keeps each of the {} \
-                 components, at least {MIN_COMPONENT_TRIANGLES} triangles each",
-                r.requested_triangles, r.target_triangles, before.components
-            ));
-        }
-        if r.fallback {
-            o = o.with_note(format!(
-                "no meshoptimizer result without new folds in {MAX_ROUNDS} runs: the input is \
-                 passed on unsimplified"
-            ));
-        } else if !matches!(p.target, Target::Error(_))
-            && got > r.target_triangles + r.target_triangles / 20
-        {
-            o = o.with_note(format!(
-                "reached {got} triangles, not the target {}: {} vertices stayed locked around \
-                 folds that collapses made where surface parts lie close together (thin sheets, \
-                 noise), so the rest could not collapse",
-                r.target_triangles, r.locked_vertices
-            ));
+        for note in result_notes(&r, &input, &p.target) {
+            o = o.with_note(note);
         }
         let mut o = o
             .with_info("input_triangles", mesh.triangle_count())
@@ -888,7 +934,9 @@ impl NodeModule for Simplify {
             .with_info("components", after.components)
             .with_info("input_components", before.components)
             .with_info("euler", after.euler)
-            .with_info("input_euler", before.euler);
+            .with_info("input_euler", before.euler)
+            .with_info("input_handles", handles)
+            .with_info("handle_floor_triangles", handle_floor);
         if p.report_distance {
             let d = distance::mesh_distance(mesh, &r.mesh);
             o = o
@@ -1042,6 +1090,73 @@ mod tests {
                 "{target:?}"
             );
         }
+    }
+
+    /// A plate with 3 × 3 holes (genus 9): a closed surface of genus 9 has at least 60
+    /// triangles, so `Triangles(12)` is missed, and the note says why and what to do.
+    #[test]
+    fn a_missed_target_names_the_handles_and_the_fewest_triangles_they_need() {
+        let plate = |p: [f64; 3]| {
+            let b = [p[0].abs() - 0.8, p[1].abs() - 0.8, p[2].abs() - 0.15];
+            let mut d = b[0].max(b[1]).max(b[2]);
+            for cx in [-0.5, 0.0, 0.5] {
+                for cy in [-0.5, 0.0, 0.5] {
+                    let r = ((p[0] - cx).powi(2) + (p[1] - cy).powi(2)).sqrt();
+                    d = d.max(0.15 - r);
+                }
+            }
+            d
+        };
+        let (m, _) = mc(48, plate);
+        let input = measure::measure(&m);
+        assert_eq!(input.components.len(), 1);
+        assert_eq!(input.components[0].genus(), Some(9));
+        assert_eq!(handles(&input), (9, 60));
+        let target = Target::Triangles(12);
+        let p = SimplifyParams {
+            target: target.clone(),
+            ..Default::default()
+        };
+        let r = simplify(&m, &p).unwrap();
+        let after = measure::measure(&r.mesh);
+        eprintln!(
+            "{} → {} triangles, χ {} → {}",
+            m.triangle_count(),
+            r.mesh.triangle_count(),
+            input.total.euler,
+            after.total.euler
+        );
+        assert!(
+            r.mesh.triangle_count() as u64
+                >= measure::min_triangles_for_genus(after.components[0].genus().expect("closed"))
+        );
+        let notes = result_notes(&r, &input, &target);
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        let n = &notes[0];
+        assert!(
+            n.starts_with(&format!(
+                "reached {} triangles, not the target 12",
+                r.mesh.triangle_count()
+            )),
+            "{n}"
+        );
+        assert!(n.contains("9 handles (genus, from χ = -16)"), "{n}");
+        assert!(
+            n.contains("at least 60 triangles, more than the target"),
+            "{n}"
+        );
+        assert!(n.contains("filter.smooth"), "{n}");
+        // A sphere has no handles: a missed target says nothing of them.
+        let (ball, _) = mc(24, |p| accuracy::sphere_sdf(p, C, 0.7));
+        let bm = measure::measure(&ball);
+        assert_eq!(handles(&bm), (0, 4));
+        let mut missed = simplify(&ball, &SimplifyParams::default()).unwrap();
+        missed.target_triangles = 4;
+        let notes = result_notes(&missed, &bm, &Target::Triangles(4));
+        assert!(
+            notes.len() == 1 && !notes[0].contains("handles"),
+            "{notes:?}"
+        );
     }
 
     #[test]
