@@ -537,8 +537,11 @@ impl Bufs {
 }
 
 /// A slab splits off its upper half to an idle thread only with at least this many layers left
-/// (a new slab costs its first plane's vertices again and a copy in the join).
-const MIN_STEAL: usize = 8;
+/// (a new slab costs its first plane's vertices again and a copy in the join). Two, not more:
+/// in this VM one thread at times runs several times slower than the other, and with a floor
+/// of 8 the fast thread then sat idle while the slow one finished its last 7 layers (traces
+/// on Marschner–Lobb 512³, two threads: 30 ms of a 166 ms extraction; see the README).
+const MIN_STEAL: usize = 2;
 
 /// The layers `next..end` a slab has still to sweep. The slab claims them one by one; a thread
 /// done with its own slab may take the upper half of what is left ([`Claim::split`]). Both
