@@ -2,6 +2,7 @@
 //! benchmarks are `voxflow bench isosurface|filters`, which also measure accuracy.
 
 use voxflow::data::ScalarField;
+use voxflow::modules::export::mesh::{encode, MeshFormat};
 use voxflow::modules::filter::{gradient_magnitude, smooth, GradientParams, SmoothParams};
 use voxflow::modules::slice::height_field::height_field;
 use voxflow::modules::slice::plane::{Axis, PlaneSpec};
@@ -85,4 +86,19 @@ fn height_field_256(bencher: divan::Bencher) {
     .resolve(&f)
     .expect("inside");
     bencher.bench(|| height_field(&f, &plane, [256, 256], 0.2).triangle_count());
+}
+
+/// Binary PLY encoding of the Marschner–Lobb isosurface (in memory; `io.export_mesh` then
+/// writes and syncs the bytes).
+#[divan::bench(args = [256])]
+fn ply_encode(bencher: divan::Bencher, n: usize) {
+    let f = ml(n);
+    let opts = IsoOptions {
+        threads: Some(1),
+        ..Default::default()
+    };
+    let mesh = extract(&f, 0.5, &opts, None, &|| false)
+        .expect("extracts")
+        .mesh;
+    bencher.bench(|| encode(&mesh, MeshFormat::Ply).map(|b| b.len()));
 }

@@ -69,19 +69,25 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
                 h.len() + mesh.vertex_count() * per_vertex + mesh.triangle_count() * 13,
             );
             out.extend_from_slice(h.as_bytes());
+            // One record at a time, assembled in a fixed array and appended whole: an append
+            // per number cost a capacity check each (Marschner–Lobb 256³ mesh, `cargo bench
+            // --bench kernels -- ply_encode`, alternated runs, medians 12.0–16.5 → 8.3–11.7 ms).
+            let mut rec = [0u8; 28];
             for (i, p) in mesh.positions.iter().enumerate() {
-                for v in p.iter().chain(normals(i).iter()) {
-                    out.extend_from_slice(&v.to_le_bytes());
+                for (k, v) in p.iter().chain(normals(i).iter()).enumerate() {
+                    rec[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
                 }
                 if let Some(s) = &mesh.scalars {
-                    out.extend_from_slice(&s[i].to_le_bytes());
+                    rec[24..28].copy_from_slice(&s[i].to_le_bytes());
                 }
+                out.extend_from_slice(&rec[..per_vertex]);
             }
+            let mut face = [3u8; 13];
             for t in mesh.triangles() {
-                out.push(3);
-                for i in t {
-                    out.extend_from_slice(&(i as i32).to_le_bytes());
+                for (k, i) in t.iter().enumerate() {
+                    face[1 + 4 * k..5 + 4 * k].copy_from_slice(&(*i as i32).to_le_bytes());
                 }
+                out.extend_from_slice(&face);
             }
         }
         MeshFormat::Obj => {
@@ -248,6 +254,49 @@ mod tests {
         // 4 vertices × 7 floats + 2 faces × (1 + 3 × 4) bytes.
         assert_eq!(b.len() - end, 4 * 7 * 4 + 2 * 13);
         assert_eq!(b[end + 4 * 28], 3);
+    }
+
+    #[test]
+    fn ply_values_read_back() {
+        let m = quad();
+        let b = encode(&m, MeshFormat::Ply).unwrap();
+        let end = b.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        for (i, p) in m.positions.iter().enumerate() {
+            let o = end + i * 28;
+            let want = [
+                p[0],
+                p[1],
+                p[2],
+                m.normals[i][0],
+                m.normals[i][1],
+                m.normals[i][2],
+            ];
+            assert_eq!((0..6).map(|k| f(o + 4 * k)).collect::<Vec<_>>(), want);
+            assert_eq!(f(o + 24), m.scalars.as_ref().unwrap()[i]);
+        }
+        let faces = end + 4 * 28;
+        for (t, tri) in m.indices.chunks(3).enumerate() {
+            let o = faces + t * 13;
+            assert_eq!(b[o], 3);
+            for (k, &v) in tri.iter().enumerate() {
+                let at = o + 1 + 4 * k;
+                assert_eq!(
+                    i32::from_le_bytes(b[at..at + 4].try_into().unwrap()),
+                    v as i32
+                );
+            }
+        }
+        // Without scalars a vertex is 24 bytes.
+        let mut plain = quad();
+        plain.scalars = None;
+        let b = encode(&plain, MeshFormat::Ply).unwrap();
+        let end = b.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        assert_eq!(b.len() - end, 4 * 24 + 2 * 13);
+        assert_eq!(
+            f32::from_le_bytes(b[end + 24..end + 28].try_into().unwrap()),
+            1.0
+        );
     }
 
     #[test]
