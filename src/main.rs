@@ -17,7 +17,7 @@ fn main() {
 /// one thread 20.3 → 18.9 ms, two 14.1 → 11.7; iso 120 15.5 → 12.3 and 9.5 → 7.7. A cold
 /// `voxflow run` (MNI → iso 170 → PLY, 20 alternated runs) is no slower: 146 → 136 ms at one
 /// thread, 135 → 128 at two. The filter, volume and mesh benches show no change beyond noise.
-/// Where the user set glibc's malloc tunables or `MALLOC_*_` variables, theirs stand.
+/// Where the user set glibc's malloc tunables or any `MALLOC_*` variable, theirs stand.
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {

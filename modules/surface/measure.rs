@@ -325,12 +325,6 @@ mod tests {
         (extract(&f, 0.0, &o, None, &|| false).unwrap().mesh, h)
     }
 
-    /// Sphere of radius R = 0.7 by marching cubes, h = 2/95 (R ≈ 33 voxels). Vertices lie on
-    /// the sphere to O(h²/(8R)) (the isosurface tests bound it by ≈ 0.004 voxel); the chordal
-    /// mesh is inscribed, so its area and volume fall short of 4πR², 4πR³/3 by the sagitta of
-    /// triangles of edge ℓ ≲ h: relative ≈ ℓ²/(4R²)·c, c ≲ 1 → ≲ 2.3e-4·(ℓ/h)². Tolerances
-    /// 0.5 % (area) and 0.5 % (volume) leave room for MC's uneven triangles while catching a
-    /// wrong formula (a factor, a missing 1/2 or 1/6, a sign).
     /// The minimal triangulations known in closed form: tetrahedron (g 0), Császár's torus (7
     /// vertices, 14 triangles), genus 2 (10 vertices: Heawood's 9 is not reached), genus 3 (10
     /// vertices, Dyck's map), genus 6 (12 vertices: K₁₂ embeds); and marching-cubes meshes of a
@@ -366,6 +360,12 @@ mod tests {
         assert_eq!(measure(&open).components[0].genus(), None);
     }
 
+    /// Sphere of radius R = 0.7 by marching cubes, h = 2/95 (R ≈ 33 voxels). Vertices lie on
+    /// the sphere to O(h²/(8R)) (the isosurface tests bound it by ≈ 0.004 voxel); the chordal
+    /// mesh is inscribed, so its area and volume fall short of 4πR², 4πR³/3 by the sagitta of
+    /// triangles of edge ℓ ≲ h: relative ≈ ℓ²/(4R²)·c, c ≲ 1 → ≲ 2.3e-4·(ℓ/h)². Tolerances
+    /// 0.5 % (area) and 0.5 % (volume) leave room for MC's uneven triangles while catching a
+    /// wrong formula (a factor, a missing 1/2 or 1/6, a sign).
     #[test]
     fn sphere_area_volume_and_euler_characteristic() {
         let c = [0.0123, -0.0311, 0.0217];
