@@ -8,14 +8,24 @@
 
 Flying Edges runs with normals, scalars and gradients off (and once more with normals on, for
 reference), on 1 and 2 threads (vtkSMPTools, STDThread backend), median of several runs.
-With --voxflow BIN, `BIN bench isosurface` runs on the same volume, isovalue and thread count
-right after Flying Edges, block by block (scene, isovalue, threads), so that both see the
-same minutes of a noisy machine; with --rounds R every block is repeated R times and the
-table gives the median over the rounds of each round's ratio, with their range.
+With --voxflow BIN, voxflow runs beside it: `BIN bench isosurface` in serve mode
+(VOXFLOW_BENCH_SERVE=1) holds the same volume and answers one extraction (marching cubes,
+gradient normals, no index: the node's first run) per request, so that every voxflow run
+comes right after a Flying Edges run of the same isovalue and thread count. These machines
+change speed by 1.5-3x from one minute to the next; pairs a few milliseconds apart see the same
+speed. The tables give, per round, medians and their ratios (median and range over the rounds,
+--rounds R), and the median of the run-by-run ratios over all rounds.
 
     pip install vtk numpy nibabel            # scikit-image optional (SKIP_SKIMAGE=1 skips it)
     python3 benches/compare_vtk.py 512
     python3 benches/compare_vtk.py 512 --voxflow target/release/voxflow --rounds 3
+
+Any NIfTI volume (frame 0 of a 4D one; its own voxel type, or f32 where the header rescales)
+can be added with --volume FILE (repeatable) and its isovalues with --iso; --no-mni and
+--no-ml leave the built-in scenes out:
+
+    python3 benches/compare_vtk.py --no-ml --no-mni --volume ct.nii.gz --iso 300,1200 \
+        --voxflow target/release/voxflow --rounds 3
 """
 import argparse
 import csv
@@ -34,11 +44,18 @@ ap.add_argument("n", nargs="?", type=int, default=512, help="Marschner-Lobb samp
 ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated")
 ap.add_argument("--repeats", type=int, default=9)
 ap.add_argument("--voxflow", help="voxflow binary: also run its isosurface bench, same volumes")
-ap.add_argument("--no-ml", action="store_true", help="MNI only")
+ap.add_argument("--no-ml", action="store_true", help="leave Marschner-Lobb out")
+ap.add_argument("--no-mni", action="store_true", help="leave the MNI152 template out")
+ap.add_argument("--volume", action="append", default=[],
+                help="a NIfTI file to time as well (repeatable); needs --iso")
+ap.add_argument("--iso", help="isovalues for --volume, comma-separated")
 ap.add_argument("--rounds", type=int, default=1,
                 help="repeat every block (FE, then voxflow) this many times")
 args = ap.parse_args()
 threads = [int(t) for t in args.threads.split(",")]
+if args.volume and not args.iso:
+    ap.error("--volume needs --iso")
+vol_isos = [float(v) for v in args.iso.split(",")] if args.iso else []
 n = args.n
 
 
@@ -60,80 +77,127 @@ def image(f_xyz, spacing, origin):
 vtk.vtkSMPTools.SetBackend("STDThread")
 
 
-def time_fe(img, iso, nthreads, normals, repeats):
-    vtk.vtkSMPTools.Initialize(nthreads)
-    ts, cs = [], []
-    for _ in range(repeats):
-        fe = vtk.vtkFlyingEdges3D()
-        fe.SetInputData(img)
-        fe.SetValue(0, iso)
-        fe.SetComputeNormals(normals)
-        fe.SetComputeScalars(False)
-        fe.SetComputeGradients(False)
-        t, c = time.perf_counter(), time.process_time()
-        fe.Update()
-        ts.append((time.perf_counter() - t) * 1e3)
-        cs.append((time.process_time() - c) * 1e3)
+def fe_once(img, iso, normals):
+    """One Flying Edges run (a fresh filter, as a user's pipeline would make): wall ms, cpu ms,
+    triangles, vertices."""
+    fe = vtk.vtkFlyingEdges3D()
+    fe.SetInputData(img)
+    fe.SetValue(0, iso)
+    fe.SetComputeNormals(normals)
+    fe.SetComputeScalars(False)
+    fe.SetComputeGradients(False)
+    t, c = time.perf_counter(), time.process_time()
+    fe.Update()
+    ms, cpu = (time.perf_counter() - t) * 1e3, (time.process_time() - c) * 1e3
     out = fe.GetOutput()
-    return median(ts), median(cs), out.GetNumberOfCells(), out.GetNumberOfPoints()
+    return ms, cpu, out.GetNumberOfCells(), out.GetNumberOfPoints()
+
+
+class Voxflow:
+    """`voxflow bench isosurface` in serve mode (VOXFLOW_BENCH_SERVE): the field loaded once,
+    then one extraction (marching cubes, gradient normals, no index) per request."""
+
+    def __init__(self, field, volume=None):
+        env = dict(os.environ, VOXFLOW_BENCH_SERVE="1", VOXFLOW_BENCH_FIELDS=field,
+                   VOXFLOW_BENCH_SIZES=str(n))
+        env.pop("VOXFLOW_BENCH_VOLUME", None)
+        if volume:
+            env["VOXFLOW_BENCH_VOLUME"] = volume
+        self.out = tempfile.TemporaryDirectory()  # serve mode writes nothing there
+        self.p = subprocess.Popen([args.voxflow, "bench", "isosurface", "--out", self.out.name],
+                                  env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  text=True, bufsize=1)
+        ready = self.p.stdout.readline()
+        if not ready.startswith("ready"):
+            raise SystemExit(f"voxflow serve did not start: {ready!r}")
+
+    def once(self, iso, t):
+        self.p.stdin.write(f"{iso!r} {t}\n")
+        self.p.stdin.flush()
+        line = self.p.stdout.readline().split()
+        if len(line) != 4:
+            raise SystemExit(f"voxflow serve: unexpected answer {line!r}")
+        return float(line[0]), float(line[1]), int(line[2]), int(line[3])
+
+    def close(self):
+        self.p.stdin.close()
+        self.p.wait()
+        self.out.cleanup()
 
 
 results = []  # (round, scene, iso, who, threads, ms, cpu ms, triangles, vertices)
+pairs = {}  # (scene, iso, threads) -> voxflow / FE of the same repeat, over all rounds
 
 
-def time_voxflow(field, iso, t):
-    """`voxflow bench isosurface` on one field, isovalue and thread count: rows (who, ms, cpu ms,
-    triangles, vertices) for `mc` and (MNI) `mc+index`."""
-    with tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, VOXFLOW_DATA=data_dir, VOXFLOW_BENCH_FIELDS=field,
-                   VOXFLOW_BENCH_SIZES=str(n), VOXFLOW_BENCH_METHODS="mc",
-                   VOXFLOW_BENCH_THREADS=str(t), VOXFLOW_BENCH_MNI_ISO=f"{iso:g}")
-        subprocess.run([args.voxflow, "bench", "isosurface", "--out", out], env=env, check=True,
-                       stdout=subprocess.DEVNULL)
-        rows = []
-        with open(os.path.join(out, "isosurface.csv")) as fh:
-            for row in csv.DictReader(fh):
-                if row["method"] in ("mc", "mc+index") and int(row["threads"]) == t \
-                        and float(row["isovalue"]) == iso:
-                    rows.append(("voxflow " + row["method"], float(row["ms"]),
-                                 float(row.get("cpu_ms", "nan")), int(row["triangles"]),
-                                 int(row["vertices"])))
-        return rows
-
-
-def run_block(scene, field, img, iso):
-    """Per round and thread count: Flying Edges without and with normals, then voxflow."""
+def run_block(scene, field, img, iso, volume=None):
+    """Per round and thread count, repeat by repeat: Flying Edges without and with normals,
+    then voxflow right after them (same isovalue, same thread count)."""
+    vf = Voxflow(field, volume) if args.voxflow else None
     for r in range(args.rounds):
         for t in threads:
-            for normals in (False, True):
-                ms, cpu, tris, verts = time_fe(img, iso, t, normals, args.repeats)
-                who = "vtkFlyingEdges3D" + (" +normals" if normals else "")
+            vtk.vtkSMPTools.Initialize(t)
+            runs = {"vtkFlyingEdges3D": [], "vtkFlyingEdges3D +normals": [], "voxflow mc": []}
+            for _ in range(args.repeats):
+                runs["vtkFlyingEdges3D"].append(fe_once(img, iso, False))
+                runs["vtkFlyingEdges3D +normals"].append(fe_once(img, iso, True))
+                if vf:
+                    runs["voxflow mc"].append(vf.once(iso, t))
+                    pairs.setdefault((scene, iso, t), []).append(
+                        runs["voxflow mc"][-1][0] / runs["vtkFlyingEdges3D"][-1][0])
+            for who, rs in runs.items():
+                if not rs:
+                    continue
+                ms, cpu = median([x[0] for x in rs]), median([x[1] for x in rs])
+                tris, verts = rs[-1][2], rs[-1][3]
                 print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median {ms:.1f} ms "
                       f"(cpu {cpu:.1f} ms) triangles {tris} vertices {verts}", flush=True)
                 results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
-            if args.voxflow:
-                for (who, ms, cpu, tris, verts) in time_voxflow(field, iso, t):
-                    print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median "
-                          f"{ms:.1f} ms (cpu {cpu:.1f} ms)", flush=True)
-                    results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
+    if vf:
+        vf.close()
 
 
 # --- MNI152 T1, uint8 ---
 data_dir = os.environ.get("VOXFLOW_DATA") or os.path.join(
     os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
 mni_path = os.path.join(data_dir, "mni152_t1_1mm.nii.gz")
-if os.path.isfile(mni_path):
+
+
+def load_nifti(path):
+    """Frame 0 of a NIfTI file as vtkImageData: the stored type, f32 where the header rescales
+    (as voxflow reads it)."""
     import nibabel as nib
 
-    nii = nib.load(mni_path)
-    vol = np.asarray(nii.dataobj)
+    nii = nib.load(path)
+    vol = np.asanyarray(nii.dataobj)
+    if vol.ndim == 4:
+        vol = vol[..., 0]
+    if vol.dtype.kind == "f":
+        vol = vol.astype(np.float32)
+    vol = vol.astype(vol.dtype.newbyteorder("="))
+    return vol, image(vol, [float(z) for z in nii.header.get_zooms()[:3]],
+                      nii.affine[:3, 3].tolist())
+
+
+if args.no_mni:
+    pass
+elif os.path.isfile(mni_path):
+    vol, img = load_nifti(mni_path)
     assert vol.dtype == np.uint8, vol.dtype
-    img = image(vol, [float(z) for z in nii.header.get_zooms()[:3]], nii.affine[:3, 3].tolist())
     for iso in (120.0, 170.0):
-        run_block("mni152", "mni152", img, iso)
+        run_block("mni152", "none", img, iso, volume=mni_path)
     del img
 else:
     print(f"skipped: {mni_path} not found (set VOXFLOW_DATA): the MNI scene is left out")
+
+# --- volumes from the command line ---
+for path in args.volume:
+    vol, img = load_nifti(path)
+    # The scene name voxflow gives it: the file name up to its first dot.
+    scene = os.path.basename(path).split(".")[0].replace(",", "_")
+    print(f"{path}: {vol.shape} {vol.dtype}, values {vol.min()}..{vol.max()}", flush=True)
+    for iso in vol_isos:
+        run_block(scene, "none", img, iso, volume=os.path.abspath(path))
+    del img
 
 # --- Marschner-Lobb, f32 ---
 if not args.no_ml:
@@ -196,6 +260,13 @@ if args.voxflow:
         print(f"| {s} | {i:g} | {w} | {t} | {ms:.1f} | {cpu:.1f} | {tr} | {ve} "
               f"| {ratio(key, (s, i, 'vtkFlyingEdges3D', t))} "
               f"| {ratio(key, (s, i, 'vtkFlyingEdges3D +normals', t))} |")
+    # Every voxflow run over the Flying Edges run just before it.
+    print("\n| scene | iso | threads | voxflow / FE, run by run: median (quartiles) | pairs |")
+    print("|---|---|---|---|---|")
+    for (s, i, t), rs in sorted(pairs.items()):
+        rs = sorted(rs)
+        q = lambda f: rs[min(len(rs) - 1, int(f * len(rs)))]  # noqa: E731
+        print(f"| {s} | {i:g} | {t} | {mid(rs):.2f} ({q(0.25):.2f}–{q(0.75):.2f}) | {len(rs)} |")
     # Two threads over one, per round, for voxflow mc and FE.
     if 1 in threads and 2 in threads:
         print("\n| scene | iso | who | 2 threads over 1, median (range) |")

@@ -441,6 +441,9 @@ fn bench_cmd(family: BenchFamily, quick: bool, out: Option<PathBuf>) -> i32 {
                 })
                 .map(|_| vec![csv, png])
         }
+        BenchFamily::Isosurface if std::env::var_os("VOXFLOW_BENCH_SERVE").is_some() => {
+            crate::modules::surface::bench::serve().map(|_| Vec::new())
+        }
         BenchFamily::Isosurface => {
             crate::modules::surface::bench::run_bench(quick, &out).and_then(|rows| {
                 println!("{}", crate::modules::surface::bench::HEADER);

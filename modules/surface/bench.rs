@@ -15,6 +15,11 @@
 //! columns are NaN (no analytic surface). `VOXFLOW_BENCH_FIELDS` (comma-separated field names,
 //! e.g. `mni152,marschner_lobb`), `VOXFLOW_BENCH_SIZES` (e.g. `512`) and
 //! `VOXFLOW_BENCH_METHODS` (`mc`, `mt`) and `VOXFLOW_BENCH_THREADS` (e.g. `1,2`) restrict the run.
+//! `VOXFLOW_BENCH_VOLUME=FILE` with `VOXFLOW_BENCH_VOLUME_ISO=A,B` adds any volume voxflow
+//! reads, timed as the MNI scene is (rows named after the file). The thread counts take turns
+//! repeat by repeat, so that their ratio compares runs of the same minutes.
+//! `VOXFLOW_BENCH_SERVE=1` turns the command into a server for `benches/compare_vtk.py` (see
+//! [`serve`]).
 //!
 //! Memory: for the largest Marschner–Lobb volume (n ≥ 256), one more extraction per thread
 //! count is measured by the process's resident set (Linux: peak reset through
@@ -233,35 +238,34 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                     continue;
                 }
                 let mut acc: Option<accuracy::Accuracy> = None;
-                for &threads in &thread_counts {
-                    let opts = IsoOptions {
-                        method,
-                        normals: Normals::Gradient,
-                        threads: Some(threads),
-                    };
-                    let mut times = Vec::new();
-                    let mut cpu = Vec::new();
-                    let mut last = None;
-                    for _ in 0..repeats {
+                // The thread counts take turns, repeat by repeat (see `volume_rows`).
+                let mut times = vec![Vec::new(); thread_counts.len()];
+                let mut cpu = vec![Vec::new(); thread_counts.len()];
+                let mut last = vec![None; thread_counts.len()];
+                for r in 0..repeats {
+                    for (q, &threads) in thread_counts.iter().enumerate() {
+                        let opts = IsoOptions {
+                            method,
+                            normals: Normals::Gradient,
+                            threads: Some(threads),
+                        };
                         let c0 = process_cpu_ns();
                         let t0 = Instant::now();
                         let out =
                             extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
-                        times.push(t0.elapsed().as_secs_f64() * 1e3);
-                        cpu.push(cpu_ms_since(c0));
-                        last = Some(out);
-                    }
-                    let out = last.ok_or("no run")?;
-                    let a = match acc {
-                        Some(a) => a,
-                        None => {
+                        times[q].push(t0.elapsed().as_secs_f64() * 1e3);
+                        cpu[q].push(cpu_ms_since(c0));
+                        if acc.is_none() && r + 1 == repeats {
                             let stride = (out.mesh.vertex_count() / 400_000).max(1);
-                            let a = accuracy::measure(&out.mesh, &surface, h, stride);
-                            acc = Some(a);
-                            a
+                            acc = Some(accuracy::measure(&out.mesh, &surface, h, stride));
                         }
-                    };
-                    let ms = median(times);
+                        last[q] = Some((out.mesh.triangle_count(), out.mesh.vertex_count()));
+                    }
+                }
+                let a = acc.ok_or("no run")?;
+                for (q, &threads) in thread_counts.iter().enumerate() {
+                    let (triangles, vertices) = last[q].ok_or("no run")?;
+                    let ms = median(std::mem::take(&mut times[q]));
                     let row = BenchRow {
                         method: mname.into(),
                         field: field_name.into(),
@@ -269,14 +273,14 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                         isovalue: iso,
                         threads,
                         ms,
-                        triangles: out.mesh.triangle_count(),
-                        vertices: out.mesh.vertex_count(),
+                        triangles,
+                        vertices,
                         mean_dist: a.mean_dist,
                         max_dist: a.max_dist,
                         mvoxels_per_s: (n * n * n) as f64 / ms / 1e3,
                         area_rel_error: a.area_rel_error.unwrap_or(f64::NAN),
                         repeats,
-                        cpu_ms: median(cpu),
+                        cpu_ms: median(std::mem::take(&mut cpu[q])),
                     };
                     println!("{}", row.csv());
                     rows.push(row);
@@ -301,11 +305,26 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
         match std::env::var_os("VOXFLOW_DATA") {
             Some(dir) if !quick => {
                 let path = Path::new(&dir).join("mni152_t1_1mm.nii.gz");
-                mni_rows(&path, &thread_counts, &mut rows)?;
+                // `VOXFLOW_BENCH_MNI_ISO` (comma-separated) replaces the isovalues 120 and 170.
+                let isos = env_isos("VOXFLOW_BENCH_MNI_ISO")?.unwrap_or_else(|| vec![120.0, 170.0]);
+                volume_rows(&path, "mni152", &isos, &thread_counts, &mut rows)?;
             }
             Some(_) => eprintln!("--quick: the MNI scene is left out"),
             None => eprintln!("VOXFLOW_DATA is not set: the MNI scene is left out"),
         }
+    }
+    // Any volume voxflow reads, at the isovalues given (the scene a user brings).
+    if let Some(path) = std::env::var_os("VOXFLOW_BENCH_VOLUME") {
+        let path = Path::new(&path);
+        let isos = env_isos("VOXFLOW_BENCH_VOLUME_ISO")?.ok_or(
+            "VOXFLOW_BENCH_VOLUME needs VOXFLOW_BENCH_VOLUME_ISO (isovalues, comma-separated)",
+        )?;
+        let name = path
+            .file_name()
+            .and_then(|s| s.to_str())
+            .map(|s| s.split('.').next().unwrap_or(s).replace(',', "_"))
+            .unwrap_or_else(|| "volume".into());
+        volume_rows(path, &name, &isos, &thread_counts, &mut rows)?;
     }
     let path = out_dir.join("isosurface.csv");
     let mut f = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -335,10 +354,31 @@ fn env_list(var: &str) -> Option<Vec<String>> {
     (!l.is_empty()).then_some(l)
 }
 
-/// The MNI152 T1 template (uint8) at isovalues 120 and 170: extraction alone (`mc`) and
-/// span-index build + extraction (`mc+index`, the node's second run on a field: its first
-/// skips the index), gradient normals.
-fn mni_rows(path: &Path, thread_counts: &[usize], rows: &mut Vec<BenchRow>) -> Result<(), String> {
+/// Isovalues from a comma-separated variable: `None` when unset, an error naming the variable
+/// when an entry is not a finite number.
+fn env_isos(var: &str) -> Result<Option<Vec<f64>>, String> {
+    let Some(l) = env_list(var) else {
+        return Ok(None);
+    };
+    l.iter()
+        .map(|s| match s.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("{var}: '{s}' is not a finite number")),
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// A volume from a file (the MNI152 T1 template, or `VOXFLOW_BENCH_VOLUME`) at the given
+/// isovalues: extraction alone (`mc`) and span-index build + extraction (`mc+index`, the
+/// node's second run on a field: its first skips the index), gradient normals.
+fn volume_rows(
+    path: &Path,
+    name: &str,
+    isos: &[f64],
+    thread_counts: &[usize],
+    rows: &mut Vec<BenchRow>,
+) -> Result<(), String> {
     let opts = crate::modules::io::formats::LoadOptions::default();
     let field = crate::modules::io::formats::load(path, &opts)
         .map_err(|e| e.to_string())?
@@ -348,22 +388,20 @@ fn mni_rows(path: &Path, thread_counts: &[usize], rows: &mut Vec<BenchRow>) -> R
     let never = || false;
     let repeats = 15;
     let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
-    // `VOXFLOW_BENCH_MNI_ISO` (comma-separated) replaces the isovalues 120 and 170.
-    let isos: Vec<f64> = env_list("VOXFLOW_BENCH_MNI_ISO")
-        .map(|l| l.iter().filter_map(|s| s.parse().ok()).collect())
-        .unwrap_or_else(|| vec![120.0, 170.0]);
-    for iso in isos {
+    for &iso in isos {
         for with_index in [false, true] {
-            for &threads in thread_counts {
-                let opts = IsoOptions {
-                    method: Method::MarchingCubes,
-                    normals: Normals::Gradient,
-                    threads: Some(threads),
-                };
-                let mut times = Vec::new();
-                let mut cpu = Vec::new();
-                let mut last = None;
-                for _ in 0..repeats {
+            // The thread counts take turns, repeat by repeat, so that the two-over-one ratio
+            // compares runs from the same minutes of a noisy machine.
+            let mut times = vec![Vec::new(); thread_counts.len()];
+            let mut cpu = vec![Vec::new(); thread_counts.len()];
+            let mut last = vec![None; thread_counts.len()];
+            for _ in 0..repeats {
+                for (q, &threads) in thread_counts.iter().enumerate() {
+                    let opts = IsoOptions {
+                        method: Method::MarchingCubes,
+                        normals: Normals::Gradient,
+                        threads: Some(threads),
+                    };
                     let c0 = process_cpu_ns();
                     let t0 = Instant::now();
                     // The index build runs in the current pool: one thread on the 1-thread row.
@@ -373,32 +411,105 @@ fn mni_rows(path: &Path, thread_counts: &[usize], rows: &mut Vec<BenchRow>) -> R
                     });
                     let out = extract(&field, iso, &opts, index.as_ref(), &never)
                         .map_err(|e| e.to_string())?;
-                    times.push(t0.elapsed().as_secs_f64() * 1e3);
-                    cpu.push(cpu_ms_since(c0));
-                    last = Some(out);
+                    times[q].push(t0.elapsed().as_secs_f64() * 1e3);
+                    cpu[q].push(cpu_ms_since(c0));
+                    // Counts only: the previous mesh is dropped before the next run.
+                    last[q] = Some((out.mesh.triangle_count(), out.mesh.vertex_count()));
                 }
-                let out = last.ok_or("no run")?;
-                let ms = median(times);
+            }
+            for (q, &threads) in thread_counts.iter().enumerate() {
+                let (triangles, vertices) = last[q].ok_or("no run")?;
+                let ms = median(std::mem::take(&mut times[q]));
                 let row = BenchRow {
                     method: if with_index { "mc+index" } else { "mc" }.into(),
-                    field: "mni152".into(),
+                    field: name.into(),
                     n: d[0],
                     isovalue: iso,
                     threads,
                     ms,
-                    triangles: out.mesh.triangle_count(),
-                    vertices: out.mesh.vertex_count(),
+                    triangles,
+                    vertices,
                     mean_dist: f64::NAN,
                     max_dist: f64::NAN,
                     mvoxels_per_s: voxels / ms / 1e3,
                     area_rel_error: f64::NAN,
                     repeats,
-                    cpu_ms: median(cpu),
+                    cpu_ms: median(std::mem::take(&mut cpu[q])),
                 };
                 println!("{}", row.csv());
                 rows.push(row);
             }
         }
+    }
+    Ok(())
+}
+
+/// The field of `VOXFLOW_BENCH_SERVE` mode: the file `VOXFLOW_BENCH_VOLUME`, else the first
+/// of `VOXFLOW_BENCH_FIELDS` (an analytic field) at the first of `VOXFLOW_BENCH_SIZES`.
+fn serve_field() -> Result<ScalarField, String> {
+    if let Some(path) = std::env::var_os("VOXFLOW_BENCH_VOLUME") {
+        let opts = crate::modules::io::formats::LoadOptions::default();
+        return crate::modules::io::formats::load(Path::new(&path), &opts)
+            .map(|l| l.field)
+            .map_err(|e| e.to_string());
+    }
+    let name = env_list("VOXFLOW_BENCH_FIELDS")
+        .and_then(|l| l.into_iter().next())
+        .ok_or("VOXFLOW_BENCH_SERVE needs VOXFLOW_BENCH_VOLUME or VOXFLOW_BENCH_FIELDS")?;
+    let n = env_list("VOXFLOW_BENCH_SIZES")
+        .and_then(|l| l.first().and_then(|s| s.parse::<usize>().ok()))
+        .filter(|&n| n >= 2)
+        .ok_or("VOXFLOW_BENCH_SERVE with a field needs VOXFLOW_BENCH_SIZES (n ≥ 2)")?;
+    make_field(&name, n).map(|(f, _, _)| f)
+}
+
+/// `VOXFLOW_BENCH_SERVE=1 voxflow bench isosurface`: loads one field ([`serve_field`]), then
+/// answers each line `ISO THREADS` of standard input with one extraction (marching cubes,
+/// gradient normals, no index: the node's first run) and one line `ms cpu_ms triangles
+/// vertices` on standard output, until the input ends. `benches/compare_vtk.py` drives it so
+/// that every voxflow run sits right beside a Flying Edges run of the same isovalue and thread
+/// count, and their ratio is taken pair by pair (the machines here change speed by 1.5–3×
+/// from one minute to the next).
+pub fn serve() -> Result<(), String> {
+    use std::io::BufRead;
+    let field = serve_field()?;
+    let never = || false;
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    writeln!(out, "ready {:?}", field.dims()).map_err(|e| e.to_string())?;
+    out.flush().map_err(|e| e.to_string())?;
+    for (no, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line.map_err(|e| format!("stdin: {e}"))?;
+        let mut it = line.split_whitespace();
+        let (Some(iso), Some(threads), None) = (it.next(), it.next(), it.next()) else {
+            return Err(format!(
+                "stdin line {}: expected 'ISO THREADS', got '{line}'",
+                no + 1
+            ));
+        };
+        let iso: f64 = iso
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| format!("stdin line {}: '{iso}' is not a finite isovalue", no + 1))?;
+        let threads: usize =
+            threads.parse().ok().filter(|&t| t > 0).ok_or_else(|| {
+                format!("stdin line {}: '{threads}' is not a thread count", no + 1)
+            })?;
+        let opts = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(threads),
+        };
+        let c0 = process_cpu_ns();
+        let t0 = Instant::now();
+        let r = extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let cpu = cpu_ms_since(c0);
+        let (t, v) = (r.mesh.triangle_count(), r.mesh.vertex_count());
+        drop(r);
+        writeln!(out, "{ms:.4} {cpu:.4} {t} {v}").map_err(|e| e.to_string())?;
+        out.flush().map_err(|e| e.to_string())?;
     }
     Ok(())
 }

@@ -277,8 +277,10 @@ fn extract_in_pool(
         };
         if nslabs == 1 {
             stats.slabs = 1;
-            let all = Claim::new(0, ncz, 0.0);
-            let o = with_id_planes(|ids| run_slab(&ctx, 0, &all, None, ids, Bufs::default()))?;
+            let all = Claim::new(0, ncz);
+            let o = with_id_planes(|ids| {
+                run_slab(&ctx, 0, &all, None, None, ids, Bufs::default())
+            })?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
                 positions: o.positions,
@@ -289,8 +291,8 @@ fn extract_in_pool(
         } else {
             // Slabs of about equal estimated work (a surface in a few layers still spreads
             // over all threads); the output does not depend on the split.
-            let (ranges, hints) = balanced_ranges(&ctx, nslabs);
-            run_slabs(&ctx, &ranges, &hints, &mut stats)
+            let (ranges, hints, est) = balanced_ranges(&ctx, nslabs);
+            run_slabs(&ctx, &ranges, &hints, &est, &mut stats)
         }
     });
     let mut mesh = mesh?;
@@ -326,6 +328,7 @@ fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
     ranges: &[(usize, usize)],
     hints: &[usize],
+    est: &LayerEstimate,
     stats: &mut IsoStats,
 ) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
@@ -333,8 +336,7 @@ fn run_slabs<T: Voxel>(
     // slab may split (work stealing).
     let claims: Vec<Arc<Claim>> = ranges
         .iter()
-        .zip(hints)
-        .map(|(&(k0, k1), &h)| Arc::new(Claim::new(k0, k1, h as f64 / (k1 - k0) as f64)))
+        .map(|&(k0, k1)| Arc::new(Claim::new(k0, k1)))
         .collect();
     let registry = Mutex::new(claims.clone());
     let total: usize = hints.iter().sum();
@@ -350,11 +352,11 @@ fn run_slabs<T: Voxel>(
             let (hint, bufs) = if s == 0 {
                 (total, Bufs::default())
             } else {
-                (hints[s], scratch_take())
+                (hints[s], scratch_take(hints[s]))
             };
             let mut done = vec![(
                 k0,
-                with_id_planes(|ids| run_slab(ctx, k0, &claim, Some(hint), ids, bufs))?,
+                with_id_planes(|ids| run_slab(ctx, k0, &claim, Some(hint), Some(est), ids, bufs))?,
             )];
             // Then, while some slab has layers enough left, take the upper half of the
             // largest rest as a slab of its own.
@@ -364,7 +366,7 @@ fn run_slabs<T: Voxel>(
                     let victim = reg.iter().max_by_key(|c| c.left()).cloned();
                     let part = victim.as_ref().and_then(|c| {
                         let (mid, end) = c.split(MIN_STEAL)?;
-                        Some((mid, Arc::new(Claim::new(mid, end, c.per_layer))))
+                        Some((mid, Arc::new(Claim::new(mid, end))))
                     });
                     if let Some((_, c)) = &part {
                         reg.push(c.clone());
@@ -372,9 +374,12 @@ fn run_slabs<T: Voxel>(
                     part
                 };
                 let Some((mid, c)) = stolen else { break };
-                let hint = c.hint(mid, c.end());
-                let o =
-                    with_id_planes(|ids| run_slab(ctx, mid, &c, Some(hint), ids, scratch_take()))?;
+                // Sized from the sampled layers it holds (a uniform share of its parent's
+                // estimate over-reserved the empty top of a volume many times over).
+                let hint = est.verts(mid, c.end()) as usize;
+                let o = with_id_planes(|ids| {
+                    run_slab(ctx, mid, &c, Some(hint), Some(est), ids, scratch_take(hint))
+                })?;
                 done.push((mid, o));
             }
             Ok(done)
@@ -548,16 +553,13 @@ const MIN_STEAL: usize = 2;
 /// bounds live in one atomic word, so every layer goes to exactly one slab.
 struct Claim {
     word: AtomicU64,
-    /// Estimated vertices per layer (the capacity hint of a part split off).
-    per_layer: f64,
 }
 
 impl Claim {
     /// A slab of the layers `k0..end`; it owns `k0` from the start.
-    fn new(k0: usize, end: usize, per_layer: f64) -> Claim {
+    fn new(k0: usize, end: usize) -> Claim {
         Claim {
             word: AtomicU64::new(Self::pack(k0 + 1, end.max(k0 + 1))),
-            per_layer,
         }
     }
 
@@ -619,11 +621,6 @@ impl Claim {
         let (next, end) = Self::unpack(self.word.load(Ordering::Acquire));
         end - next
     }
-
-    /// Capacity hint for the layers `k0..end`.
-    fn hint(&self, k0: usize, end: usize) -> usize {
-        (self.per_layer * end.saturating_sub(k0) as f64) as usize
-    }
 }
 
 /// Most bytes of slab buffers kept between calls.
@@ -638,9 +635,17 @@ const SCRATCH_MAX: usize = 96 << 20;
 /// use them.
 static SCRATCH: std::sync::Mutex<Vec<Bufs>> = std::sync::Mutex::new(Vec::new());
 
-fn scratch_take() -> Bufs {
+/// The kept buffers that best fit a slab of about `verts` vertices: the smallest holding
+/// them, else the largest (grown from there). A slab of a few layers given the buffers of a
+/// whole slab would leave the next big slab a small one to grow (a copy into fresh memory).
+fn scratch_take(verts: usize) -> Bufs {
     let mut pool = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
-    pool.pop().unwrap_or_default()
+    let cap = |b: &Bufs| b.positions.capacity();
+    let fit = (0..pool.len())
+        .filter(|&i| cap(&pool[i]) >= verts)
+        .min_by_key(|&i| cap(&pool[i]))
+        .or_else(|| (0..pool.len()).max_by_key(|&i| cap(&pool[i])));
+    fit.map(|i| pool.swap_remove(i)).unwrap_or_default()
 }
 
 fn scratch_give(mut b: Bufs) {
@@ -733,7 +738,10 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 ///
 /// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
 /// y-edges assumed as many as half the others), a capacity hint for its output buffers.
-fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, usize)>, Vec<usize>) {
+fn balanced_ranges<T: Voxel>(
+    ctx: &Ctx<'_, T>,
+    nslabs: usize,
+) -> (Vec<(usize, usize)>, Vec<usize>, LayerEstimate) {
     use rayon::prelude::*;
     let g = ctx.geo;
     let ncz = g.nz - 1;
@@ -816,11 +824,13 @@ fn balanced_ranges<T: Voxel>(ctx: &Ctx<'_, T>, nslabs: usize) -> (Vec<(usize, us
         }
     }
     ranges.push((lo, ncz));
+    // Vertices per layer: the sampled crossings along x and z, y edges assumed half as many.
+    let est = LayerEstimate::new(&crossings.iter().map(|c| c * 1.5).collect::<Vec<_>>());
     let hints = ranges
         .iter()
-        .map(|&(a, b)| (crossings[a..b].iter().sum::<f64>() * 1.5) as usize)
+        .map(|&(a, b)| est.verts(a, b) as usize)
         .collect();
-    (ranges, hints)
+    (ranges, hints, est)
 }
 
 /// Layers per sampled layer in [`balanced_ranges`] (volumes of at least 16 groups).
@@ -984,6 +994,7 @@ fn run_slab<T: Voxel>(
     k0: usize,
     claim: &Claim,
     hint: Option<usize>,
+    est: Option<&LayerEstimate>,
     ids: &mut Vec<u32>,
     bufs: Bufs,
 ) -> Result<SlabOut, IsoError> {
@@ -1073,8 +1084,13 @@ fn run_slab<T: Voxel>(
             s.out.positions.len() - v_before,
             s.out.indices.len() - i_before,
         );
-        let left = claim.end().saturating_sub(k + 1);
-        reserve_ahead(&mut s.out, k + 1 - k0, left, last.0, last.1);
+        let end = claim.end();
+        let left = end.saturating_sub(k + 1);
+        // The vertices expected in the layers left: the sampled estimate of those layers,
+        // scaled by how the layers done compared with theirs; else the layers done
+        // extrapolated.
+        let expect = est.and_then(|e| e.expect_more(k0, k + 1, end, s.out.positions.len()));
+        reserve_ahead(&mut s.out, k + 1 - k0, left, expect, last.0, last.1);
         cur = nxt;
         match claim.take() {
             Some(n) => k = n,
@@ -1127,37 +1143,104 @@ fn reserve_verts(out: &mut SlabOut, verts: usize, gradient: bool) {
     if verts > u32::MAX as usize {
         return; // too large for 32-bit ids anyway: the merge reports it
     }
-    let _ = out.positions.try_reserve(verts);
-    if gradient {
-        let _ = out.normals.try_reserve(verts);
+    // An empty buffer too small is replaced, not grown: growing copies its old capacity.
+    fn room<T>(v: &mut Vec<T>, n: usize) {
+        if v.is_empty() && v.capacity() < n {
+            *v = Vec::new();
+        }
+        let _ = v.try_reserve(n);
     }
-    let _ = out.indices.try_reserve(6 * verts);
+    room(&mut out.positions, verts);
+    if gradient {
+        room(&mut out.normals, verts);
+    }
+    room(&mut out.indices, 6 * verts);
     advise_huge(&mut out.positions);
     advise_huge(&mut out.normals);
     advise_huge(&mut out.indices);
 }
 
 /// Grows the output buffers when the room left would not hold two more layers like the last
-/// one (`last_v` vertices, `last_i` indices), to the size extrapolated from the layers done
-/// so far (+25%), so that they are reallocated a few times rather than doubled again and
-/// again. A buffer reserved from an estimate is left alone until it is nearly full: growing
-/// it early (a surface concentrated in the middle layers extrapolates high there) would copy
-/// it for nothing.
-fn reserve_ahead(out: &mut SlabOut, done: usize, left: usize, last_v: usize, last_i: usize) {
+/// one (`last_v` vertices, `last_i` indices). To what: the vertices `expect`ed in the layers
+/// left (from the sampled estimate, see [`LayerEstimate::expect_more`]), else the layers done
+/// extrapolated over the `left` ones; +25%, and at least an eighth more than now (so that a
+/// low estimate costs a few reallocations, never one per layer). A surface that ends before
+/// the slab does (the empty top of a volume) extrapolated to twice or seven times the slab's
+/// size, each growth a copy into fresh memory. A buffer reserved from an estimate is left
+/// alone until it is nearly full.
+fn reserve_ahead(
+    out: &mut SlabOut,
+    done: usize,
+    left: usize,
+    expect: Option<f64>,
+    last_v: usize,
+    last_i: usize,
+) {
     if left == 0 || done == 0 {
         return;
     }
-    let want = |len: usize| len + (len * left / done) * 5 / 4 + 1024;
     let (vp, vi) = (out.positions.len(), out.indices.len());
-    // (`try_reserve`: only a hint; where memory is short the buffers grow on demand.)
+    let more_v = match expect {
+        Some(e) => e.max(0.0) as usize,
+        None => vp * left / done,
+    };
+    let extra =
+        |len: usize, more: usize, last: usize| (more * 5 / 4).max(len / 8).max(2 * last) + 1024;
+    // (`try_reserve_exact`: only a hint; where memory is short the buffers grow on demand.
+    // Exact: the amortised `try_reserve` would at least double them.)
     if out.positions.capacity() - vp < 2 * last_v {
-        let _ = out.positions.try_reserve(want(vp) - vp);
+        let add = extra(vp, more_v, last_v);
+        let _ = out.positions.try_reserve_exact(add);
         if out.normals.len() == vp {
-            let _ = out.normals.try_reserve(want(vp) - vp);
+            let _ = out.normals.try_reserve_exact(add);
         }
     }
     if out.indices.capacity() - vi < 2 * last_i {
-        let _ = out.indices.try_reserve(want(vi) - vi);
+        // Indices grow with the vertices (about six per vertex on a closed surface).
+        let more_i = if vp > 0 {
+            (more_v as f64 * vi as f64 / vp as f64) as usize
+        } else {
+            0
+        };
+        let _ = out.indices.try_reserve_exact(extra(vi, more_i, last_i));
+    }
+}
+
+/// Sampled vertex estimates of the cell layers (from [`balanced_ranges`]), as prefix sums:
+/// `prefix[k]` is the estimate for the layers `0..k`.
+struct LayerEstimate {
+    prefix: Vec<f64>,
+}
+
+impl LayerEstimate {
+    fn new(per_layer: &[f64]) -> LayerEstimate {
+        let mut prefix = Vec::with_capacity(per_layer.len() + 1);
+        let mut acc = 0.0;
+        prefix.push(acc);
+        for &v in per_layer {
+            acc += v;
+            prefix.push(acc);
+        }
+        LayerEstimate { prefix }
+    }
+
+    /// Estimated vertices of the layers `k0..k1` (clamped to the volume).
+    fn verts(&self, k0: usize, k1: usize) -> f64 {
+        let n = self.prefix.len() - 1;
+        let (a, b) = (k0.min(n), k1.min(n));
+        if b > a {
+            self.prefix[b] - self.prefix[a]
+        } else {
+            0.0
+        }
+    }
+
+    /// Vertices to expect in the layers `done..end` of a slab that began at `k0` and has made
+    /// `made` vertices so far: their estimate times the ratio made / estimated of the layers
+    /// `k0..done` (at most 4). `None` when too little was estimated there to trust the ratio.
+    fn expect_more(&self, k0: usize, done: usize, end: usize, made: usize) -> Option<f64> {
+        let so_far = self.verts(k0, done);
+        (so_far >= 1024.0).then(|| (made as f64 / so_far).min(4.0) * self.verts(done, end))
     }
 }
 

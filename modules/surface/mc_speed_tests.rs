@@ -266,8 +266,17 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     let stop = AtomicBool::new(false);
     let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
     for nslabs in [2, 3, 8, 120, 500] {
-        let (r, hints) = balanced_ranges(&ctx, nslabs);
+        let (r, hints, est) = balanced_ranges(&ctx, nslabs);
         assert_eq!(hints.len(), r.len());
+        // The per-layer estimate sees the surface where it is (groups of 4 layers sampled
+        // at their middle, so the groups 48..52 and 68..72 may count), and the hints are
+        // its sums over the slabs.
+        assert_eq!(est.verts(0, 48), 0.0);
+        assert_eq!(est.verts(72, 120), 0.0);
+        assert!(est.verts(52, 68) > 1000.0, "{}", est.verts(52, 68));
+        for (&(a, b), &h) in r.iter().zip(&hints) {
+            assert_eq!(h, est.verts(a, b) as usize);
+        }
         assert_eq!(r.len(), nslabs.min(120), "{r:?}");
         assert_eq!(r[0].0, 0);
         assert_eq!(r[r.len() - 1].1, 120);
@@ -289,7 +298,7 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     };
     let geo = Geo::new(&e);
     let ctx = ctx_for(ev, &geo, &scheme, &stop, 1.0);
-    let (r, hints) = balanced_ranges(&ctx, 4);
+    let (r, hints, _) = balanced_ranges(&ctx, 4);
     assert_eq!(r, vec![(0, 10), (10, 20), (20, 30), (30, 40)]);
     assert_eq!(hints, vec![0; 4]);
 }
@@ -318,25 +327,92 @@ fn compact_drops_unused_vertices_in_order() {
     }
 }
 
+/// An empty slab output with `len` vertices (6 indices each) in buffers of `cap` elements.
+fn slab_out(len: usize, cap: usize) -> SlabOut {
+    fn filled<T: Copy>(len: usize, cap: usize, x: T) -> Vec<T> {
+        let mut v = Vec::with_capacity(cap);
+        v.resize(len, x);
+        v
+    }
+    SlabOut {
+        positions: filled(len, cap, [0.0f32; 3]),
+        normals: filled(len, cap, [0.0f32; 3]),
+        indices: filled(6 * len, 6 * cap, 0u32),
+        first_plane: 0,
+        last_start: 0,
+        last_count: 0,
+        ties: 0,
+        ties_first: 0,
+        cells_active: 0,
+        cells_nonfinite: 0,
+        ambiguous_faces: 0,
+        voxels_read: 0,
+    }
+}
+
+#[test]
+fn buffers_grow_to_what_the_layers_left_are_expected_to_hold() {
+    let (len, last) = (100_000usize, 1_000usize);
+    // Room for one more layer: the buffers grow.
+    let cap = len + last;
+    // Nothing expected in the layers left (the surface ended): an eighth more, not the
+    // layers done extrapolated over the 100 left (which would be 2.25 times as many).
+    let mut o = slab_out(len, cap);
+    reserve_ahead(&mut o, 100, 100, Some(0.0), last, 6 * last);
+    let want = len + len / 8 + 1024;
+    assert_eq!(o.positions.capacity(), want);
+    assert_eq!(o.normals.capacity(), want);
+    assert_eq!(o.indices.capacity(), 6 * len + 6 * len / 8 + 1024);
+    // Expected 400 000 more: room for them and a quarter.
+    let mut o = slab_out(len, cap);
+    reserve_ahead(&mut o, 100, 100, Some(400_000.0), last, 6 * last);
+    assert_eq!(o.positions.capacity(), len + 500_000 + 1024);
+    assert_eq!(o.indices.capacity(), 6 * len + 3_000_000 + 1024);
+    // No estimate: the layers done extrapolated.
+    let mut o = slab_out(len, cap);
+    reserve_ahead(&mut o, 100, 50, None, last, 6 * last);
+    assert_eq!(o.positions.capacity(), len + 62_500 + 1024);
+    // Room enough for two more layers, or no layer left: left alone.
+    for (cap, left) in [(len + 2 * last, 100), (len + last, 0)] {
+        let mut o = slab_out(len, cap);
+        reserve_ahead(&mut o, 100, left, Some(1e6), last, 0);
+        assert_eq!(o.positions.capacity(), cap);
+    }
+    // The estimate of the layers left is scaled by how the layers done compared with theirs.
+    let e = LayerEstimate::new(&[0.0, 2000.0, 2000.0, 1000.0, 0.0]);
+    assert_eq!(e.verts(1, 3), 4000.0);
+    assert_eq!(e.verts(3, 99), 1000.0);
+    assert_eq!(e.expect_more(0, 3, 5, 8000), Some(2000.0));
+    assert_eq!(
+        e.expect_more(0, 3, 5, 80_000),
+        Some(4000.0),
+        "ratio at most 4"
+    );
+    assert_eq!(
+        e.expect_more(3, 5, 5, 10),
+        None,
+        "too little estimated to trust"
+    );
+}
+
 #[test]
 fn a_claim_gives_every_layer_to_one_slab_under_concurrent_splits() {
-    let c = Claim::new(10, 30, 2.0);
+    let c = Claim::new(10, 30);
     assert_eq!((c.left(), c.end()), (19, 30));
     assert_eq!(c.take(), Some(11));
     // 12..30 left: the upper half goes, the slab now ends at 21.
     assert_eq!(c.split(8), Some((21, 30)));
     assert_eq!(c.end(), 21);
     assert_eq!(c.split(10), None);
-    assert_eq!(c.hint(21, 30), 18);
     let taken: Vec<usize> = std::iter::from_fn(|| c.take()).collect();
     assert_eq!(taken, (12..21).collect::<Vec<_>>());
     // A one-layer slab owns its layer and has nothing to give.
-    let one = Claim::new(5, 6, 0.0);
+    let one = Claim::new(5, 6);
     assert_eq!((one.take(), one.split(1)), (None, None));
     // One thread takes layers while others split off parts and take theirs: every layer of
     // 1..5000 is claimed exactly once.
     for _ in 0..20 {
-        let root = Arc::new(Claim::new(0, 5000, 0.0));
+        let root = Arc::new(Claim::new(0, 5000));
         let parts = Mutex::new(vec![(0usize, root.clone())]);
         let seen: Vec<AtomicU64> = (0..5000).map(|_| AtomicU64::new(0)).collect();
         let run = |c: &Claim| {
@@ -355,7 +431,7 @@ fn a_claim_gives_every_layer_to_one_slab_under_concurrent_splits() {
                     let Some((mid, end)) = victim.and_then(|v| v.split(2)) else {
                         break;
                     };
-                    let c = Arc::new(Claim::new(mid, end, 0.0));
+                    let c = Arc::new(Claim::new(mid, end));
                     parts
                         .lock()
                         .unwrap_or_else(|e| e.into_inner())
@@ -390,10 +466,12 @@ fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
         let scheme = Scheme::new(method);
         let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
         let mut split = false;
+        // A deliberately poor estimate: the output must not depend on it.
+        let est = LayerEstimate::new(&[10.0; 120]);
         for _ in 0..20 {
             let mut stats = IsoStats::default();
             let mesh = pool
-                .install(|| run_slabs(&ctx, &[(0, 1), (1, 120)], &[10, 1000], &mut stats))
+                .install(|| run_slabs(&ctx, &[(0, 1), (1, 120)], &[10, 1000], &est, &mut stats))
                 .unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(mesh.positions, one.mesh.positions, "{method:?}");
             assert_eq!(mesh.normals, one.mesh.normals, "{method:?}");
