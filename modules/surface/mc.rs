@@ -727,8 +727,8 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 ///
 /// The work of layer `k` is estimated from a sample of voxel rows (every `ny/16`-th row, at
 /// most every 16th, classified with the sweep's own row classifier, in parallel): the crossings
-/// along x in those rows and between the rows of planes `k` and `k+1`, scaled to the whole
-/// plane, plus a base cost per layer (its classification). In a volume of at least
+/// along x in those rows, along y to the next row and along z to plane `k+1`, scaled to the
+/// whole plane, plus a base cost per layer (its classification). In a volume of at least
 /// `16 ·` [`SAMPLE_LAYER_STEP`] layers only the middle layer of every group of that many is
 /// sampled and stands for its group: the sample then reads half the planes, and its cost is
 /// mostly first touches of cold memory, one per sampled row (on MNI, two threads, medians of
@@ -736,8 +736,12 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// a group may be missed; it then only costs balance, never output. Slab boundaries are placed
 /// at equal shares of the cumulative estimate; every slab keeps at least one layer.
 ///
-/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up,
-/// y-edges assumed as many as half the others), a capacity hint for its output buffers.
+/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up),
+/// a capacity hint for its output buffers, and the estimate per layer ([`LayerEstimate`]:
+/// the hints of parts split off later, and how far a slab's buffers grow). Counting the y
+/// edges too, rather than assuming them half the others, brought the estimate of a slab of
+/// Marschner–Lobb 512³ from 18 % under its count to within a few percent (a short slab split
+/// off had been 2.6 times under).
 fn balanced_ranges<T: Voxel>(
     ctx: &Ctx<'_, T>,
     nslabs: usize,
@@ -768,8 +772,10 @@ fn balanced_ranges<T: Voxel>(
         .into_par_iter()
         .map(|q| {
             let k = (q * lstep + lstep / 2).min(ncz - 1);
+            // Row j of planes k and k+1, and row j+1 of plane k (its y edges).
             let mut a = vec![0u64; rows.len() * nw];
             let mut b = vec![0u64; rows.len() * nw];
+            let mut up = vec![0u64; rows.len() * nw];
             let mut bad = vec![0u64; nw];
             // The sampled rows lie far apart: all are asked for at once, so that their cache
             // misses overlap instead of coming one after another (MNI iso 170, two threads,
@@ -783,8 +789,9 @@ fn balanced_ranges<T: Voxel>(
                 }
             }
             for (q, &j) in rows.iter().enumerate() {
-                for (p, out) in [(k, &mut a), (k + 1, &mut b)] {
-                    let row = &ctx.vox[p * g.plane + j * g.nx..][..g.nx];
+                let j1 = (j + 1).min(g.ny - 1);
+                for (p, jj, out) in [(k, j, &mut a), (k + 1, j, &mut b), (k, j1, &mut up)] {
+                    let row = &ctx.vox[p * g.plane + jj * g.nx..][..g.nx];
                     let o = &mut out[q * nw..(q + 1) * nw];
                     classify_row(path, row, &mask, o, &mut bad, ctx.iso32);
                 }
@@ -794,8 +801,9 @@ fn balanced_ranges<T: Voxel>(
                 for w in 0..nw - 1 {
                     let i = q * nw + w;
                     let x = (a[i] ^ shr1(&a, i)) & valid_x[w];
+                    let y = (a[i] ^ up[i]) & mask[w];
                     let z = (a[i] ^ b[i]) & mask[w];
-                    c += (x.count_ones() + z.count_ones()) as u64;
+                    c += (x.count_ones() + y.count_ones() + z.count_ones()) as u64;
                 }
             }
             c
@@ -824,8 +832,8 @@ fn balanced_ranges<T: Voxel>(
         }
     }
     ranges.push((lo, ncz));
-    // Vertices per layer: the sampled crossings along x and z, y edges assumed half as many.
-    let est = LayerEstimate::new(&crossings.iter().map(|c| c * 1.5).collect::<Vec<_>>());
+    // Vertices per layer: the sampled crossings along x, y and z.
+    let est = LayerEstimate::new(&crossings);
     let hints = ranges
         .iter()
         .map(|&(a, b)| est.verts(a, b) as usize)
