@@ -479,25 +479,11 @@ fn run_slabs<T: Voxel>(
                 (voff[s] as u32).wrapping_sub(fp as u32),
             );
             rayon::join(
-                || {
-                    vjobs.into_par_iter().for_each(|(d, src)| {
-                        for (d, &x) in d.iter_mut().zip(src) {
-                            d.write(x);
-                        }
-                    })
-                },
+                || vjobs.into_par_iter().for_each(|(d, src)| copy_into(d, src)),
                 || {
                     ic.par_chunks_mut(PIECE)
                         .zip(o.indices.par_chunks(PIECE))
-                        .for_each(|(d, src)| {
-                            for (d, &v) in d.iter_mut().zip(src) {
-                                d.write(if v < fp32 {
-                                    sh + v
-                                } else {
-                                    v.wrapping_add(own)
-                                });
-                            }
-                        })
+                        .for_each(|(d, src)| remap_into(d, src, fp32, sh, own))
                 },
             );
             scratch_give(Bufs {
@@ -525,6 +511,40 @@ fn run_slabs<T: Voxel>(
         indices,
         scalars: None,
     })
+}
+
+/// Copies `src` into the start of `dst` (`memcpy`: an element-wise loop over the 12-byte
+/// elements compiled to two scalar moves each, and the join's copy ran at half the speed).
+fn copy_into(dst: &mut [Uninit3], src: &[[f32; 3]]) {
+    let n = src.len().min(dst.len());
+    // SAFETY: `n` elements fit both slices; `MaybeUninit<[f32; 3]>` has the layout of
+    // `[f32; 3]`; a `&mut` and a `&` slice never overlap.
+    unsafe {
+        std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr() as *mut [f32; 3], n);
+    }
+}
+
+/// The join's index remap: a local id `v < fp` (the previous slab's last plane) becomes
+/// `sh + v`, any other `v + own` (wrapping). Branch-free so that it vectorises, with AVX2
+/// where the CPU has it (the select had compiled to a scalar load through a chosen pointer).
+fn remap_into(dst: &mut [MaybeUninit<u32>], src: &[u32], fp: u32, sh: u32, own: u32) {
+    #[inline(always)]
+    fn body(dst: &mut [MaybeUninit<u32>], src: &[u32], fp: u32, sh: u32, own: u32) {
+        for (d, &v) in dst.iter_mut().zip(src) {
+            let m = ((v < fp) as u32).wrapping_neg();
+            d.write(v.wrapping_add((sh & m) | (own & !m)));
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2(dst: &mut [MaybeUninit<u32>], src: &[u32], fp: u32, sh: u32, own: u32) {
+            body(dst, src, fp, sh, own)
+        }
+        // SAFETY: AVX2 was detected at run time.
+        return unsafe { avx2(dst, src, fp, sh, own) };
+    }
+    body(dst, src, fp, sh, own)
 }
 
 /// A slab's output buffers (empty; their capacity is what counts).
