@@ -13,7 +13,9 @@ With --voxflow BIN, voxflow runs beside it: `BIN bench isosurface` in serve mode
 gradient normals, no index: the node's first run) per request, so that every voxflow run
 comes right after a Flying Edges run of the same isovalue and thread count. These machines
 change speed by 1.5-3x from one minute to the next; pairs a few milliseconds apart see the same
-speed. The tables give, per round, medians and their ratios (median and range over the rounds,
+speed. Each timed run comes right after an untimed run of the same program (after Flying
+Edges, voxflow's next run was up to 1.7x slower than its steady state, the caches and TLB
+swept by the other program's run). The tables give, per round, medians and their ratios (median and range over the rounds,
 --rounds R), and the median of the run-by-run ratios over all rounds.
 
     pip install vtk numpy nibabel            # scikit-image optional (SKIP_SKIMAGE=1 skips it)
@@ -138,9 +140,14 @@ def run_block(scene, field, img, iso, volume=None):
             vtk.vtkSMPTools.Initialize(t)
             runs = {"vtkFlyingEdges3D": [], "vtkFlyingEdges3D +normals": [], "voxflow mc": []}
             for _ in range(args.repeats):
-                runs["vtkFlyingEdges3D"].append(fe_once(img, iso, False))
-                runs["vtkFlyingEdges3D +normals"].append(fe_once(img, iso, True))
+                # Each timed run right after an untimed one of the same program, so that
+                # neither is timed in the caches the other one just swept.
+                for normals in (False, True):
+                    who = "vtkFlyingEdges3D" + (" +normals" if normals else "")
+                    fe_once(img, iso, normals)
+                    runs[who].append(fe_once(img, iso, normals))
                 if vf:
+                    vf.once(iso, t)
                     runs["voxflow mc"].append(vf.once(iso, t))
                     pairs.setdefault((scene, iso, t), []).append(
                         runs["voxflow mc"][-1][0] / runs["vtkFlyingEdges3D"][-1][0])
