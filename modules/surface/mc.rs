@@ -278,8 +278,13 @@ fn extract_in_pool(
         if nslabs == 1 {
             stats.slabs = 1;
             let all = Claim::new(0, ncz);
+            // Sized from the same sample as the slabs of several threads (it had been 8
+            // sampled plane pairs: Marschner–Lobb 512³ reserved for 3.1 M vertices, not 2.0,
+            // which put its buffers above glibc's mmap threshold, fresh pages every call).
+            let (_, hints, est) = balanced_ranges(&ctx, 1);
+            let hint = hints.first().copied();
             let o = with_id_planes(|ids| {
-                run_slab(&ctx, 0, &all, None, None, ids, Bufs::default())
+                run_slab(&ctx, 0, &all, hint, Some(&est), ids, Bufs::default())
             })?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
@@ -788,47 +793,51 @@ fn balanced_ranges<T: Voxel>(
     } else {
         1
     };
-    let sampled: Vec<u64> = (0..ncz.div_ceil(lstep))
-        .into_par_iter()
-        .map(|q| {
-            let k = (q * lstep + lstep / 2).min(ncz - 1);
-            // Row j of planes k and k+1, and row j+1 of plane k (its y edges).
-            let mut a = vec![0u64; rows.len() * nw];
-            let mut b = vec![0u64; rows.len() * nw];
-            let mut up = vec![0u64; rows.len() * nw];
-            let mut bad = vec![0u64; nw];
-            // The sampled rows lie far apart: all are asked for at once, so that their cache
-            // misses overlap instead of coming one after another (MNI iso 170, two threads,
-            // medians of 30 samples in three rounds: 0.26–0.28 → 0.12–0.19 ms), when they fit
-            // in a quarter of a typical L2 cache.
-            if 2 * rows.len() * g.nx * std::mem::size_of::<T>() <= 256 << 10 {
-                for &j in &rows {
-                    for p in [k, k + 1] {
-                        prefetch_row(&ctx.vox[p * g.plane + j * g.nx..][..g.nx]);
-                    }
+    let sample = |q: usize| {
+        let k = (q * lstep + lstep / 2).min(ncz - 1);
+        // Row j of planes k and k+1, and row j+1 of plane k (its y edges).
+        let mut a = vec![0u64; rows.len() * nw];
+        let mut b = vec![0u64; rows.len() * nw];
+        let mut up = vec![0u64; rows.len() * nw];
+        let mut bad = vec![0u64; nw];
+        // The sampled rows lie far apart: all are asked for at once, so that their cache
+        // misses overlap instead of coming one after another (MNI iso 170, two threads,
+        // medians of 30 samples in three rounds: 0.26–0.28 → 0.12–0.19 ms), when they fit
+        // in a quarter of a typical L2 cache.
+        if 2 * rows.len() * g.nx * std::mem::size_of::<T>() <= 256 << 10 {
+            for &j in &rows {
+                for p in [k, k + 1] {
+                    prefetch_row(&ctx.vox[p * g.plane + j * g.nx..][..g.nx]);
                 }
             }
-            for (q, &j) in rows.iter().enumerate() {
-                let j1 = (j + 1).min(g.ny - 1);
-                for (p, jj, out) in [(k, j, &mut a), (k + 1, j, &mut b), (k, j1, &mut up)] {
-                    let row = &ctx.vox[p * g.plane + jj * g.nx..][..g.nx];
-                    let o = &mut out[q * nw..(q + 1) * nw];
-                    classify_row(path, row, &mask, o, &mut bad, ctx.iso32);
-                }
+        }
+        for (q, &j) in rows.iter().enumerate() {
+            let j1 = (j + 1).min(g.ny - 1);
+            for (p, jj, out) in [(k, j, &mut a), (k + 1, j, &mut b), (k, j1, &mut up)] {
+                let row = &ctx.vox[p * g.plane + jj * g.nx..][..g.nx];
+                let o = &mut out[q * nw..(q + 1) * nw];
+                classify_row(path, row, &mask, o, &mut bad, ctx.iso32);
             }
-            let mut c = 0u64;
-            for q in 0..rows.len() {
-                for w in 0..nw - 1 {
-                    let i = q * nw + w;
-                    let x = (a[i] ^ shr1(&a, i)) & valid_x[w];
-                    let y = (a[i] ^ up[i]) & mask[w];
-                    let z = (a[i] ^ b[i]) & mask[w];
-                    c += (x.count_ones() + y.count_ones() + z.count_ones()) as u64;
-                }
+        }
+        let mut c = 0u64;
+        for q in 0..rows.len() {
+            for w in 0..nw - 1 {
+                let i = q * nw + w;
+                let x = (a[i] ^ shr1(&a, i)) & valid_x[w];
+                let y = (a[i] ^ up[i]) & mask[w];
+                let z = (a[i] ^ b[i]) & mask[w];
+                c += (x.count_ones() + y.count_ones() + z.count_ones()) as u64;
             }
-            c
-        })
-        .collect();
+        }
+        c
+    };
+    // One slab: on the caller's thread (a one-thread extraction runs outside any pool).
+    let groups = ncz.div_ceil(lstep);
+    let sampled: Vec<u64> = if nslabs > 1 {
+        (0..groups).into_par_iter().map(sample).collect()
+    } else {
+        (0..groups).map(sample).collect()
+    };
     let scale = (g.ny as f64 / rows.len() as f64).max(1.0);
     let base = (g.plane as f64 / 256.0).max(1.0);
     let crossings: Vec<f64> = (0..ncz)
@@ -1065,16 +1074,8 @@ fn run_slab<T: Voxel>(
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-    match hint {
-        Some(verts) => reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient),
-        None if ctx.index.is_some() => {
-            // Sample with every voxel kept, then back to the index's masks.
-            full_masks(ctx.geo, &mut s);
-            reserve_estimate(ctx, &mut s, k0, claim.end());
-            s.mask_kb = usize::MAX;
-            build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-        }
-        None => reserve_estimate(ctx, &mut s, k0, claim.end()),
+    if let Some(verts) = hint {
+        reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient);
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
@@ -1127,42 +1128,6 @@ fn run_slab<T: Voxel>(
     }
     *ids = s.ids;
     Ok(s.out)
-}
-
-/// Reserves the output buffers from a sample of the slab (a few plane pairs, their crossings
-/// counted with popcounts), so that a big mesh is not grown by repeated reallocation (each a
-/// copy into fresh, page-faulting memory). Only a capacity hint: the mesh does not depend on
-/// it. Leaves the sweep state as it found it apart from the bit planes it overwrites.
-fn reserve_estimate<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k0: usize, k1: usize) {
-    const SAMPLES: usize = 8;
-    let g = ctx.geo;
-    let layers = k1 - k0;
-    if layers < 4 * SAMPLES || g.plane < 1 << 14 {
-        return;
-    }
-    let read = s.out.voxels_read;
-    let nw = g.nw;
-    let mut crossings = 0u64;
-    for q in 0..SAMPLES {
-        let p = k0 + (2 * q + 1) * layers / (2 * SAMPLES);
-        classify_plane(ctx, s, p, 0);
-        classify_plane(ctx, s, p + 1, 1);
-        let (b0, b1) = (&s.bits[0], &s.bits[1]);
-        for j in 0..g.ny {
-            let r = j * nw;
-            let r1 = (j + 1).min(g.ny - 1) * nw;
-            for w in 0..nw - 1 {
-                let x = (b0[r + w] ^ shr1(b0, r + w)) & s.mv[r + w] & shr1(&s.mv, r + w);
-                let y = (b0[r + w] ^ b0[r1 + w]) & s.mu[r + w];
-                let z = (b0[r + w] ^ b1[r + w]) & s.mv[r + w];
-                crossings += (x.count_ones() + y.count_ones() + z.count_ones()) as u64;
-            }
-        }
-    }
-    s.out.voxels_read = read;
-    // Per layer ~ crossings/SAMPLES vertices; triangles ~ 2 per vertex (Euler); +25% margin.
-    let verts = (crossings as usize * layers / SAMPLES) * 5 / 4 + 4096;
-    reserve_verts(&mut s.out, verts, ctx.gradient);
 }
 
 /// Reserves room for `verts` vertices and `2·verts` triangles (Euler), as a hint: where memory
