@@ -265,6 +265,108 @@ fn data_dir() -> Option<std::path::PathBuf> {
 }
 
 #[test]
+fn bench_isosurface_times_a_volume_file_with_thread_counts_side_by_side() {
+    let Some(dir) = data_dir() else { return };
+    let vol = dir.join("nibabel_anatomical.nii");
+    let out = temp_dir("bench-volume");
+    let run = |iso: &str| {
+        Command::new(env!("CARGO_BIN_EXE_voxflow"))
+            .args(["bench", "isosurface", "--out"])
+            .arg(&out)
+            .env("VOXFLOW_BENCH_FIELDS", "none")
+            .env("VOXFLOW_BENCH_VOLUME", &vol)
+            .env("VOXFLOW_BENCH_VOLUME_ISO", iso)
+            .env("VOXFLOW_BENCH_THREADS", "1,2")
+            .env_remove("VOXFLOW_BENCH_SERVE")
+            .output()
+            .expect("run voxflow")
+    };
+    let o = run("1000,8401");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let csv = std::fs::read_to_string(out.join("isosurface.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    // Two isovalues × (mc, mc+index) × two thread counts, all named after the file, and the
+    // same mesh whatever the thread count or index.
+    assert_eq!(rows.len(), 8, "{csv}");
+    for iso in ["1000", "8401"] {
+        let of_iso: Vec<_> = rows.iter().filter(|r| r[3] == iso).collect();
+        assert_eq!(of_iso.len(), 4, "{csv}");
+        for r in &of_iso {
+            assert_eq!(r[1], "nibabel_anatomical", "{r:?}");
+            assert_eq!((r[6], r[7]), (of_iso[0][6], of_iso[0][7]), "{csv}");
+            assert!(r[5].parse::<f64>().unwrap() > 0.0, "{r:?}");
+        }
+        assert!(of_iso[0][6].parse::<usize>().unwrap() > 1000, "{csv}");
+    }
+    // Isovalues are required with a volume, and must be numbers.
+    for bad in ["", "12,abc"] {
+        let o = run(bad);
+        assert!(!o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains("VOXFLOW_BENCH_VOLUME_ISO") && !e.contains("panicked"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn bench_isosurface_serves_one_extraction_per_line() {
+    use std::io::Write;
+    let out = temp_dir("bench-serve");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_voxflow"))
+        .args(["bench", "isosurface", "--out"])
+        .arg(&out)
+        .env("VOXFLOW_BENCH_SERVE", "1")
+        .env("VOXFLOW_BENCH_FIELDS", "sphere")
+        .env("VOXFLOW_BENCH_SIZES", "48")
+        .env_remove("VOXFLOW_BENCH_VOLUME")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run voxflow");
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"0 1\n0 2\n0.2 1\n0.2 two\n0.5 1\n")
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines[0], "ready [48, 48, 48]", "{stdout}");
+    let answers: Vec<Vec<&str>> = lines[1..].iter().map(|l| l.split(' ').collect()).collect();
+    // Three answers (ms, cpu ms, triangles, vertices), then the bad line stops the server
+    // with its line number; the line after it is never answered.
+    assert_eq!(answers.len(), 3, "{stdout}");
+    assert!(answers.iter().all(|a| a.len() == 4), "{stdout}");
+    assert!(answers[0][0].parse::<f64>().unwrap() > 0.0);
+    assert_eq!(
+        answers[0][2..],
+        answers[1][2..],
+        "threads change nothing: {stdout}"
+    );
+    let tris = |a: &Vec<&str>| a[2].parse::<usize>().unwrap();
+    // The sphere SDF's isovalue 0.2 is a larger sphere: more triangles.
+    assert!(
+        tris(&answers[2]) > tris(&answers[0]) && tris(&answers[0]) > 1000,
+        "{stdout}"
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains("stdin line 4") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn info_reads_the_real_volumes_as_the_reference_reader_does() {
     let Some(dir) = data_dir() else { return };
     // Values read with nibabel 5.5 (../shared/data/README.md).
