@@ -30,7 +30,6 @@ can be added with --volume FILE (repeatable) and its isovalues with --iso; --no-
         --voxflow target/release/voxflow --rounds 3
 """
 import argparse
-import csv
 import os
 import subprocess
 import sys
