@@ -354,6 +354,15 @@ fn env_list(var: &str) -> Option<Vec<String>> {
     (!l.is_empty()).then_some(l)
 }
 
+/// Marching cubes with gradient normals on `threads` threads (the node's defaults).
+fn mc_gradient(threads: usize) -> IsoOptions {
+    IsoOptions {
+        method: Method::MarchingCubes,
+        normals: Normals::Gradient,
+        threads: Some(threads),
+    }
+}
+
 /// Isovalues from a comma-separated variable: `None` when unset, an error naming the variable
 /// when an entry is not a finite number.
 fn env_isos(var: &str) -> Result<Option<Vec<f64>>, String> {
@@ -397,11 +406,7 @@ fn volume_rows(
             let mut last = vec![None; thread_counts.len()];
             for _ in 0..repeats {
                 for (q, &threads) in thread_counts.iter().enumerate() {
-                    let opts = IsoOptions {
-                        method: Method::MarchingCubes,
-                        normals: Normals::Gradient,
-                        threads: Some(threads),
-                    };
+                    let opts = mc_gradient(threads);
                     let c0 = process_cpu_ns();
                     let t0 = Instant::now();
                     // The index build runs in the current pool: one thread on the 1-thread row.
@@ -496,11 +501,7 @@ pub fn serve() -> Result<(), String> {
             threads.parse().ok().filter(|&t| t > 0).ok_or_else(|| {
                 format!("stdin line {}: '{threads}' is not a thread count", no + 1)
             })?;
-        let opts = IsoOptions {
-            method: Method::MarchingCubes,
-            normals: Normals::Gradient,
-            threads: Some(threads),
-        };
+        let opts = mc_gradient(threads);
         let c0 = process_cpu_ns();
         let t0 = Instant::now();
         let r = extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
@@ -596,12 +597,8 @@ fn memory_of_extraction(
     let (Some(start), Some(_)) = (status_bytes("VmRSS:"), status_bytes("VmHWM:")) else {
         return Ok(None);
     };
-    let opts = IsoOptions {
-        method: Method::MarchingCubes,
-        normals: Normals::Gradient,
-        threads: Some(threads),
-    };
-    let out = extract(field, iso, &opts, None, &|| false).map_err(|e| e.to_string())?;
+    let out =
+        extract(field, iso, &mc_gradient(threads), None, &|| false).map_err(|e| e.to_string())?;
     let Some(peak) = status_bytes("VmHWM:") else {
         return Ok(None);
     };

@@ -971,6 +971,26 @@ struct SlabOut {
     voxels_read: u64,
 }
 
+impl SlabOut {
+    /// Nothing swept yet, into the given buffers (their capacity kept).
+    fn new(b: Bufs) -> SlabOut {
+        SlabOut {
+            positions: b.positions,
+            normals: b.normals,
+            indices: b.indices,
+            first_plane: 0,
+            last_start: 0,
+            last_count: 0,
+            ties: 0,
+            ties_first: 0,
+            cells_active: 0,
+            cells_nonfinite: 0,
+            ambiguous_faces: 0,
+            voxels_read: 0,
+        }
+    }
+}
+
 /// Bit `i` and `i+1` of a bit row, as bits 0 and 1.
 #[inline(always)]
 fn bits2(row: &[u64], i: usize) -> u64 {
@@ -1057,20 +1077,7 @@ fn run_slab<T: Voxel>(
         mu: vec![0; rows],
         mc: vec![0; rows],
         mask_kb: usize::MAX,
-        out: SlabOut {
-            positions: bufs.positions,
-            normals: bufs.normals,
-            indices: bufs.indices,
-            first_plane: 0,
-            last_start: 0,
-            last_count: 0,
-            ties: 0,
-            ties_first: 0,
-            cells_active: 0,
-            cells_nonfinite: 0,
-            ambiguous_faces: 0,
-            voxels_read: 0,
-        },
+        out: SlabOut::new(bufs),
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);

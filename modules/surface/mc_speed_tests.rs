@@ -334,20 +334,11 @@ fn slab_out(len: usize, cap: usize) -> SlabOut {
         v.resize(len, x);
         v
     }
-    SlabOut {
+    SlabOut::new(Bufs {
         positions: filled(len, cap, [0.0f32; 3]),
         normals: filled(len, cap, [0.0f32; 3]),
         indices: filled(6 * len, 6 * cap, 0u32),
-        first_plane: 0,
-        last_start: 0,
-        last_count: 0,
-        ties: 0,
-        ties_first: 0,
-        cells_active: 0,
-        cells_nonfinite: 0,
-        ambiguous_faces: 0,
-        voxels_read: 0,
-    }
+    })
 }
 
 #[test]
