@@ -37,7 +37,8 @@
 //! active cells are found with word operations (xor/and of bit rows) so empty space costs a
 //! few instructions per 64 voxels; vertices are created once per crossed edge, in scanline
 //! order, into dense per-plane id maps; cells emit triangles through the case table.
-//! - One thread: one slab writes into its own buffers (reserved from a sample of planes).
+//! - One thread: one slab writes into its own buffers (reserved from a sample of layers, the
+//!   one that balances several threads).
 //! - Several threads: slabs of about equal estimated work (from a sample of rows, which also
 //!   sizes each slab's buffers), each sweeping into its own buffers with local ids. A thread
 //!   done with its slab while another still has layers enough left takes the upper half of
