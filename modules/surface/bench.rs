@@ -237,12 +237,25 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                 {
                     continue;
                 }
-                let mut acc: Option<accuracy::Accuracy> = None;
+                // Accuracy from an untimed extraction first (the mesh is the same for any
+                // thread count), so that measuring it never sits between two timed runs.
+                let a = {
+                    let t = thread_counts.first().copied().ok_or("no thread count")?;
+                    let opts = IsoOptions {
+                        method,
+                        normals: Normals::Gradient,
+                        threads: Some(t),
+                    };
+                    let out =
+                        extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
+                    let stride = (out.mesh.vertex_count() / 400_000).max(1);
+                    accuracy::measure(&out.mesh, &surface, h, stride)
+                };
                 // The thread counts take turns, repeat by repeat (see `volume_rows`).
                 let mut times = vec![Vec::new(); thread_counts.len()];
                 let mut cpu = vec![Vec::new(); thread_counts.len()];
                 let mut last = vec![None; thread_counts.len()];
-                for r in 0..repeats {
+                for _ in 0..repeats {
                     for (q, &threads) in thread_counts.iter().enumerate() {
                         let opts = IsoOptions {
                             method,
@@ -255,14 +268,9 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                             extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
                         times[q].push(t0.elapsed().as_secs_f64() * 1e3);
                         cpu[q].push(cpu_ms_since(c0));
-                        if acc.is_none() && r + 1 == repeats {
-                            let stride = (out.mesh.vertex_count() / 400_000).max(1);
-                            acc = Some(accuracy::measure(&out.mesh, &surface, h, stride));
-                        }
                         last[q] = Some((out.mesh.triangle_count(), out.mesh.vertex_count()));
                     }
                 }
-                let a = acc.ok_or("no run")?;
                 for (q, &threads) in thread_counts.iter().enumerate() {
                     let (triangles, vertices) = last[q].ok_or("no run")?;
                     let ms = median(std::mem::take(&mut times[q]));
@@ -388,10 +396,7 @@ fn volume_rows(
     thread_counts: &[usize],
     rows: &mut Vec<BenchRow>,
 ) -> Result<(), String> {
-    let opts = crate::modules::io::formats::LoadOptions::default();
-    let field = crate::modules::io::formats::load(path, &opts)
-        .map_err(|e| e.to_string())?
-        .field;
+    let field = load_field(path)?;
     let d = field.dims();
     let voxels = (d[0] * d[1] * d[2]) as f64;
     let never = || false;
@@ -449,14 +454,19 @@ fn volume_rows(
     Ok(())
 }
 
+/// A volume file's field (frame 0), as `io.load` reads it.
+fn load_field(path: &Path) -> Result<ScalarField, String> {
+    let opts = crate::modules::io::formats::LoadOptions::default();
+    crate::modules::io::formats::load(path, &opts)
+        .map(|l| l.field)
+        .map_err(|e| e.to_string())
+}
+
 /// The field of `VOXFLOW_BENCH_SERVE` mode: the file `VOXFLOW_BENCH_VOLUME`, else the first
 /// of `VOXFLOW_BENCH_FIELDS` (an analytic field) at the first of `VOXFLOW_BENCH_SIZES`.
 fn serve_field() -> Result<ScalarField, String> {
     if let Some(path) = std::env::var_os("VOXFLOW_BENCH_VOLUME") {
-        let opts = crate::modules::io::formats::LoadOptions::default();
-        return crate::modules::io::formats::load(Path::new(&path), &opts)
-            .map(|l| l.field)
-            .map_err(|e| e.to_string());
+        return load_field(Path::new(&path));
     }
     let name = env_list("VOXFLOW_BENCH_FIELDS")
         .and_then(|l| l.into_iter().next())
