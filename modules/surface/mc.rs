@@ -39,8 +39,9 @@
 //! order, into dense per-plane id maps; cells emit triangles through the case table.
 //! - One thread: one slab writes into its own buffers (reserved from a sample of layers, the
 //!   one that balances several threads).
-//! - Several threads: slabs of about equal estimated work (from a sample of rows, which also
-//!   sizes each slab's buffers), each sweeping into its own buffers with local ids. A thread
+//! - Several threads: slab 0 starts at once while another thread samples rows and cuts what
+//!   slab 0 has not yet taken into slabs of about equal estimated work (the sample also sizes
+//!   each slab's buffers), each sweeping into its own buffers with local ids. A thread
 //!   done with its slab while another still has layers enough left takes the upper half of
 //!   them as a slab of its own (work stealing: an estimate that was off, a core the machine
 //!   took away for a while, fresh memory paid by one slab only). A slab's
@@ -54,7 +55,7 @@
 
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use voxflow::data::{Mesh, ScalarField, Voxel, VoxelType};
 use voxflow::with_voxels;
@@ -194,7 +195,6 @@ pub fn extract(
 /// A rayon pool of `n` threads, built on first use and kept for later calls (starting threads
 /// on every call costs more than a small extraction).
 fn cached_pool(n: usize) -> Result<Arc<rayon::ThreadPool>, IsoError> {
-    use std::sync::OnceLock;
     type Pools = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
     static POOLS: OnceLock<Pools> = OnceLock::new();
     let mut pools = POOLS
@@ -282,10 +282,9 @@ fn extract_in_pool(
             // Sized from the same sample as the slabs of several threads (it had been 8
             // sampled plane pairs: Marschner–Lobb 512³ reserved for 3.1 M vertices, not 2.0,
             // which put its buffers above glibc's mmap threshold, fresh pages every call).
-            let (_, hints, est) = balanced_ranges(&ctx, 1);
-            let hint = hints.first().copied();
+            let est = OnceLock::from(sample_layers(&ctx, false));
             let o = with_id_planes(|ids| {
-                run_slab(&ctx, 0, &all, hint, Some(&est), ids, Bufs::default())
+                run_slab(&ctx, 0, &all, Hint::Whole, &est, ids, Bufs::default())
             })?;
             add_slab_stats(&mut stats, &o, true);
             Ok(Mesh {
@@ -295,10 +294,13 @@ fn extract_in_pool(
                 scalars: None,
             })
         } else {
-            // Slabs of about equal estimated work (a surface in a few layers still spreads
-            // over all threads); the output does not depend on the split.
-            let (ranges, hints, est) = balanced_ranges(&ctx, nslabs);
-            run_slabs(&ctx, &ranges, &hints, &est, &mut stats)
+            run_slabs(
+                &ctx,
+                nslabs,
+                &|| sample_layers(&ctx, true),
+                cfg!(test),
+                &mut stats,
+            )
         }
     });
     let mut mesh = mesh?;
@@ -316,82 +318,159 @@ fn extract_in_pool(
 type Uninit3 = MaybeUninit<[f32; 3]>;
 
 /// Runs several slabs in parallel, each into its own buffers with local ids, then joins them
-/// in z order. A thread done with its slab splits the slab with the most layers left (at
-/// least [`MIN_STEAL`]) and sweeps its upper half ([`Claim`]), again until none is left: the
-/// slabs may end up more than the threads. A slab's first plane is shared with the slab
-/// before, which owns its vertices: the slab creates them too (its first layer's cells and
-/// centroids read them), in the same order, and the join maps them onto the previous slab's
-/// last-plane vertices.
+/// in z order.
+///
+/// Slab 0 starts at once, on the calling thread, with the whole volume as its claim
+/// ([`Claim`]); meanwhile another thread takes the sample (`sample`, [`sample_layers`]) and
+/// cuts the layers slab 0 has not yet taken into `nslabs` ranges of about equal estimated
+/// work: slab 0 keeps the first, the others are swept in parallel. (The sample had been taken
+/// first, by both threads: on MNI iso 170 at two threads it took 0.17–0.30 ms of wall time,
+/// more than the one-thread sample's 0.15–0.20 ms of CPU, both threads then missing the cache
+/// on far-apart rows.) Were no other thread free, slab 0 sweeps everything.
+///
+/// A thread done with its slab splits the slab with the most layers left (at least
+/// [`MIN_STEAL`]) and sweeps its upper half, again until none is left: the slabs may end up
+/// more than the threads. A slab's first plane is shared with the slab before, which owns
+/// its vertices: the slab creates them too (its first layer's cells and centroids read them),
+/// in the same order, and the join maps them onto the previous slab's last-plane vertices.
 ///
 /// The join grows slab 0's buffers to the final size (reserved for the estimated whole mesh
-/// from the start, so usually no reallocation) and copies the other slabs behind them in
-/// parallel, remapping their indices, each then kept for the next call's slabs ([`SCRATCH`]).
-/// So the kernel adds at most the other slabs' buffers, less than the mesh, and pays one
-/// parallel copy of them. (A count pass sizing windows of the final buffers avoided the copy
-/// but swept every slab twice: on MNI iso 170 with 2 threads it cost more CPU than this copy;
-/// see the README.)
+/// once the estimate is there, so usually no reallocation) and copies the other slabs behind
+/// them in parallel, remapping their indices, each then kept for the next call's slabs
+/// ([`SCRATCH`]). So the kernel adds at most the other slabs' buffers, less than the mesh,
+/// and pays one parallel copy of them. (A count pass sizing windows of the final buffers
+/// avoided the copy but swept every slab twice: on MNI iso 170 with 2 threads it cost more
+/// CPU than this copy; see the README.)
+///
+/// With `wait_for_plan` slab 0 waits for the cut before it starts: the unit tests' small
+/// volumes are then still split, where slab 0 would sweep them whole before another thread
+/// woke up.
 fn run_slabs<T: Voxel>(
     ctx: &Ctx<'_, T>,
-    ranges: &[(usize, usize)],
-    hints: &[usize],
-    est: &LayerEstimate,
+    nslabs: usize,
+    sample: &(dyn Fn() -> LayerEstimate + Sync),
+    wait_for_plan: bool,
     stats: &mut IsoStats,
 ) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
-    // One claim per slab: the layers it has still to sweep, which a thread done with its own
+    type Parts = Vec<(usize, SlabOut)>;
+    let ncz = ctx.geo.nz - 1;
+    let est: OnceLock<LayerEstimate> = OnceLock::new();
+    let first = Arc::new(Claim::new(0, ncz));
+    // Every slab's claim: the layers it has still to sweep, which a thread done with its own
     // slab may split (work stealing).
-    let claims: Vec<Arc<Claim>> = ranges
-        .iter()
-        .map(|&(k0, k1)| Arc::new(Claim::new(k0, k1)))
-        .collect();
-    let registry = Mutex::new(claims.clone());
-    let total: usize = hints.iter().sum();
-    let parts: Vec<Vec<(usize, SlabOut)>> = ranges
-        .par_iter()
-        .zip(claims)
-        .enumerate()
-        .map(|(s, (&(k0, _), claim))| {
-            // Slab 0's buffers become the output: reserved (address space only, until
-            // written) for the whole mesh, so that the join rarely reallocates them.
-            // Later slabs sweep into buffers kept from an earlier call's join (resident
-            // pages), slab 0 into fresh ones: they become the output mesh.
-            let (hint, bufs) = if s == 0 {
-                (total, Bufs::default())
-            } else {
-                (hints[s], scratch_take(hints[s]))
+    let registry = Mutex::new(vec![first.clone()]);
+    // While some slab has layers enough left, take the upper half of the largest rest as a
+    // slab of its own.
+    let steal = |done: &mut Parts| -> Result<(), IsoError> {
+        while !ctx.stop.load(Ordering::Relaxed) {
+            let stolen = {
+                let mut reg = registry.lock().unwrap_or_else(|e| e.into_inner());
+                let victim = reg.iter().max_by_key(|c| c.left()).cloned();
+                let part = victim.as_ref().and_then(|c| {
+                    let (mid, end) = c.split(MIN_STEAL)?;
+                    Some((mid, Arc::new(Claim::new(mid, end))))
+                });
+                if let Some((_, c)) = &part {
+                    reg.push(c.clone());
+                }
+                part
             };
-            let mut done = vec![(
-                k0,
-                with_id_planes(|ids| run_slab(ctx, k0, &claim, Some(hint), Some(est), ids, bufs))?,
-            )];
-            // Then, while some slab has layers enough left, take the upper half of the
-            // largest rest as a slab of its own.
-            while !ctx.stop.load(Ordering::Relaxed) {
-                let stolen = {
-                    let mut reg = registry.lock().unwrap_or_else(|e| e.into_inner());
-                    let victim = reg.iter().max_by_key(|c| c.left()).cloned();
-                    let part = victim.as_ref().and_then(|c| {
-                        let (mid, end) = c.split(MIN_STEAL)?;
-                        Some((mid, Arc::new(Claim::new(mid, end))))
-                    });
-                    if let Some((_, c)) = &part {
-                        reg.push(c.clone());
-                    }
-                    part
-                };
-                let Some((mid, c)) = stolen else { break };
-                // Sized from the sampled layers it holds (a uniform share of its parent's
-                // estimate over-reserved the empty top of a volume many times over).
-                let hint = est.verts(mid, c.end()) as usize;
-                let o = with_id_planes(|ids| {
-                    run_slab(ctx, mid, &c, Some(hint), Some(est), ids, scratch_take(hint))
-                })?;
-                done.push((mid, o));
+            let Some((mid, c)) = stolen else { break };
+            // Sized from the sampled layers it holds (a uniform share of its parent's
+            // estimate over-reserved the empty top of a volume many times over).
+            let hint = est.get().map_or(0, |e| e.verts(mid, c.end()) as usize);
+            let o = with_id_planes(|ids| {
+                run_slab(
+                    ctx,
+                    mid,
+                    &c,
+                    Hint::Verts(hint),
+                    &est,
+                    ids,
+                    scratch_take(hint),
+                )
+            })?;
+            done.push((mid, o));
+        }
+        Ok(())
+    };
+    let planned = AtomicBool::new(false);
+    let (zero, rest) = rayon::join(
+        || -> Result<Parts, IsoError> {
+            // (Another thread is given 20 ms to take the cut; then this one runs it, should
+            // it still be in this thread's queue: every pool thread may be waiting so.)
+            let t0 = std::time::Instant::now();
+            while wait_for_plan && !planned.load(Ordering::Acquire) {
+                if t0.elapsed().as_millis() < 20
+                    || rayon::yield_local() != Some(rayon::Yield::Executed)
+                {
+                    std::thread::yield_now();
+                }
             }
+            // Slab 0's buffers become the output: reserved (address space only, until
+            // written) for the whole mesh once the estimate is there, so that the join
+            // rarely reallocates them.
+            let o = with_id_planes(|ids| {
+                run_slab(ctx, 0, &first, Hint::Whole, &est, ids, Bufs::default())
+            })?;
+            let mut done = vec![(0, o)];
+            steal(&mut done)?;
             Ok(done)
-        })
-        .collect::<Result<_, IsoError>>()?;
-    let mut outs: Vec<(usize, SlabOut)> = parts.into_iter().flatten().collect();
+        },
+        || -> Result<Parts, IsoError> {
+            let plan = (|| {
+                if first.left() == 0 {
+                    return None; // slab 0 took every layer before this thread began
+                }
+                let e = est.get_or_init(sample);
+                let cut = |next: usize, end: usize| {
+                    let r = e.split(next, end, nslabs);
+                    (r.len() > 1).then(|| r[0].1)
+                };
+                let (next, _, end) = first.cut(cut)?;
+                Some((e, e.split(next, end, nslabs)))
+            })();
+            planned.store(true, Ordering::Release);
+            let Some((e, ranges)) = plan else {
+                return Ok(Vec::new());
+            };
+            let claims: Vec<Arc<Claim>> = ranges[1..]
+                .iter()
+                .map(|&(k0, k1)| Arc::new(Claim::new(k0, k1)))
+                .collect();
+            registry
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .extend(claims.iter().cloned());
+            // Later slabs sweep into buffers kept from an earlier call's join (resident
+            // pages).
+            let parts: Vec<Parts> = ranges[1..]
+                .par_iter()
+                .zip(claims)
+                .map(|(&(k0, k1), claim)| {
+                    let hint = e.verts(k0, k1) as usize;
+                    let o = with_id_planes(|ids| {
+                        run_slab(
+                            ctx,
+                            k0,
+                            &claim,
+                            Hint::Verts(hint),
+                            &est,
+                            ids,
+                            scratch_take(hint),
+                        )
+                    })?;
+                    let mut done = vec![(k0, o)];
+                    steal(&mut done)?;
+                    Ok(done)
+                })
+                .collect::<Result<_, IsoError>>()?;
+            Ok(parts.into_iter().flatten().collect())
+        },
+    );
+    let mut outs = zero?;
+    outs.extend(rest?);
     outs.sort_by_key(|&(k0, _)| k0);
     let outs: Vec<SlabOut> = outs.into_iter().map(|(_, o)| o).collect();
     let n = outs.len();
@@ -619,19 +698,28 @@ impl Claim {
     /// Takes `mid..end`, the upper half of the layers not yet claimed, when at least `min`
     /// are left; the slab then ends at `mid`.
     fn split(&self, min: usize) -> Option<(usize, usize)> {
+        self.cut(|next, end| (end - next >= min.max(2)).then(|| next + (end - next) / 2))
+            .map(|(_, mid, end)| (mid, end))
+    }
+
+    /// Ends the slab at `mid = at(next, end)`, a layer of `next + 1..end` (`next..end` being
+    /// the layers not yet claimed, as they stand when the cut is made), and returns
+    /// `(next, mid, end)`: the layers `mid..end` are no longer this slab's. `None` when `at`
+    /// gives no such layer.
+    fn cut(&self, at: impl Fn(usize, usize) -> Option<usize>) -> Option<(usize, usize, usize)> {
         let mut w = self.word.load(Ordering::Acquire);
         loop {
             let (next, end) = Self::unpack(w);
-            if end - next < min.max(2) {
+            if next >= end {
                 return None;
             }
-            let mid = next + (end - next) / 2;
+            let mid = at(next, end).filter(|&m| next < m && m < end)?;
             let new = Self::pack(next, mid);
             match self
                 .word
                 .compare_exchange_weak(w, new, Ordering::AcqRel, Ordering::Acquire)
             {
-                Ok(_) => return Some((mid, end)),
+                Ok(_) => return Some((next, mid, end)),
                 Err(cur) => w = cur,
             }
         }
@@ -749,33 +837,27 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
     r
 }
 
-/// Splits the cell layers `0..nz−1` into `nslabs` z ranges of about equal estimated work.
+/// Estimates the work and the vertices of every cell layer from a sample of voxel rows
+/// (every `ny/16`-th row, at most every 16th, classified with the sweep's own row
+/// classifier, in parallel when `parallel`): the crossings along x in those rows, along y to
+/// the next row and along z to plane `k+1`, scaled to the whole plane, plus a base cost per
+/// layer (its classification). In a volume of at least `16 ·` [`SAMPLE_LAYER_STEP`] layers
+/// only the middle layer of every group of that many is sampled and stands for its group: the
+/// sample then reads half the planes, and its cost is mostly first touches of cold memory,
+/// one per sampled row (on MNI, two threads, medians of 60 calls: 0.28–0.32 ms with every
+/// layer sampled, 0.11–0.14 ms so). A surface thinner than a group may be missed; it then only
+/// costs balance, never output.
 ///
-/// The work of layer `k` is estimated from a sample of voxel rows (every `ny/16`-th row, at
-/// most every 16th, classified with the sweep's own row classifier, in parallel): the crossings
-/// along x in those rows, along y to the next row and along z to plane `k+1`, scaled to the
-/// whole plane, plus a base cost per layer (its classification). In a volume of at least
-/// `16 ·` [`SAMPLE_LAYER_STEP`] layers only the middle layer of every group of that many is
-/// sampled and stands for its group: the sample then reads half the planes, and its cost is
-/// mostly first touches of cold memory, one per sampled row (on MNI, two threads, medians of
-/// 60 calls: 0.28–0.32 ms with every layer sampled, 0.11–0.14 ms so). A surface thinner than
-/// a group may be missed; it then only costs balance, never output. Slab boundaries are placed
-/// at equal shares of the cumulative estimate; every slab keeps at least one layer.
-///
-/// Also returns, per slab, an estimate of its vertex count (the sampled crossings scaled up),
-/// a capacity hint for its output buffers, and the estimate per layer ([`LayerEstimate`]:
-/// the hints of parts split off later, and how far a slab's buffers grow). Counting the y
-/// edges too, rather than assuming them half the others, brought the estimate of a slab of
-/// Marschner–Lobb 512³ from 18 % under its count to within a few percent (a short slab split
-/// off had been 2.6 times under).
-fn balanced_ranges<T: Voxel>(
-    ctx: &Ctx<'_, T>,
-    nslabs: usize,
-) -> (Vec<(usize, usize)>, Vec<usize>, LayerEstimate) {
+/// The estimate splits the layers into slabs ([`LayerEstimate::split`]), sizes their buffers
+/// (the sampled crossings scaled up), and sizes the parts split off later and how far a slab's
+/// buffers grow ([`LayerEstimate::expect_more`]). Counting the y edges too, rather than
+/// assuming them half the others, brought the estimate of a slab of Marschner–Lobb 512³ from
+/// 18 % under its count to within a few percent (a short slab split off had been 2.6 times
+/// under).
+fn sample_layers<T: Voxel>(ctx: &Ctx<'_, T>, parallel: bool) -> LayerEstimate {
     use rayon::prelude::*;
     let g = ctx.geo;
     let ncz = g.nz - 1;
-    let nslabs = nslabs.clamp(1, ncz);
     // At least ~16 sampled rows per plane (small surfaces are not missed), at most every 16th.
     let row_step = (g.ny / 16).clamp(1, 16);
     let rows: Vec<usize> = (0..g.ny).step_by(row_step).collect();
@@ -832,46 +914,21 @@ fn balanced_ranges<T: Voxel>(
         }
         c
     };
-    // One slab: on the caller's thread (a one-thread extraction runs outside any pool).
+    // Not parallel for one thread: on the caller's thread, outside any pool.
     let groups = ncz.div_ceil(lstep);
-    let sampled: Vec<u64> = if nslabs > 1 {
+    let sampled: Vec<u64> = if parallel {
         (0..groups).into_par_iter().map(sample).collect()
     } else {
         (0..groups).map(sample).collect()
     };
     let scale = (g.ny as f64 / rows.len() as f64).max(1.0);
-    let base = (g.plane as f64 / 256.0).max(1.0);
     let crossings: Vec<f64> = (0..ncz)
         .map(|k| sampled[k / lstep] as f64 * scale)
         .collect();
-    let weight: Vec<f64> = crossings.iter().map(|c| base + c).collect();
-    let total: f64 = weight.iter().sum();
-    let mut ranges = Vec::with_capacity(nslabs);
-    let (mut lo, mut acc) = (0usize, 0.0f64);
-    for (k, w) in weight.iter().enumerate() {
-        acc += w;
-        let s = ranges.len();
-        let left_slabs = nslabs - s - 1;
-        // Close slab s at its share of the total, leaving a layer for each slab after it.
-        if s + 1 < nslabs
-            && ncz - (k + 1) >= left_slabs
-            && (acc >= total * (s + 1) as f64 / nslabs as f64 || ncz - (k + 1) == left_slabs)
-        {
-            ranges.push((lo, k + 1));
-            lo = k + 1;
-        }
-    }
-    ranges.push((lo, ncz));
-    // Vertices per layer: the sampled crossings along x, y and z.
-    let est = LayerEstimate::new(&crossings);
-    let hints = ranges
-        .iter()
-        .map(|&(a, b)| est.verts(a, b) as usize)
-        .collect();
-    (ranges, hints, est)
+    LayerEstimate::new(&crossings).with_base((g.plane as f64 / 256.0).max(1.0))
 }
 
-/// Layers per sampled layer in [`balanced_ranges`] (volumes of at least 16 groups).
+/// Layers per sampled layer in [`sample_layers`] (volumes of at least 16 groups).
 const SAMPLE_LAYER_STEP: usize = 4;
 
 #[cfg(test)]
@@ -1044,15 +1101,25 @@ struct Sweep {
     out: SlabOut,
 }
 
+/// How many vertices a slab's buffers are first reserved for.
+#[derive(Clone, Copy)]
+enum Hint {
+    Verts(usize),
+    /// The estimate of the whole volume, once it is there (the slab whose buffers become the
+    /// output mesh; it may start before the sample is taken).
+    Whole,
+}
+
 /// Sweeps the cell layers from `k0` on, one by one as `claim` gives them (up to its end, which
-/// a split may move down while the slab runs), into the slab's own buffers, reserved for
-/// `hint` vertices (or from a sample of its planes when `None`).
+/// a split may move down while the slab runs), into the slab's own buffers, reserved as `hint`
+/// says. `est`, the sampled estimate (perhaps set only while the slab runs), sizes how far
+/// the buffers grow.
 fn run_slab<T: Voxel>(
     ctx: &Ctx<'_, T>,
     k0: usize,
     claim: &Claim,
-    hint: Option<usize>,
-    est: Option<&LayerEstimate>,
+    hint: Hint,
+    est: &OnceLock<LayerEstimate>,
     ids: &mut Vec<u32>,
     bufs: Bufs,
 ) -> Result<SlabOut, IsoError> {
@@ -1082,8 +1149,21 @@ fn run_slab<T: Voxel>(
     };
     // PASS 1 (per slab start): masks, classification and vertices of the first plane.
     build_masks(ctx, &mut s, k0 / SpanIndex::BLOCK);
-    if let Some(verts) = hint {
-        reserve_verts(&mut s.out, verts * 5 / 4 + 1024, ctx.gradient);
+    // Reserves for `verts` vertices and a quarter more.
+    let reserve = |out: &mut SlabOut, verts: f64| {
+        reserve_verts(out, verts as usize * 5 / 4 + 1024, ctx.gradient)
+    };
+    // With `Hint::Whole`, once the estimate is there (at the start, or at a later layer).
+    let mut whole_pending = matches!(hint, Hint::Whole);
+    let mut reserve_whole = |out: &mut SlabOut| {
+        if let (true, Some(e)) = (whole_pending, est.get()) {
+            reserve(out, e.total());
+            whole_pending = false;
+        }
+    };
+    match hint {
+        Hint::Verts(v) => reserve(&mut s.out, v as f64),
+        Hint::Whole => reserve_whole(&mut s.out),
     }
     let mut cur = 0usize; // slot of plane k
     classify_plane(ctx, &mut s, k0, cur);
@@ -1105,6 +1185,7 @@ fn run_slab<T: Voxel>(
                 classify_plane(ctx, &mut s, k, cur);
             }
         }
+        reserve_whole(&mut s.out);
         let nxt = 1 - cur;
         let (v_before, i_before) = (s.out.positions.len(), s.out.indices.len());
         // PASS 1: classify plane k+1 into bit rows.
@@ -1126,7 +1207,9 @@ fn run_slab<T: Voxel>(
         // The vertices expected in the layers left: the sampled estimate of those layers,
         // scaled by how the layers done compared with theirs; else the layers done
         // extrapolated.
-        let expect = est.and_then(|e| e.expect_more(k0, k + 1, end, s.out.positions.len()));
+        let expect = est
+            .get()
+            .and_then(|e| e.expect_more(k0, k + 1, end, s.out.positions.len()));
         reserve_ahead(&mut s.out, k + 1 - k0, left, expect, last.0, last.1);
         cur = nxt;
         match claim.take() {
@@ -1207,10 +1290,12 @@ fn reserve_ahead(
     }
 }
 
-/// Sampled vertex estimates of the cell layers (from [`balanced_ranges`]), as prefix sums:
-/// `prefix[k]` is the estimate for the layers `0..k`.
+/// Sampled vertex estimates of the cell layers (from [`sample_layers`]), as prefix sums:
+/// `prefix[k]` is the estimate for the layers `0..k`; and the base cost of a layer (its
+/// classification) in the same unit, for balancing work.
 struct LayerEstimate {
     prefix: Vec<f64>,
+    base: f64,
 }
 
 impl LayerEstimate {
@@ -1222,7 +1307,45 @@ impl LayerEstimate {
             acc += v;
             prefix.push(acc);
         }
-        LayerEstimate { prefix }
+        LayerEstimate { prefix, base: 0.0 }
+    }
+
+    fn with_base(self, base: f64) -> LayerEstimate {
+        LayerEstimate { base, ..self }
+    }
+
+    /// Estimated vertices of the whole volume.
+    fn total(&self) -> f64 {
+        self.prefix.last().copied().unwrap_or(0.0)
+    }
+
+    /// Splits the layers `lo..hi` into `n` ranges (fewer only when there are fewer layers) of
+    /// about equal estimated work, each a layer at least: boundaries at equal shares of the
+    /// cumulative estimate (vertices plus the base cost per layer).
+    fn split(&self, lo: usize, hi: usize, n: usize) -> Vec<(usize, usize)> {
+        let hi = hi.min(self.prefix.len() - 1);
+        if hi <= lo {
+            return Vec::new();
+        }
+        let n = n.clamp(1, hi - lo);
+        let total = self.base * (hi - lo) as f64 + self.verts(lo, hi);
+        let mut ranges = Vec::with_capacity(n);
+        let (mut start, mut acc) = (lo, 0.0f64);
+        for k in lo..hi {
+            acc += self.base + self.verts(k, k + 1);
+            let s = ranges.len();
+            let left_slabs = n - s - 1;
+            // Close range s at its share of the total, leaving a layer for each range after it.
+            if s + 1 < n
+                && hi - (k + 1) >= left_slabs
+                && (acc >= total * (s + 1) as f64 / n as f64 || hi - (k + 1) == left_slabs)
+            {
+                ranges.push((start, k + 1));
+                start = k + 1;
+            }
+        }
+        ranges.push((start, hi));
+        ranges
     }
 
     /// Estimated vertices of the layers `k0..k1` (clamped to the volume).

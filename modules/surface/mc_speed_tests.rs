@@ -265,18 +265,18 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     let scheme = Scheme::new(Method::MarchingCubes);
     let stop = AtomicBool::new(false);
     let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
-    for nslabs in [2, 3, 8, 120, 500] {
-        let (r, hints, est) = balanced_ranges(&ctx, nslabs);
-        assert_eq!(hints.len(), r.len());
+    for parallel in [false, true] {
+        let est = sample_layers(&ctx, parallel);
         // The per-layer estimate sees the surface where it is (groups of 4 layers sampled
-        // at their middle, so the groups 48..52 and 68..72 may count), and the hints are
-        // its sums over the slabs.
+        // at their middle, so the groups 48..52 and 68..72 may count).
         assert_eq!(est.verts(0, 48), 0.0);
         assert_eq!(est.verts(72, 120), 0.0);
         assert!(est.verts(52, 68) > 1000.0, "{}", est.verts(52, 68));
-        for (&(a, b), &h) in r.iter().zip(&hints) {
-            assert_eq!(h, est.verts(a, b) as usize);
-        }
+        assert_eq!(est.total(), est.verts(0, 120));
+    }
+    let est = sample_layers(&ctx, true);
+    for nslabs in [2, 3, 8, 120, 500] {
+        let r = est.split(0, 120, nslabs);
         assert_eq!(r.len(), nslabs.min(120), "{r:?}");
         assert_eq!(r[0].0, 0);
         assert_eq!(r[r.len() - 1].1, 120);
@@ -298,9 +298,22 @@ fn slabs_follow_the_work_when_the_surface_is_in_a_few_layers() {
     };
     let geo = Geo::new(&e);
     let ctx = ctx_for(ev, &geo, &scheme, &stop, 1.0);
-    let (r, hints, _) = balanced_ranges(&ctx, 4);
-    assert_eq!(r, vec![(0, 10), (10, 20), (20, 30), (30, 40)]);
-    assert_eq!(hints, vec![0; 4]);
+    let est = sample_layers(&ctx, true);
+    assert_eq!(
+        est.split(0, 40, 4),
+        vec![(0, 10), (10, 20), (20, 30), (30, 40)]
+    );
+    assert_eq!(est.total(), 0.0);
+    // A part of the layers, as when slab 0 has already taken some: split alike; fewer
+    // layers than ranges give a range per layer; no layers, no range.
+    assert_eq!(est.split(4, 40, 3), vec![(4, 16), (16, 28), (28, 40)]);
+    assert_eq!(est.split(38, 40, 3), vec![(38, 39), (39, 40)]);
+    assert_eq!(est.split(40, 40, 3), vec![]);
+    assert_eq!(
+        est.split(30, 99, 2),
+        vec![(30, 35), (35, 40)],
+        "clamped to the volume"
+    );
 }
 
 #[test]
@@ -400,6 +413,16 @@ fn a_claim_gives_every_layer_to_one_slab_under_concurrent_splits() {
     // A one-layer slab owns its layer and has nothing to give.
     let one = Claim::new(5, 6);
     assert_eq!((one.take(), one.split(1)), (None, None));
+    // A cut where the caller says, from the layers not yet claimed as they stand; one that
+    // would leave the slab no layer, or lies past its end, is refused.
+    let c = Claim::new(0, 40);
+    assert_eq!(c.take(), Some(1));
+    assert_eq!(c.cut(|_, end| Some(end + 5)), None);
+    assert_eq!(c.cut(|next, _| Some(next)), None);
+    assert_eq!(c.cut(|_, _| None), None);
+    let at = |next: usize, end: usize| (next == 2 && end == 40).then_some(10);
+    assert_eq!(c.cut(at), Some((2, 10, 40)));
+    assert_eq!((c.end(), c.take()), (10, Some(2)));
     // One thread takes layers while others split off parts and take theirs: every layer of
     // 1..5000 is claimed exactly once.
     for _ in 0..20 {
@@ -457,12 +480,18 @@ fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
         let scheme = Scheme::new(method);
         let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
         let mut split = false;
-        // A deliberately poor estimate: the output must not depend on it.
-        let est = LayerEstimate::new(&[10.0; 120]);
+        // A deliberately poor estimate: all the work in the next layer slab 0 takes, so that
+        // slab 0 ends right there and its thread then splits the other slab. The output must
+        // not depend on it.
+        let poor = || {
+            let mut per_layer = [0.0; 120];
+            per_layer[1] = 1e6;
+            LayerEstimate::new(&per_layer)
+        };
         for _ in 0..20 {
             let mut stats = IsoStats::default();
             let mesh = pool
-                .install(|| run_slabs(&ctx, &[(0, 1), (1, 120)], &[10, 1000], &est, &mut stats))
+                .install(|| run_slabs(&ctx, 2, &poor, true, &mut stats))
                 .unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(mesh.positions, one.mesh.positions, "{method:?}");
             assert_eq!(mesh.normals, one.mesh.normals, "{method:?}");
@@ -476,4 +505,44 @@ fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
         }
         assert!(split, "{method:?}: no slab was ever split");
     }
+}
+
+#[test]
+fn with_no_other_thread_slab_0_sweeps_every_layer_without_a_sample() {
+    // A pool of one thread: the cut would run only after slab 0 is done, so slab 0 takes
+    // every layer and the sample is never taken.
+    let f = blob_u8([48, 48, 121], (10, 110));
+    let Voxels::U8(v) = f.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&f);
+    let stop = AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let one = extract(
+        &f,
+        120.0,
+        &opts(Method::MarchingCubes, Some(1)),
+        None,
+        &never,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let scheme = Scheme::new(Method::MarchingCubes);
+    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+    let sampled = AtomicBool::new(false);
+    let sample = || {
+        sampled.store(true, Ordering::Relaxed);
+        sample_layers(&ctx, false)
+    };
+    let mut stats = IsoStats::default();
+    let mesh = pool
+        .install(|| run_slabs(&ctx, 2, &sample, false, &mut stats))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(stats.slabs, 1);
+    assert!(!sampled.load(Ordering::Relaxed));
+    assert_eq!(mesh.positions, one.mesh.positions);
+    assert_eq!(mesh.normals, one.mesh.normals);
+    assert_eq!(mesh.indices, one.mesh.indices);
 }
