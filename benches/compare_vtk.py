@@ -13,9 +13,13 @@ With --voxflow BIN, voxflow runs beside it: `BIN bench isosurface` in serve mode
 gradient normals, no index: the node's first run) per request, so that every voxflow run
 comes right after a Flying Edges run of the same isovalue and thread count. These machines
 change speed by 1.5-3x from one minute to the next; pairs a few milliseconds apart see the same
-speed. Each timed run comes right after an untimed run of the same program (after Flying
-Edges, voxflow's next run was up to 1.7x slower than its steady state, the caches and TLB
-swept by the other program's run). The tables give, per round, medians and their ratios (median and range over the rounds,
+speed. At two threads voxflow also runs two one-thread extractions at once, one per thread:
+twice one run's work over their time is the most two threads can give for this work on this
+machine (no split and no join, only what two busy cores cost each other), printed beside
+the two-over-one ratios. Each timed run comes right after an untimed run of the same
+program (after Flying Edges, voxflow's next run was up to 1.7x slower than its steady
+state, the caches and TLB swept by the other program's run). The tables give, per round,
+medians and their ratios (median and range over the rounds,
 --rounds R), and the median of the run-by-run ratios over all rounds.
 
     pip install vtk numpy nibabel            # scikit-image optional (SKIP_SKIMAGE=1 skips it)
@@ -128,6 +132,7 @@ class Voxflow:
 
 results = []  # (round, scene, iso, who, threads, ms, cpu ms, triangles, vertices)
 pairs = {}  # (scene, iso, threads) -> voxflow / FE of the same repeat, over all rounds
+together = {}  # (round, scene, iso) -> ms of two one-thread voxflow runs at once
 
 
 def run_block(scene, field, img, iso, volume=None):
@@ -150,6 +155,10 @@ def run_block(scene, field, img, iso, volume=None):
                     runs["voxflow mc"].append(vf.once(iso, t))
                     pairs.setdefault((scene, iso, t), []).append(
                         runs["voxflow mc"][-1][0] / runs["vtkFlyingEdges3D"][-1][0])
+                    if t == 2:
+                        # Two one-thread extractions at once (right after voxflow's own
+                        # run): the most two threads can give for this work here.
+                        together.setdefault((r, scene, iso), []).append(vf.once(iso, "pair")[0])
             for who, rs in runs.items():
                 if not rs:
                     continue
@@ -282,4 +291,11 @@ if args.voxflow:
             rs = [a[r][0] / b[r][0] for r in a if r in b]
             if rs:
                 print(f"| {s} | {i:g} | {w} | {mid(rs):.2f} ({min(rs):.2f}–{max(rs):.2f}) |")
+            if w == "voxflow mc":
+                # Two one-thread runs at once do twice one run's work: 2 * one / together.
+                rs = [2 * a[r][0] / median(together[(r, s, i)]) for r in a
+                      if (r, s, i) in together]
+                if rs:
+                    print(f"| {s} | {i:g} | voxflow mc, two one-thread runs at once "
+                          f"(the ceiling) | {mid(rs):.2f} ({min(rs):.2f}–{max(rs):.2f}) |")
 sys.stdout.flush()

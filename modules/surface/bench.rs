@@ -485,10 +485,15 @@ fn serve_field() -> Result<ScalarField, String> {
 /// that every voxflow run sits right beside a Flying Edges run of the same isovalue and thread
 /// count, and their ratio is taken pair by pair (the machines here change speed by 1.5–3×
 /// from one minute to the next).
+///
+/// `ISO pair` runs two one-thread extractions at once, one on each of two threads, and
+/// answers with the wall time of both: two over one at its best, for this work on this
+/// machine (no split, no join; what two busy cores cost each other).
 pub fn serve() -> Result<(), String> {
     use std::io::BufRead;
     let field = serve_field()?;
     let never = || false;
+    let mut pair_pool: Option<rayon::ThreadPool> = None;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     writeln!(out, "ready {:?}", field.dims()).map_err(|e| e.to_string())?;
@@ -507,14 +512,33 @@ pub fn serve() -> Result<(), String> {
             .ok()
             .filter(|v: &f64| v.is_finite())
             .ok_or_else(|| format!("stdin line {}: '{iso}' is not a finite isovalue", no + 1))?;
-        let threads: usize =
+        let pair = threads == "pair";
+        let threads: usize = if pair {
+            1
+        } else {
             threads.parse().ok().filter(|&t| t > 0).ok_or_else(|| {
-                format!("stdin line {}: '{threads}' is not a thread count", no + 1)
-            })?;
+                format!(
+                    "stdin line {}: '{threads}' is not a thread count or 'pair'",
+                    no + 1
+                )
+            })?
+        };
         let opts = mc_gradient(threads);
+        let run = || extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string());
+        if pair && pair_pool.is_none() {
+            let p = rayon::ThreadPoolBuilder::new().num_threads(2).build();
+            pair_pool = Some(p.map_err(|e| format!("thread pool: {e}"))?);
+        }
         let c0 = process_cpu_ns();
         let t0 = Instant::now();
-        let r = extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
+        let r = match &pair_pool {
+            Some(p) if pair => {
+                let (a, b) = p.install(|| rayon::join(run, run));
+                b?;
+                a?
+            }
+            _ => run()?,
+        };
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let cpu = cpu_ms_since(c0);
         let (t, v) = (r.mesh.triangle_count(), r.mesh.vertex_count());

@@ -335,7 +335,7 @@ fn bench_isosurface_serves_one_extraction_per_line() {
         .stdin
         .take()
         .unwrap()
-        .write_all(b"0 1\n0 2\n0.2 1\n0.2 two\n0.5 1\n")
+        .write_all(b"0 1\n0 2\n0.2 1\n0 pair\n0.2 two\n0.5 1\n")
         .unwrap();
     let o = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -343,9 +343,10 @@ fn bench_isosurface_serves_one_extraction_per_line() {
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines[0], "ready [48, 48, 48]", "{stdout}");
     let answers: Vec<Vec<&str>> = lines[1..].iter().map(|l| l.split(' ').collect()).collect();
-    // Three answers (ms, cpu ms, triangles, vertices), then the bad line stops the server
-    // with its line number; the line after it is never answered.
-    assert_eq!(answers.len(), 3, "{stdout}");
+    // Four answers (ms, cpu ms, triangles, vertices; the fourth of two one-thread
+    // extractions at once), then the bad line stops the server with its line number; the
+    // line after it is never answered.
+    assert_eq!(answers.len(), 4, "{stdout}");
     assert!(answers.iter().all(|a| a.len() == 4), "{stdout}");
     assert!(answers[0][0].parse::<f64>().unwrap() > 0.0);
     assert_eq!(
@@ -353,6 +354,7 @@ fn bench_isosurface_serves_one_extraction_per_line() {
         answers[1][2..],
         "threads change nothing: {stdout}"
     );
+    assert_eq!(answers[3][2..], answers[0][2..], "a pair: {stdout}");
     let tris = |a: &Vec<&str>| a[2].parse::<usize>().unwrap();
     // The sphere SDF's isovalue 0.2 is a larger sphere: more triangles.
     assert!(
@@ -361,7 +363,9 @@ fn bench_isosurface_serves_one_extraction_per_line() {
     );
     assert!(!o.status.success());
     assert!(
-        stderr.contains("stdin line 4") && !stderr.contains("panicked"),
+        stderr.contains("stdin line 5")
+            && stderr.contains("'pair'")
+            && !stderr.contains("panicked"),
         "{stderr}"
     );
 }
