@@ -46,9 +46,10 @@
 //!   them as a slab of its own (work stealing: an estimate that was off, a core the machine
 //!   took away for a while, fresh memory paid by one slab only). A slab's
 //!   first plane is the previous slab's last: it creates those vertices too, in the same
-//!   order, and the join maps them onto the previous slab's. The join grows slab 0's buffers
-//!   to the final size and copies the other slabs behind them in parallel, remapping their
-//!   indices: the kernel adds less than the output mesh. The other slabs' buffers are kept
+//!   order, and the join maps them onto the previous slab's. Slab 0's buffers become the
+//!   output: what follows slab 0 is copied behind it, remapping the indices, by a thread done
+//!   with its slab while another still sweeps, and the rest by all threads in the join: the
+//!   kernel adds less than the output mesh. The other slabs' buffers are kept
 //!   for the next extraction's (their pages already resident; at most 96 MiB).
 //!
 //! The result is the same mesh, vertex for vertex, for any thread or slab count.
@@ -323,10 +324,11 @@ type Uninit3 = MaybeUninit<[f32; 3]>;
 /// Slab 0 starts at once, on the calling thread, with the whole volume as its claim
 /// ([`Claim`]); meanwhile another thread takes the sample (`sample`, [`sample_layers`]) and
 /// cuts the layers slab 0 has not yet taken into `nslabs` ranges of about equal estimated
-/// work: slab 0 keeps the first, the others are swept in parallel. (The sample had been taken
-/// first, by both threads: on MNI iso 170 at two threads it took 0.17–0.30 ms of wall time,
-/// more than the one-thread sample's 0.15–0.20 ms of CPU, both threads then missing the cache
-/// on far-apart rows.) Were no other thread free, slab 0 sweeps everything.
+/// work ([`LayerEstimate::first_cut`]): slab 0 keeps the first, the others are swept in
+/// parallel, each in two parts one after the other ([`FIRST_PART`]). (The sample had been
+/// taken first, by both threads: on MNI iso 170 at two threads it took 0.17–0.30 ms of wall
+/// time, more than the one-thread sample's 0.15–0.20 ms of CPU, both threads then missing
+/// the cache on far-apart rows.) Were no other thread free, slab 0 sweeps everything.
 ///
 /// A thread done with its slab splits the slab with the most layers left (at least
 /// [`MIN_STEAL`]) and sweeps its upper half, again until none is left: the slabs may end up
@@ -334,13 +336,16 @@ type Uninit3 = MaybeUninit<[f32; 3]>;
 /// its vertices: the slab creates them too (its first layer's cells and centroids read them),
 /// in the same order, and the join maps them onto the previous slab's last-plane vertices.
 ///
-/// The join grows slab 0's buffers to the final size (reserved for the estimated whole mesh
-/// once the estimate is there, so usually no reallocation) and copies the other slabs behind
-/// them in parallel, remapping their indices, each then kept for the next call's slabs
-/// ([`SCRATCH`]). So the kernel adds at most the other slabs' buffers, less than the mesh,
-/// and pays one parallel copy of them. (A count pass sizing windows of the final buffers
-/// avoided the copy but swept every slab twice: on MNI iso 170 with 2 threads it cost more
-/// CPU than this copy; see the README.)
+/// Slab 0's buffers become the output (reserved for the estimated whole mesh once the
+/// estimate is there, so usually no reallocation). A thread that hands in a slab while
+/// another still sweeps copies whatever follows slab 0 without a gap behind it ([`hand_in`]):
+/// at two threads, slab 0's thread copies the first part of the other slab while that
+/// thread sweeps the second (slab 0 was cut short of its share by that copy). The join then
+/// copies the slabs left behind the output in parallel, remapping their indices, each then
+/// kept for the next call's slabs ([`SCRATCH`]). So the kernel adds at most the other slabs'
+/// buffers, less than the mesh. (A count pass sizing windows of the final buffers avoided the
+/// copy but swept every slab twice: on MNI iso 170 with 2 threads it cost more CPU than this
+/// copy; see the README.)
 ///
 /// With `wait_for_plan` slab 0 waits for the cut before it starts: the unit tests' small
 /// volumes are then still split, where slab 0 would sweep them whole before another thread
@@ -353,16 +358,28 @@ fn run_slabs<T: Voxel>(
     stats: &mut IsoStats,
 ) -> Result<Mesh, IsoError> {
     use rayon::prelude::*;
-    type Parts = Vec<(usize, SlabOut)>;
+    use std::sync::atomic::AtomicUsize;
     let ncz = ctx.geo.nz - 1;
     let est: OnceLock<LayerEstimate> = OnceLock::new();
     let first = Arc::new(Claim::new(0, ncz));
     // Every slab's claim: the layers it has still to sweep, which a thread done with its own
     // slab may split (work stealing).
     let registry = Mutex::new(vec![first.clone()]);
+    let done = Mutex::new(Done::default());
+    let sweeping = AtomicUsize::new(0);
+    // Sweeps a slab and hands it in; while another thread still sweeps, this one may then
+    // copy it (or what it completes) behind slab 0 ([`hand_in`]).
+    let sweep = |k0: usize, claim: &Claim, hint: Hint, bufs: Bufs| -> Result<(), IsoError> {
+        sweeping.fetch_add(1, Ordering::AcqRel);
+        let o = with_id_planes(|ids| run_slab(ctx, k0, claim, hint, &est, ids, bufs));
+        sweeping.fetch_sub(1, Ordering::AcqRel);
+        let others = || sweeping.load(Ordering::Acquire) > 0 && !ctx.stop.load(Ordering::Relaxed);
+        hand_in(&done, k0, claim.end(), o?, &others, ctx.gradient);
+        Ok(())
+    };
     // While some slab has layers enough left, take the upper half of the largest rest as a
     // slab of its own.
-    let steal = |done: &mut Parts| -> Result<(), IsoError> {
+    let steal = || -> Result<(), IsoError> {
         while !ctx.stop.load(Ordering::Relaxed) {
             let stolen = {
                 let mut reg = registry.lock().unwrap_or_else(|e| e.into_inner());
@@ -380,24 +397,13 @@ fn run_slabs<T: Voxel>(
             // Sized from the sampled layers it holds (a uniform share of its parent's
             // estimate over-reserved the empty top of a volume many times over).
             let hint = est.get().map_or(0, |e| e.verts(mid, c.end()) as usize);
-            let o = with_id_planes(|ids| {
-                run_slab(
-                    ctx,
-                    mid,
-                    &c,
-                    Hint::Verts(hint),
-                    &est,
-                    ids,
-                    scratch_take(hint),
-                )
-            })?;
-            done.push((mid, o));
+            sweep(mid, &c, Hint::Verts(hint), scratch_take(hint))?;
         }
         Ok(())
     };
     let planned = AtomicBool::new(false);
     let (zero, rest) = rayon::join(
-        || -> Result<Parts, IsoError> {
+        || -> Result<(), IsoError> {
             // (Another thread is given 20 ms to take the cut; then this one runs it, should
             // it still be in this thread's queue: every pool thread may be waiting so.)
             let t0 = std::time::Instant::now();
@@ -411,70 +417,71 @@ fn run_slabs<T: Voxel>(
             // Slab 0's buffers become the output: reserved (address space only, until
             // written) for the whole mesh once the estimate is there, so that the join
             // rarely reallocates them.
-            let o = with_id_planes(|ids| {
-                run_slab(ctx, 0, &first, Hint::Whole, &est, ids, Bufs::default())
-            })?;
-            let mut done = vec![(0, o)];
-            steal(&mut done)?;
-            Ok(done)
+            sweep(0, &first, Hint::Whole, Bufs::default())?;
+            steal()
         },
-        || -> Result<Parts, IsoError> {
+        || -> Result<(), IsoError> {
             let plan = (|| {
                 if first.left() == 0 {
                     return None; // slab 0 took every layer before this thread began
                 }
                 let e = est.get_or_init(sample);
-                let cut = |next: usize, end: usize| {
-                    let r = e.split(next, end, nslabs);
-                    (r.len() > 1).then(|| r[0].1)
-                };
-                let (next, _, end) = first.cut(cut)?;
-                Some((e, e.split(next, end, nslabs)))
+                let (next, mid, end) = first.cut(|next, end| e.first_cut(next, end, nslabs))?;
+                Some((e, next, mid, end))
             })();
             planned.store(true, Ordering::Release);
-            let Some((e, ranges)) = plan else {
-                return Ok(Vec::new());
+            let Some((e, _, mid, end)) = plan else {
+                return Ok(());
             };
-            let claims: Vec<Arc<Claim>> = ranges[1..]
+            // The other slabs, each in two parts swept one after the other: the first
+            // (most of it) can be copied behind slab 0 while the second is swept.
+            let ranges: Vec<Vec<(usize, usize)>> = e
+                .split(mid, end, nslabs - 1)
+                .into_iter()
+                .map(
+                    |(k0, k1)| match e.cut_at(k0, k1, FIRST_PART * e.work(k0, k1)) {
+                        Some(c) => vec![(k0, c), (c, k1)],
+                        None => vec![(k0, k1)],
+                    },
+                )
+                .collect();
+            let claims: Vec<Vec<Arc<Claim>>> = ranges
                 .iter()
-                .map(|&(k0, k1)| Arc::new(Claim::new(k0, k1)))
+                .map(|r| {
+                    r.iter()
+                        .map(|&(k0, k1)| Arc::new(Claim::new(k0, k1)))
+                        .collect()
+                })
                 .collect();
             registry
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
-                .extend(claims.iter().cloned());
+                .extend(claims.iter().flatten().cloned());
             // Later slabs sweep into buffers kept from an earlier call's join (resident
             // pages).
-            let parts: Vec<Parts> = ranges[1..]
+            ranges
                 .par_iter()
                 .zip(claims)
-                .map(|(&(k0, k1), claim)| {
-                    let hint = e.verts(k0, k1) as usize;
-                    let o = with_id_planes(|ids| {
-                        run_slab(
-                            ctx,
-                            k0,
-                            &claim,
-                            Hint::Verts(hint),
-                            &est,
-                            ids,
-                            scratch_take(hint),
-                        )
-                    })?;
-                    let mut done = vec![(k0, o)];
-                    steal(&mut done)?;
-                    Ok(done)
+                .try_for_each(|(parts, claims)| -> Result<(), IsoError> {
+                    for (&(k0, k1), claim) in parts.iter().zip(claims) {
+                        let hint = e.verts(k0, k1) as usize;
+                        sweep(k0, &claim, Hint::Verts(hint), scratch_take(hint))?;
+                    }
+                    steal()
                 })
-                .collect::<Result<_, IsoError>>()?;
-            Ok(parts.into_iter().flatten().collect())
         },
     );
-    let mut outs = zero?;
-    outs.extend(rest?);
-    outs.sort_by_key(|&(k0, _)| k0);
-    let outs: Vec<SlabOut> = outs.into_iter().map(|(_, o)| o).collect();
+    zero?;
+    rest?;
+    let done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = done.err {
+        return Err(e);
+    }
+    let mut outs = done.slabs;
+    outs.sort_by_key(|&(k0, _, _)| k0);
+    let outs: Vec<SlabOut> = outs.into_iter().map(|(_, _, o)| o).collect();
     let n = outs.len();
-    stats.slabs = n;
+    stats.slabs = done.swept;
     // Global offsets of each slab's own vertices and indices, and of the vertices of the
     // previous slab's last plane.
     let mut voff = vec![0u64; n + 1];
@@ -595,6 +602,130 @@ fn run_slabs<T: Voxel>(
         normals,
         indices,
         scalars: None,
+    })
+}
+
+/// Slabs swept and handed in ([`hand_in`]), with the layers `k0..end` each holds.
+#[derive(Default)]
+struct Done {
+    slabs: Vec<(usize, usize, SlabOut)>,
+    /// A thread is copying a slab behind slab 0 (both then out of `slabs`).
+    merging: bool,
+    /// Slabs swept (a merged pair counts two).
+    swept: usize,
+    err: Option<IsoError>,
+}
+
+/// Hands in the slab `o` of the layers `k0..end`. Then, while `others()` (another thread still
+/// sweeps) and no other thread is at it, as long as the slab from layer 0 and the slab right
+/// after it are both in, copies the latter behind the former ([`absorb`]): the join's copy,
+/// on this thread while the others sweep, instead of on all threads after them. (Two threads
+/// copying at once run at about 1.25 times one thread's speed here, memory bound.)
+fn hand_in(
+    done: &Mutex<Done>,
+    k0: usize,
+    end: usize,
+    o: SlabOut,
+    others: &dyn Fn() -> bool,
+    gradient: bool,
+) {
+    let lock = || done.lock().unwrap_or_else(|e| e.into_inner());
+    let mut d = lock();
+    d.slabs.push((k0, end, o));
+    d.swept += 1;
+    if d.merging {
+        return;
+    }
+    while others() {
+        let Some(i) = d.slabs.iter().position(|s| s.0 == 0) else {
+            return;
+        };
+        let e0 = d.slabs[i].1;
+        let Some(j) = d.slabs.iter().position(|s| s.0 == e0) else {
+            return;
+        };
+        let (x, y) = (d.slabs.swap_remove(i.max(j)), d.slabs.swap_remove(i.min(j)));
+        let ((_, _, mut a), (_, b_end, b)) = if x.0 == 0 { (x, y) } else { (y, x) };
+        d.merging = true;
+        drop(d);
+        let r = absorb(&mut a, b, gradient);
+        d = lock();
+        d.merging = false;
+        d.slabs.push((0, b_end, a));
+        match r {
+            Ok(bufs) => {
+                drop(d);
+                scratch_give(bufs);
+                d = lock();
+            }
+            Err(e) => {
+                d.err = Some(e);
+                return;
+            }
+        }
+    }
+}
+
+/// Copies slab `b`, the one right after `a` in z, behind `a`, as the join does but on this
+/// thread: `b`'s own vertices (after its first plane, which is `a`'s last) and its indices,
+/// its local ids made `a`'s; `a` then ends where `b` did and holds its counters. Returns
+/// `b`'s buffers.
+fn absorb(a: &mut SlabOut, b: SlabOut, gradient: bool) -> Result<Bufs, IsoError> {
+    if b.first_plane != a.last_count {
+        return Err(IsoError::Internal(format!(
+            "slab after {} vertices: {} shared-plane vertices vs {}",
+            a.positions.len(),
+            b.first_plane,
+            a.last_count
+        )));
+    }
+    if gradient && (b.normals.len() != b.positions.len() || a.normals.len() != a.positions.len()) {
+        return Err(IsoError::Internal(format!(
+            "{} normals for {} vertices",
+            b.normals.len(),
+            b.positions.len()
+        )));
+    }
+    let fp = b.first_plane as usize;
+    let own = b.positions.len() - fp;
+    let v0 = a.positions.len();
+    if (v0 + own) as u64 > u32::MAX as u64 {
+        return Err(IsoError::TooLarge((v0 + own) as u64));
+    }
+    let append = |dst: &mut Vec<[f32; 3]>, src: &[[f32; 3]]| {
+        dst.reserve(src.len());
+        let n = dst.len();
+        copy_into(&mut dst.spare_capacity_mut()[..src.len()], src);
+        // SAFETY: `copy_into` wrote the `src.len()` elements after `n`.
+        unsafe { dst.set_len(n + src.len()) };
+    };
+    append(&mut a.positions, &b.positions[fp..]);
+    if gradient {
+        append(&mut a.normals, &b.normals[fp..]);
+    }
+    let (i0, ni) = (a.indices.len(), b.indices.len());
+    a.indices.reserve(ni);
+    let own_base = (v0 as u32).wrapping_sub(fp as u32);
+    remap_into(
+        &mut a.indices.spare_capacity_mut()[..ni],
+        &b.indices,
+        fp as u32,
+        a.last_start,
+        own_base,
+    );
+    // SAFETY: `remap_into` wrote the `ni` elements after `i0`.
+    unsafe { a.indices.set_len(i0 + ni) };
+    a.last_start = (v0 + (b.last_start as usize).saturating_sub(fp)) as u32;
+    a.last_count = b.last_count;
+    a.ties += b.ties - b.ties_first;
+    a.cells_active += b.cells_active;
+    a.cells_nonfinite += b.cells_nonfinite;
+    a.ambiguous_faces += b.ambiguous_faces;
+    a.voxels_read += b.voxels_read;
+    Ok(Bufs {
+        positions: b.positions,
+        normals: b.normals,
+        indices: b.indices,
     })
 }
 
@@ -927,6 +1058,14 @@ fn sample_layers<T: Voxel>(ctx: &Ctx<'_, T>, parallel: bool) -> LayerEstimate {
         .collect();
     LayerEstimate::new(&crossings).with_base((g.plane as f64 / 256.0).max(1.0))
 }
+
+/// Of each slab after slab 0, the share of its estimated work swept as its first part, which
+/// the thread of slab 0 may copy behind slab 0 while the second part is swept.
+const FIRST_PART: f64 = 0.85;
+
+/// The copy of a vertex (its position, normal and about six indices) in the join, against its
+/// sweep: 0.9 ms for 236 k vertices against 19 ms for 472 k on MNI iso 170, one thread.
+const COPY_COST: f64 = 0.1;
 
 /// Layers per sampled layer in [`sample_layers`] (volumes of at least 16 groups).
 const SAMPLE_LAYER_STEP: usize = 4;
@@ -1312,6 +1451,39 @@ impl LayerEstimate {
 
     fn with_base(self, base: f64) -> LayerEstimate {
         LayerEstimate { base, ..self }
+    }
+
+    /// Estimated work of the layers `k0..k1`: their vertices and the base cost per layer.
+    fn work(&self, k0: usize, k1: usize) -> f64 {
+        let n = self.prefix.len() - 1;
+        self.base * (k1.min(n).saturating_sub(k0)) as f64 + self.verts(k0, k1)
+    }
+
+    /// The first layer `c` of `lo + 1..hi` where the work of `lo..c` reaches `w`; `None` when
+    /// `lo..hi` has fewer than two layers.
+    fn cut_at(&self, lo: usize, hi: usize, w: f64) -> Option<usize> {
+        let hi = hi.min(self.prefix.len() - 1);
+        if hi < lo + 2 {
+            return None;
+        }
+        let mut acc = 0.0;
+        for k in lo..hi - 1 {
+            acc += self.base + self.verts(k, k + 1);
+            if acc >= w {
+                return Some(k + 1);
+            }
+        }
+        Some(hi - 1)
+    }
+
+    /// Where slab 0 should end when the layers `next..end` it has not yet taken go to `n`
+    /// slabs: at its share of their work, less the copy of the next slab's first part that
+    /// its thread then does ([`hand_in`]; about [`COPY_COST`] of a vertex's sweep per vertex).
+    fn first_cut(&self, next: usize, end: usize, n: usize) -> Option<usize> {
+        let n = n.max(2) as f64;
+        let copy = COPY_COST * FIRST_PART * self.verts(next, end) / n;
+        let share = ((self.work(next, end) - copy) / n).max(0.0);
+        self.cut_at(next, end, share)
     }
 
     /// Estimated vertices of the whole volume.

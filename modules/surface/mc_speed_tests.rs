@@ -546,3 +546,124 @@ fn with_no_other_thread_slab_0_sweeps_every_layer_without_a_sample() {
     assert_eq!(mesh.normals, one.mesh.normals);
     assert_eq!(mesh.indices, one.mesh.indices);
 }
+
+/// Sweeps the layers `k0..k1` as one slab.
+fn sweep_slab(ctx: &Ctx<'_, u8>, est: &OnceLock<LayerEstimate>, k0: usize, k1: usize) -> SlabOut {
+    let c = Claim::new(k0, k1);
+    with_id_planes(|ids| run_slab(ctx, k0, &c, Hint::Verts(0), est, ids, Bufs::default()))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn absorbing_the_next_slabs_gives_the_one_slab_mesh() {
+    let f = blob_u8([48, 48, 121], (10, 110));
+    let Voxels::U8(v) = f.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&f);
+    let stop = AtomicBool::new(false);
+    for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+        let one = extract(&f, 120.0, &opts(method, Some(1)), None, &never)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let scheme = Scheme::new(method);
+        let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+        let est = OnceLock::from(sample_layers(&ctx, false));
+        // Slabs of one layer, of many, the last one: each copied behind the ones before.
+        let mut a = sweep_slab(&ctx, &est, 0, 40);
+        for (k0, k1) in [(40, 41), (41, 90), (90, 120)] {
+            let b = sweep_slab(&ctx, &est, k0, k1);
+            let bufs = absorb(&mut a, b, true).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(bufs.positions.len(), bufs.normals.len());
+        }
+        assert_eq!(a.positions, one.mesh.positions, "{method:?}");
+        assert_eq!(a.normals, one.mesh.normals, "{method:?}");
+        assert_eq!(a.indices, one.mesh.indices, "{method:?}");
+        assert_eq!(a.cells_active, one.stats.cells_active);
+        assert_eq!(a.ties, one.stats.tie_vertices);
+        // A slab that does not start where `a` ends (its first plane is not `a`'s last):
+        // refused with an internal error, not a wrong mesh.
+        let mut x = sweep_slab(&ctx, &est, 0, 40);
+        let y = (41..120)
+            .map(|k0| sweep_slab(&ctx, &est, k0, k0 + 1))
+            .find(|y| y.first_plane != x.last_count)
+            .unwrap_or_else(|| panic!("every plane has {} vertices", x.last_count));
+        assert!(matches!(
+            absorb(&mut x, y, true),
+            Err(IsoError::Internal(_))
+        ));
+    }
+}
+
+#[test]
+fn handed_in_slabs_are_merged_from_layer_0_on_only_while_others_sweep() {
+    let f = blob_u8([48, 48, 121], (10, 110));
+    let Voxels::U8(v) = f.voxels() else {
+        unreachable!()
+    };
+    let geo = Geo::new(&f);
+    let stop = AtomicBool::new(false);
+    let scheme = Scheme::new(Method::MarchingCubes);
+    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+    let est = OnceLock::from(sample_layers(&ctx, false));
+    let one = extract(
+        &f,
+        120.0,
+        &opts(Method::MarchingCubes, Some(1)),
+        None,
+        &never,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let lock = |d: &Mutex<Done>| -> Vec<(usize, usize)> {
+        let d = d.lock().unwrap_or_else(|e| e.into_inner());
+        let mut r: Vec<(usize, usize)> = d.slabs.iter().map(|s| (s.0, s.1)).collect();
+        r.sort();
+        r
+    };
+    // Handed in out of order while another thread sweeps: nothing to merge until slab 0 is
+    // in, then everything that follows it without a gap.
+    let done = Mutex::new(Done::default());
+    let others = || true;
+    for (k0, k1) in [(80, 120), (30, 60)] {
+        hand_in(&done, k0, k1, sweep_slab(&ctx, &est, k0, k1), &others, true);
+    }
+    assert_eq!(lock(&done), vec![(30, 60), (80, 120)]);
+    hand_in(&done, 0, 30, sweep_slab(&ctx, &est, 0, 30), &others, true);
+    assert_eq!(lock(&done), vec![(0, 60), (80, 120)]);
+    hand_in(&done, 60, 80, sweep_slab(&ctx, &est, 60, 80), &others, true);
+    assert_eq!(lock(&done), vec![(0, 120)]);
+    let d = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    assert_eq!(d.swept, 4);
+    assert!(d.err.is_none());
+    assert_eq!(d.slabs[0].2.positions, one.mesh.positions);
+    assert_eq!(d.slabs[0].2.indices, one.mesh.indices);
+    // The last thread to finish leaves the copy to the join (all threads then copy).
+    let done = Mutex::new(Done::default());
+    for (k0, k1) in [(0, 30), (30, 120)] {
+        hand_in(
+            &done,
+            k0,
+            k1,
+            sweep_slab(&ctx, &est, k0, k1),
+            &|| false,
+            true,
+        );
+    }
+    assert_eq!(lock(&done), vec![(0, 30), (30, 120)]);
+}
+
+#[test]
+fn slab_0_is_cut_short_of_its_share_by_the_copy_its_thread_will_do() {
+    // 100 layers of equal work, 1000 vertices each (base 0): two slabs would split at 50;
+    // slab 0's thread will copy the first 85 % of the other slab's vertices, 0.1 of a sweep
+    // each: 50 − 0.1 · 0.85 · 50 000 / 2 / 1000 ≈ 47.9, so the cut is at layer 48.
+    let e = LayerEstimate::new(&[1000.0; 100]);
+    assert_eq!(e.work(0, 100), 100_000.0);
+    assert_eq!(e.first_cut(0, 100, 2), Some(48));
+    // From where slab 0 has got to; never at or before its next layer, never at the end.
+    assert_eq!(e.first_cut(40, 100, 2), Some(69));
+    assert_eq!(e.first_cut(98, 100, 2), Some(99));
+    assert_eq!(e.first_cut(99, 100, 2), None);
+    assert_eq!(e.cut_at(10, 20, 0.0), Some(11));
+    assert_eq!(e.cut_at(10, 20, 1e9), Some(19));
+    assert_eq!(e.cut_at(10, 11, 5.0), None);
+}
