@@ -16,7 +16,8 @@ change speed by 1.5-3x from one minute to the next; pairs a few milliseconds apa
 speed. At two threads voxflow also runs two one-thread extractions at once, one per thread:
 twice one run's work over their time is the most two threads can give for this work on this
 machine (no split and no join, only what two busy cores cost each other), printed beside
-the two-over-one ratios. Each timed run comes right after an untimed run of the same
+the two-over-one ratios, which are taken repeat by repeat (the thread counts take turns in
+every repeat). Each timed run comes right after an untimed run of the same
 program (after Flying Edges, voxflow's next run was up to 1.7x slower than its steady
 state, the caches and TLB swept by the other program's run). The tables give, per round,
 medians and their ratios (median and range over the rounds,
@@ -132,41 +133,51 @@ class Voxflow:
 
 results = []  # (round, scene, iso, who, threads, ms, cpu ms, triangles, vertices)
 pairs = {}  # (scene, iso, threads) -> voxflow / FE of the same repeat, over all rounds
-together = {}  # (round, scene, iso) -> ms of two one-thread voxflow runs at once
+together = {}  # (scene, iso) -> ms of two one-thread voxflow runs at once, run by run
+scaling = {}  # (scene, iso, who) -> one thread over two threads of the same repeat
 
 
 def run_block(scene, field, img, iso, volume=None):
-    """Per round and thread count, repeat by repeat: Flying Edges without and with normals,
-    then voxflow right after them (same isovalue, same thread count)."""
+    """Per round, repeat by repeat and in each repeat thread count by thread count: Flying
+    Edges without and with normals, then voxflow right after them (same isovalue, same thread
+    count). Thread counts take turns within each repeat, so that two over one is also taken
+    repeat by repeat, a few tens of milliseconds apart."""
     vf = Voxflow(field, volume) if args.voxflow else None
     for r in range(args.rounds):
-        for t in threads:
-            vtk.vtkSMPTools.Initialize(t)
-            runs = {"vtkFlyingEdges3D": [], "vtkFlyingEdges3D +normals": [], "voxflow mc": []}
-            for _ in range(args.repeats):
+        whos = ["vtkFlyingEdges3D", "vtkFlyingEdges3D +normals"] + (["voxflow mc"] if vf else [])
+        runs = {(who, t): [] for who in whos for t in threads}
+        for _ in range(args.repeats):
+            for t in threads:
+                vtk.vtkSMPTools.Initialize(t)
                 # Each timed run right after an untimed one of the same program, so that
                 # neither is timed in the caches the other one just swept.
                 for normals in (False, True):
                     who = "vtkFlyingEdges3D" + (" +normals" if normals else "")
                     fe_once(img, iso, normals)
-                    runs[who].append(fe_once(img, iso, normals))
+                    runs[(who, t)].append(fe_once(img, iso, normals))
                 if vf:
                     vf.once(iso, t)
-                    runs["voxflow mc"].append(vf.once(iso, t))
+                    runs[("voxflow mc", t)].append(vf.once(iso, t))
                     pairs.setdefault((scene, iso, t), []).append(
-                        runs["voxflow mc"][-1][0] / runs["vtkFlyingEdges3D"][-1][0])
+                        runs[("voxflow mc", t)][-1][0] / runs[("vtkFlyingEdges3D", t)][-1][0])
                     if t == 2:
                         # Two one-thread extractions at once (right after voxflow's own
                         # run): the most two threads can give for this work here.
-                        together.setdefault((r, scene, iso), []).append(vf.once(iso, "pair")[0])
-            for who, rs in runs.items():
-                if not rs:
-                    continue
-                ms, cpu = median([x[0] for x in rs]), median([x[1] for x in rs])
-                tris, verts = rs[-1][2], rs[-1][3]
-                print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median {ms:.1f} ms "
-                      f"(cpu {cpu:.1f} ms) triangles {tris} vertices {verts}", flush=True)
-                results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
+                        together.setdefault((scene, iso), []).append(vf.once(iso, "pair")[0])
+            if 1 in threads and 2 in threads:
+                for who in whos:
+                    one, two = runs[(who, 1)][-1][0], runs[(who, 2)][-1][0]
+                    scaling.setdefault((scene, iso, who), []).append(one / two)
+                    if who == "voxflow mc":
+                        scaling.setdefault((scene, iso, "voxflow mc, two one-thread runs at "
+                                            "once (the ceiling)"), []).append(
+                            2 * one / together[(scene, iso)][-1])
+        for (who, t), rs in runs.items():
+            ms, cpu = median([x[0] for x in rs]), median([x[1] for x in rs])
+            tris, verts = rs[-1][2], rs[-1][3]
+            print(f"round {r + 1}: {who} {scene} iso={iso} threads={t} median {ms:.1f} ms "
+                  f"(cpu {cpu:.1f} ms) triangles {tris} vertices {verts}", flush=True)
+            results.append((r, scene, iso, who, t, ms, cpu, tris, verts))
     if vf:
         vf.close()
 
@@ -282,20 +293,13 @@ if args.voxflow:
         rs = sorted(rs)
         q = lambda f: rs[min(len(rs) - 1, int(f * len(rs)))]  # noqa: E731
         print(f"| {s} | {i:g} | {t} | {mid(rs):.2f} ({q(0.25):.2f}–{q(0.75):.2f}) | {len(rs)} |")
-    # Two threads over one, per round, for voxflow mc and FE.
-    if 1 in threads and 2 in threads:
-        print("\n| scene | iso | who | 2 threads over 1, median (range) |")
-        print("|---|---|---|---|")
-        for (s, i, w, t) in sorted(k for k in by if k[3] == 1):
-            a, b = by[(s, i, w, 1)], by.get((s, i, w, 2), {})
-            rs = [a[r][0] / b[r][0] for r in a if r in b]
-            if rs:
-                print(f"| {s} | {i:g} | {w} | {mid(rs):.2f} ({min(rs):.2f}–{max(rs):.2f}) |")
-            if w == "voxflow mc":
-                # Two one-thread runs at once do twice one run's work: 2 * one / together.
-                rs = [2 * a[r][0] / median(together[(r, s, i)]) for r in a
-                      if (r, s, i) in together]
-                if rs:
-                    print(f"| {s} | {i:g} | voxflow mc, two one-thread runs at once "
-                          f"(the ceiling) | {mid(rs):.2f} ({min(rs):.2f}–{max(rs):.2f}) |")
+    # Two threads over one, repeat by repeat, for voxflow mc and FE.
+    if scaling:
+        print("\n| scene | iso | who | 2 threads over 1, run by run: median (quartiles) | pairs |")
+        print("|---|---|---|---|---|")
+        for (s, i, w), rs in sorted(scaling.items()):
+            rs = sorted(rs)
+            q = lambda f: rs[min(len(rs) - 1, int(f * len(rs)))]  # noqa: E731
+            print(f"| {s} | {i:g} | {w} | {mid(rs):.2f} ({q(0.25):.2f}–{q(0.75):.2f}) "
+                  f"| {len(rs)} |")
 sys.stdout.flush()
