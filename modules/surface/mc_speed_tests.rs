@@ -460,91 +460,27 @@ fn a_claim_gives_every_layer_to_one_slab_under_concurrent_splits() {
     }
 }
 
-#[test]
-fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
-    // The estimate puts one layer in slab 0 and the rest in slab 1: the thread done with
-    // slab 0 splits slab 1, perhaps again and again.
-    let f = blob_u8([48, 48, 121], (10, 110));
-    let Voxels::U8(v) = f.voxels() else {
+/// The 48×48×121 blob (its surface in layers 10..110) at iso 120: calls `f` with a sweep
+/// context on it for `method` and the one-thread extraction to compare with.
+fn on_blob(method: Method, f: impl FnOnce(&Ctx<'_, u8>, &IsoOutput)) {
+    let field = blob_u8([48, 48, 121], (10, 110));
+    let Voxels::U8(v) = field.voxels() else {
         unreachable!()
     };
-    let geo = Geo::new(&f);
+    let geo = Geo::new(&field);
     let stop = AtomicBool::new(false);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
+    let scheme = Scheme::new(method);
+    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
+    let one = extract(&field, 120.0, &opts(method, Some(1)), None, &never)
         .unwrap_or_else(|e| panic!("{e}"));
-    for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
-        let one = extract(&f, 120.0, &opts(method, Some(1)), None, &never)
-            .unwrap_or_else(|e| panic!("{e}"));
-        let scheme = Scheme::new(method);
-        let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
-        let mut split = false;
-        // A deliberately poor estimate: all the work in the next layer slab 0 takes, so that
-        // slab 0 ends right there and its thread then splits the other slab. The output must
-        // not depend on it.
-        let poor = || {
-            let mut per_layer = [0.0; 120];
-            per_layer[1] = 1e6;
-            LayerEstimate::new(&per_layer)
-        };
-        for _ in 0..20 {
-            let mut stats = IsoStats::default();
-            let mesh = pool
-                .install(|| run_slabs(&ctx, 2, &poor, true, &mut stats))
-                .unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(mesh.positions, one.mesh.positions, "{method:?}");
-            assert_eq!(mesh.normals, one.mesh.normals, "{method:?}");
-            assert_eq!(mesh.indices, one.mesh.indices, "{method:?}");
-            assert_eq!(stats.cells_active, one.stats.cells_active);
-            assert_eq!(stats.tie_vertices, one.stats.tie_vertices);
-            split |= stats.slabs > 2;
-            if split {
-                break;
-            }
-        }
-        assert!(split, "{method:?}: no slab was ever split");
-    }
+    f(&ctx, &one)
 }
 
-#[test]
-fn with_no_other_thread_slab_0_sweeps_every_layer_without_a_sample() {
-    // A pool of one thread: the cut would run only after slab 0 is done, so slab 0 takes
-    // every layer and the sample is never taken.
-    let f = blob_u8([48, 48, 121], (10, 110));
-    let Voxels::U8(v) = f.voxels() else {
-        unreachable!()
-    };
-    let geo = Geo::new(&f);
-    let stop = AtomicBool::new(false);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+fn pool_of(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
         .build()
-        .unwrap_or_else(|e| panic!("{e}"));
-    let one = extract(
-        &f,
-        120.0,
-        &opts(Method::MarchingCubes, Some(1)),
-        None,
-        &never,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let scheme = Scheme::new(Method::MarchingCubes);
-    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
-    let sampled = AtomicBool::new(false);
-    let sample = || {
-        sampled.store(true, Ordering::Relaxed);
-        sample_layers(&ctx, false)
-    };
-    let mut stats = IsoStats::default();
-    let mesh = pool
-        .install(|| run_slabs(&ctx, 2, &sample, false, &mut stats))
-        .unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(stats.slabs, 1);
-    assert!(!sampled.load(Ordering::Relaxed));
-    assert_eq!(mesh.positions, one.mesh.positions);
-    assert_eq!(mesh.normals, one.mesh.normals);
-    assert_eq!(mesh.indices, one.mesh.indices);
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Sweeps the layers `k0..k1` as one slab.
@@ -555,100 +491,137 @@ fn sweep_slab(ctx: &Ctx<'_, u8>, est: &OnceLock<LayerEstimate>, k0: usize, k1: u
 }
 
 #[test]
-fn absorbing_the_next_slabs_gives_the_one_slab_mesh() {
-    let f = blob_u8([48, 48, 121], (10, 110));
-    let Voxels::U8(v) = f.voxels() else {
-        unreachable!()
-    };
-    let geo = Geo::new(&f);
-    let stop = AtomicBool::new(false);
+fn an_idle_thread_takes_half_of_a_slab_and_the_mesh_stays_the_same() {
+    // The estimate puts one layer in slab 0 and the rest in slab 1: the thread done with
+    // slab 0 splits slab 1, perhaps again and again.
+    let pool = pool_of(2);
     for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
-        let one = extract(&f, 120.0, &opts(method, Some(1)), None, &never)
+        on_blob(method, |ctx, one| {
+            let mut split = false;
+            // A deliberately poor estimate: all the work in the next layer slab 0 takes, so
+            // that slab 0 ends right there and its thread then splits the other slab. The
+            // output must not depend on it.
+            let poor = || {
+                let mut per_layer = [0.0; 120];
+                per_layer[1] = 1e6;
+                LayerEstimate::new(&per_layer)
+            };
+            for _ in 0..20 {
+                let mut stats = IsoStats::default();
+                let mesh = pool
+                    .install(|| run_slabs(ctx, 2, &poor, true, &mut stats))
+                    .unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(mesh.positions, one.mesh.positions, "{method:?}");
+                assert_eq!(mesh.normals, one.mesh.normals, "{method:?}");
+                assert_eq!(mesh.indices, one.mesh.indices, "{method:?}");
+                assert_eq!(stats.cells_active, one.stats.cells_active);
+                assert_eq!(stats.tie_vertices, one.stats.tie_vertices);
+                split |= stats.slabs > 2;
+                if split {
+                    break;
+                }
+            }
+            assert!(split, "{method:?}: no slab was ever split");
+        });
+    }
+}
+
+#[test]
+fn with_no_other_thread_slab_0_sweeps_every_layer_without_a_sample() {
+    // A pool of one thread: the cut would run only after slab 0 is done, so slab 0 takes
+    // every layer and the sample is never taken.
+    let pool = pool_of(1);
+    on_blob(Method::MarchingCubes, |ctx, one| {
+        let sampled = AtomicBool::new(false);
+        let sample = || {
+            sampled.store(true, Ordering::Relaxed);
+            sample_layers(ctx, false)
+        };
+        let mut stats = IsoStats::default();
+        let mesh = pool
+            .install(|| run_slabs(ctx, 2, &sample, false, &mut stats))
             .unwrap_or_else(|e| panic!("{e}"));
-        let scheme = Scheme::new(method);
-        let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
-        let est = OnceLock::from(sample_layers(&ctx, false));
-        // Slabs of one layer, of many, the last one: each copied behind the ones before.
-        let mut a = sweep_slab(&ctx, &est, 0, 40);
-        for (k0, k1) in [(40, 41), (41, 90), (90, 120)] {
-            let b = sweep_slab(&ctx, &est, k0, k1);
-            let bufs = absorb(&mut a, b, true).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(bufs.positions.len(), bufs.normals.len());
-        }
-        assert_eq!(a.positions, one.mesh.positions, "{method:?}");
-        assert_eq!(a.normals, one.mesh.normals, "{method:?}");
-        assert_eq!(a.indices, one.mesh.indices, "{method:?}");
-        assert_eq!(a.cells_active, one.stats.cells_active);
-        assert_eq!(a.ties, one.stats.tie_vertices);
-        // A slab that does not start where `a` ends (its first plane is not `a`'s last):
-        // refused with an internal error, not a wrong mesh.
-        let mut x = sweep_slab(&ctx, &est, 0, 40);
-        let y = (41..120)
-            .map(|k0| sweep_slab(&ctx, &est, k0, k0 + 1))
-            .find(|y| y.first_plane != x.last_count)
-            .unwrap_or_else(|| panic!("every plane has {} vertices", x.last_count));
-        assert!(matches!(
-            absorb(&mut x, y, true),
-            Err(IsoError::Internal(_))
-        ));
+        assert_eq!(stats.slabs, 1);
+        assert!(!sampled.load(Ordering::Relaxed));
+        assert_eq!(mesh.positions, one.mesh.positions);
+        assert_eq!(mesh.normals, one.mesh.normals);
+        assert_eq!(mesh.indices, one.mesh.indices);
+    });
+}
+
+#[test]
+fn absorbing_the_next_slabs_gives_the_one_slab_mesh() {
+    for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+        on_blob(method, |ctx, one| {
+            let est = OnceLock::from(sample_layers(ctx, false));
+            // Slabs of one layer, of many, the last one: each copied behind the ones before.
+            let mut a = sweep_slab(ctx, &est, 0, 40);
+            for (k0, k1) in [(40, 41), (41, 90), (90, 120)] {
+                let b = sweep_slab(ctx, &est, k0, k1);
+                let bufs = absorb(&mut a, b, true).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(bufs.positions.len(), bufs.normals.len());
+            }
+            assert_eq!(a.positions, one.mesh.positions, "{method:?}");
+            assert_eq!(a.normals, one.mesh.normals, "{method:?}");
+            assert_eq!(a.indices, one.mesh.indices, "{method:?}");
+            assert_eq!(a.cells_active, one.stats.cells_active);
+            assert_eq!(a.ties, one.stats.tie_vertices);
+            // A slab that does not start where `a` ends (its first plane is not `a`'s last):
+            // refused with an internal error, not a wrong mesh.
+            let mut x = sweep_slab(ctx, &est, 0, 40);
+            let y = (41..120)
+                .map(|k0| sweep_slab(ctx, &est, k0, k0 + 1))
+                .find(|y| y.first_plane != x.last_count)
+                .unwrap_or_else(|| panic!("every plane has {} vertices", x.last_count));
+            assert!(matches!(
+                absorb(&mut x, y, true),
+                Err(IsoError::Internal(_))
+            ));
+        });
     }
 }
 
 #[test]
 fn handed_in_slabs_are_merged_from_layer_0_on_only_while_others_sweep() {
-    let f = blob_u8([48, 48, 121], (10, 110));
-    let Voxels::U8(v) = f.voxels() else {
-        unreachable!()
-    };
-    let geo = Geo::new(&f);
-    let stop = AtomicBool::new(false);
-    let scheme = Scheme::new(Method::MarchingCubes);
-    let ctx = ctx_for(v, &geo, &scheme, &stop, 120.0);
-    let est = OnceLock::from(sample_layers(&ctx, false));
-    let one = extract(
-        &f,
-        120.0,
-        &opts(Method::MarchingCubes, Some(1)),
-        None,
-        &never,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let lock = |d: &Mutex<Done>| -> Vec<(usize, usize)> {
-        let d = d.lock().unwrap_or_else(|e| e.into_inner());
-        let mut r: Vec<(usize, usize)> = d.slabs.iter().map(|s| (s.0, s.1)).collect();
-        r.sort();
-        r
-    };
-    // Handed in out of order while another thread sweeps: nothing to merge until slab 0 is
-    // in, then everything that follows it without a gap.
-    let done = Mutex::new(Done::default());
-    let others = || true;
-    for (k0, k1) in [(80, 120), (30, 60)] {
-        hand_in(&done, k0, k1, sweep_slab(&ctx, &est, k0, k1), &others, true);
-    }
-    assert_eq!(lock(&done), vec![(30, 60), (80, 120)]);
-    hand_in(&done, 0, 30, sweep_slab(&ctx, &est, 0, 30), &others, true);
-    assert_eq!(lock(&done), vec![(0, 60), (80, 120)]);
-    hand_in(&done, 60, 80, sweep_slab(&ctx, &est, 60, 80), &others, true);
-    assert_eq!(lock(&done), vec![(0, 120)]);
-    let d = done.into_inner().unwrap_or_else(|e| e.into_inner());
-    assert_eq!(d.swept, 4);
-    assert!(d.err.is_none());
-    assert_eq!(d.slabs[0].2.positions, one.mesh.positions);
-    assert_eq!(d.slabs[0].2.indices, one.mesh.indices);
-    // The last thread to finish leaves the copy to the join (all threads then copy).
-    let done = Mutex::new(Done::default());
-    for (k0, k1) in [(0, 30), (30, 120)] {
-        hand_in(
-            &done,
-            k0,
-            k1,
-            sweep_slab(&ctx, &est, k0, k1),
-            &|| false,
-            true,
-        );
-    }
-    assert_eq!(lock(&done), vec![(0, 30), (30, 120)]);
+    on_blob(Method::MarchingCubes, |ctx, one| {
+        let est = OnceLock::from(sample_layers(ctx, false));
+        let lock = |d: &Mutex<Done>| -> Vec<(usize, usize)> {
+            let d = d.lock().unwrap_or_else(|e| e.into_inner());
+            let mut r: Vec<(usize, usize)> = d.slabs.iter().map(|s| (s.0, s.1)).collect();
+            r.sort();
+            r
+        };
+        // Handed in out of order while another thread sweeps: nothing to merge until slab 0
+        // is in, then everything that follows it without a gap.
+        let done = Mutex::new(Done::default());
+        let others = || true;
+        for (k0, k1) in [(80, 120), (30, 60)] {
+            hand_in(&done, k0, k1, sweep_slab(ctx, &est, k0, k1), &others, true);
+        }
+        assert_eq!(lock(&done), vec![(30, 60), (80, 120)]);
+        hand_in(&done, 0, 30, sweep_slab(ctx, &est, 0, 30), &others, true);
+        assert_eq!(lock(&done), vec![(0, 60), (80, 120)]);
+        hand_in(&done, 60, 80, sweep_slab(ctx, &est, 60, 80), &others, true);
+        assert_eq!(lock(&done), vec![(0, 120)]);
+        let d = done.into_inner().unwrap_or_else(|e| e.into_inner());
+        assert_eq!(d.swept, 4);
+        assert!(d.err.is_none());
+        assert_eq!(d.slabs[0].2.positions, one.mesh.positions);
+        assert_eq!(d.slabs[0].2.indices, one.mesh.indices);
+        // The last thread to finish leaves the copy to the join (all threads then copy).
+        let done = Mutex::new(Done::default());
+        for (k0, k1) in [(0, 30), (30, 120)] {
+            hand_in(
+                &done,
+                k0,
+                k1,
+                sweep_slab(ctx, &est, k0, k1),
+                &|| false,
+                true,
+            );
+        }
+        assert_eq!(lock(&done), vec![(0, 30), (30, 120)]);
+    });
 }
 
 #[test]
