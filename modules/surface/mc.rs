@@ -426,11 +426,11 @@ fn run_slabs<T: Voxel>(
                     return None; // slab 0 took every layer before this thread began
                 }
                 let e = est.get_or_init(sample);
-                let (next, mid, end) = first.cut(|next, end| e.first_cut(next, end, nslabs))?;
-                Some((e, next, mid, end))
+                let (_, mid, end) = first.cut(|next, end| e.first_cut(next, end, nslabs))?;
+                Some((e, mid, end))
             })();
             planned.store(true, Ordering::Release);
-            let Some((e, _, mid, end)) = plan else {
+            let Some((e, mid, end)) = plan else {
                 return Ok(());
             };
             // The other slabs, each in two parts swept one after the other: the first
@@ -1468,7 +1468,7 @@ impl LayerEstimate {
         }
         let mut acc = 0.0;
         for k in lo..hi - 1 {
-            acc += self.base + self.verts(k, k + 1);
+            acc += self.work(k, k + 1);
             if acc >= w {
                 return Some(k + 1);
             }
@@ -1500,11 +1500,11 @@ impl LayerEstimate {
             return Vec::new();
         }
         let n = n.clamp(1, hi - lo);
-        let total = self.base * (hi - lo) as f64 + self.verts(lo, hi);
+        let total = self.work(lo, hi);
         let mut ranges = Vec::with_capacity(n);
         let (mut start, mut acc) = (lo, 0.0f64);
         for k in lo..hi {
-            acc += self.base + self.verts(k, k + 1);
+            acc += self.work(k, k + 1);
             let s = ranges.len();
             let left_slabs = n - s - 1;
             // Close range s at its share of the total, leaving a layer for each range after it.
