@@ -2469,10 +2469,13 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
             indices.reserve(active.count_ones() as usize * MAX_CELL_INDICES);
             let dst = &mut indices.spare_capacity_mut()[..];
             let mut n = 0usize;
-            let mut put = |v: u32| {
-                dst[n].write(v);
-                n += 1;
-            };
+            macro_rules! put {
+                ($v:expr) => {{
+                    let v = $v;
+                    dst[n].write(v);
+                    n += 1;
+                }};
+            }
             // A plain loop (not `for_bits`' closure): the body stays inline.
             let mut bits = active;
             while bits != 0 {
@@ -2498,12 +2501,28 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                 let ci = j * nx + i;
                 if !sc.mt {
                     let e = &mct.simple[config];
-                    let n = e[0] as usize;
-                    if n != SIMPLE_NONE as usize {
+                    let len = e[0] as usize;
+                    if len != SIMPLE_NONE as usize {
                         // Unambiguous, no centroid: the common case, from one cache line.
-                        for &e in &e[1..=n] {
-                            put(ids[ebase[e as usize] + ci]);
+                        // Six ids (two triangles, most cells' count) are written whatever
+                        // the count, all fifteen only for cells of more: no loop to leave
+                        // at a count that changes from cell to cell, a branch mispredicted
+                        // at many cells (MNI, one thread, alternated: 0.963 of the time at
+                        // iso 170, 0.978 at 120; nine first instead of six: the same). The
+                        // padding's edge 0 is a real edge of the cell; what lies past the
+                        // count is overwritten by the next cell, or left past the length set
+                        // below, in room reserved (`MAX_CELL_INDICES` per cell).
+                        let at = |q: usize| ids[ebase[e[1 + q] as usize] + ci];
+                        let d = &mut dst[n..n + 15];
+                        for q in 0..6 {
+                            d[q].write(at(q));
                         }
+                        if len > 6 {
+                            for q in 6..15 {
+                                d[q].write(at(q));
+                            }
+                        }
+                        n += len;
                         continue;
                     }
                 }
@@ -2538,7 +2557,7 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     mct.table.tris(entry)
                 };
                 for &e in tris {
-                    put(if e == CENTROID {
+                    put!(if e == CENTROID {
                         cid
                     } else {
                         ids[ebase[e as usize] + ci]
@@ -2554,6 +2573,8 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
 
 /// Most indices one cell emits (MC with a centroid: 12 triangles; MT: 6 tetrahedra of 2).
 const MAX_CELL_INDICES: usize = 36;
+// A simple cell writes fifteen ids at most (see `layer_cells`), into its cell's room.
+const _: () = assert!(15 <= MAX_CELL_INDICES);
 
 /// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
 /// cube); returns its local id.
