@@ -2513,13 +2513,13 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                         // count is overwritten by the next cell, or left past the length set
                         // below, in room reserved (`MAX_CELL_INDICES` per cell).
                         let at = |q: usize| ids[ebase[e[1 + q] as usize] + ci];
-                        let d = &mut dst[n..n + 15];
-                        for q in 0..6 {
-                            d[q].write(at(q));
+                        let (first, rest) = dst[n..n + 15].split_at_mut(6);
+                        for (q, d) in first.iter_mut().enumerate() {
+                            d.write(at(q));
                         }
                         if len > 6 {
-                            for q in 6..15 {
-                                d[q].write(at(q));
+                            for (q, d) in rest.iter_mut().enumerate() {
+                                d.write(at(6 + q));
                             }
                         }
                         n += len;
