@@ -2564,8 +2564,11 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     });
                 }
             }
-            // SAFETY: `put` wrote `dst[0..n]`, the first `n` elements of the spare capacity
-            // (a write past its end would have panicked on the bounds check).
+            // SAFETY: `dst[0..n]`, the first `n` elements of the spare capacity, were written:
+            // by `put`, one per step of `n`, and by a simple cell, all of the `len` it adds to
+            // `n` (six, or fifteen when `len > 6`; a simple entry holds at most fifteen ids,
+            // `McTables::simple`). A write past the end would have panicked on the bounds
+            // check.
             unsafe { indices.set_len(len0 + n) };
         }
     }
