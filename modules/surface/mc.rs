@@ -2469,13 +2469,6 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
             indices.reserve(active.count_ones() as usize * MAX_CELL_INDICES);
             let dst = &mut indices.spare_capacity_mut()[..];
             let mut n = 0usize;
-            macro_rules! put {
-                ($v:expr) => {{
-                    let v = $v;
-                    dst[n].write(v);
-                    n += 1;
-                }};
-            }
             // A plain loop (not `for_bits`' closure): the body stays inline.
             let mut bits = active;
             while bits != 0 {
@@ -2513,7 +2506,7 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                         // count is overwritten by the next cell, or left past the length set
                         // below, in room reserved (`MAX_CELL_INDICES` per cell).
                         let at = |q: usize| ids[ebase[e[1 + q] as usize] + ci];
-                        let (first, rest) = dst[n..n + 15].split_at_mut(6);
+                        let (first, rest) = dst[n..n + SIMPLE_MAX_IDS].split_at_mut(6);
                         for (q, d) in first.iter_mut().enumerate() {
                             d.write(at(q));
                         }
@@ -2557,17 +2550,18 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     mct.table.tris(entry)
                 };
                 for &e in tris {
-                    put!(if e == CENTROID {
+                    dst[n].write(if e == CENTROID {
                         cid
                     } else {
                         ids[ebase[e as usize] + ci]
                     });
+                    n += 1;
                 }
             }
             // SAFETY: `dst[0..n]`, the first `n` elements of the spare capacity, were written:
-            // by `put`, one per step of `n`, and by a simple cell, all of the `len` it adds to
-            // `n` (six, or fifteen when `len > 6`; a simple entry holds at most fifteen ids,
-            // `McTables::simple`). A write past the end would have panicked on the bounds
+            // one per step of `n` for a table cell, and by a simple cell all of the `len` it
+            // adds to `n` (six, or `SIMPLE_MAX_IDS` when `len > 6`; a simple entry holds at
+            // most that many ids, `McTables::simple`). A write past the end would have panicked on the bounds
             // check.
             unsafe { indices.set_len(len0 + n) };
         }
@@ -2576,8 +2570,10 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
 
 /// Most indices one cell emits (MC with a centroid: 12 triangles; MT: 6 tetrahedra of 2).
 const MAX_CELL_INDICES: usize = 36;
-// A simple cell writes fifteen ids at most (see `layer_cells`), into its cell's room.
-const _: () = assert!(15 <= MAX_CELL_INDICES);
+/// Most ids a simple cell writes (`McTables::simple` holds at most this many; see
+/// `layer_cells`), into its cell's room.
+const SIMPLE_MAX_IDS: usize = 15;
+const _: () = assert!(SIMPLE_MAX_IDS <= MAX_CELL_INDICES);
 
 /// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
 /// cube); returns its local id.
@@ -2860,7 +2856,7 @@ mod tests {
         assert!(mc_tables()
             .simple
             .iter()
-            .all(|e| e[0] == SIMPLE_NONE || e[0] as usize <= 15));
+            .all(|e| e[0] == SIMPLE_NONE || e[0] as usize <= SIMPLE_MAX_IDS));
     }
 
     #[test]
