@@ -175,21 +175,50 @@ pub fn extract(
             });
         }
     }
-    match opts.threads {
+    let n = opts.threads.unwrap_or_else(rayon::current_num_threads);
+    let here = || extract_in_pool(field, iso, opts, index, cancel, n);
+    if n <= 1 {
         // One thread: run on the caller's thread, no pool (one slab, nothing parallel).
-        Some(n) if n <= 1 => extract_in_pool(field, iso, opts, index, cancel, 1),
-        Some(n) if n != rayon::current_num_threads() => {
-            let pool = cached_pool(n)?;
-            pool.install(|| extract_in_pool(field, iso, opts, index, cancel, n))
+        return extract_in_pool(field, iso, opts, index, cancel, 1);
+    }
+    if n == rayon::current_num_threads()
+        && (rayon::current_thread_index().is_some() || join_pool(n))
+    {
+        // A worker of a pool of `n` threads (the caller's own pool, made by [`join_pool`]
+        // on its first call, or a rayon pool it runs in).
+        return here();
+    }
+    cached_pool(n)?.install(here)
+}
+
+/// Makes the calling thread, which is in no rayon pool, worker 0 of a pool of `n` threads
+/// of its own (rayon's `use_current_thread`), kept until the thread ends; true if it now is.
+///
+/// An extraction on a thread outside rayon had been handed to a pool's worker while the
+/// caller slept: one wake-up at the start (about 60 µs here) and one for the caller at the
+/// end (30–100 µs), on MNI iso 170 at two threads (5.6 ms) 3 % of the time. Now the caller
+/// sweeps slab 0 itself and only the other threads are woken (alternated pairs, MNI two
+/// threads: iso 170 0.984, iso 120 0.971; see the README). Only for `n` equal to the size of
+/// the pool the thread would use anyway (rayon's global pool): the thread's later rayon work
+/// runs on this pool, with as many threads as before.
+fn join_pool(n: usize) -> bool {
+    use std::cell::RefCell;
+    thread_local! {
+        static OWN: RefCell<Option<rayon::ThreadPool>> = const { RefCell::new(None) };
+    }
+    if rayon::current_thread_index().is_some() {
+        return false;
+    }
+    let built = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .use_current_thread()
+        .build();
+    match built {
+        Ok(pool) => {
+            OWN.with(|c| *c.borrow_mut() = Some(pool));
+            rayon::current_thread_index().is_some()
         }
-        _ => extract_in_pool(
-            field,
-            iso,
-            opts,
-            index,
-            cancel,
-            rayon::current_num_threads(),
-        ),
+        Err(_) => false,
     }
 }
 

@@ -640,3 +640,55 @@ fn slab_0_is_cut_short_of_its_share_by_the_copy_its_thread_will_do() {
     assert_eq!(e.cut_at(10, 20, 1e9), Some(19));
     assert_eq!(e.cut_at(10, 11, 5.0), None);
 }
+
+#[test]
+fn a_thread_outside_rayon_joins_a_pool_of_its_own_and_gets_the_same_mesh() {
+    // A thread in no pool asking for as many threads as rayon's global pool becomes worker 0
+    // of a pool of its own on the first call; later calls run there. Every call gives the
+    // one-thread mesh, and the thread's later rayon work still runs (and ends).
+    let (f, _) = torus(45, 0.5, 0.3);
+    let never = || false;
+    let one = extract(
+        &f,
+        0.01,
+        &opts(Method::MarchingCubes, Some(1)),
+        None,
+        &never,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    std::thread::spawn(move || {
+        let n = rayon::current_num_threads();
+        assert_eq!(rayon::current_thread_index(), None);
+        for call in 0..3 {
+            let o = extract(
+                &f,
+                0.01,
+                &opts(Method::MarchingCubes, Some(n)),
+                None,
+                &never,
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(o.mesh, one.mesh, "call {call}");
+            assert_eq!(o.stats.threads, n);
+            if n > 1 {
+                assert_eq!(rayon::current_thread_index(), Some(0), "call {call}");
+                assert_eq!(rayon::current_num_threads(), n);
+            }
+        }
+        // Another count from the same thread: a pool of that many, the same mesh.
+        let o = extract(
+            &f,
+            0.01,
+            &opts(Method::MarchingCubes, Some(n + 1)),
+            None,
+            &never,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(o.mesh, one.mesh);
+        use rayon::prelude::*;
+        let s: u64 = (0..10_000u64).into_par_iter().sum();
+        assert_eq!(s, 49_995_000);
+    })
+    .join()
+    .unwrap_or_else(|_| panic!("the extracting thread panicked"));
+}
