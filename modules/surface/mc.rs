@@ -1002,7 +1002,8 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// classifier, in parallel when `parallel`): the crossings along x in those rows, along y to
 /// the next row and along z to plane `k+1`, scaled to the whole plane, plus a base cost per
 /// layer (its classification). In a volume of at least `16 ·` [`SAMPLE_LAYER_STEP`] layers
-/// only the middle layer of every group of that many is sampled and stands for its group: the
+/// (more in large volumes, [`SAMPLE_BUDGET`]) only the middle layer of every group of that many
+/// is sampled and stands for its group: the
 /// sample then reads half the planes, and its cost is mostly first touches of cold memory,
 /// one per sampled row (on MNI, two threads, medians of 60 calls: 0.28–0.32 ms with every
 /// layer sampled, 0.11–0.14 ms so). A surface thinner than a group may be missed; it then only
@@ -1032,7 +1033,8 @@ fn sample_layers<T: Voxel>(ctx: &Ctx<'_, T>, parallel: bool) -> LayerEstimate {
     let path = RowPath::detect::<T>();
     // The layers in groups of `lstep`, each group's middle layer sampled (its two planes).
     let lstep = if ncz >= 16 * SAMPLE_LAYER_STEP {
-        SAMPLE_LAYER_STEP
+        let per_layer = 3 * rows.len() * g.nx * std::mem::size_of::<T>();
+        SAMPLE_LAYER_STEP.max((ncz * per_layer).div_ceil(SAMPLE_BUDGET))
     } else {
         1
     };
@@ -1096,8 +1098,17 @@ const FIRST_PART: f64 = 0.85;
 /// sweep: 0.9 ms for 236 k vertices against 19 ms for 472 k on MNI iso 170, one thread.
 const COPY_COST: f64 = 0.1;
 
-/// Layers per sampled layer in [`sample_layers`] (volumes of at least 16 groups).
+/// Layers per sampled layer in [`sample_layers`] (volumes of at least 16 groups), or more
+/// where the sampled rows would hold more than [`SAMPLE_BUDGET`] bytes.
 const SAMPLE_LAYER_STEP: usize = 4;
+
+/// Most bytes of voxels [`sample_layers`] reads (more layers per sampled layer beyond it).
+/// Its rows lie far apart, each a cache and TLB miss: on Marschner–Lobb 512³ (f32) every
+/// fourth layer was 25 MB read at about 3 GB/s, 9 ms of a 69 ms one-thread extraction (the
+/// sample sizes the output there too). With 4 MB (every 25th layer): one thread 0.867, two
+/// 0.897 (alternated pairs; the same meshes); 1 and 8 MB gave the same within the noise. MNI
+/// (0.4 MB) and the tests' volumes keep every fourth layer.
+const SAMPLE_BUDGET: usize = 4 << 20;
 
 #[cfg(test)]
 #[path = "mc_speed_tests.rs"]
