@@ -1104,10 +1104,11 @@ const SAMPLE_LAYER_STEP: usize = 4;
 
 /// Most bytes of voxels [`sample_layers`] reads (more layers per sampled layer beyond it).
 /// Its rows lie far apart, each a cache and TLB miss: on Marschner–Lobb 512³ (f32) every
-/// fourth layer was 25 MB read at about 3 GB/s, 9 ms of a 69 ms one-thread extraction (the
-/// sample sizes the output there too). With 4 MB (every 25th layer): one thread 0.867, two
-/// 0.897 (alternated pairs; the same meshes); 1 and 8 MB gave the same within the noise. MNI
-/// (0.4 MB) and the tests' volumes keep every fourth layer.
+/// fourth layer was 25 MB of rows, 4.4–4.9 ms of the second thread's time at two threads
+/// (traced; the sample sizes the one-thread output too). With 4 MB (every 25th layer):
+/// one thread 0.980, two 0.976 (alternated pairs, six pairs of servers started in turn; the
+/// same meshes); 1 and 8 MB gave the same within the noise. MNI (0.4 MB) and the tests'
+/// volumes keep every fourth layer; the 2× int16 MNI (27 MB, every 7th) 0.99 / 0.97–1.00.
 const SAMPLE_BUDGET: usize = 4 << 20;
 
 #[cfg(test)]
