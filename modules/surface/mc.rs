@@ -198,7 +198,7 @@ pub fn extract(
 /// caller slept: one wake-up at the start (about 60 µs here) and one for the caller at the
 /// end (30–100 µs), on MNI iso 170 at two threads (5.6 ms) 3 % of the time. Now the caller
 /// sweeps slab 0 itself and only the other threads are woken (alternated pairs, MNI two
-/// threads: iso 170 0.984, iso 120 0.971; see the README). Only for `n` equal to the size of
+/// threads: iso 170 0.962, iso 120 0.942; see the README). Only for `n` equal to the size of
 /// the pool the thread would use anyway (rayon's global pool): the thread's later rayon work
 /// runs on this pool, with as many threads as before.
 fn join_pool(n: usize) -> bool {
