@@ -1083,7 +1083,14 @@ fn sample_layers<T: Voxel>(ctx: &Ctx<'_, T>, parallel: bool) -> LayerEstimate {
     } else {
         (0..groups).map(sample).collect()
     };
-    let scale = (g.ny as f64 / rows.len() as f64).max(1.0);
+    // The sample counts the crossings of the x, y and z edges (marching cubes' vertices);
+    // marching tetrahedra's diagonals add about twice as many again.
+    let per_crossing = if ctx.scheme.mt {
+        MT_VERTS_PER_CROSSING
+    } else {
+        1.0
+    };
+    let scale = (g.ny as f64 / rows.len() as f64).max(1.0) * per_crossing;
     let crossings: Vec<f64> = (0..ncz)
         .map(|k| sampled[k / lstep] as f64 * scale)
         .collect();
@@ -1101,6 +1108,15 @@ const COPY_COST: f64 = 0.1;
 /// Layers per sampled layer in [`sample_layers`] (volumes of at least 16 groups), or more
 /// where the sampled rows would hold more than [`SAMPLE_BUDGET`] bytes.
 const SAMPLE_LAYER_STEP: usize = 4;
+
+/// Marching tetrahedra's vertices per crossing of an x, y or z edge (the ones
+/// [`sample_layers`] counts): 3.01–3.09 on MNI iso 120 / 170 and Marschner–Lobb 512³, 2.4 on
+/// the tests' blob (the diagonals' crossings depend on the surface's orientation). The
+/// estimate had sized tetrahedra's buffers for a third of their vertices: they grew by copies
+/// into fresh memory, and at two threads the other slab's outgrew what is kept between calls.
+/// Marschner–Lobb 512³ (`voxflow bench isosurface`, three runs each, alternated): one thread
+/// 219–229 → 135–136 ms, two 208–251 → 84–114 ms. The meshes do not change.
+const MT_VERTS_PER_CROSSING: f64 = 3.0;
 
 /// Most bytes of voxels [`sample_layers`] reads (more layers per sampled layer beyond it).
 /// Its rows lie far apart, each a cache and TLB miss: on Marschner–Lobb 512³ (f32) every

@@ -692,3 +692,24 @@ fn a_thread_outside_rayon_joins_a_pool_of_its_own_and_gets_the_same_mesh() {
     .join()
     .unwrap_or_else(|_| panic!("the extracting thread panicked"));
 }
+
+#[test]
+fn the_sample_estimates_the_vertices_of_either_method() {
+    // The buffers are sized from this estimate (plus a quarter): tetrahedra's three times
+    // as many vertices must be in it, or their buffers grow by copies into fresh memory.
+    for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+        on_blob(method, |ctx, one| {
+            let est = sample_layers(ctx, false).total();
+            let n = one.mesh.vertex_count() as f64;
+            assert!(n > 1000.0, "{method:?}: {n} vertices");
+            let r = est / n;
+            // (Here MC 1.03, MT 1.30: this blob's tetrahedra have 2.4 times the cubes'
+            // vertices, MNI's and Marschner–Lobb's 3.0–3.1. Too high only reserves address
+            // space.)
+            assert!(
+                (0.75..1.5).contains(&r),
+                "{method:?}: estimate {est} for {n} vertices"
+            );
+        });
+    }
+}
