@@ -1002,10 +1002,9 @@ fn with_id_planes<R>(f: impl FnOnce(&mut Vec<u32>) -> R) -> R {
 /// classifier, in parallel when `parallel`): the crossings along x in those rows, along y to
 /// the next row and along z to plane `k+1`, scaled to the whole plane, plus a base cost per
 /// layer (its classification). In a volume of at least `16 ·` [`SAMPLE_LAYER_STEP`] layers
-/// (more in large volumes, [`SAMPLE_BUDGET`]) only the middle layer of every group of that many
-/// is sampled and stands for its group: the
-/// sample then reads half the planes, and its cost is mostly first touches of cold memory,
-/// one per sampled row (on MNI, two threads, medians of 60 calls: 0.28–0.32 ms with every
+/// only the middle layer of every group of that many (more in large volumes,
+/// [`SAMPLE_BUDGET`]) is sampled and stands for its group: the sample then reads half the
+/// planes (or fewer), and its cost is mostly first touches of cold memory, one per sampled row (on MNI, two threads, medians of 60 calls: 0.28–0.32 ms with every
 /// layer sampled, 0.11–0.14 ms so). A surface thinner than a group may be missed; it then only
 /// costs balance, never output.
 ///
