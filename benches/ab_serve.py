@@ -17,10 +17,9 @@ median ms; the triangle and vertex counts must agree. Where `ISO 1` and `ISO 2` 
 asked, also two over one for each binary, and with `ISO pair` the most two threads could give
 (twice one run over two at once: the ceiling)."""
 import argparse
-import os
 import statistics as st
-import subprocess
-import tempfile
+
+from voxflow_serve import Server  # beside this script
 
 ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
 ap.add_argument("old")
@@ -34,37 +33,6 @@ ap.add_argument("--size", type=int, default=512)
 args = ap.parse_args()
 
 
-class Server:
-    def __init__(self, binary):
-        env = dict(os.environ, VOXFLOW_BENCH_SERVE="1")
-        env.pop("VOXFLOW_BENCH_VOLUME", None)
-        if args.volume:
-            env["VOXFLOW_BENCH_VOLUME"] = args.volume
-        else:
-            env["VOXFLOW_BENCH_FIELDS"] = args.field
-            env["VOXFLOW_BENCH_SIZES"] = str(args.size)
-        self.out = tempfile.TemporaryDirectory()
-        self.p = subprocess.Popen([binary, "bench", "isosurface", "--out", self.out.name],
-                                  env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  text=True, bufsize=1)
-        ready = self.p.stdout.readline()
-        if not ready.startswith("ready"):
-            raise SystemExit(f"{binary}: serve mode did not start: {ready!r}")
-
-    def ask(self, req):
-        self.p.stdin.write(req + "\n")
-        self.p.stdin.flush()
-        a = self.p.stdout.readline().split()
-        if len(a) != 4:
-            raise SystemExit(f"unexpected answer {a!r} to {req!r}")
-        return float(a[0]), (int(a[2]), int(a[3]))
-
-    def close(self):
-        self.p.stdin.close()
-        self.p.wait()
-        self.out.cleanup()
-
-
 def quartiles(xs):
     xs = sorted(xs)
     return xs[len(xs) // 4], st.median(xs), xs[(3 * len(xs)) // 4]
@@ -74,17 +42,18 @@ ms = {(w, r): [] for w in ("old", "new") for r in args.requests}
 counts = {}
 for rnd in range(args.rounds):
     order = ["old", "new"] if rnd % 2 == 0 else ["new", "old"]
-    servers = {w: Server(getattr(args, w)) for w in order}
+    where = dict(volume=args.volume) if args.volume else dict(field=args.field, size=args.size)
+    servers = {w: Server(getattr(args, w), **where) for w in order}
     for r in args.requests:  # warm up: the first extractions build tables and buffers
         for w in order:
-            servers[w].ask(r)
-            servers[w].ask(r)
+            servers[w].once(*r.split())
+            servers[w].once(*r.split())
     for i in range(args.n):
         for r in args.requests:
             for w in (order if i % 2 == 0 else order[::-1]):
-                t, c = servers[w].ask(r)
+                t, _, tris, verts = servers[w].once(*r.split())
                 ms[(w, r)].append(t)
-                counts.setdefault((w, r), set()).add(c)
+                counts.setdefault((w, r), set()).add((tris, verts))
     for s in servers.values():
         s.close()
 

@@ -36,14 +36,14 @@ can be added with --volume FILE (repeatable) and its isovalues with --iso; --no-
 """
 import argparse
 import os
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
 import vtk  # noqa: E402
 from vtk.util import numpy_support  # noqa: E402
+
+from voxflow_serve import Server  # noqa: E402 (beside this script)
 
 ap = argparse.ArgumentParser()
 ap.add_argument("n", nargs="?", type=int, default=512, help="Marschner-Lobb samples per axis")
@@ -99,38 +99,6 @@ def fe_once(img, iso, normals):
     return ms, cpu, out.GetNumberOfCells(), out.GetNumberOfPoints()
 
 
-class Voxflow:
-    """`voxflow bench isosurface` in serve mode (VOXFLOW_BENCH_SERVE): the field loaded once,
-    then one extraction (marching cubes, gradient normals, no index) per request."""
-
-    def __init__(self, field, volume=None):
-        env = dict(os.environ, VOXFLOW_BENCH_SERVE="1", VOXFLOW_BENCH_FIELDS=field,
-                   VOXFLOW_BENCH_SIZES=str(n))
-        env.pop("VOXFLOW_BENCH_VOLUME", None)
-        if volume:
-            env["VOXFLOW_BENCH_VOLUME"] = volume
-        self.out = tempfile.TemporaryDirectory()  # serve mode writes nothing there
-        self.p = subprocess.Popen([args.voxflow, "bench", "isosurface", "--out", self.out.name],
-                                  env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  text=True, bufsize=1)
-        ready = self.p.stdout.readline()
-        if not ready.startswith("ready"):
-            raise SystemExit(f"voxflow serve did not start: {ready!r}")
-
-    def once(self, iso, t):
-        self.p.stdin.write(f"{iso!r} {t}\n")
-        self.p.stdin.flush()
-        line = self.p.stdout.readline().split()
-        if len(line) != 4:
-            raise SystemExit(f"voxflow serve: unexpected answer {line!r}")
-        return float(line[0]), float(line[1]), int(line[2]), int(line[3])
-
-    def close(self):
-        self.p.stdin.close()
-        self.p.wait()
-        self.out.cleanup()
-
-
 results = []  # (round, scene, iso, who, threads, ms, cpu ms, triangles, vertices)
 pairs = {}  # (scene, iso, threads) -> voxflow / FE of the same repeat, over all rounds
 together = {}  # (scene, iso) -> ms of two one-thread voxflow runs at once, run by run
@@ -142,7 +110,7 @@ def run_block(scene, field, img, iso, volume=None):
     Edges without and with normals, then voxflow right after them (same isovalue, same thread
     count). Thread counts take turns within each repeat, so that two over one is also taken
     repeat by repeat, a few tens of milliseconds apart."""
-    vf = Voxflow(field, volume) if args.voxflow else None
+    vf = Server(args.voxflow, field=field, size=n, volume=volume) if args.voxflow else None
     for r in range(args.rounds):
         whos = ["vtkFlyingEdges3D", "vtkFlyingEdges3D +normals"] + (["voxflow mc"] if vf else [])
         runs = {(who, t): [] for who in whos for t in threads}
