@@ -206,9 +206,7 @@ fn join_pool(n: usize) -> bool {
     thread_local! {
         static OWN: RefCell<Option<rayon::ThreadPool>> = const { RefCell::new(None) };
     }
-    if rayon::current_thread_index().is_some() {
-        return false;
-    }
+    // (On a thread already in a pool, rayon refuses: `CurrentThreadAlreadyInPool`.)
     let built = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .use_current_thread()
