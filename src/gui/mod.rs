@@ -720,7 +720,12 @@ impl EditorApp {
 
     /// Whether the worker has caught up with the last edit.
     pub fn settled(&self) -> bool {
-        !self.worker.busy() && self.inflight.is_empty() && self.requested.is_some()
+        self.idle() && self.requested.is_some()
+    }
+
+    /// Whether no evaluation is in flight (also before the first request).
+    pub fn idle(&self) -> bool {
+        !self.worker.busy() && self.inflight.is_empty()
     }
 
     /// Total runs of all nodes in the worker's evaluator (tests, benchmark).

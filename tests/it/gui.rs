@@ -52,28 +52,76 @@ fn settle(h: &mut Harness<'_, EditorApp>) {
     }
 }
 
+/// Steps frames until no evaluation is in flight (at once when none is): a worker result
+/// re-lays the panels out (badges, statuses, the status bar's own Cancel button).
+fn idle(h: &mut Harness<'_, EditorApp>) {
+    let t0 = Instant::now();
+    let mut calm = 0;
+    while calm < 2 {
+        h.step();
+        if h.state().idle() {
+            calm += 1;
+        } else {
+            calm = 0;
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "the worker did not finish"
+        );
+    }
+}
+
+/// Clicks the widget labelled `label` once the worker is idle ([`idle`]).
 fn click(h: &mut Harness<'_, EditorApp>, label: &str) {
+    idle(h);
+    click_now(h, label);
+}
+
+/// Clicks the widget labelled `label` at once, the worker busy or not.
+fn click_now(h: &mut Harness<'_, EditorApp>, label: &str) {
     h.get_by_label(label).scroll_to_me();
     h.step();
-    h.get_by_label(label).click();
-    h.step();
-    h.step();
+    let r = h.get_by_label(label).rect();
+    click_rect(h, r);
     eprintln!(
         "clicked {label}: {} nodes",
         h.state().doc.net.nodes().count()
     );
 }
 
+/// A click at the centre of `r`, a widget's rect in the last frame: move, press and release in
+/// one frame, so that all three are hit-tested against that frame's layout. (kittest's
+/// `click()` sends them in three frames; when a frame in between re-laid the window out (a
+/// result, a viewer's first image), the press went to another widget or to none, in about
+/// one run in forty of the editor tests.)
+fn click_rect(h: &mut Harness<'_, EditorApp>, r: egui::Rect) {
+    let pos = r.center();
+    let events = &mut h.input_mut().events;
+    events.push(egui::Event::PointerMoved(pos));
+    for pressed in [true, false] {
+        events.push(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::default(),
+        });
+    }
+    h.step();
+    h.step();
+}
+
 /// Opens the combo box showing `value` (combo boxes carry their text as a value).
 fn click_combo(h: &mut Harness<'_, EditorApp>, value: &str) {
-    h.get(
-        egui_kittest::kittest::by()
-            .role(Role::ComboBox)
-            .value(value),
-    )
-    .click();
-    h.step();
-    h.step();
+    idle(h);
+    let r = h
+        .get(
+            egui_kittest::kittest::by()
+                .role(Role::ComboBox)
+                .value(value),
+        )
+        .rect();
+    click_rect(h, r);
 }
 
 fn viewer_image(app: &EditorApp, v: NodeId) -> Image {
@@ -679,7 +727,7 @@ fn a_long_isosurface_shows_progress_and_can_be_cancelled() {
         std::thread::sleep(Duration::from_millis(2));
     }
     h.get_by_label("evaluating…");
-    click(&mut h, "Cancel");
+    click_now(&mut h, "Cancel");
     settle(&mut h);
     assert_eq!(
         h.state().status(2),
