@@ -4,9 +4,14 @@
 //! The box `[min, max]` is closed and selects voxel centres:
 //! - `Units::Index`: voxel `i` is kept iff `min ≤ i ≤ max` (so `min: (10, 0, 0), max: (19, …)`
 //!   keeps 10 voxels along x). Non-integer bounds are allowed and act the same way.
-//! - `Units::World`: voxel `i` is kept iff its centre `origin + i·spacing` lies in `[min, max]`
-//!   along the grid axes (a 1e-6-voxel tolerance absorbs round-off, so a box drawn through
-//!   voxel centres keeps them). For the usual identity `direction` these are world coordinates.
+//! - `Units::World`: the box is in world coordinates (`origin + D·(i ⊙ spacing)`, the direction
+//!   `D` included: a NIfTI or NRRD grid whose x runs toward −x, or whose axes are permuted, is
+//!   cropped where its voxels are). Its eight corners are taken to index space and the index box
+//!   around them is kept. For a grid whose axes are the world axes up to order and sign (every
+//!   scanner grid stored without tilt) that is exactly the voxels whose centres lie in the box;
+//!   for a tilted grid it is the smallest index box holding the world box, so some kept voxels
+//!   lie outside it. Unbounded sides (±∞) are first clipped to the field's world bounds. A
+//!   1e-6-voxel tolerance absorbs round-off, so a box drawn through voxel centres keeps them.
 //!
 //! So a world box equal to `world_of_index` of an index box keeps the same voxels. The box is
 //! intersected with the field; a box that contains no voxel centre is an error that names both
@@ -66,16 +71,17 @@ pub fn crop_range(
             ),
         ));
     }
-    let (d, o, s) = (field.dims(), field.origin(), field.spacing());
+    let d = field.dims();
+    let (imin, imax) = match params.units {
+        Units::Index => (params.min, params.max),
+        Units::World => index_box_of_world(field, params.min, params.max),
+    };
     let (mut lo, mut hi) = ([0usize; 3], [0usize; 3]);
     let mut empty = false;
     for a in 0..3 {
         let (umin, umax) = match params.units {
-            Units::Index => (params.min[a], params.max[a]),
-            Units::World => (
-                (params.min[a] - o[a]) / s[a] - 1e-6,
-                (params.max[a] - o[a]) / s[a] + 1e-6,
-            ),
+            Units::Index => (imin[a], imax[a]),
+            Units::World => (imin[a] - 1e-6, imax[a] + 1e-6),
         };
         let first = umin.ceil().max(0.0);
         let last = umax.floor().min((d[a] - 1) as f64);
@@ -103,6 +109,40 @@ pub fn crop_range(
         });
     }
     Ok((lo, hi))
+}
+
+/// The index-space box around the world box `[min, max]` (its eight corners through
+/// `index_of_world`), after clipping unbounded sides to the field's world bounds (an infinite
+/// corner would give ∞ − ∞ on a tilted grid). A box that misses the field comes out inverted
+/// or off the grid on some axis, which the caller reports as empty.
+fn index_box_of_world(field: &ScalarField, min: [f64; 3], max: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let (fmin, fmax) = field.bounds();
+    // One voxel of slack beyond the field keeps a clipped side off every voxel centre's
+    // tolerance band.
+    let pad = field.spacing().iter().fold(0.0f64, |m, &v| m.max(v.abs()));
+    let clip = |v: f64, a: usize| v.clamp(fmin[a] - pad, fmax[a] + pad);
+    let (cmin, cmax) = (
+        [0, 1, 2].map(|a| clip(min[a], a)),
+        [0, 1, 2].map(|a| clip(max[a], a)),
+    );
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for c in 0..8 {
+        let w = [0, 1, 2].map(|a| if c & (1 << a) != 0 { cmax[a] } else { cmin[a] });
+        let ijk = field.index_of_world(w);
+        for a in 0..3 {
+            lo[a] = lo[a].min(ijk[a]);
+            hi[a] = hi[a].max(ijk[a]);
+        }
+    }
+    // A box wholly beside the field on some axis was clipped to a sliver outside it: keep it
+    // outside (inverted), never on the border voxels.
+    for a in 0..3 {
+        if max[a] < fmin[a] || min[a] > fmax[a] {
+            lo = [1.0; 3];
+            hi = [0.0; 3];
+        }
+    }
+    (lo, hi)
 }
 
 fn copy_box<T: Voxel>(
@@ -208,6 +248,70 @@ mod tests {
         }
         // The default keeps everything.
         assert_eq!(crop(&f, &CropParams::default()).unwrap(), f);
+    }
+
+    /// Grids whose axes run along the world axes in another order or sign (NIfTI's x toward
+    /// −x, a permuted NRRD): a world box keeps exactly the voxels whose world centres lie in it
+    /// (the reference tests every centre), unbounded sides included; a tilted grid keeps the
+    /// smallest index box holding those voxels and more.
+    #[test]
+    fn world_boxes_on_flipped_permuted_and_tilted_grids() {
+        let flip = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]];
+        // i → −z, j → +x, k → −y.
+        let perm = [[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]];
+        let mut rng = Rng(7);
+        for dir in [flip, perm] {
+            let f =
+                random_f32([9, 7, 6], [0.5, 1.0, 1.5], [3.0, -2.0, 1.0], 43).with_direction(dir);
+            let (fmin, fmax) = f.bounds();
+            for n in 0..40 {
+                let mut p = world([0.0; 3], [0.0; 3]);
+                for a in 0..3 {
+                    let r = |rng: &mut Rng| {
+                        let t = (rng.next_u64() % 1000) as f64 / 1000.0;
+                        fmin[a] - 1.0 + t * (fmax[a] - fmin[a] + 2.0)
+                    };
+                    let (x, y) = (r(&mut rng), r(&mut rng));
+                    p.min[a] = x.min(y);
+                    p.max[a] = x.max(y);
+                }
+                if n % 4 == 0 {
+                    p.min[n % 3] = f64::NEG_INFINITY;
+                    p.max[(n + 1) % 3] = f64::INFINITY;
+                }
+                let want = reference(&f, &p);
+                match crop(&f, &p) {
+                    Ok(out) => assert_eq!(values(&out), want, "{dir:?} {p:?}"),
+                    Err(e) => assert!(want.is_empty(), "{p:?}: {e}"),
+                }
+            }
+        }
+        // The example of the bug report: x flipped, a box on the negative side of x.
+        let f = random_f32([40, 4, 4], [1.0; 3], [0.0; 3], 44).with_direction(flip);
+        let out = crop(
+            &f,
+            &world([-30.0, f64::MIN, f64::MIN], [-10.0, f64::MAX, f64::MAX]),
+        );
+        assert_eq!(out.unwrap().dims(), [21, 4, 4]);
+        // Tilted 30° about z: every voxel whose centre lies in the box is kept.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let tilt = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let f = random_f32([12, 10, 3], [1.0; 3], [0.0; 3], 45).with_direction(tilt);
+        let p = world([2.0, 3.0, f64::MIN], [6.0, 8.0, f64::MAX]);
+        let out = crop(&f, &p).unwrap();
+        let (lo, hi) = crop_range(&f, &p).unwrap();
+        let d = f.dims();
+        for k in 0..d[2] {
+            for j in 0..d[1] {
+                for i in 0..d[0] {
+                    let w = f.world_of_index([i as f64, j as f64, k as f64]);
+                    let inside = (0..2).all(|a| w[a] >= p.min[a] && w[a] <= p.max[a]);
+                    let kept = (0..3).all(|a| (lo[a]..=hi[a]).contains(&[i, j, k][a]));
+                    assert!(!inside || kept, "voxel {i} {j} {k} at {w:?}");
+                }
+            }
+        }
+        assert!(out.len() < f.len());
     }
 
     #[test]
