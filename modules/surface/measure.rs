@@ -9,9 +9,14 @@
 //! bounding-box centre (any origin gives the same value on a closed surface; a near one keeps
 //! the f64 sum well conditioned), reported for closed components only (no boundary and no
 //! non-manifold edge: otherwise "enclosed" means nothing), as a magnitude and signed (the
-//! sign tells the orientation). Euler characteristic `V − E + F`
+//! sign tells the orientation). The total volume is that of the region all closed components
+//! bound together, `|Σ signed|`: a cavity's surface faces the other way and subtracts (an
+//! isosurface's components are oriented alike). Euler characteristic `V − E + F`
 //! counts referenced vertices; triangles with a repeated index are counted apart as degenerate
-//! and take no part in E or F.
+//! and take no part in E or F. Also counted: zero-area triangles (distinct indices, corners
+//! at one position or on one line: f32 positions far from the origin can merge vertices a
+//! fraction of a voxel apart) and coincident vertices (a referenced vertex at the position
+//! of another: cracks and zero-area triangles come from them).
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -32,7 +37,8 @@ pub struct Measures {
     /// Undirected edges.
     pub edges: usize,
     pub area: f64,
-    /// Enclosed volume of the closed components (≥ 0); `None` for an open component.
+    /// Enclosed volume of the closed components (≥ 0); `None` for an open component. In the
+    /// total, `|Σ signed_volume|`: cavities subtract.
     pub volume: Option<f64>,
     /// The same, signed: positive when the triangles are counter-clockwise seen from outside
     /// (normals outward), negative when they face inward (marching cubes orients toward
@@ -42,6 +48,11 @@ pub struct Measures {
     pub non_manifold_edges: usize,
     /// Triangles with a repeated vertex index (not in E, F).
     pub degenerate: usize,
+    /// Triangles with three distinct indices and zero area (in E, F).
+    pub zero_area: usize,
+    /// Referenced vertices at exactly the position of another referenced vertex (each after
+    /// the first at a position counts).
+    pub coincident_vertices: usize,
     /// `V − E + F`.
     pub euler: i64,
     pub components: usize,
@@ -92,7 +103,8 @@ pub fn min_triangles_for_genus(g: u64) -> u64 {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MeshMeasures {
     pub components: Vec<Measures>,
-    /// Sums over components; `volume` sums the closed ones (`None` when none is closed).
+    /// Sums over components; `signed_volume` sums the closed ones and `volume` is its
+    /// magnitude (`None` when none is closed).
     pub total: Measures,
 }
 
@@ -131,7 +143,12 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
         }
         m.triangles += 1;
         let (a, b, cc) = (p(t[0]), p(t[1]), p(t[2]));
-        m.area += 0.5 * (b - a).cross(cc - a).length();
+        let twice = (b - a).cross(cc - a).length();
+        m.area += 0.5 * twice;
+        // Zero only for corners on one line up to rounding; exactly so for coincident ones.
+        if twice == 0.0 {
+            m.zero_area += 1;
+        }
         vol[l as usize] += a.dot(b.cross(cc)) / 6.0;
         for k in 0..3 {
             let (x, y) = (t[k], t[(k + 1) % 3]);
@@ -140,6 +157,20 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
     }
     for &l in vlabel.iter().filter(|&&l| l != u32::MAX) {
         per[l as usize].vertices += 1;
+    }
+    // Coincident vertices: referenced vertices sorted by their coordinates' bits (−0 and +0
+    // apart, which no mesh here writes).
+    let mut at: Vec<([u32; 3], u32)> = vlabel
+        .iter()
+        .enumerate()
+        .filter(|&(_, &l)| l != u32::MAX)
+        .map(|(i, _)| (mesh.positions[i].map(f32::to_bits), i as u32))
+        .collect();
+    at.sort_unstable();
+    for w in at.windows(2) {
+        if w[0].0 == w[1].0 {
+            per[vlabel[w[1].1 as usize] as usize].coincident_vertices += 1;
+        }
     }
     edges.sort_unstable();
     let mut i = 0;
@@ -172,14 +203,16 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
         total.boundary_edges += m.boundary_edges;
         total.non_manifold_edges += m.non_manifold_edges;
         total.degenerate += m.degenerate;
+        total.zero_area += m.zero_area;
+        total.coincident_vertices += m.coincident_vertices;
         total.euler += m.euler;
         total.components += 1;
         total.closed_components += m.closed_components;
-        if let (Some(v), Some(s)) = (m.volume, m.signed_volume) {
-            total.volume = Some(total.volume.unwrap_or(0.0) + v);
+        if let Some(s) = m.signed_volume {
             total.signed_volume = Some(total.signed_volume.unwrap_or(0.0) + s);
         }
     }
+    total.volume = total.signed_volume.map(f64::abs);
     per.sort_by(|a, b| {
         b.area
             .total_cmp(&a.area)
@@ -192,11 +225,11 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
 }
 
 /// CSV header of [`to_csv`].
-pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,signed_volume,closed,boundary_edges,non_manifold_edges,degenerate,euler";
+pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,signed_volume,closed,boundary_edges,non_manifold_edges,degenerate,euler,zero_area,coincident_vertices";
 
 fn csv_row(name: &str, m: &Measures) -> String {
     format!(
-        "{name},{},{},{},{:.6},{},{},{},{},{},{},{}",
+        "{name},{},{},{},{:.6},{},{},{},{},{},{},{},{},{}",
         m.triangles,
         m.vertices,
         m.edges,
@@ -207,7 +240,9 @@ fn csv_row(name: &str, m: &Measures) -> String {
         m.boundary_edges,
         m.non_manifold_edges,
         m.degenerate,
-        m.euler
+        m.euler,
+        m.zero_area,
+        m.coincident_vertices
     )
 }
 
@@ -299,6 +334,8 @@ impl NodeModule for Measure {
             .with_info("boundary_edges", t.boundary_edges)
             .with_info("non_manifold_edges", t.non_manifold_edges)
             .with_info("degenerate", t.degenerate)
+            .with_info("zero_area", t.zero_area)
+            .with_info("coincident_vertices", t.coincident_vertices)
             .with_info("euler", t.euler)
             .with_info("triangles", t.triangles)
             .with_info("vertices", t.vertices)
@@ -437,6 +474,58 @@ mod tests {
         assert!(csv.starts_with(CSV_HEADER));
         assert_eq!(csv.lines().count(), 1 + 2 + 1);
         assert!(csv.lines().last().unwrap().starts_with("total,"));
+    }
+
+    /// A hollow ball: the cavity's surface faces inward, so the total volume is the shell's
+    /// (outer minus cavity), not their sum; per component each is its own enclosed volume.
+    #[test]
+    fn a_cavity_subtracts_from_the_total_volume() {
+        let outer = uv_sphere([0.0; 3], 2.0, 16, 24);
+        let mut inner = uv_sphere([0.2, 0.0, 0.0], 1.0, 16, 24);
+        for t in inner.indices.chunks_mut(3) {
+            t.swap(1, 2);
+        }
+        let (vo, vi) = (
+            measure(&outer).total.volume.unwrap(),
+            measure(&inner).total.volume.unwrap(),
+        );
+        assert!(measure(&inner).total.signed_volume.unwrap() < 0.0);
+        let x = measure(&concat(&[outer, inner]));
+        assert_eq!(x.total.closed_components, 2);
+        let v = x.total.volume.unwrap();
+        assert!((v - (vo - vi)).abs() < 1e-9 * vo, "{v} vs {vo} − {vi}");
+        assert_eq!(x.components[0].volume, Some(vo));
+        assert!((x.components[1].volume.unwrap() - vi).abs() < 1e-12 * vi);
+    }
+
+    /// Zero-area triangles and coincident vertices are counted, apart from the repeated-index
+    /// degenerate ones; a clean sphere has none.
+    #[test]
+    fn zero_area_triangles_and_coincident_vertices() {
+        let mut m = uv_sphere([0.0; 3], 1.0, 8, 12);
+        let t = measure(&m).total;
+        assert_eq!(
+            (t.zero_area, t.coincident_vertices, t.degenerate),
+            (0, 0, 0)
+        );
+        // Two vertices of one triangle moved onto a third vertex's position: the triangles
+        // around them that keep three distinct indices lose their area.
+        let tri = [m.indices[0], m.indices[1], m.indices[2]];
+        let p = m.positions[tri[0] as usize];
+        m.positions[tri[1] as usize] = p;
+        let t = measure(&m).total;
+        assert_eq!(t.coincident_vertices, 1);
+        assert!(t.zero_area >= 1, "{t:?}");
+        // A collinear triangle on its own.
+        let n = m.positions.len() as u32;
+        m.positions
+            .extend_from_slice(&[[5.0, 0.0, 0.0], [6.0, 0.0, 0.0], [7.0, 0.0, 0.0]]);
+        m.indices.extend_from_slice(&[n, n + 1, n + 2]);
+        let t2 = measure(&m).total;
+        assert_eq!(t2.zero_area, t.zero_area + 1);
+        assert!(to_csv(&measure(&m))
+            .lines()
+            .all(|l| l.split(',').count() == 14));
     }
 
     #[test]
