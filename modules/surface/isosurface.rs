@@ -54,6 +54,67 @@ pub enum Facing {
 /// Why an extraction came out empty, when the isovalue lies outside what the field's voxels
 /// straddle (under the tie rule: voxels equal to an isovalue ≥ 0 count as above it, to a
 /// negative one as below it); `None` when the field does straddle it.
+/// What f32 positions resolve on a grid far from the origin (see [`f32_resolution`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F32Resolution {
+    /// Distance between neighbouring f32 values at the grid's largest world coordinate.
+    pub ulp: f64,
+    /// The same in voxels (of the finest spacing).
+    pub voxels: f64,
+    /// Triangles whose corners f32 rounding put at one position or on one line.
+    pub zero_area: usize,
+}
+
+impl F32Resolution {
+    fn note(&self) -> Option<String> {
+        (self.zero_area > 0).then(|| {
+            format!(
+                "{} triangle(s) have zero area: positions are f32 world coordinates, which this \
+                 far from the origin are {:.3e} apart ({:.2e} voxel), coarser than the 2⁻¹⁰-voxel \
+                 gap that keeps vertices apart; a grid origin nearer 0 keeps them apart",
+                self.zero_area, self.ulp, self.voxels
+            )
+        })
+    }
+}
+
+/// Mesh positions are f32 world coordinates. Up to about 2¹² voxels from the origin, f32
+/// resolves the 2⁻¹⁰-voxel gap the kernel keeps between a vertex and a voxel (ties), and
+/// vertices stay apart; farther out (microscopy at µm voxels and mm stage positions, a CT
+/// volume placed at 10⁵ mm) neighbouring vertices can round to one position. Only there are
+/// the triangles checked for zero area (one pass over them); `None` where f32 suffices.
+pub fn f32_resolution(field: &ScalarField, mesh: &Mesh) -> Option<F32Resolution> {
+    let (lo, hi) = field.bounds();
+    let m = lo.iter().chain(&hi).fold(0f64, |a, &v| a.max(v.abs()));
+    let h = field
+        .spacing()
+        .iter()
+        .fold(f64::INFINITY, |a, &v| a.min(v.abs()));
+    if !(m > 0.0 && m.is_finite() && h > 0.0) {
+        return None;
+    }
+    let ulp = 2f64.powi(m.log2().floor() as i32 - 23);
+    if ulp < h * 2f64.powi(-11) {
+        return None;
+    }
+    let p = |i: u32| {
+        let v = mesh.positions[i as usize];
+        glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+    };
+    let zero_area = mesh
+        .triangles()
+        .filter(|t| {
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            (b - a).cross(c - a) == glam::DVec3::ZERO
+        })
+        .count();
+    Some(F32Resolution {
+        ulp,
+        voxels: ulp / h,
+        zero_area,
+    })
+}
+
 pub fn empty_note(iso: f64, st: voxflow::data::FieldStats) -> Option<String> {
     let above = |v: f64| if iso >= 0.0 { v >= iso } else { v > iso };
     let side = if above(st.min) {
@@ -266,10 +327,11 @@ impl NodeModule for Isosurface {
             two_sided: p.two_sided,
         });
         let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
+        let precision = f32_resolution(field, &mesh);
         let note = if tris == 0 {
             empty_note(p.isovalue, field.stats())
         } else {
-            None
+            precision.and_then(|r| r.note())
         };
         let out = Outputs::new()
             .with("mesh", Value::Mesh(mesh))
@@ -281,6 +343,10 @@ impl NodeModule for Isosurface {
             .with_info("nonfinite_cells", st.cells_nonfinite)
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total);
+        let out = match precision {
+            Some(r) => out.with_info("zero_area_triangles", r.zero_area),
+            None => out,
+        };
         Ok(match note {
             Some(n) => out.with_note(n),
             None => out,
@@ -327,6 +393,37 @@ mod tests {
         assert_eq!(lower.positions, neg.positions);
         assert_eq!(lower.normals, neg.normals);
         assert_eq!(canon_tris(&lower, false), canon_tris(&neg, false));
+    }
+
+    /// A ball of whole-numbered values at an isovalue its voxels take (ties: vertices 2⁻¹⁰
+    /// voxel from them), near the origin and at 10⁵: only there does f32 merge vertices, and
+    /// only there is it checked and said.
+    #[test]
+    fn a_grid_far_from_the_origin_reports_its_zero_area_triangles() {
+        let opts = IsoOptions::default();
+        let ball = |x0: f64| {
+            ScalarField::from_fn::<f32>([24; 3], [1.0; 3], [x0 - 11.5; 3], |p| {
+                let d = [0, 1, 2].map(|a| p[a] - x0);
+                (10.0 - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).round()
+            })
+            .unwrap()
+        };
+        let near = ball(0.0);
+        let m = extract(&near, 3.0, &opts, None, &never).unwrap();
+        assert!(m.stats.tie_vertices > 0);
+        assert_eq!(f32_resolution(&near, &m.mesh), None);
+        let far = ball(1e5);
+        let m = extract(&far, 3.0, &opts, None, &never).unwrap().mesh;
+        let r = f32_resolution(&far, &m).expect("checked");
+        assert_eq!(r.ulp, 2f64.powi(16 - 23));
+        let counted = crate::modules::surface::measure::measure(&m)
+            .total
+            .zero_area;
+        assert!(
+            r.zero_area > 0 && r.zero_area == counted,
+            "{r:?} vs {counted}"
+        );
+        assert!(r.note().unwrap().contains("zero area"));
     }
 
     #[test]
