@@ -411,6 +411,7 @@ fn clean_pass(
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
     let input_components = keep_components.then(|| Components::of(indices, nv));
+    let volumes = Volumes::of(positions, indices);
     let mut cap = f32::INFINITY;
     for round in 1..=MAX_ROUNDS {
         if cancel() {
@@ -448,9 +449,14 @@ fn clean_pass(
         }
         if let Some(t) = &input_components {
             bad.extend(t.changes(&out, &cancelled));
-            bad.sort_unstable();
-            bad.dedup();
         }
+        let turned = volumes.turned(positions, &out);
+        if !turned.is_empty() {
+            let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+            bad.extend(volumes.closed_vertices(&turned, border));
+        }
+        bad.sort_unstable();
+        bad.dedup();
         if bad.is_empty() {
             return Some(Pass {
                 indices: out,
@@ -463,6 +469,89 @@ fn clean_pass(
         lock_around(adj, &out, &bad, &mut locks, &mut strikes);
     }
     None
+}
+
+/// The input's components with their signed volumes (each about its first vertex), to catch a
+/// result that turns a closed component inside out or flat: meshoptimizer's collapses can
+/// fold a small component (a 240-triangle bone shard of a CT became a tetrahedron of the
+/// opposite volume; a cavity, four coplanar vertices) without any edge or triangle defect.
+struct Volumes {
+    /// Component of each vertex (`u32::MAX`: in no triangle).
+    label: Vec<u32>,
+    /// Reference point and signed volume per component.
+    origin: Vec<[f64; 3]>,
+    volume: Vec<f64>,
+}
+
+impl Volumes {
+    fn of(positions: &[[f32; 3]], indices: &[u32]) -> Volumes {
+        let nv = positions.len();
+        let c = connectivity::components_of(indices, nv);
+        let mut label = vec![u32::MAX; nv];
+        let mut origin = vec![[f64::NAN; 3]; c.count];
+        for (t, &l) in indices.chunks_exact(3).zip(&c.triangle_label) {
+            if origin[l as usize][0].is_nan() {
+                origin[l as usize] = positions[t[0] as usize].map(f64::from);
+            }
+            for &v in t {
+                label[v as usize] = l;
+            }
+        }
+        let mut v = Volumes {
+            label,
+            origin,
+            volume: Vec::new(),
+        };
+        v.volume = v.volumes(positions, indices);
+        v
+    }
+
+    /// Signed volume per input component of the triangles `indices` (over the same vertices).
+    fn volumes(&self, positions: &[[f32; 3]], indices: &[u32]) -> Vec<f64> {
+        let mut vol = vec![0f64; self.origin.len()];
+        for t in indices.chunks_exact(3) {
+            let l = self.label[t[0] as usize];
+            if l == u32::MAX {
+                continue;
+            }
+            let o = glam::DVec3::from_array(self.origin[l as usize]);
+            let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(f64::from)) - o;
+            vol[l as usize] += p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0;
+        }
+        vol
+    }
+
+    /// Components whose volume in `out` has the other sign than in the input, or less than
+    /// 10⁻³ of it (flat); an inscribed tetrahedron keeps an eighth of a ball's volume.
+    fn turned(&self, positions: &[[f32; 3]], out: &[u32]) -> Vec<u32> {
+        let after = self.volumes(positions, out);
+        (0..self.volume.len() as u32)
+            .filter(|&c| {
+                let (a, b) = (self.volume[c as usize], after[c as usize]);
+                a != 0.0 && (a * b <= 0.0 || b.abs() < 1e-3 * a.abs())
+            })
+            .collect()
+    }
+
+    /// The vertices of those of `comps` that are closed in the input (no vertex on `border`):
+    /// an open component's volume depends on its reference point and says nothing.
+    fn closed_vertices(&self, comps: &[u32], border: &[bool]) -> Vec<u32> {
+        let mut take = vec![false; self.volume.len()];
+        for &c in comps {
+            take[c as usize] = true;
+        }
+        for (v, &l) in self.label.iter().enumerate() {
+            if l != u32::MAX && border[v] {
+                take[l as usize] = false;
+            }
+        }
+        (0..self.label.len() as u32)
+            .filter(|&v| {
+                let l = self.label[v as usize];
+                l != u32::MAX && take[l as usize]
+            })
+            .collect()
+    }
 }
 
 /// Vertices on a boundary edge (an edge of one triangle).
@@ -1538,6 +1627,54 @@ mod tests {
         let second: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
         assert_eq!(second, vec![0, 1, 2, 3, 4, 5, 6]);
         assert_eq!(strikes[0], 2);
+    }
+
+    /// A simplification that turns a small closed component inside out or flat, with no edge
+    /// or triangle defect, is caught: that component's vertices are locked and the next run
+    /// keeps it (a stand-in for meshoptimizer that inverts the small sphere unless it is
+    /// locked).
+    #[test]
+    fn a_component_turned_inside_out_or_flat_is_locked_and_kept() {
+        use super::super::connectivity::tests::{concat, uv_sphere};
+        let big = uv_sphere([0.0; 3], 2.0, 8, 12);
+        let small = uv_sphere([5.0, 0.0, 0.0], 0.3, 4, 6);
+        let nb = big.positions.len();
+        let m = concat(&[big.clone(), small.clone()]);
+        let split = big.indices.len();
+        let runs = std::cell::Cell::new(0);
+        let pass = clean_pass(
+            &m.positions,
+            &m.indices,
+            true,
+            &|| false,
+            |idx, locks, _, _| {
+                runs.set(runs.get() + 1);
+                let mut out = idx.to_vec();
+                if !locks.is_some_and(|l| l[nb..].iter().all(|&x| x)) {
+                    for t in out[split..].chunks_mut(3) {
+                        t.swap(1, 2);
+                    }
+                }
+                out
+            },
+        )
+        .expect("a clean result");
+        assert_eq!(runs.get(), 2, "one run inverted it, the next kept it");
+        assert_eq!(pass.indices, m.indices);
+        assert_eq!(pass.locked, small.positions.len());
+        // Flat: the small sphere pressed into the plane z = 0 (as the result's positions).
+        let v = Volumes::of(&m.positions, &m.indices);
+        let mut flat = m.positions.clone();
+        for p in &mut flat[nb..] {
+            p[2] *= 1e-6;
+        }
+        assert_eq!(v.turned(&flat, &m.indices), vec![1]);
+        assert!(v.turned(&m.positions, &m.indices).is_empty());
+        // Open components are left out: their volume means nothing.
+        let mut border = vec![false; m.positions.len()];
+        border[nb] = true;
+        let closed = v.closed_vertices(&[0, 1], &border);
+        assert_eq!(closed, (0..nb as u32).collect::<Vec<_>>());
     }
 
     #[test]
