@@ -52,10 +52,16 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
     match format {
         MeshFormat::Auto => return Err("format must be resolved first".into()),
         MeshFormat::Ply => {
+            // Normals only where the mesh has them (`normals: None`): zeros would read as
+            // normals to a viewer that uses them.
+            let has_n = !mesh.normals.is_empty();
             let mut h = format!(
-                "ply\nformat binary_little_endian 1.0\ncomment written by voxflow\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\n",
+                "ply\nformat binary_little_endian 1.0\ncomment written by voxflow\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
                 mesh.vertex_count()
             );
+            if has_n {
+                h.push_str("property float nx\nproperty float ny\nproperty float nz\n");
+            }
             if mesh.scalars.is_some() {
                 h.push_str("property float scalar\n");
             }
@@ -64,7 +70,8 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
                 mesh.triangle_count()
             ));
             // The exact size: a large mesh's buffer is not regrown (and copied) on the way.
-            let per_vertex = 24 + if mesh.scalars.is_some() { 4 } else { 0 };
+            let nf = if has_n { 6 } else { 3 };
+            let per_vertex = 4 * nf + if mesh.scalars.is_some() { 4 } else { 0 };
             out.reserve_exact(
                 h.len() + mesh.vertex_count() * per_vertex + mesh.triangle_count() * 13,
             );
@@ -74,11 +81,11 @@ pub fn encode(mesh: &Mesh, format: MeshFormat) -> Result<Vec<u8>, String> {
             // --bench kernels -- ply_encode`, alternated runs, medians 12.0–16.5 → 8.3–11.7 ms).
             let mut rec = [0u8; 28];
             for (i, p) in mesh.positions.iter().enumerate() {
-                for (k, v) in p.iter().chain(normals(i).iter()).enumerate() {
+                for (k, v) in p.iter().chain(normals(i).iter()).take(nf).enumerate() {
                     rec[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
                 }
                 if let Some(s) = &mesh.scalars {
-                    rec[24..28].copy_from_slice(&s[i].to_le_bytes());
+                    rec[4 * nf..4 * nf + 4].copy_from_slice(&s[i].to_le_bytes());
                 }
                 out.extend_from_slice(&rec[..per_vertex]);
             }
@@ -296,6 +303,19 @@ mod tests {
         assert_eq!(
             f32::from_le_bytes(b[end + 24..end + 28].try_into().unwrap()),
             1.0
+        );
+        // Without normals (`normals: None`) there are no normal properties: a vertex is its
+        // position and scalar, 16 bytes.
+        let mut bare = quad();
+        bare.normals.clear();
+        let b = encode(&bare, MeshFormat::Ply).unwrap();
+        let end = b.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        assert!(!String::from_utf8_lossy(&b[..end]).contains("nx"));
+        assert_eq!(b.len() - end, 4 * 16 + 2 * 13);
+        let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        assert_eq!(
+            [f(end + 16), f(end + 20), f(end + 24), f(end + 28)],
+            [1.0, 0.0, 0.0, 1.0]
         );
     }
 
