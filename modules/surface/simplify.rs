@@ -34,7 +34,10 @@ pub enum Target {
     Ratio(f64),
     /// Keep at most this many triangles.
     Triangles(u64),
-    /// Collapse as long as the quadric error stays below this (world units).
+    /// Collapse as long as meshoptimizer's error stays below this (world units): the distance
+    /// of each collapsed vertex to the planes of the input triangles it stands for, a quadric
+    /// estimate. It is not a bound on the distance to the input surface, which can be larger
+    /// (Hausdorff 0.88 at `Error(0.5)` on a CT surface): `report_distance` measures that.
     Error(f64),
 }
 
@@ -83,7 +86,7 @@ impl ParamRules for SimplifyParams {
         vec![
             ParamDoc {
                 name: "target",
-                doc: "Ratio(0 < r ≤ 1) | Triangles(n ≥ 1) | Error(e > 0, world units)",
+                doc: "Ratio(0 < r ≤ 1) | Triangles(n ≥ 1) | Error(e > 0, world units: meshoptimizer's quadric distance estimate, not a Hausdorff bound)",
             },
             ParamDoc {
                 name: "lock_border",
@@ -114,7 +117,7 @@ impl ParamRules for SimplifyParams {
                     ],
                 ),
             )
-            .doc("fraction of the triangles, a triangle count, or an error bound"),
+            .doc("fraction of the triangles, a triangle count, or an error target"),
             ParamMeta::new("target.Ratio", "Ratio", log_number(1e-4, 1.0, ""))
                 .doc("fraction of the input's triangles to keep"),
             ParamMeta::new("target.Triangles", "Triangles", integer(1.0, 1e9)),
@@ -123,7 +126,7 @@ impl ParamRules for SimplifyParams {
                 "Max error",
                 log_number(1e-6, 1e6, units::WORLD),
             )
-            .doc("quadric error bound (distance), world units"),
+            .doc("meshoptimizer's quadric error (a distance estimate to the input's planes, world units); the Hausdorff distance to the input can be larger: see report_distance"),
             ParamMeta::new("lock_border", "Lock border", ParamKind::Bool)
                 .doc("boundary vertices stay (open surfaces keep their rim)"),
             ParamMeta::new("report_distance", "Report distance", ParamKind::Bool)

@@ -483,13 +483,17 @@ impl NodeModule for Smooth {
                 "smoothing left vertex {i} at a non-finite position (input coordinates too large for f32?)"
             )));
         }
-        let v0 = super::topology::signed_volume(mesh);
-        let v1 = super::topology::signed_volume(&out);
         let mut o = Outputs::new()
             .with_info("mu", p.mu())
             .with_info("triangles", out.triangle_count());
-        if v0 != 0.0 {
-            o = o.with_info("volume_change", (v1 - v0) / v0);
+        // Only a closed mesh encloses a volume: an open one's signed sum depends on the origin
+        // (it had reported changes of 10¹² on an open crop).
+        if super::topology::check(mesh).is_closed_manifold() {
+            let v0 = super::topology::signed_volume(mesh);
+            let v1 = super::topology::signed_volume(&out);
+            if v0 != 0.0 {
+                o = o.with_info("volume_change", (v1 - v0) / v0);
+            }
         }
         Ok(o.with("mesh", Value::Mesh(Arc::new(out))))
     }
