@@ -4,7 +4,11 @@
 //! Per axis, the central difference `(f[i+1] − f[i−1]) / (2·s)` in the interior (second order)
 //! and the one-sided difference `(f[1] − f[0]) / s`, `(f[n−1] − f[n−2]) / s` on the faces (first
 //! order), with `s` that axis's spacing, so anisotropic grids give world-space gradients. An
-//! axis with a single voxel contributes 0. The magnitude is `sqrt(gx² + gy² + gz²)`. This is
+//! axis with a single voxel contributes 0. The magnitude is `sqrt(gx² + gy² + gz²)`: on a grid
+//! whose axes are perpendicular (any rotation or flip of the world axes) that is the world
+//! gradient's. On a sheared grid (an affine with non-perpendicular columns) the world gradient
+//! is `D⁻ᵀ·(gx, gy, gz)` with `D` the direction cosines, and the magnitude is taken of that
+//! (per voxel a 3×3 product; perpendicular grids skip it). This is
 //! the scheme of ITK's `GradientMagnitudeImageFilter` with `UseImageSpacing` on (ITK uses
 //! zero-flux borders, hence 0 derivative on faces; we use one-sided differences so a linear
 //! field has its exact gradient everywhere, faces included).
@@ -50,7 +54,12 @@ fn diff<T: Voxel>(
     }
 }
 
-fn kernel<T: Voxel>(v: &[T], dims: [usize; 3], spacing: [f64; 3]) -> Result<Vec<f32>, FilterError> {
+fn kernel<T: Voxel>(
+    v: &[T],
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    shear: Option<[[f32; 3]; 3]>,
+) -> Result<Vec<f32>, FilterError> {
     let [nx, ny, nz] = dims;
     let inv = spacing.map(|s| (1.0 / s) as f32);
     let half_inv = spacing.map(|s| (0.5 / s) as f32);
@@ -66,10 +75,31 @@ fn kernel<T: Voxel>(v: &[T], dims: [usize; 3], spacing: [f64; 3]) -> Result<Vec<
                 let gx = diff(v, idx, i, nx, 1, inv[0], half_inv[0]);
                 let gy = diff(v, idx, j, ny, nx, inv[1], half_inv[1]);
                 let gz = diff(v, idx, k, nz, nx * ny, inv[2], half_inv[2]);
+                let [gx, gy, gz] = match &shear {
+                    None => [gx, gy, gz],
+                    Some(m) => [0, 1, 2].map(|r| m[r][0] * gx + m[r][1] * gy + m[r][2] * gz),
+                };
                 *o = (gx * gx + gy * gy + gz * gz).sqrt();
             }
         });
     Ok(out)
+}
+
+/// `D⁻ᵀ` of a grid whose axes are not perpendicular (`DᵀD ≠ I` beyond rounding); `None` for a
+/// rotation or flip, whose gradient magnitude needs no transform.
+fn shear(field: &ScalarField) -> Option<[[f32; 3]; 3]> {
+    let d = field.direction();
+    let perpendicular = (0..3).all(|a| {
+        (0..3).all(|b| {
+            let dot: f64 = (0..3).map(|w| d[w][a] * d[w][b]).sum();
+            (dot - if a == b { 1.0 } else { 0.0 }).abs() < 1e-9
+        })
+    });
+    if perpendicular {
+        return None;
+    }
+    let inv = field.inv_direction();
+    Some([0, 1, 2].map(|r| [0, 1, 2].map(|c| inv[c][r] as f32)))
 }
 
 /// The gradient magnitude of `field`, in value units per world unit, on the same grid.
@@ -78,7 +108,7 @@ pub fn gradient_magnitude(
     params: &GradientParams,
 ) -> Result<ScalarField, FilterError> {
     let (dims, spacing) = (field.dims(), field.spacing());
-    let data = with_voxels!(field.voxels(), v => kernel(v, dims, spacing))?;
+    let data = with_voxels!(field.voxels(), v => kernel(v, dims, spacing, shear(field)))?;
     let voxels = f32_into_voxels(data, params.output_type.resolve(field.voxel_type()))?;
     make_field(field, dims, spacing, field.origin(), voxels)
 }
@@ -113,6 +143,40 @@ mod tests {
             .zip(reference(&g))
             .fold(0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(e < 1e-3, "{e}");
+    }
+
+    /// f = x + 2y + 3z sampled through a sheared affine (columns (1,0,0), (0.3,1,0), (0,0,1))
+    /// and a rotated one: |∇f| = √14 in world units everywhere, faces included (the sheared grid
+    /// had given 3.854, the magnitude of the index-axis differences).
+    #[test]
+    fn a_linear_field_on_sheared_and_rotated_grids_has_its_world_gradient() {
+        let n = 0.3f64.hypot(1.0);
+        let sheared = [[1.0, 0.3 / n, 0.0], [0.0, 1.0 / n, 0.0], [0.0, 0.0, 1.0]];
+        let (c, s) = (0.5f64.cos(), 0.5f64.sin());
+        let rotated = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        for dir in [sheared, rotated] {
+            let grid =
+                random_f32([7, 6, 5], [0.5, 1.0, 2.0], [1.0, -2.0, 3.0], 33).with_direction(dir);
+            let d = grid.dims();
+            let mut v = Vec::with_capacity(grid.len());
+            for k in 0..d[2] {
+                for j in 0..d[1] {
+                    for i in 0..d[0] {
+                        let w = grid.world_of_index([i as f64, j as f64, k as f64]);
+                        v.push((w[0] + 2.0 * w[1] + 3.0 * w[2]) as f32);
+                    }
+                }
+            }
+            let f = ScalarField::new(d, grid.spacing(), grid.origin(), Voxels::F32(v))
+                .unwrap()
+                .with_direction(dir);
+            let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+            let want = 14f64.sqrt();
+            let e = values(&out)
+                .iter()
+                .fold(0f64, |m, g| m.max((g - want).abs()));
+            assert!(e < 1e-4, "{dir:?}: {e}");
+        }
     }
 
     #[test]

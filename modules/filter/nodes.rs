@@ -68,7 +68,7 @@ impl ParamRules for ResampleParams {
     }
     fn docs() -> Vec<ParamDoc> {
         vec![
-            ParamDoc { name: "target", doc: "Dims((nx, ny, nz)) each ≥ 1 | Spacing((sx, sy, sz)) each > 0; the box of voxel centres is kept" },
+            ParamDoc { name: "target", doc: "Dims((nx, ny, nz)) each ≥ 1 | Spacing((sx, sy, sz)) each > 0, per grid axis i, j, k (as the file's voxel size); the box of voxel centres is kept" },
             ParamDoc { name: "interpolation", doc: "Nearest | Linear | Cubic (Catmull–Rom)" },
             ParamDoc { name: "output_type", doc: "F32 | SameAsInput | U8 | U16 | I16" },
         ]

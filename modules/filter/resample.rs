@@ -43,9 +43,12 @@ use super::{FilterError, OutputType, MAX_OUTPUT_VOXELS};
 /// What the output grid is.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum ResampleTarget {
-    /// Output dims (x, y, z); the voxel-centre box is kept.
+    /// Output dims per grid axis (i, j, k: x, y, z of an unrotated grid); the voxel-centre box
+    /// is kept.
     Dims([usize; 3]),
-    /// Output spacing in world units; the origin is kept.
+    /// Output spacing in world units per grid axis (i, j, k, as a file's voxel size: NIfTI
+    /// pixdim, NRRD's per-axis spacing), whatever world axis each runs along; the origin is
+    /// kept.
     Spacing([f64; 3]),
 }
 

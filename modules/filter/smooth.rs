@@ -3,7 +3,11 @@
 //! # Algorithm
 //! Direct (FIR) convolution with the sampled Gaussian `g(t) = exp(−t²/2σ²)`, `σ` in voxels
 //! (`σ_world / spacing` per axis, so anisotropic grids are smoothed isotropically in world
-//! space), truncated at `r = ⌈radius·σ⌉` voxels (default `radius = 3`) and normalised to sum 1.
+//! space; with `units: World` the σ are along the world axes x, y, z, and a grid whose axes run
+//! along them in another order or sign (a NIfTI with x toward −x, a permuted NRRD) takes each
+//! grid axis's σ from its world axis: `σ_a² = Σ_w D[w][a]² σ_w²`, exact there and for an
+//! isotropic σ on any grid; on a tilted or sheared grid an anisotropic world σ is only
+//! approximated, the kernel being separable along the grid axes), truncated at `r = ⌈radius·σ⌉` voxels (default `radius = 3`) and normalised to sum 1.
 //! The 3-D kernel is the product of the three 1-D kernels, applied as three 1-D passes by the
 //! separable engine of `filter.resample` (f32 accumulation, parallel, thread-count independent).
 //! Cost is `O(Σ_axes (2r+1))` per voxel; for very large σ a recursive filter (Young & van Vliet
@@ -149,6 +153,24 @@ fn gaussian_op(n: usize, kernel: &[f64], border: Border) -> AxisOp {
 }
 
 /// Smooths `field` with a Gaussian of standard deviation `params.sigma`.
+/// σ per grid axis: in index units as given; in world units taken from the world axes through
+/// the direction (see the module header).
+fn grid_sigma(field: &ScalarField, params: &SmoothParams) -> [f64; 3] {
+    match params.units {
+        Units::Index => params.sigma,
+        Units::World => {
+            let d = field.direction();
+            [0, 1, 2].map(|a| {
+                let n2: f64 = (0..3).map(|w| d[w][a] * d[w][a]).sum();
+                let v: f64 = (0..3)
+                    .map(|w| d[w][a] * d[w][a] * params.sigma[w] * params.sigma[w])
+                    .sum();
+                (v / n2).sqrt()
+            })
+        }
+    }
+}
+
 pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField, FilterError> {
     if params.sigma.iter().any(|s| !s.is_finite() || *s < 0.0) {
         return Err(invalid(
@@ -169,11 +191,12 @@ pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField,
         ));
     }
     let (dims, spacing) = (field.dims(), field.spacing());
+    let sigma = grid_sigma(field, params);
     let mut ops: [Option<AxisOp>; 3] = [None, None, None];
     for a in 0..3 {
         let sigma_vox = match params.units {
-            Units::World => params.sigma[a] / spacing[a],
-            Units::Index => params.sigma[a],
+            Units::World => sigma[a] / spacing[a],
+            Units::Index => sigma[a],
         };
         let r = (params.radius * sigma_vox).ceil();
         if r.is_nan() || r > MAX_KERNEL_RADIUS as f64 {
@@ -182,8 +205,11 @@ pub fn smooth(field: &ScalarField, params: &SmoothParams) -> Result<ScalarField,
                 format!(
                     "σ = {} along {} is {sigma_vox:.1} voxels: a kernel of {r} voxels half-width \
                      exceeds the limit of {MAX_KERNEL_RADIUS}",
-                    params.sigma[a],
-                    ["x", "y", "z"][a]
+                    sigma[a],
+                    match params.units {
+                        Units::World => ["grid axis i", "grid axis j", "grid axis k"][a],
+                        Units::Index => ["x", "y", "z"][a],
+                    }
                 ),
             ));
         }
@@ -376,6 +402,39 @@ mod tests {
         )
         .unwrap();
         assert_eq!(values(&world), values(&index));
+    }
+
+    /// World σ are along world x, y, z: on a grid whose axes are permuted and flipped
+    /// (i → −z, j → x, k → −y) each grid axis takes the σ of its world axis, so the result
+    /// equals the index-unit smoothing with the σ rearranged.
+    #[test]
+    fn world_sigma_follows_the_world_axes_on_a_permuted_grid() {
+        let perm = [[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]];
+        let f = random_f32([9, 8, 7], [0.5, 2.0, 1.25], [0.0; 3], 27).with_direction(perm);
+        // σ world (x, y, z) = (4, 2.5, 1): grid i (world z) 1/0.5, j (x) 4/2, k (y) 2.5/1.25.
+        let world = smooth(&f, &p([4.0, 2.5, 1.0], Border::Mirror)).unwrap();
+        let index = smooth(
+            &f,
+            &SmoothParams {
+                sigma: [2.0, 2.0, 2.0],
+                units: Units::Index,
+                border: Border::Mirror,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(values(&world), values(&index));
+        let skew = smooth(
+            &f,
+            &SmoothParams {
+                sigma: [1.0, 2.0, 2.0],
+                units: Units::Index,
+                border: Border::Mirror,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_ne!(values(&world), values(&skew));
     }
 
     #[test]
