@@ -193,6 +193,35 @@ pub(crate) struct Parsed {
 }
 
 impl Parsed {
+    /// Takes world coordinates from an anatomical space whose axes point along `signs` times
+    /// RAS's (LPS: `[-1, -1, 1]`) to voxflow's world frame, RAS+ (NIfTI's), so that volumes
+    /// from DICOM, MetaImage or an LPS NRRD lie where a NIfTI of the same anatomy does (and a
+    /// NIfTI written from them says the truth); `orientation` says so.
+    pub fn to_ras(&mut self, signs: [f64; 3], from: &str) {
+        if signs == [1.0; 3] {
+            return;
+        }
+        for (r, s) in signs.iter().enumerate() {
+            self.origin[r] *= s;
+            for a in 0..3 {
+                // (+0.0 for a zero: −0.0 would print as "-0".)
+                self.direction[r][a] = self.direction[r][a] * s + 0.0;
+            }
+        }
+        self.origin = self.origin.map(|v| v + 0.0);
+        let axes: Vec<&str> = ["x", "y", "z"]
+            .iter()
+            .zip(signs)
+            .filter(|(_, s)| *s < 0.0)
+            .map(|(a, _)| *a)
+            .collect();
+        self.orientation = format!(
+            "{}; from {from} to RAS ({} negated)",
+            self.orientation,
+            axes.join(", ")
+        );
+    }
+
     pub fn dims4(&self) -> Vec<usize> {
         let mut d = self.dims.to_vec();
         if self.frames > 1 {
@@ -1118,6 +1147,24 @@ pub(crate) fn parse_usizes(s: &str) -> Option<Vec<usize>> {
 
 /// Splits a column vector from `direction · spacing` vectors: spacing = lengths, direction =
 /// unit columns. An axis-aligned vector gives its |component| exactly (no sqrt round-off).
+/// Signs taking an anatomical NRRD `space` to RAS ([`Parsed::to_ras`]): `Some` for
+/// right-anterior-superior, left-anterior-superior, left-posterior-superior (and their `-time`
+/// forms and abbreviations); `None` for spaces with no anatomical meaning (scanner-xyz,
+/// 3D-right-handed …), which are kept as they are.
+pub(crate) fn anatomical_signs(space: &str) -> Option<([f64; 3], &'static str)> {
+    let s = space.trim().to_ascii_lowercase();
+    let s = s.strip_suffix("-time").unwrap_or(&s);
+    match s {
+        "right-anterior-superior" | "ras" | "rast" => Some(([1.0, 1.0, 1.0], "RAS")),
+        "left-anterior-superior" | "las" | "last" => Some(([-1.0, 1.0, 1.0], "LAS")),
+        "left-posterior-superior" | "lps" | "lpst" => Some(([-1.0, -1.0, 1.0], "LPS")),
+        _ => None,
+    }
+}
+
+/// LPS (DICOM's patient coordinates, ITK's world) to RAS.
+pub(crate) const LPS: [f64; 3] = [-1.0, -1.0, 1.0];
+
 pub(crate) fn split_axes(vecs: [[f64; 3]; 3]) -> Option<([f64; 3], [[f64; 3]; 3])> {
     let mut spacing = [0.0; 3];
     let mut dir = [[0.0; 3]; 3];

@@ -27,7 +27,8 @@
 //!   (InstanceNumber when positions are missing); spacing x, y = PixelSpacing[1], [0], z = the
 //!   uniform gap between sorted positions (non-uniform gaps and duplicate positions are
 //!   errors); origin = the first sorted slice's position. World coordinates are DICOM's
-//!   patient LPS, kept as they are (named in `orientation`).
+//!   patient LPS taken to voxflow's RAS+ (x and y negated, as NIfTI converters and 3D Slicer
+//!   do; named in `orientation`).
 //! - Values: RescaleSlope/Intercept applied. Slope 1 with an integer intercept keeps 16-bit
 //!   integers when the rescaled range fits (CT: uint16 + −1024 → int16); otherwise f32.
 //!   8/16-bit signed or unsigned samples; 32-bit ones become f32. SamplesPerPixel must be 1.
@@ -1296,7 +1297,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             }
         ),
     );
-    Ok(Parsed {
+    let mut parsed = Parsed {
         format: Format::Dicom,
         dims,
         frames: 1,
@@ -1322,7 +1323,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         decoded: Some(out),
         notes,
         unit: Some("mm".into()),
-    })
+    };
+    parsed.to_ras(common::LPS, "LPS");
+    Ok(parsed)
 }
 
 #[cfg(test)]
@@ -1515,6 +1518,11 @@ mod tests {
         a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-5)
     }
 
+    /// A patient-LPS point or direction in voxflow's RAS world: x and y negated.
+    fn ras(p: [f64; 3]) -> [f64; 3] {
+        [-p[0], -p[1], p[2]]
+    }
+
     #[test]
     fn shuffled_u16_series_is_sorted_by_position() {
         let p0 = [-12.5, 30.0, 7.0];
@@ -1531,9 +1539,15 @@ mod tests {
             "{:?}",
             l.field.spacing()
         );
-        assert!(close3(l.field.origin(), p0));
-        assert_eq!(l.field.direction(), IDENTITY3_);
+        assert!(close3(l.field.origin(), ras(p0)));
+        let lps_axes = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert_eq!(l.field.direction(), lps_axes);
         assert!(l.meta.orientation.contains("LPS"), "{}", l.meta.orientation);
+        assert!(
+            l.meta.orientation.contains("to RAS"),
+            "{}",
+            l.meta.orientation
+        );
         assert_eq!(l.meta.rescale, None);
         // One file of the folder stands for its series.
         let one = std::fs::read_dir(&d)
@@ -1646,13 +1660,13 @@ mod tests {
         let sl: Vec<Sl> = (0..N).map(|z| slice(z, iop, p0, 3.0, u16s)).collect();
         let l = load(&write_series("oblique", &sl), &LoadOptions::default()).unwrap();
         let d = l.field.direction();
-        let nrm = [0.0, -s, c];
+        let (row, col, nrm) = (ras([1.0, 0.0, 0.0]), ras([0.0, c, s]), ras([0.0, -s, c]));
         for k in 0..3 {
-            assert!((d[k][0] - [1.0, 0.0, 0.0][k]).abs() < 1e-5, "{d:?}");
-            assert!((d[k][1] - [0.0, c, s][k]).abs() < 1e-5, "{d:?}");
+            assert!((d[k][0] - row[k]).abs() < 1e-5, "{d:?}");
+            assert!((d[k][1] - col[k]).abs() < 1e-5, "{d:?}");
             assert!((d[k][2] - nrm[k]).abs() < 1e-5, "{d:?}");
         }
-        assert!(close3(l.field.origin(), p0), "{:?}", l.field.origin());
+        assert!(close3(l.field.origin(), ras(p0)), "{:?}", l.field.origin());
         assert!((l.field.spacing()[2] - 3.0).abs() < 1e-5);
         assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
 
@@ -2032,7 +2046,8 @@ mod tests {
         let l = load(&p, &LoadOptions::default()).unwrap();
         assert_eq!(l.field.dims(), [8, 6, 1]);
         assert_eq!(l.field.spacing()[..2], [0.5, 0.75]);
-        assert_eq!(l.field.origin(), [-12.5, 30.0, 7.25]);
+        // ImagePositionPatient (−12.5, 30, 7.25), LPS, in RAS.
+        assert_eq!(l.field.origin(), [12.5, -30.0, 7.25]);
         let want: Vec<i64> = (0..48).map(|i| 37 * i + 1000 - 1024).collect();
         assert_eq!(as_i64(l.field.voxels()), want);
         let b = std::fs::read(&p).unwrap();

@@ -38,7 +38,15 @@ fn fixtures_match_their_writers() {
             );
         }
         if let Some(o) = w.get("origin") {
-            for (a, (got, exp)) in i.origin.iter().zip(f64s(o)).enumerate() {
+            // The writer's LPS coordinates (DICOM, ITK) in voxflow's RAS world: x, y negated.
+            let lps = w.get("frame").and_then(|f| f.as_str()) == Some("LPS");
+            let sign = |a: usize| if lps && a < 2 { -1.0 } else { 1.0 };
+            let exp: Vec<f64> = f64s(o)
+                .iter()
+                .enumerate()
+                .map(|(a, v)| sign(a) * v)
+                .collect();
+            for (a, (got, exp)) in i.origin.iter().zip(exp).enumerate() {
                 assert!(close(*got, exp, 1e-6), "{name}: origin[{a}] {got} vs {exp}");
             }
         }

@@ -10,7 +10,8 @@
 //! numbers are the world direction of axis i), `BinaryData`, `BinaryDataByteOrderMSB` /
 //! `ElementByteOrderMSB`, `CompressedData` (zlib or gzip), `HeaderSize` (including -1), and
 //! `ElementDataFile` = `LOCAL` or one file name (relative to the header). Multi-channel data,
-//! `LIST` and file patterns are reported as unsupported. World coordinates are ITK's LPS.
+//! `LIST` and file patterns are reported as unsupported. World coordinates are ITK's
+//! LPS, taken to voxflow's RAS+ (x and y negated; named in `orientation`).
 
 use super::common::{self, ByteOrder, Bytes, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
@@ -263,7 +264,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     } else {
         (data, Encoding::Raw, order)
     };
-    Ok(Parsed {
+    let mut parsed = Parsed {
         format: Format::MetaImage,
         dims,
         frames,
@@ -285,7 +286,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
-    })
+    };
+    // MetaIO's world is ITK's, LPS.
+    parsed.to_ras(common::LPS, "LPS");
+    Ok(parsed)
 }
 
 #[cfg(test)]
@@ -324,11 +328,12 @@ mod tests {
             let l = load(&test_file("a.mha", &f), &LoadOptions::default()).unwrap();
             assert_eq!(l.field.voxels(), &want);
             assert_eq!(l.field.spacing(), [0.5, 0.25, 2.0]);
-            assert_eq!(l.field.origin(), [1.0, 2.0, 3.0]);
-            // First triple (0 1 0) is the direction of axis i.
+            // Offset (1, 2, 3) in ITK's LPS, in voxflow's RAS.
+            assert_eq!(l.field.origin(), [-1.0, -2.0, 3.0]);
+            // First triple (0 1 0) is the direction of axis i (LPS; rows x, y negated).
             assert_eq!(
                 l.field.direction(),
-                [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+                [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
             );
         }
         let p = test_file(

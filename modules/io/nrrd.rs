@@ -13,7 +13,10 @@
 //! `data file: LIST` / format strings are reported as unsupported.
 //!
 //! Geometry: world = origin + Σ index_a · direction_a (space directions carry the spacing).
-//! Coordinates are kept in the file's `space` (RAS, LPS …), which is named in `orientation`.
+//! Coordinates in an anatomical `space` (right-anterior-superior, left-anterior-superior,
+//! left-posterior-superior, and their abbreviations and `-time` forms) are taken to voxflow's
+//! world frame, RAS+ (NIfTI's: LPS has x and y negated); other spaces (scanner-xyz,
+//! 3D-right-handed …) and files without one are kept as they are. Named in `orientation`.
 
 use super::common::{self, ByteOrder, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
@@ -527,7 +530,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
     };
     let byte_order = (disk.size() > 1 && matches!(enc, Enc::Raw | Enc::Gzip)).then_some(order);
-    Ok(Parsed {
+    let mut parsed = Parsed {
         format: Format::Nrrd,
         dims,
         frames,
@@ -549,7 +552,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
-    })
+    };
+    if let Some((signs, name)) = space.as_deref().and_then(common::anatomical_signs) {
+        parsed.to_ras(signs, name);
+    }
+    Ok(parsed)
 }
 
 fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>, IoError> {
@@ -734,13 +741,34 @@ mod tests {
         std::fs::write(dir.join("d.nhdr"), h).unwrap();
         let l = load(&dir.join("d.nhdr"), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.spacing(), [2.0, 1.5, 3.0]);
-        assert_eq!(l.field.origin(), [10.0, 20.0, -30.0]);
+        // In LPS (10, 20, −30) and axes (0,2,0), (−1.5,0,0): in voxflow's RAS, x and y negated.
+        assert_eq!(l.field.origin(), [-10.0, -20.0, -30.0]);
         assert_eq!(
             l.field.direction(),
-            [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+            [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
         );
         assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
         assert!(l.meta.orientation.contains("left-posterior-superior"));
+        assert!(l.meta.orientation.contains("to RAS (x, y negated)"));
+        // The same header in RAS, or in a space with no anatomy, is kept as it is.
+        for space in ["right-anterior-superior", "RAS", "scanner-xyz"] {
+            let h = h.replace("left-posterior-superior", space);
+            std::fs::write(dir.join("e.nhdr"), h).unwrap();
+            let l = load(&dir.join("e.nhdr"), &LoadOptions::default()).unwrap();
+            assert_eq!(l.field.origin(), [10.0, 20.0, -30.0], "{space}");
+            assert_eq!(
+                l.field.direction(),
+                [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+            );
+        }
+        // LAS: x alone.
+        std::fs::write(
+            dir.join("f.nhdr"),
+            h.replace("left-posterior-superior", "LAS"),
+        )
+        .unwrap();
+        let l = load(&dir.join("f.nhdr"), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.origin(), [-10.0, 20.0, -30.0]);
         assert_eq!(
             l.field.voxels(),
             &Voxels::I16((0..12).map(|i| expected(DiskType::I16, i) as i16).collect())

@@ -1,7 +1,8 @@
 //! NRRD writer (`io.save_field`): a field as `.nrrd` with raw or gzip encoding.
 //!
 //! Reference: teem's NRRD format definition (<https://teem.sourceforge.net/nrrd/format.html>).
-//! The header records type, sizes, `space directions` (direction · spacing per axis) and
+//! The header records type, sizes, `space: right-anterior-superior` (voxflow's world frame, RAS+:
+//! readers convert LPS files to it), `space directions` (direction · spacing per axis) and
 //! `space origin`, numbers printed as the shortest decimal that parses back to the same f64,
 //! so `load(save_nrrd(f)) == f` bit for bit (voxels, dims, origin; spacing and direction
 //! exactly for axis-aligned grids, to round-off for oblique ones).
@@ -49,7 +50,7 @@ pub fn nrrd_header(field: &ScalarField, gzip: bool) -> String {
         })
         .collect();
     format!(
-        "NRRD0004\n# Written by voxflow\ntype: {}\ndimension: 3\nspace dimension: 3\nsizes: {} {} {}\n\
+        "NRRD0004\n# Written by voxflow\ntype: {}\ndimension: 3\nspace: right-anterior-superior\nsizes: {} {} {}\n\
          space directions: {}\nspace origin: ({:?},{:?},{:?})\nendian: {}\nencoding: {}\n\n",
         type_name(DiskType::of_voxel(field.voxel_type())),
         d[0],

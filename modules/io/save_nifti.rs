@@ -9,8 +9,8 @@
 //! - Orientation: the field's `origin + D·diag(spacing)` as the sform (code 2, aligned) and,
 //!   when D is orthonormal, the same as a qform (code 2): D's proper rotation as a quaternion,
 //!   `qfac = pixdim[0] = -1` when D is a reflection. A sheared D has no qform (code 0).
-//!   World coordinates are written as the field holds them; NIfTI readers take them as RAS+
-//!   (a field read from DICOM, which voxflow keeps in LPS, would need flipping first).
+//!   World coordinates are written as the field holds them: RAS+, voxflow's world frame, which
+//!   is NIfTI's (the readers convert DICOM, MetaImage and LPS NRRD files to it).
 //! - Header numbers are f32 (NIfTI-1): geometry survives to f32 precision; samples are exact.
 //! - Dims are 16-bit in NIfTI-1: a side over 32767 is refused (use NRRD).
 //! - Atomic like the NRRD writer: temp file, sync, rename.

@@ -79,6 +79,7 @@ def dicom_deflated():
         "dims": [cols, rows, 1],
         "spacing": [0.5, 0.75, 2.0],  # z: one slice, SliceThickness
         "origin": [-12.5, 30.0, 7.25],
+        "frame": "LPS",  # patient coordinates; voxflow's world is RAS
         **stats(v),
         "writer": f"pydicom {pydicom.__version__}",
     }
@@ -100,6 +101,7 @@ def sitk_files():
         "dims": list(back.GetSize()),
         "spacing": list(back.GetSpacing()),
         "origin": list(back.GetOrigin()),
+        "frame": "LPS",  # ITK's world; voxflow's is RAS
         **stats(sitk.GetArrayFromImage(back)),
         "writer": f"SimpleITK {sitk.Version_VersionString()}",
     }
@@ -113,6 +115,7 @@ def sitk_files():
         "dims": list(back.GetSize()),
         "spacing": list(back.GetSpacing()),
         "origin": list(back.GetOrigin()),
+        "frame": "LPS",  # ITK's world; voxflow's is RAS
         **stats(sitk.GetArrayFromImage(back)),
         "writer": f"SimpleITK {sitk.Version_VersionString()}",
     }
