@@ -197,7 +197,7 @@ impl Parsed {
     /// RAS's (LPS: `[-1, -1, 1]`) to voxflow's world frame, RAS+ (NIfTI's), so that volumes
     /// from DICOM, MetaImage or an LPS NRRD lie where a NIfTI of the same anatomy does (and a
     /// NIfTI written from them says the truth); `orientation` says so.
-    pub fn to_ras(&mut self, signs: [f64; 3], from: &str) {
+    pub fn convert_to_ras(&mut self, signs: [f64; 3], from: &str) {
         if signs == [1.0; 3] {
             return;
         }
@@ -1147,7 +1147,7 @@ pub(crate) fn parse_usizes(s: &str) -> Option<Vec<usize>> {
 
 /// Splits a column vector from `direction · spacing` vectors: spacing = lengths, direction =
 /// unit columns. An axis-aligned vector gives its |component| exactly (no sqrt round-off).
-/// Signs taking an anatomical NRRD `space` to RAS ([`Parsed::to_ras`]): `Some` for
+/// Signs taking an anatomical NRRD `space` to RAS ([`Parsed::convert_to_ras`]): `Some` for
 /// right-anterior-superior, left-anterior-superior, left-posterior-superior (and their `-time`
 /// forms and abbreviations); `None` for spaces with no anatomical meaning (scanner-xyz,
 /// 3D-right-handed …), which are kept as they are.

@@ -1324,7 +1324,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         notes,
         unit: Some("mm".into()),
     };
-    parsed.to_ras(common::LPS, "LPS");
+    parsed.convert_to_ras(common::LPS, "LPS");
     Ok(parsed)
 }
 
@@ -1565,8 +1565,6 @@ mod tests {
         assert_eq!(i.stored_type, "uint16");
         assert_eq!((i.min, i.max), (1000.0, 1000.0 + 100.0 * 4.0 + 20.0 + 3.0));
     }
-
-    const IDENTITY3_: [[f64; 3]; 3] = crate::data::IDENTITY3;
 
     #[test]
     fn ct_intercept_keeps_int16_and_signed_data() {

@@ -288,7 +288,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         unit: None,
     };
     // MetaIO's world is ITK's, LPS.
-    parsed.to_ras(common::LPS, "LPS");
+    parsed.convert_to_ras(common::LPS, "LPS");
     Ok(parsed)
 }
 

@@ -554,7 +554,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         unit: None,
     };
     if let Some((signs, name)) = space.as_deref().and_then(common::anatomical_signs) {
-        parsed.to_ras(signs, name);
+        parsed.convert_to_ras(signs, name);
     }
     Ok(parsed)
 }
