@@ -581,6 +581,8 @@ impl Read for Stream<'_> {
 #[derive(Default)]
 struct Loss {
     inexact: u64,
+    /// Finite values beyond f32's range, which became ±Inf.
+    overflow: u64,
 }
 
 /// Frames `first..first + n` of a parsed file: the reader's decoded voxels (taken from `p`),
@@ -804,9 +806,27 @@ pub(crate) fn decode_frames(
     }
     if loss.inexact > 0 {
         notes.push(format!(
-            "{} sample(s) of {} are not exactly representable in f32 and were rounded",
+            "{} sample(s) of {}{} are not exactly representable in f32 and were rounded",
             loss.inexact,
-            p.disk.name()
+            p.disk.name(),
+            if p.rescale.is_some() {
+                " after scaling"
+            } else {
+                ""
+            }
+        ));
+    }
+    if loss.overflow > 0 {
+        notes.push(format!(
+            "{} finite sample(s) of {}{} lie beyond f32's range (±3.4e38) and became ±Inf \
+             (counted below with the file's own NaN/Inf)",
+            loss.overflow,
+            p.disk.name(),
+            if p.rescale.is_some() {
+                " after scaling"
+            } else {
+                ""
+            }
         ));
     }
     Ok(())
@@ -918,29 +938,61 @@ fn convert(
         (DiskType::I16, Voxels::I16(v)) => v.extend(samples!(buf, i16, order)),
         (DiskType::F32, Voxels::F32(v)) if rescale.is_none() => v.extend(samples!(buf, f32, order)),
         (_, Voxels::F32(v)) => {
+            let scaled = rescale.is_some();
             let (s, i) = rescale.unwrap_or((1.0, 0.0));
-            let mut push = |x: f64, exact_in: bool| {
-                let y = x * s + i;
+            // `x`: the sample in f64, `x_exact` whether it is the file's value exactly (a 64-bit
+            // integer beyond 2⁵³ is rounded on its way to f64); `check`: whether f32 can lose
+            // any of it unscaled (integers beyond 2²⁴, f64); `int`: an integer sample, whose
+            // scaled value is lost when f32 moves it by more than half a step of the stored
+            // integers (`|slope|/2`: neighbouring values could merge; finer rounding loses
+            // nothing the file held, as on every MRI stored as u8 or i16 with a slope).
+            let mut push = |x: f64, x_exact: bool, check: bool, int: bool| {
+                let y = if scaled { x * s + i } else { x };
                 let z = y as f32;
-                if exact_in && rescale.is_none() && y.is_finite() && f64::from(z) != y {
-                    loss.inexact += 1;
+                if y.is_finite() && !z.is_finite() {
+                    loss.overflow += 1;
+                } else if y.is_finite() {
+                    let lost = !x_exact
+                        || if scaled && int {
+                            (f64::from(z) - y).abs() > 0.5 * s.abs()
+                        } else {
+                            check && f64::from(z) != y
+                        };
+                    if lost {
+                        loss.inexact += 1;
+                    }
                 }
                 v.push(z);
             };
             match disk {
-                DiskType::I8 => buf.iter().for_each(|&b| push(f64::from(b as i8), false)),
-                DiskType::U8 => buf.iter().for_each(|&b| push(f64::from(b), false)),
-                DiskType::I16 => samples!(buf, i16, order).for_each(|x| push(f64::from(x), false)),
-                DiskType::U16 => samples!(buf, u16, order).for_each(|x| push(f64::from(x), false)),
-                DiskType::I32 => samples!(buf, i32, order)
-                    .for_each(|x| push(f64::from(x), f64::from(x).abs() > EXACT)),
-                DiskType::U32 => {
-                    samples!(buf, u32, order).for_each(|x| push(f64::from(x), f64::from(x) > EXACT))
+                DiskType::I8 => buf
+                    .iter()
+                    .for_each(|&b| push(f64::from(b as i8), true, false, true)),
+                DiskType::U8 => buf
+                    .iter()
+                    .for_each(|&b| push(f64::from(b), true, false, true)),
+                DiskType::I16 => {
+                    samples!(buf, i16, order).for_each(|x| push(f64::from(x), true, false, true))
                 }
-                DiskType::I64 => samples!(buf, i64, order).for_each(|x| push(x as f64, true)),
-                DiskType::U64 => samples!(buf, u64, order).for_each(|x| push(x as f64, true)),
-                DiskType::F32 => samples!(buf, f32, order).for_each(|x| push(f64::from(x), false)),
-                DiskType::F64 => samples!(buf, f64, order).for_each(|x| push(x, true)),
+                DiskType::U16 => {
+                    samples!(buf, u16, order).for_each(|x| push(f64::from(x), true, false, true))
+                }
+                DiskType::I32 => samples!(buf, i32, order)
+                    .for_each(|x| push(f64::from(x), true, f64::from(x).abs() > EXACT, true)),
+                DiskType::U32 => samples!(buf, u32, order)
+                    .for_each(|x| push(f64::from(x), true, f64::from(x) > EXACT, true)),
+                DiskType::I64 => samples!(buf, i64, order).for_each(|x| {
+                    let y = x as f64;
+                    push(y, y as i128 == i128::from(x), true, true)
+                }),
+                DiskType::U64 => samples!(buf, u64, order).for_each(|x| {
+                    let y = x as f64;
+                    push(y, y as u128 == u128::from(x), true, true)
+                }),
+                DiskType::F32 => {
+                    samples!(buf, f32, order).for_each(|x| push(f64::from(x), true, false, false))
+                }
+                DiskType::F64 => samples!(buf, f64, order).for_each(|x| push(x, true, true, false)),
             }
         }
         // target_type() pairs every disk type with one of the arms above.
@@ -1322,5 +1374,43 @@ pub(crate) fn fuzz(name: &str, valid: &[u8], cases: usize, seed: u64, extra: &[(
             "{name}: case {case} panicked; input saved at {}",
             p.display()
         );
+    }
+}
+
+#[cfg(test)]
+mod convert_tests {
+    use super::*;
+
+    fn run(disk: DiskType, bytes: &[u8], rescale: Option<(f64, f64)>) -> (Vec<f32>, Loss) {
+        let mut out = Voxels::F32(Vec::new());
+        let mut loss = Loss::default();
+        convert(bytes, disk, ByteOrder::Little, rescale, &mut out, &mut loss);
+        match out {
+            Voxels::F32(v) => (v, loss),
+            _ => unreachable!(),
+        }
+    }
+
+    /// Scaled integers are rounded only where f32 moves a value by more than half a step of
+    /// the stored integers (neighbours could merge): int32 · 2 beyond 2²⁴ is, a u8 MRI · 0.1
+    /// is not; a scaled value beyond f32's range is an overflow, not a rounding.
+    #[test]
+    fn scaled_samples_are_counted_where_f32_loses_them() {
+        let i32s: Vec<u8> = [16_777_217i32, 3, -16_777_217]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let (v, loss) = run(DiskType::I32, &i32s, Some((2.0, 0.0)));
+        assert_eq!((loss.inexact, loss.overflow), (2, 0));
+        assert_eq!(v[1], 6.0);
+        let (_, loss) = run(DiskType::U8, &[0, 1, 7, 255], Some((0.1, -3.0)));
+        assert_eq!((loss.inexact, loss.overflow), (0, 0));
+        let f64s: Vec<u8> = [1e300f64, 2.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let (v, loss) = run(DiskType::F64, &f64s, Some((1e-3, 0.0)));
+        assert_eq!((loss.inexact, loss.overflow), (1, 1));
+        assert!(v[0].is_infinite());
     }
 }

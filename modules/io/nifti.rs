@@ -355,6 +355,16 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         notes.push(format!(
             "scl_slope {s} and scl_inter {i} applied: values are slope·stored + inter, kept as f32"
         ));
+        if !h.scl_inter.is_finite() {
+            notes.push(format!(
+                "scl_inter is {} (not a number): taken as 0 (nibabel refuses such a file)",
+                h.scl_inter
+            ));
+        }
+    } else if s == 1.0 && !i.is_finite() {
+        notes.push(format!(
+            "scl_slope 1 with scl_inter {i}: taken as no scaling"
+        ));
     }
 
     // Geometry.

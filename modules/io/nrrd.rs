@@ -728,6 +728,52 @@ mod tests {
         }
     }
 
+    /// Samples f32 cannot hold are said: 64-bit integers beyond 2²⁴ (also those beyond 2⁵³,
+    /// which f64 itself rounds), f64 beyond f32's range (±Inf, counted apart from the file's own
+    /// NaN/Inf), and nothing for samples that fit.
+    #[test]
+    fn samples_f32_cannot_hold_are_noted() {
+        let load_raw = |name: &str, ty: &str, payload: &[u8]| {
+            let n = payload.len() / 8;
+            let mut f = format!(
+                "NRRD0004\ntype: {ty}\ndimension: 3\nsizes: {n} 1 1\nencoding: raw\nendian: little\n\n"
+            )
+            .into_bytes();
+            f.extend_from_slice(payload);
+            load(&test_file(name, &f), &LoadOptions::default()).unwrap()
+        };
+        let notes = |l: &super::super::formats::Loaded| l.meta.notes.join(" | ");
+        let i64s: Vec<u8> = [(1i64 << 60) + 1, (1 << 53) + 1, 7]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let l = load_raw("i64.nrrd", "int64", &i64s);
+        assert!(notes(&l).contains("2 sample(s) of int64"), "{}", notes(&l));
+        let u64s: Vec<u8> = [u64::MAX, 1 << 40, 5]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let l = load_raw("u64.nrrd", "uint64", &u64s);
+        assert!(notes(&l).contains("1 sample(s) of uint64"), "{}", notes(&l));
+        let f64s: Vec<u8> = [1e300, -1e300, 0.5, f64::NAN]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let l = load_raw("f64.nrrd", "double", &f64s);
+        let n = notes(&l);
+        assert!(
+            n.contains("2 finite sample(s) of float64") && n.contains("±Inf"),
+            "{n}"
+        );
+        assert!(!n.contains("rounded"), "{n}");
+        let fits: Vec<u8> = [3i64, -4, 1 << 20]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let l = load_raw("fits.nrrd", "int64", &fits);
+        assert!(!notes(&l).contains("representable"), "{}", notes(&l));
+    }
+
     #[test]
     fn detached_header_space_directions_and_skips() {
         let data = samples(DiskType::I16, ByteOrder::Big);
