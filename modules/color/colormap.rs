@@ -219,21 +219,61 @@ impl NodeModule for Colormap {
         }
     }
     fn run(p: &ColormapParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
+        let mut note = None;
         let range = match p.range {
             RangeMode::Fixed(lo, hi) => (lo, hi),
-            RangeMode::FromData => inputs
-                .opt_field("field")
-                .ok_or("range is FromData but no field is connected to `field` (connect one or use Fixed(min, max))")?
-                .value_range(),
+            RangeMode::FromData => {
+                let f = inputs
+                    .opt_field("field")
+                    .ok_or("range is FromData but no field is connected to `field` (connect one or use Fixed(min, max))")?;
+                let st = f.stats();
+                note = range_note(st.min, st.max, st.non_finite, f.len());
+                (st.min, st.max)
+            }
         };
         let tf = build(p, range)?;
-        Ok(Outputs::new().with("colormap", Value::Colormap(Arc::new(tf))))
+        let out = Outputs::new()
+            .with("colormap", Value::Colormap(Arc::new(tf)))
+            .with_info("range", vec![range.0, range.1]);
+        Ok(match note {
+            Some(n) => out.with_note(n),
+            None => out,
+        })
+    }
+}
+
+/// What a user should know of a range taken from the data: a field with no finite value or
+/// a single one gives a range of no width (every finite voxel takes one end's colour); NaN/Inf
+/// voxels are outside every range (slices show them with the lowest colour).
+fn range_note(min: f64, max: f64, non_finite: usize, len: usize) -> Option<String> {
+    if non_finite >= len {
+        Some(format!(
+            "every voxel is NaN or ±Inf: no finite range (taken as {min}..{max}; use Fixed)"
+        ))
+    } else if min == max {
+        Some(format!(
+            "the field's finite values are all {min}: a range of no width (use Fixed to spread the map)"
+        ))
+    } else if non_finite > 0 {
+        Some(format!(
+            "range {min}..{max} of the finite values; {non_finite} NaN/Inf voxel(s) take no part in it"
+        ))
+    } else {
+        None
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn degenerate_data_ranges_are_said() {
+        assert!(range_note(0.0, 0.0, 8, 8).unwrap().contains("every voxel"));
+        assert!(range_note(3.0, 3.0, 0, 8).unwrap().contains("all 3"));
+        assert!(range_note(0.0, 1.0, 2, 8).unwrap().contains("2 NaN/Inf"));
+        assert_eq!(range_note(0.0, 1.0, 0, 8), None);
+    }
 
     #[test]
     fn presets_build_and_reverse() {

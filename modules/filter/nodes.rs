@@ -248,13 +248,16 @@ impl ParamRules for WindowParams {
     fn validate(&self) -> Result<(), ParamError> {
         let ok = match self.mode {
             WindowMode::Cast => true,
-            WindowMode::Clamp { min, max } => min.is_finite() && max.is_finite() && min <= max,
+            // ±∞ is a one-sided clamp (the kernel's contract); NaN is no bound.
+            WindowMode::Clamp { min, max } => !min.is_nan() && !max.is_nan() && min <= max,
             WindowMode::WindowLevel { window, level, .. } => {
                 window.is_finite() && window > 0.0 && level.is_finite()
             }
             WindowMode::Rescale { from, .. } => match from {
                 InputRange::Data => true,
-                InputRange::Range(a, b) => a.is_finite() && b.is_finite() && a != b,
+                // The kernel maps low..high: a reversed input range is refused here, where
+                // `voxflow check` sees it (an inverted map is asked for by a reversed `to`).
+                InputRange::Range(a, b) => a.is_finite() && b.is_finite() && a < b,
             },
         };
         let to_ok = match self.mode {
@@ -268,7 +271,7 @@ impl ParamRules for WindowParams {
             return Err(ParamError::new(
                 "mode",
                 format!(
-                    "{:?}: bounds must be finite, min ≤ max, window > 0",
+                    "{:?}: bounds must be numbers, min ≤ max (Clamp: ±inf for one side), window > 0, a Rescale input range low < high (a reversed output range inverts), other bounds finite",
                     self.mode
                 ),
             ));
@@ -500,5 +503,46 @@ impl NodeModule for Combine {
     fn run(p: &CombineParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
         let (f, g) = (inputs.field("f")?, inputs.field("g")?);
         Ok(field_out(combine(f, g, p).map_err(|e| e.to_string())?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What `voxflow check` accepts is what the window kernel runs: a one-sided clamp (±∞),
+    /// not a reversed Rescale input range (the kernel refuses it; a reversed output inverts).
+    #[test]
+    fn window_params_are_checked_as_the_kernel_runs_them() {
+        let p = |mode| WindowParams {
+            mode,
+            ..Default::default()
+        };
+        let ok = |mode| p(mode).validate().is_ok();
+        assert!(ok(WindowMode::Clamp {
+            min: f64::NEG_INFINITY,
+            max: 100.0
+        }));
+        assert!(!ok(WindowMode::Clamp {
+            min: f64::NAN,
+            max: 100.0
+        }));
+        let rescale = |a, b, to| WindowMode::Rescale {
+            from: InputRange::Range(a, b),
+            to,
+        };
+        assert!(!ok(rescale(300.0, -100.0, OutputRange::TypeRange)));
+        assert!(ok(rescale(-100.0, 300.0, OutputRange::Range(1.0, 0.0))));
+        for mode in [
+            WindowMode::Clamp {
+                min: f64::NEG_INFINITY,
+                max: 100.0,
+            },
+            rescale(-100.0, 300.0, OutputRange::Range(1.0, 0.0)),
+        ] {
+            let f = ScalarField::from_fn::<f32>([4, 1, 1], [1.0; 3], [0.0; 3], |q| q[0] * 100.0)
+                .unwrap();
+            assert!(window(&f, &p(mode)).is_ok());
+        }
     }
 }

@@ -20,7 +20,9 @@
 //!
 //! # Borders ([`Border`], default `Clamp`)
 //! - `Clamp`: samples outside are the nearest border voxel (replicate / zero-flux Neumann, as
-//!   ITK's `DiscreteGaussianImageFilter`). Constants stay constant.
+//!   ITK's `DiscreteGaussianImageFilter`). Constants stay constant (to f32 rounding of the
+//!   weights' sum in an f32 output: a constant 65535 comes out within 0.01; integer outputs
+//!   round back to it exactly).
 //! - `Mirror`: half-sample symmetric reflection `… b a | a b …` (scipy's `reflect`). Constants
 //!   stay constant and the operator is symmetric, so the sum (integral) of the field is
 //!   preserved exactly, whatever the data.
