@@ -819,7 +819,7 @@ pub(crate) fn decode_frames(
     if loss.overflow > 0 {
         notes.push(format!(
             "{} finite sample(s) of {}{} lie beyond f32's range (±3.4e38) and became ±Inf \
-             (counted below with the file's own NaN/Inf)",
+             (counted among the NaN/Inf voxels)",
             loss.overflow,
             p.disk.name(),
             if p.rescale.is_some() {
