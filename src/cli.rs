@@ -182,9 +182,53 @@ fn load(project: &Path, set: &[String]) -> Result<Network, i32> {
     Ok(net)
 }
 
+/// What `check` can tell without running: every input a sink needs that has no link (a
+/// required port), and every `io.load` path that a sink needs and that does not exist.
+fn unrunnable(net: &Network, project: &Path) -> Vec<String> {
+    let base = project.parent().unwrap_or(Path::new("."));
+    let mut out = Vec::new();
+    for id in net.schedule(&net.sinks()) {
+        let Some(n) = net.node(id) else { continue };
+        if n.placeholder().is_some() {
+            continue;
+        }
+        let Some(m) = net.registry().get(&n.type_id) else {
+            continue;
+        };
+        let what = format!("node {id} \"{}\" ({})", n.name, n.type_id);
+        for port in m.info().inputs.iter().filter(|p| !p.optional) {
+            if net.links_into(id, port.name).next().is_none() {
+                out.push(format!(
+                    "{what}: input `{}` ({}) is not connected, and it is required",
+                    port.name,
+                    port.ty.name()
+                ));
+            }
+        }
+        if let Some(p) = n.params_as::<crate::modules::io::node::LoadParams>() {
+            let path = base.join(&p.path);
+            if !p.path.trim().is_empty() && !path.exists() {
+                out.push(format!(
+                    "{what}: `{}` does not exist ({})",
+                    p.path,
+                    path.display()
+                ));
+            }
+        }
+    }
+    out
+}
+
 fn check_cmd(project: &Path, set: &[String]) -> i32 {
     match load(project, set) {
         Ok(net) => {
+            let problems = unrunnable(&net, project);
+            for p in &problems {
+                eprintln!("error: {}: {p}", project.display());
+            }
+            if !problems.is_empty() {
+                return 1;
+            }
             let sinks = net.sinks();
             let placeholders = net.nodes().filter(|n| n.placeholder().is_some()).count();
             let note = if placeholders > 0 {

@@ -246,12 +246,26 @@ pub fn load_str_report(
                 let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
                 loc.at(off, Some(ctx.clone()), e.to_string())
             })?;
+            // A near miss is most likely a typo: say which type it resembles first.
+            // (A few edits away, or one a longer form of the other: "slice.orthogonal".)
+            let t = nf.type_id.as_str();
+            let near = known
+                .iter()
+                .map(|k| {
+                    let prefix =
+                        k.len().min(t.len()) >= 6 && (k.starts_with(t) || t.starts_with(k));
+                    (if prefix { 0 } else { strsim::levenshtein(t, k) }, *k)
+                })
+                .min()
+                .filter(|&(d, _)| d <= (t.len() / 4).max(2))
+                .map(|(_, k)| format!("did you mean \"{k}\"? "))
+                .unwrap_or_default();
             warnings.push(loc.at(
                 off,
                 Some(ctx),
                 format!(
-                    "unknown module type \"{}\" (saved by a newer voxflow?): kept as a placeholder \
-                     that never runs and saves back unchanged; known types: {}",
+                    "unknown module type \"{}\" ({near}saved by a newer voxflow?): kept as a \
+                     placeholder that never runs and saves back unchanged; known types: {}",
                     nf.type_id,
                     known.join(", ")
                 ),

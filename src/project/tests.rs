@@ -87,6 +87,8 @@ fn unknown_module_loads_as_a_placeholder_with_a_located_warning() {
         "{w}"
     );
     assert!(w.message.contains("saved by a newer voxflow?"), "{w}");
+    // The nearest known type is named first ("slice.orthogonal" is 5 edits from it).
+    assert!(w.message.contains("did you mean \"slice.ortho\"?"), "{w}");
     // The known types are listed, for the typo case.
     assert!(
         w.message.contains("slice.ortho,") || w.message.contains("slice.ortho "),

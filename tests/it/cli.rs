@@ -26,6 +26,35 @@ fn check_accepts_every_project() {
     }
 }
 
+/// `check` fails where `run` would without running anything: a required input with no link,
+/// an input file that does not exist.
+#[test]
+fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
+    let dir = temp_dir("cli-unrunnable");
+    let good = std::fs::read_to_string(repo().join("projects/quickstart.ron")).unwrap();
+    let open = good.replace("Link(from: (1, \"field\"), to: (3, \"field\")),", "");
+    assert_ne!(open, good);
+    let p = dir.join("open.ron");
+    std::fs::write(&p, &open).unwrap();
+    let (code, _, stderr) = voxflow(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("node 3 \"axial\" (slice.ortho): input `field`")
+            && stderr.contains("required"),
+        "{stderr}"
+    );
+    let missing = good.replace(
+        "type_id: \"source.analytic\", type_version: 1, pos: (40, 80),\n             params: (shape: MarschnerLobb(fm: 6.0, alpha: 0.25), dims: (96, 96, 96))",
+        "type_id: \"io.load\", type_version: 1, pos: (40, 80),\n             params: (path: \"nope.nii.gz\")",
+    );
+    assert_ne!(missing, good);
+    let p = dir.join("missing.ron");
+    std::fs::write(&p, &missing).unwrap();
+    let (code, _, stderr) = voxflow(&["check", p.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("`nope.nii.gz` does not exist"), "{stderr}");
+}
+
 #[test]
 fn check_reports_broken_files_with_line_and_column_and_never_panics() {
     let dir = temp_dir("cli-broken");
