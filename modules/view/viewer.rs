@@ -74,7 +74,7 @@ impl ParamRules for ViewerParams {
                 "Azimuth",
                 number(-360.0, 360.0, 1.0, DEGREES),
             )
-            .doc("turn around the vertical (Z) axis; 0° looks along +Y"),
+            .doc("turn around the vertical (Z) axis; 0° looks along +Y (from −Y: RAS data, such as NIfTI, are then seen from behind; 180° from the front)"),
             ParamMeta::new(
                 "camera.elevation",
                 "Elevation",
@@ -82,7 +82,7 @@ impl ParamRules for ViewerParams {
             )
             .doc("lift of the eye above the horizontal plane"),
             ParamMeta::new("camera.zoom", "Zoom", log_number(0.01, 100.0, ""))
-                .doc("1 frames the scene's bounding sphere; larger is closer"),
+                .doc("1 frames this viewer's scene's bounding sphere (viewers of different scenes frame differently); larger is closer"),
             ParamMeta::new(
                 "camera.projection",
                 "Projection",

@@ -1,7 +1,9 @@
 //! Orbit camera (perspective or orthographic), stored in a viewer's params.
 //!
-//! World is Z-up. `azimuth` turns around the target's Z axis (0° looks along +Y), `elevation`
-//! lifts the eye above the XY plane. `zoom` = 1 frames the scene's bounding sphere.
+//! World is Z-up. `azimuth` turns around the target's Z axis (0° looks along +Y: in the RAS+
+//! world frame, a head is seen from behind; 180° from the front), `elevation` lifts the eye
+//! above the XY plane. `zoom` = 1 frames the scene's bounding sphere: viewers of different
+//! scenes with one camera frame them differently.
 
 use glam::{DMat4, DVec3, DVec4};
 use serde::{Deserialize, Serialize};
