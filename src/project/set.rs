@@ -3,7 +3,8 @@
 //!
 //! NODE is a node's name or numeric id; PARAM is a param name, with dots for nested fields
 //! (`view.camera.azimuth`, `field.shape.fm`); VALUE is RON, as it would be written in the
-//! project file (`'"sub-01.nii.gz"'`, `120`, `Z`, `(64, 64, 64)`).
+//! project file (`'"sub-01.nii.gz"'`, `120`, `Z`, `(64, 64, 64)`); where the param holds a
+//! string, a bare value is that string (`preset=magma`, `path=sub-01.nii.gz`).
 //!
 //! The override is spliced into the node's params as RON text (the full params, as a project
 //! save writes them) at the addressed field, and the result goes through the very path a
@@ -109,7 +110,14 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
     let text = node.params.to_ron();
     let dotted = s.path.join(".");
     let span = value_span(&text, &s.path).map_err(|m| format!("--set {arg}: {ctx}: {m}"))?;
-    let new_text = format!("{}{}{}", &text[..span.start], s.value, &text[span.end..]);
+    // Where the param holds a string now, a bare value is that string (`preset=magma`, as a
+    // shell makes `preset="magma"` of it): quoted for RON, unless it is quoted already.
+    let value = if text[span.clone()].trim_start().starts_with('"') && !s.value.starts_with('"') {
+        format!("{:?}", s.value)
+    } else {
+        s.value.clone()
+    };
+    let new_text = format!("{}{}{}", &text[..span.start], value, &text[span.end..]);
     let doc = module
         .param_docs()
         .into_iter()
@@ -288,6 +296,31 @@ mod tests {
         assert!(e.contains("without named fields"), "{e}");
         let e = value_span(t, &p(&["nope"])).unwrap_err();
         assert!(e.contains("shape, dims, name, cam"), "{e}");
+    }
+
+    /// A bare value for a param that holds a string is that string (as a shell leaves
+    /// `preset=magma`); a quoted one is taken as it is; other params still read RON.
+    #[test]
+    fn a_bare_value_of_a_string_param_is_a_string() {
+        let registry = std::sync::Arc::new(crate::graph::Registry::builtin());
+        let text = include_str!("../../projects/quickstart.ron");
+        let mut net = crate::project::load_str(text, "quickstart.ron", registry).unwrap();
+        let preset = |net: &Network| {
+            let n = net.node_by_name("colors").unwrap();
+            n.params.to_ron()
+        };
+        apply_sets(&mut net, &["colors.preset=magma".into()]).unwrap();
+        assert!(
+            preset(&net).contains("preset: \"magma\""),
+            "{}",
+            preset(&net)
+        );
+        apply_sets(&mut net, &["colors.preset=\"hot\"".into()]).unwrap();
+        assert!(preset(&net).contains("preset: \"hot\""), "{}", preset(&net));
+        let e = apply_sets(&mut net, &["colors.preset=nosuchmap".into()]).unwrap_err();
+        assert!(e.contains("nosuchmap"), "{e}");
+        let e = apply_sets(&mut net, &["axial.position=abc".into()]).unwrap_err();
+        assert!(e.contains("position"), "{e}");
     }
 
     #[test]
