@@ -120,6 +120,8 @@ fn check_reports_broken_files_with_line_and_column_and_never_panics() {
     let (code, _, stderr) = voxflow(&["check", "no/such/file.ron"]);
     assert_eq!(code, 2);
     assert!(stderr.contains("cannot read"), "{stderr}");
+    // No made-up position in a file that could not be read.
+    assert!(stderr.contains("no/such/file.ron: cannot read"), "{stderr}");
 }
 
 #[test]
