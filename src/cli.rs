@@ -353,7 +353,19 @@ pub fn run_project(
     if failures.is_empty() {
         Ok(report)
     } else {
-        Err(failures.join("\n"))
+        // The nodes that failed come first (the cause); then the sinks they kept from running.
+        let mut lines: Vec<String> = net
+            .nodes()
+            .filter_map(|n| match eval.status(n.id) {
+                NodeStatus::Failed(e) if !sinks.contains(&n.id) => Some(format!(
+                    "node {} \"{}\" ({}) failed: {e}",
+                    n.id, n.name, n.type_id
+                )),
+                _ => None,
+            })
+            .collect();
+        lines.extend(failures);
+        Err(lines.join("\n"))
     }
 }
 

@@ -53,6 +53,19 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     let (code, _, stderr) = voxflow(&["check", p.to_str().unwrap()]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("`nope.nii.gz` does not exist"), "{stderr}");
+    // `run` fails too, and leads with the node that failed, then the viewer it blocked.
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stderr}");
+    let first = stderr
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .unwrap_or_default();
+    assert!(
+        first.contains("node 1 \"field\" (io.load) failed:") && first.contains("nope.nii.gz"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("node 7 \"view\": blocked"), "{stderr}");
 }
 
 #[test]
