@@ -33,43 +33,36 @@ fn harness(name: &str, project: Option<&Path>) -> Option<Harness<'static, Editor
     )
 }
 
-/// Steps frames until the worker has evaluated the newest edit and the UI has shown it.
-fn settle(h: &mut Harness<'_, EditorApp>) {
+/// Steps frames until `ready` has held for `calm` frames in a row (180 s at most).
+fn step_until(
+    h: &mut Harness<'_, EditorApp>,
+    calm: usize,
+    ready: fn(&EditorApp) -> bool,
+    what: &str,
+) {
     let t0 = Instant::now();
-    let mut calm = 0;
-    while calm < 3 {
+    let mut held = 0;
+    while held < calm {
         h.step();
-        if h.state().settled() {
-            calm += 1;
+        if ready(h.state()) {
+            held += 1;
         } else {
-            calm = 0;
+            held = 0;
             std::thread::sleep(Duration::from_millis(5));
         }
-        assert!(
-            t0.elapsed() < Duration::from_secs(180),
-            "the worker did not settle"
-        );
+        assert!(t0.elapsed() < Duration::from_secs(180), "{what}");
     }
+}
+
+/// Steps frames until the worker has evaluated the newest edit and the UI has shown it.
+fn settle(h: &mut Harness<'_, EditorApp>) {
+    step_until(h, 3, EditorApp::settled, "the worker did not settle");
 }
 
 /// Steps frames until no evaluation is in flight (at once when none is): a worker result
 /// re-lays the panels out (badges, statuses, the status bar's own Cancel button).
 fn idle(h: &mut Harness<'_, EditorApp>) {
-    let t0 = Instant::now();
-    let mut calm = 0;
-    while calm < 2 {
-        h.step();
-        if h.state().idle() {
-            calm += 1;
-        } else {
-            calm = 0;
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(180),
-            "the worker did not finish"
-        );
-    }
+    step_until(h, 2, EditorApp::idle, "the worker did not finish");
 }
 
 /// Clicks the widget labelled `label` once the worker is idle ([`idle`]).
