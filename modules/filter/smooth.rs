@@ -389,20 +389,22 @@ mod tests {
         assert_eq!(out.voxels(), g.voxels());
     }
 
+    /// `f` smoothed with σ in index units, mirror borders.
+    fn index_mirror(f: &ScalarField, sigma: [f64; 3]) -> ScalarField {
+        let q = SmoothParams {
+            sigma,
+            units: Units::Index,
+            border: Border::Mirror,
+            ..Default::default()
+        };
+        smooth(f, &q).unwrap()
+    }
+
     #[test]
     fn index_units_equal_world_units_times_spacing() {
         let f = random_f32([8, 7, 6], [0.5, 2.0, 1.25], [0.0; 3], 25);
         let world = smooth(&f, &p([0.75, 3.0, 2.5], Border::Mirror)).unwrap();
-        let index = smooth(
-            &f,
-            &SmoothParams {
-                sigma: [1.5, 1.5, 2.0],
-                units: Units::Index,
-                border: Border::Mirror,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let index = index_mirror(&f, [1.5, 1.5, 2.0]);
         assert_eq!(values(&world), values(&index));
     }
 
@@ -415,27 +417,9 @@ mod tests {
         let f = random_f32([9, 8, 7], [0.5, 2.0, 1.25], [0.0; 3], 27).with_direction(perm);
         // σ world (x, y, z) = (4, 2.5, 1): grid i (world z) 1/0.5, j (x) 4/2, k (y) 2.5/1.25.
         let world = smooth(&f, &p([4.0, 2.5, 1.0], Border::Mirror)).unwrap();
-        let index = smooth(
-            &f,
-            &SmoothParams {
-                sigma: [2.0, 2.0, 2.0],
-                units: Units::Index,
-                border: Border::Mirror,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let index = index_mirror(&f, [2.0, 2.0, 2.0]);
         assert_eq!(values(&world), values(&index));
-        let skew = smooth(
-            &f,
-            &SmoothParams {
-                sigma: [1.0, 2.0, 2.0],
-                units: Units::Index,
-                border: Border::Mirror,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let skew = index_mirror(&f, [1.0, 2.0, 2.0]);
         assert_ne!(values(&world), values(&skew));
     }
 
