@@ -117,6 +117,11 @@ pub fn crop_range(
 /// or off the grid on some axis, which the caller reports as empty.
 fn index_box_of_world(field: &ScalarField, min: [f64; 3], max: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     let (fmin, fmax) = field.bounds();
+    // A box wholly beside the field on some axis would be clipped to a sliver outside it:
+    // inverted, so that it keeps nothing (never the border voxels).
+    if (0..3).any(|a| max[a] < fmin[a] || min[a] > fmax[a]) {
+        return ([1.0; 3], [0.0; 3]);
+    }
     // One voxel of slack beyond the field keeps a clipped side off every voxel centre's
     // tolerance band.
     let pad = field.spacing().iter().fold(0.0f64, |m, &v| m.max(v.abs()));
@@ -132,14 +137,6 @@ fn index_box_of_world(field: &ScalarField, min: [f64; 3], max: [f64; 3]) -> ([f6
         for a in 0..3 {
             lo[a] = lo[a].min(ijk[a]);
             hi[a] = hi[a].max(ijk[a]);
-        }
-    }
-    // A box wholly beside the field on some axis was clipped to a sliver outside it: keep it
-    // outside (inverted), never on the border voxels.
-    for a in 0..3 {
-        if max[a] < fmin[a] || min[a] > fmax[a] {
-            lo = [1.0; 3];
-            hi = [0.0; 3];
         }
     }
     (lo, hi)
