@@ -154,6 +154,37 @@ impl<'t> Locator<'t> {
     }
 }
 
+/// Byte offset in `text` of a ron position (1-based line, column in characters).
+fn span_offset(text: &str, pos: &ron::error::Position) -> usize {
+    let mut off = 0;
+    for (i, line) in text.split_inclusive('\n').enumerate() {
+        if i + 1 == pos.line.max(1) {
+            return off
+                + line
+                    .char_indices()
+                    .nth(pos.col.max(1) - 1)
+                    .map_or(line.len(), |(b, _)| b);
+        }
+        off += line.len();
+    }
+    text.len()
+}
+
+/// The value text at the start of `rest`, up to the next delimiter (at most 40 characters),
+/// to show what was found where something else was expected.
+fn found_token(rest: &str) -> String {
+    let rest = rest.trim_start();
+    let end = rest
+        .char_indices()
+        .find(|&(i, c)| c == '\n' || (i > 0 && matches!(c, ',' | ')' | ']' | '}')))
+        .map_or(rest.len(), |(i, _)| i);
+    let t = rest[..end].trim_end();
+    match t.char_indices().nth(40) {
+        Some((i, _)) => format!("{}…", &t[..i]),
+        None => t.to_string(),
+    }
+}
+
 /// Finds `name:` as a field key inside `text` (for locating a bad param).
 fn find_key(text: &str, name: &str) -> Option<usize> {
     if name.is_empty() {
@@ -291,19 +322,63 @@ pub fn load_str_report(
             psrc
         };
         let params = module.parse_params(ptext).map_err(|e| {
-            let fields: Vec<_> = module.param_docs().iter().map(|d| d.name).collect();
-            let expected = if fields.is_empty() {
-                String::new()
-            } else {
-                format!("params with fields {}", fields.join(", "))
-            };
+            let docs = module.param_docs();
+            let fields: Vec<_> = docs.iter().map(|d| d.name).collect();
             // Positions inside migrated text do not map back to the file: point at params.
-            let sub = if std::ptr::eq(ptext, psrc) {
-                psrc
-            } else {
-                psrc.trim()
+            if !std::ptr::eq(ptext, psrc) {
+                let expected = if fields.is_empty() {
+                    String::new()
+                } else {
+                    format!("params with fields {}", fields.join(", "))
+                };
+                return loc.ron_err(psrc.trim(), &e, Some(ctx.clone()), &expected);
+            }
+            // The param the error is in: the last top-level key before it (nested fields
+            // are not in the docs, so a nested error names the param that holds it).
+            // An error at a key (an unknown or repeated field) is about that key, not the
+            // param before it.
+            let at = span_offset(psrc, &e.span.start);
+            let at_key = {
+                let t = psrc[at.min(psrc.len())..].trim_start();
+                let n = t.len()
+                    - t.trim_start_matches(|c: char| c.is_alphanumeric() || c == '_')
+                        .len();
+                n > 0 && t[n..].trim_start().starts_with(':')
             };
-            loc.ron_err(sub, &e, Some(ctx.clone()), &expected)
+            let param = docs
+                .iter()
+                .filter_map(|d| find_key(psrc, d.name).filter(|&o| o <= at).map(|o| (o, d)))
+                .max_by_key(|(o, _)| *o)
+                .map(|(_, d)| d)
+                .filter(|_| !at_key);
+            let mut err = loc.ron_err(psrc, &e, Some(ctx.clone()), "");
+            match param {
+                Some(d) => {
+                    // ron's position may be the blank before the value: point at the value.
+                    let rest = &psrc[at.min(psrc.len())..];
+                    let skip = rest.len() - rest.trim_start().len();
+                    (err.line, err.col) = line_col(loc.text, loc.offset_of(psrc) + at + skip);
+                    let found = found_token(rest);
+                    let found = if found.is_empty() || !err.message.starts_with("Expected") {
+                        String::new()
+                    } else {
+                        format!(", found `{found}`")
+                    };
+                    err.message = format!(
+                        "param `{}`: {}{found} (expected {})",
+                        d.name, err.message, d.doc
+                    );
+                }
+                None if !fields.is_empty() => {
+                    err.message = format!(
+                        "{} (expected params with fields {})",
+                        err.message,
+                        fields.join(", ")
+                    );
+                }
+                None => {}
+            }
+            err
         })?;
         if let Err(pe) = params.validate() {
             let off =

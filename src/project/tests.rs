@@ -475,3 +475,17 @@ mod migration {
         assert_eq!(e.line, 2, "{e}");
     }
 }
+
+#[test]
+fn param_of_the_wrong_type_is_named_with_what_was_found() {
+    let bad = GOOD.replace("(axis: Z, position: 0.0)", "(axis: Z, position: \"50\")");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "\"50\""), "{e}");
+    assert!(e.message.contains("param `position`"), "{e}");
+    assert!(e.message.contains("found `\"50\"`"), "{e}");
+    // A nested field names the param that holds it.
+    let bad = GOOD.replace("params: (size: (64, 64))", "params: (size: (64, x))");
+    let e = err(&bad);
+    assert!(e.message.contains("param `size`"), "{e}");
+    assert!(e.message.contains("found `x`"), "{e}");
+}
