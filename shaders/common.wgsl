@@ -4,10 +4,21 @@
 // reconstruction live beside it in trilinear.wgsl (they need the pipeline's 3D texture). They read the same LUT the CPU reference reads and agree with
 // `TransferFunction::normalize` / `lut_lookup` to f32 rounding.
 
+// NaN and finiteness tests on the bits: WGSL lets an implementation assume that no NaN or
+// infinity occurs, and `v != v` was folded to false (lavapipe: NaN voxels turned average
+// projections black and stopped isosurface rays as if hit).
+fn is_nan_f(v: f32) -> bool {
+    return (bitcast<u32>(v) & 0x7fffffffu) > 0x7f800000u;
+}
+
+fn is_finite_f(v: f32) -> bool {
+    return (bitcast<u32>(v) & 0x7fffffffu) < 0x7f800000u;
+}
+
 // Normalised position of `v` in the transfer function's range; `range` is
 // (min, 1 / (max − min) or 0 for a degenerate range, max, unused). NaN maps to 0, as on the CPU.
 fn normalize_value(v: f32, range: vec4<f32>) -> f32 {
-    if (v != v) {
+    if (is_nan_f(v)) {
         return 0.0;
     }
     if (range.y > 0.0) {

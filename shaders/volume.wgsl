@@ -9,7 +9,8 @@
 //     optional Blinn–Phong on the gradient; early ray termination; empty-space skipping on a
 //     transfer-function-classified min–max block grid (Krüger & Westermann 2003);
 //     adaptive step doubling on the classified integrand (thesis §3.4.3);
-//   1 MIP, 2 MinIP, 3 average: v over the segment, composited α(v)·c(v) + (1 − α(v))·behind;
+//   1 MIP, 2 MinIP (samples at every voxel-centre plane the ray crosses, refined), 3 average:
+//     v over the segment, composited α(v)·c(v) + (1 − α(v))·behind;
 //   4 first-hit isosurface: bracketed between samples, refined by bisection, opaque (shaded
 //     with `shading`).
 // Voxel fetch, trilinear, LUT lookup and lighting come from common.wgsl and trilinear.wgsl.
@@ -147,7 +148,9 @@ fn classify(v: f32) -> vec4<f32> {
     return tf_at(normalize_value(v, u.range));
 }
 
-// Pre-classification: classify the 8 voxels, then interpolate colour and opacity.
+// Pre-classification: classify the 8 voxels, then interpolate opacity-weighted colour
+// (α·c, α) and divide by the interpolated α (Engel et al., Real-Time Volume Graphics §4.2:
+// interpolating c and α apart lets a transparent voxel's colour bleed into its neighbours).
 fn classify_pre(uvw: vec3<f32>) -> vec4<f32> {
     let max_index = u.max_index.xyz;
     let maxi = vec3<i32>(max_index);
@@ -155,19 +158,29 @@ fn classify_pre(uvw: vec3<f32>) -> vec4<f32> {
     let b = min(vec3<i32>(floor(x)), max(maxi - vec3<i32>(1), vec3<i32>(0)));
     let f = select(x - vec3<f32>(b), vec3<f32>(0.0), maxi == vec3<i32>(0));
     let s = vec3<i32>(select(vec3<i32>(1), vec3<i32>(0), maxi == vec3<i32>(0)));
-    let c000 = classify(voxel(b));
-    let c100 = classify(voxel(b + vec3<i32>(s.x, 0, 0)));
-    let c010 = classify(voxel(b + vec3<i32>(0, s.y, 0)));
-    let c110 = classify(voxel(b + vec3<i32>(s.x, s.y, 0)));
-    let c001 = classify(voxel(b + vec3<i32>(0, 0, s.z)));
-    let c101 = classify(voxel(b + vec3<i32>(s.x, 0, s.z)));
-    let c011 = classify(voxel(b + vec3<i32>(0, s.y, s.z)));
-    let c111 = classify(voxel(b + s));
+    let c000 = classify_assoc(voxel(b));
+    let c100 = classify_assoc(voxel(b + vec3<i32>(s.x, 0, 0)));
+    let c010 = classify_assoc(voxel(b + vec3<i32>(0, s.y, 0)));
+    let c110 = classify_assoc(voxel(b + vec3<i32>(s.x, s.y, 0)));
+    let c001 = classify_assoc(voxel(b + vec3<i32>(0, 0, s.z)));
+    let c101 = classify_assoc(voxel(b + vec3<i32>(s.x, 0, s.z)));
+    let c011 = classify_assoc(voxel(b + vec3<i32>(0, s.y, s.z)));
+    let c111 = classify_assoc(voxel(b + s));
     let c00 = mix(c000, c100, f.x);
     let c10 = mix(c010, c110, f.x);
     let c01 = mix(c001, c101, f.x);
     let c11 = mix(c011, c111, f.x);
-    return mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+    let m = mix(mix(c00, c10, f.y), mix(c01, c11, f.y), f.z);
+    if (m.a <= 0.0) {
+        return vec4<f32>(0.0);
+    }
+    return vec4<f32>(m.rgb / m.a, m.a);
+}
+
+// A voxel's classification with its colour weighted by its opacity (α·c, α).
+fn classify_assoc(v: f32) -> vec4<f32> {
+    let c = classify(v);
+    return vec4<f32>(c.rgb * c.a, c.a);
 }
 
 // Opacity of a segment of world length len for opacity a per unit length:
@@ -594,14 +607,82 @@ fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
     return Result(acc, samples, true);
 }
 
-// MIP (1), MinIP (2), average (3): v over the segment from fixed-step samples (midpoints, or
+// MIP (1), MinIP (2): the extreme of v over the segment. Samples where the ray crosses a
+// plane of voxel centres of any index axis (at those points the trilinear reconstruction is
+// the bilinear one of that plane's voxels, so a ray straight through a voxel samples it
+// exactly, and a feature one voxel thin is never stepped over), and never further apart than
+// the step h; NaN samples ignored; the best one then refined by a pattern search halving its
+// step from half the largest gap between samples. At most about 1 + √3 samples per voxel
+// length; an axis-aligned ray at step 1 samples each voxel centre once.
+fn extreme(r: Ray, t0: f32, t1: f32) -> Result {
+    let h = u.steps.x;
+    let sgn = select(-1.0, 1.0, MODE == 1u);
+    // The next plane (integer index) ahead of the entry on each axis, and the t of it.
+    var plane = vec3<f32>(0.0);
+    var tn = vec3<f32>(BIG);
+    var gap = h;
+    for (var a = 0; a < 3; a++) {
+        let d = r.du[a];
+        if (abs(d) > 1e-20) {
+            let ua = r.u0[a] + t0 * d;
+            plane[a] = select(ceil(ua) - 1.0, floor(ua) + 1.0, d > 0.0);
+            tn[a] = (plane[a] - r.u0[a]) / d;
+            gap = min(gap, 1.0 / abs(d));
+        }
+    }
+    var best = -BIG;
+    var t_best = t0;
+    var samples = 0u;
+    var t = t0;
+    for (var guard = 0u; guard < MAX_STEPS; guard++) {
+        let w = sample_at(r, t);
+        samples += 1u;
+        if (!is_nan_f(w) && sgn * w > best) {
+            best = sgn * w;
+            t_best = t;
+        }
+        if (t >= t1) {
+            break;
+        }
+        let tc = min(min(tn.x, tn.y), tn.z);
+        var tnext = min(min(tc, t + h), t1);
+        // Guard against a plane crossing not ahead of t (rounding): always move on.
+        tnext = max(tnext, t + 1e-6 * h);
+        for (var a = 0; a < 3; a++) {
+            if (tn[a] <= tnext) {
+                let d = r.du[a];
+                plane[a] += select(-1.0, 1.0, d > 0.0);
+                tn[a] = (plane[a] - r.u0[a]) / d;
+            }
+        }
+        t = min(tnext, t1);
+    }
+    if (best <= -BIG) {
+        return Result(vec4<f32>(0.0), samples, false);
+    }
+    var d = 0.5 * gap;
+    for (var i = 0; i < 6; i++) {
+        for (var side = -1.0; side <= 1.0; side += 2.0) {
+            let ts = clamp(t_best + side * d, t0, t1);
+            let w = sample_at(r, ts);
+            samples += 1u;
+            if (!is_nan_f(w) && sgn * w > best) {
+                best = sgn * w;
+                t_best = ts;
+            }
+        }
+        d *= 0.5;
+    }
+    let c = classify(sgn * best);
+    let a = clamp(c.a, 0.0, 1.0);
+    return Result(vec4<f32>(c.rgb * a, a), samples, true);
+}
+
+// Average (3): the mean of v over the segment from fixed-step samples (midpoints, or
 // jittered), NaN samples ignored, composited α(v)·c(v) + (1 − α(v))·behind.
-fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
+fn average(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
-    let mode = MODE;
-    var best = select(BIG, -BIG, mode == 1u);
-    var t_best = t0;
     var sum = 0.0;
     var weight = 0.0;
     var samples = 0u;
@@ -610,84 +691,54 @@ fn projection(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         let len = min(ts + h, t1) - ts;
         let v = sample_at(r, ts + xi * len);
         samples += 1u;
-        if (v != v) {
+        if (is_nan_f(v)) {
             continue;
         }
-        if (mode == 1u) {
-            if (v > best) {
-                best = v;
-                t_best = ts + xi * len;
-            }
-        } else if (mode == 2u) {
-            if (v < best) {
-                best = v;
-                t_best = ts + xi * len;
-            }
-        } else {
-            sum += v * len;
-            weight += len;
-        }
+        sum += v * len;
+        weight += len;
     }
-    var found = abs(best) < BIG;
-    if (found && mode != 3u) {
-        // Refine the extreme between the neighbouring samples: a pattern search halving its
-        // step from h/2 (the samples alone miss a peak by up to the trilinear curvature × h²).
-        let sgn = select(-1.0, 1.0, mode == 1u);
-        var d = 0.5 * h;
-        for (var i = 0; i < 5; i++) {
-            for (var side = -1.0; side <= 1.0; side += 2.0) {
-                let t = clamp(t_best + side * d, t0, t1);
-                let w = sample_at(r, t);
-                samples += 1u;
-                if (w == w && sgn * (w - best) > 0.0) {
-                    best = w;
-                    t_best = t;
-                }
-            }
-            d *= 0.5;
-        }
-    }
-    var v = best;
-    if (mode == 3u) {
-        found = weight > 0.0;
-        v = sum / max(weight, 1e-30);
-    }
-    if (!found) {
+    if (!(weight > 0.0)) {
         return Result(vec4<f32>(0.0), samples, false);
     }
-    let c = classify(v);
+    let c = classify(sum / weight);
     let a = clamp(c.a, 0.0, 1.0);
     return Result(vec4<f32>(c.rgb * a, a), samples, true);
 }
 
-fn sign_of(x: f32) -> f32 {
-    return select(select(0.0, -1.0, x < 0.0), 1.0, x > 0.0);
+// The isosurface's side of a value, with marching cubes' tie rule (modules/surface/mc.rs):
+// above when v ≥ iso for an isovalue with a clear sign bit (+0.0 and positive ones), v > iso
+// for one with the sign bit set, so a voxel equal to the isovalue lies on one side and a
+// region at exactly the isovalue has no surface (the mesh of the same field has none there).
+fn above(v: f32, iso: f32) -> bool {
+    return select(v >= iso, v > iso, (bitcast<u32>(iso) & 0x80000000u) != 0u);
 }
 
-// First hit of f = iso: samples at t0 + k·h (and t1); the first sample whose sign of f − iso
-// differs from the one at t0 brackets the hit, refined by 12 bisections.
+// First hit of f = iso: samples at t0 + k·h (and t1); the first non-NaN sample on the other
+// side of the isovalue (tie rule: `above`) than the first non-NaN one brackets the hit,
+// refined by 12 bisections. NaN samples belong to neither side.
 fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
     let h = u.steps.x;
     let iso = u.max_index.w;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
-    let v0 = sample_at(r, t0);
-    var samples = 1u;
-    var s0 = sign_of(v0 - iso);
+    var samples = 0u;
+    var started = false;
+    var s0 = false;
     var ta = t0;
     var tb = t0;
-    var found = v0 == iso;
-    for (var k = 1u; k <= n && !found; k++) {
+    var found = false;
+    for (var k = 0u; k <= n && !found; k++) {
         let t = min(t0 + f32(k) * h, t1);
         let v = sample_at(r, t);
         samples += 1u;
-        if (v != v) {
+        if (is_nan_f(v)) {
             continue;
         }
-        let s = sign_of(v - iso);
-        if (s0 == 0.0 && v0 != v0) {
+        let s = above(v, iso);
+        if (!started) {
+            started = true;
             s0 = s;
-        }
-        if (s != s0) {
+            ta = t;
+        } else if (s != s0) {
             tb = t;
             found = true;
         } else {
@@ -697,11 +748,13 @@ fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
     if (!found) {
         return Result(vec4<f32>(0.0), samples, false);
     }
-    for (var i = 0; i < 12 && tb > ta; i++) {
+    for (var i = 0; i < 12; i++) {
         let tm = 0.5 * (ta + tb);
         let v = sample_at(r, tm);
         samples += 1u;
-        if (sign_of(v - iso) == s0) {
+        // A NaN between the brackets counts as the start's side: the hit is the crossing
+        // nearest the bracket's far (finite, other-side) end.
+        if (is_nan_f(v) || above(v, iso) == s0) {
             ta = tm;
         } else {
             tb = tm;
@@ -717,7 +770,7 @@ fn isosurface(r: Ray, t0: f32, t1: f32) -> Result {
 
 fn finite4(x: vec4<f32>) -> vec4<f32> {
     // No NaN or Inf reaches the image.
-    let ok = (x == x) & (abs(x) < vec4<f32>(BIG));
+    let ok = vec4<bool>(is_finite_f(x.x), is_finite_f(x.y), is_finite_f(x.z), is_finite_f(x.w));
     return clamp(select(vec4<f32>(0.0), x, ok), vec4<f32>(0.0), vec4<f32>(1.0));
 }
 
@@ -756,8 +809,10 @@ fn fs_main(in: VsOut) -> FsOut {
             }
         } else if (mode == 4u) {
             res = isosurface(r, t0, t1);
+        } else if (mode == 3u) {
+            res = average(r, t0, t1, xi);
         } else {
-            res = projection(r, t0, t1, xi);
+            res = extreme(r, t0, t1);
         }
     }
     out.color = finite4(res.color);

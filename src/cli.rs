@@ -205,6 +205,15 @@ fn unrunnable(net: &Network, project: &Path) -> Vec<String> {
                 ));
             }
         }
+        if let Some(p) = n.params_as::<crate::modules::color::colormap::ColormapParams>() {
+            use crate::modules::color::colormap::RangeMode;
+            if p.range == RangeMode::FromData && net.links_into(id, "field").next().is_none() {
+                out.push(format!(
+                    "{what}: range is FromData but no field is connected to `field` (connect \
+                     one or use Fixed(min, max))"
+                ));
+            }
+        }
         if let Some(p) = n.params_as::<crate::modules::io::node::LoadParams>() {
             let path = base.join(&p.path);
             if !p.path.trim().is_empty() && !path.exists() {

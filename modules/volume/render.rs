@@ -193,10 +193,29 @@ impl NodeModule for VolumeRender {
     fn run(p: &VolumeParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
         let field = inputs.field("field")?.clone();
         let transfer = inputs.colormap("colormap")?.clone();
+        // The raycaster takes at most MAX_STEPS samples a ray (shaders/volume.wgsl); a step
+        // that needs more on the box's diagonal would cut rays short without a sign.
+        let (lo, hi) = field.bounds();
+        let diagonal = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+        let style = p.style();
+        let h = voxflow::render::world_step(&VolumeRenderable {
+            field: field.clone(),
+            transfer: transfer.clone(),
+            style: style.clone(),
+        });
+        let (samples, most) = (diagonal / h, f64::from(voxflow::render::MAX_RAY_SAMPLES));
+        if !(samples <= most) {
+            let fine = p.step * samples / most;
+            return Err(NodeError::Failed(format!(
+                "step {} is too small for this field: a ray along its diagonal would take {:.3e} \
+                 samples, more than the {most} a ray takes at most; use step ≥ {fine:.3e}",
+                p.step, samples
+            )));
+        }
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
-            style: p.style(),
+            style,
         });
         Ok(Outputs::new().with("scene", Value::Scene(Arc::new(r))))
     }

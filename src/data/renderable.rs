@@ -124,8 +124,9 @@ impl Renderable {
 /// keeps its unshaded colour. In emission–absorption the shaded colour replaces `c` in the
 /// integral (opacity is not shaded).
 ///
-/// Several volumes in one viewer are drawn one pass each, far to near by the distance of the
-/// eye to each box centre: exact for volumes that do not overlap in depth; overlapping volumes
+/// Several volumes in one viewer are drawn one pass each, far to near by the middle of each
+/// box's depth range along the view: exact for volumes whose depth ranges do not overlap;
+/// overlapping volumes
 /// are composited one after the other, not sampled together (the correct model sums their
 /// extinction and emission along the ray; not implemented yet).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -139,16 +140,21 @@ pub enum VolumeMode {
     #[default]
     Emission,
     /// Maximum intensity projection: `v = max f` over the segment; the pixel is
-    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight. The GPU takes the
-    /// best of the fixed-step samples and refines it between its neighbours by a pattern
-    /// search (5 halvings from step/2).
+    /// `α(v)·c(v) + (1 − α(v))·behind`, α read as a plain 0 – 1 weight. The GPU samples the
+    /// ray wherever it crosses a plane of voxel centres (of any axis) and at least every
+    /// `step`, so a feature one voxel thin is not stepped over (a ray straight through a
+    /// voxel samples its centre), then refines the best sample by a pattern search (6
+    /// halvings from half the largest gap between samples).
     Mip,
     /// Minimum intensity projection: as `Mip` with `v = min f`.
     MinIp,
     /// Average intensity (X-ray-like): `v = (1/L) ∫ f ds`, composited like `Mip`.
     Average,
-    /// First hit of the isosurface `f = iso_value`: the first point where `f − iso` changes
-    /// sign from its value at the segment start, opaque, with the transfer function's colour
+    /// First hit of the isosurface `f = iso_value`: the first point where `f` crosses to the
+    /// other side of the isovalue than at the segment start, with marching cubes' tie rule
+    /// (above: `f ≥ iso`, or `f > iso` for a negative or `−0.0` isovalue, so a region at
+    /// exactly the isovalue has no surface, as the mesh has none; NaN samples are on neither
+    /// side, so a NaN region is not a surface), opaque, with the transfer function's colour
     /// at `iso_value`, shaded with `shading` (Blinn–Phong on the gradient, the mesh shader's
     /// formula; the CPU reference follows the same flag).
     Isosurface,
@@ -160,7 +166,9 @@ pub enum Classification {
     /// Reconstruct the value trilinearly, then classify (the correct order).
     #[default]
     Post,
-    /// Classify the 8 voxels, then interpolate colour and opacity (shown for its aliasing).
+    /// Classify the 8 voxels, then interpolate opacity-weighted colour and opacity
+    /// (`α·c`, `α`; the colour is `Σ w·α·c / Σ w·α`, so a transparent voxel's colour never
+    /// shows): shown for its aliasing.
     Pre,
     /// Pre-integrated (Engel et al. 2001): a table of the exact segment colour and opacity for
     /// a value varying linearly from front to back sample, for the current step (256 × 256

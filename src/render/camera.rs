@@ -2,8 +2,10 @@
 //!
 //! World is Z-up. `azimuth` turns around the target's Z axis (0° looks along +Y: in the RAS+
 //! world frame, a head is seen from behind; 180° from the front), `elevation` lifts the eye
-//! above the XY plane. `zoom` = 1 frames the scene's bounding sphere: viewers of different
-//! scenes with one camera frame them differently.
+//! above the XY plane; the image's up is the direction of rising elevation (world +Z below
+//! the poles; at ±90° it turns with the azimuth, so an orbit there spins the image). `zoom` =
+//! 1 frames the scene's bounding sphere in the narrower of the image's two directions: viewers
+//! of different scenes with one camera frame them differently.
 
 use glam::{DMat4, DVec3, DVec4};
 use serde::{Deserialize, Serialize};
@@ -89,20 +91,34 @@ impl CameraParams {
         let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
         let dir = DVec3::new(el.cos() * az.sin(), -el.cos() * az.cos(), el.sin());
         let half_fov = (self.fov_deg.to_radians() * 0.5).max(1e-3);
-        let dist = radius / half_fov.sin() / self.zoom;
-        let eye = centre + dir * dist;
-        let up = if dir.z.abs() > 0.999 {
-            DVec3::Y
+        // The narrower of the two fields of view frames the sphere: in a portrait image
+        // (aspect < 1) the horizontal one.
+        let aspect = if aspect.is_finite() && aspect > 0.0 {
+            aspect
         } else {
-            DVec3::Z
+            1.0
         };
+        let half_narrow = (aspect.min(1.0) * half_fov.tan()).atan();
+        let framed = radius / half_narrow.sin();
+        // Orthographic: the eye's distance changes nothing in the image, only the clip
+        // range, so it stays where zoom 1 puts it (dividing it by the zoom, as perspective
+        // does, had moved the near plane into the scene and cut its front away).
+        let dist = match self.projection {
+            Projection::Perspective => framed / self.zoom,
+            Projection::Orthographic => framed,
+        };
+        let eye = centre + dir * dist;
+        // Up is the direction of rising elevation, (Z − sin(el)·dir)/cos(el): Z itself below
+        // the pole, and at ±90° the limit of it, which turns with the azimuth (a fixed up
+        // there had flipped the image at the pole and made the azimuth do nothing).
+        let up = DVec3::new(-el.sin() * az.sin(), el.sin() * az.cos(), el.cos());
         let view = look_at_rh(eye, centre, up);
         let near = (dist - radius * 1.01).max(dist * 1e-3);
         let far = dist + radius * 1.01;
         let proj = match self.projection {
             Projection::Perspective => perspective_rh(2.0 * half_fov, aspect, near, far),
             Projection::Orthographic => {
-                let h = radius / self.zoom;
+                let h = radius / self.zoom / aspect.min(1.0);
                 let w = h * aspect;
                 orthographic_rh(w, h, near, far)
             }
@@ -188,4 +204,90 @@ pub fn orthographic_rh(half_w: f64, half_h: f64, near: f64, far: f64) -> DMat4 {
 pub fn mat4_f32(m: DMat4) -> [[f32; 4]; 4] {
     let c = m.to_cols_array_2d();
     c.map(|col| col.map(|v| v as f32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BOX: ([f64; 3], [f64; 3]) = ([-1.0, -2.0, -0.5], [1.0, 2.0, 0.5]);
+
+    fn cam(azimuth: f64, elevation: f64, zoom: f64, projection: Projection) -> CameraParams {
+        CameraParams {
+            azimuth,
+            elevation,
+            zoom,
+            projection,
+            ..CameraParams::default()
+        }
+    }
+
+    /// Where the world point `p` lands in normalised device coordinates.
+    fn ndc(c: &Camera, p: DVec3) -> DVec3 {
+        c.view_proj().project_point3(p)
+    }
+
+    #[test]
+    fn the_image_turns_continuously_through_the_pole() {
+        for az in [0.0, 90.0, 180.0, 250.0] {
+            for proj in [Projection::Perspective, Projection::Orthographic] {
+                let a = cam(az, 89.9, 1.0, proj).resolve(BOX, 1.0);
+                let b = cam(az, 90.0, 1.0, proj).resolve(BOX, 1.0);
+                for p in [DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 2.0, 0.5)] {
+                    let d = (ndc(&a, p) - ndc(&b, p)).truncate().length();
+                    assert!(d < 0.01, "az {az} {proj:?}: {p} moves {d} in ndc");
+                }
+            }
+        }
+        // At the pole the azimuth still turns the image: +X appears at different places.
+        let px = |az| {
+            ndc(
+                &cam(az, 90.0, 1.0, Projection::Orthographic).resolve(BOX, 1.0),
+                DVec3::X,
+            )
+        };
+        assert!((px(0.0) - px(90.0)).truncate().length() > 0.5);
+    }
+
+    #[test]
+    fn below_the_pole_world_up_is_image_up() {
+        let c = cam(30.0, 20.0, 1.0, Projection::Perspective).resolve(BOX, 1.0);
+        let lo = ndc(&c, DVec3::new(0.0, 0.0, -0.5));
+        let hi = ndc(&c, DVec3::new(0.0, 0.0, 0.5));
+        assert!(hi.y > lo.y && (hi.x - lo.x).abs() < 1e-9, "{lo} {hi}");
+    }
+
+    #[test]
+    fn zoom_one_frames_the_bounding_sphere_in_portrait_and_landscape() {
+        let r = (DVec3::from(BOX.1) - DVec3::from(BOX.0)).length() * 0.5;
+        for aspect in [0.25, 1.0, 3.0] {
+            for proj in [Projection::Perspective, Projection::Orthographic] {
+                let c = cam(0.0, 0.0, 1.0, proj).resolve(BOX, aspect);
+                // From azimuth 0 the image's x is world x: the sphere's side points.
+                let x = ndc(&c, DVec3::new(r, 0.0, 0.0)).x;
+                let z = ndc(&c, DVec3::new(0.0, 0.0, r)).y;
+                assert!(
+                    x <= 1.0 + 1e-9 && z <= 1.0 + 1e-9,
+                    "aspect {aspect} {proj:?}: {x} {z}"
+                );
+                // …and fills the narrower direction (perspective: the sphere's outline, a bit
+                // beyond its centre plane's points).
+                let fill = x.max(z);
+                assert!(fill > 0.9, "aspect {aspect} {proj:?}: fills {fill}");
+            }
+        }
+    }
+
+    #[test]
+    fn orthographic_zoom_keeps_the_whole_scene_in_depth() {
+        let r = (DVec3::from(BOX.1) - DVec3::from(BOX.0)).length() * 0.5;
+        for zoom in [1.0, 10.0, 100.0] {
+            let c = cam(0.0, 0.0, zoom, Projection::Orthographic).resolve(BOX, 1.0);
+            // The nearest and farthest points of the bounding sphere along the view (+Y).
+            for y in [-r, r] {
+                let z = ndc(&c, DVec3::new(0.0, y, 0.0)).z;
+                assert!((0.0..=1.0).contains(&z), "zoom {zoom}: depth {z} at y {y}");
+            }
+        }
+    }
 }

@@ -17,5 +17,5 @@ pub use context::*;
 pub use pipelines::{all_sources, COLOR_FORMAT, DEPTH_FORMAT};
 pub use reference::*;
 pub use viewer::*;
-pub use volume::{index_box, world_step};
+pub use volume::{index_box, world_step, MAX_RAY_SAMPLES};
 pub use volume_reference::{reference_gradient, reference_ray_segment};

@@ -40,9 +40,34 @@ struct VolumeUniforms {
 pub(crate) struct VolumeDraw {
     pub bind: wgpu::BindGroup,
     pub pipeline: std::sync::Arc<super::pipelines::Pipeline>,
-    /// Eye distance to the box centre (volumes are drawn far to near).
+    /// The middle of the box's depth range along the view (volumes are drawn far to near).
     pub distance: f64,
 }
+
+/// The middle of the depth range, along the view axis, of the box `lo … hi`: drawn far to
+/// near by it, volumes whose depth ranges do not overlap composite exactly, in perspective
+/// too (depth grows along every ray from the eye, so a plane of constant depth between two
+/// boxes has one before the other on every ray). The eye's distance to each box centre,
+/// used before, put a wide slab behind a small box in front of it.
+pub(crate) fn view_depth_middle(cam: &Camera, lo: [f64; 3], hi: [f64; 3]) -> f64 {
+    let (mut near, mut far) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..8 {
+        let c = DVec3::new(
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        );
+        // View space looks down −z.
+        let d = -cam.view.transform_point3(c).z;
+        near = near.min(d);
+        far = far.max(d);
+    }
+    0.5 * (near + far)
+}
+
+/// The most samples a ray takes (`MAX_STEPS` in `shaders/volume.wgsl`): `volume.render`
+/// refuses a step that would need more along the field's diagonal.
+pub const MAX_RAY_SAMPLES: u32 = 1 << 20;
 
 /// The world step of a volume: `step` voxels of the finest spacing.
 pub fn world_step(v: &VolumeRenderable) -> f64 {
@@ -242,10 +267,19 @@ pub(crate) fn prepare_volume(
         entries: &entries,
     });
     let (wlo, whi) = f.bounds();
-    let centre = (DVec3::from(wlo) + DVec3::from(whi)) * 0.5;
     Ok(VolumeDraw {
         bind,
         pipeline: pipe.clone(),
-        distance: (centre - cam.eye).length(),
+        distance: view_depth_middle(cam, wlo, whi),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_shader_takes_as_many_samples_as_the_node_allows() {
+        let src = include_str!("../../shaders/volume.wgsl");
+        let line = format!("const MAX_STEPS: u32 = {}u;", super::MAX_RAY_SAMPLES);
+        assert!(src.contains(&line), "shaders/volume.wgsl lacks `{line}`");
+    }
 }

@@ -15,7 +15,9 @@
 //!   the ray (extinctions add, emissions add), which is exact for overlapping volumes too.
 //! - MIP / MinIP: dense samples (⅛ voxel), then a golden-section refinement around the best.
 //! - Average: Simpson's rule on ⅛-voxel pieces, NaN pieces excluded from the length.
-//! - Isosurface: ⅛-voxel sign scan from the segment start, then 60 bisection steps; shaded
+//! - Isosurface: ⅛-voxel scan for the first sample on the other side of the isovalue than the
+//!   first one (marching cubes' tie rule: a region at exactly the isovalue has no surface),
+//!   then 60 bisection steps; shaded
 //!   with the mesh shader's formula ([`super::shade`]) on the reference gradient.
 //!
 //! Layers (the joint emission–absorption group and each other volume) are composited over the
@@ -509,42 +511,45 @@ fn average(s: &Seg, ray: &RayCtx) -> Option<f64> {
     (len > 0.0).then(|| sum / len)
 }
 
-/// First crossing of the isovalue from the sign at the segment start.
+/// Whether `v` lies above the isovalue, with marching cubes' tie rule
+/// (`modules/surface/mc.rs`): `v ≥ iso` for an isovalue with a clear sign bit, `v > iso` for
+/// one with the sign bit set (the isovalue in f32, as the GPU and the mesh compare it).
+fn above(v: f64, iso: f32) -> bool {
+    if iso.is_sign_negative() {
+        v > iso as f64
+    } else {
+        v >= iso as f64
+    }
+}
+
+/// First crossing of the isovalue: the first non-NaN sample on the other side (tie rule:
+/// [`above`]) than the first non-NaN one, bisected (NaN counts as the start's side).
 fn iso_hit(s: &Seg, ray: &RayCtx) -> Option<f64> {
-    let iso = s.v.style.iso_value;
+    let iso = s.v.style.iso_value as f32;
     let samples = scan(s, ray);
-    let mut start: Option<f64> = None;
+    let mut start: Option<bool> = None;
     let mut prev_t = s.t0;
     for &(t, v) in &samples {
-        let g = v - iso;
-        if g.is_nan() {
-            prev_t = t;
+        if v.is_nan() {
             continue;
         }
+        let side = above(v, iso);
         match start {
-            None => {
-                if g != 0.0 {
-                    start = Some(g.signum());
-                }
-            }
-            Some(sg) => {
-                if g == 0.0 {
-                    return Some(t);
-                }
-                if g.signum() != sg {
-                    let (mut a, mut b) = (prev_t, t);
-                    for _ in 0..60 {
-                        let m = 0.5 * (a + b);
-                        let gm = s.g.sample(ray.o + ray.d * m) - iso;
-                        if gm.is_nan() || gm.signum() == sg {
-                            a = m;
-                        } else {
-                            b = m;
-                        }
+            None => start = Some(side),
+            Some(s0) if side != s0 => {
+                let (mut a, mut b) = (prev_t, t);
+                for _ in 0..60 {
+                    let m = 0.5 * (a + b);
+                    let vm = s.g.sample(ray.o + ray.d * m);
+                    if vm.is_nan() || above(vm, iso) == s0 {
+                        a = m;
+                    } else {
+                        b = m;
                     }
-                    return Some(0.5 * (a + b));
                 }
+                return Some(0.5 * (a + b));
             }
+            Some(_) => {}
         }
         prev_t = t;
     }

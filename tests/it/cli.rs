@@ -53,6 +53,17 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     let (code, _, stderr) = voxflow(&["check", p.to_str().unwrap()]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("`nope.nii.gz` does not exist"), "{stderr}");
+    // A colour map whose range comes from a field it is not given.
+    let fromdata = good.replace("Link(from: (1, \"field\"), to: (2, \"field\")),", "");
+    assert_ne!(fromdata, good);
+    let q = dir.join("fromdata.ron");
+    std::fs::write(&q, &fromdata).unwrap();
+    let (code, _, stderr) = voxflow(&["check", q.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("(color.colormap): range is FromData but no field"),
+        "{stderr}"
+    );
     // `run` fails too, and leads with the node that failed, then the viewer it blocked.
     let out = dir.join("out");
     let (code, _, stderr) = voxflow(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -845,4 +856,26 @@ fn run_reports_absent_zarr_chunks_and_picks_the_level_by_budget() {
             .field;
         assert_eq!(f.dims(), dims, "budget {budget}");
     }
+}
+
+/// A volume step so small that rays would be cut at the raycaster's sample limit fails the
+/// node with the step that would do, instead of rendering truncated rays.
+#[test]
+fn volume_step_beyond_the_sample_limit_fails_with_the_step_that_would_do() {
+    let dir = temp_dir("cli-tiny-step");
+    let project = repo().join("projects/volume.ron");
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&[
+        "run",
+        project.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "volume.step=0.00001",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("step 0.00001 is too small") && stderr.contains("use step ≥"),
+        "{stderr}"
+    );
 }

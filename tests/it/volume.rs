@@ -1125,3 +1125,232 @@ fn volume_hardware_and_shader_filtering_agree() {
     let want = if ctx.filters_f32() { 3 } else { 2 };
     assert_eq!(uploads, want, "volume uploads");
 }
+
+/// Orthographic, looking along +Y (image x = world x, image up = world z).
+fn front() -> CameraParams {
+    CameraParams {
+        azimuth: 0.0,
+        elevation: 0.0,
+        projection: Projection::Orthographic,
+        ..CameraParams::default()
+    }
+}
+
+/// `dims` voxels at unit spacing from the origin, value `f(i, j, k)`.
+fn grid(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> f32) -> Arc<ScalarField> {
+    let mut v = Vec::with_capacity(dims[0] * dims[1] * dims[2]);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                v.push(f(i, j, k));
+            }
+        }
+    }
+    Arc::new(ScalarField::new(dims, [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap())
+}
+
+fn gray_opaque(range: (f64, f64)) -> Arc<TransferFunction> {
+    tf(range, &[(0.0, [0.0; 3], 1.0), (1.0, [1.0; 3], 1.0)], 1.0)
+}
+
+/// MIP / MinIP see a feature one voxel thin along the ray in front of a broad plateau: the
+/// samples sit where the ray crosses voxel-centre planes (fixed midpoint samples had read the
+/// vessel as 0.5, under the plateau's 0.6, and refined the plateau).
+#[test]
+fn volume_mip_and_minip_keep_a_one_voxel_vessel() {
+    let Some(ctx) = gpu() else { return };
+    let vessel = |i: usize, j: usize, k: usize, on: f32, plateau: f32, off: f32| {
+        if j == 10 && (4..28).contains(&i) && (14..18).contains(&k) {
+            on
+        } else if (20..26).contains(&j) {
+            plateau
+        } else {
+            off
+        }
+    };
+    let t = gray_opaque((0.0, 1.0));
+    for (mode, f, want) in [
+        (
+            VolumeMode::Mip,
+            grid([32; 3], |i, j, k| vessel(i, j, k, 1.0, 0.6, 0.0)),
+            1.0,
+        ),
+        (
+            VolumeMode::MinIp,
+            grid([32; 3], |i, j, k| vessel(i, j, k, 0.0, 0.4, 1.0)),
+            0.0,
+        ),
+    ] {
+        for step in [1.0, 2.5] {
+            let st = VolumeStyle {
+                mode,
+                step,
+                ..style()
+            };
+            let img = render(&ctx, &[volume(&f, &t, st)], &front());
+            assert_px(&img, want, 2, &format!("{mode:?} step {step} vessel"));
+        }
+    }
+}
+
+/// NaN voxels are ignored by the average and by the isosurface (no surface at a NaN sheet),
+/// and a ray with no finite sample leaves the background; a region at exactly the isovalue
+/// has no surface (marching cubes' tie rule). WGSL may fold `v != v`: these had rendered
+/// black and a solid NaN sheet.
+#[test]
+fn volume_nan_sheets_and_isovalue_ties() {
+    let Some(ctx) = gpu() else { return };
+    let blue = [0.0, 0.0, 1.0];
+    let shot = |f: &Arc<ScalarField>, t: &Arc<TransferFunction>, st: VolumeStyle| {
+        render_scene(&ctx, &[volume(f, t, st)], &front(), N, N, blue).unwrap()
+    };
+    // Pixel columns over world x = 8 (left), 24 and 28 (right): the box is framed by its
+    // bounding sphere, radius √3·15.5.
+    let px =
+        |x: f64| (C as f64 + 0.5 + (x - 15.5) * (N as f64 * 0.5) / (3f64.sqrt() * 15.5)) as u32;
+    let f = grid([32; 3], |i, j, _| {
+        if (8..10).contains(&j) || i >= 20 {
+            f32::NAN
+        } else {
+            0.5
+        }
+    });
+    let img = shot(
+        &f,
+        &gray_opaque((0.0, 1.0)),
+        VolumeStyle {
+            mode: VolumeMode::Average,
+            ..style()
+        },
+    );
+    let p = img.get(px(8.0), C);
+    assert!(
+        (p[0] as i32 - 128).abs() <= 2 && p[2] == p[0],
+        "average through NaN: {p:?}"
+    );
+    assert_eq!(
+        img.get(px(28.0), C),
+        [0, 0, 255, 255],
+        "all-NaN ray keeps the background"
+    );
+    // A NaN sheet in front of a cube that covers the left half only.
+    let cube = |i: usize, j: usize| {
+        if (15..21).contains(&j) && i <= 15 {
+            100.0
+        } else {
+            0.0
+        }
+    };
+    let f = grid([32; 3], |i, j, _| {
+        if (8..10).contains(&j) {
+            f32::NAN
+        } else {
+            cube(i, j)
+        }
+    });
+    let iso = |v: f64| VolumeStyle {
+        mode: VolumeMode::Isosurface,
+        iso_value: v,
+        ..style()
+    };
+    let t = gray_opaque((0.0, 100.0));
+    let img = shot(&f, &t, iso(50.0));
+    let p = img.get(px(8.0), C);
+    assert!(
+        (p[0] as i32 - 128).abs() <= 2 && p[2] == p[0],
+        "cube behind NaN: {p:?}"
+    );
+    assert_eq!(
+        img.get(px(24.0), C),
+        [0, 0, 255, 255],
+        "NaN sheet is no surface"
+    );
+    // Ties: the background equals the isovalue 0, the cube is above it: all on one side.
+    let f = grid([32; 3], |i, j, _| cube(i, j));
+    let img = shot(&f, &t, iso(0.0));
+    for x in [8.0, 15.5, 24.0] {
+        assert_eq!(
+            img.get(px(x), C),
+            [0, 0, 255, 255],
+            "iso at the background, x {x}"
+        );
+    }
+    // …while −0.0 puts the tied background below it: the cube's front face at x = 8.
+    let img = shot(&f, &t, iso(-0.0));
+    assert_ne!(
+        img.get(px(8.0), C),
+        [0, 0, 255, 255],
+        "iso −0.0 sees the cube"
+    );
+}
+
+/// Pre-classification interpolates opacity-weighted colour: the colour of a transparent
+/// voxel never shows (it had bled blue into the red material next to it).
+#[test]
+fn volume_pre_classification_shows_no_transparent_colour() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([48, 48, 48], ml);
+    let t = tf(
+        (0.0, 1.0),
+        &[
+            (0.0, [0.0, 0.0, 1.0], 0.0),
+            (0.5, [0.0, 0.0, 1.0], 0.0),
+            (0.5, [1.0, 0.0, 0.0], 0.5),
+            (1.0, [1.0, 0.0, 0.0], 0.5),
+        ],
+        1.0,
+    );
+    let st = VolumeStyle {
+        classification: Classification::Pre,
+        ..style()
+    };
+    let img = render(&ctx, &[volume(&f, &t, st)], &perspective());
+    let red = img.pixels.iter().filter(|p| p[0] > 50).count();
+    let blue = img.pixels.iter().map(|p| p[2]).max().unwrap_or(0);
+    assert!(
+        red > 100 && blue <= 1,
+        "{red} red pixels, blue up to {blue}"
+    );
+}
+
+/// Two volumes whose depth ranges do not overlap composite in depth order, also where the
+/// nearer one's centre is farther from the eye (a small box in front of a wide slab).
+#[test]
+fn volume_two_volumes_in_depth_order() {
+    let Some(ctx) = gpu() else { return };
+    let slab = Arc::new(
+        ScalarField::new(
+            [64, 2, 8],
+            [3.0, 1.0, 1.0],
+            [-96.0, 0.0, -3.5],
+            Voxels::F32(vec![1.0; 1024]),
+        )
+        .unwrap(),
+    );
+    let small = Arc::new(
+        ScalarField::new(
+            [4, 2, 4],
+            [1.0; 3],
+            [60.0, -3.0, -1.5],
+            Voxels::F32(vec![1.0; 32]),
+        )
+        .unwrap(),
+    );
+    let red = constant_tf([1.0, 0.0, 0.0], 0.99);
+    let blue = constant_tf([0.0, 0.0, 1.0], 0.5);
+    let cam = CameraParams {
+        zoom: 1.9,
+        ..front()
+    };
+    let items = [volume(&small, &red, style()), volume(&slab, &blue, style())];
+    for order in [[0, 1], [1, 0]] {
+        let list = [items[order[0]].clone(), items[order[1]].clone()];
+        let img = render_scene(&ctx, &list, &cam, 400, 100, [0.0; 3]).unwrap();
+        let reds: Vec<_> = img.pixels.iter().filter(|p| p[0] > 50).collect();
+        assert!(!reds.is_empty(), "the small box is in view");
+        // In front: 0.99 of red, then 0.01 of the slab's 0.5 blue behind it.
+        for p in reds {
+            assert!(p[0] >= 250 && p[2] <= 3, "{order:?}: {p:?}");
+        }
+    }
+}
