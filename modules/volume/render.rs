@@ -204,7 +204,7 @@ impl NodeModule for VolumeRender {
             style: style.clone(),
         });
         let (samples, most) = (diagonal / h, f64::from(voxflow::render::MAX_RAY_SAMPLES));
-        if !(samples <= most) {
+        if samples.is_nan() || samples > most {
             let fine = p.step * samples / most;
             return Err(NodeError::Failed(format!(
                 "step {} is too small for this field: a ray along its diagonal would take {:.3e} \
