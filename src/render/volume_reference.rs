@@ -513,19 +513,19 @@ fn average(s: &Seg, ray: &RayCtx) -> Option<f64> {
 
 /// Whether `v` lies above the isovalue, with marching cubes' tie rule
 /// (`modules/surface/mc.rs`): `v ≥ iso` for an isovalue with a clear sign bit, `v > iso` for
-/// one with the sign bit set (the isovalue in f32, as the GPU and the mesh compare it).
-fn above(v: f64, iso: f32) -> bool {
+/// one with the sign bit set (in f64: the reference's exact crossing).
+fn above(v: f64, iso: f64) -> bool {
     if iso.is_sign_negative() {
-        v > iso as f64
+        v > iso
     } else {
-        v >= iso as f64
+        v >= iso
     }
 }
 
 /// First crossing of the isovalue: the first non-NaN sample on the other side (tie rule:
 /// [`above`]) than the first non-NaN one, bisected (NaN counts as the start's side).
 fn iso_hit(s: &Seg, ray: &RayCtx) -> Option<f64> {
-    let iso = s.v.style.iso_value as f32;
+    let iso = s.v.style.iso_value;
     let samples = scan(s, ray);
     let mut start: Option<bool> = None;
     let mut prev_t = s.t0;
