@@ -352,7 +352,16 @@ fn step(nb: &Neighbours, src: &[[f64; 3]], dst: &mut [[f64; 3]], f: f64) {
 /// filtered in f64; the result is deterministic for any thread count.
 pub fn taubin(mesh: &Mesh, p: &SmoothParams) -> Mesh {
     // (Without a cancel flag there is no early return.)
-    taubin_cancellable(mesh, p, &|| false).unwrap_or_default()
+    taubin_cancellable(mesh, p, &|| false)
+        .map(|s| s.mesh)
+        .unwrap_or_default()
+}
+
+/// A smoothed mesh and what the volume rescaling did to it.
+#[derive(Clone, Debug, Default)]
+pub struct Smoothed {
+    pub mesh: Mesh,
+    pub volume_fix: VolumeFix,
 }
 
 /// [`taubin`], looking at `cancel` before every iteration: `None` once it says so.
@@ -360,7 +369,7 @@ pub fn taubin_cancellable(
     mesh: &Mesh,
     p: &SmoothParams,
     cancel: &(dyn Fn() -> bool + Sync),
-) -> Option<Mesh> {
+) -> Option<Smoothed> {
     let nb = neighbours(mesh, p.boundary);
     let mut a: Vec<[f64; 3]> = mesh.positions.iter().map(|v| v.map(|x| x as f64)).collect();
     let mut b = a.clone();
@@ -372,9 +381,11 @@ pub fn taubin_cancellable(
         step(&nb, &a, &mut b, p.lambda);
         step(&nb, &b, &mut a, mu);
     }
-    if p.preserve_volume {
-        rescale_closed_components(mesh, &mut a);
-    }
+    let volume_fix = if p.preserve_volume {
+        rescale_closed_components(mesh, &mut a)
+    } else {
+        VolumeFix::default()
+    };
     let mut out = Mesh {
         positions: a.iter().map(|v| v.map(|x| x as f32)).collect(),
         normals: Vec::new(),
@@ -382,14 +393,53 @@ pub fn taubin_cancellable(
         scalars: mesh.scalars.clone(),
     };
     out.compute_face_normals();
-    Some(out)
+    Some(Smoothed {
+        mesh: out,
+        volume_fix,
+    })
+}
+
+/// How far beyond its input bounding box, on any side and as a fraction of the box's largest
+/// extent, a closed component may reach once rescaled to its former volume; a component that
+/// would reach farther is restored to its input positions instead.
+///
+/// Why a bound is needed: the rescaling is uniform, which restores the volume of a shape that
+/// λ|μ shrank evenly, not of one it flattened. A component only a voxel or two across has no
+/// frequencies in the pass band at all (every nonzero eigenvalue of the umbrella operator on
+/// a 6- or 10-vertex mesh is ≥ 1 > k_PB), so λ|μ damps its whole shape, unevenly: a
+/// 1 × 1 × 2-voxel speck became a 0.05 × 0.05 × 0.66 needle, which scaled back to its volume
+/// was 0.57 × 0.57 × 7.95 (at 144 iterations a 1 × 2 × 1 one reached 10⁶ voxels), and thin
+/// flakes of the MNI brain at iso 60 spread to 4 × their length. Why 0.15: smoothing
+/// rightly rounds a small cube into a ball, and a ball of a cube's volume is 1.24 × as wide
+/// (12 % beyond each face; a 3³-voxel block measured 10 % at 144 iterations), while the
+/// stretched specks and flakes reach 19 % – 150 %.
+pub const MAX_RESCALED_BOX_GROWTH: f64 = 0.15;
+
+/// Largest scale the volume rescaling applies (a volume 10⁻³ of the input's): a component λ|μ
+/// shrank further has collapsed (a lone voxel's octahedron shrinks evenly, to 1/222 of its
+/// size in 20 iterations and to its centroid in 100), and scaling it back would only give
+/// the input again, with rounding noise blown up.
+pub const MAX_RESCALE: f64 = 10.0;
+
+/// What the volume rescaling did ([`rescale_closed_components`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct VolumeFix {
+    /// Closed components rescaled to their former volume.
+    pub rescaled: usize,
+    /// Closed components put back at their input positions (not smoothed): λ|μ had collapsed
+    /// them (a scale above [`MAX_RESCALE`] or none) or turned them inside out, or flattened
+    /// them so that the scale would have stretched them beyond [`MAX_RESCALED_BOX_GROWTH`].
+    pub restored: usize,
 }
 
 /// Scales every closed component of the smoothed positions `pos` about its vertex centroid
 /// so that its enclosed volume equals that of `mesh` (Desbrun, Meyer, Schröder & Barr,
 /// "Implicit fairing of irregular meshes", SIGGRAPH 1999, §5.3). Open components and those
-/// with non-manifold edges are left as they are (their volume is not defined).
-fn rescale_closed_components(mesh: &Mesh, pos: &mut [[f64; 3]]) {
+/// with non-manifold edges are left as they are (their volume is not defined). A component
+/// that no positive scale up to [`MAX_RESCALE`] brings back to its volume, or that the scale
+/// would take more than [`MAX_RESCALED_BOX_GROWTH`] beyond its input box, is restored to its
+/// input positions instead (see there).
+fn rescale_closed_components(mesh: &Mesh, pos: &mut [[f64; 3]]) -> VolumeFix {
     let c = super::connectivity::components(mesh);
     let n = c.count;
     let mut open = vec![false; n];
@@ -412,38 +462,88 @@ fn rescale_closed_components(mesh: &Mesh, pos: &mut [[f64; 3]]) {
         }
         i = j;
     }
-    let vol = |p: &dyn Fn(u32) -> glam::DVec3| {
-        let mut v = vec![0f64; n];
-        for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
-            let (a, b, cc) = (p(t[0]), p(t[1]), p(t[2]));
-            v[l as usize] += a.dot(b.cross(cc)) / 6.0;
-        }
-        v
-    };
-    let v0 = vol(&|i| glam::DVec3::from_array(mesh.positions[i as usize].map(|x| x as f64)));
-    let v1 = vol(&|i| glam::DVec3::from_array(pos[i as usize]));
+    let input = |i: usize| glam::DVec3::from_array(mesh.positions[i].map(|x| x as f64));
     let mut label = vec![u32::MAX; pos.len()];
     for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
         for v in t {
             label[v as usize] = l;
         }
     }
+    let labelled = || {
+        label
+            .iter()
+            .enumerate()
+            .filter(|(_, &l)| l != u32::MAX)
+            .map(|(v, &l)| (v, l as usize))
+    };
+    // Per component: centroid of the smoothed vertices, input box, smoothed box.
+    let empty = (
+        glam::DVec3::splat(f64::INFINITY),
+        glam::DVec3::splat(-f64::INFINITY),
+    );
     let mut centre = vec![(glam::DVec3::ZERO, 0usize); n];
-    for (v, &l) in label.iter().enumerate().filter(|(_, &l)| l != u32::MAX) {
-        centre[l as usize].0 += glam::DVec3::from_array(pos[v]);
-        centre[l as usize].1 += 1;
+    let mut box0 = vec![empty; n];
+    let mut box1 = vec![empty; n];
+    for (v, l) in labelled() {
+        let (p0, p1) = (input(v), glam::DVec3::from_array(pos[v]));
+        centre[l].0 += p1;
+        centre[l].1 += 1;
+        box0[l] = (box0[l].0.min(p0), box0[l].1.max(p0));
+        box1[l] = (box1[l].0.min(p1), box1[l].1.max(p1));
     }
-    for (v, &l) in label.iter().enumerate().filter(|(_, &l)| l != u32::MAX) {
-        let l = l as usize;
-        let ratio = v0[l] / v1[l];
-        if open[l] || !(ratio.is_finite() && ratio > 0.0) {
-            continue;
+    // Volumes about each component's box centre, not the origin: a component λ|μ shrank to
+    // 10⁻¹² of its size a few units from the origin has a volume far below the rounding of
+    // the origin-based triple products, which had made it up (a wrong scale, a collapsed
+    // component reported as rescaled).
+    let vol = |p: &dyn Fn(u32) -> glam::DVec3, boxes: &[(glam::DVec3, glam::DVec3)]| {
+        let mut v = vec![0f64; n];
+        for (t, &l) in mesh.triangles().zip(&c.triangle_label) {
+            let o = 0.5 * (boxes[l as usize].0 + boxes[l as usize].1);
+            let (a, b, cc) = (p(t[0]) - o, p(t[1]) - o, p(t[2]) - o);
+            v[l as usize] += a.dot(b.cross(cc)) / 6.0;
         }
-        let s = ratio.cbrt();
-        let m = centre[l].0 / centre[l].1 as f64;
-        let q = m + (glam::DVec3::from_array(pos[v]) - m) * s;
-        pos[v] = q.to_array();
+        v
+    };
+    let v0 = vol(&|i| input(i as usize), &box0);
+    let v1 = vol(&|i| glam::DVec3::from_array(pos[i as usize]), &box1);
+    // What each closed component gets: `Some(scale)`, or `None` to be restored.
+    let mut fix = VolumeFix::default();
+    let action: Vec<Option<Option<f64>>> = (0..n)
+        .map(|l| {
+            if open[l] || centre[l].1 == 0 {
+                return None;
+            }
+            let s = (v0[l] / v1[l]).cbrt();
+            // (`!(s <= MAX)`: NaN too.)
+            if !(s > 0.0 && s <= MAX_RESCALE) {
+                fix.restored += 1;
+                return Some(None);
+            }
+            let m = centre[l].0 / centre[l].1 as f64;
+            let (lo, hi) = box0[l];
+            let margin = MAX_RESCALED_BOX_GROWTH * (hi - lo).max_element();
+            let (lo1, hi1) = (m + (box1[l].0 - m) * s, m + (box1[l].1 - m) * s);
+            let inside = lo1.cmpge(lo - margin).all() && hi1.cmple(hi + margin).all();
+            if inside {
+                fix.rescaled += 1;
+                Some(Some(s))
+            } else {
+                fix.restored += 1;
+                Some(None)
+            }
+        })
+        .collect();
+    for (v, l) in labelled() {
+        match action[l] {
+            None => {}
+            Some(None) => pos[v] = input(v).to_array(),
+            Some(Some(s)) => {
+                let m = centre[l].0 / centre[l].1 as f64;
+                pos[v] = (m + (glam::DVec3::from_array(pos[v]) - m) * s).to_array();
+            }
+        }
     }
+    fix
 }
 
 /// The `surface.smooth` module.
@@ -473,7 +573,11 @@ impl NodeModule for Smooth {
         mesh.validate()
             .and_then(|()| mesh.check_finite())
             .map_err(|e| format!("input mesh: {e}"))?;
-        let Some(out) = taubin_cancellable(mesh, p, &|| ctx.cancelled()) else {
+        let Some(Smoothed {
+            mesh: out,
+            volume_fix,
+        }) = taubin_cancellable(mesh, p, &|| ctx.cancelled())
+        else {
             return Err(NodeError::Cancelled);
         };
         // The params keep the filter stable; an input with coordinates near f32's range can
@@ -493,6 +597,21 @@ impl NodeModule for Smooth {
             let v1 = super::topology::signed_volume(&out);
             if v0 != 0.0 {
                 o = o.with_info("volume_change", (v1 - v0) / v0);
+            }
+        }
+        if p.preserve_volume {
+            o = o
+                .with_info("rescaled_components", volume_fix.rescaled)
+                .with_info("restored_components", volume_fix.restored);
+            if volume_fix.restored > 0 {
+                o = o.with_note(format!(
+                    "{} of {} closed component(s) left unsmoothed (as they came in): too small \
+                     for the pass band, λ|μ collapsed or flattened them, and no scale about \
+                     their centroid gives their volume back without stretching them beyond their \
+                     own bounding box",
+                    volume_fix.restored,
+                    volume_fix.restored + volume_fix.rescaled
+                ));
             }
         }
         Ok(o.with("mesh", Value::Mesh(Arc::new(out))))
@@ -702,6 +821,134 @@ mod tests {
         );
         let b = taubin(&cap, &SmoothParams::default());
         assert_eq!(a.positions, b.positions);
+    }
+
+    /// Marching cubes of a mask (255 inside, iso 127.5) of the voxels `inside` on a `dims` grid
+    /// of unit spacing at the origin.
+    fn mask_mesh(dims: [usize; 3], inside: impl Fn([usize; 3]) -> bool + Sync) -> Mesh {
+        let f = ScalarField::from_fn::<u8>(dims, [1.0; 3], [0.0; 3], |p| {
+            let i = p.map(|x| x.round() as usize);
+            if inside(i) {
+                255.0
+            } else {
+                0.0
+            }
+        })
+        .unwrap();
+        let o = IsoOptions {
+            method: Method::MarchingCubes,
+            normals: Normals::Gradient,
+            threads: Some(1),
+        };
+        extract(&f, 127.5, &o, None, &|| false).unwrap().mesh
+    }
+
+    /// Bounding box of a mesh's positions.
+    fn bbox(m: &Mesh) -> ([f64; 3], [f64; 3]) {
+        m.positions.iter().fold(
+            ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+            |(lo, hi), p| {
+                (
+                    [0, 1, 2].map(|a| lo[a].min(p[a] as f64)),
+                    [0, 1, 2].map(|a| hi[a].max(p[a] as f64)),
+                )
+            },
+        )
+    }
+
+    /// The output's box lies within the input's grown by [`MAX_RESCALED_BOX_GROWTH`] of its
+    /// largest extent on every side (to f32 rounding).
+    fn within_box(input: &Mesh, out: &Mesh) -> bool {
+        let ((lo0, hi0), (lo1, hi1)) = (bbox(input), bbox(out));
+        let ext = (0..3).map(|a| hi0[a] - lo0[a]).fold(0f64, f64::max);
+        let m = MAX_RESCALED_BOX_GROWTH * ext + 1e-5;
+        (0..3).all(|a| lo1[a] >= lo0[a] - m && hi1[a] <= hi0[a] + m)
+    }
+
+    fn zero_area(m: &Mesh) -> usize {
+        m.triangles()
+            .filter(|&t| crate::modules::surface::connectivity::triangle_area(m, t) == 0.0)
+            .count()
+    }
+
+    #[test]
+    fn a_two_voxel_speck_is_not_stretched_into_a_needle() {
+        // Two voxels in a 9³ volume: a closed 16-triangle mesh 1 × 1 × 2 voxels. λ|μ flattens
+        // it to a 0.05 × 0.05 × 0.66 needle (it has no pass-band frequencies); the rescaling
+        // had then scaled the needle back to its volume: 0.57 × 0.57 × 7.95, far outside the
+        // speck. Now it is restored, and said so.
+        let m = mask_mesh([9; 3], |i| {
+            i[0] == 4 && i[1] == 4 && (i[2] == 4 || i[2] == 5)
+        });
+        assert_eq!(m.triangle_count(), 16);
+        for iterations in [20, 144] {
+            let p = SmoothParams {
+                iterations,
+                ..Default::default()
+            };
+            let s = taubin_cancellable(&m, &p, &|| false).unwrap();
+            let out = &s.mesh;
+            assert!(
+                within_box(&m, out),
+                "{iterations}: {:?} → {:?}",
+                bbox(&m),
+                bbox(out)
+            );
+            let dv = topology::signed_volume(out) / topology::signed_volume(&m) - 1.0;
+            assert!(dv.abs() < 0.005, "{iterations}: volume change {dv}");
+            assert_eq!(zero_area(out), 0);
+            assert_eq!(
+                s.volume_fix,
+                VolumeFix {
+                    rescaled: 0,
+                    restored: 1
+                }
+            );
+        }
+    }
+
+    #[test]
+    fn a_component_near_collapse_is_restored_and_a_rounded_one_rescaled() {
+        // One voxel (8 triangles, an octahedron): at 100 and 144 iterations λ|μ takes it to its
+        // centroid (volume 0, every triangle of zero area: the rescaling had found no finite
+        // scale and left it so, reported ok). Beside it in the same mesh a 3³-voxel block,
+        // which smoothing rounds into a ball: rescaled to its volume within its box's bound
+        // (it reaches ≈ 10 % beyond its faces, as a ball of a cube's volume must).
+        let m = mask_mesh([12; 3], |i| {
+            i == [2, 2, 2]
+                || (6..9).contains(&i[0]) && (6..9).contains(&i[1]) && (6..9).contains(&i[2])
+        });
+        let comps = crate::modules::surface::connectivity::components(&m);
+        assert_eq!(comps.count, 2);
+        let part = |mesh: &Mesh, l: u32| {
+            crate::modules::surface::connectivity::compact(mesh, |t| comps.triangle_label[t] == l)
+        };
+        for iterations in [20, 100, 144] {
+            let p = SmoothParams {
+                iterations,
+                ..Default::default()
+            };
+            let s = taubin_cancellable(&m, &p, &|| false).unwrap();
+            assert_eq!(zero_area(&s.mesh), 0, "{iterations}");
+            for l in 0..2 {
+                let (a, b) = (part(&m, l), part(&s.mesh, l));
+                let dv = topology::signed_volume(&b) / topology::signed_volume(&a) - 1.0;
+                assert!(
+                    dv.abs() < 0.005,
+                    "{iterations}, part {l}: volume change {dv}"
+                );
+                assert!(within_box(&a, &b), "{iterations}, part {l}");
+            }
+            // The block is smoothed (and rescaled), the voxel kept as it came.
+            assert_eq!(
+                s.volume_fix,
+                VolumeFix {
+                    rescaled: 1,
+                    restored: 1
+                },
+                "{iterations}"
+            );
+        }
     }
 
     #[test]
