@@ -413,7 +413,7 @@ fn clean_pass(
     let mut border: Option<Vec<bool>> = None;
     let mut inherited: Option<Vec<bool>> = None;
     let mut adjacency: Option<Adjacency> = None;
-    let input_components = keep_components.then(|| Components::of(indices, nv));
+    let input_components = keep_components.then(|| Components::of_input(positions, indices));
     let volumes = Volumes::of(positions, indices);
     let mut cap = f32::INFINITY;
     for round in 1..=MAX_ROUNDS {
@@ -676,6 +676,9 @@ fn single_fan(fan: &[(u32, u32, u32)]) -> bool {
 pub struct Components {
     label: Vec<u32>,
     triangles: Vec<usize>,
+    /// Components with no triangle of nonzero area (only where built with positions,
+    /// [`Components::of_input`]).
+    flat: Vec<bool>,
 }
 
 impl Components {
@@ -689,7 +692,29 @@ impl Components {
                 label[v as usize] = l;
             }
         }
-        Components { label, triangles }
+        Components {
+            label,
+            triangles,
+            flat: vec![false; c.count],
+        }
+    }
+
+    /// [`Components::of`] an input, marking the components whose triangles all have zero
+    /// area (f64 cross product, as [`defect_vertices`]): such a component has no surface to
+    /// keep, and meshoptimizer drops it whatever is locked (its corners are one position, or
+    /// on one line), so its going is a defect of the input, not of the simplification (a lone
+    /// boundary triangle that `surface.smooth` had shrunk to a point made every run count as
+    /// failed, and the whole mesh came back unsimplified).
+    pub fn of_input(positions: &[[f32; 3]], indices: &[u32]) -> Components {
+        let mut c = Components::of(indices, positions.len());
+        c.flat = vec![true; c.triangles.len()];
+        let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
+        for t in indices.chunks_exact(3) {
+            if (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) != glam::DVec3::ZERO {
+                c.flat[c.label[t[0] as usize] as usize] = false;
+            }
+        }
+        c
     }
 
     /// Vertices to lock where `out` (a result over the same vertices) splits a component of
@@ -710,7 +735,12 @@ impl Components {
                 pieces[self.label[v as usize] as usize].push(r as u32);
             }
         }
-        let changed: Vec<bool> = pieces.iter().map(|p| p.len() != 1).collect();
+        // (A flat input component may vanish: see [`Components::of_input`].)
+        let changed: Vec<bool> = pieces
+            .iter()
+            .zip(&self.flat)
+            .map(|(p, &flat)| p.len() > 1 || (p.is_empty() && !flat))
+            .collect();
         if !changed.iter().any(|&c| c) {
             return Vec::new();
         }
@@ -1719,6 +1749,39 @@ mod tests {
         // Locked border vertices stay, so the rim keeps every edge.
         assert_eq!((b1, nm), (b0, 0));
         assert!(r.mesh.triangle_count() < cap.triangle_count() / 2);
+    }
+
+    #[test]
+    fn a_degenerate_input_triangle_does_not_block_the_rest() {
+        // A closed ball and, apart from it, one open triangle whose corners are one point (as
+        // `surface.smooth` with `boundary: Smooth` had left a lone boundary triangle): the
+        // defect checks had counted that triangle in every run, and after 12 runs the whole
+        // input came back unsimplified.
+        let (ball, _) = mc(32, |p| accuracy::sphere_sdf(p, C, 0.7));
+        let q = [0.9f32; 3];
+        let speck = Mesh {
+            positions: vec![q, q, q],
+            normals: Vec::new(),
+            indices: vec![0, 1, 2],
+            scalars: None,
+        };
+        let mut ball = ball;
+        ball.normals.clear();
+        let m = connectivity::tests::concat(&[ball.clone(), speck]);
+        let p = SimplifyParams {
+            target: Target::Ratio(0.1),
+            ..Default::default()
+        };
+        let r = simplify(&m, &p).unwrap();
+        eprintln!(
+            "{} → {} triangles, {} runs, fallback {}",
+            m.triangle_count(),
+            r.mesh.triangle_count(),
+            r.rounds,
+            r.fallback
+        );
+        assert!(!r.fallback);
+        assert!(r.mesh.triangle_count() < m.triangle_count() / 5);
     }
 
     #[test]

@@ -295,6 +295,28 @@ fn neighbours(mesh: &Mesh, boundary: Boundary) -> Neighbours {
             fixed[v] = true;
         }
     }
+    if boundary == Boundary::Smooth {
+        // A boundary loop of three vertices (a lone open triangle, a triangular hole) has no
+        // low frequency along itself: each vertex moves to the midpoint of the other two, and
+        // the loop shrinks to its centroid (a lone triangle became a point). Its vertices stay.
+        let mut pair = vec![[u32::MAX; 2]; nv];
+        for &(a, b, _) in und.iter().filter(|e| e.2 == 1) {
+            for (x, y) in [(a, b), (b, a)] {
+                let slot = &mut pair[x as usize];
+                slot[usize::from(slot[0] != u32::MAX)] = y;
+            }
+        }
+        let is_boundary_edge = |a: u32, b: u32| {
+            und.binary_search_by_key(&(a.min(b), a.max(b)), |e| (e.0, e.1))
+                .is_ok_and(|i| und[i].2 == 1)
+        };
+        for v in 0..nv {
+            let [a, b] = pair[v];
+            if on_boundary[v] == 2 && is_boundary_edge(a, b) {
+                fixed[v] = true;
+            }
+        }
+    }
     // A boundary vertex that moves sees only its boundary neighbours.
     let uses = |a: u32, n: u32| on_boundary[a as usize] == 0 || n == 1;
     let mut count = vec![0u32; nv + 1];
@@ -546,6 +568,22 @@ fn rescale_closed_components(mesh: &Mesh, pos: &mut [[f64; 3]]) -> VolumeFix {
     fix
 }
 
+/// Triangles of `out` (same indices as `input`) with zero area (f64 cross product of the f32
+/// positions) that had a nonzero one in `input`: what smoothing collapsed. λ|μ takes a shape
+/// with no pass-band frequency to a point or a line (a component a voxel across without
+/// `preserve_volume`, a short boundary loop), and such triangles break what comes after
+/// (normals, `surface.simplify`'s checks), so they are counted, not passed on silently.
+pub fn new_zero_area_triangles(input: &Mesh, out: &Mesh) -> usize {
+    let zero = |m: &Mesh, t: [u32; 3]| {
+        let p = |i: u32| glam::DVec3::from_array(m.positions[i as usize].map(|x| x as f64));
+        (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO
+    };
+    input
+        .triangles()
+        .filter(|&t| zero(out, t) && !zero(input, t))
+        .count()
+}
+
 /// The `surface.smooth` module.
 pub struct Smooth;
 
@@ -598,6 +636,17 @@ impl NodeModule for Smooth {
             if v0 != 0.0 {
                 o = o.with_info("volume_change", (v1 - v0) / v0);
             }
+        }
+        let collapsed = new_zero_area_triangles(mesh, &out);
+        o = o.with_info("zero_area_triangles", collapsed);
+        if collapsed > 0 {
+            o = o.with_note(format!(
+                "{collapsed} triangle(s) have zero area after smoothing (they had area before): \
+                 λ|μ shrinks a part with no pass-band frequency (a component a voxel or two \
+                 across, a short boundary loop) to a point or a line; `preserve_volume` keeps \
+                 such closed components as they came, fewer iterations or boundary: Fixed \
+                 keep open ones"
+            ));
         }
         if p.preserve_volume {
             o = o
@@ -949,6 +998,57 @@ mod tests {
                 "{iterations}"
             );
         }
+    }
+
+    #[test]
+    fn a_lone_boundary_triangle_is_not_shrunk_to_a_point() {
+        // An open triangle beside a closed voxel: with `boundary: Smooth` each of its corners
+        // had moved to the midpoint of the other two, 20 iterations taking it to its centroid
+        // (zero area, which then stopped `surface.simplify`). A three-vertex boundary loop now
+        // stays; a longer one still moves.
+        let tri = Mesh {
+            positions: vec![[10.0, 0.0, 0.0], [11.0, 0.0, 0.0], [10.0, 1.0, 0.0]],
+            normals: Vec::new(),
+            indices: vec![0, 1, 2],
+            scalars: None,
+        };
+        let quad = Mesh {
+            positions: vec![
+                [20.0, 0.0, 0.0],
+                [21.0, 0.0, 0.0],
+                [21.0, 1.0, 0.0],
+                [20.0, 1.0, 0.2],
+            ],
+            normals: Vec::new(),
+            indices: vec![0, 1, 2, 0, 2, 3],
+            scalars: None,
+        };
+        let voxel = mask_mesh([5; 3], |i| i == [2, 2, 2]);
+        let m = crate::modules::surface::connectivity::tests::concat(&[voxel, tri, quad]);
+        let p = SmoothParams {
+            boundary: Boundary::Smooth,
+            ..Default::default()
+        };
+        let out = taubin(&m, &p);
+        let n = m.positions.len();
+        assert_eq!(out.positions[n - 7..n - 4], m.positions[n - 7..n - 4]);
+        assert_ne!(out.positions[n - 4..], m.positions[n - 4..]);
+        assert_eq!(new_zero_area_triangles(&m, &out), 0);
+    }
+
+    #[test]
+    fn collapsed_triangles_are_counted() {
+        // Without `preserve_volume` a lone voxel's octahedron goes to a point (144 iterations):
+        // all 8 triangles counted; with it, it is kept and none is.
+        let m = mask_mesh([5; 3], |i| i == [2, 2, 2]);
+        let p = |preserve_volume| SmoothParams {
+            iterations: 144,
+            preserve_volume,
+            ..Default::default()
+        };
+        assert_eq!(new_zero_area_triangles(&m, &taubin(&m, &p(false))), 8);
+        assert_eq!(new_zero_area_triangles(&m, &taubin(&m, &p(true))), 0);
+        assert_eq!(new_zero_area_triangles(&m, &m), 0);
     }
 
     #[test]
