@@ -63,16 +63,28 @@ pub struct F32Resolution {
     pub voxels: f64,
     /// Triangles whose corners f32 rounding put at one position or on one line.
     pub zero_area: usize,
+    /// Vertices at the position of another (welded vertices are distinct, so each is one
+    /// that rounding merged), counted beyond the first at each position.
+    pub coincident_vertices: usize,
+    /// Triangles whose corner positions (as a set) are another's: two sides of a tie sheet
+    /// rounded onto each other.
+    pub duplicate_triangles: usize,
 }
 
 impl F32Resolution {
     fn note(&self) -> Option<String> {
-        (self.zero_area > 0).then(|| {
+        (self.zero_area + self.coincident_vertices + self.duplicate_triangles > 0).then(|| {
             format!(
-                "{} triangle(s) have zero area: positions are f32 world coordinates, which this \
-                 far from the origin are {:.3e} apart ({:.2e} voxel), coarser than the 2⁻¹⁰-voxel \
-                 gap that keeps vertices apart; a grid origin nearer 0 keeps them apart",
-                self.zero_area, self.ulp, self.voxels
+                "f32 world coordinates merged vertices: {} triangle(s) have zero area, {} \
+                 vertex(es) sit on another, {} triangle(s) repeat another's corners by position; \
+                 this far from the origin f32 values are {:.3e} apart ({:.2e} voxel), coarser \
+                 than the 2⁻¹⁰-voxel gap that keeps vertices apart; a grid origin nearer 0 \
+                 keeps them apart",
+                self.zero_area,
+                self.coincident_vertices,
+                self.duplicate_triangles,
+                self.ulp,
+                self.voxels
             )
         })
     }
@@ -108,10 +120,62 @@ pub fn f32_resolution(field: &ScalarField, mesh: &Mesh) -> Option<F32Resolution>
             (b - a).cross(c - a) == glam::DVec3::ZERO
         })
         .count();
+    let key = |v: [f32; 3]| v.map(f32::to_bits);
+    let mut at: Vec<[u32; 3]> = mesh.positions.iter().map(|&v| key(v)).collect();
+    at.sort_unstable();
+    let coincident_vertices = at.windows(2).filter(|w| w[0] == w[1]).count();
+    let mut sets: Vec<[[u32; 3]; 3]> = mesh
+        .triangles()
+        .map(|t| {
+            let mut c = t.map(|i| key(mesh.positions[i as usize]));
+            c.sort_unstable();
+            c
+        })
+        .collect();
+    sets.sort_unstable();
+    let duplicate_triangles = sets.windows(2).filter(|w| w[0] == w[1]).count();
     Some(F32Resolution {
         ulp,
         voxels: ulp / h,
         zero_area,
+        coincident_vertices,
+        duplicate_triangles,
+    })
+}
+
+/// The error for a mesh with a non-finite position: the field's spacing and origin put its
+/// world coordinates beyond f32's range (≈ 3.4 × 10³⁸: a spacing of 10³⁸ or an origin of
+/// 10³⁰⁰ in a header), where a position is infinite; exported, such a mesh is unusable.
+pub fn non_finite_error(field: &ScalarField, mesh: &Mesh) -> Option<String> {
+    let i = mesh.first_non_finite()?;
+    let (lo, hi) = field.bounds();
+    Some(format!(
+        "vertex {i} lies at {:?}: the field's world coordinates (spacing {:?}, origin {:?}, \
+         bounds {lo:?} .. {hi:?}) go beyond the range of f32 positions (±3.4e38); check the \
+         file's spacing and origin",
+        mesh.positions[i],
+        field.spacing(),
+        field.origin()
+    ))
+}
+
+/// The note for an empty surface of a field one sample thick along an axis: it has no cell
+/// (a cell is 2 × 2 × 2 samples), so no isovalue gives triangles.
+pub fn thin_note(dims: [usize; 3]) -> Option<String> {
+    let axes: Vec<&str> = (0..3)
+        .filter(|&a| dims[a] < 2)
+        .map(|a| ["x", "y", "z"][a])
+        .collect();
+    (!axes.is_empty()).then(|| {
+        format!(
+            "no triangles: the field ({} × {} × {} samples) is one sample thick along {}, so it \
+             has no cells (marching cubes and tetrahedra need 2 × 2 × 2 samples); a single \
+             slice has a contour, not a surface",
+            dims[0],
+            dims[1],
+            dims[2],
+            axes.join(" and ")
+        )
     })
 }
 
@@ -313,6 +377,9 @@ impl NodeModule for Isosurface {
             flip_facing(&mut mesh);
         }
         orient_mesh(&mut mesh, field);
+        if let Some(e) = non_finite_error(field, &mesh) {
+            return Err(NodeError::Failed(e));
+        }
         let mesh = Arc::new(mesh);
         let coloring = match inputs.opt_colormap("colormap") {
             Some(tf) => {
@@ -329,7 +396,7 @@ impl NodeModule for Isosurface {
         let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
         let precision = f32_resolution(field, &mesh);
         let note = if tris == 0 {
-            empty_note(p.isovalue, field.stats())
+            thin_note(field.dims()).or_else(|| empty_note(p.isovalue, field.stats()))
         } else {
             precision.and_then(|r| r.note())
         };
@@ -344,7 +411,10 @@ impl NodeModule for Isosurface {
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total);
         let out = match precision {
-            Some(r) => out.with_info("zero_area_triangles", r.zero_area),
+            Some(r) => out
+                .with_info("zero_area_triangles", r.zero_area)
+                .with_info("coincident_vertices", r.coincident_vertices)
+                .with_info("duplicate_triangles", r.duplicate_triangles),
             None => out,
         };
         Ok(match note {
@@ -424,6 +494,57 @@ mod tests {
             "{r:?} vs {counted}"
         );
         assert!(r.note().unwrap().contains("zero area"));
+        // Merged vertices are counted too (as `surface.measure` counts them), and the note
+        // says how coarse f32 is there in voxels.
+        let mm = crate::modules::surface::measure::measure(&m).total;
+        assert!(
+            r.coincident_vertices > 0 && r.coincident_vertices == mm.coincident_vertices,
+            "{r:?} vs {mm:?}"
+        );
+        assert!(
+            r.note().unwrap().contains("7.81e-3 voxel"),
+            "{:?}",
+            r.note()
+        );
+    }
+
+    #[test]
+    fn world_coordinates_beyond_f32_are_an_error_not_an_infinite_mesh() {
+        // A spacing of 10³⁸ (a broken header): the ball's vertices lie beyond f32's range.
+        let f = ScalarField::from_fn::<f32>([8; 3], [1e38; 3], [0.0; 3], |p| {
+            let d = [0, 1, 2].map(|a| p[a] / 1e38 - 3.5);
+            2.0 - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .unwrap();
+        let m = extract(&f, 0.0, &IsoOptions::default(), None, &never)
+            .unwrap()
+            .mesh;
+        assert!(m.triangle_count() > 0 && m.first_non_finite().is_some());
+        let e = non_finite_error(&f, &m).expect("an error");
+        assert!(e.contains("range of f32") && e.contains("spacing"), "{e}");
+        // At a sane spacing, none.
+        let g = ScalarField::from_fn::<f32>([8; 3], [1.0; 3], [0.0; 3], |p| {
+            let d = [0, 1, 2].map(|a| p[a] - 3.5);
+            2.0 - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .unwrap();
+        let m = extract(&g, 0.0, &IsoOptions::default(), None, &never)
+            .unwrap()
+            .mesh;
+        assert_eq!(non_finite_error(&g, &m), None);
+    }
+
+    #[test]
+    fn a_field_one_sample_thick_says_it_has_no_cells() {
+        let f = ScalarField::from_fn::<f32>([1, 6, 5], [1.0; 3], [0.0; 3], |p| p[1] - 2.5).unwrap();
+        let m = extract(&f, 0.0, &IsoOptions::default(), None, &never).unwrap();
+        assert_eq!(m.mesh.triangle_count(), 0);
+        // The field straddles the isovalue: the isovalue note has nothing to say.
+        assert_eq!(empty_note(0.0, f.stats()), None);
+        let n = thin_note(f.dims()).expect("a note");
+        assert!(n.contains("1 × 6 × 5") && n.contains("along x"), "{n}");
+        assert!(thin_note([2, 1, 1]).unwrap().contains("along y and z"));
+        assert_eq!(thin_note([2, 2, 2]), None);
     }
 
     #[test]
