@@ -367,18 +367,30 @@ pub fn result_notes(
             "no meshoptimizer result without new folds in {MAX_ROUNDS} runs: the input is \
              passed on unsimplified"
         ));
-    } else if !matches!(target, Target::Error(_))
-        && got > r.target_triangles + r.target_triangles / 20
-    {
-        let mut note = format!(
-            "reached {got} triangles, not the target {}: {} vertices stayed locked around \
-             folds that collapses made where surface parts lie close together (thin sheets, \
-             noise), so the rest could not collapse",
-            r.target_triangles, r.locked_vertices
-        );
+    } else if let Some(mut note) = match target {
+        Target::Error(e) => error_target_held_back(r, input).then(|| {
+            format!(
+                "the error target {e} left {got} of {} triangles: {} of {} vertices stayed \
+                 locked around folds that collapses made where surface parts lie close \
+                 together (thin sheets, ties at an integer isovalue, noise), so the rest \
+                 could not collapse",
+                input.total.triangles, r.locked_vertices, input.total.vertices
+            )
+        }),
+        _ => (got > r.target_triangles + r.target_triangles / 20).then(|| {
+            format!(
+                "reached {got} triangles, not the target {}: {} vertices stayed locked around \
+                 folds that collapses made where surface parts lie close together (thin \
+                 sheets, noise), so the rest could not collapse",
+                r.target_triangles, r.locked_vertices
+            )
+        }),
+    } {
         let (handles, floor) = handles(input);
         if handles > 0 {
-            let below = if floor > r.target_triangles as u64 {
+            // (An error target has no count: its target_triangles is only the floor.)
+            let below = if floor > r.target_triangles as u64 && !matches!(target, Target::Error(_))
+            {
                 ", more than the target"
             } else {
                 ""
@@ -395,6 +407,14 @@ pub fn result_notes(
         notes.push(note);
     }
     notes
+}
+
+/// Whether locks held an error target back: an error target has no count to miss, so this is
+/// judged from the locks themselves, where more than a tenth of the input's vertices stayed
+/// locked (a checkerboard mask at iso 0.5 came back whole, all its 10 429 vertices locked,
+/// with no note). A few locks around a thin sheet are normal and said nothing.
+fn error_target_held_back(r: &SimplifyResult, input: &measure::MeshMeasures) -> bool {
+    r.locked_vertices * 10 > input.total.vertices
 }
 
 /// Runs `simplify(indices, locks, &mut error)` (meshoptimizer; no locks the first time) until
@@ -1782,6 +1802,31 @@ mod tests {
         );
         assert!(!r.fallback);
         assert!(r.mesh.triangle_count() < m.triangle_count() / 5);
+    }
+
+    #[test]
+    fn an_error_target_held_back_by_locks_says_so() {
+        // The note is judged from the locks (an error target has no count to miss): none
+        // where few vertices were locked, one naming the locked vertices where many were.
+        let (m, _) = mc(24, |p| accuracy::sphere_sdf(p, C, 0.7));
+        let input = measure::measure(&m);
+        let target = Target::Error(5.0);
+        let mut r = simplify(
+            &m,
+            &SimplifyParams {
+                target: target.clone(),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(result_notes(&r, &input, &target).is_empty());
+        r.locked_vertices = input.total.vertices;
+        let notes = result_notes(&r, &input, &target);
+        let n = format!(
+            "{} of {} vertices stayed locked",
+            r.locked_vertices, input.total.vertices
+        );
+        assert!(notes.len() == 1 && notes[0].contains(&n), "{notes:?}");
     }
 
     #[test]
