@@ -440,6 +440,85 @@ fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
     return mix(mix(a, b, fx), mix(c, d, fx), fy);
 }
 
+// Normalised position of v in the transfer function's range, not clamped (NaN: 0; a
+// degenerate range: 0 or 1, as normalize_value).
+fn normalize_unclamped(v: f32, range: vec4<f32>) -> f32 {
+    if (is_nan_f(v)) {
+        return 0.0;
+    }
+    if (range.y > 0.0) {
+        return (v - range.x) * range.y;
+    }
+    return select(0.0, 1.0, v > range.z);
+}
+
+// The table's segment for normalised values sf → sb within [0, 1], of world length len ≤ h:
+// a segment shorter than the step rescales the table's opacity to its length,
+// 1 − (1 − α)^(len/h), and its colour in proportion.
+fn preint_table_part(sf: f32, sb: f32, len: f32) -> vec4<f32> {
+    let h = u.steps.x;
+    var seg = preint_at(sf, sb);
+    if (len < h * 0.999999) {
+        let a = clamp(seg.a, 0.0, 1.0);
+        var ar = 0.0;
+        if (a >= 1.0) {
+            ar = select(0.0, 1.0, len > 0.0);
+        } else {
+            ar = 1.0 - exp2(log2(1.0 - a) * len / h);
+        }
+        let scale = select(len / h, ar / max(a, 1e-30), a > 1e-7);
+        seg = vec4<f32>(seg.rgb * scale, ar);
+    }
+    return seg;
+}
+
+// A segment along which the normalised value runs linearly from sf to sb (not clamped) over
+// world length len, premultiplied: cut where it crosses the range's ends, the part inside
+// from the table, the parts beyond at the transfer function's end value (constant there,
+// exact: 1 − (1 − a)^(len/unit_length)), composited in ray order. Clamping both ends before
+// the lookup had integrated a segment 0.8 → 2.0 as 0.8 → 1.0 and lost what lay above a
+// narrow Fixed range (a CT window).
+fn preint_segment(sf: f32, sb: f32, len: f32) -> vec4<f32> {
+    let inside0 = sf >= 0.0 && sf <= 1.0;
+    let inside1 = sb >= 0.0 && sb <= 1.0;
+    if (inside0 && inside1) {
+        return preint_table_part(sf, sb, len);
+    }
+    let d = sb - sf;
+    // Fractions of the segment where it crosses 0 and 1, in ray order.
+    var c0 = 2.0;
+    var c1 = 2.0;
+    if (d != 0.0) {
+        c0 = clamp((0.0 - sf) / d, 0.0, 1.0);
+        c1 = clamp((1.0 - sf) / d, 0.0, 1.0);
+    }
+    let fa = min(c0, c1);
+    let fb = max(c0, c1);
+    var cuts = array<f32, 4>(0.0, min(fa, 1.0), min(fb, 1.0), 1.0);
+    var acc = vec4<f32>(0.0);
+    for (var i = 0; i < 3; i++) {
+        let f0 = cuts[i];
+        let f1 = cuts[i + 1];
+        if (f1 <= f0) {
+            continue;
+        }
+        let va = sf + d * f0;
+        let vb = sf + d * f1;
+        let mid = 0.5 * (va + vb);
+        let plen = len * (f1 - f0);
+        var piece: vec4<f32>;
+        if (mid < 0.0 || mid > 1.0) {
+            let c = tf_at(select(0.0, 1.0, mid > 1.0));
+            let a = seg_alpha(c.a, plen);
+            piece = vec4<f32>(c.rgb * a, a);
+        } else {
+            piece = preint_table_part(clamp(va, 0.0, 1.0), clamp(vb, 0.0, 1.0), plen);
+        }
+        acc = compose(acc, piece);
+    }
+    return acc;
+}
+
 // Emission–absorption, pre-integrated: segments between consecutive samples (boundaries
 // t0, t0 + off, t0 + off + h, …, t1 with off = h, or (1 − xi)·h with jitter); a segment
 // shorter than h (the first with jitter, the last) rescales the table's opacity to its length.
@@ -495,7 +574,7 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
             return Result(acc, 0u, true);
         }
     }
-    var sf = normalize_value(sample_at(r, ts), u.range);
+    var sf = normalize_unclamped(sample_at(r, ts), u.range);
     var samples = 1u;
     for (var guard = 0u; guard < MAX_STEPS; guard++) {
         if (ts >= t_end) {
@@ -503,20 +582,9 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         }
         let te = min(t0 + off + f32(j) * h, t1);
         let len = te - ts;
-        let sb = normalize_value(sample_at(r, te), u.range);
+        let sb = normalize_unclamped(sample_at(r, te), u.range);
         samples += 1u;
-        var seg = preint_at(sf, sb);
-        if (len < h * 0.999999) {
-            let a = clamp(seg.a, 0.0, 1.0);
-            var ar = 0.0;
-            if (a >= 1.0) {
-                ar = select(0.0, 1.0, len > 0.0);
-            } else {
-                ar = 1.0 - exp2(log2(1.0 - a) * len / h);
-            }
-            let scale = select(len / h, ar / max(a, 1e-30), a > 1e-7);
-            seg = vec4<f32>(seg.rgb * scale, ar);
-        }
+        let seg = preint_segment(sf, sb, len);
         if (seg.a > 0.0) {
             var rgb = seg.rgb;
             if (shading) {
@@ -536,8 +604,14 @@ fn ea_preint(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     return Result(acc, samples, true);
 }
 
-// A segment of length len between two classified samples (trapezoid on κ and κ·c).
+// A segment of length len between two classified samples (trapezoid on κ and κ·c). An
+// opaque sample (a ≥ 1: κ = ∞) makes the segment opaque at any length, with that sample's
+// colour (the front one's if both are); the clamp of 1 − a to 1e-30 had left a finite κ,
+// half transparent at unit_length 100.
 fn trap(ca: vec4<f32>, cb: vec4<f32>, len: f32) -> vec4<f32> {
+    if ((ca.a >= 1.0 || cb.a >= 1.0) && len > 0.0) {
+        return vec4<f32>(select(cb.rgb, ca.rgb, ca.a >= 1.0), 1.0);
+    }
     let ka = -log2(max(1.0 - min(ca.a, 1.0), 1e-30));
     let kb = -log2(max(1.0 - min(cb.a, 1.0), 1e-30));
     let k = 0.5 * (ka + kb);
@@ -558,7 +632,17 @@ fn compose(front: vec4<f32>, back: vec4<f32>) -> vec4<f32> {
 // Intervals over tolerance·len/L are halved (down to h/16); intervals well under it are
 // accepted and the next one doubled (up to 2·h: a feature thinner than the interval that
 // neither its ends nor its midpoint see is missed, so the stride stays bounded).
-// Post-classified.
+// Post-classified (PreIntegrated and Pre fall back to it here), shaded with `shading`.
+// A classified sample at ray t, shaded with `shading` (its opacity is not shaded).
+fn classify_at(r: Ray, t: f32) -> vec4<f32> {
+    let p = r.u0 + t * r.du;
+    var c = classify(sample3(p));
+    if (SHADING && c.a > 0.0) {
+        c = vec4<f32>(shade_at(c.rgb, p, r.p0 + t * r.dir), c.a);
+    }
+    return c;
+}
+
 fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
     let h0 = u.steps.x;
     let total = max(t1 - t0, 1e-30);
@@ -567,7 +651,7 @@ fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
     var h = h0;
     var acc = vec4<f32>(0.0);
     var t = t0;
-    var ca = classify(sample_at(r, t0));
+    var ca = classify_at(r, t0);
     var samples = 1u;
     var have_b = false;
     var cb = vec4<f32>(0.0);
@@ -577,10 +661,10 @@ fn ea_adaptive(r: Ray, t0: f32, t1: f32) -> Result {
         }
         let len = min(h, t1 - t);
         if (!have_b) {
-            cb = classify(sample_at(r, t + len));
+            cb = classify_at(r, t + len);
             samples += 1u;
         }
-        let cm = classify(sample_at(r, t + 0.5 * len));
+        let cm = classify_at(r, t + 0.5 * len);
         samples += 1u;
         let whole = trap(ca, cb, len);
         let halves = compose(trap(ca, cm, 0.5 * len), trap(cm, cb, 0.5 * len));

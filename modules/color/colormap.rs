@@ -232,14 +232,48 @@ impl NodeModule for Colormap {
             }
         };
         let tf = build(p, range)?;
-        let out = Outputs::new()
+        let mut out = Outputs::new()
             .with("colormap", Value::Colormap(Arc::new(tf)))
             .with_info("range", vec![range.0, range.1]);
-        Ok(match note {
-            Some(n) => out.with_note(n),
-            None => out,
-        })
+        if let Some(n) = note {
+            out = out.with_note(n);
+        }
+        if let Some(n) = ignored_note(p) {
+            out = out.with_note(n);
+        }
+        Ok(out)
     }
+}
+
+/// With explicit `points`, `preset`, `reverse` and `opacity` do nothing: says so for those
+/// set away from their defaults (a reversed or transparent map that rendered unchanged, with
+/// no word, looked like a bug), and names an unknown preset (kept, not refused: a saved
+/// project with points loads as before).
+fn ignored_note(p: &ColormapParams) -> Option<String> {
+    if p.points.is_empty() {
+        return None;
+    }
+    let d = ColormapParams::default();
+    let mut ignored = Vec::new();
+    if p.preset != d.preset {
+        if preset_stops(&p.preset).is_none() {
+            ignored.push(format!("preset \"{}\" (not a known one either)", p.preset));
+        } else {
+            ignored.push(format!("preset \"{}\"", p.preset));
+        }
+    }
+    if p.reverse != d.reverse {
+        ignored.push("reverse".to_string());
+    }
+    if p.opacity != d.opacity {
+        ignored.push(format!("opacity {:?}", p.opacity));
+    }
+    (!ignored.is_empty()).then(|| {
+        format!(
+            "{} ignored: explicit points set the colours and opacities (empty points to use them)",
+            ignored.join(", ")
+        )
+    })
 }
 
 /// What a user should know of a range taken from the data: a field with no finite value or
@@ -273,6 +307,32 @@ mod tests {
         assert!(range_note(3.0, 3.0, 0, 8).unwrap().contains("all 3"));
         assert!(range_note(0.0, 1.0, 2, 8).unwrap().contains("2 NaN/Inf"));
         assert_eq!(range_note(0.0, 1.0, 0, 8), None);
+    }
+
+    #[test]
+    fn params_that_explicit_points_override_are_named() {
+        let points = vec![ControlPoint {
+            x: 0.0,
+            rgb: [1.0; 3],
+            opacity: 0.5,
+        }];
+        let p = ColormapParams {
+            points: points.clone(),
+            ..ColormapParams::default()
+        };
+        assert_eq!(ignored_note(&p), None);
+        let p = ColormapParams {
+            points,
+            reverse: true,
+            preset: "nonexistent".into(),
+            opacity: Opacity::Constant(0.0),
+            ..ColormapParams::default()
+        };
+        let n = ignored_note(&p).unwrap();
+        for w in ["reverse", "nonexistent", "not a known one", "Constant(0.0)"] {
+            assert!(n.contains(w), "{n}");
+        }
+        assert_eq!(ignored_note(&ColormapParams::default()), None);
     }
 
     #[test]

@@ -170,11 +170,16 @@ pub enum Classification {
     /// (`α·c`, `α`; the colour is `Σ w·α·c / Σ w·α`, so a transparent voxel's colour never
     /// shows): shown for its aliasing.
     Pre,
-    /// Pre-integrated (Engel et al. 2001): a table of the exact segment colour and opacity for
-    /// a value varying linearly from front to back sample, for the current step (256 × 256
-    /// normalised values, read bilinearly; values outside the range are clamped to it before
-    /// the lookup). A segment shorter than the step (the last one, and the first with
-    /// `jitter`) rescales the table's opacity to its length: `1 − (1 − α)^(len/step)`.
+    /// Pre-integrated (Engel et al. 2001): a table of the segment colour and opacity for a
+    /// value varying linearly from front to back sample, for the current step (256 × 256
+    /// normalised values, read bilinearly). Each entry's optical depth is exact for the
+    /// 4096-entry bake of the transfer function (prefix sums of κ and κ·c), so an opacity
+    /// spike narrower than a table cell still counts; self-attenuation is resolved to two
+    /// sub-steps per table cell crossed. A segment whose values leave the range is cut where
+    /// it crosses the range's ends: the part inside from the table, the parts beyond at the
+    /// transfer function's end value. A segment shorter than the step (the last one, and the
+    /// first with `jitter`) rescales the table's opacity to its length:
+    /// `1 − (1 − α)^(len/step)`.
     PreIntegrated,
 }
 
@@ -185,8 +190,13 @@ pub enum Sampling {
     #[default]
     Fixed,
     /// Intervals chosen by a local error criterion: refine where the classified integrand
-    /// changes fast, stride where it does not; `tolerance` is the allowed error per ray.
-    /// Implemented for `Emission` (post-classified) by step doubling: an interval is
+    /// changes fast, stride where it does not. `tolerance` is a budget for a local error
+    /// *estimate*, not a bound on the pixel's error: a feature thinner than an interval that
+    /// neither its ends nor its midpoint see is missed entirely (a 0.6-voxel opacity spike
+    /// at step 1), and on sharp transfer functions the error can exceed the tolerance many
+    /// times; `PreIntegrated` with a fixed step is the choice for those.
+    /// Implemented for `Emission` (post-classified, whatever `classification` says; shaded
+    /// with `shading`; an opaque sample makes its interval opaque) by step doubling: an interval is
     /// integrated whole and as two halves (trapezoid on κ and κ·c between its samples); if
     /// the difference, weighted by the transmittance so far, exceeds
     /// `tolerance · len / L` (L = the ray segment) it is halved (down to step/16), else

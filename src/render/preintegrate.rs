@@ -5,9 +5,11 @@
 //! from `s_f` (front) to `s_b` (back), the table holds the segment's premultiplied colour
 //! `C = ∫₀^Δ T(s) κ(s) c(s) ds` and opacity `α = 1 − exp(−∫₀^Δ κ)`, self-attenuation
 //! included, over an `n × n` grid of normalised `(s_f, s_b)`. κ = −ln(1 − a)/unit_length from
-//! the transfer function's exact control points (a 4096-entry bake). Each entry integrates
-//! with enough sub-steps to cross every table cell between `s_f` and `s_b` twice; a constant
-//! segment (`s_f = s_b`) is exact in one step, which is what post-classification computes.
+//! the transfer function's exact control points (a 4096-entry bake). Each entry's optical
+//! depth is exact for the bake (prefix integrals of κ and κ·c over the value); its
+//! self-attenuation is resolved to two sub-steps per table cell between `s_f` and `s_b`; a
+//! constant segment (`s_f = s_b`) is exact in one step, which is what post-classification
+//! computes.
 //! The kernel is pure: the renderer caches the table by (transfer function, Δ).
 
 use rayon::prelude::*;
@@ -35,28 +37,146 @@ pub fn extinction(a: f64, unit_length: f64) -> f64 {
     }
 }
 
+/// Prefix integrals over normalised value of the bake's extinction and extinction-weighted
+/// colour, per bake cell by the midpoint rule (a cell whose midpoint is opaque is marked, and
+/// counted in `opaque`), so that the optical depth of any value interval is two lookups: the
+/// bake's to within its cells' midpoint rule (1 % on a tent four cells wide), however narrow
+/// its opacity peaks. (Simpson on the cells would make every cell next to an entry of
+/// opacity 1 opaque, though ∫ −ln(1 − α) stays finite there.)
+struct Prefix {
+    /// Cells of the bake: `n − 1` for `n` entries.
+    cells: usize,
+    /// `k[j]` = ∫ κ over cells `0 … j − 1` (in normalised value), `kc[j]` likewise for κ·c.
+    k: Vec<f64>,
+    kc: Vec<[f64; 3]>,
+    /// Opaque cells among `0 … j − 1`.
+    opaque: Vec<u32>,
+    /// Colour at each cell's midpoint.
+    mid: Vec<[f64; 3]>,
+}
+
+impl Prefix {
+    fn new(table: &[[f32; 4]], unit_length: f64) -> Prefix {
+        let cells = table.len() - 1;
+        let ds = 1.0 / cells as f64;
+        let mut p = Prefix {
+            cells,
+            k: vec![0.0; cells + 1],
+            kc: vec![[0.0; 3]; cells + 1],
+            opaque: vec![0; cells + 1],
+            mid: vec![[0.0; 3]; cells],
+        };
+        for j in 0..cells {
+            let c = lut_lookup(table, (j as f64 + 0.5) * ds);
+            let kappa = extinction(c[3] as f64, unit_length);
+            let rgb = [c[0] as f64, c[1] as f64, c[2] as f64];
+            p.mid[j] = rgb;
+            let (kk, op) = if kappa.is_finite() {
+                (kappa * ds, 0)
+            } else {
+                (0.0, 1)
+            };
+            p.k[j + 1] = p.k[j] + kk;
+            for ch in 0..3 {
+                p.kc[j + 1][ch] = p.kc[j][ch] + kk * rgb[ch];
+            }
+            p.opaque[j + 1] = p.opaque[j] + op;
+        }
+        p
+    }
+
+    /// Cell index and fraction of normalised value `s`.
+    fn locate(&self, s: f64) -> (usize, f64) {
+        let x = s.clamp(0.0, 1.0) * self.cells as f64;
+        let j = (x.floor() as usize).min(self.cells - 1);
+        (j, x - j as f64)
+    }
+
+    /// ∫ κ and ∫ κ·c from 0 to `s`.
+    fn at(&self, s: f64) -> (f64, [f64; 3]) {
+        let (j, f) = self.locate(s);
+        let k = self.k[j] + f * (self.k[j + 1] - self.k[j]);
+        let kc = [0, 1, 2].map(|ch| self.kc[j][ch] + f * (self.kc[j + 1][ch] - self.kc[j][ch]));
+        (k, kc)
+    }
+
+    /// The first opaque cell met going from `a` to `b` (either direction), if any.
+    fn first_opaque(&self, a: f64, b: f64) -> Option<usize> {
+        let (ja, _) = self.locate(a.min(b));
+        let (jb, _) = self.locate(a.max(b));
+        if self.opaque[jb + 1] == self.opaque[ja] {
+            return None;
+        }
+        let mut cells = ja..=jb;
+        let hit = |j: &usize| self.opaque[j + 1] > self.opaque[*j];
+        if a <= b {
+            cells.find(hit)
+        } else {
+            cells.rev().find(hit)
+        }
+    }
+}
+
 /// The `n × n` table (row = back value, column = front value) of premultiplied RGB and
 /// opacity for segments of world length `delta`.
+///
+/// An entry with `s_f ≠ s_b` is composited from `2·|i_b − j_f|` sub-steps (up to 1024) in ray
+/// order; each sub-step's optical depth is exact for the bake (prefix integrals: an opacity
+/// spike narrower than a sub-step counts in full; sampling it at sub-step midpoints had lost
+/// 82 % of a spike 0.002 wide) and its colour is the extinction-weighted mean over it. A
+/// sub-step over an opaque cell is opaque with that cell's colour. A constant entry uses the
+/// transfer function at its value, as post-classification does.
 pub fn preintegrate(tf: &TransferFunction, n: usize, delta: f64) -> Vec<[f32; 4]> {
     let n = n.max(2);
     let table = tf.bake(4096);
     let ul = tf.unit_length();
+    let pre = Prefix::new(&table, ul);
     let mut out = vec![[0f32; 4]; n * n];
     out.par_chunks_mut(n).enumerate().for_each(|(ib, row)| {
         let sb = ib as f64 / (n - 1) as f64;
         for (jf, cell) in row.iter_mut().enumerate() {
             let sf = jf as f64 / (n - 1) as f64;
+            if ib == jf {
+                let c = lut_lookup(&table, sf);
+                let a = seg_alpha(extinction(c[3] as f64, ul), delta);
+                *cell = [
+                    (a * c[0] as f64) as f32,
+                    (a * c[1] as f64) as f32,
+                    (a * c[2] as f64) as f32,
+                    a as f32,
+                ];
+                continue;
+            }
             let m = (2 * ib.abs_diff(jf)).clamp(1, 1024);
-            let dl = delta / m as f64;
+            // World length per unit of normalised value along this entry's ramp.
+            let per_value = delta / (sb - sf).abs();
             let (mut t, mut rgb) = (1.0f64, [0.0f64; 3]);
+            let mut s0 = sf;
+            let (mut k0, mut kc0) = pre.at(s0);
             for k in 0..m {
-                let s = sf + (sb - sf) * (k as f64 + 0.5) / m as f64;
-                let c = lut_lookup(&table, s);
-                let a = seg_alpha(extinction(c[3] as f64, ul), dl);
+                let s1 = sf + (sb - sf) * (k + 1) as f64 / m as f64;
+                let (k1, kc1) = pre.at(s1);
+                if let Some(j) = pre.first_opaque(s0, s1) {
+                    for ch in 0..3 {
+                        rgb[ch] += t * pre.mid[j][ch];
+                    }
+                    t = 0.0;
+                    break;
+                }
+                let dk = (k1 - k0).abs();
+                let tau = dk * per_value;
+                let a = 1.0 - (-tau).exp();
+                let c = if dk > 0.0 {
+                    [0, 1, 2].map(|ch| (kc1[ch] - kc0[ch]).abs() / dk)
+                } else {
+                    let l = lut_lookup(&table, 0.5 * (s0 + s1));
+                    [l[0] as f64, l[1] as f64, l[2] as f64]
+                };
                 for ch in 0..3 {
-                    rgb[ch] += t * a * c[ch] as f64;
+                    rgb[ch] += t * a * c[ch];
                 }
                 t *= 1.0 - a;
+                (s0, k0, kc0) = (s1, k1, kc1);
             }
             *cell = [
                 rgb[0] as f32,
@@ -124,5 +244,54 @@ mod tests {
         let t = preintegrate(&tf, 16, 10.0);
         assert!(t.iter().flatten().all(|v| v.is_finite()));
         assert!((t[15 * 16 + 15][3] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_spike_narrower_than_a_sub_step_keeps_its_optical_depth() {
+        // Opacity 0.9 per unit in a tent of half-width 0.001 at 0.3 (between the sub-step
+        // midpoints 152.5/510 and 153.5/510 of the entry 0 → 1), zero elsewhere.
+        let p = |x, o| ControlPoint {
+            x,
+            rgb: [1.0, 0.5, 0.25],
+            opacity: o,
+        };
+        let tf = TransferFunction::new(
+            (0.0, 1.0),
+            vec![
+                p(0.0, 0.0),
+                p(0.299, 0.0),
+                p(0.3, 0.9),
+                p(0.301, 0.0),
+                p(1.0, 0.0),
+            ],
+            1.0,
+        )
+        .unwrap();
+        let (n, delta) = (256, 50.0);
+        let t = preintegrate(&tf, n, delta);
+        // ∫ κ over the value, 10⁶ midpoints: of the 4096-entry bake the table promises to
+        // integrate exactly, and of the exact control points (the bake, 1/4095 of the range
+        // a cell, rounds the tent's tip off: about 5 % of its area).
+        let steps = 1_000_000;
+        let bake = tf.bake(4096);
+        let opacity = |a: &dyn Fn(f64) -> f64| {
+            let tau: f64 = (0..steps)
+                .map(|i| extinction(a((i as f64 + 0.5) / steps as f64), 1.0) / steps as f64)
+                .sum::<f64>();
+            1.0 - (-tau * delta).exp()
+        };
+        let of_bake = opacity(&|s| lut_lookup(&bake, s)[3] as f64);
+        let exact = opacity(&|s| tf.eval_normalized(s)[3] as f64);
+        for e in [t[(n - 1) * n], t[n - 1]] {
+            let a = e[3] as f64;
+            // (The cells' midpoint rule: κ = −ln(1 − α) is convex on the tent's flanks.)
+            assert!(
+                (a - of_bake).abs() < 0.02 * of_bake,
+                "opacity {a} vs {of_bake} (bake)"
+            );
+            assert!((a - exact).abs() < 0.08 * exact, "opacity {a} vs {exact}");
+            // Its colour is the tent's: premultiplied colour / opacity.
+            assert!((e[1] / e[3] - 0.5).abs() < 1e-3, "{e:?}");
+        }
     }
 }

@@ -1354,3 +1354,86 @@ fn volume_two_volumes_in_depth_order() {
         }
     }
 }
+
+/// Adaptive sampling shades with `shading` (it had ignored it: the image was unshaded and
+/// unlike its reference), and an opaque sample is opaque at any `unit_length` (a clamp had
+/// left opacity 1 half transparent at unit_length 100).
+#[test]
+fn volume_adaptive_shades_and_keeps_opaque_opaque() {
+    use voxflow::render::render_reference;
+    let Some(ctx) = gpu() else { return };
+    let f = field([33, 33, 33], |p| (p[0] + 1.0) / 2.0);
+    let t = tf(
+        (0.0, 1.0),
+        &[(0.0, [0.8; 3], 0.3), (1.0, [0.8; 3], 0.3)],
+        1.0,
+    );
+    let cam = perspective();
+    let adaptive = |shading| VolumeStyle {
+        sampling: Sampling::Adaptive { tolerance: 0.001 },
+        shading,
+        ..style()
+    };
+    let items = [volume(&f, &t, adaptive(true))];
+    let gpu_img = render_scene(&ctx, &items, &cam, N, N, [0.0; 3]).unwrap();
+    let reference = render_reference(&items, &cam, N, N, [0.0; 3]);
+    let (rmse, max) = error(&gpu_img, &reference);
+    assert!(
+        rmse < 0.004 && max < 0.02,
+        "adaptive shaded vs reference: {rmse} {max}"
+    );
+    let flat = render(&ctx, &[volume(&f, &t, adaptive(false))], &cam);
+    assert!(
+        error(&gpu_img, &flat).1 > 0.05,
+        "shading changes the adaptive image"
+    );
+    // Opacity 1 per 100 units through a box 2 units deep: opaque.
+    let opaque = Arc::new(
+        TransferFunction::new(
+            (0.0, 1.0),
+            vec![ControlPoint {
+                x: 0.0,
+                rgb: [1.0; 3],
+                opacity: 1.0,
+            }],
+            100.0,
+        )
+        .unwrap(),
+    );
+    let f = field([17, 17, 17], |_| 0.5);
+    let img = render(&ctx, &[volume(&f, &opaque, adaptive(false))], &top());
+    assert_px(&img, 1.0, 1, "adaptive, opacity 1 at unit_length 100");
+}
+
+/// Pre-integration of segments whose values leave a `Fixed` range narrower than the data (a
+/// CT window): the parts beyond the range take the transfer function's end value, as the
+/// reference does (both ends clamped before the lookup had lost them: 0.04 for 0.6 at step 4).
+#[test]
+fn volume_preintegration_beyond_a_narrow_range_matches_the_reference() {
+    use voxflow::render::render_reference;
+    let Some(ctx) = gpu() else { return };
+    // A tent along z peaking at 2.5, above the range 0 – 1 for |z| < 0.3; opaque only near
+    // the range's top (0.5 per unit at 1), so what lies above the range is most of the image.
+    let f = field([33, 33, 33], |p| 2.5 * (1.0 - 2.0 * p[2].abs()));
+    let t = tf(
+        (0.0, 1.0),
+        &[
+            (0.0, [1.0; 3], 0.0),
+            (0.95, [1.0; 3], 0.0),
+            (1.0, [1.0; 3], 0.5),
+        ],
+        1.0,
+    );
+    for step in [1.0, 4.0] {
+        let st = VolumeStyle {
+            classification: Classification::PreIntegrated,
+            step,
+            ..style()
+        };
+        let items = [volume(&f, &t, st)];
+        let gpu_img = render_scene(&ctx, &items, &top(), N, N, [0.0; 3]).unwrap();
+        let reference = render_reference(&items, &top(), N, N, [0.0; 3]);
+        let (rmse, max) = error(&gpu_img, &reference);
+        assert!(rmse < 0.01 && max < 0.03, "step {step}: {rmse} {max}");
+    }
+}
