@@ -77,9 +77,8 @@ impl Prefix {
                 (0.0, 1)
             };
             p.k[j + 1] = p.k[j] + kk;
-            for ch in 0..3 {
-                p.kc[j + 1][ch] = p.kc[j][ch] + kk * rgb[ch];
-            }
+            let prev = p.kc[j];
+            p.kc[j + 1] = [0, 1, 2].map(|ch| prev[ch] + kk * rgb[ch]);
             p.opaque[j + 1] = p.opaque[j] + op;
         }
         p
@@ -157,8 +156,8 @@ pub fn preintegrate(tf: &TransferFunction, n: usize, delta: f64) -> Vec<[f32; 4]
                 let s1 = sf + (sb - sf) * (k + 1) as f64 / m as f64;
                 let (k1, kc1) = pre.at(s1);
                 if let Some(j) = pre.first_opaque(s0, s1) {
-                    for ch in 0..3 {
-                        rgb[ch] += t * pre.mid[j][ch];
+                    for (acc, c) in rgb.iter_mut().zip(pre.mid[j]) {
+                        *acc += t * c;
                     }
                     t = 0.0;
                     break;
