@@ -116,6 +116,16 @@ impl Evaluator {
     pub fn statuses(&self) -> &BTreeMap<NodeId, NodeStatus> {
         &self.status
     }
+    /// Forgets everything: cache, statuses, notes and counters (the editor, on opening
+    /// another project: a cache entry is keyed by node id and param revision, which restart
+    /// in every network).
+    pub fn clear(&mut self) {
+        self.cache.clear();
+        self.status.clear();
+        self.notes.clear();
+        self.stats.clear();
+    }
+
     /// Resets the counters (not the cache).
     pub fn reset_stats(&mut self) {
         self.stats.clear();

@@ -124,8 +124,13 @@ pub struct EditorApp {
     pub viewers: Viewers,
     /// Last accepted evaluation outcome.
     pub outcome: Option<Outcome>,
-    /// Generation of the newest request sent.
-    requested: Option<u64>,
+    /// Document and generation of the newest request sent.
+    requested: Option<(u64, u64)>,
+    /// Counts the documents this window has held (opened, new): a request carries it, so the
+    /// worker forgets the last document's cache (node ids and param revisions restart in
+    /// every network, and a node of the new one had hit the old one's entry: the quickstart's
+    /// slice shown for another project's), and an outcome of the last document is dropped.
+    doc_epoch: u64,
     last_key: Option<EvalKey>,
     inflight: BTreeSet<NodeId>,
     pub selected: Option<NodeId>,
@@ -220,6 +225,7 @@ impl EditorApp {
             viewers: Viewers::default(),
             outcome: None,
             requested: None,
+            doc_epoch: 0,
             last_key: None,
             inflight: BTreeSet::new(),
             selected: None,
@@ -303,6 +309,7 @@ impl EditorApp {
 
     fn replace_doc(&mut self, doc: Document) {
         self.doc = doc;
+        self.doc_epoch += 1;
         self.graph.reset();
         self.selected = None;
         self.param_error = None;
@@ -662,6 +669,7 @@ impl EditorApp {
         let generation = self.doc.history.generation();
         self.inflight = self.doc.net.schedule(&targets).into_iter().collect();
         self.worker.request(Request {
+            doc: self.doc_epoch,
             generation,
             net: self.doc.net.clone(),
             targets,
@@ -669,14 +677,14 @@ impl EditorApp {
             colormaps,
             base_dir: self.doc.base_dir.clone(),
         });
-        self.requested = Some(generation);
+        self.requested = Some((self.doc_epoch, generation));
         self.last_key = Some(key);
     }
 
     fn poll_worker(&mut self) {
         if let Some(o) = self.worker.poll() {
             // An outcome of an older snapshot than the newest request is stale: dropped.
-            if Some(o.generation) == self.requested {
+            if Some((o.doc, o.generation)) == self.requested {
                 self.inflight.clear();
                 self.outcome = Some(o);
             }
@@ -702,9 +710,22 @@ impl EditorApp {
                 b.running = Some(progress.get(&n.id).copied());
             }
             if is_viewer(&self.doc.net, n.id) {
-                b.status = Some(match self.viewers.error(n.id) {
-                    Some(e) => NodeStatus::Failed(e.to_string()),
-                    None => NodeStatus::Ready,
+                // A viewer is blocked when what feeds its scene failed or is blocked (it shows
+                // what is left; it had said ready over a failed loader).
+                let blocked = self.outcome.as_ref().and_then(|o| {
+                    self.doc.net.links_into(n.id, "scene").find_map(|l| {
+                        match o.statuses.get(&l.from.0) {
+                            Some(NodeStatus::Failed(_) | NodeStatus::Blocked(_)) => {
+                                Some(format!("scene input from node {} is not ready", l.from.0))
+                            }
+                            _ => None,
+                        }
+                    })
+                });
+                b.status = Some(match (self.viewers.error(n.id), blocked) {
+                    (Some(e), _) => NodeStatus::Failed(e.to_string()),
+                    (None, Some(why)) => NodeStatus::Blocked(why),
+                    (None, None) => NodeStatus::Ready,
                 });
                 b.running = None;
             }

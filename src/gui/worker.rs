@@ -19,6 +19,9 @@ use crate::graph::{Evaluator, GpuProvider, Network, NodeId, NodeStats, NodeStatu
 
 /// What the UI asks for.
 pub struct Request {
+    /// The document the network belongs to (the editor's count of documents opened): a new
+    /// one clears the evaluator's cache first.
+    pub doc: u64,
     pub generation: u64,
     pub net: Network,
     /// Nodes whose outputs the UI needs (the viewers' scene sources, colour maps).
@@ -71,6 +74,7 @@ pub type ColormapView = (Option<Arc<TransferFunction>>, Option<Arc<Histogram>>);
 
 /// What the worker sends back after an evaluation.
 pub struct Outcome {
+    pub doc: u64,
     pub generation: u64,
     pub statuses: BTreeMap<NodeId, NodeStatus>,
     pub stats: BTreeMap<NodeId, NodeStats>,
@@ -198,6 +202,13 @@ impl Drop for Worker {
     }
 }
 
+/// Whether a node's outputs are this evaluation's: the cache keeps a failed or blocked
+/// node's last good outputs, which a viewer must not show as if current (the old brain had
+/// stayed on screen after its file was gone).
+fn ready(ev: &Evaluator, id: NodeId) -> bool {
+    ev.status(id) == NodeStatus::Ready
+}
+
 fn worker_loop(
     mut ev: Evaluator,
     rx: Receiver<Request>,
@@ -209,6 +220,7 @@ fn worker_loop(
     let mut hist_cache: Vec<(Arc<ScalarField>, Arc<Histogram>)> = Vec::new();
     let mut last_net: Option<Network> = None;
     let mut reported: Vec<NodeId> = vec![];
+    let mut doc: Option<u64> = None;
     loop {
         let mut req = match rx.recv_timeout(std::time::Duration::from_secs(1)) {
             Ok(r) => r,
@@ -238,6 +250,12 @@ fn worker_loop(
             p.nodes.clear();
         }
         ev.cancel.store(false, Ordering::Relaxed);
+        if doc != Some(req.doc) {
+            // Another document: its node ids and param revisions say nothing of this cache.
+            ev.clear();
+            hist_cache.clear();
+            doc = Some(req.doc);
+        }
         ev.base_dir = req.base_dir.clone();
         let t0 = std::time::Instant::now();
         ev.evaluate(&req.net, &req.targets);
@@ -247,6 +265,7 @@ fn worker_loop(
             let items = req
                 .net
                 .links_into(v, "scene")
+                .filter(|l| ready(&ev, l.from.0))
                 .filter_map(|l| match ev.output(l.from.0, &l.from.1) {
                     Some(Value::Scene(s)) => Some(s.clone()),
                     _ => None,
@@ -257,7 +276,7 @@ fn worker_loop(
         let mut colormaps = BTreeMap::new();
         let mut used = Vec::new();
         for &c in &req.colormaps {
-            let tf = match ev.output(c, "colormap") {
+            let tf = match ev.output(c, "colormap").filter(|_| ready(&ev, c)) {
                 Some(Value::Colormap(t)) => Some(t.clone()),
                 _ => None,
             };
@@ -293,6 +312,7 @@ fn worker_loop(
             }
         }
         let out = Outcome {
+            doc: req.doc,
             generation: req.generation,
             statuses: ev.statuses().clone(),
             stats: ev.stats().clone(),

@@ -865,3 +865,79 @@ fn the_inspector_shows_what_a_node_measured() {
     assert!(h.query_by_label("components: 2").is_none());
     assert!(h.query_by_label_contains("triangles: ").is_some());
 }
+
+/// Opening another project shows that project's results, not cached ones of the last: node
+/// ids and param revisions restart in every network, and the isosurface project's slice (a
+/// node with the quickstart's id) had come up as the quickstart's.
+#[test]
+fn opening_another_project_shows_its_own_results() {
+    let Some(mut h) = harness("reopen", None) else {
+        return;
+    };
+    settle(&mut h);
+    let path = repo().join("projects/isosurface.ron");
+    assert!(h.state_mut().open(&path));
+    settle(&mut h);
+    let v = viewer_id(h.state());
+    // Every node the viewer needs ran in this project (none was a cache hit of the last).
+    let o = h.state().outcome.as_ref().unwrap();
+    for (id, st) in &o.stats {
+        assert!(st.runs >= 1 && st.cache_hits == 0, "node {id}: {st:?}");
+    }
+    assert_same(
+        &headless(&path, v),
+        &viewer_image(h.state(), v),
+        "isosurface project after the quickstart",
+    );
+}
+
+/// A viewer whose scene input failed shows no stale picture and says it is blocked: the
+/// cache had kept the failed loader's last field, and its slice stayed on screen as ready.
+#[test]
+fn a_failed_input_clears_the_viewer_and_blocks_it() {
+    let dir = temp_dir("gui-failed-input");
+    let vol = dir.join("vol.nrrd");
+    let mut b =
+        b"NRRD0004\ntype: float\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nendian: little\n\n"
+            .to_vec();
+    for i in 0..64 {
+        b.extend_from_slice(&(i as f32).to_le_bytes());
+    }
+    std::fs::write(&vol, &b).unwrap();
+    let path = dir.join("load.ron");
+    std::fs::write(
+        &path,
+        "Project(format_version: 1, nodes: [\n Node(id: 1, name: \"load\", type_id: \"io.load\", type_version: 1, pos: (0, 0), params: (path: \"vol.nrrd\")),\n Node(id: 2, name: \"colors\", type_id: \"color.colormap\", type_version: 1, pos: (0, 100), params: ()),\n Node(id: 3, name: \"axial\", type_id: \"slice.ortho\", type_version: 1, pos: (200, 0), params: ()),\n Node(id: 4, name: \"view\", type_id: \"view.viewer\", type_version: 1, pos: (400, 0), params: (size: (128, 128))),\n], links: [\n Link(from: (1, \"field\"), to: (2, \"field\")),\n Link(from: (1, \"field\"), to: (3, \"field\")),\n Link(from: (2, \"colormap\"), to: (3, \"colormap\")),\n Link(from: (3, \"slice\"), to: (4, \"scene\")),\n])\n",
+    )
+    .unwrap();
+    let Some(mut h) = harness("failed-input", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(h.state().outcome.as_ref().unwrap().scenes[&4].len(), 1);
+    // The file is cut short: the loader fails on reload.
+    std::thread::sleep(Duration::from_millis(20));
+    std::fs::write(&vol, &b[..b.len() - 40]).unwrap();
+    let t0 = Instant::now();
+    while h.state().worker.stale.is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "change not noticed");
+        std::thread::sleep(Duration::from_millis(50));
+        h.step();
+    }
+    h.step();
+    click(&mut h, "Reload");
+    settle(&mut h);
+    let app = h.state();
+    assert!(
+        matches!(app.status(1), Some(voxflow::graph::NodeStatus::Failed(_))),
+        "{:?}",
+        app.status(1)
+    );
+    let o = app.outcome.as_ref().unwrap();
+    assert!(
+        o.scenes[&4].is_empty(),
+        "the failed field's slice is not shown"
+    );
+    assert!(o.colormaps[&2].0.is_none(), "nor its colour map");
+    h.get_by_label_contains("scene input from node 3 is not ready");
+}
