@@ -288,14 +288,29 @@ fn default_of(kind: &ParamKind) -> J {
     }
 }
 
+/// A text or path param: edited as a draft kept while the field has focus, applied on Enter
+/// or when the field loses focus. Applying every keystroke had checked each prefix
+/// (`/tm` is not a mesh file, the emptied field "must not be empty") and, on each refusal,
+/// put the old text back under the cursor, interleaving it with what was typed.
 fn text_ui(ui: &mut Ui, v: &mut J) -> bool {
-    let mut s = v.as_str().unwrap_or("").to_string();
-    if ui.text_edit_singleline(&mut s).changed() {
-        *v = J::String(s);
-        true
+    let current = v.as_str().unwrap_or("").to_string();
+    let id = ui.next_auto_id().with("text draft");
+    let mut draft = ui
+        .data(|d| d.get_temp::<String>(id))
+        .unwrap_or_else(|| current.clone());
+    let r = ui.text_edit_singleline(&mut draft);
+    if r.lost_focus() {
+        ui.data_mut(|d| d.remove::<String>(id));
+        if draft != current {
+            *v = J::String(draft);
+            return true;
+        }
+    } else if r.has_focus() {
+        ui.data_mut(|d| d.insert_temp(id, draft));
     } else {
-        false
+        ui.data_mut(|d| d.remove::<String>(id));
     }
+    false
 }
 
 /// A widget for a value without metadata, by its JSON type. Returns whether it changed.

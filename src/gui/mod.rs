@@ -1046,7 +1046,13 @@ impl EditorApp {
             .as_ref()
             .filter(|(n, _)| *n == id)
             .map(|(_, e)| e.clone());
-        let out = inspector::params_ui(ui, module.as_ref(), node.params.as_ref(), err.as_deref());
+        // Widget ids per node: a text field's draft (inspector::text_ui) never reaches another
+        // node's field of the same param.
+        let out = ui
+            .push_id(("params of node", id), |ui| {
+                inspector::params_ui(ui, module.as_ref(), node.params.as_ref(), err.as_deref())
+            })
+            .inner;
         if let Some((p, path)) = out.changed {
             if self.set_params(id, p, Some(Gesture::Param(id, path))) {
                 self.param_error = None;

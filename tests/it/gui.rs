@@ -941,3 +941,49 @@ fn a_failed_input_clears_the_viewer_and_blocks_it() {
     assert!(o.colormaps[&2].0.is_none(), "nor its colour map");
     h.get_by_label_contains("scene input from node 3 is not ready");
 }
+
+/// A path typed key by key into a text param is applied once, on Enter: applying each
+/// keystroke had refused the prefixes ("cannot tell the mesh format of o") and put the old
+/// text back under the cursor, so the field ended as a mix of old and new.
+#[test]
+fn a_path_typed_key_by_key_is_applied_on_enter() {
+    let path = repo().join("projects/mesh_export.ron");
+    let Some(mut h) = harness("typing", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.step();
+    let file = |h: &Harness<'_, EditorApp>| {
+        h.state().doc.net.node(3).unwrap().params.to_json()["path"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let before = file(&h);
+    // The inspector's "File" (the menu bar's is above it).
+    let label = h
+        .get_all_by_label("File")
+        .map(|n| n.rect())
+        .max_by(|a, b| a.top().total_cmp(&b.top()))
+        .expect("the File label");
+    let field = h
+        .get_all_by_role(Role::TextInput)
+        .map(|n| n.rect())
+        .filter(|r| (r.center().y - label.center().y).abs() < 8.0)
+        .min_by(|a, b| a.left().total_cmp(&b.left()))
+        .expect("the File field");
+    click_rect(&mut h, field);
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.step();
+    for c in "typed.ply".chars() {
+        h.event(egui::Event::Text(c.to_string()));
+        h.step();
+    }
+    assert_eq!(file(&h), before, "nothing applied while typing");
+    h.key_press(egui::Key::Enter);
+    h.step();
+    h.step();
+    assert_eq!(file(&h), "typed.ply");
+}
