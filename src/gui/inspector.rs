@@ -85,7 +85,10 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         } else {
             (x.abs() * 0.01).max(0.01)
         };
-        let mut d = egui::DragValue::new(&mut x).speed(speed).range(min..=max);
+        let mut d = egui::DragValue::new(&mut x)
+            .speed(speed)
+            .range(min..=max)
+            .custom_formatter(number_text);
         if !unit.is_empty() {
             d = d.suffix(format!(" {unit}"));
         }
@@ -148,7 +151,8 @@ fn kind_ui(
                         egui::DragValue::new(&mut x)
                             .speed(speed)
                             .range(*min..=*max)
-                            .fixed_decimals(if *integer { 0 } else { 3 }),
+                            .fixed_decimals(if *integer { 0 } else { 3 })
+                            .custom_formatter(number_text),
                     );
                     let _ = k;
                     if r.changed() {
@@ -269,6 +273,23 @@ fn kind_ui(
     }
 }
 
+/// A number as a drag value shows it: as egui does, but in scientific notation from 10¹² on
+/// (`filter.crop`'s unbounded default, ±f64::MAX, had been written out in 309 digits and
+/// widened the inspector over the whole window); ±∞ as `∞`.
+fn number_text(v: f64, decimals: std::ops::RangeInclusive<usize>) -> String {
+    if v.is_infinite() {
+        return if v > 0.0 {
+            "∞".into()
+        } else {
+            "−∞".into()
+        };
+    }
+    if v.abs() >= 1e12 {
+        return format!("{v:.3e}");
+    }
+    egui::emath::format_with_decimals_in_range(v, decimals)
+}
+
 fn default_of(kind: &ParamKind) -> J {
     match kind {
         ParamKind::Number { min, .. } => {
@@ -333,7 +354,8 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
                     let r = ui.add(
                         egui::DragValue::new(&mut x)
                             .speed(speed)
-                            .fixed_decimals(if integer { 0 } else { 3 }),
+                            .fixed_decimals(if integer { 0 } else { 3 })
+                            .custom_formatter(number_text),
                     );
                     if r.changed() {
                         set_num(e, x, integer);
@@ -446,4 +468,15 @@ pub fn with_value(
 /// The value at `path` of a node's params.
 pub fn value_at(params: &dyn Params, path: &str) -> Option<J> {
     json_get(&params.to_json(), path).cloned()
+}
+
+#[cfg(test)]
+mod number_text_tests {
+    #[test]
+    fn huge_numbers_are_short() {
+        assert_eq!(super::number_text(f64::MAX, 0..=3), "1.798e308");
+        assert_eq!(super::number_text(-f64::MAX, 0..=3), "-1.798e308");
+        assert_eq!(super::number_text(1.5, 3..=3), "1.500");
+        assert!(super::number_text(f64::MAX, 0..=3).len() < 12);
+    }
 }
