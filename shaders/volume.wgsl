@@ -21,7 +21,8 @@ struct Uniforms {
     eye: vec4<f32>,
     // xyz: view direction (orthographic headlight).
     view_dir: vec4<f32>,
-    // xyz: field origin; w: min spacing.
+    // xyz: field origin in the shader's frame (zero: positions are taken relative to the
+    // field's origin on the CPU, in f64); w: min spacing.
     origin: vec4<f32>,
     // World → continuous index: u = W·(p − origin), W = diag(1/spacing)·D⁻¹ given by rows.
     w2i0: vec4<f32>,

@@ -172,10 +172,15 @@ pub(crate) fn prepare_volume(
         st.early_termination as f32
     };
     let v4 = |a: [f64; 3], w: f32| [a[0] as f32, a[1] as f32, a[2] as f32, w];
+    // The shader works in a frame with its origin at the field's (f64 → f32 after the shift):
+    // in absolute world coordinates a field at 10⁶ mm left f32 a 0.06 mm grain and scrambled
+    // the image's edges (144/255); shading and the opaque depth are the same in both frames.
+    let origin = DVec3::from(f.origin());
+    let local = glam::DMat4::from_translation(-origin);
     let u = VolumeUniforms {
-        inv_view_proj: mat4_f32(cam.view_proj().inverse()),
+        inv_view_proj: mat4_f32(local * cam.view_proj().inverse()),
         eye: v4(
-            cam.eye.to_array(),
+            (cam.eye - origin).to_array(),
             if cam.projection == Projection::Perspective {
                 1.0
             } else {
@@ -183,7 +188,7 @@ pub(crate) fn prepare_volume(
             },
         ),
         view_dir: v4(view_dir.to_array(), 0.0),
-        origin: v4(f.origin(), min_sp as f32),
+        origin: v4([0.0; 3], min_sp as f32),
         w2i: [0, 1, 2].map(|a| v4(inv[a].map(|x| x / sp[a]), 0.0)),
         g: [0, 1, 2].map(|i| v4([inv[0][i], inv[1][i], inv[2][i]], 0.0)),
         spacing: v4(sp, (1.0 / v.transfer.unit_length()) as f32),

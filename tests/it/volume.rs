@@ -1437,3 +1437,31 @@ fn volume_preintegration_beyond_a_narrow_range_matches_the_reference() {
         assert!(rmse < 0.01 && max < 0.03, "step {step}: {rmse} {max}");
     }
 }
+
+/// A field far from the world origin renders as the same field near it (the camera frames
+/// both alike): the raycaster works relative to the field's origin, so f32 keeps its
+/// precision there (in absolute coordinates at 10⁶ the image's edges had been scrambled).
+#[test]
+fn volume_far_from_the_origin_renders_as_near_it() {
+    let Some(ctx) = gpu() else { return };
+    let at = |o: f64| {
+        Arc::new(
+            ScalarField::from_fn::<f32>([40, 40, 40], [1.0; 3], [o; 3], |p| {
+                ml([0, 1, 2].map(|a| (p[a] - o) / 19.5 - 1.0))
+            })
+            .unwrap(),
+        )
+    };
+    let t = gray_opaque((0.0, 1.0));
+    for mode in [VolumeMode::Mip, VolumeMode::Isosurface] {
+        let st = VolumeStyle {
+            mode,
+            iso_value: 0.5,
+            ..style()
+        };
+        let near = render(&ctx, &[volume(&at(0.0), &t, st.clone())], &perspective());
+        let far = render(&ctx, &[volume(&at(1e6), &t, st)], &perspective());
+        let (rmse, max) = error(&near, &far);
+        assert!(rmse < 0.01 && max < 0.1, "{mode:?}: {rmse} {max}");
+    }
+}
