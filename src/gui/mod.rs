@@ -148,6 +148,9 @@ pub struct EditorApp {
     config_dir: Option<PathBuf>,
     tf: tf_editor::TfState,
     run_exports: bool,
+    /// The request of the last File → Run exports and the sinks it ran: its outcome is
+    /// reported in the status bar (written, or which failed and why).
+    export_run: Option<((u64, u64), Vec<NodeId>)>,
     title_sent: String,
     /// Where each viewer's image was drawn last frame (points).
     pub viewer_rects: BTreeMap<NodeId, egui::Rect>,
@@ -242,6 +245,7 @@ impl EditorApp {
             config_dir: opts.config_dir.clone(),
             tf: tf_editor::TfState::default(),
             run_exports: false,
+            export_run: None,
             title_sent: String::new(),
             viewer_rects: BTreeMap::new(),
             frame_ms: vec![],
@@ -656,13 +660,23 @@ impl EditorApp {
             .collect();
         colormaps.sort_unstable();
         targets.extend(colormaps.iter().copied());
+        // The key is that of the viewers' evaluation, exports or not: after an export run the
+        // next frame sends nothing (it had sent the same snapshot again without the exports,
+        // and that outcome had replaced the export run's).
+        let key = self.eval_key(&targets.iter().copied().collect::<Vec<_>>());
+        let mut exports = None;
         if std::mem::take(&mut self.run_exports) {
-            targets.extend(net.sinks().into_iter().filter(|&s| !is_viewer(net, s)));
+            let sinks: Vec<NodeId> = net
+                .sinks()
+                .into_iter()
+                .filter(|&s| !is_viewer(net, s))
+                .collect();
+            targets.extend(sinks.iter().copied());
+            exports = Some(sinks);
             // An export run is always sent, even when nothing changed.
             self.last_key = None;
         }
         let targets: Vec<NodeId> = targets.into_iter().collect();
-        let key = self.eval_key(&targets);
         if self.last_key.as_ref() == Some(&key) {
             return;
         }
@@ -679,6 +693,9 @@ impl EditorApp {
         });
         self.requested = Some((self.doc_epoch, generation));
         self.last_key = Some(key);
+        if let Some(sinks) = exports {
+            self.export_run = Some(((self.doc_epoch, generation), sinks));
+        }
     }
 
     fn poll_worker(&mut self) {
@@ -686,6 +703,14 @@ impl EditorApp {
             // An outcome of an older snapshot than the newest request is stale: dropped.
             if Some((o.doc, o.generation)) == self.requested {
                 self.inflight.clear();
+                if let Some((req, sinks)) = self.export_run.take() {
+                    if req == (o.doc, o.generation) {
+                        let (text, error) = export_report(&self.doc.net, &o, &sinks);
+                        self.say(text, error);
+                    } else {
+                        self.export_run = Some((req, sinks));
+                    }
+                }
                 self.outcome = Some(o);
             }
         }
@@ -1523,5 +1548,40 @@ fn info_value(v: &serde_json::Value) -> String {
         },
         serde_json::Value::String(s) => s.clone(),
         other => other.to_string(),
+    }
+}
+
+/// The status bar's line after File → Run exports: how many sinks ran, or the first that
+/// failed and why (the exports had run without a word in the status bar).
+fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId]) -> (String, bool) {
+    if sinks.is_empty() {
+        return ("run exports: this project has no exports".into(), false);
+    }
+    let failed: Vec<String> = sinks
+        .iter()
+        .filter_map(|id| match o.statuses.get(id) {
+            Some(NodeStatus::Ready) => None,
+            Some(NodeStatus::Failed(e) | NodeStatus::Blocked(e)) => Some((id, e.clone())),
+            _ => Some((id, "did not run".to_string())),
+        })
+        .map(|(id, e)| {
+            let name = net
+                .node(*id)
+                .map_or(String::new(), |n| format!(" \"{}\"", n.name));
+            format!("node {id}{name}: {e}")
+        })
+        .collect();
+    if failed.is_empty() {
+        (format!("run exports: {} written", sinks.len()), false)
+    } else {
+        (
+            format!(
+                "run exports: {} of {} failed; {}",
+                failed.len(),
+                sinks.len(),
+                failed.join("; ")
+            ),
+            true,
+        )
     }
 }

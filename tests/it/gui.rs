@@ -987,3 +987,23 @@ fn a_path_typed_key_by_key_is_applied_on_enter() {
     h.step();
     assert_eq!(file(&h), "typed.ply");
 }
+
+/// File → Run exports says in the status bar what it wrote (it had run without a word).
+#[test]
+fn run_exports_reports_what_it_wrote() {
+    let dir = temp_dir("gui-run-exports");
+    let path = dir.join("mesh_export.ron");
+    std::fs::copy(repo().join("projects/mesh_export.ron"), &path).unwrap();
+    let Some(mut h) = harness("run-exports", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    click(&mut h, "File");
+    click(&mut h, "Run exports");
+    settle(&mut h);
+    let msg = h.state().message.clone().expect("a status message");
+    assert!(!msg.error && msg.text.contains("3 written"), "{}", msg.text);
+    for f in ["torus.ply", "torus.obj", "torus.stl"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+}
