@@ -703,6 +703,13 @@ impl EditorApp {
             // An outcome of an older snapshot than the newest request is stale: dropped.
             if Some((o.doc, o.generation)) == self.requested {
                 self.inflight.clear();
+                if self
+                    .message
+                    .as_ref()
+                    .is_some_and(|m| m.text == "reloading changed files")
+                {
+                    self.say(format!("reloaded changed files ({:.0} ms)", o.ms), false);
+                }
                 if let Some((req, sinks)) = self.export_run.take() {
                     if req == (o.doc, o.generation) {
                         let (text, error) = export_report(&self.doc.net, &o, &sinks);
@@ -1081,6 +1088,14 @@ impl EditorApp {
         if let Some((p, path)) = out.changed {
             if self.set_params(id, p, Some(Gesture::Param(id, path))) {
                 self.param_error = None;
+                // A refusal of an earlier edit is over once an edit is applied.
+                if self
+                    .message
+                    .as_ref()
+                    .is_some_and(|m| m.error && m.text.starts_with("not applied"))
+                {
+                    self.message = None;
+                }
             }
         }
         if let Some(e) = out.invalid {

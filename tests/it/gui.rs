@@ -575,6 +575,12 @@ fn a_changed_input_file_is_offered_for_reload() {
         "re-read"
     );
     assert!(app.worker.stale.is_empty());
+    let msg = app.message.as_ref().expect("a status message");
+    assert!(
+        msg.text.starts_with("reloaded changed files"),
+        "{}",
+        msg.text
+    );
     let hist = app.outcome.as_ref().unwrap().colormaps[&2]
         .1
         .clone()
