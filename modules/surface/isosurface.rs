@@ -147,8 +147,13 @@ pub fn f32_resolution(field: &ScalarField, mesh: &Mesh) -> Option<F32Resolution>
 /// world coordinates beyond f32's range (≈ 3.4 × 10³⁸: a spacing of 10³⁸ or an origin of
 /// 10³⁰⁰ in a header), where a position is infinite; exported, such a mesh is unusable.
 pub fn non_finite_error(field: &ScalarField, mesh: &Mesh) -> Option<String> {
-    let i = mesh.first_non_finite()?;
     let (lo, hi) = field.bounds();
+    // Every vertex lies in the field's bounds: where those are finite in f32 so are the
+    // positions, and the mesh is not scanned (a pass over every vertex of every extraction).
+    if lo.iter().chain(&hi).all(|&x| (x as f32).is_finite()) {
+        return None;
+    }
+    let i = mesh.first_non_finite()?;
     Some(format!(
         "vertex {i} lies at {:?}: the field's world coordinates (spacing {:?}, origin {:?}, \
          bounds {lo:?} .. {hi:?}) go beyond the range of f32 positions (±3.4e38); check the \
