@@ -180,14 +180,18 @@ impl FileDialog {
             self.name.clear();
             self.refresh();
         }
+        let mut entered = false;
         ui.horizontal(|ui| {
             let l = ui.label("Name");
-            ui.add(egui::TextEdit::singleline(&mut self.name).desired_width(300.0))
+            let r = ui
+                .add(egui::TextEdit::singleline(&mut self.name).desired_width(300.0))
                 .labelled_by(l.id);
+            // Enter in the name field is the Save / Open button (it had done nothing).
+            entered = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
         });
         ui.horizontal(|ui| {
             let ok = if self.save { "Save" } else { "Open" };
-            if ui.button(ok).clicked() && !self.name.trim().is_empty() {
+            if (ui.button(ok).clicked() || entered) && !self.name.trim().is_empty() {
                 let p = self.chosen_path();
                 if p.is_dir() && !self.folder {
                     self.dir = p;

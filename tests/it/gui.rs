@@ -763,7 +763,12 @@ fn save_as_and_open_through_the_in_app_file_dialog() {
     click(&mut h, "File");
     click(&mut h, "Open…");
     click(&mut h, "start.ron");
-    click(&mut h, "Open");
+    // Enter in the name field opens, as the Open button does.
+    h.get_by_label("Name").focus();
+    h.step();
+    h.key_press(egui::Key::Enter);
+    h.step();
+    h.step();
     assert_eq!(h.state().doc.name, "start.ron");
     assert!(h.state().load_error.is_none());
 }
