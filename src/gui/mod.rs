@@ -439,12 +439,15 @@ impl EditorApp {
             .and_then(|s| self.doc.net.node(s))
             .map(|n| (n.id, n.pos));
         let auto = pos.is_none();
-        let pos = pos.unwrap_or_else(|| match sel {
-            Some((_, p)) => [p[0] + 240.0, p[1]],
-            None => {
-                let n = self.doc.net.nodes().count() as f32;
-                [40.0, 40.0 + 100.0 * n]
-            }
+        let pos = pos.unwrap_or_else(|| {
+            let start = match sel {
+                Some((_, p)) => [p[0] + 240.0, p[1]],
+                None => {
+                    let n = self.doc.net.nodes().count() as f32;
+                    [40.0, 40.0 + 100.0 * n]
+                }
+            };
+            free_spot(&self.doc.net, start)
         });
         let mut edits = vec![Edit::AddNode(NodeSnapshot {
             id,
@@ -1598,5 +1601,45 @@ fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId]) -> (String, bool)
             ),
             true,
         )
+    }
+}
+
+/// The first place at or below `start` (in steps of a node's height) that no node of `net`
+/// occupies: a node added from the palette had landed on top of an existing one.
+fn free_spot(net: &Network, start: [f32; 2]) -> [f32; 2] {
+    const W: f32 = 200.0;
+    const H: f32 = 90.0;
+    let taken = |p: [f32; 2]| {
+        net.nodes()
+            .any(|n| (n.pos[0] - p[0]).abs() < W && (n.pos[1] - p[1]).abs() < H)
+    };
+    (0..200)
+        .map(|k| [start[0], start[1] + H * k as f32])
+        .find(|&p| !taken(p))
+        .unwrap_or(start)
+}
+
+#[cfg(test)]
+mod free_spot_tests {
+    use super::*;
+
+    #[test]
+    fn a_new_node_goes_below_the_nodes_in_its_way() {
+        let reg = Arc::new(Registry::builtin());
+        let mut net = Network::new(reg.clone());
+        let m = reg.get("source.analytic").unwrap();
+        for (id, pos) in [(1, [280.0, 40.0]), (2, [300.0, 120.0])] {
+            net.insert_node(
+                id,
+                "source.analytic",
+                &format!("n{id}"),
+                m.default_params(),
+                pos,
+            )
+            .unwrap();
+        }
+        // Both nodes are in the way at x 280; the first free place is two rows down.
+        assert_eq!(free_spot(&net, [280.0, 40.0]), [280.0, 220.0]);
+        assert_eq!(free_spot(&net, [600.0, 40.0]), [600.0, 40.0]);
     }
 }
