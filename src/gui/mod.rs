@@ -1375,14 +1375,11 @@ impl EditorApp {
         }
     }
 
-    /// Stores a chosen file in a path param, relative to the project folder when inside it.
+    /// Stores a chosen file in a path param, relative to the project folder ([`relative_to`]).
     fn set_path_param(&mut self, id: NodeId, path: &str, file: &Path) {
         let base =
             std::fs::canonicalize(&self.doc.base_dir).unwrap_or_else(|_| self.doc.base_dir.clone());
-        let shown = file
-            .strip_prefix(&base)
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|_| file.to_path_buf());
+        let shown = relative_to(&base, file);
         let Some(node) = self.doc.net.node(id) else {
             return;
         };
@@ -1620,8 +1617,22 @@ fn free_spot(net: &Network, start: [f32; 2]) -> [f32; 2] {
 }
 
 #[cfg(test)]
-mod free_spot_tests {
+mod placement_tests {
     use super::*;
+
+    #[test]
+    fn chosen_files_are_stored_relative_to_the_project() {
+        let p = |s: &str| Path::new(s).to_path_buf();
+        assert_eq!(
+            relative_to(&p("/w/r/projects"), &p("/w/r/projects/a.nii")),
+            p("a.nii")
+        );
+        assert_eq!(
+            relative_to(&p("/w/r/projects"), &p("/w/shared/data/m.nii.gz")),
+            p("../../shared/data/m.nii.gz")
+        );
+        assert_eq!(relative_to(&p("/w/r"), &p("/tmp/x.nii")), p("/tmp/x.nii"));
+    }
 
     #[test]
     fn a_new_node_goes_below_the_nodes_in_its_way() {
@@ -1642,4 +1653,29 @@ mod free_spot_tests {
         assert_eq!(free_spot(&net, [280.0, 40.0]), [280.0, 220.0]);
         assert_eq!(free_spot(&net, [600.0, 40.0]), [600.0, 40.0]);
     }
+}
+
+/// `file` relative to the folder `base`, with `..` steps where it lies beside it (the
+/// projects in `projects/` read `../shared/data/…` so), or as it is when the two share no
+/// folder below the root (an absolute path had been stored for every file outside the
+/// project's folder, and the project broke when both moved together).
+fn relative_to(base: &Path, file: &Path) -> PathBuf {
+    use std::path::Component;
+    let b: Vec<Component> = base.components().collect();
+    let f: Vec<Component> = file.components().collect();
+    let common = b.iter().zip(&f).take_while(|(x, y)| x == y).count();
+    let shares_a_folder = f[..common]
+        .iter()
+        .any(|c| matches!(c, Component::Normal(_)));
+    if !file.is_absolute() || !base.is_absolute() || !shares_a_folder {
+        return file.to_path_buf();
+    }
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &f[common..] {
+        out.push(c.as_os_str());
+    }
+    out
 }
