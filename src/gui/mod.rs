@@ -1616,6 +1616,31 @@ fn free_spot(net: &Network, start: [f32; 2]) -> [f32; 2] {
         .unwrap_or(start)
 }
 
+/// `file` relative to the folder `base`, with `..` steps where it lies beside it (the
+/// projects in `projects/` read `../shared/data/…` so), or as it is when the two share no
+/// folder below the root (an absolute path had been stored for every file outside the
+/// project's folder, and the project broke when both moved together).
+fn relative_to(base: &Path, file: &Path) -> PathBuf {
+    use std::path::Component;
+    let b: Vec<Component> = base.components().collect();
+    let f: Vec<Component> = file.components().collect();
+    let common = b.iter().zip(&f).take_while(|(x, y)| x == y).count();
+    let shares_a_folder = f[..common]
+        .iter()
+        .any(|c| matches!(c, Component::Normal(_)));
+    if !file.is_absolute() || !base.is_absolute() || !shares_a_folder {
+        return file.to_path_buf();
+    }
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &f[common..] {
+        out.push(c.as_os_str());
+    }
+    out
+}
+
 #[cfg(test)]
 mod placement_tests {
     use super::*;
@@ -1653,29 +1678,4 @@ mod placement_tests {
         assert_eq!(free_spot(&net, [280.0, 40.0]), [280.0, 220.0]);
         assert_eq!(free_spot(&net, [600.0, 40.0]), [600.0, 40.0]);
     }
-}
-
-/// `file` relative to the folder `base`, with `..` steps where it lies beside it (the
-/// projects in `projects/` read `../shared/data/…` so), or as it is when the two share no
-/// folder below the root (an absolute path had been stored for every file outside the
-/// project's folder, and the project broke when both moved together).
-fn relative_to(base: &Path, file: &Path) -> PathBuf {
-    use std::path::Component;
-    let b: Vec<Component> = base.components().collect();
-    let f: Vec<Component> = file.components().collect();
-    let common = b.iter().zip(&f).take_while(|(x, y)| x == y).count();
-    let shares_a_folder = f[..common]
-        .iter()
-        .any(|c| matches!(c, Component::Normal(_)));
-    if !file.is_absolute() || !base.is_absolute() || !shares_a_folder {
-        return file.to_path_buf();
-    }
-    let mut out = PathBuf::new();
-    for _ in common..b.len() {
-        out.push("..");
-    }
-    for c in &f[common..] {
-        out.push(c.as_os_str());
-    }
-    out
 }
