@@ -1425,8 +1425,13 @@ impl EditorApp {
         if !stale.is_empty() {
             egui::Panel::top("changed-files").show(ui, |ui| self.changed_files_bar(ui, &stale));
         }
+        // The side panels take at most a share of the window, so the graph between them is
+        // never squeezed out (a small window, or a wide inspector row, had hidden it, and
+        // the panels kept their squeezed widths when the window grew back).
+        let width = ui.available_width();
         egui::Panel::left("side")
             .default_size(290.0)
+            .size_range(160.0_f32.min(width * 0.3)..=(width * 0.35).max(160.0))
             .resizable(true)
             .show(ui, |ui| {
                 egui::CollapsingHeader::new("Modules")
@@ -1446,6 +1451,7 @@ impl EditorApp {
             });
         egui::Panel::right("viewers")
             .default_size(470.0)
+            .size_range(200.0_f32.min(width * 0.3)..=(width * 0.4).max(200.0))
             .resizable(true)
             .show(ui, |ui| self.viewer_panel(ui));
         egui::CentralPanel::default().show(ui, |ui| {
