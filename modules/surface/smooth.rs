@@ -682,20 +682,8 @@ mod tests {
     /// the true sphere by up to ≈ half a voxel.
     fn binary_ball(n: usize, r: f64) -> (Mesh, f64) {
         let h = 2.0 / (n - 1) as f64;
-        let f = ScalarField::from_fn::<u8>([n; 3], [h; 3], [-1.0; 3], |p| {
-            if accuracy::sphere_sdf(p, C, r) < 0.0 {
-                255.0
-            } else {
-                0.0
-            }
-        })
-        .unwrap();
-        let o = IsoOptions {
-            method: Method::MarchingCubes,
-            normals: Normals::Gradient,
-            threads: Some(1),
-        };
-        (extract(&f, 127.5, &o, None, &|| false).unwrap().mesh, h)
+        let inside = |p: [f64; 3]| accuracy::sphere_sdf(p, C, r) < 0.0;
+        (mask_mesh_at([n; 3], h, -1.0, inside), h)
     }
 
     #[test]
@@ -875,15 +863,31 @@ mod tests {
     /// Marching cubes of a mask (255 inside, iso 127.5) of the voxels `inside` on a `dims` grid
     /// of unit spacing at the origin.
     fn mask_mesh(dims: [usize; 3], inside: impl Fn([usize; 3]) -> bool + Sync) -> Mesh {
-        let f = ScalarField::from_fn::<u8>(dims, [1.0; 3], [0.0; 3], |p| {
-            let i = p.map(|x| x.round() as usize);
-            if inside(i) {
-                255.0
-            } else {
-                0.0
-            }
-        })
-        .unwrap();
+        mask_mesh_at(dims, 1.0, 0.0, |p| inside(p.map(|x| x.round() as usize)))
+    }
+
+    /// Marching cubes of a mask (255 inside, iso 127.5) of the world points `inside` on a
+    /// `dims` grid of spacing `h` from the origin `(o, o, o)`.
+    fn mask_mesh_at(
+        dims: [usize; 3],
+        h: f64,
+        o: f64,
+        inside: impl Fn([f64; 3]) -> bool + Sync,
+    ) -> Mesh {
+        let f =
+            ScalarField::from_fn::<u8>(
+                dims,
+                [h; 3],
+                [o; 3],
+                |p| {
+                    if inside(p) {
+                        255.0
+                    } else {
+                        0.0
+                    }
+                },
+            )
+            .unwrap();
         let o = IsoOptions {
             method: Method::MarchingCubes,
             normals: Normals::Gradient,
