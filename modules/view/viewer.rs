@@ -4,11 +4,12 @@
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
+use voxflow::data::Renderable;
 use voxflow::graph::{
     Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
     ParamRules, PortSpec, PortType, RunContext, Value,
 };
-use voxflow::render::{render_scene, CameraParams};
+use voxflow::render::{render_scene, render_scene_counted, CameraParams};
 
 /// Params of `view.viewer`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -130,7 +131,36 @@ impl NodeModule for Viewer {
     fn run(p: &ViewerParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let gpu = ctx.gpu.get()?;
         let scene = inputs.scenes("scene");
-        let img = render_scene(&gpu, &scene, &p.camera, p.size.0, p.size.1, p.background)?;
-        Ok(Outputs::new().with("image", Value::Image(Arc::new(img))))
+        let (w, h, bg) = (p.size.0, p.size.1, p.background);
+        if !scene
+            .iter()
+            .any(|r| matches!(r.as_ref(), Renderable::Volume(_)))
+        {
+            let img = render_scene(&gpu, &scene, &p.camera, w, h, bg)?;
+            return Ok(Outputs::new().with("image", Value::Image(Arc::new(img))));
+        }
+        // With volumes, what the raycaster did goes into the report: samples taken (fewer
+        // with empty-space skipping and early termination), rays, and the skip grid's
+        // empty blocks.
+        let (img, c) = render_scene_counted(&gpu, &scene, &p.camera, w, h, bg)?;
+        let mut out = Outputs::new()
+            .with("image", Value::Image(Arc::new(img)))
+            .with_info("volumes", c.volumes)
+            .with_info("volume_samples", c.samples)
+            .with_info("volume_rays", c.rays)
+            .with_info(
+                "samples_per_ray",
+                if c.rays > 0 {
+                    c.samples as f64 / c.rays as f64
+                } else {
+                    0.0
+                },
+            );
+        if c.blocks > 0 {
+            out = out
+                .with_info("skip_blocks", c.blocks)
+                .with_info("skip_blocks_empty", c.blocks_empty);
+        }
+        Ok(out)
     }
 }

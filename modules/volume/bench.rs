@@ -516,8 +516,9 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                     .map_or(0.0, |(a, b)| (b - a) / frames as f64);
                 (last.ok_or("no frame")?, median(times), 0, cpu)
             } else {
-                let (img, samples) =
+                let (img, counts) =
                     render_scene_counted(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
+                let samples = counts.samples;
                 let mut times = Vec::new();
                 let c0 = process_cpu_ms();
                 for _ in 0..frames {

@@ -217,7 +217,10 @@ impl NodeModule for VolumeRender {
             transfer,
             style,
         });
-        Ok(Outputs::new().with("scene", Value::Scene(Arc::new(r))))
+        Ok(Outputs::new()
+            .with("scene", Value::Scene(Arc::new(r)))
+            .with_info("world_step", h)
+            .with_info("diagonal_samples", samples.ceil()))
     }
 }
 

@@ -68,6 +68,16 @@ pub struct TableTexture {
     pub view: wgpu::TextureView,
 }
 
+/// A field's skip grid under a transfer function on the GPU, with how many of its blocks
+/// the raycaster skips.
+pub struct SkipGrid {
+    pub table: TableTexture,
+    /// Blocks in the grid.
+    pub blocks: usize,
+    /// Blocks the transfer function makes fully transparent (skipped by every ray).
+    pub empty: usize,
+}
+
 /// A mesh's vertex and index buffers.
 pub struct MeshBuffers {
     pub vertices: wgpu::Buffer,
@@ -129,9 +139,8 @@ pub struct RenderContext {
     #[allow(clippy::type_complexity)]
     corrected_tfs: Mutex<HashMap<(usize, u64), (Weak<TransferFunction>, Arc<TableTexture>)>>,
     #[allow(clippy::type_complexity)]
-    skips: Mutex<
-        HashMap<(usize, usize), (Weak<ScalarField>, Weak<TransferFunction>, Arc<TableTexture>)>,
-    >,
+    skips:
+        Mutex<HashMap<(usize, usize), (Weak<ScalarField>, Weak<TransferFunction>, Arc<SkipGrid>)>>,
     dummies: Mutex<Option<Arc<(TableTexture, TableTexture)>>>,
     stacks: Mutex<IdentityCache<ScalarField, super::slicing::StackTextures>>,
     pub(crate) pipelines: super::pipelines::Pipelines,
@@ -625,7 +634,7 @@ impl RenderContext {
         &self,
         field: &Arc<ScalarField>,
         tf: &Arc<TransferFunction>,
-    ) -> Result<Arc<TableTexture>, String> {
+    ) -> Result<Arc<SkipGrid>, String> {
         let grid = self.min_max_grid(field)?;
         let mut map = lock(&self.skips);
         map.retain(|_, (f, t, _)| f.strong_count() > 0 && t.strong_count() > 0);
@@ -642,7 +651,8 @@ impl RenderContext {
         }
         let cls = super::skipping::classify(&grid, tf);
         let b = grid.blocks;
-        let tex = Arc::new(self.table_texture(
+        let empty = cls.iter().filter(|&&c| c == 1).count();
+        let table = self.table_texture(
             "skip grid",
             wgpu::Extent3d {
                 width: b[0] as u32,
@@ -653,7 +663,12 @@ impl RenderContext {
             wgpu::TextureFormat::R8Uint,
             &cls,
             1,
-        ));
+        );
+        let tex = Arc::new(SkipGrid {
+            table,
+            blocks: cls.len(),
+            empty,
+        });
         self.stats.skip_uploads.fetch_add(1, Ordering::Relaxed);
         map.insert(
             key,

@@ -83,6 +83,14 @@ fn dummy_tf() -> &'static Arc<TransferFunction> {
     })
 }
 
+/// A recorded scene: encoder, colour target, sample-count targets, skip-grid blocks.
+type Encoded = (
+    wgpu::CommandEncoder,
+    wgpu::Texture,
+    Vec<wgpu::Texture>,
+    Vec<Option<(usize, usize)>>,
+);
+
 enum Draw {
     Slice {
         bind: wgpu::BindGroup,
@@ -121,7 +129,7 @@ pub fn render_scene_texture(
     background: [f32; 3],
 ) -> Result<wgpu::Texture, String> {
     ctx.guarded("rendering", || {
-        let (enc, color, _) = encode_scene(ctx, items, camera, width, height, background, false)?;
+        let (enc, color, ..) = encode_scene(ctx, items, camera, width, height, background, false)?;
         ctx.queue.submit([enc.finish()]);
         ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
         Ok(color)
@@ -136,15 +144,31 @@ fn render_scene_unguarded(
     height: u32,
     background: [f32; 3],
 ) -> Result<Image, String> {
-    let (enc, color, _) = encode_scene(ctx, items, camera, width, height, background, false)?;
+    let (enc, color, ..) = encode_scene(ctx, items, camera, width, height, background, false)?;
     let image = read_back(ctx, enc, &color, width, height)?;
     ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
     Ok(image)
 }
 
-/// As [`render_scene`], and also the number of field samples (trilinear reconstructions or
-/// classified voxel stencils) the raycaster took over all pixels, read from a second
-/// render target each ray writes its count into (no atomics, works on every backend).
+/// What the raycaster did in one frame ([`render_scene_counted`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    /// Volumes drawn.
+    pub volumes: usize,
+    /// Field samples (trilinear reconstructions or classified voxel stencils) over all rays.
+    pub samples: u64,
+    /// Rays that took at least one sample (a pixel counts once per volume; a ray that crosses
+    /// only skipped blocks takes none).
+    pub rays: u64,
+    /// Skip-grid blocks of the volumes drawn with empty-space skipping, and how many of them
+    /// every ray skips (fully transparent under the transfer function).
+    pub blocks: u64,
+    pub blocks_empty: u64,
+}
+
+/// As [`render_scene`], and also what the raycaster did ([`FrameCounts`]): the samples are
+/// read from a second render target each ray writes its count into (no atomics, works on
+/// every backend).
 pub fn render_scene_counted(
     ctx: &RenderContext,
     items: &[Arc<Renderable>],
@@ -152,28 +176,36 @@ pub fn render_scene_counted(
     width: u32,
     height: u32,
     background: [f32; 3],
-) -> Result<(Image, u64), String> {
+) -> Result<(Image, FrameCounts), String> {
     ctx.guarded("rendering", || {
-        let (enc, color, counts) =
+        let (enc, color, counts, blocks) =
             encode_scene(ctx, items, camera, width, height, background, true)?;
         let image = read_back(ctx, enc, &color, width, height)?;
-        let mut total = 0u64;
+        let mut fc = FrameCounts {
+            volumes: blocks.len(),
+            ..FrameCounts::default()
+        };
         for c in &counts {
             let enc = ctx.device.create_command_encoder(&Default::default());
             let img = read_back(ctx, enc, c, width, height)?;
-            total += img
-                .pixels
-                .iter()
-                .map(|p| u32::from_le_bytes(*p) as u64)
-                .sum::<u64>();
+            for p in &img.pixels {
+                let n = u64::from(u32::from_le_bytes(*p));
+                fc.samples += n;
+                fc.rays += u64::from(n > 0);
+            }
+        }
+        for (b, e) in blocks.into_iter().flatten() {
+            fc.blocks += b as u64;
+            fc.blocks_empty += e as u64;
         }
         ctx.stats.frames.fetch_add(1, Ordering::Relaxed);
-        Ok((image, total))
+        Ok((image, fc))
     })
 }
 
 /// Records the scene's passes into a new colour target; the caller submits. With `counting`,
-/// each raycast pass also writes its per-pixel sample counts into a texture of its own.
+/// each raycast pass also writes its per-pixel sample counts into a texture of its own. Also
+/// gives each volume's skip-grid blocks and empty blocks (`None` without skipping).
 fn encode_scene(
     ctx: &RenderContext,
     items: &[Arc<Renderable>],
@@ -182,7 +214,7 @@ fn encode_scene(
     height: u32,
     background: [f32; 3],
     counting: bool,
-) -> Result<(wgpu::CommandEncoder, wgpu::Texture, Vec<wgpu::Texture>), String> {
+) -> Result<Encoded, String> {
     let max = ctx.limits.max_texture_dimension_2d;
     if width == 0 || height == 0 || width > max || height > max {
         return Err(format!(
@@ -332,7 +364,8 @@ fn encode_scene(
         drop(pass);
         counts.extend(count);
     }
-    Ok((enc, color, counts))
+    let blocks = volumes.iter().map(|v| v.blocks).collect();
+    Ok((enc, color, counts, blocks))
 }
 
 fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Result<Draw, String> {

@@ -42,6 +42,8 @@ pub(crate) struct VolumeDraw {
     pub pipeline: std::sync::Arc<super::pipelines::Pipeline>,
     /// The middle of the box's depth range along the view (volumes are drawn far to near).
     pub distance: f64,
+    /// With empty-space skipping: the skip grid's blocks and how many of them are empty.
+    pub blocks: Option<(usize, usize)>,
 }
 
 /// The middle of the depth range, along the view axis, of the box `lo … hi`: drawn far to
@@ -248,7 +250,7 @@ pub(crate) fn prepare_volume(
         }
     }
     let preint_view = preint.as_ref().map_or(&dummies.0.view, |t| &t.view);
-    let skip_view = skip.as_ref().map_or(&dummies.1.view, |t| &t.view);
+    let skip_view = skip.as_ref().map_or(&dummies.1.view, |t| &t.table.view);
     let mut entries = vec![
         wgpu::BindGroupEntry {
             binding: 0,
@@ -276,6 +278,7 @@ pub(crate) fn prepare_volume(
         bind,
         pipeline: pipe.clone(),
         distance: view_depth_middle(cam, wlo, whi),
+        blocks: skip.as_ref().map(|g| (g.blocks, g.empty)),
     })
 }
 

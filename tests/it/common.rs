@@ -99,3 +99,27 @@ pub fn assert_close(
     }
     d
 }
+
+/// Runs `text` headless into a fresh temp dir; returns the dir and its report.json.
+pub fn run_text(text: &str, name: &str) -> (std::path::PathBuf, serde_json::Value) {
+    let path = repo().join(format!("{name}.ron"));
+    let mut net = voxflow::project::load_str(text, &format!("{name}.ron"), registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let out = temp_dir(name);
+    let mut eval = voxflow::graph::Evaluator::default();
+    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let report = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    (out, report)
+}
+
+/// The `info` of node `name` in a report.
+pub fn info<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    let node = report["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["name"] == name)
+        .unwrap_or_else(|| panic!("no node {name}"));
+    &node["info"]
+}

@@ -3,7 +3,6 @@
 //! and after; checks the nodes' info in report.json, the measure CSV, and the exported mesh
 //! re-read independently of the writer (closed manifold, one component, χ = 2).
 
-use voxflow::graph::Evaluator;
 use voxflow::modules::surface::topology;
 
 use crate::common::*;
@@ -45,30 +44,6 @@ fn project(iso_params: &str) -> String {
     )
 }
 
-/// Runs `text` headless into a fresh temp dir; returns the dir and its report.json.
-fn run(text: &str, name: &str) -> (std::path::PathBuf, serde_json::Value) {
-    let path = repo().join(format!("{name}.ron"));
-    let mut net = voxflow::project::load_str(text, &format!("{name}.ron"), registry())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let out = temp_dir(name);
-    let mut eval = Evaluator::default();
-    voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
-        .unwrap_or_else(|e| panic!("{e}"));
-    let report = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    (out, report)
-}
-
-/// The `info` of node `name` in a report.
-fn info<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
-    let node = report["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["name"] == name)
-        .unwrap_or_else(|| panic!("no node {name}"));
-    &node["info"]
-}
-
 /// Positions and triangles of a binary little-endian PLY with float properties.
 fn read_ply(bytes: &[u8]) -> voxflow::data::Mesh {
     let end = bytes
@@ -105,7 +80,7 @@ fn read_ply(bytes: &[u8]) -> voxflow::data::Mesh {
 
 #[test]
 fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
-    let (out, report) = run(&project("isovalue: 0.5"), "mesh-tools");
+    let (out, report) = run_text(&project("isovalue: 0.5"), "mesh-tools");
     let num = |name: &str, key: &str| {
         info(&report, name)[key]
             .as_f64()
@@ -169,7 +144,7 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
 fn facing_lower_exports_a_bright_blob_facing_outward() {
     // The same network with the isosurface facing smaller values (VTK's convention): the
     // exported blob is the same closed manifold, wound the other way, positive volume.
-    let (out, report) = run(&project("isovalue: 0.5, facing: Lower"), "mesh-tools-lower");
+    let (out, report) = run_text(&project("isovalue: 0.5, facing: Lower"), "mesh-tools-lower");
     let m = read_ply(&std::fs::read(out.join("blob.ply")).unwrap());
     let t = topology::check(&m);
     assert!(t.is_closed_manifold(), "{t:?}");

@@ -457,6 +457,7 @@ fn volume_skipping_changes_nothing_but_the_work() {
             "{what}: skipping changed the image by {}",
             d.max
         );
+        let (na, nb) = (na.samples, nb.samples);
         assert!(na < nb, "{what}: skipping took {na} samples, without {nb}");
         assert!(a.pixels.iter().any(|p| p[0] > 20), "{what}: empty image");
     }
@@ -1464,4 +1465,99 @@ fn volume_far_from_the_origin_renders_as_near_it() {
         let (rmse, max) = error(&near, &far);
         assert!(rmse < 0.01 && max < 0.1, "{mode:?}: {rmse} {max}");
     }
+}
+
+/// `report.json` shows what the raycaster did: the viewer's samples and rays, and the skip
+/// grid's empty blocks, so that skipping's saving is visible in a headless run.
+#[test]
+fn volume_counters_in_the_report() {
+    if gpu().is_none() {
+        return;
+    }
+    let project = |skipping: bool| {
+        format!(
+            r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "f", type_id: "source.analytic", type_version: 1, pos: (0, 0),
+         params: (shape: MarschnerLobb(fm: 6.0, alpha: 0.25), dims: (48, 48, 48))),
+    Node(id: 2, name: "tf", type_id: "color.colormap", type_version: 1, pos: (0, 0),
+         params: (range: Fixed(0.0, 1.0), unit_length: 0.05, points: [
+             (x: 0.0, rgb: (1.0, 1.0, 1.0), opacity: 0.0), (x: 0.85, rgb: (1.0, 1.0, 1.0), opacity: 0.0),
+             (x: 0.9, rgb: (1.0, 0.5, 0.2), opacity: 0.5), (x: 1.0, rgb: (1.0, 0.5, 0.2), opacity: 0.5)])),
+    Node(id: 3, name: "vol", type_id: "volume.render", type_version: 1, pos: (0, 0),
+         params: (step: 0.5, skipping: {skipping})),
+    Node(id: 4, name: "view", type_id: "view.viewer", type_version: 1, pos: (0, 0),
+         params: (size: (64, 48))),
+    Node(id: 5, name: "slice", type_id: "slice.ortho", type_version: 1, pos: (0, 0), params: ()),
+    Node(id: 6, name: "flat", type_id: "view.viewer", type_version: 1, pos: (0, 0),
+         params: (size: (32, 32))),
+], links: [
+    Link(from: (1, "field"), to: (3, "field")), Link(from: (2, "colormap"), to: (3, "colormap")),
+    Link(from: (3, "scene"), to: (4, "scene")),
+    Link(from: (1, "field"), to: (5, "field")), Link(from: (2, "colormap"), to: (5, "colormap")),
+    Link(from: (5, "slice"), to: (6, "scene")),
+])"#
+        )
+    };
+    let run = |skipping: bool| {
+        let name = format!("vol-counters-{skipping}");
+        let path = repo().join(format!("{name}.ron"));
+        let mut net =
+            voxflow::project::load_str(&project(skipping), &format!("{name}.ron"), registry())
+                .unwrap_or_else(|e| panic!("{e}"));
+        let out = temp_dir(&name);
+        let mut eval = voxflow::graph::Evaluator::new(provider().expect("the shared device"));
+        voxflow::cli::run_project(&mut net, &path, &out, None, &mut eval)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let text = std::fs::read(out.join("report.json")).unwrap();
+        serde_json::from_slice::<serde_json::Value>(&text).unwrap()
+    };
+    let (on, off) = (run(true), run(false));
+    let num = |r: &serde_json::Value, node: &str, key: &str| {
+        info(r, node)[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{node}.{key} missing: {}", info(r, node)))
+    };
+    // The volume node: a step of half a voxel of the 2/47 spacing, and the diagonal's samples.
+    let h = 0.5 * 2.0 / 47.0;
+    assert!((num(&on, "vol", "world_step") - h).abs() < 1e-12);
+    assert_eq!(
+        num(&on, "vol", "diagonal_samples"),
+        (12f64.sqrt() / h).ceil()
+    );
+    for r in [&on, &off] {
+        assert_eq!(num(r, "view", "volumes"), 1.0);
+        let rays = num(r, "view", "volume_rays");
+        assert!(rays > 0.0 && rays < 64.0 * 48.0, "rays {rays}");
+        let per_ray = num(r, "view", "samples_per_ray");
+        assert!(
+            (num(r, "view", "volume_samples") / rays - per_ray).abs() < 1e-9,
+            "{per_ray}"
+        );
+        // A slice-only viewer ran no ray.
+        assert!(info(r, "flat").get("volume_samples").is_none());
+    }
+    // Without skipping every ray samples its whole chord of the box (up to ~94 half-voxel
+    // steps along the central rays), about 58 on average here.
+    // The box covers about 1200 of the 64×48 pixels at zoom 1.
+    assert!(num(&off, "view", "volume_rays") > 800.0);
+    assert!(num(&off, "view", "samples_per_ray") > 40.0);
+    assert!(info(&off, "view").get("skip_blocks").is_none());
+    // With skipping: only values above 0.85 are visible, so most 8³ blocks are empty and
+    // the rays take a fraction of the samples.
+    let (blocks, empty) = (
+        num(&on, "view", "skip_blocks"),
+        num(&on, "view", "skip_blocks_empty"),
+    );
+    assert_eq!(blocks, 6.0 * 6.0 * 6.0);
+    assert!(empty > 0.0 && empty < blocks, "{empty} of {blocks}");
+    let (s_on, s_off) = (
+        num(&on, "view", "volume_samples"),
+        num(&off, "view", "volume_samples"),
+    );
+    assert!(
+        s_on < 0.8 * s_off,
+        "skipping took {s_on} samples, without {s_off}"
+    );
+    // A ray that crosses only empty blocks takes no sample.
+    assert!(num(&on, "view", "volume_rays") < num(&off, "view", "volume_rays"));
 }
