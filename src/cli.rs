@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use serde::Serialize;
 
 use crate::graph::{Evaluator, Network, NodeStatus, Registry, Value};
+use crate::project::NodeLocations;
 use crate::render::CameraParams;
 
 #[derive(Parser, Debug)]
@@ -116,7 +117,146 @@ pub struct RunReport {
     pub images: Vec<String>,
     pub nodes: Vec<NodeReport>,
     pub gpu: Option<crate::render::GpuCounts>,
+    /// Milliseconds spent creating the GPU device before the first node ran (not in any
+    /// node's `ms`); absent when no viewer asked for one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gpu_init_ms: Option<f64>,
     pub total_ms: f64,
+    /// Why the run stopped before any node ran (the project did not load, nothing to run,
+    /// two sinks writing one file); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl RunReport {
+    /// The report of a run that stopped before any node ran.
+    fn stopped(project: &Path, error: &str) -> Self {
+        RunReport {
+            project: project.display().to_string(),
+            adapter: None,
+            frames: 0,
+            images: Vec::new(),
+            nodes: Vec::new(),
+            gpu: None,
+            gpu_init_ms: None,
+            total_ms: 0.0,
+            error: Some(error.to_string()),
+        }
+    }
+    /// Writes `DIR/report.json` atomically.
+    fn write(&self, out: &Path) -> Result<(), String> {
+        let json = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
+        crate::util::write_atomic(&out.join("report.json"), json.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", out.join("report.json").display()))
+    }
+}
+
+/// The file name of a viewer's image: its name with path separators, the characters Windows
+/// refuses and control characters as `_`, no leading dot (a viewer's name is a label, never
+/// a path out of `--out`); `viewer-ID` when nothing is left.
+pub fn image_stem(name: &str, id: u64) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_control() || matches!(c, '/' | '\\' | ':' | '*' | '?' | '"' | '<' | '>' | '|') {
+                '_'
+            } else {
+                c
+            }
+        })
+        .collect();
+    let s = s.trim().trim_start_matches('.').trim();
+    if s.is_empty() {
+        format!("viewer-{id}")
+    } else {
+        s.to_string()
+    }
+}
+
+/// A path with `.` and `..` resolved lexically (for comparing where outputs go).
+fn lexical(p: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir => {
+                if !out.pop() {
+                    out.push("..");
+                }
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Every file a run into `out` writes, with the sink that writes it: each viewer's PNG (each
+/// frame's with `orbit`), each export's `path` (relative ones in `out`), and `report.json`
+/// (node `None`).
+fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option<u64>, PathBuf)> {
+    let mut files = vec![(None, lexical(&out.join("report.json")))];
+    for id in net.sinks() {
+        let Some(n) = net.node(id) else { continue };
+        if n.params_as::<crate::modules::view::viewer::ViewerParams>()
+            .is_some()
+        {
+            let stem = image_stem(&n.name, id);
+            match orbit {
+                Some(frames) => files.extend(
+                    (0..frames.max(1)).map(|f| (Some(id), out.join(format!("{stem}-{f:03}.png")))),
+                ),
+                None => files.push((Some(id), out.join(format!("{stem}.png")))),
+            }
+        } else if let Some(p) = n.params.to_json().get("path").and_then(|p| p.as_str()) {
+            if !p.trim().is_empty() {
+                files.push((Some(id), lexical(&out.join(p))));
+            }
+        }
+    }
+    files
+}
+
+/// Two sinks (or a sink and the report) that would write the same file: one message each,
+/// `(the node to locate it at, message)`.
+fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64, String)> {
+    let what = |id: Option<u64>| match id.and_then(|i| net.node(i)) {
+        Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
+        None => "the run's report".to_string(),
+    };
+    let mut seen: std::collections::BTreeMap<PathBuf, Option<u64>> = Default::default();
+    let mut found = Vec::new();
+    for (id, path) in planned_outputs(net, out, orbit) {
+        match seen.get(&path) {
+            Some(&first) if first != id => {
+                let name = path
+                    .file_name()
+                    .map_or(String::new(), |f| f.to_string_lossy().into());
+                found.push((
+                    id.unwrap_or_default(),
+                    format!(
+                        "writes `{name}`, as {} does: one would overwrite the other (rename the \
+                         viewer or change the export's path)",
+                        what(first)
+                    ),
+                ));
+            }
+            Some(_) => {}
+            None => {
+                seen.insert(path, id);
+            }
+        }
+    }
+    found
+}
+
+/// Placeholders (nodes of a type this build does not know) that no node reads from: they may
+/// be a viewer or an export of a newer voxflow, whose output a run would silently lack.
+fn unknown_ends(net: &Network) -> Vec<u64> {
+    net.nodes()
+        .filter(|n| n.placeholder().is_some())
+        .filter(|n| !net.links().any(|l| l.from.0 == n.id))
+        .map(|n| n.id)
+        .collect()
 }
 
 fn status_text(s: &NodeStatus) -> String {
@@ -162,44 +302,72 @@ fn editor(_project: Option<PathBuf>) -> i32 {
     2
 }
 
-/// Loads a project, printing its warnings (unknown module types kept as placeholders).
-fn load(project: &Path, set: &[String]) -> Result<Network, i32> {
+/// Loads a project, printing its warnings (unknown module types kept as placeholders) and,
+/// on failure, the error; Err: the exit code and the error.
+fn load(project: &Path, set: &[String]) -> Result<(Network, NodeLocations), (i32, String)> {
     let registry = Arc::new(Registry::builtin());
     let loaded = crate::project::load_report(project, registry).map_err(|e| {
         eprintln!("error: {e}");
-        2
+        (2, e.to_string())
     })?;
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
     }
     let mut net = loaded.network;
     for line in crate::project::set::apply_sets(&mut net, set).map_err(|e| {
-        eprintln!("error: {}: {e}", project.display());
-        2
+        let e = format!("{}: {e}", project.display());
+        eprintln!("error: {e}");
+        (2, e)
     })? {
         eprintln!("set: {line}");
     }
-    Ok(net)
+    Ok((net, loaded.locations))
 }
 
-/// What `check` can tell without running: every input a sink needs that has no link (a
-/// required port), and every `io.load` path that a sink needs and that does not exist.
-fn unrunnable(net: &Network, project: &Path) -> Vec<String> {
+/// What `check` can tell without running, each as `FILE:LINE:COL: node …: message`: no
+/// sink at all; every input a sink needs that has no link (a required port); every `io.load`
+/// a sink needs whose path is empty or does not exist; a node of unknown type that a sink
+/// needs, or that no node reads from (a viewer or an export of a newer voxflow); two sinks
+/// that would write one file.
+fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> {
     let base = project.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
-    for id in net.schedule(&net.sinks()) {
+    let sinks = net.sinks();
+    if sinks.is_empty() && unknown_ends(net).is_empty() {
+        out.push(format!(
+            "{}: the project has no viewer or export node: a run has nothing to do",
+            project.display()
+        ));
+    }
+    for id in unknown_ends(net) {
         let Some(n) = net.node(id) else { continue };
+        out.push(format!(
+            "{}: node {id} \"{}\" ({}): {}",
+            at.at(id, Some("type_id")),
+            n.name,
+            n.type_id,
+            UNKNOWN_END
+        ));
+    }
+    for id in net.schedule(&sinks) {
+        let Some(n) = net.node(id) else { continue };
+        let what = format!("node {id} \"{}\" ({})", n.name, n.type_id);
         if n.placeholder().is_some() {
+            out.push(format!(
+                "{}: {what}: unknown module type (saved by a newer voxflow?): it never runs, \
+                 so the nodes after it cannot",
+                at.at(id, Some("type_id"))
+            ));
             continue;
         }
         let Some(m) = net.registry().get(&n.type_id) else {
             continue;
         };
-        let what = format!("node {id} \"{}\" ({})", n.name, n.type_id);
         for port in m.info().inputs.iter().filter(|p| !p.optional) {
             if net.links_into(id, port.name).next().is_none() {
                 out.push(format!(
-                    "{what}: input `{}` ({}) is not connected, and it is required",
+                    "{}: {what}: input `{}` ({}) is not connected, and it is required",
+                    at.at(id, None),
                     port.name,
                     port.ty.name()
                 ));
@@ -209,31 +377,52 @@ fn unrunnable(net: &Network, project: &Path) -> Vec<String> {
             use crate::modules::color::colormap::RangeMode;
             if p.range == RangeMode::FromData && net.links_into(id, "field").next().is_none() {
                 out.push(format!(
-                    "{what}: range is FromData but no field is connected to `field` (connect \
-                     one or use Fixed(min, max))"
+                    "{}: {what}: range is FromData but no field is connected to `field` \
+                     (connect one or use Fixed(min, max))",
+                    at.at(id, Some("range"))
                 ));
             }
         }
         if let Some(p) = n.params_as::<crate::modules::io::node::LoadParams>() {
             let path = base.join(&p.path);
-            if !p.path.trim().is_empty() && !path.exists() {
+            if p.path.trim().is_empty() {
                 out.push(format!(
-                    "{what}: `{}` does not exist ({})",
+                    "{}: {what}: no file chosen (`path` is empty)",
+                    at.at(id, Some("path"))
+                ));
+            } else if !path.exists() {
+                out.push(format!(
+                    "{}: {what}: `{}` does not exist ({})",
+                    at.at(id, Some("path")),
                     p.path,
                     path.display()
                 ));
             }
         }
     }
+    // Where `run` writes by default; only whether two outputs meet matters here.
+    for (id, m) in output_collisions(net, Path::new("out"), None) {
+        let n = net.node(id);
+        out.push(format!(
+            "{}: node {id} \"{}\" ({}): {m}",
+            at.at(id, Some("path")),
+            n.map_or("", |n| n.name.as_str()),
+            n.map_or("", |n| n.type_id.as_str())
+        ));
+    }
     out
 }
 
+/// Why a node of unknown type that no node reads from fails a run.
+const UNKNOWN_END: &str = "unknown module type (saved by a newer voxflow?) and no node reads \
+     from it: it may be a viewer or an export whose output this build cannot write";
+
 fn check_cmd(project: &Path, set: &[String]) -> i32 {
     match load(project, set) {
-        Ok(net) => {
-            let problems = unrunnable(&net, project);
+        Ok((net, at)) => {
+            let problems = unrunnable(&net, project, &at);
             for p in &problems {
-                eprintln!("error: {}: {p}", project.display());
+                eprintln!("error: {p}");
             }
             if !problems.is_empty() {
                 return 1;
@@ -254,7 +443,7 @@ fn check_cmd(project: &Path, set: &[String]) -> i32 {
             );
             0
         }
-        Err(code) => code,
+        Err((code, _)) => code,
     }
 }
 
@@ -274,8 +463,28 @@ pub fn run_project(
         .unwrap_or_else(|| PathBuf::from("."));
     eval.out_dir = Some(out.to_path_buf());
     let sinks = net.sinks();
-    if sinks.is_empty() {
-        return Err("the project has no viewer or export node: nothing to run".into());
+    let unknown = unknown_ends(net);
+    // What stops a run before any node runs still replaces the folder's report.json (a
+    // batch job reads why), and nothing else in it is touched.
+    let stop = if sinks.is_empty() && unknown.is_empty() {
+        Some("the project has no viewer or export node: nothing to run".to_string())
+    } else {
+        let clashes: Vec<String> = output_collisions(net, out, orbit)
+            .into_iter()
+            .map(|(id, m)| {
+                let n = net.node(id);
+                format!(
+                    "node {id} \"{}\" ({}) {m}",
+                    n.map_or("", |n| n.name.as_str()),
+                    n.map_or("", |n| n.type_id.as_str())
+                )
+            })
+            .collect();
+        (!clashes.is_empty()).then(|| clashes.join("\n"))
+    };
+    if let Some(e) = stop {
+        RunReport::stopped(project, &e).write(out)?;
+        return Err(e);
     }
     let frames = orbit.unwrap_or(1).max(1);
     let viewers: Vec<(u64, String, CameraParams)> = sinks
@@ -283,11 +492,31 @@ pub fn run_project(
         .filter_map(|&id| {
             let n = net.node(id)?;
             let p = n.params_as::<crate::modules::view::viewer::ViewerParams>()?;
-            Some((id, n.name.clone(), p.camera.clone()))
+            Some((id, image_stem(&n.name, id), p.camera.clone()))
         })
         .collect();
+    // The device is made before the first node runs, so that no node's `ms` holds it (a
+    // failure to make one is the viewers' to report).
+    let gpu_init_ms = (!viewers.is_empty() && eval.gpu.created().is_none()).then(|| {
+        let t = std::time::Instant::now();
+        let _ = eval.gpu.get();
+        t.elapsed().as_secs_f64() * 1e3
+    });
     let mut images = Vec::new();
-    let mut failures = Vec::new();
+    // One message per failed sink (a sink that fails in one frame fails in every frame).
+    let mut failures: std::collections::BTreeMap<u64, String> = unknown
+        .iter()
+        .map(|&id| {
+            let n = net.node(id);
+            let msg = format!(
+                "node {id} \"{}\" ({}): {UNKNOWN_END}",
+                n.map_or("", |n| n.name.as_str()),
+                n.map_or("", |n| n.type_id.as_str())
+            );
+            (id, msg)
+        })
+        .collect();
+    let mut rendered = 0;
     for f in 0..frames {
         if orbit.is_some() {
             for (id, _, cam) in &viewers {
@@ -298,26 +527,44 @@ pub fn run_project(
                 .map_err(|e| e.to_string())?;
             }
         }
+        let mut any = false;
         for (sink, status) in eval.evaluate(net, &sinks) {
             let name = net.node(sink).map_or(String::new(), |n| n.name.clone());
             match status {
                 NodeStatus::Ready => {
+                    any = true;
                     if let Some(Value::Image(img)) = eval.output(sink, "image") {
+                        let stem = image_stem(&name, sink);
                         let file = if orbit.is_some() {
-                            format!("{name}-{f:03}.png")
+                            format!("{stem}-{f:03}.png")
                         } else {
-                            format!("{name}.png")
+                            format!("{stem}.png")
                         };
                         let path = out.join(&file);
-                        img.save_png(&path)
-                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-                        images.push(file);
+                        match img.save_png(&path) {
+                            Ok(()) => images.push(file),
+                            Err(e) => {
+                                failures.entry(sink).or_insert_with(|| {
+                                    format!(
+                                        "node {sink} \"{name}\": cannot write {}: {e}",
+                                        path.display()
+                                    )
+                                });
+                            }
+                        }
                     }
                 }
-                other => failures.push(format!("node {sink} \"{name}\": {}", status_text(&other))),
+                other => {
+                    failures.entry(sink).or_insert_with(|| {
+                        format!("node {sink} \"{name}\": {}", status_text(&other))
+                    });
+                }
             }
         }
-        if !failures.is_empty() {
+        rendered += 1;
+        // Frames go on while any sink still gives output (an export failing does not stop
+        // the viewers' orbit); with none left there is nothing to render.
+        if !any {
             break;
         }
     }
@@ -333,11 +580,16 @@ pub fn run_project(
         .nodes()
         .map(|n| {
             let s = eval.node_stats(n.id);
+            let status = if unknown.contains(&n.id) {
+                format!("failed: {UNKNOWN_END}")
+            } else {
+                status_text(&eval.status(n.id))
+            };
             NodeReport {
                 id: n.id,
                 name: n.name.clone(),
                 type_id: n.type_id.clone(),
-                status: status_text(&eval.status(n.id)),
+                status,
                 runs: s.runs,
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
@@ -350,15 +602,15 @@ pub fn run_project(
     let report = RunReport {
         project: project.display().to_string(),
         adapter: gpu.as_ref().map(|g| g.describe()),
-        frames,
+        frames: rendered,
         images,
         nodes,
         gpu: gpu.map(|g| g.counts()),
+        gpu_init_ms,
         total_ms: t0.elapsed().as_secs_f64() * 1e3,
+        error: None,
     };
-    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-    crate::util::write_atomic(&out.join("report.json"), json.as_bytes())
-        .map_err(|e| format!("cannot write report.json: {e}"))?;
+    report.write(out)?;
     if failures.is_empty() {
         Ok(report)
     } else {
@@ -373,16 +625,12 @@ pub fn run_project(
                 _ => None,
             })
             .collect();
-        lines.extend(failures);
+        lines.extend(failures.into_values());
         Err(lines.join("\n"))
     }
 }
 
 fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[String]) -> i32 {
-    let mut net = match load(project, set) {
-        Ok(n) => n,
-        Err(code) => return code,
-    };
     if orbit == Some(0) {
         eprintln!("error: --orbit needs at least 1 frame");
         return 2;
@@ -393,6 +641,18 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             .map_or("project".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("out").join(stem)
     });
+    let mut net = match load(project, set) {
+        Ok((n, _)) => n,
+        Err((code, e)) => {
+            // The folder's report says why (a report of an earlier run would say "ok").
+            if std::fs::create_dir_all(&out).is_ok() {
+                if let Err(w) = RunReport::stopped(project, &e).write(&out) {
+                    eprintln!("warning: {w}");
+                }
+            }
+            return code;
+        }
+    };
     let mut eval = Evaluator::default();
     // A progress bar on a terminal (loads, isosurfaces …), none when output is piped.
     let bar = Arc::new(crate::progress::TermProgress::stderr());

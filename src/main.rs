@@ -2,6 +2,7 @@ use clap::Parser;
 
 fn main() {
     keep_freed_memory();
+    die_quietly_on_closed_pipe();
     let cli = voxflow::cli::Cli::parse();
     std::process::exit(voxflow::cli::main_with(cli));
 }
@@ -32,5 +33,16 @@ fn keep_freed_memory() {
                 libc::mallopt(libc::M_ARENA_MAX, 1);
             }
         }
+    }
+}
+
+/// `voxflow modules | head` closes the pipe early: Rust ignores SIGPIPE, so the next print
+/// panicked (exit 101 with a backtrace). With the default action restored the process ends
+/// quietly, as any Unix filter does.
+fn die_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restores the default action of one signal, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

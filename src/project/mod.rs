@@ -205,11 +205,186 @@ fn find_key(text: &str, name: &str) -> Option<usize> {
     None
 }
 
+/// A syntax error of the project text, located and said as plainly as can be: an
+/// unterminated string where it opened (ron reports it lines later, where the string's
+/// swallowed text stops parsing), the node the error is in, and nesting deeper than ron reads
+/// in words.
+fn syntax_error(loc: &Locator, e: &ron::error::SpannedError) -> ProjectError {
+    let text = loc.text;
+    let off = span_offset(text, &e.span.start);
+    if let Some(q) = unclosed_string(text, off) {
+        let (l, c) = (e.span.start.line, e.span.start.col);
+        let message = format!(
+            "unterminated string: the string that opens here runs past the end of its line \
+             (a closing `\"` missing?; the text after it stops parsing at {l}:{c}: {})",
+            ron_message(e)
+        );
+        return loc.at(q, enclosing_node(text, q), message);
+    }
+    if matches!(e.code, ron::error::Error::ExceededRecursionLimit) {
+        return loc.at(
+            off,
+            enclosing_node(text, off),
+            "brackets nested too deeply (a project nests a few levels; this is not one)".into(),
+        );
+    }
+    match enclosing_node(text, off) {
+        Some(node) => loc.ron_err(text, e, Some(node), ""),
+        None => loc.ron_err(
+            text,
+            e,
+            None,
+            "Project(format_version: N, nodes: [Node(..), ..], links: [Link(..), ..])",
+        ),
+    }
+}
+
+/// The byte offset of the first string literal before `off` that runs over a line break or
+/// to the end of the text (project strings, names and paths, are one line). Skips comments,
+/// escapes, raw strings and character literals as RON does.
+fn unclosed_string(text: &str, off: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let mut i = 0;
+    while i < b.len().min(off) {
+        match b[i] {
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                i = text[i..].find('\n').map_or(b.len(), |n| i + n);
+            }
+            b'/' if b.get(i + 1) == Some(&b'*') => {
+                let (mut depth, mut j) = (1, i + 2);
+                while j < b.len() && depth > 0 {
+                    if b[j..].starts_with(b"/*") {
+                        depth += 1;
+                        j += 2;
+                    } else if b[j..].starts_with(b"*/") {
+                        depth -= 1;
+                        j += 2;
+                    } else {
+                        j += 1;
+                    }
+                }
+                i = j;
+            }
+            b'r' if (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'))
+                && matches!(b.get(i + 1), Some(b'"' | b'#')) =>
+            {
+                let hashes = b[i + 1..].iter().take_while(|&&c| c == b'#').count();
+                let open = i + 1 + hashes;
+                if b.get(open) != Some(&b'"') {
+                    i += 1;
+                    continue;
+                }
+                let close = format!("\"{}", "#".repeat(hashes));
+                match text[open + 1..].find(&close) {
+                    Some(n) => i = open + 1 + n + close.len(),
+                    None => return Some(i),
+                }
+            }
+            b'\'' => {
+                // A character literal: 'x' or '\n' (a lone quote is left to ron).
+                let end = if b.get(i + 1) == Some(&b'\\') {
+                    i + 3
+                } else {
+                    i + 2
+                };
+                i = if b.get(end) == Some(&b'\'') {
+                    end + 1
+                } else {
+                    i + 1
+                };
+            }
+            b'"' => {
+                let mut j = i + 1;
+                loop {
+                    match b.get(j) {
+                        None | Some(b'\n') => return Some(i),
+                        Some(b'\\') => j += 2,
+                        Some(b'"') => break,
+                        Some(_) => j += 1,
+                    }
+                }
+                i = j + 1;
+            }
+            _ => i += 1,
+        }
+    }
+    None
+}
+
+/// `node 3 "axial" (slice.ortho)` for the `Node(` the offset `off` is in (the last one that
+/// starts before it, when no `links` list starts in between), with what of its id, name and
+/// type can be read.
+fn enclosing_node(text: &str, off: usize) -> Option<String> {
+    let before = &text[..off.min(text.len())];
+    let start = before.rfind("Node(")?;
+    if before[start..].contains("links:") {
+        return None;
+    }
+    let node = &text[start..];
+    let field = |key: &str| {
+        let at = find_key(node, key)?;
+        let rest = node[at + key.len()..]
+            .trim_start()
+            .strip_prefix(':')?
+            .trim_start();
+        let v = match rest.strip_prefix('"') {
+            Some(q) => format!("\"{}\"", &q[..q.find(['"', '\n'])?]),
+            None => rest[..rest.find(|c: char| !c.is_ascii_digit())?].to_string(),
+        };
+        (!v.is_empty()).then_some(v)
+    };
+    let id = field("id")?;
+    let mut ctx = format!("node {id}");
+    if let Some(name) = field("name") {
+        ctx = format!("{ctx} {name}");
+    }
+    if let Some(t) = field("type_id") {
+        ctx = format!("{ctx} ({})", t.trim_matches('"'));
+    }
+    Some(ctx)
+}
+
 /// A loaded project and what the user should be told although it did not stop the load
 /// (unknown module types kept as placeholders), each located like an error.
 pub struct Loaded {
     pub network: Network,
     pub warnings: Vec<ProjectError>,
+    /// Where each node stands in the text, to locate what is found after the load.
+    pub locations: NodeLocations,
+}
+
+/// Where each node of a loaded project stands in its text, so that a problem found after the
+/// load (an unconnected input, a missing file, two sinks writing one file) is reported as
+/// `FILE:LINE:COL` like a load error.
+#[derive(Clone, Debug, Default)]
+pub struct NodeLocations {
+    file: String,
+    text: String,
+    /// Byte range of each node's `Node(…)` text.
+    nodes: std::collections::BTreeMap<u64, std::ops::Range<usize>>,
+}
+
+impl NodeLocations {
+    /// Locations for a network not read from a file: [`NodeLocations::at`] gives `file`.
+    pub fn unknown(file: &str) -> Self {
+        NodeLocations {
+            file: file.to_string(),
+            ..Default::default()
+        }
+    }
+    /// `FILE:LINE:COL` of node `id`'s `key:` (a param or node field), else of the node;
+    /// the file alone when the node is not in the text.
+    pub fn at(&self, id: u64, key: Option<&str>) -> String {
+        let Some(r) = self.nodes.get(&id) else {
+            return self.file.clone();
+        };
+        let node = &self.text[r.clone()];
+        let off = key
+            .and_then(|k| find_key(node, k))
+            .map_or(r.start, |o| r.start + o);
+        let (line, col) = line_col(&self.text, off);
+        format!("{}:{line}:{col}", self.file)
+    }
 }
 
 /// Parses a project from text. `file` names it in errors; relative paths in params are the
@@ -230,14 +405,7 @@ pub fn load_str_report(
         text,
         file: file.to_string(),
     };
-    let pf: ProjectFile = ron::from_str(text).map_err(|e| {
-        loc.ron_err(
-            text,
-            &e,
-            None,
-            "Project(format_version: N, nodes: [Node(..), ..], links: [Link(..), ..])",
-        )
-    })?;
+    let pf: ProjectFile = ron::from_str(text).map_err(|e| syntax_error(&loc, &e))?;
     if pf.format_version != FORMAT_VERSION {
         let off = find_key(text, "format_version").unwrap_or(0);
         let msg = if pf.format_version > FORMAT_VERSION {
@@ -254,6 +422,11 @@ pub fn load_str_report(
         return Err(loc.at(off, None, msg));
     }
     let mut net = Network::new(registry.clone());
+    let mut locations = NodeLocations {
+        file: file.to_string(),
+        text: text.to_string(),
+        nodes: Default::default(),
+    };
     for (i, raw) in pf.nodes.iter().enumerate() {
         let src = raw.get_ron();
         let node_ctx = format!("node #{}", i + 1);
@@ -267,6 +440,9 @@ pub fn load_str_report(
         })?;
         let ctx = format!("node {} \"{}\" ({})", nf.id, nf.name, nf.type_id);
         let node_off = loc.offset_of(src) + src.len() - src.trim_start().len();
+        locations
+            .nodes
+            .insert(nf.id, node_off..loc.offset_of(src) + src.len());
         let Some(module) = registry.get(&nf.type_id) else {
             let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
             let known: Vec<_> = registry.type_ids().collect();
@@ -433,6 +609,7 @@ pub fn load_str_report(
     Ok(Loaded {
         network: net,
         warnings,
+        locations,
     })
 }
 
@@ -444,14 +621,37 @@ pub fn load(path: &Path, registry: Arc<Registry>) -> Result<Network, ProjectErro
 /// Loads a project file, returning the network and the load's warnings.
 pub fn load_report(path: &Path, registry: Arc<Registry>) -> Result<Loaded, ProjectError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ProjectError {
+    let bytes = std::fs::read(path).map_err(|e| ProjectError {
         file: file.clone(),
         line: 0,
         col: 0,
         context: None,
         message: format!("cannot read: {e}"),
     })?;
-    load_str_report(&text, &file, registry)
+    let text = project_text(&bytes).map_err(|(line, col, message)| ProjectError {
+        file: file.clone(),
+        line,
+        col,
+        context: None,
+        message,
+    })?;
+    load_str_report(text, &file, registry)
+}
+
+/// The text of a project file: UTF-8, without the byte-order mark some editors write first.
+/// Err: the line and column of the first byte that is not UTF-8, and a message.
+fn project_text(bytes: &[u8]) -> Result<&str, (usize, usize, String)> {
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    std::str::from_utf8(bytes).map_err(|e| {
+        let at = e.valid_up_to();
+        let valid = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+        let (line, col) = line_col(valid, valid.len());
+        let message = format!(
+            "byte 0x{:02X} at byte offset {at} is not UTF-8 (a project file is UTF-8 text)",
+            bytes[at]
+        );
+        (line, col, message)
+    })
 }
 
 fn quote(s: &str) -> String {

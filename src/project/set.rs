@@ -50,10 +50,28 @@ pub fn parse_set(arg: &str) -> Result<SetArg, String> {
 pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, String> {
     let mut done = Vec::new();
     for a in args {
-        let s = parse_set(a)?;
+        let s = match named_with_separators(net, a) {
+            Some((node, rest)) => {
+                let mut s = parse_set(&format!("n.{rest}"))?;
+                s.node = node;
+                s
+            }
+            None => parse_set(a)?,
+        };
         done.push(apply_one(net, &s, a)?);
     }
     Ok(done)
+}
+
+/// A node whose name holds a `.` or `=` (`slice.z`) and starts `arg` followed by a `.`: its
+/// name and the rest of `arg` (`PARAM=VALUE`); the longest such name when several do.
+fn named_with_separators(net: &Network, arg: &str) -> Option<(String, String)> {
+    net.nodes()
+        .map(|n| n.name.as_str())
+        .filter(|n| n.contains(['.', '=']))
+        .filter(|n| arg.strip_prefix(n).is_some_and(|r| r.starts_with('.')))
+        .max_by_key(|n| n.len())
+        .map(|n| (n.to_string(), arg[n.len() + 1..].to_string()))
 }
 
 fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String> {
@@ -321,6 +339,23 @@ mod tests {
         assert!(e.contains("nosuchmap"), "{e}");
         let e = apply_sets(&mut net, &["axial.position=abc".into()]).unwrap_err();
         assert!(e.contains("position"), "{e}");
+    }
+
+    /// A node named with a dot (`slice.z`) is addressed by its name, the longest that fits.
+    #[test]
+    fn a_node_name_with_dots_is_found() {
+        let registry = std::sync::Arc::new(crate::graph::Registry::builtin());
+        let text = include_str!("../../projects/quickstart.ron")
+            .replace("name: \"axial\"", "name: \"slice.z\"")
+            .replace("name: \"colors\"", "name: \"slice\"");
+        let mut net = crate::project::load_str(&text, "q.ron", registry).unwrap();
+        apply_sets(&mut net, &["slice.z.position=0.25".into()]).unwrap();
+        let z = net.node_by_name("slice.z").unwrap().params.to_ron();
+        assert!(z.contains("position: 0.25"), "{z}");
+        // The shorter name still takes what is its own.
+        apply_sets(&mut net, &["slice.preset=magma".into()]).unwrap();
+        let c = net.node_by_name("slice").unwrap().params.to_ron();
+        assert!(c.contains("\"magma\""), "{c}");
     }
 
     #[test]

@@ -489,3 +489,93 @@ fn param_of_the_wrong_type_is_named_with_what_was_found() {
     assert!(e.message.contains("param `size`"), "{e}");
     assert!(e.message.contains("found `x`"), "{e}");
 }
+
+#[test]
+fn an_unterminated_string_is_reported_where_it_opens() {
+    let text = GOOD.replace("preset: \"gray\"", "preset: \"gray");
+    let e = err(&text);
+    assert_eq!((e.line, e.col), pos_of(&text, "\"gray"), "{e}");
+    assert!(e.message.starts_with("unterminated string"), "{e}");
+    assert_eq!(
+        e.context.as_deref(),
+        Some("node 2 \"colors\" (color.colormap)")
+    );
+    // A closed string with a quote escaped inside, a comment and a raw string are no such.
+    let fine = GOOD
+        .replace("name: \"field\"", "name: \"fi\\\"eld\" /* \" */")
+        .replace("name: \"axial\"", "name: r#\"ax\"ial\"#")
+        .replace("position: 0.0)", "position: 0.0 // \"\n)");
+    assert!(load_str(&fine, "p.ron", reg()).is_ok());
+    // Any later syntax error is left where ron puts it.
+    let later = fine.replace("(64, 64)", "(64 64)");
+    assert_eq!(err(&later).line, pos_of(&later, "(64 64)").0);
+}
+
+#[test]
+fn a_syntax_error_inside_a_node_names_the_node_not_the_project_form() {
+    let text = GOOD.replace("axis: Z, position", "axis: Z position");
+    let e = err(&text);
+    assert_eq!(
+        e.context.as_deref(),
+        Some("node 3 \"axial\" (slice.ortho)"),
+        "{e}"
+    );
+    assert!(!e.message.contains("Project("), "{e}");
+    // Outside any node the form of a project is the hint.
+    let e = err(&GOOD.replace("format_version: 1,", "format_version: 1"));
+    assert!(e.context.is_none() && e.message.contains("Project("), "{e}");
+    // Nesting deeper than ron reads is said in words, located in the node.
+    let deep = GOOD.replace(
+        "(dims: (8, 8, 8))",
+        &format!("(dims: {}8{})", "(".repeat(200), ")".repeat(200)),
+    );
+    let e = err(&deep);
+    assert!(e.message.contains("nested too deeply"), "{e}");
+    assert_eq!(
+        e.context.as_deref(),
+        Some("node 1 \"field\" (source.analytic)")
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped_and_bad_utf8_is_located() {
+    let dir = std::env::temp_dir().join(format!("voxflow-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bom = dir.join("bom.ron");
+    std::fs::write(&bom, [b"\xEF\xBB\xBF".as_slice(), GOOD.as_bytes()].concat()).unwrap();
+    assert!(load(&bom, reg()).is_ok());
+    let bad = dir.join("bad.ron");
+    let mut bytes = GOOD.as_bytes().to_vec();
+    let at_axial = GOOD.find("axial").unwrap();
+    bytes[at_axial + 2] = 0xFF;
+    std::fs::write(&bad, &bytes).unwrap();
+    let Err(e) = load(&bad, reg()) else {
+        panic!("bad UTF-8 loaded")
+    };
+    let (line, col) = pos_of(GOOD, "axial");
+    assert_eq!((e.line, e.col), (line, col + 2), "{e}");
+    assert!(
+        e.message.contains("0xFF") && e.message.contains(&format!("byte offset {}", at_axial + 2)),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn node_locations_point_at_a_node_and_its_params() {
+    let loaded = load_str_report(GOOD, "p.ron", reg()).unwrap();
+    let (l, c) = pos_of(GOOD, "Node(id: 3");
+    assert_eq!(loaded.locations.at(3, None), format!("p.ron:{l}:{c}"));
+    let (l, c) = pos_of(GOOD, "position: 0.0");
+    assert_eq!(
+        loaded.locations.at(3, Some("position")),
+        format!("p.ron:{l}:{c}")
+    );
+    // A key the node does not have: the node; a node not in the text: the file.
+    let (l, c) = pos_of(GOOD, "Node(id: 3");
+    assert_eq!(
+        loaded.locations.at(3, Some("path")),
+        format!("p.ron:{l}:{c}")
+    );
+    assert_eq!(loaded.locations.at(99, None), "p.ron");
+}

@@ -70,7 +70,7 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     assert_eq!(code, 1, "{stderr}");
     let first = stderr
         .lines()
-        .find(|l| l.starts_with("error:"))
+        .find(|l| l.starts_with("error: node"))
         .unwrap_or_default();
     assert!(
         first.contains("node 1 \"field\" (io.load) failed:") && first.contains("nope.nii.gz"),
@@ -204,12 +204,7 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
     let path = dir.join("newer.ron");
     std::fs::write(&path, &text).unwrap();
     let p = path.to_string_lossy().to_string();
-    let (code, stdout, stderr) = voxflow(&["check", &p]);
-    assert_eq!(code, 0, "{stderr}");
-    assert!(
-        stdout.contains("ok") && stdout.contains("1 placeholders"),
-        "{stdout}"
-    );
+    let (code, _, stderr) = voxflow(&["check", &p]);
     let (line, col) =
         voxflow::util::line_col(&text, text.find("type_id: \"slice.obliq\"").unwrap());
     assert!(
@@ -218,7 +213,22 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
         )),
         "{stderr}"
     );
-    assert!(!stderr.contains("error"), "{stderr}");
+    // The viewer needs it, so a run cannot render that viewer: `check` fails, at the node.
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "error: {p}:{line}:{col}: node 6 \"oblique\" (slice.obliq): unknown module type"
+        )) && stderr.contains("the nodes after it cannot"),
+        "{stderr}"
+    );
+    // Read by no node, it may be a viewer or an export itself: an error too.
+    let unused = text.replace("Link(from: (6, \"slice\"), to: (7, \"scene\")),", "");
+    assert_ne!(unused, text);
+    let q = dir.join("unused.ron");
+    std::fs::write(&q, &unused).unwrap();
+    let (code, _, stderr) = voxflow(&["check", &q.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("no node reads from it"), "{stderr}");
     // `run` evaluates the rest; the viewer fed by the placeholder reports why it is blocked.
     let out = dir.join("out");
     let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
@@ -878,4 +888,247 @@ fn volume_step_beyond_the_sample_limit_fails_with_the_step_that_would_do() {
         stderr.contains("step 0.00001 is too small") && stderr.contains("use step ≥"),
         "{stderr}"
     );
+}
+
+/// A small project: a field, an isosurface, a viewer of it, and `extra` nodes (ids ≥ 10)
+/// and links, in `dir/NAME.ron`; returns its path.
+fn small_project(
+    dir: &std::path::Path,
+    name: &str,
+    extra_nodes: &str,
+    extra_links: &str,
+) -> String {
+    let text = format!(
+        r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, params: (dims: (12, 12, 12))),
+    Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, params: (isovalue: 0.5)),
+    Node(id: 3, name: "surf", type_id: "surface.view", type_version: 1, params: ()),
+    Node(id: 4, name: "view", type_id: "view.viewer", type_version: 1, params: (size: (32, 32))),
+{extra_nodes}
+], links: [
+    Link(from: (1, "field"), to: (2, "field")),
+    Link(from: (2, "mesh"), to: (3, "mesh")),
+    Link(from: (3, "surface"), to: (4, "scene")),
+{extra_links}
+])"#
+    );
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn report_of(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report.json")).unwrap()
+}
+
+#[test]
+fn outputs_that_would_overwrite_each_other_are_refused_before_running() {
+    let dir = temp_dir("cli-clash");
+    let p = small_project(
+        &dir,
+        "clash",
+        r#"    Node(id: 10, name: "view", type_id: "view.viewer", type_version: 1, params: (size: (16, 16))),
+    Node(id: 11, name: "ply", type_id: "io.export_mesh", type_version: 1, params: (path: "report.json", format: Ply))"#,
+        r#"    Link(from: (3, "surface"), to: (10, "scene")),
+    Link(from: (2, "mesh"), to: (11, "mesh")),"#,
+    );
+    let text = std::fs::read_to_string(&p).unwrap();
+    let (code, _, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 1, "{stderr}");
+    let (l, c) = voxflow::util::line_col(&text, text.find("Node(id: 10").unwrap());
+    assert!(
+        stderr.contains(&format!(
+            "{p}:{l}:{c}: node 10 \"view\" (view.viewer): writes `view.png`, as node 4 \"view\""
+        )),
+        "{stderr}"
+    );
+    let (l, c) = voxflow::util::line_col(&text, text.find("path: \"report.json\"").unwrap());
+    assert!(
+        stderr.contains(&format!("{p}:{l}:{c}: node 11 \"ply\" (io.export_mesh): writes `report.json`, as the run's report")),
+        "{stderr}"
+    );
+    // `run` writes nothing but the report, which says why.
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(!out.join("view.png").exists());
+    let r = report_of(&out);
+    assert!(
+        r["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("writes `view.png`"),
+        "{r}"
+    );
+    assert_eq!(r["nodes"].as_array().map(Vec::len), Some(0), "{r}");
+}
+
+#[test]
+fn a_viewer_name_is_a_label_not_a_path() {
+    let dir = temp_dir("cli-names");
+    let p = small_project(
+        &dir,
+        "names",
+        r#"    Node(id: 10, name: "../../escaped", type_id: "view.viewer", type_version: 1, params: (size: (16, 16))),
+    Node(id: 11, name: "sub/view", type_id: "view.viewer", type_version: 1, params: (size: (16, 16))),
+    Node(id: 12, name: "", type_id: "view.viewer", type_version: 1, params: (size: (16, 16)))"#,
+        r#"    Link(from: (3, "surface"), to: (10, "scene")),
+    Link(from: (3, "surface"), to: (11, "scene")),
+    Link(from: (3, "surface"), to: (12, "scene")),"#,
+    );
+    let out = dir.join("a").join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    let mut files: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        [
+            "_.._escaped.png",
+            "report.json",
+            "sub_view.png",
+            "view.png",
+            "viewer-12.png"
+        ]
+    );
+    assert!(!dir.join("escaped.png").exists());
+    assert_eq!(
+        voxflow::cli::image_stem("a\\b:c*?\"<>|\u{7}", 1),
+        "a_b_c_______"
+    );
+}
+
+#[test]
+fn an_unknown_type_that_nothing_reads_fails_the_run() {
+    let dir = temp_dir("cli-unknown-end");
+    let p = small_project(
+        &dir,
+        "end",
+        r#"    Node(id: 10, name: "vtk", type_id: "io.export_vtp", type_version: 1, params: (path: "mesh.vtp"))"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let (code, _, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("node 10 \"vtk\" (io.export_vtp): unknown module type")
+            && stderr.contains("no node reads"),
+        "{stderr}"
+    );
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    // The rest ran; the report says the placeholder failed.
+    assert!(out.join("view.png").exists());
+    let r = report_of(&out);
+    let vtk = r["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["id"] == 10)
+        .unwrap();
+    assert!(
+        vtk["status"]
+            .as_str()
+            .unwrap()
+            .starts_with("failed: unknown module type"),
+        "{r}"
+    );
+}
+
+#[test]
+fn check_fails_what_run_refuses_at_once() {
+    let dir = temp_dir("cli-check-more");
+    // No sink.
+    let p = dir.join("nosink.ron");
+    std::fs::write(&p, r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, params: ())], links: [])"#).unwrap();
+    let (code, _, stderr) = voxflow(&["check", &p.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("no viewer or export node"), "{stderr}");
+    // An io.load with no file chosen, located at its path.
+    let p = small_project(
+        &dir,
+        "empty-path",
+        r#"    Node(id: 10, name: "in", type_id: "io.load", type_version: 1, params: (path: "")),
+    Node(id: 11, name: "iso2", type_id: "surface.isosurface", type_version: 1, params: ()),
+    Node(id: 12, name: "ply", type_id: "io.export_mesh", type_version: 1, params: (path: "m.ply"))"#,
+        r#"    Link(from: (10, "field"), to: (11, "field")),
+    Link(from: (11, "mesh"), to: (12, "mesh")),"#,
+    );
+    let text = std::fs::read_to_string(&p).unwrap();
+    let (code, _, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 1, "{stderr}");
+    let (l, c) = voxflow::util::line_col(&text, text.find("path: \"\"").unwrap());
+    assert!(
+        stderr.contains(&format!(
+            "{p}:{l}:{c}: node 10 \"in\" (io.load): no file chosen"
+        )),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn reports_tell_the_truth_after_failures_and_orbits() {
+    let dir = temp_dir("cli-report-truth");
+    let p = small_project(
+        &dir,
+        "orbit",
+        r#"    Node(id: 10, name: "bad", type_id: "io.export_mesh", type_version: 1, params: (path: "/proc/voxflow-no/x.ply"))"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--orbit", "3", "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    // The export's failure does not stop the viewer's frames; it is said once.
+    for f in 0..3 {
+        assert!(
+            out.join(format!("view-{f:03}.png")).exists(),
+            "frame {f}: {stderr}"
+        );
+    }
+    assert_eq!(stderr.matches("node 10 \"bad\"").count(), 1, "{stderr}");
+    let r = report_of(&out);
+    assert_eq!(r["frames"], 3, "{r}");
+    // The device is made before the first node: its time is the report's, not the viewer's.
+    assert!(r["gpu_init_ms"].as_f64().is_some(), "{r}");
+    // A rerun that does not load replaces the report with one that says why.
+    let (code, _, _) = voxflow(&[
+        "run",
+        &p,
+        "--out",
+        &out.to_string_lossy(),
+        "--set",
+        "view.size=(0, 0)",
+    ]);
+    assert_eq!(code, 2);
+    let r = report_of(&out);
+    assert!(r["error"].as_str().unwrap_or("").contains("size"), "{r}");
+    assert!(r["nodes"].as_array().unwrap().is_empty(), "{r}");
+}
+
+#[test]
+fn a_closed_pipe_ends_the_listing_quietly() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_voxflow"))
+        .args(["modules", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run voxflow");
+    let mut head = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut head).unwrap();
+    // stdout dropped: the pipe is closed with most of the listing unwritten.
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(status.code(), Some(101), "{stderr}");
 }
