@@ -641,8 +641,8 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             .map_or("project".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("out").join(stem)
     });
-    let mut net = match load(project, set) {
-        Ok((n, _)) => n,
+    let (mut net, at) = match load(project, set) {
+        Ok(n) => n,
         Err((code, e)) => {
             // The folder's report says why (a report of an earlier run would say "ok").
             if std::fs::create_dir_all(&out).is_ok() {
@@ -694,9 +694,24 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             0
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            for line in e.lines() {
+                eprintln!("error: {}", located(line, &at));
+            }
             1
         }
+    }
+}
+
+/// A run's error line `node 3 "axial" …` as `FILE:LINE:COL: node 3 "axial" …`, at the node
+/// in the project file (lines about no node as they are).
+fn located(line: &str, at: &NodeLocations) -> String {
+    let id = line
+        .strip_prefix("node ")
+        .and_then(|r| r.split_once(' '))
+        .and_then(|(id, _)| id.parse::<u64>().ok());
+    match id {
+        Some(id) if at.knows(id) => format!("{}: {line}", at.at(id, None)),
+        _ => line.to_string(),
     }
 }
 

@@ -3,6 +3,7 @@ use clap::Parser;
 fn main() {
     keep_freed_memory();
     die_quietly_on_closed_pipe();
+    quiet_runtime_dir();
     let cli = voxflow::cli::Cli::parse();
     std::process::exit(voxflow::cli::main_with(cli));
 }
@@ -44,5 +45,36 @@ fn die_quietly_on_closed_pipe() {
     // SAFETY: restores the default action of one signal, before any other thread exists.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Without `XDG_RUNTIME_DIR` (a server, a container, `su`) the Vulkan drivers' Wayland
+/// code prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." once per
+/// instance, which headless runs then show twice before any real message. Where it is unset
+/// or not a folder, it points at a private empty one (`$TMPDIR/voxflow-xdg-UID`, mode 700):
+/// no Wayland display could have been reached without it anyway, so nothing changes but the
+/// noise.
+fn quiet_runtime_dir() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+        let ok = std::env::var_os("XDG_RUNTIME_DIR")
+            .is_some_and(|d| !d.is_empty() && std::path::Path::new(&d).is_dir());
+        if ok {
+            return;
+        }
+        // SAFETY: getuid has no preconditions.
+        let uid = unsafe { libc::getuid() };
+        let dir = std::env::temp_dir().join(format!("voxflow-xdg-{uid}"));
+        let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        // Only a folder of ours that no one else can enter.
+        let private = std::fs::symlink_metadata(&dir).is_ok_and(|m| {
+            use std::os::unix::fs::MetadataExt;
+            m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0
+        });
+        if private {
+            // SAFETY: called first thing in main, before any other thread exists.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
     }
 }

@@ -372,6 +372,10 @@ impl NodeLocations {
             ..Default::default()
         }
     }
+    /// Whether node `id` is in the text.
+    pub fn knows(&self, id: u64) -> bool {
+        self.nodes.contains_key(&id)
+    }
     /// `FILE:LINE:COL` of node `id`'s `key:` (a param or node field), else of the node;
     /// the file alone when the node is not in the text.
     pub fn at(&self, id: u64, key: Option<&str>) -> String {

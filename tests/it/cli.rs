@@ -70,10 +70,12 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     assert_eq!(code, 1, "{stderr}");
     let first = stderr
         .lines()
-        .find(|l| l.starts_with("error: node"))
+        .find(|l| l.starts_with("error:"))
         .unwrap_or_default();
+    let (l, c) = voxflow::util::line_col(&missing, missing.find("Node(id: 1,").unwrap());
     assert!(
-        first.contains("node 1 \"field\" (io.load) failed:") && first.contains("nope.nii.gz"),
+        first.contains(&format!("missing.ron:{l}:{c}: node 1 \"field\" (io.load) failed:"))
+            && first.contains("nope.nii.gz"),
         "{stderr}"
     );
     assert!(stderr.contains("node 7 \"view\": blocked"), "{stderr}");
@@ -1090,6 +1092,13 @@ fn reports_tell_the_truth_after_failures_and_orbits() {
         );
     }
     assert_eq!(stderr.matches("node 10 \"bad\"").count(), 1, "{stderr}");
+    // Located at the node in the project file.
+    let text = std::fs::read_to_string(&p).unwrap();
+    let (l, c) = voxflow::util::line_col(&text, text.find("Node(id: 10").unwrap());
+    assert!(
+        stderr.contains(&format!("error: {p}:{l}:{c}: node 10 \"bad\"")),
+        "{stderr}"
+    );
     let r = report_of(&out);
     assert_eq!(r["frames"], 3, "{r}");
     // The device is made before the first node: its time is the report's, not the viewer's.
@@ -1131,4 +1140,20 @@ fn a_closed_pipe_ends_the_listing_quietly() {
     let status = child.wait().unwrap();
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_ne!(status.code(), Some(101), "{stderr}");
+}
+
+/// Without XDG_RUNTIME_DIR the Vulkan drivers printed "XDG_RUNTIME_DIR is invalid" twice
+/// before any real message of a headless run.
+#[test]
+fn a_headless_run_without_a_runtime_dir_prints_no_driver_noise() {
+    let dir = temp_dir("cli-xdg");
+    let p = small_project(&dir, "xdg", "", "");
+    let out = Command::new(env!("CARGO_BIN_EXE_voxflow"))
+        .args(["run", &p, "--out", &dir.join("out").to_string_lossy()])
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .expect("run voxflow");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
 }
