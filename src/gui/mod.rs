@@ -114,6 +114,27 @@ pub struct Message {
     pub error: bool,
 }
 
+/// The editor's keyboard shortcuts, shared by the handler and the menus that show them.
+mod keys {
+    use egui::{Key, KeyboardShortcut, Modifiers};
+    const CMD: Modifiers = Modifiers::COMMAND;
+    const CMD_SHIFT: Modifiers = Modifiers {
+        shift: true,
+        ..Modifiers::COMMAND
+    };
+    pub const NEW: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::N);
+    pub const OPEN: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::O);
+    pub const SAVE: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::S);
+    pub const SAVE_AS: KeyboardShortcut = KeyboardShortcut::new(CMD_SHIFT, Key::S);
+    pub const UNDO: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::Z);
+    pub const REDO: KeyboardShortcut = KeyboardShortcut::new(CMD_SHIFT, Key::Z);
+    pub const REDO_Y: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::Y);
+    pub const COPY: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::C);
+    pub const PASTE: KeyboardShortcut = KeyboardShortcut::new(CMD, Key::V);
+    pub const DELETE: KeyboardShortcut = KeyboardShortcut::new(Modifiers::NONE, Key::Delete);
+    pub const FRAME_ALL: KeyboardShortcut = KeyboardShortcut::new(Modifiers::NONE, Key::F);
+}
+
 /// The eframe application.
 pub struct EditorApp {
     pub doc: Document,
@@ -818,26 +839,24 @@ impl EditorApp {
     }
 
     fn shortcuts(&mut self, ctx: &egui::Context) {
-        use egui::{Key, KeyboardShortcut, Modifiers};
-        let sc = |m, k| KeyboardShortcut::new(m, k);
-        let shift = Modifiers::COMMAND | Modifiers::SHIFT;
-        let fire = |s: KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(&s));
-        if fire(sc(shift, Key::S)) {
+        use keys::*;
+        let fire = |s: egui::KeyboardShortcut| ctx.input_mut(|i| i.consume_shortcut(&s));
+        if fire(SAVE_AS) {
             self.open_dialog(Purpose::SaveProject);
         }
-        if fire(sc(Modifiers::COMMAND, Key::S)) {
+        if fire(SAVE) {
             self.save();
         }
-        if fire(sc(Modifiers::COMMAND, Key::N)) {
+        if fire(NEW) {
             self.request_pending(Pending::New);
         }
-        if fire(sc(Modifiers::COMMAND, Key::O)) {
+        if fire(OPEN) {
             self.request_pending(Pending::OpenDialog);
         }
-        if fire(sc(shift, Key::Z)) || fire(sc(Modifiers::COMMAND, Key::Y)) {
+        if fire(REDO) || fire(REDO_Y) {
             self.redo();
         }
-        if fire(sc(Modifiers::COMMAND, Key::Z)) {
+        if fire(UNDO) {
             self.undo();
         }
         // Plain keys and copy/paste only when no text field has the keyboard.
@@ -846,18 +865,18 @@ impl EditorApp {
         }
         let copy = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Copy)));
         let paste = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Paste(_))));
-        if copy || fire(sc(Modifiers::COMMAND, Key::C)) {
+        if copy || fire(COPY) {
             let ids = self.selection();
             self.copy(&ids);
         }
-        if paste || fire(sc(Modifiers::COMMAND, Key::V)) {
+        if paste || fire(PASTE) {
             self.paste();
         }
-        if fire(sc(Modifiers::NONE, Key::Delete)) {
+        if fire(DELETE) {
             let ids = self.selection();
             self.delete(&ids);
         }
-        if fire(sc(Modifiers::NONE, Key::F)) {
+        if fire(FRAME_ALL) {
             self.graph.request_frame_all();
         }
     }
@@ -873,13 +892,19 @@ impl EditorApp {
     }
 
     fn menu_bar(&mut self, ui: &mut egui::Ui) {
+        use keys::*;
+        let ctx = ui.ctx().clone();
+        // A menu entry with its shortcut beside it (Ctrl+Z, or ⌘Z on a Mac).
+        let item = |label: &str, key: egui::KeyboardShortcut| {
+            egui::Button::new(label).shortcut_text(ctx.format_shortcut(&key))
+        };
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                if ui.button("New").clicked() {
+                if ui.add(item("New", NEW)).clicked() {
                     self.request_pending(Pending::New);
                     ui.close();
                 }
-                if ui.button("Open…").clicked() {
+                if ui.add(item("Open…", OPEN)).clicked() {
                     self.request_pending(Pending::OpenDialog);
                     ui.close();
                 }
@@ -906,11 +931,11 @@ impl EditorApp {
                         }
                     }
                 }
-                if ui.button("Save").clicked() {
+                if ui.add(item("Save", SAVE)).clicked() {
                     self.save();
                     ui.close();
                 }
-                if ui.button("Save As…").clicked() {
+                if ui.add(item("Save As…", SAVE_AS)).clicked() {
                     self.open_dialog(Purpose::SaveProject);
                     ui.close();
                 }
@@ -927,34 +952,34 @@ impl EditorApp {
             });
             ui.menu_button("Edit", |ui| {
                 if ui
-                    .add_enabled(self.doc.history.can_undo(), egui::Button::new("Undo"))
+                    .add_enabled(self.doc.history.can_undo(), item("Undo", UNDO))
                     .clicked()
                 {
                     self.undo();
                     ui.close();
                 }
                 if ui
-                    .add_enabled(self.doc.history.can_redo(), egui::Button::new("Redo"))
+                    .add_enabled(self.doc.history.can_redo(), item("Redo", REDO))
                     .clicked()
                 {
                     self.redo();
                     ui.close();
                 }
-                if ui.button("Copy").clicked() {
+                if ui.add(item("Copy", COPY)).clicked() {
                     let ids = self.selection();
                     self.copy(&ids);
                     ui.close();
                 }
-                if ui.button("Paste").clicked() {
+                if ui.add(item("Paste", PASTE)).clicked() {
                     self.paste();
                     ui.close();
                 }
-                if ui.button("Delete").clicked() {
+                if ui.add(item("Delete", DELETE)).clicked() {
                     let ids = self.selection();
                     self.delete(&ids);
                     ui.close();
                 }
-                if ui.button("Frame all").clicked() {
+                if ui.add(item("Frame all", FRAME_ALL)).clicked() {
                     self.graph.request_frame_all();
                     ui.close();
                 }

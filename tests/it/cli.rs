@@ -74,8 +74,9 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
         .unwrap_or_default();
     let (l, c) = voxflow::util::line_col(&missing, missing.find("Node(id: 1,").unwrap());
     assert!(
-        first.contains(&format!("missing.ron:{l}:{c}: node 1 \"field\" (io.load) failed:"))
-            && first.contains("nope.nii.gz"),
+        first.contains(&format!(
+            "missing.ron:{l}:{c}: node 1 \"field\" (io.load) failed:"
+        )) && first.contains("nope.nii.gz"),
         "{stderr}"
     );
     assert!(stderr.contains("node 7 \"view\": blocked"), "{stderr}");

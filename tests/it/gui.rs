@@ -1018,3 +1018,30 @@ fn run_exports_reports_what_it_wrote() {
         assert!(dir.join(f).exists(), "{f}");
     }
 }
+
+#[test]
+fn the_menus_show_their_shortcuts() {
+    let Some(mut h) = harness("menu-shortcuts", None) else {
+        return;
+    };
+    settle(&mut h);
+    click(&mut h, "Edit");
+    let labels: Vec<String> = h
+        .query_all(egui_kittest::kittest::by().role(Role::Button))
+        .filter_map(|n| egui_kittest::kittest::NodeT::accesskit_node(&n).label())
+        .collect();
+    for want in ["Undo", "Redo", "Copy", "Paste", "Delete", "Frame all"] {
+        assert!(
+            labels.iter().any(|l| l.starts_with(want)),
+            "{want}: {labels:?}"
+        );
+    }
+    let shown = |key: &str| {
+        h.query_all_by_label_contains(key).next().is_some()
+            || labels.iter().any(|l| l.contains(key))
+    };
+    assert!(
+        shown("Ctrl+Z") && shown("Ctrl+Shift+Z") && shown("Ctrl+C") && shown("Del"),
+        "{labels:?}"
+    );
+}
