@@ -144,7 +144,8 @@ impl ParamRules for ColormapParams {
         let inf = f64::INFINITY;
         vec![
             ParamMeta::new("preset", "Preset", choice(PRESETS))
-                .doc("named colour map; ignored when control points are set"),
+                .doc("named colour map; ignored when control points are set")
+                .ignored_while("points"),
             ParamMeta::new(
                 "range",
                 "Value range",
@@ -166,14 +167,19 @@ impl ParamRules for ColormapParams {
                     &[r#"{"Constant": 0.5}"#, r#"{"Ramp": [0.0, 1.0]}"#],
                 ),
             )
-            .doc("opacity per unit length over the range (preset colours only)"),
-            ParamMeta::new("opacity.Constant", "Opacity", number(0.0, 1.0, 0.01, "")),
+            .doc("opacity per unit length over the range (preset colours only)")
+            .ignored_while("points"),
+            ParamMeta::new("opacity.Constant", "Opacity", number(0.0, 1.0, 0.01, ""))
+                .ignored_while("points"),
             ParamMeta::new(
                 "opacity.Ramp",
                 "Opacity at min, max",
                 vector(2, 0.0, 1.0, 0.01, ""),
-            ),
-            ParamMeta::new("reverse", "Reverse", ParamKind::Bool).doc("flip the preset end to end"),
+            )
+            .ignored_while("points"),
+            ParamMeta::new("reverse", "Reverse", ParamKind::Bool)
+                .doc("flip the preset end to end")
+                .ignored_while("points"),
             ParamMeta::new("unit_length", "Unit length", log_number(1e-4, 1e4, WORLD))
                 .doc("world length the opacities refer to (opacity correction)"),
         ]

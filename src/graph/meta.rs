@@ -87,6 +87,9 @@ pub struct ParamMeta {
     pub kind: ParamKind,
     /// One-line help shown on hover.
     pub doc: &'static str,
+    /// The path of a list param that, while not empty, makes this one do nothing (a preset's
+    /// opacity once explicit control points are set): the inspector shows it disabled.
+    pub ignored_while: Option<&'static str>,
 }
 
 impl ParamMeta {
@@ -96,12 +99,25 @@ impl ParamMeta {
             label,
             kind,
             doc: "",
+            ignored_while: None,
         }
     }
     /// Adds a hover text.
     pub fn doc(mut self, doc: &'static str) -> Self {
         self.doc = doc;
         self
+    }
+    /// Marks this param as doing nothing while the list at `path` is not empty.
+    pub fn ignored_while(mut self, path: &'static str) -> Self {
+        self.ignored_while = Some(path);
+        self
+    }
+    /// Whether this param does nothing in `params` (their JSON): see [`Self::ignored_while`].
+    pub fn is_ignored(&self, params: &serde_json::Value) -> bool {
+        self.ignored_while
+            .and_then(|p| json_get(params, p))
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| !a.is_empty())
     }
 }
 

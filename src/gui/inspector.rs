@@ -411,11 +411,33 @@ pub fn params_ui(
                 };
                 let depth = m.path.matches('.').count();
                 let label = format!("{}{}", "  ".repeat(depth.saturating_sub(1)), m.label);
-                let l = ui.label(label);
-                if !m.doc.is_empty() {
-                    l.on_hover_text(m.doc);
+                // A param that does nothing now (a preset's opacity under explicit points)
+                // is shown disabled, saying why, rather than edited to no effect.
+                let ignored = m.is_ignored(&original);
+                let l = ui.add_enabled(!ignored, egui::Label::new(label));
+                let why = m
+                    .ignored_while
+                    .map(|p| format!("ignored while `{p}` is set (empty it to use this)"));
+                match (&why, m.doc.is_empty()) {
+                    (Some(w), _) if ignored => {
+                        l.on_disabled_hover_text(format!(
+                            "{}{w}",
+                            if m.doc.is_empty() {
+                                String::new()
+                            } else {
+                                format!("{}; ", m.doc)
+                            }
+                        ));
+                    }
+                    (_, false) => {
+                        l.on_hover_text(m.doc);
+                    }
+                    _ => {}
                 }
-                if kind_ui(ui, m, &m.kind, v, &mut out) {
+                let edited = ui
+                    .add_enabled_ui(!ignored, |ui| kind_ui(ui, m, &m.kind, v, &mut out))
+                    .inner;
+                if edited {
                     changed_path = Some(m.path.to_string());
                 }
                 ui.end_row();

@@ -1045,3 +1045,59 @@ fn the_menus_show_their_shortcuts() {
         "{labels:?}"
     );
 }
+
+/// With explicit control points a colour map's preset, reverse and opacity do nothing: the
+/// inspector shows them disabled (a click on Reverse changes nothing), and enabled without.
+#[test]
+fn params_that_control_points_override_are_disabled() {
+    let Some(mut h) = harness("tf-disabled", None) else {
+        return;
+    };
+    settle(&mut h);
+    let id = h
+        .state()
+        .doc
+        .net
+        .nodes()
+        .find(|n| n.type_id == "color.colormap")
+        .map(|n| n.id)
+        .expect("a colour map");
+    h.state_mut().selected = Some(id);
+    h.step();
+    h.step();
+    let params = |h: &Harness<'_, EditorApp>| h.state().doc.net.node(id).unwrap().params.to_ron();
+    // Without points (the quickstart's preset map) Reverse works.
+    let before = params(&h);
+    assert!(before.contains("points: []"), "{before}");
+    let reverse_box = |h: &Harness<'_, EditorApp>| {
+        h.get(
+            egui_kittest::kittest::by()
+                .role(Role::CheckBox)
+                .label("Reverse"),
+        )
+        .rect()
+    };
+    let r = reverse_box(&h);
+    click_rect(&mut h, r);
+    settle(&mut h);
+    assert!(params(&h).contains("reverse: true"), "{}", params(&h));
+    // With points, the same click does nothing.
+    let p = voxflow::data::ControlPoint {
+        x: 0.0,
+        rgb: [1.0; 3],
+        opacity: 0.5,
+    };
+    let q = voxflow::data::ControlPoint { x: 1.0, ..p };
+    assert!(voxflow::gui::testing::set_param(
+        h.state_mut(),
+        id,
+        "points",
+        serde_json::to_value([p, q]).unwrap()
+    ));
+    settle(&mut h);
+    let with_points = params(&h);
+    let r = reverse_box(&h);
+    click_rect(&mut h, r);
+    settle(&mut h);
+    assert_eq!(params(&h), with_points);
+}
