@@ -70,8 +70,12 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
     let mut x = num(v);
     let finite = min.is_finite() && max.is_finite();
     let resp = if finite {
+        // A typed value outside the slider's range is not clamped to it: it goes to the
+        // params' validation, which applies it or shows why not (clamping had turned a
+        // typed 9000 into 8192 without a word). Dragging the slider stays in the range.
         let mut s = egui::Slider::new(&mut x, min..=max)
             .logarithmic(log)
+            .clamping(egui::SliderClamping::Never)
             .text(unit);
         if integer {
             s = s.integer();
@@ -85,9 +89,9 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         } else {
             (x.abs() * 0.01).max(0.01)
         };
+        // Not clamped to the range either (see the vectors in `kind_ui`).
         let mut d = egui::DragValue::new(&mut x)
             .speed(speed)
-            .range(min..=max)
             .custom_formatter(number_text);
         if !unit.is_empty() {
             d = d.suffix(format!(" {unit}"));
@@ -132,29 +136,28 @@ fn kind_ui(
             };
             ui.horizontal(|ui| {
                 for (i, e) in arr.iter_mut().enumerate().take(*len) {
-                    let k = ParamKind::Number {
-                        min: *min,
-                        max: *max,
-                        step: *step,
-                        unit: if i + 1 == *len { unit } else { "" },
-                        integer: *integer,
-                        log: false,
-                    };
-                    // Vectors use drag values (sliders are too wide side by side).
+                    // Vectors use drag values (sliders are too wide side by side), not
+                    // clamped to the range: a value outside it goes to the params'
+                    // validation, which refuses it with the reason shown (clamping had
+                    // turned a typed 9000 into 8192 without a word).
                     let mut x = num(e);
                     let speed = if *step > 0.0 {
                         *step
                     } else {
                         (x.abs() * 0.01).max(0.01)
                     };
-                    let r = ui.add(
-                        egui::DragValue::new(&mut x)
-                            .speed(speed)
-                            .range(*min..=*max)
-                            .fixed_decimals(if *integer { 0 } else { 3 })
-                            .custom_formatter(number_text),
-                    );
-                    let _ = k;
+                    let mut d = egui::DragValue::new(&mut x)
+                        .speed(speed)
+                        .fixed_decimals(if *integer { 0 } else { 3 })
+                        .custom_formatter(number_text);
+                    if i + 1 == *len && !unit.is_empty() {
+                        d = d.suffix(format!(" {unit}"));
+                    }
+                    let r = ui.add(d).on_hover_text(format!(
+                        "{} – {}",
+                        number_text(*min, 0..=3),
+                        number_text(*max, 0..=3)
+                    ));
                     if r.changed() {
                         set_num(e, x, *integer);
                         changed = true;

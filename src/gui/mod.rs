@@ -135,6 +135,26 @@ mod keys {
     pub const FRAME_ALL: KeyboardShortcut = KeyboardShortcut::new(Modifiers::NONE, Key::F);
 }
 
+/// A menu entry with its shortcut beside it (Ctrl+Z, or ⌘Z on a Mac). Its accessible name
+/// is the entry's own (`Undo`), not run together with the shortcut's text, which is its
+/// keyboard-shortcut property instead.
+fn menu_item(
+    ui: &mut egui::Ui,
+    enabled: bool,
+    label: &str,
+    key: egui::KeyboardShortcut,
+) -> egui::Response {
+    let shortcut = ui.ctx().format_shortcut(&key);
+    let r = ui.add_enabled(
+        enabled,
+        egui::Button::new(label).shortcut_text(shortcut.clone()),
+    );
+    r.widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Button, enabled, label));
+    ui.ctx()
+        .accesskit_node_builder(r.id, |n| n.set_keyboard_shortcut(shortcut));
+    r
+}
+
 /// The eframe application.
 pub struct EditorApp {
     pub doc: Document,
@@ -893,18 +913,13 @@ impl EditorApp {
 
     fn menu_bar(&mut self, ui: &mut egui::Ui) {
         use keys::*;
-        let ctx = ui.ctx().clone();
-        // A menu entry with its shortcut beside it (Ctrl+Z, or ⌘Z on a Mac).
-        let item = |label: &str, key: egui::KeyboardShortcut| {
-            egui::Button::new(label).shortcut_text(ctx.format_shortcut(&key))
-        };
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                if ui.add(item("New", NEW)).clicked() {
+                if menu_item(ui, true, "New", NEW).clicked() {
                     self.request_pending(Pending::New);
                     ui.close();
                 }
-                if ui.add(item("Open…", OPEN)).clicked() {
+                if menu_item(ui, true, "Open…", OPEN).clicked() {
                     self.request_pending(Pending::OpenDialog);
                     ui.close();
                 }
@@ -931,11 +946,11 @@ impl EditorApp {
                         }
                     }
                 }
-                if ui.add(item("Save", SAVE)).clicked() {
+                if menu_item(ui, true, "Save", SAVE).clicked() {
                     self.save();
                     ui.close();
                 }
-                if ui.add(item("Save As…", SAVE_AS)).clicked() {
+                if menu_item(ui, true, "Save As…", SAVE_AS).clicked() {
                     self.open_dialog(Purpose::SaveProject);
                     ui.close();
                 }
@@ -951,35 +966,29 @@ impl EditorApp {
                 }
             });
             ui.menu_button("Edit", |ui| {
-                if ui
-                    .add_enabled(self.doc.history.can_undo(), item("Undo", UNDO))
-                    .clicked()
-                {
+                if menu_item(ui, self.doc.history.can_undo(), "Undo", UNDO).clicked() {
                     self.undo();
                     ui.close();
                 }
-                if ui
-                    .add_enabled(self.doc.history.can_redo(), item("Redo", REDO))
-                    .clicked()
-                {
+                if menu_item(ui, self.doc.history.can_redo(), "Redo", REDO).clicked() {
                     self.redo();
                     ui.close();
                 }
-                if ui.add(item("Copy", COPY)).clicked() {
+                if menu_item(ui, true, "Copy", COPY).clicked() {
                     let ids = self.selection();
                     self.copy(&ids);
                     ui.close();
                 }
-                if ui.add(item("Paste", PASTE)).clicked() {
+                if menu_item(ui, true, "Paste", PASTE).clicked() {
                     self.paste();
                     ui.close();
                 }
-                if ui.add(item("Delete", DELETE)).clicked() {
+                if menu_item(ui, true, "Delete", DELETE).clicked() {
                     let ids = self.selection();
                     self.delete(&ids);
                     ui.close();
                 }
-                if ui.add(item("Frame all", FRAME_ALL)).clicked() {
+                if menu_item(ui, true, "Frame all", FRAME_ALL).clicked() {
                     self.graph.request_frame_all();
                     ui.close();
                 }

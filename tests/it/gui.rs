@@ -1036,12 +1036,21 @@ fn the_menus_show_their_shortcuts() {
             "{want}: {labels:?}"
         );
     }
+    // The shortcuts are drawn beside the entries and are their keyboard-shortcut property
+    // (the entries' accessible names stay plain).
+    let shortcut = |label: &str| {
+        egui_kittest::kittest::NodeT::accesskit_node(&h.get_by_label(label))
+            .data()
+            .keyboard_shortcut()
+            .map(str::to_string)
+    };
     let shown = |key: &str| {
-        h.query_all_by_label_contains(key).next().is_some()
-            || labels.iter().any(|l| l.contains(key))
+        ["Undo", "Redo", "Copy", "Paste", "Delete"]
+            .iter()
+            .any(|l| shortcut(l).as_deref() == Some(key))
     };
     assert!(
-        shown("Ctrl+Z") && shown("Ctrl+Shift+Z") && shown("Ctrl+C") && shown("Del"),
+        shown("Ctrl+Z") && shown("Ctrl+Shift+Z") && shown("Ctrl+C") && shown("Delete"),
         "{labels:?}"
     );
 }
@@ -1100,4 +1109,56 @@ fn params_that_control_points_override_are_disabled() {
     click_rect(&mut h, r);
     settle(&mut h);
     assert_eq!(params(&h), with_points);
+}
+
+/// A number typed outside a slider's range is not clamped into it without a word: it is
+/// validated, and here refused with the reason shown.
+#[test]
+fn a_typed_number_out_of_range_is_refused_not_clamped() {
+    let Some(mut h) = harness("typed-range", None) else {
+        return;
+    };
+    settle(&mut h);
+    let v = viewer_id(h.state());
+    h.state_mut().selected = Some(v);
+    h.step();
+    h.step();
+    let size = |h: &Harness<'_, EditorApp>| {
+        h.state()
+            .doc
+            .net
+            .node(v)
+            .unwrap()
+            .params_as::<ViewerParams>()
+            .unwrap()
+            .size
+    };
+    let before = size(&h);
+    let r = number_input_near(&h, "Image size");
+    click_rect(&mut h, r);
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.input_mut().events.push(egui::Event::Text("9000".into()));
+    h.step();
+    h.key_press(egui::Key::Enter);
+    h.step();
+    h.step();
+    assert_eq!(size(&h), before, "9000 is over the 8192 limit");
+    assert!(
+        h.query_all_by_label_contains("got (9000, ")
+            .next()
+            .is_some(),
+        "the reason is shown"
+    );
+    // In range, a typed value applies as typed.
+    let r = number_input_near(&h, "Image size");
+    click_rect(&mut h, r);
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.input_mut().events.push(egui::Event::Text("300".into()));
+    h.step();
+    h.key_press(egui::Key::Enter);
+    h.step();
+    h.step();
+    assert_eq!(size(&h).0, 300);
 }
