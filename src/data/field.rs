@@ -436,6 +436,12 @@ impl ScalarField {
 
     /// Trilinear reconstruction at continuous index coordinates, or `None` outside
     /// `[0, dims − 1]` (a tolerance of 1e-9 voxel absorbs round-off at the faces).
+    ///
+    /// Non-finite voxels: a neighbour whose weight is exactly 0 contributes nothing (so a
+    /// sample on a voxel centre, face or edge reads only the voxels it touches). Among the
+    /// neighbours with a non-zero weight, any NaN gives NaN; otherwise +Inf gives +Inf and
+    /// −Inf gives −Inf, and both together give NaN (IEEE addition of the weighted terms).
+    /// The GPU's `trilinear` (`shaders/trilinear.wgsl`) follows the same rule.
     pub fn sample_index(&self, u: [f64; 3]) -> Option<f64> {
         const EPS: f64 = 1e-9;
         let mut base = [0usize; 3];
@@ -456,13 +462,13 @@ impl ScalarField {
             self.value(base[0] + di * sx, base[1] + dj * sy, base[2] + dk * sz)
         };
         let (fx, fy, fz) = (frac[0], frac[1], frac[2]);
-        let c00 = v(0, 0, 0) * (1.0 - fx) + v(1, 0, 0) * fx;
-        let c10 = v(0, 1, 0) * (1.0 - fx) + v(1, 1, 0) * fx;
-        let c01 = v(0, 0, 1) * (1.0 - fx) + v(1, 0, 1) * fx;
-        let c11 = v(0, 1, 1) * (1.0 - fx) + v(1, 1, 1) * fx;
-        let c0 = c00 * (1.0 - fy) + c10 * fy;
-        let c1 = c01 * (1.0 - fy) + c11 * fy;
-        Some(c0 * (1.0 - fz) + c1 * fz)
+        let c00 = lerp0(v(0, 0, 0), v(1, 0, 0), fx);
+        let c10 = lerp0(v(0, 1, 0), v(1, 1, 0), fx);
+        let c01 = lerp0(v(0, 0, 1), v(1, 0, 1), fx);
+        let c11 = lerp0(v(0, 1, 1), v(1, 1, 1), fx);
+        let c0 = lerp0(c00, c10, fy);
+        let c1 = lerp0(c01, c11, fy);
+        Some(lerp0(c0, c1, fz))
     }
 
     /// Min, max and mean over finite voxels (computed once, in parallel, then cached).
@@ -547,6 +553,20 @@ fn compute_stats(voxels: &Voxels) -> FieldStats {
     }
 }
 
+/// `a·(1 − t) + b·t`, where a weight of exactly 0 drops its term: `∞·0` would be NaN and
+/// turn an infinite voxel's neighbours into NaN. Identical to the plain formula on finite
+/// values (t = 0 gives a, t = 1 gives b, exactly).
+#[inline]
+fn lerp0(a: f64, b: f64, t: f64) -> f64 {
+    if t <= 0.0 {
+        a
+    } else if t >= 1.0 {
+        b
+    } else {
+        a * (1.0 - t) + b * t
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -627,5 +647,39 @@ mod tests {
         let f =
             ScalarField::new([3, 3, 1], [1.0; 3], [0.0; 3], Voxels::U8((0..9).collect())).unwrap();
         assert_eq!(f.sample_trilinear([1.5, 1.0, 0.0]), Some(4.5));
+    }
+
+    /// ±Inf voxels read ±Inf wherever they have a non-zero weight, and nothing where the
+    /// weight is exactly 0 (the plain formula gave NaN there: `∞·0`, and `∞ − ∞` on both
+    /// sides of the voxel).
+    #[test]
+    fn infinite_voxels_read_infinite_and_zero_weights_drop_them() {
+        let inf = f32::INFINITY;
+        // x: 0 1 2 3 4 5 6 → 1, 2, +Inf, 4, −Inf, 6, NaN
+        let v = vec![1.0, 2.0, inf, 4.0, -inf, 6.0, f32::NAN];
+        let f = ScalarField::new([7, 1, 1], [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap();
+        let s = |x: f64| f.sample_index([x, 0.0, 0.0]).unwrap();
+        assert_eq!(s(1.0), 2.0);
+        assert_eq!(s(3.0), 4.0);
+        assert_eq!(s(5.0), 6.0);
+        assert_eq!(s(1.5), f64::INFINITY);
+        assert_eq!(s(2.0), f64::INFINITY);
+        assert_eq!(s(2.5), f64::INFINITY);
+        assert_eq!(s(3.5), f64::NEG_INFINITY);
+        assert_eq!(s(4.0), f64::NEG_INFINITY);
+        assert!(s(5.5).is_nan());
+        assert!(s(6.0).is_nan());
+        // +Inf and −Inf both with a non-zero weight: NaN.
+        let g = ScalarField::new(
+            [2, 2, 1],
+            [1.0; 3],
+            [0.0; 3],
+            Voxels::F32(vec![inf, 0.0, 0.0, -inf]),
+        )
+        .unwrap();
+        assert!(g.sample_index([0.5, 0.5, 0.0]).unwrap().is_nan());
+        assert_eq!(g.sample_index([0.5, 0.0, 0.0]), Some(f64::INFINITY));
+        assert_eq!(g.sample_index([1.0, 0.5, 0.0]), Some(f64::NEG_INFINITY));
+        assert_eq!(g.sample_index([1.0, 0.0, 0.0]), Some(0.0));
     }
 }

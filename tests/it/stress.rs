@@ -50,6 +50,89 @@ fn nan_and_inf_voxels_render_like_the_reference() {
     assert!(topology::check(&out.mesh).is_clean());
 }
 
+/// ±Inf voxels in a slice take the colour map's end colours where they have a weight, on
+/// the GPU as in the CPU reference; the trilinear `mix` had turned them and their neighbours
+/// into NaN (the bottom colour), even at weight 0.
+#[test]
+fn infinite_voxels_take_the_end_colours_in_a_slice() {
+    let Some(gpu) = gpu() else { return };
+    let (nx, ny, nz) = (21, 6, 3);
+    let mut v = Vec::with_capacity(nx * ny * nz);
+    for _ in 0..ny * nz {
+        for i in 0..nx {
+            v.push(match i {
+                4 => f32::NEG_INFINITY,
+                10 => f32::INFINITY,
+                16 => f32::NAN,
+                _ => 5.0 + 0.5 * i as f32,
+            });
+        }
+    }
+    let f = ScalarField::new([nx, ny, nz], [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap();
+    // Range 0 – 20: finite values stay below 15 (grey 191), so white is +Inf only.
+    let cam = CameraParams {
+        azimuth: 0.0,
+        elevation: 90.0,
+        projection: voxflow::render::Projection::Orthographic,
+        ..Default::default()
+    };
+    let bg = [1.0, 0.0, 1.0];
+    let white = |img: &voxflow::data::Image| {
+        img.pixels
+            .iter()
+            .filter(|p| p[0] == 255 && p[1] == 255 && p[2] == 255)
+            .count()
+    };
+    let black = |img: &voxflow::data::Image| {
+        img.pixels
+            .iter()
+            .filter(|p| p[0] == 0 && p[1] == 0 && p[2] == 0)
+            .count()
+    };
+    let out = temp_dir("inf-slice");
+    // On a plane of voxel centres (z = 1: the z weights are 0 and 1) and between two.
+    for z in [1.0, 0.75] {
+        let gray = ColormapParams {
+            preset: "gray".into(),
+            ..Default::default()
+        };
+        let scene = vec![Arc::new(Renderable::Slice(SliceRenderable {
+            field: Arc::new(f.clone()),
+            colormap: Arc::new(build(&gray, (0.0, 20.0)).unwrap()),
+            a: [0.0, 0.0, z],
+            v1: [20.0, 0.0, 0.0],
+            v2: [0.0, 5.0, 0.0],
+            transparent_below: None,
+        }))];
+        let img = render_scene(&gpu, &scene, &cam, 200, 100, bg).unwrap();
+        let reference = render_reference(&scene, &cam, 200, 100, bg);
+        let _ = img.save_png(&out.join(format!("z{z}-gpu.png")));
+        let (w, wr) = (white(&img), white(&reference));
+        let (b, br) = (black(&img), black(&reference));
+        // The +Inf column reads +Inf over (9, 11) in x: 2 of the 20 voxel widths.
+        let slice_px = img
+            .pixels
+            .iter()
+            .filter(|p| p[..3] != [255, 0, 255])
+            .count();
+        assert!(
+            wr as f64 > 0.08 * slice_px as f64,
+            "z {z}: reference white {wr} of {slice_px}"
+        );
+        assert!(
+            (w as f64 - wr as f64).abs() <= 0.05 * wr as f64 + 10.0,
+            "z {z}: white pixels: GPU {w}, reference {wr}"
+        );
+        // −Inf and NaN columns: the bottom colour over 2 voxel widths each.
+        assert!(
+            (b as f64 - br as f64).abs() <= 0.05 * br as f64 + 10.0,
+            "z {z}: black pixels: GPU {b}, reference {br}"
+        );
+        assert!(br as f64 > 0.16 * slice_px as f64 && (br as f64) < 0.24 * slice_px as f64);
+        assert_close(&img, &reference, &format!("inf-slice-z{z}"), &out);
+    }
+}
+
 #[test]
 fn constant_field_renders_and_gives_an_empty_or_clean_surface() {
     let Some(gpu) = gpu() else { return };
