@@ -367,4 +367,30 @@ mod tests {
         assert_eq!(m.vertex_count(), 9);
         assert_eq!(m.triangle_count(), 8);
     }
+
+    /// Positive f lifts the carpet toward +axis on every axis (on Y it went toward −Y).
+    #[test]
+    fn positive_values_lift_toward_plus_axis_on_every_axis() {
+        let f = ScalarField::from_fn::<f32>([5, 5, 5], [0.5; 3], [0.0; 3], |p| {
+            1.0 + 0.1 * p[0] + 0.05 * p[1]
+        })
+        .unwrap();
+        for (axis, k) in [(Axis::X, 0), (Axis::Y, 1), (Axis::Z, 2)] {
+            let plane = PlaneSpec::Ortho {
+                axis,
+                position: 1.0,
+            }
+            .resolve(&f)
+            .unwrap();
+            let m = height_field(&f, &plane, [5, 5], 1.0);
+            assert_eq!(m.vertex_count(), 25);
+            for (p, s) in m.positions.iter().zip(m.scalars.as_ref().unwrap()) {
+                let lift = p[k] as f64 - 1.0;
+                assert!(
+                    (lift - *s as f64).abs() < 1e-5,
+                    "{axis:?}: lift {lift}, f {s}"
+                );
+            }
+        }
+    }
 }

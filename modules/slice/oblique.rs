@@ -42,7 +42,7 @@ impl ParamRules for ObliqueParams {
         vec![
             ParamDoc {
                 name: "plane",
-                doc: "Vectors(a, v1, v2) with v1 × v2 ≠ 0 | OriginNormal(origin, normal ≠ 0) | Ortho(axis, position)",
+                doc: "Vectors(a, v1, v2) with v1 × v2 ≠ 0 | OriginNormal(origin, normal ≠ 0) | Ortho(axis, position); the plane must cut the field",
             },
             THRESHOLD_DOC,
         ]

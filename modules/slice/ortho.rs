@@ -38,7 +38,7 @@ impl ParamRules for OrthoParams {
             },
             ParamDoc {
                 name: "position",
-                doc: "world coordinate along the axis, within the field's bounds",
+                doc: "world coordinate along the axis, within the field's bounds (±1e-6 voxel)",
             },
             THRESHOLD_DOC,
         ]
@@ -50,7 +50,7 @@ impl ParamRules for OrthoParams {
         vec![
             ParamMeta::new("axis", "Axis", choice(&["X", "Y", "Z"])),
             ParamMeta::new("position", "Position", number(-inf, inf, 0.01, WORLD))
-                .doc("world coordinate along the axis, within the field's bounds"),
+                .doc("world coordinate along the axis, within the field's bounds (±1e-6 voxel)"),
             threshold_meta(),
         ]
     }

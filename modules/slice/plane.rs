@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use voxflow::data::ScalarField;
 
-/// A grid axis.
+/// A world axis (X, Y, Z of world coordinates, whatever the grid's direction).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Axis {
     X,
@@ -26,9 +26,13 @@ impl Axis {
 /// How a slice plane is given.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum PlaneSpec {
-    /// Perpendicular to a grid axis at a world coordinate along it.
+    /// Perpendicular to a world axis at a world coordinate along it, covering the field's
+    /// world bounding box (`v1 × v2` points along +axis). A position within 1e-6 voxel
+    /// outside the bounds is taken as the bound (an origin stored in f32, 0.30000001, still
+    /// accepts 0.3).
     Ortho { axis: Axis, position: f64 },
-    /// `a + λ·v1 + μ·v2` directly (world units; λ, μ ∈ [0, 1]).
+    /// `a + λ·v1 + μ·v2` directly (world units; λ, μ ∈ [0, 1]). A parallelogram that misses
+    /// the field's domain, or is narrower than 1e-3 voxel, is an error.
     Vectors {
         a: [f64; 3],
         v1: [f64; 3],
@@ -151,15 +155,26 @@ impl PlaneSpec {
         match *self {
             PlaneSpec::Ortho { axis, position } => {
                 let k = axis.index();
-                if position < lo[k] || position > hi[k] {
+                // 1e-6 of a voxel's extent along world axis k (as filter.crop): the bounds
+                // come from an f32 header (0.3 is stored as 0.30000001192…).
+                let (dir, sp) = (field.direction(), field.spacing());
+                let tol = 1e-6
+                    * (0..3)
+                        .map(|a| (dir[k][a] * sp[a]).abs())
+                        .fold(0.0, f64::max);
+                if !(position >= lo[k] - tol && position <= hi[k] + tol) {
                     return Err(format!(
                         "position {position} is outside the field's {:?} range [{}, {}]",
                         axis, lo[k], hi[k]
                     ));
                 }
+                let position = position.clamp(lo[k], hi[k]);
+                // (i, j) cyclic after k, so that v1 × v2 points along +axis for every axis
+                // (a height field lifts positive f toward +axis); slices are drawn without
+                // culling, so their image does not depend on the order.
                 let (i, j) = match axis {
                     Axis::X => (1, 2),
-                    Axis::Y => (0, 2),
+                    Axis::Y => (2, 0),
                     Axis::Z => (0, 1),
                 };
                 let mut a = lo;
@@ -174,7 +189,13 @@ impl PlaneSpec {
                 }
                 Ok(Plane { a, v1, v2 })
             }
-            PlaneSpec::Vectors { a, v1, v2 } => Ok(Plane { a, v1, v2 }),
+            PlaneSpec::Vectors { a, v1, v2 } => {
+                let plane = Plane { a, v1, v2 };
+                check_covers(field, &plane).map_err(|why| {
+                    format!("the plane a + λ·v1 + μ·v2 (a = {a:?}, v1 = {v1:?}, v2 = {v2:?}) {why}")
+                })?;
+                Ok(plane)
+            }
             PlaneSpec::OriginNormal { origin, normal } => {
                 let n = scale(normal, 1.0 / norm(normal));
                 let centre = scale([lo[0] + hi[0], lo[1] + hi[1], lo[2] + hi[2]], 0.5);
@@ -199,14 +220,79 @@ impl PlaneSpec {
                 let c = sub(centre, scale(n, dist));
                 let size = 2.0 * half_diag;
                 let a = sub(c, scale([u[0] + w[0], u[1] + w[1], u[2] + w[2]], half_diag));
-                Ok(Plane {
+                let plane = Plane {
                     a,
                     v1: scale(u, size),
                     v2: scale(w, size),
-                })
+                };
+                // The sphere test above passes planes that cut only the box's bounding
+                // sphere, near a corner.
+                check_covers(field, &plane).map_err(|_| {
+                    format!("the plane through {origin:?} with normal {normal:?} misses the field")
+                })?;
+                Ok(plane)
             }
         }
     }
+}
+
+/// Whether the parallelogram cuts the field's domain (the box of voxel centres, in index
+/// space where it is axis-aligned) with some width: `Err(why)` when it misses it or is
+/// narrower than 1e-3 voxel (the slice shader's domain tolerance), so nothing would be drawn.
+/// Separating-axis test of the parallelogram against the box, with a 1e-6-voxel tolerance.
+fn check_covers(field: &ScalarField, plane: &Plane) -> Result<(), String> {
+    let to_index = |p: [f64; 3]| field.index_of_world(p);
+    let a = to_index(plane.a);
+    let e1 = sub(to_index(plane.point(1.0, 0.0)), a);
+    let e2 = sub(to_index(plane.point(0.0, 1.0)), a);
+    // Unit edges first: a huge (finite) plane must not overflow the cross products.
+    let (l1, l2) = (norm(e1), norm(e2));
+    let (u1, u2) = (scale(e1, 1.0 / l1), scale(e2, 1.0 / l2));
+    let sin = norm(cross(u1, u2));
+    let width = sin * l1.min(l2);
+    if width.is_nan() || width < 1e-3 {
+        return Err(format!(
+            "is narrower than 1e-3 voxel ({width:.3e} voxel): nothing would be drawn"
+        ));
+    }
+    let hi = field.dims().map(|d| (d - 1) as f64);
+    let corners = [a, add(a, e1), add(add(a, e1), e2), add(a, e2)];
+    let centre = scale(hi, 0.5);
+    let half = scale(hi, 0.5);
+    let mut axes = vec![cross(u1, u2)];
+    for k in 0..3 {
+        let mut ek = [0.0; 3];
+        ek[k] = 1.0;
+        axes.push(ek);
+        axes.push(cross(ek, u1));
+        axes.push(cross(ek, u2));
+    }
+    const TOL: f64 = 1e-6;
+    for ax in axes {
+        let l = norm(ax);
+        if l.is_nan() || l <= 1e-9 {
+            continue;
+        }
+        let ax = scale(ax, 1.0 / l);
+        let (mut pmin, mut pmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for c in &corners {
+            let d = dot(sub(*c, centre), ax);
+            pmin = pmin.min(d);
+            pmax = pmax.max(d);
+        }
+        let r = (0..3).map(|k| half[k] * ax[k].abs()).sum::<f64>() + TOL;
+        if pmin > r || pmax < -r {
+            let (lo, hi) = field.bounds();
+            return Err(format!(
+                "misses the field (its world box is {lo:?} – {hi:?})"
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 #[cfg(test)]
@@ -233,8 +319,8 @@ mod tests {
         .resolve(&field())
         .unwrap();
         assert_eq!(p.a, [0.0, 3.0, 2.0]);
-        assert_eq!(p.v1, [2.0, 0.0, 0.0]);
-        assert_eq!(p.v2, [0.0, 0.0, 2.0]);
+        assert_eq!(p.v1, [0.0, 0.0, 2.0]);
+        assert_eq!(p.v2, [2.0, 0.0, 0.0]);
         assert!(PlaneSpec::Ortho {
             axis: Axis::Z,
             position: 9.0
@@ -268,5 +354,93 @@ mod tests {
             v2: [2.0, 0.0, 0.0],
         };
         assert!(s.validate().is_err());
+    }
+
+    /// v1 × v2 is +axis for X, Y and Z (Y had −ŷ, so a height field on Y sank for f > 0).
+    #[test]
+    fn ortho_normal_is_plus_axis_for_every_axis() {
+        let f = field();
+        for (axis, k, pos) in [(Axis::X, 0, 1.0), (Axis::Y, 1, 3.0), (Axis::Z, 2, 3.0)] {
+            let p = PlaneSpec::Ortho {
+                axis,
+                position: pos,
+            }
+            .resolve(&f)
+            .unwrap();
+            let mut want = [0.0; 3];
+            want[k] = 1.0;
+            assert_eq!(p.normal(), want, "{axis:?}");
+        }
+    }
+
+    /// A position typed as the f32 header prints it (0.3 for 0.30000001192…) is at the bound.
+    #[test]
+    fn ortho_position_at_the_bound_within_a_tolerance() {
+        let z0 = 0.3f32 as f64;
+        assert!(z0 > 0.3);
+        let f = ScalarField::new(
+            [2, 2, 3],
+            [1.0, 1.0, 1.0],
+            [0.0, 0.0, z0],
+            Voxels::U8(vec![0; 12]),
+        )
+        .unwrap();
+        let p = PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 0.3,
+        }
+        .resolve(&f)
+        .unwrap();
+        assert_eq!(p.a[2], z0);
+        let top = PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: z0 + 2.0 + 1e-7,
+        };
+        assert_eq!(top.resolve(&f).unwrap().a[2], z0 + 2.0);
+        for position in [0.3 - 1e-4, z0 + 2.0 + 1e-4] {
+            let e = PlaneSpec::Ortho {
+                axis: Axis::Z,
+                position,
+            }
+            .resolve(&f)
+            .unwrap_err();
+            assert!(e.contains("outside the field's Z range"), "{e}");
+        }
+    }
+
+    /// A Vectors plane that misses the field, or is too thin to draw, is an error like
+    /// OriginNormal's and Ortho's (it gave an empty image and mesh with status ok).
+    #[test]
+    fn vectors_plane_that_misses_the_field_is_an_error() {
+        let f = field(); // world box [0, 2] × [−1, 5] × [2, 4]
+        let vectors =
+            |a: [f64; 3], v1: [f64; 3], v2: [f64; 3]| PlaneSpec::Vectors { a, v1, v2 }.resolve(&f);
+        let e = vectors([100.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap_err();
+        assert!(e.contains("misses the field"), "{e}");
+        // Beside the box in x, though its plane cuts it.
+        let e = vectors([2.5, -1.0, 2.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]).unwrap_err();
+        assert!(e.contains("misses the field"), "{e}");
+        // Valid (not parallel) but 1e-9 wide: nothing to draw.
+        let e = vectors([1.0, 2.0, 3.0], [1e-9, 0.0, 0.0], [0.0, 1e-9, 0.0]).unwrap_err();
+        assert!(e.contains("narrower than 1e-3 voxel"), "{e}");
+        // Cutting it partly, lying on a face, touching a corner: fine.
+        assert!(vectors([-5.0, -5.0, 3.0], [6.0, 0.0, 0.0], [0.0, 6.0, 0.0]).is_ok());
+        assert!(vectors([0.0, -1.0, 2.0], [2.0, 0.0, 0.0], [0.0, 6.0, 0.0]).is_ok());
+        assert!(vectors([2.0, 5.0, 4.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]).is_ok());
+    }
+
+    /// The plane of an OriginNormal spec can cut the box's bounding sphere near a corner and
+    /// still miss the box.
+    #[test]
+    fn origin_normal_that_cuts_only_the_bounding_sphere_is_an_error() {
+        let f = field(); // centre (1, 2, 3); box support along (1,1,1)/√3: 5/√3 ≈ 2.89
+        let s = 1.0 / 3f64.sqrt();
+        let at = |d: f64| PlaneSpec::OriginNormal {
+            origin: [1.0 + d * s, 2.0 + d * s, 3.0 + d * s],
+            normal: [1.0, 1.0, 1.0],
+        };
+        assert!(at(2.8).resolve(&f).is_ok());
+        let e = at(3.1).resolve(&f).unwrap_err();
+        assert!(e.contains("misses the field"), "{e}");
     }
 }
