@@ -4,7 +4,11 @@
 //! Kernel: sample the plane on an `nu × nv` grid (trilinear, f64), displace each sample
 //! `x(λ, μ) + k·f(x)·n̂`, compute vertex normals from the displaced grid by central
 //! differences, and emit two counter-clockwise triangles (seen from +n̂) per grid cell whose
-//! four corners lie in the field's domain.
+//! four corners lie in the field's domain and have a finite value. A NaN or ±Inf sample
+//! (trilinear next to a non-finite voxel, see `ScalarField::sample_index`) is dropped like
+//! one outside the domain, and counted in the node's note and info (`non_finite_samples`).
+//! A `scale` that would lift the surface more than 10⁶ times the plane's larger side (or
+//! beyond f32's range) is refused: f32 positions and the viewer's framing cannot draw it.
 
 use std::sync::Arc;
 
@@ -29,7 +33,9 @@ pub struct HeightFieldParams {
     /// Displacement per unit of field value (world units); `None` = auto: the largest |f|
     /// is lifted by a quarter of the plane's larger side.
     pub scale: Option<f64>,
-    /// Grid samples along v1 and v2; 0 = one per voxel along that direction.
+    /// Grid samples along v1 and v2; 0 = auto: the plane side divided by the field's finest
+    /// spacing, plus one (one sample per voxel along a direction of that spacing, more along
+    /// coarser ones), 2 – 1024.
     pub resolution: [usize; 2],
     /// Light back faces too.
     pub two_sided: bool,
@@ -79,7 +85,7 @@ impl ParamRules for HeightFieldParams {
             },
             ParamDoc {
                 name: "resolution",
-                doc: "(nu, nv): 0 = auto, else 2 – 4096",
+                doc: "(nu, nv): 0 = auto (side / finest spacing + 1, at most 1024), else 2 – 4096",
             },
             ParamDoc {
                 name: "two_sided",
@@ -104,14 +110,17 @@ impl ParamRules for HeightFieldParams {
                 "Resolution",
                 int_vector_unit(2, 0.0, MAX_RES as f64, "samples"),
             )
-            .doc("grid samples along v1, v2: 0 = one per voxel, else 2 – 4096"),
+            .doc("grid samples along v1, v2: 0 = auto (side / finest spacing + 1), else 2 – 4096"),
             ParamMeta::new("two_sided", "Two-sided", ParamKind::Bool).doc("light back faces too"),
         ]);
         m
     }
 }
 
-/// Grid resolution that gives about one sample per voxel along each plane direction.
+/// Automatic grid resolution: each plane side divided by the field's finest spacing, plus
+/// one, clamped to 2 – 1024. That is one sample per voxel along a direction of the finest
+/// spacing and more along coarser ones (finer than the data, never coarser, on every plane
+/// orientation: an oblique plane has no single "voxel size" along its edges).
 pub fn auto_resolution(field: &ScalarField, plane: &Plane) -> [usize; 2] {
     let h = field
         .spacing()
@@ -138,22 +147,58 @@ pub fn auto_scale(field: &ScalarField, plane: &Plane) -> f64 {
     }
 }
 
+/// What the kernel measured besides the mesh.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HeightFieldStats {
+    /// Samples inside the domain whose value is NaN or ±Inf (dropped).
+    pub non_finite: usize,
+    /// Samples outside the field's domain (dropped).
+    pub outside: usize,
+    /// Largest |k·f| over the kept samples (world units).
+    pub max_lift: f64,
+}
+
 /// The height-field kernel (pure).
 pub fn height_field(field: &ScalarField, plane: &Plane, res: [usize; 2], k: f64) -> Mesh {
+    height_field_with_stats(field, plane, res, k).0
+}
+
+/// The height-field kernel, with its counts. Samples outside the domain or with a
+/// non-finite value are dropped (no vertex, no triangle touching them).
+pub fn height_field_with_stats(
+    field: &ScalarField,
+    plane: &Plane,
+    res: [usize; 2],
+    k: f64,
+) -> (Mesh, HeightFieldStats) {
     let [nu, nv] = res;
     let n = plane.normal();
-    // PASS 1: sample and displace (parallel over rows).
-    let samples: Vec<Option<([f64; 3], f64)>> = (0..nu * nv)
+    // PASS 1: sample and displace (parallel over rows). Err(true): non-finite value,
+    // Err(false): outside the domain.
+    let raw: Vec<Result<([f64; 3], f64), bool>> = (0..nu * nv)
         .into_par_iter()
         .map(|idx| {
             let (i, j) = (idx % nu, idx / nu);
             let p = plane.point(i as f64 / (nu - 1) as f64, j as f64 / (nv - 1) as f64);
-            field.sample_trilinear(p).map(|f| {
-                let d = k * f;
-                ([p[0] + d * n[0], p[1] + d * n[1], p[2] + d * n[2]], f)
-            })
+            match field.sample_trilinear(p) {
+                None => Err(false),
+                Some(f) if !f.is_finite() => Err(true),
+                Some(f) => {
+                    let d = k * f;
+                    Ok(([p[0] + d * n[0], p[1] + d * n[1], p[2] + d * n[2]], f))
+                }
+            }
         })
         .collect();
+    let mut stats = HeightFieldStats::default();
+    for r in &raw {
+        match r {
+            Err(true) => stats.non_finite += 1,
+            Err(false) => stats.outside += 1,
+            Ok((_, f)) => stats.max_lift = stats.max_lift.max((k * f).abs()),
+        }
+    }
+    let samples: Vec<Option<([f64; 3], f64)>> = raw.into_iter().map(Result::ok).collect();
     // PASS 2: number the valid vertices.
     let mut vid = vec![u32::MAX; nu * nv];
     let mut positions = Vec::new();
@@ -215,13 +260,17 @@ pub fn height_field(field: &ScalarField, plane: &Plane, res: [usize; 2], k: f64)
             indices.extend_from_slice(&[q[0], q[1], q[2], q[0], q[2], q[3]]);
         }
     }
-    Mesh {
+    let mesh = Mesh {
         positions,
         normals,
         indices,
         scalars: Some(scalars),
-    }
+    };
+    (mesh, stats)
 }
+
+/// Largest lift, as a multiple of the plane's larger side, that `scale` may give.
+pub const MAX_LIFT_RATIO: f64 = 1e6;
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -273,7 +322,19 @@ impl NodeModule for HeightField {
             }
         });
         let k = p.scale.unwrap_or_else(|| auto_scale(field, &plane));
-        let mesh = Arc::new(height_field(field, &plane, res, k));
+        let (mesh, stats) = height_field_with_stats(field, &plane, res, k);
+        let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let side = len(plane.v1).max(len(plane.v2));
+        let f32_ok = mesh.positions.iter().flatten().all(|c| c.is_finite());
+        if stats.max_lift.is_nan() || stats.max_lift > MAX_LIFT_RATIO * side || !f32_ok {
+            return Err(NodeError::Failed(format!(
+                "scale {k:e} lifts the surface by up to {:.3e} (world units), more than {MAX_LIFT_RATIO:e} × the plane's side {side:.3e}{}: use a smaller scale, or None for auto ({:.3e})",
+                stats.max_lift,
+                if f32_ok { "" } else { ", beyond f32's range" },
+                auto_scale(field, &plane)
+            )));
+        }
+        let mesh = Arc::new(mesh);
         let coloring = match inputs.opt_colormap("colormap") {
             Some(tf) => SurfaceColoring::Mapped(tf.clone()),
             None => SurfaceColoring::Solid([0.8, 0.8, 0.8]),
@@ -283,9 +344,19 @@ impl NodeModule for HeightField {
             coloring,
             two_sided: p.two_sided,
         });
-        Ok(Outputs::new()
+        let mut out = Outputs::new()
             .with("surface", Value::Scene(Arc::new(r)))
-            .with("mesh", Value::Mesh(mesh)))
+            .with("mesh", Value::Mesh(mesh))
+            .with_info("non_finite_samples", stats.non_finite)
+            .with_info("outside_samples", stats.outside);
+        if stats.non_finite > 0 {
+            out = out.with_note(format!(
+                "{} of {} samples are NaN or ±Inf (next to non-finite voxels): dropped, with the cells that touch them",
+                stats.non_finite,
+                res[0] * res[1]
+            ));
+        }
+        Ok(out)
     }
 }
 
@@ -392,5 +463,92 @@ mod tests {
                 );
             }
         }
+    }
+
+    fn run_node(field: ScalarField, p: &HeightFieldParams) -> Result<Outputs, NodeError> {
+        let inputs = Inputs::from_values(vec![("field", vec![Value::Field(Arc::new(field))])]);
+        let gpu = voxflow::graph::GpuProvider::default();
+        let cancel = std::sync::atomic::AtomicBool::new(false);
+        let ctx = RunContext {
+            gpu: &gpu,
+            base_dir: ".".into(),
+            out_dir: ".".into(),
+            cancel: &cancel,
+            progress: &|_| {},
+        };
+        HeightField::run(p, &inputs, &ctx)
+    }
+
+    /// One +Inf and one NaN voxel: the samples next to them are dropped like samples outside
+    /// the domain (they had given NaN/Inf vertices, which blanked the viewer), with a note.
+    #[test]
+    fn non_finite_samples_are_dropped_and_noted() {
+        let mut v: Vec<f32> = (0..7 * 5 * 3).map(|i| (i % 7) as f32).collect();
+        v[3 + 7 * (2 + 5)] = f32::INFINITY; // (3, 2, 1)
+        v[5 + 7 * (1 + 5)] = f32::NAN; // (5, 1, 1)
+        let f =
+            ScalarField::new([7, 5, 3], [1.0; 3], [0.0; 3], voxflow::data::Voxels::F32(v)).unwrap();
+        let plane = PlaneSpec::Ortho {
+            axis: Axis::Z,
+            position: 1.0,
+        }
+        .resolve(&f)
+        .unwrap();
+        // Samples every half voxel: (3, 2) has 3 × 3 samples touching it, (5, 1) as well.
+        let m = height_field(&f, &plane, [13, 9], 0.1);
+        m.validate().unwrap();
+        assert!(m.positions.iter().flatten().all(|c| c.is_finite()));
+        assert!(m.scalars.as_ref().unwrap().iter().all(|s| s.is_finite()));
+        assert_eq!(m.vertex_count(), 13 * 9 - 18);
+        // 96 cells; the cells touching a dropped sample: 4 × 4 around each.
+        assert_eq!(m.triangle_count(), 2 * (96 - 32));
+        let p = HeightFieldParams {
+            plane: PlaneSpec::Ortho {
+                axis: Axis::Z,
+                position: 1.0,
+            },
+            scale: Some(0.1),
+            resolution: [13, 9],
+            two_sided: true,
+        };
+        let out = run_node(f, &p).unwrap();
+        assert_eq!(out.info()["non_finite_samples"], 18);
+        assert!(
+            out.notes
+                .iter()
+                .any(|n| n.contains("18 of 117 samples are NaN or ±Inf")),
+            "{:?}",
+            out.notes
+        );
+    }
+
+    /// A finite scale that lifts the surface far beyond the plane (1e38 sent the vertices to
+    /// f32's limit and the viewer lost the whole scene) is refused with the auto scale named.
+    #[test]
+    fn a_huge_scale_is_refused() {
+        for k in [1e38, 1e30, -1e39] {
+            let p = HeightFieldParams {
+                plane: PlaneSpec::Ortho {
+                    axis: Axis::Z,
+                    position: 0.5,
+                },
+                scale: Some(k),
+                ..Default::default()
+            };
+            let e = run_node(ramp(), &p).unwrap_err().to_string();
+            assert!(
+                e.contains("lifts the surface") && e.contains("None for auto"),
+                "{e}"
+            );
+        }
+        let p = HeightFieldParams {
+            plane: PlaneSpec::Ortho {
+                axis: Axis::Z,
+                position: 0.5,
+            },
+            scale: Some(1e4),
+            ..Default::default()
+        };
+        assert!(run_node(ramp(), &p).is_ok());
     }
 }

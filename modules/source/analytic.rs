@@ -59,7 +59,7 @@ pub struct AnalyticParams {
     /// World box `(min, max)` covered by the voxel centres.
     pub bounds: ([f64; 3], [f64; 3]),
     /// Stored type of the output; values are `offset + scale · f` rounded and saturated for
-    /// integer types.
+    /// integer types; in f32, values beyond ±3.4e38 become ±Inf (a note counts them).
     pub voxel_type: VoxelType,
     pub scale: f64,
     pub offset: f64,
@@ -333,7 +333,17 @@ impl NodeModule for Analytic {
     }
     fn run(p: &AnalyticParams, _: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
         let field = generate(p)?;
-        Ok(Outputs::new().with("field", Value::Field(std::sync::Arc::new(field))))
+        // f32 output: offset + scale·f beyond f32's range (scale 1e39 is finite and valid)
+        // is stored as ±Inf; integer outputs saturate instead.
+        let non_finite = field.stats().non_finite;
+        let mut out = Outputs::new();
+        if non_finite > 0 {
+            out = out.with_note(format!(
+                "{non_finite} of {} voxels are ±Inf or NaN: offset + scale·f is beyond f32's range (±3.4e38) there",
+                field.len()
+            ));
+        }
+        Ok(out.with("field", Value::Field(std::sync::Arc::new(field))))
     }
 }
 
@@ -444,5 +454,32 @@ mod tests {
             }),
             "shape"
         );
+    }
+
+    /// A finite but huge scale overflows f32: the voxels become ±Inf, with a note.
+    #[test]
+    fn overflowing_f32_voxels_are_noted() {
+        let p = AnalyticParams {
+            scale: 1e39,
+            ..Default::default()
+        };
+        let inputs = Inputs::from_values(vec![]);
+        let gpu = voxflow::graph::GpuProvider::default();
+        let cancel = std::sync::atomic::AtomicBool::new(false);
+        let ctx = RunContext {
+            gpu: &gpu,
+            base_dir: ".".into(),
+            out_dir: ".".into(),
+            cancel: &cancel,
+            progress: &|_| {},
+        };
+        let out = Analytic::run(&p, &inputs, &ctx).unwrap();
+        assert!(
+            out.notes.iter().any(|n| n.contains("beyond f32's range")),
+            "{:?}",
+            out.notes
+        );
+        let out = Analytic::run(&AnalyticParams::default(), &inputs, &ctx).unwrap();
+        assert!(out.notes.is_empty());
     }
 }

@@ -197,7 +197,8 @@ pub const PRESETS: &[&str] = &["gray", "viridis", "magma", "cool_warm", "hot"];
 
 /// Colour stops of a preset, `(x, rgb)`, or `None` for an unknown name.
 ///
-/// viridis and magma are sampled from matplotlib's tables at ninths; cool_warm follows
+/// viridis is sampled from matplotlib's table at tenths (11 stops), magma at ninths (10
+/// stops); cool_warm follows
 /// K. Moreland, "Diverging Color Maps for Scientific Visualization" (2009).
 pub fn preset_stops(name: &str) -> Option<Vec<(f64, [f32; 3])>> {
     let even = |c: &[[f32; 3]]| -> Vec<(f64, [f32; 3])> {

@@ -21,7 +21,10 @@ use crate::data::{
 pub fn scene_bounds(items: &[Arc<Renderable>]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
-    for b in items.iter().filter_map(|r| r.bounds()) {
+    // An item with non-finite bounds (a mesh with an Inf position) is left out of the
+    // framing, so the rest of the scene stays in view; nothing finite at all frames [-1, 1]³.
+    let finite = |b: &([f64; 3], [f64; 3])| b.0.iter().chain(b.1.iter()).all(|v| v.is_finite());
+    for b in items.iter().filter_map(|r| r.bounds()).filter(finite) {
         for c in 0..3 {
             lo[c] = lo[c].min(b.0[c]);
             hi[c] = hi[c].max(b.1[c]);
@@ -581,4 +584,42 @@ fn prepare_opaque(
         Renderable::Surface(s) => Some(prepare_surface(ctx, s, cam)?),
         Renderable::Volume(_) => None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::{Mesh, ScalarField, Voxels};
+
+    /// A mesh with an infinite vertex is left out of the framing; the rest of the scene keeps
+    /// its bounds (the whole scene had been framed as [-1, 1]³).
+    #[test]
+    fn scene_bounds_skip_an_item_with_non_finite_bounds() {
+        let field =
+            ScalarField::new([3, 3, 3], [1.0; 3], [10.0; 3], Voxels::U8(vec![0; 27])).unwrap();
+        let tf = dummy_tf().clone();
+        let slice = Arc::new(Renderable::Slice(SliceRenderable {
+            field: Arc::new(field),
+            colormap: tf,
+            a: [10.0, 10.0, 11.0],
+            v1: [2.0, 0.0, 0.0],
+            v2: [0.0, 2.0, 0.0],
+            transparent_below: None,
+        }));
+        let mesh = Mesh {
+            positions: vec![[0.0; 3], [f32::INFINITY, 0.0, 0.0], [0.0, 1.0, f32::NAN]],
+            normals: vec![[0.0, 0.0, 1.0]; 3],
+            indices: vec![0, 1, 2],
+            scalars: None,
+        };
+        let bad = Arc::new(Renderable::Surface(SurfaceRenderable {
+            mesh: Arc::new(mesh),
+            coloring: SurfaceColoring::Solid([1.0; 3]),
+            two_sided: true,
+        }));
+        let want = ([10.0, 10.0, 11.0], [12.0, 12.0, 11.0]);
+        assert_eq!(scene_bounds(std::slice::from_ref(&slice)), want);
+        assert_eq!(scene_bounds(&[slice, bad.clone()]), want);
+        assert_eq!(scene_bounds(&[bad]), ([-1.0; 3], [1.0; 3]));
+    }
 }
