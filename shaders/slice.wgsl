@@ -6,12 +6,16 @@
 // VOXEL_TEXTURE is replaced by texture_3d<f32>, texture_3d<u32> or texture_3d<i32> to match
 // the field's stored type; voxel fetch, trilinear and the LUT lookup are in common.wgsl and trilinear.wgsl.
 
+// Positions are in the field's frame: world minus the field's origin, shifted on the CPU in
+// f64 (prepare_slice), so a field far from the world origin keeps f32's precision; view_proj
+// maps that frame to clip space.
 struct Uniforms {
     view_proj: mat4x4<f32>,
     a: vec4<f32>,
     v1: vec4<f32>,
     v2: vec4<f32>,
-    // World → continuous voxel index: u = D⁻¹·(p − origin) · inv_spacing, D⁻¹ given by rows.
+    // World → continuous voxel index: u = D⁻¹·(p − origin) · inv_spacing, D⁻¹ given by rows;
+    // origin is zero in the field's frame.
     origin: vec4<f32>,
     inv_dir0: vec4<f32>,
     inv_dir1: vec4<f32>,

@@ -378,12 +378,19 @@ fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Resu
     let sp = f.spacing();
     let dims = f.dims();
     let r = range_uniform(&s.colormap);
+    // The shader works in a frame with its origin at the field's, as the raycaster does
+    // (`prepare_volume`): the plane's corner and the view-projection are shifted in f64
+    // before they become f32. In absolute world coordinates a field at 10⁶ left f32 a 0.06
+    // grain: ragged slice edges and a quad off by up to ¾ voxel (spacing 0.1).
+    let origin = f.origin();
+    let shift = glam::DMat4::from_translation(glam::DVec3::from(origin));
+    let a_local = [0, 1, 2].map(|c| s.a[c] - origin[c]);
     let u = SliceUniforms {
-        view_proj: mat4_f32(cam.view_proj()),
-        a: v4(s.a, 1.0),
+        view_proj: mat4_f32(cam.view_proj() * shift),
+        a: v4(a_local, 1.0),
         v1: v4(s.v1, 0.0),
         v2: v4(s.v2, 0.0),
-        origin: v4(f.origin(), 0.0),
+        origin: v4([0.0; 3], 0.0),
         inv_dir: f.inv_direction().map(|row| v4(row, 0.0)),
         inv_spacing: v4([1.0 / sp[0], 1.0 / sp[1], 1.0 / sp[2]], 0.0),
         max_index: v4(dims.map(|d| (d - 1) as f64), 0.0),

@@ -133,6 +133,82 @@ fn infinite_voxels_take_the_end_colours_in_a_slice() {
     }
 }
 
+/// A slice of a field at 10⁶ (spacing 0.1) renders as the same field at the origin, in
+/// perspective and orthographic views: the slice shader had worked in absolute f32 world
+/// coordinates (grain 0.06 at 10⁶), which gave ragged edges and a quad off by ¾ voxel.
+#[test]
+fn slice_far_from_the_origin_renders_as_near_it() {
+    let Some(gpu) = gpu() else { return };
+    let (nx, ny, nz) = (40, 30, 20);
+    let at = |o: [f64; 3]| {
+        // Stripes 3 voxels wide and a bright marker in one corner: edges that show any shift.
+        let mut v = Vec::with_capacity(nx * ny * nz);
+        for _k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let stripe = if (i / 3 + j / 5) % 2 == 0 { 0.2 } else { 0.6 };
+                    v.push(if i < 6 && j >= ny - 5 { 1.0 } else { stripe });
+                }
+            }
+        }
+        ScalarField::new([nx, ny, nz], [0.1; 3], o, Voxels::F32(v)).unwrap()
+    };
+    let gray = ColormapParams {
+        preset: "gray".into(),
+        ..Default::default()
+    };
+    let slice = |f: ScalarField| {
+        let o = f.origin();
+        Arc::new(Renderable::Slice(SliceRenderable {
+            field: Arc::new(f),
+            colormap: Arc::new(build(&gray, (0.0, 1.0)).unwrap()),
+            a: [o[0], o[1], o[2] + 0.55],
+            v1: [3.9, 0.0, 0.0],
+            v2: [0.0, 2.9, 0.0],
+            transparent_below: None,
+        }))
+    };
+    let near = vec![slice(at([0.0; 3]))];
+    let far = vec![slice(at([1e6, 1e6, 0.0]))];
+    let out = temp_dir("far-slice");
+    let cams = [
+        CameraParams {
+            azimuth: 30.0,
+            elevation: 30.0,
+            ..Default::default()
+        },
+        CameraParams {
+            azimuth: 0.0,
+            elevation: 90.0,
+            projection: voxflow::render::Projection::Orthographic,
+            ..Default::default()
+        },
+    ];
+    let bg = [1.0, 0.0, 1.0];
+    for (n, cam) in cams.iter().enumerate() {
+        let a = render_scene(&gpu, &near, cam, 200, 200, bg).unwrap();
+        let b = render_scene(&gpu, &far, cam, 200, 200, bg).unwrap();
+        let _ = a.save_png(&out.join(format!("near{n}.png")));
+        let _ = b.save_png(&out.join(format!("far{n}.png")));
+        let over = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .filter(|(p, q)| (0..3).any(|c| (p[c] as i32 - q[c] as i32).abs() > 8))
+            .count();
+        let drawn = a.pixels.iter().filter(|p| p[..3] != [255, 0, 255]).count();
+        assert!(drawn > 5_000, "camera {n}: {drawn} slice pixels");
+        // Rasterisation may decide a few edge pixels differently after f32 rounding.
+        assert!(
+            over as f64 <= 0.002 * drawn as f64,
+            "camera {n}: {over} of {drawn} pixels differ by more than 8/255 (images in {})",
+            out.display()
+        );
+        let reference = render_reference(&far, cam, 200, 200, bg);
+        assert_close(&b, &reference, &format!("far-slice-{n}"), &out);
+    }
+}
+
 #[test]
 fn constant_field_renders_and_gives_an_empty_or_clean_surface() {
     let Some(gpu) = gpu() else { return };
