@@ -8,7 +8,8 @@
 //! exactly for axis-aligned grids, to round-off for oblique ones).
 //!
 //! The write is atomic: a temp file in the same folder, flushed and synced, then renamed over
-//! the target, so a crash never leaves a half-written file under the real name.
+//! the target, so a crash never leaves a half-written file under the real name; the temp
+//! files of runs killed mid-write are swept first (`util::atomic_temp_path`).
 
 use super::common::DiskType;
 use super::error::IoError;
@@ -19,12 +20,8 @@ use std::path::Path;
 
 /// Writes `field` as NRRD at `path` (gzip-compressed when `gzip`), atomically.
 pub fn save_nrrd(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), IoError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| IoError::invalid(path, "not a file path"))?
-        .to_string_lossy()
-        .into_owned();
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+    // `.NAME.tmpPID` beside the target; stale ones of killed runs are swept first.
+    let tmp = crate::util::atomic_temp_path(path).map_err(|e| IoError::os(path, e))?;
     let res = write_to(field, &tmp, gzip)
         .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
     if res.is_err() {

@@ -13,7 +13,7 @@
 //!   is NIfTI's (the readers convert DICOM, MetaImage and LPS NRRD files to it).
 //! - Header numbers are f32 (NIfTI-1): geometry survives to f32 precision; samples are exact.
 //! - Dims are 16-bit in NIfTI-1: a side over 32767 is refused (use NRRD).
-//! - Atomic like the NRRD writer: temp file, sync, rename.
+//! - Atomic like the NRRD writer: temp file, sync, rename (stale temp files swept first).
 
 use super::error::IoError;
 use crate::data::{ScalarField, VoxelType};
@@ -164,12 +164,8 @@ pub fn nifti1_header(field: &ScalarField) -> Result<Vec<u8>, String> {
 /// Writes `field` as NIfTI-1 at `path` (gzip-compressed when `gzip`), atomically.
 pub fn save_nifti(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), IoError> {
     let head = nifti1_header(field).map_err(|m| IoError::invalid(path, m))?;
-    let name = path
-        .file_name()
-        .ok_or_else(|| IoError::invalid(path, "not a file path"))?
-        .to_string_lossy()
-        .into_owned();
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+    // `.NAME.tmpPID` beside the target; stale ones of killed runs are swept first.
+    let tmp = crate::util::atomic_temp_path(path).map_err(|e| IoError::os(path, e))?;
     let res = write_to(field, &head, &tmp, gzip)
         .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
     if res.is_err() {
