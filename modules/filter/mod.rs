@@ -194,7 +194,8 @@ pub(crate) fn shift_origin(field: &ScalarField, delta: [f64; 3]) -> [f64; 3] {
     out
 }
 
-/// A new field with `field`'s direction.
+/// A new field with `like`'s direction, length unit and frame (every filter builds its output
+/// here, so a µm field stays µm through a chain of filters and is saved as µm).
 pub(crate) fn make_field(
     like: &ScalarField,
     dims: [usize; 3],
@@ -202,7 +203,35 @@ pub(crate) fn make_field(
     origin: [f64; 3],
     voxels: Voxels,
 ) -> Result<ScalarField, FilterError> {
-    Ok(ScalarField::new(dims, spacing, origin, voxels)?.with_direction(like.direction()))
+    Ok(ScalarField::new(dims, spacing, origin, voxels)?
+        .with_direction(like.direction())
+        .with_world_meta(like.world_meta()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use voxflow::data::{LengthUnit, WorldMeta, WorldSpace};
+
+    #[test]
+    fn every_filter_keeps_the_inputs_unit_and_frame() {
+        let w = WorldMeta {
+            unit: Some(LengthUnit::Micrometer),
+            space: Some(WorldSpace::Scanner),
+        };
+        let f = testutil::random_u16([6, 5, 4], 7).with_world_meta(w);
+        let outs = [
+            crop(&f, &CropParams::default()).unwrap(),
+            smooth(&f, &SmoothParams::default()).unwrap(),
+            window(&f, &WindowParams::default()).unwrap(),
+            resample(&f, &ResampleParams::default()).unwrap(),
+            combine(&f, &f, &CombineParams::default()).unwrap(),
+            gradient_magnitude(&f, &GradientParams::default()).unwrap(),
+        ];
+        for o in &outs {
+            assert_eq!(o.world_meta(), w);
+        }
+    }
 }
 
 /// Small shared test utilities: a deterministic RNG and field builders.

@@ -7,7 +7,9 @@
 //! Supported: `ASCII`, `BINARY` (big-endian), `BINARY-LITTLE-ENDIAN`; `define Lattice nx ny nz`;
 //! `Lattice { <type> <name> } @N` with type byte/sbyte/short/ushort/int/float/double, raw, or
 //! `@N(HxByteRLE,n)` / `@N(HxZip,n)`; geometry from `BoundingBox xmin xmax ymin ymax zmin
-//! zmax` (voxel centres: spacing = extent / (n − 1)). `CoordType` other than `uniform`,
+//! zmax` (voxel centres: spacing = extent / (n − 1)) and the unit from Avizo's
+//! `Units { Coordinates "µm" }` (a parameter's value ends at its `,` or `}`, so a
+//! `Parameters { … }` block may be written on one line). `CoordType` other than `uniform`,
 //! vector fields (`float[3]`) and non-lattice data are reported as unsupported. The first
 //! scalar Lattice field is read; others are noted.
 
@@ -99,7 +101,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             1,
             format!(
                 "expected `# AmiraMesh BINARY-LITTLE-ENDIAN 2.1` or similar, found `{}`",
-                first.chars().take(60).collect::<String>()
+                common::printable(first.as_bytes(), 60)
             ),
         ));
     }
@@ -118,6 +120,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let mut lineno = 1;
     let mut dims: Option<[usize; 3]> = None;
     let mut bbox: Option<Vec<f64>> = None;
+    let mut unit: Option<String> = None;
     // type, name, label, (codec, compressed size)
     type Field = (DiskType, String, String, Option<(String, usize)>);
     let mut field: Option<Field> = None;
@@ -157,8 +160,13 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             }
             continue;
         }
+        // A parameter's value ends at the `,` or `}` after it (Parameters { … } may be one line).
+        let value = |k: usize| {
+            let rest = &t[k..];
+            rest[..rest.find([',', '}', '{']).unwrap_or(rest.len())].trim()
+        };
         if let Some(k) = t.find("BoundingBox") {
-            let v: Vec<f64> = t[k + 11..]
+            let v: Vec<f64> = value(k + 11)
                 .split(|c: char| c.is_whitespace() || c == ',')
                 .filter_map(|x| x.parse().ok())
                 .collect();
@@ -170,8 +178,15 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             }
             bbox = Some(v);
         }
+        if let Some(k) = t.find("Coordinates") {
+            // Avizo: Parameters { Units { Coordinates "µm" } }
+            let v = value(k + 11).trim_matches('"');
+            if !v.is_empty() {
+                unit = Some(v.to_string());
+            }
+        }
         if let Some(k) = t.find("CoordType") {
-            let v = t[k + 9..].trim().trim_end_matches(',').trim_matches('"');
+            let v = value(k + 9).trim_matches('"');
             if v != "uniform" {
                 return Err(IoError::unsupported(
                     path,
@@ -326,7 +341,8 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
-        unit: None,
+        unit,
+        space: None,
     })
 }
 
@@ -440,6 +456,22 @@ mod tests {
                 .field
                 .voxels(),
             &Voxels::U8(bytes)
+        );
+    }
+
+    #[test]
+    fn one_line_parameters_and_units() {
+        let le: Vec<u8> = (0..12i16).flat_map(|v| v.to_le_bytes()).collect();
+        let mut f = b"# AmiraMesh BINARY-LITTLE-ENDIAN 2.1\ndefine Lattice 3 2 2\nParameters { Units { Coordinates \"\xc2\xb5m\" }, BoundingBox 1 2 0 3 -1 1, CoordType \"uniform\" }\nLattice { short Data } @1\n@1\n".to_vec();
+        f.extend_from_slice(&le);
+        let l =
+            load(&test_file("o.am", &f), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.field.spacing(), [0.5, 3.0, 2.0]);
+        assert_eq!(l.field.origin(), [1.0, 0.0, -1.0]);
+        assert_eq!(l.meta.unit.as_deref(), Some("µm"));
+        assert_eq!(
+            l.field.world_meta().unit,
+            Some(crate::data::LengthUnit::Micrometer)
         );
     }
 }

@@ -17,19 +17,31 @@ use std::io::Read;
 use std::ops::Deref;
 use std::path::{Path, PathBuf};
 
-/// A sample type as stored in a file.
+/// A sample type as stored in a file. In params (`raw.voxel_type`) the canonical spelling is
+/// the variant's, `U8` … `F64`, as `voxflow modules` and the errors print it and as every
+/// other enum of a project is written; the lower-case `u8` … `f64` that earlier versions
+/// wrote are accepted too.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum DiskType {
+    #[serde(alias = "i8")]
     I8,
+    #[serde(alias = "u8")]
     U8,
+    #[serde(alias = "i16")]
     I16,
+    #[serde(alias = "u16")]
     U16,
+    #[serde(alias = "i32")]
     I32,
+    #[serde(alias = "u32")]
     U32,
+    #[serde(alias = "i64")]
     I64,
+    #[serde(alias = "u64")]
     U64,
+    #[serde(alias = "f32")]
     F32,
+    #[serde(alias = "f64")]
     F64,
 }
 
@@ -81,11 +93,12 @@ impl DiskType {
     }
 }
 
-/// Byte order of multi-byte samples.
+/// Byte order of multi-byte samples (params: `Little` | `Big`; `little` / `big` accepted).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum ByteOrder {
+    #[serde(alias = "little")]
     Little,
+    #[serde(alias = "big")]
     Big,
 }
 
@@ -189,6 +202,9 @@ pub(crate) struct Parsed {
     pub decoded: Option<Voxels>,
     /// Unit of spacing and origin as the file names it (`mm`, `µm` …), `None` when unstated.
     pub unit: Option<String>,
+    /// The frame the orientation refers to, where the file names one (NIfTI's sform/qform
+    /// code, DICOM: scanner), kept so that a NIfTI written from the field says the same.
+    pub space: Option<crate::data::WorldSpace>,
     pub notes: Vec<String>,
 }
 
@@ -198,6 +214,12 @@ impl Parsed {
     /// from DICOM, MetaImage or an LPS NRRD lie where a NIfTI of the same anatomy does (and a
     /// NIfTI written from them says the truth); `orientation` says so.
     pub fn convert_to_ras(&mut self, signs: [f64; 3], from: &str) {
+        self.convert_frame(signs, from, "RAS")
+    }
+
+    /// Negates the world axes where `signs` is −1 (origin and direction rows), saying so in
+    /// `orientation` (`from` → `to`).
+    pub fn convert_frame(&mut self, signs: [f64; 3], from: &str, to: &str) {
         if signs == [1.0; 3] {
             return;
         }
@@ -216,7 +238,7 @@ impl Parsed {
             .map(|(a, _)| *a)
             .collect();
         self.orientation = format!(
-            "{}; from {from} to RAS ({} negated)",
+            "{}; from {from} to {to} ({} negated)",
             self.orientation,
             axes.join(", ")
         );
@@ -499,7 +521,7 @@ impl<'a> Inflater<'a> {
         Ok(())
     }
 
-    fn read_verified(&mut self, buf: &mut [u8]) -> Result<usize, InflateError> {
+    pub(crate) fn read_verified(&mut self, buf: &mut [u8]) -> Result<usize, InflateError> {
         loop {
             if self.done || buf.is_empty() {
                 return Ok(0);
@@ -1240,6 +1262,34 @@ pub(crate) fn split_axes(vecs: [[f64; 3]; 3]) -> Option<([f64; 3], [[f64; 3]; 3]
 
 pub(crate) fn is_identity(d: &[[f64; 3]; 3]) -> bool {
     *d == crate::data::IDENTITY3
+}
+
+/// `b` as text for an error message: at most `max` characters, control characters escaped
+/// (`\x00`), bytes that are not UTF-8 shown as `\u{fffd}`, `…` when cut, so that a binary
+/// "line" (samples where a header line was expected) never floods or garbles a message.
+pub(crate) fn printable(b: &[u8], max: usize) -> String {
+    let text = String::from_utf8_lossy(b);
+    let text = text.trim();
+    let mut out = String::new();
+    for (n, c) in text.chars().enumerate() {
+        if n == max {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.push_str(&format!("\\x{:02x}", u32::from(c)));
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// Whether a header "line" is binary data: control bytes other than tab/CR/LF/FF, or not UTF-8.
+pub(crate) fn looks_binary(line: &[u8]) -> bool {
+    line.iter()
+        .any(|&c| c < 0x09 || (0x0e..0x20).contains(&c) || c == 0x7f)
+        || std::str::from_utf8(line).is_err()
 }
 
 /// Finds the next line of `b` from `pos`: returns (line without CR/LF, position after it).

@@ -1323,6 +1323,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         decoded: Some(out),
         notes,
         unit: Some("mm".into()),
+        space: Some(crate::data::WorldSpace::Scanner),
     };
     parsed.convert_to_ras(common::LPS, "LPS");
     Ok(parsed)

@@ -17,7 +17,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 fn fixtures_match_their_writers() {
     let text = std::fs::read_to_string(repo_data("expected.json")).unwrap();
     let want: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&text).unwrap();
-    assert!(want.len() >= 11, "{} fixtures", want.len());
+    assert!(want.len() >= 12, "{} fixtures", want.len());
     let f64s = |v: &serde_json::Value| -> Vec<f64> {
         v.as_array()
             .unwrap()
@@ -49,6 +49,9 @@ fn fixtures_match_their_writers() {
             for (a, (got, exp)) in i.origin.iter().zip(exp).enumerate() {
                 assert!(close(*got, exp, 1e-6), "{name}: origin[{a}] {got} vs {exp}");
             }
+        }
+        if let Some(u) = w.get("unit") {
+            assert_eq!(i.unit.as_deref(), u.as_str(), "{name}: unit");
         }
         for (k, got) in [("min", i.min), ("max", i.max), ("mean", i.mean)] {
             let exp = w[k].as_f64().unwrap();

@@ -11,7 +11,7 @@
 use super::common::{self, ByteOrder, DiskType, Parsed};
 use super::error::IoError;
 use super::raw::RawParams;
-use crate::data::ScalarField;
+use crate::data::{LengthUnit, ScalarField, WorldMeta};
 use std::path::Path;
 
 /// A file format the readers know.
@@ -254,14 +254,23 @@ pub(crate) fn build_field(
             format!("orientation is not finite: {:?}", p.direction),
         ));
     }
-    f.try_with_direction(p.direction)
-        .map_err(|e| IoError::invalid(path, e.to_string()))
+    Ok(f.try_with_direction(p.direction)
+        .map_err(|e| IoError::invalid(path, e.to_string()))?
+        .with_world_meta(WorldMeta {
+            unit: p.unit.as_deref().and_then(LengthUnit::parse),
+            space: p.space,
+        }))
 }
 
 /// Loads one frame of a file as a field (format by `opts.format`, name or content).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
     let mut p = parse(path, opts)?;
     let mut notes = p.notes.clone();
+    if let Some(u) = p.unit.as_deref().filter(|u| LengthUnit::parse(u).is_none()) {
+        notes.push(format!(
+            "unit `{u}` is not a length unit voxflow knows (m, cm, mm, µm, nm, inch): a file saved from this field says the unit is unknown"
+        ));
+    }
     let mut field = None;
     // The OME-Zarr reader already picked the time point (`frame`) among its axes.
     let first = if p.format == Format::OmeZarr {

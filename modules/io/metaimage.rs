@@ -47,6 +47,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let mut lineno = 0;
     let mut data_start = None;
     while let Some((line, next)) = common::next_line(b, pos) {
+        let line_start = pos;
         lineno += 1;
         pos = next;
         let text = String::from_utf8_lossy(line);
@@ -55,13 +56,22 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             continue;
         }
         let Some((k, v)) = t.split_once('=') else {
+            if common::looks_binary(line) && !fields.is_empty() {
+                // Samples right after the header: its last line, ElementDataFile, is missing.
+                return Err(IoError::invalid(
+                    path,
+                    format!(
+                        "MetaImage header lacks `ElementDataFile` (its last line): binary data starts at line {lineno} (byte {line_start}) without it"
+                    ),
+                ));
+            }
             return Err(IoError::syntax(
                 path,
                 lineno,
                 1,
                 format!(
                     "expected `Key = value`, found `{}`",
-                    t.chars().take(60).collect::<String>()
+                    common::printable(line, 60)
                 ),
             ));
         };
@@ -285,7 +295,9 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         },
         decoded: None,
         notes,
-        unit: None,
+        // MetaIO has no unit field; its world is ITK's, in mm by ITK's (and Slicer's) rule.
+        unit: Some("mm".into()),
+        space: None,
     };
     // MetaIO's world is ITK's, LPS.
     parsed.convert_to_ras(common::LPS, "LPS");
@@ -410,5 +422,28 @@ mod tests {
         let mut z = head("CompressedData = True\nElementDataFile = LOCAL\n").into_bytes();
         z.extend_from_slice(&zlib(&[1, 0, 2, 0, 3, 0, 4, 0]));
         fuzz("z.mha", &z, 200, 22, &[]);
+    }
+
+    #[test]
+    fn samples_without_element_data_file_say_so() {
+        let mut f = head("BinaryData = True\n").into_bytes();
+        let at = f.len();
+        f.extend([0u8, 0, 1, 0, 2, 0, 3, 0]);
+        let e = load(&test_file("n.mha", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("lacks `ElementDataFile`") && e.contains(&format!("line 9 (byte {at})")),
+            "{e}"
+        );
+        assert!(!e.contains('\0'), "{e}");
+        // A text line that is not `Key = value` is still a syntax error, shown escaped.
+        let e = load(
+            &test_file("m.mha", b"NDims = 3\nfoo\tbar\n"),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("m.mha:2:1") && e.contains("foo\\x09bar"), "{e}");
     }
 }

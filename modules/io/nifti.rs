@@ -24,7 +24,7 @@
 use super::common::{self, ByteOrder, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
 use super::formats::Format;
-use std::io::Read;
+use crate::data::{LengthUnit, WorldSpace};
 use std::path::Path;
 
 fn disk_type(code: i16) -> Option<DiskType> {
@@ -241,10 +241,24 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let gz = is_gz(&bytes);
     let mut head = Vec::with_capacity(540);
     if gz {
-        let d = flate2::read::MultiGzDecoder::new(&bytes[..]);
-        d.take(540)
-            .read_to_end(&mut head)
-            .map_err(|e| IoError::data(path, 0, format!("gzip data does not inflate: {e}")))?;
+        // The verified decoder, so that a stream cut inside the header names the byte.
+        let bad = |e: common::InflateError| {
+            IoError::data(
+                path,
+                e.offset,
+                format!("gzip data does not inflate: {}", e.msg),
+            )
+        };
+        let mut z = common::Inflater::new(&bytes).map_err(bad)?;
+        let mut buf = [0u8; 540];
+        let mut got = 0;
+        while got < buf.len() {
+            match z.read_verified(&mut buf[got..]).map_err(bad)? {
+                0 => break,
+                n => got += n,
+            }
+        }
+        head.extend_from_slice(&buf[..got]);
     } else {
         head.extend_from_slice(&bytes[..bytes.len().min(540)]);
     }
@@ -455,19 +469,21 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             ));
         }
     }
-    let su = h.xyzt_units & 0x07;
-    let unit = match su {
-        1 => Some("m".to_string()),
-        2 => Some("mm".to_string()),
-        3 => Some("µm".to_string()),
-        _ => None,
-    };
-    if su == 1 || su == 3 {
+    // Spacing and origin stay in the file's unit, which the field carries (see data::units).
+    let unit = LengthUnit::from_nifti_code(h.xyzt_units);
+    if let Some(u @ (LengthUnit::Meter | LengthUnit::Micrometer)) = unit {
         notes.push(format!(
-            "spatial unit is {} (not mm)",
-            if su == 1 { "m" } else { "µm" }
+            "spatial unit is {} (not mm): spacing and origin kept in {0}, and saved so",
+            u.symbol()
         ));
     }
+    let unit = unit.map(|u| u.symbol().to_string());
+    // The frame of the transform used (sform preferred), kept for a NIfTI written from it.
+    let space = if h.sform_code > 0 {
+        WorldSpace::from_nifti_code(h.sform_code)
+    } else {
+        WorldSpace::from_nifti_code(h.qform_code)
+    };
     if frames > 1 {
         let tu = match h.xyzt_units & 0x38 {
             8 => " s",
@@ -562,6 +578,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit,
+        space,
     })
 }
 
@@ -1151,5 +1168,20 @@ mod tests {
         let s = l.field.stats();
         assert_eq!((s.min, s.max), (-610.0, 30393.0));
         assert!(close(s.mean, 8401.0667, 5e-5), "{}", s.mean);
+    }
+
+    #[test]
+    fn gzip_cut_inside_the_header_names_the_byte() {
+        let mut f = header(&[3, 2, 2], 2, 8, false, 1.0, 0.0, true);
+        f.extend(0..12u8);
+        let z = gz(&f);
+        assert!(z.len() > 40, "{}", z.len());
+        for cut in [12, z.len() / 2] {
+            let e = load(&test_file("c.nii.gz", &z[..cut]), &LoadOptions::default())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("at byte {cut}")), "{cut}: {e}");
+            assert!(!e.contains("at byte 0"), "{e}");
+        }
     }
 }

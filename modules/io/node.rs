@@ -87,7 +87,7 @@ impl ParamRules for LoadParams {
         vec![
             ParamDoc { name: "path", doc: ".nrrd .nhdr .nii .nii.gz .vtk .vti .mhd .mha .am .raw .tif, an OME-Zarr folder (.zarr), a folder of DICOM slices, or a folder of TIFF/PNG slices — relative to the project file" },
             ParamDoc { name: "format", doc: "None (auto) | Some(Nrrd | Nifti | VtkLegacy | Vti | MetaImage | Amira | Raw | Dicom | Tiff | Slices | OmeZarr)" },
-            ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big, spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
+            ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big (lower case accepted), spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
             ParamDoc { name: "zarr", doc: "OME-Zarr: (level: None | Some(index, 0 = finest), max_level_bytes: None | Some(bytes: the finest level that fits), channel: index on the c axis, absent_chunks: FillValue | Fail); the time point is `frame`" },
@@ -128,10 +128,10 @@ impl ParamRules for LoadParams {
                 "raw.voxel_type",
                 "Sample type",
                 choice(&[
-                    "i8", "u8", "i16", "u16", "i32", "u32", "i64", "u64", "f32", "f64",
+                    "I8", "U8", "I16", "U16", "I32", "U32", "I64", "U64", "F32", "F64",
                 ]),
             ),
-            ParamMeta::new("raw.byte_order", "Byte order", choice(&["little", "big"])),
+            ParamMeta::new("raw.byte_order", "Byte order", choice(&["Little", "Big"])),
             ParamMeta::new("raw.spacing", "Spacing", vector(3, 1e-9, inf, 0.01, WORLD))
                 .doc("voxel size, each > 0"),
             ParamMeta::new("raw.origin", "Origin", vector(3, -inf, inf, 0.01, WORLD))

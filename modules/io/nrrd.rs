@@ -15,8 +15,13 @@
 //! Geometry: world = origin + Σ index_a · direction_a (space directions carry the spacing).
 //! Coordinates in an anatomical `space` (right-anterior-superior, left-anterior-superior,
 //! left-posterior-superior, and their abbreviations and `-time` forms) are taken to voxflow's
-//! world frame, RAS+ (NIfTI's: LPS has x and y negated); other spaces (scanner-xyz,
-//! 3D-right-handed …) and files without one are kept as they are. Named in `orientation`.
+//! world frame, RAS+ (NIfTI's: LPS has x and y negated); scanner-xyz, 3D-right-handed and
+//! files without a space are kept as they are; 3D-left-handed has world z negated (voxflow's
+//! world is right-handed: taken as it is, the volume would be mirrored). Any other `space`
+//! is an error naming the line (teem refuses it too). Named in `orientation`. Without space
+//! directions: `spacings`, else `axis mins`/`axis maxs` with `centers` by teem's
+//! nrrdOriginCalculate (see the code). `space units` (or the spatial axes' `units`) name the
+//! length unit, kept with the field and written back by the writers.
 
 use super::common::{self, ByteOrder, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
@@ -127,11 +132,18 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let (magic, mut pos) =
         common::next_line(b, 0).ok_or_else(|| syn(1, "empty file, expected NRRD000x".into()))?;
     if !(magic.len() == 8 && magic.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&magic[7])) {
+        let hint = match Format::sniff(b) {
+            Some(f) if f != Format::Nrrd => format!(
+                " (the content looks like {}: rename the file or set `format`)",
+                f.name()
+            ),
+            _ => String::new(),
+        };
         return Err(syn(
             1,
             format!(
-                "expected the magic line NRRD0001..NRRD0005, found `{}`",
-                String::from_utf8_lossy(&magic[..magic.len().min(20)])
+                "expected the magic line NRRD0001..NRRD0005, found `{}`{hint}",
+                common::printable(magic, 20)
             ),
         ));
     }
@@ -157,11 +169,23 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 lineno,
                 format!(
                     "expected `field: value`, found `{}`",
-                    line.chars().take(60).collect::<String>()
+                    common::printable(line.as_bytes(), 60)
                 ),
             ));
         };
-        fields.push((lineno, k.trim().to_ascii_lowercase(), v.trim().to_string()));
+        let key = k.trim().to_ascii_lowercase();
+        if matches!(key.as_str(), "data file" | "datafile") && v.trim().starts_with("LIST") {
+            // The file names follow, one a line, to the end of the header: not fields.
+            return Err(IoError::unsupported(
+                path,
+                format!(
+                    "line {lineno}: multi-file data (`{}: {}`)",
+                    k.trim(),
+                    v.trim()
+                ),
+            ));
+        }
+        fields.push((lineno, key, v.trim().to_string()));
         if lineno > 100_000 {
             return Err(syn(
                 lineno,
@@ -314,6 +338,17 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     // Geometry.
     let sdim = get("space dimension").and_then(|(_, v)| v.parse::<usize>().ok());
     let space = get("space").map(|(_, v)| v.to_string());
+    let space_kind = match get("space") {
+        Some((l, v)) => Some(space_kind(v).ok_or_else(|| {
+            syn(
+                l,
+                format!(
+                    "unknown space `{v}` (expected one of the NRRD spaces: right-anterior-superior (RAS), left-anterior-superior (LAS), left-posterior-superior (LPS), their -time forms (RAST, LAST, LPST), scanner-xyz(-time), 3D-right-handed(-time), 3D-left-handed(-time))"
+                ),
+            )
+        })?),
+        None => None,
+    };
     let mut spacing = [1.0; 3];
     let mut direction = IDENTITY3;
     let mut origin = [0.0; 3];
@@ -394,22 +429,77 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             ));
         }
         origin[..o.len()].copy_from_slice(&o);
-    } else if let Some((_, v)) = get("axis mins") {
-        let vals: Vec<&str> = v.split_whitespace().collect();
+    } else if let Some((l, v)) = get("axis mins") {
+        // teem's nrrdOriginCalculate (ITK's NRRD reader uses it): the first sample is at
+        // `min` for node-centred axes and at `min + spacing/2` for cell-centred ones (an axis
+        // without `centers` is cell-centred, teem's default), where the spacing is the
+        // axis's `spacings` entry or, without one, `(max − min) / (size − 1)` (node) or
+        // `(max − min) / size` (cell) from `axis maxs`.
+        let mins = axis_numbers(v, ndim).ok_or_else(|| {
+            syn(
+                l,
+                format!("expected {ndim} numbers (or nan) as axis mins, found `{v}`"),
+            )
+        })?;
+        let maxs = match get("axis maxs") {
+            Some((l, v)) => Some(axis_numbers(v, ndim).ok_or_else(|| {
+                syn(
+                    l,
+                    format!("expected {ndim} numbers (or nan) as axis maxs, found `{v}`"),
+                )
+            })?),
+            None => None,
+        };
+        let centers: Vec<String> = get("centers")
+            .or_else(|| get("centerings"))
+            .map(|(_, v)| {
+                v.split_whitespace()
+                    .map(|c| c.to_ascii_lowercase())
+                    .collect()
+            })
+            .unwrap_or_default();
+        let has_spacings = get("spacings").is_some();
+        let mut defaulted = false;
         for (i, &a) in spatial.iter().enumerate() {
-            if let Some(x) = vals
-                .get(a)
-                .and_then(|t| t.parse::<f64>().ok())
-                .filter(|x| x.is_finite())
-            {
-                origin[i] = x;
+            let Some(min) = mins[a].filter(|x| x.is_finite()) else {
+                continue;
+            };
+            let cell = match centers.get(a).map(String::as_str) {
+                Some("node") => false,
+                Some("cell") => true,
+                _ => {
+                    defaulted = true;
+                    true
+                }
+            };
+            let n = sizes[a] as f64;
+            if !has_spacings && dirs.is_none() {
+                if let Some(max) = maxs.as_ref().and_then(|m| m[a]).filter(|x| x.is_finite()) {
+                    let denom = if cell { n } else { n - 1.0 };
+                    let sp = (max - min) / denom;
+                    if denom > 0.0 && sp.is_finite() && sp != 0.0 {
+                        spacing[i] = sp.abs();
+                        if sp < 0.0 {
+                            direction[i][i] = -1.0;
+                            notes.push(format!(
+                                "axis max below axis min on axis {a}: read as a flipped direction"
+                            ));
+                        }
+                    }
+                }
             }
+            // Signed step along world axis i (a flipped axis runs from min downwards).
+            let step = spacing[i] * direction[i][i];
+            origin[i] = if cell { min + step / 2.0 } else { min };
         }
-    }
-    if let Some(c) = get("centerings").or_else(|| get("centers")) {
-        if c.1.contains("cell") {
-            notes.push("cell centering: positions are voxel centres as given".into());
-        }
+        let how = if defaulted {
+            "axes without `centers` are cell-centred (teem's default)"
+        } else {
+            "teem's rule"
+        };
+        notes.push(format!(
+            "origin from axis mins: node-centred axes start at the min, cell-centred ones half a voxel in ({how})"
+        ));
     }
     for k in ["measurement frame", "old min", "old max"] {
         if get(k).is_some() {
@@ -529,6 +619,41 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             (Encoding::Raw, common::Bytes::Owned(v), ByteOrder::Little)
         }
     };
+    // Length unit: `space units` (one per world axis) or, without a space, the spatial axes'
+    // `units`. Kept as the file's unit (see data::units), noted when the axes disagree.
+    let unit = match get("space units").or_else(|| get("units")) {
+        Some((l, v)) => {
+            let all = quoted_items(v);
+            let picked: Vec<&str> = if get("space units").is_some() {
+                all.iter().map(String::as_str).collect()
+            } else {
+                spatial
+                    .iter()
+                    .filter_map(|&a| all.get(a).map(String::as_str))
+                    .collect()
+            };
+            let named: Vec<String> = picked
+                .iter()
+                .filter(|u| !u.is_empty() && **u != "???")
+                .map(|u| {
+                    crate::data::LengthUnit::parse(u)
+                        .map_or_else(|| u.to_string(), |k| k.symbol().to_string())
+                })
+                .collect();
+            match named.first() {
+                None => None,
+                Some(first) if named.iter().all(|u| u == first) => Some(first.clone()),
+                Some(first) => {
+                    notes.push(format!(
+                        "line {l}: the axes' units differ ({}): spacing and origin kept as written",
+                        named.join(", ")
+                    ));
+                    Some(format!("{first} (axes differ: {})", named.join(", ")))
+                }
+            }
+        }
+        None => None,
+    };
     let byte_order = (disk.size() > 1 && matches!(enc, Enc::Raw | Enc::Gzip)).then_some(order);
     let mut parsed = Parsed {
         format: Format::Nrrd,
@@ -552,11 +677,73 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
+        space: None,
     };
-    if let Some((signs, name)) = space.as_deref().and_then(common::anatomical_signs) {
-        parsed.convert_to_ras(signs, name);
+    match space_kind {
+        Some(SpaceKind::Anatomical(signs, name)) => parsed.convert_to_ras(signs, name),
+        Some(SpaceKind::LeftHanded) => {
+            // voxflow's world is right-handed: left-handed coordinates taken as they are would
+            // show the volume mirrored. Negating z keeps x and y and the volume's handedness.
+            parsed.convert_frame([1.0, 1.0, -1.0], "3D-left-handed", "3D-right-handed");
+            parsed.notes.push(
+                "space 3D-left-handed: world z negated to give a right-handed frame (otherwise the volume would be mirrored)".into(),
+            );
+        }
+        Some(SpaceKind::Other) | None => {}
     }
+    parsed.unit = unit;
     Ok(parsed)
+}
+
+/// What a NRRD `space` means for voxflow's world frame.
+enum SpaceKind {
+    /// RAS / LAS / LPS (and -time): the signs to RAS and the short name.
+    Anatomical([f64; 3], &'static str),
+    /// `3D-left-handed(-time)`: a frame of the other handedness.
+    LeftHanded,
+    /// `scanner-xyz(-time)`, `3D-right-handed(-time)`: kept as they are.
+    Other,
+}
+
+/// The NRRD spaces of the spec (teem's `nrrdSpace` enum, case-insensitive), else `None`.
+fn space_kind(v: &str) -> Option<SpaceKind> {
+    if let Some((signs, name)) = common::anatomical_signs(v) {
+        return Some(SpaceKind::Anatomical(signs, name));
+    }
+    let l = v.trim().to_ascii_lowercase();
+    match l.strip_suffix("-time").unwrap_or(&l) {
+        "scanner-xyz" | "3d-right-handed" => Some(SpaceKind::Other),
+        "3d-left-handed" => Some(SpaceKind::LeftHanded),
+        _ => None,
+    }
+}
+
+/// `n` per-axis numbers (`nan` for unknown, as teem writes them), or `None` if malformed.
+fn axis_numbers(v: &str, n: usize) -> Option<Vec<Option<f64>>> {
+    let vals: Vec<Option<f64>> = v
+        .split_whitespace()
+        .map(|t| {
+            if t.eq_ignore_ascii_case("nan") {
+                Some(None)
+            } else {
+                t.parse::<f64>().ok().map(Some)
+            }
+        })
+        .collect::<Option<_>>()?;
+    (vals.len() == n).then_some(vals)
+}
+
+/// The items of `"mm" "mm" "um"` (quoted, as the spec writes them) or of `mm mm um`.
+fn quoted_items(v: &str) -> Vec<String> {
+    if v.contains('"') {
+        v.split('"')
+            .skip(1)
+            .step_by(2)
+            .map(|x| x.trim().to_string())
+            .collect()
+    } else {
+        v.split_whitespace().map(String::from).collect()
+    }
 }
 
 fn decode_hex(file: &Path, b: &[u8], start: usize, total: u64) -> Result<Vec<u8>, IoError> {
@@ -997,5 +1184,142 @@ mod tests {
         fuzz("t.nrrd", &t, 200, 3, &[]);
         let h = "NRRD0004\ntype: short\ndimension: 3\nsizes: 3 2 2\nendian: little\nencoding: raw\ndata file: f.raw\n";
         fuzz("h.nhdr", h.as_bytes(), 200, 4, &[("f.raw", &data)]);
+    }
+
+    /// A 4×5×6 int16 NRRD with `extra` header lines (data: the sample index).
+    fn with_lines(extra: &str) -> Vec<u8> {
+        let mut f = format!(
+            "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 5 6\nendian: little\nencoding: raw\n{extra}\n"
+        )
+        .into_bytes();
+        f.extend((0..120i16).flat_map(|v| v.to_le_bytes()));
+        f
+    }
+
+    fn load_lines(extra: &str) -> Result<super::super::Loaded, IoError> {
+        load(
+            &test_file("a.nrrd", &with_lines(extra)),
+            &LoadOptions::default(),
+        )
+    }
+
+    #[test]
+    fn axis_mins_and_maxs_follow_teems_centering_rule() {
+        // Cell-centred: the first sample is half a spacing past the min.
+        let l = load_lines("spacings: 1 1 1\ncenters: cell cell cell\naxis mins: 0 0 0\n").unwrap();
+        assert_eq!(l.field.origin(), [0.5, 0.5, 0.5]);
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("axis mins")),
+            "{:?}",
+            l.meta.notes
+        );
+        // Node-centred, spacing from the maxs: (max − min) / (n − 1).
+        let l =
+            load_lines("centers: node node node\naxis mins: 1 2 3\naxis maxs: 4 10 13\n").unwrap();
+        assert_eq!(l.field.spacing(), [1.0, 2.0, 2.0]);
+        assert_eq!(l.field.origin(), [1.0, 2.0, 3.0]);
+        // Cell-centred from maxs: (max − min) / n, origin min + spacing/2; no `centers` is
+        // teem's default, cell; a nan min leaves the axis at 0 and its spacing at 1.
+        let l = load_lines("axis mins: 0 0 nan\naxis maxs: 8 10 12\n").unwrap();
+        assert_eq!(l.field.spacing(), [2.0, 2.0, 1.0]);
+        assert_eq!(l.field.origin(), [1.0, 1.0, 0.0]);
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("teem's default")),
+            "{:?}",
+            l.meta.notes
+        );
+        // A max below the min: a flipped axis, origin still half a (negative) step in.
+        let l =
+            load_lines("centers: cell node node\naxis mins: 4 0 0\naxis maxs: 0 4 5\n").unwrap();
+        assert_eq!(l.field.spacing(), [1.0, 1.0, 1.0]);
+        assert_eq!(l.field.direction()[0][0], -1.0);
+        assert_eq!(l.field.origin(), [3.5, 0.0, 0.0]);
+        let e = load_lines("axis mins: 0 zero 0\n").unwrap_err().to_string();
+        assert!(e.contains("a.nrrd:7:1") && e.contains("axis mins"), "{e}");
+    }
+
+    #[test]
+    fn list_data_files_and_spaces_are_reported_clearly() {
+        let mut f = b"NRRD0004\ntype: short\ndimension: 3\nsizes: 4 5 6\nendian: little\nencoding: raw\ndata file: LIST\nsl0.raw\nsl1.raw\n".to_vec();
+        f.push(b'\n');
+        let e = load(&test_file("l.nhdr", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unsupported: line 7: multi-file data"), "{e}");
+        let sp = "space directions: (1,0,0) (0,1,0) (0,0,1)\nspace origin: (5,6,7)\n";
+        for bad in ["bogus-space", "right-posterior-superior"] {
+            let e = load_lines(&format!("space: {bad}\n{sp}"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("a.nrrd:7:1: unknown space") && e.contains(bad),
+                "{e}"
+            );
+        }
+        // Left-handed: z negated into voxflow's right-handed world, with a note.
+        let l = load_lines(&format!("space: 3D-left-handed\n{sp}")).unwrap();
+        assert_eq!(l.field.origin(), [5.0, 6.0, -7.0]);
+        assert_eq!(l.field.direction()[2][2], -1.0);
+        assert!(
+            l.meta.orientation.contains("3D-left-handed"),
+            "{}",
+            l.meta.orientation
+        );
+        assert!(l.meta.notes.iter().any(|n| n.contains("mirrored")));
+        // Right-handed and scanner spaces stay as they are; case does not matter.
+        for ok in [
+            "3D-right-handed",
+            "scanner-xyz",
+            "RAS",
+            "Left-Posterior-Superior",
+        ] {
+            load_lines(&format!("space: {ok}\n{sp}")).unwrap();
+        }
+    }
+
+    #[test]
+    fn space_units_are_read_and_mixed_ones_noted() {
+        let sp = "space: RAS\nspace directions: (1.5,0,0) (0,2,0) (0,0,2.5)\n";
+        let l = load_lines(&format!(
+            "{sp}space units: \"microns\" \"microns\" \"microns\"\n"
+        ))
+        .unwrap();
+        assert_eq!(l.meta.unit.as_deref(), Some("µm"));
+        assert_eq!(
+            l.field.world_meta().unit,
+            Some(crate::data::LengthUnit::Micrometer)
+        );
+        assert_eq!(l.field.spacing(), [1.5, 2.0, 2.5]);
+        let l = load_lines("spacings: 1 1 1\nunits: mm mm mm\n").unwrap();
+        assert_eq!(l.meta.unit.as_deref(), Some("mm"));
+        let l = load_lines(&format!("{sp}space units: \"mm\" \"mm\" \"um\"\n")).unwrap();
+        assert_eq!(l.field.world_meta().unit, None);
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("units differ")),
+            "{:?}",
+            l.meta.notes
+        );
+        let l = load_lines(&format!(
+            "{sp}space units: \"furlong\" \"furlong\" \"furlong\"\n"
+        ))
+        .unwrap();
+        assert_eq!(l.meta.unit.as_deref(), Some("furlong"));
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("not a length unit")),
+            "{:?}",
+            l.meta.notes
+        );
+    }
+
+    #[test]
+    fn binary_where_the_magic_should_be_is_escaped_and_recognised() {
+        let mut nii = vec![0u8; 352];
+        nii[..4].copy_from_slice(&348i32.to_le_bytes());
+        let e = load(&test_file("n.nrrd", &nii), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`\\\\x01\\x00"), "{e}");
+        assert!(e.contains("looks like NIfTI-1"), "{e}");
+        assert!(!e.contains('\0'), "{e}");
     }
 }

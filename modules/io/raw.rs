@@ -96,6 +96,7 @@ pub(crate) fn parse(path: &Path, r: &RawParams) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
+        space: None,
     })
 }
 
@@ -212,5 +213,28 @@ mod tests {
                 },
             );
         }
+    }
+
+    #[test]
+    fn params_take_the_documented_spelling_and_the_old_one() {
+        // `voxflow modules` documents `voxel_type: I16, byte_order: Little`; lower case, which
+        // earlier versions wrote, still reads. Written back in the documented spelling.
+        for (ty, bo) in [("I16", "Little"), ("i16", "little")] {
+            let text = format!(
+                "(dims: (4, 5, 6), frames: 1, voxel_type: {ty}, byte_order: {bo}, spacing: (1.0, 1.0, 1.0), origin: (0.0, 0.0, 0.0), header_offset: 0)"
+            );
+            let r: RawParams = ron::from_str(&text).unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(
+                (r.voxel_type, r.byte_order),
+                (DiskType::I16, ByteOrder::Little)
+            );
+            let back = ron::to_string(&r).unwrap();
+            assert!(
+                back.contains("voxel_type:I16") && back.contains("byte_order:Little"),
+                "{back}"
+            );
+        }
+        let e = ron::from_str::<DiskType>("I17").unwrap_err().to_string();
+        assert!(e.contains("I16"), "{e}");
     }
 }

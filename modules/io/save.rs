@@ -2,10 +2,11 @@
 //!
 //! Reference: teem's NRRD format definition (<https://teem.sourceforge.net/nrrd/format.html>).
 //! The header records type, sizes, `space: right-anterior-superior` (voxflow's world frame, RAS+:
-//! readers convert LPS files to it), `space directions` (direction · spacing per axis) and
-//! `space origin`, numbers printed as the shortest decimal that parses back to the same f64,
-//! so `load(save_nrrd(f)) == f` bit for bit (voxels, dims, origin; spacing and direction
-//! exactly for axis-aligned grids, to round-off for oblique ones).
+//! readers convert LPS files to it), `space directions` (direction · spacing per axis),
+//! `space origin` and, when the field's length unit is known, `space units` (`"um"` for µm;
+//! no line when no file stated a unit), numbers printed as the shortest decimal that parses
+//! back to the same f64, so `load(save_nrrd(f)) == f` bit for bit (voxels, dims, origin;
+//! spacing and direction exactly for axis-aligned grids, to round-off for oblique ones).
 //!
 //! The write is atomic: a temp file in the same folder, flushed and synced, then renamed over
 //! the target, so a crash never leaves a half-written file under the real name; the temp
@@ -46,9 +47,15 @@ pub fn nrrd_header(field: &ScalarField, gzip: bool) -> String {
             )
         })
         .collect();
+    // The field's length unit, when a file stated one (never a claimed mm; see data::units).
+    let units = field
+        .world_meta()
+        .unit
+        .map(|u| format!("space units: \"{0}\" \"{0}\" \"{0}\"\n", u.ascii()))
+        .unwrap_or_default();
     format!(
         "NRRD0004\n# Written by voxflow\ntype: {}\ndimension: 3\nspace: right-anterior-superior\nsizes: {} {} {}\n\
-         space directions: {}\nspace origin: ({:?},{:?},{:?})\nendian: {}\nencoding: {}\n\n",
+         space directions: {}\nspace origin: ({:?},{:?},{:?})\n{units}endian: {}\nencoding: {}\n\n",
         type_name(DiskType::of_voxel(field.voxel_type())),
         d[0],
         d[1],

@@ -6,17 +6,22 @@
 //! - One 348-byte little-endian header, 4 zero extension bytes, then the samples at
 //!   `vox_offset` 352, in the field's own type (uint8 → 2, int16 → 4, uint16 → 512,
 //!   float32 → 16) and x-fastest order; `scl_slope` 1, `scl_inter` 0.
-//! - Orientation: the field's `origin + D·diag(spacing)` as the sform (code 2, aligned) and,
-//!   when D is orthonormal, the same as a qform (code 2): D's proper rotation as a quaternion,
+//! - Orientation: the field's `origin + D·diag(spacing)` as the sform and, when D is
+//!   orthonormal, the same as a qform: D's proper rotation as a quaternion,
 //!   `qfac = pixdim[0] = -1` when D is a reflection. A sheared D has no qform (code 0).
 //!   World coordinates are written as the field holds them: RAS+, voxflow's world frame, which
 //!   is NIfTI's (the readers convert DICOM, MetaImage and LPS NRRD files to it).
+//!   Both codes are the frame the field's file named (a NIfTI's sform/qform code: scanner 1,
+//!   aligned 2, Talairach 3, MNI 4, template 5; a DICOM series: scanner), else 2 (aligned).
+//! - Units: `xyzt_units` is the field's length unit (m 1, mm 2, µm 3; spacing and origin as
+//!   the field holds them), 0 (unknown) when no file stated one: never a claimed mm. Units
+//!   NIfTI cannot name are scaled: cm and inch to mm, nm to µm.
 //! - Header numbers are f32 (NIfTI-1): geometry survives to f32 precision; samples are exact.
 //! - Dims are 16-bit in NIfTI-1: a side over 32767 is refused (use NRRD).
 //! - Atomic like the NRRD writer: temp file, sync, rename (stale temp files swept first).
 
 use super::error::IoError;
-use crate::data::{ScalarField, VoxelType};
+use crate::data::{LengthUnit, ScalarField, VoxelType};
 use std::io::Write;
 use std::path::Path;
 
@@ -101,9 +106,21 @@ pub fn nifti1_header(field: &ScalarField) -> Result<Vec<u8>, String> {
         ));
     }
     let (code, bits) = nifti_type(field.voxel_type());
-    let s = field.spacing();
-    let o = field.origin();
+    let world = field.world_meta();
+    // NIfTI names m, mm and µm only: cm and inch are written in mm, nm in µm (scaled).
+    let (unit_code, scale) = match world.unit {
+        None => (0u8, 1.0),
+        Some(u) => match u.nifti_code() {
+            Some(c) => (c, 1.0),
+            None if u == LengthUnit::Nanometer => (3, 1e-3),
+            None => (2, u.meters() / LengthUnit::Millimeter.meters()),
+        },
+    };
+    let s = field.spacing().map(|v| v * scale);
+    let o = field.origin().map(|v| v * scale);
     let d = field.direction();
+    // The frame the field's file named (scanner, MNI …), else "aligned" (2).
+    let xform = world.space.map_or(2, |w| w.nifti_code());
     let mut h = vec![0u8; 352];
     let i16_at =
         |h: &mut Vec<u8>, at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
@@ -140,11 +157,11 @@ pub fn nifti1_header(field: &ScalarField) -> Result<Vec<u8>, String> {
     f32_at(&mut h, 108, 352.0);
     f32_at(&mut h, 112, 1.0);
     f32_at(&mut h, 116, 0.0);
-    h[123] = 2; // NIFTI_UNITS_MM
+    h[123] = unit_code; // xyzt_units: spatial unit (0 unknown, 1 m, 2 mm, 3 µm), no time unit
     let desc = b"voxflow";
     h[148..148 + desc.len()].copy_from_slice(desc);
-    i16_at(&mut h, 252, if ortho { 2 } else { 0 });
-    i16_at(&mut h, 254, 2);
+    i16_at(&mut h, 252, if ortho { xform } else { 0 });
+    i16_at(&mut h, 254, xform);
     for (i, v) in q.iter().enumerate() {
         f32_at(&mut h, 256 + 4 * i, *v);
     }
@@ -382,5 +399,64 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("32767"), "{e}");
+    }
+
+    #[test]
+    fn units_and_frame_codes_survive_a_save_and_reload() {
+        use crate::data::{LengthUnit, WorldMeta, WorldSpace};
+        // nibabel's µm file (sform code 4 = MNI, qform 1), tests/data/make_vtk_unit_fixtures.py.
+        let src = std::path::PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/nib_micron_mni_i16.nii"
+        ));
+        let l = load(&src, &LoadOptions::default()).unwrap();
+        let w = l.field.world_meta();
+        assert_eq!(w.unit, Some(LengthUnit::Micrometer));
+        assert_eq!(w.space, Some(WorldSpace::Mni152));
+        assert_eq!(l.field.spacing(), [1.5, 2.0, 2.5]);
+        for gz in [false, true] {
+            let p = test_file(if gz { "u.nii.gz" } else { "u.nii" }, b"");
+            save_nifti(&l.field, &p, gz).unwrap();
+            let b = read(&p, gz);
+            assert_eq!(b[123], 3, "xyzt_units: µm");
+            assert_eq!((le16(&b, 252), le16(&b, 254)), (4, 4), "qform, sform: MNI");
+            let back = load(&p, &LoadOptions::default()).unwrap();
+            assert_eq!(back.field.world_meta(), w);
+            assert_eq!(back.meta.unit.as_deref(), Some("µm"));
+            assert_eq!(back.field.spacing(), l.field.spacing());
+            assert_eq!(back.field.origin(), l.field.origin());
+        }
+        // NRRD: `space units`, read back as µm with the same numbers.
+        let p = test_file("u.nrrd", b"");
+        super::super::save_nrrd(&l.field, &p, false).unwrap();
+        let text = String::from_utf8_lossy(&std::fs::read(&p).unwrap()).into_owned();
+        assert!(
+            text.contains("space units: \"um\" \"um\" \"um\"\n"),
+            "{text}"
+        );
+        let back = load(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(back.field.world_meta().unit, Some(LengthUnit::Micrometer));
+        assert_eq!(back.meta.unit.as_deref(), Some("µm"));
+        assert_eq!(back.field.spacing(), l.field.spacing());
+        assert_eq!(back.field.origin(), l.field.origin());
+        // No stated unit: "unknown" (0), never a claimed mm, and no `space units` line; no
+        // stated frame: aligned (2). Metre stays metre; nm (not in NIfTI) becomes µm.
+        let f = &fields()[0];
+        let h = nifti1_header(f).unwrap();
+        assert_eq!((h[123], le16(&h, 252), le16(&h, 254)), (0, 2, 2));
+        assert!(!super::super::nrrd_header(f, false).contains("space units"));
+        let with = |unit, space| {
+            f.clone().with_world_meta(WorldMeta {
+                unit: Some(unit),
+                space,
+            })
+        };
+        let h = nifti1_header(&with(LengthUnit::Meter, Some(WorldSpace::Scanner))).unwrap();
+        assert_eq!((h[123], le16(&h, 252), le16(&h, 254)), (1, 1, 1));
+        assert_eq!(lef(&h, 80), 0.5);
+        let h = nifti1_header(&with(LengthUnit::Nanometer, None)).unwrap();
+        assert_eq!(h[123], 3);
+        assert_eq!([lef(&h, 80), lef(&h, 84)], [0.5e-3, 0.75e-3]);
+        assert_eq!(lef(&h, 268), (-90.0f64 * 1e-3) as f32);
     }
 }

@@ -264,6 +264,7 @@ pub(crate) fn parse(dir: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
         },
         decoded: Some(out),
         unit,
+        space: None,
         notes,
     })
 }

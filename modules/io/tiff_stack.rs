@@ -8,10 +8,12 @@
 //!   0 (an error names the page otherwise). u8, u16, i16 and f32 are kept; i8 widens to i16;
 //!   32/64-bit integers and f64 become f32. Compression, strips and tiles are the crate's
 //!   (uncompressed, deflate, LZW, PackBits built in here).
-//! - Spacing, in the file's own unit (named, never converted): ImageJ: x, y = 1 / the
-//!   X/YResolution tags, z = `spacing`, unit = `unit`; OME: PhysicalSizeX/Y/Z and their units
-//!   (µm when absent, as the OME schema says); else the resolution tags with ResolutionUnit
-//!   (cm or inch) for x/y and 1 for z, or 1 pixel with no unit.
+//! - Spacing, in the file's own unit (named, not converted to mm; the field carries it):
+//!   ImageJ: x, y = 1 / the X/YResolution tags, z = `spacing`, unit = `unit`; OME:
+//!   PhysicalSizeX/Y/Z and their units (µm when absent, as the OME schema says; axes in
+//!   different length units, such as nm in z with µm in x/y, are converted to x's unit, with
+//!   a note); else the resolution tags with ResolutionUnit (cm or inch) for x/y and 1 for z,
+//!   or 1 pixel with no unit.
 //! - Hyperstacks (several channels or time points): channel 0 of time point `frame` is read;
 //!   a note says so.
 //! - Integrity: deflate strips and tiles are zlib streams, each inflated to its end and its
@@ -28,7 +30,7 @@
 use super::common::{self, ByteOrder, Bytes, DiskType, Encoding, Parsed, Payload};
 use super::error::IoError;
 use super::formats::{Format, LoadOptions};
-use crate::data::{VoxelType, Voxels};
+use crate::data::{LengthUnit, VoxelType, Voxels};
 use ::tiff::decoder::{Decoder, DecodingResult, Limits};
 use ::tiff::tags::Tag;
 use ::tiff::ColorType;
@@ -46,6 +48,8 @@ struct Meta {
     /// Strides of z, c, t in page order.
     strides: Option<[usize; 3]>,
     source: &'static str,
+    /// Axes whose spacing was converted to the first axis's unit (a note each).
+    converted: Vec<String>,
 }
 
 /// The usual spellings of micrometres, named one way; other units are kept as written.
@@ -137,7 +141,7 @@ fn ome(desc: &str) -> Option<Meta> {
         source: "OME-XML",
         ..Default::default()
     };
-    let units: Vec<String> = [
+    let axes: Vec<(usize, String)> = [
         "PhysicalSizeXUnit",
         "PhysicalSizeYUnit",
         "PhysicalSizeZUnit",
@@ -145,8 +149,9 @@ fn ome(desc: &str) -> Option<Meta> {
     .iter()
     .enumerate()
     .filter(|(a, _)| m.spacing[*a].is_some())
-    .map(|(_, u)| unit_name(attr(tag, u).unwrap_or("µm")))
+    .map(|(a, u)| (a, unit_name(attr(tag, u).unwrap_or("µm"))))
     .collect();
+    let units: Vec<String> = axes.iter().map(|(_, u)| u.clone()).collect();
     if let Some(u) = units.first() {
         m.unit = Some(u.clone());
     }
@@ -167,7 +172,26 @@ fn ome(desc: &str) -> Option<Meta> {
     }
     m.strides = Some(st);
     if units.iter().any(|u| Some(u) != m.unit.as_ref()) {
-        m.unit = Some(format!("{} (axes differ: {})", units[0], units.join(", ")));
+        let known: Option<Vec<LengthUnit>> = units.iter().map(|u| LengthUnit::parse(u)).collect();
+        match known {
+            // Lengths in different units (µm in x/y, nm in z): z is converted to x's unit,
+            // or the geometry would be 1000× off along it.
+            Some(k) => {
+                for ((a, name), u) in axes.iter().zip(&k) {
+                    if *u != k[0] {
+                        if let Some(v) = m.spacing[*a].as_mut() {
+                            *v *= u.meters() / k[0].meters();
+                        }
+                        m.converted.push(format!(
+                            "PhysicalSize{} converted from {name} to {}",
+                            ["X", "Y", "Z"][*a],
+                            units[0]
+                        ));
+                    }
+                }
+            }
+            None => m.unit = Some(format!("{} (axes differ: {})", units[0], units.join(", "))),
+        }
     }
     Some(m)
 }
@@ -342,6 +366,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     }
     let mut notes = Vec::new();
     let meta = imagej(&desc).or_else(|| ome(&desc));
+    notes.extend(meta.iter().flat_map(|m| m.converted.iter().cloned()));
     let (indices, spacing, unit, source) = match &meta {
         Some(m) => {
             let (c, t) = (m.channels.max(1), m.times.max(1));
@@ -384,6 +409,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 times: 1,
                 strides: None,
                 source: "",
+                converted: Vec::new(),
             };
             ((0..pages).collect(), &NONE, None, "TIFF tags")
         }
@@ -529,6 +555,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         },
         decoded: Some(out),
         unit,
+        space: None,
         notes,
     })
 }
@@ -943,5 +970,18 @@ mod tests {
             let b = std::fs::read(repo_data(name)).unwrap();
             fuzz("n.tif", &b, 250, 60 + k as u64, &[]);
         }
+    }
+
+    #[test]
+    fn ome_axes_in_different_length_units_are_converted_to_xs() {
+        let desc = r#"<OME><Image><Pixels DimensionOrder="XYZCT" SizeX="4" SizeY="5" SizeZ="6" SizeC="1" SizeT="1" PhysicalSizeX="0.5" PhysicalSizeXUnit="µm" PhysicalSizeY="0.75" PhysicalSizeYUnit="µm" PhysicalSizeZ="2000" PhysicalSizeZUnit="nm" Type="uint16"></Pixels></Image></OME>"#;
+        let m = ome(desc).unwrap();
+        assert_eq!(m.spacing, [Some(0.5), Some(0.75), Some(2.0)]);
+        assert_eq!(m.unit.as_deref(), Some("µm"));
+        assert_eq!(m.converted, ["PhysicalSizeZ converted from nm to µm"]);
+        // A unit that is not a length stays unconverted, and the mix is named.
+        let m = ome(&desc.replace("\"nm\"", "\"pixel\"")).unwrap();
+        assert_eq!(m.spacing[2], Some(2000.0));
+        assert_eq!(m.unit.as_deref(), Some("µm (axes differ: µm, µm, pixel)"));
     }
 }

@@ -230,6 +230,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
+        space: None,
     })
 }
 
@@ -728,6 +729,7 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         decoded: None,
         notes,
         unit: None,
+        space: None,
     })
 }
 

@@ -1419,6 +1419,7 @@ pub(crate) fn parse_with_report(
         },
         decoded: Some(voxels),
         unit: s.unit.clone(),
+        space: None,
         notes,
     };
     Ok((parsed, s.clone(), rep.chunks))

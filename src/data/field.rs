@@ -193,6 +193,8 @@ pub struct ScalarField {
     inv_direction: [[f64; 3]; 3],
     voxels: Voxels,
     stats: OnceLock<FieldStats>,
+    /// Unit and frame of the world coordinates, as the file said (see `data::units`).
+    world: super::WorldMeta,
 }
 
 /// Inverse of a 3×3 matrix, `None` when singular or not finite.
@@ -239,6 +241,7 @@ impl Clone for ScalarField {
             inv_direction: self.inv_direction,
             voxels: self.voxels.clone(),
             stats: self.stats.clone(),
+            world: self.world,
         }
     }
 }
@@ -294,6 +297,7 @@ impl ScalarField {
             inv_direction: IDENTITY3,
             voxels,
             stats: OnceLock::new(),
+            world: super::WorldMeta::default(),
         })
     }
 
@@ -351,6 +355,15 @@ impl ScalarField {
             },
             None => self,
         }
+    }
+
+    /// Sets the unit and frame of the world coordinates (readers; filters copy their input's).
+    pub fn with_world_meta(self, world: super::WorldMeta) -> Self {
+        ScalarField { world, ..self }
+    }
+    /// The unit and frame of the world coordinates (not part of `==`).
+    pub fn world_meta(&self) -> super::WorldMeta {
+        self.world
     }
 
     /// True when the grid axes are the world axes (identity orientation).

@@ -5,9 +5,11 @@ mod image;
 mod mesh;
 mod renderable;
 mod transfer;
+mod units;
 
 pub use field::*;
 pub use image::*;
 pub use mesh::*;
 pub use renderable::*;
 pub use transfer::*;
+pub use units::*;
