@@ -17,7 +17,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 fn fixtures_match_their_writers() {
     let text = std::fs::read_to_string(repo_data("expected.json")).unwrap();
     let want: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&text).unwrap();
-    assert!(want.len() >= 12, "{} fixtures", want.len());
+    assert!(want.len() >= 17, "{} fixtures", want.len());
     let f64s = |v: &serde_json::Value| -> Vec<f64> {
         v.as_array()
             .unwrap()

@@ -7,8 +7,15 @@
 //! image data, a handful of tags; this subset is small enough to check line by line.
 //!
 //! Legacy: ASCII or BINARY (big-endian, as the format fixes), `DIMENSIONS`, `SPACING` /
-//! `ASPECT_RATIO`, `ORIGIN`, `POINT_DATA` with a 1-component `SCALARS` array (or the first
-//! 1-component `FIELD` array), every numeric type (`long` read as 8 bytes, LP64).
+//! `ASPECT_RATIO`, `ORIGIN`; the point scalars are the first 1-component `SCALARS` or
+//! `COLOR_SCALARS` of `POINT_DATA` (vtkDataReader's rule; COLOR_SCALARS are unsigned char in
+//! binary files and floats 0–1 standing for `round(255·v)` in ASCII ones, which is how VTK
+//! writes a uint8 volume), else its first 1-component `FIELD` array; every numeric type
+//! (`long` read as 8 bytes, LP64). Everything else is skipped by its declared size (ASCII:
+//! tokens, binary: bytes), as VTK writes it: dataset-level `FIELD` blocks (ParaView's
+//! `TimeValue`) before or after `DIMENSIONS`, `CELL_DATA` (VTK writes it before the point
+//! data) and other attributes (`VECTORS`, `NORMALS`, `TENSORS`, `TEXTURE_COORDINATES`,
+//! `LOOKUP_TABLE`, `METADATA`); the node's notes list what was skipped.
 //!
 //! XML: `VTKFile type="ImageData"`, `byte_order`, `header_type` (UInt32/UInt64), compressor
 //! none or `vtkZLibDataCompressor`; one `Piece`; the `PointData` array named by its
@@ -64,25 +71,78 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
     let mut lineno = 3;
     let (mut dims, mut spacing, mut origin) = (None, [1.0; 3], [0.0; 3]);
     let mut npoints: Option<usize> = None;
+    let mut ncells: Option<usize> = None;
+    let mut section = Section::Dataset;
     let mut notes = Vec::new();
-    let mut found: Option<(DiskType, usize)> = None; // type, data start
-    while let Some((line, next)) = common::next_line(b, pos) {
+    let mut skipped: Vec<String> = Vec::new();
+    let mut found: Option<Found> = None;
+    // Skips the data of an array at `pos` (binary: `count` samples of `size` bytes; ASCII:
+    // `count` tokens), counting the lines it spans.
+    let skip = |pos: &mut usize, lineno: &mut usize, count: u64, size: usize, what: &str| {
+        let end = skip_values(path, b, *pos, count, size, binary, what)?;
+        *lineno += b[*pos..end].iter().filter(|&&c| c == b'\n').count();
+        *pos = end;
+        Ok::<(), IoError>(())
+    };
+    'sections: while let Some((line, next)) = common::next_line(b, pos) {
         lineno += 1;
         pos = next;
         let text = String::from_utf8_lossy(line);
         let t: Vec<&str> = text.split_whitespace().collect();
         let Some(kw) = t.first() else { continue };
+        let here = lineno;
+        let shown = || common::printable(line, 60);
         let nums = |n: usize| -> Result<Vec<f64>, IoError> {
             let v: Option<Vec<f64>> = t[1..].iter().map(|x| x.parse().ok()).collect();
             match v {
                 Some(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
                 _ => Err(syn(
-                    lineno,
-                    format!("expected `{kw}` and {n} numbers, found `{}`", text.trim()),
+                    here,
+                    format!("expected `{kw}` and {n} numbers, found `{}`", shown()),
                 )),
             }
         };
-        match kw.to_ascii_uppercase().as_str() {
+        // The whole number `t[i]` (a count or size).
+        let count = |i: usize| -> Result<usize, IoError> {
+            t.get(i)
+                .and_then(|x| x.parse::<usize>().ok())
+                .filter(|&c| c <= 1 << 50)
+                .ok_or_else(|| {
+                    syn(
+                        here,
+                        format!("expected a count ≥ 0 as word {} of `{}`", i + 1, shown()),
+                    )
+                })
+        };
+        let ty_at = |i: usize| -> Result<DiskType, IoError> {
+            let name = t.get(i).copied().unwrap_or("");
+            legacy_type(name).ok_or_else(|| {
+                if ["bit", "string", "utf8_string", "variant"].contains(&name) {
+                    IoError::unsupported(
+                        path,
+                        format!("line {here}: array of type `{name}` (only numeric arrays are read or skipped)"),
+                    )
+                } else {
+                    syn(
+                        here,
+                        format!("expected a numeric VTK type in `{}`", shown()),
+                    )
+                }
+            })
+        };
+        // Tuples of an attribute array in the current section.
+        let tuples = |what: &str| -> Result<usize, IoError> {
+            match section {
+                Section::Point => Ok(npoints.unwrap_or(0)),
+                Section::Cell => Ok(ncells.unwrap_or(0)),
+                Section::Dataset => Err(IoError::unsupported(
+                    path,
+                    format!("line {here}: {what} outside POINT_DATA / CELL_DATA"),
+                )),
+            }
+        };
+        let upper = kw.to_ascii_uppercase();
+        match upper.as_str() {
             "DATASET"
                 if t.get(1).map(|s| s.to_ascii_uppercase()) != Some("STRUCTURED_POINTS".into()) =>
             {
@@ -90,7 +150,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                     path,
                     format!(
                         "line {lineno}: `{}` (only DATASET STRUCTURED_POINTS)",
-                        text.trim()
+                        shown()
                     ),
                 ));
             }
@@ -99,7 +159,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 if v.iter().any(|&x| x < 1.0 || x.fract() != 0.0 || x > 1e12) {
                     return Err(syn(
                         lineno,
-                        format!("dimensions must be integers ≥ 1, found `{}`", text.trim()),
+                        format!("dimensions must be integers ≥ 1, found `{}`", shown()),
                     ));
                 }
                 dims = Some([v[0] as usize, v[1] as usize, v[2] as usize]);
@@ -109,7 +169,7 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 if v.iter().any(|&x| x <= 0.0) {
                     return Err(syn(
                         lineno,
-                        format!("spacing must be > 0, found `{}`", text.trim()),
+                        format!("spacing must be > 0, found `{}`", shown()),
                     ));
                 }
                 spacing = [v[0], v[1], v[2]];
@@ -119,73 +179,178 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                 origin = [v[0], v[1], v[2]];
             }
             "POINT_DATA" => {
-                let v = nums(1)?;
-                npoints = Some(v[0] as usize);
+                npoints = Some(count(1)?);
+                section = Section::Point;
             }
-            "CELL_DATA" if npoints.is_none() => {
-                return Err(IoError::unsupported(
-                    path,
-                    format!("line {lineno}: CELL_DATA before POINT_DATA (cell-centred data)"),
-                ));
+            "CELL_DATA" => {
+                ncells = Some(count(1)?);
+                section = Section::Cell;
             }
             "SCALARS" => {
-                let ty = t.get(2).and_then(|s| legacy_type(s)).ok_or_else(|| {
-                    syn(
-                        lineno,
-                        format!(
-                            "expected `SCALARS name type [ncomp]` with a numeric type, found `{}`",
-                            text.trim()
-                        ),
-                    )
-                })?;
-                if let Some(nc) = t.get(3) {
-                    if *nc != "1" {
+                let ty = ty_at(2)?;
+                let nc = match t.get(3) {
+                    Some(x) => x
+                        .parse::<usize>()
+                        .ok()
+                        .filter(|n| (1..=4).contains(n))
+                        .ok_or_else(|| {
+                            syn(
+                                lineno,
+                                format!("expected 1 to 4 components in `{}`", shown()),
+                            )
+                        })?,
+                    None => 1,
+                };
+                if b[pos.min(b.len())..].starts_with(b"LOOKUP_TABLE") {
+                    pos = common::next_line(b, pos).map(|x| x.1).unwrap_or(b.len());
+                    lineno += 1;
+                }
+                // The first SCALARS / COLOR_SCALARS of the point data are the active scalars
+                // (vtkDataReader's rule); SCALARS before any POINT_DATA are taken as point data.
+                if section != Section::Cell {
+                    if nc != 1 {
                         return Err(IoError::unsupported(
                             path,
                             format!("line {lineno}: SCALARS with {nc} components"),
                         ));
                     }
+                    found = Some(Found {
+                        disk: ty,
+                        start: pos,
+                        color: false,
+                    });
+                    break 'sections;
                 }
-                let mut start = pos;
-                if b[pos.min(b.len())..].starts_with(b"LOOKUP_TABLE") {
-                    start = common::next_line(b, pos).map(|x| x.1).unwrap_or(b.len());
+                let n = tuples("SCALARS")? as u64 * nc as u64;
+                skip(&mut pos, &mut lineno, n, ty.size(), "SCALARS")?;
+                skipped.push(format!("cell SCALARS `{}`", t.get(1).unwrap_or(&"")));
+            }
+            "COLOR_SCALARS" => {
+                // Binary: unsigned char; ASCII: floats in [0, 1] (value / 255), VTK's rule.
+                let nc = count(2)?;
+                if section != Section::Cell {
+                    if nc != 1 {
+                        return Err(IoError::unsupported(
+                            path,
+                            format!("line {lineno}: COLOR_SCALARS with {nc} components (RGB/RGBA colour data; only a 1-component, grey-value array is read)"),
+                        ));
+                    }
+                    found = Some(Found {
+                        disk: DiskType::U8,
+                        start: pos,
+                        color: true,
+                    });
+                    break 'sections;
                 }
-                found = Some((ty, start));
-                break;
+                let n = tuples("COLOR_SCALARS")? as u64 * nc as u64;
+                skip(&mut pos, &mut lineno, n, 1, "COLOR_SCALARS")?;
+                skipped.push(format!("cell COLOR_SCALARS `{}`", t.get(1).unwrap_or(&"")));
+            }
+            "LOOKUP_TABLE" => {
+                // A table of `size` RGBA entries (binary: unsigned char; ASCII: floats).
+                let n = count(2)? as u64 * 4;
+                skip(&mut pos, &mut lineno, n, 1, "LOOKUP_TABLE")?;
+            }
+            "VECTORS" | "NORMALS" | "TENSORS" | "TENSORS6" | "TEXTURE_COORDINATES" => {
+                let (per, ti) = match upper.as_str() {
+                    "TENSORS" => (9, 2),
+                    "TENSORS6" => (6, 2),
+                    "TEXTURE_COORDINATES" => (count(2)?, 3),
+                    _ => (3, 2),
+                };
+                let ty = ty_at(ti)?;
+                let n = tuples(kw)? as u64 * per as u64;
+                skip(&mut pos, &mut lineno, n, ty.size(), kw)?;
+                skipped.push(format!("{} `{}`", kw, t.get(1).unwrap_or(&"")));
             }
             "FIELD" => {
-                let (al, an) = common::next_line(b, pos)
-                    .ok_or_else(|| syn(lineno + 1, "FIELD without arrays".into()))?;
-                lineno += 1;
-                let at = String::from_utf8_lossy(al);
-                let a: Vec<&str> = at.split_whitespace().collect();
-                if a.len() != 4 || a[1] != "1" {
-                    return Err(IoError::unsupported(
-                        path,
-                        format!(
-                            "line {lineno}: FIELD array `{}` (only a first array of 1 component)",
-                            at.trim()
-                        ),
+                let narrays = count(2)?;
+                for _ in 0..narrays {
+                    // Array header `name ncomp ntuples type` (blank lines and METADATA between).
+                    let (al, an) = loop {
+                        let (al, an) = common::next_line(b, pos).ok_or_else(|| {
+                            syn(
+                                lineno + 1,
+                                format!(
+                                    "FIELD `{}`: the file ends before its {narrays} arrays",
+                                    t.get(1).unwrap_or(&"")
+                                ),
+                            )
+                        })?;
+                        lineno += 1;
+                        pos = an;
+                        if al.iter().all(|c| c.is_ascii_whitespace()) {
+                            continue;
+                        }
+                        if al.starts_with(b"METADATA") {
+                            skip_metadata(b, &mut pos, &mut lineno);
+                            continue;
+                        }
+                        break (al, an);
+                    };
+                    let at = String::from_utf8_lossy(al);
+                    let a: Vec<&str> = at.split_whitespace().collect();
+                    let dims_of = |x: &str| x.parse::<u64>().ok().filter(|&n| n <= 1 << 50);
+                    let (Some(nc), Some(nt), true) = (
+                        a.get(1).and_then(|x| dims_of(x)),
+                        a.get(2).and_then(|x| dims_of(x)),
+                        a.len() == 4,
+                    ) else {
+                        return Err(syn(
+                            lineno,
+                            format!(
+                                "expected a FIELD array `name components tuples type`, found `{}`",
+                                common::printable(al, 60)
+                            ),
+                        ));
+                    };
+                    let ty = legacy_type(a[3]).ok_or_else(|| {
+                        IoError::unsupported(
+                            path,
+                            format!("line {lineno}: FIELD array `{}` of type `{}` (only numeric arrays are read or skipped)", a[0], a[3]),
+                        )
+                    })?;
+                    if section == Section::Point && nc == 1 && Some(nt as usize) == npoints {
+                        notes.push(format!("FIELD array `{}` read as the scalars", a[0]));
+                        found = Some(Found {
+                            disk: ty,
+                            start: an,
+                            color: false,
+                        });
+                        break 'sections;
+                    }
+                    skip(
+                        &mut pos,
+                        &mut lineno,
+                        nc.saturating_mul(nt),
+                        ty.size(),
+                        a[0],
+                    )?;
+                    skipped.push(format!(
+                        "{}FIELD array `{}`",
+                        match section {
+                            Section::Dataset => "dataset ",
+                            Section::Cell => "cell ",
+                            Section::Point => "point ",
+                        },
+                        a[0]
                     ));
                 }
-                let ty = legacy_type(a[3])
-                    .ok_or_else(|| syn(lineno, format!("unknown type `{}`", a[3])))?;
-                notes.push(format!("FIELD array `{}` read as the scalars", a[0]));
-                found = Some((ty, an));
-                break;
             }
-            "VECTORS" | "NORMALS" | "TENSORS" | "COLOR_SCALARS" | "TEXTURE_COORDINATES" => {
-                return Err(IoError::unsupported(
-                    path,
-                    format!("line {lineno}: {kw} before the SCALARS (only scalar data is read)"),
-                ));
-            }
+            "METADATA" => skip_metadata(b, &mut pos, &mut lineno),
             _ => {}
         }
     }
+    if !skipped.is_empty() {
+        notes.push(format!("skipped: {}", skipped.join(", ")));
+    }
     let dims = dims.ok_or_else(|| IoError::invalid(path, "no DIMENSIONS line"))?;
-    let (disk, start) =
-        found.ok_or_else(|| IoError::invalid(path, "no POINT_DATA SCALARS array"))?;
+    let Found { disk, start, color } = found.ok_or_else(|| {
+        IoError::invalid(
+            path,
+            "no point scalars (POINT_DATA with SCALARS, COLOR_SCALARS or a 1-component FIELD array)",
+        )
+    })?;
     let n = crate::data::checked_voxel_count(dims)
         .ok_or_else(|| IoError::invalid(path, format!("DIMENSIONS {dims:?} overflow")))?;
     if let Some(np) = npoints {
@@ -204,6 +369,26 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
     }
     let (payload, offset, order) = if binary {
         (bytes, start, ByteOrder::Big)
+    } else if color {
+        // ASCII COLOR_SCALARS are floats in [0, 1]; VTK stores (unsigned char)(255·v + 0.5).
+        let (v, _) = common::parse_ascii(path, b, start, DiskType::F32, n)?;
+        let mut clamped = 0usize;
+        let u: Vec<u8> = v
+            .chunks_exact(4)
+            .map(|c| {
+                let x = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                if !(0.0..=1.0).contains(&x) {
+                    clamped += 1;
+                }
+                (255.0 * f64::from(x.clamp(0.0, 1.0)) + 0.5) as u8
+            })
+            .collect();
+        if clamped > 0 {
+            notes.push(format!(
+                "{clamped} COLOR_SCALARS value(s) outside [0, 1] clamped"
+            ));
+        }
+        (Bytes::Owned(u), 0, ByteOrder::Little)
     } else {
         let (v, _) = common::parse_ascii(path, b, start, disk, n)?;
         (Bytes::Owned(v), 0, ByteOrder::Little)
@@ -232,6 +417,102 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         unit: None,
         space: None,
     })
+}
+
+/// Where the legacy reader is: before any attribute data, in POINT_DATA or in CELL_DATA.
+#[derive(Clone, Copy, PartialEq)]
+enum Section {
+    Dataset,
+    Point,
+    Cell,
+}
+
+/// The point scalars found: stored type, first data byte, and whether they are
+/// COLOR_SCALARS (ASCII: floats 0–1 standing for unsigned chars).
+struct Found {
+    disk: DiskType,
+    start: usize,
+    color: bool,
+}
+
+/// Skips `count` values at `pos`: `count · size` bytes in a binary file, `count` whitespace-
+/// separated tokens in an ASCII one. Returns where they end, or an error naming where the
+/// file ran out (nothing is allocated for the claimed count).
+fn skip_values(
+    path: &Path,
+    b: &[u8],
+    pos: usize,
+    count: u64,
+    size: usize,
+    binary: bool,
+    what: &str,
+) -> Result<usize, IoError> {
+    let pos = pos.min(b.len());
+    if binary {
+        let left = (b.len() - pos) as u64;
+        return match count.checked_mul(size as u64).filter(|&n| n <= left) {
+            Some(n) => Ok(pos + n as usize),
+            None => Err(IoError::data(
+                path,
+                pos as u64,
+                format!(
+                    "`{what}`: {count} values of {size} byte(s) run past the end of the file ({left} bytes left)"
+                ),
+            )),
+        };
+    }
+    let mut i = pos;
+    let mut n = 0u64;
+    while n < count {
+        while i < b.len() && b[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        if i >= b.len() {
+            let (l, c) = common::line_col(b, i);
+            return Err(IoError::syntax(
+                path,
+                l,
+                c,
+                format!("`{what}`: the file ends after {n} of its {count} values"),
+            ));
+        }
+        let s0 = i;
+        while i < b.len() && !b[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        // A keyword where a value should be: the count is wrong (VTK fails here too).
+        if std::str::from_utf8(&b[s0..i])
+            .ok()
+            .and_then(|t| t.parse::<f64>().ok())
+            .is_none()
+        {
+            let (l, c) = common::line_col(b, s0);
+            return Err(IoError::syntax(
+                path,
+                l,
+                c,
+                format!(
+                    "`{what}`: expected value {} of {count}, found `{}`",
+                    n + 1,
+                    common::printable(&b[s0..i], 30)
+                ),
+            ));
+        }
+        n += 1;
+    }
+    Ok(i)
+}
+
+/// Skips a `METADATA` block (VTK 5.1 writers: `INFORMATION n` and key lines) up to and
+/// including the blank line that ends it.
+fn skip_metadata(b: &[u8], pos: &mut usize, lineno: &mut usize) {
+    while let Some((l, next)) = common::next_line(b, *pos) {
+        *pos = next;
+        *lineno += 1;
+        if l.iter().all(|c| c.is_ascii_whitespace()) {
+            break;
+        }
+    }
 }
 
 /// One XML start tag: its attributes, where it starts and where its `>` ends.
@@ -785,6 +1066,149 @@ mod tests {
         assert!(e.contains("POINT_DATA"), "{e}");
         fuzz("f.vtk", &bin, 300, 31, &[]);
         fuzz("g.vtk", &a, 300, 32, &[]);
+    }
+
+    /// A 3×2×1 legacy file: `before` between DATASET and DIMENSIONS, `after` after ORIGIN
+    /// (where CELL_DATA / POINT_DATA go).
+    fn legacy(mode: &str, before: &[u8], after: &[u8]) -> Vec<u8> {
+        let mut f =
+            format!("# vtk DataFile Version 5.1\nvtk output\n{mode}\nDATASET STRUCTURED_POINTS\n")
+                .into_bytes();
+        f.extend_from_slice(before);
+        f.extend_from_slice(b"DIMENSIONS 3 2 1\nSPACING 0.5 2 1\nORIGIN 1 2 3\n");
+        f.extend_from_slice(after);
+        f
+    }
+
+    #[test]
+    fn legacy_color_scalars_field_blocks_and_cell_data_as_vtk_writes_them() {
+        let ok = |f: &[u8]| {
+            load(&test_file("v.vtk", f), &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{e}\n{}", String::from_utf8_lossy(f)))
+        };
+        // COLOR_SCALARS with 1 component: binary unsigned char (10 = '\n' among them) …
+        let mut b = b"POINT_DATA 6\nCOLOR_SCALARS s 1\n".to_vec();
+        b.extend([0u8, 10, 13, 128, 254, 255]);
+        b.push(b'\n');
+        let l = ok(&legacy("BINARY", b"", &b));
+        assert_eq!(
+            l.field.voxels(),
+            &Voxels::U8(vec![0, 10, 13, 128, 254, 255])
+        );
+        // … ASCII floats v/255 (VTK writes %g), read as round(255·v).
+        let a = b"POINT_DATA 6\nCOLOR_SCALARS s 1\n0 0.0392157 0.0509804\n0.501961 0.996078 1\n";
+        let l = ok(&legacy("ASCII", b"", a));
+        assert_eq!(
+            l.field.voxels(),
+            &Voxels::U8(vec![0, 10, 13, 128, 254, 255])
+        );
+        // RGB colours are not a scalar field.
+        let e = load(
+            &test_file(
+                "c.vtk",
+                &legacy("ASCII", b"", b"POINT_DATA 6\nCOLOR_SCALARS c 3\n"),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("COLOR_SCALARS with 3 components"), "{e}");
+
+        // A dataset FIELD before DIMENSIONS (ParaView's TimeValue), another after ORIGIN, cell
+        // data first (a FIELD, SCALARS with a lookup table, VECTORS, a LOOKUP_TABLE), then
+        // the point scalars; binary payloads hold '\n' bytes.
+        let be = |v: &[f64]| -> Vec<u8> { v.iter().flat_map(|x| x.to_be_bytes()).collect() };
+        let mut before = b"FIELD FieldData 2\nTimeValue 1 1 double\n".to_vec();
+        before.extend(be(&[3.5]));
+        before.extend_from_slice(b"\nCycle 2 1 int\n");
+        before.extend([0, 0, 0, 10, 0, 0, 10, 10]);
+        before.extend_from_slice(b"\nMETADATA\nINFORMATION 0\n\n");
+        let mut after = b"FIELD Extra 1\nnote 1 3 unsigned_char\n\n\n\n\n".to_vec();
+        after.extend_from_slice(b"CELL_DATA 2\nFIELD FieldData 1\ncellid 1 2 float\n");
+        after.extend([10u8, 10, 10, 10, 0, 0, 0, 10]);
+        after.extend_from_slice(b"\nSCALARS cs short 1\nLOOKUP_TABLE my\n\n\n\n\n");
+        after.extend_from_slice(b"\nVECTORS v float\n");
+        after.extend([10u8; 24]);
+        after.extend_from_slice(b"\nLOOKUP_TABLE my 2\n");
+        after.extend([10u8; 8]);
+        after.extend_from_slice(b"\nPOINT_DATA 6\nSCALARS s float\nLOOKUP_TABLE default\n");
+        after.extend(VALS.iter().flat_map(|v| v.to_be_bytes()));
+        after.push(b'\n');
+        let l = ok(&legacy("BINARY", &before, &after));
+        assert_eq!(l.field.voxels(), &Voxels::F32(VALS.to_vec()));
+        assert_eq!(
+            (l.field.dims(), l.field.spacing()),
+            ([3, 2, 1], [0.5, 2.0, 1.0])
+        );
+        let skipped = l
+            .meta
+            .notes
+            .iter()
+            .find(|n| n.starts_with("skipped"))
+            .unwrap();
+        for what in [
+            "dataset FIELD array `TimeValue`",
+            "cell FIELD array `cellid`",
+            "cell SCALARS `cs`",
+            "VECTORS `v`",
+        ] {
+            assert!(skipped.contains(what), "{skipped}");
+        }
+        // The same in ASCII.
+        let before = b"FIELD FieldData 1\nTimeValue 1 1 double\n3.5\n";
+        let after = b"CELL_DATA 2\nFIELD FieldData 1\ncellid 1 2 float\n0 1\nNORMALS n float\n0 0 1\n0 0 1\nPOINT_DATA 6\nSCALARS s float 1\nLOOKUP_TABLE default\n0.5 -1 2.25\n1e10 -0 7\n";
+        let l = ok(&legacy("ASCII", before, after));
+        assert_eq!(l.field.voxels(), &Voxels::F32(VALS.to_vec()));
+
+        // Skipped arrays that run past the end are errors naming where (nothing allocated).
+        let mut cut = b"CELL_DATA 2\nFIELD FieldData 1\ncellid 1 999999999999 double\n".to_vec();
+        cut.extend([0u8; 16]);
+        let f = legacy("BINARY", b"", &cut);
+        let at = f.len() - 16;
+        let e = load(&test_file("t.vtk", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("at byte {at}")) && e.contains("cellid"),
+            "{e}"
+        );
+        let e = load(
+            &test_file(
+                "u.vtk",
+                &legacy("ASCII", b"FIELD f 1\nt 1 4 float\n1 2\n", b""),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("u.vtk:8:1") && e.contains("value 3 of 4"), "{e}");
+        let e = load(
+            &test_file("w.vtk", b"# vtk DataFile Version 3.0\nt\nASCII\nDATASET STRUCTURED_POINTS\nFIELD f 1\nt 1 4 float\n1 2"),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("w.vtk:7:4") && e.contains("2 of its 4 values"),
+            "{e}"
+        );
+        let e = load(
+            &test_file(
+                "s.vtk",
+                &legacy("ASCII", b"FIELD f 1\nnames 1 1 string\nabc\n", b""),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unsupported") && e.contains("string"), "{e}");
+        fuzz(
+            "h.vtk",
+            &legacy("BINARY", &before[..], &after[..]),
+            200,
+            33,
+            &[],
+        );
     }
 
     fn zlib(b: &[u8]) -> Vec<u8> {
