@@ -473,6 +473,19 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 }
             };
             let n = sizes[a] as f64;
+            let has_max = maxs
+                .as_ref()
+                .and_then(|m| m[a])
+                .is_some_and(|x| x.is_finite());
+            if !has_spacings && dirs.is_none() && !has_max {
+                // teem cannot place such an axis (nrrdOriginStatusNoMaxOrSpacing); the min
+                // is the best guess for where it starts.
+                origin[i] = min;
+                notes.push(format!(
+                    "axis {a} has an axis min but no spacing or axis max: origin at the min, spacing 1"
+                ));
+                continue;
+            }
             if !has_spacings && dirs.is_none() {
                 if let Some(max) = maxs.as_ref().and_then(|m| m[a]).filter(|x| x.is_finite()) {
                     let denom = if cell { n } else { n - 1.0 };
@@ -1234,6 +1247,12 @@ mod tests {
         assert_eq!(l.field.spacing(), [1.0, 1.0, 1.0]);
         assert_eq!(l.field.direction()[0][0], -1.0);
         assert_eq!(l.field.origin(), [3.5, 0.0, 0.0]);
+        // A min with neither spacing nor max: the origin is the min, no half-voxel guess.
+        let l = load_lines("axis mins: 2 3 4\n").unwrap();
+        assert_eq!(
+            (l.field.origin(), l.field.spacing()),
+            ([2.0, 3.0, 4.0], [1.0; 3])
+        );
         let e = load_lines("axis mins: 0 zero 0\n").unwrap_err().to_string();
         assert!(e.contains("a.nrrd:7:1") && e.contains("axis mins"), "{e}");
     }

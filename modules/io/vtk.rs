@@ -345,6 +345,12 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         notes.push(format!("skipped: {}", skipped.join(", ")));
     }
     let dims = dims.ok_or_else(|| IoError::invalid(path, "no DIMENSIONS line"))?;
+    if found.is_none() && ncells.is_some() && npoints.is_none() {
+        return Err(IoError::unsupported(
+            path,
+            "only CELL_DATA arrays (cell-centred data), no POINT_DATA scalars",
+        ));
+    }
     let Found { disk, start, color } = found.ok_or_else(|| {
         IoError::invalid(
             path,
@@ -1202,6 +1208,20 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("unsupported") && e.contains("string"), "{e}");
+        let e = load(
+            &test_file(
+                "k.vtk",
+                &legacy(
+                    "ASCII",
+                    b"",
+                    b"CELL_DATA 2\nSCALARS c float\nLOOKUP_TABLE default\n1 2\n",
+                ),
+            ),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unsupported: only CELL_DATA"), "{e}");
         fuzz(
             "h.vtk",
             &legacy("BINARY", &before[..], &after[..]),
