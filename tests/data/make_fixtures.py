@@ -17,7 +17,8 @@ and expected.json: for these files and the older fixtures in this folder (imagej
 ome_tiled_f32.ome.tif, plain_i16_packbits_be.tif, nifti2_f32.nii, nifti2_oblique_4d.nii.gz),
 dims (x fastest), spacing, min, max and mean as the *writing* library (or, for the older files,
 its reader) reports them, computed in numpy float64. voxflow's test `fixtures_match_their_writers`
-compares `voxflow info` against this file.
+compares `voxflow info` against this file. This script rewrites expected.json: run
+make_vtk_unit_fixtures.py (nibabel µm NIfTI, VTK legacy files) after it, which adds its entries.
 """
 
 import json
