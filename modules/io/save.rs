@@ -2,13 +2,15 @@
 //!
 //! Reference: teem's NRRD format definition (<https://teem.sourceforge.net/nrrd/format.html>).
 //! The header records type, sizes, `space: right-anterior-superior` (voxflow's world frame, RAS+:
-//! readers convert LPS files to it), `space directions` (direction · spacing per axis) and
-//! `space origin`, numbers printed as the shortest decimal that parses back to the same f64,
-//! so `load(save_nrrd(f)) == f` bit for bit (voxels, dims, origin; spacing and direction
-//! exactly for axis-aligned grids, to round-off for oblique ones).
+//! readers convert LPS files to it), `space directions` (direction · spacing per axis),
+//! `space origin` and, when the field's length unit is known, `space units` (`"um"` for µm;
+//! no line when no file stated a unit), numbers printed as the shortest decimal that parses
+//! back to the same f64, so `load(save_nrrd(f)) == f` bit for bit (voxels, dims, origin;
+//! spacing and direction exactly for axis-aligned grids, to round-off for oblique ones).
 //!
 //! The write is atomic: a temp file in the same folder, flushed and synced, then renamed over
-//! the target, so a crash never leaves a half-written file under the real name.
+//! the target, so a crash never leaves a half-written file under the real name; the temp
+//! files of runs killed mid-write are swept first (`util::atomic_temp_path`).
 
 use super::common::DiskType;
 use super::error::IoError;
@@ -19,12 +21,8 @@ use std::path::Path;
 
 /// Writes `field` as NRRD at `path` (gzip-compressed when `gzip`), atomically.
 pub fn save_nrrd(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), IoError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| IoError::invalid(path, "not a file path"))?
-        .to_string_lossy()
-        .into_owned();
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+    // `.NAME.tmpPID` beside the target; stale ones of killed runs are swept first.
+    let tmp = crate::util::atomic_temp_path(path).map_err(|e| IoError::os(path, e))?;
     let res = write_to(field, &tmp, gzip)
         .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
     if res.is_err() {
@@ -49,9 +47,15 @@ pub fn nrrd_header(field: &ScalarField, gzip: bool) -> String {
             )
         })
         .collect();
+    // The field's length unit, when a file stated one (never a claimed mm; see data::units).
+    let units = field
+        .world_meta()
+        .unit
+        .map(|u| format!("space units: \"{0}\" \"{0}\" \"{0}\"\n", u.ascii()))
+        .unwrap_or_default();
     format!(
         "NRRD0004\n# Written by voxflow\ntype: {}\ndimension: 3\nspace: right-anterior-superior\nsizes: {} {} {}\n\
-         space directions: {}\nspace origin: ({:?},{:?},{:?})\nendian: {}\nencoding: {}\n\n",
+         space directions: {}\nspace origin: ({:?},{:?},{:?})\n{units}endian: {}\nencoding: {}\n\n",
         type_name(DiskType::of_voxel(field.voxel_type())),
         d[0],
         d[1],
