@@ -381,8 +381,22 @@ impl EditorApp {
         } else {
             path.to_path_buf()
         };
-        match crate::project::save(&self.doc.net, &path) {
+        // Relative input paths resolve against the project's folder: saved into another
+        // folder they are rewritten to name the same files from there.
+        let new_dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+        let rebased = self.rebased_paths(&new_dir);
+        let mut net = self.doc.net.snapshot();
+        for (id, p) in &rebased {
+            let _ = net.set_params(*id, p.clone_box());
+        }
+        match crate::project::save(&net, &path) {
             Ok(()) => {
+                for (id, p) in rebased {
+                    let _ = self.doc.net.set_params(id, p);
+                }
                 self.doc.history.mark_saved();
                 self.doc.name = path.file_name().map_or_else(
                     || path.display().to_string(),
@@ -402,6 +416,56 @@ impl EditorApp {
                 false
             }
         }
+    }
+
+    /// The params of nodes with a relative input path (an `io.load` file), rewritten to name
+    /// the same file from `new_dir` ([`relative_to`]); none when the folder stays the same.
+    fn rebased_paths(&self, new_dir: &Path) -> Vec<(NodeId, Box<dyn crate::graph::Params>)> {
+        let canon = |d: &Path| std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf());
+        let (old, new) = (canon(&self.doc.base_dir), canon(new_dir));
+        if old == new {
+            return Vec::new();
+        }
+        let mut out = Vec::new();
+        for node in self.doc.net.nodes() {
+            let Some(module) = self.registry.get(&node.type_id) else {
+                continue;
+            };
+            let mut params = node.params.clone_box();
+            let mut changed = false;
+            for m in module.param_meta() {
+                if !matches!(m.kind, crate::graph::ParamKind::Path { save: false, .. }) {
+                    continue;
+                }
+                let Some(serde_json::Value::String(p)) =
+                    inspector::value_at(params.as_ref(), m.path)
+                else {
+                    continue;
+                };
+                if p.trim().is_empty() || Path::new(&p).is_absolute() {
+                    continue;
+                }
+                let file = old.join(&p);
+                let file = std::fs::canonicalize(&file).unwrap_or(file);
+                let moved = relative_to(&new, &file).display().to_string();
+                if moved == p {
+                    continue;
+                }
+                if let Ok(q) = inspector::with_value(
+                    module.as_ref(),
+                    params.as_ref(),
+                    m.path,
+                    serde_json::Value::String(moved),
+                ) {
+                    params = q;
+                    changed = true;
+                }
+            }
+            if changed {
+                out.push((node.id, params));
+            }
+        }
+        out
     }
 
     /// Save (or Save As when the project has no file yet).

@@ -1162,3 +1162,60 @@ fn a_typed_number_out_of_range_is_refused_not_clamped() {
     h.step();
     assert_eq!(size(&h).0, 300);
 }
+
+/// Save As into another folder rewrites relative input paths to name the same files from
+/// there (they had kept resolving against the new folder: every node after the load failed).
+#[test]
+fn save_as_elsewhere_keeps_relative_files_found() {
+    let dir = temp_dir("gui-rebase");
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    std::fs::copy(
+        repo().join("tests/data/sitk_gzip_i16.nrrd"),
+        dir.join("data/v.nrrd"),
+    )
+    .unwrap();
+    let start = dir.join("start.ron");
+    std::fs::write(
+        &start,
+        r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "in", type_id: "io.load", type_version: 1, params: (path: "data/v.nrrd")),
+    Node(id: 2, name: "colors", type_id: "color.colormap", type_version: 1, params: ()),
+    Node(id: 3, name: "axial", type_id: "slice.ortho", type_version: 1, params: (axis: Z, position: 103.0)),
+    Node(id: 4, name: "view", type_id: "view.viewer", type_version: 1, params: (size: (64, 64))),
+], links: [
+    Link(from: (1, "field"), to: (2, "field")), Link(from: (1, "field"), to: (3, "field")),
+    Link(from: (2, "colormap"), to: (3, "colormap")), Link(from: (3, "slice"), to: (4, "scene")),
+])"#,
+    )
+    .unwrap();
+    let Some(mut h) = harness("rebase", Some(&start)) else {
+        return;
+    };
+    settle(&mut h);
+    assert!(h.state().load_error.is_none());
+    let sub = dir.join("projects").join("deeper");
+    std::fs::create_dir_all(&sub).unwrap();
+    assert!(h.state_mut().save_as(&sub.join("moved.ron")));
+    let text = std::fs::read_to_string(sub.join("moved.ron")).unwrap();
+    assert!(text.contains("path: \"../../data/v.nrrd\""), "{text}");
+    // The open document reads the same file still, and the saved one loads it too.
+    settle(&mut h);
+    let path = h.state().doc.net.node(1).unwrap().params.to_json()["path"].clone();
+    assert_eq!(path, "../../data/v.nrrd");
+    let (code, _, stderr) = {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_voxflow"))
+            .args(["check", &sub.join("moved.ron").to_string_lossy()])
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            (),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    assert_eq!(code, Some(0), "{stderr}");
+    // Saved in the same folder again, nothing changes.
+    assert!(h.state_mut().save_as(&sub.join("again.ron")));
+    let again = std::fs::read_to_string(sub.join("again.ron")).unwrap();
+    assert!(again.contains("path: \"../../data/v.nrrd\""), "{again}");
+}
