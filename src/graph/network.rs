@@ -69,10 +69,19 @@ pub enum GraphError {
         to: String,
         to_ty: &'static str,
     },
-    #[error("input `{port}` of node {node} is already connected (it takes one link)")]
-    InputTaken { node: NodeId, port: String },
-    #[error("linking node {from} to node {to} would make a cycle")]
-    Cycle { from: NodeId, to: NodeId },
+    #[error("input `{port}` of node {node} \"{name}\" is already connected (it takes one link)")]
+    InputTaken {
+        node: NodeId,
+        name: String,
+        port: String,
+    },
+    #[error("linking node {from} \"{from_name}\" to node {to} \"{to_name}\" would make a cycle")]
+    Cycle {
+        from: NodeId,
+        from_name: String,
+        to: NodeId,
+        to_name: String,
+    },
     #[error("duplicate node id {0}")]
     DuplicateId(NodeId),
     #[error("this link exists already")]
@@ -251,6 +260,12 @@ impl Network {
         self.links.iter()
     }
     /// The first node with this name.
+    /// The name of node `id` (empty when there is none), for messages.
+    fn name_of(&self, id: NodeId) -> String {
+        self.nodes
+            .get(&id)
+            .map_or_else(String::new, |n| n.name.clone())
+    }
     pub fn node_by_name(&self, name: &str) -> Option<&Node> {
         self.nodes.values().find(|n| n.name == name)
     }
@@ -364,11 +379,17 @@ impl Network {
         if single && self.links.iter().any(|l| l.to == link.to) {
             return Err(GraphError::InputTaken {
                 node: to,
+                name: self.name_of(to),
                 port: to_port.to_string(),
             });
         }
         if from == to || self.upstream(from).contains(&to) {
-            return Err(GraphError::Cycle { from, to });
+            return Err(GraphError::Cycle {
+                from,
+                from_name: self.name_of(from),
+                to,
+                to_name: self.name_of(to),
+            });
         }
         self.links.insert(link);
         self.bump();

@@ -98,7 +98,7 @@ impl Edit {
                     Ok(())
                 } else {
                     Err(GraphError::BadParams(format!(
-                        "no link {}.{} → {}.{}",
+                        "no link {}.{} -> {}.{}",
                         l.from.0, l.from.1, l.to.0, l.to.1
                     )))
                 }

@@ -849,24 +849,8 @@ impl EditorApp {
             if busy && self.inflight.contains(&n.id) {
                 b.running = Some(progress.get(&n.id).copied());
             }
-            if is_viewer(&self.doc.net, n.id) {
-                // A viewer is blocked when what feeds its scene failed or is blocked (it shows
-                // what is left; it had said ready over a failed loader).
-                let blocked = self.outcome.as_ref().and_then(|o| {
-                    self.doc.net.links_into(n.id, "scene").find_map(|l| {
-                        match o.statuses.get(&l.from.0) {
-                            Some(NodeStatus::Failed(_) | NodeStatus::Blocked(_)) => {
-                                Some(format!("scene input from node {} is not ready", l.from.0))
-                            }
-                            _ => None,
-                        }
-                    })
-                });
-                b.status = Some(match (self.viewers.error(n.id), blocked) {
-                    (Some(e), _) => NodeStatus::Failed(e.to_string()),
-                    (None, Some(why)) => NodeStatus::Blocked(why),
-                    (None, None) => NodeStatus::Ready,
-                });
+            if let Some(st) = self.viewer_status(n.id) {
+                b.status = Some(st);
                 b.running = None;
             }
             m.insert(n.id, b);
@@ -874,9 +858,39 @@ impl EditorApp {
         m
     }
 
-    /// Status of a node in the last accepted evaluation.
+    /// Status of a node in the last accepted evaluation (a viewer's as [`Self::viewer_status`]
+    /// says: the evaluator's own is `NotNeeded`, the editor draws viewers itself).
     pub fn status(&self, id: NodeId) -> Option<NodeStatus> {
-        self.outcome.as_ref()?.statuses.get(&id).cloned()
+        self.viewer_status(id)
+            .or_else(|| self.outcome.as_ref()?.statuses.get(&id).cloned())
+    }
+
+    /// A viewer's status (`None` for other nodes): failed when its image failed, blocked when
+    /// what feeds its scene failed or is blocked (it shows what is left; it had said ready
+    /// over a failed loader), naming that node and why.
+    fn viewer_status(&self, id: NodeId) -> Option<NodeStatus> {
+        if !is_viewer(&self.doc.net, id) {
+            return None;
+        }
+        if let Some(e) = self.viewers.error(id) {
+            return Some(NodeStatus::Failed(e.to_string()));
+        }
+        let blocked = self.outcome.as_ref().and_then(|o| {
+            self.doc.net.links_into(id, "scene").find_map(|l| {
+                let name = self.doc.net.node(l.from.0).map_or_else(
+                    || format!("node {}", l.from.0),
+                    |n| format!("\"{}\"", n.name),
+                );
+                match o.statuses.get(&l.from.0) {
+                    Some(NodeStatus::Failed(e)) => Some(format!("scene input {name} failed: {e}")),
+                    Some(NodeStatus::Blocked(e)) => {
+                        Some(format!("scene input {name} is blocked: {e}"))
+                    }
+                    _ => None,
+                }
+            })
+        });
+        Some(blocked.map_or(NodeStatus::Ready, NodeStatus::Blocked))
     }
 
     /// Whether the worker has caught up with the last edit.
@@ -1146,6 +1160,9 @@ impl EditorApp {
             }
         });
         ui.small(format!("node {id} · {}", node.type_id));
+        if let Some(m) = self.registry.get(&node.type_id) {
+            ui.add(egui::Label::new(egui::RichText::new(m.info().doc).weak().small()).wrap());
+        }
         if let Some(s) = self.status(id) {
             let (t, c) = match s {
                 NodeStatus::Ready => ("ready".to_string(), egui::Color32::from_rgb(120, 210, 120)),
@@ -1357,7 +1374,7 @@ impl EditorApp {
             .retain(self.gpu.as_ref(), |id| ids.contains(&id));
         self.viewer_rects.retain(|id, _| ids.contains(id));
         if viewers.is_empty() {
-            ui.weak("No viewer in this network: add one from the palette (view → Viewer).");
+            ui.weak("No viewer in this network: add one from the palette (view · Viewer).");
             return;
         }
         let n = viewers.len() as f32;
@@ -1373,7 +1390,12 @@ impl EditorApp {
                 Some(g) => self.viewers.update(g, id, &params, &items),
                 None => None,
             };
-            let err = self.viewers.error(id).map(str::to_string);
+            // Why the viewer shows nothing (or only part of its scene), on the viewer itself.
+            let err = match self.viewer_status(id) {
+                Some(NodeStatus::Failed(e)) => Some(e),
+                Some(NodeStatus::Blocked(e)) => Some(format!("blocked: {e}")),
+                _ => None,
+            };
             ui.allocate_ui(egui::vec2(ui.available_width(), each), |ui| {
                 let (e, rect) =
                     viewers::viewer_ui(ui, id, &name, &params, &items, tex, err.as_deref());
@@ -1532,12 +1554,15 @@ impl EditorApp {
             .size_range(160.0_f32.min(width * 0.3)..=(width * 0.35).max(160.0))
             .resizable(true)
             .show(ui, |ui| {
+                // The palette's list takes up to 45 % of the panel's height (the whole list on
+                // a tall window; a fixed 260 px had cut its last row off at 1600×1000), the
+                // inspector the rest.
+                let list = (ui.available_height() * 0.45 - 40.0).max(100.0);
                 egui::CollapsingHeader::new("Modules")
                     .default_open(true)
                     .show(ui, |ui| {
-                        ui.set_max_height(300.0);
                         if let Some(t) =
-                            palette::panel(ui, &self.registry, &mut self.palette_search)
+                            palette::panel(ui, &self.registry, &mut self.palette_search, list)
                         {
                             self.add_node(&t, None);
                         }

@@ -35,7 +35,8 @@ pub fn matches(search: &str, type_id: &str, name: &str, doc: &str) -> bool {
 }
 
 /// The palette as a panel: returns the type id of a module the user clicked.
-pub fn panel(ui: &mut Ui, reg: &Registry, search: &mut String) -> Option<String> {
+/// The palette, its list scrolling past `max_height` points.
+pub fn panel(ui: &mut Ui, reg: &Registry, search: &mut String, max_height: f32) -> Option<String> {
     let mut picked = None;
     ui.horizontal(|ui| {
         ui.label("Search");
@@ -47,7 +48,7 @@ pub fn panel(ui: &mut Ui, reg: &Registry, search: &mut String) -> Option<String>
     });
     egui::ScrollArea::vertical()
         .id_salt("palette")
-        .max_height(260.0)
+        .max_height(max_height)
         .show(ui, |ui| {
             for (cat, mods) in by_category(reg) {
                 let shown: Vec<_> = mods

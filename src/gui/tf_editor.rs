@@ -127,17 +127,22 @@ pub fn tf_ui(
         Stroke::new(1.5, Color32::WHITE),
     ));
     let pointer = resp.interact_pointer_pos().or(resp.hover_pos());
-    let nearest = pointer.and_then(|pp| {
+    // The control point within 10 px of a position, the nearest.
+    let nearest_to = |pp: egui::Pos2| {
         line.iter()
             .enumerate()
             .map(|(i, q)| (i, q.distance(pp)))
             .filter(|(_, d)| *d < 10.0)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(i, _)| i)
-    });
+    };
+    let nearest = pointer.and_then(nearest_to);
     let mut changed = false;
     if resp.drag_started() {
-        state.selected = nearest;
+        // The point nearest to where the press began: by the time a drag starts the pointer
+        // is past the drag threshold, and a quick drag had left every point behind.
+        let origin = ui.input(|i| i.pointer.press_origin()).or(pointer);
+        state.selected = origin.and_then(nearest_to);
     }
     if resp.dragged() {
         if let (Some(i), Some(pp)) = (state.selected, pointer) {

@@ -265,18 +265,35 @@ pub fn viewer_ui(
                 egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
                 egui::Color32::WHITE,
             );
+            // What is drawn is partial (an input blocked): say so over the image.
+            if let Some(msg) = error {
+                let galley = ui.painter().layout(
+                    msg.to_string(),
+                    egui::FontId::proportional(13.0),
+                    egui::Color32::from_rgb(240, 200, 110),
+                    (rect.width() - 16.0).max(40.0),
+                );
+                let at = rect.left_top() + egui::vec2(8.0, 8.0);
+                ui.painter().rect_filled(
+                    egui::Rect::from_min_size(at, galley.size()).expand(4.0),
+                    3.0,
+                    egui::Color32::from_black_alpha(170),
+                );
+                ui.painter().galley(at, galley, egui::Color32::WHITE);
+            }
         }
         None => {
             ui.painter()
                 .rect_filled(rect, 0.0, egui::Color32::from_gray(30));
             let msg = error.unwrap_or("waiting for the scene…");
-            ui.painter().text(
-                rect.center(),
-                egui::Align2::CENTER_CENTER,
-                msg,
+            let galley = ui.painter().layout(
+                msg.to_string(),
                 egui::FontId::proportional(13.0),
                 egui::Color32::LIGHT_GRAY,
+                (rect.width() - 16.0).max(40.0),
             );
+            let at = rect.center() - galley.size() / 2.0;
+            ui.painter().galley(at, galley, egui::Color32::LIGHT_GRAY);
         }
     }
     if resp.dragged_by(egui::PointerButton::Primary) {

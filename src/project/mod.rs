@@ -601,7 +601,7 @@ pub fn load_str_report(
                         .map_or(format!("{id}"), |n| format!("{id} \"{}\"", n.name))
                 };
                 let ctx = format!(
-                    "{ctx} ({}.{} → {}.{})",
+                    "{ctx} ({}.{} -> {}.{})",
                     name(lf.from.0),
                     lf.from.1,
                     name(lf.to.0),

@@ -313,7 +313,12 @@ fn cycle_is_rejected() {
     ],
 )"#;
     let e = err(text);
-    assert!(e.message.contains("would make a cycle"), "{e}");
+    // Named as on screen, not by ids alone.
+    assert!(
+        e.message
+            .contains("linking node 2 \"b\" to node 1 \"a\" would make a cycle"),
+        "{e}"
+    );
     assert_eq!(e.line, pos_of(text, "Link(from: (2").0, "{e}");
     assert!(
         e.context.as_deref().unwrap_or("").contains("link #2"),

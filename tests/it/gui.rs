@@ -950,7 +950,19 @@ fn a_failed_input_clears_the_viewer_and_blocks_it() {
         "the failed field's slice is not shown"
     );
     assert!(o.colormaps[&2].0.is_none(), "nor its colour map");
-    h.get_by_label_contains("scene input from node 3 is not ready");
+    // The viewer's badge names the node in its way and why; so does its inspector, which
+    // had said "not needed by any viewer".
+    let why = "scene input \"axial\" is blocked: input `field`";
+    assert!(h.query_all_by_label_contains(why).next().is_some());
+    h.state_mut().selected = Some(4);
+    h.step();
+    h.step();
+    assert!(h.query_all_by_label_contains("not needed").next().is_none());
+    assert!(
+        h.query_all_by_label_contains(&format!("blocked: {why}"))
+            .count()
+            >= 2
+    );
 }
 
 /// A path typed key by key into a text param is applied once, on Enter: applying each
