@@ -50,7 +50,8 @@ impl ParamRules for OrthoParams {
         vec![
             ParamMeta::new("axis", "Axis", choice(&["X", "Y", "Z"])),
             ParamMeta::new("position", "Position", number(-inf, inf, 0.01, WORLD))
-                .doc("world coordinate along the axis, within the field's bounds (±1e-6 voxel)"),
+                .doc("world coordinate along the axis, within the field's bounds (±1e-6 voxel)")
+                .range_from_info("position_range"),
             threshold_meta(),
         ]
     }
@@ -134,13 +135,17 @@ impl NodeModule for OrthoSlice {
         }
     }
     fn run(p: &OrthoParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
-        make_slice(
+        let out = make_slice(
             &PlaneSpec::Ortho {
                 axis: p.axis,
                 position: p.position,
             },
             p.transparent_below,
             inputs,
-        )
+        )?;
+        // The extent along the axis, for the editor's position slider.
+        let (lo, hi) = inputs.field("field")?.bounds();
+        let a = p.axis as usize;
+        Ok(out.with_info("position_range", vec![lo[a], hi[a]]))
     }
 }

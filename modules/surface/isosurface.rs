@@ -275,7 +275,8 @@ impl ParamRules for IsosurfaceParams {
         let inf = f64::INFINITY;
         vec![
             ParamMeta::new("isovalue", "Isovalue", number(-inf, inf, 0.01, ""))
-                .doc("in data units (not a 0–1 fraction)"),
+                .doc("in data units (not a 0–1 fraction)")
+                .range_from_info("value_range"),
             ParamMeta::new(
                 "method",
                 "Method",
@@ -415,6 +416,13 @@ impl NodeModule for Isosurface {
             .with_info("nonfinite_cells", st.cells_nonfinite)
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total);
+        // The field's finite values, for the editor's isovalue slider.
+        let (lo, hi) = field.value_range();
+        let out = if lo.is_finite() && hi.is_finite() {
+            out.with_info("value_range", vec![lo, hi])
+        } else {
+            out
+        };
         let out = match precision {
             Some(r) => out
                 .with_info("zero_area_triangles", r.zero_area)

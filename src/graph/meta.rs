@@ -90,6 +90,10 @@ pub struct ParamMeta {
     /// The path of a list param that, while not empty, makes this one do nothing (a preset's
     /// opacity once explicit control points are set): the inspector shows it disabled.
     pub ignored_while: Option<&'static str>,
+    /// The key of the node's info (`[lo, hi]`) that gives an unbounded number the range the
+    /// data allow (a slice's extent along its axis, a field's values): the inspector then
+    /// shows a slider over it. Typed values outside it are still validated, not clamped.
+    pub range_from_info: Option<&'static str>,
 }
 
 impl ParamMeta {
@@ -100,6 +104,7 @@ impl ParamMeta {
             kind,
             doc: "",
             ignored_while: None,
+            range_from_info: None,
         }
     }
     /// Adds a hover text.
@@ -110,6 +115,11 @@ impl ParamMeta {
     /// Marks this param as doing nothing while the list at `path` is not empty.
     pub fn ignored_while(mut self, path: &'static str) -> Self {
         self.ignored_while = Some(path);
+        self
+    }
+    /// Takes the slider range of this (unbounded) number from the node's info `key`.
+    pub fn range_from_info(mut self, key: &'static str) -> Self {
+        self.range_from_info = Some(key);
         self
     }
     /// Whether this param does nothing in `params` (their JSON): see [`Self::ignored_while`].

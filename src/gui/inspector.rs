@@ -387,12 +387,44 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
     }
 }
 
+/// An unbounded number's kind bounded by the range the node's info gives it
+/// ([`ParamMeta::range_from_info`]: a slider over a slice's extent, a field's values); the
+/// kind as it is otherwise.
+fn hinted_kind(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> ParamKind {
+    let range = m
+        .range_from_info
+        .and_then(|k| info?.get(k)?.as_array().cloned())
+        .and_then(|a| Some((a.first()?.as_f64()?, a.get(1)?.as_f64()?)))
+        .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi);
+    match (&m.kind, range) {
+        (
+            ParamKind::Number {
+                min,
+                max,
+                unit,
+                integer,
+                ..
+            },
+            Some((lo, hi)),
+        ) if !min.is_finite() && !max.is_finite() => ParamKind::Number {
+            min: lo,
+            max: hi,
+            step: 0.0,
+            unit,
+            integer: *integer,
+            log: false,
+        },
+        _ => m.kind.clone(),
+    }
+}
+
 /// Shows the params of one node; `error` is the last invalid-edit message (shown in red).
 pub fn params_ui(
     ui: &mut Ui,
     module: &dyn Module,
     params: &dyn Params,
     error: Option<&str>,
+    info: Option<&serde_json::Map<String, J>>,
 ) -> ParamsOutcome {
     let mut out = ParamsOutcome::default();
     let original = params.to_json();
@@ -437,8 +469,9 @@ pub fn params_ui(
                     }
                     _ => {}
                 }
+                let kind = hinted_kind(m, info);
                 let edited = ui
-                    .add_enabled_ui(!ignored, |ui| kind_ui(ui, m, &m.kind, v, &mut out))
+                    .add_enabled_ui(!ignored, |ui| kind_ui(ui, m, &kind, v, &mut out))
                     .inner;
                 if edited {
                     changed_path = Some(m.path.to_string());

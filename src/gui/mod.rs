@@ -165,6 +165,8 @@ pub struct EditorApp {
     pub viewers: Viewers,
     /// Last accepted evaluation outcome.
     pub outcome: Option<Outcome>,
+    /// Each node's latest info (see where outcomes are taken in).
+    last_infos: BTreeMap<NodeId, serde_json::Map<String, serde_json::Value>>,
     /// Document and generation of the newest request sent.
     requested: Option<(u64, u64)>,
     /// Counts the documents this window has held (opened, new): a request carries it, so the
@@ -268,6 +270,7 @@ impl EditorApp {
             gpu,
             viewers: Viewers::default(),
             outcome: None,
+            last_infos: BTreeMap::new(),
             requested: None,
             doc_epoch: 0,
             last_key: None,
@@ -359,6 +362,7 @@ impl EditorApp {
         self.selected = None;
         self.param_error = None;
         self.outcome = None;
+        self.last_infos.clear();
         self.last_key = None;
         self.inflight.clear();
         self.load_error = None;
@@ -826,6 +830,11 @@ impl EditorApp {
                         self.export_run = Some((req, sinks));
                     }
                 }
+                // The latest info of every node that reported one, kept while a later run
+                // fails (the slider ranges it gives stay while a value is being fixed).
+                for (id, info) in &o.infos {
+                    self.last_infos.insert(*id, info.clone());
+                }
                 self.outcome = Some(o);
             }
         }
@@ -1200,7 +1209,13 @@ impl EditorApp {
         // node's field of the same param.
         let out = ui
             .push_id(("params of node", id), |ui| {
-                inspector::params_ui(ui, module.as_ref(), node.params.as_ref(), err.as_deref())
+                inspector::params_ui(
+                    ui,
+                    module.as_ref(),
+                    node.params.as_ref(),
+                    err.as_deref(),
+                    self.last_infos.get(&id),
+                )
             })
             .inner;
         if let Some((p, path)) = out.changed {

@@ -1231,3 +1231,61 @@ fn save_as_elsewhere_keeps_relative_files_found() {
     let again = std::fs::read_to_string(sub.join("again.ron")).unwrap();
     assert!(again.contains("path: \"../../data/v.nrrd\""), "{again}");
 }
+
+/// An ortho slice's position and an isovalue, unbounded numbers, get a slider over what the
+/// data allow (the slice's extent, the field's values) from the node's last info; dragging
+/// an unbounded value had crawled near 0 and raced far from it.
+#[test]
+fn a_slice_position_slides_over_the_fields_extent() {
+    let Some(mut h) = harness("range-hint", None) else {
+        return;
+    };
+    settle(&mut h);
+    let axial = h
+        .state()
+        .doc
+        .net
+        .nodes()
+        .find(|n| n.name == "axial")
+        .map(|n| n.id)
+        .expect("the quickstart's axial slice");
+    h.state_mut().selected = Some(axial);
+    h.step();
+    h.step();
+    let sliders: Vec<(f64, f64)> = h
+        .query_all(egui_kittest::kittest::by().role(Role::Slider))
+        .filter_map(|n| {
+            let d = egui_kittest::kittest::NodeT::accesskit_node(&n)
+                .data()
+                .clone();
+            Some((d.min_numeric_value()?, d.max_numeric_value()?))
+        })
+        .collect();
+    assert!(sliders.contains(&(-1.0, 1.0)), "{sliders:?}");
+    // Dragging the slider end to end sweeps the field: the position reaches its far side.
+    let pos = |h: &Harness<'_, EditorApp>| {
+        h.state().doc.net.node(axial).unwrap().params.to_json()["position"]
+            .as_f64()
+            .unwrap()
+    };
+    let r = h
+        .query_all(egui_kittest::kittest::by().role(Role::Slider))
+        .find(|n| {
+            egui_kittest::kittest::NodeT::accesskit_node(n)
+                .data()
+                .max_numeric_value()
+                == Some(1.0)
+        })
+        .map(|n| n.rect())
+        .unwrap();
+    h.drag_at(r.center());
+    h.step();
+    for i in 1..=20 {
+        h.hover_at(r.center() + egui::vec2(i as f32 * 20.0, 0.0));
+        h.step();
+    }
+    h.drop_at(r.center() + egui::vec2(400.0, 0.0));
+    h.step();
+    settle(&mut h);
+    assert!((pos(&h) - 1.0).abs() < 1e-9, "position {}", pos(&h));
+}
