@@ -319,6 +319,14 @@ impl EditorApp {
         &self.registry
     }
 
+    /// An error about an earlier action is over once an edit succeeds (a refused link's
+    /// message had stayed up through every later edit).
+    fn clear_stale_error(&mut self) {
+        if self.message.as_ref().is_some_and(|m| m.error) {
+            self.message = None;
+        }
+    }
+
     fn say(&mut self, text: impl Into<String>, error: bool) {
         self.message = Some(Message {
             text: text.into(),
@@ -502,7 +510,10 @@ impl EditorApp {
     /// Applies an edit through the undo history; errors go to the status bar.
     pub fn apply(&mut self, edit: Edit, gesture: Option<Gesture>) -> bool {
         match self.doc.history.apply(&mut self.doc.net, edit, gesture) {
-            Ok(()) => true,
+            Ok(()) => {
+                self.clear_stale_error();
+                true
+            }
             Err(e) => {
                 self.say(e.to_string(), true);
                 false
@@ -626,7 +637,10 @@ impl EditorApp {
             Edit::Batch(edits)
         };
         match self.doc.history.apply(&mut self.doc.net, edit, None) {
-            Ok(()) => Ok(()),
+            Ok(()) => {
+                self.clear_stale_error();
+                Ok(())
+            }
             Err(e) => {
                 let text = format!("cannot connect: {e}");
                 self.say(text.clone(), true);

@@ -1289,3 +1289,31 @@ fn a_slice_position_slides_over_the_fields_extent() {
     settle(&mut h);
     assert!((pos(&h) - 1.0).abs() < 1e-9, "position {}", pos(&h));
 }
+
+/// An error in the status bar (a refused link) is cleared by the next edit that succeeds.
+#[test]
+fn an_old_error_goes_with_the_next_successful_edit() {
+    let Some(mut h) = harness("stale-error", None) else {
+        return;
+    };
+    settle(&mut h);
+    let v = viewer_id(h.state());
+    // The viewer's image into the field's input: types differ, refused.
+    let bad = voxflow::graph::Link {
+        from: (v, "image".into()),
+        to: (3, "field".into()),
+    };
+    assert!(h.state_mut().connect(bad).is_err());
+    h.step();
+    assert!(h.state().message.as_ref().is_some_and(|m| m.error));
+    assert!(h
+        .state_mut()
+        .add_node("filter.smooth", Some([0.0, 0.0]))
+        .is_some());
+    h.step();
+    assert!(
+        !h.state().message.as_ref().is_some_and(|m| m.error),
+        "{:?}",
+        h.state().message.as_ref().map(|m| m.text.clone())
+    );
+}
