@@ -168,7 +168,14 @@ fn kind_ui(
         }
         ParamKind::Bool => {
             let mut b = v.as_bool().unwrap_or(false);
-            if ui.checkbox(&mut b, meta.label).changed() {
+            // The row's label names it already (the box's own text had said it twice and
+            // widened the panel); the accessible name stays the label.
+            let r = ui.add(egui::Checkbox::without_text(&mut b));
+            let enabled = ui.is_enabled();
+            r.widget_info(|| {
+                egui::WidgetInfo::selected(egui::WidgetType::Checkbox, enabled, b, meta.label)
+            });
+            if r.changed() {
                 *v = J::Bool(b);
                 true
             } else {
