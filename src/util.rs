@@ -90,6 +90,25 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 #[cfg(test)]
 mod tests {
+
+    /// A busy loop of ~30 ms on this one thread is measured as such (schedstat had read 0).
+    #[test]
+    fn process_cpu_time_counts_a_short_busy_call() {
+        let (Some(a), t) = (process_cpu_ns(), std::time::Instant::now()) else {
+            return; // no such clock on this platform
+        };
+        let mut x = 0u64;
+        while t.elapsed() < std::time::Duration::from_millis(30) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let used = (process_cpu_ns().unwrap() - a) as f64 / 1e6;
+        let wall = t.elapsed().as_secs_f64() * 1e3;
+        assert!(
+            used > 5.0 && used < wall + 50.0,
+            "{used} ms of CPU in {wall} ms"
+        );
+    }
+
     use super::*;
 
     #[test]
@@ -134,5 +153,27 @@ mod tests {
         want.sort();
         assert_eq!(left, want);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// CPU time of the whole process (all threads) in nanoseconds, `None` where it cannot be
+/// read. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`: the kernel adds the running threads'
+/// current slices on each query, so a short call on one thread is measured (`/proc` schedstat
+/// had read 0 for one-thread extractions that never left the CPU, and `/proc/self/stat`
+/// counts 10 ms ticks).
+pub fn process_cpu_ns() -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `t` is a valid timespec to write; the clock id is a constant.
+        let r = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+        (r == 0).then(|| t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64)
+    }
+    #[cfg(not(unix))]
+    {
+        None
     }
 }

@@ -262,7 +262,7 @@ pub fn run_bench(quick: bool, out_dir: &Path) -> Result<Vec<BenchRow>, String> {
                             normals: Normals::Gradient,
                             threads: Some(threads),
                         };
-                        let c0 = process_cpu_ns();
+                        let c0 = crate::util::process_cpu_ns();
                         let t0 = Instant::now();
                         let out =
                             extract(&field, iso, &opts, None, &never).map_err(|e| e.to_string())?;
@@ -412,7 +412,7 @@ fn volume_rows(
             for _ in 0..repeats {
                 for (q, &threads) in thread_counts.iter().enumerate() {
                     let opts = mc_gradient(threads);
-                    let c0 = process_cpu_ns();
+                    let c0 = crate::util::process_cpu_ns();
                     let t0 = Instant::now();
                     // The index build runs in the current pool: one thread on the 1-thread row.
                     let index = with_index.then(|| match (&pool1, threads) {
@@ -529,7 +529,7 @@ pub fn serve() -> Result<(), String> {
             let p = rayon::ThreadPoolBuilder::new().num_threads(2).build();
             pair_pool = Some(p.map_err(|e| format!("thread pool: {e}"))?);
         }
-        let c0 = process_cpu_ns();
+        let c0 = crate::util::process_cpu_ns();
         let t0 = Instant::now();
         let r = match &pair_pool {
             Some(p) if pair => {
@@ -551,18 +551,8 @@ pub fn serve() -> Result<(), String> {
 
 /// CPU time of this process so far (all its threads), nanoseconds: the sum of the run times in
 /// `/proc/self/task/*/schedstat` (Linux). `None` elsewhere.
-fn process_cpu_ns() -> Option<u64> {
-    let mut total = 0u64;
-    for e in std::fs::read_dir("/proc/self/task").ok()? {
-        let p = e.ok()?.path().join("schedstat");
-        let s = std::fs::read_to_string(p).ok()?;
-        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(total)
-}
-
 fn cpu_ms_since(c0: Option<u64>) -> f64 {
-    match (c0, process_cpu_ns()) {
+    match (c0, crate::util::process_cpu_ns()) {
         (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
         _ => f64::NAN,
     }

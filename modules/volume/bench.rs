@@ -330,16 +330,11 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
     v
 }
 
-/// CPU time of this process (all threads, lavapipe's included) in milliseconds, from
-/// `/proc/self/stat` (Linux; `None` elsewhere). On a shared machine it tracks the work a frame
-/// takes better than wall time does.
+/// CPU time of this process (all threads, lavapipe's included) in milliseconds
+/// ([`crate::util::process_cpu_ns`]). On a shared machine it tracks the work a frame takes
+/// better than wall time does.
 fn process_cpu_ms() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks * 10.0) // USER_HZ is 100 on Linux
+    crate::util::process_cpu_ns().map(|n| n as f64 / 1e6)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
