@@ -88,6 +88,28 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// CPU time of the whole process (all threads) in nanoseconds, `None` where it cannot be
+/// read. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`: the kernel adds the running threads'
+/// current slices on each query, so a short call on one thread is measured (`/proc` schedstat
+/// had read 0 for one-thread extractions that never left the CPU, and `/proc/self/stat`
+/// counts 10 ms ticks).
+pub fn process_cpu_ns() -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `t` is a valid timespec to write; the clock id is a constant.
+        let r = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+        (r == 0).then(|| t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64)
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
 
@@ -153,27 +175,5 @@ mod tests {
         want.sort();
         assert_eq!(left, want);
         let _ = std::fs::remove_dir_all(&dir);
-    }
-}
-
-/// CPU time of the whole process (all threads) in nanoseconds, `None` where it cannot be
-/// read. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`: the kernel adds the running threads'
-/// current slices on each query, so a short call on one thread is measured (`/proc` schedstat
-/// had read 0 for one-thread extractions that never left the CPU, and `/proc/self/stat`
-/// counts 10 ms ticks).
-pub fn process_cpu_ns() -> Option<u64> {
-    #[cfg(unix)]
-    {
-        let mut t = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: `t` is a valid timespec to write; the clock id is a constant.
-        let r = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-        (r == 0).then(|| t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64)
-    }
-    #[cfg(not(unix))]
-    {
-        None
     }
 }
