@@ -166,6 +166,12 @@ pub fn image_stem(name: &str, id: u64) -> String {
         })
         .collect();
     let s = s.trim().trim_start_matches('.').trim();
+    // File systems take 255 bytes a name: room for `-NNN.png` and a temp file's prefix.
+    let mut end = s.len().min(200);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    let s = s[..end].trim_end();
     if s.is_empty() {
         format!("viewer-{id}")
     } else {
@@ -194,6 +200,8 @@ fn lexical(p: &Path) -> PathBuf {
 /// frame's with `orbit`), each export's `path` (relative ones in `out`), and `report.json`
 /// (node `None`).
 fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option<u64>, PathBuf)> {
+    // Absolute, so that an export's absolute path meets the viewers' images in `out`.
+    let out = &std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
     let mut files = vec![(None, lexical(&out.join("report.json")))];
     for id in net.sinks() {
         let Some(n) = net.node(id) else { continue };
@@ -203,9 +211,10 @@ fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option
             let stem = image_stem(&n.name, id);
             match orbit {
                 Some(frames) => files.extend(
-                    (0..frames.max(1)).map(|f| (Some(id), out.join(format!("{stem}-{f:03}.png")))),
+                    (0..frames.max(1))
+                        .map(|f| (Some(id), lexical(&out.join(format!("{stem}-{f:03}.png"))))),
                 ),
-                None => files.push((Some(id), out.join(format!("{stem}.png")))),
+                None => files.push((Some(id), lexical(&out.join(format!("{stem}.png"))))),
             }
         } else if let Some(p) = n.params.to_json().get("path").and_then(|p| p.as_str()) {
             if !p.trim().is_empty() {
@@ -401,7 +410,10 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
         }
     }
     // Where `run` writes by default; only whether two outputs meet matters here.
-    for (id, m) in output_collisions(net, Path::new("out"), None) {
+    let stem = project
+        .file_stem()
+        .map_or("project".into(), |s| s.to_string_lossy().to_string());
+    for (id, m) in output_collisions(net, &Path::new("out").join(stem), None) {
         let n = net.node(id);
         out.push(format!(
             "{}: node {id} \"{}\" ({}): {m}",

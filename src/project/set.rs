@@ -66,12 +66,22 @@ pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, Str
 /// A node whose name holds a `.` or `=` (`slice.z`) and starts `arg` followed by a `.`: its
 /// name and the rest of `arg` (`PARAM=VALUE`); the longest such name when several do.
 fn named_with_separators(net: &Network, arg: &str) -> Option<(String, String)> {
+    // Only where the rest names one of that node's params (`view.camera.azimuth` is the
+    // viewer `view`'s camera even beside a node named `view.camera` without such a param).
     net.nodes()
-        .map(|n| n.name.as_str())
-        .filter(|n| n.contains(['.', '=']))
-        .filter(|n| arg.strip_prefix(n).is_some_and(|r| r.starts_with('.')))
-        .max_by_key(|n| n.len())
-        .map(|n| (n.to_string(), arg[n.len() + 1..].to_string()))
+        .filter(|n| n.name.contains(['.', '=']))
+        .filter(|n| {
+            let Some(rest) = arg
+                .strip_prefix(n.name.as_str())
+                .and_then(|r| r.strip_prefix('.'))
+            else {
+                return false;
+            };
+            let param = rest.split(['.', '=']).next().unwrap_or("").trim();
+            n.params.to_json().get(param).is_some()
+        })
+        .max_by_key(|n| n.name.len())
+        .map(|n| (n.name.clone(), arg[n.name.len() + 1..].to_string()))
 }
 
 fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String> {
@@ -356,6 +366,13 @@ mod tests {
         apply_sets(&mut net, &["slice.preset=magma".into()]).unwrap();
         let c = net.node_by_name("slice").unwrap().params.to_ron();
         assert!(c.contains("\"magma\""), "{c}");
+        // A dotted name whose node has no such param leaves the path to the shorter name:
+        // `view.camera.azimuth` is the viewer's camera beside a node named `view.camera`.
+        let id = net.node_by_name("slice").unwrap().id;
+        net.rename(id, "view.camera").unwrap();
+        apply_sets(&mut net, &["view.camera.azimuth=40".into()]).unwrap();
+        let v = net.node_by_name("view").unwrap().params.to_ron();
+        assert!(v.contains("azimuth: 40.0"), "{v}");
     }
 
     #[test]

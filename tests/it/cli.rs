@@ -1158,3 +1158,32 @@ fn a_headless_run_without_a_runtime_dir_prints_no_driver_noise() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
 }
+
+/// Outputs meet however the paths are spelled: `--out` with `./` and `..`, an export's
+/// absolute path onto a viewer's image; names too long for a file system are cut.
+#[test]
+fn outputs_meet_however_their_paths_are_spelled() {
+    let dir = temp_dir("cli-clash-spelled");
+    let out = dir.join("a").join("..").join("out");
+    let abs = dir.join("out").join("view.png");
+    let p = small_project(
+        &dir,
+        "spelled",
+        &format!(
+            r#"    Node(id: 10, name: "stl", type_id: "io.export_mesh", type_version: 1, params: (path: "{}", format: Stl))"#,
+            abs.display()
+        ),
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("writes `view.png`"), "{stderr}");
+    // A 300-byte name makes a file name of at most 200 bytes (+ .png).
+    let long = "é".repeat(150);
+    let stem = voxflow::cli::image_stem(&long, 3);
+    assert!(
+        stem.len() <= 200 && stem.chars().all(|c| c == 'é'),
+        "{}",
+        stem.len()
+    );
+}
