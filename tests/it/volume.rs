@@ -1561,3 +1561,39 @@ fn volume_counters_in_the_report() {
     // A ray that crosses only empty blocks takes no sample.
     assert!(num(&on, "view", "volume_rays") < num(&off, "view", "volume_rays"));
 }
+
+/// Isosurface mode's error against the f64 reference is the step's: at one voxel a ray
+/// crossing a feature thinner than the step between two samples misses it (the reference
+/// scans at ⅛ voxel), so the bench's `iso-post` at step 1 on Marschner–Lobb 64³ shows a
+/// large RMSE; at ⅛ voxel the two agree.
+#[test]
+fn volume_isosurface_error_is_the_steps() {
+    let Some(ctx) = gpu() else { return };
+    let f = field([64, 64, 64], ml);
+    let t = band_tf();
+    let cam = perspective();
+    let at = |step: f64| {
+        let st = VolumeStyle {
+            mode: voxflow::data::VolumeMode::Isosurface,
+            iso_value: 0.5,
+            step,
+            ..style()
+        };
+        let items = [volume(&f, &t, st)];
+        let img = render_scene(&ctx, &items, &cam, 96, 96, [0.0; 3]).unwrap();
+        let reference = voxflow::render::render_reference(&items, &cam, 96, 96, [0.0; 3]);
+        let n = img.pixels.len() as f64 * 4.0;
+        let sq: f64 = img
+            .pixels
+            .iter()
+            .zip(&reference.pixels)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] as f64 - b[c] as f64) / 255.0))
+            .map(|d| d * d)
+            .sum();
+        (sq / n).sqrt()
+    };
+    let (coarse, fine) = (at(1.0), at(0.125));
+    eprintln!("isosurface RMSE vs reference: step 1 {coarse:.4}, step 1/8 {fine:.4}");
+    assert!(fine < 0.015, "step 1/8: RMSE {fine}");
+    assert!(fine < coarse / 2.5, "step 1 {coarse} against 1/8 {fine}");
+}
