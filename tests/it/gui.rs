@@ -181,6 +181,22 @@ fn number_input_near(h: &Harness<'_, EditorApp>, label: &str) -> egui::Rect {
         .expect("a number input")
 }
 
+/// Selects the first node `which` picks (its inspector shown) and returns its id.
+fn select(h: &mut Harness<'_, EditorApp>, which: impl Fn(&voxflow::graph::Node) -> bool) -> NodeId {
+    let id = h
+        .state()
+        .doc
+        .net
+        .nodes()
+        .find(|n| which(n))
+        .map(|n| n.id)
+        .expect("a node to select");
+    h.state_mut().selected = Some(id);
+    h.step();
+    h.step();
+    id
+}
+
 #[test]
 fn build_tune_undo_save_and_reopen_by_labels() {
     let Some(mut h) = harness("build", None) else {
@@ -1075,17 +1091,7 @@ fn params_that_control_points_override_are_disabled() {
         return;
     };
     settle(&mut h);
-    let id = h
-        .state()
-        .doc
-        .net
-        .nodes()
-        .find(|n| n.type_id == "color.colormap")
-        .map(|n| n.id)
-        .expect("a colour map");
-    h.state_mut().selected = Some(id);
-    h.step();
-    h.step();
+    let id = select(&mut h, |n| n.type_id == "color.colormap");
     let params = |h: &Harness<'_, EditorApp>| h.state().doc.net.node(id).unwrap().params.to_ron();
     // Without points (the quickstart's preset map) Reverse works.
     let before = params(&h);
@@ -1131,10 +1137,7 @@ fn a_typed_number_out_of_range_is_refused_not_clamped() {
         return;
     };
     settle(&mut h);
-    let v = viewer_id(h.state());
-    h.state_mut().selected = Some(v);
-    h.step();
-    h.step();
+    let v = select(&mut h, |n| n.type_id == "view.viewer");
     let size = |h: &Harness<'_, EditorApp>| {
         h.state()
             .doc
@@ -1146,15 +1149,19 @@ fn a_typed_number_out_of_range_is_refused_not_clamped() {
             .size
     };
     let before = size(&h);
-    let r = number_input_near(&h, "Image size");
-    click_rect(&mut h, r);
-    h.step();
-    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
-    h.input_mut().events.push(egui::Event::Text("9000".into()));
-    h.step();
-    h.key_press(egui::Key::Enter);
-    h.step();
-    h.step();
+    // Types `text` over the image width and presses Enter.
+    let type_width = |h: &mut Harness<'_, EditorApp>, text: &str| {
+        let r = number_input_near(h, "Image size");
+        click_rect(h, r);
+        h.step();
+        h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+        h.input_mut().events.push(egui::Event::Text(text.into()));
+        h.step();
+        h.key_press(egui::Key::Enter);
+        h.step();
+        h.step();
+    };
+    type_width(&mut h, "9000");
     assert_eq!(size(&h), before, "9000 is over the 8192 limit");
     assert!(
         h.query_all_by_label_contains("got (9000, ")
@@ -1163,15 +1170,7 @@ fn a_typed_number_out_of_range_is_refused_not_clamped() {
         "the reason is shown"
     );
     // In range, a typed value applies as typed.
-    let r = number_input_near(&h, "Image size");
-    click_rect(&mut h, r);
-    h.step();
-    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
-    h.input_mut().events.push(egui::Event::Text("300".into()));
-    h.step();
-    h.key_press(egui::Key::Enter);
-    h.step();
-    h.step();
+    type_width(&mut h, "300");
     assert_eq!(size(&h).0, 300);
 }
 
@@ -1241,17 +1240,7 @@ fn a_slice_position_slides_over_the_fields_extent() {
         return;
     };
     settle(&mut h);
-    let axial = h
-        .state()
-        .doc
-        .net
-        .nodes()
-        .find(|n| n.name == "axial")
-        .map(|n| n.id)
-        .expect("the quickstart's axial slice");
-    h.state_mut().selected = Some(axial);
-    h.step();
-    h.step();
+    let axial = select(&mut h, |n| n.name == "axial");
     let sliders: Vec<(f64, f64)> = h
         .query_all(egui_kittest::kittest::by().role(Role::Slider))
         .filter_map(|n| {
