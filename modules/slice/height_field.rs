@@ -467,16 +467,7 @@ mod tests {
 
     fn run_node(field: ScalarField, p: &HeightFieldParams) -> Result<Outputs, NodeError> {
         let inputs = Inputs::from_values(vec![("field", vec![Value::Field(Arc::new(field))])]);
-        let gpu = voxflow::graph::GpuProvider::default();
-        let cancel = std::sync::atomic::AtomicBool::new(false);
-        let ctx = RunContext {
-            gpu: &gpu,
-            base_dir: ".".into(),
-            out_dir: ".".into(),
-            cancel: &cancel,
-            progress: &|_| {},
-        };
-        HeightField::run(p, &inputs, &ctx)
+        voxflow::graph::run_alone::<HeightField>(p, &inputs)
     }
 
     /// One +Inf and one NaN voxel: the samples next to them are dropped like samples outside

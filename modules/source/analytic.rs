@@ -464,22 +464,14 @@ mod tests {
             ..Default::default()
         };
         let inputs = Inputs::from_values(vec![]);
-        let gpu = voxflow::graph::GpuProvider::default();
-        let cancel = std::sync::atomic::AtomicBool::new(false);
-        let ctx = RunContext {
-            gpu: &gpu,
-            base_dir: ".".into(),
-            out_dir: ".".into(),
-            cancel: &cancel,
-            progress: &|_| {},
-        };
-        let out = Analytic::run(&p, &inputs, &ctx).unwrap();
+        let out = voxflow::graph::run_alone::<Analytic>(&p, &inputs).unwrap();
         assert!(
             out.notes.iter().any(|n| n.contains("beyond f32's range")),
             "{:?}",
             out.notes
         );
-        let out = Analytic::run(&AnalyticParams::default(), &inputs, &ctx).unwrap();
+        let out =
+            voxflow::graph::run_alone::<Analytic>(&AnalyticParams::default(), &inputs).unwrap();
         assert!(out.notes.is_empty());
     }
 }

@@ -270,6 +270,23 @@ pub trait Module: Send + Sync {
     ) -> Result<Outputs, NodeError>;
 }
 
+/// Runs one module on `inputs` outside any network, with a context of no GPU device made
+/// yet, paths relative to the current folder and no cancel or progress: for the modules'
+/// own unit tests.
+#[cfg(test)]
+pub fn run_alone<M: NodeModule>(p: &M::Params, inputs: &Inputs) -> Result<Outputs, NodeError> {
+    let gpu = GpuProvider::default();
+    let cancel = AtomicBool::new(false);
+    let ctx = RunContext {
+        gpu: &gpu,
+        base_dir: ".".into(),
+        out_dir: ".".into(),
+        cancel: &cancel,
+        progress: &|_| {},
+    };
+    M::run(p, inputs, &ctx)
+}
+
 /// The typed interface module authors implement.
 pub trait NodeModule: Send + Sync + 'static {
     type Params: Serialize
