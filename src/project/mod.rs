@@ -239,16 +239,29 @@ fn syntax_error(loc: &Locator, e: &ron::error::SpannedError) -> ProjectError {
     }
 }
 
-/// The byte offset of the first string literal before `off` that runs over a line break or
-/// to the end of the text (project strings, names and paths, are one line). Skips comments,
-/// escapes, raw strings and character literals as RON does.
-fn unclosed_string(text: &str, off: usize) -> Option<usize> {
+/// A comment or a string literal of the project text, as RON reads them: `start..end` in
+/// bytes, `end` past the closing delimiter (the text's end for one never closed).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Literal {
+    start: usize,
+    end: usize,
+    string: bool,
+    closed: bool,
+}
+
+/// The comments and string literals of `text`, in order: line and nested block comments,
+/// strings with escapes (which may run over lines, as RON allows), raw strings and character
+/// literals (a lone quote is left to ron).
+fn literals(text: &str) -> Vec<Literal> {
     let b = text.as_bytes();
+    let mut out = Vec::new();
     let mut i = 0;
-    while i < b.len().min(off) {
-        match b[i] {
+    while i < b.len() {
+        let start = i;
+        let (end, string, closed) = match b[i] {
             b'/' if b.get(i + 1) == Some(&b'/') => {
-                i = text[i..].find('\n').map_or(b.len(), |n| i + n);
+                let end = text[i..].find('\n').map_or(b.len(), |n| i + n);
+                (end, false, true)
             }
             b'/' if b.get(i + 1) == Some(&b'*') => {
                 let (mut depth, mut j) = (1, i + 2);
@@ -263,7 +276,7 @@ fn unclosed_string(text: &str, off: usize) -> Option<usize> {
                         j += 1;
                     }
                 }
-                i = j;
+                (j, false, depth == 0)
             }
             b'r' if (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'))
                 && matches!(b.get(i + 1), Some(b'"' | b'#')) =>
@@ -276,12 +289,11 @@ fn unclosed_string(text: &str, off: usize) -> Option<usize> {
                 }
                 let close = format!("\"{}", "#".repeat(hashes));
                 match text[open + 1..].find(&close) {
-                    Some(n) => i = open + 1 + n + close.len(),
-                    None => return Some(i),
+                    Some(n) => (open + 1 + n + close.len(), true, true),
+                    None => (b.len(), true, false),
                 }
             }
             b'\'' => {
-                // A character literal: 'x' or '\n' (a lone quote is left to ron).
                 let end = if b.get(i + 1) == Some(&b'\\') {
                     i + 3
                 } else {
@@ -292,30 +304,73 @@ fn unclosed_string(text: &str, off: usize) -> Option<usize> {
                 } else {
                     i + 1
                 };
+                continue;
             }
             b'"' => {
                 let mut j = i + 1;
                 loop {
                     match b.get(j) {
-                        None | Some(b'\n') => return Some(i),
+                        None => break (b.len(), true, false),
                         Some(b'\\') => j += 2,
-                        Some(b'"') => break,
+                        Some(b'"') => break (j + 1, true, true),
                         Some(_) => j += 1,
                     }
                 }
-                i = j + 1;
             }
-            _ => i += 1,
-        }
+            _ => {
+                i += 1;
+                continue;
+            }
+        };
+        out.push(Literal {
+            start,
+            end: end.min(b.len()),
+            string,
+            closed,
+        });
+        i = end.max(i + 1);
     }
-    None
+    out
+}
+
+/// The byte offset of the string literal before `off` that most likely lacks its closing
+/// quote: one never closed, or one that runs over a line break (project strings, names and
+/// paths, are one line) and closes on the line where ron stopped, that is, at what was meant
+/// to open the next string. A string over several lines that closes well before the error is
+/// a valid one, and not blamed.
+fn unclosed_string(text: &str, off: usize) -> Option<usize> {
+    let line_of = |at: usize| {
+        let from = text[..at].rfind('\n').map_or(0, |n| n + 1);
+        let to = text[at..].find('\n').map_or(text.len(), |n| at + n);
+        from..=to
+    };
+    literals(text)
+        .into_iter()
+        .take_while(|l| l.start < off)
+        .find(|l| {
+            l.string
+                && (!l.closed
+                    || (text[l.start..l.end].contains('\n') && line_of(l.end - 1).contains(&off)))
+        })
+        .map(|l| l.start)
+}
+
+/// `text` with every comment and string literal blanked out (same length, same offsets), so
+/// that a search for `Node(` finds only the project's own.
+fn code_only(text: &str) -> String {
+    let mut b = text.as_bytes().to_vec();
+    for l in literals(text) {
+        b[l.start..l.end].fill(b' ');
+    }
+    String::from_utf8(b).unwrap_or_default()
 }
 
 /// `node 3 "axial" (slice.ortho)` for the `Node(` the offset `off` is in (the last one that
 /// starts before it, when no `links` list starts in between), with what of its id, name and
 /// type can be read.
 fn enclosing_node(text: &str, off: usize) -> Option<String> {
-    let before = &text[..off.min(text.len())];
+    let code = code_only(text);
+    let before = &code[..off.min(code.len())];
     let start = before.rfind("Node(")?;
     if before[start..].contains("links:") {
         return None;

@@ -514,6 +514,33 @@ fn an_unterminated_string_is_reported_where_it_opens() {
     // Any later syntax error is left where ron puts it.
     let later = fine.replace("(64, 64)", "(64 64)");
     assert_eq!(err(&later).line, pos_of(&later, "(64 64)").0);
+    // A string over two lines is valid RON: a later error is not blamed on it.
+    let two_lines = GOOD.replace("name: \"field\"", "name: \"fi\neld\"");
+    assert!(load_str(&two_lines, "p.ron", reg()).is_ok());
+    let later = two_lines.replace("(64, 64)", "(64 64)");
+    let e = err(&later);
+    assert_eq!(e.line, pos_of(&later, "(64 64)").0, "{e}");
+    assert!(!e.message.starts_with("unterminated"), "{e}");
+}
+
+#[test]
+fn a_node_named_in_a_comment_is_not_the_node_an_error_is_in() {
+    let text = GOOD.replace(
+        "links: [\n",
+        "links: [\n        // Node(id: 9, name: \"ghost\", type_id: \"x.y\")\n",
+    );
+    assert!(load_str(&text, "p.ron", reg()).is_ok());
+    let bad = text.replace("to: (4, \"scene\")", "to: (4 \"scene\")");
+    let e = err(&bad);
+    assert!(!format!("{e}").contains("ghost"), "{e}");
+    // Nor one in a string: the error in node 3 is node 3's.
+    let bad = text
+        .replace("name: \"colors\"", "name: \"Node(id: 7, name: x\"")
+        .replace("axis: Z, position", "axis: Z position");
+    assert_eq!(
+        err(&bad).context.as_deref(),
+        Some("node 3 \"axial\" (slice.ortho)")
+    );
 }
 
 #[test]
