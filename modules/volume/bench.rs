@@ -294,7 +294,7 @@ fn cases(quick: bool, with_modes: bool, with_adaptive: bool) -> Vec<Case> {
                 m,
                 VolumeStyle {
                     mode,
-                    iso_value: 0.5,
+                    isovalue: 0.5,
                     ..fixed(1.0, Classification::Post)
                 },
             ));

@@ -30,7 +30,7 @@ pub struct VolumeParams {
     pub shading: bool,
     pub jitter: bool,
     pub blend_bits: u32,
-    pub iso_value: f64,
+    pub isovalue: f64,
     pub filtering: Filtering,
 }
 
@@ -52,7 +52,7 @@ impl VolumeParams {
             shading: s.shading,
             jitter: s.jitter,
             blend_bits: s.blend_bits,
-            iso_value: s.iso_value,
+            isovalue: s.isovalue,
             filtering: s.filtering,
         }
     }
@@ -67,7 +67,7 @@ impl VolumeParams {
             shading: self.shading,
             jitter: self.jitter,
             blend_bits: self.blend_bits,
-            iso_value: self.iso_value,
+            isovalue: self.isovalue,
             filtering: self.filtering,
         }
     }
@@ -90,7 +90,7 @@ impl ParamRules for VolumeParams {
             ParamDoc { name: "shading", doc: "true | false: Blinn–Phong on the gradient (Emission)" },
             ParamDoc { name: "jitter", doc: "true | false: deterministic per-pixel offset of the samples in [0, step)" },
             ParamDoc { name: "blend_bits", doc: "32 | 16 | 8: emulated precision of the accumulator" },
-            ParamDoc { name: "iso_value", doc: "isovalue of the Isosurface mode, field units, finite" },
+            ParamDoc { name: "isovalue", doc: "isovalue of the Isosurface mode, field units, finite" },
             ParamDoc { name: "filtering", doc: "Hardware | Shader: trilinear reconstruction and table reads by the texture unit (R32Float, linear sampler; Shader where the adapter cannot filter f32) or by eight loads in the shader" },
         ]
     }
@@ -148,11 +148,12 @@ impl ParamRules for VolumeParams {
             )
             .doc("emulated precision of the compositing accumulator"),
             ParamMeta::new(
-                "iso_value",
+                "isovalue",
                 "Isovalue",
                 meta::number(f64::NEG_INFINITY, f64::INFINITY, 0.01, ""),
             )
-            .doc("value of the Isosurface mode"),
+            .doc("value of the Isosurface mode")
+            .range_from_info("value_range"),
             ParamMeta::new(
                 "filtering",
                 "Filtering",
@@ -172,7 +173,8 @@ impl NodeModule for VolumeRender {
         ModuleInfo {
             type_id: "volume.render",
             name: "Volume render",
-            type_version: 1,
+            // 2: `iso_value` became `isovalue`, as `surface.isosurface` spells it.
+            type_version: 2,
             doc: "Ray casts a field through a transfer function (emission–absorption, MIP, MinIP, average, isosurface); the viewer mixes it with its opaque geometry.",
             inputs: vec![
                 PortSpec::input("field", PortType::Field, "the field to render"),
@@ -212,21 +214,102 @@ impl NodeModule for VolumeRender {
                 p.step, samples
             )));
         }
+        let (vlo, vhi) = field.value_range();
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
             style,
         });
-        Ok(Outputs::new()
+        let out = Outputs::new()
             .with("scene", Value::Scene(Arc::new(r)))
             .with_info("world_step", h)
-            .with_info("diagonal_samples", samples.ceil()))
+            .with_info("diagonal_samples", samples.ceil());
+        // The field's finite values, for the editor's isovalue slider (as the isosurface's).
+        Ok(if vlo.is_finite() && vhi.is_finite() {
+            out.with_info("value_range", vec![vlo, vhi])
+        } else {
+            out
+        })
     }
+    fn migrate(from_version: u32, text: &str) -> Result<String, String> {
+        match from_version {
+            // The key renamed in place, padded to its old length so that a later error in
+            // the params is still located at the right column.
+            1 => Ok(rename_key(text, "iso_value", "isovalue ")),
+            2 => Ok(text.to_string()),
+            v => Err(format!(
+                "params are type_version {v}, newer than this voxflow's 2"
+            )),
+        }
+    }
+}
+
+/// `text` (a params tuple) with the field name `old` (followed by `:`) renamed to `new`; a
+/// word that merely contains `old`, or is not a key, is left.
+fn rename_key(text: &str, old: &str, new: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find(old) {
+        let before_ok = !rest[..at]
+            .chars()
+            .next_back()
+            .is_some_and(|c| c.is_alphanumeric() || c == '_');
+        let after = &rest[at + old.len()..];
+        let key = before_ok && after.trim_start().starts_with(':');
+        out.push_str(&rest[..at]);
+        out.push_str(if key { new } else { old });
+        rest = after;
+    }
+    out.push_str(rest);
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_type_version_1_project_with_iso_value_loads_as_isovalue() {
+        let mut r = voxflow::graph::Registry::new();
+        r.register::<VolumeRender>();
+        let r = Arc::new(r);
+        let old = "Project(format_version: 1, nodes: [Node(id: 1, name: \"v\", \
+            type_id: \"volume.render\", type_version: 1, pos: (0, 0), \
+            params: (mode: Isosurface, iso_value : 3.5, step: 0.5))], links: [])";
+        let net = voxflow::project::load_str(old, "old.ron", r.clone()).unwrap();
+        let p = net.node(1).unwrap().params_as::<VolumeParams>().unwrap();
+        assert_eq!((p.isovalue, p.step), (3.5, 0.5));
+        let saved = voxflow::project::to_string(&net);
+        assert!(saved.contains("type_version: 2") && saved.contains("isovalue: 3.5"));
+        // A later error in migrated params is still located at its column.
+        let bad = old.replace("step: 0.5", "step: x");
+        let Err(e) = voxflow::project::load_str(&bad, "old.ron", r.clone()) else {
+            panic!("loaded");
+        };
+        let current = bad
+            .replace("type_version: 1", "type_version: 2")
+            .replace("iso_value :", "isovalue  :");
+        let Err(e2) = voxflow::project::load_str(&current, "new.ron", r.clone()) else {
+            panic!("loaded");
+        };
+        assert_eq!((e.line, e.col), (e2.line, e2.col), "{e}");
+        // And a refused value at its key.
+        let bad = old.replace("iso_value : 3.5", "iso_value : NaN");
+        let Err(e) = voxflow::project::load_str(&bad, "old.ron", r.clone()) else {
+            panic!("loaded");
+        };
+        assert_eq!(e.col, bad.find("iso_value").unwrap() + 1, "{e}");
+        assert!(e.message.contains("isovalue"), "{e}");
+        // Only the key is renamed.
+        assert_eq!(
+            rename_key(
+                "(a_iso_value: 1, iso_value: 2, b: iso_value)",
+                "iso_value",
+                "isovalue "
+            ),
+            "(a_iso_value: 1, isovalue : 2, b: iso_value)"
+        );
+    }
 
     #[test]
     fn params_round_trip_and_validate() {

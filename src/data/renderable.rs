@@ -150,12 +150,12 @@ pub enum VolumeMode {
     MinIp,
     /// Average intensity (X-ray-like): `v = (1/L) ∫ f ds`, composited like `Mip`.
     Average,
-    /// First hit of the isosurface `f = iso_value`: the first point where `f` crosses to the
+    /// First hit of the isosurface `f = isovalue`: the first point where `f` crosses to the
     /// other side of the isovalue than at the segment start, with marching cubes' tie rule
     /// (above: `f ≥ iso`, or `f > iso` for a negative or `−0.0` isovalue, so a region at
     /// exactly the isovalue has no surface, as the mesh has none; NaN samples are on neither
     /// side, so a NaN region is not a surface), opaque, with the transfer function's colour
-    /// at `iso_value`, shaded with `shading` (Blinn–Phong on the gradient, the mesh shader's
+    /// at `isovalue`, shaded with `shading` (Blinn–Phong on the gradient, the mesh shader's
     /// formula; the CPU reference follows the same flag).
     Isosurface,
 }
@@ -248,7 +248,7 @@ pub struct VolumeStyle {
     /// Precision of the compositing accumulator: 32 (f32), 16 (half) or 8 (unorm8) bits.
     pub blend_bits: u32,
     /// The isovalue of `VolumeMode::Isosurface`, in field units.
-    pub iso_value: f64,
+    pub isovalue: f64,
     /// Who reconstructs the field and reads the tables (texture unit or shader).
     pub filtering: Filtering,
 }
@@ -265,7 +265,7 @@ impl Default for VolumeStyle {
             shading: false,
             jitter: false,
             blend_bits: 32,
-            iso_value: 0.5,
+            isovalue: 0.5,
             filtering: Filtering::default(),
         }
     }
@@ -303,8 +303,8 @@ impl VolumeStyle {
                 format!("must be 8, 16 or 32, got {}", self.blend_bits),
             ));
         }
-        if !self.iso_value.is_finite() {
-            return Err(("iso_value", "must be finite".into()));
+        if !self.isovalue.is_finite() {
+            return Err(("isovalue", "must be finite".into()));
         }
         Ok(())
     }

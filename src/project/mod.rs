@@ -556,11 +556,14 @@ pub fn load_str_report(
         } else {
             psrc
         };
+        let same_layout =
+            ptext.len() == psrc.len() && ptext.match_indices('\n').eq(psrc.match_indices('\n'));
         let params = module.parse_params(ptext).map_err(|e| {
             let docs = module.param_docs();
             let fields: Vec<_> = docs.iter().map(|d| d.name).collect();
-            // Positions inside migrated text do not map back to the file: point at params.
-            if !std::ptr::eq(ptext, psrc) {
+            // Positions inside migrated text map back to the file only where the migration
+            // kept its layout (a key renamed in place, padded): else point at params.
+            if !same_layout {
                 let expected = if fields.is_empty() {
                     String::new()
                 } else {
@@ -572,9 +575,9 @@ pub fn load_str_report(
             // are not in the docs, so a nested error names the param that holds it).
             // An error at a key (an unknown or repeated field) is about that key, not the
             // param before it.
-            let at = span_offset(psrc, &e.span.start);
+            let at = span_offset(ptext, &e.span.start);
             let at_key = {
-                let t = psrc[at.min(psrc.len())..].trim_start();
+                let t = ptext[at.min(ptext.len())..].trim_start();
                 let n = t.len()
                     - t.trim_start_matches(|c: char| c.is_alphanumeric() || c == '_')
                         .len();
@@ -582,7 +585,7 @@ pub fn load_str_report(
             };
             let param = docs
                 .iter()
-                .filter_map(|d| find_key(psrc, d.name).filter(|&o| o <= at).map(|o| (o, d)))
+                .filter_map(|d| find_key(ptext, d.name).filter(|&o| o <= at).map(|o| (o, d)))
                 .max_by_key(|(o, _)| *o)
                 .map(|(_, d)| d)
                 .filter(|_| !at_key);
@@ -590,7 +593,7 @@ pub fn load_str_report(
             match param {
                 Some(d) => {
                     // ron's position may be the blank before the value: point at the value.
-                    let rest = &psrc[at.min(psrc.len())..];
+                    let rest = &ptext[at.min(ptext.len())..];
                     let skip = rest.len() - rest.trim_start().len();
                     (err.line, err.col) = line_col(loc.text, loc.offset_of(psrc) + at + skip);
                     let found = found_token(rest);
@@ -617,7 +620,7 @@ pub fn load_str_report(
         })?;
         if let Err(pe) = params.validate() {
             let off =
-                find_key(psrc, &pe.field).map_or(loc.offset_of(psrc), |o| loc.offset_of(psrc) + o);
+                find_key(ptext, &pe.field).map_or(loc.offset_of(psrc), |o| loc.offset_of(psrc) + o);
             let docs = module.param_docs();
             let hint = docs
                 .iter()

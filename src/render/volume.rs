@@ -196,7 +196,7 @@ pub(crate) fn prepare_volume(
         spacing: v4(sp, (1.0 / v.transfer.unit_length()) as f32),
         box_lo: v4(lo, super::skipping::BLOCK as f32),
         box_hi: v4(hi, et),
-        max_index: v4(dims.map(|d| (d - 1) as f64), st.iso_value as f32),
+        max_index: v4(dims.map(|d| (d - 1) as f64), st.isovalue as f32),
         // w: the gradient-vanishing rule's scale (1 for a degenerate range, as the reference).
         range: [
             tlo as f32,

@@ -525,7 +525,7 @@ fn above(v: f64, iso: f64) -> bool {
 /// First crossing of the isovalue: the first non-NaN sample on the other side (tie rule:
 /// [`above`]) than the first non-NaN one, bisected (NaN counts as the start's side).
 fn iso_hit(s: &Seg, ray: &RayCtx) -> Option<f64> {
-    let iso = s.v.style.iso_value;
+    let iso = s.v.style.isovalue;
     let samples = scan(s, ray);
     let mut start: Option<bool> = None;
     let mut prev_t = s.t0;
@@ -610,7 +610,7 @@ fn shade_pixel(
             VolumeMode::Average => average(s, ray).map(|v| weighted(tf, v)),
             VolumeMode::Isosurface => iso_hit(s, ray).map(|t| {
                 let p = ray.o + ray.d * t;
-                let c = tf.eval_exact(s.v.style.iso_value);
+                let c = tf.eval_exact(s.v.style.isovalue);
                 let base = [c[0], c[1], c[2]];
                 let rgb = match s.g.gradient(p, tf_span(tf)) {
                     Some(g) if s.v.style.shading => shade(base, g.normalize(), ray.light(p), true),
@@ -842,7 +842,7 @@ mod tests {
         let t = tf(&[(0.0, [0.2, 0.6, 1.0], 1.0)], (0.0, 10.0), 1.0);
         let style = VolumeStyle {
             mode: VolumeMode::Isosurface,
-            iso_value: 3.3,
+            isovalue: 3.3,
             shading: false,
             ..VolumeStyle::default()
         };

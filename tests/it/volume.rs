@@ -315,7 +315,7 @@ fn volume_isosurface_first_hit_of_a_sphere() {
     let t = tf((-1.0, 1.0), &[(0.0, [0.5; 3], 1.0)], 1.0);
     let st = VolumeStyle {
         mode: VolumeMode::Isosurface,
-        iso_value: 0.0,
+        isovalue: 0.0,
         step: 2.0,
         shading: true,
         ..style()
@@ -638,7 +638,7 @@ fn volume_stress_nan_constant_thin_and_step_edge() {
                 mode,
                 classification: cls,
                 shading: true,
-                iso_value: 0.25,
+                isovalue: 0.25,
                 ..style()
             };
             let img = render(&ctx, &[volume(&f, &t, st)], &top());
@@ -884,7 +884,7 @@ fn volume_every_mode_matches_the_cpu_reference() {
             &iso,
             VolumeStyle {
                 mode: VolumeMode::Isosurface,
-                iso_value: 0.5,
+                isovalue: 0.5,
                 step: 0.5,
                 ..base.clone()
             },
@@ -895,7 +895,7 @@ fn volume_every_mode_matches_the_cpu_reference() {
             &iso,
             VolumeStyle {
                 mode: VolumeMode::Isosurface,
-                iso_value: 0.5,
+                isovalue: 0.5,
                 step: 0.5,
                 shading: true,
                 ..base.clone()
@@ -1067,7 +1067,7 @@ fn volume_hardware_and_shader_filtering_agree() {
             "isosurface shaded",
             VolumeStyle {
                 mode: VolumeMode::Isosurface,
-                iso_value: 0.5,
+                isovalue: 0.5,
                 shading: true,
                 ..base.clone()
             },
@@ -1079,7 +1079,7 @@ fn volume_hardware_and_shader_filtering_agree() {
         for (what, st) in &styles {
             let mut st = st.clone();
             if fname == "u8" && st.mode == VolumeMode::Isosurface {
-                st.iso_value = 127.5;
+                st.isovalue = 127.5;
             }
             let hw = VolumeStyle {
                 filtering: Filtering::Hardware,
@@ -1251,7 +1251,7 @@ fn volume_nan_sheets_and_isovalue_ties() {
     });
     let iso = |v: f64| VolumeStyle {
         mode: VolumeMode::Isosurface,
-        iso_value: v,
+        isovalue: v,
         ..style()
     };
     let t = gray_opaque((0.0, 100.0));
@@ -1457,7 +1457,7 @@ fn volume_far_from_the_origin_renders_as_near_it() {
     for mode in [VolumeMode::Mip, VolumeMode::Isosurface] {
         let st = VolumeStyle {
             mode,
-            iso_value: 0.5,
+            isovalue: 0.5,
             ..style()
         };
         let near = render(&ctx, &[volume(&at(0.0), &t, st.clone())], &perspective());
@@ -1575,7 +1575,7 @@ fn volume_isosurface_error_is_the_steps() {
     let at = |step: f64| {
         let st = VolumeStyle {
             mode: voxflow::data::VolumeMode::Isosurface,
-            iso_value: 0.5,
+            isovalue: 0.5,
             step,
             ..style()
         };
