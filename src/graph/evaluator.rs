@@ -111,6 +111,9 @@ impl Evaluator {
     }
     /// The notes of a node's last run ([`super::Outputs::with_note`]); empty if none.
     pub fn notes(&self, id: NodeId) -> &[String] {
+        if !matches!(self.status.get(&id), Some(NodeStatus::Ready)) {
+            return &[];
+        }
         self.notes.get(&id).map_or(&[], |v| v.as_slice())
     }
     pub fn statuses(&self) -> &BTreeMap<NodeId, NodeStatus> {
@@ -159,8 +162,13 @@ impl Evaluator {
         outs.iter().find(|(p, _, _)| *p == port).map(|(_, v, _)| v)
     }
 
-    /// What a node reported in its last successful run (empty when nothing).
+    /// What a node reported in the run that made its current outputs; `None` when it reported
+    /// nothing or the last evaluation left it failed, blocked or not needed (an older run's
+    /// info would describe outputs that no viewer shows any more).
     pub fn info(&self, id: NodeId) -> Option<&serde_json::Map<String, serde_json::Value>> {
+        if !matches!(self.status.get(&id), Some(NodeStatus::Ready)) {
+            return None;
+        }
         let entry = self.cache.get(&id)?;
         (entry.result.is_ok() && !entry.info.is_empty()).then_some(&entry.info)
     }

@@ -181,6 +181,50 @@ fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
 }
 
 #[test]
+fn a_node_blocked_by_a_failed_load_reports_no_info_of_its_earlier_run() {
+    let dir = temp_dir("blocked-info");
+    let file = dir.join("ramp.nrrd");
+    let mut b =
+        b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nendian: little\n\n"
+            .to_vec();
+    for v in 0..8 {
+        b.extend_from_slice(&(v as f32).to_le_bytes());
+    }
+    std::fs::write(&file, b).unwrap();
+    let mut net = Network::new(registry());
+    let load = net.add_node("io.load", "load").unwrap();
+    net.edit_params::<voxflow::modules::io::node::LoadParams>(load, |p| {
+        p.path = "ramp.nrrd".into()
+    })
+    .unwrap();
+    let iso = net.add_node("surface.isosurface", "iso").unwrap();
+    net.edit_params::<voxflow::modules::surface::isosurface::IsosurfaceParams>(iso, |p| {
+        p.isovalue = 3.5
+    })
+    .unwrap();
+    let export = net.add_node("io.export_mesh", "export").unwrap();
+    net.connect(load, "field", iso, "field").unwrap();
+    net.connect(iso, "mesh", export, "mesh").unwrap();
+    let mut e = Evaluator::default();
+    e.base_dir = dir.clone();
+    e.out_dir = Some(dir.join("out"));
+    e.evaluate(&net, &[export]);
+    assert_eq!(e.status(iso), NodeStatus::Ready);
+    let info = e
+        .info(iso)
+        .expect("the isosurface reports what it extracted");
+    assert!(info.contains_key("value_range"), "{info:?}");
+    // The file gone: the load fails, the isosurface is blocked, and its info of the
+    // earlier extraction is not shown as if it were the current one.
+    std::fs::remove_file(&file).unwrap();
+    e.evaluate(&net, &[export]);
+    assert!(matches!(e.status(load), NodeStatus::Failed(_)));
+    assert!(matches!(e.status(iso), NodeStatus::Blocked(_)));
+    assert!(e.info(iso).is_none(), "{:?}", e.info(iso));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn missing_required_input_blocks_with_a_reason() {
     let mut net = Network::new(registry());
     let slice = net.add_node("slice.ortho", "s").unwrap();
