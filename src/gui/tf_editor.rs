@@ -12,10 +12,21 @@ use crate::data::{ControlPoint, PRESETS};
 use crate::modules::color::colormap::{build, ColormapParams};
 
 /// Editor state kept across frames.
-#[derive(Default)]
 pub struct TfState {
+    /// Histogram counts on a log scale: the default, since the background of a scan is
+    /// often most of its voxels (75 % of the MNI template), and on a linear scale its one
+    /// bin flattens every other.
     pub log_scale: bool,
     pub selected: Option<usize>,
+}
+
+impl Default for TfState {
+    fn default() -> Self {
+        TfState {
+            log_scale: true,
+            selected: None,
+        }
+    }
 }
 
 /// The points the editor shows: explicit ones, or the preset's (seeded on first edit).
@@ -86,7 +97,8 @@ pub fn tf_ui(
         } else {
             format!("{} points", p.points.len())
         });
-        ui.checkbox(&mut state.log_scale, "log");
+        ui.checkbox(&mut state.log_scale, "log")
+            .on_hover_text("histogram counts on a log scale (uncheck for linear)");
     });
     let mut points = effective_points(p);
     let width = ui.available_width().clamp(120.0, 600.0);

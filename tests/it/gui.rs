@@ -388,6 +388,9 @@ fn editing_the_transfer_function_reruns_nothing_upstream() {
     h.state_mut().selected = Some(2);
     h.step();
     h.step();
+    // The histogram is on a log scale unless unchecked.
+    let log = egui_kittest::kittest::NodeT::accesskit_node(&h.get_by_label("log")).toggled();
+    assert_eq!(log, Some(egui::accesskit::Toggled::True));
     click(&mut h, "Presets");
     click(&mut h, "magma");
     settle(&mut h);
