@@ -95,6 +95,9 @@ pub struct GraphView {
     /// Where the view's rect started last frame: the widget's transform is in screen space,
     /// so when a panel beside it resizes, the graph is shifted along.
     last_origin: Option<Pos2>,
+    /// The part of the graph the view showed last frame, in model coordinates
+    /// (`[x0, y0, x1, y1]`): where a node added with nothing selected goes.
+    visible: Option<[f32; 4]>,
 }
 
 impl Default for GraphView {
@@ -118,7 +121,14 @@ impl GraphView {
             dragging: false,
             widget: SnarlWidget::new().id_salt("voxflow-graph").style(style),
             last_origin: None,
+            visible: None,
         }
+    }
+
+    /// The part of the graph shown last frame, in model coordinates (`[x0, y0, x1, y1]`);
+    /// `None` before the first frame.
+    pub fn visible_area(&self) -> Option<[f32; 4]> {
+        self.visible
     }
 
     /// Frames every node on the next frame (F, or after opening a project).
@@ -224,6 +234,9 @@ impl GraphView {
             frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
         };
         self.widget.show(&mut self.snarl, &mut viewer, ui);
+        let shown = viewer.to_global.inverse() * rect;
+        let (a, b) = (to_model(shown.min), to_model(shown.max));
+        self.visible = Some([a[0], a[1], b[0], b[1]]);
         let mut actions = viewer.actions;
         if let Some(id) = viewer.pressed {
             actions.push(ViewAction::Select(id));

@@ -551,6 +551,11 @@ impl EditorApp {
 
     /// Adds a node of `type_id`. Without a position it goes right of the selected node and is
     /// wired to it (first output that fits one of its inputs), as one undo step.
+    /// The part of the graph in view, in model coordinates (`[x0, y0, x1, y1]`).
+    pub fn visible_graph_area(&self) -> Option<[f32; 4]> {
+        self.graph.visible_area()
+    }
+
     pub fn add_node(&mut self, type_id: &str, pos: Option<[f32; 2]>) -> Option<NodeId> {
         let module = self.registry.get(type_id)?.clone();
         let id = self.doc.net.next_id();
@@ -560,14 +565,15 @@ impl EditorApp {
             .map(|n| (n.id, n.pos));
         let auto = pos.is_none();
         let pos = pos.unwrap_or_else(|| {
-            let start = match sel {
-                Some((_, p)) => [p[0] + 240.0, p[1]],
-                None => {
+            match (sel, self.graph.visible_area()) {
+                (Some((_, p)), _) => free_spot(&self.doc.net, [p[0] + 240.0, p[1]]),
+                // In view: below the last node it had been put out of sight.
+                (None, Some(area)) => free_spot_in(&self.doc.net, area),
+                (None, None) => {
                     let n = self.doc.net.nodes().count() as f32;
-                    [40.0, 40.0 + 100.0 * n]
+                    free_spot(&self.doc.net, [40.0, 40.0 + 100.0 * n])
                 }
-            };
-            free_spot(&self.doc.net, start)
+            }
         });
         let mut edits = vec![Edit::AddNode(NodeSnapshot {
             id,
@@ -1772,6 +1778,33 @@ fn free_spot(net: &Network, start: [f32; 2]) -> [f32; 2] {
         .map(|k| [start[0], start[1] + H * k as f32])
         .find(|&p| !taken(p))
         .unwrap_or(start)
+}
+
+/// A free spot for a new node inside `area` (model coordinates, `[x0, y0, x1, y1]`): the
+/// first that no node overlaps, column by column from the left; below the area's first
+/// column when every spot in it is taken.
+fn free_spot_in(net: &Network, area: [f32; 4]) -> [f32; 2] {
+    const W: f32 = 200.0;
+    const H: f32 = 90.0;
+    const MARGIN: f32 = 20.0;
+    let [x0, y0, x1, y1] = area;
+    let taken = |p: [f32; 2]| {
+        net.nodes()
+            .any(|n| (n.pos[0] - p[0]).abs() < W && (n.pos[1] - p[1]).abs() < H)
+    };
+    let columns = (((x1 - x0 - 2.0 * MARGIN) / (W + 40.0)).floor() as usize).clamp(1, 50);
+    let rows = (((y1 - y0 - 2.0 * MARGIN) / H).floor() as usize).clamp(1, 50);
+    (0..columns)
+        .flat_map(|c| (0..rows).map(move |r| (c, r)))
+        .map(|(c, r)| {
+            [
+                x0 + MARGIN + (W + 40.0) * c as f32,
+                y0 + MARGIN + H * r as f32,
+            ]
+        })
+        .map(|p| [p[0].round(), p[1].round()])
+        .find(|&p| !taken(p))
+        .unwrap_or_else(|| free_spot(net, [(x0 + MARGIN).round(), (y0 + MARGIN).round()]))
 }
 
 /// `file` relative to the folder `base`, with `..` steps where it lies beside it (the

@@ -1309,3 +1309,47 @@ fn an_old_error_goes_with_the_next_successful_edit() {
         h.state().message.as_ref().map(|m| m.text.clone())
     );
 }
+
+/// A node added with nothing selected lands in view, clear of the others (it had gone below
+/// the last node, out of sight on a wide network).
+#[test]
+fn a_node_added_with_nothing_selected_lands_in_view() {
+    let dir = temp_dir("gui-place");
+    let path = dir.join("row.ron");
+    let nodes: String = (1..=6)
+        .map(|i| {
+            format!(
+                "Node(id: {i}, name: \"f{i}\", type_id: \"source.analytic\", type_version: 1, \
+                 pos: ({}, 0), params: (dims: (8, 8, 8))),\n",
+                (i - 1) * 260
+            )
+        })
+        .collect();
+    std::fs::write(
+        &path,
+        format!("Project(format_version: 1, nodes: [{nodes}], links: [])"),
+    )
+    .unwrap();
+    let Some(mut h) = harness("place", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    h.state_mut().selected = None;
+    h.step();
+    let [x0, y0, x1, y1] = h.state().visible_graph_area().expect("the graph was shown");
+    for k in 0..3 {
+        let id = h.state_mut().add_node("slice.ortho", None).unwrap();
+        h.state_mut().selected = None;
+        h.step();
+        let p = h.state().doc.net.node(id).unwrap().pos;
+        assert!(
+            p[0] >= x0 && p[0] + 160.0 <= x1 && p[1] >= y0 && p[1] + 90.0 <= y1,
+            "new node {k} at {p:?}, view {:?}",
+            [x0, y0, x1, y1]
+        );
+        for n in h.state().doc.net.nodes().filter(|n| n.id != id) {
+            let d = [(n.pos[0] - p[0]).abs(), (n.pos[1] - p[1]).abs()];
+            assert!(d[0] >= 200.0 || d[1] >= 90.0, "{p:?} overlaps {:?}", n.pos);
+        }
+    }
+}
