@@ -289,7 +289,10 @@ impl Network {
                 node.type_id
             )));
         }
-        if node.params.eq_dyn(params.as_ref()) {
+        // Unchanged params keep their revision (no re-run). Equal as values is not enough:
+        // `0.0 == -0.0`, but an isovalue of −0.0 puts tied voxels on the other side (see
+        // `modules/surface/mc.rs`), so the saved text must be the same too.
+        if node.params.eq_dyn(params.as_ref()) && node.params.to_ron() == params.to_ron() {
             return Ok(());
         }
         params

@@ -277,6 +277,34 @@ fn links_are_checked_when_made() {
 }
 
 #[test]
+fn minus_zero_is_a_change_of_params() {
+    use voxflow::modules::surface::isosurface::IsosurfaceParams;
+    let mut net = Network::new(registry());
+    let iso = net.add_node("surface.isosurface", "iso").unwrap();
+    net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = 0.0)
+        .unwrap();
+    let rev = net.node(iso).unwrap().params_rev();
+    // The same value again keeps the revision (no re-run)...
+    net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = 0.0)
+        .unwrap();
+    assert_eq!(net.node(iso).unwrap().params_rev(), rev);
+    // ...but −0.0 is another isovalue at tied voxels (and 0.0 after it again).
+    net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = -0.0)
+        .unwrap();
+    let p = net
+        .node(iso)
+        .unwrap()
+        .params_as::<IsosurfaceParams>()
+        .unwrap();
+    assert!(p.isovalue.is_sign_negative());
+    let rev2 = net.node(iso).unwrap().params_rev();
+    assert!(rev2 > rev);
+    net.edit_params::<IsosurfaceParams>(iso, |p| p.isovalue = 0.0)
+        .unwrap();
+    assert!(net.node(iso).unwrap().params_rev() > rev2);
+}
+
+#[test]
 fn isovalue_changes_reuse_the_span_index_and_skip_the_source() {
     use voxflow::modules::surface::isosurface::{IsosurfaceParams, SPAN_INDEXES};
     let mut net = Network::new(registry());
