@@ -186,6 +186,12 @@ pub struct EditorApp {
     dialog: Option<FileDialog>,
     confirm: Option<Pending>,
     clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
+    /// The text the last copy put on the system clipboard (the copied nodes as RON): the
+    /// window system sends Ctrl+V only as a paste of the clipboard's text, so a copy must
+    /// put text there, and a paste of that text pastes the nodes.
+    clipboard_text: String,
+    /// Text for the system clipboard, sent with the next frame's output.
+    to_clipboard: Option<String>,
     palette_search: String,
     recent: Vec<PathBuf>,
     config_dir: Option<PathBuf>,
@@ -284,6 +290,8 @@ impl EditorApp {
             dialog: None,
             confirm: None,
             clipboard: vec![],
+            clipboard_text: String::new(),
+            to_clipboard: None,
             palette_search: String::new(),
             recent,
             config_dir: opts.config_dir.clone(),
@@ -690,7 +698,44 @@ impl EditorApp {
                 Some((snap, links))
             })
             .collect();
+        let mut text = String::from("// voxflow nodes: Ctrl+V in voxflow's graph pastes them\n");
+        for (snap, links) in &self.clipboard {
+            let version = self
+                .registry
+                .get(&snap.type_id)
+                .map_or(1, |m| m.info().type_version);
+            text += &format!(
+                "Node(id: {}, name: {:?}, type_id: {:?}, type_version: {version}, pos: ({}, {}),\n    params: {}),\n",
+                snap.id,
+                snap.name,
+                snap.type_id,
+                snap.pos[0],
+                snap.pos[1],
+                snap.params.to_ron()
+            );
+            for l in links {
+                text += &format!(
+                    "Link(from: ({}, {:?}), to: ({}, {:?})),\n",
+                    l.from.0, l.from.1, l.to.0, l.to.1
+                );
+            }
+        }
+        self.clipboard_text = text.clone();
+        self.to_clipboard = Some(text);
         self.say(format!("copied {} node(s)", self.clipboard.len()), false);
+    }
+
+    /// A paste of `text` from the system clipboard (Ctrl+V): the nodes copied last when it is
+    /// the text their copy put there; else nothing is pasted, and the status bar says so.
+    fn paste_text(&mut self, text: &str) {
+        if !self.clipboard.is_empty() && text.trim() == self.clipboard_text.trim() {
+            self.paste();
+        } else {
+            self.say(
+                "the clipboard holds text, not nodes copied here (Edit › Paste pastes the nodes copied last)",
+                false,
+            );
+        }
     }
 
     /// Pastes the clipboard with new ids, offset, as one step.
@@ -991,14 +1036,22 @@ impl EditorApp {
             return;
         }
         let copy = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Copy)));
-        let paste = ctx.input(|i| i.events.iter().any(|e| matches!(e, egui::Event::Paste(_))));
+        let pasted = ctx.input(|i| {
+            i.events.iter().find_map(|e| match e {
+                egui::Event::Paste(t) => Some(t.clone()),
+                _ => None,
+            })
+        });
         if copy || fire(COPY) {
             let ids = self.selection();
             self.copy(&ids);
         }
-        if paste || fire(PASTE) {
+        if let Some(text) = pasted {
+            self.paste_text(&text);
+        } else if fire(PASTE) {
             self.paste();
         }
+
         if fire(DELETE) {
             let ids = self.selection();
             self.delete(&ids);
@@ -1559,6 +1612,9 @@ impl EditorApp {
         let ctx = ui.ctx().clone();
         self.poll_worker();
         self.shortcuts(&ctx);
+        if let Some(text) = self.to_clipboard.take() {
+            ctx.copy_text(text);
+        }
         // Close: ask first when there are unsaved changes.
         if ctx.input(|i| i.viewport().close_requested()) && !self.allow_close && self.doc.is_dirty()
         {

@@ -667,12 +667,33 @@ fn copy_paste_and_the_unsaved_changes_prompt() {
     };
     settle(&mut h);
     let n0 = h.state().doc.net.nodes().count();
-    // Copy the axial slice and paste it: a new node with a new id, one undo step.
+    // Copy the axial slice and paste it: a new node with a new id, one undo step. The window
+    // system turns Ctrl+C into a copy event, and Ctrl+V into a paste of the system
+    // clipboard's text only, with no key event (egui-winit); so the copy puts the nodes'
+    // text on the clipboard and the paste of that text pastes them.
     h.state_mut().selected = Some(3);
     h.step();
-    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::C);
+    h.event(egui::Event::Copy);
     h.step();
-    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::V);
+    let copied = h
+        .output()
+        .platform_output
+        .commands
+        .iter()
+        .find_map(|c| match c {
+            egui::OutputCommand::CopyText(t) => Some(t.clone()),
+            _ => None,
+        })
+        .expect("the copy put text on the system clipboard");
+    assert!(
+        copied.contains("name: \"axial\"") && copied.contains("slice.ortho"),
+        "{copied}"
+    );
+    // Text copied elsewhere pastes no nodes.
+    h.event(egui::Event::Paste("/data/scan.nii.gz".into()));
+    h.step();
+    assert_eq!(h.state().doc.net.nodes().count(), n0);
+    h.event(egui::Event::Paste(copied));
     h.step();
     let app = h.state();
     assert_eq!(app.doc.net.nodes().count(), n0 + 1);
