@@ -48,6 +48,17 @@ pub enum Renderable {
 }
 
 impl Renderable {
+    /// World-space bounds a viewer frames its camera on: a slice's whole field (so a slice
+    /// moved through its field moves in a fixed view, as in Amira, instead of the camera
+    /// following the plane; adding an isosurface of the same field does not re-frame either),
+    /// else what is drawn ([`Renderable::bounds`]).
+    pub fn frame_bounds(&self) -> Option<([f64; 3], [f64; 3])> {
+        match self {
+            Renderable::Slice(s) => Some(s.field.bounds()),
+            _ => self.bounds(),
+        }
+    }
+
     /// World-space axis-aligned bounds of what is drawn.
     pub fn bounds(&self) -> Option<([f64; 3], [f64; 3])> {
         match self {

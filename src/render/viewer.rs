@@ -17,14 +17,15 @@ use crate::data::{
     TransferFunction,
 };
 
-/// World bounds of a scene (a unit box around the origin for an empty scene).
+/// World bounds a scene's camera frames ([`Renderable::frame_bounds`]; a box of ±1 around the
+/// origin for an empty scene).
 pub fn scene_bounds(items: &[Arc<Renderable>]) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     // An item with non-finite bounds (a mesh with an Inf position) is left out of the
     // framing, so the rest of the scene stays in view; nothing finite at all frames [-1, 1]³.
     let finite = |b: &([f64; 3], [f64; 3])| b.0.iter().chain(b.1.iter()).all(|v| v.is_finite());
-    for b in items.iter().filter_map(|r| r.bounds()).filter(finite) {
+    for b in items.iter().filter_map(|r| r.frame_bounds()).filter(finite) {
         for c in 0..3 {
             lo[c] = lo[c].min(b.0[c]);
             hi[c] = hi[c].max(b.1[c]);
@@ -624,9 +625,20 @@ mod tests {
             coloring: SurfaceColoring::Solid([1.0; 3]),
             two_sided: true,
         }));
-        let want = ([10.0, 10.0, 11.0], [12.0, 12.0, 11.0]);
+        // A slice frames its whole field.
+        let want = ([10.0; 3], [12.0; 3]);
         assert_eq!(scene_bounds(std::slice::from_ref(&slice)), want);
-        assert_eq!(scene_bounds(&[slice, bad.clone()]), want);
+        assert_eq!(scene_bounds(&[slice.clone(), bad.clone()]), want);
         assert_eq!(scene_bounds(&[bad]), ([-1.0; 3], [1.0; 3]));
+        // Moved through its field, it frames the same: the view stays, the slice moves.
+        let Renderable::Slice(s) = slice.as_ref() else {
+            unreachable!()
+        };
+        let moved = Arc::new(Renderable::Slice(SliceRenderable {
+            a: [10.0, 10.0, 10.5],
+            ..s.clone()
+        }));
+        assert_eq!(moved.bounds().map(|b| b.0[2]), Some(10.5));
+        assert_eq!(scene_bounds(&[moved]), want);
     }
 }
