@@ -215,6 +215,7 @@ impl NodeModule for VolumeRender {
             )));
         }
         let (vlo, vhi) = field.value_range();
+        let non_finite = field.stats().non_finite;
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
@@ -224,6 +225,14 @@ impl NodeModule for VolumeRender {
             .with("scene", Value::Scene(Arc::new(r)))
             .with_info("world_step", h)
             .with_info("diagonal_samples", samples.ceil());
+        let out = if non_finite > 0 && p.filtering == Filtering::Hardware {
+            out.with_note(format!(
+                "{non_finite} voxels are NaN or ±Inf: reconstructed in the shader (filtering \
+                 Shader), whose rules keep them; the texture unit would spread them as NaN"
+            ))
+        } else {
+            out
+        };
         // The field's finite values, for the editor's isovalue slider (as the isosurface's).
         Ok(if vlo.is_finite() && vhi.is_finite() {
             out.with_info("value_range", vec![vlo, vhi])

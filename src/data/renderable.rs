@@ -229,7 +229,10 @@ pub enum Filtering {
     /// `FLOAT32_FILTERABLE` (lavapipe has it); where it is missing the raycaster uses
     /// `Shader`, with the same result up to rounding. The weights' precision is the adapter's:
     /// f32 on llvmpipe; 8 fractional bits on many hardware GPUs (`voxflow bench volume`
-    /// measures the error against the f64 reference either way).
+    /// measures the error against the f64 reference either way). A field with NaN or ±Inf
+    /// voxels is reconstructed by `Shader` too: the texture unit multiplies every neighbour by
+    /// its weight, so one Inf makes NaN even at weight 0, where the shader's rules drop it
+    /// (`shaders/trilinear.wgsl`); `volume.render` says so in a note.
     #[default]
     Hardware,
     /// Eight voxel fetches in the stored type and the interpolation in f32 in the shader:

@@ -96,9 +96,9 @@ pub(crate) fn prepare_volume(
     st.validate()
         .map_err(|(f, m)| format!("volume `{f}`: {m}"))?;
     let f = &v.field;
-    // Hardware filtering where the device filters f32 textures (else the shader's trilinear,
-    // the same reconstruction).
-    let hw = st.filtering == Filtering::Hardware && ctx.filters_f32();
+    // Hardware filtering where the device filters f32 textures and every voxel is finite
+    // (else the shader's trilinear, the same reconstruction, with its NaN/Inf rules).
+    let hw = st.filtering == Filtering::Hardware && ctx.filters_f32() && f.stats().non_finite == 0;
     let vol = if hw {
         ctx.volume_texture_f32(f)?
     } else {

@@ -1194,6 +1194,47 @@ fn volume_mip_and_minip_keep_a_one_voxel_vessel() {
     }
 }
 
+/// An 8³ core of +Inf inside a block of 50 reads +Inf (the top of the range) with either
+/// filtering: the texture unit's filter makes NaN of an Inf neighbour even at weight 0 (MIP
+/// had shown the core orange, the isosurface nothing), so such a field is filtered in the
+/// shader, whose rules keep it.
+#[test]
+fn volume_an_inf_core_reads_as_the_top_with_either_filtering() {
+    let Some(ctx) = gpu() else { return };
+    let f = grid([32; 3], |i, j, k| {
+        let inside = |lo: usize, hi: usize| [i, j, k].iter().all(|&c| (lo..hi).contains(&c));
+        if inside(12, 20) {
+            f32::INFINITY
+        } else if inside(4, 28) {
+            50.0
+        } else {
+            0.0
+        }
+    });
+    let t = gray_opaque((0.0, 100.0));
+    for filtering in [Filtering::Hardware, Filtering::Shader] {
+        let mip = VolumeStyle {
+            mode: VolumeMode::Mip,
+            filtering,
+            ..style()
+        };
+        let img = render(&ctx, &[volume(&f, &t, mip)], &front());
+        assert_px(&img, 1.0, 2, &format!("MIP of the core, {filtering:?}"));
+        let iso = VolumeStyle {
+            mode: VolumeMode::Isosurface,
+            isovalue: 75.0,
+            filtering,
+            ..style()
+        };
+        let img = render(&ctx, &[volume(&f, &t, iso)], &front());
+        assert_eq!(
+            centre(&img)[3],
+            255,
+            "isosurface around the core, {filtering:?}"
+        );
+    }
+}
+
 /// NaN voxels are ignored by the average and by the isosurface (no surface at a NaN sheet),
 /// and a ray with no finite sample leaves the background; a region at exactly the isovalue
 /// has no surface (marching cubes' tie rule). WGSL may fold `v != v`: these had rendered
