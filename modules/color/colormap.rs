@@ -83,6 +83,9 @@ impl ParamRules for ColormapParams {
                     format!("need finite min ≤ max, got ({lo}, {hi})"),
                 ));
             }
+            if let Some(e) = gpu_range_error(lo, hi) {
+                return Err(ParamError::new("range", e));
+            }
         }
         for p in &self.points {
             if !(0.0..=1.0).contains(&p.x)
@@ -234,6 +237,9 @@ impl NodeModule for Colormap {
                     .ok_or("range is FromData but no field is connected to `field` (connect one or use Fixed(min, max))")?;
                 let st = f.stats();
                 note = range_note(st.min, st.max, st.non_finite, f.len());
+                if let Some(e) = gpu_range_error(st.min, st.max) {
+                    return Err(NodeError::Failed(format!("the field's {e}")));
+                }
                 (st.min, st.max)
             }
         };
@@ -282,6 +288,23 @@ fn ignored_note(p: &ColormapParams) -> Option<String> {
     })
 }
 
+/// Why the GPU cannot map values over `lo..hi`, if it cannot: the shaders take `lo`, `hi` and
+/// `1/(hi − lo)` as f32, and a width whose inverse is not a normal f32 (wider than about
+/// 8.5e37, or narrower than 1.2e-38) flushes to 0 or overflows, which had turned the whole
+/// picture into one end's colour without a word.
+pub fn gpu_range_error(lo: f64, hi: f64) -> Option<String> {
+    let ends_ok = (lo as f32).is_finite() && (hi as f32).is_finite();
+    let inv_ok = hi <= lo || ((1.0 / (hi - lo)) as f32).is_normal();
+    (!(ends_ok && inv_ok)).then(|| {
+        format!(
+            "range {lo:e} … {hi:e} (width {:e}) is beyond what the GPU maps in f32: ends within \
+             ±3.4e38 and a width from 1.2e-38 to 8.5e37 (rescale the values with filter.window, \
+             or use another Fixed range)",
+            hi - lo
+        )
+    })
+}
+
 /// What a user should know of a range taken from the data: a field with no finite value or
 /// a single one gives a range of no width (every finite voxel takes one end's colour); NaN/Inf
 /// voxels are outside every range (slices show them with the lowest colour).
@@ -306,6 +329,24 @@ fn range_note(min: f64, max: f64, non_finite: usize, len: usize) -> Option<Strin
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ranges_the_gpu_cannot_map_are_refused() {
+        let fixed = |lo, hi| ColormapParams {
+            range: RangeMode::Fixed(lo, hi),
+            ..ColormapParams::default()
+        };
+        // 8e37 wide maps; 9e37 (1/width subnormal in f32) and 1e-39 (overflow) do not.
+        assert!(fixed(0.0, 8e37).validate().is_ok());
+        assert!(fixed(1.0, 1.0).validate().is_ok());
+        assert!(fixed(-1e30, 1e30).validate().is_ok());
+        for (lo, hi) in [(0.0, 9e37), (0.0, 1e-39), (-3e38, 3e38), (1e39, 2e39)] {
+            let e = fixed(lo, hi).validate().unwrap_err();
+            assert_eq!(e.field, "range");
+            assert!(e.to_string().contains("beyond what the GPU maps"), "{e}");
+        }
+        assert!(gpu_range_error(0.0, 1.0).is_none());
+    }
 
     #[test]
     fn degenerate_data_ranges_are_said() {
