@@ -764,7 +764,10 @@ fn extreme(r: Ray, t0: f32, t1: f32) -> Result {
 }
 
 // Average (3): the mean of v over the segment from fixed-step samples (midpoints, or
-// jittered), NaN samples ignored, composited α(v)·c(v) + (1 − α(v))·behind.
+// jittered), NaN samples ignored, composited α(v)·c(v) + (1 − α(v))·behind. The mean is taken
+// of v − (range min), not of v: a sum of values far from 0 (1e6 + [0, 1]) lost the range's
+// width to f32 rounding, and a constant field at a range of no width read above it (the top
+// colour, where MIP shows the bottom).
 fn average(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     let h = u.steps.x;
     let n = min(u32(ceil((t1 - t0) / h)), MAX_STEPS);
@@ -779,13 +782,16 @@ fn average(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
         if (is_nan_f(v)) {
             continue;
         }
-        sum += v * len;
+        sum += (v - u.range.x) * len;
         weight += len;
     }
     if (!(weight > 0.0)) {
         return Result(vec4<f32>(0.0), samples, false);
     }
-    let c = classify(sum / weight);
+    let m = sum / weight;
+    // As normalize_value of the mean: a range of no width is one end or the other.
+    let t = select(select(0.0, 1.0, m > 0.0), m * u.range.y, u.range.y > 0.0);
+    let c = tf_at(clamp(t, 0.0, 1.0));
     let a = clamp(c.a, 0.0, 1.0);
     return Result(vec4<f32>(c.rgb * a, a), samples, true);
 }

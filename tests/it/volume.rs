@@ -1194,6 +1194,44 @@ fn volume_mip_and_minip_keep_a_one_voxel_vessel() {
     }
 }
 
+/// Average intensity of values far from 0 keeps the range's width: a constant 1e6 + 0.5 in a
+/// range 1e6 … 1e6 + 1 is mid-grey (the f32 sum of the values had lost it); and a constant
+/// field at a range of no width shows what MIP shows.
+#[test]
+fn volume_average_of_values_far_from_zero() {
+    let Some(ctx) = gpu() else { return };
+    let f = grid([32; 3], |_, _, _| 1_000_000.5);
+    let t = gray_opaque((1e6, 1e6 + 1.0));
+    for filtering in [Filtering::Hardware, Filtering::Shader] {
+        let avg = VolumeStyle {
+            mode: VolumeMode::Average,
+            filtering,
+            ..style()
+        };
+        let img = render(&ctx, &[volume(&f, &t, avg.clone())], &front());
+        assert_px(
+            &img,
+            0.5,
+            2,
+            &format!("average of 1e6 + 0.5, {filtering:?}"),
+        );
+        let flat = grid([8; 3], |_, _, _| 5.0);
+        let t5 = gray_opaque((5.0, 5.0));
+        let a = render(&ctx, &[volume(&flat, &t5, avg)], &front());
+        let mip = VolumeStyle {
+            mode: VolumeMode::Mip,
+            filtering,
+            ..style()
+        };
+        let m = render(&ctx, &[volume(&flat, &t5, mip)], &front());
+        assert_eq!(
+            centre(&a),
+            centre(&m),
+            "average and MIP of a constant, {filtering:?}"
+        );
+    }
+}
+
 /// An 8³ core of +Inf inside a block of 50 reads +Inf (the top of the range) with either
 /// filtering: the texture unit's filter makes NaN of an Inf neighbour even at weight 0 (MIP
 /// had shown the core orange, the isosurface nothing), so such a field is filtered in the
