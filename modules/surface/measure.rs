@@ -310,7 +310,7 @@ impl NodeModule for Measure {
             type_id: "surface.measure",
             name: "Measure surface",
             type_version: 1,
-            doc: "Area, enclosed volume (closed components), components, boundary and non-manifold edges, Euler characteristic: into report.json and a CSV.",
+            doc: "Area, enclosed volume (closed components), components, boundary and non-manifold edges, non-manifold vertices, Euler characteristic: into report.json and a CSV.",
             inputs: vec![PortSpec::input("mesh", PortType::Mesh, "the mesh to measure")],
             outputs: vec![],
             sink: true,
@@ -325,6 +325,9 @@ impl NodeModule for Measure {
         voxflow::util::write_atomic(&path, to_csv(&m).as_bytes())
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         let t = &m.total;
+        // A vertex where two fans of triangles meet (two holes around NaN cells touching
+        // there) is non-manifold though every edge is: counted apart, as checkers do.
+        let fans = super::topology::check(mesh).non_manifold_vertices;
         Ok(Outputs::new()
             .with_info("area", t.area)
             .with_info("volume", t.volume)
@@ -333,6 +336,7 @@ impl NodeModule for Measure {
             .with_info("closed_components", t.closed_components)
             .with_info("boundary_edges", t.boundary_edges)
             .with_info("non_manifold_edges", t.non_manifold_edges)
+            .with_info("non_manifold_vertices", fans)
             .with_info("degenerate", t.degenerate)
             .with_info("zero_area", t.zero_area)
             .with_info("coincident_vertices", t.coincident_vertices)
@@ -526,6 +530,36 @@ mod tests {
         assert!(to_csv(&measure(&m))
             .lines()
             .all(|l| l.split(',').count() == 14));
+    }
+
+    #[test]
+    fn a_bow_tie_vertex_is_counted_in_the_info() {
+        use std::sync::Arc;
+        use voxflow::graph::{Inputs, Value};
+        // Two triangles that share only vertex 0: every edge is manifold (a boundary edge),
+        // the vertex is not.
+        let mesh = Mesh {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [-1.0, 0.0, 0.0],
+                [0.0, -1.0, 0.0],
+            ],
+            normals: vec![[0.0, 0.0, 1.0]; 5],
+            indices: vec![0, 1, 2, 0, 3, 4],
+            scalars: None,
+        };
+        let dir = std::env::temp_dir().join(format!("voxflow-bowtie-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = MeasureParams {
+            path: dir.join("m.csv").display().to_string(),
+        };
+        let inputs = Inputs::from_values(vec![("mesh", vec![Value::Mesh(Arc::new(mesh))])]);
+        let out = voxflow::graph::run_alone::<Measure>(&p, &inputs).unwrap();
+        assert_eq!(out.info()["non_manifold_edges"], 0);
+        assert_eq!(out.info()["non_manifold_vertices"], 1);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
