@@ -348,10 +348,15 @@ pub fn handles(m: &measure::MeshMeasures) -> (u64, u64) {
 /// 5 %. A missed target of a surface with handles also says how many triangles they need at
 /// least (a noisy CT surface at its tissue level: 15 484 handles, so at least 62 802 triangles,
 /// where the 10 % target was 62 374), and how to be rid of them.
+///
+/// `border_locked` is the number of border vertices `lock_border` held (0 when it is off):
+/// a target missed on an open mesh is often theirs, not the folds' (a 2×2×2 cube corner,
+/// 12 of 13 vertices on the border, had blamed "0 vertices locked around folds").
 pub fn result_notes(
     r: &SimplifyResult,
     input: &measure::MeshMeasures,
     target: &Target,
+    border_locked: usize,
 ) -> Vec<String> {
     let mut notes = Vec::new();
     let got = r.mesh.triangle_count();
@@ -378,11 +383,28 @@ pub fn result_notes(
             )
         }),
         _ => (got > r.target_triangles + r.target_triangles / 20).then(|| {
+            let mut why = Vec::new();
+            if border_locked > 0 {
+                why.push(format!(
+                    "the {border_locked} vertices on the mesh's border are locked (lock_border: \
+                     true; false lets the border simplify too)"
+                ));
+            }
+            if r.locked_vertices > 0 {
+                why.push(format!(
+                    "{} vertices stayed locked around folds that collapses made where surface \
+                     parts lie close together (thin sheets, noise), so the rest could not \
+                     collapse",
+                    r.locked_vertices
+                ));
+            }
+            if why.is_empty() {
+                why.push("no collapse was left that keeps the mesh clean".into());
+            }
             format!(
-                "reached {got} triangles, not the target {}: {} vertices stayed locked around \
-                 folds that collapses made where surface parts lie close together (thin \
-                 sheets, noise), so the rest could not collapse",
-                r.target_triangles, r.locked_vertices
+                "reached {got} triangles, not the target {}: {}",
+                r.target_triangles,
+                why.join("; and ")
             )
         }),
     } {
@@ -395,13 +417,24 @@ pub fn result_notes(
             } else {
                 ""
             };
+            // The handles are the closed components' (an open one has no genus): their χ.
+            let closed_euler: i64 = input
+                .components
+                .iter()
+                .filter(|c| c.genus().is_some())
+                .map(|c| c.euler)
+                .sum();
+            let of = if input.components.iter().all(|c| c.genus().is_some()) {
+                format!("from χ = {closed_euler}")
+            } else {
+                format!("from the closed components' χ = {closed_euler}")
+            };
             note.push_str(&format!(
-                ". The input has {handles} handles (genus, from χ = {}): a closed surface with \
+                ". The input has {handles} handles (genus, {of}): a closed surface with \
                  as many needs at least {floor} triangles{below}, and fewer come only from \
                  collapses that happen to close handles. To get further, remove the handles \
                  before extraction: smooth the volume (filter.smooth) or choose an isovalue \
-                 away from the noise",
-                input.total.euler
+                 away from the noise"
             ));
         }
         notes.push(note);
@@ -1056,7 +1089,15 @@ impl NodeModule for Simplify {
         }
         let (handles, handle_floor) = handles(&input);
         let mut o = Outputs::new();
-        for note in result_notes(&r, &input, &p.target) {
+        let border_locked = if p.lock_border {
+            border_vertices(&mesh.indices, mesh.positions.len())
+                .iter()
+                .filter(|&&b| b)
+                .count()
+        } else {
+            0
+        };
+        for note in result_notes(&r, &input, &p.target, border_locked) {
             o = o.with_note(note);
         }
         let mut o = o
@@ -1272,7 +1313,7 @@ mod tests {
             r.mesh.triangle_count() as u64
                 >= measure::min_triangles_for_genus(after.components[0].genus().expect("closed"))
         );
-        let notes = result_notes(&r, &input, &target);
+        let notes = result_notes(&r, &input, &target, 0);
         assert_eq!(notes.len(), 1, "{notes:?}");
         let n = &notes[0];
         assert!(
@@ -1294,10 +1335,39 @@ mod tests {
         assert_eq!(handles(&bm), (0, 4));
         let mut missed = simplify(&ball, &SimplifyParams::default()).unwrap();
         missed.target_triangles = 4;
-        let notes = result_notes(&missed, &bm, &Target::Triangles(4));
+        let notes = result_notes(&missed, &bm, &Target::Triangles(4), 0);
         assert!(
             notes.len() == 1 && !notes[0].contains("handles"),
             "{notes:?}"
+        );
+        // A target missed with no fold locks but a locked border names the border, not
+        // "0 vertices stayed locked".
+        missed.locked_vertices = 0;
+        let notes = result_notes(&missed, &bm, &Target::Triangles(4), 12);
+        assert!(
+            notes.len() == 1
+                && notes[0].contains("the 12 vertices on the mesh's border are locked")
+                && !notes[0].contains("stayed locked"),
+            "{notes:?}"
+        );
+        // The handles of a mesh with an open part come from its closed components' χ.
+        let open = Mesh {
+            positions: vec![[5.0, 5.0, 5.0], [6.0, 5.0, 5.0], [5.0, 6.0, 5.0]],
+            normals: vec![[0.0, 0.0, 1.0]; 3],
+            indices: vec![0, 1, 2],
+            scalars: None,
+        };
+        let mixed = crate::modules::surface::connectivity::tests::concat(&[m.clone(), open]);
+        let mm = measure::measure(&mixed);
+        let mut r = simplify(&mixed, &SimplifyParams::default()).unwrap();
+        r.target_triangles = 12;
+        let notes = result_notes(&r, &mm, &Target::Triangles(12), 0);
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.contains("9 handles (genus, from the closed components' χ = -16)")),
+            "{notes:?} (whole mesh χ {})",
+            mm.total.euler
         );
     }
 
@@ -1819,9 +1889,9 @@ mod tests {
             },
         )
         .unwrap();
-        assert!(result_notes(&r, &input, &target).is_empty());
+        assert!(result_notes(&r, &input, &target, 0).is_empty());
         r.locked_vertices = input.total.vertices;
-        let notes = result_notes(&r, &input, &target);
+        let notes = result_notes(&r, &input, &target, 0);
         let n = format!(
             "{} of {} vertices stayed locked",
             r.locked_vertices, input.total.vertices
