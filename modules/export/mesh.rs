@@ -178,6 +178,22 @@ impl ParamRules for ExportMeshParams {
         }
         MeshFormat::resolve(self.format, Path::new(&self.path))
             .map_err(|e| ParamError::new("path", e))?;
+        // An explicit format that another known extension contradicts: programs go by the
+        // extension, and a PLY named `.stl` fails in a slicer.
+        if self.format != MeshFormat::Auto {
+            if let Ok(by_name) = MeshFormat::Auto.resolve(Path::new(&self.path)) {
+                if by_name != self.format {
+                    return Err(ParamError::new(
+                        "format",
+                        format!(
+                            "{:?} contradicts the path {:?}, whose extension names {by_name:?} \
+                             (programs open a file by its extension): change one, or use Auto",
+                            self.format, self.path
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
     fn docs() -> Vec<ParamDoc> {
@@ -247,6 +263,21 @@ mod tests {
             indices: vec![0, 1, 2, 0, 2, 3],
             scalars: Some(vec![0.0, 1.0, 2.0, 3.0]),
         }
+    }
+
+    #[test]
+    fn a_format_the_extension_contradicts_is_refused() {
+        let p = |path: &str, format| ExportMeshParams {
+            path: path.into(),
+            format,
+        };
+        let e = p("mesh.stl", MeshFormat::Ply).validate().unwrap_err();
+        assert_eq!(e.field, "format");
+        assert!(e.to_string().contains("names Stl"), "{e}");
+        assert!(p("mesh.stl", MeshFormat::Stl).validate().is_ok());
+        assert!(p("mesh.STL", MeshFormat::Auto).validate().is_ok());
+        // An extension that names no mesh format leaves the format to the param.
+        assert!(p("mesh.bin", MeshFormat::Ply).validate().is_ok());
     }
 
     #[test]

@@ -295,7 +295,8 @@ impl NodeModule for Connectivity {
         mesh.validate().map_err(|e| format!("input mesh: {e}"))?;
         let s = select(mesh, &p.keep);
         let tris = s.mesh.triangle_count();
-        let kept_area: f64 = s.kept_areas.iter().sum();
+        // (+ 0.0: an empty sum of f64 is −0.0.)
+        let kept_area: f64 = s.kept_areas.iter().sum::<f64>() + 0.0;
         Ok(Outputs::new()
             .with("mesh", Value::Mesh(Arc::new(s.mesh)))
             .with_info("components", s.components)

@@ -185,7 +185,21 @@ pub fn thin_note(dims: [usize; 3]) -> Option<String> {
 }
 
 pub fn empty_note(iso: f64, st: voxflow::data::FieldStats) -> Option<String> {
-    let above = |v: f64| if iso >= 0.0 { v >= iso } else { v > iso };
+    // The kernels' tie rule goes by the sign bit: −0.0 counts as negative.
+    let above = |v: f64| {
+        if iso.is_sign_positive() {
+            v >= iso
+        } else {
+            v > iso
+        }
+    };
+    let num = |v: f64| {
+        if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        }
+    };
     let side = if above(st.min) {
         "at or above"
     } else if !above(st.max) {
@@ -194,9 +208,12 @@ pub fn empty_note(iso: f64, st: voxflow::data::FieldStats) -> Option<String> {
         return None;
     };
     Some(format!(
-        "no surface: every voxel is {side} the isovalue {iso} (finite values {} … {}; voxels \
-         equal to the isovalue count as above it when it is ≥ 0, below it when negative)",
-        st.min, st.max
+        "no surface: every voxel is {side} the isovalue {} (finite values {} … {}; voxels \
+         equal to the isovalue count as above it when it is 0.0 or positive, below it when it \
+         is −0.0 or negative)",
+        num(iso),
+        num(st.min),
+        num(st.max)
     ))
 }
 
@@ -580,6 +597,14 @@ mod tests {
         assert_eq!(empty_note(1.0, st(0.0, 1.0)), None);
         assert_eq!(empty_note(-3.0, st(-4.0, -2.0)), None);
         assert!(empty_note(-3.0, st(-4.0, -3.0)).unwrap().contains("below"));
+        // −0.0 is negative for the tie rule: a field of −1 and 0 is all below it (the note
+        // had said nothing), and one of 0 and 1 straddles it.
+        assert!(empty_note(-0.0, st(-1.0, 0.0)).unwrap().contains("below"));
+        assert_eq!(empty_note(-0.0, st(0.0, 1.0)), None);
+        assert_eq!(empty_note(0.0, st(-1.0, 0.0)), None);
+        // Far from 1, numbers in exponent form.
+        let n = empty_note(1e40, st(0.0, 2.5e-7)).unwrap();
+        assert!(n.contains("isovalue 1e40") && n.contains("… 2.5e-7"), "{n}");
     }
 
     #[test]
