@@ -69,19 +69,37 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
     };
     let mut x = num(v);
     let finite = min.is_finite() && max.is_finite();
+    // The slider shares the row with its number box and unit, sized to what the row leaves
+    // so that the row never widens the panel; where that leaves under 50 px for the slider,
+    // the unit goes to the hover text instead.
+    let unit_w = ui.fonts_mut(|f| {
+        f.layout_no_wrap(
+            unit.to_string(),
+            egui::FontId::default(),
+            egui::Color32::WHITE,
+        )
+        .size()
+        .x
+    });
+    let room = row_room(ui) - 60.0;
+    let unit_fits = room - unit_w >= 50.0;
+    let slider_w = if unit_fits { room - unit_w } else { room };
     let resp = if finite {
         // A typed value outside the slider's range is not clamped to it: it goes to the
         // params' validation, which applies it or shows why not (clamping had turned a
         // typed 9000 into 8192 without a word). Dragging the slider stays in the range.
         let mut s = egui::Slider::new(&mut x, min..=max)
             .logarithmic(log)
-            .clamping(egui::SliderClamping::Never)
-            .text(unit);
+            .clamping(egui::SliderClamping::Never);
+        if unit_fits {
+            s = s.text(unit);
+        }
         if integer {
             s = s.integer();
         } else if step > 0.0 {
             s = s.step_by(step);
         }
+        ui.spacing_mut().slider_width = slider_w.clamp(40.0, 160.0);
         ui.add(s)
     } else {
         let speed = if step > 0.0 {
@@ -101,13 +119,38 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         }
         ui.add(d)
     };
-    let resp = resp.on_hover_text(label);
+    let resp = if finite && !unit_fits && !unit.is_empty() {
+        resp.on_hover_text(format!("{label} ({unit})"))
+    } else {
+        resp.on_hover_text(label)
+    };
     if resp.changed() {
         set_num(v, x, integer);
         true
     } else {
         false
     }
+}
+
+/// Where the inspector's column ends, set by the side panel each frame ([`set_right_edge`]).
+fn right_edge_id() -> egui::Id {
+    egui::Id::new("voxflow inspector right edge")
+}
+
+/// Records the x where the inspector's column ends: a widget sizes itself to what is left of
+/// its row up to there. `available_width` alone is not enough: in a grid's first frame a cell
+/// has the whole remaining width, and a slider sized to that widened the side panel for good.
+pub fn set_right_edge(ui: &Ui) {
+    let right = ui.max_rect().right();
+    ui.data_mut(|d| d.insert_temp(right_edge_id(), right));
+}
+
+/// The width left on the current row up to the inspector's edge.
+fn row_room(ui: &Ui) -> f32 {
+    let edge = ui
+        .data(|d| d.get_temp::<f32>(right_edge_id()))
+        .unwrap_or(f32::INFINITY);
+    ui.available_width().min(edge - ui.cursor().min.x)
 }
 
 /// Widget for a value of a known kind. Returns whether the value changed.
@@ -238,7 +281,7 @@ fn kind_ui(
                 false
             }
         }
-        ParamKind::Text => text_ui(ui, v),
+        ParamKind::Text => text_ui(ui, v, 0.0),
         ParamKind::Path {
             extensions,
             save,
@@ -246,7 +289,7 @@ fn kind_ui(
         } => {
             let mut changed = false;
             ui.horizontal(|ui| {
-                changed = text_ui(ui, v);
+                changed = text_ui(ui, v, 72.0);
                 if ui.button("Browse…").clicked() {
                     out.browse = Some(PathRequest {
                         path: meta.path.to_string(),
@@ -323,13 +366,16 @@ fn default_of(kind: &ParamKind) -> J {
 /// or when the field loses focus. Applying every keystroke had checked each prefix
 /// (`/tm` is not a mesh file, the emptied field "must not be empty") and, on each refusal,
 /// put the old text back under the cursor, interleaving it with what was typed.
-fn text_ui(ui: &mut Ui, v: &mut J) -> bool {
+fn text_ui(ui: &mut Ui, v: &mut J, reserve: f32) -> bool {
     let current = v.as_str().unwrap_or("").to_string();
     let id = ui.next_auto_id().with("text draft");
     let mut draft = ui
         .data(|d| d.get_temp::<String>(id))
         .unwrap_or_else(|| current.clone());
-    let r = ui.text_edit_singleline(&mut draft);
+    // As wide as the row leaves (less `reserve` for a button after it), not egui's fixed
+    // 280 px: a wider field had widened the whole side panel, shifting the graph.
+    let width = (row_room(ui) - reserve).max(60.0);
+    let r = ui.add(egui::TextEdit::singleline(&mut draft).desired_width(width));
     if r.lost_focus() {
         ui.data_mut(|d| d.remove::<String>(id));
         if draft != current {
@@ -349,7 +395,7 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
     match v {
         J::Bool(b) => ui.checkbox(b, "").changed(),
         J::Number(_) => number_ui(ui, v, &ParamKind::Bool, path),
-        J::String(_) => text_ui(ui, v),
+        J::String(_) => text_ui(ui, v, 0.0),
         J::Null => {
             ui.weak("none");
             false

@@ -1409,8 +1409,22 @@ impl EditorApp {
                         action = Some(Err(l.clone()));
                     }
                 }
+                // A combo box is not wrapped by the row (it lays itself out as a block): put
+                // it on the next line when it would overflow (a slice's colormap row had
+                // widened the side panel from 290 to 390 px).
+                let text = format!("connect {}", port.name);
+                let need = ui.fonts_mut(|f| {
+                    f.layout_no_wrap(text.clone(), egui::FontId::default(), egui::Color32::WHITE)
+                        .size()
+                        .x
+                }) + 3.0 * ui.spacing().button_padding.x
+                    + ui.spacing().icon_width;
+                // (A wrapping row's available width is the whole row's.)
+                if ui.max_rect().right() - ui.cursor().min.x < need {
+                    ui.end_row();
+                }
                 egui::ComboBox::from_id_salt(("connect", id, port.name))
-                    .selected_text(format!("connect {}", port.name))
+                    .selected_text(text)
                     .show_ui(ui, |ui| {
                         for n in self.doc.net.nodes().filter(|n| n.id != id) {
                             let Some(m) = self.registry.get(&n.type_id) else {
@@ -1659,9 +1673,17 @@ impl EditorApp {
                         }
                     });
                 ui.separator();
+                // The inspector takes the panel's width and never sets it: a row wider than
+                // the panel had widened it on every selection (280 → 448 px), pushing the
+                // graph aside.
                 egui::ScrollArea::vertical()
                     .id_salt("inspector-scroll")
-                    .show(ui, |ui| self.inspector(ui));
+                    .auto_shrink([false, true])
+                    .show(ui, |ui| {
+                        ui.set_max_width(ui.available_width());
+                        inspector::set_right_edge(ui);
+                        self.inspector(ui)
+                    });
             });
         egui::Panel::right("viewers")
             .default_size(470.0)
