@@ -65,18 +65,72 @@ pub fn sweep_stale_temps(path: &Path) -> usize {
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and
 /// synced, then renamed over the target, so a crash never leaves a half-written file (and
 /// the temporary files of killed runs are swept on the next write).
+///
+/// A symlink is written through: the rename goes onto the file it names (resolved by
+/// [`resolve_write_target`]), with the temporary file beside that file so the rename stays on
+/// its file system; a project linked into a work folder is saved into the real project, and
+/// the link stays a link. An existing file's permissions are copied onto the temporary file
+/// before the rename, so a `chmod 600` project stays private. What a rename cannot keep:
+/// hard links (the target gets a new inode; other names of the old one keep the old
+/// content), the owner when another user wrote it, and extended attributes.
+/// The field writers (`io.save_field`) do the same through [`resolve_write_target`],
+/// [`atomic_temp_path`] and [`replace_with`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = atomic_temp_path(path)?;
+    let target = resolve_write_target(path);
+    let tmp = atomic_temp_path(&target)?;
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        drop(f);
+        replace_with(&tmp, &target)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// The last step of an atomic write: gives the written temporary file `tmp` the permissions
+/// of the file it replaces (when `target` exists; a new file keeps the umask's), then renames
+/// it onto `target`. `target` should be [`resolve_write_target`]'s, and `tmp` in its folder.
+pub fn replace_with(tmp: &Path, target: &Path) -> std::io::Result<()> {
+    if let Ok(meta) = std::fs::metadata(target) {
+        std::fs::set_permissions(tmp, meta.permissions())?;
+    }
+    std::fs::rename(tmp, target)
+}
+
+/// The file a write to `path` should replace: `path` itself unless it is a symlink, else the
+/// file the chain of links ends at: the canonical path when that file exists, or, for a
+/// dangling link, the path its last link names (so the write creates the file the link
+/// points to, as `open` would). A loop or an unreadable link leaves `path` as given (the
+/// rename then replaces the link, as before).
+pub fn resolve_write_target(path: &Path) -> PathBuf {
+    let is_link = |p: &Path| {
+        std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink())
+    };
+    if !is_link(path) {
+        return path.to_path_buf();
+    }
+    if let Ok(real) = std::fs::canonicalize(path) {
+        return real;
+    }
+    let mut p = path.to_path_buf();
+    // 40: Linux's limit on links followed in one lookup (ELOOP).
+    for _ in 0..40 {
+        let Ok(next) = std::fs::read_link(&p) else {
+            return path.to_path_buf();
+        };
+        p = match p.parent() {
+            Some(dir) if next.is_relative() => dir.join(next),
+            _ => next,
+        };
+        if !is_link(&p) {
+            return p;
+        }
+    }
+    path.to_path_buf()
 }
 
 /// Converts a byte offset in `text` to a 1-based `(line, column)` (column in characters).
@@ -132,6 +186,47 @@ mod tests {
     }
 
     use super::*;
+
+    /// A project linked into a work folder is saved into the file the link names (the link
+    /// stays a link), and a private file stays private (review17 D1).
+    #[cfg(unix)]
+    #[test]
+    fn atomic_writes_go_through_symlinks_and_keep_the_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("voxflow-symlink-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("real")).unwrap();
+        std::fs::create_dir_all(dir.join("work")).unwrap();
+        let real = dir.join("real/p.ron");
+        std::fs::write(&real, b"old").unwrap();
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let link = dir.join("work/p.ron");
+        std::os::unix::fs::symlink("../real/p.ron", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o7777;
+        assert_eq!(mode, 0o600, "mode {mode:o}");
+        // No temporary file is left in either folder.
+        for d in ["real", "work"] {
+            let n = std::fs::read_dir(dir.join(d)).unwrap().count();
+            assert_eq!(n, 1, "{d}");
+        }
+        // A dangling link creates the file it names.
+        let dangling = dir.join("work/new.ron");
+        std::os::unix::fs::symlink("../real/new.ron", &dangling).unwrap();
+        write_atomic(&dangling, b"first").unwrap();
+        assert!(std::fs::symlink_metadata(&dangling).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read(dir.join("real/new.ron")).unwrap(), b"first");
+        // A plain file keeps its mode too.
+        let plain = dir.join("plain.ron");
+        std::fs::write(&plain, b"old").unwrap();
+        std::fs::set_permissions(&plain, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_atomic(&plain, b"new").unwrap();
+        let mode = std::fs::metadata(&plain).unwrap().permissions().mode() & 0o7777;
+        assert_eq!((std::fs::read(&plain).unwrap(), mode), (b"new".to_vec(), 0o640));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn atomic_writes_sweep_the_temp_files_of_dead_writers() {

@@ -22,9 +22,11 @@ use std::path::Path;
 /// Writes `field` as NRRD at `path` (gzip-compressed when `gzip`), atomically.
 pub fn save_nrrd(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), IoError> {
     // `.NAME.tmpPID` beside the target; stale ones of killed runs are swept first.
-    let tmp = crate::util::atomic_temp_path(path).map_err(|e| IoError::os(path, e))?;
+    // A symlink is written through, and an existing file keeps its mode (util::write_atomic).
+    let target = crate::util::resolve_write_target(path);
+    let tmp = crate::util::atomic_temp_path(&target).map_err(|e| IoError::os(path, e))?;
     let res = write_to(field, &tmp, gzip)
-        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| IoError::os(path, e)));
+        .and_then(|_| crate::util::replace_with(&tmp, &target).map_err(|e| IoError::os(path, e)));
     if res.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
