@@ -112,9 +112,18 @@ pub struct NodeReport {
 #[derive(Serialize)]
 pub struct RunReport {
     pub project: String,
+    /// `running` while the run is under way (written before the first node runs, so that a
+    /// run killed halfway never leaves an earlier run's report beside the files it did
+    /// rewrite), then `ok`, `failed` (a node or a sink failed) or `stopped` (stopped before
+    /// any node ran; `error` says why).
+    pub status: String,
     pub adapter: Option<String>,
     pub frames: u32,
     pub images: Vec<String>,
+    /// Every file this run wrote, the images and the exports' files (relative to the output
+    /// folder when inside it), `report.json` aside. Files of an earlier run that this one did
+    /// not rewrite stay in the folder and are not listed.
+    pub files: Vec<String>,
     pub nodes: Vec<NodeReport>,
     pub gpu: Option<crate::render::GpuCounts>,
     /// Milliseconds spent creating the GPU device before the first node ran (not in any
@@ -123,7 +132,8 @@ pub struct RunReport {
     pub gpu_init_ms: Option<f64>,
     pub total_ms: f64,
     /// Why the run stopped before any node ran (the project did not load, nothing to run,
-    /// two sinks writing one file); absent otherwise.
+    /// two sinks writing one file), or that it has not finished (`status` `running`);
+    /// absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }
@@ -133,14 +143,28 @@ impl RunReport {
     fn stopped(project: &Path, error: &str) -> Self {
         RunReport {
             project: project.display().to_string(),
+            status: "stopped".into(),
             adapter: None,
             frames: 0,
             images: Vec::new(),
+            files: Vec::new(),
             nodes: Vec::new(),
             gpu: None,
             gpu_init_ms: None,
             total_ms: 0.0,
             error: Some(error.to_string()),
+        }
+    }
+    /// The report a run writes before its first node runs, replaced by the final one; what
+    /// a killed run (Ctrl-C, a batch job's time limit, out of memory) leaves.
+    fn running(project: &Path) -> Self {
+        RunReport {
+            status: "running".into(),
+            ..Self::stopped(
+                project,
+                "the run has not finished (it is under way, or it was killed): files in this \
+                 folder may be an earlier run's",
+            )
         }
     }
     /// Writes `DIR/report.json` atomically.
@@ -498,6 +522,9 @@ pub fn run_project(
         RunReport::stopped(project, &e).write(out)?;
         return Err(e);
     }
+    // From here on files are replaced one by one: until the final report, the folder's says
+    // the run is under way (an earlier run's "ok" would vouch for a mix of two runs).
+    RunReport::running(project).write(out)?;
     let frames = orbit.unwrap_or(1).max(1);
     let viewers: Vec<(u64, String, CameraParams)> = sinks
         .iter()
@@ -610,12 +637,31 @@ pub fn run_project(
             }
         })
         .collect();
+    // The files written: the images, then each export that ran (its file is written when
+    // it is ready; a failed one wrote nothing).
+    let abs_out = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    let abs_out = lexical(&abs_out);
+    let mut files = images.clone();
+    for (id, path) in planned_outputs(net, out, orbit) {
+        let Some(id) = id else { continue };
+        let viewer = net.node(id).is_some_and(|n| {
+            n.params_as::<crate::modules::view::viewer::ViewerParams>()
+                .is_some()
+        });
+        if viewer || failures.contains_key(&id) || eval.status(id) != NodeStatus::Ready {
+            continue;
+        }
+        let shown = path.strip_prefix(&abs_out).unwrap_or(&path);
+        files.push(shown.to_string_lossy().into_owned());
+    }
     let gpu = eval.gpu.created();
     let report = RunReport {
         project: project.display().to_string(),
+        status: if failures.is_empty() { "ok" } else { "failed" }.into(),
         adapter: gpu.as_ref().map(|g| g.describe()),
         frames: rendered,
         images,
+        files,
         nodes,
         gpu: gpu.map(|g| g.counts()),
         gpu_init_ms,

@@ -1187,3 +1187,66 @@ fn outputs_meet_however_their_paths_are_spelled() {
         stem.len()
     );
 }
+
+/// While a run is under way its folder's report.json says so, so that a run killed halfway
+/// leaves no earlier run's "ok" beside the files it did rewrite (review17 D3); the finished
+/// report lists every file the run wrote (images and exports), and only those.
+#[test]
+fn a_run_under_way_replaces_the_old_report_and_the_final_one_lists_its_files() {
+    let dir = temp_dir("cli-report-running");
+    let p = small_project(
+        &dir,
+        "running",
+        r#"    Node(id: 10, name: "ply", type_id: "io.export_mesh", type_version: 1, params: (path: "sub/mesh.ply", format: Ply))"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    let r = report_of(&out);
+    assert_eq!(r["status"], "ok", "{r}");
+    assert!(r.get("error").is_none(), "{r}");
+    assert_eq!(r["images"], serde_json::json!(["view.png"]), "{r}");
+    assert_eq!(
+        r["files"],
+        serde_json::json!(["view.png", "sub/mesh.ply"]),
+        "{r}"
+    );
+    // Run again, reading the report while the isosurface runs.
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<serde_json::Value>::new()));
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut net = voxflow::project::load_str(&text, &p, registry()).unwrap();
+    let mut eval = voxflow::graph::Evaluator::default();
+    let (s, o) = (seen.clone(), out.clone());
+    eval.on_progress = Some(Box::new(move |_, _| {
+        let mut s = s.lock().unwrap();
+        if s.is_empty() {
+            s.push(report_of(&o));
+        }
+    }));
+    voxflow::cli::run_project(&mut net, std::path::Path::new(&p), &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let seen = seen.lock().unwrap();
+    let during = seen.first().expect("the isosurface reported progress");
+    assert_eq!(during["status"], "running", "{during}");
+    assert!(
+        during["error"].as_str().unwrap_or("").contains("not finished"),
+        "{during}"
+    );
+    assert!(during["nodes"].as_array().unwrap().is_empty(), "{during}");
+    assert_eq!(report_of(&out)["status"], "ok");
+    // A failing export: its file is not the run's (the earlier run's stays, and is not listed).
+    let (code, _, stderr) = voxflow(&[
+        "run",
+        &p,
+        "--out",
+        &out.to_string_lossy(),
+        "--set",
+        "ply.path=\"/proc/voxflow-no/x.ply\"",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    let r = report_of(&out);
+    assert_eq!(r["status"], "failed", "{r}");
+    assert_eq!(r["files"], serde_json::json!(["view.png"]), "{r}");
+    assert!(out.join("sub/mesh.ply").is_file());
+}
