@@ -282,11 +282,13 @@ fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64,
     found
 }
 
-/// Placeholders (nodes of a type this build does not know) that no node reads from: they may
-/// be a viewer or an export of a newer voxflow, whose output a run would silently lack.
+/// Placeholders of a type this build does not know that no node reads from: they may be a
+/// viewer or an export of a newer voxflow, whose output a run would silently lack. (A known
+/// type's placeholder, params of a newer type_version, is a sink or not as its module says,
+/// and a sink fails the run as any failed sink does.)
 fn unknown_ends(net: &Network) -> Vec<u64> {
     net.nodes()
-        .filter(|n| n.placeholder().is_some())
+        .filter(|n| n.placeholder().is_some() && net.registry().get(&n.type_id).is_none())
         .filter(|n| !net.links().any(|l| l.from.0 == n.id))
         .map(|n| n.id)
         .collect()
@@ -385,11 +387,21 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
     for id in net.schedule(&sinks) {
         let Some(n) = net.node(id) else { continue };
         let what = format!("node {id} \"{}\" ({})", n.name, n.type_id);
-        if n.placeholder().is_some() {
+        if let Some(p) = n.placeholder() {
+            // Located where the reason is: the type, or the newer type_version.
+            let (key, why) = match net.registry().get(&n.type_id) {
+                Some(m) => (
+                    "type_version",
+                    crate::graph::newer_version_message(p.type_version, m.info().type_version),
+                ),
+                None => (
+                    "type_id",
+                    "unknown module type (saved by a newer voxflow?)".to_string(),
+                ),
+            };
             out.push(format!(
-                "{}: {what}: unknown module type (saved by a newer voxflow?): it never runs, \
-                 so the nodes after it cannot",
-                at.at(id, Some("type_id"))
+                "{}: {what}: {why}: it never runs, so the nodes after it cannot",
+                at.at(id, Some(key))
             ));
             continue;
         }
@@ -466,7 +478,7 @@ fn check_cmd(project: &Path, set: &[String]) -> i32 {
             let sinks = net.sinks();
             let placeholders = net.nodes().filter(|n| n.placeholder().is_some()).count();
             let note = if placeholders > 0 {
-                format!(", {placeholders} placeholders of unknown type")
+                format!(", {placeholders} placeholders of unknown type or newer type_version")
             } else {
                 String::new()
             };

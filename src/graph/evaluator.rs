@@ -200,8 +200,18 @@ impl Evaluator {
         let Some(node) = net.node(id) else {
             return NodeStatus::Blocked(format!("no node {id}"));
         };
-        let Some(module) = net.registry().get(&node.type_id).cloned() else {
-            // A placeholder (or a node whose type left the registry) never runs.
+        // A placeholder never runs: a type this build does not know, or a known one whose
+        // params are of a newer type version (checked first: its module would misread them).
+        let module = net.registry().get(&node.type_id).cloned();
+        if let Some(p) = node.placeholder() {
+            return NodeStatus::Failed(super::placeholder::placeholder_reason(
+                &node.type_id,
+                p.type_version,
+                module.as_ref().map(|m| m.info().type_version),
+            ));
+        }
+        let Some(module) = module else {
+            // A node whose type left the registry.
             return NodeStatus::Failed(super::placeholder::unknown_type_message(&node.type_id));
         };
         let info = module.info();

@@ -1,8 +1,11 @@
 //! Placeholder nodes: a node whose module type this build does not know (a project saved by
-//! a newer voxflow, or with a plugin that is not here). It keeps its type id, type version
-//! and params text so that saving writes them back unchanged; it never runs, and nodes
-//! downstream of it are blocked with the reason. Its ports are unknown, so links to and from
-//! it are kept by port name without type checks (see [`super::Network::connect`]).
+//! a newer voxflow, or with a plugin that is not here), or of a known type whose params are
+//! of a newer `type_version` than this build's module (no migration goes forward: the
+//! project loader inserts those as placeholders too, under their type id). It keeps its type
+//! id, type version and params text so that saving writes them back unchanged; it never
+//! runs, and nodes downstream of it are blocked with the reason ([`placeholder_reason`]).
+//! Its ports are unknown (a newer version may have others), so links to and from it are
+//! kept by port name without type checks (see [`super::Network::connect`]).
 
 use std::any::Any;
 
@@ -43,4 +46,21 @@ impl Params for PlaceholderParams {
 /// Why a placeholder does not run (its status, and the reason downstream nodes give).
 pub fn unknown_type_message(type_id: &str) -> String {
     format!("unknown module type `{type_id}` (saved by a newer voxflow?)")
+}
+
+/// Why a placeholder does not run: its params are of a newer type version than the module
+/// this build has (`current`, when the type is known), else its type is unknown.
+pub fn placeholder_reason(type_id: &str, saved_version: u32, current: Option<u32>) -> String {
+    match current {
+        Some(current) => newer_version_message(saved_version, current),
+        None => unknown_type_message(type_id),
+    }
+}
+
+/// A known module's params of a newer `type_version` than this build reads.
+pub fn newer_version_message(saved_version: u32, current: u32) -> String {
+    format!(
+        "params are type_version {saved_version}, newer than this voxflow's {current} (saved by a \
+         newer voxflow?)"
+    )
 }

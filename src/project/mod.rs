@@ -18,9 +18,10 @@
 //! Each node's params go through its module's migration hook when `type_version` is older.
 //! Every load error names the file, line:column, the node, and what was expected.
 //!
-//! A node whose `type_id` this build does not know loads as a placeholder
-//! ([`crate::graph::PlaceholderParams`]) with a located warning: it keeps its type version
-//! and params text, which save writes back byte for byte; links to it are kept by port name.
+//! A node whose `type_id` this build does not know, or whose `type_version` is newer than its
+//! module's here, loads as a placeholder ([`crate::graph::PlaceholderParams`]) with a located
+//! warning: it keeps its type version and params text, which save writes back byte for byte;
+//! links to it are kept by port name.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -545,6 +546,33 @@ pub fn load_str_report(
         };
         let psrc = nf.params.get_ron();
         let current = module.info().type_version;
+        if nf.type_version > current {
+            // Written by a newer voxflow: no migration goes forward, so it is kept as a
+            // placeholder like an unknown type (never runs, saved back unchanged) rather than
+            // making the whole project unreadable. Its type is known, so it goes in through
+            // `insert_node` (`insert_placeholder` is for unknown types only).
+            let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
+            let params = crate::graph::PlaceholderParams {
+                type_version: nf.type_version,
+                text: psrc.trim().to_string(),
+            };
+            net.insert_node(nf.id, &nf.type_id, &nf.name, Box::new(params), [nf.pos.0, nf.pos.1])
+                .map_err(|e| {
+                    let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
+                    loc.at(off, Some(ctx.clone()), e.to_string())
+                })?;
+            warnings.push(loc.at(
+                off,
+                Some(ctx),
+                format!(
+                    "params are type_version {}, newer than this voxflow's {current}; kept as a \
+                     placeholder that never runs and saves back unchanged (the nodes after it \
+                     cannot run; update voxflow to run it)",
+                    nf.type_version
+                ),
+            ));
+            continue;
+        }
         let migrated;
         let ptext = if nf.type_version != current {
             migrated = module.migrate(nf.type_version, psrc).map_err(|m| {

@@ -127,7 +127,8 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
     let ctx = format!("node {} \"{}\" ({})", node.id, node.name, node.type_id);
     if node.placeholder().is_some() {
         return Err(format!(
-            "--set {arg}: {ctx} is a placeholder of an unknown module type; its params cannot be set"
+            "--set {arg}: {ctx} is a placeholder (an unknown module type, or params of a newer \
+             type_version); its params cannot be set"
         ));
     }
     let module = net

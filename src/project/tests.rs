@@ -354,14 +354,69 @@ fn newer_format_version_is_rejected() {
     assert!(e.message.contains("newer voxflow"), "{e}");
 }
 
+/// A known module's node written by a newer voxflow (a newer `type_version`) loads as a
+/// placeholder, as an unknown type does: a located warning, params kept byte for byte and
+/// saved back unchanged, its downstream blocked (review17 D4: one such node had made the
+/// whole project unreadable). An older version with no migration is still an error.
 #[test]
-fn newer_type_version_is_rejected_by_the_migration_hook() {
-    let bad = GOOD.replace(
-        "type_id: \"slice.ortho\", type_version: 1",
-        "type_id: \"slice.ortho\", type_version: 9",
+fn newer_type_version_loads_as_a_placeholder() {
+    let newer = GOOD.replace(
+        "type_id: \"slice.ortho\", type_version: 1, pos: (0, 0),\n             params: (axis: Z, position: 0.0)",
+        "type_id: \"slice.ortho\", type_version: 9, pos: (0, 0),\n             params: (axis: Z, position: 0.0, thickness: 2.0 /* new */)",
     );
-    let e = err(&bad);
-    assert!(e.message.contains("newer than this voxflow"), "{e}");
+    assert_ne!(newer, GOOD);
+    let loaded = load_str_report(&newer, "p.ron", reg()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.warnings.len(), 1);
+    let w = &loaded.warnings[0];
+    assert_eq!((w.line, w.col), pos_of(&newer, "type_version: 9"), "{w}");
+    assert!(
+        w.message.starts_with(
+            "params are type_version 9, newer than this voxflow's 1; kept as a placeholder"
+        ),
+        "{w}"
+    );
+    assert_eq!(
+        w.context.as_deref(),
+        Some("node 3 \"axial\" (slice.ortho)")
+    );
+    let net = loaded.network;
+    let ph = net.node(3).unwrap().placeholder().expect("a placeholder");
+    assert_eq!(ph.type_version, 9);
+    assert_eq!(ph.text, "(axis: Z, position: 0.0, thickness: 2.0 /* new */)");
+    assert_eq!(net.links().filter(|l| l.from.0 == 3 || l.to.0 == 3).count(), 3);
+    // Saved back unchanged, and load → save is stable.
+    let saved = to_string(&net);
+    assert!(
+        saved.contains(
+            "type_id: \"slice.ortho\",\n            type_version: 9,\n            pos: (0.0, 0.0),\n            params: (axis: Z, position: 0.0, thickness: 2.0 /* new */),"
+        ),
+        "{saved}"
+    );
+    assert_eq!(to_string(&load_str(&saved, "s.ron", reg()).unwrap()), saved);
+    // It never runs, and the viewer it feeds is blocked, saying why.
+    let mut eval = crate::graph::Evaluator::default();
+    let st = eval.evaluate(&net, &[4]);
+    assert!(
+        matches!(&eval.status(3), crate::graph::NodeStatus::Failed(m)
+            if m.contains("type_version 9, newer than this voxflow's 1")),
+        "{:?}",
+        eval.status(3)
+    );
+    assert!(
+        matches!(&st[0].1, crate::graph::NodeStatus::Blocked(m) if m.contains("newer")),
+        "{st:?}"
+    );
+    // An older version with no migration is still an error, at its type_version.
+    let older = GOOD.replace(
+        "type_id: \"slice.ortho\", type_version: 1",
+        "type_id: \"slice.ortho\", type_version: 0",
+    );
+    let e = err(&older);
+    assert!(
+        e.message.contains("no migration from type_version 0 to 1"),
+        "{e}"
+    );
+    assert_eq!((e.line, e.col), pos_of(&older, "type_version: 0"), "{e}");
 }
 
 #[test]
