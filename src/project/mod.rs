@@ -94,6 +94,17 @@ struct LinkFile {
     to: (u64, String),
 }
 
+/// The farthest a node's `pos` may be from the origin on each axis. A node's position is
+/// where the editor draws it: far beyond any network's extent, the graph view's float
+/// arithmetic (egui-snarl's wire layout) fails, at 1e37 with a panic, so such a file (made
+/// by hand or a script) is refused at load, located, rather than crashing the editor.
+pub const MAX_POS: f32 = 1e6;
+
+/// Whether `pos` is finite and within [`MAX_POS`] on both axes.
+fn pos_ok(pos: (f32, f32)) -> bool {
+    [pos.0, pos.1].iter().all(|v| v.is_finite() && v.abs() <= MAX_POS)
+}
+
 /// Turns ron's messages into plain sentences ("Unexpected field named `x` in `Foo`…").
 fn ron_message(e: &ron::error::SpannedError) -> String {
     let m = e.code.to_string();
@@ -503,6 +514,18 @@ pub fn load_str_report(
         locations
             .nodes
             .insert(nf.id, node_off..loc.offset_of(src) + src.len());
+        if !pos_ok(nf.pos) {
+            let off = find_key(src, "pos").map_or(node_off, |o| loc.offset_of(src) + o);
+            return Err(loc.at(
+                off,
+                Some(ctx),
+                format!(
+                    "pos ({:?}, {:?}) must be finite and within ±{MAX_POS} on each axis (where the \
+                     editor draws the node; further out its view cannot show it)",
+                    nf.pos.0, nf.pos.1
+                ),
+            ));
+        }
         let Some(module) = registry.get(&nf.type_id) else {
             let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
             let known: Vec<_> = registry.type_ids().collect();

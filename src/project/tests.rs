@@ -666,3 +666,41 @@ fn node_locations_point_at_a_node_and_its_params() {
     );
     assert_eq!(loaded.locations.at(99, None), "p.ron");
 }
+
+/// A node's `pos` is where the editor draws it: a huge one (1e37) had panicked the editor
+/// (egui-snarl) although `check` and `run` took it, and NaN or inf were saved back as they
+/// were (review17 D5). It is refused at load, located at the pos.
+#[test]
+fn a_pos_that_is_not_finite_or_far_out_is_refused_where_it_is() {
+    for bad_pos in ["(0.0, 1e37)", "(NaN, 0.0)", "(inf, 0)", "(-1000001, 0)", "(0, 1e39)"] {
+        let bad = GOOD.replace(
+            "type_id: \"color.colormap\", type_version: 1, pos: (0, 0)",
+            &format!("type_id: \"color.colormap\", type_version: 1, pos: {bad_pos}"),
+        );
+        assert_ne!(bad, GOOD);
+        let e = err(&bad);
+        assert_eq!(
+            (e.line, e.col),
+            pos_of(&bad, &format!("pos: {bad_pos}")),
+            "{bad_pos}: {e}"
+        );
+        assert_eq!(
+            e.context.as_deref(),
+            Some("node 2 \"colors\" (color.colormap)"),
+            "{e}"
+        );
+        assert!(
+            e.message.contains("finite") && e.message.contains("1000000"),
+            "{bad_pos}: {e}"
+        );
+    }
+    // The edge of the range, and an unknown type's node, load (the latter is checked too).
+    let edge = GOOD.replace(
+        "type_id: \"color.colormap\", type_version: 1, pos: (0, 0)",
+        "type_id: \"color.colormap\", type_version: 1, pos: (-1e6, 1000000.0)",
+    );
+    assert!(load_str(&edge, "p.ron", reg()).is_ok());
+    let unknown = NEWER.replace("pos: (10.5, -4)", "pos: (10.5, inf)");
+    assert_ne!(unknown, NEWER);
+    assert!(err(&unknown).message.contains("finite"));
+}
