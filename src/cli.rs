@@ -711,6 +711,12 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             .map_or("project".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("out").join(stem)
     });
+    // An --out this run cannot write into is the command line's fault (exit 2, as a bad
+    // --set), said before anything loads: no node failed.
+    if let Err(e) = usable_out(&out) {
+        eprintln!("error: {e}");
+        return 2;
+    }
     let (mut net, at) = match load(project, set) {
         Ok(n) => n,
         Err((code, e)) => {
@@ -769,6 +775,39 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             }
             1
         }
+    }
+}
+
+/// Makes `out` a folder this run can write into: created when missing, however deep; Err
+/// says why not, naming the cause (the path or one above it is a file, or the folder is not
+/// writable: a temporary file in it cannot be made).
+fn usable_out(out: &Path) -> Result<(), String> {
+    let shown = out.display();
+    if out.exists() && !out.is_dir() {
+        return Err(format!("--out {shown} exists and is not a folder"));
+    }
+    if let Err(e) = std::fs::create_dir_all(out) {
+        let file = out
+            .ancestors()
+            .skip(1)
+            .find(|a| !a.as_os_str().is_empty() && a.exists() && !a.is_dir());
+        return Err(match file {
+            Some(f) => format!(
+                "--out {shown}: {} is a file, not a folder, so the folder cannot be made",
+                f.display()
+            ),
+            None => format!("--out {shown}: cannot create the folder: {e}"),
+        });
+    }
+    // The report's own temporary file: made and removed, as a write of the report would.
+    let probe = crate::util::atomic_temp_path(&out.join("report.json"))
+        .map_err(|e| format!("--out {shown}: {e}"))?;
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(format!("--out {shown} is not writable: {e}")),
     }
 }
 

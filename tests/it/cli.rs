@@ -1250,3 +1250,53 @@ fn a_run_under_way_replaces_the_old_report_and_the_final_one_lists_its_files() {
     assert_eq!(r["files"], serde_json::json!(["view.png"]), "{r}");
     assert!(out.join("sub/mesh.ply").is_file());
 }
+
+/// An `--out` that cannot be written into is the command line's fault, exit 2 as a bad
+/// `--set` is, not 1 ("a node failed", what a batch user would look for), and is named as
+/// such (review17 D6): a file, a path under a file, a folder that cannot be written.
+#[test]
+fn an_unusable_out_folder_exits_2_saying_why() {
+    let dir = temp_dir("cli-bad-out");
+    let p = small_project(&dir, "p", "", "");
+    let file = dir.join("afile");
+    std::fs::write(&file, b"mine").unwrap();
+    let run = |out: &std::path::Path| voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    let (code, _, stderr) = run(&file);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!("--out {} exists and is not a folder", file.display())),
+        "{stderr}"
+    );
+    let under = file.join("sub");
+    let (code, _, stderr) = run(&under);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!("{} is a file, not a folder", file.display())),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"mine");
+    // A folder no one may write into (not even root: /proc/self); a read-only one where the
+    // tests do not run as root.
+    let mut unwritable = Vec::new();
+    if cfg!(target_os = "linux") {
+        unwritable.push(std::path::PathBuf::from("/proc/self"));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let ro = dir.join("ro");
+        std::fs::create_dir(&ro).unwrap();
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+        if std::fs::write(ro.join("probe"), b"").is_err() {
+            unwritable.push(ro);
+        }
+    }
+    for out in unwritable {
+        let (code, _, stderr) = run(&out);
+        assert_eq!(code, 2, "{}: {stderr}", out.display());
+        assert!(
+            stderr.contains(&format!("--out {} is not writable", out.display())),
+            "{stderr}"
+        );
+    }
+}
