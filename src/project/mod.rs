@@ -224,6 +224,19 @@ fn find_key(text: &str, name: &str) -> Option<usize> {
 fn syntax_error(loc: &Locator, e: &ron::error::SpannedError) -> ProjectError {
     let text = loc.text;
     let off = span_offset(text, &e.span.start);
+    if matches!(e.code, ron::error::Error::UnclosedBlockComment) {
+        // ron stops where the text ends, past everything the comment swallowed: say where
+        // it opens, and name a node only when it opens inside one.
+        if let Some(c) = literals(text).into_iter().find(|l| !l.string && !l.closed) {
+            return loc.at(
+                c.start,
+                inside_node(text, c.start),
+                "unclosed block comment: the `/*` here has no matching `*/` (comments nest: \
+                 each `/*` needs its own), so the rest of the file is comment"
+                    .into(),
+            );
+        }
+    }
     if let Some(q) = unclosed_string(text, off) {
         let (l, c) = (e.span.start.line, e.span.start.col);
         let message = format!(
@@ -407,6 +420,29 @@ fn enclosing_node(text: &str, off: usize) -> Option<String> {
     }
     if let Some(t) = field("type_id") {
         ctx = format!("{ctx} ({})", t.trim_matches('"'));
+    }
+    Some(ctx)
+}
+
+/// [`enclosing_node`] for an offset that is inside that node's parentheses, `None` for one
+/// after the node has closed (between nodes, before `links:`). Brackets are counted in the
+/// text without its comments and strings, so a node whose text a comment swallows is open.
+fn inside_node(text: &str, off: usize) -> Option<String> {
+    let ctx = enclosing_node(text, off)?;
+    let code = code_only(text);
+    let start = code[..off.min(code.len())].rfind("Node(")? + "Node".len();
+    let mut depth = 0usize;
+    for c in code[start..off.min(code.len())].chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => {
+                depth = depth.saturating_sub(1);
+                if depth == 0 {
+                    return None;
+                }
+            }
+            _ => {}
+        }
     }
     Some(ctx)
 }

@@ -704,3 +704,27 @@ fn a_pos_that_is_not_finite_or_far_out_is_refused_where_it_is() {
     assert_ne!(unknown, NEWER);
     assert!(err(&unknown).message.contains("finite"));
 }
+
+/// A block comment never closed is reported where it opens, and only named after a node when
+/// it opens inside one (review17 D8: one before `links:` had been blamed on the last node,
+/// where ron stopped).
+#[test]
+fn an_unclosed_block_comment_is_reported_where_it_opens() {
+    let between = GOOD.replace("    links: [", "    /* oops\n    links: [");
+    let e = err(&between);
+    assert_eq!((e.line, e.col), pos_of(&between, "/* oops"), "{e}");
+    assert!(e.message.starts_with("unclosed block comment"), "{e}");
+    assert_eq!(e.context, None, "{e}");
+    // Nested: the outer one is unclosed.
+    let nested = GOOD.replace("    links: [", "    /* a /* b */\n    links: [");
+    let e = err(&nested);
+    assert_eq!((e.line, e.col), pos_of(&nested, "/* a"), "{e}");
+    // Inside a node: that node.
+    let inside = GOOD.replace("(axis: Z, position: 0.0)", "(axis: Z, /* position: 0.0)");
+    let e = err(&inside);
+    assert_eq!((e.line, e.col), pos_of(&inside, "/* position"), "{e}");
+    assert_eq!(e.context.as_deref(), Some("node 3 \"axial\" (slice.ortho)"));
+    // A closed one is a comment like any other.
+    let closed = GOOD.replace("    links: [", "    /* fine */\n    links: [");
+    assert!(load_str(&closed, "p.ron", reg()).is_ok());
+}
