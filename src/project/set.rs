@@ -90,6 +90,30 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
         .filter(|n| n.name == s.node)
         .map(|n| n.id)
         .collect();
+    // A number that names one node and numbers another could mean either: say so rather
+    // than pick one silently.
+    let by_id = s
+        .node
+        .parse::<u64>()
+        .ok()
+        .filter(|id| net.node(*id).is_some());
+    if let (Some(id), [named]) = (by_id, by_name.as_slice()) {
+        if *named != id {
+            let what = |id: u64| {
+                net.node(id)
+                    .map_or(format!("node {id}"), |n| format!("node {id} \"{}\"", n.name))
+            };
+            return Err(format!(
+                "--set {arg}: `{}` is ambiguous: it is the name of {} and the id of {}; \
+                 use {}'s id ({named}) or {}'s name",
+                s.node,
+                what(*named),
+                what(id),
+                what(*named),
+                what(id)
+            ));
+        }
+    }
     let id = match by_name.as_slice() {
         [id] => *id,
         [] => match s
@@ -374,6 +398,30 @@ mod tests {
         apply_sets(&mut net, &["view.camera.azimuth=40".into()]).unwrap();
         let v = net.node_by_name("view").unwrap().params.to_ron();
         assert!(v.contains("azimuth: 40.0"), "{v}");
+    }
+
+    /// A NODE that is one node's name and another node's id is refused, naming both, rather
+    /// than silently taking the name (review17 D8).
+    #[test]
+    fn a_name_that_is_another_nodes_id_is_ambiguous() {
+        let registry = std::sync::Arc::new(crate::graph::Registry::builtin());
+        let text = include_str!("../../projects/quickstart.ron")
+            .replace("name: \"axial\"", "name: \"4\"");
+        let mut net = crate::project::load_str(&text, "q.ron", registry).unwrap();
+        let named = net.node_by_name("4").unwrap().id;
+        assert_ne!(named, 4);
+        let other = net.node(4).expect("a node with id 4").name.clone();
+        let e = apply_sets(&mut net, &["4.position=0.3".into()]).unwrap_err();
+        assert!(
+            e.contains(&format!("node {named} \"4\""))
+                && e.contains(&format!("node 4 \"{other}\""))
+                && e.contains("ambiguous"),
+            "{e}"
+        );
+        // The other spellings still reach each one.
+        apply_sets(&mut net, &[format!("{named}.position=0.3")]).unwrap();
+        let z = net.node(named).unwrap().params.to_ron();
+        assert!(z.contains("position: 0.3"), "{z}");
     }
 
     #[test]
