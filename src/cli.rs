@@ -754,7 +754,13 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             for n in &r.nodes {
                 println!(
                     "  {:>3} {:<18} {:<20} runs {:>2}  hits {:>2}  {:>9.2} ms  {}",
-                    n.id, n.name, n.type_id, n.runs, n.cache_hits, n.ms, n.status
+                    n.id,
+                    escape_controls(&n.name),
+                    escape_controls(&n.type_id),
+                    n.runs,
+                    n.cache_hits,
+                    n.ms,
+                    n.status
                 );
                 for note in &n.notes {
                     println!("        note: {note}");
@@ -776,6 +782,21 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             1
         }
     }
+}
+
+/// `s` with its control characters escaped as in Rust source (`\n`, `\t`, `\u{7}`), the
+/// rest as it is: a name is one cell of the node table, which a line break or a tab in it
+/// (legal RON escapes) would break.
+fn escape_controls(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_debug().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 /// Makes `out` a folder this run can write into: created when missing, however deep; Err

@@ -1300,3 +1300,25 @@ fn an_unusable_out_folder_exits_2_saying_why() {
         );
     }
 }
+
+/// A node name with a line break or a tab (legal RON escapes) is printed escaped in the run's
+/// node table, one line per node, rather than breaking the table (review17 D8).
+#[test]
+fn control_characters_in_names_are_escaped_in_the_node_table() {
+    let dir = temp_dir("cli-name-escapes");
+    let p = small_project(
+        &dir,
+        "escapes",
+        r#"    Node(id: 10, name: "two\nlines\tand a tab", type_id: "view.viewer", type_version: 1, params: (size: (16, 16)))"#,
+        r#"    Link(from: (3, "surface"), to: (10, "scene")),"#,
+    );
+    let out = dir.join("out");
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains(r"two\nlines\tand a tab"), "{stdout}");
+    assert!(!stdout.contains('\t'), "{stdout}");
+    // Five nodes, then the summary.
+    assert_eq!(stdout.lines().count(), 6, "{stdout}");
+    // The image's name is the file-safe one.
+    assert!(out.join("two_lines_and a tab.png").is_file());
+}
