@@ -147,12 +147,19 @@ impl<'t> Locator<'t> {
     ) -> ProjectError {
         let (bl, bc) = line_col(self.text, self.offset_of(sub));
         let (l, c) = (e.span.start.line.max(1), e.span.start.col.max(1));
-        let (line, col) = if l == 1 {
+        let (mut line, mut col) = if l == 1 {
             (bl, bc + c - 1)
         } else {
             (bl + l - 1, c)
         };
         let mut message = ron_message(e);
+        // ron reads `48.0` where an integer goes as `48`, then stumbles on `.0` ("Expected
+        // comma"): say what was meant, at the number.
+        let at = self.offset_of(sub) + span_offset(sub, &e.span.start);
+        if let Some((start, number)) = float_for_int(self.text, at, &message) {
+            message = format!("expected an integer, found `{number}`");
+            (line, col) = line_col(self.text, start);
+        }
         if !expected.is_empty() {
             message = format!("{message} (expected {expected})");
         }
@@ -180,6 +187,37 @@ fn span_offset(text: &str, pos: &ron::error::Position) -> usize {
         off += line.len();
     }
     text.len()
+}
+
+/// Where ron stopped at `at` in `text` with `message` after an integer, the decimal point of
+/// a number such as `48.0` (an integer field or tuple element given a float; an exponent,
+/// `1e3`, ron already calls an invalid digit): the number's start and its text. `None` for
+/// any other error.
+fn float_for_int(text: &str, at: usize, message: &str) -> Option<(usize, String)> {
+    if !message.starts_with("Expected") || at == 0 || at >= text.len() {
+        return None;
+    }
+    let b = text.as_bytes();
+    if b[at] != b'.' || !b[at - 1].is_ascii_digit() || !b.get(at + 1).is_some_and(u8::is_ascii_digit)
+    {
+        return None;
+    }
+    let mut start = at;
+    while start > 0 && (b[start - 1].is_ascii_digit() || b[start - 1] == b'_') {
+        start -= 1;
+    }
+    if start > 0 && matches!(b[start - 1], b'-' | b'+') {
+        start -= 1;
+    }
+    let mut end = at + 1;
+    while end < b.len()
+        && (b[end].is_ascii_alphanumeric()
+            || b[end] == b'_'
+            || (matches!(b[end], b'+' | b'-') && matches!(b[end - 1], b'e' | b'E')))
+    {
+        end += 1;
+    }
+    Some((start, text[start..end].to_string()))
 }
 
 /// The value text at the start of `rest`, up to the next delimiter (at most 40 characters),
@@ -678,6 +716,13 @@ pub fn load_str_report(
                 .filter(|_| !at_key);
             let mut err = loc.ron_err(psrc, &e, Some(ctx.clone()), "");
             match param {
+                Some(d) if err.message.starts_with("expected an integer") => {
+                    // Already at the number (`48.0`), said plainly by `ron_err`.
+                    err.message = format!(
+                        "param `{}`: {} (expected {})",
+                        d.name, err.message, d.doc
+                    );
+                }
                 Some(d) => {
                     // ron's position may be the blank before the value: point at the value.
                     let rest = &ptext[at.min(ptext.len())..];

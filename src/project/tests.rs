@@ -728,3 +728,28 @@ fn an_unclosed_block_comment_is_reported_where_it_opens() {
     let closed = GOOD.replace("    links: [", "    /* fine */\n    links: [");
     assert!(load_str(&closed, "p.ron", reg()).is_ok());
 }
+
+/// `48.0` where an integer goes is said as such, at the number: ron reads `48` and stops at
+/// `.0` ("Expected comma, found .0", review17 D8).
+#[test]
+fn a_float_where_an_integer_goes_is_named() {
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (48.0, 8, 8)");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "48.0"), "{e}");
+    assert!(
+        e.message
+            .starts_with("param `dims`: expected an integer, found `48.0`"),
+        "{e}"
+    );
+    // The last element, and a node field.
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8, 8.5)");
+    assert!(err(&bad).message.contains("found `8.5`"), "{}", err(&bad));
+    let bad = GOOD.replace("Node(id: 3,", "Node(id: 3.0,");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "3.0"), "{e}");
+    assert!(e.message.starts_with("expected an integer, found `3.0`"), "{e}");
+    // A float where a float goes is fine, and other errors keep ron's words.
+    assert!(load_str(&GOOD.replace("position: 0.0", "position: 48.0"), "p.ron", reg()).is_ok());
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8 8)");
+    assert!(err(&bad).message.contains("Expected comma"), "{}", err(&bad));
+}
