@@ -107,9 +107,7 @@ pub fn replace_with(tmp: &Path, target: &Path) -> std::io::Result<()> {
 /// points to, as `open` would). A loop or an unreadable link leaves `path` as given (the
 /// rename then replaces the link, as before).
 pub fn resolve_write_target(path: &Path) -> PathBuf {
-    let is_link = |p: &Path| {
-        std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink())
-    };
+    let is_link = |p: &Path| std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink());
     if !is_link(path) {
         return path.to_path_buf();
     }
@@ -203,7 +201,10 @@ mod tests {
         let link = dir.join("work/p.ron");
         std::os::unix::fs::symlink("../real/p.ron", &link).unwrap();
         write_atomic(&link, b"new").unwrap();
-        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert_eq!(std::fs::read(&real).unwrap(), b"new");
         let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o7777;
         assert_eq!(mode, 0o600, "mode {mode:o}");
@@ -216,7 +217,10 @@ mod tests {
         let dangling = dir.join("work/new.ron");
         std::os::unix::fs::symlink("../real/new.ron", &dangling).unwrap();
         write_atomic(&dangling, b"first").unwrap();
-        assert!(std::fs::symlink_metadata(&dangling).unwrap().file_type().is_symlink());
+        assert!(std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert_eq!(std::fs::read(dir.join("real/new.ron")).unwrap(), b"first");
         // A plain file keeps its mode too.
         let plain = dir.join("plain.ron");
@@ -224,7 +228,10 @@ mod tests {
         std::fs::set_permissions(&plain, std::fs::Permissions::from_mode(0o640)).unwrap();
         write_atomic(&plain, b"new").unwrap();
         let mode = std::fs::metadata(&plain).unwrap().permissions().mode() & 0o7777;
-        assert_eq!((std::fs::read(&plain).unwrap(), mode), (b"new".to_vec(), 0o640));
+        assert_eq!(
+            (std::fs::read(&plain).unwrap(), mode),
+            (b"new".to_vec(), 0o640)
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -102,7 +102,9 @@ pub const MAX_POS: f32 = 1e6;
 
 /// Whether `pos` is finite and within [`MAX_POS`] on both axes.
 fn pos_ok(pos: (f32, f32)) -> bool {
-    [pos.0, pos.1].iter().all(|v| v.is_finite() && v.abs() <= MAX_POS)
+    [pos.0, pos.1]
+        .iter()
+        .all(|v| v.is_finite() && v.abs() <= MAX_POS)
 }
 
 /// Turns ron's messages into plain sentences ("Unexpected field named `x` in `Foo`…").
@@ -198,7 +200,9 @@ fn float_for_int(text: &str, at: usize, message: &str) -> Option<(usize, String)
         return None;
     }
     let b = text.as_bytes();
-    if b[at] != b'.' || !b[at - 1].is_ascii_digit() || !b.get(at + 1).is_some_and(u8::is_ascii_digit)
+    if b[at] != b'.'
+        || !b[at - 1].is_ascii_digit()
+        || !b.get(at + 1).is_some_and(u8::is_ascii_digit)
     {
         return None;
     }
@@ -653,11 +657,17 @@ pub fn load_str_report(
                 type_version: nf.type_version,
                 text: psrc.trim().to_string(),
             };
-            net.insert_node(nf.id, &nf.type_id, &nf.name, Box::new(params), [nf.pos.0, nf.pos.1])
-                .map_err(|e| {
-                    let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
-                    loc.at(off, Some(ctx.clone()), e.to_string())
-                })?;
+            net.insert_node(
+                nf.id,
+                &nf.type_id,
+                &nf.name,
+                Box::new(params),
+                [nf.pos.0, nf.pos.1],
+            )
+            .map_err(|e| {
+                let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
+                loc.at(off, Some(ctx.clone()), e.to_string())
+            })?;
             warnings.push(loc.at(
                 off,
                 Some(ctx),
@@ -718,10 +728,8 @@ pub fn load_str_report(
             match param {
                 Some(d) if err.message.starts_with("expected an integer") => {
                     // Already at the number (`48.0`), said plainly by `ron_err`.
-                    err.message = format!(
-                        "param `{}`: {} (expected {})",
-                        d.name, err.message, d.doc
-                    );
+                    err.message =
+                        format!("param `{}`: {} (expected {})", d.name, err.message, d.doc);
                 }
                 Some(d) => {
                     // ron's position may be the blank before the value: point at the value.

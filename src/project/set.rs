@@ -100,8 +100,9 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
     if let (Some(id), [named]) = (by_id, by_name.as_slice()) {
         if *named != id {
             let what = |id: u64| {
-                net.node(id)
-                    .map_or(format!("node {id}"), |n| format!("node {id} \"{}\"", n.name))
+                net.node(id).map_or(format!("node {id}"), |n| {
+                    format!("node {id} \"{}\"", n.name)
+                })
             };
             return Err(format!(
                 "--set {arg}: `{}` is ambiguous: it is the name of {} and the id of {}; \
@@ -405,8 +406,8 @@ mod tests {
     #[test]
     fn a_name_that_is_another_nodes_id_is_ambiguous() {
         let registry = std::sync::Arc::new(crate::graph::Registry::builtin());
-        let text = include_str!("../../projects/quickstart.ron")
-            .replace("name: \"axial\"", "name: \"4\"");
+        let text =
+            include_str!("../../projects/quickstart.ron").replace("name: \"axial\"", "name: \"4\"");
         let mut net = crate::project::load_str(&text, "q.ron", registry).unwrap();
         let named = net.node_by_name("4").unwrap().id;
         assert_ne!(named, 4);

@@ -375,15 +375,18 @@ fn newer_type_version_loads_as_a_placeholder() {
         ),
         "{w}"
     );
-    assert_eq!(
-        w.context.as_deref(),
-        Some("node 3 \"axial\" (slice.ortho)")
-    );
+    assert_eq!(w.context.as_deref(), Some("node 3 \"axial\" (slice.ortho)"));
     let net = loaded.network;
     let ph = net.node(3).unwrap().placeholder().expect("a placeholder");
     assert_eq!(ph.type_version, 9);
-    assert_eq!(ph.text, "(axis: Z, position: 0.0, thickness: 2.0 /* new */)");
-    assert_eq!(net.links().filter(|l| l.from.0 == 3 || l.to.0 == 3).count(), 3);
+    assert_eq!(
+        ph.text,
+        "(axis: Z, position: 0.0, thickness: 2.0 /* new */)"
+    );
+    assert_eq!(
+        net.links().filter(|l| l.from.0 == 3 || l.to.0 == 3).count(),
+        3
+    );
     // Saved back unchanged, and load → save is stable.
     let saved = to_string(&net);
     assert!(
@@ -672,7 +675,13 @@ fn node_locations_point_at_a_node_and_its_params() {
 /// were (review17 D5). It is refused at load, located at the pos.
 #[test]
 fn a_pos_that_is_not_finite_or_far_out_is_refused_where_it_is() {
-    for bad_pos in ["(0.0, 1e37)", "(NaN, 0.0)", "(inf, 0)", "(-1000001, 0)", "(0, 1e39)"] {
+    for bad_pos in [
+        "(0.0, 1e37)",
+        "(NaN, 0.0)",
+        "(inf, 0)",
+        "(-1000001, 0)",
+        "(0, 1e39)",
+    ] {
         let bad = GOOD.replace(
             "type_id: \"color.colormap\", type_version: 1, pos: (0, 0)",
             &format!("type_id: \"color.colormap\", type_version: 1, pos: {bad_pos}"),
@@ -747,9 +756,21 @@ fn a_float_where_an_integer_goes_is_named() {
     let bad = GOOD.replace("Node(id: 3,", "Node(id: 3.0,");
     let e = err(&bad);
     assert_eq!((e.line, e.col), pos_of(&bad, "3.0"), "{e}");
-    assert!(e.message.starts_with("expected an integer, found `3.0`"), "{e}");
+    assert!(
+        e.message.starts_with("expected an integer, found `3.0`"),
+        "{e}"
+    );
     // A float where a float goes is fine, and other errors keep ron's words.
-    assert!(load_str(&GOOD.replace("position: 0.0", "position: 48.0"), "p.ron", reg()).is_ok());
+    assert!(load_str(
+        &GOOD.replace("position: 0.0", "position: 48.0"),
+        "p.ron",
+        reg()
+    )
+    .is_ok());
     let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8 8)");
-    assert!(err(&bad).message.contains("Expected comma"), "{}", err(&bad));
+    assert!(
+        err(&bad).message.contains("Expected comma"),
+        "{}",
+        err(&bad)
+    );
 }

@@ -1230,7 +1230,10 @@ fn a_run_under_way_replaces_the_old_report_and_the_final_one_lists_its_files() {
     let during = seen.first().expect("the isosurface reported progress");
     assert_eq!(during["status"], "running", "{during}");
     assert!(
-        during["error"].as_str().unwrap_or("").contains("not finished"),
+        during["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("not finished"),
         "{during}"
     );
     assert!(during["nodes"].as_array().unwrap().is_empty(), "{during}");
@@ -1264,7 +1267,10 @@ fn an_unusable_out_folder_exits_2_saying_why() {
     let (code, _, stderr) = run(&file);
     assert_eq!(code, 2, "{stderr}");
     assert!(
-        stderr.contains(&format!("--out {} exists and is not a folder", file.display())),
+        stderr.contains(&format!(
+            "--out {} exists and is not a folder",
+            file.display()
+        )),
         "{stderr}"
     );
     let under = file.join("sub");
