@@ -112,9 +112,18 @@ pub struct NodeReport {
 #[derive(Serialize)]
 pub struct RunReport {
     pub project: String,
+    /// `running` while the run is under way (written before the first node runs, so that a
+    /// run killed halfway never leaves an earlier run's report beside the files it did
+    /// rewrite), then `ok`, `failed` (a node or a sink failed) or `stopped` (stopped before
+    /// any node ran; `error` says why).
+    pub status: String,
     pub adapter: Option<String>,
     pub frames: u32,
     pub images: Vec<String>,
+    /// Every file this run wrote, the images and the exports' files (relative to the output
+    /// folder when inside it), `report.json` aside. Files of an earlier run that this one did
+    /// not rewrite stay in the folder and are not listed.
+    pub files: Vec<String>,
     pub nodes: Vec<NodeReport>,
     pub gpu: Option<crate::render::GpuCounts>,
     /// Milliseconds spent creating the GPU device before the first node ran (not in any
@@ -123,7 +132,8 @@ pub struct RunReport {
     pub gpu_init_ms: Option<f64>,
     pub total_ms: f64,
     /// Why the run stopped before any node ran (the project did not load, nothing to run,
-    /// two sinks writing one file); absent otherwise.
+    /// two sinks writing one file), or that it has not finished (`status` `running`);
+    /// absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }
@@ -133,14 +143,28 @@ impl RunReport {
     fn stopped(project: &Path, error: &str) -> Self {
         RunReport {
             project: project.display().to_string(),
+            status: "stopped".into(),
             adapter: None,
             frames: 0,
             images: Vec::new(),
+            files: Vec::new(),
             nodes: Vec::new(),
             gpu: None,
             gpu_init_ms: None,
             total_ms: 0.0,
             error: Some(error.to_string()),
+        }
+    }
+    /// The report a run writes before its first node runs, replaced by the final one; what
+    /// a killed run (Ctrl-C, a batch job's time limit, out of memory) leaves.
+    fn running(project: &Path) -> Self {
+        RunReport {
+            status: "running".into(),
+            ..Self::stopped(
+                project,
+                "the run has not finished (it is under way, or it was killed): files in this \
+                 folder may be an earlier run's",
+            )
         }
     }
     /// Writes `DIR/report.json` atomically.
@@ -258,11 +282,13 @@ fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64,
     found
 }
 
-/// Placeholders (nodes of a type this build does not know) that no node reads from: they may
-/// be a viewer or an export of a newer voxflow, whose output a run would silently lack.
+/// Placeholders of a type this build does not know that no node reads from: they may be a
+/// viewer or an export of a newer voxflow, whose output a run would silently lack. (A known
+/// type's placeholder, params of a newer type_version, is a sink or not as its module says,
+/// and a sink fails the run as any failed sink does.)
 fn unknown_ends(net: &Network) -> Vec<u64> {
     net.nodes()
-        .filter(|n| n.placeholder().is_some())
+        .filter(|n| n.placeholder().is_some() && net.registry().get(&n.type_id).is_none())
         .filter(|n| !net.links().any(|l| l.from.0 == n.id))
         .map(|n| n.id)
         .collect()
@@ -361,11 +387,21 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
     for id in net.schedule(&sinks) {
         let Some(n) = net.node(id) else { continue };
         let what = format!("node {id} \"{}\" ({})", n.name, n.type_id);
-        if n.placeholder().is_some() {
+        if let Some(p) = n.placeholder() {
+            // Located where the reason is: the type, or the newer type_version.
+            let (key, why) = match net.registry().get(&n.type_id) {
+                Some(m) => (
+                    "type_version",
+                    crate::graph::newer_version_message(p.type_version, m.info().type_version),
+                ),
+                None => (
+                    "type_id",
+                    "unknown module type (saved by a newer voxflow?)".to_string(),
+                ),
+            };
             out.push(format!(
-                "{}: {what}: unknown module type (saved by a newer voxflow?): it never runs, \
-                 so the nodes after it cannot",
-                at.at(id, Some("type_id"))
+                "{}: {what}: {why}: it never runs, so the nodes after it cannot",
+                at.at(id, Some(key))
             ));
             continue;
         }
@@ -442,7 +478,7 @@ fn check_cmd(project: &Path, set: &[String]) -> i32 {
             let sinks = net.sinks();
             let placeholders = net.nodes().filter(|n| n.placeholder().is_some()).count();
             let note = if placeholders > 0 {
-                format!(", {placeholders} placeholders of unknown type")
+                format!(", {placeholders} placeholders of unknown type or newer type_version")
             } else {
                 String::new()
             };
@@ -498,6 +534,9 @@ pub fn run_project(
         RunReport::stopped(project, &e).write(out)?;
         return Err(e);
     }
+    // From here on files are replaced one by one: until the final report, the folder's says
+    // the run is under way (an earlier run's "ok" would vouch for a mix of two runs).
+    RunReport::running(project).write(out)?;
     let frames = orbit.unwrap_or(1).max(1);
     let viewers: Vec<(u64, String, CameraParams)> = sinks
         .iter()
@@ -610,12 +649,31 @@ pub fn run_project(
             }
         })
         .collect();
+    // The files written: the images, then each export that ran (its file is written when
+    // it is ready; a failed one wrote nothing).
+    let abs_out = std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
+    let abs_out = lexical(&abs_out);
+    let mut files = images.clone();
+    for (id, path) in planned_outputs(net, out, orbit) {
+        let Some(id) = id else { continue };
+        let viewer = net.node(id).is_some_and(|n| {
+            n.params_as::<crate::modules::view::viewer::ViewerParams>()
+                .is_some()
+        });
+        if viewer || failures.contains_key(&id) || eval.status(id) != NodeStatus::Ready {
+            continue;
+        }
+        let shown = path.strip_prefix(&abs_out).unwrap_or(&path);
+        files.push(shown.to_string_lossy().into_owned());
+    }
     let gpu = eval.gpu.created();
     let report = RunReport {
         project: project.display().to_string(),
+        status: if failures.is_empty() { "ok" } else { "failed" }.into(),
         adapter: gpu.as_ref().map(|g| g.describe()),
         frames: rendered,
         images,
+        files,
         nodes,
         gpu: gpu.map(|g| g.counts()),
         gpu_init_ms,
@@ -653,6 +711,12 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             .map_or("project".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("out").join(stem)
     });
+    // An --out this run cannot write into is the command line's fault (exit 2, as a bad
+    // --set), said before anything loads: no node failed.
+    if let Err(e) = usable_out(&out) {
+        eprintln!("error: {e}");
+        return 2;
+    }
     let (mut net, at) = match load(project, set) {
         Ok(n) => n,
         Err((code, e)) => {
@@ -690,7 +754,13 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             for n in &r.nodes {
                 println!(
                     "  {:>3} {:<18} {:<20} runs {:>2}  hits {:>2}  {:>9.2} ms  {}",
-                    n.id, n.name, n.type_id, n.runs, n.cache_hits, n.ms, n.status
+                    n.id,
+                    escape_controls(&n.name),
+                    escape_controls(&n.type_id),
+                    n.runs,
+                    n.cache_hits,
+                    n.ms,
+                    n.status
                 );
                 for note in &n.notes {
                     println!("        note: {note}");
@@ -711,6 +781,54 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             }
             1
         }
+    }
+}
+
+/// `s` with its control characters escaped as in Rust source (`\n`, `\t`, `\u{7}`), the
+/// rest as it is: a name is one cell of the node table, which a line break or a tab in it
+/// (legal RON escapes) would break.
+fn escape_controls(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_debug().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
+/// Makes `out` a folder this run can write into: created when missing, however deep; Err
+/// says why not, naming the cause (the path or one above it is a file, or the folder is not
+/// writable: a temporary file in it cannot be made).
+fn usable_out(out: &Path) -> Result<(), String> {
+    let shown = out.display();
+    if out.exists() && !out.is_dir() {
+        return Err(format!("--out {shown} exists and is not a folder"));
+    }
+    if let Err(e) = std::fs::create_dir_all(out) {
+        let file = out
+            .ancestors()
+            .skip(1)
+            .find(|a| !a.as_os_str().is_empty() && a.exists() && !a.is_dir());
+        return Err(match file {
+            Some(f) => format!(
+                "--out {shown}: {} is a file, not a folder, so the folder cannot be made",
+                f.display()
+            ),
+            None => format!("--out {shown}: cannot create the folder: {e}"),
+        });
+    }
+    // The report's own temporary file: made and removed, as a write of the report would.
+    let probe = crate::util::atomic_temp_path(&out.join("report.json"))
+        .map_err(|e| format!("--out {shown}: {e}"))?;
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(format!("--out {shown} is not writable: {e}")),
     }
 }
 

@@ -18,9 +18,10 @@
 //! Each node's params go through its module's migration hook when `type_version` is older.
 //! Every load error names the file, line:column, the node, and what was expected.
 //!
-//! A node whose `type_id` this build does not know loads as a placeholder
-//! ([`crate::graph::PlaceholderParams`]) with a located warning: it keeps its type version
-//! and params text, which save writes back byte for byte; links to it are kept by port name.
+//! A node whose `type_id` this build does not know, or whose `type_version` is newer than its
+//! module's here, loads as a placeholder ([`crate::graph::PlaceholderParams`]) with a located
+//! warning: it keeps its type version and params text, which save writes back byte for byte;
+//! links to it are kept by port name.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -93,6 +94,19 @@ struct LinkFile {
     to: (u64, String),
 }
 
+/// The farthest a node's `pos` may be from the origin on each axis. A node's position is
+/// where the editor draws it: far beyond any network's extent, the graph view's float
+/// arithmetic (egui-snarl's wire layout) fails, at 1e37 with a panic, so such a file (made
+/// by hand or a script) is refused at load, located, rather than crashing the editor.
+pub const MAX_POS: f32 = 1e6;
+
+/// Whether `pos` is finite and within [`MAX_POS`] on both axes.
+fn pos_ok(pos: (f32, f32)) -> bool {
+    [pos.0, pos.1]
+        .iter()
+        .all(|v| v.is_finite() && v.abs() <= MAX_POS)
+}
+
 /// Turns ron's messages into plain sentences ("Unexpected field named `x` in `Foo`…").
 fn ron_message(e: &ron::error::SpannedError) -> String {
     let m = e.code.to_string();
@@ -135,12 +149,19 @@ impl<'t> Locator<'t> {
     ) -> ProjectError {
         let (bl, bc) = line_col(self.text, self.offset_of(sub));
         let (l, c) = (e.span.start.line.max(1), e.span.start.col.max(1));
-        let (line, col) = if l == 1 {
+        let (mut line, mut col) = if l == 1 {
             (bl, bc + c - 1)
         } else {
             (bl + l - 1, c)
         };
         let mut message = ron_message(e);
+        // ron reads `48.0` where an integer goes as `48`, then stumbles on `.0` ("Expected
+        // comma"): say what was meant, at the number.
+        let at = self.offset_of(sub) + span_offset(sub, &e.span.start);
+        if let Some((start, number)) = float_for_int(self.text, at, &message) {
+            message = format!("expected an integer, found `{number}`");
+            (line, col) = line_col(self.text, start);
+        }
         if !expected.is_empty() {
             message = format!("{message} (expected {expected})");
         }
@@ -168,6 +189,39 @@ fn span_offset(text: &str, pos: &ron::error::Position) -> usize {
         off += line.len();
     }
     text.len()
+}
+
+/// Where ron stopped at `at` in `text` with `message` after an integer, the decimal point of
+/// a number such as `48.0` (an integer field or tuple element given a float; an exponent,
+/// `1e3`, ron already calls an invalid digit): the number's start and its text. `None` for
+/// any other error.
+fn float_for_int(text: &str, at: usize, message: &str) -> Option<(usize, String)> {
+    if !message.starts_with("Expected") || at == 0 || at >= text.len() {
+        return None;
+    }
+    let b = text.as_bytes();
+    if b[at] != b'.'
+        || !b[at - 1].is_ascii_digit()
+        || !b.get(at + 1).is_some_and(u8::is_ascii_digit)
+    {
+        return None;
+    }
+    let mut start = at;
+    while start > 0 && (b[start - 1].is_ascii_digit() || b[start - 1] == b'_') {
+        start -= 1;
+    }
+    if start > 0 && matches!(b[start - 1], b'-' | b'+') {
+        start -= 1;
+    }
+    let mut end = at + 1;
+    while end < b.len()
+        && (b[end].is_ascii_alphanumeric()
+            || b[end] == b'_'
+            || (matches!(b[end], b'+' | b'-') && matches!(b[end - 1], b'e' | b'E')))
+    {
+        end += 1;
+    }
+    Some((start, text[start..end].to_string()))
 }
 
 /// The value text at the start of `rest`, up to the next delimiter (at most 40 characters),
@@ -212,6 +266,19 @@ fn find_key(text: &str, name: &str) -> Option<usize> {
 fn syntax_error(loc: &Locator, e: &ron::error::SpannedError) -> ProjectError {
     let text = loc.text;
     let off = span_offset(text, &e.span.start);
+    if matches!(e.code, ron::error::Error::UnclosedBlockComment) {
+        // ron stops where the text ends, past everything the comment swallowed: say where
+        // it opens, and name a node only when it opens inside one.
+        if let Some(c) = literals(text).into_iter().find(|l| !l.string && !l.closed) {
+            return loc.at(
+                c.start,
+                inside_node(text, c.start),
+                "unclosed block comment: the `/*` here has no matching `*/` (comments nest: \
+                 each `/*` needs its own), so the rest of the file is comment"
+                    .into(),
+            );
+        }
+    }
     if let Some(q) = unclosed_string(text, off) {
         let (l, c) = (e.span.start.line, e.span.start.col);
         let message = format!(
@@ -399,6 +466,29 @@ fn enclosing_node(text: &str, off: usize) -> Option<String> {
     Some(ctx)
 }
 
+/// [`enclosing_node`] for an offset that is inside that node's parentheses, `None` for one
+/// after the node has closed (between nodes, before `links:`). Brackets are counted in the
+/// text without its comments and strings, so a node whose text a comment swallows is open.
+fn inside_node(text: &str, off: usize) -> Option<String> {
+    let ctx = enclosing_node(text, off)?;
+    let code = code_only(text);
+    let start = code[..off.min(code.len())].rfind("Node(")? + "Node".len();
+    let mut depth = 0usize;
+    for c in code[start..off.min(code.len())].chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => {
+                depth = depth.saturating_sub(1);
+                if depth == 0 {
+                    return None;
+                }
+            }
+            _ => {}
+        }
+    }
+    Some(ctx)
+}
+
 /// A loaded project and what the user should be told although it did not stop the load
 /// (unknown module types kept as placeholders), each located like an error.
 pub struct Loaded {
@@ -502,6 +592,18 @@ pub fn load_str_report(
         locations
             .nodes
             .insert(nf.id, node_off..loc.offset_of(src) + src.len());
+        if !pos_ok(nf.pos) {
+            let off = find_key(src, "pos").map_or(node_off, |o| loc.offset_of(src) + o);
+            return Err(loc.at(
+                off,
+                Some(ctx),
+                format!(
+                    "pos ({:?}, {:?}) must be finite and within ±{MAX_POS} on each axis (where the \
+                     editor draws the node; further out its view cannot show it)",
+                    nf.pos.0, nf.pos.1
+                ),
+            ));
+        }
         let Some(module) = registry.get(&nf.type_id) else {
             let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
             let known: Vec<_> = registry.type_ids().collect();
@@ -545,6 +647,39 @@ pub fn load_str_report(
         };
         let psrc = nf.params.get_ron();
         let current = module.info().type_version;
+        if nf.type_version > current {
+            // Written by a newer voxflow: no migration goes forward, so it is kept as a
+            // placeholder like an unknown type (never runs, saved back unchanged) rather than
+            // making the whole project unreadable. Its type is known, so it goes in through
+            // `insert_node` (`insert_placeholder` is for unknown types only).
+            let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
+            let params = crate::graph::PlaceholderParams {
+                type_version: nf.type_version,
+                text: psrc.trim().to_string(),
+            };
+            net.insert_node(
+                nf.id,
+                &nf.type_id,
+                &nf.name,
+                Box::new(params),
+                [nf.pos.0, nf.pos.1],
+            )
+            .map_err(|e| {
+                let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
+                loc.at(off, Some(ctx.clone()), e.to_string())
+            })?;
+            warnings.push(loc.at(
+                off,
+                Some(ctx),
+                format!(
+                    "params are type_version {}, newer than this voxflow's {current}; kept as a \
+                     placeholder that never runs and saves back unchanged (the nodes after it \
+                     cannot run; update voxflow to run it)",
+                    nf.type_version
+                ),
+            ));
+            continue;
+        }
         let migrated;
         let ptext = if nf.type_version != current {
             migrated = module.migrate(nf.type_version, psrc).map_err(|m| {
@@ -591,6 +726,11 @@ pub fn load_str_report(
                 .filter(|_| !at_key);
             let mut err = loc.ron_err(psrc, &e, Some(ctx.clone()), "");
             match param {
+                Some(d) if err.message.starts_with("expected an integer") => {
+                    // Already at the number (`48.0`), said plainly by `ron_err`.
+                    err.message =
+                        format!("param `{}`: {} (expected {})", d.name, err.message, d.doc);
+                }
                 Some(d) => {
                     // ron's position may be the blank before the value: point at the value.
                     let rest = &ptext[at.min(ptext.len())..];

@@ -354,14 +354,72 @@ fn newer_format_version_is_rejected() {
     assert!(e.message.contains("newer voxflow"), "{e}");
 }
 
+/// A known module's node written by a newer voxflow (a newer `type_version`) loads as a
+/// placeholder, as an unknown type does: a located warning, params kept byte for byte and
+/// saved back unchanged, its downstream blocked (review17 D4: one such node had made the
+/// whole project unreadable). An older version with no migration is still an error.
 #[test]
-fn newer_type_version_is_rejected_by_the_migration_hook() {
-    let bad = GOOD.replace(
-        "type_id: \"slice.ortho\", type_version: 1",
-        "type_id: \"slice.ortho\", type_version: 9",
+fn newer_type_version_loads_as_a_placeholder() {
+    let newer = GOOD.replace(
+        "type_id: \"slice.ortho\", type_version: 1, pos: (0, 0),\n             params: (axis: Z, position: 0.0)",
+        "type_id: \"slice.ortho\", type_version: 9, pos: (0, 0),\n             params: (axis: Z, position: 0.0, thickness: 2.0 /* new */)",
     );
-    let e = err(&bad);
-    assert!(e.message.contains("newer than this voxflow"), "{e}");
+    assert_ne!(newer, GOOD);
+    let loaded = load_str_report(&newer, "p.ron", reg()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.warnings.len(), 1);
+    let w = &loaded.warnings[0];
+    assert_eq!((w.line, w.col), pos_of(&newer, "type_version: 9"), "{w}");
+    assert!(
+        w.message.starts_with(
+            "params are type_version 9, newer than this voxflow's 1; kept as a placeholder"
+        ),
+        "{w}"
+    );
+    assert_eq!(w.context.as_deref(), Some("node 3 \"axial\" (slice.ortho)"));
+    let net = loaded.network;
+    let ph = net.node(3).unwrap().placeholder().expect("a placeholder");
+    assert_eq!(ph.type_version, 9);
+    assert_eq!(
+        ph.text,
+        "(axis: Z, position: 0.0, thickness: 2.0 /* new */)"
+    );
+    assert_eq!(
+        net.links().filter(|l| l.from.0 == 3 || l.to.0 == 3).count(),
+        3
+    );
+    // Saved back unchanged, and load → save is stable.
+    let saved = to_string(&net);
+    assert!(
+        saved.contains(
+            "type_id: \"slice.ortho\",\n            type_version: 9,\n            pos: (0.0, 0.0),\n            params: (axis: Z, position: 0.0, thickness: 2.0 /* new */),"
+        ),
+        "{saved}"
+    );
+    assert_eq!(to_string(&load_str(&saved, "s.ron", reg()).unwrap()), saved);
+    // It never runs, and the viewer it feeds is blocked, saying why.
+    let mut eval = crate::graph::Evaluator::default();
+    let st = eval.evaluate(&net, &[4]);
+    assert!(
+        matches!(&eval.status(3), crate::graph::NodeStatus::Failed(m)
+            if m.contains("type_version 9, newer than this voxflow's 1")),
+        "{:?}",
+        eval.status(3)
+    );
+    assert!(
+        matches!(&st[0].1, crate::graph::NodeStatus::Blocked(m) if m.contains("newer")),
+        "{st:?}"
+    );
+    // An older version with no migration is still an error, at its type_version.
+    let older = GOOD.replace(
+        "type_id: \"slice.ortho\", type_version: 1",
+        "type_id: \"slice.ortho\", type_version: 0",
+    );
+    let e = err(&older);
+    assert!(
+        e.message.contains("no migration from type_version 0 to 1"),
+        "{e}"
+    );
+    assert_eq!((e.line, e.col), pos_of(&older, "type_version: 0"), "{e}");
 }
 
 #[test]
@@ -610,4 +668,109 @@ fn node_locations_point_at_a_node_and_its_params() {
         format!("p.ron:{l}:{c}")
     );
     assert_eq!(loaded.locations.at(99, None), "p.ron");
+}
+
+/// A node's `pos` is where the editor draws it: a huge one (1e37) had panicked the editor
+/// (egui-snarl) although `check` and `run` took it, and NaN or inf were saved back as they
+/// were (review17 D5). It is refused at load, located at the pos.
+#[test]
+fn a_pos_that_is_not_finite_or_far_out_is_refused_where_it_is() {
+    for bad_pos in [
+        "(0.0, 1e37)",
+        "(NaN, 0.0)",
+        "(inf, 0)",
+        "(-1000001, 0)",
+        "(0, 1e39)",
+    ] {
+        let bad = GOOD.replace(
+            "type_id: \"color.colormap\", type_version: 1, pos: (0, 0)",
+            &format!("type_id: \"color.colormap\", type_version: 1, pos: {bad_pos}"),
+        );
+        assert_ne!(bad, GOOD);
+        let e = err(&bad);
+        assert_eq!(
+            (e.line, e.col),
+            pos_of(&bad, &format!("pos: {bad_pos}")),
+            "{bad_pos}: {e}"
+        );
+        assert_eq!(
+            e.context.as_deref(),
+            Some("node 2 \"colors\" (color.colormap)"),
+            "{e}"
+        );
+        assert!(
+            e.message.contains("finite") && e.message.contains("1000000"),
+            "{bad_pos}: {e}"
+        );
+    }
+    // The edge of the range, and an unknown type's node, load (the latter is checked too).
+    let edge = GOOD.replace(
+        "type_id: \"color.colormap\", type_version: 1, pos: (0, 0)",
+        "type_id: \"color.colormap\", type_version: 1, pos: (-1e6, 1000000.0)",
+    );
+    assert!(load_str(&edge, "p.ron", reg()).is_ok());
+    let unknown = NEWER.replace("pos: (10.5, -4)", "pos: (10.5, inf)");
+    assert_ne!(unknown, NEWER);
+    assert!(err(&unknown).message.contains("finite"));
+}
+
+/// A block comment never closed is reported where it opens, and only named after a node when
+/// it opens inside one (review17 D8: one before `links:` had been blamed on the last node,
+/// where ron stopped).
+#[test]
+fn an_unclosed_block_comment_is_reported_where_it_opens() {
+    let between = GOOD.replace("    links: [", "    /* oops\n    links: [");
+    let e = err(&between);
+    assert_eq!((e.line, e.col), pos_of(&between, "/* oops"), "{e}");
+    assert!(e.message.starts_with("unclosed block comment"), "{e}");
+    assert_eq!(e.context, None, "{e}");
+    // Nested: the outer one is unclosed.
+    let nested = GOOD.replace("    links: [", "    /* a /* b */\n    links: [");
+    let e = err(&nested);
+    assert_eq!((e.line, e.col), pos_of(&nested, "/* a"), "{e}");
+    // Inside a node: that node.
+    let inside = GOOD.replace("(axis: Z, position: 0.0)", "(axis: Z, /* position: 0.0)");
+    let e = err(&inside);
+    assert_eq!((e.line, e.col), pos_of(&inside, "/* position"), "{e}");
+    assert_eq!(e.context.as_deref(), Some("node 3 \"axial\" (slice.ortho)"));
+    // A closed one is a comment like any other.
+    let closed = GOOD.replace("    links: [", "    /* fine */\n    links: [");
+    assert!(load_str(&closed, "p.ron", reg()).is_ok());
+}
+
+/// `48.0` where an integer goes is said as such, at the number: ron reads `48` and stops at
+/// `.0` ("Expected comma, found .0", review17 D8).
+#[test]
+fn a_float_where_an_integer_goes_is_named() {
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (48.0, 8, 8)");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "48.0"), "{e}");
+    assert!(
+        e.message
+            .starts_with("param `dims`: expected an integer, found `48.0`"),
+        "{e}"
+    );
+    // The last element, and a node field.
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8, 8.5)");
+    assert!(err(&bad).message.contains("found `8.5`"), "{}", err(&bad));
+    let bad = GOOD.replace("Node(id: 3,", "Node(id: 3.0,");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "3.0"), "{e}");
+    assert!(
+        e.message.starts_with("expected an integer, found `3.0`"),
+        "{e}"
+    );
+    // A float where a float goes is fine, and other errors keep ron's words.
+    assert!(load_str(
+        &GOOD.replace("position: 0.0", "position: 48.0"),
+        "p.ron",
+        reg()
+    )
+    .is_ok());
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8 8)");
+    assert!(
+        err(&bad).message.contains("Expected comma"),
+        "{}",
+        err(&bad)
+    );
 }

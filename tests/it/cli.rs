@@ -1187,3 +1187,144 @@ fn outputs_meet_however_their_paths_are_spelled() {
         stem.len()
     );
 }
+
+/// While a run is under way its folder's report.json says so, so that a run killed halfway
+/// leaves no earlier run's "ok" beside the files it did rewrite (review17 D3); the finished
+/// report lists every file the run wrote (images and exports), and only those.
+#[test]
+fn a_run_under_way_replaces_the_old_report_and_the_final_one_lists_its_files() {
+    let dir = temp_dir("cli-report-running");
+    let p = small_project(
+        &dir,
+        "running",
+        r#"    Node(id: 10, name: "ply", type_id: "io.export_mesh", type_version: 1, params: (path: "sub/mesh.ply", format: Ply))"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    let r = report_of(&out);
+    assert_eq!(r["status"], "ok", "{r}");
+    assert!(r.get("error").is_none(), "{r}");
+    assert_eq!(r["images"], serde_json::json!(["view.png"]), "{r}");
+    assert_eq!(
+        r["files"],
+        serde_json::json!(["view.png", "sub/mesh.ply"]),
+        "{r}"
+    );
+    // Run again, reading the report while the isosurface runs.
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<serde_json::Value>::new()));
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut net = voxflow::project::load_str(&text, &p, registry()).unwrap();
+    let mut eval = voxflow::graph::Evaluator::default();
+    let (s, o) = (seen.clone(), out.clone());
+    eval.on_progress = Some(Box::new(move |_, _| {
+        let mut s = s.lock().unwrap();
+        if s.is_empty() {
+            s.push(report_of(&o));
+        }
+    }));
+    voxflow::cli::run_project(&mut net, std::path::Path::new(&p), &out, None, &mut eval)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let seen = seen.lock().unwrap();
+    let during = seen.first().expect("the isosurface reported progress");
+    assert_eq!(during["status"], "running", "{during}");
+    assert!(
+        during["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("not finished"),
+        "{during}"
+    );
+    assert!(during["nodes"].as_array().unwrap().is_empty(), "{during}");
+    assert_eq!(report_of(&out)["status"], "ok");
+    // A failing export: its file is not the run's (the earlier run's stays, and is not listed).
+    let (code, _, stderr) = voxflow(&[
+        "run",
+        &p,
+        "--out",
+        &out.to_string_lossy(),
+        "--set",
+        "ply.path=\"/proc/voxflow-no/x.ply\"",
+    ]);
+    assert_eq!(code, 1, "{stderr}");
+    let r = report_of(&out);
+    assert_eq!(r["status"], "failed", "{r}");
+    assert_eq!(r["files"], serde_json::json!(["view.png"]), "{r}");
+    assert!(out.join("sub/mesh.ply").is_file());
+}
+
+/// An `--out` that cannot be written into is the command line's fault, exit 2 as a bad
+/// `--set` is, not 1 ("a node failed", what a batch user would look for), and is named as
+/// such (review17 D6): a file, a path under a file, a folder that cannot be written.
+#[test]
+fn an_unusable_out_folder_exits_2_saying_why() {
+    let dir = temp_dir("cli-bad-out");
+    let p = small_project(&dir, "p", "", "");
+    let file = dir.join("afile");
+    std::fs::write(&file, b"mine").unwrap();
+    let run = |out: &std::path::Path| voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    let (code, _, stderr) = run(&file);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "--out {} exists and is not a folder",
+            file.display()
+        )),
+        "{stderr}"
+    );
+    let under = file.join("sub");
+    let (code, _, stderr) = run(&under);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!("{} is a file, not a folder", file.display())),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"mine");
+    // A folder no one may write into (not even root: /proc/self); a read-only one where the
+    // tests do not run as root.
+    let mut unwritable = Vec::new();
+    if cfg!(target_os = "linux") {
+        unwritable.push(std::path::PathBuf::from("/proc/self"));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let ro = dir.join("ro");
+        std::fs::create_dir(&ro).unwrap();
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+        if std::fs::write(ro.join("probe"), b"").is_err() {
+            unwritable.push(ro);
+        }
+    }
+    for out in unwritable {
+        let (code, _, stderr) = run(&out);
+        assert_eq!(code, 2, "{}: {stderr}", out.display());
+        assert!(
+            stderr.contains(&format!("--out {} is not writable", out.display())),
+            "{stderr}"
+        );
+    }
+}
+
+/// A node name with a line break or a tab (legal RON escapes) is printed escaped in the run's
+/// node table, one line per node, rather than breaking the table (review17 D8).
+#[test]
+fn control_characters_in_names_are_escaped_in_the_node_table() {
+    let dir = temp_dir("cli-name-escapes");
+    let p = small_project(
+        &dir,
+        "escapes",
+        r#"    Node(id: 10, name: "two\nlines\tand a tab", type_id: "view.viewer", type_version: 1, params: (size: (16, 16)))"#,
+        r#"    Link(from: (3, "surface"), to: (10, "scene")),"#,
+    );
+    let out = dir.join("out");
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains(r"two\nlines\tand a tab"), "{stdout}");
+    assert!(!stdout.contains('\t'), "{stdout}");
+    // Five nodes, then the summary.
+    assert_eq!(stdout.lines().count(), 6, "{stdout}");
+    // The image's name is the file-safe one.
+    assert!(out.join("two_lines_and a tab.png").is_file());
+}
