@@ -182,10 +182,17 @@ impl Network {
         params_text: &str,
         pos: [f32; 2],
     ) -> Result<(), GraphError> {
-        if self.registry.get(type_id).is_some() {
-            return Err(GraphError::BadParams(format!(
-                "module type {type_id} is known; a placeholder stands for an unknown type"
-            )));
+        // A placeholder stands for an unknown type, or for a known one whose params are of a
+        // newer type_version than this build reads (the loader keeps those too; undo of a
+        // deletion and paste bring them back here).
+        if let Some(m) = self.registry.get(type_id) {
+            let current = m.info().type_version;
+            if type_version <= current {
+                return Err(GraphError::BadParams(format!(
+                    "module type {type_id} is known at type_version {current}; a placeholder \
+                     stands for an unknown type or a newer version"
+                )));
+            }
         }
         if self.nodes.contains_key(&id) {
             return Err(GraphError::DuplicateId(id));
@@ -292,6 +299,12 @@ impl Network {
         // Unchanged params keep their revision (no re-run). Equal as values is not enough:
         // `0.0 == -0.0`, but an isovalue of −0.0 puts tied voxels on the other side (see
         // `modules/surface/mc.rs`), so the saved text must be the same too.
+        if node.placeholder().is_some() {
+            return Err(GraphError::BadParams(format!(
+                "node {id} is kept as a placeholder (its type unknown or its params of a newer \
+                 voxflow): its params are saved back unchanged and cannot be edited here"
+            )));
+        }
         if node.params.eq_dyn(params.as_ref()) && node.params.to_ron() == params.to_ron() {
             return Ok(());
         }

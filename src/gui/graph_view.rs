@@ -351,11 +351,20 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             return;
         };
         let known = self.net.registry().get(&n.type_id).is_some();
-        if known {
-            ui.strong(&n.name).on_hover_text(&n.type_id);
-        } else {
-            ui.strong(format!("{} ⚠", n.name))
-                .on_hover_text(format!("{}: unknown module type, kept as is", n.type_id));
+        match (known, n.placeholder()) {
+            (true, None) => {
+                ui.strong(&n.name).on_hover_text(&n.type_id);
+            }
+            (true, Some(p)) => {
+                ui.strong(format!("{} ⚠", n.name)).on_hover_text(format!(
+                    "{}: params of a newer voxflow (type_version {}), kept as is",
+                    n.type_id, p.type_version
+                ));
+            }
+            (false, _) => {
+                ui.strong(format!("{} ⚠", n.name))
+                    .on_hover_text(format!("{}: unknown module type, kept as is", n.type_id));
+            }
         }
     }
 

@@ -448,7 +448,11 @@ impl EditorApp {
         }
         let mut out = Vec::new();
         for node in self.doc.net.nodes() {
-            let Some(module) = self.registry.get(&node.type_id) else {
+            let Some(module) = self
+                .registry
+                .get(&node.type_id)
+                .filter(|_| node.placeholder().is_none())
+            else {
                 continue;
             };
             let mut params = node.params.clone_box();
@@ -1261,11 +1265,19 @@ impl EditorApp {
             ui.add(egui::Label::new(egui::RichText::new(t).color(c)).wrap());
         }
         self.report_ui(ui, id);
-        let Some(module) = self.registry.get(&node.type_id).cloned() else {
-            ui.colored_label(
-                egui::Color32::from_rgb(230, 180, 80),
-                "Unknown module type: this node is kept as it is and saved back unchanged.",
-            );
+        let module = self.registry.get(&node.type_id).cloned();
+        let (Some(module), None) = (module.clone(), node.placeholder()) else {
+            let text = match (module, node.placeholder()) {
+                (Some(m), Some(p)) => format!(
+                    "Params of a newer voxflow (type_version {}; this one reads {}): this node \
+                     is kept as it is, does not run, and is saved back unchanged.",
+                    p.type_version,
+                    m.info().type_version
+                ),
+                _ => "Unknown module type: this node is kept as it is and saved back unchanged."
+                    .to_string(),
+            };
+            ui.colored_label(egui::Color32::from_rgb(230, 180, 80), text);
             return;
         };
         ui.separator();
@@ -1602,7 +1614,7 @@ impl EditorApp {
         let base =
             std::fs::canonicalize(&self.doc.base_dir).unwrap_or_else(|_| self.doc.base_dir.clone());
         let shown = relative_to(&base, file);
-        let Some(node) = self.doc.net.node(id) else {
+        let Some(node) = self.doc.net.node(id).filter(|n| n.placeholder().is_none()) else {
             return;
         };
         let Some(module) = self.registry.get(&node.type_id).cloned() else {

@@ -548,6 +548,48 @@ fn a_placeholder_node_survives_open_edit_undo_and_save_byte_for_byte() {
     assert_eq!(std::fs::read_to_string(&out).unwrap(), canonical);
 }
 
+/// A node of a known type whose params a newer voxflow wrote (type_version 9) is a
+/// placeholder in the editor too: it says so, its params cannot be edited (an edit had
+/// replaced the newer params with this build's), and delete + undo brings it back as it was.
+#[test]
+fn a_node_of_a_newer_type_version_is_kept_and_not_edited() {
+    let dir = temp_dir("gui-newer");
+    let path = dir.join("newer.ron");
+    let text = "Project(\n    format_version: 1,\n    nodes: [\n        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, pos: (0, 0),\n             params: (dims: (6, 6, 6))),\n        Node(id: 2, name: \"newer\", type_id: \"slice.ortho\", type_version: 9, pos: (200, 0),\n             params: (axis: Z, thickness: 2.5)),\n    ],\n    links: [\n        Link(from: (1, \"field\"), to: (2, \"field\")),\n    ],\n)\n";
+    std::fs::write(&path, text).unwrap();
+    let canonical = voxflow::project::to_string(
+        &voxflow::project::load(&path, registry()).unwrap_or_else(|e| panic!("{e}")),
+    );
+    assert!(canonical.contains("type_version: 9") && canonical.contains("thickness: 2.5"));
+    let Some(mut h) = harness("newer", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    h.get_by_label_contains("Params of a newer voxflow (type_version 9");
+    // An edit through the params path is refused.
+    let p = voxflow::modules::slice::ortho::OrthoParams::default();
+    assert!(!h.state_mut().set_params(2, Box::new(p), None));
+    assert!(h.state().doc.net.node(2).unwrap().placeholder().is_some());
+    // Delete it and undo: it comes back as it was.
+    h.key_press(egui::Key::Delete);
+    h.step();
+    assert!(h.state().doc.net.node(2).is_none());
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.step();
+    assert!(h
+        .state()
+        .doc
+        .net
+        .node(2)
+        .is_some_and(|n| n.placeholder().is_some()));
+    let out = dir.join("saved.ron");
+    assert!(h.state_mut().save_as(&out));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), canonical);
+}
+
 #[test]
 fn a_changed_input_file_is_offered_for_reload() {
     let dir = temp_dir("gui-changed");
