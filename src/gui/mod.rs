@@ -61,6 +61,16 @@ pub struct Document {
     pub base_dir: PathBuf,
     /// Name shown in the title.
     pub name: String,
+    /// The project file's size and modification time when it was opened or last saved: a
+    /// save first checks that nothing else changed it since (a hand edit in a text editor, a
+    /// `git pull`), which a save would overwrite.
+    pub disk: Option<(u64, std::time::SystemTime)>,
+}
+
+/// Size and modification time of a file, if it can be read.
+fn disk_stamp(path: &Path) -> Option<(u64, std::time::SystemTime)> {
+    let m = std::fs::metadata(path).ok()?;
+    Some((m.len(), m.modified().ok()?))
 }
 
 impl Document {
@@ -77,13 +87,21 @@ impl Document {
             })
             .or_else(|| std::env::current_dir().ok())
             .unwrap_or_else(|| PathBuf::from("."));
+        let disk = path.as_deref().and_then(disk_stamp);
         Document {
             net,
             history: History::new(),
             path,
             base_dir,
             name: name.to_string(),
+            disk,
         }
+    }
+    /// Whether the project file changed on disk since it was opened or saved here.
+    pub fn changed_on_disk(&self) -> bool {
+        self.path
+            .as_deref()
+            .is_some_and(|p| disk_stamp(p) != self.disk)
     }
     pub fn is_dirty(&self) -> bool {
         self.history.is_dirty()
@@ -185,6 +203,8 @@ pub struct EditorApp {
     pub load_error: Option<String>,
     dialog: Option<FileDialog>,
     confirm: Option<Pending>,
+    /// A save waiting for an answer: the project file changed on disk since it was opened.
+    pub overwrite_confirm: Option<PathBuf>,
     clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
     /// The text the last copy put on the system clipboard (the copied nodes as RON): the
     /// window system sends Ctrl+V only as a paste of the clipboard's text, so a copy must
@@ -289,6 +309,7 @@ impl EditorApp {
             load_error: None,
             dialog: None,
             confirm: None,
+            overwrite_confirm: None,
             clipboard: vec![],
             clipboard_text: String::new(),
             to_clipboard: None,
@@ -427,6 +448,7 @@ impl EditorApp {
                     self.doc.base_dir = dir.to_path_buf();
                 }
                 self.doc.path = Some(path.clone());
+                self.doc.disk = disk_stamp(&path);
                 config::add_recent(self.config_dir.as_deref(), &mut self.recent, &path);
                 self.say(format!("saved {}", path.display()), false);
                 true
@@ -493,8 +515,11 @@ impl EditorApp {
     }
 
     /// Save (or Save As when the project has no file yet).
+    /// Saves to the project's file, unless the file changed on disk since it was opened or
+    /// saved here: then a dialog asks first (overwrite, reload, or cancel).
     pub fn save(&mut self) {
         match self.doc.path.clone() {
+            Some(p) if self.doc.changed_on_disk() => self.overwrite_confirm = Some(p),
             Some(p) => {
                 self.save_as(&p);
             }
@@ -1577,6 +1602,9 @@ impl EditorApp {
                 Some(0) => {
                     self.confirm = None;
                     match self.doc.path.clone() {
+                        Some(path) if self.doc.changed_on_disk() => {
+                            self.overwrite_confirm = Some(path);
+                        }
                         Some(path) => {
                             if self.save_as(&path) {
                                 self.do_pending(p);
@@ -1590,6 +1618,43 @@ impl EditorApp {
                     self.do_pending(p);
                 }
                 Some(_) => self.confirm = None,
+                None => {}
+            }
+        }
+        if let Some(path) = self.overwrite_confirm.clone() {
+            let mut choice = None;
+            egui::Modal::new(egui::Id::new("voxflow-changed-on-disk")).show(ctx, |ui| {
+                ui.heading("The file changed on disk");
+                ui.label(format!(
+                    "{} was changed by another program since it was opened here. Saving \
+                     would overwrite those changes.",
+                    path.display()
+                ));
+                ui.horizontal(|ui| {
+                    if ui.button("Overwrite").clicked() {
+                        choice = Some(0);
+                    }
+                    if ui.button("Reload from disk").clicked() {
+                        choice = Some(1);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        choice = Some(2);
+                    }
+                });
+            });
+            match choice {
+                Some(0) => {
+                    self.overwrite_confirm = None;
+                    self.save_as(&path);
+                }
+                Some(1) => {
+                    self.overwrite_confirm = None;
+                    self.open(&path);
+                }
+                Some(_) => {
+                    self.overwrite_confirm = None;
+                    self.say("not saved: the file changed on disk", false);
+                }
                 None => {}
             }
         }

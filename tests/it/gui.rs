@@ -1416,3 +1416,59 @@ fn a_node_added_with_nothing_selected_lands_in_view() {
         }
     }
 }
+
+/// A save does not silently overwrite what another program changed in the project file since
+/// it was opened (a hand edit, a `git pull`): it asks, and Cancel keeps the file, Overwrite
+/// writes, Reload reads the file's version.
+#[test]
+fn a_save_asks_before_overwriting_a_file_changed_on_disk() {
+    let dir = temp_dir("gui-disk");
+    let path = dir.join("p.ron");
+    let text = "Project(format_version: 1, nodes: [Node(id: 1, name: \"field\", \
+        type_id: \"source.analytic\", type_version: 1, pos: (0, 0), params: (dims: (6, 6, 6)))], \
+        links: [])\n";
+    std::fs::write(&path, text).unwrap();
+    let Some(mut h) = harness("disk", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    // Unchanged on disk: a save writes at once.
+    h.state_mut().save();
+    h.step();
+    assert!(h.state().overwrite_confirm.is_none());
+    let edited = format!(
+        "// tuned by hand\n{}",
+        std::fs::read_to_string(&path).unwrap()
+    );
+    std::fs::write(&path, &edited).unwrap();
+    h.state_mut().save();
+    h.step();
+    h.step();
+    h.get_by_label("The file changed on disk");
+    click(&mut h, "Cancel");
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        edited,
+        "cancel keeps the file"
+    );
+    h.state_mut().save();
+    h.step();
+    h.step();
+    click(&mut h, "Reload from disk");
+    settle(&mut h);
+    assert!(h.state().overwrite_confirm.is_none());
+    // Reloaded: what is on disk is what the editor has; a save now writes without asking.
+    h.state_mut().save();
+    h.step();
+    assert!(h.state().overwrite_confirm.is_none());
+    std::fs::write(&path, &edited).unwrap();
+    h.state_mut().save();
+    h.step();
+    h.step();
+    click(&mut h, "Overwrite");
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        !saved.contains("tuned by hand") && saved.contains("source.analytic"),
+        "{saved}"
+    );
+}
