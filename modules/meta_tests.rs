@@ -11,11 +11,13 @@ use serde_json::{json, Value as J};
 use voxflow::graph::meta::{json_get, json_get_mut, variant_default, variant_of};
 use voxflow::graph::{Module, ParamKind, ParamMeta, Registry};
 
-/// `(type_id, path)` of numbers whose valid range depends on another field, so a bound
+/// `(type_id, path)` of params whose valid values depend on another field, so a bound or choice
 /// alone need not validate (it must still parse).
 const COUPLED: &[(&str, &str)] = &[
     ("source.analytic", "shape.Torus.major"),
     ("source.analytic", "shape.Torus.minor"),
+    // A format must agree with the path's extension (or be Auto): each is valid with its own.
+    ("io.export_mesh", "format"),
 ];
 
 struct Ctx<'a> {
@@ -178,7 +180,7 @@ fn check_kind(c: &Ctx, v: &J, path: &str, kind: &ParamKind) -> Result<(), String
                 return Err(format!("{id}: `{path}` = {cur} not among {variants:?}"));
             }
             for name in variants {
-                c.set_ok(v, path, json!(name), false)?;
+                c.set_ok(v, path, json!(name), coupled)?;
             }
         }
         ParamKind::Variant { variants, defaults } => {
