@@ -98,6 +98,8 @@ pub struct GraphView {
     /// The part of the graph the view showed last frame, in model coordinates
     /// (`[x0, y0, x1, y1]`): where a node added with nothing selected goes.
     visible: Option<[f32; 4]>,
+    /// Last frame's transform from graph space to the screen.
+    to_global: TSTransform,
 }
 
 impl Default for GraphView {
@@ -122,7 +124,14 @@ impl GraphView {
             widget: SnarlWidget::new().id_salt("voxflow-graph").style(style),
             last_origin: None,
             visible: None,
+            to_global: TSTransform::IDENTITY,
         }
+    }
+
+    /// Where node `id` was on screen last frame. (The nodes' widgets report their rects in
+    /// graph space, the view's pan and zoom not applied: a click at them misses.)
+    pub fn screen_rect(&self, id: NodeId) -> Option<Rect> {
+        self.rects.get(&id).map(|r| self.to_global * *r)
     }
 
     /// The part of the graph shown last frame, in model coordinates (`[x0, y0, x1, y1]`);
@@ -234,6 +243,7 @@ impl GraphView {
             frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
         };
         self.widget.show(&mut self.snarl, &mut viewer, ui);
+        self.to_global = viewer.to_global;
         let shown = viewer.to_global.inverse() * rect;
         let (a, b) = (to_model(shown.min), to_model(shown.max));
         self.visible = Some([a[0], a[1], b[0], b[1]]);
@@ -289,7 +299,7 @@ struct Viewer<'a> {
     shift: egui::Vec2,
     /// The view transform of this frame (graph → screen).
     to_global: TSTransform,
-    /// The node the primary button went down on this frame.
+    /// The node the primary or secondary button went down on this frame.
     pressed: Option<NodeId>,
     actions: Vec<ViewAction>,
     rects: &'a mut BTreeMap<NodeId, Rect>,
@@ -441,7 +451,8 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             self.rects.insert(id, rect);
             let global = self.to_global * rect;
             let hit = ui.input(|i| {
-                i.pointer.primary_pressed()
+                // A right-click selects too: its menu acts on the node the inspector shows.
+                (i.pointer.primary_pressed() || i.pointer.secondary_pressed())
                     && i.pointer.interact_pos().is_some_and(|p| global.contains(p))
             });
             if hit {

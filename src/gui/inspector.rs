@@ -47,6 +47,43 @@ fn set_num(v: &mut J, x: f64, integer: bool) {
     };
 }
 
+/// The inspector's parser of typed numbers: egui's own rules (spaces ignored, U+2212 is a
+/// minus), remembering in `bad` a text that is not a number, so that a commit of it (Enter
+/// or focus leaving) is said rather than silently dropped ([`report_bad_number`]).
+fn number_parser(bad: &std::cell::Cell<Option<String>>) -> impl Fn(&str) -> Option<f64> + '_ {
+    move |text: &str| {
+        let clean: String = text
+            .chars()
+            .filter(|c| !c.is_whitespace())
+            .map(|c| if c == '\u{2212}' { '-' } else { c })
+            .collect();
+        let x = clean.parse::<f64>().ok();
+        bad.set(x.is_none().then(|| text.trim().to_string()));
+        x
+    }
+}
+
+/// Key of the message of a typed text that is not a number, left for [`params_ui`].
+fn bad_number_key() -> egui::Id {
+    egui::Id::new("voxflow-inspector-bad-number")
+}
+
+/// After a number widget: if the text it parsed last is not a number and the widget no longer
+/// has focus, the user committed it (egui then keeps the old value): leave a message.
+fn report_bad_number(
+    ui: &Ui,
+    resp: &egui::Response,
+    bad: &std::cell::Cell<Option<String>>,
+    label: &str,
+) {
+    if let Some(t) = bad.take() {
+        if !resp.has_focus() {
+            let msg = format!("\"{t}\" is not a number: {label} kept its value");
+            ui.ctx().data_mut(|d| d.insert_temp(bad_number_key(), msg));
+        }
+    }
+}
+
 /// Shows one number editor; returns whether it changed.
 fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
     let (min, max, step, unit, integer, log) = match kind {
@@ -68,6 +105,7 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         ),
     };
     let mut x = num(v);
+    let bad = std::cell::Cell::new(None);
     let finite = min.is_finite() && max.is_finite();
     // The slider shares the row with its number box and unit, sized to what the row leaves
     // so that the row never widens the panel; where that leaves under 50 px for the slider,
@@ -90,7 +128,8 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         // typed 9000 into 8192 without a word). Dragging the slider stays in the range.
         let mut s = egui::Slider::new(&mut x, min..=max)
             .logarithmic(log)
-            .clamping(egui::SliderClamping::Never);
+            .clamping(egui::SliderClamping::Never)
+            .custom_parser(number_parser(&bad));
         if unit_fits {
             s = s.text(unit);
         }
@@ -110,7 +149,8 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         // Not clamped to the range either (see the vectors in `kind_ui`).
         let mut d = egui::DragValue::new(&mut x)
             .speed(speed)
-            .custom_formatter(number_text);
+            .custom_formatter(number_text)
+            .custom_parser(number_parser(&bad));
         if !unit.is_empty() {
             d = d.suffix(format!(" {unit}"));
         }
@@ -119,6 +159,7 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
         }
         ui.add(d)
     };
+    report_bad_number(ui, &resp, &bad, label);
     let resp = if finite && !unit_fits && !unit.is_empty() {
         resp.on_hover_text(format!("{label} ({unit})"))
     } else {
@@ -189,14 +230,18 @@ fn kind_ui(
                     } else {
                         (x.abs() * 0.01).max(0.01)
                     };
+                    let bad = std::cell::Cell::new(None);
                     let mut d = egui::DragValue::new(&mut x)
                         .speed(speed)
                         .fixed_decimals(if *integer { 0 } else { 3 })
-                        .custom_formatter(number_text);
+                        .custom_formatter(number_text)
+                        .custom_parser(number_parser(&bad));
                     if i + 1 == *len && !unit.is_empty() {
                         d = d.suffix(format!(" {unit}"));
                     }
-                    let r = ui.add(d).on_hover_text(format!(
+                    let r = ui.add(d);
+                    report_bad_number(ui, &r, &bad, meta.label);
+                    let r = r.on_hover_text(format!(
                         "{} – {}",
                         number_text(*min, 0..=3),
                         number_text(*max, 0..=3)
@@ -407,12 +452,15 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
                     let integer = e.is_i64() || e.is_u64();
                     let mut x = num(e);
                     let speed = (x.abs() * 0.01).max(0.01);
+                    let bad = std::cell::Cell::new(None);
                     let r = ui.add(
                         egui::DragValue::new(&mut x)
                             .speed(speed)
                             .fixed_decimals(if integer { 0 } else { 3 })
-                            .custom_formatter(number_text),
+                            .custom_formatter(number_text)
+                            .custom_parser(number_parser(&bad)),
                     );
+                    report_bad_number(ui, &r, &bad, path);
                     if r.changed() {
                         set_num(e, x, integer);
                         changed = true;
@@ -546,6 +594,13 @@ pub fn params_ui(
         });
     if let Some(e) = error {
         ui.colored_label(egui::Color32::from_rgb(255, 110, 100), e);
+    }
+    // A typed text that is not a number, committed this frame (egui kept the old value).
+    if let Some(m) = ui
+        .ctx()
+        .data_mut(|d| d.remove_temp::<String>(bad_number_key()))
+    {
+        out.invalid = Some(m);
     }
     if let Some(path) = changed_path {
         if j != original {

@@ -514,6 +514,11 @@ impl EditorApp {
         out
     }
 
+    /// Where node `id` was drawn on screen last frame (for tests that click a node).
+    pub fn node_screen_rect(&self, id: NodeId) -> Option<egui::Rect> {
+        self.graph.screen_rect(id)
+    }
+
     /// Save (or Save As when the project has no file yet).
     /// Saves to the project's file, unless the file changed on disk since it was opened or
     /// saved here: then a dialog asks first (overwrite, reload, or cancel).
@@ -1163,16 +1168,19 @@ impl EditorApp {
                     self.redo();
                     ui.close();
                 }
-                if menu_item(ui, true, "Copy", COPY).clicked() {
+                // Copy and Delete act on the selection, Paste on what was copied: each is
+                // greyed out while it has nothing to act on.
+                let selected = !self.selection().is_empty();
+                if menu_item(ui, selected, "Copy", COPY).clicked() {
                     let ids = self.selection();
                     self.copy(&ids);
                     ui.close();
                 }
-                if menu_item(ui, true, "Paste", PASTE).clicked() {
+                if menu_item(ui, !self.clipboard.is_empty(), "Paste", PASTE).clicked() {
                     self.paste();
                     ui.close();
                 }
-                if menu_item(ui, true, "Delete", DELETE).clicked() {
+                if menu_item(ui, selected, "Delete", DELETE).clicked() {
                     let ids = self.selection();
                     self.delete(&ids);
                     ui.close();
@@ -1460,6 +1468,10 @@ impl EditorApp {
                 if ui.max_rect().right() - ui.cursor().min.x < need {
                     ui.end_row();
                 }
+                // The picker lists what can be linked: not the links this input has, and the
+                // nodes downstream of this one greyed out (a link from them makes a cycle).
+                let downstream = self.doc.net.downstream(id);
+                let existing: Vec<Link> = self.doc.net.links_into(id, port.name).cloned().collect();
                 egui::ComboBox::from_id_salt(("connect", id, port.name))
                     .selected_text(text)
                     .show_ui(ui, |ui| {
@@ -1467,7 +1479,12 @@ impl EditorApp {
                             let Some(m) = self.registry.get(&n.type_id) else {
                                 continue;
                             };
+                            let cycle = downstream.contains(&n.id);
                             for o in &m.info().outputs {
+                                if existing.iter().any(|l| l.from.0 == n.id && l.from.1 == o.name)
+                                {
+                                    continue;
+                                }
                                 let label = if o.ty == port.ty {
                                     format!("{}.{}", n.name, o.name)
                                 } else {
@@ -1478,7 +1495,19 @@ impl EditorApp {
                                 } else {
                                     egui::RichText::new(label).weak()
                                 };
-                                if ui.selectable_label(false, text).clicked() {
+                                let r = ui.add_enabled(
+                                    !cycle,
+                                    egui::Button::selectable(false, text),
+                                );
+                                let r = if cycle {
+                                    r.on_disabled_hover_text(format!(
+                                        "\"{}\" is fed by this node: linking it here would make a cycle",
+                                        n.name
+                                    ))
+                                } else {
+                                    r
+                                };
+                                if r.clicked() {
                                     action = Some(Ok(Link {
                                         from: (n.id, o.name.to_string()),
                                         to: (id, port.name.to_string()),

@@ -1238,6 +1238,28 @@ fn a_typed_number_out_of_range_is_refused_not_clamped() {
     // In range, a typed value applies as typed.
     type_width(&mut h, "300");
     assert_eq!(size(&h).0, 300);
+    // Text that is not a number keeps the value, and says so (it had been dropped silently).
+    type_width(&mut h, "abc");
+    assert_eq!(size(&h).0, 300);
+    let msg = h.state().message.clone().expect("a message");
+    assert!(
+        msg.error && msg.text.contains("\"abc\" is not a number"),
+        "{}",
+        msg.text
+    );
+    assert!(
+        h.query_all_by_label_contains("is not a number")
+            .next()
+            .is_some(),
+        "the inspector shows it"
+    );
+    // A valid edit clears it.
+    type_width(&mut h, "320");
+    assert_eq!(size(&h).0, 320);
+    assert!(h
+        .query_all_by_label_contains("is not a number")
+        .next()
+        .is_none());
 }
 
 /// Save As into another folder rewrites relative input paths to name the same files from
@@ -1470,5 +1492,77 @@ fn a_save_asks_before_overwriting_a_file_changed_on_disk() {
     assert!(
         !saved.contains("tuned by hand") && saved.contains("source.analytic"),
         "{saved}"
+    );
+}
+
+/// An input's connect picker lists what can be linked: not the link it has, and the nodes
+/// fed by this one greyed out (a link from them makes a cycle; both had been listed, and
+/// picking them gave an error or a duplicate). Menus act on the node they show: a
+/// right-click selects, and Edit's items are greyed out when they have nothing to act on.
+#[test]
+fn the_connect_picker_leaves_out_existing_links_and_greys_out_cycles() {
+    let dir = temp_dir("gui-picker");
+    let path = dir.join("p.ron");
+    let text = "Project(format_version: 1, nodes: [\
+        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, pos: (0, 150), params: (dims: (6, 6, 6))),\
+        Node(id: 2, name: \"iso\", type_id: \"surface.isosurface\", type_version: 1, pos: (200, 150), params: ()),\
+        Node(id: 3, name: \"smooth\", type_id: \"surface.smooth\", type_version: 1, pos: (400, 150), params: ()),\
+        Node(id: 4, name: \"simp\", type_id: \"surface.simplify\", type_version: 1, pos: (600, 150), params: ())],\
+        links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (2, \"mesh\"), to: (3, \"mesh\")),\
+        Link(from: (3, \"mesh\"), to: (4, \"mesh\"))])\n";
+    std::fs::write(&path, text).unwrap();
+    let Some(mut h) = harness("picker", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    assert!(h.state().load_error.is_none(), "{:?}", h.state().load_error);
+    // Nothing copied yet, nothing selected: Edit's Paste, Copy and Delete are greyed out.
+    click(&mut h, "Edit");
+    for item in ["Paste", "Copy", "Delete"] {
+        let n = h.get_by_label(item);
+        assert!(
+            egui_kittest::kittest::NodeT::accesskit_node(&n).is_disabled(),
+            "{item} is disabled"
+        );
+    }
+    h.key_press(egui::Key::Escape);
+    idle(&mut h);
+    select(&mut h, |n| n.id == 3);
+    click_combo(&mut h, "connect mesh");
+    assert!(
+        h.query_by_label("iso.mesh").is_none(),
+        "the existing link is not offered again"
+    );
+    let simp = h.get_by_label("simp.mesh");
+    assert!(
+        egui_kittest::kittest::NodeT::accesskit_node(&simp).is_disabled(),
+        "a cycle is greyed out"
+    );
+    let field = h.get_by_label("field.field (Field)");
+    assert!(!egui_kittest::kittest::NodeT::accesskit_node(&field).is_disabled());
+    // Clicking the greyed-out entry links nothing.
+    click(&mut h, "simp.mesh");
+    assert_eq!(h.state().doc.net.links().count(), 3);
+    h.key_press(egui::Key::Escape);
+    idle(&mut h);
+    // A right-click on a node selects it as well as opening its menu (the menu had acted on
+    // a node the inspector did not show).
+    let r = h.state().node_screen_rect(4).expect("node 4 drawn");
+    let at = r.center_top() + egui::vec2(0.0, 12.0);
+    h.event(egui::Event::PointerMoved(at));
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: at,
+            button: egui::PointerButton::Secondary,
+            pressed,
+            modifiers: egui::Modifiers::default(),
+        });
+        h.step();
+    }
+    h.step();
+    assert_eq!(h.state().selected, Some(4));
+    assert!(
+        h.query_all_by_label("Delete node").next().is_some(),
+        "its menu is open"
     );
 }
