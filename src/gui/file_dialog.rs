@@ -120,6 +120,29 @@ impl FileDialog {
         &self.dir
     }
 
+    /// Shows `e` in the dialog (a save that failed: the dialog stays open to choose again).
+    pub fn set_error(&mut self, e: String) {
+        self.error = Some(e);
+    }
+
+    /// Creates the folder the name field names, inside the folder shown, and enters it.
+    fn new_folder(&mut self) {
+        let name = self.name.trim();
+        if name.is_empty() {
+            self.error = Some("type the new folder's name in Name first".into());
+            return;
+        }
+        let p = self.chosen_path();
+        match std::fs::create_dir(&p) {
+            Ok(()) => {
+                self.dir = p;
+                self.name.clear();
+                self.refresh();
+            }
+            Err(e) => self.error = Some(format!("could not create {}: {e}", p.display())),
+        }
+    }
+
     /// Shows the dialog as a window.
     pub fn show(&mut self, ctx: &egui::Context) -> Answer {
         let mut answer = Answer::Pending;
@@ -199,12 +222,27 @@ impl FileDialog {
                     self.refresh();
                 } else if !self.save && !p.exists() {
                     self.error = Some(format!("{} does not exist", p.display()));
+                } else if self.save && !self.folder && p.extension().is_none() {
+                    // A name typed without an extension gets the first one offered
+                    // (`brain` saves as `brain.ron`, which Open then lists).
+                    answer = Answer::Chosen(match self.extensions.first() {
+                        Some(e) => p.with_extension(e.trim_start_matches('.')),
+                        None => p,
+                    });
                 } else {
                     answer = Answer::Chosen(p);
                 }
             }
             if ui.button("Cancel").clicked() {
                 answer = Answer::Cancelled;
+            }
+            if self.save
+                && ui
+                    .button("New folder")
+                    .on_hover_text("creates a folder named as typed in Name, and opens it")
+                    .clicked()
+            {
+                self.new_folder();
             }
         });
         answer

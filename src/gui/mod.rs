@@ -1591,23 +1591,28 @@ impl EditorApp {
     }
 
     fn dialogs(&mut self, ctx: &egui::Context) {
-        if let Some(d) = &mut self.dialog {
+        if let Some(mut d) = self.dialog.take() {
             match d.show(ctx) {
-                Answer::Pending => {}
-                Answer::Cancelled => self.dialog = None,
-                Answer::Chosen(p) => {
-                    let purpose = d.purpose.clone();
-                    self.dialog = None;
-                    match purpose {
-                        Purpose::OpenProject => {
-                            self.open(&p);
-                        }
-                        Purpose::SaveProject => {
-                            self.save_as(&p);
-                        }
-                        Purpose::Param(id, path) => self.set_path_param(id, &path, &p),
+                Answer::Pending => self.dialog = Some(d),
+                Answer::Cancelled => {}
+                Answer::Chosen(p) => match d.purpose.clone() {
+                    Purpose::OpenProject => {
+                        self.open(&p);
                     }
-                }
+                    Purpose::SaveProject => {
+                        // A save that fails (a folder that does not exist or cannot be
+                        // written) keeps the dialog open with the reason, to choose again.
+                        if !self.save_as(&p) {
+                            let why = self
+                                .message
+                                .as_ref()
+                                .map_or_else(String::new, |m| m.text.clone());
+                            d.set_error(why);
+                            self.dialog = Some(d);
+                        }
+                    }
+                    Purpose::Param(id, path) => self.set_path_param(id, &path, &p),
+                },
             }
         }
         if let Some(p) = self.confirm.clone() {

@@ -841,6 +841,45 @@ fn save_as_and_open_through_the_in_app_file_dialog() {
     let saved = dir.join("copy.ron");
     assert!(saved.is_file(), "saved through the dialog");
     assert_eq!(h.state().doc.name, "copy.ron");
+    // Save As into a folder made in the dialog, with a name typed without `.ron`.
+    let type_name = |h: &mut Harness<'_, EditorApp>, text: &str| {
+        h.get_by_label("Name").focus();
+        h.step();
+        h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+        h.get_by_label("Name").type_text(text);
+        h.step();
+    };
+    click(&mut h, "File");
+    click(&mut h, "Save As…");
+    type_name(&mut h, "sub");
+    click(&mut h, "New folder");
+    assert!(dir.join("sub").is_dir(), "the folder was made");
+    type_name(&mut h, "nested");
+    click(&mut h, "Save");
+    assert!(
+        dir.join("sub/nested.ron").is_file(),
+        "saved in it as nested.ron"
+    );
+    assert_eq!(h.state().doc.name, "nested.ron");
+    // A save that fails keeps the dialog open with the reason (it had closed).
+    click(&mut h, "File");
+    click(&mut h, "Save As…");
+    type_name(&mut h, "no/such/folder/x.ron");
+    click(&mut h, "Save");
+    h.get_by_label("Save project as");
+    assert!(
+        h.query_all_by_label_contains("could not save")
+            .next()
+            .is_some(),
+        "the reason is in the dialog"
+    );
+    type_name(&mut h, "../copy.ron");
+    click(&mut h, "Save");
+    assert!(
+        h.query_by_label("Save project as").is_none(),
+        "closed once saved"
+    );
+    assert_eq!(h.state().doc.name, "copy.ron");
     // Open: the folder lists project files; pick one and open it.
     click(&mut h, "File");
     click(&mut h, "Open…");
