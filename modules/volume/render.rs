@@ -115,7 +115,8 @@ impl ParamRules for VolumeParams {
                 "Classification",
                 meta::choice(&["Post", "Pre", "PreIntegrated"]),
             )
-            .doc("where the transfer function is applied"),
+            .doc("where the transfer function is applied")
+            .used_only_when("mode", &["Emission"]),
             ParamMeta::new(
                 "sampling",
                 "Sampling",
@@ -124,15 +125,19 @@ impl ParamRules for VolumeParams {
                     defaults: vec!["\"Fixed\"", "{\"Adaptive\":{\"tolerance\":0.004}}"],
                 },
             )
-            .doc("fixed step, or intervals chosen by an error tolerance"),
+            .doc("fixed step, or intervals chosen by an error tolerance")
+            .used_only_when("mode", &["Emission"]),
             ParamMeta::new(
                 "sampling.Adaptive.tolerance",
                 "Tolerance",
                 meta::log_number(1e-5, 1.0, ""),
             )
-            .doc("allowed error per ray (RGBA 0–1)"),
-            ParamMeta::new("skipping", "Empty-space skipping", ParamKind::Bool),
-            ParamMeta::new("shading", "Shading", ParamKind::Bool),
+            .doc("allowed error per ray (RGBA 0–1)")
+            .used_only_when("mode", &["Emission"]),
+            ParamMeta::new("skipping", "Empty-space skipping", ParamKind::Bool)
+                .used_only_when("mode", &["Emission"]),
+            ParamMeta::new("shading", "Shading", ParamKind::Bool)
+                .used_only_when("mode", &["Emission", "Isosurface"]),
             ParamMeta::new("jitter", "Jitter", ParamKind::Bool),
             ParamMeta::new(
                 "blend_bits",
@@ -153,7 +158,8 @@ impl ParamRules for VolumeParams {
                 meta::number(f64::NEG_INFINITY, f64::INFINITY, 0.01, ""),
             )
             .doc("value of the Isosurface mode")
-            .range_from_info("value_range"),
+            .range_from_info("value_range")
+            .used_only_when("mode", &["Isosurface"]),
             ParamMeta::new(
                 "filtering",
                 "Filtering",
@@ -276,6 +282,36 @@ fn rename_key(text: &str, old: &str, new: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inspector greys out the isovalue outside the Isosurface mode, saying why.
+    #[test]
+    fn the_isovalue_is_marked_unused_outside_the_isosurface_mode() {
+        let metas = <VolumeParams as voxflow::graph::ParamRules>::meta();
+        let iso = metas
+            .iter()
+            .find(|m| m.path == "isovalue")
+            .expect("isovalue");
+        let mut j = serde_json::to_value(VolumeParams::default()).expect("json");
+        for (mode, used) in [
+            ("Emission", false),
+            ("Mip", false),
+            ("Average", false),
+            ("Isosurface", true),
+        ] {
+            j["mode"] = serde_json::json!(mode);
+            let why = iso.ignored_reason(&j);
+            assert_eq!(why.is_none(), used, "{mode}: {why:?}");
+            if let Some(w) = why {
+                assert!(w.contains("`mode` is Isosurface"), "{w}");
+            }
+        }
+        // Shading is used by Emission and Isosurface, not by the projections.
+        let shading = metas.iter().find(|m| m.path == "shading").expect("shading");
+        j["mode"] = serde_json::json!("Mip");
+        assert!(shading.is_ignored(&j));
+        j["mode"] = serde_json::json!("Isosurface");
+        assert!(!shading.is_ignored(&j));
+    }
 
     #[test]
     fn a_type_version_1_project_with_iso_value_loads_as_isovalue() {

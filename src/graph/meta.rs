@@ -94,6 +94,9 @@ pub struct ParamMeta {
     /// data allow (a slice's extent along its axis, a field's values): the inspector then
     /// shows a slider over it. Typed values outside it are still validated, not clamped.
     pub range_from_info: Option<&'static str>,
+    /// `(path, values)`: this param does something only while the choice at `path` is one of
+    /// `values` (a volume render's isovalue, used by its Isosurface mode alone).
+    pub used_only_when: Option<(&'static str, &'static [&'static str])>,
 }
 
 impl ParamMeta {
@@ -105,6 +108,7 @@ impl ParamMeta {
             doc: "",
             ignored_while: None,
             range_from_info: None,
+            used_only_when: None,
         }
     }
     /// Adds a hover text.
@@ -122,12 +126,33 @@ impl ParamMeta {
         self.range_from_info = Some(key);
         self
     }
-    /// Whether this param does nothing in `params` (their JSON): see [`Self::ignored_while`].
+    /// Marks this param as doing something only while the choice at `path` is one of `values`.
+    pub fn used_only_when(mut self, path: &'static str, values: &'static [&'static str]) -> Self {
+        self.used_only_when = Some((path, values));
+        self
+    }
+    /// Whether this param does nothing in `params` (their JSON): see [`Self::ignored_while`]
+    /// and [`Self::used_only_when`].
     pub fn is_ignored(&self, params: &serde_json::Value) -> bool {
-        self.ignored_while
-            .and_then(|p| json_get(params, p))
-            .and_then(|v| v.as_array())
-            .is_some_and(|a| !a.is_empty())
+        self.ignored_reason(params).is_some()
+    }
+    /// Why this param does nothing in `params`, if it does nothing.
+    pub fn ignored_reason(&self, params: &serde_json::Value) -> Option<String> {
+        if let Some(p) = self.ignored_while {
+            if json_get(params, p)
+                .and_then(|v| v.as_array())
+                .is_some_and(|a| !a.is_empty())
+            {
+                return Some(format!("ignored while `{p}` is set (empty it to use this)"));
+            }
+        }
+        if let Some((p, values)) = self.used_only_when {
+            let cur = json_get(params, p).and_then(variant_of);
+            if cur.is_some_and(|c| !values.contains(&c)) {
+                return Some(format!("used only when `{p}` is {}", values.join(" or ")));
+            }
+        }
+        None
     }
 }
 

@@ -549,13 +549,11 @@ pub fn params_ui(
                 let label = format!("{}{}", "  ".repeat(depth.saturating_sub(1)), m.label);
                 // A param that does nothing now (a preset's opacity under explicit points)
                 // is shown disabled, saying why, rather than edited to no effect.
-                let ignored = m.is_ignored(&original);
+                let why = m.ignored_reason(&original);
+                let ignored = why.is_some();
                 let l = ui.add_enabled(!ignored, egui::Label::new(label));
-                let why = m
-                    .ignored_while
-                    .map(|p| format!("ignored while `{p}` is set (empty it to use this)"));
                 match (&why, m.doc.is_empty()) {
-                    (Some(w), _) if ignored => {
+                    (Some(w), _) => {
                         l.on_disabled_hover_text(format!(
                             "{}{w}",
                             if m.doc.is_empty() {
