@@ -77,6 +77,7 @@ pub fn sweep_stale_temps(path: &Path) -> usize {
 /// [`atomic_temp_path`] and [`replace_with`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let target = resolve_write_target(path);
+    refuse_read_only(&target)?;
     let tmp = atomic_temp_path(&target)?;
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -91,10 +92,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// An existing file marked read-only (`chmod a-w`) is not replaced: a rename needs only the
+/// folder to be writable, so an atomic write would otherwise go over the mark (as root too)
+/// and replace a file the user had protected, such as a reference result.
+pub fn refuse_read_only(target: &Path) -> std::io::Result<()> {
+    match std::fs::metadata(target) {
+        Ok(m) if m.is_file() && m.permissions().readonly() => Err(std::io::Error::new(
+            std::io::ErrorKind::PermissionDenied,
+            format!(
+                "{} is read-only: not replaced (make it writable, or write elsewhere)",
+                target.display()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// The last step of an atomic write: gives the written temporary file `tmp` the permissions
 /// of the file it replaces (when `target` exists; a new file keeps the umask's), then renames
 /// it onto `target`. `target` should be [`resolve_write_target`]'s, and `tmp` in its folder.
 pub fn replace_with(tmp: &Path, target: &Path) -> std::io::Result<()> {
+    refuse_read_only(target)?;
     if let Ok(meta) = std::fs::metadata(target) {
         std::fs::set_permissions(tmp, meta.permissions())?;
     }
@@ -232,6 +250,15 @@ mod tests {
             (std::fs::read(&plain).unwrap(), mode),
             (b"new".to_vec(), 0o640)
         );
+        // A read-only file is not replaced, through a link neither (it had been, mode kept).
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o444)).unwrap();
+        for p in [&real, &link] {
+            let e = write_atomic(p, b"newer").unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::PermissionDenied);
+            assert!(e.to_string().contains("read-only"), "{e}");
+        }
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        assert_eq!(std::fs::read_dir(dir.join("real")).unwrap().count(), 2);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

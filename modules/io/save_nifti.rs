@@ -184,6 +184,8 @@ pub fn save_nifti(field: &ScalarField, path: &Path, gzip: bool) -> Result<(), Io
     // `.NAME.tmpPID` beside the target; stale ones of killed runs are swept first.
     // A symlink is written through, and an existing file keeps its mode (util::write_atomic).
     let target = crate::util::resolve_write_target(path);
+    // A read-only file is refused before the volume is written out.
+    crate::util::refuse_read_only(&target).map_err(|e| IoError::os(path, e))?;
     let tmp = crate::util::atomic_temp_path(&target).map_err(|e| IoError::os(path, e))?;
     let res = write_to(field, &head, &tmp, gzip)
         .and_then(|_| crate::util::replace_with(&tmp, &target).map_err(|e| IoError::os(path, e)));
