@@ -112,6 +112,11 @@ impl GraphView {
     pub fn new() -> Self {
         let style = SnarlStyle {
             collapsible: Some(false),
+            // Pins on the frame's edge. (Inside, egui-snarl 0.12 reserves each output pin's
+            // room by a rect right of a right-to-left row's cursor, which pushes every next
+            // row a pin further right: output labels ran under their pins and were clipped,
+            // "surface" read "surfa".)
+            pin_placement: Some(egui_snarl::ui::PinPlacement::Edge),
             ..SnarlStyle::new()
         };
         GraphView {
