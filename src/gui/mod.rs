@@ -1915,7 +1915,23 @@ fn info_value(v: &serde_json::Value) -> String {
             None => n.to_string(),
         },
         serde_json::Value::String(s) => s.clone(),
+        // A range or a list: each number as above ([7.1227e-7, 1] rather than
+        // [7.122710030671442e-7,0.9999999403953552]).
+        serde_json::Value::Array(a) => {
+            let items: Vec<String> = a.iter().map(info_value).collect();
+            format!("[{}]", items.join(", "))
+        }
         other => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod info_value_tests {
+    #[test]
+    fn numbers_in_lists_are_shown_as_single_numbers_are() {
+        let v = serde_json::json!([7.122710030671442e-7, 0.9999999403953552, 3, "a"]);
+        assert_eq!(super::info_value(&v), "[7.1227e-7, 1, 3, a]");
+        assert_eq!(super::info_value(&serde_json::json!([[0.5, 2.0]])), "[[0.5, 2]]");
     }
 }
 
