@@ -492,12 +492,7 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
 /// ([`ParamMeta::range_from_info`]: a slider over a slice's extent, a field's values); the
 /// kind as it is otherwise.
 fn hinted_kind(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> ParamKind {
-    let range = m
-        .range_from_info
-        .and_then(|k| info?.get(k)?.as_array().cloned())
-        .and_then(|a| Some((a.first()?.as_f64()?, a.get(1)?.as_f64()?)))
-        .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi);
-    match (&m.kind, range) {
+    match (&m.kind, info_range(m, info)) {
         (
             ParamKind::Number {
                 min,
@@ -517,6 +512,14 @@ fn hinted_kind(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> Para
         },
         _ => m.kind.clone(),
     }
+}
+
+/// The `[lo, hi]` the node's info gives param `m` ([`ParamMeta::range_from_info`]), if any.
+fn info_range(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> Option<(f64, f64)> {
+    m.range_from_info
+        .and_then(|k| info?.get(k)?.as_array().cloned())
+        .and_then(|a| Some((a.first()?.as_f64()?, a.get(1)?.as_f64()?)))
+        .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi)
 }
 
 /// Shows the params of one node; `error` is the last invalid-edit message (shown in red).
@@ -576,6 +579,40 @@ pub fn params_ui(
                     changed_path = Some(m.path.to_string());
                 }
                 ui.end_row();
+                // A number outside what the data hold (an isovalue of 0.5, the default, on a
+                // 0–255 volume gives no surface): say so, with a way to the middle.
+                if let (Some((lo, hi)), Some(x), false) = (info_range(m, info), v.as_f64(), ignored)
+                {
+                    if x < lo || x > hi {
+                        // One short line per column: a wrapped row in the grid had taken
+                        // three lines and clipped its button.
+                        let (lo_t, hi_t) = (number_text(lo, 0..=3), number_text(hi, 0..=3));
+                        ui.colored_label(
+                            egui::Color32::from_rgb(230, 180, 80),
+                            format!("  outside {lo_t} – {hi_t}"),
+                        )
+                        .on_hover_text(format!(
+                            "the data's values run from {lo_t} to {hi_t}: at {} there is \
+                             nothing to show",
+                            number_text(x, 0..=3)
+                        ));
+                        let mid = 0.5 * (lo + hi);
+                        let integer = matches!(kind, ParamKind::Number { integer: true, .. });
+                        if ui
+                            .small_button("to the middle")
+                            .on_hover_text(format!(
+                                "set {} to {}",
+                                m.label,
+                                number_text(mid, 0..=3)
+                            ))
+                            .clicked()
+                        {
+                            set_num(v, mid, integer);
+                            changed_path = Some(m.path.to_string());
+                        }
+                        ui.end_row();
+                    }
+                }
             }
             if let J::Object(map) = &mut j {
                 for (k, v) in map.iter_mut() {

@@ -184,7 +184,7 @@ pub struct EditorApp {
     /// Last accepted evaluation outcome.
     pub outcome: Option<Outcome>,
     /// Each node's latest info (see where outcomes are taken in).
-    last_infos: BTreeMap<NodeId, serde_json::Map<String, serde_json::Value>>,
+    pub last_infos: BTreeMap<NodeId, serde_json::Map<String, serde_json::Value>>,
     /// Document and generation of the newest request sent.
     requested: Option<(u64, u64)>,
     /// Counts the documents this window has held (opened, new): a request carries it, so the
@@ -1931,7 +1931,10 @@ mod info_value_tests {
     fn numbers_in_lists_are_shown_as_single_numbers_are() {
         let v = serde_json::json!([7.122710030671442e-7, 0.9999999403953552, 3, "a"]);
         assert_eq!(super::info_value(&v), "[7.1227e-7, 1, 3, a]");
-        assert_eq!(super::info_value(&serde_json::json!([[0.5, 2.0]])), "[[0.5, 2]]");
+        assert_eq!(
+            super::info_value(&serde_json::json!([[0.5, 2.0]])),
+            "[[0.5, 2]]"
+        );
     }
 }
 

@@ -1605,3 +1605,36 @@ fn the_connect_picker_leaves_out_existing_links_and_greys_out_cycles() {
         "its menu is open"
     );
 }
+
+/// An isovalue outside the values of its field (a default 0.5 on 0–255 data gives no surface)
+/// is pointed out under the param, with a button that sets it to the middle of the data.
+#[test]
+fn an_isovalue_outside_the_data_is_pointed_out_with_a_way_back() {
+    let dir = temp_dir("gui-outside");
+    let path = dir.join("p.ron");
+    let text = "Project(format_version: 1, nodes: [\
+        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, pos: (0, 150), params: (dims: (12, 12, 12))),\
+        Node(id: 2, name: \"iso\", type_id: \"surface.isosurface\", type_version: 1, pos: (200, 150), params: (isovalue: 50.0)),\
+        Node(id: 3, name: \"view\", type_id: \"view.viewer\", type_version: 1, pos: (400, 150), params: (size: (64, 64)))],\
+        links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (2, \"surface\"), to: (3, \"scene\"))])\n";
+    std::fs::write(&path, text).unwrap();
+    let Some(mut h) = harness("outside", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    select(&mut h, |n| n.id == 2);
+    settle(&mut h);
+    let range = h.state().last_infos[&2]["value_range"].clone();
+    let (lo, hi) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
+    assert!(hi < 50.0, "{range}");
+    h.get_by_label_contains("outside ");
+    click(&mut h, "to the middle");
+    settle(&mut h);
+    let j = h.state().doc.net.node(2).unwrap().params.to_json();
+    let iso = j["isovalue"].as_f64().unwrap();
+    assert!(
+        (iso - 0.5 * (lo + hi)).abs() < 1e-9,
+        "{iso} vs [{lo}, {hi}]"
+    );
+    assert!(h.query_by_label_contains("outside ").is_none());
+}
