@@ -162,6 +162,18 @@ impl<'t> Locator<'t> {
             message = format!("expected an integer, found `{number}`");
             (line, col) = line_col(self.text, start);
         }
+        // ron's "Integer is out of bounds" names neither the number nor the bounds: a
+        // negative count, or one past the type's largest value.
+        if matches!(e.code, ron::Error::IntegerOutOfBounds) {
+            if let Some((start, number)) = int_token_at(self.text, at) {
+                message = if number.starts_with('-') {
+                    format!("expected a whole number ≥ 0, found `{number}`")
+                } else {
+                    format!("integer `{number}` is too large here")
+                };
+                (line, col) = line_col(self.text, start);
+            }
+        }
         if !expected.is_empty() {
             message = format!("{message} (expected {expected})");
         }
@@ -220,6 +232,27 @@ fn float_for_int(text: &str, at: usize, message: &str) -> Option<(usize, String)
             || (matches!(b[end], b'+' | b'-') && matches!(b[end - 1], b'e' | b'E')))
     {
         end += 1;
+    }
+    Some((start, text[start..end].to_string()))
+}
+
+/// The integer literal (sign included) that the byte offset `at` is in or just after.
+fn int_token_at(text: &str, at: usize) -> Option<(usize, String)> {
+    let b = text.as_bytes();
+    let digit = |c: u8| c.is_ascii_digit() || c == b'_';
+    let mut end = at.min(b.len());
+    while end < b.len() && digit(b[end]) {
+        end += 1;
+    }
+    let mut start = end;
+    while start > 0 && digit(b[start - 1]) {
+        start -= 1;
+    }
+    if start == end {
+        return None;
+    }
+    if start > 0 && matches!(b[start - 1], b'-' | b'+') {
+        start -= 1;
     }
     Some((start, text[start..end].to_string()))
 }
@@ -726,7 +759,10 @@ pub fn load_str_report(
                 .filter(|_| !at_key);
             let mut err = loc.ron_err(psrc, &e, Some(ctx.clone()), "");
             match param {
-                Some(d) if err.message.starts_with("expected an integer") => {
+                Some(d)
+                    if err.message.starts_with("expected an integer")
+                        || matches!(e.code, ron::Error::IntegerOutOfBounds) =>
+                {
                     // Already at the number (`48.0`), said plainly by `ron_err`.
                     err.message =
                         format!("param `{}`: {} (expected {})", d.name, err.message, d.doc);

@@ -738,6 +738,27 @@ fn an_unclosed_block_comment_is_reported_where_it_opens() {
     assert!(load_str(&closed, "p.ron", reg()).is_ok());
 }
 
+/// A negative or too large integer is named, at the number (ron had said "Integer is out of
+/// bounds", naming neither).
+#[test]
+fn an_integer_out_of_range_is_named() {
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, -16, 8)");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "-16"), "{e}");
+    assert!(
+        e.message
+            .starts_with("param `dims`: expected a whole number ≥ 0, found `-16`"),
+        "{e}"
+    );
+    let bad = GOOD.replace("dims: (8, 8, 8)", "dims: (8, 8, 99999999999999999999)");
+    let e = err(&bad);
+    assert_eq!((e.line, e.col), pos_of(&bad, "99999999999999999999"), "{e}");
+    assert!(
+        e.message.contains("integer `99999999999999999999` is too large"),
+        "{e}"
+    );
+}
+
 /// `48.0` where an integer goes is said as such, at the number: ron reads `48` and stops at
 /// `.0` ("Expected comma, found .0", review17 D8).
 #[test]
