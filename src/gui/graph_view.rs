@@ -117,6 +117,9 @@ impl GraphView {
             // row a pin further right: output labels ran under their pins and were clipped,
             // "surface" read "surfa".)
             pin_placement: Some(egui_snarl::ui::PinPlacement::Edge),
+            // F frames the whole network in a small window too (at the default 0.2 a long
+            // chain overflowed a 170 px graph on both sides).
+            min_scale: Some(0.1),
             ..SnarlStyle::new()
         };
         GraphView {
@@ -637,7 +640,7 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         let bb = bb.expand(30.0);
         let s = (view.width() / bb.width())
             .min(view.height() / bb.height())
-            .clamp(0.2, 1.5);
+            .clamp(0.1, 1.5);
         *to_global = TSTransform::new(view.center().to_vec2() - bb.center().to_vec2() * s, s);
         self.to_global = *to_global;
     }
