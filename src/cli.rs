@@ -839,8 +839,12 @@ fn located(line: &str, at: &NodeLocations) -> String {
         .strip_prefix("node ")
         .and_then(|r| r.split_once(' '))
         .and_then(|(id, _)| id.parse::<u64>().ok());
+    // A node that failed for its type is located at its `type_id`, as `check` locates it.
+    let key = line
+        .contains("failed: unknown module type")
+        .then_some("type_id");
     match id {
-        Some(id) if at.knows(id) => format!("{}: {line}", at.at(id, None)),
+        Some(id) if at.knows(id) => format!("{}: {line}", at.at(id, key)),
         _ => line.to_string(),
     }
 }

@@ -754,7 +754,8 @@ fn an_integer_out_of_range_is_named() {
     let e = err(&bad);
     assert_eq!((e.line, e.col), pos_of(&bad, "99999999999999999999"), "{e}");
     assert!(
-        e.message.contains("integer `99999999999999999999` is too large"),
+        e.message
+            .contains("integer `99999999999999999999` is too large"),
         "{e}"
     );
 }

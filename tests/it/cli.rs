@@ -237,6 +237,13 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
     let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("(saved by a newer voxflow?)"), "{stderr}");
+    // Its failure is located where `check` locates it: at its type_id.
+    assert!(
+        stderr.contains(&format!(
+            "error: {p}:{line}:{col}: node 6 \"oblique\" (slice.obliq) failed: unknown module type"
+        )),
+        "{stderr}"
+    );
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     let report: serde_json::Value = serde_json::from_str(&report).unwrap();
     let node = |id: u64| {
