@@ -198,9 +198,11 @@ impl Network {
             return Err(GraphError::DuplicateId(id));
         }
         let rev = self.bump();
+        // Line ends as the rest of a saved file has them (a CRLF file's placeholder had kept
+        // its \r\n inside an otherwise \n file).
         let params = PlaceholderParams {
             type_version,
-            text: params_text.to_string(),
+            text: params_text.replace("\r\n", "\n"),
         };
         self.nodes.insert(
             id,

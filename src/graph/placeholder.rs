@@ -16,7 +16,8 @@ use super::module::{ParamError, Params};
 pub struct PlaceholderParams {
     /// The `type_version` the file gave, written back as is.
     pub type_version: u32,
-    /// The params' RON text as it stood in the file (trimmed), written back byte for byte.
+    /// The params' RON text as it stood in the file (trimmed, CRLF line ends as LF, as
+    /// voxflow writes the rest of the file), written back byte for byte.
     pub text: String,
 }
 

@@ -688,7 +688,7 @@ pub fn load_str_report(
             let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
             let params = crate::graph::PlaceholderParams {
                 type_version: nf.type_version,
-                text: psrc.trim().to_string(),
+                text: psrc.trim().replace("\r\n", "\n"),
             };
             net.insert_node(
                 nf.id,

@@ -151,6 +151,19 @@ const NEWER_PARAMS: &str = r#"(
                  tags: ["a", "b"],
              )"#;
 
+/// A CRLF project's placeholder is saved with LF line ends, as the rest of the file (it had
+/// kept its \r\n inside an otherwise LF file).
+#[test]
+fn a_crlf_placeholder_is_saved_with_the_file_s_line_ends() {
+    let crlf = NEWER.replace('\n', "\r\n");
+    let net = load_str(&crlf, "newer.ron", reg()).unwrap();
+    assert_eq!(
+        net.node(2).unwrap().placeholder().map(|p| p.text.as_str()),
+        Some(NEWER_PARAMS)
+    );
+    assert!(!to_string(&net).contains('\r'));
+}
+
 #[test]
 fn placeholder_saves_back_its_params_byte_for_byte() {
     let net = load_str(NEWER, "newer.ron", reg()).unwrap();
