@@ -109,6 +109,13 @@ fn pos_ok(pos: (f32, f32)) -> bool {
 
 /// Turns ron's messages into plain sentences ("Unexpected field named `x` in `Foo`…").
 fn ron_message(e: &ron::error::SpannedError) -> String {
+    // ron says "Unexpected missing field named `minor` in `Torus`": say it plainly.
+    if let ron::Error::MissingStructField { field, outer } = &e.code {
+        return match outer {
+            Some(o) => format!("`{o}` needs its field `{field}`, which is missing"),
+            None => format!("missing field `{field}`"),
+        };
+    }
     let m = e.code.to_string();
     m.trim_end_matches('.').to_string()
 }

@@ -151,6 +151,21 @@ const NEWER_PARAMS: &str = r#"(
                  tags: ["a", "b"],
              )"#;
 
+/// A variant missing a field says which, plainly (ron: "Unexpected missing field named …").
+#[test]
+fn a_missing_field_of_a_variant_is_named() {
+    let bad = NEWER.replace(
+        "params: (dims: (8, 8, 8))",
+        "params: (dims: (8, 8, 8), shape: Torus(major: 0.6))",
+    );
+    let e = err(&bad);
+    assert!(
+        e.message
+            .contains("`Torus` needs its field `minor`, which is missing"),
+        "{e}"
+    );
+}
+
 /// A CRLF project's placeholder is saved with LF line ends, as the rest of the file (it had
 /// kept its \r\n inside an otherwise LF file).
 #[test]
