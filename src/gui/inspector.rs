@@ -539,6 +539,7 @@ pub fn params_ui(
         .iter()
         .map(|m| m.path.split('.').next().unwrap_or(""))
         .collect();
+    let mut outside = Vec::new();
     egui::Grid::new(ui.id().with("params"))
         .num_columns(2)
         .striped(true)
@@ -580,37 +581,14 @@ pub fn params_ui(
                 }
                 ui.end_row();
                 // A number outside what the data hold (an isovalue of 0.5, the default, on a
-                // 0–255 volume gives no surface): say so, with a way to the middle.
+                // 0–255 volume gives no surface): said below the grid, with a way to the
+                // middle. (A row in the grid widened its label column, so the slider moved
+                // under the mouse when the row went away.)
                 if let (Some((lo, hi)), Some(x), false) = (info_range(m, info), v.as_f64(), ignored)
                 {
                     if x < lo || x > hi {
-                        // One short line per column: a wrapped row in the grid had taken
-                        // three lines and clipped its button.
-                        let (lo_t, hi_t) = (number_text(lo, 0..=3), number_text(hi, 0..=3));
-                        ui.colored_label(
-                            egui::Color32::from_rgb(230, 180, 80),
-                            format!("  outside {lo_t} – {hi_t}"),
-                        )
-                        .on_hover_text(format!(
-                            "the data's values run from {lo_t} to {hi_t}: at {} there is \
-                             nothing to show",
-                            number_text(x, 0..=3)
-                        ));
-                        let mid = 0.5 * (lo + hi);
                         let integer = matches!(kind, ParamKind::Number { integer: true, .. });
-                        if ui
-                            .small_button("to the middle")
-                            .on_hover_text(format!(
-                                "set {} to {}",
-                                m.label,
-                                number_text(mid, 0..=3)
-                            ))
-                            .clicked()
-                        {
-                            set_num(v, mid, integer);
-                            changed_path = Some(m.path.to_string());
-                        }
-                        ui.end_row();
+                        outside.push((m.path, m.label, lo, hi, x, integer));
                     }
                 }
             }
@@ -627,6 +605,29 @@ pub fn params_ui(
                 }
             }
         });
+    for (path, label, lo, hi, x, integer) in outside {
+        let (lo_t, hi_t) = (number_text(lo, 0..=3), number_text(hi, 0..=3));
+        let mid = 0.5 * (lo + hi);
+        ui.horizontal_wrapped(|ui| {
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 180, 80),
+                format!(
+                    "{label} {} is outside the data's {lo_t} – {hi_t}: nothing to show",
+                    number_text(x, 0..=3)
+                ),
+            );
+            if ui
+                .small_button("to the middle")
+                .on_hover_text(format!("set {label} to {}", number_text(mid, 0..=3)))
+                .clicked()
+            {
+                if let Some(v) = json_get_mut(&mut j, path) {
+                    set_num(v, mid, integer);
+                    changed_path = Some(path.to_string());
+                }
+            }
+        });
+    }
     if let Some(e) = error {
         ui.colored_label(egui::Color32::from_rgb(255, 110, 100), e);
     }

@@ -1627,7 +1627,11 @@ fn an_isovalue_outside_the_data_is_pointed_out_with_a_way_back() {
     let range = h.state().last_infos[&2]["value_range"].clone();
     let (lo, hi) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
     assert!(hi < 50.0, "{range}");
-    h.get_by_label_contains("outside ");
+    h.get_by_label_contains("is outside the data");
+    // Below the params, which may be scrolled out of the inspector.
+    h.get_by_label("to the middle").scroll_to_me();
+    h.step();
+    h.step();
     click(&mut h, "to the middle");
     settle(&mut h);
     let j = h.state().doc.net.node(2).unwrap().params.to_json();
@@ -1636,5 +1640,5 @@ fn an_isovalue_outside_the_data_is_pointed_out_with_a_way_back() {
         (iso - 0.5 * (lo + hi)).abs() < 1e-9,
         "{iso} vs [{lo}, {hi}]"
     );
-    assert!(h.query_by_label_contains("outside ").is_none());
+    assert!(h.query_by_label_contains("is outside the data").is_none());
 }
