@@ -205,6 +205,9 @@ pub struct EditorApp {
     confirm: Option<Pending>,
     /// A save waiting for an answer: the project file changed on disk since it was opened.
     pub overwrite_confirm: Option<PathBuf>,
+    /// What the Unsaved-changes prompt's Save was for (New, Open, Quit): done once the
+    /// overwrite is confirmed and saved.
+    after_save: Option<Pending>,
     clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
     /// The text the last copy put on the system clipboard (the copied nodes as RON): the
     /// window system sends Ctrl+V only as a paste of the clipboard's text, so a copy must
@@ -310,6 +313,7 @@ impl EditorApp {
             dialog: None,
             confirm: None,
             overwrite_confirm: None,
+            after_save: None,
             clipboard: vec![],
             clipboard_text: String::new(),
             to_clipboard: None,
@@ -1638,6 +1642,7 @@ impl EditorApp {
                     match self.doc.path.clone() {
                         Some(path) if self.doc.changed_on_disk() => {
                             self.overwrite_confirm = Some(path);
+                            self.after_save = Some(p);
                         }
                         Some(path) => {
                             if self.save_as(&path) {
@@ -1679,14 +1684,23 @@ impl EditorApp {
             match choice {
                 Some(0) => {
                     self.overwrite_confirm = None;
-                    self.save_as(&path);
+                    // A Quit (or New, Open) that asked for this save goes on once it is saved.
+                    let then = self.after_save.take();
+                    if self.save_as(&path) {
+                        if let Some(p) = then {
+                            self.do_pending(p);
+                        }
+                    }
                 }
                 Some(1) => {
+                    // The file's version is shown; what asked for the save does not go on.
                     self.overwrite_confirm = None;
+                    self.after_save = None;
                     self.open(&path);
                 }
                 Some(_) => {
                     self.overwrite_confirm = None;
+                    self.after_save = None;
                     self.say("not saved: the file changed on disk", false);
                 }
                 None => {}

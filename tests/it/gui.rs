@@ -1532,6 +1532,27 @@ fn a_save_asks_before_overwriting_a_file_changed_on_disk() {
         !saved.contains("tuned by hand") && saved.contains("source.analytic"),
         "{saved}"
     );
+    // File › New with unsaved work, Save, and the file changed on disk: once the overwrite
+    // is confirmed and saved, the New goes on (it had been dropped).
+    let id = h.state().doc.net.nodes().next().map(|n| n.id).unwrap();
+    assert!(h.state_mut().apply(
+        voxflow::gui::commands::Edit::Rename {
+            id,
+            before: "field".into(),
+            after: "renamed".into()
+        },
+        None
+    ));
+    std::fs::write(&path, &edited).unwrap();
+    click(&mut h, "File");
+    click(&mut h, "New");
+    click(&mut h, "Save");
+    h.get_by_label("The file changed on disk");
+    click(&mut h, "Overwrite");
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(saved.contains("\"renamed\""), "{saved}");
+    assert!(h.state().doc.path.is_none(), "the New went on");
+    assert_eq!(h.state().doc.net.nodes().count(), 0);
 }
 
 /// An input's connect picker lists what can be linked: not the link it has, and the nodes
