@@ -10,6 +10,7 @@ use std::collections::BTreeSet;
 use egui::Ui;
 use serde_json::Value as J;
 
+use crate::graph::meta::units;
 use crate::graph::meta::{json_get, json_get_mut};
 use crate::graph::{Module, ParamKind, ParamMeta, Params};
 
@@ -94,12 +95,12 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
             unit,
             integer,
             log,
-        } => (*min, *max, *step, *unit, *integer, *log),
+        } => (*min, *max, *step, shown_unit(ui, unit), *integer, *log),
         _ => (
             f64::NEG_INFINITY,
             f64::INFINITY,
             0.0,
-            "",
+            String::new(),
             v.is_i64() || v.is_u64(),
             false,
         ),
@@ -131,7 +132,7 @@ fn number_ui(ui: &mut Ui, v: &mut J, kind: &ParamKind, label: &str) -> bool {
             .clamping(egui::SliderClamping::Never)
             .custom_parser(number_parser(&bad));
         if unit_fits {
-            s = s.text(unit);
+            s = s.text(unit.as_str());
         }
         if integer {
             s = s.integer();
@@ -237,7 +238,7 @@ fn kind_ui(
                         .custom_formatter(number_text)
                         .custom_parser(number_parser(&bad));
                     if i + 1 == *len && !unit.is_empty() {
-                        d = d.suffix(format!(" {unit}"));
+                        d = d.suffix(format!(" {}", shown_unit(ui, unit)));
                     }
                     let r = ui.add(d);
                     report_bad_number(ui, &r, &bad, meta.label);
@@ -522,14 +523,37 @@ fn info_range(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> Optio
         .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi)
 }
 
-/// Shows the params of one node; `error` is the last invalid-edit message (shown in red).
+/// Key of the length unit of the node shown ([`params_ui`]'s `world_unit`).
+fn world_unit_key() -> egui::Id {
+    egui::Id::new("voxflow-inspector-world-unit")
+}
+
+/// A param's unit as shown: "world units" named by the data's unit where it is known
+/// ("mm", "µm²"; set by [`params_ui`]).
+fn shown_unit(ui: &Ui, unit: &str) -> String {
+    match ui.ctx().data(|d| d.get_temp::<String>(world_unit_key())) {
+        Some(u) if unit.contains(units::WORLD) => unit.replace(units::WORLD, &u),
+        _ => unit.to_string(),
+    }
+}
+
+/// Shows the params of one node; `error` is the last invalid-edit message (shown in red);
+/// `world_unit` is the length unit of the data the node works on, when its loaders say it
+/// (lengths then read "mm" rather than "world units").
 pub fn params_ui(
     ui: &mut Ui,
     module: &dyn Module,
     params: &dyn Params,
     error: Option<&str>,
     info: Option<&serde_json::Map<String, J>>,
+    world_unit: Option<&str>,
 ) -> ParamsOutcome {
+    ui.ctx().data_mut(|d| match world_unit {
+        Some(u) => {
+            d.insert_temp(world_unit_key(), u.to_string());
+        }
+        None => d.remove::<String>(world_unit_key()),
+    });
     let mut out = ParamsOutcome::default();
     let original = params.to_json();
     let mut j = original.clone();

@@ -1327,6 +1327,22 @@ impl EditorApp {
             .as_ref()
             .filter(|(n, _)| *n == id)
             .map(|(_, e)| e.clone());
+        // The length unit of the data this node works on: what the loaders upstream say
+        // (`unit` in their info), when they agree and know it.
+        let world_unit = {
+            let units: BTreeSet<&str> = self
+                .doc
+                .net
+                .upstream(id)
+                .into_iter()
+                .chain(std::iter::once(id))
+                .filter_map(|n| self.last_infos.get(&n)?.get("unit")?.as_str())
+                .collect();
+            match units.into_iter().collect::<Vec<_>>()[..] {
+                [u] if u != "unknown" => Some(u.to_string()),
+                _ => None,
+            }
+        };
         // Widget ids per node: a text field's draft (inspector::text_ui) never reaches another
         // node's field of the same param.
         let out = ui
@@ -1337,6 +1353,7 @@ impl EditorApp {
                     node.params.as_ref(),
                     err.as_deref(),
                     self.last_infos.get(&id),
+                    world_unit.as_deref(),
                 )
             })
             .inner;

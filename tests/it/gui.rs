@@ -1663,3 +1663,59 @@ fn an_isovalue_outside_the_data_is_pointed_out_with_a_way_back() {
     );
     assert!(h.query_by_label_contains("is outside the data").is_none());
 }
+
+/// Lengths read in the data's unit when its loader says it: "µm" rather than "world units"
+/// (the field carries its unit; the inspector had said "world units" for every file).
+#[test]
+fn lengths_read_in_the_unit_the_file_gives() {
+    let dir = temp_dir("gui-units");
+    let vol = dir.join("cells.nrrd");
+    let mut b = b"NRRD0004\ntype: float\ndimension: 3\nsizes: 4 4 4\nspacings: 0.5 0.5 0.5\n\
+        space units: \"um\" \"um\" \"um\"\nencoding: raw\nendian: little\n\n"
+        .to_vec();
+    for i in 0..64u32 {
+        b.extend_from_slice(&(i as f32).to_le_bytes());
+    }
+    std::fs::write(&vol, b).unwrap();
+    let path = dir.join("p.ron");
+    let text = format!(
+        "Project(format_version: 1, nodes: [\
+        Node(id: 1, name: \"load\", type_id: \"io.load\", type_version: 1, pos: (0, 150), params: (path: {vol:?})),\
+        Node(id: 2, name: \"cut\", type_id: \"slice.ortho\", type_version: 1, pos: (200, 150), params: ()),\
+        Node(id: 3, name: \"view\", type_id: \"view.viewer\", type_version: 1, pos: (400, 150), params: (size: (64, 64))),\
+        Node(id: 4, name: \"gray\", type_id: \"color.colormap\", type_version: 1, pos: (0, 300), params: ())],\
+        links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (2, \"slice\"), to: (3, \"scene\")),\
+        Link(from: (1, \"field\"), to: (4, \"field\")), Link(from: (4, \"colormap\"), to: (2, \"colormap\"))])\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    let Some(mut h) = harness("units", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    assert_eq!(
+        h.state().last_infos[&1]["unit"],
+        "µm",
+        "{:?}",
+        h.state().last_infos.get(&1)
+    );
+    select(&mut h, |n| n.id == 2);
+    settle(&mut h);
+    assert!(h.state().last_infos[&2].contains_key("position_range"));
+    // Every label and value of the inspector (a slider's unit is its label, a number box's
+    // is in its value: "0.00 µm").
+    let shown: Vec<String> = h
+        .query_all(egui_kittest::kittest::by())
+        .filter_map(|n| {
+            let a = egui_kittest::kittest::NodeT::accesskit_node(&n);
+            a.value().or(a.label())
+        })
+        .collect();
+    assert!(
+        shown.iter().any(|t| t == "µm" || t.ends_with(" µm")),
+        "the position is in µm: {shown:?}"
+    );
+    assert!(
+        !shown.iter().any(|t| t.contains("world units")),
+        "{shown:?}"
+    );
+}
