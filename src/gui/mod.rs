@@ -205,8 +205,9 @@ pub struct EditorApp {
     confirm: Option<Pending>,
     /// A save waiting for an answer: the project file changed on disk since it was opened.
     pub overwrite_confirm: Option<PathBuf>,
-    /// What the Unsaved-changes prompt's Save was for (New, Open, Quit): done once the
-    /// overwrite is confirmed and saved.
+    /// What the Unsaved-changes prompt's Save was for (New, Open, Quit): done once the save
+    /// it waits on is made (the changed-on-disk question answered, or Save As for a project
+    /// without a file).
     after_save: Option<Pending>,
     clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
     /// The text the last copy put on the system clipboard (the copied nodes as RON): the
@@ -537,6 +538,9 @@ impl EditorApp {
     }
 
     fn open_dialog(&mut self, purpose: Purpose) {
+        // A dialog replaces the one open; what waited on that one's save is dropped (a Quit
+        // left waiting would go on after some later, unrelated save).
+        self.after_save = None;
         let start = self
             .doc
             .path
@@ -1385,6 +1389,7 @@ impl EditorApp {
                     }
                 })
                 .unwrap_or_else(|| self.doc.base_dir.clone());
+            self.after_save = None;
             self.dialog = Some(FileDialog::new(
                 Purpose::Param(id, req.path.clone()),
                 "Choose a file",
@@ -1615,7 +1620,7 @@ impl EditorApp {
         if let Some(mut d) = self.dialog.take() {
             match d.show(ctx) {
                 Answer::Pending => self.dialog = Some(d),
-                Answer::Cancelled => {}
+                Answer::Cancelled => self.after_save = None,
                 Answer::Chosen(p) => match d.purpose.clone() {
                     Purpose::OpenProject => {
                         self.open(&p);
@@ -1630,6 +1635,9 @@ impl EditorApp {
                                 .map_or_else(String::new, |m| m.text.clone());
                             d.set_error(why);
                             self.dialog = Some(d);
+                        } else if let Some(then) = self.after_save.take() {
+                            // The New, Open or Quit this save was asked for.
+                            self.do_pending(then);
                         }
                     }
                     Purpose::Param(id, path) => self.set_path_param(id, &path, &p),
@@ -1666,7 +1674,11 @@ impl EditorApp {
                                 self.do_pending(p);
                             }
                         }
-                        None => self.open_dialog(Purpose::SaveProject),
+                        None => {
+                            // An untitled project: Save As first, then what asked.
+                            self.open_dialog(Purpose::SaveProject);
+                            self.after_save = Some(p);
+                        }
                     }
                 }
                 Some(1) => {

@@ -758,6 +758,27 @@ fn copy_paste_and_the_unsaved_changes_prompt() {
     click(&mut h, "Discard");
     assert_eq!(h.state().doc.net.nodes().count(), 0);
     assert!(!h.state().doc.is_dirty());
+    // Save on an untitled project goes through Save As, and then the New goes on (it had
+    // been dropped: the work was saved, the New forgotten).
+    click(&mut h, "Analytic field");
+    assert!(h.state().doc.is_dirty());
+    // (Its inspector has a Name field too.)
+    h.state_mut().selected = None;
+    h.step();
+    let target = temp_dir("gui-prompt-save-as").join("kept.ron");
+    click(&mut h, "File");
+    click(&mut h, "New");
+    click(&mut h, "Save");
+    h.get_by_label("Save project as");
+    h.get_by_label("Name").focus();
+    h.step();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.get_by_label("Name").type_text(&target.to_string_lossy());
+    h.step();
+    click(&mut h, "Save");
+    assert!(target.is_file(), "saved");
+    assert!(h.state().doc.path.is_none(), "then the New went on");
+    assert_eq!(h.state().doc.net.nodes().count(), 0);
 }
 
 #[test]
