@@ -1645,22 +1645,13 @@ impl EditorApp {
             }
         }
         if let Some(p) = self.confirm.clone() {
-            let mut choice = None;
-            egui::Modal::new(egui::Id::new("voxflow-unsaved")).show(ctx, |ui| {
-                ui.heading("Unsaved changes");
-                ui.label(format!("{} has unsaved changes.", self.doc.name));
-                ui.horizontal(|ui| {
-                    if ui.button("Save").clicked() {
-                        choice = Some(0);
-                    }
-                    if ui.button("Discard").clicked() {
-                        choice = Some(1);
-                    }
-                    if ui.button("Cancel").clicked() {
-                        choice = Some(2);
-                    }
-                });
-            });
+            let choice = choice_modal(
+                ctx,
+                "voxflow-unsaved",
+                "Unsaved changes",
+                &format!("{} has unsaved changes.", self.doc.name),
+                &["Save", "Discard", "Cancel"],
+            );
             match choice {
                 Some(0) => {
                     self.confirm = None;
@@ -1690,26 +1681,17 @@ impl EditorApp {
             }
         }
         if let Some(path) = self.overwrite_confirm.clone() {
-            let mut choice = None;
-            egui::Modal::new(egui::Id::new("voxflow-changed-on-disk")).show(ctx, |ui| {
-                ui.heading("The file changed on disk");
-                ui.label(format!(
+            let choice = choice_modal(
+                ctx,
+                "voxflow-changed-on-disk",
+                "The file changed on disk",
+                &format!(
                     "{} was changed by another program since it was opened here. Saving \
                      would overwrite those changes.",
                     path.display()
-                ));
-                ui.horizontal(|ui| {
-                    if ui.button("Overwrite").clicked() {
-                        choice = Some(0);
-                    }
-                    if ui.button("Reload from disk").clicked() {
-                        choice = Some(1);
-                    }
-                    if ui.button("Cancel").clicked() {
-                        choice = Some(2);
-                    }
-                });
-            });
+                ),
+                &["Overwrite", "Reload from disk", "Cancel"],
+            );
             match choice {
                 Some(0) => {
                     self.overwrite_confirm = None;
@@ -1979,6 +1961,30 @@ mod info_value_tests {
             "[[0.5, 2]]"
         );
     }
+}
+
+/// A modal question: `heading`, `text` and a row of `buttons`; the index of the one clicked
+/// this frame.
+fn choice_modal(
+    ctx: &egui::Context,
+    id: &str,
+    heading: &str,
+    text: &str,
+    buttons: &[&str],
+) -> Option<usize> {
+    let mut choice = None;
+    egui::Modal::new(egui::Id::new(id)).show(ctx, |ui| {
+        ui.heading(heading);
+        ui.label(text);
+        ui.horizontal(|ui| {
+            for (i, b) in buttons.iter().enumerate() {
+                if ui.button(*b).clicked() {
+                    choice = Some(i);
+                }
+            }
+        });
+    });
+    choice
 }
 
 /// The status bar's line after File → Run exports: how many sinks ran, or the first that
