@@ -272,8 +272,9 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
         ));
     }
     let mut field = None;
-    // The OME-Zarr reader already picked the time point (`frame`) among its axes.
-    let first = if p.format == Format::OmeZarr {
+    // The OME-Zarr and TIFF readers already picked the time point (`frame`) among their axes
+    // (a TIFF hyperstack's pages): what they parsed is that one frame.
+    let first = if matches!(p.format, Format::OmeZarr | Format::Tiff) {
         0
     } else {
         opts.frame

@@ -90,7 +90,7 @@ impl ParamRules for LoadParams {
             ParamDoc { name: "raw", doc: "None | Some((dims, frames, voxel_type: U8|I8|U16|I16|U32|I32|U64|I64|F32|F64, byte_order: Little|Big (lower case accepted), spacing, origin, header_offset)); for a folder of TIFF/PNG slices only spacing and origin are used" },
             ParamDoc { name: "frame", doc: "volume index of a 4D file, from 0" },
             ParamDoc { name: "non_finite", doc: "Keep | Fail" },
-            ParamDoc { name: "zarr", doc: "OME-Zarr: (level: None | Some(index, 0 = finest), max_level_bytes: None | Some(bytes: the finest level that fits), channel: index on the c axis, absent_chunks: FillValue | Fail); the time point is `frame`" },
+            ParamDoc { name: "zarr", doc: "OME-Zarr: (level: None | Some(index, 0 = finest), max_level_bytes: None | Some(bytes: the finest level that fits), channel: index on the c axis (also a TIFF hyperstack's channel), absent_chunks: FillValue | Fail); the time point is `frame`" },
         ]
     }
 
@@ -155,7 +155,7 @@ impl ParamRules for LoadParams {
             )
             .doc("read the finest OME-Zarr level whose voxels fit in this many bytes"),
             ParamMeta::new("zarr.channel", "Zarr channel", integer(0.0, 65535.0))
-                .doc("index on an OME-Zarr channel axis (the time point is Frame)"),
+                .doc("index on an OME-Zarr channel axis, or a TIFF hyperstack's channel (the time point is Frame)"),
             ParamMeta::new(
                 "zarr.absent_chunks",
                 "Absent chunks",

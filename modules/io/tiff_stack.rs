@@ -14,8 +14,9 @@
 //!   different length units, such as nm in z with µm in x/y, are converted to x's unit, with
 //!   a note); else the resolution tags with ResolutionUnit (cm or inch) for x/y and 1 for z,
 //!   or 1 pixel with no unit.
-//! - Hyperstacks (several channels or time points): channel 0 of time point `frame` is read;
-//!   a note says so.
+//! - Hyperstacks (several channels or time points): channel `zarr.channel` (0 by default) of
+//!   time point `frame` is read; a note says so. The reader picks them, so the parsed file
+//!   holds one frame.
 //! - Integrity: deflate strips and tiles are zlib streams, each inflated to its end and its
 //!   Adler-32 checked before the crate decodes the page (the crate stops at the samples it
 //!   needs, so the checksum would go unread); a damaged one is an error naming page and byte.
@@ -367,6 +368,21 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let mut notes = Vec::new();
     let meta = imagej(&desc).or_else(|| ome(&desc));
     notes.extend(meta.iter().flat_map(|m| m.converted.iter().cloned()));
+    // Not a hyperstack (or one whose page count disagrees): one time point, one channel.
+    let single = |path: &Path| -> Result<(), IoError> {
+        if opts.frame > 0 || opts.zarr.channel > 0 {
+            let what = if opts.frame > 0 {
+                format!("time point {} requested (frame)", opts.frame)
+            } else {
+                format!("channel {} requested (zarr.channel)", opts.zarr.channel)
+            };
+            return Err(IoError::invalid(
+                path,
+                format!("{what} but the file has one time point and one channel"),
+            ));
+        }
+        Ok(())
+    };
     let (indices, spacing, unit, source) = match &meta {
         Some(m) => {
             let (c, t) = (m.channels.max(1), m.times.max(1));
@@ -377,23 +393,40 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                     "{} says {z} slices × {c} channels × {t} time points, the file has {pages} pages: read as {pages} slices",
                     m.source
                 ));
+                single(path)?;
                 ((0..pages).collect::<Vec<_>>(), m, m.unit.clone(), m.source)
             } else {
                 if opts.frame >= t {
                     return Err(IoError::invalid(
                         path,
-                        format!("time point {} requested but the file has {t}", opts.frame),
+                        format!(
+                            "time point {} requested (frame) but the file has {t} (0 to {})",
+                            opts.frame,
+                            t - 1
+                        ),
+                    ));
+                }
+                let ch = opts.zarr.channel;
+                if ch >= c {
+                    return Err(IoError::invalid(
+                        path,
+                        format!(
+                            "channel {ch} requested (zarr.channel) but the file has {c} (0 to {})",
+                            c - 1
+                        ),
                     ));
                 }
                 let st = m.strides.unwrap_or([1, z, z * c]);
                 if c > 1 || t > 1 {
                     notes.push(format!(
-                        "hyperstack of {c} channel(s) × {t} time point(s): channel 0 of time point {} read",
+                        "hyperstack of {c} channel(s) × {t} time point(s): channel {ch} of time point {} read",
                         opts.frame
                     ));
                 }
                 (
-                    (0..z).map(|k| k * st[0] + opts.frame * st[2]).collect(),
+                    (0..z)
+                        .map(|k| k * st[0] + ch * st[1] + opts.frame * st[2])
+                        .collect(),
                     m,
                     m.unit.clone(),
                     m.source,
@@ -411,10 +444,12 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 source: "",
                 converted: Vec::new(),
             };
+            single(path)?;
             ((0..pages).collect(), &NONE, None, "TIFF tags")
         }
     };
     let from_res = |r: Option<f64>| r.filter(|x| x.is_finite() && *x > 0.0).map(|x| 1.0 / x);
+    let mut z_unstated = false;
     let mut sp = [1.0f64; 3];
     let mut unit = unit;
     for (a, out) in sp.iter_mut().enumerate() {
@@ -438,6 +473,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         };
         if let Some(v) = v.filter(|v| v.is_finite() && *v > 0.0) {
             *out = v;
+        } else if a == 2 && indices.len() > 1 && (xres.is_some() || meta.is_some()) {
+            // x/y have a size, z has none: say what z is taken as (1 in x's unit could be a
+            // µm pixel with 1 cm slices, or 72 dpi pixels with slices 72× deeper).
+            z_unstated = true;
         }
     }
     if meta.is_none() {
@@ -449,6 +488,14 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         if unit.is_none() {
             notes.push("no ImageJ or OME metadata and no resolution unit: spacing 1 pixel".into());
         }
+    }
+    if z_unstated && unit.is_some() {
+        notes.push(format!(
+            "the file gives no slice spacing: z taken as 1 {} (x and y are {} and {})",
+            unit.as_deref().unwrap_or(""),
+            sp[0],
+            sp[1]
+        ));
     }
     let nz = indices.len();
     let count = (w as u64) * (h as u64) * nz as u64;
@@ -746,6 +793,71 @@ mod tests {
         let i = info(&p, &LoadOptions::default()).unwrap();
         assert_eq!(i.format, "TIFF");
         assert_eq!(i.to_json()["unit"], "µm");
+    }
+
+    /// Every (time point, channel) of an ImageJ hyperstack is reachable: `frame` picks t and
+    /// `zarr.channel` picks c (a frame ≥ 1 had been refused by the generic frame check, and
+    /// the channel ignored); what is not in the file is refused with the range there is.
+    #[test]
+    fn imagej_time_points_and_channels() {
+        // make_fixtures.py: u16 TZCYX 2×2×3×3×4, value 10000t + 1000c + 100z + 10y + x.
+        let p = repo_data("imagej_tczyx_u16.tif");
+        for t in 0..2 {
+            for c in 0..3 {
+                let mut opts = LoadOptions {
+                    frame: t,
+                    ..Default::default()
+                };
+                opts.zarr.channel = c;
+                let l = load(&p, &opts).unwrap();
+                assert_eq!(l.field.dims(), [4, 3, 2]);
+                assert_eq!(l.field.spacing(), [0.25, 0.25, 2.0]);
+                let mut want = Vec::new();
+                for z in 0..2 {
+                    for y in 0..3 {
+                        for x in 0..4 {
+                            want.push(f64::from(
+                                10000 * t as u32 + 1000 * c as u32 + 100 * z + 10 * y + x,
+                            ));
+                        }
+                    }
+                }
+                assert!(values(l.field.voxels()) == want, "t {t} c {c}");
+                let note = format!("channel {c} of time point {t} read");
+                assert!(
+                    l.meta.notes.iter().any(|n| n.contains(&note)),
+                    "{:?}",
+                    l.meta.notes
+                );
+            }
+        }
+        let err = |frame: usize, channel: usize| {
+            let mut opts = LoadOptions {
+                frame,
+                ..Default::default()
+            };
+            opts.zarr.channel = channel;
+            load(&p, &opts).unwrap_err().to_string()
+        };
+        let e = err(2, 0);
+        assert!(
+            e.contains("time point 2 requested (frame) but the file has 2 (0 to 1)"),
+            "{e}"
+        );
+        let e = err(0, 3);
+        assert!(
+            e.contains("channel 3 requested (zarr.channel) but the file has 3 (0 to 2)"),
+            "{e}"
+        );
+        // A stack that is not a hyperstack has one time point and one channel.
+        let e = {
+            let mut opts = LoadOptions::default();
+            opts.zarr.channel = 1;
+            load(&repo_data("plain_i16_packbits_be.tif"), &opts)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(e.contains("one time point and one channel"), "{e}");
     }
 
     #[test]

@@ -201,7 +201,15 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
                         })?,
                     None => 1,
                 };
-                if b[pos.min(b.len())..].starts_with(b"LOOKUP_TABLE") {
+                // The keyword in any case, as the other keywords (vtkDataReader lower-cases
+                // what it reads): a `lookup_table default` line read as voxels had shifted
+                // the data by its length.
+                let rest = &b[pos.min(b.len())..];
+                let rest = &rest[rest
+                    .iter()
+                    .position(|c| !matches!(c, b' ' | b'\t'))
+                    .unwrap_or(rest.len())..];
+                if rest.len() >= 12 && rest[..12].eq_ignore_ascii_case(b"LOOKUP_TABLE") {
                     pos = common::next_line(b, pos).map(|x| x.1).unwrap_or(b.len());
                     lineno += 1;
                 }
@@ -1072,6 +1080,29 @@ mod tests {
         assert!(e.contains("POINT_DATA"), "{e}");
         fuzz("f.vtk", &bin, 300, 31, &[]);
         fuzz("g.vtk", &a, 300, 32, &[]);
+    }
+
+    /// `lookup_table` in lower case (keywords are case-insensitive, as in vtkDataReader) is
+    /// the lookup-table line, not voxels: its bytes had been read as the first floats.
+    #[test]
+    fn lower_case_lookup_table_is_skipped() {
+        let h = "# vtk DataFile Version 3.0\ntitle\n{MODE}\nDATASET STRUCTURED_POINTS\nDIMENSIONS 3 2 1\nSPACING 1 1 1\nORIGIN 0 0 0\npoint_data 6\nscalars s float 1\n{LUT}\n";
+        for lut in ["lookup_table default", "  Lookup_Table my_table"] {
+            let mut bin = h
+                .replace("{MODE}", "BINARY")
+                .replace("{LUT}", lut)
+                .into_bytes();
+            bin.extend(VALS.iter().flat_map(|v| v.to_be_bytes()));
+            let mut a = h
+                .replace("{MODE}", "ASCII")
+                .replace("{LUT}", lut)
+                .into_bytes();
+            a.extend_from_slice(b"0.5 -1 2.25 1e10 -0 7\n");
+            for f in [&bin, &a] {
+                let l = load(&test_file("lc.vtk", f), &LoadOptions::default()).unwrap();
+                assert_eq!(l.field.voxels(), &Voxels::F32(VALS.to_vec()), "{lut}");
+            }
+        }
     }
 
     /// A 3×2×1 legacy file: `before` between DATASET and DIMENSIONS, `after` after ORIGIN

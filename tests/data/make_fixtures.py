@@ -12,6 +12,7 @@ Writes (all tiny, deterministic):
   - sitk_zlib_f32.mha        SimpleITK: MetaImage with zlib-compressed data, float32
   - nib_nifti2_u8.nii.gz     nibabel: NIfTI-2 .nii.gz, uint8, no scaling, spacing in pixdim
   - tifffile_imagej_u8.tif   tifffile: ImageJ hyperstack (z only), u8, spacing + unit
+  - imagej_tczyx_u16.tif     tifffile: ImageJ hyperstack, 2 time points × 3 channels × 2 slices
   - tifffile_ome_u16.ome.tif tifffile: OME-TIFF, u16, PhysicalSize X/Y/Z with units
 and expected.json: for these files and the older fixtures in this folder (imagej_zcyx_u16.tif,
 ome_tiled_f32.ome.tif, plain_i16_packbits_be.tif, nifti2_f32.nii, nifti2_oblique_4d.nii.gz),
@@ -148,6 +149,18 @@ def tifffile_files():
 
     z, y, x = np.mgrid[0:4, 0:10, 0:12]
     a = ((x * 3 + y * 5 + z * 40) % 256).astype(np.uint8)
+    # ImageJ TCZYX hyperstack, u16, 2 time points × 3 channels × 2 slices of 3×4 pixels,
+    # value 10000t + 1000c + 100z + 10y + x: which page is (t, c, z) (test
+    # `imagej_time_points_and_channels`; not in expected.json).
+    t, c, z, y, x = np.mgrid[0:2, 0:3, 0:2, 0:3, 0:4]
+    tczyx = (10000 * t + 1000 * c + 100 * z + 10 * y + x).astype(np.uint16)
+    tifffile.imwrite(
+        p("imagej_tczyx_u16.tif"),
+        tczyx.transpose(0, 2, 1, 3, 4),  # ImageJ's TZCYX page order: channel fastest
+        imagej=True,
+        resolution=(4.0, 4.0),
+        metadata={"spacing": 2.0, "unit": "um", "axes": "TZCYX"},
+    )
     tifffile.imwrite(
         p("tifffile_imagej_u8.tif"),
         a,
