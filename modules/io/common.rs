@@ -1306,6 +1306,13 @@ pub(crate) fn next_line(b: &[u8], pos: usize) -> Option<(&[u8], usize)> {
     Some((line, next))
 }
 
+/// A unit as voxflow names it: a length unit it knows by its symbol (`micrometer`,
+/// `microns`, `um` → `µm`), another word as the file wrote it. Every reader's unit goes out
+/// (in `voxflow info` and the load's meta) through this, so scripts see one spelling.
+pub(crate) fn unit_symbol(u: &str) -> String {
+    crate::data::LengthUnit::parse(u).map_or_else(|| u.to_string(), |k| k.symbol().to_string())
+}
+
 /// A small deterministic PRNG (xorshift64*) for the fuzz-style tests of every parser.
 #[cfg(test)]
 pub(crate) struct Rng(pub u64);

@@ -806,7 +806,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         return Err(IoError::invalid(
             &folder,
             format!(
-                "no DICOM image files in this folder ({} file(s) looked at)",
+                "no volume in this folder: no DICOM image files ({} file(s) looked at), and it is neither an OME-Zarr store (no .zattrs / zarr.json) nor a folder of TIFF/PNG slices",
                 files.len()
             ),
         ));

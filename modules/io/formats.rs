@@ -308,7 +308,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, IoError> {
             orientation: p.orientation.clone(),
             non_finite,
             notes,
-            unit: p.unit.clone(),
+            unit: p.unit.as_deref().map(common::unit_symbol),
         },
         field,
     })

@@ -99,7 +99,7 @@ pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
         orientation: p.orientation.clone(),
         rescale: p.rescale,
         non_finite: bad,
-        unit: p.unit.clone(),
+        unit: p.unit.as_deref().map(common::unit_symbol),
         notes,
         levels,
         chunks,

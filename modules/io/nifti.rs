@@ -552,6 +552,20 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         Encoding::Raw => (usize::try_from(skip_or_offset).unwrap_or(usize::MAX), 0),
         _ => (0, skip_or_offset),
     };
+    if enc == Encoding::Raw {
+        // As raw files say it (gzip data says it while inflating): bytes past the voxels are
+        // most often a header whose dims do not describe the data.
+        let total = crate::data::checked_voxel_count(dims)
+            .and_then(|n| n.checked_mul(frames))
+            .and_then(|n| n.checked_mul(disk.size()));
+        let after = payload_bytes.len().saturating_sub(offset);
+        if let Some(total) = total.filter(|&t| after > t) {
+            notes.push(format!(
+                "{} byte(s) after the data ignored (do dim and datatype describe all of it?)",
+                after - total
+            ));
+        }
+    }
     Ok(Parsed {
         format: if h.version == 2 {
             Format::Nifti2
@@ -854,6 +868,32 @@ mod tests {
         std::fs::write(p.with_extension("img"), [7u8, 9]).unwrap();
         let l = load(&p, &LoadOptions::default()).unwrap();
         assert_eq!(l.field.voxels(), &Voxels::U8(vec![7, 9]));
+        assert!(l.meta.notes.iter().all(|n| !n.contains("after the data")));
+        // Bytes past the voxels (a .nii with dims one slice short, or anything appended) are
+        // said, in a pair and in a single file.
+        std::fs::write(p.with_extension("img"), [7u8, 9, 0, 0, 0]).unwrap();
+        let l = load(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxels(), &Voxels::U8(vec![7, 9]));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.starts_with("3 byte(s) after the data ignored")),
+            "{:?}",
+            l.meta.notes
+        );
+        let mut f = header(&[2, 1, 1], 2, 8, false, 0.0, 0.0, true);
+        f.extend_from_slice(&[7, 9, 1]);
+        let l = load(&test_file("t.nii", &f), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxels(), &Voxels::U8(vec![7, 9]));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.starts_with("1 byte(s) after the data ignored")),
+            "{:?}",
+            l.meta.notes
+        );
     }
 
     #[test]

@@ -131,6 +131,8 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let syn = |line: usize, msg: String| IoError::syntax(path, line, 1, msg);
     let (magic, mut pos) =
         common::next_line(b, 0).ok_or_else(|| syn(1, "empty file, expected NRRD000x".into()))?;
+    // Trailing blanks after the magic, as after any field's value (teem and pynrrd read it).
+    let magic = magic.trim_ascii_end();
     if !(magic.len() == 8 && magic.starts_with(b"NRRD000") && (b'1'..=b'5').contains(&magic[7])) {
         let hint = match Format::sniff(b) {
             Some(f) if f != Format::Nrrd => format!(
@@ -183,6 +185,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                     k.trim(),
                     v.trim()
                 ),
+            ));
+        }
+        // A field is given at most once (the NRRD spec; pynrrd refuses a repeat too): the
+        // first of two `sizes` had won silently.
+        if let Some((first, ..)) = fields.iter().find(|(_, k2, _)| *k2 == key) {
+            return Err(syn(
+                lineno,
+                format!("field `{}` given again (first on line {first})", k.trim()),
             ));
         }
         fields.push((lineno, key, v.trim().to_string()));
@@ -401,7 +411,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 .parse()
                 .map_err(|_| syn(l, format!("expected a number, found `{}`", vals[a])))?;
             if s.is_nan() {
-                continue; // NaN = unknown: keep 1
+                // NaN = unknown (the spec): 1, said.
+                notes.push(format!(
+                    "line {l}: spacing of axis {a} is NaN (unknown): taken as 1"
+                ));
+                continue;
             }
             if !(s.is_finite() && s != 0.0) {
                 return Err(syn(
@@ -552,7 +566,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             } else {
                 path.parent().unwrap_or(Path::new(".")).join(v)
             };
-            let db = common::map_file(&f)?;
+            // Named with the header's line: in a batch over many headers the data file's
+            // name alone does not say which header points at it.
+            let db = common::map_file(&f)
+                .map_err(|e| IoError::invalid(path, format!("line {l}: `data file: {v}`: {e}")))?;
             drop(bytes);
             (db, f, 0usize)
         }
@@ -600,6 +617,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 offset = (len - total) as usize;
             } else {
                 offset = offset.saturating_add(byte_skip as usize);
+                let after = (data_bytes.len() as u64).saturating_sub(offset as u64);
+                if after > total {
+                    // As raw files say it: a `sizes` one slice short had loaded silently.
+                    notes.push(format!(
+                        "{} byte(s) after the data ignored (do `sizes` and `type` describe all of it?)",
+                        after - total
+                    ));
+                }
             }
             (Encoding::Raw, data_bytes, order)
         }
@@ -1115,6 +1140,62 @@ mod tests {
             b"1 2 3 300 5 6 7 8 9 10 11 12",
         );
         assert!(e.contains("range"), "{e}");
+        // A field given twice is refused at the repeat (the first had won silently).
+        let e = case(hdr("short", "raw", "little", "sizes: 3 2 1"), &data);
+        assert!(
+            e.contains(":8:") && e.contains("`sizes` given again (first on line 5)"),
+            "{e}"
+        );
+        // A detached data file that is missing is named with the header's line.
+        let e = case(hdr("short", "raw", "little", "data file: nowhere.raw"), &[]);
+        assert!(
+            e.contains("bad.nrrd: line 8: `data file: nowhere.raw`") && e.contains("nowhere.raw"),
+            "{e}"
+        );
+    }
+
+    /// Blanks after the magic are read as after any value; bytes past the voxels are said
+    /// (a `sizes` one slice short had loaded without a word).
+    #[test]
+    fn trailing_blanks_and_trailing_bytes() {
+        let data = samples(DiskType::I16, ByteOrder::Little);
+        let mut f = hdr("short", "raw", "little", "")
+            .replacen("NRRD0004", "NRRD0004  \t", 1)
+            .into_bytes();
+        f.extend_from_slice(&data);
+        let l = load(&test_file("blank.nrrd", &f), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [3, 2, 2]);
+        assert!(
+            l.meta.notes.iter().all(|n| !n.contains("after the data")),
+            "{:?}",
+            l.meta.notes
+        );
+        let mut f = hdr("short", "raw", "little", "")
+            .replace("3 2 2", "3 2 1")
+            .into_bytes();
+        f.extend_from_slice(&data);
+        let l = load(&test_file("short.nrrd", &f), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.dims(), [3, 2, 1]);
+        let mut g = hdr("short", "raw", "little", "spacings: 2 nan 3").into_bytes();
+        g.extend_from_slice(&data);
+        let m = load(&test_file("nan.nrrd", &g), &LoadOptions::default()).unwrap();
+        assert_eq!(m.field.spacing(), [2.0, 1.0, 3.0]);
+        assert!(
+            m.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("line 8: spacing of axis 1 is NaN (unknown): taken as 1")),
+            "{:?}",
+            m.meta.notes
+        );
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.starts_with("12 byte(s) after the data ignored")),
+            "{:?}",
+            l.meta.notes
+        );
     }
 
     #[test]

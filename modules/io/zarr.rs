@@ -1553,7 +1553,8 @@ mod tests {
             assert_eq!(l.field.dims(), [5, 4, 3]);
             assert_eq!(l.field.spacing(), [0.25, 0.5, 2.0]);
             assert_eq!(l.field.origin(), [3.0, 2.0, 1.0]);
-            assert_eq!(l.meta.unit.as_deref(), Some("micrometer"));
+            // The file's `micrometer`, named as every reader names it.
+            assert_eq!(l.meta.unit.as_deref(), Some("µm"));
             let v = u16s(l.field.voxels());
             for z in 0..3u64 {
                 for y in 0..4u64 {
@@ -1659,7 +1660,7 @@ mod tests {
         // world = s_m · (s_d · i + t_d) + t_m: spacing 0.5·s_d, origin 0.5·1 + t_m.
         assert_eq!(l.field.spacing(), [0.5, 1.0, 2.0]);
         assert_eq!(l.field.origin(), [30.5, 20.5, 10.5]);
-        assert_eq!(l.meta.unit.as_deref(), Some("nanometer"));
+        assert_eq!(l.meta.unit.as_deref(), Some("nm"));
         assert_eq!(l.meta.byte_order, Some(ByteOrder::Big));
         assert_eq!(
             i16s(&l),
@@ -2050,7 +2051,11 @@ mod tests {
                 "{name}: {:?}",
                 l.field.origin()
             );
-            assert_eq!(l.meta.unit.as_deref(), e["unit"].as_str(), "{name}");
+            assert_eq!(
+                l.meta.unit,
+                e["unit"].as_str().map(super::super::common::unit_symbol),
+                "{name}"
+            );
             assert_eq!(
                 l.meta.stored_type_on_disk.name(),
                 e["type"].as_str().unwrap(),
