@@ -3,6 +3,7 @@
 mod field;
 mod image;
 mod mesh;
+mod presets;
 mod renderable;
 mod transfer;
 mod units;
@@ -10,6 +11,7 @@ mod units;
 pub use field::*;
 pub use image::*;
 pub use mesh::*;
+pub use presets::*;
 pub use renderable::*;
 pub use transfer::*;
 pub use units::*;

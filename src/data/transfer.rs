@@ -192,70 +192,6 @@ pub fn lut_lookup(lut: &[[f32; 4]], t: f64) -> [f32; 4] {
     [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * f)
 }
 
-/// Named colour maps (perceptually uniform ones from matplotlib, Moreland's cool–warm).
-pub const PRESETS: &[&str] = &["gray", "viridis", "magma", "cool_warm", "hot"];
-
-/// Colour stops of a preset, `(x, rgb)`, or `None` for an unknown name.
-///
-/// viridis is sampled from matplotlib's table at tenths (11 stops), magma at ninths (10
-/// stops); cool_warm follows
-/// K. Moreland, "Diverging Color Maps for Scientific Visualization" (2009).
-pub fn preset_stops(name: &str) -> Option<Vec<(f64, [f32; 3])>> {
-    let even = |c: &[[f32; 3]]| -> Vec<(f64, [f32; 3])> {
-        let n = (c.len() - 1) as f64;
-        c.iter()
-            .enumerate()
-            .map(|(i, &rgb)| (i as f64 / n, rgb))
-            .collect()
-    };
-    Some(match name {
-        "gray" | "grey" => even(&[[0.0; 3], [1.0; 3]]),
-        "viridis" => even(&[
-            [0.267004, 0.004874, 0.329415],
-            [0.282623, 0.140926, 0.457517],
-            [0.253935, 0.265254, 0.529983],
-            [0.206756, 0.371758, 0.553117],
-            [0.163625, 0.471133, 0.558148],
-            [0.127568, 0.566949, 0.550556],
-            [0.134692, 0.658636, 0.517649],
-            [0.266941, 0.748751, 0.440573],
-            [0.477504, 0.821444, 0.318195],
-            [0.741388, 0.873449, 0.149561],
-            [0.993248, 0.906157, 0.143936],
-        ]),
-        "magma" => even(&[
-            [0.001462, 0.000466, 0.013866],
-            [0.078815, 0.054184, 0.211667],
-            [0.232077, 0.059889, 0.437695],
-            [0.390384, 0.100379, 0.501864],
-            [0.550287, 0.161158, 0.505719],
-            [0.716387, 0.214982, 0.475290],
-            [0.868793, 0.287728, 0.409303],
-            [0.967671, 0.439703, 0.359810],
-            [0.994738, 0.624350, 0.427397],
-            [0.987053, 0.991438, 0.749504],
-        ]),
-        "cool_warm" | "coolwarm" => even(&[
-            [0.230, 0.299, 0.754],
-            [0.384, 0.510, 0.917],
-            [0.553, 0.690, 0.996],
-            [0.722, 0.816, 0.976],
-            [0.865, 0.865, 0.865],
-            [0.961, 0.769, 0.678],
-            [0.958, 0.604, 0.482],
-            [0.871, 0.376, 0.302],
-            [0.706, 0.016, 0.150],
-        ]),
-        "hot" => vec![
-            (0.0, [0.0416, 0.0, 0.0]),
-            (0.365, [1.0, 0.0, 0.0]),
-            (0.746, [1.0, 1.0, 0.0]),
-            (1.0, [1.0, 1.0, 1.0]),
-        ],
-        _ => return None,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,15 +275,5 @@ mod tests {
         let tf = TransferFunction::new((5.0, 5.0), gray().points.clone(), 1.0).unwrap();
         assert_eq!(tf.sample(5.0)[0], 0.0);
         assert_eq!(tf.sample(6.0)[0], 1.0);
-    }
-
-    #[test]
-    fn presets_exist_and_are_sorted() {
-        for p in PRESETS {
-            let s = preset_stops(p).unwrap();
-            assert!(s.windows(2).all(|w| w[0].0 < w[1].0));
-            assert_eq!(s[0].0, 0.0);
-            assert_eq!(s[s.len() - 1].0, 1.0);
-        }
     }
 }
