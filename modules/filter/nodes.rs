@@ -19,7 +19,7 @@ fn output_type_meta() -> ParamMeta {
         "Output type",
         voxflow::graph::meta::choice(OUTPUT_TYPES),
     )
-    .doc("voxel type of the result; integer types round and saturate")
+    .doc("voxel type of the result; integer types round and saturate, NaN reads 0 (a note says how many NaN/Inf voxels the input had)")
 }
 
 fn units_meta(doc: &'static str) -> ParamMeta {
@@ -355,7 +355,7 @@ impl ParamRules for WindowParams {
                 "Output type",
                 choice(&["SameAsInput", "F32", "U8", "U16", "I16"]),
             )
-            .doc("voxel type of the result; integer types round and saturate"),
+            .doc("voxel type of the result; integer types round and saturate, NaN reads 0 (a note says how many NaN/Inf voxels the input had)"),
         ]
     }
 }
@@ -408,6 +408,30 @@ fn field_out(f: ScalarField) -> Outputs {
     Outputs::new().with("field", Value::Field(Arc::new(f)))
 }
 
+/// The result with a note where NaN/Inf input voxels met an integer output type: an integer
+/// has no NaN, so the results they reach read 0 (±Inf saturates), the same as real zeros.
+/// Without the note they vanished without a word (review20 #2).
+fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
+    use voxflow::data::VoxelType;
+    let bad: usize = inputs
+        .iter()
+        .filter(|f| f.voxel_type() == VoxelType::F32)
+        .map(|f| f.stats().non_finite)
+        .sum();
+    let ty = out.voxel_type();
+    let note = (bad > 0 && ty != VoxelType::F32).then(|| {
+        format!(
+            "{bad} NaN/Inf input voxel(s): {} has no NaN, so the results they reach read 0 (±Inf saturates to the type's ends); output_type F32 keeps them",
+            ty.name()
+        )
+    });
+    let o = field_out(out);
+    match note {
+        Some(n) => o.with_note(n),
+        None => o,
+    }
+}
+
 fn one_in_one_out(type_id: &'static str, name: &'static str, doc: &'static str) -> ModuleInfo {
     ModuleInfo {
         type_id,
@@ -434,7 +458,8 @@ macro_rules! unary_filter {
                 if ctx.cancelled() {
                     return Err(NodeError::Cancelled);
                 }
-                Ok(field_out($kernel(f, p).map_err(|e| e.to_string())?))
+                let out = $kernel(f, p).map_err(|e| e.to_string())?;
+                Ok(out_with_nan_note(&[f.as_ref()], out))
             }
         }
     };
@@ -502,13 +527,45 @@ impl NodeModule for Combine {
     }
     fn run(p: &CombineParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
         let (f, g) = (inputs.field("f")?, inputs.field("g")?);
-        Ok(field_out(combine(f, g, p).map_err(|e| e.to_string())?))
+        let out = combine(f, g, p).map_err(|e| e.to_string())?;
+        Ok(out_with_nan_note(&[f.as_ref(), g.as_ref()], out))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// NaN/Inf input voxels meeting an integer output type are said, with their count; an f32
+    /// output (NaN kept) and an integer input (no NaN) say nothing.
+    #[test]
+    fn nan_into_an_integer_type_is_said() {
+        let f = ScalarField::from_fn::<f32>([5, 4, 3], [1.0; 3], [0.0; 3], |q| {
+            if q == [2.0, 1.0, 1.0] || q == [0.0; 3] {
+                f64::NAN
+            } else {
+                q[0]
+            }
+        })
+        .unwrap();
+        let p = |output_type| SmoothParams {
+            sigma: [1.0; 3],
+            output_type,
+            ..Default::default()
+        };
+        let o = out_with_nan_note(&[&f], smooth(&f, &p(OutputType::U8)).unwrap());
+        assert_eq!(o.notes.len(), 1, "{:?}", o.notes);
+        assert!(
+            o.notes[0].starts_with("2 NaN/Inf input voxel(s): u8 has no NaN"),
+            "{:?}",
+            o.notes
+        );
+        let o = out_with_nan_note(&[&f], smooth(&f, &p(OutputType::F32)).unwrap());
+        assert!(o.notes.is_empty(), "{:?}", o.notes);
+        let u = smooth(&f, &p(OutputType::U8)).unwrap();
+        let o = out_with_nan_note(&[&u], smooth(&u, &p(OutputType::SameAsInput)).unwrap());
+        assert!(o.notes.is_empty(), "{:?}", o.notes);
+    }
 
     /// What `voxflow check` accepts is what the window kernel runs: a one-sided clamp (±∞),
     /// not a reversed Rescale input range (the kernel refuses it; a reversed output inverts).

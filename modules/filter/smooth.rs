@@ -30,9 +30,11 @@
 //!   1 (normalised convolution: nothing is assumed outside the field). Constants stay constant.
 //!
 //! All three are identical in the interior (≥ r voxels from every face), where a linear ramp is
-//! reproduced exactly (the kernel is symmetric), and all preserve the sum of a field that is
-//! zero within r of the faces. NaN/Inf voxels spread over their kernel support, as in any
-//! linear filter.
+//! reproduced exactly (the kernel is symmetric). Clamp and Mirror preserve the sum of a field
+//! that is zero within r of the faces; Renormalize only of one zero within 2r (its border
+//! outputs are divided by the weight kept, so mass spread there from inside is scaled up:
+//! +0.3 % for an impulse r + 2 voxels from a face, review20 #4). NaN/Inf voxels spread over
+//! their kernel support, as in any linear filter.
 
 use serde::{Deserialize, Serialize};
 use voxflow::data::ScalarField;
