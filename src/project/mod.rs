@@ -83,8 +83,16 @@ struct NodeFile<'a> {
     type_version: u32,
     #[serde(default)]
     pos: (f32, f32),
-    #[serde(borrow)]
-    params: &'a ron::value::RawValue,
+    /// Missing: every param takes its default, as `params: ()`.
+    #[serde(borrow, default, deserialize_with = "present")]
+    params: Option<&'a ron::value::RawValue>,
+}
+
+/// A field that is there as itself, not as RON's `Some(…)` (its absence is the `None`).
+fn present<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<&'de ron::value::RawValue>, D::Error> {
+    <&ron::value::RawValue>::deserialize(d).map(Some)
 }
 
 #[derive(Deserialize)]
@@ -624,7 +632,7 @@ pub fn load_str_report(
                 src,
                 &e,
                 Some(node_ctx.clone()),
-                "Node(id, name, type_id, type_version, pos, params)",
+                "Node(id, name, type_id, type_version; pos and params may be left out)",
             )
         })?;
         let ctx = format!("node {} \"{}\" ({})", nf.id, nf.name, nf.type_id);
@@ -644,6 +652,12 @@ pub fn load_str_report(
                 ),
             ));
         }
+        // The params' text (`()` when left out: every param its default) and where errors in
+        // it are located (the end of the node when it is left out).
+        let (psrc, ptext_src) = match nf.params {
+            Some(p) => (p.get_ron(), p.get_ron()),
+            None => (&src[src.len()..], "()"),
+        };
         let Some(module) = registry.get(&nf.type_id) else {
             let off = find_key(src, "type_id").map_or(node_off, |o| loc.offset_of(src) + o);
             let known: Vec<_> = registry.type_ids().collect();
@@ -652,7 +666,7 @@ pub fn load_str_report(
                 &nf.type_id,
                 nf.type_version,
                 &nf.name,
-                nf.params.get_ron().trim(),
+                ptext_src.trim(),
                 [nf.pos.0, nf.pos.1],
             )
             .map_err(|e| {
@@ -685,7 +699,6 @@ pub fn load_str_report(
             ));
             continue;
         };
-        let psrc = nf.params.get_ron();
         let current = module.info().type_version;
         if nf.type_version > current {
             // Written by a newer voxflow: no migration goes forward, so it is kept as a
@@ -695,7 +708,7 @@ pub fn load_str_report(
             let off = find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
             let params = crate::graph::PlaceholderParams {
                 type_version: nf.type_version,
-                text: psrc.trim().replace("\r\n", "\n"),
+                text: ptext_src.trim().replace("\r\n", "\n"),
             };
             net.insert_node(
                 nf.id,
@@ -722,14 +735,14 @@ pub fn load_str_report(
         }
         let migrated;
         let ptext = if nf.type_version != current {
-            migrated = module.migrate(nf.type_version, psrc).map_err(|m| {
+            migrated = module.migrate(nf.type_version, ptext_src).map_err(|m| {
                 let off =
                     find_key(src, "type_version").map_or(node_off, |o| loc.offset_of(src) + o);
                 loc.at(off, Some(ctx.clone()), m)
             })?;
             migrated.as_str()
         } else {
-            psrc
+            ptext_src
         };
         let same_layout =
             ptext.len() == psrc.len() && ptext.match_indices('\n').eq(psrc.match_indices('\n'));

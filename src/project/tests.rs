@@ -151,6 +151,47 @@ const NEWER_PARAMS: &str = r#"(
                  tags: ["a", "b"],
              )"#;
 
+/// A node may leave out `params` (every param its default, as `params: ()`) and `pos`; a
+/// placeholder without params saves back as `()`; a missing required field is named, and the
+/// hint says which fields are required.
+#[test]
+fn params_and_pos_may_be_left_out() {
+    let text = GOOD
+        .replace(
+            "type_version: 1, pos: (0, 0),\n             params: (size: (64, 64))",
+            "type_version: 1",
+        )
+        .replace(
+            "type_id: \"slice.ortho\", type_version: 1, pos: (0, 0),\n             params: (axis: Z, position: 0.0)",
+            "type_id: \"slice.ortho\", type_version: 1, pos: (3, 4)",
+        );
+    assert!(!text.contains("size: (64, 64)") && !text.contains("position: 0.0"));
+    let net = load_str(&text, "p.ron", reg()).unwrap();
+    let saved = to_string(&net);
+    let back = load_str(&saved, "p.ron", reg()).unwrap();
+    assert_eq!(to_string(&back), saved);
+    // The viewer saves as one written with `params: ()`.
+    let explicit = to_string(
+        &load_str(
+            &GOOD.replace("params: (size: (64, 64))", "params: ()"),
+            "p.ron",
+            reg(),
+        )
+        .unwrap(),
+    );
+    let viewer = |t: &str| t[t.find("name: \"view\"").unwrap()..].to_string();
+    assert_eq!(viewer(&saved), viewer(&explicit));
+    // A placeholder (unknown type) without params is saved back with `params: ()`.
+    let ph = text.replace("\"slice.ortho\"", "\"slice.orthogonal\"");
+    let net = load_str(&ph, "p.ron", reg()).unwrap();
+    assert_eq!(net.node(3).unwrap().placeholder().unwrap().text, "()");
+    assert!(load_str(&to_string(&net), "p.ron", reg()).is_ok());
+    // `name` is required, and the hint no longer lists pos among the required fields.
+    let e = err(&GOOD.replace("name: \"view\", ", ""));
+    assert!(e.message.contains("`name`"), "{e}");
+    assert!(e.message.contains("pos and params may be left out"), "{e}");
+}
+
 /// A variant missing a field says which, plainly (ron: "Unexpected missing field named …").
 #[test]
 fn a_missing_field_of_a_variant_is_named() {
