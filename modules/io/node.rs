@@ -1,6 +1,7 @@
 //! Node wrappers: `io.load` (one reader node; format by extension, content or param) and
 //! `io.save_field` (NRRD, raw or gzip, atomic).
 
+use std::path::Path;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -187,6 +188,21 @@ impl NodeModule for Load {
             return Err("no file chosen: set `path` to a volume file or a DICOM folder".into());
         }
         let path = ctx.resolve(&p.path);
+        if std::fs::symlink_metadata(&path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound)
+        {
+            // Said with where it was looked for and how to point elsewhere (a clone without
+            // the data folder beside it had only the OS's "No such file or directory").
+            let relative = if Path::new(&p.path).is_absolute() {
+                ""
+            } else {
+                ", relative to the project's folder"
+            };
+            return Err(NodeError::Failed(format!(
+                "{}: no such file (`path` is \"{}\"{relative}; `--set NODE.path=FILE` points a run elsewhere)",
+                path.display(),
+                p.path
+            )));
+        }
         let cancel = || ctx.cancelled();
         let progress = |f: f32| (ctx.progress)(f);
         let opts = LoadOptions {

@@ -79,6 +79,11 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
         )) && first.contains("nope.nii.gz"),
         "{stderr}"
     );
+    // …saying where it looked and how to point elsewhere.
+    assert!(
+        first.contains("no such file (`path` is \"nope.nii.gz\", relative to the project's folder; `--set NODE.path=FILE`"),
+        "{stderr}"
+    );
     assert!(stderr.contains("node 7 \"view\": blocked"), "{stderr}");
 }
 
@@ -770,7 +775,11 @@ fn info_reads_ome_zarr_fixtures_as_numpy_says() {
         assert_eq!(v["format"], "OME-Zarr", "{name}");
         assert_eq!(v["dims"], e["dims"], "{name}");
         assert_eq!(v["type"], e["type"], "{name}");
-        assert_eq!(v["unit"], e["unit"], "{name}");
+        // The file's word (`micrometer`), named as every reader names units (`µm`).
+        let unit = e["unit"].as_str().map(|u| {
+            voxflow::data::LengthUnit::parse(u).map_or(u.to_string(), |k| k.symbol().to_string())
+        });
+        assert_eq!(v["unit"].as_str().map(String::from), unit, "{name}");
         for k in ["spacing", "origin"] {
             for a in 0..3 {
                 let (g, w) = (v[k][a].as_f64().unwrap(), e[k][a].as_f64().unwrap());
