@@ -264,11 +264,22 @@ fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64,
                 let name = path
                     .file_name()
                     .map_or(String::new(), |f| f.to_string_lossy().into());
+                let is_viewer = |i: Option<u64>| {
+                    i.and_then(|i| net.node(i))
+                        .is_some_and(|n| n.type_id == "view.viewer")
+                };
+                // The way out that applies: a viewer's image is named after the viewer.
+                let hint = if first.is_none() {
+                    "change the export's path: report.json is the run's own"
+                } else if is_viewer(first) || is_viewer(id) {
+                    "rename the viewer or change the export's path"
+                } else {
+                    "change one of the exports' paths"
+                };
                 found.push((
                     id.unwrap_or_default(),
                     format!(
-                        "writes `{name}`, as {} does: one would overwrite the other (rename the \
-                         viewer or change the export's path)",
+                        "writes `{name}`, as {} does: one would overwrite the other ({hint})",
                         what(first)
                     ),
                 ));
@@ -766,9 +777,17 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
                     println!("        note: {note}");
                 }
             }
+            // Exports count too (their files may lie outside --out, named as the project has
+            // them).
+            let exported = r.files.len().saturating_sub(r.images.len());
             println!(
-                "wrote {} image(s) and report.json to {} ({:.0} ms{})",
+                "wrote {} image(s){} and report.json to {} ({:.0} ms{})",
                 r.images.len(),
+                if exported > 0 {
+                    format!(", {exported} exported file(s)")
+                } else {
+                    String::new()
+                },
                 out.display(),
                 r.total_ms,
                 r.adapter.map_or(String::new(), |a| format!(", GPU: {a}"))

@@ -158,7 +158,11 @@ impl fmt::Display for Info {
             )?;
         }
         if let Some(levels) = &self.levels {
-            writeln!(f, "levels:      {} (finest first)", levels.len())?;
+            writeln!(
+                f,
+                "levels:      {} (finest first; dims x fastest, chunks in the array's axis order, slowest first)",
+                levels.len()
+            )?;
             for (i, l) in levels.iter().enumerate() {
                 let grid: Vec<String> = l.chunk_grid.iter().map(|c| c.to_string()).collect();
                 let cs: Vec<String> = l.chunk_shape.iter().map(|c| c.to_string()).collect();

@@ -226,8 +226,21 @@ impl RunContext<'_> {
             self.out_dir.join(path)
         };
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(|e| {
+                // A file where a folder must go says so (the OS says only "File exists").
+                let blocker = dir.ancestors().find(|a| {
+                    a.symlink_metadata()
+                        .is_ok_and(|m| !m.is_dir() && !m.is_symlink())
+                });
+                match blocker {
+                    Some(f) => format!(
+                        "cannot create the folder {}: {} is a file, not a folder",
+                        dir.display(),
+                        f.display()
+                    ),
+                    None => format!("cannot create {}: {e}", dir.display()),
+                }
+            })?;
         }
         Ok(path)
     }

@@ -1344,3 +1344,51 @@ fn control_characters_in_names_are_escaped_in_the_node_table() {
     // The image's name is the file-safe one.
     assert!(out.join("two_lines_and a tab.png").is_file());
 }
+
+/// The run's last line counts the exported files beside the images; an export whose folder
+/// is blocked by a file says so (the OS said only "File exists"); two exports onto one file
+/// are told to change a path, not to rename a viewer (review21 #7).
+#[test]
+fn exports_are_counted_blocked_folders_named_and_clashes_hinted() {
+    let dir = temp_dir("cli-exports-said");
+    let p = small_project(
+        &dir,
+        "ex",
+        r#"    Node(id: 10, name: "stl", type_id: "io.export_mesh", type_version: 1, params: (path: "m.stl", format: Stl)),"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let out = dir.join("out");
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("wrote 1 image(s), 1 exported file(s) and report.json"),
+        "{stdout}"
+    );
+    std::fs::write(out.join("blocker"), b"x").unwrap();
+    let p = small_project(
+        &dir,
+        "blocked",
+        r#"    Node(id: 10, name: "stl", type_id: "io.export_mesh", type_version: 1, params: (path: "blocker/m.stl", format: Stl)),"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),"#,
+    );
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("blocker is a file, not a folder"),
+        "{stderr}"
+    );
+    let p = small_project(
+        &dir,
+        "twice",
+        r#"    Node(id: 10, name: "a", type_id: "io.export_mesh", type_version: 1, params: (path: "m.stl", format: Stl)),
+    Node(id: 11, name: "b", type_id: "io.export_mesh", type_version: 1, params: (path: "m.stl", format: Stl)),"#,
+        r#"    Link(from: (2, "mesh"), to: (10, "mesh")),
+    Link(from: (2, "mesh"), to: (11, "mesh")),"#,
+    );
+    let (code, _, stderr) = voxflow(&["check", &p]);
+    assert_ne!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("(change one of the exports' paths)") && !stderr.contains("viewer"),
+        "{stderr}"
+    );
+}
