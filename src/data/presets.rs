@@ -303,9 +303,9 @@ mod tests {
             for w in keep.windows(2) {
                 for m in w[0]..=w[1] {
                     let t = (m - w[0]) as f64 / (w[1] - w[0]) as f64;
-                    for c in 0..3 {
-                        let lin = samples[w[0]][c] + (samples[w[1]][c] - samples[w[0]][c]) * t;
-                        assert!((lin - samples[m][c]).abs() <= tol + 1e-12);
+                    let (a, b, v) = (samples[w[0]], samples[w[1]], samples[m]);
+                    for ((a, b), v) in a.iter().zip(b).zip(v) {
+                        assert!((a + (b - a) * t - v).abs() <= tol + 1e-12);
                     }
                 }
             }
