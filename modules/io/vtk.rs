@@ -166,10 +166,11 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
             }
             "SPACING" | "ASPECT_RATIO" => {
                 let v = nums(3)?;
-                if v.iter().any(|&x| x <= 0.0) {
+                // Negative is a flipped axis (VTK itself draws it so); zero has no geometry.
+                if v.iter().any(|&x| x == 0.0 || !x.is_finite()) {
                     return Err(syn(
                         lineno,
-                        format!("spacing must be > 0, found `{}`", shown()),
+                        format!("spacing must be finite and non-zero, found `{}`", shown()),
                     ));
                 }
                 spacing = [v[0], v[1], v[2]];
@@ -407,6 +408,8 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         let (v, _) = common::parse_ascii(path, b, start, disk, n)?;
         (Bytes::Owned(v), 0, ByteOrder::Little)
     };
+    let mut direction = IDENTITY3;
+    fold_negative_spacing(&mut spacing, &mut direction, &mut notes);
     Ok(Parsed {
         format: Format::VtkLegacy,
         dims,
@@ -415,8 +418,12 @@ pub(crate) fn parse_legacy(path: &Path) -> Result<Parsed, IoError> {
         byte_order: (binary && disk.size() > 1).then_some(ByteOrder::Big),
         spacing,
         origin,
-        direction: IDENTITY3,
-        orientation: "none".into(),
+        orientation: if direction == IDENTITY3 {
+            "none".into()
+        } else {
+            "negative SPACING (a flipped axis)".into()
+        },
+        direction,
         rescale: None,
         payload: Payload {
             bytes: payload,
@@ -997,6 +1004,14 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
             ))
         }
     };
+    let (mut spacing, mut direction) = (spacing, direction);
+    if spacing.iter().any(|&x| x == 0.0 || !x.is_finite()) {
+        return Err(IoError::invalid(
+            path,
+            format!("Spacing must be finite and non-zero, found {spacing:?}"),
+        ));
+    }
+    fold_negative_spacing(&mut spacing, &mut direction, &mut notes);
     let orientation = if direction == IDENTITY3 {
         "none".to_string()
     } else {
@@ -1026,6 +1041,27 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         unit: None,
         space: None,
     })
+}
+
+/// A negative spacing is a flipped axis, as VTK draws it: kept as a positive spacing with
+/// that axis's direction column negated (world = origin + D·(index · spacing) unchanged).
+fn fold_negative_spacing(
+    spacing: &mut [f64; 3],
+    direction: &mut [[f64; 3]; 3],
+    notes: &mut Vec<String>,
+) {
+    for (a, s) in spacing.iter_mut().enumerate() {
+        if *s < 0.0 {
+            *s = -*s;
+            for row in direction.iter_mut() {
+                row[a] = -row[a];
+            }
+            notes.push(format!(
+                "negative spacing on axis {}: read as a flipped direction",
+                ["x", "y", "z"][a]
+            ));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -1080,6 +1116,34 @@ mod tests {
         assert!(e.contains("POINT_DATA"), "{e}");
         fuzz("f.vtk", &bin, 300, 31, &[]);
         fuzz("g.vtk", &a, 300, 32, &[]);
+    }
+
+    /// A negative SPACING is a flipped axis, placed as VTK places it (it had been refused);
+    /// zero is refused.
+    #[test]
+    fn negative_spacing_is_a_flipped_axis() {
+        let h = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS 3 2 1\nSPACING 0.5 -2 1\nORIGIN 1 2 3\nPOINT_DATA 6\nSCALARS s float 1\nLOOKUP_TABLE default\n0.5 -1 2.25 1e10 -0 7\n";
+        let l = load(&test_file("neg.vtk", h.as_bytes()), &LoadOptions::default()).unwrap();
+        assert_eq!(l.field.voxels(), &Voxels::F32(VALS.to_vec()));
+        assert_eq!(l.field.spacing(), [0.5, 2.0, 1.0]);
+        // VTK: point (i, j, k) at origin + (i·0.5, j·(−2), k·1).
+        assert_eq!(l.field.world_of_index([2.0, 1.0, 0.0]), [2.0, 0.0, 3.0]);
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("negative spacing on axis y")),
+            "{:?}",
+            l.meta.notes
+        );
+        let z = h.replace("SPACING 0.5 -2 1", "SPACING 0.5 0 1");
+        let e = load(
+            &test_file("zero.vtk", z.as_bytes()),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("spacing must be finite and non-zero"), "{e}");
     }
 
     /// `lookup_table` in lower case (keywords are case-insensitive, as in vtkDataReader) is

@@ -1918,12 +1918,36 @@ pub fn run(project: Option<PathBuf>) -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!(
-                "voxflow: could not open the editor window: {e}\n\
-                 Run a project headless instead: voxflow run PROJECT.ron"
+                "voxflow: could not open the editor window: {}\n\
+                 Run a project headless instead: voxflow run PROJECT.ron",
+                without_source_location(&e.to_string())
             );
             1
         }
     }
+}
+
+/// An error message without the source location winit puts in its OS errors (`os error at
+/// /root/.cargo/registry/src/…/linux/mod.rs:788: Failed to open …`): a user is told what
+/// failed, not where in a dependency.
+fn without_source_location(msg: &str) -> String {
+    let mut out = msg.to_string();
+    while let Some(at) = out.find(" at /") {
+        let rest = &out[at + 4..];
+        // The location ends at `.rs:LINE:` (or `.rs:LINE:COL:`).
+        let Some(rs) = rest.find(".rs:") else { break };
+        let after = &rest[rs + 4..];
+        let digits = after.len()
+            - after
+                .trim_start_matches(|c: char| c.is_ascii_digit() || c == ':')
+                .len();
+        if digits == 0 || rest[..rs].contains(' ') {
+            break;
+        }
+        let end = at + 4 + rs + 4 + digits;
+        out.replace_range(at..end, ":");
+    }
+    out
 }
 
 /// A node-info value as the inspector shows it: integers as they are, other numbers to about
@@ -2092,6 +2116,19 @@ fn relative_to(base: &Path, file: &Path) -> PathBuf {
 #[cfg(test)]
 mod placement_tests {
     use super::*;
+
+    #[test]
+    fn window_errors_lose_the_dependency_s_source_location() {
+        let winit = "winit EventLoopError: os error at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/winit-0.30.13/src/platform_impl/linux/mod.rs:788: Failed to open connection to X server";
+        assert_eq!(
+            without_source_location(winit),
+            "winit EventLoopError: os error: Failed to open connection to X server"
+        );
+        // Text that only looks a little like a location is kept.
+        for keep in ["no adapter at all", "looked at /tmp/x.ron: not found"] {
+            assert_eq!(without_source_location(keep), keep);
+        }
+    }
 
     #[test]
     fn chosen_files_are_stored_relative_to_the_project() {
