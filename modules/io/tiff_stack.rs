@@ -313,8 +313,20 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let file_len = bytes.len();
     let ifds = ifd_chain(path, &bytes)?;
     let at = |page: usize| ifds.get(page).copied().unwrap_or(0);
-    let mut dec = Decoder::new(std::io::Cursor::new(&bytes[..]))
-        .map_err(|e| IoError::data(path, 0, format!("not a readable TIFF: {e}")))?;
+    let mut dec = Decoder::new(std::io::Cursor::new(&bytes[..])).map_err(|e| {
+        // Located at page 0's IFD, and the crate's "inconsistent sizes" said in TIFF's terms.
+        let e = e.to_string();
+        let hint = if e.contains("inconsistent sizes") {
+            " (ImageWidth × ImageLength and the strips or tiles they are stored in disagree)"
+        } else {
+            ""
+        };
+        IoError::data(
+            path,
+            at(0),
+            format!("not a readable TIFF (page 0's IFD): {e}{hint}"),
+        )
+    })?;
     let cap = common::memory_cap(opts);
     let mut limits = Limits::default();
     limits.decoding_buffer_size = limits.decoding_buffer_size.min(cap as usize);
@@ -1003,6 +1015,37 @@ mod tests {
         let mut m = b.clone();
         m[3] = 41;
         assert!(err(&m, "ver.tif").contains("TIFF version"));
+    }
+
+    /// A page whose ImageWidth its strips cannot hold is located at its IFD and said in
+    /// TIFF's terms (the crate's "inconsistent sizes encountered" at byte 0 had named neither).
+    #[test]
+    fn sizes_the_strips_cannot_hold_are_located() {
+        let mut f = std::fs::read(repo_data("tifffile_imagej_u8.tif")).unwrap();
+        let u16_at = |f: &[u8], o: usize| u16::from_le_bytes([f[o], f[o + 1]]) as usize;
+        let ifd = u32::from_le_bytes([f[4], f[5], f[6], f[7]]) as usize;
+        let n = u16_at(&f, ifd);
+        // ImageWidth and ImageLength, both 60000.
+        for tag in [256, 257] {
+            let e = (0..n)
+                .map(|k| ifd + 2 + 12 * k)
+                .find(|&e| u16_at(&f, e) == tag)
+                .expect("the entry");
+            assert!(matches!(u16_at(&f, e + 2), 3 | 4), "SHORT or LONG");
+            f[e + 8..e + 10].copy_from_slice(&60000u16.to_le_bytes());
+        }
+        let e = load(
+            &super::super::common::test_file("huge.tif", &f),
+            &LoadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains(&format!("at byte {ifd}"))
+                && e.contains("page 0's IFD")
+                && e.contains("strips or tiles they are stored in disagree"),
+            "{e}"
+        );
     }
 
     #[test]
