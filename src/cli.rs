@@ -249,6 +249,27 @@ fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option
     files
 }
 
+/// The error reading a volume's header would give, for the formats whose header is read
+/// without decoding any data (NRRD, NIfTI, MetaImage: a header naming a data file that is
+/// missing, a malformed field): `check` then fails where `run` would. Other formats (TIFF
+/// decodes its pages to read them, DICOM reads a folder of files) are left to `run`.
+fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option<String> {
+    use crate::modules::io::formats::{parse, pick, Format, LoadOptions};
+    let opts = LoadOptions {
+        format: p.format,
+        raw: p.raw,
+        frame: p.frame,
+        zarr: p.zarr,
+        ..Default::default()
+    };
+    match pick(path, &opts) {
+        Ok(Format::Nrrd | Format::Nifti | Format::Nifti2 | Format::MetaImage) => {
+            parse(path, &opts).err().map(|e| e.to_string())
+        }
+        _ => None,
+    }
+}
+
 /// Two sinks (or a sink and the report) that would write the same file: one message each,
 /// `(the node to locate it at, message)`.
 fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64, String)> {
@@ -453,6 +474,8 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
                     p.path,
                     path.display()
                 ));
+            } else if let Some(e) = header_error(&p, &path) {
+                out.push(format!("{}: {what}: {e}", at.at(id, Some("path"))));
             }
         }
     }

@@ -53,6 +53,21 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     let (code, _, stderr) = voxflow(&["check", p.to_str().unwrap()]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("`nope.nii.gz` does not exist"), "{stderr}");
+    // A header that is there but names a data file that is not: check reads the header.
+    std::fs::write(
+        dir.join("h.nhdr"),
+        "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nendian: little\ndata file: gone.raw\n",
+    )
+    .unwrap();
+    let hdr = missing.replace("nope.nii.gz", "h.nhdr");
+    let p2 = dir.join("hdr.ron");
+    std::fs::write(&p2, &hdr).unwrap();
+    let (code, _, stderr) = voxflow(&["check", p2.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("h.nhdr: line 7: `data file: gone.raw`"),
+        "{stderr}"
+    );
     // A colour map whose range comes from a field it is not given.
     let fromdata = good.replace("Link(from: (1, \"field\"), to: (2, \"field\")),", "");
     assert_ne!(fromdata, good);
