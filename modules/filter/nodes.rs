@@ -413,13 +413,26 @@ fn field_out(f: ScalarField) -> Outputs {
 /// Without the note they vanished without a word (review20 #2).
 fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
     use voxflow::data::VoxelType;
-    let bad: usize = inputs
-        .iter()
-        .filter(|f| f.voxel_type() == VoxelType::F32)
-        .map(|f| f.stats().non_finite)
-        .sum();
     let ty = out.voxel_type();
-    let note = (bad > 0 && ty != VoxelType::F32).then(|| {
+    // Only an integer output can lose NaN (no stats pass otherwise); a field given to two
+    // inputs counts once.
+    let mut seen: Vec<*const ScalarField> = Vec::new();
+    let bad: usize = if ty == VoxelType::F32 {
+        0
+    } else {
+        inputs
+            .iter()
+            .filter(|f| f.voxel_type() == VoxelType::F32)
+            .filter(|f| {
+                let p: *const ScalarField = **f;
+                let first = !seen.contains(&p);
+                seen.push(p);
+                first
+            })
+            .map(|f| f.stats().non_finite)
+            .sum()
+    };
+    let note = (bad > 0).then(|| {
         format!(
             "{bad} NaN/Inf input voxel(s): {} has no NaN, so the results they reach read 0 (±Inf saturates to the type's ends); output_type F32 keeps them",
             ty.name()
@@ -562,6 +575,9 @@ mod tests {
         );
         let o = out_with_nan_note(&[&f], smooth(&f, &p(OutputType::F32)).unwrap());
         assert!(o.notes.is_empty(), "{:?}", o.notes);
+        // The same field on two inputs (combine f + f) counts once.
+        let o = out_with_nan_note(&[&f, &f], smooth(&f, &p(OutputType::U8)).unwrap());
+        assert!(o.notes[0].starts_with("2 NaN/Inf"), "{:?}", o.notes);
         let u = smooth(&f, &p(OutputType::U8)).unwrap();
         let o = out_with_nan_note(&[&u], smooth(&u, &p(OutputType::SameAsInput)).unwrap());
         assert!(o.notes.is_empty(), "{:?}", o.notes);

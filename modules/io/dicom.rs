@@ -345,6 +345,8 @@ struct Slice {
     instance: Option<i64>,
     bits: u16,
     bits_stored: u16,
+    /// The sample's top bit (BitsStored − 1 unless the file says otherwise).
+    high_bit: u16,
     signed: bool,
     slope: f64,
     intercept: f64,
@@ -568,6 +570,9 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
     let bits_stored = get_int(obj, tags::BITS_STORED)
         .filter(|&s| (1..=bits).contains(&s))
         .unwrap_or(bits) as u16;
+    let high_bit = get_int(obj, tags::HIGH_BIT)
+        .filter(|&h| h + 1 >= i64::from(bits_stored) && h < bits)
+        .unwrap_or(i64::from(bits_stored) - 1) as u16;
     let finite = |v: Vec<f64>| v.iter().all(|x| x.is_finite()).then_some(v);
     let spacing = get_f64s(obj, tags::PIXEL_SPACING)
         .or_else(|| get_f64s(obj, tags::IMAGER_PIXEL_SPACING))
@@ -610,6 +615,7 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
         instance: get_int(obj, tags::INSTANCE_NUMBER),
         bits: bits as u16,
         bits_stored,
+        high_bit,
         signed: pixrep == 1,
         slope,
         intercept,
@@ -670,6 +676,45 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
     let n = dot(a, a).sqrt();
     (n.is_finite() && n > 0.0).then(|| a.map(|x| x / n))
+}
+
+/// The stored bits of a sample (PS3.5 §8.1.1): `BitsStored` bits ending at `HighBit`, two's
+/// complement when PixelRepresentation is 1. The other bits of the allocated word are not the
+/// value (an overlay, other data, or nothing): they are masked off, as pydicom and ITK read
+/// them (they had been kept, a 12-bit CT with junk above bit 11 reading 64503).
+#[derive(Clone, Copy)]
+struct StoredBits {
+    alloc: u32,
+    shift: u32,
+    stored: u32,
+    signed: bool,
+}
+
+impl StoredBits {
+    /// `None` when the stored bits are the whole word (nothing to mask).
+    fn of(s: &Slice) -> Option<StoredBits> {
+        let (alloc, stored) = (u32::from(s.bits), u32::from(s.bits_stored));
+        let shift = u32::from(s.high_bit) + 1 - stored;
+        (stored < alloc).then_some(StoredBits {
+            alloc,
+            shift,
+            stored,
+            signed: s.signed,
+        })
+    }
+    /// The value of sample `x` (as read in the allocated type) and whether bits outside the
+    /// stored ones held anything but the value's sign extension.
+    fn value(self, x: i64) -> (i64, bool) {
+        let word = (x as u64) & ((1u64 << self.alloc) - 1);
+        let bits = (word >> self.shift) & ((1u64 << self.stored) - 1);
+        let v = if self.signed && (bits >> (self.stored - 1)) & 1 == 1 {
+            bits as i64 - (1i64 << self.stored)
+        } else {
+            bits as i64
+        };
+        let extended = ((v as u64) << self.shift) & ((1u64 << self.alloc) - 1);
+        (v, word != bits << self.shift && word != extended)
+    }
 }
 
 /// Calls `f` with every sample of `buf` as an integer.
@@ -1158,7 +1203,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         for s in &series {
             check_cancel(path, opts)?;
             let b = pixels(s)?;
+            let m = StoredBits::of(&first);
             for_each_sample(&b[s.pixel_offset..s.pixel_offset + fb], disk, s.big, |x| {
+                let x = m.map_or(x, |m| m.value(x).0);
                 lo = lo.min(x);
                 hi = hi.max(x);
             });
@@ -1220,38 +1267,31 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
 
     // Decode, slice by slice, straight from the mapped files into the voxels.
     let mut out = common::alloc_voxels(target, count);
-    let (smin, smax) = if first.signed {
-        (
-            -(1i64 << (first.bits_stored - 1)),
-            (1i64 << (first.bits_stored - 1)) - 1,
-        )
-    } else {
-        (0, (1i64 << first.bits_stored) - 1)
-    };
-    let mut outside = 0u64;
+    let stored_bits = StoredBits::of(&first);
+    let mut masked = 0u64;
     let mut inexact = 0u64;
     for (k, s) in series.iter().enumerate() {
         check_cancel(path, opts)?;
         let b = pixels(s)?;
         let buf = &b[s.pixel_offset..s.pixel_offset + fb];
-        let mut watch = |x: i64| {
-            if x < smin || x > smax {
-                outside += 1;
+        let mut value = |x: i64| match stored_bits {
+            Some(m) => {
+                let (v, other) = m.value(x);
+                masked += u64::from(other);
+                v
             }
+            None => x,
         };
         match &mut out {
-            Voxels::U8(v) => for_each_sample(buf, disk, s.big, |x| {
-                watch(x);
-                v.push((x + shift) as u8)
-            }),
-            Voxels::U16(v) => for_each_sample(buf, disk, s.big, |x| {
-                watch(x);
-                v.push((x + shift) as u16)
-            }),
-            Voxels::I16(v) => for_each_sample(buf, disk, s.big, |x| {
-                watch(x);
-                v.push((x + shift) as i16)
-            }),
+            Voxels::U8(v) => {
+                for_each_sample(buf, disk, s.big, |x| v.push((value(x) + shift) as u8))
+            }
+            Voxels::U16(v) => {
+                for_each_sample(buf, disk, s.big, |x| v.push((value(x) + shift) as u16))
+            }
+            Voxels::I16(v) => {
+                for_each_sample(buf, disk, s.big, |x| v.push((value(x) + shift) as i16))
+            }
             Voxels::F32(v) => {
                 let (sl, ic) = if same_rescale {
                     rescale.unwrap_or((1.0, 0.0))
@@ -1259,8 +1299,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                     (s.slope, s.intercept)
                 };
                 for_each_sample(buf, disk, s.big, |x| {
-                    watch(x);
-                    let y = x as f64 * sl + ic;
+                    let y = value(x) as f64 * sl + ic;
                     let z = y as f32;
                     if f64::from(z) != y {
                         inexact += 1;
@@ -1273,10 +1312,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             pr(0.5 + 0.5 * (k + 1) as f32 / n as f32);
         }
     }
-    if outside > 0 {
+    if masked > 0 {
         notes.push(format!(
-            "{outside} sample(s) lie outside the {}-bit range of BitsStored; kept as stored",
-            first.bits_stored
+            "{masked} sample(s) had bits set outside the {} bits of BitsStored (HighBit {}: an overlay or other data): masked off, as the standard reads them",
+            first.bits_stored, first.high_bit
         ));
     }
     if inexact > 0 && rescale.is_none() && same_rescale {
@@ -1362,6 +1401,8 @@ mod tests {
         intercept: Option<f64>,
         thickness: Option<f64>,
         ts: &'static str,
+        /// BitsStored (HighBit one below it); `None`: all the allocated bits.
+        stored: Option<u16>,
     }
 
     fn ds(v: &[f64]) -> PrimitiveValue {
@@ -1413,8 +1454,9 @@ mod tests {
             Px::U32(_) => (32, 0),
         };
         put(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(bits));
-        put(tags::BITS_STORED, VR::US, PrimitiveValue::from(bits));
-        put(tags::HIGH_BIT, VR::US, PrimitiveValue::from(bits - 1));
+        let stored = s.stored.unwrap_or(bits);
+        put(tags::BITS_STORED, VR::US, PrimitiveValue::from(stored));
+        put(tags::HIGH_BIT, VR::US, PrimitiveValue::from(stored - 1));
         put(
             tags::PIXEL_REPRESENTATION,
             VR::US,
@@ -1473,6 +1515,7 @@ mod tests {
             intercept: None,
             thickness: Some(dz),
             ts: TS_EXPLICIT_LE,
+            stored: None,
         }
     }
 
@@ -1522,6 +1565,76 @@ mod tests {
     /// A patient-LPS point or direction in voxflow's RAS world: x and y negated.
     fn ras(p: [f64; 3]) -> [f64; 3] {
         [-p[0], -p[1], p[2]]
+    }
+
+    /// 12 bits stored in 16: the bits above HighBit are not the value (junk or an overlay
+    /// there is masked off, with a note), and a signed sample's sign is bit 11 (it had read
+    /// 4096 too high); a sign extended into the top bits, as most writers store it, is no junk.
+    #[test]
+    fn twelve_bits_stored_are_masked_and_sign_extended() {
+        let p0 = [0.0, 0.0, 0.0];
+        // Unsigned, junk in bits 12-15 of every other sample.
+        let junk = |z: i64| {
+            Px::U16(
+                vals(z)
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| v as u16 | if i % 2 == 0 { 0xA000 } else { 0 })
+                    .collect(),
+            )
+        };
+        let s: Vec<Sl> = (0..N)
+            .map(|z| Sl {
+                stored: Some(12),
+                ..slice(z, AXIAL, p0, 2.0, junk)
+            })
+            .collect();
+        let l = load(&write_series("bits12u", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        let n = N * W * H;
+        let note = format!(
+            "{} sample(s) had bits set outside the 12 bits of BitsStored",
+            n.div_ceil(2)
+        );
+        assert!(
+            l.meta.notes.iter().any(|m| m.starts_with(&note)),
+            "{:?}",
+            l.meta.notes
+        );
+        // Signed: value − 2048 as 12-bit two's complement, bits 12-15 zero (no sign extension)
+        // in half the samples and sign-extended in the other half.
+        let signed = |z: i64| {
+            Px::I16(
+                vals(z)
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| {
+                        let x = (v - 2048) as i16;
+                        if i % 2 == 0 {
+                            (x as u16 & 0x0FFF) as i16
+                        } else {
+                            x
+                        }
+                    })
+                    .collect(),
+            )
+        };
+        let s: Vec<Sl> = (0..N)
+            .map(|z| Sl {
+                stored: Some(12),
+                ..slice(z, AXIAL, p0, 2.0, signed)
+            })
+            .collect();
+        let l = load(&write_series("bits12s", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v - 2048));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .all(|m| !m.contains("outside the 12 bits")),
+            "{:?}",
+            l.meta.notes
+        );
     }
 
     #[test]

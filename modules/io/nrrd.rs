@@ -150,6 +150,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         ));
     }
     let mut fields: Vec<(usize, String, String)> = Vec::new();
+    let mut seen: std::collections::HashMap<String, usize> = Default::default();
     let mut data_start = None;
     let mut lineno = 1;
     while let Some((line, next)) = common::next_line(b, pos) {
@@ -187,9 +188,21 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 ),
             ));
         }
-        // A field is given at most once (the NRRD spec; pynrrd refuses a repeat too): the
-        // first of two `sizes` had won silently.
-        if let Some((first, ..)) = fields.iter().find(|(_, k2, _)| *k2 == key) {
+        // The spec's two spellings of a field are one field (teem's rule).
+        let key = match key.as_str() {
+            "datafile" => "data file".to_string(),
+            "lineskip" => "line skip".to_string(),
+            "byteskip" => "byte skip".to_string(),
+            "centerings" => "centers".to_string(),
+            "axismins" => "axis mins".to_string(),
+            "axismaxs" => "axis maxs".to_string(),
+            "oldmin" => "old min".to_string(),
+            "oldmax" => "old max".to_string(),
+            _ => key,
+        };
+        // A field is given at most once (the NRRD spec; teem and pynrrd refuse a repeat
+        // too): the first of two `sizes` had won silently.
+        if let Some(first) = seen.insert(key.clone(), lineno) {
             return Err(syn(
                 lineno,
                 format!("field `{}` given again (first on line {first})", k.trim()),
@@ -209,7 +222,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             .find(|(_, key, _)| key == k)
             .map(|(l, _, v)| (*l, v.as_str()))
     };
-    let get2 = |a: &str, b: &str| get(a).or_else(|| get(b));
     let need = |k: &str| {
         get(k).ok_or_else(|| {
             IoError::invalid(path, format!("NRRD header lacks the required field `{k}`"))
@@ -465,7 +477,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             None => None,
         };
         let centers: Vec<String> = get("centers")
-            .or_else(|| get("centerings"))
             .map(|(_, v)| {
                 v.split_whitespace()
                     .map(|c| c.to_ascii_lowercase())
@@ -535,13 +546,13 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     }
 
     // Data location.
-    let line_skip: usize = match get2("line skip", "lineskip") {
+    let line_skip: usize = match get("line skip") {
         Some((l, v)) => v
             .parse()
             .map_err(|_| syn(l, format!("line skip must be ≥ 0, found `{v}`")))?,
         None => 0,
     };
-    let byte_skip: i64 = match get2("byte skip", "byteskip") {
+    let byte_skip: i64 = match get("byte skip") {
         Some((l, v)) => {
             let s: i64 = v
                 .parse()
@@ -553,7 +564,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         None => 0,
     };
-    let (data_bytes, file, mut offset) = match get2("data file", "datafile") {
+    let (data_bytes, file, mut offset) = match get("data file") {
         Some((l, v)) => {
             if v.starts_with("LIST") || v.split_whitespace().count() > 1 {
                 return Err(IoError::unsupported(
@@ -1144,6 +1155,20 @@ mod tests {
         let e = case(hdr("short", "raw", "little", "sizes: 3 2 1"), &data);
         assert!(
             e.contains(":8:") && e.contains("`sizes` given again (first on line 5)"),
+            "{e}"
+        );
+        // The two spellings of a field are one field.
+        let e = case(
+            hdr(
+                "short",
+                "raw",
+                "little",
+                "datafile: a.raw\ndata file: b.raw",
+            ),
+            &data,
+        );
+        assert!(
+            e.contains("`data file` given again (first on line 8)"),
             "{e}"
         );
         // A detached data file that is missing is named with the header's line.

@@ -380,18 +380,16 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let mut notes = Vec::new();
     let meta = imagej(&desc).or_else(|| ome(&desc));
     notes.extend(meta.iter().flat_map(|m| m.converted.iter().cloned()));
-    // Not a hyperstack (or one whose page count disagrees): one time point, one channel.
-    let single = |path: &Path| -> Result<(), IoError> {
+    // Not a hyperstack, or one whose page count disagrees with its metadata (then every
+    // page is a slice): one time point, one channel.
+    let single = |path: &Path, why: &str| -> Result<(), IoError> {
         if opts.frame > 0 || opts.zarr.channel > 0 {
             let what = if opts.frame > 0 {
                 format!("time point {} requested (frame)", opts.frame)
             } else {
                 format!("channel {} requested (zarr.channel)", opts.zarr.channel)
             };
-            return Err(IoError::invalid(
-                path,
-                format!("{what} but the file has one time point and one channel"),
-            ));
+            return Err(IoError::invalid(path, format!("{what}, but {why}")));
         }
         Ok(())
     };
@@ -405,7 +403,13 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                     "{} says {z} slices × {c} channels × {t} time points, the file has {pages} pages: read as {pages} slices",
                     m.source
                 ));
-                single(path)?;
+                single(
+                    path,
+                    &format!(
+                        "{}'s {z} × {c} × {t} does not match the file's {pages} pages, so they are read as one stack of slices",
+                        m.source
+                    ),
+                )?;
                 ((0..pages).collect::<Vec<_>>(), m, m.unit.clone(), m.source)
             } else {
                 if opts.frame >= t {
@@ -456,7 +460,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 source: "",
                 converted: Vec::new(),
             };
-            single(path)?;
+            single(path, "the file has one time point and one channel")?;
             ((0..pages).collect(), &NONE, None, "TIFF tags")
         }
     };

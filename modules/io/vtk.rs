@@ -1053,8 +1053,8 @@ fn fold_negative_spacing(
     for (a, s) in spacing.iter_mut().enumerate() {
         if *s < 0.0 {
             *s = -*s;
-            for row in direction.iter_mut() {
-                row[a] = -row[a];
+            for row in direction.iter_mut().filter(|r| r[a] != 0.0) {
+                row[a] = -row[a]; // (zeros stay +0, not −0)
             }
             notes.push(format!(
                 "negative spacing on axis {}: read as a flipped direction",

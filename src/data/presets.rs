@@ -10,7 +10,7 @@
 //! - `hot` (matplotlib's, piecewise linear per channel) and `gray` are exact as stops.
 //!
 //! A preset is sampled at 256 points and cut to the fewest stops whose linear interpolation
-//! stays within [`STOP_TOLERANCE`] of the samples (16–18 for the curved maps): few enough to
+//! stays within [`STOP_TOLERANCE`] of the samples (viridis 21, magma 23, cool_warm 18): few enough to
 //! edit by hand in the transfer-function editor, close enough that the 256-entry LUT shows
 //! the map itself. (Ten evenly spread stops had put magma up to 43/255 off, with its 0.9
 //! stop missing, and viridis 13/255 near the top.)
@@ -223,6 +223,7 @@ mod tests {
             assert!(s.windows(2).all(|w| w[0].0 < w[1].0), "{p}");
             assert_eq!(s[0].0, 0.0);
             assert_eq!(s[s.len() - 1].0, 1.0);
+            eprintln!("{p}: {} stops", s.len());
             assert!(s.len() <= 24, "{p}: {} stops", s.len());
         }
         assert!(preset_stops("jet").is_none());

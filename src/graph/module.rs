@@ -228,10 +228,10 @@ impl RunContext<'_> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| {
                 // A file where a folder must go says so (the OS says only "File exists").
-                let blocker = dir.ancestors().find(|a| {
-                    a.symlink_metadata()
-                        .is_ok_and(|m| !m.is_dir() && !m.is_symlink())
-                });
+                // (Followed through symlinks: a link to a file blocks as the file does.)
+                let blocker = dir
+                    .ancestors()
+                    .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()));
                 match blocker {
                     Some(f) => format!(
                         "cannot create the folder {}: {} is a file, not a folder",
