@@ -432,6 +432,21 @@ fn inflate_dataset(file: &Path, b: &[u8], meta_end: usize) -> Result<Vec<u8>, Io
     Ok(v)
 }
 
+/// The SeriesInstanceUID of a DICOM file, read from its header alone (`None` when it cannot
+/// be read).
+fn series_of(file: &Path) -> Option<String> {
+    let b = common::map_file(file).ok()?;
+    if !has_magic(&b) {
+        return None;
+    }
+    let obj = dicom_object::OpenFileOptions::new()
+        .read_preamble(dicom_object::file::ReadPreamble::Never)
+        .read_until(tags::PIXEL_DATA)
+        .from_reader(&b[128..])
+        .ok()?;
+    get_str(&obj, tags::SERIES_INSTANCE_UID)
+}
+
 fn read_slice(file: &Path) -> Result<Found, IoError> {
     let b = common::map_file(file)?;
     if !has_magic(&b) {
@@ -813,6 +828,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         ));
     }
     let (mut not_dicom, mut no_pixels) = (Vec::new(), Vec::new());
+    let mut failed: Vec<(PathBuf, String, IoError)> = Vec::new();
     let mut slices: Vec<Slice> = Vec::new();
     for (k, f) in files.iter().enumerate() {
         if k % 16 == 0 {
@@ -830,7 +846,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             Ok(Found::Slice(s)) => slices.push(*s),
             Ok(Found::NotDicom) => not_dicom.push(name),
             Ok(Found::NoPixels(why)) => no_pixels.push(format!("{name} ({why})")),
-            Err(e) => return Err(e),
+            // Decided once the series is known: a file of another series that cannot be
+            // read (a dose report's RGB screenshot, a JPEG key image) need not block this one.
+            Err(e) => failed.push((f.clone(), name, e)),
         }
     }
     if !not_dicom.is_empty() {
@@ -848,11 +866,20 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         ));
     }
     if slices.is_empty() {
+        if let Some((_, _, e)) = failed.into_iter().next() {
+            return Err(e);
+        }
+        // With what was seen, which says why (subfolders not searched, files without DICM).
         return Err(IoError::invalid(
             &folder,
             format!(
-                "no volume in this folder: no DICOM image files ({} file(s) looked at), and it is neither an OME-Zarr store (no .zattrs / zarr.json) nor a folder of TIFF/PNG slices",
-                files.len()
+                "no volume in this folder: no DICOM image files ({} file(s) looked at), and it is neither an OME-Zarr store (no .zattrs / zarr.json) nor a folder of TIFF/PNG slices{}",
+                files.len(),
+                if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", notes.join("; "))
+                }
             ),
         ));
     }
@@ -900,6 +927,25 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             v.len()
         )
     };
+    // A file that failed blocks the load if it is the one asked for, or may be of this
+    // series (its SeriesInstanceUID is this one's, or unreadable); else it is skipped, said.
+    let mut skipped = Vec::new();
+    for (f, name, e) in failed {
+        let of_this = chosen.as_ref() == Some(&f) || series_of(&f).is_none_or(|u| u == uid);
+        if of_this {
+            return Err(e);
+        }
+        let e = e.to_string();
+        let why = e.strip_prefix(&format!("{}: ", f.display())).unwrap_or(&e);
+        skipped.push(format!("{name} ({why})"));
+    }
+    if !skipped.is_empty() {
+        notes.push(format!(
+            "skipped {} file(s) of other series that cannot be read: {}",
+            skipped.len(),
+            list(&skipped, 5)
+        ));
+    }
     let mut series = by_series.remove(&uid).unwrap_or_default();
     if !by_series.is_empty() {
         let others: Vec<String> = by_series.iter().map(|(u, v)| shown(u, v)).collect();
@@ -1565,6 +1611,37 @@ mod tests {
     /// A patient-LPS point or direction in voxflow's RAS world: x and y negated.
     fn ras(p: [f64; 3]) -> [f64; 3] {
         [-p[0], -p[1], p[2]]
+    }
+
+    /// A file that cannot be read blocks the load only when it may be of the series loaded:
+    /// one of another series (a dose report's screenshot) is skipped, with a note.
+    #[test]
+    fn an_unreadable_file_of_another_series_is_skipped() {
+        let p0 = [0.0, 0.0, 0.0];
+        let mut s: Vec<Sl> = (0..N).map(|z| slice(z, AXIAL, p0, 2.0, u16s)).collect();
+        // Rows says one more row than PixelData holds.
+        let broken = |series: &str| Sl {
+            rows: H as u16 + 1,
+            series: series.into(),
+            sop: format!("{series}.1"),
+            ..slice(0, AXIAL, p0, 2.0, u16s)
+        };
+        s.push(broken("9.9.9"));
+        let d = write_series("other_broken", &s);
+        let l = load(&d, &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        assert!(
+            l.meta.notes.iter().any(|m| m
+                .starts_with("skipped 1 file(s) of other series that cannot be read")
+                && m.contains("PixelData holds")),
+            "{:?}",
+            l.meta.notes
+        );
+        s.pop();
+        s.push(broken("1.2.3.4.5"));
+        let d = write_series("same_broken", &s);
+        let e = load(&d, &LoadOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("PixelData holds"), "{e}");
     }
 
     /// 12 bits stored in 16: the bits above HighBit are not the value (junk or an overlay
