@@ -347,6 +347,8 @@ struct Slice {
     bits_stored: u16,
     /// The sample's top bit (BitsStored − 1 unless the file says otherwise).
     high_bit: u16,
+    /// ImageType names it a LOCALIZER (a scout), which a series may carry among its slices.
+    localizer: bool,
     signed: bool,
     slope: f64,
     intercept: f64,
@@ -368,6 +370,16 @@ enum Found {
 
 type Obj = dicom_object::InMemDicomObject;
 use dicom_object::InMemDicomObject as InMem;
+
+/// A multi-valued number as DICOM writes it (`1\0\0`), or `none` where it is missing.
+fn numbers<const N: usize>(v: Option<[f64; N]>) -> String {
+    v.map_or("none".into(), |v| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join("\\")
+    })
+}
 
 fn get_str(o: &Obj, t: Tag) -> Option<String> {
     let e = o.element_opt(t).ok().flatten()?;
@@ -631,6 +643,8 @@ fn read_slice(file: &Path) -> Result<Found, IoError> {
         bits: bits as u16,
         bits_stored,
         high_bit,
+        localizer: get_str(obj, tags::IMAGE_TYPE)
+            .is_some_and(|t| t.to_ascii_uppercase().contains("LOCALIZER")),
         signed: pixrep == 1,
         slope,
         intercept,
@@ -978,6 +992,20 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
         ));
     }
 
+    // A localizer among the series' slices (same SeriesInstanceUID, another orientation) is
+    // not part of the stack: left out, said (as dcm2niix does).
+    if series.iter().any(|s| s.localizer) && series.iter().any(|s| !s.localizer) {
+        let (scouts, stack): (Vec<Slice>, Vec<Slice>) = std::mem::take(&mut series)
+            .into_iter()
+            .partition(|s| s.localizer);
+        let names: Vec<String> = scouts.iter().map(|s| s.name.clone()).collect();
+        notes.push(format!(
+            "skipped {} localizer image(s) of the series (ImageType LOCALIZER): {}",
+            names.len(),
+            list(&names, 5)
+        ));
+        series = stack;
+    }
     // Consistency of the slices.
     let first = series[0].clone();
     for s in &series[1..] {
@@ -1015,8 +1043,10 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 return Err(IoError::invalid(
                     &s.file,
                     format!(
-                        "PixelSpacing {a:?}, but the series' file {} has {b:?}",
-                        first.name
+                        "PixelSpacing {}, but the series' file {} has {}",
+                        numbers(a),
+                        first.name,
+                        numbers(b)
                     ),
                 ))
             }
@@ -1028,9 +1058,11 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 return Err(IoError::invalid(
                     &s.file,
                     format!(
-                        "ImageOrientationPatient {a:?}, but the series' file {} has {b:?} \
+                        "ImageOrientationPatient {}, but the series' file {} has {} \
                          (several stacks in one series?)",
-                        first.name
+                        numbers(a),
+                        first.name,
+                        numbers(b)
                     ),
                 ))
             }
@@ -1449,6 +1481,7 @@ mod tests {
         ts: &'static str,
         /// BitsStored (HighBit one below it); `None`: all the allocated bits.
         stored: Option<u16>,
+        image_type: Option<&'static str>,
     }
 
     fn ds(v: &[f64]) -> PrimitiveValue {
@@ -1471,6 +1504,9 @@ mod tests {
         );
         put(tags::SOP_INSTANCE_UID, VR::UI, s.sop.as_str().into());
         put(tags::MODALITY, VR::CS, "CT".into());
+        if let Some(t) = s.image_type {
+            put(tags::IMAGE_TYPE, VR::CS, t.into());
+        }
         put(tags::SERIES_INSTANCE_UID, VR::UI, s.series.as_str().into());
         put(
             tags::INSTANCE_NUMBER,
@@ -1562,6 +1598,7 @@ mod tests {
             thickness: Some(dz),
             ts: TS_EXPLICIT_LE,
             stored: None,
+            image_type: Some("ORIGINAL\\PRIMARY\\AXIAL"),
         }
     }
 
@@ -1611,6 +1648,44 @@ mod tests {
     /// A patient-LPS point or direction in voxflow's RAS world: x and y negated.
     fn ras(p: [f64; 3]) -> [f64; 3] {
         [-p[0], -p[1], p[2]]
+    }
+
+    /// A localizer (ImageType LOCALIZER) among a series' slices, in another orientation, is
+    /// left out with a note (it had stopped the load as "several stacks in one series").
+    #[test]
+    fn a_localizer_in_the_series_is_left_out() {
+        let p0 = [0.0, 0.0, 0.0];
+        let mut s: Vec<Sl> = (0..N).map(|z| slice(z, AXIAL, p0, 2.0, u16s)).collect();
+        s.push(Sl {
+            image_type: Some("ORIGINAL\\PRIMARY\\LOCALIZER"),
+            sop: "1.2.3.4.5.99".into(),
+            ..slice(
+                0,
+                [1.0, 0.0, 0.0, 0.0, 0.0, -1.0],
+                [0.0, 50.0, 0.0],
+                2.0,
+                u16s,
+            )
+        });
+        let l = load(&write_series("scout", &s), &LoadOptions::default()).unwrap();
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|m| m.starts_with("skipped 1 localizer image(s) of the series")),
+            "{:?}",
+            l.meta.notes
+        );
+        // Without the LOCALIZER type the odd one out is an error, said in DICOM's notation.
+        s.last_mut().unwrap().image_type = None;
+        let e = load(&write_series("scout2", &s), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("ImageOrientationPatient 1\\0\\0\\0\\0\\-1"),
+            "{e}"
+        );
     }
 
     /// A file that cannot be read blocks the load only when it may be of the series loaded:
