@@ -474,7 +474,7 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
                     p.path,
                     path.display()
                 ));
-            } else if let Some(e) = header_error(&p, &path) {
+            } else if let Some(e) = header_error(p, &path) {
                 out.push(format!("{}: {what}: {e}", at.at(id, Some("path"))));
             }
         }
