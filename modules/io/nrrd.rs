@@ -629,8 +629,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             } else {
                 offset = offset.saturating_add(byte_skip as usize);
                 let after = (data_bytes.len() as u64).saturating_sub(offset as u64);
-                if after > total {
-                    // As raw files say it: a `sizes` one slice short had loaded silently.
+                // As raw files say it: a `sizes` one slice short had loaded silently. A header
+                // with a `byte skip` of its own addresses a part of its file (one of several
+                // volumes in one raw file): bytes after that part are no sign of an error.
+                if after > total && get("byte skip").is_none() {
                     notes.push(format!(
                         "{} byte(s) after the data ignored (do `sizes` and `type` describe all of it?)",
                         after - total
@@ -1218,6 +1220,17 @@ mod tests {
                 .notes
                 .iter()
                 .any(|n| n.starts_with("12 byte(s) after the data ignored")),
+            "{:?}",
+            l.meta.notes
+        );
+        // The first of two volumes in one raw file, addressed with `byte skip: 0`: no note.
+        let mut two = hdr("short", "raw", "little", "byte skip: 0")
+            .replace("3 2 2", "3 2 1")
+            .into_bytes();
+        two.extend_from_slice(&data);
+        let l = load(&test_file("first.nrrd", &two), &LoadOptions::default()).unwrap();
+        assert!(
+            l.meta.notes.iter().all(|n| !n.contains("after the data")),
             "{:?}",
             l.meta.notes
         );
