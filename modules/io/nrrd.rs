@@ -686,10 +686,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             let named: Vec<String> = picked
                 .iter()
                 .filter(|u| !u.is_empty() && **u != "???")
-                .map(|u| {
-                    crate::data::LengthUnit::parse(u)
-                        .map_or_else(|| u.to_string(), |k| k.symbol().to_string())
-                })
+                .map(|u| common::unit_symbol(u))
                 .collect();
             match named.first() {
                 None => None,
