@@ -27,6 +27,8 @@ pub fn register_builtin(r: &mut Registry) {
     r.register::<filter::nodes::Crop>();
     r.register::<filter::nodes::Window>();
     r.register::<filter::nodes::Combine>();
+    r.register::<filter::nodes::Median>();
+    r.register::<filter::nodes::Threshold>();
     r.register::<io::node::Load>();
     r.register::<io::node::SaveField>();
     r.register::<surface::isosurface::Isosurface>();

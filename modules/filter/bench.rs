@@ -21,12 +21,13 @@
 //! kernel but stopped after three times the sampling time (so a slow reference may have a single
 //! run, `reference_runs`), for the voxels it evaluates: a `subset/K` reference of the whole
 //! field would take about K times as long. Only the cubic resampling reference (≈ 0.4 µs per
-//! voxel on two cores) uses a subset, above 2²² output voxels (N = 256). The references:
+//! voxel on two cores) and the median's use a subset. The references:
 //! resample = per-voxel trilinear ([`ScalarField::sample_index`]) or Catmull-Rom (Hermite form)
 //! at the output voxel centres mapped through world space; smooth = three direct 1-D
 //! convolutions in f64 (equal to the direct 3-D convolution, see the reference tests);
 //! gradient = central/one-sided differences in f64; crop = the box test per input voxel;
-//! window and combine = the per-voxel formulas in f64.
+//! window, combine and threshold = the per-voxel formulas in f64; median = the sorted window
+//! in f64 (a subset above 2²² output voxels for radius 1, above 2¹⁹ for radius 2).
 
 use std::fmt;
 use std::io::Write;
@@ -271,6 +272,16 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
             to: OutputRange::TypeRange,
         };
         let (ca, cb) = (0.5, 0.5);
+        let median5 = MedianParams {
+            radius: [2; 3],
+            ..Default::default()
+        };
+        let thr = ThresholdParams {
+            lower: Some(1000.0),
+            upper: Some(3000.0),
+            ..Default::default()
+        };
+        let (median5, thr) = (&median5, &thr);
         let (lin_op, lin_ref) = resample_case(Interpolation::Linear, false);
         let (cub_op, cub_ref) = resample_case(Interpolation::Cubic, true);
         let (s15_op, s15_ref) = smooth_case(1.5);
@@ -353,6 +364,46 @@ pub fn run_bench_sizes(sizes: &[usize], min_s: f64) -> Vec<FilterBenchRow> {
                 Box::new(move |out: &ScalarField| {
                     full(r::per_voxel(out.dims(), 1, |[i, j, k]| {
                         r::combine_value(ca, cb, f.value(i, j, k), g.value(i, j, k))
+                    }))
+                }),
+            ),
+            (
+                "filter.median",
+                "radius 1 (3×3×3), Clamp, u16 out".into(),
+                Box::new(move || median(f, &MedianParams::default())),
+                Box::new(move |out: &ScalarField| {
+                    let step = if out.len() > REF_SUBSET_ABOVE {
+                        REF_SUBSET_STEP
+                    } else {
+                        1
+                    };
+                    let p = MedianParams::default();
+                    let values = r::per_voxel(out.dims(), step, |ijk| r::median_at(f, &p, ijk));
+                    RefValues { step, values }
+                }),
+            ),
+            (
+                "filter.median",
+                "radius 2 (5×5×5), Clamp, u16 out".into(),
+                Box::new(move || median(f, median5)),
+                Box::new(move |out: &ScalarField| {
+                    let step = if out.len() > REF_SUBSET_ABOVE / 8 {
+                        REF_SUBSET_STEP
+                    } else {
+                        1
+                    };
+                    let values =
+                        r::per_voxel(out.dims(), step, |ijk| r::median_at(f, median5, ijk));
+                    RefValues { step, values }
+                }),
+            ),
+            (
+                "filter.threshold",
+                "[1000, 3000] to u8 mask".into(),
+                Box::new(move || threshold(f, thr).map(|t| t.field)),
+                Box::new(move |out: &ScalarField| {
+                    full(r::per_voxel(out.dims(), 1, |[i, j, k]| {
+                        r::threshold_value(thr, f.value(i, j, k))
                     }))
                 }),
             ),
@@ -495,7 +546,7 @@ mod tests {
     #[test]
     fn bench_runs_every_filter_and_writes_csv() {
         let rows = run_bench_sizes(&[12], 0.0);
-        assert_eq!(rows.len(), 8);
+        assert_eq!(rows.len(), 11);
         assert!(rows
             .iter()
             .all(|r| r.median_ms >= 0.0 && r.runs >= 3 && r.mvoxels_per_s > 0.0));
@@ -507,7 +558,7 @@ mod tests {
         write_csv(&rows, &path).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         let _ = std::fs::remove_file(&path);
-        assert_eq!(text.lines().count(), 9);
+        assert_eq!(text.lines().count(), 12);
         assert!(text.starts_with("filter,case,"));
         let cols = CSV_HEADER.split(',').count();
         // Every row has the header's columns (commas inside the quoted `case` do not count).
@@ -532,7 +583,7 @@ mod tests {
         // (values ≤ ~4100); crop is a copy; u8 window: rounding only.
         for r in run_bench_sizes(&[20], 0.0) {
             let bound = match (r.filter.as_str(), r.output_type) {
-                ("filter.crop", _) => 0.0,
+                ("filter.crop" | "filter.median" | "filter.threshold", _) => 0.0,
                 (_, VoxelType::F32) => 1e-5 * (r.output_max - r.output_min).max(1.0),
                 _ => 0.5 + 1e-9,
             };

@@ -1,7 +1,7 @@
 //! Filters on scalar fields (`filter.*`): the pure kernels, their params and their tests.
 //!
 //! Every kernel is a pure function `fn(&ScalarField, &Params) -> Result<ScalarField, FilterError>`
-//! (two fields for `combine`). Kernels validate their params (they come from a project file),
+//! (two fields for `combine`; `threshold` also returns what it counted). Kernels validate their params (they come from a project file),
 //! run in parallel with rayon and are deterministic: each output voxel is computed by the same
 //! sequence of floating-point operations whatever the thread count. The node wrappers live
 //! elsewhere; this module holds no graph or GPU code.
@@ -12,24 +12,28 @@
 //! their true world placement; for the usual identity direction this is plain `origin + Δ·spacing`.
 //! Every output keeps the input's `direction`.
 //!
-//! Shared here (used by all six filters): the error type, [`OutputType`], the output-size cap,
+//! Shared here (used by all eight filters): the error type, [`OutputType`], the output-size cap,
 //! and small parallel helpers to allocate and convert voxel buffers without panicking.
 
 pub mod bench;
 pub mod combine;
 pub mod crop;
 pub mod gradient;
+pub mod median;
 pub mod nodes;
 pub mod reference;
 pub mod resample;
 pub mod smooth;
+pub mod threshold;
 pub mod window;
 
 pub use combine::{combine, CombineParams};
 pub use crop::{crop, CropParams};
 pub use gradient::{gradient_magnitude, GradientParams};
+pub use median::{median, MedianParams, MAX_MEDIAN_RADIUS};
 pub use resample::{resample, Interpolation, ResampleParams, ResampleTarget};
 pub use smooth::{gaussian_kernel, smooth, Border, SmoothParams};
+pub use threshold::{threshold, ThresholdParams};
 pub use window::{window, InputRange, OutputRange, WindowMode, WindowParams};
 
 use rayon::prelude::*;
@@ -227,6 +231,8 @@ mod tests {
             resample(&f, &ResampleParams::default()).unwrap(),
             combine(&f, &f, &CombineParams::default()).unwrap(),
             gradient_magnitude(&f, &GradientParams::default()).unwrap(),
+            median(&f, &MedianParams::default()).unwrap(),
+            threshold(&f, &ThresholdParams::default()).unwrap().field,
         ];
         for o in &outs {
             assert_eq!(o.world_meta(), w);

@@ -404,6 +404,101 @@ impl ParamRules for CombineParams {
     }
 }
 
+/// A kernel's own param check, as the loader's [`ParamError`].
+fn param_error(e: FilterError) -> ParamError {
+    match e {
+        FilterError::InvalidParam { param, reason } => ParamError::new(param, reason),
+        other => ParamError::new("", other.to_string()),
+    }
+}
+
+impl ParamRules for MedianParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        self.check().map_err(param_error)
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "radius",
+                doc: "(x, y, z) half-width in voxels, 0 – 20 each; (1, 1, 1) = 3×3×3, (r, r, 0) = within each slice",
+            },
+            ParamDoc {
+                name: "border",
+                doc: "Clamp | Mirror | Renormalize (the window is cut at the faces)",
+            },
+            ParamDoc {
+                name: "output_type",
+                doc: "SameAsInput (exact, default) | F32 | U8 | U16 | I16",
+            },
+        ]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        vec![
+            ParamMeta::new(
+                "radius",
+                "Radius",
+                int_vector_unit(3, 0.0, MAX_MEDIAN_RADIUS as f64, units::VOXELS),
+            )
+            .doc("half-width of the box window per axis; (1, 1, 1) is 3×3×3, a 0 leaves that axis out (r, r, 0: a median within each slice)"),
+            ParamMeta::new(
+                "border",
+                "Border",
+                choice(&["Clamp", "Mirror", "Renormalize"]),
+            )
+            .doc("beyond the faces: replicate the face voxel, reflect, or cut the window at the face"),
+            output_type_meta(),
+        ]
+    }
+}
+
+impl ParamRules for ThresholdParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        self.check().map_err(param_error)
+    }
+    fn docs() -> Vec<ParamDoc> {
+        vec![
+            ParamDoc {
+                name: "lower",
+                doc: "None | Some(x): inclusive lower bound, ≤ upper",
+            },
+            ParamDoc {
+                name: "upper",
+                doc: "None | Some(x): inclusive upper bound",
+            },
+            ParamDoc {
+                name: "inside",
+                doc: "finite; the output where lower ≤ value ≤ upper (default 1)",
+            },
+            ParamDoc {
+                name: "outside",
+                doc: "finite; the output elsewhere and at NaN (default 0)",
+            },
+            ParamDoc {
+                name: "output_type",
+                doc: "U8 (default) | F32 | SameAsInput | U16 | I16",
+            },
+        ]
+    }
+    fn meta() -> Vec<ParamMeta> {
+        use voxflow::graph::meta::*;
+        let inf = f64::INFINITY;
+        vec![
+            ParamMeta::new("lower", "Lower", optional(number(-inf, inf, 1.0, "")))
+                .range_from_info("value_range")
+                .doc("inclusive lower bound in data units (after the reader's rescale); none: no lower bound"),
+            ParamMeta::new("upper", "Upper", optional(number(-inf, inf, 1.0, "")))
+                .range_from_info("value_range")
+                .doc("inclusive upper bound; none: no upper bound"),
+            ParamMeta::new("inside", "Inside value", number(-inf, inf, 1.0, ""))
+                .doc("output value of the voxels kept"),
+            ParamMeta::new("outside", "Outside value", number(-inf, inf, 1.0, ""))
+                .doc("output value of the others (NaN included)"),
+            output_type_meta(),
+        ]
+    }
+}
+
 fn field_out(f: ScalarField) -> Outputs {
     Outputs::new().with("field", Value::Field(Arc::new(f)))
 }
@@ -518,6 +613,60 @@ unary_filter!(
     "Window",
     "clamp, window/level or rescale to a range and/or voxel type"
 );
+
+unary_filter!(
+    Median,
+    MedianParams,
+    median,
+    "filter.median",
+    "Median",
+    "median of a box window (3×3×3 by default): removes impulse noise, keeps edges"
+);
+
+/// The `filter.threshold` module: a mask of the voxels in `[lower, upper]`, with the count and
+/// volume inside in its info.
+pub struct Threshold;
+
+impl NodeModule for Threshold {
+    type Params = ThresholdParams;
+    fn info() -> ModuleInfo {
+        one_in_one_out(
+            "filter.threshold",
+            "Threshold",
+            "a mask (1 inside, 0 outside by default, u8) of the voxels with lower ≤ value ≤ upper; info: voxels and volume inside",
+        )
+    }
+    fn run(p: &ThresholdParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        let f = inputs.field("field")?;
+        if ctx.cancelled() {
+            return Err(NodeError::Cancelled);
+        }
+        let t = threshold(f, p).map_err(|e| e.to_string())?;
+        let (lo, hi) = f.value_range();
+        let unit = f.world_meta().unit.map(|u| u.symbol());
+        let mut out = field_out(t.field)
+            .with_info("value_range", serde_json::json!([lo, hi]))
+            .with_info("inside_voxels", t.inside_voxels)
+            .with_info("inside_fraction", t.inside_voxels as f64 / f.len() as f64)
+            .with_info("inside_volume", t.inside_volume)
+            .with_info(
+                "volume_unit",
+                unit.map_or("world units³".to_string(), |u| format!("{u}³")),
+            );
+        if p.lower.is_none() && p.upper.is_none() {
+            out = out.with_note(
+                "no bound set (lower and upper are None): every voxel but NaN is inside",
+            );
+        } else if t.inside_voxels == 0 {
+            out = out.with_note(format!(
+                "no voxel is inside [{}, {}]; the field's values span {lo} – {hi}",
+                p.lower.map_or("−∞".into(), |x| x.to_string()),
+                p.upper.map_or("∞".into(), |x| x.to_string())
+            ));
+        }
+        Ok(out)
+    }
+}
 
 /// The `filter.combine` module: `a·f + b·g` of two fields on the same grid.
 pub struct Combine;

@@ -19,7 +19,8 @@ use rayon::prelude::*;
 use voxflow::data::ScalarField;
 
 use super::{
-    Border, CropParams, InputRange, Interpolation, OutputRange, SmoothParams, Units, WindowMode,
+    Border, CropParams, InputRange, Interpolation, MedianParams, OutputRange, SmoothParams,
+    ThresholdParams, Units, WindowMode,
 };
 use voxflow::data::VoxelType;
 
@@ -373,6 +374,47 @@ pub fn window_value(mode: &WindowMode, data_range: (f64, f64), out: VoxelType, x
 /// `a·x + b·y`.
 pub fn combine_value(a: f64, b: f64, x: f64, y: f64) -> f64 {
     a * x + b * y
+}
+
+// ---------------------------------------------------------------------------------------------
+// filter.median and filter.threshold
+
+/// Median reference at voxel `ijk`: every window position through [`border_index`], the NaN
+/// left out, the rest sorted in f64; the value at rank `⌊m/2⌋` (NaN for an empty window).
+pub fn median_at(f: &ScalarField, p: &MedianParams, ijk: [usize; 3]) -> f64 {
+    let d = f.dims();
+    let r = p.radius.map(|r| r as isize);
+    let mut w = Vec::new();
+    for dk in -r[2]..=r[2] {
+        for dj in -r[1]..=r[1] {
+            for di in -r[0]..=r[0] {
+                let q = [di, dj, dk];
+                let idx: Option<Vec<usize>> = (0..3)
+                    .map(|a| border_index(ijk[a] as isize + q[a], d[a], p.border))
+                    .collect();
+                if let Some(idx) = idx {
+                    let x = f.value(idx[0], idx[1], idx[2]);
+                    if !x.is_nan() {
+                        w.push(x);
+                    }
+                }
+            }
+        }
+    }
+    w.sort_by(f64::total_cmp);
+    w.get(w.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Threshold reference: `inside` where `lower ≤ x ≤ upper` (a missing bound does not limit),
+/// else `outside` (NaN included).
+pub fn threshold_value(p: &ThresholdParams, x: f64) -> f64 {
+    let above = p.lower.is_none_or(|lo| x >= lo);
+    let below = p.upper.is_none_or(|hi| x <= hi);
+    if !x.is_nan() && above && below {
+        p.inside
+    } else {
+        p.outside
+    }
 }
 
 #[cfg(test)]

@@ -491,9 +491,16 @@ fn generic_ui(ui: &mut Ui, path: &str, v: &mut J) -> bool {
 
 /// An unbounded number's kind bounded by the range the node's info gives it
 /// ([`ParamMeta::range_from_info`]: a slider over a slice's extent, a field's values); the
-/// kind as it is otherwise.
+/// kind as it is otherwise. An optional number is bounded inside (`filter.threshold`'s bounds).
 fn hinted_kind(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> ParamKind {
-    match (&m.kind, info_range(m, info)) {
+    bounded_kind(&m.kind, info_range(m, info))
+}
+
+fn bounded_kind(kind: &ParamKind, range: Option<(f64, f64)>) -> ParamKind {
+    match (kind, range) {
+        (ParamKind::Optional { inner }, Some(_)) => ParamKind::Optional {
+            inner: Box::new(bounded_kind(inner, range)),
+        },
         (
             ParamKind::Number {
                 min,
@@ -511,7 +518,7 @@ fn hinted_kind(m: &ParamMeta, info: Option<&serde_json::Map<String, J>>) -> Para
             integer: *integer,
             log: false,
         },
-        _ => m.kind.clone(),
+        _ => kind.clone(),
     }
 }
 

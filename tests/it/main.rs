@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod editing;
 mod evaluator;
+mod filters;
 #[cfg(feature = "gui")]
 mod gui;
 mod mesh_tools;

@@ -1,0 +1,293 @@
+//! `filter.threshold`: a binary mask of the voxels whose value lies in `[lower, upper]`, the
+//! first step of a segmentation (Amira's *Thresholding*, ITK's `BinaryThresholdImageFilter`).
+//!
+//! # Algorithm
+//! Per voxel, `inside` where `lower ≤ x ≤ upper` (both bounds inclusive, each optional: a
+//! missing bound does not limit that side), else `outside`; NaN is outside. The comparison is
+//! on the voxel's value (after the reader's rescale), in f64, so an integer bound on integer
+//! data is exact. The output is u8 by default (1 inside, 0 outside: a label field for
+//! `surface.isosurface` at 0.5, `filter.combine` as a mask, or `filter.smooth` for a soft
+//! one); `inside` and `outside` are converted to the output type, rounded and saturated.
+//!
+//! The kernel also counts the voxels inside and their volume, `count · |det(D)| · sx·sy·sz`
+//! (`D` the direction cosines, so a sheared grid's voxel volume is right too), in the cube of
+//! the field's length unit. One parallel pass over chunks; deterministic (the count is an
+//! integer sum).
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use voxflow::data::{ScalarField, Voxel, VoxelType, Voxels};
+use voxflow::with_voxels;
+
+use super::{invalid, make_field, try_alloc, FilterError, OutputType};
+
+/// Params of `filter.threshold`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ThresholdParams {
+    /// Inclusive lower bound; `None`: no lower bound.
+    pub lower: Option<f64>,
+    /// Inclusive upper bound; `None`: no upper bound.
+    pub upper: Option<f64>,
+    /// Output value inside `[lower, upper]` (default 1).
+    pub inside: f64,
+    /// Output value outside it and at NaN (default 0).
+    pub outside: f64,
+    /// Output voxel type (default u8).
+    pub output_type: OutputType,
+}
+
+impl Default for ThresholdParams {
+    fn default() -> Self {
+        ThresholdParams {
+            lower: None,
+            upper: None,
+            inside: 1.0,
+            outside: 0.0,
+            output_type: OutputType::U8,
+        }
+    }
+}
+
+impl ThresholdParams {
+    /// The checks the kernel runs: bounds not NaN, `lower ≤ upper`, finite output values.
+    pub fn check(&self) -> Result<(), FilterError> {
+        for (name, b) in [("lower", self.lower), ("upper", self.upper)] {
+            if b.is_some_and(f64::is_nan) {
+                return Err(invalid(name, "must be a number, not NaN"));
+            }
+        }
+        if let (Some(lo), Some(hi)) = (self.lower, self.upper) {
+            if lo > hi {
+                return Err(invalid(
+                    "lower",
+                    format!(
+                        "lower {lo} must be ≤ upper {hi} (the voxels kept are lower ≤ x ≤ upper)"
+                    ),
+                ));
+            }
+        }
+        for (name, v) in [("inside", self.inside), ("outside", self.outside)] {
+            if !v.is_finite() {
+                return Err(invalid(name, format!("must be a finite number, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The mask and what was measured of it.
+#[derive(Debug)]
+pub struct Thresholded {
+    pub field: ScalarField,
+    /// Voxels inside `[lower, upper]`.
+    pub inside_voxels: usize,
+    /// Their volume, in the cube of the field's length unit.
+    pub inside_volume: f64,
+}
+
+fn det3(m: [[f64; 3]; 3]) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+/// Volume of one voxel in world units³.
+pub fn voxel_volume(field: &ScalarField) -> f64 {
+    let s = field.spacing();
+    det3(field.direction()).abs() * s[0] * s[1] * s[2]
+}
+
+/// The mask of `v` in `[lo, hi]` as `ins`/`outs`, and the count inside; one parallel pass.
+fn kernel<T: Voxel, U: Voxel>(
+    v: &[T],
+    (lo, hi): (f64, f64),
+    ins: U,
+    outs: U,
+) -> Result<(Vec<U>, usize), FilterError> {
+    let mut out = try_alloc(v.len(), outs)?;
+    let count = out
+        .par_chunks_mut(CHUNK)
+        .zip(v.par_chunks(CHUNK))
+        .map(|(o, x)| {
+            let mut n = 0;
+            for (o, x) in o.iter_mut().zip(x) {
+                let x = x.to_f64();
+                // NaN fails both comparisons.
+                let inside = x >= lo && x <= hi;
+                n += inside as usize;
+                *o = if inside { ins } else { outs };
+            }
+            n
+        })
+        .sum();
+    Ok((out, count))
+}
+
+const CHUNK: usize = 1 << 14;
+
+/// Thresholds `field`. Errors: invalid params, an output that cannot be allocated.
+pub fn threshold(
+    field: &ScalarField,
+    params: &ThresholdParams,
+) -> Result<Thresholded, FilterError> {
+    params.check()?;
+    let bounds = (
+        params.lower.unwrap_or(f64::NEG_INFINITY),
+        params.upper.unwrap_or(f64::INFINITY),
+    );
+    let out_ty = params.output_type.resolve(field.voxel_type());
+    fn typed<T: Voxel, U: Voxel>(
+        v: &[T],
+        bounds: (f64, f64),
+        p: &ThresholdParams,
+        wrap: fn(Vec<U>) -> Voxels,
+    ) -> Result<(Voxels, usize), FilterError> {
+        // `inside` and `outside` are converted once, rounded and saturated.
+        let (out, n) = kernel(v, bounds, U::from_f64(p.inside), U::from_f64(p.outside))?;
+        Ok((wrap(out), n))
+    }
+    let (voxels, inside_voxels) = with_voxels!(field.voxels(), v => match out_ty {
+        VoxelType::U8 => typed(v, bounds, params, Voxels::U8)?,
+        VoxelType::U16 => typed(v, bounds, params, Voxels::U16)?,
+        VoxelType::I16 => typed(v, bounds, params, Voxels::I16)?,
+        VoxelType::F32 => typed(v, bounds, params, Voxels::F32)?,
+    });
+    let inside_volume = inside_voxels as f64 * voxel_volume(field);
+    let field = make_field(field, field.dims(), field.spacing(), field.origin(), voxels)?;
+    Ok(Thresholded {
+        field,
+        inside_voxels,
+        inside_volume,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::{assert_thread_invariant, random_f32, random_u16, values};
+    use super::*;
+
+    fn p(lower: Option<f64>, upper: Option<f64>) -> ThresholdParams {
+        ThresholdParams {
+            lower,
+            upper,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn bounds_are_inclusive_and_optional() {
+        let f = ScalarField::new(
+            [6, 1, 1],
+            [1.0; 3],
+            [0.0; 3],
+            Voxels::F32(vec![-1.0, 0.0, 0.5, 1.0, f32::NAN, 2.0]),
+        )
+        .unwrap();
+        let cases = [
+            (
+                p(Some(0.0), Some(1.0)),
+                vec![0.0, 1.0, 1.0, 1.0, 0.0, 0.0],
+                3,
+            ),
+            (p(Some(0.5), None), vec![0.0, 0.0, 1.0, 1.0, 0.0, 1.0], 3),
+            (p(None, Some(0.0)), vec![1.0, 1.0, 0.0, 0.0, 0.0, 0.0], 2),
+            (p(None, None), vec![1.0, 1.0, 1.0, 1.0, 0.0, 1.0], 5),
+            (
+                p(Some(0.5), Some(0.5)),
+                vec![0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                1,
+            ),
+        ];
+        for (pp, want, n) in cases {
+            let t = threshold(&f, &pp).unwrap();
+            assert_eq!(t.field.voxel_type(), VoxelType::U8);
+            assert_eq!(values(&t.field), want, "{pp:?}");
+            assert_eq!(t.inside_voxels, n);
+        }
+    }
+
+    #[test]
+    fn matches_the_definition_on_random_data_with_any_values_and_type() {
+        let f = random_u16([13, 7, 5], 4);
+        let pp = ThresholdParams {
+            lower: Some(1000.0),
+            upper: Some(3000.0),
+            inside: 255.0,
+            outside: 7.0,
+            output_type: OutputType::F32,
+        };
+        let t = threshold(&f, &pp).unwrap();
+        let want: Vec<f64> = values(&f)
+            .iter()
+            .map(|&x| {
+                if (1000.0..=3000.0).contains(&x) {
+                    255.0
+                } else {
+                    7.0
+                }
+            })
+            .collect();
+        assert_eq!(values(&t.field), want);
+        let n = want.iter().filter(|&&x| x == 255.0).count();
+        assert_eq!(t.inside_voxels, n);
+        // random_u16 has spacing 1 × 0.8 × 1.5.
+        assert!((t.inside_volume - n as f64 * 1.2).abs() < 1e-9 * n as f64);
+        // Saturation into u8: 300 → 255, −5 → 0.
+        let t = threshold(
+            &f,
+            &ThresholdParams {
+                inside: 300.0,
+                outside: -5.0,
+                ..pp.clone()
+            }
+            .with_type(OutputType::U8),
+        )
+        .unwrap();
+        assert!(values(&t.field).iter().all(|&x| x == 255.0 || x == 0.0));
+        let g = random_f32([9, 8, 7], [1.0; 3], [0.0; 3], 9);
+        assert_thread_invariant(|| {
+            let t = threshold(&g, &p(Some(-20.0), Some(35.5))).unwrap();
+            (values(&t.field), t.inside_voxels)
+        });
+    }
+
+    impl ThresholdParams {
+        fn with_type(mut self, t: OutputType) -> Self {
+            self.output_type = t;
+            self
+        }
+    }
+
+    #[test]
+    fn voxel_volume_follows_spacing_and_shear() {
+        let f = ScalarField::from_fn::<u8>([2, 2, 2], [0.5, 2.0, 3.0], [0.0; 3], |_| 1.0).unwrap();
+        assert!((voxel_volume(&f) - 3.0).abs() < 1e-12);
+        // Columns at 60° in the xy plane: the voxel is a rhombic prism of area sin 60°.
+        let s = 3f64.sqrt() / 2.0;
+        let g = f.with_direction([[1.0, 0.5, 0.0], [0.0, s, 0.0], [0.0, 0.0, 1.0]]);
+        assert!((voxel_volume(&g) - 3.0 * s).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_params_are_errors() {
+        let f = random_u16([3, 3, 3], 1);
+        for (pp, param) in [
+            (p(Some(f64::NAN), None), "lower"),
+            (p(None, Some(f64::NAN)), "upper"),
+            (p(Some(2.0), Some(1.0)), "lower"),
+            (
+                ThresholdParams {
+                    inside: f64::INFINITY,
+                    ..Default::default()
+                },
+                "inside",
+            ),
+        ] {
+            match threshold(&f, &pp) {
+                Err(FilterError::InvalidParam { param: got, .. }) => assert_eq!(got, param),
+                other => panic!("{pp:?}: {other:?}"),
+            }
+        }
+    }
+}
