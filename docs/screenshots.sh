@@ -33,7 +33,7 @@ shot() { # name, wait seconds, args...
 }
 if [ ${#ONLY[@]} -eq 0 ]; then
   shot quickstart 25
-  ONLY=(height_field isosurface mesh_export mri_slices mri_isosurface mri_filters mri_surface_tools fmri_oblique volume mri_volume)
+  ONLY=(height_field isosurface mesh_export mri_slices mri_isosurface mri_filters mri_segment mri_surface_tools fmri_oblique volume mri_volume)
 fi
 for p in "${ONLY[@]}"; do
   if [ -f "projects/$p.ron" ]; then shot "$p" 40 open "projects/$p.ron"; fi

@@ -61,8 +61,8 @@ impl MedianParams {
             return Err(invalid(
                 "radius",
                 format!(
-                    "each radius must be 0 – {MAX_MEDIAN_RADIUS} voxels, got {:?}",
-                    self.radius
+                    "each radius must be 0 – {MAX_MEDIAN_RADIUS} voxels, got ({}, {}, {})",
+                    self.radius[0], self.radius[1], self.radius[2]
                 ),
             ));
         }
@@ -151,8 +151,12 @@ fn kernel<T: Voxel>(
                     window.clear();
                     if row_inside && interior(i, nx, radius[0]) {
                         let c = (row * nx + i) as isize;
-                        for &off in &offsets {
-                            push(window, v[(c + off) as usize]);
+                        let taps = offsets.iter().map(|&off| v[(c + off) as usize]);
+                        if T::TYPE == VoxelType::F32 {
+                            window.extend(taps.filter(|x| !x.to_f32().is_nan()));
+                        } else {
+                            // Integer types hold no NaN.
+                            window.extend(taps);
                         }
                     } else {
                         for &kk in &ks {
@@ -173,9 +177,24 @@ fn kernel<T: Voxel>(
     Ok(out)
 }
 
+/// The median and what its f32 results hold that an integer output type cannot.
+#[derive(Debug)]
+pub struct Medianed {
+    pub field: ScalarField,
+    /// Voxels whose window held no number (all NaN): NaN, or 0 in an integer output.
+    pub empty_windows: usize,
+    /// Voxels whose median is ±Inf (saturated to the ends of an integer output).
+    pub infinite: usize,
+}
+
 /// Applies the median filter. Errors: a radius above [`MAX_MEDIAN_RADIUS`], an output that
 /// cannot be allocated.
 pub fn median(field: &ScalarField, params: &MedianParams) -> Result<ScalarField, FilterError> {
+    median_counted(field, params).map(|m| m.field)
+}
+
+/// [`median`], with the NaN and ±Inf results counted (f32 input only; zero otherwise).
+pub fn median_counted(field: &ScalarField, params: &MedianParams) -> Result<Medianed, FilterError> {
     params.check()?;
     let (dims, radius, border) = (field.dims(), params.radius, params.border);
     let out_ty = params.output_type.resolve(field.voxel_type());
@@ -185,20 +204,31 @@ pub fn median(field: &ScalarField, params: &MedianParams) -> Result<ScalarField,
         m: Vec<T>,
         out_ty: VoxelType,
         wrap: fn(Vec<T>) -> Voxels,
-    ) -> Result<Voxels, FilterError> {
-        if out_ty == T::TYPE {
-            Ok(wrap(m))
+    ) -> Result<(Voxels, usize, usize), FilterError> {
+        let (nan, inf) = if T::TYPE == VoxelType::F32 {
+            let count = |f: fn(f32) -> bool| m.par_iter().filter(|x| f(x.to_f32())).count();
+            (count(f32::is_nan), count(f32::is_infinite))
         } else {
-            build_voxels(m.len(), out_ty, |i| m[i].to_f64())
-        }
+            (0, 0)
+        };
+        let voxels = if out_ty == T::TYPE {
+            wrap(m)
+        } else {
+            build_voxels(m.len(), out_ty, |i| m[i].to_f64())?
+        };
+        Ok((voxels, nan, inf))
     }
-    let voxels = match field.voxels() {
+    let (voxels, empty_windows, infinite) = match field.voxels() {
         Voxels::U8(v) => finish(kernel(v, dims, radius, border)?, out_ty, Voxels::U8)?,
         Voxels::U16(v) => finish(kernel(v, dims, radius, border)?, out_ty, Voxels::U16)?,
         Voxels::I16(v) => finish(kernel(v, dims, radius, border)?, out_ty, Voxels::I16)?,
         Voxels::F32(v) => finish(kernel(v, dims, radius, border)?, out_ty, Voxels::F32)?,
     };
-    make_field(field, dims, field.spacing(), field.origin(), voxels)
+    Ok(Medianed {
+        field: make_field(field, dims, field.spacing(), field.origin(), voxels)?,
+        empty_windows,
+        infinite,
+    })
 }
 
 #[cfg(test)]
@@ -305,6 +335,11 @@ mod tests {
         assert_eq!(out.voxel_type(), VoxelType::U8);
         assert_eq!(values(&out)[13], 5.0);
         assert_eq!(values(&out)[0], 0.0);
+        // Counted: 26 windows of NaN only at radius 0; none at radius 1 (each holds the 5).
+        let m = median_counted(&f, &p([0, 0, 0], Border::Clamp)).unwrap();
+        assert_eq!((m.empty_windows, m.infinite), (26, 0));
+        let m = median_counted(&f, &p([1, 1, 1], Border::Clamp)).unwrap();
+        assert_eq!((m.empty_windows, m.infinite), (0, 0));
     }
 
     #[test]

@@ -30,7 +30,7 @@ pub mod window;
 pub use combine::{combine, CombineParams};
 pub use crop::{crop, CropParams};
 pub use gradient::{gradient_magnitude, GradientParams};
-pub use median::{median, MedianParams, MAX_MEDIAN_RADIUS};
+pub use median::{median, median_counted, MedianParams, MAX_MEDIAN_RADIUS};
 pub use resample::{resample, Interpolation, ResampleParams, ResampleTarget};
 pub use smooth::{gaussian_kernel, smooth, Border, SmoothParams};
 pub use threshold::{threshold, ThresholdParams};

@@ -447,7 +447,8 @@ impl ParamRules for MedianParams {
                 choice(&["Clamp", "Mirror", "Renormalize"]),
             )
             .doc("beyond the faces: replicate the face voxel, reflect, or cut the window at the face"),
-            output_type_meta(),
+            ParamMeta::new("output_type", "Output type", choice(OUTPUT_TYPES))
+                .doc("voxel type of the result; SameAsInput (the default) is exact; an integer type rounds and saturates, and a window of NaN alone reads 0 (a note counts them)"),
         ]
     }
 }
@@ -494,7 +495,8 @@ impl ParamRules for ThresholdParams {
                 .doc("output value of the voxels kept"),
             ParamMeta::new("outside", "Outside value", number(-inf, inf, 1.0, ""))
                 .doc("output value of the others (NaN included)"),
-            output_type_meta(),
+            ParamMeta::new("output_type", "Output type", choice(OUTPUT_TYPES))
+                .doc("voxel type of the mask (u8 by default); inside and outside are rounded and saturated to it, with a note when that changes them"),
         ]
     }
 }
@@ -614,14 +616,61 @@ unary_filter!(
     "clamp, window/level or rescale to a range and/or voxel type"
 );
 
-unary_filter!(
-    Median,
-    MedianParams,
-    median,
-    "filter.median",
-    "Median",
-    "median of a box window (3×3×3 by default): removes impulse noise, keeps edges"
-);
+/// The `filter.median` module: the median of a box window.
+pub struct Median;
+
+impl NodeModule for Median {
+    type Params = MedianParams;
+    fn info() -> ModuleInfo {
+        one_in_one_out(
+            "filter.median",
+            "Median",
+            "median of a box window (3×3×3 by default): removes impulse noise, keeps edges",
+        )
+    }
+    fn run(p: &MedianParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
+        let f = inputs.field("field")?;
+        if ctx.cancelled() {
+            return Err(NodeError::Cancelled);
+        }
+        let m = median_counted(f, p).map_err(|e| e.to_string())?;
+        let ty = m.field.voxel_type();
+        let integer = ty != voxflow::data::VoxelType::F32;
+        let mut out = field_out(m.field);
+        // NaN voxels are left out of the windows: only a window of NaN alone gives NaN, so the
+        // count of input NaN (the other filters' note) would overstate what is lost.
+        if m.empty_windows > 0 {
+            out = out.with_note(if integer {
+                format!(
+                    "{} voxel(s) had only NaN in their window: they read 0 in {} (an integer has no NaN); output_type SameAsInput keeps them NaN",
+                    m.empty_windows,
+                    ty.name()
+                )
+            } else {
+                format!("{} voxel(s) had only NaN in their window: they are NaN", m.empty_windows)
+            });
+        }
+        if integer && m.infinite > 0 {
+            out = out.with_note(format!(
+                "{} median(s) are ±Inf: they saturate to the ends of {}",
+                m.infinite,
+                ty.name()
+            ));
+        }
+        Ok(out)
+    }
+}
+
+/// A number in a note: `∞` / `−∞` for the infinities, else as Rust prints it.
+fn number_text(x: f64) -> String {
+    if x == f64::INFINITY {
+        "∞".into()
+    } else if x == f64::NEG_INFINITY {
+        "−∞".into()
+    } else {
+        x.to_string()
+    }
+}
 
 /// The `filter.threshold` module: a mask of the voxels in `[lower, upper]`, with the count and
 /// volume inside in its info.
@@ -643,7 +692,10 @@ impl NodeModule for Threshold {
         }
         let t = threshold(f, p).map_err(|e| e.to_string())?;
         let (lo, hi) = f.value_range();
+        let non_finite = f.stats().non_finite;
         let unit = f.world_meta().unit.map(|u| u.symbol());
+        let ty = t.field.voxel_type().name();
+        let stored = t.stored;
         let mut out = field_out(t.field)
             .with_info("value_range", serde_json::json!([lo, hi]))
             .with_info("inside_voxels", t.inside_voxels)
@@ -653,15 +705,43 @@ impl NodeModule for Threshold {
                 "volume_unit",
                 unit.map_or("world units³".to_string(), |u| format!("{u}³")),
             );
+        let bound = |b: Option<f64>, none: f64| number_text(b.unwrap_or(none));
         if p.lower.is_none() && p.upper.is_none() {
             out = out.with_note(
                 "no bound set (lower and upper are None): every voxel but NaN is inside",
             );
         } else if t.inside_voxels == 0 {
+            let values = if non_finite == f.len() {
+                "the field has no finite value".to_string()
+            } else if non_finite > 0 {
+                format!(
+                    "the field's finite values span {lo} – {hi} ({non_finite} voxel(s) NaN or ±Inf)"
+                )
+            } else {
+                format!("the field's values span {lo} – {hi}")
+            };
             out = out.with_note(format!(
-                "no voxel is inside [{}, {}]; the field's values span {lo} – {hi}",
-                p.lower.map_or("−∞".into(), |x| x.to_string()),
-                p.upper.map_or("∞".into(), |x| x.to_string())
+                "no voxel is inside [{}, {}]; {values}",
+                bound(p.lower, f64::NEG_INFINITY),
+                bound(p.upper, f64::INFINITY)
+            ));
+        }
+        for (name, asked, got) in [
+            ("inside", p.inside, stored.0),
+            ("outside", p.outside, stored.1),
+        ] {
+            if got != asked {
+                out = out.with_note(format!(
+                    "{name} {} is stored as {} in {ty} (rounded and saturated to the type)",
+                    number_text(asked),
+                    number_text(got)
+                ));
+            }
+        }
+        if stored.0 == stored.1 {
+            out = out.with_note(format!(
+                "inside and outside both read {} in {ty}: the mask is one value; choose values {ty} tells apart, or output_type F32",
+                number_text(stored.0)
             ));
         }
         Ok(out)
@@ -734,6 +814,105 @@ mod tests {
 
     /// What `voxflow check` accepts is what the window kernel runs: a one-sided clamp (±∞),
     /// not a reversed Rescale input range (the kernel refuses it; a reversed output inverts).
+    fn run_node<M: NodeModule>(field: ScalarField, p: &M::Params) -> Outputs {
+        let inputs = Inputs::from_values(vec![("field", vec![Value::Field(Arc::new(field))])]);
+        voxflow::graph::run_alone::<M>(p, &inputs).unwrap()
+    }
+
+    /// The median's note counts the windows of NaN alone (what an integer type loses), not the
+    /// NaN voxels, which the windows leave out (review24 #4).
+    #[test]
+    fn the_median_notes_windows_of_nan_alone() {
+        let mut v = vec![1.0f32; 5 * 4 * 3];
+        v[7] = f32::NAN;
+        v[20] = f32::INFINITY;
+        let f = || {
+            ScalarField::new(
+                [5, 4, 3],
+                [1.0; 3],
+                [0.0; 3],
+                voxflow::data::Voxels::F32(v.clone()),
+            )
+            .unwrap()
+        };
+        let to_u8 = MedianParams {
+            output_type: OutputType::U8,
+            ..Default::default()
+        };
+        assert!(run_node::<Median>(f(), &to_u8).notes.is_empty());
+        let o = run_node::<Median>(
+            f(),
+            &MedianParams {
+                radius: [0; 3],
+                ..to_u8.clone()
+            },
+        );
+        assert_eq!(o.notes.len(), 2, "{:?}", o.notes);
+        assert!(
+            o.notes[0].starts_with("1 voxel(s) had only NaN in their window: they read 0 in u8")
+        );
+        assert!(o.notes[1].starts_with("1 median(s) are ±Inf"));
+        let o = run_node::<Median>(
+            f(),
+            &MedianParams {
+                radius: [0; 3],
+                ..Default::default()
+            },
+        );
+        assert_eq!(
+            o.notes,
+            vec!["1 voxel(s) had only NaN in their window: they are NaN".to_string()]
+        );
+    }
+
+    /// Values the output type changes or cannot tell apart are said; an empty mask says what
+    /// the field holds, finite or not (review24 #2, #3).
+    #[test]
+    fn the_threshold_says_what_its_values_and_bounds_became() {
+        let f = || {
+            ScalarField::new(
+                [4, 1, 1],
+                [1.0; 3],
+                [0.0; 3],
+                voxflow::data::Voxels::F32(vec![f32::NAN, -5.0, 5.0, f32::NEG_INFINITY]),
+            )
+            .unwrap()
+        };
+        let p = |lower: f64, inside: f64| ThresholdParams {
+            lower: Some(lower),
+            inside,
+            ..Default::default()
+        };
+        let o = run_node::<Threshold>(f(), &p(0.0, 1.0));
+        assert!(o.notes.is_empty(), "{:?}", o.notes);
+        assert_eq!(o.info["inside_voxels"], 1);
+        let o = run_node::<Threshold>(f(), &p(0.0, 0.4));
+        assert_eq!(
+            o.notes,
+            vec![
+                "inside 0.4 is stored as 0 in u8 (rounded and saturated to the type)".to_string(),
+                "inside and outside both read 0 in u8: the mask is one value; choose values u8 tells apart, or output_type F32".to_string(),
+            ]
+        );
+        let o = run_node::<Threshold>(f(), &p(100.0, 1.0));
+        assert_eq!(
+            o.notes,
+            vec!["no voxel is inside [100, ∞]; the field's finite values span -5 – 5 (2 voxel(s) NaN or ±Inf)".to_string()]
+        );
+        let nan = ScalarField::new(
+            [2, 1, 1],
+            [1.0; 3],
+            [0.0; 3],
+            voxflow::data::Voxels::F32(vec![f32::NAN; 2]),
+        )
+        .unwrap();
+        let o = run_node::<Threshold>(nan, &p(0.0, 1.0));
+        assert_eq!(
+            o.notes,
+            vec!["no voxel is inside [0, ∞]; the field has no finite value".to_string()]
+        );
+    }
+
     #[test]
     fn window_params_are_checked_as_the_kernel_runs_them() {
         let p = |mode| WindowParams {

@@ -406,7 +406,8 @@ pub fn median_at(f: &ScalarField, p: &MedianParams, ijk: [usize; 3]) -> f64 {
 }
 
 /// Threshold reference: `inside` where `lower ≤ x ≤ upper` (a missing bound does not limit),
-/// else `outside` (NaN included).
+/// else `outside` (NaN included). The bounds are taken as given: right for integer data; for
+/// f32 data the kernel compares with the bounds rounded to f32 (pass them rounded).
 pub fn threshold_value(p: &ThresholdParams, x: f64) -> f64 {
     let above = p.lower.is_none_or(|lo| x >= lo);
     let below = p.upper.is_none_or(|hi| x <= hi);

@@ -3,9 +3,13 @@
 //!
 //! # Algorithm
 //! Per voxel, `inside` where `lower ≤ x ≤ upper` (both bounds inclusive, each optional: a
-//! missing bound does not limit that side), else `outside`; NaN is outside. The comparison is
-//! on the voxel's value (after the reader's rescale), in f64, so an integer bound on integer
-//! data is exact. The output is u8 by default (1 inside, 0 outside: a label field for
+//! missing bound does not limit that side), else `outside`; NaN is outside, +Inf is above any
+//! finite bound. The comparison is on the voxel's value as stored (after the reader's
+//! rescale): for an integer type in f64, exact; for f32 against the bounds rounded to f32, as
+//! ITK's `BinaryThresholdImageFilter` takes its thresholds in the pixel type. So a bound of
+//! 0.3 keeps the voxels that hold f32(0.3) = 0.300000012, whose f64 reading exceeds 0.3, and a
+//! bound of 16777553 on int32 data read as f32 (integers beyond 2²⁴ round) keeps the voxels
+//! the reader rounded to the same f32. The output is u8 by default (1 inside, 0 outside: a label field for
 //! `surface.isosurface` at 0.5, `filter.combine` as a mask, or `filter.smooth` for a soft
 //! one); `inside` and `outside` are converted to the output type, rounded and saturated.
 //!
@@ -84,6 +88,9 @@ pub struct Thresholded {
     pub inside_voxels: usize,
     /// Their volume, in the cube of the field's length unit.
     pub inside_volume: f64,
+    /// `inside` and `outside` as the output type stores them (rounded, saturated; ±Inf where
+    /// f32 cannot hold them).
+    pub stored: (f64, f64),
 }
 
 fn det3(m: [[f64; 3]; 3]) -> f64 {
@@ -132,22 +139,27 @@ pub fn threshold(
     params: &ThresholdParams,
 ) -> Result<Thresholded, FilterError> {
     params.check()?;
-    let bounds = (
+    let mut bounds = (
         params.lower.unwrap_or(f64::NEG_INFINITY),
         params.upper.unwrap_or(f64::INFINITY),
     );
+    if field.voxel_type() == VoxelType::F32 {
+        // Rounding to nearest is monotonic: lower ≤ upper still holds.
+        bounds = (bounds.0 as f32 as f64, bounds.1 as f32 as f64);
+    }
     let out_ty = params.output_type.resolve(field.voxel_type());
     fn typed<T: Voxel, U: Voxel>(
         v: &[T],
         bounds: (f64, f64),
         p: &ThresholdParams,
         wrap: fn(Vec<U>) -> Voxels,
-    ) -> Result<(Voxels, usize), FilterError> {
+    ) -> Result<(Voxels, usize, (f64, f64)), FilterError> {
         // `inside` and `outside` are converted once, rounded and saturated.
-        let (out, n) = kernel(v, bounds, U::from_f64(p.inside), U::from_f64(p.outside))?;
-        Ok((wrap(out), n))
+        let (ins, outs) = (U::from_f64(p.inside), U::from_f64(p.outside));
+        let (out, n) = kernel(v, bounds, ins, outs)?;
+        Ok((wrap(out), n, (ins.to_f64(), outs.to_f64())))
     }
-    let (voxels, inside_voxels) = with_voxels!(field.voxels(), v => match out_ty {
+    let (voxels, inside_voxels, stored) = with_voxels!(field.voxels(), v => match out_ty {
         VoxelType::U8 => typed(v, bounds, params, Voxels::U8)?,
         VoxelType::U16 => typed(v, bounds, params, Voxels::U16)?,
         VoxelType::I16 => typed(v, bounds, params, Voxels::I16)?,
@@ -159,6 +171,7 @@ pub fn threshold(
         field,
         inside_voxels,
         inside_volume,
+        stored,
     })
 }
 
@@ -257,6 +270,61 @@ mod tests {
             self.output_type = t;
             self
         }
+    }
+
+    #[test]
+    fn f32_data_is_compared_with_the_bounds_in_f32() {
+        // f32(0.3) = 0.300000012 > 0.3 in f64: the voxel holding "0.3" is still at the bound.
+        let v: Vec<f32> = (0..=10).map(|i| i as f32 / 10.0).collect();
+        let f = ScalarField::new([11, 1, 1], [1.0; 3], [0.0; 3], Voxels::F32(v)).unwrap();
+        for (pp, n) in [
+            (p(None, Some(0.3)), 4),
+            (p(None, Some(0.8)), 9),
+            (p(Some(0.7), None), 4),
+            (p(Some(0.3), Some(0.3)), 1),
+        ] {
+            assert_eq!(threshold(&f, &pp).unwrap().inside_voxels, n, "{pp:?}");
+        }
+        // An integer beyond 2²⁴ read as f32 meets its bound rounded the same way.
+        let big = 16_777_553.0;
+        let g = ScalarField::new(
+            [2, 1, 1],
+            [1.0; 3],
+            [0.0; 3],
+            Voxels::F32(vec![big as f32, 0.0]),
+        )
+        .unwrap();
+        assert_eq!(
+            threshold(&g, &p(Some(big), Some(big)))
+                .unwrap()
+                .inside_voxels,
+            1
+        );
+    }
+
+    #[test]
+    fn the_stored_inside_and_outside_values_are_reported() {
+        let f = random_u16([4, 3, 2], 8);
+        let t = threshold(
+            &f,
+            &ThresholdParams {
+                inside: 0.4,
+                outside: 300.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(t.stored, (0.0, 255.0));
+        let t = threshold(
+            &f,
+            &ThresholdParams {
+                inside: 1e40,
+                output_type: OutputType::F32,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(t.stored, (f64::INFINITY, 0.0));
     }
 
     #[test]

@@ -352,7 +352,19 @@ fn kind_ui(
             let mut changed = false;
             ui.horizontal(|ui| {
                 if ui.checkbox(&mut on, "set").changed() {
-                    *v = if on { default_of(inner) } else { J::Null };
+                    *v = match (on, inner.as_ref()) {
+                        (false, _) => J::Null,
+                        // A bound over the data's range (a threshold's lower or upper) starts
+                        // in its middle: its low end would keep everything or nothing.
+                        (true, ParamKind::Number { min, max, .. })
+                            if meta.range_from_info.is_some()
+                                && min.is_finite()
+                                && max.is_finite() =>
+                        {
+                            serde_json::json!(0.5 * (min + max))
+                        }
+                        (true, _) => default_of(inner),
+                    };
                     changed = true;
                 }
                 if !v.is_null() {
