@@ -105,28 +105,47 @@ pub fn voxel_volume(field: &ScalarField) -> f64 {
     det3(field.direction()).abs() * s[0] * s[1] * s[2]
 }
 
-/// The mask of `v` in `[lo, hi]` as `ins`/`outs`, and the count inside; one parallel pass.
+/// `[lo, hi]` in `T`'s own values, so that voxels are compared as stored, with no
+/// conversion per voxel. Integer data: `x ≥ lo ⟺ x ≥ ⌈lo⌉` and
+/// `x ≤ hi ⟺ x ≤ ⌊hi⌋`, clamped to the type's range; `None` when no value of `T` is inside.
+/// f32 data: the bounds as given (already rounded to f32; ±∞ kept).
+fn native_bounds<T: Voxel>((lo, hi): (f64, f64)) -> Option<(T, T)> {
+    if T::TYPE == VoxelType::F32 {
+        return Some((T::from_f64(lo), T::from_f64(hi)));
+    }
+    let (min, max) = (
+        T::from_f64(f64::NEG_INFINITY).to_f64(),
+        T::from_f64(f64::INFINITY).to_f64(),
+    );
+    let (lo, hi) = (lo.ceil().max(min), hi.floor().min(max));
+    (lo <= hi).then(|| (T::from_f64(lo), T::from_f64(hi)))
+}
+
+/// The mask of `v` in `bounds` as `ins`/`outs` (written in one pass), and the count inside.
 fn kernel<T: Voxel, U: Voxel>(
     v: &[T],
-    (lo, hi): (f64, f64),
+    bounds: (f64, f64),
     ins: U,
     outs: U,
 ) -> Result<(Vec<U>, usize), FilterError> {
-    let mut out = try_alloc(v.len(), outs)?;
-    let count = out
-        .par_chunks_mut(CHUNK)
-        .zip(v.par_chunks(CHUNK))
-        .map(|(o, x)| {
-            let mut n = 0;
-            for (o, x) in o.iter_mut().zip(x) {
-                let x = x.to_f64();
-                // NaN fails both comparisons.
-                let inside = x >= lo && x <= hi;
-                n += inside as usize;
-                *o = if inside { ins } else { outs };
-            }
-            n
-        })
+    let Some((lo, hi)) = native_bounds::<T>(bounds) else {
+        return Ok((try_alloc(v.len(), outs)?, 0));
+    };
+    // NaN fails both comparisons.
+    let inside = move |x: &T| *x >= lo && *x <= hi;
+    let mut out = Vec::new();
+    out.try_reserve_exact(v.len())
+        .map_err(|_| FilterError::OutOfMemory {
+            bytes: v.len().saturating_mul(std::mem::size_of::<U>()),
+        })?;
+    out.par_extend(
+        v.par_iter()
+            .with_min_len(CHUNK)
+            .map(|x| if inside(x) { ins } else { outs }),
+    );
+    let count = v
+        .par_chunks(CHUNK)
+        .map(|c| c.iter().filter(|x| inside(x)).count())
         .sum();
     Ok((out, count))
 }
@@ -299,6 +318,24 @@ mod tests {
                 .unwrap()
                 .inside_voxels,
             1
+        );
+    }
+
+    #[test]
+    fn integer_bounds_round_inward_and_outside_the_type_keep_nothing() {
+        let v: Vec<u8> = (0..=255).collect();
+        let f = ScalarField::new([256, 1, 1], [1.0; 3], [0.0; 3], Voxels::U8(v)).unwrap();
+        let count = |lo, hi| threshold(&f, &p(lo, hi)).unwrap().inside_voxels;
+        assert_eq!(count(Some(9.5), Some(20.5)), 11); // 10 ..= 20
+        assert_eq!(count(Some(10.0), Some(20.0)), 11);
+        assert_eq!(count(Some(-1e9), Some(0.0)), 1);
+        assert_eq!(count(Some(255.0), Some(1e9)), 1);
+        assert_eq!(count(Some(255.5), None), 0);
+        assert_eq!(count(None, Some(-0.5)), 0);
+        assert_eq!(count(Some(3.2), Some(3.8)), 0);
+        assert_eq!(
+            native_bounds::<i16>((-40000.0, 40000.0)),
+            Some((i16::MIN, i16::MAX))
         );
     }
 
