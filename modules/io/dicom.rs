@@ -1127,6 +1127,8 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     // Order and slice spacing.
     let all_pos = series.iter().all(|s| s.ipp.is_some());
     let mut dz = None;
+    // The grid's third axis: the normal, or the slices' step where the gantry was tilted.
+    let mut slice_axis = normal;
     if all_pos {
         let d = |s: &Slice| s.ipp.map(|p| dot(p, normal)).unwrap_or(0.0);
         series.sort_by(|a, b| {
@@ -1176,21 +1178,43 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 ));
             }
             dz = Some(mean);
-            // In-plane drift of the positions (gantry tilt): not representable by the grid.
-            let p0 = series[0].ipp.unwrap_or([0.0; 3]);
+            // In-plane drift of the positions (gantry tilt). Positions on a line, each step
+            // the same, are a sheared grid: its third axis runs along the step, not the
+            // normal, and every slice lands where its ImagePositionPatient says. Anything
+            // else is said, with the error it leaves.
+            let p = |k: usize| series[k].ipp.unwrap_or([0.0; 3]);
+            let p0 = p(0);
+            let step = [0, 1, 2].map(|a| (p(n - 1)[a] - p0[a]) / (n - 1) as f64);
+            let along = dot(step, normal);
+            let in_plane = [0, 1, 2].map(|a| step[a] - along * normal[a]);
+            let shift = dot(in_plane, in_plane).sqrt();
+            let off_line = (0..n)
+                .map(|k| {
+                    let q = p(k);
+                    let e = [0, 1, 2].map(|a| q[a] - p0[a] - k as f64 * step[a]);
+                    dot(e, e).sqrt()
+                })
+                .fold(0.0f64, f64::max);
+            let tol = 1e-2 * mean.max(1e-3) + 1e-3;
             let drift = series
                 .iter()
                 .filter_map(|s| s.ipp)
-                .map(|p| {
-                    let v = [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]];
+                .map(|q| {
+                    let v = [q[0] - p0[0], q[1] - p0[1], q[2] - p0[2]];
                     dot(v, row).abs().max(dot(v, col).abs())
                 })
                 .fold(0.0f64, f64::max);
-            if drift > 1e-2 * mean.max(1e-3) + 1e-3 {
+            if shift > 1e-4 * mean && off_line <= tol {
+                let len = dot(step, step).sqrt();
+                slice_axis = step.map(|x| x / len);
+                dz = Some(len);
                 notes.push(format!(
-                    "slice positions shift up to {drift:.3} mm within the image plane \
-                     (gantry tilt?): the grid is not sheared, so positions away from the first \
-                     slice are off by up to that much"
+                    "slice positions move {shift:.4} mm per slice within the image plane (gantry tilt {:.2}°): the grid is sheared, its third axis along the slices' step ({len:.4} mm), so every slice is placed where its ImagePositionPatient says (a reader that stacks the slices along the normal, as ITK does, puts the last one about {drift:.3} mm off)",
+                    shift.atan2(along.abs()).to_degrees()
+                ));
+            } else if drift > tol {
+                notes.push(format!(
+                    "slice positions shift up to {drift:.3} mm within the image plane and do not lie on one line (up to {off_line:.3} mm off it): the grid follows the first slice and the mean step, so positions away from the first slice are off by up to that much"
                 ));
             }
             if let Some(b) = first.between {
@@ -1247,9 +1271,9 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     let spacing = [ps[1], ps[0], dz];
     let origin = series[0].ipp.unwrap_or([0.0; 3]);
     let direction = [
-        [row[0], col[0], normal[0]],
-        [row[1], col[1], normal[1]],
-        [row[2], col[2], normal[2]],
+        [row[0], col[0], slice_axis[0]],
+        [row[1], col[1], slice_axis[1]],
+        [row[2], col[2], slice_axis[2]],
     ];
 
     // Values: rescale and the storage type.
@@ -1954,6 +1978,61 @@ mod tests {
             .flat_map(|z| (0..H).flat_map(move |y| (0..W).map(move |x| value(x, y, z))))
             .collect();
         assert_eq!(as_i64(l.field.voxels()), want);
+    }
+
+    /// A CT series acquired with the gantry tilted 15°: each slice moves along the column
+    /// direction as well as the normal. The grid is sheared along the step, so every slice
+    /// lands where its position says; positions off one line keep the old note.
+    #[test]
+    fn gantry_tilt_is_a_sheared_grid_through_every_position() {
+        let (dz, tilt) = (2.5, 15f64.to_radians());
+        let step = [0.0, dz * tilt.tan(), dz]; // axial: column = +y, normal = +z (LPS)
+        let p0 = [-10.0, 30.0, -50.0];
+        let at = |z: usize, wobble: f64| {
+            [0, 1, 2].map(|a| p0[a] + z as f64 * step[a] + if a == 0 { wobble } else { 0.0 })
+        };
+        let sl: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, p0, dz, u16s);
+                s.ipp = Some(at(z, 0.0));
+                s
+            })
+            .collect();
+        let l = load(&write_series("tilt", &sl), &LoadOptions::default()).unwrap();
+        for z in 0..N {
+            let w = l.field.world_of_index([0.0, 0.0, z as f64]);
+            assert!(close3(w, ras(at(z, 0.0))), "slice {z}: {w:?}");
+        }
+        let len = (step[1] * step[1] + step[2] * step[2]).sqrt();
+        assert!((l.field.spacing()[2] - len).abs() < 1e-5); // DS: 16 characters
+        assert_eq!(as_i64(l.field.voxels()), expected(|v| v));
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("(gantry tilt 15.00°): the grid is sheared")),
+            "{:?}",
+            l.meta.notes
+        );
+        // Positions that wobble off the line (0.4 mm on the middle slice): not a shear.
+        let wobbly: Vec<Sl> = (0..N)
+            .map(|z| {
+                let mut s = slice(z, AXIAL, p0, dz, u16s);
+                s.ipp = Some(at(z, if z == 2 { 0.4 } else { 0.0 }));
+                s
+            })
+            .collect();
+        let l = load(&write_series("wobble", &wobbly), &LoadOptions::default()).unwrap();
+        assert!((l.field.spacing()[2] - dz).abs() < 1e-9);
+        assert_eq!(l.field.direction()[2][2], 1.0);
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("do not lie on one line")),
+            "{:?}",
+            l.meta.notes
+        );
     }
 
     #[test]
