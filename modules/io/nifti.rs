@@ -58,6 +58,66 @@ fn is_gz(b: &[u8]) -> bool {
     b.len() >= 2 && b[0] == 0x1f && b[1] == 0x8b
 }
 
+/// The qform's affine, `(columns, origin)`, by nifti1.h's quaternion formula (qfac from
+/// `pixdim[0]`).
+fn qform_affine(h: &Hdr) -> ([[f64; 3]; 3], [f64; 3]) {
+    let pix = |a: usize| h.pixdim[a];
+    let (b, c, d) = (h.quatern[0], h.quatern[1], h.quatern[2]);
+    let aa = 1.0 - (b * b + c * c + d * d);
+    let (a, b, c, d) = if aa < 1e-7 {
+        let n = (b * b + c * c + d * d).sqrt();
+        (0.0, b / n, c / n, d / n)
+    } else {
+        (aa.sqrt(), b, c, d)
+    };
+    let r = [
+        [
+            a * a + b * b - c * c - d * d,
+            2.0 * (b * c - a * d),
+            2.0 * (b * d + a * c),
+        ],
+        [
+            2.0 * (b * c + a * d),
+            a * a + c * c - b * b - d * d,
+            2.0 * (c * d - a * b),
+        ],
+        [
+            2.0 * (b * d - a * c),
+            2.0 * (c * d + a * b),
+            a * a + d * d - c * c - b * b,
+        ],
+    ];
+    let qfac = if pix(0) < 0.0 { -1.0 } else { 1.0 };
+    let sc = [pix(1).abs(), pix(2).abs(), pix(3).abs() * qfac];
+    let cols = [0, 1, 2].map(|col| [0, 1, 2].map(|row| r[row][col] * sc[col]));
+    let o = [h.quatern[3], h.quatern[4], h.quatern[5]];
+    (cols, o)
+}
+
+/// The largest distance between where the sform and the qform put a corner voxel of a
+/// `dims` volume, in the file's length unit.
+fn sform_qform_gap(h: &Hdr, dims: [usize; 3]) -> f64 {
+    let r = h.srow;
+    let (q, qo) = qform_affine(h);
+    let mut gap = 0.0f64;
+    for corner in 0..8 {
+        let ijk = [0, 1, 2].map(|a| {
+            if corner >> a & 1 == 1 {
+                dims[a].saturating_sub(1) as f64
+            } else {
+                0.0
+            }
+        });
+        let d = [0, 1, 2].map(|row| {
+            let s = r[row][3] + (0..3).map(|c| r[row][c] * ijk[c]).sum::<f64>();
+            let q = qo[row] + (0..3).map(|c| q[c][row] * ijk[c]).sum::<f64>();
+            s - q
+        });
+        gap = gap.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+    gap
+}
+
 /// The header fields the reader uses, from either version (NIfTI-1's f32/i16 widened).
 struct Hdr {
     /// 1 or 2.
@@ -384,6 +444,20 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     // Geometry.
     let pix = |a: usize| h.pixdim[a];
     let (cols, origin, orientation) = if h.sform_code > 0 {
+        if h.qform_code > 0 {
+            // Readers differ on which of the two wins (nibabel and FSL: the sform; ITK's
+            // NIfTI reader can take the qform), so a file whose two disagree loads in two
+            // places: say so.
+            let gap = sform_qform_gap(&h, dims);
+            let voxel = (0..3)
+                .map(|a| h.pixdim[a + 1].abs())
+                .fold(f64::INFINITY, f64::min);
+            if gap.is_finite() && gap > 1e-2 * voxel.clamp(1e-6, 1e6) {
+                notes.push(format!(
+                    "the sform and the qform disagree: they put a corner of the volume up to {gap:.4} apart (in the file's unit); the sform is used, as nibabel and FSL do, and a reader that takes the qform places the volume elsewhere"
+                ));
+            }
+        }
         let r = h.srow;
         let cols = [0, 1, 2].map(|c| [0, 1, 2].map(|row| r[row][c]));
         let o = [0, 1, 2].map(|row| r[row][3]);
@@ -393,35 +467,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             format!("NIfTI sform ({}), RAS", xform_name(h.sform_code)),
         )
     } else if h.qform_code > 0 {
-        let (b, c, d) = (h.quatern[0], h.quatern[1], h.quatern[2]);
-        let aa = 1.0 - (b * b + c * c + d * d);
-        let (a, b, c, d) = if aa < 1e-7 {
-            let n = (b * b + c * c + d * d).sqrt();
-            (0.0, b / n, c / n, d / n)
-        } else {
-            (aa.sqrt(), b, c, d)
-        };
-        let r = [
-            [
-                a * a + b * b - c * c - d * d,
-                2.0 * (b * c - a * d),
-                2.0 * (b * d + a * c),
-            ],
-            [
-                2.0 * (b * c + a * d),
-                a * a + c * c - b * b - d * d,
-                2.0 * (c * d - a * b),
-            ],
-            [
-                2.0 * (b * d - a * c),
-                2.0 * (c * d + a * b),
-                a * a + d * d - c * c - b * b,
-            ],
-        ];
-        let qfac = if pix(0) < 0.0 { -1.0 } else { 1.0 };
-        let sc = [pix(1).abs(), pix(2).abs(), pix(3).abs() * qfac];
-        let cols = [0, 1, 2].map(|col| [0, 1, 2].map(|row| r[row][col] * sc[col]));
-        let o = [h.quatern[3], h.quatern[4], h.quatern[5]];
+        let (cols, o) = qform_affine(&h);
         (
             cols,
             o,
@@ -778,6 +824,46 @@ mod tests {
         let l = load(&test_file("s.nii", &f), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.voxels(), &Voxels::F32(vec![2.0, 7.0]));
         assert_eq!(l.meta.rescale, Some((0.5, -3.0)));
+    }
+
+    /// Both transforms set: one that agrees with the sform says nothing; one half a voxel off
+    /// is said, as readers differ on which they take.
+    #[test]
+    fn an_sform_and_qform_that_disagree_are_said() {
+        let file = |qz: f32| {
+            let mut f = header(&[2, 3, 2], 2, 8, false, 1.0, 0.0, true);
+            f[252..254].copy_from_slice(&1i16.to_le_bytes());
+            // −90° about z: the sform's i → −y, j → x.
+            let h = std::f32::consts::FRAC_1_SQRT_2;
+            for (at, v) in [
+                (256, 0.0f32),
+                (260, 0.0),
+                (264, -h),
+                (268, 1.0),
+                (272, 2.0),
+                (276, qz),
+            ] {
+                f[at..at + 4].copy_from_slice(&v.to_le_bytes());
+            }
+            f.extend_from_slice(&[0u8; 12]);
+            f
+        };
+        let notes = |qz| {
+            load(&test_file("sq.nii", &file(qz)), &LoadOptions::default())
+                .unwrap()
+                .meta
+                .notes
+        };
+        let says = |n: &[String]| {
+            n.iter()
+                .any(|n| n.starts_with("the sform and the qform disagree"))
+        };
+        assert!(!says(&notes(3.0)), "{:?}", notes(3.0));
+        let n = notes(3.5);
+        assert!(
+            n.iter().any(|n| n.starts_with("the sform and the qform disagree: they put a corner of the volume up to 0.5000 apart")),
+            "{n:?}"
+        );
     }
 
     #[test]
