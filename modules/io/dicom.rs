@@ -26,7 +26,9 @@
 //!   z along the slice normal row × column. Slices are sorted by ImagePositionPatient · normal
 //!   (InstanceNumber when positions are missing); spacing x, y = PixelSpacing[1], [0], z = the
 //!   uniform gap between sorted positions (non-uniform gaps and duplicate positions are
-//!   errors); origin = the first sorted slice's position. World coordinates are DICOM's
+//!   errors); origin = the first sorted slice's position. A gantry-tilted series, whose
+//!   positions step along a line that leaves the normal, is a sheared grid: z runs along that
+//!   step and its spacing is the step's length, so every slice is where its position says. World coordinates are DICOM's
 //!   patient LPS taken to voxflow's RAS+ (x and y negated, as NIfTI converters and 3D Slicer
 //!   do; named in `orientation`).
 //! - Values: RescaleSlope/Intercept applied. Slope 1 with an integer intercept keeps 16-bit
@@ -1085,7 +1087,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     }
 
     // Orientation.
-    let (row, col, normal, orientation) = match first.iop {
+    let (row, col, normal, mut orientation) = match first.iop {
         Some(v) => {
             let r = unit([v[0], v[1], v[2]]);
             let c = unit([v[3], v[4], v[5]]);
@@ -1208,8 +1210,15 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
                 let len = dot(step, step).sqrt();
                 slice_axis = step.map(|x| x / len);
                 dz = Some(len);
+                orientation = orientation.replace(
+                    "z = row × column",
+                    "z along the slices' step, sheared off row × column by the gantry tilt",
+                );
+                // ITK stacks the slices along the normal, |step| apart (review25 #4).
+                let itk = [0, 1, 2].map(|a| (n - 1) as f64 * (len * normal[a] - step[a]));
+                let itk = dot(itk, itk).sqrt();
                 notes.push(format!(
-                    "slice positions move {shift:.4} mm per slice within the image plane (gantry tilt {:.2}°): the grid is sheared, its third axis along the slices' step ({len:.4} mm), so every slice is placed where its ImagePositionPatient says (a reader that stacks the slices along the normal, as ITK does, puts the last one about {drift:.3} mm off)",
+                    "slice positions move {shift:.4} mm per slice within the image plane (gantry tilt {:.2}°): the grid is sheared, its third axis along the slices' step ({len:.4} mm), so every slice is placed where its ImagePositionPatient says (ITK, which stacks the slices along the normal {len:.4} mm apart, puts the last one {itk:.3} mm off)",
                     shift.atan2(along.abs()).to_degrees()
                 ));
             } else if drift > tol {

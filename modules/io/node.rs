@@ -380,14 +380,20 @@ impl NodeModule for SaveField {
     fn run(p: &SaveFieldParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let f = inputs.field("field")?;
         let path = ctx.resolve_output(&p.path)?;
-        if p.path.ends_with(".nii.gz") {
-            save_nifti(f, &path, true)
-        } else if p.path.ends_with(".nii") {
-            save_nifti(f, &path, false)
+        let nifti = p.path.ends_with(".nii.gz") || p.path.ends_with(".nii");
+        if nifti {
+            save_nifti(f, &path, p.path.ends_with(".gz"))
         } else {
             save_nrrd(f, &path, p.gzip)
         }
         .map_err(|e| e.to_string())?;
+        // A sheared grid (a tilted gantry's CT, a sheared affine) is right in the sform, but
+        // ITK refuses a NIfTI whose directions are not orthonormal (review25 #1).
+        if nifti && !super::save_nifti::orthonormal(&f.direction()) {
+            return Ok(Outputs::new().with_note(
+                "the grid is sheared (a gantry-tilted CT, a sheared affine): the NIfTI holds it in the sform alone (qform_code 0), which nibabel and FSL read, but ITK-based tools (3D Slicer, ITK-SNAP, ANTs, SimpleITK) refuse directions that are not orthonormal; save as .nrrd for those (its space directions keep the shear)",
+            ));
+        }
         Ok(Outputs::new())
     }
 }
@@ -395,6 +401,38 @@ impl NodeModule for SaveField {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Saving a sheared grid as NIfTI says ITK will refuse it; NRRD and an orthonormal grid
+    /// say nothing (review25 #1).
+    #[test]
+    fn a_sheared_nifti_says_itk_refuses_it() {
+        use voxflow::data::ScalarField;
+        use voxflow::graph::{Inputs, Value};
+        let dir = std::env::temp_dir().join(format!("voxflow-shear-save-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let s = 20f64.to_radians();
+        let plain = ScalarField::from_fn::<u8>([3, 2, 2], [1.0; 3], [0.0; 3], |p| p[0]).unwrap();
+        let sheared = ScalarField::from_fn::<u8>([3, 2, 2], [1.0; 3], [0.0; 3], |p| p[0])
+            .unwrap()
+            .with_direction([[1.0, 0.0, 0.0], [0.0, 1.0, s.sin()], [0.0, 0.0, s.cos()]]);
+        let notes = |f: &ScalarField, name: &str| {
+            let inputs =
+                Inputs::from_values(vec![("field", vec![Value::Field(Arc::new(f.clone()))])]);
+            let p = SaveFieldParams {
+                path: dir.join(name).display().to_string(),
+                ..Default::default()
+            };
+            voxflow::graph::run_alone::<SaveField>(&p, &inputs)
+                .unwrap()
+                .notes
+        };
+        let n = notes(&sheared, "s.nii.gz");
+        assert_eq!(n.len(), 1, "{n:?}");
+        assert!(n[0].contains("ITK-based tools (3D Slicer, ITK-SNAP, ANTs, SimpleITK) refuse"));
+        assert!(notes(&sheared, "s.nrrd").is_empty());
+        assert!(notes(&plain, "p.nii").is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn detached_headers_and_folders_bring_their_companions() {

@@ -36,7 +36,7 @@ pub fn nifti_type(t: VoxelType) -> (i16, i16) {
 }
 
 /// Whether `d` is orthonormal to within f32 round-off.
-fn orthonormal(d: &[[f64; 3]; 3]) -> bool {
+pub(crate) fn orthonormal(d: &[[f64; 3]; 3]) -> bool {
     (0..3).all(|a| {
         (0..3).all(|b| {
             let dot: f64 = (0..3).map(|r| d[r][a] * d[r][b]).sum();

@@ -423,6 +423,11 @@ impl NodeModule for Isosurface {
         } else {
             precision.and_then(|r| r.note())
         };
+        let inward = if tris > 0 {
+            inward_note(field, p.isovalue, p.facing)
+        } else {
+            None
+        };
         let out = Outputs::new()
             .with("mesh", Value::Mesh(mesh))
             .with("surface", Value::Scene(Arc::new(r)))
@@ -447,11 +452,76 @@ impl NodeModule for Isosurface {
                 .with_info("duplicate_triangles", r.duplicate_triangles),
             None => out,
         };
-        Ok(match note {
-            Some(n) => out.with_note(n),
-            None => out,
-        })
+        Ok(note
+            .into_iter()
+            .chain(inward)
+            .fold(out, |o, n| o.with_note(n)))
     }
+}
+
+/// Which side of `iso` every voxel on the field's six faces lies: `Some(true)` all above,
+/// `Some(false)` all below, `None` mixed, equal to it or NaN.
+fn border_side(field: &ScalarField, iso: f64) -> Option<bool> {
+    let [nx, ny, nz] = field.dims();
+    let mut side = None;
+    let mut see = |x: f64| -> bool {
+        let s = if x > iso {
+            true
+        } else if x < iso {
+            false
+        } else {
+            return false; // equal or NaN: undecided, stop
+        };
+        match side {
+            None => {
+                side = Some(s);
+                true
+            }
+            Some(t) => t == s,
+        }
+    };
+    let faces = [
+        (nx, ny, [0, 1, 2], [0, nz - 1]),
+        (nx, nz, [0, 2, 1], [0, ny - 1]),
+        (ny, nz, [1, 2, 0], [0, nx - 1]),
+    ];
+    for (n0, n1, axes, ends) in faces {
+        for end in ends {
+            for b in 0..n1 {
+                for a in 0..n0 {
+                    let mut ijk = [0; 3];
+                    ijk[axes[0]] = a;
+                    ijk[axes[1]] = b;
+                    ijk[axes[2]] = end;
+                    if !see(field.value(ijk[0], ijk[1], ijk[2])) {
+                        return None;
+                    }
+                }
+            }
+        }
+    }
+    side
+}
+
+/// Where every face voxel lies on one side of the isovalue, each surface is closed around the
+/// other side's values; facing toward them is facing inward (an inside-out STL, a negative
+/// signed volume), which is said (review25 #2: the default `Higher` on a bright bone mask).
+fn inward_note(field: &ScalarField, iso: f64, facing: Facing) -> Option<String> {
+    let outside_above = border_side(field, iso)?;
+    let (inside, outside, this, other) = if outside_above {
+        ("below", "above", "Lower", "Higher")
+    } else {
+        ("above", "below", "Higher", "Lower")
+    };
+    let faces_in = match facing {
+        Facing::Higher => !outside_above,
+        Facing::Lower => outside_above,
+    };
+    faces_in.then(|| {
+        format!(
+            "every surface here is closed around values {inside} the isovalue (the volume's faces are all {outside} it) and facing: {this} turns it toward them, inward: an STL of it is inside out, its signed volume negative; facing: {other} turns it outward, as printers and CAD tools expect"
+        )
+    })
 }
 
 #[cfg(test)]
@@ -459,6 +529,39 @@ mod tests {
     use super::*;
     use crate::modules::surface::mc::test_util::{canon_tris, never};
     use crate::modules::surface::topology;
+
+    /// A surface closed around the bright side with `facing: Higher` faces inward, and is said;
+    /// the outward choice, a surface reaching the faces and an SDF's default are not.
+    #[test]
+    fn facing_inward_around_a_closed_surface_is_said() {
+        let ball = bright_ball(false);
+        let note = inward_note(&ball, 0.5, Facing::Higher).unwrap();
+        assert!(
+            note.contains("closed around values above the isovalue"),
+            "{note}"
+        );
+        assert!(note.ends_with("facing: Lower turns it outward, as printers and CAD tools expect"));
+        assert_eq!(inward_note(&ball, 0.5, Facing::Lower), None);
+        // The negated ball (an SDF's sign): Higher faces out.
+        let sdf = bright_ball(true);
+        assert_eq!(inward_note(&sdf, -0.5, Facing::Higher), None);
+        assert!(inward_note(&sdf, -0.5, Facing::Lower).is_some());
+        // Isovalue 0.1: the surface is still inside (faces ≤ 0); at −0.2 the corners are
+        // above it and the faces' centres below: no claim.
+        assert!(inward_note(&ball, 0.1, Facing::Higher).is_some());
+        assert_eq!(inward_note(&ball, -0.2, Facing::Higher), None);
+        // Face voxels equal to the isovalue: undecided.
+        let tie = ScalarField::from_fn::<u8>([3; 3], [1.0; 3], [0.0; 3], |p| {
+            if p == [1.0; 3] {
+                2.0
+            } else {
+                0.0
+            }
+        })
+        .unwrap();
+        assert_eq!(border_side(&tie, 0.0), None);
+        assert_eq!(border_side(&tie, 1.0), Some(false));
+    }
 
     /// A bright ball (1 at the centre, falling off with the distance) in a dark volume.
     fn bright_ball(negate: bool) -> ScalarField {
