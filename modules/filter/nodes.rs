@@ -679,11 +679,17 @@ pub struct Threshold;
 impl NodeModule for Threshold {
     type Params = ThresholdParams;
     fn info() -> ModuleInfo {
-        one_in_one_out(
+        let mut info = one_in_one_out(
             "filter.threshold",
             "Threshold",
             "a mask (1 inside, 0 outside by default, u8) of the voxels with lower ≤ value ≤ upper; info: voxels and volume inside",
-        )
+        );
+        info.outputs = vec![PortSpec::output(
+            "field",
+            PortType::Field,
+            "the mask: inside where lower ≤ value ≤ upper, outside elsewhere",
+        )];
+        info
     }
     fn run(p: &ThresholdParams, inputs: &Inputs, ctx: &RunContext) -> Result<Outputs, NodeError> {
         let f = inputs.field("field")?;
