@@ -93,16 +93,10 @@ pub struct Thresholded {
     pub stored: (f64, f64),
 }
 
-fn det3(m: [[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-}
-
 /// Volume of one voxel in world units³.
 pub fn voxel_volume(field: &ScalarField) -> f64 {
     let s = field.spacing();
-    det3(field.direction()).abs() * s[0] * s[1] * s[2]
+    voxflow::data::det3(&field.direction()).abs() * s[0] * s[1] * s[2]
 }
 
 /// `[lo, hi]` in `T`'s own values, so that voxels are compared as stored, with no

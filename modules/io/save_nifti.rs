@@ -21,7 +21,7 @@
 //! - Atomic like the NRRD writer: temp file, sync, rename (stale temp files swept first).
 
 use super::error::IoError;
-use crate::data::{LengthUnit, ScalarField, VoxelType};
+use crate::data::{det3, LengthUnit, ScalarField, VoxelType};
 use std::io::Write;
 use std::path::Path;
 
@@ -43,12 +43,6 @@ pub(crate) fn orthonormal(d: &[[f64; 3]; 3]) -> bool {
             (dot - if a == b { 1.0 } else { 0.0 }).abs() < 1e-6
         })
     })
-}
-
-fn det3(m: &[[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
 /// `(qfac, [b, c, d])` of an orthonormal `d` (nifti_mat44_to_quatern).

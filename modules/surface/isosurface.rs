@@ -336,10 +336,7 @@ pub fn orient_mesh(mesh: &mut Mesh, field: &ScalarField) {
             *n = m.map(|v| (v / l) as f32);
         }
     }
-    let det = d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1])
-        - d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0])
-        + d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0]);
-    if det < 0.0 {
+    if voxflow::data::det3(&d) < 0.0 {
         for t in mesh.indices.chunks_exact_mut(3) {
             t.swap(1, 2);
         }

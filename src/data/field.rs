@@ -197,11 +197,16 @@ pub struct ScalarField {
     world: super::WorldMeta,
 }
 
+/// Determinant of a 3×3 matrix (rows of `m`), by cofactors along the first row.
+pub fn det3(m: &[[f64; 3]; 3]) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
 /// Inverse of a 3×3 matrix, `None` when singular or not finite.
 pub fn invert3(m: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    let det = det3(&m);
     if !det.is_finite() || det.abs() < 1e-12 {
         return None;
     }
