@@ -234,7 +234,10 @@ impl NodeModule for Load {
         let unit = f.world_meta().unit.map_or("unknown", |u| u.symbol());
         let mut out = Outputs::new()
             .with_info("dims", f.dims().to_vec())
-            .with_info("type", f.voxel_type().name())
+            // `type` as `voxflow info` says it: the file's sample type, numpy-style
+            // (`uint16`, `float64`); `voxel_type` the type it is held in (`u16`, `f32`).
+            .with_info("type", loaded.meta.stored_type_on_disk.name())
+            .with_info("voxel_type", f.voxel_type().name())
             .with_info("spacing", f.spacing().to_vec())
             .with_info("origin", f.origin().to_vec())
             .with_info("unit", unit)

@@ -867,6 +867,15 @@ fn run_reports_absent_zarr_chunks_and_picks_the_level_by_budget() {
     assert!(notes
         .iter()
         .any(|n| n == "9 of 27 chunks absent, read as fill value 0"));
+    // The node's info names the type as `voxflow info --json` does (the file's, numpy-style),
+    // and the type it is held in beside it.
+    let (code, info, stderr) = voxflow(&["info", "--json", &store.to_string_lossy()]);
+    assert_eq!(code, 0, "{stderr}");
+    let info: serde_json::Value = serde_json::from_str(&info).unwrap();
+    let node = &report["nodes"][0]["info"];
+    assert_eq!(node["type"], info["type"], "{node}");
+    assert_eq!(node["type"], "uint16");
+    assert_eq!(node["voxel_type"], info["voxel_type"], "{node}");
     let saved = load(&out.join("out.nrrd"), &LoadOptions::default()).unwrap();
     assert_eq!(saved.field.dims(), [24, 20, 12]);
     // Absent chunks as an error.
