@@ -152,20 +152,40 @@ impl Viewers {
 }
 
 /// The camera after a view-along-axis button: `axis` 0/1/2 = X/Y/Z, `positive` = looking
-/// along +axis.
+/// along +axis. Along X and Y, +Z is up. Along ±Z, +Y is up: along +Z (from below, the
+/// feet of a RAS volume) that is the radiological axial view, the patient's left on the
+/// image's right, as scanner consoles show it; along −Z (from above) the neurological one.
+/// (Along +Z with azimuth 0 had put +Y down, the radiological view turned upside down.)
 pub fn along_axis(cam: &CameraParams, axis: usize, positive: bool) -> CameraParams {
     let (az, el) = match (axis, positive) {
         (0, true) => (-90.0, 0.0),
         (0, false) => (90.0, 0.0),
         (1, true) => (0.0, 0.0),
         (1, false) => (180.0, 0.0),
-        (_, true) => (0.0, -90.0),
+        (_, true) => (180.0, -90.0),
         (_, false) => (0.0, 90.0),
     };
     CameraParams {
         azimuth: az,
         elevation: el,
         ..cam.clone()
+    }
+}
+
+/// The hover text of a view-along-axis button: where the eye is and which way is up (in a
+/// RAS volume's terms: x right, y anterior, z superior).
+fn axis_hover(axis: usize, positive: bool) -> &'static str {
+    match (axis, positive) {
+        (0, true) => "look along +X (from the left of a RAS volume), +Z up",
+        (0, false) => "look along −X (from the right), +Z up",
+        (1, true) => "look along +Y (from behind), +Z up",
+        (1, false) => "look along −Y (from the front), +Z up",
+        (_, true) => {
+            "look along +Z (from the feet), +Y up: radiological, the patient's left on the right"
+        }
+        (_, false) => {
+            "look along −Z (from above), +Y up: neurological, the patient's right on the right"
+        }
     }
 }
 
@@ -233,14 +253,14 @@ pub fn viewer_ui(
         for (axis, label) in ["X", "Y", "Z"].iter().enumerate() {
             if ui
                 .button(format!("+{label}"))
-                .on_hover_text(format!("look along +{label}"))
+                .on_hover_text(axis_hover(axis, true))
                 .clicked()
             {
                 edit = Some(along_axis(cam, axis, true));
             }
             if ui
                 .button(format!("−{label}"))
-                .on_hover_text(format!("look along −{label}"))
+                .on_hover_text(axis_hover(axis, false))
                 .clicked()
             {
                 edit = Some(along_axis(cam, axis, false));
@@ -383,4 +403,46 @@ pub fn read_texture(
     drop(data);
     buffer.unmap();
     Ok(img)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Where a world direction goes on the screen (NDC: x right, y up), seen from the
+    /// camera of a view-along-axis button on a unit box.
+    fn screen(axis: usize, positive: bool, d: [f64; 3]) -> (f64, f64) {
+        let p = CameraParams {
+            projection: crate::render::Projection::Orthographic,
+            ..CameraParams::default()
+        };
+        let cam = along_axis(&p, axis, positive).resolve(([-1.0; 3], [1.0; 3]), 1.0);
+        let m = cam.view_proj();
+        let a = m.project_point3(DVec3::ZERO);
+        let b = m.project_point3(DVec3::from(d) * 0.5);
+        (b.x - a.x, b.y - a.y)
+    }
+
+    #[test]
+    fn axis_buttons_keep_up_and_the_radiological_convention() {
+        let right = |s: (f64, f64)| s.0 > 0.1 && s.1.abs() < 1e-9;
+        let left = |s: (f64, f64)| s.0 < -0.1 && s.1.abs() < 1e-9;
+        let up = |s: (f64, f64)| s.1 > 0.1 && s.0.abs() < 1e-9;
+        // Along X and Y: superior (+Z) up.
+        for (axis, positive) in [(0, true), (0, false), (1, true), (1, false)] {
+            assert!(
+                up(screen(axis, positive, [0.0, 0.0, 1.0])),
+                "{axis} {positive}"
+            );
+        }
+        // Along +Z, from the feet: anterior up, the patient's left (−X of RAS) on the right.
+        assert!(up(screen(2, true, [0.0, 1.0, 0.0])));
+        assert!(left(screen(2, true, [1.0, 0.0, 0.0])));
+        // Along −Z, from above: anterior up, the patient's right (+X) on the right.
+        assert!(up(screen(2, false, [0.0, 1.0, 0.0])));
+        assert!(right(screen(2, false, [1.0, 0.0, 0.0])));
+        // From the front (−Y) the patient's left is on the right, as in a coronal image.
+        assert!(left(screen(1, false, [1.0, 0.0, 0.0])));
+    }
 }
