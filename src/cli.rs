@@ -251,10 +251,11 @@ fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option
 
 /// The error reading a volume's header would give, for the formats whose header is read
 /// without decoding any data (NRRD, NIfTI, MetaImage: a header naming a data file that is
-/// missing, a malformed field): `check` then fails where `run` would. Other formats (TIFF
+/// missing, a malformed field, sizes the file's data cannot hold): `check` then fails where
+/// `run` would. Other formats (TIFF
 /// decodes its pages to read them, DICOM reads a folder of files) are left to `run`.
 fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option<String> {
-    use crate::modules::io::formats::{parse, pick, Format, LoadOptions};
+    use crate::modules::io::formats::{check_header, pick, Format, LoadOptions};
     let opts = LoadOptions {
         format: p.format,
         raw: p.raw,
@@ -264,7 +265,7 @@ fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option
     };
     match pick(path, &opts) {
         Ok(Format::Nrrd | Format::Nifti | Format::Nifti2 | Format::MetaImage) => {
-            parse(path, &opts).err().map(|e| e.to_string())
+            check_header(path, &opts).err().map(|e| e.to_string())
         }
         _ => None,
     }

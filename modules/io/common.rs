@@ -645,16 +645,28 @@ fn check_frames(path: &Path, first: usize, n: usize, frames: usize) -> Result<()
     Ok(())
 }
 
-/// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.
-pub(crate) fn decode_frames(
+/// The sizes a payload's frames take, from a header checked against the file it names.
+pub(crate) struct PayloadPlan {
+    /// Voxels in one frame.
+    count: usize,
+    /// Bytes of one frame as stored.
+    frame_bytes: usize,
+    /// Decoded bytes the payload must hold: the skip, then every frame.
+    total: u64,
+    target: VoxelType,
+}
+
+/// Checks what a header claims against the file before anything is decoded or allocated:
+/// frames `first..first + n` exist, the sizes do not overflow, the voxels fit the memory cap,
+/// the data starts within the file, raw data is all there, compressed data could inflate to
+/// it. `voxflow check` runs it on the header alone, `decode_frames` before decoding.
+pub(crate) fn plan_payload(
     path: &Path,
     p: &Parsed,
     first: usize,
     n: usize,
     opts: &LoadOptions,
-    notes: &mut Vec<String>,
-    mut each: impl FnMut(usize, Voxels) -> Result<(), IoError>,
-) -> Result<(), IoError> {
+) -> Result<PayloadPlan, IoError> {
     let pl = &p.payload;
     let file = pl.file.as_path();
     let lie = |msg: String| IoError::invalid(path, msg);
@@ -696,8 +708,7 @@ pub(crate) fn decode_frames(
             ),
         ));
     }
-    let src = &pl.bytes[pl.offset..];
-    let avail = src.len() as u64;
+    let avail = (pl.bytes.len() - pl.offset) as u64;
     let expect_what = || {
         format!(
             "{} × {} frame(s) of {} ({} bytes)",
@@ -707,42 +718,67 @@ pub(crate) fn decode_frames(
             total - pl.skip
         )
     };
-    let mut reader: Stream<'_> = match pl.encoding {
-        Encoding::Raw => {
-            if avail < total {
-                return Err(IoError::data(
-                    file,
-                    pl.offset as u64,
-                    format!(
-                        "truncated: expected {} starting here, the file has only {} bytes left",
-                        expect_what(),
-                        avail
-                    ),
-                ));
-            }
-            Stream::Raw(src)
-        }
-        Encoding::Gzip | Encoding::Zlib => {
+    match pl.encoding {
+        Encoding::Raw if avail < total => Err(IoError::data(
+            file,
+            pl.offset as u64,
+            format!(
+                "truncated: expected {} starting here, the file has only {} bytes left",
+                expect_what(),
+                avail
+            ),
+        )),
+        Encoding::Gzip | Encoding::Zlib
             if total
                 > avail
                     .saturating_mul(MAX_INFLATE_RATIO)
-                    .saturating_add(1 << 16)
-            {
-                return Err(IoError::data(
-                    file,
-                    pl.offset as u64,
-                    format!(
-                        "the header claims {} but {} compressed bytes cannot inflate to that much",
-                        expect_what(),
-                        avail
-                    ),
-                ));
-            }
-            Stream::Z(
-                Inflater::new(src)
-                    .map_err(|e| IoError::data(file, pl.offset as u64 + e.offset, e.msg))?,
-            )
+                    .saturating_add(1 << 16) =>
+        {
+            Err(IoError::data(
+                file,
+                pl.offset as u64,
+                format!(
+                    "the header claims {} but {} compressed bytes cannot inflate to that much",
+                    expect_what(),
+                    avail
+                ),
+            ))
         }
+        _ => Ok(PayloadPlan {
+            count,
+            frame_bytes,
+            total,
+            target,
+        }),
+    }
+}
+
+/// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.
+pub(crate) fn decode_frames(
+    path: &Path,
+    p: &Parsed,
+    first: usize,
+    n: usize,
+    opts: &LoadOptions,
+    notes: &mut Vec<String>,
+    mut each: impl FnMut(usize, Voxels) -> Result<(), IoError>,
+) -> Result<(), IoError> {
+    let PayloadPlan {
+        count,
+        frame_bytes,
+        total,
+        target,
+    } = plan_payload(path, p, first, n, opts)?;
+    let pl = &p.payload;
+    let file = pl.file.as_path();
+    let es = p.disk.size();
+    let src = &pl.bytes[pl.offset..];
+    let mut reader: Stream<'_> = match pl.encoding {
+        Encoding::Raw => Stream::Raw(src),
+        Encoding::Gzip | Encoding::Zlib => Stream::Z(
+            Inflater::new(src)
+                .map_err(|e| IoError::data(file, pl.offset as u64 + e.offset, e.msg))?,
+        ),
     };
     let compressed = pl.encoding != Encoding::Raw;
     let mut pos: u64 = 0; // decoded bytes consumed so far

@@ -181,6 +181,17 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
     parse_as(path, opts, format)
 }
 
+/// What `voxflow check` reads of a file: its header, checked against the file's size as a
+/// load checks it before decoding (raw data all there, compressed data able to inflate to
+/// it, the frame there, the voxels within the memory cap), without decoding the voxels.
+pub(crate) fn check_header(path: &Path, opts: &LoadOptions) -> Result<(), IoError> {
+    let p = parse(path, opts)?;
+    if p.decoded.is_none() {
+        super::common::plan_payload(path, &p, opts.frame, 1, opts)?;
+    }
+    Ok(())
+}
+
 /// The format to read `path` as: the option, else by folder content, name, first bytes.
 pub(crate) fn pick(path: &Path, opts: &LoadOptions) -> Result<Format, IoError> {
     Ok(match opts.format {

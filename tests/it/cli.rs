@@ -68,6 +68,45 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
         stderr.contains("h.nhdr: line 7: `data file: gone.raw`"),
         "{stderr}"
     );
+    // Data the file cannot hold, as run would find it: raw 64³ in 1000 bytes, and a gzip
+    // payload of a few bytes claiming 10¹² voxels (the memory cap or the inflate bound).
+    // A header that is whole still checks.
+    let nrrd = |sizes: &str, enc: &str, body: &[u8]| {
+        let mut b =
+            format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: {sizes}\nencoding: {enc}\n\n")
+                .into_bytes();
+        b.extend_from_slice(body);
+        b
+    };
+    for (name, bytes, says) in [
+        (
+            "short.nrrd",
+            nrrd("64 64 64", "raw", &[0; 1000]),
+            Some("truncated: expected 64×64×64"),
+        ),
+        (
+            "huge.nrrd",
+            nrrd("10000 10000 10000", "gzip", &[0x1f, 0x8b, 8, 0]),
+            Some("bytes"),
+        ),
+        ("whole.nrrd", nrrd("4 4 4", "raw", &[7; 64]), None),
+    ] {
+        std::fs::write(dir.join(name), bytes).unwrap();
+        let text = missing.replace("nope.nii.gz", name);
+        let p3 = dir.join(format!("{name}.ron"));
+        std::fs::write(&p3, &text).unwrap();
+        let (code, _, stderr) = voxflow(&["check", p3.to_str().unwrap()]);
+        match says {
+            Some(w) => {
+                assert_eq!(code, 1, "{name}: {stderr}");
+                assert!(
+                    stderr.contains(name) && stderr.contains(w),
+                    "{name}: {stderr}"
+                );
+            }
+            None => assert_eq!(code, 0, "{name}: {stderr}"),
+        }
+    }
     // A colour map whose range comes from a field it is not given.
     let fromdata = good.replace("Link(from: (1, \"field\"), to: (2, \"field\")),", "");
     assert_ne!(fromdata, good);
