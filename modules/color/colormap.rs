@@ -253,8 +253,26 @@ impl NodeModule for Colormap {
         if let Some(n) = ignored_note(p) {
             out = out.with_note(n);
         }
+        if let Some(n) = order_note(&p.points) {
+            out = out.with_note(n);
+        }
         Ok(out)
     }
+}
+
+/// Control points given out of order of `x` are used sorted (as the editor then shows and
+/// saves them): says so, with the order they take.
+fn order_note(points: &[ControlPoint]) -> Option<String> {
+    let sorted = points.windows(2).all(|w| w[0].x <= w[1].x);
+    (!sorted).then(|| {
+        let mut xs: Vec<f64> = points.iter().map(|p| p.x).collect();
+        xs.sort_by(f64::total_cmp);
+        let xs: Vec<String> = xs.iter().map(|x| format!("{x}")).collect();
+        format!(
+            "control points are not in order of x: used sorted, x = {}",
+            xs.join(", ")
+        )
+    })
 }
 
 /// With explicit `points`, `preset`, `reverse` and `opacity` do nothing: says so for those
@@ -354,6 +372,19 @@ mod tests {
         assert!(range_note(3.0, 3.0, 0, 8).unwrap().contains("all 3"));
         assert!(range_note(0.0, 1.0, 2, 8).unwrap().contains("2 NaN/Inf"));
         assert_eq!(range_note(0.0, 1.0, 0, 8), None);
+    }
+
+    #[test]
+    fn points_out_of_order_are_noted_with_the_order_used() {
+        let at = |x: f64| ControlPoint {
+            x,
+            rgb: [x as f32; 3],
+            opacity: 0.5,
+        };
+        let n = order_note(&[at(1.0), at(0.0), at(0.5)]).unwrap();
+        assert!(n.ends_with("x = 0, 0.5, 1"), "{n}");
+        assert_eq!(order_note(&[at(0.0), at(0.5), at(0.5), at(1.0)]), None);
+        assert_eq!(order_note(&[]), None);
     }
 
     #[test]

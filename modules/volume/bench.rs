@@ -514,6 +514,10 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                 let (img, counts) =
                     render_scene_counted(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
                 let samples = counts.samples;
+                // The counting frame builds a pipeline of its own: one uncounted frame first,
+                // so the timed frames do not pay for their pipeline's shader compilation
+                // (the median hid it, the CPU time's mean had not: up to 12× the frame).
+                render_scene(&ctx, &items, &sc.camera, sc.size, sc.size, [0.0; 3])?;
                 let mut times = Vec::new();
                 let c0 = process_cpu_ms();
                 for _ in 0..frames {

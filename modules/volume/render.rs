@@ -82,7 +82,7 @@ impl ParamRules for VolumeParams {
     fn docs() -> Vec<ParamDoc> {
         vec![
             ParamDoc { name: "mode", doc: "Emission | Mip | MinIp | Average | Isosurface" },
-            ParamDoc { name: "step", doc: "sample distance in voxels of the finest spacing, (0, 1000]" },
+            ParamDoc { name: "step", doc: "sample distance in voxels of the finest spacing, (0, 1000]; MIP / MinIP on a grid oblique to the rays: keep it ≤ 1, a coarser step misses faint extrema between the planes it crosses" },
             ParamDoc { name: "early_termination", doc: "opacity at which a ray stops, (0, 1]; 1 = off" },
             ParamDoc { name: "classification", doc: "Post | Pre | PreIntegrated (Emission mode)" },
             ParamDoc { name: "sampling", doc: "Fixed | Adaptive(tolerance: (0, 1]) (Emission mode, post-classified)" },
@@ -170,6 +170,31 @@ impl ParamRules for VolumeParams {
     }
 }
 
+/// The Isosurface mode with an isovalue that no finite voxel reaches draws nothing: says so,
+/// with the values there are (as `surface.isosurface` says it), rather than a blank image.
+fn iso_outside_note(p: &VolumeParams, lo: f64, hi: f64) -> Option<String> {
+    if p.mode != VolumeMode::Isosurface {
+        return None;
+    }
+    let iso = p.isovalue;
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Some(format!(
+            "no surface: the field has no finite value, so the isovalue {iso} is never crossed"
+        ));
+    }
+    let side = if iso > hi {
+        "above"
+    } else if iso < lo {
+        "below"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "no surface: the isovalue {iso} is {side} every finite value ({lo} … {hi}), so the \
+         Isosurface mode draws nothing"
+    ))
+}
+
 /// The `volume.render` module.
 pub struct VolumeRender;
 
@@ -239,6 +264,10 @@ impl NodeModule for VolumeRender {
         } else {
             out
         };
+        let out = match iso_outside_note(p, vlo, vhi) {
+            Some(n) => out.with_note(n),
+            None => out,
+        };
         // The field's finite values, for the editor's isovalue slider (as the isosurface's).
         Ok(if vlo.is_finite() && vhi.is_finite() {
             out.with_info("value_range", vec![vlo, vhi])
@@ -282,6 +311,34 @@ fn rename_key(text: &str, old: &str, new: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_isovalue_no_voxel_reaches_is_noted_in_the_isosurface_mode() {
+        let p = |mode, isovalue| VolumeParams {
+            mode,
+            isovalue,
+            ..VolumeParams::default()
+        };
+        let n = iso_outside_note(&p(VolumeMode::Isosurface, 900.0), 0.0, 250.0).unwrap();
+        assert!(
+            n.contains("900 is above every finite value (0 … 250)"),
+            "{n}"
+        );
+        let n = iso_outside_note(&p(VolumeMode::Isosurface, -1.0), 0.0, 250.0).unwrap();
+        assert!(n.contains("below"), "{n}");
+        assert!(iso_outside_note(&p(VolumeMode::Isosurface, 1.0), f64::NAN, f64::NAN).is_some());
+        // Inside the range, or at its ends, and in the other modes: nothing.
+        for iso in [0.0, 125.0, 250.0] {
+            assert_eq!(
+                iso_outside_note(&p(VolumeMode::Isosurface, iso), 0.0, 250.0),
+                None
+            );
+        }
+        assert_eq!(
+            iso_outside_note(&p(VolumeMode::Mip, 900.0), 0.0, 250.0),
+            None
+        );
+    }
 
     /// The inspector greys out the isovalue outside the Isosurface mode, saying why.
     #[test]

@@ -17,6 +17,10 @@ pub enum Projection {
     Orthographic,
 }
 
+/// The range of `zoom` a camera takes.
+pub const MIN_ZOOM: f64 = 1e-6;
+pub const MAX_ZOOM: f64 = 1e6;
+
 /// Camera settings as a project stores them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -58,8 +62,13 @@ impl CameraParams {
                 self.elevation
             ));
         }
-        if !(self.zoom.is_finite() && self.zoom > 0.0) {
-            return Err(format!("zoom must be > 0, got {}", self.zoom));
+        // Bounded: a zoom near 0 puts the eye so far away that the ray set-up overflows f32
+        // (zoom 1e-40 had sent every ray through 65 543 samples of nothing).
+        if !(MIN_ZOOM..=MAX_ZOOM).contains(&self.zoom) {
+            return Err(format!(
+                "zoom must be in {MIN_ZOOM:e} – {MAX_ZOOM:e} (1 frames the scene), got {}",
+                self.zoom
+            ));
         }
         if !(1.0..=170.0).contains(&self.fov_deg) {
             return Err(format!("fov_deg must be in 1 – 170, got {}", self.fov_deg));
@@ -225,6 +234,19 @@ mod tests {
     /// Where the world point `p` lands in normalised device coordinates.
     fn ndc(c: &Camera, p: DVec3) -> DVec3 {
         c.view_proj().project_point3(p)
+    }
+
+    #[test]
+    fn zoom_is_bounded() {
+        for z in [MIN_ZOOM, 1.0, MAX_ZOOM] {
+            assert!(cam(0.0, 0.0, z, Projection::Perspective).validate().is_ok());
+        }
+        for z in [0.0, -1.0, 1e-40, 1e7, f64::NAN, f64::INFINITY] {
+            let e = cam(0.0, 0.0, z, Projection::Orthographic)
+                .validate()
+                .unwrap_err();
+            assert!(e.contains("zoom must be in 1e-6 – 1e6"), "{e}");
+        }
     }
 
     #[test]
