@@ -55,7 +55,7 @@ impl ParamRules for ViewerParams {
     fn docs() -> Vec<ParamDoc> {
         vec![
             ParamDoc { name: "size", doc: "(width, height), 1 – 8192 each" },
-            ParamDoc { name: "camera", doc: "(azimuth°, elevation° −90–90, zoom > 0, projection: Perspective | Orthographic, fov_deg 1–170, target: None | Some((x, y, z)))" },
+            ParamDoc { name: "camera", doc: "(azimuth°, elevation° −90–90, zoom 1e-6–1e6, projection: Perspective | Orthographic, fov_deg 1–170, target: None | Some((x, y, z)))" },
             ParamDoc { name: "background", doc: "(r, g, b), 0 – 1" },
         ]
     }
