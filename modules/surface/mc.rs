@@ -110,6 +110,9 @@ pub struct IsoStats {
     pub cells_active: u64,
     /// Cells skipped because a corner is NaN or ±Inf.
     pub cells_nonfinite: u64,
+    /// Of those, cells whose finite corners lie on both sides of the isovalue: the surface
+    /// certainly crosses them, and has a hole there.
+    pub cells_nonfinite_cut: u64,
     /// Ambiguous faces evaluated with the asymptotic decider (counted per cell).
     pub ambiguous_faces: u64,
     /// Vertices whose edge ends at a voxel equal to the isovalue (kept [`EDGE_MARGIN`] of
@@ -747,6 +750,7 @@ fn absorb(a: &mut SlabOut, b: SlabOut, gradient: bool) -> Result<Bufs, IsoError>
     a.ties += b.ties - b.ties_first;
     a.cells_active += b.cells_active;
     a.cells_nonfinite += b.cells_nonfinite;
+    a.cells_nonfinite_cut += b.cells_nonfinite_cut;
     a.ambiguous_faces += b.ambiguous_faces;
     a.voxels_read += b.voxels_read;
     Ok(Bufs {
@@ -974,6 +978,7 @@ fn advise_huge<T>(v: &mut Vec<T>) {
 fn add_slab_stats(stats: &mut IsoStats, o: &SlabOut, first: bool) {
     stats.cells_active += o.cells_active;
     stats.cells_nonfinite += o.cells_nonfinite;
+    stats.cells_nonfinite_cut += o.cells_nonfinite_cut;
     stats.ambiguous_faces += o.ambiguous_faces;
     stats.voxels_read += o.voxels_read;
     stats.tie_vertices += o.ties - if first { 0 } else { o.ties_first };
@@ -1218,6 +1223,7 @@ struct SlabOut {
     ties_first: u64,
     cells_active: u64,
     cells_nonfinite: u64,
+    cells_nonfinite_cut: u64,
     ambiguous_faces: u64,
     voxels_read: u64,
 }
@@ -1236,6 +1242,7 @@ impl SlabOut {
             ties_first: 0,
             cells_active: 0,
             cells_nonfinite: 0,
+            cells_nonfinite_cut: 0,
             ambiguous_faces: 0,
             voxels_read: 0,
         }
@@ -2495,16 +2502,30 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
             let and = a & b & c & d & a1 & bb1 & c1 & dd1;
             let mut active = or & !and & m;
             if hb {
-                let bad = (d0[r + w]
-                    | d0[r1 + w]
-                    | d1[r + w]
-                    | d1[r1 + w]
-                    | shr1(d0, r + w)
-                    | shr1(d0, r1 + w)
-                    | shr1(d1, r + w)
-                    | shr1(d1, r1 + w))
-                    & m;
+                // The corners' non-finite bits, in the order of their classification bits.
+                let nf = [
+                    d0[r + w],
+                    d0[r1 + w],
+                    d1[r + w],
+                    d1[r1 + w],
+                    shr1(d0, r + w),
+                    shr1(d0, r1 + w),
+                    shr1(d1, r + w),
+                    shr1(d1, r1 + w),
+                ];
+                let bad = nf.iter().fold(0, |x, y| x | y) & m;
                 out.cells_nonfinite += bad.count_ones() as u64;
+                if bad != 0 {
+                    // Skipped cells whose finite corners are on both sides: the surface
+                    // passes through them, so it has a hole there.
+                    let cls = [a, b, c, d, a1, bb1, c1, dd1];
+                    let (mut above, mut below) = (0u64, 0u64);
+                    for (k, n) in cls.iter().zip(nf) {
+                        above |= k & !n;
+                        below |= !k & !n;
+                    }
+                    out.cells_nonfinite_cut += (above & below & bad).count_ones() as u64;
+                }
                 active &= !bad;
             }
             out.cells_active += active.count_ones() as u64;
@@ -3331,6 +3352,29 @@ mod tests {
         }
         v[nan_at] = f32::NAN;
         v[d[0] * d[1] * 2 + d[0] * 2 + 2] = f32::INFINITY;
+        // Skipped cells whose finite corners straddle 0, counted by brute force.
+        let mut cut = 0;
+        for k in 0..d[2] - 1 {
+            for j in 0..d[1] - 1 {
+                for i in 0..d[0] - 1 {
+                    let c: Vec<f32> = (0..8)
+                        .map(|q| {
+                            v[(i + (q & 1))
+                                + (j + (q >> 1 & 1)) * d[0]
+                                + (k + (q >> 2)) * d[0] * d[1]]
+                        })
+                        .collect();
+                    let fin = || c.iter().filter(|x| x.is_finite());
+                    if c.iter().any(|x| !x.is_finite())
+                        && fin().any(|&x| x >= 0.0)
+                        && fin().any(|&x| x < 0.0)
+                    {
+                        cut += 1;
+                    }
+                }
+            }
+        }
+        assert!(cut > 0 && cut <= 8, "{cut}");
         let g = field_like(&f, v);
         for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
             let o = run(&g, 0.0, method);
@@ -3338,6 +3382,7 @@ mod tests {
                 o.stats.cells_nonfinite, 16,
                 "8 cells around each non-finite voxel"
             );
+            assert_eq!(o.stats.cells_nonfinite_cut, cut);
             let r = topology::check(&o.mesh);
             assert!(r.is_clean() && r.unreferenced == 0, "{r:?}");
             assert!(r.boundary_edges > 0); // the hole around the NaN
