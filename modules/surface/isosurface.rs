@@ -434,6 +434,7 @@ impl NodeModule for Isosurface {
             .with_info("tie_vertices", st.tie_vertices)
             .with_info("nonfinite_cells", st.cells_nonfinite)
             .with_info("nonfinite_cells_cut", st.cells_nonfinite_cut)
+            .with_info("pinch_splits", st.pinch_splits)
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total);
         // The field's finite values, for the editor's isovalue slider.
@@ -453,22 +454,34 @@ impl NodeModule for Isosurface {
         Ok(note
             .into_iter()
             .chain(inward)
-            .chain(nonfinite_note(st.cells_nonfinite, st.cells_nonfinite_cut))
+            .chain(nonfinite_note(
+                st.cells_nonfinite,
+                st.cells_nonfinite_cut,
+                st.pinch_splits,
+            ))
             .fold(out, |o, n| o.with_note(n)))
     }
 }
 
 /// Cells with a NaN or ±Inf corner are left out; where the surface crosses them (their finite
-/// corners on both sides of the isovalue) it has a hole, and two such holes that share only
-/// a grid edge meet at one vertex (a pinch): says so, rather than a surface that is quietly
-/// neither closed nor manifold.
-fn nonfinite_note(cells: u64, cut: u64) -> Option<String> {
+/// corners on both sides of the isovalue) it has a hole: says so, and how many vertices were
+/// split where two holes met at a grid edge (which would have pinched the surface there).
+fn nonfinite_note(cells: u64, cut: u64, splits: u64) -> Option<String> {
     (cut > 0).then(|| {
+        let split = if splits > 0 {
+            format!(
+                "; {splits} {} where two holes met at a grid edge split in two, one per sheet, \
+                 so it stays manifold",
+                if splits == 1 { "vertex" } else { "vertices" }
+            )
+        } else {
+            String::new()
+        };
         format!(
             "{cut} of the {cells} cells left out for NaN/±Inf corners are crossed by the \
-             surface: it has holes there (boundary edges inside the volume), and where two holes \
-             share only a grid edge they pinch it to one vertex; replace those voxels before \
-             extraction (filter.median leaves NaN out of its windows and fills isolated ones)"
+             surface: it has holes there (boundary edges inside the volume){split}; replace \
+             those voxels before extraction to close it (filter.median leaves NaN out of its \
+             windows and fills isolated ones)"
         )
     })
 }

@@ -113,6 +113,9 @@ pub struct IsoStats {
     /// Of those, cells whose finite corners lie on both sides of the isovalue: the surface
     /// certainly crosses them, and has a hole there.
     pub cells_nonfinite_cut: u64,
+    /// Vertices added where two such holes met at a grid edge and pinched the surface to a
+    /// vertex: one vertex per fan there ([`super::topology::split_pinched_vertices`]).
+    pub pinch_splits: u64,
     /// Ambiguous faces evaluated with the asymptotic decider (counted per cell).
     pub ambiguous_faces: u64,
     /// Vertices whose edge ends at a voxel equal to the isovalue (kept [`EDGE_MARGIN`] of
@@ -338,6 +341,11 @@ fn extract_in_pool(
     // PASS 5 (rare): vertices of cells skipped for non-finite corners are unused.
     if stats.cells_nonfinite > 0 {
         compact(&mut mesh, threads > 1);
+    }
+    // PASS 6 (rarer): only holes left by those cells can meet at a vertex; split it so that
+    // the surface stays manifold (with boundary).
+    if stats.cells_nonfinite_cut > 0 {
+        stats.pinch_splits = super::topology::split_pinched_vertices(&mut mesh) as u64;
     }
     if opts.normals == Normals::Faces {
         mesh.compute_face_normals();
@@ -3334,6 +3342,35 @@ mod tests {
         ));
     }
 
+    /// Two NaN voxels whose blocks of left-out cells touch along one grid edge that the
+    /// surface crosses (review 27): the two holes would meet at that edge's vertex; it is
+    /// split, and the surface is manifold with boundary, for either method and thread count.
+    #[test]
+    fn holes_of_nan_cells_meeting_at_an_edge_do_not_pinch() {
+        let n = 10;
+        let mut v: Vec<f32> = (0..n * n * n).map(|q| (q / (n * n)) as f32 - 4.5).collect();
+        for (i, j, k) in [(3, 5, 4), (5, 3, 5)] {
+            v[i + j * n + k * n * n] = f32::NAN;
+        }
+        let f = field_f32([n; 3], v);
+        for method in [Method::MarchingCubes, Method::MarchingTetrahedra] {
+            let o = run(&f, 0.0, method);
+            assert_eq!(o.stats.cells_nonfinite, 16);
+            assert!(o.stats.cells_nonfinite_cut > 0);
+            let r = topology::check(&o.mesh);
+            assert!(
+                r.is_manifold_with_boundary() && r.unreferenced == 0,
+                "{method:?} {r:?}"
+            );
+            assert!(r.boundary_edges > 0);
+            if method == Method::MarchingCubes {
+                assert_eq!(o.stats.pinch_splits, 1);
+            }
+            let two = extract(&f, 0.0, &opts(method, Some(2)), None, &never).unwrap_or_default();
+            assert_eq!(two.mesh, o.mesh);
+        }
+    }
+
     #[test]
     fn non_finite_voxels_skip_their_cells() {
         let (f, _) = sphere(24, 0.6);
@@ -3383,6 +3420,7 @@ mod tests {
                 "8 cells around each non-finite voxel"
             );
             assert_eq!(o.stats.cells_nonfinite_cut, cut);
+            assert_eq!(o.stats.pinch_splits, 0);
             let r = topology::check(&o.mesh);
             assert!(r.is_clean() && r.unreferenced == 0, "{r:?}");
             assert!(r.boundary_edges > 0); // the hole around the NaN

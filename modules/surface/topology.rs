@@ -201,6 +201,91 @@ pub fn check(mesh: &Mesh) -> TopologyReport {
     r
 }
 
+/// Splits every vertex whose triangles form more than one fan (triangles around it joined
+/// through the edges they share) into one vertex per fan, at the same position: two sheets
+/// that touch at a single vertex (a pinch) become two boundaries. The first fan, in index
+/// order, keeps the vertex; each other gets a copy (position, normal, scalar) appended.
+/// Deterministic. Returns the number of vertices added.
+pub fn split_pinched_vertices(mesh: &mut Mesh) -> usize {
+    let nv = mesh.positions.len();
+    // Corners (positions in `indices`) of each vertex, grouped by vertex.
+    let mut start = vec![0usize; nv + 1];
+    for &v in &mesh.indices {
+        start[v as usize + 1] += 1;
+    }
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut corners = vec![0usize; mesh.indices.len()];
+    for (c, &v) in mesh.indices.iter().enumerate() {
+        corners[fill[v as usize]] = c;
+        fill[v as usize] += 1;
+    }
+    let mut added = 0;
+    let (mut uf, mut seen) = (Vec::new(), Vec::new());
+    for v in 0..nv {
+        let cs = &corners[start[v]..start[v + 1]];
+        if cs.len() < 2 {
+            continue;
+        }
+        // Union–find over the corners: two triangles at v are in one fan when they share
+        // another vertex w (the edge v–w).
+        uf.clear();
+        uf.extend(0..cs.len());
+        fn root(uf: &mut [usize], mut k: usize) -> usize {
+            while uf[k] != k {
+                uf[k] = uf[uf[k]];
+                k = uf[k];
+            }
+            k
+        }
+        seen.clear();
+        for (k, &c) in cs.iter().enumerate() {
+            let t = c / 3 * 3;
+            for w in [t, t + 1, t + 2].map(|q| mesh.indices[q]) {
+                if w as usize == v {
+                    continue;
+                }
+                match seen.iter().find(|&&(x, _)| x == w) {
+                    Some(&(_, k2)) => {
+                        let (a, b) = (root(&mut uf, k), root(&mut uf, k2));
+                        uf[a.max(b)] = a.min(b);
+                    }
+                    None => seen.push((w, k)),
+                }
+            }
+        }
+        let first = root(&mut uf, 0);
+        // A new vertex per other fan, in the order of the fans' first corners.
+        let mut copies: Vec<(usize, u32)> = Vec::new();
+        for k in 0..cs.len() {
+            let r = root(&mut uf, k);
+            if r == first {
+                continue;
+            }
+            let id = match copies.iter().find(|&&(x, _)| x == r) {
+                Some(&(_, id)) => id,
+                None => {
+                    let id = mesh.positions.len() as u32;
+                    mesh.positions.push(mesh.positions[v]);
+                    if mesh.normals.len() == nv + added {
+                        mesh.normals.push(mesh.normals[v]);
+                    }
+                    if let Some(s) = mesh.scalars.as_mut() {
+                        s.push(s[v]);
+                    }
+                    added += 1;
+                    copies.push((r, id));
+                    id
+                }
+            };
+            mesh.indices[cs[k]] = id;
+        }
+    }
+    added
+}
+
 /// Total area of the mesh (f64 accumulation).
 pub fn area(mesh: &Mesh) -> f64 {
     mesh.triangles()
@@ -242,6 +327,39 @@ pub fn signed_volume(mesh: &Mesh) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pinched_vertices_split_into_one_per_fan() {
+        // Two triangles touching only at vertex 0, and a third sharing an edge with the first.
+        let mut m = Mesh {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [-1.0, 0.0, 0.5],
+                [0.0, -1.0, 0.5],
+                [1.0, 1.0, 0.0],
+            ],
+            normals: vec![[0.0, 0.0, 1.0]; 6],
+            indices: vec![0, 1, 2, 0, 3, 4, 1, 5, 2],
+            scalars: Some(vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]),
+        };
+        assert_eq!(check(&m).non_manifold_vertices, 1);
+        assert_eq!(split_pinched_vertices(&mut m), 1);
+        assert_eq!(m.indices, vec![0, 1, 2, 6, 3, 4, 1, 5, 2]);
+        assert_eq!(m.positions[6], m.positions[0]);
+        assert_eq!(
+            (m.normals.len(), m.scalars.as_ref().map(|s| s[6])),
+            (7, Some(0.0))
+        );
+        let r = check(&m);
+        assert!(r.is_manifold_with_boundary(), "{r:?}");
+        // Nothing to split: unchanged.
+        let mut t = tetra();
+        let before = t.clone();
+        assert_eq!(split_pinched_vertices(&mut t), 0);
+        assert_eq!(t, before);
+    }
 
     fn tetra() -> Mesh {
         Mesh {
