@@ -259,7 +259,7 @@ pub fn split_pinched_vertices(mesh: &mut Mesh) -> usize {
         let first = root(&mut uf, 0);
         // A new vertex per other fan, in the order of the fans' first corners.
         let mut copies: Vec<(usize, u32)> = Vec::new();
-        for k in 0..cs.len() {
+        for (k, &c) in cs.iter().enumerate() {
             let r = root(&mut uf, k);
             if r == first {
                 continue;
@@ -280,7 +280,7 @@ pub fn split_pinched_vertices(mesh: &mut Mesh) -> usize {
                     id
                 }
             };
-            mesh.indices[cs[k]] = id;
+            mesh.indices[c] = id;
         }
     }
     added
