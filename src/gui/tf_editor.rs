@@ -228,7 +228,7 @@ pub fn tf_ui(
         }
     }
     if let Some(h) = hist {
-        ui.small(format!("range of the input: {:.4} – {:.4}", h.min, h.max));
+        ui.small(histogram_caption(h));
     }
     ui.small("drag a point · click to add · right-click to remove");
     if let Some(i) = state.selected.filter(|&i| i < points.len()) {
@@ -258,4 +258,20 @@ pub fn tf_ui(
         });
     }
     out
+}
+
+/// What the plot's x axis spans and where the input's values lie on it.
+fn histogram_caption(h: &Histogram) -> String {
+    let mut s = format!(
+        "x: the map's range {:.4} – {:.4} · input {:.4} – {:.4}",
+        h.min, h.max, h.data_min, h.data_max
+    );
+    let all = h.below + h.above + h.counts.iter().sum::<u64>();
+    let pct = |n: u64| 100.0 * n as f64 / all.max(1) as f64;
+    for (n, side) in [(h.below, "below"), (h.above, "above")] {
+        if n > 0 {
+            s += &format!(" · {:.1} % {side} the range", pct(n));
+        }
+    }
+    s
 }

@@ -33,21 +33,35 @@ pub struct Request {
     pub base_dir: std::path::PathBuf,
 }
 
-/// A histogram of a field's finite values (for the transfer-function editor).
+/// A histogram of a field's finite values over the colour map's range (for the
+/// transfer-function editor, whose x axis is that range: a control point at x sits over the
+/// values it colours).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Histogram {
+    /// The binned range: the colour map's, or the field's when there is no colour map.
     pub min: f64,
     pub max: f64,
     pub counts: Vec<u64>,
+    /// The field's finite value range.
+    pub data_min: f64,
+    pub data_max: f64,
+    /// Sampled finite values below `min` and above `max` (drawn at the map's ends' colours).
+    pub below: u64,
+    pub above: u64,
 }
 
 /// Bins used for the editor's histograms.
 pub const HISTOGRAM_BINS: usize = 128;
 
 impl Histogram {
-    /// Histogram of `field` over its value range, sampling at most ~2 M voxels.
-    pub fn of(field: &ScalarField) -> Histogram {
-        let (min, max) = field.value_range();
+    /// Histogram of `field` over `range` (the colour map's; `None`: the field's value range),
+    /// sampling at most ~2 M voxels.
+    pub fn of(field: &ScalarField, range: Option<(f64, f64)>) -> Histogram {
+        let (data_min, data_max) = field.value_range();
+        let (min, max) = range
+            .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && hi >= lo)
+            .unwrap_or((data_min, data_max));
+        let (mut below, mut above) = (0, 0);
         let mut counts = vec![0u64; HISTOGRAM_BINS];
         let n = field.len();
         let stride = (n / 2_000_000).max(1);
@@ -59,13 +73,25 @@ impl Histogram {
         let mut i = 0;
         while i < n {
             let v = field.voxels().get_f64(i);
-            if v.is_finite() {
+            if v < min {
+                below += 1;
+            } else if v > max {
+                above += 1;
+            } else if v.is_finite() {
                 let b = (((v - min) * scale) as usize).min(HISTOGRAM_BINS - 1);
                 counts[b] += 1;
             }
             i += stride;
         }
-        Histogram { min, max, counts }
+        Histogram {
+            min,
+            max,
+            counts,
+            data_min,
+            data_max,
+            below,
+            above,
+        }
     }
 }
 
@@ -216,7 +242,7 @@ fn worker_loop(
     progress: Arc<Mutex<Progress>>,
     wake: Arc<dyn Fn() + Send + Sync>,
 ) {
-    // Histograms by field identity: a restyle does not rebin an unchanged field.
+    // Histograms by field identity and range: a restyle does not rebin an unchanged field.
     let mut hist_cache: Vec<(Arc<ScalarField>, Arc<Histogram>)> = Vec::new();
     let mut last_net: Option<Network> = None;
     let mut reported: Vec<NodeId> = vec![];
@@ -289,11 +315,15 @@ fn worker_loop(
                     _ => None,
                 })
                 .map(|f| {
+                    let range = tf.as_ref().map(|t| t.range());
                     let h = hist_cache
                         .iter()
-                        .find(|(g, _)| Arc::ptr_eq(g, &f))
+                        .find(|(g, h)| {
+                            Arc::ptr_eq(g, &f)
+                                && range.is_none_or(|(lo, hi)| (h.min, h.max) == (lo, hi))
+                        })
                         .map(|(_, h)| h.clone())
-                        .unwrap_or_else(|| Arc::new(Histogram::of(&f)));
+                        .unwrap_or_else(|| Arc::new(Histogram::of(&f, range)));
                     used.push((f, h.clone()));
                     h
                 });
@@ -329,5 +359,30 @@ fn worker_loop(
             return;
         }
         wake();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::Voxels;
+
+    /// The histogram is binned over the colour map's range, the editor's x axis: values
+    /// 0 – 255 under a map of 0 – 1000 fill its first quarter; values outside are counted.
+    #[test]
+    fn histogram_bins_over_the_colour_maps_range() {
+        let v: Vec<f32> = (0..256).map(|i| i as f32).collect();
+        let f = ScalarField::new([16, 16, 1], [1.0; 3], [0.0; 3], Voxels::F32(v)).expect("field");
+        let own = Histogram::of(&f, None);
+        assert_eq!((own.min, own.max, own.below, own.above), (0.0, 255.0, 0, 0));
+        assert!(own.counts.iter().all(|&c| c == 2));
+        let wide = Histogram::of(&f, Some((0.0, 1000.0)));
+        assert_eq!((wide.data_min, wide.data_max), (0.0, 255.0));
+        let filled = wide.counts.iter().rposition(|&c| c > 0).expect("counts");
+        assert_eq!(filled, 255 * HISTOGRAM_BINS / 1000);
+        assert_eq!(wide.counts.iter().sum::<u64>(), 256);
+        let narrow = Histogram::of(&f, Some((100.0, 199.0)));
+        assert_eq!((narrow.below, narrow.above), (100, 56));
+        assert_eq!(narrow.counts.iter().sum::<u64>(), 100);
     }
 }

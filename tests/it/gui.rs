@@ -391,6 +391,20 @@ fn editing_the_transfer_function_reruns_nothing_upstream() {
     // The histogram is on a log scale unless unchecked.
     let log = egui_kittest::kittest::NodeT::accesskit_node(&h.get_by_label("log")).toggled();
     assert_eq!(log, Some(egui::accesskit::Toggled::True));
+    // The plot's x axis is the map's range, with the input's values beside it (here the map
+    // takes its range from the data: the two agree).
+    let caption: Vec<String> = h
+        .query_all(egui_kittest::kittest::by())
+        .filter_map(|n| {
+            let a = egui_kittest::kittest::NodeT::accesskit_node(&n);
+            a.value().or(a.label())
+        })
+        .filter(|l| l.starts_with("x: the map's range"))
+        .collect();
+    let range = h.state().last_infos[&2]["range"].clone();
+    let (lo, hi) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
+    let want = format!("x: the map's range {lo:.4} – {hi:.4} · input {lo:.4} – {hi:.4}");
+    assert!(caption.contains(&want), "{caption:?}");
     click(&mut h, "Presets");
     click(&mut h, "magma");
     settle(&mut h);
