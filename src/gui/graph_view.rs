@@ -344,9 +344,23 @@ fn status_line(b: Option<&NodeBadge>) -> (String, Color32) {
             Color32::from_rgb(120, 210, 120),
         ),
         Some(NodeStatus::Failed(e)) => (format!("failed: {e}"), Color32::from_rgb(255, 110, 100)),
-        Some(NodeStatus::Blocked(e)) => (format!("blocked: {e}"), Color32::from_rgb(230, 180, 80)),
+        Some(NodeStatus::Blocked(e)) => (
+            format!("blocked: {}", blocked_by(e)),
+            Color32::from_rgb(230, 180, 80),
+        ),
         Some(NodeStatus::NotNeeded) | None => ("idle (feeds no viewer)".into(), Color32::GRAY),
     }
+}
+
+/// A blocked node's badge names the input and the node upstream that blocks it, not that
+/// node's whole message again (which its own badge and the inspector show): six nodes below a
+/// missing file had each repeated the error in full and grown past the graph's edge.
+fn blocked_by(e: &str) -> &str {
+    [" failed: ", " is blocked ("]
+        .iter()
+        .filter_map(|cut| e.find(cut).map(|i| i + cut.len() - 2))
+        .min()
+        .map_or(e, |end| e[..end].trim_end_matches([':', ' ', '(']))
 }
 
 impl SnarlViewer<NodeId> for Viewer<'_> {
@@ -643,5 +657,26 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             .clamp(0.1, 1.5);
         *to_global = TSTransform::new(view.center().to_vec2() - bb.center().to_vec2() * s, s);
         self.to_global = *to_global;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_blocked_badge_names_the_upstream_node_only() {
+        assert_eq!(
+            blocked_by("input `field`: node 1 \"mni152\" failed: no such file (`path` is …)"),
+            "input `field`: node 1 \"mni152\" failed"
+        );
+        assert_eq!(
+            blocked_by(
+                "input `scene`: node 3 \"vol\" is blocked (input `field`: node 1 \"m\" failed: x)"
+            ),
+            "input `scene`: node 3 \"vol\" is blocked"
+        );
+        let own = "input `field` waits for node 2 \"a\", which is not ready";
+        assert_eq!(blocked_by(own), own);
     }
 }

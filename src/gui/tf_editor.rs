@@ -9,7 +9,7 @@ use egui::{Color32, Pos2, Rect, Sense, Stroke, Ui};
 
 use super::worker::Histogram;
 use crate::data::{ControlPoint, PRESETS};
-use crate::modules::color::colormap::{build, ColormapParams};
+use crate::modules::color::colormap::{build, ColormapParams, RangeMode};
 
 /// Editor state kept across frames.
 pub struct TfState {
@@ -227,13 +227,32 @@ pub fn tf_ui(
             );
         }
     }
-    if let Some(h) = hist {
-        ui.small(histogram_caption(h));
-    }
+    match hist {
+        Some(h) => ui.small(histogram_caption(h)),
+        None => ui.small("connect a field to this map's `field` input to see its histogram"),
+    };
+    // The map's range in data units: a point's x as the value it colours.
+    let range = match p.range {
+        RangeMode::Fixed(lo, hi) => Some((lo, hi)),
+        RangeMode::FromData => hist.map(|h| (h.min, h.max)),
+    };
     ui.small("drag a point · click to add · right-click to remove");
     if let Some(i) = state.selected.filter(|&i| i < points.len()) {
         ui.horizontal(|ui| {
-            ui.label(format!("point {i}"));
+            ui.label(match range {
+                Some((lo, hi)) => format!(
+                    "point {} of {}, at value {:.4}",
+                    i + 1,
+                    points.len(),
+                    lo + points[i].x * (hi - lo)
+                ),
+                None => format!(
+                    "point {} of {}, at x {:.4}",
+                    i + 1,
+                    points.len(),
+                    points[i].x
+                ),
+            });
             let mut c = points[i]
                 .rgb
                 .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
