@@ -50,6 +50,10 @@ pub struct NodeBadge {
     /// Queued or running in the in-flight evaluation, with its progress when reported.
     pub running: Option<Option<f32>>,
     pub stats: NodeStats,
+    /// Notes of its last run (an isovalue outside the data, holes at NaN voxels …), which the
+    /// inspector lists: counted on the badge so that a node that ran but made nothing useful
+    /// does not look like one that ran cleanly.
+    pub notes: usize,
 }
 
 /// Colour of a port type (pins and wires).
@@ -339,6 +343,15 @@ fn status_line(b: Option<&NodeBadge>) -> (String, Color32) {
         };
     }
     match &b.status {
+        Some(NodeStatus::Ready) if b.notes > 0 => (
+            format!(
+                "ready · {:.1} ms · {} {}",
+                b.stats.last_ms,
+                b.notes,
+                if b.notes == 1 { "note" } else { "notes" }
+            ),
+            Color32::from_rgb(225, 215, 110),
+        ),
         Some(NodeStatus::Ready) => (
             format!("ready · {:.1} ms", b.stats.last_ms),
             Color32::from_rgb(120, 210, 120),
@@ -663,6 +676,18 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ready_badge_counts_its_notes() {
+        let b = |notes| NodeBadge {
+            status: Some(NodeStatus::Ready),
+            notes,
+            ..NodeBadge::default()
+        };
+        assert_eq!(status_line(Some(&b(0))).0, "ready · 0.0 ms");
+        assert_eq!(status_line(Some(&b(1))).0, "ready · 0.0 ms · 1 note");
+        assert_eq!(status_line(Some(&b(2))).0, "ready · 0.0 ms · 2 notes");
+    }
 
     #[test]
     fn a_blocked_badge_names_the_upstream_node_only() {

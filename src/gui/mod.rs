@@ -961,6 +961,7 @@ impl EditorApp {
             if let Some(o) = &self.outcome {
                 b.status = o.statuses.get(&n.id).cloned();
                 b.stats = o.stats.get(&n.id).cloned().unwrap_or_default();
+                b.notes = o.notes.get(&n.id).map_or(0, Vec::len);
             }
             if busy && self.inflight.contains(&n.id) {
                 b.running = Some(progress.get(&n.id).copied());

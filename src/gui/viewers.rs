@@ -245,7 +245,14 @@ pub fn viewer_ui(
         ui.strong(name);
         if ui
             .button("Reset")
-            .on_hover_text("Reset the camera")
+            .on_hover_text({
+                let d = CameraParams::default();
+                format!(
+                    "Reset the camera to the viewer's default (azimuth {}°, elevation {}°, zoom {}); \
+                     Undo brings back the one before",
+                    d.azimuth, d.elevation, d.zoom
+                )
+            })
             .clicked()
         {
             edit = Some(CameraParams::default());
