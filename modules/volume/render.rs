@@ -170,29 +170,21 @@ impl ParamRules for VolumeParams {
     }
 }
 
-/// The Isosurface mode with an isovalue that no finite voxel reaches draws nothing: says so,
-/// with the values there are (as `surface.isosurface` says it), rather than a blank image.
-fn iso_outside_note(p: &VolumeParams, lo: f64, hi: f64) -> Option<String> {
+/// The Isosurface mode with an isovalue that no finite voxel crosses draws nothing: says so,
+/// with the values there are, in `surface.isosurface`'s words and by its tie rule (the
+/// shader's `above`: a voxel equal to a positive isovalue counts as above it), rather than
+/// leave a blank image unexplained.
+fn iso_outside_note(p: &VolumeParams, st: voxflow::data::FieldStats) -> Option<String> {
     if p.mode != VolumeMode::Isosurface {
         return None;
     }
-    let iso = p.isovalue;
-    if !(lo.is_finite() && hi.is_finite()) {
+    if !(st.min.is_finite() && st.max.is_finite()) {
         return Some(format!(
-            "no surface: the field has no finite value, so the isovalue {iso} is never crossed"
+            "no surface: the field has no finite value, so the isovalue {} is never crossed",
+            p.isovalue
         ));
     }
-    let side = if iso > hi {
-        "above"
-    } else if iso < lo {
-        "below"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "no surface: the isovalue {iso} is {side} every finite value ({lo} … {hi}), so the \
-         Isosurface mode draws nothing"
-    ))
+    crate::modules::surface::isosurface::empty_note(p.isovalue, st)
 }
 
 /// The `volume.render` module.
@@ -246,7 +238,8 @@ impl NodeModule for VolumeRender {
             )));
         }
         let (vlo, vhi) = field.value_range();
-        let non_finite = field.stats().non_finite;
+        let stats = field.stats();
+        let non_finite = stats.non_finite;
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
@@ -264,7 +257,7 @@ impl NodeModule for VolumeRender {
         } else {
             out
         };
-        let out = match iso_outside_note(p, vlo, vhi) {
+        let out = match iso_outside_note(p, stats) {
             Some(n) => out.with_note(n),
             None => out,
         };
@@ -319,23 +312,27 @@ mod tests {
             isovalue,
             ..VolumeParams::default()
         };
-        let n = iso_outside_note(&p(VolumeMode::Isosurface, 900.0), 0.0, 250.0).unwrap();
-        assert!(
-            n.contains("900 is above every finite value (0 … 250)"),
-            "{n}"
-        );
-        let n = iso_outside_note(&p(VolumeMode::Isosurface, -1.0), 0.0, 250.0).unwrap();
-        assert!(n.contains("below"), "{n}");
-        assert!(iso_outside_note(&p(VolumeMode::Isosurface, 1.0), f64::NAN, f64::NAN).is_some());
-        // Inside the range, or at its ends, and in the other modes: nothing.
-        for iso in [0.0, 125.0, 250.0] {
-            assert_eq!(
-                iso_outside_note(&p(VolumeMode::Isosurface, iso), 0.0, 250.0),
-                None
-            );
+        let st = |min, max| voxflow::data::FieldStats {
+            min,
+            max,
+            mean: 0.0,
+            non_finite: 0,
+        };
+        let iso = |v| iso_outside_note(&p(VolumeMode::Isosurface, v), st(0.0, 250.0));
+        let n = iso(900.0).unwrap();
+        assert!(n.contains("every voxel is below the isovalue 900"), "{n}");
+        assert!(n.contains("finite values 0 … 250"), "{n}");
+        assert!(iso(-1.0).unwrap().contains("at or above"));
+        // At the lowest value the tie rule puts every voxel above it: nothing is drawn.
+        assert!(iso(0.0).unwrap().contains("at or above"));
+        let none = st(f64::NAN, f64::NAN);
+        assert!(iso_outside_note(&p(VolumeMode::Isosurface, 1.0), none).is_some());
+        // Inside the range, at its top, and in the other modes: nothing.
+        for v in [125.0, 250.0] {
+            assert_eq!(iso(v), None);
         }
         assert_eq!(
-            iso_outside_note(&p(VolumeMode::Mip, 900.0), 0.0, 250.0),
+            iso_outside_note(&p(VolumeMode::Mip, 900.0), st(0.0, 250.0)),
             None
         );
     }
