@@ -723,10 +723,29 @@ pub fn run_project(
         let mut lines: Vec<String> = net
             .nodes()
             .filter_map(|n| match eval.status(n.id) {
-                NodeStatus::Failed(e) if !sinks.contains(&n.id) => Some(format!(
-                    "node {} \"{}\" ({}) failed: {e}",
-                    n.id, n.name, n.type_id
-                )),
+                NodeStatus::Failed(e) if !sinks.contains(&n.id) => {
+                    // A file that is not there: how to point this run elsewhere.
+                    let hint = if n.type_id == "io.load" && e.contains(": no such file (") {
+                        let simple = !n.name.is_empty()
+                            && n.name
+                                .chars()
+                                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+                            && net.nodes().filter(|m| m.name == n.name).count() == 1
+                            && n.name.parse::<u64>().is_err();
+                        let who = if simple {
+                            n.name.clone()
+                        } else {
+                            n.id.to_string()
+                        };
+                        format!("; `--set {who}.path=FILE` points a run elsewhere")
+                    } else {
+                        String::new()
+                    };
+                    Some(format!(
+                        "node {} \"{}\" ({}) failed: {e}{hint}",
+                        n.id, n.name, n.type_id
+                    ))
+                }
                 _ => None,
             })
             .collect();

@@ -190,15 +190,16 @@ impl NodeModule for Load {
         let path = ctx.resolve(&p.path);
         if std::fs::symlink_metadata(&path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound)
         {
-            // Said with where it was looked for and how to point elsewhere (a clone without
-            // the data folder beside it had only the OS's "No such file or directory").
+            // Said with where it was looked for (a clone without the data folder beside it
+            // had only the OS's "No such file or directory"); `voxflow run` adds how to point
+            // a run elsewhere, the editor's browse button is beside the param.
             let relative = if Path::new(&p.path).is_absolute() {
                 ""
             } else {
                 ", relative to the project's folder"
             };
             return Err(NodeError::Failed(format!(
-                "{}: no such file (`path` is \"{}\"{relative}; `--set NODE.path=FILE` points a run elsewhere)",
+                "{}: no such file (`path` is \"{}\"{relative})",
                 path.display(),
                 p.path
             )));

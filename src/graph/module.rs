@@ -100,7 +100,9 @@ where
             .indentor("    ".to_string())
             .depth_limit(1);
         // Serialising a plain params struct cannot fail (no maps with non-string keys).
-        ron::ser::to_string_pretty(self, cfg).unwrap_or_else(|e| format!("/* {e} */ ()"))
+        ron::ser::to_string_pretty(self, cfg)
+            .map(|t| break_compound_lists(&t))
+            .unwrap_or_else(|e| format!("/* {e} */ ()"))
     }
     fn to_json(&self) -> serde_json::Value {
         // Params hold finite numbers, strings, arrays and enums: always representable.
@@ -118,6 +120,83 @@ where
     fn validate(&self) -> Result<(), ParamError> {
         ParamRules::validate(self)
     }
+}
+
+/// Puts each element of a field's list of structs or tuples on a line of its own (a
+/// colour map's control points, one per line as in a hand-written project), where the
+/// pretty printer, limited to the fields' depth, had written them all on the field's line.
+/// Lists of plain values (`[1, 2, 3]`) stay on one line.
+fn break_compound_lists(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 64);
+    for (i, line) in text.lines().enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        let indent = &line[..line.len() - line.trim_start().len()];
+        let mut depth = 0usize;
+        let mut in_str = false;
+        let mut escaped = false;
+        let mut chars = line.chars().peekable();
+        let mut piece = String::new();
+        // The depth of the list being broken (one per line: the first list of structs).
+        let mut list_depth: Option<usize> = None;
+        while let Some(c) = chars.next() {
+            if in_str {
+                piece.push(c);
+                if escaped {
+                    escaped = false;
+                } else if c == '\\' {
+                    escaped = true;
+                } else if c == '"' {
+                    in_str = false;
+                }
+                continue;
+            }
+            match c {
+                '"' => {
+                    in_str = true;
+                    piece.push(c);
+                }
+                '[' => {
+                    depth += 1;
+                    piece.push(c);
+                    let next = chars.peek().copied();
+                    if list_depth.is_none() && next == Some('(') {
+                        list_depth = Some(depth);
+                        piece.push('\n');
+                        piece.push_str(indent);
+                        piece.push_str("    ");
+                    }
+                }
+                '(' => {
+                    depth += 1;
+                    piece.push(c);
+                }
+                ']' if list_depth == Some(depth) => {
+                    list_depth = None;
+                    depth -= 1;
+                    piece.push_str(",\n");
+                    piece.push_str(indent);
+                    piece.push(c);
+                }
+                ')' | ']' => {
+                    depth = depth.saturating_sub(1);
+                    piece.push(c);
+                }
+                ',' if list_depth == Some(depth) => {
+                    piece.push_str(",\n");
+                    piece.push_str(indent);
+                    piece.push_str("    ");
+                    while chars.peek() == Some(&' ') {
+                        chars.next();
+                    }
+                }
+                _ => piece.push(c),
+            }
+        }
+        out.push_str(&piece);
+    }
+    out
 }
 
 impl Clone for Box<dyn Params> {
@@ -394,5 +473,22 @@ impl<M: NodeModule> Module for Typed<M> {
             ))
         })?;
         M::run(p, inputs, ctx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::break_compound_lists;
+
+    #[test]
+    fn lists_of_structs_get_a_line_per_element_and_plain_lists_stay() {
+        let text = "(\n    points: [(x: 0.0, rgb: (0.1, 0.2, 0.3)), (x: 1.0, rgb: (1.0, 1.0, 1.0))],\n    size: [1, 2, 3],\n    name: \"a [(b), c]\",\n)";
+        let got = break_compound_lists(text);
+        let want = "(\n    points: [\n        (x: 0.0, rgb: (0.1, 0.2, 0.3)),\n        (x: 1.0, rgb: (1.0, 1.0, 1.0)),\n    ],\n    size: [1, 2, 3],\n    name: \"a [(b), c]\",\n)";
+        assert_eq!(got, want);
+        // An empty list and a one-element list read back the same.
+        assert_eq!(break_compound_lists("(\n    p: [],\n)"), "(\n    p: [],\n)");
+        let one = break_compound_lists("(\n    p: [(x: 1)],\n)");
+        assert_eq!(one, "(\n    p: [\n        (x: 1),\n    ],\n)");
     }
 }

@@ -384,6 +384,15 @@ fn kind_ui(
     }
 }
 
+/// The number with the fewest significant digits within `tol` of `x`: "to the middle" of
+/// 5e-7 … 0.9999994 sets 0.5, which a saved project then reads, not 0.4999997331814544.
+fn short_near(x: f64, tol: f64) -> f64 {
+    (1..=17)
+        .filter_map(|d| format!("{:.*e}", d - 1, x).parse::<f64>().ok())
+        .find(|r| (r - x).abs() <= tol)
+        .unwrap_or(x)
+}
+
 /// A number as a drag value shows it: as egui does, but in scientific notation from 10¹² on
 /// (`filter.crop`'s unbounded default, ±f64::MAX, had been written out in 309 digits and
 /// widened the inspector over the whole window); ±∞ as `∞`.
@@ -650,7 +659,7 @@ pub fn params_ui(
         });
     for (path, label, lo, hi, x, integer) in outside {
         let (lo_t, hi_t) = (number_text(lo, 0..=3), number_text(hi, 0..=3));
-        let mid = 0.5 * (lo + hi);
+        let mid = short_near(0.5 * (lo + hi), 1e-3 * (hi - lo));
         ui.horizontal_wrapped(|ui| {
             ui.colored_label(
                 egui::Color32::from_rgb(230, 180, 80),
@@ -723,5 +732,16 @@ mod number_text_tests {
         assert_eq!(super::number_text(-f64::MAX, 0..=3), "-1.798e308");
         assert_eq!(super::number_text(1.5, 3..=3), "1.500");
         assert!(super::number_text(f64::MAX, 0..=3).len() < 12);
+    }
+
+    #[test]
+    fn the_middle_is_a_short_number_near_it() {
+        let (lo, hi) = (5e-7, 0.9999994);
+        let m = super::short_near(0.5 * (lo + hi), 1e-3 * (hi - lo));
+        assert_eq!(m.to_string(), "0.5");
+        assert_eq!(super::short_near(1234.5678, 0.01), 1234.57);
+        // Nothing shorter within the tolerance: the number itself.
+        assert_eq!(super::short_near(0.123456789, 0.0), 0.123456789);
+        assert_eq!(super::short_near(-3.75e-9, 1e-12), -3.75e-9);
     }
 }

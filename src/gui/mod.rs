@@ -353,12 +353,12 @@ impl EditorApp {
         &self.registry
     }
 
-    /// An error about an earlier action is over once an edit succeeds (a refused link's
-    /// message had stayed up through every later edit).
+    /// What the status bar and the inspector said about an earlier action is over once an
+    /// edit succeeds: a refused link's error, a rejected value's, "undone" (each had stayed
+    /// up through every later edit).
     fn clear_stale_error(&mut self) {
-        if self.message.as_ref().is_some_and(|m| m.error) {
-            self.message = None;
-        }
+        self.message = None;
+        self.param_error = None;
     }
 
     fn say(&mut self, text: impl Into<String>, error: bool) {
@@ -573,7 +573,10 @@ impl EditorApp {
 
     pub fn undo(&mut self) {
         match self.doc.history.undo(&mut self.doc.net) {
-            Ok(true) => self.say("undone", false),
+            Ok(true) => {
+                self.param_error = None;
+                self.say("undone", false)
+            }
             Ok(false) => self.say("nothing to undo", false),
             Err(e) => self.say(format!("cannot undo: {e}"), true),
         }
@@ -581,7 +584,10 @@ impl EditorApp {
 
     pub fn redo(&mut self) {
         match self.doc.history.redo(&mut self.doc.net) {
-            Ok(true) => self.say("redone", false),
+            Ok(true) => {
+                self.param_error = None;
+                self.say("redone", false)
+            }
             Ok(false) => self.say("nothing to redo", false),
             Err(e) => self.say(format!("cannot redo: {e}"), true),
         }
@@ -1363,17 +1369,8 @@ impl EditorApp {
             })
             .inner;
         if let Some((p, path)) = out.changed {
-            if self.set_params(id, p, Some(Gesture::Param(id, path))) {
-                self.param_error = None;
-                // A refusal of an earlier edit is over once an edit is applied.
-                if self
-                    .message
-                    .as_ref()
-                    .is_some_and(|m| m.error && m.text.starts_with("not applied"))
-                {
-                    self.message = None;
-                }
-            }
+            // Applied, it also ends an earlier refusal's message (clear_stale_error).
+            self.set_params(id, p, Some(Gesture::Param(id, path)));
         }
         if let Some(e) = out.invalid {
             self.say(format!("not applied: {e}"), true);
@@ -1556,6 +1553,21 @@ impl EditorApp {
         }
     }
 
+    /// Why viewer `id` shows nothing, or only part of its scene, written on the viewer itself:
+    /// a failed or blocked input, or nothing connected (a pasted viewer had been only blank).
+    pub fn viewer_note(&self, id: NodeId) -> Option<String> {
+        match self.viewer_status(id) {
+            Some(NodeStatus::Failed(e)) => Some(e),
+            Some(NodeStatus::Blocked(e)) => Some(format!("blocked: {e}")),
+            _ if self.doc.net.links_into(id, "scene").next().is_none() => Some(
+                "nothing to show: connect a scene output (a slice, surface or volume render) \
+                 to this viewer's scene input"
+                    .to_string(),
+            ),
+            _ => None,
+        }
+    }
+
     fn viewer_panel(&mut self, ui: &mut egui::Ui) {
         let viewers: Vec<(NodeId, String, ViewerParams)> = self
             .doc
@@ -1585,12 +1597,7 @@ impl EditorApp {
                 Some(g) => self.viewers.update(g, id, &params, &items),
                 None => None,
             };
-            // Why the viewer shows nothing (or only part of its scene), on the viewer itself.
-            let err = match self.viewer_status(id) {
-                Some(NodeStatus::Failed(e)) => Some(e),
-                Some(NodeStatus::Blocked(e)) => Some(format!("blocked: {e}")),
-                _ => None,
-            };
+            let err = self.viewer_note(id);
             ui.allocate_ui(egui::vec2(ui.available_width(), each), |ui| {
                 let (e, rect) =
                     viewers::viewer_ui(ui, id, &name, &params, &items, tex, err.as_deref());
@@ -1763,6 +1770,22 @@ impl EditorApp {
         let ctx = ui.ctx().clone();
         self.poll_worker();
         self.shortcuts(&ctx);
+        // A rejected value's error belongs to the node it was typed into, while it is shown
+        // (in the inspector and the status bar).
+        if self
+            .param_error
+            .as_ref()
+            .is_some_and(|(n, _)| self.selected != Some(*n))
+        {
+            self.param_error = None;
+            if self
+                .message
+                .as_ref()
+                .is_some_and(|m| m.error && m.text.starts_with("not applied"))
+            {
+                self.message = None;
+            }
+        }
         if let Some(text) = self.to_clipboard.take() {
             ctx.copy_text(text);
         }

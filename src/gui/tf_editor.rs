@@ -65,6 +65,18 @@ fn lerp_point(points: &[ControlPoint], x: f64) -> ControlPoint {
     ControlPoint { x, rgb, opacity }
 }
 
+/// A dragged point's position to 1/10 000 of the map's range (finer than a pixel of any
+/// plot), so that a saved project reads `x: 0.5986`, not `x: 0.5986078977584839`.
+fn tidy_x(x: f64) -> f64 {
+    (x * 1e4).round() / 1e4
+}
+
+/// An opacity or colour channel to 1/10 000 (finer than the 1/255 of an 8-bit colour):
+/// the nearest f32 to a 4-decimal number, which RON writes in those decimals.
+fn tidy_f32(v: f32) -> f32 {
+    (v * 1e4).round() / 1e4
+}
+
 fn to_color(rgb: [f32; 3]) -> Color32 {
     let c = rgb.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
     Color32::from_rgb(c[0], c[1], c[2])
@@ -167,8 +179,9 @@ pub fn tf_ui(
                 };
                 let x = f64::from((pp.x - rect.left()) / rect.width()).clamp(lo, hi);
                 let y = ((rect.bottom() - pp.y) / rect.height()).clamp(0.0, 1.0);
-                points[i].x = x;
-                points[i].opacity = y;
+                // Kept within the neighbours after rounding: points stay in order.
+                points[i].x = tidy_x(x).clamp(lo, hi);
+                points[i].opacity = tidy_f32(y);
                 changed = true;
             }
         }
@@ -177,9 +190,10 @@ pub fn tf_ui(
             (Some(i), _) => state.selected = Some(i),
             (None, Some(pp)) => {
                 // Add a point on the curve's colour at this value.
-                let x = f64::from((pp.x - rect.left()) / rect.width()).clamp(0.0, 1.0);
+                let x = tidy_x(f64::from((pp.x - rect.left()) / rect.width()).clamp(0.0, 1.0));
                 let mut cp = lerp_point(&points, x);
-                cp.opacity = ((rect.bottom() - pp.y) / rect.height()).clamp(0.0, 1.0);
+                cp.rgb = cp.rgb.map(tidy_f32);
+                cp.opacity = tidy_f32(((rect.bottom() - pp.y) / rect.height()).clamp(0.0, 1.0));
                 let at = points.iter().position(|q| q.x > x).unwrap_or(points.len());
                 points.insert(at, cp);
                 state.selected = Some(at);
@@ -257,7 +271,7 @@ pub fn tf_ui(
                 .rgb
                 .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8);
             if ui.color_edit_button_srgb(&mut c).changed() {
-                points[i].rgb = c.map(|v| f32::from(v) / 255.0);
+                points[i].rgb = c.map(|v| tidy_f32(f32::from(v) / 255.0));
                 changed = true;
             }
             let mut a = points[i].opacity;
@@ -265,7 +279,7 @@ pub fn tf_ui(
                 .add(egui::Slider::new(&mut a, 0.0..=1.0).text("opacity"))
                 .changed()
             {
-                points[i].opacity = a;
+                points[i].opacity = tidy_f32(a);
                 changed = true;
             }
         });

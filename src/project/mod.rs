@@ -948,13 +948,14 @@ pub fn to_string(net: &Network) -> String {
             ),
         };
         s.push_str(&format!(
-            "        Node(\n            id: {},\n            name: {},\n            type_id: {},\n            type_version: {},\n            pos: ({:?}, {:?}),\n            params: {},\n        ),\n",
+            "        Node(\n            id: {},\n            name: {},\n            type_id: {},\n            type_version: {},\n            pos: ({}, {}),\n            params: {},\n        ),\n",
             n.id,
             quote(&n.name),
             quote(&n.type_id),
             version,
-            n.pos[0],
-            n.pos[1],
+            // Whole graph units: a dragged node's position is a layout, not a measurement.
+            n.pos[0].round() + 0.0,
+            n.pos[1].round() + 0.0,
             params,
         ));
     }

@@ -865,3 +865,44 @@ fn a_float_where_an_integer_goes_is_named() {
         err(&bad)
     );
 }
+
+/// Every shipped project saves back with one control point per line, whole-unit node
+/// positions, and the same network when read again.
+#[test]
+fn shipped_projects_save_readably_and_read_back_the_same() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("projects");
+    let mut with_points = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("ron") {
+            continue;
+        }
+        let mut net = crate::project::load(&path, reg()).unwrap();
+        // A dragged node lands between whole units.
+        let first = net.nodes().next().map(|n| n.id);
+        if let Some(id) = first {
+            net.set_pos(id, [12.625, -0.25]).unwrap();
+        }
+        let text = to_string(&net);
+        let back = load_str(&text, "saved.ron", reg()).unwrap();
+        assert_eq!(to_string(&back), text, "{}", path.display());
+        for (a, b) in net.nodes().zip(back.nodes()) {
+            assert!(a.params.eq_dyn(b.params.as_ref()), "{}", path.display());
+        }
+        assert!(text.contains("pos: (13, 0)"), "{text}");
+        for line in text.lines() {
+            assert!(
+                line.matches("(x: ").count() <= 1,
+                "{}: {line}",
+                path.display()
+            );
+        }
+        if text.contains("points: [\n") {
+            with_points += 1;
+        }
+    }
+    assert!(
+        with_points >= 2,
+        "{with_points} projects with control points"
+    );
+}

@@ -135,7 +135,7 @@ fn check_fails_on_a_required_input_left_open_and_a_missing_file() {
     );
     // …saying where it looked and how to point elsewhere.
     assert!(
-        first.contains("no such file (`path` is \"nope.nii.gz\", relative to the project's folder; `--set NODE.path=FILE`"),
+        first.contains("no such file (`path` is \"nope.nii.gz\", relative to the project's folder); `--set field.path=FILE` points a run elsewhere"),
         "{stderr}"
     );
     assert!(stderr.contains("node 7 \"view\": blocked"), "{stderr}");

@@ -714,6 +714,28 @@ fn an_invalid_value_shows_its_error_and_is_not_applied() {
         h.get_all_by_label_contains("min ≤ max").count() >= 1,
         "the error is shown"
     );
+    // It belongs to that edit: gone once another node is selected, and not back with this one.
+    h.state_mut().selected = Some(3);
+    h.step();
+    h.state_mut().selected = Some(2);
+    h.step();
+    h.step();
+    assert!(h.query_by_label_contains("min ≤ max").is_none());
+    // A viewer with nothing connected says what it waits for; the quickstart's does not.
+    let v = viewer_id(h.state());
+    assert_eq!(h.state().viewer_note(v), None);
+    let empty = h
+        .state_mut()
+        .add_node("view.viewer", Some([0.0, 600.0]))
+        .unwrap();
+    h.step();
+    let note = h.state().viewer_note(empty).unwrap_or_default();
+    assert!(
+        note.starts_with("nothing to show: connect a scene"),
+        "{note}"
+    );
+    // The add ended the status bar's "not applied".
+    assert!(h.state().message.is_none(), "{:?}", h.state().message);
 }
 
 #[test]
@@ -1692,10 +1714,12 @@ fn an_isovalue_outside_the_data_is_pointed_out_with_a_way_back() {
     settle(&mut h);
     let j = h.state().doc.net.node(2).unwrap().params.to_json();
     let iso = j["isovalue"].as_f64().unwrap();
+    // Near the middle, in few digits (a saved project reads it).
     assert!(
-        (iso - 0.5 * (lo + hi)).abs() < 1e-9,
+        (iso - 0.5 * (lo + hi)).abs() <= 1e-3 * (hi - lo),
         "{iso} vs [{lo}, {hi}]"
     );
+    assert!(iso.to_string().len() <= 6, "{iso}");
     assert!(h.query_by_label_contains("is outside the data").is_none());
 }
 
