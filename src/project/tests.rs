@@ -460,7 +460,7 @@ fn newer_type_version_loads_as_a_placeholder() {
     let saved = to_string(&net);
     assert!(
         saved.contains(
-            "type_id: \"slice.ortho\",\n            type_version: 9,\n            pos: (0.0, 0.0),\n            params: (axis: Z, position: 0.0, thickness: 2.0 /* new */),"
+            "type_id: \"slice.ortho\",\n            type_version: 9,\n            pos: (0, 0),\n            params: (axis: Z, position: 0.0, thickness: 2.0 /* new */),"
         ),
         "{saved}"
     );
