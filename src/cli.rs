@@ -96,7 +96,11 @@ pub struct NodeReport {
     pub id: u64,
     pub name: String,
     pub type_id: String,
+    /// `ok`, `failed`, `blocked` or `not needed`; why, in `error`.
     pub status: String,
+    /// Why the node failed or was blocked (a viewer's PNG that could not be written too).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     pub runs: u64,
     pub cache_hits: u64,
     pub ms: f64,
@@ -249,11 +253,12 @@ fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option
     files
 }
 
-/// The error reading a volume's header would give, for the formats whose header is read
-/// without decoding any data (NRRD, NIfTI, MetaImage: a header naming a data file that is
-/// missing, a malformed field, sizes the file's data cannot hold): `check` then fails where
-/// `run` would. Other formats (TIFF
-/// decodes its pages to read them, DICOM reads a folder of files) are left to `run`.
+/// The error reading a volume would give, as far as it is known without decoding any
+/// samples: a file of unknown type, a `.raw` without its layout; for the formats whose header
+/// says where the samples are (NRRD, NIfTI, MetaImage, raw, VTK, AmiraMesh) a header that does
+/// not read, a geometry no field can take, sizes the file's data cannot hold, a gzip payload
+/// cut short; a DICOM folder with no DICOM file. `check` then fails where `run` would. What
+/// only decoding tells (TIFF pages, DICOM slices, OME-Zarr chunks) is left to `run`.
 fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option<String> {
     use crate::modules::io::formats::{check_header, pick, Format, LoadOptions};
     let opts = LoadOptions {
@@ -264,10 +269,26 @@ fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option
         ..Default::default()
     };
     match pick(path, &opts) {
-        Ok(Format::Nrrd | Format::Nifti | Format::Nifti2 | Format::MetaImage) => {
-            check_header(path, &opts).err().map(|e| e.to_string())
-        }
-        _ => None,
+        // The formats whose header says where the samples are and how many: read, set
+        // against the file's size, the samples left undecoded.
+        Ok(
+            Format::Nrrd
+            | Format::Nifti
+            | Format::Nifti2
+            | Format::MetaImage
+            | Format::Raw
+            | Format::VtkLegacy
+            | Format::Vti
+            | Format::Amira,
+        ) => check_header(path, &opts).err().map(|e| e.to_string()),
+        // A folder taken for a DICOM series: that some file in it is one.
+        Ok(Format::Dicom) if path.is_dir() => crate::modules::io::dicom::check_folder(path)
+            .err()
+            .map(|e| e.to_string()),
+        // TIFF, DICOM files, slice folders and OME-Zarr: their readers decode as they read.
+        Ok(_) => None,
+        // Known from the name and the first bytes: unknown type, `.raw` without params.
+        Err(e) => Some(e.to_string()),
     }
 }
 
@@ -666,16 +687,32 @@ pub fn run_project(
         .nodes()
         .map(|n| {
             let s = eval.node_stats(n.id);
-            let status = if unknown.contains(&n.id) {
-                format!("failed: {UNKNOWN_END}")
+            let (status, error) = if unknown.contains(&n.id) {
+                ("failed", Some(UNKNOWN_END.to_string()))
             } else {
-                status_text(&eval.status(n.id))
+                match eval.status(n.id) {
+                    // Ran, but its image was not written.
+                    NodeStatus::Ready => match failures.get(&n.id) {
+                        Some(f) => {
+                            let own = format!("node {} \"{}\": ", n.id, n.name);
+                            (
+                                "failed",
+                                Some(f.strip_prefix(&own).unwrap_or(f).to_string()),
+                            )
+                        }
+                        None => ("ok", None),
+                    },
+                    NodeStatus::Failed(e) => ("failed", Some(e)),
+                    NodeStatus::Blocked(e) => ("blocked", Some(e)),
+                    NodeStatus::NotNeeded => ("not needed", None),
+                }
             };
             NodeReport {
                 id: n.id,
                 name: n.name.clone(),
                 type_id: n.type_id.clone(),
-                status,
+                status: status.to_string(),
+                error,
                 runs: s.runs,
                 cache_hits: s.cache_hits,
                 ms: (s.ms * 1000.0).round() / 1000.0,
@@ -701,25 +738,11 @@ pub fn run_project(
         let shown = path.strip_prefix(&abs_out).unwrap_or(&path);
         files.push(shown.to_string_lossy().into_owned());
     }
-    let gpu = eval.gpu.created();
-    let report = RunReport {
-        project: project.display().to_string(),
-        status: if failures.is_empty() { "ok" } else { "failed" }.into(),
-        adapter: gpu.as_ref().map(|g| g.describe()),
-        frames: rendered,
-        images,
-        files,
-        nodes,
-        gpu: gpu.map(|g| g.counts()),
-        gpu_init_ms,
-        total_ms: t0.elapsed().as_secs_f64() * 1e3,
-        error: None,
-    };
-    report.write(out)?;
-    if failures.is_empty() {
-        Ok(report)
+    // What failed, for stderr and the report: the nodes that failed come first (the
+    // cause); then the sinks they kept from running.
+    let failed_lines: Vec<String> = if failures.is_empty() {
+        Vec::new()
     } else {
-        // The nodes that failed come first (the cause); then the sinks they kept from running.
         let mut lines: Vec<String> = net
             .nodes()
             .filter_map(|n| match eval.status(n.id) {
@@ -749,8 +772,28 @@ pub fn run_project(
                 _ => None,
             })
             .collect();
-        lines.extend(failures.into_values());
-        Err(lines.join("\n"))
+        lines.extend(failures.values().cloned());
+        lines
+    };
+    let gpu = eval.gpu.created();
+    let report = RunReport {
+        project: project.display().to_string(),
+        status: if failures.is_empty() { "ok" } else { "failed" }.into(),
+        adapter: gpu.as_ref().map(|g| g.describe()),
+        frames: rendered,
+        images,
+        files,
+        nodes,
+        gpu: gpu.map(|g| g.counts()),
+        gpu_init_ms,
+        total_ms: t0.elapsed().as_secs_f64() * 1e3,
+        error: (!failed_lines.is_empty()).then(|| failed_lines.join("\n")),
+    };
+    report.write(out)?;
+    if failed_lines.is_empty() {
+        Ok(report)
+    } else {
+        Err(failed_lines.join("\n"))
     }
 }
 

@@ -139,13 +139,16 @@ impl Deref for Bytes {
 
 /// Maps a file read-only. An empty file gives an empty buffer (mapping zero bytes fails).
 pub(crate) fn map_file(path: &Path) -> Result<Bytes, IoError> {
+    // Before opening: opening a named pipe waits for a writer (a FIFO had hung every command),
+    // and a pipe's size of 0 had made `/dev/stdin` an empty file "unknown by content".
+    let meta = std::fs::metadata(path).map_err(|e| IoError::os(path, e))?;
+    if !meta.is_file() {
+        return Err(IoError::invalid(path, not_regular(&meta)));
+    }
     let file = std::fs::File::open(path).map_err(|e| IoError::os(path, e))?;
     let len = file.metadata().map_err(|e| IoError::os(path, e))?.len();
     if len == 0 {
         return Ok(Bytes::Owned(Vec::new()));
-    }
-    if !file.metadata().map(|m| m.is_file()).unwrap_or(false) {
-        return Err(IoError::invalid(path, "not a regular file"));
     }
     // SAFETY: the map is read-only and private to this load; a file truncated by another
     // process while we read it is the one hazard of mmap, as in every mmap-based reader.
@@ -157,6 +160,27 @@ pub(crate) fn map_file(path: &Path) -> Result<Bytes, IoError> {
             Ok(Bytes::Owned(v))
         }
     }
+}
+
+/// Why a path that is not a regular file cannot be read as a volume.
+pub(crate) fn not_regular(meta: &std::fs::Metadata) -> String {
+    let ft = meta.file_type();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() || ft.is_socket() {
+            return "not a regular file but a pipe or socket: voxflow reads a volume from a file \
+                    (save the stream to one first)"
+                .into();
+        }
+        if ft.is_char_device() || ft.is_block_device() {
+            return "not a regular file but a device".into();
+        }
+    }
+    if ft.is_dir() {
+        return "a folder, not a file".into();
+    }
+    "not a regular file".into()
 }
 
 /// How the samples of a payload are encoded.
@@ -751,6 +775,48 @@ pub(crate) fn plan_payload(
             target,
         }),
     }
+}
+
+/// What `voxflow check` sets a header against without decoding it: [`plan_payload`], and for
+/// a gzip payload its trailer, whose last four bytes hold the inflated size (mod 2³²). An
+/// interrupted copy (a `.nii.gz` cut short) ends in bytes of the deflate stream instead, so
+/// where the trailer disagrees with the header the stream is inflated, verified and counted
+/// without being kept (a multi-member or padded gzip disagrees too, and reads fine).
+pub(crate) fn check_payload(
+    path: &Path,
+    p: &Parsed,
+    frame: usize,
+    opts: &LoadOptions,
+) -> Result<(), IoError> {
+    let plan = plan_payload(path, p, frame, 1, opts)?;
+    let pl = &p.payload;
+    if pl.encoding != Encoding::Gzip {
+        return Ok(());
+    }
+    let src = &pl.bytes[pl.offset..];
+    let trailer = src
+        .len()
+        .checked_sub(4)
+        .map(|at| u32::from_le_bytes([src[at], src[at + 1], src[at + 2], src[at + 3]]));
+    if trailer == Some(plan.total as u32) {
+        return Ok(());
+    }
+    let file = pl.file.as_path();
+    let mut z =
+        Inflater::new(src).map_err(|e| IoError::data(file, pl.offset as u64 + e.offset, e.msg))?;
+    let mut buf = vec![0u8; CHUNK];
+    let mut got: u64 = 0;
+    while got < plan.total {
+        let k = read_full(&mut z, &mut buf, file, pl.offset, true, got)?;
+        if k == 0 {
+            break;
+        }
+        got += k as u64;
+    }
+    if got < plan.total {
+        return Err(truncated(file, pl, true, got, plan.total));
+    }
+    Ok(())
 }
 
 /// Decodes frames `first..first + n` of a parsed file, calling `each(frame, voxels)` per frame.

@@ -447,11 +447,18 @@ fn inflate_dataset(file: &Path, b: &[u8], meta_end: usize) -> Result<Vec<u8>, Io
 }
 
 /// The SeriesInstanceUID of a DICOM file, read from its header alone (`None` when it cannot
-/// be read).
+/// be read). The scanner bounds every length first, as [`read_slice`] does: a file it
+/// refuses is not handed to dicom-object, which had allocated whatever a damaged length
+/// field claimed (4 GB for one lying element in a 1 KB file, before the clean error).
 fn series_of(file: &Path) -> Option<String> {
     let b = common::map_file(file).ok()?;
     if !has_magic(&b) {
         return None;
+    }
+    let mut sc = scan(&b).ok()?;
+    if sc.ts == TS_DEFLATED {
+        let d = inflate_dataset(file, &b, sc.meta_end).ok()?;
+        scan_dataset(&d, sc.meta_end, true, false, &mut sc).ok()?;
     }
     let obj = dicom_object::OpenFileOptions::new()
         .read_preamble(dicom_object::file::ReadPreamble::Never)
@@ -802,6 +809,56 @@ fn check_cancel(path: &Path, opts: &LoadOptions) -> Result<(), IoError> {
     }
 }
 
+/// A folder read as a DICOM series in which no file is one.
+fn no_volume(folder: &Path, looked_at: usize, notes: &[String]) -> IoError {
+    IoError::invalid(
+        folder,
+        format!(
+            "no volume in this folder: no DICOM image files ({looked_at} file(s) looked at), and it is neither an OME-Zarr store (no .zattrs / zarr.json) nor a folder of TIFF/PNG slices{}",
+            if notes.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", notes.join("; "))
+            }
+        ),
+    )
+}
+
+/// What `voxflow check` tells of a folder read as a DICOM series without reading it: that
+/// some file in it starts as DICOM does (`DICM` at byte 128), else [`parse`]'s error.
+pub(crate) fn check_folder(folder: &Path) -> Result<(), IoError> {
+    use std::io::Read;
+    let mut looked_at = 0;
+    let mut subdirs = 0usize;
+    for e in std::fs::read_dir(folder).map_err(|e| IoError::os(folder, e))? {
+        let p = e.map_err(|e| IoError::os(folder, e))?.path();
+        match std::fs::metadata(&p) {
+            Ok(m) if m.is_file() => {
+                looked_at += 1;
+                let mut head = [0u8; 132];
+                let ok = std::fs::File::open(&p)
+                    .and_then(|mut f| f.read_exact(&mut head))
+                    .is_ok();
+                if ok && has_magic(&head) {
+                    return Ok(());
+                }
+            }
+            Ok(m) if m.is_dir() => subdirs += 1,
+            _ => {}
+        }
+    }
+    let notes: Vec<String> = (subdirs > 0)
+        .then(|| {
+            format!(
+                "{subdirs} subfolder(s) of {} not searched",
+                folder.display()
+            )
+        })
+        .into_iter()
+        .collect();
+    Err(no_volume(folder, looked_at, &notes))
+}
+
 pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> {
     let meta = std::fs::metadata(path).map_err(|e| IoError::os(path, e))?;
     let (folder, chosen) = if meta.is_dir() {
@@ -886,18 +943,7 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
             return Err(e);
         }
         // With what was seen, which says why (subfolders not searched, files without DICM).
-        return Err(IoError::invalid(
-            &folder,
-            format!(
-                "no volume in this folder: no DICOM image files ({} file(s) looked at), and it is neither an OME-Zarr store (no .zattrs / zarr.json) nor a folder of TIFF/PNG slices{}",
-                files.len(),
-                if notes.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ({})", notes.join("; "))
-                }
-            ),
-        ));
+        return Err(no_volume(&folder, files.len(), &notes));
     }
 
     // Pick the series.
@@ -2221,6 +2267,35 @@ mod tests {
         std::fs::write(&f, &b).unwrap();
         let e = err_of(&d);
         assert!(e.contains("claims 4294967280 bytes"), "{e}");
+    }
+
+    /// A lying length before the pixel data, in one file of a series: the series scan reads
+    /// that file's SeriesInstanceUID through the scanner too (dicom-object alone had
+    /// allocated the 4 GB claimed), and the load ends with the scanner's error.
+    #[test]
+    fn a_lying_length_in_one_file_of_a_series_is_refused_by_the_scanner() {
+        let d = fresh_dir("lie-series");
+        for z in 0..3 {
+            write(
+                &d.join(format!("s{z}.dcm")),
+                &slice(z, AXIAL, [0.0; 3], 1.0, u16s),
+            );
+        }
+        let f = d.join("s1.dcm");
+        let mut b = std::fs::read(&f).unwrap();
+        // Modality, (0008,0060) CS, re-declared as UN with a 32-bit length of 4 GB.
+        let at = b
+            .windows(6)
+            .position(|w| w == [0x08, 0x00, 0x60, 0x00, b'C', b'S'])
+            .unwrap();
+        b.splice(at + 4..at + 8, [b'U', b'N', 0, 0, 0xF0, 0xFF, 0xFF, 0xFF]);
+        std::fs::write(&f, &b).unwrap();
+        assert_eq!(series_of(&f), None);
+        let e = err_of(&d);
+        assert!(
+            e.contains("s1.dcm") && e.contains("claims 4294967280 bytes"),
+            "{e}"
+        );
     }
 
     fn one_file() -> Vec<u8> {

@@ -186,8 +186,32 @@ pub(crate) fn parse(path: &Path, opts: &LoadOptions) -> Result<Parsed, IoError> 
 /// it, the frame there, the voxels within the memory cap), without decoding the voxels.
 pub(crate) fn check_header(path: &Path, opts: &LoadOptions) -> Result<(), IoError> {
     let p = parse(path, opts)?;
+    check_geometry(path, &p)?;
     if p.decoded.is_none() {
-        super::common::plan_payload(path, &p, opts.frame, 1, opts)?;
+        super::common::check_payload(path, &p, opts.frame, opts)?;
+    }
+    Ok(())
+}
+
+/// What [`build_field`] would refuse in a header's geometry (spacing, origin, an orientation
+/// that is not invertible), said by `check` before any voxel is read, in the same words.
+fn check_geometry(path: &Path, p: &Parsed) -> Result<(), IoError> {
+    use crate::data::FieldError;
+    let bad = |e: FieldError| Err(IoError::invalid(path, e.to_string()));
+    if p.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+        return bad(FieldError::BadSpacing(p.spacing));
+    }
+    if p.origin.iter().any(|o| !o.is_finite()) {
+        return bad(FieldError::BadOrigin(p.origin));
+    }
+    if p.direction.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(IoError::invalid(
+            path,
+            format!("orientation is not finite: {:?}", p.direction),
+        ));
+    }
+    if crate::data::invert3(p.direction).is_none() {
+        return bad(FieldError::BadDirection(p.direction));
     }
     Ok(())
 }

@@ -207,6 +207,11 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             let start = data_start.unwrap_or(bytes.len());
             (bytes, path.to_path_buf(), start)
         }
+    } else if fv.trim().is_empty() {
+        return Err(syn(
+            fl,
+            "`ElementDataFile` is empty: expected LOCAL or the data file's name".into(),
+        ));
     } else if fv.starts_with("LIST") || fv.contains('%') || fv.split_whitespace().count() > 1 {
         return Err(IoError::unsupported(
             path,

@@ -274,9 +274,8 @@ impl NodeModule for VolumeRender {
             // the params is still located at the right column.
             1 => Ok(rename_key(text, "iso_value", "isovalue ")),
             2 => Ok(text.to_string()),
-            v => Err(format!(
-                "params are type_version {v}, newer than this voxflow's 2"
-            )),
+            0 => Err("no migration from type_version 0 to 2 (versions start at 1)".to_string()),
+            v => Err(crate::graph::newer_version_message(v, 2)),
         }
     }
 }

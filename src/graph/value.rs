@@ -53,9 +53,11 @@ impl PortSpec {
         self.optional = true;
         self
     }
+    /// Takes any number of links; still required (one at least) unless also `optional`: a
+    /// viewer with nothing connected would draw only its background (a project whose links
+    /// were lost had run "ok" to blank images).
     pub fn multi(mut self) -> Self {
         self.multi = true;
-        self.optional = true;
         self
     }
     pub fn output(name: &'static str, ty: PortType, doc: &'static str) -> Self {

@@ -317,8 +317,9 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
         assert_eq!(node(id)["runs"], 1, "node {id}: {report}");
     }
     assert_eq!(node(6)["runs"], 0, "{report}");
+    assert_eq!(node(6)["status"], "failed", "{report}");
     assert!(
-        node(6)["status"]
+        node(6)["error"]
             .as_str()
             .unwrap_or("")
             .contains("unknown module type"),
@@ -1111,11 +1112,12 @@ fn an_unknown_type_that_nothing_reads_fails_the_run() {
         .iter()
         .find(|n| n["id"] == 10)
         .unwrap();
+    assert_eq!(vtk["status"], "failed", "{r}");
     assert!(
-        vtk["status"]
+        vtk["error"]
             .as_str()
             .unwrap()
-            .starts_with("failed: unknown module type"),
+            .starts_with("unknown module type"),
         "{r}"
     );
 }
@@ -1150,6 +1152,82 @@ fn check_fails_what_run_refuses_at_once() {
         )),
         "{stderr}"
     );
+}
+
+/// Files whose failure is known without decoding a sample: `check` fails them (exit 1) as
+/// `run` does, with run's words (review29 #2, #3, #5; review30 #2: check had said ok).
+#[test]
+fn check_agrees_with_run_on_files_known_bad_from_header_name_and_size() {
+    let dir = temp_dir("cli-check-files");
+    let nrrd = |dirs: &str| {
+        format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspace: RAS\nspace directions: {dirs}\nspace origin: (0,0,0)\nencoding: raw\n\n")
+            .into_bytes()
+            .into_iter()
+            .chain([7u8; 8])
+            .collect::<Vec<u8>>()
+    };
+    std::fs::write(dir.join("ok.nrrd"), nrrd("(1,0,0) (0,1,0) (0,0,1)")).unwrap();
+    std::fs::write(dir.join("singular.nrrd"), nrrd("(1,0,0) (2,0,0) (0,0,1)")).unwrap();
+    std::fs::write(dir.join("notes.xyz"), "just some text\n").unwrap();
+    std::fs::write(dir.join("data.raw"), [0u8; 240]).unwrap();
+    std::fs::create_dir_all(dir.join("folder.nii")).unwrap();
+    std::fs::write(dir.join("folder.nii/readme.txt"), "no images here").unwrap();
+    // A gzip payload cut short, as an interrupted copy leaves it (its size is plausible for
+    // the header's, so only the stream itself tells).
+    let mut z = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    let noise: Vec<u8> = (0..64u32 * 64 * 64)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
+    std::io::Write::write_all(&mut z, &noise).unwrap();
+    let gz = z.finish().unwrap();
+    let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 64 64 64\nencoding: gzip\n\n";
+    let whole: Vec<u8> = head.bytes().chain(gz.iter().copied()).collect();
+    std::fs::write(dir.join("whole.nrrd"), &whole).unwrap();
+    std::fs::write(
+        dir.join("cut.nrrd"),
+        &whole[..head.len() + gz.len() * 2 / 3],
+    )
+    .unwrap();
+    let mut cases = vec![
+        ("singular.nrrd", "is not finite and invertible"),
+        ("notes.xyz", "unknown file type"),
+        ("data.raw", "a .raw file has no header"),
+        ("folder.nii", "no volume in this folder"),
+        ("cut.nrrd", "the file ends inside the gzip stream"),
+    ];
+    #[cfg(unix)]
+    {
+        let fifo = dir.join("pipe.nrrd");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            cases.push(("pipe.nrrd", "pipe or socket"));
+        }
+    }
+    for (file, why) in cases
+        .into_iter()
+        .chain([("ok.nrrd", ""), ("whole.nrrd", "")])
+    {
+        let name = file.replace('.', "_");
+        let p = dir.join(format!("{name}.ron"));
+        std::fs::write(
+            &p,
+            format!(
+                "Project(format_version: 1, nodes: [\n    Node(id: 1, name: \"in\", type_id: \"io.load\", type_version: 1, params: (path: \"{file}\")),\n    Node(id: 2, name: \"save\", type_id: \"io.save_field\", type_version: 1, params: (path: \"o.nrrd\")),\n], links: [Link(from: (1, \"field\"), to: (2, \"field\"))])"
+            ),
+        )
+        .unwrap();
+        let p = p.to_string_lossy().into_owned();
+        let (check, _, check_err) = voxflow(&["check", &p]);
+        let out = dir.join(format!("out-{name}"));
+        let (run, _, run_err) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+        if why.is_empty() {
+            assert_eq!((check, run), (0, 0), "{file}: {check_err} {run_err}");
+            continue;
+        }
+        assert_eq!((check, run), (1, 1), "{file}: {check_err} / {run_err}");
+        assert!(check_err.contains(why), "{file}: {check_err}");
+        assert!(run_err.contains(why), "{file}: {run_err}");
+    }
 }
 
 #[test]
@@ -1331,6 +1409,76 @@ fn a_run_under_way_replaces_the_old_report_and_the_final_one_lists_its_files() {
     assert_eq!(r["status"], "failed", "{r}");
     assert_eq!(r["files"], serde_json::json!(["view.png"]), "{r}");
     assert!(out.join("sub/mesh.ply").is_file());
+    // The report says which node failed and why, as stderr does (status an enum, `error` why).
+    let node = |r: &serde_json::Value, id: u64| {
+        r["nodes"]
+            .as_array()
+            .and_then(|a| a.iter().find(|n| n["id"] == id))
+            .cloned()
+            .unwrap_or_default()
+    };
+    assert_eq!(node(&r, 10)["status"], "failed", "{r}");
+    let why = node(&r, 10)["error"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(why.contains("/proc/voxflow-no"), "{r}");
+    assert!(
+        r["error"].as_str().unwrap_or_default().contains(&why),
+        "{r}"
+    );
+    assert_eq!(node(&r, 4)["status"], "ok", "{r}");
+    assert!(node(&r, 4).get("error").is_none(), "{r}");
+    // A viewer whose PNG cannot be written (a folder in its place) fails, in the report too.
+    let blocked = dir.join("png-is-a-folder");
+    std::fs::create_dir_all(blocked.join("view.png")).unwrap();
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &blocked.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    let r = report_of(&blocked);
+    assert_eq!(r["status"], "failed", "{r}");
+    assert_eq!(node(&r, 4)["status"], "failed", "{r}");
+    let why = node(&r, 4)["error"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(
+        why.starts_with("cannot write") && why.contains("view.png"),
+        "{r}"
+    );
+    assert!(
+        r["error"].as_str().unwrap_or_default().contains(&why),
+        "{r}"
+    );
+}
+
+/// A viewer with nothing linked into its scene would draw only its background: `check` and
+/// `run` both say so (a project whose links were lost had run "ok" to a blank image).
+#[test]
+fn a_viewer_with_nothing_connected_is_refused_by_check_and_run() {
+    let dir = temp_dir("cli-empty-viewer");
+    let p = dir.join("nolinks.ron");
+    std::fs::write(
+        &p,
+        "Project(format_version: 1, nodes: [\n    Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, params: (dims: (8, 8, 8))),\n    Node(id: 4, name: \"view\", type_id: \"view.viewer\", type_version: 1, params: (size: (16, 16))),\n], links: [])",
+    )
+    .unwrap();
+    let p = p.to_string_lossy().into_owned();
+    let (code, stdout, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(
+        stderr.contains("nolinks.ron:3:5: node 4 \"view\" (view.viewer): input `scene` (Scene) is not connected"),
+        "{stderr}"
+    );
+    let out = dir.join("out");
+    let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("input `scene` is not connected"),
+        "{stderr}"
+    );
+    let r = report_of(&out);
+    assert_eq!(r["status"], "failed", "{r}");
+    assert!(!out.join("view.png").exists());
 }
 
 /// An `--out` that cannot be written into is the command line's fault, exit 2 as a bad
