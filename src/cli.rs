@@ -739,10 +739,9 @@ pub fn run_project(
         files.push(shown.to_string_lossy().into_owned());
     }
     // What failed, for stderr and the report: the nodes that failed come first (the
-    // cause); then the sinks they kept from running.
-    let failed_lines: Vec<String> = if failures.is_empty() {
-        Vec::new()
-    } else {
+    // cause); then the sinks they kept from running. A viewer drawn without a failed input
+    // (its note says so) leaves the run failed too.
+    let failed_lines: Vec<String> = {
         let mut lines: Vec<String> = net
             .nodes()
             .filter_map(|n| match eval.status(n.id) {
@@ -778,7 +777,12 @@ pub fn run_project(
     let gpu = eval.gpu.created();
     let report = RunReport {
         project: project.display().to_string(),
-        status: if failures.is_empty() { "ok" } else { "failed" }.into(),
+        status: if failed_lines.is_empty() {
+            "ok"
+        } else {
+            "failed"
+        }
+        .into(),
         adapter: gpu.as_ref().map(|g| g.describe()),
         frames: rendered,
         images,

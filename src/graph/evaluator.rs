@@ -215,29 +215,40 @@ impl Evaluator {
             return NodeStatus::Failed(super::placeholder::unknown_type_message(&node.type_id));
         };
         let info = module.info();
-        // Gather inputs and their revisions; stop at the first missing or failed input.
+        // Gather inputs and their revisions; stop at the first missing or failed input, except
+        // on a multi input (a viewer's scene), which goes on with the links that are ready
+        // and says which it drew without (as the editor's viewer does).
         let mut inputs = Inputs::default();
         let mut key_inputs = Vec::new();
+        let mut left_out: Vec<String> = Vec::new();
         for spec in &info.inputs {
             let mut vals = Vec::new();
             let mut revs = Vec::new();
+            let mut first_reason = None;
             for link in net.links_into(id, spec.name) {
                 let (src, port) = (&link.from.0, &link.from.1);
                 let src_name = net.node(*src).map_or("?", |n| n.name.as_str());
+                let why = match self.status.get(src) {
+                    Some(NodeStatus::Failed(e)) => Some(format!(
+                        "input `{}`: node {src} \"{src_name}\" failed: {e}",
+                        spec.name
+                    )),
+                    Some(NodeStatus::Blocked(e)) => Some(format!(
+                        "input `{}`: node {src} \"{src_name}\" is blocked ({e})",
+                        spec.name
+                    )),
+                    _ => None,
+                };
+                if let Some(why) = why {
+                    if !spec.multi {
+                        return NodeStatus::Blocked(why);
+                    }
+                    left_out.push(format!("drawn without node {src} \"{src_name}\" ({why})"));
+                    first_reason.get_or_insert(why);
+                    continue;
+                }
                 let outs = match (self.status.get(src), self.cache.get(src)) {
                     (Some(NodeStatus::Ready), Some(CacheEntry { result: Ok(o), .. })) => o,
-                    (Some(NodeStatus::Failed(e)), _) => {
-                        return NodeStatus::Blocked(format!(
-                            "input `{}`: node {src} \"{src_name}\" failed: {e}",
-                            spec.name
-                        ))
-                    }
-                    (Some(NodeStatus::Blocked(e)), _) => {
-                        return NodeStatus::Blocked(format!(
-                            "input `{}`: node {src} \"{src_name}\" is blocked ({e})",
-                            spec.name
-                        ))
-                    }
                     _ => {
                         return NodeStatus::Blocked(format!(
                             "input `{}` waits for node {src} \"{src_name}\", which is not ready",
@@ -259,7 +270,10 @@ impl Evaluator {
                 }
             }
             if vals.is_empty() && !spec.optional {
-                return NodeStatus::Blocked(format!("input `{}` is not connected", spec.name));
+                return NodeStatus::Blocked(
+                    first_reason
+                        .unwrap_or_else(|| format!("input `{}` is not connected", spec.name)),
+                );
             }
             key_inputs.push((spec.name.to_string(), revs));
             inputs.ports.push((spec.name, vals));
@@ -306,8 +320,9 @@ impl Evaluator {
         let result = match result {
             Ok(outs) => {
                 node_info = outs.info;
-                if !outs.notes.is_empty() {
-                    self.notes.insert(id, outs.notes);
+                let notes: Vec<String> = left_out.into_iter().chain(outs.notes).collect();
+                if !notes.is_empty() {
+                    self.notes.insert(id, notes);
                 }
                 let mut v = Vec::new();
                 for (port, value) in outs.ports {

@@ -325,6 +325,16 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
             .contains("unknown module type"),
         "{report}"
     );
+    // The viewer draws the slices it has, as the editor does, and says what it left out; the
+    // run is still a failure.
+    assert_eq!(report["status"], "failed", "{report}");
+    assert_eq!(node(7)["status"], "ok", "{report}");
+    let notes = node(7)["notes"].to_string();
+    assert!(
+        notes.contains("drawn without node 6 \\\"oblique\\\""),
+        "{notes}"
+    );
+    assert!(out.join("view.png").is_file(), "{report}");
 }
 
 #[test]

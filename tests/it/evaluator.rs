@@ -157,27 +157,46 @@ fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
         NodeStatus::Failed(m) => assert!(m.contains("outside the field"), "{m}"),
         s => panic!("bad slice: {s:?}"),
     }
-    match e.status(n.view) {
-        NodeStatus::Blocked(m) => assert!(m.contains("\"bad\" failed"), "{m}"),
-        s => panic!("view: {s:?}"),
-    }
+    // A viewer's scene takes what is ready: the first viewer draws the healthy slice and
+    // says which it drew without.
+    assert_eq!(e.status(n.view), NodeStatus::Ready);
+    assert_eq!(runs(&e, n.view), 1);
+    let notes = e.notes(n.view).join(" | ");
+    assert!(
+        notes.contains("drawn without node") && notes.contains("\"bad\" failed"),
+        "{notes}"
+    );
     assert_eq!(
         e.status(view2),
         NodeStatus::Ready,
         "the rest of the network still runs"
     );
-    assert_eq!(runs(&e, n.view), 0);
+    assert!(e.notes(view2).is_empty());
 
     // Not retried while nothing changed.
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, bad), 1);
-    // Fixing the param re-runs it and unblocks the viewer.
+    assert_eq!(runs(&e, n.view), 1);
+    // Fixing the param re-runs it, and the viewer draws it too.
     n.net
         .edit_params::<OrthoParams>(bad, |p| p.position = 0.5)
         .unwrap();
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, bad), 2);
     assert_eq!(e.status(n.view), NodeStatus::Ready);
+    assert_eq!(runs(&e, n.view), 2);
+    assert!(e.notes(n.view).is_empty(), "{:?}", e.notes(n.view));
+    // A viewer whose only scene input failed has nothing to draw: blocked, saying why.
+    let view3 = n.net.add_node("view.viewer", "view3").unwrap();
+    n.net
+        .edit_params::<OrthoParams>(bad, |p| p.position = 5.0)
+        .unwrap();
+    n.net.connect(bad, "slice", view3, "scene").unwrap();
+    e.evaluate(&n.net, &n.net.sinks());
+    match e.status(view3) {
+        NodeStatus::Blocked(m) => assert!(m.contains("\"bad\" failed"), "{m}"),
+        s => panic!("view3: {s:?}"),
+    }
 }
 
 #[test]
