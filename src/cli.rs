@@ -403,6 +403,9 @@ fn load(project: &Path, set: &[String]) -> Result<(Network, NodeLocations), (i32
         eprintln!("warning: {w}");
     }
     let mut net = loaded.network;
+    let mut locations = loaded.locations;
+    let before: Vec<(u64, serde_json::Value)> =
+        net.nodes().map(|n| (n.id, n.params.to_json())).collect();
     for line in crate::project::set::apply_sets(&mut net, set).map_err(|e| {
         let e = format!("{}: {e}", project.display());
         eprintln!("error: {e}");
@@ -410,7 +413,20 @@ fn load(project: &Path, set: &[String]) -> Result<(Network, NodeLocations), (i32
     })? {
         eprintln!("set: {line}");
     }
-    Ok((net, loaded.locations))
+    // Which params now hold a value from the command line, for the messages about them.
+    for (id, old) in before {
+        let Some(new) = net.node(id).map(|n| n.params.to_json()) else {
+            continue;
+        };
+        if let (Some(a), Some(b)) = (old.as_object(), new.as_object()) {
+            for (k, v) in b {
+                if a.get(k) != Some(v) {
+                    locations.mark_set(id, k);
+                }
+            }
+        }
+    }
+    Ok((net, locations))
 }
 
 /// What `check` can tell without running, each as `FILE:LINE:COL: node …: message`: no
@@ -484,20 +500,26 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
         }
         if let Some(p) = n.params_as::<crate::modules::io::node::LoadParams>() {
             let path = base.join(&p.path);
+            let set = at.set_note(id, "path");
             if p.path.trim().is_empty() {
                 out.push(format!(
-                    "{}: {what}: no file chosen (`path` is empty)",
+                    "{}: {what}: no file chosen (`path` is empty{set})",
                     at.at(id, Some("path"))
                 ));
             } else if !path.exists() {
+                let relative = if Path::new(&p.path).is_absolute() {
+                    ""
+                } else {
+                    ", relative to the project's folder"
+                };
                 out.push(format!(
-                    "{}: {what}: `{}` does not exist ({})",
+                    "{}: {what}: `{}` does not exist ({}{relative}){set}",
                     at.at(id, Some("path")),
                     p.path,
                     path.display()
                 ));
             } else if let Some(e) = header_error(p, &path) {
-                out.push(format!("{}: {what}: {e}", at.at(id, Some("path"))));
+                out.push(format!("{}: {what}: {e}{set}", at.at(id, Some("path"))));
             }
         }
     }
@@ -882,6 +904,11 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
                 r.total_ms,
                 r.adapter.map_or(String::new(), |a| format!(", GPU: {a}"))
             );
+            if let Some(n) = orbit {
+                for note in stale_frames(&out, &r.images, n) {
+                    println!("note: {note}");
+                }
+            }
             0
         }
         Err(e) => {
@@ -891,6 +918,47 @@ fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[Stri
             1
         }
     }
+}
+
+/// Frames in `out` beyond this run's `n` that an earlier, longer `--orbit` left (nothing is
+/// deleted): one line per viewer, so that `ffmpeg -i view-%03d.png` is not fed them unawares.
+fn stale_frames(out: &Path, images: &[String], n: u32) -> Vec<String> {
+    let stems: std::collections::BTreeSet<&str> = images
+        .iter()
+        .filter_map(|f| f.strip_suffix(".png")?.rsplit_once('-').map(|(s, _)| s))
+        .collect();
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return Vec::new();
+    };
+    let mut extra: std::collections::BTreeMap<&str, Vec<u32>> = Default::default();
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some((stem, num)) = name.strip_suffix(".png").and_then(|b| b.rsplit_once('-')) else {
+            continue;
+        };
+        let Some(&stem) = stems.get(stem) else {
+            continue;
+        };
+        if let Ok(k) = num.parse::<u32>() {
+            if num.len() >= 3 && k >= n {
+                extra.entry(stem).or_default().push(k);
+            }
+        }
+    }
+    extra
+        .into_iter()
+        .map(|(stem, mut ks)| {
+            ks.sort_unstable();
+            format!(
+                "{} frame(s) of \"{stem}\" from an earlier run remain in {} ({stem}-{:03}.png … \
+                 {stem}-{:03}.png): this run wrote {n}",
+                ks.len(),
+                out.display(),
+                ks[0],
+                ks[ks.len() - 1]
+            )
+        })
+        .collect()
 }
 
 /// `s` with its control characters escaped as in Rust source (`\n`, `\t`, `\u{7}`), the

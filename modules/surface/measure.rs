@@ -343,7 +343,8 @@ impl NodeModule for Measure {
             .with_info("euler", t.euler)
             .with_info("triangles", t.triangles)
             .with_info("vertices", t.vertices)
-            .with_info("csv", path.display().to_string()))
+            // As `files` in report.json lists it: the path given, relative to `--out`.
+            .with_info("csv", p.path.clone()))
     }
 }
 

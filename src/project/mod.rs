@@ -555,6 +555,8 @@ pub struct NodeLocations {
     text: String,
     /// Byte range of each node's `Node(…)` text.
     nodes: std::collections::BTreeMap<u64, std::ops::Range<usize>>,
+    /// The params (node, top-level key) whose value came from `--set`, not the file.
+    set_by_cli: std::collections::BTreeSet<(u64, String)>,
 }
 
 impl NodeLocations {
@@ -563,6 +565,19 @@ impl NodeLocations {
         NodeLocations {
             file: file.to_string(),
             ..Default::default()
+        }
+    }
+    /// Records that param `key` of node `id` was given with `--set`.
+    pub fn mark_set(&mut self, id: u64, key: &str) {
+        self.set_by_cli.insert((id, key.to_string()));
+    }
+    /// Said after a message about param `key` of node `id` whose value came from `--set`: its
+    /// location is the param's in the file, the value is not the file's.
+    pub fn set_note(&self, id: u64, key: &str) -> &'static str {
+        if self.set_by_cli.contains(&(id, key.to_string())) {
+            " (the value given with --set)"
+        } else {
+            ""
         }
     }
     /// Whether node `id` is in the text.
@@ -622,8 +637,9 @@ pub fn load_str_report(
     let mut locations = NodeLocations {
         file: file.to_string(),
         text: text.to_string(),
-        nodes: Default::default(),
+        ..Default::default()
     };
+    let mut names: std::collections::HashMap<String, u64> = Default::default();
     for (i, raw) in pf.nodes.iter().enumerate() {
         let src = raw.get_ron();
         let node_ctx = format!("node #{}", i + 1);
@@ -640,6 +656,24 @@ pub fn load_str_report(
         locations
             .nodes
             .insert(nf.id, node_off..loc.offset_of(src) + src.len());
+        // Two nodes of one name run, but a name no longer says which one is meant.
+        match names.get(&nf.name) {
+            Some(&first) => {
+                let off = find_key(src, "name").map_or(node_off, |o| loc.offset_of(src) + o);
+                warnings.push(loc.at(
+                    off,
+                    Some(ctx.clone()),
+                    format!(
+                        "node {first} has this name too: `--set` refuses the name as ambiguous \
+                         (use the id, {}), and messages tell the two apart only by id",
+                        nf.id
+                    ),
+                ));
+            }
+            None => {
+                names.insert(nf.name.clone(), nf.id);
+            }
+        }
         if !pos_ok(nf.pos) {
             let off = find_key(src, "pos").map_or(node_off, |o| loc.offset_of(src) + o);
             return Err(loc.at(

@@ -906,3 +906,21 @@ fn shipped_projects_save_readably_and_read_back_the_same() {
         "{with_points} projects with control points"
     );
 }
+
+/// Two nodes of one name load (the names are labels), with a warning at the second's name.
+#[test]
+fn a_name_two_nodes_share_is_a_located_warning() {
+    let text = GOOD.replace("name: \"colors\"", "name: \"axial\"");
+    let loaded = load_str_report(&text, "p.ron", reg()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+    let w = &loaded.warnings[0];
+    assert_eq!(
+        (w.line, w.col),
+        pos_of(&text, "name: \"axial\", type_id: \"slice.ortho\"")
+    );
+    assert!(w.message.starts_with("node 2 has this name too"), "{w}");
+    assert!(load_str_report(GOOD, "p.ron", reg())
+        .unwrap()
+        .warnings
+        .is_empty());
+}

@@ -1240,6 +1240,48 @@ fn check_agrees_with_run_on_files_known_bad_from_header_name_and_size() {
     }
 }
 
+/// A value given with `--set` is located at its param in the file, and said to be --set's.
+#[test]
+fn a_bad_value_from_set_is_said_to_come_from_set() {
+    let dir = temp_dir("cli-set-note");
+    std::fs::write(dir.join("v.nrrd"), b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n\x01\x02\x03\x04\x05\x06\x07\x08").unwrap();
+    let p = dir.join("p.ron");
+    std::fs::write(
+        &p,
+        "Project(format_version: 1, nodes: [\n    Node(id: 1, name: \"in\", type_id: \"io.load\", type_version: 1, params: (path: \"v.nrrd\")),\n    Node(id: 2, name: \"save\", type_id: \"io.save_field\", type_version: 1, params: (path: \"o.nrrd\")),\n], links: [Link(from: (1, \"field\"), to: (2, \"field\"))])",
+    )
+    .unwrap();
+    let p = p.to_string_lossy().into_owned();
+    let (code, _, stderr) = voxflow(&["check", &p]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = voxflow(&["check", &p, "--set", "in.path=nope.nrrd"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("p.ron:2:75: node 1 \"in\" (io.load): `nope.nrrd` does not exist (")
+            && stderr.contains(", relative to the project's folder) (the value given with --set)"),
+        "{stderr}"
+    );
+}
+
+/// A shorter `--orbit` into a folder of a longer one says which frames are not its own
+/// (nothing is deleted; `ffmpeg -i view-%03d.png` would take them all).
+#[test]
+fn frames_an_earlier_longer_orbit_left_are_pointed_out() {
+    let dir = temp_dir("cli-stale-frames");
+    let p = small_project(&dir, "orbit", "", "");
+    let out = dir.join("out").to_string_lossy().into_owned();
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--orbit", "4", "--out", &out]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stdout.contains("from an earlier run"), "{stdout}");
+    let (code, stdout, stderr) = voxflow(&["run", &p, "--orbit", "2", "--out", &out]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("note: 2 frame(s) of \"view\" from an earlier run remain in")
+            && stdout.contains("(view-002.png … view-003.png): this run wrote 2"),
+        "{stdout}"
+    );
+}
+
 #[test]
 fn reports_tell_the_truth_after_failures_and_orbits() {
     let dir = temp_dir("cli-report-truth");
