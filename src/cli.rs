@@ -984,6 +984,16 @@ fn usable_out(out: &Path) -> Result<(), String> {
     if out.exists() && !out.is_dir() {
         return Err(format!("--out {shown} exists and is not a folder"));
     }
+    // A link to a folder that is gone ("File exists" from the OS said nothing of it).
+    if let (Ok(m), Err(_)) = (std::fs::symlink_metadata(out), std::fs::metadata(out)) {
+        if m.file_type().is_symlink() {
+            let to =
+                std::fs::read_link(out).map_or_else(|_| "?".into(), |t| t.display().to_string());
+            return Err(format!(
+                "--out {shown} is a symbolic link to {to}, which does not exist"
+            ));
+        }
+    }
     if let Err(e) = std::fs::create_dir_all(out) {
         let file = out
             .ancestors()

@@ -189,6 +189,15 @@ impl<'t> Locator<'t> {
                 (line, col) = line_col(self.text, start);
             }
         }
+        // A string missing its closing quote runs on to the next quote, swallowing the keys
+        // between (`name: "view, type_id: "…`), and ron stumbles later: say so, at its start.
+        if let Some(start) = swallowing_string(sub, at - self.offset_of(sub)) {
+            message = format!(
+                "{message}; the string that opens here runs on over `key:` text: is its \
+                 closing quote missing?"
+            );
+            (line, col) = line_col(self.text, self.offset_of(sub) + start);
+        }
         if !expected.is_empty() {
             message = format!("{message} (expected {expected})");
         }
@@ -200,6 +209,33 @@ impl<'t> Locator<'t> {
             message,
         }
     }
+}
+
+/// The offset of the last string literal in `text` before `before` whose content holds
+/// `, key:` (an identifier and a colon after a comma) and that ends on the error's line: a
+/// string whose closing quote is missing has run on over the next fields.
+fn swallowing_string(text: &str, before: usize) -> Option<usize> {
+    literals(text)
+        .into_iter()
+        // Ending on the error's line: ron stumbles just past what the string swallowed.
+        .filter(|l| {
+            l.string
+                && l.closed
+                && l.end <= before
+                && !text.get(l.end..before).unwrap_or("\n").contains('\n')
+        })
+        .filter(|l| {
+            let content = text.get(l.start..l.end).unwrap_or("");
+            content.split(',').skip(1).any(|rest| {
+                let rest = rest.trim_start();
+                let key = rest
+                    .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                    .unwrap_or(rest.len());
+                key > 0 && rest[key..].trim_start().starts_with(':')
+            })
+        })
+        .map(|l| l.start)
+        .last()
 }
 
 /// Byte offset in `text` of a ron position (1-based line, column in characters).

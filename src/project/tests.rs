@@ -924,3 +924,20 @@ fn a_name_two_nodes_share_is_a_located_warning() {
         .warnings
         .is_empty());
 }
+
+/// A name missing its closing quote swallows the next keys up to the next quote: the error
+/// says so, at the quote that opens it.
+#[test]
+fn a_string_missing_its_closing_quote_is_pointed_at() {
+    let text = GOOD.replace("name: \"view\",", "name: \"view,");
+    let e = err(&text);
+    assert!(e.message.contains("is its closing quote missing?"), "{e}");
+    assert_eq!((e.line, e.col), pos_of(&text, "\"view,"), "{e}");
+    // A string that merely holds a comma and a colon is not taken for one.
+    let ok = GOOD.replace("name: \"view\"", "name: \"view, left: MIP\"");
+    assert!(load_str(&ok, "p.ron", reg()).is_ok());
+    let later = ok.replace("(64, 64)", "(64 64)");
+    let e = err(&later);
+    assert!(!e.message.contains("closing quote"), "{e}");
+    assert_eq!(e.line, pos_of(&later, "(64 64)").0, "{e}");
+}

@@ -1560,6 +1560,18 @@ fn an_unusable_out_folder_exits_2_saying_why() {
         "{stderr}"
     );
     assert_eq!(std::fs::read(&file).unwrap(), b"mine");
+    // A symbolic link to a folder that is gone.
+    #[cfg(unix)]
+    {
+        let link = dir.join("dangling");
+        std::os::unix::fs::symlink(dir.join("gone"), &link).unwrap();
+        let (code, _, stderr) = run(&link);
+        assert_eq!(code, 2, "{stderr}");
+        assert!(
+            stderr.contains("is a symbolic link to") && stderr.contains("which does not exist"),
+            "{stderr}"
+        );
+    }
     // A folder no one may write into (not even root: /proc/self); a read-only one where the
     // tests do not run as root.
     let mut unwritable = Vec::new();
