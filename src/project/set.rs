@@ -46,9 +46,17 @@ pub fn parse_set(arg: &str) -> Result<SetArg, String> {
     })
 }
 
-/// Applies `--set` arguments in order; returns one line per override applied.
+/// Params set on the command line, per node, not yet validated: with the last `--set` that
+/// touched them.
+type Pending = std::collections::BTreeMap<u64, (Box<dyn crate::graph::Params>, String)>;
+
+/// Applies `--set` arguments in order; returns one line per override applied. Each value
+/// must fit its param's type at once; the rules between params (`format` against `path`'s
+/// extension, `min ≤ max`) are checked once every `--set` of a node is in, as a file's
+/// params are checked together, so that their order does not matter.
 pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, String> {
     let mut done = Vec::new();
+    let mut pending = Pending::new();
     for a in args {
         let s = match named_with_separators(net, a) {
             Some((node, rest)) => {
@@ -58,7 +66,23 @@ pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, Str
             }
             None => parse_set(a)?,
         };
-        done.push(apply_one(net, &s, a)?);
+        let (id, params, line) = apply_one(net, &s, a, &pending)?;
+        pending.insert(id, (params, a.clone()));
+        done.push(line);
+    }
+    for (id, (params, arg)) in pending {
+        let Some(node) = net.node(id) else { continue };
+        let ctx = format!("node {} \"{}\" ({})", node.id, node.name, node.type_id);
+        if let Err(pe) = params.validate() {
+            let hint = net
+                .registry()
+                .get(&node.type_id)
+                .and_then(|m| m.param_docs().into_iter().find(|d| d.name == pe.field))
+                .map_or(String::new(), |d| format!(" (expected {})", d.doc));
+            return Err(format!("--set {arg}: {ctx}: {pe}{hint}"));
+        }
+        net.set_params(id, params)
+            .map_err(|e| format!("--set {arg}: {ctx}: {e}"))?;
     }
     Ok(done)
 }
@@ -84,7 +108,14 @@ fn named_with_separators(net: &Network, arg: &str) -> Option<(String, String)> {
         .map(|n| (n.name.clone(), arg[n.name.len() + 1..].to_string()))
 }
 
-fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String> {
+/// One `--set` on top of what earlier ones set (`pending`): the node, its new params (their
+/// types checked, their rules not yet) and the line that says what was set.
+fn apply_one(
+    net: &Network,
+    s: &SetArg,
+    arg: &str,
+    pending: &Pending,
+) -> Result<(u64, Box<dyn crate::graph::Params>, String), String> {
     let by_name: Vec<u64> = net
         .nodes()
         .filter(|n| n.name == s.node)
@@ -161,7 +192,9 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
         .get(&node.type_id)
         .cloned()
         .ok_or_else(|| format!("--set {arg}: {ctx}: unknown module type"))?;
-    let text = node.params.to_ron();
+    let text = pending
+        .get(&id)
+        .map_or_else(|| node.params.to_ron(), |(p, _)| p.to_ron());
     let dotted = s.path.join(".");
     let span = value_span(&text, &s.path).map_err(|m| format!("--set {arg}: {ctx}: {m}"))?;
     // Where the param holds a string now, a bare value is that string (`preset=magma`, as a
@@ -184,17 +217,7 @@ fn apply_one(net: &mut Network, s: &SetArg, arg: &str) -> Result<String, String>
             e.code.to_string().trim_end_matches('.')
         )
     })?;
-    if let Err(pe) = params.validate() {
-        let hint = module
-            .param_docs()
-            .into_iter()
-            .find(|d| d.name == pe.field)
-            .map_or(String::new(), |d| format!(" (expected {})", d.doc));
-        return Err(format!("--set {arg}: {ctx}: {pe}{hint}"));
-    }
-    net.set_params(id, params)
-        .map_err(|e| format!("--set {arg}: {ctx}: {e}"))?;
-    Ok(format!("{ctx}: {dotted} = {}", s.value))
+    Ok((id, params, format!("{ctx}: {dotted} = {}", s.value)))
 }
 
 /// A minimal scanner over RON text as `Params::to_ron` writes it: finds the byte range of
@@ -375,6 +398,34 @@ mod tests {
         assert!(e.contains("nosuchmap"), "{e}");
         let e = apply_sets(&mut net, &["axial.position=abc".into()]).unwrap_err();
         assert!(e.contains("position"), "{e}");
+    }
+
+    /// Rules between params hold for a node's `--set`s together, whatever their order: a
+    /// path whose extension names no format, then the format (review30: the first had been
+    /// refused alone); a rule broken after all of them is still refused, naming the last.
+    #[test]
+    fn rules_between_params_are_checked_after_every_set_of_a_node() {
+        let registry = std::sync::Arc::new(crate::graph::Registry::builtin());
+        let text = "Project(format_version: 1, nodes: [\
+            Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1),\
+            Node(id: 2, name: \"iso\", type_id: \"surface.isosurface\", type_version: 1),\
+            Node(id: 3, name: \"stl\", type_id: \"io.export_mesh\", type_version: 1, params: (path: \"m.ply\"))],\
+            links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (2, \"mesh\"), to: (3, \"mesh\"))])";
+        let mut net = crate::project::load_str(text, "p.ron", registry).unwrap();
+        let sets = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let before = net.node_by_name("stl").unwrap().params.to_ron();
+        let e = apply_sets(
+            &mut net,
+            &sets(&["stl.path=brain.dat", "iso.isovalue=0.25"]),
+        )
+        .unwrap_err();
+        assert!(e.starts_with("--set stl.path=brain.dat: node 3"), "{e}");
+        // Nothing of a refused node's sets is applied.
+        assert_eq!(net.node_by_name("stl").unwrap().params.to_ron(), before);
+        apply_sets(&mut net, &sets(&["stl.path=brain.dat", "stl.format=Stl"]))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let p = net.node_by_name("stl").unwrap().params.to_ron();
+        assert!(p.contains("\"brain.dat\"") && p.contains("Stl"), "{p}");
     }
 
     /// A node named with a dot (`slice.z`) is addressed by its name, the longest that fits.
