@@ -157,6 +157,22 @@ impl Hdr {
 }
 
 fn hdr1(path: &Path, head: &[u8]) -> Result<Hdr, IoError> {
+    // Said as for NIfTI-2, at the field (the crate says only "Invalid NIfTI-1 file").
+    let sized = head
+        .get(0..4)
+        .is_some_and(|b| b == 348i32.to_le_bytes() || b == 348i32.to_be_bytes());
+    if let Some(magic) = head.get(344..348).filter(|_| sized) {
+        if magic != b"n+1\0" && magic != b"ni1\0" {
+            return Err(IoError::data(
+                path,
+                344,
+                format!(
+                    "NIfTI-1 magic must be \"n+1\" or \"ni1\", found {}",
+                    hex_preview(magic)
+                ),
+            ));
+        }
+    }
     let h = ::nifti::NiftiHeader::from_reader(head)
         .map_err(|e| IoError::data(path, 0, format!("not a NIfTI-1 header: {e}")))?;
     if h.sizeof_hdr != 348 {
@@ -439,6 +455,10 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         notes.push(format!(
             "scl_slope 1 with scl_inter {i}: taken as no scaling"
         ));
+    } else if !s.is_finite() {
+        notes.push(format!(
+            "scl_slope is {s}: taken as no scaling (as nibabel takes it), the stored values read as they are"
+        ));
     }
 
     // Geometry.
@@ -468,6 +488,16 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         )
     } else if h.qform_code > 0 {
         let (cols, o) = qform_affine(&h);
+        let [b, c, d] = [h.quatern[0], h.quatern[1], h.quatern[2]];
+        let n2 = b * b + c * c + d * d;
+        if n2 > 1.0 + 1e-6 {
+            // nifti1_io's reading (a = 0, (b, c, d) normalised), which nibabel refuses.
+            notes.push(format!(
+                "qform quaternion (b, c, d) = ({b}, {c}, {d}) has b²+c²+d² = {n2:.4} > 1, \
+                 which is no rotation: read as nifti1_io does, with a = 0 and (b, c, d) \
+                 normalised (nibabel refuses the file)"
+            ));
+        }
         (
             cols,
             o,
@@ -1200,6 +1230,36 @@ mod tests {
         f.extend((0..12u8).flat_map(|v| [0, v]));
         fuzz("n2.nii", &f, 300, 21, &[]);
         fuzz("n2.nii.gz", &gz(&f), 150, 22, &[]);
+    }
+
+    /// A bad NIfTI-1 magic is named at its field; a quaternion of no rotation and an
+    /// infinite slope are read as nifti1_io and nibabel read them, with a note each.
+    #[test]
+    fn a_bad_magic_a_non_unit_quaternion_and_an_infinite_slope_are_said() {
+        let mut h = header(&[2, 2, 2], 2, 8, false, 0.0, 0.0, false);
+        h.extend([1u8; 8]);
+        h[344..348].copy_from_slice(b"xx+1");
+        let e = load(&test_file("m.nii", &h), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("at byte 344") && e.contains("NIfTI-1 magic must be"),
+            "{e}"
+        );
+        h[344..348].copy_from_slice(b"n+1\0");
+        for at in [256, 260, 264] {
+            h[at..at + 4].copy_from_slice(&0.9f32.to_le_bytes());
+        }
+        h[112..116].copy_from_slice(&f32::INFINITY.to_le_bytes());
+        let f = test_file("q.nii", &h);
+        let l = load(&f, &LoadOptions::default()).unwrap();
+        let notes = l.meta.notes.join(" | ");
+        assert!(notes.contains("b²+c²+d² = 2.4300 > 1"), "{notes}");
+        assert!(
+            notes.contains("scl_slope is inf: taken as no scaling"),
+            "{notes}"
+        );
+        assert_eq!(l.field.voxel_type(), VoxelType::U8);
     }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {

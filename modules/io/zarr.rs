@@ -1272,6 +1272,7 @@ pub(crate) fn parse_with_report(
     let mut stride = vec![0usize; ndim];
     let mut chosen = Vec::new();
     let mut frame_used = false;
+    let mut channel_used = false;
     for a in 0..ndim {
         let ax = &s.axes[a];
         if a == x || a == y || Some(a) == z {
@@ -1291,6 +1292,7 @@ pub(crate) fn parse_with_report(
             frame_used = true;
             opts.frame
         } else if is_c {
+            channel_used = true;
             zp.channel
         } else {
             0
@@ -1321,6 +1323,17 @@ pub(crate) fn parse_with_report(
             format!(
                 "frame {} requested but the image has no time axis",
                 opts.frame
+            ),
+        ));
+    }
+    // As the TIFF reader says it: a channel asked of an image that has one channel.
+    if !channel_used && zp.channel > 0 {
+        return Err(IoError::invalid(
+            &file,
+            format!(
+                "zarr.channel {} requested but the image has no channel axis (axes {})",
+                zp.channel,
+                axis_names(&s.axes)
             ),
         ));
     }
@@ -1715,6 +1728,21 @@ mod tests {
             "",
         );
         d
+    }
+
+    /// A channel asked of a store with no channel axis is an error, as for a TIFF (it had
+    /// been ignored: channel 0 read, and the run said ok).
+    #[test]
+    fn a_channel_of_a_store_without_a_channel_axis_is_refused() {
+        let d = two_levels("no-channel");
+        let mut o = LoadOptions::default();
+        assert!(load(&d, &o).is_ok());
+        o.zarr.channel = 2;
+        let e = load(&d, &o).unwrap_err().to_string();
+        assert!(
+            e.contains("zarr.channel 2 requested but the image has no channel axis"),
+            "{e}"
+        );
     }
 
     #[test]
