@@ -1415,14 +1415,14 @@ impl EditorApp {
                 }
             }
         }
+        self.info_ui(ui, id);
         ui.separator();
         if ui.button("Delete node").clicked() {
             self.delete(&[id]);
         }
     }
 
-    /// The node's last run: time and runs, its notes, and what it measured (its info), as in
-    /// `report.json`.
+    /// The node's last run: time and runs, and its notes, as in `report.json`.
     fn report_ui(&self, ui: &mut egui::Ui, id: NodeId) {
         let Some(o) = &self.outcome else {
             return;
@@ -1438,6 +1438,15 @@ impl EditorApp {
         for n in o.notes.get(&id).into_iter().flatten() {
             ui.add(egui::Label::new(egui::RichText::new(format!("note: {n}")).weak()).wrap());
         }
+    }
+
+    /// What the node measured (its info, as in `report.json`): below the params, which are
+    /// what a user came to the inspector for (a loader's dozen info lines had pushed them
+    /// down out of sight).
+    fn info_ui(&self, ui: &mut egui::Ui, id: NodeId) {
+        let Some(o) = &self.outcome else {
+            return;
+        };
         if let Some(info) = o.infos.get(&id) {
             egui::CollapsingHeader::new("Info")
                 .id_salt(("info", id))
