@@ -235,7 +235,7 @@ fn swallowing_string(text: &str, before: usize) -> Option<usize> {
             })
         })
         .map(|l| l.start)
-        .last()
+        .next_back()
 }
 
 /// Byte offset in `text` of a ron position (1-based line, column in characters).
