@@ -2,10 +2,11 @@
 //! and every triangle centroid to the surface, and the area error where the area is known.
 //!
 //! Sphere and torus distances are exact closed forms. For implicit surfaces without one
-//! (Marschner–Lobb), a point is projected onto `{f = iso}` by Newton steps along the gradient,
-//! `p ← p − (f(p) − iso)·∇f/|∇f|²` (the gradient by central differences in f64), and the
-//! distance is `|p − p*|`; this is the distance to the *nearest* surface point to first order,
-//! exact as the point approaches the surface.
+//! (Marschner–Lobb), a point is walked onto `{f = iso}` by damped Newton steps along the
+//! gradient (central differences in f64; steps at most ¼ voxel, kept only where `|f − iso|`
+//! falls), then slid along the surface to the closest point ([`newton_distance`]): every
+//! point found lies on the surface, so the distance is an upper bound, exact at the closest
+//! point; a brute-force search checks it in the tests.
 //!
 //! Marschner & Lobb, "An evaluation of reconstruction filters for volume rendering", IEEE Vis
 //! 1994: `ρ(x,y,z) = (1 − sin(πz/2) + α(1 + cos(2π f_M cos(π r/2))))/(2(1 + α))`,
@@ -49,13 +50,14 @@ pub fn marschner_lobb(p: [f64; 3], fm: f64, alpha: f64) -> f64 {
 }
 
 impl Surface {
-    /// Distance of `p` to the surface (world units).
-    pub fn distance(&self, p: [f64; 3]) -> f64 {
+    /// Distance of `p` to the surface (world units); `voxel`, the grid spacing, bounds the
+    /// steps of the search where there is no closed form (see [`newton_distance`]).
+    pub fn distance(&self, p: [f64; 3], voxel: f64) -> f64 {
         match *self {
             Surface::Sphere { center, radius } => sphere_sdf(p, center, radius).abs(),
             Surface::Torus { center, big, small } => torus_sdf(p, center, big, small).abs(),
             Surface::MarschnerLobb { fm, alpha, iso } => {
-                newton_distance(|q| marschner_lobb(q, fm, alpha) - iso, p)
+                newton_distance(|q| marschner_lobb(q, fm, alpha) - iso, p, 0.25 * voxel)
             }
         }
     }
@@ -70,28 +72,97 @@ impl Surface {
     }
 }
 
-/// Distance from `p` to `{g = 0}` by Newton projection (up to 20 steps).
-pub fn newton_distance(g: impl Fn([f64; 3]) -> f64, p: [f64; 3]) -> f64 {
-    let h = 1e-6;
-    let mut q = p;
-    for _ in 0..20 {
-        let v = g(q);
-        let gr = [
+/// Distance from `p` to `{g = 0}` near `p`: a surface point is found by Newton steps along the
+/// gradient, each at most `max_step` long and kept only where `|g|` falls (halved until it
+/// does), so that the walk follows `|g|` down to the nearest sheet; from there, the closest
+/// point is sought by moving along the surface toward `p` (its offset's tangential part,
+/// projected back) while that brings the point nearer. Every point found is on the surface,
+/// so the result is an upper bound of the true distance, and exact at a local closest point.
+///
+/// Unbounded Newton steps (`p − g·∇g/|∇g|²`) had jumped, where `|∇g|` is small, onto a far
+/// ripple of the Marschner–Lobb surface: a vertex half a voxel from the surface was reported
+/// 2–9 voxels away (review31).
+pub fn newton_distance(g: impl Fn([f64; 3]) -> f64, p: [f64; 3], max_step: f64) -> f64 {
+    let h = (max_step * 1e-4).max(1e-9);
+    let grad = |q: [f64; 3]| {
+        [
             (g([q[0] + h, q[1], q[2]]) - g([q[0] - h, q[1], q[2]])) / (2.0 * h),
             (g([q[0], q[1] + h, q[2]]) - g([q[0], q[1] - h, q[2]])) / (2.0 * h),
             (g([q[0], q[1], q[2] + h]) - g([q[0], q[1], q[2] - h])) / (2.0 * h),
-        ];
-        let l2 = gr[0] * gr[0] + gr[1] * gr[1] + gr[2] * gr[2];
-        if l2 == 0.0 || !l2.is_finite() {
+        ]
+    };
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let tol = max_step * 1e-10;
+    // A point of {g = 0} reached from `start` by damped Newton steps, if one is.
+    let project = |start: [f64; 3]| -> Option<[f64; 3]> {
+        let mut q = start;
+        let mut v = g(q);
+        for _ in 0..200 {
+            let gr = grad(q);
+            let l2 = gr[0] * gr[0] + gr[1] * gr[1] + gr[2] * gr[2];
+            if l2 == 0.0 || !l2.is_finite() || !v.is_finite() {
+                return None;
+            }
+            if v.abs() / l2.sqrt() < tol {
+                return Some(q);
+            }
+            let mut s = v / l2;
+            let len = s.abs() * l2.sqrt();
+            if len > max_step {
+                s *= max_step / len;
+            }
+            loop {
+                let next = [q[0] - s * gr[0], q[1] - s * gr[1], q[2] - s * gr[2]];
+                let w = g(next);
+                if w.abs() < v.abs() {
+                    q = next;
+                    v = w;
+                    break;
+                }
+                s *= 0.5;
+                if s.abs() * l2.sqrt() < tol {
+                    return (v.abs() / l2.sqrt() < max_step * 1e-6).then_some(q);
+                }
+            }
+        }
+        None
+    };
+    let Some(mut q) = project(p) else {
+        return f64::INFINITY;
+    };
+    let mut best = dist(p, q);
+    // Slide along the surface toward p: the offset's part in the tangent plane.
+    let mut step = 1.0;
+    for _ in 0..50 {
+        let gr = grad(q);
+        let l = (gr[0] * gr[0] + gr[1] * gr[1] + gr[2] * gr[2]).sqrt();
+        if l == 0.0 || !l.is_finite() {
             break;
         }
-        let s = v / l2;
-        q = [q[0] - s * gr[0], q[1] - s * gr[1], q[2] - s * gr[2]];
-        if (s * s * l2).sqrt() < 1e-12 {
+        let n = gr.map(|c| c / l);
+        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+        let along = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+        let t = [0, 1, 2].map(|i| (d[i] - along * n[i]) * step);
+        let tl = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+        if tl < tol {
             break;
+        }
+        match project([q[0] + t[0], q[1] + t[1], q[2] + t[2]]) {
+            Some(q2) if dist(p, q2) < best => {
+                best = dist(p, q2);
+                q = q2;
+            }
+            _ => {
+                step *= 0.5;
+                if step < 1e-6 {
+                    break;
+                }
+            }
         }
     }
-    ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt()
+    best
 }
 
 /// Distances of a mesh to a surface, in voxel units (divided by `voxel`).
@@ -125,7 +196,7 @@ pub fn measure(mesh: &Mesh, surface: &Surface, voxel: f64, stride: usize) -> Acc
         .positions
         .par_iter()
         .step_by(stride)
-        .map(|&p| surface.distance(f64p(p)) / voxel)
+        .map(|&p| surface.distance(f64p(p), voxel) / voxel)
         .collect();
     let dc: Vec<f64> = mesh
         .indices
@@ -142,7 +213,7 @@ pub fn measure(mesh: &Mesh, surface: &Surface, voxel: f64, stride: usize) -> Acc
                 (a[1] + b[1] + c[1]) / 3.0,
                 (a[2] + b[2] + c[2]) / 3.0,
             ];
-            surface.distance(m) / voxel
+            surface.distance(m, voxel) / voxel
         })
         .collect();
     let (mean_dist, max_dist) = fold(dv);
@@ -231,43 +302,116 @@ mod tests {
         }
     }
 
-    #[test]
-    fn marschner_lobb_newton_distance() {
-        // A point pushed off the surface along the normal by d is found at distance ≈ d.
-        let g = |p: [f64; 3]| marschner_lobb(p, 6.0, 0.25) - 0.5;
-        let p0 = [0.3, 0.1, 0.0];
-        let d0 = newton_distance(g, p0);
-        let q = {
-            // project p0 first
-            let s = Surface::MarschnerLobb {
-                fm: 6.0,
-                alpha: 0.25,
-                iso: 0.5,
-            };
-            assert!(s.distance(p0) == d0);
-            d0
+    /// The distance from `p` to `{g = 0}` by brute force: sign changes of `g` along the lines
+    /// of a fine grid (step `h`) filling a cube of half-width `r` around `p`, each crossing
+    /// placed by linear interpolation; the nearest crossing's distance.
+    fn brute_distance(g: impl Fn([f64; 3]) -> f64, p: [f64; 3], r: f64, h: f64) -> f64 {
+        let n = (2.0 * r / h).ceil() as usize + 1;
+        let at = |i: usize, j: usize, k: usize| {
+            [
+                p[0] - r + i as f64 * h,
+                p[1] - r + j as f64 * h,
+                p[2] - r + k as f64 * h,
+            ]
         };
-        assert!(q.is_finite() && q < 0.2);
+        let vals: Vec<f64> = (0..n * n * n)
+            .map(|i| g(at(i % n, (i / n) % n, i / (n * n))))
+            .collect();
+        let v = |i: usize, j: usize, k: usize| vals[i + n * (j + n * k)];
+        let mut best = f64::INFINITY;
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let a = v(i, j, k);
+                    for (di, dj, dk) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
+                        let (i2, j2, k2) = (i + di, j + dj, k + dk);
+                        if i2 >= n || j2 >= n || k2 >= n {
+                            continue;
+                        }
+                        let b = v(i2, j2, k2);
+                        if (a < 0.0) == (b < 0.0) {
+                            continue;
+                        }
+                        let t = a / (a - b);
+                        let (qa, qb) = (at(i, j, k), at(i2, j2, k2));
+                        let q = [0, 1, 2].map(|c| qa[c] + t * (qb[c] - qa[c]));
+                        let d =
+                            ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2))
+                                .sqrt();
+                        best = best.min(d);
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// On Marschner–Lobb at 64³ (under-sampled: f_M = 6 ripples over 32 voxels) the search
+    /// agrees with brute force at the vertices it finds farthest, where unbounded Newton steps
+    /// had jumped to far ripples (2–9 voxels reported, ≤ 0.65 true; review31); every marching
+    /// cubes vertex lies on a grid edge the surface crosses, so within a voxel of it; and a
+    /// mesh moved by ¼ voxel reads farther by about that (the old bound, max < 2.5, let it by).
+    #[test]
+    fn marschner_lobb_distance_matches_brute_force() {
+        let g = |p: [f64; 3]| marschner_lobb(p, 6.0, 0.25) - 0.5;
         let n = 64;
         let h = 2.0 / (n - 1) as f64;
+        let s = Surface::MarschnerLobb {
+            fm: 6.0,
+            alpha: 0.25,
+            iso: 0.5,
+        };
+        // A point pushed off the surface along the normal by d is found at distance d.
+        let on = {
+            let p = [0.3, 0.1, 0.0];
+            let gr = 1e-6;
+            let d = [
+                (g([p[0] + gr, p[1], p[2]]) - g([p[0] - gr, p[1], p[2]])) / (2.0 * gr),
+                (g([p[0], p[1] + gr, p[2]]) - g([p[0], p[1] - gr, p[2]])) / (2.0 * gr),
+                (g([p[0], p[1], p[2] + gr]) - g([p[0], p[1], p[2] - gr])) / (2.0 * gr),
+            ];
+            let l2 = d.iter().map(|x| x * x).sum::<f64>();
+            // Walk onto the surface by small plain Newton steps first.
+            let mut q = p;
+            for _ in 0..50 {
+                let v = g(q);
+                q = [0, 1, 2].map(|c| q[c] - v * d[c] / l2);
+            }
+            q
+        };
+        assert!(g(on).abs() < 1e-9, "{}", g(on));
+        assert!(s.distance(on, h) < 1e-6 * h);
         let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
             marschner_lobb(p, 6.0, 0.25)
         })
         .unwrap_or_else(|e| panic!("{e}"));
         let m = run(&f, 0.5, Method::MarchingCubes).mesh;
-        let a = measure(
-            &m,
-            &Surface::MarschnerLobb {
-                fm: 6.0,
-                alpha: 0.25,
-                iso: 0.5,
-            },
-            h,
-            3,
-        );
+        let a = measure(&m, &s, h, 1);
         eprintln!("ML n=64 {a:?}");
-        // ML at 64³ is under-sampled (f_M = 6 ripples over 32 voxels): errors of a voxel are
-        // expected; the bound just guards against regressions.
-        assert!(a.mean_dist < 0.5 && a.max_dist < 2.5, "{a:?}");
+        assert!(a.max_dist <= 1.0 && a.mean_dist < 0.2, "{a:?}");
+        // The farthest vertices, against brute force (grid of h/16; its crossings err by
+        // far less than a 16th of a voxel on a field this smooth at that scale).
+        let mut far: Vec<(f64, [f64; 3])> = m
+            .positions
+            .iter()
+            .map(|v| v.map(f64::from))
+            .map(|p| (s.distance(p, h) / h, p))
+            .collect();
+        far.sort_by(|x, y| y.0.total_cmp(&x.0));
+        for &(d, p) in far.iter().take(12) {
+            let b = brute_distance(g, p, (d + 0.3) * h, h / 16.0) / h;
+            assert!(
+                d >= b - 0.01 && d <= b + 0.02,
+                "{p:?}: search {d}, brute {b}"
+            );
+        }
+        // A quarter voxel off across the rings (their normals are mostly radial), the whole
+        // mesh reads farther.
+        let mut moved = m.clone();
+        for v in &mut moved.positions {
+            v[0] += (0.25 * h) as f32;
+        }
+        let b = measure(&moved, &s, h, 3);
+        assert!(b.mean_dist > a.mean_dist + 0.08, "{a:?} vs moved {b:?}");
     }
 }
