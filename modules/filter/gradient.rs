@@ -79,7 +79,10 @@ fn kernel<T: Voxel>(
                     None => [gx, gy, gz],
                     Some(m) => [0, 1, 2].map(|r| m[r][0] * gx + m[r][1] * gy + m[r][2] * gz),
                 };
-                *o = (gx * gx + gy * gy + gz * gz).sqrt();
+                // Squared in f64: in f32 a gradient above ~1.8e19 squared to +Inf and one
+                // below ~1e-23 to 0 (review31), both with no word.
+                let [x, y, z] = [gx, gy, gz].map(f64::from);
+                *o = (x * x + y * y + z * z).sqrt() as f32;
             }
         });
     Ok(out)
@@ -190,6 +193,22 @@ mod tests {
         let want = 13.25f64.sqrt();
         for v in values(&out) {
             assert!((v / want - 1.0).abs() < 1e-5, "{v} vs {want}");
+        }
+    }
+
+    /// The same linear field scaled to 1e20 and 1e-24: the magnitude scales with it (its
+    /// square had overflowed to +Inf and underflowed to 0 in f32; review31).
+    #[test]
+    fn huge_and_tiny_gradients_keep_their_magnitude() {
+        let want = 13.25f64.sqrt();
+        for scale in [1e20, 1e-24, 1e-30] {
+            let lin = |p: [f64; 3]| scale * (2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2] + 10.0);
+            let f = ScalarField::from_fn::<f32>([6, 5, 4], [0.5, 1.0, 2.0], [-1.0, 0.0, 2.0], lin)
+                .unwrap();
+            let out = gradient_magnitude(&f, &GradientParams::default()).unwrap();
+            for v in values(&out) {
+                assert!((v / (want * scale) - 1.0).abs() < 1e-4, "{scale}: {v}");
+            }
         }
     }
 
