@@ -161,6 +161,16 @@ impl NodeModule for Viewer {
                 .with_info("skip_blocks", c.blocks)
                 .with_info("skip_blocks_empty", c.blocks_empty);
         }
+        // A volume that no ray met: thinner than a pixel from this camera (spacing 1000:1
+        // had made a needle of it and a blank image, said nowhere; review31), or off screen.
+        if c.volumes > 0 && c.rays == 0 {
+            out = out.with_note(
+                "no ray met the volume: from this camera it covers no pixel's centre (thinner \
+                 than a pixel, e.g. one axis's extent far smaller than the others', or out of \
+                 view); zoom in or aim the camera at it"
+                    .to_string(),
+            );
+        }
         Ok(out)
     }
 }

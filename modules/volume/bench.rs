@@ -45,16 +45,20 @@ pub struct BenchRow {
     pub frames: usize,
     /// Mean process CPU time per frame (all threads), milliseconds; 0 where not measured.
     pub cpu_ms: f64,
+    /// RMSE over the RGB of the pixels either image draws (not pure background): `rmse`
+    /// averages over every pixel and the alpha channel too, which the background and an
+    /// opaque alpha make look about twice as good as the colour error where the volume is.
+    pub rmse_fg: f64,
 }
 
 /// CSV header; the first 11 columns are the contract of issue 7.
 pub const HEADER: &str =
-    "scene,method,step,blend_bits,skipping,width,height,ms,rmse,max_err,samples,mode,tolerance,frames,cpu_ms";
+    "scene,method,step,blend_bits,skipping,width,height,ms,rmse,max_err,samples,mode,tolerance,frames,cpu_ms,rmse_fg";
 
 impl BenchRow {
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{:.3},{:.6},{:.6},{},{},{},{},{:.0}",
+            "{},{},{},{},{},{},{},{:.3},{:.6},{:.6},{},{},{},{},{:.0},{:.6}",
             self.scene,
             self.method,
             self.step,
@@ -69,12 +73,29 @@ impl BenchRow {
             self.mode,
             self.tolerance,
             self.frames,
-            self.cpu_ms
+            self.cpu_ms,
+            self.rmse_fg
         )
     }
 }
 
-/// RMSE and largest per-channel error in RGBA 0–1.
+/// RMSE over the RGB channels (0–1) of the pixels where `a` or `b` is not `background`.
+pub fn foreground_rmse(a: &Image, b: &Image, background: [u8; 3]) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        if p[..3] == background && q[..3] == background {
+            continue;
+        }
+        for c in 0..3 {
+            let d = (p[c] as f64 - q[c] as f64) / 255.0;
+            sum += d * d;
+        }
+        n += 3;
+    }
+    (sum / n.max(1) as f64).sqrt()
+}
+
+/// RMSE and largest per-channel error in RGBA 0–1, over every pixel.
 pub fn image_error(a: &Image, b: &Image) -> (f64, f64) {
     let (mut sum, mut max) = (0.0f64, 0.0f64);
     for (p, q) in a.pixels.iter().zip(&b.pixels) {
@@ -531,6 +552,7 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                 (img, median(times), samples, cpu)
             };
             let (rmse, max_err) = image_error(&img, &reference);
+            let rmse_fg = foreground_rmse(&img, &reference, [0, 0, 0]);
             if c.method == "post"
                 && c.style.step == 1.0
                 && c.style.skipping
@@ -560,6 +582,7 @@ pub fn run_bench(quick: bool, out: &Path) -> Result<Vec<BenchRow>, String> {
                 },
                 frames,
                 cpu_ms,
+                rmse_fg,
             };
             eprintln!("{}", row.csv());
             rows.push(row);
@@ -601,7 +624,7 @@ pub fn plot(rows: &[BenchRow]) -> Image {
     render(&PlotSpec {
         title: "volume rendering: run time against error (labels = step in voxels)".into(),
         x_label: "median frame time [ms]".into(),
-        y_label: "RMSE vs f64 reference [RGBA 0-1]".into(),
+        y_label: "RMSE vs f64 reference [RGBA 0-1, every pixel]".into(),
         x_log: true,
         y_log: true,
         series,

@@ -1676,3 +1676,42 @@ fn volume_isosurface_error_is_the_steps() {
     assert!(fine < 0.015, "step 1/8: RMSE {fine}");
     assert!(fine < coarse / 2.5, "step 1 {coarse} against 1/8 {fine}");
 }
+
+/// A volume 1000 times longer than it is wide is a needle thinner than a pixel from the
+/// default camera: no ray meets it, and the viewer says so (it had been a blank image with
+/// nothing said); zoomed in on it, rays meet it again and the note goes.
+#[test]
+fn volume_that_no_ray_meets_is_noted() {
+    if gpu().is_none() {
+        return;
+    }
+    let text = |zoom: f64| {
+        format!(
+            "Project(format_version: 1, nodes: [\
+        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, params: (dims: (8, 8, 8), bounds: ((0.0, 0.0, 0.0), (1000.0, 1.0, 1.0)))),\
+        Node(id: 2, name: \"colors\", type_id: \"color.colormap\", type_version: 1, params: (opacity: Constant(1.0))),\
+        Node(id: 3, name: \"vol\", type_id: \"volume.render\", type_version: 2, params: ()),\
+        Node(id: 4, name: \"view\", type_id: \"view.viewer\", type_version: 1, params: (size: (64, 64), camera: (azimuth: 0.0, elevation: 90.0, zoom: {zoom:?})))],\
+        links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (1, \"field\"), to: (3, \"field\")),\
+        Link(from: (2, \"colormap\"), to: (3, \"colormap\")), Link(from: (3, \"scene\"), to: (4, \"scene\"))])"
+        )
+    };
+    let notes = |r: &serde_json::Value| {
+        r["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["name"] == "view")
+            .map(|n| n["notes"].to_string())
+            .unwrap_or_default()
+    };
+    let (_, r) = run_text(&text(1.0), "needle");
+    assert_eq!(info(&r, "view")["volume_rays"], 0, "{r}");
+    assert!(notes(&r).contains("no ray met the volume"), "{r}");
+    let (_, r) = run_text(&text(200.0), "needle-zoomed");
+    assert!(
+        info(&r, "view")["volume_rays"].as_u64().unwrap_or(0) > 0,
+        "{r}"
+    );
+    assert!(!notes(&r).contains("no ray met"), "{r}");
+}
