@@ -97,8 +97,9 @@ impl Default for PlotSpec {
     }
 }
 
-/// The Tableau-10 palette; series `i` gets `PALETTE[i % 10]` (from the 11th series on, markers are
-/// drawn hollow so that series sharing a colour stay distinguishable).
+/// The Tableau-10 palette; series `i` gets `PALETTE[i % 10]`, and the series sharing a colour are
+/// told apart by their style, cycle `i / 10`: filled markers on solid lines, hollow markers,
+/// then filled and hollow markers on dashed lines (25 volume-bench series had shared styles).
 pub const PALETTE: [[u8; 4]; 10] = [
     [0x4E, 0x79, 0xA7, 255], // blue
     [0xF2, 0x8E, 0x2B, 255], // orange
@@ -111,6 +112,12 @@ pub const PALETTE: [[u8; 4]; 10] = [
     [0x9C, 0x75, 0x5F, 255], // brown
     [0xBA, 0xB0, 0xAC, 255], // grey
 ];
+
+/// Series `i`'s line and marker style beside its colour: (dashed line, hollow marker).
+fn series_style(i: usize) -> (bool, bool) {
+    let cycle = i / PALETTE.len();
+    (cycle % 4 >= 2, cycle % 2 == 1)
+}
 
 const WHITE: [u8; 4] = [255, 255, 255, 255];
 const BLACK: [u8; 4] = [0, 0, 0, 255];
@@ -534,6 +541,22 @@ impl Canvas {
         }
     }
 
+    /// A segment drawn as dashes `dash` px long with gaps as long, in the line's own style.
+    fn dashed_line(&mut self, a: (f64, f64), b: (f64, f64), w: f64, c: [u8; 4], dash: f64) {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let len = (dx * dx + dy * dy).sqrt();
+        if !len.is_finite() || len > 1e6 || dash <= 0.0 {
+            return;
+        }
+        let mut t = 0.0;
+        while t < len {
+            let e = (t + dash).min(len);
+            let at = |u: f64| (a.0 + dx * u / len, a.1 + dy * u / len);
+            self.line(at(t), at(e), w, c);
+            t += 2.0 * dash;
+        }
+    }
+
     /// Filled, anti-aliased disc of radius `r` centred at `(cx, cy)` (pixel space); `hollow`
     /// draws a 1.5-px ring with a white inside instead.
     fn disc(&mut self, cx: f64, cy: f64, r: f64, c: [u8; 4], hollow: bool) {
@@ -944,15 +967,20 @@ pub fn render(spec: &PlotSpec) -> Image {
     let mr = 3.0 * s as f64;
     for (i, sp) in pix.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
+        let (dashed, _) = series_style(i);
         for pair in sp.windows(2) {
             if let [Some(a), Some(b)] = pair {
-                cv.line(*a, *b, lw, c);
+                if dashed {
+                    cv.dashed_line(*a, *b, lw, c, 6.0 * s as f64);
+                } else {
+                    cv.line(*a, *b, lw, c);
+                }
             }
         }
     }
     for (i, sp) in pix.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
-        let hollow = i >= PALETTE.len();
+        let (_, hollow) = series_style(i);
         for p in sp.iter().flatten() {
             cv.disc(p.0, p.1, mr, c, hollow);
         }
@@ -1104,8 +1132,13 @@ pub fn render(spec: &PlotSpec) -> Image {
             let y = bx.y0 + 3 * s + i as i64 * row_h;
             let cy = y as f64 + row_h as f64 / 2.0;
             let (sx0, sx1) = ((bx.x0 + 5 * s) as f64, (bx.x0 + swatch) as f64);
-            cv.line((sx0, cy), (sx1, cy), lw, c);
-            cv.disc(0.5 * (sx0 + sx1), cy, mr, c, i >= PALETTE.len());
+            let (dashed, hollow) = series_style(i);
+            if dashed {
+                cv.dashed_line((sx0, cy), (sx1, cy), lw, c, 4.0 * s as f64);
+            } else {
+                cv.line((sx0, cy), (sx1, cy), lw, c);
+            }
+            cv.disc(0.5 * (sx0 + sx1), cy, mr, c, hollow);
             cv.text(text_x, y + (row_h - ch) / 2, name, s, TEXT);
         }
         if more > 0 {

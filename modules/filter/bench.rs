@@ -507,13 +507,27 @@ pub fn plot(rows: &[FilterBenchRow]) -> Image {
             r.input_dims[0].to_string(),
         );
     }
-    // Legend: `smooth sigma 1.5 (world)` (short filter id, the case up to its first comma),
+    // Legend: `smooth sigma 1.5 (world)` (short filter id, the case up to its first comma
+    // outside brackets),
     // unless that makes two series alike.
     let short = |full: &str| {
         let (filter, case) = full.split_once(" | ").unwrap_or((full, ""));
         let filter = filter.trim_start_matches("filter.");
         let filter = filter.strip_suffix("_magnitude").unwrap_or(filter);
-        format!("{filter} {}", case.split(',').next().unwrap_or(case))
+        // The first comma outside brackets: "threshold [1000, 3000]" had read "threshold [1000".
+        let mut depth = 0i32;
+        let cut = case
+            .char_indices()
+            .find(|&(_, c)| {
+                match c {
+                    '[' | '(' => depth += 1,
+                    ']' | ')' => depth -= 1,
+                    _ => {}
+                }
+                c == ',' && depth == 0
+            })
+            .map_or(case.len(), |(i, _)| i);
+        format!("{filter} {}", &case[..cut])
     };
     let names: Vec<String> = series.iter().map(|s| short(&s.name)).collect();
     let unique = (0..names.len()).all(|i| !names[..i].contains(&names[i]));

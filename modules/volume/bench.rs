@@ -622,7 +622,7 @@ pub fn plot(rows: &[BenchRow]) -> Image {
         add_point(&mut series, &name, (r.ms, r.rmse), label);
     }
     render(&PlotSpec {
-        title: "volume rendering: run time against error (labels = step in voxels)".into(),
+        title: "volume rendering, emission rows (MIP/MinIP/average/isosurface: volume.csv): time against error (labels = step in voxels)".into(),
         x_label: "median frame time [ms]".into(),
         y_label: "RMSE vs f64 reference [RGBA 0-1, every pixel]".into(),
         x_log: true,
