@@ -78,11 +78,16 @@ impl Surface {
 /// point is sought by moving along the surface toward `p` (its offset's tangential part,
 /// projected back) while that brings the point nearer. Every point found is on the surface,
 /// so the result is an upper bound of the true distance, and exact at a local closest point.
+/// Where no surface point is reached, the first-order estimate `|g|/|∇g|`; NaN for a
+/// `max_step` that is not a positive number.
 ///
 /// Unbounded Newton steps (`p − g·∇g/|∇g|²`) had jumped, where `|∇g|` is small, onto a far
 /// ripple of the Marschner–Lobb surface: a vertex half a voxel from the surface was reported
 /// 2–9 voxels away (review31).
 pub fn newton_distance(g: impl Fn([f64; 3]) -> f64, p: [f64; 3], max_step: f64) -> f64 {
+    if !(max_step.is_finite() && max_step > 0.0) {
+        return f64::NAN;
+    }
     let h = (max_step * 1e-4).max(1e-9);
     let grad = |q: [f64; 3]| {
         [
@@ -130,7 +135,11 @@ pub fn newton_distance(g: impl Fn([f64; 3]) -> f64, p: [f64; 3], max_step: f64) 
         None
     };
     let Some(mut q) = project(p) else {
-        return f64::INFINITY;
+        // No surface point reached (a flat stretch of g): the first-order estimate, which a
+        // bench row then shows rather than an infinity.
+        let gr = grad(p);
+        let l = (gr[0] * gr[0] + gr[1] * gr[1] + gr[2] * gr[2]).sqrt();
+        return g(p).abs() / l;
     };
     let mut best = dist(p, q);
     // Slide along the surface toward p: the offset's part in the tangent plane.

@@ -163,7 +163,10 @@ impl NodeModule for Viewer {
         }
         // A volume that no ray met: thinner than a pixel from this camera (spacing 1000:1
         // had made a needle of it and a blank image, said nowhere; review31), or off screen.
-        if c.volumes > 0 && c.rays == 0 {
+        // (Rays that skipping ends before a sample, every block empty under a transparent map,
+        // are not counted either: that is no such case.)
+        let all_empty = c.blocks > 0 && c.blocks_empty == c.blocks;
+        if c.volumes > 0 && c.rays == 0 && !all_empty {
             out = out.with_note(
                 "no ray met the volume: from this camera it covers no pixel's centre (thinner \
                  than a pixel, e.g. one axis's extent far smaller than the others', or out of \

@@ -225,6 +225,9 @@ impl Evaluator {
             let mut vals = Vec::new();
             let mut revs = Vec::new();
             let mut first_reason = None;
+            // What was left out, in the cache key: a source left out, back, or failing
+            // otherwise is a different scene and a different note.
+            let mut left_key: Vec<u64> = Vec::new();
             for link in net.links_into(id, spec.name) {
                 let (src, port) = (&link.from.0, &link.from.1);
                 let src_name = net.node(*src).map_or("?", |n| n.name.as_str());
@@ -244,6 +247,10 @@ impl Evaluator {
                         return NodeStatus::Blocked(why);
                     }
                     left_out.push(format!("drawn without node {src} \"{src_name}\" ({why})"));
+                    use std::hash::{Hash, Hasher};
+                    let mut hs = std::collections::hash_map::DefaultHasher::new();
+                    why.hash(&mut hs);
+                    left_key.extend([*src, hs.finish()]);
                     first_reason.get_or_insert(why);
                     continue;
                 }
@@ -276,6 +283,9 @@ impl Evaluator {
                 );
             }
             key_inputs.push((spec.name.to_string(), revs));
+            if !left_key.is_empty() {
+                key_inputs.push((format!("{} left out", spec.name), left_key));
+            }
             inputs.ports.push((spec.name, vals));
         }
         let key = CacheKey {

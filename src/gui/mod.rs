@@ -355,9 +355,17 @@ impl EditorApp {
 
     /// What the status bar and the inspector said about an earlier action is over once an
     /// edit succeeds: a refused link's error, a rejected value's, "undone" (each had stayed
-    /// up through every later edit).
+    /// up through every later edit). Other news ("reloaded", "not saved: the file changed on
+    /// disk") stays until something replaces it.
     fn clear_stale_error(&mut self) {
-        self.message = None;
+        const STALE: [&str; 4] = ["undone", "redone", "nothing to undo", "nothing to redo"];
+        if self
+            .message
+            .as_ref()
+            .is_some_and(|m| m.error || STALE.contains(&m.text.as_str()))
+        {
+            self.message = None;
+        }
         self.param_error = None;
     }
 

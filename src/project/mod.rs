@@ -212,17 +212,20 @@ impl<'t> Locator<'t> {
 }
 
 /// The offset of the last string literal in `text` before `before` whose content holds
-/// `, key:` (an identifier and a colon after a comma) and that ends on the error's line: a
-/// string whose closing quote is missing has run on over the next fields.
+/// `, key:` (an identifier and a colon after a comma) and that ends in the token the error is
+/// in: a string whose closing quote is missing has run on over the next fields.
 fn swallowing_string(text: &str, before: usize) -> Option<usize> {
     literals(text)
         .into_iter()
-        // Ending on the error's line: ron stumbles just past what the string swallowed.
+        // Ending where ron stumbles: the error is in the token right after the closing quote
+        // (the word the next real string began with), not somewhere later on the line.
         .filter(|l| {
             l.string
                 && l.closed
                 && l.end <= before
-                && !text.get(l.end..before).unwrap_or("\n").contains('\n')
+                && text.get(l.end..before).is_some_and(|gap| {
+                    !gap.contains(|c: char| c.is_whitespace() || ",:()[]".contains(c))
+                })
         })
         .filter(|l| {
             let content = text.get(l.start..l.end).unwrap_or("");

@@ -46,9 +46,9 @@ pub fn parse_set(arg: &str) -> Result<SetArg, String> {
     })
 }
 
-/// Params set on the command line, per node, not yet validated: with the last `--set` that
-/// touched them.
-type Pending = std::collections::BTreeMap<u64, (Box<dyn crate::graph::Params>, String)>;
+/// Params set on the command line, per node, not yet validated: with the `--set`s that
+/// touched them, in order.
+type Pending = std::collections::BTreeMap<u64, (Box<dyn crate::graph::Params>, Vec<String>)>;
 
 /// Applies `--set` arguments in order; returns one line per override applied. Each value
 /// must fit its param's type at once; the rules between params (`format` against `path`'s
@@ -67,10 +67,13 @@ pub fn apply_sets(net: &mut Network, args: &[String]) -> Result<Vec<String>, Str
             None => parse_set(a)?,
         };
         let (id, params, line) = apply_one(net, &s, a, &pending)?;
-        pending.insert(id, (params, a.clone()));
+        let mut args = pending.remove(&id).map_or_else(Vec::new, |(_, v)| v);
+        args.push(a.clone());
+        pending.insert(id, (params, args));
         done.push(line);
     }
-    for (id, (params, arg)) in pending {
+    for (id, (params, args)) in pending {
+        let arg = args.join(" --set ");
         let Some(node) = net.node(id) else { continue };
         let ctx = format!("node {} \"{}\" ({})", node.id, node.name, node.type_id);
         if let Err(pe) = params.validate() {
@@ -420,6 +423,13 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.starts_with("--set stl.path=brain.dat: node 3"), "{e}");
+        // A rule broken by the sets of a node together names them all.
+        let e =
+            apply_sets(&mut net, &sets(&["stl.format=Auto", "stl.path=brain.dat"])).unwrap_err();
+        assert!(
+            e.starts_with("--set stl.format=Auto --set stl.path=brain.dat: node 3"),
+            "{e}"
+        );
         // Nothing of a refused node's sets is applied.
         assert_eq!(net.node_by_name("stl").unwrap().params.to_ron(), before);
         apply_sets(&mut net, &sets(&["stl.path=brain.dat", "stl.format=Stl"]))

@@ -940,4 +940,12 @@ fn a_string_missing_its_closing_quote_is_pointed_at() {
     let e = err(&later);
     assert!(!e.message.contains("closing quote"), "{e}");
     assert_eq!(e.line, pos_of(&later, "(64 64)").0, "{e}");
+    // Nor when the error is later on the string's own line (review32).
+    let same_line = ok.replace(
+        "pos: (0, 0),\n             params: (size",
+        "pos: (0 0), params: (size",
+    );
+    assert_ne!(same_line, ok);
+    let e = err(&same_line);
+    assert!(!e.message.contains("closing quote"), "{e}");
 }

@@ -177,14 +177,25 @@ fn a_failure_blocks_only_its_downstream_and_is_not_retried() {
     e.evaluate(&n.net, &sinks);
     assert_eq!(runs(&e, bad), 1);
     assert_eq!(runs(&e, n.view), 1);
+    // Failing otherwise is another note: the viewer runs again and says the new reason.
+    n.net
+        .edit_params::<OrthoParams>(bad, |p| p.position = 7.0)
+        .unwrap();
+    e.evaluate(&n.net, &sinks);
+    assert_eq!(runs(&e, n.view), 2);
+    assert!(
+        e.notes(n.view).join(" ").contains("position 7"),
+        "{:?}",
+        e.notes(n.view)
+    );
     // Fixing the param re-runs it, and the viewer draws it too.
     n.net
         .edit_params::<OrthoParams>(bad, |p| p.position = 0.5)
         .unwrap();
     e.evaluate(&n.net, &sinks);
-    assert_eq!(runs(&e, bad), 2);
+    assert_eq!(runs(&e, bad), 3);
     assert_eq!(e.status(n.view), NodeStatus::Ready);
-    assert_eq!(runs(&e, n.view), 2);
+    assert_eq!(runs(&e, n.view), 3);
     assert!(e.notes(n.view).is_empty(), "{:?}", e.notes(n.view));
     // A viewer whose only scene input failed has nothing to draw: blocked, saying why.
     let view3 = n.net.add_node("view.viewer", "view3").unwrap();

@@ -734,7 +734,18 @@ fn an_invalid_value_shows_its_error_and_is_not_applied() {
         note.starts_with("nothing to show: connect a scene"),
         "{note}"
     );
-    // The add ended the status bar's "not applied".
+    // "undone" is about the undo: the next edit ends it.
+    h.state_mut().undo();
+    h.step();
+    assert_eq!(
+        h.state().message.as_ref().map(|m| m.text.as_str()),
+        Some("undone")
+    );
+    assert!(h
+        .state_mut()
+        .add_node("view.viewer", Some([0.0, 800.0]))
+        .is_some());
+    h.step();
     assert!(h.state().message.is_none(), "{:?}", h.state().message);
 }
 

@@ -1685,11 +1685,11 @@ fn volume_that_no_ray_meets_is_noted() {
     if gpu().is_none() {
         return;
     }
-    let text = |zoom: f64| {
+    let text = |zoom: f64, opacity: f64, long: f64| {
         format!(
             "Project(format_version: 1, nodes: [\
-        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, params: (dims: (8, 8, 8), bounds: ((0.0, 0.0, 0.0), (1000.0, 1.0, 1.0)))),\
-        Node(id: 2, name: \"colors\", type_id: \"color.colormap\", type_version: 1, params: (opacity: Constant(1.0))),\
+        Node(id: 1, name: \"field\", type_id: \"source.analytic\", type_version: 1, params: (dims: (8, 8, 8), bounds: ((0.0, 0.0, 0.0), ({long:?}, 1.0, 1.0)))),\
+        Node(id: 2, name: \"colors\", type_id: \"color.colormap\", type_version: 1, params: (opacity: Constant({opacity:?}))),\
         Node(id: 3, name: \"vol\", type_id: \"volume.render\", type_version: 2, params: ()),\
         Node(id: 4, name: \"view\", type_id: \"view.viewer\", type_version: 1, params: (size: (64, 64), camera: (azimuth: 0.0, elevation: 90.0, zoom: {zoom:?})))],\
         links: [Link(from: (1, \"field\"), to: (2, \"field\")), Link(from: (1, \"field\"), to: (3, \"field\")),\
@@ -1705,13 +1705,18 @@ fn volume_that_no_ray_meets_is_noted() {
             .map(|n| n["notes"].to_string())
             .unwrap_or_default()
     };
-    let (_, r) = run_text(&text(1.0), "needle");
+    let (_, r) = run_text(&text(1.0, 1.0, 1000.0), "needle");
     assert_eq!(info(&r, "view")["volume_rays"], 0, "{r}");
     assert!(notes(&r).contains("no ray met the volume"), "{r}");
-    let (_, r) = run_text(&text(200.0), "needle-zoomed");
+    let (_, r) = run_text(&text(200.0, 1.0, 1000.0), "needle-zoomed");
     assert!(
         info(&r, "view")["volume_rays"].as_u64().unwrap_or(0) > 0,
         "{r}"
     );
+    assert!(!notes(&r).contains("no ray met"), "{r}");
+    // A transparent map over a volume in full view: skipping ends every ray before a sample
+    // (none counted), which is not this case (review32).
+    let (_, r) = run_text(&text(1.0, 0.0, 1.0), "transparent");
+    assert_eq!(info(&r, "view")["volume_rays"], 0, "{r}");
     assert!(!notes(&r).contains("no ray met"), "{r}");
 }
