@@ -27,6 +27,11 @@ medians and their ratios (median and range over the rounds,
     python3 benches/compare_vtk.py 512
     python3 benches/compare_vtk.py 512 --voxflow target/release/voxflow --rounds 3
 
+On Marschner-Lobb, the error beside the time: the distance of Flying Edges' vertices and of
+voxflow's (its mesh exported once, untimed) to the true surface, both by one numpy port of
+voxflow's bench metric (bounded Newton steps onto the surface, then a slide to the closest
+point), in voxels.
+
 Any NIfTI volume (frame 0 of a 4D one; its own voxel type, or f32 where the header rescales)
 can be added with --volume FILE (repeatable) and its isovalues with --iso; --no-mni and
 --no-ml leave the built-in scenes out:
@@ -150,6 +155,122 @@ def run_block(scene, field, img, iso, volume=None):
         vf.close()
 
 
+def ml_value(p, fm, alpha):
+    r = np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2)
+    rho = alpha * (1 + np.cos(2 * np.pi * fm * np.cos(np.pi * r / 2)))
+    return (1 - np.sin(np.pi * p[:, 2] / 2) + rho) / (2 * (1 + alpha))
+
+
+def ml_distance(pts, fm, alpha, iso, voxel):
+    """Distance of each point to {ML = iso}, as voxflow's bench measures it
+    (modules/surface/accuracy.rs, newton_distance): damped Newton steps of at most a quarter
+    voxel, each kept only where |ML - iso| falls, then slides along the surface toward the
+    point while that brings the surface point nearer. Every point found lies on the surface, so
+    each distance is an upper bound, exact at the closest point."""
+    g = lambda q: ml_value(q, fm, alpha) - iso  # noqa: E731
+    e = voxel * 0.25 * 1e-4
+
+    def grad(q):
+        out = np.empty_like(q)
+        for a in range(3):
+            d = np.zeros(3)
+            d[a] = e
+            out[:, a] = (g(q + d) - g(q - d)) / (2 * e)
+        return out
+
+    step_max, tol = 0.25 * voxel, 0.25 * voxel * 1e-10
+
+    def project(q):
+        q = q.copy()
+        v = g(q)
+        for _ in range(200):
+            gr = grad(q)
+            l2 = np.maximum((gr * gr).sum(1), 1e-300)
+            todo = np.abs(v) / np.sqrt(l2) >= tol
+            if not todo.any():
+                break
+            s_ = v / l2
+            length = np.abs(s_) * np.sqrt(l2)
+            s_ = np.where(length > step_max, s_ * step_max / np.maximum(length, 1e-300), s_)
+            s_ = np.where(todo, s_, 0.0)
+            for _ in range(40):  # halve until |g| falls
+                nxt = q - s_[:, None] * gr
+                w = g(nxt)
+                ok = (np.abs(w) < np.abs(v)) | ~todo
+                q = np.where(ok[:, None] & todo[:, None], nxt, q)
+                v = np.where(ok & todo, w, v)
+                todo = todo & ~ok
+                if not todo.any():
+                    break
+                s_ = np.where(todo, s_ * 0.5, 0.0)
+        return q
+
+    q = project(pts)
+    best = np.linalg.norm(pts - q, axis=1)
+    step = np.ones(len(pts))
+    for _ in range(50):
+        gr = grad(q)
+        nrm = gr / np.maximum(np.linalg.norm(gr, axis=1), 1e-300)[:, None]
+        d = pts - q
+        t = (d - (d * nrm).sum(1)[:, None] * nrm) * step[:, None]
+        q2 = project(q + t)
+        d2 = np.linalg.norm(pts - q2, axis=1)
+        better = d2 < best
+        q = np.where(better[:, None], q2, q)
+        best = np.where(better, d2, best)
+        step = np.where(better, step, step * 0.5)
+        if (step < 1e-6).all():
+            break
+    return best
+
+
+def voxflow_mesh_points(binary, n):
+    """The vertices of voxflow's marching cubes on the same Marschner-Lobb samples (a project
+    run once, untimed, exporting a PLY), or None when that fails."""
+    import subprocess
+    import tempfile
+
+    d = tempfile.mkdtemp(prefix="compare-vtk-")
+    proj = os.path.join(d, "ml.ron")
+    with open(proj, "w") as fh:
+        fh.write(
+            "Project(format_version: 1, nodes: ["
+            f'Node(id: 1, name: "field", type_id: "source.analytic", type_version: 1, params: (dims: ({n}, {n}, {n}))),'
+            'Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, params: (isovalue: 0.5)),'
+            'Node(id: 3, name: "ply", type_id: "io.export_mesh", type_version: 1, params: (path: "ml.ply", format: Ply))],'
+            'links: [Link(from: (1, "field"), to: (2, "field")), Link(from: (2, "mesh"), to: (3, "mesh"))])\n')
+    r = subprocess.run([binary, "run", proj, "--out", d], capture_output=True, text=True)
+    ply = os.path.join(d, "ml.ply")
+    if r.returncode != 0 or not os.path.isfile(ply):
+        print(f"voxflow's mesh for the accuracy row: run failed: {r.stderr.strip()}")
+        return None
+    with open(ply, "rb") as fh:
+        head = b""
+        while not head.endswith(b"end_header\n"):
+            line = fh.readline()
+            if not line:
+                print("voxflow's mesh for the accuracy row: a PLY without end_header")
+                return None
+            head += line
+        lines = head.split(b"\n")
+        nv = int(next(ln for ln in lines if ln.startswith(b"element vertex")).split()[2])
+        vprops = []  # the vertex element's property types, in order
+        in_vertex = False
+        for ln in lines:
+            if ln.startswith(b"element"):
+                in_vertex = ln.startswith(b"element vertex")
+            elif ln.startswith(b"property") and in_vertex:
+                vprops.append(ln.split()[1])
+        if b"format ascii" in head:
+            return np.loadtxt(fh, max_rows=nv)[:, :3].astype(np.float64)
+        order = "<" if b"binary_little_endian" in head else ">"
+        kinds = {b"float": "f4", b"float32": "f4", b"double": "f8", b"float64": "f8",
+                 b"uchar": "u1", b"uint8": "u1", b"int": "i4", b"uint": "u4"}
+        dt = np.dtype([(f"p{i}", order + kinds[t]) for i, t in enumerate(vprops)])
+        v = np.frombuffer(fh.read(nv * dt.itemsize), dtype=dt, count=nv)
+        return np.stack([v["p0"], v["p1"], v["p2"]], axis=1).astype(np.float64)
+
+
 # --- MNI152 T1, uint8 ---
 data_dir = os.environ.get("VOXFLOW_DATA") or os.path.join(
     os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
@@ -207,6 +328,22 @@ if not args.no_ml:
     h = 2.0 / (n - 1)
     img = image(f, [h, h, h], [-1.0, -1.0, -1.0])
     run_block(f"marschner_lobb{n}", "marschner_lobb", img, 0.5)
+    # Error beside the time: both meshes measured by one metric against the true surface.
+    fe = vtk.vtkFlyingEdges3D()
+    fe.SetInputData(img)
+    fe.SetValue(0, 0.5)
+    fe.SetComputeNormals(False)
+    fe.Update()
+    fe_pts = numpy_support.vtk_to_numpy(fe.GetOutput().GetPoints().GetData()).astype(np.float64)
+    rows = [("vtkFlyingEdges3D", fe_pts)]
+    if args.voxflow:
+        vf_pts = voxflow_mesh_points(args.voxflow, n)
+        if vf_pts is not None:
+            rows.append(("voxflow mc", vf_pts))
+    for who, pts in rows:
+        d = ml_distance(pts, fm, alpha, 0.5, h) / h
+        print(f"accuracy: {who} marschner_lobb{n} iso=0.5 vertices {len(pts)}: distance to the "
+              f"true surface mean {d.mean():.4f} max {d.max():.4f} voxels", flush=True)
     del img
     if os.environ.get("SKIP_SKIMAGE") != "1":
         try:
