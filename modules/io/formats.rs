@@ -193,8 +193,9 @@ pub(crate) fn check_header(path: &Path, opts: &LoadOptions) -> Result<(), IoErro
     Ok(())
 }
 
-/// What [`build_field`] would refuse in a header's geometry (spacing, origin, an orientation
-/// that is not invertible), said by `check` before any voxel is read, in the same words.
+/// What a field refuses in a header's geometry (spacing, origin, an orientation that is not
+/// finite and invertible): [`build_field`] asks it before building, `check` before any voxel
+/// is read, so the two say the same.
 fn check_geometry(path: &Path, p: &Parsed) -> Result<(), IoError> {
     use crate::data::FieldError;
     let bad = |e: FieldError| Err(IoError::invalid(path, e.to_string()));
@@ -281,14 +282,10 @@ pub(crate) fn build_field(
     p: &Parsed,
     voxels: crate::data::Voxels,
 ) -> Result<ScalarField, IoError> {
+    // The geometry as `check` judges it, in one place.
+    check_geometry(path, p)?;
     let f = ScalarField::new(p.dims, p.spacing, p.origin, voxels)
         .map_err(|e| IoError::invalid(path, e.to_string()))?;
-    if p.direction.iter().flatten().any(|x| !x.is_finite()) {
-        return Err(IoError::invalid(
-            path,
-            format!("orientation is not finite: {:?}", p.direction),
-        ));
-    }
     Ok(f.try_with_direction(p.direction)
         .map_err(|e| IoError::invalid(path, e.to_string()))?
         .with_world_meta(WorldMeta {
