@@ -423,4 +423,79 @@ mod tests {
         let b = measure(&moved, &s, h, 3);
         assert!(b.mean_dist > a.mean_dist + 0.08, "{a:?} vs moved {b:?}");
     }
+
+    /// The fan centres of MC's octagon loops (vertices on no grid line) lie on their cell's
+    /// trilinear surface, and nearer the true surface than the mean of their loop (their
+    /// neighbours in the mesh), where they were before.
+    #[test]
+    fn centroid_vertices_lie_on_the_trilinear_surface() {
+        let n = 64;
+        let h = 2.0 / (n - 1) as f64;
+        let s = Surface::MarschnerLobb {
+            fm: 6.0,
+            alpha: 0.25,
+            iso: 0.5,
+        };
+        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            marschner_lobb(p, 6.0, 0.25)
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+        let voxflow::data::Voxels::F32(vox) = f.voxels() else {
+            unreachable!()
+        };
+        let m = run(&f, 0.5, Method::MarchingCubes).mesh;
+        let mut nbrs = vec![Vec::new(); m.positions.len()];
+        for t in m.indices.chunks_exact(3) {
+            for q in 0..3 {
+                nbrs[t[q] as usize].push(t[(q + 1) % 3]);
+            }
+        }
+        let (mut count, mut sum, mut sum_mean, mut max, mut max_mean) =
+            (0, 0.0, 0.0, 0.0f64, 0.0f64);
+        for (v, p) in m.positions.iter().enumerate() {
+            let x: [f64; 3] = std::array::from_fn(|a| (p[a] as f64 + 1.0) / h);
+            if x.iter().filter(|c| (*c - c.round()).abs() > 1e-4).count() < 2 {
+                continue; // on a grid edge
+            }
+            count += 1;
+            // The trilinear interpolant of the cell, and its gradient, at the vertex.
+            let c: [usize; 3] = std::array::from_fn(|a| x[a].floor() as usize);
+            let u: [f64; 3] = std::array::from_fn(|a| x[a] - c[a] as f64);
+            let (mut tv, mut tg) = (0.0f64, [0.0f64; 3]);
+            for q in 0..8usize {
+                let b = |a: usize| q >> a & 1;
+                let fq = vox[c[0] + b(0) + n * (c[1] + b(1) + n * (c[2] + b(2)))] as f64 - 0.5;
+                let w = |a: usize| if b(a) == 1 { u[a] } else { 1.0 - u[a] };
+                let dw = |a: usize| if b(a) == 1 { 1.0 } else { -1.0 };
+                tv += fq * w(0) * w(1) * w(2);
+                tg[0] += fq * dw(0) * w(1) * w(2);
+                tg[1] += fq * w(0) * dw(1) * w(2);
+                tg[2] += fq * w(0) * w(1) * dw(2);
+            }
+            let off = tv.abs() / tg.iter().map(|g| g * g).sum::<f64>().sqrt();
+            assert!(
+                off < 1e-4,
+                "vertex {v} at {x:?}: {off} voxel off the trilinear surface"
+            );
+            let ring = &nbrs[v];
+            let mean: [f64; 3] = std::array::from_fn(|a| {
+                ring.iter()
+                    .map(|&w| m.positions[w as usize][a] as f64)
+                    .sum::<f64>()
+                    / ring.len() as f64
+            });
+            let (d, d0) = (s.distance(p.map(f64::from), h) / h, s.distance(mean, h) / h);
+            (sum, sum_mean, max, max_mean) = (sum + d, sum_mean + d0, max.max(d), max_mean.max(d0));
+        }
+        let (mean, mean0) = (sum / count as f64, sum_mean / count as f64);
+        eprintln!(
+            "ML 64³: {count} centre vertices, distance mean {mean:.3} max {max:.3} voxel; \
+             their loops' means: {mean0:.3}, {max_mean:.3}"
+        );
+        assert!(count > 100, "{count}");
+        assert!(
+            mean < mean0 - 0.02 && max < max_mean,
+            "{mean} {max} vs {mean0} {max_mean}"
+        );
+    }
 }

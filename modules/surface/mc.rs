@@ -2626,11 +2626,31 @@ fn layer_cells<T: Voxel>(ctx: &Ctx<'_, T>, s: &mut Sweep, k: usize, cur: usize) 
                     }
                     let entry = config * 64 + dec;
                     let cm = mct.centroid[entry];
+                    let tris = mct.table.tris(entry);
                     if cm != 0 {
-                        cid =
-                            centroid_vertex(positions, normals, ids, &ebase, ci, cm, ctx.gradient);
+                        let v0 = k * plane + ci;
+                        let gv: [f64; 8] =
+                            std::array::from_fn(|q| ctx.vox[v0 + coff[q]].to_f64() - ctx.iso64);
+                        let cell = CentroidCell {
+                            lo: std::array::from_fn(|a| {
+                                g.origin[a] + [i, j, k][a] as f64 * g.spacing[a]
+                            }),
+                            h: g.spacing,
+                            f: gv,
+                        };
+                        cid = centroid_vertex(
+                            positions,
+                            normals,
+                            ids,
+                            &ebase,
+                            ci,
+                            cm,
+                            ctx.gradient,
+                            &cell,
+                            tris,
+                        );
                     }
-                    mct.table.tris(entry)
+                    tris
                 };
                 for &e in tris {
                     dst[n].write(if e == CENTROID {
@@ -2658,8 +2678,68 @@ const MAX_CELL_INDICES: usize = 36;
 const SIMPLE_MAX_IDS: usize = 15;
 const _: () = assert!(SIMPLE_MAX_IDS <= MAX_CELL_INDICES);
 
+/// A cell whose loop gets a centroid vertex: its low corner and spacing (world units) and
+/// its corner values minus the isovalue (corner `c = x + 2y + 4z`).
+struct CentroidCell {
+    lo: [f64; 3],
+    h: [f64; 3],
+    f: [f64; 8],
+}
+
+impl CentroidCell {
+    /// The trilinear interpolant at cell coordinates `u` (in `[0, 1]³`) and its gradient per
+    /// world unit.
+    fn eval(&self, u: [f64; 3]) -> (f64, [f64; 3]) {
+        let (mut v, mut d) = (0.0, [0.0; 3]);
+        for (c, &fc) in self.f.iter().enumerate() {
+            let bit = |a: usize| (c >> a) & 1 == 1;
+            let w: [f64; 3] = std::array::from_fn(|a| if bit(a) { u[a] } else { 1.0 - u[a] });
+            let dw: [f64; 3] = std::array::from_fn(|a| if bit(a) { 1.0 } else { -1.0 });
+            v += fc * w[0] * w[1] * w[2];
+            d[0] += fc * dw[0] * w[1] * w[2];
+            d[1] += fc * w[0] * dw[1] * w[2];
+            d[2] += fc * w[0] * w[1] * dw[2];
+        }
+        (v, std::array::from_fn(|a| d[a] / self.h[a]))
+    }
+
+    /// From `p` (world, inside the cell): Newton steps along the gradient onto the cell's
+    /// trilinear surface, each at most half a cell and kept inside the cell, taken only while
+    /// `|f|` falls. The result is `p` itself when no step helps (a flat gradient, a saddle).
+    fn onto_surface(&self, p: [f64; 3]) -> [f64; 3] {
+        let mut u: [f64; 3] =
+            std::array::from_fn(|a| ((p[a] - self.lo[a]) / self.h[a]).clamp(0.0, 1.0));
+        let (mut v, mut g) = self.eval(u);
+        for _ in 0..8 {
+            let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+            if !(gg > 0.0) || v == 0.0 {
+                break;
+            }
+            // The step in cell units, scaled to at most half a cell on every axis.
+            let mut du: [f64; 3] = std::array::from_fn(|a| -v * g[a] / gg / self.h[a]);
+            let big = du.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            if big > 0.5 {
+                du = du.map(|x| x * 0.5 / big);
+            }
+            let un: [f64; 3] = std::array::from_fn(|a| (u[a] + du[a]).clamp(0.0, 1.0));
+            let (vn, gn) = self.eval(un);
+            if !(vn.abs() < v.abs()) {
+                break;
+            }
+            (u, v, g) = (un, vn, gn);
+        }
+        std::array::from_fn(|a| self.lo[a] + u[a] * self.h[a])
+    }
+}
+
 /// Adds the centroid vertex of the crossings in `mask` (MC cells whose loop winds around the
-/// cube); returns its local id.
+/// cube); returns its local id. The mean of the crossings is moved onto the cell's trilinear
+/// surface ([`CentroidCell::onto_surface`]), as far along the way as leaves every fan triangle
+/// of `tris` facing as it did from the mean and of at least a tenth of its area: the crossings
+/// lie on that surface, the mean of a loop that bends round the cube lies off it (on
+/// Marschner–Lobb 64³ the mean's distance to the true surface was up to 0.53 voxel). The
+/// result depends only on the cell, the same for `f` and `−f`.
+#[allow(clippy::too_many_arguments)]
 fn centroid_vertex(
     positions: &mut Vec<[f32; 3]>,
     normals: &mut Vec<[f32; 3]>,
@@ -2668,23 +2748,64 @@ fn centroid_vertex(
     ci: usize,
     mask: u16,
     gradient: bool,
+    cell: &CentroidCell,
+    tris: &[u8],
 ) -> u32 {
     let id = positions.len() as u32;
+    let at = |e: usize| -> [f64; 3] {
+        let v = ids[ebase[e] + ci] as usize;
+        positions.get(v).map_or([0.0; 3], |q| q.map(f64::from))
+    };
     let (mut p, mut nrm, mut n) = ([0f64; 3], [0f32; 3], 0.0);
     for e in 0..12 {
         if mask >> e & 1 == 1 {
-            let v = ids[ebase[e] + ci] as usize;
-            let (pv, nv) = (positions.get(v), normals.get(v));
+            let pv = at(e);
             for a in 0..3 {
-                p[a] += pv.map_or(0.0, |q| q[a] as f64);
+                p[a] += pv[a];
                 if gradient {
+                    let nv = normals.get(ids[ebase[e] + ci] as usize);
                     nrm[a] += nv.map_or(0.0, |q| q[a]);
                 }
             }
             n += 1.0;
         }
     }
-    positions.push([(p[0] / n) as f32, (p[1] / n) as f32, (p[2] / n) as f32]);
+    let mean = p.map(|x| x / n);
+    // The fan triangles' other corners: (CENTROID, a, b) in the table.
+    let fan: Vec<([f64; 3], [f64; 3])> = tris
+        .chunks_exact(3)
+        .filter(|t| t[0] == CENTROID)
+        .map(|t| (at(t[1] as usize), at(t[2] as usize)))
+        .collect();
+    let normal = |c: [f64; 3], a: [f64; 3], b: [f64; 3]| {
+        let (x, y): ([f64; 3], [f64; 3]) = (
+            std::array::from_fn(|q| a[q] - c[q]),
+            std::array::from_fn(|q| b[q] - c[q]),
+        );
+        [
+            x[1] * y[2] - x[2] * y[1],
+            x[2] * y[0] - x[0] * y[2],
+            x[0] * y[1] - x[1] * y[0],
+        ]
+    };
+    let dot = |x: [f64; 3], y: [f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+    let before: Vec<[f64; 3]> = fan.iter().map(|&(a, b)| normal(mean, a, b)).collect();
+    let keeps_fan = |c: [f64; 3]| {
+        fan.iter().zip(&before).all(|(&(a, b), &n0)| {
+            let n1 = normal(c, a, b);
+            dot(n1, n0) > 0.0 && dot(n1, n1) >= 0.01 * dot(n0, n0)
+        })
+    };
+    let target = cell.onto_surface(mean);
+    let mut pos = mean;
+    for s in [1.0, 0.5, 0.25] {
+        let c: [f64; 3] = std::array::from_fn(|a| mean[a] + s * (target[a] - mean[a]));
+        if keeps_fan(c) {
+            pos = c;
+            break;
+        }
+    }
+    positions.push(pos.map(|x| x as f32));
     if gradient {
         let l = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
         normals.push(if l > 0.0 {

@@ -185,7 +185,7 @@ const CAP_AFTER_ROUND: usize = 4;
 /// unsimplified. Locks only forbid collapses, and meshoptimizer still works toward the same
 /// target elsewhere; after [`CAP_AFTER_ROUND`] runs it may collapse no further than the error
 /// that run reached, so that the locks are not made up for by new folds elsewhere. Where locks
-/// keep a count target out of reach (more than 5 % above it), the clean result is simplified
+/// keep a count target out of reach (the result above it), the clean result is simplified
 /// again the same way, each time halfway to the target, up to [`MAX_PASSES`] passes in all.
 /// The output of a clean (closed or open) manifold input is therefore always a manifold with
 /// no new boundary, no repeated-index, zero-area or duplicate triangle. With
@@ -282,7 +282,7 @@ pub fn simplify_with(
     while !fallback
         && !matches!(p.target, Target::Error(_))
         && passes < MAX_PASSES
-        && p0.indices.len() / 3 > target + target / 20
+        && p0.indices.len() / 3 > target
     {
         // Halfway each time: where locks held the first pass back, a milder step folds less,
         // so fewer vertices are locked and more collapse (the foam-like CT surface at ratio 0.1
