@@ -1,8 +1,14 @@
 //! Named colour maps, as control points a transfer function (and its editor) can hold.
 //!
 //! - `viridis`, `magma`: matplotlib's maps (van der Walt, Smith & Firing), sampled from the
-//!   `colorous` crate's 256-entry tables (its B-spline through the table, truncated to u8:
-//!   half a step restores the centre), within 1/255 of matplotlib's table.
+//!   `colorous` crate's 256-entry tables. colorous evaluates a B-spline through its 8-bit
+//!   table and truncates it to u8, so its samples read low, by 0.19–0.31 of a step on average
+//!   against matplotlib's float table (by channel, at the 256 table points). A quarter step
+//!   added takes the bias out: every channel's mean error is under 0.07/255, and the largest
+//!   0.72/255. Half a step, as added before review 33, had biased every channel high, by up to
+//!   0.31/255 on average and 0.97/255 at worst. The stops below add at most their own 1/255:
+//!   against matplotlib, viridis's are then within 1.2/255 and magma's within 0.9/255 (measured
+//!   with matplotlib 3.11).
 //! - `cool_warm`: K. Moreland, "Diverging Color Maps for Scientific Visualization" (ISVC
 //!   2009): the interpolation in his Msh space (polar CIELAB) between blue (0.230, 0.299,
 //!   0.754) and red (0.706, 0.016, 0.150) through an unsaturated white, written here (no crate
@@ -27,7 +33,7 @@ pub fn preset_stops(name: &str) -> Option<Vec<(f64, [f32; 3])>> {
     let gradient = |g: colorous::Gradient| {
         move |t: f64| {
             let c = g.eval_continuous(t);
-            [c.r, c.g, c.b].map(|v| ((f64::from(v) + 0.5) / 255.0).min(1.0))
+            [c.r, c.g, c.b].map(|v| ((f64::from(v) + 0.25) / 255.0).min(1.0))
         }
     };
     Some(match name {
@@ -230,8 +236,10 @@ mod tests {
     }
 
     /// matplotlib 3.10's tables (`cm(i)`, entry i of 256 at t = i/255): the stops must stay
-    /// within 2/255 (1/255 for the stops, 1/255 for colorous's table against matplotlib's).
-    /// The old 10-stop magma was 42/255 off at entry 230.
+    /// within 1.25/255 (1/255 for the stops, colorous's samples within 0.72/255 of
+    /// matplotlib's), and be unbiased: the mean signed error over these 48 channel values
+    /// under 0.15/255 (review 33: half a step added to colorous's truncated samples read
+    /// high, +0.19 to +0.31/255 by channel). The old 10-stop magma was 42/255 off at entry 230.
     #[test]
     fn matplotlib_maps_match_its_tables() {
         let viridis = [
@@ -254,17 +262,22 @@ mod tests {
             (242, [0.991688, 0.898627, 0.654202]),
             (255, [0.987053, 0.991438, 0.749504]),
         ];
+        let mut signed = Vec::new();
         for (name, table) in [("viridis", viridis), ("magma", magma)] {
             let s = preset_stops(name).unwrap();
             for (i, want) in table {
-                let d = max_diff(at(&s, i as f64 / 255.0), want);
+                let got = at(&s, i as f64 / 255.0);
+                let d = max_diff(got, want);
                 assert!(
-                    d <= 2.0 / 255.0,
+                    d <= 1.25 / 255.0,
                     "{name} at {i}/255: {:.2}/255 off",
                     d * 255.0
                 );
+                signed.extend((0..3).map(|c| got[c] - want[c]));
             }
         }
+        let bias = signed.iter().sum::<f64>() / signed.len() as f64;
+        assert!(bias.abs() < 0.15 / 255.0, "bias {:.3}/255", bias * 255.0);
     }
 
     /// Moreland's published table (the paper's, to 3 decimals) at eighths.
