@@ -15,6 +15,20 @@ fn is_finite_f(v: f32) -> bool {
     return (bitcast<u32>(v) & 0x7fffffffu) < 0x7f800000u;
 }
 
+// `v / |v|` whatever its magnitude: scaled by its largest component first, so that the
+// squares do not overflow f32 beyond ~1.8e19 (`normalize` of an eye-to-point vector of a
+// field at spacing 1e18 had given NaN: unlit surfaces, review 34) nor underflow below ~1e-19.
+fn unit_vec(v: vec3<f32>) -> vec3<f32> {
+    let m = max(abs(v.x), max(abs(v.y), abs(v.z)));
+    return normalize(v / m);
+}
+
+// A range of no width is a step at its value, taken a few f32 ulps (relative 5e-7, about 4)
+// above it: a constant field's trilinear samples and interpolated mesh scalars land an ulp or
+// two off the value, and had speckled its slices and height fields with the top colour
+// (review 34). `TransferFunction::normalize` applies the same.
+const DEGENERATE_STEP_TOL: f32 = 5e-7;
+
 // Normalised position of `v` in the transfer function's range; `range` is
 // (min, 1 / (max − min) or 0 for a degenerate range, max, unused). NaN maps to 0, as on the CPU.
 fn normalize_value(v: f32, range: vec4<f32>) -> f32 {
@@ -24,7 +38,7 @@ fn normalize_value(v: f32, range: vec4<f32>) -> f32 {
     if (range.y > 0.0) {
         return clamp((v - range.x) * range.y, 0.0, 1.0);
     }
-    return select(0.0, 1.0, v > range.z);
+    return select(0.0, 1.0, v > range.z + abs(range.z) * DEGENERATE_STEP_TOL);
 }
 
 // Linear interpolation between the LUT's entries at normalised position `t`.

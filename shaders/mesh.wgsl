@@ -48,14 +48,14 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     }
     // Face normal from screen-space derivatives (computed in uniform control flow), used
     // when the mesh has no vertex normals.
-    let face = normalize(cross(dpdx(in.world), dpdy(in.world)));
+    let face = unit_vec(cross(unit_vec(dpdx(in.world)), unit_vec(dpdy(in.world))));
     var n = face;
     let len = length(in.normal);
     if (len > 0.0) {
         n = in.normal / len;
     }
     // Headlight: light comes from the eye.
-    var l = normalize(u.eye.xyz - in.world);
+    var l = unit_vec(u.eye.xyz - in.world);
     if (u.eye.w < 0.5) {
         l = -u.view_dir.xyz;
     }

@@ -234,7 +234,7 @@ fn shade_at(base: vec3<f32>, uvw: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
     if (!(len * u.origin.w >= 1e-6 * u.range.w) || !(len < BIG)) {
         return base;
     }
-    var l = normalize(u.eye.xyz - p);
+    var l = unit_vec(u.eye.xyz - p);
     if (u.eye.w < 0.5) {
         l = -u.view_dir.xyz;
     }
@@ -450,7 +450,7 @@ fn normalize_unclamped(v: f32, range: vec4<f32>) -> f32 {
     if (range.y > 0.0) {
         return (v - range.x) * range.y;
     }
-    return select(0.0, 1.0, v > range.z);
+    return select(0.0, 1.0, v > range.z + abs(range.z) * DEGENERATE_STEP_TOL);
 }
 
 // The table's segment for normalised values sf → sb within [0, 1], of world length len ≤ h:
@@ -871,7 +871,7 @@ fn fs_main(in: VsOut) -> FsOut {
     let ndc = vec2<f32>(2.0 * in.clip.x / u.steps.z - 1.0, 1.0 - 2.0 * in.clip.y / u.steps.w);
     var r: Ray;
     r.p0 = unproject(ndc, 0.0);
-    r.dir = normalize(unproject(ndc, 1.0) - r.p0);
+    r.dir = unit_vec(unproject(ndc, 1.0) - r.p0);
     r.u0 = to_index(r.p0);
     r.du = to_index_dir(r.dir);
     var t_far = BIG;

@@ -306,3 +306,32 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// A number as a user reads it in text and CSV: the shortest digits that read back as the same
+/// f64, in exponent form below 10⁻⁴ and from 10¹⁵ (`5.64254e-8`, not `0.000000` as `{:.6}`
+/// gave, nor 40 digits of `300000000549775580000000000000000000000` as `{}` gives).
+pub fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+#[cfg(test)]
+mod num_tests {
+    use super::num;
+
+    #[test]
+    fn numbers_keep_their_digits_in_either_form() {
+        assert_eq!(num(5.64254e-8), "5.64254e-8");
+        assert_eq!(num(599.2757), "599.2757");
+        assert_eq!(num(-3.0000000549775580e38), "-3.000000054977558e38");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(1e-4), "0.0001");
+        assert_eq!(num(f64::NAN), "NaN");
+        for v in [1e-300, 7.14124e-5, 123456.789, 4.514e20, -1e-40] {
+            assert_eq!(num(v).parse::<f64>().unwrap(), v);
+        }
+    }
+}

@@ -703,7 +703,10 @@ impl NodeModule for Threshold {
         let ty = t.field.voxel_type().name();
         let stored = t.stored;
         let mut out = field_out(t.field)
-            .with_info("value_range", serde_json::json!([lo, hi]))
+            .with_info(
+                "value_range",
+                f.finite_range().map(|(lo, hi)| serde_json::json!([lo, hi])),
+            )
             .with_info("inside_voxels", t.inside_voxels)
             .with_info("inside_fraction", t.inside_voxels as f64 / f.len() as f64)
             .with_info("inside_volume", t.inside_volume)

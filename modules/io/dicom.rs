@@ -1908,7 +1908,10 @@ mod tests {
         assert_eq!(i.format, "DICOM");
         assert_eq!(i.dims, vec![W, H, N]);
         assert_eq!(i.stored_type, "uint16");
-        assert_eq!((i.min, i.max), (1000.0, 1000.0 + 100.0 * 4.0 + 20.0 + 3.0));
+        assert_eq!(
+            (i.min, i.max),
+            (Some(1000.0), Some(1000.0 + 100.0 * 4.0 + 20.0 + 3.0))
+        );
     }
 
     #[test]

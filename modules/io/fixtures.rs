@@ -55,6 +55,7 @@ fn fixtures_match_their_writers() {
         }
         for (k, got) in [("min", i.min), ("max", i.max), ("mean", i.mean)] {
             let exp = w[k].as_f64().unwrap();
+            let got = got.unwrap_or(f64::NAN);
             assert!(
                 close(got, exp, 1e-9),
                 "{name}: {k} {got} vs {exp} ({})",

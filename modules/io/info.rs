@@ -25,9 +25,10 @@ pub struct Info {
     pub stored_type: String,
     pub spacing: [f64; 3],
     pub origin: [f64; 3],
-    pub min: f64,
-    pub max: f64,
-    pub mean: f64,
+    /// Range and mean of the finite values; `null` when no voxel is finite (all NaN or ±Inf).
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub mean: Option<f64>,
     /// `little-endian` / `big-endian`; absent for 1-byte samples and text data.
     pub byte_order: Option<String>,
     /// In-memory storage type after loading (`u8`, `u16`, `i16`, `f32`).
@@ -80,9 +81,9 @@ pub fn info(path: &Path, opts: &LoadOptions) -> Result<Info, IoError> {
         Ok(())
     })?;
     let (min, max, mean) = if n == 0 {
-        (0.0, 0.0, 0.0)
+        (None, None, None)
     } else {
-        (min, max, sum / n as f64)
+        (Some(min), Some(max), Some(sum / n as f64))
     };
     Ok(Info {
         format: p.format.name().to_string(),
@@ -115,7 +116,8 @@ impl Info {
 
 impl fmt::Display for Info {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let v3 = |v: &[f64; 3]| format!("{} {} {}", v[0], v[1], v[2]);
+        use voxflow::util::num;
+        let v3 = |v: &[f64; 3]| format!("{} {} {}", num(v[0]), num(v[1]), num(v[2]));
         writeln!(f, "format:      {}", self.format)?;
         writeln!(f, "dims:        {}", common::dims_str(&self.dims))?;
         match &self.byte_order {
@@ -148,8 +150,13 @@ impl fmt::Display for Info {
         if let Some((s, i)) = self.rescale {
             writeln!(f, "rescale:     value = {s} · stored + {i}")?;
         }
-        writeln!(f, "range:       {} .. {}", self.min, self.max)?;
-        writeln!(f, "mean:        {}", self.mean)?;
+        match (self.min, self.max, self.mean) {
+            (Some(lo), Some(hi), Some(m)) => {
+                writeln!(f, "range:       {} .. {}", num(lo), num(hi))?;
+                writeln!(f, "mean:        {}", num(m))?;
+            }
+            _ => writeln!(f, "range:       none: no voxel is finite")?,
+        }
         if self.non_finite > 0 {
             writeln!(
                 f,
@@ -210,8 +217,40 @@ mod tests {
             assert!(j.get(k).is_some(), "{k} missing in {j}");
         }
         assert_eq!(j["type"], "int16");
-        assert_eq!((i.min, i.max, i.mean), (-2.0, 4.0, 1.0));
+        assert_eq!((i.min, i.max, i.mean), (Some(-2.0), Some(4.0), Some(1.0)));
         let text = i.to_string();
         assert!(text.contains("int16 (big-endian)"), "{text}");
+    }
+
+    /// No finite voxel: min, max and mean are `null`, not a range of 0 … 0 that no voxel has
+    /// (review 34); tiny and huge numbers keep their digits in exponent form.
+    #[test]
+    fn a_field_with_no_finite_value_has_no_range() {
+        let mut f =
+            b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n\n"
+                .to_vec();
+        f.extend_from_slice(&f32::NAN.to_le_bytes());
+        f.extend_from_slice(&f32::INFINITY.to_le_bytes());
+        let i = info(&test_file("nan.nrrd", &f), &LoadOptions::default()).unwrap();
+        assert_eq!((i.min, i.max, i.mean), (None, None, None));
+        let j = i.to_json();
+        assert!(j["min"].is_null() && j["max"].is_null(), "{j}");
+        let text = i.to_string();
+        assert!(
+            text.contains("range:       none: no voxel is finite"),
+            "{text}"
+        );
+        let mut f =
+            b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 1 1\nendian: little\nencoding: raw\n\n"
+                .to_vec();
+        f.extend_from_slice(&(-3e38f32).to_le_bytes());
+        f.extend_from_slice(&1e-40f32.to_le_bytes());
+        let text = info(&test_file("big.nrrd", &f), &LoadOptions::default())
+            .unwrap()
+            .to_string();
+        assert!(
+            text.contains("range:       -3.0000000054977558e38 .. 9.99994610111476e-41"),
+            "{text}"
+        );
     }
 }

@@ -912,7 +912,7 @@ mod tests {
         assert_eq!(l.field.voxels(), &Voxels::U8(vec![3, 4]));
         assert_eq!(l.meta.dims4, vec![2, 1, 1, 3]);
         let i = info(&p, &LoadOptions::default()).unwrap();
-        assert_eq!((i.min, i.max, i.mean), (1.0, 6.0, 3.5));
+        assert_eq!((i.min, i.max, i.mean), (Some(1.0), Some(6.0), Some(3.5)));
         // truncated data
         let e = load(
             &test_file("x.nii", &f[..f.len() - 1]),
@@ -1110,7 +1110,7 @@ mod tests {
         let i = info(&p, &LoadOptions::default()).unwrap();
         assert_eq!(i.format, "NIfTI-2");
         assert_eq!(i.dims, vec![4, 3, 2, 2]);
-        assert_eq!((i.min, i.max), (-28.0, 52.5 + 24.0 * 3.5));
+        assert_eq!((i.min, i.max), (Some(-28.0), Some(52.5 + 24.0 * 3.5)));
         // tests/data/nifti2_f32.nii: frame 0 as float32 · 0.25, no scaling.
         let l = load(&repo_data("nifti2_f32.nii"), &LoadOptions::default()).unwrap();
         assert_eq!(l.field.voxel_type(), VoxelType::F32);
@@ -1308,8 +1308,9 @@ mod tests {
             "{:?}",
             i.spacing
         );
-        assert_eq!((i.min, i.max), (0.0, 1162.0));
-        assert!(close(i.mean, 172.9081, 5e-5), "{}", i.mean);
+        assert_eq!((i.min, i.max), (Some(0.0), Some(1162.0)));
+        let mean = i.mean.unwrap();
+        assert!(close(mean, 172.9081, 5e-5), "{mean}");
         let l = load(
             &p,
             &LoadOptions {

@@ -231,7 +231,6 @@ impl NodeModule for Load {
         // What was read, as `voxflow info` says it (the editor's Info shows it; the unit also
         // names the inspector's lengths downstream).
         let f = &loaded.field;
-        let (lo, hi) = f.value_range();
         let unit = f.world_meta().unit.map_or("unknown", |u| u.symbol());
         let mut out = Outputs::new()
             .with_info("dims", f.dims().to_vec())
@@ -242,7 +241,7 @@ impl NodeModule for Load {
             .with_info("spacing", f.spacing().to_vec())
             .with_info("origin", f.origin().to_vec())
             .with_info("unit", unit)
-            .with_info("value_range", vec![lo, hi])
+            .with_info("value_range", f.finite_range().map(|(lo, hi)| vec![lo, hi]))
             .with("field", Value::Field(Arc::new(loaded.field)));
         for n in loaded.meta.notes {
             out = out.with_note(n);

@@ -184,6 +184,17 @@ pub fn thin_note(dims: [usize; 3]) -> Option<String> {
     })
 }
 
+/// [`empty_note`] for `field`, or that the field has no finite value (its stats then read
+/// 0 … 0, which the note must not present as values: review 34).
+pub fn empty_note_of(iso: f64, field: &ScalarField) -> Option<String> {
+    if field.finite_range().is_none() {
+        return Some(format!(
+            "no surface: every voxel is NaN or ±Inf, so no isovalue ({iso}) is crossed"
+        ));
+    }
+    empty_note(iso, field.stats())
+}
+
 pub fn empty_note(iso: f64, st: voxflow::data::FieldStats) -> Option<String> {
     // The kernels' tie rule goes by the sign bit: −0.0 counts as negative.
     let above = |v: f64| {
@@ -416,7 +427,7 @@ impl NodeModule for Isosurface {
         let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
         let precision = f32_resolution(field, &mesh);
         let note = if tris == 0 {
-            thin_note(field.dims()).or_else(|| empty_note(p.isovalue, field.stats()))
+            thin_note(field.dims()).or_else(|| empty_note_of(p.isovalue, &field))
         } else {
             precision.and_then(|r| r.note())
         };
@@ -438,8 +449,7 @@ impl NodeModule for Isosurface {
             .with_info("index_blocks_visited", st.blocks_visited)
             .with_info("index_blocks_total", st.blocks_total);
         // The field's finite values, for the editor's isovalue slider.
-        let (lo, hi) = field.value_range();
-        let out = if lo.is_finite() && hi.is_finite() {
+        let out = if let Some((lo, hi)) = field.finite_range() {
             out.with_info("value_range", vec![lo, hi])
         } else {
             out
@@ -556,6 +566,7 @@ mod tests {
     use super::*;
     use crate::modules::surface::mc::test_util::{canon_tris, never};
     use crate::modules::surface::topology;
+    use voxflow::data::Voxels;
 
     /// A surface closed around the bright side with `facing: Higher` faces inward, and is said;
     /// the outward choice, a surface reaching the faces and an SDF's default are not.
@@ -705,6 +716,26 @@ mod tests {
         assert!(n.contains("1 × 6 × 5") && n.contains("along x"), "{n}");
         assert!(thin_note([2, 1, 1]).unwrap().contains("along y and z"));
         assert_eq!(thin_note([2, 2, 2]), None);
+    }
+
+    #[test]
+    fn a_field_with_no_finite_value_says_so_not_a_range_of_zero() {
+        let f = ScalarField::new(
+            [2, 2, 2],
+            [1.0; 3],
+            [0.0; 3],
+            Voxels::F32(vec![f32::NAN; 8]),
+        )
+        .unwrap();
+        let n = empty_note_of(0.5, &f).expect("a note");
+        assert!(
+            n.contains("every voxel is NaN or ±Inf") && !n.contains("0 … 0"),
+            "{n}"
+        );
+        let g = ScalarField::new([2, 2, 2], [1.0; 3], [0.0; 3], Voxels::F32(vec![1.0; 8])).unwrap();
+        assert!(empty_note_of(0.5, &g)
+            .unwrap()
+            .contains("finite values 1 … 1"));
     }
 
     #[test]

@@ -227,16 +227,20 @@ pub fn measure(mesh: &Mesh) -> MeshMeasures {
 /// CSV header of [`to_csv`].
 pub const CSV_HEADER: &str = "component,triangles,vertices,edges,area,volume,signed_volume,closed,boundary_edges,non_manifold_edges,degenerate,euler,zero_area,coincident_vertices";
 
+/// A row of [`CSV_HEADER`]. Areas and volumes keep every digit that reads back as the same
+/// f64 ([`voxflow::util::num`]): `{:.6}` had written a 2.4 µm particle measured in mm as
+/// volume `0.000000` (review 34). An empty mesh is not `closed`.
 fn csv_row(name: &str, m: &Measures) -> String {
+    use voxflow::util::num;
     format!(
-        "{name},{},{},{},{:.6},{},{},{},{},{},{},{},{},{}",
+        "{name},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         m.triangles,
         m.vertices,
         m.edges,
-        m.area,
-        m.volume.map_or(String::new(), |v| format!("{v:.6}")),
-        m.signed_volume.map_or(String::new(), |v| format!("{v:.6}")),
-        m.closed_components == m.components,
+        num(m.area),
+        m.volume.map_or(String::new(), num),
+        m.signed_volume.map_or(String::new(), num),
+        m.components > 0 && m.closed_components == m.components,
         m.boundary_edges,
         m.non_manifold_edges,
         m.degenerate,

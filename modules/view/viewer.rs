@@ -106,6 +106,36 @@ impl ParamRules for ViewerParams {
     }
 }
 
+/// Radius of the scene's bounding sphere beyond which the renderer's f32 arithmetic (ray set-up,
+/// clip-space products) no longer holds: measured in review 34's sweep, a 16³ field at
+/// spacing 10¹⁹ (radius 1.3·10²⁰) drew as at spacing 1, at 10²⁰ its MIP was empty; down to
+/// a radius of 1.3·10⁻¹⁸ it drew as at 1, below the camera's 10⁻¹⁸ floor it shrinks.
+const SCENE_RADIUS_DRAWN: (f64, f64) = (1e-18, 5e20);
+
+/// A note when the scene is too small or too large for the renderer to draw it right (rather
+/// than a blank or wrong image with nothing said).
+fn scale_note((lo, hi): ([f64; 3], [f64; 3])) -> Option<String> {
+    let r = 0.5 * (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+    let far = (0..3)
+        .map(|a| lo[a].abs().max(hi[a].abs()))
+        .fold(0.0, f64::max);
+    let (small, big) = SCENE_RADIUS_DRAWN;
+    let what = if r > big || far > big || !r.is_finite() {
+        "large"
+    } else if r < small && r > 0.0 {
+        "small"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "the scene is too {what} for the renderer to draw it right: its bounding sphere's \
+         radius is {} world units, with coordinates up to {} (drawn right within {small:e} – \
+         {big:e}); give the data's spacing in another length unit",
+        voxflow::util::num(r),
+        voxflow::util::num(far)
+    ))
+}
+
 /// The `view.viewer` module.
 pub struct Viewer;
 
@@ -132,12 +162,17 @@ impl NodeModule for Viewer {
         let gpu = ctx.gpu.get()?;
         let scene = inputs.scenes("scene");
         let (w, h, bg) = (p.size.0, p.size.1, p.background);
+        let scale = scale_note(voxflow::render::scene_bounds(&scene));
         if !scene
             .iter()
             .any(|r| matches!(r.as_ref(), Renderable::Volume(_)))
         {
             let img = render_scene(&gpu, &scene, &p.camera, w, h, bg)?;
-            return Ok(Outputs::new().with("image", Value::Image(Arc::new(img))));
+            let out = Outputs::new().with("image", Value::Image(Arc::new(img)));
+            return Ok(match scale {
+                Some(n) => out.with_note(n),
+                None => out,
+            });
         }
         // With volumes, what the raycaster did goes into the report: samples taken (fewer
         // with empty-space skipping and early termination), rays, and the skip grid's
@@ -166,7 +201,9 @@ impl NodeModule for Viewer {
         // (Rays that skipping ends before a sample, every block empty under a transparent map,
         // are not counted either: that is no such case.)
         let all_empty = c.blocks > 0 && c.blocks_empty == c.blocks;
-        if c.volumes > 0 && c.rays == 0 && !all_empty {
+        if let Some(n) = scale {
+            out = out.with_note(n);
+        } else if c.volumes > 0 && c.rays == 0 && !all_empty {
             out = out.with_note(
                 "no ray met the volume: from this camera it covers no pixel's centre (thinner \
                  than a pixel, e.g. one axis's extent far smaller than the others', or out of \
@@ -175,5 +212,24 @@ impl NodeModule for Viewer {
             );
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenes_beyond_what_f32_draws_are_noted() {
+        let cube = |h: f64| ([0.0; 3], [h; 3]);
+        assert_eq!(scale_note(cube(1.0)), None);
+        assert_eq!(scale_note(cube(1e-15)), None);
+        assert_eq!(scale_note(cube(1e20)), None);
+        assert!(scale_note(cube(1e-19)).unwrap().contains("too small"));
+        assert!(scale_note(cube(1e21)).unwrap().contains("too large"));
+        // A small field far out: its coordinates are what overflow.
+        assert!(scale_note(([1e21; 3], [1e21 + 1e6; 3]))
+            .unwrap()
+            .contains("too large"));
     }
 }

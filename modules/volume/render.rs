@@ -174,11 +174,16 @@ impl ParamRules for VolumeParams {
 /// with the values there are, in `surface.isosurface`'s words and by its tie rule (the
 /// shader's `above`: a voxel equal to a positive isovalue counts as above it), rather than
 /// leave a blank image unexplained.
-fn iso_outside_note(p: &VolumeParams, st: voxflow::data::FieldStats) -> Option<String> {
+fn iso_outside_note(
+    p: &VolumeParams,
+    st: voxflow::data::FieldStats,
+    finite: bool,
+) -> Option<String> {
     if p.mode != VolumeMode::Isosurface {
         return None;
     }
-    if !(st.min.is_finite() && st.max.is_finite()) {
+    // (Stats of a field with no finite value read 0 … 0: `finite` says so.)
+    if !(finite && st.min.is_finite() && st.max.is_finite()) {
         return Some(format!(
             "no surface: the field has no finite value, so the isovalue {} is never crossed",
             p.isovalue
@@ -239,6 +244,7 @@ impl NodeModule for VolumeRender {
         }
         let (vlo, vhi) = field.value_range();
         let stats = field.stats();
+        let finite = field.finite_range().is_some();
         let non_finite = stats.non_finite;
         let r = Renderable::Volume(VolumeRenderable {
             field,
@@ -257,12 +263,12 @@ impl NodeModule for VolumeRender {
         } else {
             out
         };
-        let out = match iso_outside_note(p, stats) {
+        let out = match iso_outside_note(p, stats, finite) {
             Some(n) => out.with_note(n),
             None => out,
         };
         // The field's finite values, for the editor's isovalue slider (as the isosurface's).
-        Ok(if vlo.is_finite() && vhi.is_finite() {
+        Ok(if finite && vlo.is_finite() && vhi.is_finite() {
             out.with_info("value_range", vec![vlo, vhi])
         } else {
             out
@@ -317,7 +323,7 @@ mod tests {
             mean: 0.0,
             non_finite: 0,
         };
-        let iso = |v| iso_outside_note(&p(VolumeMode::Isosurface, v), st(0.0, 250.0));
+        let iso = |v| iso_outside_note(&p(VolumeMode::Isosurface, v), st(0.0, 250.0), true);
         let n = iso(900.0).unwrap();
         assert!(n.contains("every voxel is below the isovalue 900"), "{n}");
         assert!(n.contains("finite values 0 … 250"), "{n}");
@@ -325,13 +331,16 @@ mod tests {
         // At the lowest value the tie rule puts every voxel above it: nothing is drawn.
         assert!(iso(0.0).unwrap().contains("at or above"));
         let none = st(f64::NAN, f64::NAN);
-        assert!(iso_outside_note(&p(VolumeMode::Isosurface, 1.0), none).is_some());
+        assert!(iso_outside_note(&p(VolumeMode::Isosurface, 1.0), none, true).is_some());
+        // All NaN: stats of 0 … 0, and no finite value.
+        let n = iso_outside_note(&p(VolumeMode::Isosurface, 1.0), st(0.0, 0.0), false).unwrap();
+        assert!(n.contains("no finite value"), "{n}");
         // Inside the range, at its top, and in the other modes: nothing.
         for v in [125.0, 250.0] {
             assert_eq!(iso(v), None);
         }
         assert_eq!(
-            iso_outside_note(&p(VolumeMode::Mip, 900.0), st(0.0, 250.0)),
+            iso_outside_note(&p(VolumeMode::Mip, 900.0), st(0.0, 250.0), true),
             None
         );
     }

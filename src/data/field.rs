@@ -498,6 +498,13 @@ impl ScalarField {
         let s = self.stats();
         (s.min, s.max)
     }
+    /// `(min, max)` over finite voxels; `None` when none is finite (all NaN or ±Inf), where
+    /// [`Self::value_range`] gives `(0, 0)`: for what a user reads (`info`, a node's
+    /// `value_range`), which must not show a range no voxel has (review 34).
+    pub fn finite_range(&self) -> Option<(f64, f64)> {
+        let s = self.stats();
+        (s.non_finite < self.len()).then_some((s.min, s.max))
+    }
 }
 
 fn cast_vec<T: Voxel, U: Voxel>(v: Vec<T>) -> Vec<U> {

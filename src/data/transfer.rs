@@ -12,6 +12,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Relative width above a range of no width's value within which a value still reads as the
+/// value ([`TransferFunction::normalize`]; the shaders' `DEGENERATE_STEP_TOL`).
+pub const DEGENERATE_STEP_TOL: f64 = 5e-7;
+
 /// Entries in the baked lookup table.
 pub const LUT_SIZE: usize = 256;
 
@@ -151,7 +155,10 @@ impl TransferFunction {
         (a, b, t)
     }
 
-    /// Normalised position of a value in the range (clamped to 0 – 1). NaN maps to 0.
+    /// Normalised position of a value in the range (clamped to 0 – 1). NaN maps to 0. A
+    /// range of no width is a step: 1 above its value by more than [`DEGENERATE_STEP_TOL`]
+    /// of it (a few f32 ulps, which a constant field's interpolated samples can be off),
+    /// else 0.
     #[inline]
     pub fn normalize(&self, v: f64) -> f64 {
         let (lo, hi) = self.range;
@@ -159,7 +166,7 @@ impl TransferFunction {
             0.0
         } else if hi > lo {
             ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
-        } else if v > hi {
+        } else if v > hi + hi.abs() * DEGENERATE_STEP_TOL {
             1.0
         } else {
             0.0
@@ -268,6 +275,24 @@ mod tests {
         assert!(TransferFunction::new((1.0, 0.0), gray().points.clone(), 1.0).is_err());
         assert!(TransferFunction::new((0.0, f64::NAN), gray().points.clone(), 1.0).is_err());
         assert!(TransferFunction::new((0.0, 1.0), gray().points.clone(), 0.0).is_err());
+    }
+
+    #[test]
+    fn a_range_of_no_width_is_a_step_a_few_ulps_above_its_value() {
+        let t = TransferFunction::new((3.0, 3.0), gray().points.clone(), 1.0).unwrap();
+        for v in [
+            3.0,
+            3.0 + 4.0 * f64::from(f32::EPSILON),
+            2.0,
+            f64::NEG_INFINITY,
+        ] {
+            assert_eq!(t.normalize(v), 0.0, "{v}");
+        }
+        for v in [3.0001, 4.0, f64::INFINITY] {
+            assert_eq!(t.normalize(v), 1.0, "{v}");
+        }
+        let t = TransferFunction::new((0.0, 0.0), gray().points.clone(), 1.0).unwrap();
+        assert_eq!((t.normalize(0.0), t.normalize(1e-30)), (0.0, 1.0));
     }
 
     #[test]

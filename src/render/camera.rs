@@ -85,7 +85,10 @@ impl CameraParams {
     pub fn resolve(&self, bounds: ([f64; 3], [f64; 3]), aspect: f64) -> Camera {
         let (lo, hi) = (DVec3::from(bounds.0), DVec3::from(bounds.1));
         let centre = self.target.map(DVec3::from).unwrap_or((lo + hi) * 0.5);
-        // Radius of the bounding sphere around the target, never zero.
+        // Radius of the bounding sphere around the target, never zero: at least 10⁻¹⁸ and
+        // 10⁻¹² of the target's distance from the origin (f64's positions resolve no finer;
+        // an absolute 10⁻⁶ floor had drawn a field of 10⁻⁹ voxels as an empty image, review
+        // 34).
         let corners = (0..8).map(|i| {
             DVec3::new(
                 if i & 1 == 0 { lo.x } else { hi.x },
@@ -96,7 +99,8 @@ impl CameraParams {
         let radius = corners
             .map(|c| (c - centre).length())
             .fold(0.0, f64::max)
-            .max(1e-6);
+            .max(1e-18)
+            .max(1e-12 * centre.length());
         let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
         let dir = DVec3::new(el.cos() * az.sin(), -el.cos() * az.cos(), el.sin());
         let half_fov = (self.fov_deg.to_radians() * 0.5).max(1e-3);

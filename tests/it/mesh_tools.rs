@@ -120,8 +120,11 @@ fn mesh_tools_pipeline_reports_and_exports_a_closed_manifold() {
     let csv = std::fs::read_to_string(out.join("final.csv")).unwrap();
     let total = csv.lines().last().unwrap();
     assert!(total.starts_with("total,"), "{csv}");
-    let tris: f64 = total.split(',').nth(1).unwrap().parse().unwrap();
-    assert_eq!(tris, tout);
+    let col = |i: usize| -> f64 { total.split(',').nth(i).unwrap().parse().unwrap() };
+    assert_eq!(col(1), tout);
+    // Area and volume with every digit: the same f64 as in the info (`{:.6}` had cut a
+    // micrometre particle in mm to 0.000000).
+    assert_eq!((col(4), col(5)), (num("measure", "area"), vol));
     assert_eq!(
         std::fs::read_to_string(out.join("raw.csv"))
             .unwrap()
