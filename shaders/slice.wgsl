@@ -1,5 +1,6 @@
 // Planar slice through a volume: the parallelogram a + λ·v1 + μ·v2 (λ, μ ∈ [0, 1]) is
-// rasterised; each fragment reconstructs the field trilinearly from the voxels (textureLoad,
+// rasterised; each fragment reconstructs the field trilinearly (or takes the nearest voxel)
+// from the voxels (textureLoad,
 // exact on every adapter, any stored type) and only then applies the colour map
 // (post-classification). Fragments outside the field's domain are discarded.
 //
@@ -25,7 +26,9 @@ struct Uniforms {
     max_index: vec4<f32>,
     // x: range min, y: 1 / (max − min) (0 for a degenerate range), z: range max.
     range: vec4<f32>,
-    // x: threshold below which nothing is drawn; y: 1 when the threshold is in use.
+    // x: threshold below which nothing is drawn (nor NaN); y: 1 when the threshold is in use;
+    // z: depth offset toward the eye (NDC), larger for each slice later in the scene, so that
+    // of coplanar slices the later is drawn (an overlay over its anatomy); w: 1 for nearest.
     clip: vec4<f32>,
 };
 
@@ -45,6 +48,7 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> VsOut {
     let p = u.a.xyz + lm.x * u.v1.xyz + lm.y * u.v2.xyz;
     var out: VsOut;
     out.clip = u.view_proj * vec4<f32>(p, 1.0);
+    out.clip.z = out.clip.z - u.clip.z * out.clip.w;
     out.world = p;
     return out;
 }
@@ -58,8 +62,14 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     if (any(uvw < vec3<f32>(-eps)) || any(uvw > u.max_index.xyz + vec3<f32>(eps))) {
         discard;
     }
-    let v = trilinear(uvw, u.max_index.xyz);
-    if (u.clip.y > 0.5 && v < u.clip.x) {
+    var v: f32;
+    if (u.clip.w > 0.5) {
+        let m = u.max_index.xyz;
+        v = voxel(vec3<i32>(clamp(floor(uvw + vec3<f32>(0.5)), vec3<f32>(0.0), m)));
+    } else {
+        v = trilinear(uvw, u.max_index.xyz);
+    }
+    if (u.clip.y > 0.5 && (v < u.clip.x || is_nan_f(v))) {
         discard;
     }
     let c = lut_lookup(lut, normalize_value(v, u.range));

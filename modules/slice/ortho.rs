@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
-use voxflow::data::{Renderable, SliceRenderable};
+use voxflow::data::{Interpolation, Renderable, SliceRenderable};
 use voxflow::graph::{
     Inputs, ModuleInfo, NodeError, NodeModule, Outputs, ParamDoc, ParamError, ParamMeta,
     ParamRules, PortSpec, PortType, RunContext, Value,
@@ -19,8 +19,11 @@ pub struct OrthoParams {
     pub axis: Axis,
     /// World coordinate along the axis (inside the field's bounds).
     pub position: f64,
-    /// Values below this are not drawn (binary transparency); `None` draws everything.
+    /// Values below this (and NaN) are not drawn (binary transparency); `None` draws
+    /// everything.
     pub transparent_below: Option<f64>,
+    /// `Linear` (trilinear) or `Nearest` (the nearest voxel's value: labels).
+    pub interpolation: Interpolation,
 }
 
 impl ParamRules for OrthoParams {
@@ -41,6 +44,7 @@ impl ParamRules for OrthoParams {
                 doc: "world coordinate along the axis, within the field's bounds (±1e-6 voxel)",
             },
             THRESHOLD_DOC,
+            INTERPOLATION_DOC,
         ]
     }
 
@@ -53,6 +57,7 @@ impl ParamRules for OrthoParams {
                 .doc("world coordinate along the axis, within the field's bounds (±1e-6 voxel)")
                 .range_from_info("position_range"),
             threshold_meta(),
+            interpolation_meta(),
         ]
     }
 }
@@ -77,8 +82,26 @@ pub(crate) fn slice_ports() -> (Vec<PortSpec>, Vec<PortSpec>) {
 
 pub(crate) const THRESHOLD_DOC: ParamDoc = ParamDoc {
     name: "transparent_below",
-    doc: "None | Some(value): values below it are not drawn",
+    doc: "None | Some(value): values below it, and NaN, are not drawn",
 };
+
+pub(crate) const INTERPOLATION_DOC: ParamDoc = ParamDoc {
+    name: "interpolation",
+    doc: "Linear (trilinear) | Nearest (the nearest voxel's value, for labels and masks)",
+};
+
+pub(crate) fn interpolation_meta() -> ParamMeta {
+    use voxflow::graph::meta::*;
+    ParamMeta::new(
+        "interpolation",
+        "Interpolation",
+        choice(&["Linear", "Nearest"]),
+    )
+    .doc(
+        "Linear reads the field trilinearly; Nearest shows each voxel's own value, as a label \
+         or segmentation volume needs (no label appears between two others)",
+    )
+}
 
 pub(crate) fn threshold_meta() -> ParamMeta {
     use voxflow::graph::meta::*;
@@ -88,7 +111,7 @@ pub(crate) fn threshold_meta() -> ParamMeta {
         "Transparent below",
         optional(number(-inf, inf, 0.01, "")),
     )
-    .doc("values below this (data units) are not drawn; unset draws everything")
+    .doc("values below this (data units), and NaN, are not drawn; unset draws everything")
 }
 
 pub(crate) fn check_threshold(t: Option<f64>) -> Result<(), ParamError> {
@@ -101,6 +124,7 @@ pub(crate) fn check_threshold(t: Option<f64>) -> Result<(), ParamError> {
 pub(crate) fn make_slice(
     spec: &PlaneSpec,
     transparent_below: Option<f64>,
+    interpolation: Interpolation,
     inputs: &Inputs,
 ) -> Result<Outputs, NodeError> {
     let field = inputs.field("field")?.clone();
@@ -113,6 +137,7 @@ pub(crate) fn make_slice(
         v1: plane.v1,
         v2: plane.v2,
         transparent_below,
+        interpolation,
     });
     Ok(Outputs::new().with("slice", Value::Scene(Arc::new(r))))
 }
@@ -128,7 +153,7 @@ impl NodeModule for OrthoSlice {
             type_id: "slice.ortho",
             name: "Ortho slice",
             type_version: 1,
-            doc: "An axis-aligned slice, trilinear, colour-mapped after interpolation.",
+            doc: "An axis-aligned slice, trilinear or nearest, colour-mapped after interpolation.",
             inputs,
             outputs,
             sink: false,
@@ -141,6 +166,7 @@ impl NodeModule for OrthoSlice {
                 position: p.position,
             },
             p.transparent_below,
+            p.interpolation,
             inputs,
         )?;
         // The extent along the axis, for the editor's position slider.

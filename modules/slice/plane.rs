@@ -23,6 +23,16 @@ impl Axis {
     }
 }
 
+/// An axis of the field's own grid (i, j, k: the index order of its voxels), whatever its
+/// direction in the world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum GridAxis {
+    I,
+    J,
+    #[default]
+    K,
+}
+
 /// How a slice plane is given.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum PlaneSpec {
@@ -40,6 +50,12 @@ pub enum PlaneSpec {
     },
     /// Through `origin` with `normal`; the drawn square covers the field's cross-section.
     OriginNormal { origin: [f64; 3], normal: [f64; 3] },
+    /// A plane of the field's grid: continuous voxel index `index` along grid axis `axis`,
+    /// covering the grid's cross-section (`v1`, `v2` along the next two grid axes, cyclic).
+    /// For a tilted or oblique acquisition this is its own slice, which no world-axis plane
+    /// gives (Amira's OrthoSlice works so). An index within 1e-6 outside `[0, n − 1]` is
+    /// taken as the bound.
+    Grid { axis: GridAxis, index: f64 },
 }
 
 impl Default for PlaneSpec {
@@ -60,15 +76,16 @@ pub fn plane_meta() -> Vec<voxflow::graph::ParamMeta> {
             "plane",
             "Plane",
             variant(
-                &["Ortho", "Vectors", "OriginNormal"],
+                &["Ortho", "Vectors", "OriginNormal", "Grid"],
                 &[
                     r#"{"Ortho": {"axis": "Z", "position": 0.0}}"#,
                     r#"{"Vectors": {"a": [-1.0, -1.0, 0.0], "v1": [2.0, 0.0, 0.0], "v2": [0.0, 2.0, 0.0]}}"#,
                     r#"{"OriginNormal": {"origin": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}"#,
+                    r#"{"Grid": {"axis": "K", "index": 0.0}}"#,
                 ],
             ),
         )
-        .doc("axis-aligned, a + λ·v1 + μ·v2 (λ, μ ∈ [0, 1]), or origin + normal"),
+        .doc("axis-aligned, a + λ·v1 + μ·v2 (λ, μ ∈ [0, 1]), origin + normal, or a plane of the field's grid (its own slices, tilted or not)"),
         ParamMeta::new("plane.Ortho.axis", "Axis", choice(&["X", "Y", "Z"])),
         ParamMeta::new("plane.Ortho.position", "Position", number(-inf, inf, 0.01, WORLD))
             .doc("world coordinate along the axis"),
@@ -79,6 +96,10 @@ pub fn plane_meta() -> Vec<voxflow::graph::ParamMeta> {
         ParamMeta::new("plane.OriginNormal.origin", "Origin", vector(3, -inf, inf, 0.01, WORLD)),
         ParamMeta::new("plane.OriginNormal.normal", "Normal", vector(3, -1.0, 1.0, 0.01, ""))
             .doc("any non-zero direction (normalised when used)"),
+        ParamMeta::new("plane.Grid.axis", "Grid axis", choice(&["I", "J", "K"]))
+            .doc("the field's own index axis (i fastest in the file), whatever its world direction"),
+        ParamMeta::new("plane.Grid.index", "Index", number(-inf, inf, 1.0, VOXELS))
+            .doc("voxel index along the grid axis, 0 … n − 1 (fractions sample between slices)"),
     ]
 }
 
@@ -144,6 +165,11 @@ impl PlaneSpec {
                     return Err("origin must be finite and normal non-zero".into());
                 }
             }
+            PlaneSpec::Grid { index, .. } => {
+                if !index.is_finite() {
+                    return Err("index must be finite".into());
+                }
+            }
         }
         Ok(())
     }
@@ -188,6 +214,33 @@ impl PlaneSpec {
                     return Err("the field is flat along the slice plane".into());
                 }
                 Ok(Plane { a, v1, v2 })
+            }
+            PlaneSpec::Grid { axis, index } => {
+                let dims = field.dims();
+                let k = axis as usize;
+                let top = (dims[k] - 1) as f64;
+                if !(index >= -1e-6 && index <= top + 1e-6) {
+                    return Err(format!(
+                        "index {index} is outside the grid's {axis:?} range [0, {top}]"
+                    ));
+                }
+                let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+                if dims[i] == 1 || dims[j] == 1 {
+                    return Err("the field is flat along the slice plane".into());
+                }
+                let mut c = [0.0; 3];
+                c[k] = index.clamp(0.0, top);
+                let a = field.world_of_index(c);
+                let edge = |e: usize| {
+                    let mut q = c;
+                    q[e] = (dims[e] - 1) as f64;
+                    sub(field.world_of_index(q), a)
+                };
+                Ok(Plane {
+                    a,
+                    v1: edge(i),
+                    v2: edge(j),
+                })
             }
             PlaneSpec::Vectors { a, v1, v2 } => {
                 let plane = Plane { a, v1, v2 };
@@ -308,6 +361,53 @@ mod tests {
             Voxels::U8(vec![0; 60]),
         )
         .unwrap()
+    }
+
+    /// A grid plane of a tilted, sheared field is the field's own slice: every point of it
+    /// reads index `k` = the index asked, its corners are the grid's, and an index outside
+    /// `[0, n − 1]` is refused.
+    #[test]
+    fn grid_plane_is_the_fields_own_slice() {
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let dir = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.1, s, c]];
+        let f = ScalarField::new(
+            [3, 4, 5],
+            [1.0, 2.0, 0.5],
+            [5.0, -1.0, 2.0],
+            Voxels::U8(vec![0; 60]),
+        )
+        .unwrap()
+        .with_direction(dir);
+        for (axis, k, top) in [
+            (GridAxis::I, 0, 2.0),
+            (GridAxis::J, 1, 3.0),
+            (GridAxis::K, 2, 4.0),
+        ] {
+            for index in [0.0, 1.25, top] {
+                let p = PlaneSpec::Grid { axis, index }.resolve(&f).unwrap();
+                for (lam, mu) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (0.3, 0.6)] {
+                    let u = f.index_of_world(p.point(lam, mu));
+                    assert!((u[k] - index).abs() < 1e-9, "{axis:?} {index}: {u:?}");
+                    let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+                    let di = f.dims()[i] as f64 - 1.0;
+                    let dj = f.dims()[j] as f64 - 1.0;
+                    assert!((u[i] - lam * di).abs() < 1e-9 && (u[j] - mu * dj).abs() < 1e-9);
+                }
+            }
+            let e = PlaneSpec::Grid {
+                axis,
+                index: top + 0.5,
+            }
+            .resolve(&f)
+            .unwrap_err();
+            assert!(e.contains("outside the grid's"), "{e}");
+        }
+        assert!(PlaneSpec::Grid {
+            axis: GridAxis::K,
+            index: f64::NAN
+        }
+        .validate()
+        .is_err());
     }
 
     #[test]

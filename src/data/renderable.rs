@@ -17,8 +17,22 @@ pub struct SliceRenderable {
     pub v1: [f64; 3],
     pub v2: [f64; 3],
     /// Values below this are not drawn (Amira's "binary transparency"), so a slice can show
-    /// tissue only and let what lies behind the background show through.
+    /// tissue only and let what lies behind the background show through. NaN is not drawn
+    /// either where a threshold is set (a statistics map masked with NaN).
     pub transparent_below: Option<f64>,
+    /// How the field is read between voxel centres.
+    pub interpolation: Interpolation,
+}
+
+/// How a slice reads the field between voxel centres.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Interpolation {
+    /// Trilinear: the field's reconstruction everywhere else in voxflow.
+    #[default]
+    Linear,
+    /// The value of the nearest voxel centre (a half-way point goes to the higher index):
+    /// labels and segmentations show only the labels they hold.
+    Nearest,
 }
 
 /// How a surface is coloured.

@@ -14,7 +14,8 @@ use glam::{DVec3, DVec4};
 use super::camera::{CameraParams, Projection};
 use super::viewer::scene_bounds;
 use crate::data::{
-    Image, Renderable, ScalarField, SliceRenderable, SurfaceColoring, SurfaceRenderable,
+    Image, Interpolation, Renderable, ScalarField, SliceRenderable, SurfaceColoring,
+    SurfaceRenderable,
 };
 
 fn to_u8(c: f64) -> u8 {
@@ -60,13 +61,18 @@ pub fn render_reference_rgb(
     };
     let vp = cam.view_proj();
     let mut volumes = Vec::new();
+    let mut layer = 0;
     for item in items {
         match item.as_ref() {
             Renderable::Slice(s) => {
+                // The renderer's offset toward the eye of each later slice (coplanar overlays).
+                let bias = layer as f64 * super::viewer::SLICE_LAYER_DEPTH as f64;
+                layer += 1;
                 for y in 0..height {
                     for x in 0..width {
                         let (o, d) = cam.pixel_ray(x as f64, y as f64, width, height);
                         if let Some((z, rgb)) = slice_hit(s, o, d, &vp) {
+                            let z = z - bias;
                             let i = (y * width + x) as usize;
                             if z < canvas.depth[i] {
                                 canvas.depth[i] = z;
@@ -114,9 +120,11 @@ fn slice_hit(s: &SliceRenderable, o: DVec3, d: DVec3, vp: &glam::DMat4) -> Optio
     if !(0.0..=1.0).contains(&lam) || !(0.0..=1.0).contains(&mu) {
         return None;
     }
-    let v = sample_domain(&s.field, p)?;
-    // The shader compares in f32.
-    if s.transparent_below.is_some_and(|t| (v as f32) < t as f32) {
+    let v = sample_domain(&s.field, p, s.interpolation)?;
+    // The shader compares in f32; NaN is not drawn where a threshold is set.
+    if s.transparent_below
+        .is_some_and(|t| v.is_nan() || (v as f32) < t as f32)
+    {
         return None;
     }
     let c = s.colormap.sample(v);
@@ -128,8 +136,8 @@ fn slice_hit(s: &SliceRenderable, o: DVec3, d: DVec3, vp: &glam::DMat4) -> Optio
     Some((z, [c[0] as f64, c[1] as f64, c[2] as f64]))
 }
 
-/// Trilinear sample with the shader's domain tolerance (1e-3 voxel).
-fn sample_domain(f: &ScalarField, p: DVec3) -> Option<f64> {
+/// Trilinear (or nearest) sample with the shader's domain tolerance (1e-3 voxel).
+fn sample_domain(f: &ScalarField, p: DVec3, interpolation: Interpolation) -> Option<f64> {
     let u = f.index_of_world(p.to_array());
     let dims = f.dims();
     for a in 0..3 {
@@ -138,7 +146,14 @@ fn sample_domain(f: &ScalarField, p: DVec3) -> Option<f64> {
         }
     }
     let clamped = [0, 1, 2].map(|a| u[a].clamp(0.0, (dims[a] - 1) as f64));
-    f.sample_index(clamped)
+    match interpolation {
+        Interpolation::Linear => f.sample_index(clamped),
+        Interpolation::Nearest => {
+            let i = clamped.map(|x| (x + 0.5).floor() as usize);
+            let i = [0, 1, 2].map(|a| i[a].min(dims[a] - 1));
+            Some(f.value(i[0], i[1], i[2]))
+        }
+    }
 }
 
 /// The mesh shader's lighting, in f64.

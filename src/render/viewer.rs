@@ -13,8 +13,8 @@ use super::camera::{mat4_f32, Camera, CameraParams, Projection};
 use super::context::RenderContext;
 use super::pipelines::{COLOR_FORMAT, COUNT_FORMAT, DEPTH_FORMAT};
 use crate::data::{
-    ControlPoint, Image, Renderable, SliceRenderable, SurfaceColoring, SurfaceRenderable,
-    TransferFunction,
+    ControlPoint, Image, Interpolation, Renderable, SliceRenderable, SurfaceColoring,
+    SurfaceRenderable, TransferFunction,
 };
 
 /// World bounds a scene's camera frames ([`Renderable::frame_bounds`]; a box of ±1 around the
@@ -258,9 +258,13 @@ fn encode_scene(
     let depth_view = depth.create_view(&Default::default());
     let mut draws = Vec::with_capacity(items.len());
     let mut volumes = Vec::new();
+    let mut layer = 0;
     for item in items {
         match item.as_ref() {
-            Renderable::Slice(s) => draws.push(prepare_slice(ctx, s, &cam)?),
+            Renderable::Slice(s) => {
+                draws.push(prepare_slice(ctx, s, &cam, layer)?);
+                layer += 1;
+            }
             Renderable::Surface(s) => draws.push(prepare_surface(ctx, s, &cam)?),
             Renderable::Volume(v) => volumes.push(super::volume::prepare_volume(
                 ctx,
@@ -372,7 +376,19 @@ fn encode_scene(
     Ok((enc, color, counts, blocks))
 }
 
-fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Result<Draw, String> {
+/// Depth offset (NDC, toward the eye) per slice drawn before in a scene: of two coplanar
+/// slices the later one is drawn, as an overlay over its anatomy (review 33: the one drawn
+/// first had hidden it, whichever the order). The tenth slice moves 10⁻⁵ of the depth
+/// range, about 2·10⁻⁵ of the scene's radius at the default camera: nothing that far in front
+/// of a slice is hidden by it. The CPU reference ([`super::reference`]) applies the same.
+pub(crate) const SLICE_LAYER_DEPTH: f32 = 1e-6;
+
+fn prepare_slice(
+    ctx: &RenderContext,
+    s: &SliceRenderable,
+    cam: &Camera,
+    layer: u32,
+) -> Result<Draw, String> {
     let vol = ctx.volume_texture(&s.field)?;
     let lut = ctx.lut_texture(&s.colormap)?;
     let f = &s.field;
@@ -396,10 +412,12 @@ fn prepare_slice(ctx: &RenderContext, s: &SliceRenderable, cam: &Camera) -> Resu
         inv_spacing: v4([1.0 / sp[0], 1.0 / sp[1], 1.0 / sp[2]], 0.0),
         max_index: v4(dims.map(|d| (d - 1) as f64), 0.0),
         range: [r[0], r[1], r[2], 0.0],
-        clip: match s.transparent_below {
-            Some(t) => [t as f32, 1.0, 0.0, 0.0],
-            None => [0.0; 4],
-        },
+        clip: [
+            s.transparent_below.unwrap_or(0.0) as f32,
+            s.transparent_below.map_or(0.0, |_| 1.0),
+            layer as f32 * SLICE_LAYER_DEPTH,
+            (s.interpolation == Interpolation::Nearest) as u32 as f32,
+        ],
     };
     let pipe = ctx.pipelines.slice(&ctx.device, vol.voxel_type);
     let buf = ctx
@@ -562,8 +580,13 @@ pub(crate) fn draw_opaque(
     cam: &Camera,
     pass: &mut wgpu::RenderPass<'_>,
 ) -> Result<(), String> {
+    let mut layer = 0;
     for item in items {
-        match prepare_opaque(ctx, item, cam)? {
+        let draw = prepare_opaque(ctx, item, cam, layer)?;
+        if matches!(draw, Some(Draw::Slice { .. })) {
+            layer += 1;
+        }
+        match draw {
             Some(Draw::Slice { bind, vt }) => {
                 pass.set_pipeline(&ctx.pipelines.slice(&ctx.device, vt).pipeline);
                 pass.set_bind_group(0, &bind, &[]);
@@ -586,9 +609,10 @@ fn prepare_opaque(
     ctx: &RenderContext,
     item: &Renderable,
     cam: &Camera,
+    layer: u32,
 ) -> Result<Option<Draw>, String> {
     Ok(match item {
-        Renderable::Slice(s) => Some(prepare_slice(ctx, s, cam)?),
+        Renderable::Slice(s) => Some(prepare_slice(ctx, s, cam, layer)?),
         Renderable::Surface(s) => Some(prepare_surface(ctx, s, cam)?),
         Renderable::Volume(_) => None,
     })
@@ -613,6 +637,7 @@ mod tests {
             v1: [2.0, 0.0, 0.0],
             v2: [0.0, 2.0, 0.0],
             transparent_below: None,
+            interpolation: Interpolation::Linear,
         }));
         let mesh = Mesh {
             positions: vec![[0.0; 3], [f32::INFINITY, 0.0, 0.0], [0.0, 1.0, f32::NAN]],

@@ -404,6 +404,7 @@ fn opaque_geometry_stops_the_slices() {
         v1: [8.0, 0.0, 0.0],
         v2: [0.0, 0.0, 8.0],
         transparent_below: None,
+        interpolation: voxflow::data::Interpolation::Linear,
     }));
     let cam = ortho(0.0, 0.0);
     for target in [BlendTarget::Rgba8Unorm, BlendTarget::Rgba32Float] {
@@ -558,6 +559,7 @@ fn rgba32f_without_float_blending_composites_in_the_shader() {
         v1: [8.0, 0.0, 0.0],
         v2: [0.0, 0.0, 3.0],
         transparent_below: None,
+        interpolation: voxflow::data::Interpolation::Linear,
     }));
     for (method, cam) in [
         (SlicingMethod::Slicing3d, ortho(0.0, 0.0)),

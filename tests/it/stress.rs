@@ -22,6 +22,7 @@ fn slice_of(field: ScalarField, range: (f64, f64)) -> Arc<Renderable> {
         v1: [hi[0] - lo[0], 0.0, 0.0],
         v2: [0.0, hi[1] - lo[1], 0.0],
         transparent_below: None,
+        interpolation: voxflow::data::Interpolation::Linear,
     }))
 }
 
@@ -103,6 +104,7 @@ fn infinite_voxels_take_the_end_colours_in_a_slice() {
             v1: [20.0, 0.0, 0.0],
             v2: [0.0, 5.0, 0.0],
             transparent_below: None,
+            interpolation: voxflow::data::Interpolation::Linear,
         }))];
         let img = render_scene(&gpu, &scene, &cam, 200, 100, bg).unwrap();
         let reference = render_reference(&scene, &cam, 200, 100, bg);
@@ -166,6 +168,7 @@ fn slice_far_from_the_origin_renders_as_near_it() {
             v1: [3.9, 0.0, 0.0],
             v2: [0.0, 2.9, 0.0],
             transparent_below: None,
+            interpolation: voxflow::data::Interpolation::Linear,
         }))
     };
     let near = vec![slice(at([0.0; 3]))];
@@ -219,6 +222,23 @@ fn constant_field_renders_and_gives_an_empty_or_clean_surface() {
     let img = render_scene(&gpu, &scene, &cam, 64, 64, [0.0; 3]).unwrap();
     let reference = render_reference(&scene, &cam, 64, 64, [0.0; 3]);
     assert_close(&img, &reference, "constant", &temp_dir("const"));
+    // A constant f32 field, seen at an angle: every drawn pixel the map's bottom colour
+    // (trilinear sums land an ulp off the value, and the step of a range of no width had
+    // given some the top colour: review 34's speckle).
+    for c in [0.3f32, 3.0, -1e6] {
+        let g = ScalarField::new([9, 7, 5], [1.0; 3], [0.0; 3], Voxels::F32(vec![c; 315])).unwrap();
+        let scene = vec![slice_of(g.clone(), g.value_range())];
+        let img = render_scene(&gpu, &scene, &cam, 96, 96, [0.0; 3]).unwrap();
+        let mut colours: Vec<[u8; 4]> = img
+            .pixels
+            .iter()
+            .copied()
+            .filter(|p| p[..3] != [0; 3])
+            .collect();
+        colours.sort();
+        colours.dedup();
+        assert_eq!(colours.len(), 1, "constant {c}: {colours:?}");
+    }
     for iso in [6.0, 7.0, 8.0] {
         let m = extract(&f, iso, &IsoOptions::default(), None, &|| false)
             .unwrap()
@@ -300,4 +320,153 @@ fn huge_dims_in_a_project_are_a_load_error_not_an_allocation() {
     let mut e = Evaluator::default();
     e.evaluate(&net, &[id]);
     assert_eq!(e.status(id), NodeStatus::Ready);
+}
+
+/// A slice of `field` at the middle z, grey over `range`, with its threshold and sampling.
+fn slice_with(
+    field: &Arc<ScalarField>,
+    range: (f64, f64),
+    transparent_below: Option<f64>,
+    interpolation: voxflow::data::Interpolation,
+) -> Arc<Renderable> {
+    let Renderable::Slice(s) = slice_of((**field).clone(), range).as_ref().clone() else {
+        unreachable!()
+    };
+    let gray = ColormapParams {
+        preset: "gray".into(),
+        ..Default::default()
+    };
+    Arc::new(Renderable::Slice(SliceRenderable {
+        field: field.clone(),
+        colormap: Arc::new(build(&gray, range).unwrap()),
+        transparent_below,
+        interpolation,
+        ..s
+    }))
+}
+
+fn top_down() -> CameraParams {
+    CameraParams {
+        elevation: 90.0,
+        ..Default::default()
+    }
+}
+
+/// Two slices in one plane (an overlay over its anatomy): the one later in the scene is
+/// drawn, on the GPU as in the reference, in either order (review 33: the first had hidden
+/// the second whatever the order, so a mask in its anatomy's plane vanished).
+#[test]
+fn the_later_of_two_coplanar_slices_is_drawn_over_the_first() {
+    use voxflow::data::Interpolation::Linear;
+    let Some(gpu) = gpu() else { return };
+    let dims = [24, 24, 3];
+    let anatomy = Arc::new(
+        ScalarField::from_fn::<f32>(dims, [1.0; 3], [0.0; 3], |p| 0.2 + 0.01 * p[0]).unwrap(),
+    );
+    let mask = Arc::new(
+        ScalarField::from_fn::<f32>(dims, [1.0; 3], [0.0; 3], |p| {
+            (p[0] > 6.0 && p[0] < 14.0 && p[1] > 6.0 && p[1] < 14.0) as u8 as f64
+        })
+        .unwrap(),
+    );
+    let a = slice_with(&anatomy, (0.0, 1.0), None, Linear);
+    let m = slice_with(&mask, (0.0, 1.0), Some(0.5), Linear);
+    let white = |img: &voxflow::data::Image| {
+        img.pixels
+            .iter()
+            .filter(|p| p[0] > 250 && p[1] > 250)
+            .count()
+    };
+    let dir = temp_dir("coplanar");
+    for (scene, want_mask) in [(vec![a.clone(), m.clone()], true), (vec![m, a], false)] {
+        let img = render_scene(&gpu, &scene, &top_down(), 96, 96, [0.0; 3]).unwrap();
+        let reference = render_reference(&scene, &top_down(), 96, 96, [0.0; 3]);
+        assert_close(&img, &reference, "coplanar", &dir);
+        let (w, wr) = (white(&img), white(&reference));
+        if want_mask {
+            // The mask's square is 7 of the slice's 23 voxels wide: ~1/11 of its pixels
+            // (the slice covers about a third of the image).
+            assert!(
+                w > 150 && wr > 150,
+                "mask over anatomy: {w} white pixels, reference {wr}"
+            );
+        } else {
+            assert!(
+                w == 0 && wr == 0,
+                "anatomy over mask: {w} white pixels, reference {wr}"
+            );
+        }
+    }
+}
+
+/// Where a threshold is set, NaN voxels are not drawn (a statistics map masked with NaN, as
+/// SPM and FSL write them), on the GPU as in the reference; without one they take the bottom
+/// colour, as documented.
+#[test]
+fn nan_is_not_drawn_where_a_threshold_is_set() {
+    use voxflow::data::Interpolation::Linear;
+    let Some(gpu) = gpu() else { return };
+    let f = Arc::new(
+        ScalarField::from_fn::<f32>([24, 24, 3], [1.0; 3], [0.0; 3], |p| {
+            if p[0] < 12.0 {
+                f64::NAN
+            } else {
+                0.5 + 0.02 * p[1]
+            }
+        })
+        .unwrap(),
+    );
+    let blue = [0.0, 0.0, 1.0];
+    let bluish =
+        |img: &voxflow::data::Image| img.pixels.iter().filter(|p| p[2] > 250 && p[0] < 5).count();
+    let dir = temp_dir("nan-threshold");
+    let mut counts = Vec::new();
+    for t in [None, Some(0.1)] {
+        let scene = vec![slice_with(&f, (0.0, 1.0), t, Linear)];
+        let img = render_scene(&gpu, &scene, &top_down(), 96, 96, blue).unwrap();
+        let reference = render_reference(&scene, &top_down(), 96, 96, blue);
+        assert_close(&img, &reference, "nan-threshold", &dir);
+        counts.push((bluish(&img), bluish(&reference)));
+    }
+    // With the threshold, the NaN half shows the background: about half the slice more.
+    let ((b0, r0), (b1, r1)) = (counts[0], counts[1]);
+    assert!(b1 > b0 + 1500 && r1 > r0 + 1500, "{counts:?}");
+}
+
+/// `Nearest` shows only the values the voxels hold: a label volume of 1s and 9s has no pixel
+/// of the colours between (trilinear draws a band of 2…8 along their border), on the GPU as
+/// in the reference.
+#[test]
+fn nearest_interpolation_shows_only_the_labels_held() {
+    use voxflow::data::Interpolation::{Linear, Nearest};
+    let Some(gpu) = gpu() else { return };
+    let f = Arc::new(
+        ScalarField::from_fn::<u8>([12, 12, 3], [1.0; 3], [0.0; 3], |p| {
+            if (p[0] + p[1]) < 11.0 {
+                1.0
+            } else {
+                9.0
+            }
+        })
+        .unwrap(),
+    );
+    let dir = temp_dir("nearest");
+    let between = |img: &voxflow::data::Image| {
+        // Grey over 0…10: label 1 is 25.5, label 9 is 229.5; the background is black.
+        img.pixels
+            .iter()
+            .filter(|p| p[0] > 40 && p[0] < 215)
+            .count()
+    };
+    let mut counts = Vec::new();
+    for interpolation in [Linear, Nearest] {
+        let scene = vec![slice_with(&f, (0.0, 10.0), None, interpolation)];
+        let img = render_scene(&gpu, &scene, &top_down(), 96, 96, [0.0; 3]).unwrap();
+        let reference = render_reference(&scene, &top_down(), 96, 96, [0.0; 3]);
+        let d = assert_close(&img, &reference, "nearest", &dir);
+        counts.push((between(&img), between(&reference), d.frac_over));
+    }
+    let ((l, lr, _), (n, nr, _)) = (counts[0], counts[1]);
+    assert!(l > 200 && lr > 200, "trilinear band: {counts:?}");
+    assert!(n == 0 && nr == 0, "nearest: {counts:?}");
 }

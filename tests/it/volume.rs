@@ -343,6 +343,7 @@ fn volume_mixes_with_a_slice_and_a_mesh_by_depth() {
         v1: [2.0, 0.0, 0.0],
         v2: [0.0, 2.0, 0.0],
         transparent_below: None,
+        interpolation: voxflow::data::Interpolation::Linear,
     }));
     // A square at z = 0.5 over x > 0.
     let mesh = Mesh {
