@@ -152,14 +152,44 @@ pub(crate) fn try_alloc<T: Copy + Send + Sync>(n: usize, value: T) -> Result<Vec
 
 const CHUNK: usize = 1 << 14;
 
+thread_local! {
+    /// Finite values that [`fill`] saturated, on this thread, since [`count_clipped`] began.
+    static CLIPPED: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Runs `f` (a kernel) and counts the finite values its output conversions saturated
+/// ([`build_voxels`], [`f32_into_voxels`] to an integer type: beyond its range; to f32: beyond
+/// f32's, to ±Inf). Conversions run on the calling thread, as every kernel's final one does,
+/// so that a node can say how many voxels were clipped (review 34: a gradient magnitude into
+/// u8 was 255 in every voxel, and an f32 sum near 3e38 −Inf, with nothing said).
+pub(crate) fn count_clipped<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let before = CLIPPED.with(|c| c.replace(0));
+    let r = f();
+    (r, CLIPPED.with(|c| c.replace(before)))
+}
+
 fn fill<U: Voxel>(n: usize, f: &(impl Fn(usize) -> f64 + Sync)) -> Result<Vec<U>, FilterError> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
     let mut out = try_alloc(n, U::from_f64(0.0))?;
+    let clipped = AtomicUsize::new(0);
+    let int = U::TYPE != VoxelType::F32;
     out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ch)| {
         let base = c * CHUNK;
+        let mut k_clipped = 0;
         for (k, o) in ch.iter_mut().enumerate() {
-            *o = U::from_f64(f(base + k));
+            let v = f(base + k);
+            *o = U::from_f64(v);
+            // Saturated: an integer more than its rounding away, or an f32 overflowed.
+            let r = o.to_f64();
+            k_clipped +=
+                (v.is_finite() && (r.is_infinite() || (int && (r - v).abs() > 0.5))) as usize;
+        }
+        if k_clipped > 0 {
+            clipped.fetch_add(k_clipped, Ordering::Relaxed);
         }
     });
+    let n = clipped.into_inner();
+    CLIPPED.with(|c| c.set(c.get() + n));
     Ok(out)
 }
 

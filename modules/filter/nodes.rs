@@ -542,6 +542,27 @@ fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
     }
 }
 
+/// Adds `clipped_voxels` to the info and, when any, a note: results beyond the output type's
+/// range read as its ends (an integer type's, or ±Inf for f32).
+fn with_clip_note(o: Outputs, clipped: usize) -> Outputs {
+    let o = o.with_info("clipped_voxels", clipped);
+    if clipped == 0 {
+        return o;
+    }
+    let (ty, n) = match o.get("field") {
+        Some(Value::Field(f)) => (f.voxel_type(), f.len()),
+        _ => return o,
+    };
+    let what = if ty == voxflow::data::VoxelType::F32 {
+        "beyond f32's range, read ±Inf".to_string()
+    } else {
+        format!("outside {}'s range, saturated to its ends", ty.name())
+    };
+    o.with_note(format!(
+        "{clipped} of {n} result voxel(s) {what}; output_type F32 (or a window or rescale first) keeps them"
+    ))
+}
+
 fn one_in_one_out(type_id: &'static str, name: &'static str, doc: &'static str) -> ModuleInfo {
     ModuleInfo {
         type_id,
@@ -568,8 +589,12 @@ macro_rules! unary_filter {
                 if ctx.cancelled() {
                     return Err(NodeError::Cancelled);
                 }
-                let out = $kernel(f, p).map_err(|e| e.to_string())?;
-                Ok(out_with_nan_note(&[f.as_ref()], out))
+                let (out, clipped) = super::count_clipped(|| $kernel(f, p));
+                let out = out.map_err(|e| e.to_string())?;
+                Ok(with_clip_note(
+                    out_with_nan_note(&[f.as_ref()], out),
+                    clipped,
+                ))
             }
         }
     };
@@ -778,14 +803,66 @@ impl NodeModule for Combine {
     }
     fn run(p: &CombineParams, inputs: &Inputs, _: &RunContext) -> Result<Outputs, NodeError> {
         let (f, g) = (inputs.field("f")?, inputs.field("g")?);
-        let out = combine(f, g, p).map_err(|e| e.to_string())?;
-        Ok(out_with_nan_note(&[f.as_ref(), g.as_ref()], out))
+        let (out, clipped) = super::count_clipped(|| combine(f, g, p));
+        let out = out.map_err(|e| e.to_string())?;
+        Ok(with_clip_note(
+            out_with_nan_note(&[f.as_ref(), g.as_ref()], out),
+            clipped,
+        ))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Results beyond the output type's range are counted and said: a gradient magnitude of
+    /// 1000 per voxel into u8 (every voxel 255), a sum near f32's top into f32 (±Inf); results
+    /// within range, rounded, are not.
+    #[test]
+    fn saturated_results_are_counted_and_said() {
+        use super::super::{count_clipped, CombineParams, GradientParams};
+        let f =
+            ScalarField::from_fn::<f32>([6, 5, 4], [1.0; 3], [0.0; 3], |q| 1000.0 * q[0]).unwrap();
+        let gp = GradientParams {
+            output_type: OutputType::U8,
+        };
+        let (g, n) = count_clipped(|| super::super::gradient_magnitude(&f, &gp));
+        assert_eq!(n, 120, "every voxel");
+        let o = with_clip_note(field_out(g.unwrap()), n);
+        assert_eq!(o.info()["clipped_voxels"], 120);
+        assert!(
+            o.notes[0].contains("120 of 120 result voxel(s) outside u8's range"),
+            "{:?}",
+            o.notes
+        );
+        let big = ScalarField::from_fn::<f32>([4, 2, 2], [1.0; 3], [0.0; 3], |q| {
+            if q[0] < 1.0 {
+                3e38
+            } else {
+                1.5
+            }
+        })
+        .unwrap();
+        let (c, n) = count_clipped(|| super::super::combine(&big, &big, &CombineParams::default()));
+        assert_eq!(n, 4, "the four 3e38 + 3e38");
+        let o = with_clip_note(field_out(c.unwrap()), n);
+        assert!(
+            o.notes[0].contains("beyond f32's range, read ±Inf"),
+            "{:?}",
+            o.notes
+        );
+        // Rounded into range: nothing clipped (1.5 + 1.5 = 3 into u8; a gradient of 0.4 → 0).
+        let cp = CombineParams {
+            output_type: OutputType::U8,
+            ..CombineParams::default()
+        };
+        let small =
+            ScalarField::from_fn::<f32>([4, 2, 2], [1.0; 3], [0.0; 3], |q| 0.4 * q[0]).unwrap();
+        let (_, n) = count_clipped(|| super::super::combine(&small, &small, &cp));
+        assert_eq!(n, 0);
+        assert!(with_clip_note(field_out(small), 0).notes.is_empty());
+    }
 
     /// NaN/Inf input voxels meeting an integer output type are said, with their count; an f32
     /// output (NaN kept) and an integer input (no NaN) say nothing.
