@@ -1789,3 +1789,53 @@ fn lengths_read_in_the_unit_the_file_gives() {
         "{shown:?}"
     );
 }
+
+/// The slices' new params in the inspector: a `Grid` plane shows its grid axis and index,
+/// and `interpolation` is a choice whose `Nearest` applies (and renders).
+#[test]
+fn a_grid_plane_and_nearest_interpolation_are_edited_in_the_inspector() {
+    let Some(mut h) = harness("grid-plane", None) else {
+        return;
+    };
+    settle(&mut h);
+    let id = select(&mut h, |n| n.type_id == "slice.oblique");
+    assert!(voxflow::gui::testing::set_param(
+        h.state_mut(),
+        id,
+        "plane",
+        serde_json::json!({"Grid": {"axis": "K", "index": 12.0}})
+    ));
+    settle(&mut h);
+    h.step();
+    // (Labels of a variant's fields are indented.)
+    assert!(h.query_by_label_contains("Grid axis").is_some());
+    assert!(h.query_by_label_contains("Index").is_some());
+    let params = |h: &Harness<'_, EditorApp>| h.state().doc.net.node(id).unwrap().params.to_ron();
+    assert!(
+        params(&h).contains("Grid(axis: K, index: 12.0)"),
+        "{}",
+        params(&h)
+    );
+    assert!(
+        params(&h).contains("interpolation: Linear"),
+        "{}",
+        params(&h)
+    );
+    click_combo(&mut h, "Linear");
+    click(&mut h, "Nearest");
+    settle(&mut h);
+    assert!(
+        params(&h).contains("interpolation: Nearest"),
+        "{}",
+        params(&h)
+    );
+    let status = h
+        .state()
+        .outcome
+        .as_ref()
+        .and_then(|o| o.statuses.get(&id).cloned());
+    assert!(
+        matches!(status, Some(voxflow::graph::NodeStatus::Ready)),
+        "the grid slice runs: {status:?}"
+    );
+}
