@@ -529,12 +529,40 @@ fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
             .map(|f| f.stats().non_finite)
             .sum()
     };
-    let note = (bad > 0).then(|| {
+    let mut note = (bad > 0).then(|| {
         format!(
             "{bad} NaN/Inf input voxel(s): {} has no NaN, so the results they reach read 0 (±Inf saturates to the type's ends); output_type F32 keeps them",
             ty.name()
         )
     });
+    // An f32 result keeps them, and a kernel wider than a voxel spreads them: say how far
+    // (review 34: 4 such voxels had become 588 after a σ = 1 smoothing, said nowhere). The
+    // output's stats are taken only when an input has non-finite voxels.
+    if ty == VoxelType::F32 {
+        let mut seen: Vec<*const ScalarField> = Vec::new();
+        let input_bad: usize = inputs
+            .iter()
+            .filter(|f| {
+                let p: *const ScalarField = **f;
+                let first = !seen.contains(&p);
+                seen.push(p);
+                first
+            })
+            .map(|f| f.stats().non_finite)
+            .sum();
+        let out_bad = if input_bad > 0 {
+            out.stats().non_finite
+        } else {
+            0
+        };
+        if out_bad > input_bad {
+            note = Some(format!(
+                "{input_bad} NaN/Inf input voxel(s) reach {out_bad} result voxels: a result whose \
+                 window holds one is NaN or ±Inf (as SciPy computes it); filter.median, which \
+                 leaves NaN out, can fill isolated ones first"
+            ));
+        }
+    }
     let o = field_out(out);
     match note {
         Some(n) => o.with_note(n),
@@ -888,8 +916,25 @@ mod tests {
             "{:?}",
             o.notes
         );
+        // An f32 result keeps them; smoothing spreads the two over their kernels: said.
         let o = out_with_nan_note(&[&f], smooth(&f, &p(OutputType::F32)).unwrap());
-        assert!(o.notes.is_empty(), "{:?}", o.notes);
+        assert_eq!(o.notes.len(), 1, "{:?}", o.notes);
+        assert!(
+            o.notes[0].starts_with("2 NaN/Inf input voxel(s) reach "),
+            "{:?}",
+            o.notes
+        );
+        // A crop keeps them where they were: nothing to say.
+        let c = super::super::crop(
+            &f,
+            &super::super::CropParams {
+                units: super::super::Units::Index,
+                min: [0.0; 3],
+                max: [4.0, 3.0, 2.0],
+            },
+        )
+        .unwrap();
+        assert!(out_with_nan_note(&[&f], c).notes.is_empty());
         // The same field on two inputs (combine f + f) counts once.
         let o = out_with_nan_note(&[&f, &f], smooth(&f, &p(OutputType::U8)).unwrap());
         assert!(o.notes[0].starts_with("2 NaN/Inf"), "{:?}", o.notes);

@@ -332,7 +332,19 @@ impl NodeModule for Measure {
         // A vertex where two fans of triangles meet (two holes around NaN cells touching
         // there) is non-manifold though every edge is: counted apart, as checkers do.
         let fans = super::topology::check(mesh).non_manifold_vertices;
-        Ok(Outputs::new()
+        // Vertices merged by f32 (a surface far from the origin at a fine spacing): the
+        // measures are the stored mesh's, which is coarser than the surface (review 34: area
+        // 2.4× that of the same data at the origin, with only info counts to say so).
+        let merged = (t.zero_area > 0 || t.coincident_vertices > 0).then(|| {
+            format!(
+                "{} zero-area triangle(s) and {} coincident vertices: where vertices coincide \
+                 (f32 coordinates merge them far from the origin at a fine spacing, as \
+                 surface.isosurface's note then says), area and volume are those of the stored, \
+                 coarser mesh; a field moved nearer the origin keeps them apart",
+                t.zero_area, t.coincident_vertices
+            )
+        });
+        let out = Outputs::new()
             .with_info("area", t.area)
             .with_info("volume", t.volume)
             .with_info("signed_volume", t.signed_volume)
@@ -348,7 +360,11 @@ impl NodeModule for Measure {
             .with_info("triangles", t.triangles)
             .with_info("vertices", t.vertices)
             // As `files` in report.json lists it: the path given, relative to `--out`.
-            .with_info("csv", p.path.clone()))
+            .with_info("csv", p.path.clone());
+        Ok(match merged {
+            Some(n) => out.with_note(n),
+            None => out,
+        })
     }
 }
 

@@ -170,6 +170,37 @@ impl ParamRules for VolumeParams {
     }
 }
 
+/// Emission–absorption with a `unit_length` far from the field's size: over the whole field an
+/// opacity below 1 builds up to almost nothing (unit ≫ diagonal) or every opacity above a
+/// trace to a wall (unit ≪ diagonal), while an opacity of exactly 1 is opaque at any length.
+/// Review 34: a 0.5 µm-voxel volume in mm with the default unit 1 showed only its brightest
+/// voxels, a 3×3-pixel dot, with nothing said. Says how far opacity 0.5 builds over the
+/// diagonal, and what to set.
+fn unit_length_note(mode: VolumeMode, unit: f64, diagonal: f64) -> Option<String> {
+    if mode != VolumeMode::Emission || !(diagonal > 0.0) {
+        return None;
+    }
+    let ratio = unit / diagonal;
+    if (1e-5..=10.0).contains(&ratio) {
+        return None;
+    }
+    let built = 1.0 - 0.5f64.powf(diagonal / unit);
+    Some(format!(
+        "the colour map's unit_length {} is {}× the field's diagonal {}: across the whole field \
+         an opacity of 0.5 builds up to {} of 1{}; set unit_length near the field's size or \
+         its voxel spacing",
+        voxflow::util::num(unit),
+        voxflow::util::num(ratio),
+        voxflow::util::num(diagonal),
+        voxflow::util::num(built),
+        if ratio > 1.0 {
+            ", so only voxels of opacity 1 show"
+        } else {
+            ", a wall"
+        }
+    ))
+}
+
 /// The Isosurface mode with an isovalue that no finite voxel crosses draws nothing: says so,
 /// with the values there are, in `surface.isosurface`'s words and by its tie rule (the
 /// shader's `above`: a voxel equal to a positive isovalue counts as above it), rather than
@@ -243,6 +274,7 @@ impl NodeModule for VolumeRender {
             )));
         }
         let (vlo, vhi) = field.value_range();
+        let unit_length = transfer.unit_length();
         let stats = field.stats();
         let finite = field.finite_range().is_some();
         let non_finite = stats.non_finite;
@@ -262,6 +294,10 @@ impl NodeModule for VolumeRender {
             ))
         } else {
             out
+        };
+        let out = match unit_length_note(p.mode, unit_length, diagonal) {
+            Some(n) => out.with_note(n),
+            None => out,
         };
         let out = match iso_outside_note(p, stats, finite) {
             Some(n) => out.with_note(n),
@@ -309,6 +345,20 @@ fn rename_key(text: &str, old: &str, new: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_unit_length_far_from_the_fields_size_is_noted() {
+        // 0.5 µm voxels in mm, 16³: diagonal ≈ 0.013, unit 1.
+        let n = unit_length_note(VolumeMode::Emission, 1.0, 0.013).unwrap();
+        assert!(n.contains("only voxels of opacity 1 show"), "{n}");
+        assert!(unit_length_note(VolumeMode::Emission, 1e-3, 1e4)
+            .unwrap()
+            .contains("a wall"));
+        // Voxel-sized and field-sized units say nothing; nor do the other modes.
+        assert_eq!(unit_length_note(VolumeMode::Emission, 1.0, 443.0), None);
+        assert_eq!(unit_length_note(VolumeMode::Emission, 2.0, 2.0), None);
+        assert_eq!(unit_length_note(VolumeMode::Mip, 1.0, 0.013), None);
+    }
 
     #[test]
     fn an_isovalue_no_voxel_reaches_is_noted_in_the_isosurface_mode() {
