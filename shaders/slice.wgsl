@@ -65,7 +65,9 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     var v: f32;
     if (u.clip.w > 0.5) {
         let m = u.max_index.xyz;
-        v = voxel(vec3<i32>(clamp(floor(uvw + vec3<f32>(0.5)), vec3<f32>(0.0), m)));
+        // Halfway, within 1e-4 voxel (f32's error in uvw), goes to the higher index, on every
+        // pixel alike (review 35: plain rounding striped a slice at index 4.5 with both layers).
+        v = voxel(vec3<i32>(clamp(floor(uvw + vec3<f32>(0.5 + 1e-4)), vec3<f32>(0.0), m)));
     } else {
         v = trilinear(uvw, u.max_index.xyz);
     }

@@ -318,15 +318,39 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// [`num`] for a value read from a file, which most often held it as f32: a value that f32
+/// holds exactly is written with f32's shortest digits (a pixdim of 1.2 is `1.2`, not its f64
+/// widening `1.2000000476837158`: review 35); others as [`num`].
+pub fn num_stored(v: f64) -> String {
+    let f = v as f32;
+    if v.is_finite() && f as f64 == v {
+        if f != 0.0 && !(1e-4..1e15).contains(&f.abs()) {
+            format!("{f:e}")
+        } else {
+            format!("{f}")
+        }
+    } else {
+        num(v)
+    }
+}
+
 #[cfg(test)]
 mod num_tests {
-    use super::num;
+    use super::{num, num_stored};
+
+    #[test]
+    fn stored_f32_values_read_as_written() {
+        assert_eq!(num_stored(1.2f32 as f64), "1.2");
+        assert_eq!(num_stored(1e-8f32 as f64), "1e-8");
+        assert_eq!(num_stored(0.1), "0.1"); // an f64 f32 does not hold
+        assert_eq!(num_stored(-3e38f32 as f64), "-3e38");
+    }
 
     #[test]
     fn numbers_keep_their_digits_in_either_form() {
         assert_eq!(num(5.64254e-8), "5.64254e-8");
         assert_eq!(num(599.2757), "599.2757");
-        assert_eq!(num(-3.0000000549775580e38), "-3.000000054977558e38");
+        assert_eq!(num(-3.000000054977558e38), "-3.000000054977558e38");
         assert_eq!(num(0.0), "0");
         assert_eq!(num(1e-4), "0.0001");
         assert_eq!(num(f64::NAN), "NaN");

@@ -550,16 +550,22 @@ fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
             })
             .map(|f| f.stats().non_finite)
             .sum();
-        let out_bad = if input_bad > 0 {
-            out.stats().non_finite
-        } else {
-            0
-        };
-        if out_bad > input_bad {
+        // (A pass over the result; its stats are cached for what reads them next, such as a
+        // colour map's range.)
+        let out_bad = out.stats().non_finite;
+        if out_bad > input_bad && input_bad > 0 {
             note = Some(format!(
                 "{input_bad} NaN/Inf input voxel(s) reach {out_bad} result voxels: a result whose \
                  window holds one is NaN or ±Inf (as SciPy computes it); filter.median, which \
                  leaves NaN out, can fill isolated ones first"
+            ));
+        } else if out_bad > 0 && input_bad == 0 {
+            // Finite input, non-finite results: the kernel's f32 arithmetic overflowed (review
+            // 35: a gradient or cubic resample of values near ±3e38).
+            note = Some(format!(
+                "{out_bad} result voxel(s) are NaN or ±Inf from finite input: the filter's f32 \
+                 arithmetic overflowed (values near f32's limit, 3.4e38); scale the input down \
+                 first (filter.window Rescale)"
             ));
         }
     }
@@ -586,9 +592,12 @@ fn with_clip_note(o: Outputs, clipped: usize) -> Outputs {
     } else {
         format!("outside {}'s range, saturated to its ends", ty.name())
     };
-    o.with_note(format!(
-        "{clipped} of {n} result voxel(s) {what}; output_type F32 (or a window or rescale first) keeps them"
-    ))
+    let fix = if ty == voxflow::data::VoxelType::F32 {
+        "scale the inputs down first (filter.window Rescale)"
+    } else {
+        "output_type F32 (or a window or rescale first) keeps them"
+    };
+    o.with_note(format!("{clipped} of {n} result voxel(s) {what}; {fix}"))
 }
 
 fn one_in_one_out(type_id: &'static str, name: &'static str, doc: &'static str) -> ModuleInfo {
@@ -880,6 +889,23 @@ mod tests {
             "{:?}",
             o.notes
         );
+        assert!(
+            o.notes[0].contains("scale the inputs down"),
+            "{:?}",
+            o.notes
+        );
+        // Overflow inside an f32 kernel (the gradient of ±3e38 steps) is said too.
+        let wild = ScalarField::from_fn::<f32>([6, 2, 2], [1.0; 3], [0.0; 3], |q| {
+            if (q[0] as usize).is_multiple_of(2) {
+                3e38
+            } else {
+                -3e38
+            }
+        })
+        .unwrap();
+        let g = super::super::gradient_magnitude(&wild, &GradientParams::default()).unwrap();
+        let o = out_with_nan_note(&[&wild], g);
+        assert!(o.notes[0].contains("from finite input"), "{:?}", o.notes);
         // Rounded into range: nothing clipped (1.5 + 1.5 = 3 into u8; a gradient of 0.4 → 0).
         let cp = CombineParams {
             output_type: OutputType::U8,

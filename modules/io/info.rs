@@ -116,7 +116,7 @@ impl Info {
 
 impl fmt::Display for Info {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        use voxflow::util::num;
+        use voxflow::util::num_stored as num;
         let v3 = |v: &[f64; 3]| format!("{} {} {}", num(v[0]), num(v[1]), num(v[2]));
         writeln!(f, "format:      {}", self.format)?;
         writeln!(f, "dims:        {}", common::dims_str(&self.dims))?;
@@ -248,9 +248,6 @@ mod tests {
         let text = info(&test_file("big.nrrd", &f), &LoadOptions::default())
             .unwrap()
             .to_string();
-        assert!(
-            text.contains("range:       -3.0000000054977558e38 .. 9.99994610111476e-41"),
-            "{text}"
-        );
+        assert!(text.contains("range:       -3e38 .. 1e-40"), "{text}");
     }
 }

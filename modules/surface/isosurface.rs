@@ -427,7 +427,7 @@ impl NodeModule for Isosurface {
         let (tris, verts) = (mesh.triangle_count(), mesh.positions.len());
         let precision = f32_resolution(field, &mesh);
         let note = if tris == 0 {
-            thin_note(field.dims()).or_else(|| empty_note_of(p.isovalue, &field))
+            thin_note(field.dims()).or_else(|| empty_note_of(p.isovalue, field))
         } else {
             precision.and_then(|r| r.note())
         };

@@ -2712,7 +2712,7 @@ impl CentroidCell {
         let (mut v, mut g) = self.eval(u);
         for _ in 0..8 {
             let gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-            if !(gg > 0.0) || v == 0.0 {
+            if gg.is_nan() || gg <= 0.0 || v == 0.0 {
                 break;
             }
             // The step in cell units, scaled to at most half a cell on every axis.
@@ -2723,7 +2723,7 @@ impl CentroidCell {
             }
             let un: [f64; 3] = std::array::from_fn(|a| (u[a] + du[a]).clamp(0.0, 1.0));
             let (vn, gn) = self.eval(un);
-            if !(vn.abs() < v.abs()) {
+            if vn.is_nan() || vn.abs() >= v.abs() {
                 break;
             }
             (u, v, g) = (un, vn, gn);

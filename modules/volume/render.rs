@@ -177,7 +177,7 @@ impl ParamRules for VolumeParams {
 /// voxels, a 3×3-pixel dot, with nothing said. Says how far opacity 0.5 builds over the
 /// diagonal, and what to set.
 fn unit_length_note(mode: VolumeMode, unit: f64, diagonal: f64) -> Option<String> {
-    if mode != VolumeMode::Emission || !(diagonal > 0.0) {
+    if mode != VolumeMode::Emission || diagonal.is_nan() || diagonal <= 0.0 {
         return None;
     }
     let ratio = unit / diagonal;

@@ -30,7 +30,8 @@ pub enum Interpolation {
     /// Trilinear: the field's reconstruction everywhere else in voxflow.
     #[default]
     Linear,
-    /// The value of the nearest voxel centre (a half-way point goes to the higher index):
+    /// The value of the nearest voxel centre (a point within 10⁻⁴ voxel of half-way goes to
+    /// the higher index, so a slice placed exactly between two layers shows one):
     /// labels and segmentations show only the labels they hold.
     Nearest,
 }

@@ -61,13 +61,13 @@ pub fn render_reference_rgb(
     };
     let vp = cam.view_proj();
     let mut volumes = Vec::new();
-    let mut layer = 0;
-    for item in items {
+    let layers = super::viewer::coplanar_layers(items);
+    for (item, &layer) in items.iter().zip(&layers) {
         match item.as_ref() {
             Renderable::Slice(s) => {
-                // The renderer's offset toward the eye of each later slice (coplanar overlays).
+                // The renderer's offset toward the eye of a later slice in an earlier one's
+                // plane (coplanar overlays).
                 let bias = layer as f64 * super::viewer::SLICE_LAYER_DEPTH as f64;
-                layer += 1;
                 for y in 0..height {
                     for x in 0..width {
                         let (o, d) = cam.pixel_ray(x as f64, y as f64, width, height);
@@ -149,7 +149,8 @@ fn sample_domain(f: &ScalarField, p: DVec3, interpolation: Interpolation) -> Opt
     match interpolation {
         Interpolation::Linear => f.sample_index(clamped),
         Interpolation::Nearest => {
-            let i = clamped.map(|x| (x + 0.5).floor() as usize);
+            // As the shader: within 1e-4 voxel of halfway goes to the higher index.
+            let i = clamped.map(|x| (x + 0.5 + 1e-4).floor() as usize);
             let i = [0, 1, 2].map(|a| i[a].min(dims[a] - 1));
             Some(f.value(i[0], i[1], i[2]))
         }

@@ -258,13 +258,10 @@ fn encode_scene(
     let depth_view = depth.create_view(&Default::default());
     let mut draws = Vec::with_capacity(items.len());
     let mut volumes = Vec::new();
-    let mut layer = 0;
-    for item in items {
+    let layers = coplanar_layers(items);
+    for (item, &layer) in items.iter().zip(&layers) {
         match item.as_ref() {
-            Renderable::Slice(s) => {
-                draws.push(prepare_slice(ctx, s, &cam, layer)?);
-                layer += 1;
-            }
+            Renderable::Slice(s) => draws.push(prepare_slice(ctx, s, &cam, layer)?),
             Renderable::Surface(s) => draws.push(prepare_surface(ctx, s, &cam)?),
             Renderable::Volume(v) => volumes.push(super::volume::prepare_volume(
                 ctx,
@@ -376,12 +373,45 @@ fn encode_scene(
     Ok((enc, color, counts, blocks))
 }
 
-/// Depth offset (NDC, toward the eye) per slice drawn before in a scene: of two coplanar
-/// slices the later one is drawn, as an overlay over its anatomy (review 33: the one drawn
-/// first had hidden it, whichever the order). The tenth slice moves 10⁻⁵ of the depth
-/// range, about 2·10⁻⁵ of the scene's radius at the default camera: nothing that far in front
-/// of a slice is hidden by it. The CPU reference ([`super::reference`]) applies the same.
+/// Depth offset (NDC, toward the eye) per slice before it in the scene *in its plane*: of
+/// coplanar slices the later one is drawn, as an overlay over its anatomy (review 33: the one
+/// drawn first had hidden it, whichever the order). About 16 ulps of the depth buffer near the
+/// far plane, above the rounding of two quads' interpolated depths; at the default camera
+/// about 2·10⁻⁶ of the scene's radius per layer. Slices in no other slice's plane (three
+/// orthogonal ones) get none (review 35: counting every earlier slice had moved the tenth
+/// enough to hide a surface 0.1 voxel in front of it when zoomed in). The CPU reference
+/// ([`super::reference`]) applies the same.
 pub(crate) const SLICE_LAYER_DEPTH: f32 = 1e-6;
+
+/// Per item of a scene, the number of slices before it that lie in its plane (0 for other
+/// items and for a slice alone in its plane): its [`SLICE_LAYER_DEPTH`] multiple.
+pub(crate) fn coplanar_layers(items: &[Arc<Renderable>]) -> Vec<u32> {
+    let planes: Vec<Option<(glam::DVec3, glam::DVec3, f64)>> = items
+        .iter()
+        .map(|it| match it.as_ref() {
+            Renderable::Slice(s) => {
+                let (v1, v2) = (glam::DVec3::from(s.v1), glam::DVec3::from(s.v2));
+                let n = v1.cross(v2).normalize_or_zero();
+                Some((n, glam::DVec3::from(s.a), v1.length().max(v2.length())))
+            }
+            _ => None,
+        })
+        .collect();
+    (0..items.len())
+        .map(|i| {
+            let Some((n, a, size)) = planes[i] else {
+                return 0;
+            };
+            planes[..i]
+                .iter()
+                .flatten()
+                .filter(|(m, b, _)| {
+                    n.cross(*m).length() < 1e-6 && n.dot(*b - a).abs() <= 1e-6 * size
+                })
+                .count() as u32
+        })
+        .collect()
+}
 
 fn prepare_slice(
     ctx: &RenderContext,
@@ -580,13 +610,9 @@ pub(crate) fn draw_opaque(
     cam: &Camera,
     pass: &mut wgpu::RenderPass<'_>,
 ) -> Result<(), String> {
-    let mut layer = 0;
-    for item in items {
-        let draw = prepare_opaque(ctx, item, cam, layer)?;
-        if matches!(draw, Some(Draw::Slice { .. })) {
-            layer += 1;
-        }
-        match draw {
+    let layers = coplanar_layers(items);
+    for (item, &layer) in items.iter().zip(&layers) {
+        match prepare_opaque(ctx, item, cam, layer)? {
             Some(Draw::Slice { bind, vt }) => {
                 pass.set_pipeline(&ctx.pipelines.slice(&ctx.device, vt).pipeline);
                 pass.set_bind_group(0, &bind, &[]);
@@ -622,6 +648,40 @@ fn prepare_opaque(
 mod tests {
     use super::*;
     use crate::data::{Mesh, ScalarField, Voxels};
+
+    /// Only a slice in an earlier slice's plane is moved toward the eye, by one layer per such
+    /// slice; orthogonal slices, parallel ones elsewhere and other items are not.
+    #[test]
+    fn only_coplanar_slices_are_layered() {
+        let field = Arc::new(
+            ScalarField::new([3, 3, 3], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 27])).unwrap(),
+        );
+        let slice = |a: [f64; 3], v1: [f64; 3], v2: [f64; 3]| {
+            Arc::new(Renderable::Slice(SliceRenderable {
+                field: field.clone(),
+                colormap: dummy_tf().clone(),
+                a,
+                v1,
+                v2,
+                transparent_below: None,
+                interpolation: Interpolation::Linear,
+            }))
+        };
+        let z1 = slice([0.0, 0.0, 1.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
+        let x1 = slice([1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]);
+        let z2 = slice([0.0, 0.0, 2.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
+        // In z1's plane, smaller and turned (v1, v2 swapped: the normal flips).
+        let z1b = slice([0.5, 0.5, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]);
+        let z1c = slice([0.2, 0.1, 1.0], [1.5, 0.0, 0.0], [0.0, 1.5, 0.0]);
+        assert_eq!(
+            coplanar_layers(&[z1.clone(), x1.clone(), z2.clone()]),
+            vec![0, 0, 0]
+        );
+        assert_eq!(
+            coplanar_layers(&[z1, x1, z1b, z2, z1c]),
+            vec![0, 0, 1, 0, 2]
+        );
+    }
 
     /// A mesh with an infinite vertex is left out of the framing; the rest of the scene keeps
     /// its bounds (the whole scene had been framed as [-1, 1]³).

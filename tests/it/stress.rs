@@ -469,4 +469,39 @@ fn nearest_interpolation_shows_only_the_labels_held() {
     let ((l, lr, _), (n, nr, _)) = (counts[0], counts[1]);
     assert!(l > 200 && lr > 200, "trilinear band: {counts:?}");
     assert!(n == 0 && nr == 0, "nearest: {counts:?}");
+    // A slice exactly half-way between two layers shows the higher one on every pixel (f32
+    // rounding had striped it with both: review 35).
+    let layers = Arc::new(
+        ScalarField::from_fn::<u8>([16, 16, 9], [1.0; 3], [-8.0, -8.0, -72.0], |p| {
+            (p[2] + 72.0) * 20.0
+        })
+        .unwrap(),
+    );
+    let Renderable::Slice(s) = slice_with(&layers, (0.0, 255.0), None, Nearest)
+        .as_ref()
+        .clone()
+    else {
+        unreachable!()
+    };
+    let half = Arc::new(Renderable::Slice(SliceRenderable {
+        a: [s.a[0], s.a[1], -67.5],
+        ..s
+    }));
+    let scene = vec![half];
+    let cam = CameraParams {
+        azimuth: 20.0,
+        elevation: 50.0,
+        ..Default::default()
+    };
+    let img = render_scene(&gpu, &scene, &cam, 128, 128, [0.0; 3]).unwrap();
+    let reference = render_reference(&scene, &cam, 128, 128, [0.0; 3]);
+    assert_close(&img, &reference, "nearest-half", &dir);
+    let mut greys: Vec<u8> = img.pixels.iter().map(|p| p[0]).filter(|&g| g > 0).collect();
+    greys.sort();
+    greys.dedup();
+    assert_eq!(
+        greys,
+        vec![100],
+        "layer 5 (value 100) everywhere: {greys:?}"
+    );
 }
