@@ -511,24 +511,21 @@ fn field_out(f: ScalarField) -> Outputs {
 fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
     use voxflow::data::VoxelType;
     let ty = out.voxel_type();
-    // Only an integer output can lose NaN (no stats pass otherwise); a field given to two
-    // inputs counts once.
-    let mut seen: Vec<*const ScalarField> = Vec::new();
-    let bad: usize = if ty == VoxelType::F32 {
-        0
-    } else {
-        inputs
-            .iter()
-            .filter(|f| f.voxel_type() == VoxelType::F32)
-            .filter(|f| {
-                let p: *const ScalarField = **f;
-                let first = !seen.contains(&p);
-                seen.push(p);
-                first
-            })
-            .map(|f| f.stats().non_finite)
-            .sum()
-    };
+    // A field given to two inputs (combine f + f) counts once.
+    let mut distinct: Vec<&ScalarField> = Vec::new();
+    for f in inputs {
+        if !distinct.iter().any(|g| std::ptr::eq(*g, *f)) {
+            distinct.push(f);
+        }
+    }
+    // NaN/Inf among the inputs (only f32 ones can hold them; stats are cached).
+    let input_bad: usize = distinct
+        .iter()
+        .filter(|f| f.voxel_type() == VoxelType::F32)
+        .map(|f| f.stats().non_finite)
+        .sum();
+    // Only an integer output can lose NaN.
+    let bad = if ty == VoxelType::F32 { 0 } else { input_bad };
     let mut note = (bad > 0).then(|| {
         format!(
             "{bad} NaN/Inf input voxel(s): {} has no NaN, so the results they reach read 0 (±Inf saturates to the type's ends); output_type F32 keeps them",
@@ -536,20 +533,9 @@ fn out_with_nan_note(inputs: &[&ScalarField], out: ScalarField) -> Outputs {
         )
     });
     // An f32 result keeps them, and a kernel wider than a voxel spreads them: say how far
-    // (review 34: 4 such voxels had become 588 after a σ = 1 smoothing, said nowhere). The
-    // output's stats are taken only when an input has non-finite voxels.
+    // (review 34: 4 such voxels had become 588 after a σ = 1 smoothing, said nowhere); or
+    // its f32 arithmetic overflowed from finite input.
     if ty == VoxelType::F32 {
-        let mut seen: Vec<*const ScalarField> = Vec::new();
-        let input_bad: usize = inputs
-            .iter()
-            .filter(|f| {
-                let p: *const ScalarField = **f;
-                let first = !seen.contains(&p);
-                seen.push(p);
-                first
-            })
-            .map(|f| f.stats().non_finite)
-            .sum();
         // (A pass over the result; its stats are cached for what reads them next, such as a
         // colour map's range.)
         let out_bad = out.stats().non_finite;
