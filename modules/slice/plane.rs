@@ -280,8 +280,13 @@ impl PlaneSpec {
                 };
                 // The sphere test above passes planes that cut only the box's bounding
                 // sphere, near a corner.
-                check_covers(field, &plane).map_err(|_| {
-                    format!("the plane through {origin:?} with normal {normal:?} misses the field")
+                check_covers(field, &plane).map_err(|why| {
+                    let why = if why.starts_with("misses") {
+                        "misses the field".to_string()
+                    } else {
+                        why
+                    };
+                    format!("the plane through {origin:?} with normal {normal:?} {why}")
                 })?;
                 Ok(plane)
             }
@@ -341,7 +346,60 @@ fn check_covers(field: &ScalarField, plane: &Plane) -> Result<(), String> {
             ));
         }
     }
+    // It meets the box: with an area, or only at a point or along a line (a plane through
+    // one corner or edge, a tilted plane through a field one voxel thick), where nothing
+    // would be drawn (review 34: such planes gave a blank image, said nowhere).
+    // (Clipped 1e-9 voxel outside the box: enough for a plane in a face to keep it, too little
+    // for a tilted plane through a field one voxel thick to make a strip of it.)
+    let area = cut_area(&corners, hi, 1e-9);
+    if area.is_nan() || area <= 1e-6 {
+        return Err(format!(
+            "meets the field only at a point or along a line (cross-section {area:.1e} voxel²): \
+             nothing would be drawn"
+        ));
+    }
     Ok(())
+}
+
+/// Area (voxel²) of the convex polygon `corners` (index space) clipped to the box
+/// `[−tol, hi + tol]` (Sutherland–Hodgman against its six faces).
+fn cut_area(corners: &[[f64; 3]], hi: [f64; 3], tol: f64) -> f64 {
+    let mut poly: Vec<[f64; 3]> = corners.to_vec();
+    for k in 0..3 {
+        for (bound, keep_below) in [(-tol, false), (hi[k] + tol, true)] {
+            // Signed distance inside the half-space (≥ 0 kept).
+            let d = |p: &[f64; 3]| {
+                if keep_below {
+                    bound - p[k]
+                } else {
+                    p[k] - bound
+                }
+            };
+            let mut next = Vec::with_capacity(poly.len() + 1);
+            for i in 0..poly.len() {
+                let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+                let (dp, dq) = (d(&p), d(&q));
+                if dp >= 0.0 {
+                    next.push(p);
+                }
+                if (dp >= 0.0) != (dq >= 0.0) {
+                    let t = dp / (dp - dq);
+                    next.push(std::array::from_fn(|a| p[a] + t * (q[a] - p[a])));
+                }
+            }
+            poly = next;
+            if poly.len() < 3 {
+                return 0.0;
+            }
+        }
+    }
+    // Half the length of the sum of the fan's cross products.
+    let mut n = [0.0; 3];
+    for i in 1..poly.len() - 1 {
+        let c = cross(sub(poly[i], poly[0]), sub(poly[i + 1], poly[0]));
+        n = add(n, c);
+    }
+    0.5 * norm(n)
 }
 
 fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -408,6 +466,39 @@ mod tests {
         }
         .validate()
         .is_err());
+    }
+
+    /// A plane that meets the field only at a corner, or a tilted one through a field one
+    /// voxel thick (a line), is refused: nothing would be drawn. One through a face, or an
+    /// in-plane one through the thin field, is not.
+    #[test]
+    fn a_plane_meeting_the_field_at_a_point_or_line_is_refused() {
+        let f = field(); // dims 3×4×5, spacing (1, 2, 0.5), origin (0, −1, 2)
+        let (lo, hi) = f.bounds();
+        let corner = PlaneSpec::OriginNormal {
+            origin: lo,
+            normal: [1.0, 1.0, 1.0],
+        };
+        let e = corner.resolve(&f).unwrap_err();
+        assert!(e.contains("only at a point or along a line"), "{e}");
+        let face = PlaneSpec::OriginNormal {
+            origin: hi,
+            normal: [1.0, 0.0, 0.0],
+        };
+        assert!(face.resolve(&f).is_ok());
+        let thin =
+            ScalarField::new([4, 4, 1], [1.0; 3], [0.0; 3], Voxels::U8(vec![0; 16])).unwrap();
+        let tilted = PlaneSpec::OriginNormal {
+            origin: [1.5, 1.5, 0.0],
+            normal: [1.0, 0.0, 1.0],
+        };
+        let e = tilted.resolve(&thin).unwrap_err();
+        assert!(e.contains("only at a point or along a line"), "{e}");
+        let flat = PlaneSpec::OriginNormal {
+            origin: [1.5, 1.5, 0.0],
+            normal: [0.0, 0.0, 1.0],
+        };
+        assert!(flat.resolve(&thin).is_ok());
     }
 
     #[test]
@@ -523,10 +614,12 @@ mod tests {
         // Valid (not parallel) but 1e-9 wide: nothing to draw.
         let e = vectors([1.0, 2.0, 3.0], [1e-9, 0.0, 0.0], [0.0, 1e-9, 0.0]).unwrap_err();
         assert!(e.contains("narrower than 1e-3 voxel"), "{e}");
-        // Cutting it partly, lying on a face, touching a corner: fine.
+        // Cutting it partly, lying on a face: fine.
         assert!(vectors([-5.0, -5.0, 3.0], [6.0, 0.0, 0.0], [0.0, 6.0, 0.0]).is_ok());
         assert!(vectors([0.0, -1.0, 2.0], [2.0, 0.0, 0.0], [0.0, 6.0, 0.0]).is_ok());
-        assert!(vectors([2.0, 5.0, 4.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]).is_ok());
+        // Touching only a corner: nothing to draw (review 34; it had been taken).
+        let e = vectors([2.0, 5.0, 4.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap_err();
+        assert!(e.contains("only at a point or along a line"), "{e}");
     }
 
     /// The plane of an OriginNormal spec can cut the box's bounding sphere near a corner and
