@@ -360,16 +360,27 @@ mod tests {
     /// had jumped to far ripples (2–9 voxels reported, ≤ 0.65 true; review31); every marching
     /// cubes vertex lies on a grid edge the surface crosses, so within a voxel of it; and a
     /// mesh moved by ¼ voxel reads farther by about that (the old bound, max < 2.5, let it by).
-    #[test]
-    fn marschner_lobb_distance_matches_brute_force() {
-        let g = |p: [f64; 3]| marschner_lobb(p, 6.0, 0.25) - 0.5;
+    /// Marschner–Lobb (f_M 6, α 0.25) sampled 64³ over [−1, 1]³ in f32: the field, its
+    /// spacing, and its isosurface f = 0.5.
+    fn ml64() -> (voxflow::data::ScalarField, f64, Surface) {
         let n = 64;
         let h = 2.0 / (n - 1) as f64;
+        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
+            marschner_lobb(p, 6.0, 0.25)
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
         let s = Surface::MarschnerLobb {
             fm: 6.0,
             alpha: 0.25,
             iso: 0.5,
         };
+        (f, h, s)
+    }
+
+    #[test]
+    fn marschner_lobb_distance_matches_brute_force() {
+        let g = |p: [f64; 3]| marschner_lobb(p, 6.0, 0.25) - 0.5;
+        let (f, h, s) = ml64();
         // A point pushed off the surface along the normal by d is found at distance d.
         let on = {
             let p = [0.3, 0.1, 0.0];
@@ -390,10 +401,6 @@ mod tests {
         };
         assert!(g(on).abs() < 1e-9, "{}", g(on));
         assert!(s.distance(on, h) < 1e-6 * h);
-        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
-            marschner_lobb(p, 6.0, 0.25)
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
         let m = run(&f, 0.5, Method::MarchingCubes).mesh;
         let a = measure(&m, &s, h, 1);
         eprintln!("ML n=64 {a:?}");
@@ -429,17 +436,8 @@ mod tests {
     /// neighbours in the mesh), where they were before.
     #[test]
     fn centroid_vertices_lie_on_the_trilinear_surface() {
-        let n = 64;
-        let h = 2.0 / (n - 1) as f64;
-        let s = Surface::MarschnerLobb {
-            fm: 6.0,
-            alpha: 0.25,
-            iso: 0.5,
-        };
-        let f = voxflow::data::ScalarField::from_fn::<f32>([n; 3], [h; 3], [-1.0; 3], |p| {
-            marschner_lobb(p, 6.0, 0.25)
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
+        let (f, h, s) = ml64();
+        let n = f.dims()[0];
         let voxflow::data::Voxels::F32(vox) = f.voxels() else {
             unreachable!()
         };
