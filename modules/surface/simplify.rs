@@ -363,7 +363,8 @@ pub fn result_notes(
     if r.target_triangles > r.requested_triangles && r.requested_triangles > 0 {
         notes.push(format!(
             "target raised from {} to {} triangles: keep_components keeps each of the {} \
-             components, at least {MIN_COMPONENT_TRIANGLES} triangles each",
+             components, at least {MIN_COMPONENT_TRIANGLES} triangles each (all it has, if \
+             fewer)",
             r.requested_triangles, r.target_triangles, input.total.components
         ));
     }
