@@ -185,7 +185,7 @@ const CAP_AFTER_ROUND: usize = 4;
 /// unsimplified. Locks only forbid collapses, and meshoptimizer still works toward the same
 /// target elsewhere; after [`CAP_AFTER_ROUND`] runs it may collapse no further than the error
 /// that run reached, so that the locks are not made up for by new folds elsewhere. Where locks
-/// keep a count target out of reach (the result above it), the clean result is simplified
+/// keep a count target out of reach (the result above it by more than [`count_slack`]), the clean result is simplified
 /// again the same way, each time halfway to the target, up to [`MAX_PASSES`] passes in all.
 /// The output of a clean (closed or open) manifold input is therefore always a manifold with
 /// no new boundary, no repeated-index, zero-area or duplicate triangle. With
@@ -282,7 +282,7 @@ pub fn simplify_with(
     while !fallback
         && !matches!(p.target, Target::Error(_))
         && passes < MAX_PASSES
-        && p0.indices.len() / 3 > target
+        && p0.indices.len() / 3 > target + count_slack(target)
     {
         // Halfway each time: where locks held the first pass back, a milder step folds less,
         // so fewer vertices are locked and more collapse (the foam-like CT surface at ratio 0.1
@@ -319,6 +319,14 @@ pub fn simplify_with(
         locked_vertices: p0.locked,
         fallback,
     }))
+}
+
+/// Triangles a count target may be missed by before another pass runs: a thousandth of it. A
+/// pass re-runs meshoptimizer on the whole mesh for as many rounds as the first, however few
+/// triangles it has left to remove (on a noisy 256³ sphere, 12 rounds and 4 s for the last 378
+/// of 527 734, and then no clean result).
+pub fn count_slack(target: usize) -> usize {
+    target / 1000
 }
 
 /// Simplifications of one clean input ([`clean_pass`]) when locks keep a count target out of
@@ -486,10 +494,11 @@ fn clean_pass(
             cap = err;
         }
         let (out, cancelled) = repair(positions, raw);
-        // A closed input needs no border; boundary edges are looked at again with it.
-        let mut bad = defect_vertices(positions, &out, None);
-        if !bad.is_empty() {
-            let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+        // A closed input needs no border; boundary edges are looked at again with it (and
+        // with it from then on).
+        let mut bad = defect_vertices(positions, &out, border.as_deref());
+        if !bad.is_empty() && border.is_none() {
+            let border = border.insert(border_vertices(indices, nv));
             bad = defect_vertices(positions, &out, Some(border));
         }
         if !bad.is_empty() {
@@ -623,9 +632,10 @@ fn border_vertices(indices: &[u32], nv: usize) -> Vec<bool> {
 
 /// Undirected edges with (uses, balance of directions), sorted by edge.
 fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
+    use rayon::prelude::*;
     let mut e: Vec<(u64, i32)> = indices
-        .chunks_exact(3)
-        .flat_map(|t| {
+        .par_chunks_exact(3)
+        .flat_map_iter(|t| {
             (0..3).map(move |k| {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
                 (
@@ -635,7 +645,8 @@ fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
             })
         })
         .collect();
-    e.sort_unstable_by_key(|x| x.0);
+    // (Sorting is most of the cost of checking a run: the whole result is checked after each.)
+    e.par_sort_unstable();
     let mut out: Vec<((u32, u32), (u32, i32))> = Vec::with_capacity(e.len() / 2);
     for (key, d) in e {
         let edge = ((key >> 32) as u32, key as u32);
@@ -650,6 +661,20 @@ fn edge_uses(indices: &[u32]) -> Vec<((u32, u32), (u32, i32))> {
     out
 }
 
+/// Each triangle's vertex set (sorted) with its index, in triangle order.
+fn triangle_sets(indices: &[u32]) -> Vec<([u32; 3], u32)> {
+    use rayon::prelude::*;
+    indices
+        .par_chunks_exact(3)
+        .enumerate()
+        .map(|(i, t)| {
+            let mut k = [t[0], t[1], t[2]];
+            k.sort_unstable();
+            (k, i as u32)
+        })
+        .collect()
+}
+
 /// Vertices of every defect of `indices` (sorted, unique): edges with more than two triangles,
 /// boundary edges not between two `border` vertices (any boundary edge without `border`), two-triangle edges traversed the same way by
 /// both, triangles with a repeated index, zero area (f64 cross product) or the vertex set of
@@ -659,6 +684,7 @@ pub fn defect_vertices(
     indices: &[u32],
     border: Option<&[bool]>,
 ) -> Vec<u32> {
+    use rayon::prelude::*;
     let mut bad: Vec<u32> = Vec::new();
     for ((a, b), (uses, dir)) in edge_uses(indices) {
         let boundary = uses == 1 && !border.is_some_and(|m| m[a as usize] && m[b as usize]);
@@ -667,29 +693,26 @@ pub fn defect_vertices(
         }
     }
     let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(|x| x as f64));
-    let mut sets: Vec<[u32; 3]> = Vec::with_capacity(indices.len() / 3);
-    for t in indices.chunks_exact(3) {
-        let mut s = [t[0], t[1], t[2]];
-        s.sort_unstable();
-        let repeated = s[0] == s[1] || s[1] == s[2];
+    let mut sets = triangle_sets(indices);
+    for (t, s) in indices.chunks_exact(3).zip(&sets) {
+        let repeated = s.0[0] == s.0[1] || s.0[1] == s.0[2];
         let zero = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])) == glam::DVec3::ZERO;
         if repeated || zero {
-            bad.extend(s);
+            bad.extend(s.0);
         }
-        sets.push(s);
     }
-    sets.sort_unstable();
-    for w in sets.windows(2).filter(|w| w[0] == w[1]) {
-        bad.extend(w[0]);
+    sets.par_sort_unstable();
+    for w in sets.windows(2).filter(|w| w[0].0 == w[1].0) {
+        bad.extend(w[0].0);
     }
     // One fan per vertex: the corners (v, next, prev) around v chain next → prev into a single
     // cycle, or a single path at a border.
     let mut corners: Vec<(u32, u32, u32)> = indices
-        .chunks_exact(3)
+        .par_chunks_exact(3)
         .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
-        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3], t[(k + 2) % 3])))
+        .flat_map_iter(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3], t[(k + 2) % 3])))
         .collect();
-    corners.sort_unstable();
+    corners.par_sort_unstable();
     for fan in corners.chunk_by(|x, y| x.0 == y.0) {
         if !single_fan(fan) {
             bad.push(fan[0].0);
@@ -964,25 +987,23 @@ pub fn lock_around(
 /// no geometry. A flip that would duplicate an existing edge is skipped. Also returns the
 /// vertices of the cancelled triangles (where a collapse may have cut a tube or a handle).
 pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> (Vec<u32>, Vec<u32>) {
-    use std::collections::HashMap;
-    // PASS 1: cancel coincident triangles in pairs.
-    let mut by_set: HashMap<[u32; 3], Vec<usize>> = HashMap::new();
-    for (i, t) in indices.chunks_exact(3).enumerate() {
-        let mut k = [t[0], t[1], t[2]];
-        k.sort_unstable();
-        by_set.entry(k).or_default().push(i);
-    }
+    use rayon::prelude::*;
+    use std::collections::HashSet;
+    // PASS 1: cancel coincident triangles in pairs (the later ones of each set go).
+    let mut sets = triangle_sets(&indices);
+    sets.par_sort_unstable();
     let mut drop = vec![false; indices.len() / 3];
     let mut cancelled = Vec::new();
-    for (k, v) in by_set.iter().filter(|(_, v)| v.len() > 1) {
-        let n = v.len() - v.len() % 2;
-        for &i in &v[v.len() - n..] {
-            drop[i] = true;
+    for same in sets.chunk_by(|a, b| a.0 == b.0).filter(|g| g.len() > 1) {
+        let n = same.len() - same.len() % 2;
+        for &(_, i) in &same[same.len() - n..] {
+            drop[i as usize] = true;
         }
         if n > 0 {
-            cancelled.extend(k);
+            cancelled.extend(same[0].0);
         }
     }
+    std::mem::drop(sets);
     cancelled.sort_unstable();
     cancelled.dedup();
     if drop.iter().any(|&d| d) {
@@ -1003,15 +1024,34 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> (Vec<u32>, Vec<u
         if bad.is_empty() {
             break;
         }
-        // Directed edge → triangle.
-        let mut edge: HashMap<(u32, u32), usize> = HashMap::new();
-        for (i, t) in indices.chunks_exact(3).enumerate() {
-            for k in 0..3 {
-                edge.insert((t[k], t[(k + 1) % 3]), i);
-            }
-        }
-        let mut undirected: std::collections::HashSet<(u32, u32)> =
-            edge.keys().map(|&(a, b)| (a.min(b), a.max(b))).collect();
+        // Directed edge → triangle (the last one where a directed edge repeats), and the
+        // undirected edges with those the flips below add and remove.
+        let key = |a: u32, b: u32| (a as u64) << 32 | b as u64;
+        let mut edge: Vec<(u64, u32)> = indices
+            .par_chunks_exact(3)
+            .enumerate()
+            .flat_map_iter(|(i, t)| (0..3).map(move |k| (key(t[k], t[(k + 1) % 3]), i as u32)))
+            .collect();
+        edge.par_sort_unstable();
+        let edge_to = |a: u32, b: u32| {
+            let k = key(a, b);
+            let end = edge.partition_point(|e| e.0 <= k);
+            (end > 0 && edge[end - 1].0 == k).then(|| edge[end - 1].1 as usize)
+        };
+        let mut base: Vec<u64> = edge
+            .iter()
+            .map(|e| {
+                let (a, b) = ((e.0 >> 32) as u32, e.0 as u32);
+                key(a.min(b), a.max(b))
+            })
+            .collect();
+        base.par_sort_unstable();
+        base.dedup();
+        let (mut added, mut removed) = (HashSet::new(), HashSet::new());
+        let has = |added: &HashSet<u64>, removed: &HashSet<u64>, a: u32, b: u32| {
+            let k = key(a.min(b), a.max(b));
+            added.contains(&k) || (base.binary_search(&k).is_ok() && !removed.contains(&k))
+        };
         let mut touched = vec![false; indices.len() / 3];
         for i in bad {
             if touched[i] {
@@ -1026,7 +1066,7 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> (Vec<u32>, Vec<u
                 })
                 .unwrap_or(0);
             let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            let Some(&j) = edge.get(&(b, a)) else {
+            let Some(j) = edge_to(b, a) else {
                 continue;
             };
             if touched[j] || j == i {
@@ -1036,14 +1076,17 @@ pub fn repair(positions: &[[f32; 3]], mut indices: Vec<u32>) -> (Vec<u32>, Vec<u
             let m = (0..3).find(|&m| u[m] == b && u[(m + 1) % 3] == a);
             let Some(m) = m else { continue };
             let d = u[(m + 2) % 3];
-            if d == c || undirected.contains(&(c.min(d), c.max(d))) {
+            if d == c || has(&added, &removed, c, d) {
                 continue;
             }
             // (a, b, c) + (b, a, d) → (c, a, d) + (c, d, b).
             indices[3 * i..3 * i + 3].copy_from_slice(&[c, a, d]);
             indices[3 * j..3 * j + 3].copy_from_slice(&[c, d, b]);
-            undirected.remove(&(a.min(b), a.max(b)));
-            undirected.insert((c.min(d), c.max(d)));
+            let (ab, cd) = (key(a.min(b), a.max(b)), key(c.min(d), c.max(d)));
+            added.remove(&ab);
+            removed.insert(ab);
+            removed.remove(&cd);
+            added.insert(cd);
             touched[i] = true;
             touched[j] = true;
         }
@@ -1222,7 +1265,8 @@ mod tests {
                 // The target count is reached (meshopt stops at or just below it).
                 let t = out.triangle_count();
                 assert!(
-                    t <= r.target_triangles && t * 100 >= r.target_triangles * 95,
+                    t <= r.target_triangles + count_slack(r.target_triangles)
+                        && t * 100 >= r.target_triangles * 95,
                     "{name} {ratio}: {t}"
                 );
                 // No unreferenced vertices.
@@ -1410,7 +1454,9 @@ mod tests {
             eprintln!("mask ratio {ratio}: {topo:?}");
             assert!(topo.is_closed_manifold(), "ratio {ratio}: {topo:?}");
             assert_eq!(topo.euler, 2);
-            assert!(r.mesh.triangle_count() <= r.target_triangles);
+            assert!(
+                r.mesh.triangle_count() <= r.target_triangles + count_slack(r.target_triangles)
+            );
         }
     }
 
@@ -1555,10 +1601,11 @@ mod tests {
                         t0.components, t.components
                     ));
                 }
-                // Close to the target: at most it, and within 10 % of it (plus the four
+                // Close to the target: at most a thousandth above it, and within 10 % of it (plus the four
                 // triangles each component needs at the very least).
                 let floor = r.target_triangles * 9 / 10;
-                let reached = n <= r.target_triangles && n + 4 * t0.components >= floor;
+                let most = r.target_triangles + count_slack(r.target_triangles);
+                let reached = n <= most && n + 4 * t0.components >= floor;
                 if near_target && !reached {
                     bad.push(format!(
                         "TARGET {what} iso {iso} ratio {ratio}: {n} triangles for target {}, {} components",
