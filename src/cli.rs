@@ -46,6 +46,10 @@ pub enum Command {
         /// Override a param as `run --set` does, and validate the result.
         #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
         set: Vec<String>,
+        /// The output folder a run would be given (default: out/<project name>): where exports
+        /// would meet each other, the report or the project's own input files.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print what a reader sees in a volume file (format, dims, type, spacing, origin, range).
     Info {
@@ -174,8 +178,16 @@ impl RunReport {
     /// Writes `DIR/report.json` atomically.
     fn write(&self, out: &Path) -> Result<(), String> {
         let json = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        crate::util::write_atomic(&out.join("report.json"), json.as_bytes())
-            .map_err(|e| format!("cannot write {}: {e}", out.join("report.json").display()))
+        let path = out.join("report.json");
+        crate::util::write_atomic(&path, json.as_bytes()).map_err(|e| {
+            // An earlier run's report must not stand for this one (an `ok` on a full disk
+            // would vouch for files this run never wrote); removing it needs no space.
+            let gone = match std::fs::remove_file(&path) {
+                Ok(()) => "; the earlier report.json there was removed",
+                Err(_) => "",
+            };
+            format!("cannot write {}: {e}{gone}", path.display())
+        })
     }
 }
 
@@ -292,9 +304,15 @@ fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option
     }
 }
 
-/// Two sinks (or a sink and the report) that would write the same file: one message each,
-/// `(the node to locate it at, message)`.
-fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64, String)> {
+/// Two sinks (or a sink and the report) that would write the same file, and sinks that would
+/// write over a file that an `io.load` of the network reads (`base`: the project's folder):
+/// one message each, `(the node to locate it at, message)`.
+fn output_collisions(
+    net: &Network,
+    base: &Path,
+    out: &Path,
+    orbit: Option<u32>,
+) -> Vec<(u64, String)> {
     let what = |id: Option<u64>| match id.and_then(|i| net.node(i)) {
         Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
         None => "the run's report".to_string(),
@@ -333,7 +351,78 @@ fn output_collisions(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(u64,
             }
         }
     }
+    // A smoothed scan saved under the scan's own name (with `--out` its folder) would replace
+    // the scan for good.
+    let inputs: Vec<(u64, PathBuf)> = net
+        .nodes()
+        .filter_map(|n| Some((n.id, n.params_as::<crate::modules::io::node::LoadParams>()?)))
+        .filter(|(_, p)| !p.path.trim().is_empty())
+        .flat_map(|(id, p)| read_files(&base.join(&p.path)).map(move |f| (id, f)))
+        .collect();
+    for (id, path) in planned_outputs(net, out, orbit) {
+        let Some(id) = id else { continue };
+        if let Some((load, _)) = inputs.iter().find(|(_, f)| same_file(f, &path)) {
+            let name = path
+                .file_name()
+                .map_or(String::new(), |f| f.to_string_lossy().into());
+            found.push((
+                id,
+                format!(
+                    "writes `{name}`, which {} reads: the run would replace its own input \
+                     (change the export's path or `--out`)",
+                    what(Some(*load))
+                ),
+            ));
+        }
+    }
     found
+}
+
+/// The files a reader of `path` reads that a sink could name: the file, and for an Analyze /
+/// NIfTI pair the other half.
+fn read_files(path: &Path) -> impl Iterator<Item = PathBuf> {
+    let name = path
+        .file_name()
+        .map_or(String::new(), |f| f.to_string_lossy().to_lowercase());
+    let pair = [
+        (".hdr", ".img"),
+        (".img", ".hdr"),
+        (".hdr.gz", ".img.gz"),
+        (".img.gz", ".hdr.gz"),
+    ]
+    .into_iter()
+    .find(|(from, _)| name.ends_with(from))
+    .and_then(|(from, to)| {
+        let full = path.file_name()?.to_string_lossy().to_string();
+        let stem = full.get(..full.len().checked_sub(from.len())?)?;
+        // The other half as the reader finds it: same case as the extension given.
+        let ext = if full.ends_with(&from.to_uppercase()) {
+            to.to_uppercase()
+        } else {
+            to.to_string()
+        };
+        Some(path.with_file_name(format!("{stem}{ext}")))
+    });
+    std::iter::once(path.to_path_buf()).chain(pair)
+}
+
+/// Whether two paths name one existing file (the same inode: links and `..` included).
+fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        }
+    }
 }
 
 /// Placeholders of a type this build does not know that no node reads from: they may be a
@@ -370,7 +459,7 @@ pub fn main_with(cli: Cli) -> i32 {
             orbit,
             set,
         } => run_cmd(&project, out, orbit, &set),
-        Command::Check { project, set } => check_cmd(&project, &set),
+        Command::Check { project, set, out } => check_cmd(&project, &set, out),
         Command::Modules { json } => modules_cmd(json),
         Command::Info { file, json } => info_cmd(&file, json),
         Command::Bench { family, quick, out } => bench_cmd(family, quick, out),
@@ -433,8 +522,9 @@ fn load(project: &Path, set: &[String]) -> Result<(Network, NodeLocations), (i32
 /// sink at all; every input a sink needs that has no link (a required port); every `io.load`
 /// a sink needs whose path is empty or does not exist; a node of unknown type that a sink
 /// needs, or that no node reads from (a viewer or an export of a newer voxflow); two sinks
-/// that would write one file.
-fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> {
+/// that would write one file, or a sink that would write over an input, in a run into
+/// `run_out`.
+fn unrunnable(net: &Network, project: &Path, at: &NodeLocations, run_out: &Path) -> Vec<String> {
     let base = project.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
     let sinks = net.sinks();
@@ -523,11 +613,7 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
             }
         }
     }
-    // Where `run` writes by default; only whether two outputs meet matters here.
-    let stem = project
-        .file_stem()
-        .map_or("project".into(), |s| s.to_string_lossy().to_string());
-    for (id, m) in output_collisions(net, &Path::new("out").join(stem), None) {
+    for (id, m) in output_collisions(net, base, run_out, None) {
         let n = net.node(id);
         out.push(format!(
             "{}: node {id} \"{}\" ({}): {m}",
@@ -543,10 +629,11 @@ fn unrunnable(net: &Network, project: &Path, at: &NodeLocations) -> Vec<String> 
 const UNKNOWN_END: &str = "unknown module type (saved by a newer voxflow?) and no node reads \
      from it: it may be a viewer or an export whose output this build cannot write";
 
-fn check_cmd(project: &Path, set: &[String]) -> i32 {
+fn check_cmd(project: &Path, set: &[String], out: Option<PathBuf>) -> i32 {
+    let out = out.unwrap_or_else(|| default_out(project));
     match load(project, set) {
         Ok((net, at)) => {
-            let problems = unrunnable(&net, project, &at);
+            let problems = unrunnable(&net, project, &at, &out);
             for p in &problems {
                 eprintln!("error: {p}");
             }
@@ -595,7 +682,7 @@ pub fn run_project(
     let stop = if sinks.is_empty() && unknown.is_empty() {
         Some("the project has no viewer or export node: nothing to run".to_string())
     } else {
-        let clashes: Vec<String> = output_collisions(net, out, orbit)
+        let clashes: Vec<String> = output_collisions(net, &eval.base_dir, out, orbit)
             .into_iter()
             .map(|(id, m)| {
                 let n = net.node(id);
@@ -823,17 +910,20 @@ pub fn run_project(
     }
 }
 
+/// Where `run` writes without `--out`: `out/<project name>`.
+fn default_out(project: &Path) -> PathBuf {
+    let stem = project
+        .file_stem()
+        .map_or("project".into(), |s| s.to_string_lossy().to_string());
+    PathBuf::from("out").join(stem)
+}
+
 fn run_cmd(project: &Path, out: Option<PathBuf>, orbit: Option<u32>, set: &[String]) -> i32 {
     if orbit == Some(0) {
         eprintln!("error: --orbit needs at least 1 frame");
         return 2;
     }
-    let out = out.unwrap_or_else(|| {
-        let stem = project
-            .file_stem()
-            .map_or("project".into(), |s| s.to_string_lossy().to_string());
-        PathBuf::from("out").join(stem)
-    });
+    let out = out.unwrap_or_else(|| default_out(project));
     // An --out this run cannot write into is the command line's fault (exit 2, as a bad
     // --set), said before anything loads: no node failed.
     if let Err(e) = usable_out(&out) {

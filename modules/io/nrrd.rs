@@ -93,6 +93,43 @@ fn vector(s: &str) -> Option<Option<Vec<f64>>> {
     Some(Some(v?))
 }
 
+/// The axis kinds of the NRRD format (teem's `airEnum nrrdKind`), lower case.
+const NRRD_KINDS: &[&str] = &[
+    "domain",
+    "space",
+    "time",
+    "list",
+    "point",
+    "vector",
+    "covariant-vector",
+    "normal",
+    "stub",
+    "scalar",
+    "complex",
+    "2-vector",
+    "3-color",
+    "rgb-color",
+    "hsv-color",
+    "xyz-color",
+    "4-color",
+    "rgba-color",
+    "3-vector",
+    "3-gradient",
+    "3-normal",
+    "4-vector",
+    "quaternion",
+    "2d-symmetric-matrix",
+    "2d-masked-symmetric-matrix",
+    "2d-matrix",
+    "2d-masked-matrix",
+    "3d-symmetric-matrix",
+    "3d-masked-symmetric-matrix",
+    "3d-matrix",
+    "3d-masked-matrix",
+    "???",
+    "none",
+];
+
 /// Splits `(a,b,c) none (d,e,f)` into its items.
 fn vector_items(s: &str) -> Vec<String> {
     let mut items = Vec::new();
@@ -310,14 +347,33 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         }
         None => None,
     };
-    let kinds: Option<Vec<String>> = get("kinds").map(|(_, v)| {
-        v.split_whitespace()
-            .map(|s| s.to_ascii_lowercase())
-            .collect()
-    });
+    let kinds: Option<Vec<String>> = match get("kinds") {
+        Some((l, v)) => {
+            let k: Vec<String> = v
+                .split_whitespace()
+                .map(|s| s.to_ascii_lowercase())
+                .collect();
+            if k.len() != ndim {
+                return Err(syn(l, format!("expected {ndim} kinds, found {}", k.len())));
+            }
+            // A word the format does not know (a typo of `domain`) must not turn a spatial
+            // axis into frames.
+            if let Some(bad) = k.iter().find(|w| !NRRD_KINDS.contains(&w.as_str())) {
+                return Err(syn(
+                    l,
+                    format!(
+                        "unknown kind `{bad}` (expected one of domain, space, time, list, \
+                         point, vector, scalar, …, `???` or none, as the NRRD format lists)"
+                    ),
+                ));
+            }
+            Some(k)
+        }
+        None => None,
+    };
     let spatial: Vec<usize> = if let Some(d) = &dirs {
         (0..ndim).filter(|&a| d[a].is_some()).collect()
-    } else if let Some(k) = kinds.as_ref().filter(|k| k.len() == ndim) {
+    } else if let Some(k) = &kinds {
         let s: Vec<usize> = (0..ndim)
             .filter(|&a| matches!(k[a].as_str(), "domain" | "space"))
             .collect();
@@ -1059,6 +1115,34 @@ mod tests {
         std::fs::write(dir.join("e.nhdr"), h2).unwrap();
         let l2 = load(&dir.join("e.nhdr"), &LoadOptions::default()).unwrap();
         assert_eq!(l2.field.voxels(), l.field.voxels());
+    }
+
+    /// An axis kind the format does not know, or a count that is not the dimension, is an
+    /// error at its line (review37: `domain domain wibble` read an 8³ volume as 8 frames of
+    /// 8×8 and delivered one).
+    #[test]
+    fn unknown_or_missing_kinds_are_errors_at_their_line() {
+        for (kinds, want) in [
+            ("domain domain wibble", "unknown kind `wibble`"),
+            ("domain domain", "expected 3 kinds, found 2"),
+        ] {
+            let mut f = format!(
+                "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nkinds: {kinds}\nencoding: raw\n\n"
+            )
+            .into_bytes();
+            f.extend(0u8..8);
+            let p = test_file("kinds.nrrd", &f);
+            let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+            assert!(
+                e.contains("kinds.nrrd:5:1") && e.contains(want),
+                "{kinds}: {e}"
+            );
+        }
+        // Any case, and `???`.
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nkinds: Domain SPACE ???\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..8);
+        let p = test_file("kinds.nrrd", &f);
+        assert!(load(&p, &LoadOptions::default()).is_ok());
     }
 
     #[test]

@@ -549,6 +549,20 @@ struct Volumes {
     volume: Vec<f64>,
 }
 
+/// How much a closed component that keeps `triangles` in a result may change its volume,
+/// relative to its own: 20 / `triangles`, and no less than [`MAX_VOLUME_CHANGE`]. A hollow CT
+/// bone of 3 684 triangles, simplified with a thin rod whose locked border held the count
+/// back, lost 61 % of its volume at ratio 0.1 (its cavity closed, the tube fell flat), 8.9 % at
+/// 0.15 and 0.1 % at 0.12 and 0.05 (review36). A coarse component may legitimately lose more:
+/// a ball drawn with its own vertices keeps 75 % of its volume in 48 triangles, 86 % in 96,
+/// 94 % in 240, 96 % in 448 (VTK's sphere source, measured), a tetrahedron an eighth.
+pub fn allowed_volume_change(triangles: usize) -> f64 {
+    (20.0 / triangles.max(1) as f64).max(MAX_VOLUME_CHANGE)
+}
+
+/// Least volume change [`allowed_volume_change`] allows (from 400 triangles on).
+pub const MAX_VOLUME_CHANGE: f64 = 0.05;
+
 impl Volumes {
     fn of(positions: &[[f32; 3]], indices: &[u32]) -> Volumes {
         let nv = positions.len();
@@ -588,13 +602,23 @@ impl Volumes {
     }
 
     /// Components whose volume in `out` has the other sign than in the input, or less than
-    /// 10⁻³ of it (flat); an inscribed tetrahedron keeps an eighth of a ball's volume.
+    /// 10⁻³ of it (flat); an inscribed tetrahedron keeps an eighth of a ball's volume; or
+    /// more changed than [`allowed_volume_change`] for the triangles it keeps in `out`.
     fn turned(&self, positions: &[[f32; 3]], out: &[u32]) -> Vec<u32> {
         let after = self.volumes(positions, out);
+        let mut kept = vec![0usize; self.volume.len()];
+        for t in out.chunks_exact(3) {
+            if let Some(k) = kept.get_mut(self.label[t[0] as usize] as usize) {
+                *k += 1;
+            }
+        }
         (0..self.volume.len() as u32)
             .filter(|&c| {
                 let (a, b) = (self.volume[c as usize], after[c as usize]);
-                a != 0.0 && (a * b <= 0.0 || b.abs() < 1e-3 * a.abs())
+                a != 0.0
+                    && (a * b <= 0.0
+                        || b.abs() < 1e-3 * a.abs()
+                        || (b - a).abs() > allowed_volume_change(kept[c as usize]) * a.abs())
             })
             .collect()
     }
@@ -1798,6 +1822,39 @@ mod tests {
         let second: Vec<usize> = (0..8).filter(|&v| locks[v]).collect();
         assert_eq!(second, vec![0, 1, 2, 3, 4, 5, 6]);
         assert_eq!(strikes[0], 2);
+    }
+
+    /// A closed component that keeps many triangles may not lose much of its volume (review36:
+    /// a hollow CT bone fell flat, −61 %, with no defect), a coarse one may (a ball drawn with
+    /// few triangles legitimately loses a quarter). The result is stood in for by the input's
+    /// triangles over shrunk positions.
+    #[test]
+    fn a_fine_component_that_loses_its_volume_is_caught_a_coarse_one_is_not() {
+        use super::super::connectivity::tests::{concat, uv_sphere};
+        let fine = uv_sphere([0.0; 3], 2.0, 20, 30); // 1 140 triangles
+        let coarse = uv_sphere([5.0, 0.0, 0.0], 0.3, 4, 6); // 36 triangles
+        assert!(fine.triangle_count() >= 400 && coarse.triangle_count() < 40);
+        let nf = fine.positions.len();
+        let m = concat(&[fine, coarse]);
+        let v = Volumes::of(&m.positions, &m.indices);
+        // Shrink each sphere about its centre by `k` (volume × k³).
+        let shrunk = |kf: f32, kc: f32| -> Vec<[f32; 3]> {
+            m.positions
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    let (k, cx) = if i < nf { (kf, 0.0) } else { (kc, 5.0) };
+                    [cx + (p[0] - cx) * k, p[1] * k, p[2] * k]
+                })
+                .collect()
+        };
+        // −8.7 % of a fine component: caught; −3 %: kept.
+        assert_eq!(v.turned(&shrunk(0.97, 1.0), &m.indices), vec![0]);
+        assert!(v.turned(&shrunk(0.99, 1.0), &m.indices).is_empty());
+        // −27 % of a 36-triangle ball: within 20 / 36.
+        assert!(v.turned(&shrunk(1.0, 0.9), &m.indices).is_empty());
+        assert!((allowed_volume_change(36) - 20.0 / 36.0).abs() < 1e-12);
+        assert_eq!(allowed_volume_change(4000), MAX_VOLUME_CHANGE);
     }
 
     /// A simplification that turns a small closed component inside out or flat, with no edge

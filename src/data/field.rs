@@ -164,6 +164,8 @@ pub enum FieldError {
     },
     #[error("dims {0:?} overflow the address space")]
     Overflow([usize; 3]),
+    #[error("cannot allocate {bytes} bytes for {dims:?} voxels (out of memory)")]
+    OutOfMemory { dims: [usize; 3], bytes: usize },
     #[error("spacing must be finite and > 0, got {0:?}")]
     BadSpacing([f64; 3]),
     #[error("origin must be finite, got {0:?}")]
@@ -319,7 +321,15 @@ impl ScalarField {
         }
         let n = checked_voxel_count(dims).ok_or(FieldError::Overflow(dims))?;
         let plane = dims[0] * dims[1];
-        let mut data = vec![T::from_f64(0.0); n];
+        // (Fallible: dims from a project may ask for more than the machine has, and an
+        // infallible allocation would abort the process.)
+        let mut data: Vec<T> = Vec::new();
+        data.try_reserve_exact(n)
+            .map_err(|_| FieldError::OutOfMemory {
+                dims,
+                bytes: n.saturating_mul(std::mem::size_of::<T>()),
+            })?;
+        data.resize(n, T::from_f64(0.0));
         data.par_chunks_mut(plane).enumerate().for_each(|(k, sl)| {
             let z = origin[2] + k as f64 * spacing[2];
             for j in 0..dims[1] {
@@ -606,6 +616,22 @@ mod tests {
         assert!(matches!(e, Err(FieldError::EmptyDims(_))));
         let e = ScalarField::new([usize::MAX, 2, 2], [1.0; 3], [0.0; 3], Voxels::U8(vec![]));
         assert!(matches!(e, Err(FieldError::Overflow(_))));
+    }
+
+    /// More voxels than the machine can hold is an error, not an abort (review37: a
+    /// `source.analytic` of 1290³ f32 under `ulimit -v` killed the process).
+    #[test]
+    fn from_fn_reports_an_allocation_it_cannot_make() {
+        let dims = [1 << 16, 1 << 16, 1 << 16]; // 2^48 voxels, 2^50 bytes: beyond any address space
+        let e = ScalarField::from_fn::<f32>(dims, [1.0; 3], [0.0; 3], |_| 0.0);
+        let Err(e @ FieldError::OutOfMemory { .. }) = e else {
+            panic!("{e:?}");
+        };
+        assert!(
+            e.to_string()
+                .contains("cannot allocate 1125899906842624 bytes"),
+            "{e}"
+        );
     }
 
     #[test]

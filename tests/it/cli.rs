@@ -1056,6 +1056,60 @@ fn outputs_that_would_overwrite_each_other_are_refused_before_running() {
     assert_eq!(r["nodes"].as_array().map(Vec::len), Some(0), "{r}");
 }
 
+/// An export that names the file an `io.load` reads (a smoothed scan saved under the scan's
+/// own name, or through another spelling of its path) is refused by `check` and `run`, and
+/// the scan is left as it was (review37 lost one that way).
+#[test]
+fn an_export_over_its_own_input_is_refused_and_the_input_kept() {
+    let dir = temp_dir("cli-own-input");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let mut scan = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n".to_vec();
+    scan.extend(1u8..=8);
+    std::fs::write(dir.join("scan.nrrd"), &scan).unwrap();
+    for save in ["scan.nrrd", "./sub/../scan.nrrd"] {
+        let text = format!(
+            r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "load", type_id: "io.load", type_version: 1, params: (path: "scan.nrrd")),
+    Node(id: 2, name: "smooth", type_id: "filter.smooth", type_version: 1),
+    Node(id: 3, name: "save", type_id: "io.save_field", type_version: 1, params: (path: "{save}")),
+], links: [
+    Link(from: (1, "field"), to: (2, "field")),
+    Link(from: (2, "field"), to: (3, "field")),
+])"#
+        );
+        let p = dir.join("own.ron");
+        std::fs::write(&p, &text).unwrap();
+        let p = p.to_string_lossy().into_owned();
+        // (Into its default folder the run would not: `check` is told where it will go.)
+        let (code, _, stderr) = voxflow(&["check", &p]);
+        assert_eq!(code, 0, "{save}: {stderr}");
+        let (code, _, stderr) = voxflow(&["check", &p, "--out", &dir.to_string_lossy()]);
+        assert_eq!(code, 1, "{save}: {stderr}");
+        let at = text.rfind(&format!("path: \"{save}\"")).unwrap();
+        let (l, c) = voxflow::util::line_col(&text, at);
+        assert!(
+            stderr.contains(&format!("{p}:{l}:{c}: ")),
+            "{save}: {stderr}"
+        );
+        assert!(
+            stderr.contains("node 3 \"save\" (io.save_field): writes `scan.nrrd`, which node 1 \"load\" (io.load) reads: the run would replace its own input"),
+            "{save}: {stderr}"
+        );
+        let (code, _, stderr) = voxflow(&["run", &p, "--out", &dir.to_string_lossy()]);
+        assert_eq!(code, 1, "{save}: {stderr}");
+        assert!(
+            stderr.contains("would replace its own input"),
+            "{save}: {stderr}"
+        );
+        assert_eq!(
+            std::fs::read(dir.join("scan.nrrd")).unwrap(),
+            scan,
+            "{save}"
+        );
+        assert_eq!(report_of(&dir)["status"], "stopped", "{save}");
+    }
+}
+
 #[test]
 fn a_viewer_name_is_a_label_not_a_path() {
     let dir = temp_dir("cli-names");
