@@ -2,16 +2,16 @@
 //! measuring error on simplified surfaces", CGF 1998), for the simplifier's report and the
 //! mesh benchmark.
 //!
-//! How it is measured: the sample points of a mesh are its referenced vertices and its
-//! triangle centroids; each sample's distance is the exact Euclidean distance to the nearest
-//! point of the *other* mesh's triangles (closest point on a triangle after Ericson, "Real-Time
-//! Collision Detection", 2005, §5.1.5), found through a uniform grid of the other mesh's
-//! triangles searched in growing shells around the sample's cell. Both directions are
-//! measured; the Hausdorff distance is the larger of the two one-sided maxima, and the mean is
-//! the mean over the samples of both directions. Vertex-and-centroid sampling finds every
-//! deviation of one mesh's vertices and triangle middles from the other surface; a deviation
-//! strictly inside a large triangle and away from its centroid is seen only from the other
-//! side (whose vertices sample it densely when the other mesh is the finer one).
+//! How it is measured: the sample points of a mesh are its referenced vertices, its triangle
+//! centroids and, in each triangle larger than the other mesh's mean triangle, a barycentric
+//! grid about as fine as the other mesh ([`samples`]); each sample's distance is the exact
+//! Euclidean distance to the nearest point of the *other* mesh's triangles (closest point on a
+//! triangle after Ericson, "Real-Time Collision Detection", 2005, §5.1.5), found through a
+//! uniform grid of the other mesh's triangles searched in growing shells around the sample's
+//! cell. Both directions are measured; the Hausdorff distance is the larger of the two
+//! one-sided maxima (a lower bound of the true one, which a point between samples can exceed
+//! by at most the spacing of the samples), and the mean is Metro's: the distance integrated
+//! over both meshes by their triangles' samples, over their total area.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -257,8 +257,11 @@ impl<'a> TriangleGrid<'a> {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct OneSided {
     pub max: f64,
+    /// Area-weighted mean (the distance integrated over the mesh, over its area).
     pub mean: f64,
-    /// Number of samples (referenced vertices + triangle centroids).
+    /// The mesh's area (the weights' sum).
+    pub area: f64,
+    /// Number of samples ([`samples`]).
     pub samples: usize,
 }
 
@@ -271,43 +274,100 @@ pub struct MeshDistance {
     pub b_to_a: OneSided,
     /// `max(a_to_b.max, b_to_a.max)`.
     pub hausdorff: f64,
-    /// Mean over the samples of both directions.
+    /// The distance integrated over both meshes, over their total area (Metro's mean, both
+    /// directions).
     pub mean: f64,
 }
 
-/// Sample points of a mesh: referenced vertices, then triangle centroids.
-pub fn samples(mesh: &Mesh) -> Vec<DVec3> {
+/// Sample points of a mesh with their area weights, for distances to a mesh whose triangles
+/// have mean area `other_area`: the referenced vertices (weight 0: they count for the maximum,
+/// not the mean), then for each triangle its centroid and, where it is larger than the other
+/// mesh's triangles, the points of a barycentric grid of level n = ⌈√(area / other_area) − ½⌉
+/// (at most [`MAX_LEVEL`]) but its corners, the triangle's area shared among them. So the
+/// coarse mesh of a simplification is sampled as densely as the fine one: with centroids
+/// alone the maximum inside its large triangles went unseen (review36: 0.613 reported where
+/// dense sampling found 0.745, on a closed genus-1 mesh at ratio 0.05).
+pub fn samples(mesh: &Mesh, other_area: f64) -> Vec<(DVec3, f64)> {
     let mut used = vec![false; mesh.positions.len()];
     for &i in &mesh.indices {
         used[i as usize] = true;
     }
-    let mut s: Vec<DVec3> = mesh
+    let mut s: Vec<(DVec3, f64)> = mesh
         .positions
         .iter()
         .zip(&used)
         .filter(|(_, &u)| u)
-        .map(|(&p, _)| p64(p))
+        .map(|(&p, _)| (p64(p), 0.0))
         .collect();
-    s.extend(mesh.triangles().map(|t| {
+    for t in mesh.triangles() {
         let [a, b, c] = t.map(|i| p64(mesh.positions[i as usize]));
-        (a + b + c) / 3.0
-    }));
+        let area = 0.5 * (b - a).cross(c - a).length();
+        let n = if other_area > 0.0 && area > other_area {
+            ((area / other_area).sqrt() - 0.5)
+                .ceil()
+                .clamp(1.0, MAX_LEVEL as f64) as usize
+        } else {
+            1
+        };
+        let start = s.len();
+        s.push(((a + b + c) / 3.0, 0.0));
+        if n > 1 {
+            for i in 0..=n {
+                for j in 0..=n - i {
+                    let k = n - i - j;
+                    if i == n || j == n || k == n || 3 * i == n && 3 * j == n {
+                        continue; // a corner (a vertex sample), or the centroid again
+                    }
+                    let (u, v, w) = (i as f64, j as f64, k as f64);
+                    s.push(((a * u + b * v + c * w) / n as f64, 0.0));
+                }
+            }
+        }
+        let w = area / (s.len() - start) as f64;
+        for x in &mut s[start..] {
+            x.1 = w;
+        }
+    }
     s
 }
 
-/// Distances of `from`'s samples to the triangles of `to`.
+/// Finest barycentric grid [`samples`] puts in one triangle (2 144 points).
+pub const MAX_LEVEL: usize = 64;
+
+/// Mean triangle area of a mesh (0 without triangles).
+fn mean_area(mesh: &Mesh) -> f64 {
+    let n = mesh.triangle_count();
+    if n == 0 {
+        return 0.0;
+    }
+    let total: f64 = mesh
+        .triangles()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| p64(mesh.positions[i as usize]));
+            0.5 * (b - a).cross(c - a).length()
+        })
+        .sum();
+    total / n as f64
+}
+
+/// Distances of `from`'s samples ([`samples`], as dense as `to`'s triangles) to the
+/// triangles of `to`: the maximum, and the area-weighted mean (Metro's), with the total area.
 pub fn one_sided(from: &Mesh, to: &TriangleGrid) -> OneSided {
-    let s = samples(from);
-    let d: Vec<f64> = s.par_iter().map(|&p| to.distance(p)).collect();
-    let max = d.iter().copied().fold(0.0, f64::max);
-    let mean = if d.is_empty() {
+    let s = samples(from, mean_area(to.mesh));
+    let d: Vec<(f64, f64)> = s.par_iter().map(|&(p, w)| (to.distance(p), w)).collect();
+    let max = d.iter().map(|x| x.0).fold(0.0, f64::max);
+    let area: f64 = d.iter().map(|x| x.1).sum();
+    let mean = if area > 0.0 {
+        d.iter().map(|x| x.0 * x.1).sum::<f64>() / area
+    } else if d.is_empty() {
         0.0
     } else {
-        d.iter().sum::<f64>() / d.len() as f64
+        d.iter().map(|x| x.0).sum::<f64>() / d.len() as f64
     };
     OneSided {
         max,
         mean,
+        area,
         samples: d.len(),
     }
 }
@@ -317,12 +377,17 @@ pub fn mesh_distance(a: &Mesh, b: &Mesh) -> MeshDistance {
     let (ga, gb) = (TriangleGrid::new(a), TriangleGrid::new(b));
     let a_to_b = one_sided(a, &gb);
     let b_to_a = one_sided(b, &ga);
-    let n = (a_to_b.samples + b_to_a.samples).max(1) as f64;
+    let area = a_to_b.area + b_to_a.area;
+    let mean = if area > 0.0 {
+        (a_to_b.mean * a_to_b.area + b_to_a.mean * b_to_a.area) / area
+    } else {
+        0.5 * (a_to_b.mean + b_to_a.mean)
+    };
     MeshDistance {
         a_to_b,
         b_to_a,
         hausdorff: a_to_b.max.max(b_to_a.max),
-        mean: (a_to_b.mean * a_to_b.samples as f64 + b_to_a.mean * b_to_a.samples as f64) / n,
+        mean,
     }
 }
 
@@ -394,6 +459,49 @@ mod tests {
             let (d, e) = (g.distance(p), brute(p, &m));
             assert!((d - e).abs() < 1e-9, "{p}: grid {d}, brute force {e}");
         }
+    }
+
+    /// A deviation inside a large triangle, away from its centroid, is found: a flat square of
+    /// two triangles against a fine one with a hole of radius 0.2 in the middle. The square's
+    /// centroids (√2/6 ≈ 0.236 from the centre) lie on the fine mesh; its centre lies 0.2
+    /// from it (less the cells' staircase). Vertices and centroids alone gave 0.
+    #[test]
+    fn a_coarse_triangle_is_sampled_as_densely_as_the_fine_mesh() {
+        let mut fine = sheet(40, 0.0);
+        fine.positions.iter_mut().for_each(|p| p[2] = 0.0);
+        let keep: Vec<u32> = fine
+            .indices
+            .chunks_exact(3)
+            .filter(|t| {
+                let c = t.iter().fold([0.0f32; 2], |c, &i| {
+                    let p = fine.positions[i as usize];
+                    [c[0] + p[0] / 3.0, c[1] + p[1] / 3.0]
+                });
+                (c[0] - 0.5).hypot(c[1] - 0.5) > 0.2
+            })
+            .flatten()
+            .copied()
+            .collect();
+        fine.indices = keep;
+        let coarse = Mesh {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
+            indices: vec![0, 1, 2, 0, 2, 3],
+            ..Default::default()
+        };
+        let d = mesh_distance(&fine, &coarse);
+        assert!(d.a_to_b.max < 1e-6, "{d:?}");
+        assert!(d.b_to_a.max > 0.17 && d.b_to_a.max <= 0.2, "{d:?}");
+        // The coarse side's grid is about as fine as the fine mesh (level 40 in each half).
+        assert!(d.b_to_a.samples > 1500, "{d:?}");
+        // Area-weighted means: the fine side lies on the square (0), the square's mean is its
+        // hole's: ∫ over the disc of (0.2 − r) / 1 = π·0.2³/3 ≈ 0.0084 (staircase aside).
+        assert!((d.b_to_a.mean - 0.0084).abs() < 0.003, "{d:?}");
+        assert!((d.b_to_a.area - 1.0).abs() < 1e-9, "{d:?}");
     }
 
     #[test]

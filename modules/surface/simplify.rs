@@ -13,8 +13,9 @@
 //! ([`super::measure`]): the boundary- and non-manifold-edge counts of input and output are in
 //! the node's info, and the node fails when a closed manifold input would come out otherwise.
 //! The Hausdorff and mean distances to the input are measured by [`super::distance`]
-//! (vertices and triangle centroids of each mesh to the other's triangles, both directions,
-//! through a uniform grid).
+//! (vertices, centroids and, in the result's larger triangles, a grid as fine as the input,
+//! to the other mesh's triangles, both directions, through a uniform grid; the mean weighted
+//! by area).
 
 use std::sync::Arc;
 
@@ -1193,7 +1194,7 @@ impl NodeModule for Simplify {
             o = o
                 .with_info("hausdorff", d.hausdorff)
                 .with_info("mean_distance", d.mean)
-                .with_info("distance_method", "vertices and triangle centroids to the nearest triangle, both directions, uniform grid");
+                .with_info("distance_method", "vertices, triangle centroids and a barycentric grid in triangles larger than the other mesh's, to the nearest triangle, both directions; mean weighted by area (Metro)");
         }
         Ok(o.with("mesh", Value::Mesh(Arc::new(r.mesh))))
     }
