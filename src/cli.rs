@@ -182,9 +182,12 @@ impl RunReport {
         crate::util::write_atomic(&path, json.as_bytes()).map_err(|e| {
             // An earlier run's report must not stand for this one (an `ok` on a full disk
             // would vouch for files this run never wrote); removing it needs no space.
-            let gone = match std::fs::remove_file(&path) {
-                Ok(()) => "; the earlier report.json there was removed",
-                Err(_) => "",
+            // (Not one the user protected: a read-only file, or a link, is left as it is.)
+            let plain = std::fs::symlink_metadata(&path)
+                .is_ok_and(|m| m.is_file() && !m.permissions().readonly());
+            let gone = match plain && std::fs::remove_file(&path).is_ok() {
+                true => "; the earlier report.json there was removed",
+                false => "",
             };
             format!("cannot write {}: {e}{gone}", path.display())
         })
@@ -240,9 +243,18 @@ fn lexical(p: &Path) -> PathBuf {
 /// frame's with `orbit`), each export's `path` (relative ones in `out`), and `report.json`
 /// (node `None`).
 fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option<u64>, PathBuf)> {
+    planned_files(net, out, orbit)
+        .into_iter()
+        .map(|(id, p)| (id, lexical(&p)))
+        .collect()
+}
+
+/// [`planned_outputs`] as the OS will resolve them (`..` after a symbolic link leads out of
+/// the link's target, not back up the path's text).
+fn planned_files(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option<u64>, PathBuf)> {
     // Absolute, so that an export's absolute path meets the viewers' images in `out`.
     let out = &std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf());
-    let mut files = vec![(None, lexical(&out.join("report.json")))];
+    let mut files = vec![(None, out.join("report.json"))];
     for id in net.sinks() {
         let Some(n) = net.node(id) else { continue };
         if n.params_as::<crate::modules::view::viewer::ViewerParams>()
@@ -251,14 +263,13 @@ fn planned_outputs(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option
             let stem = image_stem(&n.name, id);
             match orbit {
                 Some(frames) => files.extend(
-                    (0..frames.max(1))
-                        .map(|f| (Some(id), lexical(&out.join(format!("{stem}-{f:03}.png"))))),
+                    (0..frames.max(1)).map(|f| (Some(id), out.join(format!("{stem}-{f:03}.png")))),
                 ),
-                None => files.push((Some(id), lexical(&out.join(format!("{stem}.png"))))),
+                None => files.push((Some(id), out.join(format!("{stem}.png")))),
             }
         } else if let Some(p) = n.params.to_json().get("path").and_then(|p| p.as_str()) {
             if !p.trim().is_empty() {
-                files.push((Some(id), lexical(&out.join(p))));
+                files.push((Some(id), out.join(p)));
             }
         }
     }
@@ -351,26 +362,61 @@ fn output_collisions(
             }
         }
     }
+    found.extend(input_overwrites(net, base, out, orbit));
+    found
+}
+
+/// Sinks that would write over a file an `io.load` of the network reads (`base`: the
+/// project's folder), or into a folder one reads whole, in a run into `out`: one message
+/// each, `(the sink, message)`. (The editor's File › Run exports asks it too.)
+pub fn input_overwrites(
+    net: &Network,
+    base: &Path,
+    out: &Path,
+    orbit: Option<u32>,
+) -> Vec<(u64, String)> {
+    let what = |id: u64| match net.node(id) {
+        Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
+        None => format!("node {id}"),
+    };
+    let mut found = Vec::new();
     // A smoothed scan saved under the scan's own name (with `--out` its folder) would replace
-    // the scan for good.
+    // the scan for good; a file written into a folder that a reader takes whole (DICOM, PNG
+    // slices) would join its input.
     let inputs: Vec<(u64, PathBuf)> = net
         .nodes()
         .filter_map(|n| Some((n.id, n.params_as::<crate::modules::io::node::LoadParams>()?)))
         .filter(|(_, p)| !p.path.trim().is_empty())
-        .flat_map(|(id, p)| read_files(&base.join(&p.path)).map(move |f| (id, f)))
+        .flat_map(|(id, p)| {
+            let path = base.join(&p.path);
+            read_files(p, &path).into_iter().map(move |f| (id, f))
+        })
         .collect();
-    for (id, path) in planned_outputs(net, out, orbit) {
+    for (id, path) in planned_files(net, out, orbit) {
         let Some(id) = id else { continue };
+        let name = path
+            .file_name()
+            .map_or(String::new(), |f| f.to_string_lossy().into());
+        let folder = path.parent().unwrap_or(Path::new("."));
         if let Some((load, _)) = inputs.iter().find(|(_, f)| same_file(f, &path)) {
-            let name = path
-                .file_name()
-                .map_or(String::new(), |f| f.to_string_lossy().into());
             found.push((
                 id,
                 format!(
                     "writes `{name}`, which {} reads: the run would replace its own input \
                      (change the export's path or `--out`)",
-                    what(Some(*load))
+                    what(*load)
+                ),
+            ));
+        } else if let Some((load, _)) = inputs
+            .iter()
+            .find(|(_, f)| f.is_dir() && same_file(f, folder))
+        {
+            found.push((
+                id,
+                format!(
+                    "writes `{name}` into the folder that {} reads whole: the file would join \
+                     its input (change the export's path or `--out`)",
+                    what(*load)
                 ),
             ));
         }
@@ -378,32 +424,55 @@ fn output_collisions(
     found
 }
 
-/// The files a reader of `path` reads that a sink could name: the file, and for an Analyze /
-/// NIfTI pair the other half.
-fn read_files(path: &Path) -> impl Iterator<Item = PathBuf> {
+/// The files (or the folder) a reader of `path` reads that a sink could name: the file, the
+/// data file its header names (NIfTI's `.img`, a detached NRRD's `data file`, MetaImage's
+/// `ElementDataFile`), and for a `.hdr` / `.img` the other half under every spelling the
+/// NIfTI reader looks for.
+fn read_files(p: &crate::modules::io::node::LoadParams, path: &Path) -> Vec<PathBuf> {
+    use crate::modules::io::formats::{parse, pick, Format, LoadOptions};
+    let mut files = vec![path.to_path_buf()];
     let name = path
         .file_name()
-        .map_or(String::new(), |f| f.to_string_lossy().to_lowercase());
-    let pair = [
-        (".hdr", ".img"),
-        (".img", ".hdr"),
-        (".hdr.gz", ".img.gz"),
-        (".img.gz", ".hdr.gz"),
-    ]
-    .into_iter()
-    .find(|(from, _)| name.ends_with(from))
-    .and_then(|(from, to)| {
-        let full = path.file_name()?.to_string_lossy().to_string();
-        let stem = full.get(..full.len().checked_sub(from.len())?)?;
-        // The other half as the reader finds it: same case as the extension given.
-        let ext = if full.ends_with(&from.to_uppercase()) {
-            to.to_uppercase()
-        } else {
-            to.to_string()
-        };
-        Some(path.with_file_name(format!("{stem}{ext}")))
-    });
-    std::iter::once(path.to_path_buf()).chain(pair)
+        .map_or(String::new(), |f| f.to_string_lossy().into_owned());
+    let lower = name.to_lowercase();
+    for (from, others) in [
+        (".hdr.gz", &[".img", ".img.gz", ".IMG"][..]),
+        (".hdr", &[".img", ".img.gz", ".IMG"][..]),
+        (".img.gz", &[".hdr", ".HDR", ".hdr.gz"][..]),
+        (".img", &[".hdr", ".HDR", ".hdr.gz"][..]),
+    ] {
+        if let Some(stem) = lower
+            .ends_with(from)
+            .then(|| name.get(..name.len().checked_sub(from.len())?))
+            .flatten()
+        {
+            files.extend(
+                others
+                    .iter()
+                    .map(|e| path.with_file_name(format!("{stem}{e}"))),
+            );
+            break;
+        }
+    }
+    // The header formats whose payload lies in another file (read without decoding it).
+    let opts = LoadOptions {
+        format: p.format,
+        raw: p.raw,
+        frame: p.frame,
+        zarr: p.zarr,
+        ..Default::default()
+    };
+    if path.is_file()
+        && matches!(
+            pick(path, &opts),
+            Ok(Format::Nrrd | Format::Nifti | Format::Nifti2 | Format::MetaImage)
+        )
+    {
+        if let Ok(parsed) = parse(path, &opts) {
+            files.push(parsed.payload.file);
+        }
+    }
+    files
 }
 
 /// Whether two paths name one existing file (the same inode: links and `..` included).

@@ -35,8 +35,23 @@ fn disk_type(s: &str) -> Option<DiskType> {
     })
 }
 
-fn truthy(s: &str) -> bool {
-    matches!(s.to_ascii_lowercase().as_str(), "true" | "1" | "yes")
+/// A MetaImage boolean (`True`/`False`, as ITK writes them; `1`/`0`, `yes`/`no` taken too),
+/// or what the line says instead (review37: `BinaryDataByteOrderMSB = Maybe` had been read
+/// as little-endian without a word).
+fn flag(
+    syn: &dyn Fn(usize, String) -> IoError,
+    line: usize,
+    key: &str,
+    v: &str,
+) -> Result<bool, IoError> {
+    match v.trim().to_ascii_lowercase().as_str() {
+        "true" | "1" | "yes" => Ok(true),
+        "false" | "0" | "no" => Ok(false),
+        _ => Err(syn(
+            line,
+            format!("`{key}` must be True or False, found `{v}`"),
+        )),
+    }
 }
 
 pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
@@ -178,18 +193,22 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         orientation = format!("{orientation} (AnatomicalOrientation {v})");
     }
     let mut notes = Vec::new();
-    let msb = any(&["BinaryDataByteOrderMSB", "ElementByteOrderMSB"])
-        .map(|(_, v)| truthy(v))
-        .unwrap_or(false);
+    let flag_of = |keys: &[&str], default: bool| -> Result<bool, IoError> {
+        for &k in keys {
+            if let Some((l, v)) = get(k) {
+                return flag(&syn, l, k, v);
+            }
+        }
+        Ok(default)
+    };
+    let msb = flag_of(&["BinaryDataByteOrderMSB", "ElementByteOrderMSB"], false)?;
     let order = if msb {
         ByteOrder::Big
     } else {
         ByteOrder::Little
     };
-    let binary = get("BinaryData").map(|(_, v)| truthy(v)).unwrap_or(true);
-    let compressed = get("CompressedData")
-        .map(|(_, v)| truthy(v))
-        .unwrap_or(false);
+    let binary = flag_of(&["BinaryData"], true)?;
+    let compressed = flag_of(&["CompressedData"], false)?;
     let mut dims = [1usize; 3];
     dims[..ns].copy_from_slice(&sizes[..ns]);
     let frames = if nd == 4 { sizes[3] } else { 1 };
@@ -219,7 +238,9 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         ));
     } else {
         let f = path.parent().unwrap_or(Path::new(".")).join(fv);
-        let d = common::map_file(&f)?;
+        // Said at the header's line: the data file's own error names only itself.
+        let d =
+            common::map_file(&f).map_err(|e| syn(fl, format!("`ElementDataFile = {fv}`: {e}")))?;
         (d, f, 0)
     };
     let count = sizes.iter().try_fold(1u64, |a, &s| a.checked_mul(s as u64));
@@ -407,6 +428,24 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("missing.raw"), "{e}");
+        // …at the header's line (review37: only the data file's name was given).
+        let lines = head("").lines().count() + 1;
+        assert!(
+            e.contains(&format!("t.mha:{lines}:1: `ElementDataFile")),
+            "{e}"
+        );
+        // A flag that is neither True nor False is an error at its line, not little-endian.
+        let mut f = head("BinaryDataByteOrderMSB = Maybe\nElementDataFile = LOCAL\n").into_bytes();
+        f.extend_from_slice(&[1, 0, 2, 0, 3, 0, 4, 0]);
+        let e = load(&test_file("t.mha", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!(
+                "t.mha:{lines}:1: `BinaryDataByteOrderMSB` must be True or False, found `Maybe`"
+            )),
+            "{e}"
+        );
         let e = load(
             &test_file(
                 "t.mha",

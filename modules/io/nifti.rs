@@ -144,6 +144,8 @@ struct Hdr {
     at_bitpix: u64,
     at_vox_offset: u64,
     at_sform: u64,
+    /// Offset of `pixdim[0]`, and the size of one entry (f32 or f64).
+    at_pixdim: (u64, u64),
 }
 
 impl Hdr {
@@ -241,6 +243,7 @@ fn hdr1(path: &Path, head: &[u8]) -> Result<Hdr, IoError> {
         at_bitpix: 72,
         at_vox_offset: 108,
         at_sform: 252,
+        at_pixdim: (76, 4),
     })
 }
 
@@ -302,6 +305,7 @@ fn hdr2(path: &Path, h: &[u8], big: bool) -> Result<Hdr, IoError> {
         at_bitpix: 14,
         at_vox_offset: 168,
         at_sform: 344,
+        at_pixdim: (104, 8),
     })
 }
 
@@ -507,6 +511,18 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         notes.push(
             "no sform or qform: pixdim spacing at the origin (ANALYZE 7.5 orientation)".into(),
         );
+        // A pixdim that is no number is said where it is (not at the form codes).
+        if let Some(a) = (1..4).find(|&a| !pix(a).is_finite()) {
+            let (at, size) = h.at_pixdim;
+            return Err(IoError::data(
+                path,
+                at + size * a as u64,
+                format!(
+                    "pixdim[{a}] is {}, and no sform or qform gives the spacing instead",
+                    pix(a)
+                ),
+            ));
+        }
         let sc = [pix(1).abs(), pix(2).abs(), pix(3).abs()];
         (
             [[sc[0], 0.0, 0.0], [0.0, sc[1], 0.0], [0.0, 0.0, sc[2]]],

@@ -93,7 +93,8 @@ fn vector(s: &str) -> Option<Option<Vec<f64>>> {
     Some(Some(v?))
 }
 
-/// The axis kinds of the NRRD format (teem's `airEnum nrrdKind`), lower case.
+/// The axis kinds of the NRRD format with the other spellings teem's reader takes for them
+/// (`_nrrdKindStr_Eqv` in teem's enumsNrrd.c), lower case.
 const NRRD_KINDS: &[&str] = &[
     "domain",
     "space",
@@ -101,6 +102,7 @@ const NRRD_KINDS: &[&str] = &[
     "list",
     "point",
     "vector",
+    "contravariant-vector",
     "covariant-vector",
     "normal",
     "stub",
@@ -109,23 +111,45 @@ const NRRD_KINDS: &[&str] = &[
     "2-vector",
     "3-color",
     "rgb-color",
+    "rgbcolor",
+    "rgb",
     "hsv-color",
+    "hsvcolor",
+    "hsv",
     "xyz-color",
     "4-color",
     "rgba-color",
+    "rgbacolor",
+    "rgba",
     "3-vector",
     "3-gradient",
     "3-normal",
     "4-vector",
     "quaternion",
     "2d-symmetric-matrix",
+    "2d-sym-matrix",
+    "2d-symmetric-tensor",
+    "2d-sym-tensor",
     "2d-masked-symmetric-matrix",
+    "2d-masked-sym-matrix",
+    "2d-masked-symmetric-tensor",
+    "2d-masked-sym-tensor",
     "2d-matrix",
+    "2d-tensor",
     "2d-masked-matrix",
+    "2d-masked-tensor",
     "3d-symmetric-matrix",
+    "3d-sym-matrix",
+    "3d-symmetric-tensor",
+    "3d-sym-tensor",
     "3d-masked-symmetric-matrix",
+    "3d-masked-sym-matrix",
+    "3d-masked-symmetric-tensor",
+    "3d-masked-sym-tensor",
     "3d-matrix",
+    "3d-tensor",
     "3d-masked-matrix",
+    "3d-masked-tensor",
     "???",
     "none",
 ];
@@ -1138,7 +1162,19 @@ mod tests {
                 "{kinds}: {e}"
             );
         }
-        // Any case, and `???`.
+        // Any case, teem's other spellings, and `???`.
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nkinds: Domain SPACE ???\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..8);
+        let p = test_file("kinds.nrrd", &f);
+        assert!(load(&p, &LoadOptions::default()).is_ok());
+        let mut f = b"NRRD0004\ntype: uint8\ndimension: 4\nsizes: 3 2 2 2\nkinds: RGB domain domain domain\nencoding: raw\n\n".to_vec();
+        f.extend(0u8..24);
+        let p = test_file("kinds.nrrd", &f);
+        let e = load(&p, &LoadOptions::default())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(!e.contains("unknown kind"), "{e}");
         let mut f = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nkinds: Domain SPACE ???\nencoding: raw\n\n".to_vec();
         f.extend(0u8..8);
         let p = test_file("kinds.nrrd", &f);

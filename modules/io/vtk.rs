@@ -718,7 +718,10 @@ fn read_block(
         return Err(IoError::data(
             file,
             at as u64,
-            format!("compressed blocks hold {total:?} bytes, the extent and type need {expected}"),
+            format!(
+                "compressed blocks hold {} bytes, the extent and type need {expected}",
+                total.map_or("more than 2^64".to_string(), |t| t.to_string())
+            ),
         ));
     }
     let mut pos = hs * (3 + nb);
@@ -903,8 +906,8 @@ pub(crate) fn parse_vti(path: &Path) -> Result<Parsed, IoError> {
         return Err(IoError::unsupported(
             path,
             format!(
-                "array {:?} has {} components",
-                arr.get("Name"),
+                "array `{}` has {} components",
+                arr.get("Name").unwrap_or("(unnamed)"),
                 arr.get("NumberOfComponents").unwrap_or("?")
             ),
         ));

@@ -238,10 +238,13 @@ pub fn simplify_with(
         options |= SimplifyOptions::LockBorder;
     }
     let keep = p.keep_components;
+    // Volumes are held to the input's over all passes (a pass's own input has lost some).
+    let original = Volumes::of(&mesh.positions, &mesh.indices);
     let pass = |indices: &[u32], target: usize| {
         clean_pass(
             &mesh.positions,
             indices,
+            &original,
             keep,
             cancel,
             |idx, locks, cap, err| {
@@ -387,8 +390,9 @@ pub fn result_notes(
             format!(
                 "the error target {e} left {got} of {} triangles: {} of {} vertices stayed \
                  locked around folds that collapses made where surface parts lie close \
-                 together (thin sheets, ties at an integer isovalue, noise), so the rest \
-                 could not collapse",
+                 together (thin sheets, ties at an integer isovalue, noise), or on closed \
+                 parts that would have lost much of their volume, so the rest could not \
+                 collapse",
                 input.total.triangles, r.locked_vertices, input.total.vertices
             )
         }),
@@ -403,8 +407,8 @@ pub fn result_notes(
             if r.locked_vertices > 0 {
                 why.push(format!(
                     "{} vertices stayed locked around folds that collapses made where surface \
-                     parts lie close together (thin sheets, noise), so the rest could not \
-                     collapse",
+                     parts lie close together (thin sheets, noise), or on closed parts that \
+                     would have lost much of their volume, so the rest could not collapse",
                     r.locked_vertices
                 ));
             }
@@ -466,6 +470,7 @@ fn error_target_held_back(r: &SimplifyResult, input: &measure::MeshMeasures) -> 
 fn clean_pass(
     positions: &[[f32; 3]],
     indices: &[u32],
+    original: &Volumes,
     keep_components: bool,
     cancel: &dyn Fn() -> bool,
     mut simplify: impl FnMut(&[u32], Option<&[bool]>, f32, &mut f32) -> Vec<u32>,
@@ -479,6 +484,8 @@ fn clean_pass(
     let input_components = keep_components.then(|| Components::of_input(positions, indices));
     let volumes = Volumes::of(positions, indices);
     let mut cap = f32::INFINITY;
+    // The run without locks: its error and the original components' volumes after it.
+    let mut natural: Option<(f32, Vec<f64>)> = None;
     for round in 1..=MAX_ROUNDS {
         if cancel() {
             return None;
@@ -522,9 +529,29 @@ fn clean_pass(
             let border = border.get_or_insert_with(|| border_vertices(indices, nv));
             bad.extend(volumes.closed_vertices(&turned, border));
         }
+        // A closed component that lost much more of its (original) volume than the run without
+        // locks made it lose: the locks pushed collapses onto it. First the runs are capped at
+        // that run's error, so that nothing costlier collapses; where that is not enough, the
+        // component is locked.
+        let mut again = false;
+        match &natural {
+            None => natural = Some((err, original.volumes(positions, &out))),
+            Some((e1, vols)) => {
+                let shrunk = original.shrunk(positions, &out, vols);
+                if !shrunk.is_empty() {
+                    if cap > *e1 {
+                        cap = *e1;
+                        again = true;
+                    } else {
+                        let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+                        bad.extend(original.closed_vertices(&shrunk, border));
+                    }
+                }
+            }
+        }
         bad.sort_unstable();
         bad.dedup();
-        if bad.is_empty() {
+        if bad.is_empty() && !again {
             return Some(Pass {
                 indices: out,
                 error: err as f64,
@@ -532,8 +559,10 @@ fn clean_pass(
                 locked: locks.iter().filter(|&&l| l).count(),
             });
         }
-        let adj = adjacency.get_or_insert_with(|| Adjacency::new(indices, nv));
-        lock_around(adj, &out, &bad, &mut locks, &mut strikes);
+        if !bad.is_empty() {
+            let adj = adjacency.get_or_insert_with(|| Adjacency::new(indices, nv));
+            lock_around(adj, &out, &bad, &mut locks, &mut strikes);
+        }
     }
     None
 }
@@ -603,9 +632,23 @@ impl Volumes {
     }
 
     /// Components whose volume in `out` has the other sign than in the input, or less than
-    /// 10⁻³ of it (flat); an inscribed tetrahedron keeps an eighth of a ball's volume; or
-    /// more changed than [`allowed_volume_change`] for the triangles it keeps in `out`.
+    /// 10⁻³ of it (flat); an inscribed tetrahedron keeps an eighth of a ball's volume.
     fn turned(&self, positions: &[[f32; 3]], out: &[u32]) -> Vec<u32> {
+        let after = self.volumes(positions, out);
+        (0..self.volume.len() as u32)
+            .filter(|&c| {
+                let (a, b) = (self.volume[c as usize], after[c as usize]);
+                a != 0.0 && (a * b <= 0.0 || b.abs() < 1e-3 * a.abs())
+            })
+            .collect()
+    }
+
+    /// Components whose volume in `out` changed from the input's by more than
+    /// [`allowed_volume_change`] for the triangles they keep in `out`, and by more than twice
+    /// as much as in `natural` (their volumes in the run without locks, meshoptimizer's own
+    /// choice for the target: a coarse target legitimately costs a thin torus 4–6 %, as it
+    /// costs it in VTK's decimation; what locks elsewhere push further is the fault).
+    fn shrunk(&self, positions: &[[f32; 3]], out: &[u32], natural: &[f64]) -> Vec<u32> {
         let after = self.volumes(positions, out);
         let mut kept = vec![0usize; self.volume.len()];
         for t in out.chunks_exact(3) {
@@ -615,11 +658,12 @@ impl Volumes {
         }
         (0..self.volume.len() as u32)
             .filter(|&c| {
-                let (a, b) = (self.volume[c as usize], after[c as usize]);
+                let c = c as usize;
+                let (a, b) = (self.volume[c], after[c]);
+                let change = (b - a).abs();
                 a != 0.0
-                    && (a * b <= 0.0
-                        || b.abs() < 1e-3 * a.abs()
-                        || (b - a).abs() > allowed_volume_change(kept[c as usize]) * a.abs())
+                    && change > allowed_volume_change(kept[c]) * a.abs()
+                    && change > 2.0 * (natural[c] - a).abs()
             })
             .collect()
     }
@@ -1838,6 +1882,8 @@ mod tests {
         let nf = fine.positions.len();
         let m = concat(&[fine, coarse]);
         let v = Volumes::of(&m.positions, &m.indices);
+        // (The run without locks changed nothing.)
+        let natural = v.volume.clone();
         // Shrink each sphere about its centre by `k` (volume × k³).
         let shrunk = |kf: f32, kc: f32| -> Vec<[f32; 3]> {
             m.positions
@@ -1850,10 +1896,14 @@ mod tests {
                 .collect()
         };
         // −8.7 % of a fine component: caught; −3 %: kept.
-        assert_eq!(v.turned(&shrunk(0.97, 1.0), &m.indices), vec![0]);
-        assert!(v.turned(&shrunk(0.99, 1.0), &m.indices).is_empty());
+        let shrunk_comps = |p: &[[f32; 3]], nat: &[f64]| v.shrunk(p, &m.indices, nat);
+        assert_eq!(shrunk_comps(&shrunk(0.97, 1.0), &natural), vec![0]);
+        assert!(shrunk_comps(&shrunk(0.99, 1.0), &natural).is_empty());
         // −27 % of a 36-triangle ball: within 20 / 36.
-        assert!(v.turned(&shrunk(1.0, 0.9), &m.indices).is_empty());
+        assert!(shrunk_comps(&shrunk(1.0, 0.9), &natural).is_empty());
+        // Where the run without locks lost 5 % already, −8.7 % is within twice that.
+        let natural_loss = v.volumes(&shrunk(0.983, 1.0), &m.indices);
+        assert!(shrunk_comps(&shrunk(0.97, 1.0), &natural_loss).is_empty());
         assert!((allowed_volume_change(36) - 20.0 / 36.0).abs() < 1e-12);
         assert_eq!(allowed_volume_change(4000), MAX_VOLUME_CHANGE);
     }
@@ -1874,6 +1924,7 @@ mod tests {
         let pass = clean_pass(
             &m.positions,
             &m.indices,
+            &Volumes::of(&m.positions, &m.indices),
             true,
             &|| false,
             |idx, locks, _, _| {

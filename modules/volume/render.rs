@@ -266,10 +266,13 @@ impl NodeModule for VolumeRender {
         });
         let (samples, most) = (diagonal / h, f64::from(voxflow::render::MAX_RAY_SAMPLES));
         if samples.is_nan() || samples > most {
-            let fine = p.step * samples / most;
+            // The bound from the world step per unit of `step` (a subnormal step made `samples`
+            // infinite and the advice `step ≥ inf`).
+            let sp = field.spacing();
+            let fine = diagonal / (sp[0].min(sp[1]).min(sp[2]) * most);
             return Err(NodeError::Failed(format!(
-                "step {} is too small for this field: a ray along its diagonal would take {:.3e} \
-                 samples, more than the {most} a ray takes at most; use step ≥ {fine:.3e}",
+                "step {:.3e} is too small for this field: a ray along its diagonal would take \
+                 {:.3e} samples, more than the {most} a ray takes at most; use step ≥ {fine:.3e}",
                 p.step, samples
             )));
         }

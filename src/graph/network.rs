@@ -54,7 +54,7 @@ pub enum GraphError {
     UnknownType(String, String),
     #[error("no node with id {0}")]
     NoNode(NodeId),
-    #[error("node {node} ({type_id}) has no {dir} port `{port}`; it has: {known}")]
+    #[error("node {node} ({type_id}) has no {dir} port `{port}`; its {dir} ports: {known}")]
     NoPort {
         node: NodeId,
         type_id: String,
@@ -349,7 +349,11 @@ impl Network {
                 type_id: node.type_id.clone(),
                 dir: if output { "output" } else { "input" },
                 port: port.to_string(),
-                known: ports.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+                known: if ports.is_empty() {
+                    "none".to_string()
+                } else {
+                    ports.iter().map(|p| p.name).collect::<Vec<_>>().join(", ")
+                },
             })
     }
 

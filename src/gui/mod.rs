@@ -1173,7 +1173,16 @@ impl EditorApp {
                 }
                 ui.separator();
                 if ui.button("Run exports").clicked() {
-                    self.run_exports = true;
+                    // Exports go to the project's folder: one onto a file the network reads
+                    // would replace it for good.
+                    let base = &self.doc.base_dir;
+                    let hazards = crate::cli::input_overwrites(&self.doc.net, base, base, None);
+                    match hazards.first() {
+                        Some((id, m)) => {
+                            self.say(format!("Run exports refused: node {id} {m}"), true)
+                        }
+                        None => self.run_exports = true,
+                    }
                     ui.close();
                 }
                 ui.separator();

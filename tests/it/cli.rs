@@ -1110,6 +1110,54 @@ fn an_export_over_its_own_input_is_refused_and_the_input_kept() {
     }
 }
 
+/// The same through the files a header names and through a link: a detached NRRD's data
+/// file, and `link/../scan.nrrd` where `link` points into another folder (`..` is the OS's,
+/// not the path text's) (review38 overwrote both).
+#[test]
+fn an_export_over_a_header_s_data_file_or_through_a_link_is_refused() {
+    let dir = temp_dir("cli-own-data");
+    std::fs::create_dir_all(dir.join("deep/sub")).unwrap();
+    let header =
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: d.raw\n\n";
+    std::fs::write(dir.join("vol.nhdr"), header).unwrap();
+    let data: Vec<u8> = (1u8..=8).collect();
+    std::fs::write(dir.join("d.raw"), &data).unwrap();
+    std::fs::write(dir.join("deep/d.raw"), &data).unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(dir.join("deep/sub"), dir.join("link")).unwrap();
+    let mut cases = vec![("vol.nhdr", "d.raw", dir.join("d.raw"))];
+    if cfg!(unix) {
+        // `link/../d.raw` is deep/d.raw to the OS; the text says d.raw in the project's folder.
+        std::fs::write(dir.join("deep/vol.nhdr"), header).unwrap();
+        cases.push(("deep/vol.nhdr", "link/../d.raw", dir.join("deep/d.raw")));
+    }
+    for (load, save, victim) in cases {
+        let text = format!(
+            r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "load", type_id: "io.load", type_version: 1, params: (path: "{load}")),
+    Node(id: 2, name: "iso", type_id: "surface.isosurface", type_version: 1, params: (isovalue: 4.5)),
+    Node(id: 3, name: "save", type_id: "io.export_mesh", type_version: 1, params: (path: "{save}", format: Ply)),
+], links: [
+    Link(from: (1, "field"), to: (2, "field")),
+    Link(from: (2, "mesh"), to: (3, "mesh")),
+])"#
+        );
+        let p = dir.join("own.ron");
+        std::fs::write(&p, &text).unwrap();
+        let p = p.to_string_lossy().into_owned();
+        let out = dir.to_string_lossy().into_owned();
+        let (code, _, stderr) = voxflow(&["check", &p, "--out", &out]);
+        assert_eq!(code, 1, "{save}: {stderr}");
+        assert!(
+            stderr.contains("would replace its own input"),
+            "{save}: {stderr}"
+        );
+        let (code, _, stderr) = voxflow(&["run", &p, "--out", &out]);
+        assert_eq!(code, 1, "{save}: {stderr}");
+        assert_eq!(std::fs::read(&victim).unwrap(), data, "{save}");
+    }
+}
+
 #[test]
 fn a_viewer_name_is_a_label_not_a_path() {
     let dir = temp_dir("cli-names");

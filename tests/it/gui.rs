@@ -1220,6 +1220,43 @@ fn run_exports_reports_what_it_wrote() {
     }
 }
 
+/// File → Run exports refuses an export onto a file the network reads (the editor writes
+/// exports into the project's folder, where a scan saved under its own name replaced it).
+#[test]
+fn run_exports_refuses_to_write_over_an_input() {
+    let dir = temp_dir("gui-run-exports-input");
+    let mut scan = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n".to_vec();
+    scan.extend(1u8..=8);
+    std::fs::write(dir.join("scan.nrrd"), &scan).unwrap();
+    let path = dir.join("own.ron");
+    std::fs::write(
+        &path,
+        r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "load", type_id: "io.load", type_version: 1, params: (path: "scan.nrrd")),
+    Node(id: 2, name: "save", type_id: "io.save_field", type_version: 1, params: (path: "scan.nrrd")),
+], links: [
+    Link(from: (1, "field"), to: (2, "field")),
+])"#,
+    )
+    .unwrap();
+    let Some(mut h) = harness("run-exports-input", Some(&path)) else {
+        return;
+    };
+    settle(&mut h);
+    click(&mut h, "File");
+    click(&mut h, "Run exports");
+    settle(&mut h);
+    let msg = h.state().message.clone().expect("a status message");
+    assert!(
+        msg.error
+            && msg.text.contains("Run exports refused")
+            && msg.text.contains("would replace its own input"),
+        "{}",
+        msg.text
+    );
+    assert_eq!(std::fs::read(dir.join("scan.nrrd")).unwrap(), scan);
+}
+
 #[test]
 fn the_menus_show_their_shortcuts() {
     let Some(mut h) = harness("menu-shortcuts", None) else {
