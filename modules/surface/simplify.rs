@@ -193,7 +193,7 @@ const CAP_AFTER_ROUND: usize = 4;
 /// `keep_components` (the default) the components are kept too ([`Components::changes`]: the
 /// same vertices are locked where a component split or vanished). Topology may still change
 /// where meshoptimizer closes a tunnel (handles close: on the MNI brain at iso 120, ratio
-/// 0.1, χ went from −290 to −266), and without `keep_components` where [`repair`] cancels a
+/// 0.1, χ went from −290 to −268), and without `keep_components` where [`repair`] cancels a
 /// collapsed part (small components vanish, a component splits), as a decimation does.
 ///
 /// With `keep_components`, no component can go below a tetrahedron: the count target is raised

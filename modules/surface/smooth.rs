@@ -640,12 +640,19 @@ impl NodeModule for Smooth {
         let collapsed = new_zero_area_triangles(mesh, &out);
         o = o.with_info("zero_area_triangles", collapsed);
         if collapsed > 0 {
+            // The advice that applies to this run (review36: Fixed was advised to a run that
+            // already had it).
+            let open = match p.boundary {
+                Boundary::Smooth => "fewer iterations or boundary: Fixed keep open ones",
+                Boundary::Fixed => {
+                    "fewer iterations keep open ones (the boundary is fixed already)"
+                }
+            };
             o = o.with_note(format!(
                 "{collapsed} triangle(s) have zero area after smoothing (they had area before): \
                  λ|μ shrinks a part with no pass-band frequency (a component a voxel or two \
                  across, a short boundary loop) to a point or a line; `preserve_volume` keeps \
-                 such closed components as they came, fewer iterations or boundary: Fixed \
-                 keep open ones"
+                 such closed components as they came, {open}"
             ));
         }
         if p.preserve_volume {

@@ -271,9 +271,10 @@ impl NodeModule for VolumeRender {
             let sp = field.spacing();
             let fine = diagonal / (sp[0].min(sp[1]).min(sp[2]) * most);
             return Err(NodeError::Failed(format!(
-                "step {:.3e} is too small for this field: a ray along its diagonal would take \
+                "step {} is too small for this field: a ray along its diagonal would take \
                  {:.3e} samples, more than the {most} a ray takes at most; use step ≥ {fine:.3e}",
-                p.step, samples
+                voxflow::util::num(p.step),
+                samples
             )));
         }
         let (vlo, vhi) = field.value_range();

@@ -978,7 +978,7 @@ fn volume_step_beyond_the_sample_limit_fails_with_the_step_that_would_do() {
     ]);
     assert_eq!(code, 1, "{stderr}");
     assert!(
-        stderr.contains("step 0.00001 is too small") && stderr.contains("use step ≥"),
+        stderr.contains("step 1e-5 is too small") && stderr.contains("use step ≥"),
         "{stderr}"
     );
 }
