@@ -283,14 +283,8 @@ fn planned_files(net: &Network, out: &Path, orbit: Option<u32>) -> Vec<(Option<u
 /// cut short; a DICOM folder with no DICOM file. `check` then fails where `run` would. What
 /// only decoding tells (TIFF pages, DICOM slices, OME-Zarr chunks) is left to `run`.
 fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option<String> {
-    use crate::modules::io::formats::{check_header, pick, Format, LoadOptions};
-    let opts = LoadOptions {
-        format: p.format,
-        raw: p.raw,
-        frame: p.frame,
-        zarr: p.zarr,
-        ..Default::default()
-    };
+    use crate::modules::io::formats::{check_header, pick, Format};
+    let opts = p.options();
     match pick(path, &opts) {
         // The formats whose header says where the samples are and how many: read, set
         // against the file's size, the samples left undecoded.
@@ -429,7 +423,7 @@ pub fn input_overwrites(
 /// `ElementDataFile`), and for a `.hdr` / `.img` the other half under every spelling the
 /// NIfTI reader looks for.
 fn read_files(p: &crate::modules::io::node::LoadParams, path: &Path) -> Vec<PathBuf> {
-    use crate::modules::io::formats::{parse, pick, Format, LoadOptions};
+    use crate::modules::io::formats::{parse, pick, Format};
     let mut files = vec![path.to_path_buf()];
     let name = path
         .file_name()
@@ -455,13 +449,7 @@ fn read_files(p: &crate::modules::io::node::LoadParams, path: &Path) -> Vec<Path
         }
     }
     // The header formats whose payload lies in another file (read without decoding it).
-    let opts = LoadOptions {
-        format: p.format,
-        raw: p.raw,
-        frame: p.frame,
-        zarr: p.zarr,
-        ..Default::default()
-    };
+    let opts = p.options();
     if path.is_file()
         && matches!(
             pick(path, &opts),

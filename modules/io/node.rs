@@ -46,6 +46,19 @@ pub struct LoadParams {
     pub zarr: ZarrParams,
 }
 
+impl LoadParams {
+    /// The reader's options these params give (no cap, no cancel, no progress).
+    pub fn options(&self) -> LoadOptions<'static> {
+        LoadOptions {
+            format: self.format,
+            raw: self.raw,
+            frame: self.frame,
+            zarr: self.zarr,
+            ..Default::default()
+        }
+    }
+}
+
 impl Default for LoadParams {
     fn default() -> Self {
         LoadParams {
@@ -207,13 +220,9 @@ impl NodeModule for Load {
         let cancel = || ctx.cancelled();
         let progress = |f: f32| (ctx.progress)(f);
         let opts = LoadOptions {
-            format: p.format,
-            raw: p.raw,
-            frame: p.frame,
-            max_bytes: None,
             cancel: Some(&cancel),
             progress: Some(&progress),
-            zarr: p.zarr,
+            ..p.options()
         };
         let loaded = load(&path, &opts).map_err(|e| match e {
             super::IoError::Cancelled { .. } => NodeError::Cancelled,

@@ -530,21 +530,25 @@ fn clean_pass(
             bad.extend(volumes.closed_vertices(&turned, border));
         }
         // A closed component that lost much more of its (original) volume than the run without
-        // locks made it lose: the locks pushed collapses onto it. First the runs are capped at
-        // that run's error, so that nothing costlier collapses; where that is not enough, the
-        // component is locked.
+        // locks made it lose: the locks pushed collapses onto it. A small part of the mesh is
+        // locked. Most of it (a hollow bone beside a rod, a brain that is the whole mesh) would
+        // then not simplify at all: the runs are capped at the unlocked run's error instead, so
+        // that nothing costlier collapses, and it is locked only if that is not enough.
+        // (Capping for a small part held the whole mesh back: a noisy sphere ended 52 % above
+        // its target after one pass, for two small components.)
         let mut again = false;
         match &natural {
             None => natural = Some((err, original.volumes(positions, &out))),
             Some((e1, vols)) => {
                 let shrunk = original.shrunk(positions, &out, vols);
                 if !shrunk.is_empty() {
-                    if cap > *e1 {
+                    let border = border.get_or_insert_with(|| border_vertices(indices, nv));
+                    let vertices = original.closed_vertices(&shrunk, border);
+                    if vertices.len() * 10 > nv && cap > *e1 {
                         cap = *e1;
                         again = true;
                     } else {
-                        let border = border.get_or_insert_with(|| border_vertices(indices, nv));
-                        bad.extend(original.closed_vertices(&shrunk, border));
+                        bad.extend(vertices);
                     }
                 }
             }
