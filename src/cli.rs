@@ -312,16 +312,21 @@ fn header_error(p: &crate::modules::io::node::LoadParams, path: &Path) -> Option
 /// Two sinks (or a sink and the report) that would write the same file, and sinks that would
 /// write over a file that an `io.load` of the network reads (`base`: the project's folder):
 /// one message each, `(the node to locate it at, message)`.
+/// A node as messages name it: `node 3 "axial" (slice.ortho)`.
+fn node_label(net: &Network, id: u64) -> String {
+    match net.node(id) {
+        Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
+        None => format!("node {id}"),
+    }
+}
+
 fn output_collisions(
     net: &Network,
     base: &Path,
     out: &Path,
     orbit: Option<u32>,
 ) -> Vec<(u64, String)> {
-    let what = |id: Option<u64>| match id.and_then(|i| net.node(i)) {
-        Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
-        None => "the run's report".to_string(),
-    };
+    let what = |id: Option<u64>| id.map_or("the run's report".to_string(), |i| node_label(net, i));
     let mut seen: std::collections::BTreeMap<PathBuf, Option<u64>> = Default::default();
     let mut found = Vec::new();
     for (id, path) in planned_outputs(net, out, orbit) {
@@ -369,10 +374,7 @@ pub fn input_overwrites(
     out: &Path,
     orbit: Option<u32>,
 ) -> Vec<(u64, String)> {
-    let what = |id: u64| match net.node(id) {
-        Some(n) => format!("node {} \"{}\" ({})", n.id, n.name, n.type_id),
-        None => format!("node {id}"),
-    };
+    let what = |id: u64| node_label(net, id);
     let mut found = Vec::new();
     // A smoothed scan saved under the scan's own name (with `--out` its folder) would replace
     // the scan for good; a file written into a folder that a reader takes whole (DICOM, PNG
@@ -779,15 +781,7 @@ pub fn run_project(
     // One message per failed sink (a sink that fails in one frame fails in every frame).
     let mut failures: std::collections::BTreeMap<u64, String> = unknown
         .iter()
-        .map(|&id| {
-            let n = net.node(id);
-            let msg = format!(
-                "node {id} \"{}\" ({}): {UNKNOWN_END}",
-                n.map_or("", |n| n.name.as_str()),
-                n.map_or("", |n| n.type_id.as_str())
-            );
-            (id, msg)
-        })
+        .map(|&id| (id, format!("{}: {UNKNOWN_END}", node_label(net, id))))
         .collect();
     let mut rendered = 0;
     for f in 0..frames {
@@ -1174,8 +1168,7 @@ fn located(line: &str, at: &NodeLocations) -> String {
         .and_then(|r| r.split_once(' '))
         .and_then(|(id, _)| id.parse::<u64>().ok());
     // A node that failed for its type is located at its `type_id`, as `check` locates it.
-    let key = line
-        .contains("failed: unknown module type")
+    let key = (line.contains("failed: unknown module type") || line.ends_with(UNKNOWN_END))
         .then_some("type_id");
     match id {
         Some(id) if at.knows(id) => format!("{}: {line}", at.at(id, key)),

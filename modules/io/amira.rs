@@ -88,6 +88,18 @@ fn unrle(file: &Path, at: usize, src: &[u8], expected: usize) -> Result<Vec<u8>,
     Ok(out)
 }
 
+/// Notes bytes after the data that no declared field accounts for: most often a `define
+/// Lattice` that does not give all the sizes (`8 8` over 8³ data). With more than one field
+/// declared, the others' sections follow and are noted as not read already.
+fn trailing(notes: &mut Vec<String>, rest: &[u8], fields: usize) {
+    let n = rest.trim_ascii().len();
+    if n > 0 && fields <= 1 {
+        notes.push(format!(
+            "{n} byte(s) after the data ignored (does `define Lattice` give all the sizes?)"
+        ));
+    }
+}
+
 pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let bytes = common::map_file(path)?;
     let b: &[u8] = &bytes;
@@ -117,26 +129,67 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             "the first line must say ASCII, BINARY or BINARY-LITTLE-ENDIAN".into(),
         ));
     };
+    // The versions the reference guide describes; Avizo writes 2.1 as well.
+    let version = words.last().copied().unwrap_or("");
+    let mut notes = Vec::new();
+    if !matches!(version, "2.0" | "2.1" | "3.0") {
+        notes.push(format!(
+            "AmiraMesh version `{}` is not one this reader knows (2.0, 2.1, 3.0): read as 2.1",
+            common::printable(version.as_bytes(), 20)
+        ));
+    }
     let mut lineno = 1;
+    // Braces outside quotes: `(depth, line of the outermost open one)`.
+    let mut depth = 0usize;
+    let mut opened_at = 0;
     let mut dims: Option<[usize; 3]> = None;
     let mut bbox: Option<Vec<f64>> = None;
     let mut unit: Option<String> = None;
     // type, name, label, (codec, compressed size)
     type Field = (DiskType, String, String, Option<(String, usize)>);
     let mut field: Option<Field> = None;
-    let mut notes = Vec::new();
     let mut data_start = None;
+    // Lattice declarations: with more than one, the data of the others follows the first's.
+    let mut fields = 0usize;
     while let Some((line, next)) = common::next_line(b, pos) {
         lineno += 1;
         pos = next;
         let text = String::from_utf8_lossy(line).to_string();
         let t = text.trim();
         if t.starts_with('@') && field.as_ref().is_some_and(|f| t == f.2) {
+            if depth > 0 {
+                // Amira's own parser refuses this; read on, a parameter after the brace that
+                // should have closed the block would be taken for one inside it.
+                return Err(syn(
+                    opened_at,
+                    format!(
+                        "the `{{` opened on line {opened_at} is not closed before the data section `{t}` on line {lineno}"
+                    ),
+                ));
+            }
             data_start = Some(pos);
             break;
         }
         if t.starts_with('#') || t.is_empty() {
             continue;
+        }
+        let mut quoted = false;
+        for c in t.chars() {
+            match c {
+                '"' => quoted = !quoted,
+                '{' if !quoted => {
+                    if depth == 0 {
+                        opened_at = lineno;
+                    }
+                    depth += 1;
+                }
+                '}' if !quoted => {
+                    depth = depth
+                        .checked_sub(1)
+                        .ok_or_else(|| syn(lineno, format!("a `}}` that closes no `{{`: `{t}`")))?;
+                }
+                _ => {}
+            }
         }
         let w: Vec<&str> = t.split_whitespace().collect();
         if w[0] == "define" {
@@ -226,6 +279,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             } else {
                 None
             };
+            fields += 1;
             match (am_type(dw[0]), field.is_some()) {
                 (Some(ty), false) => field = Some((ty, dw[1].to_string(), label, codec)),
                 (_, true) => notes.push(format!("lattice field `{}` ({}) not read", dw[1], dw[0])),
@@ -283,10 +337,18 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         .ok_or_else(|| IoError::invalid(path, format!("Lattice {dims:?} overflows")))?;
     let (payload, offset, encoding, porder) = match (&codec, binary) {
         (_, false) => {
-            let (v, _) = common::parse_ascii(path, b, start, disk, n)?;
+            let (v, end) = common::parse_ascii(path, b, start, disk, n)?;
+            trailing(&mut notes, &b[end.min(b.len())..], fields);
             (Bytes::Owned(v), 0, Encoding::Raw, ByteOrder::Little)
         }
-        (None, true) => (bytes, start, Encoding::Raw, order),
+        (None, true) => {
+            trailing(
+                &mut notes,
+                &b[start.saturating_add(expected).min(b.len())..],
+                fields,
+            );
+            (bytes, start, Encoding::Raw, order)
+        }
         (Some((c, size)), true) => {
             let end = start
                 .checked_add(*size)
@@ -298,26 +360,40 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                         format!("{c} data of {size} bytes runs past the end of the file"),
                     )
                 })?;
-            match c.as_str() {
+            let decoded = match c.as_str() {
                 "HxByteRLE" => (
                     Bytes::Owned(unrle(path, start, &b[start..end], expected)?),
                     0,
                     Encoding::Raw,
                     order,
                 ),
-                "HxZip" => (
-                    Bytes::Owned(common::inflate_capped(
-                        path,
-                        start,
-                        &b[start..end],
-                        expected,
-                    )?),
-                    0,
-                    Encoding::Raw,
-                    order,
-                ),
+                "HxZip" => {
+                    // review37: a 1 KB stream for 1500³ had been inflated, then said to leave
+                    // "only 1024 bytes" at byte 0, as if the file held no more.
+                    let claim = |what: String| {
+                        IoError::data(
+                            path,
+                            start as u64,
+                            format!("the lattice needs {expected} bytes but its {size} bytes of HxZip data {what}"),
+                        )
+                    };
+                    if expected as u64
+                        > (*size as u64)
+                            .saturating_mul(common::MAX_INFLATE_RATIO)
+                            .saturating_add(1 << 16)
+                    {
+                        return Err(claim("cannot inflate to that much".into()));
+                    }
+                    let v = common::inflate_capped(path, start, &b[start..end], expected)?;
+                    if v.len() < expected {
+                        return Err(claim(format!("inflate to only {}", v.len())));
+                    }
+                    (Bytes::Owned(v), 0, Encoding::Raw, order)
+                }
                 other => return Err(IoError::unsupported(path, format!("data codec {other}"))),
-            }
+            };
+            trailing(&mut notes, &b[end..], fields);
+            decoded
         }
     };
     Ok(Parsed {
@@ -456,6 +532,96 @@ mod tests {
                 .field
                 .voxels(),
             &Voxels::U8(bytes)
+        );
+    }
+
+    /// review37: a `define Lattice` short of a size, an unclosed `Parameters {` and an unknown
+    /// version had all loaded without a word.
+    #[test]
+    fn header_faults_are_said() {
+        let le: Vec<u8> = (0..12i16).flat_map(|v| v.to_le_bytes()).collect();
+        let with = |h: &str| {
+            let mut f = h.as_bytes().to_vec();
+            f.extend_from_slice(&le);
+            f.push(b'\n');
+            load(&test_file("h.am", &f), &LoadOptions::default())
+        };
+        let good = head("BINARY-LITTLE-ENDIAN", "short", "");
+        let l = with(&good).unwrap();
+        assert_eq!(l.meta.notes, ["lattice field `Data`"]);
+        // 3×2 of the 3×2×2 shorts: the other 12 bytes are said.
+        let l = with(&good.replace("Lattice 3 2 2", "Lattice 3 2")).unwrap();
+        assert_eq!(l.field.dims(), [3, 2, 1]);
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.starts_with("12 byte(s) after the data ignored")),
+            "{:?}",
+            l.meta.notes
+        );
+        // With a second field declared, its section follows: nothing more to say.
+        let two = good.replace("} @1\n", "} @1\nLattice { float Other } @2\n");
+        let l = with(&two).unwrap();
+        assert!(l
+            .meta
+            .notes
+            .iter()
+            .any(|n| n.contains("`Other` (float) not read")));
+        assert!(!l.meta.notes.iter().any(|n| n.contains("after the data")));
+        let e = with(&good.replace("\n}\n", "\n")).unwrap_err().to_string();
+        assert!(
+            e.contains(":6:") && e.contains("not closed before the data section `@1` on line 14"),
+            "{e}"
+        );
+        let e = with(&good.replace("}\n\nLattice", "}}\n\nLattice"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":10:") && e.contains("closes no"), "{e}");
+        // Braces inside quotes are text.
+        let l = with(&good.replace("uniform coordinates", "a { in quotes")).unwrap();
+        assert_eq!(l.field.dims(), [3, 2, 2]);
+        // HxZip data that cannot hold the lattice is said at its start, in its own terms.
+        let zl = {
+            use std::io::Write;
+            let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+            e.write_all(&le[..20]).unwrap();
+            e.finish().unwrap()
+        };
+        let h = head(
+            "BINARY-LITTLE-ENDIAN",
+            "short",
+            &format!("(HxZip,{})", zl.len()),
+        );
+        let mut f = h.clone().into_bytes();
+        f.extend_from_slice(&zl);
+        let e = load(&test_file("z.am", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("at byte {}", h.len()))
+                && e.contains(&format!(
+                    "needs 24 bytes but its {} bytes of HxZip data inflate to only 20",
+                    zl.len()
+                )),
+            "{e}"
+        );
+        let mut f = h
+            .replace("Lattice 3 2 2", "Lattice 1500 1500 1500")
+            .into_bytes();
+        f.extend_from_slice(&zl);
+        let e = load(&test_file("z.am", &f), &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cannot inflate to that much"), "{e}");
+        let l = with(&good.replace(" 2.1\n", " 99.9\n")).unwrap();
+        assert!(
+            l.meta
+                .notes
+                .iter()
+                .any(|n| n.contains("version `99.9` is not one")),
+            "{:?}",
+            l.meta.notes
         );
     }
 

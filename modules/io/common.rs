@@ -293,7 +293,7 @@ pub(crate) fn memory_cap(opts: &LoadOptions) -> u64 {
 }
 
 /// Deflate never expands more than 1032:1; a claim beyond that is a lie.
-const MAX_INFLATE_RATIO: u64 = 1032;
+pub(crate) const MAX_INFLATE_RATIO: u64 = 1032;
 const CHUNK: usize = 1 << 20;
 
 /// Why a compressed stream was refused: where (byte offset in the compressed bytes) and what.

@@ -438,7 +438,28 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     }
 
     // Geometry.
-    let sdim = get("space dimension").and_then(|(_, v)| v.parse::<usize>().ok());
+    // review37: `space dimension: 99999999999` had been reported as directions "of dimension 3".
+    let sdim = match get("space dimension") {
+        Some((l, v)) => match v.parse::<usize>() {
+            Ok(d @ 1..=3) => Some(d),
+            Ok(d @ 4..) => {
+                return Err(IoError::unsupported(
+                    path,
+                    format!("line {l}: `space dimension` {d} (voxflow reads 1 to 3)"),
+                ))
+            }
+            _ => {
+                return Err(syn(
+                    l,
+                    format!(
+                        "expected `space dimension` to be a positive integer, found `{}`",
+                        common::printable(v.as_bytes(), 40)
+                    ),
+                ))
+            }
+        },
+        None => None,
+    };
     let space = get("space").map(|(_, v)| v.to_string());
     let space_kind = match get("space") {
         Some((l, v)) => Some(space_kind(v).ok_or_else(|| {
@@ -459,11 +480,20 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
         let mut vecs = IDENTITY3;
         for (i, &a) in spatial.iter().enumerate() {
             let v = d[a].as_deref().unwrap_or(&[]);
-            if v.len() > 3 || v.is_empty() || sdim.is_some_and(|s| s != v.len()) {
+            if let Some(s) = sdim.filter(|&s| s != v.len()) {
+                return Err(IoError::invalid(
+                    path,
+                    format!(
+                        "the space direction of axis {a} has {} component(s), but `space dimension` is {s}",
+                        v.len()
+                    ),
+                ));
+            }
+            if v.len() > 3 || v.is_empty() {
                 return Err(IoError::unsupported(
                     path,
                     format!(
-                        "space directions of dimension {} (3 at most, matching `space dimension`)",
+                        "space directions of dimension {} (1 to 3 components)",
                         v.len()
                     ),
                 ));
@@ -1563,6 +1593,32 @@ mod tests {
             l.meta.notes.iter().any(|n| n.contains("not a length unit")),
             "{:?}",
             l.meta.notes
+        );
+    }
+
+    /// review37: a huge `space dimension` had been reported as directions "of dimension 3".
+    #[test]
+    fn space_dimension_is_checked_at_its_line() {
+        let dirs = "space directions: (1.5,0,0) (0,2,0) (0,0,2.5)\n";
+        let l = load_lines(&format!("space dimension: 3\n{dirs}")).unwrap();
+        assert_eq!(l.field.spacing(), [1.5, 2.0, 2.5]);
+        for (v, want) in [
+            ("99999999999", "unsupported"),
+            ("4", "`space dimension` 4 (voxflow reads 1 to 3)"),
+            ("0", "positive integer, found `0`"),
+            ("three", "positive integer, found `three`"),
+        ] {
+            let e = load_lines(&format!("space dimension: {v}\n{dirs}"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want) && e.contains(v), "{v}: {e}");
+        }
+        let e = load_lines(&format!("space dimension: 2\n{dirs}"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("axis 0 has 3 component(s), but `space dimension` is 2"),
+            "{e}"
         );
     }
 

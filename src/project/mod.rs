@@ -966,6 +966,24 @@ pub fn load_report(path: &Path, registry: Arc<Registry>) -> Result<Loaded, Proje
         context: None,
         message,
     })?;
+    // Classic Mac OS text ends its lines in CR alone. ron takes a CR for a space, so the first
+    // `//` comment ran on to the end of the file and the error was "expected `(`" at 1:3.
+    if text.contains('\r') && !text.contains('\n') {
+        let mut loaded = load_str_report(&text.replace('\r', "\n"), &file, registry)?;
+        loaded.warnings.insert(
+            0,
+            ProjectError {
+                file,
+                line: 1,
+                col: 1,
+                context: None,
+                message: "its lines end in CR alone (classic Mac OS): read as line ends; \
+                          a save writes LF"
+                    .into(),
+            },
+        );
+        return Ok(loaded);
+    }
     load_str_report(text, &file, registry)
 }
 

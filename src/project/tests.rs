@@ -720,6 +720,41 @@ fn a_byte_order_mark_is_skipped_and_bad_utf8_is_located() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// review37: a file from classic Mac OS (lines ended by CR alone) had failed at 1:3 with
+/// "expected `(`", its first `//` comment having swallowed the rest.
+#[test]
+fn lines_ended_by_cr_alone_are_read_as_lines() {
+    let dir = std::env::temp_dir().join(format!("voxflow-cr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("mac.ron");
+    let text = format!("// from an old Mac\n{GOOD}");
+    std::fs::write(&p, text.replace('\n', "\r")).unwrap();
+    let loaded = load_report(&p, reg()).unwrap();
+    assert_eq!(
+        to_string(&loaded.network),
+        to_string(&load_str(&text, "p.ron", reg()).unwrap())
+    );
+    assert!(
+        loaded.warnings[0].message.contains("CR alone"),
+        "{:?}",
+        loaded.warnings
+    );
+    // An error in such a file is located on its line as an editor shows it.
+    let bad = text.replace("(axis: Z, position: 0.0)", "(axis: Z position: 0.0)");
+    std::fs::write(&p, bad.replace('\n', "\r")).unwrap();
+    let Err(e) = load(&p, reg()) else {
+        panic!("a malformed project loaded")
+    };
+    let Err(want) = load_str(&bad, "p.ron", reg()) else {
+        panic!("a malformed project loaded")
+    };
+    assert_eq!(
+        (e.line, e.col, &e.message),
+        (want.line, want.col, &want.message)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn node_locations_point_at_a_node_and_its_params() {
     let loaded = load_str_report(GOOD, "p.ron", reg()).unwrap();

@@ -291,6 +291,20 @@ fn an_unknown_module_type_is_a_warning_for_check_and_run_runs_the_rest() {
     let (code, _, stderr) = voxflow(&["check", &q.to_string_lossy()]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("no node reads from it"), "{stderr}");
+    // `run` says it at the same place as `check` (review37: at the node, not its type_id).
+    let (line, col) =
+        voxflow::util::line_col(&unused, unused.find("type_id: \"slice.obliq\"").unwrap());
+    let at = format!("error: {}:{line}:{col}: node 6", q.display());
+    assert!(stderr.contains(&at), "{stderr}");
+    let uo = dir.join("unused-out");
+    let (code, _, stderr) = voxflow(&["run", &q.to_string_lossy(), "--out", &uo.to_string_lossy()]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{at} \"oblique\" (slice.obliq): unknown module type"
+        )),
+        "{stderr}"
+    );
     // `run` evaluates the rest; the viewer fed by the placeholder reports why it is blocked.
     let out = dir.join("out");
     let (code, _, stderr) = voxflow(&["run", &p, "--out", &out.to_string_lossy()]);
