@@ -425,6 +425,12 @@ fn ea_fixed(r: Ray, t0: f32, t1: f32, xi: f32) -> Result {
     return Result(acc, samples, true);
 }
 
+// Segments closer to the pre-integration table's diagonal than this many cells are integrated
+// from the transfer function (preint_table_part).
+const PREINT_NEAR: f32 = 2.0;
+// Sub-steps per table cell there.
+const PREINT_SUB: f32 = 4.0;
+
 // The pre-integration table at normalised (front, back), bilinear, in the shader.
 fn preint_lookup(sf: f32, sb: f32) -> vec4<f32> {
     let n = i32(textureDimensions(preint).x);
@@ -458,6 +464,24 @@ fn normalize_unclamped(v: f32, range: vec4<f32>) -> f32 {
 // 1 − (1 − α)^(len/h), and its colour in proportion.
 fn preint_table_part(sf: f32, sb: f32, len: f32) -> vec4<f32> {
     let h = u.steps.x;
+    // A segment within PREINT_NEAR cells of the table's diagonal is read from the transfer
+    // function itself (its 4096-entry table), in PREINT_SUB sub-steps per cell it spans
+    // (post-classification over the segment, the midpoint rule in value): bilinear reads
+    // between entries that miss or span an opacity peak narrower than a cell had made finer
+    // steps worse (review40: a tent 0.003 of the range wide, 30 % too dark at step 1/16).
+    // Longer segments are the table's: there a cell is a small part of what they integrate.
+    let cells = abs(sb - sf) * f32(i32(textureDimensions(preint).x) - 1);
+    if (cells < PREINT_NEAR) {
+        let m = u32(clamp(ceil(cells * PREINT_SUB), 1.0, PREINT_NEAR * PREINT_SUB));
+        let sl = len / f32(m);
+        var acc = vec4<f32>(0.0);
+        for (var k = 0u; k < m; k++) {
+            let c = tf_at(mix(sf, sb, (f32(k) + 0.5) / f32(m)));
+            let a = seg_alpha(c.a, sl);
+            acc = compose(acc, vec4<f32>(c.rgb * a, a));
+        }
+        return acc;
+    }
     var seg = preint_at(sf, sb);
     if (len < h * 0.999999) {
         let a = clamp(seg.a, 0.0, 1.0);

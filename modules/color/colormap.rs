@@ -243,6 +243,11 @@ impl NodeModule for Colormap {
                 (st.min, st.max)
             }
         };
+        if let (&RangeMode::Fixed(lo, hi), Some(f)) = (&p.range, inputs.opt_field("field")) {
+            note = f
+                .finite_range()
+                .and_then(|(vmin, vmax)| outside_note(vmin, vmax, lo, hi));
+        }
         let tf = build(p, range)?;
         let mut out = Outputs::new()
             .with("colormap", Value::Colormap(Arc::new(tf)))
@@ -326,6 +331,27 @@ pub fn gpu_range_error(lo: f64, hi: f64) -> Option<String> {
 /// What a user should know of a range taken from the data: a field with no finite value or
 /// a single one gives a range of no width (every finite voxel takes one end's colour); NaN/Inf
 /// voxels are outside every range (slices show them with the lowest colour).
+/// A Fixed range that the field's finite values `vmin … vmax` lie wholly below or above (a CT
+/// window in HU on data in other units): every voxel takes one end of the map, so a slice is
+/// one colour and a volume one opacity (review40: a blank render, status ok, no word).
+fn outside_note(vmin: f64, vmax: f64, lo: f64, hi: f64) -> Option<String> {
+    let (side, end) = if vmax < lo.min(hi) {
+        ("below", "first")
+    } else if vmin > lo.max(hi) {
+        ("above", "last")
+    } else {
+        return None;
+    };
+    Some(format!(
+        "the field's values {} … {} all lie {side} the range Fixed({}, {}): every voxel takes the \
+         map's {end} colour and opacity (is the range in the field's units?)",
+        voxflow::util::num(vmin),
+        voxflow::util::num(vmax),
+        voxflow::util::num(lo),
+        voxflow::util::num(hi)
+    ))
+}
+
 fn range_note(min: f64, max: f64, non_finite: usize, len: usize) -> Option<String> {
     if non_finite >= len {
         Some(format!(
@@ -347,6 +373,22 @@ fn range_note(min: f64, max: f64, non_finite: usize, len: usize) -> Option<Strin
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fixed_range_the_data_lie_wholly_outside_is_noted() {
+        let n = outside_note(-39.0, 98.0, 150.0, 200.0).unwrap();
+        assert!(
+            n.contains("-39 … 98 all lie below the range Fixed(150, 200)"),
+            "{n}"
+        );
+        assert!(n.contains("first colour"), "{n}");
+        let n = outside_note(250.0, 300.0, 150.0, 200.0).unwrap();
+        assert!(n.contains("above") && n.contains("last colour"), "{n}");
+        // Touching or overlapping the range is not outside it.
+        assert_eq!(outside_note(-39.0, 150.0, 150.0, 200.0), None);
+        assert_eq!(outside_note(160.0, 170.0, 150.0, 200.0), None);
+        assert_eq!(outside_note(0.0, 1000.0, 150.0, 200.0), None);
+    }
 
     #[test]
     fn ranges_the_gpu_cannot_map_are_refused() {

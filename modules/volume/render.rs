@@ -7,7 +7,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use voxflow::data::{
-    Classification, Filtering, Renderable, Sampling, VolumeMode, VolumeRenderable, VolumeStyle,
+    Classification, Filtering, Renderable, Sampling, TransferFunction, VolumeMode,
+    VolumeRenderable, VolumeStyle,
 };
 use voxflow::graph::meta::{self, ParamKind, ParamMeta};
 use voxflow::graph::{
@@ -84,7 +85,7 @@ impl ParamRules for VolumeParams {
             ParamDoc { name: "mode", doc: "Emission | Mip | MinIp | Average | Isosurface" },
             ParamDoc { name: "step", doc: "sample distance in voxels of the finest spacing, (0, 1000]; MIP / MinIP on a grid oblique to the rays: keep it ≤ 1, a coarser step misses faint extrema between the planes it crosses" },
             ParamDoc { name: "early_termination", doc: "opacity at which a ray stops, (0, 1]; 1 = off" },
-            ParamDoc { name: "classification", doc: "Post | Pre | PreIntegrated (Emission mode)" },
+            ParamDoc { name: "classification", doc: "Post (the transfer function at each sample) | Pre (classified voxels interpolated: a sharp edge of the transfer function is blurred over a voxel at any step, a different picture, not a cheaper one) | PreIntegrated (each segment between samples integrated through the transfer function: sharp ones at coarser steps) (Emission mode)" },
             ParamDoc { name: "sampling", doc: "Fixed | Adaptive(tolerance: (0, 1]) (Emission mode, post-classified)" },
             ParamDoc { name: "skipping", doc: "true | false: jump over blocks the transfer function makes transparent (Emission, fixed step)" },
             ParamDoc { name: "shading", doc: "true | false: Blinn–Phong on the gradient (Emission)" },
@@ -205,6 +206,36 @@ fn unit_length_note(mode: VolumeMode, unit: f64, diagonal: f64) -> Option<String
 /// with the values there are, in `surface.isosurface`'s words and by its tie rule (the
 /// shader's `above`: a voxel equal to a positive isovalue counts as above it), rather than
 /// leave a blank image unexplained.
+/// A transfer function of opacity 0 over every value the field has draws nothing in the
+/// modes that weigh by opacity (review40: a blank emission image, status ok, no word, while
+/// the Isosurface mode said why). Fields with NaN or ±Inf voxels are left alone: the shader's
+/// rules for them may reach values outside the finite range.
+fn transparent_note(
+    mode: VolumeMode,
+    tf: &TransferFunction,
+    st: voxflow::data::FieldStats,
+) -> Option<String> {
+    if mode == VolumeMode::Isosurface || st.non_finite > 0 || st.min.is_nan() || st.max.is_nan() {
+        return None;
+    }
+    let (a, b) = (tf.normalize(st.min), tf.normalize(st.max));
+    if tf.max_opacity_in(a, b) > 0.0 {
+        return None;
+    }
+    let (lo, hi) = tf.range();
+    let num = voxflow::util::num;
+    Some(format!(
+        "nothing is drawn: the transfer function's opacity is 0 over all the field's values, \
+         {} … {} (at {} … {} of its range {} … {})",
+        num(st.min),
+        num(st.max),
+        num(a),
+        num(b),
+        num(lo),
+        num(hi)
+    ))
+}
+
 fn iso_outside_note(
     p: &VolumeParams,
     st: voxflow::data::FieldStats,
@@ -282,6 +313,7 @@ impl NodeModule for VolumeRender {
         let stats = field.stats();
         let finite = field.finite_range().is_some();
         let non_finite = stats.non_finite;
+        let transparent = transparent_note(p.mode, &transfer, stats);
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
@@ -304,6 +336,10 @@ impl NodeModule for VolumeRender {
             None => out,
         };
         let out = match iso_outside_note(p, stats, finite) {
+            Some(n) => out.with_note(n),
+            None => out,
+        };
+        let out = match transparent {
             Some(n) => out.with_note(n),
             None => out,
         };
@@ -362,6 +398,53 @@ mod tests {
         assert_eq!(unit_length_note(VolumeMode::Emission, 1.0, 443.0), None);
         assert_eq!(unit_length_note(VolumeMode::Emission, 2.0, 2.0), None);
         assert_eq!(unit_length_note(VolumeMode::Mip, 1.0, 0.013), None);
+    }
+
+    /// review40: a CT window in HU on data in other units drew a blank image with no word.
+    #[test]
+    fn a_transfer_function_transparent_over_the_data_is_noted() {
+        use voxflow::data::ControlPoint;
+        let st = |min, max, non_finite| voxflow::data::FieldStats {
+            min,
+            max,
+            mean: 0.0,
+            non_finite,
+        };
+        let pt = |x, opacity| ControlPoint {
+            x,
+            rgb: [1.0; 3],
+            opacity,
+        };
+        let tf =
+            TransferFunction::new((150.0, 200.0), vec![pt(0.0, 0.0), pt(1.0, 0.8)], 1.0).unwrap();
+        let n = transparent_note(VolumeMode::Emission, &tf, st(-39.0, 98.0, 0)).unwrap();
+        assert!(
+            n.contains("opacity is 0 over all the field's values, -39 … 98")
+                && n.contains("range 150 … 200"),
+            "{n}"
+        );
+        assert!(transparent_note(VolumeMode::Mip, &tf, st(-39.0, 98.0, 0)).is_some());
+        // Data reaching the opaque part, the Isosurface mode (its own note) and fields with
+        // NaN or Inf voxels are not noted.
+        assert_eq!(
+            transparent_note(VolumeMode::Emission, &tf, st(-39.0, 160.0, 0)),
+            None
+        );
+        assert_eq!(
+            transparent_note(VolumeMode::Isosurface, &tf, st(-39.0, 98.0, 0)),
+            None
+        );
+        assert_eq!(
+            transparent_note(VolumeMode::Emission, &tf, st(-39.0, 98.0, 3)),
+            None
+        );
+        // Opaque only below the range: data below it take its first point's opacity.
+        let low =
+            TransferFunction::new((150.0, 200.0), vec![pt(0.0, 0.5), pt(1.0, 0.0)], 1.0).unwrap();
+        assert_eq!(
+            transparent_note(VolumeMode::Emission, &low, st(-39.0, 98.0, 0)),
+            None
+        );
     }
 
     #[test]

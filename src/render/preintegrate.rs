@@ -11,6 +11,12 @@
 //! constant segment (`s_f = s_b`) is exact in one step, which is what post-classification
 //! computes.
 //! The kernel is pure: the renderer caches the table by (transfer function, Δ).
+//!
+//! The shader reads a segment whose values lie within two cells of the diagonal
+//! (`|s_b − s_f| < 2/(n − 1)`) from the transfer function itself, in four sub-steps per cell,
+//! and only longer ones from this table: bilinear reads near the diagonal, between entries
+//! that miss or span an opacity peak narrower than a cell, had made finer steps worse
+//! (`PREINT_NEAR` in `shaders/volume.wgsl`).
 
 use rayon::prelude::*;
 

@@ -1519,6 +1519,49 @@ fn volume_preintegration_beyond_a_narrow_range_matches_the_reference() {
     }
 }
 
+/// Pre-integration converges as the step shrinks, also where the transfer function has an
+/// opacity peak narrower than a cell of its table (review40: a tent 0.003 of the range wide,
+/// read bilinearly from the 256² table near its diagonal, came out 30 % too dark at step
+/// 1/16 and worse than at step 1). Here a shell of such a tent, spread over a few voxels by a
+/// gentle gradient, so the reference resolves it.
+#[test]
+fn volume_preintegration_of_a_narrow_peak_converges_to_the_reference() {
+    use voxflow::render::render_reference;
+    let Some(ctx) = gpu() else { return };
+    let peak = 0.5039;
+    let f = field([33, 33, 33], |p| {
+        peak + 0.05 * (0.6 - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+    });
+    let t = tf(
+        (0.0, 1.0),
+        &[
+            (0.0, [1.0; 3], 0.0),
+            (peak - 0.0015, [1.0; 3], 0.0),
+            (peak, [1.0, 0.8, 0.3], 0.99),
+            (peak + 0.0015, [1.0; 3], 0.0),
+            (1.0, [1.0; 3], 0.0),
+        ],
+        0.1,
+    );
+    let mut errors = Vec::new();
+    for step in [1.0, 0.25, 0.0625] {
+        let st = VolumeStyle {
+            classification: Classification::PreIntegrated,
+            step,
+            ..style()
+        };
+        let items = [volume(&f, &t, st)];
+        let gpu_img = render_scene(&ctx, &items, &perspective(), N, N, [0.0; 3]).unwrap();
+        let reference = render_reference(&items, &perspective(), N, N, [0.0; 3]);
+        errors.push(error(&gpu_img, &reference));
+    }
+    // Measured on lavapipe: RMSE 0.0064, 0.0046, 0.0042 (the table alone: 0.065, 0.091,
+    // 0.093, growing). Bounds: twice that, and no worse at a finer step.
+    let (e1, e4, e16) = (errors[0].0, errors[1].0, errors[2].0);
+    assert!(e1 < 0.013 && e4 < 0.009 && e16 < 0.0085, "{errors:?}");
+    assert!(e16 <= e4 * 1.1 && e4 <= e1 * 1.1, "{errors:?}");
+}
+
 /// A field far from the world origin renders as the same field near it (the camera frames
 /// both alike): the raycaster works relative to the field's origin, so f32 keeps its
 /// precision there (in absolute coordinates at 10⁶ the image's edges had been scrambled).
