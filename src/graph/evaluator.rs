@@ -129,6 +129,14 @@ impl Evaluator {
         self.stats.clear();
     }
 
+    /// Forgets the cached results of `ids`, so that the next evaluation runs them again (an
+    /// export asked for again writes its file again, wherever the run now writes).
+    pub fn forget(&mut self, ids: &[NodeId]) {
+        for id in ids {
+            self.cache.remove(id);
+        }
+    }
+
     /// Resets the counters (not the cache).
     pub fn reset_stats(&mut self) {
         self.stats.clear();

@@ -63,7 +63,31 @@ pub enum Edit {
     Batch(Vec<Edit>),
 }
 
+/// What [`History::for_each_params`] calls: node id, the node's type where the edit has it,
+/// the params to rewrite in place.
+pub type ParamsVisitor<'a> = dyn FnMut(NodeId, Option<&str>, &mut Box<dyn Params>) + 'a;
+
 impl Edit {
+    /// Calls `f` on every params value the edit holds, with its node's id and, where the
+    /// edit has it (a node snapshot), the node's type.
+    fn each_params(&mut self, f: &mut ParamsVisitor) {
+        match self {
+            Edit::AddNode(s) | Edit::RemoveNode { node: s, .. } => {
+                f(s.id, Some(&s.type_id), &mut s.params)
+            }
+            Edit::SetParams { id, before, after } => {
+                f(*id, None, before);
+                f(*id, None, after);
+            }
+            Edit::Batch(edits) => {
+                for e in edits {
+                    e.each_params(f);
+                }
+            }
+            Edit::Connect(_) | Edit::Disconnect(_) | Edit::Move { .. } | Edit::Rename { .. } => {}
+        }
+    }
+
     /// A removal of node `id` with its links, or `None` when there is no such node.
     pub fn remove_node(net: &Network, id: NodeId) -> Option<Edit> {
         let node = NodeSnapshot::of(net, id)?;
@@ -245,6 +269,15 @@ pub struct History {
 impl History {
     pub fn new() -> Self {
         History::default()
+    }
+
+    /// Calls `f` on every params value the undo and redo stacks hold (node id, the node's
+    /// type where the edit has it, the params), to rewrite them in place: Save As into
+    /// another folder rebases the relative paths they hold as it does the network's.
+    pub fn for_each_params(&mut self, f: &mut ParamsVisitor) {
+        for e in self.done.iter_mut().chain(self.undone.iter_mut()) {
+            e.edit.each_params(f);
+        }
     }
 
     /// Applies `edit` and records it. With a gesture equal to the open one, it merges into

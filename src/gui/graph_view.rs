@@ -54,6 +54,9 @@ pub struct NodeBadge {
     /// inspector lists: counted on the badge so that a node that ran but made nothing useful
     /// does not look like one that ran cleanly.
     pub notes: usize,
+    /// A sink that is not a viewer (an export, a measure's CSV): it runs on File › Run
+    /// exports, so "feeds no viewer" is what it is for.
+    pub export: bool,
 }
 
 /// Colour of a port type (pins and wires).
@@ -361,6 +364,9 @@ fn status_line(b: Option<&NodeBadge>) -> (String, Color32) {
             format!("blocked: {}", blocked_by(e)),
             Color32::from_rgb(230, 180, 80),
         ),
+        Some(NodeStatus::NotNeeded) | None if b.export => {
+            ("idle (runs on File › Run exports)".into(), Color32::GRAY)
+        }
         Some(NodeStatus::NotNeeded) | None => ("idle (feeds no viewer)".into(), Color32::GRAY),
     }
 }

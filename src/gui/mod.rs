@@ -210,6 +210,10 @@ pub struct EditorApp {
     /// without a file).
     after_save: Option<Pending>,
     clipboard: Vec<(NodeSnapshot, Vec<Link>)>,
+    /// The folder the copied nodes' relative paths were relative to (canonical): a paste
+    /// into a project in another folder rebases them (review39: the pasted `io.load` had
+    /// named a file that is not there, or another one of that relative name).
+    clipboard_base: PathBuf,
     /// The text the last copy put on the system clipboard (the copied nodes as RON): the
     /// window system sends Ctrl+V only as a paste of the clipboard's text, so a copy must
     /// put text there, and a paste of that text pastes the nodes.
@@ -221,6 +225,12 @@ pub struct EditorApp {
     config_dir: Option<PathBuf>,
     tf: tf_editor::TfState,
     run_exports: bool,
+    /// The folder File › Run exports writes relative export paths into:
+    /// `<export_root>/<project name>/`, as `voxflow run PROJECT` writes into `out/<project
+    /// name>/` (`export_root` is `out`, in the folder the editor was started from).
+    pub export_root: PathBuf,
+    /// Where the last File › Run exports wrote.
+    export_out: Option<PathBuf>,
     /// The request of the last File → Run exports and the sinks it ran: its outcome is
     /// reported in the status bar (written, or which failed and why).
     export_run: Option<((u64, u64), Vec<NodeId>)>,
@@ -316,6 +326,7 @@ impl EditorApp {
             overwrite_confirm: None,
             after_save: None,
             clipboard: vec![],
+            clipboard_base: PathBuf::new(),
             clipboard_text: String::new(),
             to_clipboard: None,
             palette_search: String::new(),
@@ -323,6 +334,8 @@ impl EditorApp {
             config_dir: opts.config_dir.clone(),
             tf: tf_editor::TfState::default(),
             run_exports: false,
+            export_root: PathBuf::from("out"),
+            export_out: None,
             export_run: None,
             title_sent: String::new(),
             viewer_rects: BTreeMap::new(),
@@ -451,6 +464,10 @@ impl EditorApp {
                 for (id, p) in rebased {
                     let _ = self.doc.net.set_params(id, p);
                 }
+                let (old, new) = (canonical(&self.doc.base_dir), canonical(&new_dir));
+                if old != new {
+                    self.rebase_history(&old, &new);
+                }
                 self.doc.history.mark_saved();
                 self.doc.name = path.file_name().map_or_else(
                     || path.display().to_string(),
@@ -463,7 +480,17 @@ impl EditorApp {
                 self.doc.path = Some(path.clone());
                 self.doc.disk = disk_stamp(&path);
                 config::add_recent(self.config_dir.as_deref(), &mut self.recent, &path);
-                self.say(format!("saved {}", path.display()), false);
+                match self.shared_name() {
+                    Some(name) => self.say(
+                        format!(
+                            "saved {}; two nodes are named \"{name}\": rename one (`voxflow run` \
+                             and `--set` need names that tell nodes apart)",
+                            path.display()
+                        ),
+                        true,
+                    ),
+                    None => self.say(format!("saved {}", path.display()), false),
+                }
                 true
             }
             Err(e) => {
@@ -473,58 +500,93 @@ impl EditorApp {
         }
     }
 
+    /// File › Run exports: runs the exports into `<export_root>/<project name>/`, where
+    /// `voxflow run PROJECT` writes (they had gone into the project's folder, among the
+    /// tracked projects, review39), unless one would write over a file the network reads.
+    pub fn request_exports(&mut self) {
+        let stem = self
+            .doc
+            .path
+            .as_deref()
+            .and_then(Path::file_stem)
+            .map_or_else(|| "untitled".into(), |s| s.to_string_lossy().into_owned());
+        let out = self.export_root.join(stem);
+        let out = std::path::absolute(&out).unwrap_or(out);
+        if let Err(e) = std::fs::create_dir_all(&out) {
+            self.say(
+                format!("Run exports: cannot make {}: {e}", out.display()),
+                true,
+            );
+            return;
+        }
+        // One onto a file the network reads would replace it for good.
+        let hazards = crate::cli::input_overwrites(&self.doc.net, &self.doc.base_dir, &out, None);
+        match hazards.first() {
+            Some((id, m)) => self.say(format!("Run exports refused: node {id} {m}"), true),
+            None => {
+                self.export_out = Some(out);
+                self.run_exports = true;
+            }
+        }
+    }
+
+    /// A name that more than one node has, if any.
+    fn shared_name(&self) -> Option<String> {
+        let mut seen = BTreeSet::new();
+        self.doc
+            .net
+            .nodes()
+            .find(|n| !seen.insert(n.name.as_str()))
+            .map(|n| n.name.clone())
+    }
+
     /// The params of nodes with a relative input path (an `io.load` file), rewritten to name
     /// the same file from `new_dir` ([`relative_to`]); none when the folder stays the same.
     fn rebased_paths(&self, new_dir: &Path) -> Vec<(NodeId, Box<dyn crate::graph::Params>)> {
-        let canon = |d: &Path| std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf());
-        let (old, new) = (canon(&self.doc.base_dir), canon(new_dir));
+        let (old, new) = (canonical(&self.doc.base_dir), canonical(new_dir));
         if old == new {
             return Vec::new();
         }
-        let mut out = Vec::new();
-        for node in self.doc.net.nodes() {
-            let Some(module) = self
-                .registry
-                .get(&node.type_id)
-                .filter(|_| node.placeholder().is_none())
-            else {
-                continue;
+        self.doc
+            .net
+            .nodes()
+            .filter(|n| n.placeholder().is_none())
+            .filter_map(|n| {
+                let p = rebase_params(&self.registry, &n.type_id, n.params.as_ref(), &old, &new)?;
+                Some((n.id, p))
+            })
+            .collect()
+    }
+
+    /// Rebases the relative input paths that the undo and redo stacks hold from the folder
+    /// `old` to `new` (canonical), as Save As rebases the network's: an undo after Save As
+    /// into another folder had brought back the old text, now read from the new folder (a
+    /// missing file, and a title that said saved; review39).
+    fn rebase_history(&mut self, old: &Path, new: &Path) {
+        let mut types: BTreeMap<NodeId, String> = self
+            .doc
+            .net
+            .nodes()
+            .map(|n| (n.id, n.type_id.clone()))
+            .collect();
+        // Removed nodes are known by their snapshots.
+        self.doc.history.for_each_params(&mut |id, ty, _| {
+            if let Some(t) = ty {
+                types.entry(id).or_insert_with(|| t.to_string());
+            }
+        });
+        let registry = self.registry.clone();
+        self.doc.history.for_each_params(&mut |id, ty, params| {
+            let Some(t) = ty.map(str::to_string).or_else(|| types.get(&id).cloned()) else {
+                return;
             };
-            let mut params = node.params.clone_box();
-            let mut changed = false;
-            for m in module.param_meta() {
-                if !matches!(m.kind, crate::graph::ParamKind::Path { save: false, .. }) {
-                    continue;
-                }
-                let Some(serde_json::Value::String(p)) =
-                    inspector::value_at(params.as_ref(), m.path)
-                else {
-                    continue;
-                };
-                if p.trim().is_empty() || Path::new(&p).is_absolute() {
-                    continue;
-                }
-                let file = old.join(&p);
-                let file = std::fs::canonicalize(&file).unwrap_or(file);
-                let moved = relative_to(&new, &file).display().to_string();
-                if moved == p {
-                    continue;
-                }
-                if let Ok(q) = inspector::with_value(
-                    module.as_ref(),
-                    params.as_ref(),
-                    m.path,
-                    serde_json::Value::String(moved),
-                ) {
-                    params = q;
-                    changed = true;
-                }
+            if params.as_any().is::<crate::graph::PlaceholderParams>() {
+                return;
             }
-            if changed {
-                out.push((node.id, params));
+            if let Some(p) = rebase_params(&registry, &t, params.as_ref(), old, new) {
+                *params = p;
             }
-        }
-        out
+        });
     }
 
     /// Where node `id` was drawn on screen last frame (for tests that click a node).
@@ -740,6 +802,7 @@ impl EditorApp {
     /// Copies nodes and the links among them.
     pub fn copy(&mut self, ids: &[NodeId]) {
         let set: BTreeSet<NodeId> = ids.iter().copied().collect();
+        self.clipboard_base = canonical(&self.doc.base_dir);
         self.clipboard = ids
             .iter()
             .filter_map(|&id| {
@@ -803,6 +866,7 @@ impl EditorApp {
         let mut map = BTreeMap::new();
         let mut edits = vec![];
         let mut taken: BTreeSet<String> = self.doc.net.nodes().map(|n| n.name.clone()).collect();
+        let here = canonical(&self.doc.base_dir);
         for (next, (snap, _)) in (first..).zip(&self.clipboard) {
             map.insert(snap.id, next);
             let mut name = format!("{} copy", snap.name);
@@ -812,10 +876,22 @@ impl EditorApp {
                 k += 1;
             }
             taken.insert(name.clone());
+            let params = if here == self.clipboard_base {
+                None
+            } else {
+                rebase_params(
+                    &self.registry,
+                    &snap.type_id,
+                    snap.params.as_ref(),
+                    &self.clipboard_base,
+                    &here,
+                )
+            };
             edits.push(Edit::AddNode(NodeSnapshot {
                 id: next,
                 name,
                 pos: [snap.pos[0] + 40.0, snap.pos[1] + 40.0],
+                params: params.unwrap_or_else(|| snap.params.clone()),
                 ..snap.clone()
             }));
         }
@@ -898,6 +974,7 @@ impl EditorApp {
         // and that outcome had replaced the export run's).
         let key = self.eval_key(&targets.iter().copied().collect::<Vec<_>>());
         let mut exports = None;
+        let mut rerun = Vec::new();
         if std::mem::take(&mut self.run_exports) {
             let sinks: Vec<NodeId> = net
                 .sinks()
@@ -905,6 +982,7 @@ impl EditorApp {
                 .filter(|&s| !is_viewer(net, s))
                 .collect();
             targets.extend(sinks.iter().copied());
+            rerun.clone_from(&sinks);
             exports = Some(sinks);
             // An export run is always sent, even when nothing changed.
             self.last_key = None;
@@ -923,6 +1001,8 @@ impl EditorApp {
             viewers,
             colormaps,
             base_dir: self.doc.base_dir.clone(),
+            out_dir: self.export_out.clone(),
+            rerun,
         });
         self.requested = Some((self.doc_epoch, generation));
         self.last_key = Some(key);
@@ -945,7 +1025,11 @@ impl EditorApp {
                 }
                 if let Some((req, sinks)) = self.export_run.take() {
                     if req == (o.doc, o.generation) {
-                        let (text, error) = export_report(&self.doc.net, &o, &sinks);
+                        let dir = self
+                            .export_out
+                            .clone()
+                            .unwrap_or_else(|| self.doc.base_dir.clone());
+                        let (text, error) = export_report(&self.doc.net, &o, &sinks, &dir);
                         self.say(text, error);
                     } else {
                         self.export_run = Some((req, sinks));
@@ -970,8 +1054,12 @@ impl EditorApp {
             .map(|p| p.nodes.clone())
             .unwrap_or_default();
         let busy = self.worker.busy() || !self.inflight.is_empty();
+        let sinks = self.doc.net.sinks();
         for n in self.doc.net.nodes() {
-            let mut b = NodeBadge::default();
+            let mut b = NodeBadge {
+                export: sinks.contains(&n.id) && n.type_id != "view.viewer",
+                ..NodeBadge::default()
+            };
             if let Some(o) = &self.outcome {
                 b.status = o.statuses.get(&n.id).cloned();
                 b.stats = o.stats.get(&n.id).cloned().unwrap_or_default();
@@ -1173,16 +1261,7 @@ impl EditorApp {
                 }
                 ui.separator();
                 if ui.button("Run exports").clicked() {
-                    // Exports go to the project's folder: one onto a file the network reads
-                    // would replace it for good.
-                    let base = &self.doc.base_dir;
-                    let hazards = crate::cli::input_overwrites(&self.doc.net, base, base, None);
-                    match hazards.first() {
-                        Some((id, m)) => {
-                            self.say(format!("Run exports refused: node {id} {m}"), true)
-                        }
-                        None => self.run_exports = true,
-                    }
+                    self.request_exports();
                     ui.close();
                 }
                 ui.separator();
@@ -1310,6 +1389,23 @@ impl EditorApp {
                 );
             }
         });
+        // Names are the handles of `--set` and of viewers' images: two nodes of one name run
+        // here, but `voxflow run` stops where two viewers would write one image (review39).
+        if let Some(other) = self
+            .doc
+            .net
+            .nodes()
+            .find(|n| n.id != id && n.name == node.name)
+        {
+            ui.colored_label(
+                egui::Color32::from_rgb(230, 180, 80),
+                format!(
+                    "node {} is named \"{}\" too: `--set` cannot tell them apart, and two viewers \
+                     of one name would write one image (`voxflow run` stops)",
+                    other.id, node.name
+                ),
+            );
+        }
         ui.small(format!("node {id} · {}", node.type_id));
         if let Some(m) = self.registry.get(&node.type_id) {
             ui.add(egui::Label::new(egui::RichText::new(m.info().doc).weak().small()).wrap());
@@ -1325,6 +1421,14 @@ impl EditorApp {
                     format!("blocked: {e}"),
                     egui::Color32::from_rgb(230, 180, 80),
                 ),
+                NodeStatus::NotNeeded
+                    if self.doc.net.sinks().contains(&id) && !is_viewer(&self.doc.net, id) =>
+                {
+                    (
+                        "not needed by any viewer: File › Run exports runs it".into(),
+                        egui::Color32::GRAY,
+                    )
+                }
                 NodeStatus::NotNeeded => ("not needed by any viewer".into(), egui::Color32::GRAY),
             };
             ui.add(egui::Label::new(egui::RichText::new(t).color(c)).wrap());
@@ -1343,6 +1447,7 @@ impl EditorApp {
                     .to_string(),
             };
             ui.colored_label(egui::Color32::from_rgb(230, 180, 80), text);
+            self.placeholder_ui(ui, id, &node);
             return;
         };
         ui.separator();
@@ -1436,6 +1541,98 @@ impl EditorApp {
         ui.separator();
         if ui.button("Delete node").clicked() {
             self.delete(&[id]);
+        }
+    }
+
+    /// A placeholder's params as they stand in the file, the known type an unknown one most
+    /// likely misspells with a button that makes the node that type (its params and links
+    /// kept, one undo step), and Delete: a typo had left only delete, add and retype, with the
+    /// hint in the status bar alone (review39).
+    fn placeholder_ui(&mut self, ui: &mut egui::Ui, id: NodeId, node: &crate::graph::Node) {
+        let Some(p) = node.placeholder().cloned() else {
+            return;
+        };
+        ui.separator();
+        ui.strong("Params (as saved)");
+        ui.add(egui::Label::new(egui::RichText::new(&p.text).monospace().small()).wrap());
+        if self.registry.get(&node.type_id).is_none() {
+            let known: Vec<&str> = self.registry.type_ids().collect();
+            if let Some(k) = crate::project::near_type(&node.type_id, &known).map(str::to_string) {
+                ui.label(format!("Did you mean \"{k}\"?"));
+                if ui.button(format!("Make it {k}")).clicked() {
+                    self.retype(id, &k);
+                }
+            }
+        }
+        ui.separator();
+        if ui.button("Delete node").clicked() {
+            self.delete(&[id]);
+        }
+    }
+
+    /// Makes placeholder `id` a node of the known type `type_id`, its params read from the
+    /// saved text (migrated from its type_version) and its links kept, as one undo step; the
+    /// status bar says why when they do not fit.
+    pub fn retype(&mut self, id: NodeId, type_id: &str) -> bool {
+        let (Some(node), Some(module)) = (
+            self.doc.net.node(id).cloned(),
+            self.registry.get(type_id).cloned(),
+        ) else {
+            return false;
+        };
+        let Some(p) = node.placeholder().cloned() else {
+            return false;
+        };
+        let current = module.info().type_version;
+        let text = if p.type_version == current {
+            Ok(p.text.clone())
+        } else {
+            module.migrate(p.type_version, &p.text)
+        };
+        let params = text.and_then(|t| {
+            let params = module.parse_params(&t).map_err(|e| e.to_string())?;
+            params.validate().map_err(|e| e.to_string())?;
+            Ok(params)
+        });
+        let params = match params {
+            Ok(params) => params,
+            Err(e) => {
+                self.say(
+                    format!("cannot make node {id} a {type_id}: its params: {e}"),
+                    true,
+                );
+                return false;
+            }
+        };
+        let Some(remove) = Edit::remove_node(&self.doc.net, id) else {
+            return false;
+        };
+        let links: Vec<Link> = self
+            .doc
+            .net
+            .links()
+            .filter(|l| l.from.0 == id || l.to.0 == id)
+            .cloned()
+            .collect();
+        let mut edits = vec![
+            remove,
+            Edit::AddNode(NodeSnapshot {
+                id,
+                type_id: type_id.to_string(),
+                name: node.name.clone(),
+                params,
+                pos: node.pos,
+            }),
+        ];
+        edits.extend(links.into_iter().map(Edit::Connect));
+        if self.apply(Edit::Batch(edits), None) {
+            self.say(
+                format!("node {id} \"{}\" is now a {type_id}", node.name),
+                false,
+            );
+            true
+        } else {
+            false
         }
     }
 
@@ -1595,6 +1792,10 @@ impl EditorApp {
     }
 
     fn viewer_panel(&mut self, ui: &mut egui::Ui) {
+        // The panel keeps the width it has: a resizable panel takes its content's width, so
+        // an image drawn narrow for a frame (a size typed digit by digit passes through 8 ×
+        // 300) had shrunk it for good (review39: an 800×300 image then drawn at 260×96).
+        ui.set_min_width(ui.available_width());
         let viewers: Vec<(NodeId, String, ViewerParams)> = self
             .doc
             .net
@@ -2063,7 +2264,9 @@ fn choice_modal(
 
 /// The status bar's line after File → Run exports: how many sinks ran, or the first that
 /// failed and why (the exports had run without a word in the status bar).
-fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId]) -> (String, bool) {
+/// The status line of File › Run exports: what was written, and where relative paths went
+/// (`dir`; the line had said only "3 written", review39).
+fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId], dir: &Path) -> (String, bool) {
     if sinks.is_empty() {
         return ("run exports: this project has no exports".into(), false);
     }
@@ -2082,7 +2285,14 @@ fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId]) -> (String, bool)
         })
         .collect();
     if failed.is_empty() {
-        (format!("run exports: {} written", sinks.len()), false)
+        (
+            format!(
+                "run exports: {} written (relative paths into {})",
+                sinks.len(),
+                dir.display()
+            ),
+            false,
+        )
     } else {
         (
             format!(
@@ -2142,6 +2352,53 @@ fn free_spot_in(net: &Network, area: [f32; 4]) -> [f32; 2] {
 /// projects in `projects/` read `../shared/data/…` so), or as it is when the two share no
 /// folder below the root (an absolute path had been stored for every file outside the
 /// project's folder, and the project broke when both moved together).
+/// `d` as the OS resolves it (itself when it cannot be).
+fn canonical(d: &Path) -> PathBuf {
+    std::fs::canonicalize(d).unwrap_or_else(|_| d.to_path_buf())
+}
+
+/// `params` of a node of type `type_id` with each relative input path (a `Path` param that is
+/// read, not saved) rewritten from the folder `old` to name the same file from `new` (both
+/// canonical); `None` when none changes.
+fn rebase_params(
+    registry: &Registry,
+    type_id: &str,
+    params: &dyn crate::graph::Params,
+    old: &Path,
+    new: &Path,
+) -> Option<Box<dyn crate::graph::Params>> {
+    let module = registry.get(type_id)?;
+    let mut out = params.clone_box();
+    let mut changed = false;
+    for m in module.param_meta() {
+        if !matches!(m.kind, crate::graph::ParamKind::Path { save: false, .. }) {
+            continue;
+        }
+        let Some(serde_json::Value::String(p)) = inspector::value_at(out.as_ref(), m.path) else {
+            continue;
+        };
+        if p.trim().is_empty() || Path::new(&p).is_absolute() {
+            continue;
+        }
+        let file = old.join(&p);
+        let file = std::fs::canonicalize(&file).unwrap_or(file);
+        let moved = relative_to(new, &file).display().to_string();
+        if moved == p {
+            continue;
+        }
+        if let Ok(q) = inspector::with_value(
+            module.as_ref(),
+            out.as_ref(),
+            m.path,
+            serde_json::Value::String(moved),
+        ) {
+            out = q;
+            changed = true;
+        }
+    }
+    changed.then_some(out)
+}
+
 fn relative_to(base: &Path, file: &Path) -> PathBuf {
     use std::path::Component;
     let b: Vec<Component> = base.components().collect();

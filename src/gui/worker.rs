@@ -31,6 +31,10 @@ pub struct Request {
     /// Colour-map nodes: their field input's histogram and their output go into the outcome.
     pub colormaps: Vec<NodeId>,
     pub base_dir: std::path::PathBuf,
+    /// Where exports with relative paths are written (`None`: the project's folder), and the
+    /// exports to run again even where nothing changed (File › Run exports).
+    pub out_dir: Option<std::path::PathBuf>,
+    pub rerun: Vec<NodeId>,
 }
 
 /// A histogram of a field's finite values over the colour map's range (for the
@@ -283,6 +287,8 @@ fn worker_loop(
             doc = Some(req.doc);
         }
         ev.base_dir = req.base_dir.clone();
+        ev.out_dir = req.out_dir.clone();
+        ev.forget(&req.rerun);
         let t0 = std::time::Instant::now();
         ev.evaluate(&req.net, &req.targets);
         let ms = t0.elapsed().as_secs_f64() * 1e3;

@@ -746,19 +746,8 @@ pub fn load_str_report(
                 let off = find_key(src, "id").map_or(node_off, |o| loc.offset_of(src) + o);
                 loc.at(off, Some(ctx.clone()), e.to_string())
             })?;
-            // A near miss is most likely a typo: say which type it resembles first.
-            // (A few edits away, or one a longer form of the other: "slice.orthogonal".)
-            let t = nf.type_id.as_str();
-            let near = known
-                .iter()
-                .map(|k| {
-                    let prefix =
-                        k.len().min(t.len()) >= 6 && (k.starts_with(t) || t.starts_with(k));
-                    (if prefix { 0 } else { strsim::levenshtein(t, k) }, *k)
-                })
-                .min()
-                .filter(|&(d, _)| d <= (t.len() / 4).max(2))
-                .map(|(_, k)| format!("did you mean \"{k}\"? "))
+            let near = near_type(&nf.type_id, &known)
+                .map(|k| format!("did you mean \"{k}\"? "))
                 .unwrap_or_default();
             warnings.push(loc.at(
                 off,
@@ -942,6 +931,20 @@ pub fn load_str_report(
         warnings,
         locations,
     })
+}
+
+/// The known type an unknown `type_id` most likely misspells: a near miss is most likely a
+/// typo (a few edits away, or one a longer form of the other: "slice.orthogonal").
+pub fn near_type<'a>(t: &str, known: &[&'a str]) -> Option<&'a str> {
+    known
+        .iter()
+        .map(|k| {
+            let prefix = k.len().min(t.len()) >= 6 && (k.starts_with(t) || t.starts_with(k));
+            (if prefix { 0 } else { strsim::levenshtein(t, k) }, *k)
+        })
+        .min()
+        .filter(|&(d, _)| d <= (t.len() / 4).max(2))
+        .map(|(_, k)| k)
 }
 
 /// Loads a project file (warnings dropped; see [`load_report`]).

@@ -1210,18 +1210,44 @@ fn run_exports_reports_what_it_wrote() {
         return;
     };
     settle(&mut h);
+    // The exports say when they run (they had read "idle (feeds no viewer)").
+    let export = select(&mut h, |n| n.type_id == "io.export_mesh");
+    assert!(h.state().doc.net.node(export).is_some());
+    assert!(h
+        .query_all_by_label_contains("File › Run exports runs it")
+        .next()
+        .is_some());
+    h.state_mut().selected = None;
+    h.step();
+    h.state_mut().export_root = dir.join("out");
     click(&mut h, "File");
     click(&mut h, "Run exports");
     settle(&mut h);
+    // Into out/<project name>/, where `voxflow run` writes, and said (review39: into the
+    // project's folder, and only "3 written").
+    let out = dir.join("out").join("mesh_export");
     let msg = h.state().message.clone().expect("a status message");
-    assert!(!msg.error && msg.text.contains("3 written"), "{}", msg.text);
+    assert!(
+        !msg.error
+            && msg.text.contains("3 written")
+            && msg.text.contains(&out.display().to_string()),
+        "{}",
+        msg.text
+    );
     for f in ["torus.ply", "torus.obj", "torus.stl"] {
-        assert!(dir.join(f).exists(), "{f}");
+        assert!(out.join(f).exists(), "{f}");
+        assert!(!dir.join(f).exists(), "{f}");
     }
+    // Asked again with nothing changed, the exports write again.
+    std::fs::remove_file(out.join("torus.stl")).unwrap();
+    click(&mut h, "File");
+    click(&mut h, "Run exports");
+    settle(&mut h);
+    assert!(out.join("torus.stl").exists());
 }
 
-/// File → Run exports refuses an export onto a file the network reads (the editor writes
-/// exports into the project's folder, where a scan saved under its own name replaced it).
+/// File → Run exports refuses an export onto a file the network reads (a scan saved under
+/// its own name had replaced it).
 #[test]
 fn run_exports_refuses_to_write_over_an_input() {
     let dir = temp_dir("gui-run-exports-input");
@@ -1233,7 +1259,7 @@ fn run_exports_refuses_to_write_over_an_input() {
         &path,
         r#"Project(format_version: 1, nodes: [
     Node(id: 1, name: "load", type_id: "io.load", type_version: 1, params: (path: "scan.nrrd")),
-    Node(id: 2, name: "save", type_id: "io.save_field", type_version: 1, params: (path: "scan.nrrd")),
+    Node(id: 2, name: "save", type_id: "io.save_field", type_version: 1, params: (path: "../../scan.nrrd")),
 ], links: [
     Link(from: (1, "field"), to: (2, "field")),
 ])"#,
@@ -1243,6 +1269,8 @@ fn run_exports_refuses_to_write_over_an_input() {
         return;
     };
     settle(&mut h);
+    // out/own/../../scan.nrrd is the scan.
+    h.state_mut().export_root = dir.join("out");
     click(&mut h, "File");
     click(&mut h, "Run exports");
     settle(&mut h);
@@ -1461,6 +1489,82 @@ fn save_as_elsewhere_keeps_relative_files_found() {
     assert!(h.state_mut().save_as(&sub.join("again.ron")));
     let again = std::fs::read_to_string(sub.join("again.ron")).unwrap();
     assert!(again.contains("path: \"../../data/v.nrrd\""), "{again}");
+}
+
+/// review39: after Save As into another folder, undo and redo bring back the same files (the
+/// history had kept the old relative text, now read from the new folder: a missing file, and
+/// a title that said saved); nodes pasted into a project in another folder read the files
+/// they read where they were copied.
+#[test]
+fn undo_after_save_as_elsewhere_and_paste_elsewhere_keep_the_same_files() {
+    let dir = temp_dir("gui-rebase-history");
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    for f in ["v.nrrd", "w.nrrd"] {
+        std::fs::copy(
+            repo().join("tests/data/sitk_gzip_i16.nrrd"),
+            dir.join("data").join(f),
+        )
+        .unwrap();
+    }
+    let start = dir.join("start.ron");
+    std::fs::write(
+        &start,
+        r#"Project(format_version: 1, nodes: [
+    Node(id: 1, name: "in", type_id: "io.load", type_version: 1, params: (path: "data/v.nrrd")),
+    Node(id: 2, name: "other", type_id: "io.load", type_version: 1, params: (path: "data/w.nrrd")),
+    Node(id: 3, name: "view", type_id: "view.viewer", type_version: 1, params: (size: (64, 64))),
+], links: [])"#,
+    )
+    .unwrap();
+    let Some(mut h) = harness("rebase-history", Some(&start)) else {
+        return;
+    };
+    settle(&mut h);
+    let path = |h: &Harness<'_, EditorApp>, id| {
+        h.state()
+            .doc
+            .net
+            .node(id)
+            .map(|n| n.params.to_json()["path"].clone())
+    };
+    // An edit of the path, and a deletion, before the Save As.
+    let mut p = h.state().doc.net.node(1).unwrap().params.to_json();
+    p["path"] = "data/w.nrrd".into();
+    let module = h.state().registry().get("io.load").unwrap().clone();
+    let params = module.params_from_json(p).unwrap();
+    assert!(h.state_mut().set_params(1, params, None));
+    h.state_mut().delete(&[2]);
+    let sub = dir.join("projects").join("deeper");
+    std::fs::create_dir_all(&sub).unwrap();
+    assert!(h.state_mut().save_as(&sub.join("moved.ron")));
+    assert_eq!(path(&h, 1), Some("../../data/w.nrrd".into()));
+    // Undo the deletion and the edit: the same files, named from the new folder.
+    h.state_mut().undo();
+    assert_eq!(path(&h, 2), Some("../../data/w.nrrd".into()));
+    h.state_mut().undo();
+    assert_eq!(path(&h, 1), Some("../../data/v.nrrd".into()));
+    assert!(h.state().doc.is_dirty());
+    // Redo both: back to what was saved, and the title says so truly.
+    h.state_mut().redo();
+    h.state_mut().redo();
+    assert_eq!(path(&h, 1), Some("../../data/w.nrrd".into()));
+    assert!(!h.state().doc.is_dirty());
+    let saved = std::fs::read_to_string(sub.join("moved.ron")).unwrap();
+    assert!(saved.contains("path: \"../../data/w.nrrd\""), "{saved}");
+    // Copy here, open the project in the first folder, paste: the pasted node reads data/w.nrrd.
+    h.state_mut().copy(&[1]);
+    assert!(h.state_mut().open(&start));
+    let before: Vec<u64> = h.state().doc.net.nodes().map(|n| n.id).collect();
+    h.state_mut().paste();
+    let pasted = h
+        .state()
+        .doc
+        .net
+        .nodes()
+        .map(|n| n.id)
+        .find(|id| !before.contains(id))
+        .unwrap();
+    assert_eq!(path(&h, pasted), Some("data/w.nrrd".into()));
 }
 
 /// An ortho slice's position and an isovalue, unbounded numbers, get a slider over what the
@@ -1875,4 +1979,101 @@ fn a_grid_plane_and_nearest_interpolation_are_edited_in_the_inspector() {
         matches!(status, Some(voxflow::graph::NodeStatus::Ready)),
         "the grid slice runs: {status:?}"
     );
+}
+
+/// review39: a node whose type is misspelled can be made the type it most likely means, its
+/// params and links kept, in one undo step; a name two nodes share is said in the inspector
+/// and on save.
+#[test]
+fn a_misspelled_type_is_repaired_and_a_shared_name_is_said() {
+    let dir = temp_dir("gui-retype");
+    let text = std::fs::read_to_string(repo().join("projects/isosurface.ron"))
+        .unwrap()
+        .replace("\"surface.isosurface\"", "\"surface.isosurfce\"")
+        .replace("dims: (128, 128, 128)", "dims: (24, 24, 24)")
+        .replace("size: (512, 512)", "size: (64, 64)");
+    let p = dir.join("typo.ron");
+    std::fs::write(&p, &text).unwrap();
+    let Some(mut h) = harness("retype", Some(&p)) else {
+        return;
+    };
+    settle(&mut h);
+    let id = select(&mut h, |n| n.name == "surface");
+    assert!(h.query_by_label_contains("isovalue: 0.5").is_some());
+    assert!(h
+        .query_by_label("Did you mean \"surface.isosurface\"?")
+        .is_some());
+    click(&mut h, "Make it surface.isosurface");
+    settle(&mut h);
+    let node = h.state().doc.net.node(id).unwrap().clone();
+    assert_eq!(node.type_id, "surface.isosurface");
+    assert!(node.placeholder().is_none());
+    assert_eq!(node.params.to_json()["isovalue"], 0.5);
+    let links = |h: &Harness<'_, EditorApp>| {
+        h.state()
+            .doc
+            .net
+            .links()
+            .filter(|l| l.from.0 == id || l.to.0 == id)
+            .count()
+    };
+    assert_eq!(links(&h), 2);
+    // One undo step back to the placeholder, text and links as they were.
+    h.state_mut().undo();
+    let back = h.state().doc.net.node(id).unwrap().clone();
+    assert_eq!(back.type_id, "surface.isosurfce");
+    assert!(back
+        .placeholder()
+        .is_some_and(|p| p.text.contains("isovalue: 0.5")));
+    assert_eq!(links(&h), 2);
+    // A shared name: said beside the name, and when saving.
+    let axial = select(&mut h, |n| n.name == "axial");
+    let rename = voxflow::gui::commands::Edit::Rename {
+        id: axial,
+        before: "axial".into(),
+        after: "colors".into(),
+    };
+    assert!(h.state_mut().apply(rename, None));
+    h.step();
+    h.step();
+    assert!(h
+        .query_by_label_contains("is named \"colors\" too")
+        .is_some());
+    assert!(h.state_mut().save_as(&dir.join("shared.ron")));
+    let m = h.state().message.clone().expect("a message");
+    assert!(
+        m.text.contains("two nodes are named \"colors\"") && m.error,
+        "{}",
+        m.text
+    );
+}
+
+/// review39: a viewer size typed digit by digit (800 passes through 8) had shrunk the viewer
+/// panel for good, and the 800×300 image was then drawn at a third of its width.
+#[test]
+fn a_viewer_size_typed_digit_by_digit_keeps_the_panel_wide() {
+    let Some(mut h) = harness("viewer-width", None) else {
+        return;
+    };
+    settle(&mut h);
+    let view = select(&mut h, |n| n.type_id == "view.viewer");
+    let width = |h: &Harness<'_, EditorApp>| h.state().viewer_rects[&view].width();
+    let module = h.state().registry().get("view.viewer").unwrap().clone();
+    let size = |h: &mut Harness<'_, EditorApp>, w: u32, ht: u32| {
+        let mut p = h.state().doc.net.node(view).unwrap().params.to_json();
+        p["size"] = serde_json::json!([w, ht]);
+        let params = module.params_from_json(p).unwrap();
+        assert!(h.state_mut().set_params(view, params, None));
+        for _ in 0..4 {
+            h.step();
+        }
+    };
+    size(&mut h, 800, 300);
+    settle(&mut h);
+    let wide = width(&h);
+    size(&mut h, 8, 300);
+    size(&mut h, 80, 300);
+    size(&mut h, 800, 300);
+    settle(&mut h);
+    assert!(width(&h) >= wide * 0.98, "{} against {wide}", width(&h));
 }
