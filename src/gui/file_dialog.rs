@@ -200,7 +200,11 @@ impl FileDialog {
             });
         if let Some(d) = go {
             self.dir = d;
-            self.name.clear();
+            // Saving, the name typed is the file's, wherever it goes (review39: entering a
+            // folder had cleared it).
+            if !self.save {
+                self.name.clear();
+            }
             self.refresh();
         }
         let mut entered = false;

@@ -867,6 +867,8 @@ impl EditorApp {
         let mut edits = vec![];
         let mut taken: BTreeSet<String> = self.doc.net.nodes().map(|n| n.name.clone()).collect();
         let here = canonical(&self.doc.base_dir);
+        let positions: Vec<[f32; 2]> = self.clipboard.iter().map(|(s, _)| s.pos).collect();
+        let d = paste_offset(&self.doc.net, &positions);
         for (next, (snap, _)) in (first..).zip(&self.clipboard) {
             map.insert(snap.id, next);
             let mut name = format!("{} copy", snap.name);
@@ -890,7 +892,7 @@ impl EditorApp {
             edits.push(Edit::AddNode(NodeSnapshot {
                 id: next,
                 name,
-                pos: [snap.pos[0] + 40.0, snap.pos[1] + 40.0],
+                pos: [snap.pos[0] + d[0], snap.pos[1] + d[1]],
                 params: params.unwrap_or_else(|| snap.params.clone()),
                 ..snap.clone()
             }));
@@ -1722,6 +1724,26 @@ impl EditorApp {
                 egui::ComboBox::from_id_salt(("connect", id, port.name))
                     .selected_text(text)
                     .show_ui(ui, |ui| {
+                        // With nothing that fits, say so rather than list only grey entries
+                        // (review39: the scene picker of a viewer with every slice linked).
+                        let fits = self.doc.net.nodes().filter(|n| n.id != id).any(|n| {
+                            self.registry.get(&n.type_id).is_some_and(|m| {
+                                !downstream.contains(&n.id)
+                                    && m.info().outputs.iter().any(|o| {
+                                        o.ty == port.ty
+                                            && !existing
+                                                .iter()
+                                                .any(|l| l.from.0 == n.id && l.from.1 == o.name)
+                                    })
+                            })
+                        });
+                        if !fits {
+                            ui.weak(format!(
+                                "no other {} output to link here: add a module that makes one \
+                                 (Modules); other outputs are listed with their types",
+                                port.ty.name()
+                            ));
+                        }
                         for n in self.doc.net.nodes().filter(|n| n.id != id) {
                             let Some(m) = self.registry.get(&n.type_id) else {
                                 continue;
@@ -2306,6 +2328,24 @@ fn export_report(net: &Network, o: &Outcome, sinks: &[NodeId], dir: &Path) -> (S
     }
 }
 
+/// The offset, 40 px right and 40 px down or further down in steps of a node's height, at
+/// which nodes at `positions` overlap no node of `net`: a pasted node had landed on top of
+/// an existing one (review28, review39). The pasted nodes keep their layout.
+fn paste_offset(net: &Network, positions: &[[f32; 2]]) -> [f32; 2] {
+    const W: f32 = 200.0;
+    const H: f32 = 90.0;
+    let clear = |d: [f32; 2]| {
+        positions.iter().all(|p| {
+            net.nodes()
+                .all(|n| (n.pos[0] - p[0] - d[0]).abs() >= W || (n.pos[1] - p[1] - d[1]).abs() >= H)
+        })
+    };
+    (0..200)
+        .map(|k| [40.0, 40.0 + H * k as f32])
+        .find(|&d| clear(d))
+        .unwrap_or([40.0, 40.0])
+}
+
 /// The first place at or below `start` (in steps of a node's height) that no node of `net`
 /// occupies: a node added from the palette had landed on top of an existing one.
 fn free_spot(net: &Network, start: [f32; 2]) -> [f32; 2] {
@@ -2468,6 +2508,13 @@ mod placement_tests {
         }
         // Both nodes are in the way at x 280; the first free place is two rows down.
         assert_eq!(free_spot(&net, [280.0, 40.0]), [280.0, 220.0]);
+        // Pasted beside themselves, two nodes move down together until neither overlaps.
+        let d = paste_offset(&net, &[[240.0, 0.0], [240.0, 90.0]]);
+        assert!(d[0] == 40.0 && d[1] >= 40.0, "{d:?}");
+        for p in [[240.0, 0.0], [240.0, 90.0]] {
+            assert!(net.nodes().all(|n| (n.pos[0] - p[0] - d[0]).abs() >= 200.0
+                || (n.pos[1] - p[1] - d[1]).abs() >= 90.0));
+        }
         assert_eq!(free_spot(&net, [600.0, 40.0]), [600.0, 40.0]);
     }
 }
