@@ -236,6 +236,34 @@ fn transparent_note(
     ))
 }
 
+/// The shader reconstructs values in f32: far from zero for the colour map's range, f32's
+/// steps there are a visible part of it, and interpolated values round to them (review40:
+/// 1e6 + [0, 1.3] in MIP, contour bands up to 19/255 that the data do not have, no word).
+/// Said when a step at the field's largest magnitude exceeds a level of 8-bit colour (1e5 +
+/// [0, 1.3]: 0.6 %, up to 5/255 off in review40's MIP; 1e4: 0.08 %, within 1/255).
+fn f32_steps_note(st: voxflow::data::FieldStats, (lo, hi): (f64, f64)) -> Option<String> {
+    let m = st.min.abs().max(st.max.abs());
+    if !(m.is_finite() && hi > lo) {
+        return None;
+    }
+    let x = m as f32;
+    let ulp = f64::from(f32::from_bits(x.to_bits() + 1) - x);
+    let share = ulp / (hi - lo);
+    (share > 1.0 / 255.0).then(|| {
+        let num = voxflow::util::num;
+        format!(
+            "the field's values reach {} and the colour map's range is {} … {}: f32, in which \
+             the GPU interpolates, steps by {} there, {:.1} % of the range, so the image shows \
+             bands; rescale the field first (filter.window, e.g. to 0 … 1)",
+            num(m),
+            num(lo),
+            num(hi),
+            num(ulp),
+            share * 100.0
+        )
+    })
+}
+
 fn iso_outside_note(
     p: &VolumeParams,
     st: voxflow::data::FieldStats,
@@ -314,6 +342,7 @@ impl NodeModule for VolumeRender {
         let finite = field.finite_range().is_some();
         let non_finite = stats.non_finite;
         let transparent = transparent_note(p.mode, &transfer, stats);
+        let coarse = f32_steps_note(stats, transfer.range());
         let r = Renderable::Volume(VolumeRenderable {
             field,
             transfer,
@@ -340,6 +369,10 @@ impl NodeModule for VolumeRender {
             None => out,
         };
         let out = match transparent {
+            Some(n) => out.with_note(n),
+            None => out,
+        };
+        let out = match coarse {
             Some(n) => out.with_note(n),
             None => out,
         };
@@ -398,6 +431,25 @@ mod tests {
         assert_eq!(unit_length_note(VolumeMode::Emission, 1.0, 443.0), None);
         assert_eq!(unit_length_note(VolumeMode::Emission, 2.0, 2.0), None);
         assert_eq!(unit_length_note(VolumeMode::Mip, 1.0, 0.013), None);
+    }
+
+    #[test]
+    fn f32_steps_that_show_in_the_colour_range_are_noted() {
+        let st = |min, max| voxflow::data::FieldStats {
+            min,
+            max,
+            mean: 0.0,
+            non_finite: 0,
+        };
+        let n = f32_steps_note(st(1e6, 1e6 + 1.3), (1e6, 1e6 + 1.3)).unwrap();
+        assert!(n.contains("steps by 0.0625 there, 4.8 %"), "{n}");
+        // A CT in HU, u16 counts, a unit range: f32 is fine.
+        assert_eq!(f32_steps_note(st(-1024.0, 3071.0), (-1000.0, 2000.0)), None);
+        assert_eq!(f32_steps_note(st(0.0, 65535.0), (0.0, 10.0)), None);
+        assert_eq!(f32_steps_note(st(0.0, 1.0), (0.0, 1.0)), None);
+        assert!(f32_steps_note(st(1e5, 1e5 + 1.3), (1e5, 1e5 + 1.3)).is_some());
+        assert_eq!(f32_steps_note(st(1e4, 1e4 + 1.3), (1e4, 1e4 + 1.3)), None);
+        assert_eq!(f32_steps_note(st(1e6, 1e6), (1e6, 1e6)), None);
     }
 
     /// review40: a CT window in HU on data in other units drew a blank image with no word.
