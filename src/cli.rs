@@ -326,10 +326,28 @@ fn output_collisions(
     out: &Path,
     orbit: Option<u32>,
 ) -> Vec<(u64, String)> {
+    let mut found = collisions(net, planned_outputs(net, out, orbit));
+    found.extend(input_overwrites(net, base, out, orbit));
+    found
+}
+
+/// Exports (not viewers, not the report) that would write one file in a run into `out`: the
+/// editor's File › Run exports writes only those.
+pub fn export_collisions(net: &Network, out: &Path) -> Vec<(u64, String)> {
+    let viewer = |id: u64| net.node(id).is_some_and(|n| n.type_id == "view.viewer");
+    let files = planned_outputs(net, out, None)
+        .into_iter()
+        .filter(|(id, _)| id.is_some_and(|i| !viewer(i)))
+        .collect();
+    collisions(net, files)
+}
+
+/// Files planned by more than one writer (`None`: the run's report), one message each.
+fn collisions(net: &Network, files: Vec<(Option<u64>, PathBuf)>) -> Vec<(u64, String)> {
     let what = |id: Option<u64>| id.map_or("the run's report".to_string(), |i| node_label(net, i));
     let mut seen: std::collections::BTreeMap<PathBuf, Option<u64>> = Default::default();
     let mut found = Vec::new();
-    for (id, path) in planned_outputs(net, out, orbit) {
+    for (id, path) in files {
         match seen.get(&path) {
             Some(&first) if first != id => {
                 let name = path
@@ -361,7 +379,6 @@ fn output_collisions(
             }
         }
     }
-    found.extend(input_overwrites(net, base, out, orbit));
     found
 }
 

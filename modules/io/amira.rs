@@ -88,15 +88,34 @@ fn unrle(file: &Path, at: usize, src: &[u8], expected: usize) -> Result<Vec<u8>,
     Ok(out)
 }
 
+/// A header line without a `#` comment after its content (a `#` inside quotes is text).
+fn without_comment(t: &str) -> &str {
+    let (mut quoted, mut escaped) = (false, false);
+    for (i, c) in t.char_indices() {
+        match c {
+            _ if escaped => escaped = false,
+            '\\' if quoted => escaped = true,
+            '"' => quoted = !quoted,
+            '#' if !quoted => return t[..i].trim_end(),
+            _ => {}
+        }
+    }
+    t
+}
+
 /// Notes bytes after the data that no declared field accounts for: most often a `define
 /// Lattice` that does not give all the sizes (`8 8` over 8³ data). With more than one field
 /// declared, the others' sections follow and are noted as not read already.
-fn trailing(notes: &mut Vec<String>, rest: &[u8], fields: usize) {
+fn trailing(notes: &mut Vec<String>, rest: &[u8], fields: usize, raw: bool) {
     let n = rest.trim_ascii().len();
     if n > 0 && fields <= 1 {
-        notes.push(format!(
-            "{n} byte(s) after the data ignored (does `define Lattice` give all the sizes?)"
-        ));
+        // Raw data is cut by the sizes; compressed and text data end by themselves.
+        let hint = if raw {
+            " (does `define Lattice` give all the sizes?)"
+        } else {
+            ""
+        };
+        notes.push(format!("{n} byte(s) after the data ignored{hint}"));
     }
 }
 
@@ -132,9 +151,9 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     // The versions the reference guide describes; Avizo writes 2.1 as well.
     let version = words.last().copied().unwrap_or("");
     let mut notes = Vec::new();
-    if !matches!(version, "2.0" | "2.1" | "3.0") {
+    if !matches!(version, "1.0" | "2.0" | "2.1" | "3.0") {
         notes.push(format!(
-            "AmiraMesh version `{}` is not one this reader knows (2.0, 2.1, 3.0): read as 2.1",
+            "AmiraMesh version `{}` is not one this reader knows (1.0, 2.0, 2.1, 3.0): read as 2.1",
             common::printable(version.as_bytes(), 20)
         ));
     }
@@ -149,14 +168,22 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     type Field = (DiskType, String, String, Option<(String, usize)>);
     let mut field: Option<Field> = None;
     let mut data_start = None;
-    // Lattice declarations: with more than one, the data of the others follows the first's.
+    // Data sections declared (`… } @N`, Lattice or not): with more than one, the others'
+    // data follow the one read. Their labels, and whether the header has ended.
     let mut fields = 0usize;
+    let mut labels: Vec<String> = Vec::new();
+    let mut in_data = false;
     while let Some((line, next)) = common::next_line(b, pos) {
         lineno += 1;
         pos = next;
         let text = String::from_utf8_lossy(line).to_string();
         let t = text.trim();
         if t.starts_with('@') && field.as_ref().is_some_and(|f| t == f.2) {
+            if in_data {
+                // The header was checked where its first data section began.
+                data_start = Some(pos);
+                break;
+            }
             if depth > 0 {
                 // Amira's own parser refuses this; read on, a parameter after the brace that
                 // should have closed the block would be taken for one inside it.
@@ -170,12 +197,37 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             data_start = Some(pos);
             break;
         }
+        // Past the header (the data of a field before the one read: a vector field first),
+        // the bytes are data, not lines: only the label of the data read is looked for
+        // (review41: brace bytes in a vector field's data had failed the load).
+        if in_data {
+            continue;
+        }
+        if t.starts_with('@') && labels.iter().any(|l| l == t) {
+            if depth > 0 {
+                return Err(syn(
+                    opened_at,
+                    format!(
+                        "the `{{` opened on line {opened_at} is not closed before the data section `{t}` on line {lineno}"
+                    ),
+                ));
+            }
+            in_data = true;
+            continue;
+        }
         if t.starts_with('#') || t.is_empty() {
             continue;
         }
+        let t = without_comment(t);
         let mut quoted = false;
+        let mut escaped = false;
         for c in t.chars() {
+            if escaped {
+                escaped = false;
+                continue;
+            }
             match c {
+                '\\' if quoted => escaped = true,
                 '"' => quoted = !quoted,
                 '{' if !quoted => {
                     if depth == 0 {
@@ -247,6 +299,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 ));
             }
         }
+        if let Some((_, after)) = t.rsplit_once('}') {
+            let after = after.trim();
+            if after.starts_with('@') {
+                let end = after.find('(').unwrap_or(after.len());
+                labels.push(after[..end].trim().to_string());
+                fields += 1;
+            }
+        }
         if w[0] == "Lattice" && t.contains('{') {
             // Lattice { short Data } @1(HxByteRLE,123)
             let inner = t.split_once('{').and_then(|(_, r)| r.split_once('}'));
@@ -279,7 +339,6 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
             } else {
                 None
             };
-            fields += 1;
             match (am_type(dw[0]), field.is_some()) {
                 (Some(ty), false) => field = Some((ty, dw[1].to_string(), label, codec)),
                 (_, true) => notes.push(format!("lattice field `{}` ({}) not read", dw[1], dw[0])),
@@ -338,7 +397,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let (payload, offset, encoding, porder) = match (&codec, binary) {
         (_, false) => {
             let (v, end) = common::parse_ascii(path, b, start, disk, n)?;
-            trailing(&mut notes, &b[end.min(b.len())..], fields);
+            trailing(&mut notes, &b[end.min(b.len())..], fields, false);
             (Bytes::Owned(v), 0, Encoding::Raw, ByteOrder::Little)
         }
         (None, true) => {
@@ -346,6 +405,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 &mut notes,
                 &b[start.saturating_add(expected).min(b.len())..],
                 fields,
+                true,
             );
             (bytes, start, Encoding::Raw, order)
         }
@@ -392,7 +452,7 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
                 }
                 other => return Err(IoError::unsupported(path, format!("data codec {other}"))),
             };
-            trailing(&mut notes, &b[end..], fields);
+            trailing(&mut notes, &b[end..], fields, false);
             decoded
         }
     };
@@ -578,9 +638,36 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains(":10:") && e.contains("closes no"), "{e}");
-        // Braces inside quotes are text.
-        let l = with(&good.replace("uniform coordinates", "a { in quotes")).unwrap();
-        assert_eq!(l.field.dims(), [3, 2, 2]);
+        // Braces inside quotes (escaped quotes too) and after a `#` are text.
+        for (from, to) in [
+            ("uniform coordinates", "a { in quotes"),
+            ("uniform coordinates", "a \\\" { in quotes"),
+            ("CoordType \"uniform\"", "CoordType \"uniform\" # a { here"),
+        ] {
+            let h = good.replace(from, to);
+            assert_ne!(h, good);
+            let l = with(&h).unwrap_or_else(|e| panic!("{h}: {e}"));
+            assert_eq!(l.field.dims(), [3, 2, 2]);
+        }
+        // review41: a vector field's data before the scalar's are data, braces and all.
+        let vec_first = good.replace(
+            "Lattice { short Data } @1\n\n# Data section follows\n@1\n",
+            "Lattice { float[3] Vec } @1\nLattice { short Data } @2\n\n@1\n",
+        );
+        assert_ne!(vec_first, good);
+        let mut f = vec_first.into_bytes();
+        f.extend(b"{}}{\n}\x00{".iter().cycle().take(3 * 12 * 4));
+        f.extend_from_slice(b"\n@2\n");
+        f.extend_from_slice(&le);
+        f.push(b'\n');
+        let l =
+            load(&test_file("v.am", &f), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.field.voxels(), &Voxels::I16((0..12).collect()));
+        assert!(
+            l.meta.notes.iter().any(|n| n.contains("not scalar")),
+            "{:?}",
+            l.meta.notes
+        );
         // HxZip data that cannot hold the lattice is said at its start, in its own terms.
         let zl = {
             use std::io::Write;

@@ -442,10 +442,14 @@ pub(crate) fn parse(path: &Path) -> Result<Parsed, IoError> {
     let sdim = match get("space dimension") {
         Some((l, v)) => match v.parse::<usize>() {
             Ok(d @ 1..=3) => Some(d),
-            Ok(d @ 4..) => {
+            // (Digits beyond usize are a dimension too.)
+            Ok(4..) | Err(_) if !v.is_empty() && v.bytes().all(|c| c.is_ascii_digit()) => {
                 return Err(IoError::unsupported(
                     path,
-                    format!("line {l}: `space dimension` {d} (voxflow reads 1 to 3)"),
+                    format!(
+                        "line {l}: `space dimension` {} (voxflow reads 1 to 3)",
+                        common::printable(v.as_bytes(), 40)
+                    ),
                 ))
             }
             _ => {
@@ -1604,6 +1608,7 @@ mod tests {
         assert_eq!(l.field.spacing(), [1.5, 2.0, 2.5]);
         for (v, want) in [
             ("99999999999", "unsupported"),
+            ("999999999999999999999999999", "unsupported"),
             ("4", "`space dimension` 4 (voxflow reads 1 to 3)"),
             ("0", "positive integer, found `0`"),
             ("three", "positive integer, found `three`"),

@@ -483,8 +483,9 @@ impl EditorApp {
                 match self.shared_name() {
                     Some(name) => self.say(
                         format!(
-                            "saved {}; two nodes are named \"{name}\": rename one (`voxflow run` \
-                             and `--set` need names that tell nodes apart)",
+                            "saved {}; two nodes are named \"{name}\": rename one (`--set` \
+                             cannot tell them apart, and two viewers of one name would write \
+                             one image)",
                             path.display()
                         ),
                         true,
@@ -512,6 +513,24 @@ impl EditorApp {
             .map_or_else(|| "untitled".into(), |s| s.to_string_lossy().into_owned());
         let out = self.export_root.join(stem);
         let out = std::path::absolute(&out).unwrap_or(out);
+        let exports = self
+            .doc
+            .net
+            .sinks()
+            .into_iter()
+            .any(|s| !is_viewer(&self.doc.net, s));
+        if !exports {
+            self.say("run exports: this project has no exports", false);
+            return;
+        }
+        // Two exports onto one file, as `voxflow run` refuses them (review41).
+        if let Some((id, m)) = crate::cli::export_collisions(&self.doc.net, &out)
+            .into_iter()
+            .next()
+        {
+            self.say(format!("Run exports refused: node {id} {m}"), true);
+            return;
+        }
         if let Err(e) = std::fs::create_dir_all(&out) {
             self.say(
                 format!("Run exports: cannot make {}: {e}", out.display()),

@@ -942,9 +942,14 @@ pub fn near_type<'a>(t: &str, known: &[&'a str]) -> Option<&'a str> {
             let prefix = k.len().min(t.len()) >= 6 && (k.starts_with(t) || t.starts_with(k));
             (if prefix { 0 } else { strsim::levenshtein(t, k) }, *k)
         })
-        .min()
-        .filter(|&(d, _)| d <= (t.len() / 4).max(2))
-        .map(|(_, k)| k)
+        .fold(None::<(usize, &str, bool)>, |best, (d, k)| match best {
+            Some((b, _, _)) if d > b => best,
+            Some((b, bk, _)) if d == b => Some((b, bk, true)),
+            _ => Some((d, k, false)),
+        })
+        // A tie names no one type (review41: `surface` is as near every `surface.*`).
+        .filter(|&(d, _, tie)| !tie && d <= (t.len() / 4).max(2))
+        .map(|(_, k, _)| k)
 }
 
 /// Loads a project file (warnings dropped; see [`load_report`]).
@@ -970,9 +975,15 @@ pub fn load_report(path: &Path, registry: Arc<Registry>) -> Result<Loaded, Proje
         message,
     })?;
     // Classic Mac OS text ends its lines in CR alone. ron takes a CR for a space, so the first
-    // `//` comment ran on to the end of the file and the error was "expected `(`" at 1:3.
-    if text.contains('\r') && !text.contains('\n') {
-        let mut loaded = load_str_report(&text.replace('\r', "\n"), &file, registry)?;
+    // `//` comment ran on to the end of the file and the error was "expected `(`" at 1:3; one
+    // such line end in an LF file ran a comment into the next line (review41). A CR alone is
+    // read as a line end, as editors show it (CRLF stays as it is).
+    let lone = text
+        .char_indices()
+        .any(|(i, c)| c == '\r' && !text[i + 1..].starts_with('\n'));
+    if lone {
+        let unix = text.replace("\r\n", "\n").replace('\r', "\n");
+        let mut loaded = load_str_report(&unix, &file, registry)?;
         loaded.warnings.insert(
             0,
             ProjectError {
@@ -980,7 +991,7 @@ pub fn load_report(path: &Path, registry: Arc<Registry>) -> Result<Loaded, Proje
                 line: 1,
                 col: 1,
                 context: None,
-                message: "its lines end in CR alone (classic Mac OS): read as line ends; \
+                message: "lines ending in CR alone (classic Mac OS) are read as lines; \
                           a save writes LF"
                     .into(),
             },

@@ -752,6 +752,16 @@ fn lines_ended_by_cr_alone_are_read_as_lines() {
         (e.line, e.col, &e.message),
         (want.line, want.col, &want.message)
     );
+    // One CR alone after a comment in an LF file ends that comment (review41); CRLF is kept.
+    let one = text
+        .replacen('\n', "\r", 1)
+        .replace("\n    nodes", "\r\n    nodes");
+    std::fs::write(&p, &one).unwrap();
+    let loaded = load_report(&p, reg()).unwrap();
+    assert_eq!(
+        to_string(&loaded.network),
+        to_string(&load_str(&text, "p.ron", reg()).unwrap())
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -983,4 +993,23 @@ fn a_string_missing_its_closing_quote_is_pointed_at() {
     assert_ne!(same_line, ok);
     let e = err(&same_line);
     assert!(!e.message.contains("closing quote"), "{e}");
+}
+
+#[test]
+fn a_misspelled_type_names_the_one_it_is_nearest_and_a_tie_none() {
+    let known = [
+        "slice.ortho",
+        "slice.oblique",
+        "surface.isosurface",
+        "surface.connectivity",
+    ];
+    assert_eq!(near_type("slice.orth", &known), Some("slice.ortho"));
+    assert_eq!(
+        near_type("surface.isosurfce", &known),
+        Some("surface.isosurface")
+    );
+    assert_eq!(near_type("slice.orthogonal", &known), Some("slice.ortho"));
+    // As near several: none is named.
+    assert_eq!(near_type("surface", &known), None);
+    assert_eq!(near_type("volume.render", &known), None);
 }

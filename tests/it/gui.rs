@@ -1244,6 +1244,36 @@ fn run_exports_reports_what_it_wrote() {
     click(&mut h, "Run exports");
     settle(&mut h);
     assert!(out.join("torus.stl").exists());
+    // Two exports onto one file are refused, as `voxflow run` refuses them (review41).
+    let (obj, module) = {
+        let n = h
+            .state()
+            .doc
+            .net
+            .nodes()
+            .find(|n| n.params.to_json()["path"] == "torus.obj")
+            .unwrap()
+            .clone();
+        (
+            n,
+            h.state().registry().get("io.export_mesh").unwrap().clone(),
+        )
+    };
+    let mut p = obj.params.to_json();
+    p["path"] = "torus.ply".into();
+    assert!(h
+        .state_mut()
+        .set_params(obj.id, module.params_from_json(p).unwrap(), None));
+    settle(&mut h);
+    click(&mut h, "File");
+    click(&mut h, "Run exports");
+    settle(&mut h);
+    let msg = h.state().message.clone().expect("a status message");
+    assert!(
+        msg.error && msg.text.contains("Run exports refused") && msg.text.contains("torus.ply"),
+        "{}",
+        msg.text
+    );
 }
 
 /// File → Run exports refuses an export onto a file the network reads (a scan saved under
