@@ -95,6 +95,9 @@ pub struct GraphView {
     ids: BTreeMap<NodeId, egui_snarl::NodeId>,
     rects: BTreeMap<NodeId, Rect>,
     frame_all: bool,
+    /// The framing is the one on opening: at a readable scale, the network's top left shown
+    /// where it does not fit (F frames it whole, however small).
+    readable: bool,
     /// The snarl positions written last frame (to tell a drag from a model change).
     last_pos: BTreeMap<NodeId, [f32; 2]>,
     dragging: bool,
@@ -134,6 +137,7 @@ impl GraphView {
             ids: BTreeMap::new(),
             rects: BTreeMap::new(),
             frame_all: true,
+            readable: true,
             last_pos: BTreeMap::new(),
             dragging: false,
             widget: SnarlWidget::new().id_salt("voxflow-graph").style(style),
@@ -158,6 +162,7 @@ impl GraphView {
     /// Frames every node on the next frame (F, or after opening a project).
     pub fn request_frame_all(&mut self) {
         self.frame_all = true;
+        self.readable = false;
     }
 
     /// Forgets everything (a different network was opened).
@@ -255,7 +260,7 @@ impl GraphView {
             pressed: None,
             actions: Vec::new(),
             rects: &mut self.rects,
-            frame_all: std::mem::take(&mut self.frame_all).then_some(rect),
+            frame_all: std::mem::take(&mut self.frame_all).then_some((rect, self.readable)),
         };
         self.widget.show(&mut self.snarl, &mut viewer, ui);
         self.to_global = viewer.to_global;
@@ -318,7 +323,7 @@ struct Viewer<'a> {
     pressed: Option<NodeId>,
     actions: Vec<ViewAction>,
     rects: &'a mut BTreeMap<NodeId, Rect>,
-    frame_all: Option<Rect>,
+    frame_all: Option<(Rect, bool)>,
 }
 
 impl Viewer<'_> {
@@ -652,7 +657,7 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
     fn current_transform(&mut self, to_global: &mut TSTransform, _snarl: &mut Snarl<NodeId>) {
         to_global.translation += self.shift;
         self.to_global = *to_global;
-        let Some(view) = self.frame_all.take() else {
+        let Some((view, readable)) = self.frame_all.take() else {
             return;
         };
         let mut bb = Rect::NOTHING;
@@ -671,13 +676,27 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
             return;
         }
         let bb = bb.expand(30.0);
-        let s = (view.width() / bb.width())
-            .min(view.height() / bb.height())
-            .clamp(0.1, 1.5);
-        *to_global = TSTransform::new(view.center().to_vec2() - bb.center().to_vec2() * s, s);
+        let fit = (view.width() / bb.width()).min(view.height() / bb.height());
+        // On opening, no smaller than READABLE_SCALE (review28, review39: mri_segment's
+        // network framed whole at 0.4 in a 1280×800 window, its text unreadable): where it
+        // does not fit, its top left, where the data come in, is shown.
+        let s = if readable {
+            fit.clamp(READABLE_SCALE, 1.5)
+        } else {
+            fit.clamp(0.1, 1.5)
+        };
+        let at = if s > fit {
+            view.min.to_vec2() - bb.min.to_vec2() * s
+        } else {
+            view.center().to_vec2() - bb.center().to_vec2() * s
+        };
+        *to_global = TSTransform::new(at, s);
         self.to_global = *to_global;
     }
 }
+
+/// The smallest scale a project opens at (node text about 10 px high).
+const READABLE_SCALE: f32 = 0.7;
 
 #[cfg(test)]
 mod tests {

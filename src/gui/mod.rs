@@ -177,7 +177,7 @@ fn menu_item(
 pub struct EditorApp {
     pub doc: Document,
     registry: Arc<Registry>,
-    graph: GraphView,
+    pub graph: GraphView,
     pub worker: Worker,
     gpu: Option<ViewerGpu>,
     pub viewers: Viewers,

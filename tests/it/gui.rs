@@ -2107,3 +2107,43 @@ fn a_viewer_size_typed_digit_by_digit_keeps_the_panel_wide() {
     settle(&mut h);
     assert!(width(&h) >= wide * 0.98, "{} against {wide}", width(&h));
 }
+
+/// review28/39: a wide network opens at a readable scale, its left end (where the data come
+/// in) in view; F frames it whole, smaller.
+#[test]
+fn a_wide_network_opens_readable_and_f_frames_it_whole() {
+    let dir = temp_dir("gui-readable");
+    let mut nodes = String::new();
+    for i in 0..14 {
+        nodes += &format!(
+            "    Node(id: {}, name: \"f{i}\", type_id: \"source.analytic\", type_version: 1, pos: ({}, 40), params: (dims: (4, 4, 4))),\n",
+            i + 1,
+            40 + 260 * i
+        );
+    }
+    let p = dir.join("wide.ron");
+    std::fs::write(
+        &p,
+        format!("Project(format_version: 1, nodes: [\n{nodes}], links: [])"),
+    )
+    .unwrap();
+    let Some(mut h) = harness("readable", Some(&p)) else {
+        return;
+    };
+    settle(&mut h);
+    let opened = h.state().graph.visible_area().unwrap();
+    assert!(opened[0] <= 40.0, "{opened:?}");
+    assert!(opened[2] < 40.0 + 260.0 * 13.0, "it all fits: {opened:?}");
+    h.state_mut().graph.request_frame_all();
+    h.step();
+    h.step();
+    let whole = h.state().graph.visible_area().unwrap();
+    assert!(
+        whole[0] <= 40.0 && whole[2] >= 40.0 + 260.0 * 13.0,
+        "{whole:?}"
+    );
+    assert!(
+        (opened[2] - opened[0]) * 1.5 < whole[2] - whole[0],
+        "{opened:?} {whole:?}"
+    );
+}
