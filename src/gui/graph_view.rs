@@ -685,18 +685,25 @@ impl SnarlViewer<NodeId> for Viewer<'_> {
         } else {
             fit.clamp(0.1, 1.5)
         };
-        let at = if s > fit {
-            view.min.to_vec2() - bb.min.to_vec2() * s
-        } else {
-            view.center().to_vec2() - bb.center().to_vec2() * s
+        // Centred on an axis where it fits, from its start where it does not.
+        let place = |v0: f32, v1: f32, b0: f32, b1: f32| {
+            if (b1 - b0) * s <= v1 - v0 {
+                0.5 * (v0 + v1) - 0.5 * (b0 + b1) * s
+            } else {
+                v0 - b0 * s
+            }
         };
+        let at = egui::vec2(
+            place(view.min.x, view.max.x, bb.min.x, bb.max.x),
+            place(view.min.y, view.max.y, bb.min.y, bb.max.y),
+        );
         *to_global = TSTransform::new(at, s);
         self.to_global = *to_global;
     }
 }
 
-/// The smallest scale a project opens at (node text about 10 px high).
-const READABLE_SCALE: f32 = 0.7;
+/// The smallest scale a project opens at (node text about 8 px high).
+const READABLE_SCALE: f32 = 0.6;
 
 #[cfg(test)]
 mod tests {
