@@ -3,7 +3,7 @@
 //! projects, and the counters that prove what an edit re-runs. GPU tests: without an
 //! adapter they fail unless `VOXFLOW_EXPECT_NO_GPU=1`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use egui::accesskit::Role;
@@ -1673,26 +1673,32 @@ fn an_old_error_goes_with_the_next_successful_edit() {
     );
 }
 
-/// A node added with nothing selected lands in view, clear of the others (it had gone below
-/// the last node, out of sight on a wide network).
-#[test]
-fn a_node_added_with_nothing_selected_lands_in_view() {
-    let dir = temp_dir("gui-place");
-    let path = dir.join("row.ron");
-    let nodes: String = (1..=6)
+/// `row.ron` in `dir`: `n` small analytic fields in a row, 260 apart, at height `y`.
+fn row_project(dir: &Path, n: u64, y: f64) -> PathBuf {
+    let nodes: String = (1..=n)
         .map(|i| {
             format!(
                 "Node(id: {i}, name: \"f{i}\", type_id: \"source.analytic\", type_version: 1, \
-                 pos: ({}, 0), params: (dims: (8, 8, 8))),\n",
+                 pos: ({}, {y}), params: (dims: (8, 8, 8))),\n",
                 (i - 1) * 260
             )
         })
         .collect();
+    let path = dir.join("row.ron");
     std::fs::write(
         &path,
         format!("Project(format_version: 1, nodes: [{nodes}], links: [])"),
     )
     .unwrap();
+    path
+}
+
+/// A node added with nothing selected lands in view, clear of the others (it had gone below
+/// the last node, out of sight on a wide network).
+#[test]
+fn a_node_added_with_nothing_selected_lands_in_view() {
+    let dir = temp_dir("gui-place");
+    let path = row_project(&dir, 6, 0.0);
     let Some(mut h) = harness("place", Some(&path)) else {
         return;
     };
@@ -2113,27 +2119,14 @@ fn a_viewer_size_typed_digit_by_digit_keeps_the_panel_wide() {
 #[test]
 fn a_wide_network_opens_readable_and_f_frames_it_whole() {
     let dir = temp_dir("gui-readable");
-    let mut nodes = String::new();
-    for i in 0..14 {
-        nodes += &format!(
-            "    Node(id: {}, name: \"f{i}\", type_id: \"source.analytic\", type_version: 1, pos: ({}, 40), params: (dims: (4, 4, 4))),\n",
-            i + 1,
-            40 + 260 * i
-        );
-    }
-    let p = dir.join("wide.ron");
-    std::fs::write(
-        &p,
-        format!("Project(format_version: 1, nodes: [\n{nodes}], links: [])"),
-    )
-    .unwrap();
+    let p = row_project(&dir, 14, 40.0);
     let Some(mut h) = harness("readable", Some(&p)) else {
         return;
     };
     settle(&mut h);
     let opened = h.state().graph.visible_area().unwrap();
-    assert!(opened[0] <= 40.0, "{opened:?}");
-    assert!(opened[2] < 40.0 + 260.0 * 13.0, "it all fits: {opened:?}");
+    assert!(opened[0] <= 0.0, "{opened:?}");
+    assert!(opened[2] < 260.0 * 13.0, "it all fits: {opened:?}");
     h.state_mut().graph.request_frame_all();
     h.step();
     h.step();
